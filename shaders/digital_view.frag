@@ -1,0 +1,29 @@
+#version 450
+// Digital view G-buffer: albedo (linear, unlit), world-space unit normal facing the camera, and
+// world position with view depth. w = 1 marks foreground in albedo and normal; the clear
+// (all zero) marks background.
+layout(location = 0) in vec3 v_world;
+layout(location = 1) in vec3 v_normal;
+layout(location = 2) in vec2 v_uv;
+
+layout(set = 0, binding = 0) uniform sampler2D albedo_tex; // sRGB format: sampling returns linear
+
+layout(push_constant) uniform Push {
+    mat4 view_proj;
+    vec4 colour;
+    vec4 camera_pos;
+    vec4 camera_fwd;
+} pc;
+
+layout(location = 0) out vec4 out_albedo;
+layout(location = 1) out vec4 out_normal;
+layout(location = 2) out vec4 out_position;
+
+void main() {
+    vec3 n = normalize(v_normal);
+    // Surfaces are two-sided: light the side the camera sees.
+    if (dot(n, pc.camera_pos.xyz - v_world) < 0.0) n = -n;
+    out_albedo = vec4(texture(albedo_tex, v_uv).rgb * pc.colour.rgb, 1.0);
+    out_normal = vec4(n, 1.0);
+    out_position = vec4(v_world, dot(v_world - pc.camera_pos.xyz, pc.camera_fwd.xyz));
+}

@@ -1,0 +1,311 @@
+//! The `sunsky` command line. Every error names its input and exits non-zero; nothing panics on
+//! bad input.
+
+use crate::passes::shadow::ShadowPath;
+use crate::renderer::{FrameParams, RenderConfig, Renderer};
+use crate::scene::{load_scene, sun_direction_from_angles, MAX_LIGHTS};
+use crate::vk::{CoreOptions, VulkanCore};
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand};
+use glam::Vec3;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "sunsky",
+    version,
+    about = "Estimate outdoor light (sky La, sun Ld) for inserting virtual objects; headless Vulkan"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Render the digital view and the camera view of a scene into a capture folder.
+    Render(RenderArgs),
+    /// Regenerate the procedural scene assets (OBJ, MTL, PNG) into a folder.
+    Assets {
+        /// Output folder.
+        #[arg(long, default_value = "scenes/assets")]
+        out: PathBuf,
+    },
+    /// List the Vulkan devices sunsky can use and the one it would pick.
+    Devices(DeviceArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct DeviceArgs {
+    /// Pick the Vulkan device whose name contains this (case-insensitive); env SUNSKY_DEVICE.
+    #[arg(long, value_name = "NAME")]
+    pub device: Option<String>,
+    /// Enable VK_LAYER_KHRONOS_validation and report its message counts; env SUNSKY_VALIDATION=1.
+    #[arg(long)]
+    pub validation: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// Scene file (TOML). Default: scenes/wall_holes.toml.
+    pub scene: Option<PathBuf>,
+    /// Output capture folder (created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 640)]
+    pub width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 480)]
+    pub height: u32,
+    /// Hemisphere lights of the digital view (default: the scene's `sky.lights`).
+    #[arg(long, value_name = "N")]
+    pub lights: Option<u32>,
+    /// Shadow-map resolution of the digital view.
+    #[arg(long, value_name = "R", default_value_t = 512)]
+    pub shadow_res: u32,
+    /// Hemisphere lights of the camera view (reference fidelity).
+    #[arg(long, value_name = "M", default_value_t = 1024)]
+    pub ref_lights: u32,
+    /// Shadow-map resolution of the camera view (reference fidelity).
+    #[arg(long, value_name = "R2", default_value_t = 1024)]
+    pub ref_shadow_res: u32,
+    /// Sun elevation above the horizon, degrees (overrides the scene).
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    pub sun_elevation: Option<f32>,
+    /// Sun azimuth, degrees from +Z towards +X (overrides the scene; default 0 with --sun-elevation).
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    pub sun_azimuth: Option<f32>,
+    /// Sun direction as x,y,z (towards the sun; overrides the scene).
+    #[arg(long, value_name = "X,Y,Z", allow_negative_numbers = true, conflicts_with_all = ["sun_elevation", "sun_azimuth"])]
+    pub sun_dir: Option<String>,
+    /// Sky irradiance La as R,G,B (linear; overrides the scene).
+    #[arg(long, value_name = "R,G,B")]
+    pub la: Option<String>,
+    /// Sun irradiance Ld as R,G,B (linear; overrides the scene).
+    #[arg(long, value_name = "R,G,B")]
+    pub ld: Option<String>,
+    /// Hemisphere lights per batch (layers of the shadow-map array).
+    #[arg(long, value_name = "L", default_value_t = 32)]
+    pub batch: u32,
+    /// Shadow-map path for the hemisphere lights: layered (gl_Layer) or per-layer.
+    #[arg(long, value_name = "PATH", default_value = "layered")]
+    pub shadow_path: ShadowPath,
+    /// Print a JSON summary on stdout instead of the human one.
+    #[arg(long)]
+    pub json: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+/// Parses "a,b,c" into three finite floats; `what` names the flag in errors.
+pub fn parse_triple(s: &str, what: &str) -> Result<[f32; 3]> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        bail!("{what} '{s}': expected three comma-separated numbers");
+    }
+    let mut v = [0f32; 3];
+    for (i, p) in parts.iter().enumerate() {
+        v[i] = p
+            .parse::<f32>()
+            .with_context(|| format!("{what} '{s}': '{p}' is not a number"))?;
+        if !v[i].is_finite() {
+            bail!("{what} '{s}': '{p}' is not finite");
+        }
+    }
+    Ok(v)
+}
+
+fn core_options(a: &DeviceArgs) -> CoreOptions {
+    let env = CoreOptions::from_env();
+    CoreOptions {
+        validation: a.validation || env.validation,
+        device: a.device.clone().or(env.device),
+    }
+}
+
+/// The default scene: `scenes/wall_holes.toml` in the working directory, else in the source tree.
+pub fn default_scene() -> PathBuf {
+    let local = Path::new("scenes/wall_holes.toml");
+    if local.exists() {
+        return local.into();
+    }
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/wall_holes.toml")
+}
+
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Render(a) => render(a),
+        Command::Assets { out } => {
+            let files = crate::scene::procedural::write_assets(&out)
+                .with_context(|| format!("writing assets to {}", out.display()))?;
+            for f in files {
+                println!("{}", out.join(f).display());
+            }
+            Ok(())
+        }
+        Command::Devices(a) => {
+            let core = VulkanCore::new(&core_options(&a))?;
+            println!(
+                "{} ({:?}, Vulkan {}.{})",
+                core.device_name,
+                core.device_type,
+                ash::vk::api_version_major(core.api_version),
+                ash::vk::api_version_minor(core.api_version)
+            );
+            Ok(())
+        }
+    }
+}
+
+fn render(a: RenderArgs) -> Result<()> {
+    let scene_path = a.scene.clone().unwrap_or_else(default_scene);
+    let mut scene = load_scene(&scene_path)?;
+    if let Some(n) = a.lights {
+        if !(1..=MAX_LIGHTS).contains(&n) {
+            bail!("--lights {n}: must be within 1..={MAX_LIGHTS}");
+        }
+        scene.lights = n;
+    }
+    if !(1..=MAX_LIGHTS).contains(&a.ref_lights) {
+        bail!(
+            "--ref-lights {}: must be within 1..={MAX_LIGHTS}",
+            a.ref_lights
+        );
+    }
+    if let Some(s) = &a.sun_dir {
+        let v = Vec3::from(parse_triple(s, "--sun-dir")?);
+        if v.length() < 1e-6 {
+            bail!("--sun-dir '{s}': must be non-zero");
+        }
+        scene.sun_direction = v.normalize();
+    } else if a.sun_elevation.is_some() || a.sun_azimuth.is_some() {
+        let el = a
+            .sun_elevation
+            .unwrap_or_else(|| scene.sun_direction.y.clamp(-1.0, 1.0).asin().to_degrees());
+        let az = a.sun_azimuth.unwrap_or(0.0);
+        if !el.is_finite() || !(-90.0..=90.0).contains(&el) {
+            bail!("--sun-elevation {el}: must be within [-90, 90] degrees");
+        }
+        if !az.is_finite() {
+            bail!("--sun-azimuth {az}: must be finite");
+        }
+        scene.sun_direction = sun_direction_from_angles(el, az);
+    }
+    for (flag, val, slot) in [
+        ("--la", &a.la, &mut scene.la),
+        ("--ld", &a.ld, &mut scene.ld),
+    ] {
+        if let Some(s) = val {
+            let v = parse_triple(s, flag)?;
+            if v.iter().any(|&x| x < 0.0) {
+                bail!("{flag} '{s}': irradiance must be >= 0");
+            }
+            *slot = v;
+        }
+    }
+    let config = RenderConfig {
+        width: a.width,
+        height: a.height,
+        shadow_res: a.shadow_res,
+        ref_shadow_res: a.ref_shadow_res,
+        batch_layers: a.batch,
+        pool_budget: None,
+    };
+    let t0 = Instant::now();
+    let core = VulkanCore::new(&core_options(&a.device))?;
+    let mut params = FrameParams::from_scene(&scene, a.ref_lights);
+    params.path = a.shadow_path;
+    let scene_name = scene.name.clone();
+    let mut renderer = Renderer::new(core.clone(), scene, config)
+        .with_context(|| format!("setting up {}", scene_path.display()))?;
+    let t_setup = t0.elapsed();
+    let bar = if a.quiet || a.json {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(1);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} rendering {msg} [{bar:30}] {pos}/{len} submissions ({elapsed})",
+            )
+            .unwrap()
+            .progress_chars("=> "),
+        );
+        b.set_message(scene_name.clone());
+        b
+    };
+    let t1 = Instant::now();
+    let stats = renderer.render_frame(&params, &mut |done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+    })?;
+    bar.finish_and_clear();
+    let t_render = t1.elapsed();
+    let capture = renderer.read_capture(&params);
+    let files = capture.write_folder(&a.out)?;
+    let v = core.validation();
+    if a.json {
+        let summary = serde_json::json!({
+            "scene": scene_name,
+            "device": core.device_name,
+            "out": a.out,
+            "files": files,
+            "stats": stats,
+            "pool_bytes": renderer.pool_stats().bytes,
+            "setup_ms": t_setup.as_secs_f64() * 1e3,
+            "render_ms": t_render.as_secs_f64() * 1e3,
+            "validation": {"enabled": core.validation_enabled, "errors": v.errors(), "warnings": v.warnings()},
+        });
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        println!(
+            "scene     {} ({} triangles) on {}",
+            scene_name,
+            renderer.scene().triangle_count(),
+            core.device_name
+        );
+        println!(
+            "digital   {} lights at {}^2, camera view {} lights at {}^2, {} path, {}x{} px",
+            params.lights,
+            a.shadow_res,
+            params.ref_lights,
+            a.ref_shadow_res,
+            match a.shadow_path {
+                ShadowPath::Layered => "layered",
+                ShadowPath::PerLayer => "per-layer",
+            },
+            a.width,
+            a.height
+        );
+        println!(
+            "time      setup {:.0} ms, render {:.0} ms ({} submissions, {} hemisphere draws); pool {:.1} MiB",
+            t_setup.as_secs_f64() * 1e3,
+            t_render.as_secs_f64() * 1e3,
+            stats.submissions,
+            stats.hemisphere_draws + stats.ref_hemisphere_draws,
+            renderer.pool_stats().bytes as f64 / (1 << 20) as f64
+        );
+        if core.validation_enabled {
+            println!(
+                "validation {} errors, {} warnings",
+                v.errors(),
+                v.warnings()
+            );
+        }
+        println!("wrote     {}", a.out.display());
+        for f in &files {
+            println!(
+                "          {}",
+                f.file_name().unwrap_or_default().to_string_lossy()
+            );
+        }
+    }
+    if v.errors() > 0 {
+        bail!("Vulkan validation reported {} errors", v.errors());
+    }
+    Ok(())
+}

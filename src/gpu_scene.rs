@@ -1,0 +1,199 @@
+//! A scene on the GPU: one vertex buffer and one index buffer for all meshes, and one sampled
+//! texture per material (a 1x1 white one where a material has none). All of it is created
+//! through the image pool at load time, before the pool is frozen.
+
+use crate::pool::{ImageDesc, ImageId, ImagePool, PoolError};
+use crate::readback::{CommandRing, SubmitError};
+use crate::scene::{Scene, Vertex};
+use ash::vk;
+use gpu_allocator::MemoryLocation;
+
+#[derive(Debug, thiserror::Error)]
+pub enum UploadError {
+    #[error(transparent)]
+    Pool(#[from] PoolError),
+    #[error(transparent)]
+    Submit(#[from] SubmitError),
+    #[error("Vulkan: {0}")]
+    Vk(#[from] vk::Result),
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct MeshDraw {
+    pub first_index: u32,
+    pub index_count: u32,
+    pub vertex_offset: i32,
+    pub material: usize,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct MaterialGpu {
+    pub colour: [f32; 3],
+    pub texture: ImageId,
+}
+
+pub struct GpuScene {
+    pub vertex_buffer: vk::Buffer,
+    pub index_buffer: vk::Buffer,
+    pub draws: Vec<MeshDraw>,
+    pub materials: Vec<MaterialGpu>,
+    pub triangles: usize,
+}
+
+fn as_bytes<T: Copy>(v: &[T]) -> &[u8] {
+    // SAFETY: Vertex and u32 are #[repr(C)] plain data.
+    unsafe { std::slice::from_raw_parts(v.as_ptr() as *const u8, std::mem::size_of_val(v)) }
+}
+
+impl GpuScene {
+    pub fn upload(
+        pool: &mut ImagePool,
+        ring: &mut CommandRing,
+        scene: &Scene,
+    ) -> Result<Self, UploadError> {
+        let mut vertices: Vec<Vertex> = Vec::new();
+        let mut indices: Vec<u32> = Vec::new();
+        let mut draws = Vec::new();
+        for m in &scene.meshes {
+            draws.push(MeshDraw {
+                first_index: indices.len() as u32,
+                index_count: m.indices.len() as u32,
+                vertex_offset: vertices.len() as i32,
+                material: m.material,
+            });
+            vertices.extend_from_slice(&m.vertices);
+            indices.extend_from_slice(&m.indices);
+        }
+        let vb = pool.create_buffer(
+            "scene vertices",
+            (vertices.len() * 32) as u64,
+            vk::BufferUsageFlags::VERTEX_BUFFER,
+            MemoryLocation::CpuToGpu,
+        )?;
+        pool.buffer_mut(vb)
+            .mapped_mut()
+            .copy_from_slice(as_bytes(&vertices));
+        let ib = pool.create_buffer(
+            "scene indices",
+            (indices.len() * 4) as u64,
+            vk::BufferUsageFlags::INDEX_BUFFER,
+            MemoryLocation::CpuToGpu,
+        )?;
+        pool.buffer_mut(ib)
+            .mapped_mut()
+            .copy_from_slice(as_bytes(&indices));
+
+        let white = crate::scene::Texture {
+            width: 1,
+            height: 1,
+            rgba8_srgb: vec![255; 4],
+        };
+        let mut materials = Vec::new();
+        let mut staging = Vec::new();
+        let cb = ring.begin()?;
+        let core = pool.core().clone();
+        for (i, mat) in scene.materials.iter().enumerate() {
+            let tex = mat.texture.as_ref().unwrap_or(&white);
+            let img = pool.create_image(
+                &format!("material {i} texture"),
+                ImageDesc {
+                    width: tex.width,
+                    height: tex.height,
+                    layers: 1,
+                    format: vk::Format::R8G8B8A8_SRGB,
+                    usage: vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+                    per_layer_views: false,
+                },
+            )?;
+            let sb = pool.create_buffer(
+                "texture upload",
+                tex.rgba8_srgb.len() as u64,
+                vk::BufferUsageFlags::TRANSFER_SRC,
+                MemoryLocation::CpuToGpu,
+            )?;
+            pool.buffer_mut(sb)
+                .mapped_mut()
+                .copy_from_slice(&tex.rgba8_srgb);
+            staging.push(sb);
+            let image = pool.image(img).image;
+            let range = vk::ImageSubresourceRange {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                base_mip_level: 0,
+                level_count: 1,
+                base_array_layer: 0,
+                layer_count: 1,
+            };
+            let to_dst = vk::ImageMemoryBarrier::default()
+                .image(image)
+                .old_layout(vk::ImageLayout::UNDEFINED)
+                .new_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
+                .dst_access_mask(vk::AccessFlags::TRANSFER_WRITE)
+                .subresource_range(range);
+            let to_read = vk::ImageMemoryBarrier::default()
+                .image(image)
+                .old_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
+                .new_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)
+                .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
+                .dst_access_mask(vk::AccessFlags::SHADER_READ)
+                .subresource_range(range);
+            let region = vk::BufferImageCopy {
+                image_subresource: vk::ImageSubresourceLayers {
+                    aspect_mask: vk::ImageAspectFlags::COLOR,
+                    mip_level: 0,
+                    base_array_layer: 0,
+                    layer_count: 1,
+                },
+                image_extent: vk::Extent3D {
+                    width: tex.width,
+                    height: tex.height,
+                    depth: 1,
+                },
+                ..Default::default()
+            };
+            unsafe {
+                let d = &core.device;
+                d.cmd_pipeline_barrier(
+                    cb,
+                    vk::PipelineStageFlags::TOP_OF_PIPE,
+                    vk::PipelineStageFlags::TRANSFER,
+                    vk::DependencyFlags::empty(),
+                    &[],
+                    &[],
+                    &[to_dst],
+                );
+                d.cmd_copy_buffer_to_image(
+                    cb,
+                    pool.buffer(sb).buffer,
+                    image,
+                    vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                    &[region],
+                );
+                d.cmd_pipeline_barrier(
+                    cb,
+                    vk::PipelineStageFlags::TRANSFER,
+                    vk::PipelineStageFlags::FRAGMENT_SHADER,
+                    vk::DependencyFlags::empty(),
+                    &[],
+                    &[],
+                    &[to_read],
+                );
+            }
+            materials.push(MaterialGpu {
+                colour: mat.colour,
+                texture: img,
+            });
+        }
+        let v = ring.submit(cb)?;
+        ring.wait(v)?;
+        for sb in staging {
+            pool.release_buffer(sb);
+        }
+        Ok(GpuScene {
+            vertex_buffer: pool.buffer(vb).buffer,
+            index_buffer: pool.buffer(ib).buffer,
+            draws,
+            materials,
+            triangles: indices.len() / 3,
+        })
+    }
+}

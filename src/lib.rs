@@ -1,0 +1,27 @@
+//! sunsky: estimate the light of an outdoor scene (sky La, sun Ld) from a digital view and a
+//! camera view, rendered headless with Vulkan (Mesa lavapipe is the reference device).
+//!
+//! Start with `docs/architecture.md`. Modules, one concern each:
+//! - [`vk`]: Vulkan core (instance, validation counters, device, queue, allocator)
+//! - [`pool`]: the one image pool (every target, array and staging buffer)
+//! - [`readback`]: the timeline-semaphore submission ring and image readback
+//! - [`passes`]: digital view G-buffer, shadow maps, fullscreen passes (s, c, camera view)
+//! - [`scene`]: TOML scenes, OBJ/MTL, procedural assets; [`gpu_scene`]: its GPU copy
+//! - [`hemisphere`]: hemisphere-light directions and weights
+//! - [`renderer`]: one frame of the digital and camera views
+//! - [`capture`]: `sunsky-capture/1` folders
+//! - [`cli`]: the `sunsky` command line
+
+pub mod capture;
+pub mod cli;
+pub mod gpu_scene;
+pub mod hemisphere;
+pub mod passes;
+pub mod pool;
+pub mod readback;
+pub mod renderer;
+pub mod scene;
+pub mod shaders;
+pub mod vk;
+
+pub use scene::MAX_LIGHTS;

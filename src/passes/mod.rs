@@ -1,0 +1,189 @@
+//! Render passes, one module each. Each pass owns its pipelines, layouts and descriptor sets
+//! and destroys them in `Drop` (pipelines, then pipeline layouts, then descriptor pools, then
+//! set layouts, then shader modules). Images come from the pool; passes only reference them.
+
+pub mod digital_view;
+pub mod fullscreen;
+pub mod shadow;
+
+use crate::vk::VulkanCore;
+use ash::vk;
+
+pub(crate) fn shader_module(core: &VulkanCore, spv: &[u8]) -> Result<vk::ShaderModule, vk::Result> {
+    let words = crate::shaders::words(spv);
+    let info = vk::ShaderModuleCreateInfo::default().code(&words);
+    unsafe { core.device.create_shader_module(&info, None) }
+}
+
+/// Everything the graphics pipelines of this crate vary in.
+pub(crate) struct PipelineDesc<'a> {
+    pub vert: vk::ShaderModule,
+    pub frag: Option<vk::ShaderModule>,
+    pub layout: vk::PipelineLayout,
+    pub colour_formats: &'a [vk::Format],
+    pub depth_format: Option<vk::Format>,
+    /// Vertex stride and the attribute formats at locations 0.. (empty: no vertex input).
+    pub vertex_stride: u32,
+    pub attributes: &'a [(vk::Format, u32)],
+    /// Additive blending on every colour attachment (accumulating light batches).
+    pub additive: bool,
+}
+
+pub(crate) fn graphics_pipeline(
+    core: &VulkanCore,
+    d: &PipelineDesc<'_>,
+) -> Result<vk::Pipeline, vk::Result> {
+    let mut stages = vec![vk::PipelineShaderStageCreateInfo::default()
+        .stage(vk::ShaderStageFlags::VERTEX)
+        .module(d.vert)
+        .name(c"main")];
+    if let Some(f) = d.frag {
+        stages.push(
+            vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::FRAGMENT)
+                .module(f)
+                .name(c"main"),
+        );
+    }
+    let bindings = [vk::VertexInputBindingDescription {
+        binding: 0,
+        stride: d.vertex_stride,
+        input_rate: vk::VertexInputRate::VERTEX,
+    }];
+    let attrs: Vec<vk::VertexInputAttributeDescription> = d
+        .attributes
+        .iter()
+        .enumerate()
+        .map(
+            |(i, &(format, offset))| vk::VertexInputAttributeDescription {
+                location: i as u32,
+                binding: 0,
+                format,
+                offset,
+            },
+        )
+        .collect();
+    let vertex_input = if d.attributes.is_empty() {
+        vk::PipelineVertexInputStateCreateInfo::default()
+    } else {
+        vk::PipelineVertexInputStateCreateInfo::default()
+            .vertex_binding_descriptions(&bindings)
+            .vertex_attribute_descriptions(&attrs)
+    };
+    let ia = vk::PipelineInputAssemblyStateCreateInfo::default()
+        .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
+    let vp = vk::PipelineViewportStateCreateInfo::default()
+        .viewport_count(1)
+        .scissor_count(1);
+    // No culling: walls and planes are two-sided, and the shadow maps must see both faces.
+    let rs = vk::PipelineRasterizationStateCreateInfo::default()
+        .polygon_mode(vk::PolygonMode::FILL)
+        .cull_mode(vk::CullModeFlags::NONE)
+        .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
+        .line_width(1.0);
+    let ms = vk::PipelineMultisampleStateCreateInfo::default()
+        .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+    let ds = vk::PipelineDepthStencilStateCreateInfo::default()
+        .depth_test_enable(d.depth_format.is_some())
+        .depth_write_enable(d.depth_format.is_some())
+        .depth_compare_op(vk::CompareOp::LESS_OR_EQUAL);
+    let blend: Vec<vk::PipelineColorBlendAttachmentState> = d
+        .colour_formats
+        .iter()
+        .map(|_| {
+            let b = vk::PipelineColorBlendAttachmentState::default()
+                .color_write_mask(vk::ColorComponentFlags::RGBA);
+            if d.additive {
+                b.blend_enable(true)
+                    .src_color_blend_factor(vk::BlendFactor::ONE)
+                    .dst_color_blend_factor(vk::BlendFactor::ONE)
+                    .color_blend_op(vk::BlendOp::ADD)
+                    .src_alpha_blend_factor(vk::BlendFactor::ONE)
+                    .dst_alpha_blend_factor(vk::BlendFactor::ONE)
+                    .alpha_blend_op(vk::BlendOp::ADD)
+            } else {
+                b
+            }
+        })
+        .collect();
+    let cb = vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend);
+    let dyn_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
+    let dy = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dyn_states);
+    let mut rendering = vk::PipelineRenderingCreateInfo::default()
+        .color_attachment_formats(d.colour_formats)
+        .depth_attachment_format(d.depth_format.unwrap_or(vk::Format::UNDEFINED));
+    let info = vk::GraphicsPipelineCreateInfo::default()
+        .stages(&stages)
+        .vertex_input_state(&vertex_input)
+        .input_assembly_state(&ia)
+        .viewport_state(&vp)
+        .rasterization_state(&rs)
+        .multisample_state(&ms)
+        .depth_stencil_state(&ds)
+        .color_blend_state(&cb)
+        .dynamic_state(&dy)
+        .layout(d.layout)
+        .push_next(&mut rendering);
+    let p = unsafe {
+        core.device
+            .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
+    }
+    .map_err(|(_, e)| e)?;
+    Ok(p[0])
+}
+
+/// Sets viewport and scissor to the `w` x `h` rectangle at the origin.
+pub(crate) fn set_viewport(core: &VulkanCore, cb: vk::CommandBuffer, w: u32, h: u32) {
+    let vp = vk::Viewport {
+        x: 0.0,
+        y: 0.0,
+        width: w as f32,
+        height: h as f32,
+        min_depth: 0.0,
+        max_depth: 1.0,
+    };
+    let sc = vk::Rect2D {
+        offset: vk::Offset2D::default(),
+        extent: vk::Extent2D {
+            width: w,
+            height: h,
+        },
+    };
+    unsafe {
+        core.device.cmd_set_viewport(cb, 0, &[vp]);
+        core.device.cmd_set_scissor(cb, 0, &[sc]);
+    }
+}
+
+/// The one barrier between passes: all earlier writes visible to all later reads and writes.
+/// Every image lives in GENERAL layout, so no layout transitions are needed mid-frame; lavapipe
+/// gains nothing from finer barriers, and one rule is easy to get right.
+pub(crate) fn full_barrier(core: &VulkanCore, cb: vk::CommandBuffer) {
+    let mb = vk::MemoryBarrier::default()
+        .src_access_mask(vk::AccessFlags::MEMORY_WRITE)
+        .dst_access_mask(vk::AccessFlags::MEMORY_READ | vk::AccessFlags::MEMORY_WRITE);
+    unsafe {
+        core.device.cmd_pipeline_barrier(
+            cb,
+            vk::PipelineStageFlags::ALL_COMMANDS,
+            vk::PipelineStageFlags::ALL_COMMANDS,
+            vk::DependencyFlags::empty(),
+            &[mb],
+            &[],
+            &[],
+        )
+    }
+}
+
+pub(crate) fn push<T: Copy>(
+    core: &VulkanCore,
+    cb: vk::CommandBuffer,
+    layout: vk::PipelineLayout,
+    stages: vk::ShaderStageFlags,
+    v: &T,
+) {
+    // SAFETY: T is a #[repr(C)] plain-old-data push-constant block.
+    let bytes =
+        unsafe { std::slice::from_raw_parts(v as *const T as *const u8, std::mem::size_of::<T>()) };
+    unsafe { core.device.cmd_push_constants(cb, layout, stages, 0, bytes) }
+}

@@ -1,0 +1,372 @@
+//! The one image pool. Every render target, shadow-map array, staging buffer and scene asset
+//! (vertex buffers, material textures) is created here up front, for a given resolution and
+//! light batch size; then the pool is frozen and any further creation is an error. Nothing is
+//! created or freed per frame, and `stats()` proves it (tests render 500 frames and compare).
+//!
+//! Destruction: the pool destroys views, then images and buffers, then frees their memory via
+//! gpu-allocator, in reverse creation order. It holds the core's `Arc`, so the core outlives it.
+
+use crate::vk::VulkanCore;
+use ash::vk;
+use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
+use gpu_allocator::MemoryLocation;
+use std::sync::Arc;
+
+#[derive(Debug, thiserror::Error)]
+pub enum PoolError {
+    #[error("the image pool is frozen: '{0}' would be a per-frame allocation")]
+    Frozen(String),
+    #[error("'{name}' ({bytes} bytes) would exceed the pool budget of {budget} bytes ({used} in use); lower --shadow-res or the light batch size")]
+    OverBudget {
+        name: String,
+        bytes: u64,
+        used: u64,
+        budget: u64,
+    },
+    #[error("Vulkan: {0}")]
+    Vk(#[from] vk::Result),
+    #[error("allocator: {0}")]
+    Alloc(#[from] gpu_allocator::AllocationError),
+}
+
+/// Describes an image the pool should create.
+#[derive(Clone, Copy, Debug)]
+pub struct ImageDesc {
+    pub width: u32,
+    pub height: u32,
+    pub layers: u32,
+    pub format: vk::Format,
+    pub usage: vk::ImageUsageFlags,
+    /// Also create one single-layer view per layer (the one-pass-per-layer shadow path).
+    pub per_layer_views: bool,
+}
+
+impl ImageDesc {
+    pub fn target(width: u32, height: u32, format: vk::Format) -> Self {
+        ImageDesc {
+            width,
+            height,
+            layers: 1,
+            format,
+            usage: vk::ImageUsageFlags::COLOR_ATTACHMENT
+                | vk::ImageUsageFlags::SAMPLED
+                | vk::ImageUsageFlags::TRANSFER_SRC,
+            per_layer_views: false,
+        }
+    }
+    pub fn depth(width: u32, height: u32, layers: u32) -> Self {
+        ImageDesc {
+            width,
+            height,
+            layers,
+            format: vk::Format::D32_SFLOAT,
+            usage: vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT | vk::ImageUsageFlags::SAMPLED,
+            per_layer_views: false,
+        }
+    }
+    pub fn is_depth(&self) -> bool {
+        self.format == vk::Format::D32_SFLOAT
+    }
+}
+
+pub struct PoolImage {
+    pub name: String,
+    pub desc: ImageDesc,
+    pub image: vk::Image,
+    /// 2D view for one layer images, 2D_ARRAY view for layered ones.
+    pub view: vk::ImageView,
+    pub layer_views: Vec<vk::ImageView>,
+    pub bytes: u64,
+    allocation: Option<Allocation>,
+}
+
+pub struct PoolBuffer {
+    pub name: String,
+    pub buffer: vk::Buffer,
+    pub size: u64,
+    allocation: Option<Allocation>,
+}
+
+impl PoolBuffer {
+    /// Host-visible contents. All pool buffers are host-visible (CpuToGpu/GpuToCpu).
+    pub fn mapped(&self) -> &[u8] {
+        let s = self
+            .allocation
+            .as_ref()
+            .and_then(|a| a.mapped_slice())
+            .expect("pool buffers are mapped");
+        &s[..self.size as usize]
+    }
+    pub fn mapped_mut(&mut self) -> &mut [u8] {
+        let size = self.size as usize;
+        let s = self
+            .allocation
+            .as_mut()
+            .and_then(|a| a.mapped_slice_mut())
+            .expect("pool buffers are mapped");
+        &mut s[..size]
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct ImageId(pub usize);
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct BufferId(pub usize);
+
+/// Live allocations and bytes owned by the pool.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PoolStats {
+    pub allocations: usize,
+    pub bytes: u64,
+    pub images: usize,
+    pub buffers: usize,
+}
+
+pub struct ImagePool {
+    core: Arc<VulkanCore>,
+    images: Vec<PoolImage>,
+    buffers: Vec<PoolBuffer>,
+    frozen: bool,
+    budget: u64,
+    bytes: u64,
+}
+
+impl ImagePool {
+    /// `budget`: most bytes the pool may hold; creation past it fails with a clear error.
+    pub fn new(core: Arc<VulkanCore>, budget: u64) -> Self {
+        ImagePool {
+            core,
+            images: Vec::new(),
+            buffers: Vec::new(),
+            frozen: false,
+            budget,
+            bytes: 0,
+        }
+    }
+
+    pub fn core(&self) -> &Arc<VulkanCore> {
+        &self.core
+    }
+    pub fn budget(&self) -> u64 {
+        self.budget
+    }
+
+    /// After this, every create call fails: the frame loop cannot allocate.
+    pub fn freeze(&mut self) {
+        self.frozen = true;
+    }
+    pub fn is_frozen(&self) -> bool {
+        self.frozen
+    }
+
+    pub fn stats(&self) -> PoolStats {
+        let allocations = self
+            .images
+            .iter()
+            .filter(|i| i.allocation.is_some())
+            .count()
+            + self
+                .buffers
+                .iter()
+                .filter(|b| b.allocation.is_some())
+                .count();
+        PoolStats {
+            allocations,
+            bytes: self.bytes,
+            images: self.images.len(),
+            buffers: self.buffers.len(),
+        }
+    }
+
+    fn check(&self, name: &str, bytes: u64) -> Result<(), PoolError> {
+        if self.frozen {
+            return Err(PoolError::Frozen(name.to_string()));
+        }
+        if self.bytes + bytes > self.budget {
+            return Err(PoolError::OverBudget {
+                name: name.into(),
+                bytes,
+                used: self.bytes,
+                budget: self.budget,
+            });
+        }
+        Ok(())
+    }
+
+    pub fn create_image(&mut self, name: &str, desc: ImageDesc) -> Result<ImageId, PoolError> {
+        let d = &self.core.device;
+        let info = vk::ImageCreateInfo::default()
+            .image_type(vk::ImageType::TYPE_2D)
+            .format(desc.format)
+            .extent(vk::Extent3D {
+                width: desc.width,
+                height: desc.height,
+                depth: 1,
+            })
+            .mip_levels(1)
+            .array_layers(desc.layers)
+            .samples(vk::SampleCountFlags::TYPE_1)
+            .tiling(vk::ImageTiling::OPTIMAL)
+            .usage(desc.usage)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE)
+            .initial_layout(vk::ImageLayout::UNDEFINED);
+        let image = unsafe { d.create_image(&info, None)? };
+        let req = unsafe { d.get_image_memory_requirements(image) };
+        if let Err(e) = self.check(name, req.size) {
+            unsafe { d.destroy_image(image, None) };
+            return Err(e);
+        }
+        let allocation = self.core.allocator().allocate(&AllocationCreateDesc {
+            name,
+            requirements: req,
+            location: MemoryLocation::GpuOnly,
+            linear: false,
+            allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+        });
+        let allocation = match allocation {
+            Ok(a) => a,
+            Err(e) => {
+                unsafe { d.destroy_image(image, None) };
+                return Err(e.into());
+            }
+        };
+        unsafe { d.bind_image_memory(image, allocation.memory(), allocation.offset())? };
+        let aspect = if desc.is_depth() {
+            vk::ImageAspectFlags::DEPTH
+        } else {
+            vk::ImageAspectFlags::COLOR
+        };
+        let make_view = |base: u32, count: u32, ty: vk::ImageViewType| {
+            let vi = vk::ImageViewCreateInfo::default()
+                .image(image)
+                .view_type(ty)
+                .format(desc.format)
+                .subresource_range(vk::ImageSubresourceRange {
+                    aspect_mask: aspect,
+                    base_mip_level: 0,
+                    level_count: 1,
+                    base_array_layer: base,
+                    layer_count: count,
+                });
+            unsafe { d.create_image_view(&vi, None) }
+        };
+        let ty = if desc.layers > 1 {
+            vk::ImageViewType::TYPE_2D_ARRAY
+        } else {
+            vk::ImageViewType::TYPE_2D
+        };
+        let view = make_view(0, desc.layers, ty)?;
+        let mut layer_views = Vec::new();
+        if desc.per_layer_views {
+            for l in 0..desc.layers {
+                layer_views.push(make_view(l, 1, vk::ImageViewType::TYPE_2D)?);
+            }
+        }
+        self.bytes += req.size;
+        self.images.push(PoolImage {
+            name: name.into(),
+            desc,
+            image,
+            view,
+            layer_views,
+            bytes: req.size,
+            allocation: Some(allocation),
+        });
+        Ok(ImageId(self.images.len() - 1))
+    }
+
+    /// A host-visible buffer: `GpuToCpu` for readback staging, `CpuToGpu` for uploads/uniforms.
+    pub fn create_buffer(
+        &mut self,
+        name: &str,
+        size: u64,
+        usage: vk::BufferUsageFlags,
+        location: MemoryLocation,
+    ) -> Result<BufferId, PoolError> {
+        let d = &self.core.device;
+        let info = vk::BufferCreateInfo::default()
+            .size(size.max(4))
+            .usage(usage)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        let buffer = unsafe { d.create_buffer(&info, None)? };
+        let req = unsafe { d.get_buffer_memory_requirements(buffer) };
+        if let Err(e) = self.check(name, req.size) {
+            unsafe { d.destroy_buffer(buffer, None) };
+            return Err(e);
+        }
+        let allocation = match self.core.allocator().allocate(&AllocationCreateDesc {
+            name,
+            requirements: req,
+            location,
+            linear: true,
+            allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+        }) {
+            Ok(a) => a,
+            Err(e) => {
+                unsafe { d.destroy_buffer(buffer, None) };
+                return Err(e.into());
+            }
+        };
+        unsafe { d.bind_buffer_memory(buffer, allocation.memory(), allocation.offset())? };
+        self.bytes += req.size;
+        self.buffers.push(PoolBuffer {
+            name: name.into(),
+            buffer,
+            size,
+            allocation: Some(allocation),
+        });
+        Ok(BufferId(self.buffers.len() - 1))
+    }
+
+    /// Frees a buffer before the pool is frozen (used only for one-off upload staging during
+    /// set-up). Its slot stays, empty, so ids remain valid.
+    pub fn release_buffer(&mut self, id: BufferId) {
+        let b = &mut self.buffers[id.0];
+        if let Some(a) = b.allocation.take() {
+            unsafe { self.core.device.destroy_buffer(b.buffer, None) };
+            b.buffer = vk::Buffer::null();
+            self.bytes -= a.size();
+            let _ = self.core.allocator().free(a);
+        }
+    }
+
+    pub fn image(&self, id: ImageId) -> &PoolImage {
+        &self.images[id.0]
+    }
+    pub fn buffer(&self, id: BufferId) -> &PoolBuffer {
+        &self.buffers[id.0]
+    }
+    pub fn buffer_mut(&mut self, id: BufferId) -> &mut PoolBuffer {
+        &mut self.buffers[id.0]
+    }
+    pub fn images(&self) -> impl Iterator<Item = &PoolImage> {
+        self.images.iter()
+    }
+}
+
+impl Drop for ImagePool {
+    fn drop(&mut self) {
+        let d = &self.core.device;
+        unsafe {
+            let _ = d.device_wait_idle();
+        }
+        for img in self.images.drain(..).rev() {
+            unsafe {
+                for v in img.layer_views {
+                    d.destroy_image_view(v, None);
+                }
+                d.destroy_image_view(img.view, None);
+                d.destroy_image(img.image, None);
+            }
+            if let Some(a) = img.allocation {
+                let _ = self.core.allocator().free(a);
+            }
+        }
+        for buf in self.buffers.drain(..).rev() {
+            if let Some(a) = buf.allocation {
+                unsafe { d.destroy_buffer(buf.buffer, None) };
+                let _ = self.core.allocator().free(a);
+            }
+        }
+    }
+}

@@ -1,0 +1,216 @@
+//! Submission and readback over one timeline semaphore.
+//!
+//! Every submission signals the next value of the renderer's timeline semaphore; "is it done" is
+//! always `completed() >= value`. Command buffers come from a small ring, and a slot is re-recorded
+//! only after the host has seen its last value, waiting with `vkWaitSemaphores` and a timeout on
+//! the calling thread (never a spin: polling costs a rendering core on lavapipe). With a single
+//! queue the GPU never waits on a value the host signals later, which would deadlock.
+//!
+//! Images come back by `vkCmdCopyImageToBuffer` into the pool's mapped staging buffers, recorded
+//! at the end of the frame's last submission; the host reads them in place once that submission's
+//! value has completed.
+//!
+//! Destruction: command pool (frees its buffers), then the semaphore.
+
+use crate::vk::VulkanCore;
+use ash::vk;
+use std::sync::Arc;
+use std::time::Duration;
+
+#[derive(Debug, thiserror::Error)]
+pub enum SubmitError {
+    #[error("the GPU did not finish submission {value} within {timeout:?} (device hung or lost)")]
+    Timeout { value: u64, timeout: Duration },
+    #[error("Vulkan: {0}")]
+    Vk(#[from] vk::Result),
+}
+
+/// How long the host waits for one submission before calling the device hung.
+pub const WAIT_TIMEOUT: Duration = Duration::from_secs(120);
+
+pub struct CommandRing {
+    core: Arc<VulkanCore>,
+    pool: vk::CommandPool,
+    buffers: Vec<vk::CommandBuffer>,
+    /// Timeline value each slot last signalled.
+    slot_values: Vec<u64>,
+    next_slot: usize,
+    timeline: vk::Semaphore,
+    submitted: u64,
+    /// Submissions and host waits since creation (the counters tests read).
+    pub submissions: u64,
+    pub host_waits: u64,
+}
+
+impl CommandRing {
+    pub fn new(core: Arc<VulkanCore>, slots: usize) -> Result<Self, vk::Result> {
+        let d = &core.device;
+        let pool = unsafe {
+            d.create_command_pool(
+                &vk::CommandPoolCreateInfo::default()
+                    .queue_family_index(core.queue_family)
+                    .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER),
+                None,
+            )?
+        };
+        let buffers = unsafe {
+            d.allocate_command_buffers(
+                &vk::CommandBufferAllocateInfo::default()
+                    .command_pool(pool)
+                    .level(vk::CommandBufferLevel::PRIMARY)
+                    .command_buffer_count(slots as u32),
+            )?
+        };
+        let mut ty = vk::SemaphoreTypeCreateInfo::default()
+            .semaphore_type(vk::SemaphoreType::TIMELINE)
+            .initial_value(0);
+        let timeline = unsafe {
+            d.create_semaphore(&vk::SemaphoreCreateInfo::default().push_next(&mut ty), None)?
+        };
+        Ok(CommandRing {
+            core,
+            pool,
+            slot_values: vec![0; buffers.len()],
+            buffers,
+            next_slot: 0,
+            timeline,
+            submitted: 0,
+            submissions: 0,
+            host_waits: 0,
+        })
+    }
+
+    /// Waits (host side, with timeout) until the next slot is free, then begins recording it.
+    pub fn begin(&mut self) -> Result<vk::CommandBuffer, SubmitError> {
+        let slot = self.next_slot;
+        self.wait(self.slot_values[slot])?;
+        let cb = self.buffers[slot];
+        unsafe {
+            self.core
+                .device
+                .reset_command_buffer(cb, vk::CommandBufferResetFlags::empty())?;
+            self.core.device.begin_command_buffer(
+                cb,
+                &vk::CommandBufferBeginInfo::default()
+                    .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+            )?;
+        }
+        Ok(cb)
+    }
+
+    /// Ends and submits the buffer from the last `begin`; returns the value it will signal.
+    pub fn submit(&mut self, cb: vk::CommandBuffer) -> Result<u64, SubmitError> {
+        let slot = self.next_slot;
+        debug_assert_eq!(cb, self.buffers[slot]);
+        unsafe { self.core.device.end_command_buffer(cb)? };
+        self.submitted += 1;
+        self.core.submit_signal(cb, self.timeline, self.submitted)?;
+        self.slot_values[slot] = self.submitted;
+        self.next_slot = (slot + 1) % self.buffers.len();
+        self.submissions += 1;
+        Ok(self.submitted)
+    }
+
+    /// The highest value the GPU has completed (a cheap query; never loop on it).
+    pub fn completed(&self) -> Result<u64, SubmitError> {
+        Ok(unsafe {
+            self.core
+                .device
+                .get_semaphore_counter_value(self.timeline)?
+        })
+    }
+
+    pub fn last_submitted(&self) -> u64 {
+        self.submitted
+    }
+
+    /// Blocks the calling thread until `value` completes (or the timeout passes).
+    pub fn wait(&mut self, value: u64) -> Result<(), SubmitError> {
+        if value == 0 || self.completed()? >= value {
+            return Ok(());
+        }
+        self.host_waits += 1;
+        let sems = [self.timeline];
+        let values = [value];
+        let info = vk::SemaphoreWaitInfo::default()
+            .semaphores(&sems)
+            .values(&values);
+        match unsafe {
+            self.core
+                .device
+                .wait_semaphores(&info, WAIT_TIMEOUT.as_nanos() as u64)
+        } {
+            Ok(()) => Ok(()),
+            Err(vk::Result::TIMEOUT) => Err(SubmitError::Timeout {
+                value,
+                timeout: WAIT_TIMEOUT,
+            }),
+            Err(e) => Err(e.into()),
+        }
+    }
+
+    pub fn wait_all(&mut self) -> Result<(), SubmitError> {
+        self.wait(self.submitted)
+    }
+}
+
+impl Drop for CommandRing {
+    fn drop(&mut self) {
+        let d = &self.core.device;
+        unsafe {
+            let _ = d.device_wait_idle();
+            d.destroy_command_pool(self.pool, None);
+            d.destroy_semaphore(self.timeline, None);
+        }
+    }
+}
+
+/// Records a copy of a whole single-layer colour image (GENERAL layout) into `buffer`.
+pub fn record_image_to_buffer(
+    core: &VulkanCore,
+    cb: vk::CommandBuffer,
+    image: vk::Image,
+    w: u32,
+    h: u32,
+    buffer: vk::Buffer,
+) {
+    let region = vk::BufferImageCopy {
+        buffer_offset: 0,
+        buffer_row_length: 0,
+        buffer_image_height: 0,
+        image_subresource: vk::ImageSubresourceLayers {
+            aspect_mask: vk::ImageAspectFlags::COLOR,
+            mip_level: 0,
+            base_array_layer: 0,
+            layer_count: 1,
+        },
+        image_offset: vk::Offset3D::default(),
+        image_extent: vk::Extent3D {
+            width: w,
+            height: h,
+            depth: 1,
+        },
+    };
+    unsafe {
+        core.device
+            .cmd_copy_image_to_buffer(cb, image, vk::ImageLayout::GENERAL, buffer, &[region])
+    }
+}
+
+/// Makes transfer writes visible to host reads (after the copies, before the signal).
+pub fn record_host_read_barrier(core: &VulkanCore, cb: vk::CommandBuffer) {
+    let mb = vk::MemoryBarrier::default()
+        .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
+        .dst_access_mask(vk::AccessFlags::HOST_READ);
+    unsafe {
+        core.device.cmd_pipeline_barrier(
+            cb,
+            vk::PipelineStageFlags::TRANSFER,
+            vk::PipelineStageFlags::HOST,
+            vk::DependencyFlags::empty(),
+            &[mb],
+            &[],
+            &[],
+        )
+    }
+}

@@ -1,0 +1,706 @@
+//! The renderer: owns the pool, the passes and the command ring for one scene, and renders the
+//! digital view (albedo, normal, depth, sun shadow `s`, sky visibility `c`) and the camera view
+//! (radiance at an independently chosen reference fidelity).
+//!
+//! A frame is a sequence of submissions on the one queue, each signalling the next timeline
+//! value: (1) digital-view G-buffer, sun map, `s`; (2) one submission per batch of hemisphere
+//! lights, rendering the batch's maps into the array and adding its share into `c`; (3) the
+//! reference fidelity's sun map and `s_ref`; (4) its batches into `c_ref`; (5) the camera view's
+//! radiance and the copies of the captured textures into mapped staging buffers. The host waits
+//! only on timeline values (see `readback`).
+//!
+//! Drop order is the field order below: passes, then the command ring (waits for the device to
+//! idle), then the pool (images, buffers, memory), and the core last (its `Arc`).
+
+use crate::gpu_scene::{GpuScene, UploadError};
+use crate::hemisphere::{hemisphere_directions, light_basis, sky_weight, LightGpu};
+use crate::passes::digital_view::{
+    DigitalViewPass, DigitalViewTargets, ALBEDO_FORMAT, NORMAL_FORMAT, POSITION_FORMAT,
+};
+use crate::passes::full_barrier;
+use crate::passes::fullscreen::{
+    FullscreenInputs, FullscreenPasses, FullscreenPush, RADIANCE_FORMAT, VISIBILITY_FORMAT,
+};
+use crate::passes::shadow::{BatchCost, ShadowPass, ShadowPath};
+use crate::pool::{BufferId, ImageDesc, ImageId, ImagePool, PoolError, PoolStats};
+use crate::readback::{record_host_read_barrier, record_image_to_buffer, CommandRing, SubmitError};
+use crate::scene::{Camera, Scene, MAX_LIGHTS};
+use crate::vk::VulkanCore;
+use ash::vk;
+use glam::Vec3;
+use gpu_allocator::MemoryLocation;
+use std::sync::Arc;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("invalid render setting: {0}")]
+    Config(String),
+    #[error(transparent)]
+    Pool(#[from] PoolError),
+    #[error(transparent)]
+    Submit(#[from] SubmitError),
+    #[error(transparent)]
+    Upload(#[from] UploadError),
+    #[error("Vulkan: {0}")]
+    Vk(#[from] vk::Result),
+}
+
+/// What the pool is sized for. Fixed for a renderer's life.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderConfig {
+    pub width: u32,
+    pub height: u32,
+    /// Shadow-map resolution of the digital view.
+    pub shadow_res: u32,
+    /// Shadow-map resolution of the camera view (reference fidelity).
+    pub ref_shadow_res: u32,
+    /// Layers of the hemisphere shadow-map array: lights per batch.
+    pub batch_layers: u32,
+    /// Most bytes the pool may hold; `None`: 3/4 of the device's largest heap.
+    pub pool_budget: Option<u64>,
+}
+
+impl Default for RenderConfig {
+    fn default() -> Self {
+        RenderConfig {
+            width: 640,
+            height: 480,
+            shadow_res: 512,
+            ref_shadow_res: 1024,
+            batch_layers: 32,
+            pool_budget: None,
+        }
+    }
+}
+
+/// Per-frame parameters (may change every frame without any allocation).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameParams {
+    pub camera: Camera,
+    pub sun_direction: Vec3,
+    pub la: [f32; 3],
+    pub ld: [f32; 3],
+    /// Hemisphere lights of the digital view.
+    pub lights: u32,
+    /// Hemisphere lights of the camera view (reference fidelity).
+    pub ref_lights: u32,
+    pub path: ShadowPath,
+    /// Render the camera view (reference fidelity) too.
+    pub camera_view: bool,
+    /// Copy the captured textures into the staging buffers.
+    pub capture: bool,
+}
+
+impl FrameParams {
+    pub fn from_scene(scene: &Scene, ref_lights: u32) -> Self {
+        FrameParams {
+            camera: scene.camera,
+            sun_direction: scene.sun_direction,
+            la: scene.la,
+            ld: scene.ld,
+            lights: scene.lights,
+            ref_lights,
+            path: ShadowPath::Layered,
+            camera_view: true,
+            capture: true,
+        }
+    }
+}
+
+/// Counters of one frame (tests read these; nothing here is a timing).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct FrameStats {
+    pub submissions: u64,
+    pub digital_batches: u64,
+    pub ref_batches: u64,
+    /// Hemisphere shadow maps of the digital view: submissions, draws, rendering passes, layers.
+    pub hemisphere_submissions: u64,
+    pub hemisphere_draws: u64,
+    pub hemisphere_passes: u64,
+    pub hemisphere_layers: u64,
+    /// The same for the camera view's reference maps.
+    pub ref_hemisphere_draws: u64,
+    pub ref_hemisphere_passes: u64,
+}
+
+/// Pool images and buffers of the renderer.
+#[derive(Clone, Copy, Debug)]
+pub struct Targets {
+    pub albedo: ImageId,
+    pub normal: ImageId,
+    pub position: ImageId,
+    pub depth: ImageId,
+    pub sun_shadow: ImageId,
+    pub sky_visibility: ImageId,
+    pub sun_shadow_ref: ImageId,
+    pub sky_visibility_ref: ImageId,
+    pub radiance: ImageId,
+    pub sun_map: ImageId,
+    pub hemisphere_maps: ImageId,
+    pub lights: BufferId,
+    pub staging_radiance: BufferId,
+    pub staging_albedo: BufferId,
+    pub staging_normal: BufferId,
+    pub staging_position: BufferId,
+    pub staging_shadow: BufferId,
+    pub staging_ambient: BufferId,
+}
+
+/// Light buffer layout: the sun, then the digital view's lights, then the reference lights.
+const SUN_INDEX: u32 = 0;
+const LIGHT_SLOTS: u64 = 1 + 2 * MAX_LIGHTS as u64;
+/// Fullscreen descriptor-set slots.
+const DIGITAL: usize = 0;
+const REFERENCE: usize = 1;
+
+pub struct Renderer {
+    fullscreen: FullscreenPasses,
+    digital_view: DigitalViewPass,
+    shadow: ShadowPass,
+    ring: CommandRing,
+    gpu_scene: GpuScene,
+    pool: ImagePool,
+    core: Arc<VulkanCore>,
+    pub targets: Targets,
+    pub config: RenderConfig,
+    scene: Scene,
+    /// Scene bounding sphere: centre and the shadow maps' half extent (a little larger, so PCF
+    /// never reads outside the rendered corner).
+    centre: Vec3,
+    extent: f32,
+    /// Light-buffer contents last written: (sun, N, M).
+    lights_written: Option<(Vec3, u32, u32)>,
+}
+
+fn check_config(c: &RenderConfig) -> Result<(), RenderError> {
+    let bad = |m: String| Err(RenderError::Config(m));
+    if !(1..=8192).contains(&c.width) || !(1..=8192).contains(&c.height) {
+        return bad(format!(
+            "image size {}x{} must be within 1..=8192",
+            c.width, c.height
+        ));
+    }
+    for (name, r) in [
+        ("shadow-res", c.shadow_res),
+        ("ref-shadow-res", c.ref_shadow_res),
+    ] {
+        if !(16..=8192).contains(&r) {
+            return bad(format!("{name} {r} must be within 16..=8192"));
+        }
+    }
+    if !(1..=2048).contains(&c.batch_layers) {
+        return bad(format!(
+            "batch layers {} must be within 1..=2048",
+            c.batch_layers
+        ));
+    }
+    Ok(())
+}
+
+impl Renderer {
+    pub fn new(
+        core: Arc<VulkanCore>,
+        scene: Scene,
+        config: RenderConfig,
+    ) -> Result<Self, RenderError> {
+        check_config(&config)?;
+        if config.batch_layers > core.limits.max_image_array_layers {
+            return Err(RenderError::Config(format!(
+                "batch of {} layers exceeds the device's maxImageArrayLayers {}",
+                config.batch_layers, core.limits.max_image_array_layers
+            )));
+        }
+        let budget = config.pool_budget.unwrap_or_else(|| default_budget(&core));
+        let mut pool = ImagePool::new(core.clone(), budget);
+        let (w, h) = (config.width, config.height);
+        let map_res = config.shadow_res.max(config.ref_shadow_res);
+        let px = w as u64 * h as u64;
+        let t = Targets {
+            albedo: pool.create_image(
+                "digital view albedo",
+                ImageDesc::target(w, h, ALBEDO_FORMAT),
+            )?,
+            normal: pool.create_image(
+                "digital view normal",
+                ImageDesc::target(w, h, NORMAL_FORMAT),
+            )?,
+            position: pool.create_image(
+                "digital view position+depth",
+                ImageDesc::target(w, h, POSITION_FORMAT),
+            )?,
+            depth: pool.create_image("digital view depth buffer", ImageDesc::depth(w, h, 1))?,
+            sun_shadow: pool
+                .create_image("sun shadow s", ImageDesc::target(w, h, VISIBILITY_FORMAT))?,
+            sky_visibility: pool.create_image(
+                "sky visibility c",
+                ImageDesc::target(w, h, VISIBILITY_FORMAT),
+            )?,
+            sun_shadow_ref: pool.create_image(
+                "camera view sun shadow",
+                ImageDesc::target(w, h, VISIBILITY_FORMAT),
+            )?,
+            sky_visibility_ref: pool.create_image(
+                "camera view sky visibility",
+                ImageDesc::target(w, h, VISIBILITY_FORMAT),
+            )?,
+            radiance: pool.create_image(
+                "camera view radiance",
+                ImageDesc::target(w, h, RADIANCE_FORMAT),
+            )?,
+            sun_map: pool.create_image("sun shadow map", ImageDesc::depth(map_res, map_res, 1))?,
+            hemisphere_maps: pool.create_image(
+                "hemisphere shadow-map array",
+                ImageDesc {
+                    per_layer_views: true,
+                    ..ImageDesc::depth(map_res, map_res, config.batch_layers)
+                },
+            )?,
+            lights: pool.create_buffer(
+                "light records",
+                LIGHT_SLOTS * std::mem::size_of::<LightGpu>() as u64,
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+                MemoryLocation::CpuToGpu,
+            )?,
+            staging_radiance: staging(&mut pool, "radiance readback", px * 16)?,
+            staging_albedo: staging(&mut pool, "albedo readback", px * 16)?,
+            staging_normal: staging(&mut pool, "normal readback", px * 16)?,
+            staging_position: staging(&mut pool, "position readback", px * 16)?,
+            staging_shadow: staging(&mut pool, "sun shadow readback", px * 4)?,
+            staging_ambient: staging(&mut pool, "sky visibility readback", px * 4)?,
+        };
+        let mut ring = CommandRing::new(core.clone(), 3)?;
+        let gpu_scene = GpuScene::upload(&mut pool, &mut ring, &scene)?;
+        pool.freeze();
+        initial_layouts(&core, &pool, &mut ring)?;
+
+        let shadow = ShadowPass::new(core.clone(), pool.buffer(t.lights).buffer)?;
+        let digital_view = DigitalViewPass::new(core.clone(), &pool, &gpu_scene)?;
+        let inputs = |s: ImageId, c: ImageId| FullscreenInputs {
+            albedo: pool.image(t.albedo),
+            normal: pool.image(t.normal),
+            position: pool.image(t.position),
+            sun_map: pool.image(t.sun_map),
+            hemisphere_maps: pool.image(t.hemisphere_maps),
+            lights: pool.buffer(t.lights).buffer,
+            sun_shadow: pool.image(s),
+            sky_visibility: pool.image(c),
+        };
+        let fullscreen = FullscreenPasses::new(
+            core.clone(),
+            &[
+                inputs(t.sun_shadow, t.sky_visibility),
+                inputs(t.sun_shadow_ref, t.sky_visibility_ref),
+            ],
+        )?;
+        let (centre, radius) = scene.bounding_sphere();
+        Ok(Renderer {
+            fullscreen,
+            digital_view,
+            shadow,
+            ring,
+            gpu_scene,
+            pool,
+            core,
+            targets: t,
+            config,
+            scene,
+            centre,
+            extent: radius * 1.02,
+            lights_written: None,
+        })
+    }
+
+    pub fn core(&self) -> &Arc<VulkanCore> {
+        &self.core
+    }
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+    pub fn pool(&self) -> &ImagePool {
+        &self.pool
+    }
+    pub fn pool_stats(&self) -> PoolStats {
+        self.pool.stats()
+    }
+    /// (submissions, host waits) of the command ring since creation.
+    pub fn ring_counts(&self) -> (u64, u64) {
+        (self.ring.submissions, self.ring.host_waits)
+    }
+
+    fn write_lights(&mut self, sun: Vec3, n: u32, m: u32) {
+        if self.lights_written == Some((sun, n, m)) {
+            return;
+        }
+        // The device is idle here (render_frame waits for its last submission before returning),
+        // so the host may rewrite the records in place.
+        let mut records = Vec::with_capacity((1 + n + m) as usize);
+        records.push(light_basis(sun));
+        records.extend(hemisphere_directions(n).into_iter().map(light_basis));
+        records.extend(hemisphere_directions(m).into_iter().map(light_basis));
+        let bytes = unsafe {
+            std::slice::from_raw_parts(
+                records.as_ptr() as *const u8,
+                records.len() * std::mem::size_of::<LightGpu>(),
+            )
+        };
+        self.pool.buffer_mut(self.targets.lights).mapped_mut()[..bytes.len()]
+            .copy_from_slice(bytes);
+        self.lights_written = Some((sun, n, m));
+    }
+
+    fn push_for(&self, res: u32, p: &FrameParams) -> FullscreenPush {
+        let map_res = self.pool.image(self.targets.sun_map).desc.width;
+        let texel = 2.0 * self.extent / res as f32;
+        FullscreenPush {
+            centre_extent: self.centre.extend(self.extent).into(),
+            // Normal offset of 1.5 texels and a depth bias of one texel: no acne on flat
+            // ground, little light leaking at contacts (see docs/architecture.md).
+            shadow: [
+                res as f32 / map_res as f32,
+                1.5 * texel,
+                texel / (2.0 * self.extent),
+                0.0,
+            ],
+            batch: [0; 4],
+            weight: [0.0; 4],
+            la: [p.la[0], p.la[1], p.la[2], 0.0],
+            ld: [p.ld[0], p.ld[1], p.ld[2], 0.0],
+            sun_dir: p.sun_direction.normalize().extend(0.0).into(),
+        }
+    }
+
+    /// Renders one frame; `progress(done, total)` is called as submissions are recorded.
+    pub fn render_frame(
+        &mut self,
+        p: &FrameParams,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<FrameStats, RenderError> {
+        for (name, n) in [("lights", p.lights), ("ref-lights", p.ref_lights)] {
+            if !(1..=MAX_LIGHTS).contains(&n) {
+                return Err(RenderError::Config(format!(
+                    "{name} {n} must be within 1..={MAX_LIGHTS}"
+                )));
+            }
+        }
+        let finite = p.la.iter().chain(&p.ld).all(|x| x.is_finite() && *x >= 0.0);
+        if !finite || !p.sun_direction.is_finite() || p.sun_direction.length() < 1e-6 {
+            return Err(RenderError::Config(
+                "La, Ld must be finite and >= 0 and the sun direction non-zero".into(),
+            ));
+        }
+        self.ring.wait_all()?;
+        self.write_lights(p.sun_direction.normalize(), p.lights, p.ref_lights);
+        let mut stats = FrameStats::default();
+        let batch = self.config.batch_layers;
+        let digital_batches = p.lights.div_ceil(batch) as u64;
+        let ref_batches = if p.camera_view {
+            p.ref_lights.div_ceil(batch) as u64
+        } else {
+            0
+        };
+        let total = 2 + digital_batches + ref_batches + if p.camera_view { 1 } else { 0 };
+        let mut done = 0u64;
+        let submissions_before = self.ring.submissions;
+        let core = self.core.clone();
+        let t = self.targets;
+        let ce = [self.centre.x, self.centre.y, self.centre.z, self.extent];
+
+        // (1) Digital view: G-buffer, sun map at shadow_res, s.
+        let cb = self.ring.begin()?;
+        full_barrier(&core, cb);
+        let cam = &p.camera;
+        let aspect = self.config.width as f32 / self.config.height as f32;
+        let (near, far) = self.clip_range(cam);
+        let targets = DigitalViewTargets {
+            albedo: self.pool.image(t.albedo),
+            normal: self.pool.image(t.normal),
+            position: self.pool.image(t.position),
+            depth: self.pool.image(t.depth),
+        };
+        let fwd = (cam.look_at - cam.position).normalize();
+        self.digital_view.record(
+            cb,
+            &self.gpu_scene,
+            &targets,
+            cam.view_proj(aspect, near, far),
+            cam.position,
+            fwd,
+        );
+        full_barrier(&core, cb);
+        self.record_sun_and_s(cb, self.config.shadow_res, DIGITAL, t.sun_shadow, p, ce);
+        self.ring.submit(cb)?;
+        done += 1;
+        progress(done, total);
+
+        // (2) Digital view's hemisphere lights, batch by batch, into c.
+        let first_digital = 1;
+        for b in 0..digital_batches {
+            let cost = self.record_hemisphere_batch(
+                b,
+                first_digital,
+                p.lights,
+                self.config.shadow_res,
+                DIGITAL,
+                t.sky_visibility,
+                p,
+                ce,
+            )?;
+            stats.hemisphere_submissions += 1;
+            stats.hemisphere_draws += cost.draws;
+            stats.hemisphere_passes += cost.passes;
+            stats.hemisphere_layers += cost.layers;
+            done += 1;
+            progress(done, total);
+        }
+        stats.digital_batches = digital_batches;
+
+        if p.camera_view {
+            // (3) + (4) Camera view at reference fidelity.
+            let cb = self.ring.begin()?;
+            full_barrier(&core, cb);
+            self.record_sun_and_s(
+                cb,
+                self.config.ref_shadow_res,
+                REFERENCE,
+                t.sun_shadow_ref,
+                p,
+                ce,
+            );
+            self.ring.submit(cb)?;
+            done += 1;
+            progress(done, total);
+            let first_ref = 1 + p.lights;
+            for b in 0..ref_batches {
+                let cost = self.record_hemisphere_batch(
+                    b,
+                    first_ref,
+                    p.ref_lights,
+                    self.config.ref_shadow_res,
+                    REFERENCE,
+                    t.sky_visibility_ref,
+                    p,
+                    ce,
+                )?;
+                stats.ref_hemisphere_draws += cost.draws;
+                stats.ref_hemisphere_passes += cost.passes;
+                done += 1;
+                progress(done, total);
+            }
+            stats.ref_batches = ref_batches;
+        }
+
+        // (5) Camera view radiance and capture copies.
+        let cb = self.ring.begin()?;
+        full_barrier(&core, cb);
+        if p.camera_view {
+            let push = self.push_for(self.config.ref_shadow_res, p);
+            self.fullscreen
+                .record_camera_view(cb, REFERENCE, self.pool.image(t.radiance), &push);
+            full_barrier(&core, cb);
+        }
+        if p.capture {
+            let (w, h) = (self.config.width, self.config.height);
+            for (img, buf) in [
+                (t.radiance, t.staging_radiance),
+                (t.albedo, t.staging_albedo),
+                (t.normal, t.staging_normal),
+                (t.position, t.staging_position),
+                (t.sun_shadow, t.staging_shadow),
+                (t.sky_visibility, t.staging_ambient),
+            ] {
+                record_image_to_buffer(
+                    &core,
+                    cb,
+                    self.pool.image(img).image,
+                    w,
+                    h,
+                    self.pool.buffer(buf).buffer,
+                );
+            }
+            record_host_read_barrier(&core, cb);
+        }
+        self.ring.submit(cb)?;
+        done += 1;
+        progress(done, total);
+        self.ring.wait_all()?;
+        stats.submissions = self.ring.submissions - submissions_before;
+        Ok(stats)
+    }
+
+    fn clip_range(&self, cam: &Camera) -> (f32, f32) {
+        let d = (self.centre - cam.position).length();
+        let r = self.extent;
+        let near = (d - r).max(r * 1e-3).max(0.01);
+        (near.min(0.05), d + r + 1.0)
+    }
+
+    fn record_sun_and_s(
+        &self,
+        cb: vk::CommandBuffer,
+        res: u32,
+        slot: usize,
+        target: ImageId,
+        p: &FrameParams,
+        ce: [f32; 4],
+    ) {
+        let t = self.targets;
+        self.shadow.record_sun(
+            cb,
+            &self.gpu_scene,
+            self.pool.image(t.sun_map),
+            res,
+            ce,
+            SUN_INDEX,
+        );
+        full_barrier(&self.core, cb);
+        let mut push = self.push_for(res, p);
+        push.batch = [SUN_INDEX, 1, 0, 0];
+        self.fullscreen
+            .record_sun_shadow(cb, slot, self.pool.image(target), &push);
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn record_hemisphere_batch(
+        &mut self,
+        b: u64,
+        first_light: u32,
+        n: u32,
+        res: u32,
+        slot: usize,
+        target: ImageId,
+        p: &FrameParams,
+        ce: [f32; 4],
+    ) -> Result<BatchCost, RenderError> {
+        let batch = self.config.batch_layers;
+        let first = first_light + b as u32 * batch;
+        let count = (n - b as u32 * batch).min(batch);
+        let cb = self.ring.begin()?;
+        full_barrier(&self.core, cb);
+        let cost = self.shadow.record_batch(
+            cb,
+            &self.gpu_scene,
+            self.pool.image(self.targets.hemisphere_maps),
+            res,
+            ce,
+            first,
+            count,
+            p.path,
+        );
+        full_barrier(&self.core, cb);
+        let mut push = self.push_for(res, p);
+        push.batch = [first, count, 0, 0];
+        push.weight = [sky_weight(n), 0.0, 0.0, 0.0];
+        self.fullscreen
+            .record_sky_batch(cb, slot, self.pool.image(target), b == 0, &push);
+        self.ring.submit(cb)?;
+        Ok(cost)
+    }
+
+    /// The last captured frame's textures, read in place from the mapped staging buffers.
+    pub fn read_capture(&self, p: &FrameParams) -> crate::capture::Capture {
+        let t = self.targets;
+        let f32s = |b: BufferId| -> &[f32] {
+            let bytes = self.pool.buffer(b).mapped();
+            // SAFETY: staging buffers hold tightly packed f32 texels; mapped memory is aligned.
+            unsafe { std::slice::from_raw_parts(bytes.as_ptr() as *const f32, bytes.len() / 4) }
+        };
+        let rgb = |b: BufferId| -> Vec<[f32; 3]> {
+            f32s(b)
+                .chunks_exact(4)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect()
+        };
+        let position = f32s(t.staging_position);
+        let normal = rgb(t.staging_normal);
+        let depth = position
+            .chunks_exact(4)
+            .zip(&normal)
+            .map(|(c, n)| {
+                if n.iter().any(|&x| x != 0.0) {
+                    c[3]
+                } else {
+                    f32::INFINITY
+                }
+            })
+            .collect();
+        crate::capture::Capture {
+            width: self.config.width,
+            height: self.config.height,
+            radiance: rgb(t.staging_radiance),
+            albedo: rgb(t.staging_albedo),
+            normal,
+            shadow: f32s(t.staging_shadow).to_vec(),
+            ambient: f32s(t.staging_ambient).to_vec(),
+            depth,
+            meta: crate::capture::CaptureMeta::new(self, p),
+        }
+    }
+}
+
+fn staging(pool: &mut ImagePool, name: &str, bytes: u64) -> Result<BufferId, PoolError> {
+    pool.create_buffer(
+        name,
+        bytes,
+        vk::BufferUsageFlags::TRANSFER_DST,
+        MemoryLocation::GpuToCpu,
+    )
+}
+
+fn default_budget(core: &VulkanCore) -> u64 {
+    let props = unsafe {
+        core.instance
+            .get_physical_device_memory_properties(core.physical_device)
+    };
+    let largest = props
+        .memory_heaps_as_slice()
+        .iter()
+        .map(|h| h.size)
+        .max()
+        .unwrap_or(1 << 30);
+    largest / 4 * 3
+}
+
+/// Moves every pool image except material textures from UNDEFINED to GENERAL, once.
+fn initial_layouts(
+    core: &VulkanCore,
+    pool: &ImagePool,
+    ring: &mut CommandRing,
+) -> Result<(), SubmitError> {
+    let cb = ring.begin()?;
+    let barriers: Vec<vk::ImageMemoryBarrier> = pool
+        .images()
+        .filter(|i| !i.desc.usage.contains(vk::ImageUsageFlags::TRANSFER_DST))
+        .map(|i| {
+            let aspect = if i.desc.is_depth() {
+                vk::ImageAspectFlags::DEPTH
+            } else {
+                vk::ImageAspectFlags::COLOR
+            };
+            vk::ImageMemoryBarrier::default()
+                .image(i.image)
+                .old_layout(vk::ImageLayout::UNDEFINED)
+                .new_layout(vk::ImageLayout::GENERAL)
+                .dst_access_mask(vk::AccessFlags::MEMORY_READ | vk::AccessFlags::MEMORY_WRITE)
+                .subresource_range(vk::ImageSubresourceRange {
+                    aspect_mask: aspect,
+                    base_mip_level: 0,
+                    level_count: 1,
+                    base_array_layer: 0,
+                    layer_count: i.desc.layers,
+                })
+        })
+        .collect();
+    unsafe {
+        core.device.cmd_pipeline_barrier(
+            cb,
+            vk::PipelineStageFlags::TOP_OF_PIPE,
+            vk::PipelineStageFlags::ALL_COMMANDS,
+            vk::DependencyFlags::empty(),
+            &[],
+            &[],
+            &barriers,
+        )
+    };
+    let v = ring.submit(cb)?;
+    ring.wait(v)
+}

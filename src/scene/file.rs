@@ -1,0 +1,502 @@
+//! The TOML scene format (`docs/scene-format.md`). Errors name the file, the line and the field.
+
+use super::{
+    procedural, sun_direction_from_angles, transform_mesh, Camera, Material, Mesh, Scene, Texture,
+    Vertex,
+};
+use glam::{EulerRot, Mat4, Quat, Vec3};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        source: std::io::Error,
+    },
+    #[error("{file}:{line}: {message}")]
+    Parse {
+        file: String,
+        line: usize,
+        message: String,
+    },
+    #[error("{file}:{line}: field `{field}`: {message}")]
+    Field {
+        file: String,
+        line: usize,
+        field: String,
+        message: String,
+    },
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    name: Option<String>,
+    camera: Spanned<CameraDesc>,
+    sun: Spanned<SunDesc>,
+    sky: Spanned<SkyDesc>,
+    #[serde(default)]
+    mesh: Vec<Spanned<MeshDesc>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraDesc {
+    position: [f32; 3],
+    look_at: [f32; 3],
+    up: Option<[f32; 3]>,
+    fov_y_deg: Option<f32>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SunDesc {
+    elevation_deg: Option<f32>,
+    azimuth_deg: Option<f32>,
+    direction: Option<[f32; 3]>,
+    irradiance: [f32; 3],
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SkyDesc {
+    irradiance: [f32; 3],
+    lights: Option<i64>,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum ScaleDesc {
+    Uniform(f32),
+    Axes([f32; 3]),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MeshDesc {
+    name: Option<String>,
+    obj: Option<String>,
+    shape: Option<String>,
+    size: Option<Vec<f32>>,
+    segments: Option<u32>,
+    colour: Option<[f32; 3]>,
+    texture: Option<String>,
+    uv_scale: Option<f32>,
+    translate: Option<[f32; 3]>,
+    rotate_deg: Option<[f32; 3]>,
+    scale: Option<ScaleDesc>,
+}
+
+/// Default hemisphere light count of the digital view when the scene does not say.
+pub const DEFAULT_LIGHTS: u32 = 64;
+/// Most hemisphere lights one render accepts.
+pub const MAX_LIGHTS: u32 = 8192;
+
+pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+        file: path.display().to_string(),
+        source,
+    })?;
+    parse_scene_str(
+        &text,
+        &path.display().to_string(),
+        path.parent().unwrap_or(Path::new(".")),
+    )
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())]
+        .bytes()
+        .filter(|&b| b == b'\n')
+        .count()
+        + 1
+}
+
+/// Parses a scene from text; `file` names it in errors and `base` resolves relative paths.
+pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, SceneError> {
+    let sf: SceneFile = toml::from_str(text).map_err(|e| SceneError::Parse {
+        file: file.into(),
+        line: e.span().map(|s| line_of(text, s.start)).unwrap_or(0),
+        message: e.message().trim().to_string(),
+    })?;
+    let field = |span: std::ops::Range<usize>, field: &str, message: String| SceneError::Field {
+        file: file.into(),
+        line: line_of(text, span.start),
+        field: field.into(),
+        message,
+    };
+    let finite3 = |v: [f32; 3]| v.iter().all(|x| x.is_finite());
+    let nonneg3 = |v: [f32; 3]| finite3(v) && v.iter().all(|&x| x >= 0.0);
+
+    // Camera.
+    let cspan = sf.camera.span();
+    let c = sf.camera.into_inner();
+    let position = Vec3::from(c.position);
+    let look_at = Vec3::from(c.look_at);
+    let up = Vec3::from(c.up.unwrap_or([0.0, 1.0, 0.0]));
+    if !finite3(c.position) || !finite3(c.look_at) || !up.is_finite() {
+        return Err(field(
+            cspan,
+            "camera",
+            "position, look_at and up must be finite".into(),
+        ));
+    }
+    if (look_at - position).length() < 1e-6 {
+        return Err(field(
+            cspan,
+            "camera.look_at",
+            "must differ from camera.position".into(),
+        ));
+    }
+    if up.length() < 1e-6
+        || (look_at - position)
+            .normalize()
+            .cross(up.normalize())
+            .length()
+            < 1e-4
+    {
+        return Err(field(
+            cspan,
+            "camera.up",
+            "must be non-zero and not parallel to the view direction".into(),
+        ));
+    }
+    let fov = c.fov_y_deg.unwrap_or(50.0);
+    if !(fov > 1.0 && fov < 179.0) {
+        return Err(field(
+            cspan,
+            "camera.fov_y_deg",
+            format!("{fov} is not in (1, 179) degrees"),
+        ));
+    }
+    let camera = Camera {
+        position,
+        look_at,
+        up: up.normalize(),
+        fov_y_deg: fov,
+    };
+
+    // Sun.
+    let sspan = sf.sun.span();
+    let s = sf.sun.into_inner();
+    let sun_direction = match (s.direction, s.elevation_deg, s.azimuth_deg) {
+        (Some(d), None, None) => {
+            let v = Vec3::from(d);
+            if !v.is_finite() || v.length() < 1e-6 {
+                return Err(field(
+                    sspan,
+                    "sun.direction",
+                    "must be a finite non-zero vector".into(),
+                ));
+            }
+            v.normalize()
+        }
+        (None, Some(el), az) => {
+            let az = az.unwrap_or(0.0);
+            if !(-90.0..=90.0).contains(&el) || !az.is_finite() {
+                return Err(field(
+                    sspan,
+                    "sun.elevation_deg",
+                    format!("{el} is not in [-90, 90]"),
+                ));
+            }
+            sun_direction_from_angles(el, az)
+        }
+        (Some(_), _, _) => {
+            return Err(field(
+                sspan,
+                "sun.direction",
+                "give either direction or elevation_deg/azimuth_deg, not both".into(),
+            ))
+        }
+        (None, None, _) => {
+            return Err(field(
+                sspan,
+                "sun.elevation_deg",
+                "missing (or give sun.direction)".into(),
+            ))
+        }
+    };
+    if !nonneg3(s.irradiance) {
+        return Err(field(
+            sspan,
+            "sun.irradiance",
+            format!("{:?} must be finite and >= 0", s.irradiance),
+        ));
+    }
+
+    // Sky.
+    let kspan = sf.sky.span();
+    let k = sf.sky.into_inner();
+    if !nonneg3(k.irradiance) {
+        return Err(field(
+            kspan,
+            "sky.irradiance",
+            format!("{:?} must be finite and >= 0", k.irradiance),
+        ));
+    }
+    let lights = k.lights.unwrap_or(DEFAULT_LIGHTS as i64);
+    if lights < 1 || lights > MAX_LIGHTS as i64 {
+        return Err(field(
+            kspan,
+            "sky.lights",
+            format!("{lights} is not in 1..={MAX_LIGHTS}"),
+        ));
+    }
+
+    let mut scene = Scene {
+        name: sf.name.unwrap_or_else(|| {
+            Path::new(file)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "scene".into())
+        }),
+        source: Some(PathBuf::from(file)),
+        camera,
+        sun_direction,
+        ld: s.irradiance,
+        la: k.irradiance,
+        lights: lights as u32,
+        meshes: vec![],
+        materials: vec![],
+    };
+
+    for (i, m) in sf.mesh.into_iter().enumerate() {
+        let span = m.span();
+        let m = m.into_inner();
+        let err = |f: &str, msg: String| field(span.clone(), &format!("mesh[{i}].{f}"), msg);
+        let transform = mesh_transform(&m).map_err(|(f, msg)| err(f, msg))?;
+        let texture = match &m.texture {
+            Some(t) => Some(load_texture(&base.join(t)).map_err(|msg| err("texture", msg))?),
+            None => None,
+        };
+        if let Some(col) = m.colour {
+            if !nonneg3(col) || col.iter().any(|&x| x > 1.0) {
+                return Err(err(
+                    "colour",
+                    format!("{col:?} must be linear reflectance in [0, 1]"),
+                ));
+            }
+        }
+        let mut loaded: Vec<(Mesh, Material)> = match (&m.obj, &m.shape) {
+            (Some(obj), None) => load_obj(&base.join(obj)).map_err(|msg| err("obj", msg))?,
+            (None, Some(shape)) => {
+                vec![(
+                    builtin_shape(shape, &m).map_err(|(f, msg)| err(f, msg))?,
+                    Material {
+                        name: shape.clone(),
+                        colour: [0.8, 0.8, 0.8],
+                        texture: None,
+                    },
+                )]
+            }
+            (Some(_), Some(_)) => {
+                return Err(err("obj", "give either obj or shape, not both".into()))
+            }
+            (None, None) => {
+                return Err(err(
+                    "obj",
+                    "missing: each mesh needs obj = \"FILE\" or shape = \"...\"".into(),
+                ))
+            }
+        };
+        let name = m
+            .name
+            .clone()
+            .unwrap_or_else(|| m.obj.clone().or(m.shape.clone()).unwrap_or_default());
+        for (j, (mut mesh, mut mat)) in loaded.drain(..).enumerate() {
+            if let Some(col) = m.colour {
+                mat.colour = col;
+            }
+            if texture.is_some() {
+                mat.texture = texture.clone();
+            }
+            transform_mesh(&mut mesh, transform);
+            scene.materials.push(mat);
+            mesh.material = scene.materials.len() - 1;
+            mesh.name = if j == 0 {
+                name.clone()
+            } else {
+                format!("{name}#{j}")
+            };
+            scene.meshes.push(mesh);
+        }
+    }
+    if scene.meshes.is_empty() {
+        return Err(SceneError::Field {
+            file: file.into(),
+            line: 1,
+            field: "mesh".into(),
+            message: "the scene has no [[mesh]]".into(),
+        });
+    }
+    Ok(scene)
+}
+
+fn mesh_transform(m: &MeshDesc) -> Result<Mat4, (&'static str, String)> {
+    let t = Vec3::from(m.translate.unwrap_or([0.0; 3]));
+    let r = m.rotate_deg.unwrap_or([0.0; 3]);
+    let s = match &m.scale {
+        None => Vec3::ONE,
+        Some(ScaleDesc::Uniform(u)) => Vec3::splat(*u),
+        Some(ScaleDesc::Axes(a)) => Vec3::from(*a),
+    };
+    if !t.is_finite() {
+        return Err(("translate", "must be finite".into()));
+    }
+    if !r.iter().all(|x| x.is_finite()) {
+        return Err(("rotate_deg", "must be finite".into()));
+    }
+    if !s.is_finite() || s.min_element() <= 0.0 {
+        return Err(("scale", format!("{s} must be finite and > 0")));
+    }
+    // Rotations apply about X, then Y, then Z (extrinsic), after scaling.
+    let q = Quat::from_euler(
+        EulerRot::ZYX,
+        r[2].to_radians(),
+        r[1].to_radians(),
+        r[0].to_radians(),
+    );
+    Ok(Mat4::from_scale_rotation_translation(s, q, t))
+}
+
+fn builtin_shape(shape: &str, m: &MeshDesc) -> Result<Mesh, (&'static str, String)> {
+    let size = m.size.clone().unwrap_or_default();
+    let uv = m.uv_scale.unwrap_or(1.0);
+    if !(uv.is_finite() && uv > 0.0) {
+        return Err(("uv_scale", format!("{uv} must be > 0")));
+    }
+    if size.iter().any(|x| !x.is_finite() || *x <= 0.0) {
+        return Err((
+            "size",
+            format!("{size:?}: every entry must be finite and > 0"),
+        ));
+    }
+    match (shape, size.len()) {
+        ("plane", 2) => Ok(procedural::plane(size[0], size[1], uv)),
+        ("box", 3) => Ok(procedural::cuboid(Vec3::new(size[0], size[1], size[2]), uv)),
+        ("sphere", 1) => Ok(procedural::sphere(size[0], m.segments.unwrap_or(48))),
+        ("plane", _) => Err(("size", "a plane needs size = [width, depth]".into())),
+        ("box", _) => Err(("size", "a box needs size = [x, y, z]".into())),
+        ("sphere", _) => Err(("size", "a sphere needs size = [radius]".into())),
+        _ => Err((
+            "shape",
+            format!("unknown shape '{shape}' (plane, box, sphere)"),
+        )),
+    }
+}
+
+fn load_texture(path: &Path) -> Result<Texture, String> {
+    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let rgba = img.to_rgba8();
+    Ok(Texture {
+        width: rgba.width(),
+        height: rgba.height(),
+        rgba8_srgb: rgba.into_raw(),
+    })
+}
+
+fn load_obj(path: &Path) -> Result<Vec<(Mesh, Material)>, String> {
+    let (models, mats) = tobj::load_obj(path, &tobj::GPU_LOAD_OPTIONS)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let mats = mats.map_err(|e| format!("{}: materials: {e}", path.display()))?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut out = Vec::new();
+    for model in models {
+        let mesh = &model.mesh;
+        if mesh.positions.is_empty() || mesh.indices.is_empty() {
+            continue;
+        }
+        let n = mesh.positions.len() / 3;
+        let mut vertices: Vec<Vertex> = (0..n)
+            .map(|i| Vertex {
+                position: [
+                    mesh.positions[3 * i],
+                    mesh.positions[3 * i + 1],
+                    mesh.positions[3 * i + 2],
+                ],
+                normal: if mesh.normals.len() == 3 * n {
+                    [
+                        mesh.normals[3 * i],
+                        mesh.normals[3 * i + 1],
+                        mesh.normals[3 * i + 2],
+                    ]
+                } else {
+                    [0.0; 3]
+                },
+                // OBJ's v runs up the image; Vulkan's runs down.
+                uv: if mesh.texcoords.len() == 2 * n {
+                    [mesh.texcoords[2 * i], 1.0 - mesh.texcoords[2 * i + 1]]
+                } else {
+                    [0.0; 2]
+                },
+            })
+            .collect();
+        if vertices
+            .iter()
+            .any(|v| !v.position.iter().all(|x| x.is_finite()))
+        {
+            return Err(format!(
+                "{}: object '{}' has non-finite positions",
+                path.display(),
+                model.name
+            ));
+        }
+        if mesh.indices.iter().any(|&i| i as usize >= n) {
+            return Err(format!(
+                "{}: object '{}' has out-of-range indices",
+                path.display(),
+                model.name
+            ));
+        }
+        if mesh.normals.len() != 3 * n {
+            // No normals in the file: area-weighted vertex normals.
+            let mut acc = vec![Vec3::ZERO; n];
+            for t in mesh.indices.chunks(3) {
+                let p = |k: u32| Vec3::from(vertices[k as usize].position);
+                let fnrm = (p(t[1]) - p(t[0])).cross(p(t[2]) - p(t[0]));
+                for &k in t {
+                    acc[k as usize] += fnrm;
+                }
+            }
+            for (v, a) in vertices.iter_mut().zip(acc) {
+                v.normal = a.normalize_or_zero().into();
+            }
+        }
+        let material = match mesh.material_id.and_then(|id| mats.get(id)) {
+            Some(m) => {
+                let kd = m.diffuse.unwrap_or([0.8, 0.8, 0.8]);
+                let texture = match &m.diffuse_texture {
+                    Some(t) => Some(load_texture(&dir.join(t))?),
+                    None => None,
+                };
+                Material {
+                    name: m.name.clone(),
+                    colour: kd,
+                    texture,
+                }
+            }
+            None => Material {
+                name: "default".into(),
+                colour: [0.8, 0.8, 0.8],
+                texture: None,
+            },
+        };
+        out.push((
+            Mesh {
+                name: model.name.clone(),
+                vertices,
+                indices: mesh.indices.clone(),
+                material: 0,
+            },
+            material,
+        ));
+    }
+    if out.is_empty() {
+        return Err(format!("{}: no triangles", path.display()));
+    }
+    Ok(out)
+}

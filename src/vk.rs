@@ -1,0 +1,478 @@
+//! Vulkan core: instance, validation messenger, physical-device choice, logical device, the one
+//! queue, and the gpu-allocator instance that all memory goes through.
+//!
+//! Ownership: every other module holds an `Arc<VulkanCore>` and destroys its own Vulkan objects in
+//! its `Drop`; because they hold the `Arc`, the core is always dropped last. The core itself
+//! destroys, in this order: the allocator (it frees its memory blocks through the device), the
+//! device, the debug messenger, the instance.
+
+use ash::vk;
+use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
+use gpu_allocator::{AllocationSizes, AllocatorDebugSettings};
+use std::ffi::{c_void, CStr, CString};
+use std::mem::ManuallyDrop;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+
+const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
+
+/// Errors from bringing Vulkan up. Each says what to install or change.
+#[derive(Debug, thiserror::Error)]
+pub enum CoreError {
+    #[error("cannot load the Vulkan loader (libvulkan.so.1): {0}; install libvulkan1 and mesa-vulkan-drivers")]
+    Loader(String),
+    #[error("the Khronos validation layer was requested but is not installed (apt install vulkan-validationlayers)")]
+    NoValidationLayer,
+    #[error("no Vulkan 1.2+ device with dynamic rendering found (install mesa-vulkan-drivers for lavapipe); saw: {0}")]
+    NoDevice(String),
+    #[error("no Vulkan device matches '{wanted}'; available: {available}")]
+    NoMatchingDevice { wanted: String, available: String },
+    #[error("device '{0}' lacks a required feature: {1}")]
+    MissingFeature(String, &'static str),
+    #[error("Vulkan call failed: {0}")]
+    Vk(#[from] vk::Result),
+    #[error("allocator: {0}")]
+    Alloc(#[from] gpu_allocator::AllocationError),
+}
+
+/// How to bring the core up. `from_env` reads `SUNSKY_VALIDATION=1` and `SUNSKY_DEVICE=name`.
+#[derive(Clone, Debug, Default)]
+pub struct CoreOptions {
+    /// Enable `VK_LAYER_KHRONOS_validation` and count its messages.
+    pub validation: bool,
+    /// Case-insensitive substring of the device name to pick; `None` picks automatically.
+    pub device: Option<String>,
+}
+
+impl CoreOptions {
+    pub fn from_env() -> Self {
+        let validation =
+            std::env::var("SUNSKY_VALIDATION").is_ok_and(|v| v != "0" && !v.is_empty());
+        let device = std::env::var("SUNSKY_DEVICE")
+            .ok()
+            .filter(|s| !s.is_empty());
+        CoreOptions { validation, device }
+    }
+}
+
+/// Validation messages counted by severity. Tests assert `errors == 0` (the "canary").
+#[derive(Default, Debug)]
+pub struct ValidationCounts {
+    pub errors: AtomicU64,
+    pub warnings: AtomicU64,
+    pub infos: AtomicU64,
+    pub verbose: AtomicU64,
+    /// Of the above, performance-type messages (not printed).
+    pub performance: AtomicU64,
+    /// The first few error and warning texts, for the test's failure message.
+    pub first_messages: Mutex<Vec<String>>,
+}
+
+impl ValidationCounts {
+    pub fn errors(&self) -> u64 {
+        self.errors.load(Ordering::Relaxed)
+    }
+    pub fn warnings(&self) -> u64 {
+        self.warnings.load(Ordering::Relaxed)
+    }
+    pub fn messages(&self) -> Vec<String> {
+        self.first_messages.lock().unwrap().clone()
+    }
+}
+
+unsafe extern "system" fn debug_callback(
+    severity: vk::DebugUtilsMessageSeverityFlagsEXT,
+    _types: vk::DebugUtilsMessageTypeFlagsEXT,
+    data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
+    user: *mut c_void,
+) -> vk::Bool32 {
+    // SAFETY: `user` is the `ValidationCounts` inside the core's Arc, which outlives the messenger.
+    let counts = unsafe { &*(user as *const ValidationCounts) };
+    let msg = unsafe { data.as_ref() }
+        .and_then(|d| (!d.p_message.is_null()).then(|| unsafe { CStr::from_ptr(d.p_message) }))
+        .map(|m| m.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let (counter, tag) = if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::ERROR) {
+        (&counts.errors, "error")
+    } else if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::WARNING) {
+        (&counts.warnings, "warning")
+    } else if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::INFO) {
+        (&counts.infos, "info")
+    } else {
+        (&counts.verbose, "verbose")
+    };
+    counter.fetch_add(1, Ordering::Relaxed);
+    // Performance hints (e.g. "use TRANSFER_SRC_OPTIMAL instead of GENERAL") are counted but not
+    // printed: every image lives in GENERAL by design (see passes::full_barrier).
+    let perf_only = _types == vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE;
+    if perf_only {
+        counts.performance.fetch_add(1, Ordering::Relaxed);
+    }
+    if tag == "error" || (tag == "warning" && !perf_only) {
+        eprintln!("[vulkan {tag}] {msg}");
+        let mut first = counts.first_messages.lock().unwrap();
+        if first.len() < 16 {
+            first.push(format!("{tag}: {msg}"));
+        }
+    }
+    vk::FALSE
+}
+
+/// Dynamic rendering comes from Vulkan 1.3 core or, on a 1.2 device, from VK_KHR_dynamic_rendering.
+enum DynamicRendering {
+    Core,
+    Khr(ash::khr::dynamic_rendering::Device),
+}
+
+pub struct VulkanCore {
+    pub entry: ash::Entry,
+    pub instance: ash::Instance,
+    debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
+    /// Boxed so its address, handed to the messenger, never moves.
+    validation: Box<ValidationCounts>,
+    pub validation_enabled: bool,
+    pub physical_device: vk::PhysicalDevice,
+    pub device_name: String,
+    pub device_type: vk::PhysicalDeviceType,
+    pub api_version: u32,
+    pub limits: vk::PhysicalDeviceLimits,
+    pub device: ash::Device,
+    pub queue_family: u32,
+    /// The single queue (lavapipe has exactly one). Guarded because submissions may come from
+    /// more than one thread in later stages.
+    pub queue: Mutex<vk::Queue>,
+    dynamic_rendering: DynamicRendering,
+    allocator: ManuallyDrop<Mutex<Allocator>>,
+}
+
+// SAFETY: all Vulkan handles here are plain identifiers; external synchronisation of the queue
+// is done by its Mutex, and the allocator sits behind a Mutex.
+unsafe impl Send for VulkanCore {}
+unsafe impl Sync for VulkanCore {}
+
+impl VulkanCore {
+    pub fn new(opts: &CoreOptions) -> Result<Arc<Self>, CoreError> {
+        let entry = unsafe { ash::Entry::load() }.map_err(|e| CoreError::Loader(e.to_string()))?;
+        let layers = unsafe { entry.enumerate_instance_layer_properties()? };
+        let have_validation = layers
+            .iter()
+            .any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == VALIDATION_LAYER));
+        if opts.validation && !have_validation {
+            return Err(CoreError::NoValidationLayer);
+        }
+        let app_name = CString::new("sunsky").unwrap();
+        let app = vk::ApplicationInfo::default()
+            .application_name(&app_name)
+            .application_version(1)
+            .engine_name(&app_name)
+            .api_version(vk::API_VERSION_1_3); // the highest we use; effective = min(this, device)
+        let layer_ptrs: Vec<*const i8> = if opts.validation {
+            vec![VALIDATION_LAYER.as_ptr()]
+        } else {
+            vec![]
+        };
+        let ext_ptrs: Vec<*const i8> = if opts.validation {
+            vec![ash::ext::debug_utils::NAME.as_ptr()]
+        } else {
+            vec![]
+        };
+        let validation = Box::<ValidationCounts>::default();
+        let mut messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
+            .message_severity(
+                vk::DebugUtilsMessageSeverityFlagsEXT::ERROR
+                    | vk::DebugUtilsMessageSeverityFlagsEXT::WARNING,
+            )
+            .message_type(
+                vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
+                    | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
+                    | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
+            )
+            .pfn_user_callback(Some(debug_callback))
+            .user_data(&*validation as *const ValidationCounts as *mut c_void);
+        let mut info = vk::InstanceCreateInfo::default()
+            .application_info(&app)
+            .enabled_layer_names(&layer_ptrs)
+            .enabled_extension_names(&ext_ptrs);
+        if opts.validation {
+            // Also catches messages from vkCreateInstance/vkDestroyInstance themselves.
+            info = info.push_next(&mut messenger_info);
+        }
+        let instance = unsafe { entry.create_instance(&info, None)? };
+        let debug = if opts.validation {
+            let du = ash::ext::debug_utils::Instance::new(&entry, &instance);
+            let m = unsafe { du.create_debug_utils_messenger(&messenger_info, None)? };
+            Some((du, m))
+        } else {
+            None
+        };
+        // From here on, failures must destroy the instance: wrap it up in a partial guard.
+        let picked = pick_physical_device(&instance, opts.device.as_deref());
+        let (physical_device, props) = match picked {
+            Ok(p) => p,
+            Err(e) => {
+                unsafe {
+                    if let Some((du, m)) = &debug {
+                        du.destroy_debug_utils_messenger(*m, None);
+                    }
+                    instance.destroy_instance(None);
+                }
+                return Err(e);
+            }
+        };
+        let device_name = props
+            .device_name_as_c_str()
+            .unwrap_or(c"?")
+            .to_string_lossy()
+            .into_owned();
+        let result = create_device(&instance, physical_device, &props, &device_name);
+        let (device, queue_family, dynamic_rendering) = match result {
+            Ok(d) => d,
+            Err(e) => {
+                unsafe {
+                    if let Some((du, m)) = &debug {
+                        du.destroy_debug_utils_messenger(*m, None);
+                    }
+                    instance.destroy_instance(None);
+                }
+                return Err(e);
+            }
+        };
+        let queue = unsafe { device.get_device_queue(queue_family, 0) };
+        let allocator = Allocator::new(&AllocatorCreateDesc {
+            instance: instance.clone(),
+            device: device.clone(),
+            physical_device,
+            debug_settings: {
+                let mut d = AllocatorDebugSettings::default();
+                d.log_leaks_on_shutdown = true;
+                d
+            },
+            buffer_device_address: false,
+            allocation_sizes: AllocationSizes::default(),
+        })?;
+        Ok(Arc::new(VulkanCore {
+            entry,
+            instance,
+            debug,
+            validation,
+            validation_enabled: opts.validation,
+            physical_device,
+            device_name,
+            device_type: props.device_type,
+            api_version: props.api_version,
+            limits: props.limits,
+            device,
+            queue_family,
+            queue: Mutex::new(queue),
+            dynamic_rendering,
+            allocator: ManuallyDrop::new(Mutex::new(allocator)),
+        }))
+    }
+
+    /// Validation message counts (all zero when validation is off).
+    pub fn validation(&self) -> &ValidationCounts {
+        &self.validation
+    }
+
+    pub fn allocator(&self) -> std::sync::MutexGuard<'_, Allocator> {
+        self.allocator.lock().unwrap()
+    }
+
+    /// Live allocations and bytes as gpu-allocator sees them (everything, not only the pool's).
+    pub fn allocator_totals(&self) -> (usize, u64) {
+        let r = self.allocator().generate_report();
+        (r.allocations.len(), r.total_allocated_bytes)
+    }
+
+    pub fn is_cpu_device(&self) -> bool {
+        self.device_type == vk::PhysicalDeviceType::CPU
+    }
+
+    pub fn cmd_begin_rendering(&self, cb: vk::CommandBuffer, info: &vk::RenderingInfo<'_>) {
+        unsafe {
+            match &self.dynamic_rendering {
+                DynamicRendering::Core => self.device.cmd_begin_rendering(cb, info),
+                DynamicRendering::Khr(d) => d.cmd_begin_rendering(cb, info),
+            }
+        }
+    }
+
+    pub fn cmd_end_rendering(&self, cb: vk::CommandBuffer) {
+        unsafe {
+            match &self.dynamic_rendering {
+                DynamicRendering::Core => self.device.cmd_end_rendering(cb),
+                DynamicRendering::Khr(d) => d.cmd_end_rendering(cb),
+            }
+        }
+    }
+
+    /// Submits one command buffer that signals `signal_value` on the timeline `timeline`.
+    /// Waiting happens on the host (never a GPU wait on a later host-signalled value: with a
+    /// single queue that deadlocks).
+    pub fn submit_signal(
+        &self,
+        cb: vk::CommandBuffer,
+        timeline: vk::Semaphore,
+        signal_value: u64,
+    ) -> Result<(), vk::Result> {
+        let cbs = [cb];
+        let sems = [timeline];
+        let values = [signal_value];
+        let mut tl = vk::TimelineSemaphoreSubmitInfo::default().signal_semaphore_values(&values);
+        let submit = vk::SubmitInfo::default()
+            .command_buffers(&cbs)
+            .signal_semaphores(&sems)
+            .push_next(&mut tl);
+        let q = self.queue.lock().unwrap();
+        unsafe { self.device.queue_submit(*q, &[submit], vk::Fence::null()) }
+    }
+}
+
+impl Drop for VulkanCore {
+    fn drop(&mut self) {
+        unsafe {
+            let _ = self.device.device_wait_idle();
+            // The allocator frees its blocks through the device: it goes first.
+            ManuallyDrop::drop(&mut self.allocator);
+            self.device.destroy_device(None);
+            if let Some((du, m)) = self.debug.take() {
+                du.destroy_debug_utils_messenger(m, None);
+            }
+            self.instance.destroy_instance(None);
+        }
+    }
+}
+
+fn pick_physical_device(
+    instance: &ash::Instance,
+    wanted: Option<&str>,
+) -> Result<(vk::PhysicalDevice, vk::PhysicalDeviceProperties), CoreError> {
+    let devices = unsafe { instance.enumerate_physical_devices()? };
+    let described: Vec<(vk::PhysicalDevice, vk::PhysicalDeviceProperties, String)> = devices
+        .into_iter()
+        .map(|d| {
+            let p = unsafe { instance.get_physical_device_properties(d) };
+            let name = p
+                .device_name_as_c_str()
+                .unwrap_or(c"?")
+                .to_string_lossy()
+                .into_owned();
+            (d, p, name)
+        })
+        .collect();
+    let list = |v: &[(vk::PhysicalDevice, vk::PhysicalDeviceProperties, String)]| {
+        v.iter()
+            .map(|(_, p, n)| {
+                format!(
+                    "{n} (Vulkan {}.{})",
+                    vk::api_version_major(p.api_version),
+                    vk::api_version_minor(p.api_version)
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let usable: Vec<_> = described
+        .iter()
+        .filter(|(_, p, _)| p.api_version >= vk::API_VERSION_1_2)
+        .cloned()
+        .collect();
+    if let Some(w) = wanted {
+        let w_lower = w.to_lowercase();
+        return usable
+            .iter()
+            .find(|(_, _, n)| n.to_lowercase().contains(&w_lower))
+            .map(|(d, p, _)| (*d, *p))
+            .ok_or_else(|| CoreError::NoMatchingDevice {
+                wanted: w.to_string(),
+                available: list(&described),
+            });
+    }
+    // A real GPU when there is one, lavapipe (a CPU device) otherwise.
+    let rank = |t: vk::PhysicalDeviceType| match t {
+        vk::PhysicalDeviceType::DISCRETE_GPU => 0,
+        vk::PhysicalDeviceType::INTEGRATED_GPU => 1,
+        vk::PhysicalDeviceType::VIRTUAL_GPU => 2,
+        vk::PhysicalDeviceType::CPU => 3,
+        _ => 4,
+    };
+    usable
+        .iter()
+        .min_by_key(|(_, p, _)| rank(p.device_type))
+        .map(|(d, p, _)| (*d, *p))
+        .ok_or_else(|| {
+            CoreError::NoDevice(if described.is_empty() {
+                "none".into()
+            } else {
+                list(&described)
+            })
+        })
+}
+
+fn create_device(
+    instance: &ash::Instance,
+    pd: vk::PhysicalDevice,
+    props: &vk::PhysicalDeviceProperties,
+    name: &str,
+) -> Result<(ash::Device, u32, DynamicRendering), CoreError> {
+    let families = unsafe { instance.get_physical_device_queue_family_properties(pd) };
+    let family = families
+        .iter()
+        .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS))
+        .ok_or(CoreError::MissingFeature(name.into(), "a graphics queue"))? as u32;
+    let is13 = props.api_version >= vk::API_VERSION_1_3;
+
+    // Query what we need: timeline semaphores, gl_Layer from the vertex shader, dynamic rendering.
+    let mut f12 = vk::PhysicalDeviceVulkan12Features::default();
+    let mut fdr = vk::PhysicalDeviceDynamicRenderingFeatures::default();
+    let mut f2 = vk::PhysicalDeviceFeatures2::default()
+        .push_next(&mut f12)
+        .push_next(&mut fdr);
+    unsafe { instance.get_physical_device_features2(pd, &mut f2) };
+    let base = f2.features;
+    if f12.timeline_semaphore == 0 {
+        return Err(CoreError::MissingFeature(name.into(), "timelineSemaphore"));
+    }
+    if f12.shader_output_layer == 0 {
+        return Err(CoreError::MissingFeature(
+            name.into(),
+            "shaderOutputLayer (gl_Layer in vertex shaders)",
+        ));
+    }
+    let exts = unsafe { instance.enumerate_device_extension_properties(pd)? };
+    let has_khr_dr = exts.iter().any(|e| {
+        e.extension_name_as_c_str()
+            .is_ok_and(|n| n == ash::khr::dynamic_rendering::NAME)
+    });
+    if fdr.dynamic_rendering == 0 && !(has_khr_dr) {
+        return Err(CoreError::MissingFeature(name.into(), "dynamicRendering"));
+    }
+    let priorities = [1.0f32];
+    let qinfo = [vk::DeviceQueueCreateInfo::default()
+        .queue_family_index(family)
+        .queue_priorities(&priorities)];
+    let _ = base;
+    let features = vk::PhysicalDeviceFeatures::default();
+    let mut e12 = vk::PhysicalDeviceVulkan12Features::default()
+        .timeline_semaphore(true)
+        .shader_output_layer(true);
+    let mut edr = vk::PhysicalDeviceDynamicRenderingFeatures::default().dynamic_rendering(true);
+    let ext_names: Vec<*const i8> = if is13 {
+        vec![]
+    } else {
+        vec![ash::khr::dynamic_rendering::NAME.as_ptr()]
+    };
+    let info = vk::DeviceCreateInfo::default()
+        .queue_create_infos(&qinfo)
+        .enabled_features(&features)
+        .enabled_extension_names(&ext_names)
+        .push_next(&mut e12)
+        .push_next(&mut edr);
+    let device = unsafe { instance.create_device(pd, &info, None)? };
+    let dr = if is13 {
+        DynamicRendering::Core
+    } else {
+        DynamicRendering::Khr(ash::khr::dynamic_rendering::Device::new(instance, &device))
+    };
+    Ok((device, family, dr))
+}
