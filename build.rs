@@ -15,10 +15,7 @@ fn main() {
     let mut entries: Vec<_> = std::fs::read_dir("shaders")
         .expect("shaders/ directory")
         .map(|e| e.unwrap().path())
-        .filter(|p| {
-            p.extension()
-                .is_some_and(|e| e == "vert" || e == "frag" || e == "comp")
-        })
+        .filter(|p| p.extension().is_some_and(|e| e == "vert" || e == "frag" || e == "comp"))
         .collect();
     entries.sort();
     for path in entries {
@@ -35,20 +32,13 @@ fn compile(compiler: &shaderc::Compiler, path: &Path, out: &Path) {
         _ => shaderc::ShaderKind::Compute,
     };
     let mut opts = shaderc::CompileOptions::new().unwrap();
-    opts.set_target_env(
-        shaderc::TargetEnv::Vulkan,
-        shaderc::EnvVersion::Vulkan1_2 as u32,
-    );
+    opts.set_target_env(shaderc::TargetEnv::Vulkan, shaderc::EnvVersion::Vulkan1_2 as u32);
     opts.set_optimization_level(shaderc::OptimizationLevel::Performance);
-    opts.set_generate_debug_info();
     // `#include "common_*.glsl"` resolves next to the including file in shaders/.
     opts.set_include_callback(|name, _ty, _from, _depth| {
         let p = Path::new("shaders").join(name);
         std::fs::read_to_string(&p)
-            .map(|content| shaderc::ResolvedInclude {
-                resolved_name: p.display().to_string(),
-                content,
-            })
+            .map(|content| shaderc::ResolvedInclude { resolved_name: p.display().to_string(), content })
             .map_err(|e| format!("{}: {e}", p.display()))
     });
     let name = path.file_name().unwrap().to_str().unwrap();

@@ -11,11 +11,11 @@ const float INV_PI = 0.31830988618379067;
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
-    vec4 nrm = texelFetch(normal_tex, px, 0);
+    vec4 nrm = FETCH(normal_img, px);
     if (nrm.w < 0.5) { out_radiance = vec4(pc.la.rgb * INV_PI, 1.0); return; }
-    vec3 rho = texelFetch(albedo_tex, px, 0).rgb;
-    float s = texelFetch(sun_shadow_tex, px, 0).r;
-    float c = texelFetch(sky_visibility_tex, px, 0).r;
+    vec3 rho = FETCH(albedo_img, px).rgb;
+    float s = FETCH(sun_shadow_img, px).r;
+    float c = FETCH(sky_visibility_img, px).r;
     float ndl = max(0.0, dot(nrm.xyz, pc.sun_dir.xyz));
     out_radiance = vec4(rho * INV_PI * (pc.la.rgb * c + pc.ld.rgb * s * ndl), 1.0);
 }

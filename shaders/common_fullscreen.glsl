@@ -1,12 +1,17 @@
 // Shared by the fullscreen passes: the G-buffer, the shadow maps and the push constants.
-layout(set = 0, binding = 0) uniform sampler2D albedo_tex;
-layout(set = 0, binding = 1) uniform sampler2D normal_tex;
-layout(set = 0, binding = 2) uniform sampler2D position_tex;
-layout(set = 0, binding = 3) uniform sampler2DShadow sun_map;
-layout(set = 0, binding = 4) uniform sampler2DArrayShadow hemisphere_maps;
+// Separate images and samplers (not combined sampler2D): naga's SPIR-V reader needs them apart.
+layout(set = 0, binding = 0) uniform texture2D albedo_img;
+layout(set = 0, binding = 1) uniform texture2D normal_img;
+layout(set = 0, binding = 2) uniform texture2D position_img;
+layout(set = 0, binding = 3) uniform texture2D sun_map;
+layout(set = 0, binding = 4) uniform texture2DArray hemisphere_maps;
 layout(std430, set = 0, binding = 5) readonly buffer Lights { Light lights[]; };
-layout(set = 0, binding = 6) uniform sampler2D sun_shadow_tex;
-layout(set = 0, binding = 7) uniform sampler2D sky_visibility_tex;
+layout(set = 0, binding = 6) uniform texture2D sun_shadow_img;
+layout(set = 0, binding = 7) uniform texture2D sky_visibility_img;
+layout(set = 0, binding = 8) uniform sampler nearest;        // G-buffer fetches
+layout(set = 0, binding = 9) uniform samplerShadow compare;  // depth compare, 2x2 PCF
+
+#define FETCH(img, px) texelFetch(sampler2D(img, nearest), px, 0)
 
 layout(push_constant) uniform Push {
     vec4 centre_extent; // scene bounding sphere centre, shadow half extent
@@ -18,7 +23,7 @@ layout(push_constant) uniform Push {
     vec4 sun_dir;       // unit vector to the sun
 } pc;
 
-vec3 shadow_coords(Light l, vec3 p, vec3 n) {
-    vec3 s = light_project(l, pc.centre_extent.xyz, pc.centre_extent.w, p + n * pc.shadow.y);
+vec3 shadow_coords(uint i, vec3 p, vec3 n) {
+    vec3 s = light_project(lights[i].right.xyz, lights[i].up.xyz, lights[i].dir.xyz, pc.centre_extent.xyz, pc.centre_extent.w, p + n * pc.shadow.y);
     return vec3((s.xy * 0.5 + 0.5) * pc.shadow.x, s.z - pc.shadow.z);
 }

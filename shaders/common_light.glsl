@@ -7,7 +7,9 @@ struct Light {
 };
 
 // x, y in [-1, 1] over the scene's bounding sphere (centre c, half extent r); z in [0, 1], 0 nearest the light.
-vec3 light_project(Light l, vec3 c, float r, vec3 p) {
+// Takes the axes, not a Light: passing the struct by value makes glslang emit OpCopyLogical,
+// which naga's SPIR-V front end does not accept.
+vec3 light_project(vec3 right, vec3 up, vec3 dir, vec3 c, float r, vec3 p) {
     vec3 q = p - c;
-    return vec3(dot(q, l.right.xyz) / r, dot(q, l.up.xyz) / r, (r - dot(q, l.dir.xyz)) / (2.0 * r));
+    return vec3(dot(q, right) / r, dot(q, up) / r, (r - dot(q, dir)) / (2.0 * r));
 }

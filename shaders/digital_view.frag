@@ -6,7 +6,9 @@ layout(location = 0) in vec3 v_world;
 layout(location = 1) in vec3 v_normal;
 layout(location = 2) in vec2 v_uv;
 
-layout(set = 0, binding = 0) uniform sampler2D albedo_tex; // sRGB format: sampling returns linear
+// Separate image and sampler (not a combined sampler2D): naga's SPIR-V reader needs them apart.
+layout(set = 0, binding = 0) uniform texture2D albedo_map; // sRGB format: sampling returns linear
+layout(set = 0, binding = 1) uniform sampler albedo_sampler;
 
 layout(push_constant) uniform Push {
     mat4 view_proj;
@@ -20,10 +22,11 @@ layout(location = 1) out vec4 out_normal;
 layout(location = 2) out vec4 out_position;
 
 void main() {
+    vec3 rho = texture(sampler2D(albedo_map, albedo_sampler), v_uv).rgb;
     vec3 n = normalize(v_normal);
     // Surfaces are two-sided: light the side the camera sees.
     if (dot(n, pc.camera_pos.xyz - v_world) < 0.0) n = -n;
-    out_albedo = vec4(texture(albedo_tex, v_uv).rgb * pc.colour.rgb, 1.0);
+    out_albedo = vec4(rho * pc.colour.rgb, 1.0);
     out_normal = vec4(n, 1.0);
     out_position = vec4(v_world, dot(v_world - pc.camera_pos.xyz, pc.camera_fwd.xyz));
 }

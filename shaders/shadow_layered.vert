@@ -13,7 +13,8 @@ layout(push_constant) uniform Push {
 } pc;
 
 void main() {
-    vec3 s = light_project(lights[pc.light_index + gl_InstanceIndex], pc.centre_extent.xyz, pc.centre_extent.w, in_position);
+    uint i = pc.light_index + uint(gl_InstanceIndex);
+    vec3 s = light_project(lights[i].right.xyz, lights[i].up.xyz, lights[i].dir.xyz, pc.centre_extent.xyz, pc.centre_extent.w, in_position);
     gl_Layer = gl_InstanceIndex;
     gl_Position = vec4(s.xy, s.z, 1.0);
 }

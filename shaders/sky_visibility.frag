@@ -9,17 +9,17 @@ layout(location = 0) out float out_sky;
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
-    vec4 nrm = texelFetch(normal_tex, px, 0);
+    vec4 nrm = FETCH(normal_img, px);
     if (nrm.w < 0.5) { out_sky = 0.0; return; }
     vec3 n = nrm.xyz;
-    vec3 p = texelFetch(position_tex, px, 0).xyz;
+    vec3 p = FETCH(position_img, px).xyz;
     float sum = 0.0;
     for (uint i = 0u; i < pc.batch.y; ++i) {
-        Light l = lights[pc.batch.x + i];
-        float ndl = dot(n, l.dir.xyz);
+        uint li = pc.batch.x + i;
+        float ndl = dot(n, lights[li].dir.xyz);
         if (ndl <= 0.0) continue; // below the surface's horizon: weight 0, skip the fetch
-        vec3 c = shadow_coords(l, p, n);
-        sum += ndl * texture(hemisphere_maps, vec4(c.xy, float(i), c.z));
+        vec3 c = shadow_coords(li, p, n);
+        sum += ndl * texture(sampler2DArrayShadow(hemisphere_maps, compare), vec4(c.xy, float(i), c.z));
     }
     out_sky = sum * pc.weight.x;
 }

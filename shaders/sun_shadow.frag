@@ -8,9 +8,9 @@ layout(location = 0) out float out_shadow;
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
-    vec4 nrm = texelFetch(normal_tex, px, 0);
+    vec4 nrm = FETCH(normal_img, px);
     if (nrm.w < 0.5) { out_shadow = 0.0; return; }
-    vec3 p = texelFetch(position_tex, px, 0).xyz;
-    vec3 c = shadow_coords(lights[pc.batch.x], p, nrm.xyz);
-    out_shadow = texture(sun_map, c);
+    vec3 p = FETCH(position_img, px).xyz;
+    vec3 c = shadow_coords(pc.batch.x, p, nrm.xyz);
+    out_shadow = texture(sampler2DShadow(sun_map, compare), c);
 }

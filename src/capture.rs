@@ -5,8 +5,8 @@
 //! lossless compression).
 
 use exr::prelude::{
-    read, AnyChannel, AnyChannels, Blocks, Compression, Encoding, FlatSamples, Image, Layer,
-    LayerAttributes, LineOrder, ReadChannels, ReadLayers, WritableImage,
+    read, AnyChannel, AnyChannels, Blocks, Compression, Encoding, FlatSamples, Image, Layer, LayerAttributes,
+    LineOrder, ReadChannels, ReadLayers, WritableImage,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -20,10 +20,7 @@ pub enum CaptureError {
 }
 
 fn ferr(file: &Path, message: impl std::fmt::Display) -> CaptureError {
-    CaptureError::File {
-        file: file.display().to_string(),
-        message: message.to_string(),
-    }
+    CaptureError::File { file: file.display().to_string(), message: message.to_string() }
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -76,19 +73,11 @@ impl CaptureMeta {
             up: Some(crate::scene::UP.into()),
             sun_direction: s.into(),
             truth: Some(Truth { la: p.la, ld: p.ld }),
-            digital_view: Some(Fidelity {
-                lights: p.lights,
-                shadow_res: r.config.shadow_res,
-            }),
-            camera_view: p.camera_view.then(|| Fidelity {
-                lights: p.ref_lights,
-                shadow_res: r.config.ref_shadow_res,
-            }),
+            digital_view: Some(Fidelity { lights: p.lights, shadow_res: r.config.shadow_res }),
+            camera_view: p.camera_view.then(|| Fidelity { lights: p.ref_lights, shadow_res: r.config.ref_shadow_res }),
             scene: Some(r.scene().name.clone()),
             generator: Some(format!("sunsky {}", env!("CARGO_PKG_VERSION"))),
-            sky_visibility: Some(
-                "fibonacci equal-area hemisphere, c = (2/N) sum V_i max(0, n.d_i)".into(),
-            ),
+            sky_visibility: Some("fibonacci equal-area hemisphere, c = (2/N) sum V_i max(0, n.d_i)".into()),
         }
     }
 }
@@ -123,33 +112,15 @@ impl Capture {
 }
 
 fn encoding() -> Encoding {
-    Encoding {
-        compression: Compression::ZIP16,
-        blocks: Blocks::ScanLines,
-        line_order: LineOrder::Increasing,
-    }
+    Encoding { compression: Compression::ZIP16, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing }
 }
 
-fn write_channels(
-    path: &Path,
-    w: u32,
-    h: u32,
-    channels: Vec<(&str, Vec<f32>)>,
-) -> Result<(), CaptureError> {
-    let list: Vec<AnyChannel<FlatSamples>> = channels
-        .into_iter()
-        .map(|(name, data)| AnyChannel::new(name, FlatSamples::F32(data)))
-        .collect();
-    let layer = Layer::new(
-        (w as usize, h as usize),
-        LayerAttributes::default(),
-        encoding(),
-        AnyChannels::sort(list.into()),
-    );
-    Image::from_layer(layer)
-        .write()
-        .to_file(path)
-        .map_err(|e| ferr(path, e))
+fn write_channels(path: &Path, w: u32, h: u32, channels: Vec<(&str, Vec<f32>)>) -> Result<(), CaptureError> {
+    let list: Vec<AnyChannel<FlatSamples>> =
+        channels.into_iter().map(|(name, data)| AnyChannel::new(name, FlatSamples::F32(data))).collect();
+    let layer =
+        Layer::new((w as usize, h as usize), LayerAttributes::default(), encoding(), AnyChannels::sort(list.into()));
+    Image::from_layer(layer).write().to_file(path).map_err(|e| ferr(path, e))
 }
 
 pub fn write_exr_rgb(path: &Path, w: u32, h: u32, px: &[[f32; 3]]) -> Result<(), CaptureError> {
@@ -181,12 +152,7 @@ fn read_exr(path: &Path) -> Result<(u32, u32, Vec<(String, Vec<f32>)>), CaptureE
         .channel_data
         .list
         .iter()
-        .map(|c| {
-            (
-                c.name.to_string(),
-                c.sample_data.values_as_f32().collect::<Vec<f32>>(),
-            )
-        })
+        .map(|c| (c.name.to_string(), c.sample_data.values_as_f32().collect::<Vec<f32>>()))
         .collect();
     Ok((size.0 as u32, size.1 as u32, chans))
 }
@@ -197,33 +163,17 @@ fn find<'a>(chans: &'a [(String, Vec<f32>)], name: &str) -> Option<&'a Vec<f32>>
 
 pub fn read_exr_rgb(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>), CaptureError> {
     let (w, h, ch) = read_exr(path)?;
-    let (r, g, b) = match (
-        find(&ch, "R"),
-        find(&ch, "G"),
-        find(&ch, "B"),
-        find(&ch, "Y"),
-    ) {
+    let (r, g, b) = match (find(&ch, "R"), find(&ch, "G"), find(&ch, "B"), find(&ch, "Y")) {
         (Some(r), Some(g), Some(b), _) => (r, g, b),
         (_, _, _, Some(y)) => (y, y, y),
         _ => {
             return Err(ferr(
                 path,
-                format!(
-                    "needs R, G, B (or Y) channels; has {:?}",
-                    ch.iter().map(|c| &c.0).collect::<Vec<_>>()
-                ),
+                format!("needs R, G, B (or Y) channels; has {:?}", ch.iter().map(|c| &c.0).collect::<Vec<_>>()),
             ))
         }
     };
-    Ok((
-        w,
-        h,
-        r.iter()
-            .zip(g)
-            .zip(b)
-            .map(|((r, g), b)| [*r, *g, *b])
-            .collect(),
-    ))
+    Ok((w, h, r.iter().zip(g).zip(b).map(|((r, g), b)| [*r, *g, *b]).collect()))
 }
 
 /// A single-channel texture: `Y`, else `R`, else RGB whose channels are equal.
@@ -234,62 +184,33 @@ pub fn read_exr_single(path: &Path) -> Result<(u32, u32, Vec<f32>), CaptureError
     }
     match (find(&ch, "R"), find(&ch, "G"), find(&ch, "B")) {
         (Some(r), Some(g), Some(b)) => {
-            let bad = r
-                .iter()
-                .zip(g)
-                .zip(b)
-                .position(|((r, g), b)| (r - g).abs() > 1e-6 || (r - b).abs() > 1e-6);
+            let bad = r.iter().zip(g).zip(b).position(|((r, g), b)| (r - g).abs() > 1e-6 || (r - b).abs() > 1e-6);
             if let Some(i) = bad {
                 return Err(ferr(
                     path,
-                    format!(
-                        "single-channel texture stored as RGB with unequal values at pixel {i}"
-                    ),
+                    format!("single-channel texture stored as RGB with unequal values at pixel {i}"),
                 ));
             }
             Ok((w, h, r.clone()))
         }
         (Some(r), _, _) => Ok((w, h, r.clone())),
-        _ => Err(ferr(
-            path,
-            format!(
-                "needs a Y or R channel; has {:?}",
-                ch.iter().map(|c| &c.0).collect::<Vec<_>>()
-            ),
-        )),
+        _ => Err(ferr(path, format!("needs a Y or R channel; has {:?}", ch.iter().map(|c| &c.0).collect::<Vec<_>>()))),
     }
 }
 
 /// sRGB encoding of a linear value in [0, 1] (the explicit 8-bit I/O edge).
 pub fn srgb_encode(x: f32) -> u8 {
-    let x = if x.is_finite() {
-        x.clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let s = if x <= 0.0031308 {
-        12.92 * x
-    } else {
-        1.055 * x.powf(1.0 / 2.4) - 0.055
-    };
+    let x = if x.is_finite() { x.clamp(0.0, 1.0) } else { 0.0 };
+    let s = if x <= 0.0031308 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 };
     (s * 255.0).round() as u8
 }
 
 fn save_png(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]], srgb: bool) -> Result<(), CaptureError> {
     let bytes: Vec<u8> = rgb
         .iter()
-        .flat_map(|p| {
-            p.map(|x| {
-                if srgb {
-                    srgb_encode(x)
-                } else {
-                    (x.clamp(0.0, 1.0) * 255.0).round() as u8
-                }
-            })
-        })
+        .flat_map(|p| p.map(|x| if srgb { srgb_encode(x) } else { (x.clamp(0.0, 1.0) * 255.0).round() as u8 }))
         .collect();
-    image::save_buffer(path, &bytes, w, h, image::ExtendedColorType::Rgb8)
-        .map_err(|e| ferr(path, e))
+    image::save_buffer(path, &bytes, w, h, image::ExtendedColorType::Rgb8).map_err(|e| ferr(path, e))
 }
 
 /// Exposure that maps the 99th-percentile foreground radiance to 0.9 (previews only).
@@ -337,37 +258,18 @@ impl Capture {
         let nrm: Vec<[f32; 3]> = self
             .normal
             .iter()
-            .map(|n| {
-                if n.iter().all(|&x| x == 0.0) {
-                    [0.0; 3]
-                } else {
-                    n.map(|x| x * 0.5 + 0.5)
-                }
-            })
+            .map(|n| if n.iter().all(|&x| x == 0.0) { [0.0; 3] } else { n.map(|x| x * 0.5 + 0.5) })
             .collect();
         save_png(&file("normal.png"), w, h, &nrm, false)?;
         let grey = |v: &[f32]| v.iter().map(|&x| [x; 3]).collect::<Vec<_>>();
         save_png(&file("shadow.png"), w, h, &grey(&self.shadow), false)?;
         save_png(&file("ambient.png"), w, h, &grey(&self.ambient), false)?;
-        let finite: Vec<f32> = self
-            .depth
-            .iter()
-            .copied()
-            .filter(|d| d.is_finite())
-            .collect();
-        let (lo, hi) = finite
-            .iter()
-            .fold((f32::MAX, f32::MIN), |(a, b), &d| (a.min(d), b.max(d)));
+        let finite: Vec<f32> = self.depth.iter().copied().filter(|d| d.is_finite()).collect();
+        let (lo, hi) = finite.iter().fold((f32::MAX, f32::MIN), |(a, b), &d| (a.min(d), b.max(d)));
         let depth: Vec<f32> = self
             .depth
             .iter()
-            .map(|&d| {
-                if d.is_finite() {
-                    1.0 - (d - lo) / (hi - lo).max(1e-6) * 0.8
-                } else {
-                    0.0
-                }
-            })
+            .map(|&d| if d.is_finite() { 1.0 - (d - lo) / (hi - lo).max(1e-6) * 0.8 } else { 0.0 })
             .collect();
         save_png(&file("depth.png"), w, h, &grey(&depth), false)?;
         Ok(out)
@@ -376,15 +278,10 @@ impl Capture {
     /// Reads a `sunsky-capture/1` folder written by sunsky or by anything following the format.
     pub fn read_folder(dir: &Path) -> Result<Capture, CaptureError> {
         let jp = dir.join("capture.json");
-        let text =
-            std::fs::read_to_string(&jp).map_err(|e| ferr(&jp, format!("cannot read: {e}")))?;
-        let meta: CaptureMeta =
-            serde_json::from_str(&text).map_err(|e| ferr(&jp, format!("malformed: {e}")))?;
+        let text = std::fs::read_to_string(&jp).map_err(|e| ferr(&jp, format!("cannot read: {e}")))?;
+        let meta: CaptureMeta = serde_json::from_str(&text).map_err(|e| ferr(&jp, format!("malformed: {e}")))?;
         if meta.format != FORMAT {
-            return Err(ferr(
-                &jp,
-                format!("format is '{}', expected '{FORMAT}'", meta.format),
-            ));
+            return Err(ferr(&jp, format!("format is '{}', expected '{FORMAT}'", meta.format)));
         }
         if meta.width == 0 || meta.height == 0 {
             return Err(ferr(&jp, "width and height must be > 0"));
@@ -417,16 +314,7 @@ impl Capture {
         let depth = if dir.join("depth.exr").exists() {
             single("depth.exr")?
         } else {
-            normal
-                .iter()
-                .map(|n| {
-                    if n.iter().any(|&x| x != 0.0) {
-                        1.0
-                    } else {
-                        f32::INFINITY
-                    }
-                })
-                .collect()
+            normal.iter().map(|n| if n.iter().any(|&x| x != 0.0) { 1.0 } else { f32::INFINITY }).collect()
         };
         Ok(Capture {
             width: w,

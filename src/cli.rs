@@ -110,9 +110,7 @@ pub fn parse_triple(s: &str, what: &str) -> Result<[f32; 3]> {
     }
     let mut v = [0f32; 3];
     for (i, p) in parts.iter().enumerate() {
-        v[i] = p
-            .parse::<f32>()
-            .with_context(|| format!("{what} '{s}': '{p}' is not a number"))?;
+        v[i] = p.parse::<f32>().with_context(|| format!("{what} '{s}': '{p}' is not a number"))?;
         if !v[i].is_finite() {
             bail!("{what} '{s}': '{p}' is not finite");
         }
@@ -122,10 +120,7 @@ pub fn parse_triple(s: &str, what: &str) -> Result<[f32; 3]> {
 
 fn core_options(a: &DeviceArgs) -> CoreOptions {
     let env = CoreOptions::from_env();
-    CoreOptions {
-        validation: a.validation || env.validation,
-        device: a.device.clone().or(env.device),
-    }
+    CoreOptions { validation: a.validation || env.validation, device: a.device.clone().or(env.device) }
 }
 
 /// The default scene: `scenes/wall_holes.toml` in the working directory, else in the source tree.
@@ -172,10 +167,7 @@ fn render(a: RenderArgs) -> Result<()> {
         scene.lights = n;
     }
     if !(1..=MAX_LIGHTS).contains(&a.ref_lights) {
-        bail!(
-            "--ref-lights {}: must be within 1..={MAX_LIGHTS}",
-            a.ref_lights
-        );
+        bail!("--ref-lights {}: must be within 1..={MAX_LIGHTS}", a.ref_lights);
     }
     if let Some(s) = &a.sun_dir {
         let v = Vec3::from(parse_triple(s, "--sun-dir")?);
@@ -184,9 +176,7 @@ fn render(a: RenderArgs) -> Result<()> {
         }
         scene.sun_direction = v.normalize();
     } else if a.sun_elevation.is_some() || a.sun_azimuth.is_some() {
-        let el = a
-            .sun_elevation
-            .unwrap_or_else(|| scene.sun_direction.y.clamp(-1.0, 1.0).asin().to_degrees());
+        let el = a.sun_elevation.unwrap_or_else(|| scene.sun_direction.y.clamp(-1.0, 1.0).asin().to_degrees());
         let az = a.sun_azimuth.unwrap_or(0.0);
         if !el.is_finite() || !(-90.0..=90.0).contains(&el) {
             bail!("--sun-elevation {el}: must be within [-90, 90] degrees");
@@ -196,10 +186,7 @@ fn render(a: RenderArgs) -> Result<()> {
         }
         scene.sun_direction = sun_direction_from_angles(el, az);
     }
-    for (flag, val, slot) in [
-        ("--la", &a.la, &mut scene.la),
-        ("--ld", &a.ld, &mut scene.ld),
-    ] {
+    for (flag, val, slot) in [("--la", &a.la, &mut scene.la), ("--ld", &a.ld, &mut scene.ld)] {
         if let Some(s) = val {
             let v = parse_triple(s, flag)?;
             if v.iter().any(|&x| x < 0.0) {
@@ -221,8 +208,8 @@ fn render(a: RenderArgs) -> Result<()> {
     let mut params = FrameParams::from_scene(&scene, a.ref_lights);
     params.path = a.shadow_path;
     let scene_name = scene.name.clone();
-    let mut renderer = Renderer::new(core.clone(), scene, config)
-        .with_context(|| format!("setting up {}", scene_path.display()))?;
+    let mut renderer =
+        Renderer::new(core.clone(), scene, config).with_context(|| format!("setting up {}", scene_path.display()))?;
     let t_setup = t0.elapsed();
     let bar = if a.quiet || a.json {
         indicatif::ProgressBar::hidden()
@@ -262,12 +249,7 @@ fn render(a: RenderArgs) -> Result<()> {
         });
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
-        println!(
-            "scene     {} ({} triangles) on {}",
-            scene_name,
-            renderer.scene().triangle_count(),
-            core.device_name
-        );
+        println!("scene     {} ({} triangles) on {}", scene_name, renderer.scene().triangle_count(), core.device_name);
         println!(
             "digital   {} lights at {}^2, camera view {} lights at {}^2, {} path, {}x{} px",
             params.lights,
@@ -290,18 +272,11 @@ fn render(a: RenderArgs) -> Result<()> {
             renderer.pool_stats().bytes as f64 / (1 << 20) as f64
         );
         if core.validation_enabled {
-            println!(
-                "validation {} errors, {} warnings",
-                v.errors(),
-                v.warnings()
-            );
+            println!("validation {} errors, {} warnings", v.errors(), v.warnings());
         }
         println!("wrote     {}", a.out.display());
         for f in &files {
-            println!(
-                "          {}",
-                f.file_name().unwrap_or_default().to_string_lossy()
-            );
+            println!("          {}", f.file_name().unwrap_or_default().to_string_lossy());
         }
     }
     if v.errors() > 0 {

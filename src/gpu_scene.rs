@@ -46,11 +46,7 @@ fn as_bytes<T: Copy>(v: &[T]) -> &[u8] {
 }
 
 impl GpuScene {
-    pub fn upload(
-        pool: &mut ImagePool,
-        ring: &mut CommandRing,
-        scene: &Scene,
-    ) -> Result<Self, UploadError> {
+    pub fn upload(pool: &mut ImagePool, ring: &mut CommandRing, scene: &Scene) -> Result<Self, UploadError> {
         let mut vertices: Vec<Vertex> = Vec::new();
         let mut indices: Vec<u32> = Vec::new();
         let mut draws = Vec::new();
@@ -70,24 +66,16 @@ impl GpuScene {
             vk::BufferUsageFlags::VERTEX_BUFFER,
             MemoryLocation::CpuToGpu,
         )?;
-        pool.buffer_mut(vb)
-            .mapped_mut()
-            .copy_from_slice(as_bytes(&vertices));
+        pool.buffer_mut(vb).mapped_mut().copy_from_slice(as_bytes(&vertices));
         let ib = pool.create_buffer(
             "scene indices",
             (indices.len() * 4) as u64,
             vk::BufferUsageFlags::INDEX_BUFFER,
             MemoryLocation::CpuToGpu,
         )?;
-        pool.buffer_mut(ib)
-            .mapped_mut()
-            .copy_from_slice(as_bytes(&indices));
+        pool.buffer_mut(ib).mapped_mut().copy_from_slice(as_bytes(&indices));
 
-        let white = crate::scene::Texture {
-            width: 1,
-            height: 1,
-            rgba8_srgb: vec![255; 4],
-        };
+        let white = crate::scene::Texture { width: 1, height: 1, rgba8_srgb: vec![255; 4] };
         let mut materials = Vec::new();
         let mut staging = Vec::new();
         let cb = ring.begin()?;
@@ -111,9 +99,7 @@ impl GpuScene {
                 vk::BufferUsageFlags::TRANSFER_SRC,
                 MemoryLocation::CpuToGpu,
             )?;
-            pool.buffer_mut(sb)
-                .mapped_mut()
-                .copy_from_slice(&tex.rgba8_srgb);
+            pool.buffer_mut(sb).mapped_mut().copy_from_slice(&tex.rgba8_srgb);
             staging.push(sb);
             let image = pool.image(img).image;
             let range = vk::ImageSubresourceRange {
@@ -143,11 +129,7 @@ impl GpuScene {
                     base_array_layer: 0,
                     layer_count: 1,
                 },
-                image_extent: vk::Extent3D {
-                    width: tex.width,
-                    height: tex.height,
-                    depth: 1,
-                },
+                image_extent: vk::Extent3D { width: tex.width, height: tex.height, depth: 1 },
                 ..Default::default()
             };
             unsafe {
@@ -178,10 +160,7 @@ impl GpuScene {
                     &[to_read],
                 );
             }
-            materials.push(MaterialGpu {
-                colour: mat.colour,
-                texture: img,
-            });
+            materials.push(MaterialGpu { colour: mat.colour, texture: img });
         }
         let v = ring.submit(cb)?;
         ring.wait(v)?;

@@ -44,11 +44,7 @@ pub fn light_basis(dir: Vec3) -> LightGpu {
     let helper = if d.y.abs() < 0.99 { Vec3::Y } else { Vec3::X };
     let right = helper.cross(d).normalize();
     let up = d.cross(right);
-    LightGpu {
-        right: right.extend(0.0).into(),
-        up: up.extend(0.0).into(),
-        dir: d.extend(0.0).into(),
-    }
+    LightGpu { right: right.extend(0.0).into(), up: up.extend(0.0).into(), dir: d.extend(0.0).into() }
 }
 
 /// Shadow-map coordinates of world point `p` for a light (as the shaders compute them): x, y in
@@ -59,11 +55,7 @@ pub fn project(light: &LightGpu, c: Vec3, r: f32, p: Vec3) -> Vec3 {
     let right = Vec3::from_slice(&light.right[..3]);
     let up = Vec3::from_slice(&light.up[..3]);
     let dir = Vec3::from_slice(&light.dir[..3]);
-    Vec3::new(
-        q.dot(right) / r,
-        q.dot(up) / r,
-        (r - q.dot(dir)) / (2.0 * r),
-    )
+    Vec3::new(q.dot(right) / r, q.dot(up) / r, (r - q.dot(dir)) / (2.0 * r))
 }
 
 #[cfg(test)]
@@ -75,9 +67,7 @@ mod tests {
         for n in [1, 9, 64, 2048] {
             let d = hemisphere_directions(n);
             assert_eq!(d.len(), n as usize);
-            assert!(d
-                .iter()
-                .all(|v| v.y > 0.0 && (v.length() - 1.0).abs() < 1e-5));
+            assert!(d.iter().all(|v| v.y > 0.0 && (v.length() - 1.0).abs() < 1e-5));
             let c: f32 = d.iter().map(|v| v.y.max(0.0)).sum::<f32>() * sky_weight(n);
             assert!((c - 1.0).abs() < 1e-4, "n={n}: c={c}");
         }
@@ -101,11 +91,6 @@ mod tests {
         let far = project(&l, Vec3::ZERO, 2.0, -Vec3::from_slice(&l.dir[..3]));
         assert!(near.z < far.z && near.z.abs() < 0.26 && (far.z - 0.75).abs() < 1e-5);
         let up = light_basis(Vec3::Y);
-        assert!(
-            Vec3::from_slice(&up.right[..3])
-                .dot(Vec3::from_slice(&up.up[..3]))
-                .abs()
-                < 1e-6
-        );
+        assert!(Vec3::from_slice(&up.right[..3]).dot(Vec3::from_slice(&up.up[..3])).abs() < 1e-6);
     }
 }

@@ -17,12 +17,7 @@ pub enum PoolError {
     #[error("the image pool is frozen: '{0}' would be a per-frame allocation")]
     Frozen(String),
     #[error("'{name}' ({bytes} bytes) would exceed the pool budget of {budget} bytes ({used} in use); lower --shadow-res or the light batch size")]
-    OverBudget {
-        name: String,
-        bytes: u64,
-        used: u64,
-        budget: u64,
-    },
+    OverBudget { name: String, bytes: u64, used: u64, budget: u64 },
     #[error("Vulkan: {0}")]
     Vk(#[from] vk::Result),
     #[error("allocator: {0}")]
@@ -90,20 +85,12 @@ pub struct PoolBuffer {
 impl PoolBuffer {
     /// Host-visible contents. All pool buffers are host-visible (CpuToGpu/GpuToCpu).
     pub fn mapped(&self) -> &[u8] {
-        let s = self
-            .allocation
-            .as_ref()
-            .and_then(|a| a.mapped_slice())
-            .expect("pool buffers are mapped");
+        let s = self.allocation.as_ref().and_then(|a| a.mapped_slice()).expect("pool buffers are mapped");
         &s[..self.size as usize]
     }
     pub fn mapped_mut(&mut self) -> &mut [u8] {
         let size = self.size as usize;
-        let s = self
-            .allocation
-            .as_mut()
-            .and_then(|a| a.mapped_slice_mut())
-            .expect("pool buffers are mapped");
+        let s = self.allocation.as_mut().and_then(|a| a.mapped_slice_mut()).expect("pool buffers are mapped");
         &mut s[..size]
     }
 }
@@ -134,14 +121,7 @@ pub struct ImagePool {
 impl ImagePool {
     /// `budget`: most bytes the pool may hold; creation past it fails with a clear error.
     pub fn new(core: Arc<VulkanCore>, budget: u64) -> Self {
-        ImagePool {
-            core,
-            images: Vec::new(),
-            buffers: Vec::new(),
-            frozen: false,
-            budget,
-            bytes: 0,
-        }
+        ImagePool { core, images: Vec::new(), buffers: Vec::new(), frozen: false, budget, bytes: 0 }
     }
 
     pub fn core(&self) -> &Arc<VulkanCore> {
@@ -160,22 +140,9 @@ impl ImagePool {
     }
 
     pub fn stats(&self) -> PoolStats {
-        let allocations = self
-            .images
-            .iter()
-            .filter(|i| i.allocation.is_some())
-            .count()
-            + self
-                .buffers
-                .iter()
-                .filter(|b| b.allocation.is_some())
-                .count();
-        PoolStats {
-            allocations,
-            bytes: self.bytes,
-            images: self.images.len(),
-            buffers: self.buffers.len(),
-        }
+        let allocations = self.images.iter().filter(|i| i.allocation.is_some()).count()
+            + self.buffers.iter().filter(|b| b.allocation.is_some()).count();
+        PoolStats { allocations, bytes: self.bytes, images: self.images.len(), buffers: self.buffers.len() }
     }
 
     fn check(&self, name: &str, bytes: u64) -> Result<(), PoolError> {
@@ -183,12 +150,7 @@ impl ImagePool {
             return Err(PoolError::Frozen(name.to_string()));
         }
         if self.bytes + bytes > self.budget {
-            return Err(PoolError::OverBudget {
-                name: name.into(),
-                bytes,
-                used: self.bytes,
-                budget: self.budget,
-            });
+            return Err(PoolError::OverBudget { name: name.into(), bytes, used: self.bytes, budget: self.budget });
         }
         Ok(())
     }
@@ -198,11 +160,7 @@ impl ImagePool {
         let info = vk::ImageCreateInfo::default()
             .image_type(vk::ImageType::TYPE_2D)
             .format(desc.format)
-            .extent(vk::Extent3D {
-                width: desc.width,
-                height: desc.height,
-                depth: 1,
-            })
+            .extent(vk::Extent3D { width: desc.width, height: desc.height, depth: 1 })
             .mip_levels(1)
             .array_layers(desc.layers)
             .samples(vk::SampleCountFlags::TYPE_1)
@@ -231,30 +189,21 @@ impl ImagePool {
             }
         };
         unsafe { d.bind_image_memory(image, allocation.memory(), allocation.offset())? };
-        let aspect = if desc.is_depth() {
-            vk::ImageAspectFlags::DEPTH
-        } else {
-            vk::ImageAspectFlags::COLOR
-        };
+        let aspect = if desc.is_depth() { vk::ImageAspectFlags::DEPTH } else { vk::ImageAspectFlags::COLOR };
         let make_view = |base: u32, count: u32, ty: vk::ImageViewType| {
-            let vi = vk::ImageViewCreateInfo::default()
-                .image(image)
-                .view_type(ty)
-                .format(desc.format)
-                .subresource_range(vk::ImageSubresourceRange {
-                    aspect_mask: aspect,
-                    base_mip_level: 0,
-                    level_count: 1,
-                    base_array_layer: base,
-                    layer_count: count,
-                });
+            let vi =
+                vk::ImageViewCreateInfo::default().image(image).view_type(ty).format(desc.format).subresource_range(
+                    vk::ImageSubresourceRange {
+                        aspect_mask: aspect,
+                        base_mip_level: 0,
+                        level_count: 1,
+                        base_array_layer: base,
+                        layer_count: count,
+                    },
+                );
             unsafe { d.create_image_view(&vi, None) }
         };
-        let ty = if desc.layers > 1 {
-            vk::ImageViewType::TYPE_2D_ARRAY
-        } else {
-            vk::ImageViewType::TYPE_2D
-        };
+        let ty = if desc.layers > 1 { vk::ImageViewType::TYPE_2D_ARRAY } else { vk::ImageViewType::TYPE_2D };
         let view = make_view(0, desc.layers, ty)?;
         let mut layer_views = Vec::new();
         if desc.per_layer_views {
@@ -284,10 +233,8 @@ impl ImagePool {
         location: MemoryLocation,
     ) -> Result<BufferId, PoolError> {
         let d = &self.core.device;
-        let info = vk::BufferCreateInfo::default()
-            .size(size.max(4))
-            .usage(usage)
-            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        let info =
+            vk::BufferCreateInfo::default().size(size.max(4)).usage(usage).sharing_mode(vk::SharingMode::EXCLUSIVE);
         let buffer = unsafe { d.create_buffer(&info, None)? };
         let req = unsafe { d.get_buffer_memory_requirements(buffer) };
         if let Err(e) = self.check(name, req.size) {
@@ -309,12 +256,7 @@ impl ImagePool {
         };
         unsafe { d.bind_buffer_memory(buffer, allocation.memory(), allocation.offset())? };
         self.bytes += req.size;
-        self.buffers.push(PoolBuffer {
-            name: name.into(),
-            buffer,
-            size,
-            allocation: Some(allocation),
-        });
+        self.buffers.push(PoolBuffer { name: name.into(), buffer, size, allocation: Some(allocation) });
         Ok(BufferId(self.buffers.len() - 1))
     }
 

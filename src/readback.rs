@@ -61,12 +61,9 @@ impl CommandRing {
                     .command_buffer_count(slots as u32),
             )?
         };
-        let mut ty = vk::SemaphoreTypeCreateInfo::default()
-            .semaphore_type(vk::SemaphoreType::TIMELINE)
-            .initial_value(0);
-        let timeline = unsafe {
-            d.create_semaphore(&vk::SemaphoreCreateInfo::default().push_next(&mut ty), None)?
-        };
+        let mut ty =
+            vk::SemaphoreTypeCreateInfo::default().semaphore_type(vk::SemaphoreType::TIMELINE).initial_value(0);
+        let timeline = unsafe { d.create_semaphore(&vk::SemaphoreCreateInfo::default().push_next(&mut ty), None)? };
         Ok(CommandRing {
             core,
             pool,
@@ -86,13 +83,10 @@ impl CommandRing {
         self.wait(self.slot_values[slot])?;
         let cb = self.buffers[slot];
         unsafe {
-            self.core
-                .device
-                .reset_command_buffer(cb, vk::CommandBufferResetFlags::empty())?;
+            self.core.device.reset_command_buffer(cb, vk::CommandBufferResetFlags::empty())?;
             self.core.device.begin_command_buffer(
                 cb,
-                &vk::CommandBufferBeginInfo::default()
-                    .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+                &vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
             )?;
         }
         Ok(cb)
@@ -113,11 +107,7 @@ impl CommandRing {
 
     /// The highest value the GPU has completed (a cheap query; never loop on it).
     pub fn completed(&self) -> Result<u64, SubmitError> {
-        Ok(unsafe {
-            self.core
-                .device
-                .get_semaphore_counter_value(self.timeline)?
-        })
+        Ok(unsafe { self.core.device.get_semaphore_counter_value(self.timeline)? })
     }
 
     pub fn last_submitted(&self) -> u64 {
@@ -132,19 +122,10 @@ impl CommandRing {
         self.host_waits += 1;
         let sems = [self.timeline];
         let values = [value];
-        let info = vk::SemaphoreWaitInfo::default()
-            .semaphores(&sems)
-            .values(&values);
-        match unsafe {
-            self.core
-                .device
-                .wait_semaphores(&info, WAIT_TIMEOUT.as_nanos() as u64)
-        } {
+        let info = vk::SemaphoreWaitInfo::default().semaphores(&sems).values(&values);
+        match unsafe { self.core.device.wait_semaphores(&info, WAIT_TIMEOUT.as_nanos() as u64) } {
             Ok(()) => Ok(()),
-            Err(vk::Result::TIMEOUT) => Err(SubmitError::Timeout {
-                value,
-                timeout: WAIT_TIMEOUT,
-            }),
+            Err(vk::Result::TIMEOUT) => Err(SubmitError::Timeout { value, timeout: WAIT_TIMEOUT }),
             Err(e) => Err(e.into()),
         }
     }
@@ -185,16 +166,9 @@ pub fn record_image_to_buffer(
             layer_count: 1,
         },
         image_offset: vk::Offset3D::default(),
-        image_extent: vk::Extent3D {
-            width: w,
-            height: h,
-            depth: 1,
-        },
+        image_extent: vk::Extent3D { width: w, height: h, depth: 1 },
     };
-    unsafe {
-        core.device
-            .cmd_copy_image_to_buffer(cb, image, vk::ImageLayout::GENERAL, buffer, &[region])
-    }
+    unsafe { core.device.cmd_copy_image_to_buffer(cb, image, vk::ImageLayout::GENERAL, buffer, &[region]) }
 }
 
 /// Makes transfer writes visible to host reads (after the copies, before the signal).

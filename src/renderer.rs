@@ -14,9 +14,7 @@
 
 use crate::gpu_scene::{GpuScene, UploadError};
 use crate::hemisphere::{hemisphere_directions, light_basis, sky_weight, LightGpu};
-use crate::passes::digital_view::{
-    DigitalViewPass, DigitalViewTargets, ALBEDO_FORMAT, NORMAL_FORMAT, POSITION_FORMAT,
-};
+use crate::passes::digital_view::{DigitalViewPass, DigitalViewTargets, ALBEDO_FORMAT, NORMAL_FORMAT, POSITION_FORMAT};
 use crate::passes::full_barrier;
 use crate::passes::fullscreen::{
     FullscreenInputs, FullscreenPasses, FullscreenPush, RADIANCE_FORMAT, VISIBILITY_FORMAT,
@@ -175,34 +173,21 @@ pub struct Renderer {
 fn check_config(c: &RenderConfig) -> Result<(), RenderError> {
     let bad = |m: String| Err(RenderError::Config(m));
     if !(1..=8192).contains(&c.width) || !(1..=8192).contains(&c.height) {
-        return bad(format!(
-            "image size {}x{} must be within 1..=8192",
-            c.width, c.height
-        ));
+        return bad(format!("image size {}x{} must be within 1..=8192", c.width, c.height));
     }
-    for (name, r) in [
-        ("shadow-res", c.shadow_res),
-        ("ref-shadow-res", c.ref_shadow_res),
-    ] {
+    for (name, r) in [("shadow-res", c.shadow_res), ("ref-shadow-res", c.ref_shadow_res)] {
         if !(16..=8192).contains(&r) {
             return bad(format!("{name} {r} must be within 16..=8192"));
         }
     }
     if !(1..=2048).contains(&c.batch_layers) {
-        return bad(format!(
-            "batch layers {} must be within 1..=2048",
-            c.batch_layers
-        ));
+        return bad(format!("batch layers {} must be within 1..=2048", c.batch_layers));
     }
     Ok(())
 }
 
 impl Renderer {
-    pub fn new(
-        core: Arc<VulkanCore>,
-        scene: Scene,
-        config: RenderConfig,
-    ) -> Result<Self, RenderError> {
+    pub fn new(core: Arc<VulkanCore>, scene: Scene, config: RenderConfig) -> Result<Self, RenderError> {
         check_config(&config)?;
         if config.batch_layers > core.limits.max_image_array_layers {
             return Err(RenderError::Config(format!(
@@ -216,44 +201,20 @@ impl Renderer {
         let map_res = config.shadow_res.max(config.ref_shadow_res);
         let px = w as u64 * h as u64;
         let t = Targets {
-            albedo: pool.create_image(
-                "digital view albedo",
-                ImageDesc::target(w, h, ALBEDO_FORMAT),
-            )?,
-            normal: pool.create_image(
-                "digital view normal",
-                ImageDesc::target(w, h, NORMAL_FORMAT),
-            )?,
-            position: pool.create_image(
-                "digital view position+depth",
-                ImageDesc::target(w, h, POSITION_FORMAT),
-            )?,
+            albedo: pool.create_image("digital view albedo", ImageDesc::target(w, h, ALBEDO_FORMAT))?,
+            normal: pool.create_image("digital view normal", ImageDesc::target(w, h, NORMAL_FORMAT))?,
+            position: pool.create_image("digital view position+depth", ImageDesc::target(w, h, POSITION_FORMAT))?,
             depth: pool.create_image("digital view depth buffer", ImageDesc::depth(w, h, 1))?,
-            sun_shadow: pool
-                .create_image("sun shadow s", ImageDesc::target(w, h, VISIBILITY_FORMAT))?,
-            sky_visibility: pool.create_image(
-                "sky visibility c",
-                ImageDesc::target(w, h, VISIBILITY_FORMAT),
-            )?,
-            sun_shadow_ref: pool.create_image(
-                "camera view sun shadow",
-                ImageDesc::target(w, h, VISIBILITY_FORMAT),
-            )?,
-            sky_visibility_ref: pool.create_image(
-                "camera view sky visibility",
-                ImageDesc::target(w, h, VISIBILITY_FORMAT),
-            )?,
-            radiance: pool.create_image(
-                "camera view radiance",
-                ImageDesc::target(w, h, RADIANCE_FORMAT),
-            )?,
+            sun_shadow: pool.create_image("sun shadow s", ImageDesc::target(w, h, VISIBILITY_FORMAT))?,
+            sky_visibility: pool.create_image("sky visibility c", ImageDesc::target(w, h, VISIBILITY_FORMAT))?,
+            sun_shadow_ref: pool.create_image("camera view sun shadow", ImageDesc::target(w, h, VISIBILITY_FORMAT))?,
+            sky_visibility_ref: pool
+                .create_image("camera view sky visibility", ImageDesc::target(w, h, VISIBILITY_FORMAT))?,
+            radiance: pool.create_image("camera view radiance", ImageDesc::target(w, h, RADIANCE_FORMAT))?,
             sun_map: pool.create_image("sun shadow map", ImageDesc::depth(map_res, map_res, 1))?,
             hemisphere_maps: pool.create_image(
                 "hemisphere shadow-map array",
-                ImageDesc {
-                    per_layer_views: true,
-                    ..ImageDesc::depth(map_res, map_res, config.batch_layers)
-                },
+                ImageDesc { per_layer_views: true, ..ImageDesc::depth(map_res, map_res, config.batch_layers) },
             )?,
             lights: pool.create_buffer(
                 "light records",
@@ -287,10 +248,7 @@ impl Renderer {
         };
         let fullscreen = FullscreenPasses::new(
             core.clone(),
-            &[
-                inputs(t.sun_shadow, t.sky_visibility),
-                inputs(t.sun_shadow_ref, t.sky_visibility_ref),
-            ],
+            &[inputs(t.sun_shadow, t.sky_visibility), inputs(t.sun_shadow_ref, t.sky_visibility_ref)],
         )?;
         let (centre, radius) = scene.bounding_sphere();
         Ok(Renderer {
@@ -338,13 +296,9 @@ impl Renderer {
         records.extend(hemisphere_directions(n).into_iter().map(light_basis));
         records.extend(hemisphere_directions(m).into_iter().map(light_basis));
         let bytes = unsafe {
-            std::slice::from_raw_parts(
-                records.as_ptr() as *const u8,
-                records.len() * std::mem::size_of::<LightGpu>(),
-            )
+            std::slice::from_raw_parts(records.as_ptr() as *const u8, records.len() * std::mem::size_of::<LightGpu>())
         };
-        self.pool.buffer_mut(self.targets.lights).mapped_mut()[..bytes.len()]
-            .copy_from_slice(bytes);
+        self.pool.buffer_mut(self.targets.lights).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
         self.lights_written = Some((sun, n, m));
     }
 
@@ -355,12 +309,7 @@ impl Renderer {
             centre_extent: self.centre.extend(self.extent).into(),
             // Normal offset of 1.5 texels and a depth bias of one texel: no acne on flat
             // ground, little light leaking at contacts (see docs/architecture.md).
-            shadow: [
-                res as f32 / map_res as f32,
-                1.5 * texel,
-                texel / (2.0 * self.extent),
-                0.0,
-            ],
+            shadow: [res as f32 / map_res as f32, 1.5 * texel, texel / (2.0 * self.extent), 0.0],
             batch: [0; 4],
             weight: [0.0; 4],
             la: [p.la[0], p.la[1], p.la[2], 0.0],
@@ -377,27 +326,19 @@ impl Renderer {
     ) -> Result<FrameStats, RenderError> {
         for (name, n) in [("lights", p.lights), ("ref-lights", p.ref_lights)] {
             if !(1..=MAX_LIGHTS).contains(&n) {
-                return Err(RenderError::Config(format!(
-                    "{name} {n} must be within 1..={MAX_LIGHTS}"
-                )));
+                return Err(RenderError::Config(format!("{name} {n} must be within 1..={MAX_LIGHTS}")));
             }
         }
         let finite = p.la.iter().chain(&p.ld).all(|x| x.is_finite() && *x >= 0.0);
         if !finite || !p.sun_direction.is_finite() || p.sun_direction.length() < 1e-6 {
-            return Err(RenderError::Config(
-                "La, Ld must be finite and >= 0 and the sun direction non-zero".into(),
-            ));
+            return Err(RenderError::Config("La, Ld must be finite and >= 0 and the sun direction non-zero".into()));
         }
         self.ring.wait_all()?;
         self.write_lights(p.sun_direction.normalize(), p.lights, p.ref_lights);
         let mut stats = FrameStats::default();
         let batch = self.config.batch_layers;
         let digital_batches = p.lights.div_ceil(batch) as u64;
-        let ref_batches = if p.camera_view {
-            p.ref_lights.div_ceil(batch) as u64
-        } else {
-            0
-        };
+        let ref_batches = if p.camera_view { p.ref_lights.div_ceil(batch) as u64 } else { 0 };
         let total = 2 + digital_batches + ref_batches + if p.camera_view { 1 } else { 0 };
         let mut done = 0u64;
         let submissions_before = self.ring.submissions;
@@ -418,14 +359,7 @@ impl Renderer {
             depth: self.pool.image(t.depth),
         };
         let fwd = (cam.look_at - cam.position).normalize();
-        self.digital_view.record(
-            cb,
-            &self.gpu_scene,
-            &targets,
-            cam.view_proj(aspect, near, far),
-            cam.position,
-            fwd,
-        );
+        self.digital_view.record(cb, &self.gpu_scene, &targets, cam.view_proj(aspect, near, far), cam.position, fwd);
         full_barrier(&core, cb);
         self.record_sun_and_s(cb, self.config.shadow_res, DIGITAL, t.sun_shadow, p, ce);
         self.ring.submit(cb)?;
@@ -458,14 +392,7 @@ impl Renderer {
             // (3) + (4) Camera view at reference fidelity.
             let cb = self.ring.begin()?;
             full_barrier(&core, cb);
-            self.record_sun_and_s(
-                cb,
-                self.config.ref_shadow_res,
-                REFERENCE,
-                t.sun_shadow_ref,
-                p,
-                ce,
-            );
+            self.record_sun_and_s(cb, self.config.ref_shadow_res, REFERENCE, t.sun_shadow_ref, p, ce);
             self.ring.submit(cb)?;
             done += 1;
             progress(done, total);
@@ -494,8 +421,7 @@ impl Renderer {
         full_barrier(&core, cb);
         if p.camera_view {
             let push = self.push_for(self.config.ref_shadow_res, p);
-            self.fullscreen
-                .record_camera_view(cb, REFERENCE, self.pool.image(t.radiance), &push);
+            self.fullscreen.record_camera_view(cb, REFERENCE, self.pool.image(t.radiance), &push);
             full_barrier(&core, cb);
         }
         if p.capture {
@@ -508,14 +434,7 @@ impl Renderer {
                 (t.sun_shadow, t.staging_shadow),
                 (t.sky_visibility, t.staging_ambient),
             ] {
-                record_image_to_buffer(
-                    &core,
-                    cb,
-                    self.pool.image(img).image,
-                    w,
-                    h,
-                    self.pool.buffer(buf).buffer,
-                );
+                record_image_to_buffer(&core, cb, self.pool.image(img).image, w, h, self.pool.buffer(buf).buffer);
             }
             record_host_read_barrier(&core, cb);
         }
@@ -544,19 +463,11 @@ impl Renderer {
         ce: [f32; 4],
     ) {
         let t = self.targets;
-        self.shadow.record_sun(
-            cb,
-            &self.gpu_scene,
-            self.pool.image(t.sun_map),
-            res,
-            ce,
-            SUN_INDEX,
-        );
+        self.shadow.record_sun(cb, &self.gpu_scene, self.pool.image(t.sun_map), res, ce, SUN_INDEX);
         full_barrier(&self.core, cb);
         let mut push = self.push_for(res, p);
         push.batch = [SUN_INDEX, 1, 0, 0];
-        self.fullscreen
-            .record_sun_shadow(cb, slot, self.pool.image(target), &push);
+        self.fullscreen.record_sun_shadow(cb, slot, self.pool.image(target), &push);
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -590,8 +501,7 @@ impl Renderer {
         let mut push = self.push_for(res, p);
         push.batch = [first, count, 0, 0];
         push.weight = [sky_weight(n), 0.0, 0.0, 0.0];
-        self.fullscreen
-            .record_sky_batch(cb, slot, self.pool.image(target), b == 0, &push);
+        self.fullscreen.record_sky_batch(cb, slot, self.pool.image(target), b == 0, &push);
         self.ring.submit(cb)?;
         Ok(cost)
     }
@@ -604,24 +514,13 @@ impl Renderer {
             // SAFETY: staging buffers hold tightly packed f32 texels; mapped memory is aligned.
             unsafe { std::slice::from_raw_parts(bytes.as_ptr() as *const f32, bytes.len() / 4) }
         };
-        let rgb = |b: BufferId| -> Vec<[f32; 3]> {
-            f32s(b)
-                .chunks_exact(4)
-                .map(|c| [c[0], c[1], c[2]])
-                .collect()
-        };
+        let rgb = |b: BufferId| -> Vec<[f32; 3]> { f32s(b).chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect() };
         let position = f32s(t.staging_position);
         let normal = rgb(t.staging_normal);
         let depth = position
             .chunks_exact(4)
             .zip(&normal)
-            .map(|(c, n)| {
-                if n.iter().any(|&x| x != 0.0) {
-                    c[3]
-                } else {
-                    f32::INFINITY
-                }
-            })
+            .map(|(c, n)| if n.iter().any(|&x| x != 0.0) { c[3] } else { f32::INFINITY })
             .collect();
         crate::capture::Capture {
             width: self.config.width,
@@ -638,44 +537,23 @@ impl Renderer {
 }
 
 fn staging(pool: &mut ImagePool, name: &str, bytes: u64) -> Result<BufferId, PoolError> {
-    pool.create_buffer(
-        name,
-        bytes,
-        vk::BufferUsageFlags::TRANSFER_DST,
-        MemoryLocation::GpuToCpu,
-    )
+    pool.create_buffer(name, bytes, vk::BufferUsageFlags::TRANSFER_DST, MemoryLocation::GpuToCpu)
 }
 
 fn default_budget(core: &VulkanCore) -> u64 {
-    let props = unsafe {
-        core.instance
-            .get_physical_device_memory_properties(core.physical_device)
-    };
-    let largest = props
-        .memory_heaps_as_slice()
-        .iter()
-        .map(|h| h.size)
-        .max()
-        .unwrap_or(1 << 30);
+    let props = unsafe { core.instance.get_physical_device_memory_properties(core.physical_device) };
+    let largest = props.memory_heaps_as_slice().iter().map(|h| h.size).max().unwrap_or(1 << 30);
     largest / 4 * 3
 }
 
 /// Moves every pool image except material textures from UNDEFINED to GENERAL, once.
-fn initial_layouts(
-    core: &VulkanCore,
-    pool: &ImagePool,
-    ring: &mut CommandRing,
-) -> Result<(), SubmitError> {
+fn initial_layouts(core: &VulkanCore, pool: &ImagePool, ring: &mut CommandRing) -> Result<(), SubmitError> {
     let cb = ring.begin()?;
     let barriers: Vec<vk::ImageMemoryBarrier> = pool
         .images()
         .filter(|i| !i.desc.usage.contains(vk::ImageUsageFlags::TRANSFER_DST))
         .map(|i| {
-            let aspect = if i.desc.is_depth() {
-                vk::ImageAspectFlags::DEPTH
-            } else {
-                vk::ImageAspectFlags::COLOR
-            };
+            let aspect = if i.desc.is_depth() { vk::ImageAspectFlags::DEPTH } else { vk::ImageAspectFlags::COLOR };
             vk::ImageMemoryBarrier::default()
                 .image(i.image)
                 .old_layout(vk::ImageLayout::UNDEFINED)

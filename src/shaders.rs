@@ -3,10 +3,7 @@
 
 macro_rules! spv {
     ($name:literal) => {
-        (
-            $name,
-            include_bytes!(concat!(env!("OUT_DIR"), "/shaders/", $name, ".spv")) as &[u8],
-        )
+        ($name, include_bytes!(concat!(env!("OUT_DIR"), "/shaders/", $name, ".spv")) as &[u8])
     };
 }
 
@@ -33,8 +30,5 @@ pub const ALL: &[(&str, &[u8])] = &[
 
 /// SPIR-V words from embedded bytes (include_bytes! gives no alignment guarantee).
 pub fn words(bytes: &[u8]) -> Vec<u32> {
-    bytes
-        .chunks_exact(4)
-        .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect()
+    bytes.chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
 }

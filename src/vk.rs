@@ -46,11 +46,8 @@ pub struct CoreOptions {
 
 impl CoreOptions {
     pub fn from_env() -> Self {
-        let validation =
-            std::env::var("SUNSKY_VALIDATION").is_ok_and(|v| v != "0" && !v.is_empty());
-        let device = std::env::var("SUNSKY_DEVICE")
-            .ok()
-            .filter(|s| !s.is_empty());
+        let validation = std::env::var("SUNSKY_VALIDATION").is_ok_and(|v| v != "0" && !v.is_empty());
+        let device = std::env::var("SUNSKY_DEVICE").ok().filter(|s| !s.is_empty());
         CoreOptions { validation, device }
     }
 }
@@ -154,9 +151,7 @@ impl VulkanCore {
     pub fn new(opts: &CoreOptions) -> Result<Arc<Self>, CoreError> {
         let entry = unsafe { ash::Entry::load() }.map_err(|e| CoreError::Loader(e.to_string()))?;
         let layers = unsafe { entry.enumerate_instance_layer_properties()? };
-        let have_validation = layers
-            .iter()
-            .any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == VALIDATION_LAYER));
+        let have_validation = layers.iter().any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == VALIDATION_LAYER));
         if opts.validation && !have_validation {
             return Err(CoreError::NoValidationLayer);
         }
@@ -166,21 +161,13 @@ impl VulkanCore {
             .application_version(1)
             .engine_name(&app_name)
             .api_version(vk::API_VERSION_1_3); // the highest we use; effective = min(this, device)
-        let layer_ptrs: Vec<*const i8> = if opts.validation {
-            vec![VALIDATION_LAYER.as_ptr()]
-        } else {
-            vec![]
-        };
-        let ext_ptrs: Vec<*const i8> = if opts.validation {
-            vec![ash::ext::debug_utils::NAME.as_ptr()]
-        } else {
-            vec![]
-        };
+        let layer_ptrs: Vec<*const i8> = if opts.validation { vec![VALIDATION_LAYER.as_ptr()] } else { vec![] };
+        let ext_ptrs: Vec<*const i8> =
+            if opts.validation { vec![ash::ext::debug_utils::NAME.as_ptr()] } else { vec![] };
         let validation = Box::<ValidationCounts>::default();
         let mut messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
             .message_severity(
-                vk::DebugUtilsMessageSeverityFlagsEXT::ERROR
-                    | vk::DebugUtilsMessageSeverityFlagsEXT::WARNING,
+                vk::DebugUtilsMessageSeverityFlagsEXT::ERROR | vk::DebugUtilsMessageSeverityFlagsEXT::WARNING,
             )
             .message_type(
                 vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
@@ -219,11 +206,7 @@ impl VulkanCore {
                 return Err(e);
             }
         };
-        let device_name = props
-            .device_name_as_c_str()
-            .unwrap_or(c"?")
-            .to_string_lossy()
-            .into_owned();
+        let device_name = props.device_name_as_c_str().unwrap_or(c"?").to_string_lossy().into_owned();
         let result = create_device(&instance, physical_device, &props, &device_name);
         let (device, queue_family, dynamic_rendering) = match result {
             Ok(d) => d,
@@ -319,10 +302,7 @@ impl VulkanCore {
         let sems = [timeline];
         let values = [signal_value];
         let mut tl = vk::TimelineSemaphoreSubmitInfo::default().signal_semaphore_values(&values);
-        let submit = vk::SubmitInfo::default()
-            .command_buffers(&cbs)
-            .signal_semaphores(&sems)
-            .push_next(&mut tl);
+        let submit = vk::SubmitInfo::default().command_buffers(&cbs).signal_semaphores(&sems).push_next(&mut tl);
         let q = self.queue.lock().unwrap();
         unsafe { self.device.queue_submit(*q, &[submit], vk::Fence::null()) }
     }
@@ -352,11 +332,7 @@ fn pick_physical_device(
         .into_iter()
         .map(|d| {
             let p = unsafe { instance.get_physical_device_properties(d) };
-            let name = p
-                .device_name_as_c_str()
-                .unwrap_or(c"?")
-                .to_string_lossy()
-                .into_owned();
+            let name = p.device_name_as_c_str().unwrap_or(c"?").to_string_lossy().into_owned();
             (d, p, name)
         })
         .collect();
@@ -372,21 +348,14 @@ fn pick_physical_device(
             .collect::<Vec<_>>()
             .join(", ")
     };
-    let usable: Vec<_> = described
-        .iter()
-        .filter(|(_, p, _)| p.api_version >= vk::API_VERSION_1_2)
-        .cloned()
-        .collect();
+    let usable: Vec<_> = described.iter().filter(|(_, p, _)| p.api_version >= vk::API_VERSION_1_2).cloned().collect();
     if let Some(w) = wanted {
         let w_lower = w.to_lowercase();
         return usable
             .iter()
             .find(|(_, _, n)| n.to_lowercase().contains(&w_lower))
             .map(|(d, p, _)| (*d, *p))
-            .ok_or_else(|| CoreError::NoMatchingDevice {
-                wanted: w.to_string(),
-                available: list(&described),
-            });
+            .ok_or_else(|| CoreError::NoMatchingDevice { wanted: w.to_string(), available: list(&described) });
     }
     // A real GPU when there is one, lavapipe (a CPU device) otherwise.
     let rank = |t: vk::PhysicalDeviceType| match t {
@@ -400,13 +369,7 @@ fn pick_physical_device(
         .iter()
         .min_by_key(|(_, p, _)| rank(p.device_type))
         .map(|(d, p, _)| (*d, *p))
-        .ok_or_else(|| {
-            CoreError::NoDevice(if described.is_empty() {
-                "none".into()
-            } else {
-                list(&described)
-            })
-        })
+        .ok_or_else(|| CoreError::NoDevice(if described.is_empty() { "none".into() } else { list(&described) }))
 }
 
 fn create_device(
@@ -425,43 +388,28 @@ fn create_device(
     // Query what we need: timeline semaphores, gl_Layer from the vertex shader, dynamic rendering.
     let mut f12 = vk::PhysicalDeviceVulkan12Features::default();
     let mut fdr = vk::PhysicalDeviceDynamicRenderingFeatures::default();
-    let mut f2 = vk::PhysicalDeviceFeatures2::default()
-        .push_next(&mut f12)
-        .push_next(&mut fdr);
+    let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f12).push_next(&mut fdr);
     unsafe { instance.get_physical_device_features2(pd, &mut f2) };
     let base = f2.features;
     if f12.timeline_semaphore == 0 {
         return Err(CoreError::MissingFeature(name.into(), "timelineSemaphore"));
     }
     if f12.shader_output_layer == 0 {
-        return Err(CoreError::MissingFeature(
-            name.into(),
-            "shaderOutputLayer (gl_Layer in vertex shaders)",
-        ));
+        return Err(CoreError::MissingFeature(name.into(), "shaderOutputLayer (gl_Layer in vertex shaders)"));
     }
     let exts = unsafe { instance.enumerate_device_extension_properties(pd)? };
-    let has_khr_dr = exts.iter().any(|e| {
-        e.extension_name_as_c_str()
-            .is_ok_and(|n| n == ash::khr::dynamic_rendering::NAME)
-    });
+    let has_khr_dr =
+        exts.iter().any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == ash::khr::dynamic_rendering::NAME));
     if fdr.dynamic_rendering == 0 && !(has_khr_dr) {
         return Err(CoreError::MissingFeature(name.into(), "dynamicRendering"));
     }
     let priorities = [1.0f32];
-    let qinfo = [vk::DeviceQueueCreateInfo::default()
-        .queue_family_index(family)
-        .queue_priorities(&priorities)];
+    let qinfo = [vk::DeviceQueueCreateInfo::default().queue_family_index(family).queue_priorities(&priorities)];
     let _ = base;
     let features = vk::PhysicalDeviceFeatures::default();
-    let mut e12 = vk::PhysicalDeviceVulkan12Features::default()
-        .timeline_semaphore(true)
-        .shader_output_layer(true);
+    let mut e12 = vk::PhysicalDeviceVulkan12Features::default().timeline_semaphore(true).shader_output_layer(true);
     let mut edr = vk::PhysicalDeviceDynamicRenderingFeatures::default().dynamic_rendering(true);
-    let ext_names: Vec<*const i8> = if is13 {
-        vec![]
-    } else {
-        vec![ash::khr::dynamic_rendering::NAME.as_ptr()]
-    };
+    let ext_names: Vec<*const i8> = if is13 { vec![] } else { vec![ash::khr::dynamic_rendering::NAME.as_ptr()] };
     let info = vk::DeviceCreateInfo::default()
         .queue_create_infos(&qinfo)
         .enabled_features(&features)

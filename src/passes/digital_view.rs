@@ -43,11 +43,7 @@ pub struct DigitalViewPass {
 }
 
 impl DigitalViewPass {
-    pub fn new(
-        core: Arc<VulkanCore>,
-        pool: &ImagePool,
-        scene: &GpuScene,
-    ) -> Result<Self, vk::Result> {
+    pub fn new(core: Arc<VulkanCore>, pool: &ImagePool, scene: &GpuScene) -> Result<Self, vk::Result> {
         let d = &core.device;
         // Textures tile (repeat) and are filtered; the G-buffer itself is never filtered.
         let sampler = unsafe {
@@ -62,29 +58,25 @@ impl DigitalViewPass {
                 None,
             )?
         };
-        let bindings = [vk::DescriptorSetLayoutBinding::default()
-            .binding(0)
-            .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
-            .descriptor_count(1)
-            .stage_flags(vk::ShaderStageFlags::FRAGMENT)];
+        let bindings = [
+            vk::DescriptorSetLayoutBinding::default()
+                .binding(0)
+                .descriptor_type(vk::DescriptorType::SAMPLED_IMAGE)
+                .descriptor_count(1)
+                .stage_flags(vk::ShaderStageFlags::FRAGMENT),
+            vk::DescriptorSetLayoutBinding::default()
+                .binding(1)
+                .descriptor_type(vk::DescriptorType::SAMPLER)
+                .descriptor_count(1)
+                .stage_flags(vk::ShaderStageFlags::FRAGMENT),
+        ];
         let set_layout = unsafe {
-            d.create_descriptor_set_layout(
-                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings),
-                None,
-            )?
+            d.create_descriptor_set_layout(&vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings), None)?
         };
         let n = scene.materials.len().max(1) as u32;
-        let sizes = [vk::DescriptorPoolSize {
-            ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-            descriptor_count: n,
-        }];
+        let sizes = [vk::DescriptorPoolSize { ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER, descriptor_count: n }];
         let descriptor_pool = unsafe {
-            d.create_descriptor_pool(
-                &vk::DescriptorPoolCreateInfo::default()
-                    .max_sets(n)
-                    .pool_sizes(&sizes),
-                None,
-            )?
+            d.create_descriptor_pool(&vk::DescriptorPoolCreateInfo::default().max_sets(n).pool_sizes(&sizes), None)?
         };
         let layouts = vec![set_layout; scene.materials.len()];
         let material_sets = if layouts.is_empty() {
@@ -92,24 +84,30 @@ impl DigitalViewPass {
         } else {
             unsafe {
                 d.allocate_descriptor_sets(
-                    &vk::DescriptorSetAllocateInfo::default()
-                        .descriptor_pool(descriptor_pool)
-                        .set_layouts(&layouts),
+                    &vk::DescriptorSetAllocateInfo::default().descriptor_pool(descriptor_pool).set_layouts(&layouts),
                 )?
             }
         };
         for (set, m) in material_sets.iter().zip(&scene.materials) {
             let info = [vk::DescriptorImageInfo {
-                sampler,
+                sampler: vk::Sampler::null(),
                 image_view: pool.image(m.texture).view,
                 image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
             }];
-            let w = vk::WriteDescriptorSet::default()
-                .dst_set(*set)
-                .dst_binding(0)
-                .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
-                .image_info(&info);
-            unsafe { d.update_descriptor_sets(&[w], &[]) };
+            let sinfo = [vk::DescriptorImageInfo { sampler, ..Default::default() }];
+            let w = [
+                vk::WriteDescriptorSet::default()
+                    .dst_set(*set)
+                    .dst_binding(0)
+                    .descriptor_type(vk::DescriptorType::SAMPLED_IMAGE)
+                    .image_info(&info),
+                vk::WriteDescriptorSet::default()
+                    .dst_set(*set)
+                    .dst_binding(1)
+                    .descriptor_type(vk::DescriptorType::SAMPLER)
+                    .image_info(&sinfo),
+            ];
+            unsafe { d.update_descriptor_sets(&w, &[]) };
         }
         let ranges = [vk::PushConstantRange {
             stage_flags: vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
@@ -119,9 +117,7 @@ impl DigitalViewPass {
         let sl = [set_layout];
         let layout = unsafe {
             d.create_pipeline_layout(
-                &vk::PipelineLayoutCreateInfo::default()
-                    .set_layouts(&sl)
-                    .push_constant_ranges(&ranges),
+                &vk::PipelineLayoutCreateInfo::default().set_layouts(&sl).push_constant_ranges(&ranges),
                 None,
             )?
         };
@@ -167,9 +163,7 @@ impl DigitalViewPass {
         camera_fwd: Vec3,
     ) -> u64 {
         let (w, h) = (t.albedo.desc.width, t.albedo.desc.height);
-        let zero = vk::ClearValue {
-            color: vk::ClearColorValue { float32: [0.0; 4] },
-        };
+        let zero = vk::ClearValue { color: vk::ClearColorValue { float32: [0.0; 4] } };
         let colour = |img: &PoolImage| {
             vk::RenderingAttachmentInfo::default()
                 .image_view(img.view)
@@ -184,20 +178,9 @@ impl DigitalViewPass {
             .image_layout(vk::ImageLayout::GENERAL)
             .load_op(vk::AttachmentLoadOp::CLEAR)
             .store_op(vk::AttachmentStoreOp::DONT_CARE)
-            .clear_value(vk::ClearValue {
-                depth_stencil: vk::ClearDepthStencilValue {
-                    depth: 1.0,
-                    stencil: 0,
-                },
-            });
+            .clear_value(vk::ClearValue { depth_stencil: vk::ClearDepthStencilValue { depth: 1.0, stencil: 0 } });
         let info = vk::RenderingInfo::default()
-            .render_area(vk::Rect2D {
-                offset: vk::Offset2D::default(),
-                extent: vk::Extent2D {
-                    width: w,
-                    height: h,
-                },
-            })
+            .render_area(vk::Rect2D { offset: vk::Offset2D::default(), extent: vk::Extent2D { width: w, height: h } })
             .layer_count(1)
             .color_attachments(&colours)
             .depth_attachment(&depth);
@@ -227,13 +210,7 @@ impl DigitalViewPass {
                 camera_pos: camera_pos.extend(1.0).into(),
                 camera_fwd: camera_fwd.extend(0.0).into(),
             };
-            push(
-                &self.core,
-                cb,
-                self.layout,
-                vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
-                &p,
-            );
+            push(&self.core, cb, self.layout, vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT, &p);
             unsafe { d.cmd_draw_indexed(cb, m.index_count, 1, m.first_index, m.vertex_offset, 0) };
         }
         self.core.cmd_end_rendering(cb);

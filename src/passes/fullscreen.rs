@@ -97,84 +97,79 @@ impl FullscreenPasses {
                 .descriptor_count(1)
                 .stage_flags(frag)
         };
-        let cis = vk::DescriptorType::COMBINED_IMAGE_SAMPLER;
+        let img_ty = vk::DescriptorType::SAMPLED_IMAGE;
+        let smp = vk::DescriptorType::SAMPLER;
         let bindings = [
-            b(0, cis),
-            b(1, cis),
-            b(2, cis),
-            b(3, cis),
-            b(4, cis),
+            b(0, img_ty),
+            b(1, img_ty),
+            b(2, img_ty),
+            b(3, img_ty),
+            b(4, img_ty),
             b(5, vk::DescriptorType::STORAGE_BUFFER),
-            b(6, cis),
-            b(7, cis),
+            b(6, img_ty),
+            b(7, img_ty),
+            b(8, smp),
+            b(9, smp),
         ];
         let set_layout = unsafe {
-            d.create_descriptor_set_layout(
-                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings),
-                None,
-            )?
+            d.create_descriptor_set_layout(&vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings), None)?
         };
         let n = inputs.len() as u32;
         let sizes = [
-            vk::DescriptorPoolSize {
-                ty: cis,
-                descriptor_count: 7 * n,
-            },
-            vk::DescriptorPoolSize {
-                ty: vk::DescriptorType::STORAGE_BUFFER,
-                descriptor_count: n,
-            },
+            vk::DescriptorPoolSize { ty: img_ty, descriptor_count: 7 * n },
+            vk::DescriptorPoolSize { ty: smp, descriptor_count: 2 * n },
+            vk::DescriptorPoolSize { ty: vk::DescriptorType::STORAGE_BUFFER, descriptor_count: n },
         ];
         let descriptor_pool = unsafe {
-            d.create_descriptor_pool(
-                &vk::DescriptorPoolCreateInfo::default()
-                    .max_sets(n)
-                    .pool_sizes(&sizes),
-                None,
-            )?
+            d.create_descriptor_pool(&vk::DescriptorPoolCreateInfo::default().max_sets(n).pool_sizes(&sizes), None)?
         };
         let layouts = vec![set_layout; inputs.len()];
         let sets = unsafe {
             d.allocate_descriptor_sets(
-                &vk::DescriptorSetAllocateInfo::default()
-                    .descriptor_pool(descriptor_pool)
-                    .set_layouts(&layouts),
+                &vk::DescriptorSetAllocateInfo::default().descriptor_pool(descriptor_pool).set_layouts(&layouts),
             )?
         };
         for (set, inp) in sets.iter().zip(inputs) {
-            let img = |view: vk::ImageView, sampler: vk::Sampler| {
+            let img = |view: vk::ImageView| {
                 [vk::DescriptorImageInfo {
-                    sampler,
+                    sampler: vk::Sampler::null(),
                     image_view: view,
                     image_layout: vk::ImageLayout::GENERAL,
                 }]
             };
             let infos = [
-                img(inp.albedo.view, nearest),
-                img(inp.normal.view, nearest),
-                img(inp.position.view, nearest),
-                img(inp.sun_map.view, compare),
-                img(inp.hemisphere_maps.view, compare),
-                img(inp.sun_shadow.view, nearest),
-                img(inp.sky_visibility.view, nearest),
+                (0u32, img(inp.albedo.view)),
+                (1, img(inp.normal.view)),
+                (2, img(inp.position.view)),
+                (3, img(inp.sun_map.view)),
+                (4, img(inp.hemisphere_maps.view)),
+                (6, img(inp.sun_shadow.view)),
+                (7, img(inp.sky_visibility.view)),
             ];
-            let binding_of = [0u32, 1, 2, 3, 4, 6, 7];
-            let buf = [vk::DescriptorBufferInfo {
-                buffer: inp.lights,
-                offset: 0,
-                range: vk::WHOLE_SIZE,
-            }];
+            let samplers = [
+                (8u32, [vk::DescriptorImageInfo { sampler: nearest, ..Default::default() }]),
+                (9, [vk::DescriptorImageInfo { sampler: compare, ..Default::default() }]),
+            ];
+            let buf = [vk::DescriptorBufferInfo { buffer: inp.lights, offset: 0, range: vk::WHOLE_SIZE }];
             let mut writes: Vec<vk::WriteDescriptorSet> = infos
                 .iter()
-                .zip(binding_of)
-                .map(|(info, binding)| {
+                .map(|(binding, info)| {
                     vk::WriteDescriptorSet::default()
                         .dst_set(*set)
-                        .dst_binding(binding)
-                        .descriptor_type(cis)
+                        .dst_binding(*binding)
+                        .descriptor_type(img_ty)
                         .image_info(info)
                 })
                 .collect();
+            for (binding, info) in &samplers {
+                writes.push(
+                    vk::WriteDescriptorSet::default()
+                        .dst_set(*set)
+                        .dst_binding(*binding)
+                        .descriptor_type(smp)
+                        .image_info(info),
+                );
+            }
             writes.push(
                 vk::WriteDescriptorSet::default()
                     .dst_set(*set)
@@ -192,9 +187,7 @@ impl FullscreenPasses {
         let sl = [set_layout];
         let layout = unsafe {
             d.create_pipeline_layout(
-                &vk::PipelineLayoutCreateInfo::default()
-                    .set_layouts(&sl)
-                    .push_constant_ranges(&ranges),
+                &vk::PipelineLayoutCreateInfo::default().set_layouts(&sl).push_constant_ranges(&ranges),
                 None,
             )?
         };
@@ -248,23 +241,11 @@ impl FullscreenPasses {
         let att = [vk::RenderingAttachmentInfo::default()
             .image_view(target.view)
             .image_layout(vk::ImageLayout::GENERAL)
-            .load_op(if clear {
-                vk::AttachmentLoadOp::CLEAR
-            } else {
-                vk::AttachmentLoadOp::LOAD
-            })
+            .load_op(if clear { vk::AttachmentLoadOp::CLEAR } else { vk::AttachmentLoadOp::LOAD })
             .store_op(vk::AttachmentStoreOp::STORE)
-            .clear_value(vk::ClearValue {
-                color: vk::ClearColorValue { float32: [0.0; 4] },
-            })];
+            .clear_value(vk::ClearValue { color: vk::ClearColorValue { float32: [0.0; 4] } })];
         let info = vk::RenderingInfo::default()
-            .render_area(vk::Rect2D {
-                offset: vk::Offset2D::default(),
-                extent: vk::Extent2D {
-                    width: w,
-                    height: h,
-                },
-            })
+            .render_area(vk::Rect2D { offset: vk::Offset2D::default(), extent: vk::Extent2D { width: w, height: h } })
             .layer_count(1)
             .color_attachments(&att);
         let d = &self.core.device;
@@ -272,33 +253,14 @@ impl FullscreenPasses {
         set_viewport(&self.core, cb, w, h);
         unsafe {
             d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, pipeline);
-            d.cmd_bind_descriptor_sets(
-                cb,
-                vk::PipelineBindPoint::GRAPHICS,
-                self.layout,
-                0,
-                &[self.sets[slot]],
-                &[],
-            );
+            d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, self.layout, 0, &[self.sets[slot]], &[]);
         }
-        push(
-            &self.core,
-            cb,
-            self.layout,
-            vk::ShaderStageFlags::FRAGMENT,
-            p,
-        );
+        push(&self.core, cb, self.layout, vk::ShaderStageFlags::FRAGMENT, p);
         unsafe { d.cmd_draw(cb, 3, 1, 0, 0) };
         self.core.cmd_end_rendering(cb);
     }
 
-    pub fn record_sun_shadow(
-        &self,
-        cb: vk::CommandBuffer,
-        slot: usize,
-        target: &PoolImage,
-        p: &FullscreenPush,
-    ) {
+    pub fn record_sun_shadow(&self, cb: vk::CommandBuffer, slot: usize, target: &PoolImage, p: &FullscreenPush) {
         self.run(cb, self.sun_shadow, slot, target, true, p);
     }
 
@@ -314,13 +276,7 @@ impl FullscreenPasses {
         self.run(cb, self.sky_visibility, slot, target, first_batch, p);
     }
 
-    pub fn record_camera_view(
-        &self,
-        cb: vk::CommandBuffer,
-        slot: usize,
-        target: &PoolImage,
-        p: &FullscreenPush,
-    ) {
+    pub fn record_camera_view(&self, cb: vk::CommandBuffer, slot: usize, target: &PoolImage, p: &FullscreenPush) {
         self.run(cb, self.camera_view, slot, target, true, p);
     }
 }

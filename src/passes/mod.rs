@@ -29,20 +29,14 @@ pub(crate) struct PipelineDesc<'a> {
     pub additive: bool,
 }
 
-pub(crate) fn graphics_pipeline(
-    core: &VulkanCore,
-    d: &PipelineDesc<'_>,
-) -> Result<vk::Pipeline, vk::Result> {
+pub(crate) fn graphics_pipeline(core: &VulkanCore, d: &PipelineDesc<'_>) -> Result<vk::Pipeline, vk::Result> {
     let mut stages = vec![vk::PipelineShaderStageCreateInfo::default()
         .stage(vk::ShaderStageFlags::VERTEX)
         .module(d.vert)
         .name(c"main")];
     if let Some(f) = d.frag {
         stages.push(
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::FRAGMENT)
-                .module(f)
-                .name(c"main"),
+            vk::PipelineShaderStageCreateInfo::default().stage(vk::ShaderStageFlags::FRAGMENT).module(f).name(c"main"),
         );
     }
     let bindings = [vk::VertexInputBindingDescription {
@@ -54,14 +48,12 @@ pub(crate) fn graphics_pipeline(
         .attributes
         .iter()
         .enumerate()
-        .map(
-            |(i, &(format, offset))| vk::VertexInputAttributeDescription {
-                location: i as u32,
-                binding: 0,
-                format,
-                offset,
-            },
-        )
+        .map(|(i, &(format, offset))| vk::VertexInputAttributeDescription {
+            location: i as u32,
+            binding: 0,
+            format,
+            offset,
+        })
         .collect();
     let vertex_input = if d.attributes.is_empty() {
         vk::PipelineVertexInputStateCreateInfo::default()
@@ -70,19 +62,15 @@ pub(crate) fn graphics_pipeline(
             .vertex_binding_descriptions(&bindings)
             .vertex_attribute_descriptions(&attrs)
     };
-    let ia = vk::PipelineInputAssemblyStateCreateInfo::default()
-        .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
-    let vp = vk::PipelineViewportStateCreateInfo::default()
-        .viewport_count(1)
-        .scissor_count(1);
+    let ia = vk::PipelineInputAssemblyStateCreateInfo::default().topology(vk::PrimitiveTopology::TRIANGLE_LIST);
+    let vp = vk::PipelineViewportStateCreateInfo::default().viewport_count(1).scissor_count(1);
     // No culling: walls and planes are two-sided, and the shadow maps must see both faces.
     let rs = vk::PipelineRasterizationStateCreateInfo::default()
         .polygon_mode(vk::PolygonMode::FILL)
         .cull_mode(vk::CullModeFlags::NONE)
         .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
         .line_width(1.0);
-    let ms = vk::PipelineMultisampleStateCreateInfo::default()
-        .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+    let ms = vk::PipelineMultisampleStateCreateInfo::default().rasterization_samples(vk::SampleCountFlags::TYPE_1);
     let ds = vk::PipelineDepthStencilStateCreateInfo::default()
         .depth_test_enable(d.depth_format.is_some())
         .depth_write_enable(d.depth_format.is_some())
@@ -91,8 +79,7 @@ pub(crate) fn graphics_pipeline(
         .colour_formats
         .iter()
         .map(|_| {
-            let b = vk::PipelineColorBlendAttachmentState::default()
-                .color_write_mask(vk::ColorComponentFlags::RGBA);
+            let b = vk::PipelineColorBlendAttachmentState::default().color_write_mask(vk::ColorComponentFlags::RGBA);
             if d.additive {
                 b.blend_enable(true)
                     .src_color_blend_factor(vk::BlendFactor::ONE)
@@ -124,31 +111,15 @@ pub(crate) fn graphics_pipeline(
         .dynamic_state(&dy)
         .layout(d.layout)
         .push_next(&mut rendering);
-    let p = unsafe {
-        core.device
-            .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
-    }
-    .map_err(|(_, e)| e)?;
+    let p = unsafe { core.device.create_graphics_pipelines(vk::PipelineCache::null(), &[info], None) }
+        .map_err(|(_, e)| e)?;
     Ok(p[0])
 }
 
 /// Sets viewport and scissor to the `w` x `h` rectangle at the origin.
 pub(crate) fn set_viewport(core: &VulkanCore, cb: vk::CommandBuffer, w: u32, h: u32) {
-    let vp = vk::Viewport {
-        x: 0.0,
-        y: 0.0,
-        width: w as f32,
-        height: h as f32,
-        min_depth: 0.0,
-        max_depth: 1.0,
-    };
-    let sc = vk::Rect2D {
-        offset: vk::Offset2D::default(),
-        extent: vk::Extent2D {
-            width: w,
-            height: h,
-        },
-    };
+    let vp = vk::Viewport { x: 0.0, y: 0.0, width: w as f32, height: h as f32, min_depth: 0.0, max_depth: 1.0 };
+    let sc = vk::Rect2D { offset: vk::Offset2D::default(), extent: vk::Extent2D { width: w, height: h } };
     unsafe {
         core.device.cmd_set_viewport(cb, 0, &[vp]);
         core.device.cmd_set_scissor(cb, 0, &[sc]);
@@ -183,7 +154,6 @@ pub(crate) fn push<T: Copy>(
     v: &T,
 ) {
     // SAFETY: T is a #[repr(C)] plain-old-data push-constant block.
-    let bytes =
-        unsafe { std::slice::from_raw_parts(v as *const T as *const u8, std::mem::size_of::<T>()) };
+    let bytes = unsafe { std::slice::from_raw_parts(v as *const T as *const u8, std::mem::size_of::<T>()) };
     unsafe { core.device.cmd_push_constants(cb, layout, stages, 0, bytes) }
 }

@@ -73,36 +73,19 @@ impl ShadowPass {
             .descriptor_count(1)
             .stage_flags(vk::ShaderStageFlags::VERTEX)];
         let set_layout = unsafe {
-            d.create_descriptor_set_layout(
-                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings),
-                None,
-            )?
+            d.create_descriptor_set_layout(&vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings), None)?
         };
-        let sizes = [vk::DescriptorPoolSize {
-            ty: vk::DescriptorType::STORAGE_BUFFER,
-            descriptor_count: 1,
-        }];
+        let sizes = [vk::DescriptorPoolSize { ty: vk::DescriptorType::STORAGE_BUFFER, descriptor_count: 1 }];
         let descriptor_pool = unsafe {
-            d.create_descriptor_pool(
-                &vk::DescriptorPoolCreateInfo::default()
-                    .max_sets(1)
-                    .pool_sizes(&sizes),
-                None,
-            )?
+            d.create_descriptor_pool(&vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&sizes), None)?
         };
         let layouts = [set_layout];
         let set = unsafe {
             d.allocate_descriptor_sets(
-                &vk::DescriptorSetAllocateInfo::default()
-                    .descriptor_pool(descriptor_pool)
-                    .set_layouts(&layouts),
+                &vk::DescriptorSetAllocateInfo::default().descriptor_pool(descriptor_pool).set_layouts(&layouts),
             )?[0]
         };
-        let binfo = [vk::DescriptorBufferInfo {
-            buffer: lights,
-            offset: 0,
-            range: vk::WHOLE_SIZE,
-        }];
+        let binfo = [vk::DescriptorBufferInfo { buffer: lights, offset: 0, range: vk::WHOLE_SIZE }];
         let write = vk::WriteDescriptorSet::default()
             .dst_set(set)
             .dst_binding(0)
@@ -116,9 +99,7 @@ impl ShadowPass {
         }];
         let layout = unsafe {
             d.create_pipeline_layout(
-                &vk::PipelineLayoutCreateInfo::default()
-                    .set_layouts(&layouts)
-                    .push_constant_ranges(&ranges),
+                &vk::PipelineLayoutCreateInfo::default().set_layouts(&layouts).push_constant_ranges(&ranges),
                 None,
             )?
         };
@@ -154,19 +135,11 @@ impl ShadowPass {
             .image_layout(vk::ImageLayout::GENERAL)
             .load_op(vk::AttachmentLoadOp::CLEAR)
             .store_op(vk::AttachmentStoreOp::STORE)
-            .clear_value(vk::ClearValue {
-                depth_stencil: vk::ClearDepthStencilValue {
-                    depth: 1.0,
-                    stencil: 0,
-                },
-            });
+            .clear_value(vk::ClearValue { depth_stencil: vk::ClearDepthStencilValue { depth: 1.0, stencil: 0 } });
         let info = vk::RenderingInfo::default()
             .render_area(vk::Rect2D {
                 offset: vk::Offset2D::default(),
-                extent: vk::Extent2D {
-                    width: res,
-                    height: res,
-                },
+                extent: vk::Extent2D { width: res, height: res },
             })
             .layer_count(layers)
             .depth_attachment(&depth);
@@ -180,50 +153,20 @@ impl ShadowPass {
             d.cmd_bind_vertex_buffers(cb, 0, &[scene.vertex_buffer], &[0]);
             d.cmd_bind_index_buffer(cb, scene.index_buffer, 0, vk::IndexType::UINT32);
             for m in &scene.draws {
-                d.cmd_draw_indexed(
-                    cb,
-                    m.index_count,
-                    instances,
-                    m.first_index,
-                    m.vertex_offset,
-                    0,
-                );
+                d.cmd_draw_indexed(cb, m.index_count, instances, m.first_index, m.vertex_offset, 0);
             }
         }
         scene.draws.len() as u64
     }
 
-    fn bind(
-        &self,
-        cb: vk::CommandBuffer,
-        pipeline: vk::Pipeline,
-        centre_extent: [f32; 4],
-        light_index: u32,
-    ) {
+    fn bind(&self, cb: vk::CommandBuffer, pipeline: vk::Pipeline, centre_extent: [f32; 4], light_index: u32) {
         let d = &self.core.device;
         unsafe {
             d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, pipeline);
-            d.cmd_bind_descriptor_sets(
-                cb,
-                vk::PipelineBindPoint::GRAPHICS,
-                self.layout,
-                0,
-                &[self.set],
-                &[],
-            );
+            d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, self.layout, 0, &[self.set], &[]);
         }
-        let p = ShadowPush {
-            centre_extent,
-            light_index,
-            _pad: [0; 3],
-        };
-        push(
-            &self.core,
-            cb,
-            self.layout,
-            vk::ShaderStageFlags::VERTEX,
-            &p,
-        );
+        let p = ShadowPush { centre_extent, light_index, _pad: [0; 3] };
+        push(&self.core, cb, self.layout, vk::ShaderStageFlags::VERTEX, &p);
     }
 
     /// The sun's depth map (light `light_index` of the light buffer) at `res` x `res`.
@@ -240,11 +183,7 @@ impl ShadowPass {
         self.bind(cb, self.single, centre_extent, light_index);
         let draws = self.draw_meshes(cb, scene, 1);
         self.core.cmd_end_rendering(cb);
-        BatchCost {
-            draws,
-            passes: 1,
-            layers: 1,
-        }
+        BatchCost { draws, passes: 1, layers: 1 }
     }
 
     /// Hemisphere lights `first .. first + count` into layers `0 .. count` of `array`.
@@ -260,22 +199,14 @@ impl ShadowPass {
         count: u32,
         path: ShadowPath,
     ) -> BatchCost {
-        assert!(
-            count >= 1 && count <= array.desc.layers,
-            "batch of {count} does not fit {} layers",
-            array.desc.layers
-        );
+        assert!(count >= 1 && count <= array.desc.layers, "batch of {count} does not fit {} layers", array.desc.layers);
         match path {
             ShadowPath::Layered => {
                 self.begin(cb, array.view, res, count);
                 self.bind(cb, self.layered, centre_extent, first);
                 let draws = self.draw_meshes(cb, scene, count);
                 self.core.cmd_end_rendering(cb);
-                BatchCost {
-                    draws,
-                    passes: 1,
-                    layers: count as u64,
-                }
+                BatchCost { draws, passes: 1, layers: count as u64 }
             }
             ShadowPath::PerLayer => {
                 let mut cost = BatchCost::default();

@@ -1,9 +1,6 @@
 //! The TOML scene format (`docs/scene-format.md`). Errors name the file, the line and the field.
 
-use super::{
-    procedural, sun_direction_from_angles, transform_mesh, Camera, Material, Mesh, Scene, Texture,
-    Vertex,
-};
+use super::{procedural, sun_direction_from_angles, transform_mesh, Camera, Material, Mesh, Scene, Texture, Vertex};
 use glam::{EulerRot, Mat4, Quat, Vec3};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -12,23 +9,11 @@ use toml::Spanned;
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     #[error("{file}: cannot read: {source}")]
-    Io {
-        file: String,
-        source: std::io::Error,
-    },
+    Io { file: String, source: std::io::Error },
     #[error("{file}:{line}: {message}")]
-    Parse {
-        file: String,
-        line: usize,
-        message: String,
-    },
+    Parse { file: String, line: usize, message: String },
     #[error("{file}:{line}: field `{field}`: {message}")]
-    Field {
-        file: String,
-        line: usize,
-        field: String,
-        message: String,
-    },
+    Field { file: String, line: usize, field: String, message: String },
 }
 
 #[derive(Deserialize)]
@@ -96,23 +81,13 @@ pub const DEFAULT_LIGHTS: u32 = 64;
 pub const MAX_LIGHTS: u32 = 8192;
 
 pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
-        file: path.display().to_string(),
-        source,
-    })?;
-    parse_scene_str(
-        &text,
-        &path.display().to_string(),
-        path.parent().unwrap_or(Path::new(".")),
-    )
+    let text =
+        std::fs::read_to_string(path).map_err(|source| SceneError::Io { file: path.display().to_string(), source })?;
+    parse_scene_str(&text, &path.display().to_string(), path.parent().unwrap_or(Path::new(".")))
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())]
-        .bytes()
-        .filter(|&b| b == b'\n')
-        .count()
-        + 1
+    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
 }
 
 /// Parses a scene from text; `file` names it in errors and `base` resolves relative paths.
@@ -138,46 +113,19 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
     let look_at = Vec3::from(c.look_at);
     let up = Vec3::from(c.up.unwrap_or([0.0, 1.0, 0.0]));
     if !finite3(c.position) || !finite3(c.look_at) || !up.is_finite() {
-        return Err(field(
-            cspan,
-            "camera",
-            "position, look_at and up must be finite".into(),
-        ));
+        return Err(field(cspan, "camera", "position, look_at and up must be finite".into()));
     }
     if (look_at - position).length() < 1e-6 {
-        return Err(field(
-            cspan,
-            "camera.look_at",
-            "must differ from camera.position".into(),
-        ));
+        return Err(field(cspan, "camera.look_at", "must differ from camera.position".into()));
     }
-    if up.length() < 1e-6
-        || (look_at - position)
-            .normalize()
-            .cross(up.normalize())
-            .length()
-            < 1e-4
-    {
-        return Err(field(
-            cspan,
-            "camera.up",
-            "must be non-zero and not parallel to the view direction".into(),
-        ));
+    if up.length() < 1e-6 || (look_at - position).normalize().cross(up.normalize()).length() < 1e-4 {
+        return Err(field(cspan, "camera.up", "must be non-zero and not parallel to the view direction".into()));
     }
     let fov = c.fov_y_deg.unwrap_or(50.0);
     if !(fov > 1.0 && fov < 179.0) {
-        return Err(field(
-            cspan,
-            "camera.fov_y_deg",
-            format!("{fov} is not in (1, 179) degrees"),
-        ));
+        return Err(field(cspan, "camera.fov_y_deg", format!("{fov} is not in (1, 179) degrees")));
     }
-    let camera = Camera {
-        position,
-        look_at,
-        up: up.normalize(),
-        fov_y_deg: fov,
-    };
+    let camera = Camera { position, look_at, up: up.normalize(), fov_y_deg: fov };
 
     // Sun.
     let sspan = sf.sun.span();
@@ -186,22 +134,14 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
         (Some(d), None, None) => {
             let v = Vec3::from(d);
             if !v.is_finite() || v.length() < 1e-6 {
-                return Err(field(
-                    sspan,
-                    "sun.direction",
-                    "must be a finite non-zero vector".into(),
-                ));
+                return Err(field(sspan, "sun.direction", "must be a finite non-zero vector".into()));
             }
             v.normalize()
         }
         (None, Some(el), az) => {
             let az = az.unwrap_or(0.0);
             if !(-90.0..=90.0).contains(&el) || !az.is_finite() {
-                return Err(field(
-                    sspan,
-                    "sun.elevation_deg",
-                    format!("{el} is not in [-90, 90]"),
-                ));
+                return Err(field(sspan, "sun.elevation_deg", format!("{el} is not in [-90, 90]")));
             }
             sun_direction_from_angles(el, az)
         }
@@ -212,47 +152,26 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
                 "give either direction or elevation_deg/azimuth_deg, not both".into(),
             ))
         }
-        (None, None, _) => {
-            return Err(field(
-                sspan,
-                "sun.elevation_deg",
-                "missing (or give sun.direction)".into(),
-            ))
-        }
+        (None, None, _) => return Err(field(sspan, "sun.elevation_deg", "missing (or give sun.direction)".into())),
     };
     if !nonneg3(s.irradiance) {
-        return Err(field(
-            sspan,
-            "sun.irradiance",
-            format!("{:?} must be finite and >= 0", s.irradiance),
-        ));
+        return Err(field(sspan, "sun.irradiance", format!("{:?} must be finite and >= 0", s.irradiance)));
     }
 
     // Sky.
     let kspan = sf.sky.span();
     let k = sf.sky.into_inner();
     if !nonneg3(k.irradiance) {
-        return Err(field(
-            kspan,
-            "sky.irradiance",
-            format!("{:?} must be finite and >= 0", k.irradiance),
-        ));
+        return Err(field(kspan, "sky.irradiance", format!("{:?} must be finite and >= 0", k.irradiance)));
     }
     let lights = k.lights.unwrap_or(DEFAULT_LIGHTS as i64);
     if lights < 1 || lights > MAX_LIGHTS as i64 {
-        return Err(field(
-            kspan,
-            "sky.lights",
-            format!("{lights} is not in 1..={MAX_LIGHTS}"),
-        ));
+        return Err(field(kspan, "sky.lights", format!("{lights} is not in 1..={MAX_LIGHTS}")));
     }
 
     let mut scene = Scene {
         name: sf.name.unwrap_or_else(|| {
-            Path::new(file)
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "scene".into())
+            Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scene".into())
         }),
         source: Some(PathBuf::from(file)),
         camera,
@@ -275,10 +194,7 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
         };
         if let Some(col) = m.colour {
             if !nonneg3(col) || col.iter().any(|&x| x > 1.0) {
-                return Err(err(
-                    "colour",
-                    format!("{col:?} must be linear reflectance in [0, 1]"),
-                ));
+                return Err(err("colour", format!("{col:?} must be linear reflectance in [0, 1]")));
             }
         }
         let mut loaded: Vec<(Mesh, Material)> = match (&m.obj, &m.shape) {
@@ -286,27 +202,15 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
             (None, Some(shape)) => {
                 vec![(
                     builtin_shape(shape, &m).map_err(|(f, msg)| err(f, msg))?,
-                    Material {
-                        name: shape.clone(),
-                        colour: [0.8, 0.8, 0.8],
-                        texture: None,
-                    },
+                    Material { name: shape.clone(), colour: [0.8, 0.8, 0.8], texture: None },
                 )]
             }
-            (Some(_), Some(_)) => {
-                return Err(err("obj", "give either obj or shape, not both".into()))
-            }
+            (Some(_), Some(_)) => return Err(err("obj", "give either obj or shape, not both".into())),
             (None, None) => {
-                return Err(err(
-                    "obj",
-                    "missing: each mesh needs obj = \"FILE\" or shape = \"...\"".into(),
-                ))
+                return Err(err("obj", "missing: each mesh needs obj = \"FILE\" or shape = \"...\"".into()))
             }
         };
-        let name = m
-            .name
-            .clone()
-            .unwrap_or_else(|| m.obj.clone().or(m.shape.clone()).unwrap_or_default());
+        let name = m.name.clone().unwrap_or_else(|| m.obj.clone().or(m.shape.clone()).unwrap_or_default());
         for (j, (mut mesh, mut mat)) in loaded.drain(..).enumerate() {
             if let Some(col) = m.colour {
                 mat.colour = col;
@@ -317,11 +221,7 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
             transform_mesh(&mut mesh, transform);
             scene.materials.push(mat);
             mesh.material = scene.materials.len() - 1;
-            mesh.name = if j == 0 {
-                name.clone()
-            } else {
-                format!("{name}#{j}")
-            };
+            mesh.name = if j == 0 { name.clone() } else { format!("{name}#{j}") };
             scene.meshes.push(mesh);
         }
     }
@@ -354,12 +254,7 @@ fn mesh_transform(m: &MeshDesc) -> Result<Mat4, (&'static str, String)> {
         return Err(("scale", format!("{s} must be finite and > 0")));
     }
     // Rotations apply about X, then Y, then Z (extrinsic), after scaling.
-    let q = Quat::from_euler(
-        EulerRot::ZYX,
-        r[2].to_radians(),
-        r[1].to_radians(),
-        r[0].to_radians(),
-    );
+    let q = Quat::from_euler(EulerRot::ZYX, r[2].to_radians(), r[1].to_radians(), r[0].to_radians());
     Ok(Mat4::from_scale_rotation_translation(s, q, t))
 }
 
@@ -370,10 +265,7 @@ fn builtin_shape(shape: &str, m: &MeshDesc) -> Result<Mesh, (&'static str, Strin
         return Err(("uv_scale", format!("{uv} must be > 0")));
     }
     if size.iter().any(|x| !x.is_finite() || *x <= 0.0) {
-        return Err((
-            "size",
-            format!("{size:?}: every entry must be finite and > 0"),
-        ));
+        return Err(("size", format!("{size:?}: every entry must be finite and > 0")));
     }
     match (shape, size.len()) {
         ("plane", 2) => Ok(procedural::plane(size[0], size[1], uv)),
@@ -382,26 +274,19 @@ fn builtin_shape(shape: &str, m: &MeshDesc) -> Result<Mesh, (&'static str, Strin
         ("plane", _) => Err(("size", "a plane needs size = [width, depth]".into())),
         ("box", _) => Err(("size", "a box needs size = [x, y, z]".into())),
         ("sphere", _) => Err(("size", "a sphere needs size = [radius]".into())),
-        _ => Err((
-            "shape",
-            format!("unknown shape '{shape}' (plane, box, sphere)"),
-        )),
+        _ => Err(("shape", format!("unknown shape '{shape}' (plane, box, sphere)"))),
     }
 }
 
 fn load_texture(path: &Path) -> Result<Texture, String> {
     let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let rgba = img.to_rgba8();
-    Ok(Texture {
-        width: rgba.width(),
-        height: rgba.height(),
-        rgba8_srgb: rgba.into_raw(),
-    })
+    Ok(Texture { width: rgba.width(), height: rgba.height(), rgba8_srgb: rgba.into_raw() })
 }
 
 fn load_obj(path: &Path) -> Result<Vec<(Mesh, Material)>, String> {
-    let (models, mats) = tobj::load_obj(path, &tobj::GPU_LOAD_OPTIONS)
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let (models, mats) =
+        tobj::load_obj(path, &tobj::GPU_LOAD_OPTIONS).map_err(|e| format!("{}: {e}", path.display()))?;
     let mats = mats.map_err(|e| format!("{}: materials: {e}", path.display()))?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut out = Vec::new();
@@ -413,17 +298,9 @@ fn load_obj(path: &Path) -> Result<Vec<(Mesh, Material)>, String> {
         let n = mesh.positions.len() / 3;
         let mut vertices: Vec<Vertex> = (0..n)
             .map(|i| Vertex {
-                position: [
-                    mesh.positions[3 * i],
-                    mesh.positions[3 * i + 1],
-                    mesh.positions[3 * i + 2],
-                ],
+                position: [mesh.positions[3 * i], mesh.positions[3 * i + 1], mesh.positions[3 * i + 2]],
                 normal: if mesh.normals.len() == 3 * n {
-                    [
-                        mesh.normals[3 * i],
-                        mesh.normals[3 * i + 1],
-                        mesh.normals[3 * i + 2],
-                    ]
+                    [mesh.normals[3 * i], mesh.normals[3 * i + 1], mesh.normals[3 * i + 2]]
                 } else {
                     [0.0; 3]
                 },
@@ -435,22 +312,11 @@ fn load_obj(path: &Path) -> Result<Vec<(Mesh, Material)>, String> {
                 },
             })
             .collect();
-        if vertices
-            .iter()
-            .any(|v| !v.position.iter().all(|x| x.is_finite()))
-        {
-            return Err(format!(
-                "{}: object '{}' has non-finite positions",
-                path.display(),
-                model.name
-            ));
+        if vertices.iter().any(|v| !v.position.iter().all(|x| x.is_finite())) {
+            return Err(format!("{}: object '{}' has non-finite positions", path.display(), model.name));
         }
         if mesh.indices.iter().any(|&i| i as usize >= n) {
-            return Err(format!(
-                "{}: object '{}' has out-of-range indices",
-                path.display(),
-                model.name
-            ));
+            return Err(format!("{}: object '{}' has out-of-range indices", path.display(), model.name));
         }
         if mesh.normals.len() != 3 * n {
             // No normals in the file: area-weighted vertex normals.
@@ -473,27 +339,11 @@ fn load_obj(path: &Path) -> Result<Vec<(Mesh, Material)>, String> {
                     Some(t) => Some(load_texture(&dir.join(t))?),
                     None => None,
                 };
-                Material {
-                    name: m.name.clone(),
-                    colour: kd,
-                    texture,
-                }
+                Material { name: m.name.clone(), colour: kd, texture }
             }
-            None => Material {
-                name: "default".into(),
-                colour: [0.8, 0.8, 0.8],
-                texture: None,
-            },
+            None => Material { name: "default".into(), colour: [0.8, 0.8, 0.8], texture: None },
         };
-        out.push((
-            Mesh {
-                name: model.name.clone(),
-                vertices,
-                indices: mesh.indices.clone(),
-                material: 0,
-            },
-            material,
-        ));
+        out.push((Mesh { name: model.name.clone(), vertices, indices: mesh.indices.clone(), material: 0 }, material));
     }
     if out.is_empty() {
         return Err(format!("{}: no triangles", path.display()));

@@ -120,18 +120,8 @@ impl Scene {
     }
 
     /// Adds a mesh (already in world space) with a plain material; returns the mesh index.
-    pub fn push_mesh(
-        &mut self,
-        name: &str,
-        mut mesh: Mesh,
-        colour: [f32; 3],
-        texture: Option<Texture>,
-    ) -> usize {
-        self.materials.push(Material {
-            name: format!("{name}_material"),
-            colour,
-            texture,
-        });
+    pub fn push_mesh(&mut self, name: &str, mut mesh: Mesh, colour: [f32; 3], texture: Option<Texture>) -> usize {
+        self.materials.push(Material { name: format!("{name}_material"), colour, texture });
         mesh.material = self.materials.len() - 1;
         mesh.name = name.into();
         self.meshes.push(mesh);

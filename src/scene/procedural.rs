@@ -11,23 +11,13 @@ fn quad(mesh: &mut Mesh, p: [Vec3; 4], uv: [Vec2; 4]) {
     let n = (p[1] - p[0]).cross(p[3] - p[0]).normalize();
     let base = mesh.vertices.len() as u32;
     for i in 0..4 {
-        mesh.vertices.push(Vertex {
-            position: p[i].into(),
-            normal: n.into(),
-            uv: uv[i].into(),
-        });
+        mesh.vertices.push(Vertex { position: p[i].into(), normal: n.into(), uv: uv[i].into() });
     }
-    mesh.indices
-        .extend_from_slice(&[base, base + 1, base + 2, base, base + 2, base + 3]);
+    mesh.indices.extend_from_slice(&[base, base + 1, base + 2, base, base + 2, base + 3]);
 }
 
 fn empty(name: &str) -> Mesh {
-    Mesh {
-        name: name.into(),
-        vertices: vec![],
-        indices: vec![],
-        material: 0,
-    }
+    Mesh { name: name.into(), vertices: vec![], indices: vec![], material: 0 }
 }
 
 /// Horizontal plane at y = 0, `w` along X and `d` along Z, facing +Y. UVs repeat every
@@ -38,12 +28,7 @@ pub fn plane(w: f32, d: f32, uv_scale: f32) -> Mesh {
     let s = uv_scale.max(1e-6);
     quad(
         &mut m,
-        [
-            Vec3::new(-hw, 0.0, hd),
-            Vec3::new(hw, 0.0, hd),
-            Vec3::new(hw, 0.0, -hd),
-            Vec3::new(-hw, 0.0, -hd),
-        ],
+        [Vec3::new(-hw, 0.0, hd), Vec3::new(hw, 0.0, hd), Vec3::new(hw, 0.0, -hd), Vec3::new(-hw, 0.0, -hd)],
         [
             Vec2::new(-hw / s, hd / s),
             Vec2::new(hw / s, hd / s),
@@ -73,16 +58,7 @@ pub fn add_box(mesh: &mut Mesh, c: Vec3, s: Vec3, rot: Quat, uv_scale: f32) {
         let ev = v * h;
         let (lu, lv) = (eu.length() * 2.0 / k, ev.length() * 2.0 / k);
         let corners = [fc - eu - ev, fc + eu - ev, fc + eu + ev, fc - eu + ev].map(|p| c + rot * p);
-        quad(
-            mesh,
-            corners,
-            [
-                Vec2::new(0.0, lv),
-                Vec2::new(lu, lv),
-                Vec2::new(lu, 0.0),
-                Vec2::new(0.0, 0.0),
-            ],
-        );
+        quad(mesh, corners, [Vec2::new(0.0, lv), Vec2::new(lu, lv), Vec2::new(lu, 0.0), Vec2::new(0.0, 0.0)]);
     }
 }
 
@@ -146,8 +122,7 @@ fn lathe(mesh: &mut Mesh, profile: &[(f32, f32)], segments: u32, centre: Vec3) {
         for i in 0..seg {
             let a = base + k * row + i;
             let b = a + row;
-            mesh.indices
-                .extend_from_slice(&[a, b, a + 1, a + 1, b, b + 1]);
+            mesh.indices.extend_from_slice(&[a, b, a + 1, a + 1, b, b + 1]);
         }
     }
 }
@@ -172,13 +147,7 @@ pub fn wall_with_holes(w: f32, h: f32, t: f32, cols: u32, rows: u32, holes: &[(u
             let x0 = -w * 0.5 + start as f32 * cw;
             let x1 = -w * 0.5 + c as f32 * cw;
             let centre = Vec3::new((x0 + x1) * 0.5, (r as f32 + 0.5) * ch, 0.0);
-            add_box(
-                &mut m,
-                centre,
-                Vec3::new(x1 - x0, ch, t),
-                Quat::IDENTITY,
-                1.0,
-            );
+            add_box(&mut m, centre, Vec3::new(x1 - x0, ch, t), Quat::IDENTITY, 1.0);
         }
     }
     m
@@ -187,13 +156,7 @@ pub fn wall_with_holes(w: f32, h: f32, t: f32, cols: u32, rows: u32, holes: &[(u
 /// A statue-like figure: plinth, lathed body (robe), shoulders, head, and two raised arms.
 pub fn statue() -> Mesh {
     let mut m = empty("statue");
-    add_box(
-        &mut m,
-        Vec3::new(0.0, 0.2, 0.0),
-        Vec3::new(0.9, 0.4, 0.9),
-        Quat::IDENTITY,
-        1.0,
-    );
+    add_box(&mut m, Vec3::new(0.0, 0.2, 0.0), Vec3::new(0.9, 0.4, 0.9), Quat::IDENTITY, 1.0);
     let body = [
         (0.0, 0.4),
         (0.34, 0.4),
@@ -207,43 +170,18 @@ pub fn statue() -> Mesh {
         (0.0, 1.78),
     ];
     lathe(&mut m, &body, 32, Vec3::ZERO);
-    let head = [
-        (0.0, 1.76),
-        (0.10, 1.80),
-        (0.14, 1.90),
-        (0.13, 2.00),
-        (0.08, 2.07),
-        (0.0, 2.09),
-    ];
+    let head = [(0.0, 1.76), (0.10, 1.80), (0.14, 1.90), (0.13, 2.00), (0.08, 2.07), (0.0, 2.09)];
     lathe(&mut m, &head, 24, Vec3::ZERO);
     // Arms: tilted boxes from the shoulders, one raised.
-    add_box(
-        &mut m,
-        Vec3::new(0.38, 1.45, 0.0),
-        Vec3::new(0.12, 0.55, 0.12),
-        Quat::from_rotation_z(0.5),
-        1.0,
-    );
-    add_box(
-        &mut m,
-        Vec3::new(-0.42, 1.72, 0.05),
-        Vec3::new(0.12, 0.6, 0.12),
-        Quat::from_rotation_z(-2.4),
-        1.0,
-    );
+    add_box(&mut m, Vec3::new(0.38, 1.45, 0.0), Vec3::new(0.12, 0.55, 0.12), Quat::from_rotation_z(0.5), 1.0);
+    add_box(&mut m, Vec3::new(-0.42, 1.72, 0.05), Vec3::new(0.12, 0.6, 0.12), Quat::from_rotation_z(-2.4), 1.0);
     m
 }
 
 /// A wall with a roof slab overhanging on the +Z side (the object spot lies under the roof).
 pub fn wall_roof(w: f32, h: f32, t: f32, overhang: f32) -> Mesh {
     let mut m = empty("wall_roof");
-    add_box(
-        &mut m,
-        Vec3::new(0.0, h * 0.5, 0.0),
-        Vec3::new(w, h, t),
-        Quat::IDENTITY,
-        1.0,
-    );
+    add_box(&mut m, Vec3::new(0.0, h * 0.5, 0.0), Vec3::new(w, h, t), Quat::IDENTITY, 1.0);
     let slab = 0.08;
     add_box(
         &mut m,
@@ -259,10 +197,7 @@ pub fn wall_roof(w: f32, h: f32, t: f32, overhang: f32) -> Mesh {
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f32 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((self.0 >> 40) as f32) / (1u64 << 24) as f32
     }
 }
@@ -277,33 +212,18 @@ pub fn brick_pile() -> Mesh {
         for i in 0..count {
             let row = i / 4;
             let col = i % 4;
-            let x =
-                (col as f32 - 1.5) * 0.44 * (1.0 - layer as f32 * 0.15) + (rng.next() - 0.5) * 0.04;
-            let z =
-                (row as f32 - (count / 4) as f32 * 0.5 + 0.5) * 0.24 + (rng.next() - 0.5) * 0.04;
+            let x = (col as f32 - 1.5) * 0.44 * (1.0 - layer as f32 * 0.15) + (rng.next() - 0.5) * 0.04;
+            let z = (row as f32 - (count / 4) as f32 * 0.5 + 0.5) * 0.24 + (rng.next() - 0.5) * 0.04;
             let yaw = (rng.next() - 0.5) * 0.25 + if layer == 1 { 0.12 } else { 0.0 };
-            add_box(
-                &mut m,
-                Vec3::new(x, layer_y, z),
-                s,
-                Quat::from_rotation_y(yaw),
-                0.4,
-            );
+            add_box(&mut m, Vec3::new(x, layer_y, z), s, Quat::from_rotation_y(yaw), 0.4);
         }
         layer_y += s.y;
     }
     for _ in 0..5 {
         let a = rng.next() * std::f32::consts::TAU;
         let r = 1.1 + rng.next() * 0.5;
-        let tilt = Quat::from_rotation_y(rng.next() * 3.0)
-            * Quat::from_rotation_x((rng.next() - 0.5) * 0.3);
-        add_box(
-            &mut m,
-            Vec3::new(r * a.cos(), s.y * 0.5, r * a.sin()),
-            s,
-            tilt,
-            0.4,
-        );
+        let tilt = Quat::from_rotation_y(rng.next() * 3.0) * Quat::from_rotation_x((rng.next() - 0.5) * 0.3);
+        add_box(&mut m, Vec3::new(r * a.cos(), s.y * 0.5, r * a.sin()), s, tilt, 0.4);
     }
     m
 }
@@ -311,24 +231,12 @@ pub fn brick_pile() -> Mesh {
 /// Writes `mesh` as a Wavefront OBJ (positions, normals, UVs) that uses `material` from `mtl`.
 pub fn write_obj(path: &Path, mesh: &Mesh, mtl_file: &str, material: &str) -> std::io::Result<()> {
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "# generated by `sunsky assets`: do not edit\nmtllib {mtl_file}\no {}",
-        mesh.name
-    );
+    let _ = writeln!(s, "# generated by `sunsky assets`: do not edit\nmtllib {mtl_file}\no {}", mesh.name);
     for v in &mesh.vertices {
-        let _ = writeln!(
-            s,
-            "v {:.6} {:.6} {:.6}",
-            v.position[0], v.position[1], v.position[2]
-        );
+        let _ = writeln!(s, "v {:.6} {:.6} {:.6}", v.position[0], v.position[1], v.position[2]);
     }
     for v in &mesh.vertices {
-        let _ = writeln!(
-            s,
-            "vn {:.6} {:.6} {:.6}",
-            v.normal[0], v.normal[1], v.normal[2]
-        );
+        let _ = writeln!(s, "vn {:.6} {:.6} {:.6}", v.normal[0], v.normal[1], v.normal[2]);
     }
     for v in &mesh.vertices {
         let _ = writeln!(s, "vt {:.6} {:.6}", v.uv[0], 1.0 - v.uv[1]);
@@ -345,8 +253,7 @@ pub fn write_obj(path: &Path, mesh: &Mesh, mtl_file: &str, material: &str) -> st
 pub fn texture_rgba(kind: &str, size: u32) -> Vec<u8> {
     let mut out = Vec::with_capacity((size * size * 4) as usize);
     let hash = |x: u32, y: u32, k: u32| -> f32 {
-        let mut h =
-            x.wrapping_mul(374761393) ^ y.wrapping_mul(668265263) ^ k.wrapping_mul(2246822519);
+        let mut h = x.wrapping_mul(374761393) ^ y.wrapping_mul(668265263) ^ k.wrapping_mul(2246822519);
         h = (h ^ (h >> 13)).wrapping_mul(1274126177);
         ((h ^ (h >> 16)) & 0xffff) as f32 / 65535.0
     };
@@ -370,16 +277,8 @@ pub fn texture_rgba(kind: &str, size: u32) -> Vec<u8> {
                 // Paving: grey-green checker of slabs with noise.
                 "ground" => {
                     let cell = ((x * 4 / size) + (y * 4 / size)) % 2;
-                    let base = if cell == 0 {
-                        [0.55, 0.56, 0.50]
-                    } else {
-                        [0.42, 0.46, 0.38]
-                    };
-                    [
-                        base[0] * (0.8 + 0.4 * n),
-                        base[1] * (0.8 + 0.4 * n),
-                        base[2] * (0.8 + 0.4 * n),
-                    ]
+                    let base = if cell == 0 { [0.55, 0.56, 0.50] } else { [0.42, 0.46, 0.38] };
+                    [base[0] * (0.8 + 0.4 * n), base[1] * (0.8 + 0.4 * n), base[2] * (0.8 + 0.4 * n)]
                 }
                 // Stone: warm grey with speckles and soft veins.
                 _ => {
@@ -404,14 +303,8 @@ pub fn write_assets(dir: &Path) -> std::io::Result<Vec<String>> {
     for tex in ["ground", "brick", "stone"] {
         let name = format!("{tex}.png");
         let px = texture_rgba(tex, 256);
-        image::save_buffer(
-            dir.join(&name),
-            &px,
-            256,
-            256,
-            image::ExtendedColorType::Rgba8,
-        )
-        .map_err(std::io::Error::other)?;
+        image::save_buffer(dir.join(&name), &px, 256, 256, image::ExtendedColorType::Rgba8)
+            .map_err(std::io::Error::other)?;
         written.push(name);
     }
     let mtl = "\
@@ -435,11 +328,7 @@ map_Kd ground.png
     written.push("materials.mtl".into());
     let holes = [(1, 1), (4, 1), (2, 3), (3, 3), (5, 4), (0, 4)];
     let meshes: [(&str, Mesh, &str); 4] = [
-        (
-            "wall_holes.obj",
-            wall_with_holes(4.0, 2.4, 0.2, 6, 6, &holes),
-            "brick",
-        ),
+        ("wall_holes.obj", wall_with_holes(4.0, 2.4, 0.2, 6, 6, &holes), "brick"),
         ("statue.obj", statue(), "stone"),
         ("wall_roof.obj", wall_roof(4.0, 2.2, 0.2, 1.4), "plaster"),
         ("bricks.obj", brick_pile(), "brick"),

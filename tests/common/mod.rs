@@ -1,0 +1,72 @@
+//! Shared test helpers: a validated Vulkan core, scene construction, rendering, pixel lookup.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use sunsky::capture::Capture;
+use sunsky::renderer::{FrameParams, FrameStats, RenderConfig, Renderer};
+use sunsky::scene::{parse_scene_str, Scene};
+use sunsky::vk::{CoreOptions, VulkanCore};
+
+/// A core with the Khronos validation layer on (always, in tests). Fails if it is missing.
+pub fn core() -> Arc<VulkanCore> {
+    let opts = CoreOptions { validation: true, device: std::env::var("SUNSKY_DEVICE").ok() };
+    VulkanCore::new(&opts).expect("Vulkan with VK_LAYER_KHRONOS_validation (apt install vulkan-validationlayers mesa-vulkan-drivers)")
+}
+
+/// The validation canary: any error message fails the test.
+pub fn assert_clean(core: &VulkanCore) {
+    let v = core.validation();
+    assert_eq!(v.errors(), 0, "validation errors: {:#?}", v.messages());
+}
+
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn scene(toml: &str) -> Scene {
+    parse_scene_str(toml, "test.toml", &repo().join("scenes")).expect("test scene parses")
+}
+
+pub fn shipped(name: &str) -> Scene {
+    sunsky::scene::load_scene(&repo().join("scenes").join(format!("{name}.toml"))).expect("shipped scene loads")
+}
+
+pub fn config(w: u32, h: u32, shadow_res: u32, ref_shadow_res: u32) -> RenderConfig {
+    RenderConfig { width: w, height: h, shadow_res, ref_shadow_res, batch_layers: 32, pool_budget: None }
+}
+
+pub fn render(renderer: &mut Renderer, p: &FrameParams) -> (Capture, FrameStats) {
+    let stats = renderer.render_frame(p, &mut |_, _| {}).expect("frame renders");
+    (renderer.read_capture(p), stats)
+}
+
+/// Renders `scene` once at the given fidelities; returns the capture and counters.
+pub fn render_scene(core: &Arc<VulkanCore>, scene: Scene, cfg: RenderConfig, lights: u32, ref_lights: u32) -> (Capture, FrameStats) {
+    let mut p = FrameParams::from_scene(&scene, ref_lights);
+    p.lights = lights;
+    let mut r = Renderer::new(core.clone(), scene, cfg).expect("renderer");
+    render(&mut r, &p)
+}
+
+/// The pixel (x, y) where world point `p` lands in the camera image, if on screen.
+pub fn pixel_of(scene: &Scene, w: u32, h: u32, p: glam::Vec3) -> Option<(u32, u32)> {
+    // Same projection as the renderer (near/far do not change x, y).
+    let vp = scene.camera.view_proj(w as f32 / h as f32, 0.05, 100.0);
+    let c = vp * p.extend(1.0);
+    if c.w <= 0.0 {
+        return None;
+    }
+    let ndc = c.truncate() / c.w;
+    let x = (ndc.x * 0.5 + 0.5) * w as f32;
+    let y = (ndc.y * 0.5 + 0.5) * h as f32;
+    (x >= 0.0 && y >= 0.0 && x < w as f32 && y < h as f32).then(|| (x as u32, y as u32))
+}
+
+pub fn tempdir() -> tempfile::TempDir {
+    tempfile::tempdir().expect("temp dir")
+}
+
+pub fn exists(p: &Path) -> bool {
+    p.exists()
+}
