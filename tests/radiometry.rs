@@ -1,0 +1,143 @@
+//! Radiometry against closed forms (DEVELOPERS.md's model):
+//! unoccluded horizontal ground has c = 1; a tilted unoccluded plane has c = (1 + cos t) / 2;
+//! a white unoccluded horizontal pixel has radiance (La + Ld max(0, l.up)) / pi; normals are unit;
+//! sun shadow is 0 behind an occluder and 1 in the open.
+
+mod common;
+use common::*;
+use glam::Vec3;
+use std::f32::consts::PI;
+
+const OPEN_GROUND: &str = r#"
+[camera]
+position = [0.0, 3.0, 4.0]
+look_at = [0.0, 0.0, 0.0]
+[sun]
+elevation_deg = 50
+azimuth_deg = 30
+irradiance = [1.0, 0.85, 0.8]
+[sky]
+irradiance = [0.3, 0.35, 0.4]
+lights = 256
+[[mesh]]
+shape = "plane"
+size = [8.0, 8.0]
+colour = [1.0, 1.0, 1.0]
+"#;
+
+#[test]
+fn open_ground_sky_visibility_radiance_normals() {
+    let core = core();
+    let scene = scene(OPEN_GROUND);
+    let sun = scene.sun_direction;
+    let (la, ld) = (scene.la, scene.ld);
+    for n in [256u32, 1024] {
+        let (cap, _) = render_scene(&core, scene.clone(), config(96, 72, 512, 512), n, 256);
+        let mut fg = 0;
+        for i in 0..cap.radiance.len() {
+            if !cap.is_foreground(i) {
+                continue;
+            }
+            fg += 1;
+            let nrm = Vec3::from(cap.normal[i]);
+            assert!((nrm.length() - 1.0).abs() < 1e-4, "normal not unit: {nrm}");
+            assert!((nrm - Vec3::Y).length() < 1e-4, "ground normal {nrm}");
+            assert!((cap.ambient[i] - 1.0).abs() < 0.01, "N={n}: c = {} at pixel {i}, want 1 within 1%", cap.ambient[i]);
+            assert!((cap.shadow[i] - 1.0).abs() < 1e-4, "open ground in shadow: s = {}", cap.shadow[i]);
+            assert_eq!(cap.albedo[i], [1.0, 1.0, 1.0]);
+            for k in 0..3 {
+                let want = (la[k] + ld[k] * sun.y.max(0.0)) / PI;
+                let got = cap.radiance[i][k];
+                assert!((got - want).abs() / want < 0.01, "radiance[{k}] {got} vs closed form {want}");
+            }
+            assert!(cap.depth[i].is_finite() && cap.depth[i] > 0.0);
+        }
+        assert!(fg > 96 * 72 / 2, "ground should fill most of the image, got {fg} pixels");
+        // Background: normal (0,0,0), infinite depth, and the sky's radiance La/pi.
+        let bg = (0..cap.radiance.len()).find(|&i| !cap.is_foreground(i)).expect("some sky visible");
+        assert_eq!(cap.normal[bg], [0.0; 3]);
+        assert!(cap.depth[bg].is_infinite());
+        assert!((cap.radiance[bg][0] - la[0] / PI).abs() < 1e-6);
+    }
+    assert_clean(&core);
+}
+
+#[test]
+fn tilted_unoccluded_plane_matches_closed_form() {
+    let core = core();
+    for tilt in [30.0f32, 60.0] {
+        let t = tilt.to_radians();
+        let normal = Vec3::new(-t.sin(), t.cos(), 0.0); // rotating +Y about +Z by +tilt
+        let eye = normal * 4.0 + Vec3::new(0.0, 0.0, 1.0);
+        let toml = format!(
+            r#"
+[camera]
+position = [{}, {}, {}]
+look_at = [0.0, 0.0, 0.0]
+[sun]
+elevation_deg = 60
+irradiance = [1.0, 1.0, 1.0]
+[sky]
+irradiance = [0.5, 0.5, 0.5]
+[[mesh]]
+shape = "plane"
+size = [4.0, 4.0]
+rotate_deg = [0.0, 0.0, {tilt}]
+"#,
+            eye.x, eye.y, eye.z
+        );
+        let (cap, _) = render_scene(&core, scene(&toml), config(64, 64, 512, 256), 512, 64);
+        let want = (1.0 + t.cos()) / 2.0;
+        let mut count = 0;
+        for i in 0..cap.ambient.len() {
+            if cap.is_foreground(i) {
+                count += 1;
+                let n = Vec3::from(cap.normal[i]);
+                assert!((n - normal).length() < 1e-3, "normal {n} vs {normal}");
+                let c = cap.ambient[i];
+                assert!((c - want).abs() / want < 0.02, "tilt {tilt}: c = {c}, closed form {want}");
+            }
+        }
+        assert!(count > 500, "plane visible: {count} pixels");
+    }
+    assert_clean(&core);
+}
+
+#[test]
+fn sun_shadow_is_zero_behind_an_occluder_and_one_in_the_open() {
+    let core = core();
+    // A pole 2 high; sun at 45 degrees from +Z: its shadow runs 2 units towards -Z.
+    let s = scene(
+        r#"
+[camera]
+position = [3.0, 3.0, 3.0]
+look_at = [0.0, 0.0, -0.8]
+[sun]
+elevation_deg = 45
+azimuth_deg = 0
+irradiance = [1.0, 1.0, 1.0]
+[sky]
+irradiance = [0.3, 0.3, 0.3]
+[[mesh]]
+shape = "plane"
+size = [8.0, 8.0]
+[[mesh]]
+shape = "box"
+size = [0.3, 2.0, 0.3]
+translate = [0.0, 1.0, 0.0]
+"#,
+    );
+    let (w, h) = (160, 120);
+    let shadowed = pixel_of(&s, w, h, Vec3::new(0.0, 0.0, -1.2)).unwrap();
+    let open = pixel_of(&s, w, h, Vec3::new(1.5, 0.0, 1.0)).unwrap();
+    let (cap, _) = render_scene(&core, s, config(w, h, 1024, 1024), 256, 16);
+    for (px, want) in [(shadowed, 0.0), (open, 1.0)] {
+        let i = cap.index(px.0, px.1);
+        assert!((Vec3::from(cap.normal[i]) - Vec3::Y).length() < 1e-4, "pixel {px:?} is not ground");
+        assert!((cap.shadow[i] - want).abs() < 1e-3, "s at {px:?} = {}, want {want}", cap.shadow[i]);
+    }
+    // The shadowed ground still sees most of the sky; the camera radiance is sky light only there.
+    let i = cap.index(shadowed.0, shadowed.1);
+    assert!(cap.ambient[i] > 0.8 && cap.ambient[i] < 0.995, "c in the pole's shadow: {}", cap.ambient[i]);
+    assert_clean(&core);
+}
