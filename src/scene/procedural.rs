@@ -169,9 +169,9 @@ pub fn statue() -> Mesh {
         (0.08, 1.78),
         (0.0, 1.78),
     ];
-    lathe(&mut m, &body, 32, Vec3::ZERO);
+    lathe(&mut m, &body, 48, Vec3::ZERO);
     let head = [(0.0, 1.76), (0.10, 1.80), (0.14, 1.90), (0.13, 2.00), (0.08, 2.07), (0.0, 2.09)];
-    lathe(&mut m, &head, 24, Vec3::ZERO);
+    lathe(&mut m, &head, 32, Vec3::ZERO);
     // Arms: tilted boxes from the shoulders, one raised.
     add_box(&mut m, Vec3::new(0.38, 1.45, 0.0), Vec3::new(0.12, 0.55, 0.12), Quat::from_rotation_z(0.5), 1.0);
     add_box(&mut m, Vec3::new(-0.42, 1.72, 0.05), Vec3::new(0.12, 0.6, 0.12), Quat::from_rotation_z(-2.4), 1.0);

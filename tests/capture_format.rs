@@ -1,0 +1,129 @@
+//! `sunsky-capture/1`: written folders read back bit for bit; readers accept what other tools
+//! write (Y / R / equal-RGB single channels, PIZ / ZIP / no compression, minimal capture.json
+//! with unknown fields) and reject bad folders with errors naming the file.
+
+mod common;
+use common::*;
+use exr::prelude::*;
+use std::path::Path;
+use sunsky::capture::{read_exr_single, Capture};
+
+fn small_capture() -> Capture {
+    let core = core();
+    let (cap, _) = render_scene(&core, shipped("bricks"), config(40, 30, 128, 128), 8, 8);
+    assert_clean(&core);
+    cap
+}
+
+fn channel_names(p: &Path) -> Vec<String> {
+    let img = read().no_deep_data().largest_resolution_level().all_channels().first_valid_layer().all_attributes().from_file(p).unwrap();
+    img.layer_data.channel_data.list.iter().map(|c| c.name.to_string()).collect()
+}
+
+fn write_with(p: &Path, w: usize, h: usize, channels: Vec<(&str, Vec<f32>)>, compression: Compression) {
+    let list: Vec<AnyChannel<FlatSamples>> = channels.into_iter().map(|(n, d)| AnyChannel::new(n, FlatSamples::F32(d))).collect();
+    let enc = Encoding { compression, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing };
+    Image::from_layer(Layer::new((w, h), LayerAttributes::default(), enc, AnyChannels::sort(list.into()))).write().to_file(p).unwrap();
+}
+
+#[test]
+fn written_folder_reads_back_exactly() {
+    let cap = small_capture();
+    let dir = tempdir();
+    let files = cap.write_folder(dir.path()).unwrap();
+    for f in ["radiance.exr", "albedo.exr", "normal.exr", "shadow.exr", "ambient.exr", "depth.exr", "capture.json", "radiance.png", "ambient.png", "shadow.png", "normal.png", "albedo.png", "depth.png"] {
+        assert!(files.iter().any(|p| p.ends_with(f)) && dir.path().join(f).exists(), "{f} written");
+    }
+    for f in ["shadow.exr", "ambient.exr", "depth.exr"] {
+        assert_eq!(channel_names(&dir.path().join(f)), vec!["Y".to_string()], "{f}: one channel named Y");
+    }
+    assert_eq!(channel_names(&dir.path().join("radiance.exr")), vec!["B", "G", "R"]);
+    let back = Capture::read_folder(dir.path()).unwrap();
+    assert_eq!(back.radiance, cap.radiance);
+    assert_eq!(back.albedo, cap.albedo);
+    assert_eq!(back.normal, cap.normal);
+    assert_eq!(back.shadow, cap.shadow);
+    assert_eq!(back.ambient, cap.ambient);
+    assert_eq!(back.meta, cap.meta);
+    assert_eq!(back.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>(), cap.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>());
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("capture.json")).unwrap()).unwrap();
+    for key in ["format", "width", "height", "normal_space", "up", "sun_direction", "truth", "digital_view", "camera_view"] {
+        assert!(json.get(key).is_some(), "capture.json lacks {key}");
+    }
+    assert_eq!(json["format"], "sunsky-capture/1");
+    assert_eq!(json["truth"]["La"].as_array().unwrap().len(), 3);
+    assert_eq!(json["digital_view"]["lights"], 8);
+}
+
+#[test]
+fn readers_accept_other_writers() {
+    let dir = tempdir();
+    let (w, h) = (3usize, 2usize);
+    let v: Vec<f32> = (0..w * h).map(|i| i as f32 / 10.0).collect();
+    for (name, channels, comp) in [
+        ("y_piz.exr", vec![("Y", v.clone())], Compression::PIZ),
+        ("r_none.exr", vec![("R", v.clone())], Compression::Uncompressed),
+        ("rgb_zip.exr", vec![("R", v.clone()), ("G", v.clone()), ("B", v.clone())], Compression::ZIP1),
+    ] {
+        let p = dir.path().join(name);
+        write_with(&p, w, h, channels, comp);
+        let (rw, rh, got) = read_exr_single(&p).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!((rw as usize, rh as usize), (w, h));
+        assert_eq!(got, v, "{name}");
+    }
+    let p = dir.path().join("rgb_unequal.exr");
+    let other: Vec<f32> = v.iter().map(|x| x + 1.0).collect();
+    write_with(&p, w, h, vec![("R", v.clone()), ("G", other), ("B", v.clone())], Compression::ZIP16);
+    let e = read_exr_single(&p).err().unwrap().to_string();
+    assert!(e.contains("rgb_unequal.exr") && e.contains("unequal"), "{e}");
+
+    // A minimal capture folder from "elsewhere": 4 required fields, unknown ones, PIZ textures.
+    let d = dir.path().join("minimal");
+    std::fs::create_dir(&d).unwrap();
+    std::fs::write(d.join("capture.json"), r#"{"format":"sunsky-capture/1","width":3,"height":2,"sun_direction":[0,1,0],"made_by":"a path tracer","extra":{"x":1}}"#).unwrap();
+    let rgb = vec![("R", v.clone()), ("G", v.clone()), ("B", v.clone())];
+    for f in ["radiance.exr", "albedo.exr", "normal.exr"] {
+        write_with(&d.join(f), w, h, rgb.clone(), Compression::PIZ);
+    }
+    for f in ["shadow.exr", "ambient.exr"] {
+        write_with(&d.join(f), w, h, vec![("Y", v.clone())], Compression::PIZ);
+    }
+    let c = Capture::read_folder(&d).expect("minimal folder reads");
+    assert!(c.meta.truth.is_none() && c.meta.digital_view.is_none());
+    assert_eq!(c.shadow, v);
+}
+
+#[test]
+fn bad_folders_are_errors_naming_the_file() {
+    let cap = small_capture();
+    let dir = tempdir();
+    cap.write_folder(dir.path()).unwrap();
+    let d = dir.path();
+    let expect_err = |needle: &str| {
+        let e = Capture::read_folder(d).err().expect("should fail").to_string();
+        assert!(e.contains(needle), "error should name {needle}: {e}");
+    };
+    // Wrong size.
+    write_with(&d.join("ambient.exr"), 5, 5, vec![("Y", vec![0.0; 25])], Compression::ZIP16);
+    expect_err("ambient.exr");
+    // Missing file.
+    std::fs::remove_file(d.join("ambient.exr")).unwrap();
+    expect_err("ambient.exr");
+    cap.write_folder(d).unwrap();
+    // Not an EXR.
+    std::fs::write(d.join("shadow.exr"), b"not an exr").unwrap();
+    expect_err("shadow.exr");
+    cap.write_folder(d).unwrap();
+    // capture.json: malformed, wrong format, missing sun_direction.
+    let j = d.join("capture.json");
+    std::fs::write(&j, "{ nope").unwrap();
+    expect_err("capture.json");
+    std::fs::write(&j, r#"{"format":"other/9","width":40,"height":30,"sun_direction":[0,1,0]}"#).unwrap();
+    expect_err("capture.json");
+    std::fs::write(&j, r#"{"format":"sunsky-capture/1","width":40,"height":30}"#).unwrap();
+    expect_err("sun_direction");
+    std::fs::write(&j, r#"{"format":"sunsky-capture/1","width":40,"height":30,"sun_direction":[0,0,0]}"#).unwrap();
+    expect_err("sun_direction");
+    let missing = Capture::read_folder(&d.join("nope")).err().unwrap().to_string();
+    assert!(missing.contains("capture.json"), "{missing}");
+}

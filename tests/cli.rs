@@ -1,0 +1,82 @@
+//! The `sunsky` binary: help documents every flag, a render writes a capture folder, and bad
+//! input exits non-zero with a message naming it, never a panic.
+
+mod common;
+use common::*;
+use std::process::Command;
+
+fn sunsky() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_sunsky"));
+    c.current_dir(repo());
+    c
+}
+
+#[test]
+fn render_help_documents_every_flag() {
+    let out = sunsky().args(["render", "--help"]).output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    for flag in [
+        "--out", "--width", "--height", "--lights", "--shadow-res", "--ref-lights", "--ref-shadow-res", "--sun-elevation",
+        "--sun-azimuth", "--sun-dir", "--la", "--ld", "--batch", "--shadow-path", "--device", "--validation", "--json", "--quiet",
+    ] {
+        // A flag line: the flag, maybe its value name, then a description of at least 3 words.
+        let line = text
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{flag} ")) || l.trim_start() == flag)
+            .unwrap_or_else(|| panic!("--help lacks {flag}:\n{text}"));
+        let rest = line.trim_start().trim_start_matches(flag).trim_start();
+        let desc = if rest.starts_with('<') { rest.split_once('>').map(|x| x.1).unwrap_or("") } else { rest };
+        assert!(desc.split_whitespace().count() >= 3, "{flag} has no description: {line:?}");
+    }
+}
+
+#[test]
+fn render_writes_a_capture_folder_with_validation_clean() {
+    let dir = tempdir();
+    let out = sunsky()
+        .args(["render", "scenes/wall_roof.toml", "--width", "64", "--height", "48", "--lights", "16", "--ref-lights", "32"])
+        .args(["--shadow-res", "256", "--ref-shadow-res", "256", "--validation", "--quiet", "--la", "0.2,0.25,0.3", "--sun-elevation", "30"])
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "render failed: {}\n{stdout}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("validation 0 errors"), "{stdout}");
+    for f in ["radiance.exr", "albedo.exr", "normal.exr", "shadow.exr", "ambient.exr", "depth.exr", "capture.json", "radiance.png"] {
+        assert!(dir.path().join(f).exists(), "{f} missing");
+        assert!(stdout.contains(f), "output does not list {f}");
+    }
+    let cap = sunsky::capture::Capture::read_folder(dir.path()).unwrap();
+    assert_eq!(cap.meta.truth.unwrap().la, [0.2, 0.25, 0.3]);
+    assert!((cap.meta.sun_direction[1] - 30f32.to_radians().sin()).abs() < 1e-5);
+}
+
+#[test]
+fn bad_input_is_a_clear_error_not_a_panic() {
+    let dir = tempdir();
+    let o = dir.path().to_str().unwrap().to_string();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["render", "scenes/nope.toml", "--out", &o], "scenes/nope.toml"),
+        (vec!["render", "scenes/bricks.toml", "--out", &o, "--la", "1,2"], "--la"),
+        (vec!["render", "scenes/bricks.toml", "--out", &o, "--ld", "1,x,2"], "--ld"),
+        (vec!["render", "scenes/bricks.toml", "--out", &o, "--ld", "1,-1,2"], "--ld"),
+        (vec!["render", "scenes/bricks.toml", "--out", &o, "--sun-dir", "0,0,0"], "--sun-dir"),
+        (vec!["render", "scenes/bricks.toml", "--out", &o, "--sun-elevation", "95"], "--sun-elevation"),
+        (vec!["render", "scenes/bricks.toml", "--out", &o, "--width", "0"], "image size"),
+        (vec!["render", "scenes/bricks.toml", "--out", &o, "--lights", "0"], "--lights"),
+        (vec!["render", "scenes/bricks.toml", "--out", &o, "--ref-lights", "100000"], "--ref-lights"),
+        (vec!["render", "scenes/bricks.toml", "--out", &o, "--shadow-res", "4"], "shadow-res"),
+        (vec!["render", "scenes/bricks.toml", "--out", &o, "--shadow-path", "diagonal"], "diagonal"),
+        (vec!["render", "scenes/bricks.toml", "--out", &o, "--device", "no-such-gpu"], "no-such-gpu"),
+        (vec!["render", "scenes/bricks.toml"], "--out"),
+    ];
+    for (args, needle) in cases {
+        let out = sunsky().args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} should fail");
+        assert!(err.contains(needle), "{args:?}: error should mention {needle}: {err}");
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    }
+}

@@ -1,0 +1,100 @@
+//! Scene files: the shipped thesis scenes load (each with a textured surface), their assets are
+//! exactly what the procedural generator makes, and bad files get errors naming file, line, field.
+
+mod common;
+use common::*;
+use sunsky::scene::{load_scene, parse_scene_str};
+
+#[test]
+fn shipped_scenes_load_with_textures() {
+    for name in ["wall_holes", "statue", "wall_roof", "bricks"] {
+        let s = shipped(name);
+        assert_eq!(s.name, name);
+        assert!(s.meshes.len() >= 2, "{name}: ground + object");
+        assert!(s.materials.iter().any(|m| m.texture.is_some()), "{name}: needs a textured surface");
+        assert!(s.sun_direction.y > 0.0);
+        assert_eq!((s.la, s.ld), ([0.3, 0.35, 0.4], [1.0, 0.85, 0.8]));
+        for m in &s.meshes {
+            assert!(m.vertices.iter().all(|v| (glam::Vec3::from(v.normal).length() - 1.0).abs() < 1e-3), "{name}/{}: unit normals", m.name);
+        }
+    }
+    assert!(shipped("statue").triangle_count() > 1000, "the statue is a real mesh");
+}
+
+#[test]
+fn shipped_assets_are_what_the_generator_makes() {
+    let dir = tempdir();
+    let files = sunsky::scene::procedural::write_assets(dir.path()).unwrap();
+    for f in files {
+        let made = std::fs::read(dir.path().join(&f)).unwrap();
+        let shipped = std::fs::read(repo().join("scenes/assets").join(&f)).unwrap_or_else(|_| panic!("scenes/assets/{f} missing"));
+        assert!(made == shipped, "scenes/assets/{f} differs from `sunsky assets` output: regenerate it");
+    }
+}
+
+fn err(toml: &str) -> String {
+    parse_scene_str(toml, "bad.toml", &repo().join("scenes")).err().expect("should be rejected").to_string()
+}
+
+const HEAD: &str = "[camera]\nposition = [0.0, 1.0, 3.0]\nlook_at = [0.0, 0.0, 0.0]\n[sun]\nelevation_deg = 40\nirradiance = [1.0, 1.0, 1.0]\n";
+
+#[test]
+fn bad_scene_files_name_file_line_and_field() {
+    let sky = "[sky]\nirradiance = [0.3, 0.3, 0.3]\n";
+    let mesh = "[[mesh]]\nshape = \"plane\"\nsize = [2.0, 2.0]\n";
+
+    let e = err(&format!("{HEAD}{sky}{mesh}colour = [0.5, 0.5\n"));
+    assert!(e.starts_with("bad.toml:12"), "malformed TOML: {e}");
+
+    let e = err(&format!("{HEAD}{sky}{mesh}colr = [0.5, 0.5, 0.5]\n"));
+    assert!(e.starts_with("bad.toml:") && e.contains("colr"), "unknown field: {e}");
+
+    let e = err(&format!("{HEAD}[sky]\nirradiance = [0.3, -1.0, 0.3]\n{mesh}"));
+    assert!(e.starts_with("bad.toml:7") && e.contains("sky.irradiance"), "negative La: {e}");
+
+    let e = err(&format!("{HEAD}[sky]\nirradiance = [nan, 0.3, 0.3]\n{mesh}"));
+    assert!(e.contains("sky.irradiance") && e.contains("finite"), "NaN La: {e}");
+
+    let e = err(&format!("{HEAD}[sky]\nirradiance = [0.3, 0.3, 0.3]\nlights = 0\n{mesh}"));
+    assert!(e.contains("sky.lights"), "zero lights: {e}");
+
+    let e = err(&format!("{HEAD}{sky}[[mesh]]\nobj = \"nope/missing.obj\"\n"));
+    assert!(e.starts_with("bad.toml:9") && e.contains("mesh[0].obj") && e.contains("missing.obj"), "missing OBJ: {e}");
+
+    let e = err(&format!("{HEAD}{sky}{mesh}texture = \"nope.png\"\n"));
+    assert!(e.contains("mesh[0].texture") && e.contains("nope.png"), "missing texture: {e}");
+
+    let e = err(&format!("{HEAD}{sky}{mesh}[[mesh]]\nshape = \"cone\"\n"));
+    assert!(e.starts_with("bad.toml:12") && e.contains("mesh[1].shape") && e.contains("cone"), "unknown shape: {e}");
+
+    let e = err(&format!("{HEAD}{sky}{mesh}scale = 0.0\n"));
+    assert!(e.contains("mesh[0].scale"), "zero scale: {e}");
+
+    let rest = format!("{sky}{mesh}");
+    let e = err(&(HEAD.replace("elevation_deg = 40", "elevation_deg = 40\ndirection = [0.0, 1.0, 0.0]") + &rest));
+    assert!(e.contains("sun.direction"), "both sun forms: {e}");
+
+    let e = err(&(HEAD.replace("elevation_deg = 40", "elevation_deg = 120") + &rest));
+    assert!(e.contains("sun.elevation_deg"), "impossible elevation: {e}");
+
+    let e = err(&format!("{HEAD}{sky}"));
+    assert!(e.contains("mesh"), "no meshes: {e}");
+
+    let e = err(&(HEAD.replace("look_at = [0.0, 0.0, 0.0]", "look_at = [0.0, 1.0, 3.0]") + &rest));
+
+    let e2 = err(HEAD);
+    assert!(e2.contains("sky"), "missing table names it: {e2}");
+    assert!(e.contains("camera.look_at"), "degenerate camera: {e}");
+
+    let e = load_scene(std::path::Path::new("/no/such/scene.toml")).err().unwrap().to_string();
+    assert!(e.contains("/no/such/scene.toml"), "missing file: {e}");
+}
+
+#[test]
+fn malformed_obj_is_an_error_naming_the_file() {
+    let dir = tempdir();
+    std::fs::write(dir.path().join("broken.obj"), "v 0 0 0\nv 1 0 0\nf 1 2 9\n").unwrap();
+    let toml = format!("{HEAD}[sky]\nirradiance = [0.3, 0.3, 0.3]\n[[mesh]]\nobj = \"broken.obj\"\n");
+    let e = parse_scene_str(&toml, "s.toml", dir.path()).err().expect("rejected").to_string();
+    assert!(e.contains("broken.obj"), "{e}");
+}
