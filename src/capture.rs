@@ -272,6 +272,33 @@ impl Capture {
             .map(|&d| if d.is_finite() { 1.0 - (d - lo) / (hi - lo).max(1e-6) * 0.8 } else { 0.0 })
             .collect();
         save_png(&file("depth.png"), w, h, &grey(&depth), false)?;
+
+        // One contact sheet for a quick look: radiance, albedo, normal / sun shadow, sky visibility, depth.
+        let srgb = |v: &[[f32; 3]]| v.iter().map(|p| p.map(srgb_encode)).collect::<Vec<[u8; 3]>>();
+        let lin = |v: &[[f32; 3]]| {
+            v.iter().map(|p| p.map(|x| (x.clamp(0.0, 1.0) * 255.0).round() as u8)).collect::<Vec<[u8; 3]>>()
+        };
+        let tiles = [
+            srgb(&rad),
+            srgb(&self.albedo),
+            lin(&nrm),
+            lin(&grey(&self.shadow)),
+            lin(&grey(&self.ambient)),
+            lin(&grey(&depth)),
+        ];
+        let gap = 4u32;
+        let (sw, sh) = (3 * w + 2 * gap, 2 * h + gap);
+        let mut sheet = image::RgbImage::from_pixel(sw, sh, image::Rgb([32, 32, 32]));
+        for (k, tile) in tiles.iter().enumerate() {
+            let (ox, oy) = ((k as u32 % 3) * (w + gap), (k as u32 / 3) * (h + gap));
+            for y in 0..h {
+                for x in 0..w {
+                    sheet.put_pixel(ox + x, oy + y, image::Rgb(tile[(y * w + x) as usize]));
+                }
+            }
+        }
+        let sp = file("preview.png");
+        sheet.save(&sp).map_err(|e| ferr(&sp, e))?;
         Ok(out)
     }
 

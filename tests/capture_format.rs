@@ -16,14 +16,25 @@ fn small_capture() -> Capture {
 }
 
 fn channel_names(p: &Path) -> Vec<String> {
-    let img = read().no_deep_data().largest_resolution_level().all_channels().first_valid_layer().all_attributes().from_file(p).unwrap();
+    let img = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(p)
+        .unwrap();
     img.layer_data.channel_data.list.iter().map(|c| c.name.to_string()).collect()
 }
 
 fn write_with(p: &Path, w: usize, h: usize, channels: Vec<(&str, Vec<f32>)>, compression: Compression) {
-    let list: Vec<AnyChannel<FlatSamples>> = channels.into_iter().map(|(n, d)| AnyChannel::new(n, FlatSamples::F32(d))).collect();
+    let list: Vec<AnyChannel<FlatSamples>> =
+        channels.into_iter().map(|(n, d)| AnyChannel::new(n, FlatSamples::F32(d))).collect();
     let enc = Encoding { compression, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing };
-    Image::from_layer(Layer::new((w, h), LayerAttributes::default(), enc, AnyChannels::sort(list.into()))).write().to_file(p).unwrap();
+    Image::from_layer(Layer::new((w, h), LayerAttributes::default(), enc, AnyChannels::sort(list.into())))
+        .write()
+        .to_file(p)
+        .unwrap();
 }
 
 #[test]
@@ -31,7 +42,21 @@ fn written_folder_reads_back_exactly() {
     let cap = small_capture();
     let dir = tempdir();
     let files = cap.write_folder(dir.path()).unwrap();
-    for f in ["radiance.exr", "albedo.exr", "normal.exr", "shadow.exr", "ambient.exr", "depth.exr", "capture.json", "radiance.png", "ambient.png", "shadow.png", "normal.png", "albedo.png", "depth.png"] {
+    for f in [
+        "radiance.exr",
+        "albedo.exr",
+        "normal.exr",
+        "shadow.exr",
+        "ambient.exr",
+        "depth.exr",
+        "capture.json",
+        "radiance.png",
+        "ambient.png",
+        "shadow.png",
+        "normal.png",
+        "albedo.png",
+        "depth.png",
+    ] {
         assert!(files.iter().any(|p| p.ends_with(f)) && dir.path().join(f).exists(), "{f} written");
     }
     for f in ["shadow.exr", "ambient.exr", "depth.exr"] {
@@ -45,9 +70,15 @@ fn written_folder_reads_back_exactly() {
     assert_eq!(back.shadow, cap.shadow);
     assert_eq!(back.ambient, cap.ambient);
     assert_eq!(back.meta, cap.meta);
-    assert_eq!(back.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>(), cap.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>());
-    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("capture.json")).unwrap()).unwrap();
-    for key in ["format", "width", "height", "normal_space", "up", "sun_direction", "truth", "digital_view", "camera_view"] {
+    assert_eq!(
+        back.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
+        cap.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("capture.json")).unwrap()).unwrap();
+    for key in
+        ["format", "width", "height", "normal_space", "up", "sun_direction", "truth", "digital_view", "camera_view"]
+    {
         assert!(json.get(key).is_some(), "capture.json lacks {key}");
     }
     assert_eq!(json["format"], "sunsky-capture/1");

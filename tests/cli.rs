@@ -17,8 +17,24 @@ fn render_help_documents_every_flag() {
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     for flag in [
-        "--out", "--width", "--height", "--lights", "--shadow-res", "--ref-lights", "--ref-shadow-res", "--sun-elevation",
-        "--sun-azimuth", "--sun-dir", "--la", "--ld", "--batch", "--shadow-path", "--device", "--validation", "--json", "--quiet",
+        "--out",
+        "--width",
+        "--height",
+        "--lights",
+        "--shadow-res",
+        "--ref-lights",
+        "--ref-shadow-res",
+        "--sun-elevation",
+        "--sun-azimuth",
+        "--sun-dir",
+        "--la",
+        "--ld",
+        "--batch",
+        "--shadow-path",
+        "--device",
+        "--validation",
+        "--json",
+        "--quiet",
     ] {
         // A flag line: the flag, maybe its value name, then a description of at least 3 words.
         let line = text
@@ -35,8 +51,30 @@ fn render_help_documents_every_flag() {
 fn render_writes_a_capture_folder_with_validation_clean() {
     let dir = tempdir();
     let out = sunsky()
-        .args(["render", "scenes/wall_roof.toml", "--width", "64", "--height", "48", "--lights", "16", "--ref-lights", "32"])
-        .args(["--shadow-res", "256", "--ref-shadow-res", "256", "--validation", "--quiet", "--la", "0.2,0.25,0.3", "--sun-elevation", "30"])
+        .args([
+            "render",
+            "scenes/wall_roof.toml",
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--lights",
+            "16",
+            "--ref-lights",
+            "32",
+        ])
+        .args([
+            "--shadow-res",
+            "256",
+            "--ref-shadow-res",
+            "256",
+            "--validation",
+            "--quiet",
+            "--la",
+            "0.2,0.25,0.3",
+            "--sun-elevation",
+            "30",
+        ])
         .arg("--out")
         .arg(dir.path())
         .output()
@@ -44,7 +82,16 @@ fn render_writes_a_capture_folder_with_validation_clean() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "render failed: {}\n{stdout}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("validation 0 errors"), "{stdout}");
-    for f in ["radiance.exr", "albedo.exr", "normal.exr", "shadow.exr", "ambient.exr", "depth.exr", "capture.json", "radiance.png"] {
+    for f in [
+        "radiance.exr",
+        "albedo.exr",
+        "normal.exr",
+        "shadow.exr",
+        "ambient.exr",
+        "depth.exr",
+        "capture.json",
+        "radiance.png",
+    ] {
         assert!(dir.path().join(f).exists(), "{f} missing");
         assert!(stdout.contains(f), "output does not list {f}");
     }

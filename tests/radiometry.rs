@@ -42,7 +42,11 @@ fn open_ground_sky_visibility_radiance_normals() {
             let nrm = Vec3::from(cap.normal[i]);
             assert!((nrm.length() - 1.0).abs() < 1e-4, "normal not unit: {nrm}");
             assert!((nrm - Vec3::Y).length() < 1e-4, "ground normal {nrm}");
-            assert!((cap.ambient[i] - 1.0).abs() < 0.01, "N={n}: c = {} at pixel {i}, want 1 within 1%", cap.ambient[i]);
+            assert!(
+                (cap.ambient[i] - 1.0).abs() < 0.01,
+                "N={n}: c = {} at pixel {i}, want 1 within 1%",
+                cap.ambient[i]
+            );
             assert!((cap.shadow[i] - 1.0).abs() < 1e-4, "open ground in shadow: s = {}", cap.shadow[i]);
             assert_eq!(cap.albedo[i], [1.0, 1.0, 1.0]);
             for k in 0..3 {

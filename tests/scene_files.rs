@@ -15,7 +15,11 @@ fn shipped_scenes_load_with_textures() {
         assert!(s.sun_direction.y > 0.0);
         assert_eq!((s.la, s.ld), ([0.3, 0.35, 0.4], [1.0, 0.85, 0.8]));
         for m in &s.meshes {
-            assert!(m.vertices.iter().all(|v| (glam::Vec3::from(v.normal).length() - 1.0).abs() < 1e-3), "{name}/{}: unit normals", m.name);
+            assert!(
+                m.vertices.iter().all(|v| (glam::Vec3::from(v.normal).length() - 1.0).abs() < 1e-3),
+                "{name}/{}: unit normals",
+                m.name
+            );
         }
     }
     assert!(shipped("statue").triangle_count() > 1000, "the statue is a real mesh");
@@ -27,7 +31,8 @@ fn shipped_assets_are_what_the_generator_makes() {
     let files = sunsky::scene::procedural::write_assets(dir.path()).unwrap();
     for f in files {
         let made = std::fs::read(dir.path().join(&f)).unwrap();
-        let shipped = std::fs::read(repo().join("scenes/assets").join(&f)).unwrap_or_else(|_| panic!("scenes/assets/{f} missing"));
+        let shipped = std::fs::read(repo().join("scenes/assets").join(&f))
+            .unwrap_or_else(|_| panic!("scenes/assets/{f} missing"));
         assert!(made == shipped, "scenes/assets/{f} differs from `sunsky assets` output: regenerate it");
     }
 }

@@ -30,10 +30,18 @@ fn sky_visibility_converges_as_lights_grow() {
     };
     let reference = run(2048);
     let fg: Vec<bool> = (0..reference.ambient.len()).map(|i| reference.is_foreground(i)).collect();
-    let errors: Vec<(u32, f64)> = [16u32, 64, 256, 1024].iter().map(|&n| (n, mean_abs(&run(n).ambient, &reference.ambient, &fg))).collect();
+    let errors: Vec<(u32, f64)> =
+        [16u32, 64, 256, 1024].iter().map(|&n| (n, mean_abs(&run(n).ambient, &reference.ambient, &fg))).collect();
     eprintln!("mean |c_N - c_2048| over foreground: {errors:?}");
     for w in errors.windows(2) {
-        assert!(w[1].1 < w[0].1, "error did not fall from N={} ({:.5}) to N={} ({:.5})", w[0].0, w[0].1, w[1].0, w[1].1);
+        assert!(
+            w[1].1 < w[0].1,
+            "error did not fall from N={} ({:.5}) to N={} ({:.5})",
+            w[0].0,
+            w[0].1,
+            w[1].0,
+            w[1].1
+        );
     }
     assert!(errors[0].1 > 4.0 * errors[3].1, "16 -> 1024 lights should cut the error well over 4x: {errors:?}");
     assert!(errors[3].1 < 0.005, "N=1024 within 0.5% of N=2048 on average: {errors:?}");

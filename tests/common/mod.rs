@@ -11,7 +11,8 @@ use sunsky::vk::{CoreOptions, VulkanCore};
 /// A core with the Khronos validation layer on (always, in tests). Fails if it is missing.
 pub fn core() -> Arc<VulkanCore> {
     let opts = CoreOptions { validation: true, device: std::env::var("SUNSKY_DEVICE").ok() };
-    VulkanCore::new(&opts).expect("Vulkan with VK_LAYER_KHRONOS_validation (apt install vulkan-validationlayers mesa-vulkan-drivers)")
+    VulkanCore::new(&opts)
+        .expect("Vulkan with VK_LAYER_KHRONOS_validation (apt install vulkan-validationlayers mesa-vulkan-drivers)")
 }
 
 /// The validation canary: any error message fails the test.
@@ -42,7 +43,13 @@ pub fn render(renderer: &mut Renderer, p: &FrameParams) -> (Capture, FrameStats)
 }
 
 /// Renders `scene` once at the given fidelities; returns the capture and counters.
-pub fn render_scene(core: &Arc<VulkanCore>, scene: Scene, cfg: RenderConfig, lights: u32, ref_lights: u32) -> (Capture, FrameStats) {
+pub fn render_scene(
+    core: &Arc<VulkanCore>,
+    scene: Scene,
+    cfg: RenderConfig,
+    lights: u32,
+    ref_lights: u32,
+) -> (Capture, FrameStats) {
     let mut p = FrameParams::from_scene(&scene, ref_lights);
     p.lights = lights;
     let mut r = Renderer::new(core.clone(), scene, cfg).expect("renderer");
