@@ -10,10 +10,13 @@
 //! - [`hemisphere`]: hemisphere-light directions and weights
 //! - [`renderer`]: one frame of the digital and camera views
 //! - [`capture`]: `sunsky-capture/1` folders
+//! - [`estimator`]: La/Ld least squares (plain and robust), on slices; [`estimate_io`]: its inputs from disk
 //! - [`cli`]: the `sunsky` command line
 
 pub mod capture;
 pub mod cli;
+pub mod estimate_io;
+pub mod estimator;
 pub mod gpu_scene;
 pub mod hemisphere;
 pub mod passes;

@@ -1,0 +1,280 @@
+//! Estimator inputs from disk: a `sunsky-capture/1` folder (EXR, or PNG where EXR is absent),
+//! another camera image for the radiance (`--radiance FILE`, e.g. an LDR photo), and the thesis's
+//! own folder layout (8-bit PNGs: `albedoTex.png`, `radianceTex.png`, `NormalTex.png`,
+//! `ShadowTex.png`, `AmbientOcclsionTex.png`), detected by its file names.
+//!
+//! 8-bit is an I/O edge: PNG colour data (radiance, albedo) is decoded as sRGB unless told
+//! linear; normals in PNG are (n+1)/2; shadow and sky visibility in PNG are value/255. The
+//! thesis layout is read as the thesis read it (value/255, linear) unless `srgb` is set.
+
+use crate::capture::{read_exr_rgb, read_exr_single, Capture, CaptureError, CaptureMeta, FORMAT};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum InputError {
+    #[error("{file}: {message}")]
+    File { file: String, message: String },
+    #[error(transparent)]
+    Capture(#[from] CaptureError),
+}
+
+fn ferr(p: &Path, m: impl std::fmt::Display) -> InputError {
+    InputError::File { file: p.display().to_string(), message: m.to_string() }
+}
+
+/// The thesis's file names (with its spelling of "Occlusion").
+pub const THESIS_FILES: [&str; 5] =
+    ["albedoTex.png", "radianceTex.png", "NormalTex.png", "ShadowTex.png", "AmbientOcclsionTex.png"];
+
+#[derive(Clone, Debug, Default)]
+pub struct InputOptions {
+    /// Sun direction (required for the thesis layout; overrides capture.json otherwise).
+    pub sun_dir: Option<[f32; 3]>,
+    /// Use this camera image as the radiance.
+    pub radiance: Option<PathBuf>,
+    /// Camera exposure: radiance = image value / exposure (PNG/EXR radiance overrides).
+    pub exposure: f32,
+    /// PNG colour data is linear (no sRGB decode).
+    pub linear: bool,
+    /// Thesis layout: decode colour PNGs as sRGB (default: value/255 as the thesis did).
+    pub srgb: bool,
+}
+
+/// What was loaded, with the clip level the estimator should use for LDR radiance.
+pub struct LoadedInput {
+    pub capture: Capture,
+    /// Radiance at or above this is clipped (from an 8-bit source); `None` for float sources.
+    pub clip_level: Option<f32>,
+    pub layout: &'static str,
+}
+
+pub fn srgb_decode(v: f32) -> f32 {
+    if v <= 0.04045 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+struct Png {
+    w: u32,
+    h: u32,
+    /// RGB in [0, 1] and a per-pixel "some channel is 255" flag.
+    rgb: Vec<[f32; 3]>,
+    saturated: Vec<bool>,
+    alpha_zero: Vec<bool>,
+    raw_zero: Vec<bool>,
+}
+
+fn read_png(p: &Path) -> Result<Png, InputError> {
+    if !p.exists() {
+        return Err(ferr(p, "missing"));
+    }
+    let img = image::open(p).map_err(|e| ferr(p, format!("not a readable image: {e}")))?;
+    let rgba = img.to_rgba8();
+    let (w, h) = rgba.dimensions();
+    let mut out = Png { w, h, rgb: vec![], saturated: vec![], alpha_zero: vec![], raw_zero: vec![] };
+    for px in rgba.pixels() {
+        let [r, g, b, a] = px.0;
+        out.rgb.push([r, g, b].map(|v| v as f32 / 255.0));
+        out.saturated.push(r == 255 || g == 255 || b == 255);
+        out.alpha_zero.push(a == 0);
+        out.raw_zero.push(r == 0 && g == 0 && b == 0);
+    }
+    Ok(out)
+}
+
+fn decode_colour(png: &Png, srgb: bool) -> Vec<[f32; 3]> {
+    png.rgb.iter().map(|p| if srgb { p.map(srgb_decode) } else { *p }).collect()
+}
+
+fn decode_normals(png: &Png) -> Vec<[f32; 3]> {
+    png.rgb
+        .iter()
+        .zip(png.raw_zero.iter().zip(&png.alpha_zero))
+        .map(|(p, (&z, &a0))| {
+            if z || a0 {
+                return [0.0; 3];
+            }
+            let n = glam::Vec3::new(p[0] * 2.0 - 1.0, p[1] * 2.0 - 1.0, p[2] * 2.0 - 1.0);
+            if n.length() < 0.5 {
+                [0.0; 3]
+            } else {
+                n.normalize().into()
+            }
+        })
+        .collect()
+}
+
+fn check_size(p: &Path, w: u32, h: u32, want: (u32, u32)) -> Result<(), InputError> {
+    if (w, h) != want {
+        return Err(ferr(p, format!("is {w}x{h}, expected {}x{}", want.0, want.1)));
+    }
+    Ok(())
+}
+
+/// Reads a radiance image (EXR linear, or PNG: sRGB unless `linear`), divided by `exposure`.
+fn read_radiance_file(
+    p: &Path,
+    opt: &InputOptions,
+    want: (u32, u32),
+    srgb: bool,
+) -> Result<(Vec<[f32; 3]>, Option<f32>), InputError> {
+    if !(opt.exposure.is_finite() && opt.exposure > 0.0) {
+        return Err(ferr(p, format!("exposure {} must be finite and > 0", opt.exposure)));
+    }
+    let ext = p.extension().map(|e| e.to_string_lossy().to_lowercase()).unwrap_or_default();
+    if ext == "exr" {
+        let (w, h, v) = read_exr_rgb(p)?;
+        check_size(p, w, h, want)?;
+        return Ok((v.into_iter().map(|c| c.map(|x| x / opt.exposure)).collect(), None));
+    }
+    let png = read_png(p)?;
+    check_size(p, png.w, png.h, want)?;
+    let mut v: Vec<[f32; 3]> = decode_colour(&png, srgb).into_iter().map(|c| c.map(|x| x / opt.exposure)).collect();
+    // A saturated channel is clipped: mark the pixel by raising it to the clip level.
+    let clip = 1.0 / opt.exposure;
+    for (c, &s) in v.iter_mut().zip(&png.saturated) {
+        if s {
+            *c = [clip; 3];
+        }
+    }
+    Ok((v, Some(clip)))
+}
+
+pub fn is_thesis_layout(dir: &Path) -> bool {
+    !dir.join("capture.json").exists() && dir.join(THESIS_FILES[0]).exists()
+}
+
+/// Loads a capture folder of either layout.
+pub fn load(dir: &Path, opt: &InputOptions) -> Result<LoadedInput, InputError> {
+    if !dir.is_dir() {
+        return Err(ferr(dir, "not a folder (expected a sunsky-capture/1 folder or the thesis's texture folder)"));
+    }
+    if is_thesis_layout(dir) {
+        return load_thesis(dir, opt);
+    }
+    let mut capture = read_capture_any(dir, opt)?;
+    let mut clip = None;
+    if let Some(r) = &opt.radiance {
+        let (v, c) = read_radiance_file(r, opt, (capture.width, capture.height), !opt.linear)?;
+        capture.radiance = v;
+        clip = c;
+        // A different camera image: the folder's truth no longer describes it.
+        capture.meta.truth = None;
+    } else if !dir.join("radiance.exr").exists() {
+        clip = Some(1.0);
+    }
+    if let Some(s) = opt.sun_dir {
+        capture.meta.sun_direction = s;
+    }
+    Ok(LoadedInput { capture, clip_level: clip, layout: FORMAT })
+}
+
+/// A sunsky-capture/1 folder, with PNG accepted for any texture whose EXR is absent.
+fn read_capture_any(dir: &Path, opt: &InputOptions) -> Result<Capture, InputError> {
+    let all_exr =
+        ["radiance", "albedo", "normal", "shadow", "ambient"].iter().all(|n| dir.join(format!("{n}.exr")).exists());
+    if all_exr && opt.radiance.is_none() {
+        return Ok(Capture::read_folder(dir)?);
+    }
+    let jp = dir.join("capture.json");
+    let text = std::fs::read_to_string(&jp).map_err(|e| ferr(&jp, format!("cannot read: {e}")))?;
+    let meta: CaptureMeta = serde_json::from_str(&text).map_err(|e| ferr(&jp, format!("malformed: {e}")))?;
+    if meta.format != FORMAT {
+        return Err(ferr(&jp, format!("format is '{}', expected '{FORMAT}'", meta.format)));
+    }
+    let sun = glam::Vec3::from(meta.sun_direction);
+    if meta.width == 0 || meta.height == 0 || !sun.is_finite() || sun.length() < 1e-6 {
+        return Err(ferr(&jp, "needs width, height > 0 and a finite non-zero sun_direction"));
+    }
+    let want = (meta.width, meta.height);
+    let rgb = |name: &str, srgb: bool| -> Result<Vec<[f32; 3]>, InputError> {
+        let exr = dir.join(format!("{name}.exr"));
+        if exr.exists() {
+            let (w, h, v) = read_exr_rgb(&exr)?;
+            check_size(&exr, w, h, want)?;
+            return Ok(v);
+        }
+        let p = dir.join(format!("{name}.png"));
+        let png = read_png(&p).map_err(|_| ferr(&exr, "missing (and no PNG in its place)"))?;
+        check_size(&p, png.w, png.h, want)?;
+        Ok(if name == "normal" { decode_normals(&png) } else { decode_colour(&png, srgb) })
+    };
+    let single = |name: &str| -> Result<Vec<f32>, InputError> {
+        let exr = dir.join(format!("{name}.exr"));
+        if exr.exists() {
+            let (w, h, v) = read_exr_single(&exr)?;
+            check_size(&exr, w, h, want)?;
+            return Ok(v);
+        }
+        let p = dir.join(format!("{name}.png"));
+        let png = read_png(&p).map_err(|_| ferr(&exr, "missing (and no PNG in its place)"))?;
+        check_size(&p, png.w, png.h, want)?;
+        Ok(png.rgb.iter().map(|c| c[0]).collect())
+    };
+    let srgb = !opt.linear;
+    let normal = rgb("normal", false)?;
+    let radiance = if opt.radiance.is_some() { vec![[0.0; 3]; normal.len()] } else { rgb("radiance", srgb)? };
+    let depth = normal.iter().map(|n| if n.iter().any(|&x| x != 0.0) { 1.0 } else { f32::INFINITY }).collect();
+    Ok(Capture {
+        width: meta.width,
+        height: meta.height,
+        radiance,
+        albedo: rgb("albedo", srgb)?,
+        normal,
+        shadow: single("shadow")?,
+        ambient: single("ambient")?,
+        depth,
+        meta,
+    })
+}
+
+fn load_thesis(dir: &Path, opt: &InputOptions) -> Result<LoadedInput, InputError> {
+    let Some(sun) = opt.sun_dir else {
+        return Err(ferr(
+            dir,
+            "the thesis's layout (albedoTex.png, ...) carries no sun direction: give --sun-dir x,y,z (towards the sun)",
+        ));
+    };
+    let p = |i: usize| dir.join(THESIS_FILES[i]);
+    let albedo_png = read_png(&p(0))?;
+    let want = (albedo_png.w, albedo_png.h);
+    let normal_png = read_png(&p(2))?;
+    check_size(&p(2), normal_png.w, normal_png.h, want)?;
+    let shadow_png = read_png(&p(3))?;
+    check_size(&p(3), shadow_png.w, shadow_png.h, want)?;
+    let ambient_png = read_png(&p(4))?;
+    check_size(&p(4), ambient_png.w, ambient_png.h, want)?;
+    let (radiance, clip) = match &opt.radiance {
+        Some(r) => read_radiance_file(r, opt, want, !opt.linear)?,
+        None => read_radiance_file(&p(1), opt, want, opt.srgb)?,
+    };
+    let normal = decode_normals(&normal_png);
+    let depth = normal.iter().map(|n| if n.iter().any(|&x| x != 0.0) { 1.0 } else { f32::INFINITY }).collect();
+    let capture = Capture {
+        width: want.0,
+        height: want.1,
+        radiance,
+        albedo: decode_colour(&albedo_png, opt.srgb),
+        normal,
+        shadow: shadow_png.rgb.iter().map(|c| c[0]).collect(),
+        ambient: ambient_png.rgb.iter().map(|c| c[0]).collect(),
+        depth,
+        meta: CaptureMeta {
+            format: FORMAT.into(),
+            width: want.0,
+            height: want.1,
+            normal_space: Some("world".into()),
+            up: None,
+            sun_direction: sun,
+            truth: None,
+            digital_view: None,
+            camera_view: None,
+            scene: None,
+            generator: Some("thesis layout".into()),
+            sky_visibility: None,
+        },
+    };
+    Ok(LoadedInput { capture, clip_level: clip, layout: "thesis" })
+}
