@@ -229,101 +229,158 @@ fn check_sizes(inp: &EstimateInput<'_>) -> Result<(), EstimateError> {
     Ok(())
 }
 
-/// Per-pixel usability shared by all channels, and the shadow-edge mask.
-fn usable_mask(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Vec<bool> {
-    let n = inp.albedo.len();
-    let finite3 = |v: &[f32; 3]| v.iter().all(|x| x.is_finite());
-    let mut mask: Vec<bool> = (0..n)
+/// Pixels within `radius` of a sun-shadow boundary (fractional `s`, or a foreground neighbour
+/// on the other side of s = 0.5).
+fn shadow_edges(inp: &EstimateInput<'_>, radius: u32) -> Vec<bool> {
+    let (w, h) = (inp.width as i64, inp.height as i64);
+    let r = radius as i64;
+    let s = inp.shadow;
+    (0..s.len())
         .map(|i| {
-            let nrm = inp.normal[i];
-            let fg = nrm.iter().any(|&x| x != 0.0) && inp.depth.is_none_or(|d| d[i].is_finite());
-            fg && finite3(&nrm)
-                && finite3(&inp.albedo[i])
-                && finite3(&inp.radiance[i])
-                && inp.shadow[i].is_finite()
-                && inp.ambient[i].is_finite()
-                && opt.clip_level.is_none_or(|c| inp.radiance[i].iter().all(|&r| r < c))
-        })
-        .collect();
-    if opt.drop_shadow_edges {
-        let (w, h) = (inp.width as i64, inp.height as i64);
-        let r = opt.shadow_edge_radius as i64;
-        let s = inp.shadow;
-        let edge: Vec<bool> = (0..n)
-            .map(|i| {
-                let (x, y) = (i as i64 % w, i as i64 / w);
-                // Fractional visibility is a penumbra texel; a neighbour on the other side of 0.5 is an edge.
-                if s[i] > 0.02 && s[i] < 0.98 {
-                    return true;
-                }
-                for dy in -r..=r {
-                    for dx in -r..=r {
-                        let (xx, yy) = (x + dx, y + dy);
-                        if xx >= 0 && yy >= 0 && xx < w && yy < h {
-                            let j = (yy * w + xx) as usize;
-                            if (s[j] - 0.5).signum() != (s[i] - 0.5).signum() && inp.normal[j].iter().any(|&v| v != 0.0)
-                            {
-                                return true;
-                            }
+            if s[i] > 0.02 && s[i] < 0.98 {
+                return true;
+            }
+            let (x, y) = (i as i64 % w, i as i64 / w);
+            for dy in -r..=r {
+                for dx in -r..=r {
+                    let (xx, yy) = (x + dx, y + dy);
+                    if xx >= 0 && yy >= 0 && xx < w && yy < h {
+                        let j = (yy * w + xx) as usize;
+                        if (s[j] >= 0.5) != (s[i] >= 0.5) && inp.normal[j].iter().any(|&v| v != 0.0) {
+                            return true;
                         }
                     }
                 }
-                false
-            })
-            .collect();
-        for (m, e) in mask.iter_mut().zip(edge) {
-            *m &= !e;
-        }
-    }
-    mask
+            }
+            false
+        })
+        .collect()
 }
 
 const INV_PI: f32 = std::f32::consts::FRAC_1_PI;
 
-fn rows(
-    inp: &EstimateInput<'_>,
-    mask: &[bool],
-    opt: &EstimateOptions,
+/// Everything the passes need to turn pixel i into model rows.
+struct Ctx<'a> {
+    inp: &'a EstimateInput<'a>,
+    opt: &'a EstimateOptions,
     l: [f32; 3],
     sun_up: bool,
-    k: usize,
-) -> Vec<Row> {
-    let mut out = Vec::with_capacity(mask.iter().filter(|&&m| m).count());
-    for i in 0..mask.len() {
-        if !mask[i] {
-            continue;
-        }
-        let rho = inp.albedo[i][k];
-        if rho < opt.albedo_floor {
-            continue;
-        }
-        let n = inp.normal[i];
-        let ndl = (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]).max(0.0);
-        let sun = if sun_up { inp.shadow[i].clamp(0.0, 1.0) * ndl } else { 0.0 };
-        out.push(Row {
-            a: rho * INV_PI * inp.ambient[i].clamp(0.0, 1.0),
-            b: rho * INV_PI * sun,
-            y: inp.radiance[i][k],
-        });
-    }
-    out
+    edges: Option<Vec<bool>>,
 }
 
-fn accumulate(rows: &[Row], weights: Option<&[f32]>, t: usize) -> Sums {
+impl Ctx<'_> {
+    /// Whether pixel i is usable at all (foreground, finite, unclipped, off shadow edges).
+    #[inline]
+    fn usable(&self, i: usize) -> bool {
+        let inp = self.inp;
+        let nrm = inp.normal[i];
+        let fg = (nrm[0] != 0.0 || nrm[1] != 0.0 || nrm[2] != 0.0) && inp.depth.is_none_or(|d| d[i].is_finite());
+        let finite3 = |v: &[f32; 3]| v[0].is_finite() && v[1].is_finite() && v[2].is_finite();
+        fg && finite3(&nrm)
+            && finite3(&inp.albedo[i])
+            && finite3(&inp.radiance[i])
+            && inp.shadow[i].is_finite()
+            && inp.ambient[i].is_finite()
+            && self.opt.clip_level.is_none_or(|c| inp.radiance[i].iter().all(|&r| r < c))
+            && self.edges.as_ref().is_none_or(|e| !e[i])
+    }
+
+    /// The model row of usable pixel i in channel k, or None below the albedo floor.
+    #[inline]
+    fn row(&self, i: usize, k: usize) -> Option<Row> {
+        let inp = self.inp;
+        let rho = inp.albedo[i][k];
+        if rho < self.opt.albedo_floor {
+            return None;
+        }
+        let n = inp.normal[i];
+        let l = self.l;
+        let ndl = (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]).max(0.0);
+        let sun = if self.sun_up { inp.shadow[i].clamp(0.0, 1.0) * ndl } else { 0.0 };
+        Some(Row { a: rho * INV_PI * inp.ambient[i].clamp(0.0, 1.0), b: rho * INV_PI * sun, y: inp.radiance[i][k] })
+    }
+
+    fn rows(&self, k: usize) -> Vec<Row> {
+        (0..self.inp.albedo.len()).filter(|&i| self.usable(i)).filter_map(|i| self.row(i, k)).collect()
+    }
+}
+
+impl Sums {
+    #[inline]
+    fn push(&mut self, r: Row, w: f64) {
+        let (a, b, y) = (r.a as f64, r.b as f64, r.y as f64);
+        self.aa += w * a * a;
+        self.ab += w * a * b;
+        self.bb += w * b * b;
+        self.ay += w * a * y;
+        self.by += w * b * y;
+        self.n += 1;
+        self.sunlit += (r.b > 1e-6) as usize;
+        self.skylit += (r.a > 1e-6) as usize;
+    }
+}
+
+/// One fused pass over the pixels: the normal-equation sums of all three channels, and the
+/// count of usable pixels. Threads take contiguous pixel ranges; their sums are added.
+fn accumulate_pixels(ctx: &Ctx<'_>, t: usize) -> ([Sums; 3], usize) {
+    let parts = par_chunks(ctx.inp.albedo.len(), t, |range| {
+        let mut s = [Sums::default(); 3];
+        let mut usable = 0usize;
+        for i in range {
+            if !ctx.usable(i) {
+                continue;
+            }
+            usable += 1;
+            for (k, sk) in s.iter_mut().enumerate() {
+                if let Some(r) = ctx.row(i, k) {
+                    sk.push(r, 1.0);
+                }
+            }
+        }
+        (s, usable)
+    });
+    let mut total = [Sums::default(); 3];
+    let mut usable = 0;
+    for (p, u) in &parts {
+        for k in 0..3 {
+            total[k].add(&p[k]);
+        }
+        usable += u;
+    }
+    (total, usable)
+}
+
+/// Second fused pass: residual sums of squares per channel for the fitted (La, Ld).
+fn residual_pixels(ctx: &Ctx<'_>, fits: &[(f64, f64); 3], t: usize) -> [f64; 3] {
+    let parts = par_chunks(ctx.inp.albedo.len(), t, |range| {
+        let mut rss = [0.0f64; 3];
+        for i in range {
+            if !ctx.usable(i) {
+                continue;
+            }
+            for k in 0..3 {
+                if let Some(r) = ctx.row(i, k) {
+                    let e = r.y as f64 - fits[k].0 * r.a as f64 - fits[k].1 * r.b as f64;
+                    rss[k] += e * e;
+                }
+            }
+        }
+        rss
+    });
+    let mut total = [0.0; 3];
+    for p in &parts {
+        for k in 0..3 {
+            total[k] += p[k];
+        }
+    }
+    total
+}
+
+fn accumulate(rows: &[Row], weights: &[f32], t: usize) -> Sums {
     let parts = par_chunks(rows.len(), t, |range| {
         let mut s = Sums::default();
         for i in range {
-            let r = rows[i];
-            let w = weights.map_or(1.0, |w| w[i]) as f64;
-            let (a, b, y) = (r.a as f64, r.b as f64, r.y as f64);
-            s.aa += w * a * a;
-            s.ab += w * a * b;
-            s.bb += w * b * b;
-            s.ay += w * a * y;
-            s.by += w * b * y;
-            s.n += 1;
-            s.sunlit += (r.b > 1e-6) as usize;
-            s.skylit += (r.a > 1e-6) as usize;
+            s.push(rows[i], weights[i] as f64);
         }
         s
     });
@@ -341,11 +398,9 @@ fn eig2(p: f64, q: f64, r: f64) -> (f64, f64) {
     (m + d, (m - d).max(0.0))
 }
 
-fn residuals(rows: &[Row], la: f64, ld: f64, t: usize) -> Vec<f32> {
-    let parts = par_chunks(rows.len(), t, |range| {
-        range.map(|i| (rows[i].y as f64 - la * rows[i].a as f64 - ld * rows[i].b as f64) as f32).collect::<Vec<f32>>()
-    });
-    parts.concat()
+fn residuals_into(rows: &[Row], la: f64, ld: f64, out: &mut Vec<f32>) {
+    out.clear();
+    out.extend(rows.iter().map(|r| (r.y as f64 - la * r.a as f64 - ld * r.b as f64) as f32));
 }
 
 fn median(v: &mut [f32]) -> f32 {
@@ -369,34 +424,35 @@ fn solve(s: &Sums, fit: Fit) -> Option<(f64, f64)> {
     }
 }
 
-fn estimate_channel(rows: &[Row], opt: &EstimateOptions, sun_up: bool, t: usize) -> ChannelEstimate {
-    let mut out = ChannelEstimate {
+fn empty_channel(s0: &Sums) -> ChannelEstimate {
+    ChannelEstimate {
         la: None,
         ld: None,
         la_stderr: None,
         ld_stderr: None,
         residual_rms: None,
-        pixels: rows.len(),
-        sunlit_pixels: 0,
+        pixels: s0.n,
+        sunlit_pixels: s0.sunlit,
         condition: None,
         condition_scaled: None,
         fit: Fit::None,
         reason: None,
         iterations: 0,
-    };
-    let s0 = accumulate(rows, None, t);
-    out.sunlit_pixels = s0.sunlit;
-    if rows.len() < opt.min_pixels {
-        out.reason = Some(format!("too few usable pixels ({} < {})", rows.len(), opt.min_pixels));
-        return out;
     }
-    // Identifiability, decided on the unweighted design.
+}
+
+/// Decides what the unweighted sums can identify; fills condition numbers and reasons.
+fn identify(s0: &Sums, opt: &EstimateOptions, sun_up: bool, out: &mut ChannelEstimate) -> Fit {
+    if s0.n < opt.min_pixels {
+        out.reason = Some(format!("too few usable pixels ({} < {})", s0.n, opt.min_pixels));
+        return Fit::None;
+    }
     let (l1, l2) = eig2(s0.aa, s0.ab, s0.bb);
     out.condition = Some(if l2 > 0.0 { (l1 / l2).sqrt() } else { f64::INFINITY });
     let corr = if s0.aa > 0.0 && s0.bb > 0.0 { (s0.ab / (s0.aa * s0.bb).sqrt()).abs().min(1.0) } else { 1.0 };
     let cs = if corr < 1.0 { ((1.0 + corr) / (1.0 - corr)).sqrt() } else { f64::INFINITY };
     out.condition_scaled = Some(cs);
-    let no_sun_reason = if !sun_up {
+    let no_sun = if !sun_up {
         Some("sun below the horizon: Ld is not identifiable".to_string())
     } else if s0.sunlit < opt.min_lit_pixels {
         Some(format!("no sunlit pixels ({} < {}): Ld is not identifiable", s0.sunlit, opt.min_lit_pixels))
@@ -404,96 +460,41 @@ fn estimate_channel(rows: &[Row], opt: &EstimateOptions, sun_up: bool, t: usize)
         None
     };
     let no_sky = s0.skylit < opt.min_lit_pixels;
-    out.fit = match (no_sun_reason.is_some(), no_sky) {
-        (true, true) => {
-            out.reason = Some(format!("{}; no sky-lit pixels", no_sun_reason.unwrap()));
-            return out;
+    match (no_sun, no_sky) {
+        (Some(r), true) => {
+            out.reason = Some(format!("{r}; no sky-lit pixels either"));
+            Fit::None
         }
-        (true, false) => {
-            out.reason = no_sun_reason;
+        (Some(r), false) => {
+            out.reason = Some(format!("{r} (La from a sky-only fit)"));
             Fit::SkyOnly
         }
-        (false, true) => {
-            out.reason =
-                Some(format!("no sky-lit pixels ({} < {}): La is not identifiable", s0.skylit, opt.min_lit_pixels));
+        (None, true) => {
+            out.reason = Some(format!(
+                "no sky-lit pixels ({} < {}): La is not identifiable (Ld from a sun-only fit)",
+                s0.skylit, opt.min_lit_pixels
+            ));
             Fit::SunOnly
         }
-        (false, false) if cs > opt.collinear_condition => {
+        (None, false) if cs > opt.collinear_condition => {
             out.reason = Some(format!(
                 "sky and sun columns nearly collinear (scaled condition {cs:.3e} > {:.0e}): La and Ld cannot be separated",
                 opt.collinear_condition
             ));
-            return out;
+            Fit::None
         }
-        (false, false) => Fit::Both,
-    };
-
-    let Some((mut la, mut ld)) = solve(&s0, out.fit) else {
-        out.reason = Some("singular normal equations".into());
-        out.fit = Fit::None;
-        return out;
-    };
-    let mut weights: Option<Vec<f32>> = None;
-    if opt.method == Method::Robust {
-        // IRLS: Huber (k = 1.345) to get near the bulk, then Tukey (c = 4.685) to drop outliers.
-        for it in 0..60u32 {
-            let r = residuals(rows, la, ld, t);
-            let mut absr: Vec<f32> = r.iter().map(|x| x.abs()).collect();
-            let scale = 1.4826 * median(&mut absr) as f64;
-            // Scale floor: residuals at float-noise level mean the model explains every pixel.
-            let floor = 1e-6 * rows.iter().map(|r| r.y.abs() as f64).sum::<f64>() / rows.len() as f64;
-            if scale <= floor {
-                break;
-            }
-            let tukey = it >= 10;
-            let w: Vec<f32> = r
-                .iter()
-                .map(|&ri| {
-                    let u = ri.abs() as f64 / scale;
-                    if tukey {
-                        let c = 4.685;
-                        if u < c {
-                            let q = 1.0 - (u / c) * (u / c);
-                            (q * q) as f32
-                        } else {
-                            0.0
-                        }
-                    } else {
-                        let k = 1.345;
-                        if u <= k {
-                            1.0
-                        } else {
-                            (k / u) as f32
-                        }
-                    }
-                })
-                .collect();
-            let s = accumulate(rows, Some(&w), t);
-            let Some((nla, nld)) = solve(&s, out.fit) else { break };
-            let change = (nla - la).abs() + (nld - ld).abs();
-            la = nla;
-            ld = nld;
-            weights = Some(w);
-            out.iterations = it + 1;
-            if it >= 10 && change <= 1e-9 * (la.abs() + ld.abs()).max(1e-12) {
-                break;
-            }
-        }
+        (None, false) => Fit::Both,
     }
-    // Standard errors: sigma^2 (A^T W A)^-1 with sigma^2 from the weighted residuals.
-    let r = residuals(rows, la, ld, t);
-    let s = match &weights {
-        Some(w) => accumulate(rows, Some(w), t),
-        None => s0,
-    };
-    let (wrss, wsum) = r.iter().enumerate().fold((0.0f64, 0.0f64), |(a, b), (i, &ri)| {
-        let w = weights.as_ref().map_or(1.0, |w| w[i]) as f64;
-        (a + w * (ri as f64) * (ri as f64), b + w)
-    });
-    let params = if out.fit == Fit::Both { 2.0 } else { 1.0 };
+}
+
+/// Fills estimate, standard errors and residual RMS from a solution and its sums.
+/// `wrss`/`wsum`: weighted residual sum of squares and weight sum; `rss`: unweighted.
+fn finish(out: &mut ChannelEstimate, fit: Fit, (la, ld): (f64, f64), s: &Sums, wrss: f64, wsum: f64, rss: f64) {
+    let params = if fit == Fit::Both { 2.0 } else { 1.0 };
     let sigma2 = wrss / (wsum - params).max(1.0);
-    out.residual_rms = Some((r.iter().map(|&x| (x as f64) * (x as f64)).sum::<f64>() / r.len() as f64).sqrt());
-    match out.fit {
+    out.fit = fit;
+    out.residual_rms = Some((rss / s.n.max(1) as f64).sqrt());
+    match fit {
         Fit::Both => {
             let det = s.aa * s.bb - s.ab * s.ab;
             out.la = Some(la);
@@ -511,7 +512,63 @@ fn estimate_channel(rows: &[Row], opt: &EstimateOptions, sun_up: bool, t: usize)
         }
         Fit::None => {}
     }
-    out
+}
+
+/// IRLS on one channel's rows: Huber (k = 1.345) iterations to get near the bulk of the data,
+/// then Tukey's biweight (c = 4.685), which gives zero weight to pixels the model cannot
+/// explain. Scale: 1.4826 * median |residual|.
+fn robust_channel(rows: &[Row], fit: Fit, start: (f64, f64), out: &mut ChannelEstimate, t: usize) {
+    let (mut la, mut ld) = start;
+    let mut w = vec![1.0f32; rows.len()];
+    let mut r = Vec::with_capacity(rows.len());
+    let mut absr = Vec::with_capacity(rows.len());
+    let mean_y = rows.iter().map(|r| r.y.abs() as f64).sum::<f64>() / rows.len().max(1) as f64;
+    for it in 0..60u32 {
+        residuals_into(rows, la, ld, &mut r);
+        absr.clear();
+        absr.extend(r.iter().map(|x| x.abs()));
+        let scale = 1.4826 * median(&mut absr) as f64;
+        // Residuals at float-noise level: the model explains every pixel; weights stay 1.
+        if scale <= 1e-6 * mean_y {
+            break;
+        }
+        let tukey = it >= 10;
+        for (wi, &ri) in w.iter_mut().zip(&r) {
+            let u = ri.abs() as f64 / scale;
+            *wi = if tukey {
+                let q = 1.0 - (u / 4.685).powi(2);
+                if q > 0.0 {
+                    (q * q) as f32
+                } else {
+                    0.0
+                }
+            } else if u <= 1.345 {
+                1.0
+            } else {
+                (1.345 / u) as f32
+            };
+        }
+        let s = accumulate(rows, &w, t);
+        let Some((nla, nld)) = solve(&s, fit) else { break };
+        let change = (nla - la).abs() + (nld - ld).abs();
+        la = nla;
+        ld = nld;
+        out.iterations = it + 1;
+        if tukey && change <= 1e-9 * (la.abs() + ld.abs()).max(1e-12) {
+            break;
+        }
+    }
+    residuals_into(rows, la, ld, &mut r);
+    let s = accumulate(rows, &w, t);
+    let (mut wrss, mut wsum, mut rss) = (0.0, 0.0, 0.0);
+    for (&ri, &wi) in r.iter().zip(&w) {
+        let e = ri as f64 * ri as f64;
+        wrss += wi as f64 * e;
+        wsum += wi as f64;
+        rss += e;
+    }
+    let n = out.pixels;
+    finish(out, fit, (la, ld), &Sums { n, ..s }, wrss, wsum, rss);
 }
 
 /// Estimates La and Ld per channel. Errors only for malformed input (sizes, sun direction);
@@ -523,31 +580,49 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
         return Err(EstimateError::SunDirection(inp.sun_direction));
     }
     let l = l.normalize();
-    // The model's sky hemisphere is +Y; a sun at or below the horizon lights nothing.
-    let sun_up = l.y > 0.0;
     let t = threads(opt.threads);
-    let mask = usable_mask(inp, opt);
-    let pixels = mask.iter().filter(|&&m| m).count();
-    let per: Vec<ChannelEstimate> = (0..3)
-        .map(|k| {
-            let rows = rows(inp, &mask, opt, l.into(), sun_up, k);
-            estimate_channel(&rows, opt, sun_up, t)
-        })
-        .collect();
-    let channels: [ChannelEstimate; 3] = per.try_into().expect("three channels");
+    let ctx = Ctx {
+        inp,
+        opt,
+        l: l.into(),
+        // The model's sky hemisphere is +Y; a sun at or below the horizon lights nothing.
+        sun_up: l.y > 0.0,
+        edges: opt.drop_shadow_edges.then(|| shadow_edges(inp, opt.shadow_edge_radius)),
+    };
+    let (sums, pixels) = accumulate_pixels(&ctx, t);
+    let mut channels: [ChannelEstimate; 3] = std::array::from_fn(|k| empty_channel(&sums[k]));
+    let fits: [Fit; 3] = std::array::from_fn(|k| identify(&sums[k], opt, ctx.sun_up, &mut channels[k]));
+    let starts: [Option<(f64, f64)>; 3] = std::array::from_fn(|k| solve(&sums[k], fits[k]));
+    match opt.method {
+        Method::Plain => {
+            let sol = starts.map(|s| s.unwrap_or((0.0, 0.0)));
+            let rss = residual_pixels(&ctx, &sol, t);
+            for k in 0..3 {
+                if starts[k].is_some() {
+                    finish(&mut channels[k], fits[k], sol[k], &sums[k], rss[k], sums[k].n as f64, rss[k]);
+                } else if fits[k] != Fit::None {
+                    channels[k].reason = Some("singular normal equations".into());
+                }
+            }
+        }
+        Method::Robust => {
+            for k in 0..3 {
+                if let Some(start) = starts[k] {
+                    let rows = ctx.rows(k);
+                    robust_channel(&rows, fits[k], start, &mut channels[k], t);
+                } else if fits[k] != Fit::None {
+                    channels[k].reason = Some("singular normal equations".into());
+                }
+            }
+        }
+    }
     let degenerate = channels.iter().any(|c| c.fit != Fit::Both);
     let reason = channels
         .iter()
         .enumerate()
         .filter_map(|(k, c)| c.reason.as_ref().map(|r| format!("{}: {r}", ["R", "G", "B"][k])))
         .collect::<Vec<_>>();
-    Ok(Estimate {
-        channels,
-        pixels,
-        method: opt.method,
-        degenerate,
-        reason: (!reason.is_empty()).then(|| reason.join("; ")),
-    })
+    Ok(Estimate { channels, pixels, method: opt.method, degenerate, reason: (!reason.is_empty()).then(|| reason.join("; ")) })
 }
 
 impl fmt::Display for Estimate {

@@ -1,0 +1,68 @@
+//! Criterion benchmark of the light estimator on a 640x480 capture, single- and multi-threaded.
+//! Run: `cargo bench --bench estimator`; criterion prints throughput in Melem/s (= Mpixel/s).
+//! The capture is synthetic (no GPU needed): a ground/wall mix with sun and sky visibility
+//! patterns and radiance from the model, so every pixel is usable.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use sunsky::estimator::{estimate, EstimateInput, EstimateOptions, Method};
+
+struct Synthetic {
+    albedo: Vec<[f32; 3]>,
+    normal: Vec<[f32; 3]>,
+    shadow: Vec<f32>,
+    ambient: Vec<f32>,
+    radiance: Vec<[f32; 3]>,
+}
+
+fn synthetic(w: u32, h: u32) -> Synthetic {
+    let n = (w * h) as usize;
+    let l = glam::Vec3::new(0.3, 0.7, 0.5).normalize();
+    let (la, ld) = ([0.3f32, 0.35, 0.4], [1.0f32, 0.85, 0.8]);
+    let mut s = Synthetic { albedo: vec![], normal: vec![], shadow: vec![], ambient: vec![], radiance: vec![] };
+    for i in 0..n {
+        let (x, y) = ((i as u32 % w) as f32, (i as u32 / w) as f32);
+        let wall = y < h as f32 * 0.4;
+        let nrm = if wall { glam::Vec3::Z } else { glam::Vec3::Y };
+        let rho = [0.3 + 0.4 * ((x * 0.05).sin() * 0.5 + 0.5), 0.35, 0.25 + 0.2 * ((y * 0.07).cos() * 0.5 + 0.5)];
+        let sh = if ((x / 40.0) as u32 + (y / 30.0) as u32) % 3 == 0 { 0.0 } else { 1.0 };
+        let c = if wall { 0.5 } else { 0.6 + 0.4 * (y / h as f32) };
+        let ndl = nrm.dot(l).max(0.0);
+        s.radiance.push(std::array::from_fn(|k| rho[k] / std::f32::consts::PI * (la[k] * c + ld[k] * sh * ndl)));
+        s.albedo.push(rho);
+        s.normal.push(nrm.into());
+        s.shadow.push(sh);
+        s.ambient.push(c);
+    }
+    s
+}
+
+fn bench(c: &mut Criterion) {
+    let (w, h) = (640u32, 480u32);
+    let s = synthetic(w, h);
+    let input = EstimateInput {
+        width: w,
+        height: h,
+        albedo: &s.albedo,
+        normal: &s.normal,
+        shadow: &s.shadow,
+        ambient: &s.ambient,
+        radiance: &s.radiance,
+        depth: None,
+        sun_direction: [0.3, 0.7, 0.5],
+    };
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let mut g = c.benchmark_group("estimate_640x480");
+    g.throughput(Throughput::Elements((w * h) as u64));
+    g.sample_size(20);
+    for method in [Method::Plain, Method::Robust] {
+        for threads in [1, cores] {
+            let opts = EstimateOptions { method, threads, ..Default::default() };
+            let id = BenchmarkId::new(format!("{method:?}"), format!("{threads}-thread"));
+            g.bench_with_input(id, &opts, |b, o| b.iter(|| estimate(&input, o).unwrap()));
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,254 @@
+//! The light estimator against truth: thesis protocols at equal fidelity (within 1%), the error
+//! at reference fidelity (reported), degenerate cases (status, never a confident wrong number),
+//! and robust vs plain on a capture corrupted by an object missing from the digital view.
+
+mod common;
+use common::*;
+use sunsky::capture::Capture;
+use sunsky::estimator::{estimate, EstimateInput, EstimateOptions, Fit, Method};
+use sunsky::renderer::{FrameParams, Renderer};
+
+/// The thesis's lighting protocols (shared/reference/thesis-protocols.json): true (La, Ld).
+fn protocols() -> Vec<(String, [f32; 3], [f32; 3])> {
+    let sun_strength_ld = [[1.0, 0.85, 0.8], [0.8, 0.65, 0.6], [0.6, 0.45, 0.4], [0.4, 0.25, 0.2]];
+    let sun_colour_ld = [[1.0, 0.85, 0.8], [0.8, 1.0, 0.6], [0.6, 0.8, 0.45], [0.85, 0.5, 1.0]];
+    let hemi_la = [[0.3, 0.35, 0.4], [0.3, 0.3, 0.3], [0.3, 0.5, 0.35], [0.5, 0.5, 0.5]];
+    let la0 = [0.3, 0.35, 0.4];
+    let mut v = vec![];
+    for (i, ld) in sun_strength_ld.iter().enumerate() {
+        v.push((format!("sun_strength[{i}]"), la0, *ld));
+    }
+    for (i, ld) in sun_colour_ld.iter().enumerate() {
+        v.push((format!("sun_colour[{i}]"), la0, *ld));
+    }
+    for (i, la) in hemi_la.iter().enumerate() {
+        v.push((format!("hemisphere_colour[{i}]"), *la, [1.0, 0.85, 0.8]));
+    }
+    // Guard against drift from the reference file when it is there (it is on CI).
+    let p = repo().join("../shared/reference/thesis-protocols.json");
+    if let Ok(text) = std::fs::read_to_string(&p) {
+        let j: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let rows = |k: &str, f: &str| -> Vec<[f32; 3]> {
+            j[k][f].as_array().unwrap().iter().map(|r| std::array::from_fn(|c| r[c].as_f64().unwrap() as f32)).collect()
+        };
+        assert_eq!(rows("sun_strength", "true_Ld"), sun_strength_ld.to_vec());
+        assert_eq!(rows("sun_colour", "true_Ld"), sun_colour_ld.to_vec());
+        assert_eq!(rows("hemisphere_colour", "true_La"), hemi_la.to_vec());
+    }
+    v
+}
+
+fn input(c: &Capture) -> EstimateInput<'_> {
+    EstimateInput {
+        width: c.width,
+        height: c.height,
+        albedo: &c.albedo,
+        normal: &c.normal,
+        shadow: &c.shadow,
+        ambient: &c.ambient,
+        radiance: &c.radiance,
+        depth: Some(&c.depth),
+        sun_direction: c.meta.sun_direction,
+    }
+}
+
+fn opts(method: Method) -> EstimateOptions {
+    EstimateOptions { method, ..Default::default() }
+}
+
+fn worst_rel(est: &sunsky::estimator::Estimate, la: [f32; 3], ld: [f32; 3]) -> f64 {
+    let mut worst = 0.0f64;
+    for k in 0..3 {
+        let c = &est.channels[k];
+        worst = worst.max((c.la.expect("La known") - la[k] as f64).abs() / la[k] as f64);
+        worst = worst.max((c.ld.expect("Ld known") - ld[k] as f64).abs() / ld[k] as f64);
+    }
+    worst
+}
+
+#[test]
+fn thesis_protocols_within_one_percent_at_equal_fidelity() {
+    let core = core();
+    for name in ["wall_holes", "statue", "wall_roof", "bricks"] {
+        let scene = shipped(name);
+        let mut r = Renderer::new(core.clone(), scene.clone(), config(96, 72, 512, 512)).unwrap();
+        let mut p = FrameParams::from_scene(&scene, 64);
+        p.lights = 64; // camera view at the digital view's fidelity
+        for (proto, la, ld) in protocols() {
+            p.la = la;
+            p.ld = ld;
+            let (cap, _) = render(&mut r, &p);
+            for m in [Method::Plain, Method::Robust] {
+                let est = estimate(&input(&cap), &opts(m)).unwrap();
+                assert!(!est.degenerate, "{name} {proto}: {:?}", est.reason);
+                let w = worst_rel(&est, la, ld);
+                assert!(w < 0.01, "{name} {proto} {m:?}: worst relative error {w:.4}");
+            }
+        }
+    }
+    assert_clean(&core);
+}
+
+#[test]
+fn reference_fidelity_error_is_reported() {
+    let core = core();
+    let mut table = vec![];
+    for name in ["wall_holes", "statue", "wall_roof", "bricks"] {
+        let scene = shipped(name);
+        let (la, ld) = (scene.la, scene.ld);
+        let (cap, _) = render_scene(&core, scene, config(160, 120, 512, 1024), 64, 1024);
+        for (m, edges) in [(Method::Plain, false), (Method::Robust, false), (Method::Robust, true)] {
+            let est = estimate(&input(&cap), &EstimateOptions { drop_shadow_edges: edges, ..opts(m) }).unwrap();
+            assert!(!est.degenerate, "{name}: {:?}", est.reason);
+            let rel = |e: [Option<f64>; 3], t: [f32; 3]| -> Vec<String> {
+                (0..3).map(|k| format!("{:5.2}%", 100.0 * (e[k].unwrap() - t[k] as f64).abs() / t[k] as f64)).collect()
+            };
+            let w = worst_rel(&est, la, ld);
+            table.push(format!(
+                "| {name:10} | {m:?}{} | {} | {} | {:.2}% |",
+                if edges { " -edges" } else { "       " },
+                rel(est.la(), la).join(" "),
+                rel(est.ld(), ld).join(" "),
+                100.0 * w
+            ));
+            // Digital view 64 lights at 512^2 against a camera view of 1024 lights at 1024^2:
+            // the honest discretisation error stays within a few percent.
+            assert!(w < 0.05, "{name} {m:?}: {w}");
+        }
+    }
+    eprintln!("| scene | method | La rel. error R G B | Ld rel. error R G B | worst |");
+    for row in table {
+        eprintln!("{row}");
+    }
+    assert_clean(&core);
+}
+
+fn base_capture() -> Capture {
+    let core = core();
+    let (cap, _) = render_scene(&core, shipped("wall_holes"), config(96, 72, 512, 512), 64, 64);
+    assert_clean(&core);
+    cap
+}
+
+/// Rewrites the radiance from the model with the capture's own textures.
+fn model_radiance(c: &mut Capture, la: [f32; 3], ld: [f32; 3]) {
+    let l = glam::Vec3::from(c.meta.sun_direction).normalize();
+    for i in 0..c.radiance.len() {
+        let ndl = glam::Vec3::from(c.normal[i]).dot(l).max(0.0);
+        let sun = if l.y > 0.0 { c.shadow[i] * ndl } else { 0.0 };
+        c.radiance[i] = std::array::from_fn(|k| c.albedo[i][k] / std::f32::consts::PI * (la[k] * c.ambient[i] + ld[k] * sun));
+    }
+}
+
+#[test]
+fn all_pixels_in_shadow_gives_sky_only_fit_and_no_ld() {
+    let mut c = base_capture();
+    c.shadow.iter_mut().for_each(|s| *s = 0.0);
+    model_radiance(&mut c, [0.3, 0.35, 0.4], [1.0, 0.85, 0.8]);
+    let est = estimate(&input(&c), &opts(Method::Robust)).unwrap();
+    assert!(est.degenerate);
+    assert_eq!(est.status(), "degenerate");
+    for ch in &est.channels {
+        assert_eq!(ch.fit, Fit::SkyOnly);
+        assert!(ch.ld.is_none() && ch.ld_stderr.is_none(), "Ld must not be printed as known");
+        assert!(ch.reason.as_deref().unwrap().contains("sunlit"));
+    }
+    let la = est.la();
+    for (k, want) in [0.3, 0.35, 0.4].iter().enumerate() {
+        assert!((la[k].unwrap() - want).abs() < 1e-4, "sky-only La {la:?}");
+    }
+}
+
+#[test]
+fn sun_below_horizon_is_degenerate() {
+    let mut c = base_capture();
+    c.meta.sun_direction = [0.3, -0.5, 0.2];
+    model_radiance(&mut c, [0.3, 0.35, 0.4], [1.0, 0.85, 0.8]);
+    let est = estimate(&input(&c), &opts(Method::Plain)).unwrap();
+    assert!(est.degenerate && est.reason.as_deref().unwrap().contains("below the horizon"), "{:?}", est.reason);
+    assert!(est.ld().iter().all(|x| x.is_none()));
+    assert!(est.channels.iter().all(|ch| ch.fit == Fit::SkyOnly));
+}
+
+#[test]
+fn single_pixel_and_collinear_data_identify_nothing() {
+    let mut c = base_capture();
+    let keep = (0..c.normal.len()).find(|&i| c.is_foreground(i)).unwrap();
+    for i in 0..c.normal.len() {
+        if i != keep {
+            c.normal[i] = [0.0; 3];
+        }
+    }
+    let est = estimate(&input(&c), &opts(Method::Robust)).unwrap();
+    assert_eq!(est.pixels, 1);
+    assert!(est.degenerate && est.la().iter().chain(est.ld().iter()).all(|x| x.is_none()));
+    assert!(est.reason.unwrap().contains("too few usable pixels"));
+
+    // Open ground only: c = 1 and s * n.l constant everywhere, so La and Ld are collinear.
+    let core = core();
+    let s = scene(
+        "[camera]\nposition = [0.0, 3.0, 4.0]\nlook_at = [0.0, 0.0, 0.0]\n[sun]\nelevation_deg = 50\nirradiance = [1.0, 0.85, 0.8]\n\
+         [sky]\nirradiance = [0.3, 0.35, 0.4]\n[[mesh]]\nshape = \"plane\"\nsize = [8.0, 8.0]\ntexture = \"assets/ground.png\"\n",
+    );
+    let (cap, _) = render_scene(&core, s, config(64, 48, 256, 256), 64, 64);
+    let est = estimate(&input(&cap), &opts(Method::Plain)).unwrap();
+    assert!(est.degenerate && est.reason.as_deref().unwrap().contains("collinear"), "{:?}", est.reason);
+    assert!(est.la().iter().chain(est.ld().iter()).all(|x| x.is_none()), "no number for an unseparable pair");
+    assert_clean(&core);
+}
+
+#[test]
+fn nan_pixels_are_excluded_and_sizes_are_checked() {
+    let mut c = base_capture();
+    let n = c.albedo.len();
+    for i in (0..n).step_by(7) {
+        c.albedo[i] = [f32::NAN; 3];
+    }
+    for i in (3..n).step_by(11) {
+        c.radiance[i][1] = f32::INFINITY;
+    }
+    let est = estimate(&input(&c), &opts(Method::Plain)).unwrap();
+    assert!(!est.degenerate);
+    assert!(worst_rel(&est, [0.3, 0.35, 0.4], [1.0, 0.85, 0.8]) < 1e-4);
+    assert!(est.channels.iter().all(|ch| ch.la.unwrap().is_finite() && ch.ld.unwrap().is_finite()));
+
+    // NaN everywhere in one texture: nothing usable, nothing claimed.
+    c.ambient.iter_mut().for_each(|a| *a = f32::NAN);
+    let est = estimate(&input(&c), &opts(Method::Robust)).unwrap();
+    assert!(est.degenerate && est.pixels == 0 && est.la().iter().all(|x| x.is_none()));
+
+    let short = &c.shadow[..10];
+    let bad = EstimateInput { shadow: short, ..input(&c) };
+    let e = estimate(&bad, &opts(Method::Plain)).err().expect("size mismatch").to_string();
+    assert!(e.contains("shadow") && e.contains("10"), "{e}");
+    let e = estimate(&EstimateInput { sun_direction: [f32::NAN, 1.0, 0.0], ..input(&c) }, &opts(Method::Plain)).err().unwrap();
+    assert!(e.to_string().contains("sun direction"));
+}
+
+#[test]
+fn robust_beats_plain_on_a_bright_object_missing_from_the_digital_view() {
+    let mut c = base_capture();
+    let (la, ld) = ([0.3f32, 0.35, 0.4], [1.0f32, 0.85, 0.8]);
+    // A bright, specular-ish object (a white van) standing on the ground in front of the wall,
+    // present in the camera view only: 8% of the foreground.
+    let fg = (0..c.radiance.len()).filter(|&i| c.is_foreground(i)).count();
+    let mut hit = 0;
+    for y in 45..70u32 {
+        for x in 10..40u32 {
+            let i = c.index(x, y);
+            if c.is_foreground(i) && hit * 100 < fg * 8 {
+                c.radiance[i] = [1.6, 1.55, 1.5];
+                hit += 1;
+            }
+        }
+    }
+    assert!(hit * 100 >= fg * 5, "corrupted {hit} of {fg}");
+    let plain = estimate(&input(&c), &opts(Method::Plain)).unwrap();
+    let robust = estimate(&input(&c), &opts(Method::Robust)).unwrap();
+    let (wp, wr) = (worst_rel(&plain, la, ld), worst_rel(&robust, la, ld));
+    eprintln!("bright object on {hit}/{fg} pixels: worst relative error plain {:.2}%, robust {:.3}%", 100.0 * wp, 100.0 * wr);
+    assert!(wp > 0.10, "the corruption should hurt plain least squares: {wp}");
+    assert!(wr < 0.01 && wr * 10.0 < wp, "robust {wr} vs plain {wp}");
+    // Default is robust (it wins here and ties on clean data).
+    assert_eq!(EstimateOptions::default().method, Method::Robust);
+}
