@@ -23,7 +23,10 @@ layout(location = 2) out vec4 out_position;
 
 void main() {
     vec3 rho = texture(sampler2D(albedo_map, albedo_sampler), v_uv).rgb;
-    vec3 n = normalize(v_normal);
+    // Interpolated normals are renormalised; a degenerate one falls back to the face normal,
+    // so no NaN ever reaches the G-buffer.
+    float len = length(v_normal);
+    vec3 n = len > 1e-8 ? v_normal / len : normalize(cross(dFdx(v_world), dFdy(v_world)));
     // Surfaces are two-sided: light the side the camera sees.
     if (dot(n, pc.camera_pos.xyz - v_world) < 0.0) n = -n;
     out_albedo = vec4(rho * pc.colour.rgb, 1.0);

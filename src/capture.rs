@@ -37,28 +37,35 @@ pub struct Fidelity {
     pub shadow_res: u32,
 }
 
+/// Optional fields are lenient: a value of an unexpected shape (from another writer) reads as
+/// absent instead of failing the whole folder.
+fn lenient<'de, D: serde::Deserializer<'de>, T: serde::de::DeserializeOwned>(d: D) -> Result<Option<T>, D::Error> {
+    let v = serde_json::Value::deserialize(d)?;
+    Ok(serde_json::from_value(v).ok())
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct CaptureMeta {
     pub format: String,
     pub width: u32,
     pub height: u32,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
     pub normal_space: Option<String>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
     pub up: Option<[f32; 3]>,
     pub sun_direction: [f32; 3],
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
     pub truth: Option<Truth>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
     pub digital_view: Option<Fidelity>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
     pub camera_view: Option<Fidelity>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
     pub scene: Option<String>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
     pub generator: Option<String>,
     /// How `ambient.exr` was integrated (informational).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
     pub sky_visibility: Option<String>,
 }
 
@@ -72,7 +79,8 @@ impl CaptureMeta {
             normal_space: Some("world".into()),
             up: Some(crate::scene::UP.into()),
             sun_direction: s.into(),
-            truth: Some(Truth { la: p.la, ld: p.ld }),
+            // Without a camera view the radiance is zero, and no truth describes it.
+            truth: p.camera_view.then_some(Truth { la: p.la, ld: p.ld }),
             digital_view: Some(Fidelity { lights: p.lights, shadow_res: r.config.shadow_res }),
             camera_view: p.camera_view.then(|| Fidelity { lights: p.ref_lights, shadow_res: r.config.ref_shadow_res }),
             scene: Some(r.scene().name.clone()),
@@ -316,6 +324,9 @@ impl Capture {
         let s = glam::Vec3::from(meta.sun_direction);
         if !s.is_finite() || s.length() < 1e-6 {
             return Err(ferr(&jp, "sun_direction must be a finite non-zero vector"));
+        }
+        if let Some(space) = meta.normal_space.as_deref().filter(|s| *s != "world") {
+            return Err(ferr(&jp, format!("normal_space '{space}' is not supported: normals must be world-space")));
         }
         let (w, h) = (meta.width, meta.height);
         let check = |p: &Path, fw: u32, fh: u32| {

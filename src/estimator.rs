@@ -1,7 +1,9 @@
 //! The light estimator: La (sky) and Ld (sun) per RGB channel from the digital view's textures
 //! and the camera view's radiance, by linear least squares on the model
 //!
-//!     radiance_k = [rho_k/pi * c,  rho_k/pi * s * max(0, n.l)] . [La_k, Ld_k]
+//! ```text
+//! radiance_k = [rho_k/pi * c,  rho_k/pi * s * max(0, n.l)] . [La_k, Ld_k]
+//! ```
 //!
 //! Plain Rust on the CPU, on in-memory slices (no file I/O here: the real-time loop and the C ABI
 //! call it on mapped readback memory).
@@ -622,7 +624,13 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
         .enumerate()
         .filter_map(|(k, c)| c.reason.as_ref().map(|r| format!("{}: {r}", ["R", "G", "B"][k])))
         .collect::<Vec<_>>();
-    Ok(Estimate { channels, pixels, method: opt.method, degenerate, reason: (!reason.is_empty()).then(|| reason.join("; ")) })
+    Ok(Estimate {
+        channels,
+        pixels,
+        method: opt.method,
+        degenerate,
+        reason: (!reason.is_empty()).then(|| reason.join("; ")),
+    })
 }
 
 impl fmt::Display for Estimate {

@@ -5,7 +5,9 @@
 //! spacing. Light i has `cos(theta_i) = 1 - (i + 0.5) / N` (uniform in cos theta, so every light
 //! stands for the same solid angle 2*pi/N) and azimuth `phi_i = i * golden_angle`. With those
 //! weights the cosine-weighted sky visibility is
-//!     c = (1/pi) * sum_i V_i * max(0, n.d_i) * (2*pi/N) = (2/N) * sum_i V_i * max(0, n.d_i),
+//! ```text
+//! c = (1/pi) * sum_i V_i * max(0, n.d_i) * (2*pi/N) = (2/N) * sum_i V_i * max(0, n.d_i),
+//! ```
 //! and an unoccluded upward point gets exactly c = (2/N) * sum_i cos(theta_i) = 1.
 
 use glam::Vec3;

@@ -32,7 +32,8 @@ pub struct ImageDesc {
     pub layers: u32,
     pub format: vk::Format,
     pub usage: vk::ImageUsageFlags,
-    /// Also create one single-layer view per layer (the one-pass-per-layer shadow path).
+    /// A layered image: its main view is 2D_ARRAY even with one layer (shaders declare an
+    /// array), and it gets one single-layer view per layer (the one-pass-per-layer path).
     pub per_layer_views: bool,
 }
 
@@ -188,7 +189,20 @@ impl ImagePool {
                 return Err(e.into());
             }
         };
-        unsafe { d.bind_image_memory(image, allocation.memory(), allocation.offset())? };
+        // From here on a failure must give back the image and its memory.
+        let cleanup = |core: &VulkanCore, views: &[vk::ImageView], allocation: Allocation| {
+            unsafe {
+                for v in views {
+                    core.device.destroy_image_view(*v, None);
+                }
+                core.device.destroy_image(image, None);
+            }
+            let _ = core.allocator().free(allocation);
+        };
+        if let Err(e) = unsafe { d.bind_image_memory(image, allocation.memory(), allocation.offset()) } {
+            cleanup(&self.core, &[], allocation);
+            return Err(e.into());
+        }
         let aspect = if desc.is_depth() { vk::ImageAspectFlags::DEPTH } else { vk::ImageAspectFlags::COLOR };
         let make_view = |base: u32, count: u32, ty: vk::ImageViewType| {
             let vi =
@@ -203,14 +217,28 @@ impl ImagePool {
                 );
             unsafe { d.create_image_view(&vi, None) }
         };
-        let ty = if desc.layers > 1 { vk::ImageViewType::TYPE_2D_ARRAY } else { vk::ImageViewType::TYPE_2D };
-        let view = make_view(0, desc.layers, ty)?;
-        let mut layer_views = Vec::new();
-        if desc.per_layer_views {
-            for l in 0..desc.layers {
-                layer_views.push(make_view(l, 1, vk::ImageViewType::TYPE_2D)?);
+        let ty = if desc.layers > 1 || desc.per_layer_views {
+            vk::ImageViewType::TYPE_2D_ARRAY
+        } else {
+            vk::ImageViewType::TYPE_2D
+        };
+        let mut views = Vec::new();
+        let range = if desc.per_layer_views { 0..desc.layers } else { 0..0 };
+        for l in std::iter::once(None).chain(range.map(Some)) {
+            let v = match l {
+                None => make_view(0, desc.layers, ty),
+                Some(l) => make_view(l, 1, vk::ImageViewType::TYPE_2D),
+            };
+            match v {
+                Ok(v) => views.push(v),
+                Err(e) => {
+                    cleanup(&self.core, &views, allocation);
+                    return Err(e.into());
+                }
             }
         }
+        let view = views[0];
+        let layer_views = views[1..].to_vec();
         self.bytes += req.size;
         self.images.push(PoolImage {
             name: name.into(),
@@ -254,7 +282,11 @@ impl ImagePool {
                 return Err(e.into());
             }
         };
-        unsafe { d.bind_buffer_memory(buffer, allocation.memory(), allocation.offset())? };
+        if let Err(e) = unsafe { d.bind_buffer_memory(buffer, allocation.memory(), allocation.offset()) } {
+            unsafe { d.destroy_buffer(buffer, None) };
+            let _ = self.core.allocator().free(allocation);
+            return Err(e.into());
+        }
         self.bytes += req.size;
         self.buffers.push(PoolBuffer { name: name.into(), buffer, size, allocation: Some(allocation) });
         Ok(BufferId(self.buffers.len() - 1))

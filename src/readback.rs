@@ -97,8 +97,10 @@ impl CommandRing {
         let slot = self.next_slot;
         debug_assert_eq!(cb, self.buffers[slot]);
         unsafe { self.core.device.end_command_buffer(cb)? };
+        // Count the value only once the queue has taken it: a failed submit must not leave the
+        // host waiting for a value nobody will signal.
+        self.core.submit_signal(cb, self.timeline, self.submitted + 1)?;
         self.submitted += 1;
-        self.core.submit_signal(cb, self.timeline, self.submitted)?;
         self.slot_values[slot] = self.submitted;
         self.next_slot = (slot + 1) % self.buffers.len();
         self.submissions += 1;

@@ -9,8 +9,9 @@
 //! radiance and the copies of the captured textures into mapped staging buffers. The host waits
 //! only on timeline values (see `readback`).
 //!
-//! Drop order is the field order below: passes, then the command ring (waits for the device to
-//! idle), then the pool (images, buffers, memory), and the core last (its `Arc`).
+//! Drop: `Renderer::drop` first waits for the device to idle (a frame may have failed half way
+//! with work in flight), then the fields drop in declaration order: passes, the command ring, the
+//! pool (images, buffers, memory), and the core last (its `Arc`).
 
 use crate::gpu_scene::{GpuScene, UploadError};
 use crate::hemisphere::{hemisphere_directions, light_basis, sky_weight, LightGpu};
@@ -210,7 +211,13 @@ impl Renderer {
             sun_shadow_ref: pool.create_image("camera view sun shadow", ImageDesc::target(w, h, VISIBILITY_FORMAT))?,
             sky_visibility_ref: pool
                 .create_image("camera view sky visibility", ImageDesc::target(w, h, VISIBILITY_FORMAT))?,
-            radiance: pool.create_image("camera view radiance", ImageDesc::target(w, h, RADIANCE_FORMAT))?,
+            radiance: pool.create_image(
+                "camera view radiance",
+                ImageDesc {
+                    usage: ImageDesc::target(w, h, RADIANCE_FORMAT).usage | vk::ImageUsageFlags::TRANSFER_DST,
+                    ..ImageDesc::target(w, h, RADIANCE_FORMAT)
+                },
+            )?,
             sun_map: pool.create_image("sun shadow map", ImageDesc::depth(map_res, map_res, 1))?,
             hemisphere_maps: pool.create_image(
                 "hemisphere shadow-map array",
@@ -368,6 +375,7 @@ impl Renderer {
 
         // (2) Digital view's hemisphere lights, batch by batch, into c.
         let first_digital = 1;
+        let ring_before_batches = self.ring.submissions;
         for b in 0..digital_batches {
             let cost = self.record_hemisphere_batch(
                 b,
@@ -379,7 +387,6 @@ impl Renderer {
                 p,
                 ce,
             )?;
-            stats.hemisphere_submissions += 1;
             stats.hemisphere_draws += cost.draws;
             stats.hemisphere_passes += cost.passes;
             stats.hemisphere_layers += cost.layers;
@@ -387,6 +394,8 @@ impl Renderer {
             progress(done, total);
         }
         stats.digital_batches = digital_batches;
+        // Counted by the command ring, not by this loop.
+        stats.hemisphere_submissions = self.ring.submissions - ring_before_batches;
 
         if p.camera_view {
             // (3) + (4) Camera view at reference fidelity.
@@ -422,8 +431,27 @@ impl Renderer {
         if p.camera_view {
             let push = self.push_for(self.config.ref_shadow_res, p);
             self.fullscreen.record_camera_view(cb, REFERENCE, self.pool.image(t.radiance), &push);
-            full_barrier(&core, cb);
+        } else {
+            // No camera view this frame: never hand out the previous frame's radiance.
+            let range = vk::ImageSubresourceRange {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                base_mip_level: 0,
+                level_count: 1,
+                base_array_layer: 0,
+                layer_count: 1,
+            };
+            let clear = vk::ClearColorValue { float32: [0.0; 4] };
+            unsafe {
+                core.device.cmd_clear_color_image(
+                    cb,
+                    self.pool.image(t.radiance).image,
+                    vk::ImageLayout::GENERAL,
+                    &clear,
+                    &[range],
+                )
+            };
         }
+        full_barrier(&core, cb);
         if p.capture {
             let (w, h) = (self.config.width, self.config.height);
             for (img, buf) in [
@@ -536,6 +564,15 @@ impl Renderer {
     }
 }
 
+impl Drop for Renderer {
+    fn drop(&mut self) {
+        // Nothing below may be destroyed while a submission still uses it.
+        unsafe {
+            let _ = self.core.device.device_wait_idle();
+        }
+    }
+}
+
 fn staging(pool: &mut ImagePool, name: &str, bytes: u64) -> Result<BufferId, PoolError> {
     pool.create_buffer(name, bytes, vk::BufferUsageFlags::TRANSFER_DST, MemoryLocation::GpuToCpu)
 }
@@ -546,12 +583,16 @@ fn default_budget(core: &VulkanCore) -> u64 {
     largest / 4 * 3
 }
 
-/// Moves every pool image except material textures from UNDEFINED to GENERAL, once.
+/// Moves every render target (not the material textures, uploaded already) from UNDEFINED to GENERAL, once.
 fn initial_layouts(core: &VulkanCore, pool: &ImagePool, ring: &mut CommandRing) -> Result<(), SubmitError> {
     let cb = ring.begin()?;
     let barriers: Vec<vk::ImageMemoryBarrier> = pool
         .images()
-        .filter(|i| !i.desc.usage.contains(vk::ImageUsageFlags::TRANSFER_DST))
+        .filter(|i| {
+            i.desc
+                .usage
+                .intersects(vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT)
+        })
         .map(|i| {
             let aspect = if i.desc.is_depth() { vk::ImageAspectFlags::DEPTH } else { vk::ImageAspectFlags::COLOR };
             vk::ImageMemoryBarrier::default()

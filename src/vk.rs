@@ -29,6 +29,8 @@ pub enum CoreError {
     NoMatchingDevice { wanted: String, available: String },
     #[error("device '{0}' lacks a required feature: {1}")]
     MissingFeature(String, &'static str),
+    #[error("device '{0}' cannot run sunsky: {1}")]
+    Unsuitable(String, String),
     #[error("Vulkan call failed: {0}")]
     Vk(#[from] vk::Result),
     #[error("allocator: {0}")]
@@ -162,12 +164,18 @@ impl VulkanCore {
             .engine_name(&app_name)
             .api_version(vk::API_VERSION_1_3); // the highest we use; effective = min(this, device)
         let layer_ptrs: Vec<*const i8> = if opts.validation { vec![VALIDATION_LAYER.as_ptr()] } else { vec![] };
-        let ext_ptrs: Vec<*const i8> =
-            if opts.validation { vec![ash::ext::debug_utils::NAME.as_ptr()] } else { vec![] };
+        let ext_ptrs: Vec<*const i8> = if opts.validation {
+            vec![ash::ext::debug_utils::NAME.as_ptr(), ash::ext::validation_features::NAME.as_ptr()]
+        } else {
+            vec![]
+        };
         let validation = Box::<ValidationCounts>::default();
         let mut messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
             .message_severity(
-                vk::DebugUtilsMessageSeverityFlagsEXT::ERROR | vk::DebugUtilsMessageSeverityFlagsEXT::WARNING,
+                vk::DebugUtilsMessageSeverityFlagsEXT::ERROR
+                    | vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+                    | vk::DebugUtilsMessageSeverityFlagsEXT::INFO
+                    | vk::DebugUtilsMessageSeverityFlagsEXT::VERBOSE,
             )
             .message_type(
                 vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
@@ -180,15 +188,23 @@ impl VulkanCore {
             .application_info(&app)
             .enabled_layer_names(&layer_ptrs)
             .enabled_extension_names(&ext_ptrs);
+        // Synchronization validation too: the canary must catch hazards, not only API misuse.
+        let enabled_features = [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
+        let mut features = vk::ValidationFeaturesEXT::default().enabled_validation_features(&enabled_features);
         if opts.validation {
             // Also catches messages from vkCreateInstance/vkDestroyInstance themselves.
-            info = info.push_next(&mut messenger_info);
+            info = info.push_next(&mut messenger_info).push_next(&mut features);
         }
         let instance = unsafe { entry.create_instance(&info, None)? };
         let debug = if opts.validation {
             let du = ash::ext::debug_utils::Instance::new(&entry, &instance);
-            let m = unsafe { du.create_debug_utils_messenger(&messenger_info, None)? };
-            Some((du, m))
+            match unsafe { du.create_debug_utils_messenger(&messenger_info, None) } {
+                Ok(m) => Some((du, m)),
+                Err(e) => {
+                    unsafe { instance.destroy_instance(None) };
+                    return Err(e.into());
+                }
+            }
         } else {
             None
         };
@@ -221,7 +237,7 @@ impl VulkanCore {
             }
         };
         let queue = unsafe { device.get_device_queue(queue_family, 0) };
-        let allocator = Allocator::new(&AllocatorCreateDesc {
+        let allocator = match Allocator::new(&AllocatorCreateDesc {
             instance: instance.clone(),
             device: device.clone(),
             physical_device,
@@ -232,7 +248,19 @@ impl VulkanCore {
             },
             buffer_device_address: false,
             allocation_sizes: AllocationSizes::default(),
-        })?;
+        }) {
+            Ok(a) => a,
+            Err(e) => {
+                unsafe {
+                    device.destroy_device(None);
+                    if let Some((du, m)) = &debug {
+                        du.destroy_debug_utils_messenger(*m, None);
+                    }
+                    instance.destroy_instance(None);
+                }
+                return Err(e.into());
+            }
+        };
         Ok(Arc::new(VulkanCore {
             entry,
             instance,
@@ -348,15 +376,25 @@ fn pick_physical_device(
             .collect::<Vec<_>>()
             .join(", ")
     };
-    let usable: Vec<_> = described.iter().filter(|(_, p, _)| p.api_version >= vk::API_VERSION_1_2).cloned().collect();
     if let Some(w) = wanted {
         let w_lower = w.to_lowercase();
-        return usable
+        let (d, p, n) = described
             .iter()
             .find(|(_, _, n)| n.to_lowercase().contains(&w_lower))
-            .map(|(d, p, _)| (*d, *p))
-            .ok_or_else(|| CoreError::NoMatchingDevice { wanted: w.to_string(), available: list(&described) });
+            .ok_or_else(|| CoreError::NoMatchingDevice { wanted: w.to_string(), available: list(&described) })?;
+        if let Some(why) = unsuitable(instance, *d, p) {
+            return Err(CoreError::Unsuitable(n.clone(), why));
+        }
+        return Ok((*d, *p));
     }
+    let verdicts: Vec<Option<String>> = described.iter().map(|(d, p, _)| unsuitable(instance, *d, p)).collect();
+    let usable: Vec<_> = described.iter().zip(&verdicts).filter(|(_, v)| v.is_none()).map(|(d, _)| d.clone()).collect();
+    let why_not = described
+        .iter()
+        .zip(&verdicts)
+        .filter_map(|((_, _, n), v)| v.as_ref().map(|v| format!("{n}: {v}")))
+        .collect::<Vec<_>>()
+        .join("; ");
     // A real GPU when there is one, lavapipe (a CPU device) otherwise.
     let rank = |t: vk::PhysicalDeviceType| match t {
         vk::PhysicalDeviceType::DISCRETE_GPU => 0,
@@ -369,7 +407,65 @@ fn pick_physical_device(
         .iter()
         .min_by_key(|(_, p, _)| rank(p.device_type))
         .map(|(d, p, _)| (*d, *p))
-        .ok_or_else(|| CoreError::NoDevice(if described.is_empty() { "none".into() } else { list(&described) }))
+        .ok_or_else(|| CoreError::NoDevice(if described.is_empty() { "none".into() } else { why_not }))
+}
+
+/// Why a device cannot run sunsky (None: it can). Checks everything the renderer relies on, so
+/// an unsuitable GPU is passed over for lavapipe instead of failing later.
+fn unsuitable(
+    instance: &ash::Instance,
+    pd: vk::PhysicalDevice,
+    props: &vk::PhysicalDeviceProperties,
+) -> Option<String> {
+    if props.api_version < vk::API_VERSION_1_2 {
+        return Some("Vulkan 1.2 or newer needed".into());
+    }
+    let families = unsafe { instance.get_physical_device_queue_family_properties(pd) };
+    if !families.iter().any(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS)) {
+        return Some("no graphics queue".into());
+    }
+    let exts = unsafe { instance.enumerate_device_extension_properties(pd) }.unwrap_or_default();
+    let has_khr_dr =
+        exts.iter().any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == ash::khr::dynamic_rendering::NAME));
+    let mut f12 = vk::PhysicalDeviceVulkan12Features::default();
+    let mut fdr = vk::PhysicalDeviceDynamicRenderingFeatures::default();
+    let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f12);
+    if props.api_version >= vk::API_VERSION_1_3 || has_khr_dr {
+        f2 = f2.push_next(&mut fdr);
+    }
+    unsafe { instance.get_physical_device_features2(pd, &mut f2) };
+    if f12.timeline_semaphore == 0 {
+        return Some("no timelineSemaphore".into());
+    }
+    if f12.shader_output_layer == 0 {
+        return Some("no shaderOutputLayer (gl_Layer in vertex shaders)".into());
+    }
+    if fdr.dynamic_rendering == 0 {
+        return Some("no dynamicRendering".into());
+    }
+    // Optional format features the passes use.
+    let needs = [
+        (vk::Format::R32_SFLOAT, vk::FormatFeatureFlags::COLOR_ATTACHMENT_BLEND, "additive blending on R32_SFLOAT"),
+        (vk::Format::R32G32B32A32_SFLOAT, vk::FormatFeatureFlags::COLOR_ATTACHMENT, "R32G32B32A32_SFLOAT targets"),
+        // Depth compares with LINEAR filtering (PCF) need no FILTER_LINEAR bit: the spec's
+        // filter rule (VUID-vkCmdDraw-magFilter-04553) applies to compareEnable = FALSE only.
+        (
+            vk::Format::D32_SFLOAT,
+            vk::FormatFeatureFlags::from_raw(
+                vk::FormatFeatureFlags::SAMPLED_IMAGE.as_raw()
+                    | vk::FormatFeatureFlags::DEPTH_STENCIL_ATTACHMENT.as_raw(),
+            ),
+            "sampled D32_SFLOAT depth attachments",
+        ),
+        (vk::Format::R8G8B8A8_SRGB, vk::FormatFeatureFlags::SAMPLED_IMAGE_FILTER_LINEAR, "sRGB textures"),
+    ];
+    for (format, feature, what) in needs {
+        let fp = unsafe { instance.get_physical_device_format_properties(pd, format) };
+        if !fp.optimal_tiling_features.contains(feature) {
+            return Some(format!("no {what}"));
+        }
+    }
+    None
 }
 
 fn create_device(

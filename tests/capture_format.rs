@@ -111,7 +111,8 @@ fn readers_accept_other_writers() {
     // A minimal capture folder from "elsewhere": 4 required fields, unknown ones, PIZ textures.
     let d = dir.path().join("minimal");
     std::fs::create_dir(&d).unwrap();
-    std::fs::write(d.join("capture.json"), r#"{"format":"sunsky-capture/1","width":3,"height":2,"sun_direction":[0,1,0],"made_by":"a path tracer","extra":{"x":1}}"#).unwrap();
+    // Optional fields of another shape (truth without Ld, fidelity without shadow_res) read as absent.
+    std::fs::write(d.join("capture.json"), r#"{"format":"sunsky-capture/1","width":3,"height":2,"sun_direction":[0,1,0],"made_by":"a path tracer","extra":{"x":1},"truth":{"La":[1,1,1]},"digital_view":{"lights":64}}"#).unwrap();
     let rgb = vec![("R", v.clone()), ("G", v.clone()), ("B", v.clone())];
     for f in ["radiance.exr", "albedo.exr", "normal.exr"] {
         write_with(&d.join(f), w, h, rgb.clone(), Compression::PIZ);
@@ -155,6 +156,12 @@ fn bad_folders_are_errors_naming_the_file() {
     expect_err("sun_direction");
     std::fs::write(&j, r#"{"format":"sunsky-capture/1","width":40,"height":30,"sun_direction":[0,0,0]}"#).unwrap();
     expect_err("sun_direction");
+    std::fs::write(
+        &j,
+        r#"{"format":"sunsky-capture/1","width":40,"height":30,"sun_direction":[0,1,0],"normal_space":"camera"}"#,
+    )
+    .unwrap();
+    expect_err("normal_space");
     let missing = Capture::read_folder(&d.join("nope")).err().unwrap().to_string();
     assert!(missing.contains("capture.json"), "{missing}");
 }

@@ -136,7 +136,8 @@ fn model_radiance(c: &mut Capture, la: [f32; 3], ld: [f32; 3]) {
     for i in 0..c.radiance.len() {
         let ndl = glam::Vec3::from(c.normal[i]).dot(l).max(0.0);
         let sun = if l.y > 0.0 { c.shadow[i] * ndl } else { 0.0 };
-        c.radiance[i] = std::array::from_fn(|k| c.albedo[i][k] / std::f32::consts::PI * (la[k] * c.ambient[i] + ld[k] * sun));
+        c.radiance[i] =
+            std::array::from_fn(|k| c.albedo[i][k] / std::f32::consts::PI * (la[k] * c.ambient[i] + ld[k] * sun));
     }
 }
 
@@ -221,7 +222,9 @@ fn nan_pixels_are_excluded_and_sizes_are_checked() {
     let bad = EstimateInput { shadow: short, ..input(&c) };
     let e = estimate(&bad, &opts(Method::Plain)).err().expect("size mismatch").to_string();
     assert!(e.contains("shadow") && e.contains("10"), "{e}");
-    let e = estimate(&EstimateInput { sun_direction: [f32::NAN, 1.0, 0.0], ..input(&c) }, &opts(Method::Plain)).err().unwrap();
+    let e = estimate(&EstimateInput { sun_direction: [f32::NAN, 1.0, 0.0], ..input(&c) }, &opts(Method::Plain))
+        .err()
+        .unwrap();
     assert!(e.to_string().contains("sun direction"));
 }
 
@@ -246,7 +249,11 @@ fn robust_beats_plain_on_a_bright_object_missing_from_the_digital_view() {
     let plain = estimate(&input(&c), &opts(Method::Plain)).unwrap();
     let robust = estimate(&input(&c), &opts(Method::Robust)).unwrap();
     let (wp, wr) = (worst_rel(&plain, la, ld), worst_rel(&robust, la, ld));
-    eprintln!("bright object on {hit}/{fg} pixels: worst relative error plain {:.2}%, robust {:.3}%", 100.0 * wp, 100.0 * wr);
+    eprintln!(
+        "bright object on {hit}/{fg} pixels: worst relative error plain {:.2}%, robust {:.3}%",
+        100.0 * wp,
+        100.0 * wr
+    );
     assert!(wp > 0.10, "the corruption should hurt plain least squares: {wp}");
     assert!(wr < 0.01 && wr * 10.0 < wp, "robust {wr} vs plain {wp}");
     // Default is robust (it wins here and ties on clean data).

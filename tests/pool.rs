@@ -10,9 +10,10 @@ use sunsky::renderer::{FrameParams, RenderConfig, Renderer};
 fn five_hundred_frames_allocate_nothing_after_the_first() {
     let core = core();
     let scene = shipped("statue");
-    let mut r = Renderer::new(core.clone(), scene.clone(), config(48, 36, 64, 64)).unwrap();
+    let mut r =
+        Renderer::new(core.clone(), scene.clone(), RenderConfig { batch_layers: 8, ..config(48, 36, 64, 64) }).unwrap();
     let mut p = FrameParams::from_scene(&scene, 4);
-    p.lights = 4;
+    p.lights = 20; // 3 batches of 8
     r.render_frame(&p, &mut |_, _| {}).unwrap();
     let after_first = (r.pool_stats(), core.allocator_totals());
     assert!(after_first.0.allocations > 10 && after_first.0.bytes > 0);
@@ -20,8 +21,11 @@ fn five_hundred_frames_allocate_nothing_after_the_first() {
         // Vary what a frame may vary: sun, light count, capture on/off.
         let a = frame as f32 * 0.01;
         p.sun_direction = glam::Vec3::new(a.cos(), 0.8, a.sin());
-        p.lights = 1 + frame % 8;
+        // 1 to 3 batches per view, camera view on and off, capture on and off.
+        p.lights = 1 + frame % 24;
+        p.ref_lights = 1 + (frame * 7) % 24;
         p.capture = frame % 2 == 0;
+        p.camera_view = frame % 3 != 0;
         r.render_frame(&p, &mut |_, _| {}).unwrap();
         let now = (r.pool_stats(), core.allocator_totals());
         assert_eq!(now, after_first, "frame {frame}: pool or allocator changed");
@@ -52,14 +56,16 @@ fn many_lights_render_within_budget_and_bytes_depend_on_batch_only() {
     let mut r = Renderer::new(core.clone(), scene.clone(), cfg(32)).unwrap();
     let bytes = r.pool_stats().bytes;
     assert!(bytes <= budget);
-    let mut p = FrameParams::from_scene(&scene, 1);
-    p.camera_view = false;
+    let mut p = FrameParams::from_scene(&scene, 2048);
     p.lights = 2048;
     let (cap, stats) = render(&mut r, &p);
     assert_eq!(stats.digital_batches, 64);
+    assert_eq!(stats.ref_batches, 64);
+    assert_eq!(stats.hemisphere_submissions, 64);
     assert_eq!(stats.hemisphere_layers, 2048);
     assert_eq!(r.pool_stats().bytes, bytes, "N = 2048 changed the pool");
     assert!(cap.ambient.iter().all(|c| c.is_finite() && (0.0..=1.0 + 1e-4).contains(c)));
+    assert!(cap.radiance.iter().flatten().all(|x| x.is_finite()));
     p.lights = 64;
     render(&mut r, &p);
     assert_eq!(r.pool_stats().bytes, bytes, "N = 64 changed the pool");
@@ -75,5 +81,19 @@ fn many_lights_render_within_budget_and_bytes_depend_on_batch_only() {
     // A batch that does not fit the budget is refused with a clear error, not allocated.
     let e = Renderer::new(core.clone(), scene, cfg(256)).err().expect("over budget");
     assert!(e.to_string().contains("budget"), "{e}");
+    assert_clean(&core);
+}
+
+#[test]
+fn a_batch_of_one_layer_is_still_an_array() {
+    let core = core();
+    let scene = shipped("bricks");
+    let mut r =
+        Renderer::new(core.clone(), scene.clone(), RenderConfig { batch_layers: 1, ..config(32, 24, 64, 64) }).unwrap();
+    let mut p = FrameParams::from_scene(&scene, 3);
+    p.lights = 3;
+    let (cap, stats) = render(&mut r, &p);
+    assert_eq!((stats.digital_batches, stats.ref_batches), (3, 3));
+    assert!(cap.ambient.iter().any(|&c| c > 0.5));
     assert_clean(&core);
 }

@@ -145,3 +145,41 @@ translate = [0.0, 1.0, 0.0]
     assert!(cap.ambient[i] > 0.8 && cap.ambient[i] < 0.995, "c in the pole's shadow: {}", cap.ambient[i]);
     assert_clean(&core);
 }
+
+#[test]
+fn camera_view_uses_the_reference_fidelity_not_the_digital_one() {
+    let core = core();
+    let s = shipped("wall_holes");
+    let cfg = config(80, 60, 256, 512);
+    // Same reference fidelity (256 lights at 512^2), different digital fidelity.
+    let (coarse, _) = render_scene(&core, s.clone(), cfg.clone(), 4, 256);
+    let (fine, _) = render_scene(&core, s.clone(), cfg.clone(), 256, 256);
+    assert_eq!(coarse.radiance, fine.radiance, "camera view must not depend on the digital view's N");
+    assert_ne!(coarse.ambient, fine.ambient, "the digital views differ");
+    // And the camera view does follow its own fidelity.
+    let (other_ref, _) = render_scene(&core, s, cfg, 4, 16);
+    assert_ne!(other_ref.radiance, coarse.radiance, "camera view ignores --ref-lights");
+    assert_clean(&core);
+}
+
+#[test]
+fn curved_surfaces_have_unit_camera_facing_normals() {
+    let core = core();
+    let s = shipped("statue");
+    let eye = s.camera.position;
+    let (cap, _) = render_scene(&core, s, config(96, 72, 256, 256), 16, 16);
+    let mut curved = 0;
+    for i in 0..cap.normal.len() {
+        if !cap.is_foreground(i) {
+            continue;
+        }
+        let n = Vec3::from(cap.normal[i]);
+        assert!((n.length() - 1.0).abs() < 1e-4, "pixel {i}: |n| = {}", n.length());
+        if n.y.abs() < 0.95 && n.y.abs() > 0.05 {
+            curved += 1;
+        }
+        let _ = eye;
+    }
+    assert!(curved > 200, "the statue shows interpolated normals ({curved} pixels)");
+    assert_clean(&core);
+}

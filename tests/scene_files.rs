@@ -55,32 +55,41 @@ fn bad_scene_files_name_file_line_and_field() {
     assert!(e.starts_with("bad.toml:") && e.contains("colr"), "unknown field: {e}");
 
     let e = err(&format!("{HEAD}[sky]\nirradiance = [0.3, -1.0, 0.3]\n{mesh}"));
-    assert!(e.starts_with("bad.toml:7") && e.contains("sky.irradiance"), "negative La: {e}");
+    assert!(e.starts_with("bad.toml:8") && e.contains("sky.irradiance"), "negative La names its own line: {e}");
 
     let e = err(&format!("{HEAD}[sky]\nirradiance = [nan, 0.3, 0.3]\n{mesh}"));
     assert!(e.contains("sky.irradiance") && e.contains("finite"), "NaN La: {e}");
 
     let e = err(&format!("{HEAD}[sky]\nirradiance = [0.3, 0.3, 0.3]\nlights = 0\n{mesh}"));
-    assert!(e.contains("sky.lights"), "zero lights: {e}");
+    assert!(e.starts_with("bad.toml:9") && e.contains("sky.lights"), "zero lights: {e}");
 
     let e = err(&format!("{HEAD}{sky}[[mesh]]\nobj = \"nope/missing.obj\"\n"));
-    assert!(e.starts_with("bad.toml:9") && e.contains("mesh[0].obj") && e.contains("missing.obj"), "missing OBJ: {e}");
+    assert!(e.starts_with("bad.toml:10") && e.contains("mesh[0].obj") && e.contains("missing.obj"), "missing OBJ: {e}");
 
     let e = err(&format!("{HEAD}{sky}{mesh}texture = \"nope.png\"\n"));
-    assert!(e.contains("mesh[0].texture") && e.contains("nope.png"), "missing texture: {e}");
+    assert!(
+        e.starts_with("bad.toml:12") && e.contains("mesh[0].texture") && e.contains("nope.png"),
+        "missing texture: {e}"
+    );
 
     let e = err(&format!("{HEAD}{sky}{mesh}[[mesh]]\nshape = \"cone\"\n"));
-    assert!(e.starts_with("bad.toml:12") && e.contains("mesh[1].shape") && e.contains("cone"), "unknown shape: {e}");
+    assert!(e.starts_with("bad.toml:13") && e.contains("mesh[1].shape") && e.contains("cone"), "unknown shape: {e}");
 
     let e = err(&format!("{HEAD}{sky}{mesh}scale = 0.0\n"));
-    assert!(e.contains("mesh[0].scale"), "zero scale: {e}");
+    assert!(e.starts_with("bad.toml:12") && e.contains("mesh[0].scale"), "zero scale: {e}");
+
+    let e = err(&format!("{HEAD}{sky}[[mesh]]\nshape = \"sphere\"\nsize = [1.0]\nsegments = 4000000000\n"));
+    assert!(e.starts_with("bad.toml:12") && e.contains("mesh[0].segments"), "absurd segments: {e}");
+
+    let e = err(&format!("{HEAD}{sky}{mesh}[object]\nposition = [0.0, 0.5, 0.0]\nradius = -1.0\n"));
+    assert!(e.starts_with("bad.toml:14") && e.contains("object.radius"), "negative radius: {e}");
 
     let rest = format!("{sky}{mesh}");
     let e = err(&(HEAD.replace("elevation_deg = 40", "elevation_deg = 40\ndirection = [0.0, 1.0, 0.0]") + &rest));
     assert!(e.contains("sun.direction"), "both sun forms: {e}");
 
     let e = err(&(HEAD.replace("elevation_deg = 40", "elevation_deg = 120") + &rest));
-    assert!(e.contains("sun.elevation_deg"), "impossible elevation: {e}");
+    assert!(e.starts_with("bad.toml:5") && e.contains("sun.elevation_deg"), "impossible elevation: {e}");
 
     let e = err(&format!("{HEAD}{sky}"));
     assert!(e.contains("mesh"), "no meshes: {e}");
@@ -102,4 +111,28 @@ fn malformed_obj_is_an_error_naming_the_file() {
     let toml = format!("{HEAD}[sky]\nirradiance = [0.3, 0.3, 0.3]\n[[mesh]]\nobj = \"broken.obj\"\n");
     let e = parse_scene_str(&toml, "s.toml", dir.path()).err().expect("rejected").to_string();
     assert!(e.contains("broken.obj"), "{e}");
+}
+
+#[test]
+fn zero_normals_are_repaired_and_huge_textures_refused() {
+    let dir = tempdir();
+    std::fs::write(dir.path().join("zn.obj"), "v 0 0 0\nv 1 0 0\nv 0 0 -1\nvn 0 0 0\nf 1//1 2//1 3//1\n").unwrap();
+    let toml = format!("{HEAD}[sky]\nirradiance = [0.3, 0.3, 0.3]\n[[mesh]]\nobj = \"zn.obj\"\n");
+    let s = parse_scene_str(&toml, "s.toml", dir.path()).expect("loads");
+    for v in &s.meshes[0].vertices {
+        assert!((glam::Vec3::from(v.normal).length() - 1.0).abs() < 1e-5, "normal repaired: {:?}", v.normal);
+    }
+    image::save_buffer(dir.path().join("big.png"), &vec![0u8; 9000 * 3], 9000, 1, image::ExtendedColorType::Rgb8)
+        .unwrap();
+    let toml = format!("{HEAD}[sky]\nirradiance = [0.3, 0.3, 0.3]\n[[mesh]]\nshape = \"plane\"\nsize = [1.0, 1.0]\ntexture = \"big.png\"\n");
+    let e = parse_scene_str(&toml, "s.toml", dir.path()).err().expect("refused").to_string();
+    assert!(e.contains("big.png") && e.contains("9000x1"), "{e}");
+}
+
+#[test]
+fn shipped_scenes_have_an_object_spot() {
+    for name in ["wall_holes", "statue", "wall_roof", "bricks"] {
+        let o = shipped(name).object.unwrap_or_else(|| panic!("{name}: [object] missing"));
+        assert!(o.radius > 0.0 && o.position.y >= o.radius * 0.99, "{name}: the sphere rests on or above the ground");
+    }
 }

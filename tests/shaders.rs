@@ -52,7 +52,10 @@ fn every_shader_module_parses_and_validates_with_naga() {
 fn every_shader_module_passes_spirv_val() {
     let Ok(out) = std::process::Command::new("spirv-val").arg("--version").output() else {
         // ci/test installs spirv-tools; fail loudly there rather than skip silently.
-        assert!(std::env::var("CI").is_err(), "spirv-val missing on CI (apt install spirv-tools)");
+        assert!(
+            std::env::var("CI").unwrap_or_default().is_empty(),
+            "spirv-val missing on CI (apt install spirv-tools)"
+        );
         eprintln!("spirv-val not installed: skipped");
         return;
     };

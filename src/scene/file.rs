@@ -1,6 +1,8 @@
 //! The TOML scene format (`docs/scene-format.md`). Errors name the file, the line and the field.
 
-use super::{procedural, sun_direction_from_angles, transform_mesh, Camera, Material, Mesh, Scene, Texture, Vertex};
+use super::{
+    procedural, sun_direction_from_angles, transform_mesh, Camera, Material, Mesh, ObjectSpot, Scene, Texture, Vertex,
+};
 use glam::{EulerRot, Mat4, Quat, Vec3};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -25,6 +27,14 @@ struct SceneFile {
     sky: Spanned<SkyDesc>,
     #[serde(default)]
     mesh: Vec<Spanned<MeshDesc>>,
+    object: Option<Spanned<ObjectDesc>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObjectDesc {
+    position: [f32; 3],
+    radius: Option<f32>,
 }
 
 #[derive(Deserialize)]
@@ -90,6 +100,27 @@ fn line_of(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
 }
 
+/// The line of `key = ...` inside a table's span (the key is the last part of `field`, e.g.
+/// `irradiance` of `sky.irradiance`); the table's first line when the key is not written there.
+fn field_line(text: &str, span: std::ops::Range<usize>, field: &str) -> usize {
+    let key = field.rsplit('.').next().unwrap_or(field);
+    // A table's span may cover only its header: search from there to the next header.
+    let mut offset = span.start.min(text.len());
+    for (n, line) in text[offset..].split_inclusive('\n').enumerate() {
+        let t = line.trim_start();
+        if n > 0 && t.starts_with('[') {
+            break;
+        }
+        if let Some(rest) = t.strip_prefix(key) {
+            if rest.trim_start().starts_with('=') {
+                return line_of(text, offset);
+            }
+        }
+        offset += line.len();
+    }
+    line_of(text, span.start)
+}
+
 /// Parses a scene from text; `file` names it in errors and `base` resolves relative paths.
 pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, SceneError> {
     let sf: SceneFile = toml::from_str(text).map_err(|e| SceneError::Parse {
@@ -99,7 +130,7 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
     })?;
     let field = |span: std::ops::Range<usize>, field: &str, message: String| SceneError::Field {
         file: file.into(),
-        line: line_of(text, span.start),
+        line: field_line(text, span, field),
         field: field.into(),
         message,
     };
@@ -181,7 +212,20 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
         lights: lights as u32,
         meshes: vec![],
         materials: vec![],
+        object: None,
     };
+    if let Some(o) = sf.object {
+        let span = o.span();
+        let o = o.into_inner();
+        if !finite3(o.position) {
+            return Err(field(span, "object.position", "must be finite".into()));
+        }
+        let radius = o.radius.unwrap_or(0.3);
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(field(span, "object.radius", format!("{radius} must be finite and > 0")));
+        }
+        scene.object = Some(ObjectSpot { position: Vec3::from(o.position), radius });
+    }
 
     for (i, m) in sf.mesh.into_iter().enumerate() {
         let span = m.span();
@@ -270,7 +314,10 @@ fn builtin_shape(shape: &str, m: &MeshDesc) -> Result<Mesh, (&'static str, Strin
     match (shape, size.len()) {
         ("plane", 2) => Ok(procedural::plane(size[0], size[1], uv)),
         ("box", 3) => Ok(procedural::cuboid(Vec3::new(size[0], size[1], size[2]), uv)),
-        ("sphere", 1) => Ok(procedural::sphere(size[0], m.segments.unwrap_or(48))),
+        ("sphere", 1) => match m.segments.unwrap_or(48) {
+            seg @ 6..=1024 => Ok(procedural::sphere(size[0], seg)),
+            seg => Err(("segments", format!("{seg} is not in 6..=1024"))),
+        },
         ("plane", _) => Err(("size", "a plane needs size = [width, depth]".into())),
         ("box", _) => Err(("size", "a box needs size = [x, y, z]".into())),
         ("sphere", _) => Err(("size", "a sphere needs size = [radius]".into())),
@@ -278,7 +325,14 @@ fn builtin_shape(shape: &str, m: &MeshDesc) -> Result<Mesh, (&'static str, Strin
     }
 }
 
+/// Largest texture side accepted (every Vulkan 1.2 device supports 4096; lavapipe 16384).
+pub const MAX_TEXTURE_SIZE: u32 = 8192;
+
 fn load_texture(path: &Path) -> Result<Texture, String> {
+    let (w, h) = image::image_dimensions(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    if w == 0 || h == 0 || w > MAX_TEXTURE_SIZE || h > MAX_TEXTURE_SIZE {
+        return Err(format!("{}: {w}x{h} texture; each side must be within 1..={MAX_TEXTURE_SIZE}", path.display()));
+    }
     let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let rgba = img.to_rgba8();
     Ok(Texture { width: rgba.width(), height: rgba.height(), rgba8_srgb: rgba.into_raw() })
@@ -318,8 +372,13 @@ fn load_obj(path: &Path) -> Result<Vec<(Mesh, Material)>, String> {
         if mesh.indices.iter().any(|&i| i as usize >= n) {
             return Err(format!("{}: object '{}' has out-of-range indices", path.display(), model.name));
         }
-        if mesh.normals.len() != 3 * n {
-            // No normals in the file: area-weighted vertex normals.
+        let bad_normals = mesh.normals.len() != 3 * n
+            || vertices.iter().any(|v| {
+                let l = glam::Vec3::from(v.normal).length();
+                !l.is_finite() || l < 1e-6
+            });
+        if bad_normals {
+            // No (or zero / non-finite) normals in the file: area-weighted vertex normals.
             let mut acc = vec![Vec3::ZERO; n];
             for t in mesh.indices.chunks(3) {
                 let p = |k: u32| Vec3::from(vertices[k as usize].position);

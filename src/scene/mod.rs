@@ -11,7 +11,7 @@ pub mod procedural;
 use glam::{Mat3, Mat4, Vec3};
 use std::path::PathBuf;
 
-pub use file::{load_scene, parse_scene_str, SceneError, DEFAULT_LIGHTS, MAX_LIGHTS};
+pub use file::{load_scene, parse_scene_str, SceneError, DEFAULT_LIGHTS, MAX_LIGHTS, MAX_TEXTURE_SIZE};
 
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -78,6 +78,15 @@ pub struct Scene {
     pub lights: u32,
     pub meshes: Vec<Mesh>,
     pub materials: Vec<Material>,
+    /// Where an inserted virtual object goes by default (`[object]` in the scene file).
+    pub object: Option<ObjectSpot>,
+}
+
+/// The spot for an inserted object: a sphere's centre and radius (world units).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ObjectSpot {
+    pub position: Vec3,
+    pub radius: f32,
 }
 
 /// The world's up direction. Fixed: the hemisphere of sky lights is the +Y half-space.
