@@ -1,0 +1,167 @@
+//! `sunsky estimate`: JSON output, the thesis's folder layout, an LDR photo as radiance, and bad
+//! folders (missing file, mismatched sizes, thesis layout without --sun-dir): clear errors, no
+//! panic, never a confident wrong number.
+
+mod common;
+use common::*;
+use std::path::Path;
+use std::process::Command;
+use sunsky::capture::{srgb_encode, Capture};
+
+fn sunsky(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_sunsky")).args(args).current_dir(repo()).output().unwrap();
+    (out.status.success(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+}
+
+fn capture_dir() -> (tempfile::TempDir, Capture) {
+    let core = core();
+    let (cap, _) = render_scene(&core, shipped("bricks"), config(96, 72, 512, 512), 64, 64);
+    assert_clean(&core);
+    let dir = tempdir();
+    cap.write_folder(dir.path()).unwrap();
+    (dir, cap)
+}
+
+fn json(stdout: &str) -> serde_json::Value {
+    serde_json::from_str(stdout).unwrap_or_else(|e| panic!("not JSON ({e}): {stdout}"))
+}
+
+fn png_rgb(p: &Path, w: u32, h: u32, px: impl Iterator<Item = [u8; 3]>) {
+    let bytes: Vec<u8> = px.flatten().collect();
+    image::save_buffer(p, &bytes, w, h, image::ExtendedColorType::Rgb8).unwrap();
+}
+
+#[test]
+fn json_output_has_every_field_and_matches_truth() {
+    let (dir, _) = capture_dir();
+    let d = dir.path().to_str().unwrap();
+    for method in ["--robust", "--plain"] {
+        let (ok, out, err) = sunsky(&["estimate", d, "--json", method]);
+        assert!(ok, "{err}");
+        let j = json(&out);
+        for key in [
+            "La",
+            "Ld",
+            "La_stderr",
+            "Ld_stderr",
+            "residual_rms",
+            "pixels",
+            "condition",
+            "status",
+            "reason",
+            "truth",
+            "relative_error",
+        ] {
+            assert!(j.get(key).is_some(), "{method}: missing {key}: {out}");
+        }
+        assert_eq!(j["status"], "ok");
+        assert!(j["pixels"].as_u64().unwrap() > 1000);
+        for k in 0..3 {
+            for t in ["La", "Ld"] {
+                let e = j["relative_error"][t][k].as_f64().unwrap();
+                assert!(e < 0.01, "{method} {t}[{k}] relative error {e}");
+            }
+        }
+    }
+    let (ok, out, _) = sunsky(&["estimate", d]);
+    assert!(ok && out.contains("status: ok") && out.contains("rel.err"), "{out}");
+}
+
+#[test]
+fn thesis_layout_needs_sun_dir_and_then_estimates() {
+    let (dir, c) = capture_dir();
+    let t = tempdir();
+    let (w, h) = (c.width, c.height);
+    let q = |x: f32| (x.clamp(0.0, 1.0) * 255.0).round() as u8;
+    png_rgb(&t.path().join("albedoTex.png"), w, h, c.albedo.iter().map(|p| p.map(q)));
+    png_rgb(&t.path().join("radianceTex.png"), w, h, c.radiance.iter().map(|p| p.map(q)));
+    png_rgb(
+        &t.path().join("NormalTex.png"),
+        w,
+        h,
+        c.normal.iter().map(|n| if n.iter().all(|&x| x == 0.0) { [0; 3] } else { n.map(|x| q(x * 0.5 + 0.5)) }),
+    );
+    png_rgb(&t.path().join("ShadowTex.png"), w, h, c.shadow.iter().map(|&s| [q(s); 3]));
+    png_rgb(&t.path().join("AmbientOcclsionTex.png"), w, h, c.ambient.iter().map(|&a| [q(a); 3]));
+    let d = t.path().to_str().unwrap();
+    let (ok, _, err) = sunsky(&["estimate", d]);
+    assert!(!ok && err.contains("--sun-dir") && !err.contains("panicked"), "{err}");
+
+    let l = c.meta.sun_direction;
+    let sd = format!("{},{},{}", l[0], l[1], l[2]);
+    let (ok, out, err) = sunsky(&["estimate", d, "--sun-dir", &sd, "--json"]);
+    assert!(ok, "{err}");
+    let j = json(&out);
+    assert_eq!(j["layout"], "thesis");
+    assert!(j.get("truth").is_none(), "the thesis layout has no truth");
+    let truth = c.meta.truth.unwrap();
+    for k in 0..3 {
+        let la = j["La"][k].as_f64().unwrap();
+        let ld = j["Ld"][k].as_f64().unwrap();
+        // 8-bit textures (the thesis's third fault) cost accuracy, but the model is right.
+        assert!((la - truth.la[k] as f64).abs() / (truth.la[k] as f64) < 0.03, "La[{k}] {la}");
+        assert!((ld - truth.ld[k] as f64).abs() / (truth.ld[k] as f64) < 0.03, "Ld[{k}] {ld}");
+    }
+    drop(dir);
+}
+
+#[test]
+fn ldr_photo_as_radiance_with_exposure_and_clipping() {
+    let (dir, c) = capture_dir();
+    let photo = dir.path().join("photo.png");
+    let exposure = 2.5f32;
+    // sRGB 8-bit photo at exposure 2.5; a tenth of the rows blown out to white (clipped).
+    let (w, h) = (c.width, c.height);
+    png_rgb(
+        &photo,
+        w,
+        h,
+        c.radiance.iter().enumerate().map(|(i, p)| {
+            if (i as u32 / w) % 10 == 0 {
+                [255; 3]
+            } else {
+                p.map(|x| srgb_encode(x * exposure))
+            }
+        }),
+    );
+    let d = dir.path().to_str().unwrap();
+    let (ok, out, err) = sunsky(&["estimate", d, "--radiance", photo.to_str().unwrap(), "--exposure", "2.5", "--json"]);
+    assert!(ok, "{err}");
+    let j = json(&out);
+    assert!(j.get("truth").is_none(), "another camera image: the folder's truth does not apply");
+    let truth = c.meta.truth.unwrap();
+    for k in 0..3 {
+        let la = j["La"][k].as_f64().unwrap();
+        let ld = j["Ld"][k].as_f64().unwrap();
+        assert!((la - truth.la[k] as f64).abs() / (truth.la[k] as f64) < 0.03, "La[{k}] {la}");
+        assert!((ld - truth.ld[k] as f64).abs() / (truth.ld[k] as f64) < 0.03, "Ld[{k}] {ld}");
+    }
+    // Same photo read without its exposure: the estimate scales by 2.5, it does not stay put.
+    let (ok, out, _) = sunsky(&["estimate", d, "--radiance", photo.to_str().unwrap(), "--json"]);
+    assert!(ok);
+    let la0 = json(&out)["La"][0].as_f64().unwrap();
+    assert!((la0 / truth.la[0] as f64 - 2.5).abs() < 0.1, "{la0}");
+}
+
+#[test]
+fn bad_folders_are_clear_errors() {
+    let (dir, _) = capture_dir();
+    let d = dir.path();
+    let s = d.to_str().unwrap();
+    let check = |args: &[&str], needle: &str| {
+        let (ok, _, err) = sunsky(args);
+        assert!(!ok, "{args:?} should fail");
+        assert!(err.contains(needle) && !err.contains("panicked"), "{args:?}: want {needle}: {err}");
+    };
+    check(&["estimate", "/no/such/folder"], "/no/such/folder");
+    check(&["estimate", s, "--sun-dir", "0,0,0"], "--sun-dir");
+    check(&["estimate", s, "--exposure", "0"], "--exposure");
+    check(&["estimate", s, "--radiance", "/no/photo.png"], "/no/photo.png");
+    // Mismatched sizes.
+    let small = d.join("small.png");
+    png_rgb(&small, 4, 4, std::iter::repeat_n([10u8; 3], 16));
+    check(&["estimate", s, "--radiance", small.to_str().unwrap()], "small.png");
+    std::fs::remove_file(d.join("shadow.exr")).unwrap();
+    std::fs::remove_file(d.join("shadow.png")).unwrap();
+    check(&["estimate", s], "shadow.exr");
+}
