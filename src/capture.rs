@@ -258,20 +258,23 @@ impl Capture {
         let jp = file("capture.json");
         std::fs::write(&jp, json + "\n").map_err(|e| ferr(&jp, e))?;
 
-        // Previews: sRGB-encoded PNGs for people, never read back by sunsky.
+        // Previews: sRGB-encoded, auto-exposed PNGs for people, in preview/ so that no reader
+        // mistakes them for the PNG textures another writer may put in a capture folder.
+        let pdir = dir.join("preview");
+        std::fs::create_dir_all(&pdir).map_err(|e| ferr(&pdir, e))?;
         let k = preview_exposure(self);
         let rad: Vec<[f32; 3]> = self.radiance.iter().map(|p| p.map(|x| x * k)).collect();
-        save_png(&file("radiance.png"), w, h, &rad, true)?;
-        save_png(&file("albedo.png"), w, h, &self.albedo, true)?;
+        save_png(&file("preview/radiance.png"), w, h, &rad, true)?;
+        save_png(&file("preview/albedo.png"), w, h, &self.albedo, true)?;
         let nrm: Vec<[f32; 3]> = self
             .normal
             .iter()
             .map(|n| if n.iter().all(|&x| x == 0.0) { [0.0; 3] } else { n.map(|x| x * 0.5 + 0.5) })
             .collect();
-        save_png(&file("normal.png"), w, h, &nrm, false)?;
+        save_png(&file("preview/normal.png"), w, h, &nrm, false)?;
         let grey = |v: &[f32]| v.iter().map(|&x| [x; 3]).collect::<Vec<_>>();
-        save_png(&file("shadow.png"), w, h, &grey(&self.shadow), false)?;
-        save_png(&file("ambient.png"), w, h, &grey(&self.ambient), false)?;
+        save_png(&file("preview/shadow.png"), w, h, &grey(&self.shadow), false)?;
+        save_png(&file("preview/ambient.png"), w, h, &grey(&self.ambient), false)?;
         let finite: Vec<f32> = self.depth.iter().copied().filter(|d| d.is_finite()).collect();
         let (lo, hi) = finite.iter().fold((f32::MAX, f32::MIN), |(a, b), &d| (a.min(d), b.max(d)));
         let depth: Vec<f32> = self
@@ -279,7 +282,7 @@ impl Capture {
             .iter()
             .map(|&d| if d.is_finite() { 1.0 - (d - lo) / (hi - lo).max(1e-6) * 0.8 } else { 0.0 })
             .collect();
-        save_png(&file("depth.png"), w, h, &grey(&depth), false)?;
+        save_png(&file("preview/depth.png"), w, h, &grey(&depth), false)?;
 
         // One contact sheet for a quick look: radiance, albedo, normal / sun shadow, sky visibility, depth.
         let srgb = |v: &[[f32; 3]]| v.iter().map(|p| p.map(srgb_encode)).collect::<Vec<[u8; 3]>>();
@@ -305,7 +308,7 @@ impl Capture {
                 }
             }
         }
-        let sp = file("preview.png");
+        let sp = file("preview/sheet.png");
         sheet.save(&sp).map_err(|e| ferr(&sp, e))?;
         Ok(out)
     }

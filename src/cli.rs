@@ -319,7 +319,7 @@ fn render(a: RenderArgs) -> Result<()> {
         }
         println!("wrote     {}", a.out.display());
         for f in &files {
-            println!("          {}", f.file_name().unwrap_or_default().to_string_lossy());
+            println!("          {}", f.strip_prefix(&a.out).unwrap_or(f).display());
         }
     }
     if v.errors() > 0 {

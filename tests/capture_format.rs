@@ -50,12 +50,13 @@ fn written_folder_reads_back_exactly() {
         "ambient.exr",
         "depth.exr",
         "capture.json",
-        "radiance.png",
-        "ambient.png",
-        "shadow.png",
-        "normal.png",
-        "albedo.png",
-        "depth.png",
+        "preview/radiance.png",
+        "preview/ambient.png",
+        "preview/shadow.png",
+        "preview/normal.png",
+        "preview/albedo.png",
+        "preview/depth.png",
+        "preview/sheet.png",
     ] {
         assert!(files.iter().any(|p| p.ends_with(f)) && dir.path().join(f).exists(), "{f} written");
     }

@@ -90,10 +90,11 @@ fn render_writes_a_capture_folder_with_validation_clean() {
         "ambient.exr",
         "depth.exr",
         "capture.json",
-        "radiance.png",
+        "preview/radiance.png",
+        "preview/sheet.png",
     ] {
         assert!(dir.path().join(f).exists(), "{f} missing");
-        assert!(stdout.contains(f), "output does not list {f}");
+        assert!(stdout.contains(f), "output does not list {f}: {stdout}");
     }
     let cap = sunsky::capture::Capture::read_folder(dir.path()).unwrap();
     assert_eq!(cap.meta.truth.unwrap().la, [0.2, 0.25, 0.3]);

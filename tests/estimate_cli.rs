@@ -162,6 +162,42 @@ fn bad_folders_are_clear_errors() {
     png_rgb(&small, 4, 4, std::iter::repeat_n([10u8; 3], 16));
     check(&["estimate", s, "--radiance", small.to_str().unwrap()], "small.png");
     std::fs::remove_file(d.join("shadow.exr")).unwrap();
-    std::fs::remove_file(d.join("shadow.png")).unwrap();
     check(&["estimate", s], "shadow.exr");
+}
+
+#[test]
+fn png_textures_in_a_capture_folder_are_decoded_as_srgb_unless_linear() {
+    let (dir, c) = capture_dir();
+    let d = dir.path();
+    // Another writer's folder: PNG textures instead of EXR (sRGB colour, (n+1)/2 normals).
+    for f in ["radiance.exr", "albedo.exr", "normal.exr", "shadow.exr", "ambient.exr", "depth.exr"] {
+        std::fs::remove_file(d.join(f)).unwrap();
+    }
+    let (w, h) = (c.width, c.height);
+    let q = |x: f32| (x.clamp(0.0, 1.0) * 255.0).round() as u8;
+    png_rgb(&d.join("radiance.png"), w, h, c.radiance.iter().map(|p| p.map(srgb_encode)));
+    png_rgb(&d.join("albedo.png"), w, h, c.albedo.iter().map(|p| p.map(srgb_encode)));
+    png_rgb(
+        &d.join("normal.png"),
+        w,
+        h,
+        c.normal.iter().map(|n| if n.iter().all(|&x| x == 0.0) { [0; 3] } else { n.map(|x| q(x * 0.5 + 0.5)) }),
+    );
+    png_rgb(&d.join("shadow.png"), w, h, c.shadow.iter().map(|&s| [q(s); 3]));
+    png_rgb(&d.join("ambient.png"), w, h, c.ambient.iter().map(|&a| [q(a); 3]));
+    let s = d.to_str().unwrap();
+    let (ok, out, err) = sunsky(&["estimate", s, "--json"]);
+    assert!(ok, "{err}");
+    let j = json(&out);
+    for k in 0..3 {
+        for t in ["La", "Ld"] {
+            let e = j["relative_error"][t][k].as_f64().unwrap();
+            assert!(e < 0.03, "{t}[{k}] relative error {e} from 8-bit sRGB textures");
+        }
+    }
+    // Read as linear instead, the same bytes give a clearly different (wrong) estimate.
+    let (ok, out, _) = sunsky(&["estimate", s, "--json", "--linear"]);
+    assert!(ok);
+    let e = json(&out)["relative_error"]["La"][0].as_f64().unwrap();
+    assert!(e > 0.05, "--linear should change the decode: {e}");
 }
