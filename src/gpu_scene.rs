@@ -2,7 +2,7 @@
 //! texture per material (a 1x1 white one where a material has none). All of it is created
 //! through the image pool at load time, before the pool is frozen.
 
-use crate::pool::{ImageDesc, ImageId, ImagePool, PoolError};
+use crate::pool::{BufferId, ImageDesc, ImageId, ImagePool, PoolError};
 use crate::readback::{CommandRing, SubmitError};
 use crate::scene::{Scene, Vertex};
 use ash::vk;
@@ -24,6 +24,8 @@ pub struct MeshDraw {
     pub index_count: u32,
     pub vertex_offset: i32,
     pub material: usize,
+    /// Drawn as the inserted object (the G-buffer marks its pixels).
+    pub is_object: bool,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -34,6 +36,10 @@ pub struct MaterialGpu {
 
 pub struct GpuScene {
     pub vertex_buffer: vk::Buffer,
+    /// The pool buffer behind `vertex_buffer` (host-visible: a moved object is rewritten in place).
+    pub vertex_buffer_id: BufferId,
+    /// First vertex of each mesh in `vertex_buffer`.
+    pub mesh_first_vertex: Vec<usize>,
     pub index_buffer: vk::Buffer,
     pub draws: Vec<MeshDraw>,
     pub materials: Vec<MaterialGpu>,
@@ -46,16 +52,24 @@ fn as_bytes<T: Copy>(v: &[T]) -> &[u8] {
 }
 
 impl GpuScene {
+    /// Uploads `scene`; meshes from index `object_from` on are marked as the inserted object.
     pub fn upload(pool: &mut ImagePool, ring: &mut CommandRing, scene: &Scene) -> Result<Self, UploadError> {
+        Self::upload_marked(pool, ring, scene, usize::MAX)
+    }
+
+    pub fn upload_marked(pool: &mut ImagePool, ring: &mut CommandRing, scene: &Scene, object_from: usize) -> Result<Self, UploadError> {
         let mut vertices: Vec<Vertex> = Vec::new();
         let mut indices: Vec<u32> = Vec::new();
         let mut draws = Vec::new();
-        for m in &scene.meshes {
+        let mut mesh_first_vertex = Vec::new();
+        for (mi, m) in scene.meshes.iter().enumerate() {
+            mesh_first_vertex.push(vertices.len());
             draws.push(MeshDraw {
                 first_index: indices.len() as u32,
                 index_count: m.indices.len() as u32,
                 vertex_offset: vertices.len() as i32,
                 material: m.material,
+                is_object: mi >= object_from,
             });
             vertices.extend_from_slice(&m.vertices);
             indices.extend_from_slice(&m.indices);
@@ -169,6 +183,8 @@ impl GpuScene {
         }
         Ok(GpuScene {
             vertex_buffer: pool.buffer(vb).buffer,
+            vertex_buffer_id: vb,
+            mesh_first_vertex,
             index_buffer: pool.buffer(ib).buffer,
             draws,
             materials,

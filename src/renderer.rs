@@ -153,6 +153,8 @@ const DIGITAL: usize = 0;
 const REFERENCE: usize = 1;
 
 pub struct Renderer {
+    /// Object insertion (only for renderers made by `with_object`); first, so it drops first.
+    insert: Option<InsertState>,
     fullscreen: FullscreenPasses,
     digital_view: DigitalViewPass,
     shadow: ShadowPass,
@@ -189,7 +191,26 @@ fn check_config(c: &RenderConfig) -> Result<(), RenderError> {
 
 impl Renderer {
     pub fn new(core: Arc<VulkanCore>, scene: Scene, config: RenderConfig) -> Result<Self, RenderError> {
+        Self::build(core, scene, config, None)
+    }
+
+    /// A renderer that can also insert `object` (see `render_insert`): the pool additionally
+    /// holds the scene's cached shadow maps and the object's maps for all `lights` hemisphere
+    /// lights plus the sun, and the after-view G-buffer. Shadow maps cover scene and object.
+    pub fn with_object(core: Arc<VulkanCore>, scene: Scene, config: RenderConfig, object: InsertObject, lights: u32) -> Result<Self, RenderError> {
+        Self::build(core, scene, config, Some((object, lights)))
+    }
+
+    fn build(core: Arc<VulkanCore>, scene: Scene, config: RenderConfig, object: Option<(InsertObject, u32)>) -> Result<Self, RenderError> {
         check_config(&config)?;
+        if let Some((_, n)) = &object {
+            if !(1..core.limits.max_image_array_layers).contains(n) {
+                return Err(RenderError::Config(format!(
+                    "object insertion caches one shadow-map layer per light: {n} lights + the sun exceed maxImageArrayLayers {}",
+                    core.limits.max_image_array_layers
+                )));
+            }
+        }
         if config.batch_layers > core.limits.max_image_array_layers {
             return Err(RenderError::Config(format!(
                 "batch of {} layers exceeds the device's maxImageArrayLayers {}",
@@ -238,6 +259,10 @@ impl Renderer {
         };
         let mut ring = CommandRing::new(core.clone(), 3)?;
         let gpu_scene = GpuScene::upload(&mut pool, &mut ring, &scene)?;
+        let insert_parts = match &object {
+            Some((obj, n)) => Some(InsertParts::create(&mut pool, &mut ring, &scene, obj, *n, &config)?),
+            None => None,
+        };
         pool.freeze();
         initial_layouts(&core, &pool, &mut ring)?;
 
@@ -257,8 +282,20 @@ impl Renderer {
             core.clone(),
             &[inputs(t.sun_shadow, t.sky_visibility), inputs(t.sun_shadow_ref, t.sky_visibility_ref)],
         )?;
-        let (centre, radius) = scene.bounding_sphere();
+        let (centre, radius) = match &object {
+            Some((obj, _)) => {
+                let mut both = scene.clone();
+                both.meshes.push(obj.mesh.clone());
+                both.bounding_sphere()
+            }
+            None => scene.bounding_sphere(),
+        };
+        let insert = match (insert_parts, object) {
+            (Some(parts), Some((obj, n))) => Some(parts.finish(core.clone(), &pool, t.lights, obj, n)?),
+            _ => None,
+        };
         Ok(Renderer {
+            insert,
             fullscreen,
             digital_view,
             shadow,
@@ -622,4 +659,248 @@ fn initial_layouts(core: &VulkanCore, pool: &ImagePool, ring: &mut CommandRing) 
     };
     let v = ring.submit(cb)?;
     ring.wait(v)
+}
+
+/// The object to insert: its mesh in world space at its initial place, and its albedo.
+#[derive(Clone, Debug)]
+pub struct InsertObject {
+    pub mesh: crate::scene::Mesh,
+    pub albedo: [f32; 3],
+}
+
+/// Counters of one insertion frame: which shadow maps were (re-)rendered.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct InsertStats {
+    pub scene_map_layers: u64,
+    pub object_map_layers: u64,
+    pub submissions: u64,
+}
+
+/// Textures of the after view (scene + object), read back from the pool.
+#[derive(Clone, Debug)]
+pub struct InsertCapture {
+    pub albedo: Vec<[f32; 3]>,
+    pub normal: Vec<[f32; 3]>,
+    /// Pixel shows the inserted object.
+    pub is_object: Vec<bool>,
+    pub s_before: Vec<f32>,
+    pub s_after: Vec<f32>,
+    pub c_before: Vec<f32>,
+    pub c_after: Vec<f32>,
+    /// Thesis-style sky term (1/N) sum V_i without the cosine, before and after.
+    pub c_flat_before: Vec<f32>,
+    pub c_flat_after: Vec<f32>,
+}
+
+struct InsertTargets {
+    scene_maps: ImageId,
+    object_maps: ImageId,
+    albedo: ImageId,
+    normal: ImageId,
+    position: ImageId,
+    depth: ImageId,
+    vis0: ImageId,
+    vis1: ImageId,
+    staging_albedo: BufferId,
+    staging_normal: BufferId,
+    staging_vis0: BufferId,
+    staging_vis1: BufferId,
+}
+
+/// Pool resources made before the pool freezes.
+struct InsertParts {
+    t: InsertTargets,
+    object_scene: GpuScene,
+    combined: GpuScene,
+    combined_object_mesh: usize,
+}
+
+struct InsertState {
+    pass: crate::passes::insertion::InsertionPass,
+    after_view: DigitalViewPass,
+    t: InsertTargets,
+    object_scene: GpuScene,
+    combined: GpuScene,
+    combined_object_mesh: usize,
+    lights: u32,
+    /// The object's vertices at offset zero (its initial place).
+    base: Vec<crate::scene::Vertex>,
+    /// What the cached scene maps were rendered for: (sun, N).
+    scene_cache: Option<Vec3>,
+    /// Offset the object maps were rendered for.
+    object_at: Option<Vec3>,
+}
+
+impl InsertParts {
+    fn create(pool: &mut ImagePool, ring: &mut CommandRing, scene: &Scene, obj: &InsertObject, n: u32, c: &RenderConfig) -> Result<Self, RenderError> {
+        let (w, h, r) = (c.width, c.height, c.shadow_res);
+        let px = w as u64 * h as u64;
+        let t = InsertTargets {
+            scene_maps: pool.create_image("scene shadow-map cache (sun + hemisphere)", ImageDesc::depth(r, r, n + 1))?,
+            object_maps: pool.create_image("object shadow maps (sun + hemisphere)", ImageDesc::depth(r, r, n + 1))?,
+            albedo: pool.create_image("after view albedo", ImageDesc::target(w, h, ALBEDO_FORMAT))?,
+            normal: pool.create_image("after view normal", ImageDesc::target(w, h, NORMAL_FORMAT))?,
+            position: pool.create_image("after view position", ImageDesc::target(w, h, POSITION_FORMAT))?,
+            depth: pool.create_image("after view depth buffer", ImageDesc::depth(w, h, 1))?,
+            vis0: pool.create_image("after view s/c before/after", ImageDesc::target(w, h, crate::passes::insertion::VIS_FORMAT))?,
+            vis1: pool.create_image("after view thesis sky term", ImageDesc::target(w, h, crate::passes::insertion::VIS_FORMAT))?,
+            staging_albedo: staging(pool, "after albedo readback", px * 16)?,
+            staging_normal: staging(pool, "after normal readback", px * 16)?,
+            staging_vis0: staging(pool, "after visibility readback", px * 16)?,
+            staging_vis1: staging(pool, "after thesis sky readback", px * 16)?,
+        };
+        let mut alone = Scene { meshes: vec![], materials: vec![], ..scene.clone() };
+        alone.push_mesh("inserted object", obj.mesh.clone(), obj.albedo, None);
+        let object_scene = GpuScene::upload_marked(pool, ring, &alone, 0)?;
+        let mut both = scene.clone();
+        let combined_object_mesh = both.meshes.len();
+        both.push_mesh("inserted object", obj.mesh.clone(), obj.albedo, None);
+        let combined = GpuScene::upload_marked(pool, ring, &both, combined_object_mesh)?;
+        Ok(InsertParts { t, object_scene, combined, combined_object_mesh })
+    }
+
+    fn finish(self, core: Arc<VulkanCore>, pool: &ImagePool, lights: BufferId, obj: InsertObject, n: u32) -> Result<InsertState, RenderError> {
+        let t = self.t;
+        let pass = crate::passes::insertion::InsertionPass::new(
+            core.clone(),
+            &crate::passes::insertion::InsertInputs {
+                albedo: pool.image(t.albedo),
+                normal: pool.image(t.normal),
+                position: pool.image(t.position),
+                scene_maps: pool.image(t.scene_maps),
+                object_maps: pool.image(t.object_maps),
+                lights: pool.buffer(lights).buffer,
+            },
+        )?;
+        let after_view = DigitalViewPass::new(core, pool, &self.combined)?;
+        Ok(InsertState {
+            pass,
+            after_view,
+            t,
+            object_scene: self.object_scene,
+            combined: self.combined,
+            combined_object_mesh: self.combined_object_mesh,
+            lights: n,
+            base: obj.mesh.vertices,
+            scene_cache: None,
+            object_at: None,
+        })
+    }
+}
+
+impl Renderer {
+    /// Renders the after view with the object moved by `offset` from its initial place: the
+    /// scene's maps come from the cache (rendered only when the sun changes), the object's maps
+    /// are re-rendered only when it moves. `p.lights` must be the count given to `with_object`.
+    pub fn render_insert(&mut self, p: &FrameParams, offset: Vec3) -> Result<InsertStats, RenderError> {
+        let Some(ins) = self.insert.as_ref() else {
+            return Err(RenderError::Config("this renderer was not made with an object (Renderer::with_object)".into()));
+        };
+        if p.lights != ins.lights {
+            return Err(RenderError::Config(format!("insertion was set up for {} lights, frame asks for {}", ins.lights, p.lights)));
+        }
+        if !offset.is_finite() {
+            return Err(RenderError::Config("object offset must be finite".into()));
+        }
+        self.ring.wait_all()?;
+        let sun = p.sun_direction.normalize();
+        self.write_lights(sun, p.lights, p.ref_lights);
+        let ins = self.insert.as_mut().expect("checked");
+        let moved = ins.object_at != Some(offset);
+        if moved {
+            // The device is idle: rewrite the object's vertices in place (no allocation).
+            let moved_vertices: Vec<crate::scene::Vertex> = ins
+                .base
+                .iter()
+                .map(|v| crate::scene::Vertex { position: (Vec3::from(v.position) + offset).into(), ..*v })
+                .collect();
+            let bytes = unsafe {
+                std::slice::from_raw_parts(moved_vertices.as_ptr() as *const u8, std::mem::size_of_val(moved_vertices.as_slice()))
+            };
+            let first = ins.combined.mesh_first_vertex[ins.combined_object_mesh] * std::mem::size_of::<crate::scene::Vertex>();
+            self.pool.buffer_mut(ins.object_scene.vertex_buffer_id).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+            self.pool.buffer_mut(ins.combined.vertex_buffer_id).mapped_mut()[first..first + bytes.len()].copy_from_slice(bytes);
+        }
+        let ins = self.insert.as_ref().expect("checked");
+        let core = self.core.clone();
+        let mut stats = InsertStats::default();
+        let before = self.ring.submissions;
+        let ce = [self.centre.x, self.centre.y, self.centre.z, self.extent];
+        let layers = ins.lights + 1;
+        let res = self.config.shadow_res;
+        let cb = self.ring.begin()?;
+        full_barrier(&core, cb);
+        if ins.scene_cache != Some(sun) {
+            let cost = self.shadow.record_batch(cb, &self.gpu_scene, self.pool.image(ins.t.scene_maps), res, ce, 0, layers, ShadowPath::Layered);
+            stats.scene_map_layers = cost.layers;
+        }
+        if moved || ins.scene_cache != Some(sun) {
+            let cost = self.shadow.record_batch(cb, &ins.object_scene, self.pool.image(ins.t.object_maps), res, ce, 0, layers, ShadowPath::Layered);
+            stats.object_map_layers = cost.layers;
+        }
+        full_barrier(&core, cb);
+        let cam = &p.camera;
+        let aspect = self.config.width as f32 / self.config.height as f32;
+        let (near, far) = self.clip_range(cam);
+        let targets = DigitalViewTargets {
+            albedo: self.pool.image(ins.t.albedo),
+            normal: self.pool.image(ins.t.normal),
+            position: self.pool.image(ins.t.position),
+            depth: self.pool.image(ins.t.depth),
+        };
+        let fwd = (cam.look_at - cam.position).normalize();
+        ins.after_view.record(cb, &ins.combined, &targets, cam.view_proj(aspect, near, far), cam.position, fwd);
+        full_barrier(&core, cb);
+        let texel = 2.0 * self.extent / res as f32;
+        let push = crate::passes::insertion::InsertPush {
+            centre_extent: ce,
+            shadow: [1.0, 1.5 * texel, texel / (2.0 * self.extent), 0.0],
+            batch: [ins.lights, 0, 0, 0],
+            weight: [sky_weight(ins.lights), 0.0, 0.0, 0.0],
+        };
+        ins.pass.record(cb, self.pool.image(ins.t.vis0), self.pool.image(ins.t.vis1), &push);
+        full_barrier(&core, cb);
+        let (w, h) = (self.config.width, self.config.height);
+        for (img, buf) in [
+            (ins.t.albedo, ins.t.staging_albedo),
+            (ins.t.normal, ins.t.staging_normal),
+            (ins.t.vis0, ins.t.staging_vis0),
+            (ins.t.vis1, ins.t.staging_vis1),
+        ] {
+            record_image_to_buffer(&core, cb, self.pool.image(img).image, w, h, self.pool.buffer(buf).buffer);
+        }
+        record_host_read_barrier(&core, cb);
+        self.ring.submit(cb)?;
+        self.ring.wait_all()?;
+        let ins = self.insert.as_mut().expect("checked");
+        ins.scene_cache = Some(sun);
+        ins.object_at = Some(offset);
+        stats.submissions = self.ring.submissions - before;
+        Ok(stats)
+    }
+
+    /// The last insertion frame's after-view textures.
+    pub fn read_insert(&self) -> Option<InsertCapture> {
+        let ins = self.insert.as_ref()?;
+        let f32s = |b: BufferId| -> &[f32] {
+            let bytes = self.pool.buffer(b).mapped();
+            // SAFETY: staging buffers hold tightly packed f32 texels; mapped memory is aligned.
+            unsafe { std::slice::from_raw_parts(bytes.as_ptr() as *const f32, bytes.len() / 4) }
+        };
+        let albedo4 = f32s(ins.t.staging_albedo);
+        let v0 = f32s(ins.t.staging_vis0);
+        let v1 = f32s(ins.t.staging_vis1);
+        let pick = |v: &[f32], k: usize| v.chunks_exact(4).map(|c| c[k]).collect::<Vec<f32>>();
+        Some(InsertCapture {
+            albedo: albedo4.chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect(),
+            normal: f32s(ins.t.staging_normal).chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect(),
+            is_object: albedo4.chunks_exact(4).map(|c| c[3] > 1.5).collect(),
+            s_before: pick(v0, 0),
+            s_after: pick(v0, 1),
+            c_before: pick(v0, 2),
+            c_after: pick(v0, 3),
+            c_flat_before: pick(v1, 0),
+            c_flat_after: pick(v1, 1),
+        })
+    }
 }

@@ -15,6 +15,7 @@ pub const DIGITAL_VIEW_FRAG: (&str, &[u8]) = spv!("digital_view.frag");
 pub const SUN_SHADOW_FRAG: (&str, &[u8]) = spv!("sun_shadow.frag");
 pub const SKY_VISIBILITY_FRAG: (&str, &[u8]) = spv!("sky_visibility.frag");
 pub const CAMERA_VIEW_FRAG: (&str, &[u8]) = spv!("camera_view.frag");
+pub const INSERT_VISIBILITY_FRAG: (&str, &[u8]) = spv!("insert_visibility.frag");
 
 /// Every module, for validation tests.
 pub const ALL: &[(&str, &[u8])] = &[
@@ -26,6 +27,7 @@ pub const ALL: &[(&str, &[u8])] = &[
     SUN_SHADOW_FRAG,
     SKY_VISIBILITY_FRAG,
     CAMERA_VIEW_FRAG,
+    INSERT_VISIBILITY_FRAG,
 ];
 
 /// SPIR-V words from embedded bytes (include_bytes! gives no alignment guarantee).

@@ -206,7 +206,8 @@ impl DigitalViewPass {
             }
             let p = DigitalViewPush {
                 view_proj: view_proj.to_cols_array_2d(),
-                colour: [mat.colour[0], mat.colour[1], mat.colour[2], 1.0],
+                // w marks foreground (1) or the inserted object (2) in the albedo target.
+                colour: [mat.colour[0], mat.colour[1], mat.colour[2], if m.is_object { 2.0 } else { 1.0 }],
                 camera_pos: camera_pos.extend(1.0).into(),
                 camera_fwd: camera_fwd.extend(0.0).into(),
             };

@@ -4,6 +4,7 @@
 
 pub mod digital_view;
 pub mod fullscreen;
+pub mod insertion;
 pub mod shadow;
 
 use crate::vk::VulkanCore;
