@@ -27,7 +27,10 @@ fn synthetic(w: u32, h: u32) -> Synthetic {
         let sh = if ((x / 40.0) as u32 + (y / 30.0) as u32) % 3 == 0 { 0.0 } else { 1.0 };
         let c = if wall { 0.5 } else { 0.6 + 0.4 * (y / h as f32) };
         let ndl = nrm.dot(l).max(0.0);
-        s.radiance.push(std::array::from_fn(|k| rho[k] / std::f32::consts::PI * (la[k] * c + ld[k] * sh * ndl)));
+        // 1 % deterministic "noise" so the robust fit actually iterates.
+        let k = 1.0 + 0.01 * (((i as u32).wrapping_mul(2654435761) >> 16) as f32 / 65535.0 - 0.5);
+        s.radiance
+            .push(std::array::from_fn(|ch| k * rho[ch] / std::f32::consts::PI * (la[ch] * c + ld[ch] * sh * ndl)));
         s.albedo.push(rho);
         s.normal.push(nrm.into());
         s.shadow.push(sh);
@@ -49,11 +52,13 @@ fn bench(c: &mut Criterion) {
         radiance: &s.radiance,
         depth: None,
         sun_direction: [0.3, 0.7, 0.5],
+        up: [0.0, 1.0, 0.0],
     };
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
     let mut g = c.benchmark_group("estimate_640x480");
     g.throughput(Throughput::Elements((w * h) as u64));
     g.sample_size(20);
+    // The solver uses at most one thread per 64k pixels (5 at 640x480) and no more than `cores`.
     for method in [Method::Plain, Method::Robust] {
         for threads in [1, cores] {
             let opts = EstimateOptions { method, threads, ..Default::default() };

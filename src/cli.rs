@@ -373,6 +373,7 @@ fn estimate(a: EstimateArgs) -> Result<()> {
         radiance: &c.radiance,
         depth: Some(&c.depth),
         sun_direction: c.meta.sun_direction,
+        up: c.meta.up.unwrap_or([0.0, 1.0, 0.0]),
     };
     let t0 = Instant::now();
     let est = estimate(&input, &opts).with_context(|| format!("estimating from {}", a.dir.display()))?;
@@ -391,7 +392,11 @@ fn estimate(a: EstimateArgs) -> Result<()> {
             "Ld_stderr": pick(|c| c.ld_stderr),
             "residual_rms": pick(|c| c.residual_rms),
             "pixels": est.pixels,
-            "condition": pick(|c| c.condition.map(|x| if x.is_finite() { x } else { f64::MAX })),
+            // Condition numbers of A as fitted and with unit-norm columns (the collinearity test);
+            // null where infinite (a one-parameter fit).
+            "condition": pick(|c| c.condition.filter(|x| x.is_finite())),
+            "condition_scaled": pick(|c| c.condition_scaled.filter(|x| x.is_finite())),
+            "iterations": [ch[0].iterations, ch[1].iterations, ch[2].iterations],
             "status": est.status(),
             "reason": est.reason,
             "fit": [ch[0].fit, ch[1].fit, ch[2].fit],

@@ -71,13 +71,15 @@ fn read_png(p: &Path) -> Result<Png, InputError> {
         return Err(ferr(p, "missing"));
     }
     let img = image::open(p).map_err(|e| ferr(p, format!("not a readable image: {e}")))?;
-    let rgba = img.to_rgba8();
+    // 16 bits keep 16-bit PNGs exact; 8-bit ones convert losslessly (v * 257).
+    let rgba = img.to_rgba16();
     let (w, h) = rgba.dimensions();
     let mut out = Png { w, h, rgb: vec![], saturated: vec![], alpha_zero: vec![], raw_zero: vec![] };
     for px in rgba.pixels() {
         let [r, g, b, a] = px.0;
-        out.rgb.push([r, g, b].map(|v| v as f32 / 255.0));
-        out.saturated.push(r == 255 || g == 255 || b == 255);
+        out.rgb.push([r, g, b].map(|v| v as f32 / 65535.0));
+        // Blown-out (max) or crushed (0) channels carry no measurement in an LDR photo.
+        out.saturated.push(r == u16::MAX || g == u16::MAX || b == u16::MAX || r == 0 || g == 0 || b == 0);
         out.alpha_zero.push(a == 0);
         out.raw_zero.push(r == 0 && g == 0 && b == 0);
     }
@@ -132,7 +134,7 @@ fn read_radiance_file(
     let png = read_png(p)?;
     check_size(p, png.w, png.h, want)?;
     let mut v: Vec<[f32; 3]> = decode_colour(&png, srgb).into_iter().map(|c| c.map(|x| x / opt.exposure)).collect();
-    // A saturated channel is clipped: mark the pixel by raising it to the clip level.
+    // A saturated or crushed channel is clipped: mark the pixel by raising it to the clip level.
     let clip = 1.0 / opt.exposure;
     for (c, &s) in v.iter_mut().zip(&png.saturated) {
         if s {
@@ -162,8 +164,17 @@ pub fn load(dir: &Path, opt: &InputOptions) -> Result<LoadedInput, InputError> {
         clip = c;
         // A different camera image: the folder's truth no longer describes it.
         capture.meta.truth = None;
-    } else if !dir.join("radiance.exr").exists() {
-        clip = Some(1.0);
+    } else {
+        if !dir.join("radiance.exr").exists() {
+            // The folder's radiance is an 8-bit PNG: saturated/crushed pixels sit at the clip level.
+            clip = Some(1.0 / opt.exposure);
+        }
+        if opt.exposure != 1.0 {
+            if !(opt.exposure.is_finite() && opt.exposure > 0.0) {
+                return Err(ferr(dir, format!("exposure {} must be finite and > 0", opt.exposure)));
+            }
+            capture.radiance.iter_mut().for_each(|c| *c = c.map(|x| x / opt.exposure));
+        }
     }
     if let Some(s) = opt.sun_dir {
         capture.meta.sun_direction = s;
@@ -188,6 +199,9 @@ fn read_capture_any(dir: &Path, opt: &InputOptions) -> Result<Capture, InputErro
     if meta.width == 0 || meta.height == 0 || !sun.is_finite() || sun.length() < 1e-6 {
         return Err(ferr(&jp, "needs width, height > 0 and a finite non-zero sun_direction"));
     }
+    if let Some(space) = meta.normal_space.as_deref().filter(|s| *s != "world") {
+        return Err(ferr(&jp, format!("normal_space '{space}' is not supported: normals must be world-space")));
+    }
     let want = (meta.width, meta.height);
     let rgb = |name: &str, srgb: bool| -> Result<Vec<[f32; 3]>, InputError> {
         let exr = dir.join(format!("{name}.exr"));
@@ -197,9 +211,21 @@ fn read_capture_any(dir: &Path, opt: &InputOptions) -> Result<Capture, InputErro
             return Ok(v);
         }
         let p = dir.join(format!("{name}.png"));
-        let png = read_png(&p).map_err(|_| ferr(&exr, "missing (and no PNG in its place)"))?;
+        if !p.exists() {
+            return Err(ferr(&exr, format!("missing (and no {name}.png in its place)")));
+        }
+        let png = read_png(&p)?;
         check_size(&p, png.w, png.h, want)?;
-        Ok(if name == "normal" { decode_normals(&png) } else { decode_colour(&png, srgb) })
+        Ok(match name {
+            "normal" => decode_normals(&png),
+            // Clipped radiance sits exactly at the clip level (1.0 before exposure).
+            "radiance" => decode_colour(&png, srgb)
+                .into_iter()
+                .zip(&png.saturated)
+                .map(|(c, &sat)| if sat { [1.0; 3] } else { c })
+                .collect(),
+            _ => decode_colour(&png, srgb),
+        })
     };
     let single = |name: &str| -> Result<Vec<f32>, InputError> {
         let exr = dir.join(format!("{name}.exr"));
@@ -209,14 +235,24 @@ fn read_capture_any(dir: &Path, opt: &InputOptions) -> Result<Capture, InputErro
             return Ok(v);
         }
         let p = dir.join(format!("{name}.png"));
-        let png = read_png(&p).map_err(|_| ferr(&exr, "missing (and no PNG in its place)"))?;
+        if !p.exists() {
+            return Err(ferr(&exr, format!("missing (and no {name}.png in its place)")));
+        }
+        let png = read_png(&p)?;
         check_size(&p, png.w, png.h, want)?;
         Ok(png.rgb.iter().map(|c| c[0]).collect())
     };
     let srgb = !opt.linear;
     let normal = rgb("normal", false)?;
     let radiance = if opt.radiance.is_some() { vec![[0.0; 3]; normal.len()] } else { rgb("radiance", srgb)? };
-    let depth = normal.iter().map(|n| if n.iter().any(|&x| x != 0.0) { 1.0 } else { f32::INFINITY }).collect();
+    let depth = if dir.join("depth.exr").exists() {
+        let p = dir.join("depth.exr");
+        let (w, h, v) = read_exr_single(&p)?;
+        check_size(&p, w, h, want)?;
+        v
+    } else {
+        normal.iter().map(|n| if n.iter().any(|&x| x != 0.0) { 1.0 } else { f32::INFINITY }).collect()
+    };
     Ok(Capture {
         width: meta.width,
         height: meta.height,

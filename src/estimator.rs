@@ -11,8 +11,8 @@
 //! Numerics. The solve uses the 2x2 normal equations accumulated in f64 in one pass. For two
 //! columns this is safe: the relative error of the normal-equation solution is about
 //! cond(A)^2 * eps_f64 = cond(A)^2 * 1.1e-16, and we refuse to call a fit identifiable once the
-//! (column-scaled) condition number passes `collinear_condition` (default 1e3), so the worst
-//! case stays near 1e-10, far below the f32 noise of the inputs (~6e-8). QR would buy nothing
+//! (column-scaled) condition number passes `collinear_condition` (default 100), so the worst
+//! case stays near 1e-12, far below the f32 noise of the inputs (~6e-8). QR would buy nothing
 //! measurable and needs the whole matrix (or a second pass); normal equations stream and merge
 //! across threads by adding seven sums.
 //!
@@ -38,6 +38,9 @@ pub struct EstimateInput<'a> {
     pub depth: Option<&'a [f32]>,
     /// Unit vector towards the sun.
     pub sun_direction: [f32; 3],
+    /// The world's up (capture.json `up`; sunsky writes +Y). A sun with l.up <= 0 is below the
+    /// horizon and lights nothing.
+    pub up: [f32; 3],
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -64,7 +67,9 @@ pub struct EstimateOptions {
     pub min_pixels: usize,
     /// Fewer sunlit (resp. sky-lit) pixels than this: Ld (resp. La) is not identifiable.
     pub min_lit_pixels: usize,
-    /// Column-scaled condition number above which the two terms are called collinear.
+    /// Column-scaled condition number above which the two terms are called collinear. Model
+    /// error (a digital-view c off by 0.1 %) is amplified by about this factor, so the cut is
+    /// set where that amplification stays near the accuracy the thesis scenes reach (~1 %).
     pub collinear_condition: f64,
     /// Worker threads (0: all available cores).
     pub threads: usize,
@@ -80,7 +85,7 @@ impl Default for EstimateOptions {
             shadow_edge_radius: 1,
             min_pixels: 16,
             min_lit_pixels: 8,
-            collinear_condition: 1e3,
+            collinear_condition: 100.0,
             threads: 0,
         }
     }
@@ -124,7 +129,9 @@ pub struct ChannelEstimate {
     pub fit: Fit,
     /// Why a term is missing (None when both are identified).
     pub reason: Option<String>,
+    /// IRLS iterations (0 for plain), and whether they converged.
     pub iterations: u32,
+    pub converged: bool,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -297,7 +304,9 @@ impl Ctx<'_> {
         }
         let n = inp.normal[i];
         let l = self.l;
-        let ndl = (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]).max(0.0);
+        // Normals from other writers may be off unit length: use the direction only.
+        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        let ndl = ((n[0] * l[0] + n[1] * l[1] + n[2] * l[2]) / len).max(0.0);
         let sun = if self.sun_up { inp.shadow[i].clamp(0.0, 1.0) * ndl } else { 0.0 };
         Some(Row { a: rho * INV_PI * inp.ambient[i].clamp(0.0, 1.0), b: rho * INV_PI * sun, y: inp.radiance[i][k] })
     }
@@ -440,6 +449,7 @@ fn empty_channel(s0: &Sums) -> ChannelEstimate {
         fit: Fit::None,
         reason: None,
         iterations: 0,
+        converged: true,
     }
 }
 
@@ -525,6 +535,8 @@ fn robust_channel(rows: &[Row], fit: Fit, start: (f64, f64), out: &mut ChannelEs
     let mut r = Vec::with_capacity(rows.len());
     let mut absr = Vec::with_capacity(rows.len());
     let mean_y = rows.iter().map(|r| r.y.abs() as f64).sum::<f64>() / rows.len().max(1) as f64;
+    // Scale and rule of the last weights, for the sandwich below (None: weights all 1).
+    let mut last: Option<(f64, bool)> = None;
     for it in 0..60u32 {
         residuals_into(rows, la, ld, &mut r);
         absr.clear();
@@ -535,6 +547,7 @@ fn robust_channel(rows: &[Row], fit: Fit, start: (f64, f64), out: &mut ChannelEs
             break;
         }
         let tukey = it >= 10;
+        last = Some((scale, tukey));
         for (wi, &ri) in w.iter_mut().zip(&r) {
             let u = ri.abs() as f64 / scale;
             *wi = if tukey {
@@ -556,21 +569,93 @@ fn robust_channel(rows: &[Row], fit: Fit, start: (f64, f64), out: &mut ChannelEs
         la = nla;
         ld = nld;
         out.iterations = it + 1;
-        if tukey && change <= 1e-9 * (la.abs() + ld.abs()).max(1e-12) {
+        // f32 residuals and weights: 1e-7 is as tight as the data allow.
+        if tukey && change <= 1e-7 * (la.abs() + ld.abs()).max(1e-12) {
             break;
         }
     }
+    out.converged = out.iterations < 60;
     residuals_into(rows, la, ld, &mut r);
     let s = accumulate(rows, &w, t);
-    let (mut wrss, mut wsum, mut rss) = (0.0, 0.0, 0.0);
-    for (&ri, &wi) in r.iter().zip(&w) {
-        let e = ri as f64 * ri as f64;
-        wrss += wi as f64 * e;
-        wsum += wi as f64;
-        rss += e;
+    // The weighted fit must still identify what the unweighted one did: Tukey may have rejected
+    // (nearly) all sunlit or all sky-lit pixels.
+    let lit = |f: fn(&Row) -> bool| rows.iter().zip(&w).filter(|(r, _)| f(r)).map(|(_, &w)| w as f64).sum::<f64>();
+    let sun_mass = lit(|r| r.b > 1e-6);
+    let sky_mass = lit(|r| r.a > 1e-6);
+    let det = s.aa * s.bb - s.ab * s.ab;
+    let lost = match fit {
+        Fit::Both => sun_mass < 8.0 || sky_mass < 8.0 || !(det > 0.0),
+        Fit::SkyOnly => sky_mass < 8.0 || !(s.aa > 0.0),
+        Fit::SunOnly => sun_mass < 8.0 || !(s.bb > 0.0),
+        Fit::None => true,
+    };
+    if lost {
+        out.fit = Fit::None;
+        out.reason = Some(format!(
+            "the robust fit rejected the pixels it needs (weight left on sunlit {sun_mass:.1}, sky-lit {sky_mass:.1}): try --plain or check the inputs"
+        ));
+        return;
+    }
+    // Standard errors: the M-estimator sandwich B^-1 M B^-1 with B = sum psi'(u) x x^T and
+    // M = sum psi(u)^2 scale^2 x x^T = sum (w r)^2 x x^T (HC1 scale). sigma^2 (A^T W A)^-1
+    // understates the scatter once Tukey down-weights pixels (tests/estimator.rs measures it).
+    let dpsi = |ri: f32, wi: f32| -> f64 {
+        match last {
+            None => wi as f64,
+            Some((scale, tukey)) => {
+                let u = ri.abs() as f64 / scale;
+                if tukey {
+                    let q = (u / 4.685).powi(2);
+                    if q < 1.0 {
+                        (1.0 - q) * (1.0 - 5.0 * q)
+                    } else {
+                        0.0
+                    }
+                } else if u <= 1.345 {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+        }
+    };
+    let (mut rss, mut m_aa, mut m_ab, mut m_bb) = (0.0, 0.0, 0.0, 0.0);
+    let (mut b_aa, mut b_ab, mut b_bb) = (0.0, 0.0, 0.0);
+    for (row, (&ri, &wi)) in rows.iter().zip(r.iter().zip(&w)) {
+        let e = ri as f64;
+        rss += e * e;
+        let k = (wi as f64 * e).powi(2);
+        let d = dpsi(ri, wi);
+        let (a, b) = (row.a as f64, row.b as f64);
+        m_aa += k * a * a;
+        m_ab += k * a * b;
+        m_bb += k * b * b;
+        b_aa += d * a * a;
+        b_ab += d * a * b;
+        b_bb += d * b * b;
     }
     let n = out.pixels;
-    finish(out, fit, (la, ld), &Sums { n, ..s }, wrss, wsum, rss);
+    finish(out, fit, (la, ld), &Sums { n, ..s }, 0.0, 0.0, rss);
+    // If psi' makes B indefinite (many residuals far out), fall back to A^T W A.
+    let bdet = b_aa * b_bb - b_ab * b_ab;
+    let (b_aa, b_ab, b_bb, bdet) = if bdet > 0.0 && b_aa > 0.0 { (b_aa, b_ab, b_bb, bdet) } else { (s.aa, s.ab, s.bb, det) };
+    let p = if fit == Fit::Both { 2.0 } else { 1.0 };
+    let hc1 = n as f64 / (n as f64 - p).max(1.0);
+    match fit {
+        Fit::Both => {
+            let (i_aa, i_ab, i_bb) = (b_bb / bdet, -b_ab / bdet, b_aa / bdet);
+            let v_la = i_aa * (m_aa * i_aa + m_ab * i_ab) + i_ab * (m_ab * i_aa + m_bb * i_ab);
+            let v_ld = i_ab * (m_aa * i_ab + m_ab * i_bb) + i_bb * (m_ab * i_ab + m_bb * i_bb);
+            out.la_stderr = Some((hc1 * v_la).max(0.0).sqrt());
+            out.ld_stderr = Some((hc1 * v_ld).max(0.0).sqrt());
+        }
+        Fit::SkyOnly => out.la_stderr = Some((hc1 * m_aa).sqrt() / if b_aa > 0.0 { b_aa } else { s.aa }),
+        Fit::SunOnly => out.ld_stderr = Some((hc1 * m_bb).sqrt() / if b_bb > 0.0 { b_bb } else { s.bb }),
+        Fit::None => {}
+    }
+    if !out.converged {
+        out.reason = Some(format!("IRLS did not converge in {} iterations (estimate kept)", out.iterations));
+    }
 }
 
 /// Estimates La and Ld per channel. Errors only for malformed input (sizes, sun direction);
@@ -587,8 +672,8 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
         inp,
         opt,
         l: l.into(),
-        // The model's sky hemisphere is +Y; a sun at or below the horizon lights nothing.
-        sun_up: l.y > 0.0,
+        // A sun at or below the horizon lights nothing.
+        sun_up: l.dot(glam::Vec3::from(inp.up).normalize_or_zero()) > 0.0,
         edges: opt.drop_shadow_edges.then(|| shadow_edges(inp, opt.shadow_edge_radius)),
     };
     let (sums, pixels) = accumulate_pixels(&ctx, t);

@@ -57,7 +57,12 @@ impl GpuScene {
         Self::upload_marked(pool, ring, scene, usize::MAX)
     }
 
-    pub fn upload_marked(pool: &mut ImagePool, ring: &mut CommandRing, scene: &Scene, object_from: usize) -> Result<Self, UploadError> {
+    pub fn upload_marked(
+        pool: &mut ImagePool,
+        ring: &mut CommandRing,
+        scene: &Scene,
+        object_from: usize,
+    ) -> Result<Self, UploadError> {
         let mut vertices: Vec<Vertex> = Vec::new();
         let mut indices: Vec<u32> = Vec::new();
         let mut draws = Vec::new();

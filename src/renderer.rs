@@ -197,11 +197,22 @@ impl Renderer {
     /// A renderer that can also insert `object` (see `render_insert`): the pool additionally
     /// holds the scene's cached shadow maps and the object's maps for all `lights` hemisphere
     /// lights plus the sun, and the after-view G-buffer. Shadow maps cover scene and object.
-    pub fn with_object(core: Arc<VulkanCore>, scene: Scene, config: RenderConfig, object: InsertObject, lights: u32) -> Result<Self, RenderError> {
+    pub fn with_object(
+        core: Arc<VulkanCore>,
+        scene: Scene,
+        config: RenderConfig,
+        object: InsertObject,
+        lights: u32,
+    ) -> Result<Self, RenderError> {
         Self::build(core, scene, config, Some((object, lights)))
     }
 
-    fn build(core: Arc<VulkanCore>, scene: Scene, config: RenderConfig, object: Option<(InsertObject, u32)>) -> Result<Self, RenderError> {
+    fn build(
+        core: Arc<VulkanCore>,
+        scene: Scene,
+        config: RenderConfig,
+        object: Option<(InsertObject, u32)>,
+    ) -> Result<Self, RenderError> {
         check_config(&config)?;
         if let Some((_, n)) = &object {
             if !(1..core.limits.max_image_array_layers).contains(n) {
@@ -732,18 +743,32 @@ struct InsertState {
 }
 
 impl InsertParts {
-    fn create(pool: &mut ImagePool, ring: &mut CommandRing, scene: &Scene, obj: &InsertObject, n: u32, c: &RenderConfig) -> Result<Self, RenderError> {
+    fn create(
+        pool: &mut ImagePool,
+        ring: &mut CommandRing,
+        scene: &Scene,
+        obj: &InsertObject,
+        n: u32,
+        c: &RenderConfig,
+    ) -> Result<Self, RenderError> {
         let (w, h, r) = (c.width, c.height, c.shadow_res);
         let px = w as u64 * h as u64;
         let t = InsertTargets {
-            scene_maps: pool.create_image("scene shadow-map cache (sun + hemisphere)", ImageDesc::depth(r, r, n + 1))?,
+            scene_maps: pool
+                .create_image("scene shadow-map cache (sun + hemisphere)", ImageDesc::depth(r, r, n + 1))?,
             object_maps: pool.create_image("object shadow maps (sun + hemisphere)", ImageDesc::depth(r, r, n + 1))?,
             albedo: pool.create_image("after view albedo", ImageDesc::target(w, h, ALBEDO_FORMAT))?,
             normal: pool.create_image("after view normal", ImageDesc::target(w, h, NORMAL_FORMAT))?,
             position: pool.create_image("after view position", ImageDesc::target(w, h, POSITION_FORMAT))?,
             depth: pool.create_image("after view depth buffer", ImageDesc::depth(w, h, 1))?,
-            vis0: pool.create_image("after view s/c before/after", ImageDesc::target(w, h, crate::passes::insertion::VIS_FORMAT))?,
-            vis1: pool.create_image("after view thesis sky term", ImageDesc::target(w, h, crate::passes::insertion::VIS_FORMAT))?,
+            vis0: pool.create_image(
+                "after view s/c before/after",
+                ImageDesc::target(w, h, crate::passes::insertion::VIS_FORMAT),
+            )?,
+            vis1: pool.create_image(
+                "after view thesis sky term",
+                ImageDesc::target(w, h, crate::passes::insertion::VIS_FORMAT),
+            )?,
             staging_albedo: staging(pool, "after albedo readback", px * 16)?,
             staging_normal: staging(pool, "after normal readback", px * 16)?,
             staging_vis0: staging(pool, "after visibility readback", px * 16)?,
@@ -759,7 +784,14 @@ impl InsertParts {
         Ok(InsertParts { t, object_scene, combined, combined_object_mesh })
     }
 
-    fn finish(self, core: Arc<VulkanCore>, pool: &ImagePool, lights: BufferId, obj: InsertObject, n: u32) -> Result<InsertState, RenderError> {
+    fn finish(
+        self,
+        core: Arc<VulkanCore>,
+        pool: &ImagePool,
+        lights: BufferId,
+        obj: InsertObject,
+        n: u32,
+    ) -> Result<InsertState, RenderError> {
         let t = self.t;
         let pass = crate::passes::insertion::InsertionPass::new(
             core.clone(),
@@ -794,10 +826,15 @@ impl Renderer {
     /// are re-rendered only when it moves. `p.lights` must be the count given to `with_object`.
     pub fn render_insert(&mut self, p: &FrameParams, offset: Vec3) -> Result<InsertStats, RenderError> {
         let Some(ins) = self.insert.as_ref() else {
-            return Err(RenderError::Config("this renderer was not made with an object (Renderer::with_object)".into()));
+            return Err(RenderError::Config(
+                "this renderer was not made with an object (Renderer::with_object)".into(),
+            ));
         };
         if p.lights != ins.lights {
-            return Err(RenderError::Config(format!("insertion was set up for {} lights, frame asks for {}", ins.lights, p.lights)));
+            return Err(RenderError::Config(format!(
+                "insertion was set up for {} lights, frame asks for {}",
+                ins.lights, p.lights
+            )));
         }
         if !offset.is_finite() {
             return Err(RenderError::Config("object offset must be finite".into()));
@@ -815,11 +852,16 @@ impl Renderer {
                 .map(|v| crate::scene::Vertex { position: (Vec3::from(v.position) + offset).into(), ..*v })
                 .collect();
             let bytes = unsafe {
-                std::slice::from_raw_parts(moved_vertices.as_ptr() as *const u8, std::mem::size_of_val(moved_vertices.as_slice()))
+                std::slice::from_raw_parts(
+                    moved_vertices.as_ptr() as *const u8,
+                    std::mem::size_of_val(moved_vertices.as_slice()),
+                )
             };
-            let first = ins.combined.mesh_first_vertex[ins.combined_object_mesh] * std::mem::size_of::<crate::scene::Vertex>();
+            let first =
+                ins.combined.mesh_first_vertex[ins.combined_object_mesh] * std::mem::size_of::<crate::scene::Vertex>();
             self.pool.buffer_mut(ins.object_scene.vertex_buffer_id).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
-            self.pool.buffer_mut(ins.combined.vertex_buffer_id).mapped_mut()[first..first + bytes.len()].copy_from_slice(bytes);
+            self.pool.buffer_mut(ins.combined.vertex_buffer_id).mapped_mut()[first..first + bytes.len()]
+                .copy_from_slice(bytes);
         }
         let ins = self.insert.as_ref().expect("checked");
         let core = self.core.clone();
@@ -831,11 +873,29 @@ impl Renderer {
         let cb = self.ring.begin()?;
         full_barrier(&core, cb);
         if ins.scene_cache != Some(sun) {
-            let cost = self.shadow.record_batch(cb, &self.gpu_scene, self.pool.image(ins.t.scene_maps), res, ce, 0, layers, ShadowPath::Layered);
+            let cost = self.shadow.record_batch(
+                cb,
+                &self.gpu_scene,
+                self.pool.image(ins.t.scene_maps),
+                res,
+                ce,
+                0,
+                layers,
+                ShadowPath::Layered,
+            );
             stats.scene_map_layers = cost.layers;
         }
         if moved || ins.scene_cache != Some(sun) {
-            let cost = self.shadow.record_batch(cb, &ins.object_scene, self.pool.image(ins.t.object_maps), res, ce, 0, layers, ShadowPath::Layered);
+            let cost = self.shadow.record_batch(
+                cb,
+                &ins.object_scene,
+                self.pool.image(ins.t.object_maps),
+                res,
+                ce,
+                0,
+                layers,
+                ShadowPath::Layered,
+            );
             stats.object_map_layers = cost.layers;
         }
         full_barrier(&core, cb);

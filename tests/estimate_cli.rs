@@ -86,6 +86,17 @@ fn thesis_layout_needs_sun_dir_and_then_estimates() {
     let d = t.path().to_str().unwrap();
     let (ok, _, err) = sunsky(&["estimate", d]);
     assert!(!ok && err.contains("--sun-dir") && !err.contains("panicked"), "{err}");
+    // A wrong-sized texture in the thesis layout names the file.
+    let bad = tempdir();
+    for f in ["albedoTex.png", "radianceTex.png", "NormalTex.png", "ShadowTex.png", "AmbientOcclsionTex.png"] {
+        std::fs::copy(t.path().join(f), bad.path().join(f)).unwrap();
+    }
+    png_rgb(&bad.path().join("ShadowTex.png"), 5, 5, std::iter::repeat_n([255u8; 3], 25));
+    let (ok, _, err) = sunsky(&["estimate", bad.path().to_str().unwrap(), "--sun-dir", "0,1,0"]);
+    assert!(!ok && err.contains("ShadowTex.png") && err.contains("5x5"), "{err}");
+    std::fs::remove_file(bad.path().join("NormalTex.png")).unwrap();
+    let (ok, _, err) = sunsky(&["estimate", bad.path().to_str().unwrap(), "--sun-dir", "0,1,0"]);
+    assert!(!ok && err.contains("NormalTex.png"), "{err}");
 
     let l = c.meta.sun_direction;
     let sd = format!("{},{},{}", l[0], l[1], l[2]);
@@ -125,16 +136,20 @@ fn ldr_photo_as_radiance_with_exposure_and_clipping() {
         }),
     );
     let d = dir.path().to_str().unwrap();
-    let (ok, out, err) = sunsky(&["estimate", d, "--radiance", photo.to_str().unwrap(), "--exposure", "2.5", "--json"]);
-    assert!(ok, "{err}");
-    let j = json(&out);
-    assert!(j.get("truth").is_none(), "another camera image: the folder's truth does not apply");
-    let truth = c.meta.truth.unwrap();
-    for k in 0..3 {
-        let la = j["La"][k].as_f64().unwrap();
-        let ld = j["Ld"][k].as_f64().unwrap();
-        assert!((la - truth.la[k] as f64).abs() / (truth.la[k] as f64) < 0.03, "La[{k}] {la}");
-        assert!((ld - truth.ld[k] as f64).abs() / (truth.ld[k] as f64) < 0.03, "Ld[{k}] {ld}");
+    let truth = c.meta.truth.clone().unwrap();
+    // Plain least squares has no outlier rejection: only the clip test keeps it right.
+    for method in ["--robust", "--plain"] {
+        let (ok, out, err) =
+            sunsky(&["estimate", d, "--radiance", photo.to_str().unwrap(), "--exposure", "2.5", "--json", method]);
+        assert!(ok, "{err}");
+        let j = json(&out);
+        assert!(j.get("truth").is_none(), "another camera image: the folder's truth does not apply");
+        for k in 0..3 {
+            let la = j["La"][k].as_f64().unwrap();
+            let ld = j["Ld"][k].as_f64().unwrap();
+            assert!((la - truth.la[k] as f64).abs() / (truth.la[k] as f64) < 0.03, "La[{k}] {la}");
+            assert!((ld - truth.ld[k] as f64).abs() / (truth.ld[k] as f64) < 0.03, "{method} Ld[{k}] {ld}");
+        }
     }
     // Same photo read without its exposure: the estimate scales by 2.5, it does not stay put.
     let (ok, out, _) = sunsky(&["estimate", d, "--radiance", photo.to_str().unwrap(), "--json"]);
@@ -161,8 +176,16 @@ fn bad_folders_are_clear_errors() {
     let small = d.join("small.png");
     png_rgb(&small, 4, 4, std::iter::repeat_n([10u8; 3], 16));
     check(&["estimate", s, "--radiance", small.to_str().unwrap()], "small.png");
+    // A wrong-sized texture in the folder itself.
+    let shadow = std::fs::read(d.join("shadow.exr")).unwrap();
+    sunsky::capture::write_exr_y(&d.join("shadow.exr"), 3, 3, &[0.5; 9]).unwrap();
+    check(&["estimate", s], "shadow.exr");
+    std::fs::write(d.join("shadow.exr"), shadow).unwrap();
+    // A corrupt PNG in place of a missing EXR is named, not the EXR.
     std::fs::remove_file(d.join("shadow.exr")).unwrap();
     check(&["estimate", s], "shadow.exr");
+    std::fs::write(d.join("shadow.png"), b"not a png").unwrap();
+    check(&["estimate", s], "shadow.png");
 }
 
 #[test]

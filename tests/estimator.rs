@@ -49,6 +49,7 @@ fn input(c: &Capture) -> EstimateInput<'_> {
         radiance: &c.radiance,
         depth: Some(&c.depth),
         sun_direction: c.meta.sun_direction,
+        up: c.meta.up.unwrap_or([0.0, 1.0, 0.0]),
     }
 }
 
@@ -93,6 +94,7 @@ fn thesis_protocols_within_one_percent_at_equal_fidelity() {
 fn reference_fidelity_error_is_reported() {
     let core = core();
     let mut table = vec![];
+    let (mut worst_plain, mut worst_robust) = (0.0f64, 0.0f64);
     for name in ["wall_holes", "statue", "wall_roof", "bricks"] {
         let scene = shipped(name);
         let (la, ld) = (scene.la, scene.ld);
@@ -104,6 +106,11 @@ fn reference_fidelity_error_is_reported() {
                 (0..3).map(|k| format!("{:5.2}%", 100.0 * (e[k].unwrap() - t[k] as f64).abs() / t[k] as f64)).collect()
             };
             let w = worst_rel(&est, la, ld);
+            match (m, edges) {
+                (Method::Plain, _) => worst_plain = worst_plain.max(w),
+                (Method::Robust, false) => worst_robust = worst_robust.max(w),
+                _ => {}
+            }
             table.push(format!(
                 "| {name:10} | {m:?}{} | {} | {} | {:.2}% |",
                 if edges { " -edges" } else { "       " },
@@ -120,6 +127,9 @@ fn reference_fidelity_error_is_reported() {
     for row in table {
         eprintln!("{row}");
     }
+    // Why robust is the default: its worst case over the four scenes is the smaller one.
+    eprintln!("worst over scenes: plain {:.2}%, robust {:.2}%", 100.0 * worst_plain, 100.0 * worst_robust);
+    assert!(worst_robust < worst_plain, "robust {worst_robust} vs plain {worst_plain}");
     assert_clean(&core);
 }
 
@@ -163,12 +173,31 @@ fn all_pixels_in_shadow_gives_sky_only_fit_and_no_ld() {
 #[test]
 fn sun_below_horizon_is_degenerate() {
     let mut c = base_capture();
-    c.meta.sun_direction = [0.3, -0.5, 0.2];
-    model_radiance(&mut c, [0.3, 0.35, 0.4], [1.0, 0.85, 0.8]);
-    let est = estimate(&input(&c), &opts(Method::Plain)).unwrap();
-    assert!(est.degenerate && est.reason.as_deref().unwrap().contains("below the horizon"), "{:?}", est.reason);
-    assert!(est.ld().iter().all(|x| x.is_none()));
-    assert!(est.channels.iter().all(|ch| ch.fit == Fit::SkyOnly));
+    // Radiance as a renderer that ignored the horizon would make it (sun term kept): the
+    // estimator must still refuse Ld, whatever the pixels say.
+    let l = glam::Vec3::new(0.3, -0.5, 0.2).normalize();
+    c.meta.sun_direction = l.into();
+    for i in 0..c.radiance.len() {
+        let ndl = glam::Vec3::from(c.normal[i]).dot(l).max(0.0);
+        c.radiance[i] = std::array::from_fn(|k| {
+            c.albedo[i][k] / std::f32::consts::PI * (0.3 * c.ambient[i] + 0.9 * c.shadow[i] * ndl)
+        });
+    }
+    for m in [Method::Plain, Method::Robust] {
+        let est = estimate(&input(&c), &opts(m)).unwrap();
+        assert!(
+            est.degenerate && est.reason.as_deref().unwrap().contains("below the horizon"),
+            "{m:?}: {:?}",
+            est.reason
+        );
+        assert!(est.ld().iter().all(|x| x.is_none()));
+        assert!(est.channels.iter().all(|ch| ch.fit == Fit::SkyOnly));
+    }
+    // "Below" is relative to the capture's up: with up = -Y the same sun is above the horizon.
+    let mut flipped = input(&c);
+    flipped.up = [0.0, -1.0, 0.0];
+    let est = estimate(&flipped, &opts(Method::Plain)).unwrap();
+    assert!(!est.reason.unwrap_or_default().contains("below the horizon"));
 }
 
 #[test]
@@ -258,4 +287,141 @@ fn robust_beats_plain_on_a_bright_object_missing_from_the_digital_view() {
     assert!(wr < 0.01 && wr * 10.0 < wp, "robust {wr} vs plain {wp}");
     // Default is robust (it wins here and ties on clean data).
     assert_eq!(EstimateOptions::default().method, Method::Robust);
+}
+
+/// Deterministic pseudo-random numbers for synthetic captures.
+struct Lcg(u64);
+impl Lcg {
+    fn uniform(&mut self) -> f32 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((self.0 >> 40) as f32) / (1u64 << 24) as f32
+    }
+    fn normal(&mut self) -> f32 {
+        let (u1, u2) = (self.uniform().max(1e-7), self.uniform());
+        (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+    }
+}
+
+struct Synth {
+    w: u32,
+    albedo: Vec<[f32; 3]>,
+    normal: Vec<[f32; 3]>,
+    shadow: Vec<f32>,
+    ambient: Vec<f32>,
+    radiance: Vec<[f32; 3]>,
+}
+
+/// n pixels: ground (up) and wall (+Z) mixed, sun visibility in patches, c in [lo, hi],
+/// radiance from the model times (1 + noise * N(0,1)).
+fn synth(n: usize, c_range: (f32, f32), wall: bool, noise: f32, seed: u64) -> Synth {
+    let mut r = Lcg(seed);
+    let l = glam::Vec3::new(0.3, 0.7, 0.5).normalize();
+    let mut s =
+        Synth { w: n as u32, albedo: vec![], normal: vec![], shadow: vec![], ambient: vec![], radiance: vec![] };
+    for i in 0..n {
+        let nrm = if wall && i % 3 == 0 { glam::Vec3::Z } else { glam::Vec3::Y };
+        let rho = [0.3 + 0.4 * r.uniform(), 0.4, 0.3];
+        let sh = if wall { (r.uniform() > 0.3) as u32 as f32 } else { 1.0 };
+        let c = c_range.0 + (c_range.1 - c_range.0) * r.uniform();
+        let ndl = nrm.dot(l).max(0.0);
+        let k = 1.0 + noise * r.normal();
+        s.radiance.push(std::array::from_fn(|ch| {
+            k * rho[ch] / std::f32::consts::PI * ([0.3, 0.35, 0.4][ch] * c + [1.0, 0.85, 0.8][ch] * sh * ndl)
+        }));
+        s.albedo.push(rho);
+        s.normal.push(nrm.into());
+        s.shadow.push(sh);
+        s.ambient.push(c);
+    }
+    s
+}
+
+fn synth_input(s: &Synth) -> EstimateInput<'_> {
+    EstimateInput {
+        width: s.w,
+        height: 1,
+        albedo: &s.albedo,
+        normal: &s.normal,
+        shadow: &s.shadow,
+        ambient: &s.ambient,
+        radiance: &s.radiance,
+        depth: None,
+        sun_direction: glam::Vec3::new(0.3, 0.7, 0.5).normalize().into(),
+        up: [0.0, 1.0, 0.0],
+    }
+}
+
+#[test]
+fn nearly_collinear_columns_are_degenerate_not_confident() {
+    // Sunlit ground only with c in [0.79, 0.81]: the columns differ by 1 %; a 0.1 % model error
+    // would move La by ~10 %. That must not be reported as known.
+    let s = synth(20000, (0.79, 0.81), false, 0.001, 7);
+    for m in [Method::Plain, Method::Robust] {
+        let est = estimate(&synth_input(&s), &opts(m)).unwrap();
+        assert!(est.degenerate && est.reason.as_deref().unwrap().contains("collinear"), "{m:?}: {:?}", est.reason);
+        assert!(est.la().iter().chain(est.ld().iter()).all(|x| x.is_none()));
+        let cs = est.channels[0].condition_scaled.unwrap();
+        assert!(cs > 100.0 && cs < 1e4, "scaled condition {cs}");
+    }
+    // A well-posed mix (walls, shadows, c spread) is fine.
+    let s = synth(20000, (0.4, 1.0), true, 0.001, 8);
+    let est = estimate(&synth_input(&s), &opts(Method::Plain)).unwrap();
+    assert!(!est.degenerate && est.channels[0].condition_scaled.unwrap() < 20.0, "{:?}", est.reason);
+}
+
+#[test]
+fn standard_errors_match_the_scatter_of_repeated_estimates() {
+    // 40 noisy captures (2 % noise on every pixel): the reported stderr should match the
+    // empirical standard deviation of the estimates, for both methods.
+    for m in [Method::Plain, Method::Robust] {
+        let (mut la, mut se) = (vec![], vec![]);
+        for seed in 0..40 {
+            let s = synth(20000, (0.4, 1.0), true, 0.02, 100 + seed);
+            let est = estimate(&synth_input(&s), &opts(m)).unwrap();
+            assert!(!est.degenerate);
+            la.push(est.channels[0].ld.unwrap());
+            se.push(est.channels[0].ld_stderr.unwrap());
+        }
+        let mean = la.iter().sum::<f64>() / la.len() as f64;
+        let sd = (la.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (la.len() - 1) as f64).sqrt();
+        let rep = se.iter().sum::<f64>() / se.len() as f64;
+        eprintln!("{m:?}: Ld sd over 40 runs {sd:.3e}, mean reported stderr {rep:.3e}");
+        assert!(rep > sd / 1.6 && rep < sd * 1.6, "{m:?}: reported {rep:.3e} vs actual {sd:.3e}");
+    }
+}
+
+#[test]
+fn robust_never_reports_ok_with_non_finite_errors() {
+    // Few sunlit pixels, all badly wrong: Tukey may reject them all.
+    let mut s = synth(4000, (0.4, 1.0), true, 0.001, 9);
+    let mut lit = 0;
+    for i in 0..s.shadow.len() {
+        if s.shadow[i] > 0.5 && s.normal[i][2] > 0.5 {
+            lit += 1;
+            if lit > 20 {
+                s.shadow[i] = 0.0;
+            } else {
+                let k = if lit % 2 == 0 { 1.6 } else { 0.4 };
+                s.radiance[i] = s.radiance[i].map(|x| x * k);
+            }
+        } else if s.normal[i][1] > 0.5 {
+            s.shadow[i] = 0.0;
+        }
+    }
+    // The ground is in shadow now: radiance is sky only there.
+    for i in 0..s.radiance.len() {
+        if s.normal[i][1] > 0.5 {
+            s.radiance[i] =
+                std::array::from_fn(|k| s.albedo[i][k] / std::f32::consts::PI * [0.3, 0.35, 0.4][k] * s.ambient[i]);
+        }
+    }
+    let est = estimate(&synth_input(&s), &opts(Method::Robust)).unwrap();
+    for ch in &est.channels {
+        for v in [ch.la, ch.ld, ch.la_stderr, ch.ld_stderr].into_iter().flatten() {
+            assert!(v.is_finite(), "non-finite number reported: {ch:?}");
+        }
+        if ch.fit == Fit::Both {
+            assert!(ch.la_stderr.is_some() && ch.ld_stderr.is_some());
+        }
+    }
 }

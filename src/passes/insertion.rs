@@ -64,26 +64,41 @@ impl InsertionPass {
             .iter()
             .enumerate()
             .map(|(i, &ty)| {
-                vk::DescriptorSetLayoutBinding::default().binding(i as u32).descriptor_type(ty).descriptor_count(1).stage_flags(frag)
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(i as u32)
+                    .descriptor_type(ty)
+                    .descriptor_count(1)
+                    .stage_flags(frag)
             })
             .collect();
-        let set_layout =
-            unsafe { d.create_descriptor_set_layout(&vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings), None)? };
+        let set_layout = unsafe {
+            d.create_descriptor_set_layout(&vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings), None)?
+        };
         let sizes = [
             vk::DescriptorPoolSize { ty: img, descriptor_count: 5 },
             vk::DescriptorPoolSize { ty: smp, descriptor_count: 2 },
             vk::DescriptorPoolSize { ty: vk::DescriptorType::STORAGE_BUFFER, descriptor_count: 1 },
         ];
-        let descriptor_pool =
-            unsafe { d.create_descriptor_pool(&vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&sizes), None)? };
+        let descriptor_pool = unsafe {
+            d.create_descriptor_pool(&vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&sizes), None)?
+        };
         let sl = [set_layout];
         let set = unsafe {
-            d.allocate_descriptor_sets(&vk::DescriptorSetAllocateInfo::default().descriptor_pool(descriptor_pool).set_layouts(&sl))?[0]
+            d.allocate_descriptor_sets(
+                &vk::DescriptorSetAllocateInfo::default().descriptor_pool(descriptor_pool).set_layouts(&sl),
+            )?[0]
         };
-        let image_infos: Vec<[vk::DescriptorImageInfo; 1]> = [inp.albedo, inp.normal, inp.position, inp.scene_maps, inp.object_maps]
-            .iter()
-            .map(|i| [vk::DescriptorImageInfo { sampler: vk::Sampler::null(), image_view: i.view, image_layout: vk::ImageLayout::GENERAL }])
-            .collect();
+        let image_infos: Vec<[vk::DescriptorImageInfo; 1]> =
+            [inp.albedo, inp.normal, inp.position, inp.scene_maps, inp.object_maps]
+                .iter()
+                .map(|i| {
+                    [vk::DescriptorImageInfo {
+                        sampler: vk::Sampler::null(),
+                        image_view: i.view,
+                        image_layout: vk::ImageLayout::GENERAL,
+                    }]
+                })
+                .collect();
         let sampler_infos = [
             [vk::DescriptorImageInfo { sampler: nearest, ..Default::default() }],
             [vk::DescriptorImageInfo { sampler: compare, ..Default::default() }],
@@ -92,16 +107,38 @@ impl InsertionPass {
         let mut writes: Vec<vk::WriteDescriptorSet> = image_infos
             .iter()
             .enumerate()
-            .map(|(i, info)| vk::WriteDescriptorSet::default().dst_set(set).dst_binding(i as u32).descriptor_type(img).image_info(info))
+            .map(|(i, info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(i as u32)
+                    .descriptor_type(img)
+                    .image_info(info)
+            })
             .collect();
-        writes.push(vk::WriteDescriptorSet::default().dst_set(set).dst_binding(5).descriptor_type(vk::DescriptorType::STORAGE_BUFFER).buffer_info(&buf));
+        writes.push(
+            vk::WriteDescriptorSet::default()
+                .dst_set(set)
+                .dst_binding(5)
+                .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                .buffer_info(&buf),
+        );
         for (k, info) in sampler_infos.iter().enumerate() {
-            writes.push(vk::WriteDescriptorSet::default().dst_set(set).dst_binding(6 + k as u32).descriptor_type(smp).image_info(info));
+            writes.push(
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(6 + k as u32)
+                    .descriptor_type(smp)
+                    .image_info(info),
+            );
         }
         unsafe { d.update_descriptor_sets(&writes, &[]) };
-        let ranges = [vk::PushConstantRange { stage_flags: frag, offset: 0, size: std::mem::size_of::<InsertPush>() as u32 }];
+        let ranges =
+            [vk::PushConstantRange { stage_flags: frag, offset: 0, size: std::mem::size_of::<InsertPush>() as u32 }];
         let layout = unsafe {
-            d.create_pipeline_layout(&vk::PipelineLayoutCreateInfo::default().set_layouts(&sl).push_constant_ranges(&ranges), None)?
+            d.create_pipeline_layout(
+                &vk::PipelineLayoutCreateInfo::default().set_layouts(&sl).push_constant_ranges(&ranges),
+                None,
+            )?
         };
         let vs = shader_module(&core, crate::shaders::FULLSCREEN_VERT.1)?;
         let fs = shader_module(&core, crate::shaders::INSERT_VISIBILITY_FRAG.1)?;
@@ -118,7 +155,17 @@ impl InsertionPass {
                 additive: false,
             },
         )?;
-        Ok(InsertionPass { core, nearest, compare, set_layout, descriptor_pool, set, layout, pipeline, modules: [vs, fs] })
+        Ok(InsertionPass {
+            core,
+            nearest,
+            compare,
+            set_layout,
+            descriptor_pool,
+            set,
+            layout,
+            pipeline,
+            modules: [vs, fs],
+        })
     }
 
     pub fn record(&self, cb: vk::CommandBuffer, vis0: &PoolImage, vis1: &PoolImage, p: &InsertPush) {
