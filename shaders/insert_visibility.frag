@@ -1,7 +1,7 @@
 #version 450
 // Object insertion: visibilities of the digital view *with* the object, from the scene's cached
-// shadow maps (layer j = light j: 0 the sun, 1..N the hemisphere lights) combined with maps of
-// the object alone, V = V_scene * V_object, so moving the object re-renders only its own maps.
+// shadow maps (sun map; hemisphere array, layer j = light j + 1) combined with maps of the
+// object alone, V = V_scene * V_object, so moving the object re-renders only its own maps.
 // Outputs, per pixel of the after-view G-buffer:
 //   vis0 = (s_before, s_after, c_before, c_after)   model visibilities (cosine-weighted c)
 //   vis1 = (c'_before, c'_after, 0, 0)               thesis-style sky term: (1/N) sum V_i, no cosine
@@ -16,23 +16,31 @@ layout(set = 0, binding = 4) uniform texture2DArray object_maps;
 layout(std430, set = 0, binding = 5) readonly buffer Lights { Light lights[]; };
 layout(set = 0, binding = 6) uniform sampler nearest;
 layout(set = 0, binding = 7) uniform samplerShadow compare;
+layout(set = 0, binding = 8) uniform texture2D scene_sun;
+layout(set = 0, binding = 9) uniform texture2D object_sun;
 
 layout(push_constant) uniform Push {
     vec4 centre_extent; // scene (and object) bounding sphere centre, shadow half extent
-    vec4 shadow;        // x: uv scale, y: normal offset (world), z: depth bias
-    uvec4 batch;        // x: hemisphere lights N (layers 1..N)
-    vec4 weight;        // x: 2/N
+    vec4 shadow;        // hemisphere maps: y normal offset (world), z depth bias
+    uvec4 batch;        // x: hemisphere lights N (array layers 0..N-1 = lights 1..N)
+    vec4 weight;        // x: 2/N; y, z: the sun map's normal offset and depth bias
 } pc;
 
 layout(location = 0) out vec4 out_vis0;
 layout(location = 1) out vec4 out_vis1;
 
-vec2 visibility(uint layer, vec3 p, vec3 n) {
-    vec3 s = light_project(lights[layer].right.xyz, lights[layer].up.xyz, lights[layer].dir.xyz,
-                           pc.centre_extent.xyz, pc.centre_extent.w, p + n * pc.shadow.y);
-    vec4 c = vec4((s.xy * 0.5 + 0.5) * pc.shadow.x, float(layer), s.z - pc.shadow.z);
-    float vs = texture(sampler2DArrayShadow(scene_maps, compare), c);
-    float vo = texture(sampler2DArrayShadow(object_maps, compare), c);
+vec3 coords(uint li, vec3 p, vec3 n, float offset, float bias) {
+    vec3 s = light_project(lights[li].right.xyz, lights[li].up.xyz, lights[li].dir.xyz,
+                           pc.centre_extent.xyz, pc.centre_extent.w, p + n * offset);
+    return vec3(s.xy * 0.5 + 0.5, s.z - bias);
+}
+
+// (V_scene, V_scene * V_object) of hemisphere light li (array layer li - 1).
+vec2 visibility(uint li, vec3 p, vec3 n) {
+    vec3 c = coords(li, p, n, pc.shadow.y, pc.shadow.z);
+    vec4 t = vec4(c.xy, float(li - 1u), c.z);
+    float vs = texture(sampler2DArrayShadow(scene_maps, compare), t);
+    float vo = texture(sampler2DArrayShadow(object_maps, compare), t);
     return vec2(vs, vs * vo);
 }
 
@@ -42,7 +50,10 @@ void main() {
     if (nrm.w < 0.5) { out_vis0 = vec4(0.0); out_vis1 = vec4(0.0); return; }
     vec3 n = nrm.xyz;
     vec3 p = texelFetch(sampler2D(position_img, nearest), px, 0).xyz;
-    vec2 sun = visibility(0u, p, n);
+    vec3 sc = coords(0u, p, n, pc.weight.y, pc.weight.z);
+    float sun_s = texture(sampler2DShadow(scene_sun, compare), sc);
+    float sun_o = texture(sampler2DShadow(object_sun, compare), sc);
+    vec2 sun = vec2(sun_s, sun_s * sun_o);
     vec2 c = vec2(0.0);
     vec2 c_flat = vec2(0.0);
     for (uint i = 1u; i <= pc.batch.x; ++i) {

@@ -638,7 +638,8 @@ fn robust_channel(rows: &[Row], fit: Fit, start: (f64, f64), out: &mut ChannelEs
     finish(out, fit, (la, ld), &Sums { n, ..s }, 0.0, 0.0, rss);
     // If psi' makes B indefinite (many residuals far out), fall back to A^T W A.
     let bdet = b_aa * b_bb - b_ab * b_ab;
-    let (b_aa, b_ab, b_bb, bdet) = if bdet > 0.0 && b_aa > 0.0 { (b_aa, b_ab, b_bb, bdet) } else { (s.aa, s.ab, s.bb, det) };
+    let (b_aa, b_ab, b_bb, bdet) =
+        if bdet > 0.0 && b_aa > 0.0 { (b_aa, b_ab, b_bb, bdet) } else { (s.aa, s.ab, s.bb, det) };
     let p = if fit == Fit::Both { 2.0 } else { 1.0 };
     let hc1 = n as f64 / (n as f64 - p).max(1.0);
     match fit {

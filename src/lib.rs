@@ -19,6 +19,7 @@ pub mod estimate_io;
 pub mod estimator;
 pub mod gpu_scene;
 pub mod hemisphere;
+pub mod insert;
 pub mod passes;
 pub mod pool;
 pub mod readback;

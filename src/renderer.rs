@@ -145,6 +145,9 @@ pub struct Targets {
     pub staging_ambient: BufferId,
 }
 
+/// Resolution cap of the insertion's cached hemisphere maps (two arrays of N layers).
+pub const INSERT_CACHE_RES: u32 = 512;
+
 /// Light buffer layout: the sun, then the digital view's lights, then the reference lights.
 const SUN_INDEX: u32 = 0;
 const LIGHT_SLOTS: u64 = 1 + 2 * MAX_LIGHTS as u64;
@@ -215,7 +218,7 @@ impl Renderer {
     ) -> Result<Self, RenderError> {
         check_config(&config)?;
         if let Some((_, n)) = &object {
-            if !(1..core.limits.max_image_array_layers).contains(n) {
+            if !(1..=core.limits.max_image_array_layers).contains(n) {
                 return Err(RenderError::Config(format!(
                     "object insertion caches one shadow-map layer per light: {n} lights + the sun exceed maxImageArrayLayers {}",
                     core.limits.max_image_array_layers
@@ -706,6 +709,10 @@ pub struct InsertCapture {
 struct InsertTargets {
     scene_maps: ImageId,
     object_maps: ImageId,
+    scene_sun: ImageId,
+    object_sun: ImageId,
+    /// Resolution of the cached hemisphere maps (soft sky shadows need less than the sun).
+    cache_res: u32,
     albedo: ImageId,
     normal: ImageId,
     position: ImageId,
@@ -752,11 +759,15 @@ impl InsertParts {
         c: &RenderConfig,
     ) -> Result<Self, RenderError> {
         let (w, h, r) = (c.width, c.height, c.shadow_res);
+        let cache_res = r.min(INSERT_CACHE_RES);
         let px = w as u64 * h as u64;
+        let layered = |res: u32, layers: u32| ImageDesc { per_layer_views: true, ..ImageDesc::depth(res, res, layers) };
         let t = InsertTargets {
-            scene_maps: pool
-                .create_image("scene shadow-map cache (sun + hemisphere)", ImageDesc::depth(r, r, n + 1))?,
-            object_maps: pool.create_image("object shadow maps (sun + hemisphere)", ImageDesc::depth(r, r, n + 1))?,
+            scene_maps: pool.create_image("scene hemisphere shadow-map cache", layered(cache_res, n))?,
+            object_maps: pool.create_image("object hemisphere shadow maps", layered(cache_res, n))?,
+            scene_sun: pool.create_image("scene sun map cache", ImageDesc::depth(r, r, 1))?,
+            object_sun: pool.create_image("object sun map", ImageDesc::depth(r, r, 1))?,
+            cache_res,
             albedo: pool.create_image("after view albedo", ImageDesc::target(w, h, ALBEDO_FORMAT))?,
             normal: pool.create_image("after view normal", ImageDesc::target(w, h, NORMAL_FORMAT))?,
             position: pool.create_image("after view position", ImageDesc::target(w, h, POSITION_FORMAT))?,
@@ -802,6 +813,8 @@ impl InsertParts {
                 scene_maps: pool.image(t.scene_maps),
                 object_maps: pool.image(t.object_maps),
                 lights: pool.buffer(lights).buffer,
+                scene_sun: pool.image(t.scene_sun),
+                object_sun: pool.image(t.object_sun),
             },
         )?;
         let after_view = DigitalViewPass::new(core, pool, &self.combined)?;
@@ -868,35 +881,24 @@ impl Renderer {
         let mut stats = InsertStats::default();
         let before = self.ring.submissions;
         let ce = [self.centre.x, self.centre.y, self.centre.z, self.extent];
-        let layers = ins.lights + 1;
         let res = self.config.shadow_res;
+        let cres = ins.t.cache_res;
         let cb = self.ring.begin()?;
         full_barrier(&core, cb);
+        // Layer counts include the sun map.
         if ins.scene_cache != Some(sun) {
-            let cost = self.shadow.record_batch(
-                cb,
-                &self.gpu_scene,
-                self.pool.image(ins.t.scene_maps),
-                res,
-                ce,
-                0,
-                layers,
-                ShadowPath::Layered,
-            );
-            stats.scene_map_layers = cost.layers;
+            self.shadow.record_sun(cb, &self.gpu_scene, self.pool.image(ins.t.scene_sun), res, ce, SUN_INDEX);
+            let maps = self.pool.image(ins.t.scene_maps);
+            let cost =
+                self.shadow.record_batch(cb, &self.gpu_scene, maps, cres, ce, 1, ins.lights, ShadowPath::Layered);
+            stats.scene_map_layers = cost.layers + 1;
         }
         if moved || ins.scene_cache != Some(sun) {
-            let cost = self.shadow.record_batch(
-                cb,
-                &ins.object_scene,
-                self.pool.image(ins.t.object_maps),
-                res,
-                ce,
-                0,
-                layers,
-                ShadowPath::Layered,
-            );
-            stats.object_map_layers = cost.layers;
+            self.shadow.record_sun(cb, &ins.object_scene, self.pool.image(ins.t.object_sun), res, ce, SUN_INDEX);
+            let maps = self.pool.image(ins.t.object_maps);
+            let cost =
+                self.shadow.record_batch(cb, &ins.object_scene, maps, cres, ce, 1, ins.lights, ShadowPath::Layered);
+            stats.object_map_layers = cost.layers + 1;
         }
         full_barrier(&core, cb);
         let cam = &p.camera;
@@ -911,12 +913,13 @@ impl Renderer {
         let fwd = (cam.look_at - cam.position).normalize();
         ins.after_view.record(cb, &ins.combined, &targets, cam.view_proj(aspect, near, far), cam.position, fwd);
         full_barrier(&core, cb);
-        let texel = 2.0 * self.extent / res as f32;
+        // Same offsets and biases as the digital view (push_for), per map resolution.
+        let texel = |r: u32| 2.0 * self.extent / r as f32;
         let push = crate::passes::insertion::InsertPush {
             centre_extent: ce,
-            shadow: [1.0, 1.5 * texel, texel / (2.0 * self.extent), 0.0],
+            shadow: [1.0, 1.5 * texel(cres), texel(cres) / (2.0 * self.extent), 0.0],
             batch: [ins.lights, 0, 0, 0],
-            weight: [sky_weight(ins.lights), 0.0, 0.0, 0.0],
+            weight: [sky_weight(ins.lights), 1.5 * texel(res), texel(res) / (2.0 * self.extent), 0.0],
         };
         ins.pass.record(cb, self.pool.image(ins.t.vis0), self.pool.image(ins.t.vis1), &push);
         full_barrier(&core, cb);

@@ -128,3 +128,65 @@ fn bad_input_is_a_clear_error_not_a_panic() {
         assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
     }
 }
+
+#[test]
+fn insert_writes_images_and_metrics() {
+    let dir = tempdir();
+    let out = sunsky()
+        .args([
+            "insert",
+            "scenes/bricks.toml",
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--lights",
+            "16",
+            "--ref-lights",
+            "64",
+        ])
+        .args([
+            "--shadow-res",
+            "512",
+            "--ref-shadow-res",
+            "512",
+            "--validation",
+            "--at",
+            "0.6,0.15,0.5",
+            "--radius",
+            "0.15",
+        ])
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "insert failed: {}\n{stdout}", String::from_utf8_lossy(&out.stderr));
+    for f in ["composite.png", "truth.png", "compare.png", "metrics.json"] {
+        assert!(dir.path().join(f).exists() && stdout.contains(f), "{f}");
+    }
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("metrics.json")).unwrap()).unwrap();
+    for k in ["estimate", "psnr_db", "rmse", "psnr_db_true_light", "psnr_db_thesis_model", "pixels"] {
+        assert!(m.get(k).is_some(), "metrics.json lacks {k}");
+    }
+    for k in ["object", "shadow", "object_and_shadow", "image"] {
+        assert!(m["psnr_db"][k].is_number(), "psnr_db.{k}: {}", m["psnr_db"]);
+        assert!(m["rmse"][k].is_number());
+    }
+    assert_eq!(m["estimate"]["La"].as_array().unwrap().len(), 3);
+    assert!(m["pixels"]["object"].as_u64().unwrap() > 0);
+    let img = image::open(dir.path().join("compare.png")).unwrap();
+    assert_eq!(img.width(), 4 * 64 + 3 * 4, "truth | composite | thesis | error map");
+
+    for (args, needle) in [
+        (vec!["--object", "nope.obj"], "nope.obj"),
+        (vec!["--radius", "-1"], "--radius"),
+        (vec!["--albedo", "2,0,0"], "--albedo"),
+        (vec!["--at", "1,2"], "--at"),
+    ] {
+        let o = sunsky().args(["insert", "scenes/bricks.toml", "--out"]).arg(dir.path()).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(needle) && !err.contains("panicked"), "{args:?}: {err}");
+    }
+}

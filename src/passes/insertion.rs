@@ -25,6 +25,8 @@ pub struct InsertInputs<'a> {
     pub scene_maps: &'a PoolImage,
     pub object_maps: &'a PoolImage,
     pub lights: vk::Buffer,
+    pub scene_sun: &'a PoolImage,
+    pub object_sun: &'a PoolImage,
 }
 
 pub struct InsertionPass {
@@ -59,7 +61,7 @@ impl InsertionPass {
         let frag = vk::ShaderStageFlags::FRAGMENT;
         let img = vk::DescriptorType::SAMPLED_IMAGE;
         let smp = vk::DescriptorType::SAMPLER;
-        let types = [img, img, img, img, img, vk::DescriptorType::STORAGE_BUFFER, smp, smp];
+        let types = [img, img, img, img, img, vk::DescriptorType::STORAGE_BUFFER, smp, smp, img, img];
         let bindings: Vec<_> = types
             .iter()
             .enumerate()
@@ -75,7 +77,7 @@ impl InsertionPass {
             d.create_descriptor_set_layout(&vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings), None)?
         };
         let sizes = [
-            vk::DescriptorPoolSize { ty: img, descriptor_count: 5 },
+            vk::DescriptorPoolSize { ty: img, descriptor_count: 7 },
             vk::DescriptorPoolSize { ty: smp, descriptor_count: 2 },
             vk::DescriptorPoolSize { ty: vk::DescriptorType::STORAGE_BUFFER, descriptor_count: 1 },
         ];
@@ -128,6 +130,22 @@ impl InsertionPass {
                     .dst_set(set)
                     .dst_binding(6 + k as u32)
                     .descriptor_type(smp)
+                    .image_info(info),
+            );
+        }
+        let sun_infos = [inp.scene_sun, inp.object_sun].map(|i| {
+            [vk::DescriptorImageInfo {
+                sampler: vk::Sampler::null(),
+                image_view: i.view,
+                image_layout: vk::ImageLayout::GENERAL,
+            }]
+        });
+        for (k, info) in sun_infos.iter().enumerate() {
+            writes.push(
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(8 + k as u32)
+                    .descriptor_type(img)
                     .image_info(info),
             );
         }

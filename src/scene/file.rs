@@ -338,7 +338,7 @@ fn load_texture(path: &Path) -> Result<Texture, String> {
     Ok(Texture { width: rgba.width(), height: rgba.height(), rgba8_srgb: rgba.into_raw() })
 }
 
-fn load_obj(path: &Path) -> Result<Vec<(Mesh, Material)>, String> {
+pub fn load_obj(path: &Path) -> Result<Vec<(Mesh, Material)>, String> {
     let (models, mats) =
         tobj::load_obj(path, &tobj::GPU_LOAD_OPTIONS).map_err(|e| format!("{}: {e}", path.display()))?;
     let mats = mats.map_err(|e| format!("{}: materials: {e}", path.display()))?;

@@ -1,0 +1,454 @@
+//! Inserting a virtual object: shade it with the estimated light (thesis Eq 3.2), composite its
+//! shadow onto the camera view by the differential-irradiance ratio (Eq 3.3 done in full), and
+//! score the composite against the truth: the camera view rendered with the object really there.
+//!
+//! Object (model of DEVELOPERS.md): `L_obj = rho_obj/pi (La c_obj + Ld s_obj max(0, n.l))`.
+//! Scene pixels: `L_after = L_camera * E_after / E_before`, `E = La c + Ld s max(0, n.l)`, with
+//! visibilities from the scene's cached maps times the object's own maps. Where `E_before` is
+//! (nearly) zero the ratio is undefined; there the change is added instead,
+//! `L_camera + rho/pi (E_after - E_before)`, which is what the ratio tends to.
+//!
+//! The thesis's uncorrected model, for comparison: estimate with Code snippet 4.2's columns
+//! (`rho * c'`, `rho * s_bin * max(0, n.l)`: no 1/pi, a sky term without the cosine,
+//! c' = (1/N) sum V_i, binarised sun shadow), shade the object with Eq 3.2 (which has rho/pi) and
+//! the receiver with Eq 3.3 (the ratio of the hemisphere lights' shadow sums only).
+
+use crate::capture::{srgb_encode, Capture};
+use crate::estimator::{estimate, EstimateInput, EstimateOptions};
+use crate::renderer::{FrameParams, InsertCapture, InsertObject, InsertStats, RenderConfig, Renderer};
+use crate::scene::{procedural, transform_mesh, Mesh, Scene};
+use crate::vk::VulkanCore;
+use anyhow::{bail, Context, Result};
+use glam::{Mat4, Vec3};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+const INV_PI: f32 = std::f32::consts::FRAC_1_PI;
+
+/// Which object to insert.
+#[derive(Clone, Debug)]
+pub enum ObjectKind {
+    Sphere,
+    Obj(PathBuf),
+}
+
+/// Builds the object's mesh in world space: a sphere of `radius` centred at `at`, or an OBJ
+/// scaled so its bounding sphere has `radius` and centred at `at`.
+pub fn object_mesh(kind: &ObjectKind, at: Vec3, radius: f32) -> Result<Mesh> {
+    if !(radius.is_finite() && radius > 0.0) || !at.is_finite() {
+        bail!("object: radius {radius} must be > 0 and position {at} finite");
+    }
+    match kind {
+        ObjectKind::Sphere => {
+            let mut m = procedural::sphere(radius, 64);
+            transform_mesh(&mut m, Mat4::from_translation(at));
+            Ok(m)
+        }
+        ObjectKind::Obj(path) => {
+            let parts = crate::scene::file::load_obj(path).map_err(|e| anyhow::anyhow!("--object: {e}"))?;
+            let mut mesh = Mesh { name: "object".into(), vertices: vec![], indices: vec![], material: 0 };
+            for (m, _) in parts {
+                let base = mesh.vertices.len() as u32;
+                mesh.indices.extend(m.indices.iter().map(|i| i + base));
+                mesh.vertices.extend(m.vertices);
+            }
+            let (lo, hi) = mesh.vertices.iter().fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), v| {
+                (lo.min(Vec3::from(v.position)), hi.max(Vec3::from(v.position)))
+            });
+            let c = (lo + hi) * 0.5;
+            let r = mesh.vertices.iter().map(|v| (Vec3::from(v.position) - c).length()).fold(0.0f32, f32::max);
+            if !(r > 0.0) {
+                bail!("--object {}: the mesh has no extent", path.display());
+            }
+            transform_mesh(
+                &mut mesh,
+                Mat4::from_translation(at) * Mat4::from_scale(Vec3::splat(radius / r)) * Mat4::from_translation(-c),
+            );
+            Ok(mesh)
+        }
+    }
+}
+
+/// Error of a composite against the truth over named pixel sets.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Regions {
+    pub object: Option<f64>,
+    pub shadow: Option<f64>,
+    pub object_and_shadow: Option<f64>,
+    pub image: Option<f64>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Pixels {
+    pub object: usize,
+    pub shadow: usize,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Light {
+    #[serde(rename = "La")]
+    pub la: [f64; 3],
+    #[serde(rename = "Ld")]
+    pub ld: [f64; 3],
+}
+
+/// What `sunsky insert` writes to metrics.json. PSNR is in dB over linear radiance with the
+/// truth image's maximum as the peak; `null` where a region is empty (or an error is exactly 0).
+#[derive(Clone, Debug, Serialize)]
+pub struct Metrics {
+    pub estimate: Light,
+    pub truth: Light,
+    pub thesis_estimate: Light,
+    pub psnr_db: Regions,
+    pub rmse: Regions,
+    pub psnr_db_true_light: Regions,
+    pub rmse_true_light: Regions,
+    pub psnr_db_thesis_model: Regions,
+    pub rmse_thesis_model: Regions,
+    pub pixels: Pixels,
+    pub peak: f64,
+    pub digital_view: crate::capture::Fidelity,
+    pub camera_view: crate::capture::Fidelity,
+    /// Mean sky visibility c over the object's pixels (before shading).
+    pub object_sky_visibility: Option<f64>,
+}
+
+/// Everything one insertion produced.
+pub struct InsertResult {
+    pub width: u32,
+    pub height: u32,
+    pub before: Vec<[f32; 3]>,
+    pub composite: Vec<[f32; 3]>,
+    pub composite_true_light: Vec<[f32; 3]>,
+    pub composite_thesis: Vec<[f32; 3]>,
+    pub truth: Vec<[f32; 3]>,
+    pub after: InsertCapture,
+    pub object_mask: Vec<bool>,
+    pub shadow_mask: Vec<bool>,
+    pub metrics: Metrics,
+    pub stats: InsertStats,
+}
+
+/// The composite for light (La, Ld) per channel, model of DEVELOPERS.md.
+pub fn composite(before: &[[f32; 3]], a: &InsertCapture, la: [f32; 3], ld: [f32; 3], sun: Vec3) -> Vec<[f32; 3]> {
+    let l = sun.normalize();
+    let eps = 1e-6 * (la.iter().chain(&ld).sum::<f32>() / 6.0).max(1e-12);
+    (0..before.len())
+        .map(|i| {
+            let n = Vec3::from(a.normal[i]);
+            if n == Vec3::ZERO {
+                return before[i]; // background: the camera's own pixel
+            }
+            let ndl = n.dot(l).max(0.0);
+            if a.is_object[i] {
+                let rho = a.albedo[i];
+                return std::array::from_fn(|k| rho[k] * INV_PI * (la[k] * a.c_after[i] + ld[k] * a.s_after[i] * ndl));
+            }
+            std::array::from_fn(|k| {
+                let eb = la[k] * a.c_before[i] + ld[k] * a.s_before[i] * ndl;
+                let ea = la[k] * a.c_after[i] + ld[k] * a.s_after[i] * ndl;
+                if eb > eps {
+                    before[i][k] * (ea / eb)
+                } else {
+                    (before[i][k] + a.albedo[i][k] * INV_PI * (ea - eb)).max(0.0)
+                }
+            })
+        })
+        .collect()
+}
+
+/// The thesis's pipeline: its estimate (Code snippet 4.2), its object shader (Eq 3.2) and its
+/// shadow receiver (Eq 3.3). Returns the composite and the thesis's La, Ld.
+pub fn composite_thesis(before: &[[f32; 3]], a: &InsertCapture, sun: Vec3) -> (Vec<[f32; 3]>, [f64; 3], [f64; 3]) {
+    let l = sun.normalize();
+    let bin = |s: f32| if s >= 0.999 { 1.0 } else { 0.0 };
+    // Snippet 4.2: per channel lstsq of radiance on [rho * c', rho * s_bin * max(0, n.l)].
+    let mut la = [0.0f64; 3];
+    let mut ld = [0.0f64; 3];
+    for k in 0..3 {
+        let (mut aa, mut ab, mut bb, mut ay, mut by) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+        for i in 0..before.len() {
+            let n = Vec3::from(a.normal[i]);
+            if n == Vec3::ZERO || a.is_object[i] {
+                continue;
+            }
+            let rho = a.albedo[i][k] as f64;
+            let x = rho * a.c_flat_before[i] as f64;
+            let y = rho * bin(a.s_before[i]) as f64 * n.dot(l).max(0.0) as f64;
+            let r = before[i][k] as f64;
+            aa += x * x;
+            ab += x * y;
+            bb += y * y;
+            ay += x * r;
+            by += y * r;
+        }
+        let det = aa * bb - ab * ab;
+        if det > 0.0 {
+            la[k] = (bb * ay - ab * by) / det;
+            ld[k] = (aa * by - ab * ay) / det;
+        }
+    }
+    let out = (0..before.len())
+        .map(|i| {
+            let n = Vec3::from(a.normal[i]);
+            if n == Vec3::ZERO {
+                return before[i];
+            }
+            if a.is_object[i] {
+                let ndl = n.dot(l).max(0.0);
+                let rho = a.albedo[i];
+                return std::array::from_fn(|k| {
+                    (rho[k] as f64 / std::f64::consts::PI
+                        * (la[k] * a.c_flat_after[i] as f64 + ld[k] * bin(a.s_after[i]) as f64 * ndl as f64))
+                        as f32
+                });
+            }
+            // Eq 3.3: sum P_i S_i,after (d_i.n) / sum P_i S_i,prev (d_i.n) = c_after / c_before.
+            let ratio = if a.c_before[i] > 1e-6 { a.c_after[i] / a.c_before[i] } else { 1.0 };
+            before[i].map(|x| x * ratio)
+        })
+        .collect();
+    (out, la, ld)
+}
+
+fn region_error(
+    comp: &[[f32; 3]],
+    truth: &[[f32; 3]],
+    mask: impl Fn(usize) -> bool,
+    peak: f64,
+) -> (Option<f64>, Option<f64>) {
+    let (mut se, mut n) = (0.0f64, 0usize);
+    for i in 0..comp.len() {
+        if mask(i) {
+            for k in 0..3 {
+                let d = comp[i][k] as f64 - truth[i][k] as f64;
+                se += d * d;
+            }
+            n += 3;
+        }
+    }
+    if n == 0 {
+        return (None, None);
+    }
+    let rmse = (se / n as f64).sqrt();
+    let psnr = (rmse > 0.0).then(|| 20.0 * (peak / rmse).log10());
+    (Some(rmse), psnr)
+}
+
+/// PSNR and RMSE over object, shadow, both, and the whole image.
+pub fn score(comp: &[[f32; 3]], truth: &[[f32; 3]], object: &[bool], shadow: &[bool], peak: f64) -> (Regions, Regions) {
+    let parts = [
+        region_error(comp, truth, |i| object[i], peak),
+        region_error(comp, truth, |i| shadow[i], peak),
+        region_error(comp, truth, |i| object[i] || shadow[i], peak),
+        region_error(comp, truth, |_| true, peak),
+    ];
+    let psnr = Regions { object: parts[0].1, shadow: parts[1].1, object_and_shadow: parts[2].1, image: parts[3].1 };
+    let rmse = Regions { object: parts[0].0, shadow: parts[1].0, object_and_shadow: parts[2].0, image: parts[3].0 };
+    (psnr, rmse)
+}
+
+/// Settings of one insertion run.
+#[derive(Clone, Debug)]
+pub struct InsertSettings {
+    pub config: RenderConfig,
+    pub lights: u32,
+    pub ref_lights: u32,
+    pub object: ObjectKind,
+    pub at: Vec3,
+    pub radius: f32,
+    pub albedo: [f32; 3],
+    pub estimate: EstimateOptions,
+}
+
+/// The whole job: render the views, estimate, insert, composite, render the truth, score.
+pub fn run(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    s: &InsertSettings,
+    progress: &mut dyn FnMut(&str),
+) -> Result<InsertResult> {
+    if s.albedo.iter().any(|a| !(a.is_finite() && (0.0..=1.0).contains(a))) {
+        bail!("object albedo {:?} must be linear reflectance in [0, 1]", s.albedo);
+    }
+    let mesh = object_mesh(&s.object, s.at, s.radius)?;
+    let object = InsertObject { mesh: mesh.clone(), albedo: s.albedo };
+    progress("digital and camera views");
+    let mut r = Renderer::with_object(core.clone(), scene.clone(), s.config.clone(), object, s.lights)?;
+    let mut p = FrameParams::from_scene(scene, s.ref_lights);
+    p.lights = s.lights;
+    r.render_frame(&p, &mut |_, _| {})?;
+    let before: Capture = r.read_capture(&p);
+    progress("estimate");
+    let input = EstimateInput {
+        width: before.width,
+        height: before.height,
+        albedo: &before.albedo,
+        normal: &before.normal,
+        shadow: &before.shadow,
+        ambient: &before.ambient,
+        radiance: &before.radiance,
+        depth: Some(&before.depth),
+        sun_direction: before.meta.sun_direction,
+        up: [0.0, 1.0, 0.0],
+    };
+    let est = estimate(&input, &s.estimate)?;
+    if est.degenerate {
+        bail!(
+            "the light estimate is not determined ({}): nothing to insert with",
+            est.reason.clone().unwrap_or_default()
+        );
+    }
+    let la_est: [f64; 3] = std::array::from_fn(|k| est.channels[k].la.expect("identified"));
+    let ld_est: [f64; 3] = std::array::from_fn(|k| est.channels[k].ld.expect("identified"));
+    progress("insert the object");
+    let stats = r.render_insert(&p, Vec3::ZERO)?;
+    let after = r.read_insert().expect("renderer has an object");
+    drop(r);
+
+    progress("truth: camera view with the object present");
+    let mut with = scene.clone();
+    with.push_mesh("inserted object", mesh, s.albedo, None);
+    let mut tr = Renderer::new(core.clone(), with, s.config.clone())?;
+    let mut tp = p.clone();
+    tp.lights = 1; // only the camera view is needed
+    tr.render_frame(&tp, &mut |_, _| {})?;
+    let truth = tr.read_capture(&tp).radiance;
+    drop(tr);
+
+    let sun = scene.sun_direction;
+    let f = |v: [f64; 3]| v.map(|x| x as f32);
+    let comp = composite(&before.radiance, &after, f(la_est), f(ld_est), sun);
+    let comp_true = composite(&before.radiance, &after, scene.la, scene.ld, sun);
+    let (comp_thesis, la_t, ld_t) = composite_thesis(&before.radiance, &after, sun);
+
+    let n = truth.len();
+    let object_mask = after.is_object.clone();
+    let peak = truth.iter().flatten().fold(0.0f32, |m, &x| m.max(x)) as f64;
+    // The pixels whose light the object changes: where the truth differs from the camera view
+    // without the object (outside the object itself) by more than 0.1 % of the peak, about a
+    // quarter of an 8-bit step: the visible shadow, not the faint sky occlusion far away.
+    let shadow_mask: Vec<bool> = (0..n)
+        .map(|i| !object_mask[i] && (0..3).any(|k| (truth[i][k] - before.radiance[i][k]).abs() > 1e-3 * peak as f32))
+        .collect();
+    let (psnr, rmse) = score(&comp, &truth, &object_mask, &shadow_mask, peak);
+    let (psnr_t, rmse_t) = score(&comp_true, &truth, &object_mask, &shadow_mask, peak);
+    let (psnr_th, rmse_th) = score(&comp_thesis, &truth, &object_mask, &shadow_mask, peak);
+    let obj_px = object_mask.iter().filter(|&&b| b).count();
+    let obj_c = (obj_px > 0)
+        .then(|| (0..n).filter(|&i| object_mask[i]).map(|i| after.c_after[i] as f64).sum::<f64>() / obj_px as f64);
+    let metrics = Metrics {
+        estimate: Light { la: la_est, ld: ld_est },
+        truth: Light { la: scene.la.map(|x| x as f64), ld: scene.ld.map(|x| x as f64) },
+        thesis_estimate: Light { la: la_t, ld: ld_t },
+        psnr_db: psnr,
+        rmse,
+        psnr_db_true_light: psnr_t,
+        rmse_true_light: rmse_t,
+        psnr_db_thesis_model: psnr_th,
+        rmse_thesis_model: rmse_th,
+        pixels: Pixels { object: obj_px, shadow: shadow_mask.iter().filter(|&&b| b).count() },
+        peak,
+        digital_view: crate::capture::Fidelity { lights: s.lights, shadow_res: s.config.shadow_res },
+        camera_view: crate::capture::Fidelity { lights: s.ref_lights, shadow_res: s.config.ref_shadow_res },
+        object_sky_visibility: obj_c,
+    };
+    Ok(InsertResult {
+        width: s.config.width,
+        height: s.config.height,
+        before: before.radiance,
+        composite: comp,
+        composite_true_light: comp_true,
+        composite_thesis: comp_thesis,
+        truth,
+        after,
+        object_mask,
+        shadow_mask,
+        metrics,
+        stats,
+    })
+}
+
+fn to_srgb8(v: &[[f32; 3]], exposure: f32) -> Vec<[u8; 3]> {
+    v.iter().map(|p| p.map(|x| srgb_encode(x * exposure))).collect()
+}
+
+fn save(path: &Path, w: u32, h: u32, px: &[[u8; 3]]) -> Result<()> {
+    let bytes: Vec<u8> = px.iter().flatten().copied().collect();
+    image::save_buffer(path, &bytes, w, h, image::ExtendedColorType::Rgb8)
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// A blue-to-red heat map of |composite - truth| (luminance-weighted), scaled to `max_err`.
+fn heat(comp: &[[f32; 3]], truth: &[[f32; 3]], max_err: f32) -> Vec<[u8; 3]> {
+    comp.iter()
+        .zip(truth)
+        .map(|(c, t)| {
+            let e = (0..3).map(|k| (c[k] - t[k]).abs()).fold(0.0f32, f32::max) / max_err;
+            let e = e.clamp(0.0, 1.0);
+            // black -> blue -> yellow -> red
+            let (r, g, b) = if e < 0.33 {
+                (0.0, 0.0, e / 0.33)
+            } else if e < 0.66 {
+                let t = (e - 0.33) / 0.33;
+                (t, t, 1.0 - t)
+            } else {
+                (1.0, 1.0 - (e - 0.66) / 0.34, 0.0)
+            };
+            [r, g, b].map(|x| (x * 255.0).round() as u8)
+        })
+        .collect()
+}
+
+impl InsertResult {
+    /// Writes composite.png, truth.png, compare.png (truth | composite | thesis model | error
+    /// heat map, with the same exposure), before.png, metrics.json; returns the files.
+    pub fn write(&self, dir: &Path) -> Result<Vec<PathBuf>> {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let (w, h) = (self.width, self.height);
+        let mut lum: Vec<f32> =
+            self.truth.iter().map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]).filter(|x| *x > 0.0).collect();
+        let exposure = if lum.is_empty() {
+            1.0
+        } else {
+            let k = (lum.len() - 1) * 99 / 100;
+            0.9 / lum.select_nth_unstable_by(k, |a, b| a.total_cmp(b)).1.max(1e-6)
+        };
+        let mut files = vec![];
+        for (name, img) in
+            [("composite.png", &self.composite), ("truth.png", &self.truth), ("before.png", &self.before)]
+        {
+            let p = dir.join(name);
+            save(&p, w, h, &to_srgb8(img, exposure))?;
+            files.push(p);
+        }
+        // compare.png: 4 panels side by side.
+        let max_err = (self.metrics.peak as f32 * 0.02).max(1e-6); // full red = 2 % of the peak
+        let panels = [
+            to_srgb8(&self.truth, exposure),
+            to_srgb8(&self.composite, exposure),
+            to_srgb8(&self.composite_thesis, exposure),
+            heat(&self.composite, &self.truth, max_err),
+        ];
+        let gap = 4;
+        let sw = 4 * w + 3 * gap;
+        let mut sheet = image::RgbImage::from_pixel(sw, h, image::Rgb([32, 32, 32]));
+        for (k, panel) in panels.iter().enumerate() {
+            let ox = k as u32 * (w + gap);
+            for y in 0..h {
+                for x in 0..w {
+                    sheet.put_pixel(ox + x, y, image::Rgb(panel[(y * w + x) as usize]));
+                }
+            }
+        }
+        let p = dir.join("compare.png");
+        sheet.save(&p).with_context(|| format!("writing {}", p.display()))?;
+        files.push(p);
+        let p = dir.join("metrics.json");
+        std::fs::write(&p, serde_json::to_string_pretty(&self.metrics)? + "\n")
+            .with_context(|| format!("writing {}", p.display()))?;
+        files.push(p);
+        Ok(files)
+    }
+}
