@@ -223,8 +223,12 @@ fn save_png(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]], srgb: bool) -> Result
 
 /// Exposure that maps the 99th-percentile foreground radiance to 0.9 (previews only).
 pub fn preview_exposure(c: &Capture) -> f32 {
-    let mut lum: Vec<f32> = c
-        .radiance
+    exposure_for(&c.radiance)
+}
+
+/// Exposure that maps the 99th-percentile non-zero luminance of `radiance` to 0.9.
+pub fn exposure_for(radiance: &[[f32; 3]]) -> f32 {
+    let mut lum: Vec<f32> = radiance
         .iter()
         .map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2])
         .filter(|x| x.is_finite() && *x > 0.0)

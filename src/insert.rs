@@ -407,14 +407,8 @@ impl InsertResult {
     pub fn write(&self, dir: &Path) -> Result<Vec<PathBuf>> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let (w, h) = (self.width, self.height);
-        let mut lum: Vec<f32> =
-            self.truth.iter().map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]).filter(|x| *x > 0.0).collect();
-        let exposure = if lum.is_empty() {
-            1.0
-        } else {
-            let k = (lum.len() - 1) * 99 / 100;
-            0.9 / lum.select_nth_unstable_by(k, |a, b| a.total_cmp(b)).1.max(1e-6)
-        };
+        // The same exposure for every panel, from the truth, so brightness differences are real.
+        let exposure = crate::capture::exposure_for(&self.truth);
         let mut files = vec![];
         for (name, img) in
             [("composite.png", &self.composite), ("truth.png", &self.truth), ("before.png", &self.before)]

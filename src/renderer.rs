@@ -585,14 +585,17 @@ impl Renderer {
         Ok(cost)
     }
 
+    /// A staging buffer's texels as f32, read in place from mapped memory.
+    fn staging_f32(&self, b: BufferId) -> &[f32] {
+        let bytes = self.pool.buffer(b).mapped();
+        // SAFETY: staging buffers hold tightly packed f32 texels; mapped memory is aligned.
+        unsafe { std::slice::from_raw_parts(bytes.as_ptr() as *const f32, bytes.len() / 4) }
+    }
+
     /// The last captured frame's textures, read in place from the mapped staging buffers.
     pub fn read_capture(&self, p: &FrameParams) -> crate::capture::Capture {
         let t = self.targets;
-        let f32s = |b: BufferId| -> &[f32] {
-            let bytes = self.pool.buffer(b).mapped();
-            // SAFETY: staging buffers hold tightly packed f32 texels; mapped memory is aligned.
-            unsafe { std::slice::from_raw_parts(bytes.as_ptr() as *const f32, bytes.len() / 4) }
-        };
+        let f32s = |b: BufferId| self.staging_f32(b);
         let rgb = |b: BufferId| -> Vec<[f32; 3]> { f32s(b).chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect() };
         let position = f32s(t.staging_position);
         let normal = rgb(t.staging_normal);
@@ -945,11 +948,7 @@ impl Renderer {
     /// The last insertion frame's after-view textures.
     pub fn read_insert(&self) -> Option<InsertCapture> {
         let ins = self.insert.as_ref()?;
-        let f32s = |b: BufferId| -> &[f32] {
-            let bytes = self.pool.buffer(b).mapped();
-            // SAFETY: staging buffers hold tightly packed f32 texels; mapped memory is aligned.
-            unsafe { std::slice::from_raw_parts(bytes.as_ptr() as *const f32, bytes.len() / 4) }
-        };
+        let f32s = |b: BufferId| self.staging_f32(b);
         let albedo4 = f32s(ins.t.staging_albedo);
         let v0 = f32s(ins.t.staging_vis0);
         let v1 = f32s(ins.t.staging_vis1);

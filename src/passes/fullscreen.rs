@@ -61,34 +61,7 @@ impl FullscreenPasses {
     /// One descriptor set per entry of `inputs` (index = fidelity slot).
     pub fn new(core: Arc<VulkanCore>, inputs: &[FullscreenInputs<'_>]) -> Result<Self, vk::Result> {
         let d = &core.device;
-        let nearest = unsafe {
-            d.create_sampler(
-                &vk::SamplerCreateInfo::default()
-                    .mag_filter(vk::Filter::NEAREST)
-                    .min_filter(vk::Filter::NEAREST)
-                    .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                    .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                    .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                    .max_lod(0.0),
-                None,
-            )?
-        };
-        // Depth compare with bilinear filtering: 2x2 percentage-closer filtering, so s and each
-        // V_i are fractions at shadow edges instead of staircases.
-        let compare = unsafe {
-            d.create_sampler(
-                &vk::SamplerCreateInfo::default()
-                    .mag_filter(vk::Filter::LINEAR)
-                    .min_filter(vk::Filter::LINEAR)
-                    .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                    .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                    .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                    .compare_enable(true)
-                    .compare_op(vk::CompareOp::LESS_OR_EQUAL)
-                    .max_lod(0.0),
-                None,
-            )?
-        };
+        let (nearest, compare) = super::gbuffer_and_shadow_samplers(&core)?;
         let frag = vk::ShaderStageFlags::FRAGMENT;
         let b = |i: u32, ty: vk::DescriptorType| {
             vk::DescriptorSetLayoutBinding::default()

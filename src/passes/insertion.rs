@@ -44,20 +44,7 @@ pub struct InsertionPass {
 impl InsertionPass {
     pub fn new(core: Arc<VulkanCore>, inp: &InsertInputs<'_>) -> Result<Self, vk::Result> {
         let d = &core.device;
-        let sampler = |compare: bool| {
-            let info = vk::SamplerCreateInfo::default()
-                .mag_filter(if compare { vk::Filter::LINEAR } else { vk::Filter::NEAREST })
-                .min_filter(if compare { vk::Filter::LINEAR } else { vk::Filter::NEAREST })
-                .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                .compare_enable(compare)
-                .compare_op(vk::CompareOp::LESS_OR_EQUAL)
-                .max_lod(0.0);
-            unsafe { d.create_sampler(&info, None) }
-        };
-        let nearest = sampler(false)?;
-        let compare = sampler(true)?;
+        let (nearest, compare) = super::gbuffer_and_shadow_samplers(&core)?;
         let frag = vk::ShaderStageFlags::FRAGMENT;
         let img = vk::DescriptorType::SAMPLED_IMAGE;
         let smp = vk::DescriptorType::SAMPLER;

@@ -158,3 +158,30 @@ pub(crate) fn push<T: Copy>(
     let bytes = unsafe { std::slice::from_raw_parts(v as *const T as *const u8, std::mem::size_of::<T>()) };
     unsafe { core.device.cmd_push_constants(cb, layout, stages, 0, bytes) }
 }
+
+/// The two samplers the fullscreen passes use: `nearest` for G-buffer fetches, and `compare`
+/// for shadow maps: depth compare with bilinear filtering, i.e. 2x2 percentage-closer
+/// filtering, so s and each V_i are fractions at shadow edges instead of staircases.
+pub(crate) fn gbuffer_and_shadow_samplers(core: &VulkanCore) -> Result<(vk::Sampler, vk::Sampler), vk::Result> {
+    let make = |compare: bool| {
+        let filter = if compare { vk::Filter::LINEAR } else { vk::Filter::NEAREST };
+        let info = vk::SamplerCreateInfo::default()
+            .mag_filter(filter)
+            .min_filter(filter)
+            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .compare_enable(compare)
+            .compare_op(vk::CompareOp::LESS_OR_EQUAL)
+            .max_lod(0.0);
+        unsafe { core.device.create_sampler(&info, None) }
+    };
+    let nearest = make(false)?;
+    match make(true) {
+        Ok(compare) => Ok((nearest, compare)),
+        Err(e) => {
+            unsafe { core.device.destroy_sampler(nearest, None) };
+            Err(e)
+        }
+    }
+}
