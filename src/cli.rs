@@ -113,7 +113,8 @@ pub struct InsertArgs {
     /// Hemisphere lights of the digital view (used by the estimate and the object's shading).
     #[arg(long, value_name = "N", default_value_t = 256)]
     pub lights: u32,
-    /// Shadow-map resolution of the digital view.
+    /// Shadow-map resolution of the digital view (sun maps; the cached hemisphere maps of the
+    /// insertion use at most 512).
     #[arg(long, value_name = "R", default_value_t = 1024)]
     pub shadow_res: u32,
     /// Hemisphere lights of the camera view and the truth (reference fidelity).
@@ -536,7 +537,8 @@ fn insert(a: InsertArgs) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(m)?);
     } else {
-        let db = |x: Option<f64>| x.map_or("n/a".to_string(), |x| format!("{x:.1} dB"));
+        // None: an exact match (error 0), or an empty region (pixel counts say which).
+        let db = |x: Option<f64>| x.map_or("exact/empty".to_string(), |x| format!("{x:.1} dB"));
         println!("scene      {} on {}, {:.1} s", scene.name, core.device_name, t0.elapsed().as_secs_f64());
         println!("estimate   La {:.4?}  Ld {:.4?}", m.estimate.la, m.estimate.ld);
         println!("truth      La {:.4?}  Ld {:.4?}", m.truth.la, m.truth.ld);
@@ -550,7 +552,12 @@ fn insert(a: InsertArgs) -> Result<()> {
             m.pixels.shadow
         );
         println!("           with the true light: object+shadow {}", db(m.psnr_db_true_light.object_and_shadow));
-        println!("           thesis model:        object+shadow {}", db(m.psnr_db_thesis_model.object_and_shadow));
+        println!(
+            "           thesis model:        object+shadow {} (with 1/pi restored {}, with the cosine {})",
+            db(m.psnr_db_thesis_model.object_and_shadow),
+            db(m.psnr_db_thesis_with_inv_pi.object_and_shadow),
+            db(m.psnr_db_thesis_with_cosine.object_and_shadow)
+        );
         println!("wrote      {}", a.out.display());
         for f in &files {
             println!("           {}", f.strip_prefix(&a.out).unwrap_or(f).display());

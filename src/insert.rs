@@ -9,9 +9,11 @@
 //! `L_camera + rho/pi (E_after - E_before)`, which is what the ratio tends to.
 //!
 //! The thesis's uncorrected model, for comparison: estimate with Code snippet 4.2's columns
-//! (`rho * c'`, `rho * s_bin * max(0, n.l)`: no 1/pi, a sky term without the cosine,
-//! c' = (1/N) sum V_i, binarised sun shadow), shade the object with Eq 3.2 (which has rho/pi) and
-//! the receiver with Eq 3.3 (the ratio of the hemisphere lights' shadow sums only).
+//! (`rho * c'`, `rho * s * max(0, n.l)`: no 1/pi, a sky term without the cosine,
+//! c' = (1/N) sum V_i; its `if shadowValue.all() != 1` zeroes s only where a channel is 0, so s
+//! stays as it is), shade the object with Eq 3.2 (which has rho/pi) and the receiver with Eq 3.3
+//! (the ratio of the hemisphere lights' shadow sums only: no sun term). Two variants restore one
+//! correction each (the 1/pi, or the cosine), to show what each buys.
 
 use crate::capture::{srgb_encode, Capture};
 use crate::estimator::{estimate, EstimateInput, EstimateOptions};
@@ -106,6 +108,12 @@ pub struct Metrics {
     pub rmse_true_light: Regions,
     pub psnr_db_thesis_model: Regions,
     pub rmse_thesis_model: Regions,
+    /// The thesis's model with the 1/pi restored (sky term still without the cosine).
+    pub psnr_db_thesis_with_inv_pi: Regions,
+    /// The thesis's model with the cosine-weighted sky term (1/pi still missing).
+    pub psnr_db_thesis_with_cosine: Regions,
+    /// Resolution of the cached hemisphere maps used for the object's c and the shadow ratio.
+    pub insert_cache_res: u32,
     pub pixels: Pixels,
     pub peak: f64,
     pub digital_view: crate::capture::Fidelity,
@@ -158,12 +166,35 @@ pub fn composite(before: &[[f32; 3]], a: &InsertCapture, la: [f32; 3], ld: [f32;
         .collect()
 }
 
+/// Which of sunsky's corrections a thesis-style composite applies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ThesisVariant {
+    /// The estimate's columns carry the 1/pi the object shader (Eq 3.2) has.
+    pub with_inv_pi: bool,
+    /// The sky term is cosine-weighted (c) instead of the plain visible fraction (c').
+    pub with_cosine: bool,
+}
+
 /// The thesis's pipeline: its estimate (Code snippet 4.2), its object shader (Eq 3.2) and its
-/// shadow receiver (Eq 3.3). Returns the composite and the thesis's La, Ld.
-pub fn composite_thesis(before: &[[f32; 3]], a: &InsertCapture, sun: Vec3) -> (Vec<[f32; 3]>, [f64; 3], [f64; 3]) {
+/// shadow receiver (Eq 3.3), with the corrections `v` asks for. Returns the composite and the
+/// La, Ld it estimated.
+pub fn composite_thesis(
+    before: &[[f32; 3]],
+    a: &InsertCapture,
+    sun: Vec3,
+    v: ThesisVariant,
+) -> (Vec<[f32; 3]>, [f64; 3], [f64; 3]) {
     let l = sun.normalize();
-    let bin = |s: f32| if s >= 0.999 { 1.0 } else { 0.0 };
-    // Snippet 4.2: per channel lstsq of radiance on [rho * c', rho * s_bin * max(0, n.l)].
+    let k_pi = if v.with_inv_pi { std::f64::consts::FRAC_1_PI } else { 1.0 };
+    let sky = |i: usize, after: bool| -> f64 {
+        (match (v.with_cosine, after) {
+            (true, false) => a.c_before[i],
+            (true, true) => a.c_after[i],
+            (false, false) => a.c_flat_before[i],
+            (false, true) => a.c_flat_after[i],
+        }) as f64
+    };
+    // Snippet 4.2: per channel lstsq of radiance on [rho * c', rho * s * max(0, n.l)].
     let mut la = [0.0f64; 3];
     let mut ld = [0.0f64; 3];
     for k in 0..3 {
@@ -173,9 +204,9 @@ pub fn composite_thesis(before: &[[f32; 3]], a: &InsertCapture, sun: Vec3) -> (V
             if n == Vec3::ZERO || a.is_object[i] {
                 continue;
             }
-            let rho = a.albedo[i][k] as f64;
-            let x = rho * a.c_flat_before[i] as f64;
-            let y = rho * bin(a.s_before[i]) as f64 * n.dot(l).max(0.0) as f64;
+            let rho = a.albedo[i][k] as f64 * k_pi;
+            let x = rho * sky(i, false);
+            let y = rho * a.s_before[i] as f64 * n.dot(l).max(0.0) as f64;
             let r = before[i][k] as f64;
             aa += x * x;
             ab += x * y;
@@ -196,11 +227,10 @@ pub fn composite_thesis(before: &[[f32; 3]], a: &InsertCapture, sun: Vec3) -> (V
                 return before[i];
             }
             if a.is_object[i] {
-                let ndl = n.dot(l).max(0.0);
+                let ndl = n.dot(l).max(0.0) as f64;
                 let rho = a.albedo[i];
                 return std::array::from_fn(|k| {
-                    (rho[k] as f64 / std::f64::consts::PI
-                        * (la[k] * a.c_flat_after[i] as f64 + ld[k] * bin(a.s_after[i]) as f64 * ndl as f64))
+                    (rho[k] as f64 / std::f64::consts::PI * (la[k] * sky(i, true) + ld[k] * a.s_after[i] as f64 * ndl))
                         as f32
                 });
             }
@@ -305,12 +335,18 @@ pub fn run(
     progress("insert the object");
     let stats = r.render_insert(&p, Vec3::ZERO)?;
     let after = r.read_insert().expect("renderer has an object");
+    let (centre, extent) = r.shadow_bounds();
     drop(r);
+    let obj_px = after.is_object.iter().filter(|&&b| b).count();
+    if obj_px == 0 {
+        bail!("the object at {} (radius {}) is not visible from the camera: nothing to score", s.at, s.radius);
+    }
 
     progress("truth: camera view with the object present");
     let mut with = scene.clone();
     with.push_mesh("inserted object", mesh, s.albedo, None);
     let mut tr = Renderer::new(core.clone(), with, s.config.clone())?;
+    tr.set_shadow_bounds(centre, extent)?;
     let mut tp = p.clone();
     tp.lights = 1; // only the camera view is needed
     tr.render_frame(&tp, &mut |_, _| {})?;
@@ -321,7 +357,12 @@ pub fn run(
     let f = |v: [f64; 3]| v.map(|x| x as f32);
     let comp = composite(&before.radiance, &after, f(la_est), f(ld_est), sun);
     let comp_true = composite(&before.radiance, &after, scene.la, scene.ld, sun);
-    let (comp_thesis, la_t, ld_t) = composite_thesis(&before.radiance, &after, sun);
+    let thesis = |with_inv_pi, with_cosine| {
+        composite_thesis(&before.radiance, &after, sun, ThesisVariant { with_inv_pi, with_cosine })
+    };
+    let (comp_thesis, la_t, ld_t) = thesis(false, false);
+    let (comp_pi, _, _) = thesis(true, false);
+    let (comp_cos, _, _) = thesis(false, true);
 
     let n = truth.len();
     let object_mask = after.is_object.clone();
@@ -335,7 +376,8 @@ pub fn run(
     let (psnr, rmse) = score(&comp, &truth, &object_mask, &shadow_mask, peak);
     let (psnr_t, rmse_t) = score(&comp_true, &truth, &object_mask, &shadow_mask, peak);
     let (psnr_th, rmse_th) = score(&comp_thesis, &truth, &object_mask, &shadow_mask, peak);
-    let obj_px = object_mask.iter().filter(|&&b| b).count();
+    let (psnr_pi, _) = score(&comp_pi, &truth, &object_mask, &shadow_mask, peak);
+    let (psnr_cos, _) = score(&comp_cos, &truth, &object_mask, &shadow_mask, peak);
     let obj_c = (obj_px > 0)
         .then(|| (0..n).filter(|&i| object_mask[i]).map(|i| after.c_after[i] as f64).sum::<f64>() / obj_px as f64);
     let metrics = Metrics {
@@ -348,6 +390,9 @@ pub fn run(
         rmse_true_light: rmse_t,
         psnr_db_thesis_model: psnr_th,
         rmse_thesis_model: rmse_th,
+        psnr_db_thesis_with_inv_pi: psnr_pi,
+        psnr_db_thesis_with_cosine: psnr_cos,
+        insert_cache_res: s.config.shadow_res.min(crate::renderer::INSERT_CACHE_RES),
         pixels: Pixels { object: obj_px, shadow: shadow_mask.iter().filter(|&&b| b).count() },
         peak,
         digital_view: crate::capture::Fidelity { lights: s.lights, shadow_res: s.config.shadow_res },
@@ -380,7 +425,7 @@ fn save(path: &Path, w: u32, h: u32, px: &[[u8; 3]]) -> Result<()> {
         .with_context(|| format!("writing {}", path.display()))
 }
 
-/// A blue-to-red heat map of |composite - truth| (luminance-weighted), scaled to `max_err`.
+/// A black-blue-yellow-red heat map of the largest per-channel |composite - truth|, scaled to `max_err`.
 fn heat(comp: &[[f32; 3]], truth: &[[f32; 3]], max_err: f32) -> Vec<[u8; 3]> {
     comp.iter()
         .zip(truth)

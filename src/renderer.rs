@@ -220,7 +220,7 @@ impl Renderer {
         if let Some((_, n)) = &object {
             if !(1..=core.limits.max_image_array_layers).contains(n) {
                 return Err(RenderError::Config(format!(
-                    "object insertion caches one shadow-map layer per light: {n} lights + the sun exceed maxImageArrayLayers {}",
+                    "object insertion caches one shadow-map layer per hemisphere light: {n} lights exceed maxImageArrayLayers {}",
                     core.limits.max_image_array_layers
                 )));
             }
@@ -296,14 +296,13 @@ impl Renderer {
             core.clone(),
             &[inputs(t.sun_shadow, t.sky_visibility), inputs(t.sun_shadow_ref, t.sky_visibility_ref)],
         )?;
-        let (centre, radius) = match &object {
-            Some((obj, _)) => {
-                let mut both = scene.clone();
-                both.meshes.push(obj.mesh.clone());
-                both.bounding_sphere()
-            }
-            None => scene.bounding_sphere(),
-        };
+        // Shadow maps cover the scene's bounding sphere only, so the camera view, the digital
+        // view and the estimate do not depend on where an inserted object is; the object must
+        // stay inside that footprint (checked here and on every move).
+        let (centre, radius) = scene.bounding_sphere();
+        if let Some((obj, _)) = &object {
+            check_inside(&obj.mesh.vertices, Vec3::ZERO, centre, radius)?;
+        }
         let insert = match (insert_parts, object) {
             (Some(parts), Some((obj, n))) => Some(parts.finish(core.clone(), &pool, t.lights, obj, n)?),
             _ => None,
@@ -585,6 +584,28 @@ impl Renderer {
         Ok(cost)
     }
 
+    /// The shadow maps' footprint: centre and half extent.
+    pub fn shadow_bounds(&self) -> (Vec3, f32) {
+        (self.centre, self.extent)
+    }
+
+    /// Uses another footprint for the shadow maps (the truth render of an insertion shares
+    /// the insertion's, so both project shadows identically).
+    pub fn set_shadow_bounds(&mut self, centre: Vec3, extent: f32) -> Result<(), RenderError> {
+        let inside = self
+            .scene
+            .meshes
+            .iter()
+            .flat_map(|m| &m.vertices)
+            .all(|v| (Vec3::from(v.position) - centre).length() <= extent);
+        if !(centre.is_finite() && extent.is_finite() && inside) {
+            return Err(RenderError::Config("shadow bounds must contain the scene".into()));
+        }
+        self.centre = centre;
+        self.extent = extent;
+        Ok(())
+    }
+
     /// A staging buffer's texels as f32, read in place from mapped memory.
     fn staging_f32(&self, b: BufferId) -> &[f32] {
         let bytes = self.pool.buffer(b).mapped();
@@ -625,6 +646,17 @@ impl Drop for Renderer {
             let _ = self.core.device.device_wait_idle();
         }
     }
+}
+
+/// The object's vertices moved by `offset` must lie inside the shadow maps' sphere.
+fn check_inside(vertices: &[crate::scene::Vertex], offset: Vec3, centre: Vec3, radius: f32) -> Result<(), RenderError> {
+    let far = vertices.iter().map(|v| (Vec3::from(v.position) + offset - centre).length()).fold(0.0f32, f32::max);
+    if far > radius {
+        return Err(RenderError::Config(format!(
+            "the object reaches {far:.2} from the scene's centre {centre}, outside the shadow maps' footprint (radius {radius:.2}): move it into the scene"
+        )));
+    }
+    Ok(())
 }
 
 fn staging(pool: &mut ImagePool, name: &str, bytes: u64) -> Result<BufferId, PoolError> {
@@ -698,6 +730,8 @@ pub struct InsertStats {
 pub struct InsertCapture {
     pub albedo: Vec<[f32; 3]>,
     pub normal: Vec<[f32; 3]>,
+    /// World position of each pixel (background: zero).
+    pub position: Vec<[f32; 3]>,
     /// Pixel shows the inserted object.
     pub is_object: Vec<bool>,
     pub s_before: Vec<f32>,
@@ -724,6 +758,7 @@ struct InsertTargets {
     vis1: ImageId,
     staging_albedo: BufferId,
     staging_normal: BufferId,
+    staging_position: BufferId,
     staging_vis0: BufferId,
     staging_vis1: BufferId,
 }
@@ -746,10 +781,14 @@ struct InsertState {
     lights: u32,
     /// The object's vertices at offset zero (its initial place).
     base: Vec<crate::scene::Vertex>,
-    /// What the cached scene maps were rendered for: (sun, N).
+    /// Sun direction the cached scene sun map (and the object's sun map) were rendered for.
     scene_cache: Option<Vec3>,
+    /// The scene's hemisphere maps are rendered (they depend on nothing that changes).
+    hemisphere_cached: bool,
     /// Offset the object maps were rendered for.
     object_at: Option<Vec3>,
+    /// A frame was rendered (the staging buffers hold data).
+    rendered: bool,
 }
 
 impl InsertParts {
@@ -785,6 +824,7 @@ impl InsertParts {
             )?,
             staging_albedo: staging(pool, "after albedo readback", px * 16)?,
             staging_normal: staging(pool, "after normal readback", px * 16)?,
+            staging_position: staging(pool, "after position readback", px * 16)?,
             staging_vis0: staging(pool, "after visibility readback", px * 16)?,
             staging_vis1: staging(pool, "after thesis sky readback", px * 16)?,
         };
@@ -831,7 +871,9 @@ impl InsertParts {
             lights: n,
             base: obj.mesh.vertices,
             scene_cache: None,
+            hemisphere_cached: false,
             object_at: None,
+            rendered: false,
         })
     }
 }
@@ -855,6 +897,13 @@ impl Renderer {
         if !offset.is_finite() {
             return Err(RenderError::Config("object offset must be finite".into()));
         }
+        if !(1..=MAX_LIGHTS).contains(&p.ref_lights) {
+            return Err(RenderError::Config(format!("ref-lights {} must be within 1..={MAX_LIGHTS}", p.ref_lights)));
+        }
+        if !p.sun_direction.is_finite() || p.sun_direction.length() < 1e-6 {
+            return Err(RenderError::Config("the sun direction must be finite and non-zero".into()));
+        }
+        check_inside(&ins.base, offset, self.centre, self.extent / 1.02)?;
         self.ring.wait_all()?;
         let sun = p.sun_direction.normalize();
         self.write_lights(sun, p.lights, p.ref_lights);
@@ -888,20 +937,28 @@ impl Renderer {
         let cres = ins.t.cache_res;
         let cb = self.ring.begin()?;
         full_barrier(&core, cb);
-        // Layer counts include the sun map.
-        if ins.scene_cache != Some(sun) {
+        // Hemisphere maps depend only on geometry: the scene's once, the object's per move. Sun
+        // maps depend on the sun too. Layer counts include sun maps.
+        let sun_changed = ins.scene_cache != Some(sun);
+        if sun_changed {
             self.shadow.record_sun(cb, &self.gpu_scene, self.pool.image(ins.t.scene_sun), res, ce, SUN_INDEX);
+            stats.scene_map_layers += 1;
+        }
+        if !ins.hemisphere_cached {
             let maps = self.pool.image(ins.t.scene_maps);
             let cost =
                 self.shadow.record_batch(cb, &self.gpu_scene, maps, cres, ce, 1, ins.lights, ShadowPath::Layered);
-            stats.scene_map_layers = cost.layers + 1;
+            stats.scene_map_layers += cost.layers;
         }
-        if moved || ins.scene_cache != Some(sun) {
+        if moved || sun_changed {
             self.shadow.record_sun(cb, &ins.object_scene, self.pool.image(ins.t.object_sun), res, ce, SUN_INDEX);
+            stats.object_map_layers += 1;
+        }
+        if moved {
             let maps = self.pool.image(ins.t.object_maps);
             let cost =
                 self.shadow.record_batch(cb, &ins.object_scene, maps, cres, ce, 1, ins.lights, ShadowPath::Layered);
-            stats.object_map_layers = cost.layers + 1;
+            stats.object_map_layers += cost.layers;
         }
         full_barrier(&core, cb);
         let cam = &p.camera;
@@ -930,6 +987,7 @@ impl Renderer {
         for (img, buf) in [
             (ins.t.albedo, ins.t.staging_albedo),
             (ins.t.normal, ins.t.staging_normal),
+            (ins.t.position, ins.t.staging_position),
             (ins.t.vis0, ins.t.staging_vis0),
             (ins.t.vis1, ins.t.staging_vis1),
         ] {
@@ -940,14 +998,16 @@ impl Renderer {
         self.ring.wait_all()?;
         let ins = self.insert.as_mut().expect("checked");
         ins.scene_cache = Some(sun);
+        ins.hemisphere_cached = true;
         ins.object_at = Some(offset);
+        ins.rendered = true;
         stats.submissions = self.ring.submissions - before;
         Ok(stats)
     }
 
     /// The last insertion frame's after-view textures.
     pub fn read_insert(&self) -> Option<InsertCapture> {
-        let ins = self.insert.as_ref()?;
+        let ins = self.insert.as_ref().filter(|i| i.rendered)?;
         let f32s = |b: BufferId| self.staging_f32(b);
         let albedo4 = f32s(ins.t.staging_albedo);
         let v0 = f32s(ins.t.staging_vis0);
@@ -956,6 +1016,7 @@ impl Renderer {
         Some(InsertCapture {
             albedo: albedo4.chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect(),
             normal: f32s(ins.t.staging_normal).chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect(),
+            position: f32s(ins.t.staging_position).chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect(),
             is_object: albedo4.chunks_exact(4).map(|c| c[3] > 1.5).collect(),
             s_before: pick(v0, 0),
             s_after: pick(v0, 1),

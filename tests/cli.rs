@@ -175,6 +175,13 @@ fn insert_writes_images_and_metrics() {
         assert!(m["rmse"][k].is_number());
     }
     assert_eq!(m["estimate"]["La"].as_array().unwrap().len(), 3);
+    let ours = m["psnr_db"]["object_and_shadow"].as_f64().unwrap();
+    let truth_light = m["psnr_db_true_light"]["object_and_shadow"].as_f64().unwrap();
+    let thesis = m["psnr_db_thesis_model"]["object_and_shadow"].as_f64().unwrap();
+    assert!(
+        ours > thesis + 10.0 && truth_light > thesis + 10.0,
+        "ours {ours}, true light {truth_light}, thesis {thesis}"
+    );
     assert!(m["pixels"]["object"].as_u64().unwrap() > 0);
     let img = image::open(dir.path().join("compare.png")).unwrap();
     assert_eq!(img.width(), 4 * 64 + 3 * 4, "truth | composite | thesis | error map");
@@ -184,6 +191,8 @@ fn insert_writes_images_and_metrics() {
         (vec!["--radius", "-1"], "--radius"),
         (vec!["--albedo", "2,0,0"], "--albedo"),
         (vec!["--at", "1,2"], "--at"),
+        (vec!["--at", "0,-1,0"], "not visible"),
+        (vec!["--at", "0,0.3,100"], "footprint"),
     ] {
         let o = sunsky().args(["insert", "scenes/bricks.toml", "--out"]).arg(dir.path()).args(&args).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);

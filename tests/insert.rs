@@ -44,13 +44,17 @@ fn composite_psnr_on_the_thesis_scenes() {
             let ours = m.psnr_db.object_and_shadow.unwrap();
             let thesis = m.psnr_db_thesis_model.object_and_shadow.unwrap();
             let true_light = m.psnr_db_true_light.object_and_shadow.unwrap();
+            let with_pi = m.psnr_db_thesis_with_inv_pi.object_and_shadow.unwrap();
+            let with_cos = m.psnr_db_thesis_with_cosine.object_and_shadow.unwrap();
             rows.push(format!(
-                "| {name:10} | {n:3} | {ours:5.1} | {:5.1} | {:5.1} | {true_light:5.1} | {thesis:5.1} | {} | {} |",
+                "| {name:10} | {n:3} | {ours:5.1} | {:5.1} | {:5.1} | {true_light:5.1} | {thesis:5.1} | {with_pi:5.1} | {with_cos:5.1} | {} | {} |",
                 m.psnr_db.object.unwrap(),
                 m.psnr_db.shadow.unwrap(),
                 m.pixels.object,
                 m.pixels.shadow
             ));
+            // Restoring the 1/pi alone already buys a lot; the cosine alone cannot fix the scale.
+            assert!(with_pi > thesis + 3.0, "{name} N={n}: 1/pi restored {with_pi:.1} vs thesis {thesis:.1}");
             assert!(m.pixels.object > 50 && m.pixels.shadow > 50, "{name}: object and shadow visible");
             if n == 256 && (name == "wall_holes" || name == "bricks") {
                 assert!(ours >= 40.0, "{name} N=256: {ours:.1} dB < 40 dB");
@@ -59,7 +63,7 @@ fn composite_psnr_on_the_thesis_scenes() {
             assert!(thesis + 10.0 < ours, "{name} N={n}: thesis {thesis:.1} dB vs ours {ours:.1} dB");
         }
     }
-    eprintln!("| scene | N | object+shadow dB | object dB | shadow dB | true light dB | thesis model dB | object px | shadow px |");
+    eprintln!("| scene | N | object+shadow dB | object dB | shadow dB | true light dB | thesis model dB | thesis + 1/pi dB | thesis + cosine dB | object px | shadow px |");
     for r in rows {
         eprintln!("{r}");
     }
@@ -72,14 +76,19 @@ fn shadow_ratio_is_exact_where_nothing_changes_and_darkens_under_the_object() {
     let (scene, s) = settings("bricks", 64);
     let r = run(&core, &scene, &s, &mut |_| {}).unwrap();
     let a = &r.after;
+    // Points above the sphere's top cannot be shadowed by it: every sun and sky direction points
+    // up, away from it. There the composite must be the camera view, bit for bit (and the truth
+    // agrees that nothing changed).
+    let top = scene.object.unwrap().position.y + scene.object.unwrap().radius + 0.02;
     let mut untouched = 0;
     for i in 0..r.before.len() {
-        if !a.is_object[i] && a.c_after[i] == a.c_before[i] && a.s_after[i] == a.s_before[i] {
-            assert_eq!(r.composite[i], r.before[i], "pixel {i} changed although the object does not influence it");
+        if !a.is_object[i] && a.normal[i] != [0.0; 3] && a.position[i][1] > top {
+            assert_eq!(r.composite[i], r.before[i], "pixel {i} above the object changed");
+            assert_eq!(r.truth[i], r.before[i], "the truth says pixel {i} changed");
             untouched += 1;
         }
     }
-    assert!(untouched > r.before.len() / 2, "most pixels are untouched: {untouched}");
+    assert!(untouched > 100, "enough pixels above the object to mean something: {untouched}");
     // The ground point the sphere's centre shadows in sunlight.
     let o = scene.object.unwrap();
     let l = scene.sun_direction;
@@ -104,13 +113,12 @@ fn shadow_ratio_is_exact_where_nothing_changes_and_darkens_under_the_object() {
     assert_clean(&core);
 }
 
-fn object_sky(
+fn insert_renderer(
     core: &std::sync::Arc<sunsky::vk::VulkanCore>,
     scene: &sunsky::scene::Scene,
     at: Vec3,
     r: f32,
-    offsets: &[Vec3],
-) -> Vec<(f64, sunsky::renderer::InsertStats)> {
+) -> Renderer {
     let mesh = object_mesh(&ObjectKind::Sphere, at, r).unwrap();
     let cfg = RenderConfig {
         width: 96,
@@ -120,8 +128,17 @@ fn object_sky(
         batch_layers: 32,
         pool_budget: None,
     };
-    let mut rr =
-        Renderer::with_object(core.clone(), scene.clone(), cfg, InsertObject { mesh, albedo: [0.8; 3] }, 64).unwrap();
+    Renderer::with_object(core.clone(), scene.clone(), cfg, InsertObject { mesh, albedo: [0.8; 3] }, 64).unwrap()
+}
+
+fn object_sky(
+    core: &std::sync::Arc<sunsky::vk::VulkanCore>,
+    scene: &sunsky::scene::Scene,
+    at: Vec3,
+    r: f32,
+    offsets: &[Vec3],
+) -> Vec<(f64, sunsky::renderer::InsertStats)> {
+    let mut rr = insert_renderer(core, scene, at, r);
     let mut p = FrameParams::from_scene(scene, 16);
     p.lights = 64;
     offsets
@@ -141,7 +158,7 @@ fn sphere_under_the_roof_gets_less_sky_than_in_the_open() {
     let core = core();
     let scene = shipped("wall_roof");
     let o = scene.object.unwrap();
-    // The same sphere at its spot under the roof, then moved 2.5 units towards the camera side, into the open.
+    // The same sphere at its spot under the roof, then moved (1.2, 0, 2) into the open.
     let res = object_sky(&core, &scene, o.position, o.radius, &[Vec3::ZERO, Vec3::new(1.2, 0.0, 2.0)]);
     let (under, open) = (res[0].0, res[1].0);
     eprintln!("mean sky visibility of the sphere: under the roof {under:.3}, in the open {open:.3}");
@@ -150,20 +167,40 @@ fn sphere_under_the_roof_gets_less_sky_than_in_the_open() {
 }
 
 #[test]
-fn moving_the_object_re_renders_only_its_maps() {
+fn moving_the_object_re_renders_only_its_maps_and_matches_a_fresh_render() {
     let core = core();
     let scene = shipped("bricks");
     let o = scene.object.unwrap();
-    let offs = [Vec3::ZERO, Vec3::new(0.3, 0.0, 0.1), Vec3::new(0.3, 0.0, 0.1)];
-    let res = object_sky(&core, &scene, o.position, o.radius, &offs);
-    let layers = 64 + 1; // hemisphere lights + the sun
-    assert_eq!((res[0].1.scene_map_layers, res[0].1.object_map_layers), (layers, layers), "first frame renders both");
+    let mut rr = insert_renderer(&core, &scene, o.position, o.radius);
+    let mut p = FrameParams::from_scene(&scene, 16);
+    p.lights = 64;
+    let step = Vec3::new(0.3, 0.0, 0.1);
+    let counts = |s: sunsky::renderer::InsertStats| (s.scene_map_layers, s.object_map_layers);
     assert_eq!(
-        (res[1].1.scene_map_layers, res[1].1.object_map_layers),
-        (0, layers),
-        "a move re-renders only the object"
+        counts(rr.render_insert(&p, Vec3::ZERO).unwrap()),
+        (65, 65),
+        "first frame: scene + object, 64 lights + sun"
     );
-    assert_eq!((res[2].1.scene_map_layers, res[2].1.object_map_layers), (0, 0), "standing still renders no map");
+    assert_eq!(counts(rr.render_insert(&p, step).unwrap()), (0, 65), "a move re-renders only the object's maps");
+    let moved = rr.read_insert().unwrap();
+    assert_eq!(counts(rr.render_insert(&p, step).unwrap()), (0, 0), "standing still renders no map");
+    let mut p2 = p.clone();
+    p2.sun_direction = glam::Vec3::new(0.2, 0.9, 0.3).normalize();
+    assert_eq!(counts(rr.render_insert(&p2, step).unwrap()), (1, 1), "a new sun re-renders only the sun maps");
+    // The moved object's visibilities equal those of a renderer built with it there.
+    let mut fresh = insert_renderer(&core, &scene, o.position + step, o.radius);
+    fresh.render_insert(&p, Vec3::ZERO).unwrap();
+    let f = fresh.read_insert().unwrap();
+    assert_eq!(moved.is_object, f.is_object);
+    for i in 0..f.c_after.len() {
+        assert!(
+            (moved.c_after[i] - f.c_after[i]).abs() < 1e-5 && (moved.s_after[i] - f.s_after[i]).abs() < 1e-5,
+            "pixel {i}"
+        );
+    }
+    // Moving it out of the shadow maps' footprint is refused, not rendered wrong.
+    let e = rr.render_insert(&p, Vec3::new(0.0, 0.0, -50.0)).err().expect("outside").to_string();
+    assert!(e.contains("footprint"), "{e}");
     assert_clean(&core);
 }
 
