@@ -526,6 +526,9 @@ fn finish(out: &mut ChannelEstimate, fit: Fit, (la, ld): (f64, f64), s: &Sums, w
     }
 }
 
+const HUBER_STEPS: u32 = 6;
+const MAX_IRLS: u32 = 40;
+
 /// IRLS on one channel's rows: Huber (k = 1.345) iterations to get near the bulk of the data,
 /// then Tukey's biweight (c = 4.685), which gives zero weight to pixels the model cannot
 /// explain. Scale: 1.4826 * median |residual|.
@@ -537,16 +540,21 @@ fn robust_channel(rows: &[Row], fit: Fit, start: (f64, f64), out: &mut ChannelEs
     let mean_y = rows.iter().map(|r| r.y.abs() as f64).sum::<f64>() / rows.len().max(1) as f64;
     // Scale and rule of the last weights, for the sandwich below (None: weights all 1).
     let mut last: Option<(f64, bool)> = None;
-    for it in 0..60u32 {
+    let mut scale = 0.0f64;
+    for it in 0..MAX_IRLS {
         residuals_into(rows, la, ld, &mut r);
-        absr.clear();
-        absr.extend(r.iter().map(|x| x.abs()));
-        let scale = 1.4826 * median(&mut absr) as f64;
+        let tukey = it >= HUBER_STEPS;
+        // The scale follows the Huber steps, then stays fixed for Tukey's (as an MM-estimator
+        // does): Tukey's weights then converge without a median per iteration.
+        if !tukey {
+            absr.clear();
+            absr.extend(r.iter().map(|x| x.abs()));
+            scale = 1.4826 * median(&mut absr) as f64;
+        }
         // Residuals at float-noise level: the model explains every pixel; weights stay 1.
         if scale <= 1e-6 * mean_y {
             break;
         }
-        let tukey = it >= 10;
         last = Some((scale, tukey));
         for (wi, &ri) in w.iter_mut().zip(&r) {
             let u = ri.abs() as f64 / scale;
@@ -569,12 +577,12 @@ fn robust_channel(rows: &[Row], fit: Fit, start: (f64, f64), out: &mut ChannelEs
         la = nla;
         ld = nld;
         out.iterations = it + 1;
-        // f32 residuals and weights: 1e-7 is as tight as the data allow.
-        if tukey && change <= 1e-7 * (la.abs() + ld.abs()).max(1e-12) {
+        // f32 residuals and weights: 1e-6 relative is as tight as the data allow.
+        if tukey && change <= 1e-6 * (la.abs() + ld.abs()).max(1e-12) {
             break;
         }
     }
-    out.converged = out.iterations < 60;
+    out.converged = out.iterations < MAX_IRLS;
     residuals_into(rows, la, ld, &mut r);
     let s = accumulate(rows, &w, t);
     // The weighted fit must still identify what the unweighted one did: Tukey may have rejected
@@ -655,7 +663,7 @@ fn robust_channel(rows: &[Row], fit: Fit, start: (f64, f64), out: &mut ChannelEs
         Fit::None => {}
     }
     if !out.converged {
-        out.reason = Some(format!("IRLS did not converge in {} iterations (estimate kept)", out.iterations));
+        out.reason = Some(format!("IRLS did not converge in {MAX_IRLS} iterations (estimate kept)"));
     }
 }
 
