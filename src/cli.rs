@@ -381,7 +381,7 @@ fn render(a: RenderArgs) -> Result<()> {
 }
 
 fn estimate(a: EstimateArgs) -> Result<()> {
-    use crate::estimator::{estimate, EstimateInput, EstimateOptions, Method};
+    use crate::estimator::{estimate, EstimateOptions, Method};
     let sun_dir = match &a.sun_dir {
         Some(s) => {
             let v = parse_triple(s, "--sun-dir")?;
@@ -415,18 +415,7 @@ fn estimate(a: EstimateArgs) -> Result<()> {
         threads: a.threads,
         ..Default::default()
     };
-    let input = EstimateInput {
-        width: c.width,
-        height: c.height,
-        albedo: &c.albedo,
-        normal: &c.normal,
-        shadow: &c.shadow,
-        ambient: &c.ambient,
-        radiance: &c.radiance,
-        depth: Some(&c.depth),
-        sun_direction: c.meta.sun_direction,
-        up: c.meta.up.unwrap_or([0.0, 1.0, 0.0]),
-    };
+    let input = c.estimate_input();
     let t0 = Instant::now();
     let est = estimate(&input, &opts).with_context(|| format!("estimating from {}", a.dir.display()))?;
     let ms = t0.elapsed().as_secs_f64() * 1e3;

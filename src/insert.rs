@@ -16,7 +16,7 @@
 //! correction each (the 1/pi, or the cosine), to show what each buys.
 
 use crate::capture::{srgb_encode, Capture};
-use crate::estimator::{estimate, EstimateInput, EstimateOptions};
+use crate::estimator::{estimate, EstimateOptions};
 use crate::renderer::{FrameParams, InsertCapture, InsertObject, InsertStats, RenderConfig, Renderer};
 use crate::scene::{procedural, transform_mesh, Mesh, Scene};
 use crate::vk::VulkanCore;
@@ -311,18 +311,7 @@ pub fn run(
     r.render_frame(&p, &mut |_, _| {})?;
     let before: Capture = r.read_capture(&p);
     progress("estimate");
-    let input = EstimateInput {
-        width: before.width,
-        height: before.height,
-        albedo: &before.albedo,
-        normal: &before.normal,
-        shadow: &before.shadow,
-        ambient: &before.ambient,
-        radiance: &before.radiance,
-        depth: Some(&before.depth),
-        sun_direction: before.meta.sun_direction,
-        up: [0.0, 1.0, 0.0],
-    };
+    let input = before.estimate_input();
     let est = estimate(&input, &s.estimate)?;
     if est.degenerate {
         bail!(

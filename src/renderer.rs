@@ -980,6 +980,7 @@ impl Renderer {
             shadow: [1.0, 1.5 * texel(cres), texel(cres) / (2.0 * self.extent), 0.0],
             batch: [ins.lights, 0, 0, 0],
             weight: [sky_weight(ins.lights), 1.5 * texel(res), texel(res) / (2.0 * self.extent), 0.0],
+            ..Default::default()
         };
         ins.pass.record(cb, self.pool.image(ins.t.vis0), self.pool.image(ins.t.vis1), &push);
         full_barrier(&core, cb);

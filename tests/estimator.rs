@@ -39,18 +39,7 @@ fn protocols() -> Vec<(String, [f32; 3], [f32; 3])> {
 }
 
 fn input(c: &Capture) -> EstimateInput<'_> {
-    EstimateInput {
-        width: c.width,
-        height: c.height,
-        albedo: &c.albedo,
-        normal: &c.normal,
-        shadow: &c.shadow,
-        ambient: &c.ambient,
-        radiance: &c.radiance,
-        depth: Some(&c.depth),
-        sun_direction: c.meta.sun_direction,
-        up: c.meta.up.unwrap_or([0.0, 1.0, 0.0]),
-    }
+    c.estimate_input()
 }
 
 fn opts(method: Method) -> EstimateOptions {

@@ -9,14 +9,8 @@ use std::sync::Arc;
 
 pub const VIS_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default)]
-pub struct InsertPush {
-    pub centre_extent: [f32; 4],
-    pub shadow: [f32; 4],
-    pub batch: [u32; 4],
-    pub weight: [f32; 4],
-}
+/// Push constants: the fullscreen passes' block (the shader reads its first four vec4s).
+pub type InsertPush = super::fullscreen::FullscreenPush;
 
 pub struct InsertInputs<'a> {
     pub albedo: &'a PoolImage,
