@@ -186,6 +186,30 @@ fn insert_writes_images_and_metrics() {
     let img = image::open(dir.path().join("compare.png")).unwrap();
     assert_eq!(img.width(), 4 * 64 + 3 * 4, "truth | composite | thesis | error map");
 
+    // Any OBJ mesh as the object (the statue, scaled to the radius).
+    let obj_dir = tempdir();
+    let out = sunsky()
+        .args([
+            "insert",
+            "scenes/bricks.toml",
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--lights",
+            "16",
+            "--ref-lights",
+            "32",
+        ])
+        .args(["--shadow-res", "512", "--ref-shadow-res", "512", "--object", "scenes/assets/statue.obj"])
+        .args(["--at", "0.6,0.3,0.6", "--radius", "0.3", "--json", "--out"])
+        .arg(obj_dir.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "OBJ insert failed: {}", String::from_utf8_lossy(&out.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(m["pixels"]["object"].as_u64().unwrap() > 10, "the statue is visible: {}", m["pixels"]);
+
     for (args, needle) in [
         (vec!["--object", "nope.obj"], "nope.obj"),
         (vec!["--radius", "-1"], "--radius"),
