@@ -202,7 +202,7 @@ fn insert_writes_images_and_metrics() {
             "32",
         ])
         .args(["--shadow-res", "512", "--ref-shadow-res", "512", "--object", "scenes/assets/statue.obj"])
-        .args(["--at", "0.6,0.3,0.6", "--radius", "0.3", "--json", "--out"])
+        .args(["--at", "0.6,0.3,0.6", "--radius", "0.3", "--json", "--validation", "--out"])
         .arg(obj_dir.path())
         .output()
         .unwrap();
