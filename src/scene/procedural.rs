@@ -3,7 +3,7 @@
 //! that the shipped scenes load through the ordinary OBJ path and no asset is downloaded).
 
 use super::{Mesh, Vertex};
-use glam::{Mat4, Quat, Vec2, Vec3};
+use glam::{Quat, Vec2, Vec3};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -337,6 +337,5 @@ map_Kd ground.png
         write_obj(&dir.join(file), &mesh, "materials.mtl", mat)?;
         written.push(file.into());
     }
-    let _ = Mat4::IDENTITY;
     Ok(written)
 }

@@ -1,7 +1,7 @@
 //! Shared test helpers: a validated Vulkan core, scene construction, rendering, pixel lookup.
 #![allow(dead_code)]
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use sunsky::capture::Capture;
 use sunsky::renderer::{FrameParams, FrameStats, RenderConfig, Renderer};
@@ -72,8 +72,4 @@ pub fn pixel_of(scene: &Scene, w: u32, h: u32, p: glam::Vec3) -> Option<(u32, u3
 
 pub fn tempdir() -> tempfile::TempDir {
     tempfile::tempdir().expect("temp dir")
-}
-
-pub fn exists(p: &Path) -> bool {
-    p.exists()
 }
