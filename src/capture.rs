@@ -241,6 +241,28 @@ pub fn exposure_for(radiance: &[[f32; 3]]) -> f32 {
     0.9 / p99.max(1e-6)
 }
 
+/// Reads and checks `DIR/capture.json`: the required fields and their sanity (the rules for
+/// readers in docs/capture-format.md). Every reader of capture folders starts here.
+pub fn read_meta(dir: &Path) -> Result<CaptureMeta, CaptureError> {
+    let jp = dir.join("capture.json");
+    let text = std::fs::read_to_string(&jp).map_err(|e| ferr(&jp, format!("cannot read: {e}")))?;
+    let meta: CaptureMeta = serde_json::from_str(&text).map_err(|e| ferr(&jp, format!("malformed: {e}")))?;
+    if meta.format != FORMAT {
+        return Err(ferr(&jp, format!("format is '{}', expected '{FORMAT}'", meta.format)));
+    }
+    if meta.width == 0 || meta.height == 0 {
+        return Err(ferr(&jp, "width and height must be > 0"));
+    }
+    let s = glam::Vec3::from(meta.sun_direction);
+    if !s.is_finite() || s.length() < 1e-6 {
+        return Err(ferr(&jp, "sun_direction must be a finite non-zero vector"));
+    }
+    if let Some(space) = meta.normal_space.as_deref().filter(|s| *s != "world") {
+        return Err(ferr(&jp, format!("normal_space '{space}' is not supported: normals must be world-space")));
+    }
+    Ok(meta)
+}
+
 impl Capture {
     /// Writes the capture folder and PNG previews; returns the files written.
     pub fn write_folder(&self, dir: &Path) -> Result<Vec<PathBuf>, CaptureError> {
@@ -319,22 +341,7 @@ impl Capture {
 
     /// Reads a `sunsky-capture/1` folder written by sunsky or by anything following the format.
     pub fn read_folder(dir: &Path) -> Result<Capture, CaptureError> {
-        let jp = dir.join("capture.json");
-        let text = std::fs::read_to_string(&jp).map_err(|e| ferr(&jp, format!("cannot read: {e}")))?;
-        let meta: CaptureMeta = serde_json::from_str(&text).map_err(|e| ferr(&jp, format!("malformed: {e}")))?;
-        if meta.format != FORMAT {
-            return Err(ferr(&jp, format!("format is '{}', expected '{FORMAT}'", meta.format)));
-        }
-        if meta.width == 0 || meta.height == 0 {
-            return Err(ferr(&jp, "width and height must be > 0"));
-        }
-        let s = glam::Vec3::from(meta.sun_direction);
-        if !s.is_finite() || s.length() < 1e-6 {
-            return Err(ferr(&jp, "sun_direction must be a finite non-zero vector"));
-        }
-        if let Some(space) = meta.normal_space.as_deref().filter(|s| *s != "world") {
-            return Err(ferr(&jp, format!("normal_space '{space}' is not supported: normals must be world-space")));
-        }
+        let meta = read_meta(dir)?;
         let (w, h) = (meta.width, meta.height);
         let check = |p: &Path, fw: u32, fh: u32| {
             if (fw, fh) != (w, h) {

@@ -156,25 +156,18 @@ pub fn load(dir: &Path, opt: &InputOptions) -> Result<LoadedInput, InputError> {
     if is_thesis_layout(dir) {
         return load_thesis(dir, opt);
     }
-    let mut capture = read_capture_any(dir, opt)?;
-    let mut clip = None;
-    if let Some(r) = &opt.radiance {
-        let (v, c) = read_radiance_file(r, opt, (capture.width, capture.height), !opt.linear)?;
-        capture.radiance = v;
-        clip = c;
+    let mut capture = read_capture_without_radiance(dir, !opt.linear)?;
+    // The radiance is read once, by the one path that applies exposure and LDR clipping:
+    // another camera image if given, else the folder's own (EXR, or PNG in its place).
+    let source = match &opt.radiance {
+        Some(r) => r.clone(),
+        None => texture_file(dir, "radiance")?,
+    };
+    let (radiance, clip) = read_radiance_file(&source, opt, (capture.width, capture.height), !opt.linear)?;
+    capture.radiance = radiance;
+    if opt.radiance.is_some() {
         // A different camera image: the folder's truth no longer describes it.
         capture.meta.truth = None;
-    } else {
-        if !dir.join("radiance.exr").exists() {
-            // The folder's radiance is an 8-bit PNG: saturated/crushed pixels sit at the clip level.
-            clip = Some(1.0 / opt.exposure);
-        }
-        if opt.exposure != 1.0 {
-            if !(opt.exposure.is_finite() && opt.exposure > 0.0) {
-                return Err(ferr(dir, format!("exposure {} must be finite and > 0", opt.exposure)));
-            }
-            capture.radiance.iter_mut().for_each(|c| *c = c.map(|x| x / opt.exposure));
-        }
     }
     if let Some(s) = opt.sun_dir {
         capture.meta.sun_direction = s;
@@ -182,82 +175,62 @@ pub fn load(dir: &Path, opt: &InputOptions) -> Result<LoadedInput, InputError> {
     Ok(LoadedInput { capture, clip_level: clip, layout: FORMAT })
 }
 
-/// A sunsky-capture/1 folder, with PNG accepted for any texture whose EXR is absent.
-fn read_capture_any(dir: &Path, opt: &InputOptions) -> Result<Capture, InputError> {
-    let all_exr =
-        ["radiance", "albedo", "normal", "shadow", "ambient"].iter().all(|n| dir.join(format!("{n}.exr")).exists());
-    if all_exr && opt.radiance.is_none() {
-        return Ok(Capture::read_folder(dir)?);
+/// `DIR/NAME.exr`, else `DIR/NAME.png` (8-bit, from a writer without OpenEXR).
+fn texture_file(dir: &Path, name: &str) -> Result<PathBuf, InputError> {
+    let exr = dir.join(format!("{name}.exr"));
+    if exr.exists() {
+        return Ok(exr);
     }
-    let jp = dir.join("capture.json");
-    let text = std::fs::read_to_string(&jp).map_err(|e| ferr(&jp, format!("cannot read: {e}")))?;
-    let meta: CaptureMeta = serde_json::from_str(&text).map_err(|e| ferr(&jp, format!("malformed: {e}")))?;
-    if meta.format != FORMAT {
-        return Err(ferr(&jp, format!("format is '{}', expected '{FORMAT}'", meta.format)));
+    let png = dir.join(format!("{name}.png"));
+    if png.exists() {
+        return Ok(png);
     }
-    let sun = glam::Vec3::from(meta.sun_direction);
-    if meta.width == 0 || meta.height == 0 || !sun.is_finite() || sun.length() < 1e-6 {
-        return Err(ferr(&jp, "needs width, height > 0 and a finite non-zero sun_direction"));
-    }
-    if let Some(space) = meta.normal_space.as_deref().filter(|s| *s != "world") {
-        return Err(ferr(&jp, format!("normal_space '{space}' is not supported: normals must be world-space")));
-    }
+    Err(ferr(&exr, format!("missing (and no {name}.png in its place)")))
+}
+
+fn is_exr(p: &Path) -> bool {
+    p.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr"))
+}
+
+/// A sunsky-capture/1 folder's digital view (radiance left empty), each texture from its EXR
+/// or a PNG in its place (albedo PNG decoded as sRGB when `srgb`).
+fn read_capture_without_radiance(dir: &Path, srgb: bool) -> Result<Capture, InputError> {
+    let meta = crate::capture::read_meta(dir)?;
     let want = (meta.width, meta.height);
-    let rgb = |name: &str, srgb: bool| -> Result<Vec<[f32; 3]>, InputError> {
-        let exr = dir.join(format!("{name}.exr"));
-        if exr.exists() {
-            let (w, h, v) = read_exr_rgb(&exr)?;
-            check_size(&exr, w, h, want)?;
+    let rgb = |name: &str, decode: &dyn Fn(&Png) -> Vec<[f32; 3]>| -> Result<Vec<[f32; 3]>, InputError> {
+        let p = texture_file(dir, name)?;
+        if is_exr(&p) {
+            let (w, h, v) = read_exr_rgb(&p)?;
+            check_size(&p, w, h, want)?;
             return Ok(v);
-        }
-        let p = dir.join(format!("{name}.png"));
-        if !p.exists() {
-            return Err(ferr(&exr, format!("missing (and no {name}.png in its place)")));
         }
         let png = read_png(&p)?;
         check_size(&p, png.w, png.h, want)?;
-        Ok(match name {
-            "normal" => decode_normals(&png),
-            // Clipped radiance sits exactly at the clip level (1.0 before exposure).
-            "radiance" => decode_colour(&png, srgb)
-                .into_iter()
-                .zip(&png.saturated)
-                .map(|(c, &sat)| if sat { [1.0; 3] } else { c })
-                .collect(),
-            _ => decode_colour(&png, srgb),
-        })
+        Ok(decode(&png))
     };
     let single = |name: &str| -> Result<Vec<f32>, InputError> {
-        let exr = dir.join(format!("{name}.exr"));
-        if exr.exists() {
-            let (w, h, v) = read_exr_single(&exr)?;
-            check_size(&exr, w, h, want)?;
+        let p = texture_file(dir, name)?;
+        if is_exr(&p) {
+            let (w, h, v) = read_exr_single(&p)?;
+            check_size(&p, w, h, want)?;
             return Ok(v);
-        }
-        let p = dir.join(format!("{name}.png"));
-        if !p.exists() {
-            return Err(ferr(&exr, format!("missing (and no {name}.png in its place)")));
         }
         let png = read_png(&p)?;
         check_size(&p, png.w, png.h, want)?;
         Ok(png.rgb.iter().map(|c| c[0]).collect())
     };
-    let srgb = !opt.linear;
-    let normal = rgb("normal", false)?;
-    let radiance = if opt.radiance.is_some() { vec![[0.0; 3]; normal.len()] } else { rgb("radiance", srgb)? };
+    let normal = rgb("normal", &decode_normals)?;
     let depth = if dir.join("depth.exr").exists() {
-        let p = dir.join("depth.exr");
-        let (w, h, v) = read_exr_single(&p)?;
-        check_size(&p, w, h, want)?;
-        v
+        single("depth")?
     } else {
         normal.iter().map(|n| if n.iter().any(|&x| x != 0.0) { 1.0 } else { f32::INFINITY }).collect()
     };
+    let albedo = rgb("albedo", &|png| decode_colour(png, srgb))?;
     Ok(Capture {
         width: meta.width,
         height: meta.height,
-        radiance,
-        albedo: rgb("albedo", srgb)?,
+        radiance: vec![],
+        albedo,
         normal,
         shadow: single("shadow")?,
         ambient: single("ambient")?,

@@ -121,13 +121,7 @@ impl GpuScene {
             pool.buffer_mut(sb).mapped_mut().copy_from_slice(&tex.rgba8_srgb);
             staging.push(sb);
             let image = pool.image(img).image;
-            let range = vk::ImageSubresourceRange {
-                aspect_mask: vk::ImageAspectFlags::COLOR,
-                base_mip_level: 0,
-                level_count: 1,
-                base_array_layer: 0,
-                layer_count: 1,
-            };
+            let range = crate::passes::COLOUR_LAYER0;
             let to_dst = vk::ImageMemoryBarrier::default()
                 .image(image)
                 .old_layout(vk::ImageLayout::UNDEFINED)

@@ -359,14 +359,35 @@ impl Renderer {
         self.lights_written = Some((sun, n, m));
     }
 
+    /// Normal offset (world units) and depth bias (depth units) for maps of `res` texels a side:
+    /// 1.5 texels and one texel, so no acne on flat ground and little light leaking at contacts
+    /// (see docs/architecture.md). Every shadow lookup uses these.
+    fn shadow_offsets(&self, res: u32) -> (f32, f32) {
+        let texel = 2.0 * self.extent / res as f32;
+        (1.5 * texel, texel / (2.0 * self.extent))
+    }
+
+    /// Records the view from `p.camera` of `scene` into `targets` with `pass`.
+    fn record_view(
+        &self,
+        cb: vk::CommandBuffer,
+        pass: &DigitalViewPass,
+        scene: &GpuScene,
+        targets: &DigitalViewTargets<'_>,
+        cam: &Camera,
+    ) {
+        let aspect = self.config.width as f32 / self.config.height as f32;
+        let (near, far) = self.clip_range(cam);
+        let fwd = (cam.look_at - cam.position).normalize();
+        pass.record(cb, scene, targets, cam.view_proj(aspect, near, far), cam.position, fwd);
+    }
+
     fn push_for(&self, res: u32, p: &FrameParams) -> FullscreenPush {
         let map_res = self.pool.image(self.targets.sun_map).desc.width;
-        let texel = 2.0 * self.extent / res as f32;
+        let (offset, bias) = self.shadow_offsets(res);
         FullscreenPush {
             centre_extent: self.centre.extend(self.extent).into(),
-            // Normal offset of 1.5 texels and a depth bias of one texel: no acne on flat
-            // ground, little light leaking at contacts (see docs/architecture.md).
-            shadow: [res as f32 / map_res as f32, 1.5 * texel, texel / (2.0 * self.extent), 0.0],
+            shadow: [res as f32 / map_res as f32, offset, bias, 0.0],
             batch: [0; 4],
             weight: [0.0; 4],
             la: [p.la[0], p.la[1], p.la[2], 0.0],
@@ -406,17 +427,13 @@ impl Renderer {
         // (1) Digital view: G-buffer, sun map at shadow_res, s.
         let cb = self.ring.begin()?;
         full_barrier(&core, cb);
-        let cam = &p.camera;
-        let aspect = self.config.width as f32 / self.config.height as f32;
-        let (near, far) = self.clip_range(cam);
         let targets = DigitalViewTargets {
             albedo: self.pool.image(t.albedo),
             normal: self.pool.image(t.normal),
             position: self.pool.image(t.position),
             depth: self.pool.image(t.depth),
         };
-        let fwd = (cam.look_at - cam.position).normalize();
-        self.digital_view.record(cb, &self.gpu_scene, &targets, cam.view_proj(aspect, near, far), cam.position, fwd);
+        self.record_view(cb, &self.digital_view, &self.gpu_scene, &targets, &p.camera);
         full_barrier(&core, cb);
         self.record_sun_and_s(cb, self.config.shadow_res, DIGITAL, t.sun_shadow, p, ce);
         self.ring.submit(cb)?;
@@ -483,13 +500,7 @@ impl Renderer {
             self.fullscreen.record_camera_view(cb, REFERENCE, self.pool.image(t.radiance), &push);
         } else {
             // No camera view this frame: never hand out the previous frame's radiance.
-            let range = vk::ImageSubresourceRange {
-                aspect_mask: vk::ImageAspectFlags::COLOR,
-                base_mip_level: 0,
-                level_count: 1,
-                base_array_layer: 0,
-                layer_count: 1,
-            };
+            let range = crate::passes::COLOUR_LAYER0;
             let clear = vk::ClearColorValue { float32: [0.0; 4] };
             unsafe {
                 core.device.cmd_clear_color_image(
@@ -910,23 +921,20 @@ impl Renderer {
         let ins = self.insert.as_mut().expect("checked");
         let moved = ins.object_at != Some(offset);
         if moved {
-            // The device is idle: rewrite the object's vertices in place (no allocation).
-            let moved_vertices: Vec<crate::scene::Vertex> = ins
-                .base
-                .iter()
-                .map(|v| crate::scene::Vertex { position: (Vec3::from(v.position) + offset).into(), ..*v })
-                .collect();
-            let bytes = unsafe {
-                std::slice::from_raw_parts(
-                    moved_vertices.as_ptr() as *const u8,
-                    std::mem::size_of_val(moved_vertices.as_slice()),
-                )
-            };
-            let first =
-                ins.combined.mesh_first_vertex[ins.combined_object_mesh] * std::mem::size_of::<crate::scene::Vertex>();
-            self.pool.buffer_mut(ins.object_scene.vertex_buffer_id).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
-            self.pool.buffer_mut(ins.combined.vertex_buffer_id).mapped_mut()[first..first + bytes.len()]
-                .copy_from_slice(bytes);
+            // The device is idle: rewrite the object's vertices in place in both (host-visible)
+            // vertex buffers, with no allocation.
+            let vsize = std::mem::size_of::<crate::scene::Vertex>();
+            let first = ins.combined.mesh_first_vertex[ins.combined_object_mesh] * vsize;
+            let n = ins.base.len();
+            for (buffer, start) in [(ins.object_scene.vertex_buffer_id, 0), (ins.combined.vertex_buffer_id, first)] {
+                let bytes = &mut self.pool.buffer_mut(buffer).mapped_mut()[start..start + n * vsize];
+                // SAFETY: the range holds n Vertex records (repr(C) plain data) at a 4-aligned offset
+                // of mapped memory, and no GPU work is in flight.
+                let dst = unsafe { std::slice::from_raw_parts_mut(bytes.as_mut_ptr() as *mut crate::scene::Vertex, n) };
+                for (d, v) in dst.iter_mut().zip(&ins.base) {
+                    *d = crate::scene::Vertex { position: (Vec3::from(v.position) + offset).into(), ..*v };
+                }
+            }
         }
         let ins = self.insert.as_ref().expect("checked");
         let core = self.core.clone();
@@ -961,25 +969,21 @@ impl Renderer {
             stats.object_map_layers += cost.layers;
         }
         full_barrier(&core, cb);
-        let cam = &p.camera;
-        let aspect = self.config.width as f32 / self.config.height as f32;
-        let (near, far) = self.clip_range(cam);
         let targets = DigitalViewTargets {
             albedo: self.pool.image(ins.t.albedo),
             normal: self.pool.image(ins.t.normal),
             position: self.pool.image(ins.t.position),
             depth: self.pool.image(ins.t.depth),
         };
-        let fwd = (cam.look_at - cam.position).normalize();
-        ins.after_view.record(cb, &ins.combined, &targets, cam.view_proj(aspect, near, far), cam.position, fwd);
+        self.record_view(cb, &ins.after_view, &ins.combined, &targets, &p.camera);
         full_barrier(&core, cb);
-        // Same offsets and biases as the digital view (push_for), per map resolution.
-        let texel = |r: u32| 2.0 * self.extent / r as f32;
+        let (hemi_offset, hemi_bias) = self.shadow_offsets(cres);
+        let (sun_offset, sun_bias) = self.shadow_offsets(res);
         let push = crate::passes::insertion::InsertPush {
             centre_extent: ce,
-            shadow: [1.0, 1.5 * texel(cres), texel(cres) / (2.0 * self.extent), 0.0],
+            shadow: [1.0, hemi_offset, hemi_bias, 0.0],
             batch: [ins.lights, 0, 0, 0],
-            weight: [sky_weight(ins.lights), 1.5 * texel(res), texel(res) / (2.0 * self.extent), 0.0],
+            weight: [sky_weight(ins.lights), sun_offset, sun_bias, 0.0],
             ..Default::default()
         };
         ins.pass.record(cb, self.pool.image(ins.t.vis0), self.pool.image(ins.t.vis1), &push);

@@ -6,7 +6,7 @@
 //! One descriptor-set layout serves all three; there is one set per fidelity (the digital view's
 //! `s`/`c` and the camera view's reference `s`/`c`).
 
-use super::{graphics_pipeline, push, set_viewport, shader_module, PipelineDesc};
+use super::{graphics_pipeline, shader_module, PipelineDesc};
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
 use ash::vk;
@@ -210,27 +210,7 @@ impl FullscreenPasses {
         clear: bool,
         p: &FullscreenPush,
     ) {
-        let (w, h) = (target.desc.width, target.desc.height);
-        let att = [vk::RenderingAttachmentInfo::default()
-            .image_view(target.view)
-            .image_layout(vk::ImageLayout::GENERAL)
-            .load_op(if clear { vk::AttachmentLoadOp::CLEAR } else { vk::AttachmentLoadOp::LOAD })
-            .store_op(vk::AttachmentStoreOp::STORE)
-            .clear_value(vk::ClearValue { color: vk::ClearColorValue { float32: [0.0; 4] } })];
-        let info = vk::RenderingInfo::default()
-            .render_area(vk::Rect2D { offset: vk::Offset2D::default(), extent: vk::Extent2D { width: w, height: h } })
-            .layer_count(1)
-            .color_attachments(&att);
-        let d = &self.core.device;
-        self.core.cmd_begin_rendering(cb, &info);
-        set_viewport(&self.core, cb, w, h);
-        unsafe {
-            d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, pipeline);
-            d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, self.layout, 0, &[self.sets[slot]], &[]);
-        }
-        push(&self.core, cb, self.layout, vk::ShaderStageFlags::FRAGMENT, p);
-        unsafe { d.cmd_draw(cb, 3, 1, 0, 0) };
-        self.core.cmd_end_rendering(cb);
+        super::record_fullscreen(&self.core, cb, pipeline, self.layout, self.sets[slot], &[target], clear, p);
     }
 
     pub fn record_sun_shadow(&self, cb: vk::CommandBuffer, slot: usize, target: &PoolImage, p: &FullscreenPush) {

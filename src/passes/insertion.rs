@@ -1,7 +1,7 @@
 //! Object insertion pass: visibilities of the after-view G-buffer (scene + object) from the
 //! scene's cached shadow maps combined with maps of the object alone (`insert_visibility.frag`).
 
-use super::{graphics_pipeline, push, set_viewport, shader_module, PipelineDesc};
+use super::{graphics_pipeline, shader_module, PipelineDesc};
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
 use ash::vk;
@@ -168,30 +168,7 @@ impl InsertionPass {
     }
 
     pub fn record(&self, cb: vk::CommandBuffer, vis0: &PoolImage, vis1: &PoolImage, p: &InsertPush) {
-        let (w, h) = (vis0.desc.width, vis0.desc.height);
-        let att = |img: &PoolImage| {
-            vk::RenderingAttachmentInfo::default()
-                .image_view(img.view)
-                .image_layout(vk::ImageLayout::GENERAL)
-                .load_op(vk::AttachmentLoadOp::CLEAR)
-                .store_op(vk::AttachmentStoreOp::STORE)
-                .clear_value(vk::ClearValue { color: vk::ClearColorValue { float32: [0.0; 4] } })
-        };
-        let atts = [att(vis0), att(vis1)];
-        let info = vk::RenderingInfo::default()
-            .render_area(vk::Rect2D { offset: vk::Offset2D::default(), extent: vk::Extent2D { width: w, height: h } })
-            .layer_count(1)
-            .color_attachments(&atts);
-        let d = &self.core.device;
-        self.core.cmd_begin_rendering(cb, &info);
-        set_viewport(&self.core, cb, w, h);
-        unsafe {
-            d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, self.pipeline);
-            d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, self.layout, 0, &[self.set], &[]);
-        }
-        push(&self.core, cb, self.layout, vk::ShaderStageFlags::FRAGMENT, p);
-        unsafe { d.cmd_draw(cb, 3, 1, 0, 0) };
-        self.core.cmd_end_rendering(cb);
+        super::record_fullscreen(&self.core, cb, self.pipeline, self.layout, self.set, &[vis0, vis1], true, p);
     }
 }
 

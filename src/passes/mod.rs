@@ -185,3 +185,54 @@ pub(crate) fn gbuffer_and_shadow_samplers(core: &VulkanCore) -> Result<(vk::Samp
         }
     }
 }
+
+/// One fullscreen triangle into `targets` (colour attachments of one size, GENERAL layout),
+/// with `set` bound and `push` as fragment push constants; `clear` clears them first, else
+/// they are loaded (batches accumulate by additive blending).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn record_fullscreen<T: Copy>(
+    core: &VulkanCore,
+    cb: vk::CommandBuffer,
+    pipeline: vk::Pipeline,
+    layout: vk::PipelineLayout,
+    set: vk::DescriptorSet,
+    targets: &[&crate::pool::PoolImage],
+    clear: bool,
+    push_block: &T,
+) {
+    let (w, h) = (targets[0].desc.width, targets[0].desc.height);
+    let atts: Vec<vk::RenderingAttachmentInfo> = targets
+        .iter()
+        .map(|t| {
+            vk::RenderingAttachmentInfo::default()
+                .image_view(t.view)
+                .image_layout(vk::ImageLayout::GENERAL)
+                .load_op(if clear { vk::AttachmentLoadOp::CLEAR } else { vk::AttachmentLoadOp::LOAD })
+                .store_op(vk::AttachmentStoreOp::STORE)
+                .clear_value(vk::ClearValue { color: vk::ClearColorValue { float32: [0.0; 4] } })
+        })
+        .collect();
+    let info = vk::RenderingInfo::default()
+        .render_area(vk::Rect2D { offset: vk::Offset2D::default(), extent: vk::Extent2D { width: w, height: h } })
+        .layer_count(1)
+        .color_attachments(&atts);
+    let d = &core.device;
+    core.cmd_begin_rendering(cb, &info);
+    set_viewport(core, cb, w, h);
+    unsafe {
+        d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, pipeline);
+        d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, layout, 0, &[set], &[]);
+    }
+    push(core, cb, layout, vk::ShaderStageFlags::FRAGMENT, push_block);
+    unsafe { d.cmd_draw(cb, 3, 1, 0, 0) };
+    core.cmd_end_rendering(cb);
+}
+
+/// The subresource range of a whole single-layer colour image.
+pub(crate) const COLOUR_LAYER0: vk::ImageSubresourceRange = vk::ImageSubresourceRange {
+    aspect_mask: vk::ImageAspectFlags::COLOR,
+    base_mip_level: 0,
+    level_count: 1,
+    base_array_layer: 0,
+    layer_count: 1,
+};
