@@ -119,16 +119,27 @@ impl Capture {
     }
 }
 
-fn encoding() -> Encoding {
-    Encoding { compression: Compression::ZIP16, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing }
+/// sunsky writes ZIP-compressed scan lines.
+pub const WRITE_COMPRESSION: Compression = Compression::ZIP16;
+
+/// Writes named f32 channels (`w` x `h`, rows from the top) with `compression`.
+pub fn write_exr_channels(
+    path: &Path,
+    w: u32,
+    h: u32,
+    channels: Vec<(&str, Vec<f32>)>,
+    compression: Compression,
+) -> Result<(), CaptureError> {
+    let list: Vec<AnyChannel<FlatSamples>> =
+        channels.into_iter().map(|(name, data)| AnyChannel::new(name, FlatSamples::F32(data))).collect();
+    let encoding = Encoding { compression, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing };
+    let layer =
+        Layer::new((w as usize, h as usize), LayerAttributes::default(), encoding, AnyChannels::sort(list.into()));
+    Image::from_layer(layer).write().to_file(path).map_err(|e| ferr(path, e))
 }
 
 fn write_channels(path: &Path, w: u32, h: u32, channels: Vec<(&str, Vec<f32>)>) -> Result<(), CaptureError> {
-    let list: Vec<AnyChannel<FlatSamples>> =
-        channels.into_iter().map(|(name, data)| AnyChannel::new(name, FlatSamples::F32(data))).collect();
-    let layer =
-        Layer::new((w as usize, h as usize), LayerAttributes::default(), encoding(), AnyChannels::sort(list.into()));
-    Image::from_layer(layer).write().to_file(path).map_err(|e| ferr(path, e))
+    write_exr_channels(path, w, h, channels, WRITE_COMPRESSION)
 }
 
 pub fn write_exr_rgb(path: &Path, w: u32, h: u32, px: &[[f32; 3]]) -> Result<(), CaptureError> {
@@ -142,7 +153,7 @@ pub fn write_exr_y(path: &Path, w: u32, h: u32, px: &[f32]) -> Result<(), Captur
 }
 
 /// Reads an EXR's first layer: (width, height, channels by name).
-fn read_exr(path: &Path) -> Result<(u32, u32, Vec<(String, Vec<f32>)>), CaptureError> {
+pub fn read_exr_channels(path: &Path) -> Result<(u32, u32, Vec<(String, Vec<f32>)>), CaptureError> {
     if !path.exists() {
         return Err(ferr(path, "missing"));
     }
@@ -170,7 +181,7 @@ fn find<'a>(chans: &'a [(String, Vec<f32>)], name: &str) -> Option<&'a Vec<f32>>
 }
 
 pub fn read_exr_rgb(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>), CaptureError> {
-    let (w, h, ch) = read_exr(path)?;
+    let (w, h, ch) = read_exr_channels(path)?;
     let (r, g, b) = match (find(&ch, "R"), find(&ch, "G"), find(&ch, "B"), find(&ch, "Y")) {
         (Some(r), Some(g), Some(b), _) => (r, g, b),
         (_, _, _, Some(y)) => (y, y, y),
@@ -186,7 +197,7 @@ pub fn read_exr_rgb(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>), CaptureErr
 
 /// A single-channel texture: `Y`, else `R`, else RGB whose channels are equal.
 pub fn read_exr_single(path: &Path) -> Result<(u32, u32, Vec<f32>), CaptureError> {
-    let (w, h, ch) = read_exr(path)?;
+    let (w, h, ch) = read_exr_channels(path)?;
     if let Some(y) = find(&ch, "Y") {
         return Ok((w, h, y.clone()));
     }

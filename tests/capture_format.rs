@@ -4,7 +4,7 @@
 
 mod common;
 use common::*;
-use exr::prelude::*;
+use exr::prelude::Compression;
 use std::path::Path;
 use sunsky::capture::{read_exr_single, Capture};
 
@@ -16,25 +16,11 @@ fn small_capture() -> Capture {
 }
 
 fn channel_names(p: &Path) -> Vec<String> {
-    let img = read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .first_valid_layer()
-        .all_attributes()
-        .from_file(p)
-        .unwrap();
-    img.layer_data.channel_data.list.iter().map(|c| c.name.to_string()).collect()
+    sunsky::capture::read_exr_channels(p).unwrap().2.into_iter().map(|(name, _)| name).collect()
 }
 
 fn write_with(p: &Path, w: usize, h: usize, channels: Vec<(&str, Vec<f32>)>, compression: Compression) {
-    let list: Vec<AnyChannel<FlatSamples>> =
-        channels.into_iter().map(|(n, d)| AnyChannel::new(n, FlatSamples::F32(d))).collect();
-    let enc = Encoding { compression, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing };
-    Image::from_layer(Layer::new((w, h), LayerAttributes::default(), enc, AnyChannels::sort(list.into())))
-        .write()
-        .to_file(p)
-        .unwrap();
+    sunsky::capture::write_exr_channels(p, w as u32, h as u32, channels, compression).unwrap();
 }
 
 #[test]
