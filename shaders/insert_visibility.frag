@@ -22,7 +22,8 @@ layout(set = 0, binding = 9) uniform texture2D object_sun;
 layout(push_constant) uniform Push {
     vec4 centre_extent; // scene (and object) bounding sphere centre, shadow half extent
     vec4 shadow;        // hemisphere maps: y normal offset (world), z depth bias
-    uvec4 batch;        // x: hemisphere lights N (array layers 0..N-1 = lights 1..N)
+    uvec4 batch;        // x: hemisphere lights N (array layers 0..N-1 = lights 1..N; 0: sun only)
+                        // y: the sun's light record (frames in flight each have their own)
     vec4 weight;        // x: 2/N; y, z: the sun map's normal offset and depth bias
 } pc;
 
@@ -50,7 +51,7 @@ void main() {
     if (nrm.w < 0.5) { out_vis0 = vec4(0.0); out_vis1 = vec4(0.0); return; }
     vec3 n = nrm.xyz;
     vec3 p = texelFetch(sampler2D(position_img, nearest), px, 0).xyz;
-    vec3 sc = coords(0u, p, n, pc.weight.y, pc.weight.z);
+    vec3 sc = coords(pc.batch.y, p, n, pc.weight.y, pc.weight.z);
     float sun_s = texture(sampler2DShadow(scene_sun, compare), sc);
     float sun_o = texture(sampler2DShadow(object_sun, compare), sc);
     vec2 sun = vec2(sun_s, sun_s * sun_o);
@@ -65,5 +66,5 @@ void main() {
     }
     float k = pc.weight.x;
     out_vis0 = vec4(sun.x, sun.y, c.x * k, c.y * k);
-    out_vis1 = vec4(c_flat / float(pc.batch.x), 0.0, 0.0);
+    out_vis1 = vec4(c_flat / float(max(pc.batch.x, 1u)), 0.0, 0.0);
 }

@@ -224,7 +224,7 @@ pub fn srgb_encode(x: f32) -> u8 {
     (s * 255.0).round() as u8
 }
 
-fn save_png(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]], srgb: bool) -> Result<(), CaptureError> {
+pub(crate) fn save_png(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]], srgb: bool) -> Result<(), CaptureError> {
     let bytes: Vec<u8> = rgb
         .iter()
         .flat_map(|p| p.map(|x| if srgb { srgb_encode(x) } else { (x.clamp(0.0, 1.0) * 255.0).round() as u8 }))

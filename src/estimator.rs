@@ -730,19 +730,135 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
             }
         }
     }
+    Ok(assemble(channels, pixels, opt.method))
+}
+
+/// The estimate from its channels: degenerate unless every channel fits both terms.
+fn assemble(channels: [ChannelEstimate; 3], pixels: usize, method: Method) -> Estimate {
     let degenerate = channels.iter().any(|c| c.fit != Fit::Both);
     let reason = channels
         .iter()
         .enumerate()
         .filter_map(|(k, c)| c.reason.as_ref().map(|r| format!("{}: {r}", ["R", "G", "B"][k])))
         .collect::<Vec<_>>();
-    Ok(Estimate {
-        channels,
-        pixels,
-        method: opt.method,
-        degenerate,
-        reason: (!reason.is_empty()).then(|| reason.join("; ")),
-    })
+    Estimate { channels, pixels, method, degenerate, reason: (!reason.is_empty()).then(|| reason.join("; ")) }
+}
+
+/// A capture packed by the GPU for the real-time loop (`shaders/capture_pack.comp`): per pixel
+/// `[rho.r, rho.g, rho.b, c, L.r, L.g, L.b, s * max(0, n.l)]`, with `c < 0` for background.
+/// Read in place from mapped staging memory; the model columns are the same as `estimate`'s.
+#[derive(Clone, Copy)]
+pub struct PackedInput<'a> {
+    pub texels: &'a [[f32; 8]],
+    /// The sun is above the horizon (else Ld is not identifiable and the sun column is zero).
+    pub sun_up: bool,
+}
+
+impl PackedInput<'_> {
+    #[inline]
+    fn usable(&self, opt: &EstimateOptions, i: usize) -> bool {
+        let p = &self.texels[i];
+        p[3] >= 0.0 && p.iter().all(|x| x.is_finite()) && opt.clip_level.is_none_or(|c| p[4..7].iter().all(|&r| r < c))
+    }
+
+    #[inline]
+    fn row(&self, opt: &EstimateOptions, i: usize, k: usize) -> Option<Row> {
+        let p = &self.texels[i];
+        let rho = p[k];
+        if rho < opt.albedo_floor {
+            return None;
+        }
+        let sun = if self.sun_up { p[7].clamp(0.0, 1.0) } else { 0.0 };
+        Some(Row { a: rho * INV_PI * p[3].clamp(0.0, 1.0), b: rho * INV_PI * sun, y: p[4 + k] })
+    }
+}
+
+/// `estimate` on a packed capture: the same model, tests and reports (shadow-edge dropping
+/// needs the image neighbourhood and is not offered here).
+pub fn estimate_packed(inp: &PackedInput<'_>, opt: &EstimateOptions) -> Estimate {
+    let t = threads(opt.threads);
+    let n = inp.texels.len();
+    let parts = par_chunks(n, t, |range| {
+        let mut s = [Sums::default(); 3];
+        let mut usable = 0usize;
+        for i in range {
+            if !inp.usable(opt, i) {
+                continue;
+            }
+            usable += 1;
+            for (k, sk) in s.iter_mut().enumerate() {
+                if let Some(r) = inp.row(opt, i, k) {
+                    sk.push(r, 1.0);
+                }
+            }
+        }
+        (s, usable)
+    });
+    let mut sums = [Sums::default(); 3];
+    let mut pixels = 0;
+    for (p, u) in &parts {
+        for k in 0..3 {
+            sums[k].add(&p[k]);
+        }
+        pixels += u;
+    }
+    let mut channels: [ChannelEstimate; 3] = std::array::from_fn(|k| empty_channel(&sums[k]));
+    let fits: [Fit; 3] = std::array::from_fn(|k| identify(&sums[k], opt, inp.sun_up, &mut channels[k]));
+    let starts: [Option<(f64, f64)>; 3] = std::array::from_fn(|k| solve(&sums[k], fits[k]));
+    let rows = |k: usize| -> Vec<Row> { (0..n).filter(|&i| inp.usable(opt, i)).filter_map(|i| inp.row(opt, i, k)).collect() };
+    match opt.method {
+        Method::Plain => {
+            let sol = starts.map(|s| s.unwrap_or((0.0, 0.0)));
+            let rss_parts = par_chunks(n, t, |range| {
+                let mut rss = [0.0f64; 3];
+                for i in range.filter(|&i| inp.usable(opt, i)) {
+                    for (k, e) in rss.iter_mut().enumerate() {
+                        if let Some(r) = inp.row(opt, i, k) {
+                            let d = r.y as f64 - sol[k].0 * r.a as f64 - sol[k].1 * r.b as f64;
+                            *e += d * d;
+                        }
+                    }
+                }
+                rss
+            });
+            for k in 0..3 {
+                let rss: f64 = rss_parts.iter().map(|p| p[k]).sum();
+                if starts[k].is_some() {
+                    finish(&mut channels[k], fits[k], sol[k], &sums[k], rss, sums[k].n as f64, rss);
+                } else if fits[k] != Fit::None {
+                    channels[k].reason = Some("singular normal equations".into());
+                }
+            }
+        }
+        Method::Robust => {
+            for k in 0..3 {
+                if let Some(start) = starts[k] {
+                    robust_channel(&rows(k), fits[k], start, &mut channels[k], t);
+                } else if fits[k] != Fit::None {
+                    channels[k].reason = Some("singular normal equations".into());
+                }
+            }
+        }
+    }
+    assemble(channels, pixels, opt.method)
+}
+
+/// Packs an estimator input the way `capture_pack.comp` does (tests and the C ABI use it to
+/// compare the two paths).
+pub fn pack(inp: &EstimateInput<'_>) -> Vec<[f32; 8]> {
+    let l = glam::Vec3::from(inp.sun_direction).normalize_or_zero();
+    (0..inp.albedo.len())
+        .map(|i| {
+            let n = glam::Vec3::from(inp.normal[i]);
+            let bg = n == glam::Vec3::ZERO || inp.depth.is_some_and(|d| !d[i].is_finite());
+            if bg {
+                return [0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0];
+            }
+            let (r, a, y) = (inp.albedo[i], inp.ambient[i].clamp(0.0, 1.0), inp.radiance[i]);
+            let sun = inp.shadow[i].clamp(0.0, 1.0) * n.normalize().dot(l).max(0.0);
+            [r[0], r[1], r[2], a, y[0], y[1], y[2], sun]
+        })
+        .collect()
 }
 
 impl fmt::Display for Estimate {

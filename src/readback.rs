@@ -112,6 +112,16 @@ impl CommandRing {
         Ok(unsafe { self.core.device.get_semaphore_counter_value(self.timeline)? })
     }
 
+    /// The slot the next `begin` records into.
+    pub fn next_slot(&self) -> usize {
+        self.next_slot
+    }
+
+    /// The timeline semaphore (workers wait on its values).
+    pub fn timeline(&self) -> vk::Semaphore {
+        self.timeline
+    }
+
     pub fn last_submitted(&self) -> u64 {
         self.submitted
     }
@@ -173,15 +183,15 @@ pub fn record_image_to_buffer(
     unsafe { core.device.cmd_copy_image_to_buffer(cb, image, vk::ImageLayout::GENERAL, buffer, &[region]) }
 }
 
-/// Makes transfer writes visible to host reads (after the copies, before the signal).
+/// Makes device writes (copies, compute stores) visible to host reads (before the signal).
 pub fn record_host_read_barrier(core: &VulkanCore, cb: vk::CommandBuffer) {
     let mb = vk::MemoryBarrier::default()
-        .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
+        .src_access_mask(vk::AccessFlags::MEMORY_WRITE)
         .dst_access_mask(vk::AccessFlags::HOST_READ);
     unsafe {
         core.device.cmd_pipeline_barrier(
             cb,
-            vk::PipelineStageFlags::TRANSFER,
+            vk::PipelineStageFlags::ALL_COMMANDS,
             vk::PipelineStageFlags::HOST,
             vk::DependencyFlags::empty(),
             &[mb],

@@ -30,6 +30,9 @@ use glam::Vec3;
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
 
+mod realtime;
+pub use realtime::{LoopFrame, FRAMES_IN_FLIGHT};
+
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
     #[error("invalid render setting: {0}")]
@@ -150,12 +153,15 @@ pub const INSERT_CACHE_RES: u32 = 512;
 
 /// Light buffer layout: the sun, then the digital view's lights, then the reference lights.
 const SUN_INDEX: u32 = 0;
-const LIGHT_SLOTS: u64 = 1 + 2 * MAX_LIGHTS as u64;
+/// Then one sun per frame in flight of the real-time loop (`realtime`).
+const LIGHT_SLOTS: u64 = 1 + 2 * MAX_LIGHTS as u64 + FRAMES_IN_FLIGHT as u64;
 /// Fullscreen descriptor-set slots.
 const DIGITAL: usize = 0;
 const REFERENCE: usize = 1;
 
 pub struct Renderer {
+    /// The real-time loop's passes and targets (only for `for_loop` renderers); drops first.
+    realtime: Option<realtime::LoopState>,
     /// Object insertion (only for renderers made by `with_object`); first, so it drops first.
     insert: Option<InsertState>,
     fullscreen: FullscreenPasses,
@@ -194,7 +200,7 @@ fn check_config(c: &RenderConfig) -> Result<(), RenderError> {
 
 impl Renderer {
     pub fn new(core: Arc<VulkanCore>, scene: Scene, config: RenderConfig) -> Result<Self, RenderError> {
-        Self::build(core, scene, config, None)
+        Self::build(core, scene, config, None, None)
     }
 
     /// A renderer that can also insert `object` (see `render_insert`): the pool additionally
@@ -207,7 +213,7 @@ impl Renderer {
         object: InsertObject,
         lights: u32,
     ) -> Result<Self, RenderError> {
-        Self::build(core, scene, config, Some((object, lights)))
+        Self::build(core, scene, config, Some((object, lights)), None)
     }
 
     fn build(
@@ -215,8 +221,12 @@ impl Renderer {
         scene: Scene,
         config: RenderConfig,
         object: Option<(InsertObject, u32)>,
+        loop_slots: Option<u32>,
     ) -> Result<Self, RenderError> {
         check_config(&config)?;
+        if loop_slots.is_some() && object.is_none() {
+            return Err(RenderError::Config("the real-time loop needs an object to insert".into()));
+        }
         if let Some((_, n)) = &object {
             if !(1..=core.limits.max_image_array_layers).contains(n) {
                 return Err(RenderError::Config(format!(
@@ -277,6 +287,10 @@ impl Renderer {
             Some((obj, n)) => Some(InsertParts::create(&mut pool, &mut ring, &scene, obj, *n, &config)?),
             None => None,
         };
+        let loop_targets = match loop_slots {
+            Some(n) => Some(realtime::LoopTargets::create(&mut pool, &config, n)?),
+            None => None,
+        };
         pool.freeze();
         initial_layouts(&core, &pool, &mut ring)?;
 
@@ -307,7 +321,12 @@ impl Renderer {
             (Some(parts), Some((obj, n))) => Some(parts.finish(core.clone(), &pool, t.lights, obj, n)?),
             _ => None,
         };
+        let realtime = match (loop_targets, insert.as_ref()) {
+            (Some(lt), Some(ins)) => Some(realtime::LoopState::finish(core.clone(), &pool, lt, &t, ins)?),
+            _ => None,
+        };
         Ok(Renderer {
+            realtime,
             insert,
             fullscreen,
             digital_view,
@@ -383,6 +402,10 @@ impl Renderer {
     }
 
     fn push_for(&self, res: u32, p: &FrameParams) -> FullscreenPush {
+        self.push_with(res, p.la, p.ld, p.sun_direction)
+    }
+
+    fn push_with(&self, res: u32, la: [f32; 3], ld: [f32; 3], sun: Vec3) -> FullscreenPush {
         let map_res = self.pool.image(self.targets.sun_map).desc.width;
         let (offset, bias) = self.shadow_offsets(res);
         FullscreenPush {
@@ -390,9 +413,9 @@ impl Renderer {
             shadow: [res as f32 / map_res as f32, offset, bias, 0.0],
             batch: [0; 4],
             weight: [0.0; 4],
-            la: [p.la[0], p.la[1], p.la[2], 0.0],
-            ld: [p.ld[0], p.ld[1], p.ld[2], 0.0],
-            sun_dir: p.sun_direction.normalize().extend(0.0).into(),
+            la: [la[0], la[1], la[2], 0.0],
+            ld: [ld[0], ld[1], ld[2], 0.0],
+            sun_dir: sun.normalize().extend(0.0).into(),
         }
     }
 

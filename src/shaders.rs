@@ -16,6 +16,8 @@ pub const SUN_SHADOW_FRAG: (&str, &[u8]) = spv!("sun_shadow.frag");
 pub const SKY_VISIBILITY_FRAG: (&str, &[u8]) = spv!("sky_visibility.frag");
 pub const CAMERA_VIEW_FRAG: (&str, &[u8]) = spv!("camera_view.frag");
 pub const INSERT_VISIBILITY_FRAG: (&str, &[u8]) = spv!("insert_visibility.frag");
+pub const COMPOSITE_FRAG: (&str, &[u8]) = spv!("composite.frag");
+pub const CAPTURE_PACK_COMP: (&str, &[u8]) = spv!("capture_pack.comp");
 
 /// Every module, for validation tests.
 pub const ALL: &[(&str, &[u8])] = &[
@@ -28,6 +30,8 @@ pub const ALL: &[(&str, &[u8])] = &[
     SKY_VISIBILITY_FRAG,
     CAMERA_VIEW_FRAG,
     INSERT_VISIBILITY_FRAG,
+    COMPOSITE_FRAG,
+    CAPTURE_PACK_COMP,
 ];
 
 /// SPIR-V words from embedded bytes (include_bytes! gives no alignment guarantee).

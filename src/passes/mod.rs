@@ -2,6 +2,8 @@
 //! and destroys them in `Drop` (pipelines, then pipeline layouts, then descriptor pools, then
 //! set layouts, then shader modules). Images come from the pool; passes only reference them.
 
+pub mod capture_pack;
+pub mod composite;
 pub mod digital_view;
 pub mod fullscreen;
 pub mod insertion;
@@ -236,3 +238,125 @@ pub(crate) const COLOUR_LAYER0: vk::ImageSubresourceRange = vk::ImageSubresource
     base_array_layer: 0,
     layer_count: 1,
 };
+
+/// One resource of a descriptor set built by `single_set`, at the binding of its position.
+pub(crate) enum Binding<'a> {
+    Image(&'a crate::pool::PoolImage),
+    Sampler(vk::Sampler),
+    Storage(vk::Buffer),
+}
+
+/// A descriptor-set layout, a pool sized for exactly one set, and that set, written once.
+/// Destroyed by its owner's `Drop` through `destroy` (pool, then layout).
+pub(crate) struct SingleSet {
+    pub layout: vk::DescriptorSetLayout,
+    pub pool: vk::DescriptorPool,
+    pub set: vk::DescriptorSet,
+}
+
+impl SingleSet {
+    pub fn new(core: &VulkanCore, stage: vk::ShaderStageFlags, bindings: &[Binding<'_>]) -> Result<Self, vk::Result> {
+        let d = &core.device;
+        let ty = |b: &Binding<'_>| match b {
+            Binding::Image(_) => vk::DescriptorType::SAMPLED_IMAGE,
+            Binding::Sampler(_) => vk::DescriptorType::SAMPLER,
+            Binding::Storage(_) => vk::DescriptorType::STORAGE_BUFFER,
+        };
+        let layout_bindings: Vec<_> = bindings
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(i as u32)
+                    .descriptor_type(ty(b))
+                    .descriptor_count(1)
+                    .stage_flags(stage)
+            })
+            .collect();
+        let layout = unsafe {
+            d.create_descriptor_set_layout(
+                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&layout_bindings),
+                None,
+            )?
+        };
+        let sizes: Vec<_> = bindings.iter().map(|b| vk::DescriptorPoolSize { ty: ty(b), descriptor_count: 1 }).collect();
+        let pool = match unsafe {
+            d.create_descriptor_pool(&vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&sizes), None)
+        } {
+            Ok(p) => p,
+            Err(e) => {
+                unsafe { d.destroy_descriptor_set_layout(layout, None) };
+                return Err(e);
+            }
+        };
+        let me = SingleSet { layout, pool, set: vk::DescriptorSet::null() };
+        let sl = [layout];
+        let set = match unsafe {
+            d.allocate_descriptor_sets(&vk::DescriptorSetAllocateInfo::default().descriptor_pool(pool).set_layouts(&sl))
+        } {
+            Ok(s) => s[0],
+            Err(e) => {
+                me.destroy(core);
+                return Err(e);
+            }
+        };
+        let images: Vec<[vk::DescriptorImageInfo; 1]> = bindings
+            .iter()
+            .map(|b| {
+                [match b {
+                    Binding::Image(i) => vk::DescriptorImageInfo {
+                        sampler: vk::Sampler::null(),
+                        image_view: i.view,
+                        image_layout: vk::ImageLayout::GENERAL,
+                    },
+                    Binding::Sampler(s) => vk::DescriptorImageInfo { sampler: *s, ..Default::default() },
+                    Binding::Storage(_) => vk::DescriptorImageInfo::default(),
+                }]
+            })
+            .collect();
+        let buffers: Vec<[vk::DescriptorBufferInfo; 1]> = bindings
+            .iter()
+            .map(|b| match b {
+                Binding::Storage(buf) => [vk::DescriptorBufferInfo { buffer: *buf, offset: 0, range: vk::WHOLE_SIZE }],
+                _ => [vk::DescriptorBufferInfo::default()],
+            })
+            .collect();
+        let writes: Vec<_> = bindings
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                let w = vk::WriteDescriptorSet::default().dst_set(set).dst_binding(i as u32).descriptor_type(ty(b));
+                match b {
+                    Binding::Storage(_) => w.buffer_info(&buffers[i]),
+                    _ => w.image_info(&images[i]),
+                }
+            })
+            .collect();
+        unsafe { d.update_descriptor_sets(&writes, &[]) };
+        Ok(SingleSet { set, ..me })
+    }
+
+    pub fn destroy(&self, core: &VulkanCore) {
+        unsafe {
+            core.device.destroy_descriptor_pool(self.pool, None);
+            core.device.destroy_descriptor_set_layout(self.layout, None);
+        }
+    }
+}
+
+/// A pipeline layout over one set layout with `size` bytes of push constants for `stage`.
+pub(crate) fn pipeline_layout(
+    core: &VulkanCore,
+    set_layout: vk::DescriptorSetLayout,
+    stage: vk::ShaderStageFlags,
+    size: usize,
+) -> Result<vk::PipelineLayout, vk::Result> {
+    let sl = [set_layout];
+    let ranges = [vk::PushConstantRange { stage_flags: stage, offset: 0, size: size as u32 }];
+    unsafe {
+        core.device.create_pipeline_layout(
+            &vk::PipelineLayoutCreateInfo::default().set_layouts(&sl).push_constant_ranges(&ranges),
+            None,
+        )
+    }
+}

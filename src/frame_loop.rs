@@ -1,0 +1,539 @@
+//! The real-time headless loop: frames in flight, captures handed to an estimation worker over
+//! the timeline semaphore, the newest estimate shading the inserted object, and the counters
+//! and memory figures that prove none of it stalls or grows.
+//!
+//! Threads. The render thread records and submits one command buffer per frame from a ring of
+//! `FRAMES_IN_FLIGHT`; each submission signals the loop's timeline semaphore with the frame
+//! number (1, 2, ...). A frame due for capture takes a free staging slot (an atomic flag) and
+//! packs into it; if every slot is still held by the worker, the capture is skipped and counted
+//! (`CapturePolicy::Skip`, the default) — the render thread never waits on a capture. The
+//! worker waits (vkWaitSemaphores with a timeout, never a spin) for the capture's frame, takes
+//! the newest completed capture (older completed ones are counted as superseded and released),
+//! estimates from the mapped slot in place, releases the slot and publishes the estimate. The
+//! render thread picks the newest estimate up with `try_lock` (it never blocks on it either).
+//!
+//! The only blocking the render thread does is the frames-in-flight throttle (the ring slot of
+//! frame f - 3 must be done before it is re-recorded), reported as `gpu_throttle_waits`, and,
+//! when frames are written to disk, waiting for the frame it writes (an explicit I/O edge).
+//!
+//! Drop: the job channel closes, the worker drains and is joined (it reads the renderer's mapped
+//! memory), then the ring (waits for the device) and the renderer drop.
+
+use crate::estimator::{estimate_packed, EstimateOptions, Method, PackedInput};
+use crate::protocol::{DayCycle, Lighting};
+use crate::readback::{CommandRing, WAIT_TIMEOUT};
+use crate::renderer::{InsertObject, LoopFrame, RenderConfig, Renderer, FRAMES_IN_FLIGHT};
+use crate::scene::Scene;
+use crate::vk::VulkanCore;
+use anyhow::{anyhow, bail, Context, Result};
+use ash::vk;
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+/// What the render thread does when a capture is due and every staging slot is busy.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CapturePolicy {
+    /// Skip the capture and count it (never wait).
+    Skip,
+    /// Wait for a slot (the thesis's behaviour; for tests of the counters).
+    Wait,
+}
+
+#[derive(Clone, Debug)]
+pub struct LoopSettings {
+    pub config: RenderConfig,
+    /// Hemisphere lights of the digital view (the estimate's model and the object's shading).
+    pub lights: u32,
+    /// Hemisphere lights of the camera view.
+    pub ref_lights: u32,
+    pub cycle: DayCycle,
+    pub policy: CapturePolicy,
+    /// Staging slots for captures.
+    pub slots: u32,
+    pub estimate: EstimateOptions,
+    /// Extra time the worker spends per estimate (tests: a slow estimator).
+    pub estimate_delay: Duration,
+    /// Frames rendered (with capture) before measuring: pipelines are compiled at first use.
+    pub warmup_frames: u32,
+    /// Estimates kept for `history` (allocated up front; later ones are not kept).
+    pub history: usize,
+}
+
+impl Default for LoopSettings {
+    fn default() -> Self {
+        LoopSettings {
+            config: RenderConfig { ref_shadow_res: 512, ..Default::default() },
+            lights: 64,
+            ref_lights: 64,
+            cycle: DayCycle::default(),
+            policy: CapturePolicy::Skip,
+            slots: 3,
+            // Plain least squares on one core: the worker must leave the other to the rasterizer.
+            estimate: EstimateOptions { method: Method::Plain, threads: 1, ..Default::default() },
+            estimate_delay: Duration::ZERO,
+            warmup_frames: 4,
+            history: 0,
+        }
+    }
+}
+
+/// One estimate the worker made.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct EstimateRecord {
+    /// Frame the capture came from.
+    pub frame: u64,
+    /// NaN where a term was not identifiable.
+    #[serde(rename = "La")]
+    pub la: [f64; 3],
+    #[serde(rename = "Ld")]
+    pub ld: [f64; 3],
+}
+
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct Percentiles {
+    pub p50: f64,
+    pub p95: f64,
+    pub p99: f64,
+}
+
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct Latency {
+    pub p50: f64,
+    pub max: f64,
+}
+
+/// Figures of one `run` (the `sunsky run --json` object).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct RunReport {
+    pub frames: u64,
+    pub fps: f64,
+    pub frame_ms: Percentiles,
+    pub captures_done: u64,
+    pub captures_skipped: u64,
+    pub captures_superseded: u64,
+    pub estimates_done: u64,
+    pub estimates_failed: u64,
+    pub estimate_latency_frames: Latency,
+    pub rss_start_bytes: u64,
+    pub rss_end_bytes: u64,
+    pub device_bytes: u64,
+    pub pool_allocations_after_warmup: i64,
+    pub render_thread_waits: u64,
+    pub gpu_throttle_waits: u64,
+    pub frames_written: u64,
+    pub last_estimate: Option<EstimateRecord>,
+    pub lights: u32,
+    pub ref_lights: u32,
+    pub width: u32,
+    pub height: u32,
+    pub device: String,
+}
+
+struct Job {
+    frame: u64,
+    slot: u32,
+    sun_up: bool,
+}
+
+/// Mapped staging memory the worker reads (owned by the renderer's pool, which outlives the worker).
+struct SlotMemory {
+    ptrs: Vec<(*const u8, usize)>,
+}
+// SAFETY: the pointers stay valid while the renderer lives (the worker is joined before it
+// drops), and a slot is read only while the slot flag gives the worker sole use of it.
+unsafe impl Send for SlotMemory {}
+
+struct Shared {
+    busy: Vec<AtomicBool>,
+    freed: (Mutex<()>, Condvar),
+    published: Mutex<Option<EstimateRecord>>,
+    history: Mutex<Vec<EstimateRecord>>,
+    estimated: AtomicU64,
+    superseded: AtomicU64,
+    failed: AtomicU64,
+    error: Mutex<Option<String>>,
+}
+
+impl Shared {
+    fn release(&self, slot: u32) {
+        self.busy[slot as usize].store(false, Ordering::Release);
+        let _g = self.freed.0.lock().unwrap_or_else(|e| e.into_inner());
+        self.freed.1.notify_all();
+    }
+    fn all_free(&self) -> bool {
+        self.busy.iter().all(|b| !b.load(Ordering::Acquire))
+    }
+}
+
+pub struct FrameLoop {
+    jobs: Option<SyncSender<Job>>,
+    worker: Option<std::thread::JoinHandle<()>>,
+    shared: Arc<Shared>,
+    ring: CommandRing,
+    renderer: Renderer,
+    core: Arc<VulkanCore>,
+    settings: LoopSettings,
+    /// Frames submitted so far (= the last timeline value).
+    frame: u64,
+    /// Estimate in use and the frame it came from.
+    in_use: Option<EstimateRecord>,
+    allocations_ready: usize,
+    captures: u64,
+    skipped: u64,
+    waits: u64,
+}
+
+/// Resident set size of this process (bytes), from /proc/self/statm.
+pub fn rss_bytes() -> u64 {
+    let pages = std::fs::read_to_string("/proc/self/statm")
+        .ok()
+        .and_then(|s| s.split_whitespace().nth(1).and_then(|x| x.parse::<u64>().ok()))
+        .unwrap_or(0);
+    pages * unsafe { libc::sysconf(libc::_SC_PAGESIZE) }.max(0) as u64
+}
+
+impl FrameLoop {
+    /// Builds the renderer, renders the static caches, starts the worker and warms up.
+    pub fn new(core: Arc<VulkanCore>, scene: Scene, object: InsertObject, settings: LoopSettings) -> Result<Self> {
+        if settings.cycle.frames < 2 {
+            bail!("day cycle of {} frames: needs at least 2", settings.cycle.frames);
+        }
+        let renderer = Renderer::for_loop(
+            core.clone(),
+            scene,
+            settings.config.clone(),
+            object,
+            settings.lights,
+            settings.slots,
+        )?;
+        let ring = CommandRing::new(core.clone(), FRAMES_IN_FLIGHT as usize)?;
+        let slots = renderer.capture_slots();
+        let shared = Arc::new(Shared {
+            busy: (0..slots).map(|_| AtomicBool::new(false)).collect(),
+            freed: (Mutex::new(()), Condvar::new()),
+            published: Mutex::new(None),
+            history: Mutex::new(Vec::with_capacity(settings.history)),
+            estimated: AtomicU64::new(0),
+            superseded: AtomicU64::new(0),
+            failed: AtomicU64::new(0),
+            error: Mutex::new(None),
+        });
+        let memory = SlotMemory { ptrs: (0..slots).map(|s| renderer.packed_slot_ptr(s).expect("slot")).collect() };
+        let (tx, rx) = sync_channel::<Job>(slots as usize + 1);
+        let worker = {
+            let (core, shared, timeline) = (core.clone(), shared.clone(), ring.timeline());
+            let (opt, delay) = (settings.estimate.clone(), settings.estimate_delay);
+            std::thread::Builder::new()
+                .name("sunsky-estimator".into())
+                .spawn(move || worker(core, timeline, rx, memory, shared, opt, delay, slots as usize))?
+        };
+        let mut me = FrameLoop {
+            jobs: Some(tx),
+            worker: Some(worker),
+            shared,
+            ring,
+            renderer,
+            core,
+            settings,
+            frame: 0,
+            in_use: None,
+            allocations_ready: 0,
+            captures: 0,
+            skipped: 0,
+            waits: 0,
+        };
+        let first = me.settings.cycle.at(0);
+        me.renderer.loop_setup(&first, me.settings.lights, me.settings.ref_lights)?;
+        let warm = me.settings.warmup_frames as u64;
+        if warm > 0 {
+            me.run(warm, 1, None, &mut |_| {})?;
+        }
+        me.allocations_ready = me.core.allocator_totals().0;
+        Ok(me)
+    }
+
+    pub fn renderer(&self) -> &Renderer {
+        &self.renderer
+    }
+
+    /// Every estimate made so far, in order.
+    pub fn history(&self) -> Vec<EstimateRecord> {
+        self.shared.history.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    /// The light of frame `frame` (1-based, the timeline value).
+    pub fn light_of(&self, frame: u64) -> Lighting {
+        self.settings.cycle.at(frame - 1)
+    }
+
+    fn acquire_slot(&mut self) -> Result<Option<u32>> {
+        let take = |s: &Shared| {
+            s.busy.iter().position(|b| b.compare_exchange(false, true, Ordering::AcqRel, Ordering::Acquire).is_ok())
+        };
+        if let Some(i) = take(&self.shared) {
+            return Ok(Some(i as u32));
+        }
+        match self.settings.policy {
+            CapturePolicy::Skip => {
+                self.skipped += 1;
+                Ok(None)
+            }
+            CapturePolicy::Wait => {
+                self.waits += 1;
+                let deadline = Instant::now() + WAIT_TIMEOUT;
+                let mut g = self.shared.freed.0.lock().unwrap_or_else(|e| e.into_inner());
+                loop {
+                    if let Some(i) = take(&self.shared) {
+                        return Ok(Some(i as u32));
+                    }
+                    self.worker_error()?;
+                    let left = deadline.saturating_duration_since(Instant::now());
+                    if left.is_zero() {
+                        bail!("no capture slot came free within {WAIT_TIMEOUT:?}");
+                    }
+                    g = self.shared.freed.1.wait_timeout(g, left.min(Duration::from_millis(100))).unwrap().0;
+                }
+            }
+        }
+    }
+
+    fn worker_error(&self) -> Result<()> {
+        match self.shared.error.lock().unwrap_or_else(|e| e.into_inner()).clone() {
+            Some(e) => Err(anyhow!("estimation worker: {e}")),
+            None => Ok(()),
+        }
+    }
+
+    /// Renders `frames` frames, capturing every `capture_every`-th (0: never); when `out` is
+    /// given, every `out.1`-th frame is written as a PNG into `out.0`. `progress(frame)` after
+    /// each frame. Ends with every frame done and every capture estimated or superseded.
+    pub fn run(
+        &mut self,
+        frames: u64,
+        capture_every: u64,
+        out: Option<(&std::path::Path, u64)>,
+        progress: &mut dyn FnMut(u64),
+    ) -> Result<RunReport> {
+        if frames == 0 {
+            bail!("--frames must be at least 1");
+        }
+        let rss_start = rss_bytes();
+        let (captures0, skipped0, waits0) = (self.captures, self.skipped, self.waits);
+        let throttle0 = self.ring.host_waits;
+        let est0 = self.shared.estimated.load(Ordering::Acquire);
+        let sup0 = self.shared.superseded.load(Ordering::Acquire);
+        let fail0 = self.shared.failed.load(Ordering::Acquire);
+        // Per-frame records, allocated before the first frame.
+        let mut frame_ms: Vec<f64> = Vec::with_capacity(frames as usize);
+        let mut latency: Vec<f64> = Vec::with_capacity(frames as usize);
+        let mut written = 0u64;
+        let mut exposure: Option<f32> = None;
+        let (w, h) = (self.renderer.config.width, self.renderer.config.height);
+        let start = Instant::now();
+        let mut last = start;
+        for i in 0..frames {
+            let frame = self.frame + 1;
+            let light = self.light_of(frame);
+            // The newest estimate, if the worker is not publishing right now.
+            if let Ok(p) = self.shared.published.try_lock() {
+                if let Some(e) = *p {
+                    // Only identifiable estimates shade the object; otherwise keep the last one.
+                    let usable = e.la.iter().chain(&e.ld).all(|x| x.is_finite());
+                    if usable && self.in_use.is_none_or(|u| u.frame < e.frame) {
+                        latency.push((frame - e.frame) as f64);
+                        self.in_use = Some(e);
+                    }
+                }
+            }
+            let due = capture_every > 0 && (frame - 1) % capture_every == 0;
+            let slot = if due { self.acquire_slot()? } else { None };
+            let write = out.is_some_and(|(_, k)| k > 0 && (frame - 1) % k == 0);
+            let in_flight = self.ring.next_slot() as u32;
+            let cb = self.ring.begin()?;
+            let estimate = self.in_use.map(|e| (e.la.map(|x| x as f32), e.ld.map(|x| x as f32)));
+            let f = LoopFrame { in_flight, light, estimate, capture_slot: slot, read_frame: write };
+            if let Err(e) = self.renderer.record_loop_frame(cb, &f) {
+                // Submit the (partial) buffer so the ring stays consistent, then fail.
+                let _ = self.ring.submit(cb);
+                return Err(e.into());
+            }
+            let value = self.ring.submit(cb)?;
+            debug_assert_eq!(value, frame);
+            self.frame = frame;
+            if let Some(slot) = slot {
+                self.captures += 1;
+                let sun_up = light.sun_direction.y > 0.0;
+                let tx = self.jobs.as_ref().expect("open while the loop lives");
+                tx.try_send(Job { frame, slot, sun_up }).map_err(|_| anyhow!("estimation worker is gone"))?;
+            }
+            if let (true, Some((dir, _))) = (write, out) {
+                // Writing frames is an explicit I/O edge: wait for this frame.
+                self.ring.wait(value)?;
+                let px = self.renderer.read_loop_frame().expect("loop renderer");
+                let k = *exposure.get_or_insert_with(|| crate::capture::exposure_for(&px));
+                let shown: Vec<[f32; 3]> = px.iter().map(|p| p.map(|x| x * k)).collect();
+                let path = dir.join(format!("frame_{frame:06}.png"));
+                crate::capture::save_png(&path, w, h, &shown, true).with_context(|| path.display().to_string())?;
+                written += 1;
+            }
+            self.worker_error()?;
+            let now = Instant::now();
+            frame_ms.push((now - last).as_secs_f64() * 1e3);
+            last = now;
+            progress(i + 1);
+        }
+        self.ring.wait_all()?;
+        let elapsed = start.elapsed().as_secs_f64();
+        self.drain()?;
+        let rss_end = rss_bytes();
+        let (allocs, device_bytes) = self.core.allocator_totals();
+        let pct = |v: &mut Vec<f64>, q: f64| -> f64 {
+            if v.is_empty() {
+                return 0.0;
+            }
+            v.sort_by(|a, b| a.total_cmp(b));
+            v[(((v.len() - 1) as f64) * q).round() as usize]
+        };
+        let frame_pct = Percentiles { p50: pct(&mut frame_ms, 0.5), p95: pct(&mut frame_ms, 0.95), p99: pct(&mut frame_ms, 0.99) };
+        let lat = Latency { p50: pct(&mut latency, 0.5), max: latency.last().copied().unwrap_or(0.0) };
+        let last_estimate = *self.shared.published.lock().unwrap_or_else(|e| e.into_inner());
+        Ok(RunReport {
+            frames,
+            fps: frames as f64 / elapsed,
+            frame_ms: frame_pct,
+            captures_done: self.captures - captures0,
+            captures_skipped: self.skipped - skipped0,
+            captures_superseded: self.shared.superseded.load(Ordering::Acquire) - sup0,
+            estimates_done: self.shared.estimated.load(Ordering::Acquire) - est0,
+            estimates_failed: self.shared.failed.load(Ordering::Acquire) - fail0,
+            estimate_latency_frames: lat,
+            rss_start_bytes: rss_start,
+            rss_end_bytes: rss_end,
+            device_bytes,
+            pool_allocations_after_warmup: if self.allocations_ready == 0 {
+                0
+            } else {
+                allocs as i64 - self.allocations_ready as i64
+            },
+            render_thread_waits: self.waits - waits0,
+            gpu_throttle_waits: self.ring.host_waits - throttle0,
+            frames_written: written,
+            last_estimate,
+            lights: self.settings.lights,
+            ref_lights: self.settings.ref_lights,
+            width: w,
+            height: h,
+            device: self.core.device_name.clone(),
+        })
+    }
+
+    /// Waits until the worker has released every slot (all captures estimated or superseded).
+    fn drain(&mut self) -> Result<()> {
+        let deadline = Instant::now() + WAIT_TIMEOUT;
+        let mut g = self.shared.freed.0.lock().unwrap_or_else(|e| e.into_inner());
+        while !self.shared.all_free() {
+            self.worker_error()?;
+            if Instant::now() > deadline {
+                bail!("the estimation worker did not finish within {WAIT_TIMEOUT:?}");
+            }
+            g = self.shared.freed.1.wait_timeout(g, Duration::from_millis(50)).unwrap().0;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for FrameLoop {
+    fn drop(&mut self) {
+        self.jobs.take();
+        if let Some(h) = self.worker.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn worker(
+    core: Arc<VulkanCore>,
+    timeline: vk::Semaphore,
+    rx: Receiver<Job>,
+    memory: SlotMemory,
+    shared: Arc<Shared>,
+    opt: EstimateOptions,
+    delay: Duration,
+    slots: usize,
+) {
+    let fail = |e: String| {
+        *shared.error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
+    };
+    let completed = || unsafe { core.device.get_semaphore_counter_value(timeline) };
+    let wait = |value: u64| -> Result<(), String> {
+        let (sems, values) = ([timeline], [value]);
+        let info = vk::SemaphoreWaitInfo::default().semaphores(&sems).values(&values);
+        unsafe { core.device.wait_semaphores(&info, WAIT_TIMEOUT.as_nanos() as u64) }
+            .map_err(|e| format!("waiting for frame {value}: {e}"))
+    };
+    let mut pending: VecDeque<Job> = VecDeque::with_capacity(slots + 1);
+    loop {
+        if pending.is_empty() {
+            match rx.recv() {
+                Ok(j) => pending.push_back(j),
+                Err(_) => return, // the loop closed the channel and nothing is left
+            }
+        }
+        loop {
+            match rx.try_recv() {
+                Ok(j) => pending.push_back(j),
+                Err(TryRecvError::Empty) | Err(TryRecvError::Disconnected) => break,
+            }
+        }
+        let done = match completed() {
+            Ok(v) => v,
+            Err(e) => return fail(format!("semaphore: {e}")),
+        };
+        // The newest completed capture wins; older completed ones are superseded.
+        let job = match pending.iter().rposition(|j| j.frame <= done) {
+            Some(k) => {
+                for old in pending.drain(..k) {
+                    shared.superseded.fetch_add(1, Ordering::AcqRel);
+                    shared.release(old.slot);
+                }
+                pending.pop_front().expect("k-th job")
+            }
+            None => {
+                let j = pending.pop_front().expect("non-empty");
+                if let Err(e) = wait(j.frame) {
+                    return fail(e);
+                }
+                j
+            }
+        };
+        let (ptr, len) = memory.ptrs[job.slot as usize];
+        // SAFETY: the frame that packed this slot has completed (its timeline value was reached,
+        // and its last command makes device writes visible to the host); the slot flag gives
+        // this thread sole use until `release`. [f32; 8] has the layout capture_pack.comp writes.
+        let texels = unsafe { std::slice::from_raw_parts(ptr as *const [f32; 8], len / 32) };
+        let est = estimate_packed(&PackedInput { texels, sun_up: job.sun_up }, &opt);
+        if !delay.is_zero() {
+            std::thread::sleep(delay);
+        }
+        shared.release(job.slot);
+        let rec = EstimateRecord {
+            frame: job.frame,
+            la: est.la().map(|x| x.unwrap_or(f64::NAN)),
+            ld: est.ld().map(|x| x.unwrap_or(f64::NAN)),
+        };
+        if rec.la.iter().chain(&rec.ld).any(|x| !x.is_finite()) {
+            shared.failed.fetch_add(1, Ordering::AcqRel);
+        }
+        let mut hist = shared.history.lock().unwrap_or_else(|p| p.into_inner());
+        if hist.len() < hist.capacity() {
+            hist.push(rec); // never grows past what was reserved
+        }
+        drop(hist);
+        *shared.published.lock().unwrap_or_else(|p| p.into_inner()) = Some(rec);
+        shared.estimated.fetch_add(1, Ordering::AcqRel);
+    }
+}

@@ -1,0 +1,89 @@
+//! The thesis's evaluation protocols as light over time. So far: the day cycle
+//! (`shared/reference/thesis-protocols.json`, `day_cycle`).
+//!
+//! Colours in the thesis are Unity RGB8 values; sunsky treats them as sRGB and decodes them to
+//! linear (all computation is linear). Sun strength 1.0 and the hemisphere colour at total
+//! strength 1 ("1/l each" over l lights) make Ld = decode(sun colour) and La = decode(sky colour).
+
+use crate::estimate_io::srgb_decode;
+use crate::scene::sun_direction_from_angles;
+use glam::Vec3;
+
+/// Light of one frame: the truth the camera view is rendered with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lighting {
+    /// Unit vector to the sun.
+    pub sun_direction: Vec3,
+    pub la: [f32; 3],
+    pub ld: [f32; 3],
+}
+
+/// Sunrise to sunset over `frames` frames, then again (frame `frames` is the next sunrise).
+///
+/// The thesis gives no sun path; sunsky's: azimuth from 90 deg (+X, east) through 180 deg to
+/// 270 deg, elevation `min + (max - min) sin(pi t)` with t in [0, 1] over the cycle. The sun's
+/// colour goes linearly (in RGB8) from `sun_start` to `sun_end`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DayCycle {
+    pub frames: u32,
+    pub sun_start_rgb8: [u8; 3],
+    pub sun_end_rgb8: [u8; 3],
+    pub sky_rgb8: [u8; 3],
+    pub min_elevation_deg: f32,
+    pub max_elevation_deg: f32,
+}
+
+impl Default for DayCycle {
+    /// The thesis's values: 400 frames, sun (183,27,27) to (255,244,214), sky (186,226,255).
+    fn default() -> Self {
+        DayCycle {
+            frames: 400,
+            sun_start_rgb8: [183, 27, 27],
+            sun_end_rgb8: [255, 244, 214],
+            sky_rgb8: [186, 226, 255],
+            min_elevation_deg: 10.0,
+            max_elevation_deg: 60.0,
+        }
+    }
+}
+
+impl DayCycle {
+    /// Position in the cycle of `frame` (0-based): 0 at sunrise, 1 at sunset.
+    pub fn phase(&self, frame: u64) -> f32 {
+        let n = self.frames.max(2) as u64;
+        (frame % n) as f32 / (n - 1) as f32
+    }
+
+    pub fn at(&self, frame: u64) -> Lighting {
+        let t = self.phase(frame);
+        let el = self.min_elevation_deg + (self.max_elevation_deg - self.min_elevation_deg) * (std::f32::consts::PI * t).sin();
+        let az = 90.0 + 180.0 * t;
+        let lerp = |k: usize| {
+            let (a, b) = (self.sun_start_rgb8[k] as f32, self.sun_end_rgb8[k] as f32);
+            srgb_decode((a + (b - a) * t) / 255.0)
+        };
+        Lighting {
+            sun_direction: sun_direction_from_angles(el, az),
+            la: self.sky_rgb8.map(|c| srgb_decode(c as f32 / 255.0)),
+            ld: [lerp(0), lerp(1), lerp(2)],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn day_cycle_runs_from_red_sunrise_to_white_sunset() {
+        let d = DayCycle::default();
+        let (a, m, b) = (d.at(0), d.at(200), d.at(399));
+        assert!((a.ld[0] - srgb_decode(183.0 / 255.0)).abs() < 1e-6);
+        assert!((b.ld[2] - srgb_decode(214.0 / 255.0)).abs() < 1e-6);
+        assert!(a.ld[0] / a.ld[2] > 20.0 && b.ld[0] / b.ld[2] < 1.5);
+        assert!(m.sun_direction.y > a.sun_direction.y && a.sun_direction.y > 0.0);
+        assert!(a.sun_direction.x > 0.9 && b.sun_direction.x < -0.9);
+        assert_eq!(d.at(400), d.at(0));
+        assert!((a.sun_direction.length() - 1.0).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,269 @@
+//! The real-time loop's GPU side: one command buffer per frame for a static scene and camera
+//! under a moving sun (the day cycle). What does not change is rendered once by `loop_setup`:
+//! the digital view's G-buffer and sky visibility `c` (N lights), the camera view's `c_ref`
+//! (M lights), the after view (scene + object) and its `c` before/after. A frame then costs the
+//! same for any N:
+//!
+//! 1. the sun's light record for this frame in flight (each in-flight frame has its own);
+//! 2. sun maps: the scene's (for `s`), the insertion's scene and object maps;
+//! 3. `s` (digital view), `s_ref` (camera view, same map), the after view's `s` before/after;
+//! 4. camera-view radiance under the true light;
+//! 5. the composite: the object shaded with the newest estimate, its shadow by the irradiance
+//!    ratio, into the frame image;
+//! 6. optionally the packed capture into a staging slot (`capture_pack.comp`), and a copy of the
+//!    frame for writing to disk.
+//!
+//! The pool holds everything (created before it freezes); nothing here allocates.
+
+use super::*;
+use crate::passes::capture_pack::{CapturePackPass, PackInputs, PACKED_BYTES_PER_PIXEL};
+use crate::passes::composite::{CompositeInputs, CompositePass, CompositePush, FRAME_FORMAT};
+use crate::passes::insertion::VIS_FORMAT;
+use crate::protocol::Lighting;
+
+/// Frames in flight (command buffers and per-frame sun records).
+pub const FRAMES_IN_FLIGHT: u32 = 3;
+/// First light record of the per-frame suns (after the sun and 2 x MAX_LIGHTS hemisphere lights).
+pub(super) const FRAME_SUN_BASE: u32 = 1 + 2 * MAX_LIGHTS;
+
+pub(super) struct LoopTargets {
+    sun_vis: ImageId,
+    scratch: ImageId,
+    frame: ImageId,
+    packed: BufferId,
+    slots: u32,
+    slot_bytes: u64,
+    frame_readback: BufferId,
+}
+
+pub(super) struct LoopState {
+    composite: CompositePass,
+    pack: CapturePackPass,
+    t: LoopTargets,
+    /// `loop_setup` ran (the caches hold this scene's static maps).
+    ready: bool,
+}
+
+/// One frame of the loop.
+#[derive(Clone, Copy, Debug)]
+pub struct LoopFrame {
+    /// Which frame in flight (0..FRAMES_IN_FLIGHT): selects the sun record.
+    pub in_flight: u32,
+    /// The true light (camera view).
+    pub light: Lighting,
+    /// The newest estimate (La, Ld) for the object; `None`: no estimate yet (camera view only).
+    pub estimate: Option<([f32; 3], [f32; 3])>,
+    /// Pack a capture into this staging slot.
+    pub capture_slot: Option<u32>,
+    /// Copy the composited frame into the frame readback buffer.
+    pub read_frame: bool,
+}
+
+impl LoopTargets {
+    pub(super) fn create(pool: &mut ImagePool, c: &RenderConfig, slots: u32) -> Result<Self, RenderError> {
+        if !(1..=16).contains(&slots) {
+            return Err(RenderError::Config(format!("capture slots {slots} must be within 1..=16")));
+        }
+        let (w, h) = (c.width, c.height);
+        let px = w as u64 * h as u64;
+        let slot_bytes = px * PACKED_BYTES_PER_PIXEL;
+        let frame = ImageDesc::target(w, h, FRAME_FORMAT);
+        Ok(LoopTargets {
+            sun_vis: pool.create_image("after view s before/after (per frame)", ImageDesc::target(w, h, VIS_FORMAT))?,
+            scratch: pool.create_image("after view sun-only scratch", ImageDesc::target(w, h, VIS_FORMAT))?,
+            frame: pool.create_image(
+                "composited frame",
+                ImageDesc { usage: frame.usage | vk::ImageUsageFlags::TRANSFER_SRC, ..frame },
+            )?,
+            packed: pool.create_buffer(
+                "packed capture slots",
+                slot_bytes * slots as u64,
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+                MemoryLocation::GpuToCpu,
+            )?,
+            slots,
+            slot_bytes,
+            frame_readback: staging(pool, "frame readback", px * 16)?,
+        })
+    }
+}
+
+impl LoopState {
+    pub(super) fn finish(
+        core: Arc<VulkanCore>,
+        pool: &ImagePool,
+        t: LoopTargets,
+        rt: &Targets,
+        ins: &InsertState,
+    ) -> Result<Self, RenderError> {
+        let composite = CompositePass::new(
+            core.clone(),
+            &CompositeInputs {
+                radiance: pool.image(rt.radiance),
+                after_albedo: pool.image(ins.t.albedo),
+                after_normal: pool.image(ins.t.normal),
+                sky_vis: pool.image(ins.t.vis0),
+                sun_vis: pool.image(t.sun_vis),
+            },
+        )?;
+        let pack = CapturePackPass::new(
+            core,
+            &PackInputs {
+                albedo: pool.image(rt.albedo),
+                normal: pool.image(rt.normal),
+                sun_shadow: pool.image(rt.sun_shadow),
+                sky_visibility: pool.image(rt.sky_visibility),
+                radiance: pool.image(rt.radiance),
+                packed: pool.buffer(t.packed).buffer,
+            },
+        )?;
+        Ok(LoopState { composite, pack, t, ready: false })
+    }
+}
+
+impl Renderer {
+    /// A renderer for the real-time loop: insertion of `object` with `lights` hemisphere lights,
+    /// `capture_slots` packed staging slots, and a frame image. The camera view shares the
+    /// digital view's sun map, so `ref_shadow_res` is set to `shadow_res`.
+    pub fn for_loop(
+        core: Arc<VulkanCore>,
+        scene: Scene,
+        mut config: RenderConfig,
+        object: InsertObject,
+        lights: u32,
+        capture_slots: u32,
+    ) -> Result<Self, RenderError> {
+        config.ref_shadow_res = config.shadow_res;
+        Self::build(core, scene, config, Some((object, lights)), Some(capture_slots))
+    }
+
+    fn loop_state(&self) -> Result<&LoopState, RenderError> {
+        self.realtime
+            .as_ref()
+            .ok_or_else(|| RenderError::Config("this renderer was not made for the loop (Renderer::for_loop)".into()))
+    }
+
+    /// Staging slots for packed captures.
+    pub fn capture_slots(&self) -> u32 {
+        self.realtime.as_ref().map_or(0, |l| l.t.slots)
+    }
+
+    /// The mapped bytes of capture slot `slot` (`[f32; 8]` per pixel, see `capture_pack.comp`).
+    /// The caller must only read a slot whose frame has completed and that no submitted frame
+    /// is writing.
+    pub fn packed_slot_ptr(&self, slot: u32) -> Option<(*const u8, usize)> {
+        let l = self.realtime.as_ref()?;
+        if slot >= l.t.slots {
+            return None;
+        }
+        let bytes = self.pool.buffer(l.t.packed).mapped();
+        let start = (slot as u64 * l.t.slot_bytes) as usize;
+        Some((bytes[start..].as_ptr(), l.t.slot_bytes as usize))
+    }
+
+    /// Renders everything static once: the full digital and camera views (G-buffer, `s`, `c`
+    /// with `lights`, `c_ref` with `ref_lights`) and the insertion's caches under `light`.
+    pub fn loop_setup(&mut self, light: &Lighting, lights: u32, ref_lights: u32) -> Result<(), RenderError> {
+        self.loop_state()?;
+        let p = FrameParams {
+            camera: self.scene.camera,
+            sun_direction: light.sun_direction,
+            la: light.la,
+            ld: light.ld,
+            lights,
+            ref_lights,
+            path: ShadowPath::Layered,
+            camera_view: true,
+            capture: false,
+        };
+        self.render_frame(&p, &mut |_, _| {})?;
+        self.render_insert(&p, Vec3::ZERO)?;
+        self.realtime.as_mut().expect("checked").ready = true;
+        Ok(())
+    }
+
+    /// Records frame `f` into `cb` (from the loop's own ring; the frame in flight `f.in_flight`
+    /// must have completed its previous use, so its sun record may be rewritten).
+    pub fn record_loop_frame(&mut self, cb: vk::CommandBuffer, f: &LoopFrame) -> Result<(), RenderError> {
+        let l = self.loop_state()?;
+        if !l.ready {
+            return Err(RenderError::Config("record_loop_frame before loop_setup".into()));
+        }
+        if f.in_flight >= FRAMES_IN_FLIGHT || f.capture_slot.is_some_and(|s| s >= l.t.slots) {
+            return Err(RenderError::Config("frame in flight or capture slot out of range".into()));
+        }
+        let sun = f.light.sun_direction;
+        if !sun.is_finite() || sun.length() < 1e-6 {
+            return Err(RenderError::Config("the sun direction must be finite and non-zero".into()));
+        }
+        let sun = sun.normalize();
+        let sun_index = FRAME_SUN_BASE + f.in_flight;
+        let record = light_basis(sun);
+        let size = std::mem::size_of::<LightGpu>();
+        // SAFETY: LightGpu is repr(C) plain data.
+        let bytes = unsafe { std::slice::from_raw_parts(&record as *const LightGpu as *const u8, size) };
+        let at = sun_index as usize * size;
+        self.pool.buffer_mut(self.targets.lights).mapped_mut()[at..at + size].copy_from_slice(bytes);
+
+        let core = self.core.clone();
+        let t = self.targets;
+        let l = self.realtime.as_ref().expect("checked");
+        let ins = self.insert.as_ref().expect("a loop renderer has an object");
+        let res = self.config.shadow_res;
+        let ce = [self.centre.x, self.centre.y, self.centre.z, self.extent];
+        full_barrier(&core, cb);
+        // (2) Sun maps.
+        self.shadow.record_sun(cb, &self.gpu_scene, self.pool.image(t.sun_map), res, ce, sun_index);
+        self.shadow.record_sun(cb, &self.gpu_scene, self.pool.image(ins.t.scene_sun), res, ce, sun_index);
+        self.shadow.record_sun(cb, &ins.object_scene, self.pool.image(ins.t.object_sun), res, ce, sun_index);
+        full_barrier(&core, cb);
+        // (3) s, s_ref, s before/after (no hemisphere lights: batch.x = 0).
+        let mut push = self.push_with(res, f.light.la, f.light.ld, sun);
+        push.batch = [sun_index, 1, 0, 0];
+        self.fullscreen.record_sun_shadow(cb, DIGITAL, self.pool.image(t.sun_shadow), &push);
+        self.fullscreen.record_sun_shadow(cb, REFERENCE, self.pool.image(t.sun_shadow_ref), &push);
+        let (sun_offset, sun_bias) = self.shadow_offsets(res);
+        let ipush = crate::passes::insertion::InsertPush {
+            centre_extent: ce,
+            batch: [0, sun_index, 0, 0],
+            weight: [0.0, sun_offset, sun_bias, 0.0],
+            ..Default::default()
+        };
+        ins.pass.record(cb, self.pool.image(l.t.sun_vis), self.pool.image(l.t.scratch), &ipush);
+        full_barrier(&core, cb);
+        // (4) Camera view.
+        self.fullscreen.record_camera_view(cb, REFERENCE, self.pool.image(t.radiance), &push);
+        full_barrier(&core, cb);
+        // (5) Composite with the newest estimate.
+        let (la, ld, has) = match f.estimate {
+            Some((la, ld)) => (la, ld, 1.0),
+            None => ([0.0; 3], [0.0; 3], 0.0),
+        };
+        let eps = 1e-6 * (la.iter().chain(&ld).sum::<f32>() / 6.0).max(1e-12);
+        let cpush = CompositePush {
+            la: [la[0], la[1], la[2], has],
+            ld: [ld[0], ld[1], ld[2], 0.0],
+            sun_dir: [sun.x, sun.y, sun.z, eps],
+        };
+        l.composite.record(cb, self.pool.image(l.t.frame), &cpush);
+        // (6) Capture and frame readback.
+        if let Some(slot) = f.capture_slot {
+            l.pack.record(cb, self.config.width, self.config.height, slot as u64 * l.t.slot_bytes, sun.into());
+        }
+        if f.read_frame {
+            full_barrier(&core, cb);
+            let (w, h) = (self.config.width, self.config.height);
+            let img = self.pool.image(l.t.frame).image;
+            record_image_to_buffer(&core, cb, img, w, h, self.pool.buffer(l.t.frame_readback).buffer);
+        }
+        record_host_read_barrier(&core, cb);
+        Ok(())
+    }
+
+    /// The last frame copied by `read_frame` (valid once that frame completed).
+    pub fn read_loop_frame(&self) -> Option<Vec<[f32; 3]>> {
+        let l = self.realtime.as_ref()?;
+        let f = self.staging_f32(l.t.frame_readback);
+        Some(f.chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect())
+    }
+}
