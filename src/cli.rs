@@ -39,6 +39,89 @@ pub enum Command {
     },
     /// List the Vulkan devices sunsky can use and the one it would pick.
     Devices(DeviceArgs),
+    /// The real-time loop: animate a protocol (the day cycle), capture the digital and camera
+    /// views every K frames without stalling, estimate off the render thread, and shade the
+    /// inserted object with the newest estimate.
+    Run(RunArgs),
+    /// The loop's budgets in one process: capture on vs off, 256 lights vs 1, allocations after
+    /// warm-up, memory growth over 2000 frames, render-thread waits. Exits non-zero on a miss.
+    Bench(BenchArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// Scene file (TOML). Default: scenes/wall_holes.toml.
+    pub scene: Option<PathBuf>,
+    /// Frames to render (after a short warm-up).
+    #[arg(long, default_value_t = 400)]
+    pub frames: u64,
+    /// Capture (and estimate) every K-th frame; 0: never.
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    pub capture_every: u64,
+    /// Hemisphere lights of the digital view (the estimate's model and the object's shading).
+    #[arg(long, value_name = "N", default_value_t = 64)]
+    pub lights: u32,
+    /// Hemisphere lights of the camera view.
+    #[arg(long, value_name = "M", default_value_t = 64)]
+    pub ref_lights: u32,
+    /// Light over time: `day-cycle` (the thesis's: 400 frames sunrise to sunset, then again).
+    #[arg(long, default_value = "day-cycle")]
+    pub protocol: String,
+    /// Frames of one day cycle.
+    #[arg(long, value_name = "F", default_value_t = 400)]
+    pub cycle_frames: u32,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 640)]
+    pub width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 480)]
+    pub height: u32,
+    /// Shadow-map resolution (sun maps and the cached hemisphere maps).
+    #[arg(long, value_name = "R", default_value_t = 512)]
+    pub shadow_res: u32,
+    /// Staging slots for captures (1..=16).
+    #[arg(long, default_value_t = 3)]
+    pub slots: u32,
+    /// Write composited frames as PNG into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// With --out: write every W-th frame.
+    #[arg(long, value_name = "W", default_value_t = 10)]
+    pub write_every: u64,
+    /// Print one JSON object on stdout at the end.
+    #[arg(long)]
+    pub json: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Scene file (TOML). Default: scenes/wall_holes.toml.
+    pub scene: Option<PathBuf>,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 640)]
+    pub width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 480)]
+    pub height: u32,
+    /// Hemisphere lights of the many-lights loop (compared against 1).
+    #[arg(long, value_name = "N", default_value_t = 256)]
+    pub lights: u32,
+    /// Frames per measured block; blocks of each configuration alternate.
+    #[arg(long, default_value_t = 200)]
+    pub block: u64,
+    /// Rounds of blocks (each round: N lights capture on, N lights capture off, 1 light capture on).
+    #[arg(long, default_value_t = 5)]
+    pub rounds: u32,
+    /// Print the report as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -238,6 +321,8 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Run(a) => run_loop(a),
+        Command::Bench(a) => bench(a),
         Command::Devices(a) => {
             let core = VulkanCore::new(&core_options(&a))?;
             println!(
@@ -555,6 +640,196 @@ fn insert(a: InsertArgs) -> Result<()> {
     let v = core.validation();
     if v.errors() > 0 {
         bail!("Vulkan validation reported {} errors", v.errors());
+    }
+    Ok(())
+}
+
+/// The object of the loop: a sphere of albedo 0.8 at the scene's `[object]` spot.
+fn loop_object(scene: &crate::scene::Scene) -> Result<crate::renderer::InsertObject> {
+    let spot = scene.object;
+    let at = spot.map(|o| o.position).unwrap_or(Vec3::new(0.0, 0.3, 0.0));
+    let radius = spot.map(|o| o.radius).unwrap_or(0.3);
+    let mesh = crate::insert::object_mesh(&crate::insert::ObjectKind::Sphere, at, radius)?;
+    Ok(crate::renderer::InsertObject { mesh, albedo: [0.8; 3] })
+}
+
+fn check_lights(flag: &str, n: u32) -> Result<()> {
+    if !(1..=MAX_LIGHTS).contains(&n) {
+        bail!("{flag} {n}: must be within 1..={MAX_LIGHTS}");
+    }
+    Ok(())
+}
+
+fn run_loop(a: RunArgs) -> Result<()> {
+    use crate::frame_loop::{FrameLoop, LoopSettings};
+    use crate::protocol::DayCycle;
+    if a.protocol != "day-cycle" {
+        bail!("--protocol {}: unknown (known: day-cycle)", a.protocol);
+    }
+    if a.frames == 0 {
+        bail!("--frames 0: must be at least 1");
+    }
+    if a.cycle_frames < 2 {
+        bail!("--cycle-frames {}: must be at least 2", a.cycle_frames);
+    }
+    check_lights("--lights", a.lights)?;
+    check_lights("--ref-lights", a.ref_lights)?;
+    if a.out.is_some() && a.write_every == 0 {
+        bail!("--write-every 0: must be at least 1");
+    }
+    let scene_path = a.scene.clone().unwrap_or_else(default_scene);
+    let scene = load_scene(&scene_path)?;
+    let object = loop_object(&scene)?;
+    if let Some(out) = &a.out {
+        std::fs::create_dir_all(out).with_context(|| format!("--out {}: cannot create", out.display()))?;
+    }
+    let defaults = LoopSettings::default();
+    let settings = LoopSettings {
+        config: RenderConfig {
+            width: a.width,
+            height: a.height,
+            shadow_res: a.shadow_res,
+            ref_shadow_res: a.shadow_res,
+            ..defaults.config.clone()
+        },
+        lights: a.lights,
+        ref_lights: a.ref_lights,
+        cycle: DayCycle { frames: a.cycle_frames, ..Default::default() },
+        slots: a.slots,
+        ..defaults
+    };
+    let core = VulkanCore::new(&core_options(&a.device))?;
+    let bar = if a.json || a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(a.frames);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}")
+                .expect("static template")
+                .progress_chars("=> "),
+        );
+        b.set_message("setting up (static maps)");
+        b
+    };
+    let mut lp = FrameLoop::new(core.clone(), scene, object, settings)
+        .with_context(|| format!("setting up the loop on {}", scene_path.display()))?;
+    bar.set_message("running");
+    let out = a.out.as_deref().map(|d| (d, a.write_every));
+    let report = lp.run(a.frames, a.capture_every, out, &mut |i| {
+        if i % 8 == 0 {
+            bar.set_position(i)
+        }
+    })?;
+    bar.finish_and_clear();
+    drop(lp);
+    let v = core.validation();
+    if a.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        let r = &report;
+        let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
+        println!("loop       {} frames {}x{} on {}, N={} M={}", r.frames, r.width, r.height, r.device, r.lights, r.ref_lights);
+        println!(
+            "speed      {:.1} FPS; frame ms p50 {:.2} p95 {:.2} p99 {:.2}",
+            r.fps, r.frame_ms.p50, r.frame_ms.p95, r.frame_ms.p99
+        );
+        println!(
+            "captures   {} done, {} skipped (slots busy), {} superseded; estimates {} ({} not identifiable)",
+            r.captures_done, r.captures_skipped, r.captures_superseded, r.estimates_done, r.estimates_failed
+        );
+        println!(
+            "latency    estimate in use is p50 {:.0}, max {:.0} frames old",
+            r.estimate_latency_frames.p50, r.estimate_latency_frames.max
+        );
+        println!(
+            "memory     RSS {:.1} -> {:.1} MiB, device {:.1} MiB, pool allocations after warm-up {}",
+            mib(r.rss_start_bytes),
+            mib(r.rss_end_bytes),
+            mib(r.device_bytes),
+            r.pool_allocations_after_warmup
+        );
+        println!("waits      render thread {} on captures, {} on the GPU (frames in flight)", r.render_thread_waits, r.gpu_throttle_waits);
+        if let Some(e) = &r.last_estimate {
+            println!("estimate   frame {}: La {:.4?} Ld {:.4?}", e.frame, e.la, e.ld);
+        }
+        if let Some(d) = &a.out {
+            println!("wrote      {} frames into {}", r.frames_written, d.display());
+        }
+    }
+    if v.errors() > 0 {
+        bail!("Vulkan validation reported {} errors", v.errors());
+    }
+    Ok(())
+}
+
+fn bench(a: BenchArgs) -> Result<()> {
+    use crate::bench::{run, BenchSettings};
+    check_lights("--lights", a.lights)?;
+    let scene_path = a.scene.clone().unwrap_or_else(default_scene);
+    let scene = load_scene(&scene_path)?;
+    let object = loop_object(&scene)?;
+    let s = BenchSettings { width: a.width, height: a.height, lights: a.lights, block: a.block, rounds: a.rounds };
+    let core = VulkanCore::new(&core_options(&a.device))?;
+    let bar = if a.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
+    bar.set_style(indicatif::ProgressStyle::with_template("{spinner} {msg}").expect("static template"));
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    let t0 = Instant::now();
+    let r = run(&core, &scene, &object, &s, &mut |done, total, what| {
+        bar.set_message(if total > 0 { format!("{what}: {done}/{total} frames") } else { what.to_string() })
+    })
+    .with_context(|| format!("bench on {}", scene_path.display()))?;
+    bar.finish_and_clear();
+    let v = core.validation();
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        println!(
+            "bench      {}x{} on {} ({} CPU threads), {} measured frames in {:.0} s",
+            r.width,
+            r.height,
+            r.device,
+            r.threads,
+            r.measured_frames,
+            t0.elapsed().as_secs_f64()
+        );
+        for c in [&r.many_capture, &r.many_no_capture, &r.one_capture] {
+            println!(
+                "  N={:<4} capture {:<3}  {:6.1} FPS (blocks {}), frame ms p50 {:.1} p99 {:.1}, captures {} skipped {}, estimate {:.1} ms",
+                c.lights,
+                if c.capture { "on" } else { "off" },
+                c.fps,
+                c.block_fps.iter().map(|f| format!("{f:.1}")).collect::<Vec<_>>().join(" "),
+                c.frame_ms_p50,
+                c.frame_ms_p99,
+                c.captures_done,
+                c.captures_skipped,
+                c.estimate_ms
+            );
+        }
+        let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
+        println!(
+            "  RSS {:.1} -> {:.1} MiB, device {:.1} MiB",
+            mib(r.rss_start_bytes),
+            mib(r.rss_end_bytes),
+            mib(r.device_bytes)
+        );
+        for c in &r.checks {
+            println!(
+                "  {} {:<32} {:10.3} {} {}",
+                if c.pass { "pass" } else { "FAIL" },
+                c.name,
+                c.value,
+                if c.at_least { ">=" } else { "<=" },
+                c.bound
+            );
+        }
+    }
+    if v.errors() > 0 {
+        bail!("Vulkan validation reported {} errors", v.errors());
+    }
+    if !r.pass {
+        let failed: Vec<&str> = r.checks.iter().filter(|c| !c.pass).map(|c| c.name).collect();
+        bail!("bench: budgets missed: {}", failed.join(", "));
     }
     Ok(())
 }

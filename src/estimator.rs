@@ -186,6 +186,8 @@ struct Sums {
     bb: f64,
     ay: f64,
     by: f64,
+    /// Sum of w y^2: the residual sum of squares in closed form (one pass, `estimate_packed`).
+    yy: f64,
     n: usize,
     sunlit: usize,
     skylit: usize,
@@ -198,6 +200,7 @@ impl Sums {
         self.bb += o.bb;
         self.ay += o.ay;
         self.by += o.by;
+        self.yy += o.yy;
         self.n += o.n;
         self.sunlit += o.sunlit;
         self.skylit += o.skylit;
@@ -336,6 +339,20 @@ impl Ctx<'_> {
 
 impl Sums {
     #[inline]
+    #[inline]
+    fn push_unweighted(&mut self, r: Row) {
+        let (a, b, y) = (r.a as f64, r.b as f64, r.y as f64);
+        self.aa += a * a;
+        self.ab += a * b;
+        self.bb += b * b;
+        self.ay += a * y;
+        self.by += b * y;
+        self.yy += y * y;
+        self.n += 1;
+        self.sunlit += (r.b > 1e-6) as usize;
+        self.skylit += (r.a > 1e-6) as usize;
+    }
+
     fn push(&mut self, r: Row, w: f64) {
         let (a, b, y) = (r.a as f64, r.b as f64, r.y as f64);
         self.aa += w * a * a;
@@ -343,6 +360,7 @@ impl Sums {
         self.bb += w * b * b;
         self.ay += w * a * y;
         self.by += w * b * y;
+        self.yy += w * y * y;
         self.n += 1;
         self.sunlit += (r.b > 1e-6) as usize;
         self.skylit += (r.a > 1e-6) as usize;
@@ -744,32 +762,59 @@ fn assemble(channels: [ChannelEstimate; 3], pixels: usize, method: Method) -> Es
     Estimate { channels, pixels, method, degenerate, reason: (!reason.is_empty()).then(|| reason.join("; ")) }
 }
 
-/// A capture packed by the GPU for the real-time loop (`shaders/capture_pack.comp`): per pixel
-/// `[rho.r, rho.g, rho.b, c, L.r, L.g, L.b, s * max(0, n.l)]`, with `c < 0` for background.
-/// Read in place from mapped staging memory; the model columns are the same as `estimate`'s.
+/// A capture in the real-time loop's layout, read in place from mapped staging memory: the
+/// static surface packed once by `shaders/capture_surface.comp`, per pixel
+/// `[rho.r, rho.g, rho.b, c, n.x, n.y, n.z, 0]` with `c < 0` for background and n unit, and
+/// this frame's camera-view radiance (RGBA, A unused) and sun shadow `s`, copied per capture.
+/// The model columns are the same as `estimate`'s. Pixels beyond the shortest slice are ignored.
 #[derive(Clone, Copy)]
 pub struct PackedInput<'a> {
-    pub texels: &'a [[f32; 8]],
+    pub surface: &'a [[f32; 8]],
+    pub radiance: &'a [[f32; 4]],
+    pub sun_shadow: &'a [f32],
+    /// Unit vector towards the sun.
+    pub sun_direction: [f32; 3],
     /// The sun is above the horizon (else Ld is not identifiable and the sun column is zero).
     pub sun_up: bool,
 }
 
+/// One usable pixel of a packed capture: albedo, c, s max(0, n.l), radiance.
+struct PackedTexel {
+    rho: [f32; 3],
+    c: f32,
+    sun: f32,
+    y: [f32; 3],
+}
+
 impl PackedInput<'_> {
+    fn len(&self) -> usize {
+        self.surface.len().min(self.radiance.len()).min(self.sun_shadow.len())
+    }
+
+    /// Pixel i if usable (foreground, finite, unclipped), with its sun term.
     #[inline]
-    fn usable(&self, opt: &EstimateOptions, i: usize) -> bool {
-        let p = &self.texels[i];
-        p[3] >= 0.0 && p.iter().all(|x| x.is_finite()) && opt.clip_level.is_none_or(|c| p[4..7].iter().all(|&r| r < c))
+    fn texel(&self, opt: &EstimateOptions, i: usize) -> Option<PackedTexel> {
+        let p = &self.surface[i];
+        let (r, s) = (&self.radiance[i], self.sun_shadow[i]);
+        // One test for all twelve values: a NaN or infinity anywhere makes the sum non-finite
+        // (so does an overflowing sum of values near f32::MAX, which no capture holds).
+        let finite = (p.iter().sum::<f32>() + r[0] + r[1] + r[2] + s).is_finite();
+        if !(p[3] >= 0.0 && finite && opt.clip_level.is_none_or(|c| r[..3].iter().all(|&x| x < c))) {
+            return None;
+        }
+        let l = &self.sun_direction;
+        let ndl = (p[4] * l[0] + p[5] * l[1] + p[6] * l[2]).max(0.0);
+        let sun = if self.sun_up { s.clamp(0.0, 1.0) * ndl } else { 0.0 };
+        Some(PackedTexel { rho: [p[0], p[1], p[2]], c: p[3].clamp(0.0, 1.0), sun, y: [r[0], r[1], r[2]] })
     }
 
     #[inline]
-    fn row(&self, opt: &EstimateOptions, i: usize, k: usize) -> Option<Row> {
-        let p = &self.texels[i];
-        let rho = p[k];
+    fn row(t: &PackedTexel, opt: &EstimateOptions, k: usize) -> Option<Row> {
+        let rho = t.rho[k];
         if rho < opt.albedo_floor {
             return None;
         }
-        let sun = if self.sun_up { p[7].clamp(0.0, 1.0) } else { 0.0 };
-        Some(Row { a: rho * INV_PI * p[3].clamp(0.0, 1.0), b: rho * INV_PI * sun, y: p[4 + k] })
+        Some(Row { a: rho * INV_PI * t.c, b: rho * INV_PI * t.sun, y: t.y[k] })
     }
 }
 
@@ -777,18 +822,16 @@ impl PackedInput<'_> {
 /// needs the image neighbourhood and is not offered here).
 pub fn estimate_packed(inp: &PackedInput<'_>, opt: &EstimateOptions) -> Estimate {
     let t = threads(opt.threads);
-    let n = inp.texels.len();
+    let n = inp.len();
     let parts = par_chunks(n, t, |range| {
         let mut s = [Sums::default(); 3];
         let mut usable = 0usize;
         for i in range {
-            if !inp.usable(opt, i) {
-                continue;
-            }
+            let Some(tx) = inp.texel(opt, i) else { continue };
             usable += 1;
             for (k, sk) in s.iter_mut().enumerate() {
-                if let Some(r) = inp.row(opt, i, k) {
-                    sk.push(r, 1.0);
+                if let Some(r) = PackedInput::row(&tx, opt, k) {
+                    sk.push_unweighted(r);
                 }
             }
         }
@@ -805,26 +848,19 @@ pub fn estimate_packed(inp: &PackedInput<'_>, opt: &EstimateOptions) -> Estimate
     let mut channels: [ChannelEstimate; 3] = std::array::from_fn(|k| empty_channel(&sums[k]));
     let fits: [Fit; 3] = std::array::from_fn(|k| identify(&sums[k], opt, inp.sun_up, &mut channels[k]));
     let starts: [Option<(f64, f64)>; 3] = std::array::from_fn(|k| solve(&sums[k], fits[k]));
-    let rows = |k: usize| -> Vec<Row> { (0..n).filter(|&i| inp.usable(opt, i)).filter_map(|i| inp.row(opt, i, k)).collect() };
+    let rows = |k: usize| -> Vec<Row> {
+        (0..n).filter_map(|i| inp.texel(opt, i)).filter_map(|tx| PackedInput::row(&tx, opt, k)).collect()
+    };
     match opt.method {
         Method::Plain => {
-            let sol = starts.map(|s| s.unwrap_or((0.0, 0.0)));
-            let rss_parts = par_chunks(n, t, |range| {
-                let mut rss = [0.0f64; 3];
-                for i in range.filter(|&i| inp.usable(opt, i)) {
-                    for (k, e) in rss.iter_mut().enumerate() {
-                        if let Some(r) = inp.row(opt, i, k) {
-                            let d = r.y as f64 - sol[k].0 * r.a as f64 - sol[k].1 * r.b as f64;
-                            *e += d * d;
-                        }
-                    }
-                }
-                rss
-            });
+            // One pass: the residual sum of squares from the sums (the loop's worker shares two
+            // cores with the rasterizer; a second pass over 10 MB would cost it a frame's share).
             for k in 0..3 {
-                let rss: f64 = rss_parts.iter().map(|p| p[k]).sum();
-                if starts[k].is_some() {
-                    finish(&mut channels[k], fits[k], sol[k], &sums[k], rss, sums[k].n as f64, rss);
+                let s = &sums[k];
+                if let Some((la, ld)) = starts[k] {
+                    let rss = s.yy - 2.0 * (la * s.ay + ld * s.by) + la * la * s.aa + 2.0 * la * ld * s.ab + ld * ld * s.bb;
+                    let rss = rss.max(0.0);
+                    finish(&mut channels[k], fits[k], (la, ld), s, rss, s.n as f64, rss);
                 } else if fits[k] != Fit::None {
                     channels[k].reason = Some("singular normal equations".into());
                 }
@@ -843,10 +879,9 @@ pub fn estimate_packed(inp: &PackedInput<'_>, opt: &EstimateOptions) -> Estimate
     assemble(channels, pixels, opt.method)
 }
 
-/// Packs an estimator input the way `capture_pack.comp` does (tests and the C ABI use it to
-/// compare the two paths).
-pub fn pack(inp: &EstimateInput<'_>) -> Vec<[f32; 8]> {
-    let l = glam::Vec3::from(inp.sun_direction).normalize_or_zero();
+/// The static surface of an estimator input as `capture_surface.comp` packs it (tests and the
+/// C ABI use it to compare the two paths); radiance and sun shadow are taken as they are.
+pub fn pack_surface(inp: &EstimateInput<'_>) -> Vec<[f32; 8]> {
     (0..inp.albedo.len())
         .map(|i| {
             let n = glam::Vec3::from(inp.normal[i]);
@@ -854,9 +889,8 @@ pub fn pack(inp: &EstimateInput<'_>) -> Vec<[f32; 8]> {
             if bg {
                 return [0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0];
             }
-            let (r, a, y) = (inp.albedo[i], inp.ambient[i].clamp(0.0, 1.0), inp.radiance[i]);
-            let sun = inp.shadow[i].clamp(0.0, 1.0) * n.normalize().dot(l).max(0.0);
-            [r[0], r[1], r[2], a, y[0], y[1], y[2], sun]
+            let (r, c, n) = (inp.albedo[i], inp.ambient[i].clamp(0.0, 1.0), n.normalize());
+            [r[0], r[1], r[2], c, n.x, n.y, n.z, 0.0]
         })
         .collect()
 }

@@ -22,7 +22,7 @@
 use crate::estimator::{estimate_packed, EstimateOptions, Method, PackedInput};
 use crate::protocol::{DayCycle, Lighting};
 use crate::readback::{CommandRing, WAIT_TIMEOUT};
-use crate::renderer::{InsertObject, LoopFrame, RenderConfig, Renderer, FRAMES_IN_FLIGHT};
+use crate::renderer::{CaptureMemory, InsertObject, LoopFrame, RenderConfig, Renderer, FRAMES_IN_FLIGHT};
 use crate::scene::Scene;
 use crate::vk::VulkanCore;
 use anyhow::{anyhow, bail, Context, Result};
@@ -116,11 +116,14 @@ pub struct RunReport {
     pub captures_superseded: u64,
     pub estimates_done: u64,
     pub estimates_failed: u64,
+    /// Mean worker time per estimate (ms of one core).
+    pub estimate_ms: f64,
     pub estimate_latency_frames: Latency,
     pub rss_start_bytes: u64,
     pub rss_end_bytes: u64,
     pub device_bytes: u64,
-    pub pool_allocations_after_warmup: i64,
+    /// Pool allocations made during these frames (all after warm-up).
+    pub pool_allocations_after_warmup: u64,
     pub render_thread_waits: u64,
     pub gpu_throttle_waits: u64,
     pub frames_written: u64,
@@ -135,12 +138,12 @@ pub struct RunReport {
 struct Job {
     frame: u64,
     slot: u32,
-    sun_up: bool,
+    sun_direction: [f32; 3],
 }
 
 /// Mapped staging memory the worker reads (owned by the renderer's pool, which outlives the worker).
 struct SlotMemory {
-    ptrs: Vec<(*const u8, usize)>,
+    slots: Vec<CaptureMemory>,
 }
 // SAFETY: the pointers stay valid while the renderer lives (the worker is joined before it
 // drops), and a slot is read only while the slot flag gives the worker sole use of it.
@@ -154,6 +157,8 @@ struct Shared {
     estimated: AtomicU64,
     superseded: AtomicU64,
     failed: AtomicU64,
+    /// Nanoseconds the worker spent estimating (not waiting).
+    busy_ns: AtomicU64,
     error: Mutex<Option<String>>,
 }
 
@@ -180,7 +185,6 @@ pub struct FrameLoop {
     frame: u64,
     /// Estimate in use and the frame it came from.
     in_use: Option<EstimateRecord>,
-    allocations_ready: usize,
     captures: u64,
     skipped: u64,
     waits: u64,
@@ -209,8 +213,14 @@ impl FrameLoop {
             settings.lights,
             settings.slots,
         )?;
+        let mut renderer = renderer;
+        let first = settings.cycle.at(0);
+        renderer.loop_setup(&first, settings.lights, settings.ref_lights)?;
         let ring = CommandRing::new(core.clone(), FRAMES_IN_FLIGHT as usize)?;
         let slots = renderer.capture_slots();
+        let memory = SlotMemory {
+            slots: (0..slots).map(|s| renderer.capture_memory(s).expect("slot of a set-up loop")).collect(),
+        };
         let shared = Arc::new(Shared {
             busy: (0..slots).map(|_| AtomicBool::new(false)).collect(),
             freed: (Mutex::new(()), Condvar::new()),
@@ -219,9 +229,9 @@ impl FrameLoop {
             estimated: AtomicU64::new(0),
             superseded: AtomicU64::new(0),
             failed: AtomicU64::new(0),
+            busy_ns: AtomicU64::new(0),
             error: Mutex::new(None),
         });
-        let memory = SlotMemory { ptrs: (0..slots).map(|s| renderer.packed_slot_ptr(s).expect("slot")).collect() };
         let (tx, rx) = sync_channel::<Job>(slots as usize + 1);
         let worker = {
             let (core, shared, timeline) = (core.clone(), shared.clone(), ring.timeline());
@@ -240,18 +250,14 @@ impl FrameLoop {
             settings,
             frame: 0,
             in_use: None,
-            allocations_ready: 0,
             captures: 0,
             skipped: 0,
             waits: 0,
         };
-        let first = me.settings.cycle.at(0);
-        me.renderer.loop_setup(&first, me.settings.lights, me.settings.ref_lights)?;
         let warm = me.settings.warmup_frames as u64;
         if warm > 0 {
             me.run(warm, 1, None, &mut |_| {})?;
         }
-        me.allocations_ready = me.core.allocator_totals().0;
         Ok(me)
     }
 
@@ -321,11 +327,13 @@ impl FrameLoop {
             bail!("--frames must be at least 1");
         }
         let rss_start = rss_bytes();
+        let allocations0 = self.core.allocations_made();
         let (captures0, skipped0, waits0) = (self.captures, self.skipped, self.waits);
         let throttle0 = self.ring.host_waits;
         let est0 = self.shared.estimated.load(Ordering::Acquire);
         let sup0 = self.shared.superseded.load(Ordering::Acquire);
         let fail0 = self.shared.failed.load(Ordering::Acquire);
+        let busy0 = self.shared.busy_ns.load(Ordering::Acquire);
         // Per-frame records, allocated before the first frame.
         let mut frame_ms: Vec<f64> = Vec::with_capacity(frames as usize);
         let mut latency: Vec<f64> = Vec::with_capacity(frames as usize);
@@ -365,9 +373,9 @@ impl FrameLoop {
             self.frame = frame;
             if let Some(slot) = slot {
                 self.captures += 1;
-                let sun_up = light.sun_direction.y > 0.0;
+                let sun_direction = light.sun_direction.normalize().into();
                 let tx = self.jobs.as_ref().expect("open while the loop lives");
-                tx.try_send(Job { frame, slot, sun_up }).map_err(|_| anyhow!("estimation worker is gone"))?;
+                tx.try_send(Job { frame, slot, sun_direction }).map_err(|_| anyhow!("estimation worker is gone"))?;
             }
             if let (true, Some((dir, _))) = (write, out) {
                 // Writing frames is an explicit I/O edge: wait for this frame.
@@ -389,7 +397,7 @@ impl FrameLoop {
         let elapsed = start.elapsed().as_secs_f64();
         self.drain()?;
         let rss_end = rss_bytes();
-        let (allocs, device_bytes) = self.core.allocator_totals();
+        let device_bytes = self.core.allocator_totals().1;
         let pct = |v: &mut Vec<f64>, q: f64| -> f64 {
             if v.is_empty() {
                 return 0.0;
@@ -399,6 +407,8 @@ impl FrameLoop {
         };
         let frame_pct = Percentiles { p50: pct(&mut frame_ms, 0.5), p95: pct(&mut frame_ms, 0.95), p99: pct(&mut frame_ms, 0.99) };
         let lat = Latency { p50: pct(&mut latency, 0.5), max: latency.last().copied().unwrap_or(0.0) };
+        let estimates = self.shared.estimated.load(Ordering::Acquire) - est0;
+        let busy_ms = (self.shared.busy_ns.load(Ordering::Acquire) - busy0) as f64 / 1e6;
         let last_estimate = *self.shared.published.lock().unwrap_or_else(|e| e.into_inner());
         Ok(RunReport {
             frames,
@@ -407,17 +417,14 @@ impl FrameLoop {
             captures_done: self.captures - captures0,
             captures_skipped: self.skipped - skipped0,
             captures_superseded: self.shared.superseded.load(Ordering::Acquire) - sup0,
-            estimates_done: self.shared.estimated.load(Ordering::Acquire) - est0,
+            estimates_done: estimates,
             estimates_failed: self.shared.failed.load(Ordering::Acquire) - fail0,
+            estimate_ms: if estimates > 0 { busy_ms / estimates as f64 } else { 0.0 },
             estimate_latency_frames: lat,
             rss_start_bytes: rss_start,
             rss_end_bytes: rss_end,
             device_bytes,
-            pool_allocations_after_warmup: if self.allocations_ready == 0 {
-                0
-            } else {
-                allocs as i64 - self.allocations_ready as i64
-            },
+            pool_allocations_after_warmup: self.core.allocations_made() - allocations0,
             render_thread_waits: self.waits - waits0,
             gpu_throttle_waits: self.ring.host_waits - throttle0,
             frames_written: written,
@@ -454,6 +461,9 @@ impl Drop for FrameLoop {
     }
 }
 
+/// Nice value of the estimation worker (0 normal, 19 lowest).
+const WORKER_NICE: libc::c_int = 10;
+
 #[allow(clippy::too_many_arguments)]
 fn worker(
     core: Arc<VulkanCore>,
@@ -468,6 +478,14 @@ fn worker(
     let fail = |e: String| {
         *shared.error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
     };
+    // Estimation is off the hot path: on a CPU device the rasterizer's threads share the cores
+    // with this one, so this thread yields to them (Linux: a thread's own nice value). A busy
+    // machine then costs estimates (more captures skipped or superseded, more latency), not FPS.
+    #[cfg(target_os = "linux")]
+    unsafe {
+        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+        libc::setpriority(libc::PRIO_PROCESS, tid, WORKER_NICE);
+    }
     let completed = || unsafe { core.device.get_semaphore_counter_value(timeline) };
     let wait = |value: u64| -> Result<(), String> {
         let (sems, values) = ([timeline], [value]);
@@ -510,12 +528,23 @@ fn worker(
                 j
             }
         };
-        let (ptr, len) = memory.ptrs[job.slot as usize];
-        // SAFETY: the frame that packed this slot has completed (its timeline value was reached,
+        let m = memory.slots[job.slot as usize];
+        // SAFETY: the frame that filled this slot has completed (its timeline value was reached,
         // and its last command makes device writes visible to the host); the slot flag gives
-        // this thread sole use until `release`. [f32; 8] has the layout capture_pack.comp writes.
-        let texels = unsafe { std::slice::from_raw_parts(ptr as *const [f32; 8], len / 32) };
-        let est = estimate_packed(&PackedInput { texels, sun_up: job.sun_up }, &opt);
+        // this thread sole use until `release`; the surface was written once before the loop
+        // started. The layouts are those `Renderer::capture_memory` documents.
+        let inp = unsafe {
+            PackedInput {
+                surface: std::slice::from_raw_parts(m.surface as *const [f32; 8], m.pixels),
+                radiance: std::slice::from_raw_parts(m.radiance as *const [f32; 4], m.pixels),
+                sun_shadow: std::slice::from_raw_parts(m.sun_shadow as *const f32, m.pixels),
+                sun_direction: job.sun_direction,
+                sun_up: job.sun_direction[1] > 0.0,
+            }
+        };
+        let t0 = Instant::now();
+        let est = estimate_packed(&inp, &opt);
+        shared.busy_ns.fetch_add(t0.elapsed().as_nanos() as u64, Ordering::AcqRel);
         if !delay.is_zero() {
             std::thread::sleep(delay);
         }

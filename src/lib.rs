@@ -11,8 +11,11 @@
 //! - [`renderer`]: one frame of the digital and camera views
 //! - [`capture`]: `sunsky-capture/1` folders
 //! - [`estimator`]: La/Ld least squares (plain and robust), on slices; [`estimate_io`]: its inputs from disk
+//! - [`frame_loop`]: the real-time loop (frames in flight, async capture, estimation worker); [`bench`]: its budgets
+//! - [`protocol`]: the thesis's light-over-time protocols (day cycle)
 //! - [`cli`]: the `sunsky` command line
 
+pub mod bench;
 pub mod capture;
 pub mod cli;
 pub mod estimate_io;

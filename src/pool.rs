@@ -175,6 +175,7 @@ impl ImagePool {
             unsafe { d.destroy_image(image, None) };
             return Err(e);
         }
+        self.core.count_allocation();
         let allocation = self.core.allocator().allocate(&AllocationCreateDesc {
             name,
             requirements: req,
@@ -269,6 +270,7 @@ impl ImagePool {
             unsafe { d.destroy_buffer(buffer, None) };
             return Err(e);
         }
+        self.core.count_allocation();
         let allocation = match self.core.allocator().allocate(&AllocationCreateDesc {
             name,
             requirements: req,

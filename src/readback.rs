@@ -167,8 +167,21 @@ pub fn record_image_to_buffer(
     h: u32,
     buffer: vk::Buffer,
 ) {
+    record_image_to_buffer_at(core, cb, image, w, h, buffer, 0)
+}
+
+/// `record_image_to_buffer` into `buffer` from byte `offset` on (tightly packed rows).
+pub fn record_image_to_buffer_at(
+    core: &VulkanCore,
+    cb: vk::CommandBuffer,
+    image: vk::Image,
+    w: u32,
+    h: u32,
+    buffer: vk::Buffer,
+    offset: u64,
+) {
     let region = vk::BufferImageCopy {
-        buffer_offset: 0,
+        buffer_offset: offset,
         buffer_row_length: 0,
         buffer_image_height: 0,
         image_subresource: vk::ImageSubresourceLayers {

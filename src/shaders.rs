@@ -17,7 +17,7 @@ pub const SKY_VISIBILITY_FRAG: (&str, &[u8]) = spv!("sky_visibility.frag");
 pub const CAMERA_VIEW_FRAG: (&str, &[u8]) = spv!("camera_view.frag");
 pub const INSERT_VISIBILITY_FRAG: (&str, &[u8]) = spv!("insert_visibility.frag");
 pub const COMPOSITE_FRAG: (&str, &[u8]) = spv!("composite.frag");
-pub const CAPTURE_PACK_COMP: (&str, &[u8]) = spv!("capture_pack.comp");
+pub const CAPTURE_SURFACE_COMP: (&str, &[u8]) = spv!("capture_surface.comp");
 
 /// Every module, for validation tests.
 pub const ALL: &[(&str, &[u8])] = &[
@@ -31,7 +31,7 @@ pub const ALL: &[(&str, &[u8])] = &[
     CAMERA_VIEW_FRAG,
     INSERT_VISIBILITY_FRAG,
     COMPOSITE_FRAG,
-    CAPTURE_PACK_COMP,
+    CAPTURE_SURFACE_COMP,
 ];
 
 /// SPIR-V words from embedded bytes (include_bytes! gives no alignment guarantee).

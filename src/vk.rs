@@ -142,6 +142,9 @@ pub struct VulkanCore {
     pub queue: Mutex<vk::Queue>,
     dynamic_rendering: DynamicRendering,
     allocator: ManuallyDrop<Mutex<Allocator>>,
+    /// Device-memory allocations ever made through `allocator()` by the pool (never decreases):
+    /// a per-frame allocation shows here even if it is freed again.
+    allocations_made: std::sync::atomic::AtomicU64,
 }
 
 // SAFETY: all Vulkan handles here are plain identifiers; external synchronisation of the queue
@@ -277,6 +280,7 @@ impl VulkanCore {
             queue: Mutex::new(queue),
             dynamic_rendering,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
+            allocations_made: std::sync::atomic::AtomicU64::new(0),
         }))
     }
 
@@ -287,6 +291,16 @@ impl VulkanCore {
 
     pub fn allocator(&self) -> std::sync::MutexGuard<'_, Allocator> {
         self.allocator.lock().unwrap()
+    }
+
+    /// Counts one allocation (the pool calls this for each it makes).
+    pub(crate) fn count_allocation(&self) {
+        self.allocations_made.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Allocations made so far (cumulative; see `allocations_made`).
+    pub fn allocations_made(&self) -> u64 {
+        self.allocations_made.load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// Live allocations and bytes as gpu-allocator sees them (everything, not only the pool's).

@@ -2,7 +2,7 @@
 //! and destroys them in `Drop` (pipelines, then pipeline layouts, then descriptor pools, then
 //! set layouts, then shader modules). Images come from the pool; passes only reference them.
 
-pub mod capture_pack;
+pub mod capture_surface;
 pub mod composite;
 pub mod digital_view;
 pub mod fullscreen;

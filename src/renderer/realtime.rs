@@ -10,19 +10,23 @@
 //! 4. camera-view radiance under the true light;
 //! 5. the composite: the object shaded with the newest estimate, its shadow by the irradiance
 //!    ratio, into the frame image;
-//! 6. optionally the packed capture into a staging slot (`capture_pack.comp`), and a copy of the
-//!    frame for writing to disk.
+//! 6. optionally the capture: camera-view radiance and `s` copied into a staging slot (the
+//!    static half, albedo, `c` and normals, was packed once by `capture_surface.comp`), and a
+//!    copy of the frame for writing to disk.
 //!
 //! The pool holds everything (created before it freezes); nothing here allocates.
 
 use super::*;
-use crate::passes::capture_pack::{CapturePackPass, PackInputs, PACKED_BYTES_PER_PIXEL};
+use crate::passes::capture_surface::{CaptureSurfacePass, SurfaceInputs, SURFACE_BYTES_PER_PIXEL};
+use crate::readback::record_image_to_buffer_at;
 use crate::passes::composite::{CompositeInputs, CompositePass, CompositePush, FRAME_FORMAT};
 use crate::passes::insertion::VIS_FORMAT;
 use crate::protocol::Lighting;
 
 /// Frames in flight (command buffers and per-frame sun records).
 pub const FRAMES_IN_FLIGHT: u32 = 3;
+/// Bytes per pixel of one capture slot: radiance RGBA32F, then `s` R32F.
+pub const CAPTURE_BYTES_PER_PIXEL: u64 = 16 + 4;
 /// First light record of the per-frame suns (after the sun and 2 x MAX_LIGHTS hemisphere lights).
 pub(super) const FRAME_SUN_BASE: u32 = 1 + 2 * MAX_LIGHTS;
 
@@ -30,6 +34,9 @@ pub(super) struct LoopTargets {
     sun_vis: ImageId,
     scratch: ImageId,
     frame: ImageId,
+    /// The static half of every capture (`capture_surface.comp`), written once.
+    surface: BufferId,
+    /// Capture slots: per slot the radiance (RGBA32F), then `s` (R32F).
     packed: BufferId,
     slots: u32,
     slot_bytes: u64,
@@ -38,10 +45,22 @@ pub(super) struct LoopTargets {
 
 pub(super) struct LoopState {
     composite: CompositePass,
-    pack: CapturePackPass,
+    surface: CaptureSurfacePass,
     t: LoopTargets,
     /// `loop_setup` ran (the caches hold this scene's static maps).
     ready: bool,
+}
+
+/// Where a loop capture lies in mapped memory (see `Renderer::capture_memory`).
+#[derive(Clone, Copy, Debug)]
+pub struct CaptureMemory {
+    pub pixels: usize,
+    /// `pixels` x `[f32; 8]`.
+    pub surface: *const u8,
+    /// `pixels` x `[f32; 4]`.
+    pub radiance: *const u8,
+    /// `pixels` x `f32`.
+    pub sun_shadow: *const u8,
 }
 
 /// One frame of the loop.
@@ -66,7 +85,7 @@ impl LoopTargets {
         }
         let (w, h) = (c.width, c.height);
         let px = w as u64 * h as u64;
-        let slot_bytes = px * PACKED_BYTES_PER_PIXEL;
+        let slot_bytes = px * CAPTURE_BYTES_PER_PIXEL;
         let frame = ImageDesc::target(w, h, FRAME_FORMAT);
         Ok(LoopTargets {
             sun_vis: pool.create_image("after view s before/after (per frame)", ImageDesc::target(w, h, VIS_FORMAT))?,
@@ -75,12 +94,13 @@ impl LoopTargets {
                 "composited frame",
                 ImageDesc { usage: frame.usage | vk::ImageUsageFlags::TRANSFER_SRC, ..frame },
             )?,
-            packed: pool.create_buffer(
-                "packed capture slots",
-                slot_bytes * slots as u64,
+            surface: pool.create_buffer(
+                "capture surface (static half)",
+                px * SURFACE_BYTES_PER_PIXEL,
                 vk::BufferUsageFlags::STORAGE_BUFFER,
                 MemoryLocation::GpuToCpu,
             )?,
+            packed: staging(pool, "capture slots (radiance, s)", slot_bytes * slots as u64)?,
             slots,
             slot_bytes,
             frame_readback: staging(pool, "frame readback", px * 16)?,
@@ -106,18 +126,16 @@ impl LoopState {
                 sun_vis: pool.image(t.sun_vis),
             },
         )?;
-        let pack = CapturePackPass::new(
+        let surface = CaptureSurfacePass::new(
             core,
-            &PackInputs {
+            &SurfaceInputs {
                 albedo: pool.image(rt.albedo),
                 normal: pool.image(rt.normal),
-                sun_shadow: pool.image(rt.sun_shadow),
                 sky_visibility: pool.image(rt.sky_visibility),
-                radiance: pool.image(rt.radiance),
-                packed: pool.buffer(t.packed).buffer,
+                surface: pool.buffer(t.surface).buffer,
             },
         )?;
-        Ok(LoopState { composite, pack, t, ready: false })
+        Ok(LoopState { composite, surface, t, ready: false })
     }
 }
 
@@ -148,17 +166,25 @@ impl Renderer {
         self.realtime.as_ref().map_or(0, |l| l.t.slots)
     }
 
-    /// The mapped bytes of capture slot `slot` (`[f32; 8]` per pixel, see `capture_pack.comp`).
-    /// The caller must only read a slot whose frame has completed and that no submitted frame
-    /// is writing.
-    pub fn packed_slot_ptr(&self, slot: u32) -> Option<(*const u8, usize)> {
+    /// A capture in the loop's layout: the mapped static surface (`[f32; 8]` per pixel, see
+    /// `capture_surface.comp`) and capture slot `slot` (`[f32; 4]` radiance per pixel, then `f32`
+    /// sun shadow per pixel), as (pointer, bytes). The caller must only read a slot whose frame
+    /// has completed and that no submitted frame is writing.
+    pub fn capture_memory(&self, slot: u32) -> Option<CaptureMemory> {
         let l = self.realtime.as_ref()?;
-        if slot >= l.t.slots {
+        if slot >= l.t.slots || !l.ready {
             return None;
         }
+        let px = self.config.width as usize * self.config.height as usize;
+        let surface = self.pool.buffer(l.t.surface).mapped();
         let bytes = self.pool.buffer(l.t.packed).mapped();
         let start = (slot as u64 * l.t.slot_bytes) as usize;
-        Some((bytes[start..].as_ptr(), l.t.slot_bytes as usize))
+        Some(CaptureMemory {
+            pixels: px,
+            surface: surface.as_ptr(),
+            radiance: bytes[start..].as_ptr(),
+            sun_shadow: bytes[start + 16 * px..].as_ptr(),
+        })
     }
 
     /// Renders everything static once: the full digital and camera views (G-buffer, `s`, `c`
@@ -178,6 +204,14 @@ impl Renderer {
         };
         self.render_frame(&p, &mut |_, _| {})?;
         self.render_insert(&p, Vec3::ZERO)?;
+        // The static half of every capture, once.
+        let cb = self.ring.begin()?;
+        full_barrier(&self.core, cb);
+        let l = self.realtime.as_ref().expect("checked");
+        l.surface.record(cb, self.config.width, self.config.height);
+        record_host_read_barrier(&self.core, cb);
+        self.ring.submit(cb)?;
+        self.ring.wait_all()?;
         self.realtime.as_mut().expect("checked").ready = true;
         Ok(())
     }
@@ -247,12 +281,16 @@ impl Renderer {
         };
         l.composite.record(cb, self.pool.image(l.t.frame), &cpush);
         // (6) Capture and frame readback.
+        let (w, h) = (self.config.width, self.config.height);
         if let Some(slot) = f.capture_slot {
-            l.pack.record(cb, self.config.width, self.config.height, slot as u64 * l.t.slot_bytes, sun.into());
+            // Radiance and s were written before the last barrier.
+            let (buf, at) = (self.pool.buffer(l.t.packed).buffer, slot as u64 * l.t.slot_bytes);
+            let px = w as u64 * h as u64;
+            record_image_to_buffer_at(&core, cb, self.pool.image(t.radiance).image, w, h, buf, at);
+            record_image_to_buffer_at(&core, cb, self.pool.image(t.sun_shadow).image, w, h, buf, at + 16 * px);
         }
         if f.read_frame {
             full_barrier(&core, cb);
-            let (w, h) = (self.config.width, self.config.height);
             let img = self.pool.image(l.t.frame).image;
             record_image_to_buffer(&core, cb, img, w, h, self.pool.buffer(l.t.frame_readback).buffer);
         }
