@@ -339,7 +339,6 @@ impl Ctx<'_> {
 
 impl Sums {
     #[inline]
-    #[inline]
     fn push_unweighted(&mut self, r: Row) {
         let (a, b, y) = (r.a as f64, r.b as f64, r.y as f64);
         self.aa += a * a;

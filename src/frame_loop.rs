@@ -22,7 +22,7 @@
 use crate::estimator::{estimate_packed, EstimateOptions, Method, PackedInput};
 use crate::protocol::{DayCycle, Lighting};
 use crate::readback::{CommandRing, WAIT_TIMEOUT};
-use crate::renderer::{CaptureMemory, InsertObject, LoopFrame, RenderConfig, Renderer, FRAMES_IN_FLIGHT};
+use crate::renderer::{CaptureMemory, InsertObject, LoopCost, LoopFrame, RenderConfig, Renderer, FRAMES_IN_FLIGHT};
 use crate::scene::Scene;
 use crate::vk::VulkanCore;
 use anyhow::{anyhow, bail, Context, Result};
@@ -127,6 +127,8 @@ pub struct RunReport {
     pub render_thread_waits: u64,
     pub gpu_throttle_waits: u64,
     pub frames_written: u64,
+    /// GPU work recorded over these frames (the same for any number of hemisphere lights).
+    pub recorded: LoopCost,
     pub last_estimate: Option<EstimateRecord>,
     pub lights: u32,
     pub ref_lights: u32,
@@ -338,6 +340,7 @@ impl FrameLoop {
         let mut frame_ms: Vec<f64> = Vec::with_capacity(frames as usize);
         let mut latency: Vec<f64> = Vec::with_capacity(frames as usize);
         let mut written = 0u64;
+        let mut cost = LoopCost::default();
         let mut exposure: Option<f32> = None;
         let (w, h) = (self.renderer.config.width, self.renderer.config.height);
         let start = Instant::now();
@@ -363,10 +366,17 @@ impl FrameLoop {
             let cb = self.ring.begin()?;
             let estimate = self.in_use.map(|e| (e.la.map(|x| x as f32), e.ld.map(|x| x as f32)));
             let f = LoopFrame { in_flight, light, estimate, capture_slot: slot, read_frame: write };
-            if let Err(e) = self.renderer.record_loop_frame(cb, &f) {
-                // Submit the (partial) buffer so the ring stays consistent, then fail.
-                let _ = self.ring.submit(cb);
-                return Err(e.into());
+            match self.renderer.record_loop_frame(cb, &f) {
+                Ok(c) => {
+                    cost.shadow_layers += c.shadow_layers;
+                    cost.draws += c.draws;
+                    cost.fullscreen_passes += c.fullscreen_passes;
+                }
+                Err(e) => {
+                    // Submit the (partial) buffer so the ring stays consistent, then fail.
+                    let _ = self.ring.submit(cb);
+                    return Err(e.into());
+                }
             }
             let value = self.ring.submit(cb)?;
             debug_assert_eq!(value, frame);
@@ -428,6 +438,7 @@ impl FrameLoop {
             render_thread_waits: self.waits - waits0,
             gpu_throttle_waits: self.ring.host_waits - throttle0,
             frames_written: written,
+            recorded: cost,
             last_estimate,
             lights: self.settings.lights,
             ref_lights: self.settings.ref_lights,
@@ -548,7 +559,6 @@ fn worker(
         if !delay.is_zero() {
             std::thread::sleep(delay);
         }
-        shared.release(job.slot);
         let rec = EstimateRecord {
             frame: job.frame,
             la: est.la().map(|x| x.unwrap_or(f64::NAN)),
@@ -564,5 +574,7 @@ fn worker(
         drop(hist);
         *shared.published.lock().unwrap_or_else(|p| p.into_inner()) = Some(rec);
         shared.estimated.fetch_add(1, Ordering::AcqRel);
+        // Released last: a drained loop (every slot free) has counted and published everything.
+        shared.release(job.slot);
     }
 }

@@ -31,7 +31,7 @@ use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
 
 mod realtime;
-pub use realtime::{CaptureMemory, LoopFrame, CAPTURE_BYTES_PER_PIXEL, FRAMES_IN_FLIGHT};
+pub use realtime::{CaptureMemory, LoopCost, LoopFrame, CAPTURE_BYTES_PER_PIXEL, FRAMES_IN_FLIGHT};
 
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {

@@ -223,3 +223,70 @@ fn insert_writes_images_and_metrics() {
         assert!(!o.status.success() && err.contains(needle) && !err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+/// `sunsky run --json` ends with one JSON object carrying every figure the loop promises.
+#[test]
+fn run_prints_one_json_object_with_the_loop_figures() {
+    let dir = tempdir();
+    let frames = dir.path().join("frames");
+    let out = sunsky()
+        .args(["run", "--frames", "8", "--capture-every", "2", "--lights", "4", "--ref-lights", "4"])
+        .args(["--width", "160", "--height", "120", "--shadow-res", "256", "--protocol", "day-cycle", "--json"])
+        .args(["--validation", "--write-every", "4", "--out", frames.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+    for key in [
+        "frames",
+        "fps",
+        "captures_done",
+        "captures_skipped",
+        "estimates_done",
+        "rss_start_bytes",
+        "rss_end_bytes",
+        "device_bytes",
+        "pool_allocations_after_warmup",
+        "render_thread_waits",
+    ] {
+        assert!(v[key].is_number(), "{key} missing: {v}");
+    }
+    for (obj, keys) in [("frame_ms", &["p50", "p95", "p99"][..]), ("estimate_latency_frames", &["p50", "max"][..])] {
+        for k in keys {
+            assert!(v[obj][k].is_number(), "{obj}.{k} missing: {v}");
+        }
+    }
+    assert_eq!(v["frames"], 8);
+    assert_eq!(v["captures_done"].as_u64().unwrap() + v["captures_skipped"].as_u64().unwrap(), 4);
+    assert_eq!(v["pool_allocations_after_warmup"], 0);
+    assert_eq!(v["render_thread_waits"], 0);
+    assert_eq!(v["last_estimate"]["La"].as_array().unwrap().len(), 3);
+    assert_eq!(v["last_estimate"]["Ld"].as_array().unwrap().len(), 3);
+    assert_eq!(std::fs::read_dir(&frames).unwrap().count(), 2, "frames 1 and 5 written");
+}
+
+#[test]
+fn run_and_bench_reject_bad_input() {
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["run", "--protocol", "dusk"], "--protocol dusk"),
+        (vec!["run", "--lights", "0"], "--lights"),
+        (vec!["run", "--ref-lights", "9000"], "--ref-lights"),
+        (vec!["run", "--frames", "0"], "--frames"),
+        (vec!["run", "--cycle-frames", "1"], "--cycle-frames"),
+        (vec!["run", "--slots", "0"], "capture slots"),
+        (vec!["run", "--width", "0", "--frames", "2"], "image size"),
+        (vec!["run", "--capture-every", "x"], "--capture-every"),
+        (vec!["run", "--out", "/proc/no/such", "--frames", "2"], "/proc/no/such"),
+        (vec!["run", "scenes/nope.toml"], "scenes/nope.toml"),
+        (vec!["bench", "--lights", "0"], "--lights"),
+        (vec!["bench", "--block", "0"], "block"),
+        (vec!["bench", "scenes/nope.toml"], "scenes/nope.toml"),
+    ];
+    for (args, needle) in cases {
+        let out = sunsky().args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} should fail");
+        assert!(err.contains(needle), "{args:?}: error should mention {needle}: {err}");
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    }
+}

@@ -63,6 +63,18 @@ pub struct CaptureMemory {
     pub sun_shadow: *const u8,
 }
 
+/// What one loop frame records: independent of the number of hemisphere lights (their maps
+/// and `c` are cached), which tests and the bench check.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct LoopCost {
+    /// Shadow-map layers rendered (the sun's, for the scene and the insertion).
+    pub shadow_layers: u64,
+    /// Mesh draws into them.
+    pub draws: u64,
+    /// Fullscreen passes.
+    pub fullscreen_passes: u64,
+}
+
 /// One frame of the loop.
 #[derive(Clone, Copy, Debug)]
 pub struct LoopFrame {
@@ -218,7 +230,7 @@ impl Renderer {
 
     /// Records frame `f` into `cb` (from the loop's own ring; the frame in flight `f.in_flight`
     /// must have completed its previous use, so its sun record may be rewritten).
-    pub fn record_loop_frame(&mut self, cb: vk::CommandBuffer, f: &LoopFrame) -> Result<(), RenderError> {
+    pub fn record_loop_frame(&mut self, cb: vk::CommandBuffer, f: &LoopFrame) -> Result<LoopCost, RenderError> {
         let l = self.loop_state()?;
         if !l.ready {
             return Err(RenderError::Config("record_loop_frame before loop_setup".into()));
@@ -247,9 +259,12 @@ impl Renderer {
         let ce = [self.centre.x, self.centre.y, self.centre.z, self.extent];
         full_barrier(&core, cb);
         // (2) Sun maps.
-        self.shadow.record_sun(cb, &self.gpu_scene, self.pool.image(t.sun_map), res, ce, sun_index);
-        self.shadow.record_sun(cb, &self.gpu_scene, self.pool.image(ins.t.scene_sun), res, ce, sun_index);
-        self.shadow.record_sun(cb, &ins.object_scene, self.pool.image(ins.t.object_sun), res, ce, sun_index);
+        let mut cost = LoopCost::default();
+        for (scene, map) in [(&self.gpu_scene, t.sun_map), (&self.gpu_scene, ins.t.scene_sun), (&ins.object_scene, ins.t.object_sun)] {
+            let c = self.shadow.record_sun(cb, scene, self.pool.image(map), res, ce, sun_index);
+            cost.shadow_layers += c.layers;
+            cost.draws += c.draws;
+        }
         full_barrier(&core, cb);
         // (3) s, s_ref, s before/after (no hemisphere lights: batch.x = 0).
         let mut push = self.push_with(res, f.light.la, f.light.ld, sun);
@@ -280,6 +295,7 @@ impl Renderer {
             sun_dir: [sun.x, sun.y, sun.z, eps],
         };
         l.composite.record(cb, self.pool.image(l.t.frame), &cpush);
+        cost.fullscreen_passes += 5; // s, s_ref, insertion s before/after, camera view, composite (one draw each; 2 targets in one)
         // (6) Capture and frame readback.
         let (w, h) = (self.config.width, self.config.height);
         if let Some(slot) = f.capture_slot {
@@ -295,7 +311,7 @@ impl Renderer {
             record_image_to_buffer(&core, cb, img, w, h, self.pool.buffer(l.t.frame_readback).buffer);
         }
         record_host_read_barrier(&core, cb);
-        Ok(())
+        Ok(cost)
     }
 
     /// The last frame copied by `read_frame` (valid once that frame completed).

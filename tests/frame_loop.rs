@@ -1,0 +1,196 @@
+//! The real-time loop: estimates follow the day cycle with no capture lost, a slow estimator
+//! makes the loop skip captures (counted) instead of waiting, the per-frame GPU work does not
+//! depend on the number of hemisphere lights, nothing is allocated after warm-up, and the
+//! packed-capture estimator agrees with the slice estimator.
+
+mod common;
+use common::*;
+use std::sync::Arc;
+use std::time::Duration;
+use sunsky::estimator::{estimate, estimate_packed, pack_surface, EstimateInput, EstimateOptions, Method, PackedInput};
+use sunsky::frame_loop::{CapturePolicy, FrameLoop, LoopSettings};
+use sunsky::insert::{object_mesh, ObjectKind};
+use sunsky::protocol::DayCycle;
+use sunsky::renderer::{InsertObject, RenderConfig};
+use sunsky::vk::VulkanCore;
+
+fn object(scene: &sunsky::scene::Scene) -> InsertObject {
+    let spot = scene.object.expect("shipped scenes have an [object] spot");
+    InsertObject { mesh: object_mesh(&ObjectKind::Sphere, spot.position, spot.radius).unwrap(), albedo: [0.8; 3] }
+}
+
+/// A small, fast loop: 160x120, `lights` hemisphere lights for both views.
+fn small_loop(core: &Arc<VulkanCore>, lights: u32, f: impl FnOnce(&mut LoopSettings)) -> FrameLoop {
+    let scene = shipped("wall_holes");
+    let mut s = LoopSettings {
+        config: RenderConfig { width: 160, height: 120, shadow_res: 256, ref_shadow_res: 256, ..Default::default() },
+        lights,
+        ref_lights: lights,
+        cycle: DayCycle { frames: 48, ..Default::default() },
+        history: 256,
+        ..Default::default()
+    };
+    f(&mut s);
+    let obj = object(&scene);
+    FrameLoop::new(core.clone(), scene, obj, s).expect("loop sets up")
+}
+
+#[test]
+fn day_cycle_estimates_track_the_sun_colour_with_no_capture_lost() {
+    let core = core();
+    // Wait policy: every capture is taken, so the test sees the whole cycle.
+    let mut lp = small_loop(&core, 16, |s| s.policy = CapturePolicy::Wait);
+    let warm = lp.history().len();
+    // The warm-up rendered frames 1..=4; frames 5..=48 finish the 48-frame day.
+    let r = lp.run(44, 1, None, &mut |_| {}).unwrap();
+    assert_eq!(r.captures_done + r.captures_skipped, 44);
+    // No missed updates: each capture became an estimate or was superseded by a newer one.
+    assert_eq!(r.captures_done, r.estimates_done + r.captures_superseded, "{r:#?}");
+    assert_eq!(r.estimates_failed, 0, "the sun is up all day: every estimate is identifiable");
+    let hist = lp.history();
+    assert_eq!(hist.len() - warm, r.estimates_done as usize);
+    assert!(hist.windows(2).all(|w| w[0].frame < w[1].frame), "estimates arrive in frame order");
+    // Each estimate matches the light of its own frame (same model, same maps: near exact).
+    for e in &hist {
+        let truth = lp.light_of(e.frame);
+        for k in 0..3 {
+            let (la, ld) = (truth.la[k] as f64, truth.ld[k] as f64);
+            assert!((e.la[k] - la).abs() <= 0.02 * la + 1e-3, "frame {}: La {:?} vs {:?}", e.frame, e.la, truth.la);
+            assert!((e.ld[k] - ld).abs() <= 0.02 * ld + 2e-3, "frame {}: Ld {:?} vs {:?}", e.frame, e.ld, truth.ld);
+        }
+    }
+    // Sunrise red to sunset white: Ld's red falls relative to its blue over the cycle.
+    let ratio = |e: &sunsky::frame_loop::EstimateRecord| e.ld[0] / e.ld[2];
+    let (first, last) = (hist.first().unwrap(), hist.last().unwrap());
+    assert!(ratio(first) > 5.0 && ratio(last) < 1.6, "red/blue {} -> {}", ratio(first), ratio(last));
+    assert!(hist.windows(2).all(|w| ratio(&w[1]) <= ratio(&w[0]) * 1.02), "red/blue falls steadily");
+    assert_eq!(r.pool_allocations_after_warmup, 0);
+    drop(lp);
+    assert_clean(&core);
+}
+
+#[test]
+fn a_slow_estimator_makes_the_loop_skip_captures_never_wait() {
+    let core = core();
+    let slow = |s: &mut LoopSettings| {
+        s.slots = 1;
+        s.estimate_delay = Duration::from_millis(40);
+    };
+    let mut skip = small_loop(&core, 4, slow);
+    let r = skip.run(30, 1, None, &mut |_| {}).unwrap();
+    assert_eq!(r.render_thread_waits, 0);
+    assert!(r.captures_skipped > 0, "one slot and a slow estimator must skip: {r:#?}");
+    assert_eq!(r.captures_done + r.captures_skipped, 30);
+    assert_eq!(r.captures_done, r.estimates_done + r.captures_superseded);
+    drop(skip);
+    // The counters can fail: the thesis's behaviour (wait for a slot) shows up as waits.
+    let mut wait = small_loop(&core, 4, |s| {
+        slow(s);
+        s.policy = CapturePolicy::Wait;
+    });
+    let r = wait.run(10, 1, None, &mut |_| {}).unwrap();
+    assert!(r.render_thread_waits > 0, "{r:#?}");
+    assert_eq!(r.captures_skipped, 0);
+    assert_eq!(r.captures_done, 10);
+    drop(wait);
+    assert_clean(&core);
+}
+
+#[test]
+fn per_frame_work_does_not_grow_with_the_number_of_lights() {
+    let core = core();
+    let mut costs = Vec::new();
+    for n in [1, 96] {
+        let mut lp = small_loop(&core, n, |_| {});
+        let r = lp.run(12, 1, None, &mut |_| {}).unwrap();
+        assert_eq!(r.pool_allocations_after_warmup, 0, "N = {n}");
+        assert!(r.recorded.shadow_layers > 0);
+        costs.push(r.recorded);
+    }
+    assert_eq!(costs[0], costs[1], "the hemisphere maps and c are cached: a frame records the same work for any N");
+    assert_eq!(costs[0].shadow_layers, 3 * 12, "three sun maps per frame (scene, insertion scene, object)");
+    assert_clean(&core);
+}
+
+#[test]
+fn capture_off_estimates_nothing_and_frames_can_be_written() {
+    let core = core();
+    let mut lp = small_loop(&core, 4, |_| {});
+    let r = lp.run(6, 0, None, &mut |_| {}).unwrap();
+    assert_eq!((r.captures_done, r.captures_skipped, r.estimates_done), (0, 0, 0));
+    let dir = tempfile::tempdir().unwrap();
+    let r = lp.run(6, 3, Some((dir.path(), 2)), &mut |_| {}).unwrap();
+    assert_eq!(r.frames_written, 3);
+    let pngs = std::fs::read_dir(dir.path()).unwrap().count();
+    assert_eq!(pngs, 3);
+    let img = image::open(std::fs::read_dir(dir.path()).unwrap().next().unwrap().unwrap().path()).unwrap();
+    assert_eq!((img.width(), img.height()), (160, 120));
+    drop(lp);
+    assert_clean(&core);
+}
+
+/// A synthetic capture with a known light; `estimate_packed` on its packed form must agree with
+/// `estimate` on the slices (the loop and the offline path are one model).
+#[test]
+fn packed_estimate_matches_the_slice_estimate() {
+    let (w, h) = (64u32, 48u32);
+    let n = (w * h) as usize;
+    let sun = glam::Vec3::new(0.3, 0.8, 0.2).normalize();
+    let (la, ld) = ([0.5f32, 0.7, 1.0], [0.9f32, 0.6, 0.3]);
+    let mut albedo = vec![[0f32; 3]; n];
+    let mut normal = vec![[0f32; 3]; n];
+    let mut shadow = vec![0f32; n];
+    let mut ambient = vec![0f32; n];
+    let mut radiance = vec![[0f32; 3]; n];
+    for i in 0..n {
+        if i % 17 == 0 {
+            continue; // background: normal (0, 0, 0)
+        }
+        let t = i as f32 / n as f32;
+        let nrm = glam::Vec3::new((t * 9.0).sin() * 0.5, 1.0, (t * 5.0).cos() * 0.5).normalize();
+        albedo[i] = [0.2 + 0.6 * t, 0.5, 0.8 - 0.5 * t];
+        normal[i] = nrm.into();
+        shadow[i] = if i % 3 == 0 { 0.0 } else { 1.0 };
+        ambient[i] = 0.3 + 0.7 * ((i * 7) % 11) as f32 / 10.0;
+        for k in 0..3 {
+            let rho = albedo[i][k] / std::f32::consts::PI;
+            radiance[i][k] = rho * (la[k] * ambient[i] + ld[k] * shadow[i] * nrm.dot(sun).max(0.0)) * (1.0 + 0.01 * ((i % 5) as f32 - 2.0));
+        }
+    }
+    let inp = EstimateInput {
+        width: w,
+        height: h,
+        albedo: &albedo,
+        normal: &normal,
+        shadow: &shadow,
+        ambient: &ambient,
+        radiance: &radiance,
+        depth: None,
+        sun_direction: sun.into(),
+        up: [0.0, 1.0, 0.0],
+    };
+    let surface = pack_surface(&inp);
+    let rad4: Vec<[f32; 4]> = radiance.iter().map(|r| [r[0], r[1], r[2], 1.0]).collect();
+    let packed = PackedInput { surface: &surface, radiance: &rad4, sun_shadow: &shadow, sun_direction: sun.into(), sun_up: true };
+    for method in [Method::Plain, Method::Robust] {
+        let opt = EstimateOptions { method, threads: 1, ..Default::default() };
+        let (a, b) = (estimate(&inp, &opt).unwrap(), estimate_packed(&packed, &opt));
+        assert_eq!(a.pixels, b.pixels, "{method:?}");
+        for k in 0..3 {
+            let (ca, cb) = (&a.channels[k], &b.channels[k]);
+            let close = |x: Option<f64>, y: Option<f64>| (x.unwrap() - y.unwrap()).abs() <= 1e-5 * x.unwrap().abs().max(1e-3);
+            assert!(close(ca.la, cb.la) && close(ca.ld, cb.ld), "{method:?} channel {k}: {ca:?} vs {cb:?}");
+            assert!(close(ca.residual_rms, cb.residual_rms), "{method:?} channel {k} residual");
+            assert!((ca.la.unwrap() - la[k] as f64).abs() < 0.02 * la[k] as f64, "{method:?}: La near the truth");
+        }
+    }
+    // Garbage in a texel makes it unusable, not the estimate wrong.
+    let mut bad = rad4.clone();
+    bad[1][0] = f32::NAN;
+    bad[2][1] = f32::INFINITY;
+    let p2 = PackedInput { radiance: &bad, ..packed };
+    let opt = EstimateOptions { method: Method::Plain, threads: 1, ..Default::default() };
+    let e = estimate_packed(&p2, &opt);
+    assert_eq!(e.pixels, estimate_packed(&packed, &opt).pixels - 2);
+    assert!(e.la().iter().all(|x| x.is_some_and(f64::is_finite)));
+}
