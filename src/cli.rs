@@ -704,9 +704,11 @@ fn run_loop(a: RunArgs) -> Result<()> {
     } else {
         let b = indicatif::ProgressBar::new(a.frames);
         b.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}")
-                .expect("static template")
-                .progress_chars("=> "),
+            indicatif::ProgressStyle::with_template(
+                "{spinner} {msg} [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}",
+            )
+            .expect("static template")
+            .progress_chars("=> "),
         );
         b.set_message("setting up (static maps)");
         b
@@ -728,7 +730,10 @@ fn run_loop(a: RunArgs) -> Result<()> {
     } else {
         let r = &report;
         let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
-        println!("loop       {} frames {}x{} on {}, N={} M={}", r.frames, r.width, r.height, r.device, r.lights, r.ref_lights);
+        println!(
+            "loop       {} frames {}x{} on {}, N={} M={}",
+            r.frames, r.width, r.height, r.device, r.lights, r.ref_lights
+        );
         println!(
             "speed      {:.1} FPS; frame ms p50 {:.2} p95 {:.2} p99 {:.2}",
             r.fps, r.frame_ms.p50, r.frame_ms.p95, r.frame_ms.p99
@@ -748,7 +753,10 @@ fn run_loop(a: RunArgs) -> Result<()> {
             mib(r.device_bytes),
             r.pool_allocations_after_warmup
         );
-        println!("waits      render thread {} on captures, {} on the GPU (frames in flight)", r.render_thread_waits, r.gpu_throttle_waits);
+        println!(
+            "waits      render thread {} on captures, {} on the GPU (frames in flight)",
+            r.render_thread_waits, r.gpu_throttle_waits
+        );
         if let Some(e) = &r.last_estimate {
             println!("estimate   frame {}: La {:.4?} Ld {:.4?}", e.frame, e.la, e.ld);
         }

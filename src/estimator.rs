@@ -857,7 +857,8 @@ pub fn estimate_packed(inp: &PackedInput<'_>, opt: &EstimateOptions) -> Estimate
             for k in 0..3 {
                 let s = &sums[k];
                 if let Some((la, ld)) = starts[k] {
-                    let rss = s.yy - 2.0 * (la * s.ay + ld * s.by) + la * la * s.aa + 2.0 * la * ld * s.ab + ld * ld * s.bb;
+                    let rss =
+                        s.yy - 2.0 * (la * s.ay + ld * s.by) + la * la * s.aa + 2.0 * la * ld * s.ab + ld * ld * s.bb;
                     let rss = rss.max(0.0);
                     finish(&mut channels[k], fits[k], (la, ld), s, rss, s.n as f64, rss);
                 } else if fits[k] != Fit::None {

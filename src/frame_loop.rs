@@ -207,14 +207,8 @@ impl FrameLoop {
         if settings.cycle.frames < 2 {
             bail!("day cycle of {} frames: needs at least 2", settings.cycle.frames);
         }
-        let renderer = Renderer::for_loop(
-            core.clone(),
-            scene,
-            settings.config.clone(),
-            object,
-            settings.lights,
-            settings.slots,
-        )?;
+        let renderer =
+            Renderer::for_loop(core.clone(), scene, settings.config.clone(), object, settings.lights, settings.slots)?;
         let mut renderer = renderer;
         let first = settings.cycle.at(0);
         renderer.loop_setup(&first, settings.lights, settings.ref_lights)?;
@@ -415,7 +409,8 @@ impl FrameLoop {
             v.sort_by(|a, b| a.total_cmp(b));
             v[(((v.len() - 1) as f64) * q).round() as usize]
         };
-        let frame_pct = Percentiles { p50: pct(&mut frame_ms, 0.5), p95: pct(&mut frame_ms, 0.95), p99: pct(&mut frame_ms, 0.99) };
+        let frame_pct =
+            Percentiles { p50: pct(&mut frame_ms, 0.5), p95: pct(&mut frame_ms, 0.95), p99: pct(&mut frame_ms, 0.99) };
         let lat = Latency { p50: pct(&mut latency, 0.5), max: latency.last().copied().unwrap_or(0.0) };
         let estimates = self.shared.estimated.load(Ordering::Acquire) - est0;
         let busy_ms = (self.shared.busy_ns.load(Ordering::Acquire) - busy0) as f64 / 1e6;

@@ -56,7 +56,8 @@ impl DayCycle {
 
     pub fn at(&self, frame: u64) -> Lighting {
         let t = self.phase(frame);
-        let el = self.min_elevation_deg + (self.max_elevation_deg - self.min_elevation_deg) * (std::f32::consts::PI * t).sin();
+        let el = self.min_elevation_deg
+            + (self.max_elevation_deg - self.min_elevation_deg) * (std::f32::consts::PI * t).sin();
         let az = 90.0 + 180.0 * t;
         let lerp = |k: usize| {
             let (a, b) = (self.sun_start_rgb8[k] as f32, self.sun_end_rgb8[k] as f32);

@@ -154,7 +154,9 @@ fn packed_estimate_matches_the_slice_estimate() {
         ambient[i] = 0.3 + 0.7 * ((i * 7) % 11) as f32 / 10.0;
         for k in 0..3 {
             let rho = albedo[i][k] / std::f32::consts::PI;
-            radiance[i][k] = rho * (la[k] * ambient[i] + ld[k] * shadow[i] * nrm.dot(sun).max(0.0)) * (1.0 + 0.01 * ((i % 5) as f32 - 2.0));
+            radiance[i][k] = rho
+                * (la[k] * ambient[i] + ld[k] * shadow[i] * nrm.dot(sun).max(0.0))
+                * (1.0 + 0.01 * ((i % 5) as f32 - 2.0));
         }
     }
     let inp = EstimateInput {
@@ -171,14 +173,21 @@ fn packed_estimate_matches_the_slice_estimate() {
     };
     let surface = pack_surface(&inp);
     let rad4: Vec<[f32; 4]> = radiance.iter().map(|r| [r[0], r[1], r[2], 1.0]).collect();
-    let packed = PackedInput { surface: &surface, radiance: &rad4, sun_shadow: &shadow, sun_direction: sun.into(), sun_up: true };
+    let packed = PackedInput {
+        surface: &surface,
+        radiance: &rad4,
+        sun_shadow: &shadow,
+        sun_direction: sun.into(),
+        sun_up: true,
+    };
     for method in [Method::Plain, Method::Robust] {
         let opt = EstimateOptions { method, threads: 1, ..Default::default() };
         let (a, b) = (estimate(&inp, &opt).unwrap(), estimate_packed(&packed, &opt));
         assert_eq!(a.pixels, b.pixels, "{method:?}");
         for k in 0..3 {
             let (ca, cb) = (&a.channels[k], &b.channels[k]);
-            let close = |x: Option<f64>, y: Option<f64>| (x.unwrap() - y.unwrap()).abs() <= 1e-5 * x.unwrap().abs().max(1e-3);
+            let close =
+                |x: Option<f64>, y: Option<f64>| (x.unwrap() - y.unwrap()).abs() <= 1e-5 * x.unwrap().abs().max(1e-3);
             assert!(close(ca.la, cb.la) && close(ca.ld, cb.ld), "{method:?} channel {k}: {ca:?} vs {cb:?}");
             assert!(close(ca.residual_rms, cb.residual_rms), "{method:?} channel {k} residual");
             assert!((ca.la.unwrap() - la[k] as f64).abs() < 0.02 * la[k] as f64, "{method:?}: La near the truth");

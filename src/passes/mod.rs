@@ -279,7 +279,8 @@ impl SingleSet {
                 None,
             )?
         };
-        let sizes: Vec<_> = bindings.iter().map(|b| vk::DescriptorPoolSize { ty: ty(b), descriptor_count: 1 }).collect();
+        let sizes: Vec<_> =
+            bindings.iter().map(|b| vk::DescriptorPoolSize { ty: ty(b), descriptor_count: 1 }).collect();
         let pool = match unsafe {
             d.create_descriptor_pool(&vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&sizes), None)
         } {

@@ -18,10 +18,10 @@
 
 use super::*;
 use crate::passes::capture_surface::{CaptureSurfacePass, SurfaceInputs, SURFACE_BYTES_PER_PIXEL};
-use crate::readback::record_image_to_buffer_at;
 use crate::passes::composite::{CompositeInputs, CompositePass, CompositePush, FRAME_FORMAT};
 use crate::passes::insertion::VIS_FORMAT;
 use crate::protocol::Lighting;
+use crate::readback::record_image_to_buffer_at;
 
 /// Frames in flight (command buffers and per-frame sun records).
 pub const FRAMES_IN_FLIGHT: u32 = 3;
@@ -260,7 +260,9 @@ impl Renderer {
         full_barrier(&core, cb);
         // (2) Sun maps.
         let mut cost = LoopCost::default();
-        for (scene, map) in [(&self.gpu_scene, t.sun_map), (&self.gpu_scene, ins.t.scene_sun), (&ins.object_scene, ins.t.object_sun)] {
+        for (scene, map) in
+            [(&self.gpu_scene, t.sun_map), (&self.gpu_scene, ins.t.scene_sun), (&ins.object_scene, ins.t.object_sun)]
+        {
             let c = self.shadow.record_sun(cb, scene, self.pool.image(map), res, ce, sun_index);
             cost.shadow_layers += c.layers;
             cost.draws += c.draws;
@@ -296,7 +298,7 @@ impl Renderer {
         };
         l.composite.record(cb, self.pool.image(l.t.frame), &cpush);
         cost.fullscreen_passes += 5; // s, s_ref, insertion s before/after, camera view, composite (one draw each; 2 targets in one)
-        // (6) Capture and frame readback.
+                                     // (6) Capture and frame readback.
         let (w, h) = (self.config.width, self.config.height);
         if let Some(slot) = f.capture_slot {
             // Radiance and s were written before the last barrier.
