@@ -13,6 +13,7 @@
 //! - [`estimator`]: La/Ld least squares (plain and robust), on slices; [`estimate_io`]: its inputs from disk
 //! - [`frame_loop`]: the real-time loop (frames in flight, async capture, estimation worker); [`bench`]: its budgets
 //! - [`protocol`]: the thesis's light-over-time protocols (day cycle)
+//! - [`eval`]: the thesis's evaluation protocols, report and charts
 //! - [`cli`]: the `sunsky` command line
 
 pub mod bench;
@@ -20,6 +21,7 @@ pub mod capture;
 pub mod cli;
 pub mod estimate_io;
 pub mod estimator;
+pub mod eval;
 pub mod frame_loop;
 pub mod gpu_scene;
 pub mod hemisphere;

@@ -1,9 +1,11 @@
 //! The thesis's evaluation protocols as light over time. So far: the day cycle
 //! (`shared/reference/thesis-protocols.json`, `day_cycle`).
 //!
-//! Colours in the thesis are Unity RGB8 values; sunsky treats them as sRGB and decodes them to
-//! linear (all computation is linear). Sun strength 1.0 and the hemisphere colour at total
-//! strength 1 ("1/l each" over l lights) make Ld = decode(sun colour) and La = decode(sky colour).
+//! Colours in the thesis are Unity RGB8 values. The protocol reads them as value/255 (the
+//! evaluation issue: "sky (186,226,255)/255"), which is how the thesis compared its estimates;
+//! `DayCycle::srgb` decodes them as sRGB instead. Either way the result is linear. Sun strength
+//! 1.0 and the hemisphere colour at total strength 1 ("1/l each" over l lights) make
+//! Ld = colour(sun) and La = colour(sky).
 
 use crate::estimate_io::srgb_decode;
 use crate::scene::sun_direction_from_angles;
@@ -31,6 +33,8 @@ pub struct DayCycle {
     pub sky_rgb8: [u8; 3],
     pub min_elevation_deg: f32,
     pub max_elevation_deg: f32,
+    /// Decode the RGB8 colours as sRGB (default: value/255, the thesis's reading).
+    pub srgb: bool,
 }
 
 impl Default for DayCycle {
@@ -43,6 +47,7 @@ impl Default for DayCycle {
             sky_rgb8: [186, 226, 255],
             min_elevation_deg: 10.0,
             max_elevation_deg: 60.0,
+            srgb: false,
         }
     }
 }
@@ -59,13 +64,14 @@ impl DayCycle {
         let el = self.min_elevation_deg
             + (self.max_elevation_deg - self.min_elevation_deg) * (std::f32::consts::PI * t).sin();
         let az = 90.0 + 180.0 * t;
+        let decode = |v: f32| if self.srgb { srgb_decode(v / 255.0) } else { v / 255.0 };
         let lerp = |k: usize| {
             let (a, b) = (self.sun_start_rgb8[k] as f32, self.sun_end_rgb8[k] as f32);
-            srgb_decode((a + (b - a) * t) / 255.0)
+            decode(a + (b - a) * t)
         };
         Lighting {
             sun_direction: sun_direction_from_angles(el, az),
-            la: self.sky_rgb8.map(|c| srgb_decode(c as f32 / 255.0)),
+            la: self.sky_rgb8.map(|c| decode(c as f32)),
             ld: [lerp(0), lerp(1), lerp(2)],
         }
     }
@@ -79,9 +85,12 @@ mod tests {
     fn day_cycle_runs_from_red_sunrise_to_white_sunset() {
         let d = DayCycle::default();
         let (a, m, b) = (d.at(0), d.at(200), d.at(399));
-        assert!((a.ld[0] - srgb_decode(183.0 / 255.0)).abs() < 1e-6);
-        assert!((b.ld[2] - srgb_decode(214.0 / 255.0)).abs() < 1e-6);
-        assert!(a.ld[0] / a.ld[2] > 20.0 && b.ld[0] / b.ld[2] < 1.5);
+        assert!((a.ld[0] - 183.0 / 255.0).abs() < 1e-6);
+        assert!((b.ld[2] - 214.0 / 255.0).abs() < 1e-6);
+        assert!((a.la[1] - 226.0 / 255.0).abs() < 1e-6);
+        assert!(a.ld[0] / a.ld[2] > 6.0 && b.ld[0] / b.ld[2] < 1.2);
+        let s = DayCycle { srgb: true, ..d }.at(0);
+        assert!((s.ld[0] - srgb_decode(183.0 / 255.0)).abs() < 1e-6 && s.ld[0] / s.ld[2] > 20.0);
         assert!(m.sun_direction.y > a.sun_direction.y && a.sun_direction.y > 0.0);
         assert!(a.sun_direction.x > 0.9 && b.sun_direction.x < -0.9);
         assert_eq!(d.at(400), d.at(0));
