@@ -31,7 +31,7 @@ pub struct BenchSettings {
 
 impl Default for BenchSettings {
     fn default() -> Self {
-        BenchSettings { width: 640, height: 480, lights: 256, block: 200, rounds: 5 }
+        BenchSettings { width: 640, height: 480, lights: 256, block: 100, rounds: 10 }
     }
 }
 
@@ -144,8 +144,10 @@ pub fn run(
     let total = 3 * s.block * s.rounds as u64;
     let (mut mc, mut mn, mut oc) = (Vec::new(), Vec::new(), Vec::new());
     let mut done = 0;
-    for _ in 0..s.rounds {
-        for (which, name) in [(0, "N lights, capture"), (1, "N lights, no capture"), (2, "1 light, capture")] {
+    let configs = [(0usize, "N lights, capture"), (1, "N lights, no capture"), (2, "1 light, capture")];
+    for round in 0..s.rounds as usize {
+        for j in 0..3 {
+            let (which, name) = configs[(round + j) % 3];
             progress(done, total, name);
             let r = match which {
                 0 => many.run(s.block, 1, None, &mut |_| {})?,
@@ -173,9 +175,10 @@ pub fn run(
         at_least,
         pass: if at_least { value >= bound } else { value <= bound },
     };
+    let paired = |a: &[RunReport], b: &[RunReport]| median(&a.iter().zip(b).map(|(a, b)| a.fps / b.fps).collect::<Vec<_>>());
     let checks = vec![
-        check("fps_capture_over_no_capture", many_capture.fps / many_no_capture.fps, 0.90, true),
-        check("fps_many_lights_over_one", many_capture.fps / one_capture.fps, 0.90, true),
+        check("fps_capture_over_no_capture", paired(&mc, &mn), 0.90, true),
+        check("fps_many_lights_over_one", paired(&mc, &oc), 0.90, true),
         check("pool_allocations_after_warmup", allocations as f64, 0.0, false),
         check("rss_growth_mib", (rss_end as f64 - rss_start as f64) / mib, 4.0, false),
         check("measured_frames", total as f64, 2000.0, true),

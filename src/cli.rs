@@ -153,11 +153,12 @@ pub struct BenchArgs {
     /// Hemisphere lights of the many-lights loop (compared against 1).
     #[arg(long, value_name = "N", default_value_t = 256)]
     pub lights: u32,
-    /// Frames per measured block; blocks of each configuration alternate.
-    #[arg(long, default_value_t = 200)]
+    /// Frames per measured block.
+    #[arg(long, default_value_t = 100)]
     pub block: u64,
-    /// Rounds of blocks (each round: N lights capture on, N lights capture off, 1 light capture on).
-    #[arg(long, default_value_t = 5)]
+    /// Rounds; each runs one block of N lights capture on, N lights capture off and 1 light
+    /// capture on, in a rotating order. Ratios are medians over rounds of within-round ratios.
+    #[arg(long, default_value_t = 10)]
     pub rounds: u32,
     /// Print the report as JSON on stdout.
     #[arg(long)]
