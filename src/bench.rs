@@ -175,7 +175,8 @@ pub fn run(
         at_least,
         pass: if at_least { value >= bound } else { value <= bound },
     };
-    let paired = |a: &[RunReport], b: &[RunReport]| median(&a.iter().zip(b).map(|(a, b)| a.fps / b.fps).collect::<Vec<_>>());
+    let paired =
+        |a: &[RunReport], b: &[RunReport]| median(&a.iter().zip(b).map(|(a, b)| a.fps / b.fps).collect::<Vec<_>>());
     let checks = vec![
         check("fps_capture_over_no_capture", paired(&mc, &mn), 0.90, true),
         check("fps_many_lights_over_one", paired(&mc, &oc), 0.90, true),

@@ -109,8 +109,9 @@ pub struct EvalArgs {
     /// Hemisphere lights of the digital view; one evaluation per value (comma-separated or repeated).
     #[arg(long, value_name = "N", value_delimiter = ',', default_values_t = [9u32, 256])]
     pub lights: Vec<u32>,
-    /// Hemisphere lights of the camera view and the truth (reference fidelity).
-    #[arg(long, value_name = "M", default_value_t = 256)]
+    /// Hemisphere lights of the camera view and the truth (reference fidelity; above every N, so
+    /// the estimate meets honest discretisation error; equal to N is matched fidelity).
+    #[arg(long, value_name = "M", default_value_t = 1024)]
     pub ref_lights: u32,
     /// Only these protocols (comma-separated or repeated; default: all four).
     #[arg(long, value_name = "NAME", value_delimiter = ',')]

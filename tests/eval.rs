@@ -87,7 +87,8 @@ fn reduced_eval_is_within_two_percent_at_matched_fidelity_and_charts_open() {
     for needle in ["Ld R truth", "Ld B sunsky estimate", "frame (sunrise to sunset)", "linear irradiance"] {
         assert!(day_svg.contains(needle), "day-cycle chart lacks '{needle}'");
     }
-    let bar_svg = std::fs::read_to_string(svgs.iter().find(|p| p.to_string_lossy().contains("error")).unwrap()).unwrap();
+    let bar_svg =
+        std::fs::read_to_string(svgs.iter().find(|p| p.to_string_lossy().contains("error")).unwrap()).unwrap();
     for needle in ["sunsky La", "thesis Ld", "relative error, %", "setting 4"] {
         assert!(bar_svg.contains(needle), "error chart lacks '{needle}'");
     }
@@ -111,7 +112,10 @@ fn eval_rejects_bad_input() {
         (vec!["eval", "--out", &o, "--scene", "bricks", "--protocol", "sun-strength"], "bricks"),
         (vec!["eval", "--out", &o, "--day-frames", "2"], "--day-frames"),
         (vec!["eval", "--out", "/proc/no/such"], "/proc/no/such"),
-        (vec!["eval", "--out", &o, "--scenes", "/no/scenes", "--scene", "statue", "--protocol", "sun-colour"], "/no/scenes"),
+        (
+            vec!["eval", "--out", &o, "--scenes", "/no/scenes", "--scene", "statue", "--protocol", "sun-colour"],
+            "/no/scenes",
+        ),
         (vec!["eval"], "--out"),
     ];
     for (args, needle) in cases {

@@ -10,8 +10,8 @@
 //!   wall_roof.
 //!
 //! Each runs once per number of hemisphere lights N (`--lights`, default 9, the thesis's, and
-//! 256). The camera view is rendered at the reference fidelity (`--ref-lights`, default 256), so
-//! N = 9 meets honest discretisation error; with N equal to it the fit is at matched fidelity.
+//! 256). The camera view is rendered at the reference fidelity (`--ref-lights`, default 1024), so
+//! every N meets honest discretisation error; with N equal to it the fit is at matched fidelity.
 //! The thesis's scene names map as scene1 = wall_holes, scene2 = statue, scene3 = wall_roof,
 //! brick = bricks.
 
@@ -165,7 +165,7 @@ impl Default for EvalSettings {
             width: 320,
             height: 240,
             lights: vec![9, 256],
-            ref_lights: 256,
+            ref_lights: 1024,
             shadow_res: 512,
             protocols: Protocol::ALL.to_vec(),
             scenes: None,
