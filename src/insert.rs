@@ -120,6 +120,9 @@ pub struct Metrics {
     pub camera_view: crate::capture::Fidelity,
     /// Mean sky visibility c over the object's pixels (before shading).
     pub object_sky_visibility: Option<f64>,
+    /// The model fitted per channel (both terms, or the smaller one the data supports) and why.
+    pub fits: [crate::estimator::Fit; 3],
+    pub fit_reason: Option<String>,
 }
 
 /// Everything one insertion produced.
@@ -292,6 +295,20 @@ pub struct InsertSettings {
     pub estimate: EstimateOptions,
 }
 
+/// What an insertion compares against and does not depend on the digital view's fidelity: the
+/// camera view (reference fidelity) and the truth (the camera view with the object present).
+/// `run_with` reuses it across digital-view configurations (the light-count study).
+#[derive(Clone, Debug)]
+pub struct CameraReference {
+    pub radiance: Vec<[f32; 3]>,
+    pub truth: Vec<[f32; 3]>,
+    /// Shadow-map bounds of the scene with the object (the truth was rendered with them).
+    pub centre: Vec3,
+    pub extent: f32,
+    pub ref_lights: u32,
+    pub ref_shadow_res: u32,
+}
+
 /// The whole job: render the views, estimate, insert, composite, render the truth, score.
 pub fn run(
     core: &Arc<VulkanCore>,
@@ -299,6 +316,24 @@ pub fn run(
     s: &InsertSettings,
     progress: &mut dyn FnMut(&str),
 ) -> Result<InsertResult> {
+    Ok(run_with(core, scene, s, None, progress)?.0)
+}
+
+/// `run`, taking the camera view and truth from `reference` when given (rendering only the
+/// digital view at this fidelity); returns the reference it used.
+pub fn run_with(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    s: &InsertSettings,
+    reference: Option<&CameraReference>,
+    progress: &mut dyn FnMut(&str),
+) -> Result<(InsertResult, CameraReference)> {
+    if let Some(r) = reference {
+        let n = (s.config.width * s.config.height) as usize;
+        if r.radiance.len() != n || r.truth.len() != n || r.ref_lights != s.ref_lights || r.ref_shadow_res != s.config.ref_shadow_res {
+            bail!("camera reference does not match these settings (image size or reference fidelity)");
+        }
+    }
     if s.albedo.iter().any(|a| !(a.is_finite() && (0.0..=1.0).contains(a))) {
         bail!("object albedo {:?} must be linear reflectance in [0, 1]", s.albedo);
     }
@@ -308,8 +343,14 @@ pub fn run(
     let mut r = Renderer::with_object(core.clone(), scene.clone(), s.config.clone(), object, s.lights)?;
     let mut p = FrameParams::from_scene(scene, s.ref_lights);
     p.lights = s.lights;
+    // With a reference, only the digital view is rendered here.
+    p.camera_view = reference.is_none();
     r.render_frame(&p, &mut |_, _| {})?;
-    let before: Capture = r.read_capture(&p);
+    let mut before: Capture = r.read_capture(&p);
+    if let Some(rf) = reference {
+        before.radiance = rf.radiance.clone();
+    }
+    p.camera_view = true;
     progress("estimate");
     let input = before.estimate_input();
     let est = estimate(&input, &s.estimate)?;
@@ -331,16 +372,30 @@ pub fn run(
         bail!("the object at {} (radius {}) is not visible from the camera: nothing to score", s.at, s.radius);
     }
 
-    progress("truth: camera view with the object present");
-    let mut with = scene.clone();
-    with.push_mesh("inserted object", mesh, s.albedo, None);
-    let mut tr = Renderer::new(core.clone(), with, s.config.clone())?;
-    tr.set_shadow_bounds(centre, extent)?;
-    let mut tp = p.clone();
-    tp.lights = 1; // only the camera view is needed
-    tr.render_frame(&tp, &mut |_, _| {})?;
-    let truth = tr.read_capture(&tp).radiance;
-    drop(tr);
+    let truth = match reference {
+        Some(rf) => rf.truth.clone(),
+        None => {
+            progress("truth: camera view with the object present");
+            let mut with = scene.clone();
+            with.push_mesh("inserted object", mesh, s.albedo, None);
+            let mut tr = Renderer::new(core.clone(), with, s.config.clone())?;
+            tr.set_shadow_bounds(centre, extent)?;
+            let mut tp = p.clone();
+            tp.lights = 1; // only the camera view is needed
+            tr.render_frame(&tp, &mut |_, _| {})?;
+            let truth = tr.read_capture(&tp).radiance;
+            drop(tr);
+            truth
+        }
+    };
+    let used = CameraReference {
+        radiance: before.radiance.clone(),
+        truth: truth.clone(),
+        centre,
+        extent,
+        ref_lights: s.ref_lights,
+        ref_shadow_res: s.config.ref_shadow_res,
+    };
 
     let sun = scene.sun_direction;
     let f = |v: [f64; 3]| v.map(|x| x as f32);
@@ -387,8 +442,10 @@ pub fn run(
         digital_view: crate::capture::Fidelity { lights: s.lights, shadow_res: s.config.shadow_res },
         camera_view: crate::capture::Fidelity { lights: s.ref_lights, shadow_res: s.config.ref_shadow_res },
         object_sky_visibility: obj_c,
+        fits: std::array::from_fn(|k| est.channels[k].fit),
+        fit_reason: est.reason.clone(),
     };
-    Ok(InsertResult {
+    let res = InsertResult {
         width: s.config.width,
         height: s.config.height,
         before: before.radiance,
@@ -401,7 +458,8 @@ pub fn run(
         shadow_mask,
         metrics,
         stats,
-    })
+    };
+    Ok((res, used))
 }
 
 fn to_srgb8(v: &[[f32; 3]], exposure: f32) -> Vec<[u8; 3]> {

@@ -14,6 +14,7 @@
 //! - [`frame_loop`]: the real-time loop (frames in flight, async capture, estimation worker); [`bench`]: its budgets
 //! - [`protocol`]: the thesis's light-over-time protocols (day cycle)
 //! - [`eval`]: the thesis's evaluation protocols, report and charts
+//! - [`study`]: the hemisphere light-count study (speed against accuracy, auto pick, shards)
 //! - [`cli`]: the `sunsky` command line
 
 pub mod bench;
@@ -33,6 +34,7 @@ pub mod readback;
 pub mod renderer;
 pub mod scene;
 pub mod shaders;
+pub mod study;
 pub mod vk;
 
 pub use scene::MAX_LIGHTS;

@@ -45,7 +45,7 @@ const CHANNEL_NAME: [&str; 3] = ["R", "G", "B"];
 
 /// Draws a chart into `stem.svg` and `stem.png` (w x h) with the same generic plot function,
 /// once per backend; returns both paths.
-fn both(
+pub(crate) fn both(
     stem: &Path,
     w: u32,
     h: u32,
@@ -102,7 +102,7 @@ pub fn day_cycle_chart(
     )
 }
 
-fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
+pub(crate) fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow!("chart: {e}")
 }
 
