@@ -1,0 +1,162 @@
+//! `sunsky study`, small: the auto pick (no truth) is within 2x of the truth-based knee in cold
+//! time and within the tolerance in error; shards merged equal one run; bad input is refused.
+
+mod common;
+use common::*;
+use std::process::Command;
+use sunsky::study::{auto_pick, pareto, ConfigResult, StudyResults, Timing};
+
+fn sunsky() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_sunsky"));
+    c.current_dir(repo());
+    c
+}
+
+const SWEEP: [&str; 16] = [
+    "--lights",
+    "1,4,16,64,128",
+    "--shadow-res",
+    "256,512",
+    "--repeats",
+    "2",
+    "--width",
+    "96",
+    "--height",
+    "72",
+    "--ref-lights",
+    "256",
+    "--ref-shadow-res",
+    "512",
+    "--c-ref-lights",
+    "512",
+];
+
+fn study(out: &std::path::Path, extra: &[&str]) -> StudyResults {
+    let o = sunsky()
+        .args(["study", "scenes/statue.toml", "--out", out.to_str().unwrap(), "--quiet", "--auto", "--validation"])
+        .args(SWEEP)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap()
+}
+
+/// The fields that do not depend on timing noise.
+fn deterministic(r: &StudyResults) -> Vec<(usize, String, u32, u32, String)> {
+    r.configs
+        .iter()
+        .map(|c| (c.index, c.scene.clone(), c.lights, c.shadow_res, format!("{:.9} {:?} {:?} {:?}", c.c_rmse, c.la, c.ld, c.pool_bytes)))
+        .collect()
+}
+
+#[test]
+fn auto_pick_is_near_the_knee_and_shards_merge_to_one_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let one = study(&dir.path().join("one"), &[]);
+    assert_eq!(one.configs.len(), 10);
+    let sm = &one.summaries[0];
+    let tol = one.settings.tolerance;
+    let knee = sm.knee.expect("some configuration is within the tolerance of the truth");
+    let auto = sm.auto.expect("a self-consistent configuration exists");
+    assert!(auto.err <= tol, "auto pick N = {} R = {}: error {} > tolerance {tol}", auto.lights, auto.shadow_res, auto.err);
+    assert!(auto.cold_ms <= 2.0 * knee.cold_ms, "auto pick {:.1} ms vs knee {:.1} ms", auto.cold_ms, knee.cold_ms);
+    // The errors fall with N at a fixed resolution (the sweep measures something).
+    let e = |n: u32| one.configs.iter().find(|c| c.lights == n && c.shadow_res == 512).unwrap().c_rmse;
+    assert!(e(128) < e(4) && e(4) < e(1), "c RMSE falls with N");
+    for f in ["study.json", "study.csv", "report.md", "charts/statue_pareto.png", "charts/statue_time_vs_n.svg"] {
+        assert!(dir.path().join("one").join(f).exists(), "{f} written");
+    }
+    let csv = std::fs::read_to_string(dir.path().join("one/study.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 11, "header + one line per configuration");
+
+    // Two shards and a merge: the same configurations and results.
+    let a = study(&dir.path().join("s0"), &["--shard", "0/2"]);
+    let b = study(&dir.path().join("s1"), &["--shard", "1/2"]);
+    assert_eq!(a.configs.len() + b.configs.len(), 10);
+    assert!(a.configs.iter().all(|c| c.index % 2 == 0) && b.configs.iter().all(|c| c.index % 2 == 1));
+    let merged_dir = dir.path().join("merged");
+    let o = sunsky()
+        .args(["study", "merge"])
+        .args([dir.path().join("s0"), dir.path().join("s1")])
+        .args(["--out", merged_dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let merged: StudyResults = serde_json::from_str(&std::fs::read_to_string(merged_dir.join("study.json")).unwrap()).unwrap();
+    assert_eq!(deterministic(&merged), deterministic(&one), "merged shards = one run");
+    assert_eq!(merged.extras.len(), 1);
+    assert!(merged_dir.join("report.md").exists());
+    // Merging a shard twice is refused.
+    let o = sunsky()
+        .args(["study", "merge"])
+        .args([dir.path().join("s0"), dir.path().join("s0")])
+        .args(["--out", dir.path().join("bad").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("two shards"));
+}
+
+fn cfg(n: u32, r: u32, ms: f64, la: f64, err: f64) -> ConfigResult {
+    ConfigResult {
+        index: 0,
+        scene: "s".into(),
+        lights: n,
+        shadow_res: r,
+        cold_ms: Timing { median: ms, min: ms, max: ms },
+        c_rmse: 0.0,
+        la: [la; 3],
+        ld: [1.0; 3],
+        la_err: [err; 3],
+        ld_err: [0.0; 3],
+        err,
+        fit: vec![],
+        fit_reason: None,
+        psnr_object_shadow_db: None,
+        pool_bytes: 0,
+    }
+}
+
+#[test]
+fn auto_pick_needs_agreement_in_both_directions() {
+    // La converges in N at R = 512 from N = 16 on, but R = 256 disagrees with R = 512 until N = 64.
+    let cs = [
+        cfg(4, 256, 1.0, 0.30, 0.4),
+        cfg(16, 256, 2.0, 0.40, 0.2),
+        cfg(64, 256, 4.0, 0.495, 0.01),
+        cfg(4, 512, 1.5, 0.31, 0.38),
+        cfg(16, 512, 3.0, 0.499, 0.002),
+        cfg(64, 512, 6.0, 0.5, 0.0),
+    ];
+    let refs: Vec<&ConfigResult> = cs.iter().collect();
+    let a = auto_pick(&refs, 0.02).unwrap();
+    assert_eq!((a.lights, a.shadow_res), (16, 512), "cheapest agreeing with next N and next R: {a:?}");
+    let front = pareto(&refs);
+    assert!(front.windows(2).all(|w| w[0].cold_ms < w[1].cold_ms && w[0].err > w[1].err), "front: time up, error down");
+    assert_eq!(front.len(), 5, "every configuration but 64 @ 256 (beaten by 16 @ 512) is on the front: {front:?}");
+    assert!(auto_pick(&refs, 1e-9).is_none(), "nothing agrees to 1e-9");
+}
+
+#[test]
+fn study_rejects_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = dir.path().to_str().unwrap().to_string();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["study", "--out", &o, "--lights", "0"], "lights 0"),
+        (vec!["study", "--out", &o, "--shadow-res", "8"], "shadow resolution 8"),
+        (vec!["study", "--out", &o, "--repeats", "0"], "--repeats"),
+        (vec!["study", "--out", &o, "--tolerance", "-1"], "--tolerance"),
+        (vec!["study", "--out", &o, "--shard", "2/2"], "--shard 2/2"),
+        (vec!["study", "--out", &o, "--shard", "x"], "--shard x"),
+        (vec!["study", "scenes/nope.toml", "--out", &o], "scenes/nope.toml"),
+        (vec!["study", "scenes/statue.toml"], "--out"),
+        (vec!["study", "merge", "/no/such/dir", "--out", &o], "/no/such/dir"),
+    ];
+    for (args, needle) in cases {
+        let out = sunsky().args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} should fail");
+        assert!(err.contains(needle), "{args:?}: error should mention {needle}: {err}");
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    }
+}
