@@ -155,7 +155,7 @@ pub struct StudyArgs {
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Hemisphere lights N to sweep (comma-separated).
-    #[arg(long, value_name = "N,...", value_delimiter = ',', default_values_t = [1u32, 2, 4, 9, 16, 32, 64, 128, 256])]
+    #[arg(long, value_name = "N,...", value_delimiter = ',', default_values_t = [1u32, 2, 4, 9, 16, 32, 64, 128, 256, 512])]
     pub lights: Vec<u32>,
     /// Shadow-map resolutions R to sweep (comma-separated).
     #[arg(long, value_name = "R,...", value_delimiter = ',', default_values_t = [256u32, 512, 1024])]
@@ -173,16 +173,16 @@ pub struct StudyArgs {
     #[arg(long, value_name = "L", default_value_t = 2048)]
     pub c_ref_lights: u32,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 160)]
+    #[arg(long, default_value_t = 320)]
     pub width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 120)]
+    #[arg(long, default_value_t = 240)]
     pub height: u32,
     /// Print the self-consistent pick per scene (made without the truth).
     #[arg(long)]
     pub auto: bool,
     /// Tolerance of the auto pick and the knee (fraction: 0.02 = 2%).
-    #[arg(long, value_name = "T", default_value_t = 0.02)]
+    #[arg(long, value_name = "T", default_value_t = 0.02, allow_negative_numbers = true)]
     pub tolerance: f64,
     /// Run only every n-th configuration from i (e.g. 0/4); combine with `sunsky study merge`.
     #[arg(long, value_name = "i/n")]

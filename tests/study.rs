@@ -129,12 +129,15 @@ fn auto_pick_needs_agreement_in_both_directions() {
         cfg(64, 512, 6.0, 0.5, 0.0),
     ];
     let refs: Vec<&ConfigResult> = cs.iter().collect();
-    let a = auto_pick(&refs, 0.02).unwrap();
+    let a = auto_pick(&refs, 0.04).unwrap(); // agreement within 0.02
     assert_eq!((a.lights, a.shadow_res), (16, 512), "cheapest agreeing with next N and next R: {a:?}");
     let front = pareto(&refs);
     assert!(front.windows(2).all(|w| w[0].cold_ms < w[1].cold_ms && w[0].err > w[1].err), "front: time up, error down");
     assert_eq!(front.len(), 5, "every configuration but 64 @ 256 (beaten by 16 @ 512) is on the front: {front:?}");
     assert!(auto_pick(&refs, 1e-9).is_none(), "nothing agrees to 1e-9");
+    // At a tolerance of 2% (agreement within 1%), 16 @ 512 (0.2% from 64 @ 512) still qualifies,
+    // 64 @ 256 (1% from 64 @ 512) does not.
+    assert_eq!(auto_pick(&refs, 0.02).map(|p| (p.lights, p.shadow_res)), Some((16, 512)));
 }
 
 #[test]

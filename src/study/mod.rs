@@ -13,9 +13,10 @@
 //! - the pool's bytes.
 //!
 //! `--auto --tolerance T` picks, without the truth, the cheapest configuration whose La/Ld differ
-//! by less than T from both the next larger N and the next larger R (self-consistency); the
-//! report sets it against the knee found with the truth (the cheapest configuration on the
-//! Pareto front of cold time against error whose error is within T).
+//! by less than T/2 from every larger N at its R and from the next larger R (self-consistency);
+//! the report sets it against the knee found with the truth (the cheapest configuration whose
+//! error is within T and stays within T for every larger N), on the Pareto front of cold time
+//! against error.
 //!
 //! Scale out: `--shard i/n` runs configurations whose global index is i mod n (and the per-scene
 //! extras of scenes whose index is i mod n); `sunsky study merge DIR...` combines shard folders.
@@ -56,9 +57,9 @@ pub struct StudySettings {
 impl Default for StudySettings {
     fn default() -> Self {
         StudySettings {
-            width: 160,
-            height: 120,
-            lights: vec![1, 2, 4, 9, 16, 32, 64, 128, 256],
+            width: 320,
+            height: 240,
+            lights: vec![1, 2, 4, 9, 16, 32, 64, 128, 256, 512],
             shadow_res: vec![256, 512, 1024],
             repeats: 3,
             ref_lights: 1024,
@@ -135,7 +136,8 @@ pub struct Pick {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SceneSummary {
     pub scene: String,
-    /// The cheapest configuration within the tolerance of the truth, on the Pareto front.
+    /// The cheapest configuration within the tolerance of the truth that stays within it for
+    /// every larger N (see `knee`).
     pub knee: Option<Pick>,
     /// The self-consistent pick made without the truth.
     pub auto: Option<Pick>,
@@ -426,12 +428,17 @@ fn pick(c: &ConfigResult) -> Pick {
     Pick { lights: c.lights, shadow_res: c.shadow_res, cold_ms: c.cold_ms.median, err: c.err }
 }
 
-/// The self-consistent pick: cheapest (N, R) whose La/Ld differ by less than `tol` from the
-/// next larger N at R and from the next larger R at N (where those exist; at least one must).
+/// The self-consistent pick, made without the truth: the cheapest (N, R) whose La/Ld differ by
+/// less than `tol / 2` from every larger N at the same R (the estimate has settled, not merely
+/// paused: at small N two neighbours can agree and both be wrong) and from the next larger R at
+/// the same N. Half the tolerance, because agreement with the larger configurations bounds only
+/// the change still to come, not the distance to the converged value; with the errors of these
+/// sweeps shrinking roughly geometrically in N, half leaves the pick within `tol` of the truth
+/// (measured: `sunsky study`, README). A configuration with nothing larger to compare with is
+/// not a candidate.
 pub fn auto_pick(cs: &[&ConfigResult], tol: f64) -> Option<Pick> {
-    let lights = sorted_unique(&cs.iter().map(|c| c.lights).collect::<Vec<_>>());
+    let tol = 0.5 * tol;
     let res = sorted_unique(&cs.iter().map(|c| c.shadow_res).collect::<Vec<_>>());
-    let find = |n: u32, r: u32| cs.iter().find(|c| c.lights == n && c.shadow_res == r);
     let diff = |a: &ConfigResult, b: &ConfigResult| {
         let d = |x: &[f64; 3], y: &[f64; 3]| (0..3).map(|k| (x[k] - y[k]).abs() / y[k].abs().max(1e-12)).fold(0.0f64, f64::max);
         let v = d(&a.la, &b.la).max(d(&a.ld, &b.ld));
@@ -443,17 +450,27 @@ pub fn auto_pick(cs: &[&ConfigResult], tol: f64) -> Option<Pick> {
     };
     let mut best: Option<&ConfigResult> = None;
     for c in cs {
-        let next_n = lights.iter().find(|&&n| n > c.lights).and_then(|&n| find(n, c.shadow_res));
-        let next_r = res.iter().find(|&&r| r > c.shadow_res).and_then(|&r| find(c.lights, r));
-        if next_n.is_none() && next_r.is_none() {
+        let larger_n: Vec<&&ConfigResult> = cs.iter().filter(|o| o.shadow_res == c.shadow_res && o.lights > c.lights).collect();
+        let next_r = res.iter().find(|&&r| r > c.shadow_res).and_then(|&r| cs.iter().find(|o| o.lights == c.lights && o.shadow_res == r));
+        if larger_n.is_empty() && next_r.is_none() {
             continue;
         }
-        let ok = next_n.is_none_or(|o| diff(c, o) < tol) && next_r.is_none_or(|o| diff(c, o) < tol);
+        let ok = larger_n.iter().all(|o| diff(c, o) < tol) && next_r.is_none_or(|o| diff(c, o) < tol);
         if ok && best.is_none_or(|b| c.cold_ms.median < b.cold_ms.median) {
             best = Some(c);
         }
     }
     best.map(|c| pick(c))
+}
+
+/// The knee found with the truth: the cheapest (N, R) whose error is within `tol` and stays
+/// within it for every larger N at the same R (a lucky configuration followed by worse ones is
+/// not a knee).
+pub fn knee(cs: &[&ConfigResult], tol: f64) -> Option<Pick> {
+    cs.iter()
+        .filter(|c| c.err <= tol && cs.iter().filter(|o| o.shadow_res == c.shadow_res && o.lights > c.lights).all(|o| o.err <= tol))
+        .min_by(|a, b| a.cold_ms.median.total_cmp(&b.cold_ms.median))
+        .map(|c| pick(c))
 }
 
 /// Configurations not beaten in both cold time and error by another.
@@ -483,7 +500,7 @@ pub fn summarise(settings: StudySettings, device: String, mut configs: Vec<Confi
         .map(|name| {
             let cs: Vec<&ConfigResult> = configs.iter().filter(|c| &c.scene == name).collect();
             let front = pareto(&cs);
-            let knee = front.iter().find(|p| p.err <= tol).copied();
+            let knee = knee(&cs, tol);
             let nmax = cs.iter().map(|c| c.lights).max().unwrap_or(1);
             let rmid = cs.iter().map(|c| c.shadow_res).min().unwrap_or(512);
             let el = loglog_slope(
