@@ -727,6 +727,9 @@ fn insert(a: InsertArgs) -> Result<()> {
         let db = |x: Option<f64>| x.map_or("exact/empty".to_string(), |x| format!("{x:.1} dB"));
         println!("scene      {} on {}, {:.1} s", scene.name, core.device_name, t0.elapsed().as_secs_f64());
         println!("estimate   La {:.4?}  Ld {:.4?}", m.estimate.la, m.estimate.ld);
+        if m.fits.iter().any(|&f| f != crate::estimator::Fit::Both) {
+            println!("model      smaller model fitted ({:?}): {}", m.fits, m.fit_reason.clone().unwrap_or_default());
+        }
         println!("truth      La {:.4?}  Ld {:.4?}", m.truth.la, m.truth.ld);
         println!(
             "PSNR       object {}, shadow {}, object+shadow {}, image {}  ({} object px, {} shadow px)",
@@ -1061,9 +1064,11 @@ fn study(a: StudyArgs) -> Result<()> {
     } else {
         let b = indicatif::ProgressBar::new(1);
         b.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] [{bar:30}] {pos}/{len} eta {eta} {msg}")
-                .expect("static template")
-                .progress_chars("=> "),
+            indicatif::ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] [{bar:30}] {pos}/{len} eta {eta} {msg}",
+            )
+            .expect("static template")
+            .progress_chars("=> "),
         );
         b
     };
@@ -1079,7 +1084,9 @@ fn study(a: StudyArgs) -> Result<()> {
     }
     println!("study      {} configurations on {} in {:.0} s", r.configs.len(), r.device, r.seconds);
     let p = |k: &Option<crate::study::Pick>| {
-        k.map_or("none within tolerance".to_string(), |k| format!("N = {}, R = {}: {:.1} ms, error {:.2}%", k.lights, k.shadow_res, k.cold_ms, 100.0 * k.err))
+        k.map_or("none within tolerance".to_string(), |k| {
+            format!("N = {}, R = {}: {:.1} ms, error {:.2}%", k.lights, k.shadow_res, k.cold_ms, 100.0 * k.err)
+        })
     };
     for sm in &r.summaries {
         if a.auto {

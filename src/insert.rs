@@ -330,7 +330,11 @@ pub fn run_with(
 ) -> Result<(InsertResult, CameraReference)> {
     if let Some(r) = reference {
         let n = (s.config.width * s.config.height) as usize;
-        if r.radiance.len() != n || r.truth.len() != n || r.ref_lights != s.ref_lights || r.ref_shadow_res != s.config.ref_shadow_res {
+        if r.radiance.len() != n
+            || r.truth.len() != n
+            || r.ref_lights != s.ref_lights
+            || r.ref_shadow_res != s.config.ref_shadow_res
+        {
             bail!("camera reference does not match these settings (image size or reference fidelity)");
         }
     }
@@ -354,14 +358,20 @@ pub fn run_with(
     progress("estimate");
     let input = before.estimate_input();
     let est = estimate(&input, &s.estimate)?;
-    if est.degenerate {
+    // Model no more than the data supports: a channel whose sun term is not identifiable (no
+    // sunlit pixels, sun below the horizon) is fitted with the sky alone and shaded with Ld = 0,
+    // and the other way round; `metrics.fits` and `fit_reason` say so. Nothing identifiable: stop.
+    if est.channels.iter().any(|c| c.fit == crate::estimator::Fit::None) {
         bail!(
             "the light estimate is not determined ({}): nothing to insert with",
             est.reason.clone().unwrap_or_default()
         );
     }
-    let la_est: [f64; 3] = std::array::from_fn(|k| est.channels[k].la.expect("identified"));
-    let ld_est: [f64; 3] = std::array::from_fn(|k| est.channels[k].ld.expect("identified"));
+    let la_est: [f64; 3] = std::array::from_fn(|k| est.channels[k].la.unwrap_or(0.0));
+    let ld_est: [f64; 3] = std::array::from_fn(|k| est.channels[k].ld.unwrap_or(0.0));
+    if est.degenerate {
+        progress(&format!("smaller model: {}", est.reason.clone().unwrap_or_default()));
+    }
     progress("insert the object");
     let stats = r.render_insert(&p, Vec3::ZERO)?;
     let after = r.read_insert().expect("renderer has an object");

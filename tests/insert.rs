@@ -224,3 +224,30 @@ fn composite_with_no_change_is_the_camera_view() {
     assert_eq!(c, r.before);
     assert_clean(&core);
 }
+
+/// No sun in the sky: Ld is not identifiable, so the fit is the smaller model (La alone) and
+/// says so; the object is shaded by the sky (Ld = 0) and matches the truth, which has no sun.
+#[test]
+fn a_sun_below_the_horizon_fits_the_sky_alone_and_says_so() {
+    let core = core();
+    let (mut scene, mut s) = settings("statue", 64);
+    scene.sun_direction = Vec3::new(0.3, -0.4, 0.5).normalize();
+    s.ref_lights = 64;
+    s.config.shadow_res = 512;
+    s.config.ref_shadow_res = 512;
+    let r = run(&core, &scene, &s, &mut |_| {}).unwrap();
+    let m = &r.metrics;
+    assert!(m.fits.iter().all(|&f| f == sunsky::estimator::Fit::SkyOnly), "{:?}", m.fits);
+    assert!(m.fit_reason.as_deref().is_some_and(|t| t.contains("horizon") || t.contains("sun")), "{:?}", m.fit_reason);
+    assert_eq!(m.estimate.ld, [0.0; 3]);
+    for k in 0..3 {
+        assert!(
+            (m.estimate.la[k] - scene.la[k] as f64).abs() < 0.01 * scene.la[k] as f64,
+            "La {:?} vs {:?}",
+            m.estimate.la,
+            scene.la
+        );
+    }
+    assert!(m.psnr_db.object_and_shadow.is_none_or(|db| db > 40.0), "{:?}", m.psnr_db);
+    assert_clean(&core);
+}

@@ -46,7 +46,15 @@ fn study(out: &std::path::Path, extra: &[&str]) -> StudyResults {
 fn deterministic(r: &StudyResults) -> Vec<(usize, String, u32, u32, String)> {
     r.configs
         .iter()
-        .map(|c| (c.index, c.scene.clone(), c.lights, c.shadow_res, format!("{:.9} {:?} {:?} {:?}", c.c_rmse, c.la, c.ld, c.pool_bytes)))
+        .map(|c| {
+            (
+                c.index,
+                c.scene.clone(),
+                c.lights,
+                c.shadow_res,
+                format!("{:.9} {:?} {:?} {:?}", c.c_rmse, c.la, c.ld, c.pool_bytes),
+            )
+        })
         .collect()
 }
 
@@ -59,7 +67,13 @@ fn auto_pick_is_near_the_knee_and_shards_merge_to_one_run() {
     let tol = one.settings.tolerance;
     let knee = sm.knee.expect("some configuration is within the tolerance of the truth");
     let auto = sm.auto.expect("a self-consistent configuration exists");
-    assert!(auto.err <= tol, "auto pick N = {} R = {}: error {} > tolerance {tol}", auto.lights, auto.shadow_res, auto.err);
+    assert!(
+        auto.err <= tol,
+        "auto pick N = {} R = {}: error {} > tolerance {tol}",
+        auto.lights,
+        auto.shadow_res,
+        auto.err
+    );
     assert!(auto.cold_ms <= 2.0 * knee.cold_ms, "auto pick {:.1} ms vs knee {:.1} ms", auto.cold_ms, knee.cold_ms);
     // The errors fall with N at a fixed resolution (the sweep measures something).
     let e = |n: u32| one.configs.iter().find(|c| c.lights == n && c.shadow_res == 512).unwrap().c_rmse;
@@ -83,7 +97,8 @@ fn auto_pick_is_near_the_knee_and_shards_merge_to_one_run() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let merged: StudyResults = serde_json::from_str(&std::fs::read_to_string(merged_dir.join("study.json")).unwrap()).unwrap();
+    let merged: StudyResults =
+        serde_json::from_str(&std::fs::read_to_string(merged_dir.join("study.json")).unwrap()).unwrap();
     assert_eq!(deterministic(&merged), deterministic(&one), "merged shards = one run");
     assert_eq!(merged.extras.len(), 1);
     assert!(merged_dir.join("report.md").exists());

@@ -208,7 +208,12 @@ fn sorted_unique(v: &[u32]) -> Vec<u32> {
 pub type Progress<'a> = dyn FnMut(u64, u64, &str) + 'a;
 
 /// Runs the sweep over `scenes` (paths).
-pub fn run(core: &Arc<VulkanCore>, scenes: &[PathBuf], s: &StudySettings, progress: &mut Progress<'_>) -> Result<StudyResults> {
+pub fn run(
+    core: &Arc<VulkanCore>,
+    scenes: &[PathBuf],
+    s: &StudySettings,
+    progress: &mut Progress<'_>,
+) -> Result<StudyResults> {
     validate(s)?;
     if scenes.is_empty() {
         bail!("study: give at least one scene file");
@@ -299,7 +304,14 @@ type DigitalC = ((Vec<f32>, Vec<bool>), f64, u64);
 
 /// Renders the digital view with `n` lights at `r`; returns (c, foreground), the time of the
 /// render (ms; the pipelines were compiled by a warm-up frame first) and the pool's bytes.
-fn digital_c(core: &Arc<VulkanCore>, scene: &Scene, s: &StudySettings, n: u32, r: u32, path: ShadowPath) -> Result<DigitalC> {
+fn digital_c(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    s: &StudySettings,
+    n: u32,
+    r: u32,
+    path: ShadowPath,
+) -> Result<DigitalC> {
     let mut cfg = config(s, r);
     cfg.ref_shadow_res = r.min(cfg.ref_shadow_res);
     let mut rd = Renderer::new(core.clone(), scene.clone(), cfg)?;
@@ -319,7 +331,14 @@ fn digital_c(core: &Arc<VulkanCore>, scene: &Scene, s: &StudySettings, n: u32, r
 }
 
 /// Cold time of the digital view's hemisphere part, `repeats` times (ms).
-fn cold_times(core: &Arc<VulkanCore>, scene: &Scene, s: &StudySettings, n: u32, r: u32, path: ShadowPath) -> Result<(Vec<f64>, u64)> {
+fn cold_times(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    s: &StudySettings,
+    n: u32,
+    r: u32,
+    path: ShadowPath,
+) -> Result<(Vec<f64>, u64)> {
     let mut rd = Renderer::new(core.clone(), scene.clone(), config(s, r))?;
     let mut p = FrameParams::from_scene(scene, 1);
     p.camera_view = false;
@@ -382,13 +401,26 @@ fn configuration(
     })
 }
 
-fn scene_extras(core: &Arc<VulkanCore>, scene: &Scene, s: &StudySettings, res: &[u32], reference_seconds: f64) -> Result<SceneExtras> {
+fn scene_extras(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    s: &StudySettings,
+    res: &[u32],
+    reference_seconds: f64,
+) -> Result<SceneExtras> {
     let spot = scene.object.with_context(|| format!("scene {} has no [object] spot", scene.name))?;
     let mut frame_ms = vec![];
     for &r in res {
-        let object = InsertObject { mesh: object_mesh(&ObjectKind::Sphere, spot.position, spot.radius)?, albedo: [0.8; 3] };
+        let object =
+            InsertObject { mesh: object_mesh(&ObjectKind::Sphere, spot.position, spot.radius)?, albedo: [0.8; 3] };
         let ls = LoopSettings {
-            config: RenderConfig { width: s.width, height: s.height, shadow_res: r, ref_shadow_res: r, ..Default::default() },
+            config: RenderConfig {
+                width: s.width,
+                height: s.height,
+                shadow_res: r,
+                ref_shadow_res: r,
+                ..Default::default()
+            },
             lights: 1,
             ref_lights: 1,
             ..Default::default()
@@ -440,7 +472,9 @@ pub fn auto_pick(cs: &[&ConfigResult], tol: f64) -> Option<Pick> {
     let tol = 0.5 * tol;
     let res = sorted_unique(&cs.iter().map(|c| c.shadow_res).collect::<Vec<_>>());
     let diff = |a: &ConfigResult, b: &ConfigResult| {
-        let d = |x: &[f64; 3], y: &[f64; 3]| (0..3).map(|k| (x[k] - y[k]).abs() / y[k].abs().max(1e-12)).fold(0.0f64, f64::max);
+        let d = |x: &[f64; 3], y: &[f64; 3]| {
+            (0..3).map(|k| (x[k] - y[k]).abs() / y[k].abs().max(1e-12)).fold(0.0f64, f64::max)
+        };
         let v = d(&a.la, &b.la).max(d(&a.ld, &b.ld));
         if v.is_finite() {
             v
@@ -450,8 +484,12 @@ pub fn auto_pick(cs: &[&ConfigResult], tol: f64) -> Option<Pick> {
     };
     let mut best: Option<&ConfigResult> = None;
     for c in cs {
-        let larger_n: Vec<&&ConfigResult> = cs.iter().filter(|o| o.shadow_res == c.shadow_res && o.lights > c.lights).collect();
-        let next_r = res.iter().find(|&&r| r > c.shadow_res).and_then(|&r| cs.iter().find(|o| o.lights == c.lights && o.shadow_res == r));
+        let larger_n: Vec<&&ConfigResult> =
+            cs.iter().filter(|o| o.shadow_res == c.shadow_res && o.lights > c.lights).collect();
+        let next_r = res
+            .iter()
+            .find(|&&r| r > c.shadow_res)
+            .and_then(|&r| cs.iter().find(|o| o.lights == c.lights && o.shadow_res == r));
         if larger_n.is_empty() && next_r.is_none() {
             continue;
         }
@@ -468,7 +506,10 @@ pub fn auto_pick(cs: &[&ConfigResult], tol: f64) -> Option<Pick> {
 /// not a knee).
 pub fn knee(cs: &[&ConfigResult], tol: f64) -> Option<Pick> {
     cs.iter()
-        .filter(|c| c.err <= tol && cs.iter().filter(|o| o.shadow_res == c.shadow_res && o.lights > c.lights).all(|o| o.err <= tol))
+        .filter(|c| {
+            c.err <= tol
+                && cs.iter().filter(|o| o.shadow_res == c.shadow_res && o.lights > c.lights).all(|o| o.err <= tol)
+        })
         .min_by(|a, b| a.cold_ms.median.total_cmp(&b.cold_ms.median))
         .map(|c| pick(c))
 }
@@ -477,7 +518,12 @@ pub fn knee(cs: &[&ConfigResult], tol: f64) -> Option<Pick> {
 pub fn pareto(cs: &[&ConfigResult]) -> Vec<Pick> {
     let mut v: Vec<Pick> = cs
         .iter()
-        .filter(|c| !cs.iter().any(|o| o.cold_ms.median <= c.cold_ms.median && o.err < c.err || o.cold_ms.median < c.cold_ms.median && o.err <= c.err))
+        .filter(|c| {
+            !cs.iter().any(|o| {
+                o.cold_ms.median <= c.cold_ms.median && o.err < c.err
+                    || o.cold_ms.median < c.cold_ms.median && o.err <= c.err
+            })
+        })
         .map(|c| pick(c))
         .collect();
     v.sort_by(|a, b| a.cold_ms.total_cmp(&b.cold_ms));
@@ -485,7 +531,13 @@ pub fn pareto(cs: &[&ConfigResult]) -> Vec<Pick> {
 }
 
 /// Summaries from configurations (also what `merge` recomputes).
-pub fn summarise(settings: StudySettings, device: String, mut configs: Vec<ConfigResult>, mut extras: Vec<SceneExtras>, seconds: f64) -> StudyResults {
+pub fn summarise(
+    settings: StudySettings,
+    device: String,
+    mut configs: Vec<ConfigResult>,
+    mut extras: Vec<SceneExtras>,
+    seconds: f64,
+) -> StudyResults {
     configs.sort_by_key(|c| c.index);
     let mut scenes: Vec<String> = vec![];
     for c in &configs {
@@ -504,10 +556,16 @@ pub fn summarise(settings: StudySettings, device: String, mut configs: Vec<Confi
             let nmax = cs.iter().map(|c| c.lights).max().unwrap_or(1);
             let rmid = cs.iter().map(|c| c.shadow_res).min().unwrap_or(512);
             let el = loglog_slope(
-                &cs.iter().filter(|c| c.shadow_res == rmid && c.lights >= 16).map(|c| (c.lights as f64, c.cold_ms.median)).collect::<Vec<_>>(),
+                &cs.iter()
+                    .filter(|c| c.shadow_res == rmid && c.lights >= 16)
+                    .map(|c| (c.lights as f64, c.cold_ms.median))
+                    .collect::<Vec<_>>(),
             );
             let er = loglog_slope(
-                &cs.iter().filter(|c| c.lights == nmax).map(|c| (c.shadow_res as f64, c.cold_ms.median)).collect::<Vec<_>>(),
+                &cs.iter()
+                    .filter(|c| c.lights == nmax)
+                    .map(|c| (c.shadow_res as f64, c.cold_ms.median))
+                    .collect::<Vec<_>>(),
             );
             SceneSummary {
                 scene: name.clone(),
@@ -547,7 +605,8 @@ pub fn merge(dirs: &[PathBuf]) -> Result<StudyResults> {
     for d in dirs {
         let p = d.join("study.json");
         let text = std::fs::read_to_string(&p).with_context(|| format!("{}: cannot read", p.display()))?;
-        let r: StudyResults = serde_json::from_str(&text).with_context(|| format!("{}: not a sunsky study", p.display()))?;
+        let r: StudyResults =
+            serde_json::from_str(&text).with_context(|| format!("{}: not a sunsky study", p.display()))?;
         parts.push(r);
     }
     let mut base = parts[0].settings.clone();

@@ -10,8 +10,13 @@ use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-const RES_COLOURS: [RGBColor; 5] =
-    [RGBColor(30, 60, 210), RGBColor(210, 110, 20), RGBColor(20, 140, 40), RGBColor(160, 30, 160), RGBColor(90, 90, 90)];
+const RES_COLOURS: [RGBColor; 5] = [
+    RGBColor(30, 60, 210),
+    RGBColor(210, 110, 20),
+    RGBColor(20, 140, 40),
+    RGBColor(160, 30, 160),
+    RGBColor(90, 90, 90),
+];
 
 fn res_list(cs: &[&ConfigResult]) -> Vec<u32> {
     let mut r: Vec<u32> = cs.iter().map(|c| c.shadow_res).collect();
@@ -29,7 +34,8 @@ fn versus_n<DB: DrawingBackend>(
     y: fn(&ConfigResult) -> f64,
 ) -> Result<()> {
     root.fill(&WHITE).map_err(err)?;
-    let pts: Vec<(f64, f64)> = cs.iter().map(|c| (c.lights as f64, y(c))).filter(|p| p.1.is_finite() && p.1 > 0.0).collect();
+    let pts: Vec<(f64, f64)> =
+        cs.iter().map(|c| (c.lights as f64, y(c))).filter(|p| p.1.is_finite() && p.1 > 0.0).collect();
     let (xmax, ymin, ymax) = (
         pts.iter().map(|p| p.0).fold(2.0, f64::max) * 1.3,
         pts.iter().map(|p| p.1).fold(f64::MAX, f64::min).min(1.0) * 0.7,
@@ -52,8 +58,12 @@ fn versus_n<DB: DrawingBackend>(
         .map_err(err)?;
     for (k, r) in res_list(cs).into_iter().enumerate() {
         let col = RES_COLOURS[k % RES_COLOURS.len()];
-        let mut line: Vec<(f64, f64)> =
-            cs.iter().filter(|c| c.shadow_res == r).map(|c| (c.lights as f64, y(c))).filter(|p| p.1.is_finite() && p.1 > 0.0).collect();
+        let mut line: Vec<(f64, f64)> = cs
+            .iter()
+            .filter(|c| c.shadow_res == r)
+            .map(|c| (c.lights as f64, y(c)))
+            .filter(|p| p.1.is_finite() && p.1 > 0.0)
+            .collect();
         line.sort_by(|a, b| a.0.total_cmp(&b.0));
         chart
             .draw_series(LineSeries::new(line.clone(), col.stroke_width(2)))
@@ -84,8 +94,12 @@ fn pareto_plot<DB: DrawingBackend>(
     root.fill(&WHITE).map_err(err)?;
     let e = |x: f64| (100.0 * x).max(1e-4);
     let pts: Vec<(f64, f64)> = cs.iter().filter(|c| c.err.is_finite()).map(|c| (c.cold_ms.median, e(c.err))).collect();
-    let (xmin, xmax) = (pts.iter().map(|p| p.0).fold(f64::MAX, f64::min) * 0.7, pts.iter().map(|p| p.0).fold(1.0, f64::max) * 1.4);
-    let (ymin, ymax) = (pts.iter().map(|p| p.1).fold(f64::MAX, f64::min).min(100.0 * tol) * 0.5, pts.iter().map(|p| p.1).fold(1.0, f64::max) * 1.5);
+    let (xmin, xmax) =
+        (pts.iter().map(|p| p.0).fold(f64::MAX, f64::min) * 0.7, pts.iter().map(|p| p.0).fold(1.0, f64::max) * 1.4);
+    let (ymin, ymax) = (
+        pts.iter().map(|p| p.1).fold(f64::MAX, f64::min).min(100.0 * tol) * 0.5,
+        pts.iter().map(|p| p.1).fold(1.0, f64::max) * 1.5,
+    );
     let mut chart = ChartBuilder::on(root)
         .caption(title, ("sans-serif", 18))
         .margin(12)
@@ -143,7 +157,9 @@ fn pareto_plot<DB: DrawingBackend>(
 }
 
 fn p(pk: &Option<Pick>) -> String {
-    pk.map_or("—".into(), |k| format!("N = {}, R = {}: {:.1} ms, error {:.2}%", k.lights, k.shadow_res, k.cold_ms, 100.0 * k.err))
+    pk.map_or("—".into(), |k| {
+        format!("N = {}, R = {}: {:.1} ms, error {:.2}%", k.lights, k.shadow_res, k.cold_ms, 100.0 * k.err)
+    })
 }
 
 /// Writes report.md and the charts; returns the files.
@@ -174,7 +190,10 @@ pub fn write(r: &StudyResults, out: &Path) -> Result<Vec<PathBuf>> {
         r.seconds
     );
     let _ = writeln!(md, "## Choice per scene\n");
-    let _ = writeln!(md, "| scene | auto pick (no truth) | knee (with truth) | thesis N = 9 (per R) | time ~ N^a | time ~ R^b |\n|---|---|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "| scene | auto pick (no truth) | knee (with truth) | auto time / knee time | thesis N = 9 (per R) | time ~ N^a | time ~ R^b |\n|---|---|---|---|---|---|---|"
+    );
     for sm in &r.summaries {
         let n9 = sm
             .thesis_n9
@@ -183,8 +202,27 @@ pub fn write(r: &StudyResults, out: &Path) -> Result<Vec<PathBuf>> {
             .collect::<Vec<_>>()
             .join("; ");
         let f = |x: Option<f64>| x.map_or("—".into(), |x| format!("{x:.2}"));
-        let _ = writeln!(md, "| {} | {} | {} | {} | {} | {} |", sm.scene, p(&sm.auto), p(&sm.knee), n9, f(sm.exponent_lights), f(sm.exponent_res));
+        let ratio = match (sm.auto, sm.knee) {
+            (Some(a), Some(k)) if k.cold_ms > 0.0 => format!("{:.2}", a.cold_ms / k.cold_ms),
+            _ => "—".into(),
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            sm.scene,
+            p(&sm.auto),
+            p(&sm.knee),
+            ratio,
+            n9,
+            f(sm.exponent_lights),
+            f(sm.exponent_res)
+        );
     }
+    let _ = writeln!(
+        md,
+        "\nAuto pick: the cheapest (N, R) whose La/Ld differ by less than T/2 from every larger N at its R and from the next larger R, \
+         made without the truth. Knee: the cheapest (N, R) whose error against the truth is within T and stays within T for every larger N."
+    );
     if let Some(c) = r.exponent_triangles {
         let _ = writeln!(md, "\nAcross scenes, cold time at the largest N and R grows as triangles^{c:.2}.");
     }
@@ -198,7 +236,11 @@ pub fn write(r: &StudyResults, out: &Path) -> Result<Vec<PathBuf>> {
         let _ = writeln!(md, "| scene | triangles | cached frame ms per R | layered ms/light | per-layer ms/light |\n|---|---|---|---|---|");
         for e in &r.extras {
             let fm = e.frame_ms.iter().map(|(r, m)| format!("{r}: {m:.1}")).collect::<Vec<_>>().join(", ");
-            let _ = writeln!(md, "| {} | {} | {} | {:.2} | {:.2} |", e.scene, e.triangles, fm, e.layered_ms_per_light, e.per_layer_ms_per_light);
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {:.2} | {:.2} |",
+                e.scene, e.triangles, fm, e.layered_ms_per_light, e.per_layer_ms_per_light
+            );
         }
     }
     for sm in &r.summaries {
