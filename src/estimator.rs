@@ -213,7 +213,14 @@ struct Row {
     a: f32,
     b: f32,
     y: f32,
+    /// s max(0, n.l): how sunlit the pixel is (identifiability counts only clearly sunlit ones).
+    lit: f32,
 }
+
+/// A pixel counts as sunlit for identifiability when s max(0, n.l) exceeds this: under an overcast
+/// sky (s near 0 everywhere) or a grazing sun on flat ground (n.l near 0) the sun column carries
+/// no information, however many pixels have a tiny non-zero value in it.
+pub const SUNLIT_MIN: f32 = 0.05;
 
 fn threads(opt: usize) -> usize {
     if opt > 0 {
@@ -329,7 +336,12 @@ impl Ctx<'_> {
         let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
         let ndl = ((n[0] * l[0] + n[1] * l[1] + n[2] * l[2]) / len).max(0.0);
         let sun = if self.sun_up { inp.shadow[i].clamp(0.0, 1.0) * ndl } else { 0.0 };
-        Some(Row { a: rho * INV_PI * inp.ambient[i].clamp(0.0, 1.0), b: rho * INV_PI * sun, y: inp.radiance[i][k] })
+        Some(Row {
+            a: rho * INV_PI * inp.ambient[i].clamp(0.0, 1.0),
+            b: rho * INV_PI * sun,
+            y: inp.radiance[i][k],
+            lit: sun,
+        })
     }
 
     fn rows(&self, k: usize) -> Vec<Row> {
@@ -348,7 +360,7 @@ impl Sums {
         self.by += b * y;
         self.yy += y * y;
         self.n += 1;
-        self.sunlit += (r.b > 1e-6) as usize;
+        self.sunlit += (r.lit > SUNLIT_MIN) as usize;
         self.skylit += (r.a > 1e-6) as usize;
     }
 
@@ -361,7 +373,7 @@ impl Sums {
         self.by += w * b * y;
         self.yy += w * y * y;
         self.n += 1;
-        self.sunlit += (r.b > 1e-6) as usize;
+        self.sunlit += (r.lit > SUNLIT_MIN) as usize;
         self.skylit += (r.a > 1e-6) as usize;
     }
 }
@@ -623,7 +635,7 @@ fn robust_channel(rows: &[Row], fit: Fit, start: (f64, f64), out: &mut ChannelEs
     // The weighted fit must still identify what the unweighted one did: Tukey may have rejected
     // (nearly) all sunlit or all sky-lit pixels.
     let lit = |f: fn(&Row) -> bool| rows.iter().zip(&w).filter(|(r, _)| f(r)).map(|(_, &w)| w as f64).sum::<f64>();
-    let sun_mass = lit(|r| r.b > 1e-6);
+    let sun_mass = lit(|r| r.lit > SUNLIT_MIN);
     let sky_mass = lit(|r| r.a > 1e-6);
     let det = s.aa * s.bb - s.ab * s.ab;
     let lost = match fit {
@@ -813,7 +825,7 @@ impl PackedInput<'_> {
         if rho < opt.albedo_floor {
             return None;
         }
-        Some(Row { a: rho * INV_PI * t.c, b: rho * INV_PI * t.sun, y: t.y[k] })
+        Some(Row { a: rho * INV_PI * t.c, b: rho * INV_PI * t.sun, y: t.y[k], lit: t.sun })
     }
 }
 

@@ -90,6 +90,9 @@ pub struct EstimateRecord {
     pub la: [f64; 3],
     #[serde(rename = "Ld")]
     pub ld: [f64; 3],
+    /// Reported standard errors (NaN where not estimated).
+    pub la_stderr: [f64; 3],
+    pub ld_stderr: [f64; 3],
 }
 
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
@@ -558,6 +561,8 @@ fn worker(
             frame: job.frame,
             la: est.la().map(|x| x.unwrap_or(f64::NAN)),
             ld: est.ld().map(|x| x.unwrap_or(f64::NAN)),
+            la_stderr: std::array::from_fn(|k| est.channels[k].la_stderr.unwrap_or(f64::NAN)),
+            ld_stderr: std::array::from_fn(|k| est.channels[k].ld_stderr.unwrap_or(f64::NAN)),
         };
         if rec.la.iter().chain(&rec.ld).any(|x| !x.is_finite()) {
             shared.failed.fetch_add(1, Ordering::AcqRel);

@@ -414,3 +414,38 @@ fn robust_never_reports_ok_with_non_finite_errors() {
         }
     }
 }
+
+/// Overcast: sun visibility near zero everywhere (s = 0.02). The sun column is tiny but not
+/// zero; the status must not be "ok", because no pixel is clearly sunlit and Ld carries no information.
+#[test]
+fn overcast_capture_is_not_ok() {
+    let mut c = base_capture();
+    c.shadow.iter_mut().for_each(|s| *s *= 0.02);
+    model_radiance(&mut c, [0.3, 0.35, 0.4], [1.0, 0.85, 0.8]);
+    for method in [Method::Plain, Method::Robust] {
+        let est = estimate(&input(&c), &opts(method)).unwrap();
+        assert_ne!(est.status(), "ok", "{method:?}: {est}");
+        assert!(est.channels.iter().all(|ch| ch.fit == Fit::SkyOnly && ch.ld.is_none()), "{method:?}: {est}");
+        let la = est.la();
+        // The sky-only model absorbs the faint 2% sun term: La is biased by a few percent, no more.
+        assert!((la[0].unwrap() - 0.3).abs() < 0.05 * 0.3, "La still near right from the sky: {la:?}");
+    }
+}
+
+/// A grazing sun (elevation 2 degrees) over open ground: n.l = 0.035 everywhere lit, so the
+/// sun column says nothing; the status is not "ok".
+#[test]
+fn grazing_sun_on_open_ground_is_not_ok() {
+    let core = core();
+    let s = scene(
+        "[camera]\nposition = [0.0, 3.0, 4.0]\nlook_at = [0.0, 0.0, 0.0]\n[sun]\nelevation_deg = 2\nirradiance = [1.0, 0.85, 0.8]\n\
+         [sky]\nirradiance = [0.3, 0.35, 0.4]\n[[mesh]]\nshape = \"plane\"\nsize = [8.0, 8.0]\ntexture = \"assets/ground.png\"\n",
+    );
+    let (cap, _) = render_scene(&core, s, config(64, 48, 256, 256), 64, 64);
+    for method in [Method::Plain, Method::Robust] {
+        let est = estimate(&input(&cap), &opts(method)).unwrap();
+        assert_ne!(est.status(), "ok", "{method:?}: {est}");
+        assert!(est.ld().iter().all(|x| x.is_none()), "{method:?}: no Ld printed as known: {est}");
+    }
+    assert_clean(&core);
+}

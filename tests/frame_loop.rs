@@ -203,3 +203,45 @@ fn packed_estimate_matches_the_slice_estimate() {
     assert_eq!(e.pixels, estimate_packed(&packed, &opt).pixels - 2);
     assert!(e.la().iter().all(|x| x.is_some_and(f64::is_finite)));
 }
+
+/// The temporal filter on the real loop: over a day cycle with the thesis's 9 lights (whose
+/// estimates jitter as the sun moves over the coarse sky visibility), the filtered Ld jitters at
+/// most half as much and stays as close to the truth.
+#[test]
+fn temporal_filter_halves_day_cycle_jitter() {
+    use sunsky::temporal::{jitter, FilterSettings, Measurement, TemporalFilter};
+    let core = core();
+    let mut lp = small_loop(&core, 9, |s| {
+        s.policy = CapturePolicy::Wait;
+        s.cycle = DayCycle { frames: 120, ..Default::default() };
+        s.ref_lights = 256; // the camera view at reference fidelity: N = 9 meets real error
+        s.config.width = 96;
+        s.config.height = 72;
+    });
+    lp.run(116, 1, None, &mut |_| {}).unwrap();
+    let hist = lp.history();
+    assert!(hist.len() > 80, "{} estimates", hist.len());
+    let mut f = TemporalFilter::new(FilterSettings::default());
+    let filtered: Vec<[f64; 6]> = hist
+        .iter()
+        .map(|e| {
+            let value = [e.la[0], e.la[1], e.la[2], e.ld[0], e.ld[1], e.ld[2]];
+            let sd = [e.la_stderr[0], e.la_stderr[1], e.la_stderr[2], e.ld_stderr[0], e.ld_stderr[1], e.ld_stderr[2]];
+            f.update(&Measurement { value, stderr: sd.map(Some) })
+        })
+        .collect();
+    for k in 0..3 {
+        let raw: Vec<f64> = hist.iter().map(|e| e.ld[k]).collect();
+        let flt: Vec<f64> = filtered.iter().map(|v| v[3 + k]).collect();
+        // Steady state: after the filter's first 10 frames (its rate starts unknown).
+        let (jr, jf) = (jitter(&raw[10..]), jitter(&flt[10..]));
+        eprintln!("Ld channel {k}: jitter raw {jr:.5}, filtered {jf:.5} ({:.1}x), resets {:?}", jr / jf, f.resets);
+        assert!(jf * 2.0 <= jr, "channel {k}: jitter {jr:.5} -> {jf:.5}");
+        let err = |v: &[f64]| {
+            hist.iter().zip(v).map(|(e, x)| (x - lp.light_of(e.frame).ld[k] as f64).abs()).sum::<f64>() / v.len() as f64
+        };
+        assert!(err(&flt) <= 1.2 * err(&raw) + 1e-3, "channel {k}: filtered error {} vs raw {}", err(&flt), err(&raw));
+    }
+    drop(lp);
+    assert_clean(&core);
+}
