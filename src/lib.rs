@@ -15,6 +15,7 @@
 //! - [`protocol`]: the thesis's light-over-time protocols (day cycle)
 //! - [`eval`]: the thesis's evaluation protocols, report and charts
 //! - [`study`]: the hemisphere light-count study (speed against accuracy, auto pick, shards)
+//! - [`stability`]: degradation sweeps, breakdown points, confidence calibration
 //! - [`temporal`]: temporal filter of an estimate stream (Kalman, confidence-weighted, step gate)
 //! - [`cli`]: the `sunsky` command line
 
@@ -35,6 +36,7 @@ pub mod readback;
 pub mod renderer;
 pub mod scene;
 pub mod shaders;
+pub mod stability;
 pub mod study;
 pub mod temporal;
 pub mod vk;

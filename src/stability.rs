@@ -1,0 +1,294 @@
+//! `sunsky stability`: where the estimate breaks. A rendered capture (digital view at N lights,
+//! camera view at the reference fidelity) is degraded the way real captures are, magnitude by
+//! magnitude; each degraded capture is estimated with the plain and the robust solver, and the
+//! relative error of La and Ld, the reported standard errors and the status are recorded.
+//!
+//! The breakdown point of a solver is the first magnitude whose worst La/Ld error exceeds 10 %.
+//! Calibration: over every point, how often the truth lies within 2 reported standard errors,
+//! and how often a status of "ok" came with an error above 10 %.
+//!
+//! Degradations here act on the capture's textures (CPU); those that need a new render (grazing
+//! sun, shadow-map resolution and bias) are not in this sweep yet.
+
+use crate::capture::Capture;
+use crate::estimator::{estimate, EstimateOptions, Method};
+use anyhow::{bail, Result};
+use glam::Vec3;
+use serde::Serialize;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Degradation {
+    /// Additive Gaussian noise, sigma = magnitude x mean radiance.
+    GaussianNoise,
+    /// Signal-dependent (shot) noise, variance = magnitude x mean radiance x radiance.
+    PoissonNoise,
+    /// LDR camera: exposure (x mean-to-0.5) of `magnitude`, clipping at 1, 8-bit sRGB.
+    Ldr,
+    /// White-balance error: channel gains (1 + m, 1, 1 - m).
+    WhiteBalance,
+    /// Sun direction given to the estimator off by `magnitude` degrees.
+    SunDirection,
+    /// Camera view shifted by `magnitude` pixels against the digital view.
+    Misregistration,
+    /// Albedo of the digital twin scaled by (1 + magnitude).
+    AlbedoScale,
+    /// Shading baked into the albedo texture (photogrammetry): rho x (1 - m + m (c + s n.l) / 2).
+    BakedShading,
+    /// Objects in the camera view that the digital view lacks: a bright block over `magnitude` of the image.
+    MissingObjects,
+    /// Overcast: the sun's visibility scaled by (1 - magnitude) in the camera and the digital view.
+    Overcast,
+}
+
+impl Degradation {
+    pub const ALL: [Degradation; 10] = [
+        Degradation::GaussianNoise,
+        Degradation::PoissonNoise,
+        Degradation::Ldr,
+        Degradation::WhiteBalance,
+        Degradation::SunDirection,
+        Degradation::Misregistration,
+        Degradation::AlbedoScale,
+        Degradation::BakedShading,
+        Degradation::MissingObjects,
+        Degradation::Overcast,
+    ];
+
+    pub fn magnitudes(self) -> Vec<f64> {
+        match self {
+            Degradation::GaussianNoise | Degradation::PoissonNoise => vec![0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0],
+            Degradation::Ldr => vec![0.5, 1.0, 2.0, 4.0, 8.0, 16.0],
+            Degradation::WhiteBalance => vec![0.0, 0.02, 0.05, 0.1, 0.2, 0.3],
+            Degradation::SunDirection => vec![0.0, 1.0, 2.0, 5.0, 10.0, 20.0],
+            Degradation::Misregistration => vec![0.0, 1.0, 2.0, 4.0, 8.0],
+            Degradation::AlbedoScale => vec![0.0, 0.02, 0.05, 0.1, 0.2, 0.5],
+            Degradation::BakedShading => vec![0.0, 0.1, 0.2, 0.4, 0.6, 0.8],
+            Degradation::MissingObjects => vec![0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3],
+            Degradation::Overcast => vec![0.0, 0.5, 0.8, 0.9, 0.95, 0.99],
+        }
+    }
+
+    pub fn unit(self) -> &'static str {
+        match self {
+            Degradation::GaussianNoise | Degradation::PoissonNoise => "x mean radiance",
+            Degradation::Ldr => "exposure (x mean to 0.5)",
+            Degradation::WhiteBalance => "gain error",
+            Degradation::SunDirection => "degrees",
+            Degradation::Misregistration => "pixels",
+            Degradation::AlbedoScale => "relative",
+            Degradation::BakedShading => "fraction of shading baked in",
+            Degradation::MissingObjects => "fraction of the image",
+            Degradation::Overcast => "fraction of sun hidden",
+        }
+    }
+
+    pub fn name(self) -> String {
+        serde_json::to_value(self).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()
+    }
+}
+
+/// Repeatable pseudo-random numbers (LCG + Box-Muller): sweeps are deterministic.
+struct Rng(u64);
+impl Rng {
+    fn uniform(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
+    fn gaussian(&mut self) -> f32 {
+        let (a, b) = (self.uniform(), self.uniform());
+        ((-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()) as f32
+    }
+}
+
+/// The degraded capture, the clipping level the estimator should use, and the true light
+/// (overcast changes the true Ld).
+pub fn degrade(
+    c: &Capture,
+    d: Degradation,
+    m: f64,
+    la: [f32; 3],
+    ld: [f32; 3],
+) -> (Capture, Option<f32>, [f32; 3], [f32; 3]) {
+    let mut c = c.clone();
+    let mut rng = Rng(0x5eed ^ (m.to_bits()));
+    let n = c.radiance.len();
+    let mean = (c.radiance.iter().flatten().map(|&x| x as f64).sum::<f64>() / (3 * n.max(1)) as f64) as f32;
+    let m32 = m as f32;
+    let (mut la_t, mut ld_t) = (la, ld);
+    let mut clip = None;
+    let l = Vec3::from(c.meta.sun_direction).normalize_or_zero();
+    match d {
+        Degradation::GaussianNoise => c.radiance.iter_mut().flatten().for_each(|x| *x += m32 * mean * rng.gaussian()),
+        Degradation::PoissonNoise => {
+            c.radiance.iter_mut().flatten().for_each(|x| *x += (m32 * mean * x.max(0.0)).sqrt() * rng.gaussian())
+        }
+        Degradation::Ldr => {
+            let e = m32 * 0.5 / mean.max(1e-12);
+            let srgb = |v: f32| crate::estimate_io::srgb_decode(crate::capture::srgb_encode(v) as f32 / 255.0);
+            c.radiance.iter_mut().flatten().for_each(|x| *x = srgb(*x * e) / e);
+            clip = Some(0.999 / e);
+        }
+        Degradation::WhiteBalance => c.radiance.iter_mut().for_each(|p| {
+            p[0] *= 1.0 + m32;
+            p[2] *= 1.0 - m32;
+        }),
+        Degradation::SunDirection => {
+            let axis = l.cross(Vec3::Y).normalize_or(Vec3::X);
+            let r = glam::Quat::from_axis_angle(axis, (m as f32).to_radians());
+            c.meta.sun_direction = (r * l).into();
+        }
+        Degradation::Misregistration => {
+            let (w, h, k) = (c.width as usize, c.height as usize, m as usize);
+            let src = c.radiance.clone();
+            for y in 0..h {
+                for x in 0..w {
+                    c.radiance[y * w + x] = src[y * w + (x + k).min(w - 1)];
+                }
+            }
+        }
+        Degradation::AlbedoScale => c.albedo.iter_mut().flatten().for_each(|a| *a = (*a * (1.0 + m32)).min(1.0)),
+        Degradation::BakedShading => {
+            for i in 0..n {
+                let ndl = Vec3::from(c.normal[i]).dot(l).max(0.0);
+                let shading = 0.5 * (c.ambient[i] + c.shadow[i] * ndl);
+                let f = 1.0 - m32 + m32 * shading;
+                c.albedo[i] = c.albedo[i].map(|a| a * f);
+            }
+        }
+        Degradation::MissingObjects => {
+            // A bright block (a person in a white shirt, a parked van) in the middle of the view.
+            let (w, h) = (c.width as usize, c.height as usize);
+            let side = ((m * (w * h) as f64).sqrt()) as usize;
+            let (x0, y0) = ((w.saturating_sub(side)) / 2, (h.saturating_sub(side)) / 2);
+            let bright = [3.0 * mean, 3.0 * mean, 2.5 * mean];
+            for y in y0..(y0 + side).min(h) {
+                for x in x0..(x0 + side).min(w) {
+                    c.radiance[y * w + x] = bright;
+                }
+            }
+        }
+        Degradation::Overcast => {
+            // Clouds hide the sun: its term leaves the camera view, and a twin that knows the
+            // cloud cover scales s alike. Ld (irradiance at normal incidence when visible) is
+            // unchanged; only its visibility drops, until nothing is sunlit.
+            let k = 1.0 - m32;
+            for i in 0..n {
+                let ndl = Vec3::from(c.normal[i]).dot(l).max(0.0);
+                let sun = c.shadow[i] * ndl;
+                for ch in 0..3 {
+                    c.radiance[i][ch] -= m32 * c.albedo[i][ch] / std::f32::consts::PI * ld[ch] * sun;
+                }
+                c.shadow[i] *= k;
+            }
+            (la_t, ld_t) = (la, ld);
+        }
+    }
+    (c, clip, la_t, ld_t)
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Point {
+    pub degradation: Degradation,
+    pub magnitude: f64,
+    pub method: Method,
+    pub status: String,
+    /// Worst relative error over channels (infinite where a term was not estimated).
+    pub la_err: f64,
+    pub ld_err: f64,
+    /// Channels (of 6) whose truth lies within 2 reported standard errors; channels with a stderr.
+    pub within_2se: usize,
+    pub with_se: usize,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Breakdown {
+    pub degradation: Degradation,
+    pub plain: Option<f64>,
+    pub robust: Option<f64>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Calibration {
+    /// Fraction of (point, channel, term) with a stderr where |estimate - truth| <= 2 stderr.
+    pub within_2se: f64,
+    /// Points with status "ok", and those of them with an error above 10 %.
+    pub ok_points: usize,
+    pub ok_but_wrong: usize,
+}
+
+pub const BREAKDOWN: f64 = 0.10;
+
+fn worst(e: [Option<f64>; 3], t: [f32; 3]) -> f64 {
+    (0..3)
+        .map(|k| e[k].map_or(f64::INFINITY, |v| (v - t[k] as f64).abs() / (t[k] as f64).abs().max(1e-12)))
+        .fold(0.0, f64::max)
+}
+
+/// Sweeps `degradations` over their magnitudes on `capture` (true light `la`, `ld`).
+pub fn sweep(capture: &Capture, la: [f32; 3], ld: [f32; 3], degradations: &[Degradation]) -> Result<Vec<Point>> {
+    if capture.radiance.is_empty() {
+        bail!("stability: empty capture");
+    }
+    let mut out = vec![];
+    for &d in degradations {
+        for m in d.magnitudes() {
+            let (c, clip, la_t, ld_t) = degrade(capture, d, m, la, ld);
+            for method in [Method::Plain, Method::Robust] {
+                let opt = EstimateOptions { method, clip_level: clip, ..Default::default() };
+                let est = estimate(&c.estimate_input(), &opt)?;
+                let (mut within, mut with) = (0, 0);
+                for k in 0..3 {
+                    let ch = &est.channels[k];
+                    for (v, se, t) in [(ch.la, ch.la_stderr, la_t[k]), (ch.ld, ch.ld_stderr, ld_t[k])] {
+                        if let (Some(v), Some(se)) = (v, se) {
+                            with += 1;
+                            within += ((v - t as f64).abs() <= 2.0 * se) as usize;
+                        }
+                    }
+                }
+                // A term that is truly zero (overcast at 100 %) is right when not estimated.
+                let ld_err = if ld_t.iter().all(|&x| x == 0.0) && est.ld().iter().all(|x| x.is_none()) {
+                    0.0
+                } else {
+                    worst(est.ld(), ld_t)
+                };
+                out.push(Point {
+                    degradation: d,
+                    magnitude: m,
+                    method,
+                    status: est.status().to_string(),
+                    la_err: worst(est.la(), la_t),
+                    ld_err,
+                    within_2se: within,
+                    with_se: with,
+                });
+            }
+        }
+    }
+    Ok(out)
+}
+
+pub fn breakdowns(points: &[Point], degradations: &[Degradation]) -> Vec<Breakdown> {
+    let first = |d: Degradation, m: Method| {
+        points
+            .iter()
+            .filter(|p| p.degradation == d && p.method == m)
+            .find(|p| p.la_err.max(p.ld_err) > BREAKDOWN)
+            .map(|p| p.magnitude)
+    };
+    degradations
+        .iter()
+        .map(|&d| Breakdown { degradation: d, plain: first(d, Method::Plain), robust: first(d, Method::Robust) })
+        .collect()
+}
+
+pub fn calibration(points: &[Point]) -> Calibration {
+    let (w, n) = points.iter().fold((0, 0), |(a, b), p| (a + p.within_2se, b + p.with_se));
+    let ok: Vec<&Point> = points.iter().filter(|p| p.status == "ok").collect();
+    Calibration {
+        within_2se: if n > 0 { w as f64 / n as f64 } else { f64::NAN },
+        ok_points: ok.len(),
+        ok_but_wrong: ok.iter().filter(|p| p.la_err.max(p.ld_err) > BREAKDOWN).count(),
+    }
+}
