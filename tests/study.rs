@@ -14,11 +14,11 @@ fn sunsky() -> Command {
 
 const SWEEP: [&str; 16] = [
     "--lights",
-    "1,4,16,64,128",
+    "1,4,16,32,64,96,128",
     "--shadow-res",
     "256,512",
     "--repeats",
-    "2",
+    "3",
     "--width",
     "96",
     "--height",
@@ -62,7 +62,7 @@ fn deterministic(r: &StudyResults) -> Vec<(usize, String, u32, u32, String)> {
 fn auto_pick_is_near_the_knee_and_shards_merge_to_one_run() {
     let dir = tempfile::tempdir().unwrap();
     let one = study(&dir.path().join("one"), &[]);
-    assert_eq!(one.configs.len(), 10);
+    assert_eq!(one.configs.len(), 14);
     let sm = &one.summaries[0];
     let tol = one.settings.tolerance;
     let knee = sm.knee.expect("some configuration is within the tolerance of the truth");
@@ -74,6 +74,7 @@ fn auto_pick_is_near_the_knee_and_shards_merge_to_one_run() {
         auto.shadow_res,
         auto.err
     );
+    eprintln!("auto {auto:?}\nknee {knee:?}");
     assert!(auto.cold_ms <= 2.0 * knee.cold_ms, "auto pick {:.1} ms vs knee {:.1} ms", auto.cold_ms, knee.cold_ms);
     // The errors fall with N at a fixed resolution (the sweep measures something).
     let e = |n: u32| one.configs.iter().find(|c| c.lights == n && c.shadow_res == 512).unwrap().c_rmse;
@@ -82,12 +83,12 @@ fn auto_pick_is_near_the_knee_and_shards_merge_to_one_run() {
         assert!(dir.path().join("one").join(f).exists(), "{f} written");
     }
     let csv = std::fs::read_to_string(dir.path().join("one/study.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 11, "header + one line per configuration");
+    assert_eq!(csv.lines().count(), 15, "header + one line per configuration");
 
     // Two shards and a merge: the same configurations and results.
     let a = study(&dir.path().join("s0"), &["--shard", "0/2"]);
     let b = study(&dir.path().join("s1"), &["--shard", "1/2"]);
-    assert_eq!(a.configs.len() + b.configs.len(), 10);
+    assert_eq!(a.configs.len() + b.configs.len(), 14);
     assert!(a.configs.iter().all(|c| c.index % 2 == 0) && b.configs.iter().all(|c| c.index % 2 == 1));
     let merged_dir = dir.path().join("merged");
     let o = sunsky()
