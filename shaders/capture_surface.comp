@@ -11,8 +11,8 @@ layout(local_size_x = 8, local_size_y = 8) in;
 layout(set = 0, binding = 0) uniform texture2D albedo_img;
 layout(set = 0, binding = 1) uniform texture2D normal_img;
 layout(set = 0, binding = 2) uniform texture2D sky_visibility_img;
-layout(set = 0, binding = 3) uniform sampler nearest;
-layout(std430, set = 0, binding = 4) writeonly buffer Surface { vec4 surface[]; };
+layout(std430, set = 0, binding = 3) writeonly buffer Surface { vec4 surface[]; };
+layout(set = 0, binding = 4) uniform sampler nearest;
 
 layout(push_constant) uniform Push {
     uvec4 size;     // x: width, y: height

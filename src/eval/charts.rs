@@ -71,6 +71,15 @@ pub(crate) fn both(
     Ok([svg, png])
 }
 
+/// `both` with the plot written once: plotters' backends are distinct types, so the plot
+/// expression (generic over the backend) is expanded once per backend.
+macro_rules! chart {
+    ($stem:expr, $w:expr, $h:expr, |$r:ident| $plot:expr) => {
+        $crate::eval::charts::both($stem, $w, $h, |$r| $plot, |$r| $plot)
+    };
+}
+pub(crate) use chart;
+
 /// A series over frames: x (frame), y per channel.
 pub struct Series<'a> {
     pub x: &'a [f64],
@@ -93,13 +102,7 @@ pub fn day_cycle_chart(
     let ymax = finite.fold(0.0f64, f64::max).max(1e-3) * 1.1;
     let xmax = estimate.x.iter().chain(truth.x).copied().fold(1.0f64, f64::max);
     let y_desc = format!("{term} (linear irradiance, scene units)");
-    both(
-        stem,
-        900,
-        480,
-        |r| day_cycle_plot(r, title, &y_desc, term, estimate, truth, xmax, ymax),
-        |r| day_cycle_plot(r, title, &y_desc, term, estimate, truth, xmax, ymax),
-    )
+    chart!(stem, 900, 480, |r| day_cycle_plot(r, title, &y_desc, term, estimate, truth, xmax, ymax))
 }
 
 pub(crate) fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
@@ -170,13 +173,7 @@ pub fn error_bars(
     if labels.is_empty() || labels.len() != sunsky.len() || labels.len() != thesis.len() {
         bail!("{title}: settings, sunsky and thesis errors must be non-empty and of one length");
     }
-    both(
-        stem,
-        900,
-        420,
-        |r| bars_plot(r, title, labels, sunsky, thesis),
-        |r| bars_plot(r, title, labels, sunsky, thesis),
-    )
+    chart!(stem, 900, 420, |r| bars_plot(r, title, labels, sunsky, thesis))
 }
 
 fn bars_plot<DB: DrawingBackend>(

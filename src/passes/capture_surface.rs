@@ -4,10 +4,10 @@
 //! image-to-buffer copy, which on lavapipe is a memcpy and far cheaper than a compute pass that
 //! samples five images every frame (shared/lavapipe.md).
 //!
-//! Owns its samplers, descriptor set, pipeline layout and pipeline; `Drop` destroys the pipeline,
-//! its layout, the set (pool, layout), the samplers, then the shader module.
+//! Owns its Vulkan objects through `PassObjects` (pipeline, layout, set, sampler, module, dropped
+//! in that order).
 
-use super::{pipeline_layout, shader_module, Binding, SingleSet};
+use super::{shader_module, Binding, PassObjects};
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
 use ash::vk;
@@ -32,65 +32,41 @@ pub struct SurfaceInputs<'a> {
 }
 
 pub struct CaptureSurfacePass {
-    core: Arc<VulkanCore>,
-    pipeline: vk::Pipeline,
-    layout: vk::PipelineLayout,
-    set: SingleSet,
-    nearest: vk::Sampler,
-    compare: vk::Sampler,
-    module: vk::ShaderModule,
+    objects: PassObjects,
 }
 
 impl CaptureSurfacePass {
     pub fn new(core: Arc<VulkanCore>, inp: &SurfaceInputs<'_>) -> Result<Self, vk::Result> {
-        let (nearest, compare) = super::gbuffer_and_shadow_samplers(&core)?;
         let stage = vk::ShaderStageFlags::COMPUTE;
-        let set = SingleSet::new(
-            &core,
-            stage,
-            &[
-                Binding::Image(inp.albedo),
-                Binding::Image(inp.normal),
-                Binding::Image(inp.sky_visibility),
-                Binding::Sampler(nearest),
-                Binding::Storage(inp.surface),
-            ],
-        )?;
-        let layout = pipeline_layout(&core, set.layout, stage, std::mem::size_of::<SurfacePush>())?;
-        let module = shader_module(&core, crate::shaders::CAPTURE_SURFACE_COMP.1)?;
-        let info = vk::ComputePipelineCreateInfo::default()
-            .stage(vk::PipelineShaderStageCreateInfo::default().stage(stage).module(module).name(c"main"))
-            .layout(layout);
-        let pipeline = unsafe { core.device.create_compute_pipelines(vk::PipelineCache::null(), &[info], None) }
-            .map_err(|(_, e)| e)?[0];
-        Ok(CaptureSurfacePass { core, pipeline, layout, set, nearest, compare, module })
+        let bindings = [
+            Binding::Image(inp.albedo),
+            Binding::Image(inp.normal),
+            Binding::Image(inp.sky_visibility),
+            Binding::Storage(inp.surface),
+        ];
+        let c = core.clone();
+        let objects = PassObjects::new(core, stage, &bindings, std::mem::size_of::<SurfacePush>(), |layout| {
+            let module = shader_module(&c, crate::shaders::CAPTURE_SURFACE_COMP.1)?;
+            let info = vk::ComputePipelineCreateInfo::default()
+                .stage(vk::PipelineShaderStageCreateInfo::default().stage(stage).module(module).name(c"main"))
+                .layout(layout);
+            let pipeline = unsafe { c.device.create_compute_pipelines(vk::PipelineCache::null(), &[info], None) }
+                .map_err(|(_, e)| e)?[0];
+            Ok((pipeline, vec![module]))
+        })?;
+        Ok(CaptureSurfacePass { objects })
     }
 
     /// Packs the `w` x `h` surface.
     pub fn record(&self, cb: vk::CommandBuffer, w: u32, h: u32) {
-        let d = &self.core.device;
+        let o = &self.objects;
+        let d = &o.core.device;
         let push = SurfacePush { size: [w, h, 0, 0] };
         unsafe {
-            d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::COMPUTE, self.pipeline);
-            d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::COMPUTE, self.layout, 0, &[self.set.set], &[]);
+            d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::COMPUTE, o.pipeline);
+            d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::COMPUTE, o.layout, 0, &[o.set.set], &[]);
         }
-        super::push(&self.core, cb, self.layout, vk::ShaderStageFlags::COMPUTE, &push);
+        super::push(&o.core, cb, o.layout, vk::ShaderStageFlags::COMPUTE, &push);
         unsafe { d.cmd_dispatch(cb, w.div_ceil(8), h.div_ceil(8), 1) };
-    }
-}
-
-impl Drop for CaptureSurfacePass {
-    fn drop(&mut self) {
-        let d = &self.core.device;
-        unsafe {
-            d.destroy_pipeline(self.pipeline, None);
-            d.destroy_pipeline_layout(self.layout, None);
-        }
-        self.set.destroy(&self.core);
-        unsafe {
-            d.destroy_sampler(self.nearest, None);
-            d.destroy_sampler(self.compare, None);
-            d.destroy_shader_module(self.module, None);
-        }
     }
 }

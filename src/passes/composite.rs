@@ -2,10 +2,10 @@
 //! by the newest light estimate and the scene's pixels scaled by the after/before irradiance
 //! ratio, into the frame image.
 //!
-//! Owns its sampler, descriptor set, pipeline layout and pipeline; `Drop` destroys the pipeline,
-//! its layout, the set (pool, layout), the sampler, then the shader modules.
+//! Owns its Vulkan objects through `PassObjects` (pipeline, layout, set, sampler, modules,
+//! dropped in that order).
 
-use super::{graphics_pipeline, pipeline_layout, shader_module, Binding, PipelineDesc, SingleSet};
+use super::{graphics_pipeline, shader_module, Binding, PassObjects, PipelineDesc};
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
 use ash::vk;
@@ -35,69 +35,43 @@ pub struct CompositeInputs<'a> {
 }
 
 pub struct CompositePass {
-    core: Arc<VulkanCore>,
-    pipeline: vk::Pipeline,
-    layout: vk::PipelineLayout,
-    set: SingleSet,
-    nearest: vk::Sampler,
-    compare: vk::Sampler,
-    modules: [vk::ShaderModule; 2],
+    objects: PassObjects,
 }
 
 impl CompositePass {
     pub fn new(core: Arc<VulkanCore>, inp: &CompositeInputs<'_>) -> Result<Self, vk::Result> {
-        let (nearest, compare) = super::gbuffer_and_shadow_samplers(&core)?;
+        let bindings = [
+            Binding::Image(inp.radiance),
+            Binding::Image(inp.after_albedo),
+            Binding::Image(inp.after_normal),
+            Binding::Image(inp.sky_vis),
+            Binding::Image(inp.sun_vis),
+        ];
+        let c = core.clone();
         let frag = vk::ShaderStageFlags::FRAGMENT;
-        let set = SingleSet::new(
-            &core,
-            frag,
-            &[
-                Binding::Image(inp.radiance),
-                Binding::Image(inp.after_albedo),
-                Binding::Image(inp.after_normal),
-                Binding::Image(inp.sky_vis),
-                Binding::Image(inp.sun_vis),
-                Binding::Sampler(nearest),
-            ],
-        )?;
-        let layout = pipeline_layout(&core, set.layout, frag, std::mem::size_of::<CompositePush>())?;
-        let vs = shader_module(&core, crate::shaders::FULLSCREEN_VERT.1)?;
-        let fs = shader_module(&core, crate::shaders::COMPOSITE_FRAG.1)?;
-        let pipeline = graphics_pipeline(
-            &core,
-            &PipelineDesc {
-                vert: vs,
-                frag: Some(fs),
-                layout,
-                colour_formats: &[FRAME_FORMAT],
-                depth_format: None,
-                vertex_stride: 0,
-                attributes: &[],
-                additive: false,
-            },
-        )?;
-        Ok(CompositePass { core, pipeline, layout, set, nearest, compare, modules: [vs, fs] })
+        let objects = PassObjects::new(core, frag, &bindings, std::mem::size_of::<CompositePush>(), |layout| {
+            let vs = shader_module(&c, crate::shaders::FULLSCREEN_VERT.1)?;
+            let fs = shader_module(&c, crate::shaders::COMPOSITE_FRAG.1)?;
+            let pipeline = graphics_pipeline(
+                &c,
+                &PipelineDesc {
+                    vert: vs,
+                    frag: Some(fs),
+                    layout,
+                    colour_formats: &[FRAME_FORMAT],
+                    depth_format: None,
+                    vertex_stride: 0,
+                    attributes: &[],
+                    additive: false,
+                },
+            )?;
+            Ok((pipeline, vec![vs, fs]))
+        })?;
+        Ok(CompositePass { objects })
     }
 
     pub fn record(&self, cb: vk::CommandBuffer, frame: &PoolImage, p: &CompositePush) {
-        super::record_fullscreen(&self.core, cb, self.pipeline, self.layout, self.set.set, &[frame], true, p);
-    }
-}
-
-impl Drop for CompositePass {
-    fn drop(&mut self) {
-        let d = &self.core.device;
-        unsafe {
-            d.destroy_pipeline(self.pipeline, None);
-            d.destroy_pipeline_layout(self.layout, None);
-        }
-        self.set.destroy(&self.core);
-        unsafe {
-            d.destroy_sampler(self.nearest, None);
-            d.destroy_sampler(self.compare, None);
-            for m in self.modules {
-                d.destroy_shader_module(m, None);
-            }
-        }
+        let o = &self.objects;
+        super::record_fullscreen(&o.core, cb, o.pipeline, o.layout, o.set.set, &[frame], true, p);
     }
 }

@@ -11,6 +11,7 @@ pub mod shadow;
 
 use crate::vk::VulkanCore;
 use ash::vk;
+use std::sync::Arc;
 
 pub(crate) fn shader_module(core: &VulkanCore, spv: &[u8]) -> Result<vk::ShaderModule, vk::Result> {
     let words = crate::shaders::words(spv);
@@ -188,6 +189,68 @@ pub(crate) fn gbuffer_and_shadow_samplers(core: &VulkanCore) -> Result<(vk::Samp
     }
 }
 
+/// A nearest-filter, clamp-to-edge sampler for texel fetches (passes that read no shadow map).
+pub(crate) fn nearest_sampler(core: &VulkanCore) -> Result<vk::Sampler, vk::Result> {
+    let info = vk::SamplerCreateInfo::default()
+        .mag_filter(vk::Filter::NEAREST)
+        .min_filter(vk::Filter::NEAREST)
+        .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+        .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+        .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+        .max_lod(0.0);
+    unsafe { core.device.create_sampler(&info, None) }
+}
+
+/// The Vulkan objects of a single-set pass (the loop's capture-surface and composite passes):
+/// its pipeline, pipeline layout, descriptor set, nearest sampler and shader modules. `Drop`
+/// destroys them in that order.
+pub(crate) struct PassObjects {
+    pub core: Arc<VulkanCore>,
+    pub pipeline: vk::Pipeline,
+    pub layout: vk::PipelineLayout,
+    pub set: SingleSet,
+    pub nearest: vk::Sampler,
+    pub modules: Vec<vk::ShaderModule>,
+}
+
+impl PassObjects {
+    /// Builds the set over `bindings` followed by the pass's nearest sampler (so the shader
+    /// declares the sampler as its last binding), the layout with a push-constant block of
+    /// `push_bytes`, and the pipeline from `make(layout) -> (pipeline, modules)`.
+    pub fn new(
+        core: Arc<VulkanCore>,
+        stage: vk::ShaderStageFlags,
+        bindings: &[Binding<'_>],
+        push_bytes: usize,
+        make: impl FnOnce(vk::PipelineLayout) -> Result<(vk::Pipeline, Vec<vk::ShaderModule>), vk::Result>,
+    ) -> Result<Self, vk::Result> {
+        let nearest = nearest_sampler(&core)?;
+        let mut all: Vec<Binding<'_>> = bindings.to_vec();
+        all.push(Binding::Sampler(nearest));
+        let set = SingleSet::new(&core, stage, &all)?;
+        let layout = pipeline_layout(&core, set.layout, stage, push_bytes)?;
+        let (pipeline, modules) = make(layout)?;
+        Ok(PassObjects { core, pipeline, layout, set, nearest, modules })
+    }
+}
+
+impl Drop for PassObjects {
+    fn drop(&mut self) {
+        let d = &self.core.device;
+        unsafe {
+            d.destroy_pipeline(self.pipeline, None);
+            d.destroy_pipeline_layout(self.layout, None);
+        }
+        self.set.destroy(&self.core);
+        unsafe {
+            d.destroy_sampler(self.nearest, None);
+            for &m in &self.modules {
+                d.destroy_shader_module(m, None);
+            }
+        }
+    }
+}
+
 /// One fullscreen triangle into `targets` (colour attachments of one size, GENERAL layout),
 /// with `set` bound and `push` as fragment push constants; `clear` clears them first, else
 /// they are loaded (batches accumulate by additive blending).
@@ -240,6 +303,7 @@ pub(crate) const COLOUR_LAYER0: vk::ImageSubresourceRange = vk::ImageSubresource
 };
 
 /// One resource of a descriptor set built by `single_set`, at the binding of its position.
+#[derive(Clone, Copy)]
 pub(crate) enum Binding<'a> {
     Image(&'a crate::pool::PoolImage),
     Sampler(vk::Sampler),

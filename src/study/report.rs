@@ -3,7 +3,7 @@
 //! against error with the knee (truth) and the auto pick (no truth) marked.
 
 use super::{ConfigResult, Pick, StudyResults};
-use crate::eval::charts::{both, err};
+use crate::eval::charts::{chart, err};
 use anyhow::{Context, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -248,37 +248,18 @@ pub fn write(r: &StudyResults, out: &Path) -> Result<Vec<PathBuf>> {
         let _ = writeln!(md, "\n## {}\n", sm.scene);
         let stem = |k: &str| charts.join(format!("{}_{k}", sm.scene));
         let t1 = format!("{}: La/Ld error against N", sm.scene);
-        let f1 = both(
-            &stem("error_vs_n"),
-            800,
-            450,
-            |a| versus_n(a, &t1, "worst relative error (log)", &cs, |c| c.err),
-            |a| versus_n(a, &t1, "worst relative error (log)", &cs, |c| c.err),
-        )?;
+        let f1 =
+            chart!(&stem("error_vs_n"), 800, 450, |a| versus_n(a, &t1, "worst relative error (log)", &cs, |c| c.err))?;
         let t2 = format!("{}: cold time against N", sm.scene);
-        let f2 = both(
-            &stem("time_vs_n"),
-            800,
-            450,
-            |a| versus_n(a, &t2, "cold time, ms (log)", &cs, |c| c.cold_ms.median),
-            |a| versus_n(a, &t2, "cold time, ms (log)", &cs, |c| c.cold_ms.median),
-        )?;
+        let f2 = chart!(&stem("time_vs_n"), 800, 450, |a| versus_n(a, &t2, "cold time, ms (log)", &cs, |c| c
+            .cold_ms
+            .median))?;
         let t3 = format!("{}: sky visibility RMSE against N", sm.scene);
-        let f3 = both(
-            &stem("c_rmse_vs_n"),
-            800,
-            450,
-            |a| versus_n(a, &t3, "RMSE of c vs c_hi (log)", &cs, |c| c.c_rmse),
-            |a| versus_n(a, &t3, "RMSE of c vs c_hi (log)", &cs, |c| c.c_rmse),
-        )?;
+        let f3 =
+            chart!(&stem("c_rmse_vs_n"), 800, 450, |a| versus_n(a, &t3, "RMSE of c vs c_hi (log)", &cs, |c| c.c_rmse))?;
         let t4 = format!("{}: time against error", sm.scene);
-        let f4 = both(
-            &stem("pareto"),
-            800,
-            500,
-            |a| pareto_plot(a, &t4, &cs, &sm.pareto, sm.knee, sm.auto, s.tolerance),
-            |a| pareto_plot(a, &t4, &cs, &sm.pareto, sm.knee, sm.auto, s.tolerance),
-        )?;
+        let f4 =
+            chart!(&stem("pareto"), 800, 500, |a| pareto_plot(a, &t4, &cs, &sm.pareto, sm.knee, sm.auto, s.tolerance))?;
         for f in [&f1, &f2, &f3, &f4] {
             let name = f[1].file_name().unwrap().to_string_lossy().to_string();
             let _ = writeln!(md, "![{name}](charts/{name})\n");
