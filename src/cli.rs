@@ -404,6 +404,16 @@ pub fn parse_triple(s: &str, what: &str) -> Result<[f32; 3]> {
     Ok(v)
 }
 
+/// A progress bar of `len` steps in `template` (hidden when `hidden`: --quiet, --json).
+fn progress_bar(hidden: bool, len: u64, template: &str) -> indicatif::ProgressBar {
+    if hidden {
+        return indicatif::ProgressBar::hidden();
+    }
+    let b = indicatif::ProgressBar::new(len);
+    b.set_style(indicatif::ProgressStyle::with_template(template).expect("static template").progress_chars("=> "));
+    b
+}
+
 fn core_options(a: &DeviceArgs) -> CoreOptions {
     let env = CoreOptions::from_env();
     CoreOptions { validation: a.validation || env.validation, device: a.device.clone().or(env.device) }
@@ -503,20 +513,9 @@ fn render(a: RenderArgs) -> Result<()> {
     let mut renderer =
         Renderer::new(core.clone(), scene, config).with_context(|| format!("setting up {}", scene_path.display()))?;
     let t_setup = t0.elapsed();
-    let bar = if a.quiet || a.json {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let b = indicatif::ProgressBar::new(1);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{spinner} rendering {msg} [{bar:30}] {pos}/{len} submissions ({elapsed})",
-            )
-            .unwrap()
-            .progress_chars("=> "),
-        );
-        b.set_message(scene_name.clone());
-        b
-    };
+    let bar =
+        progress_bar(a.quiet || a.json, 1, "{spinner} rendering {msg} [{bar:30}] {pos}/{len} submissions ({elapsed})");
+    bar.set_message(scene_name.clone());
     let t1 = Instant::now();
     let stats = renderer.render_frame(&params, &mut |done, total| {
         bar.set_length(total);
@@ -678,11 +677,8 @@ fn insert(a: InsertArgs) -> Result<()> {
     if albedo.iter().any(|x| !(0.0..=1.0).contains(x)) {
         bail!("--albedo '{}': linear reflectance must be in [0, 1]", a.albedo);
     }
-    for (flag, n) in [("--lights", a.lights), ("--ref-lights", a.ref_lights)] {
-        if !(1..=MAX_LIGHTS).contains(&n) {
-            bail!("{flag} {n}: must be within 1..={MAX_LIGHTS}");
-        }
-    }
+    check_lights("--lights", a.lights)?;
+    check_lights("--ref-lights", a.ref_lights)?;
     let object = if a.object == "sphere" {
         ObjectKind::Sphere
     } else {
@@ -814,20 +810,12 @@ fn run_loop(a: RunArgs) -> Result<()> {
         ..defaults
     };
     let core = VulkanCore::new(&core_options(&a.device))?;
-    let bar = if a.json || a.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let b = indicatif::ProgressBar::new(a.frames);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{spinner} {msg} [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}",
-            )
-            .expect("static template")
-            .progress_chars("=> "),
-        );
-        b.set_message("setting up (static maps)");
-        b
-    };
+    let bar = progress_bar(
+        a.json || a.quiet,
+        a.frames,
+        "{spinner} {msg} [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}",
+    );
+    bar.set_message("setting up (static maps)");
     let mut lp = FrameLoop::new(core.clone(), scene, object, settings)
         .with_context(|| format!("setting up the loop on {}", scene_path.display()))?;
     bar.set_message("running");
@@ -976,19 +964,7 @@ fn eval(a: EvalArgs) -> Result<()> {
     crate::eval::charts::ensure_font()?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("--out {}: cannot create", a.out.display()))?;
     let core = VulkanCore::new(&core_options(&a.device))?;
-    let bar = if a.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let b = indicatif::ProgressBar::new(1);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{spinner} [{elapsed_precise}] [{bar:30}] {percent}% eta {eta} {msg}",
-            )
-            .expect("static template")
-            .progress_chars("=> "),
-        );
-        b
-    };
+    let bar = progress_bar(a.quiet, 1, "{spinner} [{elapsed_precise}] [{bar:30}] {percent}% eta {eta} {msg}");
     let res = run(&core, &s, &a.out, &mut |done, total, what| {
         bar.set_length(total.max(1));
         bar.set_position(done);
@@ -1059,19 +1035,7 @@ fn study(a: StudyArgs) -> Result<()> {
     crate::eval::charts::ensure_font()?;
     std::fs::create_dir_all(&out).with_context(|| format!("--out {}: cannot create", out.display()))?;
     let core = VulkanCore::new(&core_options(&a.device))?;
-    let bar = if a.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let b = indicatif::ProgressBar::new(1);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{spinner} [{elapsed_precise}] [{bar:30}] {pos}/{len} eta {eta} {msg}",
-            )
-            .expect("static template")
-            .progress_chars("=> "),
-        );
-        b
-    };
+    let bar = progress_bar(a.quiet, 1, "{spinner} [{elapsed_precise}] [{bar:30}] {pos}/{len} eta {eta} {msg}");
     let r = run(&core, &scenes, &s, &mut |done, total, what| {
         bar.set_length(total.max(1));
         bar.set_position(done);

@@ -295,51 +295,36 @@ impl Reference {
         // The camera view and truth: one full insertion at the smallest digital fidelity.
         let (_, camera) = run_with(core, scene, &insert_settings(s, 1, s.ref_shadow_res, spot), None, &mut |_| {})
             .with_context(|| format!("{}: camera view and truth", scene.name))?;
-        let (c_hi, foreground) = digital_c(core, scene, s, s.c_ref_lights, s.ref_shadow_res, ShadowPath::Layered)?.0;
+        let hi = digital_view(core, scene, s, (s.c_ref_lights, s.ref_shadow_res), ShadowPath::Layered, 0, true)?;
+        let (c_hi, foreground) = hi.c.expect("read_c");
         Ok(Reference { camera, c_hi, foreground, spot })
     }
 }
 
-type DigitalC = ((Vec<f32>, Vec<bool>), f64, u64);
+/// What one digital-view renderer measured: the cold times (ms) of `repeats` renders with `n`
+/// lights, then, when asked, `c` and the foreground mask from one more render with readback,
+/// and the pool's bytes.
+struct DigitalView {
+    times: Vec<f64>,
+    c: Option<(Vec<f32>, Vec<bool>)>,
+    pool_bytes: u64,
+}
 
-/// Renders the digital view with `n` lights at `r`; returns (c, foreground), the time of the
-/// render (ms; the pipelines were compiled by a warm-up frame first) and the pool's bytes.
-fn digital_c(
+/// Renders the digital view with `n` lights at `r`: a warm-up frame first (pipelines compile at
+/// first use), then `repeats` timed renders without readback, then one with readback if
+/// `read_c`. One renderer serves them all.
+fn digital_view(
     core: &Arc<VulkanCore>,
     scene: &Scene,
     s: &StudySettings,
-    n: u32,
-    r: u32,
+    (n, r): (u32, u32),
     path: ShadowPath,
-) -> Result<DigitalC> {
+    repeats: u32,
+    read_c: bool,
+) -> Result<DigitalView> {
     let mut cfg = config(s, r);
     cfg.ref_shadow_res = r.min(cfg.ref_shadow_res);
     let mut rd = Renderer::new(core.clone(), scene.clone(), cfg)?;
-    let mut p = FrameParams::from_scene(scene, 1);
-    p.camera_view = false;
-    p.path = path;
-    p.lights = 1;
-    rd.render_frame(&p, &mut |_, _| {})?; // warm-up: pipelines compile at first use
-    p.lights = n;
-    p.capture = true;
-    let t = Instant::now();
-    rd.render_frame(&p, &mut |_, _| {})?;
-    let ms = t.elapsed().as_secs_f64() * 1e3;
-    let cap = rd.read_capture(&p);
-    let fg = (0..cap.ambient.len()).map(|i| cap.is_foreground(i)).collect();
-    Ok(((cap.ambient, fg), ms, rd.pool_stats().bytes))
-}
-
-/// Cold time of the digital view's hemisphere part, `repeats` times (ms).
-fn cold_times(
-    core: &Arc<VulkanCore>,
-    scene: &Scene,
-    s: &StudySettings,
-    n: u32,
-    r: u32,
-    path: ShadowPath,
-) -> Result<(Vec<f64>, u64)> {
-    let mut rd = Renderer::new(core.clone(), scene.clone(), config(s, r))?;
     let mut p = FrameParams::from_scene(scene, 1);
     p.camera_view = false;
     p.capture = false;
@@ -347,13 +332,22 @@ fn cold_times(
     p.lights = 1;
     rd.render_frame(&p, &mut |_, _| {})?;
     p.lights = n;
-    let mut v = vec![];
-    for _ in 0..s.repeats {
+    let mut times = Vec::with_capacity(repeats as usize);
+    for _ in 0..repeats {
         let t = Instant::now();
         rd.render_frame(&p, &mut |_, _| {})?;
-        v.push(t.elapsed().as_secs_f64() * 1e3);
+        times.push(t.elapsed().as_secs_f64() * 1e3);
     }
-    Ok((v, rd.pool_stats().bytes))
+    let c = if read_c {
+        p.capture = true;
+        rd.render_frame(&p, &mut |_, _| {})?;
+        let cap = rd.read_capture(&p);
+        let fg = (0..cap.ambient.len()).map(|i| cap.is_foreground(i)).collect();
+        Some((cap.ambient, fg))
+    } else {
+        None
+    };
+    Ok(DigitalView { times, c, pool_bytes: rd.pool_stats().bytes })
 }
 
 fn configuration(
@@ -365,8 +359,9 @@ fn configuration(
     n: u32,
     r: u32,
 ) -> Result<ConfigResult> {
-    let (times, pool_bytes) = cold_times(core, scene, s, n, r, ShadowPath::Layered)?;
-    let ((c, _), _, _) = digital_c(core, scene, s, n, r, ShadowPath::Layered)?;
+    let DigitalView { times, c, pool_bytes } =
+        digital_view(core, scene, s, (n, r), ShadowPath::Layered, s.repeats, true)?;
+    let (c, _) = c.expect("read_c");
     let (mut se, mut cnt) = (0.0f64, 0usize);
     for i in 0..c.len() {
         if rf.foreground[i] {
@@ -431,7 +426,7 @@ fn scene_extras(
     }
     let n = 64;
     let per_light = |path| -> Result<f64> {
-        let (t, _) = cold_times(core, scene, s, n, 512, path)?;
+        let t = digital_view(core, scene, s, (n, 512), path, s.repeats, false)?.times;
         Ok(Timing::of(&t).median / n as f64)
     };
     Ok(SceneExtras {
