@@ -3,13 +3,6 @@
 
 mod common;
 use common::*;
-use std::process::Command;
-
-fn sunsky() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_sunsky"));
-    c.current_dir(repo());
-    c
-}
 
 #[test]
 fn render_help_documents_every_flag() {
@@ -120,13 +113,7 @@ fn bad_input_is_a_clear_error_not_a_panic() {
         (vec!["render", "scenes/bricks.toml", "--out", &o, "--device", "no-such-gpu"], "no-such-gpu"),
         (vec!["render", "scenes/bricks.toml"], "--out"),
     ];
-    for (args, needle) in cases {
-        let out = sunsky().args(&args).output().unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "{args:?} should fail");
-        assert!(err.contains(needle), "{args:?}: error should mention {needle}: {err}");
-        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-    }
+    assert_clear_errors(&cases);
 }
 
 #[test]
@@ -282,11 +269,5 @@ fn run_and_bench_reject_bad_input() {
         (vec!["bench", "--block", "0"], "block"),
         (vec!["bench", "scenes/nope.toml"], "scenes/nope.toml"),
     ];
-    for (args, needle) in cases {
-        let out = sunsky().args(&args).output().unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "{args:?} should fail");
-        assert!(err.contains(needle), "{args:?}: error should mention {needle}: {err}");
-        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-    }
+    assert_clear_errors(&cases);
 }

@@ -4,13 +4,6 @@
 
 mod common;
 use common::*;
-use std::process::Command;
-
-fn sunsky() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_sunsky"));
-    c.current_dir(repo());
-    c
-}
 
 #[test]
 fn embedded_protocols_match_the_shared_reference() {
@@ -118,11 +111,5 @@ fn eval_rejects_bad_input() {
         ),
         (vec!["eval"], "--out"),
     ];
-    for (args, needle) in cases {
-        let out = sunsky().args(&args).output().unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "{args:?} should fail");
-        assert!(err.contains(needle), "{args:?}: error should mention {needle}: {err}");
-        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-    }
+    assert_clear_errors(&cases);
 }

@@ -3,14 +3,7 @@
 
 mod common;
 use common::*;
-use std::process::Command;
 use sunsky::study::{auto_pick, pareto, ConfigResult, StudyResults, Timing};
-
-fn sunsky() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_sunsky"));
-    c.current_dir(repo());
-    c
-}
 
 const SWEEP: [&str; 16] = [
     "--lights",
@@ -171,11 +164,5 @@ fn study_rejects_bad_input() {
         (vec!["study", "scenes/statue.toml"], "--out"),
         (vec!["study", "merge", "/no/such/dir", "--out", &o], "/no/such/dir"),
     ];
-    for (args, needle) in cases {
-        let out = sunsky().args(&args).output().unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "{args:?} should fail");
-        assert!(err.contains(needle), "{args:?}: error should mention {needle}: {err}");
-        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-    }
+    assert_clear_errors(&cases);
 }

@@ -73,3 +73,21 @@ pub fn pixel_of(scene: &Scene, w: u32, h: u32, p: glam::Vec3) -> Option<(u32, u3
 pub fn tempdir() -> tempfile::TempDir {
     tempfile::tempdir().expect("temp dir")
 }
+
+/// The `sunsky` binary, run in the repository root.
+pub fn sunsky() -> std::process::Command {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_sunsky"));
+    c.current_dir(repo());
+    c
+}
+
+/// Each `(args, needle)` must fail with a non-zero exit, an error naming `needle`, and no panic.
+pub fn assert_clear_errors(cases: &[(Vec<&str>, &str)]) {
+    for (args, needle) in cases {
+        let out = sunsky().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} should fail");
+        assert!(err.contains(needle), "{args:?}: error should mention {needle}: {err}");
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    }
+}
