@@ -49,6 +49,11 @@ pub enum Command {
     /// Hemisphere light-count study: speed against accuracy per (N, shadow resolution), charts,
     /// and the smallest configuration a scene needs (`--auto`). `sunsky study merge` combines shards.
     Study(StudyArgs),
+    /// Where the estimate breaks: degrade a rendered capture (noise, LDR, white balance, sun and
+    /// pose errors, albedo, shadow maps, missing objects, overcast, grazing sun) magnitude by
+    /// magnitude, estimate with the plain and the robust solver, chart the errors, mark the
+    /// breakdown points, check the reported confidence; and the temporal filter on the loop.
+    Stability(StabilityArgs),
     /// The loop's budgets in one process: capture on vs off, 256 lights vs 1, allocations after
     /// warm-up, memory growth over 2000 frames, render-thread waits. Exits non-zero on a miss.
     Bench(BenchArgs),
@@ -187,6 +192,44 @@ pub struct StudyArgs {
     /// Run only every n-th configuration from i (e.g. 0/4); combine with `sunsky study merge`.
     #[arg(long, value_name = "i/n")]
     pub shard: Option<String>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct StabilityArgs {
+    /// Scene file (TOML). Default: scenes/wall_holes.toml.
+    pub scene: Option<PathBuf>,
+    /// Output folder: report.md, points.csv, degradation-*.svg/png, temporal-*.svg/png.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Degradations to sweep (repeatable). Default: all.
+    #[arg(long = "degradation", value_name = "NAME")]
+    pub degradations: Vec<crate::stability::Degradation>,
+    /// Hemisphere lights of the digital view (the estimate's model).
+    #[arg(long, value_name = "N", default_value_t = 64)]
+    pub lights: u32,
+    /// Hemisphere lights of the camera view (the truth's fidelity).
+    #[arg(long, value_name = "M", default_value_t = 256)]
+    pub ref_lights: u32,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 160)]
+    pub width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 120)]
+    pub height: u32,
+    /// Shadow-map resolution of both views (the shadow-resolution sweep changes the digital view's).
+    #[arg(long, value_name = "R", default_value_t = 512)]
+    pub shadow_res: u32,
+    /// Frames of the temporal study's day cycle (its loop runs the thesis's 9 lights); 0: no temporal study.
+    #[arg(long, value_name = "F", default_value_t = 120)]
+    pub cycle_frames: u32,
+    /// Frames per sun-colour setting in the temporal study's step run.
+    #[arg(long, value_name = "F", default_value_t = 20)]
+    pub step_frames: u32,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -445,6 +488,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench(a) => bench(a),
         Command::Eval(a) => eval(a),
         Command::Study(a) => study(a),
+        Command::Stability(a) => stability(a),
         Command::Devices(a) => {
             let core = VulkanCore::new(&core_options(&a))?;
             println!(
@@ -503,7 +547,7 @@ fn render(a: RenderArgs) -> Result<()> {
         shadow_res: a.shadow_res,
         ref_shadow_res: a.ref_shadow_res,
         batch_layers: a.batch,
-        pool_budget: None,
+        ..Default::default()
     };
     let t0 = Instant::now();
     let core = VulkanCore::new(&core_options(&a.device))?;
@@ -695,7 +739,7 @@ fn insert(a: InsertArgs) -> Result<()> {
             shadow_res: a.shadow_res,
             ref_shadow_res: a.ref_shadow_res,
             batch_layers: 32,
-            pool_budget: None,
+            ..Default::default()
         },
         lights: a.lights,
         ref_lights: a.ref_lights,
@@ -755,15 +799,6 @@ fn insert(a: InsertArgs) -> Result<()> {
     Ok(())
 }
 
-/// The object of the loop: a sphere of albedo 0.8 at the scene's `[object]` spot.
-fn loop_object(scene: &crate::scene::Scene) -> Result<crate::renderer::InsertObject> {
-    let spot = scene.object;
-    let at = spot.map(|o| o.position).unwrap_or(Vec3::new(0.0, 0.3, 0.0));
-    let radius = spot.map(|o| o.radius).unwrap_or(0.3);
-    let mesh = crate::insert::object_mesh(&crate::insert::ObjectKind::Sphere, at, radius)?;
-    Ok(crate::renderer::InsertObject { mesh, albedo: [0.8; 3] })
-}
-
 fn check_lights(flag: &str, n: u32) -> Result<()> {
     if !(1..=MAX_LIGHTS).contains(&n) {
         bail!("{flag} {n}: must be within 1..={MAX_LIGHTS}");
@@ -790,7 +825,7 @@ fn run_loop(a: RunArgs) -> Result<()> {
     }
     let scene_path = a.scene.clone().unwrap_or_else(default_scene);
     let scene = load_scene(&scene_path)?;
-    let object = loop_object(&scene)?;
+    let object = crate::insert::sphere_at_spot(&scene)?;
     if let Some(out) = &a.out {
         std::fs::create_dir_all(out).with_context(|| format!("--out {}: cannot create", out.display()))?;
     }
@@ -878,7 +913,7 @@ fn bench(a: BenchArgs) -> Result<()> {
     check_lights("--lights", a.lights)?;
     let scene_path = a.scene.clone().unwrap_or_else(default_scene);
     let scene = load_scene(&scene_path)?;
-    let object = loop_object(&scene)?;
+    let object = crate::insert::sphere_at_spot(&scene)?;
     let s = BenchSettings { width: a.width, height: a.height, lights: a.lights, block: a.block, rounds: a.rounds };
     let core = VulkanCore::new(&core_options(&a.device))?;
     let bar = if a.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
@@ -1060,6 +1095,112 @@ fn study(a: StudyArgs) -> Result<()> {
     }
     println!("wrote      {}", out.display());
     let v = core.validation();
+    if v.errors() > 0 {
+        bail!("Vulkan validation reported {} errors", v.errors());
+    }
+    Ok(())
+}
+
+fn stability(a: StabilityArgs) -> Result<()> {
+    use crate::stability::render::{day_cycle, sun_colour_steps, RenderSetup};
+    use crate::stability::report::{degradation_chart, temporal_chart, write_report, ReportHeader, TemporalSection};
+    use crate::stability::{breakdowns, calibration, sweep, Degradation};
+    check_lights("--lights", a.lights)?;
+    check_lights("--ref-lights", a.ref_lights)?;
+    if a.cycle_frames != 0 && a.cycle_frames < 16 {
+        bail!("--cycle-frames {}: must be 0 (no temporal study) or at least 16", a.cycle_frames);
+    }
+    if a.cycle_frames != 0 && !(2..=1000).contains(&a.step_frames) {
+        bail!("--step-frames {}: must be within 2..=1000", a.step_frames);
+    }
+    let scene_path = a.scene.clone().unwrap_or_else(default_scene);
+    let scene = load_scene(&scene_path)?;
+    let degradations: Vec<Degradation> =
+        if a.degradations.is_empty() { Degradation::ALL.to_vec() } else { a.degradations.clone() };
+    crate::eval::charts::ensure_font()?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("--out {}: cannot create", a.out.display()))?;
+    let config = RenderConfig {
+        width: a.width,
+        height: a.height,
+        shadow_res: a.shadow_res,
+        ref_shadow_res: a.shadow_res,
+        ..Default::default()
+    };
+    let core = VulkanCore::new(&core_options(&a.device))?;
+    let setup =
+        RenderSetup { core: core.clone(), scene: scene.clone(), config, lights: a.lights, ref_lights: a.ref_lights };
+    let total: u64 = degradations.iter().map(|d| d.magnitudes().len() as u64).sum::<u64>() + 1;
+    let bar = progress_bar(a.quiet, total, "{spinner} [{elapsed_precise}] [{bar:30}] {pos}/{len} {msg}");
+    bar.set_message("base capture");
+    let base = setup.base()?;
+    bar.inc(1);
+    let points =
+        sweep(&base, scene.la, scene.ld, &degradations, &mut |d, m| setup.render_degraded(d, m), &mut |d, m| {
+            bar.set_message(format!("{} {m}", d.name()));
+            bar.inc(1);
+        })?;
+    let b = breakdowns(&points, &degradations);
+    let cal = calibration(&points);
+    let mut charts = vec![];
+    for x in &b {
+        let [svg, _png] = degradation_chart(&a.out, x.degradation, &points, x)?;
+        charts.push((x.degradation, svg.file_name().unwrap_or_default().to_string_lossy().into_owned()));
+    }
+    let mut runs = vec![];
+    if a.cycle_frames > 0 {
+        // The thesis's 9 lights: their estimates jitter as the sun moves (what the filter is for).
+        let temporal = RenderSetup { lights: 9, ..setup.clone() };
+        let filter = crate::temporal::FilterSettings::default();
+        bar.set_message("temporal: day cycle");
+        let day = day_cycle(&temporal, a.cycle_frames, filter)?;
+        bar.set_message("temporal: sun-colour steps");
+        let steps = sun_colour_steps(&temporal, a.step_frames, filter)?;
+        for (name, title, run) in [
+            ("temporal-day-cycle", "Day cycle, N = 9: Ld raw and filtered", day),
+            ("temporal-sun-colour-steps", "Sun-colour steps, N = 9: Ld raw and filtered", steps),
+        ] {
+            let [svg, _] = temporal_chart(&a.out.join(name), title, &run)?;
+            runs.push((title, run, svg.file_name().unwrap_or_default().to_string_lossy().into_owned()));
+        }
+    }
+    bar.finish_and_clear();
+    let v = core.validation();
+    let header = ReportHeader {
+        scene: scene_path.display().to_string(),
+        lines: vec![
+            format!(
+                "capture: {}x{}, digital view N = {} lights, camera view M = {} lights, shadow maps {} texels",
+                a.width, a.height, a.lights, a.ref_lights, a.shadow_res
+            ),
+            format!("true light: La = {:?}, Ld = {:?}", scene.la, scene.ld),
+            format!("device: {}", core.device_name),
+            format!("command: sunsky stability {} --out {}", scene_path.display(), a.out.display()),
+        ],
+    };
+    let sections: Vec<TemporalSection<'_>> =
+        runs.iter().map(|(title, run, chart)| TemporalSection { title, run, chart: chart.clone() }).collect();
+    let path = write_report(&a.out, &header, &points, &b, &cal, &charts, &sections)?;
+    print!("{}", crate::stability::report::breakdown_table(&b));
+    println!(
+        "calibration: truth within 2 stderr {:.1} %; ok with error > 10 %: {}/{} ({}/{} without white balance and albedo scale)",
+        100.0 * cal.within_2se,
+        cal.ok_but_wrong,
+        cal.ok_points,
+        cal.ok_but_wrong_observable,
+        cal.ok_points_observable
+    );
+    for (title, run, _) in &runs {
+        for k in 0..3 {
+            let (jr, jf) = run.jitter(3 + k, 10);
+            let lag = if run.steps.is_empty() {
+                "- (no steps)".into()
+            } else {
+                run.worst_lag(3 + k, 0.05).map_or("never settles".into(), |l| format!("{l} frames"))
+            };
+            println!("{title}: Ld {} jitter {jr:.5} -> {jf:.5} ({:.1}x), worst lag {lag}", ["R", "G", "B"][k], jr / jf);
+        }
+    }
+    println!("report     {}", path.display());
     if v.errors() > 0 {
         bail!("Vulkan validation reported {} errors", v.errors());
     }

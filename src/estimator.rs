@@ -89,6 +89,14 @@ pub struct EstimateOptions {
     /// error (a digital-view c off by 0.1 %) is amplified by about this factor, so the cut is
     /// set where that amplification stays near the accuracy the thesis scenes reach (~1 %).
     pub collinear_condition: f64,
+    /// Status "uncertain" when any estimated term's standard error exceeds this fraction of its
+    /// value: "ok" then promises that the error is below about 2x this (10 %), model error
+    /// included as far as the tile jackknife sees it.
+    pub max_relative_stderr: f64,
+    /// Status "uncertain" when the robust fit leaves less than this fraction of the weight on
+    /// the pixels: the model then explains a minority of the image (an object the digital view
+    /// lacks may be the majority).
+    pub min_inlier_fraction: f64,
     /// Worker threads (0: all available cores).
     pub threads: usize,
 }
@@ -104,6 +112,8 @@ impl Default for EstimateOptions {
             min_pixels: 16,
             min_lit_pixels: 8,
             collinear_condition: 100.0,
+            max_relative_stderr: 0.05,
+            min_inlier_fraction: 0.5,
             threads: 0,
         }
     }
@@ -135,8 +145,20 @@ pub enum Fit {
 pub struct ChannelEstimate {
     pub la: Option<f64>,
     pub ld: Option<f64>,
+    /// Standard errors as reported: the larger of the model's (independent pixel noise) and the
+    /// tile jackknife's (`la_stderr_jackknife`), which also sees spatially coherent model error.
     pub la_stderr: Option<f64>,
     pub ld_stderr: Option<f64>,
+    pub la_stderr_jackknife: Option<f64>,
+    pub ld_stderr_jackknife: Option<f64>,
+    /// Model inconsistency: |La from shadowed pixels alone - La|, and the largest deviation of
+    /// Ld fitted on one normal orientation (La fixed) from Ld. Added in quadrature to the
+    /// standard errors above: a wrong sun direction, baked-in shading or a misregistered
+    /// shadow makes the parts of the image disagree, which pixel noise alone does not.
+    pub la_inconsistency: Option<f64>,
+    pub ld_inconsistency: Option<f64>,
+    /// Weight the robust fit left on the pixels, as a fraction of them (1 for plain).
+    pub inlier_fraction: Option<f64>,
     pub residual_rms: Option<f64>,
     pub pixels: usize,
     pub sunlit_pixels: usize,
@@ -159,6 +181,8 @@ pub struct Estimate {
     pub pixels: usize,
     pub method: Method,
     pub degenerate: bool,
+    /// Every term estimated, but some standard error above `max_relative_stderr` of its value.
+    pub uncertain: bool,
     pub reason: Option<String>,
 }
 
@@ -172,6 +196,8 @@ impl Estimate {
     pub fn status(&self) -> &'static str {
         if self.degenerate {
             "degenerate"
+        } else if self.uncertain {
+            "uncertain"
         } else {
             "ok"
         }
@@ -215,7 +241,20 @@ struct Row {
     y: f32,
     /// s max(0, n.l): how sunlit the pixel is (identifiability counts only clearly sunlit ones).
     lit: f32,
+    /// Image tile of the pixel (`JACKKNIFE_GRID`^2 tiles), for the jackknife standard errors.
+    tile: u16,
+    /// Dominant axis of the normal (+X, -X, +Y, -Y, +Z, -Z: 0..6), for the consistency check.
+    class: u8,
+    /// Within `EDGE_CHECK_RADIUS` of a sun-shadow boundary, for the consistency check.
+    edge: bool,
 }
+
+/// Pixels this close to a shadow boundary are refitted without, for the consistency check: a
+/// misregistered or mis-rendered shadow edge moves the fit, pixel noise does not.
+pub const EDGE_CHECK_RADIUS: u32 = 2;
+
+/// The jackknife's tiles: a `JACKKNIFE_GRID` x `JACKKNIFE_GRID` grid over the image.
+pub const JACKKNIFE_GRID: usize = 8;
 
 /// A pixel counts as sunlit for identifiability when s max(0, n.l) exceeds this: under an overcast
 /// sky (s near 0 everywhere) or a grazing sun on flat ground (n.l near 0) the sun column carries
@@ -303,6 +342,8 @@ struct Ctx<'a> {
     l: [f32; 3],
     sun_up: bool,
     edges: Option<Vec<bool>>,
+    /// Pixels near a shadow boundary (`EDGE_CHECK_RADIUS`), for the consistency check.
+    near_edge: Option<Vec<bool>>,
 }
 
 impl Ctx<'_> {
@@ -341,6 +382,9 @@ impl Ctx<'_> {
             b: rho * INV_PI * sun,
             y: inp.radiance[i][k],
             lit: sun,
+            tile: tile_of(i, inp.width as usize, inp.height as usize),
+            class: normal_class(n),
+            edge: self.near_edge.as_ref().is_some_and(|e| e[i]),
         })
     }
 
@@ -488,6 +532,11 @@ fn empty_channel(s0: &Sums) -> ChannelEstimate {
         ld: None,
         la_stderr: None,
         ld_stderr: None,
+        la_stderr_jackknife: None,
+        ld_stderr_jackknife: None,
+        la_inconsistency: None,
+        ld_inconsistency: None,
+        inlier_fraction: None,
         residual_rms: None,
         pixels: s0.n,
         sunlit_pixels: s0.sunlit,
@@ -709,6 +758,7 @@ fn robust_channel(rows: &[Row], fit: Fit, start: (f64, f64), out: &mut ChannelEs
         Fit::SunOnly => out.ld_stderr = Some((hc1 * m_bb).sqrt() / if b_bb > 0.0 { b_bb } else { s.bb }),
         Fit::None => {}
     }
+    apply_checks(out, rows, Some(&w), fit);
     if !out.converged {
         out.reason = Some(format!("IRLS did not converge in {MAX_IRLS} iterations (estimate kept)"));
     }
@@ -731,6 +781,7 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
         // A sun at or below the horizon lights nothing.
         sun_up: l.dot(glam::Vec3::from(inp.up).normalize_or_zero()) > 0.0,
         edges: opt.drop_shadow_edges.then(|| shadow_edges(inp, opt.shadow_edge_radius)),
+        near_edge: Some(shadow_edges(inp, EDGE_CHECK_RADIUS)),
     };
     let (sums, pixels) = accumulate_pixels(&ctx, t);
     let mut channels: [ChannelEstimate; 3] = std::array::from_fn(|k| empty_channel(&sums[k]));
@@ -743,6 +794,7 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
             for k in 0..3 {
                 if starts[k].is_some() {
                     finish(&mut channels[k], fits[k], sol[k], &sums[k], rss[k], sums[k].n as f64, rss[k]);
+                    apply_checks(&mut channels[k], &ctx.rows(k), None, fits[k]);
                 } else if fits[k] != Fit::None {
                     channels[k].reason = Some("singular normal equations".into());
                 }
@@ -759,18 +811,186 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
             }
         }
     }
-    Ok(assemble(channels, pixels, opt.method))
+    Ok(assemble(channels, pixels, opt))
 }
 
 /// The estimate from its channels: degenerate unless every channel fits both terms.
-fn assemble(channels: [ChannelEstimate; 3], pixels: usize, method: Method) -> Estimate {
+fn assemble(mut channels: [ChannelEstimate; 3], pixels: usize, opt: &EstimateOptions) -> Estimate {
     let degenerate = channels.iter().any(|c| c.fit != Fit::Both);
+    let mut uncertain = false;
+    for c in channels.iter_mut() {
+        let mut loose: Vec<String> = [("La", c.la, c.la_stderr), ("Ld", c.ld, c.ld_stderr)]
+            .into_iter()
+            .filter_map(|(name, v, se)| {
+                let (v, se) = (v?, se?);
+                let rel = se / v.abs().max(1e-12);
+                (!(rel <= opt.max_relative_stderr)).then(|| {
+                    format!(
+                        "{name} stderr {:.1} % of its value (> {:.0} %)",
+                        100.0 * rel,
+                        100.0 * opt.max_relative_stderr
+                    )
+                })
+            })
+            .collect();
+        for (name, v) in [("La", c.la), ("Ld", c.ld)] {
+            if v.is_some_and(|v| v < 0.0) {
+                loose.push(format!("{name} is negative (no light is): the model does not explain the image"));
+            }
+        }
+        if let Some(f) = c.inlier_fraction.filter(|&f| f < opt.min_inlier_fraction) {
+            loose.push(format!("the fit explains {:.0} % of the pixels", 100.0 * f));
+        }
+        if !loose.is_empty() {
+            uncertain = true;
+            let msg = format!("uncertain: {}", loose.join(", "));
+            c.reason = Some(c.reason.take().map_or(msg.clone(), |r| format!("{r}; {msg}")));
+        }
+    }
     let reason = channels
         .iter()
         .enumerate()
         .filter_map(|(k, c)| c.reason.as_ref().map(|r| format!("{}: {r}", ["R", "G", "B"][k])))
         .collect::<Vec<_>>();
-    Estimate { channels, pixels, method, degenerate, reason: (!reason.is_empty()).then(|| reason.join("; ")) }
+    Estimate {
+        channels,
+        pixels,
+        method: opt.method,
+        degenerate,
+        uncertain: uncertain && !degenerate,
+        reason: (!reason.is_empty()).then(|| reason.join("; ")),
+    }
+}
+
+fn tile_of(i: usize, w: usize, h: usize) -> u16 {
+    let (x, y) = (i % w.max(1), i / w.max(1));
+    ((y * JACKKNIFE_GRID / h.max(1)).min(JACKKNIFE_GRID - 1) * JACKKNIFE_GRID
+        + (x * JACKKNIFE_GRID / w.max(1)).min(JACKKNIFE_GRID - 1)) as u16
+}
+
+/// Delete-one-tile jackknife of the weighted fit: the standard errors of (La, Ld) from how much
+/// the solution moves when each image tile is left out. Unlike the model's standard error, which
+/// assumes independent pixel noise, it grows with model error that is coherent in space (a
+/// misregistered edge, an object the digital view lacks, shading baked into the albedo).
+/// None with fewer than 8 tiles holding pixels (packed captures carry no tiles).
+fn jackknife(rows: &[Row], w: Option<&[f32]>, fit: Fit) -> (Option<f64>, Option<f64>) {
+    let mut tiles = vec![Sums::default(); JACKKNIFE_GRID * JACKKNIFE_GRID];
+    let mut total = Sums::default();
+    for (i, r) in rows.iter().enumerate() {
+        let wi = w.map_or(1.0, |w| w[i] as f64);
+        tiles[r.tile as usize].push(*r, wi);
+        total.push(*r, wi);
+    }
+    let sols: Vec<(f64, f64)> = tiles
+        .iter()
+        .filter(|t| t.n > 0)
+        .filter_map(|t| {
+            let rest = Sums {
+                aa: total.aa - t.aa,
+                ab: total.ab - t.ab,
+                bb: total.bb - t.bb,
+                ay: total.ay - t.ay,
+                by: total.by - t.by,
+                ..total
+            };
+            solve(&rest, fit)
+        })
+        .collect();
+    let g = sols.len();
+    if g < 8 {
+        return (None, None);
+    }
+    let sd = |f: fn(&(f64, f64)) -> f64| {
+        let mean = sols.iter().map(f).sum::<f64>() / g as f64;
+        Some(((g - 1) as f64 / g as f64 * sols.iter().map(|s| (f(s) - mean).powi(2)).sum::<f64>()).sqrt())
+    };
+    match fit {
+        Fit::Both => (sd(|s| s.0), sd(|s| s.1)),
+        Fit::SkyOnly => (sd(|s| s.0), None),
+        Fit::SunOnly => (None, sd(|s| s.1)),
+        Fit::None => (None, None),
+    }
+}
+
+fn normal_class(n: [f32; 3]) -> u8 {
+    let a = n.map(f32::abs);
+    let axis = if a[0] >= a[1] && a[0] >= a[2] {
+        0
+    } else if a[1] >= a[2] {
+        1
+    } else {
+        2
+    };
+    (2 * axis + (n[axis] < 0.0) as usize) as u8
+}
+
+/// The consistency check of a two-term fit (see `ChannelEstimate::la_inconsistency`). Parts
+/// with less than 5 % of the weight are left out: their own noise would dominate.
+fn inconsistency(rows: &[Row], w: Option<&[f32]>, (la, ld): (f64, f64)) -> (Option<f64>, Option<f64>) {
+    let wt = |i: usize| w.map_or(1.0, |w| w[i] as f64);
+    let (mut shade, mut total_shade) = (Sums::default(), 0.0);
+    let mut off_edge = Sums::default();
+    let mut sun_parts = [(0.0f64, 0.0f64, 0.0f64); 6]; // sum w b r', sum w b^2, sum w
+    let mut total_sun = 0.0;
+    for (i, r) in rows.iter().enumerate() {
+        let wi = wt(i);
+        if !r.edge {
+            off_edge.push(*r, wi);
+        }
+        if r.lit <= SUNLIT_MIN && r.b == 0.0 {
+            shade.push(*r, wi);
+            total_shade += wi;
+        } else if r.lit > SUNLIT_MIN {
+            let (a, b, y) = (r.a as f64, r.b as f64, r.y as f64);
+            let p = &mut sun_parts[r.class as usize];
+            p.0 += wi * b * (y - la * a);
+            p.1 += wi * b * b;
+            p.2 += wi;
+            total_sun += wi;
+        }
+    }
+    let mut la_inc = (total_shade >= 8.0 && shade.aa > 0.0).then(|| (shade.ay / shade.aa - la).abs());
+    let ld_inc = sun_parts
+        .iter()
+        .filter(|p| p.2 >= 8.0 && p.2 >= 0.05 * total_sun && p.1 > 0.0)
+        .map(|p| (p.0 / p.1 - ld).abs())
+        .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.max(d))));
+    // Refit without the pixels near shadow edges (when they are a minority).
+    let mut ld_inc = ld_inc;
+    if off_edge.n >= rows.len() / 2 {
+        if let Some((a, b)) = solve(&off_edge, Fit::Both) {
+            la_inc = Some(la_inc.unwrap_or(0.0).max((a - la).abs()));
+            ld_inc = Some(ld_inc.unwrap_or(0.0).max((b - ld).abs()));
+        }
+    }
+    (la_inc, ld_inc)
+}
+
+/// Reported standard error of each term: the larger of the model's and the jackknife's, with
+/// the inconsistency added in quadrature.
+fn apply_checks(out: &mut ChannelEstimate, rows: &[Row], w: Option<&[f32]>, fit: Fit) {
+    let (jk_la, jk_ld) = jackknife(rows, w, fit);
+    out.la_stderr_jackknife = jk_la;
+    out.ld_stderr_jackknife = jk_ld;
+    if let (Fit::Both, Some(la), Some(ld)) = (fit, out.la, out.ld) {
+        (out.la_inconsistency, out.ld_inconsistency) = inconsistency(rows, w, (la, ld));
+    }
+    let n = rows.len().max(1) as f64;
+    out.inlier_fraction = Some(w.map_or(1.0, |w| w.iter().map(|&x| x as f64).sum::<f64>() / n));
+    let combine = |model: Option<f64>, jk: Option<f64>, inc: Option<f64>| {
+        let stat = match (model, jk) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, None) => a,
+            (None, b) => b,
+        };
+        stat.map(|s| (s * s + inc.unwrap_or(0.0).powi(2)).sqrt())
+    };
+    if out.la.is_some() {
+        out.la_stderr = combine(out.la_stderr, jk_la, out.la_inconsistency);
+    }
+    if out.ld.is_some() {
+        out.ld_stderr = combine(out.ld_stderr, jk_ld, out.ld_inconsistency);
+    }
 }
 
 /// A capture in the real-time loop's layout, read in place from mapped staging memory: the
@@ -825,7 +1045,15 @@ impl PackedInput<'_> {
         if rho < opt.albedo_floor {
             return None;
         }
-        Some(Row { a: rho * INV_PI * t.c, b: rho * INV_PI * t.sun, y: t.y[k], lit: t.sun })
+        Some(Row {
+            a: rho * INV_PI * t.c,
+            b: rho * INV_PI * t.sun,
+            y: t.y[k],
+            lit: t.sun,
+            tile: 0,
+            class: 0,
+            edge: false,
+        })
     }
 }
 
@@ -888,7 +1116,7 @@ pub fn estimate_packed(inp: &PackedInput<'_>, opt: &EstimateOptions) -> Estimate
             }
         }
     }
-    assemble(channels, pixels, opt.method)
+    assemble(channels, pixels, opt)
 }
 
 /// The static surface of an estimator input as `capture_surface.comp` packs it (tests and the

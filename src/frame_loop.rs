@@ -20,7 +20,7 @@
 //! memory), then the ring (waits for the device) and the renderer drop.
 
 use crate::estimator::{estimate_packed, EstimateOptions, Method, PackedInput};
-use crate::protocol::{DayCycle, Lighting};
+use crate::protocol::{DayCycle, LightSteps, Lighting};
 use crate::readback::{CommandRing, WAIT_TIMEOUT};
 use crate::renderer::{CaptureMemory, InsertObject, LoopCost, LoopFrame, RenderConfig, Renderer, FRAMES_IN_FLIGHT};
 use crate::scene::Scene;
@@ -50,6 +50,8 @@ pub struct LoopSettings {
     /// Hemisphere lights of the camera view.
     pub ref_lights: u32,
     pub cycle: DayCycle,
+    /// Light in steps instead of the day cycle (the temporal filter's lag test), when set.
+    pub steps: Option<LightSteps>,
     pub policy: CapturePolicy,
     /// Staging slots for captures.
     pub slots: u32,
@@ -62,6 +64,16 @@ pub struct LoopSettings {
     pub history: usize,
 }
 
+impl LoopSettings {
+    /// The light of 0-based frame `frame`: the steps when set, else the day cycle.
+    pub fn light_at(&self, frame: u64) -> Lighting {
+        match &self.steps {
+            Some(s) => s.at(frame),
+            None => self.cycle.at(frame),
+        }
+    }
+}
+
 impl Default for LoopSettings {
     fn default() -> Self {
         LoopSettings {
@@ -69,6 +81,7 @@ impl Default for LoopSettings {
             lights: 64,
             ref_lights: 64,
             cycle: DayCycle::default(),
+            steps: None,
             policy: CapturePolicy::Skip,
             slots: 3,
             // Plain least squares on one core: the worker must leave the other to the rasterizer.
@@ -213,7 +226,12 @@ impl FrameLoop {
         let renderer =
             Renderer::for_loop(core.clone(), scene, settings.config.clone(), object, settings.lights, settings.slots)?;
         let mut renderer = renderer;
-        let first = settings.cycle.at(0);
+        if let Some(st) = &settings.steps {
+            if st.la.is_empty() || st.la.len() != st.ld.len() || st.frames_per_step == 0 {
+                bail!("light steps: need as many La as Ld settings (at least one) and frames_per_step >= 1");
+            }
+        }
+        let first = settings.light_at(0);
         renderer.loop_setup(&first, settings.lights, settings.ref_lights)?;
         let ring = CommandRing::new(core.clone(), FRAMES_IN_FLIGHT as usize)?;
         let slots = renderer.capture_slots();
@@ -271,7 +289,7 @@ impl FrameLoop {
 
     /// The light of frame `frame` (1-based, the timeline value).
     pub fn light_of(&self, frame: u64) -> Lighting {
-        self.settings.cycle.at(frame - 1)
+        self.settings.light_at(frame - 1)
     }
 
     fn acquire_slot(&mut self) -> Result<Option<u32>> {

@@ -548,3 +548,13 @@ impl InsertResult {
         Ok(files)
     }
 }
+
+/// The real-time loop's object: a grey sphere (albedo 0.8) at the scene's `[object]` spot, or a
+/// 0.3 sphere above the origin when the scene names none.
+pub fn sphere_at_spot(scene: &crate::scene::Scene) -> Result<crate::renderer::InsertObject> {
+    let spot = scene.object;
+    let at = spot.map(|o| o.position).unwrap_or(glam::Vec3::new(0.0, 0.3, 0.0));
+    let radius = spot.map(|o| o.radius).unwrap_or(0.3);
+    let mesh = object_mesh(&ObjectKind::Sphere, at, radius)?;
+    Ok(crate::renderer::InsertObject { mesh, albedo: [0.8; 3] })
+}

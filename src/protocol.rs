@@ -1,5 +1,6 @@
-//! The thesis's evaluation protocols as light over time. So far: the day cycle
-//! (`shared/reference/thesis-protocols.json`, `day_cycle`).
+//! The thesis's evaluation protocols as light over time: the day cycle
+//! (`shared/reference/thesis-protocols.json`, `day_cycle`) and steps between fixed settings
+//! (`sun_colour` and the other static protocols, held for some frames each).
 //!
 //! Colours in the thesis are Unity RGB8 values. The protocol reads them as value/255 (the
 //! evaluation issue: "sky (186,226,255)/255"), which is how the thesis compared its estimates;
@@ -74,6 +75,45 @@ impl DayCycle {
             la: self.sky_rgb8.map(|c| decode(c as f32)),
             ld: [lerp(0), lerp(1), lerp(2)],
         }
+    }
+}
+
+/// Fixed light settings held for `frames_per_step` frames each, in turn (then again): a step
+/// change of the light every `frames_per_step` frames, with the sun standing still.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LightSteps {
+    pub frames_per_step: u32,
+    pub sun_direction: Vec3,
+    /// When set, the sun moves along this day cycle (its colour is still the steps'): steps on
+    /// top of the frame-to-frame jitter of a moving sun.
+    pub sun_path: Option<DayCycle>,
+    pub la: Vec<[f32; 3]>,
+    pub ld: Vec<[f32; 3]>,
+}
+
+impl LightSteps {
+    /// The thesis's sun-colour protocol (its four settings; sky fixed) under `sun_direction`.
+    pub fn sun_colour(sun_direction: Vec3, frames_per_step: u32) -> Self {
+        let t = crate::eval::ThesisProtocols::embedded().sun_colour;
+        let f = |v: &[f64; 3]| v.map(|x| x as f32);
+        LightSteps {
+            frames_per_step,
+            sun_direction: sun_direction.normalize(),
+            sun_path: None,
+            la: t.true_la.iter().map(f).collect(),
+            ld: t.true_ld.iter().map(f).collect(),
+        }
+    }
+
+    /// The step of `frame` (0-based).
+    pub fn step(&self, frame: u64) -> usize {
+        (frame / self.frames_per_step.max(1) as u64) as usize % self.la.len().min(self.ld.len()).max(1)
+    }
+
+    pub fn at(&self, frame: u64) -> Lighting {
+        let k = self.step(frame);
+        let sun_direction = self.sun_path.map_or(self.sun_direction, |c| c.at(frame).sun_direction);
+        Lighting { sun_direction, la: self.la[k], ld: self.ld[k] }
     }
 }
 

@@ -60,6 +60,9 @@ pub struct RenderConfig {
     pub batch_layers: u32,
     /// Most bytes the pool may hold; `None`: 3/4 of the device's largest heap.
     pub pool_budget: Option<u64>,
+    /// Multiplier of every shadow lookup's normal offset and depth bias (1: the documented
+    /// values). Only `sunsky stability` changes it, to see what a mis-tuned bias costs.
+    pub shadow_bias: f32,
 }
 
 impl Default for RenderConfig {
@@ -71,6 +74,7 @@ impl Default for RenderConfig {
             ref_shadow_res: 1024,
             batch_layers: 32,
             pool_budget: None,
+            shadow_bias: 1.0,
         }
     }
 }
@@ -191,6 +195,9 @@ fn check_config(c: &RenderConfig) -> Result<(), RenderError> {
         if !(16..=8192).contains(&r) {
             return bad(format!("{name} {r} must be within 16..=8192"));
         }
+    }
+    if !(c.shadow_bias.is_finite() && (0.0..=64.0).contains(&c.shadow_bias)) {
+        return bad(format!("shadow bias multiplier {} must be within 0..=64", c.shadow_bias));
     }
     if !(1..=2048).contains(&c.batch_layers) {
         return bad(format!("batch layers {} must be within 1..=2048", c.batch_layers));
@@ -382,7 +389,7 @@ impl Renderer {
     /// 1.5 texels and one texel, so no acne on flat ground and little light leaking at contacts
     /// (see docs/architecture.md). Every shadow lookup uses these.
     fn shadow_offsets(&self, res: u32) -> (f32, f32) {
-        let texel = 2.0 * self.extent / res as f32;
+        let texel = 2.0 * self.extent / res as f32 * self.config.shadow_bias;
         (1.5 * texel, texel / (2.0 * self.extent))
     }
 

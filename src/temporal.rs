@@ -29,7 +29,7 @@ pub struct FilterSettings {
 
 impl Default for FilterSettings {
     fn default() -> Self {
-        FilterSettings { drift: 0.001, stderr_floor: 0.01, gate: 4.0 }
+        FilterSettings { drift: 0.0004, stderr_floor: 0.01, gate: 4.0 }
     }
 }
 

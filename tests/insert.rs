@@ -19,7 +19,7 @@ fn settings(name: &str, lights: u32) -> (sunsky::scene::Scene, InsertSettings) {
             shadow_res: 1024,
             ref_shadow_res: 1024,
             batch_layers: 32,
-            pool_budget: None,
+            ..Default::default()
         },
         lights,
         ref_lights: 512,
@@ -126,7 +126,7 @@ fn insert_renderer(
         shadow_res: 512,
         ref_shadow_res: 512,
         batch_layers: 32,
-        pool_budget: None,
+        ..Default::default()
     };
     Renderer::with_object(core.clone(), scene.clone(), cfg, InsertObject { mesh, albedo: [0.8; 3] }, 64).unwrap()
 }

@@ -1,39 +1,143 @@
-//! Degradation sweeps on a rendered capture: the undegraded point is right, a near-total
-//! overcast is not "ok", breakdown points and calibration are computed (and printed).
+//! Degradation sweeps on a rendered capture (CPU degradations and rendered ones): the
+//! undegraded point is right, deliberately degenerate captures (near-total overcast, a sun on
+//! the horizon) are not "ok", breakdown points and calibration are computed (and printed), and
+//! the temporal filter follows the sun-colour steps within 5 frames on the real loop.
 
 mod common;
 use common::*;
 use sunsky::estimator::Method;
-use sunsky::stability::{breakdowns, calibration, sweep, Degradation};
+use sunsky::stability::render::{sun_colour_steps, RenderSetup};
+use sunsky::stability::{breakdowns, calibration, sweep, Degradation, BREAKDOWN};
+use sunsky::temporal::FilterSettings;
+
+fn setup(core: &std::sync::Arc<sunsky::vk::VulkanCore>, lights: u32) -> RenderSetup {
+    RenderSetup {
+        core: core.clone(),
+        scene: shipped("wall_holes"),
+        config: config(96, 72, 512, 512),
+        lights,
+        ref_lights: 256,
+    }
+}
 
 #[test]
 fn degradation_sweeps_find_breakdowns_and_flag_degenerate_captures() {
     let core = core();
-    let scene = shipped("wall_holes");
-    let (la, ld) = (scene.la, scene.ld);
-    let (cap, _) = render_scene(&core, scene, config(96, 72, 512, 512), 64, 256);
-    assert_clean(&core);
+    let s = setup(&core, 64);
+    let (la, ld) = (s.scene.la, s.scene.ld);
+    let cap = s.base().unwrap();
     let all = Degradation::ALL;
-    let points = sweep(&cap, la, ld, &all).unwrap();
+    let points = sweep(&cap, la, ld, &all, &mut |d, m| s.render_degraded(d, m), &mut |_, _| {}).unwrap();
+    assert_clean(&core);
     assert_eq!(points.len(), 2 * all.iter().map(|d| d.magnitudes().len()).sum::<usize>());
-    for p in points.iter().filter(|p| p.magnitude == 0.0) {
+    let neutral = |p: &&sunsky::stability::Point| match p.degradation {
+        Degradation::Ldr => p.magnitude == 0.5,
+        Degradation::GrazingSun => p.magnitude == 10.0,
+        Degradation::ShadowResolution => p.magnitude == 512.0,
+        Degradation::ShadowBias => p.magnitude == 1.0,
+        _ => p.magnitude == 0.0,
+    };
+    for p in points.iter().filter(neutral) {
         assert!(p.la_err < 0.03 && p.ld_err < 0.03, "{p:?}: the undegraded capture is right");
+        assert_eq!(p.status, "ok", "{p:?}");
     }
-    for m in [Method::Plain, Method::Robust] {
-        let p = points
-            .iter()
-            .find(|p| p.degradation == Degradation::Overcast && p.magnitude == 0.99 && p.method == m)
-            .unwrap();
-        assert_ne!(p.status, "ok", "{m:?}: 99% overcast must not be ok: {p:?}");
+    // Deliberately degenerate captures: the sun hidden by clouds, the sun on the horizon.
+    for (d, m) in [(Degradation::Overcast, 0.99), (Degradation::GrazingSun, 0.0)] {
+        for method in [Method::Plain, Method::Robust] {
+            let p = points.iter().find(|p| p.degradation == d && p.magnitude == m && p.method == method).unwrap();
+            assert_ne!(p.status, "ok", "{method:?}: {} at {m} must not be ok: {p:?}", d.name());
+        }
     }
     let b = breakdowns(&points, &all);
-    eprintln!("| degradation | unit | plain breakdown | robust breakdown |");
-    for x in &b {
-        let f = |v: Option<f64>| v.map_or("none".to_string(), |v| format!("{v}"));
-        eprintln!("| {} | {} | {} | {} |", x.degradation.name(), x.degradation.unit(), f(x.plain), f(x.robust));
-    }
+    eprint!("{}", sunsky::stability::report::breakdown_table(&b));
     assert!(b.iter().any(|x| x.plain.is_some()), "some degradation breaks the plain solver");
+    let at = |d: Degradation| b.iter().find(|x| x.degradation == d).unwrap().clone();
+    // The robust solver breaks later where outliers are the problem.
+    let mo = at(Degradation::MissingObjects);
+    assert!(mo.robust > mo.plain, "missing objects: robust {:?} vs plain {:?}", mo.robust, mo.plain);
     let c = calibration(&points);
     eprintln!("calibration: {c:?}");
+    for p in points.iter().filter(|p| p.status == "ok" && p.la_err.max(p.ld_err) > BREAKDOWN) {
+        eprintln!(
+            "  ok but wrong: {} {} {:?} La {:.3} Ld {:.3}",
+            p.degradation.name(),
+            p.magnitude,
+            p.method,
+            p.la_err,
+            p.ld_err
+        );
+    }
+    // Outliers, noise, clipping, misregistered edges, a shadowless or grazing sun: where the
+    // capture shows the damage, "ok" never comes with an error above 10 %.
+    let visible = [
+        Degradation::GaussianNoise,
+        Degradation::PoissonNoise,
+        Degradation::Ldr,
+        Degradation::Misregistration,
+        Degradation::MissingObjects,
+        Degradation::Overcast,
+        Degradation::GrazingSun,
+        Degradation::ShadowResolution,
+        Degradation::ShadowBias,
+    ];
+    for p in points.iter().filter(|p| visible.contains(&p.degradation) && p.status == "ok") {
+        assert!(p.la_err.max(p.ld_err) <= BREAKDOWN, "ok but wrong: {p:?}");
+    }
     assert!(c.within_2se.is_finite() && c.ok_points > 0);
+    assert!(
+        (c.ok_but_wrong_observable as f64) <= 0.15 * c.ok_points_observable as f64,
+        "ok but wrong (observable): {}/{}",
+        c.ok_but_wrong_observable,
+        c.ok_points_observable
+    );
+}
+
+/// The filter on the real loop with the thesis's 9 lights: the sun-colour protocol's steps (10
+/// frames each) while the sun moves. After each step the filtered Ld is within 5 % of the new
+/// truth in at most 5 frames; between steps it jitters at most half as much as the raw estimate.
+#[test]
+fn temporal_filter_follows_sun_colour_steps_within_five_frames() {
+    let core = core();
+    let s = RenderSetup { config: config(96, 72, 256, 256), ..setup(&core, 9) };
+    let run = sun_colour_steps(&s, 10, FilterSettings::default()).unwrap();
+    assert_clean(&core);
+    assert_eq!(run.steps.len(), 3, "three steps in four settings: {:?}", run.steps);
+    for k in 0..6 {
+        let lag = run.worst_lag(k, 0.05);
+        let (jr, jf) = run.jitter(k, 3);
+        eprintln!("component {k}: worst lag {lag:?}, jitter {jr:.5} -> {jf:.5}");
+        assert!(lag.is_some_and(|l| l <= 5), "component {k}: lag {lag:?}");
+        if k >= 3 {
+            assert!(jf * 2.0 <= jr, "Ld component {k}: jitter {jr:.5} -> {jf:.5}");
+        }
+    }
+}
+
+/// `sunsky stability` writes the report (breakdown table, calibration, one SVG + PNG chart per
+/// degradation) and rejects bad input with errors that name it.
+#[test]
+fn stability_command_writes_report_and_charts() {
+    let dir = tempdir();
+    let out = dir.path().join("stab");
+    let o = out.to_str().unwrap();
+    let args =
+        ["stability", "--out", o, "--degradation", "overcast", "--degradation", "grazing-sun", "--cycle-frames", "0"];
+    let run =
+        sunsky().args(args).args(["--width", "64", "--height", "48", "--quiet", "--validation"]).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for needle in
+        ["| overcast |", "| grazing-sun |", "Status \"ok\" with an error above 10 %", "degradation-overcast.svg"]
+    {
+        assert!(md.contains(needle), "report.md lacks {needle}:\n{md}");
+    }
+    for f in ["degradation-overcast.svg", "degradation-overcast.png", "degradation-grazing-sun.png", "points.csv"] {
+        assert!(out.join(f).metadata().is_ok_and(|m| m.len() > 0), "{f} missing");
+    }
+    assert_clear_errors(&[
+        (vec!["stability", "--out", o, "--degradation", "fog"], "fog"),
+        (vec!["stability", "--out", o, "--cycle-frames", "5"], "--cycle-frames"),
+        (vec!["stability", "--out", o, "--lights", "0"], "--lights"),
+        (vec!["stability", "no/such.toml", "--out", o], "no/such.toml"),
+    ]);
 }

@@ -436,7 +436,7 @@ fn setting(
             shadow_res: s.shadow_res,
             ref_shadow_res: s.shadow_res,
             batch_layers: 32,
-            pool_budget: None,
+            ..Default::default()
         },
         lights,
         ref_lights: s.ref_lights,

@@ -271,7 +271,7 @@ fn config(s: &StudySettings, r: u32) -> RenderConfig {
         shadow_res: r,
         ref_shadow_res: s.ref_shadow_res,
         batch_layers: 32,
-        pool_budget: None,
+        ..Default::default()
     }
 }
 

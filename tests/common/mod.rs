@@ -34,7 +34,7 @@ pub fn shipped(name: &str) -> Scene {
 }
 
 pub fn config(w: u32, h: u32, shadow_res: u32, ref_shadow_res: u32) -> RenderConfig {
-    RenderConfig { width: w, height: h, shadow_res, ref_shadow_res, batch_layers: 32, pool_budget: None }
+    RenderConfig { width: w, height: h, shadow_res, ref_shadow_res, batch_layers: 32, ..Default::default() }
 }
 
 pub fn render(renderer: &mut Renderer, p: &FrameParams) -> (Capture, FrameStats) {

@@ -7,8 +7,14 @@
 //! Calibration: over every point, how often the truth lies within 2 reported standard errors,
 //! and how often a status of "ok" came with an error above 10 %.
 //!
-//! Degradations here act on the capture's textures (CPU); those that need a new render (grazing
-//! sun, shadow-map resolution and bias) are not in this sweep yet.
+//! Most degradations act on the capture's textures (CPU, `degrade`); four need a new render
+//! (`render::render_degraded`): grazing sun, the digital view's shadow-map resolution and bias,
+//! and a camera view rendered from a rotated pose. `render` also runs the temporal study (the
+//! real-time loop over the day cycle and the sun-colour steps); `report` writes charts and the
+//! markdown report of `sunsky stability`.
+
+pub mod render;
+pub mod report;
 
 use crate::capture::Capture;
 use crate::estimator::{estimate, EstimateOptions, Method};
@@ -39,10 +45,18 @@ pub enum Degradation {
     MissingObjects,
     /// Overcast: the sun's visibility scaled by (1 - magnitude) in the camera and the digital view.
     Overcast,
+    /// Grazing sun: both views rendered with the sun `magnitude` degrees above the horizon.
+    GrazingSun,
+    /// The digital view's shadow maps rendered at `magnitude` texels a side (camera view at the reference).
+    ShadowResolution,
+    /// The digital view's shadow normal offset and depth bias times `magnitude` (light leaks at contacts).
+    ShadowBias,
+    /// Camera pose misregistration: the camera view rendered with the camera turned `magnitude` degrees.
+    PoseRotation,
 }
 
 impl Degradation {
-    pub const ALL: [Degradation; 10] = [
+    pub const ALL: [Degradation; 14] = [
         Degradation::GaussianNoise,
         Degradation::PoissonNoise,
         Degradation::Ldr,
@@ -53,7 +67,28 @@ impl Degradation {
         Degradation::BakedShading,
         Degradation::MissingObjects,
         Degradation::Overcast,
+        Degradation::GrazingSun,
+        Degradation::ShadowResolution,
+        Degradation::ShadowBias,
+        Degradation::PoseRotation,
     ];
+
+    /// Whether the degradation needs a new render (`render::render_degraded`) rather than `degrade`.
+    pub fn needs_render(self) -> bool {
+        matches!(
+            self,
+            Degradation::GrazingSun
+                | Degradation::ShadowResolution
+                | Degradation::ShadowBias
+                | Degradation::PoseRotation
+        )
+    }
+
+    /// Global gains the capture cannot reveal: the model fits a wrongly scaled twin or camera
+    /// exactly (zero extra residual), so no estimator can flag them; they need calibration.
+    pub fn unobservable(self) -> bool {
+        matches!(self, Degradation::WhiteBalance | Degradation::AlbedoScale)
+    }
 
     pub fn magnitudes(self) -> Vec<f64> {
         match self {
@@ -66,6 +101,11 @@ impl Degradation {
             Degradation::BakedShading => vec![0.0, 0.1, 0.2, 0.4, 0.6, 0.8],
             Degradation::MissingObjects => vec![0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3],
             Degradation::Overcast => vec![0.0, 0.5, 0.8, 0.9, 0.95, 0.99],
+            // Mild to severe: the sweeps run in this order and the breakdown is the first failure.
+            Degradation::GrazingSun => vec![10.0, 8.0, 6.0, 4.0, 2.0, 1.0, 0.0],
+            Degradation::ShadowResolution => vec![2048.0, 1024.0, 512.0, 256.0, 128.0, 64.0, 32.0],
+            Degradation::ShadowBias => vec![1.0, 2.0, 4.0, 8.0, 16.0, 32.0],
+            Degradation::PoseRotation => vec![0.0, 0.1, 0.25, 0.5, 1.0, 2.0],
         }
     }
 
@@ -80,6 +120,10 @@ impl Degradation {
             Degradation::BakedShading => "fraction of shading baked in",
             Degradation::MissingObjects => "fraction of the image",
             Degradation::Overcast => "fraction of sun hidden",
+            Degradation::GrazingSun => "sun elevation, degrees",
+            Degradation::ShadowResolution => "texels a side",
+            Degradation::ShadowBias => "x the documented bias",
+            Degradation::PoseRotation => "degrees",
         }
     }
 
@@ -183,6 +227,11 @@ pub fn degrade(
             }
             (la_t, ld_t) = (la, ld);
         }
+        // Rendered by `render::render_degraded`: nothing to do to a capture.
+        Degradation::GrazingSun
+        | Degradation::ShadowResolution
+        | Degradation::ShadowBias
+        | Degradation::PoseRotation => {}
     }
     (c, clip, la_t, ld_t)
 }
@@ -215,6 +264,9 @@ pub struct Calibration {
     /// Points with status "ok", and those of them with an error above 10 %.
     pub ok_points: usize,
     pub ok_but_wrong: usize,
+    /// The same without the unobservable global gains (`Degradation::unobservable`).
+    pub ok_points_observable: usize,
+    pub ok_but_wrong_observable: usize,
 }
 
 pub const BREAKDOWN: f64 = 0.10;
@@ -225,45 +277,65 @@ fn worst(e: [Option<f64>; 3], t: [f32; 3]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Sweeps `degradations` over their magnitudes on `capture` (true light `la`, `ld`).
-pub fn sweep(capture: &Capture, la: [f32; 3], ld: [f32; 3], degradations: &[Degradation]) -> Result<Vec<Point>> {
+/// Estimates one degraded capture with both solvers and scores them against the truth.
+pub fn score(
+    c: &Capture,
+    clip: Option<f32>,
+    (la_t, ld_t): ([f32; 3], [f32; 3]),
+    d: Degradation,
+    m: f64,
+) -> Result<[Point; 2]> {
+    let one = |method: Method| -> Result<Point> {
+        let opt = EstimateOptions { method, clip_level: clip, ..Default::default() };
+        let est = estimate(&c.estimate_input(), &opt)?;
+        let (mut within, mut with) = (0, 0);
+        for k in 0..3 {
+            let ch = &est.channels[k];
+            for (v, se, t) in [(ch.la, ch.la_stderr, la_t[k]), (ch.ld, ch.ld_stderr, ld_t[k])] {
+                if let (Some(v), Some(se)) = (v, se) {
+                    with += 1;
+                    within += ((v - t as f64).abs() <= 2.0 * se) as usize;
+                }
+            }
+        }
+        Ok(Point {
+            degradation: d,
+            magnitude: m,
+            method,
+            status: est.status().to_string(),
+            la_err: worst(est.la(), la_t),
+            ld_err: worst(est.ld(), ld_t),
+            within_2se: within,
+            with_se: with,
+        })
+    };
+    Ok([one(Method::Plain)?, one(Method::Robust)?])
+}
+
+/// Sweeps `degradations` over their magnitudes on `capture` (true light `la`, `ld`). Those
+/// that need a render get their capture from `render(d, m)`.
+pub fn sweep(
+    capture: &Capture,
+    la: [f32; 3],
+    ld: [f32; 3],
+    degradations: &[Degradation],
+    render: &mut dyn FnMut(Degradation, f64) -> Result<Capture>,
+    progress: &mut dyn FnMut(Degradation, f64),
+) -> Result<Vec<Point>> {
     if capture.radiance.is_empty() {
         bail!("stability: empty capture");
     }
     let mut out = vec![];
     for &d in degradations {
         for m in d.magnitudes() {
-            let (c, clip, la_t, ld_t) = degrade(capture, d, m, la, ld);
-            for method in [Method::Plain, Method::Robust] {
-                let opt = EstimateOptions { method, clip_level: clip, ..Default::default() };
-                let est = estimate(&c.estimate_input(), &opt)?;
-                let (mut within, mut with) = (0, 0);
-                for k in 0..3 {
-                    let ch = &est.channels[k];
-                    for (v, se, t) in [(ch.la, ch.la_stderr, la_t[k]), (ch.ld, ch.ld_stderr, ld_t[k])] {
-                        if let (Some(v), Some(se)) = (v, se) {
-                            with += 1;
-                            within += ((v - t as f64).abs() <= 2.0 * se) as usize;
-                        }
-                    }
-                }
-                // A term that is truly zero (overcast at 100 %) is right when not estimated.
-                let ld_err = if ld_t.iter().all(|&x| x == 0.0) && est.ld().iter().all(|x| x.is_none()) {
-                    0.0
-                } else {
-                    worst(est.ld(), ld_t)
-                };
-                out.push(Point {
-                    degradation: d,
-                    magnitude: m,
-                    method,
-                    status: est.status().to_string(),
-                    la_err: worst(est.la(), la_t),
-                    ld_err,
-                    within_2se: within,
-                    with_se: with,
-                });
-            }
+            progress(d, m);
+            let pts = if d.needs_render() {
+                score(&render(d, m)?, None, (la, ld), d, m)?
+            } else {
+                let (c, clip, la_t, ld_t) = degrade(capture, d, m, la, ld);
+                score(&c, clip, (la_t, ld_t), d, m)?
+            };
+            out.extend(pts);
         }
     }
     Ok(out)
@@ -286,9 +358,13 @@ pub fn breakdowns(points: &[Point], degradations: &[Degradation]) -> Vec<Breakdo
 pub fn calibration(points: &[Point]) -> Calibration {
     let (w, n) = points.iter().fold((0, 0), |(a, b), p| (a + p.within_2se, b + p.with_se));
     let ok: Vec<&Point> = points.iter().filter(|p| p.status == "ok").collect();
+    let wrong = |p: &&&Point| p.la_err.max(p.ld_err) > BREAKDOWN;
+    let observable: Vec<&Point> = ok.iter().copied().filter(|p| !p.degradation.unobservable()).collect();
     Calibration {
         within_2se: if n > 0 { w as f64 / n as f64 } else { f64::NAN },
         ok_points: ok.len(),
-        ok_but_wrong: ok.iter().filter(|p| p.la_err.max(p.ld_err) > BREAKDOWN).count(),
+        ok_but_wrong: ok.iter().filter(wrong).count(),
+        ok_points_observable: observable.len(),
+        ok_but_wrong_observable: observable.iter().filter(wrong).count(),
     }
 }

@@ -1,0 +1,210 @@
+//! The renders behind the stability study: the base capture, the degradations that need a new
+//! render, and the temporal study on the real-time loop (day cycle, sun-colour steps).
+//!
+//! Every renderer here is made, used and dropped within one call (its pool and passes go with
+//! it, in the order `Renderer` documents); nothing outlives a call but the captures.
+
+use super::Degradation;
+use crate::capture::Capture;
+use crate::frame_loop::{CapturePolicy, EstimateRecord, FrameLoop, LoopSettings};
+use crate::protocol::{DayCycle, LightSteps, Lighting};
+use crate::renderer::{FrameParams, RenderConfig, Renderer};
+use crate::scene::Scene;
+use crate::temporal::{jitter, lag_after_step, FilterSettings, Measurement, TemporalFilter};
+use crate::vk::VulkanCore;
+use anyhow::{Context, Result};
+use glam::{Quat, Vec3};
+use std::sync::Arc;
+
+/// What the captures are rendered with.
+#[derive(Clone)]
+pub struct RenderSetup {
+    pub core: Arc<VulkanCore>,
+    pub scene: Scene,
+    pub config: RenderConfig,
+    /// Hemisphere lights of the digital view and of the camera view.
+    pub lights: u32,
+    pub ref_lights: u32,
+}
+
+impl RenderSetup {
+    fn params(&self) -> FrameParams {
+        let mut p = FrameParams::from_scene(&self.scene, self.ref_lights);
+        p.lights = self.lights;
+        p
+    }
+
+    fn render(&self, config: RenderConfig, p: &FrameParams) -> Result<Capture> {
+        let mut r = Renderer::new(self.core.clone(), self.scene.clone(), config)?;
+        r.render_frame(p, &mut |_, _| {})?;
+        Ok(r.read_capture(p))
+    }
+
+    /// The undegraded capture.
+    pub fn base(&self) -> Result<Capture> {
+        self.render(self.config.clone(), &self.params())
+    }
+
+    /// The capture for a degradation that needs a render (`Degradation::needs_render`).
+    pub fn render_degraded(&self, d: Degradation, m: f64) -> Result<Capture> {
+        let mut p = self.params();
+        let m32 = m as f32;
+        let what = || format!("stability: rendering {} at {m}", d.name());
+        match d {
+            Degradation::GrazingSun => {
+                let s = p.sun_direction.normalize();
+                let azimuth = s.x.atan2(s.z).to_degrees();
+                p.sun_direction = crate::scene::sun_direction_from_angles(m32, azimuth);
+                self.render(self.config.clone(), &p).with_context(what)
+            }
+            Degradation::ShadowResolution => {
+                let config = RenderConfig { shadow_res: m as u32, ..self.config.clone() };
+                self.render(config, &p).with_context(what)
+            }
+            Degradation::ShadowBias => {
+                // The digital view with the bias scaled; the camera view as it was.
+                let config = RenderConfig { shadow_bias: m32, ..self.config.clone() };
+                let digital = self.render(config, &p).with_context(what)?;
+                let camera = self.base()?;
+                Ok(Capture { radiance: camera.radiance, ..digital })
+            }
+            Degradation::PoseRotation => {
+                // The camera view from a camera turned about its up axis; the digital view from
+                // the pose the twin believes.
+                let digital = self.base()?;
+                let c = &mut p.camera;
+                let turn = Quat::from_axis_angle(c.up.normalize_or(Vec3::Y), m32.to_radians());
+                c.look_at = c.position + turn * (c.look_at - c.position);
+                let camera = self.render(self.config.clone(), &p).with_context(what)?;
+                Ok(Capture { radiance: camera.radiance, ..digital })
+            }
+            _ => anyhow::bail!("{} is applied to a capture, not rendered", d.name()),
+        }
+    }
+}
+
+/// One temporal run: per estimate, the frame, the truth, the raw and the filtered estimate, as
+/// [La r, g, b, Ld r, g, b].
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct TemporalRun {
+    pub frames: Vec<u64>,
+    pub truth: Vec<[f64; 6]>,
+    pub raw: Vec<[f64; 6]>,
+    pub filtered: Vec<[f64; 6]>,
+    /// Frames (index into `frames`) where the light steps, for step runs.
+    pub steps: Vec<usize>,
+}
+
+impl TemporalRun {
+    /// Jitter of component `k`, raw and filtered: pooled over the stretches between steps,
+    /// leaving out the first `skip` estimates of the run and the 6 after each step (the filter's
+    /// start and its lag allowance), so a step itself is not counted as jitter.
+    pub fn jitter(&self, k: usize, skip: usize) -> (f64, f64) {
+        let mut bounds = vec![skip];
+        for &at in &self.steps {
+            bounds.push(at);
+            bounds.push(at + 6);
+        }
+        bounds.push(self.frames.len());
+        let pooled = |v: &[[f64; 6]]| {
+            let (mut sq, mut n, mut sum, mut m) = (0.0, 0usize, 0.0, 0usize);
+            for seg in bounds.chunks(2) {
+                let (a, b) = (seg[0], *seg.get(1).unwrap_or(&seg[0]));
+                let x: Vec<f64> = v.get(a..b.max(a)).unwrap_or(&[]).iter().map(|x| x[k]).collect();
+                let j = jitter(&x);
+                if j.is_finite() && x.len() >= 3 {
+                    let mean = x.iter().map(|v| v.abs()).sum::<f64>() / x.len() as f64;
+                    sq += (j * mean).powi(2) * (x.len() - 2) as f64;
+                    n += x.len() - 2;
+                    sum += mean * x.len() as f64;
+                    m += x.len();
+                }
+            }
+            if n == 0 {
+                f64::NAN
+            } else {
+                (sq / n as f64).sqrt() / (sum / m as f64).max(1e-12)
+            }
+        };
+        (pooled(&self.raw), pooled(&self.filtered))
+    }
+
+    /// Worst lag (frames) of the filtered component `k` after the steps: until within `within`
+    /// of the new truth for the rest of the step; None if it never settles.
+    pub fn worst_lag(&self, k: usize, within: f64) -> Option<usize> {
+        let mut worst = 0;
+        for (j, &at) in self.steps.iter().enumerate() {
+            let end = self.steps.get(j + 1).copied().unwrap_or(self.frames.len());
+            let x: Vec<f64> = self.filtered[at..end].iter().map(|v| v[k]).collect();
+            worst = worst.max(lag_after_step(&x, 0, self.truth[at][k], within)?);
+        }
+        Some(worst)
+    }
+}
+
+fn record(e: &EstimateRecord) -> Measurement {
+    let value = [e.la[0], e.la[1], e.la[2], e.ld[0], e.ld[1], e.ld[2]];
+    let sd = [e.la_stderr[0], e.la_stderr[1], e.la_stderr[2], e.ld_stderr[0], e.ld_stderr[1], e.ld_stderr[2]];
+    Measurement { value, stderr: sd.map(Some) }
+}
+
+fn six(l: &Lighting) -> [f64; 6] {
+    [l.la[0], l.la[1], l.la[2], l.ld[0], l.ld[1], l.ld[2]].map(|x| x as f64)
+}
+
+/// Runs the real-time loop for `frames` frames and filters its estimates with `filter`. Every
+/// frame's capture is estimated, in order: the loop runs (and drains) one frame at a time, so no
+/// capture is superseded and the run does not depend on how busy the machine is.
+fn temporal_run(
+    setup: &RenderSetup,
+    mut settings: LoopSettings,
+    frames: u64,
+    filter: FilterSettings,
+) -> Result<TemporalRun> {
+    settings.policy = CapturePolicy::Wait;
+    settings.warmup_frames = 0;
+    settings.history = frames as usize + 16;
+    settings.lights = setup.lights;
+    settings.ref_lights = setup.ref_lights;
+    settings.config = setup.config.clone();
+    let stepped = settings.steps.is_some();
+    let object = crate::insert::sphere_at_spot(&setup.scene)?;
+    let mut lp = FrameLoop::new(setup.core.clone(), setup.scene.clone(), object, settings)?;
+    for _ in 0..frames {
+        lp.run(1, 1, None, &mut |_| {})?;
+    }
+    let hist = lp.history();
+    let mut f = TemporalFilter::new(filter);
+    let mut run = TemporalRun::default();
+    let mut last: Option<[f64; 6]> = None;
+    for e in &hist {
+        let truth = six(&lp.light_of(e.frame));
+        if stepped && last.is_some_and(|l| l != truth) {
+            run.steps.push(run.frames.len());
+        }
+        last = Some(truth);
+        run.frames.push(e.frame);
+        run.truth.push(truth);
+        let m = record(e);
+        run.raw.push(m.value);
+        run.filtered.push(f.update(&m));
+    }
+    Ok(run)
+}
+
+/// The day cycle (`frames` frames from sunrise to sunset), raw and filtered.
+pub fn day_cycle(setup: &RenderSetup, frames: u32, filter: FilterSettings) -> Result<TemporalRun> {
+    let settings = LoopSettings { cycle: DayCycle { frames, ..Default::default() }, ..Default::default() };
+    temporal_run(setup, settings, frames as u64, filter)
+}
+
+/// The sun-colour protocol's four settings, `frames_per_step` frames each, while the sun moves
+/// along a day cycle of the same length: the filter's lag after each step, and its jitter
+/// between them.
+pub fn sun_colour_steps(setup: &RenderSetup, frames_per_step: u32, filter: FilterSettings) -> Result<TemporalRun> {
+    let mut steps = LightSteps::sun_colour(setup.scene.sun_direction, frames_per_step);
+    let n = steps.ld.len() as u64 * frames_per_step as u64;
+    steps.sun_path = Some(DayCycle { frames: n as u32, ..Default::default() });
+    let settings = LoopSettings { steps: Some(steps), ..Default::default() };
+    temporal_run(setup, settings, n, filter)
+}
