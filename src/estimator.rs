@@ -91,7 +91,7 @@ pub struct EstimateOptions {
     pub collinear_condition: f64,
     /// Status "uncertain" when any estimated term's standard error exceeds this fraction of its
     /// value: "ok" then promises that the error is below about 2x this (10 %), model error
-    /// included as far as the tile jackknife sees it.
+    /// included as far as the jackknife and the consistency checks see it.
     pub max_relative_stderr: f64,
     /// Status "uncertain" when the robust fit leaves less than this fraction of the weight on
     /// the pixels: the model then explains a minority of the image (an object the digital view
@@ -146,14 +146,15 @@ pub struct ChannelEstimate {
     pub la: Option<f64>,
     pub ld: Option<f64>,
     /// Standard errors as reported: the larger of the model's (independent pixel noise) and the
-    /// tile jackknife's (`la_stderr_jackknife`), which also sees spatially coherent model error.
+    /// tile jackknife's (`la_stderr_jackknife`), which also sees spatially coherent model error,
+    /// with the inconsistency (`la_inconsistency`) added in quadrature.
     pub la_stderr: Option<f64>,
     pub ld_stderr: Option<f64>,
     pub la_stderr_jackknife: Option<f64>,
     pub ld_stderr_jackknife: Option<f64>,
-    /// Model inconsistency: |La from shadowed pixels alone - La|, and the largest deviation of
-    /// Ld fitted on one normal orientation (La fixed) from Ld. Added in quadrature to the
-    /// standard errors above: a wrong sun direction, baked-in shading or a misregistered
+    /// Model inconsistency: the largest of |La from shadowed pixels alone - La|, the deviation of
+    /// Ld fitted on one normal orientation (La fixed) from Ld, and the shift of the fit without
+    /// the pixels near shadow edges. A wrong sun direction, baked-in shading or a misregistered
     /// shadow makes the parts of the image disagree, which pixel noise alone does not.
     pub la_inconsistency: Option<f64>,
     pub ld_inconsistency: Option<f64>,
@@ -181,7 +182,8 @@ pub struct Estimate {
     pub pixels: usize,
     pub method: Method,
     pub degenerate: bool,
-    /// Every term estimated, but some standard error above `max_relative_stderr` of its value.
+    /// Every term estimated, but not trustworthy: a standard error above `max_relative_stderr` of
+    /// its value, a negative term, or a robust fit with less than `min_inlier_fraction` inliers.
     pub uncertain: bool,
     pub reason: Option<String>,
 }
@@ -220,6 +222,18 @@ struct Sums {
 }
 
 impl Sums {
+    /// The normal-equation sums without the pixels of `o` (counts kept: only `solve` reads these).
+    fn without(&self, o: &Sums) -> Sums {
+        Sums {
+            aa: self.aa - o.aa,
+            ab: self.ab - o.ab,
+            bb: self.bb - o.bb,
+            ay: self.ay - o.ay,
+            by: self.by - o.by,
+            ..*self
+        }
+    }
+
     fn add(&mut self, o: &Sums) {
         self.aa += o.aa;
         self.ab += o.ab;
@@ -343,7 +357,7 @@ struct Ctx<'a> {
     sun_up: bool,
     edges: Option<Vec<bool>>,
     /// Pixels near a shadow boundary (`EDGE_CHECK_RADIUS`), for the consistency check.
-    near_edge: Option<Vec<bool>>,
+    near_edge: Vec<bool>,
 }
 
 impl Ctx<'_> {
@@ -384,7 +398,7 @@ impl Ctx<'_> {
             lit: sun,
             tile: tile_of(i, inp.width as usize, inp.height as usize),
             class: normal_class(n),
-            edge: self.near_edge.as_ref().is_some_and(|e| e[i]),
+            edge: self.near_edge[i],
         })
     }
 
@@ -781,7 +795,7 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
         // A sun at or below the horizon lights nothing.
         sun_up: l.dot(glam::Vec3::from(inp.up).normalize_or_zero()) > 0.0,
         edges: opt.drop_shadow_edges.then(|| shadow_edges(inp, opt.shadow_edge_radius)),
-        near_edge: Some(shadow_edges(inp, EDGE_CHECK_RADIUS)),
+        near_edge: shadow_edges(inp, EDGE_CHECK_RADIUS),
     };
     let (sums, pixels) = accumulate_pixels(&ctx, t);
     let mut channels: [ChannelEstimate; 3] = std::array::from_fn(|k| empty_channel(&sums[k]));
@@ -875,27 +889,13 @@ fn tile_of(i: usize, w: usize, h: usize) -> u16 {
 /// None with fewer than 8 tiles holding pixels (packed captures carry no tiles).
 fn jackknife(rows: &[Row], w: Option<&[f32]>, fit: Fit) -> (Option<f64>, Option<f64>) {
     let mut tiles = vec![Sums::default(); JACKKNIFE_GRID * JACKKNIFE_GRID];
-    let mut total = Sums::default();
     for (i, r) in rows.iter().enumerate() {
-        let wi = w.map_or(1.0, |w| w[i] as f64);
-        tiles[r.tile as usize].push(*r, wi);
-        total.push(*r, wi);
+        tiles[r.tile as usize].push(*r, w.map_or(1.0, |w| w[i] as f64));
     }
-    let sols: Vec<(f64, f64)> = tiles
-        .iter()
-        .filter(|t| t.n > 0)
-        .filter_map(|t| {
-            let rest = Sums {
-                aa: total.aa - t.aa,
-                ab: total.ab - t.ab,
-                bb: total.bb - t.bb,
-                ay: total.ay - t.ay,
-                by: total.by - t.by,
-                ..total
-            };
-            solve(&rest, fit)
-        })
-        .collect();
+    let mut total = Sums::default();
+    tiles.iter().for_each(|t| total.add(t));
+    let sols: Vec<(f64, f64)> =
+        tiles.iter().filter(|t| t.n > 0).filter_map(|t| solve(&total.without(t), fit)).collect();
     let g = sols.len();
     if g < 8 {
         return (None, None);
@@ -937,7 +937,8 @@ fn inconsistency(rows: &[Row], w: Option<&[f32]>, (la, ld): (f64, f64)) -> (Opti
         if !r.edge {
             off_edge.push(*r, wi);
         }
-        if r.lit <= SUNLIT_MIN && r.b == 0.0 {
+        if r.lit == 0.0 {
+            // Fully in shadow (or facing away from the sun): La alone.
             shade.push(*r, wi);
             total_shade += wi;
         } else if r.lit > SUNLIT_MIN {
@@ -950,13 +951,12 @@ fn inconsistency(rows: &[Row], w: Option<&[f32]>, (la, ld): (f64, f64)) -> (Opti
         }
     }
     let mut la_inc = (total_shade >= 8.0 && shade.aa > 0.0).then(|| (shade.ay / shade.aa - la).abs());
-    let ld_inc = sun_parts
+    let mut ld_inc = sun_parts
         .iter()
         .filter(|p| p.2 >= 8.0 && p.2 >= 0.05 * total_sun && p.1 > 0.0)
         .map(|p| (p.0 / p.1 - ld).abs())
-        .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.max(d))));
+        .reduce(f64::max);
     // Refit without the pixels near shadow edges (when they are a minority).
-    let mut ld_inc = ld_inc;
     if off_edge.n >= rows.len() / 2 {
         if let Some((a, b)) = solve(&off_edge, Fit::Both) {
             la_inc = Some(la_inc.unwrap_or(0.0).max((a - la).abs()));
