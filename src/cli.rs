@@ -1103,7 +1103,7 @@ fn study(a: StudyArgs) -> Result<()> {
 
 fn stability(a: StabilityArgs) -> Result<()> {
     use crate::stability::render::{day_cycle, sun_colour_steps, RenderSetup};
-    use crate::stability::report::{degradation_chart, temporal_chart, write_report, ReportHeader, TemporalSection};
+    use crate::stability::report::{write_report, ReportHeader, TemporalSection};
     use crate::stability::{breakdowns, calibration, sweep, Degradation};
     check_lights("--lights", a.lights)?;
     check_lights("--ref-lights", a.ref_lights)?;
@@ -1132,36 +1132,35 @@ fn stability(a: StabilityArgs) -> Result<()> {
     let total: u64 = degradations.iter().map(|d| d.magnitudes().len() as u64).sum::<u64>() + 1;
     let bar = progress_bar(a.quiet, total, "{spinner} [{elapsed_precise}] [{bar:30}] {pos}/{len} {msg}");
     bar.set_message("base capture");
-    let base = setup.base()?;
+    let mut renderer = setup.renderer()?;
+    let base = setup.base(&mut renderer)?;
     bar.inc(1);
-    let points =
-        sweep(&base, scene.la, scene.ld, &degradations, &mut |d, m| setup.render_degraded(d, m), &mut |d, m| {
+    let points = sweep(
+        &base,
+        scene.la,
+        scene.ld,
+        &degradations,
+        &mut |d, m| setup.render_degraded(&mut renderer, &base, d, m),
+        &mut |d, m| {
             bar.set_message(format!("{} {m}", d.name()));
             bar.inc(1);
-        })?;
+        },
+    )?;
+    drop(renderer); // before the temporal study's loops make theirs
     let b = breakdowns(&points, &degradations);
     let cal = calibration(&points);
-    let mut charts = vec![];
-    for x in &b {
-        let [svg, _png] = degradation_chart(&a.out, x.degradation, &points, x)?;
-        charts.push((x.degradation, svg.file_name().unwrap_or_default().to_string_lossy().into_owned()));
-    }
     let mut runs = vec![];
     if a.cycle_frames > 0 {
         // The thesis's 9 lights: their estimates jitter as the sun moves (what the filter is for).
         let temporal = RenderSetup { lights: 9, ..setup.clone() };
         let filter = crate::temporal::FilterSettings::default();
         bar.set_message("temporal: day cycle");
-        let day = day_cycle(&temporal, a.cycle_frames, filter)?;
+        let run = day_cycle(&temporal, a.cycle_frames, filter)?;
+        runs.push(TemporalSection { stem: "temporal-day-cycle", title: "Day cycle, N = 9: Ld raw and filtered", run });
         bar.set_message("temporal: sun-colour steps");
-        let steps = sun_colour_steps(&temporal, a.step_frames, filter)?;
-        for (name, title, run) in [
-            ("temporal-day-cycle", "Day cycle, N = 9: Ld raw and filtered", day),
-            ("temporal-sun-colour-steps", "Sun-colour steps, N = 9: Ld raw and filtered", steps),
-        ] {
-            let [svg, _] = temporal_chart(&a.out.join(name), title, &run)?;
-            runs.push((title, run, svg.file_name().unwrap_or_default().to_string_lossy().into_owned()));
-        }
+        let run = sun_colour_steps(&temporal, a.step_frames, filter)?;
+        let title = "Sun-colour steps, N = 9: Ld raw and filtered";
+        runs.push(TemporalSection { stem: "temporal-sun-colour-steps", title, run });
     }
     bar.finish_and_clear();
     let v = core.validation();
@@ -1177,9 +1176,7 @@ fn stability(a: StabilityArgs) -> Result<()> {
             format!("command: sunsky stability {} --out {}", scene_path.display(), a.out.display()),
         ],
     };
-    let sections: Vec<TemporalSection<'_>> =
-        runs.iter().map(|(title, run, chart)| TemporalSection { title, run, chart: chart.clone() }).collect();
-    let path = write_report(&a.out, &header, &points, &b, &cal, &charts, &sections)?;
+    let path = write_report(&a.out, &header, &points, &b, &cal, &runs)?;
     print!("{}", crate::stability::report::breakdown_table(&b));
     println!(
         "calibration: truth within 2 stderr {:.1} %; ok with error > 10 %: {}/{} ({}/{} without white balance and albedo scale)",
@@ -1189,15 +1186,16 @@ fn stability(a: StabilityArgs) -> Result<()> {
         cal.ok_but_wrong_observable,
         cal.ok_points_observable
     );
-    for (title, run, _) in &runs {
+    for TemporalSection { title, run, .. } in &runs {
         for k in 0..3 {
-            let (jr, jf) = run.jitter(3 + k, 10);
-            let lag = if run.steps.is_empty() {
-                "- (no steps)".into()
-            } else {
-                run.worst_lag(3 + k, 0.05).map_or("never settles".into(), |l| format!("{l} frames"))
-            };
-            println!("{title}: Ld {} jitter {jr:.5} -> {jf:.5} ({:.1}x), worst lag {lag}", ["R", "G", "B"][k], jr / jf);
+            let x = run.ld_summary(k);
+            let (jr, jf) = (x.jitter_raw, x.jitter_filtered);
+            println!(
+                "{title}: Ld {} jitter {jr:.5} -> {jf:.5} ({:.1}x), worst lag {}",
+                ["R", "G", "B"][k],
+                jr / jf,
+                x.lag
+            );
         }
     }
     println!("report     {}", path.display());

@@ -226,10 +226,8 @@ impl FrameLoop {
         let renderer =
             Renderer::for_loop(core.clone(), scene, settings.config.clone(), object, settings.lights, settings.slots)?;
         let mut renderer = renderer;
-        if let Some(st) = &settings.steps {
-            if st.la.is_empty() || st.la.len() != st.ld.len() || st.frames_per_step == 0 {
-                bail!("light steps: need as many La as Ld settings (at least one) and frames_per_step >= 1");
-            }
+        if let Some(steps) = &settings.steps {
+            steps.check().map_err(anyhow::Error::msg)?;
         }
         let first = settings.light_at(0);
         renderer.loop_setup(&first, settings.lights, settings.ref_lights)?;

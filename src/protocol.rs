@@ -79,7 +79,8 @@ impl DayCycle {
 }
 
 /// Fixed light settings held for `frames_per_step` frames each, in turn (then again): a step
-/// change of the light every `frames_per_step` frames, with the sun standing still.
+/// change of the light every `frames_per_step` frames. The sun stands at `sun_direction`, or
+/// moves along `sun_path` when that is set.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LightSteps {
     pub frames_per_step: u32,
@@ -103,6 +104,19 @@ impl LightSteps {
             la: t.true_la.iter().map(f).collect(),
             ld: t.true_ld.iter().map(f).collect(),
         }
+    }
+
+    /// Why the steps cannot be played, if they cannot.
+    pub fn check(&self) -> Result<(), String> {
+        if self.la.is_empty() || self.la.len() != self.ld.len() || self.frames_per_step == 0 {
+            return Err(format!(
+                "light steps: {} La and {} Ld settings (need as many of each, at least one), {} frames per step (need >= 1)",
+                self.la.len(),
+                self.ld.len(),
+                self.frames_per_step
+            ));
+        }
+        Ok(())
     }
 
     /// The step of `frame` (0-based).

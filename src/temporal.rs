@@ -95,13 +95,25 @@ impl TemporalFilter {
 /// Frame-to-frame jitter of a sequence: RMS of the second difference x[t-1] - 2 x[t] + x[t+1]
 /// (a trend, even a fast one, contributes nothing to first order), relative to the mean |x|.
 pub fn jitter(x: &[f64]) -> f64 {
-    let v: Vec<f64> =
-        x.windows(3).filter(|w| w.iter().all(|v| v.is_finite())).map(|w| w[0] - 2.0 * w[1] + w[2]).collect();
-    if v.is_empty() {
+    jitter_within(x, &[0..x.len()])
+}
+
+/// `jitter` pooled over the stretches `segments` of `x` (second differences never straddle two
+/// stretches): the jitter between steps of a sequence that has some.
+pub fn jitter_within(x: &[f64], segments: &[std::ops::Range<usize>]) -> f64 {
+    let seg = |r: &std::ops::Range<usize>| x.get(r.start..r.end.min(x.len())).unwrap_or(&[]);
+    let d: Vec<f64> = segments
+        .iter()
+        .flat_map(|r| seg(r).windows(3))
+        .filter(|w| w.iter().all(|v| v.is_finite()))
+        .map(|w| w[0] - 2.0 * w[1] + w[2])
+        .collect();
+    let values: Vec<f64> = segments.iter().flat_map(seg).copied().filter(|v| v.is_finite()).collect();
+    if d.is_empty() {
         return f64::NAN;
     }
-    let mean = x.iter().filter(|v| v.is_finite()).map(|v| v.abs()).sum::<f64>() / x.len() as f64;
-    (v.iter().map(|d| d * d).sum::<f64>() / v.len() as f64).sqrt() / mean.max(1e-12)
+    let mean = values.iter().map(|v| v.abs()).sum::<f64>() / values.len() as f64;
+    (d.iter().map(|d| d * d).sum::<f64>() / d.len() as f64).sqrt() / mean.max(1e-12)
 }
 
 /// Frames after a step at `at` (the first frame with the new value) until `x` stays within

@@ -25,9 +25,10 @@ fn degradation_sweeps_find_breakdowns_and_flag_degenerate_captures() {
     let core = core();
     let s = setup(&core, 64);
     let (la, ld) = (s.scene.la, s.scene.ld);
-    let cap = s.base().unwrap();
+    let mut r = s.renderer().unwrap();
+    let cap = s.base(&mut r).unwrap();
     let all = Degradation::ALL;
-    let points = sweep(&cap, la, ld, &all, &mut |d, m| s.render_degraded(d, m), &mut |_, _| {}).unwrap();
+    let points = sweep(&cap, la, ld, &all, &mut |d, m| s.render_degraded(&mut r, &cap, d, m), &mut |_, _| {}).unwrap();
     assert_clean(&core);
     assert_eq!(points.len(), 2 * all.iter().map(|d| d.magnitudes().len()).sum::<usize>());
     let neutral = |p: &&sunsky::stability::Point| match p.degradation {

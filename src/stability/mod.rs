@@ -8,7 +8,7 @@
 //! and how often a status of "ok" came with an error above 10 %.
 //!
 //! Most degradations act on the capture's textures (CPU, `degrade`); four need a new render
-//! (`render::render_degraded`): grazing sun, the digital view's shadow-map resolution and bias,
+//! (`render::RenderSetup::render_degraded`): grazing sun, the digital view's shadow-map resolution and bias,
 //! and a camera view rendered from a rotated pose. `render` also runs the temporal study (the
 //! real-time loop over the day cycle and the sun-colour steps); `report` writes charts and the
 //! markdown report of `sunsky stability`.
@@ -73,7 +73,7 @@ impl Degradation {
         Degradation::PoseRotation,
     ];
 
-    /// Whether the degradation needs a new render (`render::render_degraded`) rather than `degrade`.
+    /// Whether the degradation needs a new render (`render::RenderSetup::render_degraded`) rather than `degrade`.
     pub fn needs_render(self) -> bool {
         matches!(
             self,
@@ -145,21 +145,14 @@ impl Rng {
     }
 }
 
-/// The degraded capture, the clipping level the estimator should use, and the true light
-/// (overcast changes the true Ld).
-pub fn degrade(
-    c: &Capture,
-    d: Degradation,
-    m: f64,
-    la: [f32; 3],
-    ld: [f32; 3],
-) -> (Capture, Option<f32>, [f32; 3], [f32; 3]) {
+/// The degraded capture and the clipping level the estimator should use. `ld` (the true sun
+/// light) is what overcast takes out of the camera view; no degradation changes the truth.
+pub fn degrade(c: &Capture, d: Degradation, m: f64, ld: [f32; 3]) -> (Capture, Option<f32>) {
     let mut c = c.clone();
     let mut rng = Rng(0x5eed ^ (m.to_bits()));
     let n = c.radiance.len();
     let mean = (c.radiance.iter().flatten().map(|&x| x as f64).sum::<f64>() / (3 * n.max(1)) as f64) as f32;
     let m32 = m as f32;
-    let (mut la_t, mut ld_t) = (la, ld);
     let mut clip = None;
     let l = Vec3::from(c.meta.sun_direction).normalize_or_zero();
     match d {
@@ -225,15 +218,14 @@ pub fn degrade(
                 }
                 c.shadow[i] *= k;
             }
-            (la_t, ld_t) = (la, ld);
         }
-        // Rendered by `render::render_degraded`: nothing to do to a capture.
+        // Rendered by `render::RenderSetup::render_degraded`: nothing to do to a capture.
         Degradation::GrazingSun
         | Degradation::ShadowResolution
         | Degradation::ShadowBias
         | Degradation::PoseRotation => {}
     }
-    (c, clip, la_t, ld_t)
+    (c, clip)
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -313,7 +305,7 @@ pub fn score(
 }
 
 /// Sweeps `degradations` over their magnitudes on `capture` (true light `la`, `ld`). Those
-/// that need a render get their capture from `render(d, m)`.
+/// that need a render get their capture from `render(d, m)` (`render::RenderSetup::render_degraded`).
 pub fn sweep(
     capture: &Capture,
     la: [f32; 3],
@@ -329,13 +321,8 @@ pub fn sweep(
     for &d in degradations {
         for m in d.magnitudes() {
             progress(d, m);
-            let pts = if d.needs_render() {
-                score(&render(d, m)?, None, (la, ld), d, m)?
-            } else {
-                let (c, clip, la_t, ld_t) = degrade(capture, d, m, la, ld);
-                score(&c, clip, (la_t, ld_t), d, m)?
-            };
-            out.extend(pts);
+            let (c, clip) = if d.needs_render() { (render(d, m)?, None) } else { degrade(capture, d, m, ld) };
+            out.extend(score(&c, clip, (la, ld), d, m)?);
         }
     }
     Ok(out)

@@ -1,8 +1,10 @@
 //! The renders behind the stability study: the base capture, the degradations that need a new
 //! render, and the temporal study on the real-time loop (day cycle, sun-colour steps).
 //!
-//! Every renderer here is made, used and dropped within one call (its pool and passes go with
-//! it, in the order `Renderer` documents); nothing outlives a call but the captures.
+//! The caller owns the setup's renderer (`RenderSetup::renderer`) for a whole sweep; renderers
+//! for other configurations (shadow-map resolution, bias) and the temporal study's loops are
+//! made, used and dropped within one call (pools and passes go with them, in the order
+//! `Renderer` documents).
 
 use super::Degradation;
 use crate::capture::Capture;
@@ -10,7 +12,7 @@ use crate::frame_loop::{CapturePolicy, EstimateRecord, FrameLoop, LoopSettings};
 use crate::protocol::{DayCycle, LightSteps, Lighting};
 use crate::renderer::{FrameParams, RenderConfig, Renderer};
 use crate::scene::Scene;
-use crate::temporal::{jitter, lag_after_step, FilterSettings, Measurement, TemporalFilter};
+use crate::temporal::{jitter_within, lag_after_step, FilterSettings, Measurement, TemporalFilter};
 use crate::vk::VulkanCore;
 use anyhow::{Context, Result};
 use glam::{Quat, Vec3};
@@ -34,19 +36,24 @@ impl RenderSetup {
         p
     }
 
-    fn render(&self, config: RenderConfig, p: &FrameParams) -> Result<Capture> {
-        let mut r = Renderer::new(self.core.clone(), self.scene.clone(), config)?;
-        r.render_frame(p, &mut |_, _| {})?;
-        Ok(r.read_capture(p))
+    /// A renderer at `config`; `renderer()` at the setup's own, which `base` and every
+    /// degradation that keeps the configuration (grazing sun, pose) render with.
+    fn renderer_with(&self, config: RenderConfig) -> Result<Renderer> {
+        Ok(Renderer::new(self.core.clone(), self.scene.clone(), config)?)
     }
 
-    /// The undegraded capture.
-    pub fn base(&self) -> Result<Capture> {
-        self.render(self.config.clone(), &self.params())
+    pub fn renderer(&self) -> Result<Renderer> {
+        self.renderer_with(self.config.clone())
     }
 
-    /// The capture for a degradation that needs a render (`Degradation::needs_render`).
-    pub fn render_degraded(&self, d: Degradation, m: f64) -> Result<Capture> {
+    /// The undegraded capture, rendered with `r` (from `renderer`).
+    pub fn base(&self, r: &mut Renderer) -> Result<Capture> {
+        capture(r, &self.params())
+    }
+
+    /// The capture for a degradation that needs a render (`Degradation::needs_render`). `r` is
+    /// the setup's renderer, `base` its undegraded capture (the views a degradation keeps).
+    pub fn render_degraded(&self, r: &mut Renderer, base: &Capture, d: Degradation, m: f64) -> Result<Capture> {
         let mut p = self.params();
         let m32 = m as f32;
         let what = || format!("stability: rendering {} at {m}", d.name());
@@ -55,32 +62,35 @@ impl RenderSetup {
                 let s = p.sun_direction.normalize();
                 let azimuth = s.x.atan2(s.z).to_degrees();
                 p.sun_direction = crate::scene::sun_direction_from_angles(m32, azimuth);
-                self.render(self.config.clone(), &p).with_context(what)
+                capture(r, &p).with_context(what)
             }
             Degradation::ShadowResolution => {
                 let config = RenderConfig { shadow_res: m as u32, ..self.config.clone() };
-                self.render(config, &p).with_context(what)
+                capture(&mut self.renderer_with(config)?, &p).with_context(what)
             }
             Degradation::ShadowBias => {
                 // The digital view with the bias scaled; the camera view as it was.
                 let config = RenderConfig { shadow_bias: m32, ..self.config.clone() };
-                let digital = self.render(config, &p).with_context(what)?;
-                let camera = self.base()?;
-                Ok(Capture { radiance: camera.radiance, ..digital })
+                let digital = capture(&mut self.renderer_with(config)?, &p).with_context(what)?;
+                Ok(Capture { radiance: base.radiance.clone(), ..digital })
             }
             Degradation::PoseRotation => {
                 // The camera view from a camera turned about its up axis; the digital view from
-                // the pose the twin believes.
-                let digital = self.base()?;
+                // the pose the twin believes (the base capture's).
                 let c = &mut p.camera;
                 let turn = Quat::from_axis_angle(c.up.normalize_or(Vec3::Y), m32.to_radians());
                 c.look_at = c.position + turn * (c.look_at - c.position);
-                let camera = self.render(self.config.clone(), &p).with_context(what)?;
-                Ok(Capture { radiance: camera.radiance, ..digital })
+                let turned = capture(r, &p).with_context(what)?;
+                Ok(Capture { radiance: turned.radiance, ..base.clone() })
             }
             _ => anyhow::bail!("{} is applied to a capture, not rendered", d.name()),
         }
     }
+}
+
+fn capture(r: &mut Renderer, p: &FrameParams) -> Result<Capture> {
+    r.render_frame(p, &mut |_, _| {})?;
+    Ok(r.read_capture(p))
 }
 
 /// One temporal run: per estimate, the frame, the truth, the raw and the filtered estimate, as
@@ -96,37 +106,15 @@ pub struct TemporalRun {
 }
 
 impl TemporalRun {
-    /// Jitter of component `k`, raw and filtered: pooled over the stretches between steps,
-    /// leaving out the first `skip` estimates of the run and the 6 after each step (the filter's
-    /// start and its lag allowance), so a step itself is not counted as jitter.
+    /// Jitter of component `k`, raw and filtered (`temporal::jitter_within`): over the
+    /// stretches between steps, leaving out the first `skip` estimates of the run and the 6 after
+    /// each step (the filter's start and its lag allowance), so a step is not counted as jitter.
     pub fn jitter(&self, k: usize, skip: usize) -> (f64, f64) {
-        let mut bounds = vec![skip];
-        for &at in &self.steps {
-            bounds.push(at);
-            bounds.push(at + 6);
-        }
-        bounds.push(self.frames.len());
-        let pooled = |v: &[[f64; 6]]| {
-            let (mut sq, mut n, mut sum, mut m) = (0.0, 0usize, 0.0, 0usize);
-            for seg in bounds.chunks(2) {
-                let (a, b) = (seg[0], *seg.get(1).unwrap_or(&seg[0]));
-                let x: Vec<f64> = v.get(a..b.max(a)).unwrap_or(&[]).iter().map(|x| x[k]).collect();
-                let j = jitter(&x);
-                if j.is_finite() && x.len() >= 3 {
-                    let mean = x.iter().map(|v| v.abs()).sum::<f64>() / x.len() as f64;
-                    sq += (j * mean).powi(2) * (x.len() - 2) as f64;
-                    n += x.len() - 2;
-                    sum += mean * x.len() as f64;
-                    m += x.len();
-                }
-            }
-            if n == 0 {
-                f64::NAN
-            } else {
-                (sq / n as f64).sqrt() / (sum / m as f64).max(1e-12)
-            }
-        };
-        (pooled(&self.raw), pooled(&self.filtered))
+        let starts = std::iter::once(skip).chain(self.steps.iter().map(|&at| at + 6));
+        let ends = self.steps.iter().copied().chain(std::iter::once(self.frames.len()));
+        let segments: Vec<_> = starts.zip(ends).map(|(a, b)| a..b.max(a)).collect();
+        let col = |v: &[[f64; 6]]| v.iter().map(|x| x[k]).collect::<Vec<_>>();
+        (jitter_within(&col(&self.raw), &segments), jitter_within(&col(&self.filtered), &segments))
     }
 
     /// Worst lag (frames) of the filtered component `k` after the steps: until within `within`
@@ -139,6 +127,27 @@ impl TemporalRun {
             worst = worst.max(lag_after_step(&x, 0, self.truth[at][k], within)?);
         }
         Some(worst)
+    }
+}
+
+/// What the report and the command print for one Ld channel of a run.
+pub struct LdSummary {
+    pub jitter_raw: f64,
+    pub jitter_filtered: f64,
+    /// Worst lag after a step: "N frames", "never settles", or "-" for a run without steps.
+    pub lag: String,
+}
+
+impl TemporalRun {
+    /// Ld channel `k`: jitter after the filter's first 10 estimates, lag to within 5 %.
+    pub fn ld_summary(&self, k: usize) -> LdSummary {
+        let (jitter_raw, jitter_filtered) = self.jitter(3 + k, 10);
+        let lag = if self.steps.is_empty() {
+            "-".to_string()
+        } else {
+            self.worst_lag(3 + k, 0.05).map_or("never settles".into(), |l| format!("{l} frames"))
+        };
+        LdSummary { jitter_raw, jitter_filtered, lag }
     }
 }
 

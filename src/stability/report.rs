@@ -184,11 +184,11 @@ pub struct ReportHeader {
     pub lines: Vec<String>,
 }
 
-/// Temporal results for the report: the run and its chart.
-pub struct TemporalSection<'a> {
-    pub title: &'a str,
-    pub run: &'a TemporalRun,
-    pub chart: String,
+/// A temporal run for the report: its chart's file stem in the output folder, title and run.
+pub struct TemporalSection {
+    pub stem: &'static str,
+    pub title: &'static str,
+    pub run: TemporalRun,
 }
 
 fn opt(v: Option<f64>) -> String {
@@ -212,17 +212,27 @@ pub fn breakdown_table(b: &[Breakdown]) -> String {
     s
 }
 
-/// Writes `report.md` and `points.csv` into `out`; chart paths are relative to `out`.
-#[allow(clippy::too_many_arguments)]
+/// Writes one chart per degradation and per temporal run, `report.md` (which shows them) and
+/// `points.csv` into `out`.
 pub fn write_report(
     out: &Path,
     header: &ReportHeader,
     points: &[Point],
     breakdowns: &[Breakdown],
     cal: &Calibration,
-    charts: &[(Degradation, String)],
-    temporal: &[TemporalSection<'_>],
+    temporal: &[TemporalSection],
 ) -> Result<PathBuf> {
+    let name = |p: &Path| p.file_name().unwrap_or_default().to_string_lossy().into_owned();
+    let mut charts = vec![];
+    for b in breakdowns {
+        let [svg, _png] = degradation_chart(out, b.degradation, points, b)?;
+        charts.push((b.degradation, name(&svg)));
+    }
+    let mut temporal_charts = vec![];
+    for t in temporal {
+        let [svg, _png] = temporal_chart(&out.join(t.stem), t.title, &t.run)?;
+        temporal_charts.push(name(&svg));
+    }
     let mut md = format!("# sunsky stability: {}\n\n", header.scene);
     for l in &header.lines {
         let _ = writeln!(md, "- {l}");
@@ -259,25 +269,23 @@ pub fn write_report(
         }
     }
     md.push_str("\n## Degradations\n\nFilled marks: status \"ok\"; hollow: \"uncertain\" or \"degenerate\". Vertical lines: breakdown points.\n\n");
-    for (d, c) in charts {
+    for (d, c) in &charts {
         let _ = writeln!(md, "### {}\n\n![{}]({c})\n", d.name(), d.name());
     }
     if !temporal.is_empty() {
         md.push_str("## Temporal stability\n\nJitter: RMS second difference of the estimate over its mean (after the filter's first 10 estimates). Lag: frames after a step until the filtered Ld stays within 5 % of the new truth.\n\n");
     }
-    for t in temporal {
+    for (t, chart) in temporal.iter().zip(&temporal_charts) {
         let _ = writeln!(md, "### {}\n", t.title);
-        md.push_str("| channel | jitter raw | jitter filtered | reduction | worst lag after a step (frames) |\n|---|---|---|---|---|\n");
+        md.push_str(
+            "| channel | jitter raw | jitter filtered | reduction | worst lag after a step |\n|---|---|---|---|---|\n",
+        );
         for k in 0..3 {
-            let (jr, jf) = t.run.jitter(3 + k, 10);
-            let lag = if t.run.steps.is_empty() {
-                "-".to_string()
-            } else {
-                opt(t.run.worst_lag(3 + k, 0.05).map(|v| v as f64))
-            };
-            let _ = writeln!(md, "| Ld {} | {jr:.5} | {jf:.5} | {:.1}x | {lag} |", ["R", "G", "B"][k], jr / jf);
+            let x = t.run.ld_summary(k);
+            let (jr, jf) = (x.jitter_raw, x.jitter_filtered);
+            let _ = writeln!(md, "| Ld {} | {jr:.5} | {jf:.5} | {:.1}x | {} |", ["R", "G", "B"][k], jr / jf, x.lag);
         }
-        let _ = writeln!(md, "\n![{}]({})\n", t.title, t.chart);
+        let _ = writeln!(md, "\n![{}]({chart})\n", t.title);
     }
     let mut csv = String::from("degradation,magnitude,method,status,la_err,ld_err,within_2se,with_se\n");
     for p in points {
