@@ -5,7 +5,7 @@
 use super::render::TemporalRun;
 use super::{Breakdown, Calibration, Degradation, Point, BREAKDOWN};
 use crate::estimator::Method;
-use crate::eval::charts::{chart, err};
+use crate::eval::charts::{chart, err, legend};
 use anyhow::{Context, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -108,14 +108,7 @@ fn degradation_plot<DB: DrawingBackend>(
                 .legend(move |(x, y)| PathElement::new(vec![(x + 10, y - 6), (x + 10, y + 6)], colour.stroke_width(2)));
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     Ok(())
 }
 
@@ -167,14 +160,7 @@ fn temporal_plot<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str,
             .draw_series(DashedLineSeries::new(series(&run.truth), 5, 4, BLACK.mix(0.7).stroke_width(1)))
             .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .position(SeriesLabelPosition::LowerRight)
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::LowerRight)?;
     Ok(())
 }
 

@@ -3,7 +3,7 @@
 //! against error with the knee (truth) and the auto pick (no truth) marked.
 
 use super::{ConfigResult, Pick, StudyResults};
-use crate::eval::charts::{chart, err};
+use crate::eval::charts::{chart, err, legend};
 use anyhow::{Context, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -72,13 +72,7 @@ fn versus_n<DB: DrawingBackend>(
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
         chart.draw_series(line.into_iter().map(|p| Circle::new(p, 3, col.filled()))).map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
     Ok(())
 }
 
@@ -146,13 +140,7 @@ fn pareto_plot<DB: DrawingBackend>(
             .label(format!("auto pick (no truth): N = {}, R = {}", a.lights, a.shadow_res))
             .legend(|(x, y)| Cross::new((x + 10, y), 6, RGBColor(30, 60, 210).stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
     Ok(())
 }
 
