@@ -216,13 +216,15 @@ struct Sums {
     by: f64,
     /// Sum of w y^2: the residual sum of squares in closed form (one pass, `estimate_packed`).
     yy: f64,
+    /// Sum of the weights (the pixel count when unweighted).
+    wsum: f64,
     n: usize,
     sunlit: usize,
     skylit: usize,
 }
 
 impl Sums {
-    /// The normal-equation sums without the pixels of `o` (counts kept: only `solve` reads these).
+    /// The sums without the pixels of `o` (a subset of these).
     fn without(&self, o: &Sums) -> Sums {
         Sums {
             aa: self.aa - o.aa,
@@ -230,7 +232,11 @@ impl Sums {
             bb: self.bb - o.bb,
             ay: self.ay - o.ay,
             by: self.by - o.by,
-            ..*self
+            yy: self.yy - o.yy,
+            wsum: self.wsum - o.wsum,
+            n: self.n - o.n,
+            sunlit: self.sunlit - o.sunlit,
+            skylit: self.skylit - o.skylit,
         }
     }
 
@@ -241,6 +247,7 @@ impl Sums {
         self.ay += o.ay;
         self.by += o.by;
         self.yy += o.yy;
+        self.wsum += o.wsum;
         self.n += o.n;
         self.sunlit += o.sunlit;
         self.skylit += o.skylit;
@@ -255,12 +262,28 @@ struct Row {
     y: f32,
     /// s max(0, n.l): how sunlit the pixel is (identifiability counts only clearly sunlit ones).
     lit: f32,
-    /// Image tile of the pixel (`JACKKNIFE_GRID`^2 tiles), for the jackknife standard errors.
-    tile: u16,
-    /// Dominant axis of the normal (+X, -X, +Y, -Y, +Z, -Z: 0..6), for the consistency check.
-    class: u8,
-    /// Within `EDGE_CHECK_RADIUS` of a sun-shadow boundary, for the consistency check.
-    edge: bool,
+}
+
+/// Where a pixel falls in the confidence checks' `Parts`, packed (a `Row` stays 16 bytes for
+/// the IRLS loops): bits 0-5 the jackknife tile (`JACKKNIFE_GRID`^2 = 64), 6-8 the dominant
+/// axis of the normal (+X, -X, +Y, -Y, +Z, -Z), 9 within `EDGE_CHECK_RADIUS` of a sun-shadow
+/// boundary. Packed captures carry none (0).
+#[derive(Clone, Copy, Debug, Default)]
+struct Key(u16);
+
+impl Key {
+    fn new(tile: u16, class: u8, edge: bool) -> Key {
+        Key(tile | (class as u16) << 6 | (edge as u16) << 9)
+    }
+    fn tile(self) -> usize {
+        (self.0 & 63) as usize
+    }
+    fn class(self) -> usize {
+        (self.0 >> 6 & 7) as usize
+    }
+    fn edge(self) -> bool {
+        self.0 >> 9 & 1 == 1
+    }
 }
 
 /// Pixels this close to a shadow boundary are refitted without, for the consistency check: a
@@ -319,35 +342,52 @@ fn check_sizes(inp: &EstimateInput<'_>) -> Result<(), EstimateError> {
     Ok(())
 }
 
-/// Pixels within `radius` of a sun-shadow boundary (fractional `s`, or a foreground neighbour
-/// on the other side of s = 0.5).
+/// Pixels within `radius` of a sun-shadow boundary (fractional `s`, or a foreground pixel on
+/// the other side of s = 0.5 in the (2 radius + 1)^2 square around it). Separable: the
+/// foreground pixels of each side are dilated by the square, row then column, in O(pixels).
 fn shadow_edges(inp: &EstimateInput<'_>, radius: u32) -> Vec<bool> {
-    let (w, h) = (inp.width as i64, inp.height as i64);
-    let r = radius as i64;
+    let (w, h, r) = (inp.width as usize, inp.height as usize, radius as usize);
     let s = inp.shadow;
-    (0..s.len())
-        .map(|i| {
-            if s[i] > 0.02 && s[i] < 0.98 {
-                return true;
-            }
-            let (x, y) = (i as i64 % w, i as i64 / w);
-            for dy in -r..=r {
-                for dx in -r..=r {
-                    let (xx, yy) = (x + dx, y + dy);
-                    if xx >= 0 && yy >= 0 && xx < w && yy < h {
-                        let j = (yy * w + xx) as usize;
-                        if (s[j] >= 0.5) != (s[i] >= 0.5) && inp.normal[j].iter().any(|&v| v != 0.0) {
-                            return true;
-                        }
-                    }
+    let fg = |j: usize| inp.normal[j].iter().any(|&v| v != 0.0);
+    let lit: Vec<bool> = (0..s.len()).map(|j| fg(j) && s[j] >= 0.5).collect();
+    let unlit: Vec<bool> = (0..s.len()).map(|j| fg(j) && !(s[j] >= 0.5)).collect();
+    let (lit, unlit) = (dilate(&lit, w, h, r), dilate(&unlit, w, h, r));
+    (0..s.len()).map(|i| (s[i] > 0.02 && s[i] < 0.98) || if s[i] >= 0.5 { unlit[i] } else { lit[i] }).collect()
+}
+
+/// `m` dilated by a (2r + 1)^2 square (w x h, row-major): a running count along each row, then
+/// along each column.
+fn dilate(m: &[bool], w: usize, h: usize, r: usize) -> Vec<bool> {
+    let pass = |src: &[bool], len: usize, lines: usize, at: &dyn Fn(usize, usize) -> usize| {
+        let mut out = vec![false; src.len()];
+        for line in 0..lines {
+            // Set pixels in the window [i - r, i + r], kept as it slides.
+            let mut count = (0..r.min(len)).filter(|&i| src[at(line, i)]).count();
+            for i in 0..len {
+                if i + r < len && src[at(line, i + r)] {
+                    count += 1;
                 }
+                if i > r && src[at(line, i - r - 1)] {
+                    count -= 1;
+                }
+                out[at(line, i)] = count > 0;
             }
-            false
-        })
-        .collect()
+        }
+        out
+    };
+    let rows = pass(m, w, h, &|y, x| y * w + x);
+    pass(&rows, h, w, &|x, y| y * w + x)
 }
 
 const INV_PI: f32 = std::f32::consts::FRAC_1_PI;
+
+/// The channel-independent terms of a usable pixel.
+struct Pixel {
+    /// s max(0, n.l) (0 with the sun below the horizon).
+    sun: f32,
+    c: f32,
+    key: Key,
+}
 
 /// Everything the passes need to turn pixel i into model rows.
 struct Ctx<'a> {
@@ -358,6 +398,9 @@ struct Ctx<'a> {
     edges: Option<Vec<bool>>,
     /// Pixels near a shadow boundary (`EDGE_CHECK_RADIUS`), for the consistency check.
     near_edge: Vec<bool>,
+    /// Jackknife tile of each column, and of each row (times the grid): see `tiled`.
+    tile_cols: Vec<u16>,
+    tile_rows: Vec<u16>,
 }
 
 impl Ctx<'_> {
@@ -377,33 +420,67 @@ impl Ctx<'_> {
             && self.edges.as_ref().is_none_or(|e| !e[i])
     }
 
-    /// The model row of usable pixel i in channel k, or None below the albedo floor.
+    /// The pixels of `range` with their jackknife tiles, walking the image without a division
+    /// per pixel.
+    fn tiled(&self, range: std::ops::Range<usize>) -> impl Iterator<Item = (usize, u16)> + '_ {
+        let w = self.tile_cols.len().max(1);
+        let (mut x, mut y) = (range.start % w, range.start / w);
+        range.map(move |i| {
+            let t = self.tile_rows[y.min(self.tile_rows.len() - 1)] + self.tile_cols[x];
+            x += 1;
+            if x == w {
+                (x, y) = (0, y + 1);
+            }
+            (i, t)
+        })
+    }
+
+    /// s max(0, n.l) (0 with the sun below the horizon) and c of pixel i.
     #[inline]
-    fn row(&self, i: usize, k: usize) -> Option<Row> {
+    fn sun_and_c(&self, i: usize) -> (f32, f32) {
         let inp = self.inp;
-        let rho = inp.albedo[i][k];
-        if rho < self.opt.albedo_floor {
-            return None;
-        }
         let n = inp.normal[i];
         let l = self.l;
         // Normals from other writers may be off unit length: use the direction only.
         let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
         let ndl = ((n[0] * l[0] + n[1] * l[1] + n[2] * l[2]) / len).max(0.0);
         let sun = if self.sun_up { inp.shadow[i].clamp(0.0, 1.0) * ndl } else { 0.0 };
-        Some(Row {
-            a: rho * INV_PI * inp.ambient[i].clamp(0.0, 1.0),
-            b: rho * INV_PI * sun,
-            y: inp.radiance[i][k],
-            lit: sun,
-            tile: tile_of(i, inp.width as usize, inp.height as usize),
-            class: normal_class(n),
-            edge: self.near_edge[i],
-        })
+        (sun, inp.ambient[i].clamp(0.0, 1.0))
     }
 
-    fn rows(&self, k: usize) -> Vec<Row> {
-        (0..self.inp.albedo.len()).filter(|&i| self.usable(i)).filter_map(|i| self.row(i, k)).collect()
+    /// What the rows of usable pixel i (in jackknife tile `tile`) share across channels.
+    #[inline]
+    fn pixel(&self, i: usize, tile: u16) -> Pixel {
+        let (sun, c) = self.sun_and_c(i);
+        Pixel { sun, c, key: Key::new(tile, normal_class(self.inp.normal[i]), self.near_edge[i]) }
+    }
+
+    /// The model row of usable pixel i (`px = pixel(i)`) in channel k, or None below the
+    /// albedo floor.
+    #[inline]
+    fn row(&self, px: &Pixel, i: usize, k: usize) -> Option<Row> {
+        let rho = self.inp.albedo[i][k];
+        if rho < self.opt.albedo_floor {
+            return None;
+        }
+        Some(Row { a: rho * INV_PI * px.c, b: rho * INV_PI * px.sun, y: self.inp.radiance[i][k], lit: px.sun })
+    }
+
+    /// Channel k's rows and their keys.
+    fn rows(&self, k: usize) -> (Vec<Row>, Vec<Key>) {
+        let n = self.inp.albedo.len();
+        let (mut rows, mut keys) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for (i, t) in self.tiled(0..n) {
+            if !self.usable(i) {
+                continue;
+            }
+            let px = self.pixel(i, t);
+            if let Some(r) = self.row(&px, i, k) {
+                rows.push(r);
+                keys.push(px.key);
+            }
+        }
+        (rows, keys)
     }
 }
 
@@ -417,6 +494,7 @@ impl Sums {
         self.ay += a * y;
         self.by += b * y;
         self.yy += y * y;
+        self.wsum += 1.0;
         self.n += 1;
         self.sunlit += (r.lit > SUNLIT_MIN) as usize;
         self.skylit += (r.a > 1e-6) as usize;
@@ -430,32 +508,96 @@ impl Sums {
         self.ay += w * a * y;
         self.by += w * b * y;
         self.yy += w * y * y;
+        self.wsum += w;
         self.n += 1;
         self.sunlit += (r.lit > SUNLIT_MIN) as usize;
         self.skylit += (r.a > 1e-6) as usize;
     }
 }
 
-/// One fused pass over the pixels: the normal-equation sums of all three channels, and the
+/// One channel's sums split the ways the confidence checks need (`apply_checks`): by image tile
+/// (the jackknife; the tiles add up to the fit's sums), and among those pixels the fully
+/// shadowed ones, the clearly sunlit ones per normal orientation, and the ones near a shadow
+/// edge. Plain fits fill it in the fused pass; robust fits from their rows and final weights.
+#[derive(Clone)]
+struct Parts {
+    tiles: [Sums; JACKKNIFE_GRID * JACKKNIFE_GRID],
+    shade: Sums,
+    sunlit: [Sums; 6],
+    edge: Sums,
+}
+
+impl Default for Parts {
+    fn default() -> Self {
+        Parts {
+            tiles: [Sums::default(); JACKKNIFE_GRID * JACKKNIFE_GRID],
+            shade: Sums::default(),
+            sunlit: [Sums::default(); 6],
+            edge: Sums::default(),
+        }
+    }
+}
+
+impl Parts {
+    #[inline]
+    fn push(&mut self, r: Row, key: Key, w: f64) {
+        self.tiles[key.tile()].push(r, w);
+        if r.lit == 0.0 {
+            // Fully in shadow (or facing away from the sun): La alone.
+            self.shade.push(r, w);
+        } else if r.lit > SUNLIT_MIN {
+            self.sunlit[key.class()].push(r, w);
+        }
+        if key.edge() {
+            self.edge.push(r, w);
+        }
+    }
+
+    /// From rows, their keys (none: all 0, packed captures) and weights.
+    fn from_rows(rows: &[Row], keys: &[Key], w: &[f32]) -> Parts {
+        let mut p = Parts::default();
+        for (i, (r, &w)) in rows.iter().zip(w).enumerate() {
+            p.push(*r, keys.get(i).copied().unwrap_or_default(), w as f64);
+        }
+        p
+    }
+
+    fn add(&mut self, o: &Parts) {
+        self.tiles.iter_mut().zip(&o.tiles).for_each(|(a, b)| a.add(b));
+        self.sunlit.iter_mut().zip(&o.sunlit).for_each(|(a, b)| a.add(b));
+        self.shade.add(&o.shade);
+        self.edge.add(&o.edge);
+    }
+
+    /// All the pixels' sums.
+    fn total(&self) -> Sums {
+        let mut t = Sums::default();
+        self.tiles.iter().for_each(|x| t.add(x));
+        t
+    }
+}
+
+/// One fused pass over the pixels: the normal-equation sums of all three channels (split into `Parts`), and the
 /// count of usable pixels. Threads take contiguous pixel ranges; their sums are added.
-fn accumulate_pixels(ctx: &Ctx<'_>, t: usize) -> ([Sums; 3], usize) {
+fn accumulate_pixels(ctx: &Ctx<'_>, t: usize) -> ([Parts; 3], usize) {
     let parts = par_chunks(ctx.inp.albedo.len(), t, |range| {
-        let mut s = [Sums::default(); 3];
+        let mut s: [Parts; 3] = Default::default();
         let mut usable = 0usize;
-        for i in range {
+        for (i, tile) in ctx.tiled(range) {
             if !ctx.usable(i) {
                 continue;
             }
             usable += 1;
+            let px = ctx.pixel(i, tile);
             for (k, sk) in s.iter_mut().enumerate() {
-                if let Some(r) = ctx.row(i, k) {
-                    sk.push(r, 1.0);
+                if let Some(r) = ctx.row(&px, i, k) {
+                    sk.push(r, px.key, 1.0);
                 }
             }
         }
         (s, usable)
     });
-    let mut total = [Sums::default(); 3];
+    let mut total: [Parts; 3] = Default::default();
     let mut usable = 0;
     for (p, u) in &parts {
         for k in 0..3 {
@@ -474,8 +616,10 @@ fn residual_pixels(ctx: &Ctx<'_>, fits: &[(f64, f64); 3], t: usize) -> [f64; 3] 
             if !ctx.usable(i) {
                 continue;
             }
+            let (sun, c) = ctx.sun_and_c(i);
+            let px = Pixel { sun, c, key: Key::default() };
             for k in 0..3 {
-                if let Some(r) = ctx.row(i, k) {
+                if let Some(r) = ctx.row(&px, i, k) {
                     let e = r.y as f64 - fits[k].0 * r.a as f64 - fits[k].1 * r.b as f64;
                     rss[k] += e * e;
                 }
@@ -642,7 +786,7 @@ const MAX_IRLS: u32 = 40;
 /// IRLS on one channel's rows: Huber (k = 1.345) iterations to get near the bulk of the data,
 /// then Tukey's biweight (c = 4.685), which gives zero weight to pixels the model cannot
 /// explain. Scale: 1.4826 * median |residual|.
-fn robust_channel(rows: &[Row], fit: Fit, start: (f64, f64), out: &mut ChannelEstimate, t: usize) {
+fn robust_channel(rows: &[Row], keys: &[Key], fit: Fit, start: (f64, f64), out: &mut ChannelEstimate, t: usize) {
     let (mut la, mut ld) = start;
     let mut w = vec![1.0f32; rows.len()];
     let mut r = Vec::with_capacity(rows.len());
@@ -772,7 +916,7 @@ fn robust_channel(rows: &[Row], fit: Fit, start: (f64, f64), out: &mut ChannelEs
         Fit::SunOnly => out.ld_stderr = Some((hc1 * m_bb).sqrt() / if b_bb > 0.0 { b_bb } else { s.bb }),
         Fit::None => {}
     }
-    apply_checks(out, rows, Some(&w), fit);
+    apply_checks(out, &Parts::from_rows(rows, keys, &w), fit);
     if !out.converged {
         out.reason = Some(format!("IRLS did not converge in {MAX_IRLS} iterations (estimate kept)"));
     }
@@ -796,8 +940,11 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
         sun_up: l.dot(glam::Vec3::from(inp.up).normalize_or_zero()) > 0.0,
         edges: opt.drop_shadow_edges.then(|| shadow_edges(inp, opt.shadow_edge_radius)),
         near_edge: shadow_edges(inp, EDGE_CHECK_RADIUS),
+        tile_cols: tile_cells(inp.width as usize, 1),
+        tile_rows: tile_cells(inp.height as usize, JACKKNIFE_GRID as u16),
     };
-    let (sums, pixels) = accumulate_pixels(&ctx, t);
+    let (parts, pixels) = accumulate_pixels(&ctx, t);
+    let sums: [Sums; 3] = std::array::from_fn(|k| parts[k].total());
     let mut channels: [ChannelEstimate; 3] = std::array::from_fn(|k| empty_channel(&sums[k]));
     let fits: [Fit; 3] = std::array::from_fn(|k| identify(&sums[k], opt, ctx.sun_up, &mut channels[k]));
     let starts: [Option<(f64, f64)>; 3] = std::array::from_fn(|k| solve(&sums[k], fits[k]));
@@ -808,7 +955,7 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
             for k in 0..3 {
                 if starts[k].is_some() {
                     finish(&mut channels[k], fits[k], sol[k], &sums[k], rss[k], sums[k].n as f64, rss[k]);
-                    apply_checks(&mut channels[k], &ctx.rows(k), None, fits[k]);
+                    apply_checks(&mut channels[k], &parts[k], fits[k]);
                 } else if fits[k] != Fit::None {
                     channels[k].reason = Some("singular normal equations".into());
                 }
@@ -817,8 +964,8 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
         Method::Robust => {
             for k in 0..3 {
                 if let Some(start) = starts[k] {
-                    let rows = ctx.rows(k);
-                    robust_channel(&rows, fits[k], start, &mut channels[k], t);
+                    let (rows, keys) = ctx.rows(k);
+                    robust_channel(&rows, &keys, fits[k], start, &mut channels[k], t);
                 } else if fits[k] != Fit::None {
                     channels[k].reason = Some("singular normal equations".into());
                 }
@@ -876,26 +1023,19 @@ fn assemble(mut channels: [ChannelEstimate; 3], pixels: usize, opt: &EstimateOpt
     }
 }
 
-fn tile_of(i: usize, w: usize, h: usize) -> u16 {
-    let (x, y) = (i % w.max(1), i / w.max(1));
-    ((y * JACKKNIFE_GRID / h.max(1)).min(JACKKNIFE_GRID - 1) * JACKKNIFE_GRID
-        + (x * JACKKNIFE_GRID / w.max(1)).min(JACKKNIFE_GRID - 1)) as u16
+/// The jackknife grid cell of each of `n` columns (or rows), times `scale`.
+fn tile_cells(n: usize, scale: u16) -> Vec<u16> {
+    (0..n.max(1)).map(|v| (v * JACKKNIFE_GRID / n.max(1)).min(JACKKNIFE_GRID - 1) as u16 * scale).collect()
 }
 
-/// Delete-one-tile jackknife of the weighted fit: the standard errors of (La, Ld) from how much
-/// the solution moves when each image tile is left out. Unlike the model's standard error, which
+/// Delete-one-tile jackknife of the fit: the standard errors of (La, Ld) from how much the
+/// solution moves when each image tile is left out. Unlike the model's standard error, which
 /// assumes independent pixel noise, it grows with model error that is coherent in space (a
 /// misregistered edge, an object the digital view lacks, shading baked into the albedo).
 /// None with fewer than 8 tiles holding pixels (packed captures carry no tiles).
-fn jackknife(rows: &[Row], w: Option<&[f32]>, fit: Fit) -> (Option<f64>, Option<f64>) {
-    let mut tiles = vec![Sums::default(); JACKKNIFE_GRID * JACKKNIFE_GRID];
-    for (i, r) in rows.iter().enumerate() {
-        tiles[r.tile as usize].push(*r, w.map_or(1.0, |w| w[i] as f64));
-    }
-    let mut total = Sums::default();
-    tiles.iter().for_each(|t| total.add(t));
+fn jackknife(parts: &Parts, total: &Sums, fit: Fit) -> (Option<f64>, Option<f64>) {
     let sols: Vec<(f64, f64)> =
-        tiles.iter().filter(|t| t.n > 0).filter_map(|t| solve(&total.without(t), fit)).collect();
+        parts.tiles.iter().filter(|t| t.n > 0).filter_map(|t| solve(&total.without(t), fit)).collect();
     let g = sols.len();
     if g < 8 {
         return (None, None);
@@ -926,38 +1066,20 @@ fn normal_class(n: [f32; 3]) -> u8 {
 
 /// The consistency check of a two-term fit (see `ChannelEstimate::la_inconsistency`). Parts
 /// with less than 5 % of the weight are left out: their own noise would dominate.
-fn inconsistency(rows: &[Row], w: Option<&[f32]>, (la, ld): (f64, f64)) -> (Option<f64>, Option<f64>) {
-    let wt = |i: usize| w.map_or(1.0, |w| w[i] as f64);
-    let (mut shade, mut total_shade) = (Sums::default(), 0.0);
-    let mut off_edge = Sums::default();
-    let mut sun_parts = [(0.0f64, 0.0f64, 0.0f64); 6]; // sum w b r', sum w b^2, sum w
-    let mut total_sun = 0.0;
-    for (i, r) in rows.iter().enumerate() {
-        let wi = wt(i);
-        if !r.edge {
-            off_edge.push(*r, wi);
-        }
-        if r.lit == 0.0 {
-            // Fully in shadow (or facing away from the sun): La alone.
-            shade.push(*r, wi);
-            total_shade += wi;
-        } else if r.lit > SUNLIT_MIN {
-            let (a, b, y) = (r.a as f64, r.b as f64, r.y as f64);
-            let p = &mut sun_parts[r.class as usize];
-            p.0 += wi * b * (y - la * a);
-            p.1 += wi * b * b;
-            p.2 += wi;
-            total_sun += wi;
-        }
-    }
-    let mut la_inc = (total_shade >= 8.0 && shade.aa > 0.0).then(|| (shade.ay / shade.aa - la).abs());
-    let mut ld_inc = sun_parts
+fn inconsistency(parts: &Parts, total: &Sums, (la, ld): (f64, f64)) -> (Option<f64>, Option<f64>) {
+    let shade = &parts.shade;
+    let mut la_inc = (shade.wsum >= 8.0 && shade.aa > 0.0).then(|| (shade.ay / shade.aa - la).abs());
+    // Ld of one orientation with La fixed: sum w b (y - La a) / sum w b^2.
+    let sun_mass: f64 = parts.sunlit.iter().map(|p| p.wsum).sum();
+    let mut ld_inc = parts
+        .sunlit
         .iter()
-        .filter(|p| p.2 >= 8.0 && p.2 >= 0.05 * total_sun && p.1 > 0.0)
-        .map(|p| (p.0 / p.1 - ld).abs())
+        .filter(|p| p.wsum >= 8.0 && p.wsum >= 0.05 * sun_mass && p.bb > 0.0)
+        .map(|p| ((p.by - la * p.ab) / p.bb - ld).abs())
         .reduce(f64::max);
     // Refit without the pixels near shadow edges (when they are a minority).
-    if off_edge.n >= rows.len() / 2 {
+    let off_edge = total.without(&parts.edge);
+    if off_edge.n >= total.n / 2 {
         if let Some((a, b)) = solve(&off_edge, Fit::Both) {
             la_inc = Some(la_inc.unwrap_or(0.0).max((a - la).abs()));
             ld_inc = Some(ld_inc.unwrap_or(0.0).max((b - ld).abs()));
@@ -967,16 +1089,16 @@ fn inconsistency(rows: &[Row], w: Option<&[f32]>, (la, ld): (f64, f64)) -> (Opti
 }
 
 /// Reported standard error of each term: the larger of the model's and the jackknife's, with
-/// the inconsistency added in quadrature.
-fn apply_checks(out: &mut ChannelEstimate, rows: &[Row], w: Option<&[f32]>, fit: Fit) {
-    let (jk_la, jk_ld) = jackknife(rows, w, fit);
+/// the inconsistency added in quadrature; and the fraction of the weight left on the pixels.
+fn apply_checks(out: &mut ChannelEstimate, parts: &Parts, fit: Fit) {
+    let total = parts.total();
+    let (jk_la, jk_ld) = jackknife(parts, &total, fit);
     out.la_stderr_jackknife = jk_la;
     out.ld_stderr_jackknife = jk_ld;
     if let (Fit::Both, Some(la), Some(ld)) = (fit, out.la, out.ld) {
-        (out.la_inconsistency, out.ld_inconsistency) = inconsistency(rows, w, (la, ld));
+        (out.la_inconsistency, out.ld_inconsistency) = inconsistency(parts, &total, (la, ld));
     }
-    let n = rows.len().max(1) as f64;
-    out.inlier_fraction = Some(w.map_or(1.0, |w| w.iter().map(|&x| x as f64).sum::<f64>() / n));
+    out.inlier_fraction = Some(total.wsum / total.n.max(1) as f64);
     let combine = |model: Option<f64>, jk: Option<f64>, inc: Option<f64>| {
         let stat = match (model, jk) {
             (Some(a), Some(b)) => Some(a.max(b)),
@@ -1045,15 +1167,7 @@ impl PackedInput<'_> {
         if rho < opt.albedo_floor {
             return None;
         }
-        Some(Row {
-            a: rho * INV_PI * t.c,
-            b: rho * INV_PI * t.sun,
-            y: t.y[k],
-            lit: t.sun,
-            tile: 0,
-            class: 0,
-            edge: false,
-        })
+        Some(Row { a: rho * INV_PI * t.c, b: rho * INV_PI * t.sun, y: t.y[k], lit: t.sun })
     }
 }
 
@@ -1109,7 +1223,7 @@ pub fn estimate_packed(inp: &PackedInput<'_>, opt: &EstimateOptions) -> Estimate
         Method::Robust => {
             for k in 0..3 {
                 if let Some(start) = starts[k] {
-                    robust_channel(&rows(k), fits[k], start, &mut channels[k], t);
+                    robust_channel(&rows(k), &[], fits[k], start, &mut channels[k], t);
                 } else if fits[k] != Fit::None {
                     channels[k].reason = Some("singular normal equations".into());
                 }
@@ -1160,5 +1274,68 @@ impl fmt::Display for Estimate {
             write!(f, "\nreason: {r}")?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The separable `shadow_edges` marks exactly what the direct (2r + 1)^2 neighbourhood scan
+    /// marks, on a pattern with background, fractional and NaN visibility, for several radii.
+    #[test]
+    fn shadow_edges_match_the_direct_neighbourhood_scan() {
+        let (w, h) = (23usize, 17usize);
+        let mut seed = 9u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 33) as u32
+        };
+        let shadow: Vec<f32> = (0..w * h)
+            .map(|i| match next() % 11 {
+                0 => 0.5,
+                1 => f32::NAN,
+                _ => ((i % w) / 5 + (i / w) / 4) as f32 % 2.0,
+            })
+            .collect();
+        let normal: Vec<[f32; 3]> =
+            (0..w * h).map(|_| if next() % 7 == 0 { [0.0; 3] } else { [0.0, 1.0, 0.0] }).collect();
+        let (albedo, radiance, ambient) = (vec![[0.5f32; 3]; w * h], vec![[0.1f32; 3]; w * h], vec![1.0f32; w * h]);
+        let inp = EstimateInput {
+            width: w as u32,
+            height: h as u32,
+            albedo: &albedo,
+            normal: &normal,
+            shadow: &shadow,
+            ambient: &ambient,
+            radiance: &radiance,
+            depth: None,
+            sun_direction: [0.0, 1.0, 0.0],
+            up: [0.0, 1.0, 0.0],
+        };
+        for r in 0..4i64 {
+            let direct: Vec<bool> = (0..w * h)
+                .map(|i| {
+                    let s = &shadow;
+                    if s[i] > 0.02 && s[i] < 0.98 {
+                        return true;
+                    }
+                    let (x, y) = ((i % w) as i64, (i / w) as i64);
+                    (-r..=r).any(|dy| {
+                        (-r..=r).any(|dx| {
+                            let (xx, yy) = (x + dx, y + dy);
+                            let j = (yy * w as i64 + xx) as usize;
+                            xx >= 0
+                                && yy >= 0
+                                && xx < w as i64
+                                && yy < h as i64
+                                && (s[j] >= 0.5) != (s[i] >= 0.5)
+                                && normal[j].iter().any(|&v| v != 0.0)
+                        })
+                    })
+                })
+                .collect();
+            assert_eq!(shadow_edges(&inp, r as u32), direct, "radius {r}");
+        }
     }
 }
