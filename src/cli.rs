@@ -684,6 +684,13 @@ fn estimate(a: EstimateArgs) -> Result<()> {
             "method": est.method,
             "layout": loaded.layout,
             "solve_ms": ms,
+            // The estimate as AR engines take light (terms not estimated as 0): see engine_light.
+            "engine": crate::engine_light::EngineLight::new(
+                est.la().map(|v| v.unwrap_or(0.0) as f32),
+                est.ld().map(|v| v.unwrap_or(0.0) as f32),
+                Vec3::from(c.meta.sun_direction),
+                c.meta.up.map_or(Vec3::Y, Vec3::from),
+            ),
         });
         if let Some(t) = &truth {
             j["truth"] = serde_json::json!({"La": t.la, "Ld": t.ld});

@@ -11,8 +11,9 @@
 //! - [`renderer`]: one frame of the digital and camera views
 //! - [`capture`]: `sunsky-capture/1` folders
 //! - [`estimator`]: La/Ld least squares (plain and robust), on slices; [`estimate_io`]: its inputs from disk
+//! - [`engine_light`]: the estimate as AR engines take light (directional light + sky SH)
 //! - [`frame_loop`]: the real-time loop (frames in flight, async capture, estimation worker); [`bench`]: its budgets
-//! - [`protocol`]: the thesis's light-over-time protocols (day cycle)
+//! - [`protocol`]: the thesis's light-over-time protocols (day cycle, light steps)
 //! - [`eval`]: the thesis's evaluation protocols, report and charts
 //! - [`study`]: the hemisphere light-count study (speed against accuracy, auto pick, shards)
 //! - [`stability`]: degradation sweeps, breakdown points, confidence calibration
@@ -22,6 +23,7 @@
 pub mod bench;
 pub mod capture;
 pub mod cli;
+pub mod engine_light;
 pub mod estimate_io;
 pub mod estimator;
 pub mod eval;

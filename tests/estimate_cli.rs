@@ -56,6 +56,20 @@ fn json_output_has_every_field_and_matches_truth() {
         }
         assert_eq!(j["status"], "ok");
         assert!(j["pixels"].as_u64().unwrap() > 1000);
+        // The engine export: the sun as the main light (intensity Ld), the sky as 27 SH floats
+        // whose irradiance facing up is La.
+        let e = &j["engine"];
+        let f = |v: &serde_json::Value| v.as_f64().unwrap();
+        assert_eq!(e["sh"].as_array().map(|a| a.len()), Some(27), "{out}");
+        let dir: Vec<f64> = e["direction"].as_array().unwrap().iter().map(f).collect();
+        assert!((dir.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-5, "unit direction {dir:?}");
+        for k in 0..3 {
+            assert!((f(&e["intensity"][k]) - f(&j["Ld"][k])).abs() < 1e-5, "{out}");
+            // E(up) = pi Y00 L00 + (2 pi / 3) Y1-1 L1-1 (the up component) for a +Y up capture.
+            let up = std::f64::consts::PI * 0.282095 * f(&e["sh"][k])
+                + 2.0 * std::f64::consts::PI / 3.0 * 0.488603 * f(&e["sh"][3 + k]);
+            assert!((up - f(&j["La"][k])).abs() < 1e-3 * f(&j["La"][k]), "SH irradiance up {up} vs La: {out}");
+        }
         for k in 0..3 {
             for t in ["La", "Ld"] {
                 let e = j["relative_error"][t][k].as_f64().unwrap();

@@ -1,0 +1,121 @@
+//! The estimate in the form AR engines consume light: one main directional light and the sky as
+//! second-order (9-coefficient, 3-band) real spherical harmonics of its radiance.
+//!
+//! **Directional light.** `direction` is the unit vector from the scene towards the sun (the
+//! sunsky convention, world space, +Y up); `intensity` is Ld, linear RGB irradiance at normal
+//! incidence in the scene's units (a surface facing the sun gets `intensity`; its Lambertian
+//! radiance is `rho / pi * intensity`).
+//!
+//! **Sky SH.** The sky model is uniform radiance `La / pi` over the upper hemisphere (`up`),
+//! nothing below: an unoccluded surface facing up gets irradiance La. `sh` holds the projection
+//! `L_lm = integral L(w) Y_lm(w) dw` of that radiance onto the real SH basis, in the order
+//! (l, m) = (0,0), (1,-1), (1,0), (1,1), (2,-2), (2,-1), (2,0), (2,1), (2,2), with
+//! ```text
+//! Y00 = 0.282095            Y1-1 = 0.488603 y    Y10 = 0.488603 z    Y11 = 0.488603 x
+//! Y2-2 = 1.092548 x y       Y2-1 = 1.092548 y z  Y20 = 0.315392 (3 z^2 - 1)
+//! Y21 = 1.092548 x z        Y22 = 0.546274 (x^2 - y^2)
+//! ```
+//! for a unit direction (x, y, z) in sunsky's world frame (right-handed, +Y up), and the 27
+//! floats interleaved RGB: `sh[3 * i + channel]` for coefficient i. These are radiance
+//! coefficients (not pre-convolved); irradiance for a normal n is
+//! `E(n) = sum_lm A_l L_lm Y_lm(n)` with A0 = pi, A1 = 2 pi / 3, A2 = pi / 4 (`sh_irradiance`).
+//! See docs/embedding.md for the layouts ARCore, ARKit and Filament expect.
+
+use glam::Vec3;
+
+/// The SH basis constants, in coefficient order.
+const K: [f32; 9] = [0.282095, 0.488603, 0.488603, 0.488603, 1.092548, 1.092548, 0.315392, 1.092548, 0.546274];
+/// Cosine-lobe convolution per band: A0, A1 (x3), A2 (x5).
+const A: [f32; 9] = {
+    let (a0, a1, a2) = (std::f32::consts::PI, 2.0 * std::f32::consts::PI / 3.0, std::f32::consts::PI / 4.0);
+    [a0, a1, a1, a1, a2, a2, a2, a2, a2]
+};
+
+/// The 9 basis functions at unit direction `d`.
+pub fn sh_basis(d: Vec3) -> [f32; 9] {
+    let (x, y, z) = (d.x, d.y, d.z);
+    let p = [1.0, y, z, x, x * y, y * z, 3.0 * z * z - 1.0, x * z, x * x - y * y];
+    std::array::from_fn(|i| K[i] * p[i])
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct EngineLight {
+    /// Unit vector towards the main (sun) light.
+    pub direction: [f32; 3],
+    /// Ld: linear RGB irradiance at normal incidence.
+    pub intensity: [f32; 3],
+    /// The sky's radiance as 9 RGB SH coefficients, interleaved (`sh[3 * i + channel]`).
+    #[serde(serialize_with = "as_slice")]
+    pub sh: [f32; 27],
+}
+
+fn as_slice<S: serde::Serializer>(v: &[f32; 27], s: S) -> Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&v[..], s)
+}
+
+impl EngineLight {
+    /// From an estimate: sky `la`, sun `ld` (missing terms as 0), the sun direction and the
+    /// world's up.
+    pub fn new(la: [f32; 3], ld: [f32; 3], sun_direction: Vec3, up: Vec3) -> EngineLight {
+        let up = up.normalize_or(Vec3::Y);
+        // Radiance La/pi over {w.up > 0}: integral of 1 is 2 pi, of w is pi up, of w_i w_j is
+        // (2 pi / 3) delta_ij, so the l = 2 coefficients vanish for any up.
+        let l1 = [up.y, up.z, up.x];
+        let mut sh = [0.0f32; 27];
+        for k in 0..3 {
+            let radiance = la[k] / std::f32::consts::PI;
+            sh[k] = radiance * K[0] * 2.0 * std::f32::consts::PI;
+            for (i, u) in l1.iter().enumerate() {
+                sh[3 * (1 + i) + k] = radiance * K[1 + i] * std::f32::consts::PI * u;
+            }
+        }
+        EngineLight { direction: sun_direction.normalize_or_zero().into(), intensity: ld, sh }
+    }
+
+    /// Sky irradiance for unit normal `n` from the SH (what an engine computes).
+    pub fn sh_irradiance(&self, n: Vec3) -> [f32; 3] {
+        let y = sh_basis(n.normalize_or_zero());
+        std::array::from_fn(|k| (0..9).map(|i| A[i] * self.sh[3 * i + k] * y[i]).sum())
+    }
+
+    /// The SH as three planes of 9 (R, then G, then B): ARKit's and SceneKit's layout.
+    pub fn sh_planes(&self) -> [f32; 27] {
+        std::array::from_fn(|j| self.sh[3 * (j % 9) + j / 9])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hemisphere::{hemisphere_directions, sky_weight};
+
+    /// The exported SH irradiance for up, tilted and horizontal normals matches the sky model's
+    /// irradiance La * c, with c integrated as the renderer does (c = (2/N) sum max(0, n.d_i)
+    /// over N = 4096 hemisphere lights, nothing occluded), within 2 %.
+    #[test]
+    fn sh_irradiance_matches_the_sky_model() {
+        let la = [0.3f32, 0.35, 0.4];
+        let e = EngineLight::new(la, [1.0, 0.85, 0.8], Vec3::new(0.3, 0.8, 0.5), Vec3::Y);
+        let dirs = hemisphere_directions(4096);
+        for (name, n) in [
+            ("up", Vec3::Y),
+            ("tilted 45", Vec3::new(1.0, 1.0, 0.0).normalize()),
+            ("tilted 60", Vec3::new(0.0, 0.5, 0.866).normalize()),
+            ("horizontal", Vec3::X),
+            ("horizontal z", Vec3::Z),
+        ] {
+            let c = sky_weight(4096) * dirs.iter().map(|d| n.dot(*d).max(0.0)).sum::<f32>();
+            let got = e.sh_irradiance(n);
+            for k in 0..3 {
+                let want = la[k] * c;
+                assert!((got[k] - want).abs() <= 0.02 * want, "{name}, channel {k}: SH {} vs sky model {want}", got[k]);
+            }
+        }
+        // Facing straight down sees no sky.
+        assert!(e.sh_irradiance(-Vec3::Y).iter().all(|v| v.abs() < 1e-4));
+        assert_eq!(e.direction, Vec3::new(0.3, 0.8, 0.5).normalize().to_array());
+        // ARKit planes: R's 9, then G's, then B's.
+        let p = e.sh_planes();
+        assert_eq!((p[0], p[9], p[18], p[1]), (e.sh[0], e.sh[1], e.sh[2], e.sh[3]));
+    }
+}
