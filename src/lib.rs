@@ -18,9 +18,10 @@
 //! - [`study`]: the hemisphere light-count study (speed against accuracy, auto pick, shards)
 //! - [`stability`]: degradation sweeps, breakdown points, confidence calibration
 //! - [`temporal`]: temporal filter of an estimate stream (Kalman, confidence-weighted, step gate)
-//! - [`cli`]: the `sunsky` command line
+//! - [`cli`]: the `sunsky` command line; [`capi`]: the C ABI (include/sunsky.h)
 
 pub mod bench;
+pub mod capi;
 pub mod capture;
 pub mod cli;
 pub mod engine_light;

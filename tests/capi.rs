@@ -1,0 +1,181 @@
+//! The C ABI from the Rust side: `include/sunsky.h` is what cbindgen generates from src/capi.rs,
+//! and every function answers null pointers, zero sizes, wrong strides and formats and destroyed
+//! handles with the documented codes (and a message). `ci/c-host` runs the C host.
+
+use std::ffi::CStr;
+use sunsky::capi::*;
+
+#[test]
+fn header_is_up_to_date() {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let config = cbindgen::Config::from_file(format!("{dir}/cbindgen.toml")).expect("cbindgen.toml");
+    let mut generated = Vec::new();
+    cbindgen::Builder::new()
+        .with_src(format!("{dir}/src/capi.rs"))
+        .with_config(config)
+        .generate()
+        .expect("cbindgen generates the header")
+        .write(&mut generated);
+    let path = format!("{dir}/include/sunsky.h");
+    if std::env::var_os("SUNSKY_BLESS_HEADER").is_some() {
+        std::fs::write(&path, &generated).unwrap();
+    }
+    let checked_in = std::fs::read(&path).unwrap_or_default();
+    assert!(
+        checked_in == generated,
+        "include/sunsky.h is out of date: run SUNSKY_BLESS_HEADER=1 cargo test --release --test capi"
+    );
+}
+
+fn last_error() -> String {
+    unsafe { CStr::from_ptr(sunsky_last_error()) }.to_string_lossy().into_owned()
+}
+
+/// A 16 x 12 ground plane, half in shadow, lit by known La and Ld.
+struct Buffers {
+    albedo: Vec<f32>,
+    normal: Vec<f32>,
+    shadow: Vec<f32>,
+    sky: Vec<f32>,
+    radiance: Vec<f32>,
+}
+
+const W: u32 = 16;
+const H: u32 = 12;
+
+fn buffers() -> Buffers {
+    let n = (W * H) as usize;
+    let (la, ld) = ([0.3f32, 0.35, 0.4], [1.0f32, 0.85, 0.8]);
+    let mut b = Buffers { albedo: vec![], normal: vec![], shadow: vec![], sky: vec![], radiance: vec![] };
+    for i in 0..n {
+        let (x, y) = (i as u32 % W, i as u32 / W);
+        let rho = [0.3 + 0.02 * x as f32, 0.5, 0.6 - 0.02 * y as f32];
+        let s = if x < W / 2 { 0.0 } else { 1.0 };
+        let c = if x < W / 2 { 0.5 + 0.03 * y as f32 } else { 1.0 };
+        b.albedo.extend(rho);
+        b.normal.extend([0.0, 1.0, 0.0]);
+        b.shadow.push(s);
+        b.sky.push(c);
+        b.radiance.extend((0..3).map(|k| rho[k] / std::f32::consts::PI * (la[k] * c + ld[k] * s * 0.8)));
+    }
+    b
+}
+
+fn img(data: &[f32], format: u32) -> SunskyImage {
+    SunskyImage {
+        data: data.as_ptr().cast(),
+        width: W,
+        height: H,
+        stride_bytes: W as usize * format as usize * 4,
+        format,
+    }
+}
+
+fn input(b: &Buffers) -> SunskyEstimateInput {
+    SunskyEstimateInput {
+        albedo: img(&b.albedo, SUNSKY_FORMAT_RGB32F),
+        normal: img(&b.normal, SUNSKY_FORMAT_RGB32F),
+        sun_shadow: img(&b.shadow, SUNSKY_FORMAT_R32F),
+        sky_visibility: img(&b.sky, SUNSKY_FORMAT_R32F),
+        radiance: img(&b.radiance, SUNSKY_FORMAT_RGB32F),
+        sun_direction: [0.0, 0.8, 0.6],
+        up: [0.0, 1.0, 0.0],
+        robust: 0,
+    }
+}
+
+#[test]
+fn estimate_recovers_the_light_and_rejects_bad_arguments_with_codes() {
+    let b = buffers();
+    let inp = input(&b);
+    let mut out = std::mem::MaybeUninit::<SunskyEstimate>::uninit();
+    assert_eq!(unsafe { sunsky_estimate(&inp, out.as_mut_ptr()) }, SUNSKY_OK, "{}", last_error());
+    let est = unsafe { out.assume_init() };
+    assert_eq!(est.status, SUNSKY_ESTIMATE_OK);
+    for k in 0..3 {
+        assert!((est.la[k] - [0.3, 0.35, 0.4][k]).abs() < 1e-3, "La {:?}", est.la);
+        assert!((est.ld[k] - [1.0, 0.85, 0.8][k]).abs() < 1e-3, "Ld {:?}", est.ld);
+        assert_eq!(est.light.intensity[k], est.ld[k]);
+    }
+    assert_eq!(last_error(), "");
+    let mut o = std::mem::MaybeUninit::<SunskyEstimate>::uninit();
+    let call = |i: &SunskyEstimateInput, o: &mut std::mem::MaybeUninit<SunskyEstimate>| unsafe {
+        sunsky_estimate(i, o.as_mut_ptr())
+    };
+    assert_eq!(unsafe { sunsky_estimate(std::ptr::null(), o.as_mut_ptr()) }, SUNSKY_ERROR_NULL_POINTER);
+    assert!(last_error().contains("input"), "{}", last_error());
+    assert_eq!(unsafe { sunsky_estimate(&inp, std::ptr::null_mut()) }, SUNSKY_ERROR_NULL_POINTER);
+    type Case = (&'static str, fn(&mut SunskyEstimateInput), i32, &'static str);
+    let cases: [Case; 9] = [
+        ("null data", |i| i.normal.data = std::ptr::null(), SUNSKY_ERROR_NULL_POINTER, "normal.data"),
+        ("zero width", |i| i.albedo.width = 0, SUNSKY_ERROR_INVALID_ARGUMENT, "albedo"),
+        ("zero height everywhere", |i| i.albedo.height = 0, SUNSKY_ERROR_INVALID_ARGUMENT, "albedo"),
+        ("size mismatch", |i| i.radiance.width = W - 1, SUNSKY_ERROR_INVALID_ARGUMENT, "radiance"),
+        ("short stride", |i| i.radiance.stride_bytes = 4, SUNSKY_ERROR_INVALID_ARGUMENT, "radiance: stride"),
+        (
+            "odd stride",
+            |i| i.sun_shadow.stride_bytes = W as usize * 4 + 1,
+            SUNSKY_ERROR_INVALID_ARGUMENT,
+            "sun_shadow: stride",
+        ),
+        (
+            "wrong format",
+            |i| i.sky_visibility.format = SUNSKY_FORMAT_RGB32F,
+            SUNSKY_ERROR_INVALID_ARGUMENT,
+            "sky_visibility: format",
+        ),
+        ("NaN sun", |i| i.sun_direction = [f32::NAN, 1.0, 0.0], SUNSKY_ERROR_INVALID_ARGUMENT, "sun_direction"),
+        ("robust 7", |i| i.robust = 7, SUNSKY_ERROR_INVALID_ARGUMENT, "robust"),
+    ];
+    for (what, f, code, needle) in cases {
+        let mut bad = input(&b);
+        f(&mut bad);
+        assert_eq!(call(&bad, &mut o), code, "{what}: {}", last_error());
+        assert!(last_error().contains(needle), "{what}: message should name {needle}: {}", last_error());
+    }
+    // RGBA with a padded stride reads the same pixels.
+    let padded: Vec<f32> = b
+        .radiance
+        .chunks(3 * W as usize)
+        .flat_map(|row| row.chunks(3).flat_map(|p| [p[0], p[1], p[2], -1.0]).chain([9.0; 4]).collect::<Vec<_>>())
+        .collect();
+    let mut rgba = input(&b);
+    rgba.radiance =
+        SunskyImage { stride_bytes: (W as usize + 1) * 16, format: SUNSKY_FORMAT_RGBA32F, ..img(&padded, 4) };
+    assert_eq!(call(&rgba, &mut o), SUNSKY_OK, "{}", last_error());
+    let again = unsafe { o.assume_init() };
+    assert_eq!((again.la, again.ld), (est.la, est.ld));
+}
+
+#[test]
+fn context_handles_are_checked() {
+    let mut ctx: *mut SunskyContext = std::ptr::null_mut();
+    assert_eq!(unsafe { sunsky_context_create(std::ptr::null(), std::ptr::null_mut()) }, SUNSKY_ERROR_NULL_POINTER);
+    let device = std::env::var("SUNSKY_DEVICE").ok().map(|d| std::ffi::CString::new(d).unwrap());
+    let opts = SunskyContextOptions { device: device.as_ref().map_or(std::ptr::null(), |d| d.as_ptr()), validation: 1 };
+    assert_eq!(
+        unsafe { sunsky_context_create(&SunskyContextOptions { validation: 2, ..opts }, &mut ctx) },
+        SUNSKY_ERROR_INVALID_ARGUMENT
+    );
+    assert!(ctx.is_null());
+    assert_eq!(unsafe { sunsky_context_create(&opts, &mut ctx) }, SUNSKY_OK, "{}", last_error());
+    let mut name = [0 as std::ffi::c_char; 64];
+    assert_eq!(unsafe { sunsky_context_device_name(ctx, name.as_mut_ptr(), name.len()) }, SUNSKY_OK);
+    assert!(!unsafe { CStr::from_ptr(name.as_ptr()) }.to_bytes().is_empty());
+    assert_eq!(unsafe { sunsky_context_device_name(ctx, name.as_mut_ptr(), 0) }, SUNSKY_ERROR_INVALID_ARGUMENT);
+    assert_eq!(unsafe { sunsky_context_device_name(ctx, std::ptr::null_mut(), 8) }, SUNSKY_ERROR_NULL_POINTER);
+    assert_eq!(
+        unsafe { sunsky_context_device_name(std::ptr::null(), name.as_mut_ptr(), 8) },
+        SUNSKY_ERROR_NULL_POINTER
+    );
+    // Truncation keeps the NUL.
+    assert_eq!(unsafe { sunsky_context_device_name(ctx, name.as_mut_ptr(), 3) }, SUNSKY_OK);
+    assert_eq!(unsafe { CStr::from_ptr(name.as_ptr()) }.to_bytes().len(), 2);
+    assert_eq!(unsafe { sunsky_context_destroy(ctx) }, SUNSKY_OK);
+    assert_eq!(unsafe { sunsky_context_destroy(ctx) }, SUNSKY_ERROR_INVALID_HANDLE);
+    assert_eq!(unsafe { sunsky_context_device_name(ctx, name.as_mut_ptr(), 8) }, SUNSKY_ERROR_INVALID_HANDLE);
+    assert!(last_error().contains("destroyed"), "{}", last_error());
+    let bogus = 0x1000 as *mut SunskyContext;
+    assert_eq!(unsafe { sunsky_context_destroy(bogus) }, SUNSKY_ERROR_INVALID_HANDLE);
+    assert_eq!(unsafe { sunsky_context_destroy(std::ptr::null_mut()) }, SUNSKY_OK);
+}
