@@ -26,6 +26,15 @@
 // A bug in sunsky: a panic was caught at the boundary.
 #define SUNSKY_ERROR_PANIC -5
 
+// A file could not be read or parsed (the message names it and the field).
+#define SUNSKY_ERROR_IO -6
+
+// Nothing to return yet (the loop has no estimate yet).
+#define SUNSKY_ERROR_NOT_READY -7
+
+// Rendering failed on the device.
+#define SUNSKY_ERROR_RENDER -8
+
 // One float per pixel (sun shadow, sky visibility).
 #define SUNSKY_FORMAT_R32F 1
 
@@ -44,8 +53,17 @@
 // Some term is not identifiable from the data (it reads NaN).
 #define SUNSKY_ESTIMATE_DEGENERATE 2
 
+// A rendered capture (digital view and camera view). Opaque.
+typedef struct SunskyCapture SunskyCapture;
+
 // A sunsky context: the Vulkan instance and device. Opaque.
 typedef struct SunskyContext SunskyContext;
+
+// The real-time loop with its inserted object. Opaque.
+typedef struct SunskyLoop SunskyLoop;
+
+// A scene (TOML, with its meshes and textures). Opaque.
+typedef struct SunskyScene SunskyScene;
 
 // Options of `sunsky_context_create`.
 typedef struct SunskyContextOptions {
@@ -105,6 +123,18 @@ typedef struct SunskyEstimate {
   struct SunskyEngineLight light;
 } SunskyEstimate;
 
+// How captures and the loop are rendered.
+typedef struct SunskyRenderSettings {
+  uint32_t width;
+  uint32_t height;
+  // Hemisphere lights of the digital view (the estimate's model), 1..=8192.
+  uint32_t lights;
+  // Hemisphere lights of the camera view, 1..=8192.
+  uint32_t ref_lights;
+  // Shadow-map resolution of both views, 16..=8192.
+  uint32_t shadow_res;
+} SunskyRenderSettings;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -122,8 +152,9 @@ const char *sunsky_last_error(void);
 int32_t sunsky_context_create(const struct SunskyContextOptions *options,
                               struct SunskyContext **out);
 
-// Destroys a context (waits for its device to be idle). Null is a no-op (`SUNSKY_OK`); a
-// handle that is not live gives `SUNSKY_ERROR_INVALID_HANDLE`.
+// Destroys a context. Null is a no-op (`SUNSKY_OK`); a handle that is not live gives
+// `SUNSKY_ERROR_INVALID_HANDLE`. Captures and loops made with it keep the device alive until
+// they are destroyed too, so handles may be destroyed in any order.
 //
 // # Safety
 // `ctx` is null or a handle from `sunsky_context_create`.
@@ -135,6 +166,13 @@ int32_t sunsky_context_destroy(struct SunskyContext *ctx);
 // `buf` is null or writable for `len` bytes.
 int32_t sunsky_context_device_name(const struct SunskyContext *ctx, char *buf, size_t len);
 
+// The Khronos validation layer's error count so far (0 when validation is off): a host's
+// tests can fail on it as sunsky's do.
+//
+// # Safety
+// `ctx` null or live; `out` null or writable.
+int32_t sunsky_context_validation_errors(struct SunskyContext *ctx, uint64_t *out);
+
 // Estimates La and Ld from the host's textures (no context needed: the estimator runs on the
 // CPU). Non-finite pixels are skipped, as the estimator does; everything it cannot determine
 // comes back as NaN with status `SUNSKY_ESTIMATE_DEGENERATE`, not as an error.
@@ -143,6 +181,94 @@ int32_t sunsky_context_device_name(const struct SunskyContext *ctx, char *buf, s
 // `input` is null or valid, its images' `data` readable for `height * stride_bytes` bytes;
 // `out` is null or writable.
 int32_t sunsky_estimate(const struct SunskyEstimateInput *input, struct SunskyEstimate *out);
+
+// Settings that work on any device: 320 x 240, 64 lights, camera view 256, 512-texel maps.
+struct SunskyRenderSettings sunsky_render_settings_default(void);
+
+// Loads a scene file (TOML; see docs/scene-format.md). No context needed.
+//
+// # Safety
+// `path` is null or NUL-terminated; `out` is null or writable.
+int32_t sunsky_scene_load(const char *path, struct SunskyScene **out);
+
+// # Safety
+// `scene` is null or a handle from `sunsky_scene_load`.
+int32_t sunsky_scene_destroy(struct SunskyScene *scene);
+
+// Renders the digital view and the camera view of `scene` under its own light into a capture.
+//
+// # Safety
+// Handles are null or live; `settings` null or valid; `out` null or writable.
+int32_t sunsky_capture_render(struct SunskyContext *ctx,
+                              struct SunskyScene *scene,
+                              const struct SunskyRenderSettings *settings_,
+                              struct SunskyCapture **out);
+
+// Estimates La and Ld from a rendered capture (`robust`: 1 IRLS, 0 plain least squares).
+//
+// # Safety
+// `capture` is null or live; `out` null or writable.
+int32_t sunsky_capture_estimate(struct SunskyCapture *capture,
+                                int32_t robust,
+                                struct SunskyEstimate *out);
+
+// # Safety
+// `capture` is null or a handle from `sunsky_capture_render`.
+int32_t sunsky_capture_destroy(struct SunskyCapture *capture);
+
+// Starts the real-time loop on `scene`: the day cycle over `cycle_frames` frames (>= 2), a
+// grey sphere inserted at the scene's `[object]` spot, a capture and estimate every frame off
+// the render thread.
+//
+// # Safety
+// Handles are null or live; `settings` null or valid; `out` null or writable.
+int32_t sunsky_loop_create(struct SunskyContext *ctx,
+                           struct SunskyScene *scene,
+                           const struct SunskyRenderSettings *settings_,
+                           uint32_t cycle_frames,
+                           struct SunskyLoop **out);
+
+// Renders `frames` frames (>= 1), capturing every frame; returns when they are done and every
+// capture is estimated (or superseded by a newer one).
+//
+// # Safety
+// `lp` is null or live.
+int32_t sunsky_loop_run(struct SunskyLoop *lp, uint64_t frames);
+
+// The newest estimate. `changed` (may be null) receives how many times the estimate has
+// changed so far: re-upload the light only when it moves. `SUNSKY_ERROR_NOT_READY` before the
+// first estimate (`sunsky_loop_create` already runs a few warm-up frames, so there normally
+// is one).
+//
+// # Safety
+// `lp` null or live; `out` null or writable; `changed` null or writable.
+int32_t sunsky_loop_latest(struct SunskyLoop *lp, struct SunskyEstimate *out, uint64_t *changed);
+
+// Moves the inserted object's centre to `position` (world space, 3 floats). Blocks while the
+// insertion is re-rendered (not a per-frame cost); a position that takes the object outside
+// the scene's shadow maps gives `SUNSKY_ERROR_INVALID_ARGUMENT`.
+//
+// # Safety
+// `lp` null or live; `position` null or readable for 3 floats.
+int32_t sunsky_loop_set_object_position(struct SunskyLoop *lp, const float *position);
+
+// Renders one more frame and copies its composite (linear RGBA floats, A = 1, rows from the
+// top) into `rgba`, which holds `floats` floats (at least width x height x 4). `width` and
+// `height` (either may be null) receive the size.
+//
+// # Safety
+// `lp` null or live; `rgba` null or writable for `floats` floats; `width`, `height` null or writable.
+int32_t sunsky_loop_read_composite(struct SunskyLoop *lp,
+                                   float *rgba,
+                                   size_t floats,
+                                   uint32_t *width,
+                                   uint32_t *height);
+
+// Stops the loop (finishes the frames in flight, joins the estimation worker) and frees it.
+//
+// # Safety
+// `lp` is null or a handle from `sunsky_loop_create`.
+int32_t sunsky_loop_destroy(struct SunskyLoop *lp);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -106,6 +106,8 @@ pub struct EstimateRecord {
     /// Reported standard errors (NaN where not estimated).
     pub la_stderr: [f64; 3],
     pub ld_stderr: [f64; 3],
+    /// The estimate's status: "ok", "uncertain" or "degenerate".
+    pub status: &'static str,
 }
 
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
@@ -174,6 +176,8 @@ struct Shared {
     history: Mutex<Vec<EstimateRecord>>,
     estimated: AtomicU64,
     superseded: AtomicU64,
+    /// Published estimates whose La or Ld differ from the one before (`FrameLoop::changes`).
+    changes: AtomicU64,
     failed: AtomicU64,
     /// Nanoseconds the worker spent estimating (not waiting).
     busy_ns: AtomicU64,
@@ -206,6 +210,8 @@ pub struct FrameLoop {
     captures: u64,
     skipped: u64,
     waits: u64,
+    /// Read the next frame's image back (`composite`).
+    read_next: bool,
 }
 
 /// Resident set size of this process (bytes), from /proc/self/statm.
@@ -243,6 +249,7 @@ impl FrameLoop {
             history: Mutex::new(Vec::with_capacity(settings.history)),
             estimated: AtomicU64::new(0),
             superseded: AtomicU64::new(0),
+            changes: AtomicU64::new(0),
             failed: AtomicU64::new(0),
             busy_ns: AtomicU64::new(0),
             error: Mutex::new(None),
@@ -268,6 +275,7 @@ impl FrameLoop {
             captures: 0,
             skipped: 0,
             waits: 0,
+            read_next: false,
         };
         let warm = me.settings.warmup_frames as u64;
         if warm > 0 {
@@ -283,6 +291,36 @@ impl FrameLoop {
     /// Every estimate made so far, in order.
     pub fn history(&self) -> Vec<EstimateRecord> {
         self.shared.history.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    /// The newest estimate the worker published, if any.
+    pub fn latest(&self) -> Option<EstimateRecord> {
+        *self.shared.published.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// How many times the published estimate changed (La or Ld differ from the one before): an
+    /// engine re-uploads its light only when this moves.
+    pub fn changes(&self) -> u64 {
+        self.shared.changes.load(Ordering::Acquire)
+    }
+
+    /// Moves the inserted object by `offset` from where it was made. An explicit, blocking step
+    /// between frames, not a per-frame cost: the frames in flight finish, the worker drains, and
+    /// the insertion's caches are re-rendered (`Renderer::loop_move_object`).
+    pub fn move_object(&mut self, offset: glam::Vec3) -> Result<()> {
+        self.ring.wait_all()?;
+        self.drain()?;
+        let light = self.settings.light_at(self.frame);
+        self.renderer.loop_move_object(&light, self.settings.lights, self.settings.ref_lights, offset)?;
+        Ok(())
+    }
+
+    /// The composited frame (linear RGB, rows from the top): renders one more frame (no capture)
+    /// with a readback of its image, and waits for it.
+    pub fn composite(&mut self) -> Result<Vec<[f32; 3]>> {
+        self.read_next = true;
+        self.run(1, 0, None, &mut |_| {})?;
+        self.renderer.read_loop_frame().ok_or_else(|| anyhow!("not a loop renderer"))
     }
 
     /// The light of frame `frame` (1-based, the timeline value).
@@ -375,10 +413,11 @@ impl FrameLoop {
             let due = capture_every > 0 && (frame - 1) % capture_every == 0;
             let slot = if due { self.acquire_slot()? } else { None };
             let write = out.is_some_and(|(_, k)| k > 0 && (frame - 1) % k == 0);
+            let read = write || std::mem::take(&mut self.read_next);
             let in_flight = self.ring.next_slot() as u32;
             let cb = self.ring.begin()?;
             let estimate = self.in_use.map(|e| (e.la.map(|x| x as f32), e.ld.map(|x| x as f32)));
-            let f = LoopFrame { in_flight, light, estimate, capture_slot: slot, read_frame: write };
+            let f = LoopFrame { in_flight, light, estimate, capture_slot: slot, read_frame: read };
             match self.renderer.record_loop_frame(cb, &f) {
                 Ok(c) => {
                     cost.shadow_layers += c.shadow_layers;
@@ -579,6 +618,7 @@ fn worker(
             ld: est.ld().map(|x| x.unwrap_or(f64::NAN)),
             la_stderr: std::array::from_fn(|k| est.channels[k].la_stderr.unwrap_or(f64::NAN)),
             ld_stderr: std::array::from_fn(|k| est.channels[k].ld_stderr.unwrap_or(f64::NAN)),
+            status: est.status(),
         };
         if rec.la.iter().chain(&rec.ld).any(|x| !x.is_finite()) {
             shared.failed.fetch_add(1, Ordering::AcqRel);
@@ -588,7 +628,12 @@ fn worker(
             hist.push(rec); // never grows past what was reserved
         }
         drop(hist);
-        *shared.published.lock().unwrap_or_else(|p| p.into_inner()) = Some(rec);
+        let mut published = shared.published.lock().unwrap_or_else(|p| p.into_inner());
+        if published.is_none_or(|old| old.la != rec.la || old.ld != rec.ld) {
+            shared.changes.fetch_add(1, Ordering::AcqRel);
+        }
+        *published = Some(rec);
+        drop(published);
         shared.estimated.fetch_add(1, Ordering::AcqRel);
         // Released last: a drained loop (every slot free) has counted and published everything.
         shared.release(job.slot);

@@ -179,3 +179,120 @@ fn context_handles_are_checked() {
     assert_eq!(unsafe { sunsky_context_destroy(bogus) }, SUNSKY_ERROR_INVALID_HANDLE);
     assert_eq!(unsafe { sunsky_context_destroy(std::ptr::null_mut()) }, SUNSKY_OK);
 }
+
+fn cstring(s: &str) -> std::ffi::CString {
+    std::ffi::CString::new(s).unwrap()
+}
+
+fn new_context() -> *mut SunskyContext {
+    let device = std::env::var("SUNSKY_DEVICE").ok().map(|d| cstring(&d));
+    let opts = SunskyContextOptions { device: device.as_ref().map_or(std::ptr::null(), |d| d.as_ptr()), validation: 1 };
+    let mut ctx = std::ptr::null_mut();
+    assert_eq!(unsafe { sunsky_context_create(&opts, &mut ctx) }, SUNSKY_OK, "{}", last_error());
+    ctx
+}
+
+/// Scenes, captures and the loop through the ABI: they work, and every function answers null
+/// pointers, zero sizes, bad settings, handles of the wrong kind and destroyed handles with
+/// the documented codes.
+#[test]
+fn scenes_captures_and_the_loop_check_every_argument() {
+    let ctx = new_context();
+    let mut scene = std::ptr::null_mut();
+    let path = cstring(&format!("{}/scenes/wall_holes.toml", env!("CARGO_MANIFEST_DIR")));
+    assert_eq!(unsafe { sunsky_scene_load(std::ptr::null(), &mut scene) }, SUNSKY_ERROR_NULL_POINTER);
+    assert_eq!(unsafe { sunsky_scene_load(path.as_ptr(), std::ptr::null_mut()) }, SUNSKY_ERROR_NULL_POINTER);
+    let missing = cstring("no/such/scene.toml");
+    assert_eq!(unsafe { sunsky_scene_load(missing.as_ptr(), &mut scene) }, SUNSKY_ERROR_IO);
+    assert!(last_error().contains("no/such/scene.toml"), "{}", last_error());
+    assert!(scene.is_null());
+    assert_eq!(unsafe { sunsky_scene_load(path.as_ptr(), &mut scene) }, SUNSKY_OK, "{}", last_error());
+
+    let small = SunskyRenderSettings { width: 64, height: 48, lights: 16, ref_lights: 64, shadow_res: 256 };
+    assert_eq!(sunsky_render_settings_default().lights, 64);
+    let mut cap = std::ptr::null_mut();
+    let render = |ctx, scene, s: *const SunskyRenderSettings, out| unsafe { sunsky_capture_render(ctx, scene, s, out) };
+    assert_eq!(render(std::ptr::null_mut(), scene, &small, &mut cap), SUNSKY_ERROR_NULL_POINTER);
+    assert_eq!(render(ctx, std::ptr::null_mut(), &small, &mut cap), SUNSKY_ERROR_NULL_POINTER);
+    assert_eq!(render(ctx, scene, std::ptr::null(), &mut cap), SUNSKY_ERROR_NULL_POINTER);
+    assert_eq!(render(ctx, scene, &small, std::ptr::null_mut()), SUNSKY_ERROR_NULL_POINTER);
+    // A scene passed as a context (and the other way round) is the wrong kind of handle.
+    assert_eq!(render(scene.cast(), scene, &small, &mut cap), SUNSKY_ERROR_INVALID_HANDLE);
+    assert!(last_error().contains("not a Context"), "{}", last_error());
+    for (bad, needle) in [
+        (SunskyRenderSettings { width: 0, ..small }, "size"),
+        (SunskyRenderSettings { lights: 0, ..small }, "settings.lights"),
+        (SunskyRenderSettings { ref_lights: 9000, ..small }, "settings.ref_lights"),
+        (SunskyRenderSettings { shadow_res: 4, ..small }, "shadow-res"),
+    ] {
+        assert_eq!(render(ctx, scene, &bad, &mut cap), SUNSKY_ERROR_INVALID_ARGUMENT, "{needle}: {}", last_error());
+        assert!(last_error().contains(needle), "{needle}: {}", last_error());
+    }
+    assert_eq!(render(ctx, scene, &small, &mut cap), SUNSKY_OK, "{}", last_error());
+    let mut est = std::mem::MaybeUninit::<SunskyEstimate>::uninit();
+    assert_eq!(unsafe { sunsky_capture_estimate(cap, 1, est.as_mut_ptr()) }, SUNSKY_OK, "{}", last_error());
+    let e = unsafe { est.assume_init() };
+    assert_eq!(e.status, SUNSKY_ESTIMATE_OK);
+    assert!((e.ld[0] - 1.0).abs() < 0.05 && (e.la[2] - 0.4).abs() < 0.05, "La {:?} Ld {:?}", e.la, e.ld);
+    assert_eq!(unsafe { sunsky_capture_estimate(cap, 2, est.as_mut_ptr()) }, SUNSKY_ERROR_INVALID_ARGUMENT);
+    assert_eq!(unsafe { sunsky_capture_estimate(cap, 1, std::ptr::null_mut()) }, SUNSKY_ERROR_NULL_POINTER);
+    assert_eq!(unsafe { sunsky_capture_destroy(cap) }, SUNSKY_OK);
+    assert_eq!(unsafe { sunsky_capture_estimate(cap, 1, est.as_mut_ptr()) }, SUNSKY_ERROR_INVALID_HANDLE);
+    assert_eq!(unsafe { sunsky_capture_destroy(cap) }, SUNSKY_ERROR_INVALID_HANDLE);
+
+    let mut lp = std::ptr::null_mut();
+    let create =
+        |s: *const SunskyRenderSettings, frames, out| unsafe { sunsky_loop_create(ctx, scene, s, frames, out) };
+    assert_eq!(create(&small, 1, &mut lp), SUNSKY_ERROR_INVALID_ARGUMENT);
+    assert!(last_error().contains("cycle_frames"), "{}", last_error());
+    assert_eq!(create(&small, 48, std::ptr::null_mut()), SUNSKY_ERROR_NULL_POINTER);
+    assert_eq!(create(&small, 48, &mut lp), SUNSKY_OK, "{}", last_error());
+    let mut changed = 0u64;
+    let latest = |out: *mut SunskyEstimate, changed: *mut u64| unsafe { sunsky_loop_latest(lp, out, changed) };
+    assert_eq!(unsafe { sunsky_loop_run(lp, 0) }, SUNSKY_ERROR_INVALID_ARGUMENT);
+    assert_eq!(unsafe { sunsky_loop_run(std::ptr::null_mut(), 1) }, SUNSKY_ERROR_NULL_POINTER);
+    assert_eq!(unsafe { sunsky_loop_run(lp, 8) }, SUNSKY_OK, "{}", last_error());
+    assert_eq!(latest(est.as_mut_ptr(), &mut changed), SUNSKY_OK, "{}", last_error());
+    assert!(changed >= 1);
+    assert_eq!(latest(est.as_mut_ptr(), std::ptr::null_mut()), SUNSKY_OK);
+    assert_eq!(latest(std::ptr::null_mut(), &mut changed), SUNSKY_ERROR_NULL_POINTER);
+    let e = unsafe { est.assume_init() };
+    assert!(e.ld.iter().chain(&e.la).all(|x| x.is_finite() && *x > 0.0), "{:?} {:?}", e.la, e.ld);
+    let (mut w, mut h) = (0u32, 0u32);
+    let mut rgba = vec![0f32; 64 * 48 * 4];
+    let read = |buf: *mut f32, n, w: *mut u32, h: *mut u32| unsafe { sunsky_loop_read_composite(lp, buf, n, w, h) };
+    assert_eq!(read(rgba.as_mut_ptr(), 10, &mut w, &mut h), SUNSKY_ERROR_INVALID_ARGUMENT);
+    assert_eq!((w, h), (64, 48), "the size comes back even when the buffer is short");
+    assert!(last_error().contains("12288"), "{}", last_error());
+    assert_eq!(read(std::ptr::null_mut(), 0, std::ptr::null_mut(), std::ptr::null_mut()), SUNSKY_ERROR_NULL_POINTER);
+    assert_eq!(read(rgba.as_mut_ptr(), rgba.len(), std::ptr::null_mut(), std::ptr::null_mut()), SUNSKY_OK);
+    let before = rgba.clone();
+    assert!(before.chunks(4).all(|p| p[3] == 1.0) && before.iter().any(|&v| v > 0.0));
+    let pos = [0.4f32, 0.3, 0.2];
+    assert_eq!(unsafe { sunsky_loop_set_object_position(lp, std::ptr::null()) }, SUNSKY_ERROR_NULL_POINTER);
+    let nan = [f32::NAN, 0.0, 0.0];
+    assert_eq!(unsafe { sunsky_loop_set_object_position(lp, nan.as_ptr()) }, SUNSKY_ERROR_INVALID_ARGUMENT);
+    let far = [500.0f32, 0.0, 0.0];
+    assert_eq!(unsafe { sunsky_loop_set_object_position(lp, far.as_ptr()) }, SUNSKY_ERROR_INVALID_ARGUMENT);
+    assert!(last_error().contains("footprint"), "{}", last_error());
+    assert_eq!(unsafe { sunsky_loop_set_object_position(lp, pos.as_ptr()) }, SUNSKY_OK, "{}", last_error());
+    assert_eq!(read(rgba.as_mut_ptr(), rgba.len(), &mut w, &mut h), SUNSKY_OK);
+    assert!(before != rgba, "the composite follows the object");
+    let mut errors = u64::MAX;
+    assert_eq!(unsafe { sunsky_context_validation_errors(ctx, &mut errors) }, SUNSKY_OK);
+    assert_eq!(errors, 0, "Vulkan validation errors through the ABI");
+    assert_eq!(unsafe { sunsky_context_validation_errors(ctx, std::ptr::null_mut()) }, SUNSKY_ERROR_NULL_POINTER);
+    // The context may go before the loop: the loop keeps the device alive.
+    assert_eq!(unsafe { sunsky_context_destroy(ctx) }, SUNSKY_OK);
+    assert_eq!(unsafe { sunsky_context_validation_errors(ctx, &mut errors) }, SUNSKY_ERROR_INVALID_HANDLE);
+    assert_eq!(unsafe { sunsky_loop_run(lp, 1) }, SUNSKY_OK, "{}", last_error());
+    assert_eq!(unsafe { sunsky_loop_destroy(lp) }, SUNSKY_OK);
+    assert_eq!(unsafe { sunsky_loop_run(lp, 1) }, SUNSKY_ERROR_INVALID_HANDLE);
+    assert_eq!(latest(est.as_mut_ptr(), &mut changed), SUNSKY_ERROR_INVALID_HANDLE);
+    assert_eq!(read(rgba.as_mut_ptr(), rgba.len(), &mut w, &mut h), SUNSKY_ERROR_INVALID_HANDLE);
+    assert_eq!(unsafe { sunsky_loop_set_object_position(lp, pos.as_ptr()) }, SUNSKY_ERROR_INVALID_HANDLE);
+    assert_eq!(unsafe { sunsky_loop_destroy(lp) }, SUNSKY_ERROR_INVALID_HANDLE);
+    assert_eq!(unsafe { sunsky_scene_destroy(scene) }, SUNSKY_OK);
+    assert_eq!(unsafe { sunsky_scene_destroy(scene) }, SUNSKY_ERROR_INVALID_HANDLE);
+    assert_eq!(render(ctx, scene, &small, &mut cap), SUNSKY_ERROR_INVALID_HANDLE);
+}

@@ -218,7 +218,11 @@ fn temporal_filter_halves_day_cycle_jitter() {
         s.config.width = 96;
         s.config.height = 72;
     });
-    lp.run(116, 1, None, &mut |_| {}).unwrap();
+    // One frame at a time (each run drains): every capture is estimated, in order, however
+    // busy the machine is (a run of 116 could supersede captures under load).
+    for _ in 0..116 {
+        lp.run(1, 1, None, &mut |_| {}).unwrap();
+    }
     let hist = lp.history();
     assert!(hist.len() > 80, "{} estimates", hist.len());
     let mut f = TemporalFilter::new(FilterSettings::default());
@@ -242,6 +246,41 @@ fn temporal_filter_halves_day_cycle_jitter() {
         };
         assert!(err(&flt) <= 1.2 * err(&raw) + 1e-3, "channel {k}: filtered error {} vs raw {}", err(&flt), err(&raw));
     }
+    drop(lp);
+    assert_clean(&core);
+}
+
+/// Moving the object between frames re-renders only the insertion (the loop goes on), the
+/// composite shows the object elsewhere, a move out of the shadow maps' bounds is refused, and
+/// the newest estimate carries its status.
+#[test]
+fn object_moves_between_frames_and_the_composite_follows() {
+    let core = core();
+    // Light that holds still, so frames differ only where the object was and is.
+    let steps = sunsky::protocol::LightSteps::sun_colour(shipped("wall_holes").sun_direction, 1000);
+    let mut lp = small_loop(&core, 16, |s| {
+        s.policy = CapturePolicy::Wait;
+        s.steps = Some(steps);
+    });
+    lp.run(6, 1, None, &mut |_| {}).unwrap();
+    let e = lp.latest().expect("an estimate after six captured frames");
+    assert_eq!(e.status, "ok", "{e:?}");
+    // The light holds still: the first estimate was a change, the five after it were not.
+    assert_eq!(lp.changes(), 1);
+    let before = lp.composite().unwrap();
+    assert_eq!(before.len(), 160 * 120);
+    lp.move_object(glam::Vec3::new(0.4, 0.0, 0.2)).unwrap();
+    let after = lp.composite().unwrap();
+    let changed = before.iter().zip(&after).filter(|(a, b)| a != b).count();
+    assert!(changed > 100, "{changed} pixels changed after the move");
+    lp.move_object(glam::Vec3::ZERO).unwrap();
+    let back = lp.composite().unwrap();
+    let still = before.iter().zip(&back).filter(|(a, b)| a != b).count();
+    assert_eq!(still, 0, "moved back: {still} pixels differ from before (vs {changed} moved)");
+    let err = lp.move_object(glam::Vec3::new(500.0, 0.0, 0.0)).unwrap_err();
+    assert!(format!("{err:#}").contains("outside") || format!("{err:#}").contains("bounds"), "{err:#}");
+    lp.run(2, 1, None, &mut |_| {}).unwrap();
+    assert_eq!(lp.changes(), 1, "moving the object does not change the light");
     drop(lp);
     assert_clean(&core);
 }

@@ -1,9 +1,11 @@
 /* A small C host of sunsky: fills a capture in its own buffers (a ground plane, half in the
  * shadow of a wall, lit by known La and Ld under the sunsky lighting model), estimates the light
- * through the C ABI, prints it, and checks it and the error codes. With --vulkan it also creates
- * and destroys a context (the Vulkan device) and prints the device's name.
+ * through the C ABI, prints it, and checks it and the error codes. With --vulkan SCENE it also
+ * uses the device: renders a capture of SCENE and estimates from it, then runs the real-time
+ * loop, reads its newest estimate, moves the inserted object and reads the composite.
  *
- *   cc examples/c/host.c -Iinclude -Ltarget/release -lsunsky -o host && LD_LIBRARY_PATH=target/release ./host
+ *   cc examples/c/host.c -Iinclude -Ltarget/release -lsunsky -lm -o host
+ *   LD_LIBRARY_PATH=target/release ./host --vulkan scenes/wall_holes.toml
  */
 #include "sunsky.h"
 
@@ -91,17 +93,46 @@ int main(int argc, char **argv) {
     expect(sunsky_estimate(&bad, &est) == SUNSKY_ERROR_INVALID_ARGUMENT, "wrong format");
     expect(sunsky_context_destroy(NULL) == SUNSKY_OK, "destroying null is a no-op");
 
-    if (argc > 1 && strcmp(argv[1], "--vulkan") == 0) {
+    if (argc > 2 && strcmp(argv[1], "--vulkan") == 0) {
         SunskyContext *ctx = NULL;
-        rc = sunsky_context_create(NULL, &ctx);
-        expect(rc == SUNSKY_OK && ctx != NULL, "context created");
-        if (rc == SUNSKY_OK) {
-            char name[256];
-            expect(sunsky_context_device_name(ctx, name, sizeof name) == SUNSKY_OK, "device name");
-            printf("device: %s\n", name);
-            expect(sunsky_context_destroy(ctx) == SUNSKY_OK, "context destroyed");
-            expect(sunsky_context_destroy(ctx) == SUNSKY_ERROR_INVALID_HANDLE, "destroyed twice: invalid handle");
-        }
+        SunskyScene *scene = NULL;
+        SunskyCapture *capture = NULL;
+        SunskyLoop *loop = NULL;
+        SunskyRenderSettings rs = sunsky_render_settings_default();
+        rs.width = 96, rs.height = 72, rs.lights = 32;
+        expect(sunsky_context_create(NULL, &ctx) == SUNSKY_OK, "context created");
+        char name[256] = "";
+        expect(sunsky_context_device_name(ctx, name, sizeof name) == SUNSKY_OK, "device name");
+        printf("device: %s\n", name);
+        expect(sunsky_scene_load(argv[2], &scene) == SUNSKY_OK, "scene loaded");
+        expect(sunsky_capture_render(ctx, scene, &rs, &capture) == SUNSKY_OK, "capture rendered");
+        expect(sunsky_capture_estimate(capture, 1, &est) == SUNSKY_OK, "capture estimated");
+        printf("capture: La %.3f %.3f %.3f  Ld %.3f %.3f %.3f  status %d\n", est.la[0], est.la[1], est.la[2],
+               est.ld[0], est.ld[1], est.ld[2], est.status);
+        expect(sunsky_loop_create(ctx, scene, &rs, 48, &loop) == SUNSKY_OK, "loop created");
+        uint64_t changed = 0;
+        expect(sunsky_loop_run(loop, 12) == SUNSKY_OK, "12 frames");
+        expect(sunsky_loop_latest(loop, &est, &changed) == SUNSKY_OK, "newest estimate");
+        printf("loop: La %.3f %.3f %.3f  Ld %.3f %.3f %.3f  changed %llu times\n", est.la[0], est.la[1], est.la[2],
+               est.ld[0], est.ld[1], est.ld[2], (unsigned long long)changed);
+        const float at[3] = {0.3f, 0.3f, 0.2f};
+        expect(sunsky_loop_set_object_position(loop, at) == SUNSKY_OK, "object moved");
+        uint32_t w = 0, h = 0;
+        size_t n = (size_t)rs.width * rs.height * 4;
+        float *rgba = malloc(n * sizeof(float));
+        expect(sunsky_loop_read_composite(loop, rgba, n, &w, &h) == SUNSKY_OK, "composite read");
+        double mean = 0.0;
+        for (size_t i = 0; i < n; i += 4) mean += rgba[i + 1];
+        printf("composite %ux%u, mean green %.4f\n", w, h, mean / (n / 4));
+        expect(mean > 0.0, "composite not black");
+        free(rgba);
+        uint64_t errors = 1;
+        expect(sunsky_context_validation_errors(ctx, &errors) == SUNSKY_OK && errors == 0, "no validation errors");
+        expect(sunsky_loop_destroy(loop) == SUNSKY_OK, "loop destroyed");
+        expect(sunsky_capture_destroy(capture) == SUNSKY_OK, "capture destroyed");
+        expect(sunsky_scene_destroy(scene) == SUNSKY_OK, "scene destroyed");
+        expect(sunsky_context_destroy(ctx) == SUNSKY_OK, "context destroyed");
+        expect(sunsky_context_destroy(ctx) == SUNSKY_ERROR_INVALID_HANDLE, "destroyed twice: invalid handle");
     }
     free(albedo), free(normal), free(radiance), free(shadow), free(sky);
     if (failures) {

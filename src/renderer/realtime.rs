@@ -203,17 +203,7 @@ impl Renderer {
     /// with `lights`, `c_ref` with `ref_lights`) and the insertion's caches under `light`.
     pub fn loop_setup(&mut self, light: &Lighting, lights: u32, ref_lights: u32) -> Result<(), RenderError> {
         self.loop_state()?;
-        let p = FrameParams {
-            camera: self.scene.camera,
-            sun_direction: light.sun_direction,
-            la: light.la,
-            ld: light.ld,
-            lights,
-            ref_lights,
-            path: ShadowPath::Layered,
-            camera_view: true,
-            capture: false,
-        };
+        let p = self.static_params(light, lights, ref_lights);
         self.render_frame(&p, &mut |_, _| {})?;
         self.render_insert(&p, Vec3::ZERO)?;
         // The static half of every capture, once.
@@ -225,6 +215,37 @@ impl Renderer {
         self.ring.submit(cb)?;
         self.ring.wait_all()?;
         self.realtime.as_mut().expect("checked").ready = true;
+        Ok(())
+    }
+
+    /// What the static caches are rendered with.
+    fn static_params(&self, light: &Lighting, lights: u32, ref_lights: u32) -> FrameParams {
+        FrameParams {
+            camera: self.scene.camera,
+            sun_direction: light.sun_direction,
+            la: light.la,
+            ld: light.ld,
+            lights,
+            ref_lights,
+            path: ShadowPath::Layered,
+            camera_view: true,
+            capture: false,
+        }
+    }
+
+    /// Moves the inserted object to `offset` from where it was made and re-renders the
+    /// insertion's caches (its maps, the after view, `c` before/after). The loop calls this
+    /// between frames with nothing in flight (`FrameLoop::move_object`); it blocks.
+    pub fn loop_move_object(
+        &mut self,
+        light: &Lighting,
+        lights: u32,
+        ref_lights: u32,
+        offset: Vec3,
+    ) -> Result<(), RenderError> {
+        self.loop_state()?;
+        let p = self.static_params(light, lights, ref_lights);
+        self.render_insert(&p, offset)?;
         Ok(())
     }
 
