@@ -294,5 +294,27 @@ fn scenes_captures_and_the_loop_check_every_argument() {
     assert_eq!(unsafe { sunsky_loop_destroy(lp) }, SUNSKY_ERROR_INVALID_HANDLE);
     assert_eq!(unsafe { sunsky_scene_destroy(scene) }, SUNSKY_OK);
     assert_eq!(unsafe { sunsky_scene_destroy(scene) }, SUNSKY_ERROR_INVALID_HANDLE);
+    // Every call that takes a handle: a null one is SUNSKY_ERROR_NULL_POINTER (destroy: a no-op).
+    let null_ctx = std::ptr::null_mut();
+    let (mut cap2, mut lp2, mut n) = (std::ptr::null_mut(), std::ptr::null_mut(), 0u64);
+    let mut px = [0f32; 4];
+    unsafe {
+        assert_eq!(sunsky_context_validation_errors(null_ctx, &mut n), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(sunsky_capture_render(null_ctx, std::ptr::null_mut(), &small, &mut cap2), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(sunsky_capture_estimate(std::ptr::null_mut(), 1, est.as_mut_ptr()), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(sunsky_loop_create(null_ctx, std::ptr::null_mut(), &small, 48, &mut lp2), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(sunsky_loop_latest(std::ptr::null_mut(), est.as_mut_ptr(), &mut n), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(sunsky_loop_set_object_position(std::ptr::null_mut(), pos.as_ptr()), SUNSKY_ERROR_NULL_POINTER);
+        let r = sunsky_loop_read_composite(std::ptr::null_mut(), px.as_mut_ptr(), 4, &mut w, &mut h);
+        assert_eq!(r, SUNSKY_ERROR_NULL_POINTER);
+        for rc in [
+            sunsky_scene_destroy(std::ptr::null_mut()),
+            sunsky_capture_destroy(std::ptr::null_mut()),
+            sunsky_loop_destroy(std::ptr::null_mut()),
+        ] {
+            assert_eq!(rc, SUNSKY_OK);
+        }
+    }
+    assert!(cap2.is_null() && lp2.is_null());
     assert_eq!(render(ctx, scene, &small, &mut cap), SUNSKY_ERROR_INVALID_HANDLE);
 }
