@@ -4,7 +4,7 @@
 //! patterns and radiance from the model, so every pixel is usable.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use sunsky::estimator::{estimate, EstimateInput, EstimateOptions, Method};
+use sunsky::estimator::{estimate, estimate_packed, pack_surface, EstimateInput, EstimateOptions, Method, PackedInput};
 
 struct Synthetic {
     albedo: Vec<[f32; 3]>,
@@ -66,6 +66,20 @@ fn bench(c: &mut Criterion) {
             g.bench_with_input(id, &opts, |b, o| b.iter(|| estimate(&input, o).unwrap()));
         }
     }
+    // The real-time loop's path: the worker estimates from the packed capture slot in place.
+    let surface = pack_surface(&input);
+    let radiance: Vec<[f32; 4]> = s.radiance.iter().map(|r| [r[0], r[1], r[2], 1.0]).collect();
+    let packed = PackedInput {
+        surface: &surface,
+        radiance: &radiance,
+        sun_shadow: &s.shadow,
+        sun_direction: glam::Vec3::new(0.3, 0.7, 0.5).normalize().into(),
+        sun_up: true,
+    };
+    let loop_opts = EstimateOptions { method: Method::Plain, threads: 1, ..Default::default() };
+    g.bench_with_input(BenchmarkId::new("Packed", "1-thread"), &loop_opts, |b, o| {
+        b.iter(|| estimate_packed(&packed, o))
+    });
     g.finish();
 }
 

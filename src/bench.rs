@@ -1,8 +1,18 @@
 //! `sunsky bench`: the real-time loop's budgets, measured in one process so that a shared, noisy
 //! machine slows every configuration alike. Two loops live side by side on one device: N lights
-//! (default 256) and 1 light, same scene, same day cycle. Blocks of frames alternate
-//! (N with capture, N without, 1 with capture) for several rounds, and each configuration's FPS is
-//! the median of its blocks, so a burst of load elsewhere costs one block, not a verdict.
+//! (default 256) and 1 light, same scene, same day cycle.
+//!
+//! How it compares (the machines are shared: load from elsewhere comes and goes within seconds,
+//! and a frame's cost changes with the sun's height, so what is compared must run close in time
+//! and over the same frames of the day):
+//! - a run is two segments of `segment` frames, capture on then off or off then on (alternating
+//!   from run to run, so a drift favours neither), without draining the pipeline between them;
+//! - a segment's FPS is taken from the render thread's frame times after its first `settle`
+//!   frames, by when the frames in flight and the estimate of the other setting are done;
+//! - the two loops take turns (N lights, 1 light, then 1, N, ...) and each pair of turns replays
+//!   the same frames of the day cycle; later pairs walk on through the cycle;
+//! - capture on / off is the median over the N-lights loop's runs of on-FPS / off-FPS within a
+//!   run, N lights over 1 the median over turn pairs of their on-FPS.
 //!
 //! Budgets (ratios and counts only; absolute FPS is printed, never asserted):
 //! - capture every frame costs at most 10%: FPS(N, capture) >= 0.90 FPS(N, no capture);
@@ -17,6 +27,7 @@ use crate::scene::Scene;
 use crate::vk::VulkanCore;
 use anyhow::{bail, Result};
 use std::sync::Arc;
+use std::time::Instant;
 
 #[derive(Clone, Debug)]
 pub struct BenchSettings {
@@ -24,14 +35,39 @@ pub struct BenchSettings {
     pub height: u32,
     /// Lights of the many-lights loop.
     pub lights: u32,
-    /// Frames per block.
-    pub block: u64,
+    /// Frames per segment (capture on or off).
+    pub segment: u64,
+    /// Frames at the start of each segment that are not measured.
+    pub settle: u64,
+    /// Runs (pairs of segments, capture on and off) per loop and round.
+    pub pairs: u64,
     pub rounds: u32,
 }
 
 impl Default for BenchSettings {
     fn default() -> Self {
-        BenchSettings { width: 640, height: 480, lights: 256, block: 100, rounds: 10 }
+        BenchSettings { width: 640, height: 480, lights: 256, segment: 25, settle: 8, pairs: 3, rounds: 10 }
+    }
+}
+
+impl BenchSettings {
+    fn check(&self) -> Result<()> {
+        if self.segment == 0 || self.pairs == 0 || self.rounds == 0 {
+            bail!(
+                "bench: segment ({}), pairs ({}) and rounds ({}) must be at least 1",
+                self.segment,
+                self.pairs,
+                self.rounds
+            );
+        }
+        if self.settle + 2 > self.segment {
+            bail!(
+                "bench: segment ({}) must be at least settle ({}) + 2 frames (a segment's FPS needs two measured frames)",
+                self.segment,
+                self.settle
+            );
+        }
+        Ok(())
     }
 }
 
@@ -50,11 +86,13 @@ pub struct Check {
 pub struct ConfigFigures {
     pub lights: u32,
     pub capture: bool,
-    /// Median over blocks.
+    /// Median over segments.
     pub fps: f64,
-    pub block_fps: Vec<f64>,
+    pub segment_fps: Vec<f64>,
+    /// Over the measured frames of its segments.
     pub frame_ms_p50: f64,
     pub frame_ms_p99: f64,
+    /// Over the loop's runs (captures happen in capture-on segments only).
     pub captures_done: u64,
     pub captures_skipped: u64,
     pub estimates_done: u64,
@@ -67,9 +105,16 @@ pub struct BenchReport {
     pub width: u32,
     pub height: u32,
     pub threads: usize,
+    pub segment: u64,
+    pub settle: u64,
     pub many_capture: ConfigFigures,
     pub many_no_capture: ConfigFigures,
     pub one_capture: ConfigFigures,
+    /// Per (on, off) pair of the N-lights loop: FPS(capture) / FPS(no capture).
+    pub capture_ratios: Vec<f64>,
+    /// Per pair of runs of the two loops (same frames of the day, one after the other):
+    /// FPS(N, capture) / FPS(1, capture).
+    pub lights_ratios: Vec<f64>,
     pub measured_frames: u64,
     pub rss_start_bytes: u64,
     pub rss_end_bytes: u64,
@@ -79,28 +124,75 @@ pub struct BenchReport {
 }
 
 fn median(v: &[f64]) -> f64 {
+    quantile(v, 0.5)
+}
+
+/// Linear-interpolated quantile (0 for an empty list).
+pub fn quantile(v: &[f64], q: f64) -> f64 {
     let mut s = v.to_vec();
     s.sort_by(|a, b| a.total_cmp(b));
     if s.is_empty() {
-        0.0
-    } else if s.len() % 2 == 1 {
-        s[s.len() / 2]
+        return 0.0;
+    }
+    let x = q.clamp(0.0, 1.0) * (s.len() - 1) as f64;
+    let (i, f) = (x.floor() as usize, x.fract());
+    if i + 1 < s.len() {
+        s[i] * (1.0 - f) + s[i + 1] * f
     } else {
-        0.5 * (s[s.len() / 2 - 1] + s[s.len() / 2])
+        s[i]
     }
 }
 
-fn figures(lights: u32, capture: bool, runs: &[RunReport]) -> ConfigFigures {
-    let block_fps: Vec<f64> = runs.iter().map(|r| r.fps).collect();
-    let sum = |f: fn(&RunReport) -> u64| runs.iter().map(f).sum::<u64>();
+/// One pair of segments of one loop's run: FPS and the measured frames' times (ms) of its
+/// capture-on and capture-off segment.
+struct Pair {
+    on_fps: f64,
+    off_fps: f64,
+    on_ms: Vec<f64>,
+    off_ms: Vec<f64>,
+    report: RunReport,
+}
+
+/// Runs two segments, capture on then off (`on_first`) or off then on, from protocol frame
+/// `phase`, without draining the pipeline between them.
+fn run_pair(
+    lp: &mut FrameLoop,
+    s: &BenchSettings,
+    phase: u64,
+    on_first: bool,
+    progress: &mut dyn FnMut(u64),
+) -> Result<Pair> {
+    let (seg, frames) = (s.segment, 2 * s.segment);
+    lp.seek_protocol(phase);
+    let first = lp.frames_submitted() + 1;
+    let due = move |frame: u64| ((frame - first) / seg == 0) == on_first;
+    // Frame end times, allocated before the run.
+    let mut t: Vec<Instant> = Vec::with_capacity(frames as usize);
+    let report = lp.run_with(frames, &due, None, &mut |i| {
+        t.push(Instant::now());
+        progress(i);
+    })?;
+    let segment = |k: u64| {
+        // Frames [a, b) of the run are measured: their times are t[a] - t[a - 1], ...
+        let (a, b) = ((k * seg + s.settle).max(1) as usize, ((k + 1) * seg) as usize);
+        let fps = (b - a) as f64 / (t[b - 1] - t[a - 1]).as_secs_f64().max(1e-9);
+        (fps, (a..b).map(|j| (t[j] - t[j - 1]).as_secs_f64() * 1e3).collect::<Vec<_>>())
+    };
+    let ((on_fps, on_ms), (off_fps, off_ms)) =
+        if on_first { (segment(0), segment(1)) } else { (segment(1), segment(0)) };
+    Ok(Pair { on_fps, off_fps, on_ms, off_ms, report })
+}
+
+fn figures(lights: u32, capture: bool, fps: Vec<f64>, ms: &[f64], runs: &[&RunReport]) -> ConfigFigures {
+    let sum = |f: fn(&RunReport) -> u64| runs.iter().map(|r| f(r)).sum::<u64>();
     let est: u64 = sum(|r| r.estimates_done);
     ConfigFigures {
         lights,
         capture,
-        fps: median(&block_fps),
-        block_fps,
-        frame_ms_p50: median(&runs.iter().map(|r| r.frame_ms.p50).collect::<Vec<_>>()),
-        frame_ms_p99: runs.iter().map(|r| r.frame_ms.p99).fold(0.0, f64::max),
+        fps: median(&fps),
+        segment_fps: fps,
+        frame_ms_p50: quantile(ms, 0.5),
+        frame_ms_p99: quantile(ms, 0.99),
         captures_done: sum(|r| r.captures_done),
         captures_skipped: sum(|r| r.captures_skipped),
         estimates_done: est,
@@ -112,7 +204,7 @@ fn figures(lights: u32, capture: bool, runs: &[RunReport]) -> ConfigFigures {
     }
 }
 
-/// Runs the benchmark; `progress(done, total)` after each block.
+/// Runs the benchmark; `progress(done, total, what)` after each frame.
 pub fn run(
     core: &Arc<VulkanCore>,
     scene: &Scene,
@@ -120,9 +212,7 @@ pub fn run(
     s: &BenchSettings,
     progress: &mut dyn FnMut(u64, u64, &str),
 ) -> Result<BenchReport> {
-    if s.block == 0 || s.rounds == 0 {
-        bail!("bench: block ({}) and rounds ({}) must be at least 1", s.block, s.rounds);
-    }
+    s.check()?;
     let settings = |lights: u32| LoopSettings {
         config: RenderConfig { width: s.width, height: s.height, ref_shadow_res: 512, ..Default::default() },
         lights,
@@ -133,40 +223,56 @@ pub fn run(
     let mut many = FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(s.lights))?;
     progress(0, 0, "setting up 1 light");
     let mut one = FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(1))?;
-    // Pipelines, caches and allocator arenas settle in the first frames; one unmeasured block each.
+    // Pipelines, caches and allocator arenas settle in the first frames: one unmeasured round.
     progress(0, 0, "warming up");
     for lp in [&mut many, &mut one] {
-        lp.run(s.block.min(50), 1, None, &mut |_| {})?;
-        lp.run(s.block.min(50), 0, None, &mut |_| {})?;
+        for on_first in [true, false] {
+            run_pair(lp, s, 0, on_first, &mut |_| {})?;
+        }
     }
     let rss_start = rss_bytes();
     let allocations0 = core.allocations_made();
-    let total = 3 * s.block * s.rounds as u64;
-    let (mut mc, mut mn, mut oc) = (Vec::new(), Vec::new(), Vec::new());
+    let per_run = 2 * s.segment;
+    let total = 2 * per_run * s.pairs * s.rounds as u64;
+    let cycle = settings(1).cycle.frames.max(1) as u64;
+    let (mut many_pairs, mut one_pairs) = (Vec::new(), Vec::new());
     let mut done = 0;
-    let configs = [(0usize, "N lights, capture"), (1, "N lights, no capture"), (2, "1 light, capture")];
-    for round in 0..s.rounds as usize {
-        for j in 0..3 {
-            let (which, name) = configs[(round + j) % 3];
-            progress(done, total, name);
-            let r = match which {
-                0 => many.run(s.block, 1, None, &mut |_| {})?,
-                1 => many.run(s.block, 0, None, &mut |_| {})?,
-                _ => one.run(s.block, 1, None, &mut |_| {})?,
-            };
-            [&mut mc, &mut mn, &mut oc][which].push(r);
-            done += s.block;
+    for round in 0..s.rounds as u64 {
+        for p in 0..s.pairs {
+            // Both loops replay the same frames of the day cycle; the rounds walk on through it.
+            let k = round * s.pairs + p;
+            let phase = (k * per_run) % cycle;
+            for j in 0..2 {
+                let which = (k / 2 + j) % 2;
+                let (lp, name) = if which == 0 { (&mut many, "N lights") } else { (&mut one, "1 light") };
+                let r = run_pair(lp, s, phase, k % 2 == 0, &mut |i| progress(done + i, total, name))?;
+                done += per_run;
+                if which == 0 { &mut many_pairs } else { &mut one_pairs }.push(r);
+            }
         }
     }
     progress(done, total, "done");
     let rss_end = rss_bytes();
     let device_bytes = core.allocator_totals().1;
-    let many_capture = figures(s.lights, true, &mc);
-    let many_no_capture = figures(s.lights, false, &mn);
-    let one_capture = figures(1, true, &oc);
-    let all: Vec<&RunReport> = mc.iter().chain(&mn).chain(&oc).collect();
+    let capture_ratios: Vec<f64> = many_pairs.iter().map(|r| r.on_fps / r.off_fps).collect();
+    let lights_ratios: Vec<f64> = many_pairs.iter().zip(&one_pairs).map(|(m, o)| m.on_fps / o.on_fps).collect();
+    let fps = |runs: &[Pair], on: bool| runs.iter().map(|r| if on { r.on_fps } else { r.off_fps }).collect::<Vec<_>>();
+    let ms = |runs: &[Pair], on: bool| {
+        runs.iter().flat_map(|r| if on { r.on_ms.clone() } else { r.off_ms.clone() }).collect::<Vec<_>>()
+    };
+    fn reports(runs: &[Pair]) -> Vec<&RunReport> {
+        runs.iter().map(|r| &r.report).collect()
+    }
+    let many_capture = figures(s.lights, true, fps(&many_pairs, true), &ms(&many_pairs, true), &reports(&many_pairs));
+    let mut many_no_capture =
+        figures(s.lights, false, fps(&many_pairs, false), &ms(&many_pairs, false), &reports(&many_pairs));
+    // The loop's captures all fall in its capture-on segments.
+    (many_no_capture.captures_done, many_no_capture.captures_skipped) = (0, 0);
+    (many_no_capture.estimates_done, many_no_capture.estimate_ms) = (0, 0.0);
+    let one_capture = figures(1, true, fps(&one_pairs, true), &ms(&one_pairs, true), &reports(&one_pairs));
+    let runs: Vec<&RunReport> = many_pairs.iter().chain(&one_pairs).map(|r| &r.report).collect();
     let allocations = core.allocations_made() - allocations0;
-    let waits: u64 = all.iter().map(|r| r.render_thread_waits).sum();
+    let waits: u64 = runs.iter().map(|r| r.render_thread_waits).sum();
     let mib = 1024.0 * 1024.0;
     let check = |name, value: f64, bound: f64, at_least: bool| Check {
         name,
@@ -175,11 +281,9 @@ pub fn run(
         at_least,
         pass: if at_least { value >= bound } else { value <= bound },
     };
-    let paired =
-        |a: &[RunReport], b: &[RunReport]| median(&a.iter().zip(b).map(|(a, b)| a.fps / b.fps).collect::<Vec<_>>());
     let checks = vec![
-        check("fps_capture_over_no_capture", paired(&mc, &mn), 0.90, true),
-        check("fps_many_lights_over_one", paired(&mc, &oc), 0.90, true),
+        check("fps_capture_over_no_capture", median(&capture_ratios), 0.90, true),
+        check("fps_many_lights_over_one", median(&lights_ratios), 0.90, true),
         check("pool_allocations_after_warmup", allocations as f64, 0.0, false),
         check("rss_growth_mib", (rss_end as f64 - rss_start as f64) / mib, 4.0, false),
         check("measured_frames", total as f64, 2000.0, true),
@@ -191,9 +295,13 @@ pub fn run(
         width: s.width,
         height: s.height,
         threads: std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        segment: s.segment,
+        settle: s.settle,
         many_capture,
         many_no_capture,
         one_capture,
+        capture_ratios,
+        lights_ratios,
         measured_frames: total,
         rss_start_bytes: rss_start,
         rss_end_bytes: rss_end,
@@ -201,4 +309,31 @@ pub fn run(
         checks,
         pass,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_interpolate() {
+        assert_eq!(quantile(&[3.0, 1.0, 2.0], 0.5), 2.0);
+        assert_eq!(quantile(&[1.0, 2.0, 3.0, 4.0], 0.5), 2.5);
+        assert_eq!(quantile(&[], 0.5), 0.0);
+        assert!((quantile(&[0.0, 10.0], 0.99) - 9.9).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_settings_are_refused() {
+        let ok = BenchSettings::default();
+        assert!(ok.check().is_ok());
+        for bad in [
+            BenchSettings { segment: 0, ..ok.clone() },
+            BenchSettings { pairs: 0, ..ok.clone() },
+            BenchSettings { rounds: 0, ..ok.clone() },
+            BenchSettings { settle: 24, ..ok.clone() },
+        ] {
+            assert!(bad.check().is_err(), "{bad:?}");
+        }
+    }
 }

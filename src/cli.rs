@@ -263,11 +263,19 @@ pub struct BenchArgs {
     /// Hemisphere lights of the many-lights loop (compared against 1).
     #[arg(long, value_name = "N", default_value_t = 256)]
     pub lights: u32,
-    /// Frames per measured block.
-    #[arg(long, default_value_t = 100)]
-    pub block: u64,
-    /// Rounds; each runs one block of N lights capture on, N lights capture off and 1 light
-    /// capture on, in a rotating order. Ratios are medians over rounds of within-round ratios.
+    /// Frames per segment: a run is two segments, capture on then off (or off then on,
+    /// alternating from run to run).
+    #[arg(long, default_value_t = 25)]
+    pub segment: u64,
+    /// Frames at the start of each segment that are not measured (the other setting's frames in
+    /// flight and last estimate finish in them).
+    #[arg(long, default_value_t = 8)]
+    pub settle: u64,
+    /// Runs per loop and round.
+    #[arg(long, default_value_t = 3)]
+    pub pairs: u64,
+    /// Rounds. The two loops take turns, each pair of turns over the same frames of the day
+    /// cycle. Ratios are medians: capture on/off within a run, N/1 lights over a pair of turns.
     #[arg(long, default_value_t = 10)]
     pub rounds: u32,
     /// Print the report as JSON on stdout.
@@ -921,7 +929,15 @@ fn bench(a: BenchArgs) -> Result<()> {
     let scene_path = a.scene.clone().unwrap_or_else(default_scene);
     let scene = load_scene(&scene_path)?;
     let object = crate::insert::sphere_at_spot(&scene)?;
-    let s = BenchSettings { width: a.width, height: a.height, lights: a.lights, block: a.block, rounds: a.rounds };
+    let s = BenchSettings {
+        width: a.width,
+        height: a.height,
+        lights: a.lights,
+        segment: a.segment,
+        settle: a.settle,
+        pairs: a.pairs,
+        rounds: a.rounds,
+    };
     let core = VulkanCore::new(&core_options(&a.device))?;
     let bar = if a.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
     bar.set_style(indicatif::ProgressStyle::with_template("{spinner} {msg}").expect("static template"));
@@ -945,13 +961,19 @@ fn bench(a: BenchArgs) -> Result<()> {
             r.measured_frames,
             t0.elapsed().as_secs_f64()
         );
+        println!(
+            "  segments of {} frames, the first {} not measured; FPS is the median over segments (10th-90th percentile)",
+            r.segment, r.settle
+        );
         for c in [&r.many_capture, &r.many_no_capture, &r.one_capture] {
+            let q = |p| crate::bench::quantile(&c.segment_fps, p);
             println!(
-                "  N={:<4} capture {:<3}  {:6.1} FPS (blocks {}), frame ms p50 {:.1} p99 {:.1}, captures {} skipped {}, estimate {:.1} ms",
+                "  N={:<4} capture {:<3}  {:6.1} FPS ({:.1}-{:.1}), frame ms p50 {:.1} p99 {:.1}, captures {} skipped {}, estimate {:.1} ms",
                 c.lights,
                 if c.capture { "on" } else { "off" },
                 c.fps,
-                c.block_fps.iter().map(|f| format!("{f:.1}")).collect::<Vec<_>>().join(" "),
+                q(0.1),
+                q(0.9),
                 c.frame_ms_p50,
                 c.frame_ms_p99,
                 c.captures_done,
@@ -959,6 +981,12 @@ fn bench(a: BenchArgs) -> Result<()> {
                 c.estimate_ms
             );
         }
+        let spread = |v: &[f64]| {
+            let q = |p| crate::bench::quantile(v, p);
+            format!("{} ratios, median {:.3}, quartiles {:.3}-{:.3}", v.len(), q(0.5), q(0.25), q(0.75))
+        };
+        println!("  capture on / off (within a run):     {}", spread(&r.capture_ratios));
+        println!("  N / 1 lights (runs over same frames): {}", spread(&r.lights_ratios));
         let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
         println!(
             "  RSS {:.1} -> {:.1} MiB, device {:.1} MiB",

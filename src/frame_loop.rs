@@ -212,6 +212,9 @@ pub struct FrameLoop {
     waits: u64,
     /// Read the next frame's image back (`composite`).
     read_next: bool,
+    /// (timeline frame, protocol frame): the light of timeline frame `f` is the protocol's at
+    /// `origin.1 + (f - 1 - origin.0)` (`seek_protocol`; (0, 0) plays it from the start).
+    origin: (u64, u64),
 }
 
 /// Resident set size of this process (bytes), from /proc/self/statm.
@@ -276,6 +279,7 @@ impl FrameLoop {
             skipped: 0,
             waits: 0,
             read_next: false,
+            origin: (0, 0),
         };
         let warm = me.settings.warmup_frames as u64;
         if warm > 0 {
@@ -310,7 +314,7 @@ impl FrameLoop {
     pub fn move_object(&mut self, offset: glam::Vec3) -> Result<()> {
         self.ring.wait_all()?;
         self.drain()?;
-        let light = self.settings.light_at(self.frame);
+        let light = self.light_of(self.frame + 1);
         self.renderer.loop_move_object(&light, self.settings.lights, self.settings.ref_lights, offset)?;
         Ok(())
     }
@@ -323,9 +327,20 @@ impl FrameLoop {
         self.renderer.read_loop_frame().ok_or_else(|| anyhow!("not a loop renderer"))
     }
 
+    /// Frames submitted so far (the last timeline value).
+    pub fn frames_submitted(&self) -> u64 {
+        self.frame
+    }
+
     /// The light of frame `frame` (1-based, the timeline value).
     pub fn light_of(&self, frame: u64) -> Lighting {
-        self.settings.light_at(frame - 1)
+        self.settings.light_at(self.origin.1 + (frame - 1 - self.origin.0))
+    }
+
+    /// The next frame shows the protocol's (0-based) frame `protocol_frame`, and the light goes
+    /// on from there: the benchmark compares configurations over the same stretch of the day.
+    pub fn seek_protocol(&mut self, protocol_frame: u64) {
+        self.origin = (self.frame, protocol_frame);
     }
 
     fn acquire_slot(&mut self) -> Result<Option<u32>> {
@@ -376,6 +391,19 @@ impl FrameLoop {
         out: Option<(&std::path::Path, u64)>,
         progress: &mut dyn FnMut(u64),
     ) -> Result<RunReport> {
+        self.run_with(frames, &|frame| capture_every > 0 && (frame - 1) % capture_every == 0, out, progress)
+    }
+
+    /// `run` with the frames due for capture chosen by `capture_due(frame)` (the timeline value):
+    /// the benchmark switches capture on and off within one run, so the pipeline never drains
+    /// between the two.
+    pub fn run_with(
+        &mut self,
+        frames: u64,
+        capture_due: &dyn Fn(u64) -> bool,
+        out: Option<(&std::path::Path, u64)>,
+        progress: &mut dyn FnMut(u64),
+    ) -> Result<RunReport> {
         if frames == 0 {
             bail!("--frames must be at least 1");
         }
@@ -410,7 +438,7 @@ impl FrameLoop {
                     }
                 }
             }
-            let due = capture_every > 0 && (frame - 1) % capture_every == 0;
+            let due = capture_due(frame);
             let slot = if due { self.acquire_slot()? } else { None };
             let write = out.is_some_and(|(_, k)| k > 0 && (frame - 1) % k == 0);
             let read = write || std::mem::take(&mut self.read_next);
@@ -456,8 +484,10 @@ impl FrameLoop {
             progress(i + 1);
         }
         self.ring.wait_all()?;
-        let elapsed = start.elapsed().as_secs_f64();
+        // The run's time includes its last estimates: a capture's cost must not spill, unmeasured,
+        // past the end of the run (the benchmark's blocks follow one another).
         self.drain()?;
+        let elapsed = start.elapsed().as_secs_f64();
         let rss_end = rss_bytes();
         let device_bytes = self.core.allocator_totals().1;
         let pct = |v: &mut Vec<f64>, q: f64| -> f64 {

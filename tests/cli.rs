@@ -266,7 +266,8 @@ fn run_and_bench_reject_bad_input() {
         (vec!["run", "--out", "/proc/no/such", "--frames", "2"], "/proc/no/such"),
         (vec!["run", "scenes/nope.toml"], "scenes/nope.toml"),
         (vec!["bench", "--lights", "0"], "--lights"),
-        (vec!["bench", "--block", "0"], "block"),
+        (vec!["bench", "--segment", "0"], "segment"),
+        (vec!["bench", "--settle", "30"], "settle"),
         (vec!["bench", "scenes/nope.toml"], "scenes/nope.toml"),
     ];
     assert_clear_errors(&cases);
