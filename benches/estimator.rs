@@ -75,6 +75,8 @@ fn bench(c: &mut Criterion) {
         sun_shadow: &s.shadow,
         sun_direction: glam::Vec3::new(0.3, 0.7, 0.5).normalize().into(),
         sun_up: true,
+        width: 0,
+        row_step: 1,
     };
     let loop_opts = EstimateOptions { method: Method::Plain, threads: 1, ..Default::default() };
     g.bench_with_input(BenchmarkId::new("Packed", "1-thread"), &loop_opts, |b, o| {

@@ -46,7 +46,7 @@ pub struct BenchSettings {
 
 impl Default for BenchSettings {
     fn default() -> Self {
-        BenchSettings { width: 640, height: 480, lights: 256, segment: 25, settle: 8, pairs: 3, rounds: 10 }
+        BenchSettings { width: 640, height: 480, lights: 256, segment: 25, settle: 8, pairs: 3, rounds: 20 }
     }
 }
 

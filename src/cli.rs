@@ -90,6 +90,11 @@ pub struct RunArgs {
     /// Shadow-map resolution (sun maps and the cached hemisphere maps).
     #[arg(long, value_name = "R", default_value_t = 512)]
     pub shadow_res: u32,
+    /// Pixels the worker's estimate reads, about: every k-th row, k = frame pixels / N (0: every
+    /// pixel). Two unknowns per channel need far fewer than a frame's pixels, and on a CPU device
+    /// each one read is taken from the rasterizer.
+    #[arg(long, value_name = "N", default_value_t = 65536)]
+    pub estimate_pixels: usize,
     /// Staging slots for captures (1..=16).
     #[arg(long, default_value_t = 3)]
     pub slots: u32,
@@ -276,7 +281,7 @@ pub struct BenchArgs {
     pub pairs: u64,
     /// Rounds. The two loops take turns, each pair of turns over the same frames of the day
     /// cycle. Ratios are medians: capture on/off within a run, N/1 lights over a pair of turns.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 20)]
     pub rounds: u32,
     /// Print the report as JSON on stdout.
     #[arg(long)]
@@ -857,6 +862,7 @@ fn run_loop(a: RunArgs) -> Result<()> {
         ref_lights: a.ref_lights,
         cycle: DayCycle { frames: a.cycle_frames, ..Default::default() },
         slots: a.slots,
+        estimate_pixels: a.estimate_pixels,
         ..defaults
     };
     let core = VulkanCore::new(&core_options(&a.device))?;

@@ -308,8 +308,13 @@ fn threads(opt: usize) -> usize {
 
 /// Runs `f` over `n` items in contiguous chunks on up to `t` threads and merges the results.
 fn par_chunks<T: Send, F: Fn(std::ops::Range<usize>) -> T + Sync>(n: usize, t: usize, f: F) -> Vec<T> {
-    // Below ~64k items a thread costs more than it saves.
-    let t = t.clamp(1, (n / 65536).max(1));
+    par_chunks_of(n, 1, t, f)
+}
+
+/// `par_chunks` over `n` items of `size` pixels each.
+fn par_chunks_of<T: Send, F: Fn(std::ops::Range<usize>) -> T + Sync>(n: usize, size: usize, t: usize, f: F) -> Vec<T> {
+    // Below ~64k pixels a thread costs more than it saves.
+    let t = t.clamp(1, (n * size.max(1) / 65536).max(1)).min(n.max(1));
     if t == 1 {
         return vec![f(0..n)];
     }
@@ -318,7 +323,7 @@ fn par_chunks<T: Send, F: Fn(std::ops::Range<usize>) -> T + Sync>(n: usize, t: u
         let handles: Vec<_> = (0..t)
             .map(|i| {
                 let f = &f;
-                s.spawn(move || f(i * chunk..((i + 1) * chunk).min(n)))
+                s.spawn(move || f((i * chunk).min(n)..((i + 1) * chunk).min(n)))
             })
             .collect();
         handles.into_iter().map(|h| h.join().expect("estimator worker")).collect()
@@ -1129,6 +1134,11 @@ pub struct PackedInput<'a> {
     pub sun_direction: [f32; 3],
     /// The sun is above the horizon (else Ld is not identifiable and the sun column is zero).
     pub sun_up: bool,
+    /// Image width in pixels, for `row_step` (0: unknown, every pixel is read).
+    pub width: usize,
+    /// Read every `row_step`-th row only (0 or 1: every row). Two unknowns per channel need far
+    /// fewer than a frame's pixels, and the real-time loop's worker takes its time from frames.
+    pub row_step: usize,
 }
 
 /// One usable pixel of a packed capture: albedo, c, s max(0, n.l), radiance.
@@ -1142,6 +1152,26 @@ struct PackedTexel {
 impl PackedInput<'_> {
     fn len(&self) -> usize {
         self.surface.len().min(self.radiance.len()).min(self.sun_shadow.len())
+    }
+
+    /// The pixels read, as spans: (span length, stride, number of spans). Without row
+    /// subsampling the spans are consecutive blocks (the unit of work of a thread).
+    fn spans(&self) -> (usize, usize, usize) {
+        let (span, stride) =
+            if self.width > 0 && self.row_step > 1 { (self.width, self.width * self.row_step) } else { (4096, 4096) };
+        (span, stride, self.len().div_ceil(stride))
+    }
+
+    /// Span `j` of `spans`.
+    fn span(&self, j: usize) -> std::ops::Range<usize> {
+        let (span, stride, _) = self.spans();
+        let a = j * stride;
+        a..(a + span).min(self.len())
+    }
+
+    /// Every pixel index read, in order.
+    fn read(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.spans().2).flat_map(|j| self.span(j))
     }
 
     /// Pixel i if usable (foreground, finite, unclipped), with its sun term.
@@ -1175,11 +1205,11 @@ impl PackedInput<'_> {
 /// needs the image neighbourhood and is not offered here).
 pub fn estimate_packed(inp: &PackedInput<'_>, opt: &EstimateOptions) -> Estimate {
     let t = threads(opt.threads);
-    let n = inp.len();
-    let parts = par_chunks(n, t, |range| {
+    let (span, _, count) = inp.spans();
+    let parts = par_chunks_of(count, span, t, |spans| {
         let mut s = [Sums::default(); 3];
         let mut usable = 0usize;
-        for i in range {
+        for i in spans.flat_map(|j| inp.span(j)) {
             let Some(tx) = inp.texel(opt, i) else { continue };
             usable += 1;
             for (k, sk) in s.iter_mut().enumerate() {
@@ -1202,7 +1232,7 @@ pub fn estimate_packed(inp: &PackedInput<'_>, opt: &EstimateOptions) -> Estimate
     let fits: [Fit; 3] = std::array::from_fn(|k| identify(&sums[k], opt, inp.sun_up, &mut channels[k]));
     let starts: [Option<(f64, f64)>; 3] = std::array::from_fn(|k| solve(&sums[k], fits[k]));
     let rows = |k: usize| -> Vec<Row> {
-        (0..n).filter_map(|i| inp.texel(opt, i)).filter_map(|tx| PackedInput::row(&tx, opt, k)).collect()
+        inp.read().filter_map(|i| inp.texel(opt, i)).filter_map(|tx| PackedInput::row(&tx, opt, k)).collect()
     };
     match opt.method {
         Method::Plain => {

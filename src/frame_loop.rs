@@ -56,6 +56,12 @@ pub struct LoopSettings {
     /// Staging slots for captures.
     pub slots: u32,
     pub estimate: EstimateOptions,
+    /// Pixels the worker's estimate reads, about: it reads every k-th row, k = the frame's
+    /// pixels / `estimate_pixels` (at least 1; 0 reads every pixel). Two unknowns per channel
+    /// need far fewer than a frame's pixels, and on a CPU device every pixel read is taken from
+    /// the rasterizer (at 640x480, k = 4 cut what capture costs the frame rate from about 14 % to
+    /// the figure `sunsky bench` prints).
+    pub estimate_pixels: usize,
     /// Extra time the worker spends per estimate (tests: a slow estimator).
     pub estimate_delay: Duration,
     /// Frames rendered (with capture) before measuring: pipelines are compiled at first use.
@@ -64,7 +70,23 @@ pub struct LoopSettings {
     pub history: usize,
 }
 
+/// The rows the worker's estimate reads: every `step`-th of `width` pixels.
+#[derive(Clone, Copy, Debug)]
+struct Rows {
+    width: usize,
+    step: usize,
+}
+
 impl LoopSettings {
+    /// The estimate reads every `row_step()`-th row (`estimate_pixels`).
+    pub fn row_step(&self) -> usize {
+        let pixels = self.config.width as usize * self.config.height as usize;
+        match self.estimate_pixels {
+            0 => 1,
+            p => (pixels / p).clamp(1, self.config.height.max(1) as usize),
+        }
+    }
+
     /// The light of 0-based frame `frame`: the steps when set, else the day cycle.
     pub fn light_at(&self, frame: u64) -> Lighting {
         match &self.steps {
@@ -86,6 +108,7 @@ impl Default for LoopSettings {
             slots: 3,
             // Plain least squares on one core: the worker must leave the other to the rasterizer.
             estimate: EstimateOptions { method: Method::Plain, threads: 1, ..Default::default() },
+            estimate_pixels: 65536,
             estimate_delay: Duration::ZERO,
             warmup_frames: 4,
             history: 0,
@@ -261,9 +284,10 @@ impl FrameLoop {
         let worker = {
             let (core, shared, timeline) = (core.clone(), shared.clone(), ring.timeline());
             let (opt, delay) = (settings.estimate.clone(), settings.estimate_delay);
+            let rows = Rows { width: settings.config.width as usize, step: settings.row_step() };
             std::thread::Builder::new()
                 .name("sunsky-estimator".into())
-                .spawn(move || worker(core, timeline, rx, memory, shared, opt, delay, slots as usize))?
+                .spawn(move || worker(core, timeline, rx, memory, shared, opt, rows, delay, slots as usize))?
         };
         let mut me = FrameLoop {
             jobs: Some(tx),
@@ -566,6 +590,7 @@ fn worker(
     memory: SlotMemory,
     shared: Arc<Shared>,
     opt: EstimateOptions,
+    rows: Rows,
     delay: Duration,
     slots: usize,
 ) {
@@ -634,6 +659,8 @@ fn worker(
                 sun_shadow: std::slice::from_raw_parts(m.sun_shadow as *const f32, m.pixels),
                 sun_direction: job.sun_direction,
                 sun_up: job.sun_direction[1] > 0.0,
+                width: rows.width,
+                row_step: rows.step,
             }
         };
         let t0 = Instant::now();

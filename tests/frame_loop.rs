@@ -179,6 +179,8 @@ fn packed_estimate_matches_the_slice_estimate() {
         sun_shadow: &shadow,
         sun_direction: sun.into(),
         sun_up: true,
+        width: 0,
+        row_step: 1,
     };
     for method in [Method::Plain, Method::Robust] {
         let opt = EstimateOptions { method, threads: 1, ..Default::default() };
@@ -202,6 +204,51 @@ fn packed_estimate_matches_the_slice_estimate() {
     let e = estimate_packed(&p2, &opt);
     assert_eq!(e.pixels, estimate_packed(&packed, &opt).pixels - 2);
     assert!(e.la().iter().all(|x| x.is_some_and(f64::is_finite)));
+
+    // Every third row (the loop's `estimate_pixels`) is the estimate of those rows alone, for
+    // both solvers; the last row may be short.
+    let (w, step) = (w as usize, 3usize);
+    let short = n - 5;
+    let kept: Vec<usize> = (0..short).filter(|i| (i / w) % step == 0).collect();
+    let surf3: Vec<[f32; 8]> = kept.iter().map(|&i| surface[i]).collect();
+    let rad3: Vec<[f32; 4]> = kept.iter().map(|&i| rad4[i]).collect();
+    let sh3: Vec<f32> = kept.iter().map(|&i| shadow[i]).collect();
+    let rows_only = PackedInput { surface: &surf3, radiance: &rad3, sun_shadow: &sh3, ..packed };
+    let subsampled = PackedInput {
+        surface: &surface[..short],
+        radiance: &rad4[..short],
+        sun_shadow: &shadow[..short],
+        width: w,
+        row_step: step,
+        ..packed
+    };
+    for method in [Method::Plain, Method::Robust] {
+        let opt = EstimateOptions { method, threads: 1, ..Default::default() };
+        let (a, b) = (estimate_packed(&rows_only, &opt), estimate_packed(&subsampled, &opt));
+        assert_eq!(a.pixels, b.pixels, "{method:?}");
+        assert!(b.pixels < estimate_packed(&packed, &opt).pixels / 2, "{method:?}: rows skipped");
+        for k in 0..3 {
+            assert_eq!(a.channels[k].la, b.channels[k].la, "{method:?} channel {k}");
+            assert_eq!(a.channels[k].ld, b.channels[k].ld, "{method:?} channel {k}");
+        }
+    }
+}
+
+/// The loop's estimate reads every k-th row so that it reads about `estimate_pixels` pixels.
+#[test]
+fn loop_estimate_reads_about_estimate_pixels() {
+    let at = |w: u32, h: u32, p: usize| {
+        let s = LoopSettings {
+            config: sunsky::renderer::RenderConfig { width: w, height: h, ..Default::default() },
+            estimate_pixels: p,
+            ..Default::default()
+        };
+        s.row_step()
+    };
+    assert_eq!(at(640, 480, 65536), 4);
+    assert_eq!(at(160, 120, 65536), 1);
+    assert_eq!(at(640, 480, 0), 1);
+    assert_eq!(at(640, 480, 1), 480, "one row at the least");
 }
 
 /// The temporal filter on the real loop: over a day cycle with the thesis's 9 lights (whose
