@@ -255,9 +255,10 @@ impl FrameLoop {
         if settings.cycle.frames < 2 {
             bail!("day cycle of {} frames: needs at least 2", settings.cycle.frames);
         }
-        let renderer =
+        let mut renderer =
             Renderer::for_loop(core.clone(), scene, settings.config.clone(), object, settings.lights, settings.slots)?;
-        let mut renderer = renderer;
+        // Captures copy only the rows the worker's estimate reads.
+        renderer.set_capture_rows(settings.row_step() as u32)?;
         if let Some(steps) = &settings.steps {
             steps.check().map_err(anyhow::Error::msg)?;
         }

@@ -21,7 +21,6 @@ use crate::passes::capture_surface::{CaptureSurfacePass, SurfaceInputs, SURFACE_
 use crate::passes::composite::{CompositeInputs, CompositePass, CompositePush, FRAME_FORMAT};
 use crate::passes::insertion::VIS_FORMAT;
 use crate::protocol::Lighting;
-use crate::readback::record_image_to_buffer_at;
 
 /// Frames in flight (command buffers and per-frame sun records).
 pub const FRAMES_IN_FLIGHT: u32 = 3;
@@ -49,6 +48,33 @@ pub(super) struct LoopState {
     t: LoopTargets,
     /// `loop_setup` ran (the caches hold this scene's static maps).
     ready: bool,
+    /// Per capture slot, the copies of radiance and `s` into it: every `capture_rows`-th row
+    /// (`set_capture_rows`), each at its place in the slot's full-image layout.
+    copies: Vec<[Vec<vk::BufferImageCopy>; 2]>,
+    capture_rows: u32,
+}
+
+/// Copies of every `step`-th row of a `w` x `h` image into a buffer holding the whole image at
+/// `offset` with `texel` bytes per pixel (one region when every row is copied).
+fn row_copies(w: u32, h: u32, step: u32, offset: u64, texel: u64) -> Vec<vk::BufferImageCopy> {
+    let region = |y: u32, rows: u32| vk::BufferImageCopy {
+        buffer_offset: offset + y as u64 * w as u64 * texel,
+        buffer_row_length: 0,
+        buffer_image_height: 0,
+        image_subresource: vk::ImageSubresourceLayers {
+            aspect_mask: vk::ImageAspectFlags::COLOR,
+            mip_level: 0,
+            base_array_layer: 0,
+            layer_count: 1,
+        },
+        image_offset: vk::Offset3D { x: 0, y: y as i32, z: 0 },
+        image_extent: vk::Extent3D { width: w, height: rows, depth: 1 },
+    };
+    if step <= 1 {
+        vec![region(0, h)]
+    } else {
+        (0..h).step_by(step as usize).map(|y| region(y, 1)).collect()
+    }
 }
 
 /// Where a loop capture lies in mapped memory (see `Renderer::capture_memory`).
@@ -147,7 +173,21 @@ impl LoopState {
                 surface: pool.buffer(t.surface).buffer,
             },
         )?;
-        Ok(LoopState { composite, surface, t, ready: false })
+        let mut l = LoopState { composite, surface, t, ready: false, copies: vec![], capture_rows: 1 };
+        let d = &pool.image(rt.radiance).desc;
+        l.set_copies((d.width, d.height), 1);
+        Ok(l)
+    }
+
+    fn set_copies(&mut self, (w, h): (u32, u32), step: u32) {
+        let px = w as u64 * h as u64;
+        self.copies = (0..self.t.slots as u64)
+            .map(|slot| {
+                let at = slot * self.t.slot_bytes;
+                [row_copies(w, h, step, at, 16), row_copies(w, h, step, at + 16 * px, 4)]
+            })
+            .collect();
+        self.capture_rows = step;
     }
 }
 
@@ -173,6 +213,20 @@ impl Renderer {
             .ok_or_else(|| RenderError::Config("this renderer was not made for the loop (Renderer::for_loop)".into()))
     }
 
+    /// Captures copy every `step`-th row of radiance and `s` only (the rows the loop's
+    /// estimate reads; the other rows of a slot are stale). Set before the loop runs.
+    pub fn set_capture_rows(&mut self, step: u32) -> Result<(), RenderError> {
+        let (w, h) = (self.config.width, self.config.height);
+        if step == 0 || step > h {
+            return Err(RenderError::Config(format!("capture row step {step} must be within 1..={h}")));
+        }
+        self.realtime
+            .as_mut()
+            .ok_or_else(|| RenderError::Config("not a loop renderer".into()))?
+            .set_copies((w, h), step);
+        Ok(())
+    }
+
     /// Staging slots for packed captures.
     pub fn capture_slots(&self) -> u32 {
         self.realtime.as_ref().map_or(0, |l| l.t.slots)
@@ -180,8 +234,9 @@ impl Renderer {
 
     /// A capture in the loop's layout: the mapped static surface (`[f32; 8]` per pixel, see
     /// `capture_surface.comp`) and capture slot `slot` (`[f32; 4]` radiance per pixel, then `f32`
-    /// sun shadow per pixel), as (pointer, bytes). The caller must only read a slot whose frame
-    /// has completed and that no submitted frame is writing.
+    /// sun shadow per pixel), as (pointer, bytes). Only every `set_capture_rows`-th row is
+    /// copied per capture; the other rows hold whatever was there. The caller must only read a
+    /// slot whose frame has completed and that no submitted frame is writing.
     pub fn capture_memory(&self, slot: u32) -> Option<CaptureMemory> {
         let l = self.realtime.as_ref()?;
         if slot >= l.t.slots || !l.ready {
@@ -323,10 +378,12 @@ impl Renderer {
         let (w, h) = (self.config.width, self.config.height);
         if let Some(slot) = f.capture_slot {
             // Radiance and s were written before the last barrier.
-            let (buf, at) = (self.pool.buffer(l.t.packed).buffer, slot as u64 * l.t.slot_bytes);
-            let px = w as u64 * h as u64;
-            record_image_to_buffer_at(&core, cb, self.pool.image(t.radiance).image, w, h, buf, at);
-            record_image_to_buffer_at(&core, cb, self.pool.image(t.sun_shadow).image, w, h, buf, at + 16 * px);
+            let buf = self.pool.buffer(l.t.packed).buffer;
+            let [radiance, sun_shadow] = &l.copies[slot as usize];
+            for (image, regions) in [(t.radiance, radiance), (t.sun_shadow, sun_shadow)] {
+                let image = self.pool.image(image).image;
+                unsafe { core.device.cmd_copy_image_to_buffer(cb, image, vk::ImageLayout::GENERAL, buf, regions) }
+            }
         }
         if f.read_frame {
             full_barrier(&core, cb);
