@@ -115,6 +115,8 @@ pub struct BenchReport {
     /// Per pair of runs of the two loops (same frames of the day, one after the other):
     /// FPS(N, capture) / FPS(1, capture).
     pub lights_ratios: Vec<f64>,
+    /// Frames rendered in the measured rounds: allocations, memory and waits are measured over
+    /// all of them, FPS over all but each segment's first `settle`.
     pub measured_frames: u64,
     pub rss_start_bytes: u64,
     pub rss_end_bytes: u64,
@@ -170,7 +172,10 @@ fn run_pair(
     let mut t: Vec<Instant> = Vec::with_capacity(frames as usize);
     let report = lp.run_with(frames, &due, None, &mut |i| {
         t.push(Instant::now());
-        progress(i);
+        // Progress once a segment: its message formatting is kept out of the measured frames.
+        if i % seg == 0 {
+            progress(i);
+        }
     })?;
     let segment = |k: u64| {
         // Frames [a, b) of the run are measured: their times are t[a] - t[a - 1], ...

@@ -1157,8 +1157,11 @@ impl PackedInput<'_> {
     /// The pixels read, as spans: (span length, stride, number of spans). Without row
     /// subsampling the spans are consecutive blocks (the unit of work of a thread).
     fn spans(&self) -> (usize, usize, usize) {
-        let (span, stride) =
-            if self.width > 0 && self.row_step > 1 { (self.width, self.width * self.row_step) } else { (4096, 4096) };
+        let (span, stride) = if self.width > 0 && self.row_step > 1 {
+            (self.width, self.width.saturating_mul(self.row_step))
+        } else {
+            (4096, 4096)
+        };
         (span, stride, self.len().div_ceil(stride))
     }
 

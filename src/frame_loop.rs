@@ -70,13 +70,6 @@ pub struct LoopSettings {
     pub history: usize,
 }
 
-/// The rows the worker's estimate reads: every `step`-th of `width` pixels.
-#[derive(Clone, Copy, Debug)]
-struct Rows {
-    width: usize,
-    step: usize,
-}
-
 impl LoopSettings {
     /// The estimate reads every `row_step()`-th row (`estimate_pixels`).
     pub fn row_step(&self) -> usize {
@@ -285,10 +278,9 @@ impl FrameLoop {
         let worker = {
             let (core, shared, timeline) = (core.clone(), shared.clone(), ring.timeline());
             let (opt, delay) = (settings.estimate.clone(), settings.estimate_delay);
-            let rows = Rows { width: settings.config.width as usize, step: settings.row_step() };
             std::thread::Builder::new()
                 .name("sunsky-estimator".into())
-                .spawn(move || worker(core, timeline, rx, memory, shared, opt, rows, delay, slots as usize))?
+                .spawn(move || worker(core, timeline, rx, memory, shared, opt, delay, slots as usize))?
         };
         let mut me = FrameLoop {
             jobs: Some(tx),
@@ -357,9 +349,10 @@ impl FrameLoop {
         self.frame
     }
 
-    /// The light of frame `frame` (1-based, the timeline value).
+    /// The light of frame `frame` (1-based, the timeline value). After `seek_protocol`, valid
+    /// for the frames after the seek (earlier ones get the light of the first frame after it).
     pub fn light_of(&self, frame: u64) -> Lighting {
-        self.settings.light_at(self.origin.1 + (frame - 1 - self.origin.0))
+        self.settings.light_at(self.origin.1 + frame.saturating_sub(1).saturating_sub(self.origin.0))
     }
 
     /// The next frame shows the protocol's (0-based) frame `protocol_frame`, and the light goes
@@ -591,7 +584,6 @@ fn worker(
     memory: SlotMemory,
     shared: Arc<Shared>,
     opt: EstimateOptions,
-    rows: Rows,
     delay: Duration,
     slots: usize,
 ) {
@@ -660,8 +652,9 @@ fn worker(
                 sun_shadow: std::slice::from_raw_parts(m.sun_shadow as *const f32, m.pixels),
                 sun_direction: job.sun_direction,
                 sun_up: job.sun_direction[1] > 0.0,
-                width: rows.width,
-                row_step: rows.step,
+                // The rows the renderer copied, and only those.
+                width: m.width,
+                row_step: m.row_step,
             }
         };
         let t0 = Instant::now();

@@ -234,6 +234,34 @@ fn packed_estimate_matches_the_slice_estimate() {
     }
 }
 
+/// On the GPU: a loop whose captures copy and whose estimate reads every third row gives the
+/// estimate of the loop that reads every row, within 2 % (measured: 0.05-0.55 %), with a larger
+/// stderr (fewer pixels). Rows no copy writes hold NaN: were the rows read not the rows copied,
+/// the estimate would be degenerate (checked by copying rows 1, 4, ... instead).
+#[test]
+fn loop_reading_every_third_row_matches_every_row() {
+    let core = core();
+    let run = |estimate_pixels: usize| {
+        // The camera view with more lights than the model: residuals, so a stderr to compare.
+        let mut lp = small_loop(&core, 16, |s| {
+            s.policy = CapturePolicy::Wait;
+            s.ref_lights = 64;
+            s.estimate_pixels = estimate_pixels;
+        });
+        lp.run(12, 1, None, &mut |_| {}).unwrap();
+        lp.latest().expect("an estimate")
+    };
+    let (all, third) = (run(0), run(160 * 120 / 3));
+    assert_eq!(all.frame, third.frame);
+    for k in 0..3 {
+        for (a, b) in [(all.la[k], third.la[k]), (all.ld[k], third.ld[k])] {
+            assert!((a - b).abs() <= 0.02 * a.abs(), "channel {k}: every row {all:?}, every third {third:?}");
+        }
+        assert!(third.la_stderr[k] > all.la_stderr[k], "channel {k}: fewer pixels, larger stderr");
+    }
+    assert_clean(&core);
+}
+
 /// The loop's estimate reads every k-th row so that it reads about `estimate_pixels` pixels.
 #[test]
 fn loop_estimate_reads_about_estimate_pixels() {

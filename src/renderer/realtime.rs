@@ -10,9 +10,10 @@
 //! 4. camera-view radiance under the true light;
 //! 5. the composite: the object shaded with the newest estimate, its shadow by the irradiance
 //!    ratio, into the frame image;
-//! 6. optionally the capture: camera-view radiance and `s` copied into a staging slot (the
-//!    static half, albedo, `c` and normals, was packed once by `capture_surface.comp`), and a
-//!    copy of the frame for writing to disk.
+//! 6. optionally the capture: camera-view radiance and `s` copied into a staging slot, only the
+//!    rows the loop's estimate reads (`set_capture_rows`; the static half, albedo, `c` and
+//!    normals, was packed once by `capture_surface.comp`), and a copy of the frame for writing
+//!    to disk.
 //!
 //! The pool holds everything (created before it freezes); nothing here allocates.
 
@@ -81,6 +82,10 @@ fn row_copies(w: u32, h: u32, step: u32, offset: u64, texel: u64) -> Vec<vk::Buf
 #[derive(Clone, Copy, Debug)]
 pub struct CaptureMemory {
     pub pixels: usize,
+    /// Image width, and the rows captures copy: every `row_step`-th (`set_capture_rows`); the
+    /// other rows of the radiance and `s` hold whatever was there.
+    pub width: usize,
+    pub row_step: usize,
     /// `pixels` x `[f32; 8]`.
     pub surface: *const u8,
     /// `pixels` x `[f32; 4]`.
@@ -214,16 +219,30 @@ impl Renderer {
     }
 
     /// Captures copy every `step`-th row of radiance and `s` only (the rows the loop's
-    /// estimate reads; the other rows of a slot are stale). Set before the loop runs.
+    /// estimate reads). The rows no copy writes are set to NaN here, so that a reader straying
+    /// from the copied rows finds unusable pixels, not a stale capture. Set before the loop runs.
     pub fn set_capture_rows(&mut self, step: u32) -> Result<(), RenderError> {
         let (w, h) = (self.config.width, self.config.height);
         if step == 0 || step > h {
             return Err(RenderError::Config(format!("capture row step {step} must be within 1..={h}")));
         }
-        self.realtime
-            .as_mut()
-            .ok_or_else(|| RenderError::Config("not a loop renderer".into()))?
-            .set_copies((w, h), step);
+        let l = self.realtime.as_mut().ok_or_else(|| RenderError::Config("not a loop renderer".into()))?;
+        l.set_copies((w, h), step);
+        let mut copied = vec![false; h as usize];
+        for r in &l.copies[0][0] {
+            let y = r.image_offset.y as usize;
+            copied[y..y + r.image_extent.height as usize].fill(true);
+        }
+        let (px, slot_bytes, w) = (w as usize * h as usize, l.t.slot_bytes as usize, w as usize);
+        let bytes = self.pool.buffer_mut(l.t.packed).mapped_mut();
+        let nan = f32::NAN.to_ne_bytes();
+        for slot in bytes.chunks_exact_mut(slot_bytes) {
+            let (radiance, shadow) = slot.split_at_mut(16 * px);
+            for y in (0..h as usize).filter(|&y| !copied[y]) {
+                radiance[16 * w * y..16 * w * (y + 1)].chunks_exact_mut(4).for_each(|c| c.copy_from_slice(&nan));
+                shadow[4 * w * y..4 * w * (y + 1)].chunks_exact_mut(4).for_each(|c| c.copy_from_slice(&nan));
+            }
+        }
         Ok(())
     }
 
@@ -248,6 +267,8 @@ impl Renderer {
         let start = (slot as u64 * l.t.slot_bytes) as usize;
         Some(CaptureMemory {
             pixels: px,
+            width: self.config.width as usize,
+            row_step: l.capture_rows as usize,
             surface: surface.as_ptr(),
             radiance: bytes[start..].as_ptr(),
             sun_shadow: bytes[start + 16 * px..].as_ptr(),
