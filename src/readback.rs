@@ -180,7 +180,14 @@ pub fn record_image_to_buffer_at(
     buffer: vk::Buffer,
     offset: u64,
 ) {
-    let region = vk::BufferImageCopy {
+    let region = rows_region(w, 0, h, offset);
+    unsafe { core.device.cmd_copy_image_to_buffer(cb, image, vk::ImageLayout::GENERAL, buffer, &[region]) }
+}
+
+/// A copy of `rows` rows from row `y` of a single-layer colour image `w` texels wide into a
+/// buffer, from byte `offset` on (tightly packed rows).
+pub fn rows_region(w: u32, y: u32, rows: u32, offset: u64) -> vk::BufferImageCopy {
+    vk::BufferImageCopy {
         buffer_offset: offset,
         buffer_row_length: 0,
         buffer_image_height: 0,
@@ -190,10 +197,9 @@ pub fn record_image_to_buffer_at(
             base_array_layer: 0,
             layer_count: 1,
         },
-        image_offset: vk::Offset3D::default(),
-        image_extent: vk::Extent3D { width: w, height: h, depth: 1 },
-    };
-    unsafe { core.device.cmd_copy_image_to_buffer(cb, image, vk::ImageLayout::GENERAL, buffer, &[region]) }
+        image_offset: vk::Offset3D { x: 0, y: y as i32, z: 0 },
+        image_extent: vk::Extent3D { width: w, height: rows, depth: 1 },
+    }
 }
 
 /// Makes device writes (copies, compute stores) visible to host reads (before the signal).

@@ -22,6 +22,7 @@ use crate::passes::capture_surface::{CaptureSurfacePass, SurfaceInputs, SURFACE_
 use crate::passes::composite::{CompositeInputs, CompositePass, CompositePush, FRAME_FORMAT};
 use crate::passes::insertion::VIS_FORMAT;
 use crate::protocol::Lighting;
+use crate::readback::rows_region;
 
 /// Frames in flight (command buffers and per-frame sun records).
 pub const FRAMES_IN_FLIGHT: u32 = 3;
@@ -58,19 +59,7 @@ pub(super) struct LoopState {
 /// Copies of every `step`-th row of a `w` x `h` image into a buffer holding the whole image at
 /// `offset` with `texel` bytes per pixel (one region when every row is copied).
 fn row_copies(w: u32, h: u32, step: u32, offset: u64, texel: u64) -> Vec<vk::BufferImageCopy> {
-    let region = |y: u32, rows: u32| vk::BufferImageCopy {
-        buffer_offset: offset + y as u64 * w as u64 * texel,
-        buffer_row_length: 0,
-        buffer_image_height: 0,
-        image_subresource: vk::ImageSubresourceLayers {
-            aspect_mask: vk::ImageAspectFlags::COLOR,
-            mip_level: 0,
-            base_array_layer: 0,
-            layer_count: 1,
-        },
-        image_offset: vk::Offset3D { x: 0, y: y as i32, z: 0 },
-        image_extent: vk::Extent3D { width: w, height: rows, depth: 1 },
-    };
+    let region = |y: u32, rows: u32| rows_region(w, y, rows, offset + y as u64 * w as u64 * texel);
     if step <= 1 {
         vec![region(0, h)]
     } else {
