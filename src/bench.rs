@@ -269,11 +269,8 @@ pub fn run(
         runs.iter().map(|r| &r.report).collect()
     }
     let many_capture = figures(s.lights, true, fps(&many_pairs, true), &ms(&many_pairs, true), &reports(&many_pairs));
-    let mut many_no_capture =
-        figures(s.lights, false, fps(&many_pairs, false), &ms(&many_pairs, false), &reports(&many_pairs));
-    // The loop's captures all fall in its capture-on segments.
-    (many_no_capture.captures_done, many_no_capture.captures_skipped) = (0, 0);
-    (many_no_capture.estimates_done, many_no_capture.estimate_ms) = (0, 0.0);
+    // The loop's captures and estimates all fall in its capture-on segments.
+    let many_no_capture = figures(s.lights, false, fps(&many_pairs, false), &ms(&many_pairs, false), &[]);
     let one_capture = figures(1, true, fps(&one_pairs, true), &ms(&one_pairs, true), &reports(&one_pairs));
     let runs: Vec<&RunReport> = many_pairs.iter().chain(&one_pairs).map(|r| &r.report).collect();
     let allocations = core.allocations_made() - allocations0;

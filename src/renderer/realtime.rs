@@ -215,7 +215,8 @@ impl Renderer {
         if step == 0 || step > h {
             return Err(RenderError::Config(format!("capture row step {step} must be within 1..={h}")));
         }
-        let l = self.realtime.as_mut().ok_or_else(|| RenderError::Config("not a loop renderer".into()))?;
+        self.loop_state()?;
+        let l = self.realtime.as_mut().expect("checked");
         l.set_copies((w, h), step);
         let mut copied = vec![false; h as usize];
         for r in &l.copies[0][0] {
