@@ -13,6 +13,7 @@
 
 use crate::engine_light::EngineLight;
 use crate::estimator::{estimate, EstimateInput, EstimateOptions, Method};
+use crate::frame_loop::EstimateRecord;
 use crate::vk::{CoreOptions, VulkanCore};
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -390,9 +391,7 @@ pub unsafe extern "C" fn sunsky_estimate(input: *const SunskyEstimateInput, out:
         }
         finite3("sun_direction", inp.sun_direction)?;
         finite3("up", inp.up)?;
-        if !(0..=1).contains(&inp.robust) {
-            return fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("robust {}: must be 0 or 1", inp.robust));
-        }
+        let method = method(inp.robust)?;
         let albedo = rgb(&read_image("albedo", &inp.albedo, w, h, 3)?);
         let normal = rgb(&read_image("normal", &inp.normal, w, h, 3)?);
         let shadow = read_image("sun_shadow", &inp.sun_shadow, w, h, 1)?;
@@ -410,7 +409,6 @@ pub unsafe extern "C" fn sunsky_estimate(input: *const SunskyEstimateInput, out:
             sun_direction: inp.sun_direction,
             up: inp.up,
         };
-        let method = if inp.robust == 1 { Method::Robust } else { Method::Plain };
         let est = estimate(&ei, &EstimateOptions { method, ..Default::default() })
             .map_err(|e| Fail(SUNSKY_ERROR_INVALID_ARGUMENT, e.to_string()))?;
         *out = c_estimate(&est, inp.sun_direction.into(), inp.up.into());
@@ -418,47 +416,37 @@ pub unsafe extern "C" fn sunsky_estimate(input: *const SunskyEstimateInput, out:
     })
 }
 
-/// The C view of an estimate (NaN where a term was not estimated, 0 in the engine light).
-fn c_estimate(est: &crate::estimator::Estimate, sun: glam::Vec3, up: glam::Vec3) -> SunskyEstimate {
-    let f = |v: [Option<f64>; 3]| v.map(|x| x.map_or(f32::NAN, |x| x as f32));
-    let ch = &est.channels;
-    let se = |g: fn(&crate::estimator::ChannelEstimate) -> Option<f64>| f([g(&ch[0]), g(&ch[1]), g(&ch[2])]);
-    estimate_record(
-        f(est.la()),
-        f(est.ld()),
-        se(|c| c.la_stderr),
-        se(|c| c.ld_stderr),
-        est.status(),
-        est.pixels,
-        sun,
-        up,
-    )
+/// The solver of a `robust` argument: 1 IRLS, 0 plain least squares.
+fn method(robust: i32) -> Result<Method, Fail> {
+    match robust {
+        0 => Ok(Method::Plain),
+        1 => Ok(Method::Robust),
+        _ => fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("robust {robust}: must be 0 or 1")),
+    }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn estimate_record(
-    la: [f32; 3],
-    ld: [f32; 3],
-    la_stderr: [f32; 3],
-    ld_stderr: [f32; 3],
-    status: &str,
-    pixels: usize,
-    sun: glam::Vec3,
-    up: glam::Vec3,
-) -> SunskyEstimate {
+/// The C view of an estimate (NaN where a term was not estimated, 0 in the engine light).
+fn c_estimate(est: &crate::estimator::Estimate, sun: glam::Vec3, up: glam::Vec3) -> SunskyEstimate {
+    c_record(&EstimateRecord::new(0, est), sun, up)
+}
+
+/// The C view of an estimate record.
+fn c_record(e: &EstimateRecord, sun: glam::Vec3, up: glam::Vec3) -> SunskyEstimate {
+    let f = |v: [f64; 3]| v.map(|x| x as f32);
+    let (la, ld) = (f(e.la), f(e.ld));
     let zero = |v: [f32; 3]| v.map(|x| if x.is_finite() { x } else { 0.0 });
     let light = EngineLight::new(zero(la), zero(ld), sun, up);
     SunskyEstimate {
         la,
         ld,
-        la_stderr,
-        ld_stderr,
-        status: match status {
+        la_stderr: f(e.la_stderr),
+        ld_stderr: f(e.ld_stderr),
+        status: match e.status {
             "ok" => SUNSKY_ESTIMATE_OK,
             "uncertain" => SUNSKY_ESTIMATE_UNCERTAIN,
             _ => SUNSKY_ESTIMATE_DEGENERATE,
         },
-        pixels: pixels.min(u32::MAX as usize) as u32,
+        pixels: e.pixels.min(u32::MAX as usize) as u32,
         light: SunskyEngineLight { direction: light.direction, intensity: light.intensity, sh: light.sh },
     }
 }
@@ -618,10 +606,7 @@ pub unsafe extern "C" fn sunsky_capture_estimate(
         if out.is_null() {
             return fail(SUNSKY_ERROR_NULL_POINTER, "out is null");
         }
-        if !(0..=1).contains(&robust) {
-            return fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("robust {robust}: must be 0 or 1"));
-        }
-        let method = if robust == 1 { Method::Robust } else { Method::Plain };
+        let method = method(robust)?;
         let est = estimate(&c.estimate_input(), &EstimateOptions { method, ..Default::default() })
             .map_err(|e| Fail(SUNSKY_ERROR_INVALID_ARGUMENT, e.to_string()))?;
         let up = c.meta.up.map_or(glam::Vec3::Y, glam::Vec3::from);
@@ -706,19 +691,8 @@ pub unsafe extern "C" fn sunsky_loop_latest(lp: *mut SunskyLoop, out: *mut Sunsk
         let Some(e) = l.frame_loop.latest() else {
             return fail(SUNSKY_ERROR_NOT_READY, "no estimate yet: run some frames first");
         };
-        let f = |v: [f64; 3]| v.map(|x| x as f32);
         let sun = l.frame_loop.light_of(e.frame).sun_direction;
-        let (w, h) = (l.frame_loop.renderer().config.width, l.frame_loop.renderer().config.height);
-        *out = estimate_record(
-            f(e.la),
-            f(e.ld),
-            f(e.la_stderr),
-            f(e.ld_stderr),
-            e.status,
-            (w * h) as usize,
-            sun,
-            glam::Vec3::Y,
-        );
+        *out = c_record(&e, sun, glam::Vec3::Y);
         if let Some(c) = changed.as_mut() {
             *c = l.frame_loop.changes();
         }

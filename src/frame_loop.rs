@@ -19,7 +19,7 @@
 //! Drop: the job channel closes, the worker drains and is joined (it reads the renderer's mapped
 //! memory), then the ring (waits for the device) and the renderer drop.
 
-use crate::estimator::{estimate_packed, EstimateOptions, Method, PackedInput};
+use crate::estimator::{estimate_packed, Estimate, EstimateOptions, Method, PackedInput};
 use crate::protocol::{DayCycle, LightSteps, Lighting};
 use crate::readback::{CommandRing, WAIT_TIMEOUT};
 use crate::renderer::{CaptureMemory, InsertObject, LoopCost, LoopFrame, RenderConfig, Renderer, FRAMES_IN_FLIGHT};
@@ -124,6 +124,25 @@ pub struct EstimateRecord {
     pub ld_stderr: [f64; 3],
     /// The estimate's status: "ok", "uncertain" or "degenerate".
     pub status: &'static str,
+    /// Usable pixels the estimate read.
+    pub pixels: usize,
+}
+
+impl EstimateRecord {
+    /// The record of `est`, made from the capture of `frame`.
+    pub fn new(frame: u64, est: &Estimate) -> Self {
+        let nan = |x: Option<f64>| x.unwrap_or(f64::NAN);
+        let ch = &est.channels;
+        EstimateRecord {
+            frame,
+            la: est.la().map(nan),
+            ld: est.ld().map(nan),
+            la_stderr: std::array::from_fn(|k| nan(ch[k].la_stderr)),
+            ld_stderr: std::array::from_fn(|k| nan(ch[k].ld_stderr)),
+            status: est.status(),
+            pixels: est.pixels,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
@@ -663,14 +682,7 @@ fn worker(
         if !delay.is_zero() {
             std::thread::sleep(delay);
         }
-        let rec = EstimateRecord {
-            frame: job.frame,
-            la: est.la().map(|x| x.unwrap_or(f64::NAN)),
-            ld: est.ld().map(|x| x.unwrap_or(f64::NAN)),
-            la_stderr: std::array::from_fn(|k| est.channels[k].la_stderr.unwrap_or(f64::NAN)),
-            ld_stderr: std::array::from_fn(|k| est.channels[k].ld_stderr.unwrap_or(f64::NAN)),
-            status: est.status(),
-        };
+        let rec = EstimateRecord::new(job.frame, &est);
         if rec.la.iter().chain(&rec.ld).any(|x| !x.is_finite()) {
             shared.failed.fetch_add(1, Ordering::AcqRel);
         }
