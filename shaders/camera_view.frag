@@ -4,10 +4,9 @@
 #extension GL_GOOGLE_include_directive : require
 #include "common_light.glsl"
 #include "common_fullscreen.glsl"
+#include "model.glsl"
 
 layout(location = 0) out vec4 out_radiance;
-
-const float INV_PI = 0.31830988618379067;
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
@@ -16,6 +15,5 @@ void main() {
     vec3 rho = FETCH(albedo_img, px).rgb;
     float s = FETCH(sun_shadow_img, px).r;
     float c = FETCH(sky_visibility_img, px).r;
-    float ndl = max(0.0, dot(nrm.xyz, pc.sun_dir.xyz));
-    out_radiance = vec4(rho * INV_PI * (pc.la.rgb * c + pc.ld.rgb * s * ndl), 1.0);
+    out_radiance = vec4(model_radiance(rho, pc.la.rgb, pc.ld.rgb, c, sun_term(s, nrm.xyz, pc.sun_dir.xyz)), 1.0);
 }

@@ -1,6 +1,9 @@
 #version 450
+#extension GL_GOOGLE_include_directive : require
+#include "model.glsl"
 // Real-time composite of the inserted object into the camera view with the newest estimate
-// (La, Ld): the same rule as insert::composite on the CPU.
+// (La, Ld): the same rule as insert::composite on the CPU (both from the model: model.glsl and
+// src/model.rs).
 //   object pixels: rho/pi (La c_after + Ld s_after max(0, n.l))
 //   scene pixels:  camera radiance * E_after / E_before, E = La c + Ld s max(0, n.l)
 //                  (where E_before ~ 0: add rho/pi (E_after - E_before))
@@ -20,7 +23,6 @@ layout(push_constant) uniform Push {
 
 layout(location = 0) out vec4 out_frame;
 
-const float INV_PI = 0.31830988618379067;
 #define FETCH(img, px) texelFetch(sampler2D(img, nearest), px, 0)
 
 void main() {
@@ -31,11 +33,9 @@ void main() {
     vec4 alb = FETCH(albedo_img, px);
     vec2 c = FETCH(sky_vis_img, px).zw;
     vec2 s = FETCH(sun_vis_img, px).xy;
-    float ndl = max(0.0, dot(nrm.xyz, pc.sun_dir.xyz));
-    vec3 ea = pc.la.rgb * c.y + pc.ld.rgb * s.y * ndl;
-    if (alb.w > 1.5) { out_frame = vec4(alb.rgb * INV_PI * ea, 1.0); return; }
-    vec3 eb = pc.la.rgb * c.x + pc.ld.rgb * s.x * ndl;
-    vec3 ratio = before * ea / max(eb, vec3(1e-30));
-    vec3 added = max(before + alb.rgb * INV_PI * (ea - eb), vec3(0.0));
-    out_frame = vec4(mix(added, ratio, greaterThan(eb, vec3(pc.sun_dir.w))), 1.0);
+    float sun_after = sun_term(s.y, nrm.xyz, pc.sun_dir.xyz);
+    if (alb.w > 1.5) { out_frame = vec4(model_radiance(alb.rgb, pc.la.rgb, pc.ld.rgb, c.y, sun_after), 1.0); return; }
+    vec3 ea = irradiance(pc.la.rgb, pc.ld.rgb, c.y, sun_after);
+    vec3 eb = irradiance(pc.la.rgb, pc.ld.rgb, c.x, sun_term(s.x, nrm.xyz, pc.sun_dir.xyz));
+    out_frame = vec4(composite_scene(before, alb.rgb, eb, ea, pc.sun_dir.w), 1.0);
 }

@@ -738,7 +738,7 @@ pub unsafe extern "C" fn sunsky_loop_read_composite(
 ) -> i32 {
     guard(|| {
         let l = handle(lp, Kind::Loop, "loop")?;
-        let (w, h) = (l.frame_loop.renderer().config.width, l.frame_loop.renderer().config.height);
+        let (w, h) = (l.frame_loop.renderer().config().width, l.frame_loop.renderer().config().height);
         if let Some(x) = width.as_mut() {
             *x = w;
         }

@@ -8,6 +8,7 @@
 //! thesis layout is read as the thesis read it (value/255, linear) unless `srgb` is set.
 
 use crate::capture::{read_exr_rgb, read_exr_single, Capture, CaptureError, CaptureMeta, FORMAT};
+use crate::colour::srgb_decode;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
@@ -46,14 +47,6 @@ pub struct LoadedInput {
     /// Radiance at or above this is clipped (from an 8-bit source); `None` for float sources.
     pub clip_level: Option<f32>,
     pub layout: &'static str,
-}
-
-pub fn srgb_decode(v: f32) -> f32 {
-    if v <= 0.04045 {
-        v / 12.92
-    } else {
-        ((v + 0.055) / 1.055).powf(2.4)
-    }
 }
 
 struct Png {

@@ -24,24 +24,6 @@
 
 use std::fmt;
 
-impl crate::capture::Capture {
-    /// The estimator's view of this capture (its `up`, +Y when absent).
-    pub fn estimate_input(&self) -> EstimateInput<'_> {
-        EstimateInput {
-            width: self.width,
-            height: self.height,
-            albedo: &self.albedo,
-            normal: &self.normal,
-            shadow: &self.shadow,
-            ambient: &self.ambient,
-            radiance: &self.radiance,
-            depth: Some(&self.depth),
-            sun_direction: self.meta.sun_direction,
-            up: self.meta.up.unwrap_or([0.0, 1.0, 0.0]),
-        }
-    }
-}
-
 /// The textures of one capture, as slices of `width * height` pixels.
 #[derive(Clone, Copy)]
 pub struct EstimateInput<'a> {

@@ -22,9 +22,9 @@
 use crate::estimator::{estimate_packed, Estimate, EstimateOptions, Method, PackedInput};
 use crate::protocol::{DayCycle, LightSteps, Lighting};
 use crate::readback::{CommandRing, WAIT_TIMEOUT};
-use crate::renderer::{CaptureMemory, InsertObject, LoopCost, LoopFrame, RenderConfig, Renderer, FRAMES_IN_FLIGHT};
+use crate::renderer::{CaptureMemory, InsertObject, LoopFrame, LoopRenderer, RenderConfig, FRAMES_IN_FLIGHT};
 use crate::scene::Scene;
-use crate::vk::VulkanCore;
+use crate::vk::{RecordCounts, VulkanCore};
 use anyhow::{anyhow, bail, Context, Result};
 use ash::vk;
 use std::collections::VecDeque;
@@ -179,9 +179,12 @@ pub struct RunReport {
     pub pool_allocations_after_warmup: u64,
     pub render_thread_waits: u64,
     pub gpu_throttle_waits: u64,
+    /// Submissions of the loop's ring during these frames (one per frame).
+    pub submissions: u64,
     pub frames_written: u64,
-    /// GPU work recorded over these frames (the same for any number of hemisphere lights).
-    pub recorded: LoopCost,
+    /// GPU work recorded over these frames, counted where it was recorded (the same for any
+    /// number of hemisphere lights).
+    pub recorded: RecordCounts,
     pub last_estimate: Option<EstimateRecord>,
     pub lights: u32,
     pub ref_lights: u32,
@@ -235,7 +238,7 @@ pub struct FrameLoop {
     worker: Option<std::thread::JoinHandle<()>>,
     shared: Arc<Shared>,
     ring: CommandRing,
-    renderer: Renderer,
+    renderer: LoopRenderer,
     core: Arc<VulkanCore>,
     settings: LoopSettings,
     /// Frames submitted so far (= the last timeline value).
@@ -268,14 +271,14 @@ impl FrameLoop {
             bail!("day cycle of {} frames: needs at least 2", settings.cycle.frames);
         }
         let mut renderer =
-            Renderer::for_loop(core.clone(), scene, settings.config.clone(), object, settings.lights, settings.slots)?;
+            LoopRenderer::new(core.clone(), scene, settings.config.clone(), object, settings.lights, settings.slots)?;
         // Captures copy only the rows the worker's estimate reads.
         renderer.set_capture_rows(settings.row_step() as u32)?;
         if let Some(steps) = &settings.steps {
             steps.check().map_err(anyhow::Error::msg)?;
         }
         let first = settings.light_at(0);
-        renderer.loop_setup(&first, settings.lights, settings.ref_lights)?;
+        renderer.setup(&first, settings.lights, settings.ref_lights)?;
         let ring = CommandRing::new(core.clone(), FRAMES_IN_FLIGHT as usize)?;
         let slots = renderer.capture_slots();
         let memory = SlotMemory {
@@ -324,7 +327,7 @@ impl FrameLoop {
         Ok(me)
     }
 
-    pub fn renderer(&self) -> &Renderer {
+    pub fn renderer(&self) -> &LoopRenderer {
         &self.renderer
     }
 
@@ -346,12 +349,12 @@ impl FrameLoop {
 
     /// Moves the inserted object by `offset` from where it was made. An explicit, blocking step
     /// between frames, not a per-frame cost: the frames in flight finish, the worker drains, and
-    /// the insertion's caches are re-rendered (`Renderer::loop_move_object`).
+    /// the insertion's caches are re-rendered (`LoopRenderer::move_object`).
     pub fn move_object(&mut self, offset: glam::Vec3) -> Result<()> {
         self.ring.wait_all()?;
         self.drain()?;
         let light = self.light_of(self.frame + 1);
-        self.renderer.loop_move_object(&light, self.settings.lights, self.settings.ref_lights, offset)?;
+        self.renderer.move_object(&light, self.settings.lights, self.settings.ref_lights, offset)?;
         Ok(())
     }
 
@@ -360,7 +363,7 @@ impl FrameLoop {
     pub fn composite(&mut self) -> Result<Vec<[f32; 3]>> {
         self.read_next = true;
         self.run(1, 0, None, &mut |_| {})?;
-        self.renderer.read_loop_frame().ok_or_else(|| anyhow!("not a loop renderer"))
+        Ok(self.renderer.read_frame())
     }
 
     /// Frames submitted so far (the last timeline value).
@@ -447,7 +450,7 @@ impl FrameLoop {
         let rss_start = rss_bytes();
         let allocations0 = self.core.allocations_made();
         let (captures0, skipped0, waits0) = (self.captures, self.skipped, self.waits);
-        let throttle0 = self.ring.host_waits;
+        let (throttle0, submissions0) = (self.ring.host_waits, self.ring.submissions);
         let est0 = self.shared.estimated.load(Ordering::Acquire);
         let sup0 = self.shared.superseded.load(Ordering::Acquire);
         let fail0 = self.shared.failed.load(Ordering::Acquire);
@@ -456,9 +459,9 @@ impl FrameLoop {
         let mut frame_ms: Vec<f64> = Vec::with_capacity(frames as usize);
         let mut latency: Vec<f64> = Vec::with_capacity(frames as usize);
         let mut written = 0u64;
-        let mut cost = LoopCost::default();
+        let mut cost = RecordCounts::default();
         let mut exposure: Option<f32> = None;
-        let (w, h) = (self.renderer.config.width, self.renderer.config.height);
+        let (w, h) = (self.renderer.config().width, self.renderer.config().height);
         let start = Instant::now();
         let mut last = start;
         for i in 0..frames {
@@ -483,12 +486,8 @@ impl FrameLoop {
             let cb = self.ring.begin()?;
             let estimate = self.in_use.map(|e| (e.la.map(|x| x as f32), e.ld.map(|x| x as f32)));
             let f = LoopFrame { in_flight, light, estimate, capture_slot: slot, read_frame: read };
-            match self.renderer.record_loop_frame(cb, &f) {
-                Ok(c) => {
-                    cost.shadow_layers += c.shadow_layers;
-                    cost.draws += c.draws;
-                    cost.fullscreen_passes += c.fullscreen_passes;
-                }
+            match self.renderer.record_frame(cb, &f) {
+                Ok(c) => cost = cost.plus(&c),
                 Err(e) => {
                     // Submit the (partial) buffer so the ring stays consistent, then fail.
                     let _ = self.ring.submit(cb);
@@ -507,8 +506,8 @@ impl FrameLoop {
             if let (true, Some((dir, _))) = (write, out) {
                 // Writing frames is an explicit I/O edge: wait for this frame.
                 self.ring.wait(value)?;
-                let px = self.renderer.read_loop_frame().expect("loop renderer");
-                let k = *exposure.get_or_insert_with(|| crate::capture::exposure_for(&px));
+                let px = self.renderer.read_frame();
+                let k = *exposure.get_or_insert_with(|| crate::colour::exposure_for(&px));
                 let shown: Vec<[f32; 3]> = px.iter().map(|p| p.map(|x| x * k)).collect();
                 let path = dir.join(format!("frame_{frame:06}.png"));
                 crate::capture::save_png(&path, w, h, &shown, true).with_context(|| path.display().to_string())?;
@@ -557,6 +556,7 @@ impl FrameLoop {
             pool_allocations_after_warmup: self.core.allocations_made() - allocations0,
             render_thread_waits: self.waits - waits0,
             gpu_throttle_waits: self.ring.host_waits - throttle0,
+            submissions: self.ring.submissions - submissions0,
             frames_written: written,
             recorded: cost,
             last_estimate,
@@ -663,14 +663,14 @@ fn worker(
         // SAFETY: the frame that filled this slot has completed (its timeline value was reached,
         // and its last command makes device writes visible to the host); the slot flag gives
         // this thread sole use until `release`; the surface was written once before the loop
-        // started. The layouts are those `Renderer::capture_memory` documents.
+        // started. The layouts are those `LoopRenderer::capture_memory` documents.
         let inp = unsafe {
             PackedInput {
                 surface: std::slice::from_raw_parts(m.surface as *const [f32; 8], m.pixels),
                 radiance: std::slice::from_raw_parts(m.radiance as *const [f32; 4], m.pixels),
                 sun_shadow: std::slice::from_raw_parts(m.sun_shadow as *const f32, m.pixels),
                 sun_direction: job.sun_direction,
-                sun_up: job.sun_direction[1] > 0.0,
+                sun_up: crate::model::sun_up(job.sun_direction.into(), crate::model::UP),
                 // The rows the renderer copied, and only those.
                 width: m.width,
                 row_step: m.row_step,

@@ -46,11 +46,6 @@ pub struct GpuScene {
     pub triangles: usize,
 }
 
-fn as_bytes<T: Copy>(v: &[T]) -> &[u8] {
-    // SAFETY: Vertex and u32 are #[repr(C)] plain data.
-    unsafe { std::slice::from_raw_parts(v.as_ptr() as *const u8, std::mem::size_of_val(v)) }
-}
-
 impl GpuScene {
     /// Uploads `scene`; meshes from index `object_from` on are marked as the inserted object.
     pub fn upload(pool: &mut ImagePool, ring: &mut CommandRing, scene: &Scene) -> Result<Self, UploadError> {
@@ -81,18 +76,18 @@ impl GpuScene {
         }
         let vb = pool.create_buffer(
             "scene vertices",
-            (vertices.len() * 32) as u64,
+            std::mem::size_of_val(vertices.as_slice()) as u64,
             vk::BufferUsageFlags::VERTEX_BUFFER,
             MemoryLocation::CpuToGpu,
         )?;
-        pool.buffer_mut(vb).mapped_mut().copy_from_slice(as_bytes(&vertices));
+        pool.buffer_mut(vb).mapped_mut().copy_from_slice(bytemuck::cast_slice(&vertices));
         let ib = pool.create_buffer(
             "scene indices",
-            (indices.len() * 4) as u64,
+            std::mem::size_of_val(indices.as_slice()) as u64,
             vk::BufferUsageFlags::INDEX_BUFFER,
             MemoryLocation::CpuToGpu,
         )?;
-        pool.buffer_mut(ib).mapped_mut().copy_from_slice(as_bytes(&indices));
+        pool.buffer_mut(ib).mapped_mut().copy_from_slice(bytemuck::cast_slice(&indices));
 
         let white = crate::scene::Texture { width: 1, height: 1, rgba8_srgb: vec![255; 4] };
         let mut materials = Vec::new();
@@ -107,7 +102,7 @@ impl GpuScene {
                     width: tex.width,
                     height: tex.height,
                     layers: 1,
-                    format: vk::Format::R8G8B8A8_SRGB,
+                    format: <crate::formats::Material as crate::formats::Texel>::FORMAT,
                     usage: vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
                     per_layer_views: false,
                 },

@@ -15,7 +15,7 @@ use glam::Vec3;
 /// Per-light record as the shaders read it (std430: three vec4s).
 /// `right`, `up`: the light's image-plane axes; `dir`: unit vector towards the light.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct LightGpu {
     pub right: [f32; 4],
     pub up: [f32; 4],

@@ -15,9 +15,11 @@
 //! (the ratio of the hemisphere lights' shadow sums only: no sun term). Two variants restore one
 //! correction each (the 1/pi, or the cosine), to show what each buys.
 
-use crate::capture::{srgb_encode, Capture};
+use crate::capture::Capture;
+use crate::colour::srgb_encode;
 use crate::estimator::{estimate, EstimateOptions};
-use crate::renderer::{FrameParams, InsertCapture, InsertObject, InsertStats, RenderConfig, Renderer};
+use crate::model;
+use crate::renderer::{FrameParams, InsertCapture, InsertObject, InsertRenderer, InsertStats, RenderConfig, Renderer};
 use crate::scene::{procedural, transform_mesh, Mesh, Scene};
 use crate::vk::VulkanCore;
 use anyhow::{bail, Context, Result};
@@ -25,8 +27,6 @@ use glam::{Mat4, Vec3};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-
-const INV_PI: f32 = std::f32::consts::FRAC_1_PI;
 
 /// Which object to insert.
 #[derive(Clone, Debug)]
@@ -141,30 +141,26 @@ pub struct InsertResult {
     pub stats: InsertStats,
 }
 
-/// The composite for light (La, Ld) per channel, model of DEVELOPERS.md.
+/// The composite for light (La, Ld) per channel: object pixels shaded by the model, scene
+/// pixels by the irradiance ratio (`model::composite_scene`; `shaders/composite.frag` is the
+/// same rule on the GPU, and a test holds the two equal).
 pub fn composite(before: &[[f32; 3]], a: &InsertCapture, la: [f32; 3], ld: [f32; 3], sun: Vec3) -> Vec<[f32; 3]> {
-    let l = sun.normalize();
-    let eps = 1e-6 * (la.iter().chain(&ld).sum::<f32>() / 6.0).max(1e-12);
+    let l: [f32; 3] = sun.normalize().into();
+    let eps = model::zero_irradiance(la, ld);
     (0..before.len())
         .map(|i| {
-            let n = Vec3::from(a.normal[i]);
-            if n == Vec3::ZERO {
+            if a.normal[i] == [0.0; 3] {
                 return before[i]; // background: the camera's own pixel
             }
-            let ndl = n.dot(l).max(0.0);
+            // The after view's normals are unit (the G-buffer normalises them).
+            let ndl = model::cos_incidence_unit(a.normal[i], l);
+            let after = model::sun_term(a.s_after[i], ndl, true);
             if a.is_object[i] {
-                let rho = a.albedo[i];
-                return std::array::from_fn(|k| rho[k] * INV_PI * (la[k] * a.c_after[i] + ld[k] * a.s_after[i] * ndl));
+                return model::radiance(a.albedo[i], la, ld, a.c_after[i], after);
             }
-            std::array::from_fn(|k| {
-                let eb = la[k] * a.c_before[i] + ld[k] * a.s_before[i] * ndl;
-                let ea = la[k] * a.c_after[i] + ld[k] * a.s_after[i] * ndl;
-                if eb > eps {
-                    before[i][k] * (ea / eb)
-                } else {
-                    (before[i][k] + a.albedo[i][k] * INV_PI * (ea - eb)).max(0.0)
-                }
-            })
+            let eb = model::irradiance(la, ld, a.c_before[i], model::sun_term(a.s_before[i], ndl, true));
+            let ea = model::irradiance(la, ld, a.c_after[i], after);
+            model::composite_scene(before[i], a.albedo[i], eb, ea, eps)
         })
         .collect()
 }
@@ -344,13 +340,13 @@ pub fn run_with(
     let mesh = object_mesh(&s.object, s.at, s.radius)?;
     let object = InsertObject { mesh: mesh.clone(), albedo: s.albedo };
     progress("digital and camera views");
-    let mut r = Renderer::with_object(core.clone(), scene.clone(), s.config.clone(), object, s.lights)?;
+    let mut r = InsertRenderer::new(core.clone(), scene.clone(), s.config.clone(), object, s.lights)?;
     let mut p = FrameParams::from_scene(scene, s.ref_lights);
     p.lights = s.lights;
     // With a reference, only the digital view is rendered here.
     p.camera_view = reference.is_none();
-    r.render_frame(&p, &mut |_, _| {})?;
-    let mut before: Capture = r.read_capture(&p);
+    r.renderer_mut().render_frame(&p, &mut |_, _| {})?;
+    let mut before: Capture = r.renderer().read_capture(&p);
     if let Some(rf) = reference {
         before.radiance = rf.radiance.clone();
     }
@@ -375,7 +371,7 @@ pub fn run_with(
     progress("insert the object");
     let stats = r.render_insert(&p, Vec3::ZERO)?;
     let after = r.read_insert().expect("renderer has an object");
-    let (centre, extent) = r.shadow_bounds();
+    let (centre, extent) = r.renderer().shadow_bounds();
     drop(r);
     let obj_px = after.is_object.iter().filter(|&&b| b).count();
     if obj_px == 0 {
@@ -510,7 +506,7 @@ impl InsertResult {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let (w, h) = (self.width, self.height);
         // The same exposure for every panel, from the truth, so brightness differences are real.
-        let exposure = crate::capture::exposure_for(&self.truth);
+        let exposure = crate::colour::exposure_for(&self.truth);
         let mut files = vec![];
         for (name, img) in
             [("composite.png", &self.composite), ("truth.png", &self.truth), ("before.png", &self.before)]
@@ -549,12 +545,10 @@ impl InsertResult {
     }
 }
 
-/// The real-time loop's object: a grey sphere (albedo 0.8) at the scene's `[object]` spot, or a
-/// 0.3 sphere above the origin when the scene names none.
-pub fn sphere_at_spot(scene: &crate::scene::Scene) -> Result<crate::renderer::InsertObject> {
-    let spot = scene.object;
-    let at = spot.map(|o| o.position).unwrap_or(glam::Vec3::new(0.0, 0.3, 0.0));
-    let radius = spot.map(|o| o.radius).unwrap_or(0.3);
-    let mesh = object_mesh(&ObjectKind::Sphere, at, radius)?;
-    Ok(crate::renderer::InsertObject { mesh, albedo: [0.8; 3] })
+/// The real-time loop's object: a grey sphere (albedo 0.8) at the scene's object spot
+/// (`Scene::object_spot`).
+pub fn sphere_at_spot(scene: &crate::scene::Scene) -> Result<InsertObject> {
+    let spot = scene.object_spot();
+    let mesh = object_mesh(&ObjectKind::Sphere, spot.position, spot.radius)?;
+    Ok(InsertObject { mesh, albedo: [0.8; 3] })
 }

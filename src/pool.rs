@@ -3,9 +3,16 @@
 //! light batch size; then the pool is frozen and any further creation is an error. Nothing is
 //! created or freed per frame, and `stats()` proves it (tests render 500 frames and compare).
 //!
+//! Targets and staging buffers are typed by their texel (`Target<T>`, `Staging<T>`, with `T` from
+//! `formats`): a target's format, a staging buffer's size and what a reader gets back (`&[T]`)
+//! come from one table.
+//!
 //! Destruction: the pool destroys views, then images and buffers, then frees their memory via
-//! gpu-allocator, in reverse creation order. It holds the core's `Arc`, so the core outlives it.
+//! gpu-allocator, in reverse creation order. It does not wait for the device: its owner
+//! (`renderer::RenderContext`) has waited for the last timeline value of every ring that used
+//! these resources before the pool drops. It holds the core's `Arc`, so the core outlives it.
 
+use crate::formats::Texel;
 use crate::vk::VulkanCore;
 use ash::vk;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
@@ -55,13 +62,17 @@ impl ImageDesc {
             width,
             height,
             layers,
-            format: vk::Format::D32_SFLOAT,
+            format: crate::formats::DEPTH,
             usage: vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT | vk::ImageUsageFlags::SAMPLED,
             per_layer_views: false,
         }
     }
+    /// A colour target of texel `T`, sampled and copyable.
+    pub fn target_of<T: Texel>(width: u32, height: u32) -> Self {
+        Self::target(width, height, T::FORMAT)
+    }
     pub fn is_depth(&self) -> bool {
-        self.format == vk::Format::D32_SFLOAT
+        self.format == crate::formats::DEPTH
     }
 }
 
@@ -100,6 +111,35 @@ impl PoolBuffer {
 pub struct ImageId(pub usize);
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct BufferId(pub usize);
+
+/// A colour target holding texels of type `T` (its format is `T::FORMAT`).
+#[derive(Debug, PartialEq, Eq, Hash)]
+pub struct Target<T> {
+    pub id: ImageId,
+    _texel: std::marker::PhantomData<fn() -> T>,
+}
+
+impl<T> Clone for Target<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T> Copy for Target<T> {}
+
+/// A host-visible staging buffer of `texels` texels of type `T` (`ImagePool::texels` reads it).
+#[derive(Debug, PartialEq, Eq, Hash)]
+pub struct Staging<T> {
+    pub id: BufferId,
+    pub texels: usize,
+    _texel: std::marker::PhantomData<fn() -> T>,
+}
+
+impl<T> Clone for Staging<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T> Copy for Staging<T> {}
 
 /// Live allocations and bytes owned by the pool.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -253,6 +293,41 @@ impl ImagePool {
         Ok(ImageId(self.images.len() - 1))
     }
 
+    /// A colour target of `T` texels, `width` x `height`, with `extra` usage beside the
+    /// attachment, sampling and copy-out every target has.
+    pub fn create_target<T: Texel>(
+        &mut self,
+        name: &str,
+        width: u32,
+        height: u32,
+        extra: vk::ImageUsageFlags,
+    ) -> Result<Target<T>, PoolError> {
+        let desc = ImageDesc::target_of::<T>(width, height);
+        let id = self.create_image(name, ImageDesc { usage: desc.usage | extra, ..desc })?;
+        Ok(Target { id, _texel: std::marker::PhantomData })
+    }
+
+    /// A readback staging buffer for `texels` texels of `T`.
+    pub fn create_staging<T: Texel>(&mut self, name: &str, texels: usize) -> Result<Staging<T>, PoolError> {
+        let bytes = texels as u64 * T::BYTES;
+        let id = self.create_buffer(name, bytes, vk::BufferUsageFlags::TRANSFER_DST, MemoryLocation::GpuToCpu)?;
+        Ok(Staging { id, texels, _texel: std::marker::PhantomData })
+    }
+
+    /// The image behind a typed target.
+    pub fn target<T>(&self, t: Target<T>) -> &PoolImage {
+        self.image(t.id)
+    }
+
+    /// A staging buffer's texels, read in place from mapped memory. Valid once the submission
+    /// that copied into it has completed (its timeline value was reached).
+    pub fn texels<T: Texel>(&self, s: Staging<T>) -> &[T] {
+        let bytes = &self.buffer(s.id).mapped()[..s.texels * T::BYTES as usize];
+        // Mapped memory is aligned to at least the buffer's alignment (>= 16 here), so the cast
+        // cannot fail; bytemuck checks it anyway.
+        bytemuck::cast_slice(bytes)
+    }
+
     /// A host-visible buffer: `GpuToCpu` for readback staging, `CpuToGpu` for uploads/uniforms.
     pub fn create_buffer(
         &mut self,
@@ -323,9 +398,6 @@ impl ImagePool {
 impl Drop for ImagePool {
     fn drop(&mut self) {
         let d = &self.core.device;
-        unsafe {
-            let _ = d.device_wait_idle();
-        }
         for img in self.images.drain(..).rev() {
             unsafe {
                 for v in img.layer_views {

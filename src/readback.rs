@@ -10,8 +10,12 @@
 //! at the end of the frame's last submission; the host reads them in place once that submission's
 //! value has completed.
 //!
-//! Destruction: command pool (frees its buffers), then the semaphore.
+//! Destruction: the ring first waits for its own last submitted value (never the whole device:
+//! other rings on the same core keep running), then destroys the command pool (which frees its
+//! buffers) and the semaphore.
 
+use crate::formats::Texel;
+use crate::pool::{ImagePool, Staging, Target};
 use crate::vk::VulkanCore;
 use ash::vk;
 use std::sync::Arc;
@@ -149,39 +153,34 @@ impl CommandRing {
 
 impl Drop for CommandRing {
     fn drop(&mut self) {
+        // A timeout (a hung device) leaves nothing better to do than to go on.
+        let _ = self.wait_all();
         let d = &self.core.device;
+        // SAFETY: every buffer of the pool has completed (waited above) and nothing else uses
+        // the pool or the semaphore.
         unsafe {
-            let _ = d.device_wait_idle();
             d.destroy_command_pool(self.pool, None);
             d.destroy_semaphore(self.timeline, None);
         }
     }
 }
 
-/// Records a copy of a whole single-layer colour image (GENERAL layout) into `buffer`.
-pub fn record_image_to_buffer(
+/// Records a copy of the whole target `image` (GENERAL layout) into `staging`, texel for
+/// texel: both are typed by the same texel, so the copy cannot mix formats or overrun.
+pub fn record_copy<T: Texel>(
     core: &VulkanCore,
     cb: vk::CommandBuffer,
-    image: vk::Image,
-    w: u32,
-    h: u32,
-    buffer: vk::Buffer,
+    pool: &ImagePool,
+    image: Target<T>,
+    staging: Staging<T>,
 ) {
-    record_image_to_buffer_at(core, cb, image, w, h, buffer, 0)
-}
-
-/// `record_image_to_buffer` into `buffer` from byte `offset` on (tightly packed rows).
-pub fn record_image_to_buffer_at(
-    core: &VulkanCore,
-    cb: vk::CommandBuffer,
-    image: vk::Image,
-    w: u32,
-    h: u32,
-    buffer: vk::Buffer,
-    offset: u64,
-) {
-    let region = rows_region(w, 0, h, offset);
-    unsafe { core.device.cmd_copy_image_to_buffer(cb, image, vk::ImageLayout::GENERAL, buffer, &[region]) }
+    let img = pool.target(image);
+    let (w, h) = (img.desc.width, img.desc.height);
+    assert!(staging.texels >= w as usize * h as usize, "staging of {} texels cannot hold {w}x{h}", staging.texels);
+    let region = rows_region(w, 0, h, 0);
+    let buffer = pool.buffer(staging.id).buffer;
+    // The buffer holds w x h texels of the image's format (checked above).
+    core.cmd_copy_image_to_buffer(cb, img.image, buffer, &[region])
 }
 
 /// A copy of `rows` rows from row `y` of a single-layer colour image `w` texels wide into a

@@ -145,6 +145,64 @@ pub struct VulkanCore {
     /// Device-memory allocations ever made through `allocator()` by the pool (never decreases):
     /// a per-frame allocation shows here even if it is freed again.
     allocations_made: std::sync::atomic::AtomicU64,
+    /// Commands recorded through the `cmd_*` methods below (never decreases).
+    recorded: RecordCounters,
+}
+
+/// Commands recorded so far, counted where they are recorded (`VulkanCore::cmd_*`): what a
+/// frame really asked of the device, for tests and the loop's report.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct RecordCounts {
+    /// Rendering passes (`vkCmdBeginRendering`).
+    pub passes: u64,
+    /// Layers rendered: each pass's layer count.
+    pub layers: u64,
+    /// Draw calls, and the instances they drew.
+    pub draws: u64,
+    pub instances: u64,
+    pub dispatches: u64,
+    /// Image-to-buffer copy regions, and the texels they copy.
+    pub copy_regions: u64,
+    pub copy_texels: u64,
+}
+
+impl RecordCounts {
+    /// The sum of two counts.
+    pub fn plus(&self, o: &RecordCounts) -> RecordCounts {
+        RecordCounts {
+            passes: self.passes + o.passes,
+            layers: self.layers + o.layers,
+            draws: self.draws + o.draws,
+            instances: self.instances + o.instances,
+            dispatches: self.dispatches + o.dispatches,
+            copy_regions: self.copy_regions + o.copy_regions,
+            copy_texels: self.copy_texels + o.copy_texels,
+        }
+    }
+
+    /// What was recorded since `earlier`.
+    pub fn since(&self, earlier: &RecordCounts) -> RecordCounts {
+        RecordCounts {
+            passes: self.passes - earlier.passes,
+            layers: self.layers - earlier.layers,
+            draws: self.draws - earlier.draws,
+            instances: self.instances - earlier.instances,
+            dispatches: self.dispatches - earlier.dispatches,
+            copy_regions: self.copy_regions - earlier.copy_regions,
+            copy_texels: self.copy_texels - earlier.copy_texels,
+        }
+    }
+}
+
+#[derive(Default)]
+struct RecordCounters {
+    passes: AtomicU64,
+    layers: AtomicU64,
+    draws: AtomicU64,
+    instances: AtomicU64,
+    dispatches: AtomicU64,
+    copy_regions: AtomicU64,
+    copy_texels: AtomicU64,
 }
 
 // SAFETY: all Vulkan handles here are plain identifiers; external synchronisation of the queue
@@ -281,6 +339,7 @@ impl VulkanCore {
             dynamic_rendering,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
             allocations_made: std::sync::atomic::AtomicU64::new(0),
+            recorded: RecordCounters::default(),
         }))
     }
 
@@ -313,7 +372,27 @@ impl VulkanCore {
         self.device_type == vk::PhysicalDeviceType::CPU
     }
 
+    /// Commands recorded so far (see `RecordCounts`).
+    pub fn recorded(&self) -> RecordCounts {
+        let r = &self.recorded;
+        let get = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        RecordCounts {
+            passes: get(&r.passes),
+            layers: get(&r.layers),
+            draws: get(&r.draws),
+            instances: get(&r.instances),
+            dispatches: get(&r.dispatches),
+            copy_regions: get(&r.copy_regions),
+            copy_texels: get(&r.copy_texels),
+        }
+    }
+
+    /// Begins a dynamic rendering pass (core or KHR), counted.
     pub fn cmd_begin_rendering(&self, cb: vk::CommandBuffer, info: &vk::RenderingInfo<'_>) {
+        self.recorded.passes.fetch_add(1, Ordering::Relaxed);
+        self.recorded.layers.fetch_add(info.layer_count as u64, Ordering::Relaxed);
+        // SAFETY: callers pass a command buffer in the recording state and attachments that are
+        // live images in GENERAL layout; the device enabled dynamic rendering (checked at pick).
         unsafe {
             match &self.dynamic_rendering {
                 DynamicRendering::Core => self.device.cmd_begin_rendering(cb, info),
@@ -323,12 +402,63 @@ impl VulkanCore {
     }
 
     pub fn cmd_end_rendering(&self, cb: vk::CommandBuffer) {
+        // SAFETY: ends the pass the same caller began on this recording command buffer.
         unsafe {
             match &self.dynamic_rendering {
                 DynamicRendering::Core => self.device.cmd_end_rendering(cb),
                 DynamicRendering::Khr(d) => d.cmd_end_rendering(cb),
             }
         }
+    }
+
+    /// A non-indexed draw, counted.
+    pub fn cmd_draw(&self, cb: vk::CommandBuffer, vertices: u32, instances: u32) {
+        self.recorded.draws.fetch_add(1, Ordering::Relaxed);
+        self.recorded.instances.fetch_add(instances as u64, Ordering::Relaxed);
+        // SAFETY: called inside a rendering pass with a graphics pipeline and its descriptor
+        // sets bound on this recording command buffer (the passes' record functions).
+        unsafe { self.device.cmd_draw(cb, vertices, instances, 0, 0) }
+    }
+
+    /// An indexed draw of `index_count` indices from `first_index`, counted.
+    pub fn cmd_draw_indexed(
+        &self,
+        cb: vk::CommandBuffer,
+        index_count: u32,
+        instances: u32,
+        first_index: u32,
+        vertex_offset: i32,
+    ) {
+        self.recorded.draws.fetch_add(1, Ordering::Relaxed);
+        self.recorded.instances.fetch_add(instances as u64, Ordering::Relaxed);
+        // SAFETY: called inside a rendering pass with a pipeline, vertex and index buffers bound;
+        // the index range comes from `GpuScene`, which uploaded exactly those indices.
+        unsafe { self.device.cmd_draw_indexed(cb, index_count, instances, first_index, vertex_offset, 0) }
+    }
+
+    /// A compute dispatch, counted.
+    pub fn cmd_dispatch(&self, cb: vk::CommandBuffer, x: u32, y: u32, z: u32) {
+        self.recorded.dispatches.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: called with a compute pipeline and its descriptor set bound on this recording
+        // command buffer (`CaptureSurfacePass::record`).
+        unsafe { self.device.cmd_dispatch(cb, x, y, z) }
+    }
+
+    /// Copies `regions` of a colour image in GENERAL layout into `buffer`, counted.
+    pub fn cmd_copy_image_to_buffer(
+        &self,
+        cb: vk::CommandBuffer,
+        image: vk::Image,
+        buffer: vk::Buffer,
+        regions: &[vk::BufferImageCopy],
+    ) {
+        let texels: u64 = regions.iter().map(|r| r.image_extent.width as u64 * r.image_extent.height as u64).sum();
+        self.recorded.copy_regions.fetch_add(regions.len() as u64, Ordering::Relaxed);
+        self.recorded.copy_texels.fetch_add(texels, Ordering::Relaxed);
+        // SAFETY: callers pass live pool objects, the image in GENERAL layout with TRANSFER_SRC
+        // usage and the buffer with TRANSFER_DST usage, and regions they built to fit both
+        // (`readback::record_copy`, the loop's row copies).
+        unsafe { self.device.cmd_copy_image_to_buffer(cb, image, vk::ImageLayout::GENERAL, buffer, regions) }
     }
 
     /// Submits one command buffer that signals `signal_value` on the timeline `timeline`.
@@ -457,23 +587,8 @@ fn unsuitable(
     if fdr.dynamic_rendering == 0 {
         return Some("no dynamicRendering".into());
     }
-    // Optional format features the passes use.
-    let needs = [
-        (vk::Format::R32_SFLOAT, vk::FormatFeatureFlags::COLOR_ATTACHMENT_BLEND, "additive blending on R32_SFLOAT"),
-        (vk::Format::R32G32B32A32_SFLOAT, vk::FormatFeatureFlags::COLOR_ATTACHMENT, "R32G32B32A32_SFLOAT targets"),
-        // Depth compares with LINEAR filtering (PCF) need no FILTER_LINEAR bit: the spec's
-        // filter rule (VUID-vkCmdDraw-magFilter-04553) applies to compareEnable = FALSE only.
-        (
-            vk::Format::D32_SFLOAT,
-            vk::FormatFeatureFlags::from_raw(
-                vk::FormatFeatureFlags::SAMPLED_IMAGE.as_raw()
-                    | vk::FormatFeatureFlags::DEPTH_STENCIL_ATTACHMENT.as_raw(),
-            ),
-            "sampled D32_SFLOAT depth attachments",
-        ),
-        (vk::Format::R8G8B8A8_SRGB, vk::FormatFeatureFlags::SAMPLED_IMAGE_FILTER_LINEAR, "sRGB textures"),
-    ];
-    for (format, feature, what) in needs {
+    // Format features the passes use (the table in `formats`).
+    for (format, feature, what) in crate::formats::REQUIRED {
         let fp = unsafe { instance.get_physical_device_format_properties(pd, format) };
         if !fp.optimal_tiling_features.contains(feature) {
             return Some(format!("no {what}"));

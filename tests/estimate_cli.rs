@@ -6,7 +6,8 @@ mod common;
 use common::*;
 use std::path::Path;
 use std::process::Command;
-use sunsky::capture::{srgb_encode, Capture};
+use sunsky::capture::Capture;
+use sunsky::colour::srgb_encode;
 
 fn sunsky(args: &[&str]) -> (bool, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_sunsky")).args(args).current_dir(repo()).output().unwrap();

@@ -16,7 +16,7 @@ fn embedded_protocols_match_the_shared_reference() {
     if let Ok(text) = std::fs::read_to_string(&shared) {
         let (a, b): (serde_json::Value, serde_json::Value) =
             (serde_json::from_str(&text).unwrap(), serde_json::from_str(sunsky::eval::THESIS_PROTOCOLS_JSON).unwrap());
-        assert_eq!(a, b, "src/eval/thesis-protocols.json differs from {}", shared.display());
+        assert_eq!(a, b, "src/protocol/thesis-protocols.json differs from {}", shared.display());
     } else {
         eprintln!("{} not here (fresh clone): checked the embedded copy only", shared.display());
     }

@@ -104,11 +104,21 @@ fn per_frame_work_does_not_grow_with_the_number_of_lights() {
         let mut lp = small_loop(&core, n, |_| {});
         let r = lp.run(12, 1, None, &mut |_| {}).unwrap();
         assert_eq!(r.pool_allocations_after_warmup, 0, "N = {n}");
-        assert!(r.recorded.shadow_layers > 0);
-        costs.push(r.recorded);
+        assert_eq!(r.submissions, 12, "N = {n}: one submission per frame");
+        // Captures skipped when the slots are busy copy nothing; every other one copies
+        // radiance and s (every row at this size).
+        assert_eq!(r.recorded.copy_regions, 2 * r.captures_done, "N = {n}: {r:#?}");
+        costs.push(sunsky::vk::RecordCounts { copy_regions: 0, copy_texels: 0, ..r.recorded });
     }
+    // Counted by the core as the commands were recorded, not by the loop.
     assert_eq!(costs[0], costs[1], "the hemisphere maps and c are cached: a frame records the same work for any N");
-    assert_eq!(costs[0].shadow_layers, 3 * 12, "three sun maps per frame (scene, insertion scene, object)");
+    let c = costs[0];
+    assert_eq!(
+        c.passes,
+        8 * 12,
+        "per frame: three sun maps, s, s_ref, the insertion's s, the camera view, the composite"
+    );
+    assert_eq!(c.layers, c.passes, "every pass one layer: no hemisphere array is rendered per frame");
     assert_clean(&core);
 }
 

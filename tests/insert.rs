@@ -7,7 +7,7 @@ use common::*;
 use glam::Vec3;
 use sunsky::estimator::EstimateOptions;
 use sunsky::insert::{composite, object_mesh, run, InsertSettings, ObjectKind};
-use sunsky::renderer::{FrameParams, InsertObject, RenderConfig, Renderer};
+use sunsky::renderer::{FrameParams, InsertObject, InsertRenderer, RenderConfig};
 
 fn settings(name: &str, lights: u32) -> (sunsky::scene::Scene, InsertSettings) {
     let scene = shipped(name);
@@ -118,7 +118,7 @@ fn insert_renderer(
     scene: &sunsky::scene::Scene,
     at: Vec3,
     r: f32,
-) -> Renderer {
+) -> InsertRenderer {
     let mesh = object_mesh(&ObjectKind::Sphere, at, r).unwrap();
     let cfg = RenderConfig {
         width: 96,
@@ -128,7 +128,7 @@ fn insert_renderer(
         batch_layers: 32,
         ..Default::default()
     };
-    Renderer::with_object(core.clone(), scene.clone(), cfg, InsertObject { mesh, albedo: [0.8; 3] }, 64).unwrap()
+    InsertRenderer::new(core.clone(), scene.clone(), cfg, InsertObject { mesh, albedo: [0.8; 3] }, 64).unwrap()
 }
 
 fn object_sky(

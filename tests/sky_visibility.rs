@@ -54,7 +54,7 @@ fn layered_and_per_layer_paths_agree_and_layered_draws_do_not_grow_with_n() {
     let scene = shipped("bricks");
     let meshes = scene.meshes.len() as u64;
     let mut r = Renderer::new(core.clone(), scene.clone(), config(80, 60, 256, 256)).unwrap();
-    let batch = r.config.batch_layers;
+    let batch = r.config().batch_layers;
     let mut p = FrameParams::from_scene(&scene, 8);
     p.camera_view = false;
 

@@ -1,7 +1,7 @@
 //! `sunsky eval`: the thesis's four evaluation protocols on its four scenes, against the truth
 //! and against the thesis's published estimates, written as a report with charts.
 //!
-//! Protocols (settings from `thesis-protocols.json`, a copy of
+//! Protocols (settings from `protocol/thesis-protocols.json`, a copy of
 //! `shared/reference/thesis-protocols.json`; `tests/eval.rs` checks the copy):
 //! - `day-cycle`: the real-time loop (`frame_loop`) over one day, every frame captured and
 //!   estimated; scenes wall_holes, statue, wall_roof, bricks;
@@ -25,69 +25,16 @@ use crate::renderer::{InsertObject, RenderConfig};
 use crate::scene::{load_scene, Scene};
 use crate::vk::VulkanCore;
 use anyhow::{bail, Context, Result};
-use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-/// The thesis's tables, embedded (`thesis-protocols.json`).
-pub const THESIS_PROTOCOLS_JSON: &str = include_str!("thesis-protocols.json");
+pub use crate::protocol::thesis::{
+    DayCycleRef, MinMax, StaticProtocolRef, ThesisEstimates, ThesisProtocols, THESIS_PROTOCOLS_JSON,
+};
 
 type Rgb = [f64; 3];
-
-#[derive(Clone, Debug, Deserialize)]
-pub struct ThesisEstimates {
-    #[serde(rename = "La")]
-    pub la: Vec<Rgb>,
-    #[serde(rename = "Ld")]
-    pub ld: Vec<Rgb>,
-}
-
-#[derive(Clone, Debug, Deserialize)]
-pub struct StaticProtocolRef {
-    #[serde(rename = "true_La")]
-    pub true_la: Vec<Rgb>,
-    #[serde(rename = "true_Ld")]
-    pub true_ld: Vec<Rgb>,
-    pub thesis_estimated: BTreeMap<String, ThesisEstimates>,
-}
-
-#[derive(Clone, Debug, Deserialize, Serialize)]
-pub struct MinMax {
-    #[serde(rename = "La_max")]
-    pub la_max: Rgb,
-    #[serde(rename = "La_min")]
-    pub la_min: Rgb,
-    #[serde(rename = "Ld_max")]
-    pub ld_max: Rgb,
-    #[serde(rename = "Ld_min")]
-    pub ld_min: Rgb,
-}
-
-#[derive(Clone, Debug, Deserialize)]
-pub struct DayCycleRef {
-    pub frames: u32,
-    pub hemisphere_lights: u32,
-    pub hemisphere_colour_rgb8: [u8; 3],
-    pub sun_colour_start_rgb8: [u8; 3],
-    pub sun_colour_end_rgb8: [u8; 3],
-    pub thesis_estimated_min_max: BTreeMap<String, MinMax>,
-}
-
-#[derive(Clone, Debug, Deserialize)]
-pub struct ThesisProtocols {
-    pub day_cycle: DayCycleRef,
-    pub sun_strength: StaticProtocolRef,
-    pub sun_colour: StaticProtocolRef,
-    pub hemisphere_colour: StaticProtocolRef,
-}
-
-impl ThesisProtocols {
-    pub fn embedded() -> Self {
-        serde_json::from_str(THESIS_PROTOCOLS_JSON).expect("the embedded thesis-protocols.json parses (tests/eval.rs)")
-    }
-}
 
 /// The thesis's name of a sunsky scene.
 pub fn thesis_scene_name(scene: &str) -> Option<&'static str> {

@@ -17,7 +17,7 @@ use std::sync::Arc;
 pub const SURFACE_BYTES_PER_PIXEL: u64 = 32;
 
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct SurfacePush {
     /// x: width, y: height.
     pub size: [u32; 4],
@@ -67,6 +67,6 @@ impl CaptureSurfacePass {
             d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::COMPUTE, o.layout, 0, &[o.set.set], &[]);
         }
         super::push(&o.core, cb, o.layout, vk::ShaderStageFlags::COMPUTE, &push);
-        unsafe { d.cmd_dispatch(cb, w.div_ceil(8), h.div_ceil(8), 1) };
+        o.core.cmd_dispatch(cb, w.div_ceil(8), h.div_ceil(8), 1);
     }
 }

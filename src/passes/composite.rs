@@ -6,16 +6,15 @@
 //! dropped in that order).
 
 use super::{graphics_pipeline, shader_module, Binding, PassObjects, PipelineDesc};
+use crate::formats::{Frame, Texel};
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
 use ash::vk;
 use std::sync::Arc;
 
-pub const FRAME_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
-
 /// Push constants of `composite.frag`.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct CompositePush {
     /// Estimated La (rgb); w = 1 when an estimate exists (else the camera view passes through).
     pub la: [f32; 4],
@@ -58,7 +57,7 @@ impl CompositePass {
                     vert: vs,
                     frag: Some(fs),
                     layout,
-                    colour_formats: &[FRAME_FORMAT],
+                    colour_formats: &[<Frame as Texel>::FORMAT],
                     depth_format: None,
                     vertex_stride: 0,
                     attributes: &[],

@@ -3,6 +3,7 @@
 //! sun-shadow and sky-visibility passes read them.
 
 use super::{graphics_pipeline, push, set_viewport, shader_module, PipelineDesc};
+use crate::formats::{self, Albedo, Normal, Position, Texel};
 use crate::gpu_scene::GpuScene;
 use crate::pool::{ImagePool, PoolImage};
 use crate::vk::VulkanCore;
@@ -10,12 +11,8 @@ use ash::vk;
 use glam::{Mat4, Vec3};
 use std::sync::Arc;
 
-pub const ALBEDO_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
-pub const NORMAL_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
-pub const POSITION_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
-
 #[repr(C)]
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct DigitalViewPush {
     view_proj: [[f32; 4]; 4],
     colour: [f32; 4],
@@ -129,14 +126,10 @@ impl DigitalViewPass {
                 vert: vs,
                 frag: Some(fs),
                 layout,
-                colour_formats: &[ALBEDO_FORMAT, NORMAL_FORMAT, POSITION_FORMAT],
-                depth_format: Some(vk::Format::D32_SFLOAT),
-                vertex_stride: 32,
-                attributes: &[
-                    (vk::Format::R32G32B32_SFLOAT, 0),
-                    (vk::Format::R32G32B32_SFLOAT, 12),
-                    (vk::Format::R32G32_SFLOAT, 24),
-                ],
+                colour_formats: &[<Albedo as Texel>::FORMAT, <Normal as Texel>::FORMAT, <Position as Texel>::FORMAT],
+                depth_format: Some(formats::DEPTH),
+                vertex_stride: std::mem::size_of::<crate::scene::Vertex>() as u32,
+                attributes: &formats::VERTEX_ATTRIBUTES,
                 additive: false,
             },
         )?;
@@ -212,7 +205,7 @@ impl DigitalViewPass {
                 camera_fwd: camera_fwd.extend(0.0).into(),
             };
             push(&self.core, cb, self.layout, vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT, &p);
-            unsafe { d.cmd_draw_indexed(cb, m.index_count, 1, m.first_index, m.vertex_offset, 0) };
+            self.core.cmd_draw_indexed(cb, m.index_count, 1, m.first_index, m.vertex_offset);
         }
         self.core.cmd_end_rendering(cb);
         scene.draws.len() as u64

@@ -7,17 +7,15 @@
 //! `s`/`c` and the camera view's reference `s`/`c`).
 
 use super::{graphics_pipeline, shader_module, PipelineDesc};
+use crate::formats::{Radiance, Texel, Visibility};
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
 use ash::vk;
 use std::sync::Arc;
 
-pub const VISIBILITY_FORMAT: vk::Format = vk::Format::R32_SFLOAT;
-pub const RADIANCE_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
-
 /// Push constants of the fullscreen passes (layout of `common_fullscreen.glsl`).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct FullscreenPush {
     pub centre_extent: [f32; 4],
     /// x: uv scale (rendered res / map res), y: normal offset (world units), z: depth bias.
@@ -183,9 +181,9 @@ impl FullscreenPasses {
                 },
             )
         };
-        let sun_shadow = make(sun_fs, VISIBILITY_FORMAT, false)?;
-        let sky_visibility = make(sky_fs, VISIBILITY_FORMAT, true)?;
-        let camera_view = make(cam_fs, RADIANCE_FORMAT, false)?;
+        let sun_shadow = make(sun_fs, <Visibility as Texel>::FORMAT, false)?;
+        let sky_visibility = make(sky_fs, <Visibility as Texel>::FORMAT, true)?;
+        let camera_view = make(cam_fs, <Radiance as Texel>::FORMAT, false)?;
         Ok(FullscreenPasses {
             core: core.clone(),
             nearest,

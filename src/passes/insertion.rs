@@ -2,12 +2,11 @@
 //! scene's cached shadow maps combined with maps of the object alone (`insert_visibility.frag`).
 
 use super::{graphics_pipeline, shader_module, PipelineDesc};
+use crate::formats::{InsertVisibility, Texel};
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
 use ash::vk;
 use std::sync::Arc;
-
-pub const VIS_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 
 /// Push constants: the fullscreen passes' block (the shader reads its first four vec4s).
 pub type InsertPush = super::fullscreen::FullscreenPush;
@@ -147,7 +146,7 @@ impl InsertionPass {
                 vert: vs,
                 frag: Some(fs),
                 layout,
-                colour_formats: &[VIS_FORMAT, VIS_FORMAT],
+                colour_formats: &[<InsertVisibility as Texel>::FORMAT; 2],
                 depth_format: None,
                 vertex_stride: 0,
                 attributes: &[],

@@ -150,16 +150,17 @@ pub(crate) fn full_barrier(core: &VulkanCore, cb: vk::CommandBuffer) {
     }
 }
 
-pub(crate) fn push<T: Copy>(
+/// Pushes the constant block `v` (a `Pod` struct laid out as the shader declares it).
+pub(crate) fn push<T: bytemuck::Pod>(
     core: &VulkanCore,
     cb: vk::CommandBuffer,
     layout: vk::PipelineLayout,
     stages: vk::ShaderStageFlags,
     v: &T,
 ) {
-    // SAFETY: T is a #[repr(C)] plain-old-data push-constant block.
-    let bytes = unsafe { std::slice::from_raw_parts(v as *const T as *const u8, std::mem::size_of::<T>()) };
-    unsafe { core.device.cmd_push_constants(cb, layout, stages, 0, bytes) }
+    // SAFETY: `cb` is recording with a pipeline of `layout` bound, whose push-constant range
+    // for `stages` is `size_of::<T>()` bytes from 0 (each pass builds it from the same T).
+    unsafe { core.device.cmd_push_constants(cb, layout, stages, 0, bytemuck::bytes_of(v)) }
 }
 
 /// The two samplers the fullscreen passes use: `nearest` for G-buffer fetches, and `compare`
@@ -255,7 +256,7 @@ impl Drop for PassObjects {
 /// with `set` bound and `push` as fragment push constants; `clear` clears them first, else
 /// they are loaded (batches accumulate by additive blending).
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn record_fullscreen<T: Copy>(
+pub(crate) fn record_fullscreen<T: bytemuck::Pod>(
     core: &VulkanCore,
     cb: vk::CommandBuffer,
     pipeline: vk::Pipeline,
@@ -289,7 +290,7 @@ pub(crate) fn record_fullscreen<T: Copy>(
         d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, layout, 0, &[set], &[]);
     }
     push(core, cb, layout, vk::ShaderStageFlags::FRAGMENT, push_block);
-    unsafe { d.cmd_draw(cb, 3, 1, 0, 0) };
+    core.cmd_draw(cb, 3, 1);
     core.cmd_end_rendering(cb);
 }
 

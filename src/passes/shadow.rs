@@ -46,7 +46,7 @@ pub struct BatchCost {
 }
 
 #[repr(C)]
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct ShadowPush {
     centre_extent: [f32; 4],
     light_index: u32,
@@ -110,9 +110,10 @@ impl ShadowPass {
             frag: None,
             layout,
             colour_formats: &[],
-            depth_format: Some(vk::Format::D32_SFLOAT),
+            depth_format: Some(crate::formats::DEPTH),
             vertex_stride: std::mem::size_of::<crate::scene::Vertex>() as u32,
-            attributes: &[(vk::Format::R32G32B32_SFLOAT, 0)],
+            // Positions only.
+            attributes: &crate::formats::VERTEX_ATTRIBUTES[..1],
             additive: false,
         };
         let single = graphics_pipeline(&core, &desc(single_vs))?;
@@ -149,12 +150,14 @@ impl ShadowPass {
 
     fn draw_meshes(&self, cb: vk::CommandBuffer, scene: &GpuScene, instances: u32) -> u64 {
         let d = &self.core.device;
+        // SAFETY: `cb` is recording inside this pass's rendering; the buffers are the scene's
+        // live pool buffers.
         unsafe {
             d.cmd_bind_vertex_buffers(cb, 0, &[scene.vertex_buffer], &[0]);
             d.cmd_bind_index_buffer(cb, scene.index_buffer, 0, vk::IndexType::UINT32);
-            for m in &scene.draws {
-                d.cmd_draw_indexed(cb, m.index_count, instances, m.first_index, m.vertex_offset, 0);
-            }
+        }
+        for m in &scene.draws {
+            self.core.cmd_draw_indexed(cb, m.index_count, instances, m.first_index, m.vertex_offset);
         }
         scene.draws.len() as u64
     }

@@ -1,8 +1,8 @@
 //! The real-time loop's GPU side: one command buffer per frame for a static scene and camera
-//! under a moving sun (the day cycle). What does not change is rendered once by `loop_setup`:
-//! the digital view's G-buffer and sky visibility `c` (N lights), the camera view's `c_ref`
-//! (M lights), the after view (scene + object) and its `c` before/after. A frame then costs the
-//! same for any N:
+//! under a moving sun (the day cycle). What does not change is rendered once by `setup`: the
+//! digital view's G-buffer and sky visibility `c` (N lights), the camera view's `c_ref`
+//! (M lights), the after view (scene + object) and its `c` before/after, and the static half
+//! of every capture. A frame then costs the same for any N:
 //!
 //! 1. the sun's light record for this frame in flight (each in-flight frame has its own);
 //! 2. sun maps: the scene's (for `s`), the insertion's scene and object maps;
@@ -15,45 +15,82 @@
 //!    normals, was packed once by `capture_surface.comp`), and a copy of the frame for writing
 //!    to disk.
 //!
-//! The pool holds everything (created before it freezes); nothing here allocates.
+//! `Realtime` owns the composite and capture-surface passes and the loop's targets (all in the
+//! pool, created before it freezes; nothing here allocates). `LoopRenderer` composes it with an
+//! `InsertRenderer`. The frames' command buffers come from the loop's own ring
+//! (`frame_loop::FrameLoop`), which drops before the renderer.
+//!
+//! Drop (declaration order): the composite pass, the capture-surface pass (each through
+//! `PassObjects`), then the insert renderer after its ring's wait.
 
-use super::*;
-use crate::passes::capture_surface::{CaptureSurfacePass, SurfaceInputs, SURFACE_BYTES_PER_PIXEL};
-use crate::passes::composite::{CompositeInputs, CompositePass, CompositePush, FRAME_FORMAT};
-use crate::passes::insertion::VIS_FORMAT;
+use super::context::FRAME_SUN_BASE;
+use super::insertion::{InsertObject, InsertRenderer};
+use super::views::{DIGITAL, REFERENCE};
+use super::{FrameParams, RenderConfig, RenderError, Renderer, FRAMES_IN_FLIGHT};
+use crate::formats::{Frame, InsertVisibility, Radiance, Texel, Visibility, CAPTURE_BYTES_PER_PIXEL};
+use crate::passes::capture_surface::{CaptureSurfacePass, SurfaceInputs};
+use crate::passes::composite::{CompositeInputs, CompositePass, CompositePush};
+use crate::passes::full_barrier;
+use crate::passes::insertion::InsertPush;
+use crate::pool::{BufferId, Staging, Target};
 use crate::protocol::Lighting;
-use crate::readback::rows_region;
+use crate::readback::{record_copy, record_host_read_barrier, rows_region};
+use crate::scene::Scene;
+use crate::vk::{RecordCounts, VulkanCore};
+use ash::vk;
+use glam::Vec3;
+use gpu_allocator::MemoryLocation;
+use std::sync::Arc;
 
-/// Frames in flight (command buffers and per-frame sun records).
-pub const FRAMES_IN_FLIGHT: u32 = 3;
-/// Bytes per pixel of one capture slot: radiance RGBA32F, then `s` R32F.
-pub const CAPTURE_BYTES_PER_PIXEL: u64 = 16 + 4;
-/// First light record of the per-frame suns (after the sun and 2 x MAX_LIGHTS hemisphere lights).
-pub(super) const FRAME_SUN_BASE: u32 = 1 + 2 * MAX_LIGHTS;
+/// Bytes per pixel of the static capture surface.
+const SURFACE_BYTES_PER_PIXEL: u64 = std::mem::size_of::<crate::formats::Surface>() as u64;
 
 pub(super) struct LoopTargets {
-    sun_vis: ImageId,
-    scratch: ImageId,
-    frame: ImageId,
+    /// This frame's s before/after (xy), for the composite.
+    sun_vis: Target<InsertVisibility>,
+    /// The insertion pass's second target, unused by the loop.
+    scratch: Target<InsertVisibility>,
+    frame: Target<Frame>,
     /// The static half of every capture (`capture_surface.comp`), written once.
     surface: BufferId,
-    /// Capture slots: per slot the radiance (RGBA32F), then `s` (R32F).
+    /// Capture slots: per slot the radiance, then `s` (`CAPTURE_BYTES_PER_PIXEL` per pixel).
     packed: BufferId,
     slots: u32,
     slot_bytes: u64,
-    frame_readback: BufferId,
+    frame_readback: Staging<Frame>,
 }
 
-pub(super) struct LoopState {
-    composite: CompositePass,
-    surface: CaptureSurfacePass,
-    t: LoopTargets,
-    /// `loop_setup` ran (the caches hold this scene's static maps).
-    ready: bool,
-    /// Per capture slot, the copies of radiance and `s` into it: every `capture_rows`-th row
-    /// (`set_capture_rows`), each at its place in the slot's full-image layout.
-    copies: Vec<[Vec<vk::BufferImageCopy>; 2]>,
-    capture_rows: u32,
+impl LoopTargets {
+    fn create(b: &mut super::context::ContextBuilder, slots: u32) -> Result<Self, RenderError> {
+        if !(1..=16).contains(&slots) {
+            return Err(RenderError::Config(format!("capture slots {slots} must be within 1..=16")));
+        }
+        let (w, h) = (b.config().width, b.config().height);
+        let px = w as u64 * h as u64;
+        let slot_bytes = px * CAPTURE_BYTES_PER_PIXEL;
+        let none = vk::ImageUsageFlags::empty();
+        let pool = &mut b.pool;
+        Ok(LoopTargets {
+            sun_vis: pool.create_target("after view s before/after (per frame)", w, h, none)?,
+            scratch: pool.create_target("after view sun-only scratch", w, h, none)?,
+            frame: pool.create_target("composited frame", w, h, none)?,
+            surface: pool.create_buffer(
+                "capture surface (static half)",
+                px * SURFACE_BYTES_PER_PIXEL,
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+                MemoryLocation::GpuToCpu,
+            )?,
+            packed: pool.create_buffer(
+                "capture slots (radiance, s)",
+                slot_bytes * slots as u64,
+                vk::BufferUsageFlags::TRANSFER_DST,
+                MemoryLocation::GpuToCpu,
+            )?,
+            slots,
+            slot_bytes,
+            frame_readback: pool.create_staging("frame readback", px as usize)?,
+        })
+    }
 }
 
 /// Copies of every `step`-th row of a `w` x `h` image into a buffer holding the whole image at
@@ -67,32 +104,30 @@ fn row_copies(w: u32, h: u32, step: u32, offset: u64, texel: u64) -> Vec<vk::Buf
     }
 }
 
-/// Where a loop capture lies in mapped memory (see `Renderer::capture_memory`).
+/// Where a loop capture lies in mapped memory (see `LoopRenderer::capture_memory`).
 #[derive(Clone, Copy, Debug)]
 pub struct CaptureMemory {
     pub pixels: usize,
     /// Image width, and the rows captures copy: every `row_step`-th (`set_capture_rows`); the
-    /// other rows of the radiance and `s` hold whatever was there.
+    /// other rows of the radiance and `s` hold NaN.
     pub width: usize,
     pub row_step: usize,
-    /// `pixels` x `[f32; 8]`.
+    /// `pixels` x `formats::Surface`.
     pub surface: *const u8,
-    /// `pixels` x `[f32; 4]`.
+    /// `pixels` x `formats::Radiance`.
     pub radiance: *const u8,
-    /// `pixels` x `f32`.
+    /// `pixels` x `formats::Visibility`.
     pub sun_shadow: *const u8,
 }
 
-/// What one loop frame records: independent of the number of hemisphere lights (their maps
-/// and `c` are cached), which tests and the bench check.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
-pub struct LoopCost {
-    /// Shadow-map layers rendered (the sun's, for the scene and the insertion).
-    pub shadow_layers: u64,
-    /// Mesh draws into them.
-    pub draws: u64,
-    /// Fullscreen passes.
-    pub fullscreen_passes: u64,
+/// The per-frame inputs of the loop's composite (`LoopRenderer::read_frame_inputs`).
+#[derive(Clone, Debug)]
+pub struct FrameInputs {
+    /// The camera view before the insertion.
+    pub radiance: Vec<[f32; 3]>,
+    /// This frame's sun visibility of the after view, without and with the object.
+    pub s_before: Vec<f32>,
+    pub s_after: Vec<f32>,
 }
 
 /// One frame of the loop.
@@ -110,86 +145,51 @@ pub struct LoopFrame {
     pub read_frame: bool,
 }
 
-impl LoopTargets {
-    pub(super) fn create(pool: &mut ImagePool, c: &RenderConfig, slots: u32) -> Result<Self, RenderError> {
-        if !(1..=16).contains(&slots) {
-            return Err(RenderError::Config(format!("capture slots {slots} must be within 1..=16")));
-        }
-        let (w, h) = (c.width, c.height);
-        let px = w as u64 * h as u64;
-        let slot_bytes = px * CAPTURE_BYTES_PER_PIXEL;
-        let frame = ImageDesc::target(w, h, FRAME_FORMAT);
-        Ok(LoopTargets {
-            sun_vis: pool.create_image("after view s before/after (per frame)", ImageDesc::target(w, h, VIS_FORMAT))?,
-            scratch: pool.create_image("after view sun-only scratch", ImageDesc::target(w, h, VIS_FORMAT))?,
-            frame: pool.create_image(
-                "composited frame",
-                ImageDesc { usage: frame.usage | vk::ImageUsageFlags::TRANSFER_SRC, ..frame },
-            )?,
-            surface: pool.create_buffer(
-                "capture surface (static half)",
-                px * SURFACE_BYTES_PER_PIXEL,
-                vk::BufferUsageFlags::STORAGE_BUFFER,
-                MemoryLocation::GpuToCpu,
-            )?,
-            packed: staging(pool, "capture slots (radiance, s)", slot_bytes * slots as u64)?,
-            slots,
-            slot_bytes,
-            frame_readback: staging(pool, "frame readback", px * 16)?,
-        })
-    }
+pub(super) struct Realtime {
+    composite: CompositePass,
+    surface: CaptureSurfacePass,
+    t: LoopTargets,
+    /// `setup` ran (the caches hold this scene's static maps).
+    ready: bool,
+    /// Per capture slot, the copies of radiance and `s` into it: every `capture_rows`-th row
+    /// (`set_capture_rows`), each at its place in the slot's full-image layout.
+    copies: Vec<[Vec<vk::BufferImageCopy>; 2]>,
+    capture_rows: u32,
 }
 
-impl LoopState {
-    pub(super) fn finish(
-        core: Arc<VulkanCore>,
-        pool: &ImagePool,
-        t: LoopTargets,
-        rt: &Targets,
-        ins: &InsertState,
-    ) -> Result<Self, RenderError> {
-        let composite = CompositePass::new(
-            core.clone(),
-            &CompositeInputs {
-                radiance: pool.image(rt.radiance),
-                after_albedo: pool.image(ins.t.albedo),
-                after_normal: pool.image(ins.t.normal),
-                sky_vis: pool.image(ins.t.vis0),
-                sun_vis: pool.image(t.sun_vis),
-            },
-        )?;
-        let surface = CaptureSurfacePass::new(
-            core,
-            &SurfaceInputs {
-                albedo: pool.image(rt.albedo),
-                normal: pool.image(rt.normal),
-                sky_visibility: pool.image(rt.sky_visibility),
-                surface: pool.buffer(t.surface).buffer,
-            },
-        )?;
-        let mut l = LoopState { composite, surface, t, ready: false, copies: vec![], capture_rows: 1 };
-        let d = &pool.image(rt.radiance).desc;
-        l.set_copies((d.width, d.height), 1);
-        Ok(l)
-    }
-
+impl Realtime {
     fn set_copies(&mut self, (w, h): (u32, u32), step: u32) {
         let px = w as u64 * h as u64;
+        let (rad, vis) = (<Radiance as Texel>::BYTES, <Visibility as Texel>::BYTES);
         self.copies = (0..self.t.slots as u64)
             .map(|slot| {
                 let at = slot * self.t.slot_bytes;
-                [row_copies(w, h, step, at, 16), row_copies(w, h, step, at + 16 * px, 4)]
+                [row_copies(w, h, step, at, rad), row_copies(w, h, step, at + rad * px, vis)]
             })
             .collect();
         self.capture_rows = step;
     }
 }
 
-impl Renderer {
-    /// A renderer for the real-time loop: insertion of `object` with `lights` hemisphere lights,
-    /// `capture_slots` packed staging slots, and a frame image. The camera view shares the
-    /// digital view's sun map, so `ref_shadow_res` is set to `shadow_res`.
-    pub fn for_loop(
+/// The real-time loop's renderer: the views, the insertion of `object` with N hemisphere
+/// lights, `capture_slots` packed staging slots and a frame image. The camera view shares the
+/// digital view's sun map, so `ref_shadow_res` is set to `shadow_res`.
+///
+/// Drop: waits for the context ring's last value, then the loop's passes, then the insert
+/// renderer.
+pub struct LoopRenderer {
+    realtime: Realtime,
+    inserter: InsertRenderer,
+}
+
+impl Drop for LoopRenderer {
+    fn drop(&mut self) {
+        let _ = self.inserter.renderer.ctx.ring.wait_all();
+    }
+}
+
+impl LoopRenderer {
+    pub fn new(
         core: Arc<VulkanCore>,
         scene: Scene,
         mut config: RenderConfig,
@@ -198,25 +198,53 @@ impl Renderer {
         capture_slots: u32,
     ) -> Result<Self, RenderError> {
         config.ref_shadow_res = config.shadow_res;
-        Self::build(core, scene, config, Some((object, lights)), Some(capture_slots))
+        let (inserter, t) =
+            InsertRenderer::build(core, scene, config, object, lights, |b| LoopTargets::create(b, capture_slots))?;
+        let (ctx, views, ins) = (&inserter.renderer.ctx, &inserter.renderer.views, &inserter.insertion);
+        let pool = &ctx.pool;
+        let composite = CompositePass::new(
+            ctx.core.clone(),
+            &CompositeInputs {
+                radiance: pool.target(views.t.radiance),
+                after_albedo: pool.target(ins.t.albedo),
+                after_normal: pool.target(ins.t.normal),
+                sky_vis: pool.target(ins.t.vis0),
+                sun_vis: pool.target(t.sun_vis),
+            },
+        )?;
+        let surface = CaptureSurfacePass::new(
+            ctx.core.clone(),
+            &SurfaceInputs {
+                albedo: pool.target(views.t.albedo),
+                normal: pool.target(views.t.normal),
+                sky_visibility: pool.target(views.t.sky_visibility),
+                surface: pool.buffer(t.surface).buffer,
+            },
+        )?;
+        let (w, h) = (ctx.config.width, ctx.config.height);
+        let mut realtime = Realtime { composite, surface, t, ready: false, copies: vec![], capture_rows: 1 };
+        realtime.set_copies((w, h), 1);
+        Ok(LoopRenderer { realtime, inserter })
     }
 
-    fn loop_state(&self) -> Result<&LoopState, RenderError> {
-        self.realtime
-            .as_ref()
-            .ok_or_else(|| RenderError::Config("this renderer was not made for the loop (Renderer::for_loop)".into()))
+    /// The views (for their configuration, pool figures and captures).
+    pub fn renderer(&self) -> &Renderer {
+        &self.inserter.renderer
+    }
+
+    pub fn config(&self) -> &RenderConfig {
+        &self.inserter.renderer.ctx.config
     }
 
     /// Captures copy every `step`-th row of radiance and `s` only (the rows the loop's
     /// estimate reads). The rows no copy writes are set to NaN here, so that a reader straying
     /// from the copied rows finds unusable pixels, not a stale capture. Set before the loop runs.
     pub fn set_capture_rows(&mut self, step: u32) -> Result<(), RenderError> {
-        let (w, h) = (self.config.width, self.config.height);
+        let (w, h) = (self.config().width, self.config().height);
         if step == 0 || step > h {
             return Err(RenderError::Config(format!("capture row step {step} must be within 1..={h}")));
         }
-        self.loop_state()?;
-        let l = self.realtime.as_mut().expect("checked");
+        let l = &mut self.realtime;
         l.set_copies((w, h), step);
         let mut copied = vec![false; h as usize];
         for r in &l.copies[0][0] {
@@ -224,13 +252,14 @@ impl Renderer {
             copied[y..y + r.image_extent.height as usize].fill(true);
         }
         let (px, slot_bytes, w) = (w as usize * h as usize, l.t.slot_bytes as usize, w as usize);
-        let bytes = self.pool.buffer_mut(l.t.packed).mapped_mut();
-        let nan = f32::NAN.to_ne_bytes();
+        let bytes = self.inserter.renderer.ctx.pool.buffer_mut(l.t.packed).mapped_mut();
         for slot in bytes.chunks_exact_mut(slot_bytes) {
-            let (radiance, shadow) = slot.split_at_mut(16 * px);
+            let (radiance, shadow) = slot.split_at_mut(<Radiance as Texel>::BYTES as usize * px);
+            let radiance: &mut [Radiance] = bytemuck::cast_slice_mut(radiance);
+            let shadow: &mut [Visibility] = bytemuck::cast_slice_mut(shadow);
             for y in (0..h as usize).filter(|&y| !copied[y]) {
-                radiance[16 * w * y..16 * w * (y + 1)].chunks_exact_mut(4).for_each(|c| c.copy_from_slice(&nan));
-                shadow[4 * w * y..4 * w * (y + 1)].chunks_exact_mut(4).for_each(|c| c.copy_from_slice(&nan));
+                radiance[w * y..w * (y + 1)].fill([f32::NAN; 4]);
+                shadow[w * y..w * (y + 1)].fill(f32::NAN);
             }
         }
         Ok(())
@@ -238,62 +267,62 @@ impl Renderer {
 
     /// Staging slots for packed captures.
     pub fn capture_slots(&self) -> u32 {
-        self.realtime.as_ref().map_or(0, |l| l.t.slots)
+        self.realtime.t.slots
     }
 
-    /// A capture in the loop's layout: the mapped static surface (`[f32; 8]` per pixel, see
-    /// `capture_surface.comp`) and capture slot `slot` (`[f32; 4]` radiance per pixel, then `f32`
-    /// sun shadow per pixel), as (pointer, bytes). Only every `set_capture_rows`-th row is
-    /// copied per capture; the other rows hold whatever was there. The caller must only read a
-    /// slot whose frame has completed and that no submitted frame is writing.
+    /// A capture in the loop's layout: the mapped static surface (`formats::Surface` per pixel)
+    /// and capture slot `slot` (`formats::Radiance` per pixel, then `formats::Visibility` per
+    /// pixel), as pointers. Only every `set_capture_rows`-th row is copied per capture; the
+    /// other rows hold NaN. The caller must only read a slot whose frame has completed and that
+    /// no submitted frame is writing. None before `setup` or for a slot out of range.
     pub fn capture_memory(&self, slot: u32) -> Option<CaptureMemory> {
-        let l = self.realtime.as_ref()?;
+        let l = &self.realtime;
         if slot >= l.t.slots || !l.ready {
             return None;
         }
-        let px = self.config.width as usize * self.config.height as usize;
-        let surface = self.pool.buffer(l.t.surface).mapped();
-        let bytes = self.pool.buffer(l.t.packed).mapped();
+        let ctx = &self.inserter.renderer.ctx;
+        let px = ctx.config.width as usize * ctx.config.height as usize;
+        let surface = ctx.pool.buffer(l.t.surface).mapped();
+        let bytes = ctx.pool.buffer(l.t.packed).mapped();
         let start = (slot as u64 * l.t.slot_bytes) as usize;
         Some(CaptureMemory {
             pixels: px,
-            width: self.config.width as usize,
+            width: ctx.config.width as usize,
             row_step: l.capture_rows as usize,
             surface: surface.as_ptr(),
             radiance: bytes[start..].as_ptr(),
-            sun_shadow: bytes[start + 16 * px..].as_ptr(),
+            sun_shadow: bytes[start + <Radiance as Texel>::BYTES as usize * px..].as_ptr(),
         })
     }
 
     /// Renders everything static once: the full digital and camera views (G-buffer, `s`, `c`
-    /// with `lights`, `c_ref` with `ref_lights`) and the insertion's caches under `light`.
-    pub fn loop_setup(&mut self, light: &Lighting, lights: u32, ref_lights: u32) -> Result<(), RenderError> {
-        self.loop_state()?;
+    /// with `lights`, `c_ref` with `ref_lights`), the insertion's caches under `light`, and the
+    /// static half of every capture.
+    pub fn setup(&mut self, light: &Lighting, lights: u32, ref_lights: u32) -> Result<(), RenderError> {
         let p = self.static_params(light, lights, ref_lights);
-        self.render_frame(&p, &mut |_, _| {})?;
-        self.render_insert(&p, Vec3::ZERO)?;
-        // The static half of every capture, once.
-        let cb = self.ring.begin()?;
-        full_barrier(&self.core, cb);
-        let l = self.realtime.as_ref().expect("checked");
-        l.surface.record(cb, self.config.width, self.config.height);
-        record_host_read_barrier(&self.core, cb);
-        self.ring.submit(cb)?;
-        self.ring.wait_all()?;
-        self.realtime.as_mut().expect("checked").ready = true;
+        self.inserter.renderer.render_frame(&p, &mut |_, _| {})?;
+        self.inserter.render_insert(&p, Vec3::ZERO)?;
+        let ctx = &mut self.inserter.renderer.ctx;
+        let cb = ctx.ring.begin()?;
+        full_barrier(&ctx.core, cb);
+        self.realtime.surface.record(cb, ctx.config.width, ctx.config.height);
+        record_host_read_barrier(&ctx.core, cb);
+        ctx.ring.submit(cb)?;
+        ctx.ring.wait_all()?;
+        self.realtime.ready = true;
         Ok(())
     }
 
     /// What the static caches are rendered with.
     fn static_params(&self, light: &Lighting, lights: u32, ref_lights: u32) -> FrameParams {
         FrameParams {
-            camera: self.scene.camera,
+            camera: self.inserter.renderer.ctx.scene.camera,
             sun_direction: light.sun_direction,
             la: light.la,
             ld: light.ld,
             lights,
             ref_lights,
-            path: ShadowPath::Layered,
+            path: crate::passes::shadow::ShadowPath::Layered,
             camera_view: true,
             capture: false,
         }
@@ -302,25 +331,25 @@ impl Renderer {
     /// Moves the inserted object to `offset` from where it was made and re-renders the
     /// insertion's caches (its maps, the after view, `c` before/after). The loop calls this
     /// between frames with nothing in flight (`FrameLoop::move_object`); it blocks.
-    pub fn loop_move_object(
+    pub fn move_object(
         &mut self,
         light: &Lighting,
         lights: u32,
         ref_lights: u32,
         offset: Vec3,
     ) -> Result<(), RenderError> {
-        self.loop_state()?;
         let p = self.static_params(light, lights, ref_lights);
-        self.render_insert(&p, offset)?;
+        self.inserter.render_insert(&p, offset)?;
         Ok(())
     }
 
     /// Records frame `f` into `cb` (from the loop's own ring; the frame in flight `f.in_flight`
     /// must have completed its previous use, so its sun record may be rewritten).
-    pub fn record_loop_frame(&mut self, cb: vk::CommandBuffer, f: &LoopFrame) -> Result<LoopCost, RenderError> {
-        let l = self.loop_state()?;
+    /// Returns what it recorded, as counted by the core.
+    pub fn record_frame(&mut self, cb: vk::CommandBuffer, f: &LoopFrame) -> Result<RecordCounts, RenderError> {
+        let l = &self.realtime;
         if !l.ready {
-            return Err(RenderError::Config("record_loop_frame before loop_setup".into()));
+            return Err(RenderError::Config("record_frame before setup".into()));
         }
         if f.in_flight >= FRAMES_IN_FLIGHT || f.capture_slot.is_some_and(|s| s >= l.t.slots) {
             return Err(RenderError::Config("frame in flight or capture slot out of range".into()));
@@ -331,84 +360,103 @@ impl Renderer {
         }
         let sun = sun.normalize();
         let sun_index = FRAME_SUN_BASE + f.in_flight;
-        let record = light_basis(sun);
-        let size = std::mem::size_of::<LightGpu>();
-        // SAFETY: LightGpu is repr(C) plain data.
-        let bytes = unsafe { std::slice::from_raw_parts(&record as *const LightGpu as *const u8, size) };
-        let at = sun_index as usize * size;
-        self.pool.buffer_mut(self.targets.lights).mapped_mut()[at..at + size].copy_from_slice(bytes);
+        self.inserter.renderer.ctx.write_light(sun_index, sun);
 
-        let core = self.core.clone();
-        let t = self.targets;
-        let l = self.realtime.as_ref().expect("checked");
-        let ins = self.insert.as_ref().expect("a loop renderer has an object");
-        let res = self.config.shadow_res;
-        let ce = [self.centre.x, self.centre.y, self.centre.z, self.extent];
-        full_barrier(&core, cb);
+        let (ctx, views, ins) = (&self.inserter.renderer.ctx, &self.inserter.renderer.views, &self.inserter.insertion);
+        let (core, pool) = (&ctx.core, &ctx.pool);
+        let res = ctx.config.shadow_res;
+        let ce = ctx.centre_extent();
+        // What this frame records is counted where it is recorded (`VulkanCore::cmd_*`).
+        let before = core.recorded();
+        full_barrier(core, cb);
         // (2) Sun maps.
-        let mut cost = LoopCost::default();
-        for (scene, map) in
-            [(&self.gpu_scene, t.sun_map), (&self.gpu_scene, ins.t.scene_sun), (&ins.object_scene, ins.t.object_sun)]
-        {
-            let c = self.shadow.record_sun(cb, scene, self.pool.image(map), res, ce, sun_index);
-            cost.shadow_layers += c.layers;
-            cost.draws += c.draws;
+        for (scene, map) in [
+            (&ctx.gpu_scene, views.t.sun_map),
+            (&ctx.gpu_scene, ins.t.scene_sun),
+            (&ins.object_scene, ins.t.object_sun),
+        ] {
+            ctx.shadow.record_sun(cb, scene, pool.image(map), res, ce, sun_index);
         }
-        full_barrier(&core, cb);
+        full_barrier(core, cb);
         // (3) s, s_ref, s before/after (no hemisphere lights: batch.x = 0).
-        let mut push = self.push_with(res, f.light.la, f.light.ld, sun);
+        let mut push = ctx.fullscreen_push(res, views.map_res(ctx), f.light.la, f.light.ld, sun);
         push.batch = [sun_index, 1, 0, 0];
-        self.fullscreen.record_sun_shadow(cb, DIGITAL, self.pool.image(t.sun_shadow), &push);
-        self.fullscreen.record_sun_shadow(cb, REFERENCE, self.pool.image(t.sun_shadow_ref), &push);
-        let (sun_offset, sun_bias) = self.shadow_offsets(res);
-        let ipush = crate::passes::insertion::InsertPush {
+        views.fullscreen.record_sun_shadow(cb, DIGITAL, pool.target(views.t.sun_shadow), &push);
+        views.fullscreen.record_sun_shadow(cb, REFERENCE, pool.target(views.t.sun_shadow_ref), &push);
+        let (sun_offset, sun_bias) = ctx.shadow_offsets(res);
+        let ipush = InsertPush {
             centre_extent: ce,
             batch: [0, sun_index, 0, 0],
             weight: [0.0, sun_offset, sun_bias, 0.0],
             ..Default::default()
         };
-        ins.pass.record(cb, self.pool.image(l.t.sun_vis), self.pool.image(l.t.scratch), &ipush);
-        full_barrier(&core, cb);
+        ins.pass.record(cb, pool.target(l.t.sun_vis), pool.target(l.t.scratch), &ipush);
+        full_barrier(core, cb);
         // (4) Camera view.
-        self.fullscreen.record_camera_view(cb, REFERENCE, self.pool.image(t.radiance), &push);
-        full_barrier(&core, cb);
+        views.fullscreen.record_camera_view(cb, REFERENCE, pool.target(views.t.radiance), &push);
+        full_barrier(core, cb);
         // (5) Composite with the newest estimate.
         let (la, ld, has) = match f.estimate {
             Some((la, ld)) => (la, ld, 1.0),
             None => ([0.0; 3], [0.0; 3], 0.0),
         };
-        let eps = 1e-6 * (la.iter().chain(&ld).sum::<f32>() / 6.0).max(1e-12);
         let cpush = CompositePush {
             la: [la[0], la[1], la[2], has],
             ld: [ld[0], ld[1], ld[2], 0.0],
-            sun_dir: [sun.x, sun.y, sun.z, eps],
+            sun_dir: [sun.x, sun.y, sun.z, crate::model::zero_irradiance(la, ld)],
         };
-        l.composite.record(cb, self.pool.image(l.t.frame), &cpush);
-        cost.fullscreen_passes += 5; // s, s_ref, insertion s before/after, camera view, composite (one draw each; 2 targets in one)
-                                     // (6) Capture and frame readback.
-        let (w, h) = (self.config.width, self.config.height);
+        l.composite.record(cb, pool.target(l.t.frame), &cpush);
+        // (6) Capture and frame readback.
         if let Some(slot) = f.capture_slot {
             // Radiance and s were written before the last barrier.
-            let buf = self.pool.buffer(l.t.packed).buffer;
+            let buf = pool.buffer(l.t.packed).buffer;
             let [radiance, sun_shadow] = &l.copies[slot as usize];
-            for (image, regions) in [(t.radiance, radiance), (t.sun_shadow, sun_shadow)] {
-                let image = self.pool.image(image).image;
-                unsafe { core.device.cmd_copy_image_to_buffer(cb, image, vk::ImageLayout::GENERAL, buf, regions) }
-            }
+            // The regions were built for these images' size and lie inside the slot (`set_copies`).
+            core.cmd_copy_image_to_buffer(cb, pool.target(views.t.radiance).image, buf, radiance);
+            core.cmd_copy_image_to_buffer(cb, pool.target(views.t.sun_shadow).image, buf, sun_shadow);
         }
         if f.read_frame {
-            full_barrier(&core, cb);
-            let img = self.pool.image(l.t.frame).image;
-            record_image_to_buffer(&core, cb, img, w, h, self.pool.buffer(l.t.frame_readback).buffer);
+            full_barrier(core, cb);
+            record_copy(core, cb, pool, l.t.frame, l.t.frame_readback);
         }
-        record_host_read_barrier(&core, cb);
-        Ok(cost)
+        record_host_read_barrier(core, cb);
+        Ok(core.recorded().since(&before))
+    }
+
+    /// What the last frame's composite read, copied back now (blocking, on the renderer's own
+    /// ring; the loop's frames must be done): the camera view's radiance and this frame's sun
+    /// visibilities before and after the insertion. With `read_insert`'s after view and sky
+    /// visibilities they are every input of `composite.frag`, so a test can redo the
+    /// composite on the CPU. Overwrites the views' radiance readback and the insertion's second
+    /// readback (the thesis's sky term).
+    pub fn read_frame_inputs(&mut self) -> Result<FrameInputs, RenderError> {
+        let ctx = &mut self.inserter.renderer.ctx;
+        let (views, ins) = (&self.inserter.renderer.views, &self.inserter.insertion);
+        ctx.ring.wait_all()?;
+        let cb = ctx.ring.begin()?;
+        full_barrier(&ctx.core, cb);
+        record_copy(&ctx.core, cb, &ctx.pool, views.t.radiance, views.t.staging_radiance);
+        record_copy(&ctx.core, cb, &ctx.pool, self.realtime.t.sun_vis, ins.t.staging_vis1);
+        record_host_read_barrier(&ctx.core, cb);
+        ctx.ring.submit(cb)?;
+        ctx.ring.wait_all()?;
+        let radiance = ctx.pool.texels(views.t.staging_radiance).iter().map(|c| [c[0], c[1], c[2]]).collect();
+        let vis = ctx.pool.texels(ins.t.staging_vis1);
+        Ok(FrameInputs {
+            radiance,
+            s_before: vis.iter().map(|v| v[0]).collect(),
+            s_after: vis.iter().map(|v| v[1]).collect(),
+        })
+    }
+
+    /// The last insertion's after view (see `InsertRenderer::read_insert`).
+    pub fn read_insert(&self) -> Option<super::InsertCapture> {
+        self.inserter.read_insert()
     }
 
     /// The last frame copied by `read_frame` (valid once that frame completed).
-    pub fn read_loop_frame(&self) -> Option<Vec<[f32; 3]>> {
-        let l = self.realtime.as_ref()?;
-        let f = self.staging_f32(l.t.frame_readback);
-        Some(f.chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect())
+    pub fn read_frame(&self) -> Vec<[f32; 3]> {
+        let f = self.inserter.renderer.ctx.pool.texels(self.realtime.t.frame_readback);
+        f.iter().map(|c| [c[0], c[1], c[2]]).collect()
     }
 }

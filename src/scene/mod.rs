@@ -14,7 +14,7 @@ use std::path::PathBuf;
 pub use file::{load_scene, parse_scene_str, SceneError, DEFAULT_LIGHTS, MAX_LIGHTS, MAX_TEXTURE_SIZE};
 
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct Vertex {
     pub position: [f32; 3],
     pub normal: [f32; 3],
@@ -90,7 +90,12 @@ pub struct ObjectSpot {
 }
 
 /// The world's up direction. Fixed: the hemisphere of sky lights is the +Y half-space.
-pub const UP: Vec3 = Vec3::Y;
+pub use crate::model::UP;
+
+impl ObjectSpot {
+    /// Where an object goes when a scene names no `[object]` spot: a 0.3 sphere above the origin.
+    pub const DEFAULT: ObjectSpot = ObjectSpot { position: Vec3::new(0.0, 0.3, 0.0), radius: 0.3 };
+}
 
 /// Sun direction from elevation above the horizon and azimuth (degrees). Azimuth 0 points to +Z,
 /// 90 to +X: `d = (cos(el) sin(az), sin(el), cos(el) cos(az))`.
@@ -100,6 +105,11 @@ pub fn sun_direction_from_angles(elevation_deg: f32, azimuth_deg: f32) -> Vec3 {
 }
 
 impl Scene {
+    /// The scene's `[object]` spot, or `ObjectSpot::DEFAULT` when it names none.
+    pub fn object_spot(&self) -> ObjectSpot {
+        self.object.unwrap_or(ObjectSpot::DEFAULT)
+    }
+
     /// Bounding sphere (centre, radius) of all geometry: the footprint of every shadow map.
     pub fn bounding_sphere(&self) -> (Vec3, f32) {
         let mut lo = Vec3::splat(f32::MAX);

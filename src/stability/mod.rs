@@ -162,7 +162,7 @@ pub fn degrade(c: &Capture, d: Degradation, m: f64, ld: [f32; 3]) -> (Capture, O
         }
         Degradation::Ldr => {
             let e = m32 * 0.5 / mean.max(1e-12);
-            let srgb = |v: f32| crate::estimate_io::srgb_decode(crate::capture::srgb_encode(v) as f32 / 255.0);
+            let srgb = |v: f32| crate::colour::srgb_decode(crate::colour::srgb_encode(v) as f32 / 255.0);
             c.radiance.iter_mut().flatten().for_each(|x| *x = srgb(*x * e) / e);
             clip = Some(0.999 / e);
         }

@@ -8,7 +8,9 @@
 //! 1.0 and the hemisphere colour at total strength 1 ("1/l each" over l lights) make
 //! Ld = colour(sun) and La = colour(sky).
 
-use crate::estimate_io::srgb_decode;
+pub mod thesis;
+
+use crate::colour::srgb_decode;
 use crate::scene::sun_direction_from_angles;
 use glam::Vec3;
 
@@ -95,7 +97,7 @@ pub struct LightSteps {
 impl LightSteps {
     /// The thesis's sun-colour protocol (its four settings; sky fixed) under `sun_direction`.
     pub fn sun_colour(sun_direction: Vec3, frames_per_step: u32) -> Self {
-        let t = crate::eval::ThesisProtocols::embedded().sun_colour;
+        let t = thesis::ThesisProtocols::embedded().sun_colour;
         let f = |v: &[f64; 3]| v.map(|x| x as f32);
         LightSteps {
             frames_per_step,

@@ -1,0 +1,133 @@
+//! A capture folder on disk: the EXR textures, then `capture.json`, then PNG previews for people.
+
+use super::{ferr, read_exr_rgb, read_exr_single, read_meta, write_exr_rgb, write_exr_y, Capture, CaptureError};
+use crate::colour::{exposure_for, srgb_encode};
+use std::path::{Path, PathBuf};
+
+/// Writes `rgb` as an 8-bit PNG: sRGB-encoded when `srgb`, else value x 255 (normals, masks).
+pub fn save_png(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]], srgb: bool) -> Result<(), CaptureError> {
+    let bytes: Vec<u8> = rgb
+        .iter()
+        .flat_map(|p| p.map(|x| if srgb { srgb_encode(x) } else { (x.clamp(0.0, 1.0) * 255.0).round() as u8 }))
+        .collect();
+    image::save_buffer(path, &bytes, w, h, image::ExtendedColorType::Rgb8).map_err(|e| ferr(path, e))
+}
+
+impl Capture {
+    /// Writes the capture folder and PNG previews; returns the files written.
+    pub fn write_folder(&self, dir: &Path) -> Result<Vec<PathBuf>, CaptureError> {
+        std::fs::create_dir_all(dir).map_err(|e| ferr(dir, e))?;
+        let (w, h) = (self.width, self.height);
+        let mut out = Vec::new();
+        let mut file = |name: &str| {
+            let p = dir.join(name);
+            out.push(p.clone());
+            p
+        };
+        write_exr_rgb(&file("radiance.exr"), w, h, &self.radiance)?;
+        write_exr_rgb(&file("albedo.exr"), w, h, &self.albedo)?;
+        write_exr_rgb(&file("normal.exr"), w, h, &self.normal)?;
+        write_exr_y(&file("shadow.exr"), w, h, &self.shadow)?;
+        write_exr_y(&file("ambient.exr"), w, h, &self.ambient)?;
+        write_exr_y(&file("depth.exr"), w, h, &self.depth)?;
+        let json = serde_json::to_string_pretty(&self.meta).expect("meta serialises");
+        let jp = file("capture.json");
+        std::fs::write(&jp, json + "\n").map_err(|e| ferr(&jp, e))?;
+
+        // Previews: sRGB-encoded, auto-exposed PNGs for people, in preview/ so that no reader
+        // mistakes them for the PNG textures another writer may put in a capture folder.
+        let pdir = dir.join("preview");
+        std::fs::create_dir_all(&pdir).map_err(|e| ferr(&pdir, e))?;
+        let k = exposure_for(&self.radiance);
+        let rad: Vec<[f32; 3]> = self.radiance.iter().map(|p| p.map(|x| x * k)).collect();
+        save_png(&file("preview/radiance.png"), w, h, &rad, true)?;
+        save_png(&file("preview/albedo.png"), w, h, &self.albedo, true)?;
+        let nrm: Vec<[f32; 3]> = self
+            .normal
+            .iter()
+            .map(|n| if n.iter().all(|&x| x == 0.0) { [0.0; 3] } else { n.map(|x| x * 0.5 + 0.5) })
+            .collect();
+        save_png(&file("preview/normal.png"), w, h, &nrm, false)?;
+        let grey = |v: &[f32]| v.iter().map(|&x| [x; 3]).collect::<Vec<_>>();
+        save_png(&file("preview/shadow.png"), w, h, &grey(&self.shadow), false)?;
+        save_png(&file("preview/ambient.png"), w, h, &grey(&self.ambient), false)?;
+        let finite: Vec<f32> = self.depth.iter().copied().filter(|d| d.is_finite()).collect();
+        let (lo, hi) = finite.iter().fold((f32::MAX, f32::MIN), |(a, b), &d| (a.min(d), b.max(d)));
+        let depth: Vec<f32> = self
+            .depth
+            .iter()
+            .map(|&d| if d.is_finite() { 1.0 - (d - lo) / (hi - lo).max(1e-6) * 0.8 } else { 0.0 })
+            .collect();
+        save_png(&file("preview/depth.png"), w, h, &grey(&depth), false)?;
+
+        // One contact sheet for a quick look: radiance, albedo, normal / sun shadow, sky visibility, depth.
+        let srgb = |v: &[[f32; 3]]| v.iter().map(|p| p.map(srgb_encode)).collect::<Vec<[u8; 3]>>();
+        let lin = |v: &[[f32; 3]]| {
+            v.iter().map(|p| p.map(|x| (x.clamp(0.0, 1.0) * 255.0).round() as u8)).collect::<Vec<[u8; 3]>>()
+        };
+        let tiles = [
+            srgb(&rad),
+            srgb(&self.albedo),
+            lin(&nrm),
+            lin(&grey(&self.shadow)),
+            lin(&grey(&self.ambient)),
+            lin(&grey(&depth)),
+        ];
+        let gap = 4u32;
+        let (sw, sh) = (3 * w + 2 * gap, 2 * h + gap);
+        let mut sheet = image::RgbImage::from_pixel(sw, sh, image::Rgb([32, 32, 32]));
+        for (k, tile) in tiles.iter().enumerate() {
+            let (ox, oy) = ((k as u32 % 3) * (w + gap), (k as u32 / 3) * (h + gap));
+            for y in 0..h {
+                for x in 0..w {
+                    sheet.put_pixel(ox + x, oy + y, image::Rgb(tile[(y * w + x) as usize]));
+                }
+            }
+        }
+        let sp = file("preview/sheet.png");
+        sheet.save(&sp).map_err(|e| ferr(&sp, e))?;
+        Ok(out)
+    }
+
+    /// Reads a `sunsky-capture/1` folder written by sunsky or by anything following the format.
+    pub fn read_folder(dir: &Path) -> Result<Capture, CaptureError> {
+        let meta = read_meta(dir)?;
+        let (w, h) = (meta.width, meta.height);
+        let check = |p: &Path, fw: u32, fh: u32| {
+            if (fw, fh) != (w, h) {
+                Err(ferr(p, format!("is {fw}x{fh}, capture.json says {w}x{h}")))
+            } else {
+                Ok(())
+            }
+        };
+        let rgb = |name: &str| -> Result<Vec<[f32; 3]>, CaptureError> {
+            let p = dir.join(name);
+            let (fw, fh, v) = read_exr_rgb(&p)?;
+            check(&p, fw, fh)?;
+            Ok(v)
+        };
+        let single = |name: &str| -> Result<Vec<f32>, CaptureError> {
+            let p = dir.join(name);
+            let (fw, fh, v) = read_exr_single(&p)?;
+            check(&p, fw, fh)?;
+            Ok(v)
+        };
+        let normal = rgb("normal.exr")?;
+        let depth = if dir.join("depth.exr").exists() {
+            single("depth.exr")?
+        } else {
+            normal.iter().map(|n| if n.iter().any(|&x| x != 0.0) { 1.0 } else { f32::INFINITY }).collect()
+        };
+        Ok(Capture {
+            width: w,
+            height: h,
+            radiance: rgb("radiance.exr")?,
+            albedo: rgb("albedo.exr")?,
+            normal,
+            shadow: single("shadow.exr")?,
+            ambient: single("ambient.exr")?,
+            depth,
+            meta,
+        })
+    }
+}

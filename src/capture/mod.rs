@@ -1,0 +1,148 @@
+//! Capture folders, format `sunsky-capture/1` (docs/capture-format.md): the textures of one
+//! capture as plain CPU data (`Capture`, `CaptureMeta`), their 32-bit float OpenEXR files
+//! (`exr`), and the folder with `capture.json` and sRGB PNG previews (`folder`). The reader
+//! accepts captures made elsewhere (only `format`, `width`, `height`, `sun_direction` are
+//! required; unknown fields are ignored; single channels may be `Y`, `R` or equal RGB; any
+//! lossless compression).
+//!
+//! A leaf module: nothing here touches Vulkan. The renderer makes captures
+//! (`Renderer::read_capture`); the estimator reads them through `Capture::estimate_input`.
+
+mod exr;
+mod folder;
+
+pub use exr::{
+    read_exr_channels, read_exr_rgb, read_exr_single, write_exr_channels, write_exr_rgb, write_exr_y, WRITE_COMPRESSION,
+};
+pub use folder::save_png;
+
+use crate::estimator::EstimateInput;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+pub const FORMAT: &str = "sunsky-capture/1";
+
+#[derive(Debug, thiserror::Error)]
+pub enum CaptureError {
+    #[error("{file}: {message}")]
+    File { file: String, message: String },
+}
+
+fn ferr(file: &Path, message: impl std::fmt::Display) -> CaptureError {
+    CaptureError::File { file: file.display().to_string(), message: message.to_string() }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Truth {
+    #[serde(rename = "La")]
+    pub la: [f32; 3],
+    #[serde(rename = "Ld")]
+    pub ld: [f32; 3],
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Fidelity {
+    pub lights: u32,
+    pub shadow_res: u32,
+}
+
+/// Optional fields are lenient: a value of an unexpected shape (from another writer) reads as
+/// absent instead of failing the whole folder.
+fn lenient<'de, D: serde::Deserializer<'de>, T: serde::de::DeserializeOwned>(d: D) -> Result<Option<T>, D::Error> {
+    let v = serde_json::Value::deserialize(d)?;
+    Ok(serde_json::from_value(v).ok())
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct CaptureMeta {
+    pub format: String,
+    pub width: u32,
+    pub height: u32,
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
+    pub normal_space: Option<String>,
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
+    pub up: Option<[f32; 3]>,
+    pub sun_direction: [f32; 3],
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
+    pub truth: Option<Truth>,
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
+    pub digital_view: Option<Fidelity>,
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
+    pub camera_view: Option<Fidelity>,
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
+    pub scene: Option<String>,
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
+    pub generator: Option<String>,
+    /// How `ambient.exr` was integrated (informational).
+    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
+    pub sky_visibility: Option<String>,
+}
+
+/// All textures of one capture, row-major from the top-left pixel.
+#[derive(Clone, Debug)]
+pub struct Capture {
+    pub width: u32,
+    pub height: u32,
+    /// Camera view radiance, linear RGB.
+    pub radiance: Vec<[f32; 3]>,
+    /// Digital view albedo, linear RGB (0 on background).
+    pub albedo: Vec<[f32; 3]>,
+    /// World-space unit normals, (0,0,0) on background.
+    pub normal: Vec<[f32; 3]>,
+    /// Sun visibility s in [0, 1].
+    pub shadow: Vec<f32>,
+    /// Cosine-weighted sky visibility c in [0, 1].
+    pub ambient: Vec<f32>,
+    /// View depth along the camera axis (scene units); +inf on background.
+    pub depth: Vec<f32>,
+    pub meta: CaptureMeta,
+}
+
+impl Capture {
+    pub fn is_foreground(&self, i: usize) -> bool {
+        self.normal[i].iter().any(|&x| x != 0.0)
+    }
+    pub fn index(&self, x: u32, y: u32) -> usize {
+        (y * self.width + x) as usize
+    }
+}
+
+impl Capture {
+    /// The estimator's view of this capture (its `up`, +Y when absent).
+    pub fn estimate_input(&self) -> EstimateInput<'_> {
+        EstimateInput {
+            width: self.width,
+            height: self.height,
+            albedo: &self.albedo,
+            normal: &self.normal,
+            shadow: &self.shadow,
+            ambient: &self.ambient,
+            radiance: &self.radiance,
+            depth: Some(&self.depth),
+            sun_direction: self.meta.sun_direction,
+            up: self.meta.up.unwrap_or(crate::model::UP.into()),
+        }
+    }
+}
+
+/// Reads and checks `DIR/capture.json`: the required fields and their sanity (the rules for
+/// readers in docs/capture-format.md). Every reader of capture folders starts here.
+pub fn read_meta(dir: &Path) -> Result<CaptureMeta, CaptureError> {
+    let jp = dir.join("capture.json");
+    let text = std::fs::read_to_string(&jp).map_err(|e| ferr(&jp, format!("cannot read: {e}")))?;
+    let meta: CaptureMeta = serde_json::from_str(&text).map_err(|e| ferr(&jp, format!("malformed: {e}")))?;
+    if meta.format != FORMAT {
+        return Err(ferr(&jp, format!("format is '{}', expected '{FORMAT}'", meta.format)));
+    }
+    if meta.width == 0 || meta.height == 0 {
+        return Err(ferr(&jp, "width and height must be > 0"));
+    }
+    let s = glam::Vec3::from(meta.sun_direction);
+    if !s.is_finite() || s.length() < 1e-6 {
+        return Err(ferr(&jp, "sun_direction must be a finite non-zero vector"));
+    }
+    if let Some(space) = meta.normal_space.as_deref().filter(|s| *s != "world") {
+        return Err(ferr(&jp, format!("normal_space '{space}' is not supported: normals must be world-space")));
+    }
+    Ok(meta)
+}

@@ -1,0 +1,254 @@
+//! The renderer: the digital view (albedo, normal, depth, sun shadow `s`, sky visibility `c`)
+//! and the camera view (radiance at an independently chosen reference fidelity) of one scene,
+//! and, when asked for, an inserted object and the real-time loop's frames.
+//!
+//! It is composed of owners, each holding its own passes and targets:
+//! - `context::RenderContext`: the pool, the command ring, the scene on the GPU, the light
+//!   records, the shadow pass, the shadow maps' footprint: what every part records with;
+//! - `views::Views`: the digital and camera views (`Renderer`);
+//! - `insertion::Insertion`: the after view and its visibilities (`InsertRenderer` = an
+//!   insertion + a `Renderer`);
+//! - `realtime::Realtime`: the loop's composite and capture targets (`LoopRenderer` = the loop's
+//!   parts + an `InsertRenderer`).
+//!
+//! Each composed type is a thin recorder over its parts. Every pool object is created before
+//! the pool freezes (`context::ContextBuilder`), so nothing is allocated per frame.
+//!
+//! Drop order: each composed renderer first waits for the context ring's last timeline value
+//! (only its own work: other renderers on the same core keep running), then its fields drop in
+//! declaration order, outermost part first: the loop's passes, the insertion's passes, the
+//! views' passes, then the context (shadow pass, ring, pool, and the core's `Arc` last).
+
+mod context;
+mod insertion;
+mod realtime;
+mod views;
+
+pub use context::RenderContext;
+pub use insertion::{InsertCapture, InsertObject, InsertRenderer, InsertStats, INSERT_CACHE_RES};
+pub use realtime::{CaptureMemory, FrameInputs, LoopFrame, LoopRenderer};
+pub use views::ViewTargets;
+
+use crate::capture::Capture;
+use crate::gpu_scene::UploadError;
+use crate::passes::shadow::ShadowPath;
+use crate::pool::{ImagePool, PoolError, PoolStats};
+use crate::readback::SubmitError;
+use crate::scene::{Camera, Scene, MAX_LIGHTS};
+use crate::vk::VulkanCore;
+use ash::vk;
+use glam::Vec3;
+use std::sync::Arc;
+
+/// Frames in flight of the real-time loop (its command buffers and per-frame sun records).
+pub const FRAMES_IN_FLIGHT: u32 = 3;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("invalid render setting: {0}")]
+    Config(String),
+    #[error(transparent)]
+    Pool(#[from] PoolError),
+    #[error(transparent)]
+    Submit(#[from] SubmitError),
+    #[error(transparent)]
+    Upload(#[from] UploadError),
+    #[error("Vulkan: {0}")]
+    Vk(#[from] vk::Result),
+}
+
+/// What the pool is sized for. Fixed for a renderer's life.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderConfig {
+    pub width: u32,
+    pub height: u32,
+    /// Shadow-map resolution of the digital view.
+    pub shadow_res: u32,
+    /// Shadow-map resolution of the camera view (reference fidelity).
+    pub ref_shadow_res: u32,
+    /// Layers of the hemisphere shadow-map array: lights per batch.
+    pub batch_layers: u32,
+    /// Most bytes the pool may hold; `None`: 3/4 of the device's largest heap.
+    pub pool_budget: Option<u64>,
+    /// Multiplier of every shadow lookup's normal offset and depth bias (1: the documented
+    /// values). Only `sunsky stability` changes it, to see what a mis-tuned bias costs.
+    pub shadow_bias: f32,
+}
+
+impl Default for RenderConfig {
+    fn default() -> Self {
+        RenderConfig {
+            width: 640,
+            height: 480,
+            shadow_res: 512,
+            ref_shadow_res: 1024,
+            batch_layers: 32,
+            pool_budget: None,
+            shadow_bias: 1.0,
+        }
+    }
+}
+
+impl RenderConfig {
+    /// The checks every caller shares (the CLI and the C ABI call it before a device starts).
+    pub fn check(&self) -> Result<(), RenderError> {
+        let bad = |m: String| Err(RenderError::Config(m));
+        if !(1..=8192).contains(&self.width) || !(1..=8192).contains(&self.height) {
+            return bad(format!("image size {}x{} must be within 1..=8192", self.width, self.height));
+        }
+        for (name, r) in [("shadow-res", self.shadow_res), ("ref-shadow-res", self.ref_shadow_res)] {
+            if !(16..=8192).contains(&r) {
+                return bad(format!("{name} {r} must be within 16..=8192"));
+            }
+        }
+        if !(self.shadow_bias.is_finite() && (0.0..=64.0).contains(&self.shadow_bias)) {
+            return bad(format!("shadow bias multiplier {} must be within 0..=64", self.shadow_bias));
+        }
+        if !(1..=2048).contains(&self.batch_layers) {
+            return bad(format!("batch layers {} must be within 1..=2048", self.batch_layers));
+        }
+        Ok(())
+    }
+}
+
+/// A hemisphere-light count: `name` (a flag or field) must be within 1..=`MAX_LIGHTS`.
+pub fn check_lights(name: &str, n: u32) -> Result<(), RenderError> {
+    if !(1..=MAX_LIGHTS).contains(&n) {
+        return Err(RenderError::Config(format!("{name} {n}: must be within 1..={MAX_LIGHTS}")));
+    }
+    Ok(())
+}
+
+/// Per-frame parameters (may change every frame without any allocation).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameParams {
+    pub camera: Camera,
+    pub sun_direction: Vec3,
+    pub la: [f32; 3],
+    pub ld: [f32; 3],
+    /// Hemisphere lights of the digital view.
+    pub lights: u32,
+    /// Hemisphere lights of the camera view (reference fidelity).
+    pub ref_lights: u32,
+    pub path: ShadowPath,
+    /// Render the camera view (reference fidelity) too.
+    pub camera_view: bool,
+    /// Copy the captured textures into the staging buffers.
+    pub capture: bool,
+}
+
+impl FrameParams {
+    pub fn from_scene(scene: &Scene, ref_lights: u32) -> Self {
+        FrameParams {
+            camera: scene.camera,
+            sun_direction: scene.sun_direction,
+            la: scene.la,
+            ld: scene.ld,
+            lights: scene.lights,
+            ref_lights,
+            path: ShadowPath::Layered,
+            camera_view: true,
+            capture: true,
+        }
+    }
+
+    pub fn check(&self) -> Result<(), RenderError> {
+        check_lights("lights", self.lights)?;
+        check_lights("ref-lights", self.ref_lights)?;
+        let finite = self.la.iter().chain(&self.ld).all(|x| x.is_finite() && *x >= 0.0);
+        if !finite || !self.sun_direction.is_finite() || self.sun_direction.length() < 1e-6 {
+            return Err(RenderError::Config("La, Ld must be finite and >= 0 and the sun direction non-zero".into()));
+        }
+        Ok(())
+    }
+}
+
+/// Counters of one frame (tests read these; nothing here is a timing).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct FrameStats {
+    pub submissions: u64,
+    pub digital_batches: u64,
+    pub ref_batches: u64,
+    /// Hemisphere shadow maps of the digital view: submissions, draws, rendering passes, layers.
+    pub hemisphere_submissions: u64,
+    pub hemisphere_draws: u64,
+    pub hemisphere_passes: u64,
+    pub hemisphere_layers: u64,
+    /// The same for the camera view's reference maps.
+    pub ref_hemisphere_draws: u64,
+    pub ref_hemisphere_passes: u64,
+}
+
+/// The digital and camera views of one scene.
+///
+/// Drop: waits for the ring's last value, then the views' passes, then the context.
+pub struct Renderer {
+    views: views::Views,
+    ctx: RenderContext,
+}
+
+impl Drop for Renderer {
+    fn drop(&mut self) {
+        let _ = self.ctx.ring.wait_all();
+    }
+}
+
+impl Renderer {
+    pub fn new(core: Arc<VulkanCore>, scene: Scene, config: RenderConfig) -> Result<Self, RenderError> {
+        let mut b = context::ContextBuilder::new(core, scene, config)?;
+        let targets = ViewTargets::create(&mut b)?;
+        Self::finish(b, targets)
+    }
+
+    /// Freezes `b`'s pool (every part has added its targets) and builds the views' passes.
+    fn finish(b: context::ContextBuilder, targets: ViewTargets) -> Result<Self, RenderError> {
+        let ctx = b.freeze()?;
+        let views = views::Views::new(&ctx, targets)?;
+        Ok(Renderer { views, ctx })
+    }
+
+    /// Renders one frame; `progress(done, total)` is called as submissions are recorded.
+    pub fn render_frame(
+        &mut self,
+        p: &FrameParams,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<FrameStats, RenderError> {
+        self.views.render_frame(&mut self.ctx, p, progress)
+    }
+
+    /// The last captured frame's textures, read in place from the mapped staging buffers.
+    pub fn read_capture(&self, p: &FrameParams) -> Capture {
+        self.views.read_capture(&self.ctx, p)
+    }
+
+    pub fn core(&self) -> &Arc<VulkanCore> {
+        &self.ctx.core
+    }
+    pub fn scene(&self) -> &Scene {
+        &self.ctx.scene
+    }
+    pub fn config(&self) -> &RenderConfig {
+        &self.ctx.config
+    }
+    pub fn pool(&self) -> &ImagePool {
+        &self.ctx.pool
+    }
+    pub fn pool_stats(&self) -> PoolStats {
+        self.ctx.pool_stats()
+    }
+    /// (submissions, host waits) of the command ring since creation.
+    pub fn ring_counts(&self) -> (u64, u64) {
+        (self.ctx.ring.submissions, self.ctx.ring.host_waits)
+    }
+
+    /// The shadow maps' footprint: centre and half extent.
+    pub fn shadow_bounds(&self) -> (Vec3, f32) {
+        (self.ctx.centre, self.ctx.extent)
+    }
+
+    /// Uses another footprint for the shadow maps (the truth render of an insertion shares
+    /// the insertion's, so both project shadows identically).
+    pub fn set_shadow_bounds(&mut self, centre: Vec3, extent: f32) -> Result<(), RenderError> {
+        self.ctx.set_shadow_bounds(centre, extent)
+    }
+}

@@ -1,0 +1,67 @@
+//! One lighting model on both sides: the real-time loop's composite, rendered on the GPU
+//! (`composite.frag` with `model.glsl`), equals the CPU composite (`insert::composite` with
+//! `sunsky::model`) on the same inputs, pixel for pixel, object and shadow included.
+
+mod common;
+use common::*;
+use sunsky::insert::{composite, sphere_at_spot};
+use sunsky::protocol::DayCycle;
+use sunsky::readback::CommandRing;
+use sunsky::renderer::{LoopFrame, LoopRenderer, RenderConfig};
+
+#[test]
+fn gpu_composite_equals_the_cpu_composite_on_the_same_inputs() {
+    let core = core();
+    let scene = shipped("bricks");
+    let object = sphere_at_spot(&scene).unwrap();
+    let config = RenderConfig { width: 160, height: 120, shadow_res: 512, ref_shadow_res: 512, ..Default::default() };
+    let (n, slots) = (16, 1);
+    let mut r = LoopRenderer::new(core.clone(), scene, config, object, n, slots).unwrap();
+    // A morning sun: long shadows, and the object's shadow falls on the ground.
+    let light = DayCycle::default().at(100);
+    r.setup(&light, n, n).unwrap();
+    let mut ring = CommandRing::new(core.clone(), 3).unwrap();
+    // An estimate that is not the truth, so that object and shadow are shaded with other light
+    // than the camera view's.
+    let la = [light.la[0] * 0.9, light.la[1] * 1.1, light.la[2]];
+    let ld = [light.ld[0] * 1.05, light.ld[1] * 0.95, light.ld[2] * 1.2];
+    let mut frame = |estimate| {
+        let cb = ring.begin().unwrap();
+        let f = LoopFrame { in_flight: 0, light, estimate, capture_slot: None, read_frame: true };
+        r.record_frame(cb, &f).unwrap();
+        ring.submit(cb).unwrap();
+        ring.wait_all().unwrap();
+        r.read_frame()
+    };
+    let without = frame(None);
+    let gpu = frame(Some((la, ld)));
+    let inputs = r.read_frame_inputs().unwrap();
+    // No estimate yet: the frame is the camera view.
+    assert_eq!(without, inputs.radiance);
+
+    let mut after = r.read_insert().unwrap();
+    after.s_before = inputs.s_before;
+    after.s_after = inputs.s_after;
+    let cpu = composite(&inputs.radiance, &after, la, ld, light.sun_direction);
+
+    let peak = cpu.iter().flatten().fold(0.0f32, |m, &x| m.max(x));
+    let tolerance = 2e-6 * peak;
+    let (mut worst, mut at) = (0.0f32, 0);
+    for (i, (g, c)) in gpu.iter().zip(&cpu).enumerate() {
+        let d = (0..3).map(|k| (g[k] - c[k]).abs()).fold(0.0, f32::max);
+        if d > worst {
+            (worst, at) = (d, i);
+        }
+    }
+    eprintln!("GPU vs CPU composite: worst |difference| {worst:.3e} at pixel {at} (peak {peak:.3e})");
+    assert!(worst <= tolerance, "pixel {at}: GPU {:?} vs CPU {:?} (tolerance {tolerance:.2e})", gpu[at], cpu[at]);
+
+    // The comparison means something: the object is there and its shadow darkens the scene.
+    let object = (0..cpu.len()).filter(|&i| after.is_object[i]).count();
+    let shadowed = (0..cpu.len())
+        .filter(|&i| !after.is_object[i] && (0..3).any(|k| cpu[i][k] < 0.9 * inputs.radiance[i][k]))
+        .count();
+    assert!(object > 100 && shadowed > 100, "object {object} px, shadowed {shadowed} px");
+    drop(r);
+    assert_clean(&core);
+}
