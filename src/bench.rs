@@ -275,6 +275,7 @@ pub fn run(
     let runs: Vec<&RunReport> = many_pairs.iter().chain(&one_pairs).map(|r| &r.report).collect();
     let allocations = core.allocations_made() - allocations0;
     let waits: u64 = runs.iter().map(|r| r.render_thread_waits).sum();
+    let submitted: u64 = runs.iter().map(|r| r.submissions).sum();
     let mib = 1024.0 * 1024.0;
     let check = |name, value: f64, bound: f64, at_least: bool| Check {
         name,
@@ -288,7 +289,9 @@ pub fn run(
         check("fps_many_lights_over_one", median(&lights_ratios), 0.90, true),
         check("pool_allocations_after_warmup", allocations as f64, 0.0, false),
         check("rss_growth_mib", (rss_end as f64 - rss_start as f64) / mib, 4.0, false),
-        check("measured_frames", total as f64, 2000.0, true),
+        // Frames the loops' rings really submitted over the measured rounds (not the count
+        // asked for): allocations, memory and waits are measured over at least this many.
+        check("measured_frames", submitted as f64, 2000.0, true),
         check("render_thread_waits", waits as f64, 0.0, false),
     ];
     let pass = checks.iter().all(|c| c.pass);
@@ -304,7 +307,7 @@ pub fn run(
         one_capture,
         capture_ratios,
         lights_ratios,
-        measured_frames: total,
+        measured_frames: submitted,
         rss_start_bytes: rss_start,
         rss_end_bytes: rss_end,
         device_bytes,

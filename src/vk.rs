@@ -157,6 +157,8 @@ pub struct RecordCounts {
     pub passes: u64,
     /// Layers rendered: each pass's layer count.
     pub layers: u64,
+    /// Texels rendered: each pass's render area times its layer count.
+    pub texels: u64,
     /// Draw calls, and the instances they drew.
     pub draws: u64,
     pub instances: u64,
@@ -172,6 +174,7 @@ impl RecordCounts {
         RecordCounts {
             passes: self.passes + o.passes,
             layers: self.layers + o.layers,
+            texels: self.texels + o.texels,
             draws: self.draws + o.draws,
             instances: self.instances + o.instances,
             dispatches: self.dispatches + o.dispatches,
@@ -185,6 +188,7 @@ impl RecordCounts {
         RecordCounts {
             passes: self.passes - earlier.passes,
             layers: self.layers - earlier.layers,
+            texels: self.texels - earlier.texels,
             draws: self.draws - earlier.draws,
             instances: self.instances - earlier.instances,
             dispatches: self.dispatches - earlier.dispatches,
@@ -198,6 +202,7 @@ impl RecordCounts {
 struct RecordCounters {
     passes: AtomicU64,
     layers: AtomicU64,
+    texels: AtomicU64,
     draws: AtomicU64,
     instances: AtomicU64,
     dispatches: AtomicU64,
@@ -379,6 +384,7 @@ impl VulkanCore {
         RecordCounts {
             passes: get(&r.passes),
             layers: get(&r.layers),
+            texels: get(&r.texels),
             draws: get(&r.draws),
             instances: get(&r.instances),
             dispatches: get(&r.dispatches),
@@ -391,6 +397,8 @@ impl VulkanCore {
     pub fn cmd_begin_rendering(&self, cb: vk::CommandBuffer, info: &vk::RenderingInfo<'_>) {
         self.recorded.passes.fetch_add(1, Ordering::Relaxed);
         self.recorded.layers.fetch_add(info.layer_count as u64, Ordering::Relaxed);
+        let area = info.render_area.extent.width as u64 * info.render_area.extent.height as u64;
+        self.recorded.texels.fetch_add(area * info.layer_count as u64, Ordering::Relaxed);
         // SAFETY: callers pass a command buffer in the recording state and attachments that are
         // live images in GENERAL layout; the device enabled dynamic rendering (checked at pick).
         unsafe {

@@ -56,7 +56,8 @@ fn buffers() -> Buffers {
         b.normal.extend([0.0, 1.0, 0.0]);
         b.shadow.push(s);
         b.sky.push(c);
-        b.radiance.extend((0..3).map(|k| rho[k] / std::f32::consts::PI * (la[k] * c + ld[k] * s * 0.8)));
+        // The sun at n.l = 0.8 on this upward ground (sun_direction below).
+        b.radiance.extend(sunsky::model::radiance(rho, la, ld, c, sunsky::model::sun_term(s, 0.8, true)));
     }
     b
 }

@@ -1,5 +1,5 @@
 //! `sunsky eval`, reduced: one scene, small resolution, at matched fidelity (N = M), where the
-//! estimates must be within 2% of the truth per channel; the report's charts open as images and
+//! estimates must equal the truth to 2e-5 per channel; the report's charts open as images and
 //! name truth and estimate; bad input is a clear error.
 
 mod common;
@@ -23,7 +23,7 @@ fn embedded_protocols_match_the_shared_reference() {
 }
 
 #[test]
-fn reduced_eval_is_within_two_percent_at_matched_fidelity_and_charts_open() {
+fn reduced_eval_is_exact_at_matched_fidelity_and_charts_open() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path();
     let run = sunsky()
@@ -42,7 +42,10 @@ fn reduced_eval_is_within_two_percent_at_matched_fidelity_and_charts_open() {
     let within = |e: &serde_json::Value, t: &serde_json::Value, what: &str| {
         for k in 0..3 {
             let (e, t) = (e[k].as_f64().unwrap(), t[k].as_f64().unwrap());
-            assert!((e - t).abs() <= 0.02 * t, "{what} channel {k}: {e} vs truth {t}");
+            // Matched fidelity (N = M): the same model and maps on both sides, so the estimate
+            // is the truth to f32 rendering noise (measured worst 2.1e-7 relative on lavapipe).
+            // A solver bias of 0.01 % fails.
+            assert!((e - t).abs() <= 2e-5 * t, "{what} channel {k}: {e} vs truth {t}");
         }
     };
     for r in statics {

@@ -10,6 +10,7 @@ use std::time::Duration;
 use sunsky::estimator::{estimate, estimate_packed, pack_surface, EstimateInput, EstimateOptions, Method, PackedInput};
 use sunsky::frame_loop::{CapturePolicy, FrameLoop, LoopSettings};
 use sunsky::insert::{object_mesh, ObjectKind};
+use sunsky::model;
 use sunsky::protocol::DayCycle;
 use sunsky::renderer::{InsertObject, RenderConfig};
 use sunsky::vk::VulkanCore;
@@ -51,14 +52,19 @@ fn day_cycle_estimates_track_the_sun_colour_with_no_capture_lost() {
     assert_eq!(hist.len() - warm, r.estimates_done as usize);
     assert!(hist.windows(2).all(|w| w[0].frame < w[1].frame), "estimates arrive in frame order");
     // Each estimate matches the light of its own frame (same model, same maps: near exact).
+    let (mut worst_la, mut worst_ld) = (0.0f64, 0.0f64);
     for e in &hist {
         let truth = lp.light_of(e.frame);
         for k in 0..3 {
             let (la, ld) = (truth.la[k] as f64, truth.ld[k] as f64);
-            assert!((e.la[k] - la).abs() <= 0.02 * la + 1e-3, "frame {}: La {:?} vs {:?}", e.frame, e.la, truth.la);
-            assert!((e.ld[k] - ld).abs() <= 0.02 * ld + 2e-3, "frame {}: Ld {:?} vs {:?}", e.frame, e.ld, truth.ld);
+            worst_la = worst_la.max((e.la[k] - la).abs() / la);
+            worst_ld = worst_ld.max((e.ld[k] - ld).abs() / ld);
         }
     }
+    // Measured on lavapipe: La 1.1e-7, Ld 4.7e-6 (f32 rendering, f64 solve). A solver bias of
+    // 0.01 % fails.
+    eprintln!("day cycle, worst relative error: La {worst_la:.2e}, Ld {worst_ld:.2e}");
+    assert!(worst_la < 5e-5 && worst_ld < 5e-5, "La {worst_la:.2e}, Ld {worst_ld:.2e}");
     // Sunrise red to sunset white: Ld's red falls relative to its blue over the cycle.
     let ratio = |e: &sunsky::frame_loop::EstimateRecord| e.ld[0] / e.ld[2];
     let (first, last) = (hist.first().unwrap(), hist.last().unwrap());
@@ -72,9 +78,11 @@ fn day_cycle_estimates_track_the_sun_colour_with_no_capture_lost() {
 #[test]
 fn a_slow_estimator_makes_the_loop_skip_captures_never_wait() {
     let core = core();
+    // An estimate takes 300 ms, 20-60x a frame here even on a loaded machine: the single slot
+    // is busy for many frames whatever the load (the counts below must not depend on it).
     let slow = |s: &mut LoopSettings| {
         s.slots = 1;
-        s.estimate_delay = Duration::from_millis(40);
+        s.estimate_delay = Duration::from_millis(300);
     };
     let mut skip = small_loop(&core, 4, slow);
     let r = skip.run(30, 1, None, &mut |_| {}).unwrap();
@@ -88,10 +96,10 @@ fn a_slow_estimator_makes_the_loop_skip_captures_never_wait() {
         slow(s);
         s.policy = CapturePolicy::Wait;
     });
-    let r = wait.run(10, 1, None, &mut |_| {}).unwrap();
+    let r = wait.run(5, 1, None, &mut |_| {}).unwrap();
     assert!(r.render_thread_waits > 0, "{r:#?}");
     assert_eq!(r.captures_skipped, 0);
-    assert_eq!(r.captures_done, 10);
+    assert_eq!(r.captures_done, 5);
     drop(wait);
     assert_clean(&core);
 }
@@ -162,12 +170,9 @@ fn packed_estimate_matches_the_slice_estimate() {
         normal[i] = nrm.into();
         shadow[i] = if i % 3 == 0 { 0.0 } else { 1.0 };
         ambient[i] = 0.3 + 0.7 * ((i * 7) % 11) as f32 / 10.0;
-        for k in 0..3 {
-            let rho = albedo[i][k] / std::f32::consts::PI;
-            radiance[i][k] = rho
-                * (la[k] * ambient[i] + ld[k] * shadow[i] * nrm.dot(sun).max(0.0))
-                * (1.0 + 0.01 * ((i % 5) as f32 - 2.0));
-        }
+        let sun_term = model::sun_term(shadow[i], model::cos_incidence(normal[i], sun.into()), true);
+        let exact = model::radiance(albedo[i], la, ld, ambient[i], sun_term);
+        radiance[i] = exact.map(|x| x * (1.0 + 0.01 * ((i % 5) as f32 - 2.0)));
     }
     let inp = EstimateInput {
         width: w,

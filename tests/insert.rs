@@ -41,24 +41,28 @@ fn composite_psnr_on_the_thesis_scenes() {
             let (scene, s) = settings(name, n);
             let r = run(&core, &scene, &s, &mut |_| {}).unwrap();
             let m = &r.metrics;
-            let ours = m.psnr_db.object_and_shadow.unwrap();
-            let thesis = m.psnr_db_thesis_model.object_and_shadow.unwrap();
-            let true_light = m.psnr_db_true_light.object_and_shadow.unwrap();
-            let with_pi = m.psnr_db_thesis_with_inv_pi.object_and_shadow.unwrap();
-            let with_cos = m.psnr_db_thesis_with_cosine.object_and_shadow.unwrap();
+            // Every region is non-empty and inexact here: a missing PSNR is a failure.
+            let db = |x: Option<f64>, what: &str| x.unwrap_or_else(|| panic!("{name} N={n}: no {what} PSNR"));
+            let ours = db(m.psnr_db.object_and_shadow, "object+shadow");
+            let thesis = db(m.psnr_db_thesis_model.object_and_shadow, "thesis");
+            let true_light = db(m.psnr_db_true_light.object_and_shadow, "true-light");
+            let with_pi = db(m.psnr_db_thesis_with_inv_pi.object_and_shadow, "thesis + 1/pi");
+            let with_cos = db(m.psnr_db_thesis_with_cosine.object_and_shadow, "thesis + cosine");
             rows.push(format!(
                 "| {name:10} | {n:3} | {ours:5.1} | {:5.1} | {:5.1} | {true_light:5.1} | {thesis:5.1} | {with_pi:5.1} | {with_cos:5.1} | {} | {} |",
-                m.psnr_db.object.unwrap(),
-                m.psnr_db.shadow.unwrap(),
+                db(m.psnr_db.object, "object"),
+                db(m.psnr_db.shadow, "shadow"),
                 m.pixels.object,
                 m.pixels.shadow
             ));
             // Restoring the 1/pi alone already buys a lot; the cosine alone cannot fix the scale.
             assert!(with_pi > thesis + 3.0, "{name} N={n}: 1/pi restored {with_pi:.1} vs thesis {thesis:.1}");
             assert!(m.pixels.object > 50 && m.pixels.shadow > 50, "{name}: object and shadow visible");
-            if n == 256 && (name == "wall_holes" || name == "bricks") {
-                assert!(ours >= 40.0, "{name} N=256: {ours:.1} dB < 40 dB");
-            }
+            // Absolute floors for every case, about 3 dB under what this setup gives (N = 9:
+            // 38.9-42.9 dB; N = 256: 60.5-63.7 dB on lavapipe), so that a composite that gets
+            // worse by more than that fails.
+            let floor = if n == 256 { 57.0 } else { 36.0 };
+            assert!(ours >= floor, "{name} N={n}: {ours:.1} dB < {floor} dB");
             // The thesis's uncorrected model is clearly worse (at least 10 dB) everywhere.
             assert!(thesis + 10.0 < ours, "{name} N={n}: thesis {thesis:.1} dB vs ours {ours:.1} dB");
         }
@@ -248,6 +252,10 @@ fn a_sun_below_the_horizon_fits_the_sky_alone_and_says_so() {
             scene.la
         );
     }
-    assert!(m.psnr_db.object_and_shadow.is_none_or(|db| db > 40.0), "{:?}", m.psnr_db);
+    // The region exists; its error is either exactly 0 (no PSNR) or small.
+    assert!(m.pixels.object > 50, "{:?}", m.pixels);
+    let rmse = m.rmse.object_and_shadow.expect("object and shadow pixels");
+    eprintln!("sun below the horizon: object+shadow RMSE {rmse:.3e}, PSNR {:?}", m.psnr_db.object_and_shadow);
+    assert!(rmse == 0.0 || m.psnr_db.object_and_shadow.is_some_and(|db| db > 40.0), "{:?}", m.psnr_db);
     assert_clean(&core);
 }

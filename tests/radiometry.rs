@@ -165,21 +165,37 @@ fn camera_view_uses_the_reference_fidelity_not_the_digital_one() {
 #[test]
 fn curved_surfaces_have_unit_camera_facing_normals() {
     let core = core();
-    let s = shipped("statue");
-    let eye = s.camera.position;
-    let (cap, _) = render_scene(&core, s, config(96, 72, 256, 256), 16, 16);
-    let mut curved = 0;
-    for i in 0..cap.normal.len() {
-        if !cap.is_foreground(i) {
-            continue;
+    // Every foreground normal is unit and faces the camera: n . (eye - p) > 0, i.e. n points
+    // against the pixel's view ray. Two-sided surfaces seen from behind (here: open ground seen
+    // from below) and interpolated normals at a curved silhouette both need the G-buffer's flip.
+    let from_below = scene(&OPEN_GROUND.replace("position = [0.0, 3.0, 4.0]", "position = [0.0, -3.0, 4.0]"));
+    for (name, s, min_curved) in [("statue", shipped("statue"), 200), ("ground from below", from_below, 0)] {
+        let (w, h) = (96u32, 72u32);
+        let inv = s.camera.view_proj(w as f32 / h as f32, 0.05, 100.0).inverse();
+        let ray = |i: usize| {
+            let (x, y) = ((i as u32 % w) as f32 + 0.5, (i as u32 / w) as f32 + 0.5);
+            let ndc = glam::Vec2::new(x / w as f32 * 2.0 - 1.0, y / h as f32 * 2.0 - 1.0);
+            let at = |z: f32| inv.project_point3(ndc.extend(z));
+            (at(1.0) - at(0.0)).normalize()
+        };
+        let (cap, _) = render_scene(&core, s, config(w, h, 256, 256), 16, 16);
+        let (mut curved, mut fg) = (0, 0);
+        for i in 0..cap.normal.len() {
+            if !cap.is_foreground(i) {
+                continue;
+            }
+            fg += 1;
+            let n = Vec3::from(cap.normal[i]);
+            assert!((n.length() - 1.0).abs() < 1e-4, "{name} pixel {i}: |n| = {}", n.length());
+            // The pixel centre's ray, not the fragment's exact position: a little slack.
+            let facing = -n.dot(ray(i));
+            assert!(facing > -0.02, "{name} pixel {i}: normal {n} faces away from the camera ({facing:.3})");
+            if n.y.abs() < 0.95 && n.y.abs() > 0.05 {
+                curved += 1;
+            }
         }
-        let n = Vec3::from(cap.normal[i]);
-        assert!((n.length() - 1.0).abs() < 1e-4, "pixel {i}: |n| = {}", n.length());
-        if n.y.abs() < 0.95 && n.y.abs() > 0.05 {
-            curved += 1;
-        }
-        let _ = eye;
+        assert!(fg > 500, "{name}: {fg} foreground pixels");
+        assert!(curved >= min_curved, "{name} shows interpolated normals ({curved} pixels)");
     }
-    assert!(curved > 200, "the statue shows interpolated normals ({curved} pixels)");
     assert_clean(&core);
 }

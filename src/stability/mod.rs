@@ -18,6 +18,7 @@ pub mod report;
 
 use crate::capture::Capture;
 use crate::estimator::{estimate, EstimateOptions, Method};
+use crate::model;
 use anyhow::{bail, Result};
 use glam::Vec3;
 use serde::Serialize;
@@ -187,8 +188,8 @@ pub fn degrade(c: &Capture, d: Degradation, m: f64, ld: [f32; 3]) -> (Capture, O
         Degradation::AlbedoScale => c.albedo.iter_mut().flatten().for_each(|a| *a = (*a * (1.0 + m32)).min(1.0)),
         Degradation::BakedShading => {
             for i in 0..n {
-                let ndl = Vec3::from(c.normal[i]).dot(l).max(0.0);
-                let shading = 0.5 * (c.ambient[i] + c.shadow[i] * ndl);
+                let sun = model::sun_term(c.shadow[i], model::cos_incidence_unit(c.normal[i], l.into()), true);
+                let shading = 0.5 * (c.ambient[i] + sun);
                 let f = 1.0 - m32 + m32 * shading;
                 c.albedo[i] = c.albedo[i].map(|a| a * f);
             }
@@ -211,10 +212,10 @@ pub fn degrade(c: &Capture, d: Degradation, m: f64, ld: [f32; 3]) -> (Capture, O
             // unchanged; only its visibility drops, until nothing is sunlit.
             let k = 1.0 - m32;
             for i in 0..n {
-                let ndl = Vec3::from(c.normal[i]).dot(l).max(0.0);
-                let sun = c.shadow[i] * ndl;
+                let sun = model::sun_term(c.shadow[i], model::cos_incidence_unit(c.normal[i], l.into()), true);
+                let hidden = model::radiance(c.albedo[i], [0.0; 3], ld.map(|x| m32 * x), 0.0, sun);
                 for ch in 0..3 {
-                    c.radiance[i][ch] -= m32 * c.albedo[i][ch] / std::f32::consts::PI * ld[ch] * sun;
+                    c.radiance[i][ch] -= hidden[ch];
                 }
                 c.shadow[i] *= k;
             }

@@ -98,6 +98,11 @@ pub struct ConfigResult {
     pub lights: u32,
     pub shadow_res: u32,
     pub cold_ms: Timing,
+    /// What a cold frame asks of the device, deterministic (the same on every machine and run):
+    /// the texels its passes render (shadow-map layers and targets, counted by the core as
+    /// render area x layers) plus the sky-visibility pass's shadow-map lookups (N per pixel).
+    /// Tests compare picks by this; the report compares them by `cold_ms` too.
+    pub work: u64,
     pub c_rmse: f64,
     pub la: [f64; 3],
     pub ld: [f64; 3],
@@ -306,6 +311,8 @@ impl Reference {
 /// and the pool's bytes.
 struct DigitalView {
     times: Vec<f64>,
+    /// `ConfigResult::work` of one cold render.
+    work: u64,
     c: Option<(Vec<f32>, Vec<bool>)>,
     pool_bytes: u64,
 }
@@ -333,11 +340,15 @@ fn digital_view(
     rd.render_frame(&p, &mut |_, _| {})?;
     p.lights = n;
     let mut times = Vec::with_capacity(repeats as usize);
+    let mut texels = None;
     for _ in 0..repeats {
+        let before = core.recorded();
         let t = Instant::now();
         rd.render_frame(&p, &mut |_, _| {})?;
         times.push(t.elapsed().as_secs_f64() * 1e3);
+        texels.get_or_insert(core.recorded().since(&before).texels);
     }
+    let work = texels.unwrap_or(0) + n as u64 * s.width as u64 * s.height as u64;
     let c = if read_c {
         p.capture = true;
         rd.render_frame(&p, &mut |_, _| {})?;
@@ -347,7 +358,7 @@ fn digital_view(
     } else {
         None
     };
-    Ok(DigitalView { times, c, pool_bytes: rd.pool_stats().bytes })
+    Ok(DigitalView { times, work, c, pool_bytes: rd.pool_stats().bytes })
 }
 
 fn configuration(
@@ -359,7 +370,7 @@ fn configuration(
     n: u32,
     r: u32,
 ) -> Result<ConfigResult> {
-    let DigitalView { times, c, pool_bytes } =
+    let DigitalView { times, work, c, pool_bytes } =
         digital_view(core, scene, s, (n, r), ShadowPath::Layered, s.repeats, true)?;
     let (c, _) = c.expect("read_c");
     let (mut se, mut cnt) = (0.0f64, 0usize);
@@ -383,6 +394,7 @@ fn configuration(
         lights: n,
         shadow_res: r,
         cold_ms: Timing::of(&times),
+        work,
         c_rmse,
         la: m.estimate.la,
         ld: m.estimate.ld,
