@@ -14,6 +14,7 @@
 use crate::engine_light::EngineLight;
 use crate::estimator::{estimate, EstimateInput, EstimateOptions, Method};
 use crate::frame_loop::EstimateRecord;
+use crate::settings::SettingError;
 use crate::vk::{CoreOptions, VulkanCore};
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -488,17 +489,23 @@ pub extern "C" fn sunsky_render_settings_default() -> SunskyRenderSettings {
     SunskyRenderSettings { width: 320, height: 240, lights: 64, ref_lights: 256, shadow_res: 512 }
 }
 
+/// A library check's error as C names the field: `settings.ref_lights: ...` for the render
+/// settings' fields, the argument's own name otherwise.
+fn setting_fail(e: &SettingError) -> Fail {
+    let field = match e.field {
+        "cycle_frames" | "frames" => e.field.to_string(),
+        "shadow_res" | "ref_shadow_res" => "settings.shadow_res".into(),
+        f => format!("settings.{f}"),
+    };
+    Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("{field}: {e}"))
+}
+
 unsafe fn settings(
     p: *const SunskyRenderSettings,
 ) -> Result<(SunskyRenderSettings, crate::renderer::RenderConfig), Fail> {
     let Some(&s) = p.as_ref() else { return fail(SUNSKY_ERROR_NULL_POINTER, "settings is null") };
-    for (name, n) in [("settings.lights", s.lights), ("settings.ref_lights", s.ref_lights)] {
-        if !(1..=crate::scene::MAX_LIGHTS).contains(&n) {
-            return fail(
-                SUNSKY_ERROR_INVALID_ARGUMENT,
-                format!("{name} {n}: must be within 1..={}", crate::scene::MAX_LIGHTS),
-            );
-        }
+    for (field, n) in [("lights", s.lights), ("ref_lights", s.ref_lights)] {
+        crate::settings::lights(field, n).map_err(|e| setting_fail(&e))?;
     }
     let config = crate::renderer::RenderConfig {
         width: s.width,
@@ -507,6 +514,7 @@ unsafe fn settings(
         ref_shadow_res: s.shadow_res,
         ..Default::default()
     };
+    config.check().map_err(|e| setting_fail(&e))?;
     Ok((s, config))
 }
 
@@ -514,6 +522,12 @@ unsafe fn settings(
 /// caller's arguments; anything else is a rendering failure.
 fn render_error(e: impl Into<anyhow::Error>) -> Fail {
     let e = e.into();
+    if let Some(s) = e.chain().find_map(|c| match c.downcast_ref() {
+        Some(crate::renderer::RenderError::Setting(s)) => Some(s),
+        _ => c.downcast_ref::<SettingError>(),
+    }) {
+        return setting_fail(s);
+    }
     let config = e.chain().any(|c| matches!(c.downcast_ref(), Some(crate::renderer::RenderError::Config(_))));
     Fail(if config { SUNSKY_ERROR_INVALID_ARGUMENT } else { SUNSKY_ERROR_RENDER }, format!("{e:#}"))
 }
@@ -638,11 +652,8 @@ pub unsafe extern "C" fn sunsky_loop_create(
 ) -> i32 {
     guard(|| {
         let (c, sc, s, config) = render_args(ctx, scene, settings_, out)?;
-        if cycle_frames < 2 {
-            return fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("cycle_frames {cycle_frames}: must be at least 2"));
-        }
         let object = crate::insert::sphere_at_spot(&sc.scene).map_err(render_error)?;
-        let spot = sc.scene.object.map_or(glam::Vec3::new(0.0, 0.3, 0.0), |o| o.position);
+        let spot = sc.scene.object_spot().position;
         let ls = crate::frame_loop::LoopSettings {
             config,
             lights: s.lights,
@@ -650,6 +661,7 @@ pub unsafe extern "C" fn sunsky_loop_create(
             cycle: crate::protocol::DayCycle { frames: cycle_frames, ..Default::default() },
             ..Default::default()
         };
+        ls.check().map_err(|e| setting_fail(&e))?;
         let frame_loop =
             crate::frame_loop::FrameLoop::new(c.core.clone(), sc.scene.clone(), object, ls).map_err(render_error)?;
         *out = register(SunskyLoop { frame_loop, spot }, Kind::Loop);

@@ -24,6 +24,7 @@ use crate::protocol::{DayCycle, LightSteps, Lighting};
 use crate::readback::{CommandRing, WAIT_TIMEOUT};
 use crate::renderer::{CaptureMemory, InsertObject, LoopFrame, LoopRenderer, RenderConfig, FRAMES_IN_FLIGHT};
 use crate::scene::Scene;
+use crate::settings::{self, SettingError};
 use crate::vk::{RecordCounts, VulkanCore};
 use anyhow::{anyhow, bail, Context, Result};
 use ash::vk;
@@ -71,6 +72,19 @@ pub struct LoopSettings {
 }
 
 impl LoopSettings {
+    /// The checks the command line and the C ABI share (`FrameLoop::new` runs them too).
+    pub fn check(&self) -> Result<(), SettingError> {
+        self.config.check()?;
+        settings::lights("lights", self.lights)?;
+        settings::lights("ref_lights", self.ref_lights)?;
+        settings::at_least("cycle_frames", "day cycle frames", self.cycle.frames, 2)?;
+        settings::within("slots", "capture slots", self.slots, 1, 16)?;
+        if let Some(steps) = &self.steps {
+            steps.check().map_err(|m| SettingError::new("steps", m))?;
+        }
+        Ok(())
+    }
+
     /// The estimate reads every `row_step()`-th row (`estimate_pixels`).
     pub fn row_step(&self) -> usize {
         let pixels = self.config.width as usize * self.config.height as usize;
@@ -267,16 +281,11 @@ pub fn rss_bytes() -> u64 {
 impl FrameLoop {
     /// Builds the renderer, renders the static caches, starts the worker and warms up.
     pub fn new(core: Arc<VulkanCore>, scene: Scene, object: InsertObject, settings: LoopSettings) -> Result<Self> {
-        if settings.cycle.frames < 2 {
-            bail!("day cycle of {} frames: needs at least 2", settings.cycle.frames);
-        }
+        settings.check()?;
         let mut renderer =
             LoopRenderer::new(core.clone(), scene, settings.config.clone(), object, settings.lights, settings.slots)?;
         // Captures copy only the rows the worker's estimate reads.
         renderer.set_capture_rows(settings.row_step() as u32)?;
-        if let Some(steps) = &settings.steps {
-            steps.check().map_err(anyhow::Error::msg)?;
-        }
         let first = settings.light_at(0);
         renderer.setup(&first, settings.lights, settings.ref_lights)?;
         let ring = CommandRing::new(core.clone(), FRAMES_IN_FLIGHT as usize)?;

@@ -21,6 +21,7 @@ use crate::estimator::{estimate, EstimateOptions};
 use crate::model;
 use crate::renderer::{FrameParams, InsertCapture, InsertObject, InsertRenderer, InsertStats, RenderConfig, Renderer};
 use crate::scene::{procedural, transform_mesh, Mesh, Scene};
+use crate::settings::{self, SettingError};
 use crate::vk::VulkanCore;
 use anyhow::{bail, Context, Result};
 use glam::{Mat4, Vec3};
@@ -291,6 +292,26 @@ pub struct InsertSettings {
     pub estimate: EstimateOptions,
 }
 
+impl InsertSettings {
+    /// The checks the command line shares (`run` runs them too).
+    pub fn check(&self) -> Result<(), SettingError> {
+        self.config.check()?;
+        settings::lights("lights", self.lights)?;
+        settings::lights("ref_lights", self.ref_lights)?;
+        if !self.at.is_finite() {
+            return Err(SettingError::new("at", format!("object position {} must be finite", self.at)));
+        }
+        if !(self.radius.is_finite() && self.radius > 0.0) {
+            return Err(SettingError::new("radius", format!("object radius {} must be > 0", self.radius)));
+        }
+        if self.albedo.iter().any(|a| !(a.is_finite() && (0.0..=1.0).contains(a))) {
+            let m = format!("object albedo {:?} must be linear reflectance in [0, 1]", self.albedo);
+            return Err(SettingError::new("albedo", m));
+        }
+        Ok(())
+    }
+}
+
 /// What an insertion compares against and does not depend on the digital view's fidelity: the
 /// camera view (reference fidelity) and the truth (the camera view with the object present).
 /// `run_with` reuses it across digital-view configurations (the light-count study).
@@ -334,9 +355,7 @@ pub fn run_with(
             bail!("camera reference does not match these settings (image size or reference fidelity)");
         }
     }
-    if s.albedo.iter().any(|a| !(a.is_finite() && (0.0..=1.0).contains(a))) {
-        bail!("object albedo {:?} must be linear reflectance in [0, 1]", s.albedo);
-    }
+    s.check()?;
     let mesh = object_mesh(&s.object, s.at, s.radius)?;
     let object = InsertObject { mesh: mesh.clone(), albedo: s.albedo };
     progress("digital and camera views");

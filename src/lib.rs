@@ -41,6 +41,7 @@ pub mod protocol;
 pub mod readback;
 pub mod renderer;
 pub mod scene;
+pub mod settings;
 pub mod shaders;
 pub mod stability;
 pub mod study;

@@ -34,7 +34,8 @@ use crate::gpu_scene::UploadError;
 use crate::passes::shadow::ShadowPath;
 use crate::pool::{ImagePool, PoolError, PoolStats};
 use crate::readback::SubmitError;
-use crate::scene::{Camera, Scene, MAX_LIGHTS};
+use crate::scene::{Camera, Scene};
+use crate::settings::{self, SettingError};
 use crate::vk::VulkanCore;
 use ash::vk;
 use glam::Vec3;
@@ -47,6 +48,9 @@ pub const FRAMES_IN_FLIGHT: u32 = 3;
 pub enum RenderError {
     #[error("invalid render setting: {0}")]
     Config(String),
+    /// A setting out of range (`settings`): the caller's argument, named.
+    #[error("invalid render setting: {0}")]
+    Setting(#[from] SettingError),
     #[error(transparent)]
     Pool(#[from] PoolError),
     #[error(transparent)]
@@ -91,32 +95,25 @@ impl Default for RenderConfig {
 
 impl RenderConfig {
     /// The checks every caller shares (the CLI and the C ABI call it before a device starts).
-    pub fn check(&self) -> Result<(), RenderError> {
-        let bad = |m: String| Err(RenderError::Config(m));
-        if !(1..=8192).contains(&self.width) || !(1..=8192).contains(&self.height) {
-            return bad(format!("image size {}x{} must be within 1..=8192", self.width, self.height));
-        }
-        for (name, r) in [("shadow-res", self.shadow_res), ("ref-shadow-res", self.ref_shadow_res)] {
-            if !(16..=8192).contains(&r) {
-                return bad(format!("{name} {r} must be within 16..=8192"));
+    pub fn check(&self) -> Result<(), SettingError> {
+        for (field, v) in [("width", self.width), ("height", self.height)] {
+            if !(1..=8192).contains(&v) {
+                let m = format!("image size {}x{} must be within 1..=8192 a side", self.width, self.height);
+                return Err(SettingError::new(field, m));
             }
         }
-        if !(self.shadow_bias.is_finite() && (0.0..=64.0).contains(&self.shadow_bias)) {
-            return bad(format!("shadow bias multiplier {} must be within 0..=64", self.shadow_bias));
+        settings::within("shadow_res", "shadow-res", self.shadow_res, 16, 8192)?;
+        settings::within("ref_shadow_res", "ref-shadow-res", self.ref_shadow_res, 16, 8192)?;
+        if !self.shadow_bias.is_finite() {
+            return Err(SettingError::new(
+                "shadow_bias",
+                format!("shadow bias multiplier {} must be finite", self.shadow_bias),
+            ));
         }
-        if !(1..=2048).contains(&self.batch_layers) {
-            return bad(format!("batch layers {} must be within 1..=2048", self.batch_layers));
-        }
+        settings::within("shadow_bias", "shadow bias multiplier", self.shadow_bias, 0.0, 64.0)?;
+        settings::within("batch_layers", "batch layers", self.batch_layers, 1, 2048)?;
         Ok(())
     }
-}
-
-/// A hemisphere-light count: `name` (a flag or field) must be within 1..=`MAX_LIGHTS`.
-pub fn check_lights(name: &str, n: u32) -> Result<(), RenderError> {
-    if !(1..=MAX_LIGHTS).contains(&n) {
-        return Err(RenderError::Config(format!("{name} {n}: must be within 1..={MAX_LIGHTS}")));
-    }
-    Ok(())
 }
 
 /// Per-frame parameters (may change every frame without any allocation).
@@ -152,12 +149,17 @@ impl FrameParams {
         }
     }
 
-    pub fn check(&self) -> Result<(), RenderError> {
-        check_lights("lights", self.lights)?;
-        check_lights("ref-lights", self.ref_lights)?;
-        let finite = self.la.iter().chain(&self.ld).all(|x| x.is_finite() && *x >= 0.0);
-        if !finite || !self.sun_direction.is_finite() || self.sun_direction.length() < 1e-6 {
-            return Err(RenderError::Config("La, Ld must be finite and >= 0 and the sun direction non-zero".into()));
+    pub fn check(&self) -> Result<(), SettingError> {
+        settings::lights("lights", self.lights)?;
+        settings::lights("ref_lights", self.ref_lights)?;
+        for (field, v) in [("la", self.la), ("ld", self.ld)] {
+            if !v.iter().all(|x| x.is_finite() && *x >= 0.0) {
+                return Err(SettingError::new(field, format!("irradiance {v:?} must be finite and >= 0")));
+            }
+        }
+        if !self.sun_direction.is_finite() || self.sun_direction.length() < 1e-6 {
+            let m = format!("sun direction {} must be finite and non-zero", self.sun_direction);
+            return Err(SettingError::new("sun_direction", m));
         }
         Ok(())
     }

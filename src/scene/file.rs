@@ -220,7 +220,7 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
         if !finite3(o.position) {
             return Err(field(span, "object.position", "must be finite".into()));
         }
-        let radius = o.radius.unwrap_or(0.3);
+        let radius = o.radius.unwrap_or(ObjectSpot::DEFAULT.radius);
         if !(radius.is_finite() && radius > 0.0) {
             return Err(field(span, "object.radius", format!("{radius} must be finite and > 0")));
         }

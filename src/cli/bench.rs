@@ -1,0 +1,127 @@
+//! `sunsky bench`: the real-time loop's budgets, measured in one process.
+
+use super::*;
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Scene file (TOML). Default: scenes/wall_holes.toml.
+    pub scene: Option<PathBuf>,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 640)]
+    pub width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 480)]
+    pub height: u32,
+    /// Hemisphere lights of the many-lights loop (compared against 1).
+    #[arg(long, value_name = "N", default_value_t = 256)]
+    pub lights: u32,
+    /// Frames per segment: a run is two segments, capture on then off (or off then on,
+    /// alternating from run to run).
+    #[arg(long, default_value_t = 25)]
+    pub segment: u64,
+    /// Frames at the start of each segment that are not measured (the other setting's frames in
+    /// flight and last estimate finish in them).
+    #[arg(long, default_value_t = 8)]
+    pub settle: u64,
+    /// Runs per loop and round.
+    #[arg(long, default_value_t = 3)]
+    pub pairs: u64,
+    /// Rounds. The two loops take turns, each pair of turns over the same frames of the day
+    /// cycle. Ratios are medians: capture on/off within a run, N/1 lights over a pair of turns.
+    #[arg(long, default_value_t = 20)]
+    pub rounds: u32,
+    /// Print the report as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+pub(super) fn bench(a: BenchArgs) -> Result<()> {
+    use crate::bench::{run, BenchSettings};
+    check_lights("lights", a.lights)?;
+    let scene_path = a.scene.clone().unwrap_or_else(default_scene);
+    let scene = load_scene(&scene_path)?;
+    let object = crate::insert::sphere_at_spot(&scene)?;
+    let s = BenchSettings {
+        width: a.width,
+        height: a.height,
+        lights: a.lights,
+        segment: a.segment,
+        settle: a.settle,
+        pairs: a.pairs,
+        rounds: a.rounds,
+    };
+    let core = start_device(&a.device)?;
+    let bar = if a.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
+    bar.set_style(indicatif::ProgressStyle::with_template("{spinner} {msg}").expect("static template"));
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    let t0 = Instant::now();
+    let r = run(&core, &scene, &object, &s, &mut |done, total, what| {
+        bar.set_message(if total > 0 { format!("{what}: {done}/{total} frames") } else { what.to_string() })
+    })
+    .with_context(|| format!("bench on {}", scene_path.display()))?;
+    bar.finish_and_clear();
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        println!(
+            "bench      {}x{} on {} ({} CPU threads), {} measured frames in {:.0} s",
+            r.width,
+            r.height,
+            r.device,
+            r.threads,
+            r.measured_frames,
+            t0.elapsed().as_secs_f64()
+        );
+        println!(
+            "  segments of {} frames, the first {} not measured; FPS is the median over segments (10th-90th percentile)",
+            r.segment, r.settle
+        );
+        for c in [&r.many_capture, &r.many_no_capture, &r.one_capture] {
+            let q = |p| crate::bench::quantile(&c.segment_fps, p);
+            println!(
+                "  N={:<4} capture {:<3}  {:6.1} FPS ({:.1}-{:.1}), frame ms p50 {:.1} p99 {:.1}, captures {} skipped {}, estimate {:.1} ms",
+                c.lights,
+                if c.capture { "on" } else { "off" },
+                c.fps,
+                q(0.1),
+                q(0.9),
+                c.frame_ms_p50,
+                c.frame_ms_p99,
+                c.captures_done,
+                c.captures_skipped,
+                c.estimate_ms
+            );
+        }
+        let spread = |v: &[f64]| {
+            let q = |p| crate::bench::quantile(v, p);
+            format!("{} ratios, median {:.3}, quartiles {:.3}-{:.3}", v.len(), q(0.5), q(0.25), q(0.75))
+        };
+        println!("  capture on / off (within a run):     {}", spread(&r.capture_ratios));
+        println!("  N / 1 lights (runs over same frames): {}", spread(&r.lights_ratios));
+        let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
+        println!(
+            "  RSS {:.1} -> {:.1} MiB, device {:.1} MiB",
+            mib(r.rss_start_bytes),
+            mib(r.rss_end_bytes),
+            mib(r.device_bytes)
+        );
+        for c in &r.checks {
+            println!(
+                "  {} {:<32} {:10.3} {} {}",
+                if c.pass { "pass" } else { "FAIL" },
+                c.name,
+                c.value,
+                if c.at_least { ">=" } else { "<=" },
+                c.bound
+            );
+        }
+    }
+    validation_clean(&core)?;
+    if !r.pass {
+        let failed: Vec<&str> = r.checks.iter().filter(|c| !c.pass).map(|c| c.name).collect();
+        bail!("bench: budgets missed: {}", failed.join(", "));
+    }
+    Ok(())
+}

@@ -1,0 +1,134 @@
+//! `sunsky estimate`: La and Ld from a capture folder (or the thesis layout, or a photo as the radiance).
+
+use super::*;
+
+#[derive(Args, Debug)]
+pub struct EstimateArgs {
+    /// A sunsky-capture/1 folder, or a folder in the thesis's layout (albedoTex.png, radianceTex.png,
+    /// NormalTex.png, ShadowTex.png, AmbientOcclsionTex.png; needs --sun-dir).
+    pub dir: PathBuf,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Robust fit (IRLS: Huber, then Tukey's biweight), resisting pixels the model does not explain [default].
+    #[arg(long, conflicts_with = "plain")]
+    pub robust: bool,
+    /// Plain least squares.
+    #[arg(long)]
+    pub plain: bool,
+    /// Sun direction x,y,z towards the sun (required for the thesis layout; overrides capture.json).
+    #[arg(long, value_name = "X,Y,Z", allow_negative_numbers = true)]
+    pub sun_dir: Option<String>,
+    /// Use this camera image as the radiance (EXR linear, or PNG decoded as sRGB unless --linear).
+    #[arg(long, value_name = "FILE")]
+    pub radiance: Option<PathBuf>,
+    /// Exposure of the camera image: radiance = image value / exposure.
+    #[arg(long, default_value_t = 1.0)]
+    pub exposure: f32,
+    /// PNG colour data is linear (no sRGB decoding).
+    #[arg(long, conflicts_with = "srgb")]
+    pub linear: bool,
+    /// Thesis layout: decode its PNG colours as sRGB (default: value/255, as the thesis read them).
+    #[arg(long)]
+    pub srgb: bool,
+    /// Albedo below this (per channel) makes a pixel unusable.
+    #[arg(long, default_value_t = 0.02)]
+    pub albedo_floor: f32,
+    /// Drop pixels at sun-shadow boundaries (where shadow maps and the camera disagree most).
+    #[arg(long)]
+    pub drop_shadow_edges: bool,
+    /// Worker threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+pub(super) fn estimate(a: EstimateArgs) -> Result<()> {
+    use crate::estimator::{estimate, EstimateOptions, Method};
+    let sun_dir = match &a.sun_dir {
+        Some(s) => {
+            let v = parse_triple(s, "--sun-dir")?;
+            if Vec3::from(v).length() < 1e-6 {
+                bail!("--sun-dir '{s}': must be non-zero");
+            }
+            Some(v)
+        }
+        None => None,
+    };
+    if !(a.exposure.is_finite() && a.exposure > 0.0) {
+        bail!("--exposure {}: must be finite and > 0", a.exposure);
+    }
+    if !(a.albedo_floor.is_finite() && (0.0..1.0).contains(&a.albedo_floor)) {
+        bail!("--albedo-floor {}: must be in [0, 1)", a.albedo_floor);
+    }
+    let io = crate::estimate_io::InputOptions {
+        sun_dir,
+        radiance: a.radiance.clone(),
+        exposure: a.exposure,
+        linear: a.linear,
+        srgb: a.srgb,
+    };
+    let loaded = crate::estimate_io::load(&a.dir, &io)?;
+    let c = &loaded.capture;
+    let opts = EstimateOptions {
+        method: if a.plain { Method::Plain } else { Method::Robust },
+        albedo_floor: a.albedo_floor,
+        clip_level: loaded.clip_level,
+        drop_shadow_edges: a.drop_shadow_edges,
+        threads: a.threads,
+        ..Default::default()
+    };
+    let input = c.estimate_input();
+    let t0 = Instant::now();
+    let est = estimate(&input, &opts).with_context(|| format!("estimating from {}", a.dir.display()))?;
+    let ms = t0.elapsed().as_secs_f64() * 1e3;
+    let truth = c.meta.truth.clone();
+    let rel = |e: [Option<f64>; 3], t: [f32; 3]| -> [Option<f64>; 3] {
+        std::array::from_fn(|k| e[k].map(|x| (x - t[k] as f64).abs() / (t[k] as f64).abs().max(1e-9)))
+    };
+    if a.json {
+        let ch = &est.channels;
+        let pick = |f: fn(&crate::estimator::ChannelEstimate) -> Option<f64>| [f(&ch[0]), f(&ch[1]), f(&ch[2])];
+        let mut j = serde_json::json!({
+            "La": est.la(),
+            "Ld": est.ld(),
+            "La_stderr": pick(|c| c.la_stderr),
+            "Ld_stderr": pick(|c| c.ld_stderr),
+            "residual_rms": pick(|c| c.residual_rms),
+            "pixels": est.pixels,
+            // Condition numbers of A as fitted and with unit-norm columns (the collinearity test);
+            // null where infinite (a one-parameter fit).
+            "condition": pick(|c| c.condition.filter(|x| x.is_finite())),
+            "condition_scaled": pick(|c| c.condition_scaled.filter(|x| x.is_finite())),
+            "iterations": [ch[0].iterations, ch[1].iterations, ch[2].iterations],
+            "status": est.status(),
+            "reason": est.reason,
+            "fit": [ch[0].fit, ch[1].fit, ch[2].fit],
+            "method": est.method,
+            "layout": loaded.layout,
+            "solve_ms": ms,
+            // The estimate as AR engines take light (terms not estimated as 0): see engine_light.
+            "engine": crate::engine_light::EngineLight::new(
+                est.la().map(|v| v.unwrap_or(0.0) as f32),
+                est.ld().map(|v| v.unwrap_or(0.0) as f32),
+                Vec3::from(c.meta.sun_direction),
+                c.meta.up.map_or(Vec3::Y, Vec3::from),
+            ),
+        });
+        if let Some(t) = &truth {
+            j["truth"] = serde_json::json!({"La": t.la, "Ld": t.ld});
+            j["relative_error"] = serde_json::json!({"La": rel(est.la(), t.la), "Ld": rel(est.ld(), t.ld)});
+        }
+        println!("{}", serde_json::to_string_pretty(&j)?);
+    } else {
+        println!("{} ({}x{}, {} layout), solved in {:.1} ms", a.dir.display(), c.width, c.height, loaded.layout, ms);
+        println!("{est}");
+        if let Some(t) = &truth {
+            let f = |v: [Option<f64>; 3]| {
+                v.map(|x| x.map_or("n/a".to_string(), |x| format!("{:.2}%", 100.0 * x))).join(" ")
+            };
+            println!("truth   La {:?}  Ld {:?}", t.la, t.ld);
+            println!("rel.err La {}  Ld {}", f(rel(est.la(), t.la)), f(rel(est.ld(), t.ld)));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,92 @@
+//! `sunsky eval`: the thesis's evaluation protocols.
+
+use super::*;
+
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// Output folder (created): report.md, report.html, results.json, charts/, per-setting images.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Hemisphere lights of the digital view; one evaluation per value (comma-separated or repeated).
+    #[arg(long, value_name = "N", value_delimiter = ',', default_values_t = [9u32, 256])]
+    pub lights: Vec<u32>,
+    /// Hemisphere lights of the camera view and the truth (reference fidelity; above every N, so
+    /// the estimate meets honest discretisation error; equal to N is matched fidelity).
+    #[arg(long, value_name = "M", default_value_t = 1024)]
+    pub ref_lights: u32,
+    /// Only these protocols (comma-separated or repeated; default: all four).
+    #[arg(long, value_name = "NAME", value_delimiter = ',')]
+    pub protocol: Vec<crate::eval::Protocol>,
+    /// Only these scenes (wall_holes, statue, wall_roof, bricks; default: each protocol's).
+    #[arg(long, value_name = "NAME", value_delimiter = ',')]
+    pub scene: Vec<String>,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 320)]
+    pub width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 240)]
+    pub height: u32,
+    /// Shadow-map resolution (both views).
+    #[arg(long, value_name = "R", default_value_t = 512)]
+    pub shadow_res: u32,
+    /// Frames of the day cycle (the thesis: 400).
+    #[arg(long, value_name = "F", default_value_t = 400)]
+    pub day_frames: u32,
+    /// Folder holding the scene files.
+    #[arg(long, value_name = "DIR")]
+    pub scenes: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+pub(super) fn eval(a: EvalArgs) -> Result<()> {
+    use crate::eval::{report, run, validate, EvalSettings, Protocol};
+    let scene_dir =
+        a.scenes.clone().unwrap_or_else(|| default_scene().parent().map(Path::to_path_buf).unwrap_or_default());
+    let s = EvalSettings {
+        width: a.width,
+        height: a.height,
+        lights: a.lights.clone(),
+        ref_lights: a.ref_lights,
+        shadow_res: a.shadow_res,
+        protocols: if a.protocol.is_empty() { Protocol::ALL.to_vec() } else { a.protocol.clone() },
+        scenes: (!a.scene.is_empty()).then(|| a.scene.clone()),
+        day_frames: a.day_frames,
+        scene_dir,
+    };
+    validate(&s)?;
+    crate::eval::charts::ensure_font()?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("--out {}: cannot create", a.out.display()))?;
+    let core = start_device(&a.device)?;
+    let bar = progress_bar(a.quiet, 1, "{spinner} [{elapsed_precise}] [{bar:30}] {percent}% eta {eta} {msg}");
+    let res = run(&core, &s, &a.out, &mut |done, total, what| {
+        bar.set_length(total.max(1));
+        bar.set_position(done);
+        bar.set_message(what.to_string());
+    })?;
+    bar.finish_and_clear();
+    let files = report::write(&res, &a.out)?;
+    println!("eval       {} protocols on {} in {:.0} s", res.timings.len(), res.machine.device, res.seconds);
+    println!(
+        "{:<14} {:>5} {:>17} {:>17} {:>17} {:>17}",
+        "protocol", "N", "sunsky La med/max", "sunsky Ld med/max", "thesis La med/max", "thesis Ld med/max"
+    );
+    let p = |x: f64| if x.is_finite() { format!("{:.2}%", 100.0 * x) } else { "missing".into() };
+    let st = |s: Option<crate::eval::Stat>| s.map_or("-".to_string(), |s| format!("{}/{}", p(s.median), p(s.worst)));
+    for r in &res.summary {
+        println!(
+            "{:<14} {:>5} {:>17} {:>17} {:>17} {:>17}",
+            r.protocol.name(),
+            r.lights,
+            st(Some(r.sunsky_la)),
+            st(Some(r.sunsky_ld)),
+            st(r.thesis_la),
+            st(r.thesis_ld)
+        );
+    }
+    println!("wrote      {} ({} files)", a.out.join("report.html").display(), files.len());
+    validation_clean(&core)
+}

@@ -1,0 +1,75 @@
+//! Checks of settings, written once: the library's settings types (`RenderConfig`,
+//! `FrameParams`, `LoopSettings`, `InsertSettings`) check themselves with these, and the
+//! command line and the C ABI both call those checks, naming the field their own way
+//! (`--ref-lights` on the command line, `settings.ref_lights` in C). A leaf module.
+
+use std::fmt::Display;
+
+/// A setting out of its range: which field (snake_case, as the library names it) and why.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{message}")]
+pub struct SettingError {
+    pub field: &'static str,
+    /// A sentence naming the value and the rule it breaks.
+    pub message: String,
+}
+
+impl SettingError {
+    pub fn new(field: &'static str, message: impl Into<String>) -> Self {
+        SettingError { field, message: message.into() }
+    }
+
+    /// The error as a command line says it: `--ref-lights: ref lights 0 must be within ...`.
+    pub fn for_flag(&self) -> String {
+        format!("--{}: {}", self.field.replace('_', "-"), self.message)
+    }
+}
+
+/// `value` must lie within `lo..=hi`; `what` names it in the message.
+pub fn within<T: PartialOrd + Display>(
+    field: &'static str,
+    what: &str,
+    value: T,
+    lo: T,
+    hi: T,
+) -> Result<(), SettingError> {
+    if value >= lo && value <= hi {
+        Ok(())
+    } else {
+        Err(SettingError::new(field, format!("{what} {value} must be within {lo}..={hi}")))
+    }
+}
+
+/// `value` must be at least `min`; `what` names it in the message.
+pub fn at_least<T: PartialOrd + Display>(
+    field: &'static str,
+    what: &str,
+    value: T,
+    min: T,
+) -> Result<(), SettingError> {
+    if value >= min {
+        Ok(())
+    } else {
+        Err(SettingError::new(field, format!("{what} {value} must be at least {min}")))
+    }
+}
+
+/// Hemisphere lights per view: the shadow-map array takes any count up to
+/// `scene::MAX_LIGHTS` (batched), and one light is the least a sky needs.
+pub fn lights(field: &'static str, n: u32) -> Result<(), SettingError> {
+    within(field, &field.replace('_', " "), n, 1, crate::scene::MAX_LIGHTS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_the_field_both_ways() {
+        let e = lights("ref_lights", 0).unwrap_err();
+        assert_eq!(e.field, "ref_lights");
+        assert_eq!(e.to_string(), "ref lights 0 must be within 1..=8192");
+        assert_eq!(e.for_flag(), "--ref-lights: ref lights 0 must be within 1..=8192");
+        assert!(lights("lights", 8192).is_ok() && lights("lights", 1).is_ok());
+    }
+}
