@@ -14,19 +14,26 @@
 //! stays as it is), shade the object with Eq 3.2 (which has rho/pi) and the receiver with Eq 3.3
 //! (the ratio of the hemisphere lights' shadow sums only: no sun term). Two variants restore one
 //! correction each (the 1/pi, or the cosine), to show what each buys.
+//!
+//! Parts: `composite` (the CPU composites), `score` (metrics), `output` (images, metrics.json);
+//! this file builds the object and runs the whole job (`run`).
+
+mod composite;
+mod output;
+mod score;
+
+pub use composite::{composite, composite_thesis, ThesisVariant};
+pub use score::{score, Light, Metrics, Pixels, Regions};
 
 use crate::capture::Capture;
-use crate::colour::srgb_encode;
 use crate::estimator::{estimate, EstimateOptions};
-use crate::model;
 use crate::renderer::{FrameParams, InsertCapture, InsertObject, InsertRenderer, InsertStats, RenderConfig, Renderer};
 use crate::scene::{procedural, transform_mesh, Mesh, Scene};
 use crate::settings::{self, SettingError};
 use crate::vk::VulkanCore;
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use glam::{Mat4, Vec3};
-use serde::Serialize;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 
 /// Which object to insert.
@@ -73,59 +80,6 @@ pub fn object_mesh(kind: &ObjectKind, at: Vec3, radius: f32) -> Result<Mesh> {
     }
 }
 
-/// Error of a composite against the truth over named pixel sets.
-#[derive(Clone, Copy, Debug, Default, Serialize)]
-pub struct Regions {
-    pub object: Option<f64>,
-    pub shadow: Option<f64>,
-    pub object_and_shadow: Option<f64>,
-    pub image: Option<f64>,
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct Pixels {
-    pub object: usize,
-    pub shadow: usize,
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct Light {
-    #[serde(rename = "La")]
-    pub la: [f64; 3],
-    #[serde(rename = "Ld")]
-    pub ld: [f64; 3],
-}
-
-/// What `sunsky insert` writes to metrics.json. PSNR is in dB over linear radiance with the
-/// truth image's maximum as the peak; `null` where a region is empty (or an error is exactly 0).
-#[derive(Clone, Debug, Serialize)]
-pub struct Metrics {
-    pub estimate: Light,
-    pub truth: Light,
-    pub thesis_estimate: Light,
-    pub psnr_db: Regions,
-    pub rmse: Regions,
-    pub psnr_db_true_light: Regions,
-    pub rmse_true_light: Regions,
-    pub psnr_db_thesis_model: Regions,
-    pub rmse_thesis_model: Regions,
-    /// The thesis's model with the 1/pi restored (sky term still without the cosine).
-    pub psnr_db_thesis_with_inv_pi: Regions,
-    /// The thesis's model with the cosine-weighted sky term (1/pi still missing).
-    pub psnr_db_thesis_with_cosine: Regions,
-    /// Resolution of the cached hemisphere maps used for the object's c and the shadow ratio.
-    pub insert_cache_res: u32,
-    pub pixels: Pixels,
-    pub peak: f64,
-    pub digital_view: crate::capture::Fidelity,
-    pub camera_view: crate::capture::Fidelity,
-    /// Mean sky visibility c over the object's pixels (before shading).
-    pub object_sky_visibility: Option<f64>,
-    /// The model fitted per channel (both terms, or the smaller one the data supports) and why.
-    pub fits: [crate::estimator::Fit; 3],
-    pub fit_reason: Option<String>,
-}
-
 /// Everything one insertion produced.
 pub struct InsertResult {
     pub width: u32,
@@ -140,143 +94,6 @@ pub struct InsertResult {
     pub shadow_mask: Vec<bool>,
     pub metrics: Metrics,
     pub stats: InsertStats,
-}
-
-/// The composite for light (La, Ld) per channel: object pixels shaded by the model, scene
-/// pixels by the irradiance ratio (`model::composite_scene`; `shaders/composite.frag` is the
-/// same rule on the GPU, and a test holds the two equal).
-pub fn composite(before: &[[f32; 3]], a: &InsertCapture, la: [f32; 3], ld: [f32; 3], sun: Vec3) -> Vec<[f32; 3]> {
-    let l: [f32; 3] = sun.normalize().into();
-    let eps = model::zero_irradiance(la, ld);
-    (0..before.len())
-        .map(|i| {
-            if a.normal[i] == [0.0; 3] {
-                return before[i]; // background: the camera's own pixel
-            }
-            // The after view's normals are unit (the G-buffer normalises them).
-            let ndl = model::cos_incidence_unit(a.normal[i], l);
-            let after = model::sun_term(a.s_after[i], ndl, true);
-            if a.is_object[i] {
-                return model::radiance(a.albedo[i], la, ld, a.c_after[i], after);
-            }
-            let eb = model::irradiance(la, ld, a.c_before[i], model::sun_term(a.s_before[i], ndl, true));
-            let ea = model::irradiance(la, ld, a.c_after[i], after);
-            model::composite_scene(before[i], a.albedo[i], eb, ea, eps)
-        })
-        .collect()
-}
-
-/// Which of sunsky's corrections a thesis-style composite applies.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct ThesisVariant {
-    /// The estimate's columns carry the 1/pi the object shader (Eq 3.2) has.
-    pub with_inv_pi: bool,
-    /// The sky term is cosine-weighted (c) instead of the plain visible fraction (c').
-    pub with_cosine: bool,
-}
-
-/// The thesis's pipeline: its estimate (Code snippet 4.2), its object shader (Eq 3.2) and its
-/// shadow receiver (Eq 3.3), with the corrections `v` asks for. Returns the composite and the
-/// La, Ld it estimated.
-pub fn composite_thesis(
-    before: &[[f32; 3]],
-    a: &InsertCapture,
-    sun: Vec3,
-    v: ThesisVariant,
-) -> (Vec<[f32; 3]>, [f64; 3], [f64; 3]) {
-    let l = sun.normalize();
-    let k_pi = if v.with_inv_pi { std::f64::consts::FRAC_1_PI } else { 1.0 };
-    let sky = |i: usize, after: bool| -> f64 {
-        (match (v.with_cosine, after) {
-            (true, false) => a.c_before[i],
-            (true, true) => a.c_after[i],
-            (false, false) => a.c_flat_before[i],
-            (false, true) => a.c_flat_after[i],
-        }) as f64
-    };
-    // Snippet 4.2: per channel lstsq of radiance on [rho * c', rho * s * max(0, n.l)].
-    let mut la = [0.0f64; 3];
-    let mut ld = [0.0f64; 3];
-    for k in 0..3 {
-        let (mut aa, mut ab, mut bb, mut ay, mut by) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
-        for i in 0..before.len() {
-            let n = Vec3::from(a.normal[i]);
-            if n == Vec3::ZERO || a.is_object[i] {
-                continue;
-            }
-            let rho = a.albedo[i][k] as f64 * k_pi;
-            let x = rho * sky(i, false);
-            let y = rho * a.s_before[i] as f64 * n.dot(l).max(0.0) as f64;
-            let r = before[i][k] as f64;
-            aa += x * x;
-            ab += x * y;
-            bb += y * y;
-            ay += x * r;
-            by += y * r;
-        }
-        let det = aa * bb - ab * ab;
-        if det > 0.0 {
-            la[k] = (bb * ay - ab * by) / det;
-            ld[k] = (aa * by - ab * ay) / det;
-        }
-    }
-    let out = (0..before.len())
-        .map(|i| {
-            let n = Vec3::from(a.normal[i]);
-            if n == Vec3::ZERO {
-                return before[i];
-            }
-            if a.is_object[i] {
-                let ndl = n.dot(l).max(0.0) as f64;
-                let rho = a.albedo[i];
-                return std::array::from_fn(|k| {
-                    (rho[k] as f64 / std::f64::consts::PI * (la[k] * sky(i, true) + ld[k] * a.s_after[i] as f64 * ndl))
-                        as f32
-                });
-            }
-            // Eq 3.3: sum P_i S_i,after (d_i.n) / sum P_i S_i,prev (d_i.n) = c_after / c_before.
-            let ratio = if a.c_before[i] > 1e-6 { a.c_after[i] / a.c_before[i] } else { 1.0 };
-            before[i].map(|x| x * ratio)
-        })
-        .collect();
-    (out, la, ld)
-}
-
-fn region_error(
-    comp: &[[f32; 3]],
-    truth: &[[f32; 3]],
-    mask: impl Fn(usize) -> bool,
-    peak: f64,
-) -> (Option<f64>, Option<f64>) {
-    let (mut se, mut n) = (0.0f64, 0usize);
-    for i in 0..comp.len() {
-        if mask(i) {
-            for k in 0..3 {
-                let d = comp[i][k] as f64 - truth[i][k] as f64;
-                se += d * d;
-            }
-            n += 3;
-        }
-    }
-    if n == 0 {
-        return (None, None);
-    }
-    let rmse = (se / n as f64).sqrt();
-    let psnr = (rmse > 0.0).then(|| 20.0 * (peak / rmse).log10());
-    (Some(rmse), psnr)
-}
-
-/// PSNR and RMSE over object, shadow, both, and the whole image.
-pub fn score(comp: &[[f32; 3]], truth: &[[f32; 3]], object: &[bool], shadow: &[bool], peak: f64) -> (Regions, Regions) {
-    let parts = [
-        region_error(comp, truth, |i| object[i], peak),
-        region_error(comp, truth, |i| shadow[i], peak),
-        region_error(comp, truth, |i| object[i] || shadow[i], peak),
-        region_error(comp, truth, |_| true, peak),
-    ];
-    let psnr = Regions { object: parts[0].1, shadow: parts[1].1, object_and_shadow: parts[2].1, image: parts[3].1 };
-    let rmse = Regions { object: parts[0].0, shadow: parts[1].0, object_and_shadow: parts[2].0, image: parts[3].0 };
-    (psnr, rmse)
 }
 
 /// Settings of one insertion run.
@@ -485,83 +302,6 @@ pub fn run_with(
         stats,
     };
     Ok((res, used))
-}
-
-fn to_srgb8(v: &[[f32; 3]], exposure: f32) -> Vec<[u8; 3]> {
-    v.iter().map(|p| p.map(|x| srgb_encode(x * exposure))).collect()
-}
-
-fn save(path: &Path, w: u32, h: u32, px: &[[u8; 3]]) -> Result<()> {
-    let bytes: Vec<u8> = px.iter().flatten().copied().collect();
-    image::save_buffer(path, &bytes, w, h, image::ExtendedColorType::Rgb8)
-        .with_context(|| format!("writing {}", path.display()))
-}
-
-/// A black-blue-yellow-red heat map of the largest per-channel |composite - truth|, scaled to `max_err`.
-fn heat(comp: &[[f32; 3]], truth: &[[f32; 3]], max_err: f32) -> Vec<[u8; 3]> {
-    comp.iter()
-        .zip(truth)
-        .map(|(c, t)| {
-            let e = (0..3).map(|k| (c[k] - t[k]).abs()).fold(0.0f32, f32::max) / max_err;
-            let e = e.clamp(0.0, 1.0);
-            // black -> blue -> yellow -> red
-            let (r, g, b) = if e < 0.33 {
-                (0.0, 0.0, e / 0.33)
-            } else if e < 0.66 {
-                let t = (e - 0.33) / 0.33;
-                (t, t, 1.0 - t)
-            } else {
-                (1.0, 1.0 - (e - 0.66) / 0.34, 0.0)
-            };
-            [r, g, b].map(|x| (x * 255.0).round() as u8)
-        })
-        .collect()
-}
-
-impl InsertResult {
-    /// Writes composite.png, truth.png, compare.png (truth | composite | thesis model | error
-    /// heat map, with the same exposure), before.png, metrics.json; returns the files.
-    pub fn write(&self, dir: &Path) -> Result<Vec<PathBuf>> {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let (w, h) = (self.width, self.height);
-        // The same exposure for every panel, from the truth, so brightness differences are real.
-        let exposure = crate::colour::exposure_for(&self.truth);
-        let mut files = vec![];
-        for (name, img) in
-            [("composite.png", &self.composite), ("truth.png", &self.truth), ("before.png", &self.before)]
-        {
-            let p = dir.join(name);
-            save(&p, w, h, &to_srgb8(img, exposure))?;
-            files.push(p);
-        }
-        // compare.png: 4 panels side by side.
-        let max_err = (self.metrics.peak as f32 * 0.02).max(1e-6); // full red = 2 % of the peak
-        let panels = [
-            to_srgb8(&self.truth, exposure),
-            to_srgb8(&self.composite, exposure),
-            to_srgb8(&self.composite_thesis, exposure),
-            heat(&self.composite, &self.truth, max_err),
-        ];
-        let gap = 4;
-        let sw = 4 * w + 3 * gap;
-        let mut sheet = image::RgbImage::from_pixel(sw, h, image::Rgb([32, 32, 32]));
-        for (k, panel) in panels.iter().enumerate() {
-            let ox = k as u32 * (w + gap);
-            for y in 0..h {
-                for x in 0..w {
-                    sheet.put_pixel(ox + x, y, image::Rgb(panel[(y * w + x) as usize]));
-                }
-            }
-        }
-        let p = dir.join("compare.png");
-        sheet.save(&p).with_context(|| format!("writing {}", p.display()))?;
-        files.push(p);
-        let p = dir.join("metrics.json");
-        std::fs::write(&p, serde_json::to_string_pretty(&self.metrics)? + "\n")
-            .with_context(|| format!("writing {}", p.display()))?;
-        files.push(p);
-        Ok(files)
-    }
 }
 
 /// The real-time loop's object: a grey sphere (albedo 0.8) at the scene's object spot
