@@ -140,6 +140,9 @@ impl GpuScene {
                 image_extent: vk::Extent3D { width: tex.width, height: tex.height, depth: 1 },
                 ..Default::default()
             };
+            // SAFETY: `cb` is recording; the image and the upload buffer are live pool objects,
+            // the upload holds exactly the texture's texels, and the barriers take the image from
+            // UNDEFINED to TRANSFER_DST to SHADER_READ_ONLY around the copy.
             unsafe {
                 let d = &core.device;
                 d.cmd_pipeline_barrier(

@@ -209,9 +209,12 @@ impl ImagePool {
             .usage(desc.usage)
             .sharing_mode(vk::SharingMode::EXCLUSIVE)
             .initial_layout(vk::ImageLayout::UNDEFINED);
+        // SAFETY: `info` is a complete 2D image description living until the call returns.
         let image = unsafe { d.create_image(&info, None)? };
+        // SAFETY: `image` was just created on this device.
         let req = unsafe { d.get_image_memory_requirements(image) };
         if let Err(e) = self.check(name, req.size) {
+            // SAFETY: the image was never bound or used.
             unsafe { d.destroy_image(image, None) };
             return Err(e);
         }
@@ -226,12 +229,14 @@ impl ImagePool {
         let allocation = match allocation {
             Ok(a) => a,
             Err(e) => {
+                // SAFETY: the image was never bound or used.
                 unsafe { d.destroy_image(image, None) };
                 return Err(e.into());
             }
         };
         // From here on a failure must give back the image and its memory.
         let cleanup = |core: &VulkanCore, views: &[vk::ImageView], allocation: Allocation| {
+            // SAFETY: the views and the image were made here and never used by any command.
             unsafe {
                 for v in views {
                     core.device.destroy_image_view(*v, None);
@@ -240,6 +245,7 @@ impl ImagePool {
             }
             let _ = core.allocator().free(allocation);
         };
+        // SAFETY: the allocation was made for this image's requirements and is bound once.
         if let Err(e) = unsafe { d.bind_image_memory(image, allocation.memory(), allocation.offset()) } {
             cleanup(&self.core, &[], allocation);
             return Err(e.into());
@@ -256,6 +262,7 @@ impl ImagePool {
                         layer_count: count,
                     },
                 );
+            // SAFETY: `image` is live and bound; the view's range lies within its layers.
             unsafe { d.create_image_view(&vi, None) }
         };
         let ty = if desc.layers > 1 || desc.per_layer_views {
@@ -339,9 +346,12 @@ impl ImagePool {
         let d = &self.core.device;
         let info =
             vk::BufferCreateInfo::default().size(size.max(4)).usage(usage).sharing_mode(vk::SharingMode::EXCLUSIVE);
+        // SAFETY: `info` is a complete buffer description living until the call returns.
         let buffer = unsafe { d.create_buffer(&info, None)? };
+        // SAFETY: `buffer` was just created on this device.
         let req = unsafe { d.get_buffer_memory_requirements(buffer) };
         if let Err(e) = self.check(name, req.size) {
+            // SAFETY: the buffer was never bound or used.
             unsafe { d.destroy_buffer(buffer, None) };
             return Err(e);
         }
@@ -355,11 +365,14 @@ impl ImagePool {
         }) {
             Ok(a) => a,
             Err(e) => {
+                // SAFETY: the buffer was never bound or used.
                 unsafe { d.destroy_buffer(buffer, None) };
                 return Err(e.into());
             }
         };
+        // SAFETY: the allocation was made for this buffer's requirements and is bound once.
         if let Err(e) = unsafe { d.bind_buffer_memory(buffer, allocation.memory(), allocation.offset()) } {
+            // SAFETY: the bind failed; the buffer was never used.
             unsafe { d.destroy_buffer(buffer, None) };
             let _ = self.core.allocator().free(allocation);
             return Err(e.into());
@@ -374,6 +387,8 @@ impl ImagePool {
     pub fn release_buffer(&mut self, id: BufferId) {
         let b = &mut self.buffers[id.0];
         if let Some(a) = b.allocation.take() {
+            // SAFETY: release happens before the pool freezes, after the set-up submission that read this
+            // upload buffer has completed (`GpuScene::upload` waits for it).
             unsafe { self.core.device.destroy_buffer(b.buffer, None) };
             b.buffer = vk::Buffer::null();
             self.bytes -= a.size();
@@ -399,6 +414,8 @@ impl Drop for ImagePool {
     fn drop(&mut self) {
         let d = &self.core.device;
         for img in self.images.drain(..).rev() {
+            // SAFETY: every ring that used these objects waited for its last submission before
+            // the pool drops (module doc); each view and image is destroyed once, views first.
             unsafe {
                 for v in img.layer_views {
                     d.destroy_image_view(v, None);
@@ -412,6 +429,7 @@ impl Drop for ImagePool {
         }
         for buf in self.buffers.drain(..).rev() {
             if let Some(a) = buf.allocation {
+                // SAFETY: as for the images; released buffers (no allocation) were destroyed then.
                 unsafe { d.destroy_buffer(buf.buffer, None) };
                 let _ = self.core.allocator().free(a);
             }

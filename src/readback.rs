@@ -49,6 +49,7 @@ pub struct CommandRing {
 impl CommandRing {
     pub fn new(core: Arc<VulkanCore>, slots: usize) -> Result<Self, vk::Result> {
         let d = &core.device;
+        // SAFETY: a command pool of the device's one queue family, on a live device.
         let pool = unsafe {
             d.create_command_pool(
                 &vk::CommandPoolCreateInfo::default()
@@ -57,6 +58,7 @@ impl CommandRing {
                 None,
             )?
         };
+        // SAFETY: `pool` was just made and is used by this ring alone.
         let buffers = unsafe {
             d.allocate_command_buffers(
                 &vk::CommandBufferAllocateInfo::default()
@@ -67,6 +69,7 @@ impl CommandRing {
         };
         let mut ty =
             vk::SemaphoreTypeCreateInfo::default().semaphore_type(vk::SemaphoreType::TIMELINE).initial_value(0);
+        // SAFETY: a timeline semaphore (the device enabled timelineSemaphore, checked at pick).
         let timeline = unsafe { d.create_semaphore(&vk::SemaphoreCreateInfo::default().push_next(&mut ty), None)? };
         Ok(CommandRing {
             core,
@@ -86,6 +89,8 @@ impl CommandRing {
         let slot = self.next_slot;
         self.wait(self.slot_values[slot])?;
         let cb = self.buffers[slot];
+        // SAFETY: the slot's last submission has completed (waited above), so its buffer is not
+        // pending; the pool allows resetting single buffers.
         unsafe {
             self.core.device.reset_command_buffer(cb, vk::CommandBufferResetFlags::empty())?;
             self.core.device.begin_command_buffer(
@@ -100,6 +105,7 @@ impl CommandRing {
     pub fn submit(&mut self, cb: vk::CommandBuffer) -> Result<u64, SubmitError> {
         let slot = self.next_slot;
         debug_assert_eq!(cb, self.buffers[slot]);
+        // SAFETY: `cb` is the buffer `begin` started recording (asserted above).
         unsafe { self.core.device.end_command_buffer(cb)? };
         // Count the value only once the queue has taken it: a failed submit must not leave the
         // host waiting for a value nobody will signal.
@@ -113,6 +119,7 @@ impl CommandRing {
 
     /// The highest value the GPU has completed (a cheap query; never loop on it).
     pub fn completed(&self) -> Result<u64, SubmitError> {
+        // SAFETY: a query of this ring's live timeline semaphore.
         Ok(unsafe { self.core.device.get_semaphore_counter_value(self.timeline)? })
     }
 
@@ -139,6 +146,8 @@ impl CommandRing {
         let sems = [self.timeline];
         let values = [value];
         let info = vk::SemaphoreWaitInfo::default().semaphores(&sems).values(&values);
+        // SAFETY: a host wait on this ring's timeline, bounded by the timeout; `info`'s arrays live
+        // until the call returns.
         match unsafe { self.core.device.wait_semaphores(&info, WAIT_TIMEOUT.as_nanos() as u64) } {
             Ok(()) => Ok(()),
             Err(vk::Result::TIMEOUT) => Err(SubmitError::Timeout { value, timeout: WAIT_TIMEOUT }),
@@ -206,6 +215,7 @@ pub fn record_host_read_barrier(core: &VulkanCore, cb: vk::CommandBuffer) {
     let mb = vk::MemoryBarrier::default()
         .src_access_mask(vk::AccessFlags::MEMORY_WRITE)
         .dst_access_mask(vk::AccessFlags::HOST_READ);
+    // SAFETY: `cb` is recording, outside any rendering pass.
     unsafe {
         core.device.cmd_pipeline_barrier(
             cb,

@@ -85,10 +85,12 @@ unsafe extern "system" fn debug_callback(
     data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
     user: *mut c_void,
 ) -> vk::Bool32 {
-    // SAFETY: `user` is the `ValidationCounts` inside the core's Arc, which outlives the messenger.
+    // SAFETY: `user` is the boxed `ValidationCounts` of the core, which outlives the messenger
+    // (the core destroys the messenger before it drops the box).
     let counts = unsafe { &*(user as *const ValidationCounts) };
-    let msg = unsafe { data.as_ref() }
-        .and_then(|d| (!d.p_message.is_null()).then(|| unsafe { CStr::from_ptr(d.p_message) }))
+    // SAFETY: the loader passes null or a valid callback-data struct for the duration of the
+    // call; its message is null or a NUL-terminated string (checked for null first).
+    let msg = unsafe { data.as_ref().filter(|d| !d.p_message.is_null()).map(|d| CStr::from_ptr(d.p_message)) }
         .map(|m| m.to_string_lossy().into_owned())
         .unwrap_or_default();
     let (counter, tag) = if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::ERROR) {
@@ -213,11 +215,14 @@ struct RecordCounters {
 // SAFETY: all Vulkan handles here are plain identifiers; external synchronisation of the queue
 // is done by its Mutex, and the allocator sits behind a Mutex.
 unsafe impl Send for VulkanCore {}
+// SAFETY: as for Send: every `&self` method either only reads identifiers or takes a Mutex.
 unsafe impl Sync for VulkanCore {}
 
 impl VulkanCore {
     pub fn new(opts: &CoreOptions) -> Result<Arc<Self>, CoreError> {
+        // SAFETY: loads the system Vulkan loader; nothing else in this process has loaded it differently.
         let entry = unsafe { ash::Entry::load() }.map_err(|e| CoreError::Loader(e.to_string()))?;
+        // SAFETY: a plain query on the loaded entry.
         let layers = unsafe { entry.enumerate_instance_layer_properties()? };
         let have_validation = layers.iter().any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == VALIDATION_LAYER));
         if opts.validation && !have_validation {
@@ -261,12 +266,16 @@ impl VulkanCore {
             // Also catches messages from vkCreateInstance/vkDestroyInstance themselves.
             info = info.push_next(&mut messenger_info).push_next(&mut features);
         }
+        // SAFETY: `info` and everything it points to (names, messenger and validation features) live until
+        // the call returns.
         let instance = unsafe { entry.create_instance(&info, None)? };
         let debug = if opts.validation {
             let du = ash::ext::debug_utils::Instance::new(&entry, &instance);
+            // SAFETY: the instance is live; the messenger's user data (the boxed counts) outlives it.
             match unsafe { du.create_debug_utils_messenger(&messenger_info, None) } {
                 Ok(m) => Some((du, m)),
                 Err(e) => {
+                    // SAFETY: nothing was made from the instance yet.
                     unsafe { instance.destroy_instance(None) };
                     return Err(e.into());
                 }
@@ -279,12 +288,7 @@ impl VulkanCore {
         let (physical_device, props) = match picked {
             Ok(p) => p,
             Err(e) => {
-                unsafe {
-                    if let Some((du, m)) = &debug {
-                        du.destroy_debug_utils_messenger(*m, None);
-                    }
-                    instance.destroy_instance(None);
-                }
+                destroy_instance(&instance, &debug);
                 return Err(e);
             }
         };
@@ -293,15 +297,11 @@ impl VulkanCore {
         let (device, queue_family, dynamic_rendering) = match result {
             Ok(d) => d,
             Err(e) => {
-                unsafe {
-                    if let Some((du, m)) = &debug {
-                        du.destroy_debug_utils_messenger(*m, None);
-                    }
-                    instance.destroy_instance(None);
-                }
+                destroy_instance(&instance, &debug);
                 return Err(e);
             }
         };
+        // SAFETY: queue 0 of this family was requested in `create_device`.
         let queue = unsafe { device.get_device_queue(queue_family, 0) };
         let allocator = match Allocator::new(&AllocatorCreateDesc {
             instance: instance.clone(),
@@ -317,13 +317,9 @@ impl VulkanCore {
         }) {
             Ok(a) => a,
             Err(e) => {
-                unsafe {
-                    device.destroy_device(None);
-                    if let Some((du, m)) = &debug {
-                        du.destroy_debug_utils_messenger(*m, None);
-                    }
-                    instance.destroy_instance(None);
-                }
+                // SAFETY: nothing was made from the device yet, and it is not used again.
+                unsafe { device.destroy_device(None) };
+                destroy_instance(&instance, &debug);
                 return Err(e.into());
             }
         };
@@ -484,12 +480,34 @@ impl VulkanCore {
         let mut tl = vk::TimelineSemaphoreSubmitInfo::default().signal_semaphore_values(&values);
         let submit = vk::SubmitInfo::default().command_buffers(&cbs).signal_semaphores(&sems).push_next(&mut tl);
         let q = self.queue.lock().unwrap();
+        // SAFETY: the queue is externally synchronised by its Mutex (held); `cb` has ended recording and
+        // the submit info's arrays live until the call returns.
         unsafe { self.device.queue_submit(*q, &[submit], vk::Fence::null()) }
+    }
+}
+
+/// Destroys the messenger and the instance when `VulkanCore::new` fails after making them.
+fn destroy_instance(
+    instance: &ash::Instance,
+    debug: &Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
+) {
+    // SAFETY: nothing else made from the instance is alive (a device, if any, was destroyed
+    // first), and neither the messenger nor the instance is used again.
+    unsafe {
+        if let Some((du, m)) = debug {
+            du.destroy_debug_utils_messenger(*m, None);
+        }
+        instance.destroy_instance(None);
     }
 }
 
 impl Drop for VulkanCore {
     fn drop(&mut self) {
+        // The last owner is gone: every renderer, ring and pool (each holds an `Arc` of this)
+        // has dropped and waited for its own work, so waiting for the device here stalls no
+        // one; vkDestroyDevice needs all of the device's work complete.
+        // SAFETY: no other object made from this device or instance is alive (see above); the
+        // allocator is dropped exactly once, here, before the device it frees memory through.
         unsafe {
             let _ = self.device.device_wait_idle();
             // The allocator frees its blocks through the device: it goes first.
@@ -507,10 +525,12 @@ fn pick_physical_device(
     instance: &ash::Instance,
     wanted: Option<&str>,
 ) -> Result<(vk::PhysicalDevice, vk::PhysicalDeviceProperties), CoreError> {
+    // SAFETY: a plain query on a live instance.
     let devices = unsafe { instance.enumerate_physical_devices()? };
     let described: Vec<(vk::PhysicalDevice, vk::PhysicalDeviceProperties, String)> = devices
         .into_iter()
         .map(|d| {
+            // SAFETY: `d` was enumerated from this live instance.
             let p = unsafe { instance.get_physical_device_properties(d) };
             let name = p.device_name_as_c_str().unwrap_or(c"?").to_string_lossy().into_owned();
             (d, p, name)
@@ -572,10 +592,12 @@ fn unsuitable(
     if props.api_version < vk::API_VERSION_1_2 {
         return Some("Vulkan 1.2 or newer needed".into());
     }
+    // SAFETY: `pd` was enumerated from this live instance.
     let families = unsafe { instance.get_physical_device_queue_family_properties(pd) };
     if !families.iter().any(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS)) {
         return Some("no graphics queue".into());
     }
+    // SAFETY: `pd` was enumerated from this live instance.
     let exts = unsafe { instance.enumerate_device_extension_properties(pd) }.unwrap_or_default();
     let has_khr_dr =
         exts.iter().any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == ash::khr::dynamic_rendering::NAME));
@@ -585,6 +607,8 @@ fn unsuitable(
     if props.api_version >= vk::API_VERSION_1_3 || has_khr_dr {
         f2 = f2.push_next(&mut fdr);
     }
+    // SAFETY: `pd` was enumerated from this live instance; `f2` chains structs that live
+    // until the call returns.
     unsafe { instance.get_physical_device_features2(pd, &mut f2) };
     if f12.timeline_semaphore == 0 {
         return Some("no timelineSemaphore".into());
@@ -597,6 +621,7 @@ fn unsuitable(
     }
     // Format features the passes use (the table in `formats`).
     for (format, feature, what) in crate::formats::REQUIRED {
+        // SAFETY: `pd` was enumerated from this live instance.
         let fp = unsafe { instance.get_physical_device_format_properties(pd, format) };
         if !fp.optimal_tiling_features.contains(feature) {
             return Some(format!("no {what}"));
@@ -611,6 +636,7 @@ fn create_device(
     props: &vk::PhysicalDeviceProperties,
     name: &str,
 ) -> Result<(ash::Device, u32, DynamicRendering), CoreError> {
+    // SAFETY: `pd` was enumerated from this live instance.
     let families = unsafe { instance.get_physical_device_queue_family_properties(pd) };
     let family = families
         .iter()
@@ -622,6 +648,8 @@ fn create_device(
     let mut f12 = vk::PhysicalDeviceVulkan12Features::default();
     let mut fdr = vk::PhysicalDeviceDynamicRenderingFeatures::default();
     let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f12).push_next(&mut fdr);
+    // SAFETY: `pd` was enumerated from this live instance; `f2` chains structs that live
+    // until the call returns.
     unsafe { instance.get_physical_device_features2(pd, &mut f2) };
     let base = f2.features;
     if f12.timeline_semaphore == 0 {
@@ -630,6 +658,7 @@ fn create_device(
     if f12.shader_output_layer == 0 {
         return Err(CoreError::MissingFeature(name.into(), "shaderOutputLayer (gl_Layer in vertex shaders)"));
     }
+    // SAFETY: `pd` was enumerated from this live instance.
     let exts = unsafe { instance.enumerate_device_extension_properties(pd)? };
     let has_khr_dr =
         exts.iter().any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == ash::khr::dynamic_rendering::NAME));
@@ -649,6 +678,8 @@ fn create_device(
         .enabled_extension_names(&ext_names)
         .push_next(&mut e12)
         .push_next(&mut edr);
+    // SAFETY: `info`, its queue infos, extension names and feature chain live until the call returns;
+    // the features enabled were queried as supported above.
     let device = unsafe { instance.create_device(pd, &info, None)? };
     let dr = if is13 {
         DynamicRendering::Core

@@ -236,7 +236,9 @@ pub fn rss_bytes() -> u64 {
         .ok()
         .and_then(|s| s.split_whitespace().nth(1).and_then(|x| x.parse::<u64>().ok()))
         .unwrap_or(0);
-    pages * unsafe { libc::sysconf(libc::_SC_PAGESIZE) }.max(0) as u64
+    // SAFETY: sysconf reads a constant of the system; it has no preconditions.
+    let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) };
+    pages * page.max(0) as u64
 }
 
 impl FrameLoop {

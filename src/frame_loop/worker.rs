@@ -78,14 +78,18 @@ pub(super) fn worker(
     // with this one, so this thread yields to them (Linux: a thread's own nice value). A busy
     // machine then costs estimates (more captures skipped or superseded, more latency), not FPS.
     #[cfg(target_os = "linux")]
+    // SAFETY: gettid has no preconditions; setpriority on this thread's own id only lowers its
+    // priority (a failure is harmless and ignored).
     unsafe {
         let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
         libc::setpriority(libc::PRIO_PROCESS, tid, WORKER_NICE);
     }
+    // SAFETY: the loop's timeline semaphore outlives this thread (the loop joins it first).
     let completed = || unsafe { core.device.get_semaphore_counter_value(timeline) };
     let wait = |value: u64| -> Result<(), String> {
         let (sems, values) = ([timeline], [value]);
         let info = vk::SemaphoreWaitInfo::default().semaphores(&sems).values(&values);
+        // SAFETY: as above; a host wait bounded by the timeout.
         unsafe { core.device.wait_semaphores(&info, WAIT_TIMEOUT.as_nanos() as u64) }
             .map_err(|e| format!("waiting for frame {value}: {e}"))
     };

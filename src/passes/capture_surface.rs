@@ -7,7 +7,7 @@
 //! Owns its Vulkan objects through `PassObjects` (pipeline, layout, set, sampler, module, dropped
 //! in that order).
 
-use super::{shader_module, Binding, PassObjects};
+use super::{Binding, PassObjects, SamplerKind};
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
 use ash::vk;
@@ -37,36 +37,38 @@ pub struct CaptureSurfacePass {
 
 impl CaptureSurfacePass {
     pub fn new(core: Arc<VulkanCore>, inp: &SurfaceInputs<'_>) -> Result<Self, vk::Result> {
-        let stage = vk::ShaderStageFlags::COMPUTE;
-        let bindings = [
+        let mut o = PassObjects::new(core);
+        let nearest = o.sampler(SamplerKind::Nearest)?;
+        // The layout of capture_surface.comp.
+        let set = vec![
             Binding::Image(inp.albedo),
             Binding::Image(inp.normal),
             Binding::Image(inp.sky_visibility),
             Binding::Storage(inp.surface),
+            Binding::Sampler(nearest),
         ];
-        let c = core.clone();
-        let objects = PassObjects::new(core, stage, &bindings, std::mem::size_of::<SurfacePush>(), |layout| {
-            let module = shader_module(&c, crate::shaders::CAPTURE_SURFACE_COMP.1)?;
-            let info = vk::ComputePipelineCreateInfo::default()
-                .stage(vk::PipelineShaderStageCreateInfo::default().stage(stage).module(module).name(c"main"))
-                .layout(layout);
-            let pipeline = unsafe { c.device.create_compute_pipelines(vk::PipelineCache::null(), &[info], None) }
-                .map_err(|(_, e)| e)?[0];
-            Ok((pipeline, vec![module]))
-        })?;
-        Ok(CaptureSurfacePass { objects })
+        let (img, buf, smp) =
+            (vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::STORAGE_BUFFER, vk::DescriptorType::SAMPLER);
+        let stage = vk::ShaderStageFlags::COMPUTE;
+        o.sets(stage, &[img, img, img, buf, smp], &[set])?;
+        o.layout(stage, std::mem::size_of::<SurfacePush>())?;
+        let module = o.module(crate::shaders::CAPTURE_SURFACE_COMP.1)?;
+        o.compute_pipeline(module)?;
+        Ok(CaptureSurfacePass { objects: o })
     }
 
     /// Packs the `w` x `h` surface.
     pub fn record(&self, cb: vk::CommandBuffer, w: u32, h: u32) {
         let o = &self.objects;
-        let d = &o.core.device;
+        let d = &o.core().device;
         let push = SurfacePush { size: [w, h, 0, 0] };
+        // SAFETY: `cb` is recording outside any rendering pass; the pipeline and set were made
+        // with this pass's layout.
         unsafe {
-            d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::COMPUTE, o.pipeline);
-            d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::COMPUTE, o.layout, 0, &[o.set.set], &[]);
+            d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::COMPUTE, o.pipelines[0]);
+            d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::COMPUTE, o.layout, 0, &o.sets, &[]);
         }
-        super::push(&o.core, cb, o.layout, vk::ShaderStageFlags::COMPUTE, &push);
-        o.core.cmd_dispatch(cb, w.div_ceil(8), h.div_ceil(8), 1);
+        super::push(o.core(), cb, o.layout, vk::ShaderStageFlags::COMPUTE, &push);
+        o.core().cmd_dispatch(cb, w.div_ceil(8), h.div_ceil(8), 1);
     }
 }

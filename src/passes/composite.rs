@@ -5,7 +5,7 @@
 //! Owns its Vulkan objects through `PassObjects` (pipeline, layout, set, sampler, modules,
 //! dropped in that order).
 
-use super::{graphics_pipeline, shader_module, Binding, PassObjects, PipelineDesc};
+use super::{graphics_pipeline, Binding, PassObjects, PipelineDesc, SamplerKind};
 use crate::formats::{Frame, Texel};
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
@@ -39,38 +39,42 @@ pub struct CompositePass {
 
 impl CompositePass {
     pub fn new(core: Arc<VulkanCore>, inp: &CompositeInputs<'_>) -> Result<Self, vk::Result> {
-        let bindings = [
+        let mut o = PassObjects::new(core.clone());
+        let nearest = o.sampler(SamplerKind::Nearest)?;
+        // The layout of composite.frag.
+        let set = vec![
             Binding::Image(inp.radiance),
             Binding::Image(inp.after_albedo),
             Binding::Image(inp.after_normal),
             Binding::Image(inp.sky_vis),
             Binding::Image(inp.sun_vis),
+            Binding::Sampler(nearest),
         ];
-        let c = core.clone();
+        let (img, smp) = (vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::SAMPLER);
         let frag = vk::ShaderStageFlags::FRAGMENT;
-        let objects = PassObjects::new(core, frag, &bindings, std::mem::size_of::<CompositePush>(), |layout| {
-            let vs = shader_module(&c, crate::shaders::FULLSCREEN_VERT.1)?;
-            let fs = shader_module(&c, crate::shaders::COMPOSITE_FRAG.1)?;
-            let pipeline = graphics_pipeline(
-                &c,
-                &PipelineDesc {
-                    vert: vs,
-                    frag: Some(fs),
-                    layout,
-                    colour_formats: &[<Frame as Texel>::FORMAT],
-                    depth_format: None,
-                    vertex_stride: 0,
-                    attributes: &[],
-                    additive: false,
-                },
-            )?;
-            Ok((pipeline, vec![vs, fs]))
-        })?;
-        Ok(CompositePass { objects })
+        o.sets(frag, &[img, img, img, img, img, smp], &[set])?;
+        o.layout(frag, std::mem::size_of::<CompositePush>())?;
+        let vs = o.module(crate::shaders::FULLSCREEN_VERT.1)?;
+        let fs = o.module(crate::shaders::COMPOSITE_FRAG.1)?;
+        let pipeline = graphics_pipeline(
+            &core,
+            &PipelineDesc {
+                vert: vs,
+                frag: Some(fs),
+                layout: o.layout,
+                colour_formats: &[<Frame as Texel>::FORMAT],
+                depth_format: None,
+                vertex_stride: 0,
+                attributes: &[],
+                additive: false,
+            },
+        )?;
+        o.keep(pipeline);
+        Ok(CompositePass { objects: o })
     }
 
     pub fn record(&self, cb: vk::CommandBuffer, frame: &PoolImage, p: &CompositePush) {
         let o = &self.objects;
-        super::record_fullscreen(&o.core, cb, o.pipeline, o.layout, o.set.set, &[frame], true, p);
+        super::record_fullscreen(o.core(), cb, o.pipelines[0], o.layout, o.sets[0], &[frame], true, p);
     }
 }

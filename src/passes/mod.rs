@@ -1,23 +1,20 @@
-//! Render passes, one module each. Each pass owns its pipelines, layouts and descriptor sets
-//! and destroys them in `Drop` (pipelines, then pipeline layouts, then descriptor pools, then
-//! set layouts, then shader modules). Images come from the pool; passes only reference them.
+//! Render passes, one module each. Each pass owns its Vulkan objects through one
+//! `objects::PassObjects` (pipelines, pipeline layout, descriptor sets, samplers, shader
+//! modules, destroyed in that order by its one `Drop`). Images come from the pool; passes only
+//! reference them. The helpers here record what every pass records alike.
 
 pub mod capture_surface;
 pub mod composite;
 pub mod digital_view;
 pub mod fullscreen;
 pub mod insertion;
+mod objects;
 pub mod shadow;
+
+pub(crate) use objects::{Binding, PassObjects, SamplerKind};
 
 use crate::vk::VulkanCore;
 use ash::vk;
-use std::sync::Arc;
-
-pub(crate) fn shader_module(core: &VulkanCore, spv: &[u8]) -> Result<vk::ShaderModule, vk::Result> {
-    let words = crate::shaders::words(spv);
-    let info = vk::ShaderModuleCreateInfo::default().code(&words);
-    unsafe { core.device.create_shader_module(&info, None) }
-}
 
 /// Everything the graphics pipelines of this crate vary in.
 pub(crate) struct PipelineDesc<'a> {
@@ -115,6 +112,8 @@ pub(crate) fn graphics_pipeline(core: &VulkanCore, d: &PipelineDesc<'_>) -> Resu
         .dynamic_state(&dy)
         .layout(d.layout)
         .push_next(&mut rendering);
+    // SAFETY: every state struct and array `info` points to lives until the call returns; the
+    // modules and layout are live and made for each other.
     let p = unsafe { core.device.create_graphics_pipelines(vk::PipelineCache::null(), &[info], None) }
         .map_err(|(_, e)| e)?;
     Ok(p[0])
@@ -124,6 +123,7 @@ pub(crate) fn graphics_pipeline(core: &VulkanCore, d: &PipelineDesc<'_>) -> Resu
 pub(crate) fn set_viewport(core: &VulkanCore, cb: vk::CommandBuffer, w: u32, h: u32) {
     let vp = vk::Viewport { x: 0.0, y: 0.0, width: w as f32, height: h as f32, min_depth: 0.0, max_depth: 1.0 };
     let sc = vk::Rect2D { offset: vk::Offset2D::default(), extent: vk::Extent2D { width: w, height: h } };
+    // SAFETY: `cb` is recording with a pipeline whose viewport and scissor are dynamic.
     unsafe {
         core.device.cmd_set_viewport(cb, 0, &[vp]);
         core.device.cmd_set_scissor(cb, 0, &[sc]);
@@ -137,6 +137,7 @@ pub(crate) fn full_barrier(core: &VulkanCore, cb: vk::CommandBuffer) {
     let mb = vk::MemoryBarrier::default()
         .src_access_mask(vk::AccessFlags::MEMORY_WRITE)
         .dst_access_mask(vk::AccessFlags::MEMORY_READ | vk::AccessFlags::MEMORY_WRITE);
+    // SAFETY: `cb` is recording, outside any rendering pass.
     unsafe {
         core.device.cmd_pipeline_barrier(
             cb,
@@ -161,95 +162,6 @@ pub(crate) fn push<T: bytemuck::Pod>(
     // SAFETY: `cb` is recording with a pipeline of `layout` bound, whose push-constant range
     // for `stages` is `size_of::<T>()` bytes from 0 (each pass builds it from the same T).
     unsafe { core.device.cmd_push_constants(cb, layout, stages, 0, bytemuck::bytes_of(v)) }
-}
-
-/// The two samplers the fullscreen passes use: `nearest` for G-buffer fetches, and `compare`
-/// for shadow maps: depth compare with bilinear filtering, i.e. 2x2 percentage-closer
-/// filtering, so s and each V_i are fractions at shadow edges instead of staircases.
-pub(crate) fn gbuffer_and_shadow_samplers(core: &VulkanCore) -> Result<(vk::Sampler, vk::Sampler), vk::Result> {
-    let make = |compare: bool| {
-        let filter = if compare { vk::Filter::LINEAR } else { vk::Filter::NEAREST };
-        let info = vk::SamplerCreateInfo::default()
-            .mag_filter(filter)
-            .min_filter(filter)
-            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .compare_enable(compare)
-            .compare_op(vk::CompareOp::LESS_OR_EQUAL)
-            .max_lod(0.0);
-        unsafe { core.device.create_sampler(&info, None) }
-    };
-    let nearest = make(false)?;
-    match make(true) {
-        Ok(compare) => Ok((nearest, compare)),
-        Err(e) => {
-            unsafe { core.device.destroy_sampler(nearest, None) };
-            Err(e)
-        }
-    }
-}
-
-/// A nearest-filter, clamp-to-edge sampler for texel fetches (passes that read no shadow map).
-pub(crate) fn nearest_sampler(core: &VulkanCore) -> Result<vk::Sampler, vk::Result> {
-    let info = vk::SamplerCreateInfo::default()
-        .mag_filter(vk::Filter::NEAREST)
-        .min_filter(vk::Filter::NEAREST)
-        .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-        .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-        .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-        .max_lod(0.0);
-    unsafe { core.device.create_sampler(&info, None) }
-}
-
-/// The Vulkan objects of a single-set pass (the loop's capture-surface and composite passes):
-/// its pipeline, pipeline layout, descriptor set, nearest sampler and shader modules. `Drop`
-/// destroys them in that order.
-pub(crate) struct PassObjects {
-    pub core: Arc<VulkanCore>,
-    pub pipeline: vk::Pipeline,
-    pub layout: vk::PipelineLayout,
-    pub set: SingleSet,
-    pub nearest: vk::Sampler,
-    pub modules: Vec<vk::ShaderModule>,
-}
-
-impl PassObjects {
-    /// Builds the set over `bindings` followed by the pass's nearest sampler (so the shader
-    /// declares the sampler as its last binding), the layout with a push-constant block of
-    /// `push_bytes`, and the pipeline from `make(layout) -> (pipeline, modules)`.
-    pub fn new(
-        core: Arc<VulkanCore>,
-        stage: vk::ShaderStageFlags,
-        bindings: &[Binding<'_>],
-        push_bytes: usize,
-        make: impl FnOnce(vk::PipelineLayout) -> Result<(vk::Pipeline, Vec<vk::ShaderModule>), vk::Result>,
-    ) -> Result<Self, vk::Result> {
-        let nearest = nearest_sampler(&core)?;
-        let mut all: Vec<Binding<'_>> = bindings.to_vec();
-        all.push(Binding::Sampler(nearest));
-        let set = SingleSet::new(&core, stage, &all)?;
-        let layout = pipeline_layout(&core, set.layout, stage, push_bytes)?;
-        let (pipeline, modules) = make(layout)?;
-        Ok(PassObjects { core, pipeline, layout, set, nearest, modules })
-    }
-}
-
-impl Drop for PassObjects {
-    fn drop(&mut self) {
-        let d = &self.core.device;
-        unsafe {
-            d.destroy_pipeline(self.pipeline, None);
-            d.destroy_pipeline_layout(self.layout, None);
-        }
-        self.set.destroy(&self.core);
-        unsafe {
-            d.destroy_sampler(self.nearest, None);
-            for &m in &self.modules {
-                d.destroy_shader_module(m, None);
-            }
-        }
-    }
 }
 
 /// One fullscreen triangle into `targets` (colour attachments of one size, GENERAL layout),
@@ -285,6 +197,8 @@ pub(crate) fn record_fullscreen<T: bytemuck::Pod>(
     let d = &core.device;
     core.cmd_begin_rendering(cb, &info);
     set_viewport(core, cb, w, h);
+    // SAFETY: `cb` is recording inside the pass begun above; pipeline and set were made with
+    // `layout` by the calling pass.
     unsafe {
         d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, pipeline);
         d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, layout, 0, &[set], &[]);
@@ -302,127 +216,3 @@ pub(crate) const COLOUR_LAYER0: vk::ImageSubresourceRange = vk::ImageSubresource
     base_array_layer: 0,
     layer_count: 1,
 };
-
-/// One resource of a descriptor set built by `single_set`, at the binding of its position.
-#[derive(Clone, Copy)]
-pub(crate) enum Binding<'a> {
-    Image(&'a crate::pool::PoolImage),
-    Sampler(vk::Sampler),
-    Storage(vk::Buffer),
-}
-
-/// A descriptor-set layout, a pool sized for exactly one set, and that set, written once.
-/// Destroyed by its owner's `Drop` through `destroy` (pool, then layout).
-pub(crate) struct SingleSet {
-    pub layout: vk::DescriptorSetLayout,
-    pub pool: vk::DescriptorPool,
-    pub set: vk::DescriptorSet,
-}
-
-impl SingleSet {
-    pub fn new(core: &VulkanCore, stage: vk::ShaderStageFlags, bindings: &[Binding<'_>]) -> Result<Self, vk::Result> {
-        let d = &core.device;
-        let ty = |b: &Binding<'_>| match b {
-            Binding::Image(_) => vk::DescriptorType::SAMPLED_IMAGE,
-            Binding::Sampler(_) => vk::DescriptorType::SAMPLER,
-            Binding::Storage(_) => vk::DescriptorType::STORAGE_BUFFER,
-        };
-        let layout_bindings: Vec<_> = bindings
-            .iter()
-            .enumerate()
-            .map(|(i, b)| {
-                vk::DescriptorSetLayoutBinding::default()
-                    .binding(i as u32)
-                    .descriptor_type(ty(b))
-                    .descriptor_count(1)
-                    .stage_flags(stage)
-            })
-            .collect();
-        let layout = unsafe {
-            d.create_descriptor_set_layout(
-                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&layout_bindings),
-                None,
-            )?
-        };
-        let sizes: Vec<_> =
-            bindings.iter().map(|b| vk::DescriptorPoolSize { ty: ty(b), descriptor_count: 1 }).collect();
-        let pool = match unsafe {
-            d.create_descriptor_pool(&vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&sizes), None)
-        } {
-            Ok(p) => p,
-            Err(e) => {
-                unsafe { d.destroy_descriptor_set_layout(layout, None) };
-                return Err(e);
-            }
-        };
-        let me = SingleSet { layout, pool, set: vk::DescriptorSet::null() };
-        let sl = [layout];
-        let set = match unsafe {
-            d.allocate_descriptor_sets(&vk::DescriptorSetAllocateInfo::default().descriptor_pool(pool).set_layouts(&sl))
-        } {
-            Ok(s) => s[0],
-            Err(e) => {
-                me.destroy(core);
-                return Err(e);
-            }
-        };
-        let images: Vec<[vk::DescriptorImageInfo; 1]> = bindings
-            .iter()
-            .map(|b| {
-                [match b {
-                    Binding::Image(i) => vk::DescriptorImageInfo {
-                        sampler: vk::Sampler::null(),
-                        image_view: i.view,
-                        image_layout: vk::ImageLayout::GENERAL,
-                    },
-                    Binding::Sampler(s) => vk::DescriptorImageInfo { sampler: *s, ..Default::default() },
-                    Binding::Storage(_) => vk::DescriptorImageInfo::default(),
-                }]
-            })
-            .collect();
-        let buffers: Vec<[vk::DescriptorBufferInfo; 1]> = bindings
-            .iter()
-            .map(|b| match b {
-                Binding::Storage(buf) => [vk::DescriptorBufferInfo { buffer: *buf, offset: 0, range: vk::WHOLE_SIZE }],
-                _ => [vk::DescriptorBufferInfo::default()],
-            })
-            .collect();
-        let writes: Vec<_> = bindings
-            .iter()
-            .enumerate()
-            .map(|(i, b)| {
-                let w = vk::WriteDescriptorSet::default().dst_set(set).dst_binding(i as u32).descriptor_type(ty(b));
-                match b {
-                    Binding::Storage(_) => w.buffer_info(&buffers[i]),
-                    _ => w.image_info(&images[i]),
-                }
-            })
-            .collect();
-        unsafe { d.update_descriptor_sets(&writes, &[]) };
-        Ok(SingleSet { set, ..me })
-    }
-
-    pub fn destroy(&self, core: &VulkanCore) {
-        unsafe {
-            core.device.destroy_descriptor_pool(self.pool, None);
-            core.device.destroy_descriptor_set_layout(self.layout, None);
-        }
-    }
-}
-
-/// A pipeline layout over one set layout with `size` bytes of push constants for `stage`.
-pub(crate) fn pipeline_layout(
-    core: &VulkanCore,
-    set_layout: vk::DescriptorSetLayout,
-    stage: vk::ShaderStageFlags,
-    size: usize,
-) -> Result<vk::PipelineLayout, vk::Result> {
-    let sl = [set_layout];
-    let ranges = [vk::PushConstantRange { stage_flags: stage, offset: 0, size: size as u32 }];
-    unsafe {
-        core.device.create_pipeline_layout(
-            &vk::PipelineLayoutCreateInfo::default().set_layouts(&sl).push_constant_ranges(&ranges),
-            None,
-        )
-    }
-}

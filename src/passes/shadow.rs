@@ -9,7 +9,7 @@
 //! Maps are rendered into the top-left `res` x `res` corner of images sized for the largest
 //! resolution in use, so one array serves the digital and the camera view's fidelity.
 
-use super::{graphics_pipeline, push, set_viewport, shader_module, PipelineDesc};
+use super::{graphics_pipeline, push, set_viewport, Binding, PassObjects, PipelineDesc};
 use crate::gpu_scene::GpuScene;
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
@@ -53,58 +53,24 @@ struct ShadowPush {
     _pad: [u32; 3],
 }
 
+/// Owns its Vulkan objects through `PassObjects` (pipelines: layered, single; one set with the
+/// light buffer; two vertex shaders).
 pub struct ShadowPass {
-    core: Arc<VulkanCore>,
-    set_layout: vk::DescriptorSetLayout,
-    descriptor_pool: vk::DescriptorPool,
-    set: vk::DescriptorSet,
-    layout: vk::PipelineLayout,
-    layered: vk::Pipeline,
-    single: vk::Pipeline,
-    modules: [vk::ShaderModule; 2],
+    objects: PassObjects,
 }
+
+const LAYERED: usize = 0;
+const SINGLE: usize = 1;
 
 impl ShadowPass {
     pub fn new(core: Arc<VulkanCore>, lights: vk::Buffer) -> Result<Self, vk::Result> {
-        let d = &core.device;
-        let bindings = [vk::DescriptorSetLayoutBinding::default()
-            .binding(0)
-            .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-            .descriptor_count(1)
-            .stage_flags(vk::ShaderStageFlags::VERTEX)];
-        let set_layout = unsafe {
-            d.create_descriptor_set_layout(&vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings), None)?
-        };
-        let sizes = [vk::DescriptorPoolSize { ty: vk::DescriptorType::STORAGE_BUFFER, descriptor_count: 1 }];
-        let descriptor_pool = unsafe {
-            d.create_descriptor_pool(&vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&sizes), None)?
-        };
-        let layouts = [set_layout];
-        let set = unsafe {
-            d.allocate_descriptor_sets(
-                &vk::DescriptorSetAllocateInfo::default().descriptor_pool(descriptor_pool).set_layouts(&layouts),
-            )?[0]
-        };
-        let binfo = [vk::DescriptorBufferInfo { buffer: lights, offset: 0, range: vk::WHOLE_SIZE }];
-        let write = vk::WriteDescriptorSet::default()
-            .dst_set(set)
-            .dst_binding(0)
-            .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-            .buffer_info(&binfo);
-        unsafe { d.update_descriptor_sets(&[write], &[]) };
-        let ranges = [vk::PushConstantRange {
-            stage_flags: vk::ShaderStageFlags::VERTEX,
-            offset: 0,
-            size: std::mem::size_of::<ShadowPush>() as u32,
-        }];
-        let layout = unsafe {
-            d.create_pipeline_layout(
-                &vk::PipelineLayoutCreateInfo::default().set_layouts(&layouts).push_constant_ranges(&ranges),
-                None,
-            )?
-        };
-        let single_vs = shader_module(&core, crate::shaders::SHADOW_LAYER_VERT.1)?;
-        let layered_vs = shader_module(&core, crate::shaders::SHADOW_LAYERED_VERT.1)?;
+        let mut o = PassObjects::new(core.clone());
+        let stage = vk::ShaderStageFlags::VERTEX;
+        o.sets(stage, &[vk::DescriptorType::STORAGE_BUFFER], &[vec![Binding::Storage(lights)]])?;
+        o.layout(stage, std::mem::size_of::<ShadowPush>())?;
+        let layered_vs = o.module(crate::shaders::SHADOW_LAYERED_VERT.1)?;
+        let single_vs = o.module(crate::shaders::SHADOW_LAYER_VERT.1)?;
+        let layout = o.layout;
         let desc = |vert| PipelineDesc {
             vert,
             frag: None,
@@ -116,18 +82,10 @@ impl ShadowPass {
             attributes: &crate::formats::VERTEX_ATTRIBUTES[..1],
             additive: false,
         };
-        let single = graphics_pipeline(&core, &desc(single_vs))?;
-        let layered = graphics_pipeline(&core, &desc(layered_vs))?;
-        Ok(ShadowPass {
-            core,
-            set_layout,
-            descriptor_pool,
-            set,
-            layout,
-            layered,
-            single,
-            modules: [single_vs, layered_vs],
-        })
+        // Kept in the order of LAYERED, SINGLE.
+        o.keep(graphics_pipeline(&core, &desc(layered_vs))?);
+        o.keep(graphics_pipeline(&core, &desc(single_vs))?);
+        Ok(ShadowPass { objects: o })
     }
 
     fn begin(&self, cb: vk::CommandBuffer, view: vk::ImageView, res: u32, layers: u32) {
@@ -144,12 +102,12 @@ impl ShadowPass {
             })
             .layer_count(layers)
             .depth_attachment(&depth);
-        self.core.cmd_begin_rendering(cb, &info);
-        set_viewport(&self.core, cb, res, res);
+        self.objects.core().cmd_begin_rendering(cb, &info);
+        set_viewport(self.objects.core(), cb, res, res);
     }
 
     fn draw_meshes(&self, cb: vk::CommandBuffer, scene: &GpuScene, instances: u32) -> u64 {
-        let d = &self.core.device;
+        let d = &self.objects.core().device;
         // SAFETY: `cb` is recording inside this pass's rendering; the buffers are the scene's
         // live pool buffers.
         unsafe {
@@ -157,19 +115,21 @@ impl ShadowPass {
             d.cmd_bind_index_buffer(cb, scene.index_buffer, 0, vk::IndexType::UINT32);
         }
         for m in &scene.draws {
-            self.core.cmd_draw_indexed(cb, m.index_count, instances, m.first_index, m.vertex_offset);
+            self.objects.core().cmd_draw_indexed(cb, m.index_count, instances, m.first_index, m.vertex_offset);
         }
         scene.draws.len() as u64
     }
 
-    fn bind(&self, cb: vk::CommandBuffer, pipeline: vk::Pipeline, centre_extent: [f32; 4], light_index: u32) {
-        let d = &self.core.device;
+    fn bind(&self, cb: vk::CommandBuffer, pipeline: usize, centre_extent: [f32; 4], light_index: u32) {
+        let o = &self.objects;
+        let d = &o.core().device;
+        // SAFETY: `cb` is recording; the pipeline and set were made with this pass's layout.
         unsafe {
-            d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, pipeline);
-            d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, self.layout, 0, &[self.set], &[]);
+            d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, o.pipelines[pipeline]);
+            d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, o.layout, 0, &o.sets, &[]);
         }
         let p = ShadowPush { centre_extent, light_index, _pad: [0; 3] };
-        push(&self.core, cb, self.layout, vk::ShaderStageFlags::VERTEX, &p);
+        push(o.core(), cb, o.layout, vk::ShaderStageFlags::VERTEX, &p);
     }
 
     /// The sun's depth map (light `light_index` of the light buffer) at `res` x `res`.
@@ -183,9 +143,9 @@ impl ShadowPass {
         light_index: u32,
     ) -> BatchCost {
         self.begin(cb, sun_map.view, res, 1);
-        self.bind(cb, self.single, centre_extent, light_index);
+        self.bind(cb, SINGLE, centre_extent, light_index);
         let draws = self.draw_meshes(cb, scene, 1);
-        self.core.cmd_end_rendering(cb);
+        self.objects.core().cmd_end_rendering(cb);
         BatchCost { draws, passes: 1, layers: 1 }
     }
 
@@ -206,38 +166,22 @@ impl ShadowPass {
         match path {
             ShadowPath::Layered => {
                 self.begin(cb, array.view, res, count);
-                self.bind(cb, self.layered, centre_extent, first);
+                self.bind(cb, LAYERED, centre_extent, first);
                 let draws = self.draw_meshes(cb, scene, count);
-                self.core.cmd_end_rendering(cb);
+                self.objects.core().cmd_end_rendering(cb);
                 BatchCost { draws, passes: 1, layers: count as u64 }
             }
             ShadowPath::PerLayer => {
                 let mut cost = BatchCost::default();
                 for i in 0..count {
                     self.begin(cb, array.layer_views[i as usize], res, 1);
-                    self.bind(cb, self.single, centre_extent, first + i);
+                    self.bind(cb, SINGLE, centre_extent, first + i);
                     cost.draws += self.draw_meshes(cb, scene, 1);
-                    self.core.cmd_end_rendering(cb);
+                    self.objects.core().cmd_end_rendering(cb);
                     cost.passes += 1;
                 }
                 cost.layers = count as u64;
                 cost
-            }
-        }
-    }
-}
-
-impl Drop for ShadowPass {
-    fn drop(&mut self) {
-        let d = &self.core.device;
-        unsafe {
-            d.destroy_pipeline(self.layered, None);
-            d.destroy_pipeline(self.single, None);
-            d.destroy_pipeline_layout(self.layout, None);
-            d.destroy_descriptor_pool(self.descriptor_pool, None);
-            d.destroy_descriptor_set_layout(self.set_layout, None);
-            for m in self.modules {
-                d.destroy_shader_module(m, None);
             }
         }
     }
