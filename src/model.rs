@@ -37,8 +37,9 @@ pub fn cos_incidence(n: [f32; 3], l: [f32; 3]) -> f32 {
 }
 
 /// `max(0, n.l)` for a unit normal the renderer wrote, as the shaders compute it (no
-/// renormalisation, so the CPU and GPU composites agree to the last bit they can).
-#[inline]
+/// renormalisation, so the CPU and GPU composites agree to the last bit they can). The loop's
+/// packed estimate runs it per pixel: always inlined.
+#[inline(always)]
 pub fn cos_incidence_unit(n: [f32; 3], l: [f32; 3]) -> f32 {
     (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]).max(0.0)
 }

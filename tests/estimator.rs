@@ -1,11 +1,13 @@
-//! The light estimator against truth: thesis protocols at equal fidelity (within 1%), the error
-//! at reference fidelity (reported), degenerate cases (status, never a confident wrong number),
-//! and robust vs plain on a capture corrupted by an object missing from the digital view.
+//! The light estimator against truth: thesis protocols at equal fidelity (a round trip, exact
+//! to f32 rounding: `ROUND_TRIP`), the error at reference fidelity (reported), degenerate cases
+//! (status, never a confident wrong number), and robust vs plain on a capture corrupted by an
+//! object missing from the digital view. Radiance the tests write comes from `sunsky::model`.
 
 mod common;
 use common::*;
 use sunsky::capture::Capture;
 use sunsky::estimator::{estimate, EstimateInput, EstimateOptions, Fit, Method};
+use sunsky::model;
 use sunsky::renderer::{FrameParams, Renderer};
 
 /// The thesis's lighting protocols (shared/reference/thesis-protocols.json): true (La, Ld).
@@ -38,6 +40,14 @@ fn protocols() -> Vec<(String, [f32; 3], [f32; 3])> {
     v
 }
 
+/// Relative error bound of a round trip: a camera view that is the model on the digital view's
+/// own textures (equal fidelity, or radiance rewritten with `model_radiance`), estimated back.
+/// Only f32 rounding separates the estimate from the truth: the worst measured over every round
+/// trip here (4 scenes x 12 protocols x 2 methods, NaN pixels, all in shadow, robust with a
+/// missing object) is 5.9e-8 on lavapipe, the reference device. About 8x that: a solver bias of
+/// 1e-6 fails (at the 1 % this used to be, a 0.1 % bias passed).
+const ROUND_TRIP: f64 = 5e-7;
+
 fn input(c: &Capture) -> EstimateInput<'_> {
     c.estimate_input()
 }
@@ -57,7 +67,7 @@ fn worst_rel(est: &sunsky::estimator::Estimate, la: [f32; 3], ld: [f32; 3]) -> f
 }
 
 #[test]
-fn thesis_protocols_within_one_percent_at_equal_fidelity() {
+fn thesis_protocols_round_trip_at_equal_fidelity() {
     let core = core();
     for name in ["wall_holes", "statue", "wall_roof", "bricks"] {
         let scene = shipped(name);
@@ -72,7 +82,7 @@ fn thesis_protocols_within_one_percent_at_equal_fidelity() {
                 let est = estimate(&input(&cap), &opts(m)).unwrap();
                 assert!(!est.degenerate, "{name} {proto}: {:?}", est.reason);
                 let w = worst_rel(&est, la, ld);
-                assert!(w < 0.01, "{name} {proto} {m:?}: worst relative error {w:.4}");
+                assert!(w < ROUND_TRIP, "{name} {proto} {m:?}: worst relative error {w:.3e}");
             }
         }
     }
@@ -129,14 +139,20 @@ fn base_capture() -> Capture {
     cap
 }
 
-/// Rewrites the radiance from the model with the capture's own textures.
+/// The sun term `model::sun_term` of pixel i of a capture (0 on background, whose normal is 0),
+/// with the sun up or not as `sun_up` says.
+fn sun_term(c: &Capture, i: usize, l: glam::Vec3, sun_up: bool) -> f32 {
+    let cos = if c.is_foreground(i) { model::cos_incidence(c.normal[i], l.into()) } else { 0.0 };
+    model::sun_term(c.shadow[i], cos, sun_up)
+}
+
+/// Rewrites the radiance from the model (`model::radiance`) with the capture's own textures.
 fn model_radiance(c: &mut Capture, la: [f32; 3], ld: [f32; 3]) {
     let l = glam::Vec3::from(c.meta.sun_direction).normalize();
+    let up = model::sun_up(l, glam::Vec3::from(c.meta.up.unwrap_or(model::UP.into())));
     for i in 0..c.radiance.len() {
-        let ndl = glam::Vec3::from(c.normal[i]).dot(l).max(0.0);
-        let sun = if l.y > 0.0 { c.shadow[i] * ndl } else { 0.0 };
-        c.radiance[i] =
-            std::array::from_fn(|k| c.albedo[i][k] / std::f32::consts::PI * (la[k] * c.ambient[i] + ld[k] * sun));
+        let sun = sun_term(c, i, l, up);
+        c.radiance[i] = model::radiance(c.albedo[i], la, ld, c.ambient[i], sun);
     }
 }
 
@@ -155,7 +171,7 @@ fn all_pixels_in_shadow_gives_sky_only_fit_and_no_ld() {
     }
     let la = est.la();
     for (k, want) in [0.3, 0.35, 0.4].iter().enumerate() {
-        assert!((la[k].unwrap() - want).abs() < 1e-4, "sky-only La {la:?}");
+        assert!((la[k].unwrap() - want).abs() < ROUND_TRIP * want, "sky-only La {la:?}");
     }
 }
 
@@ -167,10 +183,8 @@ fn sun_below_horizon_is_degenerate() {
     let l = glam::Vec3::new(0.3, -0.5, 0.2).normalize();
     c.meta.sun_direction = l.into();
     for i in 0..c.radiance.len() {
-        let ndl = glam::Vec3::from(c.normal[i]).dot(l).max(0.0);
-        c.radiance[i] = std::array::from_fn(|k| {
-            c.albedo[i][k] / std::f32::consts::PI * (0.3 * c.ambient[i] + 0.9 * c.shadow[i] * ndl)
-        });
+        let sun = sun_term(&c, i, l, true);
+        c.radiance[i] = model::radiance(c.albedo[i], [0.3; 3], [0.9; 3], c.ambient[i], sun);
     }
     for m in [Method::Plain, Method::Robust] {
         let est = estimate(&input(&c), &opts(m)).unwrap();
@@ -228,7 +242,8 @@ fn nan_pixels_are_excluded_and_sizes_are_checked() {
     }
     let est = estimate(&input(&c), &opts(Method::Plain)).unwrap();
     assert!(!est.degenerate);
-    assert!(worst_rel(&est, [0.3, 0.35, 0.4], [1.0, 0.85, 0.8]) < 1e-4);
+    let w = worst_rel(&est, [0.3, 0.35, 0.4], [1.0, 0.85, 0.8]);
+    assert!(w < ROUND_TRIP, "worst relative error {w:.3e} with NaN pixels excluded");
     assert!(est.channels.iter().all(|ch| ch.la.unwrap().is_finite() && ch.ld.unwrap().is_finite()));
 
     // NaN everywhere in one texture: nothing usable, nothing claimed.
@@ -238,11 +253,10 @@ fn nan_pixels_are_excluded_and_sizes_are_checked() {
 
     let short = &c.shadow[..10];
     let bad = EstimateInput { shadow: short, ..input(&c) };
-    let e = estimate(&bad, &opts(Method::Plain)).err().expect("size mismatch").to_string();
+    let e = estimate(&bad, &opts(Method::Plain)).expect_err("size mismatch").to_string();
     assert!(e.contains("shadow") && e.contains("10"), "{e}");
     let e = estimate(&EstimateInput { sun_direction: [f32::NAN, 1.0, 0.0], ..input(&c) }, &opts(Method::Plain))
-        .err()
-        .unwrap();
+        .unwrap_err();
     assert!(e.to_string().contains("sun direction"));
 }
 
@@ -267,13 +281,10 @@ fn robust_beats_plain_on_a_bright_object_missing_from_the_digital_view() {
     let plain = estimate(&input(&c), &opts(Method::Plain)).unwrap();
     let robust = estimate(&input(&c), &opts(Method::Robust)).unwrap();
     let (wp, wr) = (worst_rel(&plain, la, ld), worst_rel(&robust, la, ld));
-    eprintln!(
-        "bright object on {hit}/{fg} pixels: worst relative error plain {:.2}%, robust {:.3}%",
-        100.0 * wp,
-        100.0 * wr
-    );
+    eprintln!("bright object on {hit}/{fg} pixels: worst relative error plain {:.2}%, robust {wr:.2e}", 100.0 * wp);
     assert!(wp > 0.10, "the corruption should hurt plain least squares: {wp}");
-    assert!(wr < 0.01 && wr * 10.0 < wp, "robust {wr} vs plain {wp}");
+    // Tukey gives the object's pixels zero weight: on the rest the fit is a round trip.
+    assert!(wr < ROUND_TRIP, "robust {wr:.3e} vs plain {wp}");
     // Default is robust (it wins here and ties on clean data).
     assert_eq!(EstimateOptions::default().method, Method::Robust);
 }
@@ -312,11 +323,9 @@ fn synth(n: usize, c_range: (f32, f32), wall: bool, noise: f32, seed: u64) -> Sy
         let rho = [0.3 + 0.4 * r.uniform(), 0.4, 0.3];
         let sh = if wall { (r.uniform() > 0.3) as u32 as f32 } else { 1.0 };
         let c = c_range.0 + (c_range.1 - c_range.0) * r.uniform();
-        let ndl = nrm.dot(l).max(0.0);
+        let sun = model::sun_term(sh, model::cos_incidence(nrm.into(), l.into()), model::sun_up(l, model::UP));
         let k = 1.0 + noise * r.normal();
-        s.radiance.push(std::array::from_fn(|ch| {
-            k * rho[ch] / std::f32::consts::PI * ([0.3, 0.35, 0.4][ch] * c + [1.0, 0.85, 0.8][ch] * sh * ndl)
-        }));
+        s.radiance.push(model::radiance(rho, [0.3, 0.35, 0.4], [1.0, 0.85, 0.8], c, sun).map(|x| k * x));
         s.albedo.push(rho);
         s.normal.push(nrm.into());
         s.shadow.push(sh);
@@ -400,11 +409,17 @@ fn robust_never_reports_ok_with_non_finite_errors() {
     // The ground is in shadow now: radiance is sky only there.
     for i in 0..s.radiance.len() {
         if s.normal[i][1] > 0.5 {
-            s.radiance[i] =
-                std::array::from_fn(|k| s.albedo[i][k] / std::f32::consts::PI * [0.3, 0.35, 0.4][k] * s.ambient[i]);
+            s.radiance[i] = model::radiance(s.albedo[i], [0.3, 0.35, 0.4], [1.0, 0.85, 0.8], s.ambient[i], 0.0);
         }
     }
     let est = estimate(&synth_input(&s), &opts(Method::Robust)).unwrap();
+    // What the name says: "ok" promises every term of every channel, each with a finite value
+    // and a finite standard error. Anything missing or non-finite must not be "ok".
+    let complete = est
+        .channels
+        .iter()
+        .all(|ch| [ch.la, ch.ld, ch.la_stderr, ch.ld_stderr].iter().all(|v| v.is_some_and(f64::is_finite)));
+    assert!(complete || est.status() != "ok", "status ok with a missing or non-finite number: {est:?}");
     for ch in &est.channels {
         for v in [ch.la, ch.ld, ch.la_stderr, ch.ld_stderr].into_iter().flatten() {
             assert!(v.is_finite(), "non-finite number reported: {ch:?}");
@@ -412,6 +427,15 @@ fn robust_never_reports_ok_with_non_finite_errors() {
         if ch.fit == Fit::Both {
             assert!(ch.la_stderr.is_some() && ch.ld_stderr.is_some());
         }
+    }
+    // And here it is not ok: the 20 sunlit pixels are all off by 40-60 %, Tukey gives every one
+    // of them zero weight, and with no sunlit weight left Ld is not identifiable. The estimate
+    // says so (degenerate, no Ld, the reason) instead of fitting Ld on nothing.
+    assert_eq!(est.status(), "degenerate", "{est}");
+    for ch in &est.channels {
+        assert!(ch.ld.is_none() && ch.ld_stderr.is_none(), "no Ld from rejected pixels: {est}");
+        let reason = ch.reason.as_deref().unwrap_or_default();
+        assert!(reason.contains("rejected the pixels it needs"), "{est}");
     }
 }
 

@@ -1,0 +1,272 @@
+//! The weighted normal equations: one channel's sums (`Sums`), the same sums split the ways the
+//! confidence checks need (`Parts`), their accumulation over threads (`par_chunks`: contiguous
+//! pixel ranges, sums added), the 2x2 solve and its eigenvalues. Accumulated in f64 (see the
+//! module doc of `estimator` on why normal equations are enough for two columns).
+
+use super::input::{Ctx, Key, Row};
+use super::{Fit, JACKKNIFE_GRID, SUNLIT_MIN};
+
+/// Sums of the weighted normal equations for one channel.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Sums {
+    pub(super) aa: f64,
+    pub(super) ab: f64,
+    pub(super) bb: f64,
+    pub(super) ay: f64,
+    pub(super) by: f64,
+    /// Sum of w y^2: the residual sum of squares in closed form (one pass, `estimate_packed`).
+    pub(super) yy: f64,
+    /// Sum of the weights (the pixel count when unweighted).
+    pub(super) wsum: f64,
+    pub(super) n: usize,
+    pub(super) sunlit: usize,
+    pub(super) skylit: usize,
+}
+
+impl Sums {
+    /// The sums without the pixels of `o` (a subset of these).
+    pub(super) fn without(&self, o: &Sums) -> Sums {
+        Sums {
+            aa: self.aa - o.aa,
+            ab: self.ab - o.ab,
+            bb: self.bb - o.bb,
+            ay: self.ay - o.ay,
+            by: self.by - o.by,
+            yy: self.yy - o.yy,
+            wsum: self.wsum - o.wsum,
+            n: self.n - o.n,
+            sunlit: self.sunlit - o.sunlit,
+            skylit: self.skylit - o.skylit,
+        }
+    }
+
+    pub(super) fn add(&mut self, o: &Sums) {
+        self.aa += o.aa;
+        self.ab += o.ab;
+        self.bb += o.bb;
+        self.ay += o.ay;
+        self.by += o.by;
+        self.yy += o.yy;
+        self.wsum += o.wsum;
+        self.n += o.n;
+        self.sunlit += o.sunlit;
+        self.skylit += o.skylit;
+    }
+
+    #[inline]
+    pub(super) fn push_unweighted(&mut self, r: Row) {
+        let (a, b, y) = (r.a as f64, r.b as f64, r.y as f64);
+        self.aa += a * a;
+        self.ab += a * b;
+        self.bb += b * b;
+        self.ay += a * y;
+        self.by += b * y;
+        self.yy += y * y;
+        self.wsum += 1.0;
+        self.n += 1;
+        self.sunlit += (r.lit > SUNLIT_MIN) as usize;
+        self.skylit += (r.a > 1e-6) as usize;
+    }
+
+    pub(super) fn push(&mut self, r: Row, w: f64) {
+        let (a, b, y) = (r.a as f64, r.b as f64, r.y as f64);
+        self.aa += w * a * a;
+        self.ab += w * a * b;
+        self.bb += w * b * b;
+        self.ay += w * a * y;
+        self.by += w * b * y;
+        self.yy += w * y * y;
+        self.wsum += w;
+        self.n += 1;
+        self.sunlit += (r.lit > SUNLIT_MIN) as usize;
+        self.skylit += (r.a > 1e-6) as usize;
+    }
+}
+
+/// One channel's sums split the ways the confidence checks need (`apply_checks`): by image tile
+/// (the jackknife; the tiles add up to the fit's sums), and among those pixels the fully
+/// shadowed ones, the clearly sunlit ones per normal orientation, and the ones near a shadow
+/// edge. Plain fits fill it in the fused pass; robust fits from their rows and final weights.
+#[derive(Clone)]
+pub(super) struct Parts {
+    pub(super) tiles: [Sums; JACKKNIFE_GRID * JACKKNIFE_GRID],
+    pub(super) shade: Sums,
+    pub(super) sunlit: [Sums; 6],
+    pub(super) edge: Sums,
+}
+
+impl Default for Parts {
+    fn default() -> Self {
+        Parts {
+            tiles: [Sums::default(); JACKKNIFE_GRID * JACKKNIFE_GRID],
+            shade: Sums::default(),
+            sunlit: [Sums::default(); 6],
+            edge: Sums::default(),
+        }
+    }
+}
+
+impl Parts {
+    #[inline]
+    pub(super) fn push(&mut self, r: Row, key: Key, w: f64) {
+        self.tiles[key.tile()].push(r, w);
+        if r.lit == 0.0 {
+            // Fully in shadow (or facing away from the sun): La alone.
+            self.shade.push(r, w);
+        } else if r.lit > SUNLIT_MIN {
+            self.sunlit[key.class()].push(r, w);
+        }
+        if key.edge() {
+            self.edge.push(r, w);
+        }
+    }
+
+    /// From rows, their keys (none: all 0, packed captures) and weights.
+    pub(super) fn from_rows(rows: &[Row], keys: &[Key], w: &[f32]) -> Parts {
+        let mut p = Parts::default();
+        for (i, (r, &w)) in rows.iter().zip(w).enumerate() {
+            p.push(*r, keys.get(i).copied().unwrap_or_default(), w as f64);
+        }
+        p
+    }
+
+    pub(super) fn add(&mut self, o: &Parts) {
+        self.tiles.iter_mut().zip(&o.tiles).for_each(|(a, b)| a.add(b));
+        self.sunlit.iter_mut().zip(&o.sunlit).for_each(|(a, b)| a.add(b));
+        self.shade.add(&o.shade);
+        self.edge.add(&o.edge);
+    }
+
+    /// All the pixels' sums.
+    pub(super) fn total(&self) -> Sums {
+        let mut t = Sums::default();
+        self.tiles.iter().for_each(|x| t.add(x));
+        t
+    }
+}
+
+pub(super) fn threads(opt: usize) -> usize {
+    if opt > 0 {
+        opt
+    } else {
+        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+    }
+}
+
+/// Runs `f` over `n` items in contiguous chunks on up to `t` threads and merges the results.
+pub(super) fn par_chunks<T: Send, F: Fn(std::ops::Range<usize>) -> T + Sync>(n: usize, t: usize, f: F) -> Vec<T> {
+    par_chunks_of(n, 1, t, f)
+}
+
+/// `par_chunks` over `n` items of `size` pixels each.
+pub(super) fn par_chunks_of<T: Send, F: Fn(std::ops::Range<usize>) -> T + Sync>(
+    n: usize,
+    size: usize,
+    t: usize,
+    f: F,
+) -> Vec<T> {
+    // Below ~64k pixels a thread costs more than it saves.
+    let t = t.clamp(1, (n * size.max(1) / 65536).max(1)).min(n.max(1));
+    if t == 1 {
+        return vec![f(0..n)];
+    }
+    let chunk = n.div_ceil(t);
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..t)
+            .map(|i| {
+                let f = &f;
+                s.spawn(move || f((i * chunk).min(n)..((i + 1) * chunk).min(n)))
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().expect("estimator worker")).collect()
+    })
+}
+
+/// One fused pass over the pixels: the normal-equation sums of all three channels (split into `Parts`), and the
+/// count of usable pixels. Threads take contiguous pixel ranges; their sums are added.
+pub(super) fn accumulate_pixels(ctx: &Ctx<'_>, t: usize) -> ([Parts; 3], usize) {
+    let parts = par_chunks(ctx.inp.albedo.len(), t, |range| {
+        let mut s: [Parts; 3] = Default::default();
+        let mut usable = 0usize;
+        for (i, tile) in ctx.tiled(range) {
+            let Some(px) = ctx.usable(i) else { continue };
+            usable += 1;
+            let key = ctx.key(i, tile);
+            for (k, sk) in s.iter_mut().enumerate() {
+                if let Some(r) = px.row(k, ctx.opt) {
+                    sk.push(r, key, 1.0);
+                }
+            }
+        }
+        (s, usable)
+    });
+    let mut total: [Parts; 3] = Default::default();
+    let mut usable = 0;
+    for (p, u) in &parts {
+        for k in 0..3 {
+            total[k].add(&p[k]);
+        }
+        usable += u;
+    }
+    (total, usable)
+}
+
+/// Second fused pass: residual sums of squares per channel for the fitted (La, Ld).
+pub(super) fn residual_pixels(ctx: &Ctx<'_>, fits: &[(f64, f64); 3], t: usize) -> [f64; 3] {
+    let parts = par_chunks(ctx.inp.albedo.len(), t, |range| {
+        let mut rss = [0.0f64; 3];
+        for i in range {
+            let Some(px) = ctx.usable(i) else { continue };
+            for k in 0..3 {
+                if let Some(r) = px.row(k, ctx.opt) {
+                    let e = r.y as f64 - fits[k].0 * r.a as f64 - fits[k].1 * r.b as f64;
+                    rss[k] += e * e;
+                }
+            }
+        }
+        rss
+    });
+    let mut total = [0.0; 3];
+    for p in &parts {
+        for k in 0..3 {
+            total[k] += p[k];
+        }
+    }
+    total
+}
+
+/// The weighted sums of `rows`.
+pub(super) fn accumulate(rows: &[Row], weights: &[f32], t: usize) -> Sums {
+    let parts = par_chunks(rows.len(), t, |range| {
+        let mut s = Sums::default();
+        for i in range {
+            s.push(rows[i], weights[i] as f64);
+        }
+        s
+    });
+    let mut total = Sums::default();
+    for p in &parts {
+        total.add(p);
+    }
+    total
+}
+
+/// Eigenvalues of the symmetric 2x2 [[p, q], [q, r]], largest first.
+pub(super) fn eig2(p: f64, q: f64, r: f64) -> (f64, f64) {
+    let m = 0.5 * (p + r);
+    let d = (0.25 * (p - r) * (p - r) + q * q).sqrt();
+    (m + d, (m - d).max(0.0))
+}
+
+/// The fit as (La, Ld) for `fit`, from weighted sums.
+pub(super) fn solve(s: &Sums, fit: Fit) -> Option<(f64, f64)> {
+    match fit {
+        Fit::Both => {
+            let det = s.aa * s.bb - s.ab * s.ab;
+            (det > 0.0).then(|| ((s.bb * s.ay - s.ab * s.by) / det, (s.aa * s.by - s.ab * s.ay) / det))
+        }
+        Fit::SkyOnly => (s.aa > 0.0).then(|| (s.ay / s.aa, 0.0)),
+        Fit::SunOnly => (s.bb > 0.0).then(|| (0.0, s.by / s.bb)),
+        Fit::None => None,
+    }
+}
