@@ -5,7 +5,7 @@
 //! Owns its Vulkan objects through `PassObjects` (pipeline, layout, set, sampler, modules,
 //! dropped in that order).
 
-use super::{graphics_pipeline, Binding, PassObjects, PipelineDesc, SamplerKind};
+use super::{Binding, PassObjects, SamplerKind};
 use crate::formats::{Frame, Texel};
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
@@ -54,22 +54,7 @@ impl CompositePass {
         let frag = vk::ShaderStageFlags::FRAGMENT;
         o.sets(frag, &[img, img, img, img, img, smp], &[set])?;
         o.layout(frag, std::mem::size_of::<CompositePush>())?;
-        let vs = o.module(crate::shaders::FULLSCREEN_VERT.1)?;
-        let fs = o.module(crate::shaders::COMPOSITE_FRAG.1)?;
-        let pipeline = graphics_pipeline(
-            &core,
-            &PipelineDesc {
-                vert: vs,
-                frag: Some(fs),
-                layout: o.layout,
-                colour_formats: &[<Frame as Texel>::FORMAT],
-                depth_format: None,
-                vertex_stride: 0,
-                attributes: &[],
-                additive: false,
-            },
-        )?;
-        o.keep(pipeline);
+        o.fullscreen_pipeline(crate::shaders::COMPOSITE_FRAG.1, &[<Frame as Texel>::FORMAT], false)?;
         Ok(CompositePass { objects: o })
     }
 

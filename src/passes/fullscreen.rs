@@ -6,7 +6,7 @@
 //! One descriptor-set layout serves all three; there is one set per fidelity (the digital view's
 //! `s`/`c` and the camera view's reference `s`/`c`).
 
-use super::{graphics_pipeline, Binding, PassObjects, PipelineDesc, SamplerKind};
+use super::{Binding, PassObjects, SamplerKind};
 use crate::formats::{Radiance, Texel, Visibility};
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
@@ -80,27 +80,10 @@ impl FullscreenPasses {
         let frag = vk::ShaderStageFlags::FRAGMENT;
         o.sets(frag, &[img, img, img, img, img, buf, img, img, smp, smp], &sets)?;
         o.layout(frag, std::mem::size_of::<FullscreenPush>())?;
-        let vs = o.module(crate::shaders::FULLSCREEN_VERT.1)?;
         // In the order SUN_SHADOW, SKY_VISIBILITY, CAMERA_VIEW.
-        for (spv, format, additive) in [
-            (crate::shaders::SUN_SHADOW_FRAG.1, <Visibility as Texel>::FORMAT, false),
-            (crate::shaders::SKY_VISIBILITY_FRAG.1, <Visibility as Texel>::FORMAT, true),
-            (crate::shaders::CAMERA_VIEW_FRAG.1, <Radiance as Texel>::FORMAT, false),
-        ] {
-            let fs = o.module(spv)?;
-            let desc = PipelineDesc {
-                vert: vs,
-                frag: Some(fs),
-                layout: o.layout,
-                colour_formats: &[format],
-                depth_format: None,
-                vertex_stride: 0,
-                attributes: &[],
-                additive,
-            };
-            let pipeline = graphics_pipeline(&core, &desc)?;
-            o.keep(pipeline);
-        }
+        o.fullscreen_pipeline(crate::shaders::SUN_SHADOW_FRAG.1, &[<Visibility as Texel>::FORMAT], false)?;
+        o.fullscreen_pipeline(crate::shaders::SKY_VISIBILITY_FRAG.1, &[<Visibility as Texel>::FORMAT], true)?;
+        o.fullscreen_pipeline(crate::shaders::CAMERA_VIEW_FRAG.1, &[<Radiance as Texel>::FORMAT], false)?;
         Ok(FullscreenPasses { objects: o })
     }
 

@@ -1,7 +1,7 @@
 //! Object insertion pass: visibilities of the after-view G-buffer (scene + object) from the
 //! scene's cached shadow maps combined with maps of the object alone (`insert_visibility.frag`).
 
-use super::{graphics_pipeline, Binding, PassObjects, PipelineDesc, SamplerKind};
+use super::{Binding, PassObjects, SamplerKind};
 use crate::formats::{InsertVisibility, Texel};
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
@@ -51,22 +51,11 @@ impl InsertionPass {
         let frag = vk::ShaderStageFlags::FRAGMENT;
         o.sets(frag, &[img, img, img, img, img, buf, smp, smp, img, img], &[set])?;
         o.layout(frag, std::mem::size_of::<InsertPush>())?;
-        let vs = o.module(crate::shaders::FULLSCREEN_VERT.1)?;
-        let fs = o.module(crate::shaders::INSERT_VISIBILITY_FRAG.1)?;
-        let pipeline = graphics_pipeline(
-            &core,
-            &PipelineDesc {
-                vert: vs,
-                frag: Some(fs),
-                layout: o.layout,
-                colour_formats: &[<InsertVisibility as Texel>::FORMAT; 2],
-                depth_format: None,
-                vertex_stride: 0,
-                attributes: &[],
-                additive: false,
-            },
+        o.fullscreen_pipeline(
+            crate::shaders::INSERT_VISIBILITY_FRAG.1,
+            &[<InsertVisibility as Texel>::FORMAT; 2],
+            false,
         )?;
-        o.keep(pipeline);
         Ok(InsertionPass { objects: o })
     }
 

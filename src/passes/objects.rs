@@ -54,6 +54,8 @@ pub(crate) struct PassObjects {
     pub sets: Vec<vk::DescriptorSet>,
     samplers: Vec<vk::Sampler>,
     modules: Vec<vk::ShaderModule>,
+    /// `fullscreen.vert`, once the pass has a fullscreen pipeline (it is in `modules` too).
+    fullscreen_vert: Option<vk::ShaderModule>,
 }
 
 impl PassObjects {
@@ -67,6 +69,7 @@ impl PassObjects {
             sets: vec![],
             samplers: vec![],
             modules: vec![],
+            fullscreen_vert: None,
         }
     }
 
@@ -221,6 +224,37 @@ impl PassObjects {
     pub fn keep(&mut self, pipeline: vk::Pipeline) -> vk::Pipeline {
         self.pipelines.push(pipeline);
         pipeline
+    }
+
+    /// A fullscreen-triangle pipeline with this pass's layout: `fullscreen.vert` (made once per
+    /// pass) and the fragment shader `frag`, writing colour targets of `formats` (added into
+    /// them when `additive`: the sky-visibility batches).
+    pub fn fullscreen_pipeline(
+        &mut self,
+        frag: &[u8],
+        formats: &[vk::Format],
+        additive: bool,
+    ) -> Result<vk::Pipeline, vk::Result> {
+        let vert = match self.fullscreen_vert {
+            Some(v) => v,
+            None => {
+                let v = self.module(crate::shaders::FULLSCREEN_VERT.1)?;
+                *self.fullscreen_vert.insert(v)
+            }
+        };
+        let frag = self.module(frag)?;
+        let desc = super::PipelineDesc {
+            vert,
+            frag: Some(frag),
+            layout: self.layout,
+            colour_formats: formats,
+            depth_format: None,
+            vertex_stride: 0,
+            attributes: &[],
+            additive,
+        };
+        let p = super::graphics_pipeline(&self.core, &desc)?;
+        Ok(self.keep(p))
     }
 
     /// A compute pipeline of `module` with this pass's layout.
