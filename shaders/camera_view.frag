@@ -11,7 +11,7 @@ layout(location = 0) out vec4 out_radiance;
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
     vec4 nrm = FETCH(normal_img, px);
-    if (nrm.w < 0.5) { out_radiance = vec4(pc.la.rgb * INV_PI, 1.0); return; }
+    if (nrm.w < 0.5) { out_radiance = vec4(sky_radiance(pc.la.rgb), 1.0); return; }
     vec3 rho = FETCH(albedo_img, px).rgb;
     float s = FETCH(sun_shadow_img, px).r;
     float c = FETCH(sky_visibility_img, px).r;

@@ -1,5 +1,5 @@
 // The lighting model on the GPU: the twin of src/model.rs (keep the two in step; a test renders
-// the loop's composite and compares it with the CPU's, pixel for pixel).
+// the loop's composite and compares it with the CPU's: bit for bit on lavapipe).
 //   L = rho/pi * (La * c + Ld * s * max(0, n.l))
 const float INV_PI = 0.31830988618379067;
 
@@ -11,6 +11,11 @@ float sun_term(float s, vec3 n, vec3 l) {
 // Irradiance E = La * c + Ld * sun.
 vec3 irradiance(vec3 la, vec3 ld, float c, float sun) {
     return la * c + ld * sun;
+}
+
+// The radiance of the sky itself (a background pixel): La/pi.
+vec3 sky_radiance(vec3 la) {
+    return la * INV_PI;
 }
 
 // Radiance rho/pi * E of a diffuse point.

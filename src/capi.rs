@@ -493,9 +493,11 @@ pub extern "C" fn sunsky_render_settings_default() -> SunskyRenderSettings {
 /// settings' fields, the argument's own name otherwise.
 fn setting_fail(e: &SettingError) -> Fail {
     let field = match e.field {
-        "cycle_frames" | "frames" => e.field.to_string(),
+        "width" | "height" | "lights" | "ref_lights" => format!("settings.{}", e.field),
+        // One shadow resolution serves both views here.
         "shadow_res" | "ref_shadow_res" => "settings.shadow_res".into(),
-        f => format!("settings.{f}"),
+        // The scene's light and the loop's fixed choices are named as the library names them.
+        f => f.to_string(),
     };
     Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("{field}: {e}"))
 }

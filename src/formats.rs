@@ -81,11 +81,29 @@ pub const REQUIRED: [(vk::Format, vk::FormatFeatureFlags, &str); 4] = [
 mod tests {
     use super::*;
 
+    /// Bytes per texel of a Vulkan format, from the spec's format table (the formats used here).
+    fn format_bytes(f: vk::Format) -> u64 {
+        match f {
+            vk::Format::R32G32B32A32_SFLOAT => 16,
+            vk::Format::R32_SFLOAT | vk::Format::R8G8B8A8_SRGB | vk::Format::D32_SFLOAT => 4,
+            other => panic!("format {other:?} is not in this table"),
+        }
+    }
+
+    fn check<T: Texel>() {
+        assert_eq!(T::BYTES, format_bytes(T::FORMAT), "{:?}", T::FORMAT);
+    }
+
     #[test]
     fn texel_sizes_match_their_formats() {
-        assert_eq!(<Radiance as Texel>::BYTES, 16);
-        assert_eq!(<Visibility as Texel>::BYTES, 4);
-        assert_eq!(<Material as Texel>::BYTES, 4);
+        check::<Albedo>();
+        check::<Normal>();
+        check::<Position>();
+        check::<Visibility>();
+        check::<Radiance>();
+        check::<InsertVisibility>();
+        check::<Frame>();
+        check::<Material>();
         assert_eq!(CAPTURE_BYTES_PER_PIXEL, 20);
         assert_eq!(std::mem::size_of::<Surface>(), 32);
         assert_eq!(std::mem::size_of::<crate::scene::Vertex>(), 32);

@@ -21,8 +21,10 @@ pub const INV_PI: f32 = std::f32::consts::FRAC_1_PI;
 /// The world's up in every frame sunsky renders (+Y); capture folders may name another.
 pub const UP: Vec3 = Vec3::Y;
 
-/// Whether a sun towards `l` lights anything: above the horizon of the world's `up`. Below it
-/// the sun term is zero everywhere, whatever a shadow map says.
+/// Whether a sun towards `l` is above the horizon of the world's `up`. The estimator's rule:
+/// with the sun below the horizon it treats the sun term as zero everywhere and calls Ld not
+/// identifiable, whatever a shadow map says. (The renderer draws what its shadow maps give, and
+/// the composite shades with the light it is handed.)
 #[inline]
 pub fn sun_up(l: Vec3, up: Vec3) -> bool {
     l.dot(up.normalize_or_zero()) > 0.0
@@ -37,7 +39,7 @@ pub fn cos_incidence(n: [f32; 3], l: [f32; 3]) -> f32 {
 }
 
 /// `max(0, n.l)` for a unit normal the renderer wrote, as the shaders compute it (no
-/// renormalisation, so the CPU and GPU composites agree to the last bit they can). The loop's
+/// renormalisation: the CPU and GPU composites then agree bit for bit on lavapipe). The loop's
 /// packed estimate runs it per pixel: always inlined.
 #[inline(always)]
 pub fn cos_incidence_unit(n: [f32; 3], l: [f32; 3]) -> f32 {
@@ -72,6 +74,12 @@ pub fn radiance(rho: [f32; 3], la: [f32; 3], ld: [f32; 3], c: f32, sun: f32) -> 
 #[inline]
 pub fn columns(rho: f32, c: f32, sun: f32) -> (f32, f32) {
     (rho * INV_PI * c, rho * INV_PI * sun)
+}
+
+/// The radiance of the sky itself (a background pixel under a uniform sky): La/pi.
+#[inline]
+pub fn sky_radiance(la: [f32; 3]) -> [f32; 3] {
+    la.map(|x| x * INV_PI)
 }
 
 /// Below this, `E_before` counts as zero in `composite_scene`: a millionth of the light's mean.

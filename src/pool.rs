@@ -112,11 +112,18 @@ pub struct ImageId(pub usize);
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct BufferId(pub usize);
 
-/// A colour target holding texels of type `T` (its format is `T::FORMAT`).
+/// A colour target holding texels of type `T` (its format is `T::FORMAT`): made only by
+/// `ImagePool::create_target`, so the type always matches the image.
 #[derive(Debug, PartialEq, Eq, Hash)]
 pub struct Target<T> {
-    pub id: ImageId,
+    id: ImageId,
     _texel: std::marker::PhantomData<fn() -> T>,
+}
+
+impl<T> Target<T> {
+    pub fn id(&self) -> ImageId {
+        self.id
+    }
 }
 
 impl<T> Clone for Target<T> {
@@ -126,12 +133,22 @@ impl<T> Clone for Target<T> {
 }
 impl<T> Copy for Target<T> {}
 
-/// A host-visible staging buffer of `texels` texels of type `T` (`ImagePool::texels` reads it).
+/// A host-visible staging buffer of `texels()` texels of type `T` (`ImagePool::texels` reads
+/// it): made only by `ImagePool::create_staging`, so its size always matches.
 #[derive(Debug, PartialEq, Eq, Hash)]
 pub struct Staging<T> {
-    pub id: BufferId,
-    pub texels: usize,
+    id: BufferId,
+    texels: usize,
     _texel: std::marker::PhantomData<fn() -> T>,
+}
+
+impl<T> Staging<T> {
+    pub fn id(&self) -> BufferId {
+        self.id
+    }
+    pub fn texels(&self) -> usize {
+        self.texels
+    }
 }
 
 impl<T> Clone for Staging<T> {
@@ -330,8 +347,9 @@ impl ImagePool {
     /// that copied into it has completed (its timeline value was reached).
     pub fn texels<T: Texel>(&self, s: Staging<T>) -> &[T] {
         let bytes = &self.buffer(s.id).mapped()[..s.texels * T::BYTES as usize];
-        // Mapped memory is aligned to at least the buffer's alignment (>= 16 here), so the cast
-        // cannot fail; bytemuck checks it anyway.
+        // gpu-allocator maps whole memory blocks and places allocations at offsets aligned to
+        // the buffer's requirements; should a mapping ever be less aligned than `T` (4 bytes),
+        // bytemuck panics here rather than misread.
         bytemuck::cast_slice(bytes)
     }
 
@@ -383,8 +401,10 @@ impl ImagePool {
     }
 
     /// Frees a buffer before the pool is frozen (used only for one-off upload staging during
-    /// set-up). Its slot stays, empty, so ids remain valid.
-    pub fn release_buffer(&mut self, id: BufferId) {
+    /// set-up, once the upload's submission has completed). Its slot stays, empty, so ids
+    /// remain valid.
+    pub(crate) fn release_buffer(&mut self, id: BufferId) {
+        assert!(!self.frozen, "release_buffer after the pool froze: buffers live as long as the pool");
         let b = &mut self.buffers[id.0];
         if let Some(a) = b.allocation.take() {
             // SAFETY: release happens before the pool freezes, after the set-up submission that read this

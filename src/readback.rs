@@ -158,12 +158,21 @@ impl CommandRing {
     pub fn wait_all(&mut self) -> Result<(), SubmitError> {
         self.wait(self.submitted)
     }
+
+    /// Waits for every submission before its owner destroys what they use: for this ring's last
+    /// value, and, if that wait fails (a device that does not finish within the timeout), for
+    /// the whole device, so that nothing is destroyed under work still running.
+    pub fn wait_before_drop(&mut self) {
+        if self.wait_all().is_err() {
+            // SAFETY: a plain wait on the live device; it blocks until all its queues are idle.
+            let _ = unsafe { self.core.device.device_wait_idle() };
+        }
+    }
 }
 
 impl Drop for CommandRing {
     fn drop(&mut self) {
-        // A timeout (a hung device) leaves nothing better to do than to go on.
-        let _ = self.wait_all();
+        self.wait_before_drop();
         let d = &self.core.device;
         // SAFETY: every buffer of the pool has completed (waited above) and nothing else uses
         // the pool or the semaphore.
@@ -185,9 +194,14 @@ pub fn record_copy<T: Texel>(
 ) {
     let img = pool.target(image);
     let (w, h) = (img.desc.width, img.desc.height);
-    assert!(staging.texels >= w as usize * h as usize, "staging of {} texels cannot hold {w}x{h}", staging.texels);
+    let bytes = w as u64 * h as u64 * T::BYTES;
+    assert!(
+        staging.texels() >= w as usize * h as usize && pool.buffer(staging.id()).size >= bytes,
+        "staging of {} texels cannot hold {w}x{h}",
+        staging.texels()
+    );
     let region = rows_region(w, 0, h, 0);
-    let buffer = pool.buffer(staging.id).buffer;
+    let buffer = pool.buffer(staging.id()).buffer;
     // The buffer holds w x h texels of the image's format (checked above).
     core.cmd_copy_image_to_buffer(cb, img.image, buffer, &[region])
 }

@@ -20,8 +20,19 @@ impl SettingError {
     }
 
     /// The error as a command line says it: `--ref-lights: ref lights 0 must be within ...`.
+    /// Fields whose flag is spelled otherwise are renamed; fields no flag sets (the scene
+    /// file's light, say) are named as they are.
     pub fn for_flag(&self) -> String {
-        format!("--{}: {}", self.field.replace('_', "-"), self.message)
+        let flag = match self.field {
+            "batch_layers" => "--batch".to_string(),
+            "sun_direction" => "--sun-dir".to_string(),
+            "cycle_frames" | "lights" | "ref_lights" | "c_ref_lights" | "width" | "height" | "shadow_res"
+            | "ref_shadow_res" | "slots" | "la" | "ld" | "at" | "radius" | "albedo" => {
+                format!("--{}", self.field.replace('_', "-"))
+            }
+            f => f.to_string(),
+        };
+        format!("{flag}: {}", self.message)
     }
 }
 
@@ -52,6 +63,20 @@ pub fn at_least<T: PartialOrd + Display>(
     } else {
         Err(SettingError::new(field, format!("{what} {value} must be at least {min}")))
     }
+}
+
+/// A direction (the sun's): finite and non-zero, so that it normalises.
+pub fn direction(field: &'static str, v: glam::Vec3) -> Result<(), SettingError> {
+    if v.is_finite() && v.length() >= 1e-6 {
+        Ok(())
+    } else {
+        Err(SettingError::new(field, format!("direction {v} must be finite and non-zero")))
+    }
+}
+
+/// Capture slots of the real-time loop: one at least, and 16 keep the staging memory bounded.
+pub fn capture_slots(n: u32) -> Result<(), SettingError> {
+    within("slots", "capture slots", n, 1, 16)
 }
 
 /// Hemisphere lights per view: the shadow-map array takes any count up to

@@ -147,12 +147,10 @@ pub struct VulkanCore {
     /// Device-memory allocations ever made through `allocator()` by the pool (never decreases):
     /// a per-frame allocation shows here even if it is freed again.
     allocations_made: std::sync::atomic::AtomicU64,
-    /// Commands recorded through the `cmd_*` methods below (never decreases).
-    recorded: RecordCounters,
 }
 
-/// Commands recorded so far, counted where they are recorded (`VulkanCore::cmd_*`): what a
-/// frame really asked of the device, for tests and the loop's report.
+/// Commands recorded, counted where they are recorded (`VulkanCore::cmd_*`), per thread: what a
+/// frame really asked of the device, for tests, the loop's report and the study's work.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct RecordCounts {
     /// Rendering passes (`vkCmdBeginRendering`).
@@ -171,6 +169,17 @@ pub struct RecordCounts {
 }
 
 impl RecordCounts {
+    pub const ZERO: RecordCounts = RecordCounts {
+        passes: 0,
+        layers: 0,
+        texels: 0,
+        draws: 0,
+        instances: 0,
+        dispatches: 0,
+        copy_regions: 0,
+        copy_texels: 0,
+    };
+
     /// The sum of two counts.
     pub fn plus(&self, o: &RecordCounts) -> RecordCounts {
         RecordCounts {
@@ -200,16 +209,20 @@ impl RecordCounts {
     }
 }
 
-#[derive(Default)]
-struct RecordCounters {
-    passes: AtomicU64,
-    layers: AtomicU64,
-    texels: AtomicU64,
-    draws: AtomicU64,
-    instances: AtomicU64,
-    dispatches: AtomicU64,
-    copy_regions: AtomicU64,
-    copy_texels: AtomicU64,
+thread_local! {
+    /// This thread's recorded commands: recording happens on the thread that asks for the
+    /// counts (a renderer's or loop's render thread), so counts per thread are counts per
+    /// recorder, even with several loops on one core (a C host's context).
+    static RECORDED: std::cell::Cell<RecordCounts> = const { std::cell::Cell::new(RecordCounts::ZERO) };
+}
+
+/// Adds to this thread's counts.
+fn count(f: impl FnOnce(&mut RecordCounts)) {
+    RECORDED.with(|c| {
+        let mut v = c.get();
+        f(&mut v);
+        c.set(v);
+    });
 }
 
 // SAFETY: all Vulkan handles here are plain identifiers; external synchronisation of the queue
@@ -340,7 +353,6 @@ impl VulkanCore {
             dynamic_rendering,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
             allocations_made: std::sync::atomic::AtomicU64::new(0),
-            recorded: RecordCounters::default(),
         }))
     }
 
@@ -373,28 +385,20 @@ impl VulkanCore {
         self.device_type == vk::PhysicalDeviceType::CPU
     }
 
-    /// Commands recorded so far (see `RecordCounts`).
+    /// Commands this thread has recorded so far through the `cmd_*` methods (see
+    /// `RecordCounts`; never decreases): take the difference around what is to be measured.
     pub fn recorded(&self) -> RecordCounts {
-        let r = &self.recorded;
-        let get = |a: &AtomicU64| a.load(Ordering::Relaxed);
-        RecordCounts {
-            passes: get(&r.passes),
-            layers: get(&r.layers),
-            texels: get(&r.texels),
-            draws: get(&r.draws),
-            instances: get(&r.instances),
-            dispatches: get(&r.dispatches),
-            copy_regions: get(&r.copy_regions),
-            copy_texels: get(&r.copy_texels),
-        }
+        RECORDED.with(|c| c.get())
     }
 
     /// Begins a dynamic rendering pass (core or KHR), counted.
-    pub fn cmd_begin_rendering(&self, cb: vk::CommandBuffer, info: &vk::RenderingInfo<'_>) {
-        self.recorded.passes.fetch_add(1, Ordering::Relaxed);
-        self.recorded.layers.fetch_add(info.layer_count as u64, Ordering::Relaxed);
+    pub(crate) fn cmd_begin_rendering(&self, cb: vk::CommandBuffer, info: &vk::RenderingInfo<'_>) {
         let area = info.render_area.extent.width as u64 * info.render_area.extent.height as u64;
-        self.recorded.texels.fetch_add(area * info.layer_count as u64, Ordering::Relaxed);
+        count(|c| {
+            c.passes += 1;
+            c.layers += info.layer_count as u64;
+            c.texels += area * info.layer_count as u64;
+        });
         // SAFETY: callers pass a command buffer in the recording state and attachments that are
         // live images in GENERAL layout; the device enabled dynamic rendering (checked at pick).
         unsafe {
@@ -405,7 +409,7 @@ impl VulkanCore {
         }
     }
 
-    pub fn cmd_end_rendering(&self, cb: vk::CommandBuffer) {
+    pub(crate) fn cmd_end_rendering(&self, cb: vk::CommandBuffer) {
         // SAFETY: ends the pass the same caller began on this recording command buffer.
         unsafe {
             match &self.dynamic_rendering {
@@ -416,16 +420,18 @@ impl VulkanCore {
     }
 
     /// A non-indexed draw, counted.
-    pub fn cmd_draw(&self, cb: vk::CommandBuffer, vertices: u32, instances: u32) {
-        self.recorded.draws.fetch_add(1, Ordering::Relaxed);
-        self.recorded.instances.fetch_add(instances as u64, Ordering::Relaxed);
+    pub(crate) fn cmd_draw(&self, cb: vk::CommandBuffer, vertices: u32, instances: u32) {
+        count(|c| {
+            c.draws += 1;
+            c.instances += instances as u64;
+        });
         // SAFETY: called inside a rendering pass with a graphics pipeline and its descriptor
         // sets bound on this recording command buffer (the passes' record functions).
         unsafe { self.device.cmd_draw(cb, vertices, instances, 0, 0) }
     }
 
     /// An indexed draw of `index_count` indices from `first_index`, counted.
-    pub fn cmd_draw_indexed(
+    pub(crate) fn cmd_draw_indexed(
         &self,
         cb: vk::CommandBuffer,
         index_count: u32,
@@ -433,23 +439,25 @@ impl VulkanCore {
         first_index: u32,
         vertex_offset: i32,
     ) {
-        self.recorded.draws.fetch_add(1, Ordering::Relaxed);
-        self.recorded.instances.fetch_add(instances as u64, Ordering::Relaxed);
+        count(|c| {
+            c.draws += 1;
+            c.instances += instances as u64;
+        });
         // SAFETY: called inside a rendering pass with a pipeline, vertex and index buffers bound;
         // the index range comes from `GpuScene`, which uploaded exactly those indices.
         unsafe { self.device.cmd_draw_indexed(cb, index_count, instances, first_index, vertex_offset, 0) }
     }
 
     /// A compute dispatch, counted.
-    pub fn cmd_dispatch(&self, cb: vk::CommandBuffer, x: u32, y: u32, z: u32) {
-        self.recorded.dispatches.fetch_add(1, Ordering::Relaxed);
+    pub(crate) fn cmd_dispatch(&self, cb: vk::CommandBuffer, x: u32, y: u32, z: u32) {
+        count(|c| c.dispatches += 1);
         // SAFETY: called with a compute pipeline and its descriptor set bound on this recording
         // command buffer (`CaptureSurfacePass::record`).
         unsafe { self.device.cmd_dispatch(cb, x, y, z) }
     }
 
     /// Copies `regions` of a colour image in GENERAL layout into `buffer`, counted.
-    pub fn cmd_copy_image_to_buffer(
+    pub(crate) fn cmd_copy_image_to_buffer(
         &self,
         cb: vk::CommandBuffer,
         image: vk::Image,
@@ -457,8 +465,10 @@ impl VulkanCore {
         regions: &[vk::BufferImageCopy],
     ) {
         let texels: u64 = regions.iter().map(|r| r.image_extent.width as u64 * r.image_extent.height as u64).sum();
-        self.recorded.copy_regions.fetch_add(regions.len() as u64, Ordering::Relaxed);
-        self.recorded.copy_texels.fetch_add(texels, Ordering::Relaxed);
+        count(|c| {
+            c.copy_regions += regions.len() as u64;
+            c.copy_texels += texels;
+        });
         // SAFETY: callers pass live pool objects, the image in GENERAL layout with TRANSFER_SRC
         // usage and the buffer with TRANSFER_DST usage, and regions they built to fit both
         // (`readback::record_copy`, the loop's row copies).

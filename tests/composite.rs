@@ -6,7 +6,6 @@ mod common;
 use common::*;
 use sunsky::insert::{composite, sphere_at_spot};
 use sunsky::protocol::DayCycle;
-use sunsky::readback::CommandRing;
 use sunsky::renderer::{LoopFrame, LoopRenderer, RenderConfig};
 
 #[test]
@@ -20,17 +19,14 @@ fn gpu_composite_equals_the_cpu_composite_on_the_same_inputs() {
     // A morning sun: long shadows, and the object's shadow falls on the ground.
     let light = DayCycle::default().at(100);
     r.setup(&light, n, n).unwrap();
-    let mut ring = CommandRing::new(core.clone(), 3).unwrap();
     // An estimate that is not the truth, so that object and shadow are shaded with other light
     // than the camera view's.
     let la = [light.la[0] * 0.9, light.la[1] * 1.1, light.la[2]];
     let ld = [light.ld[0] * 1.05, light.ld[1] * 0.95, light.ld[2] * 1.2];
     let mut frame = |estimate| {
-        let cb = ring.begin().unwrap();
-        let f = LoopFrame { in_flight: 0, light, estimate, capture_slot: None, read_frame: true };
-        r.record_frame(cb, &f).unwrap();
-        ring.submit(cb).unwrap();
-        ring.wait_all().unwrap();
+        let f = LoopFrame { light, estimate, capture_slot: None, read_frame: true };
+        r.render_frame(&f).unwrap();
+        r.wait_frames().unwrap();
         r.read_frame()
     };
     let without = frame(None);
@@ -45,7 +41,9 @@ fn gpu_composite_equals_the_cpu_composite_on_the_same_inputs() {
     let cpu = composite(&inputs.radiance, &after, la, ld, light.sun_direction);
 
     let peak = cpu.iter().flatten().fold(0.0f32, |m, &x| m.max(x));
-    let tolerance = 2e-6 * peak;
+    // The same f32 operations in the same order: bit for bit on lavapipe (a CPU device, no fused
+    // multiply-adds); a GPU may fuse or reorder, within a few ulps.
+    let tolerance = if core.is_cpu_device() { 0.0 } else { 2e-6 * peak };
     let (mut worst, mut at) = (0.0f32, 0);
     for (i, (g, c)) in gpu.iter().zip(&cpu).enumerate() {
         let d = (0..3).map(|k| (g[k] - c[k]).abs()).fold(0.0, f32::max);

@@ -69,12 +69,6 @@ pub(super) fn run_loop(a: RunArgs) -> Result<()> {
     if a.out.is_some() && a.write_every == 0 {
         bail!("--write-every 0: must be at least 1");
     }
-    let scene_path = a.scene.clone().unwrap_or_else(default_scene);
-    let scene = load_scene(&scene_path)?;
-    let object = crate::insert::sphere_at_spot(&scene)?;
-    if let Some(out) = &a.out {
-        std::fs::create_dir_all(out).with_context(|| format!("--out {}: cannot create", out.display()))?;
-    }
     let defaults = LoopSettings::default();
     let settings = LoopSettings {
         config: RenderConfig {
@@ -93,6 +87,12 @@ pub(super) fn run_loop(a: RunArgs) -> Result<()> {
     };
     // Before the device starts: bad settings fail fast.
     settings.check().map_err(flagged)?;
+    let scene_path = a.scene.clone().unwrap_or_else(default_scene);
+    let scene = load_scene(&scene_path)?;
+    let object = crate::insert::sphere_at_spot(&scene)?;
+    if let Some(out) = &a.out {
+        std::fs::create_dir_all(out).with_context(|| format!("--out {}: cannot create", out.display()))?;
+    }
     let core = start_device(&a.device)?;
     let bar = progress_bar(
         a.json || a.quiet,

@@ -17,14 +17,15 @@
 //! when frames are written to disk, waiting for the frame it writes (an explicit I/O edge).
 //!
 //! Drop: the job channel closes, the worker drains and is joined (it reads the renderer's mapped
-//! memory), then the ring (it waits for its own last frame, not the device) and the renderer drop.
+//! memory), then the renderer drops (it waits for its own frames and set-up work, not the
+//! device).
 
 mod worker;
 
 use crate::estimator::{Estimate, EstimateOptions, Method};
 use crate::protocol::{DayCycle, LightSteps, Lighting};
-use crate::readback::{CommandRing, WAIT_TIMEOUT};
-use crate::renderer::{InsertObject, LoopFrame, LoopRenderer, RenderConfig, FRAMES_IN_FLIGHT};
+use crate::readback::WAIT_TIMEOUT;
+use crate::renderer::{InsertObject, LoopFrame, LoopRenderer, RenderConfig};
 use crate::scene::Scene;
 use crate::settings::{self, SettingError};
 use crate::vk::{RecordCounts, VulkanCore};
@@ -79,7 +80,7 @@ impl LoopSettings {
         settings::lights("lights", self.lights)?;
         settings::lights("ref_lights", self.ref_lights)?;
         settings::at_least("cycle_frames", "day cycle frames", self.cycle.frames, 2)?;
-        settings::within("slots", "capture slots", self.slots, 1, 16)?;
+        settings::capture_slots(self.slots)?;
         if let Some(steps) = &self.steps {
             steps.check().map_err(|m| SettingError::new("steps", m))?;
         }
@@ -212,7 +213,6 @@ pub struct FrameLoop {
     jobs: Option<SyncSender<Job>>,
     worker: Option<std::thread::JoinHandle<()>>,
     shared: Arc<Shared>,
-    ring: CommandRing,
     renderer: LoopRenderer,
     core: Arc<VulkanCore>,
     settings: LoopSettings,
@@ -251,7 +251,6 @@ impl FrameLoop {
         renderer.set_capture_rows(settings.row_step() as u32)?;
         let first = settings.light_at(0);
         renderer.setup(&first, settings.lights, settings.ref_lights)?;
-        let ring = CommandRing::new(core.clone(), FRAMES_IN_FLIGHT as usize)?;
         let slots = renderer.capture_slots();
         let memory = SlotMemory {
             slots: (0..slots).map(|s| renderer.capture_memory(s).expect("slot of a set-up loop")).collect(),
@@ -270,7 +269,7 @@ impl FrameLoop {
         });
         let (tx, rx) = sync_channel::<Job>(slots as usize + 1);
         let worker = {
-            let (core, shared, timeline) = (core.clone(), shared.clone(), ring.timeline());
+            let (core, shared, timeline) = (core.clone(), shared.clone(), renderer.frames().timeline());
             let (opt, delay) = (settings.estimate.clone(), settings.estimate_delay);
             std::thread::Builder::new()
                 .name("sunsky-estimator".into())
@@ -280,7 +279,6 @@ impl FrameLoop {
             jobs: Some(tx),
             worker: Some(worker),
             shared,
-            ring,
             renderer,
             core,
             settings,
@@ -323,7 +321,7 @@ impl FrameLoop {
     /// between frames, not a per-frame cost: the frames in flight finish, the worker drains, and
     /// the insertion's caches are re-rendered (`LoopRenderer::move_object`).
     pub fn move_object(&mut self, offset: glam::Vec3) -> Result<()> {
-        self.ring.wait_all()?;
+        self.renderer.wait_frames()?;
         self.drain()?;
         let light = self.light_of(self.frame + 1);
         self.renderer.move_object(&light, self.settings.lights, self.settings.ref_lights, offset)?;
@@ -422,7 +420,7 @@ impl FrameLoop {
         let rss_start = rss_bytes();
         let allocations0 = self.core.allocations_made();
         let (captures0, skipped0, waits0) = (self.captures, self.skipped, self.waits);
-        let (throttle0, submissions0) = (self.ring.host_waits, self.ring.submissions);
+        let (throttle0, submissions0) = (self.renderer.frames().host_waits, self.renderer.frames().submissions);
         let est0 = self.shared.estimated.load(Ordering::Acquire);
         let sup0 = self.shared.superseded.load(Ordering::Acquire);
         let fail0 = self.shared.failed.load(Ordering::Acquire);
@@ -454,19 +452,10 @@ impl FrameLoop {
             let slot = if due { self.acquire_slot()? } else { None };
             let write = out.is_some_and(|(_, k)| k > 0 && (frame - 1) % k == 0);
             let read = write || std::mem::take(&mut self.read_next);
-            let in_flight = self.ring.next_slot() as u32;
-            let cb = self.ring.begin()?;
             let estimate = self.in_use.map(|e| (e.la.map(|x| x as f32), e.ld.map(|x| x as f32)));
-            let f = LoopFrame { in_flight, light, estimate, capture_slot: slot, read_frame: read };
-            match self.renderer.record_frame(cb, &f) {
-                Ok(c) => cost = cost.plus(&c),
-                Err(e) => {
-                    // Submit the (partial) buffer so the ring stays consistent, then fail.
-                    let _ = self.ring.submit(cb);
-                    return Err(e.into());
-                }
-            }
-            let value = self.ring.submit(cb)?;
+            let f = LoopFrame { light, estimate, capture_slot: slot, read_frame: read };
+            let (value, c) = self.renderer.render_frame(&f)?;
+            cost = cost.plus(&c);
             debug_assert_eq!(value, frame);
             self.frame = frame;
             if let Some(slot) = slot {
@@ -477,7 +466,7 @@ impl FrameLoop {
             }
             if let (true, Some((dir, _))) = (write, out) {
                 // Writing frames is an explicit I/O edge: wait for this frame.
-                self.ring.wait(value)?;
+                self.renderer.wait_frame(value)?;
                 let px = self.renderer.read_frame();
                 let k = *exposure.get_or_insert_with(|| crate::colour::exposure_for(&px));
                 let shown: Vec<[f32; 3]> = px.iter().map(|p| p.map(|x| x * k)).collect();
@@ -491,7 +480,7 @@ impl FrameLoop {
             last = now;
             progress(i + 1);
         }
-        self.ring.wait_all()?;
+        self.renderer.wait_frames()?;
         // The run's time includes its last estimates: a capture's cost must not spill, unmeasured,
         // past the end of the run (the benchmark's blocks follow one another).
         self.drain()?;
@@ -527,8 +516,8 @@ impl FrameLoop {
             device_bytes,
             pool_allocations_after_warmup: self.core.allocations_made() - allocations0,
             render_thread_waits: self.waits - waits0,
-            gpu_throttle_waits: self.ring.host_waits - throttle0,
-            submissions: self.ring.submissions - submissions0,
+            gpu_throttle_waits: self.renderer.frames().host_waits - throttle0,
+            submissions: self.renderer.frames().submissions - submissions0,
             frames_written: written,
             recorded: cost,
             last_estimate,

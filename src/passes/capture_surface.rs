@@ -13,9 +13,6 @@ use crate::vk::VulkanCore;
 use ash::vk;
 use std::sync::Arc;
 
-/// Bytes per pixel of the static surface: (rho, c), (n, 0) as f32.
-pub const SURFACE_BYTES_PER_PIXEL: u64 = 32;
-
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct SurfacePush {

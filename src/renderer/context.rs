@@ -39,9 +39,11 @@ const RING_SLOTS: usize = 3;
 const LIGHT_SLOTS: u64 = FRAME_SUN_BASE as u64 + FRAMES_IN_FLIGHT as u64;
 
 /// The pool, ring and scene of a renderer before the pool freezes.
+/// The ring is declared before the pool: on a failure during set-up, it drops (and waits for
+/// its submissions) before the pool's objects are destroyed.
 pub(super) struct ContextBuilder {
-    pub pool: ImagePool,
     pub ring: CommandRing,
+    pub pool: ImagePool,
     gpu_scene: GpuScene,
     lights: BufferId,
     core: Arc<VulkanCore>,
@@ -229,9 +231,8 @@ impl RenderContext {
 
 impl Drop for RenderContext {
     fn drop(&mut self) {
-        // Nothing below may be destroyed while a submission of this ring still uses it. A
-        // timeout (a hung device) leaves nothing better to do than to go on.
-        let _ = self.ring.wait_all();
+        // Nothing below may be destroyed while a submission of this ring still uses it.
+        self.ring.wait_before_drop();
     }
 }
 

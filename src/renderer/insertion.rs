@@ -29,7 +29,7 @@ use crate::passes::insertion::{InsertInputs, InsertPush, InsertionPass};
 use crate::passes::shadow::ShadowPath;
 use crate::pool::{ImageDesc, ImageId, Staging, Target};
 use crate::readback::{record_copy, record_host_read_barrier};
-use crate::scene::{Mesh, Scene, Vertex, MAX_LIGHTS};
+use crate::scene::{Mesh, Scene, Vertex};
 use crate::vk::VulkanCore;
 use ash::vk;
 use glam::Vec3;
@@ -91,7 +91,7 @@ pub(super) struct InsertTargets {
     staging_normal: Staging<Normal>,
     staging_position: Staging<Position>,
     staging_vis0: Staging<InsertVisibility>,
-    pub(super) staging_vis1: Staging<InsertVisibility>,
+    staging_vis1: Staging<InsertVisibility>,
 }
 
 /// Pool resources made before the pool freezes.
@@ -218,12 +218,7 @@ impl Insertion {
         if !offset.is_finite() {
             return Err(RenderError::Config("object offset must be finite".into()));
         }
-        if !(1..=MAX_LIGHTS).contains(&p.ref_lights) {
-            return Err(RenderError::Config(format!("ref-lights {} must be within 1..={MAX_LIGHTS}", p.ref_lights)));
-        }
-        if !p.sun_direction.is_finite() || p.sun_direction.length() < 1e-6 {
-            return Err(RenderError::Config("the sun direction must be finite and non-zero".into()));
-        }
+        p.check()?;
         check_inside(&self.base, offset, ctx.centre, ctx.extent / 1.02)?;
         ctx.ring.wait_all()?;
         let sun = p.sun_direction.normalize();
@@ -399,7 +394,7 @@ impl InsertRenderer {
 impl Drop for InsertRenderer {
     fn drop(&mut self) {
         // The insertion's passes drop first: wait for the ring that used them.
-        let _ = self.renderer.ctx.ring.wait_all();
+        self.renderer.ctx.ring.wait_before_drop();
     }
 }
 

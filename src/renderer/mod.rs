@@ -27,7 +27,6 @@ mod views;
 pub use context::RenderContext;
 pub use insertion::{InsertCapture, InsertObject, InsertRenderer, InsertStats, INSERT_CACHE_RES};
 pub use realtime::{CaptureMemory, FrameInputs, LoopFrame, LoopRenderer};
-pub use views::ViewTargets;
 
 use crate::capture::Capture;
 use crate::gpu_scene::UploadError;
@@ -157,11 +156,7 @@ impl FrameParams {
                 return Err(SettingError::new(field, format!("irradiance {v:?} must be finite and >= 0")));
             }
         }
-        if !self.sun_direction.is_finite() || self.sun_direction.length() < 1e-6 {
-            let m = format!("sun direction {} must be finite and non-zero", self.sun_direction);
-            return Err(SettingError::new("sun_direction", m));
-        }
-        Ok(())
+        settings::direction("sun_direction", self.sun_direction)
     }
 }
 
@@ -191,19 +186,19 @@ pub struct Renderer {
 
 impl Drop for Renderer {
     fn drop(&mut self) {
-        let _ = self.ctx.ring.wait_all();
+        self.ctx.ring.wait_before_drop();
     }
 }
 
 impl Renderer {
     pub fn new(core: Arc<VulkanCore>, scene: Scene, config: RenderConfig) -> Result<Self, RenderError> {
         let mut b = context::ContextBuilder::new(core, scene, config)?;
-        let targets = ViewTargets::create(&mut b)?;
+        let targets = views::ViewTargets::create(&mut b)?;
         Self::finish(b, targets)
     }
 
     /// Freezes `b`'s pool (every part has added its targets) and builds the views' passes.
-    fn finish(b: context::ContextBuilder, targets: ViewTargets) -> Result<Self, RenderError> {
+    fn finish(b: context::ContextBuilder, targets: views::ViewTargets) -> Result<Self, RenderError> {
         let ctx = b.freeze()?;
         let views = views::Views::new(&ctx, targets)?;
         Ok(Renderer { views, ctx })

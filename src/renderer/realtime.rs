@@ -34,16 +34,14 @@ use crate::passes::full_barrier;
 use crate::passes::insertion::InsertPush;
 use crate::pool::{BufferId, Staging, Target};
 use crate::protocol::Lighting;
-use crate::readback::{record_copy, record_host_read_barrier, rows_region};
+use crate::readback::{record_copy, record_host_read_barrier, rows_region, CommandRing};
 use crate::scene::Scene;
+use crate::settings;
 use crate::vk::{RecordCounts, VulkanCore};
 use ash::vk;
 use glam::Vec3;
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
-
-/// Bytes per pixel of the static capture surface.
-const SURFACE_BYTES_PER_PIXEL: u64 = std::mem::size_of::<crate::formats::Surface>() as u64;
 
 pub(super) struct LoopTargets {
     /// This frame's s before/after (xy), for the composite.
@@ -62,9 +60,7 @@ pub(super) struct LoopTargets {
 
 impl LoopTargets {
     fn create(b: &mut super::context::ContextBuilder, slots: u32) -> Result<Self, RenderError> {
-        if !(1..=16).contains(&slots) {
-            return Err(RenderError::Config(format!("capture slots {slots} must be within 1..=16")));
-        }
+        settings::capture_slots(slots)?;
         let (w, h) = (b.config().width, b.config().height);
         let px = w as u64 * h as u64;
         let slot_bytes = px * CAPTURE_BYTES_PER_PIXEL;
@@ -76,7 +72,7 @@ impl LoopTargets {
             frame: pool.create_target("composited frame", w, h, none)?,
             surface: pool.create_buffer(
                 "capture surface (static half)",
-                px * SURFACE_BYTES_PER_PIXEL,
+                px * std::mem::size_of::<crate::formats::Surface>() as u64,
                 vk::BufferUsageFlags::STORAGE_BUFFER,
                 MemoryLocation::GpuToCpu,
             )?,
@@ -133,8 +129,6 @@ pub struct FrameInputs {
 /// One frame of the loop.
 #[derive(Clone, Copy, Debug)]
 pub struct LoopFrame {
-    /// Which frame in flight (0..FRAMES_IN_FLIGHT): selects the sun record.
-    pub in_flight: u32,
     /// The true light (camera view).
     pub light: Lighting,
     /// The newest estimate (La, Ld) for the object; `None`: no estimate yet (camera view only).
@@ -175,16 +169,23 @@ impl Realtime {
 /// lights, `capture_slots` packed staging slots and a frame image. The camera view shares the
 /// digital view's sun map, so `ref_shadow_res` is set to `shadow_res`.
 ///
-/// Drop: waits for the context ring's last value, then the loop's passes, then the insert
-/// renderer.
+/// The frames are recorded into the renderer's own ring of `FRAMES_IN_FLIGHT` command buffers
+/// (`frames`), whose timeline value is the frame number: a frame in flight is a ring slot, and
+/// its sun record is that slot's.
+///
+/// Drop: the frame ring drops first (it waits for its last frame), then, after a wait for the
+/// context ring's last value, the loop's passes, then the insert renderer.
 pub struct LoopRenderer {
+    frames: CommandRing,
     realtime: Realtime,
     inserter: InsertRenderer,
 }
 
 impl Drop for LoopRenderer {
     fn drop(&mut self) {
-        let _ = self.inserter.renderer.ctx.ring.wait_all();
+        // `frames` waits in its own Drop, but it drops after this body: wait for it here too.
+        self.frames.wait_before_drop();
+        self.inserter.renderer.ctx.ring.wait_before_drop();
     }
 }
 
@@ -224,7 +225,8 @@ impl LoopRenderer {
         let (w, h) = (ctx.config.width, ctx.config.height);
         let mut realtime = Realtime { composite, surface, t, ready: false, copies: vec![], capture_rows: 1 };
         realtime.set_copies((w, h), 1);
-        Ok(LoopRenderer { realtime, inserter })
+        let frames = CommandRing::new(ctx.core.clone(), FRAMES_IN_FLIGHT as usize)?;
+        Ok(LoopRenderer { frames, realtime, inserter })
     }
 
     /// The views (for their configuration, pool figures and captures).
@@ -343,23 +345,47 @@ impl LoopRenderer {
         Ok(())
     }
 
-    /// Records frame `f` into `cb` (from the loop's own ring; the frame in flight `f.in_flight`
-    /// must have completed its previous use, so its sun record may be rewritten).
-    /// Returns what it recorded, as counted by the core.
-    pub fn record_frame(&mut self, cb: vk::CommandBuffer, f: &LoopFrame) -> Result<RecordCounts, RenderError> {
+    /// The frames' ring: its timeline value is the number of the last frame submitted, and its
+    /// counters count the frames' submissions and throttle waits.
+    pub fn frames(&self) -> &CommandRing {
+        &self.frames
+    }
+
+    /// Blocks until frame `value` (a timeline value `render_frame` returned) has completed.
+    pub fn wait_frame(&mut self, value: u64) -> Result<(), RenderError> {
+        Ok(self.frames.wait(value)?)
+    }
+
+    /// Blocks until every submitted frame has completed.
+    pub fn wait_frames(&mut self) -> Result<(), RenderError> {
+        Ok(self.frames.wait_all()?)
+    }
+
+    /// Records and submits frame `f` on the frames' ring: waits (the frames-in-flight
+    /// throttle) until the ring slot's previous frame is done, so its sun record may be
+    /// rewritten. Returns the frame's timeline value and what it recorded, as the core counted.
+    pub fn render_frame(&mut self, f: &LoopFrame) -> Result<(u64, RecordCounts), RenderError> {
         let l = &self.realtime;
         if !l.ready {
-            return Err(RenderError::Config("record_frame before setup".into()));
+            return Err(RenderError::Config("render_frame before setup".into()));
         }
-        if f.in_flight >= FRAMES_IN_FLIGHT || f.capture_slot.is_some_and(|s| s >= l.t.slots) {
-            return Err(RenderError::Config("frame in flight or capture slot out of range".into()));
+        if f.capture_slot.is_some_and(|s| s >= l.t.slots) {
+            return Err(RenderError::Config(format!("capture slot out of range (the loop has {})", l.t.slots)));
         }
-        let sun = f.light.sun_direction;
-        if !sun.is_finite() || sun.length() < 1e-6 {
-            return Err(RenderError::Config("the sun direction must be finite and non-zero".into()));
-        }
-        let sun = sun.normalize();
-        let sun_index = FRAME_SUN_BASE + f.in_flight;
+        settings::direction("sun_direction", f.light.sun_direction)?;
+        let in_flight = self.frames.next_slot() as u32;
+        let cb = self.frames.begin()?;
+        let counts = self.record_frame(cb, f, in_flight);
+        // Submitted even when recording failed, so that the ring stays consistent.
+        let value = self.frames.submit(cb)?;
+        Ok((value, counts))
+    }
+
+    /// Records frame `f` into `cb` as frame in flight `in_flight`; returns what it recorded.
+    fn record_frame(&mut self, cb: vk::CommandBuffer, f: &LoopFrame, in_flight: u32) -> RecordCounts {
+        let l = &self.realtime;
+        let sun = f.light.sun_direction.normalize();
+        let sun_index = FRAME_SUN_BASE + in_flight;
         self.inserter.renderer.ctx.write_light(sun_index, sun);
 
         let (ctx, views, ins) = (&self.inserter.renderer.ctx, &self.inserter.renderer.views, &self.inserter.insertion);
@@ -420,33 +446,37 @@ impl LoopRenderer {
             record_copy(core, cb, pool, l.t.frame, l.t.frame_readback);
         }
         record_host_read_barrier(core, cb);
-        Ok(core.recorded().since(&before))
+        core.recorded().since(&before)
     }
 
     /// What the last frame's composite read, copied back now (blocking, on the renderer's own
     /// ring; the loop's frames must be done): the camera view's radiance and this frame's sun
     /// visibilities before and after the insertion. With `read_insert`'s after view and sky
     /// visibilities they are every input of `composite.frag`, so a test can redo the
-    /// composite on the CPU. Overwrites the views' radiance readback and the insertion's second
-    /// readback (the thesis's sky term).
+    /// composite on the CPU. The copies go through the frame readback: `read_frame` afterwards
+    /// returns the last of them, not a frame.
     pub fn read_frame_inputs(&mut self) -> Result<FrameInputs, RenderError> {
-        let ctx = &mut self.inserter.renderer.ctx;
-        let (views, ins) = (&self.inserter.renderer.views, &self.inserter.insertion);
-        ctx.ring.wait_all()?;
-        let cb = ctx.ring.begin()?;
-        full_barrier(&ctx.core, cb);
-        record_copy(&ctx.core, cb, &ctx.pool, views.t.radiance, views.t.staging_radiance);
-        record_copy(&ctx.core, cb, &ctx.pool, self.realtime.t.sun_vis, ins.t.staging_vis1);
-        record_host_read_barrier(&ctx.core, cb);
-        ctx.ring.submit(cb)?;
-        ctx.ring.wait_all()?;
-        let radiance = ctx.pool.texels(views.t.staging_radiance).iter().map(|c| [c[0], c[1], c[2]]).collect();
-        let vis = ctx.pool.texels(ins.t.staging_vis1);
+        self.frames.wait_all()?;
+        let radiance = self.read_back(self.inserter.renderer.views.t.radiance)?;
+        let vis = self.read_back(self.realtime.t.sun_vis)?;
         Ok(FrameInputs {
-            radiance,
+            radiance: radiance.iter().map(|c| [c[0], c[1], c[2]]).collect(),
             s_before: vis.iter().map(|v| v[0]).collect(),
             s_after: vis.iter().map(|v| v[1]).collect(),
         })
+    }
+
+    /// Copies `image` (any RGBA32F target of the frame's size) through the frame readback.
+    fn read_back(&mut self, image: Target<[f32; 4]>) -> Result<Vec<[f32; 4]>, RenderError> {
+        let ctx = &mut self.inserter.renderer.ctx;
+        let staging = self.realtime.t.frame_readback;
+        let cb = ctx.ring.begin()?;
+        full_barrier(&ctx.core, cb);
+        record_copy(&ctx.core, cb, &ctx.pool, image, staging);
+        record_host_read_barrier(&ctx.core, cb);
+        ctx.ring.submit(cb)?;
+        ctx.ring.wait_all()?;
+        Ok(ctx.pool.texels(staging).to_vec())
     }
 
     /// The last insertion's after view (see `InsertRenderer::read_insert`).

@@ -101,7 +101,9 @@ pub struct ConfigResult {
     /// What a cold frame asks of the device, deterministic (the same on every machine and run):
     /// the texels its passes render (shadow-map layers and targets, counted by the core as
     /// render area x layers) plus the sky-visibility pass's shadow-map lookups (N per pixel).
-    /// Tests compare picks by this; the report compares them by `cold_ms` too.
+    /// Tests compare picks by this; the report compares them by `cold_ms` too. (0 in shards
+    /// written before it was measured.)
+    #[serde(default)]
     pub work: u64,
     pub c_rmse: f64,
     pub la: [f64; 3],
@@ -171,10 +173,11 @@ pub fn validate(s: &StudySettings) -> Result<()> {
     if s.lights.is_empty() || s.shadow_res.is_empty() {
         bail!("--lights and --shadow-res need at least one value each");
     }
-    for &n in s.lights.iter().chain([&s.ref_lights, &s.c_ref_lights]) {
-        if !(1..=crate::MAX_LIGHTS).contains(&n) {
-            bail!("lights {n}: must be within 1..={}", crate::MAX_LIGHTS);
-        }
+    for &n in &s.lights {
+        crate::settings::lights("lights", n).map_err(|e| anyhow::anyhow!(e.for_flag()))?;
+    }
+    for (field, n) in [("ref_lights", s.ref_lights), ("c_ref_lights", s.c_ref_lights)] {
+        crate::settings::lights(field, n).map_err(|e| anyhow::anyhow!(e.for_flag()))?;
     }
     for &r in s.shadow_res.iter().chain([&s.ref_shadow_res]) {
         if !(64..=4096).contains(&r) {
