@@ -195,7 +195,7 @@ pub struct RunReport {
     pub pool_allocations_after_warmup: u64,
     pub render_thread_waits: u64,
     pub gpu_throttle_waits: u64,
-    /// Submissions of the loop's ring during these frames (one per frame).
+    /// Submissions of the frames' ring during these frames (one per frame).
     pub submissions: u64,
     pub frames_written: u64,
     /// GPU work recorded over these frames, counted where it was recorded (the same for any

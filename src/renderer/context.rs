@@ -34,7 +34,7 @@ use std::sync::Arc;
 /// frame in flight of the real-time loop (each frame rewrites only its own).
 pub const SUN_INDEX: u32 = 0;
 pub const FRAME_SUN_BASE: u32 = 1 + 2 * MAX_LIGHTS;
-/// Command buffers of a renderer's own ring (the loop's frames use the loop's ring).
+/// Command buffers of a renderer's set-up ring (the loop's frames have a ring of their own).
 const RING_SLOTS: usize = 3;
 const LIGHT_SLOTS: u64 = FRAME_SUN_BASE as u64 + FRAMES_IN_FLIGHT as u64;
 

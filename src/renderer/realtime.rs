@@ -17,11 +17,11 @@
 //!
 //! `Realtime` owns the composite and capture-surface passes and the loop's targets (all in the
 //! pool, created before it freezes; nothing here allocates). `LoopRenderer` composes it with an
-//! `InsertRenderer`. The frames' command buffers come from the loop's own ring
-//! (`frame_loop::FrameLoop`), which drops before the renderer.
+//! `InsertRenderer` and owns the frames' ring: `render_frame` records and submits a frame on it,
+//! so no frame's commands come from a ring the renderer does not wait for.
 //!
-//! Drop (declaration order): the composite pass, the capture-surface pass (each through
-//! `PassObjects`), then the insert renderer after its ring's wait.
+//! Drop (declaration order, after a wait for both rings): the frames' ring, the composite pass,
+//! the capture-surface pass (each through `PassObjects`), then the insert renderer.
 
 use super::context::FRAME_SUN_BASE;
 use super::insertion::{InsertObject, InsertRenderer};
