@@ -7,7 +7,7 @@
 //! linear; normals in PNG are (n+1)/2; shadow and sky visibility in PNG are value/255. The
 //! thesis layout is read as the thesis read it (value/255, linear) unless `srgb` is set.
 
-use crate::capture::{read_exr_rgb, read_exr_single, Capture, CaptureError, CaptureMeta, FORMAT};
+use crate::capture::{read_exr_rgb, Capture, CaptureError, CaptureMeta, FORMAT};
 use crate::colour::srgb_decode;
 use std::path::{Path, PathBuf};
 
@@ -154,7 +154,12 @@ pub fn load(dir: &Path, opt: &InputOptions) -> Result<LoadedInput, InputError> {
     // another camera image if given, else the folder's own (EXR, or PNG in its place).
     let source = match &opt.radiance {
         Some(r) => r.clone(),
-        None => texture_file(dir, "radiance")?,
+        None => {
+            let own = texture_file(dir, "radiance")?;
+            // The folder's own camera view must be the one its capture.json lists.
+            crate::capture::read_listed(&capture.meta, &own)?;
+            own
+        }
     };
     let (radiance, clip) = read_radiance_file(&source, opt, (capture.width, capture.height), !opt.linear)?;
     capture.radiance = radiance;
@@ -193,10 +198,11 @@ fn read_capture_without_radiance(dir: &Path, srgb: bool) -> Result<Capture, Inpu
     let rgb = |name: &str, decode: &dyn Fn(&Png) -> Vec<[f32; 3]>| -> Result<Vec<[f32; 3]>, InputError> {
         let p = texture_file(dir, name)?;
         if is_exr(&p) {
-            let (w, h, v) = read_exr_rgb(&p)?;
+            let (w, h, v) = crate::capture::read_listed_rgb(&meta, &p)?;
             check_size(&p, w, h, want)?;
             return Ok(v);
         }
+        crate::capture::read_listed(&meta, &p)?;
         let png = read_png(&p)?;
         check_size(&p, png.w, png.h, want)?;
         Ok(decode(&png))
@@ -204,10 +210,11 @@ fn read_capture_without_radiance(dir: &Path, srgb: bool) -> Result<Capture, Inpu
     let single = |name: &str| -> Result<Vec<f32>, InputError> {
         let p = texture_file(dir, name)?;
         if is_exr(&p) {
-            let (w, h, v) = read_exr_single(&p)?;
+            let (w, h, v) = crate::capture::read_listed_single(&meta, &p)?;
             check_size(&p, w, h, want)?;
             return Ok(v);
         }
+        crate::capture::read_listed(&meta, &p)?;
         let png = read_png(&p)?;
         check_size(&p, png.w, png.h, want)?;
         Ok(png.rgb.iter().map(|c| c[0]).collect())
@@ -276,6 +283,7 @@ fn load_thesis(dir: &Path, opt: &InputOptions) -> Result<LoadedInput, InputError
             scene: None,
             generator: Some("thesis layout".into()),
             sky_visibility: None,
+            files: None,
         },
     };
     Ok(LoadedInput { capture, clip_level: clip, layout: "thesis" })

@@ -18,6 +18,7 @@
 //! - [`study`]: the hemisphere light-count study (speed against accuracy, auto pick, shards)
 //! - [`stability`]: degradation sweeps, breakdown points, confidence calibration
 //! - [`temporal`]: temporal filter of an estimate stream (Kalman, confidence-weighted, step gate)
+//! - [`output`]: atomic file writes and output names kept inside `--out`
 //! - [`cli`]: the `sunsky` command line; [`capi`]: the C ABI (include/sunsky.h)
 
 pub mod bench;
@@ -35,6 +36,7 @@ pub mod gpu_scene;
 pub mod hemisphere;
 pub mod insert;
 pub mod model;
+pub mod output;
 pub mod passes;
 pub mod pool;
 pub mod protocol;

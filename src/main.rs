@@ -7,8 +7,11 @@ fn main() {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = sunsky::cli::Cli::parse();
-    if let Err(e) = sunsky::cli::run(cli) {
-        eprintln!("error: {e:#}");
-        std::process::exit(1);
+    match sunsky::cli::run(cli) {
+        Ok(outcome) => std::process::exit(outcome.code()),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::exit(sunsky::cli::Outcome::ERROR);
+        }
     }
 }

@@ -19,12 +19,19 @@ use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
 
+fn mib(bytes: &u64) -> String {
+    format!("{:.1}", *bytes as f64 / (1 << 20) as f64)
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum PoolError {
     #[error("the image pool is frozen: '{0}' would be a per-frame allocation")]
     Frozen(String),
-    #[error("'{name}' ({bytes} bytes) would exceed the pool budget of {budget} bytes ({used} in use); lower --shadow-res or the light batch size")]
-    OverBudget { name: String, bytes: u64, used: u64, budget: u64 },
+    #[error(
+        "'{name}' ({} MiB) would exceed the image pool's budget of {} MiB ({} MiB in use; the default budget is 3/4 of the device's largest memory heap): {advice}",
+        mib(.bytes), mib(.budget), mib(.used)
+    )]
+    OverBudget { name: String, bytes: u64, used: u64, budget: u64, advice: &'static str },
     #[error("Vulkan: {0}")]
     Vk(#[from] vk::Result),
     #[error("allocator: {0}")]
@@ -203,12 +210,14 @@ impl ImagePool {
         PoolStats { allocations, bytes: self.bytes, images: self.images.len(), buffers: self.buffers.len() }
     }
 
-    fn check(&self, name: &str, bytes: u64) -> Result<(), PoolError> {
+    /// `advice` names the settings that size this resource (flags, as the command line says them).
+    fn check(&self, name: &str, bytes: u64, advice: &'static str) -> Result<(), PoolError> {
         if self.frozen {
             return Err(PoolError::Frozen(name.to_string()));
         }
         if self.bytes + bytes > self.budget {
-            return Err(PoolError::OverBudget { name: name.into(), bytes, used: self.bytes, budget: self.budget });
+            let (used, budget) = (self.bytes, self.budget);
+            return Err(PoolError::OverBudget { name: name.into(), bytes, used, budget, advice });
         }
         Ok(())
     }
@@ -230,7 +239,14 @@ impl ImagePool {
         let image = unsafe { d.create_image(&info, None)? };
         // SAFETY: `image` was just created on this device.
         let req = unsafe { d.get_image_memory_requirements(image) };
-        if let Err(e) = self.check(name, req.size) {
+        // Layered images are shadow-map arrays, square single-layer depth images sun maps;
+        // everything else is the size of the view.
+        let advice = if desc.layers > 1 || desc.per_layer_views || (desc.is_depth() && name.contains("map")) {
+            "lower --shadow-res / --ref-shadow-res, or --batch (shadow maps)"
+        } else {
+            "lower --width / --height (targets the size of the view)"
+        };
+        if let Err(e) = self.check(name, req.size, advice) {
             // SAFETY: the image was never bound or used.
             unsafe { d.destroy_image(image, None) };
             return Err(e);
@@ -368,7 +384,7 @@ impl ImagePool {
         let buffer = unsafe { d.create_buffer(&info, None)? };
         // SAFETY: `buffer` was just created on this device.
         let req = unsafe { d.get_buffer_memory_requirements(buffer) };
-        if let Err(e) = self.check(name, req.size) {
+        if let Err(e) = self.check(name, req.size, "lower --width / --height (staging the size of the view)") {
             // SAFETY: the buffer was never bound or used.
             unsafe { d.destroy_buffer(buffer, None) };
             return Err(e);

@@ -74,6 +74,20 @@ pub fn direction(field: &'static str, v: glam::Vec3) -> Result<(), SettingError>
     }
 }
 
+/// Largest irradiance component accepted (La, Ld): far above any sky (a clear sun gives about
+/// 1e3 W/m^2) in any unit, and far enough below f32's 3.4e38 that every radiance rendered from it
+/// (at most (La + Ld) / pi per unit albedo) and every sum the estimator forms stays finite.
+pub const MAX_IRRADIANCE: f32 = 1e6;
+
+/// An irradiance (La or Ld, RGB): each component finite, >= 0 and at most `MAX_IRRADIANCE`.
+pub fn irradiance(field: &'static str, v: [f32; 3]) -> Result<(), SettingError> {
+    if v.iter().all(|x| x.is_finite() && (0.0..=MAX_IRRADIANCE).contains(x)) {
+        Ok(())
+    } else {
+        Err(SettingError::new(field, format!("irradiance {v:?} must be finite, >= 0 and <= {MAX_IRRADIANCE:e}")))
+    }
+}
+
 /// Capture slots of the real-time loop: one at least, and 16 keep the staging memory bounded.
 pub fn capture_slots(n: u32) -> Result<(), SettingError> {
     within("slots", "capture slots", n, 1, 16)

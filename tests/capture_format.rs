@@ -56,7 +56,14 @@ fn written_folder_reads_back_exactly() {
     assert_eq!(back.normal, cap.normal);
     assert_eq!(back.shadow, cap.shadow);
     assert_eq!(back.ambient, cap.ambient);
-    assert_eq!(back.meta, cap.meta);
+    // The meta as written, plus the file list the writer adds (atomic output): every texture,
+    // with the size of the file on disk.
+    let files = back.meta.files.clone().expect("sunsky writes a file list");
+    assert_eq!(sunsky::capture::CaptureMeta { files: None, ..back.meta.clone() }, cap.meta);
+    assert_eq!(files.len(), 6);
+    for (name, check) in &files {
+        assert_eq!(std::fs::metadata(dir.path().join(name)).unwrap().len(), check.bytes, "{name}");
+    }
     assert_eq!(
         back.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
         cap.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
@@ -98,8 +105,8 @@ fn readers_accept_other_writers() {
     // A minimal capture folder from "elsewhere": 4 required fields, unknown ones, PIZ textures.
     let d = dir.path().join("minimal");
     std::fs::create_dir(&d).unwrap();
-    // Optional fields of another shape (truth without Ld, fidelity without shadow_res) read as absent.
-    std::fs::write(d.join("capture.json"), r#"{"format":"sunsky-capture/1","width":3,"height":2,"sun_direction":[0,1,0],"made_by":"a path tracer","extra":{"x":1},"truth":{"La":[1,1,1]},"digital_view":{"lights":64}}"#).unwrap();
+    // Informational fields of another shape (fidelity without shadow_res) read as absent.
+    std::fs::write(d.join("capture.json"), r#"{"format":"sunsky-capture/1","width":3,"height":2,"sun_direction":[0,1,0],"made_by":"a path tracer","extra":{"x":1},"digital_view":{"lights":64}}"#).unwrap();
     let rgb = vec![("R", v.clone()), ("G", v.clone()), ("B", v.clone())];
     for f in ["radiance.exr", "albedo.exr", "normal.exr"] {
         write_with(&d.join(f), w, h, rgb.clone(), Compression::PIZ);
@@ -110,6 +117,15 @@ fn readers_accept_other_writers() {
     let c = Capture::read_folder(&d).expect("minimal folder reads");
     assert!(c.meta.truth.is_none() && c.meta.digital_view.is_none());
     assert_eq!(c.shadow, v);
+    // A truth of another shape (no Ld) is an error, not silently no truth (issue 15): a reader
+    // comparing against it must not lose it without a word.
+    std::fs::write(
+        d.join("capture.json"),
+        r#"{"format":"sunsky-capture/1","width":3,"height":2,"sun_direction":[0,1,0],"truth":{"La":[1,1,1]}}"#,
+    )
+    .unwrap();
+    let e = Capture::read_folder(&d).err().expect("a malformed truth is refused").to_string();
+    assert!(e.contains("capture.json") && e.contains("Ld"), "{e}");
 }
 
 #[test]
@@ -122,16 +138,28 @@ fn bad_folders_are_errors_naming_the_file() {
         let e = Capture::read_folder(d).err().expect("should fail").to_string();
         assert!(e.contains(needle), "error should name {needle}: {e}");
     };
-    // Wrong size.
+    // With sunsky's file list, a replaced texture fails its size and CRC-32 first.
     write_with(&d.join("ambient.exr"), 5, 5, vec![("Y", vec![0.0; 25])], Compression::ZIP16);
-    expect_err("ambient.exr");
+    expect_err("ambient.exr: is");
+    expect_err("CRC-32");
+    // Without one (another writer's folder), each check of its own.
+    let drop_list = || {
+        let j = d.join("capture.json");
+        let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&j).unwrap()).unwrap();
+        m.as_object_mut().unwrap().remove("files");
+        std::fs::write(&j, m.to_string()).unwrap();
+    };
+    drop_list();
+    // Wrong size.
+    expect_err("ambient.exr: is 5x5");
     // Missing file.
     std::fs::remove_file(d.join("ambient.exr")).unwrap();
     expect_err("ambient.exr");
     cap.write_folder(d).unwrap();
+    drop_list();
     // Not an EXR.
     std::fs::write(d.join("shadow.exr"), b"not an exr").unwrap();
-    expect_err("shadow.exr");
+    expect_err("shadow.exr: not a readable OpenEXR");
     cap.write_folder(d).unwrap();
     // capture.json: malformed, wrong format, missing sun_direction.
     let j = d.join("capture.json");

@@ -148,12 +148,16 @@ fn insert_writes_images_and_metrics() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "insert failed: {}\n{stdout}", String::from_utf8_lossy(&out.stderr));
+    // Written either way; the exit code is the estimate's status (0 ok, 3 uncertain: at 64x48
+    // with 16 lights the estimate may well be uncertain).
+    let code = out.status.code().unwrap();
+    assert!(code == 0 || code == 3, "insert failed: {}\n{stdout}", String::from_utf8_lossy(&out.stderr));
     for f in ["composite.png", "truth.png", "compare.png", "metrics.json"] {
         assert!(dir.path().join(f).exists() && stdout.contains(f), "{f}");
     }
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(code, if m["status"] == "ok" { 0 } else { 3 }, "exit code and metrics.json status agree");
     for k in ["estimate", "psnr_db", "rmse", "psnr_db_true_light", "psnr_db_thesis_model", "pixels"] {
         assert!(m.get(k).is_some(), "metrics.json lacks {k}");
     }
@@ -193,8 +197,10 @@ fn insert_writes_images_and_metrics() {
         .arg(obj_dir.path())
         .output()
         .unwrap();
-    assert!(out.status.success(), "OBJ insert failed: {}", String::from_utf8_lossy(&out.stderr));
+    let code = out.status.code().unwrap();
+    assert!(code == 0 || code == 3, "OBJ insert failed: {}", String::from_utf8_lossy(&out.stderr));
     let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(code, if m["status"] == "ok" { 0 } else { 3 }, "exit code and status agree");
     assert!(m["pixels"]["object"].as_u64().unwrap() > 10, "the statue is visible: {}", m["pixels"]);
 
     for (args, needle) in [

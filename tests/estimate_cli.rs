@@ -191,7 +191,8 @@ fn bad_folders_are_clear_errors() {
     let small = d.join("small.png");
     png_rgb(&small, 4, 4, std::iter::repeat_n([10u8; 3], 16));
     check(&["estimate", s, "--radiance", small.to_str().unwrap()], "small.png");
-    // A wrong-sized texture in the folder itself.
+    // A wrong-sized texture in the folder itself (refused by the file list's size and CRC-32
+    // here; by the size check in folders without a list, tests/capture_format.rs).
     let shadow = std::fs::read(d.join("shadow.exr")).unwrap();
     sunsky::capture::write_exr_y(&d.join("shadow.exr"), 3, 3, &[0.5; 9]).unwrap();
     check(&["estimate", s], "shadow.exr");
@@ -207,10 +208,15 @@ fn bad_folders_are_clear_errors() {
 fn png_textures_in_a_capture_folder_are_decoded_as_srgb_unless_linear() {
     let (dir, c) = capture_dir();
     let d = dir.path();
-    // Another writer's folder: PNG textures instead of EXR (sRGB colour, (n+1)/2 normals).
+    // Another writer's folder: PNG textures instead of EXR (sRGB colour, (n+1)/2 normals), and
+    // no `files` list (sunsky's own list names its EXR files).
     for f in ["radiance.exr", "albedo.exr", "normal.exr", "shadow.exr", "ambient.exr", "depth.exr"] {
         std::fs::remove_file(d.join(f)).unwrap();
     }
+    let jp = d.join("capture.json");
+    let mut meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&jp).unwrap()).unwrap();
+    meta.as_object_mut().unwrap().remove("files");
+    std::fs::write(&jp, meta.to_string()).unwrap();
     let (w, h) = (c.width, c.height);
     let q = |x: f32| (x.clamp(0.0, 1.0) * 255.0).round() as u8;
     png_rgb(&d.join("radiance.png"), w, h, c.radiance.iter().map(|p| p.map(srgb_encode)));
@@ -234,8 +240,16 @@ fn png_textures_in_a_capture_folder_are_decoded_as_srgb_unless_linear() {
         }
     }
     // Read as linear instead, the same bytes give a clearly different (wrong) estimate.
-    let (ok, out, _) = sunsky(&["estimate", s, "--json", "--linear"]);
-    assert!(ok);
+    // (Printed whatever its status; a wrong decode may well be uncertain: exit code 3.)
+    let o = Command::new(env!("CARGO_BIN_EXE_sunsky")).args(["estimate", s, "--json", "--linear"]).output().unwrap();
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    let status = json(&out)["status"].as_str().unwrap().to_string();
+    let code = o.status.code().unwrap();
+    assert_eq!(
+        code,
+        [("ok", 0), ("uncertain", 3), ("degenerate", 4)].iter().find(|s| s.0 == status).unwrap().1,
+        "{out}"
+    );
     let e = json(&out)["relative_error"]["La"][0].as_f64().unwrap();
     assert!(e > 0.05, "--linear should change the decode: {e}");
 }

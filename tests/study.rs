@@ -125,6 +125,16 @@ fn auto_pick_is_near_the_knee_and_shards_merge_to_one_run() {
         .output()
         .unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("two shards"));
+    // Merging with a shard missing is refused, and names the missing shard (issue 15).
+    let o = sunsky()
+        .args(["study", "merge"])
+        .arg(dir.path().join("s0"))
+        .args(["--out", dir.path().join("bad").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("missing shards 1/2"), "{err}");
+    assert!(!dir.path().join("bad").join("study.json").exists());
 }
 
 fn cfg(n: u32, r: u32, ms: f64, la: f64, err: f64) -> ConfigResult {

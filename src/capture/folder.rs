@@ -1,7 +1,15 @@
 //! A capture folder on disk: the EXR textures, then `capture.json`, then PNG previews for people.
+//!
+//! Atomic output (docs/capture-format.md): the old `capture.json` is removed first, each file is
+//! written to a temporary sibling and renamed into place, and `capture.json` comes last with the
+//! size and CRC-32 of every texture. A write that stops part-way leaves a folder without
+//! `capture.json`, which no reader takes for a capture; a texture from elsewhere fails its check.
 
-use super::{ferr, read_exr_rgb, read_exr_single, read_meta, write_exr_rgb, write_exr_y, Capture, CaptureError};
+use super::{
+    ferr, read_listed_rgb, read_listed_single, read_meta, write_exr_rgb, write_exr_y, Capture, CaptureError, FileCheck,
+};
 use crate::colour::{exposure_for, srgb_encode};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// Writes `rgb` as an 8-bit PNG: sRGB-encoded when `srgb`, else value x 255 (normals, masks).
@@ -10,7 +18,11 @@ pub fn save_png(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]], srgb: bool) -> Re
         .iter()
         .flat_map(|p| p.map(|x| if srgb { srgb_encode(x) } else { (x.clamp(0.0, 1.0) * 255.0).round() as u8 }))
         .collect();
-    image::save_buffer(path, &bytes, w, h, image::ExtendedColorType::Rgb8).map_err(|e| ferr(path, e))
+    crate::output::write_with(
+        path,
+        |tmp| image::save_buffer(tmp, &bytes, w, h, image::ExtendedColorType::Rgb8).map_err(|e| ferr(path, e)),
+        |e| ferr(path, e),
+    )
 }
 
 impl Capture {
@@ -18,21 +30,38 @@ impl Capture {
     pub fn write_folder(&self, dir: &Path) -> Result<Vec<PathBuf>, CaptureError> {
         std::fs::create_dir_all(dir).map_err(|e| ferr(dir, e))?;
         let (w, h) = (self.width, self.height);
+        let bad = self.radiance.iter().flatten().chain(self.albedo.iter().flatten()).position(|x| !x.is_finite());
+        if let Some(i) = bad {
+            return Err(ferr(
+                dir,
+                format!("pixel {} has a non-finite radiance or albedo; refusing to write the capture", i / 3),
+            ));
+        }
+        let jp = dir.join("capture.json");
+        // First: from here until the new capture.json is written, the folder is no capture.
+        match std::fs::remove_file(&jp) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(ferr(&jp, e)),
+            _ => {}
+        }
         let mut out = Vec::new();
+        let mut files = BTreeMap::new();
         let mut file = |name: &str| {
             let p = dir.join(name);
             out.push(p.clone());
             p
         };
-        write_exr_rgb(&file("radiance.exr"), w, h, &self.radiance)?;
-        write_exr_rgb(&file("albedo.exr"), w, h, &self.albedo)?;
-        write_exr_rgb(&file("normal.exr"), w, h, &self.normal)?;
-        write_exr_y(&file("shadow.exr"), w, h, &self.shadow)?;
-        write_exr_y(&file("ambient.exr"), w, h, &self.ambient)?;
-        write_exr_y(&file("depth.exr"), w, h, &self.depth)?;
-        let json = serde_json::to_string_pretty(&self.meta).expect("meta serialises");
-        let jp = file("capture.json");
-        std::fs::write(&jp, json + "\n").map_err(|e| ferr(&jp, e))?;
+        let mut listed = |name: &str, bytes: Vec<u8>| {
+            files.insert(name.to_string(), FileCheck::of(&bytes));
+        };
+        listed("radiance.exr", write_exr_rgb(&file("radiance.exr"), w, h, &self.radiance)?);
+        listed("albedo.exr", write_exr_rgb(&file("albedo.exr"), w, h, &self.albedo)?);
+        listed("normal.exr", write_exr_rgb(&file("normal.exr"), w, h, &self.normal)?);
+        listed("shadow.exr", write_exr_y(&file("shadow.exr"), w, h, &self.shadow)?);
+        listed("ambient.exr", write_exr_y(&file("ambient.exr"), w, h, &self.ambient)?);
+        listed("depth.exr", write_exr_y(&file("depth.exr"), w, h, &self.depth)?);
+        let meta = super::CaptureMeta { files: Some(files), ..self.meta.clone() };
+        let json = serde_json::to_string_pretty(&meta).expect("meta serialises");
+        crate::output::write_file(&file("capture.json"), json + "\n").map_err(|e| ferr(&jp, e))?;
 
         // Previews: sRGB-encoded, auto-exposed PNGs for people, in preview/ so that no reader
         // mistakes them for the PNG textures another writer may put in a capture folder.
@@ -85,7 +114,7 @@ impl Capture {
             }
         }
         let sp = file("preview/sheet.png");
-        sheet.save(&sp).map_err(|e| ferr(&sp, e))?;
+        crate::output::write_with(&sp, |tmp| sheet.save(tmp).map_err(|e| ferr(&sp, e)), |e| ferr(&sp, e))?;
         Ok(out)
     }
 
@@ -102,13 +131,13 @@ impl Capture {
         };
         let rgb = |name: &str| -> Result<Vec<[f32; 3]>, CaptureError> {
             let p = dir.join(name);
-            let (fw, fh, v) = read_exr_rgb(&p)?;
+            let (fw, fh, v) = read_listed_rgb(&meta, &p)?;
             check(&p, fw, fh)?;
             Ok(v)
         };
         let single = |name: &str| -> Result<Vec<f32>, CaptureError> {
             let p = dir.join(name);
-            let (fw, fh, v) = read_exr_single(&p)?;
+            let (fw, fh, v) = read_listed_single(&meta, &p)?;
             check(&p, fw, fh)?;
             Ok(v)
         };

@@ -12,12 +12,14 @@ mod exr;
 mod folder;
 
 pub use exr::{
-    read_exr_channels, read_exr_rgb, read_exr_single, write_exr_channels, write_exr_rgb, write_exr_y, WRITE_COMPRESSION,
+    decode_exr_channels, encode_exr_channels, read_exr_channels, read_exr_rgb, read_exr_single, write_exr_channels,
+    write_exr_rgb, write_exr_y, WRITE_COMPRESSION,
 };
 pub use folder::save_png;
 
 use crate::estimator::EstimateInput;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 pub const FORMAT: &str = "sunsky-capture/1";
@@ -46,7 +48,7 @@ pub struct Fidelity {
     pub shadow_res: u32,
 }
 
-/// Optional fields are lenient: a value of an unexpected shape (from another writer) reads as
+/// Informational optional fields are lenient: a value of an unexpected shape (from another writer) reads as
 /// absent instead of failing the whole folder.
 fn lenient<'de, D: serde::Deserializer<'de>, T: serde::de::DeserializeOwned>(d: D) -> Result<Option<T>, D::Error> {
     let v = serde_json::Value::deserialize(d)?;
@@ -60,10 +62,13 @@ pub struct CaptureMeta {
     pub height: u32,
     #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
     pub normal_space: Option<String>,
-    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
+    /// The world's up (+Y when absent). Strict: a value of the wrong shape is an error.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub up: Option<[f32; 3]>,
     pub sun_direction: [f32; 3],
-    #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
+    /// The light the camera view was rendered with. Strict: a malformed truth is an error, not
+    /// silently no truth.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub truth: Option<Truth>,
     #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
     pub digital_view: Option<Fidelity>,
@@ -76,6 +81,63 @@ pub struct CaptureMeta {
     /// How `ambient.exr` was integrated (informational).
     #[serde(default, deserialize_with = "lenient", skip_serializing_if = "Option::is_none")]
     pub sky_visibility: Option<String>,
+    /// Size and CRC-32 of every texture, written last by sunsky (atomic-output rule): a reader
+    /// refuses a listed file whose bytes differ (a texture of another capture, a half-written
+    /// re-render). Absent in captures from other writers.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub files: Option<BTreeMap<String, FileCheck>>,
+}
+
+/// What capture.json records of one texture file.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(deny_unknown_fields)]
+pub struct FileCheck {
+    pub bytes: u64,
+    pub crc32: u32,
+}
+
+impl FileCheck {
+    pub fn of(bytes: &[u8]) -> FileCheck {
+        FileCheck { bytes: bytes.len() as u64, crc32: crc32fast::hash(bytes) }
+    }
+}
+
+/// The bytes of texture `path` of a capture, checked against capture.json's `files` list when
+/// there is one (sunsky's own captures): a texture missing from the list, or whose size or
+/// CRC-32 differs, is refused.
+pub fn read_listed(meta: &CaptureMeta, path: &Path) -> Result<Vec<u8>, CaptureError> {
+    let bytes = std::fs::read(path).map_err(|e| ferr(path, format!("cannot read: {e}")))?;
+    if let Some(files) = &meta.files {
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let found = FileCheck::of(&bytes);
+        match files.get(&name) {
+            None => return Err(ferr(path, "is not listed in capture.json's files (not part of this capture)")),
+            Some(want) if *want != found => {
+                return Err(ferr(
+                    path,
+                    format!(
+                        "is {} bytes with CRC-32 {:08x}; capture.json lists {} bytes with {:08x}: \
+                         the file is not the one this capture wrote (another capture's, or a half-written re-render)",
+                        found.bytes, found.crc32, want.bytes, want.crc32
+                    ),
+                ))
+            }
+            Some(_) => {}
+        }
+    }
+    Ok(bytes)
+}
+
+/// An RGB texture of a capture (see `read_listed` and `read_exr_rgb`).
+pub fn read_listed_rgb(meta: &CaptureMeta, path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>), CaptureError> {
+    let bytes = read_listed(meta, path)?;
+    exr::rgb_from_channels(path, decode_exr_channels(path, &bytes)?)
+}
+
+/// A single-channel texture of a capture (see `read_listed` and `read_exr_single`).
+pub fn read_listed_single(meta: &CaptureMeta, path: &Path) -> Result<(u32, u32, Vec<f32>), CaptureError> {
+    let bytes = read_listed(meta, path)?;
+    exr::single_from_channels(path, decode_exr_channels(path, &bytes)?)
 }
 
 /// All textures of one capture, row-major from the top-left pixel.
@@ -130,7 +192,14 @@ impl Capture {
 pub fn read_meta(dir: &Path) -> Result<CaptureMeta, CaptureError> {
     let jp = dir.join("capture.json");
     let text = std::fs::read_to_string(&jp).map_err(|e| ferr(&jp, format!("cannot read: {e}")))?;
-    let meta: CaptureMeta = serde_json::from_str(&text).map_err(|e| ferr(&jp, format!("malformed: {e}")))?;
+    // The error names the field (`up: invalid type ...`), not only the column.
+    let meta: CaptureMeta =
+        serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text)).map_err(|e| {
+            match e.path().to_string() {
+                p if p == "." => ferr(&jp, format!("malformed: {}", e.inner())),
+                p => ferr(&jp, format!("malformed: field `{p}`: {}", e.inner())),
+            }
+        })?;
     if meta.format != FORMAT {
         return Err(ferr(&jp, format!("format is '{}', expected '{FORMAT}'", meta.format)));
     }
@@ -140,6 +209,14 @@ pub fn read_meta(dir: &Path) -> Result<CaptureMeta, CaptureError> {
     let s = glam::Vec3::from(meta.sun_direction);
     if !s.is_finite() || s.length() < 1e-6 {
         return Err(ferr(&jp, "sun_direction must be a finite non-zero vector"));
+    }
+    if let Some(up) = meta.up.map(glam::Vec3::from).filter(|u| !u.is_finite() || u.length() < 1e-6) {
+        return Err(ferr(&jp, format!("up {up} must be a finite non-zero vector")));
+    }
+    if let Some(t) = &meta.truth {
+        if !t.la.iter().chain(&t.ld).all(|x| x.is_finite() && *x >= 0.0) {
+            return Err(ferr(&jp, format!("truth La {:?} / Ld {:?} must be finite and >= 0", t.la, t.ld)));
+        }
     }
     if let Some(space) = meta.normal_space.as_deref().filter(|s| *s != "world") {
         return Err(ferr(&jp, format!("normal_space '{space}' is not supported: normals must be world-space")));

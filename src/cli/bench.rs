@@ -7,28 +7,28 @@ pub struct BenchArgs {
     /// Scene file (TOML). Default: scenes/wall_holes.toml.
     pub scene: Option<PathBuf>,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 640)]
+    #[arg(long, default_value_t = 640, allow_hyphen_values = true)]
     pub width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 480)]
+    #[arg(long, default_value_t = 480, allow_hyphen_values = true)]
     pub height: u32,
     /// Hemisphere lights of the many-lights loop (compared against 1).
-    #[arg(long, value_name = "N", default_value_t = 256)]
+    #[arg(long, value_name = "N", default_value_t = 256, allow_hyphen_values = true)]
     pub lights: u32,
     /// Frames per segment: a run is two segments, capture on then off (or off then on,
     /// alternating from run to run).
-    #[arg(long, default_value_t = 25)]
+    #[arg(long, default_value_t = 25, allow_hyphen_values = true)]
     pub segment: u64,
     /// Frames at the start of each segment that are not measured (the other setting's frames in
     /// flight and last estimate finish in them).
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, allow_hyphen_values = true)]
     pub settle: u64,
     /// Runs per loop and round.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, allow_hyphen_values = true)]
     pub pairs: u64,
     /// Rounds. The two loops take turns, each pair of turns over the same frames of the day
     /// cycle. Ratios are medians: capture on/off within a run, N/1 lights over a pair of turns.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, allow_hyphen_values = true)]
     pub rounds: u32,
     /// Print the report as JSON on stdout.
     #[arg(long)]

@@ -17,13 +17,13 @@ pub struct EstimateArgs {
     #[arg(long)]
     pub plain: bool,
     /// Sun direction x,y,z towards the sun (required for the thesis layout; overrides capture.json).
-    #[arg(long, value_name = "X,Y,Z", allow_negative_numbers = true)]
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     pub sun_dir: Option<String>,
     /// Use this camera image as the radiance (EXR linear, or PNG decoded as sRGB unless --linear).
     #[arg(long, value_name = "FILE")]
     pub radiance: Option<PathBuf>,
     /// Exposure of the camera image: radiance = image value / exposure.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     pub exposure: f32,
     /// PNG colour data is linear (no sRGB decoding).
     #[arg(long, conflicts_with = "srgb")]
@@ -32,17 +32,17 @@ pub struct EstimateArgs {
     #[arg(long)]
     pub srgb: bool,
     /// Albedo below this (per channel) makes a pixel unusable.
-    #[arg(long, default_value_t = 0.02)]
+    #[arg(long, default_value_t = 0.02, allow_hyphen_values = true)]
     pub albedo_floor: f32,
     /// Drop pixels at sun-shadow boundaries (where shadow maps and the camera disagree most).
     #[arg(long)]
     pub drop_shadow_edges: bool,
     /// Worker threads (0: all cores).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
     pub threads: usize,
 }
 
-pub(super) fn estimate(a: EstimateArgs) -> Result<()> {
+pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     use crate::estimator::{estimate, EstimateOptions, Method};
     let sun_dir = match &a.sun_dir {
         Some(s) => {
@@ -130,5 +130,6 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<()> {
             println!("rel.err La {}  Ld {}", f(rel(est.la(), t.la)), f(rel(est.ld(), t.ld)));
         }
     }
-    Ok(())
+    // The estimate is printed whatever its status; the exit code says the status too.
+    Ok(super::Outcome::of_status(est.status()))
 }

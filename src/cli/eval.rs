@@ -8,11 +8,11 @@ pub struct EvalArgs {
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Hemisphere lights of the digital view; one evaluation per value (comma-separated or repeated).
-    #[arg(long, value_name = "N", value_delimiter = ',', default_values_t = [9u32, 256])]
+    #[arg(long, value_name = "N", value_delimiter = ',', default_values_t = [9u32, 256], allow_hyphen_values = true)]
     pub lights: Vec<u32>,
     /// Hemisphere lights of the camera view and the truth (reference fidelity; above every N, so
     /// the estimate meets honest discretisation error; equal to N is matched fidelity).
-    #[arg(long, value_name = "M", default_value_t = 1024)]
+    #[arg(long, value_name = "M", default_value_t = 1024, allow_hyphen_values = true)]
     pub ref_lights: u32,
     /// Only these protocols (comma-separated or repeated; default: all four).
     #[arg(long, value_name = "NAME", value_delimiter = ',')]
@@ -21,16 +21,16 @@ pub struct EvalArgs {
     #[arg(long, value_name = "NAME", value_delimiter = ',')]
     pub scene: Vec<String>,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 320)]
+    #[arg(long, default_value_t = 320, allow_hyphen_values = true)]
     pub width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 240)]
+    #[arg(long, default_value_t = 240, allow_hyphen_values = true)]
     pub height: u32,
     /// Shadow-map resolution (both views).
-    #[arg(long, value_name = "R", default_value_t = 512)]
+    #[arg(long, value_name = "R", default_value_t = 512, allow_hyphen_values = true)]
     pub shadow_res: u32,
     /// Frames of the day cycle (the thesis: 400).
-    #[arg(long, value_name = "F", default_value_t = 400)]
+    #[arg(long, value_name = "F", default_value_t = 400, allow_hyphen_values = true)]
     pub day_frames: u32,
     /// Folder holding the scene files.
     #[arg(long, value_name = "DIR")]

@@ -13,32 +13,32 @@ pub struct InsertArgs {
     #[arg(long, default_value = "sphere")]
     pub object: String,
     /// Object centre x,y,z (default: the scene's [object] spot).
-    #[arg(long, value_name = "X,Y,Z", allow_negative_numbers = true)]
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     pub at: Option<String>,
     /// Object radius (default: the scene's [object] radius, else 0.3).
-    #[arg(long, value_name = "R", allow_negative_numbers = true)]
+    #[arg(long, value_name = "R", allow_hyphen_values = true)]
     pub radius: Option<f32>,
     /// Object albedo R,G,B (linear).
-    #[arg(long, value_name = "R,G,B", default_value = "0.8,0.8,0.8")]
+    #[arg(long, value_name = "R,G,B", default_value = "0.8,0.8,0.8", allow_hyphen_values = true)]
     pub albedo: String,
     /// Hemisphere lights of the digital view (used by the estimate and the object's shading).
-    #[arg(long, value_name = "N", default_value_t = 256)]
+    #[arg(long, value_name = "N", default_value_t = 256, allow_hyphen_values = true)]
     pub lights: u32,
     /// Shadow-map resolution of the digital view (sun maps; the cached hemisphere maps of the
     /// insertion use at most 512).
-    #[arg(long, value_name = "R", default_value_t = 1024)]
+    #[arg(long, value_name = "R", default_value_t = 1024, allow_hyphen_values = true)]
     pub shadow_res: u32,
     /// Hemisphere lights of the camera view and the truth (reference fidelity).
-    #[arg(long, value_name = "M", default_value_t = 1024)]
+    #[arg(long, value_name = "M", default_value_t = 1024, allow_hyphen_values = true)]
     pub ref_lights: u32,
     /// Shadow-map resolution of the camera view and the truth.
-    #[arg(long, value_name = "R2", default_value_t = 1024)]
+    #[arg(long, value_name = "R2", default_value_t = 1024, allow_hyphen_values = true)]
     pub ref_shadow_res: u32,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 640)]
+    #[arg(long, default_value_t = 640, allow_hyphen_values = true)]
     pub width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 480)]
+    #[arg(long, default_value_t = 480, allow_hyphen_values = true)]
     pub height: u32,
     /// Plain least squares for the estimate (default: robust).
     #[arg(long)]
@@ -50,7 +50,7 @@ pub struct InsertArgs {
     pub device: DeviceArgs,
 }
 
-pub(super) fn insert(a: InsertArgs) -> Result<()> {
+pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
     use crate::insert::{run, InsertSettings, ObjectKind};
     let scene_path = a.scene.clone().unwrap_or_else(default_scene);
     let scene = load_scene(&scene_path)?;
@@ -131,6 +131,10 @@ pub(super) fn insert(a: InsertArgs) -> Result<()> {
         for f in &files {
             println!("           {}", f.strip_prefix(&a.out).unwrap_or(f).display());
         }
+        if m.status != "ok" {
+            println!("status     {} (exit code {})", m.status, super::Outcome::of_status(&m.status).code());
+        }
     }
-    validation_clean(&core)
+    validation_clean(&core)?;
+    Ok(super::Outcome::of_status(&m.status))
 }

@@ -147,6 +147,38 @@ fn validation_clean(core: &VulkanCore) -> Result<()> {
     Ok(())
 }
 
+/// How a command that ran to its end reports: its exit code (README, "Exit codes"). 0 done; 3 and
+/// 4 when the result rests on one light estimate (`estimate`, `insert`) whose status is
+/// `uncertain` or `degenerate`: the output is written and printed, and a script can still tell.
+/// Errors exit with 1 (`Outcome::ERROR`), usage errors (clap's) with 2.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    Done,
+    Uncertain,
+    Degenerate,
+}
+
+impl Outcome {
+    pub const ERROR: i32 = 1;
+
+    pub fn code(self) -> i32 {
+        match self {
+            Outcome::Done => 0,
+            Outcome::Uncertain => 3,
+            Outcome::Degenerate => 4,
+        }
+    }
+
+    /// From an estimate's status (`Estimate::status`).
+    pub fn of_status(status: &str) -> Outcome {
+        match status {
+            "degenerate" => Outcome::Degenerate,
+            "uncertain" => Outcome::Uncertain,
+            _ => Outcome::Done,
+        }
+    }
+}
+
 /// The default scene: `scenes/wall_holes.toml` in the working directory, else in the source tree.
 pub fn default_scene() -> PathBuf {
     let local = Path::new("scenes/wall_holes.toml");
@@ -156,9 +188,10 @@ pub fn default_scene() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/wall_holes.toml")
 }
 
-pub fn run(cli: Cli) -> Result<()> {
+pub fn run(cli: Cli) -> Result<Outcome> {
+    let done = |r: Result<()>| r.map(|()| Outcome::Done);
     match cli.command {
-        Command::Render(a) => render::render(a),
+        Command::Render(a) => done(render::render(a)),
         Command::Estimate(a) => estimate::estimate(a),
         Command::Insert(a) => insert::insert(a),
         Command::Assets { out } => {
@@ -167,13 +200,13 @@ pub fn run(cli: Cli) -> Result<()> {
             for f in files {
                 println!("{}", out.join(f).display());
             }
-            Ok(())
+            Ok(Outcome::Done)
         }
-        Command::Run(a) => run::run_loop(a),
-        Command::Bench(a) => bench::bench(a),
-        Command::Eval(a) => eval::eval(a),
-        Command::Study(a) => study::study(a),
-        Command::Stability(a) => stability::stability(a),
+        Command::Run(a) => done(run::run_loop(a)),
+        Command::Bench(a) => done(bench::bench(a)),
+        Command::Eval(a) => done(eval::eval(a)),
+        Command::Study(a) => done(study::study(a)),
+        Command::Stability(a) => done(stability::stability(a)),
         Command::Devices(a) => {
             let core = start_device(&a)?;
             println!(
@@ -183,7 +216,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 ash::vk::api_version_major(core.api_version),
                 ash::vk::api_version_minor(core.api_version)
             );
-            Ok(())
+            Ok(Outcome::Done)
         }
     }
 }

@@ -10,40 +10,40 @@ pub struct RenderArgs {
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 640)]
+    #[arg(long, default_value_t = 640, allow_hyphen_values = true)]
     pub width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 480)]
+    #[arg(long, default_value_t = 480, allow_hyphen_values = true)]
     pub height: u32,
     /// Hemisphere lights of the digital view (default: the scene's `sky.lights`).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_hyphen_values = true)]
     pub lights: Option<u32>,
     /// Shadow-map resolution of the digital view.
-    #[arg(long, value_name = "R", default_value_t = 512)]
+    #[arg(long, value_name = "R", default_value_t = 512, allow_hyphen_values = true)]
     pub shadow_res: u32,
     /// Hemisphere lights of the camera view (reference fidelity).
-    #[arg(long, value_name = "M", default_value_t = 1024)]
+    #[arg(long, value_name = "M", default_value_t = 1024, allow_hyphen_values = true)]
     pub ref_lights: u32,
     /// Shadow-map resolution of the camera view (reference fidelity).
-    #[arg(long, value_name = "R2", default_value_t = 1024)]
+    #[arg(long, value_name = "R2", default_value_t = 1024, allow_hyphen_values = true)]
     pub ref_shadow_res: u32,
     /// Sun elevation above the horizon, degrees (overrides the scene).
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
     pub sun_elevation: Option<f32>,
     /// Sun azimuth, degrees from +Z towards +X (overrides the scene; default 0 with --sun-elevation).
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
     pub sun_azimuth: Option<f32>,
     /// Sun direction as x,y,z (towards the sun; overrides the scene).
-    #[arg(long, value_name = "X,Y,Z", allow_negative_numbers = true, conflicts_with_all = ["sun_elevation", "sun_azimuth"])]
+    #[arg(long, value_name = "X,Y,Z", conflicts_with_all = ["sun_elevation", "sun_azimuth"], allow_hyphen_values = true)]
     pub sun_dir: Option<String>,
     /// Sky irradiance La as R,G,B (linear; overrides the scene).
-    #[arg(long, value_name = "R,G,B")]
+    #[arg(long, value_name = "R,G,B", allow_hyphen_values = true)]
     pub la: Option<String>,
     /// Sun irradiance Ld as R,G,B (linear; overrides the scene).
-    #[arg(long, value_name = "R,G,B")]
+    #[arg(long, value_name = "R,G,B", allow_hyphen_values = true)]
     pub ld: Option<String>,
     /// Hemisphere lights per batch (layers of the shadow-map array).
-    #[arg(long, value_name = "L", default_value_t = 32)]
+    #[arg(long, value_name = "L", default_value_t = 32, allow_hyphen_values = true)]
     pub batch: u32,
     /// Shadow-map path for the hemisphere lights: layered (gl_Layer) or per-layer.
     #[arg(long, value_name = "PATH", default_value = "layered")]

@@ -7,45 +7,45 @@ pub struct RunArgs {
     /// Scene file (TOML). Default: scenes/wall_holes.toml.
     pub scene: Option<PathBuf>,
     /// Frames to render (after a short warm-up).
-    #[arg(long, default_value_t = 400)]
+    #[arg(long, default_value_t = 400, allow_hyphen_values = true)]
     pub frames: u64,
     /// Capture (and estimate) every K-th frame; 0: never.
-    #[arg(long, value_name = "K", default_value_t = 1)]
+    #[arg(long, value_name = "K", default_value_t = 1, allow_hyphen_values = true)]
     pub capture_every: u64,
     /// Hemisphere lights of the digital view (the estimate's model and the object's shading).
-    #[arg(long, value_name = "N", default_value_t = 64)]
+    #[arg(long, value_name = "N", default_value_t = 64, allow_hyphen_values = true)]
     pub lights: u32,
     /// Hemisphere lights of the camera view.
-    #[arg(long, value_name = "M", default_value_t = 64)]
+    #[arg(long, value_name = "M", default_value_t = 64, allow_hyphen_values = true)]
     pub ref_lights: u32,
     /// Light over time: `day-cycle` (the thesis's: 400 frames sunrise to sunset, then again).
     #[arg(long, default_value = "day-cycle")]
     pub protocol: String,
     /// Frames of one day cycle.
-    #[arg(long, value_name = "F", default_value_t = 400)]
+    #[arg(long, value_name = "F", default_value_t = 400, allow_hyphen_values = true)]
     pub cycle_frames: u32,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 640)]
+    #[arg(long, default_value_t = 640, allow_hyphen_values = true)]
     pub width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 480)]
+    #[arg(long, default_value_t = 480, allow_hyphen_values = true)]
     pub height: u32,
     /// Shadow-map resolution (sun maps and the cached hemisphere maps).
-    #[arg(long, value_name = "R", default_value_t = 512)]
+    #[arg(long, value_name = "R", default_value_t = 512, allow_hyphen_values = true)]
     pub shadow_res: u32,
     /// Pixels the worker's estimate reads, about: every k-th row, k = frame pixels / N (0: every
     /// pixel). Two unknowns per channel need far fewer than a frame's pixels, and on a CPU device
     /// each one read is taken from the rasterizer.
-    #[arg(long, value_name = "N", default_value_t = 65536)]
+    #[arg(long, value_name = "N", default_value_t = 65536, allow_hyphen_values = true)]
     pub estimate_pixels: usize,
     /// Staging slots for captures (1..=16).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, allow_hyphen_values = true)]
     pub slots: u32,
     /// Write composited frames as PNG into this folder.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// With --out: write every W-th frame.
-    #[arg(long, value_name = "W", default_value_t = 10)]
+    #[arg(long, value_name = "W", default_value_t = 10, allow_hyphen_values = true)]
     pub write_every: u64,
     /// Print one JSON object on stdout at the end.
     #[arg(long)]

@@ -13,25 +13,25 @@ pub struct StabilityArgs {
     #[arg(long = "degradation", value_name = "NAME")]
     pub degradations: Vec<crate::stability::Degradation>,
     /// Hemisphere lights of the digital view (the estimate's model).
-    #[arg(long, value_name = "N", default_value_t = 64)]
+    #[arg(long, value_name = "N", default_value_t = 64, allow_hyphen_values = true)]
     pub lights: u32,
     /// Hemisphere lights of the camera view (the truth's fidelity).
-    #[arg(long, value_name = "M", default_value_t = 256)]
+    #[arg(long, value_name = "M", default_value_t = 256, allow_hyphen_values = true)]
     pub ref_lights: u32,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 160)]
+    #[arg(long, default_value_t = 160, allow_hyphen_values = true)]
     pub width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 120)]
+    #[arg(long, default_value_t = 120, allow_hyphen_values = true)]
     pub height: u32,
     /// Shadow-map resolution of both views (the shadow-resolution sweep changes the digital view's).
-    #[arg(long, value_name = "R", default_value_t = 512)]
+    #[arg(long, value_name = "R", default_value_t = 512, allow_hyphen_values = true)]
     pub shadow_res: u32,
     /// Frames of the temporal study's day cycle (its loop runs the thesis's 9 lights); 0: no temporal study.
-    #[arg(long, value_name = "F", default_value_t = 120)]
+    #[arg(long, value_name = "F", default_value_t = 120, allow_hyphen_values = true)]
     pub cycle_frames: u32,
     /// Frames per sun-colour setting in the temporal study's step run.
-    #[arg(long, value_name = "F", default_value_t = 20)]
+    #[arg(long, value_name = "F", default_value_t = 20, allow_hyphen_values = true)]
     pub step_frames: u32,
     /// No progress bar.
     #[arg(long)]

@@ -13,34 +13,34 @@ pub struct StudyArgs {
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Hemisphere lights N to sweep (comma-separated).
-    #[arg(long, value_name = "N,...", value_delimiter = ',', default_values_t = [1u32, 2, 4, 9, 16, 32, 64, 128, 256, 512])]
+    #[arg(long, value_name = "N,...", value_delimiter = ',', default_values_t = [1u32, 2, 4, 9, 16, 32, 64, 128, 256, 512], allow_hyphen_values = true)]
     pub lights: Vec<u32>,
     /// Shadow-map resolutions R to sweep (comma-separated).
-    #[arg(long, value_name = "R,...", value_delimiter = ',', default_values_t = [256u32, 512, 1024])]
+    #[arg(long, value_name = "R,...", value_delimiter = ',', default_values_t = [256u32, 512, 1024], allow_hyphen_values = true)]
     pub shadow_res: Vec<u32>,
     /// Timing repeats per configuration (median, min, max).
-    #[arg(long, value_name = "K", default_value_t = 3)]
+    #[arg(long, value_name = "K", default_value_t = 3, allow_hyphen_values = true)]
     pub repeats: u32,
     /// Camera view and truth: M lights.
-    #[arg(long, value_name = "M", default_value_t = 1024)]
+    #[arg(long, value_name = "M", default_value_t = 1024, allow_hyphen_values = true)]
     pub ref_lights: u32,
     /// Camera view, truth and c_hi shadow-map resolution.
-    #[arg(long, value_name = "R", default_value_t = 1024)]
+    #[arg(long, value_name = "R", default_value_t = 1024, allow_hyphen_values = true)]
     pub ref_shadow_res: u32,
     /// Lights of the high-fidelity sky visibility c_hi (the reference of the c RMSE).
-    #[arg(long, value_name = "L", default_value_t = 2048)]
+    #[arg(long, value_name = "L", default_value_t = 2048, allow_hyphen_values = true)]
     pub c_ref_lights: u32,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 320)]
+    #[arg(long, default_value_t = 320, allow_hyphen_values = true)]
     pub width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 240)]
+    #[arg(long, default_value_t = 240, allow_hyphen_values = true)]
     pub height: u32,
     /// Print the self-consistent pick per scene (made without the truth).
     #[arg(long)]
     pub auto: bool,
     /// Tolerance of the auto pick and the knee (fraction: 0.02 = 2%).
-    #[arg(long, value_name = "T", default_value_t = 0.02, allow_negative_numbers = true)]
+    #[arg(long, value_name = "T", default_value_t = 0.02, allow_hyphen_values = true)]
     pub tolerance: f64,
     /// Run only every n-th configuration from i (e.g. 0/4); combine with `sunsky study merge`.
     #[arg(long, value_name = "i/n")]

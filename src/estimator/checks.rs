@@ -137,6 +137,12 @@ pub(super) fn assemble(mut channels: [ChannelEstimate; 3], pixels: usize, opt: &
                 loose.push(format!("{name} is negative (no light is): the model does not explain the image"));
             }
         }
+        // No light at all fits exactly, with zero standard errors: a black camera view (lens
+        // cap, exposure, a failed capture) is not a measurement of a dark sky.
+        let values: Vec<f64> = [c.la, c.ld].into_iter().flatten().collect();
+        if !values.is_empty() && values.iter().all(|v| v.abs() <= 1e-12) {
+            loose.push("no light at all: the camera view is black in every usable pixel".into());
+        }
         if let Some(f) = c.inlier_fraction.filter(|&f| f < opt.min_inlier_fraction) {
             loose.push(format!("the fit explains {:.0} % of the pixels", 100.0 * f));
         }

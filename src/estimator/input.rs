@@ -219,6 +219,41 @@ pub(super) fn foreground(inp: &EstimateInput<'_>, i: usize) -> bool {
     (n[0] != 0.0 || n[1] != 0.0 || n[2] != 0.0) && inp.depth.is_none_or(|d| d[i].is_finite())
 }
 
+/// Why a slice input has too few usable pixels, said as what it is: no foreground, or which
+/// texture holds non-finite values (an all-NaN camera view is named, not just counted). Runs
+/// only on the failure path.
+pub(super) fn diagnose_unusable(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> String {
+    let n = inp.normal.len();
+    let fg: Vec<usize> = (0..n).filter(|&i| foreground(inp, i)).collect();
+    if fg.is_empty() {
+        return format!("no foreground pixel among {n} (every normal is zero or depth infinite)");
+    }
+    let bad = |f: &dyn Fn(usize) -> bool| fg.iter().filter(|&&i| f(i)).count();
+    let fin3 = |v: [f32; 3]| v.iter().all(|x| x.is_finite());
+    let mut why = vec![];
+    for (name, count) in [
+        ("radiance", bad(&|i| !fin3(inp.radiance[i]))),
+        ("albedo", bad(&|i| !fin3(inp.albedo[i]))),
+        ("normal", bad(&|i| !fin3(inp.normal[i]))),
+        ("sun shadow", bad(&|i| !inp.shadow[i].is_finite())),
+        ("sky visibility", bad(&|i| !inp.ambient[i].is_finite())),
+    ] {
+        if count > 0 {
+            why.push(format!("{count} a non-finite {name} (NaN or inf)"));
+        }
+    }
+    if let Some(clip) = opt.clip_level {
+        let clipped = bad(&|i| inp.radiance[i].iter().any(|&r| r >= clip));
+        if clipped > 0 {
+            why.push(format!("{clipped} a clipped radiance (>= {clip})"));
+        }
+    }
+    if why.is_empty() {
+        return format!("{} foreground pixels, too few of them usable", fg.len());
+    }
+    format!("of {} foreground pixels, {}", fg.len(), why.join(", "))
+}
+
 /// Everything the slice path's passes need to turn pixel i into model rows.
 pub(super) struct Ctx<'a> {
     pub(super) inp: &'a EstimateInput<'a>,

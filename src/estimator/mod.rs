@@ -235,6 +235,12 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
     let sums: [Sums; 3] = std::array::from_fn(|k| parts[k].total());
     let mut channels: [ChannelEstimate; 3] = std::array::from_fn(|k| empty_channel(&sums[k]));
     let fits: [Fit; 3] = std::array::from_fn(|k| identify(&sums[k], opt, ctx.sun_up, &mut channels[k]));
+    if sums.iter().any(|s| s.n < opt.min_pixels) {
+        let why = input::diagnose_unusable(inp, opt);
+        for (c, _) in channels.iter_mut().zip(&sums).filter(|(_, s)| s.n < opt.min_pixels) {
+            c.reason = c.reason.take().map(|r| format!("{r}: {why}"));
+        }
+    }
     let starts: [Option<(f64, f64)>; 3] = std::array::from_fn(|k| solve(&sums[k], fits[k]));
     match opt.method {
         Method::Plain => {

@@ -56,9 +56,13 @@ pub(crate) fn both(
     let svg = stem.with_extension("svg");
     let png = stem.with_extension("png");
     {
-        let root = SVGBackend::new(&svg, (w, h)).into_drawing_area();
-        svg_plot(&root)?;
-        root.present().map_err(|e| anyhow!("{}: {e}", svg.display()))?;
+        let mut text = String::new();
+        {
+            let root = SVGBackend::with_string(&mut text, (w, h)).into_drawing_area();
+            svg_plot(&root)?;
+            root.present().map_err(|e| anyhow!("{}: {e}", svg.display()))?;
+        }
+        crate::output::write_file_named(&svg, text)?;
     }
     let mut buf = vec![0u8; (w * h * 3) as usize];
     {
@@ -67,7 +71,7 @@ pub(crate) fn both(
         root.present().map_err(|e| anyhow!("{}: {e}", png.display()))?;
     }
     let img = image::RgbImage::from_raw(w, h, buf).context("chart buffer size")?;
-    img.save(&png).with_context(|| format!("writing {}", png.display()))?;
+    crate::output::write_named(&png, |tmp| Ok(img.save(tmp)?))?;
     Ok([svg, png])
 }
 

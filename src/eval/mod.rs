@@ -298,6 +298,13 @@ pub fn validate(s: &EvalSettings) -> Result<()> {
             bail!("--scene {}: none of the chosen protocols uses it (bricks is day-cycle only)", only.join(","));
         }
     }
+    // Every scene file up front: a bad one fails now, not after minutes of rendering.
+    let mut names: Vec<String> = s.protocols.iter().flat_map(|&p| scene_list(s, p)).collect();
+    names.sort();
+    names.dedup();
+    for name in &names {
+        load(s, name)?;
+    }
     Ok(())
 }
 
@@ -396,7 +403,7 @@ fn setting(
     let res = crate::insert::run(core, &scene, &settings, &mut |_| {})
         .with_context(|| format!("{} on {}, setting {}", p.name(), scene.name, k + 1))?;
     let rel = format!("{}/{}/setting{}_n{lights}", p.name(), scene.name, k + 1);
-    let files = res.write(&out.join(&rel))?;
+    let files = res.write(&crate::output::join_inside(out, &rel)?)?;
     let compare = files.iter().find(|f| f.ends_with("compare.png")).context("compare.png written")?;
     let compare_png = compare.strip_prefix(out).unwrap_or(compare).display().to_string();
     let m = &res.metrics;

@@ -165,7 +165,8 @@ pub fn write(res: &EvalResults, out: &Path) -> Result<Vec<PathBuf>> {
             ));
             let x: Vec<f64> = d.frames.iter().map(|&f| f as f64).collect();
             for (term, est, tru) in [("La", &d.sunsky_la, &d.true_la), ("Ld", &d.sunsky_ld, &d.true_ld)] {
-                let stem = charts_dir.join(format!("day_cycle_{}_n{}_{}", d.scene, d.lights, term));
+                let stem =
+                    crate::output::join_inside(&charts_dir, format!("day_cycle_{}_n{}_{}", d.scene, d.lights, term))?;
                 let title = format!("Day cycle, {}, N = {}: {term} per channel", d.scene, d.lights);
                 let paths = day_cycle_chart(&stem, &title, term, &Series { x: &x, y: est }, &Series { x: &x, y: tru })?;
                 let rel = format!("charts/{}", paths[1].file_name().unwrap().to_string_lossy());
@@ -246,7 +247,7 @@ pub fn write(res: &EvalResults, out: &Path) -> Result<Vec<PathBuf>> {
                     sr.iter().map(|r| (100.0 * mean(r.sunsky_err_la), 100.0 * mean(r.sunsky_err_ld))).collect();
                 let theirs: Vec<Option<(f64, f64)>> =
                     sr.iter().map(|r| Some((100.0 * mean(r.thesis_err_la?), 100.0 * mean(r.thesis_err_ld?)))).collect();
-                let stem = charts_dir.join(format!("{}_{scene}_n{n}_error", p.name()));
+                let stem = crate::output::join_inside(&charts_dir, format!("{}_{scene}_n{n}_error", p.name()))?;
                 let title = format!("{}, {scene}, N = {n}: relative error per setting", p.name());
                 let paths = error_bars(&stem, &title, &labels, &ours, &theirs)?;
                 let rel = format!("charts/{}", paths[1].file_name().unwrap().to_string_lossy());
@@ -266,13 +267,13 @@ pub fn write(res: &EvalResults, out: &Path) -> Result<Vec<PathBuf>> {
     }
 
     let json = out.join("results.json");
-    std::fs::write(&json, serde_json::to_string_pretty(res)?).with_context(|| format!("writing {}", json.display()))?;
+    crate::output::write_file_named(&json, serde_json::to_string_pretty(res)?)?;
     files.push(json);
     let md = out.join("report.md");
-    std::fs::write(&md, markdown(&b)).with_context(|| format!("writing {}", md.display()))?;
+    crate::output::write_file_named(&md, markdown(&b))?;
     files.push(md);
     let html = out.join("report.html");
-    std::fs::write(&html, html_doc(&b, out)?).with_context(|| format!("writing {}", html.display()))?;
+    crate::output::write_file_named(&html, html_doc(&b, out)?)?;
     files.push(html);
     Ok(files)
 }

@@ -20,6 +20,7 @@
 //! memory), then the renderer drops (it waits for its own frames and set-up work, not the
 //! device).
 
+pub mod stats;
 mod worker;
 
 use crate::estimator::{Estimate, EstimateOptions, Method};
@@ -425,9 +426,10 @@ impl FrameLoop {
         let sup0 = self.shared.superseded.load(Ordering::Acquire);
         let fail0 = self.shared.failed.load(Ordering::Acquire);
         let busy0 = self.shared.busy_ns.load(Ordering::Acquire);
-        // Per-frame records, allocated before the first frame.
-        let mut frame_ms: Vec<f64> = Vec::with_capacity(frames as usize);
-        let mut latency: Vec<f64> = Vec::with_capacity(frames as usize);
+        // Per-frame statistics in constant memory, allocated before the first frame: a run of
+        // any length keeps the same footprint.
+        let mut frame_ms = stats::LogHistogram::default();
+        let mut latency = stats::SmallCounts::default();
         let mut written = 0u64;
         let mut cost = RecordCounts::default();
         let mut exposure: Option<f32> = None;
@@ -443,7 +445,7 @@ impl FrameLoop {
                     // Only identifiable estimates shade the object; otherwise keep the last one.
                     let usable = e.la.iter().chain(&e.ld).all(|x| x.is_finite());
                     if usable && self.in_use.is_none_or(|u| u.frame < e.frame) {
-                        latency.push((frame - e.frame) as f64);
+                        latency.push(frame - e.frame);
                         self.in_use = Some(e);
                     }
                 }
@@ -487,16 +489,9 @@ impl FrameLoop {
         let elapsed = start.elapsed().as_secs_f64();
         let rss_end = rss_bytes();
         let device_bytes = self.core.allocator_totals().1;
-        let pct = |v: &mut Vec<f64>, q: f64| -> f64 {
-            if v.is_empty() {
-                return 0.0;
-            }
-            v.sort_by(|a, b| a.total_cmp(b));
-            v[(((v.len() - 1) as f64) * q).round() as usize]
-        };
         let frame_pct =
-            Percentiles { p50: pct(&mut frame_ms, 0.5), p95: pct(&mut frame_ms, 0.95), p99: pct(&mut frame_ms, 0.99) };
-        let lat = Latency { p50: pct(&mut latency, 0.5), max: latency.last().copied().unwrap_or(0.0) };
+            Percentiles { p50: frame_ms.quantile(0.5), p95: frame_ms.quantile(0.95), p99: frame_ms.quantile(0.99) };
+        let lat = Latency { p50: latency.quantile(0.5) as f64, max: latency.max() as f64 };
         let estimates = self.shared.estimated.load(Ordering::Acquire) - est0;
         let busy_ms = (self.shared.busy_ns.load(Ordering::Acquire) - busy0) as f64 / 1e6;
         let last_estimate = *self.shared.published.lock().unwrap_or_else(|e| e.into_inner());

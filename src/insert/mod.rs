@@ -173,6 +173,17 @@ pub fn run_with(
         }
     }
     s.check()?;
+    // An object around the camera is seen from inside: black, and nothing a composite means.
+    let inside = (scene.camera.position - s.at).length();
+    if inside <= s.radius {
+        bail!(
+            "--at {} --radius {}: the camera (at {}) is inside the object ({inside:.3} from its centre); \
+             move the object or shrink it",
+            s.at,
+            s.radius,
+            scene.camera.position
+        );
+    }
     let mesh = object_mesh(&s.object, s.at, s.radius)?;
     let object = InsertObject { mesh: mesh.clone(), albedo: s.albedo };
     progress("digital and camera views");
@@ -253,6 +264,10 @@ pub fn run_with(
     let n = truth.len();
     let object_mask = after.is_object.clone();
     let peak = truth.iter().flatten().fold(0.0f32, |m, &x| m.max(x)) as f64;
+    // PSNR is relative to the truth's peak: a black (or non-finite) truth has no score to give.
+    if !(peak.is_finite() && peak > 0.0) {
+        bail!("the truth image's peak radiance is {peak}: nothing lit to score against (is the light zero?)");
+    }
     // The pixels whose light the object changes: where the truth differs from the camera view
     // without the object (outside the object itself) by more than 0.1 % of the peak, about a
     // quarter of an 8-bit step: the visible shadow, not the faint sky occlusion far away.
@@ -286,6 +301,7 @@ pub fn run_with(
         object_sky_visibility: obj_c,
         fits: std::array::from_fn(|k| est.channels[k].fit),
         fit_reason: est.reason.clone(),
+        status: est.status().to_string(),
     };
     let res = InsertResult {
         width: s.config.width,

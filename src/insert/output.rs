@@ -12,8 +12,7 @@ fn to_srgb8(v: &[[f32; 3]], exposure: f32) -> Vec<[u8; 3]> {
 
 fn save(path: &Path, w: u32, h: u32, px: &[[u8; 3]]) -> Result<()> {
     let bytes: Vec<u8> = px.iter().flatten().copied().collect();
-    image::save_buffer(path, &bytes, w, h, image::ExtendedColorType::Rgb8)
-        .with_context(|| format!("writing {}", path.display()))
+    crate::output::write_named(path, |tmp| Ok(image::save_buffer(tmp, &bytes, w, h, image::ExtendedColorType::Rgb8)?))
 }
 
 /// A black-blue-yellow-red heat map of the largest per-channel |composite - truth|, scaled to `max_err`.
@@ -73,11 +72,10 @@ impl InsertResult {
             }
         }
         let p = dir.join("compare.png");
-        sheet.save(&p).with_context(|| format!("writing {}", p.display()))?;
+        crate::output::write_named(&p, |tmp| Ok(sheet.save(tmp)?))?;
         files.push(p);
         let p = dir.join("metrics.json");
-        std::fs::write(&p, serde_json::to_string_pretty(&self.metrics)? + "\n")
-            .with_context(|| format!("writing {}", p.display()))?;
+        crate::output::write_file_named(&p, serde_json::to_string_pretty(&self.metrics)? + "\n")?;
         files.push(p);
         Ok(files)
     }

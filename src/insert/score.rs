@@ -54,6 +54,8 @@ pub struct Metrics {
     /// The model fitted per channel (both terms, or the smaller one the data supports) and why.
     pub fits: [crate::estimator::Fit; 3],
     pub fit_reason: Option<String>,
+    /// The estimate's status (`ok`, `uncertain`, `degenerate`): `sunsky insert`'s exit code.
+    pub status: String,
 }
 
 fn region_error(

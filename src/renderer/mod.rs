@@ -151,11 +151,8 @@ impl FrameParams {
     pub fn check(&self) -> Result<(), SettingError> {
         settings::lights("lights", self.lights)?;
         settings::lights("ref_lights", self.ref_lights)?;
-        for (field, v) in [("la", self.la), ("ld", self.ld)] {
-            if !v.iter().all(|x| x.is_finite() && *x >= 0.0) {
-                return Err(SettingError::new(field, format!("irradiance {v:?} must be finite and >= 0")));
-            }
-        }
+        settings::irradiance("la", self.la)?;
+        settings::irradiance("ld", self.ld)?;
         settings::direction("sun_direction", self.sun_direction)
     }
 }

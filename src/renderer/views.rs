@@ -334,5 +334,7 @@ fn capture_meta(ctx: &RenderContext, p: &FrameParams) -> CaptureMeta {
         scene: Some(ctx.scene.name.clone()),
         generator: Some(format!("sunsky {}", env!("CARGO_PKG_VERSION"))),
         sky_visibility: Some("fibonacci equal-area hemisphere, c = (2/N) sum V_i max(0, n.d_i)".into()),
+        // Filled in by `Capture::write_folder` from the bytes it writes.
+        files: None,
     }
 }

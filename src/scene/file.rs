@@ -100,6 +100,32 @@ fn line_of(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
 }
 
+/// The dotted name of the field whose `key = value` line holds `offset`: the key, after the
+/// last `[table]` / `[[array]]` header above it (`mesh[2].scale` for the third `[[mesh]]`).
+fn field_at(text: &str, offset: usize) -> Option<String> {
+    let offset = offset.min(text.len());
+    let start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[start..].lines().next()?;
+    let key = line.split_once('=')?.0.trim();
+    let plain = |k: &str| !k.is_empty() && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if !plain(key) {
+        return None;
+    }
+    let mut table: Option<String> = None;
+    let mut arrays: Vec<(String, usize)> = vec![];
+    for l in text[..start].lines() {
+        let t = l.trim();
+        if let Some(name) = t.strip_prefix("[[").and_then(|r| r.split_once("]]")).map(|(n, _)| n.trim().to_string()) {
+            let n = arrays.iter().filter(|(a, _)| *a == name).count();
+            arrays.push((name.clone(), n));
+            table = Some(format!("{name}[{n}]"));
+        } else if let Some(name) = t.strip_prefix('[').and_then(|r| r.split_once(']')).map(|(n, _)| n.trim()) {
+            table = Some(name.to_string());
+        }
+    }
+    Some(table.map_or(key.to_string(), |t| format!("{t}.{key}")))
+}
+
 /// The line of `key = ...` inside a table's span (the key is the last part of `field`, e.g.
 /// `irradiance` of `sky.irradiance`); the table's first line when the key is not written there.
 fn field_line(text: &str, span: std::ops::Range<usize>, field: &str) -> usize {
@@ -123,10 +149,13 @@ fn field_line(text: &str, span: std::ops::Range<usize>, field: &str) -> usize {
 
 /// Parses a scene from text; `file` names it in errors and `base` resolves relative paths.
 pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, SceneError> {
-    let sf: SceneFile = toml::from_str(text).map_err(|e| SceneError::Parse {
-        file: file.into(),
-        line: e.span().map(|s| line_of(text, s.start)).unwrap_or(0),
-        message: e.message().trim().to_string(),
+    let sf: SceneFile = toml::from_str(text).map_err(|e| {
+        let (line, message) = (e.span().map(|s| line_of(text, s.start)).unwrap_or(0), e.message().trim().to_string());
+        // A type error points at a value: name the field it belongs to (`sun.irradiance`).
+        match e.span().and_then(|s| field_at(text, s.start)) {
+            Some(field) => SceneError::Field { file: file.into(), line, field, message },
+            None => SceneError::Parse { file: file.into(), line, message },
+        }
     })?;
     let field = |span: std::ops::Range<usize>, field: &str, message: String| SceneError::Field {
         file: file.into(),
@@ -185,25 +214,45 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
         }
         (None, None, _) => return Err(field(sspan, "sun.elevation_deg", "missing (or give sun.direction)".into())),
     };
-    if !nonneg3(s.irradiance) {
-        return Err(field(sspan, "sun.irradiance", format!("{:?} must be finite and >= 0", s.irradiance)));
+    if let Err(e) = crate::settings::irradiance("ld", s.irradiance) {
+        return Err(field(sspan, "sun.irradiance", e.message));
     }
 
     // Sky.
     let kspan = sf.sky.span();
     let k = sf.sky.into_inner();
-    if !nonneg3(k.irradiance) {
-        return Err(field(kspan, "sky.irradiance", format!("{:?} must be finite and >= 0", k.irradiance)));
+    if let Err(e) = crate::settings::irradiance("la", k.irradiance) {
+        return Err(field(kspan, "sky.irradiance", e.message));
     }
     let lights = k.lights.unwrap_or(DEFAULT_LIGHTS as i64);
     if lights < 1 || lights > MAX_LIGHTS as i64 {
         return Err(field(kspan, "sky.lights", format!("{lights} is not in 1..={MAX_LIGHTS}")));
     }
 
+    // The name goes into output file names (charts, report folders): plain characters only.
+    let name = match sf.name {
+        Some(n) if is_scene_name(&n) => n,
+        Some(n) => {
+            return Err(field(
+                0..0,
+                "name",
+                format!("{n:?}: a scene name is 1 to 64 ASCII letters, digits, '_' or '-' (it names output files)"),
+            ))
+        }
+        // From the file's stem, with anything else made '_'.
+        None => {
+            let stem = Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let clean: String =
+                stem.chars().take(64).map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect();
+            if clean.is_empty() {
+                "scene".into()
+            } else {
+                clean
+            }
+        }
+    };
     let mut scene = Scene {
-        name: sf.name.unwrap_or_else(|| {
-            Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scene".into())
-        }),
+        name,
         source: Some(PathBuf::from(file)),
         camera,
         sun_direction,
@@ -280,6 +329,11 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
     Ok(scene)
 }
 
+/// A scene name: 1 to 64 ASCII letters, digits, `_` or `-` (docs/scene-format.md).
+pub fn is_scene_name(n: &str) -> bool {
+    (1..=64).contains(&n.len()) && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+}
+
 fn mesh_transform(m: &MeshDesc) -> Result<Mat4, (&'static str, String)> {
     let t = Vec3::from(m.translate.unwrap_or([0.0; 3]));
     let r = m.rotate_deg.unwrap_or([0.0; 3]);
@@ -338,11 +392,127 @@ fn load_texture(path: &Path) -> Result<Texture, String> {
     Ok(Texture { width: rgba.width(), height: rgba.height(), rgba8_srgb: rgba.into_raw() })
 }
 
+/// Checks an OBJ's face indices (`v/vt/vn`, negative ones too) against the file's lists, with
+/// the line named (tobj refuses some without a line and accepts others). With `materials`,
+/// also that every `usemtl` names one of them (tobj falls back to grey without a word).
+fn check_obj_text(path: &Path, text: &str, materials: Option<&[tobj::Material]>) -> Result<(), String> {
+    let kinds = ["v", "vt", "vn"];
+    let total = kinds.map(|k| text.lines().filter(|l| l.split_whitespace().next() == Some(k)).count() as i64);
+    let mut seen = [0i64; 3];
+    for (i, line) in text.lines().enumerate() {
+        let at = || format!("{}:{}", path.display(), i + 1);
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some(k @ ("v" | "vt" | "vn")) => seen[kinds.iter().position(|x| *x == k).unwrap()] += 1,
+            Some("f") => {
+                for vertex in words {
+                    let parts: Vec<&str> = vertex.split('/').collect();
+                    if parts.len() > 3 {
+                        return Err(format!("{}: face vertex '{vertex}' has more than v/vt/vn", at()));
+                    }
+                    for (k, part) in parts.iter().enumerate().filter(|(_, p)| !p.is_empty()) {
+                        let idx: i64 =
+                            part.parse().map_err(|_| format!("{}: face index '{part}' is not a number", at()))?;
+                        // Positive: 1-based into the whole file's list; negative: back from here.
+                        let ok = if idx > 0 { idx <= total[k] } else { idx < 0 && -idx <= seen[k] };
+                        if !ok {
+                            let what = ["vertex", "texture coordinate", "normal"][k];
+                            return Err(format!(
+                                "{}: face refers to {what} {idx}, but the file defines {} ({} before this line)",
+                                at(),
+                                total[k],
+                                seen[k]
+                            ));
+                        }
+                    }
+                }
+            }
+            Some("usemtl") if materials.is_some() => {
+                let materials = materials.unwrap_or_default();
+                let name = line.trim_start()["usemtl".len()..].trim();
+                if !materials.iter().any(|m| m.name == name) {
+                    let known: Vec<&str> = materials.iter().map(|m| m.name.as_str()).collect();
+                    return Err(format!(
+                        "{}: usemtl '{name}' is not defined by its MTL files (they define {known:?})",
+                        at()
+                    ));
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// `FILE:LINE` of `key` in material `name`'s block of the OBJ's MTL files (`mtllib`), for
+/// errors; the MTL file names alone when the line is not found.
+fn mtl_line(dir: &Path, obj_text: &str, name: &str, key: &str) -> String {
+    let libs = mtl_libs(dir, obj_text);
+    for lib in &libs {
+        let Ok(text) = std::fs::read_to_string(lib) else { continue };
+        let mut inside = false;
+        for (i, line) in text.lines().enumerate() {
+            let mut words = line.split_whitespace();
+            match words.next() {
+                Some("newmtl") => inside = line.trim_start()["newmtl".len()..].trim() == name,
+                Some(k) if inside && k == key => return format!("{}:{}", lib.display(), i + 1),
+                _ => {}
+            }
+        }
+    }
+    libs.iter().map(|l| l.display().to_string()).collect::<Vec<_>>().join(", ")
+}
+
+/// The MTL files an OBJ names (`mtllib`), relative to its folder.
+fn mtl_libs(dir: &Path, obj_text: &str) -> Vec<PathBuf> {
+    obj_text.lines().filter_map(|l| l.trim_start().strip_prefix("mtllib").map(|r| dir.join(r.trim()))).collect()
+}
+
+/// Checks what tobj would panic on in an MTL: a colour (`Ka`, `Kd`, `Ks`, `Ke`) with fewer than
+/// three numbers (found by tests/fuzz.rs). Errors name the file and line.
+fn check_mtl_text(lib: &Path, text: &str) -> Result<(), String> {
+    for (i, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        if let Some(key @ ("Ka" | "Kd" | "Ks" | "Ke")) = words.next() {
+            let numbers = words.take(3).filter(|w| w.parse::<f32>().is_ok()).count();
+            if numbers < 3 {
+                return Err(format!(
+                    "{}:{}: {key} needs three numbers (r g b): '{}'",
+                    lib.display(),
+                    i + 1,
+                    line.trim()
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 pub fn load_obj(path: &Path) -> Result<Vec<(Mesh, Material)>, String> {
-    let (models, mats) =
-        tobj::load_obj(path, &tobj::GPU_LOAD_OPTIONS).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mats = mats.map_err(|e| format!("{}: materials: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let dir = path.parent().unwrap_or(Path::new("."));
+    check_obj_text(path, &text, None)?;
+    for lib in mtl_libs(dir, &text) {
+        // A missing MTL is tobj's error to report; one that is there is checked first.
+        if let Ok(mtl) = std::fs::read_to_string(&lib) {
+            check_mtl_text(&lib, &mtl)?;
+        }
+    }
+    // tobj panics on some malformed input (more may be found): a panic is an error naming the file.
+    let loaded = std::panic::catch_unwind(|| tobj::load_obj(path, &tobj::GPU_LOAD_OPTIONS))
+        .map_err(|_| format!("{}: not a readable OBJ/MTL (the parser gave up on it)", path.display()))?;
+    let (models, mats) = loaded.map_err(|e| format!("{}: {e}", path.display()))?;
+    let mats = mats.map_err(|e| format!("{}: materials: {e}", path.display()))?;
+    check_obj_text(path, &text, Some(&mats))?;
+    for m in &mats {
+        if let Some(kd) = m.diffuse.filter(|kd| !kd.iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x))) {
+            return Err(format!(
+                "{}: material '{}': Kd {kd:?} must be linear reflectance in [0, 1]",
+                mtl_line(dir, &text, &m.name, "Kd"),
+                m.name
+            ));
+        }
+    }
     let mut out = Vec::new();
     for model in models {
         let mesh = &model.mesh;
@@ -395,7 +565,9 @@ pub fn load_obj(path: &Path) -> Result<Vec<(Mesh, Material)>, String> {
             Some(m) => {
                 let kd = m.diffuse.unwrap_or([0.8, 0.8, 0.8]);
                 let texture = match &m.diffuse_texture {
-                    Some(t) => Some(load_texture(&dir.join(t))?),
+                    Some(t) => Some(load_texture(&dir.join(t)).map_err(|e| {
+                        format!("{}: material '{}': map_Kd: {e}", mtl_line(dir, &text, &m.name, "map_Kd"), m.name)
+                    })?),
                     None => None,
                 };
                 Material { name: m.name.clone(), colour: kd, texture }

@@ -6,7 +6,7 @@ use super::render::TemporalRun;
 use super::{Breakdown, Calibration, Degradation, Point, BREAKDOWN};
 use crate::estimator::Method;
 use crate::eval::charts::{chart, err, legend};
-use anyhow::{Context, Result};
+use anyhow::Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -288,9 +288,8 @@ pub fn write_report(
             p.with_se
         );
     }
-    std::fs::write(out.join("points.csv"), csv)
-        .with_context(|| format!("writing {}", out.join("points.csv").display()))?;
+    crate::output::write_file_named(&out.join("points.csv"), csv)?;
     let path = out.join("report.md");
-    std::fs::write(&path, md).with_context(|| format!("writing {}", path.display()))?;
+    crate::output::write_file_named(&path, md)?;
     Ok(path)
 }

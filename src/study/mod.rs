@@ -236,8 +236,20 @@ pub fn run(
     let mut done = 0u64;
     let mut configs = vec![];
     let mut extras = vec![];
-    for (si, path) in scenes.iter().enumerate() {
-        let scene = load_scene(path)?;
+    // Every scene file up front: a bad one fails now, not after minutes of rendering. Names
+    // must differ: they name the charts and rows.
+    let loaded: Vec<Scene> = scenes.iter().map(|p| load_scene(p)).collect::<Result<_, _>>()?;
+    for (i, a) in loaded.iter().enumerate() {
+        if let Some(b) = loaded[..i].iter().position(|b| b.name == a.name) {
+            bail!(
+                "{} and {}: both scenes are named '{}' (their charts would overwrite each other)",
+                scenes[b].display(),
+                scenes[i].display(),
+                a.name
+            );
+        }
+    }
+    for (si, scene) in loaded.into_iter().enumerate() {
         let indices: Vec<usize> = (si * per_scene..(si + 1) * per_scene).filter(|&i| mine(i)).collect();
         let extra_here = si % shard_n as usize == shard_i as usize;
         if indices.is_empty() && !extra_here {
@@ -619,6 +631,31 @@ pub fn merge(dirs: &[PathBuf]) -> Result<StudyResults> {
             serde_json::from_str(&text).with_context(|| format!("{}: not a sunsky study", p.display()))?;
         parts.push(r);
     }
+    // Every shard of the sweep, once: a merge with shards missing would print a study of part of
+    // the configurations as if it were the whole.
+    let n = parts[0].settings.shard.map_or(1, |(_, n)| n);
+    let mut have = vec![false; n as usize];
+    for (d, p) in dirs.iter().zip(&parts) {
+        let (i, m) = p.settings.shard.unwrap_or((0, 1));
+        if m != n || i >= n {
+            bail!(
+                "{}: shard {i}/{m}, but {} is a shard {}",
+                d.display(),
+                dirs[0].display(),
+                shard_label(parts[0].settings.shard)
+            );
+        }
+        if std::mem::replace(&mut have[i as usize], true) {
+            bail!("{}: shard {i}/{n} is given twice (its configurations would be in two shards)", d.display());
+        }
+    }
+    let missing: Vec<String> = (0..n).filter(|&i| !have[i as usize]).map(|i| format!("{i}/{n}")).collect();
+    if !missing.is_empty() {
+        bail!(
+            "study merge: missing shards {} (the sweep has {n} shards; give every shard's folder)",
+            missing.join(", ")
+        );
+    }
     let mut base = parts[0].settings.clone();
     base.shard = None;
     for (d, p) in dirs.iter().zip(&parts) {
@@ -647,6 +684,10 @@ pub fn merge(dirs: &[PathBuf]) -> Result<StudyResults> {
     Ok(summarise(base, parts[0].device.clone(), configs, extras, seconds))
 }
 
+fn shard_label(shard: Option<(u32, u32)>) -> String {
+    shard.map_or("0/1 (a whole sweep)".into(), |(i, n)| format!("{i}/{n}"))
+}
+
 /// `fit` names for a result's channels (used by the report).
 pub fn fit_name(f: Fit) -> &'static str {
     match f {
@@ -661,7 +702,7 @@ pub fn fit_name(f: Fit) -> &'static str {
 pub fn write_data(r: &StudyResults, out: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let json = out.join("study.json");
-    std::fs::write(&json, serde_json::to_string_pretty(r)?).with_context(|| format!("writing {}", json.display()))?;
+    crate::output::write_file_named(&json, serde_json::to_string_pretty(r)?)?;
     let csv = out.join("study.csv");
     let mut t = String::from(
         "scene,lights,shadow_res,cold_ms_median,cold_ms_min,cold_ms_max,c_rmse,la_r,la_g,la_b,ld_r,ld_g,ld_b,la_err_max,ld_err_max,err,psnr_object_shadow_db,pool_bytes,fit\n",
@@ -691,6 +732,6 @@ pub fn write_data(r: &StudyResults, out: &Path) -> Result<Vec<PathBuf>> {
             c.fit.join("/")
         ));
     }
-    std::fs::write(&csv, t).with_context(|| format!("writing {}", csv.display()))?;
+    crate::output::write_file_named(&csv, t)?;
     Ok(vec![json, csv])
 }

@@ -234,20 +234,28 @@ pub fn write(r: &StudyResults, out: &Path) -> Result<Vec<PathBuf>> {
     for sm in &r.summaries {
         let cs: Vec<&ConfigResult> = r.configs.iter().filter(|c| c.scene == sm.scene).collect();
         let _ = writeln!(md, "\n## {}\n", sm.scene);
-        let stem = |k: &str| charts.join(format!("{}_{k}", sm.scene));
+        // The scene's name comes from its file: it stays inside --out whatever it says.
+        let stem = |k: &str| crate::output::join_inside(&charts, format!("{}_{k}", sm.scene));
         let t1 = format!("{}: La/Ld error against N", sm.scene);
         let f1 =
-            chart!(&stem("error_vs_n"), 800, 450, |a| versus_n(a, &t1, "worst relative error (log)", &cs, |c| c.err))?;
+            chart!(&stem("error_vs_n")?, 800, 450, |a| versus_n(a, &t1, "worst relative error (log)", &cs, |c| c.err))?;
         let t2 = format!("{}: cold time against N", sm.scene);
-        let f2 = chart!(&stem("time_vs_n"), 800, 450, |a| versus_n(a, &t2, "cold time, ms (log)", &cs, |c| c
+        let f2 = chart!(&stem("time_vs_n")?, 800, 450, |a| versus_n(a, &t2, "cold time, ms (log)", &cs, |c| c
             .cold_ms
             .median))?;
         let t3 = format!("{}: sky visibility RMSE against N", sm.scene);
-        let f3 =
-            chart!(&stem("c_rmse_vs_n"), 800, 450, |a| versus_n(a, &t3, "RMSE of c vs c_hi (log)", &cs, |c| c.c_rmse))?;
+        let f3 = chart!(&stem("c_rmse_vs_n")?, 800, 450, |a| versus_n(a, &t3, "RMSE of c vs c_hi (log)", &cs, |c| c
+            .c_rmse))?;
         let t4 = format!("{}: time against error", sm.scene);
-        let f4 =
-            chart!(&stem("pareto"), 800, 500, |a| pareto_plot(a, &t4, &cs, &sm.pareto, sm.knee, sm.auto, s.tolerance))?;
+        let f4 = chart!(&stem("pareto")?, 800, 500, |a| pareto_plot(
+            a,
+            &t4,
+            &cs,
+            &sm.pareto,
+            sm.knee,
+            sm.auto,
+            s.tolerance
+        ))?;
         for f in [&f1, &f2, &f3, &f4] {
             let name = f[1].file_name().unwrap().to_string_lossy().to_string();
             let _ = writeln!(md, "![{name}](charts/{name})\n");
@@ -277,7 +285,7 @@ pub fn write(r: &StudyResults, out: &Path) -> Result<Vec<PathBuf>> {
         }
     }
     let path = out.join("report.md");
-    std::fs::write(&path, md).with_context(|| format!("writing {}", path.display()))?;
+    crate::output::write_file_named(&path, md)?;
     files.push(path);
     Ok(files)
 }
