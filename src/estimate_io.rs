@@ -60,10 +60,21 @@ struct Png {
 }
 
 fn read_png(p: &Path) -> Result<Png, InputError> {
+    read_png_of(p, None)
+}
+
+/// An 8- or 16-bit image, read once: checked against `meta`'s file list when given (a texture of
+/// a capture folder), then decoded from the same bytes.
+fn read_png_of(p: &Path, meta: Option<&CaptureMeta>) -> Result<Png, InputError> {
     if !p.exists() {
         return Err(ferr(p, "missing"));
     }
-    let img = image::open(p).map_err(|e| ferr(p, format!("not a readable image: {e}")))?;
+    let bytes = match meta {
+        Some(m) => crate::capture::read_listed(m, p)?,
+        None => crate::output::read_input(p, crate::output::MAX_IMAGE_BYTES)
+            .map_err(|e| ferr(p, format!("cannot read: {e}")))?,
+    };
+    let img = image::load_from_memory(&bytes).map_err(|e| ferr(p, format!("not a readable image: {e}")))?;
     // 16 bits keep 16-bit PNGs exact; 8-bit ones convert losslessly (v * 257).
     let rgba = img.to_rgba16();
     let (w, h) = rgba.dimensions();
@@ -109,22 +120,28 @@ fn check_size(p: &Path, w: u32, h: u32, want: (u32, u32)) -> Result<(), InputErr
 }
 
 /// Reads a radiance image (EXR linear, or PNG: sRGB unless `linear`), divided by `exposure`.
+/// `meta`: the capture whose own radiance this is (checked against its file list), or None for
+/// another camera image.
 fn read_radiance_file(
     p: &Path,
     opt: &InputOptions,
     want: (u32, u32),
     srgb: bool,
+    meta: Option<&CaptureMeta>,
 ) -> Result<(Vec<[f32; 3]>, Option<f32>), InputError> {
     if !(opt.exposure.is_finite() && opt.exposure > 0.0) {
         return Err(ferr(p, format!("exposure {} must be finite and > 0", opt.exposure)));
     }
     let ext = p.extension().map(|e| e.to_string_lossy().to_lowercase()).unwrap_or_default();
     if ext == "exr" {
-        let (w, h, v) = read_exr_rgb(p)?;
+        let (w, h, v) = match meta {
+            Some(m) => crate::capture::read_listed_rgb(m, p)?,
+            None => read_exr_rgb(p)?,
+        };
         check_size(p, w, h, want)?;
         return Ok((v.into_iter().map(|c| c.map(|x| x / opt.exposure)).collect(), None));
     }
-    let png = read_png(p)?;
+    let png = read_png_of(p, meta)?;
     check_size(p, png.w, png.h, want)?;
     let mut v: Vec<[f32; 3]> = decode_colour(&png, srgb).into_iter().map(|c| c.map(|x| x / opt.exposure)).collect();
     // A saturated or crushed channel is clipped: mark the pixel by raising it to the clip level.
@@ -152,16 +169,12 @@ pub fn load(dir: &Path, opt: &InputOptions) -> Result<LoadedInput, InputError> {
     let mut capture = read_capture_without_radiance(dir, !opt.linear)?;
     // The radiance is read once, by the one path that applies exposure and LDR clipping:
     // another camera image if given, else the folder's own (EXR, or PNG in its place).
-    let source = match &opt.radiance {
-        Some(r) => r.clone(),
-        None => {
-            let own = texture_file(dir, "radiance")?;
-            // The folder's own camera view must be the one its capture.json lists.
-            crate::capture::read_listed(&capture.meta, &own)?;
-            own
-        }
+    // The folder's own camera view must be the one its capture.json lists.
+    let (source, own) = match &opt.radiance {
+        Some(r) => (r.clone(), None),
+        None => (texture_file(dir, "radiance")?, Some(&capture.meta)),
     };
-    let (radiance, clip) = read_radiance_file(&source, opt, (capture.width, capture.height), !opt.linear)?;
+    let (radiance, clip) = read_radiance_file(&source, opt, (capture.width, capture.height), !opt.linear, own)?;
     capture.radiance = radiance;
     if opt.radiance.is_some() {
         // A different camera image: the folder's truth no longer describes it.
@@ -202,8 +215,7 @@ fn read_capture_without_radiance(dir: &Path, srgb: bool) -> Result<Capture, Inpu
             check_size(&p, w, h, want)?;
             return Ok(v);
         }
-        crate::capture::read_listed(&meta, &p)?;
-        let png = read_png(&p)?;
+        let png = read_png_of(&p, Some(&meta))?;
         check_size(&p, png.w, png.h, want)?;
         Ok(decode(&png))
     };
@@ -214,13 +226,13 @@ fn read_capture_without_radiance(dir: &Path, srgb: bool) -> Result<Capture, Inpu
             check_size(&p, w, h, want)?;
             return Ok(v);
         }
-        crate::capture::read_listed(&meta, &p)?;
-        let png = read_png(&p)?;
+        let png = read_png_of(&p, Some(&meta))?;
         check_size(&p, png.w, png.h, want)?;
         Ok(png.rgb.iter().map(|c| c[0]).collect())
     };
     let normal = rgb("normal", &decode_normals)?;
-    let depth = if dir.join("depth.exr").exists() {
+    let depth = if dir.join("depth.exr").exists() || meta.files.as_ref().is_some_and(|f| f.contains_key("depth.exr")) {
+        // Listed: it must be there (a missing one is not made up).
         single("depth")?
     } else {
         normal.iter().map(|n| if n.iter().any(|&x| x != 0.0) { 1.0 } else { f32::INFINITY }).collect()
@@ -256,8 +268,8 @@ fn load_thesis(dir: &Path, opt: &InputOptions) -> Result<LoadedInput, InputError
     let ambient_png = read_png(&p(4))?;
     check_size(&p(4), ambient_png.w, ambient_png.h, want)?;
     let (radiance, clip) = match &opt.radiance {
-        Some(r) => read_radiance_file(r, opt, want, !opt.linear)?,
-        None => read_radiance_file(&p(1), opt, want, opt.srgb)?,
+        Some(r) => read_radiance_file(r, opt, want, !opt.linear, None)?,
+        None => read_radiance_file(&p(1), opt, want, opt.srgb, None)?,
     };
     let normal = decode_normals(&normal_png);
     let depth = normal.iter().map(|n| if n.iter().any(|&x| x != 0.0) { 1.0 } else { f32::INFINITY }).collect();

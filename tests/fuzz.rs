@@ -119,6 +119,7 @@ proptest! {
                 prop_assert!(m.colour.iter().all(|c| c.is_finite() && (0.0..=1.0).contains(c)), "{:?}", m.colour);
             }
         }
+        no_caught_panics()?;
     }
 
     /// The OBJ/MTL path: accepted meshes have finite positions, indices in range, and
@@ -145,6 +146,7 @@ proptest! {
                 prop_assert!(mat.colour.iter().all(|c| c.is_finite() && (0.0..=1.0).contains(c)), "{:?}", mat.colour);
             }
         }
+        no_caught_panics()?;
     }
 
     /// The capture reader: a mutated capture.json, or mutated texture bytes (without the file
@@ -190,12 +192,23 @@ proptest! {
         if let Ok(l) = sunsky::estimate_io::load(d, &opts) {
             let _ = sunsky::estimator::estimate(&l.capture.estimate_input(), &Default::default());
         }
+        no_caught_panics()?;
     }
+}
+
+/// The readers turn a third-party parser's panic into an error (`output::catch_quietly`), so
+/// "never panics" is checked on the count of those caught, not on the outcome alone.
+fn no_caught_panics() -> Result<(), TestCaseError> {
+    prop_assert_eq!(
+        sunsky::output::caught_panics(),
+        0,
+        "a parser panicked (caught): find the input and check for it first"
+    );
+    Ok(())
 }
 
 /// A small valid capture (the model's own radiance over a few normals).
 fn seed_capture() -> Capture {
-    use sunsky::capture::{CaptureMeta, Truth, FORMAT};
     let (w, h) = (16u32, 12u32);
     let n = (w * h) as usize;
     let normal: Vec<[f32; 3]> = (0..n).map(|i| if i % 3 == 0 { [0.0, 1.0, 0.0] } else { [0.0, 0.6, 0.8] }).collect();
@@ -217,21 +230,7 @@ fn seed_capture() -> Capture {
         shadow,
         ambient,
         depth: vec![1.0; n],
-        meta: CaptureMeta {
-            format: FORMAT.into(),
-            width: w,
-            height: h,
-            normal_space: Some("world".into()),
-            up: Some([0.0, 1.0, 0.0]),
-            sun_direction: l,
-            truth: Some(Truth { la: [0.3; 3], ld: [1.0; 3] }),
-            digital_view: None,
-            camera_view: None,
-            scene: None,
-            generator: None,
-            sky_visibility: None,
-            files: None,
-        },
+        meta: test_meta(w, h, l, [0.3; 3], [1.0; 3]),
     }
 }
 

@@ -7,7 +7,7 @@ mod common;
 use common::*;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use sunsky::capture::{Capture, CaptureMeta, Truth, FORMAT};
+use sunsky::capture::Capture;
 use sunsky::estimator::{estimate, EstimateOptions, Method};
 use sunsky::model;
 
@@ -29,21 +29,7 @@ fn synthetic(la: [f32; 3], ld: [f32; 3], sun: [f32; 3]) -> Capture {
         shadow: vec![0.0; n],
         ambient: vec![0.0; n],
         depth: vec![2.0; n],
-        meta: CaptureMeta {
-            format: FORMAT.into(),
-            width: w,
-            height: h,
-            normal_space: Some("world".into()),
-            up: Some([0.0, 1.0, 0.0]),
-            sun_direction: l.into(),
-            truth: Some(Truth { la, ld }),
-            digital_view: None,
-            camera_view: None,
-            scene: Some("synthetic".into()),
-            generator: Some("tests/hardening.rs".into()),
-            sky_visibility: None,
-            files: None,
-        },
+        meta: test_meta(w, h, l.into(), la, ld),
     };
     for i in 0..n {
         let (x, y) = (i as u32 % w, i as u32 / w);
@@ -183,8 +169,11 @@ fn study_and_eval_write_nothing_outside_out_whatever_a_scene_says() {
     let scene = root.join("wall_holes.toml");
     std::fs::write(&scene, scene_text("\"../../../PWNED\"", "[1, 1, 1]")).unwrap();
     let out = root.join("a/b/out");
+    // A good scene first: the bad second one must fail before anything is rendered or created.
+    let good = repo().join("scenes/bricks.toml");
     let (code, _, err) = run(&[
         "study",
+        good.to_str().unwrap(),
         scene.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
@@ -217,6 +206,101 @@ fn study_and_eval_write_nothing_outside_out_whatever_a_scene_says() {
     for f in files_below(root) {
         assert!(f == scene || f.starts_with(&out), "{} written outside --out", f.display());
     }
+    // Both refused up front: not even the output folder was made.
+    assert!(!out.exists(), "--out created before the scene files were checked");
+}
+
+// ---------------------------------------------------------------- inputs that are not files
+
+/// Runs `args` with a deadline: an input that hangs the reader (a FIFO) fails the test.
+fn run_within(args: &[&str], secs: u64) -> (i32, String) {
+    let mut child =
+        sunsky().args(args).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(secs);
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+            assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+            return (status.code().unwrap_or(-1), err);
+        }
+        if Instant::now() > deadline {
+            child.kill().unwrap();
+            panic!("{args:?} still running after {secs} s (a hang)");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn folders_devices_fifos_and_oversized_inputs_are_refused_at_once() {
+    let dir = tempdir();
+    let d = dir.path();
+    // A folder as the scene file: said once.
+    let (code, err) = run_within(&["render", d.to_str().unwrap(), "--out", d.join("o").to_str().unwrap()], 60);
+    assert_eq!(code, 1);
+    assert_eq!(err.matches("is a folder").count(), 1, "{err}");
+    // A FIFO as the scene file: refused, not waited on.
+    let fifo = d.join("scene.toml");
+    assert!(std::process::Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let (code, err) = run_within(&["render", fifo.to_str().unwrap(), "--out", d.join("o").to_str().unwrap()], 60);
+    assert_eq!(code, 1);
+    assert!(err.contains("not a regular file"), "{err}");
+    // /dev/zero as an OBJ, as an MTL, and as the camera image: refused before a byte is read.
+    let text = scene_text("\"z\"", "[1, 1, 1]").replace("shape = \"box\"\nsize = [1, 1, 1]", "obj = \"/dev/zero\"");
+    let e = parse(&text, d).unwrap_err();
+    assert!(e.contains("/dev/zero: cannot read: is not a regular file"), "{e}");
+    let e = obj_scene(d, &OBJ.replace("mtllib m.mtl", "mtllib /dev/zero"), MTL).unwrap_err();
+    assert!(e.contains("m.obj:1: mtllib /dev/zero") && e.contains("not a regular file"), "{e}");
+    let cap = d.join("cap");
+    synthetic(LA, LD, SUN).write_folder(&cap).unwrap();
+    let (code, err) = run_within(&["estimate", cap.to_str().unwrap(), "--radiance", "/dev/zero"], 60);
+    assert_eq!(code, 1);
+    assert!(err.contains("/dev/zero") && err.contains("not a regular file"), "{err}");
+    // An --out that is a file.
+    let file = d.join("plain.txt");
+    std::fs::write(&file, "x").unwrap();
+    for args in [
+        vec![
+            "render",
+            "--out",
+            file.to_str().unwrap(),
+            "--width",
+            "32",
+            "--height",
+            "24",
+            "--lights",
+            "2",
+            "--ref-lights",
+            "2",
+        ],
+        vec!["eval", "--out", file.to_str().unwrap(), "--scene", "statue", "--protocol", "sun-colour"],
+    ] {
+        let (code, err) = run_within(&args, 120);
+        assert_eq!(code, 1, "{args:?}");
+        assert!(err.contains("exists and is not a folder"), "{args:?}: {err}");
+    }
+    // An OBJ index no vertex list can hold.
+    let e =
+        obj_scene(d, &OBJ.replace("f 1/1/1 2/2/1 3/3/1", "f 1/1/1 2/2/1 -9223372036854775808/3/1"), MTL).unwrap_err();
+    assert!(e.contains("m.obj:10") && e.contains("vertex -9223372036854775808"), "{e}");
+}
+
+#[test]
+fn three_vectors_in_a_scene_file_are_exactly_three_numbers() {
+    let base = repo().join("scenes");
+    let t = scene_text("\"t\"", "[1, 1, 1]");
+    for (from, to, field) in [
+        ("position = [0, 2, 6]", "position = [0, 2, 6, \"junk\", 99]", "camera.position"),
+        ("[0.3, 0.35, 0.4]", "[0.3, 0.35, 0.4, nan]", "sky.irradiance"),
+        ("translate = [0, 0.5, 0]", "translate = [0, 0.5]", "mesh[1].translate"),
+        // A value over several lines names its field too.
+        ("[0.3, 0.35, 0.4]", "[\n  0.3,\n  \"x\",\n  0.4,\n]", "sky.irradiance"),
+    ] {
+        assert!(t.contains(from));
+        let e = parse(&t.replacen(from, to, 1), &base).unwrap_err();
+        assert!(e.contains(&format!("field `{field}`")), "{to}: {e}");
+    }
 }
 
 // ---------------------------------------------------------------- 4. OBJ / MTL values
@@ -243,6 +327,10 @@ fn obj_and_mtl_values_are_checked_with_file_and_line() {
         // Found by tests/fuzz.rs: tobj 4.0.5 panicked on a colour of fewer than three numbers.
         (OBJ, "newmtl red\nKd 1\n", "m.mtl:2", "three numbers"),
         (OBJ, "newmtl red\nKs 1 x 2\n", "m.mtl:2", "three numbers"),
+        // tobj's "material parse error" had no line.
+        (OBJ, "newmtl red\nKd 0.5 0.5 0.5\nNs\n", "m.mtl:3", "Ns needs a number"),
+        (OBJ, "newmtl red\nKd 0.5 0.5 0.5\nillum x\n", "m.mtl:3", "illum"),
+        (OBJ, "newmtl red\nKd 0.5 0.5 0.5\nmap_Kd\n", "m.mtl:3", "map_Kd needs an image path"),
         (OBJ, "newmtl red\nKd 0.5 0.5 0.5\nmap_Kd missing.png\n", "m.mtl:3", "missing.png"),
         (&OBJ.replace("f 1/1/1 2/2/1 3/3/1", "f 1/1/1 2/7/1 3/3/1"), MTL, "m.obj:10", "texture coordinate 7"),
         (&OBJ.replace("f 1/1/1 2/2/1 3/3/1", "f 1/1/1 2/2/1 9/3/1"), MTL, "m.obj:10", "vertex 9"),
@@ -356,6 +444,16 @@ fn a_rewrite_that_fails_part_way_leaves_no_capture_and_a_foreign_texture_is_refu
     assert!(err.contains("radiance.exr") && err.contains("CRC-32"), "{err}");
     let e2 = Capture::read_folder(&d).unwrap_err().to_string();
     assert!(e2.contains("radiance.exr") && e2.contains("not the one this capture wrote"), "{e2}");
+    // A listed texture that is missing is refused, not made up (depth is optional only when
+    // the list does not name it).
+    std::fs::remove_dir_all(&d).unwrap();
+    synthetic(LA, LD, SUN).write_folder(&d).unwrap();
+    std::fs::remove_file(d.join("depth.exr")).unwrap();
+    let e3 = Capture::read_folder(&d).unwrap_err().to_string();
+    assert!(e3.contains("depth.exr"), "{e3}");
+    let (code, _, err) = estimate_cli(&d);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("depth"), "{err}");
 }
 
 // ---------------------------------------------------------------- 8. insert: camera inside
@@ -395,7 +493,7 @@ fn negative_values_are_values_not_flags() {
     assert!(err.contains("--ld") && err.contains("irradiance"), "{err}");
     let (code, _, err) = run(&["run", "--capture-every", "-1"]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("'-1'") && err.contains("--capture-every"), "{err}");
+    assert!(err.contains("invalid value '-1' for '--capture-every"), "{err}");
 }
 
 #[test]

@@ -135,6 +135,22 @@ fn auto_pick_is_near_the_knee_and_shards_merge_to_one_run() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("missing shards 1/2"), "{err}");
     assert!(!dir.path().join("bad").join("study.json").exists());
+    // A study.json is input: a hostile shard count is refused by the settings check, not
+    // allocated (it used to make 4 billion "missing" entries).
+    let hostile = dir.path().join("hostile");
+    std::fs::create_dir_all(&hostile).unwrap();
+    let mut j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("s0/study.json")).unwrap()).unwrap();
+    j["settings"]["shard"] = serde_json::json!([0, 4294967295u32]);
+    std::fs::write(hostile.join("study.json"), j.to_string()).unwrap();
+    let o = sunsky()
+        .args(["study", "merge"])
+        .arg(&hostile)
+        .args(["--out", dir.path().join("bad").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("hostile/study.json: settings") && err.contains("4096"), "{err}");
 }
 
 fn cfg(n: u32, r: u32, ms: f64, la: f64, err: f64) -> ConfigResult {

@@ -64,7 +64,8 @@ pub fn read_exr_channels(path: &Path) -> Result<Channels, CaptureError> {
     if !path.exists() {
         return Err(ferr(path, "missing"));
     }
-    let bytes = std::fs::read(path).map_err(|e| ferr(path, format!("cannot read: {e}")))?;
+    let bytes = crate::output::read_input(path, crate::output::MAX_IMAGE_BYTES)
+        .map_err(|e| ferr(path, format!("cannot read: {e}")))?;
     decode_exr_channels(path, &bytes)
 }
 
@@ -87,8 +88,8 @@ pub fn decode_exr_channels(path: &Path, bytes: &[u8]) -> Result<Channels, Captur
             ));
         }
     }
-    std::panic::catch_unwind(|| decode_checked(path, bytes))
-        .unwrap_or_else(|_| Err(ferr(path, "not a readable OpenEXR file (the decoder gave up on it)")))
+    crate::output::catch_quietly(|| decode_checked(path, bytes))
+        .unwrap_or_else(|| Err(ferr(path, "not a readable OpenEXR file (the decoder gave up on it)")))
 }
 
 fn decode_checked(path: &Path, bytes: &[u8]) -> Result<Channels, CaptureError> {

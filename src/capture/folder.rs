@@ -18,17 +18,14 @@ pub fn save_png(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]], srgb: bool) -> Re
         .iter()
         .flat_map(|p| p.map(|x| if srgb { srgb_encode(x) } else { (x.clamp(0.0, 1.0) * 255.0).round() as u8 }))
         .collect();
-    crate::output::write_with(
-        path,
-        |tmp| image::save_buffer(tmp, &bytes, w, h, image::ExtendedColorType::Rgb8).map_err(|e| ferr(path, e)),
-        |e| ferr(path, e),
-    )
+    let png = crate::output::png_bytes(w, h, &bytes, image::ExtendedColorType::Rgb8).map_err(|e| ferr(path, e))?;
+    crate::output::write_file(path, png).map_err(|e| ferr(path, e))
 }
 
 impl Capture {
     /// Writes the capture folder and PNG previews; returns the files written.
     pub fn write_folder(&self, dir: &Path) -> Result<Vec<PathBuf>, CaptureError> {
-        std::fs::create_dir_all(dir).map_err(|e| ferr(dir, e))?;
+        crate::output::create_dir(dir).map_err(|e| ferr(dir, format!("{e:#}")))?;
         let (w, h) = (self.width, self.height);
         let bad = self.radiance.iter().flatten().chain(self.albedo.iter().flatten()).position(|x| !x.is_finite());
         if let Some(i) = bad {
@@ -66,7 +63,7 @@ impl Capture {
         // Previews: sRGB-encoded, auto-exposed PNGs for people, in preview/ so that no reader
         // mistakes them for the PNG textures another writer may put in a capture folder.
         let pdir = dir.join("preview");
-        std::fs::create_dir_all(&pdir).map_err(|e| ferr(&pdir, e))?;
+        crate::output::create_dir(&pdir).map_err(|e| ferr(&pdir, format!("{e:#}")))?;
         let k = exposure_for(&self.radiance);
         let rad: Vec<[f32; 3]> = self.radiance.iter().map(|p| p.map(|x| x * k)).collect();
         save_png(&file("preview/radiance.png"), w, h, &rad, true)?;
@@ -114,7 +111,9 @@ impl Capture {
             }
         }
         let sp = file("preview/sheet.png");
-        crate::output::write_with(&sp, |tmp| sheet.save(tmp).map_err(|e| ferr(&sp, e)), |e| ferr(&sp, e))?;
+        let png = crate::output::png_bytes(sw, sh, sheet.as_raw(), image::ExtendedColorType::Rgb8)
+            .map_err(|e| ferr(&sp, e))?;
+        crate::output::write_file(&sp, png).map_err(|e| ferr(&sp, e))?;
         Ok(out)
     }
 
@@ -142,11 +141,13 @@ impl Capture {
             Ok(v)
         };
         let normal = rgb("normal.exr")?;
-        let depth = if dir.join("depth.exr").exists() {
-            single("depth.exr")?
-        } else {
-            normal.iter().map(|n| if n.iter().any(|&x| x != 0.0) { 1.0 } else { f32::INFINITY }).collect()
-        };
+        let depth =
+            if dir.join("depth.exr").exists() || meta.files.as_ref().is_some_and(|f| f.contains_key("depth.exr")) {
+                // Listed: it must be there (a missing one is not made up).
+                single("depth.exr")?
+            } else {
+                normal.iter().map(|n| if n.iter().any(|&x| x != 0.0) { 1.0 } else { f32::INFINITY }).collect()
+            };
         Ok(Capture {
             width: w,
             height: h,

@@ -106,7 +106,8 @@ impl FileCheck {
 /// there is one (sunsky's own captures): a texture missing from the list, or whose size or
 /// CRC-32 differs, is refused.
 pub fn read_listed(meta: &CaptureMeta, path: &Path) -> Result<Vec<u8>, CaptureError> {
-    let bytes = std::fs::read(path).map_err(|e| ferr(path, format!("cannot read: {e}")))?;
+    let bytes = crate::output::read_input(path, crate::output::MAX_IMAGE_BYTES)
+        .map_err(|e| ferr(path, format!("cannot read: {e}")))?;
     if let Some(files) = &meta.files {
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let found = FileCheck::of(&bytes);
@@ -191,7 +192,8 @@ impl Capture {
 /// readers in docs/capture-format.md). Every reader of capture folders starts here.
 pub fn read_meta(dir: &Path) -> Result<CaptureMeta, CaptureError> {
     let jp = dir.join("capture.json");
-    let text = std::fs::read_to_string(&jp).map_err(|e| ferr(&jp, format!("cannot read: {e}")))?;
+    let text = crate::output::read_input_text(&jp, crate::output::MAX_TEXT_BYTES)
+        .map_err(|e| ferr(&jp, format!("cannot read: {e}")))?;
     // The error names the field (`up: invalid type ...`), not only the column.
     let meta: CaptureMeta =
         serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text)).map_err(|e| {

@@ -59,7 +59,7 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
     };
     validate(&s)?;
     crate::eval::charts::ensure_font()?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("--out {}: cannot create", a.out.display()))?;
+    crate::output::create_dir(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
     let core = start_device(&a.device)?;
     let bar = progress_bar(a.quiet, 1, "{spinner} [{elapsed_precise}] [{bar:30}] {percent}% eta {eta} {msg}");
     let res = run(&core, &s, &a.out, &mut |done, total, what| {

@@ -91,7 +91,7 @@ pub(super) fn run_loop(a: RunArgs) -> Result<()> {
     let scene = load_scene(&scene_path)?;
     let object = crate::insert::sphere_at_spot(&scene)?;
     if let Some(out) = &a.out {
-        std::fs::create_dir_all(out).with_context(|| format!("--out {}: cannot create", out.display()))?;
+        crate::output::create_dir(out).with_context(|| format!("--out {}", out.display()))?;
     }
     let core = start_device(&a.device)?;
     let bar = progress_bar(

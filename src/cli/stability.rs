@@ -57,7 +57,7 @@ pub(super) fn stability(a: StabilityArgs) -> Result<()> {
     let degradations: Vec<Degradation> =
         if a.degradations.is_empty() { Degradation::ALL.to_vec() } else { a.degradations.clone() };
     crate::eval::charts::ensure_font()?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("--out {}: cannot create", a.out.display()))?;
+    crate::output::create_dir(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
     let config = RenderConfig {
         width: a.width,
         height: a.height,

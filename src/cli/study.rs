@@ -66,7 +66,7 @@ pub enum StudyCommand {
 }
 
 pub(super) fn study(a: StudyArgs) -> Result<()> {
-    use crate::study::{merge, parse_shard, report, run, validate, write_data, StudySettings};
+    use crate::study::{load_scenes, merge, parse_shard, report, run, validate, write_data, StudySettings};
     if let Some(StudyCommand::Merge { dirs, out }) = &a.merge {
         let r = merge(dirs)?;
         let mut files = write_data(&r, out)?;
@@ -99,8 +99,10 @@ pub(super) fn study(a: StudyArgs) -> Result<()> {
             bail!("{}: no such scene file", p.display());
         }
     }
+    // Every scene before the output folder and the device: a bad one fails at once.
+    let scenes = load_scenes(&scenes)?;
     crate::eval::charts::ensure_font()?;
-    std::fs::create_dir_all(&out).with_context(|| format!("--out {}: cannot create", out.display()))?;
+    crate::output::create_dir(&out).with_context(|| format!("--out {}", out.display()))?;
     let core = start_device(&a.device)?;
     let bar = progress_bar(a.quiet, 1, "{spinner} [{elapsed_precise}] [{bar:30}] {pos}/{len} eta {eta} {msg}");
     let r = run(&core, &scenes, &s, &mut |done, total, what| {

@@ -5,7 +5,7 @@
 //! Text needs a TrueType font (plotters' ab_glyph): DejaVu Sans from the system
 //! (`fonts-dejavu-core`, installed by `ci/setup-debian`), or the file named by `SUNSKY_FONT`.
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{anyhow, bail, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -70,8 +70,7 @@ pub(crate) fn both(
         png_plot(&root)?;
         root.present().map_err(|e| anyhow!("{}: {e}", png.display()))?;
     }
-    let img = image::RgbImage::from_raw(w, h, buf).context("chart buffer size")?;
-    crate::output::write_named(&png, |tmp| Ok(img.save(tmp)?))?;
+    crate::output::write_png(&png, w, h, &buf)?;
     Ok([svg, png])
 }
 

@@ -47,7 +47,7 @@ fn stat(s: Option<Stat>) -> (String, String) {
 /// Writes everything; returns the files written.
 pub fn write(res: &EvalResults, out: &Path) -> Result<Vec<PathBuf>> {
     let charts_dir = out.join("charts");
-    std::fs::create_dir_all(&charts_dir).with_context(|| format!("creating {}", charts_dir.display()))?;
+    crate::output::create_dir_named(&charts_dir)?;
     let mut files = vec![];
     let mut b: Vec<Block> = vec![];
     let s = &res.settings;

@@ -1,6 +1,20 @@
 //! Per-frame statistics in constant memory: a run of any length (`--frames` up to 2^64 - 1)
 //! keeps the same few kilobytes, allocated before its first frame.
 
+/// The counter that holds the value of rank `round((n - 1) q)` in sorted order (`n` > 0: the
+/// sum of `counts`).
+fn bin_of_rank(counts: &[u64], n: u64, q: f64) -> usize {
+    let rank = ((n - 1) as f64 * q.clamp(0.0, 1.0)).round() as u64;
+    let mut seen = 0u64;
+    counts
+        .iter()
+        .position(|&c| {
+            seen += c;
+            seen > rank
+        })
+        .unwrap_or(counts.len() - 1)
+}
+
 /// Quantiles of positive values (frame times in ms) from a histogram of log-spaced bins, each
 /// 1 % wide, from 1 µs to 10^7 ms: a quantile is exact to within half a bin (0.5 %); the
 /// minimum and maximum are exact.
@@ -48,16 +62,10 @@ impl LogHistogram {
         if self.n == 0 {
             return 0.0;
         }
-        let rank = ((self.n - 1) as f64 * q.clamp(0.0, 1.0)).round() as u64;
-        let mut seen = 0u64;
-        for (b, &c) in self.counts.iter().enumerate() {
-            seen += c;
-            if seen > rank {
-                let centre = if b == 0 { self.min } else { LOWEST * RATIO.powf(b as f64 - 0.5) };
-                return centre.clamp(self.min, self.max);
-            }
+        match bin_of_rank(&self.counts, self.n, q) {
+            0 => self.min,
+            b => (LOWEST * RATIO.powf(b as f64 - 0.5)).clamp(self.min, self.max),
         }
-        self.max
     }
 
     pub fn max(&self) -> f64 {
@@ -97,16 +105,11 @@ impl SmallCounts {
         if self.n == 0 {
             return 0;
         }
-        let rank = ((self.n - 1) as f64 * q.clamp(0.0, 1.0)).round() as u64;
-        let mut seen = 0u64;
-        for (v, &c) in self.counts.iter().enumerate() {
-            seen += c;
-            if seen > rank {
-                // The last counter holds every larger value: the maximum is its honest value.
-                return if v == SMALL - 1 { self.max } else { v as u64 };
-            }
+        match bin_of_rank(&self.counts, self.n, q) {
+            // The last counter holds every larger value: the maximum is its honest value.
+            v if v == SMALL - 1 => self.max,
+            v => v as u64,
         }
-        self.max
     }
 
     pub fn max(&self) -> u64 {

@@ -3,7 +3,7 @@
 
 use super::InsertResult;
 use crate::colour::srgb_encode;
-use anyhow::{Context, Result};
+use anyhow::Result;
 use std::path::{Path, PathBuf};
 
 fn to_srgb8(v: &[[f32; 3]], exposure: f32) -> Vec<[u8; 3]> {
@@ -12,7 +12,7 @@ fn to_srgb8(v: &[[f32; 3]], exposure: f32) -> Vec<[u8; 3]> {
 
 fn save(path: &Path, w: u32, h: u32, px: &[[u8; 3]]) -> Result<()> {
     let bytes: Vec<u8> = px.iter().flatten().copied().collect();
-    crate::output::write_named(path, |tmp| Ok(image::save_buffer(tmp, &bytes, w, h, image::ExtendedColorType::Rgb8)?))
+    crate::output::write_png(path, w, h, &bytes)
 }
 
 /// A black-blue-yellow-red heat map of the largest per-channel |composite - truth|, scaled to `max_err`.
@@ -40,7 +40,7 @@ impl InsertResult {
     /// Writes composite.png, truth.png, compare.png (truth | composite | thesis model | error
     /// heat map, with the same exposure), before.png, metrics.json; returns the files.
     pub fn write(&self, dir: &Path) -> Result<Vec<PathBuf>> {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        crate::output::create_dir_named(dir)?;
         let (w, h) = (self.width, self.height);
         // The same exposure for every panel, from the truth, so brightness differences are real.
         let exposure = crate::colour::exposure_for(&self.truth);
@@ -72,7 +72,7 @@ impl InsertResult {
             }
         }
         let p = dir.join("compare.png");
-        crate::output::write_named(&p, |tmp| Ok(sheet.save(tmp)?))?;
+        crate::output::write_png(&p, sw, h, sheet.as_raw())?;
         files.push(p);
         let p = dir.join("metrics.json");
         crate::output::write_file_named(&p, serde_json::to_string_pretty(&self.metrics)? + "\n")?;

@@ -10,12 +10,25 @@ use toml::Spanned;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    #[error("{file}: cannot read: {source}")]
-    Io { file: String, source: std::io::Error },
+    // Not `source`: anyhow's `{:#}` would print the I/O error twice.
+    #[error("{file}: cannot read: {error}")]
+    Io { file: String, error: std::io::Error },
     #[error("{file}:{line}: {message}")]
     Parse { file: String, line: usize, message: String },
     #[error("{file}:{line}: field `{field}`: {message}")]
     Field { file: String, line: usize, field: String, message: String },
+}
+
+/// A 3-vector in a scene file: exactly three numbers (serde's fixed-size arrays would take the
+/// first three of a longer list and ignore the rest, `nan` included).
+fn exactly3<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f32; 3], D::Error> {
+    let v = Vec::<f32>::deserialize(d)?;
+    let n = v.len();
+    v.try_into().map_err(|_| serde::de::Error::invalid_length(n, &"exactly three numbers"))
+}
+
+fn exactly3_opt<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f32; 3]>, D::Error> {
+    exactly3(d).map(Some)
 }
 
 #[derive(Deserialize)]
@@ -33,6 +46,7 @@ struct SceneFile {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ObjectDesc {
+    #[serde(deserialize_with = "exactly3")]
     position: [f32; 3],
     radius: Option<f32>,
 }
@@ -40,8 +54,11 @@ struct ObjectDesc {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct CameraDesc {
+    #[serde(deserialize_with = "exactly3")]
     position: [f32; 3],
+    #[serde(deserialize_with = "exactly3")]
     look_at: [f32; 3],
+    #[serde(default, deserialize_with = "exactly3_opt")]
     up: Option<[f32; 3]>,
     fov_y_deg: Option<f32>,
 }
@@ -51,13 +68,16 @@ struct CameraDesc {
 struct SunDesc {
     elevation_deg: Option<f32>,
     azimuth_deg: Option<f32>,
+    #[serde(default, deserialize_with = "exactly3_opt")]
     direction: Option<[f32; 3]>,
+    #[serde(deserialize_with = "exactly3")]
     irradiance: [f32; 3],
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SkyDesc {
+    #[serde(deserialize_with = "exactly3")]
     irradiance: [f32; 3],
     lights: Option<i64>,
 }
@@ -66,7 +86,7 @@ struct SkyDesc {
 #[serde(untagged)]
 enum ScaleDesc {
     Uniform(f32),
-    Axes([f32; 3]),
+    Axes(#[serde(deserialize_with = "exactly3")] [f32; 3]),
 }
 
 #[derive(Deserialize)]
@@ -77,10 +97,13 @@ struct MeshDesc {
     shape: Option<String>,
     size: Option<Vec<f32>>,
     segments: Option<u32>,
+    #[serde(default, deserialize_with = "exactly3_opt")]
     colour: Option<[f32; 3]>,
     texture: Option<String>,
     uv_scale: Option<f32>,
+    #[serde(default, deserialize_with = "exactly3_opt")]
     translate: Option<[f32; 3]>,
+    #[serde(default, deserialize_with = "exactly3_opt")]
     rotate_deg: Option<[f32; 3]>,
     scale: Option<ScaleDesc>,
 }
@@ -91,8 +114,8 @@ pub const DEFAULT_LIGHTS: u32 = 64;
 pub const MAX_LIGHTS: u32 = 8192;
 
 pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|source| SceneError::Io { file: path.display().to_string(), source })?;
+    let text = crate::output::read_input_text(path, crate::output::MAX_TEXT_BYTES)
+        .map_err(|error| SceneError::Io { file: path.display().to_string(), error })?;
     parse_scene_str(&text, &path.display().to_string(), path.parent().unwrap_or(Path::new(".")))
 }
 
@@ -104,13 +127,23 @@ fn line_of(text: &str, offset: usize) -> usize {
 /// last `[table]` / `[[array]]` header above it (`mesh[2].scale` for the third `[[mesh]]`).
 fn field_at(text: &str, offset: usize) -> Option<String> {
     let offset = offset.min(text.len());
-    let start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
-    let line = text[start..].lines().next()?;
-    let key = line.split_once('=')?.0.trim();
     let plain = |k: &str| !k.is_empty() && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
-    if !plain(key) {
-        return None;
-    }
+    // The line of the offset, or (inside a value written over several lines) the nearest line
+    // above it that starts `key =`, stopping at a table header.
+    let mut start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let key = loop {
+        let line = text[start..].lines().next().unwrap_or("");
+        if line.trim_start().starts_with('[') && !line.contains('=') {
+            return None;
+        }
+        if let Some(k) = line.split_once('=').map(|(k, _)| k.trim()).filter(|k| plain(k)) {
+            break k;
+        }
+        if start == 0 {
+            return None;
+        }
+        start = text[..start - 1].rfind('\n').map_or(0, |i| i + 1);
+    };
     let mut table: Option<String> = None;
     let mut arrays: Vec<(String, usize)> = vec![];
     for l in text[..start].lines() {
@@ -383,11 +416,14 @@ fn builtin_shape(shape: &str, m: &MeshDesc) -> Result<Mesh, (&'static str, Strin
 pub const MAX_TEXTURE_SIZE: u32 = 8192;
 
 fn load_texture(path: &Path) -> Result<Texture, String> {
-    let (w, h) = image::image_dimensions(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let e = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let bytes = crate::output::read_input(path, crate::output::MAX_IMAGE_BYTES).map_err(|x| e(&x))?;
+    let reader = || image::ImageReader::new(std::io::Cursor::new(&bytes)).with_guessed_format();
+    let (w, h) = reader().map_err(|x| e(&x))?.into_dimensions().map_err(|x| e(&x))?;
     if w == 0 || h == 0 || w > MAX_TEXTURE_SIZE || h > MAX_TEXTURE_SIZE {
         return Err(format!("{}: {w}x{h} texture; each side must be within 1..={MAX_TEXTURE_SIZE}", path.display()));
     }
-    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let img = reader().map_err(|x| e(&x))?.decode().map_err(|x| e(&x))?;
     let rgba = img.to_rgba8();
     Ok(Texture { width: rgba.width(), height: rgba.height(), rgba8_srgb: rgba.into_raw() })
 }
@@ -414,7 +450,8 @@ fn check_obj_text(path: &Path, text: &str, materials: Option<&[tobj::Material]>)
                         let idx: i64 =
                             part.parse().map_err(|_| format!("{}: face index '{part}' is not a number", at()))?;
                         // Positive: 1-based into the whole file's list; negative: back from here.
-                        let ok = if idx > 0 { idx <= total[k] } else { idx < 0 && -idx <= seen[k] };
+                        let ok =
+                            if idx > 0 { idx <= total[k] } else { idx < 0 && idx.unsigned_abs() <= seen[k] as u64 };
                         if !ok {
                             let what = ["vertex", "texture coordinate", "normal"][k];
                             return Err(format!(
@@ -447,9 +484,9 @@ fn check_obj_text(path: &Path, text: &str, materials: Option<&[tobj::Material]>)
 /// `FILE:LINE` of `key` in material `name`'s block of the OBJ's MTL files (`mtllib`), for
 /// errors; the MTL file names alone when the line is not found.
 fn mtl_line(dir: &Path, obj_text: &str, name: &str, key: &str) -> String {
-    let libs = mtl_libs(dir, obj_text);
+    let libs: Vec<PathBuf> = mtl_libs(dir, obj_text).into_iter().map(|(_, l)| l).collect();
     for lib in &libs {
-        let Ok(text) = std::fs::read_to_string(lib) else { continue };
+        let Ok(text) = crate::output::read_input_text(lib, crate::output::MAX_MESH_BYTES) else { continue };
         let mut inside = false;
         for (i, line) in text.lines().enumerate() {
             let mut words = line.split_whitespace();
@@ -463,44 +500,61 @@ fn mtl_line(dir: &Path, obj_text: &str, name: &str, key: &str) -> String {
     libs.iter().map(|l| l.display().to_string()).collect::<Vec<_>>().join(", ")
 }
 
-/// The MTL files an OBJ names (`mtllib`), relative to its folder.
-fn mtl_libs(dir: &Path, obj_text: &str) -> Vec<PathBuf> {
-    obj_text.lines().filter_map(|l| l.trim_start().strip_prefix("mtllib").map(|r| dir.join(r.trim()))).collect()
+/// The MTL files an OBJ names (`mtllib`, relative to its folder), with their lines.
+fn mtl_libs(dir: &Path, obj_text: &str) -> Vec<(usize, PathBuf)> {
+    obj_text
+        .lines()
+        .enumerate()
+        .filter_map(|(i, l)| l.trim_start().strip_prefix("mtllib").map(|r| (i + 1, dir.join(r.trim()))))
+        .collect()
 }
 
-/// Checks what tobj would panic on in an MTL: a colour (`Ka`, `Kd`, `Ks`, `Ke`) with fewer than
-/// three numbers (found by tests/fuzz.rs). Errors name the file and line.
+/// Checks an MTL where tobj would panic (a colour `Ka`, `Kd`, `Ks`, `Ke` with fewer than three
+/// numbers: found by tests/fuzz.rs) or refuse without a line ("material parse error": a missing
+/// number, texture path or material name). Errors name the file and line.
 fn check_mtl_text(lib: &Path, text: &str) -> Result<(), String> {
     for (i, line) in text.lines().enumerate() {
+        let at = || format!("{}:{}", lib.display(), i + 1);
         let mut words = line.split_whitespace();
-        if let Some(key @ ("Ka" | "Kd" | "Ks" | "Ke")) = words.next() {
-            let numbers = words.take(3).filter(|w| w.parse::<f32>().is_ok()).count();
-            if numbers < 3 {
-                return Err(format!(
-                    "{}:{}: {key} needs three numbers (r g b): '{}'",
-                    lib.display(),
-                    i + 1,
-                    line.trim()
-                ));
+        let Some(key) = words.next() else { continue };
+        let rest: Vec<&str> = words.collect();
+        match key {
+            "Ka" | "Kd" | "Ks" | "Ke" if rest.iter().take(3).filter(|w| w.parse::<f32>().is_ok()).count() < 3 => {
+                return Err(format!("{}: {key} needs three numbers (r g b): '{}'", at(), line.trim()));
             }
+            "Ns" | "Ni" | "d" if rest.first().is_none_or(|w| w.parse::<f32>().is_err()) => {
+                return Err(format!("{}: {key} needs a number: '{}'", at(), line.trim()));
+            }
+            "illum" if rest.first().is_none_or(|w| w.parse::<u8>().is_err()) => {
+                return Err(format!("{}: illum needs a model number 0-255: '{}'", at(), line.trim()));
+            }
+            "newmtl" if rest.is_empty() => return Err(format!("{}: newmtl needs a material name", at())),
+            "map_Ka" | "map_Kd" | "map_Ks" | "map_Bump" | "map_bump" | "map_Ns" | "map_ns" | "map_NS" | "bump"
+            | "map_d"
+                if rest.is_empty() =>
+            {
+                return Err(format!("{}: {key} needs an image path", at()));
+            }
+            _ => {}
         }
     }
     Ok(())
 }
 
 pub fn load_obj(path: &Path) -> Result<Vec<(Mesh, Material)>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let text = crate::output::read_input_text(path, crate::output::MAX_MESH_BYTES)
+        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
     let dir = path.parent().unwrap_or(Path::new("."));
     check_obj_text(path, &text, None)?;
-    for lib in mtl_libs(dir, &text) {
-        // A missing MTL is tobj's error to report; one that is there is checked first.
-        if let Ok(mtl) = std::fs::read_to_string(&lib) {
-            check_mtl_text(&lib, &mtl)?;
-        }
+    for (line, lib) in mtl_libs(dir, &text) {
+        // Readable, a regular file of bounded size, and what tobj would panic on checked first.
+        let mtl = crate::output::read_input_text(&lib, crate::output::MAX_MESH_BYTES)
+            .map_err(|e| format!("{}:{line}: mtllib {}: cannot read: {e}", path.display(), lib.display()))?;
+        check_mtl_text(&lib, &mtl)?;
     }
     // tobj panics on some malformed input (more may be found): a panic is an error naming the file.
-    let loaded = std::panic::catch_unwind(|| tobj::load_obj(path, &tobj::GPU_LOAD_OPTIONS))
-        .map_err(|_| format!("{}: not a readable OBJ/MTL (the parser gave up on it)", path.display()))?;
+    let loaded = crate::output::catch_quietly(|| tobj::load_obj(path, &tobj::GPU_LOAD_OPTIONS))
+        .ok_or_else(|| format!("{}: not a readable OBJ/MTL (the parser gave up on it)", path.display()))?;
     let (models, mats) = loaded.map_err(|e| format!("{}: {e}", path.display()))?;
     let mats = mats.map_err(|e| format!("{}: materials: {e}", path.display()))?;
     check_obj_text(path, &text, Some(&mats))?;

@@ -246,7 +246,7 @@ pub fn write_obj(path: &Path, mesh: &Mesh, mtl_file: &str, material: &str) -> st
         let (a, b, c) = (t[0] + 1, t[1] + 1, t[2] + 1);
         let _ = writeln!(s, "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}");
     }
-    std::fs::write(path, s)
+    crate::output::write_file(path, s)
 }
 
 /// Procedural sRGB textures: (name, generator). 256x256, tileable.
@@ -298,13 +298,14 @@ pub fn texture_rgba(kind: &str, size: u32) -> Vec<u8> {
 
 /// Writes every shipped asset into `dir` (normally `scenes/assets`).
 pub fn write_assets(dir: &Path) -> std::io::Result<Vec<String>> {
-    std::fs::create_dir_all(dir)?;
+    crate::output::create_dir_named(dir).map_err(|e| std::io::Error::other(format!("{e:#}")))?;
     let mut written = Vec::new();
     for tex in ["ground", "brick", "stone"] {
         let name = format!("{tex}.png");
         let px = texture_rgba(tex, 256);
-        image::save_buffer(dir.join(&name), &px, 256, 256, image::ExtendedColorType::Rgba8)
-            .map_err(std::io::Error::other)?;
+        let png =
+            crate::output::png_bytes(256, 256, &px, image::ExtendedColorType::Rgba8).map_err(std::io::Error::other)?;
+        crate::output::write_file(&dir.join(&name), png)?;
         written.push(name);
     }
     let mtl = "\
@@ -324,7 +325,7 @@ newmtl ground
 Kd 1.0 1.0 1.0
 map_Kd ground.png
 ";
-    std::fs::write(dir.join("materials.mtl"), mtl)?;
+    crate::output::write_file(&dir.join("materials.mtl"), mtl)?;
     written.push("materials.mtl".into());
     let holes = [(1, 1), (4, 1), (2, 3), (3, 3), (5, 4), (0, 4)];
     let meshes: [(&str, Mesh, &str); 4] = [

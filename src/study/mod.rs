@@ -191,12 +191,15 @@ pub fn validate(s: &StudySettings) -> Result<()> {
         bail!("--tolerance {}: must be a positive fraction (0.02 = 2%)", s.tolerance);
     }
     if let Some((i, n)) = s.shard {
-        if n == 0 || i >= n {
-            bail!("--shard {i}/{n}: needs 0 <= i < n");
+        if n == 0 || i >= n || n > MAX_SHARDS {
+            bail!("--shard {i}/{n}: needs 0 <= i < n <= {MAX_SHARDS}");
         }
     }
     Ok(())
 }
+
+/// Most shards a sweep is split into (a merge keeps one flag per shard).
+pub const MAX_SHARDS: u32 = 4096;
 
 /// Parses "i/n".
 pub fn parse_shard(t: &str) -> Result<(u32, u32)> {
@@ -216,28 +219,12 @@ fn sorted_unique(v: &[u32]) -> Vec<u32> {
 pub type Progress<'a> = dyn FnMut(u64, u64, &str) + 'a;
 
 /// Runs the sweep over `scenes` (paths).
-pub fn run(
-    core: &Arc<VulkanCore>,
-    scenes: &[PathBuf],
-    s: &StudySettings,
-    progress: &mut Progress<'_>,
-) -> Result<StudyResults> {
-    validate(s)?;
+/// Loads every scene file of a study, before anything is rendered: a bad one fails now, not
+/// after minutes of rendering. Names must differ: they name the charts and rows.
+pub fn load_scenes(scenes: &[PathBuf]) -> Result<Vec<Scene>> {
     if scenes.is_empty() {
         bail!("study: give at least one scene file");
     }
-    let t0 = Instant::now();
-    let lights = sorted_unique(&s.lights);
-    let res = sorted_unique(&s.shadow_res);
-    let per_scene = lights.len() * res.len();
-    let (shard_i, shard_n) = s.shard.unwrap_or((0, 1));
-    let mine = |index: usize| index % shard_n as usize == shard_i as usize;
-    let total = (0..scenes.len() * per_scene).filter(|&i| mine(i)).count() as u64 + scenes.len() as u64;
-    let mut done = 0u64;
-    let mut configs = vec![];
-    let mut extras = vec![];
-    // Every scene file up front: a bad one fails now, not after minutes of rendering. Names
-    // must differ: they name the charts and rows.
     let loaded: Vec<Scene> = scenes.iter().map(|p| load_scene(p)).collect::<Result<_, _>>()?;
     for (i, a) in loaded.iter().enumerate() {
         if let Some(b) = loaded[..i].iter().position(|b| b.name == a.name) {
@@ -249,7 +236,31 @@ pub fn run(
             );
         }
     }
-    for (si, scene) in loaded.into_iter().enumerate() {
+    Ok(loaded)
+}
+
+/// Runs the study over `scenes` (from `load_scenes`).
+pub fn run(
+    core: &Arc<VulkanCore>,
+    scenes: &[Scene],
+    s: &StudySettings,
+    progress: &mut Progress<'_>,
+) -> Result<StudyResults> {
+    validate(s)?;
+    if scenes.is_empty() {
+        bail!("study: give at least one scene");
+    }
+    let t0 = Instant::now();
+    let lights = sorted_unique(&s.lights);
+    let res = sorted_unique(&s.shadow_res);
+    let per_scene = lights.len() * res.len();
+    let (shard_i, shard_n) = s.shard.unwrap_or((0, 1));
+    let mine = |index: usize| index % shard_n as usize == shard_i as usize;
+    let total = (0..scenes.len() * per_scene).filter(|&i| mine(i)).count() as u64 + scenes.len() as u64;
+    let mut done = 0u64;
+    let mut configs = vec![];
+    let mut extras = vec![];
+    for (si, scene) in scenes.iter().enumerate() {
         let indices: Vec<usize> = (si * per_scene..(si + 1) * per_scene).filter(|&i| mine(i)).collect();
         let extra_here = si % shard_n as usize == shard_i as usize;
         if indices.is_empty() && !extra_here {
@@ -257,18 +268,18 @@ pub fn run(
         }
         progress(done, total, &format!("{}: reference (M = {}, c_hi = {})", scene.name, s.ref_lights, s.c_ref_lights));
         let tr = Instant::now();
-        let reference = Reference::new(core, &scene, s)?;
+        let reference = Reference::new(core, scene, s)?;
         let reference_seconds = tr.elapsed().as_secs_f64();
         for index in indices {
             let k = index - si * per_scene;
             let (r, n) = (res[k / lights.len()], lights[k % lights.len()]);
             progress(done, total, &format!("{}: N = {n}, R = {r}", scene.name));
-            configs.push(configuration(core, &scene, s, &reference, index, n, r)?);
+            configs.push(configuration(core, scene, s, &reference, index, n, r)?);
             done += 1;
         }
         if extra_here {
             progress(done, total, &format!("{}: per-frame time, shadow paths", scene.name));
-            extras.push(scene_extras(core, &scene, s, &res, reference_seconds)?);
+            extras.push(scene_extras(core, scene, s, &res, reference_seconds)?);
         }
         done += 1;
     }
@@ -626,9 +637,12 @@ pub fn merge(dirs: &[PathBuf]) -> Result<StudyResults> {
     let mut parts = vec![];
     for d in dirs {
         let p = d.join("study.json");
-        let text = std::fs::read_to_string(&p).with_context(|| format!("{}: cannot read", p.display()))?;
+        let text =
+            crate::output::read_input_text(&p, 256 << 20).with_context(|| format!("{}: cannot read", p.display()))?;
         let r: StudyResults =
             serde_json::from_str(&text).with_context(|| format!("{}: not a sunsky study", p.display()))?;
+        // A study.json is input like any other: its settings are checked as the command line's are.
+        validate(&r.settings).with_context(|| format!("{}: settings", p.display()))?;
         parts.push(r);
     }
     // Every shard of the sweep, once: a merge with shards missing would print a study of part of
@@ -700,7 +714,7 @@ pub fn fit_name(f: Fit) -> &'static str {
 
 /// Writes study.json and study.csv into `out`.
 pub fn write_data(r: &StudyResults, out: &Path) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    crate::output::create_dir_named(out)?;
     let json = out.join("study.json");
     crate::output::write_file_named(&json, serde_json::to_string_pretty(r)?)?;
     let csv = out.join("study.csv");

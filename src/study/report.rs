@@ -4,7 +4,7 @@
 
 use super::{ConfigResult, Pick, StudyResults};
 use crate::eval::charts::{chart, err, legend};
-use anyhow::{Context, Result};
+use anyhow::Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -153,7 +153,7 @@ fn p(pk: &Option<Pick>) -> String {
 /// Writes report.md and the charts; returns the files.
 pub fn write(r: &StudyResults, out: &Path) -> Result<Vec<PathBuf>> {
     let charts = out.join("charts");
-    std::fs::create_dir_all(&charts).with_context(|| format!("creating {}", charts.display()))?;
+    crate::output::create_dir_named(&charts)?;
     let mut files = vec![];
     let s = &r.settings;
     let mut md = String::new();

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 use std::sync::Arc;
-use sunsky::capture::Capture;
+use sunsky::capture::{Capture, CaptureMeta, Truth, FORMAT};
 use sunsky::renderer::{FrameParams, FrameStats, RenderConfig, Renderer};
 use sunsky::scene::{parse_scene_str, Scene};
 use sunsky::vk::{CoreOptions, VulkanCore};
@@ -89,5 +89,25 @@ pub fn assert_clear_errors(cases: &[(Vec<&str>, &str)]) {
         assert!(!out.status.success(), "{args:?} should fail");
         assert!(err.contains(needle), "{args:?}: error should mention {needle}: {err}");
         assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    }
+}
+
+/// capture.json of a capture a test makes by hand: world normals, +Y up, the light it was made
+/// with as truth; the file list is the writer's.
+pub fn test_meta(w: u32, h: u32, sun_direction: [f32; 3], la: [f32; 3], ld: [f32; 3]) -> CaptureMeta {
+    CaptureMeta {
+        format: FORMAT.into(),
+        width: w,
+        height: h,
+        normal_space: Some("world".into()),
+        up: Some([0.0, 1.0, 0.0]),
+        sun_direction,
+        truth: Some(Truth { la, ld }),
+        digital_view: None,
+        camera_view: None,
+        scene: None,
+        generator: Some("a test".into()),
+        sky_visibility: None,
+        files: None,
     }
 }
