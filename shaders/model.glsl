@@ -25,8 +25,10 @@ vec3 model_radiance(vec3 rho, vec3 la, vec3 ld, float c, float sun) {
 
 // A scene pixel after the insertion: before * E_after / E_before; where E_before <= eps the
 // ratio is undefined and the change is added, max(0, before + rho/pi (E_after - E_before)).
+// Where the object changes nothing (E_after == E_before) the pixel is `before`, bit for bit.
 vec3 composite_scene(vec3 before, vec3 rho, vec3 eb, vec3 ea, float eps) {
     vec3 ratio = before * (ea / max(eb, vec3(1e-30)));
     vec3 added = max(before + rho * INV_PI * (ea - eb), vec3(0.0));
-    return mix(added, ratio, greaterThan(eb, vec3(eps)));
+    vec3 changed = mix(added, ratio, greaterThan(eb, vec3(eps)));
+    return mix(changed, before, equal(ea, eb));
 }

@@ -300,3 +300,79 @@ fn load_thesis(dir: &Path, opt: &InputOptions) -> Result<LoadedInput, InputError
     };
     Ok(LoadedInput { capture, clip_level: clip, layout: "thesis" })
 }
+
+/// A photograph used as the camera view (photo mode): linear RGB radiance in the photo's units
+/// divided by the exposure, exactly as read (nothing raised or clamped, so that a composite can
+/// return the photo's pixels bit for bit), with the pixels an 8-bit source does not measure.
+#[derive(Clone, Debug)]
+pub struct Photo {
+    pub width: u32,
+    pub height: u32,
+    pub radiance: Vec<[f32; 3]>,
+    /// A channel saturated (255) or crushed (0) in an 8/16-bit source: not a measurement.
+    pub clipped: Vec<bool>,
+    /// LDR sources: radiance at or above this is clipped (1 / exposure); None for EXR.
+    pub clip_level: Option<f32>,
+    /// "exr", "png" or "jpeg".
+    pub kind: &'static str,
+}
+
+impl Photo {
+    /// The radiance the estimator reads: clipped pixels raised to the clip level, which its
+    /// usable-pixel rule refuses (`EstimateOptions::clip_level`).
+    pub fn estimate_radiance(&self) -> Vec<[f32; 3]> {
+        match self.clip_level {
+            None => self.radiance.clone(),
+            Some(clip) => {
+                self.radiance.iter().zip(&self.clipped).map(|(r, &c)| if c { [clip; 3] } else { *r }).collect()
+            }
+        }
+    }
+}
+
+/// Reads a photo: OpenEXR (linear RGB float) or PNG/JPEG (sRGB decoded to linear), divided by
+/// `exposure`. The format is taken from the file's first bytes, not its name.
+pub fn read_photo(p: &Path, exposure: f32) -> Result<Photo, InputError> {
+    if !(exposure.is_finite() && exposure > 0.0) {
+        return Err(ferr(p, format!("--exposure {exposure} must be finite and > 0")));
+    }
+    let bytes = crate::output::read_input(p, crate::output::MAX_IMAGE_BYTES)
+        .map_err(|e| ferr(p, format!("cannot read: {e}")))?;
+    let scale = |v: [f32; 3]| if exposure == 1.0 { v } else { v.map(|x| x / exposure) };
+    if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
+        let (w, h, v) = crate::capture::exr_rgb_from_bytes(p, &bytes)?;
+        let n = v.len();
+        return Ok(Photo {
+            width: w,
+            height: h,
+            radiance: v.into_iter().map(scale).collect(),
+            clipped: vec![false; n],
+            clip_level: None,
+            kind: "exr",
+        });
+    }
+    let kind = if bytes.starts_with(b"\x89PNG") {
+        "png"
+    } else if bytes.starts_with(&[0xff, 0xd8, 0xff]) {
+        "jpeg"
+    } else {
+        return Err(ferr(p, "is neither OpenEXR, PNG nor JPEG (by its first bytes)"));
+    };
+    let img = crate::output::catch_quietly(|| image::load_from_memory(&bytes))
+        .ok_or_else(|| ferr(p, "the image decoder failed on this file"))?
+        .map_err(|e| ferr(p, format!("not a readable {kind}: {e}")))?;
+    let (w, h) = (img.width(), img.height());
+    if w == 0 || h == 0 || w as usize > crate::capture::MAX_EXR_SIDE || h as usize > crate::capture::MAX_EXR_SIDE {
+        return Err(ferr(p, format!("is {w}x{h}: each side must be in 1..={}", crate::capture::MAX_EXR_SIDE)));
+    }
+    let rgba = img.to_rgba16();
+    let mut radiance = Vec::with_capacity((w * h) as usize);
+    let mut clipped = Vec::with_capacity((w * h) as usize);
+    for px in rgba.pixels() {
+        let [r, g, b, _] = px.0;
+        radiance.push(scale([r, g, b].map(|v| srgb_decode(v as f32 / 65535.0))));
+        // Blown-out (max) or crushed (0) channels carry no measurement.
+        clipped.push([r, g, b].iter().any(|&v| v == u16::MAX || v == 0));
+    }
+    Ok(Photo { width: w, height: h, radiance, clipped, clip_level: Some(1.0 / exposure), kind })
+}

@@ -48,6 +48,7 @@ pub mod shaders;
 pub mod stability;
 pub mod study;
 pub mod temporal;
+pub mod twin_export;
 pub mod vk;
 
 pub use scene::MAX_LIGHTS;

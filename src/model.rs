@@ -90,11 +90,13 @@ pub fn zero_irradiance(la: [f32; 3], ld: [f32; 3]) -> f32 {
 /// A scene pixel after the object's insertion (thesis Eq 3.3 as a full irradiance ratio): the
 /// camera's `before` times `E_after / E_before`; where `E_before` is (nearly) zero the ratio is
 /// undefined and the change is added instead, `before + rho/pi (E_after - E_before)`, which is
-/// what the ratio tends to. `ea == eb` leaves `before` bit for bit.
+/// what the ratio tends to. `ea == eb` returns `before` bit for bit, whatever it holds.
 #[inline]
 pub fn composite_scene(before: [f32; 3], rho: [f32; 3], eb: [f32; 3], ea: [f32; 3], eps: f32) -> [f32; 3] {
     std::array::from_fn(|k| {
-        if eb[k] > eps {
+        if ea[k] == eb[k] {
+            before[k] // unchanged, bit for bit (a photo's pixel stays the photo's, NaN or negative)
+        } else if eb[k] > eps {
             before[k] * (ea[k] / eb[k])
         } else {
             (before[k] + rho[k] * INV_PI * (ea[k] - eb[k])).max(0.0)

@@ -13,7 +13,7 @@ mod folder;
 
 pub use exr::{
     decode_exr_channels, encode_exr_channels, read_exr_channels, read_exr_rgb, read_exr_single, write_exr_channels,
-    write_exr_rgb, write_exr_y, WRITE_COMPRESSION,
+    write_exr_rgb, write_exr_y, MAX_EXR_SIDE, WRITE_COMPRESSION,
 };
 pub use folder::save_png;
 
@@ -133,6 +133,11 @@ pub fn read_listed(meta: &CaptureMeta, path: &Path) -> Result<Vec<u8>, CaptureEr
 pub fn read_listed_rgb(meta: &CaptureMeta, path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>), CaptureError> {
     let bytes = read_listed(meta, path)?;
     exr::rgb_from_channels(path, decode_exr_channels(path, &bytes)?)
+}
+
+/// An RGB OpenEXR image from its bytes (a photo; `read_exr_rgb`'s channel rules).
+pub fn exr_rgb_from_bytes(path: &Path, bytes: &[u8]) -> Result<(u32, u32, Vec<[f32; 3]>), CaptureError> {
+    exr::rgb_from_channels(path, decode_exr_channels(path, bytes)?)
 }
 
 /// A single-channel texture of a capture (see `read_listed` and `read_exr_single`).

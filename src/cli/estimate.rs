@@ -5,8 +5,19 @@ use super::*;
 #[derive(Args, Debug)]
 pub struct EstimateArgs {
     /// A sunsky-capture/1 folder, or a folder in the thesis's layout (albedoTex.png, radianceTex.png,
-    /// NormalTex.png, ShadowTex.png, AmbientOcclsionTex.png; needs --sun-dir).
+    /// NormalTex.png, ShadowTex.png, AmbientOcclsionTex.png; needs --sun-dir); with --photo, the
+    /// scene file (TOML) whose twin the photo shows.
     pub dir: PathBuf,
+    /// Photo mode: this camera image (OpenEXR linear RGB, or PNG/JPEG sRGB), registered to the
+    /// scene's camera, is the camera view; the digital view is rendered at its size.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["radiance", "linear", "srgb", "sun_dir"])]
+    pub photo: Option<PathBuf>,
+    /// Photo mode: hemisphere lights of the digital view.
+    #[arg(long, value_name = "N", default_value_t = 256, allow_hyphen_values = true)]
+    pub lights: u32,
+    /// Photo mode: shadow-map resolution of the digital view.
+    #[arg(long, value_name = "R", default_value_t = 1024, allow_hyphen_values = true)]
+    pub shadow_res: u32,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -40,6 +51,41 @@ pub struct EstimateArgs {
     /// Worker threads (0: all cores).
     #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
     pub threads: usize,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+/// Photo mode's input: the scene's digital view rendered at the photo's size, with the photo
+/// as its camera view (`estimate_io::read_photo`).
+fn photo_input(
+    a: &EstimateArgs,
+    photo_path: &Path,
+) -> Result<(crate::estimate_io::LoadedInput, Option<std::sync::Arc<VulkanCore>>)> {
+    let scene = load_scene(&a.dir)?;
+    check_lights("--lights", a.lights)?;
+    let photo = crate::estimate_io::read_photo(photo_path, a.exposure)?;
+    let config = RenderConfig {
+        width: photo.width,
+        height: photo.height,
+        shadow_res: a.shadow_res,
+        ref_shadow_res: a.shadow_res,
+        batch_layers: 32,
+        ..Default::default()
+    };
+    config.check().map_err(|e| {
+        anyhow::anyhow!("{} (the photo {} is {}x{})", e.for_flag(), photo_path.display(), photo.width, photo.height)
+    })?;
+    let core = start_device(&a.device)?;
+    let mut r = Renderer::new(core.clone(), scene.clone(), config)?;
+    let mut p = FrameParams::from_scene(&scene, a.lights);
+    p.lights = a.lights;
+    p.camera_view = false;
+    r.render_frame(&p, &mut |_, _| {})?;
+    let mut capture = r.read_capture(&p);
+    drop(r);
+    capture.radiance = photo.estimate_radiance();
+    capture.meta.truth = None;
+    Ok((crate::estimate_io::LoadedInput { capture, clip_level: photo.clip_level, layout: "photo" }, Some(core)))
 }
 
 pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
@@ -60,14 +106,19 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     if !(a.albedo_floor.is_finite() && (0.0..1.0).contains(&a.albedo_floor)) {
         bail!("--albedo-floor {}: must be in [0, 1)", a.albedo_floor);
     }
-    let io = crate::estimate_io::InputOptions {
-        sun_dir,
-        radiance: a.radiance.clone(),
-        exposure: a.exposure,
-        linear: a.linear,
-        srgb: a.srgb,
+    let (loaded, core) = match &a.photo {
+        Some(photo) => photo_input(&a, photo)?,
+        None => {
+            let io = crate::estimate_io::InputOptions {
+                sun_dir,
+                radiance: a.radiance.clone(),
+                exposure: a.exposure,
+                linear: a.linear,
+                srgb: a.srgb,
+            };
+            (crate::estimate_io::load(&a.dir, &io)?, None)
+        }
     };
-    let loaded = crate::estimate_io::load(&a.dir, &io)?;
     let c = &loaded.capture;
     let opts = EstimateOptions {
         method: if a.plain { Method::Plain } else { Method::Robust },
@@ -129,6 +180,9 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             println!("truth   La {:?}  Ld {:?}", t.la, t.ld);
             println!("rel.err La {}  Ld {}", f(rel(est.la(), t.la)), f(rel(est.ld(), t.ld)));
         }
+    }
+    if let Some(core) = &core {
+        validation_clean(core)?;
     }
     // The estimate is printed whatever its status; the exit code says the status too.
     Ok(super::Outcome::of_status(est.status()))

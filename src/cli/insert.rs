@@ -34,12 +34,23 @@ pub struct InsertArgs {
     /// Shadow-map resolution of the camera view and the truth.
     #[arg(long, value_name = "R2", default_value_t = 1024, allow_hyphen_values = true)]
     pub ref_shadow_res: u32,
-    /// Image width in pixels.
-    #[arg(long, default_value_t = 640, allow_hyphen_values = true)]
-    pub width: u32,
-    /// Image height in pixels.
-    #[arg(long, default_value_t = 480, allow_hyphen_values = true)]
-    pub height: u32,
+    /// Image width in pixels [default: 640; with --photo, the photo's].
+    #[arg(long, allow_hyphen_values = true, conflicts_with = "photo")]
+    pub width: Option<u32>,
+    /// Image height in pixels [default: 480; with --photo, the photo's].
+    #[arg(long, allow_hyphen_values = true, conflicts_with = "photo")]
+    pub height: Option<u32>,
+    /// Photo mode: insert into this camera image (OpenEXR linear RGB, or PNG/JPEG sRGB),
+    /// registered to the scene's camera, instead of sunsky's own camera view. Writes
+    /// composite.exr, composite.png, compare.png, metrics.json.
+    #[arg(long, value_name = "FILE")]
+    pub photo: Option<PathBuf>,
+    /// Photo mode: radiance = image value / exposure (for the photo and the truth).
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true, requires = "photo")]
+    pub exposure: f32,
+    /// Photo mode: a photo of the scene with the object really there, to score the composite.
+    #[arg(long, value_name = "FILE", requires = "photo")]
+    pub truth: Option<PathBuf>,
     /// Plain least squares for the estimate (default: robust).
     #[arg(long)]
     pub plain: bool,
@@ -50,30 +61,50 @@ pub struct InsertArgs {
     pub device: DeviceArgs,
 }
 
-pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
-    use crate::insert::{run, InsertSettings, ObjectKind};
-    let scene_path = a.scene.clone().unwrap_or_else(default_scene);
-    let scene = load_scene(&scene_path)?;
+/// The object the flags name: kind, centre, radius and albedo (defaults: the scene's spot, a
+/// grey sphere). Shared by `insert` and `twin`.
+pub(super) fn object_choice(
+    scene: &crate::scene::Scene,
+    object: &str,
+    at: Option<&str>,
+    radius: Option<f32>,
+    albedo: &str,
+) -> Result<(crate::insert::ObjectKind, Vec3, f32, [f32; 3])> {
+    use crate::insert::ObjectKind;
     let spot = scene.object_spot();
-    let at = match &a.at {
+    let at = match at {
         Some(s) => Vec3::from(parse_triple(s, "--at")?),
         None => spot.position,
     };
-    let radius = a.radius.unwrap_or(spot.radius);
-    let albedo = parse_triple(&a.albedo, "--albedo")?;
-    let object = if a.object == "sphere" {
+    let radius = radius.unwrap_or(spot.radius);
+    if !(radius.is_finite() && radius > 0.0) {
+        bail!("--radius {radius}: must be finite and > 0");
+    }
+    let albedo = parse_triple(albedo, "--albedo")?;
+    if albedo.iter().any(|a| !(0.0..=1.0).contains(a)) {
+        bail!("--albedo {albedo:?}: must be linear reflectance in [0, 1]");
+    }
+    let kind = if object == "sphere" {
         ObjectKind::Sphere
     } else {
-        let p = PathBuf::from(&a.object);
+        let p = PathBuf::from(object);
         if !p.exists() {
             bail!("--object {}: no such OBJ file (or say `sphere`)", p.display());
         }
         ObjectKind::Obj(p)
     };
+    Ok((kind, at, radius, albedo))
+}
+
+pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
+    use crate::insert::{run, InsertSettings};
+    let scene_path = a.scene.clone().unwrap_or_else(default_scene);
+    let scene = load_scene(&scene_path)?;
+    let (object, at, radius, albedo) = object_choice(&scene, &a.object, a.at.as_deref(), a.radius, &a.albedo)?;
     let settings = InsertSettings {
         config: RenderConfig {
-            width: a.width,
-            height: a.height,
+            width: a.width.unwrap_or(640),
+            height: a.height.unwrap_or(480),
             shadow_res: a.shadow_res,
             ref_shadow_res: a.ref_shadow_res,
             batch_layers: 32,
@@ -92,6 +123,9 @@ pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
     };
     // Before the device starts: bad settings fail fast.
     settings.check().map_err(flagged)?;
+    if let Some(photo) = &a.photo {
+        return insert_photo(&a, &scene, &scene_path, &settings, photo);
+    }
     let core = start_device(&a.device)?;
     let t0 = Instant::now();
     let bar = if a.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
@@ -133,6 +167,67 @@ pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
         }
         if m.status != "ok" {
             println!("status     {} (exit code {})", m.status, super::Outcome::of_status(&m.status).code());
+        }
+    }
+    validation_clean(&core)?;
+    Ok(super::Outcome::of_status(&m.status))
+}
+
+/// `insert --photo`: the composite into a photo, scored against `--truth` when given.
+fn insert_photo(
+    a: &InsertArgs,
+    scene: &crate::scene::Scene,
+    scene_path: &Path,
+    settings: &crate::insert::InsertSettings,
+    photo_path: &Path,
+) -> Result<super::Outcome> {
+    let photo = crate::estimate_io::read_photo(photo_path, a.exposure)?;
+    let truth = a.truth.as_ref().map(|t| crate::estimate_io::read_photo(t, a.exposure)).transpose()?;
+    let mut check = settings.clone();
+    check.config.width = photo.width;
+    check.config.height = photo.height;
+    check.check().map_err(|e| {
+        anyhow::anyhow!("{} (the photo {} is {}x{})", e.for_flag(), photo_path.display(), photo.width, photo.height)
+    })?;
+    let core = start_device(&a.device)?;
+    let t0 = Instant::now();
+    let bar = if a.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
+    let res =
+        crate::insert::photo::run_photo(&core, scene, settings, &photo, a.exposure, truth.as_ref(), &mut |step| {
+            bar.set_message(step.to_string())
+        })
+        .with_context(|| format!("inserting into {} (scene {})", photo_path.display(), scene_path.display()))?;
+    bar.finish_and_clear();
+    let files = res.write(&a.out)?;
+    let m = &res.metrics;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(m)?);
+    } else {
+        let db = |x: Option<f64>| x.map_or("exact/empty".to_string(), |x| format!("{x:.1} dB"));
+        println!(
+            "photo      {} ({}x{} {}), scene {} on {}, {:.1} s",
+            photo_path.display(),
+            photo.width,
+            photo.height,
+            photo.kind,
+            scene.name,
+            core.device_name,
+            t0.elapsed().as_secs_f64()
+        );
+        println!("estimate   La {:.4?}  Ld {:.4?}  status {}", m.estimate.la, m.estimate.ld, m.status);
+        if let Some(r) = &m.reason {
+            println!("           {r}");
+        }
+        println!("changed    {} pixels (the rest are the photo's, bit for bit)", m.changed_pixels);
+        if let Some(t) = &m.truth {
+            println!(
+                "PSNR       object {}, shadow {}, object+shadow {}, image {}  ({} object px, {} shadow px) against --truth",
+                db(t.psnr_db.object), db(t.psnr_db.shadow), db(t.psnr_db.object_and_shadow), db(t.psnr_db.image), t.pixels.object, t.pixels.shadow
+            );
+        }
+        println!("wrote      {}", a.out.display());
+        for f in &files {
+            println!("           {}", f.strip_prefix(&a.out).unwrap_or(f).display());
         }
     }
     validation_clean(&core)?;

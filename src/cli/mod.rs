@@ -12,6 +12,7 @@ mod render;
 mod run;
 mod stability;
 mod study;
+mod twin;
 
 pub use bench::BenchArgs;
 pub use estimate::EstimateArgs;
@@ -21,6 +22,7 @@ pub use render::RenderArgs;
 pub use run::RunArgs;
 pub use stability::StabilityArgs;
 pub use study::{StudyArgs, StudyCommand};
+pub use twin::TwinArgs;
 
 use crate::passes::shadow::ShadowPath;
 use crate::renderer::{FrameParams, RenderConfig, Renderer};
@@ -79,6 +81,9 @@ pub enum Command {
     /// The loop's budgets in one process: capture on vs off, 256 lights vs 1, allocations after
     /// warm-up, memory growth over 2000 frames, render-thread waits. Exits non-zero on a miss.
     Bench(BenchArgs),
+    /// Write the digital twin (world-space meshes as PLY, linear textures, camera, sun, sky and
+    /// the inserted object) for an external renderer: tools/mitsuba_reference.py renders it.
+    Twin(TwinArgs),
 }
 
 #[derive(Args, Debug, Clone)]
@@ -207,6 +212,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::Eval(a) => done(eval::eval(a)),
         Command::Study(a) => done(study::study(a)),
         Command::Stability(a) => done(stability::stability(a)),
+        Command::Twin(a) => done(twin::twin(a)),
         Command::Devices(a) => {
             let core = start_device(&a)?;
             println!(

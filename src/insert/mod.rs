@@ -20,6 +20,7 @@
 
 mod composite;
 mod output;
+pub mod photo;
 mod score;
 
 pub use composite::{composite, composite_thesis, ThesisVariant};
@@ -173,17 +174,7 @@ pub fn run_with(
         }
     }
     s.check()?;
-    // An object around the camera is seen from inside: black, and nothing a composite means.
-    let inside = (scene.camera.position - s.at).length();
-    if inside <= s.radius {
-        bail!(
-            "--at {} --radius {}: the camera (at {}) is inside the object ({inside:.3} from its centre); \
-             move the object or shrink it",
-            s.at,
-            s.radius,
-            scene.camera.position
-        );
-    }
+    check_camera_outside(scene, s.at, s.radius)?;
     let mesh = object_mesh(&s.object, s.at, s.radius)?;
     let object = InsertObject { mesh: mesh.clone(), albedo: s.albedo };
     progress("digital and camera views");
@@ -318,6 +309,19 @@ pub fn run_with(
         stats,
     };
     Ok((res, used))
+}
+
+/// An object around the camera is seen from inside: black, and nothing a composite means.
+pub(crate) fn check_camera_outside(scene: &Scene, at: Vec3, radius: f32) -> Result<()> {
+    let inside = (scene.camera.position - at).length();
+    if inside <= radius {
+        bail!(
+            "--at {at} --radius {radius}: the camera (at {}) is inside the object ({inside:.3} from its centre); \
+             move the object or shrink it",
+            scene.camera.position
+        );
+    }
+    Ok(())
 }
 
 /// The real-time loop's object: a grey sphere (albedo 0.8) at the scene's object spot

@@ -6,17 +6,17 @@ use crate::colour::srgb_encode;
 use anyhow::Result;
 use std::path::{Path, PathBuf};
 
-fn to_srgb8(v: &[[f32; 3]], exposure: f32) -> Vec<[u8; 3]> {
+pub(super) fn to_srgb8(v: &[[f32; 3]], exposure: f32) -> Vec<[u8; 3]> {
     v.iter().map(|p| p.map(|x| srgb_encode(x * exposure))).collect()
 }
 
-fn save(path: &Path, w: u32, h: u32, px: &[[u8; 3]]) -> Result<()> {
+pub(super) fn save(path: &Path, w: u32, h: u32, px: &[[u8; 3]]) -> Result<()> {
     let bytes: Vec<u8> = px.iter().flatten().copied().collect();
     crate::output::write_png(path, w, h, &bytes)
 }
 
 /// A black-blue-yellow-red heat map of the largest per-channel |composite - truth|, scaled to `max_err`.
-fn heat(comp: &[[f32; 3]], truth: &[[f32; 3]], max_err: f32) -> Vec<[u8; 3]> {
+pub(super) fn heat(comp: &[[f32; 3]], truth: &[[f32; 3]], max_err: f32) -> Vec<[u8; 3]> {
     comp.iter()
         .zip(truth)
         .map(|(c, t)| {
@@ -60,23 +60,30 @@ impl InsertResult {
             to_srgb8(&self.composite_thesis, exposure),
             heat(&self.composite, &self.truth, max_err),
         ];
-        let gap = 4;
-        let sw = 4 * w + 3 * gap;
-        let mut sheet = image::RgbImage::from_pixel(sw, h, image::Rgb([32, 32, 32]));
-        for (k, panel) in panels.iter().enumerate() {
-            let ox = k as u32 * (w + gap);
-            for y in 0..h {
-                for x in 0..w {
-                    sheet.put_pixel(ox + x, y, image::Rgb(panel[(y * w + x) as usize]));
-                }
-            }
-        }
+        let sheet = side_by_side(w, h, &panels);
         let p = dir.join("compare.png");
-        crate::output::write_png(&p, sw, h, sheet.as_raw())?;
+        crate::output::write_png(&p, sheet.width(), h, sheet.as_raw())?;
         files.push(p);
         let p = dir.join("metrics.json");
         crate::output::write_file_named(&p, serde_json::to_string_pretty(&self.metrics)? + "\n")?;
         files.push(p);
         Ok(files)
     }
+}
+
+/// Panels of `w` x `h` pixels side by side, 4 grey pixels apart.
+pub(super) fn side_by_side(w: u32, h: u32, panels: &[Vec<[u8; 3]>]) -> image::RgbImage {
+    let gap = 4;
+    let k = panels.len() as u32;
+    let sw = k * w + (k - 1) * gap;
+    let mut sheet = image::RgbImage::from_pixel(sw, h, image::Rgb([32, 32, 32]));
+    for (k, panel) in panels.iter().enumerate() {
+        let ox = k as u32 * (w + gap);
+        for y in 0..h {
+            for x in 0..w {
+                sheet.put_pixel(ox + x, y, image::Rgb(panel[(y * w + x) as usize]));
+            }
+        }
+    }
+    sheet
 }

@@ -1,0 +1,241 @@
+//! Photo mode: insert the object into a photograph registered to the scene's camera. The
+//! digital view is rendered at the photo's size; the light is estimated from the photo (only
+//! pixels where the twin has geometry); the object is shaded with it and its shadow composited
+//! onto the photo by the irradiance ratio (`composite`). Every pixel the object cannot affect
+//! (background, and wherever E_after == E_before) is the photo's, bit for bit. With a truth
+//! photo (the scene with the object really there) the composite is scored as in `run`.
+
+use super::{composite, object_mesh, score, InsertSettings, Light, Pixels, Regions};
+use crate::estimate_io::Photo;
+use crate::estimator::{estimate, Estimate};
+use crate::renderer::{FrameParams, InsertCapture, InsertObject, InsertRenderer};
+use crate::scene::Scene;
+use crate::vk::VulkanCore;
+use anyhow::{bail, Result};
+use glam::Vec3;
+use serde::Serialize;
+use std::sync::Arc;
+
+/// What a photo insertion reports (metrics.json).
+#[derive(Clone, Debug, Serialize)]
+pub struct PhotoMetrics {
+    pub mode: &'static str,
+    pub photo: PhotoInfo,
+    pub estimate: Light,
+    pub estimate_stderr: Light,
+    pub status: String,
+    pub reason: Option<String>,
+    pub fits: [crate::estimator::Fit; 3],
+    pub digital_view: crate::capture::Fidelity,
+    /// Pixels the object changes (shaded, or shadowed/occluded: E_after != E_before).
+    pub changed_pixels: usize,
+    /// Against the truth photo, when given.
+    pub truth: Option<TruthScore>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct PhotoInfo {
+    pub width: u32,
+    pub height: u32,
+    pub kind: &'static str,
+    pub exposure: f32,
+    /// Pixels with twin geometry / of those, usable (not clipped, finite).
+    pub foreground_pixels: usize,
+    pub clipped_pixels: usize,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct TruthScore {
+    pub psnr_db: Regions,
+    pub rmse: Regions,
+    pub pixels: Pixels,
+    /// The truth photo's peak radiance (PSNR's reference).
+    pub peak: f64,
+}
+
+/// Everything a photo insertion produced.
+pub struct PhotoInsertResult {
+    pub width: u32,
+    pub height: u32,
+    pub photo: Vec<[f32; 3]>,
+    pub composite: Vec<[f32; 3]>,
+    pub truth: Option<Vec<[f32; 3]>>,
+    pub after: InsertCapture,
+    /// The object changes this pixel (it is composited, not copied).
+    pub changed: Vec<bool>,
+    pub estimate: Estimate,
+    pub metrics: PhotoMetrics,
+}
+
+/// The light of a photo: La and Ld with standard errors, estimated from the digital view
+/// rendered at the photo's size. Shared by `estimate --photo` (through `photo_capture`).
+fn light_of(est: &Estimate) -> (Light, Light) {
+    let ch = &est.channels;
+    let la = std::array::from_fn(|k| ch[k].la.unwrap_or(0.0));
+    let ld = std::array::from_fn(|k| ch[k].ld.unwrap_or(0.0));
+    let sla = std::array::from_fn(|k| ch[k].la_stderr.unwrap_or(f64::NAN));
+    let sld = std::array::from_fn(|k| ch[k].ld_stderr.unwrap_or(f64::NAN));
+    (Light { la, ld }, Light { la: sla, ld: sld })
+}
+
+/// Inserts the object of `s` into `photo` (and scores against `truth` when given). The image
+/// size of `s.config` is replaced by the photo's.
+pub fn run_photo(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    s: &InsertSettings,
+    photo: &Photo,
+    exposure: f32,
+    truth: Option<&Photo>,
+    progress: &mut dyn FnMut(&str),
+) -> Result<PhotoInsertResult> {
+    let mut s = s.clone();
+    s.config.width = photo.width;
+    s.config.height = photo.height;
+    s.check()?;
+    if let Some(t) = truth {
+        if (t.width, t.height) != (photo.width, photo.height) {
+            bail!(
+                "--truth is {}x{}, the photo {}x{}: they must be the same size",
+                t.width,
+                t.height,
+                photo.width,
+                photo.height
+            );
+        }
+    }
+    super::check_camera_outside(scene, s.at, s.radius)?;
+    let mesh = object_mesh(&s.object, s.at, s.radius)?;
+    progress("digital view at the photo's size");
+    let mut r = InsertRenderer::new(
+        core.clone(),
+        scene.clone(),
+        s.config.clone(),
+        InsertObject { mesh, albedo: s.albedo },
+        s.lights,
+    )?;
+    let mut p = FrameParams::from_scene(scene, s.lights);
+    p.lights = s.lights;
+    p.camera_view = false;
+    r.renderer_mut().render_frame(&p, &mut |_, _| {})?;
+    let mut before = r.renderer().read_capture(&p);
+    before.radiance = photo.estimate_radiance();
+    before.meta.truth = None;
+    progress("estimate from the photo");
+    let mut opts = s.estimate.clone();
+    opts.clip_level = photo.clip_level;
+    let est = estimate(&before.estimate_input(), &opts)?;
+    if est.channels.iter().any(|c| c.fit == crate::estimator::Fit::None) {
+        bail!(
+            "the light estimate is not determined ({}): nothing to insert with",
+            est.reason.clone().unwrap_or_default()
+        );
+    }
+    let (light, stderr) = light_of(&est);
+    progress("insert the object");
+    p.camera_view = true;
+    r.render_insert(&p, Vec3::ZERO)?;
+    let after = r.read_insert().expect("renderer has an object");
+    drop(r);
+    let obj_px = after.is_object.iter().filter(|&&b| b).count();
+    if obj_px == 0 {
+        bail!("the object at {} (radius {}) is not visible from the camera", s.at, s.radius);
+    }
+    let f = |v: [f64; 3]| v.map(|x| x as f32);
+    // The composite's base is the photo as read (not the estimator's clipped copy).
+    let comp = composite(&photo.radiance, &after, f(light.la), f(light.ld), scene.sun_direction);
+    let n = comp.len();
+    let changed: Vec<bool> = (0..n)
+        .map(|i| after.is_object[i] || comp[i].iter().zip(&photo.radiance[i]).any(|(a, b)| a.to_bits() != b.to_bits()))
+        .collect();
+    let foreground = after.normal.iter().filter(|nm| **nm != [0.0; 3]).count();
+    let truth_score = match truth {
+        None => None,
+        Some(t) => {
+            let peak =
+                t.radiance.iter().flatten().fold(0.0f32, |m, &x| if x.is_finite() { m.max(x) } else { m }) as f64;
+            if !(peak > 0.0) {
+                bail!("--truth: its peak radiance is {peak}: nothing lit to score against");
+            }
+            // The object's shadow and occlusion: where the truth differs from the photo by more
+            // than 0.1 % of the peak (as in `run`).
+            let shadow: Vec<bool> = (0..n)
+                .map(|i| {
+                    !after.is_object[i]
+                        && (0..3).any(|k| (t.radiance[i][k] - photo.radiance[i][k]).abs() > 1e-3 * peak as f32)
+                })
+                .collect();
+            let (psnr, rmse) = score(&comp, &t.radiance, &after.is_object, &shadow, peak);
+            Some(TruthScore {
+                psnr_db: psnr,
+                rmse,
+                pixels: Pixels { object: obj_px, shadow: shadow.iter().filter(|&&b| b).count() },
+                peak,
+            })
+        }
+    };
+    let metrics = PhotoMetrics {
+        mode: "photo",
+        photo: PhotoInfo {
+            width: photo.width,
+            height: photo.height,
+            kind: photo.kind,
+            exposure,
+            foreground_pixels: foreground,
+            clipped_pixels: photo.clipped.iter().filter(|&&c| c).count(),
+        },
+        estimate: light,
+        estimate_stderr: stderr,
+        status: est.status().to_string(),
+        reason: est.reason.clone(),
+        fits: std::array::from_fn(|k| est.channels[k].fit),
+        digital_view: crate::capture::Fidelity { lights: s.lights, shadow_res: s.config.shadow_res },
+        changed_pixels: changed.iter().filter(|&&c| c).count(),
+        truth: truth_score,
+    };
+    Ok(PhotoInsertResult {
+        width: photo.width,
+        height: photo.height,
+        photo: photo.radiance.clone(),
+        composite: comp,
+        truth: truth.map(|t| t.radiance.clone()),
+        after,
+        changed,
+        estimate: est,
+        metrics,
+    })
+}
+
+impl PhotoInsertResult {
+    /// Writes composite.exr (linear RGB float32, the photo's units), composite.png, compare.png
+    /// (photo | composite | truth, if given | error: against the truth, else what the insertion
+    /// changed; one exposure for all) and metrics.json; returns the files.
+    pub fn write(&self, dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>> {
+        use super::output::{heat, save, side_by_side, to_srgb8};
+        crate::output::create_dir_named(dir)?;
+        let (w, h) = (self.width, self.height);
+        let exposure = crate::colour::exposure_for(self.truth.as_ref().unwrap_or(&self.photo));
+        let mut files = vec![];
+        let p = dir.join("composite.exr");
+        crate::capture::write_exr_rgb(&p, w, h, &self.composite)?;
+        files.push(p);
+        let p = dir.join("composite.png");
+        save(&p, w, h, &to_srgb8(&self.composite, exposure))?;
+        files.push(p);
+        let reference = self.truth.as_ref().unwrap_or(&self.photo);
+        let peak = reference.iter().flatten().fold(0.0f32, |m, &x| if x.is_finite() { m.max(x) } else { m });
+        let mut panels = vec![to_srgb8(&self.photo, exposure), to_srgb8(&self.composite, exposure)];
+        if let Some(t) = &self.truth {
+            panels.push(to_srgb8(t, exposure));
+        }
+        panels.push(heat(&self.composite, reference, (peak * 0.02).max(1e-6)));
+        let sheet = side_by_side(w, h, &panels);
+        let p = dir.join("compare.png");
+        crate::output::write_png(&p, sheet.width(), h, sheet.as_raw())?;
+        files.push(p);
+        let p = dir.join("metrics.json");
+        crate::output::write_file_named(&p, serde_json::to_string_pretty(&self.metrics)? + "\n")?;
+        files.push(p);
+        Ok(files)
+    }
+}

@@ -1,0 +1,398 @@
+//! Photo mode and the path-traced reference (Mitsuba 3, `tools/mitsuba_reference.py`).
+//!
+//! The Mitsuba tests need the venv `./ci/mitsuba-venv` makes (`./ci/test` makes it and sets
+//! SUNSKY_REQUIRE_MITSUBA=1, so there they cannot skip). Renders are cached under
+//! `target/path-traced/`, keyed by the CRC-32 of the twin's files, the tool and its arguments:
+//! a change to the scene, the exporter or the tool renders afresh.
+
+/// Object + shadow PSNR of photo mode on the path-traced wall_holes photo (160x120, 64 spp,
+/// max_depth 6): 32.5 dB measured with Mitsuba 3.9.1 on lavapipe, less 2.5 dB for another
+/// machine's floating point. The gap to 35 dB is the bounce light today's model lacks.
+const PATH_TRACED_INSERT_MIN_DB: f64 = 30.0;
+
+mod common;
+use common::*;
+use std::path::{Path, PathBuf};
+use sunsky::capture::read_exr_rgb;
+
+/// The venv's python, or None (skip) where there is none and the suite does not require it.
+fn mitsuba() -> Option<PathBuf> {
+    if let Ok(p) = std::env::var("SUNSKY_MITSUBA_PYTHON") {
+        return Some(p.into());
+    }
+    let local = repo().join(".venv-mitsuba/bin/python");
+    if local.exists() {
+        return Some(local);
+    }
+    assert!(
+        std::env::var_os("SUNSKY_REQUIRE_MITSUBA").is_none(),
+        "SUNSKY_REQUIRE_MITSUBA is set but there is no Mitsuba venv: run ./ci/mitsuba-venv"
+    );
+    eprintln!("skipped: no Mitsuba venv (run ./ci/mitsuba-venv; ./ci/test requires it)");
+    None
+}
+
+fn run_ok(cmd: &mut std::process::Command) -> String {
+    let out = cmd.output().expect("command runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{cmd:?} failed: {err}");
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// The twin of shipped `scene` (its default object) and its path-traced references.
+fn reference(python: &Path, scene: &str, w: u32, h: u32, spp: u32, extra: &[&str]) -> (PathBuf, PathBuf) {
+    let base = repo().join("target/path-traced");
+    let twin = base.join(format!("twin-{scene}"));
+    let _ = std::fs::remove_dir_all(&twin);
+    run_ok(sunsky().args(["twin", &format!("scenes/{scene}.toml"), "--out"]).arg(&twin));
+    let mut h32 = crc32fast::Hasher::new();
+    let mut names: Vec<_> = std::fs::read_dir(&twin).unwrap().map(|e| e.unwrap().path()).collect();
+    names.sort();
+    for p in names {
+        h32.update(p.file_name().unwrap().as_encoded_bytes());
+        h32.update(&std::fs::read(p).unwrap());
+    }
+    h32.update(&std::fs::read(repo().join("tools/mitsuba_reference.py")).unwrap());
+    let args: Vec<String> = ["--width", &w.to_string(), "--height", &h.to_string(), "--spp", &spp.to_string()]
+        .iter()
+        .map(|s| s.to_string())
+        .chain(extra.iter().map(|s| s.to_string()))
+        .collect();
+    h32.update(args.join(" ").as_bytes());
+    let out = base.join(format!("{scene}-{w}x{h}-{spp}-{:08x}", h32.finalize()));
+    if !out.join("reference.json").exists() {
+        run_ok(
+            std::process::Command::new(python)
+                .arg(repo().join("tools/mitsuba_reference.py"))
+                .arg(&twin)
+                .arg("--out")
+                .arg(&out)
+                .args(&args),
+        );
+    }
+    (twin, out)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v[v.len() / 2]
+}
+
+fn quantile(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v[((v.len() - 1) as f64 * q) as usize]
+}
+
+/// Pixels away from silhouettes and sun-shadow edges: in the 5x5 neighbourhood every pixel is
+/// foreground, with the same normal, a depth within 3 %, and the same sun visibility.
+fn interior(c: &sunsky::capture::Capture) -> Vec<bool> {
+    let (w, h) = (c.width as i64, c.height as i64);
+    let depth = &c.depth;
+    let mut m = vec![false; (w * h) as usize];
+    for y in 2..h - 2 {
+        for x in 2..w - 2 {
+            let i = (y * w + x) as usize;
+            if c.normal[i] == [0.0; 3] {
+                continue;
+            }
+            let n0 = glam::Vec3::from(c.normal[i]);
+            let ok = (-2..=2).all(|dy| {
+                (-2..=2).all(|dx| {
+                    let j = ((y + dy) * w + x + dx) as usize;
+                    let n = glam::Vec3::from(c.normal[j]);
+                    n != glam::Vec3::ZERO
+                        && n.dot(n0) > 0.999
+                        && (depth[j] - depth[i]).abs() < 0.03 * depth[i].abs()
+                        && (c.shadow[j] - c.shadow[i]).abs() < 1e-3
+                })
+            });
+            m[i] = ok;
+        }
+    }
+    m
+}
+
+/// Largest per-channel relative difference of `a` from `b` at pixel i.
+fn rel(a: &[[f32; 3]], b: &[[f32; 3]], i: usize) -> f64 {
+    (0..3).map(|k| ((a[i][k] - b[i][k]).abs() / b[i][k].max(1e-6)) as f64).fold(0.0, f64::max)
+}
+
+/// Box-averages a (w*f) x (h*f) image down by f.
+fn downsample(v: &[[f32; 3]], w: u32, h: u32, f: u32) -> Vec<[f32; 3]> {
+    let mut out = vec![[0.0f32; 3]; (w * h) as usize];
+    for y in 0..h {
+        for x in 0..w {
+            let mut s = [0.0f64; 3];
+            for dy in 0..f {
+                for dx in 0..f {
+                    let p = v[((y * f + dy) * w * f + x * f + dx) as usize];
+                    (0..3).for_each(|k| s[k] += p[k] as f64);
+                }
+            }
+            out[(y * w + x) as usize] = s.map(|t| (t / (f * f) as f64) as f32);
+        }
+    }
+    out
+}
+
+/// Conformance: Mitsuba's direct-only render (max_depth 2, box pixel filter) and sunsky's own
+/// camera view agree within 1 % median per pixel away from silhouettes and shadow edges, on
+/// each thesis scene, where sunsky's view is given the photo's pixel footprint (8x8 samples per
+/// pixel, box-averaged). Printed beside it: what the pixel-centre G-buffer sample costs (the
+/// thesis scenes' textures are fine-grained: a pixel covers many texels), and both over every
+/// foreground pixel (silhouettes and shadow edges included).
+#[test]
+fn direct_only_path_tracing_matches_the_camera_view() {
+    let Some(py) = mitsuba() else { return };
+    let (w, h) = (160u32, 120u32);
+    let core = core();
+    for scene in ["wall_holes", "statue", "wall_roof", "bricks"] {
+        let (_, r) = reference(&py, scene, w, h, 128, &["--no-object", "--direct-only"]);
+        let (pw, ph, pt) = read_exr_rgb(&r.join("photo_direct.exr")).unwrap();
+        assert_eq!((pw, ph), (w, h));
+        let s = shipped(scene);
+        let (cap, _) = render_scene(&core, s.clone(), config(w, h, 1024, 2048), 16, 256);
+        // 8x8 samples: with 4x4 the thesis scenes' fine textures alias by about 1 % median.
+        let (big, _) = render_scene(&core, s, config(8 * w, 8 * h, 1024, 2048), 16, 128);
+        let boxed = downsample(&big.radiance, w, h, 8);
+        let inner = interior(&cap);
+        let n = (w * h) as usize;
+        let fg: Vec<usize> = (0..n).filter(|&i| cap.normal[i] != [0.0; 3]).collect();
+        let ins: Vec<usize> = (0..n).filter(|&i| inner[i]).collect();
+        let stats = |px: &[usize], reference: &[[f32; 3]]| {
+            let mut e: Vec<f64> = px.iter().map(|&i| rel(&pt, reference, i)).collect();
+            (median(&mut e), quantile(&mut e, 0.9))
+        };
+        let frac = ins.len() as f64 / fg.len() as f64;
+        let (m_box, p90_box) = stats(&ins, &boxed);
+        let (m_ctr, p90_ctr) = stats(&ins, &cap.radiance);
+        let (m_box_fg, _) = stats(&fg, &boxed);
+        let (m_ctr_fg, _) = stats(&fg, &cap.radiance);
+        eprintln!(
+            "conformance {scene:10} interior {:.0} % of foreground | box-filtered: median {:.2} % p90 {:.2} % | pixel centre: median {:.2} % p90 {:.2} % | all foreground: box {:.2} %, centre {:.2} %",
+            100.0 * frac, 100.0 * m_box, 100.0 * p90_box, 100.0 * m_ctr, 100.0 * p90_ctr, 100.0 * m_box_fg, 100.0 * m_ctr_fg
+        );
+        assert!(
+            ins.len() >= 1500,
+            "{scene}: only {} interior pixels ({:.0} % of the foreground)",
+            ins.len(),
+            100.0 * frac
+        );
+        assert!(
+            m_box <= 0.01,
+            "{scene}: direct-only path tracing differs from the camera view by a median {:.2} %",
+            100.0 * m_box
+        );
+    }
+    assert_clean(&core);
+}
+
+/// A photo from sunsky's own camera view of `scene` (the light it was rendered with is the truth).
+fn own_photo(
+    core: &std::sync::Arc<sunsky::vk::VulkanCore>,
+    scene: &sunsky::scene::Scene,
+    w: u32,
+    h: u32,
+) -> (sunsky::capture::Capture, sunsky::estimate_io::Photo) {
+    let (cap, _) = render_scene(core, scene.clone(), config(w, h, 1024, 1024), 256, 256);
+    let photo = sunsky::estimate_io::Photo {
+        width: w,
+        height: h,
+        radiance: cap.radiance.clone(),
+        clipped: vec![false; (w * h) as usize],
+        clip_level: None,
+        kind: "exr",
+    };
+    (cap, photo)
+}
+
+fn insert_settings(scene: &sunsky::scene::Scene) -> sunsky::insert::InsertSettings {
+    let spot = scene.object_spot();
+    sunsky::insert::InsertSettings {
+        config: config(160, 120, 1024, 1024),
+        lights: 256,
+        ref_lights: 256,
+        object: sunsky::insert::ObjectKind::Sphere,
+        at: spot.position,
+        radius: spot.radius,
+        albedo: [0.8; 3],
+        estimate: Default::default(),
+    }
+}
+
+/// Photo mode never reads what the twin has no geometry for, and returns every pixel the
+/// object cannot affect bit for bit, whatever the photo holds there (NaN, negative, huge).
+#[test]
+fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
+    let core = core();
+    let scene = shipped("wall_holes");
+    let (cap, clean) = own_photo(&core, &scene, 160, 120);
+    let s = insert_settings(&scene);
+    let run = |photo: &sunsky::estimate_io::Photo| {
+        sunsky::insert::photo::run_photo(&core, &scene, &s, photo, 1.0, None, &mut |_| {}).expect("photo insert runs")
+    };
+    let a = run(&clean);
+    // The background shows anything at all: a sky, black, garbage.
+    let mut noisy = clean.clone();
+    let mut k = 0u32;
+    for (i, px) in noisy.radiance.iter_mut().enumerate() {
+        if cap.normal[i] == [0.0; 3] {
+            k += 1;
+            *px = [[f32::NAN, 0.0, 0.0], [-5.0, 1e30, 3.0], [0.0; 3]][(k % 3) as usize];
+        }
+    }
+    assert!(k > 1000, "the scene should show background ({k} pixels)");
+    let b = run(&noisy);
+    assert_eq!(a.metrics.estimate.la, b.metrics.estimate.la, "background pixels changed the estimate");
+    assert_eq!(a.metrics.estimate.ld, b.metrics.estimate.ld);
+    // The light is the one the photo was rendered with (sunsky's own world).
+    for k in 0..3 {
+        let (la, ld) = (b.metrics.estimate.la[k], b.metrics.estimate.ld[k]);
+        assert!(
+            (la / scene.la[k] as f64 - 1.0).abs() < 0.02 && (ld / scene.ld[k] as f64 - 1.0).abs() < 0.02,
+            "{la} {ld}"
+        );
+    }
+    let mut same = 0;
+    for i in 0..noisy.radiance.len() {
+        let af = &b.after;
+        let unaffected = !af.is_object[i] && af.s_before[i] == af.s_after[i] && af.c_before[i] == af.c_after[i];
+        if unaffected || af.normal[i] == [0.0; 3] {
+            let (c, p) = (b.composite[i], noisy.radiance[i]);
+            assert!((0..3).all(|k| c[k].to_bits() == p[k].to_bits()), "pixel {i}: {c:?} is not the photo's {p:?}");
+            same += 1;
+        }
+    }
+    assert!(same > noisy.radiance.len() / 2, "only {same} pixels unaffected");
+    assert!(b.metrics.changed_pixels > 0 && b.changed.iter().filter(|&&c| c).count() == b.metrics.changed_pixels);
+    assert_clean(&core);
+}
+
+/// `estimate --photo` and `insert --photo` from the command line: an 8-bit sRGB PNG and a JPEG
+/// of sunsky's own view (exposure applied, saturated pixels not used), and clear refusals.
+#[test]
+fn photo_mode_from_the_command_line() {
+    let core = core();
+    let scene = shipped("wall_holes");
+    let (_, clean) = own_photo(&core, &scene, 160, 120);
+    let dir = tempdir();
+    let exposure = 1.5f32;
+    let enc = |v: &[[f32; 3]]| -> Vec<u8> {
+        v.iter().flat_map(|p| p.map(|x| sunsky::colour::srgb_encode(x * exposure))).collect()
+    };
+    let png = dir.path().join("photo.png");
+    sunsky::output::write_png(&png, 160, 120, &enc(&clean.radiance)).unwrap();
+    let jpg = dir.path().join("photo.jpg");
+    image::RgbImage::from_raw(160, 120, enc(&clean.radiance))
+        .unwrap()
+        .save_with_format(&jpg, image::ImageFormat::Jpeg)
+        .unwrap();
+    let exr = dir.path().join("photo.exr");
+    sunsky::capture::write_exr_rgb(&exr, 160, 120, &clean.radiance).unwrap();
+    for (photo, limit) in [(&exr, 0.02), (&png, 0.05), (&jpg, 0.15)] {
+        let e = if photo == &exr { "1" } else { "1.5" };
+        let out = run_ok(
+            sunsky()
+                .args([
+                    "estimate",
+                    "scenes/wall_holes.toml",
+                    "--json",
+                    "--validation",
+                    "--lights",
+                    "64",
+                    "--exposure",
+                    e,
+                    "--photo",
+                ])
+                .arg(photo),
+        );
+        let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(j["layout"], "photo");
+        for k in 0..3 {
+            let la = j["La"][k].as_f64().unwrap();
+            let ld = j["Ld"][k].as_f64().unwrap();
+            eprintln!("{}: La {la:.4} Ld {ld:.4}", photo.display());
+            assert!((la / scene.la[k] as f64 - 1.0).abs() < limit, "{}: La {la} vs {}", photo.display(), scene.la[k]);
+            assert!((ld / scene.ld[k] as f64 - 1.0).abs() < limit, "{}: Ld {ld} vs {}", photo.display(), scene.ld[k]);
+        }
+    }
+    let out = dir.path().join("ins");
+    let o = sunsky()
+        .args(["insert", "scenes/wall_holes.toml", "--validation", "--json", "--lights", "64", "--photo"])
+        .arg(&exr)
+        .arg("--truth")
+        .arg(&exr)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(m["mode"], "photo");
+    assert!(m["truth"]["psnr_db"]["image"].as_f64().is_some());
+    for f in ["composite.exr", "composite.png", "compare.png", "metrics.json"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let (w, h, comp) = read_exr_rgb(&out.join("composite.exr")).unwrap();
+    assert_eq!((w, h, comp.len()), (160, 120, clean.radiance.len()));
+    let not_image = dir.path().join("notes.txt");
+    std::fs::write(&not_image, "hello").unwrap();
+    let small = dir.path().join("small.exr");
+    sunsky::capture::write_exr_rgb(&small, 80, 60, &clean.radiance[..4800]).unwrap();
+    let ps = png.to_str().unwrap();
+    assert_clear_errors(&[
+        (
+            vec!["estimate", "scenes/wall_holes.toml", "--photo", not_image.to_str().unwrap()],
+            "neither OpenEXR, PNG nor JPEG",
+        ),
+        (vec!["estimate", "scenes/wall_holes.toml", "--photo", "missing.exr"], "missing.exr"),
+        (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--exposure", "0"], "--exposure"),
+        (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--radiance", ps], "--radiance"),
+        (vec!["estimate", "scenes", "--photo", ps], "scenes"),
+        (
+            vec![
+                "insert",
+                "--photo",
+                ps,
+                "--truth",
+                small.to_str().unwrap(),
+                "--out",
+                dir.path().join("x").to_str().unwrap(),
+            ],
+            "same size",
+        ),
+        (vec!["insert", "--photo", ps, "--width", "100", "--out", dir.path().join("y").to_str().unwrap()], "--width"),
+        (vec!["insert", "--truth", ps, "--out", dir.path().join("z").to_str().unwrap()], "--photo"),
+    ]);
+    assert_clean(&core);
+}
+
+/// Photo mode on a path-traced photo (interreflections, max_depth 6) of a thesis scene: the
+/// composite against the path-traced photo with the object really there. The bound is the
+/// figure measured (docs/path-traced-reference.md) less a margin for Monte Carlo noise.
+#[test]
+fn photo_insert_on_a_path_traced_photo() {
+    let Some(py) = mitsuba() else { return };
+    let (_, r) = reference(&py, "wall_holes", 160, 120, 64, &[]);
+    let dir = tempdir();
+    let out = dir.path().join("ins");
+    let o = sunsky()
+        .args(["insert", "scenes/wall_holes.toml", "--validation", "--json", "--photo"])
+        .arg(r.join("photo.exr"))
+        .arg("--truth")
+        .arg(r.join("photo_object.exr"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let psnr = m["truth"]["psnr_db"]["object_and_shadow"].as_f64().unwrap();
+    eprintln!("path-traced photo insert: {}", serde_json::to_string(&m).unwrap());
+    assert!(psnr >= PATH_TRACED_INSERT_MIN_DB, "object+shadow PSNR {psnr:.1} dB against the path-traced truth");
+    // The sky the photo shows is the photo's, bit for bit.
+    let (_, _, photo) = read_exr_rgb(&r.join("photo.exr")).unwrap();
+    let (_, _, comp) = read_exr_rgb(&out.join("composite.exr")).unwrap();
+    let same = photo.iter().zip(&comp).filter(|(a, b)| (0..3).all(|k| a[k].to_bits() == b[k].to_bits())).count();
+    assert!(same > photo.len() / 3, "only {same} of {} pixels kept bit for bit", photo.len());
+}
