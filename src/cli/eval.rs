@@ -35,6 +35,11 @@ pub struct EvalArgs {
     /// Folder holding the scene files.
     #[arg(long, value_name = "DIR")]
     pub scenes: Option<PathBuf>,
+    /// The second reference: a folder with one path-traced reference per scene
+    /// (`DIR/<scene>/reference.json`, from `ci/path-traced-references`). Adds path-traced.md,
+    /// path-traced.json and a section of report.md: the static protocols against the path tracer.
+    #[arg(long, value_name = "DIR")]
+    pub path_traced: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -86,6 +91,25 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
             st(r.thesis_la),
             st(r.thesis_ld)
         );
+    }
+    if let Some(dir) = &a.path_traced {
+        let n = *s.lights.iter().max().expect("validated: at least one");
+        let (results, metas) =
+            crate::eval::path_traced::run(&core, &s, dir, n, &mut |what| bar.set_message(what.to_string()))?;
+        let md = crate::eval::path_traced::table(&results, &metas);
+        println!("\nagainst the path tracer (digital view N={n}):\n{md}");
+        crate::output::write_file_named(
+            &a.out.join("path-traced.md"),
+            format!("# Against the path tracer (N={n})\n\n{md}"),
+        )?;
+        crate::output::write_file_named(
+            &a.out.join("path-traced.json"),
+            serde_json::to_string_pretty(&serde_json::json!({"lights": n, "references": metas, "results": results}))?,
+        )?;
+        let report = a.out.join("report.md");
+        let mut text = crate::output::read_input_text(&report, crate::output::MAX_TEXT_BYTES)?;
+        text.push_str(&format!("\n## Against the path tracer (second reference; digital view N={n})\n\n{md}"));
+        crate::output::write_file_named(&report, text)?;
     }
     println!("wrote      {} ({} files)", a.out.join("report.html").display(), files.len());
     validation_clean(&core)

@@ -18,6 +18,7 @@ pub(super) fn empty_channel(s0: &Sums) -> ChannelEstimate {
         la_inconsistency: None,
         ld_inconsistency: None,
         inlier_fraction: None,
+        misfit_shift: None,
         residual_rms: None,
         pixels: s0.n,
         sunlit_pixels: s0.sunlit,
@@ -142,6 +143,14 @@ pub(super) fn assemble(mut channels: [ChannelEstimate; 3], pixels: usize, opt: &
         let values: Vec<f64> = [c.la, c.ld].into_iter().flatten().collect();
         if !values.is_empty() && values.iter().all(|v| v.abs() <= 1e-12) {
             loose.push("no light at all: the camera view is black in every usable pixel".into());
+        }
+        if let Some(m) = c.misfit_shift.filter(|&m| !(m <= opt.max_misfit_shift)) {
+            loose.push(format!(
+                "the model leaves light unexplained: fitting light from the occluded directions too \
+                 (bounce light, rho/pi (1 - c)) moves La/Ld by {:.0} % (> {:.0} %)",
+                100.0 * m,
+                100.0 * opt.max_misfit_shift
+            ));
         }
         if let Some(f) = c.inlier_fraction.filter(|&f| f < opt.min_inlier_fraction) {
             loose.push(format!("the fit explains {:.0} % of the pixels", 100.0 * f));

@@ -123,6 +123,16 @@ impl Pixel {
     }
 }
 
+impl Pixel {
+    /// The misfit check's extra column in channel k: `rho/pi (1 - c)`, light arriving from
+    /// the directions where the sky is occluded (bounce light off the twin), which the model
+    /// leaves out (`misfit`).
+    #[inline]
+    pub(super) fn occluded_column(&self, k: usize) -> f32 {
+        model::columns(self.rho[k], 1.0 - self.c, 0.0).0
+    }
+}
+
 /// Model columns and observation of one usable pixel in one channel.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Row {

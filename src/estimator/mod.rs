@@ -42,6 +42,7 @@ use std::fmt;
 
 mod checks;
 mod input;
+mod misfit;
 mod packed;
 mod robust;
 mod sums;
@@ -89,6 +90,9 @@ pub struct EstimateOptions {
     /// the pixels: the model then explains a minority of the image (an object the digital view
     /// lacks may be the majority).
     pub min_inlier_fraction: f64,
+    /// Status "uncertain" when the misfit check moves La or Ld by more than this fraction:
+    /// the image holds light the model does not explain (interreflections, a wrong twin).
+    pub max_misfit_shift: f64,
     /// Worker threads (0: all available cores).
     pub threads: usize,
 }
@@ -105,6 +109,7 @@ impl Default for EstimateOptions {
             min_lit_pixels: 8,
             collinear_condition: 100.0,
             max_relative_stderr: 0.05,
+            max_misfit_shift: 0.10,
             min_inlier_fraction: 0.5,
             threads: 0,
         }
@@ -152,6 +157,9 @@ pub struct ChannelEstimate {
     pub ld_inconsistency: Option<f64>,
     /// Weight the robust fit left on the pixels, as a fraction of them (1 for plain).
     pub inlier_fraction: Option<f64>,
+    /// The misfit check (`misfit`): how far La or Ld move (relative) when a column for light
+    /// from the occluded directions (bounce light the model lacks) joins a plain fit.
+    pub misfit_shift: Option<f64>,
     pub residual_rms: Option<f64>,
     pub pixels: usize,
     pub sunlit_pixels: usize,
@@ -242,6 +250,11 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
         }
     }
     let starts: [Option<(f64, f64)>; 3] = std::array::from_fn(|k| solve(&sums[k], fits[k]));
+    let both: [Option<(f64, f64)>; 3] = std::array::from_fn(|k| starts[k].filter(|_| fits[k] == Fit::Both));
+    let shifts = misfit::misfit_shift(&ctx, &both, t);
+    for (c, sh) in channels.iter_mut().zip(shifts) {
+        c.misfit_shift = sh;
+    }
     match opt.method {
         Method::Plain => {
             let sol = starts.map(|s| s.unwrap_or((0.0, 0.0)));

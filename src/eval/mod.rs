@@ -16,6 +16,7 @@
 //! brick = bricks.
 
 pub mod charts;
+pub mod path_traced;
 pub mod report;
 
 use crate::frame_loop::{CapturePolicy, FrameLoop, LoopSettings};

@@ -78,6 +78,158 @@ fn light_of(est: &Estimate) -> (Light, Light) {
     (Light { la, ld }, Light { la: sla, ld: sld })
 }
 
+/// The twin's side of a photo insertion, which depends on neither the photo nor the light:
+/// the digital view before the object (no radiance) and the after-view visibilities, rendered
+/// once at the photo's size. `insert` then takes any number of photos of that size (the
+/// evaluation against the path tracer composites every protocol step with one render).
+pub struct PhotoTwin {
+    pub before: crate::capture::Capture,
+    pub after: InsertCapture,
+    pub settings: InsertSettings,
+    pub sun_direction: Vec3,
+}
+
+impl PhotoTwin {
+    /// Renders the twin of `scene` with the object of `s` at `width` x `height`.
+    pub fn render(
+        core: &Arc<VulkanCore>,
+        scene: &Scene,
+        s: &InsertSettings,
+        width: u32,
+        height: u32,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<PhotoTwin> {
+        let mut s = s.clone();
+        s.config.width = width;
+        s.config.height = height;
+        s.check()?;
+        super::check_camera_outside(scene, s.at, s.radius)?;
+        let mesh = object_mesh(&s.object, s.at, s.radius)?;
+        progress("digital view at the photo's size");
+        let object = InsertObject { mesh, albedo: s.albedo };
+        let mut r = InsertRenderer::new(core.clone(), scene.clone(), s.config.clone(), object, s.lights)?;
+        let mut p = FrameParams::from_scene(scene, s.lights);
+        p.lights = s.lights;
+        p.camera_view = false;
+        r.renderer_mut().render_frame(&p, &mut |_, _| {})?;
+        let mut before = r.renderer().read_capture(&p);
+        before.meta.truth = None;
+        progress("the object's visibility");
+        p.camera_view = true;
+        r.render_insert(&p, Vec3::ZERO)?;
+        let after = r.read_insert().expect("renderer has an object");
+        drop(r);
+        if !after.is_object.iter().any(|&b| b) {
+            bail!("the object at {} (radius {}) is not visible from the camera", s.at, s.radius);
+        }
+        Ok(PhotoTwin { before, after, settings: s, sun_direction: scene.sun_direction })
+    }
+
+    /// The light estimated from `photo` (its usable foreground pixels only).
+    pub fn estimate(&self, photo: &Photo, opts: &crate::estimator::EstimateOptions) -> Result<Estimate> {
+        let (w, h) = (self.settings.config.width, self.settings.config.height);
+        if (photo.width, photo.height) != (w, h) {
+            bail!("the photo is {}x{}, the twin was rendered at {w}x{h}", photo.width, photo.height);
+        }
+        let mut before = self.before.clone();
+        before.radiance = photo.estimate_radiance();
+        let mut opts = opts.clone();
+        opts.clip_level = photo.clip_level;
+        Ok(estimate(&before.estimate_input(), &opts)?)
+    }
+
+    /// Estimates from `photo`, composites the object into it and scores against `truth`.
+    pub fn insert(&self, photo: &Photo, exposure: f32, truth: Option<&Photo>) -> Result<PhotoInsertResult> {
+        let s = &self.settings;
+        if let Some(t) = truth {
+            if (t.width, t.height) != (photo.width, photo.height) {
+                bail!(
+                    "--truth is {}x{}, the photo {}x{}: they must be the same size",
+                    t.width,
+                    t.height,
+                    photo.width,
+                    photo.height
+                );
+            }
+        }
+        let est = self.estimate(photo, &s.estimate)?;
+        if est.channels.iter().any(|c| c.fit == crate::estimator::Fit::None) {
+            bail!(
+                "the light estimate is not determined ({}): nothing to insert with",
+                est.reason.clone().unwrap_or_default()
+            );
+        }
+        let (light, stderr) = light_of(&est);
+        let after = &self.after;
+        let obj_px = after.is_object.iter().filter(|&&b| b).count();
+        let f = |v: [f64; 3]| v.map(|x| x as f32);
+        // The composite's base is the photo as read (not the estimator's clipped copy).
+        let comp = composite(&photo.radiance, after, f(light.la), f(light.ld), self.sun_direction);
+        let n = comp.len();
+        let changed: Vec<bool> = (0..n)
+            .map(|i| {
+                after.is_object[i] || comp[i].iter().zip(&photo.radiance[i]).any(|(a, b)| a.to_bits() != b.to_bits())
+            })
+            .collect();
+        let foreground = after.normal.iter().filter(|nm| **nm != [0.0; 3]).count();
+        let truth_score = match truth {
+            None => None,
+            Some(t) => {
+                let peak =
+                    t.radiance.iter().flatten().fold(0.0f32, |m, &x| if x.is_finite() { m.max(x) } else { m }) as f64;
+                if !(peak > 0.0) {
+                    bail!("--truth: its peak radiance is {peak}: nothing lit to score against");
+                }
+                // The object's shadow and occlusion: where the truth differs from the photo by
+                // more than 0.1 % of the peak (as in `run`).
+                let shadow: Vec<bool> = (0..n)
+                    .map(|i| {
+                        !after.is_object[i]
+                            && (0..3).any(|k| (t.radiance[i][k] - photo.radiance[i][k]).abs() > 1e-3 * peak as f32)
+                    })
+                    .collect();
+                let (psnr, rmse) = score(&comp, &t.radiance, &after.is_object, &shadow, peak);
+                Some(TruthScore {
+                    psnr_db: psnr,
+                    rmse,
+                    pixels: Pixels { object: obj_px, shadow: shadow.iter().filter(|&&b| b).count() },
+                    peak,
+                })
+            }
+        };
+        let metrics = PhotoMetrics {
+            mode: "photo",
+            photo: PhotoInfo {
+                width: photo.width,
+                height: photo.height,
+                kind: photo.kind,
+                exposure,
+                foreground_pixels: foreground,
+                clipped_pixels: photo.clipped.iter().filter(|&&c| c).count(),
+            },
+            estimate: light,
+            estimate_stderr: stderr,
+            status: est.status().to_string(),
+            reason: est.reason.clone(),
+            fits: std::array::from_fn(|k| est.channels[k].fit),
+            digital_view: crate::capture::Fidelity { lights: s.lights, shadow_res: s.config.shadow_res },
+            changed_pixels: changed.iter().filter(|&&c| c).count(),
+            truth: truth_score,
+        };
+        Ok(PhotoInsertResult {
+            width: photo.width,
+            height: photo.height,
+            photo: photo.radiance.clone(),
+            composite: comp,
+            truth: truth.map(|t| t.radiance.clone()),
+            after: after.clone(),
+            changed,
+            estimate: est,
+            metrics,
+        })
+    }
+}
+
 /// Inserts the object of `s` into `photo` (and scores against `truth` when given). The image
 /// size of `s.config` is replaced by the photo's.
 pub fn run_photo(
@@ -89,10 +241,6 @@ pub fn run_photo(
     truth: Option<&Photo>,
     progress: &mut dyn FnMut(&str),
 ) -> Result<PhotoInsertResult> {
-    let mut s = s.clone();
-    s.config.width = photo.width;
-    s.config.height = photo.height;
-    s.check()?;
     if let Some(t) = truth {
         if (t.width, t.height) != (photo.width, photo.height) {
             bail!(
@@ -104,106 +252,9 @@ pub fn run_photo(
             );
         }
     }
-    super::check_camera_outside(scene, s.at, s.radius)?;
-    let mesh = object_mesh(&s.object, s.at, s.radius)?;
-    progress("digital view at the photo's size");
-    let mut r = InsertRenderer::new(
-        core.clone(),
-        scene.clone(),
-        s.config.clone(),
-        InsertObject { mesh, albedo: s.albedo },
-        s.lights,
-    )?;
-    let mut p = FrameParams::from_scene(scene, s.lights);
-    p.lights = s.lights;
-    p.camera_view = false;
-    r.renderer_mut().render_frame(&p, &mut |_, _| {})?;
-    let mut before = r.renderer().read_capture(&p);
-    before.radiance = photo.estimate_radiance();
-    before.meta.truth = None;
-    progress("estimate from the photo");
-    let mut opts = s.estimate.clone();
-    opts.clip_level = photo.clip_level;
-    let est = estimate(&before.estimate_input(), &opts)?;
-    if est.channels.iter().any(|c| c.fit == crate::estimator::Fit::None) {
-        bail!(
-            "the light estimate is not determined ({}): nothing to insert with",
-            est.reason.clone().unwrap_or_default()
-        );
-    }
-    let (light, stderr) = light_of(&est);
-    progress("insert the object");
-    p.camera_view = true;
-    r.render_insert(&p, Vec3::ZERO)?;
-    let after = r.read_insert().expect("renderer has an object");
-    drop(r);
-    let obj_px = after.is_object.iter().filter(|&&b| b).count();
-    if obj_px == 0 {
-        bail!("the object at {} (radius {}) is not visible from the camera", s.at, s.radius);
-    }
-    let f = |v: [f64; 3]| v.map(|x| x as f32);
-    // The composite's base is the photo as read (not the estimator's clipped copy).
-    let comp = composite(&photo.radiance, &after, f(light.la), f(light.ld), scene.sun_direction);
-    let n = comp.len();
-    let changed: Vec<bool> = (0..n)
-        .map(|i| after.is_object[i] || comp[i].iter().zip(&photo.radiance[i]).any(|(a, b)| a.to_bits() != b.to_bits()))
-        .collect();
-    let foreground = after.normal.iter().filter(|nm| **nm != [0.0; 3]).count();
-    let truth_score = match truth {
-        None => None,
-        Some(t) => {
-            let peak =
-                t.radiance.iter().flatten().fold(0.0f32, |m, &x| if x.is_finite() { m.max(x) } else { m }) as f64;
-            if !(peak > 0.0) {
-                bail!("--truth: its peak radiance is {peak}: nothing lit to score against");
-            }
-            // The object's shadow and occlusion: where the truth differs from the photo by more
-            // than 0.1 % of the peak (as in `run`).
-            let shadow: Vec<bool> = (0..n)
-                .map(|i| {
-                    !after.is_object[i]
-                        && (0..3).any(|k| (t.radiance[i][k] - photo.radiance[i][k]).abs() > 1e-3 * peak as f32)
-                })
-                .collect();
-            let (psnr, rmse) = score(&comp, &t.radiance, &after.is_object, &shadow, peak);
-            Some(TruthScore {
-                psnr_db: psnr,
-                rmse,
-                pixels: Pixels { object: obj_px, shadow: shadow.iter().filter(|&&b| b).count() },
-                peak,
-            })
-        }
-    };
-    let metrics = PhotoMetrics {
-        mode: "photo",
-        photo: PhotoInfo {
-            width: photo.width,
-            height: photo.height,
-            kind: photo.kind,
-            exposure,
-            foreground_pixels: foreground,
-            clipped_pixels: photo.clipped.iter().filter(|&&c| c).count(),
-        },
-        estimate: light,
-        estimate_stderr: stderr,
-        status: est.status().to_string(),
-        reason: est.reason.clone(),
-        fits: std::array::from_fn(|k| est.channels[k].fit),
-        digital_view: crate::capture::Fidelity { lights: s.lights, shadow_res: s.config.shadow_res },
-        changed_pixels: changed.iter().filter(|&&c| c).count(),
-        truth: truth_score,
-    };
-    Ok(PhotoInsertResult {
-        width: photo.width,
-        height: photo.height,
-        photo: photo.radiance.clone(),
-        composite: comp,
-        truth: truth.map(|t| t.radiance.clone()),
-        after,
-        changed,
-        estimate: est,
-        metrics,
-    })
+    let twin = PhotoTwin::render(core, scene, s, photo.width, photo.height, progress)?;
+    progress("estimate from the photo and composite");
+    twin.insert(photo, exposure, truth)
 }
 
 impl PhotoInsertResult {

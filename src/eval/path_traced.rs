@@ -1,0 +1,278 @@
+//! The second reference: path-traced photos (Mitsuba 3, `tools/mitsuba_reference.py`) of the
+//! thesis scenes, with light that bounces (max_depth 6) and without (max_depth 2). Light
+//! transport is linear in the emitters, so each protocol step's photo is, per channel,
+//! `La * sky + Ld * sun` from the unit-emitter renders, and its truth (the object really there)
+//! the same from the `_object` renders. The day cycle moves the sun: it is not covered here.
+//!
+//! Per step this reports the La/Ld error of the robust (default) and the plain fit, the status
+//! and how often `ok` is wrong (> 10 % off), and the composite's PSNR over object and shadow
+//! against the path-traced photo with the object present. Nothing is fitted to the path
+//! tracer: this measures the gap the model leaves.
+
+use super::{load, scene_list, EvalSettings, Protocol};
+use crate::estimate_io::Photo;
+use crate::estimator::{EstimateOptions, Method};
+use crate::insert::photo::PhotoTwin;
+use crate::insert::{InsertSettings, ObjectKind};
+use crate::protocol::thesis::ThesisProtocols;
+use crate::renderer::RenderConfig;
+use crate::vk::VulkanCore;
+use anyhow::{bail, Context, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::sync::Arc;
+
+/// reference.json of a path-traced folder (the fields this reads).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+pub struct ReferenceMeta {
+    pub format: String,
+    pub scene: String,
+    pub mitsuba: String,
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    pub max_depth_full: Option<u32>,
+    pub max_depth_direct: u32,
+}
+
+/// One scene's unit-emitter renders.
+pub struct Reference {
+    pub meta: ReferenceMeta,
+    /// [sky, sun] x [direct, full] x [without, with object].
+    parts: [[[Vec<[f32; 3]>; 2]; 2]; 2],
+}
+
+impl Reference {
+    pub fn load(dir: &Path) -> Result<Reference> {
+        let meta_path = dir.join("reference.json");
+        let text = crate::output::read_input_text(&meta_path, crate::output::MAX_TEXT_BYTES).with_context(|| {
+            format!("{}: cannot read (render it with tools/mitsuba_reference.py)", meta_path.display())
+        })?;
+        let meta: ReferenceMeta = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a path-traced reference", meta_path.display()))?;
+        if meta.format != "sunsky-pathtraced/1" {
+            bail!("{}: format {:?} is not sunsky-pathtraced/1", meta_path.display(), meta.format);
+        }
+        let read = |name: String| -> Result<Vec<[f32; 3]>> {
+            let p = dir.join(&name);
+            let (w, h, v) = crate::capture::read_exr_rgb(&p)?;
+            if (w, h) != (meta.width, meta.height) {
+                bail!("{}: is {w}x{h}, reference.json says {}x{}", p.display(), meta.width, meta.height);
+            }
+            Ok(v)
+        };
+        let mut parts: [[[Vec<[f32; 3]>; 2]; 2]; 2] = Default::default();
+        for (e, emitter) in ["sky", "sun"].iter().enumerate() {
+            for (d, depth) in ["direct", "full"].iter().enumerate() {
+                for (o, suffix) in ["", "_object"].iter().enumerate() {
+                    parts[e][d][o] = read(format!("{emitter}_{depth}{suffix}.exr"))?;
+                }
+            }
+        }
+        Ok(Reference { meta, parts })
+    }
+
+    /// The photo of light (La, Ld): direct-only or with interreflections, with or without the object.
+    pub fn photo(&self, la: [f32; 3], ld: [f32; 3], full: bool, object: bool) -> Photo {
+        let (d, o) = (full as usize, object as usize);
+        let (sky, sun) = (&self.parts[0][d][o], &self.parts[1][d][o]);
+        let radiance = sky.iter().zip(sun).map(|(a, b)| std::array::from_fn(|k| la[k] * a[k] + ld[k] * b[k])).collect();
+        let n = sky.len();
+        Photo {
+            width: self.meta.width,
+            height: self.meta.height,
+            radiance,
+            clipped: vec![false; n],
+            clip_level: None,
+            kind: "exr",
+        }
+    }
+}
+
+/// One protocol step on one scene against the path tracer.
+#[derive(Clone, Debug, Serialize)]
+pub struct PathTracedResult {
+    pub protocol: Protocol,
+    pub scene: String,
+    pub setting: usize,
+    /// "full" (interreflections) or "direct".
+    pub photo: &'static str,
+    pub true_la: [f64; 3],
+    pub true_ld: [f64; 3],
+    pub la: [f64; 3],
+    pub ld: [f64; 3],
+    /// Largest relative error over La, Ld and channels: robust (default) and plain fits.
+    pub worst_error: f64,
+    pub plain_worst_error: f64,
+    pub status: String,
+    pub reason: Option<String>,
+    /// `ok` reported while the worst error is above 10 %.
+    pub ok_but_wrong: bool,
+    pub psnr_object_shadow_db: Option<f64>,
+    pub psnr_object_db: Option<f64>,
+}
+
+fn worst(e: &crate::estimator::Estimate, la: [f64; 3], ld: [f64; 3]) -> f64 {
+    let mut w = 0.0f64;
+    for k in 0..3 {
+        for (v, t) in [(e.channels[k].la, la[k]), (e.channels[k].ld, ld[k])] {
+            w = w.max(v.map_or(f64::INFINITY, |v| (v - t).abs() / t.abs().max(1e-9)));
+        }
+    }
+    w
+}
+
+/// Runs the static protocols of `s` on the references in `refs/<scene>/`.
+pub fn run(
+    core: &Arc<VulkanCore>,
+    s: &EvalSettings,
+    refs: &Path,
+    lights: u32,
+    progress: &mut dyn FnMut(&str),
+) -> Result<(Vec<PathTracedResult>, Vec<ReferenceMeta>)> {
+    let thesis = ThesisProtocols::embedded();
+    let mut out = vec![];
+    let mut metas = vec![];
+    let mut scenes: Vec<String> = vec![];
+    for &p in s.protocols.iter().filter(|&&p| p != Protocol::DayCycle) {
+        for name in scene_list(s, p) {
+            if !scenes.contains(&name) {
+                scenes.push(name);
+            }
+        }
+    }
+    for name in scenes {
+        let dir = refs.join(&name);
+        let r = Reference::load(&dir).with_context(|| format!("--path-traced: scene {name}"))?;
+        let scene = load(s, &name)?;
+        let spot = scene.object.with_context(|| format!("scene {} has no [object] spot", scene.name))?;
+        let settings = InsertSettings {
+            config: RenderConfig {
+                width: r.meta.width,
+                height: r.meta.height,
+                shadow_res: s.shadow_res,
+                ref_shadow_res: s.shadow_res,
+                batch_layers: 32,
+                ..Default::default()
+            },
+            lights,
+            ref_lights: lights,
+            object: ObjectKind::Sphere,
+            at: spot.position,
+            radius: spot.radius,
+            albedo: [0.8; 3],
+            estimate: Default::default(),
+        };
+        progress(&format!("path-traced {name}: digital view"));
+        let twin = PhotoTwin::render(core, &scene, &settings, r.meta.width, r.meta.height, &mut |_| {})?;
+        let plain = EstimateOptions { method: Method::Plain, ..Default::default() };
+        for &p in s.protocols.iter().filter(|&&p| p != Protocol::DayCycle) {
+            if !scene_list(s, p).contains(&name) {
+                continue;
+            }
+            let reference = p.reference(&thesis).expect("static protocol");
+            for k in 0..reference.true_la.len() {
+                let la = reference.true_la[k].map(|x| x as f32);
+                let ld = reference.true_ld[k].map(|x| x as f32);
+                for full in [true, false] {
+                    progress(&format!("path-traced {name} {} setting {}", p.name(), k + 1));
+                    let photo = r.photo(la, ld, full, false);
+                    let truth = r.photo(la, ld, full, true);
+                    let res = twin.insert(&photo, 1.0, Some(&truth))?;
+                    let (tla, tld) = (la.map(|x| x as f64), ld.map(|x| x as f64));
+                    let w = worst(&res.estimate, tla, tld);
+                    let pw = worst(&twin.estimate(&photo, &plain)?, tla, tld);
+                    let score = res.metrics.truth.as_ref();
+                    out.push(PathTracedResult {
+                        protocol: p,
+                        scene: name.clone(),
+                        setting: k + 1,
+                        photo: if full { "full" } else { "direct" },
+                        true_la: tla,
+                        true_ld: tld,
+                        la: res.metrics.estimate.la,
+                        ld: res.metrics.estimate.ld,
+                        worst_error: w,
+                        plain_worst_error: pw,
+                        status: res.metrics.status.clone(),
+                        reason: res.metrics.reason.clone(),
+                        ok_but_wrong: res.metrics.status == "ok" && w > 0.10,
+                        psnr_object_shadow_db: score.and_then(|t| t.psnr_db.object_and_shadow),
+                        psnr_object_db: score.and_then(|t| t.psnr_db.object),
+                    });
+                }
+            }
+        }
+        metas.push(r.meta);
+    }
+    Ok((out, metas))
+}
+
+/// The Markdown table: per scene, protocol and photo kind, La/Ld worst error (median / worst
+/// over the steps) robust and plain, composite PSNR (median / lowest), statuses.
+pub fn table(results: &[PathTracedResult], metas: &[ReferenceMeta]) -> String {
+    let mut md = String::new();
+    md.push_str("| scene | protocol | photo | robust worst err, median / max | plain, median / max | PSNR obj+shadow, median / min | ok | ok but > 10 % off |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|\n");
+    let mut keys: Vec<(String, Protocol, &str)> = vec![];
+    for r in results {
+        let k = (r.scene.clone(), r.protocol, r.photo);
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    let med = |mut v: Vec<f64>| -> (f64, f64, f64) {
+        v.sort_by(|a, b| a.total_cmp(b));
+        if v.is_empty() {
+            return (f64::NAN, f64::NAN, f64::NAN);
+        }
+        (v[v.len() / 2], v[0], v[v.len() - 1])
+    };
+    for (scene, p, photo) in keys {
+        let rs: Vec<&PathTracedResult> =
+            results.iter().filter(|r| r.scene == scene && r.protocol == p && r.photo == photo).collect();
+        let (m, _, x) = med(rs.iter().map(|r| r.worst_error).collect());
+        let (pm, _, px) = med(rs.iter().map(|r| r.plain_worst_error).collect());
+        let (qm, qn, _) = med(rs.iter().filter_map(|r| r.psnr_object_shadow_db).collect());
+        let ok = rs.iter().filter(|r| r.status == "ok").count();
+        let wrong = rs.iter().filter(|r| r.ok_but_wrong).count();
+        md.push_str(&format!(
+            "| {scene} | {} | {photo} | {:.1} % / {:.1} % | {:.1} % / {:.1} % | {:.1} / {:.1} dB | {ok} of {} | {wrong} |\n",
+            p.name(),
+            100.0 * m,
+            100.0 * x,
+            100.0 * pm,
+            100.0 * px,
+            qm,
+            qn,
+            rs.len()
+        ));
+    }
+    let full: Vec<&PathTracedResult> = results.iter().filter(|r| r.photo == "full").collect();
+    let (m, _, x) = med(full.iter().map(|r| r.worst_error).collect());
+    let (pm, _, px) = med(full.iter().map(|r| r.plain_worst_error).collect());
+    let wrong = full.iter().filter(|r| r.ok_but_wrong).count();
+    let ok = full.iter().filter(|r| r.status == "ok").count();
+    md.push_str(&format!(
+        "\nInterreflected photos, all steps: robust worst error median {:.1} %, max {:.1} %; plain median {:.1} %, max {:.1} %; `ok` {ok} of {}, of which {wrong} more than 10 % off.\n",
+        100.0 * m,
+        100.0 * x,
+        100.0 * pm,
+        100.0 * px,
+        full.len()
+    ));
+    for meta in metas {
+        md.push_str(&format!(
+            "\n- {}: Mitsuba {} scalar_rgb, {}x{}, {} spp (ldsampler, box filter), max_depth {} (full) and {} (direct)",
+            meta.scene,
+            meta.mitsuba,
+            meta.width,
+            meta.height,
+            meta.spp,
+            meta.max_depth_full.map_or("-".into(), |d| d.to_string()),
+            meta.max_depth_direct
+        ));
+    }
+    md.push('\n');
+    md
+}
