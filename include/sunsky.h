@@ -216,6 +216,29 @@ int32_t sunsky_capture_estimate(struct SunskyCapture *capture,
 // `capture` is null or a handle from `sunsky_capture_render`.
 int32_t sunsky_capture_destroy(struct SunskyCapture *capture);
 
+// Photo mode: inserts a sphere (centre `object_position`, `object_radius`, linear
+// `object_albedo`) into the caller's photo of `scene`, in place. `image` is the camera image
+// registered to the scene's camera (linear RGB32F or RGBA32F, rows from the top; its width and
+// height replace the settings'); the digital view is rendered at its size, the light is
+// estimated from it (`robust`: 1 IRLS, 0 plain; only pixels with twin geometry are read) and
+// written to `out`, and the composite is written over `image`'s RGB (alpha untouched). Every
+// pixel the object cannot affect keeps its bits. When the light cannot be determined the
+// image is left as it was and the call fails.
+//
+// # Safety
+// Handles are null or live; `settings` null or valid; `image` null or valid with `data`
+// readable and writable for `height * stride_bytes` bytes; `object_position`,
+// `object_albedo` null or 3 floats; `out` null or writable.
+int32_t sunsky_photo_composite(struct SunskyContext *ctx,
+                               struct SunskyScene *scene,
+                               const struct SunskyRenderSettings *settings_,
+                               const struct SunskyImage *image,
+                               const float *object_position,
+                               float object_radius,
+                               const float *object_albedo,
+                               int32_t robust,
+                               struct SunskyEstimate *out);
+
 // Starts the real-time loop on `scene`: the day cycle over `cycle_frames` frames (>= 2), a
 // grey sphere inserted at the scene's `[object]` spot, a capture and estimate every frame off
 // the render thread.

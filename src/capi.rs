@@ -638,6 +638,94 @@ pub unsafe extern "C" fn sunsky_capture_destroy(capture: *mut SunskyCapture) -> 
     guard(|| destroy(capture, Kind::Capture, "capture"))
 }
 
+/// Photo mode: inserts a sphere (centre `object_position`, `object_radius`, linear
+/// `object_albedo`) into the caller's photo of `scene`, in place. `image` is the camera image
+/// registered to the scene's camera (linear RGB32F or RGBA32F, rows from the top; its width and
+/// height replace the settings'); the digital view is rendered at its size, the light is
+/// estimated from it (`robust`: 1 IRLS, 0 plain; only pixels with twin geometry are read) and
+/// written to `out`, and the composite is written over `image`'s RGB (alpha untouched). Every
+/// pixel the object cannot affect keeps its bits. When the light cannot be determined the
+/// image is left as it was and the call fails.
+///
+/// # Safety
+/// Handles are null or live; `settings` null or valid; `image` null or valid with `data`
+/// readable and writable for `height * stride_bytes` bytes; `object_position`,
+/// `object_albedo` null or 3 floats; `out` null or writable.
+#[no_mangle]
+pub unsafe extern "C" fn sunsky_photo_composite(
+    ctx: *mut SunskyContext,
+    scene: *mut SunskyScene,
+    settings_: *const SunskyRenderSettings,
+    image: *const SunskyImage,
+    object_position: *const f32,
+    object_radius: f32,
+    object_albedo: *const f32,
+    robust: i32,
+    out: *mut SunskyEstimate,
+) -> i32 {
+    guard(|| {
+        let c = handle(ctx, Kind::Context, "ctx")?;
+        let sc = handle(scene, Kind::Scene, "scene")?;
+        let Some(img) = image.as_ref() else { return fail(SUNSKY_ERROR_NULL_POINTER, "image is null") };
+        if object_position.is_null() || object_albedo.is_null() {
+            return fail(SUNSKY_ERROR_NULL_POINTER, "object_position or object_albedo is null");
+        }
+        if out.is_null() {
+            return fail(SUNSKY_ERROR_NULL_POINTER, "out is null");
+        }
+        let method = method(robust)?;
+        let Some(mut s) = settings_.as_ref().copied() else {
+            return fail(SUNSKY_ERROR_NULL_POINTER, "settings is null");
+        };
+        (s.width, s.height) = (img.width, img.height);
+        let (s, config) = settings(&s)?;
+        let radiance = rgb(&read_image("image", img, img.width, img.height, 3)?);
+        // SAFETY: the caller promises 3 readable floats behind each.
+        let at: [f32; 3] = std::slice::from_raw_parts(object_position, 3).try_into().expect("3 floats");
+        // SAFETY: as above.
+        let albedo: [f32; 3] = std::slice::from_raw_parts(object_albedo, 3).try_into().expect("3 floats");
+        let n = radiance.len();
+        let photo = crate::estimate_io::Photo {
+            width: img.width,
+            height: img.height,
+            radiance,
+            clipped: vec![false; n],
+            clip_level: None,
+            kind: "exr",
+        };
+        let insert = crate::insert::InsertSettings {
+            config,
+            lights: s.lights,
+            ref_lights: s.ref_lights,
+            object: crate::insert::ObjectKind::Sphere,
+            at: glam::Vec3::from(at),
+            radius: object_radius,
+            albedo,
+            estimate: EstimateOptions { method, ..Default::default() },
+        };
+        insert.check().map_err(|e| match e.field {
+            "at" | "radius" | "albedo" => Fail(
+                SUNSKY_ERROR_INVALID_ARGUMENT,
+                format!("object_{}: {}", if e.field == "at" { "position" } else { e.field }, e.message),
+            ),
+            _ => setting_fail(&e),
+        })?;
+        let res = crate::insert::photo::run_photo(&c.core, &sc.scene, &insert, &photo, 1.0, None, &mut |_| {})
+            .map_err(|e| Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("{e:#}")))?;
+        let per_pixel = if img.format == SUNSKY_FORMAT_RGBA32F { 4 } else { 3 };
+        for y in 0..img.height as usize {
+            // SAFETY: `read_image` checked the layout; the caller promises the rows writable.
+            let p = (img.data as *mut u8).add(y * img.stride_bytes) as *mut f32;
+            let row = std::slice::from_raw_parts_mut(p, img.width as usize * per_pixel);
+            for (x, px) in row.chunks_exact_mut(per_pixel).enumerate() {
+                px[..3].copy_from_slice(&res.composite[y * img.width as usize + x]);
+            }
+        }
+        *out = c_estimate(&res.estimate, sc.scene.sun_direction, glam::Vec3::Y);
+        Ok(())
+    })
+}
+
 /// Starts the real-time loop on `scene`: the day cycle over `cycle_frames` frames (>= 2), a
 /// grey sphere inserted at the scene's `[object]` spot, a capture and estimate every frame off
 /// the render thread.

@@ -345,3 +345,86 @@ fn scenes_captures_and_the_loop_check_every_argument() {
         assert_eq!(render(ctx, scene, &small, &mut cap), SUNSKY_ERROR_INVALID_HANDLE);
     }
 }
+
+/// Photo mode through the ABI: the composite lands in the caller's RGBA buffer (alpha kept),
+/// the estimate is the light the photo was rendered with, pixels without twin geometry keep
+/// their bits, and bad arguments are named.
+#[test]
+fn photo_composite_writes_into_the_callers_buffer() {
+    let (w, h) = (96u32, 72u32);
+    // The photo: the camera view of a capture rendered through the ABI's own library.
+    let scene =
+        sunsky::scene::load_scene(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/wall_holes.toml"))
+            .unwrap();
+    let core = sunsky::vk::VulkanCore::new(&sunsky::vk::CoreOptions {
+        validation: true,
+        device: std::env::var("SUNSKY_DEVICE").ok(),
+    })
+    .unwrap();
+    let config = sunsky::renderer::RenderConfig {
+        width: w,
+        height: h,
+        shadow_res: 512,
+        ref_shadow_res: 512,
+        ..Default::default()
+    };
+    let mut r = sunsky::renderer::Renderer::new(core.clone(), scene.clone(), config).unwrap();
+    let p = sunsky::renderer::FrameParams::from_scene(&scene, 128);
+    r.render_frame(&p, &mut |_, _| {}).unwrap();
+    let cap = r.read_capture(&p);
+    drop(r);
+    let mut rgba: Vec<f32> = cap.radiance.iter().flat_map(|c| [c[0], c[1], c[2], 7.0]).collect();
+    let before = rgba.clone();
+    let spot = scene.object_spot();
+    let at: [f32; 3] = spot.position.into();
+    let albedo = [0.8f32; 3];
+    // SAFETY: every pointer is null or points to a live local of the documented size; the
+    // image's rows lie inside `rgba`, which is writable; handles come from the ABI.
+    unsafe {
+        let ctx = new_context();
+        let mut sc = std::ptr::null_mut();
+        let path = cstring(&format!("{}/scenes/wall_holes.toml", env!("CARGO_MANIFEST_DIR")));
+        assert_eq!(sunsky_scene_load(path.as_ptr(), &mut sc), SUNSKY_OK, "{}", last_error());
+        let s = SunskyRenderSettings { width: 1, height: 1, lights: 128, ref_lights: 128, shadow_res: 512 };
+        let image = SunskyImage {
+            data: rgba.as_mut_ptr().cast(),
+            width: w,
+            height: h,
+            stride_bytes: w as usize * 16,
+            format: SUNSKY_FORMAT_RGBA32F,
+        };
+        let mut est = std::mem::MaybeUninit::<SunskyEstimate>::uninit();
+        let call = |image: *const SunskyImage, radius: f32, est: *mut SunskyEstimate| {
+            sunsky_photo_composite(ctx, sc, &s, image, at.as_ptr(), radius, albedo.as_ptr(), 1, est)
+        };
+        assert_eq!(call(std::ptr::null(), spot.radius, est.as_mut_ptr()), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(call(&image, spot.radius, std::ptr::null_mut()), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(call(&image, 0.0, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
+        assert!(last_error().contains("object_radius"), "{}", last_error());
+        let bad = SunskyImage { format: SUNSKY_FORMAT_R32F, ..image };
+        assert_eq!(call(&bad, spot.radius, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
+        assert!(last_error().contains("image"), "{}", last_error());
+        assert_eq!(rgba, before, "a failed call leaves the image as it was");
+        assert_eq!(call(&image, spot.radius, est.as_mut_ptr()), SUNSKY_OK, "{}", last_error());
+        let est = est.assume_init();
+        for k in 0..3 {
+            assert!((est.la[k] / scene.la[k] - 1.0).abs() < 0.02, "La {:?}", est.la);
+            assert!((est.ld[k] / scene.ld[k] - 1.0).abs() < 0.02, "Ld {:?}", est.ld);
+        }
+        let mut changed = 0;
+        for i in 0..(w * h) as usize {
+            assert_eq!(rgba[4 * i + 3], 7.0, "alpha is the caller's");
+            let same = (0..3).all(|k| rgba[4 * i + k].to_bits() == before[4 * i + k].to_bits());
+            if cap.normal[i] == [0.0; 3] {
+                assert!(same, "background pixel {i} changed");
+            }
+            changed += (!same) as usize;
+        }
+        assert!(changed > 50, "the object changed only {changed} pixels");
+        assert_eq!(sunsky_scene_destroy(sc), SUNSKY_OK);
+        let mut errors = 0u64;
+        assert_eq!(sunsky_context_validation_errors(ctx, &mut errors), SUNSKY_OK);
+        assert_eq!(errors, 0);
+        assert_eq!(sunsky_context_destroy(ctx), SUNSKY_OK);
+    }
+}

@@ -145,6 +145,8 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             "La_stderr": pick(|c| c.la_stderr),
             "Ld_stderr": pick(|c| c.ld_stderr),
             "residual_rms": pick(|c| c.residual_rms),
+            // The misfit check: how far La/Ld move when a bounce-light column joins the fit.
+            "misfit_shift": pick(|c| c.misfit_shift),
             "pixels": est.pixels,
             // Condition numbers of A as fitted and with unit-norm columns (the collinearity test);
             // null where infinite (a one-parameter fit).
