@@ -291,22 +291,32 @@ fn photo_mode_from_the_command_line() {
     sunsky::capture::write_exr_rgb(&exr, 160, 120, &clean.radiance).unwrap();
     for (photo, limit) in [(&exr, 0.02), (&png, 0.05), (&jpg, 0.15)] {
         let e = if photo == &exr { "1" } else { "1.5" };
-        let out = run_ok(
-            sunsky()
-                .args([
-                    "estimate",
-                    "scenes/wall_holes.toml",
-                    "--json",
-                    "--validation",
-                    "--lights",
-                    "64",
-                    "--exposure",
-                    e,
-                    "--photo",
-                ])
-                .arg(photo),
+        let o = sunsky()
+            .args([
+                "estimate",
+                "scenes/wall_holes.toml",
+                "--json",
+                "--validation",
+                "--lights",
+                "64",
+                "--exposure",
+                e,
+                "--photo",
+            ])
+            .arg(photo)
+            .output()
+            .unwrap();
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        // EXR is the photo sunsky rendered: `ok`. 8-bit sources may be `uncertain` (exit 3):
+        // JPEG's blocks move the misfit check.
+        let code = o.status.code();
+        assert!(
+            code == Some(0) || (photo != &exr && code == Some(3)),
+            "{}: exit {code:?}, status {}",
+            photo.display(),
+            j["status"]
         );
-        let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(j["status"] == "ok", code == Some(0));
         assert_eq!(j["layout"], "photo");
         for k in 0..3 {
             let la = j["La"][k].as_f64().unwrap();
@@ -395,4 +405,68 @@ fn photo_insert_on_a_path_traced_photo() {
     let (_, _, comp) = read_exr_rgb(&out.join("composite.exr")).unwrap();
     let same = photo.iter().zip(&comp).filter(|(a, b)| (0..3).all(|k| a[k].to_bits() == b[k].to_bits())).count();
     assert!(same > photo.len() / 3, "only {same} of {} pixels kept bit for bit", photo.len());
+}
+
+/// `eval --path-traced`: the second reference beside the first, and honest status on misfit.
+/// On statue's interreflected photos the estimate errs by about 20 % while every fit
+/// statistic looks fine; without the misfit check all four sun-strength steps said `ok`.
+#[test]
+fn eval_against_the_path_tracer_never_says_ok_when_far_off() {
+    let Some(py) = mitsuba() else { return };
+    let (_, r) = reference(&py, "statue", 160, 120, 64, &[]);
+    let dir = tempdir();
+    let refs = dir.path().join("refs");
+    std::fs::create_dir_all(refs.join("statue")).unwrap();
+    for e in std::fs::read_dir(&r).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, refs.join("statue").join(p.file_name().unwrap())).unwrap();
+    }
+    let out = dir.path().join("eval");
+    let args = [
+        "eval",
+        "--protocol",
+        "sun-strength",
+        "--scene",
+        "statue",
+        "--lights",
+        "64",
+        "--width",
+        "160",
+        "--height",
+        "120",
+        "--quiet",
+        "--validation",
+    ];
+    // A missing reference is named before anything is rendered.
+    let o = sunsky()
+        .args(args)
+        .arg("--path-traced")
+        .arg(dir.path().join("nowhere"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        !o.status.success() && String::from_utf8_lossy(&o.stderr).contains("nowhere"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(!out.exists(), "--out created before the references were checked");
+    run_ok(sunsky().args(args).arg("--path-traced").arg(&refs).arg("--out").arg(&out));
+    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("path-traced.json")).unwrap()).unwrap();
+    let results = j["results"].as_array().unwrap();
+    assert_eq!(results.len(), 8, "4 steps x (interreflected, direct-only)");
+    for r in results {
+        let (worst, status) = (r["worst_error"].as_f64().unwrap(), r["status"].as_str().unwrap());
+        eprintln!("{} step {}: worst error {:.1} % status {status}", r["photo"], r["setting"], 100.0 * worst);
+        assert!(!(status == "ok" && worst > 0.10), "ok while {:.1} % off: {r}", 100.0 * worst);
+        if r["photo"] == "full" {
+            assert!(
+                worst > 0.10,
+                "statue's interreflected photos were expected far off (the model lacks bounce light)"
+            );
+        }
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("## Against the path tracer"), "report.md lacks the second reference");
 }

@@ -63,6 +63,9 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
         scene_dir,
     };
     validate(&s)?;
+    if let Some(dir) = &a.path_traced {
+        crate::eval::path_traced::check(&s, dir)?;
+    }
     crate::eval::charts::ensure_font()?;
     crate::output::create_dir(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
     let core = start_device(&a.device)?;

@@ -122,6 +122,32 @@ fn worst(e: &crate::estimator::Estimate, la: [f64; 3], ld: [f64; 3]) -> f64 {
     w
 }
 
+/// The scenes of `s`'s static protocols.
+fn static_scenes(s: &EvalSettings) -> Vec<String> {
+    let mut scenes: Vec<String> = vec![];
+    for &p in s.protocols.iter().filter(|&&p| p != Protocol::DayCycle) {
+        for name in scene_list(s, p) {
+            if !scenes.contains(&name) {
+                scenes.push(name);
+            }
+        }
+    }
+    scenes
+}
+
+/// Checks, before anything is rendered, that `refs` holds a readable reference for every scene
+/// of `s`'s static protocols.
+pub fn check(s: &EvalSettings, refs: &Path) -> Result<()> {
+    let scenes = static_scenes(s);
+    if scenes.is_empty() {
+        bail!("--path-traced: no static protocol selected (the day cycle is not covered by the path tracer)");
+    }
+    for name in scenes {
+        Reference::load(&refs.join(&name)).with_context(|| format!("--path-traced: scene {name}"))?;
+    }
+    Ok(())
+}
+
 /// Runs the static protocols of `s` on the references in `refs/<scene>/`.
 pub fn run(
     core: &Arc<VulkanCore>,
@@ -133,15 +159,7 @@ pub fn run(
     let thesis = ThesisProtocols::embedded();
     let mut out = vec![];
     let mut metas = vec![];
-    let mut scenes: Vec<String> = vec![];
-    for &p in s.protocols.iter().filter(|&&p| p != Protocol::DayCycle) {
-        for name in scene_list(s, p) {
-            if !scenes.contains(&name) {
-                scenes.push(name);
-            }
-        }
-    }
-    for name in scenes {
+    for name in static_scenes(s) {
         let dir = refs.join(&name);
         let r = Reference::load(&dir).with_context(|| format!("--path-traced: scene {name}"))?;
         let scene = load(s, &name)?;
