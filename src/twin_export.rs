@@ -50,6 +50,9 @@ struct TwinFile {
     sky_irradiance: [f32; 3],
     /// The world's up: the sky is the hemisphere around it.
     up: [f32; 3],
+    /// [K, F]: the sun and sky are frame K of the evaluation's F-frame day cycle.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    day_cycle: Option<[u64; 2]>,
     meshes: Vec<TwinMesh>,
 }
 
@@ -82,7 +85,12 @@ pub fn ply_bytes(mesh: &Mesh) -> Vec<u8> {
 
 /// Writes `scene` (and `object`, a mesh in world space with its linear albedo) into `out` as a
 /// `sunsky-twin/1` folder; returns the files written.
-pub fn write_twin(scene: &Scene, object: Option<(&Mesh, [f32; 3])>, out: &Path) -> Result<Vec<PathBuf>> {
+pub fn write_twin(
+    scene: &Scene,
+    object: Option<(&Mesh, [f32; 3])>,
+    day_cycle: Option<[u64; 2]>,
+    out: &Path,
+) -> Result<Vec<PathBuf>> {
     create_dir_named(out)?;
     let mut files = vec![];
     let mut meshes = vec![];
@@ -127,6 +135,7 @@ pub fn write_twin(scene: &Scene, object: Option<(&Mesh, [f32; 3])>, out: &Path) 
         sun_irradiance: scene.ld,
         sky_irradiance: scene.la,
         up: crate::model::UP.into(),
+        day_cycle,
         meshes,
     };
     let json = out.join("twin.json");

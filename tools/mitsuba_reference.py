@@ -197,6 +197,7 @@ def main():
         "La": la,
         "Ld": ld,
         "sun_direction": twin["sun_direction"],
+        "day_cycle": twin.get("day_cycle"),
         "seconds": seconds,
     }
     tmp = os.path.join(args.out, f".partial-{os.getpid()}-reference.json")

@@ -18,6 +18,13 @@ pub struct TwinArgs {
     /// Object radius (default: the scene's [object] radius, else 0.3).
     #[arg(long, value_name = "R", allow_hyphen_values = true)]
     pub radius: Option<f32>,
+    /// The sun and sky of frame K of the evaluation's day cycle (`sunsky eval`; with
+    /// --day-frames) instead of the scene's.
+    #[arg(long, value_name = "K")]
+    pub day_frame: Option<u64>,
+    /// Frames of that day cycle.
+    #[arg(long, value_name = "F", default_value_t = 400)]
+    pub day_frames: u32,
     /// Object albedo R,G,B (linear).
     #[arg(long, value_name = "R,G,B", default_value = "0.8,0.8,0.8", allow_hyphen_values = true)]
     pub albedo: String,
@@ -25,10 +32,26 @@ pub struct TwinArgs {
 
 pub(super) fn twin(a: TwinArgs) -> Result<()> {
     let scene_path = a.scene.clone().unwrap_or_else(default_scene);
-    let scene = load_scene(&scene_path)?;
+    let mut scene = load_scene(&scene_path)?;
+    if let Some(k) = a.day_frame {
+        if a.day_frames < 2 || k >= a.day_frames as u64 {
+            bail!("--day-frame {k} --day-frames {}: need 2 or more frames and K below them", a.day_frames);
+        }
+        let thesis = crate::protocol::thesis::ThesisProtocols::embedded();
+        let l = crate::eval::thesis_day_cycle(&thesis, a.day_frames).at(k);
+        if l.sun_direction.y <= 0.0 {
+            bail!("--day-frame {k}: the sun is below the horizon");
+        }
+        (scene.sun_direction, scene.la, scene.ld) = (l.sun_direction, l.la, l.ld);
+    }
     let (kind, at, radius, albedo) = insert::object_choice(&scene, &a.object, a.at.as_deref(), a.radius, &a.albedo)?;
     let mesh = crate::insert::object_mesh(&kind, at, radius)?;
-    let files = crate::twin_export::write_twin(&scene, Some((&mesh, albedo)), &a.out)?;
+    let files = crate::twin_export::write_twin(
+        &scene,
+        Some((&mesh, albedo)),
+        a.day_frame.map(|k| [k, a.day_frames as u64]),
+        &a.out,
+    )?;
     for f in files {
         println!("{}", f.display());
     }

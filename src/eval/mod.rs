@@ -123,6 +123,18 @@ impl Default for EvalSettings {
     }
 }
 
+/// The evaluation's day cycle of `frames` frames: the thesis's sun and sky colours.
+pub fn thesis_day_cycle(thesis: &ThesisProtocols, frames: u32) -> DayCycle {
+    let d = &thesis.day_cycle;
+    DayCycle {
+        frames,
+        sun_start_rgb8: d.sun_colour_start_rgb8,
+        sun_end_rgb8: d.sun_colour_end_rgb8,
+        sky_rgb8: d.hemisphere_colour_rgb8,
+        ..Default::default()
+    }
+}
+
 /// Relative error |e - t| / |t| per channel (NaN where the estimate is missing).
 pub fn rel_err(e: Rgb, t: Rgb) -> Rgb {
     std::array::from_fn(|k| if t[k] == 0.0 { (e[k] - t[k]).abs() } else { (e[k] - t[k]).abs() / t[k].abs() })
@@ -443,13 +455,7 @@ fn day_cycle(
 ) -> Result<DayCycleResult> {
     let t0 = Instant::now();
     let d = &thesis.day_cycle;
-    let cycle = DayCycle {
-        frames: s.day_frames,
-        sun_start_rgb8: d.sun_colour_start_rgb8,
-        sun_end_rgb8: d.sun_colour_end_rgb8,
-        sky_rgb8: d.hemisphere_colour_rgb8,
-        ..Default::default()
-    };
+    let cycle = thesis_day_cycle(thesis, s.day_frames);
     let spot = scene.object.with_context(|| format!("scene {} has no [object] spot", scene.name))?;
     let object = InsertObject { mesh: object_mesh(&ObjectKind::Sphere, spot.position, spot.radius)?, albedo: [0.8; 3] };
     let warm = 4u32;

@@ -33,6 +33,9 @@ pub struct ReferenceMeta {
     pub spp: u32,
     pub max_depth_full: Option<u32>,
     pub max_depth_direct: u32,
+    /// [K, F]: rendered at frame K of an F-frame day cycle (folder `day-K`).
+    #[serde(default)]
+    pub day_cycle: Option<[u64; 2]>,
 }
 
 /// One scene's unit-emitter renders.
@@ -138,14 +141,54 @@ fn static_scenes(s: &EvalSettings) -> Vec<String> {
 /// Checks, before anything is rendered, that `refs` holds a readable reference for every scene
 /// of `s`'s static protocols.
 pub fn check(s: &EvalSettings, refs: &Path) -> Result<()> {
-    let scenes = static_scenes(s);
-    if scenes.is_empty() {
-        bail!("--path-traced: no static protocol selected (the day cycle is not covered by the path tracer)");
-    }
-    for name in scenes {
+    for name in static_scenes(s) {
         Reference::load(&refs.join(&name)).with_context(|| format!("--path-traced: scene {name}"))?;
     }
+    if s.protocols.contains(&Protocol::DayCycle) {
+        for name in scene_list(s, Protocol::DayCycle) {
+            let frames = day_frames(s, refs, &name)?;
+            for (k, dir) in frames {
+                Reference::load(&dir).with_context(|| format!("--path-traced: scene {name}, day-cycle frame {k}"))?;
+            }
+        }
+    }
     Ok(())
+}
+
+/// The day-cycle references of `scene`: `refs/<scene>/day-K` folders, sorted by K; each must
+/// have been rendered for the evaluation's cycle length.
+fn day_frames(s: &EvalSettings, refs: &Path, scene: &str) -> Result<Vec<(u64, std::path::PathBuf)>> {
+    let dir = refs.join(scene);
+    let mut out = vec![];
+    for e in std::fs::read_dir(&dir).with_context(|| format!("--path-traced: {}", dir.display()))? {
+        let p = e?.path();
+        let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        if let Some(k) = name.strip_prefix("day-").and_then(|k| k.parse::<u64>().ok()) {
+            if p.join("reference.json").is_file() {
+                out.push((k, p));
+            }
+        }
+    }
+    out.sort();
+    if out.is_empty() {
+        bail!(
+            "--path-traced: {} has no day-K references (ci/path-traced-references renders them), or leave out --protocol day-cycle",
+            dir.display()
+        );
+    }
+    for (k, p) in &out {
+        let want = Some([*k, s.day_frames as u64]);
+        let r = Reference::load(p)?;
+        if r.meta.day_cycle != want {
+            bail!(
+                "--path-traced: {} was rendered for day cycle {:?} ([frame, frames]); this evaluation is frame {k} of {}",
+                p.display(),
+                r.meta.day_cycle,
+                s.day_frames
+            );
+        }
+    }
+    Ok(out)
 }
 
 /// Runs the static protocols of `s` on the references in `refs/<scene>/`.
@@ -163,67 +206,112 @@ pub fn run(
         let dir = refs.join(&name);
         let r = Reference::load(&dir).with_context(|| format!("--path-traced: scene {name}"))?;
         let scene = load(s, &name)?;
-        let spot = scene.object.with_context(|| format!("scene {} has no [object] spot", scene.name))?;
-        let settings = InsertSettings {
-            config: RenderConfig {
-                width: r.meta.width,
-                height: r.meta.height,
-                shadow_res: s.shadow_res,
-                ref_shadow_res: s.shadow_res,
-                batch_layers: 32,
-                ..Default::default()
-            },
-            lights,
-            ref_lights: lights,
-            object: ObjectKind::Sphere,
-            at: spot.position,
-            radius: spot.radius,
-            albedo: [0.8; 3],
-            estimate: Default::default(),
-        };
+        let settings = photo_settings(s, &scene, &r, lights)?;
         progress(&format!("path-traced {name}: digital view"));
         let twin = PhotoTwin::render(core, &scene, &settings, r.meta.width, r.meta.height, &mut |_| {})?;
-        let plain = EstimateOptions { method: Method::Plain, ..Default::default() };
         for &p in s.protocols.iter().filter(|&&p| p != Protocol::DayCycle) {
             if !scene_list(s, p).contains(&name) {
                 continue;
             }
             let reference = p.reference(&thesis).expect("static protocol");
             for k in 0..reference.true_la.len() {
+                progress(&format!("path-traced {name} {} setting {}", p.name(), k + 1));
                 let la = reference.true_la[k].map(|x| x as f32);
                 let ld = reference.true_ld[k].map(|x| x as f32);
-                for full in [true, false] {
-                    progress(&format!("path-traced {name} {} setting {}", p.name(), k + 1));
-                    let photo = r.photo(la, ld, full, false);
-                    let truth = r.photo(la, ld, full, true);
-                    let res = twin.insert(&photo, 1.0, Some(&truth))?;
-                    let (tla, tld) = (la.map(|x| x as f64), ld.map(|x| x as f64));
-                    let w = worst(&res.estimate, tla, tld);
-                    let pw = worst(&twin.estimate(&photo, &plain)?, tla, tld);
-                    let score = res.metrics.truth.as_ref();
-                    out.push(PathTracedResult {
-                        protocol: p,
-                        scene: name.clone(),
-                        setting: k + 1,
-                        photo: if full { "full" } else { "direct" },
-                        true_la: tla,
-                        true_ld: tld,
-                        la: res.metrics.estimate.la,
-                        ld: res.metrics.estimate.ld,
-                        worst_error: w,
-                        plain_worst_error: pw,
-                        status: res.metrics.status.clone(),
-                        reason: res.metrics.reason.clone(),
-                        ok_but_wrong: res.metrics.status == "ok" && w > 0.10,
-                        psnr_object_shadow_db: score.and_then(|t| t.psnr_db.object_and_shadow),
-                        psnr_object_db: score.and_then(|t| t.psnr_db.object),
-                    });
-                }
+                step(&twin, &r, p, &name, k + 1, la, ld, &mut out)?;
             }
         }
         metas.push(r.meta);
     }
+    if s.protocols.contains(&Protocol::DayCycle) {
+        let cycle = super::thesis_day_cycle(&thesis, s.day_frames);
+        for name in scene_list(s, Protocol::DayCycle) {
+            let base = load(s, &name)?;
+            for (k, dir) in day_frames(s, refs, &name)? {
+                let r = Reference::load(&dir)?;
+                let l = cycle.at(k);
+                let mut scene = base.clone();
+                (scene.sun_direction, scene.la, scene.ld) = (l.sun_direction, l.la, l.ld);
+                progress(&format!("path-traced {name} day-cycle frame {k}"));
+                let twin = PhotoTwin::render(
+                    core,
+                    &scene,
+                    &photo_settings(s, &scene, &r, lights)?,
+                    r.meta.width,
+                    r.meta.height,
+                    &mut |_| {},
+                )?;
+                step(&twin, &r, Protocol::DayCycle, &name, k as usize, l.la, l.ld, &mut out)?;
+                metas.push(r.meta);
+            }
+        }
+    }
     Ok((out, metas))
+}
+
+/// The insertion settings of a path-traced reference: its size, the scene's object spot.
+fn photo_settings(s: &EvalSettings, scene: &crate::scene::Scene, r: &Reference, lights: u32) -> Result<InsertSettings> {
+    let spot = scene.object.with_context(|| format!("scene {} has no [object] spot", scene.name))?;
+    Ok(InsertSettings {
+        config: RenderConfig {
+            width: r.meta.width,
+            height: r.meta.height,
+            shadow_res: s.shadow_res,
+            ref_shadow_res: s.shadow_res,
+            batch_layers: 32,
+            ..Default::default()
+        },
+        lights,
+        ref_lights: lights,
+        object: ObjectKind::Sphere,
+        at: spot.position,
+        radius: spot.radius,
+        albedo: [0.8; 3],
+        estimate: Default::default(),
+    })
+}
+
+/// One step: the photos of light (La, Ld), interreflected and direct-only, estimated (robust
+/// and plain), composited and scored.
+#[allow(clippy::too_many_arguments)]
+fn step(
+    twin: &PhotoTwin,
+    r: &Reference,
+    p: Protocol,
+    name: &str,
+    setting: usize,
+    la: [f32; 3],
+    ld: [f32; 3],
+    out: &mut Vec<PathTracedResult>,
+) -> Result<()> {
+    let plain = EstimateOptions { method: Method::Plain, ..Default::default() };
+    for full in [true, false] {
+        let photo = r.photo(la, ld, full, false);
+        let truth = r.photo(la, ld, full, true);
+        let res = twin.insert(&photo, 1.0, Some(&truth))?;
+        let (tla, tld) = (la.map(|x| x as f64), ld.map(|x| x as f64));
+        let w = worst(&res.estimate, tla, tld);
+        let pw = worst(&twin.estimate(&photo, &plain)?, tla, tld);
+        let score = res.metrics.truth.as_ref();
+        out.push(PathTracedResult {
+            protocol: p,
+            scene: name.to_string(),
+            setting,
+            photo: if full { "full" } else { "direct" },
+            true_la: tla,
+            true_ld: tld,
+            la: res.metrics.estimate.la,
+            ld: res.metrics.estimate.ld,
+            worst_error: w,
+            plain_worst_error: pw,
+            status: res.metrics.status.clone(),
+            reason: res.metrics.reason.clone(),
+            ok_but_wrong: res.metrics.status == "ok" && w > 0.10,
+            psnr_object_shadow_db: score.and_then(|t| t.psnr_db.object_and_shadow),
+            psnr_object_db: score.and_then(|t| t.psnr_db.object),
+        });
+    }
+    Ok(())
 }
 
 /// The Markdown table: per scene, protocol and photo kind, La/Ld worst error (median / worst
@@ -279,17 +367,24 @@ pub fn table(results: &[PathTracedResult], metas: &[ReferenceMeta]) -> String {
         100.0 * px,
         full.len()
     ));
+    let mut seen: Vec<(String, String, usize)> = vec![];
     for meta in metas {
-        md.push_str(&format!(
-            "\n- {}: Mitsuba {} scalar_rgb, {}x{}, {} spp (ldsampler, box filter), max_depth {} (full) and {} (direct)",
-            meta.scene,
+        let line = format!(
+            "Mitsuba {} scalar_rgb, {}x{}, {} spp (ldsampler, box filter), max_depth {} (full) and {} (direct)",
             meta.mitsuba,
             meta.width,
             meta.height,
             meta.spp,
             meta.max_depth_full.map_or("-".into(), |d| d.to_string()),
             meta.max_depth_direct
-        ));
+        );
+        match seen.iter_mut().find(|(sc, l, _)| *sc == meta.scene && *l == line) {
+            Some(e) => e.2 += 1,
+            None => seen.push((meta.scene.clone(), line, 1)),
+        }
+    }
+    for (scene, line, n) in seen {
+        md.push_str(&format!("\n- {scene} ({n} reference{}): {line}", if n == 1 { "" } else { "s" }));
     }
     md.push('\n');
     md
