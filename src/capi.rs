@@ -710,7 +710,7 @@ pub unsafe extern "C" fn sunsky_photo_composite(
             ),
             _ => setting_fail(&e),
         })?;
-        let res = crate::insert::photo::run_photo(&c.core, &sc.scene, &insert, &photo, 1.0, None, &mut |_| {})
+        let res = crate::insert::photo::run_photo(&c.core, &sc.scene, &insert, &photo, 1.0, None, 1, &mut |_| {})
             .map_err(|e| Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("{e:#}")))?;
         let per_pixel = if img.format == SUNSKY_FORMAT_RGBA32F { 4 } else { 3 };
         for y in 0..img.height as usize {

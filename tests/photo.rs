@@ -229,7 +229,8 @@ fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
     let (cap, clean) = own_photo(&core, &scene, 160, 120);
     let s = insert_settings(&scene);
     let run = |photo: &sunsky::estimate_io::Photo| {
-        sunsky::insert::photo::run_photo(&core, &scene, &s, photo, 1.0, None, &mut |_| {}).expect("photo insert runs")
+        sunsky::insert::photo::run_photo(&core, &scene, &s, photo, 1.0, None, 1, &mut |_| {})
+            .expect("photo insert runs")
     };
     let a = run(&clean);
     // The background shows anything at all: a sky, black, garbage.
@@ -469,4 +470,35 @@ fn eval_against_the_path_tracer_never_says_ok_when_far_off() {
     }
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("## Against the path tracer"), "report.md lacks the second reference");
+}
+
+/// The pixel footprint: on a direct-only path-traced photo of wall_holes (fine textures), the
+/// digital view sampled at the pixel centre errs by about 13 %; with 4x4 samples per photo
+/// pixel, box-averaged (`--footprint 4`), by under 2 %, and the status is `ok`.
+#[test]
+fn the_photo_footprint_carries_the_direct_only_accuracy() {
+    let Some(py) = mitsuba() else { return };
+    let (_, r) = reference(&py, "wall_holes", 160, 120, 64, &[]);
+    let scene = shipped("wall_holes");
+    let worst = |footprint: &str| {
+        let o = sunsky()
+            .args(["estimate", "scenes/wall_holes.toml", "--json", "--validation", "--footprint", footprint, "--photo"])
+            .arg(r.join("photo_direct.exr"))
+            .output()
+            .unwrap();
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let w = (0..3)
+            .map(|k| {
+                let la = (j["La"][k].as_f64().unwrap() / scene.la[k] as f64 - 1.0).abs();
+                let ld = (j["Ld"][k].as_f64().unwrap() / scene.ld[k] as f64 - 1.0).abs();
+                la.max(ld)
+            })
+            .fold(0.0, f64::max);
+        eprintln!("--footprint {footprint}: worst error {:.2} %, status {}", 100.0 * w, j["status"]);
+        (w, j["status"].as_str().unwrap().to_string())
+    };
+    let (centre, _) = worst("1");
+    let (boxed, status) = worst("4");
+    assert!(centre > 0.05, "pixel-centre error {:.2} %: the footprint test lost its contrast", 100.0 * centre);
+    assert!(boxed < 0.02 && status == "ok", "with the footprint: {:.2} %, {status}", 100.0 * boxed);
 }

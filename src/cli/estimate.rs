@@ -15,6 +15,10 @@ pub struct EstimateArgs {
     /// Photo mode: hemisphere lights of the digital view.
     #[arg(long, value_name = "N", default_value_t = 256, allow_hyphen_values = true)]
     pub lights: u32,
+    /// Photo mode: render the digital view with K x K samples per photo pixel, box-averaged
+    /// (a photo pixel averages its footprint; 1: one pixel-centre sample).
+    #[arg(long, value_name = "K", default_value_t = 1, requires = "photo", allow_hyphen_values = true)]
+    pub footprint: u32,
     /// Photo mode: shadow-map resolution of the digital view.
     #[arg(long, value_name = "R", default_value_t = 1024, allow_hyphen_values = true)]
     pub shadow_res: u32,
@@ -75,14 +79,11 @@ fn photo_input(
     config.check().map_err(|e| {
         anyhow::anyhow!("{} (the photo {} is {}x{})", e.for_flag(), photo_path.display(), photo.width, photo.height)
     })?;
+    if !(1..=crate::insert::photo::MAX_FOOTPRINT).contains(&a.footprint) {
+        bail!("--footprint {}: must be 1..={}", a.footprint, crate::insert::photo::MAX_FOOTPRINT);
+    }
     let core = start_device(&a.device)?;
-    let mut r = Renderer::new(core.clone(), scene.clone(), config)?;
-    let mut p = FrameParams::from_scene(&scene, a.lights);
-    p.lights = a.lights;
-    p.camera_view = false;
-    r.render_frame(&p, &mut |_, _| {})?;
-    let mut capture = r.read_capture(&p);
-    drop(r);
+    let mut capture = crate::insert::photo::digital_view(&core, &scene, &config, a.lights, a.footprint)?;
     capture.radiance = photo.estimate_radiance();
     capture.meta.truth = None;
     Ok((crate::estimate_io::LoadedInput { capture, clip_level: photo.clip_level, layout: "photo" }, Some(core)))

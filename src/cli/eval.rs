@@ -40,6 +40,14 @@ pub struct EvalArgs {
     /// path-traced.json and a section of report.md: the static protocols against the path tracer.
     #[arg(long, value_name = "DIR")]
     pub path_traced: Option<PathBuf>,
+    /// With --path-traced: the digital view's samples per photo pixel (K x K, box-averaged; 1:
+    /// pixel centre, as the own-model protocols use).
+    #[arg(long, value_name = "K", default_value_t = 1, requires = "path_traced", allow_hyphen_values = true)]
+    pub footprint: u32,
+    /// With --path-traced: only the comparison against the path tracer (no own-model protocols,
+    /// no report.html).
+    #[arg(long, requires = "path_traced")]
+    pub path_traced_only: bool,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -70,35 +78,40 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
     crate::output::create_dir(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
     let core = start_device(&a.device)?;
     let bar = progress_bar(a.quiet, 1, "{spinner} [{elapsed_precise}] [{bar:30}] {percent}% eta {eta} {msg}");
-    let res = run(&core, &s, &a.out, &mut |done, total, what| {
-        bar.set_length(total.max(1));
-        bar.set_position(done);
-        bar.set_message(what.to_string());
-    })?;
-    bar.finish_and_clear();
-    let files = report::write(&res, &a.out)?;
-    println!("eval       {} protocols on {} in {:.0} s", res.timings.len(), res.machine.device, res.seconds);
-    println!(
-        "{:<14} {:>5} {:>17} {:>17} {:>17} {:>17}",
-        "protocol", "N", "sunsky La med/max", "sunsky Ld med/max", "thesis La med/max", "thesis Ld med/max"
-    );
-    let p = |x: f64| if x.is_finite() { format!("{:.2}%", 100.0 * x) } else { "missing".into() };
-    let st = |s: Option<crate::eval::Stat>| s.map_or("-".to_string(), |s| format!("{}/{}", p(s.median), p(s.worst)));
-    for r in &res.summary {
+    let mut files = vec![];
+    if !a.path_traced_only {
+        let res = run(&core, &s, &a.out, &mut |done, total, what| {
+            bar.set_length(total.max(1));
+            bar.set_position(done);
+            bar.set_message(what.to_string());
+        })?;
+        bar.finish_and_clear();
+        files = report::write(&res, &a.out)?;
+        println!("eval       {} protocols on {} in {:.0} s", res.timings.len(), res.machine.device, res.seconds);
         println!(
             "{:<14} {:>5} {:>17} {:>17} {:>17} {:>17}",
-            r.protocol.name(),
-            r.lights,
-            st(Some(r.sunsky_la)),
-            st(Some(r.sunsky_ld)),
-            st(r.thesis_la),
-            st(r.thesis_ld)
+            "protocol", "N", "sunsky La med/max", "sunsky Ld med/max", "thesis La med/max", "thesis Ld med/max"
         );
+        let p = |x: f64| if x.is_finite() { format!("{:.2}%", 100.0 * x) } else { "missing".into() };
+        let st =
+            |s: Option<crate::eval::Stat>| s.map_or("-".to_string(), |s| format!("{}/{}", p(s.median), p(s.worst)));
+        for r in &res.summary {
+            println!(
+                "{:<14} {:>5} {:>17} {:>17} {:>17} {:>17}",
+                r.protocol.name(),
+                r.lights,
+                st(Some(r.sunsky_la)),
+                st(Some(r.sunsky_ld)),
+                st(r.thesis_la),
+                st(r.thesis_ld)
+            );
+        }
     }
     if let Some(dir) = &a.path_traced {
         let n = *s.lights.iter().max().expect("validated: at least one");
-        let (results, metas) =
-            crate::eval::path_traced::run(&core, &s, dir, n, &mut |what| bar.set_message(what.to_string()))?;
+        let (results, metas) = crate::eval::path_traced::run(&core, &s, dir, n, a.footprint, &mut |what| {
+            bar.set_message(what.to_string())
+        })?;
         let md = crate::eval::path_traced::table(&results, &metas);
         println!("\nagainst the path tracer (digital view N={n}):\n{md}");
         crate::output::write_file_named(
@@ -110,10 +123,17 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
             serde_json::to_string_pretty(&serde_json::json!({"lights": n, "references": metas, "results": results}))?,
         )?;
         let report = a.out.join("report.md");
-        let mut text = crate::output::read_input_text(&report, crate::output::MAX_TEXT_BYTES)?;
-        text.push_str(&format!("\n## Against the path tracer (second reference; digital view N={n})\n\n{md}"));
-        crate::output::write_file_named(&report, text)?;
+        if !a.path_traced_only {
+            let mut text = crate::output::read_input_text(&report, crate::output::MAX_TEXT_BYTES)?;
+            text.push_str(&format!(
+                "\n## Against the path tracer (second reference; digital view N={n}, footprint {})\n\n{md}",
+                a.footprint
+            ));
+            crate::output::write_file_named(&report, text)?;
+        }
     }
-    println!("wrote      {} ({} files)", a.out.join("report.html").display(), files.len());
+    if !files.is_empty() {
+        println!("wrote      {} ({} files)", a.out.join("report.html").display(), files.len());
+    }
     validation_clean(&core)
 }

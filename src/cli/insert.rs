@@ -48,6 +48,10 @@ pub struct InsertArgs {
     /// Photo mode: radiance = image value / exposure (for the photo and the truth).
     #[arg(long, default_value_t = 1.0, allow_hyphen_values = true, requires = "photo")]
     pub exposure: f32,
+    /// Photo mode: render the estimate's digital view with K x K samples per photo pixel,
+    /// box-averaged (a photo pixel averages its footprint; 1: one pixel-centre sample).
+    #[arg(long, value_name = "K", default_value_t = 1, requires = "photo", allow_hyphen_values = true)]
+    pub footprint: u32,
     /// Photo mode: a photo of the scene with the object really there, to score the composite.
     #[arg(long, value_name = "FILE", requires = "photo")]
     pub truth: Option<PathBuf>,
@@ -192,11 +196,17 @@ fn insert_photo(
     let core = start_device(&a.device)?;
     let t0 = Instant::now();
     let bar = if a.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
-    let res =
-        crate::insert::photo::run_photo(&core, scene, settings, &photo, a.exposure, truth.as_ref(), &mut |step| {
-            bar.set_message(step.to_string())
-        })
-        .with_context(|| format!("inserting into {} (scene {})", photo_path.display(), scene_path.display()))?;
+    let res = crate::insert::photo::run_photo(
+        &core,
+        scene,
+        settings,
+        &photo,
+        a.exposure,
+        truth.as_ref(),
+        a.footprint,
+        &mut |step| bar.set_message(step.to_string()),
+    )
+    .with_context(|| format!("inserting into {} (scene {})", photo_path.display(), scene_path.display()))?;
     bar.finish_and_clear();
     let files = res.write(&a.out)?;
     let m = &res.metrics;

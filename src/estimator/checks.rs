@@ -144,6 +144,10 @@ pub(super) fn assemble(mut channels: [ChannelEstimate; 3], pixels: usize, opt: &
         if !values.is_empty() && values.iter().all(|v| v.abs() <= 1e-12) {
             loose.push("no light at all: the camera view is black in every usable pixel".into());
         }
+        // An iteration that did not settle has not found the fit its weights describe.
+        if !c.converged {
+            loose.push("the robust fit did not converge".to_string());
+        }
         if let Some(m) = c.misfit_shift.filter(|&m| !(m <= opt.max_misfit_shift)) {
             loose.push(format!(
                 "the model leaves light unexplained: fitting light from the occluded directions too \

@@ -183,7 +183,8 @@ pub struct Estimate {
     pub method: Method,
     pub degenerate: bool,
     /// Every term estimated, but not trustworthy: a standard error above `max_relative_stderr` of
-    /// its value, a negative term, or a robust fit with less than `min_inlier_fraction` inliers.
+    /// its value, a negative term, a robust fit with less than `min_inlier_fraction` inliers or
+    /// that did not converge, or a misfit check that moves La/Ld by more than `max_misfit_shift`.
     pub uncertain: bool,
     pub reason: Option<String>,
 }

@@ -197,6 +197,7 @@ pub fn run(
     s: &EvalSettings,
     refs: &Path,
     lights: u32,
+    footprint: u32,
     progress: &mut dyn FnMut(&str),
 ) -> Result<(Vec<PathTracedResult>, Vec<ReferenceMeta>)> {
     let thesis = ThesisProtocols::embedded();
@@ -208,7 +209,7 @@ pub fn run(
         let scene = load(s, &name)?;
         let settings = photo_settings(s, &scene, &r, lights)?;
         progress(&format!("path-traced {name}: digital view"));
-        let twin = PhotoTwin::render(core, &scene, &settings, r.meta.width, r.meta.height, &mut |_| {})?;
+        let twin = PhotoTwin::render(core, &scene, &settings, r.meta.width, r.meta.height, footprint, &mut |_| {})?;
         for &p in s.protocols.iter().filter(|&&p| p != Protocol::DayCycle) {
             if !scene_list(s, p).contains(&name) {
                 continue;
@@ -239,6 +240,7 @@ pub fn run(
                     &photo_settings(s, &scene, &r, lights)?,
                     r.meta.width,
                     r.meta.height,
+                    footprint,
                     &mut |_| {},
                 )?;
                 step(&twin, &r, Protocol::DayCycle, &name, k as usize, l.la, l.ld, &mut out)?;

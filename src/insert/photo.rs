@@ -78,6 +78,83 @@ fn light_of(est: &Estimate) -> (Light, Light) {
     (Light { la, ld }, Light { la: sla, ld: sld })
 }
 
+/// Largest `--footprint`: the digital view is rendered at footprint^2 times the photo's pixels.
+pub const MAX_FOOTPRINT: u32 = 8;
+
+/// The digital view of `scene` for a photo of `config`'s size: rendered at `footprint` times
+/// the width and height and box-averaged per photo pixel (albedo per channel, c, s, and the
+/// normal, renormalised), so that its pixels cover what a photo's pixel covers; a photo pixel
+/// with background anywhere in its footprint is background. `footprint` 1 is one pixel-centre
+/// sample. (Averaging the model's columns instead would be exact; docs/path-traced-reference.md
+/// measures both.) No camera view is rendered: the photo is one.
+pub fn digital_view(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    config: &crate::renderer::RenderConfig,
+    lights: u32,
+    footprint: u32,
+) -> Result<crate::capture::Capture> {
+    if !(1..=MAX_FOOTPRINT).contains(&footprint) {
+        bail!("--footprint {footprint}: must be 1..={MAX_FOOTPRINT}");
+    }
+    let (w, h, f) = (config.width as usize, config.height as usize, footprint as usize);
+    let mut big = config.clone();
+    big.width *= footprint;
+    big.height *= footprint;
+    let mut r = crate::renderer::Renderer::new(core.clone(), scene.clone(), big)?;
+    let mut p = FrameParams::from_scene(scene, lights);
+    p.lights = lights;
+    p.camera_view = false;
+    r.render_frame(&p, &mut |_, _| {})?;
+    let mut c = r.read_capture(&p);
+    drop(r);
+    c.meta.truth = None;
+    if f == 1 {
+        return Ok(c);
+    }
+    let n = w * h;
+    let mut out = crate::capture::Capture {
+        width: w as u32,
+        height: h as u32,
+        radiance: vec![[0.0; 3]; n],
+        albedo: vec![[0.0; 3]; n],
+        normal: vec![[0.0; 3]; n],
+        shadow: vec![0.0; n],
+        ambient: vec![0.0; n],
+        depth: vec![f32::INFINITY; n],
+        meta: c.meta.clone(),
+    };
+    out.meta.width = w as u32;
+    out.meta.height = h as u32;
+    let inv = 1.0 / (f * f) as f32;
+    for y in 0..h {
+        for x in 0..w {
+            let (mut rho, mut nrm, mut s, mut a, mut d) = ([0.0f32; 3], Vec3::ZERO, 0.0f32, 0.0f32, 0.0f32);
+            let mut all = true;
+            for dy in 0..f {
+                for dx in 0..f {
+                    let j = (y * f + dy) * w * f + x * f + dx;
+                    all &= c.is_foreground(j);
+                    (0..3).for_each(|k| rho[k] += c.albedo[j][k]);
+                    nrm += Vec3::from(c.normal[j]);
+                    s += c.shadow[j];
+                    a += c.ambient[j];
+                    d += c.depth[j];
+                }
+            }
+            let i = y * w + x;
+            if all && nrm.length() > 1e-6 {
+                out.albedo[i] = rho.map(|v| v * inv);
+                out.normal[i] = nrm.normalize().into();
+                out.shadow[i] = s * inv;
+                out.ambient[i] = a * inv;
+                out.depth[i] = d * inv;
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// The twin's side of a photo insertion, which depends on neither the photo nor the light:
 /// the digital view before the object (no radiance) and the after-view visibilities, rendered
 /// once at the photo's size. `insert` then takes any number of photos of that size (the
@@ -90,15 +167,20 @@ pub struct PhotoTwin {
 }
 
 impl PhotoTwin {
-    /// Renders the twin of `scene` with the object of `s` at `width` x `height`.
+    /// Renders the twin of `scene` with the object of `s` at `width` x `height`; the estimate's
+    /// digital view with `footprint` x `footprint` samples per pixel (`digital_view`).
     pub fn render(
         core: &Arc<VulkanCore>,
         scene: &Scene,
         s: &InsertSettings,
         width: u32,
         height: u32,
+        footprint: u32,
         progress: &mut dyn FnMut(&str),
     ) -> Result<PhotoTwin> {
+        if !(1..=MAX_FOOTPRINT).contains(&footprint) {
+            bail!("--footprint {footprint}: must be 1..={MAX_FOOTPRINT}");
+        }
         let mut s = s.clone();
         s.config.width = width;
         s.config.height = height;
@@ -112,8 +194,15 @@ impl PhotoTwin {
         p.lights = s.lights;
         p.camera_view = false;
         r.renderer_mut().render_frame(&p, &mut |_, _| {})?;
-        let mut before = r.renderer().read_capture(&p);
-        before.meta.truth = None;
+        // The estimate's digital view: this one, or one with the photo's pixel footprint.
+        let before = if footprint == 1 {
+            let mut b = r.renderer().read_capture(&p);
+            b.meta.truth = None;
+            b
+        } else {
+            progress("digital view with the photo's pixel footprint");
+            digital_view(core, scene, &s.config, s.lights, footprint)?
+        };
         progress("the object's visibility");
         p.camera_view = true;
         r.render_insert(&p, Vec3::ZERO)?;
@@ -239,6 +328,7 @@ pub fn run_photo(
     photo: &Photo,
     exposure: f32,
     truth: Option<&Photo>,
+    footprint: u32,
     progress: &mut dyn FnMut(&str),
 ) -> Result<PhotoInsertResult> {
     if let Some(t) = truth {
@@ -252,7 +342,7 @@ pub fn run_photo(
             );
         }
     }
-    let twin = PhotoTwin::render(core, scene, s, photo.width, photo.height, progress)?;
+    let twin = PhotoTwin::render(core, scene, s, photo.width, photo.height, footprint, progress)?;
     progress("estimate from the photo and composite");
     twin.insert(photo, exposure, truth)
 }
