@@ -86,7 +86,19 @@ fn auto_pick_is_near_the_knee_and_shards_merge_to_one_run() {
         (auto_pick(&refs, tol).expect("auto pick by work"), sunsky::study::knee(&refs, tol).expect("knee by work"));
     eprintln!("by work: auto {auto_w:?}\nknee {knee_w:?}");
     assert!(auto_w.err <= tol, "auto pick by work: error {} > tolerance {tol}", auto_w.err);
-    assert!(auto_w.cold_ms <= 2.0 * knee_w.cold_ms, "auto pick {auto_w:?} vs knee {knee_w:?} (work)");
+    // Compared by the picked configurations' work counts, not by any clock.
+    let work_of = |p: &sunsky::study::Pick| {
+        one.configs
+            .iter()
+            .find(|c| c.lights == p.lights && c.shadow_res == p.shadow_res)
+            .expect("picked from the sweep")
+            .work
+    };
+    let (auto_work, knee_work) = (work_of(&auto_w), work_of(&knee_w));
+    assert!(
+        auto_work <= 2 * knee_work,
+        "auto pick work {auto_work} vs knee work {knee_work} ({auto_w:?} vs {knee_w:?})"
+    );
     // Work grows with N at a fixed R and with R at a fixed N.
     let w = |n: u32, r: u32| one.configs.iter().find(|c| c.lights == n && c.shadow_res == r).unwrap().work;
     assert!(w(1, 256) < w(4, 256) && w(4, 256) < w(128, 256) && w(64, 256) < w(64, 512), "work");
