@@ -2,13 +2,9 @@
 
 use super::*;
 
+/// The inserted object's flags (`insert`, `twin`).
 #[derive(Args, Debug)]
-pub struct InsertArgs {
-    /// Scene file (TOML). Default: scenes/wall_holes.toml.
-    pub scene: Option<PathBuf>,
-    /// Output folder: composite.png, truth.png, compare.png, before.png, metrics.json.
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+pub struct ObjectArgs {
     /// The object: `sphere`, or an OBJ file (scaled to --radius, centred at --at).
     #[arg(long, default_value = "sphere")]
     pub object: String,
@@ -21,6 +17,17 @@ pub struct InsertArgs {
     /// Object albedo R,G,B (linear).
     #[arg(long, value_name = "R,G,B", default_value = "0.8,0.8,0.8", allow_hyphen_values = true)]
     pub albedo: String,
+}
+
+#[derive(Args, Debug)]
+pub struct InsertArgs {
+    /// Scene file (TOML). Default: scenes/wall_holes.toml.
+    pub scene: Option<PathBuf>,
+    /// Output folder: composite.png, truth.png, compare.png, before.png, metrics.json.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub object: ObjectArgs,
     /// Hemisphere lights of the digital view (used by the estimate and the object's shading).
     #[arg(long, value_name = "N", default_value_t = 256, allow_hyphen_values = true)]
     pub lights: u32,
@@ -69,29 +76,26 @@ pub struct InsertArgs {
 /// grey sphere). Shared by `insert` and `twin`.
 pub(super) fn object_choice(
     scene: &crate::scene::Scene,
-    object: &str,
-    at: Option<&str>,
-    radius: Option<f32>,
-    albedo: &str,
+    o: &ObjectArgs,
 ) -> Result<(crate::insert::ObjectKind, Vec3, f32, [f32; 3])> {
     use crate::insert::ObjectKind;
     let spot = scene.object_spot();
-    let at = match at {
+    let at = match o.at.as_deref() {
         Some(s) => Vec3::from(parse_triple(s, "--at")?),
         None => spot.position,
     };
-    let radius = radius.unwrap_or(spot.radius);
+    let radius = o.radius.unwrap_or(spot.radius);
     if !(radius.is_finite() && radius > 0.0) {
         bail!("--radius {radius}: must be finite and > 0");
     }
-    let albedo = parse_triple(albedo, "--albedo")?;
+    let albedo = parse_triple(&o.albedo, "--albedo")?;
     if albedo.iter().any(|a| !(0.0..=1.0).contains(a)) {
         bail!("--albedo {albedo:?}: must be linear reflectance in [0, 1]");
     }
-    let kind = if object == "sphere" {
+    let kind = if o.object == "sphere" {
         ObjectKind::Sphere
     } else {
-        let p = PathBuf::from(object);
+        let p = PathBuf::from(&o.object);
         if !p.exists() {
             bail!("--object {}: no such OBJ file (or say `sphere`)", p.display());
         }
@@ -104,7 +108,7 @@ pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
     use crate::insert::{run, InsertSettings};
     let scene_path = a.scene.clone().unwrap_or_else(default_scene);
     let scene = load_scene(&scene_path)?;
-    let (object, at, radius, albedo) = object_choice(&scene, &a.object, a.at.as_deref(), a.radius, &a.albedo)?;
+    let (object, at, radius, albedo) = object_choice(&scene, &a.object)?;
     let settings = InsertSettings {
         config: RenderConfig {
             width: a.width.unwrap_or(640),

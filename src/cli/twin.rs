@@ -9,15 +9,8 @@ pub struct TwinArgs {
     /// Output folder: twin.json, mesh_K.ply, texture_K.exr, object.ply.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
-    /// The object: `sphere`, or an OBJ file (scaled to --radius, centred at --at).
-    #[arg(long, default_value = "sphere")]
-    pub object: String,
-    /// Object centre x,y,z (default: the scene's [object] spot).
-    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
-    pub at: Option<String>,
-    /// Object radius (default: the scene's [object] radius, else 0.3).
-    #[arg(long, value_name = "R", allow_hyphen_values = true)]
-    pub radius: Option<f32>,
+    #[command(flatten)]
+    pub object: insert::ObjectArgs,
     /// The sun and sky of frame K of the evaluation's day cycle (`sunsky eval`; with
     /// --day-frames) instead of the scene's.
     #[arg(long, value_name = "K")]
@@ -25,9 +18,6 @@ pub struct TwinArgs {
     /// Frames of that day cycle.
     #[arg(long, value_name = "F", default_value_t = 400)]
     pub day_frames: u32,
-    /// Object albedo R,G,B (linear).
-    #[arg(long, value_name = "R,G,B", default_value = "0.8,0.8,0.8", allow_hyphen_values = true)]
-    pub albedo: String,
 }
 
 pub(super) fn twin(a: TwinArgs) -> Result<()> {
@@ -44,7 +34,7 @@ pub(super) fn twin(a: TwinArgs) -> Result<()> {
         }
         (scene.sun_direction, scene.la, scene.ld) = (l.sun_direction, l.la, l.ld);
     }
-    let (kind, at, radius, albedo) = insert::object_choice(&scene, &a.object, a.at.as_deref(), a.radius, &a.albedo)?;
+    let (kind, at, radius, albedo) = insert::object_choice(&scene, &a.object)?;
     let mesh = crate::insert::object_mesh(&kind, at, radius)?;
     let files = crate::twin_export::write_twin(
         &scene,

@@ -45,8 +45,21 @@ pub struct Reference {
     parts: [[[Vec<[f32; 3]>; 2]; 2]; 2],
 }
 
-impl Reference {
-    pub fn load(dir: &Path) -> Result<Reference> {
+/// The renders a reference folder holds: [sky, sun] x [direct, full] x [without, with object].
+const RENDERS: [&str; 8] = [
+    "sky_direct.exr",
+    "sky_direct_object.exr",
+    "sky_full.exr",
+    "sky_full_object.exr",
+    "sun_direct.exr",
+    "sun_direct_object.exr",
+    "sun_full.exr",
+    "sun_full_object.exr",
+];
+
+impl ReferenceMeta {
+    /// reference.json of `dir`, checked, and every render it needs present (not yet read).
+    pub fn load(dir: &Path) -> Result<ReferenceMeta> {
         let meta_path = dir.join("reference.json");
         let text = crate::output::read_input_text(&meta_path, crate::output::MAX_TEXT_BYTES).with_context(|| {
             format!("{}: cannot read (render it with tools/mitsuba_reference.py)", meta_path.display())
@@ -56,6 +69,16 @@ impl Reference {
         if meta.format != "sunsky-pathtraced/1" {
             bail!("{}: format {:?} is not sunsky-pathtraced/1", meta_path.display(), meta.format);
         }
+        if let Some(missing) = RENDERS.iter().find(|f| !dir.join(f).is_file()) {
+            bail!("{}: {missing} is missing (render it without --no-object and --direct-only)", dir.display());
+        }
+        Ok(meta)
+    }
+}
+
+impl Reference {
+    pub fn load(dir: &Path) -> Result<Reference> {
+        let meta = ReferenceMeta::load(dir)?;
         let read = |name: String| -> Result<Vec<[f32; 3]>> {
             let p = dir.join(&name);
             let (w, h, v) = crate::capture::read_exr_rgb(&p)?;
@@ -142,14 +165,11 @@ fn static_scenes(s: &EvalSettings) -> Vec<String> {
 /// of `s`'s static protocols.
 pub fn check(s: &EvalSettings, refs: &Path) -> Result<()> {
     for name in static_scenes(s) {
-        Reference::load(&refs.join(&name)).with_context(|| format!("--path-traced: scene {name}"))?;
+        ReferenceMeta::load(&refs.join(&name)).with_context(|| format!("--path-traced: scene {name}"))?;
     }
     if s.protocols.contains(&Protocol::DayCycle) {
         for name in scene_list(s, Protocol::DayCycle) {
-            let frames = day_frames(s, refs, &name)?;
-            for (k, dir) in frames {
-                Reference::load(&dir).with_context(|| format!("--path-traced: scene {name}, day-cycle frame {k}"))?;
-            }
+            day_frames(s, refs, &name)?; // each frame's reference.json and renders checked
         }
     }
     Ok(())
@@ -178,12 +198,12 @@ fn day_frames(s: &EvalSettings, refs: &Path, scene: &str) -> Result<Vec<(u64, st
     }
     for (k, p) in &out {
         let want = Some([*k, s.day_frames as u64]);
-        let r = Reference::load(p)?;
-        if r.meta.day_cycle != want {
+        let meta = ReferenceMeta::load(p)?;
+        if meta.day_cycle != want {
             bail!(
                 "--path-traced: {} was rendered for day cycle {:?} ([frame, frames]); this evaluation is frame {k} of {}",
                 p.display(),
-                r.meta.day_cycle,
+                meta.day_cycle,
                 s.day_frames
             );
         }

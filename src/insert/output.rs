@@ -60,15 +60,25 @@ impl InsertResult {
             to_srgb8(&self.composite_thesis, exposure),
             heat(&self.composite, &self.truth, max_err),
         ];
-        let sheet = side_by_side(w, h, &panels);
-        let p = dir.join("compare.png");
-        crate::output::write_png(&p, sheet.width(), h, sheet.as_raw())?;
-        files.push(p);
-        let p = dir.join("metrics.json");
-        crate::output::write_file_named(&p, serde_json::to_string_pretty(&self.metrics)? + "\n")?;
-        files.push(p);
+        files.extend(write_compare_and_metrics(dir, w, h, &panels, &self.metrics)?);
         Ok(files)
     }
+}
+
+/// compare.png (`panels` side by side) and metrics.json (`metrics`) in `dir`.
+pub(super) fn write_compare_and_metrics(
+    dir: &Path,
+    w: u32,
+    h: u32,
+    panels: &[Vec<[u8; 3]>],
+    metrics: &impl serde::Serialize,
+) -> Result<[PathBuf; 2]> {
+    let sheet = side_by_side(w, h, panels);
+    let compare = dir.join("compare.png");
+    crate::output::write_png(&compare, sheet.width(), h, sheet.as_raw())?;
+    let json = dir.join("metrics.json");
+    crate::output::write_file_named(&json, serde_json::to_string_pretty(metrics)? + "\n")?;
+    Ok([compare, json])
 }
 
 /// Panels of `w` x `h` pixels side by side, 4 grey pixels apart.

@@ -227,20 +227,24 @@ impl PhotoTwin {
         Ok(estimate(&before.estimate_input(), &opts)?)
     }
 
+    /// The truth photo, when given, must be the photo's size.
+    fn check_truth(photo: &Photo, truth: Option<&Photo>) -> Result<()> {
+        match truth {
+            Some(t) if (t.width, t.height) != (photo.width, photo.height) => bail!(
+                "--truth is {}x{}, the photo {}x{}: they must be the same size",
+                t.width,
+                t.height,
+                photo.width,
+                photo.height
+            ),
+            _ => Ok(()),
+        }
+    }
+
     /// Estimates from `photo`, composites the object into it and scores against `truth`.
     pub fn insert(&self, photo: &Photo, exposure: f32, truth: Option<&Photo>) -> Result<PhotoInsertResult> {
         let s = &self.settings;
-        if let Some(t) = truth {
-            if (t.width, t.height) != (photo.width, photo.height) {
-                bail!(
-                    "--truth is {}x{}, the photo {}x{}: they must be the same size",
-                    t.width,
-                    t.height,
-                    photo.width,
-                    photo.height
-                );
-            }
-        }
+        Self::check_truth(photo, truth)?;
         let est = self.estimate(photo, &s.estimate)?;
         if est.channels.iter().any(|c| c.fit == crate::estimator::Fit::None) {
             bail!(
@@ -331,17 +335,8 @@ pub fn run_photo(
     footprint: u32,
     progress: &mut dyn FnMut(&str),
 ) -> Result<PhotoInsertResult> {
-    if let Some(t) = truth {
-        if (t.width, t.height) != (photo.width, photo.height) {
-            bail!(
-                "--truth is {}x{}, the photo {}x{}: they must be the same size",
-                t.width,
-                t.height,
-                photo.width,
-                photo.height
-            );
-        }
-    }
+    // Before the rendering (`insert` checks again, for callers that hold a twin).
+    PhotoTwin::check_truth(photo, truth)?;
     let twin = PhotoTwin::render(core, scene, s, photo.width, photo.height, footprint, progress)?;
     progress("estimate from the photo and composite");
     twin.insert(photo, exposure, truth)
@@ -352,7 +347,7 @@ impl PhotoInsertResult {
     /// (photo | composite | truth, if given | error: against the truth, else what the insertion
     /// changed; one exposure for all) and metrics.json; returns the files.
     pub fn write(&self, dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>> {
-        use super::output::{heat, save, side_by_side, to_srgb8};
+        use super::output::{heat, save, to_srgb8, write_compare_and_metrics};
         crate::output::create_dir_named(dir)?;
         let (w, h) = (self.width, self.height);
         let exposure = crate::colour::exposure_for(self.truth.as_ref().unwrap_or(&self.photo));
@@ -370,13 +365,7 @@ impl PhotoInsertResult {
             panels.push(to_srgb8(t, exposure));
         }
         panels.push(heat(&self.composite, reference, (peak * 0.02).max(1e-6)));
-        let sheet = side_by_side(w, h, &panels);
-        let p = dir.join("compare.png");
-        crate::output::write_png(&p, sheet.width(), h, sheet.as_raw())?;
-        files.push(p);
-        let p = dir.join("metrics.json");
-        crate::output::write_file_named(&p, serde_json::to_string_pretty(&self.metrics)? + "\n")?;
-        files.push(p);
+        files.extend(write_compare_and_metrics(dir, w, h, &panels, &self.metrics)?);
         Ok(files)
     }
 }
