@@ -221,7 +221,10 @@ int32_t sunsky_capture_destroy(struct SunskyCapture *capture);
 // registered to the scene's camera (linear RGB32F or RGBA32F, rows from the top; its width and
 // height replace the settings'); the digital view is rendered at its size, the light is
 // estimated from it (`robust`: 1 IRLS, 0 plain; only pixels with twin geometry are read) and
-// written to `out`, and the composite is written over `image`'s RGB (alpha untouched). Every
+// written to `out`; the estimate's digital view takes `footprint` x `footprint` samples per
+// pixel, box-averaged (0: auto, as the CLI's `--footprint auto`, right for photographs; 1: one
+// pixel-centre sample, for images that were point-sampled, as sunsky's own renders are; at
+// most 8), and the composite is written over `image`'s RGB (alpha untouched). Every
 // pixel the object cannot affect keeps its bits. When the light cannot be determined the
 // image is left as it was and the call fails.
 //
@@ -237,6 +240,7 @@ int32_t sunsky_photo_composite(struct SunskyContext *ctx,
                                float object_radius,
                                const float *object_albedo,
                                int32_t robust,
+                               uint32_t footprint,
                                struct SunskyEstimate *out);
 
 // Starts the real-time loop on `scene`: the day cycle over `cycle_frames` frames (>= 2), a

@@ -643,7 +643,10 @@ pub unsafe extern "C" fn sunsky_capture_destroy(capture: *mut SunskyCapture) -> 
 /// registered to the scene's camera (linear RGB32F or RGBA32F, rows from the top; its width and
 /// height replace the settings'); the digital view is rendered at its size, the light is
 /// estimated from it (`robust`: 1 IRLS, 0 plain; only pixels with twin geometry are read) and
-/// written to `out`, and the composite is written over `image`'s RGB (alpha untouched). Every
+/// written to `out`; the estimate's digital view takes `footprint` x `footprint` samples per
+/// pixel, box-averaged (0: auto, as the CLI's `--footprint auto`, right for photographs; 1: one
+/// pixel-centre sample, for images that were point-sampled, as sunsky's own renders are; at
+/// most 8), and the composite is written over `image`'s RGB (alpha untouched). Every
 /// pixel the object cannot affect keeps its bits. When the light cannot be determined the
 /// image is left as it was and the call fails.
 ///
@@ -661,11 +664,20 @@ pub unsafe extern "C" fn sunsky_photo_composite(
     object_radius: f32,
     object_albedo: *const f32,
     robust: i32,
+    footprint: u32,
     out: *mut SunskyEstimate,
 ) -> i32 {
     guard(|| {
         let c = handle(ctx, Kind::Context, "ctx")?;
         let sc = handle(scene, Kind::Scene, "scene")?;
+        let footprint = match footprint {
+            0 => crate::insert::photo::Footprint::Auto,
+            k @ 1..=crate::insert::photo::MAX_FOOTPRINT => crate::insert::photo::Footprint::Samples(k),
+            k => {
+                let max = crate::insert::photo::MAX_FOOTPRINT;
+                return fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("footprint {k}: must be 0 (auto) or 1..={max}"));
+            }
+        };
         let Some(img) = image.as_ref() else { return fail(SUNSKY_ERROR_NULL_POINTER, "image is null") };
         if object_position.is_null() || object_albedo.is_null() {
             return fail(SUNSKY_ERROR_NULL_POINTER, "object_position or object_albedo is null");
@@ -710,7 +722,7 @@ pub unsafe extern "C" fn sunsky_photo_composite(
             ),
             _ => setting_fail(&e),
         })?;
-        let res = crate::insert::photo::run_photo(&c.core, &sc.scene, &insert, &photo, 1.0, None, 1, &mut |_| {})
+        let res = crate::insert::photo::run_photo(&c.core, &sc.scene, &insert, &photo, 1.0, None, footprint, &mut |_| {})
             .map_err(|e| Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("{e:#}")))?;
         let per_pixel = if img.format == SUNSKY_FORMAT_RGBA32F { 4 } else { 3 };
         for y in 0..img.height as usize {

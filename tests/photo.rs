@@ -6,14 +6,16 @@
 //! a change to the scene, the exporter or the tool renders afresh.
 
 /// Object + shadow PSNR of photo mode on the path-traced wall_holes photo (160x120, 64 spp,
-/// max_depth 6): 32.5 dB measured with Mitsuba 3.9.1 on lavapipe, less 2.5 dB for another
-/// machine's floating point. The gap to 35 dB is the bounce light today's model lacks.
-const PATH_TRACED_INSERT_MIN_DB: f64 = 30.0;
+/// max_depth 6, the default footprint: 4x4): 33.1 dB measured with Mitsuba 3.9.1 on lavapipe
+/// (32.5 dB at the pixel centre), less 2.5 dB for another machine's floating point. The gap to
+/// 35 dB is the bounce light today's model lacks.
+const PATH_TRACED_INSERT_MIN_DB: f64 = 30.5;
 
 mod common;
 use common::*;
 use std::path::{Path, PathBuf};
 use sunsky::capture::read_exr_rgb;
+use sunsky::insert::photo::Footprint;
 
 /// The venv's python, or None (skip) where there is none and the suite does not require it.
 fn mitsuba() -> Option<PathBuf> {
@@ -229,7 +231,8 @@ fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
     let (cap, clean) = own_photo(&core, &scene, 160, 120);
     let s = insert_settings(&scene);
     let run = |photo: &sunsky::estimate_io::Photo| {
-        sunsky::insert::photo::run_photo(&core, &scene, &s, photo, 1.0, None, 1, &mut |_| {})
+        // Footprint 1: the photo is sunsky's own point-sampled camera view.
+        sunsky::insert::photo::run_photo(&core, &scene, &s, photo, 1.0, None, Footprint::Samples(1), &mut |_| {})
             .expect("photo insert runs")
     };
     let a = run(&clean);
@@ -300,6 +303,9 @@ fn photo_mode_from_the_command_line() {
                 "--validation",
                 "--lights",
                 "64",
+                // sunsky's own camera view is point-sampled: one sample per pixel.
+                "--footprint",
+                "1",
                 "--exposure",
                 e,
                 "--photo",
@@ -329,7 +335,8 @@ fn photo_mode_from_the_command_line() {
     }
     let out = dir.path().join("ins");
     let o = sunsky()
-        .args(["insert", "scenes/wall_holes.toml", "--validation", "--json", "--lights", "64", "--photo"])
+        .args(["insert", "scenes/wall_holes.toml", "--validation", "--json", "--lights", "64", "--footprint", "1"])
+        .arg("--photo")
         .arg(&exr)
         .arg("--truth")
         .arg(&exr)
@@ -360,6 +367,9 @@ fn photo_mode_from_the_command_line() {
         (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--exposure", "0"], "--exposure"),
         (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--radiance", ps], "--radiance"),
         (vec!["estimate", "scenes", "--photo", ps], "scenes"),
+        (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--footprint", "9"], "--footprint"),
+        (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--footprint", "-1"], "--footprint"),
+        (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--footprint", "big"], "--footprint"),
         (
             vec![
                 "insert",
@@ -456,6 +466,7 @@ fn eval_against_the_path_tracer_never_says_ok_when_far_off() {
     run_ok(sunsky().args(args).arg("--path-traced").arg(&refs).arg("--out").arg(&out));
     let j: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("path-traced.json")).unwrap()).unwrap();
     let results = j["results"].as_array().unwrap();
+    assert_eq!(j["footprint"], "auto (4)", "photo mode's default footprint at 160x120");
     assert_eq!(results.len(), 8, "4 steps x (interreflected, direct-only)");
     for r in results {
         let (worst, status) = (r["worst_error"].as_f64().unwrap(), r["status"].as_str().unwrap());
@@ -474,19 +485,23 @@ fn eval_against_the_path_tracer_never_says_ok_when_far_off() {
 
 /// The pixel footprint: on a direct-only path-traced photo of wall_holes (fine textures), the
 /// digital view sampled at the pixel centre errs by about 13 %; with 4x4 samples per photo
-/// pixel, box-averaged (`--footprint 4`), by under 2 %, and the status is `ok`.
+/// pixel, box-averaged (`--footprint 4`, what the default `auto` picks at 160x120), by under
+/// 2 %, and the status is `ok`.
 #[test]
 fn the_photo_footprint_carries_the_direct_only_accuracy() {
     let Some(py) = mitsuba() else { return };
     let (_, r) = reference(&py, "wall_holes", 160, 120, 64, &[]);
     let scene = shipped("wall_holes");
-    let worst = |footprint: &str| {
-        let o = sunsky()
-            .args(["estimate", "scenes/wall_holes.toml", "--json", "--validation", "--footprint", footprint, "--photo"])
-            .arg(r.join("photo_direct.exr"))
-            .output()
-            .unwrap();
+    let worst = |footprint: Option<&str>| {
+        let mut c = sunsky();
+        c.args(["estimate", "scenes/wall_holes.toml", "--json", "--validation"]);
+        if let Some(k) = footprint {
+            c.args(["--footprint", k]);
+        }
+        let o = c.arg("--photo").arg(r.join("photo_direct.exr")).output().unwrap();
         let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let expect = footprint.map_or(4, |k| k.parse().unwrap());
+        assert_eq!(j["footprint"], expect, "--footprint {footprint:?} ran with {}", j["footprint"]);
         let w = (0..3)
             .map(|k| {
                 let la = (j["La"][k].as_f64().unwrap() / scene.la[k] as f64 - 1.0).abs();
@@ -494,11 +509,11 @@ fn the_photo_footprint_carries_the_direct_only_accuracy() {
                 la.max(ld)
             })
             .fold(0.0, f64::max);
-        eprintln!("--footprint {footprint}: worst error {:.2} %, status {}", 100.0 * w, j["status"]);
+        eprintln!("--footprint {footprint:?}: worst error {:.2} %, status {}", 100.0 * w, j["status"]);
         (w, j["status"].as_str().unwrap().to_string())
     };
-    let (centre, _) = worst("1");
-    let (boxed, status) = worst("4");
+    let (centre, _) = worst(Some("1"));
+    let (boxed, status) = worst(None);
     assert!(centre > 0.05, "pixel-centre error {:.2} %: the footprint test lost its contrast", 100.0 * centre);
     assert!(boxed < 0.02 && status == "ok", "with the footprint: {:.2} %, {status}", 100.0 * boxed);
 }

@@ -15,10 +15,12 @@ pub struct EstimateArgs {
     /// Photo mode: hemisphere lights of the digital view.
     #[arg(long, value_name = "N", default_value_t = 256, allow_hyphen_values = true)]
     pub lights: u32,
-    /// Photo mode: render the digital view with K x K samples per photo pixel, box-averaged
-    /// (a photo pixel averages its footprint; 1: one pixel-centre sample).
-    #[arg(long, value_name = "K", default_value_t = 1, requires = "photo", allow_hyphen_values = true)]
-    pub footprint: u32,
+    /// Photo mode: the estimate's digital view takes K x K samples per photo pixel,
+    /// box-averaged, as a camera pixel integrates its footprint (auto: 4, fewer for photos
+    /// over 512x512, at most 2048x2048 samples; 1: one pixel-centre sample, for images that were
+    /// point-sampled, as sunsky's own camera view is).
+    #[arg(long, value_name = "K|auto", default_value = "auto", requires = "photo", allow_hyphen_values = true)]
+    pub footprint: crate::insert::photo::Footprint,
     /// Photo mode: shadow-map resolution of the digital view.
     #[arg(long, value_name = "R", default_value_t = 1024, allow_hyphen_values = true)]
     pub shadow_res: u32,
@@ -64,7 +66,7 @@ pub struct EstimateArgs {
 fn photo_input(
     a: &EstimateArgs,
     photo_path: &Path,
-) -> Result<(crate::estimate_io::LoadedInput, Option<std::sync::Arc<VulkanCore>>)> {
+) -> Result<(crate::estimate_io::LoadedInput, Option<std::sync::Arc<VulkanCore>>, Option<u32>)> {
     let scene = load_scene(&a.dir)?;
     check_lights("--lights", a.lights)?;
     let photo = crate::estimate_io::read_photo(photo_path, a.exposure)?;
@@ -79,14 +81,13 @@ fn photo_input(
     config.check().map_err(|e| {
         anyhow::anyhow!("{} (the photo {} is {}x{})", e.for_flag(), photo_path.display(), photo.width, photo.height)
     })?;
-    if !(1..=crate::insert::photo::MAX_FOOTPRINT).contains(&a.footprint) {
-        bail!("--footprint {}: must be 1..={}", a.footprint, crate::insert::photo::MAX_FOOTPRINT);
-    }
+    let footprint = a.footprint.resolve(photo.width, photo.height);
     let core = start_device(&a.device)?;
-    let mut capture = crate::insert::photo::digital_view(&core, &scene, &config, a.lights, a.footprint)?;
+    let mut capture = crate::insert::photo::digital_view(&core, &scene, &config, a.lights, footprint)?;
     capture.radiance = photo.estimate_radiance();
     capture.meta.truth = None;
-    Ok((crate::estimate_io::LoadedInput { capture, clip_level: photo.clip_level, layout: "photo" }, Some(core)))
+    let loaded = crate::estimate_io::LoadedInput { capture, clip_level: photo.clip_level, layout: "photo" };
+    Ok((loaded, Some(core), Some(footprint)))
 }
 
 pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
@@ -107,7 +108,7 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     if !(a.albedo_floor.is_finite() && (0.0..1.0).contains(&a.albedo_floor)) {
         bail!("--albedo-floor {}: must be in [0, 1)", a.albedo_floor);
     }
-    let (loaded, core) = match &a.photo {
+    let (loaded, core, footprint) = match &a.photo {
         Some(photo) => photo_input(&a, photo)?,
         None => {
             let io = crate::estimate_io::InputOptions {
@@ -117,7 +118,7 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
                 linear: a.linear,
                 srgb: a.srgb,
             };
-            (crate::estimate_io::load(&a.dir, &io)?, None)
+            (crate::estimate_io::load(&a.dir, &io)?, None, None)
         }
     };
     let c = &loaded.capture;
@@ -159,6 +160,8 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             "fit": [ch[0].fit, ch[1].fit, ch[2].fit],
             "method": est.method,
             "layout": loaded.layout,
+            // Photo mode: samples per side of a photo pixel in the digital view (--footprint).
+            "footprint": footprint,
             "solve_ms": ms,
             // The estimate as AR engines take light (terms not estimated as 0): see engine_light.
             "engine": crate::engine_light::EngineLight::new(
@@ -174,7 +177,8 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
         }
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
-        println!("{} ({}x{}, {} layout), solved in {:.1} ms", a.dir.display(), c.width, c.height, loaded.layout, ms);
+        let fp = footprint.map_or(String::new(), |k| format!(", digital view {k}x{k} samples per pixel"));
+        println!("{} ({}x{}, {} layout{fp}), solved in {:.1} ms", a.dir.display(), c.width, c.height, loaded.layout, ms);
         println!("{est}");
         if let Some(t) = &truth {
             let f = |v: [Option<f64>; 3]| {

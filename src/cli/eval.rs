@@ -1,6 +1,7 @@
 //! `sunsky eval`: the thesis's evaluation protocols.
 
 use super::*;
+use crate::insert::photo::Footprint;
 
 #[derive(Args, Debug)]
 pub struct EvalArgs {
@@ -40,10 +41,11 @@ pub struct EvalArgs {
     /// path-traced.json and a section of report.md: the static protocols against the path tracer.
     #[arg(long, value_name = "DIR")]
     pub path_traced: Option<PathBuf>,
-    /// With --path-traced: the digital view's samples per photo pixel (K x K, box-averaged; 1:
-    /// pixel centre, as the own-model protocols use).
-    #[arg(long, value_name = "K", default_value_t = 1, requires = "path_traced", allow_hyphen_values = true)]
-    pub footprint: u32,
+    /// With --path-traced: the digital view's samples per photo pixel, K x K box-averaged (1:
+    /// pixel centre, as the own-model protocols use; auto: photo mode's default, 4 for photos up
+    /// to 512x512).
+    #[arg(long, value_name = "K|auto", default_value = "auto", requires = "path_traced", allow_hyphen_values = true)]
+    pub footprint: Footprint,
     /// With --path-traced: only the comparison against the path tracer (no own-model protocols,
     /// no report.html).
     #[arg(long, requires = "path_traced")]
@@ -113,21 +115,22 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
             bar.set_message(what.to_string())
         })?;
         let md = crate::eval::path_traced::table(&results, &metas);
-        println!("\nagainst the path tracer (digital view N={n}):\n{md}");
+        let fp = footprints(a.footprint, &metas);
+        println!("\nagainst the path tracer (digital view N={n}, footprint {fp}):\n{md}");
         crate::output::write_file_named(
             &a.out.join("path-traced.md"),
-            format!("# Against the path tracer (N={n})\n\n{md}"),
+            format!("# Against the path tracer (digital view N={n}, footprint {fp})\n\n{md}"),
         )?;
         crate::output::write_file_named(
             &a.out.join("path-traced.json"),
-            serde_json::to_string_pretty(&serde_json::json!({"lights": n, "references": metas, "results": results}))?,
+            serde_json::to_string_pretty(&serde_json::json!({"lights": n, "footprint": fp, "references": metas, "results": results}))?,
         )?;
         let report = a.out.join("report.md");
         if !a.path_traced_only {
             let mut text = crate::output::read_input_text(&report, crate::output::MAX_TEXT_BYTES)?;
             text.push_str(&format!(
                 "\n## Against the path tracer (second reference; digital view N={n}, footprint {})\n\n{md}",
-                a.footprint
+                fp
             ));
             crate::output::write_file_named(&report, text)?;
         }
@@ -136,4 +139,16 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
         println!("wrote      {} ({} files)", a.out.join("report.html").display(), files.len());
     }
     validation_clean(&core)
+}
+
+/// The footprint as asked and as resolved for the references' sizes: "auto (4)", "1".
+fn footprints(f: Footprint, metas: &[crate::eval::path_traced::ReferenceMeta]) -> String {
+    let mut ks: Vec<u32> = metas.iter().map(|m| f.resolve(m.width, m.height)).collect();
+    ks.sort_unstable();
+    ks.dedup();
+    let ks = ks.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(", ");
+    match f {
+        Footprint::Auto => format!("auto ({ks})"),
+        Footprint::Samples(_) => ks,
+    }
 }

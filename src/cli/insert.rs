@@ -55,10 +55,12 @@ pub struct InsertArgs {
     /// Photo mode: radiance = image value / exposure (for the photo and the truth).
     #[arg(long, default_value_t = 1.0, allow_hyphen_values = true, requires = "photo")]
     pub exposure: f32,
-    /// Photo mode: render the estimate's digital view with K x K samples per photo pixel,
-    /// box-averaged (a photo pixel averages its footprint; 1: one pixel-centre sample).
-    #[arg(long, value_name = "K", default_value_t = 1, requires = "photo", allow_hyphen_values = true)]
-    pub footprint: u32,
+    /// Photo mode: the estimate's digital view takes K x K samples per photo pixel,
+    /// box-averaged, as a camera pixel integrates its footprint (auto: 4, fewer for photos
+    /// over 512x512, at most 2048x2048 samples; 1: one pixel-centre sample, for images that were
+    /// point-sampled, as sunsky's own camera view is).
+    #[arg(long, value_name = "K|auto", default_value = "auto", requires = "photo", allow_hyphen_values = true)]
+    pub footprint: crate::insert::photo::Footprint,
     /// Photo mode: a photo of the scene with the object really there, to score the composite.
     #[arg(long, value_name = "FILE", requires = "photo")]
     pub truth: Option<PathBuf>,
@@ -228,7 +230,13 @@ fn insert_photo(
             core.device_name,
             t0.elapsed().as_secs_f64()
         );
-        println!("estimate   La {:.4?}  Ld {:.4?}  status {}", m.estimate.la, m.estimate.ld, m.status);
+        println!(
+            "estimate   La {:.4?}  Ld {:.4?}  status {}  (digital view {k}x{k} samples per photo pixel)",
+            m.estimate.la,
+            m.estimate.ld,
+            m.status,
+            k = m.footprint
+        );
         if let Some(r) = &m.reason {
             println!("           {r}");
         }

@@ -217,7 +217,7 @@ pub fn run(
     s: &EvalSettings,
     refs: &Path,
     lights: u32,
-    footprint: u32,
+    footprint: crate::insert::photo::Footprint,
     progress: &mut dyn FnMut(&str),
 ) -> Result<(Vec<PathTracedResult>, Vec<ReferenceMeta>)> {
     let thesis = ThesisProtocols::embedded();
@@ -229,7 +229,8 @@ pub fn run(
         let scene = load(s, &name)?;
         let settings = photo_settings(s, &scene, &r, lights)?;
         progress(&format!("path-traced {name}: digital view"));
-        let twin = PhotoTwin::render(core, &scene, &settings, r.meta.width, r.meta.height, footprint, &mut |_| {})?;
+        let k = footprint.resolve(r.meta.width, r.meta.height);
+        let twin = PhotoTwin::render(core, &scene, &settings, r.meta.width, r.meta.height, k, &mut |_| {})?;
         for &p in s.protocols.iter().filter(|&&p| p != Protocol::DayCycle) {
             if !scene_list(s, p).contains(&name) {
                 continue;
@@ -260,7 +261,7 @@ pub fn run(
                     &photo_settings(s, &scene, &r, lights)?,
                     r.meta.width,
                     r.meta.height,
-                    footprint,
+                    footprint.resolve(r.meta.width, r.meta.height),
                     &mut |_| {},
                 )?;
                 step(&twin, &r, Protocol::DayCycle, &name, k as usize, l.la, l.ld, &mut out)?;

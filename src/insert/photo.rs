@@ -27,6 +27,8 @@ pub struct PhotoMetrics {
     pub reason: Option<String>,
     pub fits: [crate::estimator::Fit; 3],
     pub digital_view: crate::capture::Fidelity,
+    /// The estimate's digital view took footprint x footprint samples per photo pixel.
+    pub footprint: u32,
     /// Pixels the object changes (shaded, or shadowed/occluded: E_after != E_before).
     pub changed_pixels: usize,
     /// Against the truth photo, when given.
@@ -80,6 +82,60 @@ fn light_of(est: &Estimate) -> (Light, Light) {
 
 /// Largest `--footprint`: the digital view is rendered at footprint^2 times the photo's pixels.
 pub const MAX_FOOTPRINT: u32 = 8;
+
+/// `--footprint auto` (photo mode's default) takes at most this many samples per side...
+pub const AUTO_FOOTPRINT: u32 = 4;
+/// ...and at most this many digital-view pixels in all (2048 x 2048): 4 for photos up to 512 x
+/// 512, 1 for a 1920 x 1080 one. 4 brings the direct-only path-traced photos to about 1 %
+/// (docs/path-traced-reference.md); the cost is K^2 times the digital view's pixels.
+pub const AUTO_FOOTPRINT_PIXELS: u64 = 2048 * 2048;
+
+/// How many samples per side of a photo pixel the estimate's digital view takes
+/// (`--footprint K|auto`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Footprint {
+    /// [`AUTO_FOOTPRINT`], fewer when the photo is large (`resolve`).
+    #[default]
+    Auto,
+    /// K x K samples, K in 1..=[`MAX_FOOTPRINT`] (1: one pixel-centre sample, right for images
+    /// that were themselves point-sampled, as sunsky's own camera view is).
+    Samples(u32),
+}
+
+impl Footprint {
+    /// The K for a photo of `width` x `height`.
+    pub fn resolve(self, width: u32, height: u32) -> u32 {
+        match self {
+            Footprint::Samples(k) => k,
+            Footprint::Auto => {
+                let px = width as u64 * height as u64;
+                (1..=AUTO_FOOTPRINT).rev().find(|&k| (k as u64).pow(2) * px <= AUTO_FOOTPRINT_PIXELS).unwrap_or(1)
+            }
+        }
+    }
+}
+
+impl std::str::FromStr for Footprint {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        if s.eq_ignore_ascii_case("auto") {
+            return Ok(Footprint::Auto);
+        }
+        match s.trim().parse::<u32>() {
+            Ok(k) if (1..=MAX_FOOTPRINT).contains(&k) => Ok(Footprint::Samples(k)),
+            _ => Err(format!("'{s}': must be auto or a whole number in 1..={MAX_FOOTPRINT}")),
+        }
+    }
+}
+
+impl std::fmt::Display for Footprint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Footprint::Auto => f.write_str("auto"),
+            Footprint::Samples(k) => write!(f, "{k}"),
+        }
+    }
+}
 
 /// The digital view of `scene` for a photo of `config`'s size: rendered at `footprint` times
 /// the width and height and box-averaged per photo pixel (albedo per channel, c, s, and the
@@ -161,6 +217,8 @@ pub fn digital_view(
 /// evaluation against the path tracer composites every protocol step with one render).
 pub struct PhotoTwin {
     pub before: crate::capture::Capture,
+    /// Samples per side of a photo pixel in `before` (`digital_view`).
+    pub footprint: u32,
     pub after: InsertCapture,
     pub settings: InsertSettings,
     pub sun_direction: Vec3,
@@ -211,7 +269,7 @@ impl PhotoTwin {
         if !after.is_object.iter().any(|&b| b) {
             bail!("the object at {} (radius {}) is not visible from the camera", s.at, s.radius);
         }
-        Ok(PhotoTwin { before, after, settings: s, sun_direction: scene.sun_direction })
+        Ok(PhotoTwin { before, footprint, after, settings: s, sun_direction: scene.sun_direction })
     }
 
     /// The light estimated from `photo` (its usable foreground pixels only).
@@ -306,6 +364,7 @@ impl PhotoTwin {
             reason: est.reason.clone(),
             fits: std::array::from_fn(|k| est.channels[k].fit),
             digital_view: crate::capture::Fidelity { lights: s.lights, shadow_res: s.config.shadow_res },
+            footprint: self.footprint,
             changed_pixels: changed.iter().filter(|&&c| c).count(),
             truth: truth_score,
         };
@@ -332,12 +391,13 @@ pub fn run_photo(
     photo: &Photo,
     exposure: f32,
     truth: Option<&Photo>,
-    footprint: u32,
+    footprint: Footprint,
     progress: &mut dyn FnMut(&str),
 ) -> Result<PhotoInsertResult> {
     // Before the rendering (`insert` checks again, for callers that hold a twin).
     PhotoTwin::check_truth(photo, truth)?;
-    let twin = PhotoTwin::render(core, scene, s, photo.width, photo.height, footprint, progress)?;
+    let k = footprint.resolve(photo.width, photo.height);
+    let twin = PhotoTwin::render(core, scene, s, photo.width, photo.height, k, progress)?;
     progress("estimate from the photo and composite");
     twin.insert(photo, exposure, truth)
 }
@@ -367,5 +427,29 @@ impl PhotoInsertResult {
         panels.push(heat(&self.composite, reference, (peak * 0.02).max(1e-6)));
         files.extend(write_compare_and_metrics(dir, w, h, &panels, &self.metrics)?);
         Ok(files)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_footprint_keeps_the_digital_view_within_its_pixel_budget() {
+        let auto = |w, h| Footprint::Auto.resolve(w, h);
+        assert_eq!(auto(160, 120), 4);
+        assert_eq!(auto(512, 512), 4);
+        assert_eq!(auto(513, 512), 3);
+        assert_eq!(auto(640, 480), 3);
+        assert_eq!(auto(1024, 768), 2);
+        assert_eq!(auto(1920, 1080), 1);
+        assert_eq!(auto(8000, 8000), 1, "never below one sample");
+        assert_eq!(Footprint::Samples(7).resolve(1920, 1080), 7, "an explicit K is kept");
+        assert_eq!("auto".parse::<Footprint>(), Ok(Footprint::Auto));
+        assert_eq!("3".parse::<Footprint>(), Ok(Footprint::Samples(3)));
+        for bad in ["0", "9", "-1", "2.5", "", "four"] {
+            let e = bad.parse::<Footprint>().unwrap_err();
+            assert!(e.contains("auto") && e.contains("1..=8"), "'{bad}': {e}");
+        }
     }
 }
