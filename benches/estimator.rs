@@ -51,6 +51,7 @@ fn bench(c: &mut Criterion) {
         ambient: &s.ambient,
         radiance: &s.radiance,
         depth: None,
+        bounce: None,
         sun_direction: [0.3, 0.7, 0.5],
         up: [0.0, 1.0, 0.0],
     };

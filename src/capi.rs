@@ -407,6 +407,7 @@ pub unsafe extern "C" fn sunsky_estimate(input: *const SunskyEstimateInput, out:
             ambient: &ambient,
             radiance: &radiance,
             depth: None,
+            bounce: None,
             sun_direction: inp.sun_direction,
             up: inp.up,
         };
@@ -722,7 +723,17 @@ pub unsafe extern "C" fn sunsky_photo_composite(
             ),
             _ => setting_fail(&e),
         })?;
-        let res = crate::insert::photo::run_photo(&c.core, &sc.scene, &insert, &photo, 1.0, None, footprint, &mut |_| {})
+        let res = crate::insert::photo::run_photo(
+            &c.core,
+            &sc.scene,
+            &insert,
+            &photo,
+            1.0,
+            None,
+            footprint,
+            crate::insert::photo::BounceSettings::default(),
+            &mut |_| {},
+        )
             .map_err(|e| Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("{e:#}")))?;
         let per_pixel = if img.format == SUNSKY_FORMAT_RGBA32F { 4 } else { 3 };
         for y in 0..img.height as usize {

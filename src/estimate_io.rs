@@ -247,6 +247,7 @@ fn read_capture_without_radiance(dir: &Path, srgb: bool) -> Result<Capture, Inpu
         shadow: single("shadow")?,
         ambient: single("ambient")?,
         depth,
+        bounce: crate::capture::read_bounce(dir, &meta)?,
         meta,
     })
 }
@@ -282,6 +283,7 @@ fn load_thesis(dir: &Path, opt: &InputOptions) -> Result<LoadedInput, InputError
         shadow: shadow_png.rgb.iter().map(|c| c[0]).collect(),
         ambient: ambient_png.rgb.iter().map(|c| c[0]).collect(),
         depth,
+        bounce: None,
         meta: CaptureMeta {
             format: FORMAT.into(),
             width: want.0,

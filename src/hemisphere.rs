@@ -35,6 +35,21 @@ pub fn hemisphere_directions(n: u32) -> Vec<Vec3> {
         .collect()
 }
 
+/// M directions spread uniformly over the whole sphere (the bounce maps, `renderer::bounce`):
+/// the same spiral with `cos(theta_i) = 1 - (2i + 1) / M`, so each stands for 4 pi / M and
+/// the bounce gather weighs each by (1/pi) (4 pi / M) = 4/M.
+pub fn sphere_directions(m: u32) -> Vec<Vec3> {
+    let golden = std::f64::consts::PI * (3.0 - 5.0f64.sqrt());
+    (0..m)
+        .map(|i| {
+            let z = 1.0 - (2.0 * i as f64 + 1.0) / m as f64;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = i as f64 * golden;
+            Vec3::new((r * phi.cos()) as f32, z as f32, (r * phi.sin()) as f32).normalize()
+        })
+        .collect()
+}
+
 /// Weight of each light in the sky-visibility sum: 2/N.
 pub fn sky_weight(n: u32) -> f32 {
     2.0 / n as f32
@@ -72,6 +87,17 @@ mod tests {
             assert!(d.iter().all(|v| v.y > 0.0 && (v.length() - 1.0).abs() < 1e-5));
             let c: f32 = d.iter().map(|v| v.y.max(0.0)).sum::<f32>() * sky_weight(n);
             assert!((c - 1.0).abs() < 1e-4, "n={n}: c={c}");
+        }
+    }
+
+    #[test]
+    fn sphere_directions_cover_both_halves_with_weight_four_over_m() {
+        for m in [16u32, 64, 256] {
+            let d = sphere_directions(m);
+            assert_eq!(d.iter().filter(|v| v.y > 0.0).count(), m as usize / 2);
+            // An unoccluded upward point: (4/M) sum over the upper half of cos = 1.
+            let c: f32 = d.iter().map(|v| v.y.max(0.0)).sum::<f32>() * 4.0 / m as f32;
+            assert!((c - 1.0).abs() < 2e-3, "m={m}: c={c}");
         }
     }
 

@@ -18,6 +18,9 @@ pub const CAMERA_VIEW_FRAG: (&str, &[u8]) = spv!("camera_view.frag");
 pub const INSERT_VISIBILITY_FRAG: (&str, &[u8]) = spv!("insert_visibility.frag");
 pub const COMPOSITE_FRAG: (&str, &[u8]) = spv!("composite.frag");
 pub const CAPTURE_SURFACE_COMP: (&str, &[u8]) = spv!("capture_surface.comp");
+pub const BOUNCE_SURFEL_VERT: (&str, &[u8]) = spv!("bounce_surfel.vert");
+pub const BOUNCE_SURFEL_FRAG: (&str, &[u8]) = spv!("bounce_surfel.frag");
+pub const BOUNCE_GATHER_COMP: (&str, &[u8]) = spv!("bounce_gather.comp");
 
 /// Every module, for validation tests.
 pub const ALL: &[(&str, &[u8])] = &[
@@ -32,6 +35,9 @@ pub const ALL: &[(&str, &[u8])] = &[
     INSERT_VISIBILITY_FRAG,
     COMPOSITE_FRAG,
     CAPTURE_SURFACE_COMP,
+    BOUNCE_SURFEL_VERT,
+    BOUNCE_SURFEL_FRAG,
+    BOUNCE_GATHER_COMP,
 ];
 
 /// SPIR-V words from embedded bytes (include_bytes! gives no alignment guarantee).

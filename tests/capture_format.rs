@@ -180,3 +180,57 @@ fn bad_folders_are_errors_naming_the_file() {
     let missing = Capture::read_folder(&d.join("nope")).err().unwrap().to_string();
     assert!(missing.contains("capture.json"), "{missing}");
 }
+
+/// The optional bounce-light textures (issue 17): written when the capture has them, read back
+/// exactly, and refused with the file named when one is missing or holds an impossible value.
+#[test]
+fn bounce_textures_round_trip_and_bad_ones_are_refused() {
+    let mut cap = small_capture();
+    assert!(cap.bounce.is_none(), "a render without bounce light has none");
+    let n = cap.albedo.len();
+    let sky: Vec<[f32; 3]> = (0..n).map(|i| [0.01 * (i % 7) as f32, 0.02, 0.03]).collect();
+    let sun: Vec<[f32; 3]> = (0..n).map(|i| [0.05, 0.001 * (i % 11) as f32, 0.0]).collect();
+    cap.bounce = Some(sunsky::capture::BounceColumns { sky: sky.clone(), sun: sun.clone() });
+    let dir = tempdir();
+    let files = cap.write_folder(dir.path()).unwrap();
+    for f in ["bounce_sky.exr", "bounce_sun.exr"] {
+        assert!(files.iter().any(|p| p.ends_with(f)), "{f} written");
+    }
+    let back = Capture::read_folder(dir.path()).unwrap();
+    let b = back.bounce.expect("bounce light read back");
+    assert_eq!((b.sky, b.sun), (sky, sun));
+    // Estimates read them too (the fit's columns change).
+    let est = |d: &Path| {
+        let o = sunsky().args(["estimate", "--json", "--plain"]).arg(d).output().unwrap();
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        j["La"][0].as_f64().unwrap()
+    };
+    let plain = tempdir();
+    Capture { bounce: None, ..back_without_files(&cap) }.write_folder(plain.path()).unwrap();
+    assert_ne!(est(dir.path()), est(plain.path()), "the estimate reads bounce_sky.exr / bounce_sun.exr");
+
+    // One without the other: the missing one is named.
+    std::fs::remove_file(dir.path().join("bounce_sun.exr")).unwrap();
+    let e = Capture::read_folder(dir.path()).unwrap_err().to_string();
+    assert!(e.contains("bounce_sun.exr") && e.contains("missing"), "{e}");
+    // A negative value (written by another writer: no file list).
+    let other = tempdir();
+    Capture { bounce: None, ..back_without_files(&cap) }.write_folder(other.path()).unwrap();
+    let jp = other.path().join("capture.json");
+    let mut meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&jp).unwrap()).unwrap();
+    meta.as_object_mut().unwrap().remove("files");
+    std::fs::write(&jp, serde_json::to_string(&meta).unwrap()).unwrap();
+    let mut bad = vec![[0.0f32; 3]; n];
+    bad[5] = [0.0, -0.5, 0.0];
+    sunsky::capture::write_exr_rgb(&other.path().join("bounce_sky.exr"), cap.width, cap.height, &bad).unwrap();
+    sunsky::capture::write_exr_rgb(&other.path().join("bounce_sun.exr"), cap.width, cap.height, &vec![[0.0; 3]; n])
+        .unwrap();
+    let e = Capture::read_folder(other.path()).unwrap_err().to_string();
+    assert!(e.contains("bounce_sky.exr") && e.contains(">= 0"), "{e}");
+    let o = sunsky().args(["estimate"]).arg(other.path()).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("bounce_sky.exr"));
+}
+
+fn back_without_files(cap: &Capture) -> Capture {
+    Capture { meta: sunsky::capture::CaptureMeta { files: None, ..cap.meta.clone() }, ..cap.clone() }
+}

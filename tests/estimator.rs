@@ -344,6 +344,7 @@ fn synth_input(s: &Synth) -> EstimateInput<'_> {
         ambient: &s.ambient,
         radiance: &s.radiance,
         depth: None,
+        bounce: None,
         sun_direction: glam::Vec3::new(0.3, 0.7, 0.5).normalize().into(),
         up: [0.0, 1.0, 0.0],
     }

@@ -183,6 +183,7 @@ fn packed_estimate_matches_the_slice_estimate() {
         ambient: &ambient,
         radiance: &radiance,
         depth: None,
+        bounce: None,
         sun_direction: sun.into(),
         up: [0.0, 1.0, 0.0],
     };

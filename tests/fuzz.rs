@@ -230,6 +230,7 @@ fn seed_capture() -> Capture {
         shadow,
         ambient,
         depth: vec![1.0; n],
+        bounce: None,
         meta: test_meta(w, h, l, [0.3; 3], [1.0; 3]),
     }
 }

@@ -29,6 +29,7 @@ fn synthetic(la: [f32; 3], ld: [f32; 3], sun: [f32; 3]) -> Capture {
         shadow: vec![0.0; n],
         ambient: vec![0.0; n],
         depth: vec![2.0; n],
+        bounce: None,
         meta: test_meta(w, h, l.into(), la, ld),
     };
     for i in 0..n {

@@ -232,7 +232,17 @@ fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
     let s = insert_settings(&scene);
     let run = |photo: &sunsky::estimate_io::Photo| {
         // Footprint 1: the photo is sunsky's own point-sampled camera view.
-        sunsky::insert::photo::run_photo(&core, &scene, &s, photo, 1.0, None, Footprint::Samples(1), &mut |_| {})
+        sunsky::insert::photo::run_photo(
+            &core,
+            &scene,
+            &s,
+            photo,
+            1.0,
+            None,
+            Footprint::Samples(1),
+            Default::default(),
+            &mut |_| {},
+        )
             .expect("photo insert runs")
     };
     let a = run(&clean);
@@ -368,6 +378,10 @@ fn photo_mode_from_the_command_line() {
         (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--radiance", ps], "--radiance"),
         (vec!["estimate", "scenes", "--photo", ps], "scenes"),
         (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--footprint", "9"], "--footprint"),
+        (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--bounces", "9"], "--bounces"),
+        (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--bounces", "-1"], "--bounces"),
+        (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--bounces", "1", "--bounce-res", "8"], "--bounce-res"),
+        (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--bounces", "1", "--bounce-directions", "4"], "--bounce-directions"),
         (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--footprint", "-1"], "--footprint"),
         (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--footprint", "big"], "--footprint"),
         (
@@ -416,6 +430,28 @@ fn photo_insert_on_a_path_traced_photo() {
     let (_, _, comp) = read_exr_rgb(&out.join("composite.exr")).unwrap();
     let same = photo.iter().zip(&comp).filter(|(a, b)| (0..3).all(|k| a[k].to_bits() == b[k].to_bits())).count();
     assert!(same > photo.len() / 3, "only {same} of {} pixels kept bit for bit", photo.len());
+
+    // With bounce light (`--bounces auto`): two bounces chosen, status ok, and the composite
+    // closer to the truth (33.75 against 33.08 dB measured: the object gets the light the
+    // ground and wall reflect, the shadow loses the bounce light the object blocks).
+    let out = dir.path().join("ins-bounces");
+    let o = sunsky()
+        .args(["insert", "scenes/wall_holes.toml", "--validation", "--json", "--bounces", "auto", "--photo"])
+        .arg(r.join("photo.exr"))
+        .arg("--truth")
+        .arg(r.join("photo_object.exr"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let b: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    eprintln!("with bounces: {}", serde_json::to_string(&b).unwrap());
+    assert_eq!((b["bounces"].as_u64(), b["status"].as_str()), (Some(2), Some("ok")), "{b}");
+    let with = b["truth"]["psnr_db"]["object_and_shadow"].as_f64().unwrap();
+    let object = |m: &serde_json::Value| m["truth"]["psnr_db"]["object"].as_f64().unwrap();
+    assert!(with > psnr + 0.3, "object+shadow PSNR with bounces {with:.2} dB, without {psnr:.2} dB");
+    assert!(object(&b) > object(&m) + 0.5, "object PSNR with bounces {:.2}, without {:.2}", object(&b), object(&m));
 }
 
 /// `eval --path-traced`: the second reference beside the first, and honest status on misfit.
@@ -516,4 +552,54 @@ fn the_photo_footprint_carries_the_direct_only_accuracy() {
     let (boxed, status) = worst(None);
     assert!(centre > 0.05, "pixel-centre error {:.2} %: the footprint test lost its contrast", 100.0 * centre);
     assert!(boxed < 0.02 && status == "ok", "with the footprint: {:.2} %, {status}", 100.0 * boxed);
+}
+
+/// Bounce light (issue 17): on the interreflected path-traced photo of wall_holes (160x120, 64
+/// spp, max_depth 6), the fit with two bounces of light off the twin (`--bounces 2`, bounce maps
+/// of 64 directions at 128^2) errs by 0.5 % and says `ok`; the same photo with `--bounces 0`
+/// errs by 18 % and does not say `ok`; the direct-only photo fitted with bounces errs by 18 %
+/// the other way and does not say `ok` either. The columns carry the gain.
+#[test]
+fn bounce_columns_carry_the_interreflected_accuracy() {
+    let Some(py) = mitsuba() else { return };
+    let (_, r) = reference(&py, "wall_holes", 160, 120, 64, &[]);
+    let scene = shipped("wall_holes");
+    let fit = |photo: &str, bounces: &str| {
+        let o = sunsky()
+            .args(["estimate", "scenes/wall_holes.toml", "--json", "--validation", "--bounces", bounces, "--photo"])
+            .arg(r.join(photo))
+            .output()
+            .unwrap();
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout)
+            .unwrap_or_else(|e| panic!("{photo} --bounces {bounces}: {e}: {}", String::from_utf8_lossy(&o.stderr)));
+        match bounces {
+            "auto" => {
+                let chosen = j["bounces"].as_u64().unwrap();
+                let want_none = photo == "photo_direct.exr";
+                assert_eq!(chosen == 0, want_none, "auto chose {chosen} bounces for {photo}: {}", j["bounces_choice"]);
+            }
+            k => assert_eq!(j["bounces"], k.parse::<u32>().unwrap(), "{j}"),
+        }
+        let w = (0..3)
+            .map(|k| {
+                let la = (j["La"][k].as_f64().unwrap() / scene.la[k] as f64 - 1.0).abs();
+                let ld = (j["Ld"][k].as_f64().unwrap() / scene.ld[k] as f64 - 1.0).abs();
+                la.max(ld)
+            })
+            .fold(0.0, f64::max);
+        eprintln!("{photo} --bounces {bounces}: worst error {:.2} %, status {}", 100.0 * w, j["status"]);
+        (w, j["status"].as_str().unwrap().to_string())
+    };
+    let (with, status) = fit("photo.exr", "2");
+    assert!(with < 0.02 && status == "ok", "interreflected photo with 2 bounces: {:.2} %, {status}", 100.0 * with);
+    let (without, status) = fit("photo.exr", "0");
+    assert!(without > 0.10 && status != "ok", "without bounces: {:.2} %, {status}", 100.0 * without);
+    let (direct, status) = fit("photo_direct.exr", "2");
+    assert!(direct > 0.10 && status != "ok", "direct-only photo with bounces: {:.2} %, {status}", 100.0 * direct);
+    // `--bounces auto` tells the two photos apart by held-out residual: bounces for the
+    // interreflected one, none for the direct-only one (measured: 2 and 0).
+    let (auto_full, status) = fit("photo.exr", "auto");
+    assert!(auto_full < 0.02 && status == "ok", "auto, interreflected: {:.2} %, {status}", 100.0 * auto_full);
+    let (auto_direct, status) = fit("photo_direct.exr", "auto");
+    assert!(auto_direct < 0.02 && status == "ok", "auto, direct-only: {:.2} %, {status}", 100.0 * auto_direct);
 }

@@ -1,14 +1,14 @@
 //! Every SPIR-V module that build.rs compiled parses and validates with naga, and with the
 //! Khronos validator (spirv-val) as well.
 //!
-//! One known naga limitation: its IR has no `Layer` built-in, so `shadow_layered.vert`
-//! (gl_Layer from the vertex shader) parses but fails naga's validator on exactly that output.
+//! One known naga limitation: its IR has no `Layer` built-in, so `shadow_layered.vert` and
+//! `bounce_surfel.vert` (gl_Layer from the vertex shader) parse but fails naga's validator on exactly that output.
 //! The test checks that this is the only failure, and spirv-val (plus the Vulkan validation layer
-//! at pipeline creation, in every render test) validates that module fully.
+//! at pipeline creation, in every render test) validates those modules fully.
 
 use std::io::Write;
 
-const NAGA_HAS_NO_LAYER_BUILTIN: &[&str] = &["shadow_layered.vert"];
+const NAGA_HAS_NO_LAYER_BUILTIN: &[&str] = &["shadow_layered.vert", "bounce_surfel.vert"];
 
 #[test]
 fn every_shader_module_parses_and_validates_with_naga() {

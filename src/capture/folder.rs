@@ -56,6 +56,10 @@ impl Capture {
         listed("shadow.exr", write_exr_y(&file("shadow.exr"), w, h, &self.shadow)?);
         listed("ambient.exr", write_exr_y(&file("ambient.exr"), w, h, &self.ambient)?);
         listed("depth.exr", write_exr_y(&file("depth.exr"), w, h, &self.depth)?);
+        if let Some(b) = &self.bounce {
+            listed(BOUNCE_SKY, write_exr_rgb(&file(BOUNCE_SKY), w, h, &b.sky)?);
+            listed(BOUNCE_SUN, write_exr_rgb(&file(BOUNCE_SUN), w, h, &b.sun)?);
+        }
         let meta = super::CaptureMeta { files: Some(files), ..self.meta.clone() };
         let json = serde_json::to_string_pretty(&meta).expect("meta serialises");
         crate::output::write_file(&file("capture.json"), json + "\n").map_err(|e| ferr(&jp, e))?;
@@ -157,7 +161,46 @@ impl Capture {
             shadow: single("shadow.exr")?,
             ambient: single("ambient.exr")?,
             depth,
+            bounce: read_bounce(dir, &meta)?,
             meta,
         })
     }
+}
+
+/// The optional bounce-light textures of a capture folder.
+pub const BOUNCE_SKY: &str = "bounce_sky.exr";
+pub const BOUNCE_SUN: &str = "bounce_sun.exr";
+
+/// A capture folder's bounce light (docs/capture-format.md), read when present: both files or
+/// neither (one alone is an error naming the other), each the capture's size, RGB, finite and
+/// >= 0 (irradiance per unit light).
+pub fn read_bounce(dir: &Path, meta: &super::CaptureMeta) -> Result<Option<super::BounceColumns>, CaptureError> {
+    let listed = |name: &str| meta.files.as_ref().is_some_and(|f| f.contains_key(name));
+    for name in [BOUNCE_SKY, BOUNCE_SUN] {
+        if listed(name) && !dir.join(name).exists() {
+            return Err(ferr(&dir.join(name), "missing: capture.json lists it"));
+        }
+    }
+    let present = |name: &str| dir.join(name).exists() || listed(name);
+    match (present(BOUNCE_SKY), present(BOUNCE_SUN)) {
+        (false, false) => return Ok(None),
+        (true, false) => return Err(ferr(&dir.join(BOUNCE_SUN), format!("missing: {BOUNCE_SKY} is there, and the bounce light needs both"))),
+        (false, true) => return Err(ferr(&dir.join(BOUNCE_SKY), format!("missing: {BOUNCE_SUN} is there, and the bounce light needs both"))),
+        (true, true) => {}
+    }
+    let read = |name: &str| -> Result<Vec<[f32; 3]>, CaptureError> {
+        let p = dir.join(name);
+        let (fw, fh, v) = read_listed_rgb(meta, &p)?;
+        if (fw, fh) != (meta.width, meta.height) {
+            return Err(ferr(&p, format!("is {fw}x{fh}, capture.json says {}x{}", meta.width, meta.height)));
+        }
+        if let Some(i) = v.iter().position(|c| c.iter().any(|x| !x.is_finite() || *x < 0.0)) {
+            return Err(ferr(
+                &p,
+                format!("pixel ({}, {}) holds {:?}: bounce light must be finite and >= 0", i as u32 % fw, i as u32 / fw, v[i]),
+            ));
+        }
+        Ok(v)
+    };
+    Ok(Some(super::BounceColumns { sky: read(BOUNCE_SKY)?, sun: read(BOUNCE_SUN)? }))
 }

@@ -15,7 +15,7 @@ pub use exr::{
     decode_exr_channels, encode_exr_channels, read_exr_channels, read_exr_rgb, read_exr_single, write_exr_channels,
     write_exr_rgb, write_exr_y, MAX_EXR_SIDE, WRITE_COMPRESSION,
 };
-pub use folder::save_png;
+pub use folder::{read_bounce, save_png, BOUNCE_SKY, BOUNCE_SUN};
 
 use crate::estimator::EstimateInput;
 use serde::{Deserialize, Serialize};
@@ -163,7 +163,17 @@ pub struct Capture {
     pub ambient: Vec<f32>,
     /// View depth along the camera axis (scene units); +inf on background.
     pub depth: Vec<f32>,
+    /// Bounce light (optional `bounce_sky.exr`, `bounce_sun.exr`).
+    pub bounce: Option<BounceColumns>,
     pub meta: CaptureMeta,
+}
+
+/// The bounce light of every pixel, RGB: `sky` per unit La, `sun` per unit Ld, irradiance
+/// normalised like `c` (the model's `b_sky`, `b_sun`; `renderer::bounce`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct BounceColumns {
+    pub sky: Vec<[f32; 3]>,
+    pub sun: Vec<[f32; 3]>,
 }
 
 impl Capture {
@@ -187,6 +197,7 @@ impl Capture {
             ambient: &self.ambient,
             radiance: &self.radiance,
             depth: Some(&self.depth),
+            bounce: self.bounce.as_ref().map(|b| crate::estimator::BounceInput { sky: &b.sky, sun: &b.sun }),
             sun_direction: self.meta.sun_direction,
             up: self.meta.up.unwrap_or(crate::model::UP.into()),
         }

@@ -21,6 +21,17 @@ pub struct EstimateArgs {
     /// point-sampled, as sunsky's own camera view is).
     #[arg(long, value_name = "K|auto", default_value = "auto", requires = "photo", allow_hyphen_values = true)]
     pub footprint: crate::insert::photo::Footprint,
+    /// Photo mode: bounces of light off the twin in the model (docs/bounce-light.md): K (0:
+    /// none), or auto: 0 to 3, the fewest whose held-out residual over image tiles is within 0.2 %
+    /// of the best.
+    #[arg(long, value_name = "K|auto", default_value = "0", requires = "photo", allow_hyphen_values = true)]
+    pub bounces: crate::insert::photo::Bounces,
+    /// Photo mode: directions over the sphere of the bounce maps.
+    #[arg(long, value_name = "M", default_value_t = crate::renderer::BounceConfig::default().directions, allow_hyphen_values = true)]
+    pub bounce_directions: u32,
+    /// Photo mode: texels a side of the bounce maps.
+    #[arg(long, value_name = "R", default_value_t = crate::renderer::BounceConfig::default().res, allow_hyphen_values = true)]
+    pub bounce_res: u32,
     /// Photo mode: shadow-map resolution of the digital view.
     #[arg(long, value_name = "R", default_value_t = 1024, allow_hyphen_values = true)]
     pub shadow_res: u32,
@@ -63,10 +74,13 @@ pub struct EstimateArgs {
 
 /// Photo mode's input: the scene's digital view rendered at the photo's size, with the photo
 /// as its camera view (`estimate_io::read_photo`).
+/// Photo mode's bounce light of each order 1..=K (`--bounces`), for the choice.
+type BounceOrders = Vec<crate::capture::BounceColumns>;
+
 fn photo_input(
     a: &EstimateArgs,
     photo_path: &Path,
-) -> Result<(crate::estimate_io::LoadedInput, Option<std::sync::Arc<VulkanCore>>, Option<u32>)> {
+) -> Result<(crate::estimate_io::LoadedInput, Option<std::sync::Arc<VulkanCore>>, Option<u32>, BounceOrders)> {
     let scene = load_scene(&a.dir)?;
     check_lights("--lights", a.lights)?;
     let photo = crate::estimate_io::read_photo(photo_path, a.exposure)?;
@@ -83,11 +97,16 @@ fn photo_input(
     })?;
     let footprint = a.footprint.resolve(photo.width, photo.height);
     let core = start_device(&a.device)?;
-    let mut capture = crate::insert::photo::digital_view(&core, &scene, &config, a.lights, footprint)?;
+    let bounce = a.bounces.config(a.bounce_directions, a.bounce_res);
+    if let Some(b) = &bounce {
+        b.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
+    }
+    let (mut capture, orders) =
+        crate::insert::photo::digital_view_with_bounces(&core, &scene, &config, a.lights, footprint, bounce)?;
     capture.radiance = photo.estimate_radiance();
     capture.meta.truth = None;
     let loaded = crate::estimate_io::LoadedInput { capture, clip_level: photo.clip_level, layout: "photo" };
-    Ok((loaded, Some(core), Some(footprint)))
+    Ok((loaded, Some(core), Some(footprint), orders))
 }
 
 pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
@@ -108,7 +127,7 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     if !(a.albedo_floor.is_finite() && (0.0..1.0).contains(&a.albedo_floor)) {
         bail!("--albedo-floor {}: must be in [0, 1)", a.albedo_floor);
     }
-    let (loaded, core, footprint) = match &a.photo {
+    let (loaded, core, footprint, orders) = match &a.photo {
         Some(photo) => photo_input(&a, photo)?,
         None => {
             let io = crate::estimate_io::InputOptions {
@@ -118,7 +137,7 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
                 linear: a.linear,
                 srgb: a.srgb,
             };
-            (crate::estimate_io::load(&a.dir, &io)?, None, None)
+            (crate::estimate_io::load(&a.dir, &io)?, None, None, vec![])
         }
     };
     let c = &loaded.capture;
@@ -132,7 +151,22 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     };
     let input = c.estimate_input();
     let t0 = Instant::now();
-    let est = estimate(&input, &opts).with_context(|| format!("estimating from {}", a.dir.display()))?;
+    let context = || format!("estimating from {}", a.dir.display());
+    // `--bounces auto`: every candidate fitted, the choice by held-out residual.
+    let (est, bounces, choice) = if a.bounces == crate::insert::photo::Bounces::Auto && !orders.is_empty() {
+        let inputs: Vec<crate::estimator::BounceInput<'_>> =
+            orders.iter().map(|b| crate::estimator::BounceInput { sky: &b.sky, sun: &b.sun }).collect();
+        let ch = crate::estimator::choose_bounces(&input, &inputs, &opts).with_context(context)?;
+        let report = serde_json::json!({
+            "mode": "auto",
+            "held_out_rss": ch.held_out,
+            "reason": ch.reason,
+        });
+        let k = ch.chosen;
+        (ch.estimates.into_iter().nth(k).expect("a chosen candidate"), k as u32, Some(report))
+    } else {
+        (estimate(&input, &opts).with_context(context)?, orders.len() as u32, None)
+    };
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     let truth = c.meta.truth.clone();
     let rel = |e: [Option<f64>; 3], t: [f32; 3]| -> [Option<f64>; 3] {
@@ -162,6 +196,9 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             "layout": loaded.layout,
             // Photo mode: samples per side of a photo pixel in the digital view (--footprint).
             "footprint": footprint,
+            // Photo mode: bounces of light off the twin in the model's columns (0: none).
+            "bounces": bounces,
+            "bounces_choice": choice,
             "solve_ms": ms,
             // The estimate as AR engines take light (terms not estimated as 0): see engine_light.
             "engine": crate::engine_light::EngineLight::new(
@@ -180,6 +217,10 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
         let fp = footprint.map_or(String::new(), |k| format!(", digital view {k}x{k} samples per pixel"));
         println!("{} ({}x{}, {} layout{fp}), solved in {:.1} ms", a.dir.display(), c.width, c.height, loaded.layout, ms);
         println!("{est}");
+        if !orders.is_empty() {
+            let why = choice.as_ref().map_or(String::new(), |c| format!(" ({})", c["reason"].as_str().unwrap_or("")));
+            println!("bounce light: {bounces} bounces{why}");
+        }
         if let Some(t) = &truth {
             let f = |v: [Option<f64>; 3]| {
                 v.map(|x| x.map_or("n/a".to_string(), |x| format!("{:.2}%", 100.0 * x))).join(" ")

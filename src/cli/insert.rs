@@ -61,6 +61,16 @@ pub struct InsertArgs {
     /// point-sampled, as sunsky's own camera view is).
     #[arg(long, value_name = "K|auto", default_value = "auto", requires = "photo", allow_hyphen_values = true)]
     pub footprint: crate::insert::photo::Footprint,
+    /// Photo mode: bounces of light off the twin in the estimate and the composite
+    /// (docs/bounce-light.md): K (0: none), or auto (0 to 3, by held-out residual).
+    #[arg(long, value_name = "K|auto", default_value = "0", requires = "photo", allow_hyphen_values = true)]
+    pub bounces: crate::insert::photo::Bounces,
+    /// Photo mode: directions over the sphere of the bounce maps.
+    #[arg(long, value_name = "M", default_value_t = crate::renderer::BounceConfig::default().directions, allow_hyphen_values = true)]
+    pub bounce_directions: u32,
+    /// Photo mode: texels a side of the bounce maps.
+    #[arg(long, value_name = "R", default_value_t = crate::renderer::BounceConfig::default().res, allow_hyphen_values = true)]
+    pub bounce_res: u32,
     /// Photo mode: a photo of the scene with the object really there, to score the composite.
     #[arg(long, value_name = "FILE", requires = "photo")]
     pub truth: Option<PathBuf>,
@@ -210,6 +220,7 @@ fn insert_photo(
         a.exposure,
         truth.as_ref(),
         a.footprint,
+        crate::insert::photo::BounceSettings { bounces: a.bounces, directions: a.bounce_directions, res: a.bounce_res },
         &mut |step| bar.set_message(step.to_string()),
     )
     .with_context(|| format!("inserting into {} (scene {})", photo_path.display(), scene_path.display()))?;
@@ -239,6 +250,10 @@ fn insert_photo(
         );
         if let Some(r) = &m.reason {
             println!("           {r}");
+        }
+        if m.bounces > 0 || m.bounces_reason.is_some() {
+            let why = m.bounces_reason.as_ref().map_or(String::new(), |r| format!(" ({r})"));
+            println!("bounces    {}{why}", m.bounces);
         }
         println!("changed    {} pixels (the rest are the photo's, bit for bit)", m.changed_pixels);
         if let Some(t) = &m.truth {

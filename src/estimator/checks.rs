@@ -19,6 +19,7 @@ pub(super) fn empty_channel(s0: &Sums) -> ChannelEstimate {
         ld_inconsistency: None,
         inlier_fraction: None,
         misfit_shift: None,
+        held_out_rss: None,
         residual_rms: None,
         pixels: s0.n,
         sunlit_pixels: s0.sunlit,
@@ -185,6 +186,22 @@ pub(super) fn tile_cells(n: usize, scale: u16) -> Vec<u16> {
     (0..n.max(1)).map(|v| (v * JACKKNIFE_GRID / n.max(1)).min(JACKKNIFE_GRID - 1) as u16 * scale).collect()
 }
 
+/// Leave-one-tile-out cross-validation of the plain fit: per tile, the squared residuals of
+/// its pixels under the solution of the other tiles, from the tiles' sums in closed form
+/// (`yy - 2 (La ay + Ld by) + La^2 aa + 2 La Ld ab + Ld^2 bb`). None with fewer than 8 tiles
+/// holding pixels.
+pub(super) fn held_out_rss(parts: &Parts, fit: Fit) -> Option<f64> {
+    let total = parts.total();
+    let mut rss = 0.0;
+    let mut tiles = 0;
+    for t in parts.tiles.iter().filter(|t| t.n > 0) {
+        let (la, ld) = solve(&total.without(t), fit)?;
+        rss += t.yy - 2.0 * (la * t.ay + ld * t.by) + la * la * t.aa + 2.0 * la * ld * t.ab + ld * ld * t.bb;
+        tiles += 1;
+    }
+    (tiles >= 8).then_some(rss.max(0.0))
+}
+
 /// Delete-one-tile jackknife of the fit: the standard errors of (La, Ld) from how much the
 /// solution moves when each image tile is left out. Unlike the model's standard error, which
 /// assumes independent pixel noise, it grows with model error that is coherent in space (a
@@ -227,7 +244,10 @@ pub(super) fn normal_class(n: [f32; 3]) -> u8 {
 /// with less than 5 % of the weight are left out: their own noise would dominate.
 fn inconsistency(parts: &Parts, total: &Sums, (la, ld): (f64, f64)) -> (Option<f64>, Option<f64>) {
     let shade = &parts.shade;
-    let mut la_inc = (shade.wsum >= 8.0 && shade.aa > 0.0).then(|| (shade.ay / shade.aa - la).abs());
+    // La of the shadowed pixels with Ld fixed: sum w a (y - Ld b) / sum w a^2. Without bounce
+    // light b is 0 there; with it, sunlight reflected into the shadow is b = rho/pi b_sun.
+    let mut la_inc =
+        (shade.wsum >= 8.0 && shade.aa > 0.0).then(|| ((shade.ay - ld * shade.ab) / shade.aa - la).abs());
     // Ld of one orientation with La fixed: sum w b (y - La a) / sum w b^2.
     let sun_mass: f64 = parts.sunlit.iter().map(|p| p.wsum).sum();
     let mut ld_inc = parts

@@ -20,11 +20,21 @@ pub struct EstimateInput<'a> {
     pub radiance: &'a [[f32; 3]],
     /// View depth; non-finite marks background. Optional (normal (0,0,0) marks it too).
     pub depth: Option<&'a [f32]>,
+    /// Bounce light (`b_sky`, `b_sun`), or None: the model without bounces.
+    pub bounce: Option<BounceInput<'a>>,
     /// Unit vector towards the sun.
     pub sun_direction: [f32; 3],
     /// The world's up (capture.json `up`; sunsky writes +Y). A sun with l.up <= 0 is below the
     /// horizon and lights nothing.
     pub up: [f32; 3],
+}
+
+/// The bounce light of every pixel, RGB: `sky` per unit La, `sun` per unit Ld (the model's
+/// `b_sky`, `b_sun`, added to `c` and to the sun term in the fit's columns).
+#[derive(Clone, Copy)]
+pub struct BounceInput<'a> {
+    pub sky: &'a [[f32; 3]],
+    pub sun: &'a [[f32; 3]],
 }
 
 /// A capture in the real-time loop's layout, read in place from mapped staging memory: the
@@ -58,6 +68,9 @@ struct Texel {
     c: f32,
     s: f32,
     y: [f32; 3],
+    /// Bounce light per unit La and per unit Ld (zero without bounces).
+    b_sky: [f32; 3],
+    b_sun: [f32; 3],
 }
 
 impl Texel {
@@ -85,7 +98,11 @@ impl Texel {
         let [r0, r1, r2] = self.rho;
         let [n0, n1, n2] = self.n;
         let [y0, y1, y2] = self.y;
-        [r0, r1, r2, n0, n1, n2, self.c, self.s, y0, y1, y2].iter().fold(true, |all, v| all & v.is_finite())
+        let [a0, a1, a2] = self.b_sky;
+        let [b0, b1, b2] = self.b_sun;
+        [r0, r1, r2, n0, n1, n2, self.c, self.s, y0, y1, y2, a0, a1, a2, b0, b1, b2]
+            .iter()
+            .fold(true, |all, v| all & v.is_finite())
     }
 
     /// The model's terms of this (usable) pixel, given its `cos_incidence` max(0, n.l): the
@@ -95,7 +112,9 @@ impl Texel {
     #[inline]
     fn pixel(&self, cos_incidence: f32, sun_up: bool) -> Pixel {
         let sun = model::sun_term(self.s.clamp(0.0, 1.0), cos_incidence, sun_up);
-        Pixel { rho: self.rho, y: self.y, c: self.c.clamp(0.0, 1.0), sun }
+        // No bounce of sunlight either when the sun is below the horizon.
+        let b_sun = if sun_up { self.b_sun } else { [0.0; 3] };
+        Pixel { rho: self.rho, y: self.y, c: self.c.clamp(0.0, 1.0), sun, b_sky: self.b_sky, b_sun }
     }
 }
 
@@ -107,6 +126,8 @@ pub(super) struct Pixel {
     y: [f32; 3],
     c: f32,
     sun: f32,
+    b_sky: [f32; 3],
+    b_sun: [f32; 3],
 }
 
 impl Pixel {
@@ -118,7 +139,7 @@ impl Pixel {
         if rho < opt.albedo_floor {
             return None;
         }
-        let (a, b) = model::columns(rho, self.c, self.sun);
+        let (a, b) = model::columns(rho, self.c + self.b_sky[k], self.sun + self.b_sun[k]);
         Some(Row { a, b, y: self.y[k], lit: self.sun })
     }
 }
@@ -174,7 +195,8 @@ pub(super) fn check_sizes(inp: &EstimateInput<'_>) -> Result<(), EstimateError> 
         ("ambient", inp.ambient.len()),
         ("radiance", inp.radiance.len()),
     ];
-    for (name, got) in sizes.into_iter().chain(inp.depth.map(|d| ("depth", d.len()))) {
+    let bounce = inp.bounce.map(|b| [("bounce_sky", b.sky.len()), ("bounce_sun", b.sun.len())]);
+    for (name, got) in sizes.into_iter().chain(inp.depth.map(|d| ("depth", d.len()))).chain(bounce.into_iter().flatten()) {
         if got != want {
             return Err(EstimateError::Size { name, got, want, w: inp.width, h: inp.height });
         }
@@ -287,7 +309,8 @@ impl Ctx<'_> {
     #[inline]
     pub(super) fn usable(&self, i: usize) -> Option<Pixel> {
         let inp = self.inp;
-        let t = Texel { rho: inp.albedo[i], n: inp.normal[i], c: inp.ambient[i], s: inp.shadow[i], y: inp.radiance[i] };
+        let (b_sky, b_sun) = inp.bounce.map_or(([0.0; 3], [0.0; 3]), |b| (b.sky[i], b.sun[i]));
+        let t = Texel { rho: inp.albedo[i], n: inp.normal[i], c: inp.ambient[i], s: inp.shadow[i], y: inp.radiance[i], b_sky, b_sun };
         if !t.usable(foreground(inp, i), self.opt) {
             return None;
         }
@@ -354,6 +377,8 @@ impl PackedInput<'_> {
             n: [p[4], p[5], p[6]],
             s: self.sun_shadow[i],
             y: [r[0], r[1], r[2]],
+            b_sky: [0.0; 3],
+            b_sun: [0.0; 3],
         };
         t.usable(p[3] >= 0.0, opt).then(|| t.pixel(model::cos_incidence_unit(t.n, self.sun_direction), self.sun_up))
     }
@@ -392,6 +417,7 @@ mod tests {
             ambient: &ambient,
             radiance: &radiance,
             depth: None,
+            bounce: None,
             sun_direction: [0.0, 1.0, 0.0],
             up: [0.0, 1.0, 0.0],
         };

@@ -43,11 +43,13 @@ use std::fmt;
 mod checks;
 mod input;
 mod misfit;
+mod select;
 mod packed;
 mod robust;
 mod sums;
 
-pub use input::{EstimateInput, PackedInput};
+pub use input::{BounceInput, EstimateInput, PackedInput};
+pub use select::{choose_bounces, BounceChoice, BOUNCE_MARGIN};
 pub use packed::{estimate_packed, pack_surface};
 
 use checks::{apply_checks, assemble, empty_channel, finish, identify, tile_cells};
@@ -160,6 +162,10 @@ pub struct ChannelEstimate {
     /// The misfit check (`misfit`): how far La or Ld move (relative) when a column for light
     /// from the occluded directions (bounce light the model lacks) joins a plain fit.
     pub misfit_shift: Option<f64>,
+    /// Held-out residual (`checks::held_out_rss`): the sum of squared residuals of each image
+    /// tile under the plain fit of the other tiles. Compares models of one capture (how many
+    /// bounces, `--bounces auto`): neighbouring pixels are correlated, whole tiles are not.
+    pub held_out_rss: Option<f64>,
     pub residual_rms: Option<f64>,
     pub pixels: usize,
     pub sunlit_pixels: usize,
@@ -251,6 +257,9 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
         }
     }
     let starts: [Option<(f64, f64)>; 3] = std::array::from_fn(|k| solve(&sums[k], fits[k]));
+    for k in 0..3 {
+        channels[k].held_out_rss = checks::held_out_rss(&parts[k], fits[k]);
+    }
     let both: [Option<(f64, f64)>; 3] = std::array::from_fn(|k| starts[k].filter(|_| fits[k] == Fit::Both));
     let shifts = misfit::misfit_shift(&ctx, &both, t);
     for (c, sh) in channels.iter_mut().zip(shifts) {

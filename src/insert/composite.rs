@@ -30,6 +30,43 @@ pub fn composite(before: &[[f32; 3]], a: &InsertCapture, la: [f32; 3], ld: [f32;
         .collect()
 }
 
+/// `composite` with bounce light (docs/bounce-light.md): `bounce` is the bounce light at every
+/// pixel of the after view without and with the object (`b_sky` per unit La, `b_sun` per
+/// unit Ld). The object is shaded with the bounce light it receives, and the scene's
+/// irradiance ratio counts the bounce light the object blocks and reflects:
+/// `E = La (c + b_sky) + Ld (s max(0, n.l) + b_sun)` per channel, before and after. Without
+/// bounce light this is `composite`, bit for bit.
+pub fn composite_bounce(
+    before: &[[f32; 3]],
+    a: &InsertCapture,
+    bounce: Option<(&crate::capture::BounceColumns, &crate::capture::BounceColumns)>,
+    la: [f32; 3],
+    ld: [f32; 3],
+    sun: Vec3,
+) -> Vec<[f32; 3]> {
+    let Some((bb, ba)) = bounce else { return composite(before, a, la, ld, sun) };
+    let l: [f32; 3] = sun.normalize().into();
+    let eps = model::zero_irradiance(la, ld);
+    let e = |c: f32, sun: f32, sky_b: [f32; 3], sun_b: [f32; 3]| -> [f32; 3] {
+        std::array::from_fn(|k| la[k] * (c + sky_b[k]) + ld[k] * (sun + sun_b[k]))
+    };
+    (0..before.len())
+        .map(|i| {
+            if a.normal[i] == [0.0; 3] {
+                return before[i];
+            }
+            let ndl = model::cos_incidence_unit(a.normal[i], l);
+            let after = model::sun_term(a.s_after[i], ndl, true);
+            let ea = e(a.c_after[i], after, ba.sky[i], ba.sun[i]);
+            if a.is_object[i] {
+                return std::array::from_fn(|k| a.albedo[i][k] * model::INV_PI * ea[k]);
+            }
+            let eb = e(a.c_before[i], model::sun_term(a.s_before[i], ndl, true), bb.sky[i], bb.sun[i]);
+            model::composite_scene(before[i], a.albedo[i], eb, ea, eps)
+        })
+        .collect()
+}
+
 /// Which of sunsky's corrections a thesis-style composite applies.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ThesisVariant {

@@ -23,7 +23,7 @@ mod output;
 pub mod photo;
 mod score;
 
-pub use composite::{composite, composite_thesis, ThesisVariant};
+pub use composite::{composite, composite_bounce, composite_thesis, ThesisVariant};
 pub use score::{score, Light, Metrics, Pixels, Regions};
 
 use crate::capture::Capture;

@@ -5,7 +5,7 @@
 //! (background, and wherever E_after == E_before) is the photo's, bit for bit. With a truth
 //! photo (the scene with the object really there) the composite is scored as in `run`.
 
-use super::{composite, object_mesh, score, InsertSettings, Light, Pixels, Regions};
+use super::{composite_bounce, object_mesh, score, InsertSettings, Light, Pixels, Regions};
 use crate::estimate_io::Photo;
 use crate::estimator::{estimate, Estimate};
 use crate::renderer::{FrameParams, InsertCapture, InsertObject, InsertRenderer};
@@ -29,6 +29,11 @@ pub struct PhotoMetrics {
     pub digital_view: crate::capture::Fidelity,
     /// The estimate's digital view took footprint x footprint samples per photo pixel.
     pub footprint: u32,
+    /// Bounces of light off the twin in the estimate and the composite (0: none).
+    pub bounces: u32,
+    /// Why, when `--bounces auto` chose.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bounces_reason: Option<String>,
     /// Pixels the object changes (shaded, or shadowed/occluded: E_after != E_before).
     pub changed_pixels: usize,
     /// Against the truth photo, when given.
@@ -137,6 +142,42 @@ impl std::fmt::Display for Footprint {
     }
 }
 
+/// `--bounces auto` compares the fits with 0 to this many bounces.
+pub const AUTO_MAX_BOUNCES: u32 = 3;
+
+/// How many bounces of light off the twin the model has (`--bounces auto|K`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Bounces {
+    /// Chosen from the data (`estimator::choose_bounces`) among 0..=[`AUTO_MAX_BOUNCES`].
+    Auto,
+    /// K bounces (0: none).
+    Fixed(u32),
+}
+
+impl Bounces {
+    /// The bounce light to compute: none, or orders 1..=K.
+    pub fn config(self, directions: u32, res: u32) -> Option<crate::renderer::BounceConfig> {
+        let k = match self {
+            Bounces::Auto => AUTO_MAX_BOUNCES,
+            Bounces::Fixed(k) => k,
+        };
+        (k > 0).then_some(crate::renderer::BounceConfig { directions, res, bounces: k })
+    }
+}
+
+impl std::str::FromStr for Bounces {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        if s.eq_ignore_ascii_case("auto") {
+            return Ok(Bounces::Auto);
+        }
+        match s.trim().parse::<u32>() {
+            Ok(k) if k <= 8 => Ok(Bounces::Fixed(k)),
+            _ => Err(format!("'{s}': must be auto or a whole number in 0..=8")),
+        }
+    }
+}
+
 /// The digital view of `scene` for a photo of `config`'s size: rendered at `footprint` times
 /// the width and height and box-averaged per photo pixel (albedo per channel, c, s, and the
 /// normal, renormalised), so that its pixels cover what a photo's pixel covers; a photo pixel
@@ -149,7 +190,21 @@ pub fn digital_view(
     config: &crate::renderer::RenderConfig,
     lights: u32,
     footprint: u32,
+    bounce: Option<crate::renderer::BounceConfig>,
 ) -> Result<crate::capture::Capture> {
+    Ok(digital_view_with_bounces(core, scene, config, lights, footprint, bounce)?.0)
+}
+
+/// `digital_view`, and with `bounce` the bounce light of every order 1..=K (element K' - 1:
+/// bounces 1 to K', box-averaged like the rest); the capture carries order K.
+pub fn digital_view_with_bounces(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    config: &crate::renderer::RenderConfig,
+    lights: u32,
+    footprint: u32,
+    bounce: Option<crate::renderer::BounceConfig>,
+) -> Result<(crate::capture::Capture, Vec<crate::capture::BounceColumns>)> {
     if !(1..=MAX_FOOTPRINT).contains(&footprint) {
         bail!("--footprint {footprint}: must be 1..={MAX_FOOTPRINT}");
     }
@@ -163,10 +218,23 @@ pub fn digital_view(
     p.camera_view = false;
     r.render_frame(&p, &mut |_, _| {})?;
     let mut c = r.read_capture(&p);
+    let positions = r.read_positions();
     drop(r);
     c.meta.truth = None;
+    let mut orders: Vec<crate::capture::BounceColumns> = vec![];
+    if let Some(cfg) = bounce {
+        let points: Vec<([f32; 3], [f32; 3])> = positions.iter().copied().zip(c.normal.iter().copied()).collect();
+        let mut b = crate::renderer::BounceRenderer::new(core.clone(), scene.clone(), cfg, points.len())?;
+        for light in b.gather_orders(scene.sun_direction, &points)? {
+            orders.push(crate::capture::BounceColumns {
+                sky: light.iter().map(|l| l.sky).collect(),
+                sun: light.iter().map(|l| l.sun).collect(),
+            });
+        }
+    }
     if f == 1 {
-        return Ok(c);
+        c.bounce = orders.last().cloned();
+        return Ok((c, orders));
     }
     let n = w * h;
     let mut out = crate::capture::Capture {
@@ -178,18 +246,21 @@ pub fn digital_view(
         shadow: vec![0.0; n],
         ambient: vec![0.0; n],
         depth: vec![f32::INFINITY; n],
+        bounce: None,
         meta: c.meta.clone(),
     };
     out.meta.width = w as u32;
     out.meta.height = h as u32;
     let inv = 1.0 / (f * f) as f32;
+    let sample = |x: usize, y: usize, dx: usize, dy: usize| (y * f + dy) * w * f + x * f + dx;
+    let mut keep = vec![false; n];
     for y in 0..h {
         for x in 0..w {
             let (mut rho, mut nrm, mut s, mut a, mut d) = ([0.0f32; 3], Vec3::ZERO, 0.0f32, 0.0f32, 0.0f32);
             let mut all = true;
             for dy in 0..f {
                 for dx in 0..f {
-                    let j = (y * f + dy) * w * f + x * f + dx;
+                    let j = sample(x, y, dx, dy);
                     all &= c.is_foreground(j);
                     (0..3).for_each(|k| rho[k] += c.albedo[j][k]);
                     nrm += Vec3::from(c.normal[j]);
@@ -200,6 +271,7 @@ pub fn digital_view(
             }
             let i = y * w + x;
             if all && nrm.length() > 1e-6 {
+                keep[i] = true;
                 out.albedo[i] = rho.map(|v| v * inv);
                 out.normal[i] = nrm.normalize().into();
                 out.shadow[i] = s * inv;
@@ -208,7 +280,31 @@ pub fn digital_view(
             }
         }
     }
-    Ok(out)
+    // The bounce light of each order, averaged over the same footprints (0 on background).
+    let average = |v: &[[f32; 3]]| -> Vec<[f32; 3]> {
+        (0..n)
+            .map(|i| {
+                if !keep[i] {
+                    return [0.0; 3];
+                }
+                let (x, y) = (i % w, i / w);
+                let mut acc = [0.0f32; 3];
+                for dy in 0..f {
+                    for dx in 0..f {
+                        let j = sample(x, y, dx, dy);
+                        (0..3).for_each(|k| acc[k] += v[j][k]);
+                    }
+                }
+                acc.map(|v| v * inv)
+            })
+            .collect()
+    };
+    let orders: Vec<crate::capture::BounceColumns> = orders
+        .iter()
+        .map(|b| crate::capture::BounceColumns { sky: average(&b.sky), sun: average(&b.sun) })
+        .collect();
+    out.bounce = orders.last().cloned();
+    Ok((out, orders))
 }
 
 /// The twin's side of a photo insertion, which depends on neither the photo nor the light:
@@ -222,6 +318,35 @@ pub struct PhotoTwin {
     pub after: InsertCapture,
     pub settings: InsertSettings,
     pub sun_direction: Vec3,
+    /// Bounce light, once `with_bounce_light` computed it.
+    pub bounce: Option<TwinBounce>,
+}
+
+/// What photo mode's bounce light takes (`--bounces`, `--bounce-directions`, `--bounce-res`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BounceSettings {
+    pub bounces: Bounces,
+    pub directions: u32,
+    pub res: u32,
+}
+
+impl Default for BounceSettings {
+    fn default() -> Self {
+        let d = crate::renderer::BounceConfig::default();
+        BounceSettings { bounces: Bounces::Fixed(0), directions: d.directions, res: d.res }
+    }
+}
+
+/// A photo twin's bounce light, for each order K' in 1..=K (element K' - 1: bounces 1 to K'):
+/// at the estimate's digital view (`before.bounce` holds order K), and at the after view's
+/// pixels without and with the object (its shadow on the bounce light, its own bounce light
+/// and what it reflects onto the scene). Both after-view sets use one map footprint, the
+/// scene's with the object, so they differ only where the object changes something.
+pub struct TwinBounce {
+    pub bounces: Bounces,
+    pub estimate_orders: Vec<crate::capture::BounceColumns>,
+    pub before: Vec<crate::capture::BounceColumns>,
+    pub after: Vec<crate::capture::BounceColumns>,
 }
 
 impl PhotoTwin {
@@ -259,7 +384,7 @@ impl PhotoTwin {
             b
         } else {
             progress("digital view with the photo's pixel footprint");
-            digital_view(core, scene, &s.config, s.lights, footprint)?
+            digital_view(core, scene, &s.config, s.lights, footprint, None)?
         };
         progress("the object's visibility");
         p.camera_view = true;
@@ -269,7 +394,69 @@ impl PhotoTwin {
         if !after.is_object.iter().any(|&b| b) {
             bail!("the object at {} (radius {}) is not visible from the camera", s.at, s.radius);
         }
-        Ok(PhotoTwin { before, footprint, after, settings: s, sun_direction: scene.sun_direction })
+        Ok(PhotoTwin { before, footprint, after, settings: s, sun_direction: scene.sun_direction, bounce: None })
+    }
+
+    /// Adds bounce light (`b.bounces` 0: none) to the estimate's digital view and the
+    /// composite (`TwinBounce`).
+    pub fn with_bounce_light(mut self, core: &Arc<VulkanCore>, scene: &Scene, b: BounceSettings) -> Result<Self> {
+        let Some(cfg) = b.bounces.config(b.directions, b.res) else { return Ok(self) };
+        cfg.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
+        let s = &self.settings;
+        let (before, estimate_orders) =
+            digital_view_with_bounces(core, scene, &s.config, s.lights, self.footprint, Some(cfg))?;
+        self.before = before;
+        let mut with_object = scene.clone();
+        with_object.push_mesh("inserted object", object_mesh(&s.object, s.at, s.radius)?, s.albedo, None);
+        let (centre, radius) = with_object.bounding_sphere();
+        let a = &self.after;
+        let points: Vec<([f32; 3], [f32; 3])> = a.position.iter().copied().zip(a.normal.iter().copied()).collect();
+        let columns = |light: Vec<Vec<crate::renderer::BounceLight>>| -> Vec<crate::capture::BounceColumns> {
+            light
+                .into_iter()
+                .map(|l| crate::capture::BounceColumns {
+                    sky: l.iter().map(|x| x.sky).collect(),
+                    sun: l.iter().map(|x| x.sun).collect(),
+                })
+                .collect()
+        };
+        let orders = |sc: Scene| -> Result<Vec<crate::capture::BounceColumns>> {
+            let mut r = crate::renderer::BounceRenderer::new(core.clone(), sc, cfg, points.len())?;
+            r.set_bounds(centre, radius * 1.02)?;
+            Ok(columns(r.gather_orders(scene.sun_direction, &points)?))
+        };
+        let before = orders(scene.clone())?;
+        let after = orders(with_object)?;
+        self.bounce = Some(TwinBounce { bounces: b.bounces, estimate_orders, before, after });
+        Ok(self)
+    }
+
+    /// The estimate from `photo` with the twin's bounce light: `--bounces auto` chooses the
+    /// order (`estimator::choose_bounces`). Returns the estimate and the bounces it has.
+    pub fn estimate_with_bounces(
+        &self,
+        photo: &Photo,
+        opts: &crate::estimator::EstimateOptions,
+    ) -> Result<(Estimate, usize, Option<String>)> {
+        let Some(b) = &self.bounce else { return Ok((self.estimate(photo, opts)?, 0, None)) };
+        let (w, h) = (self.settings.config.width, self.settings.config.height);
+        if (photo.width, photo.height) != (w, h) {
+            bail!("the photo is {}x{}, the twin was rendered at {w}x{h}", photo.width, photo.height);
+        }
+        let mut before = self.before.clone();
+        before.radiance = photo.estimate_radiance();
+        let mut opts = opts.clone();
+        opts.clip_level = photo.clip_level;
+        let inputs: Vec<crate::estimator::BounceInput<'_>> =
+            b.estimate_orders.iter().map(|o| crate::estimator::BounceInput { sky: &o.sky, sun: &o.sun }).collect();
+        match b.bounces {
+            Bounces::Auto => {
+                let ch = crate::estimator::choose_bounces(&before.estimate_input(), &inputs, &opts)?;
+                let k = ch.chosen;
+                Ok((ch.estimates.into_iter().nth(k).expect("a chosen candidate"), k, Some(ch.reason)))
+            }
+            Bounces::Fixed(k) => Ok((estimate(&before.estimate_input(), &opts)?, k as usize, None)),
+        }
     }
 
     /// The light estimated from `photo` (its usable foreground pixels only).
@@ -303,7 +490,7 @@ impl PhotoTwin {
     pub fn insert(&self, photo: &Photo, exposure: f32, truth: Option<&Photo>) -> Result<PhotoInsertResult> {
         let s = &self.settings;
         Self::check_truth(photo, truth)?;
-        let est = self.estimate(photo, &s.estimate)?;
+        let (est, bounces, bounce_reason) = self.estimate_with_bounces(photo, &s.estimate)?;
         if est.channels.iter().any(|c| c.fit == crate::estimator::Fit::None) {
             bail!(
                 "the light estimate is not determined ({}): nothing to insert with",
@@ -315,7 +502,8 @@ impl PhotoTwin {
         let obj_px = after.is_object.iter().filter(|&&b| b).count();
         let f = |v: [f64; 3]| v.map(|x| x as f32);
         // The composite's base is the photo as read (not the estimator's clipped copy).
-        let comp = composite(&photo.radiance, after, f(light.la), f(light.ld), self.sun_direction);
+        let bounce = self.bounce.as_ref().filter(|_| bounces > 0).map(|b| (&b.before[bounces - 1], &b.after[bounces - 1]));
+        let comp = composite_bounce(&photo.radiance, after, bounce, f(light.la), f(light.ld), self.sun_direction);
         let n = comp.len();
         let changed: Vec<bool> = (0..n)
             .map(|i| {
@@ -365,6 +553,8 @@ impl PhotoTwin {
             fits: std::array::from_fn(|k| est.channels[k].fit),
             digital_view: crate::capture::Fidelity { lights: s.lights, shadow_res: s.config.shadow_res },
             footprint: self.footprint,
+            bounces: bounces as u32,
+            bounces_reason: bounce_reason,
             changed_pixels: changed.iter().filter(|&&c| c).count(),
             truth: truth_score,
         };
@@ -392,12 +582,17 @@ pub fn run_photo(
     exposure: f32,
     truth: Option<&Photo>,
     footprint: Footprint,
+    bounce: BounceSettings,
     progress: &mut dyn FnMut(&str),
 ) -> Result<PhotoInsertResult> {
     // Before the rendering (`insert` checks again, for callers that hold a twin).
     PhotoTwin::check_truth(photo, truth)?;
     let k = footprint.resolve(photo.width, photo.height);
     let twin = PhotoTwin::render(core, scene, s, photo.width, photo.height, k, progress)?;
+    if bounce.bounces != Bounces::Fixed(0) {
+        progress("bounce light of the twin, without and with the object");
+    }
+    let twin = twin.with_bounce_light(core, scene, bounce)?;
     progress("estimate from the photo and composite");
     twin.insert(photo, exposure, truth)
 }

@@ -3,6 +3,7 @@
 //! modules, destroyed in that order by its one `Drop`). Images come from the pool; passes only
 //! reference them. The helpers here record what every pass records alike.
 
+pub mod bounce;
 pub mod capture_surface;
 pub mod composite;
 pub mod digital_view;

@@ -19,11 +19,13 @@
 //! declaration order, outermost part first: the loop's passes, the insertion's passes, the
 //! views' passes, then the context (shadow pass, ring, pool, and the core's `Arc` last).
 
+mod bounce;
 mod context;
 mod insertion;
 mod realtime;
 mod views;
 
+pub use bounce::{BounceConfig, BounceLight, BounceRenderer};
 pub use context::RenderContext;
 pub use insertion::{InsertCapture, InsertObject, InsertRenderer, InsertStats, INSERT_CACHE_RES};
 pub use realtime::{CaptureMemory, FrameInputs, LoopFrame, LoopRenderer};
@@ -213,6 +215,12 @@ impl Renderer {
     /// The last captured frame's textures, read in place from the mapped staging buffers.
     pub fn read_capture(&self, p: &FrameParams) -> Capture {
         self.views.read_capture(&self.ctx, p)
+    }
+
+    /// The last captured frame's world positions (the digital view's G-buffer), row-major;
+    /// background pixels hold zeros.
+    pub fn read_positions(&self) -> Vec<[f32; 3]> {
+        self.ctx.pool.texels(self.views.t.staging_position).iter().map(|c| [c[0], c[1], c[2]]).collect()
     }
 
     pub fn core(&self) -> &Arc<VulkanCore> {

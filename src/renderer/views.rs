@@ -313,6 +313,7 @@ impl Views {
             shadow: pool.texels(t.staging_shadow).to_vec(),
             ambient: pool.texels(t.staging_ambient).to_vec(),
             depth,
+            bounce: None,
             meta: capture_meta(ctx, p),
         }
     }

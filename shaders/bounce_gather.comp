@@ -1,0 +1,142 @@
+#version 450
+// Bounce light on the bounce maps (bounce_surfel.frag): M directions spread uniformly over the
+// whole sphere (weight 4/M each: (1/pi) * 4pi/M), the sun's map in layer M. Per unit La (sky)
+// and per unit Ld (sun), RGB, everything is irradiance normalised like the sky visibility c.
+//
+// mode 0 (direct), per surfel texel y: the light it reflects after no bounce,
+//     R0 = rho * (c(y), s(y) max(0, n.l)), c(y) = (4/M) sum_{d_i up} V_i max(0, n.d_i);
+//     T_a = R0.
+// mode 1 (iterate), per surfel texel y: T_out = R0 + rho * G[T_in](y): one bounce more.
+// mode 2 (gather), per point x (position, normal): out = G[T_in](x).
+// G[T](x) = (4/M) sum_i occluded_i(x) * T(texel_i(x)) * max(0, n.d_i): the texel of map i that x
+// projects to holds the face x sees in direction d_i when something is there.
+#extension GL_GOOGLE_include_directive : require
+#include "common_light.glsl"
+
+layout(local_size_x = 64) in;
+
+layout(set = 0, binding = 0) uniform texture2DArray surfel_albedo;
+layout(set = 0, binding = 1) uniform texture2DArray surfel_normal;
+layout(set = 0, binding = 2) uniform texture2DArray surfel_depth;
+layout(set = 0, binding = 3) uniform sampler nearest;
+layout(std430, set = 0, binding = 4) readonly buffer Directions { Light dirs[]; };
+layout(std430, set = 0, binding = 5) buffer Direct { uvec4 r0[]; };
+layout(std430, set = 0, binding = 6) buffer TransportA { uvec4 ta[]; };
+layout(std430, set = 0, binding = 7) buffer TransportB { uvec4 tb[]; };
+layout(std430, set = 0, binding = 8) readonly buffer Points { vec4 points[]; };  // position, normal
+layout(std430, set = 0, binding = 9) writeonly buffer Gathered { vec4 gathered[]; }; // sky, sun
+
+layout(push_constant) uniform Push {
+    vec4 centre_extent; // scene bounding sphere centre, map half extent
+    uvec4 params;       // x: mode, y: M, z: R (map side), w: points
+    uvec4 io;           // x: input (0 R0, 1 T_a, 2 T_b), y: output (1 T_a, 2 T_b), z: sun up
+    vec4 f;             // x: 4/M, y: normal offset (world), z: depth bias
+    vec4 sun_dir;       // unit vector to the sun
+} pc;
+
+// Sky (rgb) and sun (rgb) of one texel, as three half-float pairs.
+uvec4 pack6(vec3 sky, vec3 sun) {
+    return uvec4(packHalf2x16(sky.rg), packHalf2x16(vec2(sky.b, sun.r)), packHalf2x16(sun.gb), 0u);
+}
+void unpack6(uvec4 v, out vec3 sky, out vec3 sun) {
+    vec2 a = unpackHalf2x16(v.x), b = unpackHalf2x16(v.y), c = unpackHalf2x16(v.z);
+    sky = vec3(a, b.x);
+    sun = vec3(b.y, c);
+}
+uvec4 load(uint which, uint t) {
+    if (which == 0u) return r0[t];
+    if (which == 1u) return ta[t];
+    return tb[t];
+}
+void store(uint which, uint t, uvec4 v) {
+    if (which == 1u) ta[t] = v; else tb[t] = v;
+}
+
+// Map i's texel of point p (offset along n), and whether something in that map lies between
+// p and the map's eye. Returns -1 outside the map.
+int texel_of(uint i, vec3 p, vec3 n, out bool occluded) {
+    uint R = pc.params.z;
+    vec3 s = light_project(dirs[i].right.xyz, dirs[i].up.xyz, dirs[i].dir.xyz, pc.centre_extent.xyz, pc.centre_extent.w, p + n * pc.f.y);
+    vec2 uv = s.xy * 0.5 + 0.5;
+    occluded = false;
+    if (any(lessThan(uv, vec2(0.0))) || any(greaterThanEqual(uv, vec2(1.0)))) return -1;
+    ivec2 px = ivec2(uv * float(R));
+    float d = texelFetch(sampler2DArray(surfel_depth, nearest), ivec3(px, int(i)), 0).r;
+    occluded = s.z - pc.f.z > d;
+    return int((i * R + uint(px.y)) * R + uint(px.x));
+}
+
+void gather(uint which, vec3 p, vec3 n, out vec3 sky, out vec3 sun) {
+    sky = vec3(0.0);
+    sun = vec3(0.0);
+    uint M = pc.params.y;
+    for (uint i = 0u; i < M; ++i) {
+        float ndl = dot(n, dirs[i].dir.xyz);
+        if (ndl <= 0.0) continue;
+        bool occ;
+        int t = texel_of(i, p, n, occ);
+        if (t < 0 || !occ) continue;
+        vec3 a, b;
+        unpack6(load(which, uint(t)), a, b);
+        sky += a * ndl;
+        sun += b * ndl;
+    }
+    sky *= pc.f.x;
+    sun *= pc.f.x;
+}
+
+void main() {
+    uint mode = pc.params.x, M = pc.params.y, R = pc.params.z;
+    if (mode == 2u) {
+        uint k = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * 64u + gl_GlobalInvocationID.x;
+        if (k >= pc.params.w) return;
+        vec4 pn = points[2u * k + 1u];
+        vec3 sky = vec3(0.0), sun = vec3(0.0);
+        if (pn.w > 0.5) gather(pc.io.x, points[2u * k].xyz, pn.xyz, sky, sun);
+        gathered[2u * k] = vec4(sky, 0.0);
+        gathered[2u * k + 1u] = vec4(sun, 0.0);
+        return;
+    }
+    // Surfel texel: x over the layer's texels, y the layer.
+    uint within = gl_GlobalInvocationID.x, layer = gl_GlobalInvocationID.y;
+    if (within >= R * R || layer >= M) return;
+    uint t = layer * R * R + within;
+    ivec3 at = ivec3(int(within % R), int(within / R), int(layer));
+    vec4 nrm = texelFetch(sampler2DArray(surfel_normal, nearest), at, 0);
+    if (nrm.w < 0.5) {
+        if (mode == 0u) { r0[t] = uvec4(0u); ta[t] = uvec4(0u); } else store(pc.io.y, t, uvec4(0u));
+        return;
+    }
+    vec3 n = nrm.xyz;
+    vec3 rho = texelFetch(sampler2DArray(surfel_albedo, nearest), at, 0).rgb;
+    float z = texelFetch(sampler2DArray(surfel_depth, nearest), at, 0).r;
+    vec2 s = (vec2(at.xy) + 0.5) / float(R) * 2.0 - 1.0;
+    float r = pc.centre_extent.w;
+    vec3 p = pc.centre_extent.xyz + r * (s.x * dirs[layer].right.xyz + s.y * dirs[layer].up.xyz) + (r - 2.0 * r * z) * dirs[layer].dir.xyz;
+    if (mode == 0u) {
+        float c = 0.0;
+        for (uint i = 0u; i < M; ++i) {
+            float ndl = dot(n, dirs[i].dir.xyz);
+            if (ndl <= 0.0 || dirs[i].dir.y <= 0.0) continue;
+            bool occ;
+            texel_of(i, p, n, occ);
+            if (!occ) c += ndl;
+        }
+        c *= pc.f.x;
+        float sunterm = 0.0;
+        float ndl = dot(n, pc.sun_dir.xyz);
+        if (pc.io.z != 0u && ndl > 0.0) {
+            bool occ;
+            texel_of(M, p, n, occ);
+            if (!occ) sunterm = ndl;
+        }
+        uvec4 v = pack6(rho * c, rho * sunterm);
+        r0[t] = v;
+        ta[t] = v;
+        return;
+    }
+    vec3 sky, sun, sky0, sun0;
+    gather(pc.io.x, p, n, sky, sun);
+    unpack6(r0[t], sky0, sun0);
+    store(pc.io.y, t, pack6(sky0 + rho * sky, sun0 + rho * sun));
+}

@@ -1,0 +1,267 @@
+//! Bounce light from the twin (issue 17): per point, the irradiance that reached it after one
+//! or more reflections off the twin, per unit La (`b_sky`) and per unit Ld (`b_sun`), RGB,
+//! normalised like the sky visibility `c`. The model becomes
+//! `L = rho/pi (La (c + b_sky) + Ld (s max(0, n.l) + b_sun))`.
+//!
+//! Method: radiosity on the texels of per-direction maps.
+//! 1. Bounce maps: the twin rendered orthographically from M directions d_i spread uniformly
+//!    over the whole sphere (`hemisphere::sphere_directions`, each worth 4 pi / M), plus the
+//!    sun, keeping only faces that look away from the map's eye (`bounce_surfel.frag`). Each
+//!    texel is a surfel: position (from its depth), normal, albedo. Lower directions matter: a
+//!    wall gets light from the sunlit ground below its horizon.
+//! 2. Direct light at every surfel y: `R0(y) = rho (c(y), s(y) max(0, n.l))`, with c and s
+//!    looked up in the same maps (an occluder's near face is kept, so they serve as shadow
+//!    maps, without self-shadowing).
+//! 3. Transport: a point x that is occluded in direction d_i sees, in map i's texel at x's
+//!    projection, the face light leaves towards it. `G[T](x) = (4/M) sum_i occ_i(x) T(texel_i(x))
+//!    max(0, n.d_i)`; `T_0 = R0`, `T_k = R0 + rho G[T_{k-1}]` on the surfels, and the points
+//!    get `b = G[T_{K-1}]`: bounces 1..K.
+//!
+//! Approximations (docs/bounce-light.md): along each direction the outermost face turned
+//! towards the point stands for the nearest one (exact with one occluder per direction; two
+//! walls in a row give the far one's face); meshes are closed with outward normals (a lone
+//! one-sided quad is seen from its front only); a texel is 2 extent / R wide (a point within
+//! about 1.5 texels of a contact sees the contact's offset); directions are M samples of the
+//! sphere (an occluder smaller than 4 pi / M sr can fall between them).
+//!
+//! Cost: maps M+1 layers x the scene's triangles; direct light M R^2 texels x M lookups;
+//! each further bounce the same again; the gather points x M. Memory: two colour arrays
+//! (8 bytes a texel) and a depth array of (M+1) R^2, and three transport buffers of 16 M R^2
+//! bytes (sky and sun RGB as half floats).
+//!
+//! Drop: waits for the ring, then the pass, then the context (pool last).
+
+use super::context::{ContextBuilder, RenderContext};
+use super::{RenderConfig, RenderError};
+use crate::hemisphere::{light_basis, sphere_directions, LightGpu};
+use crate::passes::bounce::{BounceInputs, BouncePass, GatherPush, BOUNCE_MAP_FORMAT, MODE_DIRECT, MODE_GATHER, MODE_ITERATE};
+use crate::passes::full_barrier;
+use crate::pool::{BufferId, ImageDesc, ImageId};
+use crate::scene::Scene;
+use crate::vk::VulkanCore;
+use ash::vk;
+use glam::Vec3;
+use gpu_allocator::MemoryLocation;
+use std::sync::Arc;
+
+/// How the bounce light is computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct BounceConfig {
+    /// M: directions over the whole sphere.
+    pub directions: u32,
+    /// R: bounce-map texels a side.
+    pub res: u32,
+    /// K: bounces (1: light that reflected once).
+    pub bounces: u32,
+}
+
+impl Default for BounceConfig {
+    fn default() -> Self {
+        BounceConfig { directions: 64, res: 128, bounces: 2 }
+    }
+}
+
+impl BounceConfig {
+    pub fn check(&self) -> Result<(), crate::settings::SettingError> {
+        crate::settings::within("bounce_directions", "bounce directions", self.directions, 8, 1024)?;
+        crate::settings::within("bounce_res", "bounce-map resolution", self.res, 16, 2048)?;
+        crate::settings::within("bounces", "bounces", self.bounces, 1, 8)?;
+        Ok(())
+    }
+}
+
+/// The bounce light of one point: per unit La and per unit Ld, RGB.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BounceLight {
+    pub sky: [f32; 3],
+    pub sun: [f32; 3],
+}
+
+#[derive(Clone, Copy)]
+struct BounceTargets {
+    albedo: ImageId,
+    normal: ImageId,
+    depth: ImageId,
+    directions: BufferId,
+    direct: BufferId,
+    transport_a: BufferId,
+    transport_b: BufferId,
+    points: BufferId,
+    gathered: BufferId,
+}
+
+/// The bounce light of a scene (its twin), at up to `max_points` points per call.
+pub struct BounceRenderer {
+    pass: BouncePass,
+    t: BounceTargets,
+    cfg: BounceConfig,
+    max_points: usize,
+    ctx: RenderContext,
+}
+
+impl Drop for BounceRenderer {
+    fn drop(&mut self) {
+        self.ctx.ring.wait_before_drop();
+    }
+}
+
+impl BounceRenderer {
+    pub fn new(core: Arc<VulkanCore>, scene: Scene, cfg: BounceConfig, max_points: usize) -> Result<Self, RenderError> {
+        cfg.check()?;
+        let layers = cfg.directions + 1;
+        if layers > core.limits.max_image_array_layers {
+            return Err(RenderError::Config(format!(
+                "{} bounce directions exceed the device's maxImageArrayLayers {}",
+                cfg.directions, core.limits.max_image_array_layers
+            )));
+        }
+        // The context's own targets are unused here; its pool holds the bounce maps.
+        let config = RenderConfig { width: 1, height: 1, shadow_res: 16, ref_shadow_res: 16, batch_layers: 1, ..Default::default() };
+        let mut b = ContextBuilder::new(core, scene, config)?;
+        let (r, m) = (cfg.res, cfg.directions);
+        let colour = ImageDesc {
+            width: r,
+            height: r,
+            layers,
+            format: BOUNCE_MAP_FORMAT,
+            usage: vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::SAMPLED,
+            per_layer_views: false,
+        };
+        let texels = m as u64 * r as u64 * r as u64;
+        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let points = max_points.max(1) as u64;
+        let pool = &mut b.pool;
+        let t = BounceTargets {
+            albedo: pool.create_image("bounce-map albedo", colour)?,
+            normal: pool.create_image("bounce-map normal", colour)?,
+            depth: pool.create_image("bounce-map depth", ImageDesc::depth(r, r, layers))?,
+            directions: pool.create_buffer(
+                "bounce directions",
+                layers as u64 * std::mem::size_of::<LightGpu>() as u64,
+                storage,
+                MemoryLocation::CpuToGpu,
+            )?,
+            direct: pool.create_buffer("bounce direct light R0", texels * 16, storage, MemoryLocation::GpuOnly)?,
+            transport_a: pool.create_buffer("bounce transport A", texels * 16, storage, MemoryLocation::GpuOnly)?,
+            transport_b: pool.create_buffer("bounce transport B", texels * 16, storage, MemoryLocation::GpuOnly)?,
+            points: pool.create_buffer("bounce points", points * 32, storage, MemoryLocation::CpuToGpu)?,
+            gathered: pool.create_buffer("bounce gathered", points * 32, storage, MemoryLocation::GpuToCpu)?,
+        };
+        let ctx = b.freeze()?;
+        let pool = &ctx.pool;
+        let inputs = BounceInputs {
+            albedo: pool.image(t.albedo),
+            normal: pool.image(t.normal),
+            depth: pool.image(t.depth),
+            directions: pool.buffer(t.directions).buffer,
+            direct: pool.buffer(t.direct).buffer,
+            transport_a: pool.buffer(t.transport_a).buffer,
+            transport_b: pool.buffer(t.transport_b).buffer,
+            points: pool.buffer(t.points).buffer,
+            gathered: pool.buffer(t.gathered).buffer,
+        };
+        let pass = BouncePass::new(ctx.core.clone(), pool, &ctx.gpu_scene, &inputs)?;
+        Ok(BounceRenderer { pass, t, cfg, max_points: max_points.max(1), ctx })
+    }
+
+    /// Uses another footprint for the bounce maps (centre, half extent; it must contain the
+    /// scene): the views without and with an inserted object share one, so that their bounce
+    /// light differs only where the object changes it.
+    pub fn set_bounds(&mut self, centre: Vec3, extent: f32) -> Result<(), RenderError> {
+        self.ctx.set_shadow_bounds(centre, extent)
+    }
+
+    pub fn config(&self) -> BounceConfig {
+        self.cfg
+    }
+
+    /// Pool bytes (the bounce maps and transport buffers dominate).
+    pub fn pool_bytes(&self) -> u64 {
+        self.ctx.pool_stats().bytes
+    }
+
+    /// The bounce light at `points` (position, unit normal; a zero normal gets zero) with the
+    /// sun towards `sun` (unit): bounces 1 to K of the config. At most `max_points` points.
+    pub fn gather(&mut self, sun: Vec3, points: &[([f32; 3], [f32; 3])]) -> Result<Vec<BounceLight>, RenderError> {
+        Ok(self.gather_orders(sun, points)?.pop().expect("at least one bounce"))
+    }
+
+    /// As `gather`, for every K' in 1..=K: element K' - 1 holds bounces 1 to K' (what
+    /// `--bounces auto` chooses among). One submission per bounce.
+    pub fn gather_orders(
+        &mut self,
+        sun: Vec3,
+        points: &[([f32; 3], [f32; 3])],
+    ) -> Result<Vec<Vec<BounceLight>>, RenderError> {
+        if points.len() > self.max_points {
+            return Err(RenderError::Config(format!("{} bounce points exceed the {} allotted", points.len(), self.max_points)));
+        }
+        let sun = sun.normalize();
+        if !sun.is_finite() {
+            return Err(RenderError::Config("sun direction must be finite and non-zero".into()));
+        }
+        let ctx = &mut self.ctx;
+        ctx.ring.wait_all()?;
+        let (m, r) = (self.cfg.directions, self.cfg.res);
+        let mut records: Vec<LightGpu> = sphere_directions(m).into_iter().map(light_basis).collect();
+        records.push(light_basis(sun));
+        let bytes: &[u8] = bytemuck::cast_slice(&records);
+        ctx.pool.buffer_mut(self.t.directions).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+        let packed: Vec<[f32; 4]> = points
+            .iter()
+            .flat_map(|(p, n)| {
+                let ok = n.iter().any(|&v| v != 0.0) && p.iter().chain(n).all(|v| v.is_finite());
+                [[p[0], p[1], p[2], 1.0], [n[0], n[1], n[2], if ok { 1.0 } else { 0.0 }]]
+            })
+            .collect();
+        let bytes: &[u8] = bytemuck::cast_slice(&packed);
+        ctx.pool.buffer_mut(self.t.points).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+
+        let ce = ctx.centre_extent();
+        let texel = 2.0 * ctx.extent / r as f32;
+        let mut push = GatherPush {
+            centre_extent: ce,
+            params: [MODE_DIRECT, m, r, points.len() as u32],
+            io: [0, 1, crate::model::sun_up(sun, crate::model::UP) as u32, 0],
+            f: [4.0 / m as f32, 1.5 * texel, texel / (2.0 * ctx.extent), 0.0],
+            sun_dir: sun.extend(0.0).into(),
+        };
+        let mut orders = Vec::with_capacity(self.cfg.bounces as usize);
+        // T_a holds T_0 = R0 after the direct pass; each further bounce swaps A and B.
+        let mut current = 1u32;
+        for k in 1..=self.cfg.bounces {
+            let cb = ctx.ring.begin()?;
+            full_barrier(&ctx.core, cb);
+            if k == 1 {
+                let pool = &ctx.pool;
+                let maps = (pool.image(self.t.albedo), pool.image(self.t.normal), pool.image(self.t.depth));
+                self.pass.record_maps(cb, &ctx.gpu_scene, maps, m + 1, ce);
+                full_barrier(&ctx.core, cb);
+                push.params[0] = MODE_DIRECT;
+                self.pass.record_gather(cb, &push);
+            } else {
+                let next = 3 - current;
+                push.params[0] = MODE_ITERATE;
+                push.io[0] = current;
+                push.io[1] = next;
+                self.pass.record_gather(cb, &push);
+                current = next;
+            }
+            full_barrier(&ctx.core, cb);
+            push.params[0] = MODE_GATHER;
+            push.io[0] = current;
+            self.pass.record_gather(cb, &push);
+            crate::readback::record_host_read_barrier(&ctx.core, cb);
+            let v = ctx.ring.submit(cb)?;
+            ctx.ring.wait(v)?;
+            let out: &[[f32; 4]] =
+                bytemuck::cast_slice(&ctx.pool.buffer(self.t.gathered).mapped()[..points.len() * 32]);
+            orders.push(
+                out.chunks_exact(2)
+                    .map(|c| BounceLight { sky: [c[0][0], c[0][1], c[0][2]], sun: [c[1][0], c[1][1], c[1][2]] })
+                    .collect(),
+            );
+        }
+        Ok(orders)
+    }
+}
