@@ -46,6 +46,10 @@ pub struct EvalArgs {
     /// to 512x512).
     #[arg(long, value_name = "K|auto", default_value = "auto", requires = "path_traced", allow_hyphen_values = true)]
     pub footprint: Footprint,
+    /// With --path-traced: bounces of light off the twin (docs/bounce-light.md): K (0: none),
+    /// or auto (0 to 3 per photo, by held-out residual).
+    #[arg(long, value_name = "K|auto", default_value = "0", requires = "path_traced", allow_hyphen_values = true)]
+    pub bounces: crate::insert::photo::Bounces,
     /// With --path-traced: only the comparison against the path tracer (no own-model protocols,
     /// no report.html).
     #[arg(long, requires = "path_traced")]
@@ -111,25 +115,27 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
     }
     if let Some(dir) = &a.path_traced {
         let n = *s.lights.iter().max().expect("validated: at least one");
-        let (results, metas) = crate::eval::path_traced::run(&core, &s, dir, n, a.footprint, &mut |what| {
+        let bounce = crate::insert::photo::BounceSettings { bounces: a.bounces, ..Default::default() };
+        let (results, metas) = crate::eval::path_traced::run(&core, &s, dir, n, a.footprint, bounce, &mut |what| {
             bar.set_message(what.to_string())
         })?;
         let md = crate::eval::path_traced::table(&results, &metas);
         let fp = footprints(a.footprint, &metas);
-        println!("\nagainst the path tracer (digital view N={n}, footprint {fp}):\n{md}");
+        let b = a.bounces;
+        println!("\nagainst the path tracer (digital view N={n}, footprint {fp}, bounces {b}):\n{md}");
         crate::output::write_file_named(
             &a.out.join("path-traced.md"),
-            format!("# Against the path tracer (digital view N={n}, footprint {fp})\n\n{md}"),
+            format!("# Against the path tracer (digital view N={n}, footprint {fp}, bounces {b})\n\n{md}"),
         )?;
         crate::output::write_file_named(
             &a.out.join("path-traced.json"),
-            serde_json::to_string_pretty(&serde_json::json!({"lights": n, "footprint": fp, "references": metas, "results": results}))?,
+            serde_json::to_string_pretty(&serde_json::json!({"lights": n, "footprint": fp, "bounces": b.to_string(), "references": metas, "results": results}))?,
         )?;
         let report = a.out.join("report.md");
         if !a.path_traced_only {
             let mut text = crate::output::read_input_text(&report, crate::output::MAX_TEXT_BYTES)?;
             text.push_str(&format!(
-                "\n## Against the path tracer (second reference; digital view N={n}, footprint {})\n\n{md}",
+                "\n## Against the path tracer (second reference; digital view N={n}, footprint {}, bounces {b})\n\n{md}",
                 fp
             ));
             crate::output::write_file_named(&report, text)?;

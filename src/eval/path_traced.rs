@@ -130,6 +130,8 @@ pub struct PathTracedResult {
     /// Largest relative error over La, Ld and channels: robust (default) and plain fits.
     pub worst_error: f64,
     pub plain_worst_error: f64,
+    /// Bounces of light off the twin in the robust estimate and the composite.
+    pub bounces: u32,
     pub status: String,
     pub reason: Option<String>,
     /// `ok` reported while the worst error is above 10 %.
@@ -218,6 +220,7 @@ pub fn run(
     refs: &Path,
     lights: u32,
     footprint: crate::insert::photo::Footprint,
+    bounce: crate::insert::photo::BounceSettings,
     progress: &mut dyn FnMut(&str),
 ) -> Result<(Vec<PathTracedResult>, Vec<ReferenceMeta>)> {
     let thesis = ThesisProtocols::embedded();
@@ -230,7 +233,8 @@ pub fn run(
         let settings = photo_settings(s, &scene, &r, lights)?;
         progress(&format!("path-traced {name}: digital view"));
         let k = footprint.resolve(r.meta.width, r.meta.height);
-        let twin = PhotoTwin::render(core, &scene, &settings, r.meta.width, r.meta.height, k, &mut |_| {})?;
+        let twin = PhotoTwin::render(core, &scene, &settings, r.meta.width, r.meta.height, k, &mut |_| {})?
+            .with_bounce_light(core, &scene, bounce)?;
         for &p in s.protocols.iter().filter(|&&p| p != Protocol::DayCycle) {
             if !scene_list(s, p).contains(&name) {
                 continue;
@@ -263,7 +267,8 @@ pub fn run(
                     r.meta.height,
                     footprint.resolve(r.meta.width, r.meta.height),
                     &mut |_| {},
-                )?;
+                )?
+                .with_bounce_light(core, &scene, bounce)?;
                 step(&twin, &r, Protocol::DayCycle, &name, k as usize, l.la, l.ld, &mut out)?;
                 metas.push(r.meta);
             }
@@ -314,7 +319,7 @@ fn step(
         let res = twin.insert(&photo, 1.0, Some(&truth))?;
         let (tla, tld) = (la.map(|x| x as f64), ld.map(|x| x as f64));
         let w = worst(&res.estimate, tla, tld);
-        let pw = worst(&twin.estimate(&photo, &plain)?, tla, tld);
+        let pw = worst(&twin.estimate_with_bounces(&photo, &plain)?.0, tla, tld);
         let score = res.metrics.truth.as_ref();
         out.push(PathTracedResult {
             protocol: p,
@@ -327,6 +332,7 @@ fn step(
             ld: res.metrics.estimate.ld,
             worst_error: w,
             plain_worst_error: pw,
+            bounces: res.metrics.bounces,
             status: res.metrics.status.clone(),
             reason: res.metrics.reason.clone(),
             ok_but_wrong: res.metrics.status == "ok" && w > 0.10,
@@ -341,8 +347,8 @@ fn step(
 /// over the steps) robust and plain, composite PSNR (median / lowest), statuses.
 pub fn table(results: &[PathTracedResult], metas: &[ReferenceMeta]) -> String {
     let mut md = String::new();
-    md.push_str("| scene | protocol | photo | robust worst err, median / max | plain, median / max | PSNR obj+shadow, median / min | ok | ok but > 10 % off |\n");
-    md.push_str("|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| scene | protocol | photo | robust worst err, median / max | plain, median / max | PSNR obj+shadow, median / min | ok | ok but > 10 % off | bounces |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|\n");
     let mut keys: Vec<(String, Protocol, &str)> = vec![];
     for r in results {
         let k = (r.scene.clone(), r.protocol, r.photo);
@@ -365,8 +371,12 @@ pub fn table(results: &[PathTracedResult], metas: &[ReferenceMeta]) -> String {
         let (qm, qn, _) = med(rs.iter().filter_map(|r| r.psnr_object_shadow_db).collect());
         let ok = rs.iter().filter(|r| r.status == "ok").count();
         let wrong = rs.iter().filter(|r| r.ok_but_wrong).count();
+        let mut bounces: Vec<u32> = rs.iter().map(|r| r.bounces).collect();
+        bounces.sort();
+        bounces.dedup();
+        let bounces = bounces.iter().map(|b| b.to_string()).collect::<Vec<_>>().join(", ");
         md.push_str(&format!(
-            "| {scene} | {} | {photo} | {:.1} % / {:.1} % | {:.1} % / {:.1} % | {:.1} / {:.1} dB | {ok} of {} | {wrong} |\n",
+            "| {scene} | {} | {photo} | {:.1} % / {:.1} % | {:.1} % / {:.1} % | {:.1} / {:.1} dB | {ok} of {} | {wrong} | {bounces} |\n",
             p.name(),
             100.0 * m,
             100.0 * x,

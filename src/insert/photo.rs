@@ -165,6 +165,15 @@ impl Bounces {
     }
 }
 
+impl std::fmt::Display for Bounces {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Bounces::Auto => f.write_str("auto"),
+            Bounces::Fixed(k) => write!(f, "{k}"),
+        }
+    }
+}
+
 impl std::str::FromStr for Bounces {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
