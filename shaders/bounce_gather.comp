@@ -10,6 +10,8 @@
 // mode 2 (gather), per point x (position, normal): out = G[T_in](x).
 // G[T](x) = (4/M) sum_i occluded_i(x) * T(texel_i(x)) * max(0, n.d_i): the texel of map i that x
 // projects to holds the face x sees in direction d_i when something is there.
+// With an inserted object (io.w = M + 1) its maps are layers M+1 .. 2M+1, a second layer per
+// direction: of the two occluders the one nearer x is taken, and x is occluded by either.
 #extension GL_GOOGLE_include_directive : require
 #include "common_light.glsl"
 
@@ -29,7 +31,7 @@ layout(std430, set = 0, binding = 9) writeonly buffer Gathered { vec4 gathered[]
 layout(push_constant) uniform Push {
     vec4 centre_extent; // scene bounding sphere centre, map half extent
     uvec4 params;       // x: mode, y: M, z: R (map side), w: points
-    uvec4 io;           // x: input (0 R0, 1 T_a, 2 T_b), y: output (1 T_a, 2 T_b), z: sun up
+    uvec4 io;           // x: input (0 R0, 1 T_a, 2 T_b), y: output (1 T_a, 2 T_b), z: sun up, w: object's first layer (0: none)
     vec4 f;             // x: 4/M, y: normal offset (world), z: depth bias
     vec4 sun_dir;       // unit vector to the sun
 } pc;
@@ -52,18 +54,29 @@ void store(uint which, uint t, uvec4 v) {
     if (which == 1u) ta[t] = v; else tb[t] = v;
 }
 
-// Map i's texel of point p (offset along n), and whether something in that map lies between
-// p and the map's eye. Returns -1 outside the map.
-int texel_of(uint i, vec3 p, vec3 n, out bool occluded) {
+// Direction i's occluder of point p (offset along n): the texel index of the face p sees, or
+// -1 when nothing lies between p and the map's eye (in the scene's map i, or in the object's
+// map io.w + i: the nearer of the two to p).
+int occluder(uint i, vec3 p, vec3 n) {
     uint R = pc.params.z;
     vec3 s = light_project(dirs[i].right.xyz, dirs[i].up.xyz, dirs[i].dir.xyz, pc.centre_extent.xyz, pc.centre_extent.w, p + n * pc.f.y);
     vec2 uv = s.xy * 0.5 + 0.5;
-    occluded = false;
     if (any(lessThan(uv, vec2(0.0))) || any(greaterThanEqual(uv, vec2(1.0)))) return -1;
     ivec2 px = ivec2(uv * float(R));
-    float d = texelFetch(sampler2DArray(surfel_depth, nearest), ivec3(px, int(i)), 0).r;
-    occluded = s.z - pc.f.z > d;
-    return int((i * R + uint(px.y)) * R + uint(px.x));
+    float z = s.z - pc.f.z;
+    float ds = texelFetch(sampler2DArray(surfel_depth, nearest), ivec3(px, int(i)), 0).r;
+    uint layer = i;
+    bool occ = z > ds;
+    if (pc.io.w != 0u) {
+        float dobj = texelFetch(sampler2DArray(surfel_depth, nearest), ivec3(px, int(pc.io.w + i)), 0).r;
+        // Depth grows away from the eye: the occluder nearer p has the larger depth below z.
+        if (z > dobj && (!occ || dobj > ds)) {
+            layer = pc.io.w + i;
+            occ = true;
+        }
+    }
+    if (!occ) return -1;
+    return int((layer * R + uint(px.y)) * R + uint(px.x));
 }
 
 void gather(uint which, vec3 p, vec3 n, out vec3 sky, out vec3 sun) {
@@ -73,9 +86,8 @@ void gather(uint which, vec3 p, vec3 n, out vec3 sky, out vec3 sun) {
     for (uint i = 0u; i < M; ++i) {
         float ndl = dot(n, dirs[i].dir.xyz);
         if (ndl <= 0.0) continue;
-        bool occ;
-        int t = texel_of(i, p, n, occ);
-        if (t < 0 || !occ) continue;
+        int t = occluder(i, p, n);
+        if (t < 0) continue;
         vec3 a, b;
         unpack6(load(which, uint(t)), a, b);
         sky += a * ndl;
@@ -97,9 +109,12 @@ void main() {
         gathered[2u * k + 1u] = vec4(sun, 0.0);
         return;
     }
-    // Surfel texel: x over the layer's texels, y the layer.
+    // Surfel texel: x over the layer's texels, y the layer (the sun's layers hold no surfels).
     uint within = gl_GlobalInvocationID.x, layer = gl_GlobalInvocationID.y;
-    if (within >= R * R || layer >= M) return;
+    uint obj = pc.io.w;
+    uint layers = obj != 0u ? 2u * (M + 1u) : M;
+    if (within >= R * R || layer >= layers || layer == M || (obj != 0u && layer == obj + M)) return;
+    uint dir = (obj != 0u && layer >= obj) ? layer - obj : layer;
     uint t = layer * R * R + within;
     ivec3 at = ivec3(int(within % R), int(within / R), int(layer));
     vec4 nrm = texelFetch(sampler2DArray(surfel_normal, nearest), at, 0);
@@ -112,24 +127,18 @@ void main() {
     float z = texelFetch(sampler2DArray(surfel_depth, nearest), at, 0).r;
     vec2 s = (vec2(at.xy) + 0.5) / float(R) * 2.0 - 1.0;
     float r = pc.centre_extent.w;
-    vec3 p = pc.centre_extent.xyz + r * (s.x * dirs[layer].right.xyz + s.y * dirs[layer].up.xyz) + (r - 2.0 * r * z) * dirs[layer].dir.xyz;
+    vec3 p = pc.centre_extent.xyz + r * (s.x * dirs[dir].right.xyz + s.y * dirs[dir].up.xyz) + (r - 2.0 * r * z) * dirs[dir].dir.xyz;
     if (mode == 0u) {
         float c = 0.0;
         for (uint i = 0u; i < M; ++i) {
             float ndl = dot(n, dirs[i].dir.xyz);
             if (ndl <= 0.0 || dirs[i].dir.y <= 0.0) continue;
-            bool occ;
-            texel_of(i, p, n, occ);
-            if (!occ) c += ndl;
+            if (occluder(i, p, n) < 0) c += ndl;
         }
         c *= pc.f.x;
         float sunterm = 0.0;
         float ndl = dot(n, pc.sun_dir.xyz);
-        if (pc.io.z != 0u && ndl > 0.0) {
-            bool occ;
-            texel_of(M, p, n, occ);
-            if (!occ) sunterm = ndl;
-        }
+        if (pc.io.z != 0u && ndl > 0.0 && occluder(M, p, n) < 0) sunterm = ndl;
         uvec4 v = pack6(rho * c, rho * sunterm);
         r0[t] = v;
         ta[t] = v;

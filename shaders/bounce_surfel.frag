@@ -6,7 +6,7 @@
 // The same maps serve as shadow maps (an occluder's near face is kept), without self-shadowing.
 layout(location = 0) in vec3 v_normal;
 layout(location = 1) in vec2 v_uv;
-layout(location = 2) flat in uint v_layer;
+layout(location = 2) flat in uint v_dir;
 
 layout(set = 0, binding = 0) uniform texture2D albedo_map; // sRGB format: sampling returns linear
 layout(set = 0, binding = 1) uniform sampler albedo_sampler;
@@ -15,6 +15,7 @@ layout(std430, set = 0, binding = 2) readonly buffer Directions { Light dirs[]; 
 layout(push_constant) uniform Push {
     vec4 centre_extent;
     vec4 colour;
+    uvec4 layer;
 } pc;
 
 layout(location = 0) out vec4 out_albedo;
@@ -24,7 +25,7 @@ void main() {
     float len = length(v_normal);
     if (len < 1e-8) discard;
     vec3 n = v_normal / len;
-    if (dot(n, dirs[v_layer].dir.xyz) >= 0.0) discard;
+    if (dot(n, dirs[v_dir].dir.xyz) >= 0.0) discard;
     vec3 rho = texture(sampler2D(albedo_map, albedo_sampler), v_uv).rgb * pc.colour.rgb;
     out_albedo = vec4(rho, 1.0);
     out_normal = vec4(n, 1.0);

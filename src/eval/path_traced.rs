@@ -132,6 +132,9 @@ pub struct PathTracedResult {
     pub plain_worst_error: f64,
     /// Bounces of light off the twin in the robust estimate and the composite.
     pub bounces: u32,
+    /// Of the six terms (La, Ld per channel), how many lie within 2 reported standard errors
+    /// of the truth (calibration: all six, in most steps).
+    pub terms_within_2_stderr: usize,
     pub status: String,
     pub reason: Option<String>,
     /// `ok` reported while the worst error is above 10 %.
@@ -333,6 +336,13 @@ fn step(
             worst_error: w,
             plain_worst_error: pw,
             bounces: res.metrics.bounces,
+            terms_within_2_stderr: {
+                let (e, se) = (&res.metrics.estimate, &res.metrics.estimate_stderr);
+                (0..3)
+                    .flat_map(|k| [(e.la[k], se.la[k], tla[k]), (e.ld[k], se.ld[k], tld[k])])
+                    .filter(|&(v, s, t)| (v - t).abs() <= 2.0 * s)
+                    .count()
+            },
             status: res.metrics.status.clone(),
             reason: res.metrics.reason.clone(),
             ok_but_wrong: res.metrics.status == "ok" && w > 0.10,
@@ -392,6 +402,15 @@ pub fn table(results: &[PathTracedResult], metas: &[ReferenceMeta]) -> String {
     let (pm, _, px) = med(full.iter().map(|r| r.plain_worst_error).collect());
     let wrong = full.iter().filter(|r| r.ok_but_wrong).count();
     let ok = full.iter().filter(|r| r.status == "ok").count();
+    for (name, rs) in [("Interreflected", &full), ("Direct-only", &results.iter().filter(|r| r.photo == "direct").collect())] {
+        let all = rs.iter().filter(|r| r.terms_within_2_stderr == 6).count();
+        let terms: usize = rs.iter().map(|r| r.terms_within_2_stderr).sum();
+        md.push_str(&format!(
+            "\n{name} photos: the truth within 2 reported standard errors in all six terms in {all} of {} steps; {terms} of {} terms.\n",
+            rs.len(),
+            6 * rs.len()
+        ));
+    }
     md.push_str(&format!(
         "\nInterreflected photos, all steps: robust worst error median {:.1} %, max {:.1} %; plain median {:.1} %, max {:.1} %; `ok` {ok} of {}, of which {wrong} more than 10 % off.\n",
         100.0 * m,

@@ -233,7 +233,7 @@ pub fn digital_view_with_bounces(
     let mut orders: Vec<crate::capture::BounceColumns> = vec![];
     if let Some(cfg) = bounce {
         let points: Vec<([f32; 3], [f32; 3])> = positions.iter().copied().zip(c.normal.iter().copied()).collect();
-        let mut b = crate::renderer::BounceRenderer::new(core.clone(), scene.clone(), cfg, points.len())?;
+        let mut b = crate::renderer::BounceRenderer::new(core.clone(), scene.clone(), cfg, points.len(), None)?;
         for light in b.gather_orders(scene.sun_direction, &points)? {
             orders.push(crate::capture::BounceColumns {
                 sky: light.iter().map(|l| l.sky).collect(),
@@ -415,8 +415,9 @@ impl PhotoTwin {
         let (before, estimate_orders) =
             digital_view_with_bounces(core, scene, &s.config, s.lights, self.footprint, Some(cfg))?;
         self.before = before;
+        let object = InsertObject { mesh: object_mesh(&s.object, s.at, s.radius)?, albedo: s.albedo };
         let mut with_object = scene.clone();
-        with_object.push_mesh("inserted object", object_mesh(&s.object, s.at, s.radius)?, s.albedo, None);
+        with_object.push_mesh("inserted object", object.mesh.clone(), s.albedo, None);
         let (centre, radius) = with_object.bounding_sphere();
         let a = &self.after;
         let points: Vec<([f32; 3], [f32; 3])> = a.position.iter().copied().zip(a.normal.iter().copied()).collect();
@@ -429,13 +430,14 @@ impl PhotoTwin {
                 })
                 .collect()
         };
-        let orders = |sc: Scene| -> Result<Vec<crate::capture::BounceColumns>> {
-            let mut r = crate::renderer::BounceRenderer::new(core.clone(), sc, cfg, points.len())?;
+        // The same scene maps both times; the object in maps of its own (`BounceRenderer`).
+        let orders = |object: Option<&InsertObject>| -> Result<Vec<crate::capture::BounceColumns>> {
+            let mut r = crate::renderer::BounceRenderer::new(core.clone(), scene.clone(), cfg, points.len(), object)?;
             r.set_bounds(centre, radius * 1.02)?;
             Ok(columns(r.gather_orders(scene.sun_direction, &points)?))
         };
-        let before = orders(scene.clone())?;
-        let after = orders(with_object)?;
+        let before = orders(None)?;
+        let after = orders(Some(&object))?;
         self.bounce = Some(TwinBounce { bounces: b.bounces, estimate_orders, before, after });
         Ok(self)
     }

@@ -26,6 +26,8 @@ const SURFEL_STAGES: vk::ShaderStageFlags =
 struct SurfelPush {
     centre_extent: [f32; 4],
     colour: [f32; 4],
+    /// x: the first layer of this mesh set's maps.
+    layer: [u32; 4],
 }
 
 /// `bounce_gather.comp`'s push constants.
@@ -35,7 +37,8 @@ pub struct GatherPush {
     pub centre_extent: [f32; 4],
     /// mode (0 direct, 1 iterate, 2 gather), M, R, points.
     pub params: [u32; 4],
-    /// input (0 R0, 1 T_a, 2 T_b), output (1 T_a, 2 T_b), sun up.
+    /// input (0 R0, 1 T_a, 2 T_b), output (1 T_a, 2 T_b), sun up, the object's first layer
+    /// (0: no object maps).
     pub io: [u32; 4],
     /// 4/M, normal offset (world), depth bias.
     pub f: [f32; 4],
@@ -65,12 +68,19 @@ pub struct BouncePass {
 }
 
 impl BouncePass {
-    pub fn new(core: Arc<VulkanCore>, pool: &ImagePool, scene: &GpuScene, inp: &BounceInputs<'_>) -> Result<Self, vk::Result> {
+    /// `scenes`: the mesh sets drawn into the maps (the scene's, then an object's), one
+    /// descriptor set per material of each, in that order.
+    pub fn new(
+        core: Arc<VulkanCore>,
+        pool: &ImagePool,
+        scenes: &[&GpuScene],
+        inp: &BounceInputs<'_>,
+    ) -> Result<Self, vk::Result> {
         let mut maps = PassObjects::new(core.clone());
         let repeat = maps.sampler(SamplerKind::Repeat)?;
-        let sets: Vec<Vec<Binding<'_>>> = scene
-            .materials
+        let sets: Vec<Vec<Binding<'_>>> = scenes
             .iter()
+            .flat_map(|s| &s.materials)
             .map(|m| vec![Binding::Texture(pool.image(m.texture)), Binding::Sampler(repeat), Binding::Storage(inp.directions)])
             .collect();
         let types = [vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::SAMPLER, vk::DescriptorType::STORAGE_BUFFER];
@@ -117,16 +127,18 @@ impl BouncePass {
         Ok(BouncePass { maps, gather })
     }
 
-    /// The bounce maps: `layers` directions (the records of the directions buffer) into the
-    /// layers of `albedo`, `normal` and `depth`, `res` x `res`. Returns the draws.
+    /// The bounce maps: `directions` directions (the records of the directions buffer) of
+    /// each mesh set of `scenes` (as given to `new`) into the layers of `albedo`, `normal` and
+    /// `depth` from `directions * k` for the k-th set, `res` x `res`. Returns the draws.
     pub fn record_maps(
         &self,
         cb: vk::CommandBuffer,
-        scene: &GpuScene,
+        scenes: &[&GpuScene],
         t: (&PoolImage, &PoolImage, &PoolImage),
-        layers: u32,
+        directions: u32,
         centre_extent: [f32; 4],
     ) -> u64 {
+        let layers = directions * scenes.len() as u32;
         let (albedo, normal, depth) = t;
         let res = albedo.desc.width;
         let zero = vk::ClearValue { color: vk::ClearColorValue { float32: [0.0; 4] } };
@@ -154,22 +166,33 @@ impl BouncePass {
         let d = &core.device;
         core.cmd_begin_rendering(cb, &info);
         set_viewport(core, cb, res, res);
-        // SAFETY: `cb` is recording inside the pass begun above; pipeline and buffers are live.
-        unsafe {
-            d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, o.pipelines[0]);
-            d.cmd_bind_vertex_buffers(cb, 0, &[scene.vertex_buffer], &[0]);
-            d.cmd_bind_index_buffer(cb, scene.index_buffer, 0, vk::IndexType::UINT32);
-        }
-        for m in &scene.draws {
-            let mat = &scene.materials[m.material];
-            // SAFETY: the material's set was made with this pass's layout.
-            unsafe { d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, o.layout, 0, &[o.sets[m.material]], &[]) };
-            let p = SurfelPush { centre_extent, colour: [mat.colour[0], mat.colour[1], mat.colour[2], 1.0] };
-            push(core, cb, o.layout, SURFEL_STAGES, &p);
-            core.cmd_draw_indexed(cb, m.index_count, layers, m.first_index, m.vertex_offset);
+        // SAFETY: `cb` is recording inside the pass begun above; the pipeline is live.
+        unsafe { d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, o.pipelines[0]) };
+        let (mut first_set, mut draws) = (0usize, 0u64);
+        for (k, scene) in scenes.iter().enumerate() {
+            // SAFETY: `cb` is recording inside the pass; the scene's buffers are live pool buffers.
+            unsafe {
+                d.cmd_bind_vertex_buffers(cb, 0, &[scene.vertex_buffer], &[0]);
+                d.cmd_bind_index_buffer(cb, scene.index_buffer, 0, vk::IndexType::UINT32);
+            }
+            for m in &scene.draws {
+                let mat = &scene.materials[m.material];
+                let set = [o.sets[first_set + m.material]];
+                // SAFETY: the material's set was made with this pass's layout.
+                unsafe { d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, o.layout, 0, &set, &[]) };
+                let p = SurfelPush {
+                    centre_extent,
+                    colour: [mat.colour[0], mat.colour[1], mat.colour[2], 1.0],
+                    layer: [directions * k as u32, 0, 0, 0],
+                };
+                push(core, cb, o.layout, SURFEL_STAGES, &p);
+                core.cmd_draw_indexed(cb, m.index_count, directions, m.first_index, m.vertex_offset);
+            }
+            first_set += scene.materials.len();
+            draws += scene.draws.len() as u64;
         }
         core.cmd_end_rendering(cb);
-        scene.draws.len() as u64
+        draws
     }
 
     /// One dispatch of `bounce_gather.comp`: over the maps' texels (modes direct and
@@ -190,7 +213,10 @@ impl BouncePass {
             let x = groups.min(65535);
             o.core().cmd_dispatch(cb, x, groups.div_ceil(x), 1);
         } else {
-            o.core().cmd_dispatch(cb, (r * r).div_ceil(64), m, 1);
+            // The surfel layers: the scene's M, and with an object all 2 (M + 1) (the shader
+            // skips the sun's).
+            let layers = if p.io[3] != 0 { 2 * (m + 1) } else { m };
+            o.core().cmd_dispatch(cb, (r * r).div_ceil(64), layers, 1);
         }
     }
 }

@@ -26,8 +26,8 @@
 //!
 //! Cost: maps M+1 layers x the scene's triangles; direct light M R^2 texels x M lookups;
 //! each further bounce the same again; the gather points x M. Memory: two colour arrays
-//! (8 bytes a texel) and a depth array of (M+1) R^2, and three transport buffers of 16 M R^2
-//! bytes (sky and sun RGB as half floats).
+//! (8 bytes a texel) and a depth array of (M+1) R^2, and three transport buffers of 16 (M+1)
+//! R^2 bytes (sky and sun RGB as half floats); all twice with an object's maps.
 //!
 //! Drop: waits for the ring, then the pass, then the context (pool last).
 
@@ -90,12 +90,17 @@ struct BounceTargets {
     gathered: BufferId,
 }
 
-/// The bounce light of a scene (its twin), at up to `max_points` points per call.
+/// The bounce light of a scene (its twin), at up to `max_points` points per call, optionally
+/// with an inserted object in maps of its own (a second occluder per direction: the nearer of
+/// the two to each point is the one it sees, so an object in front of a wall does not hide the
+/// wall from the points behind it).
 pub struct BounceRenderer {
     pass: BouncePass,
     t: BounceTargets,
     cfg: BounceConfig,
     max_points: usize,
+    /// The object's meshes (handles into the context's pool), when there is one.
+    object: Option<crate::gpu_scene::GpuScene>,
     ctx: RenderContext,
 }
 
@@ -106,9 +111,16 @@ impl Drop for BounceRenderer {
 }
 
 impl BounceRenderer {
-    pub fn new(core: Arc<VulkanCore>, scene: Scene, cfg: BounceConfig, max_points: usize) -> Result<Self, RenderError> {
+    pub fn new(
+        core: Arc<VulkanCore>,
+        scene: Scene,
+        cfg: BounceConfig,
+        max_points: usize,
+        object: Option<&super::InsertObject>,
+    ) -> Result<Self, RenderError> {
         cfg.check()?;
-        let layers = cfg.directions + 1;
+        let sets = if object.is_some() { 2 } else { 1 };
+        let layers = (cfg.directions + 1) * sets;
         if layers > core.limits.max_image_array_layers {
             return Err(RenderError::Config(format!(
                 "{} bounce directions exceed the device's maxImageArrayLayers {}",
@@ -118,7 +130,7 @@ impl BounceRenderer {
         // The context's own targets are unused here; its pool holds the bounce maps.
         let config = RenderConfig { width: 1, height: 1, shadow_res: 16, ref_shadow_res: 16, batch_layers: 1, ..Default::default() };
         let mut b = ContextBuilder::new(core, scene, config)?;
-        let (r, m) = (cfg.res, cfg.directions);
+        let r = cfg.res;
         let colour = ImageDesc {
             width: r,
             height: r,
@@ -127,7 +139,8 @@ impl BounceRenderer {
             usage: vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::SAMPLED,
             per_layer_views: false,
         };
-        let texels = m as u64 * r as u64 * r as u64;
+        // Every layer's texels (the sun's stay unused): index = layer R^2 + texel.
+        let texels = layers as u64 * r as u64 * r as u64;
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
         let points = max_points.max(1) as u64;
         let pool = &mut b.pool;
@@ -147,6 +160,14 @@ impl BounceRenderer {
             points: pool.create_buffer("bounce points", points * 32, storage, MemoryLocation::CpuToGpu)?,
             gathered: pool.create_buffer("bounce gathered", points * 32, storage, MemoryLocation::GpuToCpu)?,
         };
+        let object_scene = match object {
+            Some(o) => {
+                let mut alone = Scene { meshes: vec![], materials: vec![], ..b.scene().clone() };
+                alone.push_mesh("inserted object", o.mesh.clone(), o.albedo, None);
+                Some(crate::gpu_scene::GpuScene::upload_marked(&mut b.pool, &mut b.ring, &alone, 0)?)
+            }
+            None => None,
+        };
         let ctx = b.freeze()?;
         let pool = &ctx.pool;
         let inputs = BounceInputs {
@@ -160,8 +181,9 @@ impl BounceRenderer {
             points: pool.buffer(t.points).buffer,
             gathered: pool.buffer(t.gathered).buffer,
         };
-        let pass = BouncePass::new(ctx.core.clone(), pool, &ctx.gpu_scene, &inputs)?;
-        Ok(BounceRenderer { pass, t, cfg, max_points: max_points.max(1), ctx })
+        let scenes: Vec<&crate::gpu_scene::GpuScene> = std::iter::once(&ctx.gpu_scene).chain(&object_scene).collect();
+        let pass = BouncePass::new(ctx.core.clone(), pool, &scenes, &inputs)?;
+        Ok(BounceRenderer { pass, t, cfg, max_points: max_points.max(1), object: object_scene, ctx })
     }
 
     /// Uses another footprint for the bounce maps (centre, half extent; it must contain the
@@ -222,7 +244,7 @@ impl BounceRenderer {
         let mut push = GatherPush {
             centre_extent: ce,
             params: [MODE_DIRECT, m, r, points.len() as u32],
-            io: [0, 1, crate::model::sun_up(sun, crate::model::UP) as u32, 0],
+            io: [0, 1, crate::model::sun_up(sun, crate::model::UP) as u32, if self.object.is_some() { m + 1 } else { 0 }],
             f: [4.0 / m as f32, 1.5 * texel, texel / (2.0 * ctx.extent), 0.0],
             sun_dir: sun.extend(0.0).into(),
         };
@@ -235,7 +257,8 @@ impl BounceRenderer {
             if k == 1 {
                 let pool = &ctx.pool;
                 let maps = (pool.image(self.t.albedo), pool.image(self.t.normal), pool.image(self.t.depth));
-                self.pass.record_maps(cb, &ctx.gpu_scene, maps, m + 1, ce);
+                let scenes: Vec<&crate::gpu_scene::GpuScene> = std::iter::once(&ctx.gpu_scene).chain(&self.object).collect();
+                self.pass.record_maps(cb, &scenes, maps, m + 1, ce);
                 full_barrier(&ctx.core, cb);
                 push.params[0] = MODE_DIRECT;
                 self.pass.record_gather(cb, &push);
