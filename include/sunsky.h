@@ -224,7 +224,10 @@ int32_t sunsky_capture_destroy(struct SunskyCapture *capture);
 // written to `out`; the estimate's digital view takes `footprint` x `footprint` samples per
 // pixel, box-averaged (0: auto, as the CLI's `--footprint auto`, right for photographs; 1: one
 // pixel-centre sample, for images that were point-sampled, as sunsky's own renders are; at
-// most 8), and the composite is written over `image`'s RGB (alpha untouched). Every
+// most 8); `bounces` is the bounce light off the twin in the estimate and the composite
+// (-1: auto, chosen by held-out residual as the CLI's `--bounces auto`; 0: none; 1..=8:
+// that many; docs/bounce-light.md); and the composite is written over `image`'s RGB (alpha
+// untouched). Every
 // pixel the object cannot affect keeps its bits. When the light cannot be determined the
 // image is left as it was and the call fails.
 //
@@ -241,6 +244,7 @@ int32_t sunsky_photo_composite(struct SunskyContext *ctx,
                                const float *object_albedo,
                                int32_t robust,
                                uint32_t footprint,
+                               int32_t bounces,
                                struct SunskyEstimate *out);
 
 // Starts the real-time loop on `scene`: the day cycle over `cycle_frames` frames (>= 2), a

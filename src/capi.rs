@@ -647,7 +647,10 @@ pub unsafe extern "C" fn sunsky_capture_destroy(capture: *mut SunskyCapture) -> 
 /// written to `out`; the estimate's digital view takes `footprint` x `footprint` samples per
 /// pixel, box-averaged (0: auto, as the CLI's `--footprint auto`, right for photographs; 1: one
 /// pixel-centre sample, for images that were point-sampled, as sunsky's own renders are; at
-/// most 8), and the composite is written over `image`'s RGB (alpha untouched). Every
+/// most 8); `bounces` is the bounce light off the twin in the estimate and the composite
+/// (-1: auto, chosen by held-out residual as the CLI's `--bounces auto`; 0: none; 1..=8:
+/// that many; docs/bounce-light.md); and the composite is written over `image`'s RGB (alpha
+/// untouched). Every
 /// pixel the object cannot affect keeps its bits. When the light cannot be determined the
 /// image is left as it was and the call fails.
 ///
@@ -666,11 +669,17 @@ pub unsafe extern "C" fn sunsky_photo_composite(
     object_albedo: *const f32,
     robust: i32,
     footprint: u32,
+    bounces: i32,
     out: *mut SunskyEstimate,
 ) -> i32 {
     guard(|| {
         let c = handle(ctx, Kind::Context, "ctx")?;
         let sc = handle(scene, Kind::Scene, "scene")?;
+        let bounces = match bounces {
+            -1 => crate::insert::photo::Bounces::Auto,
+            k @ 0..=8 => crate::insert::photo::Bounces::Fixed(k as u32),
+            k => return fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("bounces {k}: must be -1 (auto), 0 (none) or 1..=8")),
+        };
         let footprint = match footprint {
             0 => crate::insert::photo::Footprint::Auto,
             k @ 1..=crate::insert::photo::MAX_FOOTPRINT => crate::insert::photo::Footprint::Samples(k),
@@ -731,7 +740,7 @@ pub unsafe extern "C" fn sunsky_photo_composite(
             1.0,
             None,
             footprint,
-            crate::insert::photo::BounceSettings::default(),
+            crate::insert::photo::BounceSettings { bounces, ..Default::default() },
             &mut |_| {},
         )
             .map_err(|e| Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("{e:#}")))?;

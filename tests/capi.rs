@@ -395,12 +395,18 @@ fn photo_composite_writes_into_the_callers_buffer() {
         };
         let mut est = std::mem::MaybeUninit::<SunskyEstimate>::uninit();
         // Footprint 1: the photo is sunsky's own point-sampled camera view.
-        let call_with = |image: *const SunskyImage, radius: f32, footprint: u32, est: *mut SunskyEstimate| {
-            sunsky_photo_composite(ctx, sc, &s, image, at.as_ptr(), radius, albedo.as_ptr(), 1, footprint, est)
+        // Bounces auto (-1): sunsky's own render has no bounce light, so none is chosen and the
+        // estimate stays within 2 %.
+        let call_with = |image: *const SunskyImage, radius: f32, footprint: u32, bounces: i32, est: *mut SunskyEstimate| {
+            sunsky_photo_composite(ctx, sc, &s, image, at.as_ptr(), radius, albedo.as_ptr(), 1, footprint, bounces, est)
         };
-        let call = |image: *const SunskyImage, radius: f32, est: *mut SunskyEstimate| call_with(image, radius, 1, est);
-        assert_eq!(call_with(&image, spot.radius, 9, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
+        let call = |image: *const SunskyImage, radius: f32, est: *mut SunskyEstimate| call_with(image, radius, 1, -1, est);
+        assert_eq!(call_with(&image, spot.radius, 9, 0, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
         assert!(last_error().contains("footprint 9"), "{}", last_error());
+        for bad in [-2, 9] {
+            assert_eq!(call_with(&image, spot.radius, 1, bad, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
+            assert!(last_error().contains(&format!("bounces {bad}")), "{}", last_error());
+        }
         assert_eq!(call(std::ptr::null(), spot.radius, est.as_mut_ptr()), SUNSKY_ERROR_NULL_POINTER);
         assert_eq!(call(&image, spot.radius, std::ptr::null_mut()), SUNSKY_ERROR_NULL_POINTER);
         assert_eq!(call(&image, 0.0, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
