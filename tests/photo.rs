@@ -603,3 +603,29 @@ fn bounce_columns_carry_the_interreflected_accuracy() {
     let (auto_direct, status) = fit("photo_direct.exr", "auto");
     assert!(auto_direct < 0.02 && status == "ok", "auto, direct-only: {:.2} %, {status}", 100.0 * auto_direct);
 }
+
+/// `--bounces 0` keeps the model without bounce light but checks it against the fits with
+/// bounces (held-out residual): bricks' interreflected photo at the scene's own sun errs by
+/// 41 % and said `ok` before this check (the misfit column moved La/Ld by only 6 %); now it
+/// says `uncertain`, and why.
+#[test]
+fn without_bounces_the_status_says_what_the_photo_lacks() {
+    let Some(py) = mitsuba() else { return };
+    let (_, r) = reference(&py, "bricks", 160, 120, 64, &[]);
+    let scene = shipped("bricks");
+    let o = sunsky()
+        .args(["estimate", "scenes/bricks.toml", "--json", "--validation", "--bounces", "0", "--photo"])
+        .arg(r.join("photo.exr"))
+        .output()
+        .unwrap();
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let w = (0..3)
+        .map(|k| (j["La"][k].as_f64().unwrap() / scene.la[k] as f64 - 1.0).abs())
+        .fold(0.0, f64::max);
+    eprintln!("bricks --bounces 0: La worst {:.1} %, {} ({})", 100.0 * w, j["status"], j["reason"]);
+    assert!(w > 0.10, "bricks' interreflected photo was expected far off without bounces: {:.1} %", 100.0 * w);
+    assert_eq!(j["status"], "uncertain", "{j}");
+    assert_eq!(j["bounces"], 0);
+    assert_eq!(j["bounces_choice"]["mode"], "check");
+    assert!(j["reason"].as_str().unwrap().contains("prefers"), "{}", j["reason"]);
+}

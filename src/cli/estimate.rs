@@ -98,11 +98,13 @@ fn photo_input(
     let footprint = a.footprint.resolve(photo.width, photo.height);
     let core = start_device(&a.device)?;
     let bounce = a.bounces.config(a.bounce_directions, a.bounce_res);
-    if let Some(b) = &bounce {
-        b.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
-    }
+    bounce.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
     let (mut capture, orders) =
-        crate::insert::photo::digital_view_with_bounces(&core, &scene, &config, a.lights, footprint, bounce)?;
+        crate::insert::photo::digital_view_with_bounces(&core, &scene, &config, a.lights, footprint, Some(bounce))?;
+    if a.bounces == crate::insert::photo::Bounces::Fixed(0) {
+        // The model without bounce light; the orders only check it.
+        capture.bounce = None;
+    }
     capture.radiance = photo.estimate_radiance();
     capture.meta.truth = None;
     let loaded = crate::estimate_io::LoadedInput { capture, clip_level: photo.clip_level, layout: "photo" };
@@ -153,19 +155,28 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     let t0 = Instant::now();
     let context = || format!("estimating from {}", a.dir.display());
     // `--bounces auto`: every candidate fitted, the choice by held-out residual.
-    let (est, bounces, choice) = if a.bounces == crate::insert::photo::Bounces::Auto && !orders.is_empty() {
+    use crate::insert::photo::Bounces;
+    let check = matches!(a.bounces, Bounces::Auto | Bounces::Fixed(0));
+    let (est, bounces, choice) = if check && !orders.is_empty() {
         let inputs: Vec<crate::estimator::BounceInput<'_>> =
             orders.iter().map(|b| crate::estimator::BounceInput { sky: &b.sky, sun: &b.sun }).collect();
         let ch = crate::estimator::choose_bounces(&input, &inputs, &opts).with_context(context)?;
+        let auto = a.bounces == Bounces::Auto;
         let report = serde_json::json!({
-            "mode": "auto",
+            "mode": if auto { "auto" } else { "check" },
             "held_out_rss": ch.held_out,
+            "preferred": ch.chosen,
             "reason": ch.reason,
         });
-        let k = ch.chosen;
-        (ch.estimates.into_iter().nth(k).expect("a chosen candidate"), k as u32, Some(report))
+        if auto {
+            let k = ch.chosen;
+            (ch.estimates.into_iter().nth(k).expect("a chosen candidate"), k as u32, Some(report))
+        } else {
+            (crate::insert::photo::flag_missing_bounces(ch), 0, Some(report))
+        }
     } else {
-        (estimate(&input, &opts).with_context(context)?, orders.len() as u32, None)
+        let k = if let Bounces::Fixed(k) = a.bounces { k } else { 0 };
+        (estimate(&input, &opts).with_context(context)?, if orders.is_empty() { 0 } else { k }, None)
     };
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     let truth = c.meta.truth.clone();
@@ -217,9 +228,13 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
         let fp = footprint.map_or(String::new(), |k| format!(", digital view {k}x{k} samples per pixel"));
         println!("{} ({}x{}, {} layout{fp}), solved in {:.1} ms", a.dir.display(), c.width, c.height, loaded.layout, ms);
         println!("{est}");
-        if !orders.is_empty() {
-            let why = choice.as_ref().map_or(String::new(), |c| format!(" ({})", c["reason"].as_str().unwrap_or("")));
-            println!("bounce light: {bounces} bounces{why}");
+        match &choice {
+            Some(c) if c["mode"] == "check" => {
+                println!("bounce light: none in the model; the held-out residual prefers {} ({})", c["preferred"], c["reason"].as_str().unwrap_or(""))
+            }
+            Some(c) => println!("bounce light: {bounces} bounces ({})", c["reason"].as_str().unwrap_or("")),
+            None if bounces > 0 => println!("bounce light: {bounces} bounces"),
+            None => {}
         }
         if let Some(t) = &truth {
             let f = |v: [Option<f64>; 3]| {

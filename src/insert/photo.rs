@@ -155,14 +155,40 @@ pub enum Bounces {
 }
 
 impl Bounces {
-    /// The bounce light to compute: none, or orders 1..=K.
-    pub fn config(self, directions: u32, res: u32) -> Option<crate::renderer::BounceConfig> {
+    /// The bounce light to compute: orders 1..=K, and for `--bounces 0` orders 1..=3 all the
+    /// same: the fit without bounce light is checked against them (`flag_missing_bounces`).
+    pub fn config(self, directions: u32, res: u32) -> crate::renderer::BounceConfig {
         let k = match self {
-            Bounces::Auto => AUTO_MAX_BOUNCES,
+            Bounces::Auto | Bounces::Fixed(0) => AUTO_MAX_BOUNCES,
             Bounces::Fixed(k) => k,
         };
-        (k > 0).then_some(crate::renderer::BounceConfig { directions, res, bounces: k })
+        crate::renderer::BounceConfig { directions, res, bounces: k }
     }
+}
+
+/// `--bounces 0`: the fit without bounce light (`ch.estimates[0]`), checked against the fits
+/// with it. Where the held-out residual prefers bounces the model lacks light the photo shows
+/// (interreflections), and the status becomes `uncertain` with that reason: the misfit check
+/// with the real bounce columns, not only `rho/pi (1 - c)`.
+pub fn flag_missing_bounces(ch: crate::estimator::BounceChoice) -> Estimate {
+    let k = ch.chosen;
+    let ratio = match (ch.held_out.first().copied().flatten(), ch.held_out.get(k).copied().flatten()) {
+        (Some(none), Some(with)) if with > 0.0 => none / with,
+        _ => f64::NAN,
+    };
+    let mut est = ch.estimates.into_iter().next().expect("the fit without bounces");
+    if k > 0 && !est.degenerate {
+        est.uncertain = true;
+        let why = format!(
+            "the model leaves bounce light unexplained: the held-out residual prefers {k} bounce{} of light off the twin (this fit's is {ratio:.3}x theirs; try --bounces auto)",
+            if k == 1 { "" } else { "s" }
+        );
+        est.reason = Some(match est.reason.take() {
+            Some(r) => format!("{r}; {why}"),
+            None => why,
+        });
+    }
+    est
 }
 
 impl std::fmt::Display for Bounces {
@@ -409,11 +435,18 @@ impl PhotoTwin {
     /// Adds bounce light (`b.bounces` 0: none) to the estimate's digital view and the
     /// composite (`TwinBounce`).
     pub fn with_bounce_light(mut self, core: &Arc<VulkanCore>, scene: &Scene, b: BounceSettings) -> Result<Self> {
-        let Some(cfg) = b.bounces.config(b.directions, b.res) else { return Ok(self) };
+        let cfg = b.bounces.config(b.directions, b.res);
         cfg.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
         let s = &self.settings;
-        let (before, estimate_orders) =
+        let (mut before, estimate_orders) =
             digital_view_with_bounces(core, scene, &s.config, s.lights, self.footprint, Some(cfg))?;
+        if b.bounces == Bounces::Fixed(0) {
+            // The check only: the estimate and the composite stay without bounce light.
+            before.bounce = None;
+            self.before = before;
+            self.bounce = Some(TwinBounce { bounces: b.bounces, estimate_orders, before: vec![], after: vec![] });
+            return Ok(self);
+        }
         self.before = before;
         let object = InsertObject { mesh: object_mesh(&s.object, s.at, s.radius)?, albedo: s.albedo };
         let mut with_object = scene.clone();
@@ -465,6 +498,10 @@ impl PhotoTwin {
                 let ch = crate::estimator::choose_bounces(&before.estimate_input(), &inputs, &opts)?;
                 let k = ch.chosen;
                 Ok((ch.estimates.into_iter().nth(k).expect("a chosen candidate"), k, Some(ch.reason)))
+            }
+            Bounces::Fixed(0) => {
+                let ch = crate::estimator::choose_bounces(&before.estimate_input(), &inputs, &opts)?;
+                Ok((flag_missing_bounces(ch), 0, None))
             }
             Bounces::Fixed(k) => Ok((estimate(&before.estimate_input(), &opts)?, k as usize, None)),
         }
@@ -600,9 +637,11 @@ pub fn run_photo(
     PhotoTwin::check_truth(photo, truth)?;
     let k = footprint.resolve(photo.width, photo.height);
     let twin = PhotoTwin::render(core, scene, s, photo.width, photo.height, k, progress)?;
-    if bounce.bounces != Bounces::Fixed(0) {
-        progress("bounce light of the twin, without and with the object");
-    }
+    progress(if bounce.bounces == Bounces::Fixed(0) {
+        "bounce light of the twin (the check of the fit without it)"
+    } else {
+        "bounce light of the twin, without and with the object"
+    });
     let twin = twin.with_bounce_light(core, scene, bounce)?;
     progress("estimate from the photo and composite");
     twin.insert(photo, exposure, truth)
