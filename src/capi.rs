@@ -678,7 +678,12 @@ pub unsafe extern "C" fn sunsky_photo_composite(
         let bounces = match bounces {
             -1 => crate::insert::photo::Bounces::Auto,
             k @ 0..=8 => crate::insert::photo::Bounces::Fixed(k as u32),
-            k => return fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("bounces {k}: must be -1 (auto), 0 (none) or 1..=8")),
+            k => {
+                return fail(
+                    SUNSKY_ERROR_INVALID_ARGUMENT,
+                    format!("bounces {k}: must be -1 (auto), 0 (none) or 1..=8"),
+                )
+            }
         };
         let footprint = match footprint {
             0 => crate::insert::photo::Footprint::Auto,
@@ -743,7 +748,7 @@ pub unsafe extern "C" fn sunsky_photo_composite(
             crate::insert::photo::BounceSettings { bounces, ..Default::default() },
             &mut |_| {},
         )
-            .map_err(|e| Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("{e:#}")))?;
+        .map_err(|e| Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("{e:#}")))?;
         let per_pixel = if img.format == SUNSKY_FORMAT_RGBA32F { 4 } else { 3 };
         for y in 0..img.height as usize {
             // SAFETY: `read_image` checked the layout; the caller promises the rows writable.

@@ -27,8 +27,8 @@ impl SettingError {
             "batch_layers" => "--batch".to_string(),
             "sun_direction" => "--sun-dir".to_string(),
             "cycle_frames" | "lights" | "ref_lights" | "c_ref_lights" | "width" | "height" | "shadow_res"
-            | "ref_shadow_res" | "slots" | "la" | "ld" | "at" | "radius" | "albedo" | "bounces" | "bounce_directions"
-            | "bounce_res" => {
+            | "ref_shadow_res" | "slots" | "la" | "ld" | "at" | "radius" | "albedo" | "bounces"
+            | "bounce_directions" | "bounce_res" => {
                 format!("--{}", self.field.replace('_', "-"))
             }
             f => f.to_string(),

@@ -397,10 +397,15 @@ fn photo_composite_writes_into_the_callers_buffer() {
         // Footprint 1: the photo is sunsky's own point-sampled camera view.
         // Bounces auto (-1): sunsky's own render has no bounce light, so none is chosen and the
         // estimate stays within 2 %.
-        let call_with = |image: *const SunskyImage, radius: f32, footprint: u32, bounces: i32, est: *mut SunskyEstimate| {
+        let call_with = |image: *const SunskyImage,
+                         radius: f32,
+                         footprint: u32,
+                         bounces: i32,
+                         est: *mut SunskyEstimate| {
             sunsky_photo_composite(ctx, sc, &s, image, at.as_ptr(), radius, albedo.as_ptr(), 1, footprint, bounces, est)
         };
-        let call = |image: *const SunskyImage, radius: f32, est: *mut SunskyEstimate| call_with(image, radius, 1, -1, est);
+        let call =
+            |image: *const SunskyImage, radius: f32, est: *mut SunskyEstimate| call_with(image, radius, 1, -1, est);
         assert_eq!(call_with(&image, spot.radius, 9, 0, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
         assert!(last_error().contains("footprint 9"), "{}", last_error());
         for bad in [-2, 9] {

@@ -243,7 +243,7 @@ fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
             Default::default(),
             &mut |_| {},
         )
-            .expect("photo insert runs")
+        .expect("photo insert runs")
     };
     let a = run(&clean);
     // The background shows anything at all: a sky, black, garbage.
@@ -380,8 +380,14 @@ fn photo_mode_from_the_command_line() {
         (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--footprint", "9"], "--footprint"),
         (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--bounces", "9"], "--bounces"),
         (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--bounces", "-1"], "--bounces"),
-        (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--bounces", "1", "--bounce-res", "8"], "--bounce-res"),
-        (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--bounces", "1", "--bounce-directions", "4"], "--bounce-directions"),
+        (
+            vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--bounces", "1", "--bounce-res", "8"],
+            "--bounce-res",
+        ),
+        (
+            vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--bounces", "1", "--bounce-directions", "4"],
+            "--bounce-directions",
+        ),
         (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--footprint", "-1"], "--footprint"),
         (vec!["estimate", "scenes/wall_holes.toml", "--photo", ps, "--footprint", "big"], "--footprint"),
         (
@@ -619,9 +625,7 @@ fn without_bounces_the_status_says_what_the_photo_lacks() {
         .output()
         .unwrap();
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let w = (0..3)
-        .map(|k| (j["La"][k].as_f64().unwrap() / scene.la[k] as f64 - 1.0).abs())
-        .fold(0.0, f64::max);
+    let w = (0..3).map(|k| (j["La"][k].as_f64().unwrap() / scene.la[k] as f64 - 1.0).abs()).fold(0.0, f64::max);
     eprintln!("bricks --bounces 0: La worst {:.1} %, {} ({})", 100.0 * w, j["status"], j["reason"]);
     assert!(w > 0.10, "bricks' interreflected photo was expected far off without bounces: {:.1} %", 100.0 * w);
     assert_eq!(j["status"], "uncertain", "{j}");

@@ -201,8 +201,10 @@ fn auto_pick_needs_agreement_in_both_directions() {
     let a = auto_pick(&refs, 0.04).unwrap(); // agreement within 0.02
     assert_eq!((a.lights, a.shadow_res), (16, 512), "cheapest agreeing with next N and next R: {a:?}");
     let front = pareto(&refs);
-    assert!(front.windows(2).all(|w| w[0].cold_ms < w[1].cold_ms && w[0].err > w[1].err), "front: time up, error down");
-    assert_eq!(front.len(), 5, "every configuration but 64 @ 256 (beaten by 16 @ 512) is on the front: {front:?}");
+    // The costs above are given, not measured: the front is exactly these, cheapest first,
+    // every configuration but 64 @ 256 (beaten by 16 @ 512).
+    let on_front: Vec<(u32, u32)> = front.iter().map(|p| (p.lights, p.shadow_res)).collect();
+    assert_eq!(on_front, [(4, 256), (4, 512), (16, 256), (16, 512), (64, 512)], "front: {front:?}");
     assert!(auto_pick(&refs, 1e-9).is_none(), "nothing agrees to 1e-9");
     // At a tolerance of 2% (agreement within 1%), 16 @ 512 (0.2% from 64 @ 512) still qualifies,
     // 64 @ 256 (1% from 64 @ 512) does not.

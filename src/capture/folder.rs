@@ -184,8 +184,18 @@ pub fn read_bounce(dir: &Path, meta: &super::CaptureMeta) -> Result<Option<super
     let present = |name: &str| dir.join(name).exists() || listed(name);
     match (present(BOUNCE_SKY), present(BOUNCE_SUN)) {
         (false, false) => return Ok(None),
-        (true, false) => return Err(ferr(&dir.join(BOUNCE_SUN), format!("missing: {BOUNCE_SKY} is there, and the bounce light needs both"))),
-        (false, true) => return Err(ferr(&dir.join(BOUNCE_SKY), format!("missing: {BOUNCE_SUN} is there, and the bounce light needs both"))),
+        (true, false) => {
+            return Err(ferr(
+                &dir.join(BOUNCE_SUN),
+                format!("missing: {BOUNCE_SKY} is there, and the bounce light needs both"),
+            ))
+        }
+        (false, true) => {
+            return Err(ferr(
+                &dir.join(BOUNCE_SKY),
+                format!("missing: {BOUNCE_SUN} is there, and the bounce light needs both"),
+            ))
+        }
         (true, true) => {}
     }
     let read = |name: &str| -> Result<Vec<[f32; 3]>, CaptureError> {
@@ -197,7 +207,12 @@ pub fn read_bounce(dir: &Path, meta: &super::CaptureMeta) -> Result<Option<super
         if let Some(i) = v.iter().position(|c| c.iter().any(|x| !x.is_finite() || *x < 0.0)) {
             return Err(ferr(
                 &p,
-                format!("pixel ({}, {}) holds {:?}: bounce light must be finite and >= 0", i as u32 % fw, i as u32 / fw, v[i]),
+                format!(
+                    "pixel ({}, {}) holds {:?}: bounce light must be finite and >= 0",
+                    i as u32 % fw,
+                    i as u32 / fw,
+                    v[i]
+                ),
             ));
         }
         Ok(v)

@@ -226,11 +226,22 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
         let fp = footprint.map_or(String::new(), |k| format!(", digital view {k}x{k} samples per pixel"));
-        println!("{} ({}x{}, {} layout{fp}), solved in {:.1} ms", a.dir.display(), c.width, c.height, loaded.layout, ms);
+        println!(
+            "{} ({}x{}, {} layout{fp}), solved in {:.1} ms",
+            a.dir.display(),
+            c.width,
+            c.height,
+            loaded.layout,
+            ms
+        );
         println!("{est}");
         match &choice {
             Some(c) if c["mode"] == "check" => {
-                println!("bounce light: none in the model; the held-out residual prefers {} ({})", c["preferred"], c["reason"].as_str().unwrap_or(""))
+                println!(
+                    "bounce light: none in the model; the held-out residual prefers {} ({})",
+                    c["preferred"],
+                    c["reason"].as_str().unwrap_or("")
+                )
             }
             Some(c) => println!("bounce light: {bounces} bounces ({})", c["reason"].as_str().unwrap_or("")),
             None if bounces > 0 => println!("bounce light: {bounces} bounces"),

@@ -129,7 +129,9 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
         )?;
         crate::output::write_file_named(
             &a.out.join("path-traced.json"),
-            serde_json::to_string_pretty(&serde_json::json!({"lights": n, "footprint": fp, "bounces": b.to_string(), "references": metas, "results": results}))?,
+            serde_json::to_string_pretty(
+                &serde_json::json!({"lights": n, "footprint": fp, "bounces": b.to_string(), "references": metas, "results": results}),
+            )?,
         )?;
         let report = a.out.join("report.md");
         if !a.path_traced_only {

@@ -246,8 +246,7 @@ fn inconsistency(parts: &Parts, total: &Sums, (la, ld): (f64, f64)) -> (Option<f
     let shade = &parts.shade;
     // La of the shadowed pixels with Ld fixed: sum w a (y - Ld b) / sum w a^2. Without bounce
     // light b is 0 there; with it, sunlight reflected into the shadow is b = rho/pi b_sun.
-    let mut la_inc =
-        (shade.wsum >= 8.0 && shade.aa > 0.0).then(|| ((shade.ay - ld * shade.ab) / shade.aa - la).abs());
+    let mut la_inc = (shade.wsum >= 8.0 && shade.aa > 0.0).then(|| ((shade.ay - ld * shade.ab) / shade.aa - la).abs());
     // Ld of one orientation with La fixed: sum w b (y - La a) / sum w b^2.
     let sun_mass: f64 = parts.sunlit.iter().map(|p| p.wsum).sum();
     let mut ld_inc = parts

@@ -196,7 +196,9 @@ pub(super) fn check_sizes(inp: &EstimateInput<'_>) -> Result<(), EstimateError> 
         ("radiance", inp.radiance.len()),
     ];
     let bounce = inp.bounce.map(|b| [("bounce_sky", b.sky.len()), ("bounce_sun", b.sun.len())]);
-    for (name, got) in sizes.into_iter().chain(inp.depth.map(|d| ("depth", d.len()))).chain(bounce.into_iter().flatten()) {
+    for (name, got) in
+        sizes.into_iter().chain(inp.depth.map(|d| ("depth", d.len()))).chain(bounce.into_iter().flatten())
+    {
         if got != want {
             return Err(EstimateError::Size { name, got, want, w: inp.width, h: inp.height });
         }
@@ -310,7 +312,15 @@ impl Ctx<'_> {
     pub(super) fn usable(&self, i: usize) -> Option<Pixel> {
         let inp = self.inp;
         let (b_sky, b_sun) = inp.bounce.map_or(([0.0; 3], [0.0; 3]), |b| (b.sky[i], b.sun[i]));
-        let t = Texel { rho: inp.albedo[i], n: inp.normal[i], c: inp.ambient[i], s: inp.shadow[i], y: inp.radiance[i], b_sky, b_sun };
+        let t = Texel {
+            rho: inp.albedo[i],
+            n: inp.normal[i],
+            c: inp.ambient[i],
+            s: inp.shadow[i],
+            y: inp.radiance[i],
+            b_sky,
+            b_sun,
+        };
         if !t.usable(foreground(inp, i), self.opt) {
             return None;
         }

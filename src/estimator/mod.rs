@@ -43,14 +43,14 @@ use std::fmt;
 mod checks;
 mod input;
 mod misfit;
-mod select;
 mod packed;
 mod robust;
+mod select;
 mod sums;
 
 pub use input::{BounceInput, EstimateInput, PackedInput};
-pub use select::{choose_bounces, BounceChoice, BOUNCE_MARGIN};
 pub use packed::{estimate_packed, pack_surface};
+pub use select::{choose_bounces, BounceChoice, BOUNCE_MARGIN};
 
 use checks::{apply_checks, assemble, empty_channel, finish, identify, tile_cells};
 use input::{check_sizes, shadow_edges, Ctx};

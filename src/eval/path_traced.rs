@@ -402,7 +402,9 @@ pub fn table(results: &[PathTracedResult], metas: &[ReferenceMeta]) -> String {
     let (pm, _, px) = med(full.iter().map(|r| r.plain_worst_error).collect());
     let wrong = full.iter().filter(|r| r.ok_but_wrong).count();
     let ok = full.iter().filter(|r| r.status == "ok").count();
-    for (name, rs) in [("Interreflected", &full), ("Direct-only", &results.iter().filter(|r| r.photo == "direct").collect())] {
+    for (name, rs) in
+        [("Interreflected", &full), ("Direct-only", &results.iter().filter(|r| r.photo == "direct").collect())]
+    {
         let all = rs.iter().filter(|r| r.terms_within_2_stderr == 6).count();
         let terms: usize = rs.iter().map(|r| r.terms_within_2_stderr).sum();
         md.push_str(&format!(

@@ -334,10 +334,8 @@ pub fn digital_view_with_bounces(
             })
             .collect()
     };
-    let orders: Vec<crate::capture::BounceColumns> = orders
-        .iter()
-        .map(|b| crate::capture::BounceColumns { sky: average(&b.sky), sun: average(&b.sun) })
-        .collect();
+    let orders: Vec<crate::capture::BounceColumns> =
+        orders.iter().map(|b| crate::capture::BounceColumns { sky: average(&b.sky), sun: average(&b.sun) }).collect();
     out.bounce = orders.last().cloned();
     Ok((out, orders))
 }
@@ -550,7 +548,8 @@ impl PhotoTwin {
         let obj_px = after.is_object.iter().filter(|&&b| b).count();
         let f = |v: [f64; 3]| v.map(|x| x as f32);
         // The composite's base is the photo as read (not the estimator's clipped copy).
-        let bounce = self.bounce.as_ref().filter(|_| bounces > 0).map(|b| (&b.before[bounces - 1], &b.after[bounces - 1]));
+        let bounce =
+            self.bounce.as_ref().filter(|_| bounces > 0).map(|b| (&b.before[bounces - 1], &b.after[bounces - 1]));
         let comp = composite_bounce(&photo.radiance, after, bounce, f(light.la), f(light.ld), self.sun_direction);
         let n = comp.len();
         let changed: Vec<bool> = (0..n)

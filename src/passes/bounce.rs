@@ -81,9 +81,16 @@ impl BouncePass {
         let sets: Vec<Vec<Binding<'_>>> = scenes
             .iter()
             .flat_map(|s| &s.materials)
-            .map(|m| vec![Binding::Texture(pool.image(m.texture)), Binding::Sampler(repeat), Binding::Storage(inp.directions)])
+            .map(|m| {
+                vec![
+                    Binding::Texture(pool.image(m.texture)),
+                    Binding::Sampler(repeat),
+                    Binding::Storage(inp.directions),
+                ]
+            })
             .collect();
-        let types = [vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::SAMPLER, vk::DescriptorType::STORAGE_BUFFER];
+        let types =
+            [vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::SAMPLER, vk::DescriptorType::STORAGE_BUFFER];
         maps.sets(SURFEL_STAGES, &types, &sets)?;
         maps.layout(SURFEL_STAGES, std::mem::size_of::<SurfelPush>())?;
         let vs = maps.module(crate::shaders::BOUNCE_SURFEL_VERT.1)?;
@@ -158,7 +165,10 @@ impl BouncePass {
             .store_op(vk::AttachmentStoreOp::STORE)
             .clear_value(vk::ClearValue { depth_stencil: vk::ClearDepthStencilValue { depth: 1.0, stencil: 0 } });
         let info = vk::RenderingInfo::default()
-            .render_area(vk::Rect2D { offset: vk::Offset2D::default(), extent: vk::Extent2D { width: res, height: res } })
+            .render_area(vk::Rect2D {
+                offset: vk::Offset2D::default(),
+                extent: vk::Extent2D { width: res, height: res },
+            })
             .layer_count(layers)
             .color_attachments(&colours)
             .depth_attachment(&depth_att);

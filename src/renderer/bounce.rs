@@ -34,7 +34,9 @@
 use super::context::{ContextBuilder, RenderContext};
 use super::{RenderConfig, RenderError};
 use crate::hemisphere::{light_basis, sphere_directions, LightGpu};
-use crate::passes::bounce::{BounceInputs, BouncePass, GatherPush, BOUNCE_MAP_FORMAT, MODE_DIRECT, MODE_GATHER, MODE_ITERATE};
+use crate::passes::bounce::{
+    BounceInputs, BouncePass, GatherPush, BOUNCE_MAP_FORMAT, MODE_DIRECT, MODE_GATHER, MODE_ITERATE,
+};
 use crate::passes::full_barrier;
 use crate::pool::{BufferId, ImageDesc, ImageId};
 use crate::scene::Scene;
@@ -128,7 +130,14 @@ impl BounceRenderer {
             )));
         }
         // The context's own targets are unused here; its pool holds the bounce maps.
-        let config = RenderConfig { width: 1, height: 1, shadow_res: 16, ref_shadow_res: 16, batch_layers: 1, ..Default::default() };
+        let config = RenderConfig {
+            width: 1,
+            height: 1,
+            shadow_res: 16,
+            ref_shadow_res: 16,
+            batch_layers: 1,
+            ..Default::default()
+        };
         let mut b = ContextBuilder::new(core, scene, config)?;
         let r = cfg.res;
         let colour = ImageDesc {
@@ -216,7 +225,11 @@ impl BounceRenderer {
         points: &[([f32; 3], [f32; 3])],
     ) -> Result<Vec<Vec<BounceLight>>, RenderError> {
         if points.len() > self.max_points {
-            return Err(RenderError::Config(format!("{} bounce points exceed the {} allotted", points.len(), self.max_points)));
+            return Err(RenderError::Config(format!(
+                "{} bounce points exceed the {} allotted",
+                points.len(),
+                self.max_points
+            )));
         }
         let sun = sun.normalize();
         if !sun.is_finite() {
@@ -244,7 +257,12 @@ impl BounceRenderer {
         let mut push = GatherPush {
             centre_extent: ce,
             params: [MODE_DIRECT, m, r, points.len() as u32],
-            io: [0, 1, crate::model::sun_up(sun, crate::model::UP) as u32, if self.object.is_some() { m + 1 } else { 0 }],
+            io: [
+                0,
+                1,
+                crate::model::sun_up(sun, crate::model::UP) as u32,
+                if self.object.is_some() { m + 1 } else { 0 },
+            ],
             f: [4.0 / m as f32, 1.5 * texel, texel / (2.0 * ctx.extent), 0.0],
             sun_dir: sun.extend(0.0).into(),
         };
@@ -257,7 +275,8 @@ impl BounceRenderer {
             if k == 1 {
                 let pool = &ctx.pool;
                 let maps = (pool.image(self.t.albedo), pool.image(self.t.normal), pool.image(self.t.depth));
-                let scenes: Vec<&crate::gpu_scene::GpuScene> = std::iter::once(&ctx.gpu_scene).chain(&self.object).collect();
+                let scenes: Vec<&crate::gpu_scene::GpuScene> =
+                    std::iter::once(&ctx.gpu_scene).chain(&self.object).collect();
                 self.pass.record_maps(cb, &scenes, maps, m + 1, ce);
                 full_barrier(&ctx.core, cb);
                 push.params[0] = MODE_DIRECT;
