@@ -176,6 +176,13 @@ pub struct BounceColumns {
     pub sun: Vec<[f32; 3]>,
 }
 
+impl BounceColumns {
+    /// From the bounce light of each pixel (`renderer::BounceRenderer::gather`).
+    pub fn of(light: &[crate::renderer::BounceLight]) -> Self {
+        BounceColumns { sky: light.iter().map(|l| l.sky).collect(), sun: light.iter().map(|l| l.sun).collect() }
+    }
+}
+
 impl Capture {
     pub fn is_foreground(&self, i: usize) -> bool {
         self.normal[i].iter().any(|&x| x != 0.0)

@@ -21,17 +21,8 @@ pub struct EstimateArgs {
     /// point-sampled, as sunsky's own camera view is).
     #[arg(long, value_name = "K|auto", default_value = "auto", requires = "photo", allow_hyphen_values = true)]
     pub footprint: crate::insert::photo::Footprint,
-    /// Photo mode: bounces of light off the twin in the model (docs/bounce-light.md): K (0:
-    /// none), or auto: 0 to 3, the fewest whose held-out residual over image tiles is within 0.2 %
-    /// of the best.
-    #[arg(long, value_name = "K|auto", default_value = "0", requires = "photo", allow_hyphen_values = true)]
-    pub bounces: crate::insert::photo::Bounces,
-    /// Photo mode: directions over the sphere of the bounce maps.
-    #[arg(long, value_name = "M", default_value_t = crate::renderer::BounceConfig::default().directions, allow_hyphen_values = true)]
-    pub bounce_directions: u32,
-    /// Photo mode: texels a side of the bounce maps.
-    #[arg(long, value_name = "R", default_value_t = crate::renderer::BounceConfig::default().res, allow_hyphen_values = true)]
-    pub bounce_res: u32,
+    #[command(flatten)]
+    pub bounce: super::insert::BounceArgs,
     /// Photo mode: shadow-map resolution of the digital view.
     #[arg(long, value_name = "R", default_value_t = 1024, allow_hyphen_values = true)]
     pub shadow_res: u32,
@@ -97,14 +88,11 @@ fn photo_input(
     })?;
     let footprint = a.footprint.resolve(photo.width, photo.height);
     let core = start_device(&a.device)?;
-    let bounce = a.bounces.config(a.bounce_directions, a.bounce_res);
-    bounce.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
+    let bounce = a.bounce.settings();
+    let cfg = bounce.bounces.config(bounce.directions, bounce.res);
+    cfg.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
     let (mut capture, orders) =
-        crate::insert::photo::digital_view_with_bounces(&core, &scene, &config, a.lights, footprint, Some(bounce))?;
-    if a.bounces == crate::insert::photo::Bounces::Fixed(0) {
-        // The model without bounce light; the orders only check it.
-        capture.bounce = None;
-    }
+        crate::insert::photo::digital_view(&core, &scene, &config, a.lights, footprint, Some(cfg))?;
     capture.radiance = photo.estimate_radiance();
     capture.meta.truth = None;
     let loaded = crate::estimate_io::LoadedInput { capture, clip_level: photo.clip_level, layout: "photo" };
@@ -112,7 +100,7 @@ fn photo_input(
 }
 
 pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
-    use crate::estimator::{estimate, EstimateOptions, Method};
+    use crate::estimator::{EstimateOptions, Method};
     let sun_dir = match &a.sun_dir {
         Some(s) => {
             let v = parse_triple(s, "--sun-dir")?;
@@ -154,30 +142,9 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     let input = c.estimate_input();
     let t0 = Instant::now();
     let context = || format!("estimating from {}", a.dir.display());
-    // `--bounces auto`: every candidate fitted, the choice by held-out residual.
-    use crate::insert::photo::Bounces;
-    let check = matches!(a.bounces, Bounces::Auto | Bounces::Fixed(0));
-    let (est, bounces, choice) = if check && !orders.is_empty() {
-        let inputs: Vec<crate::estimator::BounceInput<'_>> =
-            orders.iter().map(|b| crate::estimator::BounceInput { sky: &b.sky, sun: &b.sun }).collect();
-        let ch = crate::estimator::choose_bounces(&input, &inputs, &opts).with_context(context)?;
-        let auto = a.bounces == Bounces::Auto;
-        let report = serde_json::json!({
-            "mode": if auto { "auto" } else { "check" },
-            "held_out_rss": ch.held_out,
-            "preferred": ch.chosen,
-            "reason": ch.reason,
-        });
-        if auto {
-            let k = ch.chosen;
-            (ch.estimates.into_iter().nth(k).expect("a chosen candidate"), k as u32, Some(report))
-        } else {
-            (crate::insert::photo::flag_missing_bounces(ch), 0, Some(report))
-        }
-    } else {
-        let k = if let Bounces::Fixed(k) = a.bounces { k } else { 0 };
-        (estimate(&input, &opts).with_context(context)?, if orders.is_empty() { 0 } else { k }, None)
-    };
+    // Photo mode: the bounce light `--bounces` asks for (auto and 0 compare the candidates).
+    let fit = crate::insert::photo::fit_bounces(&input, &orders, a.bounce.bounces, &opts).with_context(context)?;
+    let (est, bounces, choice) = (fit.estimate, fit.bounces, fit.choice);
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     let truth = c.meta.truth.clone();
     let rel = |e: [Option<f64>; 3], t: [f32; 3]| -> [Option<f64>; 3] {
@@ -236,14 +203,13 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
         );
         println!("{est}");
         match &choice {
-            Some(c) if c["mode"] == "check" => {
+            Some(c) if c.mode == "check" => {
                 println!(
                     "bounce light: none in the model; the held-out residual prefers {} ({})",
-                    c["preferred"],
-                    c["reason"].as_str().unwrap_or("")
+                    c.preferred, c.reason
                 )
             }
-            Some(c) => println!("bounce light: {bounces} bounces ({})", c["reason"].as_str().unwrap_or("")),
+            Some(c) => println!("bounce light: {bounces} bounces ({})", c.reason),
             None if bounces > 0 => println!("bounce light: {bounces} bounces"),
             None => {}
         }

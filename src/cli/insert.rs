@@ -2,6 +2,32 @@
 
 use super::*;
 
+/// Photo mode's bounce-light flags (`insert`, `estimate`; docs/bounce-light.md).
+#[derive(Args, Debug)]
+pub struct BounceArgs {
+    /// Photo mode: bounces of light off the twin in the estimate (and the composite): K, or
+    /// auto (0 to 3, the fewest whose held-out residual over image tiles is within 0.2 % of the
+    /// best); 0 fits without bounce light but says `uncertain` where the data prefer some.
+    #[arg(long, value_name = "K|auto", default_value = "0", requires = "photo", allow_hyphen_values = true)]
+    pub bounces: crate::insert::photo::Bounces,
+    /// Photo mode: directions over the sphere of the bounce maps.
+    #[arg(long, value_name = "M", default_value_t = crate::renderer::BounceConfig::default().directions, allow_hyphen_values = true)]
+    pub bounce_directions: u32,
+    /// Photo mode: texels a side of the bounce maps.
+    #[arg(long, value_name = "R", default_value_t = crate::renderer::BounceConfig::default().res, allow_hyphen_values = true)]
+    pub bounce_res: u32,
+}
+
+impl BounceArgs {
+    pub fn settings(&self) -> crate::insert::photo::BounceSettings {
+        crate::insert::photo::BounceSettings {
+            bounces: self.bounces,
+            directions: self.bounce_directions,
+            res: self.bounce_res,
+        }
+    }
+}
+
 /// The inserted object's flags (`insert`, `twin`).
 #[derive(Args, Debug)]
 pub struct ObjectArgs {
@@ -61,16 +87,8 @@ pub struct InsertArgs {
     /// point-sampled, as sunsky's own camera view is).
     #[arg(long, value_name = "K|auto", default_value = "auto", requires = "photo", allow_hyphen_values = true)]
     pub footprint: crate::insert::photo::Footprint,
-    /// Photo mode: bounces of light off the twin in the estimate and the composite
-    /// (docs/bounce-light.md): K (0: none), or auto (0 to 3, by held-out residual).
-    #[arg(long, value_name = "K|auto", default_value = "0", requires = "photo", allow_hyphen_values = true)]
-    pub bounces: crate::insert::photo::Bounces,
-    /// Photo mode: directions over the sphere of the bounce maps.
-    #[arg(long, value_name = "M", default_value_t = crate::renderer::BounceConfig::default().directions, allow_hyphen_values = true)]
-    pub bounce_directions: u32,
-    /// Photo mode: texels a side of the bounce maps.
-    #[arg(long, value_name = "R", default_value_t = crate::renderer::BounceConfig::default().res, allow_hyphen_values = true)]
-    pub bounce_res: u32,
+    #[command(flatten)]
+    pub bounce: BounceArgs,
     /// Photo mode: a photo of the scene with the object really there, to score the composite.
     #[arg(long, value_name = "FILE", requires = "photo")]
     pub truth: Option<PathBuf>,
@@ -220,7 +238,7 @@ fn insert_photo(
         a.exposure,
         truth.as_ref(),
         a.footprint,
-        crate::insert::photo::BounceSettings { bounces: a.bounces, directions: a.bounce_directions, res: a.bounce_res },
+        a.bounce.settings(),
         &mut |step| bar.set_message(step.to_string()),
     )
     .with_context(|| format!("inserting into {} (scene {})", photo_path.display(), scene_path.display()))?;

@@ -236,8 +236,7 @@ pub fn run(
         let settings = photo_settings(s, &scene, &r, lights)?;
         progress(&format!("path-traced {name}: digital view"));
         let k = footprint.resolve(r.meta.width, r.meta.height);
-        let twin = PhotoTwin::render(core, &scene, &settings, r.meta.width, r.meta.height, k, &mut |_| {})?
-            .with_bounce_light(core, &scene, bounce)?;
+        let twin = PhotoTwin::render(core, &scene, &settings, r.meta.width, r.meta.height, k, bounce, &mut |_| {})?;
         for &p in s.protocols.iter().filter(|&&p| p != Protocol::DayCycle) {
             if !scene_list(s, p).contains(&name) {
                 continue;
@@ -269,9 +268,9 @@ pub fn run(
                     r.meta.width,
                     r.meta.height,
                     footprint.resolve(r.meta.width, r.meta.height),
+                    bounce,
                     &mut |_| {},
-                )?
-                .with_bounce_light(core, &scene, bounce)?;
+                )?;
                 step(&twin, &r, Protocol::DayCycle, &name, k as usize, l.la, l.ld, &mut out)?;
                 metas.push(r.meta);
             }
@@ -322,7 +321,7 @@ fn step(
         let res = twin.insert(&photo, 1.0, Some(&truth))?;
         let (tla, tld) = (la.map(|x| x as f64), ld.map(|x| x as f64));
         let w = worst(&res.estimate, tla, tld);
-        let pw = worst(&twin.estimate_with_bounces(&photo, &plain)?.0, tla, tld);
+        let pw = worst(&twin.estimate(&photo, &plain)?.estimate, tla, tld);
         let score = res.metrics.truth.as_ref();
         out.push(PathTracedResult {
             protocol: p,

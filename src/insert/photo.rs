@@ -6,6 +6,7 @@
 //! photo (the scene with the object really there) the composite is scored as in `run`.
 
 use super::{composite_bounce, object_mesh, score, InsertSettings, Light, Pixels, Regions};
+use crate::capture::BounceColumns;
 use crate::estimate_io::Photo;
 use crate::estimator::{estimate, Estimate};
 use crate::renderer::{FrameParams, InsertCapture, InsertObject, InsertRenderer};
@@ -166,6 +167,65 @@ impl Bounces {
     }
 }
 
+/// An estimate with the bounce light `--bounces` asks for, and how it was chosen.
+pub struct BounceFit {
+    pub estimate: Estimate,
+    /// Bounces in the estimate's model (0: none).
+    pub bounces: usize,
+    /// For auto and 0 (the check): the candidates compared.
+    pub choice: Option<BounceChoiceReport>,
+}
+
+/// What `--bounces auto` (mode "auto") or the check of `--bounces 0` (mode "check") compared.
+#[derive(Clone, Debug, Serialize)]
+pub struct BounceChoiceReport {
+    pub mode: &'static str,
+    /// Held-out residual with 0, 1, ... bounces.
+    pub held_out_rss: Vec<Option<f64>>,
+    pub preferred: usize,
+    pub reason: String,
+}
+
+/// Fits `input` (its own `bounce` ignored when `orders` is given) with the bounce light of
+/// `bounces`: `orders` (element K - 1: bounces 1..=K, from `digital_view`) are compared
+/// (auto), checked against (0: `flag_missing_bounces`) or taken (K). Without orders (a capture
+/// folder) this is `estimate` on the input as it is.
+pub fn fit_bounces(
+    input: &crate::estimator::EstimateInput<'_>,
+    orders: &[BounceColumns],
+    bounces: Bounces,
+    opts: &crate::estimator::EstimateOptions,
+) -> Result<BounceFit> {
+    if orders.is_empty() {
+        return Ok(BounceFit { estimate: estimate(input, opts)?, bounces: 0, choice: None });
+    }
+    let inputs: Vec<crate::estimator::BounceInput<'_>> =
+        orders.iter().map(|o| crate::estimator::BounceInput { sky: &o.sky, sun: &o.sun }).collect();
+    let k = match bounces {
+        Bounces::Fixed(k) if k > 0 => k as usize,
+        _ => {
+            let ch = crate::estimator::choose_bounces(input, &inputs, opts)?;
+            let auto = bounces == Bounces::Auto;
+            let report = BounceChoiceReport {
+                mode: if auto { "auto" } else { "check" },
+                held_out_rss: ch.held_out.clone(),
+                preferred: ch.chosen,
+                reason: ch.reason.clone(),
+            };
+            let (estimate, k) = if auto {
+                let k = ch.chosen;
+                (ch.estimates.into_iter().nth(k).expect("a chosen candidate"), k)
+            } else {
+                (flag_missing_bounces(ch), 0)
+            };
+            return Ok(BounceFit { estimate, bounces: k, choice: Some(report) });
+        }
+    };
+    let Some(o) = inputs.get(k - 1) else { bail!("{k} bounces asked, {} computed", inputs.len()) };
+    let with = crate::estimator::EstimateInput { bounce: Some(*o), ..*input };
+    Ok(BounceFit { estimate: estimate(&with, opts)?, bounces: k, choice: None })
+}
+
 /// `--bounces 0`: the fit without bounce light (`ch.estimates[0]`), checked against the fits
 /// with it. Where the held-out residual prefers bounces the model lacks light the photo shows
 /// (interreflections), and the status becomes `uncertain` with that reason: the misfit check
@@ -219,6 +279,9 @@ impl std::str::FromStr for Bounces {
 /// with background anywhere in its footprint is background. `footprint` 1 is one pixel-centre
 /// sample. (Averaging the model's columns instead would be exact; docs/path-traced-reference.md
 /// measures both.) No camera view is rendered: the photo is one.
+/// With `bounce`, also the bounce light of every order 1..=K at the same pixels (element
+/// K' - 1: bounces 1 to K', box-averaged like the rest), for `fit_bounces`; the capture itself
+/// carries none.
 pub fn digital_view(
     core: &Arc<VulkanCore>,
     scene: &Scene,
@@ -226,20 +289,7 @@ pub fn digital_view(
     lights: u32,
     footprint: u32,
     bounce: Option<crate::renderer::BounceConfig>,
-) -> Result<crate::capture::Capture> {
-    Ok(digital_view_with_bounces(core, scene, config, lights, footprint, bounce)?.0)
-}
-
-/// `digital_view`, and with `bounce` the bounce light of every order 1..=K (element K' - 1:
-/// bounces 1 to K', box-averaged like the rest); the capture carries order K.
-pub fn digital_view_with_bounces(
-    core: &Arc<VulkanCore>,
-    scene: &Scene,
-    config: &crate::renderer::RenderConfig,
-    lights: u32,
-    footprint: u32,
-    bounce: Option<crate::renderer::BounceConfig>,
-) -> Result<(crate::capture::Capture, Vec<crate::capture::BounceColumns>)> {
+) -> Result<(crate::capture::Capture, Vec<BounceColumns>)> {
     if !(1..=MAX_FOOTPRINT).contains(&footprint) {
         bail!("--footprint {footprint}: must be 1..={MAX_FOOTPRINT}");
     }
@@ -256,19 +306,13 @@ pub fn digital_view_with_bounces(
     let positions = r.read_positions();
     drop(r);
     c.meta.truth = None;
-    let mut orders: Vec<crate::capture::BounceColumns> = vec![];
+    let mut orders: Vec<BounceColumns> = vec![];
     if let Some(cfg) = bounce {
         let points: Vec<([f32; 3], [f32; 3])> = positions.iter().copied().zip(c.normal.iter().copied()).collect();
         let mut b = crate::renderer::BounceRenderer::new(core.clone(), scene.clone(), cfg, points.len(), None)?;
-        for light in b.gather_orders(scene.sun_direction, &points)? {
-            orders.push(crate::capture::BounceColumns {
-                sky: light.iter().map(|l| l.sky).collect(),
-                sun: light.iter().map(|l| l.sun).collect(),
-            });
-        }
+        orders = b.gather_orders(scene.sun_direction, &points)?.iter().map(|l| BounceColumns::of(l)).collect();
     }
     if f == 1 {
-        c.bounce = orders.last().cloned();
         return Ok((c, orders));
     }
     let n = w * h;
@@ -334,10 +378,8 @@ pub fn digital_view_with_bounces(
             })
             .collect()
     };
-    let orders: Vec<crate::capture::BounceColumns> =
-        orders.iter().map(|b| crate::capture::BounceColumns { sky: average(&b.sky), sun: average(&b.sun) }).collect();
-    out.bounce = orders.last().cloned();
-    Ok((out, orders))
+    let orders = orders.iter().map(|b| BounceColumns { sky: average(&b.sky), sun: average(&b.sun) });
+    Ok((out, orders.collect()))
 }
 
 /// The twin's side of a photo insertion, which depends on neither the photo nor the light:
@@ -351,8 +393,8 @@ pub struct PhotoTwin {
     pub after: InsertCapture,
     pub settings: InsertSettings,
     pub sun_direction: Vec3,
-    /// Bounce light, once `with_bounce_light` computed it.
-    pub bounce: Option<TwinBounce>,
+    /// Bounce light: for the estimate, and for the composite unless `--bounces 0`.
+    pub bounce: TwinBounce,
 }
 
 /// What photo mode's bounce light takes (`--bounces`, `--bounce-directions`, `--bounce-res`).
@@ -377,14 +419,15 @@ impl Default for BounceSettings {
 /// scene's with the object, so they differ only where the object changes something.
 pub struct TwinBounce {
     pub bounces: Bounces,
-    pub estimate_orders: Vec<crate::capture::BounceColumns>,
-    pub before: Vec<crate::capture::BounceColumns>,
-    pub after: Vec<crate::capture::BounceColumns>,
+    pub estimate_orders: Vec<BounceColumns>,
+    pub before: Vec<BounceColumns>,
+    pub after: Vec<BounceColumns>,
 }
 
 impl PhotoTwin {
     /// Renders the twin of `scene` with the object of `s` at `width` x `height`; the estimate's
     /// digital view with `footprint` x `footprint` samples per pixel (`digital_view`).
+    #[allow(clippy::too_many_arguments)]
     pub fn render(
         core: &Arc<VulkanCore>,
         scene: &Scene,
@@ -392,95 +435,46 @@ impl PhotoTwin {
         width: u32,
         height: u32,
         footprint: u32,
+        bounce: BounceSettings,
         progress: &mut dyn FnMut(&str),
     ) -> Result<PhotoTwin> {
         if !(1..=MAX_FOOTPRINT).contains(&footprint) {
             bail!("--footprint {footprint}: must be 1..={MAX_FOOTPRINT}");
         }
+        let cfg = bounce.bounces.config(bounce.directions, bounce.res);
+        cfg.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
         let mut s = s.clone();
         s.config.width = width;
         s.config.height = height;
         s.check()?;
         super::check_camera_outside(scene, s.at, s.radius)?;
-        let mesh = object_mesh(&s.object, s.at, s.radius)?;
-        progress("digital view at the photo's size");
-        let object = InsertObject { mesh, albedo: s.albedo };
-        let mut r = InsertRenderer::new(core.clone(), scene.clone(), s.config.clone(), object, s.lights)?;
-        let mut p = FrameParams::from_scene(scene, s.lights);
-        p.lights = s.lights;
-        p.camera_view = false;
-        r.renderer_mut().render_frame(&p, &mut |_, _| {})?;
-        // The estimate's digital view: this one, or one with the photo's pixel footprint.
-        let before = if footprint == 1 {
-            let mut b = r.renderer().read_capture(&p);
-            b.meta.truth = None;
-            b
-        } else {
-            progress("digital view with the photo's pixel footprint");
-            digital_view(core, scene, &s.config, s.lights, footprint, None)?
-        };
+        let object = InsertObject { mesh: object_mesh(&s.object, s.at, s.radius)?, albedo: s.albedo };
+        progress("digital view at the photo's size, and its bounce light");
+        let (before, estimate_orders) = digital_view(core, scene, &s.config, s.lights, footprint, Some(cfg))?;
         progress("the object's visibility");
-        p.camera_view = true;
+        let mut r = InsertRenderer::new(core.clone(), scene.clone(), s.config.clone(), object.clone(), s.lights)?;
+        let p = FrameParams { lights: s.lights, ..FrameParams::from_scene(scene, s.lights) };
         r.render_insert(&p, Vec3::ZERO)?;
         let after = r.read_insert().expect("renderer has an object");
         drop(r);
         if !after.is_object.iter().any(|&b| b) {
             bail!("the object at {} (radius {}) is not visible from the camera", s.at, s.radius);
         }
-        Ok(PhotoTwin { before, footprint, after, settings: s, sun_direction: scene.sun_direction, bounce: None })
+        // The composite's bounce light (none for `--bounces 0`, which only checks the fit).
+        let (before_orders, after_orders) = if bounce.bounces == Bounces::Fixed(0) {
+            (vec![], vec![])
+        } else {
+            progress("bounce light of the after view, without and with the object");
+            after_view_bounces(core, scene, &object, &after, cfg)?
+        };
+        let bounce =
+            TwinBounce { bounces: bounce.bounces, estimate_orders, before: before_orders, after: after_orders };
+        Ok(PhotoTwin { before, footprint, after, settings: s, sun_direction: scene.sun_direction, bounce })
     }
 
-    /// Adds bounce light (`b.bounces` 0: none) to the estimate's digital view and the
-    /// composite (`TwinBounce`).
-    pub fn with_bounce_light(mut self, core: &Arc<VulkanCore>, scene: &Scene, b: BounceSettings) -> Result<Self> {
-        let cfg = b.bounces.config(b.directions, b.res);
-        cfg.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
-        let s = &self.settings;
-        let (mut before, estimate_orders) =
-            digital_view_with_bounces(core, scene, &s.config, s.lights, self.footprint, Some(cfg))?;
-        if b.bounces == Bounces::Fixed(0) {
-            // The check only: the estimate and the composite stay without bounce light.
-            before.bounce = None;
-            self.before = before;
-            self.bounce = Some(TwinBounce { bounces: b.bounces, estimate_orders, before: vec![], after: vec![] });
-            return Ok(self);
-        }
-        self.before = before;
-        let object = InsertObject { mesh: object_mesh(&s.object, s.at, s.radius)?, albedo: s.albedo };
-        let mut with_object = scene.clone();
-        with_object.push_mesh("inserted object", object.mesh.clone(), s.albedo, None);
-        let (centre, radius) = with_object.bounding_sphere();
-        let a = &self.after;
-        let points: Vec<([f32; 3], [f32; 3])> = a.position.iter().copied().zip(a.normal.iter().copied()).collect();
-        let columns = |light: Vec<Vec<crate::renderer::BounceLight>>| -> Vec<crate::capture::BounceColumns> {
-            light
-                .into_iter()
-                .map(|l| crate::capture::BounceColumns {
-                    sky: l.iter().map(|x| x.sky).collect(),
-                    sun: l.iter().map(|x| x.sun).collect(),
-                })
-                .collect()
-        };
-        // The same scene maps both times; the object in maps of its own (`BounceRenderer`).
-        let orders = |object: Option<&InsertObject>| -> Result<Vec<crate::capture::BounceColumns>> {
-            let mut r = crate::renderer::BounceRenderer::new(core.clone(), scene.clone(), cfg, points.len(), object)?;
-            r.set_bounds(centre, radius * 1.02)?;
-            Ok(columns(r.gather_orders(scene.sun_direction, &points)?))
-        };
-        let before = orders(None)?;
-        let after = orders(Some(&object))?;
-        self.bounce = Some(TwinBounce { bounces: b.bounces, estimate_orders, before, after });
-        Ok(self)
-    }
-
-    /// The estimate from `photo` with the twin's bounce light: `--bounces auto` chooses the
-    /// order (`estimator::choose_bounces`). Returns the estimate and the bounces it has.
-    pub fn estimate_with_bounces(
-        &self,
-        photo: &Photo,
-        opts: &crate::estimator::EstimateOptions,
-    ) -> Result<(Estimate, usize, Option<String>)> {
-        let Some(b) = &self.bounce else { return Ok((self.estimate(photo, opts)?, 0, None)) };
+    /// The estimate from `photo` (its usable foreground pixels only) with the twin's bounce
+    /// light as `--bounces` asked (`fit_bounces`).
+    pub fn estimate(&self, photo: &Photo, opts: &crate::estimator::EstimateOptions) -> Result<BounceFit> {
         let (w, h) = (self.settings.config.width, self.settings.config.height);
         if (photo.width, photo.height) != (w, h) {
             bail!("the photo is {}x{}, the twin was rendered at {w}x{h}", photo.width, photo.height);
@@ -489,33 +483,7 @@ impl PhotoTwin {
         before.radiance = photo.estimate_radiance();
         let mut opts = opts.clone();
         opts.clip_level = photo.clip_level;
-        let inputs: Vec<crate::estimator::BounceInput<'_>> =
-            b.estimate_orders.iter().map(|o| crate::estimator::BounceInput { sky: &o.sky, sun: &o.sun }).collect();
-        match b.bounces {
-            Bounces::Auto => {
-                let ch = crate::estimator::choose_bounces(&before.estimate_input(), &inputs, &opts)?;
-                let k = ch.chosen;
-                Ok((ch.estimates.into_iter().nth(k).expect("a chosen candidate"), k, Some(ch.reason)))
-            }
-            Bounces::Fixed(0) => {
-                let ch = crate::estimator::choose_bounces(&before.estimate_input(), &inputs, &opts)?;
-                Ok((flag_missing_bounces(ch), 0, None))
-            }
-            Bounces::Fixed(k) => Ok((estimate(&before.estimate_input(), &opts)?, k as usize, None)),
-        }
-    }
-
-    /// The light estimated from `photo` (its usable foreground pixels only).
-    pub fn estimate(&self, photo: &Photo, opts: &crate::estimator::EstimateOptions) -> Result<Estimate> {
-        let (w, h) = (self.settings.config.width, self.settings.config.height);
-        if (photo.width, photo.height) != (w, h) {
-            bail!("the photo is {}x{}, the twin was rendered at {w}x{h}", photo.width, photo.height);
-        }
-        let mut before = self.before.clone();
-        before.radiance = photo.estimate_radiance();
-        let mut opts = opts.clone();
-        opts.clip_level = photo.clip_level;
-        Ok(estimate(&before.estimate_input(), &opts)?)
+        fit_bounces(&before.estimate_input(), &self.bounce.estimate_orders, self.bounce.bounces, &opts)
     }
 
     /// The truth photo, when given, must be the photo's size.
@@ -536,7 +504,8 @@ impl PhotoTwin {
     pub fn insert(&self, photo: &Photo, exposure: f32, truth: Option<&Photo>) -> Result<PhotoInsertResult> {
         let s = &self.settings;
         Self::check_truth(photo, truth)?;
-        let (est, bounces, bounce_reason) = self.estimate_with_bounces(photo, &s.estimate)?;
+        let BounceFit { estimate: est, bounces, choice } = self.estimate(photo, &s.estimate)?;
+        let bounce_reason = choice.filter(|c| c.mode == "auto").map(|c| c.reason);
         if est.channels.iter().any(|c| c.fit == crate::estimator::Fit::None) {
             bail!(
                 "the light estimate is not determined ({}): nothing to insert with",
@@ -548,8 +517,8 @@ impl PhotoTwin {
         let obj_px = after.is_object.iter().filter(|&&b| b).count();
         let f = |v: [f64; 3]| v.map(|x| x as f32);
         // The composite's base is the photo as read (not the estimator's clipped copy).
-        let bounce =
-            self.bounce.as_ref().filter(|_| bounces > 0).map(|b| (&b.before[bounces - 1], &b.after[bounces - 1]));
+        let b = &self.bounce;
+        let bounce = (bounces > 0).then(|| (&b.before[bounces - 1], &b.after[bounces - 1]));
         let comp = composite_bounce(&photo.radiance, after, bounce, f(light.la), f(light.ld), self.sun_direction);
         let n = comp.len();
         let changed: Vec<bool> = (0..n)
@@ -619,6 +588,29 @@ impl PhotoTwin {
     }
 }
 
+/// The bounce light of every order at the after view's pixels, without and with the object:
+/// the same scene maps both times (one footprint, the scene's with the object, so the two
+/// differ only where the object changes something), the object in maps of its own
+/// (`BounceRenderer`).
+fn after_view_bounces(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    object: &InsertObject,
+    after: &InsertCapture,
+    cfg: crate::renderer::BounceConfig,
+) -> Result<(Vec<BounceColumns>, Vec<BounceColumns>)> {
+    let mut with_object = scene.clone();
+    with_object.push_mesh("inserted object", object.mesh.clone(), object.albedo, None);
+    let (centre, radius) = with_object.bounding_sphere();
+    let points: Vec<([f32; 3], [f32; 3])> = after.position.iter().copied().zip(after.normal.iter().copied()).collect();
+    let orders = |object: Option<&InsertObject>| -> Result<Vec<BounceColumns>> {
+        let mut r = crate::renderer::BounceRenderer::new(core.clone(), scene.clone(), cfg, points.len(), object)?;
+        r.set_bounds(centre, radius * 1.02)?;
+        Ok(r.gather_orders(scene.sun_direction, &points)?.iter().map(|l| BounceColumns::of(l)).collect())
+    };
+    Ok((orders(None)?, orders(Some(object))?))
+}
+
 /// Inserts the object of `s` into `photo` (and scores against `truth` when given). The image
 /// size of `s.config` is replaced by the photo's.
 pub fn run_photo(
@@ -635,13 +627,7 @@ pub fn run_photo(
     // Before the rendering (`insert` checks again, for callers that hold a twin).
     PhotoTwin::check_truth(photo, truth)?;
     let k = footprint.resolve(photo.width, photo.height);
-    let twin = PhotoTwin::render(core, scene, s, photo.width, photo.height, k, progress)?;
-    progress(if bounce.bounces == Bounces::Fixed(0) {
-        "bounce light of the twin (the check of the fit without it)"
-    } else {
-        "bounce light of the twin, without and with the object"
-    });
-    let twin = twin.with_bounce_light(core, scene, bounce)?;
+    let twin = PhotoTwin::render(core, scene, s, photo.width, photo.height, k, bounce, progress)?;
     progress("estimate from the photo and composite");
     twin.insert(photo, exposure, truth)
 }
