@@ -78,6 +78,7 @@ fn bench(c: &mut Criterion) {
         sun_up: true,
         width: 0,
         row_step: 1,
+        bounce: None,
     };
     let loop_opts = EstimateOptions { method: Method::Plain, threads: 1, ..Default::default() };
     g.bench_with_input(BenchmarkId::new("Packed", "1-thread"), &loop_opts, |b, o| {

@@ -259,6 +259,20 @@ int32_t sunsky_loop_create(struct SunskyContext *ctx,
                            uint32_t cycle_frames,
                            struct SunskyLoop **out);
 
+// As `sunsky_loop_create`, with `bounces` (0..=8) bounces of light off the twin in the
+// camera view, the estimate and the composite (0: direct light only, as
+// `sunsky_loop_create`): the loop's bounce cache at its defaults (32 directions, 64-texel
+// maps, refreshed over frames when the sun moves more than 2 degrees; docs/bounce-light.md).
+//
+// # Safety
+// Handles are null or live; `settings` null or valid; `out` null or writable.
+int32_t sunsky_loop_create_bounces(struct SunskyContext *ctx,
+                                   struct SunskyScene *scene,
+                                   const struct SunskyRenderSettings *settings_,
+                                   uint32_t cycle_frames,
+                                   uint32_t bounces,
+                                   struct SunskyLoop **out);
+
 // Renders `frames` frames (>= 1), capturing every frame; returns when they are done and every
 // capture is estimated (or superseded by a newer one).
 //

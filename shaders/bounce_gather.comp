@@ -5,13 +5,16 @@
 //
 // mode 0 (direct), per surfel texel y: the light it reflects after no bounce,
 //     R0 = rho * (c(y), s(y) max(0, n.l)), c(y) = (4/M) sum_{d_i up} V_i max(0, n.d_i);
-//     T_a = R0.
+//     T_a = R0. With sun_dir.w = 1 only the sun part is recomputed (the loop's refresh).
 // mode 1 (iterate), per surfel texel y: T_out = R0 + rho * G[T_in](y): one bounce more.
 // mode 2 (gather), per point x (position, normal): out = G[T_in](x).
 // G[T](x) = (4/M) sum_i occluded_i(x) * T(texel_i(x)) * max(0, n.d_i): the texel of map i that x
 // projects to holds the face x sees in direction d_i when something is there.
 // With an inserted object (io.w = M + 1) its maps are layers M+1 .. 2M+1, a second layer per
 // direction: of the two occluders the one nearer x is taken, and x is occluded by either.
+// range: a dispatch covers part of the work (the real-time loop spreads a refresh over frames):
+// texel modes the surfel layers range.x .. range.x + range.y, gather the points range.x ..
+// range.x + range.y, written at range.z + k (the half of the gathered buffer being refreshed).
 #extension GL_GOOGLE_include_directive : require
 #include "common_light.glsl"
 
@@ -33,7 +36,8 @@ layout(push_constant) uniform Push {
     uvec4 params;       // x: mode, y: M, z: R (map side), w: points
     uvec4 io;           // x: input (0 R0, 1 T_a, 2 T_b), y: output (1 T_a, 2 T_b), z: sun up, w: object's first layer (0: none)
     vec4 f;             // x: 4/M, y: normal offset (world), z: depth bias
-    vec4 sun_dir;       // unit vector to the sun
+    vec4 sun_dir;       // xyz: unit vector to the sun; w = 1: direct mode keeps R0's sky part (the sun moved)
+    uvec4 range;        // x: first layer / point, y: how many, z: gathered output offset (points)
 } pc;
 
 // Sky (rgb) and sun (rgb) of one texel, as three half-float pairs.
@@ -100,20 +104,23 @@ void gather(uint which, vec3 p, vec3 n, out vec3 sky, out vec3 sun) {
 void main() {
     uint mode = pc.params.x, M = pc.params.y, R = pc.params.z;
     if (mode == 2u) {
-        uint k = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * 64u + gl_GlobalInvocationID.x;
+        uint j = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * 64u + gl_GlobalInvocationID.x;
+        if (j >= pc.range.y) return;
+        uint k = pc.range.x + j;
         if (k >= pc.params.w) return;
         vec4 pn = points[2u * k + 1u];
         vec3 sky = vec3(0.0), sun = vec3(0.0);
         if (pn.w > 0.5) gather(pc.io.x, points[2u * k].xyz, pn.xyz, sky, sun);
-        gathered[2u * k] = vec4(sky, 0.0);
-        gathered[2u * k + 1u] = vec4(sun, 0.0);
+        uint o = pc.range.z + k;
+        gathered[2u * o] = vec4(sky, 0.0);
+        gathered[2u * o + 1u] = vec4(sun, 0.0);
         return;
     }
     // Surfel texel: x over the layer's texels, y the layer (the sun's layers hold no surfels).
-    uint within = gl_GlobalInvocationID.x, layer = gl_GlobalInvocationID.y;
+    uint within = gl_GlobalInvocationID.x, layer = pc.range.x + gl_GlobalInvocationID.y;
     uint obj = pc.io.w;
     uint layers = obj != 0u ? 2u * (M + 1u) : M;
-    if (within >= R * R || layer >= layers || layer == M || (obj != 0u && layer == obj + M)) return;
+    if (within >= R * R || gl_GlobalInvocationID.y >= pc.range.y || layer >= layers || layer == M || (obj != 0u && layer == obj + M)) return;
     uint dir = (obj != 0u && layer >= obj) ? layer - obj : layer;
     uint t = layer * R * R + within;
     ivec3 at = ivec3(int(within % R), int(within / R), int(layer));
@@ -129,17 +136,24 @@ void main() {
     float r = pc.centre_extent.w;
     vec3 p = pc.centre_extent.xyz + r * (s.x * dirs[dir].right.xyz + s.y * dirs[dir].up.xyz) + (r - 2.0 * r * z) * dirs[dir].dir.xyz;
     if (mode == 0u) {
-        float c = 0.0;
-        for (uint i = 0u; i < M; ++i) {
-            float ndl = dot(n, dirs[i].dir.xyz);
-            if (ndl <= 0.0 || dirs[i].dir.y <= 0.0) continue;
-            if (occluder(i, p, n) < 0) c += ndl;
-        }
-        c *= pc.f.x;
         float sunterm = 0.0;
         float ndl = dot(n, pc.sun_dir.xyz);
         if (pc.io.z != 0u && ndl > 0.0 && occluder(M, p, n) < 0) sunterm = ndl;
-        uvec4 v = pack6(rho * c, rho * sunterm);
+        vec3 sky_r0;
+        if (pc.sun_dir.w > 0.5) {
+            // The sun moved, the geometry did not: the sky part of R0 stands (one lookup, not M).
+            vec3 sun_old;
+            unpack6(r0[t], sky_r0, sun_old);
+        } else {
+            float c = 0.0;
+            for (uint i = 0u; i < M; ++i) {
+                float ndl_i = dot(n, dirs[i].dir.xyz);
+                if (ndl_i <= 0.0 || dirs[i].dir.y <= 0.0) continue;
+                if (occluder(i, p, n) < 0) c += ndl_i;
+            }
+            sky_r0 = rho * (c * pc.f.x);
+        }
+        uvec4 v = pack6(sky_r0, rho * sunterm);
         r0[t] = v;
         ta[t] = v;
         return;

@@ -2,7 +2,8 @@
 // Bounce maps, layered: instance i renders the twin as seen from bounce direction i (record M
 // is the sun) into array layer offset + i, with its albedo and normal (the surfels a bounce
 // gathers from). The scene's maps start at layer 0, an inserted object's at M + 1. Same
-// orthographic projection as the shadow maps.
+// orthographic projection as the shadow maps. A draw's first instance picks the first direction
+// (the real-time loop re-renders the sun's layer alone: first instance M, one instance).
 #extension GL_GOOGLE_include_directive : require
 #extension GL_ARB_shader_viewport_layer_array : require
 #include "common_light.glsl"

@@ -8,17 +8,22 @@
 //   scene pixels:  camera radiance * E_after / E_before, E = La c + Ld s max(0, n.l)
 //                  (where E_before ~ 0: add rho/pi (E_after - E_before))
 // c comes from the insertion's cached visibilities (static geometry), s from this frame's sun.
+// With bounce light (bounce.x = 1, issue 17) E gains La b_sky + Ld b_sun: before from the
+// scene's bounce cache, after (and the object's own) from the cache made with the object.
 layout(set = 0, binding = 0) uniform texture2D radiance_img;   // camera view, before insertion
 layout(set = 0, binding = 1) uniform texture2D albedo_img;     // after view (w = 2: object)
 layout(set = 0, binding = 2) uniform texture2D normal_img;     // after view (w = 0: background)
 layout(set = 0, binding = 3) uniform texture2D sky_vis_img;    // zw: c_before, c_after (cached)
 layout(set = 0, binding = 4) uniform texture2D sun_vis_img;    // xy: s_before, s_after (this frame)
 layout(set = 0, binding = 5) uniform sampler nearest;
+layout(std430, set = 0, binding = 6) readonly buffer BounceBefore { vec4 bounce_before[]; }; // per point: sky, sun
+layout(std430, set = 0, binding = 7) readonly buffer BounceAfter { vec4 bounce_after[]; };
 
 layout(push_constant) uniform Push {
     vec4 la;      // estimated sky irradiance (rgb); w: 1 when an estimate exists
     vec4 ld;      // estimated sun irradiance (rgb)
     vec4 sun_dir; // unit vector to the sun; w: epsilon below which E_before counts as zero
+    uvec4 bounce; // x: 1 with bounce light, y: first point of the halves in use, z: image width, w: sun up
 } pc;
 
 layout(location = 0) out vec4 out_frame;
@@ -34,8 +39,20 @@ void main() {
     vec2 c = FETCH(sky_vis_img, px).zw;
     vec2 s = FETCH(sun_vis_img, px).xy;
     float sun_after = sun_term(s.y, nrm.xyz, pc.sun_dir.xyz);
-    if (alb.w > 1.5) { out_frame = vec4(model_radiance(alb.rgb, pc.la.rgb, pc.ld.rgb, c.y, sun_after), 1.0); return; }
-    vec3 ea = irradiance(pc.la.rgb, pc.ld.rgb, c.y, sun_after);
-    vec3 eb = irradiance(pc.la.rgb, pc.ld.rgb, c.x, sun_term(s.x, nrm.xyz, pc.sun_dir.xyz));
+    // Bounce light per unit La and Ld, after and before (zero without: E is then bit for bit
+    // La c + Ld sun). The order of operations is insert::composite_bounce's.
+    vec3 sky_a = vec3(0.0), sun_a = vec3(0.0), sky_b = vec3(0.0), sun_b = vec3(0.0);
+    if (pc.bounce.x != 0u) {
+        uint k = pc.bounce.y + uint(px.y) * pc.bounce.z + uint(px.x);
+        sky_a = bounce_after[2u * k].rgb;
+        sky_b = bounce_before[2u * k].rgb;
+        if (pc.bounce.w != 0u) {
+            sun_a = bounce_after[2u * k + 1u].rgb;
+            sun_b = bounce_before[2u * k + 1u].rgb;
+        }
+    }
+    vec3 ea = pc.la.rgb * (c.y + sky_a) + pc.ld.rgb * (sun_after + sun_a);
+    if (alb.w > 1.5) { out_frame = vec4(alb.rgb * INV_PI * ea, 1.0); return; }
+    vec3 eb = pc.la.rgb * (c.x + sky_b) + pc.ld.rgb * (sun_term(s.x, nrm.xyz, pc.sun_dir.xyz) + sun_b);
     out_frame = vec4(composite_scene(before, alb.rgb, eb, ea, pc.sun_dir.w), 1.0);
 }

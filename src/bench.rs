@@ -42,11 +42,23 @@ pub struct BenchSettings {
     /// Runs (pairs of segments, capture on and off) per loop and round.
     pub pairs: u64,
     pub rounds: u32,
+    /// Bounce light in both loops (`renderer::loop_bounce`); a third loop, N lights without
+    /// it, takes turns with them over the same frames for the cost of bounce light.
+    pub bounce: Option<crate::renderer::LoopBounceSettings>,
 }
 
 impl Default for BenchSettings {
     fn default() -> Self {
-        BenchSettings { width: 640, height: 480, lights: 256, segment: 25, settle: 8, pairs: 3, rounds: 20 }
+        BenchSettings {
+            width: 640,
+            height: 480,
+            lights: 256,
+            segment: 25,
+            settle: 8,
+            pairs: 3,
+            rounds: 20,
+            bounce: None,
+        }
     }
 }
 
@@ -115,6 +127,14 @@ pub struct BenchReport {
     /// Per pair of runs of the two loops (same frames of the day, one after the other):
     /// FPS(N, capture) / FPS(1, capture).
     pub lights_ratios: Vec<f64>,
+    /// With bounce light: the N-lights loop without it, and per pair of runs over the same
+    /// frames FPS(N, capture, bounce light) / FPS(N, capture, none): the cost of bounce light.
+    pub no_bounce_capture: Option<ConfigFigures>,
+    pub bounce_ratios: Vec<f64>,
+    /// The bounce caches' counters over the measured rounds (both loops with bounce light):
+    /// refreshes, steps, the longest refresh (frames), the largest lag of the cache (degrees).
+    pub bounce: Option<crate::renderer::BounceCounters>,
+    pub bounce_settings: Option<crate::renderer::LoopBounceSettings>,
     /// Frames rendered in the measured rounds: allocations, memory and waits are measured over
     /// all of them, FPS over all but each segment's first `settle`.
     pub measured_frames: u64,
@@ -218,19 +238,27 @@ pub fn run(
     progress: &mut dyn FnMut(u64, u64, &str),
 ) -> Result<BenchReport> {
     s.check()?;
-    let settings = |lights: u32| LoopSettings {
+    let settings = |lights: u32, bounce| LoopSettings {
         config: RenderConfig { width: s.width, height: s.height, ref_shadow_res: 512, ..Default::default() },
         lights,
         ref_lights: 64,
+        bounce,
         ..Default::default()
     };
     progress(0, 0, &format!("setting up {} lights", s.lights));
-    let mut many = FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(s.lights))?;
+    let mut many = FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(s.lights, s.bounce))?;
     progress(0, 0, "setting up 1 light");
-    let mut one = FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(1))?;
+    let mut one = FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(1, s.bounce))?;
+    let mut plain = match s.bounce {
+        Some(_) => {
+            progress(0, 0, &format!("setting up {} lights without bounce light", s.lights));
+            Some(FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(s.lights, None))?)
+        }
+        None => None,
+    };
     // Pipelines, caches and allocator arenas settle in the first frames: one unmeasured round.
     progress(0, 0, "warming up");
-    for lp in [&mut many, &mut one] {
+    for lp in [Some(&mut many), Some(&mut one), plain.as_mut()].into_iter().flatten() {
         for on_first in [true, false] {
             run_pair(lp, s, 0, on_first, &mut |_| {})?;
         }
@@ -238,21 +266,27 @@ pub fn run(
     let rss_start = rss_bytes();
     let allocations0 = core.allocations_made();
     let per_run = 2 * s.segment;
-    let total = 2 * per_run * s.pairs * s.rounds as u64;
-    let cycle = settings(1).cycle.frames.max(1) as u64;
-    let (mut many_pairs, mut one_pairs) = (Vec::new(), Vec::new());
+    let loops = if plain.is_some() { 3 } else { 2 };
+    let total = loops * per_run * s.pairs * s.rounds as u64;
+    let cycle = settings(1, None).cycle.frames.max(1) as u64;
+    let (mut many_pairs, mut one_pairs, mut plain_pairs) = (Vec::new(), Vec::new(), Vec::new());
     let mut done = 0;
     for round in 0..s.rounds as u64 {
         for p in 0..s.pairs {
-            // Both loops replay the same frames of the day cycle; the rounds walk on through it.
+            // The loops replay the same frames of the day cycle; the rounds walk on through it.
             let k = round * s.pairs + p;
             let phase = (k * per_run) % cycle;
-            for j in 0..2 {
-                let which = (k / 2 + j) % 2;
-                let (lp, name) = if which == 0 { (&mut many, "N lights") } else { (&mut one, "1 light") };
+            for j in 0..loops {
+                // Two loops: N, 1, then 1, N, ...; three: each starts a turn in its turn.
+                let which = if loops == 2 { (k / 2 + j) % 2 } else { (k + j) % 3 };
+                let (lp, name, pairs) = match which {
+                    0 => (&mut many, "N lights", &mut many_pairs),
+                    1 => (&mut one, "1 light", &mut one_pairs),
+                    _ => (plain.as_mut().expect("three loops"), "N lights, no bounce light", &mut plain_pairs),
+                };
                 let r = run_pair(lp, s, phase, k % 2 == 0, &mut |i| progress(done + i, total, name))?;
                 done += per_run;
-                if which == 0 { &mut many_pairs } else { &mut one_pairs }.push(r);
+                pairs.push(r);
             }
         }
     }
@@ -261,6 +295,7 @@ pub fn run(
     let device_bytes = core.allocator_totals().1;
     let capture_ratios: Vec<f64> = many_pairs.iter().map(|r| r.on_fps / r.off_fps).collect();
     let lights_ratios: Vec<f64> = many_pairs.iter().zip(&one_pairs).map(|(m, o)| m.on_fps / o.on_fps).collect();
+    let bounce_ratios: Vec<f64> = many_pairs.iter().zip(&plain_pairs).map(|(m, o)| m.on_fps / o.on_fps).collect();
     let fps = |runs: &[Pair], on: bool| runs.iter().map(|r| if on { r.on_fps } else { r.off_fps }).collect::<Vec<_>>();
     let ms = |runs: &[Pair], on: bool| {
         runs.iter().flat_map(|r| if on { r.on_ms.clone() } else { r.off_ms.clone() }).collect::<Vec<_>>()
@@ -272,7 +307,22 @@ pub fn run(
     // The loop's captures and estimates all fall in its capture-on segments.
     let many_no_capture = figures(s.lights, false, fps(&many_pairs, false), &ms(&many_pairs, false), &[]);
     let one_capture = figures(1, true, fps(&one_pairs, true), &ms(&one_pairs, true), &reports(&one_pairs));
-    let runs: Vec<&RunReport> = many_pairs.iter().chain(&one_pairs).map(|r| &r.report).collect();
+    let no_bounce_capture = plain
+        .as_ref()
+        .map(|_| figures(s.lights, true, fps(&plain_pairs, true), &ms(&plain_pairs, true), &reports(&plain_pairs)));
+    let bounce = s.bounce.map(|_| {
+        let mut c = crate::renderer::BounceCounters::default();
+        for lp in [&many, &one] {
+            if let Some(b) = lp.renderer().bounce_counters() {
+                c.refreshes += b.refreshes;
+                c.steps += b.steps;
+                c.last_refresh_frames = c.last_refresh_frames.max(b.last_refresh_frames);
+                c.max_lag_deg = c.max_lag_deg.max(b.max_lag_deg);
+            }
+        }
+        c
+    });
+    let runs: Vec<&RunReport> = many_pairs.iter().chain(&one_pairs).chain(&plain_pairs).map(|r| &r.report).collect();
     let allocations = core.allocations_made() - allocations0;
     let waits: u64 = runs.iter().map(|r| r.render_thread_waits).sum();
     let submitted: u64 = runs.iter().map(|r| r.submissions).sum();
@@ -307,6 +357,10 @@ pub fn run(
         one_capture,
         capture_ratios,
         lights_ratios,
+        no_bounce_capture,
+        bounce_ratios,
+        bounce,
+        bounce_settings: s.bounce,
         measured_frames: submitted,
         rss_start_bytes: rss_start,
         rss_end_bytes: rss_end,

@@ -777,15 +777,42 @@ pub unsafe extern "C" fn sunsky_loop_create(
     cycle_frames: u32,
     out: *mut *mut SunskyLoop,
 ) -> i32 {
+    sunsky_loop_create_bounces(ctx, scene, settings_, cycle_frames, 0, out)
+}
+
+/// As `sunsky_loop_create`, with `bounces` (0..=8) bounces of light off the twin in the
+/// camera view, the estimate and the composite (0: direct light only, as
+/// `sunsky_loop_create`): the loop's bounce cache at its defaults (32 directions, 64-texel
+/// maps, refreshed over frames when the sun moves more than 2 degrees; docs/bounce-light.md).
+///
+/// # Safety
+/// Handles are null or live; `settings` null or valid; `out` null or writable.
+#[no_mangle]
+pub unsafe extern "C" fn sunsky_loop_create_bounces(
+    ctx: *mut SunskyContext,
+    scene: *mut SunskyScene,
+    settings_: *const SunskyRenderSettings,
+    cycle_frames: u32,
+    bounces: u32,
+    out: *mut *mut SunskyLoop,
+) -> i32 {
     guard(|| {
+        if bounces > 8 {
+            return fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("bounces {bounces}: must be within 0..=8"));
+        }
         let (c, sc, s, config) = render_args(ctx, scene, settings_, out)?;
         let object = crate::insert::sphere_at_spot(&sc.scene).map_err(render_error)?;
         let spot = sc.scene.object_spot().position;
+        let bounce = (bounces > 0).then(|| {
+            let d = crate::renderer::LoopBounceSettings::default();
+            crate::renderer::LoopBounceSettings { config: crate::renderer::BounceConfig { bounces, ..d.config }, ..d }
+        });
         let ls = crate::frame_loop::LoopSettings {
             config,
             lights: s.lights,
             ref_lights: s.ref_lights,
             cycle: crate::protocol::DayCycle { frames: cycle_frames, ..Default::default() },
+            bounce,
             ..Default::default()
         };
         ls.check().map_err(|e| setting_fail(&e))?;

@@ -64,7 +64,14 @@ pub const VERTEX_ATTRIBUTES: [(vk::Format, u32); 3] =
 /// What a device must support for these formats, checked before it is picked (`vk::unsuitable`).
 pub const REQUIRED: [(vk::Format, vk::FormatFeatureFlags, &str); 4] = [
     (<Visibility as Texel>::FORMAT, vk::FormatFeatureFlags::COLOR_ATTACHMENT_BLEND, "additive blending on R32_SFLOAT"),
-    (<Radiance as Texel>::FORMAT, vk::FormatFeatureFlags::COLOR_ATTACHMENT, "R32G32B32A32_SFLOAT targets"),
+    // Blending: the real-time loop adds its bounce light onto the camera view.
+    (
+        <Radiance as Texel>::FORMAT,
+        vk::FormatFeatureFlags::from_raw(
+            vk::FormatFeatureFlags::COLOR_ATTACHMENT.as_raw() | vk::FormatFeatureFlags::COLOR_ATTACHMENT_BLEND.as_raw(),
+        ),
+        "R32G32B32A32_SFLOAT targets with blending",
+    ),
     // Depth compares with LINEAR filtering (PCF) need no FILTER_LINEAR bit: the spec's filter
     // rule (VUID-vkCmdDraw-magFilter-04553) applies to compareEnable = FALSE only.
     (

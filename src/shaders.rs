@@ -17,6 +17,7 @@ pub const SKY_VISIBILITY_FRAG: (&str, &[u8]) = spv!("sky_visibility.frag");
 pub const CAMERA_VIEW_FRAG: (&str, &[u8]) = spv!("camera_view.frag");
 pub const INSERT_VISIBILITY_FRAG: (&str, &[u8]) = spv!("insert_visibility.frag");
 pub const COMPOSITE_FRAG: (&str, &[u8]) = spv!("composite.frag");
+pub const CAMERA_BOUNCE_FRAG: (&str, &[u8]) = spv!("camera_bounce.frag");
 pub const CAPTURE_SURFACE_COMP: (&str, &[u8]) = spv!("capture_surface.comp");
 pub const BOUNCE_SURFEL_VERT: (&str, &[u8]) = spv!("bounce_surfel.vert");
 pub const BOUNCE_SURFEL_FRAG: (&str, &[u8]) = spv!("bounce_surfel.frag");
@@ -34,6 +35,7 @@ pub const ALL: &[(&str, &[u8])] = &[
     CAMERA_VIEW_FRAG,
     INSERT_VISIBILITY_FRAG,
     COMPOSITE_FRAG,
+    CAMERA_BOUNCE_FRAG,
     CAPTURE_SURFACE_COMP,
     BOUNCE_SURFEL_VERT,
     BOUNCE_SURFEL_FRAG,

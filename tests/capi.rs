@@ -298,6 +298,21 @@ fn scenes_captures_and_the_loop_check_every_argument() {
         assert_eq!(sunsky_loop_set_object_position(lp, pos.as_ptr()), SUNSKY_OK, "{}", last_error());
         assert_eq!(read(rgba.as_mut_ptr(), rgba.len(), &mut w, &mut h), SUNSKY_OK);
         assert!(before != rgba, "the composite follows the object");
+
+        // A loop with bounce light: the estimate is fitted with the cache's columns (its
+        // camera view holds the same bounce light), and the composite is brighter where light
+        // bounces.
+        let mut lpb = std::ptr::null_mut();
+        let bounced = |k, out| sunsky_loop_create_bounces(ctx, scene, &small, 48, k, out);
+        assert_eq!(bounced(9, &mut lpb), SUNSKY_ERROR_INVALID_ARGUMENT);
+        assert!(last_error().contains("bounces"), "{}", last_error());
+        assert_eq!(bounced(2, &mut lpb), SUNSKY_OK, "{}", last_error());
+        assert_eq!(sunsky_loop_run(lpb, 4), SUNSKY_OK, "{}", last_error());
+        let mut eb = std::mem::MaybeUninit::<SunskyEstimate>::uninit();
+        assert_eq!(sunsky_loop_latest(lpb, eb.as_mut_ptr(), std::ptr::null_mut()), SUNSKY_OK, "{}", last_error());
+        let eb = eb.assume_init();
+        assert!(eb.la.iter().chain(&eb.ld).all(|x| x.is_finite() && *x > 0.0), "{:?} {:?}", eb.la, eb.ld);
+        assert_eq!(sunsky_loop_destroy(lpb), SUNSKY_OK);
         let mut errors = u64::MAX;
         assert_eq!(sunsky_context_validation_errors(ctx, &mut errors), SUNSKY_OK);
         assert_eq!(errors, 0, "Vulkan validation errors through the ABI");

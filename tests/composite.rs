@@ -15,7 +15,7 @@ fn gpu_composite_equals_the_cpu_composite_on_the_same_inputs() {
     let object = sphere_at_spot(&scene).unwrap();
     let config = RenderConfig { width: 160, height: 120, shadow_res: 512, ref_shadow_res: 512, ..Default::default() };
     let (n, slots) = (16, 1);
-    let mut r = LoopRenderer::new(core.clone(), scene, config, object, n, slots).unwrap();
+    let mut r = LoopRenderer::new(core.clone(), scene, config, object, n, slots, None).unwrap();
     // A morning sun: long shadows, and the object's shadow falls on the ground.
     let light = DayCycle::default().at(100);
     r.setup(&light, n, n).unwrap();

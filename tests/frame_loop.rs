@@ -197,6 +197,7 @@ fn packed_estimate_matches_the_slice_estimate() {
         sun_up: true,
         width: 0,
         row_step: 1,
+        bounce: None,
     };
     for method in [Method::Plain, Method::Robust] {
         let opt = EstimateOptions { method, threads: 1, ..Default::default() };

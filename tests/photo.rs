@@ -418,7 +418,7 @@ fn photo_insert_on_a_path_traced_photo() {
     let dir = tempdir();
     let out = dir.path().join("ins");
     let o = sunsky()
-        .args(["insert", "scenes/wall_holes.toml", "--validation", "--json", "--photo"])
+        .args(["insert", "scenes/wall_holes.toml", "--validation", "--json", "--bounces", "0", "--photo"])
         .arg(r.join("photo.exr"))
         .arg("--truth")
         .arg(r.join("photo_object.exr"))
@@ -437,12 +437,12 @@ fn photo_insert_on_a_path_traced_photo() {
     let same = photo.iter().zip(&comp).filter(|(a, b)| (0..3).all(|k| a[k].to_bits() == b[k].to_bits())).count();
     assert!(same > photo.len() / 3, "only {same} of {} pixels kept bit for bit", photo.len());
 
-    // With bounce light (`--bounces auto`): two bounces chosen, status ok, and the composite
-    // closer to the truth (33.75 against 33.08 dB measured: the object gets the light the
-    // ground and wall reflect, the shadow loses the bounce light the object blocks).
+    // With bounce light (the default, `--bounces auto`): two bounces chosen, status ok, and the
+    // composite closer to the truth (33.75 against 33.08 dB measured: the object gets the
+    // light the ground and wall reflect, the shadow loses the bounce light the object blocks).
     let out = dir.path().join("ins-bounces");
     let o = sunsky()
-        .args(["insert", "scenes/wall_holes.toml", "--validation", "--json", "--bounces", "auto", "--photo"])
+        .args(["insert", "scenes/wall_holes.toml", "--validation", "--json", "--photo"])
         .arg(r.join("photo.exr"))
         .arg("--truth")
         .arg(r.join("photo_object.exr"))
@@ -489,6 +489,9 @@ fn eval_against_the_path_tracer_never_says_ok_when_far_off() {
         "120",
         "--quiet",
         "--validation",
+        // The model without bounce light: the misfit check must keep it from saying `ok`.
+        "--bounces",
+        "0",
     ];
     // A missing reference is named before anything is rendered.
     let o = sunsky()

@@ -34,6 +34,8 @@ pub struct BenchArgs {
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]
+    pub bounce: super::run::LoopBounceArgs,
+    #[command(flatten)]
     pub device: DeviceArgs,
 }
 
@@ -51,7 +53,11 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
         settle: a.settle,
         pairs: a.pairs,
         rounds: a.rounds,
+        bounce: a.bounce.settings(),
     };
+    if let Some(b) = &s.bounce {
+        b.check().map_err(flagged)?;
+    }
     let core = start_device(&a.device)?;
     let bar = if a.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
     bar.set_style(indicatif::ProgressStyle::with_template("{spinner} {msg}").expect("static template"));
@@ -100,6 +106,17 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
         };
         println!("  capture on / off (within a run):     {}", spread(&r.capture_ratios));
         println!("  N / 1 lights (runs over same frames): {}", spread(&r.lights_ratios));
+        if let (Some(c), Some(b), Some(bs)) = (&r.no_bounce_capture, &r.bounce, &r.bounce_settings) {
+            println!(
+                "  bounce light K={} M={} R={}, {} layers a step: N={} capture on without it {:.1} FPS, frame ms p50 {:.1}",
+                bs.config.bounces, bs.config.directions, bs.config.res, bs.chunk_layers, c.lights, c.fps, c.frame_ms_p50
+            );
+            println!("  with / without bounce light:         {}", spread(&r.bounce_ratios));
+            println!(
+                "  bounce caches: {} refreshes, {} steps, the longest over {} frames, lag at most {:.1} deg",
+                b.refreshes, b.steps, b.last_refresh_frames, b.max_lag_deg
+            );
+        }
         let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
         println!(
             "  RSS {:.1} -> {:.1} MiB, device {:.1} MiB",

@@ -46,9 +46,9 @@ pub struct EvalArgs {
     /// to 512x512).
     #[arg(long, value_name = "K|auto", default_value = "auto", requires = "path_traced", allow_hyphen_values = true)]
     pub footprint: Footprint,
-    /// With --path-traced: bounces of light off the twin (docs/bounce-light.md): K (0: none),
-    /// or auto (0 to 3 per photo, by held-out residual).
-    #[arg(long, value_name = "K|auto", default_value = "0", requires = "path_traced", allow_hyphen_values = true)]
+    /// With --path-traced: bounces of light off the twin (docs/bounce-light.md): auto (0 to 3
+    /// per photo, by held-out residual), or K (0: none; the baseline without bounce light).
+    #[arg(long, value_name = "K|auto", default_value = "auto", requires = "path_traced", allow_hyphen_values = true)]
     pub bounces: crate::insert::photo::Bounces,
     /// With --path-traced: only the comparison against the path tracer (no own-model protocols,
     /// no report.html).

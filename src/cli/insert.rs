@@ -5,10 +5,10 @@ use super::*;
 /// Photo mode's bounce-light flags (`insert`, `estimate`; docs/bounce-light.md).
 #[derive(Args, Debug)]
 pub struct BounceArgs {
-    /// Photo mode: bounces of light off the twin in the estimate (and the composite): K, or
-    /// auto (0 to 3, the fewest whose held-out residual over image tiles is within 0.2 % of the
-    /// best); 0 fits without bounce light but says `uncertain` where the data prefer some.
-    #[arg(long, value_name = "K|auto", default_value = "0", requires = "photo", allow_hyphen_values = true)]
+    /// Photo mode: bounces of light off the twin in the estimate (and the composite): auto
+    /// (0 to 3, the fewest whose held-out residual over image tiles is within 0.2 % of the
+    /// best), or K; 0 fits without bounce light but says `uncertain` where the data prefer some.
+    #[arg(long, value_name = "K|auto", default_value = "auto", requires = "photo", allow_hyphen_values = true)]
     pub bounces: crate::insert::photo::Bounces,
     /// Photo mode: directions over the sphere of the bounce maps.
     #[arg(long, value_name = "M", default_value_t = crate::renderer::BounceConfig::default().directions, allow_hyphen_values = true)]

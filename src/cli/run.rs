@@ -54,7 +54,50 @@ pub struct RunArgs {
     #[arg(long)]
     pub quiet: bool,
     #[command(flatten)]
+    pub bounce: LoopBounceArgs,
+    #[command(flatten)]
     pub device: DeviceArgs,
+}
+
+/// The real-time loop's bounce light (`run`, `bench`): a cache of b_sky and b_sun refreshed
+/// over frames as the sun moves (docs/bounce-light.md).
+#[derive(Args, Debug, Clone)]
+pub struct LoopBounceArgs {
+    /// Bounces of light off the twin in the camera view, the estimate and the composite (0:
+    /// direct light only).
+    #[arg(long, value_name = "K", default_value_t = 0, allow_hyphen_values = true)]
+    pub bounces: u32,
+    /// Directions over the sphere of the loop's bounce maps.
+    #[arg(long, value_name = "M", default_value_t = crate::renderer::LoopBounceSettings::default().config.directions, allow_hyphen_values = true)]
+    pub bounce_directions: u32,
+    /// Texels a side of the loop's bounce maps.
+    #[arg(long, value_name = "R", default_value_t = crate::renderer::LoopBounceSettings::default().config.res, allow_hyphen_values = true)]
+    pub bounce_res: u32,
+    /// Refresh the bounce light when the sun has moved more than this (degrees).
+    #[arg(long, value_name = "DEG", default_value_t = crate::renderer::LoopBounceSettings::default().refresh_deg, allow_hyphen_values = true)]
+    pub bounce_refresh_deg: f32,
+    /// Surfel layers per refresh step (its points: as many as that is texels).
+    #[arg(long, value_name = "L", default_value_t = crate::renderer::LoopBounceSettings::default().chunk_layers, allow_hyphen_values = true)]
+    pub bounce_chunk: u32,
+    /// Refresh steps per frame.
+    #[arg(long, value_name = "S", default_value_t = crate::renderer::LoopBounceSettings::default().steps_per_frame, allow_hyphen_values = true)]
+    pub bounce_steps: u32,
+}
+
+impl LoopBounceArgs {
+    /// None with `--bounces 0`.
+    pub fn settings(&self) -> Option<crate::renderer::LoopBounceSettings> {
+        (self.bounces > 0).then(|| crate::renderer::LoopBounceSettings {
+            config: crate::renderer::BounceConfig {
+                directions: self.bounce_directions,
+                res: self.bounce_res,
+                bounces: self.bounces,
+            },
+            refresh_deg: self.bounce_refresh_deg,
+            chunk_layers: self.bounce_chunk,
+            steps_per_frame: self.bounce_steps,
+        })
+    }
 }
 
 pub(super) fn run_loop(a: RunArgs) -> Result<()> {
@@ -83,6 +126,7 @@ pub(super) fn run_loop(a: RunArgs) -> Result<()> {
         cycle: DayCycle { frames: a.cycle_frames, ..Default::default() },
         slots: a.slots,
         estimate_pixels: a.estimate_pixels,
+        bounce: a.bounce.settings(),
         ..defaults
     };
     // Before the device starts: bad settings fail fast.
@@ -143,6 +187,12 @@ pub(super) fn run_loop(a: RunArgs) -> Result<()> {
             "waits      render thread {} on captures, {} on the GPU (frames in flight)",
             r.render_thread_waits, r.gpu_throttle_waits
         );
+        if let Some(b) = &r.bounce {
+            println!(
+                "bounce     {} refreshes ({} steps, the last over {} frames); cache lags the sun by {:.1} deg now, at most {:.1}",
+                b.refreshes, b.steps, b.last_refresh_frames, b.lag_deg, b.max_lag_deg
+            );
+        }
         if let Some(e) = &r.last_estimate {
             println!("estimate   frame {}: La {:.4?} Ld {:.4?}", e.frame, e.la, e.ld);
         }

@@ -56,6 +56,9 @@ pub struct PackedInput<'a> {
     /// Read every `row_step`-th row only (0 or 1: every row). Two unknowns per channel need far
     /// fewer than a frame's pixels, and the real-time loop's worker takes its time from frames.
     pub row_step: usize,
+    /// Bounce light per pixel, two RGBA each (b_sky, then b_sun; A unused): the loop's cache
+    /// at the captured frame. None: no bounce columns.
+    pub bounce: Option<&'a [[f32; 4]]>,
 }
 
 /// What the model reads of one pixel, whichever layout it comes from: albedo, normal (any
@@ -370,7 +373,8 @@ impl Ctx<'_> {
 impl PackedInput<'_> {
     /// Pixels read at most: the shortest slice.
     pub(super) fn len(&self) -> usize {
-        self.surface.len().min(self.radiance.len()).min(self.sun_shadow.len())
+        let n = self.surface.len().min(self.radiance.len()).min(self.sun_shadow.len());
+        self.bounce.map_or(n, |b| n.min(b.len() / 2))
     }
 
     /// Pixel i if usable, with its model terms: the usable-pixel rule (`Texel::usable`) with
@@ -389,6 +393,13 @@ impl PackedInput<'_> {
             y: [r[0], r[1], r[2]],
             b_sky: [0.0; 3],
             b_sun: [0.0; 3],
+        };
+        let t = match self.bounce {
+            Some(b) => {
+                let (a, s) = (&b[2 * i], &b[2 * i + 1]);
+                Texel { b_sky: [a[0], a[1], a[2]], b_sun: [s[0], s[1], s[2]], ..t }
+            }
+            None => t,
         };
         t.usable(p[3] >= 0.0, opt).then(|| t.pixel(model::cos_incidence_unit(t.n, self.sun_direction), self.sun_up))
     }

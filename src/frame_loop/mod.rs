@@ -72,6 +72,10 @@ pub struct LoopSettings {
     pub warmup_frames: u32,
     /// Estimates kept for `history` (allocated up front; later ones are not kept).
     pub history: usize,
+    /// Bounce light (issue 17): the camera view, the estimate's columns and the composite take
+    /// the bounce light of a cache refreshed over frames as the sun moves
+    /// (`renderer::loop_bounce`). None: direct light only.
+    pub bounce: Option<crate::renderer::LoopBounceSettings>,
 }
 
 impl LoopSettings {
@@ -84,6 +88,9 @@ impl LoopSettings {
         settings::capture_slots(self.slots)?;
         if let Some(steps) = &self.steps {
             steps.check().map_err(|m| SettingError::new("steps", m))?;
+        }
+        if let Some(b) = &self.bounce {
+            b.check()?;
         }
         Ok(())
     }
@@ -122,6 +129,7 @@ impl Default for LoopSettings {
             estimate_delay: Duration::ZERO,
             warmup_frames: 4,
             history: 0,
+            bounce: None,
         }
     }
 }
@@ -203,6 +211,8 @@ pub struct RunReport {
     /// number of hemisphere lights).
     pub recorded: RecordCounts,
     pub last_estimate: Option<EstimateRecord>,
+    /// The bounce cache's counters (refreshes, steps, lag), when the loop has bounce light.
+    pub bounce: Option<crate::renderer::BounceCounters>,
     pub lights: u32,
     pub ref_lights: u32,
     pub width: u32,
@@ -246,8 +256,15 @@ impl FrameLoop {
     /// Builds the renderer, renders the static caches, starts the worker and warms up.
     pub fn new(core: Arc<VulkanCore>, scene: Scene, object: InsertObject, settings: LoopSettings) -> Result<Self> {
         settings.check()?;
-        let mut renderer =
-            LoopRenderer::new(core.clone(), scene, settings.config.clone(), object, settings.lights, settings.slots)?;
+        let mut renderer = LoopRenderer::new(
+            core.clone(),
+            scene,
+            settings.config.clone(),
+            object,
+            settings.lights,
+            settings.slots,
+            settings.bounce,
+        )?;
         // Captures copy only the rows the worker's estimate reads.
         renderer.set_capture_rows(settings.row_step() as u32)?;
         let first = settings.light_at(0);
@@ -516,6 +533,7 @@ impl FrameLoop {
             frames_written: written,
             recorded: cost,
             last_estimate,
+            bounce: self.renderer.bounce_counters(),
             lights: self.settings.lights,
             ref_lights: self.settings.ref_lights,
             width: w,

@@ -143,6 +143,7 @@ pub(super) fn worker(
                 // The rows the renderer copied, and only those.
                 width: m.width,
                 row_step: m.row_step,
+                bounce: m.bounce.map(|b| std::slice::from_raw_parts(b as *const [f32; 4], 2 * m.pixels)),
             }
         };
         let t0 = Instant::now();

@@ -408,7 +408,7 @@ pub struct BounceSettings {
 impl Default for BounceSettings {
     fn default() -> Self {
         let d = crate::renderer::BounceConfig::default();
-        BounceSettings { bounces: Bounces::Fixed(0), directions: d.directions, res: d.res }
+        BounceSettings { bounces: Bounces::Auto, directions: d.directions, res: d.res }
     }
 }
 

@@ -43,6 +43,9 @@ pub struct GatherPush {
     /// 4/M, normal offset (world), depth bias.
     pub f: [f32; 4],
     pub sun_dir: [f32; 4],
+    /// Part of the work (the real-time loop spreads a refresh over frames): texel modes the
+    /// surfel layers x .. x + y, gather the points x .. x + y, written at z + point.
+    pub range: [u32; 4],
 }
 
 pub const MODE_DIRECT: u32 = 0;
@@ -137,6 +140,8 @@ impl BouncePass {
     /// The bounce maps: `directions` directions (the records of the directions buffer) of
     /// each mesh set of `scenes` (as given to `new`) into the layers of `albedo`, `normal` and
     /// `depth` from `directions * k` for the k-th set, `res` x `res`. Returns the draws.
+    /// With `sun_only`, only each set's last layer (the sun's) is cleared and re-rendered, the
+    /// other layers kept (a moving sun leaves the M directions' maps as they are).
     pub fn record_maps(
         &self,
         cb: vk::CommandBuffer,
@@ -144,8 +149,10 @@ impl BouncePass {
         t: (&PoolImage, &PoolImage, &PoolImage),
         directions: u32,
         centre_extent: [f32; 4],
+        sun_only: bool,
     ) -> u64 {
         let layers = directions * scenes.len() as u32;
+        let load = if sun_only { vk::AttachmentLoadOp::LOAD } else { vk::AttachmentLoadOp::CLEAR };
         let (albedo, normal, depth) = t;
         let res = albedo.desc.width;
         let zero = vk::ClearValue { color: vk::ClearColorValue { float32: [0.0; 4] } };
@@ -153,7 +160,7 @@ impl BouncePass {
             vk::RenderingAttachmentInfo::default()
                 .image_view(img.view)
                 .image_layout(vk::ImageLayout::GENERAL)
-                .load_op(vk::AttachmentLoadOp::CLEAR)
+                .load_op(load)
                 .store_op(vk::AttachmentStoreOp::STORE)
                 .clear_value(zero)
         };
@@ -161,7 +168,7 @@ impl BouncePass {
         let depth_att = vk::RenderingAttachmentInfo::default()
             .image_view(depth.view)
             .image_layout(vk::ImageLayout::GENERAL)
-            .load_op(vk::AttachmentLoadOp::CLEAR)
+            .load_op(load)
             .store_op(vk::AttachmentStoreOp::STORE)
             .clear_value(vk::ClearValue { depth_stencil: vk::ClearDepthStencilValue { depth: 1.0, stencil: 0 } });
         let info = vk::RenderingInfo::default()
@@ -176,6 +183,37 @@ impl BouncePass {
         let d = &core.device;
         core.cmd_begin_rendering(cb, &info);
         set_viewport(core, cb, res, res);
+        if sun_only {
+            let whole =
+                vk::Rect2D { offset: vk::Offset2D::default(), extent: vk::Extent2D { width: res, height: res } };
+            let rects: Vec<vk::ClearRect> = (0..scenes.len() as u32)
+                .map(|k| vk::ClearRect {
+                    rect: whole,
+                    base_array_layer: directions * k + directions - 1,
+                    layer_count: 1,
+                })
+                .collect();
+            let clears = [
+                vk::ClearAttachment {
+                    aspect_mask: vk::ImageAspectFlags::COLOR,
+                    color_attachment: 0,
+                    clear_value: zero,
+                },
+                vk::ClearAttachment {
+                    aspect_mask: vk::ImageAspectFlags::COLOR,
+                    color_attachment: 1,
+                    clear_value: zero,
+                },
+                vk::ClearAttachment {
+                    aspect_mask: vk::ImageAspectFlags::DEPTH,
+                    color_attachment: 0,
+                    clear_value: depth_att.clear_value,
+                },
+            ];
+            // SAFETY: inside the pass begun above; the rects lie within its area and layers.
+            unsafe { d.cmd_clear_attachments(cb, &clears, &rects) };
+        }
+        let (first, count) = if sun_only { (directions - 1, 1) } else { (0, directions) };
         // SAFETY: `cb` is recording inside the pass begun above; the pipeline is live.
         unsafe { d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, o.pipelines[0]) };
         let (mut first_set, mut draws) = (0usize, 0u64);
@@ -196,7 +234,7 @@ impl BouncePass {
                     layer: [directions * k as u32, 0, 0, 0],
                 };
                 push(core, cb, o.layout, SURFEL_STAGES, &p);
-                core.cmd_draw_indexed(cb, m.index_count, directions, m.first_index, m.vertex_offset);
+                core.cmd_draw_indexed_from(cb, m.index_count, count, first, m.first_index, m.vertex_offset);
             }
             first_set += scene.materials.len();
             draws += scene.draws.len() as u64;
@@ -217,16 +255,15 @@ impl BouncePass {
             d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::COMPUTE, o.layout, 0, &o.sets, &[]);
         }
         push(o.core(), cb, o.layout, vk::ShaderStageFlags::COMPUTE, p);
-        let [mode, m, r, points] = p.params;
+        let [mode, _, r, _] = p.params;
+        let count = p.range[1];
         if mode == MODE_GATHER {
-            let groups = points.div_ceil(64).max(1);
+            let groups = count.div_ceil(64).max(1);
             let x = groups.min(65535);
             o.core().cmd_dispatch(cb, x, groups.div_ceil(x), 1);
         } else {
-            // The surfel layers: the scene's M, and with an object all 2 (M + 1) (the shader
-            // skips the sun's).
-            let layers = if p.io[3] != 0 { 2 * (m + 1) } else { m };
-            o.core().cmd_dispatch(cb, (r * r).div_ceil(64), layers, 1);
+            // `count` surfel layers from range.x (the shader skips the suns').
+            o.core().cmd_dispatch(cb, (r * r).div_ceil(64), count.max(1), 1);
         }
     }
 }

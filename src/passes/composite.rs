@@ -1,6 +1,6 @@
 //! Real-time composite pass (`composite.frag`): the camera view with the inserted object shaded
 //! by the newest light estimate and the scene's pixels scaled by the after/before irradiance
-//! ratio, into the frame image.
+//! ratio, into the frame image, with the bounce light of the loop's cache when it has one.
 //!
 //! Owns its Vulkan objects through `PassObjects` (pipeline, layout, set, sampler, modules,
 //! dropped in that order).
@@ -21,6 +21,8 @@ pub struct CompositePush {
     pub ld: [f32; 4],
     /// Unit vector to the sun; w: E_before below this counts as zero (additive rule).
     pub sun_dir: [f32; 4],
+    /// x: 1 with bounce light, y: first point of the halves in use, z: image width, w: sun up.
+    pub bounce: [u32; 4],
 }
 
 pub struct CompositeInputs<'a> {
@@ -31,6 +33,10 @@ pub struct CompositeInputs<'a> {
     pub sky_vis: &'a PoolImage,
     /// This frame's sun visibilities (x: before, y: after).
     pub sun_vis: &'a PoolImage,
+    /// Bounce light per point (sky, sun as vec4 pairs), without and with the object
+    /// (`renderer::loop_bounce`; any small buffer when the loop has none).
+    pub bounce_before: vk::Buffer,
+    pub bounce_after: vk::Buffer,
 }
 
 pub struct CompositePass {
@@ -49,10 +55,13 @@ impl CompositePass {
             Binding::Image(inp.sky_vis),
             Binding::Image(inp.sun_vis),
             Binding::Sampler(nearest),
+            Binding::Storage(inp.bounce_before),
+            Binding::Storage(inp.bounce_after),
         ];
-        let (img, smp) = (vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::SAMPLER);
+        let (img, smp, buf) =
+            (vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::SAMPLER, vk::DescriptorType::STORAGE_BUFFER);
         let frag = vk::ShaderStageFlags::FRAGMENT;
-        o.sets(frag, &[img, img, img, img, img, smp], &[set])?;
+        o.sets(frag, &[img, img, img, img, img, smp, buf, buf], &[set])?;
         o.layout(frag, std::mem::size_of::<CompositePush>())?;
         o.fullscreen_pipeline(crate::shaders::COMPOSITE_FRAG.1, &[<Frame as Texel>::FORMAT], false)?;
         Ok(CompositePass { objects: o })

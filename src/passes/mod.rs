@@ -4,6 +4,7 @@
 //! reference them. The helpers here record what every pass records alike.
 
 pub mod bounce;
+pub mod camera_bounce;
 pub mod capture_surface;
 pub mod composite;
 pub mod digital_view;

@@ -79,6 +79,21 @@ pub struct BounceLight {
     pub sun: [f32; 3],
 }
 
+/// One piece of a bake, recorded into any command buffer of the device's queue
+/// (`BounceRenderer::record_step`): the real-time loop records a few per frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BounceStep {
+    /// The bounce maps: every layer, or the suns' layers alone.
+    Maps { sun_only: bool },
+    /// Direct light R0 on surfel layers `first..first + count` (and T_a = R0); with
+    /// `sun_only` its sky part is kept (one lookup a texel instead of M: the sun moved).
+    Direct { first: u32, count: u32, sun_only: bool },
+    /// One bounce more on surfel layers: `input` to `output` (1 T_a, 2 T_b).
+    Iterate { input: u32, output: u32, first: u32, count: u32 },
+    /// The gather at points `first..first + count` from `input`, written at `out_offset + point`.
+    Gather { input: u32, first: u32, count: u32, out_offset: u32 },
+}
+
 #[derive(Clone, Copy)]
 struct BounceTargets {
     albedo: ImageId,
@@ -101,6 +116,9 @@ pub struct BounceRenderer {
     t: BounceTargets,
     cfg: BounceConfig,
     max_points: usize,
+    /// Points set (`set_points`) and the sun of the next steps (`set_sun`).
+    points: u32,
+    sun: Vec3,
     /// The object's meshes (handles into the context's pool), when there is one.
     object: Option<crate::gpu_scene::GpuScene>,
     ctx: RenderContext,
@@ -119,6 +137,19 @@ impl BounceRenderer {
         cfg: BounceConfig,
         max_points: usize,
         object: Option<&super::InsertObject>,
+    ) -> Result<Self, RenderError> {
+        Self::with_halves(core, scene, cfg, max_points, object, 1)
+    }
+
+    /// As `new`, with `halves` copies of the gathered buffer (the real-time loop refreshes one
+    /// while its frames read the other).
+    pub fn with_halves(
+        core: Arc<VulkanCore>,
+        scene: Scene,
+        cfg: BounceConfig,
+        max_points: usize,
+        object: Option<&super::InsertObject>,
+        halves: u32,
     ) -> Result<Self, RenderError> {
         cfg.check()?;
         let sets = if object.is_some() { 2 } else { 1 };
@@ -167,7 +198,12 @@ impl BounceRenderer {
             transport_a: pool.create_buffer("bounce transport A", texels * 16, storage, MemoryLocation::GpuOnly)?,
             transport_b: pool.create_buffer("bounce transport B", texels * 16, storage, MemoryLocation::GpuOnly)?,
             points: pool.create_buffer("bounce points", points * 32, storage, MemoryLocation::CpuToGpu)?,
-            gathered: pool.create_buffer("bounce gathered", points * 32, storage, MemoryLocation::GpuToCpu)?,
+            gathered: pool.create_buffer(
+                "bounce gathered",
+                points * 32 * halves.max(1) as u64,
+                storage | vk::BufferUsageFlags::TRANSFER_SRC,
+                MemoryLocation::GpuToCpu,
+            )?,
         };
         let object_scene = match object {
             Some(o) => {
@@ -192,7 +228,18 @@ impl BounceRenderer {
         };
         let scenes: Vec<&crate::gpu_scene::GpuScene> = std::iter::once(&ctx.gpu_scene).chain(&object_scene).collect();
         let pass = BouncePass::new(ctx.core.clone(), pool, &scenes, &inputs)?;
-        Ok(BounceRenderer { pass, t, cfg, max_points: max_points.max(1), object: object_scene, ctx })
+        let mut me = BounceRenderer {
+            pass,
+            t,
+            cfg,
+            max_points: max_points.max(1),
+            points: 0,
+            sun: Vec3::Y,
+            object: object_scene,
+            ctx,
+        };
+        me.set_sun(Vec3::Y)?;
+        Ok(me)
     }
 
     /// Uses another footprint for the bounce maps (centre, half extent; it must contain the
@@ -224,6 +271,65 @@ impl BounceRenderer {
         sun: Vec3,
         points: &[([f32; 3], [f32; 3])],
     ) -> Result<Vec<Vec<BounceLight>>, RenderError> {
+        self.ctx.ring.wait_all()?;
+        self.set_points(points)?;
+        self.set_sun(sun)?;
+        let n = points.len() as u32;
+        let all = self.surfel_layers();
+        let mut orders = Vec::with_capacity(self.cfg.bounces as usize);
+        // T_a holds T_0 = R0 after the direct pass; each further bounce swaps A and B.
+        let mut current = 1u32;
+        for k in 1..=self.cfg.bounces {
+            let cb = self.ctx.ring.begin()?;
+            full_barrier(&self.ctx.core, cb);
+            if k == 1 {
+                self.record_step(cb, &BounceStep::Maps { sun_only: false });
+                self.record_step(cb, &BounceStep::Direct { first: 0, count: all, sun_only: false });
+            } else {
+                let next = 3 - current;
+                self.record_step(cb, &BounceStep::Iterate { input: current, output: next, first: 0, count: all });
+                current = next;
+            }
+            self.record_step(cb, &BounceStep::Gather { input: current, first: 0, count: n, out_offset: 0 });
+            crate::readback::record_host_read_barrier(&self.ctx.core, cb);
+            let v = self.ctx.ring.submit(cb)?;
+            self.ctx.ring.wait(v)?;
+            orders.push(self.read_gathered(0)[..points.len()].to_vec());
+        }
+        Ok(orders)
+    }
+
+    /// Writes zeros over the whole gathered buffer (every half), so that its pages are
+    /// resident before a loop measures its memory.
+    pub fn zero_gathered(&mut self) {
+        self.ctx.pool.buffer_mut(self.t.gathered).mapped_mut().fill(0);
+    }
+
+    /// The gathered light of half `half` (`with_halves`), every point (valid once the steps
+    /// that wrote it completed).
+    pub fn read_gathered(&self, half: u32) -> Vec<BounceLight> {
+        let bytes = self.max_points * 32;
+        let at = half as usize * bytes;
+        let out: &[[f32; 4]] = bytemuck::cast_slice(&self.ctx.pool.buffer(self.t.gathered).mapped()[at..at + bytes]);
+        out.chunks_exact(2)
+            .map(|c| BounceLight { sky: [c[0][0], c[0][1], c[0][2]], sun: [c[1][0], c[1][1], c[1][2]] })
+            .collect()
+    }
+
+    /// The layers the texel modes run over: the scene's M, and with an object all 2 (M + 1)
+    /// (the shader skips the suns').
+    pub fn surfel_layers(&self) -> u32 {
+        let m = self.cfg.directions;
+        if self.object.is_some() {
+            2 * (m + 1)
+        } else {
+            m
+        }
+    }
+
+    /// The points the gather steps read (position, unit normal; a zero normal gets zero), at
+    /// most `max_points`. Nothing recorded and in flight may read them.
+    pub fn set_points(&mut self, points: &[([f32; 3], [f32; 3])]) -> Result<(), RenderError> {
         if points.len() > self.max_points {
             return Err(RenderError::Config(format!(
                 "{} bounce points exceed the {} allotted",
@@ -231,17 +337,6 @@ impl BounceRenderer {
                 self.max_points
             )));
         }
-        let sun = sun.normalize();
-        if !sun.is_finite() {
-            return Err(RenderError::Config("sun direction must be finite and non-zero".into()));
-        }
-        let ctx = &mut self.ctx;
-        ctx.ring.wait_all()?;
-        let (m, r) = (self.cfg.directions, self.cfg.res);
-        let mut records: Vec<LightGpu> = sphere_directions(m).into_iter().map(light_basis).collect();
-        records.push(light_basis(sun));
-        let bytes: &[u8] = bytemuck::cast_slice(&records);
-        ctx.pool.buffer_mut(self.t.directions).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
         let packed: Vec<[f32; 4]> = points
             .iter()
             .flat_map(|(p, n)| {
@@ -250,60 +345,127 @@ impl BounceRenderer {
             })
             .collect();
         let bytes: &[u8] = bytemuck::cast_slice(&packed);
-        ctx.pool.buffer_mut(self.t.points).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+        self.ctx.pool.buffer_mut(self.t.points).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+        self.points = points.len() as u32;
+        Ok(())
+    }
 
+    /// The sun the next steps use (unit after normalising; its map is the last layer of each
+    /// set). Nothing recorded and in flight may read the directions buffer.
+    pub fn set_sun(&mut self, sun: Vec3) -> Result<(), RenderError> {
+        let sun = sun.normalize();
+        if !sun.is_finite() {
+            return Err(RenderError::Config("sun direction must be finite and non-zero".into()));
+        }
+        let mut records: Vec<LightGpu> = sphere_directions(self.cfg.directions).into_iter().map(light_basis).collect();
+        records.push(light_basis(sun));
+        let bytes: &[u8] = bytemuck::cast_slice(&records);
+        self.ctx.pool.buffer_mut(self.t.directions).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+        self.sun = sun;
+        Ok(())
+    }
+
+    /// The steps of one bake into half `half` of the gathered buffer, the texel modes
+    /// `chunk_layers` layers and the gather `chunk_points` points at a time (each step about
+    /// the same work when `chunk_points` = `chunk_layers` R^2): the maps (the suns' layers
+    /// alone with `sun_only`), direct light (with `sun_only` its sun part alone, in one step:
+    /// a lookup a texel), bounces 2..K, the gather of the last.
+    pub fn plan(&self, half: u32, chunk_layers: u32, chunk_points: u32, sun_only: bool) -> Vec<BounceStep> {
+        let (layers, points) = (self.surfel_layers(), self.points);
+        let (cl, cp) = (chunk_layers.max(1), chunk_points.max(1));
+        let chunks = |n: u32, c: u32| (0..n.div_ceil(c)).map(move |i| (i * c, c.min(n - i * c)));
+        let mut steps = vec![BounceStep::Maps { sun_only }];
+        let direct = if sun_only { layers } else { cl };
+        steps.extend(chunks(layers, direct).map(|(first, count)| BounceStep::Direct { first, count, sun_only }));
+        let mut current = 1u32;
+        for _ in 2..=self.cfg.bounces {
+            let next = 3 - current;
+            steps.extend(chunks(layers, cl).map(|(first, count)| BounceStep::Iterate {
+                input: current,
+                output: next,
+                first,
+                count,
+            }));
+            current = next;
+        }
+        let out_offset = half * self.max_points as u32;
+        steps.extend(chunks(points, cp).map(|(first, count)| BounceStep::Gather {
+            input: current,
+            first,
+            count,
+            out_offset,
+        }));
+        steps
+    }
+
+    /// Records `steps` into one command buffer of this renderer's own ring, submits it and
+    /// waits (blocking: a bake before a loop runs).
+    pub fn run_steps(&mut self, steps: &[BounceStep]) -> Result<(), RenderError> {
+        self.ctx.ring.wait_all()?;
+        let cb = self.ctx.ring.begin()?;
+        full_barrier(&self.ctx.core, cb);
+        for s in steps {
+            self.record_step(cb, s);
+        }
+        crate::readback::record_host_read_barrier(&self.ctx.core, cb);
+        let v = self.ctx.ring.submit(cb)?;
+        self.ctx.ring.wait(v)?;
+        Ok(())
+    }
+
+    /// Records `step` into `cb` (a command buffer of the device's queue, recording, outside a
+    /// pass), then a barrier: the next step may read what it wrote.
+    pub fn record_step(&self, cb: vk::CommandBuffer, step: &BounceStep) {
+        let ctx = &self.ctx;
+        let (m, r) = (self.cfg.directions, self.cfg.res);
         let ce = ctx.centre_extent();
         let texel = 2.0 * ctx.extent / r as f32;
         let mut push = GatherPush {
             centre_extent: ce,
-            params: [MODE_DIRECT, m, r, points.len() as u32],
+            params: [MODE_DIRECT, m, r, self.points],
             io: [
                 0,
                 1,
-                crate::model::sun_up(sun, crate::model::UP) as u32,
+                crate::model::sun_up(self.sun, crate::model::UP) as u32,
                 if self.object.is_some() { m + 1 } else { 0 },
             ],
             f: [4.0 / m as f32, 1.5 * texel, texel / (2.0 * ctx.extent), 0.0],
-            sun_dir: sun.extend(0.0).into(),
+            sun_dir: self.sun.extend(0.0).into(),
+            range: [0; 4],
         };
-        let mut orders = Vec::with_capacity(self.cfg.bounces as usize);
-        // T_a holds T_0 = R0 after the direct pass; each further bounce swaps A and B.
-        let mut current = 1u32;
-        for k in 1..=self.cfg.bounces {
-            let cb = ctx.ring.begin()?;
-            full_barrier(&ctx.core, cb);
-            if k == 1 {
+        match *step {
+            BounceStep::Maps { sun_only } => {
                 let pool = &ctx.pool;
                 let maps = (pool.image(self.t.albedo), pool.image(self.t.normal), pool.image(self.t.depth));
                 let scenes: Vec<&crate::gpu_scene::GpuScene> =
                     std::iter::once(&ctx.gpu_scene).chain(&self.object).collect();
-                self.pass.record_maps(cb, &scenes, maps, m + 1, ce);
-                full_barrier(&ctx.core, cb);
-                push.params[0] = MODE_DIRECT;
-                self.pass.record_gather(cb, &push);
-            } else {
-                let next = 3 - current;
-                push.params[0] = MODE_ITERATE;
-                push.io[0] = current;
-                push.io[1] = next;
-                self.pass.record_gather(cb, &push);
-                current = next;
+                self.pass.record_maps(cb, &scenes, maps, m + 1, ce, sun_only);
             }
-            full_barrier(&ctx.core, cb);
-            push.params[0] = MODE_GATHER;
-            push.io[0] = current;
-            self.pass.record_gather(cb, &push);
-            crate::readback::record_host_read_barrier(&ctx.core, cb);
-            let v = ctx.ring.submit(cb)?;
-            ctx.ring.wait(v)?;
-            let out: &[[f32; 4]] =
-                bytemuck::cast_slice(&ctx.pool.buffer(self.t.gathered).mapped()[..points.len() * 32]);
-            orders.push(
-                out.chunks_exact(2)
-                    .map(|c| BounceLight { sky: [c[0][0], c[0][1], c[0][2]], sun: [c[1][0], c[1][1], c[1][2]] })
-                    .collect(),
-            );
+            BounceStep::Direct { first, count, sun_only } => {
+                push.range = [first, count, 0, 0];
+                push.sun_dir[3] = if sun_only { 1.0 } else { 0.0 };
+                self.pass.record_gather(cb, &push);
+            }
+            BounceStep::Iterate { input, output, first, count } => {
+                push.params[0] = MODE_ITERATE;
+                push.io[0] = input;
+                push.io[1] = output;
+                push.range = [first, count, 0, 0];
+                self.pass.record_gather(cb, &push);
+            }
+            BounceStep::Gather { input, first, count, out_offset } => {
+                push.params[0] = MODE_GATHER;
+                push.io[0] = input;
+                push.range = [first, count, out_offset, 0];
+                self.pass.record_gather(cb, &push);
+            }
         }
-        Ok(orders)
+        full_barrier(&ctx.core, cb);
+    }
+
+    /// The gathered buffer (per point and half: sky RGB_, sun RGB_ as f32) and the points of
+    /// one half (`with_halves`).
+    pub fn gathered(&self) -> (vk::Buffer, usize) {
+        (self.ctx.pool.buffer(self.t.gathered).buffer, self.max_points)
     }
 }

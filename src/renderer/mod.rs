@@ -22,13 +22,15 @@
 mod bounce;
 mod context;
 mod insertion;
+mod loop_bounce;
 mod realtime;
 mod views;
 
-pub use bounce::{BounceConfig, BounceLight, BounceRenderer};
+pub use bounce::{BounceConfig, BounceLight, BounceRenderer, BounceStep};
 pub use context::RenderContext;
 pub use insertion::{InsertCapture, InsertObject, InsertRenderer, InsertStats, INSERT_CACHE_RES};
-pub use realtime::{CaptureMemory, FrameInputs, LoopFrame, LoopRenderer};
+pub use loop_bounce::{BounceCounters, LoopBounceSettings};
+pub use realtime::{CaptureMemory, FrameInputs, LoopFrame, LoopRenderer, BOUNCE_BYTES_PER_PIXEL};
 
 use crate::capture::Capture;
 use crate::gpu_scene::UploadError;

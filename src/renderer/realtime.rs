@@ -23,11 +23,14 @@
 //! Drop (declaration order, after a wait for both rings): the frames' ring, the composite pass,
 //! the capture-surface pass (each through `PassObjects`), then the insert renderer.
 
+use super::bounce::BounceLight;
 use super::context::FRAME_SUN_BASE;
 use super::insertion::{InsertObject, InsertRenderer};
+use super::loop_bounce::{BounceCounters, LoopBounce, LoopBounceSettings};
 use super::views::{DIGITAL, REFERENCE};
 use super::{FrameParams, RenderConfig, RenderError, Renderer, FRAMES_IN_FLIGHT};
 use crate::formats::{Frame, InsertVisibility, Radiance, Texel, Visibility, CAPTURE_BYTES_PER_PIXEL};
+use crate::passes::camera_bounce::{CameraBounceInputs, CameraBouncePass, CameraBouncePush};
 use crate::passes::capture_surface::{CaptureSurfacePass, SurfaceInputs};
 use crate::passes::composite::{CompositeInputs, CompositePass, CompositePush};
 use crate::passes::full_barrier;
@@ -55,15 +58,20 @@ pub(super) struct LoopTargets {
     packed: BufferId,
     slots: u32,
     slot_bytes: u64,
+    /// Bytes per pixel of a slot's bounce light (0 without bounce light), after `s`.
+    bounce_bytes: u64,
     frame_readback: Staging<Frame>,
+    /// What the composite binds for bounce light when the loop has none.
+    no_bounce: BufferId,
 }
 
 impl LoopTargets {
-    fn create(b: &mut super::context::ContextBuilder, slots: u32) -> Result<Self, RenderError> {
+    fn create(b: &mut super::context::ContextBuilder, slots: u32, bounce: bool) -> Result<Self, RenderError> {
         settings::capture_slots(slots)?;
         let (w, h) = (b.config().width, b.config().height);
         let px = w as u64 * h as u64;
-        let slot_bytes = px * CAPTURE_BYTES_PER_PIXEL;
+        let bounce_bytes = if bounce { BOUNCE_BYTES_PER_PIXEL } else { 0 };
+        let slot_bytes = px * (CAPTURE_BYTES_PER_PIXEL + bounce_bytes);
         let none = vk::ImageUsageFlags::empty();
         let pool = &mut b.pool;
         Ok(LoopTargets {
@@ -84,10 +92,20 @@ impl LoopTargets {
             )?,
             slots,
             slot_bytes,
+            bounce_bytes,
             frame_readback: pool.create_staging("frame readback", px as usize)?,
+            no_bounce: pool.create_buffer(
+                "no bounce light",
+                64,
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+                MemoryLocation::GpuOnly,
+            )?,
         })
     }
 }
+
+/// Bytes per pixel of a capture's bounce light: sky and sun as two RGBA f32 (the cache's layout).
+pub const BOUNCE_BYTES_PER_PIXEL: u64 = 32;
 
 /// Copies of every `step`-th row of a `w` x `h` image into a buffer holding the whole image at
 /// `offset` with `texel` bytes per pixel (one region when every row is copied).
@@ -114,6 +132,8 @@ pub struct CaptureMemory {
     pub radiance: *const u8,
     /// `pixels` x `formats::Visibility`.
     pub sun_shadow: *const u8,
+    /// With bounce light: `pixels` x (sky RGBA, sun RGBA) as f32, the cache's at the frame.
+    pub bounce: Option<*const u8>,
 }
 
 /// The per-frame inputs of the loop's composite (`LoopRenderer::read_frame_inputs`).
@@ -148,7 +168,11 @@ pub(super) struct Realtime {
     /// Per capture slot, the copies of radiance and `s` into it: every `capture_rows`-th row
     /// (`set_capture_rows`), each at its place in the slot's full-image layout.
     copies: Vec<[Vec<vk::BufferImageCopy>; 2]>,
+    /// Per half of the bounce cache and slot, the rows of bounce light copied into it.
+    bounce_copies: [Vec<Vec<vk::BufferCopy>>; 2],
     capture_rows: u32,
+    /// Adds the cached bounce light onto the camera view (with bounce light).
+    camera_bounce: Option<CameraBouncePass>,
 }
 
 impl Realtime {
@@ -161,6 +185,26 @@ impl Realtime {
                 [row_copies(w, h, step, at, rad), row_copies(w, h, step, at + rad * px, vis)]
             })
             .collect();
+        let bb = self.t.bounce_bytes;
+        self.bounce_copies = std::array::from_fn(|half| {
+            if bb == 0 {
+                return vec![];
+            }
+            (0..self.t.slots as u64)
+                .map(|slot| {
+                    let at = slot * self.t.slot_bytes + (rad + vis) * px;
+                    let row = w as u64 * bb;
+                    (0..h as u64)
+                        .step_by(step.max(1) as usize)
+                        .map(|y| vk::BufferCopy {
+                            src_offset: half as u64 * px * bb + y * row,
+                            dst_offset: at + y * row,
+                            size: row,
+                        })
+                        .collect()
+                })
+                .collect()
+        });
         self.capture_rows = step;
     }
 }
@@ -178,6 +222,9 @@ impl Realtime {
 pub struct LoopRenderer {
     frames: CommandRing,
     realtime: Realtime,
+    /// The bounce-light cache, when the loop has bounce light (its buffers are bound in the
+    /// realtime passes, which drop first).
+    bounce: Option<LoopBounce>,
     inserter: InsertRenderer,
 }
 
@@ -197,12 +244,21 @@ impl LoopRenderer {
         object: InsertObject,
         lights: u32,
         capture_slots: u32,
+        bounce: Option<LoopBounceSettings>,
     ) -> Result<Self, RenderError> {
         config.ref_shadow_res = config.shadow_res;
-        let (inserter, t) =
-            InsertRenderer::build(core, scene, config, object, lights, |b| LoopTargets::create(b, capture_slots))?;
+        let size = (config.width, config.height);
+        let bounce = match bounce {
+            Some(b) => Some(LoopBounce::new(core.clone(), &scene, &object, b, size)?),
+            None => None,
+        };
+        let (inserter, t) = InsertRenderer::build(core, scene, config, object, lights, |b| {
+            LoopTargets::create(b, capture_slots, bounce.is_some())
+        })?;
         let (ctx, views, ins) = (&inserter.renderer.ctx, &inserter.renderer.views, &inserter.insertion);
         let pool = &ctx.pool;
+        let none = pool.buffer(t.no_bounce).buffer;
+        let (bounce_before, bounce_after) = bounce.as_ref().map_or((none, none), |b| b.buffers());
         let composite = CompositePass::new(
             ctx.core.clone(),
             &CompositeInputs {
@@ -211,8 +267,21 @@ impl LoopRenderer {
                 after_normal: pool.target(ins.t.normal),
                 sky_vis: pool.target(ins.t.vis0),
                 sun_vis: pool.target(t.sun_vis),
+                bounce_before,
+                bounce_after,
             },
         )?;
+        let camera_bounce = match &bounce {
+            Some(_) => Some(CameraBouncePass::new(
+                ctx.core.clone(),
+                &CameraBounceInputs {
+                    albedo: pool.target(views.t.albedo),
+                    normal: pool.target(views.t.normal),
+                    bounce: bounce_before,
+                },
+            )?),
+            None => None,
+        };
         let surface = CaptureSurfacePass::new(
             ctx.core.clone(),
             &SurfaceInputs {
@@ -223,10 +292,19 @@ impl LoopRenderer {
             },
         )?;
         let (w, h) = (ctx.config.width, ctx.config.height);
-        let mut realtime = Realtime { composite, surface, t, ready: false, copies: vec![], capture_rows: 1 };
+        let mut realtime = Realtime {
+            composite,
+            surface,
+            t,
+            ready: false,
+            copies: vec![],
+            bounce_copies: [vec![], vec![]],
+            capture_rows: 1,
+            camera_bounce,
+        };
         realtime.set_copies((w, h), 1);
         let frames = CommandRing::new(ctx.core.clone(), FRAMES_IN_FLIGHT as usize)?;
-        Ok(LoopRenderer { frames, realtime, inserter })
+        Ok(LoopRenderer { frames, realtime, bounce, inserter })
     }
 
     /// The views (for their configuration, pool figures and captures).
@@ -256,12 +334,17 @@ impl LoopRenderer {
         let (px, slot_bytes, w) = (w as usize * h as usize, l.t.slot_bytes as usize, w as usize);
         let bytes = self.inserter.renderer.ctx.pool.buffer_mut(l.t.packed).mapped_mut();
         for slot in bytes.chunks_exact_mut(slot_bytes) {
-            let (radiance, shadow) = slot.split_at_mut(<Radiance as Texel>::BYTES as usize * px);
+            let (radiance, rest) = slot.split_at_mut(<Radiance as Texel>::BYTES as usize * px);
+            let (shadow, bounce) = rest.split_at_mut(<Visibility as Texel>::BYTES as usize * px);
             let radiance: &mut [Radiance] = bytemuck::cast_slice_mut(radiance);
             let shadow: &mut [Visibility] = bytemuck::cast_slice_mut(shadow);
+            let bounce: &mut [[f32; 8]] = bytemuck::cast_slice_mut(bounce);
             for y in (0..h as usize).filter(|&y| !copied[y]) {
                 radiance[w * y..w * (y + 1)].fill([f32::NAN; 4]);
                 shadow[w * y..w * (y + 1)].fill(f32::NAN);
+                if !bounce.is_empty() {
+                    bounce[w * y..w * (y + 1)].fill([f32::NAN; 8]);
+                }
             }
         }
         Ok(())
@@ -294,6 +377,10 @@ impl LoopRenderer {
             surface: surface.as_ptr(),
             radiance: bytes[start..].as_ptr(),
             sun_shadow: bytes[start + <Radiance as Texel>::BYTES as usize * px..].as_ptr(),
+            bounce: (l.t.bounce_bytes > 0).then(|| {
+                let rs = (<Radiance as Texel>::BYTES + <Visibility as Texel>::BYTES) as usize;
+                bytes[start + rs * px..].as_ptr()
+            }),
         })
     }
 
@@ -301,9 +388,13 @@ impl LoopRenderer {
     /// with `lights`, `c_ref` with `ref_lights`), the insertion's caches under `light`, and the
     /// static half of every capture.
     pub fn setup(&mut self, light: &Lighting, lights: u32, ref_lights: u32) -> Result<(), RenderError> {
-        let p = self.static_params(light, lights, ref_lights);
+        let mut p = self.static_params(light, lights, ref_lights);
+        // The bounce cache's points: the digital view's positions and normals.
+        p.capture = self.bounce.is_some();
         self.inserter.renderer.render_frame(&p, &mut |_, _| {})?;
+        p.capture = false;
         self.inserter.render_insert(&p, Vec3::ZERO)?;
+        self.bake_bounce(light)?;
         let ctx = &mut self.inserter.renderer.ctx;
         let cb = ctx.ring.begin()?;
         full_barrier(&ctx.core, cb);
@@ -342,7 +433,41 @@ impl LoopRenderer {
     ) -> Result<(), RenderError> {
         let p = self.static_params(light, lights, ref_lights);
         self.inserter.render_insert(&p, offset)?;
+        self.bake_bounce(light)?;
         Ok(())
+    }
+
+    /// Bakes the bounce cache (blocking) for `light`'s sun at the digital view's and the
+    /// after view's pixels (their G-buffers as `setup` and `move_object` left them).
+    fn bake_bounce(&mut self, light: &Lighting) -> Result<(), RenderError> {
+        let p = self.static_params(light, 1, 1);
+        let Some(b) = &mut self.bounce else { return Ok(()) };
+        let r = &self.inserter.renderer;
+        let normals = r.read_capture(&p).normal;
+        let scene: Vec<([f32; 3], [f32; 3])> = r.read_positions().into_iter().zip(normals).collect();
+        let after = self.inserter.read_insert().ok_or_else(|| RenderError::Config("no after view yet".into()))?;
+        let after: Vec<([f32; 3], [f32; 3])> = after.position.into_iter().zip(after.normal).collect();
+        b.bake(light.sun_direction, &scene, &after)
+    }
+
+    /// The bounce cache's counters, when the loop has bounce light.
+    pub fn bounce_counters(&self) -> Option<BounceCounters> {
+        self.bounce.as_ref().map(|b| b.counters)
+    }
+
+    /// The bounce cache's settings and pool bytes, when the loop has bounce light.
+    pub fn bounce_settings(&self) -> Option<(LoopBounceSettings, u64)> {
+        self.bounce.as_ref().map(|b| (*b.settings(), b.pool_bytes()))
+    }
+
+    /// The bounce light the frames read now (the scene's at the digital view's pixels, the
+    /// object's at the after view's) and the sun it was made for; the frames must be done.
+    pub fn read_bounce(&mut self) -> Result<Option<(Vec<BounceLight>, Vec<BounceLight>, Vec3)>, RenderError> {
+        self.frames.wait_all()?;
+        Ok(self.bounce.as_ref().map(|b| {
+            let (s, o) = b.read();
+            (s, o, b.cached_sun())
+        }))
     }
 
     /// The frames' ring: its timeline value is the number of the last frame submitted, and its
@@ -374,26 +499,42 @@ impl LoopRenderer {
         }
         settings::direction("sun_direction", f.light.sun_direction)?;
         let in_flight = self.frames.next_slot() as u32;
+        let completed = self.frames.completed()?;
         let cb = self.frames.begin()?;
-        let counts = self.record_frame(cb, f, in_flight);
+        let value = self.frames.last_submitted() + 1;
+        let counts = self.record_frame(cb, f, in_flight, value, completed);
         // Submitted even when recording failed, so that the ring stays consistent.
-        let value = self.frames.submit(cb)?;
-        Ok((value, counts))
+        let submitted = self.frames.submit(cb)?;
+        debug_assert_eq!(submitted, value);
+        Ok((submitted, counts?))
     }
 
     /// Records frame `f` into `cb` as frame in flight `in_flight`; returns what it recorded.
-    fn record_frame(&mut self, cb: vk::CommandBuffer, f: &LoopFrame, in_flight: u32) -> RecordCounts {
+    fn record_frame(
+        &mut self,
+        cb: vk::CommandBuffer,
+        f: &LoopFrame,
+        in_flight: u32,
+        value: u64,
+        completed: u64,
+    ) -> Result<RecordCounts, RenderError> {
         let l = &self.realtime;
         let sun = f.light.sun_direction.normalize();
         let sun_index = FRAME_SUN_BASE + in_flight;
         self.inserter.renderer.ctx.write_light(sun_index, sun);
+        let before = self.inserter.renderer.ctx.core.recorded();
+        // (1b) This frame's share of a bounce-light refresh (before the passes that read it).
+        full_barrier(&self.inserter.renderer.ctx.core, cb);
+        let bounce_at = match &mut self.bounce {
+            Some(b) => Some(b.record(cb, value, completed, sun)?),
+            None => None,
+        };
 
         let (ctx, views, ins) = (&self.inserter.renderer.ctx, &self.inserter.renderer.views, &self.inserter.insertion);
         let (core, pool) = (&ctx.core, &ctx.pool);
         let res = ctx.config.shadow_res;
         let ce = ctx.centre_extent();
         // What this frame records is counted where it is recorded (`VulkanCore::cmd_*`).
-        let before = core.recorded();
         full_barrier(core, cb);
         // (2) Sun maps.
         for (scene, map) in [
@@ -421,6 +562,17 @@ impl LoopRenderer {
         // (4) Camera view.
         views.fullscreen.record_camera_view(cb, REFERENCE, pool.target(views.t.radiance), &push);
         full_barrier(core, cb);
+        let sun_up = crate::model::sun_up(sun, crate::model::UP) as u32;
+        let (w, pixels) = (ctx.config.width, ctx.config.width * ctx.config.height);
+        if let (Some(pass), Some(at)) = (&l.camera_bounce, bounce_at) {
+            let p = CameraBouncePush {
+                la: [f.light.la[0], f.light.la[1], f.light.la[2], 0.0],
+                ld: [f.light.ld[0], f.light.ld[1], f.light.ld[2], 0.0],
+                at: [at, w, sun_up, 0],
+            };
+            pass.record(cb, pool.target(views.t.radiance), &p);
+            full_barrier(core, cb);
+        }
         // (5) Composite with the newest estimate.
         let (la, ld, has) = match f.estimate {
             Some((la, ld)) => (la, ld, 1.0),
@@ -430,6 +582,10 @@ impl LoopRenderer {
             la: [la[0], la[1], la[2], has],
             ld: [ld[0], ld[1], ld[2], 0.0],
             sun_dir: [sun.x, sun.y, sun.z, crate::model::zero_irradiance(la, ld)],
+            bounce: match bounce_at {
+                Some(at) => [1, at, w, sun_up],
+                None => [0; 4],
+            },
         };
         l.composite.record(cb, pool.target(l.t.frame), &cpush);
         // (6) Capture and frame readback.
@@ -440,13 +596,18 @@ impl LoopRenderer {
             // The regions were built for these images' size and lie inside the slot (`set_copies`).
             core.cmd_copy_image_to_buffer(cb, pool.target(views.t.radiance).image, buf, radiance);
             core.cmd_copy_image_to_buffer(cb, pool.target(views.t.sun_shadow).image, buf, sun_shadow);
+            if let (Some(b), Some(at)) = (&self.bounce, bounce_at) {
+                // The rows of the half in use, written before the camera view read them.
+                let regions = &l.bounce_copies[(at / pixels.max(1)) as usize][slot as usize];
+                core.cmd_copy_buffer(cb, b.buffers().0, buf, regions);
+            }
         }
         if f.read_frame {
             full_barrier(core, cb);
             record_copy(core, cb, pool, l.t.frame, l.t.frame_readback);
         }
         record_host_read_barrier(core, cb);
-        core.recorded().since(&before)
+        Ok(core.recorded().since(&before))
     }
 
     /// What the last frame's composite read, copied back now (blocking, on the renderer's own
