@@ -5,11 +5,14 @@
 //! `target/path-traced/`, keyed by the CRC-32 of the twin's files, the tool and its arguments:
 //! a change to the scene, the exporter or the tool renders afresh.
 
-/// Object + shadow PSNR of photo mode on the path-traced wall_holes photo (160x120, 64 spp,
-/// max_depth 6, the default footprint: 4x4): 33.1 dB measured with Mitsuba 3.9.1 on lavapipe
-/// (32.5 dB at the pixel centre), less 2.5 dB for another machine's floating point. The gap to
-/// 35 dB is the bounce light today's model lacks.
-const PATH_TRACED_INSERT_MIN_DB: f64 = 30.5;
+/// Object + shadow PSNR of photo mode without bounce light (`--bounces 0`) on the path-traced
+/// wall_holes photo (160x120, 64 spp, max_depth 6, the default footprint: 4x4, for the digital
+/// and the after view): 37.8 dB measured with Mitsuba 3.9.1 on lavapipe (33.1 dB when the after
+/// view took one sample per pixel), less 2.5 dB for another machine's floating point.
+const PATH_TRACED_INSERT_MIN_DB: f64 = 35.3;
+/// The same with bounce light (the default, `--bounces auto`): 41.3 dB measured, less 2.5 dB.
+/// Issue 17's target is 35 dB.
+const PATH_TRACED_INSERT_BOUNCE_MIN_DB: f64 = 38.8;
 
 mod common;
 use common::*;
@@ -230,8 +233,7 @@ fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
     let scene = shipped("wall_holes");
     let (cap, clean) = own_photo(&core, &scene, 160, 120);
     let s = insert_settings(&scene);
-    let run = |photo: &sunsky::estimate_io::Photo| {
-        // Footprint 1: the photo is sunsky's own point-sampled camera view.
+    let run_with = |photo: &sunsky::estimate_io::Photo, footprint| {
         sunsky::insert::photo::run_photo(
             &core,
             &scene,
@@ -239,12 +241,14 @@ fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
             photo,
             1.0,
             None,
-            Footprint::Samples(1),
+            Footprint::Samples(footprint),
             Default::default(),
             &mut |_| {},
         )
         .expect("photo insert runs")
     };
+    // Footprint 1: the photo is sunsky's own point-sampled camera view.
+    let run = |photo: &sunsky::estimate_io::Photo| run_with(photo, 1);
     let a = run(&clean);
     // The background shows anything at all: a sky, black, garbage.
     let mut noisy = clean.clone();
@@ -279,6 +283,26 @@ fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
     }
     assert!(same > noisy.radiance.len() / 2, "only {same} pixels unaffected");
     assert!(b.metrics.changed_pixels > 0 && b.changed.iter().filter(|&&c| c).count() == b.metrics.changed_pixels);
+    // With a footprint (the composite made per sample and box-averaged), the pixels no sample
+    // of which the object changes are still the photo's, bit for bit, and the object's
+    // silhouette pixels blend object and scene.
+    let f = run_with(&noisy, 2);
+    let (mut same, mut blended) = (0, 0);
+    for i in 0..noisy.radiance.len() {
+        let af = &f.after;
+        let unaffected = !af.is_object[i] && af.s_before[i] == af.s_after[i] && af.c_before[i] == af.c_after[i];
+        if unaffected || af.normal[i] == [0.0; 3] {
+            let (c, p) = (f.composite[i], noisy.radiance[i]);
+            assert!((0..3).all(|k| c[k].to_bits() == p[k].to_bits()), "footprint 2, pixel {i}: {c:?} vs {p:?}");
+            same += 1;
+        }
+        let v = |c: [f32; 3]| c.iter().sum::<f32>();
+        if af.is_object[i] && (v(f.composite[i]) - v(a.composite[i])).abs() > 1e-3 * v(a.composite[i]).abs() {
+            blended += 1;
+        }
+    }
+    assert!(same > noisy.radiance.len() / 2, "footprint 2: only {same} pixels unaffected");
+    assert!(blended > 20, "footprint 2: {blended} object pixels differ from the point-sampled composite");
     assert_clean(&core);
 }
 
@@ -438,8 +462,9 @@ fn photo_insert_on_a_path_traced_photo() {
     assert!(same > photo.len() / 3, "only {same} of {} pixels kept bit for bit", photo.len());
 
     // With bounce light (the default, `--bounces auto`): two bounces chosen, status ok, and the
-    // composite closer to the truth (33.75 against 33.08 dB measured: the object gets the
-    // light the ground and wall reflect, the shadow loses the bounce light the object blocks).
+    // composite closer to the truth (41.3 against 37.8 dB measured, the object alone 35.5
+    // against 29.4: the object gets the light the ground and wall reflect, the shadow loses the
+    // bounce light the object blocks).
     let out = dir.path().join("ins-bounces");
     let o = sunsky()
         .args(["insert", "scenes/wall_holes.toml", "--validation", "--json", "--photo"])
@@ -456,8 +481,9 @@ fn photo_insert_on_a_path_traced_photo() {
     assert_eq!((b["bounces"].as_u64(), b["status"].as_str()), (Some(2), Some("ok")), "{b}");
     let with = b["truth"]["psnr_db"]["object_and_shadow"].as_f64().unwrap();
     let object = |m: &serde_json::Value| m["truth"]["psnr_db"]["object"].as_f64().unwrap();
-    assert!(with > psnr + 0.3, "object+shadow PSNR with bounces {with:.2} dB, without {psnr:.2} dB");
-    assert!(object(&b) > object(&m) + 0.5, "object PSNR with bounces {:.2}, without {:.2}", object(&b), object(&m));
+    assert!(with >= PATH_TRACED_INSERT_BOUNCE_MIN_DB, "object+shadow PSNR with bounces {with:.2} dB");
+    assert!(with > psnr + 2.0, "object+shadow PSNR with bounces {with:.2} dB, without {psnr:.2} dB");
+    assert!(object(&b) > object(&m) + 3.0, "object PSNR with bounces {:.2}, without {:.2}", object(&b), object(&m));
 }
 
 /// `eval --path-traced`: the second reference beside the first, and honest status on misfit.

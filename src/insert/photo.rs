@@ -388,9 +388,15 @@ pub fn digital_view(
 /// evaluation against the path tracer composites every protocol step with one render).
 pub struct PhotoTwin {
     pub before: crate::capture::Capture,
-    /// Samples per side of a photo pixel in `before` (`digital_view`).
+    /// Samples per side of a photo pixel in `before` (`digital_view`) and in `after_samples`.
     pub footprint: u32,
+    /// The after view at the photo's size (`is_object`: any sample of the pixel shows the
+    /// object; the other fields averaged over its samples), for masks and counts.
     pub after: InsertCapture,
+    /// The after view at `footprint` x `footprint` samples per photo pixel: the composite is
+    /// made per sample and box-averaged per pixel, as the camera integrates (a path-traced
+    /// photo's box filter; the object's silhouette and shadow edge are where it tells).
+    pub after_samples: InsertCapture,
     pub settings: InsertSettings,
     pub sun_direction: Vec3,
     /// Bounce light: for the estimate, and for the composite unless `--bounces 0`.
@@ -452,11 +458,15 @@ impl PhotoTwin {
         progress("digital view at the photo's size, and its bounce light");
         let (before, estimate_orders) = digital_view(core, scene, &s.config, s.lights, footprint, Some(cfg))?;
         progress("the object's visibility");
-        let mut r = InsertRenderer::new(core.clone(), scene.clone(), s.config.clone(), object.clone(), s.lights)?;
+        let mut samples = s.config.clone();
+        samples.width *= footprint;
+        samples.height *= footprint;
+        let mut r = InsertRenderer::new(core.clone(), scene.clone(), samples, object.clone(), s.lights)?;
         let p = FrameParams { lights: s.lights, ..FrameParams::from_scene(scene, s.lights) };
         r.render_insert(&p, Vec3::ZERO)?;
-        let after = r.read_insert().expect("renderer has an object");
+        let after_samples = r.read_insert().expect("renderer has an object");
         drop(r);
+        let after = box_insert(&after_samples, width as usize, height as usize, footprint as usize);
         if !after.is_object.iter().any(|&b| b) {
             bail!("the object at {} (radius {}) is not visible from the camera", s.at, s.radius);
         }
@@ -465,11 +475,19 @@ impl PhotoTwin {
             (vec![], vec![])
         } else {
             progress("bounce light of the after view, without and with the object");
-            after_view_bounces(core, scene, &object, &after, cfg)?
+            after_view_bounces(core, scene, &object, &after_samples, cfg)?
         };
         let bounce =
             TwinBounce { bounces: bounce.bounces, estimate_orders, before: before_orders, after: after_orders };
-        Ok(PhotoTwin { before, footprint, after, settings: s, sun_direction: scene.sun_direction, bounce })
+        Ok(PhotoTwin {
+            before,
+            footprint,
+            after,
+            after_samples,
+            settings: s,
+            sun_direction: scene.sun_direction,
+            bounce,
+        })
     }
 
     /// The estimate from `photo` (its usable foreground pixels only) with the twin's bounce
@@ -484,6 +502,45 @@ impl PhotoTwin {
         let mut opts = opts.clone();
         opts.clip_level = photo.clip_level;
         fit_bounces(&before.estimate_input(), &self.bounce.estimate_orders, self.bounce.bounces, &opts)
+    }
+
+    /// The composite per sample of the after view (each sample takes its photo pixel's
+    /// radiance), box-averaged per photo pixel; a pixel none of whose samples changed is the
+    /// photo's, bit for bit (an average of equal numbers need not be).
+    fn composite_samples(
+        &self,
+        photo: &[[f32; 3]],
+        bounce: Option<(&BounceColumns, &BounceColumns)>,
+        la: [f32; 3],
+        ld: [f32; 3],
+    ) -> Vec<[f32; 3]> {
+        let k = self.footprint as usize;
+        let (w, h) = (self.settings.config.width as usize, self.settings.config.height as usize);
+        if k == 1 {
+            return composite_bounce(photo, &self.after_samples, bounce, la, ld, self.sun_direction);
+        }
+        let big: Vec<[f32; 3]> = (0..w * h * k * k).map(|j| photo[(j / (w * k) / k) * w + (j % (w * k)) / k]).collect();
+        let comp = composite_bounce(&big, &self.after_samples, bounce, la, ld, self.sun_direction);
+        let inv = 1.0 / (k * k) as f32;
+        (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                let mut acc = [0.0f32; 3];
+                let mut same = true;
+                for dy in 0..k {
+                    for dx in 0..k {
+                        let c = comp[(y * k + dy) * w * k + x * k + dx];
+                        same &= (0..3).all(|c_| c[c_].to_bits() == photo[i][c_].to_bits());
+                        (0..3).for_each(|c_| acc[c_] += c[c_]);
+                    }
+                }
+                if same {
+                    photo[i]
+                } else {
+                    acc.map(|v| v * inv)
+                }
+            })
+            .collect()
     }
 
     /// The truth photo, when given, must be the photo's size.
@@ -519,7 +576,7 @@ impl PhotoTwin {
         // The composite's base is the photo as read (not the estimator's clipped copy).
         let b = &self.bounce;
         let bounce = (bounces > 0).then(|| (&b.before[bounces - 1], &b.after[bounces - 1]));
-        let comp = composite_bounce(&photo.radiance, after, bounce, f(light.la), f(light.ld), self.sun_direction);
+        let comp = self.composite_samples(&photo.radiance, bounce, f(light.la), f(light.ld));
         let n = comp.len();
         let changed: Vec<bool> = (0..n)
             .map(|i| {
@@ -586,6 +643,55 @@ impl PhotoTwin {
             metrics,
         })
     }
+}
+
+/// The after view at `w` x `h` from its `k` x `k` samples per pixel: `is_object` where any
+/// sample shows the object; albedo, position, visibilities averaged; the normal the sum's
+/// direction (zero where no sample is foreground).
+fn box_insert(a: &InsertCapture, w: usize, h: usize, k: usize) -> InsertCapture {
+    if k == 1 {
+        return a.clone();
+    }
+    let at = |x: usize, y: usize, dx: usize, dy: usize| (y * k + dy) * w * k + x * k + dx;
+    let inv = 1.0 / (k * k) as f32;
+    let n = w * h;
+    let mut out = InsertCapture {
+        albedo: vec![[0.0; 3]; n],
+        normal: vec![[0.0; 3]; n],
+        position: vec![[0.0; 3]; n],
+        is_object: vec![false; n],
+        s_before: vec![0.0; n],
+        s_after: vec![0.0; n],
+        c_before: vec![0.0; n],
+        c_after: vec![0.0; n],
+        c_flat_before: vec![0.0; n],
+        c_flat_after: vec![0.0; n],
+    };
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            let mut nrm = Vec3::ZERO;
+            for dy in 0..k {
+                for dx in 0..k {
+                    let j = at(x, y, dx, dy);
+                    out.is_object[i] |= a.is_object[j];
+                    nrm += Vec3::from(a.normal[j]);
+                    for c in 0..3 {
+                        out.albedo[i][c] += a.albedo[j][c] * inv;
+                        out.position[i][c] += a.position[j][c] * inv;
+                    }
+                    out.s_before[i] += a.s_before[j] * inv;
+                    out.s_after[i] += a.s_after[j] * inv;
+                    out.c_before[i] += a.c_before[j] * inv;
+                    out.c_after[i] += a.c_after[j] * inv;
+                    out.c_flat_before[i] += a.c_flat_before[j] * inv;
+                    out.c_flat_after[i] += a.c_flat_after[j] * inv;
+                }
+            }
+            out.normal[i] = nrm.try_normalize().map_or([0.0; 3], Into::into);
+        }
+    }
+    out
 }
 
 /// The bounce light of every order at the after view's pixels, without and with the object:
