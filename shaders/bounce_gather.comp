@@ -8,6 +8,9 @@
 //     T_a = R0. With sun_dir.w = 1 only the sun part is recomputed (the loop's refresh).
 // mode 1 (iterate), per surfel texel y: T_out = R0 + rho * G[T_in](y): one bounce more.
 // mode 2 (gather), per point x (position, normal): out = G[T_in](x).
+// mode 3 (probe), per direction i, at points[0] (the object's spot, in free space): what arrives
+// from d_i: out = (T_in(texel_i) sky, 1) and (T_in sun, 0) where something blocks d_i (its
+// radiance per unit La / Ld is T / pi), zeros where nothing does (the sky, for d_i up).
 // G[T](x) = (4/M) sum_i occluded_i(x) * T(texel_i(x)) * max(0, n.d_i): the texel of map i that x
 // projects to holds the face x sees in direction d_i when something is there.
 // With an inserted object (io.w = M + 1) its maps are layers M+1 .. 2M+1, a second layer per
@@ -103,6 +106,16 @@ void gather(uint which, vec3 p, vec3 n, out vec3 sky, out vec3 sun) {
 
 void main() {
     uint mode = pc.params.x, M = pc.params.y, R = pc.params.z;
+    if (mode == 3u) {
+        uint i = gl_GlobalInvocationID.x;
+        if (i >= M) return;
+        int t = occluder(i, points[0].xyz, vec3(0.0));
+        vec3 sky = vec3(0.0), sun = vec3(0.0);
+        if (t >= 0) unpack6(load(pc.io.x, uint(t)), sky, sun);
+        gathered[2u * i] = vec4(sky, t >= 0 ? 1.0 : 0.0);
+        gathered[2u * i + 1u] = vec4(sun, 0.0);
+        return;
+    }
     if (mode == 2u) {
         uint j = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * 64u + gl_GlobalInvocationID.x;
         if (j >= pc.range.y) return;

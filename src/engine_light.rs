@@ -72,6 +72,42 @@ impl EngineLight {
         EngineLight { direction: sun_direction.normalize_or_zero().into(), intensity: ld, sh }
     }
 
+    /// From an estimate and a light probe at the object's spot (`BounceRenderer::probe`): the
+    /// SH holds all the light that arrives there but the sun's direct beam, per direction of
+    /// the probe: the sky where it is open and up (radiance La/pi), the twin's surfaces where
+    /// they block it (their radiance `(La sky + Ld sun) / pi`: the sky and sun light they
+    /// reflect after bounces 1 to K), nothing where it is open and down. Each direction is
+    /// worth 4 pi / M sr. Under a roof the sky is cut, next to a sunlit wall the wall adds.
+    pub fn with_probe(
+        la: [f32; 3],
+        ld: [f32; 3],
+        sun_direction: Vec3,
+        up: Vec3,
+        probe: &[crate::renderer::ProbeSample],
+    ) -> EngineLight {
+        let up = up.normalize_or(Vec3::Y);
+        let w = 4.0 * std::f32::consts::PI / probe.len().max(1) as f32;
+        let mut sh = [0.0f32; 27];
+        for p in probe {
+            let y = sh_basis(p.direction);
+            let radiance: [f32; 3] = std::array::from_fn(|k| {
+                if p.blocked {
+                    (la[k] * p.sky[k] + ld[k] * p.sun[k]) / std::f32::consts::PI
+                } else if p.direction.dot(up) > 0.0 {
+                    la[k] / std::f32::consts::PI
+                } else {
+                    0.0
+                }
+            });
+            for (i, yi) in y.iter().enumerate() {
+                for k in 0..3 {
+                    sh[3 * i + k] += w * radiance[k] * yi;
+                }
+            }
+        }
+        EngineLight { direction: sun_direction.normalize_or_zero().into(), intensity: ld, sh }
+    }
+
     /// Sky irradiance for unit normal `n` from the SH (what an engine computes).
     pub fn sh_irradiance(&self, n: Vec3) -> [f32; 3] {
         let y = sh_basis(n.normalize_or_zero());

@@ -146,11 +146,26 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     let fit = crate::insert::photo::fit_bounces(&input, &orders, a.bounce.bounces, &opts).with_context(context)?;
     let (est, bounces, choice) = (fit.estimate, fit.bounces, fit.choice);
     let ms = t0.elapsed().as_secs_f64() * 1e3;
+    // With bounce light, the engine light's SH is a light probe at the scene's [object] spot
+    // (the sky as it sees it and the light the twin reflects onto it); else the open sky.
+    let probe = match (&a.photo, &core, a.json && bounces > 0) {
+        (Some(_), Some(core), true) => {
+            let scene = load_scene(&a.dir)?;
+            Some(crate::insert::photo::engine_probe(core, &scene, a.bounce.settings(), bounces)?)
+        }
+        _ => None,
+    };
     let truth = c.meta.truth.clone();
     let rel = |e: [Option<f64>; 3], t: [f32; 3]| -> [Option<f64>; 3] {
         std::array::from_fn(|k| e[k].map(|x| (x - t[k] as f64).abs() / (t[k] as f64).abs().max(1e-9)))
     };
     if a.json {
+        let (la, ld) = (est.la().map(|v| v.unwrap_or(0.0) as f32), est.ld().map(|v| v.unwrap_or(0.0) as f32));
+        let (sun, up) = (Vec3::from(c.meta.sun_direction), c.meta.up.map_or(Vec3::Y, Vec3::from));
+        let engine = match &probe {
+            Some(p) => crate::engine_light::EngineLight::with_probe(la, ld, sun, up, p),
+            None => crate::engine_light::EngineLight::new(la, ld, sun, up),
+        };
         let ch = &est.channels;
         let pick = |f: fn(&crate::estimator::ChannelEstimate) -> Option<f64>| [f(&ch[0]), f(&ch[1]), f(&ch[2])];
         let mut j = serde_json::json!({
@@ -179,12 +194,9 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             "bounces_choice": choice,
             "solve_ms": ms,
             // The estimate as AR engines take light (terms not estimated as 0): see engine_light.
-            "engine": crate::engine_light::EngineLight::new(
-                est.la().map(|v| v.unwrap_or(0.0) as f32),
-                est.ld().map(|v| v.unwrap_or(0.0) as f32),
-                Vec3::from(c.meta.sun_direction),
-                c.meta.up.map_or(Vec3::Y, Vec3::from),
-            ),
+            "engine": engine,
+            // What the engine light's SH holds: the open sky, or a probe at the [object] spot.
+            "engine_sh": if probe.is_some() { "probe at the [object] spot: sky as seen there + bounce light" } else { "open sky" },
         });
         if let Some(t) = &truth {
             j["truth"] = serde_json::json!({"La": t.la, "Ld": t.ld});

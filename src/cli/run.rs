@@ -87,7 +87,7 @@ pub struct LoopBounceArgs {
 impl LoopBounceArgs {
     /// None with `--bounces 0`.
     pub fn settings(&self) -> Option<crate::renderer::LoopBounceSettings> {
-        (self.bounces > 0).then(|| crate::renderer::LoopBounceSettings {
+        (self.bounces > 0).then_some(crate::renderer::LoopBounceSettings {
             config: crate::renderer::BounceConfig {
                 directions: self.bounce_directions,
                 res: self.bounce_res,

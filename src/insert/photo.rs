@@ -645,6 +645,24 @@ impl PhotoTwin {
     }
 }
 
+/// A light probe at the scene's `[object]` spot with `bounces` bounces of the bounce maps of
+/// `settings` (`BounceRenderer::probe`): with it the engine light's SH holds the sky as that
+/// spot sees it and the light the twin reflects onto it (`EngineLight::with_probe`).
+pub fn engine_probe(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    settings: BounceSettings,
+    bounces: usize,
+) -> Result<Vec<crate::renderer::ProbeSample>> {
+    let cfg = crate::renderer::BounceConfig {
+        directions: settings.directions,
+        res: settings.res,
+        bounces: bounces.max(1) as u32,
+    };
+    let mut r = crate::renderer::BounceRenderer::new(core.clone(), scene.clone(), cfg, cfg.directions as usize, None)?;
+    Ok(r.probe(scene.sun_direction, scene.object_spot().position)?)
+}
+
 /// The after view at `w` x `h` from its `k` x `k` samples per pixel: `is_object` where any
 /// sample shows the object; albedo, position, visibilities averaged; the normal the sum's
 /// direction (zero where no sample is foreground).

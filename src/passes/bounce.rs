@@ -35,7 +35,7 @@ struct SurfelPush {
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct GatherPush {
     pub centre_extent: [f32; 4],
-    /// mode (0 direct, 1 iterate, 2 gather), M, R, points.
+    /// mode (0 direct, 1 iterate, 2 gather, 3 probe), M, R, points.
     pub params: [u32; 4],
     /// input (0 R0, 1 T_a, 2 T_b), output (1 T_a, 2 T_b), sun up, the object's first layer
     /// (0: no object maps).
@@ -51,6 +51,7 @@ pub struct GatherPush {
 pub const MODE_DIRECT: u32 = 0;
 pub const MODE_ITERATE: u32 = 1;
 pub const MODE_GATHER: u32 = 2;
+pub const MODE_PROBE: u32 = 3;
 
 /// What the pass reads and writes (pool images and buffers).
 pub struct BounceInputs<'a> {
@@ -257,7 +258,9 @@ impl BouncePass {
         push(o.core(), cb, o.layout, vk::ShaderStageFlags::COMPUTE, p);
         let [mode, _, r, _] = p.params;
         let count = p.range[1];
-        if mode == MODE_GATHER {
+        if mode == MODE_PROBE {
+            o.core().cmd_dispatch(cb, p.params[1].div_ceil(64), 1, 1);
+        } else if mode == MODE_GATHER {
             let groups = count.div_ceil(64).max(1);
             let x = groups.min(65535);
             o.core().cmd_dispatch(cb, x, groups.div_ceil(x), 1);

@@ -35,7 +35,7 @@ use super::context::{ContextBuilder, RenderContext};
 use super::{RenderConfig, RenderError};
 use crate::hemisphere::{light_basis, sphere_directions, LightGpu};
 use crate::passes::bounce::{
-    BounceInputs, BouncePass, GatherPush, BOUNCE_MAP_FORMAT, MODE_DIRECT, MODE_GATHER, MODE_ITERATE,
+    BounceInputs, BouncePass, GatherPush, BOUNCE_MAP_FORMAT, MODE_DIRECT, MODE_GATHER, MODE_ITERATE, MODE_PROBE,
 };
 use crate::passes::full_barrier;
 use crate::pool::{BufferId, ImageDesc, ImageId};
@@ -92,6 +92,20 @@ pub enum BounceStep {
     Iterate { input: u32, output: u32, first: u32, count: u32 },
     /// The gather at points `first..first + count` from `input`, written at `out_offset + point`.
     Gather { input: u32, first: u32, count: u32, out_offset: u32 },
+    /// A light probe at the first point from `input` (`BounceRenderer::probe`).
+    Probe { input: u32 },
+}
+
+/// What arrives at a light probe from one of the M directions (`BounceRenderer::probe`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProbeSample {
+    /// Unit direction the light comes from (each worth 4 pi / M sr).
+    pub direction: Vec3,
+    /// A surface of the twin blocks it; else it is open (the sky when it points up).
+    pub blocked: bool,
+    /// The blocking surface's light per unit La and per unit Ld: its radiance is this / pi.
+    pub sky: [f32; 3],
+    pub sun: [f32; 3],
 }
 
 #[derive(Clone, Copy)]
@@ -305,6 +319,46 @@ impl BounceRenderer {
         self.ctx.pool.buffer_mut(self.t.gathered).mapped_mut().fill(0);
     }
 
+    /// A light probe at `at` (a point in free space, e.g. where an object will stand) with the
+    /// sun towards `sun`: for each of the M directions, what arrives from it (bounces 1 to K
+    /// reach `at`: the blocking surfel's light after K - 1 bounces). It writes M records into
+    /// the gathered buffer: the renderer needs `max_points` >= M.
+    pub fn probe(&mut self, sun: Vec3, at: Vec3) -> Result<Vec<ProbeSample>, RenderError> {
+        let m = self.cfg.directions;
+        if (m as usize) > self.max_points {
+            return Err(RenderError::Config(format!(
+                "a probe needs room for {m} records, the renderer has {}",
+                self.max_points
+            )));
+        }
+        self.ctx.ring.wait_all()?;
+        self.set_points(&[(at.into(), [0.0, 1.0, 0.0])])?;
+        self.set_sun(sun)?;
+        let all = self.surfel_layers();
+        let mut steps =
+            vec![BounceStep::Maps { sun_only: false }, BounceStep::Direct { first: 0, count: all, sun_only: false }];
+        let mut current = 1u32;
+        for _ in 2..=self.cfg.bounces {
+            let next = 3 - current;
+            steps.push(BounceStep::Iterate { input: current, output: next, first: 0, count: all });
+            current = next;
+        }
+        steps.push(BounceStep::Probe { input: current });
+        self.run_steps(&steps)?;
+        let dirs = sphere_directions(m);
+        let out: &[[f32; 4]] = bytemuck::cast_slice(&self.ctx.pool.buffer(self.t.gathered).mapped()[..m as usize * 32]);
+        Ok(out
+            .chunks_exact(2)
+            .zip(dirs)
+            .map(|(c, d)| ProbeSample {
+                direction: d,
+                blocked: c[0][3] > 0.5,
+                sky: [c[0][0], c[0][1], c[0][2]],
+                sun: [c[1][0], c[1][1], c[1][2]],
+            })
+            .collect())
+    }
+
     /// The gathered light of half `half` (`with_halves`), every point (valid once the steps
     /// that wrote it completed).
     pub fn read_gathered(&self, half: u32) -> Vec<BounceLight> {
@@ -451,6 +505,11 @@ impl BounceRenderer {
                 push.io[0] = input;
                 push.io[1] = output;
                 push.range = [first, count, 0, 0];
+                self.pass.record_gather(cb, &push);
+            }
+            BounceStep::Probe { input } => {
+                push.params[0] = MODE_PROBE;
+                push.io[0] = input;
                 self.pass.record_gather(cb, &push);
             }
             BounceStep::Gather { input, first, count, out_offset } => {

@@ -26,7 +26,7 @@ mod loop_bounce;
 mod realtime;
 mod views;
 
-pub use bounce::{BounceConfig, BounceLight, BounceRenderer, BounceStep};
+pub use bounce::{BounceConfig, BounceLight, BounceRenderer, BounceStep, ProbeSample};
 pub use context::RenderContext;
 pub use insertion::{InsertCapture, InsertObject, InsertRenderer, InsertStats, INSERT_CACHE_RES};
 pub use loop_bounce::{BounceCounters, LoopBounceSettings};

@@ -104,6 +104,10 @@ impl LoopTargets {
     }
 }
 
+/// The loop's bounce cache as read back: the scene's light at the digital view's pixels, the
+/// object's at the after view's, and the sun it was made for.
+pub type BounceCache = (Vec<BounceLight>, Vec<BounceLight>, Vec3);
+
 /// Bytes per pixel of a capture's bounce light: sky and sun as two RGBA f32 (the cache's layout).
 pub const BOUNCE_BYTES_PER_PIXEL: u64 = 32;
 
@@ -462,7 +466,7 @@ impl LoopRenderer {
 
     /// The bounce light the frames read now (the scene's at the digital view's pixels, the
     /// object's at the after view's) and the sun it was made for; the frames must be done.
-    pub fn read_bounce(&mut self) -> Result<Option<(Vec<BounceLight>, Vec<BounceLight>, Vec3)>, RenderError> {
+    pub fn read_bounce(&mut self) -> Result<Option<BounceCache>, RenderError> {
         self.frames.wait_all()?;
         Ok(self.bounce.as_ref().map(|b| {
             let (s, o) = b.read();
