@@ -318,6 +318,7 @@ pub fn run(
                 c.steps += b.steps;
                 c.last_refresh_frames = c.last_refresh_frames.max(b.last_refresh_frames);
                 c.max_lag_deg = c.max_lag_deg.max(b.max_lag_deg);
+                c.postponed += b.postponed;
             }
         }
         c

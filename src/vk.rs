@@ -467,25 +467,6 @@ impl VulkanCore {
         unsafe { self.device.cmd_draw_indexed(cb, index_count, instances, first_index, vertex_offset, first_instance) }
     }
 
-    /// Copies `regions` between two pool buffers, counted (as copy regions; bytes as texels of
-    /// one byte).
-    pub(crate) fn cmd_copy_buffer(
-        &self,
-        cb: vk::CommandBuffer,
-        src: vk::Buffer,
-        dst: vk::Buffer,
-        regions: &[vk::BufferCopy],
-    ) {
-        let bytes: u64 = regions.iter().map(|r| r.size).sum();
-        count(|c| {
-            c.copy_regions += regions.len() as u64;
-            c.copy_texels += bytes;
-        });
-        // SAFETY: callers pass live pool buffers with TRANSFER_SRC / TRANSFER_DST usage and
-        // regions inside both (the loop's bounce rows).
-        unsafe { self.device.cmd_copy_buffer(cb, src, dst, regions) }
-    }
-
     /// A compute dispatch, counted.
     pub(crate) fn cmd_dispatch(&self, cb: vk::CommandBuffer, x: u32, y: u32, z: u32) {
         count(|c| c.dispatches += 1);

@@ -24,7 +24,7 @@ fn gpu_composite_equals_the_cpu_composite_on_the_same_inputs() {
     let la = [light.la[0] * 0.9, light.la[1] * 1.1, light.la[2]];
     let ld = [light.ld[0] * 1.05, light.ld[1] * 0.95, light.ld[2] * 1.2];
     let mut frame = |estimate| {
-        let f = LoopFrame { light, estimate, capture_slot: None, read_frame: true };
+        let f = LoopFrame { light, estimate, capture_slot: None, read_frame: true, bounce_half_pending: false };
         r.render_frame(&f).unwrap();
         r.wait_frames().unwrap();
         r.read_frame()

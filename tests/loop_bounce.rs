@@ -34,7 +34,7 @@ fn loop_bounce_light_reaches_the_camera_view_and_the_composite_as_on_the_cpu() {
         let mut r =
             LoopRenderer::new(core.clone(), scene.clone(), config.clone(), object.clone(), n, slots, bounce).unwrap();
         r.setup(&light, n, n).unwrap();
-        let f = LoopFrame { light, estimate, capture_slot: None, read_frame: true };
+        let f = LoopFrame { light, estimate, capture_slot: None, read_frame: true, bounce_half_pending: false };
         r.render_frame(&f).unwrap();
         r.wait_frames().unwrap();
         let frame = r.read_frame();

@@ -662,3 +662,46 @@ fn without_bounces_the_status_says_what_the_photo_lacks() {
     assert_eq!(j["bounces_choice"]["mode"], "check");
     assert!(j["reason"].as_str().unwrap().contains("prefers"), "{}", j["reason"]);
 }
+
+/// The study's bounces axis (`sunsky study --path-traced`): on wall_holes' interreflected
+/// path-traced photo, at every N, two bounces take the error below 2 % where none leave it
+/// above 10 %, the cost grows with K, and the auto pick (no truth) chooses bounces.
+#[test]
+fn the_study_charts_bounces_against_the_path_tracer() {
+    let Some(py) = mitsuba() else { return };
+    let (_, r) = reference(&py, "wall_holes", 160, 120, 64, &[]);
+    let dir = tempdir();
+    let refs = dir.path().join("refs");
+    std::fs::create_dir_all(refs.join("wall_holes")).unwrap();
+    for e in std::fs::read_dir(&r).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, refs.join("wall_holes").join(p.file_name().unwrap())).unwrap();
+    }
+    let out = dir.path().join("study");
+    run_ok(
+        sunsky()
+            .args(["study", "scenes/wall_holes.toml", "--quiet", "--validation", "--auto"])
+            .args(["--lights", "16,64", "--shadow-res", "512", "--repeats", "1", "--width", "160", "--height", "120"])
+            .args(["--ref-lights", "256", "--ref-shadow-res", "512", "--c-ref-lights", "256", "--bounces", "0,2"])
+            .arg("--path-traced")
+            .arg(&refs)
+            .arg("--out")
+            .arg(&out),
+    );
+    let b: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("bounces.json")).unwrap()).unwrap();
+    let results = b["results"].as_array().unwrap();
+    assert_eq!(results.len(), 4, "2 N x 1 R x 2 K");
+    for n in [16, 64] {
+        let at = |k: u64| results.iter().find(|x| x["lights"] == n && x["bounces"] == k).unwrap();
+        let (none, two) = (at(0), at(2));
+        let (e0, e2) = (none["err"].as_f64().unwrap(), two["err"].as_f64().unwrap());
+        eprintln!("N = {n}: K = 0 {:.2} %, K = 2 {:.2} %", 100.0 * e0, 100.0 * e2);
+        assert!(e0 > 0.10 && e2 < 0.02, "N = {n}: K = 0 {e0}, K = 2 {e2}");
+        assert!(two["cost_ms"].as_f64().unwrap() > none["cost_ms"].as_f64().unwrap());
+    }
+    let auto = &b["summaries"][0]["auto"];
+    assert!(auto["bounces"].as_u64().unwrap() >= 1 && auto["err"].as_f64().unwrap() < 0.02, "{auto}");
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("## Bounces (against the path tracer)"));
+    assert!(out.join("charts/wall_holes_bounces.png").is_file() && out.join("charts/wall_holes_bounces.svg").is_file());
+}

@@ -225,6 +225,9 @@ fn study_rejects_bad_input() {
         (vec!["study", "scenes/nope.toml", "--out", &o], "scenes/nope.toml"),
         (vec!["study", "scenes/statue.toml"], "--out"),
         (vec!["study", "merge", "/no/such/dir", "--out", &o], "/no/such/dir"),
+        (vec!["study", "scenes/statue.toml", "--out", &o, "--path-traced", "/no/refs"], "/no/refs"),
+        (vec!["study", "scenes/statue.toml", "--out", &o, "--path-traced", "scenes", "--bounces", "5"], "--bounces 5"),
+        (vec!["study", "scenes/statue.toml", "--out", &o, "--bounces", "1"], "--path-traced"),
     ];
     assert_clear_errors(&cases);
 }

@@ -113,8 +113,8 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
             );
             println!("  with / without bounce light:         {}", spread(&r.bounce_ratios));
             println!(
-                "  bounce caches: {} refreshes, {} steps, the longest over {} frames, lag at most {:.1} deg",
-                b.refreshes, b.steps, b.last_refresh_frames, b.max_lag_deg
+                "  bounce caches: {} refreshes, {} steps, the longest over {} frames, lag at most {:.1} deg, {} frames a refresh waited for a capture's half",
+                b.refreshes, b.steps, b.last_refresh_frames, b.max_lag_deg, b.postponed
             );
         }
         let mib = |b: u64| b as f64 / (1024.0 * 1024.0);

@@ -189,8 +189,8 @@ pub(super) fn run_loop(a: RunArgs) -> Result<()> {
         );
         if let Some(b) = &r.bounce {
             println!(
-                "bounce     {} refreshes ({} steps, the last over {} frames); cache lags the sun by {:.1} deg now, at most {:.1}",
-                b.refreshes, b.steps, b.last_refresh_frames, b.lag_deg, b.max_lag_deg
+                "bounce     {} refreshes ({} steps, the last over {} frames, {} frames waited for a capture's half); cache lags the sun by {:.1} deg now, at most {:.1}",
+                b.refreshes, b.steps, b.last_refresh_frames, b.postponed, b.lag_deg, b.max_lag_deg
             );
         }
         if let Some(e) = &r.last_estimate {

@@ -45,6 +45,13 @@ pub struct StudyArgs {
     /// Run only every n-th configuration from i (e.g. 0/4); combine with `sunsky study merge`.
     #[arg(long, value_name = "i/n")]
     pub shard: Option<String>,
+    /// The bounces axis: path-traced reference folders (`./ci/path-traced-references DIR`),
+    /// one per scene; each scene's photo is fitted with every K of --bounces at every (N, R).
+    #[arg(long, value_name = "DIR")]
+    pub path_traced: Option<PathBuf>,
+    /// With --path-traced: the bounce counts K to compare (0..=3).
+    #[arg(long, value_name = "K,...", value_delimiter = ',', default_values_t = [0u32, 1, 2, 3], requires = "path_traced", allow_hyphen_values = true)]
+    pub bounces: Vec<u32>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -101,6 +108,12 @@ pub(super) fn study(a: StudyArgs) -> Result<()> {
     }
     // Every scene before the output folder and the device: a bad one fails at once.
     let scenes = load_scenes(&scenes)?;
+    if let Some(refs) = &a.path_traced {
+        if s.shard.is_some() {
+            bail!("--path-traced: the bounces axis does not shard (run it without --shard)");
+        }
+        crate::study::bounces::check(refs, &a.bounces, &scenes)?;
+    }
     crate::eval::charts::ensure_font()?;
     crate::output::create_dir(&out).with_context(|| format!("--out {}", out.display()))?;
     let core = start_device(&a.device)?;
@@ -115,6 +128,29 @@ pub(super) fn study(a: StudyArgs) -> Result<()> {
     if s.shard.is_none() {
         report::write(&r, &out)?;
     }
+    let bounce_study = match &a.path_traced {
+        Some(refs) => {
+            let picks: Vec<(String, u32, u32)> = r
+                .summaries
+                .iter()
+                .filter_map(|sm| sm.auto.map(|p| (sm.scene.clone(), p.lights, p.shadow_res)))
+                .collect();
+            let b =
+                crate::study::bounces::run(&core, &scenes, &s, refs, &a.bounces, &picks, &mut |done, total, what| {
+                    bar.set_length(total.max(1));
+                    bar.set_position(done);
+                    bar.set_message(what.to_string());
+                })?;
+            bar.finish_and_clear();
+            let (_, section) = crate::study::bounces::write(&b, &out, s.tolerance)?;
+            let report = out.join("report.md");
+            let mut text = std::fs::read_to_string(&report).with_context(|| report.display().to_string())?;
+            text.push_str(&section);
+            crate::output::write_file_named(&report, text)?;
+            Some(b)
+        }
+        None => None,
+    };
     println!("study      {} configurations on {} in {:.0} s", r.configs.len(), r.device, r.seconds);
     let p = |k: &Option<crate::study::Pick>| {
         k.map_or("none within tolerance".to_string(), |k| {
@@ -126,6 +162,16 @@ pub(super) fn study(a: StudyArgs) -> Result<()> {
             println!("{:<12} auto pick  {}", sm.scene, p(&sm.auto));
         }
         println!("{:<12} knee       {}", sm.scene, p(&sm.knee));
+    }
+    for sm in bounce_study.iter().flat_map(|b| &b.summaries) {
+        let q = |x: Option<(u32, u32, u32, f64, f64)>| {
+            x.map_or("none within tolerance".to_string(), |(n, r, k, ms, e)| {
+                format!("N = {n}, R = {r}, K = {k}: {ms:.0} ms, error {:.2}%", 100.0 * e)
+            })
+        };
+        let auto = sm.auto.as_ref().map(|a| (a.lights, a.shadow_res, a.bounces, a.cost_ms, a.err));
+        let knee = sm.knee.as_ref().map(|k| (k.lights, k.shadow_res, k.bounces, k.cost_ms, k.err));
+        println!("{:<12} bounces    auto {}; knee {}", sm.scene, q(auto), q(knee));
     }
     println!("wrote      {}", out.display());
     validation_clean(&core)

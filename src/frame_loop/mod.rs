@@ -239,6 +239,8 @@ pub struct FrameLoop {
     /// (timeline frame, protocol frame): the light of timeline frame `f` is the protocol's at
     /// `origin.1 + (f - 1 - origin.0)` (`seek_protocol`; (0, 0) plays it from the start).
     origin: (u64, u64),
+    /// Per capture slot, the bounce cache's half its capture reads (while the slot is busy).
+    slot_half: Vec<Option<u32>>,
 }
 
 /// Resident set size of this process (bytes), from /proc/self/statm.
@@ -307,6 +309,7 @@ impl FrameLoop {
             waits: 0,
             read_next: false,
             origin: (0, 0),
+            slot_half: vec![None; slots as usize],
         };
         let warm = me.settings.warmup_frames as u64;
         if warm > 0 {
@@ -469,10 +472,20 @@ impl FrameLoop {
             }
             let due = capture_due(frame);
             let slot = if due { self.acquire_slot()? } else { None };
+            if let Some(s) = slot {
+                self.slot_half[s as usize] = None;
+            }
+            // A refresh must not rewrite the half a pending capture reads in place.
+            let bounce_half_pending = self.renderer.bounce_half().is_some_and(|h| {
+                self.slot_half
+                    .iter()
+                    .enumerate()
+                    .any(|(i, sh)| *sh == Some(1 - h) && self.shared.busy[i].load(Ordering::Acquire))
+            });
             let write = out.is_some_and(|(_, k)| k > 0 && (frame - 1) % k == 0);
             let read = write || std::mem::take(&mut self.read_next);
             let estimate = self.in_use.map(|e| (e.la.map(|x| x as f32), e.ld.map(|x| x as f32)));
-            let f = LoopFrame { light, estimate, capture_slot: slot, read_frame: read };
+            let f = LoopFrame { light, estimate, capture_slot: slot, read_frame: read, bounce_half_pending };
             let (value, c) = self.renderer.render_frame(&f)?;
             cost = cost.plus(&c);
             debug_assert_eq!(value, frame);
@@ -481,7 +494,10 @@ impl FrameLoop {
                 self.captures += 1;
                 let sun_direction = light.sun_direction.normalize().into();
                 let tx = self.jobs.as_ref().expect("open while the loop lives");
-                tx.try_send(Job { frame, slot, sun_direction }).map_err(|_| anyhow!("estimation worker is gone"))?;
+                let bounce_half = self.renderer.bounce_half();
+                self.slot_half[slot as usize] = bounce_half;
+                tx.try_send(Job { frame, slot, sun_direction, bounce_half })
+                    .map_err(|_| anyhow!("estimation worker is gone"))?;
             }
             if let (true, Some((dir, _))) = (write, out) {
                 // Writing frames is an explicit I/O edge: wait for this frame.

@@ -21,6 +21,8 @@ pub(super) struct Job {
     pub frame: u64,
     pub slot: u32,
     pub sun_direction: [f32; 3],
+    /// The bounce cache's half the capture's frame read (with bounce light).
+    pub bounce_half: Option<u32>,
 }
 
 /// Mapped staging memory the worker reads (owned by the renderer's pool, which outlives the worker).
@@ -132,7 +134,9 @@ pub(super) fn worker(
         // SAFETY: the frame that filled this slot has completed (its timeline value was reached,
         // and its last command makes device writes visible to the host); the slot flag gives
         // this thread sole use until `release`; the surface was written once before the loop
-        // started. The layouts are those `LoopRenderer::capture_memory` documents.
+        // started. The layouts are those `LoopRenderer::capture_memory` documents; the bounce
+        // cache's half was complete before the frame (its steps came earlier in submission
+        // order) and the render thread starts no refresh of it while this slot is busy.
         let inp = unsafe {
             PackedInput {
                 surface: std::slice::from_raw_parts(m.surface as *const [f32; 8], m.pixels),
@@ -143,7 +147,12 @@ pub(super) fn worker(
                 // The rows the renderer copied, and only those.
                 width: m.width,
                 row_step: m.row_step,
-                bounce: m.bounce.map(|b| std::slice::from_raw_parts(b as *const [f32; 4], 2 * m.pixels)),
+                // The cache's half the frame read, in place: no refresh rewrites it while this
+                // slot is busy (`LoopFrame::bounce_half_pending`).
+                bounce: m
+                    .bounce
+                    .zip(job.bounce_half)
+                    .map(|(b, h)| std::slice::from_raw_parts(b[h as usize] as *const [f32; 4], 2 * m.pixels)),
             }
         };
         let t0 = Instant::now();

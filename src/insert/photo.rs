@@ -290,6 +290,41 @@ pub fn digital_view(
     footprint: u32,
     bounce: Option<crate::renderer::BounceConfig>,
 ) -> Result<(crate::capture::Capture, Vec<BounceColumns>)> {
+    digital_view_timed(core, scene, config, lights, footprint, bounce).map(|(c, o, _)| (c, o))
+}
+
+/// What `digital_view_timed` measured (wall ms): the digital view (renderer set-up, render and
+/// readback), the bounce renderer's set-up (its maps and pipelines), and each order's bake and
+/// gather (`BounceRenderer::order_ms`).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ViewTimes {
+    pub view_ms: f64,
+    pub bounce_setup_ms: f64,
+    pub order_ms: Vec<f64>,
+}
+
+impl ViewTimes {
+    /// The cost of a twin with `k` bounces: the view, and with k > 0 the bounce set-up and
+    /// orders 1..=k.
+    pub fn cost_ms(&self, k: usize) -> f64 {
+        if k == 0 {
+            return self.view_ms;
+        }
+        self.view_ms + self.bounce_setup_ms + self.order_ms.iter().take(k).sum::<f64>()
+    }
+}
+
+/// `digital_view`, timed.
+pub fn digital_view_timed(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    config: &crate::renderer::RenderConfig,
+    lights: u32,
+    footprint: u32,
+    bounce: Option<crate::renderer::BounceConfig>,
+) -> Result<(crate::capture::Capture, Vec<BounceColumns>, ViewTimes)> {
+    let mut times = ViewTimes::default();
+    let t0 = std::time::Instant::now();
     if !(1..=MAX_FOOTPRINT).contains(&footprint) {
         bail!("--footprint {footprint}: must be 1..={MAX_FOOTPRINT}");
     }
@@ -307,13 +342,17 @@ pub fn digital_view(
     drop(r);
     c.meta.truth = None;
     let mut orders: Vec<BounceColumns> = vec![];
+    times.view_ms = t0.elapsed().as_secs_f64() * 1e3;
     if let Some(cfg) = bounce {
+        let t1 = std::time::Instant::now();
         let points: Vec<([f32; 3], [f32; 3])> = positions.iter().copied().zip(c.normal.iter().copied()).collect();
         let mut b = crate::renderer::BounceRenderer::new(core.clone(), scene.clone(), cfg, points.len(), None)?;
+        times.bounce_setup_ms = t1.elapsed().as_secs_f64() * 1e3;
         orders = b.gather_orders(scene.sun_direction, &points)?.iter().map(|l| BounceColumns::of(l)).collect();
+        times.order_ms = b.order_ms().to_vec();
     }
     if f == 1 {
-        return Ok((c, orders));
+        return Ok((c, orders, times));
     }
     let n = w * h;
     let mut out = crate::capture::Capture {
@@ -379,7 +418,7 @@ pub fn digital_view(
             .collect()
     };
     let orders = orders.iter().map(|b| BounceColumns { sky: average(&b.sky), sun: average(&b.sun) });
-    Ok((out, orders.collect()))
+    Ok((out, orders.collect(), times))
 }
 
 /// The twin's side of a photo insertion, which depends on neither the photo nor the light:

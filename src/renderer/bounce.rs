@@ -132,6 +132,8 @@ pub struct BounceRenderer {
     max_points: usize,
     /// Points set (`set_points`) and the sun of the next steps (`set_sun`).
     points: u32,
+    /// Wall time of each order of the last `gather_orders` (ms: submission to completion).
+    order_ms: Vec<f64>,
     sun: Vec3,
     /// The object's meshes (handles into the context's pool), when there is one.
     object: Option<crate::gpu_scene::GpuScene>,
@@ -248,6 +250,7 @@ impl BounceRenderer {
             cfg,
             max_points: max_points.max(1),
             points: 0,
+            order_ms: vec![],
             sun: Vec3::Y,
             object: object_scene,
             ctx,
@@ -291,9 +294,11 @@ impl BounceRenderer {
         let n = points.len() as u32;
         let all = self.surfel_layers();
         let mut orders = Vec::with_capacity(self.cfg.bounces as usize);
+        self.order_ms.clear();
         // T_a holds T_0 = R0 after the direct pass; each further bounce swaps A and B.
         let mut current = 1u32;
         for k in 1..=self.cfg.bounces {
+            let t0 = std::time::Instant::now();
             let cb = self.ctx.ring.begin()?;
             full_barrier(&self.ctx.core, cb);
             if k == 1 {
@@ -308,6 +313,7 @@ impl BounceRenderer {
             crate::readback::record_host_read_barrier(&self.ctx.core, cb);
             let v = self.ctx.ring.submit(cb)?;
             self.ctx.ring.wait(v)?;
+            self.order_ms.push(t0.elapsed().as_secs_f64() * 1e3);
             orders.push(self.read_gathered(0)[..points.len()].to_vec());
         }
         Ok(orders)
@@ -357,6 +363,12 @@ impl BounceRenderer {
                 sun: [c[1][0], c[1][1], c[1][2]],
             })
             .collect())
+    }
+
+    /// Wall time of each order of the last `gather_orders` (ms): the first holds the maps,
+    /// the direct light and its gather, each further one a bounce and its gather.
+    pub fn order_ms(&self) -> &[f64] {
+        &self.order_ms
     }
 
     /// The gathered light of half `half` (`with_halves`), every point (valid once the steps
@@ -520,6 +532,11 @@ impl BounceRenderer {
             }
         }
         full_barrier(&ctx.core, cb);
+    }
+
+    /// The gathered buffer's mapped memory (host-visible: `GpuToCpu`).
+    pub fn gathered_mapped(&self) -> *const u8 {
+        self.ctx.pool.buffer(self.t.gathered).mapped().as_ptr()
     }
 
     /// The gathered buffer (per point and half: sky RGB_, sun RGB_ as f32) and the points of

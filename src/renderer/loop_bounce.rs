@@ -109,6 +109,8 @@ pub struct BounceCounters {
     pub lag_deg: f32,
     /// Largest such angle so far.
     pub max_lag_deg: f32,
+    /// Frames a due refresh waited for a pending capture to release the half it rewrites.
+    pub postponed: u64,
 }
 
 pub(super) struct LoopBounce {
@@ -166,6 +168,15 @@ impl LoopBounce {
         })
     }
 
+    /// The scene's gathered buffer, both halves, as mapped pointers (captures read them in
+    /// place; see `CaptureMemory::bounce`).
+    pub(super) fn halves_mapped(&self) -> [*const u8; 2] {
+        let base = self.scene.gathered_mapped();
+        let half = self.pixels as usize * 32;
+        // SAFETY: the buffer holds two halves of `pixels` records of 32 bytes (`with_halves(.., 2)`).
+        [base, unsafe { base.add(half) }]
+    }
+
     /// The gathered buffers the frames' passes bind: the scene's, the object's.
     pub(super) fn buffers(&self) -> (vk::Buffer, vk::Buffer) {
         (self.scene.gathered().0, self.object.gathered().0)
@@ -207,19 +218,26 @@ impl LoopBounce {
 
     /// Records this frame's share of a refresh into `cb` (recording, outside a pass), starting
     /// one when the sun has moved more than the threshold and the last one's frames are done
-    /// (`completed`: the frames' timeline value now). `frame`: this frame's timeline value.
-    /// Returns the first point of the half this frame's passes read (after the steps).
+    /// (`completed`: the frames' timeline value now) and no pending capture reads the other
+    /// half (`other_half_pending`; else the refresh waits a frame, counted). `frame`: this
+    /// frame's timeline value. Returns the first point of the half this frame's passes read
+    /// (after the steps).
     pub(super) fn record(
         &mut self,
         cb: vk::CommandBuffer,
         frame: u64,
         completed: u64,
         sun: Vec3,
+        other_half_pending: bool,
     ) -> Result<u32, RenderError> {
         let sun = sun.normalize();
         let last = self.last_sun.replace(sun).unwrap_or(sun);
         let moved = angle_deg(sun, self.cached_sun);
-        if self.refresh.is_none() && moved > self.settings.refresh_deg && completed >= self.last_step_frame {
+        let due = self.refresh.is_none() && moved > self.settings.refresh_deg && completed >= self.last_step_frame;
+        if due && other_half_pending {
+            self.counters.postponed += 1;
+        }
+        if due && !other_half_pending {
             let half = 1 - self.current;
             let (cl, r2) = (self.settings.chunk_layers, self.settings.config.res * self.settings.config.res);
             let cp = cl.saturating_mul(r2);

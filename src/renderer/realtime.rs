@@ -58,20 +58,17 @@ pub(super) struct LoopTargets {
     packed: BufferId,
     slots: u32,
     slot_bytes: u64,
-    /// Bytes per pixel of a slot's bounce light (0 without bounce light), after `s`.
-    bounce_bytes: u64,
     frame_readback: Staging<Frame>,
     /// What the composite binds for bounce light when the loop has none.
     no_bounce: BufferId,
 }
 
 impl LoopTargets {
-    fn create(b: &mut super::context::ContextBuilder, slots: u32, bounce: bool) -> Result<Self, RenderError> {
+    fn create(b: &mut super::context::ContextBuilder, slots: u32) -> Result<Self, RenderError> {
         settings::capture_slots(slots)?;
         let (w, h) = (b.config().width, b.config().height);
         let px = w as u64 * h as u64;
-        let bounce_bytes = if bounce { BOUNCE_BYTES_PER_PIXEL } else { 0 };
-        let slot_bytes = px * (CAPTURE_BYTES_PER_PIXEL + bounce_bytes);
+        let slot_bytes = px * CAPTURE_BYTES_PER_PIXEL;
         let none = vk::ImageUsageFlags::empty();
         let pool = &mut b.pool;
         Ok(LoopTargets {
@@ -92,7 +89,6 @@ impl LoopTargets {
             )?,
             slots,
             slot_bytes,
-            bounce_bytes,
             frame_readback: pool.create_staging("frame readback", px as usize)?,
             no_bounce: pool.create_buffer(
                 "no bounce light",
@@ -107,9 +103,6 @@ impl LoopTargets {
 /// The loop's bounce cache as read back: the scene's light at the digital view's pixels, the
 /// object's at the after view's, and the sun it was made for.
 pub type BounceCache = (Vec<BounceLight>, Vec<BounceLight>, Vec3);
-
-/// Bytes per pixel of a capture's bounce light: sky and sun as two RGBA f32 (the cache's layout).
-pub const BOUNCE_BYTES_PER_PIXEL: u64 = 32;
 
 /// Copies of every `step`-th row of a `w` x `h` image into a buffer holding the whole image at
 /// `offset` with `texel` bytes per pixel (one region when every row is copied).
@@ -136,8 +129,11 @@ pub struct CaptureMemory {
     pub radiance: *const u8,
     /// `pixels` x `formats::Visibility`.
     pub sun_shadow: *const u8,
-    /// With bounce light: `pixels` x (sky RGBA, sun RGBA) as f32, the cache's at the frame.
-    pub bounce: Option<*const u8>,
+    /// With bounce light, the two halves of the bounce cache at the digital view's pixels:
+    /// `pixels` x (sky RGBA, sun RGBA) as f32 each. A capture reads the half its frame read
+    /// (`LoopRenderer::bounce_half`), in place: it is not copied per capture, and a refresh
+    /// never rewrites a half a pending capture reads (`LoopFrame::bounce_half_pending`).
+    pub bounce: Option<[*const u8; 2]>,
 }
 
 /// The per-frame inputs of the loop's composite (`LoopRenderer::read_frame_inputs`).
@@ -161,6 +157,9 @@ pub struct LoopFrame {
     pub capture_slot: Option<u32>,
     /// Copy the composited frame into the frame readback buffer.
     pub read_frame: bool,
+    /// A capture still pending (not yet released by its reader) reads the bounce cache's
+    /// half the frames do not read now: a refresh must not start rewriting it.
+    pub bounce_half_pending: bool,
 }
 
 pub(super) struct Realtime {
@@ -172,8 +171,6 @@ pub(super) struct Realtime {
     /// Per capture slot, the copies of radiance and `s` into it: every `capture_rows`-th row
     /// (`set_capture_rows`), each at its place in the slot's full-image layout.
     copies: Vec<[Vec<vk::BufferImageCopy>; 2]>,
-    /// Per half of the bounce cache and slot, the rows of bounce light copied into it.
-    bounce_copies: [Vec<Vec<vk::BufferCopy>>; 2],
     capture_rows: u32,
     /// Adds the cached bounce light onto the camera view (with bounce light).
     camera_bounce: Option<CameraBouncePass>,
@@ -189,26 +186,6 @@ impl Realtime {
                 [row_copies(w, h, step, at, rad), row_copies(w, h, step, at + rad * px, vis)]
             })
             .collect();
-        let bb = self.t.bounce_bytes;
-        self.bounce_copies = std::array::from_fn(|half| {
-            if bb == 0 {
-                return vec![];
-            }
-            (0..self.t.slots as u64)
-                .map(|slot| {
-                    let at = slot * self.t.slot_bytes + (rad + vis) * px;
-                    let row = w as u64 * bb;
-                    (0..h as u64)
-                        .step_by(step.max(1) as usize)
-                        .map(|y| vk::BufferCopy {
-                            src_offset: half as u64 * px * bb + y * row,
-                            dst_offset: at + y * row,
-                            size: row,
-                        })
-                        .collect()
-                })
-                .collect()
-        });
         self.capture_rows = step;
     }
 }
@@ -229,6 +206,8 @@ pub struct LoopRenderer {
     /// The bounce-light cache, when the loop has bounce light (its buffers are bound in the
     /// realtime passes, which drop first).
     bounce: Option<LoopBounce>,
+    /// The half of the bounce cache the last frame read.
+    last_half: Option<u32>,
     inserter: InsertRenderer,
 }
 
@@ -256,9 +235,8 @@ impl LoopRenderer {
             Some(b) => Some(LoopBounce::new(core.clone(), &scene, &object, b, size)?),
             None => None,
         };
-        let (inserter, t) = InsertRenderer::build(core, scene, config, object, lights, |b| {
-            LoopTargets::create(b, capture_slots, bounce.is_some())
-        })?;
+        let (inserter, t) =
+            InsertRenderer::build(core, scene, config, object, lights, |b| LoopTargets::create(b, capture_slots))?;
         let (ctx, views, ins) = (&inserter.renderer.ctx, &inserter.renderer.views, &inserter.insertion);
         let pool = &ctx.pool;
         let none = pool.buffer(t.no_bounce).buffer;
@@ -296,19 +274,11 @@ impl LoopRenderer {
             },
         )?;
         let (w, h) = (ctx.config.width, ctx.config.height);
-        let mut realtime = Realtime {
-            composite,
-            surface,
-            t,
-            ready: false,
-            copies: vec![],
-            bounce_copies: [vec![], vec![]],
-            capture_rows: 1,
-            camera_bounce,
-        };
+        let mut realtime =
+            Realtime { composite, surface, t, ready: false, copies: vec![], capture_rows: 1, camera_bounce };
         realtime.set_copies((w, h), 1);
         let frames = CommandRing::new(ctx.core.clone(), FRAMES_IN_FLIGHT as usize)?;
-        Ok(LoopRenderer { frames, realtime, bounce, inserter })
+        Ok(LoopRenderer { frames, realtime, bounce, last_half: None, inserter })
     }
 
     /// The views (for their configuration, pool figures and captures).
@@ -338,17 +308,12 @@ impl LoopRenderer {
         let (px, slot_bytes, w) = (w as usize * h as usize, l.t.slot_bytes as usize, w as usize);
         let bytes = self.inserter.renderer.ctx.pool.buffer_mut(l.t.packed).mapped_mut();
         for slot in bytes.chunks_exact_mut(slot_bytes) {
-            let (radiance, rest) = slot.split_at_mut(<Radiance as Texel>::BYTES as usize * px);
-            let (shadow, bounce) = rest.split_at_mut(<Visibility as Texel>::BYTES as usize * px);
+            let (radiance, shadow) = slot.split_at_mut(<Radiance as Texel>::BYTES as usize * px);
             let radiance: &mut [Radiance] = bytemuck::cast_slice_mut(radiance);
             let shadow: &mut [Visibility] = bytemuck::cast_slice_mut(shadow);
-            let bounce: &mut [[f32; 8]] = bytemuck::cast_slice_mut(bounce);
             for y in (0..h as usize).filter(|&y| !copied[y]) {
                 radiance[w * y..w * (y + 1)].fill([f32::NAN; 4]);
                 shadow[w * y..w * (y + 1)].fill(f32::NAN);
-                if !bounce.is_empty() {
-                    bounce[w * y..w * (y + 1)].fill([f32::NAN; 8]);
-                }
             }
         }
         Ok(())
@@ -381,10 +346,7 @@ impl LoopRenderer {
             surface: surface.as_ptr(),
             radiance: bytes[start..].as_ptr(),
             sun_shadow: bytes[start + <Radiance as Texel>::BYTES as usize * px..].as_ptr(),
-            bounce: (l.t.bounce_bytes > 0).then(|| {
-                let rs = (<Radiance as Texel>::BYTES + <Visibility as Texel>::BYTES) as usize;
-                bytes[start + rs * px..].as_ptr()
-            }),
+            bounce: self.bounce.as_ref().map(|b| b.halves_mapped()),
         })
     }
 
@@ -452,6 +414,12 @@ impl LoopRenderer {
         let after = self.inserter.read_insert().ok_or_else(|| RenderError::Config("no after view yet".into()))?;
         let after: Vec<([f32; 3], [f32; 3])> = after.position.into_iter().zip(after.normal).collect();
         b.bake(light.sun_direction, &scene, &after)
+    }
+
+    /// The half of the bounce cache the last frame read (and a capture of it reads), when the
+    /// loop has bounce light.
+    pub fn bounce_half(&self) -> Option<u32> {
+        self.last_half
     }
 
     /// The bounce cache's counters, when the loop has bounce light.
@@ -530,9 +498,11 @@ impl LoopRenderer {
         // (1b) This frame's share of a bounce-light refresh (before the passes that read it).
         full_barrier(&self.inserter.renderer.ctx.core, cb);
         let bounce_at = match &mut self.bounce {
-            Some(b) => Some(b.record(cb, value, completed, sun)?),
+            Some(b) => Some(b.record(cb, value, completed, sun, f.bounce_half_pending)?),
             None => None,
         };
+        let pixels = self.inserter.renderer.ctx.config.width * self.inserter.renderer.ctx.config.height;
+        self.last_half = bounce_at.map(|at| at / pixels.max(1));
 
         let (ctx, views, ins) = (&self.inserter.renderer.ctx, &self.inserter.renderer.views, &self.inserter.insertion);
         let (core, pool) = (&ctx.core, &ctx.pool);
@@ -567,7 +537,7 @@ impl LoopRenderer {
         views.fullscreen.record_camera_view(cb, REFERENCE, pool.target(views.t.radiance), &push);
         full_barrier(core, cb);
         let sun_up = crate::model::sun_up(sun, crate::model::UP) as u32;
-        let (w, pixels) = (ctx.config.width, ctx.config.width * ctx.config.height);
+        let w = ctx.config.width;
         if let (Some(pass), Some(at)) = (&l.camera_bounce, bounce_at) {
             let p = CameraBouncePush {
                 la: [f.light.la[0], f.light.la[1], f.light.la[2], 0.0],
@@ -600,11 +570,6 @@ impl LoopRenderer {
             // The regions were built for these images' size and lie inside the slot (`set_copies`).
             core.cmd_copy_image_to_buffer(cb, pool.target(views.t.radiance).image, buf, radiance);
             core.cmd_copy_image_to_buffer(cb, pool.target(views.t.sun_shadow).image, buf, sun_shadow);
-            if let (Some(b), Some(at)) = (&self.bounce, bounce_at) {
-                // The rows of the half in use, written before the camera view read them.
-                let regions = &l.bounce_copies[(at / pixels.max(1)) as usize][slot as usize];
-                core.cmd_copy_buffer(cb, b.buffers().0, buf, regions);
-            }
         }
         if f.read_frame {
             full_barrier(core, cb);

@@ -21,6 +21,7 @@
 //! Scale out: `--shard i/n` runs configurations whose global index is i mod n (and the per-scene
 //! extras of scenes whose index is i mod n); `sunsky study merge DIR...` combines shard folders.
 
+pub mod bounces;
 pub mod report;
 
 use crate::estimator::Fit;
