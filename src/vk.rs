@@ -439,13 +439,7 @@ impl VulkanCore {
         first_index: u32,
         vertex_offset: i32,
     ) {
-        count(|c| {
-            c.draws += 1;
-            c.instances += instances as u64;
-        });
-        // SAFETY: called inside a rendering pass with a pipeline, vertex and index buffers bound;
-        // the index range comes from `GpuScene`, which uploaded exactly those indices.
-        unsafe { self.device.cmd_draw_indexed(cb, index_count, instances, first_index, vertex_offset, 0) }
+        self.cmd_draw_indexed_from(cb, index_count, instances, 0, first_index, vertex_offset)
     }
 
     /// `cmd_draw_indexed` from instance `first_instance` (its shaders see gl_InstanceIndex from
@@ -463,7 +457,8 @@ impl VulkanCore {
             c.draws += 1;
             c.instances += instances as u64;
         });
-        // SAFETY: as `cmd_draw_indexed`.
+        // SAFETY: called inside a rendering pass with a pipeline, vertex and index buffers bound;
+        // the index range comes from `GpuScene`, which uploaded exactly those indices.
         unsafe { self.device.cmd_draw_indexed(cb, index_count, instances, first_index, vertex_offset, first_instance) }
     }
 

@@ -40,19 +40,8 @@ fn gpu_composite_equals_the_cpu_composite_on_the_same_inputs() {
     after.s_after = inputs.s_after;
     let cpu = composite(&inputs.radiance, &after, la, ld, light.sun_direction);
 
-    let peak = cpu.iter().flatten().fold(0.0f32, |m, &x| m.max(x));
-    // The same f32 operations in the same order: bit for bit on lavapipe (a CPU device, no fused
-    // multiply-adds); a GPU may fuse or reorder, within a few ulps.
-    let tolerance = if core.is_cpu_device() { 0.0 } else { 2e-6 * peak };
-    let (mut worst, mut at) = (0.0f32, 0);
-    for (i, (g, c)) in gpu.iter().zip(&cpu).enumerate() {
-        let d = (0..3).map(|k| (g[k] - c[k]).abs()).fold(0.0, f32::max);
-        if d > worst {
-            (worst, at) = (d, i);
-        }
-    }
-    eprintln!("GPU vs CPU composite: worst |difference| {worst:.3e} at pixel {at} (peak {peak:.3e})");
-    assert!(worst <= tolerance, "pixel {at}: GPU {:?} vs CPU {:?} (tolerance {tolerance:.2e})", gpu[at], cpu[at]);
+    // The same f32 operations in the same order: bit for bit on lavapipe.
+    assert_same_composite(&core, &gpu, &cpu, "composite");
 
     // The comparison means something: the object is there and its shadow darkens the scene.
     let object = (0..cpu.len()).filter(|&i| after.is_object[i]).count();

@@ -82,17 +82,7 @@ fn loop_bounce_light_reaches_the_camera_view_and_the_composite_as_on_the_cpu() {
     after.s_after = inputs.s_after.clone();
     let (bb, ba) = (BounceColumns::of(&scene_b), BounceColumns::of(&after_b));
     let cpu = composite_bounce(&inputs.radiance, &after, Some((&bb, &ba)), la, ld, light.sun_direction);
-    let peak = cpu.iter().flatten().fold(0.0f32, |m, &x| m.max(x));
-    let tolerance = if core.is_cpu_device() { 0.0 } else { 2e-6 * peak };
-    let (mut worst, mut at) = (0.0f32, 0);
-    for (i, (g, c)) in gpu.iter().zip(&cpu).enumerate() {
-        let d = (0..3).map(|k| (g[k] - c[k]).abs()).fold(0.0, f32::max);
-        if d > worst {
-            (worst, at) = (d, i);
-        }
-    }
-    eprintln!("GPU vs CPU composite with bounce light: worst |difference| {worst:.3e} at pixel {at}");
-    assert!(worst <= tolerance, "pixel {at}: GPU {:?} vs CPU {:?}", gpu[at], cpu[at]);
+    assert_same_composite(&core, &gpu, &cpu, "composite with bounce light");
     // The object changes the bounce light around it (it blocks some, reflects some) and gets
     // bounce light itself.
     let changed =

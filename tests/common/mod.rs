@@ -111,3 +111,27 @@ pub fn test_meta(w: u32, h: u32, sun_direction: [f32; 3], la: [f32; 3], ld: [f32
         files: None,
     }
 }
+
+/// The GPU's composite against the CPU's on the same inputs: the largest per-pixel channel
+/// difference must be 0 on a CPU device (the same f32 operations in the same order, no fused
+/// multiply-adds) and within a few ulps of the peak on a GPU (it may fuse or reorder). Returns
+/// the largest difference.
+pub fn assert_same_composite(core: &VulkanCore, gpu: &[[f32; 3]], cpu: &[[f32; 3]], what: &str) -> f32 {
+    let peak = cpu.iter().flatten().fold(0.0f32, |m, &x| m.max(x));
+    let tolerance = if core.is_cpu_device() { 0.0 } else { 2e-6 * peak };
+    let (mut worst, mut at) = (0.0f32, 0);
+    for (i, (g, c)) in gpu.iter().zip(cpu).enumerate() {
+        let d = (0..3).map(|k| (g[k] - c[k]).abs()).fold(0.0, f32::max);
+        if d > worst {
+            (worst, at) = (d, i);
+        }
+    }
+    eprintln!("{what}: worst |GPU - CPU| {worst:.3e} at pixel {at} (peak {peak:.3e})");
+    assert!(
+        worst <= tolerance,
+        "{what}, pixel {at}: GPU {:?} vs CPU {:?} (tolerance {tolerance:.2e})",
+        gpu[at],
+        cpu[at]
+    );
+    worst
+}
