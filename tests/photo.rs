@@ -665,7 +665,7 @@ fn without_bounces_the_status_says_what_the_photo_lacks() {
 
 /// The study's bounces axis (`sunsky study --path-traced`): on wall_holes' interreflected
 /// path-traced photo, at every N, two bounces take the error below 2 % where none leave it
-/// above 10 %, the cost grows with K, and the auto pick (no truth) chooses bounces.
+/// above 10 %, the cost counts the K orders baked, and the auto pick (no truth) chooses bounces.
 #[test]
 fn the_study_charts_bounces_against_the_path_tracer() {
     let Some(py) = mitsuba() else { return };
@@ -697,7 +697,8 @@ fn the_study_charts_bounces_against_the_path_tracer() {
         let (e0, e2) = (none["err"].as_f64().unwrap(), two["err"].as_f64().unwrap());
         eprintln!("N = {n}: K = 0 {:.2} %, K = 2 {:.2} %", 100.0 * e0, 100.0 * e2);
         assert!(e0 > 0.10 && e2 < 0.02, "N = {n}: K = 0 {e0}, K = 2 {e2}");
-        assert!(two["cost_ms"].as_f64().unwrap() > none["cost_ms"].as_f64().unwrap());
+        // What the cost counts, not how long it took (timing is the report's, not a test's).
+        assert_eq!((none["orders_baked"].as_u64(), two["orders_baked"].as_u64()), (Some(0), Some(2)));
     }
     let auto = &b["summaries"][0]["auto"];
     assert!(auto["bounces"].as_u64().unwrap() >= 1 && auto["err"].as_f64().unwrap() < 0.02, "{auto}");

@@ -63,15 +63,18 @@ pub struct EstimateArgs {
     pub device: DeviceArgs,
 }
 
+/// What photo mode adds to the estimate's input: the device, the footprint, the bounce light of
+/// each order 1..=K (`--bounces`, for the choice) and the scene (for the engine light's probe).
+struct PhotoMode {
+    core: std::sync::Arc<VulkanCore>,
+    footprint: u32,
+    orders: Vec<crate::capture::BounceColumns>,
+    scene: crate::scene::Scene,
+}
+
 /// Photo mode's input: the scene's digital view rendered at the photo's size, with the photo
 /// as its camera view (`estimate_io::read_photo`).
-/// Photo mode's bounce light of each order 1..=K (`--bounces`), for the choice.
-type BounceOrders = Vec<crate::capture::BounceColumns>;
-
-fn photo_input(
-    a: &EstimateArgs,
-    photo_path: &Path,
-) -> Result<(crate::estimate_io::LoadedInput, Option<std::sync::Arc<VulkanCore>>, Option<u32>, BounceOrders)> {
+fn photo_input(a: &EstimateArgs, photo_path: &Path) -> Result<(crate::estimate_io::LoadedInput, PhotoMode)> {
     let scene = load_scene(&a.dir)?;
     check_lights("--lights", a.lights)?;
     let photo = crate::estimate_io::read_photo(photo_path, a.exposure)?;
@@ -96,7 +99,7 @@ fn photo_input(
     capture.radiance = photo.estimate_radiance();
     capture.meta.truth = None;
     let loaded = crate::estimate_io::LoadedInput { capture, clip_level: photo.clip_level, layout: "photo" };
-    Ok((loaded, Some(core), Some(footprint), orders))
+    Ok((loaded, PhotoMode { core, footprint, orders, scene }))
 }
 
 pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
@@ -117,8 +120,11 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     if !(a.albedo_floor.is_finite() && (0.0..1.0).contains(&a.albedo_floor)) {
         bail!("--albedo-floor {}: must be in [0, 1)", a.albedo_floor);
     }
-    let (loaded, core, footprint, orders) = match &a.photo {
-        Some(photo) => photo_input(&a, photo)?,
+    let (loaded, photo_mode) = match &a.photo {
+        Some(photo) => {
+            let (loaded, m) = photo_input(&a, photo)?;
+            (loaded, Some(m))
+        }
         None => {
             let io = crate::estimate_io::InputOptions {
                 sun_dir,
@@ -127,10 +133,11 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
                 linear: a.linear,
                 srgb: a.srgb,
             };
-            (crate::estimate_io::load(&a.dir, &io)?, None, None, vec![])
+            (crate::estimate_io::load(&a.dir, &io)?, None)
         }
     };
     let c = &loaded.capture;
+    let footprint = photo_mode.as_ref().map(|m| m.footprint);
     let opts = EstimateOptions {
         method: if a.plain { Method::Plain } else { Method::Robust },
         albedo_floor: a.albedo_floor,
@@ -143,15 +150,15 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     let t0 = Instant::now();
     let context = || format!("estimating from {}", a.dir.display());
     // Photo mode: the bounce light `--bounces` asks for (auto and 0 compare the candidates).
-    let fit = crate::insert::photo::fit_bounces(&input, &orders, a.bounce.bounces, &opts).with_context(context)?;
+    let orders = photo_mode.as_ref().map_or(&[][..], |m| &m.orders[..]);
+    let fit = crate::insert::photo::fit_bounces(&input, orders, a.bounce.bounces, &opts).with_context(context)?;
     let (est, bounces, choice) = (fit.estimate, fit.bounces, fit.choice);
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     // With bounce light, the engine light's SH is a light probe at the scene's [object] spot
     // (the sky as it sees it and the light the twin reflects onto it); else the open sky.
-    let probe = match (&a.photo, &core, a.json && bounces > 0) {
-        (Some(_), Some(core), true) => {
-            let scene = load_scene(&a.dir)?;
-            Some(crate::insert::photo::engine_probe(core, &scene, a.bounce.settings(), bounces)?)
+    let probe = match &photo_mode {
+        Some(m) if a.json && bounces > 0 => {
+            Some(crate::insert::photo::engine_probe(&m.core, &m.scene, a.bounce.settings(), bounces)?)
         }
         _ => None,
     };
@@ -233,8 +240,8 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             println!("rel.err La {}  Ld {}", f(rel(est.la(), t.la)), f(rel(est.ld(), t.ld)));
         }
     }
-    if let Some(core) = &core {
-        validation_clean(core)?;
+    if let Some(m) = &photo_mode {
+        validation_clean(&m.core)?;
     }
     // The estimate is printed whatever its status; the exit code says the status too.
     Ok(super::Outcome::of_status(est.status()))

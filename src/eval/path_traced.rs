@@ -143,7 +143,9 @@ pub struct PathTracedResult {
     pub psnr_object_db: Option<f64>,
 }
 
-fn worst(e: &crate::estimator::Estimate, la: [f64; 3], ld: [f64; 3]) -> f64 {
+/// The worst relative La/Ld error of `e` over the channels against the true `la`, `ld` (a term
+/// not estimated counts as infinitely off).
+pub(crate) fn worst(e: &crate::estimator::Estimate, la: [f64; 3], ld: [f64; 3]) -> f64 {
     let mut w = 0.0f64;
     for k in 0..3 {
         for (v, t) in [(e.channels[k].la, la[k]), (e.channels[k].ld, ld[k])] {

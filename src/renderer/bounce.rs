@@ -340,16 +340,10 @@ impl BounceRenderer {
         self.ctx.ring.wait_all()?;
         self.set_points(&[(at.into(), [0.0, 1.0, 0.0])])?;
         self.set_sun(sun)?;
-        let all = self.surfel_layers();
-        let mut steps =
-            vec![BounceStep::Maps { sun_only: false }, BounceStep::Direct { first: 0, count: all, sun_only: false }];
-        let mut current = 1u32;
-        for _ in 2..=self.cfg.bounces {
-            let next = 3 - current;
-            steps.push(BounceStep::Iterate { input: current, output: next, first: 0, count: all });
-            current = next;
-        }
-        steps.push(BounceStep::Probe { input: current });
+        // A bake of one point, its gather replaced by the probe (from the same transport).
+        let mut steps = self.plan(0, u32::MAX, u32::MAX, false);
+        let Some(BounceStep::Gather { input, .. }) = steps.pop() else { unreachable!("a plan ends in its gather") };
+        steps.push(BounceStep::Probe { input });
         self.run_steps(&steps)?;
         let dirs = sphere_directions(m);
         let out: &[[f32; 4]] = bytemuck::cast_slice(&self.ctx.pool.buffer(self.t.gathered).mapped()[..m as usize * 32]);

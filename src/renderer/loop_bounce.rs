@@ -89,8 +89,8 @@ enum Which {
     Object,
 }
 
+/// A refresh under way: into `half`, for `sun`, `next` steps of that half's plan recorded.
 struct Refresh {
-    steps: Vec<(Which, BounceStep)>,
     next: usize,
     sun: Vec3,
     half: u32,
@@ -121,6 +121,9 @@ pub(super) struct LoopBounce {
     current: u32,
     cached_sun: Vec3,
     refresh: Option<Refresh>,
+    /// A refresh's steps into half 0 and into half 1, both renderers: the same every time (only
+    /// the sun changes), so made once per bake, not on the render thread at each refresh.
+    plans: [Vec<(Which, BounceStep)>; 2],
     /// Timeline value of the frame that recorded the last refresh's last step, and the first.
     last_step_frame: u64,
     first_step_frame: u64,
@@ -160,6 +163,7 @@ impl LoopBounce {
             current: 0,
             cached_sun: Vec3::Y,
             refresh: None,
+            plans: [vec![], vec![]],
             last_step_frame: 0,
             first_step_frame: 0,
             counters: BounceCounters::default(),
@@ -206,9 +210,21 @@ impl LoopBounce {
             let steps = r.plan(0, u32::MAX, u32::MAX, false);
             r.run_steps(&steps)?;
         }
+        let (cl, r2) = (self.settings.chunk_layers, self.settings.config.res * self.settings.config.res);
+        let cp = cl.saturating_mul(r2);
+        self.plans = std::array::from_fn(|half| {
+            let (s, o) = (&self.scene, &self.object);
+            let tag = |w: Which, r: &BounceRenderer| r.plan(half as u32, cl, cp, true).into_iter().map(move |s| (w, s));
+            tag(Which::Scene, s).chain(tag(Which::Object, o)).collect()
+        });
         self.current = 0;
         self.cached_sun = sun.normalize();
         Ok(())
+    }
+
+    /// The half the frames read now.
+    pub(super) fn half(&self) -> u32 {
+        self.current
     }
 
     /// The first point of the half the frames read now.
@@ -239,13 +255,7 @@ impl LoopBounce {
         }
         if due && !other_half_pending {
             let half = 1 - self.current;
-            let (cl, r2) = (self.settings.chunk_layers, self.settings.config.res * self.settings.config.res);
-            let cp = cl.saturating_mul(r2);
-            let mut plans: Vec<Vec<BounceStep>> = Vec::new();
-            for r in [&self.scene, &self.object] {
-                plans.push(r.plan(half, cl, cp, true));
-            }
-            let frames = plans.iter().map(Vec::len).sum::<usize>().div_ceil(self.settings.steps_per_frame as usize);
+            let frames = self.plans[half as usize].len().div_ceil(self.settings.steps_per_frame as usize);
             // On along the last frame's rotation (a sun path is near a great circle locally).
             let step = angle_deg(sun, last);
             let axis = last.cross(sun).try_normalize();
@@ -256,19 +266,15 @@ impl LoopBounce {
                 }
                 _ => sun,
             };
-            let mut steps = Vec::new();
-            for ((which, r), plan) in
-                [(Which::Scene, &mut self.scene), (Which::Object, &mut self.object)].into_iter().zip(plans)
-            {
-                r.set_sun(target)?;
-                steps.extend(plan.into_iter().map(|s| (which, s)));
-            }
-            self.refresh = Some(Refresh { steps, next: 0, sun: target, half });
+            self.scene.set_sun(target)?;
+            self.object.set_sun(target)?;
+            self.refresh = Some(Refresh { next: 0, sun: target, half });
             self.first_step_frame = frame;
         }
         if let Some(r) = &mut self.refresh {
-            let end = (r.next + self.settings.steps_per_frame as usize).min(r.steps.len());
-            for (which, step) in &r.steps[r.next..end] {
+            let steps = &self.plans[r.half as usize];
+            let end = (r.next + self.settings.steps_per_frame as usize).min(steps.len());
+            for (which, step) in &steps[r.next..end] {
                 match which {
                     Which::Scene => self.scene.record_step(cb, step),
                     Which::Object => self.object.record_step(cb, step),
@@ -277,7 +283,7 @@ impl LoopBounce {
             self.counters.steps += (end - r.next) as u64;
             r.next = end;
             self.last_step_frame = frame;
-            if r.next == r.steps.len() {
+            if r.next == steps.len() {
                 self.current = r.half;
                 self.cached_sun = r.sun;
                 self.counters.refreshes += 1;

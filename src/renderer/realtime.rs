@@ -501,8 +501,7 @@ impl LoopRenderer {
             Some(b) => Some(b.record(cb, value, completed, sun, f.bounce_half_pending)?),
             None => None,
         };
-        let pixels = self.inserter.renderer.ctx.config.width * self.inserter.renderer.ctx.config.height;
-        self.last_half = bounce_at.map(|at| at / pixels.max(1));
+        self.last_half = self.bounce.as_ref().map(|b| b.half());
 
         let (ctx, views, ins) = (&self.inserter.renderer.ctx, &self.inserter.renderer.views, &self.inserter.insertion);
         let (core, pool) = (&ctx.core, &ctx.pool);

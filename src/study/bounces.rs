@@ -36,6 +36,8 @@ pub struct BounceResult {
     pub bounces: u32,
     /// Wall ms: the digital view, plus for K > 0 the bounce set-up and orders 1..=K.
     pub cost_ms: f64,
+    /// Bounce orders baked into `cost_ms` (K: deterministic, unlike the time).
+    pub orders_baked: u32,
     /// Worst relative La/Ld error against the photo's light.
     pub err: f64,
     pub status: String,
@@ -112,9 +114,9 @@ pub fn run(
     let mut ks: Vec<u32> = bounces.to_vec();
     ks.sort_unstable();
     ks.dedup();
-    let kmax = AUTO_MAX_BOUNCES.max(*ks.last().expect("checked non-empty"));
+    // Every order auto compares (`check` keeps every K within them).
     let d = BounceConfig::default();
-    let cfg = BounceConfig { bounces: kmax, ..d };
+    let cfg = BounceConfig { bounces: AUTO_MAX_BOUNCES, ..d };
     let lights = super::sorted_unique(&s.lights);
     let res = super::sorted_unique(&s.shadow_res);
     let with_refs: Vec<&Scene> =
@@ -143,15 +145,8 @@ pub fn run(
                 capture.radiance = photo.estimate_radiance();
                 let input = capture.estimate_input();
                 let opts = crate::estimator::EstimateOptions::default();
-                let worst = |e: &crate::estimator::Estimate| {
-                    let (la, ld) = (e.la(), e.ld());
-                    (0..3)
-                        .flat_map(|k| {
-                            let rel = |v: Option<f64>, t: f32| v.map_or(f64::INFINITY, |v| (v / t as f64 - 1.0).abs());
-                            [rel(la[k], scene.la[k]), rel(ld[k], scene.ld[k])]
-                        })
-                        .fold(0.0f64, f64::max)
-                };
+                let truth = (scene.la.map(f64::from), scene.ld.map(f64::from));
+                let worst = |e: &crate::estimator::Estimate| crate::eval::path_traced::worst(e, truth.0, truth.1);
                 for &k in &ks {
                     let fit = fit_bounces(&input, &orders, Bounces::Fixed(k), &opts)?;
                     results.push(BounceResult {
@@ -160,6 +155,7 @@ pub fn run(
                         shadow_res: r,
                         bounces: k,
                         cost_ms: times.cost_ms(k as usize),
+                        orders_baked: k,
                         err: worst(&fit.estimate),
                         status: fit.estimate.status().to_string(),
                     });
