@@ -20,10 +20,14 @@ impl Texel for f32 {
     const FORMAT: vk::Format = vk::Format::R32_SFLOAT;
 }
 
-/// Four 8-bit channels, sRGB-encoded colour: the scenes' material textures (an I/O edge; the
-/// sampler decodes them to linear).
-impl Texel for [u8; 4] {
-    const FORMAT: vk::Format = vk::Format::R8G8B8A8_SRGB;
+/// Four half floats, linear: the scenes' material textures, decoded from their 8-bit sRGB
+/// files on the CPU with the exact curve (`colour::srgb_decode`) at upload. Not an `_SRGB`
+/// format: lavapipe's hardware decode is an approximation (60, 110, 200 of 255 came back
+/// +0.30 %, +0.57 %, -0.17 % off), and the path tracer, reading the same texels decoded
+/// exactly, then saw albedo 0.3-0.5 % darker than the digital view (statue's ground). Half
+/// floats keep 11 significant bits (at most 0.025 % off), and filtering happens in linear.
+impl Texel for [u16; 4] {
+    const FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
 }
 
 /// The table: what each target holds. Targets are linear f32 throughout (the thesis's 8-bit
@@ -44,8 +48,8 @@ pub type Radiance = [f32; 4];
 pub type InsertVisibility = [f32; 4];
 /// The real-time loop's composited frame, linear rgb (a = 1).
 pub type Frame = [f32; 4];
-/// Material textures.
-pub type Material = [u8; 4];
+/// Material textures: linear RGBA as half-float bits (`half::f16::to_bits`).
+pub type Material = [u16; 4];
 
 /// Depth buffers and shadow maps (sampled with a compare sampler: 2x2 PCF).
 pub const DEPTH: vk::Format = vk::Format::D32_SFLOAT;
@@ -81,7 +85,11 @@ pub const REQUIRED: [(vk::Format, vk::FormatFeatureFlags, &str); 4] = [
         ),
         "sampled D32_SFLOAT depth attachments",
     ),
-    (<Material as Texel>::FORMAT, vk::FormatFeatureFlags::SAMPLED_IMAGE_FILTER_LINEAR, "sRGB textures"),
+    (
+        <Material as Texel>::FORMAT,
+        vk::FormatFeatureFlags::SAMPLED_IMAGE_FILTER_LINEAR,
+        "R16G16B16A16_SFLOAT textures with linear filtering",
+    ),
 ];
 
 #[cfg(test)]
@@ -92,6 +100,7 @@ mod tests {
     fn format_bytes(f: vk::Format) -> u64 {
         match f {
             vk::Format::R32G32B32A32_SFLOAT => 16,
+            vk::Format::R16G16B16A16_SFLOAT => 8,
             vk::Format::R32_SFLOAT | vk::Format::R8G8B8A8_SRGB | vk::Format::D32_SFLOAT => 4,
             other => panic!("format {other:?} is not in this table"),
         }

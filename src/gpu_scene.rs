@@ -107,13 +107,14 @@ impl GpuScene {
                     per_layer_views: false,
                 },
             )?;
+            let texels = linear_texels(&tex.rgba8_srgb);
             let sb = pool.create_buffer(
                 "texture upload",
-                tex.rgba8_srgb.len() as u64,
+                std::mem::size_of_val(texels.as_slice()) as u64,
                 vk::BufferUsageFlags::TRANSFER_SRC,
                 MemoryLocation::CpuToGpu,
             )?;
-            pool.buffer_mut(sb).mapped_mut().copy_from_slice(&tex.rgba8_srgb);
+            pool.buffer_mut(sb).mapped_mut().copy_from_slice(bytemuck::cast_slice(&texels));
             staging.push(sb);
             let image = pool.image(img).image;
             let range = crate::passes::COLOUR_LAYER0;
@@ -187,5 +188,31 @@ impl GpuScene {
             materials,
             triangles: indices.len() / 3,
         })
+    }
+}
+
+/// A texture's 8-bit sRGB texels as linear half floats (`formats::Material`): colour through
+/// the exact sRGB curve, alpha linear (`colour::srgb_decode`; a table of the 256 values).
+pub fn linear_texels(rgba8_srgb: &[u8]) -> Vec<crate::formats::Material> {
+    let f16 = |x: f32| half::f16::from_f32(x).to_bits();
+    let colour: [u16; 256] = std::array::from_fn(|v| f16(crate::colour::srgb_decode(v as f32 / 255.0)));
+    rgba8_srgb
+        .chunks_exact(4)
+        .map(|p| [colour[p[0] as usize], colour[p[1] as usize], colour[p[2] as usize], f16(p[3] as f32 / 255.0)])
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn textures_decode_exactly_to_half_floats() {
+        let t = super::linear_texels(&[0, 60, 110, 255, 200, 255, 1, 128]);
+        let back = |b: u16| half::f16::from_bits(b).to_f32();
+        for (got, v) in [(t[0][0], 0u8), (t[0][1], 60), (t[0][2], 110), (t[1][0], 200), (t[1][2], 1)] {
+            let want = crate::colour::srgb_decode(v as f32 / 255.0);
+            assert!((back(got) - want).abs() <= 2.5e-4 * want.max(1e-4), "{v}: {} vs {want}", back(got));
+        }
+        assert_eq!(back(t[0][3]), 1.0);
+        assert!((back(t[1][3]) - 128.0 / 255.0).abs() < 1e-3);
     }
 }

@@ -16,6 +16,7 @@
 //! - [`protocol`]: the thesis's light-over-time protocols (day cycle, light steps)
 //! - [`eval`]: the thesis's evaluation protocols, report and charts
 //! - [`study`]: the hemisphere light-count study (speed against accuracy, auto pick, shards)
+//! - [`sun`]: the sun's position from time and place (NREL SPA) in the twin's frame
 //! - [`stability`]: degradation sweeps, breakdown points, confidence calibration
 //! - [`temporal`]: temporal filter of an estimate stream (Kalman, confidence-weighted, step gate)
 //! - [`output`]: atomic file writes and output names kept inside `--out`
@@ -47,6 +48,7 @@ pub mod settings;
 pub mod shaders;
 pub mod stability;
 pub mod study;
+pub mod sun;
 pub mod temporal;
 pub mod twin_export;
 pub mod vk;

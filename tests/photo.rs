@@ -285,12 +285,34 @@ fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
     assert!(b.metrics.changed_pixels > 0 && b.changed.iter().filter(|&&c| c).count() == b.metrics.changed_pixels);
     // With a footprint (the composite made per sample and box-averaged), the pixels no sample
     // of which the object changes are still the photo's, bit for bit, and the object's
-    // silhouette pixels blend object and scene.
-    let f = run_with(&noisy, 2);
+    // silhouette pixels blend object and scene. Untouched is decided per sample (the twin's
+    // `after_samples`): a pixel's averages can agree to the last bit where a sample differs.
+    let twin = sunsky::insert::photo::PhotoTwin::render(
+        &core,
+        &scene,
+        &s,
+        noisy.width,
+        noisy.height,
+        2,
+        Default::default(),
+        &mut |_| {},
+    )
+    .expect("photo twin renders");
+    let f = twin.insert(&noisy, 1.0, None).expect("photo insert runs");
     let (mut same, mut blended) = (0, 0);
+    let (w, t) = (noisy.width as usize, &twin.after_samples);
     for i in 0..noisy.radiance.len() {
         let af = &f.after;
-        let unaffected = !af.is_object[i] && af.s_before[i] == af.s_after[i] && af.c_before[i] == af.c_after[i];
+        let (x, y) = (i % w, i / w);
+        let unaffected = (0..4).all(|q| {
+            let j = (2 * y + q / 2) * 2 * w + 2 * x + q % 2;
+            let k = f.metrics.bounces as usize;
+            let same_bounce = k == 0 || {
+                let (b, a) = (&twin.bounce.before[k - 1], &twin.bounce.after[k - 1]);
+                b.sky[j] == a.sky[j] && b.sun[j] == a.sun[j]
+            };
+            !t.is_object[j] && t.s_before[j] == t.s_after[j] && t.c_before[j] == t.c_after[j] && same_bounce
+        });
         if unaffected || af.normal[i] == [0.0; 3] {
             let (c, p) = (f.composite[i], noisy.radiance[i]);
             assert!((0..3).all(|k| c[k].to_bits() == p[k].to_bits()), "footprint 2, pixel {i}: {c:?} vs {p:?}");
@@ -705,4 +727,116 @@ fn the_study_charts_bounces_against_the_path_tracer() {
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("## Bounces (against the path tracer)"));
     assert!(out.join("charts/wall_holes_bounces.png").is_file() && out.join("charts/wall_holes_bounces.svg").is_file());
+}
+
+/// The discretization check (issue 17's calibration): on wall_roof's interreflected
+/// path-traced photo the standard errors without it (pixel noise, the tile jackknife, the
+/// consistency of the image's parts) miss what the digital view's discretization leaves
+/// (measured: the truth within 2 of them in 3 of 6 terms, La 1.2-2.2 % high, mostly the bounce
+/// maps'); with it, the default, the estimate from a digital view with every discretization
+/// halved joins them (|fine - coarse| in quadrature, never smaller) and the truth is within 2
+/// in all six.
+#[test]
+fn the_discretization_check_makes_the_standard_errors_cover_the_truth() {
+    let Some(py) = mitsuba() else { return };
+    let (_, r) = reference(&py, "wall_roof", 160, 120, 64, &[]);
+    let scene = shipped("wall_roof");
+    let fit = |check: bool| {
+        let mut c = sunsky();
+        c.args(["estimate", "scenes/wall_roof.toml", "--json", "--validation"]);
+        if !check {
+            c.arg("--no-coarse-check");
+        }
+        let o = c.arg("--photo").arg(r.join("photo.exr")).output().unwrap();
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout)
+            .unwrap_or_else(|e| panic!("check {check}: {e}: {}", String::from_utf8_lossy(&o.stderr)));
+        let mut n = 0;
+        let mut se = vec![];
+        for (t, truth) in [("La", scene.la), ("Ld", scene.ld)] {
+            for k in 0..3 {
+                let (v, s) = (j[t][k].as_f64().unwrap(), j[format!("{t}_stderr")][k].as_f64().unwrap());
+                let d = &j[format!("{t}_discretization")][k];
+                assert_eq!(d.is_null(), !check, "{t}_discretization with check {check}: {j}");
+                if check {
+                    assert!(d.as_f64().unwrap() <= s, "{t}[{k}]: the discretization is part of the stderr");
+                }
+                n += ((v - truth[k] as f64).abs() <= 2.0 * s) as usize;
+                se.push(s);
+            }
+        }
+        eprintln!(
+            "discretization check {check}: truth within 2 stderr in {n} of 6 terms, status {}, stderr {se:?}",
+            j["status"]
+        );
+        (n, se, j["bounces"].clone())
+    };
+    let (with, se_with, k_with) = fit(true);
+    let (without, se_without, k_without) = fit(false);
+    assert_eq!(k_with, k_without, "the check does not change the model");
+    assert!(se_with.iter().zip(&se_without).all(|(a, b)| a >= b), "{se_with:?} vs {se_without:?}");
+    assert_eq!(with, 6, "with the check: {with} of 6 terms within 2 stderr");
+    assert!(without <= 3, "without the check {without} of 6 terms: the test lost its contrast");
+}
+
+/// The footprint averages the model's columns exactly: from a K x K digital view's averaged
+/// albedo, c, s and normal plus its own `bounce` (the footprint's share), the estimator's
+/// columns rho/pi (c + b_sky) and rho/pi (s max(0, n.l) + b_sun) are the means of the
+/// point-sampled view's columns over each footprint, and the same holds for each bounce order.
+/// Without the share they are not (bricks' gaps and textures: measured above 1e-3 relative).
+#[test]
+fn the_footprint_averages_the_models_columns_exactly() {
+    use sunsky::model::{cos_incidence, sun_term};
+    let core = core();
+    let scene = shipped("bricks");
+    let (w, h, k) = (40u32, 30u32, 3u32);
+    let cfg = |w, h| config(w, h, 512, 512);
+    let bounce = sunsky::renderer::BounceConfig { directions: 16, res: 64, bounces: 1 };
+    let (fine, fine_orders) =
+        sunsky::insert::photo::digital_view(&core, &scene, &cfg(w * k, h * k), 32, 1, Some(bounce)).unwrap();
+    let (avg, orders) = sunsky::insert::photo::digital_view(&core, &scene, &cfg(w, h), 32, k, Some(bounce)).unwrap();
+    let own = avg.bounce.as_ref().expect("footprint > 1: the footprint's share");
+    let l: [f32; 3] = scene.sun_direction.normalize().into();
+    let sun = |s: f32, n: [f32; 3]| sun_term(s.clamp(0.0, 1.0), cos_incidence(n, l), true) as f64;
+    let (mut worst, mut worst_plain, mut worst_order, mut pixels) = (0.0f64, 0.0f64, 0.0f64, 0);
+    for y in 0..h as usize {
+        for x in 0..w as usize {
+            let i = y * w as usize + x;
+            if avg.normal[i] == [0.0; 3] {
+                continue;
+            }
+            pixels += 1;
+            for ch in 0..3 {
+                let (mut a, mut b, mut ao, mut bo) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+                for dy in 0..k as usize {
+                    for dx in 0..k as usize {
+                        let j = (y * k as usize + dy) * (w * k) as usize + x * k as usize + dx;
+                        let rho = fine.albedo[j][ch] as f64;
+                        let c = fine.ambient[j].clamp(0.0, 1.0) as f64;
+                        a += rho * c;
+                        b += rho * sun(fine.shadow[j], fine.normal[j]);
+                        ao += rho * (c + fine_orders[0].sky[j][ch] as f64);
+                        bo += rho * (sun(fine.shadow[j], fine.normal[j]) + fine_orders[0].sun[j][ch] as f64);
+                    }
+                }
+                let m = (k * k) as f64;
+                let (a, b, ao, bo) = (a / m, b / m, ao / m, bo / m);
+                let rho = avg.albedo[i][ch] as f64;
+                let (c, s) = (avg.ambient[i] as f64, sun(avg.shadow[i], avg.normal[i]));
+                let rel = |got: f64, want: f64| (got - want).abs() / want.abs().max(1e-3);
+                worst =
+                    worst.max(rel(rho * (c + own.sky[i][ch] as f64), a)).max(rel(rho * (s + own.sun[i][ch] as f64), b));
+                worst_plain = worst_plain.max(rel(rho * c, a)).max(rel(rho * s, b));
+                let o = &orders[0];
+                worst_order = worst_order
+                    .max(rel(rho * (c + o.sky[i][ch] as f64), ao))
+                    .max(rel(rho * (s + o.sun[i][ch] as f64), bo));
+            }
+        }
+    }
+    eprintln!(
+        "{pixels} pixels: columns off by {worst:.2e} (order 1: {worst_order:.2e}); without the share {worst_plain:.2e}"
+    );
+    assert!(pixels > 300, "{pixels} foreground pixels");
+    assert!(worst < 1e-4 && worst_order < 1e-4, "exact columns off by {worst:e} / {worst_order:e}");
+    assert!(worst_plain > 1e-3, "separate averages already exact ({worst_plain:e}): the test lost its contrast");
 }

@@ -69,6 +69,7 @@ struct PhotoMode {
     core: std::sync::Arc<VulkanCore>,
     footprint: u32,
     orders: Vec<crate::capture::BounceColumns>,
+    coarse: Option<crate::insert::photo::CoarseView>,
     scene: crate::scene::Scene,
 }
 
@@ -96,10 +97,15 @@ fn photo_input(a: &EstimateArgs, photo_path: &Path) -> Result<(crate::estimate_i
     cfg.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
     let (mut capture, orders) =
         crate::insert::photo::digital_view(&core, &scene, &config, a.lights, footprint, Some(cfg))?;
+    let coarse = if bounce.coarse_check {
+        crate::insert::photo::CoarseView::render(&core, &scene, &config, a.lights, footprint, cfg)?
+    } else {
+        None
+    };
     capture.radiance = photo.estimate_radiance();
     capture.meta.truth = None;
     let loaded = crate::estimate_io::LoadedInput { capture, clip_level: photo.clip_level, layout: "photo" };
-    Ok((loaded, PhotoMode { core, footprint, orders, scene }))
+    Ok((loaded, PhotoMode { core, footprint, orders, coarse, scene }))
 }
 
 pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
@@ -151,7 +157,10 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     let context = || format!("estimating from {}", a.dir.display());
     // Photo mode: the bounce light `--bounces` asks for (auto and 0 compare the candidates).
     let orders = photo_mode.as_ref().map_or(&[][..], |m| &m.orders[..]);
-    let fit = crate::insert::photo::fit_bounces(&input, orders, a.bounce.bounces, &opts).with_context(context)?;
+    let mut fit = crate::insert::photo::fit_bounces(&input, orders, a.bounce.bounces, &opts).with_context(context)?;
+    if let Some(coarse) = photo_mode.as_ref().and_then(|m| m.coarse.as_ref()) {
+        coarse.check(&mut fit, &c.radiance, &opts).with_context(context)?;
+    }
     let (est, bounces, choice) = (fit.estimate, fit.bounces, fit.choice);
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     // With bounce light, the engine light's SH is a light probe at the scene's [object] spot
@@ -183,6 +192,10 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             "residual_rms": pick(|c| c.residual_rms),
             // The misfit check: how far La/Ld move when a bounce-light column joins the fit.
             "misfit_shift": pick(|c| c.misfit_shift),
+            // Photo mode's discretization check: |La - La of the digital view with every
+            // discretization halved| (in La_stderr already); null without the check.
+            "La_discretization": pick(|c| c.la_discretization),
+            "Ld_discretization": pick(|c| c.ld_discretization),
             "pixels": est.pixels,
             // Condition numbers of A as fitted and with unit-norm columns (the collinearity test);
             // null where infinite (a one-parameter fit).
@@ -231,6 +244,23 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             Some(c) => println!("bounce light: {bounces} bounces ({})", c.reason),
             None if bounces > 0 => println!("bounce light: {bounces} bounces"),
             None => {}
+        }
+        if let Some(cv) = photo_mode.as_ref().and_then(|m| m.coarse.as_ref()) {
+            // The largest move of each term, relative, in the coarse view (in ±stderr already).
+            let most = |d: fn(&crate::estimator::ChannelEstimate) -> (Option<f64>, Option<f64>)| {
+                est.channels
+                    .iter()
+                    .filter_map(|c| d(c).0.zip(d(c).1))
+                    .map(|(d, v)| d / v.abs().max(1e-12))
+                    .fold(0.0f64, f64::max)
+            };
+            println!(
+                "discretization check: with {} lights and {}^2 shadow maps (half of each, bounce maps too) La moves {:.2} %, Ld {:.2} % (in ±stderr)",
+                cv.lights,
+                cv.shadow_res,
+                100.0 * most(|c| (c.la_discretization, c.la)),
+                100.0 * most(|c| (c.ld_discretization, c.ld)),
+            );
         }
         if let Some(t) = &truth {
             let f = |v: [Option<f64>; 3]| {

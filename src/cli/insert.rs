@@ -16,6 +16,11 @@ pub struct BounceArgs {
     /// Photo mode: texels a side of the bounce maps.
     #[arg(long, value_name = "R", default_value_t = crate::renderer::BounceConfig::default().res, allow_hyphen_values = true)]
     pub bounce_res: u32,
+    /// Photo mode: skip the discretization check (a second digital view with every
+    /// discretization halved, whose estimate's difference joins the standard errors; it costs
+    /// about half the digital view again).
+    #[arg(long)]
+    pub no_coarse_check: bool,
 }
 
 impl BounceArgs {
@@ -24,6 +29,7 @@ impl BounceArgs {
             bounces: self.bounces,
             directions: self.bounce_directions,
             res: self.bounce_res,
+            coarse_check: !self.no_coarse_check,
         }
     }
 }

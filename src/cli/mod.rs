@@ -12,6 +12,7 @@ mod render;
 mod run;
 mod stability;
 mod study;
+mod sun;
 mod twin;
 
 pub use bench::BenchArgs;
@@ -22,6 +23,7 @@ pub use render::RenderArgs;
 pub use run::RunArgs;
 pub use stability::StabilityArgs;
 pub use study::{StudyArgs, StudyCommand};
+pub use sun::SunArgs;
 pub use twin::TwinArgs;
 
 use crate::passes::shadow::ShadowPath;
@@ -84,6 +86,9 @@ pub enum Command {
     /// Write the digital twin (world-space meshes as PLY, linear textures, camera, sun, sky and
     /// the inserted object) for an external renderer: tools/mitsuba_reference.py renders it.
     Twin(TwinArgs),
+    /// Where the sun is at a time and place (NREL SPA): elevation, azimuth, zenith, and its
+    /// direction in the twin's frame given the twin's heading (`--north-deg`).
+    Sun(SunArgs),
 }
 
 #[derive(Args, Debug, Clone)]
@@ -213,6 +218,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::Study(a) => done(study::study(a)),
         Command::Stability(a) => done(stability::stability(a)),
         Command::Twin(a) => done(twin::twin(a)),
+        Command::Sun(a) => done(sun::sun(a)),
         Command::Devices(a) => {
             let core = start_device(&a)?;
             println!(

@@ -17,6 +17,8 @@ pub(super) fn empty_channel(s0: &Sums) -> ChannelEstimate {
         ld_stderr_jackknife: None,
         la_inconsistency: None,
         ld_inconsistency: None,
+        la_discretization: None,
+        ld_discretization: None,
         inlier_fraction: None,
         misfit_shift: None,
         held_out_rss: None,

@@ -35,12 +35,14 @@
 //! - `checks`: what the data identify (`identify`), the channel report (`finish`), the
 //!   confidence checks (tile jackknife, consistency of the image's parts) and the status
 //!   (`assemble`).
+//! - `discretization`: [`add_discretization`], the coarse check's share of the standard errors.
 //! - `packed`: [`estimate_packed`], the real-time loop's one-pass path over packed captures, and
 //!   [`pack_surface`], the static surface as the GPU packs it.
 
 use std::fmt;
 
 mod checks;
+mod discretization;
 mod input;
 mod misfit;
 mod packed;
@@ -48,6 +50,7 @@ mod robust;
 mod select;
 mod sums;
 
+pub use discretization::add_discretization;
 pub use input::{BounceInput, EstimateInput, PackedInput};
 pub use packed::{estimate_packed, pack_surface};
 pub use select::{choose_bounces, BounceChoice, BOUNCE_MARGIN};
@@ -157,6 +160,11 @@ pub struct ChannelEstimate {
     /// shadow makes the parts of the image disagree, which pixel noise alone does not.
     pub la_inconsistency: Option<f64>,
     pub ld_inconsistency: Option<f64>,
+    /// Discretization error (photo mode's coarse check, [`add_discretization`]): |this term -
+    /// the same fit from a digital view with every discretization halved|, already in the
+    /// reported standard error (in quadrature). None where no coarse view was fitted.
+    pub la_discretization: Option<f64>,
+    pub ld_discretization: Option<f64>,
     /// Weight the robust fit left on the pixels, as a fraction of them (1 for plain).
     pub inlier_fraction: Option<f64>,
     /// The misfit check (`misfit`): how far La or Ld move (relative) when a column for light

@@ -19,14 +19,15 @@ pub struct BounceChoice {
     pub reason: String,
 }
 
-/// Fits `base` (its own `bounce` ignored) without bounce light and with each of `orders`
-/// (element K - 1: bounces 1..=K), and chooses.
+/// Fits `base` as it is (no bounce light: its own `bounce` is None, or in photo mode the
+/// footprint's share of the columns, `insert::photo::digital_view`) and with each of
+/// `orders` instead (element K - 1: bounces 1..=K), and chooses.
 pub fn choose_bounces(
     base: &EstimateInput<'_>,
     orders: &[BounceInput<'_>],
     opt: &EstimateOptions,
 ) -> Result<BounceChoice, EstimateError> {
-    let mut estimates = vec![estimate(&EstimateInput { bounce: None, ..*base }, opt)?];
+    let mut estimates = vec![estimate(base, opt)?];
     for o in orders {
         estimates.push(estimate(&EstimateInput { bounce: Some(*o), ..*base }, opt)?);
     }

@@ -186,7 +186,8 @@ pub struct BounceChoiceReport {
     pub reason: String,
 }
 
-/// Fits `input` (its own `bounce` ignored when `orders` is given) with the bounce light of
+/// Fits `input` (its own `bounce`: the model without bounce light, in photo mode the
+/// footprint's share of the columns; replaced by an order's) with the bounce light of
 /// `bounces`: `orders` (element K - 1: bounces 1..=K, from `digital_view`) are compared
 /// (auto), checked against (0: `flag_missing_bounces`) or taken (K). Without orders (a capture
 /// folder) this is `estimate` on the input as it is.
@@ -277,11 +278,14 @@ impl std::str::FromStr for Bounces {
 /// the width and height and box-averaged per photo pixel (albedo per channel, c, s, and the
 /// normal, renormalised), so that its pixels cover what a photo's pixel covers; a photo pixel
 /// with background anywhere in its footprint is background. `footprint` 1 is one pixel-centre
-/// sample. (Averaging the model's columns instead would be exact; docs/path-traced-reference.md
-/// measures both.) No camera view is rendered: the photo is one.
+/// sample. The model's columns are averaged exactly (docs/path-traced-reference.md measures
+/// the difference): with `footprint` > 1 the capture's `bounce` holds the footprint's share
+/// of the columns, what makes rho/pi c and rho/pi s max(0, n.l) from the averages equal their
+/// means over the footprint (not bounce light: the model without bounces). No camera view is
+/// rendered: the photo is one.
 /// With `bounce`, also the bounce light of every order 1..=K at the same pixels (element
-/// K' - 1: bounces 1 to K', box-averaged like the rest), for `fit_bounces`; the capture itself
-/// carries none.
+/// K' - 1: bounces 1 to K', averaged the same way, the footprint's share included), for
+/// `fit_bounces`.
 pub fn digital_view(
     core: &Arc<VulkanCore>,
     scene: &Scene,
@@ -398,27 +402,110 @@ pub fn digital_view_timed(
             }
         }
     }
-    // The bounce light of each order, averaged over the same footprints (0 on background).
-    let average = |v: &[[f32; 3]]| -> Vec<[f32; 3]> {
-        (0..n)
-            .map(|i| {
-                if !keep[i] {
-                    return [0.0; 3];
-                }
-                let (x, y) = (i % w, i / w);
-                let mut acc = [0.0f32; 3];
-                for dy in 0..f {
-                    for dx in 0..f {
-                        let j = sample(x, y, dx, dy);
-                        (0..3).for_each(|k| acc[k] += v[j][k]);
+    // The model's columns averaged exactly. The estimator forms rho/pi (c + b_sky) and
+    // rho/pi (s max(0, n.l) + b_sun) per channel from the pixel's averaged albedo, c, s and
+    // normal; the photo's pixel averages the products over its footprint, and they differ
+    // wherever albedo and shading vary together inside a pixel (texture across a shadow edge,
+    // a curved surface's normals, bricks' gaps): on statue's direct-only photo Ld came out
+    // 0.4 % low at any shadow resolution. So each order's b_sky, b_sun (and for no bounces a
+    // column of its own, `out.bounce`) carries what makes the estimator's columns the
+    // footprint's mean exactly: b' = mean(rho (t + b)) / mean(rho) - t(averages), per channel.
+    let l = Vec3::from(c.meta.sun_direction).normalize_or_zero();
+    let sun_up = crate::model::sun_up(l, c.meta.up.map_or(crate::model::UP, Vec3::from));
+    let sun_of = |s: f32, n: [f32; 3]| {
+        crate::model::sun_term(s.clamp(0.0, 1.0), crate::model::cos_incidence(n, l.into()), sun_up)
+    };
+    let exact = |b: Option<&BounceColumns>| -> BounceColumns {
+        let mut out_b = BounceColumns { sky: vec![[0.0; 3]; n], sun: vec![[0.0; 3]; n] };
+        for i in (0..n).filter(|&i| keep[i]) {
+            let (x, y) = (i % w, i / w);
+            let (mut a, mut bs) = ([0.0f64; 3], [0.0f64; 3]);
+            for dy in 0..f {
+                for dx in 0..f {
+                    let j = sample(x, y, dx, dy);
+                    let (cj, sj) = (c.ambient[j].clamp(0.0, 1.0) as f64, sun_of(c.shadow[j], c.normal[j]) as f64);
+                    for k in 0..3 {
+                        let (bsky, bsun) = b.map_or((0.0, 0.0), |b| (b.sky[j][k] as f64, b.sun[j][k] as f64));
+                        let rho = c.albedo[j][k] as f64;
+                        a[k] += rho * (cj + bsky);
+                        bs[k] += rho * (sj + if sun_up { bsun } else { 0.0 });
                     }
                 }
-                acc.map(|v| v * inv)
-            })
-            .collect()
+            }
+            let (c_avg, sun_avg) = (out.ambient[i].clamp(0.0, 1.0) as f64, sun_of(out.shadow[i], out.normal[i]) as f64);
+            for k in 0..3 {
+                let rho = out.albedo[i][k] as f64 * (f * f) as f64;
+                if rho > 0.0 {
+                    out_b.sky[i][k] = (a[k] / rho - c_avg) as f32;
+                    out_b.sun[i][k] = (bs[k] / rho - sun_avg) as f32;
+                }
+            }
+        }
+        out_b
     };
-    let orders = orders.iter().map(|b| BounceColumns { sky: average(&b.sky), sun: average(&b.sun) });
-    Ok((out, orders.collect(), times))
+    let own = exact(None);
+    let orders: Vec<BounceColumns> = orders.iter().map(|b| exact(Some(b))).collect();
+    out.bounce = Some(own);
+    Ok((out, orders, times))
+}
+
+/// The discretization check's digital view (`estimator::add_discretization`): the estimate's
+/// digital view with every discretization halved (hemisphere lights, shadow-map texels a side,
+/// bounce directions, bounce-map texels a side; the footprint kept), and its bounce light.
+pub struct CoarseView {
+    pub capture: crate::capture::Capture,
+    pub orders: Vec<BounceColumns>,
+    pub lights: u32,
+    pub shadow_res: u32,
+}
+
+impl CoarseView {
+    /// Renders it for the estimate's `config`, `lights` and `bounce`; None where halving would
+    /// go below a setting's minimum (1 light, 16 texels, 8 bounce directions): no check then.
+    pub fn render(
+        core: &Arc<VulkanCore>,
+        scene: &Scene,
+        config: &crate::renderer::RenderConfig,
+        lights: u32,
+        footprint: u32,
+        bounce: crate::renderer::BounceConfig,
+    ) -> Result<Option<CoarseView>> {
+        let config = crate::renderer::RenderConfig {
+            shadow_res: config.shadow_res / 2,
+            ref_shadow_res: config.ref_shadow_res / 2,
+            ..config.clone()
+        };
+        let bounce = crate::renderer::BounceConfig { directions: bounce.directions / 2, res: bounce.res / 2, ..bounce };
+        let lights = lights / 2;
+        if config.check().is_err() || bounce.check().is_err() || crate::settings::lights("lights", lights).is_err() {
+            return Ok(None);
+        }
+        let (capture, orders) = digital_view(core, scene, &config, lights, footprint, Some(bounce))?;
+        Ok(Some(CoarseView { capture, orders, lights, shadow_res: config.shadow_res }))
+    }
+
+    /// Widens `fit`'s standard errors by its discretization error: the same fit (method,
+    /// bounces) of `radiance` on this view (`estimator::add_discretization`).
+    pub fn check(
+        &self,
+        fit: &mut BounceFit,
+        radiance: &[[f32; 3]],
+        opts: &crate::estimator::EstimateOptions,
+    ) -> Result<()> {
+        let k = fit.bounces;
+        let bounce = match k {
+            // No bounces: the view's own columns (the footprint's share, `digital_view`).
+            0 => self.capture.bounce.as_ref().map(|b| crate::estimator::BounceInput { sky: &b.sky, sun: &b.sun }),
+            _ => match self.orders.get(k - 1) {
+                Some(o) => Some(crate::estimator::BounceInput { sky: &o.sky, sun: &o.sun }),
+                None => bail!("{k} bounces in the fit, {} in the coarse view", self.orders.len()),
+            },
+        };
+        let input = crate::estimator::EstimateInput { radiance, bounce, ..self.capture.estimate_input() };
+        let coarse = estimate(&input, opts)?;
+        crate::estimator::add_discretization(&mut fit.estimate, &coarse, opts);
+        Ok(())
+    }
 }
 
 /// The twin's side of a photo insertion, which depends on neither the photo nor the light:
@@ -440,6 +527,8 @@ pub struct PhotoTwin {
     pub sun_direction: Vec3,
     /// Bounce light: for the estimate, and for the composite unless `--bounces 0`.
     pub bounce: TwinBounce,
+    /// The discretization check's coarse digital view (None: off, or nothing to halve).
+    pub coarse: Option<CoarseView>,
 }
 
 /// What photo mode's bounce light takes (`--bounces`, `--bounce-directions`, `--bounce-res`).
@@ -448,17 +537,21 @@ pub struct BounceSettings {
     pub bounces: Bounces,
     pub directions: u32,
     pub res: u32,
+    /// The discretization check (`CoarseView`): a second, coarser digital view whose estimate's
+    /// difference joins the standard errors (`--no-coarse-check` turns it off).
+    pub coarse_check: bool,
 }
 
 impl Default for BounceSettings {
     fn default() -> Self {
         let d = crate::renderer::BounceConfig::default();
-        BounceSettings { bounces: Bounces::Auto, directions: d.directions, res: d.res }
+        BounceSettings { bounces: Bounces::Auto, directions: d.directions, res: d.res, coarse_check: true }
     }
 }
 
 /// A photo twin's bounce light, for each order K' in 1..=K (element K' - 1: bounces 1 to K'):
-/// at the estimate's digital view (`before.bounce` holds order K), and at the after view's
+/// at the estimate's digital view (`PhotoTwin::before.bounce` holds the footprint's share
+/// alone, `digital_view`), and at the after view's
 /// pixels without and with the object (its shadow on the bounce light, its own bounce light
 /// and what it reflects onto the scene). Both after-view sets use one map footprint, the
 /// scene's with the object, so they differ only where the object changes something.
@@ -496,6 +589,12 @@ impl PhotoTwin {
         let object = InsertObject { mesh: object_mesh(&s.object, s.at, s.radius)?, albedo: s.albedo };
         progress("digital view at the photo's size, and its bounce light");
         let (before, estimate_orders) = digital_view(core, scene, &s.config, s.lights, footprint, Some(cfg))?;
+        let coarse = if bounce.coarse_check {
+            progress("the digital view with every discretization halved (the discretization check)");
+            CoarseView::render(core, scene, &s.config, s.lights, footprint, cfg)?
+        } else {
+            None
+        };
         progress("the object's visibility");
         let mut samples = s.config.clone();
         samples.width *= footprint;
@@ -526,6 +625,7 @@ impl PhotoTwin {
             settings: s,
             sun_direction: scene.sun_direction,
             bounce,
+            coarse,
         })
     }
 
@@ -536,11 +636,15 @@ impl PhotoTwin {
         if (photo.width, photo.height) != (w, h) {
             bail!("the photo is {}x{}, the twin was rendered at {w}x{h}", photo.width, photo.height);
         }
-        let mut before = self.before.clone();
-        before.radiance = photo.estimate_radiance();
+        let radiance = photo.estimate_radiance();
         let mut opts = opts.clone();
         opts.clip_level = photo.clip_level;
-        fit_bounces(&before.estimate_input(), &self.bounce.estimate_orders, self.bounce.bounces, &opts)
+        let input = crate::estimator::EstimateInput { radiance: &radiance, ..self.before.estimate_input() };
+        let mut fit = fit_bounces(&input, &self.bounce.estimate_orders, self.bounce.bounces, &opts)?;
+        if let Some(coarse) = &self.coarse {
+            coarse.check(&mut fit, &radiance, &opts)?;
+        }
+        Ok(fit)
     }
 
     /// The composite per sample of the after view (each sample takes its photo pixel's

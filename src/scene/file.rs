@@ -72,6 +72,15 @@ struct SunDesc {
     direction: Option<[f32; 3]>,
     #[serde(deserialize_with = "exactly3")]
     irradiance: [f32; 3],
+    /// Time and place instead of a direction (`crate::sun`): RFC 3339 with offset.
+    time: Option<String>,
+    latitude: Option<f64>,
+    longitude: Option<f64>,
+    height_m: Option<f64>,
+    north_deg: Option<f64>,
+    delta_t_s: Option<f64>,
+    pressure_mbar: Option<f64>,
+    temperature_c: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -223,7 +232,51 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
     // Sun.
     let sspan = sf.sun.span();
     let s = sf.sun.into_inner();
+    let place_given = s.latitude.is_some() || s.longitude.is_some() || s.north_deg.is_some() || s.height_m.is_some();
+    let atmosphere_given = s.delta_t_s.is_some() || s.pressure_mbar.is_some() || s.temperature_c.is_some();
+    let sun_place = match &s.time {
+        Some(t) => {
+            if s.direction.is_some() || s.elevation_deg.is_some() || s.azimuth_deg.is_some() {
+                return Err(field(
+                    sspan,
+                    "sun.time",
+                    "give either time (with latitude, longitude, north_deg) or direction or elevation_deg/azimuth_deg, not two of them".into(),
+                ));
+            }
+            let need = |v: Option<f64>, name: &str, what: &str| {
+                v.ok_or_else(|| field(sspan.clone(), name, format!("missing: with sun.time give {what}")))
+            };
+            let place = crate::sun::SunPlace {
+                latitude: need(s.latitude, "sun.latitude", "the latitude, degrees north")?,
+                longitude: need(s.longitude, "sun.longitude", "the longitude, degrees east")?,
+                north_deg: need(
+                    s.north_deg,
+                    "sun.north_deg",
+                    "the twin's heading: true north in scene coordinates, degrees from +Z towards +X",
+                )?,
+                height_m: s.height_m.unwrap_or(0.0),
+                delta_t_s: s.delta_t_s.unwrap_or(crate::sun::DEFAULT_DELTA_T_S),
+                pressure_mbar: s.pressure_mbar.unwrap_or(crate::sun::STANDARD_PRESSURE_MBAR),
+                temperature_c: s.temperature_c.unwrap_or(crate::sun::STANDARD_TEMPERATURE_C),
+                time: crate::sun::parse_time(t).map_err(|e| field(sspan.clone(), "sun.time", format!("{e:#}")))?,
+            };
+            crate::sun::solar_position(&place).map_err(|e| field(sspan.clone(), "sun", format!("{e:#}")))?;
+            Some(place)
+        }
+        None if place_given || atmosphere_given => {
+            return Err(field(
+                sspan,
+                "sun.time",
+                "missing: latitude, longitude, north_deg, height_m, delta_t_s, pressure_mbar and temperature_c place the sun only with sun.time".into(),
+            ))
+        }
+        None => None,
+    };
     let sun_direction = match (s.direction, s.elevation_deg, s.azimuth_deg) {
+        _ if sun_place.is_some() => {
+            let p = sun_place.as_ref().expect("checked");
+            Vec3::from(crate::sun::solar_position(p).expect("checked above").direction)
+        }
         (Some(d), None, None) => {
             let v = Vec3::from(d);
             if !v.is_finite() || v.length() < 1e-6 {
@@ -245,7 +298,13 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
                 "give either direction or elevation_deg/azimuth_deg, not both".into(),
             ))
         }
-        (None, None, _) => return Err(field(sspan, "sun.elevation_deg", "missing (or give sun.direction)".into())),
+        (None, None, _) => {
+            return Err(field(
+                sspan,
+                "sun.elevation_deg",
+                "missing (or give sun.direction, or sun.time with the place)".into(),
+            ))
+        }
     };
     if let Err(e) = crate::settings::irradiance("ld", s.irradiance) {
         return Err(field(sspan, "sun.irradiance", e.message));
@@ -289,6 +348,7 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
         source: Some(PathBuf::from(file)),
         camera,
         sun_direction,
+        sun_place,
         ld: s.irradiance,
         la: k.irradiance,
         lights: lights as u32,

@@ -70,6 +70,9 @@ pub struct Scene {
     pub camera: Camera,
     /// Unit vector pointing to the sun.
     pub sun_direction: Vec3,
+    /// Where `sun_direction` came from when the scene gives time and place (`[sun] time`,
+    /// `latitude`, `longitude`, `north_deg`; [`crate::sun`]), else None.
+    pub sun_place: Option<crate::sun::SunPlace>,
     /// Sun irradiance at normal incidence, linear RGB.
     pub ld: [f32; 3],
     /// Sky irradiance on an unoccluded horizontal surface, linear RGB (sky radiance La/pi).

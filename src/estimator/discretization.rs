@@ -1,0 +1,124 @@
+//! The discretization check's share of the standard errors. The reported standard errors
+//! (model, jackknife, inconsistency) see pixel noise and model error that varies across the
+//! image; they cannot see an error every pixel shares, and the digital view's discretization
+//! (hemisphere lights, shadow-map and bounce-map texels, bounce directions) makes one: a depth
+//! bias that thins every occluder by a texel raises c everywhere, and La comes out low by the
+//! same fraction wherever one looks. A grid-refinement check measures it: the same fit from a
+//! digital view with every discretization halved (photo mode renders one) differs from this
+//! one by about this one's error where the error is first order in the texel size (it was for
+//! the shadow maps: La on wall_roof's direct-only photo went 0.2933, 0.2966, 0.2981, 0.2989 at
+//! 256..2048 texels against the truth 0.3, halving each time), and by more where it converges
+//! faster. So |fine - coarse| joins each standard error in quadrature: conservative, and
+//! without the truth. (Extrapolating, 2 fine - coarse, is not safe: the bounce maps'
+//! convergence is not monotone, and it moved two of three scenes further from the truth.)
+
+use super::{Estimate, EstimateOptions, Fit};
+
+/// Adds the discretization error |est - coarse| of each term to its standard error (in
+/// quadrature; `la_discretization`, `ld_discretization`), and makes the estimate `uncertain`
+/// where a standard error now passes `max_relative_stderr` of its term, saying so. `coarse` is
+/// the same fit (method, bounces) from the halved digital view; a channel whose two fits do
+/// not both estimate both terms is left as it is (its status already says why).
+pub fn add_discretization(est: &mut Estimate, coarse: &Estimate, opt: &EstimateOptions) {
+    let mut added: Vec<String> = vec![];
+    for (k, (c, q)) in est.channels.iter_mut().zip(&coarse.channels).enumerate() {
+        if c.fit != Fit::Both || q.fit != Fit::Both {
+            continue;
+        }
+        let mut loose = vec![];
+        for (name, v, cv, se, d) in [
+            ("La", c.la, q.la, &mut c.la_stderr, &mut c.la_discretization),
+            ("Ld", c.ld, q.ld, &mut c.ld_stderr, &mut c.ld_discretization),
+        ] {
+            let (Some(v), Some(cv), Some(s)) = (v, cv, *se) else { continue };
+            let diff = (v - cv).abs();
+            *d = Some(diff);
+            let total = (s * s + diff * diff).sqrt();
+            *se = Some(total);
+            let rel = total / v.abs().max(1e-12);
+            // Only what the discretization made loose: a term loose already is in the reason.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            if !(rel <= opt.max_relative_stderr) && s / v.abs().max(1e-12) <= opt.max_relative_stderr {
+                loose.push(format!(
+                    "{name} stderr {:.1} % of its value (> {:.0} %) with the discretization error (the digital view with every discretization halved moves it {:.1} %)",
+                    100.0 * rel,
+                    100.0 * opt.max_relative_stderr,
+                    100.0 * diff / v.abs().max(1e-12)
+                ));
+            }
+        }
+        if !loose.is_empty() {
+            let msg = format!("uncertain: {}", loose.join(", "));
+            added.push(format!("{}: {msg}", ["R", "G", "B"][k]));
+            c.reason = Some(c.reason.take().map_or(msg.clone(), |r| format!("{r}; {msg}")));
+        }
+    }
+    if !added.is_empty() && !est.degenerate {
+        est.uncertain = true;
+        let add = added.join("; ");
+        est.reason = Some(est.reason.take().map_or(add.clone(), |r| format!("{r}; {add}")));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn estimate_of(la: f64, ld: f64, se: f64) -> Estimate {
+        let c = super::super::ChannelEstimate {
+            la: Some(la),
+            ld: Some(ld),
+            la_stderr: Some(se),
+            ld_stderr: Some(se),
+            la_stderr_jackknife: None,
+            ld_stderr_jackknife: None,
+            la_inconsistency: None,
+            ld_inconsistency: None,
+            la_discretization: None,
+            ld_discretization: None,
+            inlier_fraction: Some(1.0),
+            misfit_shift: None,
+            held_out_rss: None,
+            residual_rms: None,
+            pixels: 100,
+            sunlit_pixels: 50,
+            condition: None,
+            condition_scaled: None,
+            fit: Fit::Both,
+            reason: None,
+            iterations: 0,
+            converged: true,
+        };
+        Estimate {
+            channels: [c.clone(), c.clone(), c],
+            pixels: 100,
+            method: super::super::Method::Plain,
+            degenerate: false,
+            uncertain: false,
+            reason: None,
+        }
+    }
+
+    #[test]
+    fn the_coarse_fit_widens_the_standard_errors_in_quadrature() {
+        let opt = EstimateOptions::default();
+        let mut est = estimate_of(0.30, 1.00, 0.003);
+        add_discretization(&mut est, &estimate_of(0.304, 1.00, 0.003), &opt);
+        let c = &est.channels[0];
+        assert!((c.la_discretization.unwrap() - 0.004).abs() < 1e-12);
+        assert!((c.la_stderr.unwrap() - 0.005).abs() < 1e-12, "sqrt(3^2 + 4^2) = 5 (x 1e-3)");
+        assert_eq!(c.ld_discretization, Some(0.0));
+        assert!((c.ld_stderr.unwrap() - 0.003).abs() < 1e-12);
+        assert_eq!(est.status(), "ok", "1.7 % of La is inside 5 %: {:?}", est.reason);
+    }
+
+    #[test]
+    fn a_coarse_fit_far_off_makes_the_estimate_uncertain_and_says_why() {
+        let opt = EstimateOptions::default();
+        let mut est = estimate_of(0.30, 1.00, 0.003);
+        add_discretization(&mut est, &estimate_of(0.33, 1.00, 0.003), &opt);
+        assert_eq!(est.status(), "uncertain");
+        let why = est.reason.unwrap();
+        assert!(why.contains("La stderr") && why.contains("discretization") && why.contains("10.0 %"), "{why}");
+    }
+}
