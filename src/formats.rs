@@ -25,7 +25,7 @@ impl Texel for f32 {
 /// format: lavapipe's hardware decode is an approximation (60, 110, 200 of 255 came back
 /// +0.30 %, +0.57 %, -0.17 % off), and the path tracer, reading the same texels decoded
 /// exactly, then saw albedo 0.3-0.5 % darker than the digital view (statue's ground). Half
-/// floats keep 11 significant bits (at most 0.025 % off), and filtering happens in linear.
+/// floats keep 11 significant bits (at most 0.05 % off), and filtering happens in linear.
 impl Texel for [u16; 4] {
     const FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
 }

@@ -210,7 +210,8 @@ mod tests {
         let back = |b: u16| half::f16::from_bits(b).to_f32();
         for (got, v) in [(t[0][0], 0u8), (t[0][1], 60), (t[0][2], 110), (t[1][0], 200), (t[1][2], 1)] {
             let want = crate::colour::srgb_decode(v as f32 / 255.0);
-            assert!((back(got) - want).abs() <= 2.5e-4 * want.max(1e-4), "{v}: {} vs {want}", back(got));
+            // Half floats round to 11 significant bits: within 2^-11 of the value.
+            assert!((back(got) - want).abs() <= want.max(6.2e-5) / 2048.0, "{v}: {} vs {want}", back(got));
         }
         assert_eq!(back(t[0][3]), 1.0);
         assert!((back(t[1][3]) - 128.0 / 255.0).abs() < 1e-3);
