@@ -650,7 +650,10 @@ pub unsafe extern "C" fn sunsky_capture_destroy(capture: *mut SunskyCapture) -> 
 /// most 8); `bounces` is the bounce light off the twin in the estimate and the composite
 /// (-1: auto, chosen by held-out residual as the CLI's `--bounces auto`; 0: none; 1..=8:
 /// that many; docs/bounce-light.md); and the composite is written over `image`'s RGB (alpha
-/// untouched). Every
+/// untouched). The estimate's standard errors include the discretization check (a second
+/// digital view with every discretization halved, about half the digital view's cost again;
+/// docs/bounce-light.md), so a status may be `uncertain` for what the first view alone called
+/// `ok`. Every
 /// pixel the object cannot affect keeps its bits. When the light cannot be determined the
 /// image is left as it was and the call fails.
 ///

@@ -17,6 +17,7 @@
 //! - [`eval`]: the thesis's evaluation protocols, report and charts
 //! - [`study`]: the hemisphere light-count study (speed against accuracy, auto pick, shards)
 //! - [`sun`]: the sun's position from time and place (NREL SPA) in the twin's frame
+//! - [`sun_search`]: the sun direction from a photo's shadows (`estimate --photo --sun-search`)
 //! - [`stability`]: degradation sweeps, breakdown points, confidence calibration
 //! - [`temporal`]: temporal filter of an estimate stream (Kalman, confidence-weighted, step gate)
 //! - [`output`]: atomic file writes and output names kept inside `--out`
@@ -49,6 +50,7 @@ pub mod shaders;
 pub mod stability;
 pub mod study;
 pub mod sun;
+pub mod sun_search;
 pub mod temporal;
 pub mod twin_export;
 pub mod vk;

@@ -5,8 +5,10 @@
 //! SPA gives the apparent topocentric position: `azimuth_deg` clockwise from true north (N, E,
 //! S, W = 0, 90, 180, 270) and `zenith_deg` corrected for refraction (SPA's formula, at
 //! `pressure_mbar` and `temperature_c`; SPA applies it only while the sun is above
-//! -(0.26667 + 0.5667) degrees, its sunrise angle). Defaults: SPA's standard atmosphere
-//! (1013.25 mbar, 12 C) and ΔT = TT - UT = 67 s, as in NREL's example.
+//! -(0.26667 + 0.5667) degrees, its sunrise angle). Defaults: 1013.25 mbar and 12 C (the
+//! issue's choice, as pvlib's; the crate's `RefractionCorrection::standard()` takes 15 C) and
+//! ΔT = TT - UT = 67 s, NREL's example's (about 69 s today; a second of ΔT moves the sun by
+//! 0.004 degrees).
 //!
 //! The frame. The scene is right-handed with +Y up, and its azimuths (`azimuth_deg` of
 //! `[sun]`) are measured from +Z towards +X. `north_deg` is the direction of true north in
@@ -20,7 +22,7 @@ use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use serde::Serialize;
 
-/// SPA's standard atmosphere and NREL's example ΔT.
+/// The refraction's default atmosphere (1013.25 mbar, 12 C) and NREL's example's ΔT.
 pub const STANDARD_PRESSURE_MBAR: f64 = 1013.25;
 pub const STANDARD_TEMPERATURE_C: f64 = 12.0;
 pub const DEFAULT_DELTA_T_S: f64 = 67.0;
@@ -45,7 +47,7 @@ pub struct SunPlace {
 }
 
 impl SunPlace {
-    /// A place at sea level, the twin's north at +Z, SPA's standard atmosphere and ΔT 67 s.
+    /// A place at sea level, the twin's north at +Z, the default atmosphere (1013.25 mbar, 12 C) and ΔT 67 s.
     pub fn new(time: &str, latitude: f64, longitude: f64) -> Result<SunPlace> {
         Ok(SunPlace {
             time: parse_time(time)?,

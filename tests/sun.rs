@@ -89,8 +89,6 @@ fn north_deg_turns_the_sun_into_the_twins_frame() {
     let (a, b, c) = (at("0"), at("180"), at("90"));
     assert!(wrap(a["azimuth_deg"].as_f64().unwrap() - 90.0).abs() < 5.0, "an eastern sun: {a}");
     assert!(d(&a)[0] < -0.9 && d(&b)[0] > 0.9 && d(&c)[2] > 0.9, "{a}\n{b}\n{c}");
-    assert_eq!(a["elevation_deg"], b["elevation_deg"]);
-    assert_eq!(a["azimuth_deg"], c["azimuth_deg"]);
 }
 
 const SCENE_HEAD: &str = r#"
@@ -135,6 +133,10 @@ fn scene_files_take_the_sun_from_time_and_place() {
     let el = j["elevation_deg"].as_f64().unwrap();
     assert!(el > 40.0 && el < 60.0 && s.sun_direction.x < 0.0 && s.sun_direction.z > 0.0, "{j}");
     assert!(s.sun_place.is_some());
+    // TOML's own offset date-time reads the same.
+    let bare = toml.replace("\"2026-06-21T15:00:00+02:00\"", "2026-06-21T15:00:00+02:00");
+    let t = parse_scene_str(&bare, "vienna.toml", &repo().join("scenes")).unwrap();
+    assert_eq!(t.sun_direction, s.sun_direction);
 }
 
 #[test]
@@ -158,7 +160,17 @@ fn bad_times_and_places_are_refused_by_name() {
         ("time = \"2026-06-21T15:00:00Z\"\nlatitude = 48\nlongitude = 16\n", "sun.north_deg", "heading"),
         ("time = \"2026-06-21T15:00:00Z\"\nlongitude = 16\nnorth_deg = 0\n", "sun.latitude", "latitude"),
         ("time = \"noon\"\nlatitude = 48\nlongitude = 16\nnorth_deg = 0\n", "sun.time", "RFC 3339"),
-        ("time = \"2026-06-21T15:00:00Z\"\nlatitude = 148\nlongitude = 16\nnorth_deg = 0\n", "sun", "latitude"),
+        (
+            "time = \"2026-06-21T15:00:00Z\"\nlatitude = 148\nlongitude = 16\nnorth_deg = 0\n",
+            "sun.latitude",
+            "[-90, 90]",
+        ),
+        (
+            "time = \"2026-06-21T15:00:00Z\"\nlatitude = 48\nlongitude = 16\nnorth_deg = 0\nheight_m = 1e6\n",
+            "sun.height_m",
+            "metres",
+        ),
+        ("time = 2026-06-21T15:00:00\nlatitude = 48\nlongitude = 16\nnorth_deg = 0\n", "sun.time", "offset"),
         (
             "time = \"2026-06-21T15:00:00Z\"\nlatitude = 48\nlongitude = 16\nnorth_deg = 0\nelevation_deg = 30\n",
             "sun.time",

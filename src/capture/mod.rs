@@ -163,7 +163,10 @@ pub struct Capture {
     pub ambient: Vec<f32>,
     /// View depth along the camera axis (scene units); +inf on background.
     pub depth: Vec<f32>,
-    /// Bounce light (optional `bounce_sky.exr`, `bounce_sun.exr`).
+    /// Bounce light (optional `bounce_sky.exr`, `bounce_sun.exr`). In photo mode's
+    /// box-averaged digital view (`insert::photo::digital_view`) it holds the footprint's share
+    /// of the model's columns instead (signed, not light: what makes the columns from the
+    /// averaged textures equal their means); nothing writes that view to a folder.
     pub bounce: Option<BounceColumns>,
     pub meta: CaptureMeta,
 }

@@ -26,6 +26,12 @@ pub struct EstimateArgs {
     /// Photo mode: shadow-map resolution of the digital view.
     #[arg(long, value_name = "R", default_value_t = 1024, allow_hyphen_values = true)]
     pub shadow_res: u32,
+    /// Photo mode: find the sun from the photo's shadows (the fit's residual as the score):
+    /// `refine` searches a 20-degree cone around the scene's sun (a clock or heading error),
+    /// `scratch` the whole sky. The estimate then uses the direction found; where the shadows
+    /// do not determine it, the status says so.
+    #[arg(long, value_name = "refine|scratch", requires = "photo", value_parser = ["refine", "scratch"])]
+    pub sun_search: Option<String>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -67,6 +73,8 @@ pub struct EstimateArgs {
 /// each order 1..=K (`--bounces`, for the choice) and the scene (for the engine light's probe).
 struct PhotoMode {
     core: std::sync::Arc<VulkanCore>,
+    /// `--sun-search`: what it found (the view was rendered with its direction when determined).
+    sun_search: Option<crate::sun_search::SunSearchResult>,
     footprint: u32,
     orders: Vec<crate::capture::BounceColumns>,
     coarse: Option<crate::insert::photo::CoarseView>,
@@ -76,7 +84,7 @@ struct PhotoMode {
 /// Photo mode's input: the scene's digital view rendered at the photo's size, with the photo
 /// as its camera view (`estimate_io::read_photo`).
 fn photo_input(a: &EstimateArgs, photo_path: &Path) -> Result<(crate::estimate_io::LoadedInput, PhotoMode)> {
-    let scene = load_scene(&a.dir)?;
+    let mut scene = load_scene(&a.dir)?;
     check_lights("--lights", a.lights)?;
     let photo = crate::estimate_io::read_photo(photo_path, a.exposure)?;
     let config = RenderConfig {
@@ -95,6 +103,33 @@ fn photo_input(a: &EstimateArgs, photo_path: &Path) -> Result<(crate::estimate_i
     let bounce = a.bounce.settings();
     let cfg = bounce.bounces.config(bounce.directions, bounce.res);
     cfg.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
+    let sun_search = match a.sun_search.as_deref() {
+        None => None,
+        Some(mode) => {
+            let settings = crate::sun_search::SunSearchSettings {
+                start: (mode == "refine").then_some(scene.sun_direction),
+                coarse: if mode == "refine" { 64 } else { 128 },
+                ..Default::default()
+            };
+            let (view, _) = crate::insert::photo::digital_view(&core, &scene, &config, a.lights, footprint, None)?;
+            let radiance = photo.estimate_radiance();
+            let found = crate::sun_search::search(
+                &core,
+                &scene,
+                &config,
+                footprint,
+                &view,
+                &radiance,
+                photo.clip_level,
+                &settings,
+                &mut |m| eprintln!("{m}"),
+            )?;
+            if found.determined {
+                scene.sun_direction = Vec3::from(found.direction);
+            }
+            Some(found)
+        }
+    };
     let (mut capture, orders) =
         crate::insert::photo::digital_view(&core, &scene, &config, a.lights, footprint, Some(cfg))?;
     let coarse = if bounce.coarse_check {
@@ -105,7 +140,7 @@ fn photo_input(a: &EstimateArgs, photo_path: &Path) -> Result<(crate::estimate_i
     capture.radiance = photo.estimate_radiance();
     capture.meta.truth = None;
     let loaded = crate::estimate_io::LoadedInput { capture, clip_level: photo.clip_level, layout: "photo" };
-    Ok((loaded, PhotoMode { core, footprint, orders, coarse, scene }))
+    Ok((loaded, PhotoMode { core, sun_search, footprint, orders, coarse, scene }))
 }
 
 pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
@@ -161,6 +196,15 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     if let Some(coarse) = photo_mode.as_ref().and_then(|m| m.coarse.as_ref()) {
         coarse.check(&mut fit, &c.radiance, &opts).with_context(context)?;
     }
+    // A sun the shadows do not determine: the estimate used the scene's, and says so.
+    if let Some(why) = photo_mode.as_ref().and_then(|m| m.sun_search.as_ref()).and_then(|r| r.reason.clone()) {
+        let e = &mut fit.estimate;
+        if !e.degenerate {
+            e.uncertain = true;
+        }
+        let why = format!("sun search: {why}; the scene's sun was used");
+        e.reason = Some(e.reason.take().map_or(why.clone(), |r| format!("{r}; {why}")));
+    }
     let (est, bounces, choice) = (fit.estimate, fit.bounces, fit.choice);
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     // With bounce light, the engine light's SH is a light probe at the scene's [object] spot
@@ -194,6 +238,9 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             "misfit_shift": pick(|c| c.misfit_shift),
             // Photo mode's discretization check: |La - La of the digital view with every
             // discretization halved| (in La_stderr already); null without the check.
+            // --sun-search: the direction found, its uncertainty and the candidates it took.
+            "sun_direction": c.meta.sun_direction,
+            "sun_search": photo_mode.as_ref().and_then(|m| m.sun_search.as_ref()),
             "La_discretization": pick(|c| c.la_discretization),
             "Ld_discretization": pick(|c| c.ld_discretization),
             "pixels": est.pixels,
@@ -245,22 +292,40 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             None if bounces > 0 => println!("bounce light: {bounces} bounces"),
             None => {}
         }
-        if let Some(cv) = photo_mode.as_ref().and_then(|m| m.coarse.as_ref()) {
+        if let Some(r) = photo_mode.as_ref().and_then(|m| m.sun_search.as_ref()) {
+            println!(
+                "sun search: elevation {:.2}, azimuth {:.2} deg ({}), {} candidates ({} coarse){}",
+                r.elevation_deg,
+                r.azimuth_deg,
+                r.uncertainty_deg.map_or("not determined".to_string(), |u| format!("+- {u:.2} deg")),
+                r.candidates,
+                r.candidates_coarse,
+                r.moved_deg.map_or(String::new(), |m| format!(", {m:.2} deg from the scene's sun"))
+            );
+        }
+        if let Some(m) = &photo_mode {
             // The largest move of each term, relative, in the coarse view (in ±stderr already).
             let most = |d: fn(&crate::estimator::ChannelEstimate) -> (Option<f64>, Option<f64>)| {
                 est.channels
                     .iter()
                     .filter_map(|c| d(c).0.zip(d(c).1))
                     .map(|(d, v)| d / v.abs().max(1e-12))
-                    .fold(0.0f64, f64::max)
+                    .reduce(f64::max)
+                    .map_or("n/a".to_string(), |x| format!("{:.2} %", 100.0 * x))
             };
-            println!(
-                "discretization check: with {} lights and {}^2 shadow maps (half of each, bounce maps too) La moves {:.2} %, Ld {:.2} % (in ±stderr)",
-                cv.lights,
-                cv.shadow_res,
-                100.0 * most(|c| (c.la_discretization, c.la)),
-                100.0 * most(|c| (c.ld_discretization, c.ld)),
-            );
+            match &m.coarse {
+                Some(cv) => println!(
+                    "discretization check: with {} lights and {}^2 shadow maps (half of each, bounce maps too) La moves {}, Ld {} (in ±stderr)",
+                    cv.lights,
+                    cv.shadow_res,
+                    most(|c| (c.la_discretization, c.la)),
+                    most(|c| (c.ld_discretization, c.ld)),
+                ),
+                None if a.bounce.settings().coarse_check => println!(
+                    "discretization check: not applicable (halving the lights, shadow or bounce maps would go below a setting's minimum)"
+                ),
+                None => {}
+            }
         }
         if let Some(t) = &truth {
             let f = |v: [Option<f64>; 3]| {

@@ -26,10 +26,10 @@ pub struct SunArgs {
     /// ΔT = TT - UT, seconds.
     #[arg(long, value_name = "S", default_value_t = DEFAULT_DELTA_T_S, allow_hyphen_values = true)]
     pub delta_t: f64,
-    /// Air pressure for the refraction correction, mbar (SPA's standard atmosphere).
+    /// Air pressure for the refraction correction, mbar.
     #[arg(long, value_name = "MBAR", default_value_t = STANDARD_PRESSURE_MBAR, allow_hyphen_values = true)]
     pub pressure: f64,
-    /// Air temperature for the refraction correction, degrees C (SPA's standard atmosphere).
+    /// Air temperature for the refraction correction, degrees C.
     #[arg(long, value_name = "C", default_value_t = STANDARD_TEMPERATURE_C, allow_hyphen_values = true)]
     pub temperature: f64,
     /// Print one JSON object instead of the text.

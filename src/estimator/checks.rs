@@ -247,7 +247,8 @@ pub(super) fn normal_class(n: [f32; 3]) -> u8 {
 fn inconsistency(parts: &Parts, total: &Sums, (la, ld): (f64, f64)) -> (Option<f64>, Option<f64>) {
     let shade = &parts.shade;
     // La of the shadowed pixels with Ld fixed: sum w a (y - Ld b) / sum w a^2. Without bounce
-    // light b is 0 there; with it, sunlight reflected into the shadow is b = rho/pi b_sun.
+    // light b is 0 there (up to photo mode's footprint share at shadow edges); with it,
+    // sunlight reflected into the shadow is b = rho/pi b_sun.
     let mut la_inc = (shade.wsum >= 8.0 && shade.aa > 0.0).then(|| ((shade.ay - ld * shade.ab) / shade.aa - la).abs());
     // Ld of one orientation with La fixed: sum w b (y - La a) / sum w b^2.
     let sun_mass: f64 = parts.sunlit.iter().map(|p| p.wsum).sum();

@@ -17,15 +17,20 @@ use super::{Estimate, EstimateOptions, Fit};
 /// Adds the discretization error |est - coarse| of each term to its standard error (in
 /// quadrature; `la_discretization`, `ld_discretization`), and makes the estimate `uncertain`
 /// where a standard error now passes `max_relative_stderr` of its term, saying so. `coarse` is
-/// the same fit (method, bounces) from the halved digital view; a channel whose two fits do
-/// not both estimate both terms is left as it is (its status already says why).
+/// the same fit (method, bounces) from the halved digital view. Every term both fits estimate
+/// is widened, whatever the fit (a sky-only fit's La too); where the two fits do not identify
+/// the same terms, the discretization decides what the data determine, and that is
+/// `uncertain` too.
 pub fn add_discretization(est: &mut Estimate, coarse: &Estimate, opt: &EstimateOptions) {
     let mut added: Vec<String> = vec![];
     for (k, (c, q)) in est.channels.iter_mut().zip(&coarse.channels).enumerate() {
-        if c.fit != Fit::Both || q.fit != Fit::Both {
-            continue;
-        }
         let mut loose = vec![];
+        if c.fit != q.fit && c.fit != Fit::None {
+            loose.push(format!(
+                "the digital view with every discretization halved fits {:?} where this one fits {:?}",
+                q.fit, c.fit
+            ));
+        }
         for (name, v, cv, se, d) in [
             ("La", c.la, q.la, &mut c.la_stderr, &mut c.la_discretization),
             ("Ld", c.ld, q.ld, &mut c.ld_stderr, &mut c.ld_discretization),
@@ -110,6 +115,27 @@ mod tests {
         assert_eq!(c.ld_discretization, Some(0.0));
         assert!((c.ld_stderr.unwrap() - 0.003).abs() < 1e-12);
         assert_eq!(est.status(), "ok", "1.7 % of La is inside 5 %: {:?}", est.reason);
+    }
+
+    #[test]
+    fn a_sky_only_fit_is_widened_too_and_a_change_of_fit_is_uncertain() {
+        let opt = EstimateOptions::default();
+        let sky_only = |la: f64| {
+            let mut e = estimate_of(la, 0.0, 0.003);
+            for c in e.channels.iter_mut() {
+                (c.fit, c.ld, c.ld_stderr) = (Fit::SkyOnly, None, None);
+            }
+            e
+        };
+        let mut est = sky_only(0.30);
+        add_discretization(&mut est, &sky_only(0.304), &opt);
+        assert!((est.channels[0].la_stderr.unwrap() - 0.005).abs() < 1e-12, "the sky-only La is widened");
+        assert_eq!(est.channels[0].ld_discretization, None);
+        assert_eq!(est.status(), "ok");
+        let mut est = estimate_of(0.30, 1.0, 0.003);
+        add_discretization(&mut est, &sky_only(0.30), &opt);
+        assert_eq!(est.status(), "uncertain");
+        assert!(est.reason.unwrap().contains("SkyOnly"));
     }
 
     #[test]

@@ -11,7 +11,7 @@ pub const BOUNCE_MARGIN: f64 = 0.002;
 
 /// The candidates' fits and the choice.
 pub struct BounceChoice {
-    /// Element K: the estimate with bounces 1..=K (K = 0: none).
+    /// Element K: the estimate with bounces 1..=K (K = 0: the base as it is, its own `bounce`).
     pub estimates: Vec<Estimate>,
     /// Element K: the held-out residual (sum over channels; None where a channel had none).
     pub held_out: Vec<Option<f64>>,

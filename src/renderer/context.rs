@@ -151,6 +151,11 @@ impl RenderContext {
         self.lights_written = Some((sun, n, m));
     }
 
+    /// The light records no longer match what `write_lights` last wrote (the next call writes).
+    pub(super) fn forget_lights(&mut self) {
+        self.lights_written = None;
+    }
+
     /// Writes record `index` alone (the loop's per-frame sun; that frame in flight is done).
     pub(super) fn write_light(&mut self, index: u32, dir: Vec3) {
         let record = light_basis(dir);

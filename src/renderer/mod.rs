@@ -214,6 +214,13 @@ impl Renderer {
         self.views.render_frame(&mut self.ctx, p, progress)
     }
 
+    /// The sun shadow `s` of the digital view under `p.sun_direction` (and `p`'s camera), on
+    /// the G-buffer `render_frame` left: only the sun map and `s` are rendered. The sun search
+    /// (`sun_search`) scores candidate directions with it.
+    pub fn render_sun_shadow(&mut self, p: &FrameParams) -> Result<Vec<f32>, RenderError> {
+        self.views.render_sun_shadow(&mut self.ctx, p)
+    }
+
     /// The last captured frame's textures, read in place from the mapped staging buffers.
     pub fn read_capture(&self, p: &FrameParams) -> Capture {
         self.views.read_capture(&self.ctx, p)

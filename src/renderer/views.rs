@@ -243,6 +243,24 @@ impl Views {
         Ok(stats)
     }
 
+    /// The digital view's `s` alone under `p`'s sun, on the G-buffer of the last frame (the
+    /// sun map and `s` re-rendered, read back and waited for): one candidate of the sun search.
+    pub(super) fn render_sun_shadow(&self, ctx: &mut RenderContext, p: &FrameParams) -> Result<Vec<f32>, RenderError> {
+        // The ring is idle (every call waits): the sun's record is rewritten in place, and the
+        // next full frame rewrites all of them.
+        ctx.write_light(SUN_INDEX, p.sun_direction.normalize());
+        ctx.forget_lights();
+        let cb = ctx.ring.begin()?;
+        full_barrier(&ctx.core, cb);
+        self.record_sun_and_s(ctx, cb, ctx.config.shadow_res, DIGITAL, self.t.sun_shadow, p);
+        full_barrier(&ctx.core, cb);
+        record_copy(&ctx.core, cb, &ctx.pool, self.t.sun_shadow, self.t.staging_shadow);
+        record_host_read_barrier(&ctx.core, cb);
+        ctx.ring.submit(cb)?;
+        ctx.ring.wait_all()?;
+        Ok(ctx.pool.texels(self.t.staging_shadow).to_vec())
+    }
+
     /// The sun map at `res` and `s` (slot `slot`'s G-buffer) into `target`.
     fn record_sun_and_s(
         &self,

@@ -72,8 +72,9 @@ struct SunDesc {
     direction: Option<[f32; 3]>,
     #[serde(deserialize_with = "exactly3")]
     irradiance: [f32; 3],
-    /// Time and place instead of a direction (`crate::sun`): RFC 3339 with offset.
-    time: Option<String>,
+    /// Time and place instead of a direction (`crate::sun`): RFC 3339 with offset, quoted or
+    /// as a TOML offset date-time.
+    time: Option<TimeDesc>,
     latitude: Option<f64>,
     longitude: Option<f64>,
     height_m: Option<f64>,
@@ -81,6 +82,23 @@ struct SunDesc {
     delta_t_s: Option<f64>,
     pressure_mbar: Option<f64>,
     temperature_c: Option<f64>,
+}
+
+/// `sun.time`: a string, or TOML's own date-time (`time = 2026-06-21T15:00:00+02:00`).
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum TimeDesc {
+    Text(String),
+    Toml(toml::value::Datetime),
+}
+
+impl TimeDesc {
+    fn text(&self) -> String {
+        match self {
+            TimeDesc::Text(s) => s.clone(),
+            TimeDesc::Toml(d) => d.to_string(),
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -258,9 +276,22 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
                 delta_t_s: s.delta_t_s.unwrap_or(crate::sun::DEFAULT_DELTA_T_S),
                 pressure_mbar: s.pressure_mbar.unwrap_or(crate::sun::STANDARD_PRESSURE_MBAR),
                 temperature_c: s.temperature_c.unwrap_or(crate::sun::STANDARD_TEMPERATURE_C),
-                time: crate::sun::parse_time(t).map_err(|e| field(sspan.clone(), "sun.time", format!("{e:#}")))?,
+                time: crate::sun::parse_time(&t.text()).map_err(|e| field(sspan.clone(), "sun.time", format!("{e:#}")))?,
             };
-            crate::sun::solar_position(&place).map_err(|e| field(sspan.clone(), "sun", format!("{e:#}")))?;
+            crate::sun::solar_position(&place).map_err(|e| {
+                // The error starts with the input's name: point at its field.
+                let m = format!("{e:#}");
+                let name = match m.split_whitespace().next().unwrap_or("") {
+                    "latitude" => "sun.latitude",
+                    "longitude" => "sun.longitude",
+                    "height" => "sun.height_m",
+                    "north_deg" => "sun.north_deg",
+                    "delta_t" => "sun.delta_t_s",
+                    "pressure" => "sun.pressure_mbar",
+                    _ => "sun.time",
+                };
+                field(sspan.clone(), name, m)
+            })?;
             Some(place)
         }
         None if place_given || atmosphere_given => {
