@@ -146,6 +146,17 @@ fn downsample(v: &[[f32; 3]], w: u32, h: u32, f: u32) -> Vec<[f32; 3]> {
 /// pixel, box-averaged). Printed beside it: what the pixel-centre G-buffer sample costs (the
 /// thesis scenes' textures are fine-grained: a pixel covers many texels), and both over every
 /// foreground pixel (silhouettes and shadow edges included).
+/// The worst relative La/Ld error of `estimate --json` output against `scene`'s light.
+fn worst_json_error(j: &serde_json::Value, scene: &sunsky::scene::Scene) -> f64 {
+    (0..3)
+        .map(|k| {
+            let la = (j["La"][k].as_f64().unwrap() / scene.la[k] as f64 - 1.0).abs();
+            let ld = (j["Ld"][k].as_f64().unwrap() / scene.ld[k] as f64 - 1.0).abs();
+            la.max(ld)
+        })
+        .fold(0.0, f64::max)
+}
+
 #[test]
 fn direct_only_path_tracing_matches_the_camera_view() {
     let Some(py) = mitsuba() else { return };
@@ -595,13 +606,7 @@ fn the_photo_footprint_carries_the_direct_only_accuracy() {
         let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         let expect = footprint.map_or(4, |k| k.parse().unwrap());
         assert_eq!(j["footprint"], expect, "--footprint {footprint:?} ran with {}", j["footprint"]);
-        let w = (0..3)
-            .map(|k| {
-                let la = (j["La"][k].as_f64().unwrap() / scene.la[k] as f64 - 1.0).abs();
-                let ld = (j["Ld"][k].as_f64().unwrap() / scene.ld[k] as f64 - 1.0).abs();
-                la.max(ld)
-            })
-            .fold(0.0, f64::max);
+        let w = worst_json_error(&j, &scene);
         eprintln!("--footprint {footprint:?}: worst error {:.2} %, status {}", 100.0 * w, j["status"]);
         (w, j["status"].as_str().unwrap().to_string())
     };
@@ -637,13 +642,7 @@ fn bounce_columns_carry_the_interreflected_accuracy() {
             }
             k => assert_eq!(j["bounces"], k.parse::<u32>().unwrap(), "{j}"),
         }
-        let w = (0..3)
-            .map(|k| {
-                let la = (j["La"][k].as_f64().unwrap() / scene.la[k] as f64 - 1.0).abs();
-                let ld = (j["Ld"][k].as_f64().unwrap() / scene.ld[k] as f64 - 1.0).abs();
-                la.max(ld)
-            })
-            .fold(0.0, f64::max);
+        let w = worst_json_error(&j, &scene);
         eprintln!("{photo} --bounces {bounces}: worst error {:.2} %, status {}", 100.0 * w, j["status"]);
         (w, j["status"].as_str().unwrap().to_string())
     };
@@ -869,13 +868,7 @@ fn the_sun_search_finds_the_sun_of_a_path_traced_photo() {
         s["direction"][2].as_f64().unwrap() as f32,
     );
     let err = sunsky::sun_search::angle_deg(d, scene.sun_direction);
-    let worst = (0..3)
-        .map(|k| {
-            let la = (j["La"][k].as_f64().unwrap() / scene.la[k] as f64 - 1.0).abs();
-            let ld = (j["Ld"][k].as_f64().unwrap() / scene.ld[k] as f64 - 1.0).abs();
-            la.max(ld)
-        })
-        .fold(0.0, f64::max);
+    let worst = worst_json_error(&j, &scene);
     eprintln!(
         "path-traced sun search: {err:.2} deg off, {} candidates, La/Ld worst {:.2} %",
         s["candidates"],
