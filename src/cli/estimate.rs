@@ -103,6 +103,7 @@ fn photo_input(a: &EstimateArgs, photo_path: &Path) -> Result<(crate::estimate_i
     let bounce = a.bounce.settings();
     let cfg = bounce.bounces.config(bounce.directions, bounce.res);
     cfg.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
+    let radiance = photo.estimate_radiance();
     let sun_search = match a.sun_search.as_deref() {
         None => None,
         Some(mode) => {
@@ -112,7 +113,6 @@ fn photo_input(a: &EstimateArgs, photo_path: &Path) -> Result<(crate::estimate_i
                 ..Default::default()
             };
             let (view, _) = crate::insert::photo::digital_view(&core, &scene, &config, a.lights, footprint, None)?;
-            let radiance = photo.estimate_radiance();
             let found = crate::sun_search::search(
                 &core,
                 &scene,
@@ -137,7 +137,7 @@ fn photo_input(a: &EstimateArgs, photo_path: &Path) -> Result<(crate::estimate_i
     } else {
         None
     };
-    capture.radiance = photo.estimate_radiance();
+    capture.radiance = radiance;
     capture.meta.truth = None;
     let loaded = crate::estimate_io::LoadedInput { capture, clip_level: photo.clip_level, layout: "photo" };
     Ok((loaded, PhotoMode { core, sun_search, footprint, orders, coarse, scene }))

@@ -70,30 +70,10 @@ mod tests {
     use super::*;
 
     fn estimate_of(la: f64, ld: f64, se: f64) -> Estimate {
-        let c = super::super::ChannelEstimate {
-            la: Some(la),
-            ld: Some(ld),
-            la_stderr: Some(se),
-            ld_stderr: Some(se),
-            la_stderr_jackknife: None,
-            ld_stderr_jackknife: None,
-            la_inconsistency: None,
-            ld_inconsistency: None,
-            la_discretization: None,
-            ld_discretization: None,
-            inlier_fraction: Some(1.0),
-            misfit_shift: None,
-            held_out_rss: None,
-            residual_rms: None,
-            pixels: 100,
-            sunlit_pixels: 50,
-            condition: None,
-            condition_scaled: None,
-            fit: Fit::Both,
-            reason: None,
-            iterations: 0,
-            converged: true,
-        };
+        // A channel with both terms fitted, from the estimator's own empty channel.
+        let mut c = super::super::checks::empty_channel(&Default::default());
+        (c.la, c.ld, c.la_stderr, c.ld_stderr) = (Some(la), Some(ld), Some(se), Some(se));
+        (c.fit, c.pixels, c.sunlit_pixels) = (Fit::Both, 100, 50);
         Estimate {
             channels: [c.clone(), c.clone(), c],
             pixels: 100,

@@ -278,7 +278,7 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
                 temperature_c: s.temperature_c.unwrap_or(crate::sun::STANDARD_TEMPERATURE_C),
                 time: crate::sun::parse_time(&t.text()).map_err(|e| field(sspan.clone(), "sun.time", format!("{e:#}")))?,
             };
-            crate::sun::solar_position(&place).map_err(|e| {
+            let position = crate::sun::solar_position(&place).map_err(|e| {
                 // The error starts with the input's name: point at its field.
                 let m = format!("{e:#}");
                 let name = match m.split_whitespace().next().unwrap_or("") {
@@ -292,7 +292,7 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
                 };
                 field(sspan.clone(), name, m)
             })?;
-            Some(place)
+            Some((place, position))
         }
         None if place_given || atmosphere_given => {
             return Err(field(
@@ -303,33 +303,30 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
         }
         None => None,
     };
-    let sun_direction = match (s.direction, s.elevation_deg, s.azimuth_deg) {
-        _ if sun_place.is_some() => {
-            let p = sun_place.as_ref().expect("checked");
-            Vec3::from(crate::sun::solar_position(p).expect("checked above").direction)
-        }
-        (Some(d), None, None) => {
+    let sun_direction = match (&sun_place, s.direction, s.elevation_deg, s.azimuth_deg) {
+        (Some((_, pos)), ..) => Vec3::from(pos.direction),
+        (None, Some(d), None, None) => {
             let v = Vec3::from(d);
             if !v.is_finite() || v.length() < 1e-6 {
                 return Err(field(sspan, "sun.direction", "must be a finite non-zero vector".into()));
             }
             v.normalize()
         }
-        (None, Some(el), az) => {
+        (None, None, Some(el), az) => {
             let az = az.unwrap_or(0.0);
             if !(-90.0..=90.0).contains(&el) || !az.is_finite() {
                 return Err(field(sspan, "sun.elevation_deg", format!("{el} is not in [-90, 90]")));
             }
             sun_direction_from_angles(el, az)
         }
-        (Some(_), _, _) => {
+        (None, Some(_), _, _) => {
             return Err(field(
                 sspan,
                 "sun.direction",
                 "give either direction or elevation_deg/azimuth_deg, not both".into(),
             ))
         }
-        (None, None, _) => {
+        (None, None, None, _) => {
             return Err(field(
                 sspan,
                 "sun.elevation_deg",
@@ -379,7 +376,7 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
         source: Some(PathBuf::from(file)),
         camera,
         sun_direction,
-        sun_place,
+        sun_place: sun_place.map(|(place, _)| place),
         ld: s.irradiance,
         la: k.irradiance,
         lights: lights as u32,
