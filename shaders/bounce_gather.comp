@@ -4,7 +4,8 @@
 // and per unit Ld (sun), RGB, everything is irradiance normalised like the sky visibility c.
 //
 // mode 0 (direct), per surfel texel y: the light it reflects after no bounce,
-//     R0 = rho * (c(y), s(y) max(0, n.l)), c(y) = (4/M) sum_{d_i up} V_i max(0, n.d_i);
+//     R0 = rho * (c(y), s(y) max(0, n.l)), c(y) = (4/M) sum_{d_i up} V_i f_i max(0, n.d_i)
+//     (f_i = dirs[i].dir.w, the sky's shape, src/sky.rs);
 //     T_a = R0. With sun_dir.w = 1 only the sun part is recomputed (the loop's refresh).
 // mode 1 (iterate), per surfel texel y: T_out = R0 + rho * G[T_in](y): one bounce more.
 // mode 2 (gather), per point x (position, normal): out = G[T_in](x).
@@ -162,7 +163,7 @@ void main() {
             for (uint i = 0u; i < M; ++i) {
                 float ndl_i = dot(n, dirs[i].dir.xyz);
                 if (ndl_i <= 0.0 || dirs[i].dir.y <= 0.0) continue;
-                if (occluder(i, p, n) < 0) c += ndl_i;
+                if (occluder(i, p, n) < 0) c += ndl_i * dirs[i].dir.w;
             }
             sky_r0 = rho * (c * pc.f.x);
         }

@@ -3,7 +3,8 @@
 // shadow maps (sun map; hemisphere array, layer j = light j + 1) combined with maps of the
 // object alone, V = V_scene * V_object, so moving the object re-renders only its own maps.
 // Outputs, per pixel of the after-view G-buffer:
-//   vis0 = (s_before, s_after, c_before, c_after)   model visibilities (cosine-weighted c)
+//   vis0 = (s_before, s_after, c_before, c_after)   model visibilities (cosine-weighted c, each
+//                                                    light weighted by the sky's shape, dir.w)
 //   vis1 = (c'_before, c'_after, 0, 0)               thesis-style sky term: (1/N) sum V_i, no cosine
 #extension GL_GOOGLE_include_directive : require
 #include "common_light.glsl"
@@ -61,7 +62,7 @@ void main() {
         float ndl = dot(n, lights[i].dir.xyz);
         if (ndl <= 0.0) continue;
         vec2 v = visibility(i, p, n);
-        c += v * ndl;
+        c += v * (ndl * lights[i].dir.w);
         c_flat += v;
     }
     float k = pc.weight.x;

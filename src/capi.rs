@@ -434,10 +434,16 @@ fn c_estimate(est: &crate::estimator::Estimate, sun: glam::Vec3, up: glam::Vec3)
 
 /// The C view of an estimate record.
 fn c_record(e: &EstimateRecord, sun: glam::Vec3, up: glam::Vec3) -> SunskyEstimate {
+    c_record_sky(e, sun, up, &crate::sky::SkyShape::uniform())
+}
+
+/// The C view of an estimate record whose model has the sky of shape `sky` (its engine
+/// light's SH holds that sky, `EngineLight::with_sky`).
+fn c_record_sky(e: &EstimateRecord, sun: glam::Vec3, up: glam::Vec3, sky: &crate::sky::SkyShape) -> SunskyEstimate {
     let f = |v: [f64; 3]| v.map(|x| x as f32);
     let (la, ld) = (f(e.la), f(e.ld));
     let zero = |v: [f32; 3]| v.map(|x| if x.is_finite() { x } else { 0.0 });
-    let light = EngineLight::new(zero(la), zero(ld), sun, up);
+    let light = EngineLight::with_sky(zero(la), zero(ld), sun, up, sky);
     SunskyEstimate {
         la,
         ld,
@@ -468,6 +474,8 @@ pub struct SunskyLoop {
     frame_loop: crate::frame_loop::FrameLoop,
     /// Where the object was made (the scene's `[object]` spot); positions are relative to it.
     spot: glam::Vec3,
+    /// The scene's sky model (the engine light's SH holds it).
+    sky: crate::sky::SkyModel,
 }
 
 /// How captures and the loop are rendered.
@@ -749,6 +757,7 @@ pub unsafe extern "C" fn sunsky_photo_composite(
             None,
             footprint,
             crate::insert::photo::BounceSettings { bounces, ..Default::default() },
+            crate::insert::sky_choice::SkyArg::Scene,
             &mut |_| {},
         )
         .map_err(|e| Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("{e:#}")))?;
@@ -761,7 +770,12 @@ pub unsafe extern "C" fn sunsky_photo_composite(
                 px[..3].copy_from_slice(&res.composite[y * img.width as usize + x]);
             }
         }
-        *out = c_estimate(&res.estimate, sc.scene.sun_direction, glam::Vec3::Y);
+        *out = c_record_sky(
+            &EstimateRecord::new(0, &res.estimate),
+            sc.scene.sun_direction,
+            glam::Vec3::Y,
+            &sc.scene.sky.shape(sc.scene.sun_direction),
+        );
         Ok(())
     })
 }
@@ -821,7 +835,7 @@ pub unsafe extern "C" fn sunsky_loop_create_bounces(
         ls.check().map_err(|e| setting_fail(&e))?;
         let frame_loop =
             crate::frame_loop::FrameLoop::new(c.core.clone(), sc.scene.clone(), object, ls).map_err(render_error)?;
-        *out = register(SunskyLoop { frame_loop, spot }, Kind::Loop);
+        *out = register(SunskyLoop { frame_loop, spot, sky: sc.scene.sky }, Kind::Loop);
         Ok(())
     })
 }
@@ -861,7 +875,7 @@ pub unsafe extern "C" fn sunsky_loop_latest(lp: *mut SunskyLoop, out: *mut Sunsk
             return fail(SUNSKY_ERROR_NOT_READY, "no estimate yet: run some frames first");
         };
         let sun = l.frame_loop.light_of(e.frame).sun_direction;
-        *out = c_record(&e, sun, glam::Vec3::Y);
+        *out = c_record_sky(&e, sun, glam::Vec3::Y, &l.sky.shape(sun));
         if let Some(c) = changed.as_mut() {
             *c = l.frame_loop.changes();
         }

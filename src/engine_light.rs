@@ -7,7 +7,9 @@
 //! radiance is `rho / pi * intensity`).
 //!
 //! **Sky SH.** The sky model is uniform radiance `La / pi` over the upper hemisphere (`up`),
-//! nothing below: an unoccluded surface facing up gets irradiance La. `sh` holds the projection
+//! nothing below: an unoccluded surface facing up gets irradiance La. Under a shaped sky
+//! (`crate::sky`, e.g. Hosek-Wilkie) the radiance is `La / pi * f(w)` (`with_sky`), projected
+//! numerically; an unoccluded surface facing up still gets La. `sh` holds the projection
 //! `L_lm = integral L(w) Y_lm(w) dw` of that radiance onto the real SH basis, in the order
 //! (l, m) = (0,0), (1,-1), (1,0), (1,1), (2,-2), (2,-1), (2,0), (2,1), (2,2), with
 //! ```text
@@ -72,9 +74,37 @@ impl EngineLight {
         EngineLight { direction: sun_direction.normalize_or_zero().into(), intensity: ld, sh }
     }
 
+    /// From an estimate under a sky of shape `sky` (`crate::sky`; world +Y up): the radiance
+    /// `La / pi * f(w)` projected over 4096 directions of the upper hemisphere (each worth
+    /// 2 pi / 4096 sr). The uniform sky is `new`, in closed form.
+    pub fn with_sky(
+        la: [f32; 3],
+        ld: [f32; 3],
+        sun_direction: Vec3,
+        up: Vec3,
+        sky: &crate::sky::SkyShape,
+    ) -> EngineLight {
+        if sky.is_uniform() {
+            return EngineLight::new(la, ld, sun_direction, up);
+        }
+        let dirs = crate::hemisphere::hemisphere_directions(4096);
+        let w = 2.0 * std::f32::consts::PI / dirs.len() as f32;
+        let mut sh = [0.0f32; 27];
+        for d in &dirs {
+            let y = sh_basis(*d);
+            let f = sky.factor(*d) * w / std::f32::consts::PI;
+            for (i, yi) in y.iter().enumerate() {
+                for k in 0..3 {
+                    sh[3 * i + k] += la[k] * f * yi;
+                }
+            }
+        }
+        EngineLight { direction: sun_direction.normalize_or_zero().into(), intensity: ld, sh }
+    }
+
     /// From an estimate and a light probe at the object's spot (`BounceRenderer::probe`): the
     /// SH holds all the light that arrives there but the sun's direct beam, per direction of
-    /// the probe: the sky where it is open and up (radiance La/pi), the twin's surfaces where
+    /// the probe: the sky where it is open and up (radiance La/pi f(w), `sky`'s shape), the twin's surfaces where
     /// they block it (their radiance `(La sky + Ld sun) / pi`: the sky and sun light they
     /// reflect after bounces 1 to K), nothing where it is open and down. Each direction is
     /// worth 4 pi / M sr. Under a roof the sky is cut, next to a sunlit wall the wall adds.
@@ -84,6 +114,7 @@ impl EngineLight {
         sun_direction: Vec3,
         up: Vec3,
         probe: &[crate::renderer::ProbeSample],
+        sky: &crate::sky::SkyShape,
     ) -> EngineLight {
         let up = up.normalize_or(Vec3::Y);
         let w = 4.0 * std::f32::consts::PI / probe.len().max(1) as f32;
@@ -94,7 +125,7 @@ impl EngineLight {
                 if p.blocked {
                     (la[k] * p.sky[k] + ld[k] * p.sun[k]) / std::f32::consts::PI
                 } else if p.direction.dot(up) > 0.0 {
-                    la[k] / std::f32::consts::PI
+                    la[k] / std::f32::consts::PI * if sky.is_uniform() { 1.0 } else { sky.factor(p.direction) }
                 } else {
                     0.0
                 }
@@ -153,5 +184,44 @@ mod tests {
         // ARKit planes: R's 9, then G's, then B's.
         let p = e.sh_planes();
         assert_eq!((p[0], p[9], p[18], p[1]), (e.sh[0], e.sh[1], e.sh[2], e.sh[3]));
+    }
+
+    /// Under the clear sky the SH irradiance follows the shaped sky: c integrated with the
+    /// sky's weights for the normals that see most of it, the sun side brighter than the side
+    /// away from it, and an upward surface still gets La. (Order-2 SH smooth the
+    /// circumsolar peak: the tolerance is 6 % for these normals.)
+    #[test]
+    fn sh_irradiance_follows_a_shaped_sky() {
+        let la = [0.3f32, 0.35, 0.4];
+        let sun = crate::scene::sun_direction_from_angles(30.0, 60.0);
+        let shape = crate::sky::SkyModel::HosekWilkie { turbidity: 3.0 }.shape(sun);
+        let e = EngineLight::with_sky(la, [1.0; 3], sun, Vec3::Y, &shape);
+        let dirs = hemisphere_directions(4096);
+        let c_of = |n: Vec3| sky_weight(4096) * dirs.iter().map(|d| shape.factor(*d) * n.dot(*d).max(0.0)).sum::<f32>();
+        for (name, n) in [
+            ("up", Vec3::Y),
+            ("towards the sun", Vec3::new(sun.x, 1.0, sun.z).normalize()),
+            ("away", Vec3::new(-sun.x, 1.0, -sun.z).normalize()),
+        ] {
+            let got = e.sh_irradiance(n);
+            let want = c_of(n);
+            for k in 0..3 {
+                assert!(
+                    (got[k] - la[k] * want).abs() <= 0.06 * la[k] * want,
+                    "{name}, channel {k}: SH {} vs {}",
+                    got[k],
+                    la[k] * want
+                );
+            }
+        }
+        assert!((c_of(Vec3::Y) - 1.0).abs() < 2e-3);
+        let towards = e.sh_irradiance(Vec3::new(sun.x, 0.0, sun.z).normalize())[1];
+        let away = e.sh_irradiance(Vec3::new(-sun.x, 0.0, -sun.z).normalize())[1];
+        assert!(towards > 1.5 * away, "towards the sun {towards}, away {away}");
+        // The uniform shape is the closed form.
+        assert_eq!(
+            EngineLight::with_sky(la, [1.0; 3], sun, Vec3::Y, &crate::sky::SkyShape::uniform()),
+            EngineLight::new(la, [1.0; 3], sun, Vec3::Y)
+        );
     }
 }

@@ -13,7 +13,9 @@
 use glam::Vec3;
 
 /// Per-light record as the shaders read it (std430: three vec4s).
-/// `right`, `up`: the light's image-plane axes; `dir`: unit vector towards the light.
+/// `right`, `up`: the light's image-plane axes; `dir.xyz`: unit vector towards the light;
+/// `dir.w`: the sky's relative radiance `f(d)` there (`crate::sky`; 1 for the uniform sky),
+/// the weight every sum of the sky over lights gives it.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct LightGpu {
@@ -55,13 +57,18 @@ pub fn sky_weight(n: u32) -> f32 {
     2.0 / n as f32
 }
 
-/// The shadow-projection basis of a directional light towards `dir`.
+/// The shadow-projection basis of a directional light towards `dir`, sky weight 1 (uniform).
 pub fn light_basis(dir: Vec3) -> LightGpu {
+    light_basis_weighted(dir, 1.0)
+}
+
+/// The shadow-projection basis of a directional light towards `dir`, with sky weight `f`.
+pub fn light_basis_weighted(dir: Vec3, f: f32) -> LightGpu {
     let d = dir.normalize();
     let helper = if d.y.abs() < 0.99 { Vec3::Y } else { Vec3::X };
     let right = helper.cross(d).normalize();
     let up = d.cross(right);
-    LightGpu { right: right.extend(0.0).into(), up: up.extend(0.0).into(), dir: d.extend(0.0).into() }
+    LightGpu { right: right.extend(0.0).into(), up: up.extend(0.0).into(), dir: d.extend(f).into() }
 }
 
 /// Shadow-map coordinates of world point `p` for a light (as the shaders compute them): x, y in

@@ -16,6 +16,7 @@
 //! - [`protocol`]: the thesis's light-over-time protocols (day cycle, light steps)
 //! - [`eval`]: the thesis's evaluation protocols, report and charts
 //! - [`study`]: the hemisphere light-count study (speed against accuracy, auto pick, shards)
+//! - [`sky`]: the sky's shape (uniform, Hosek-Wilkie) as weights of the hemisphere lights
 //! - [`sun`]: the sun's position from time and place (NREL SPA) in the twin's frame
 //! - [`sun_search`]: the sun direction from a photo's shadows (`estimate --photo --sun-search`)
 //! - [`stability`]: degradation sweeps, breakdown points, confidence calibration
@@ -47,6 +48,7 @@ pub mod renderer;
 pub mod scene;
 pub mod settings;
 pub mod shaders;
+pub mod sky;
 pub mod stability;
 pub mod study;
 pub mod sun;

@@ -60,6 +60,16 @@ impl Default for SunSearchSettings {
     }
 }
 
+/// The candidates' sun maps have this many times the texels a side of the estimate's shadow
+/// maps. A shadow edge then moves a quarter as far per texel of map bias: on the four scenes'
+/// path-traced photos (160x120, from 9 and 14 degrees off, photo mode's 1024-texel maps) the
+/// direction found came 0.32, 0.47, 0.36 and 2.62 degrees from the truth at scale 1 and 0.18,
+/// 0.19, 0.17 and 1.36 at scale 2; `estimate --photo --sun-search refine` took 22-28 s
+/// against 23-26 s (docs/sun.md).
+pub const SUN_MAP_SCALE: u32 = 2;
+/// The largest sun map the search renders (the renderer's limit).
+const MAX_SUN_MAP_RES: u32 = 8192;
+
 /// What the search found.
 #[derive(Clone, Debug, Serialize)]
 pub struct SunSearchResult {
@@ -236,10 +246,12 @@ pub fn search(
             bail!("sun search start {d}: must be a finite non-zero direction");
         }
     }
-    // The G-buffer at the footprint's samples; one hemisphere light (c comes from `view`).
+    // The G-buffer at the footprint's samples; one hemisphere light (c comes from `view`); the
+    // candidates' sun maps at `SUN_MAP_SCALE` times the view's shadow resolution.
     let mut big = config.clone();
     big.width *= footprint;
     big.height *= footprint;
+    big.shadow_res = (config.shadow_res * SUN_MAP_SCALE).min(MAX_SUN_MAP_RES);
     let mut renderer = Renderer::new(core.clone(), scene.clone(), big)?;
     let mut params = FrameParams::from_scene(scene, 1);
     params.lights = 1;

@@ -254,6 +254,7 @@ fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
             None,
             Footprint::Samples(footprint),
             Default::default(),
+            sunsky::insert::sky_choice::SkyArg::Scene,
             &mut |_| {},
         )
         .expect("photo insert runs")
@@ -876,4 +877,117 @@ fn the_sun_search_finds_the_sun_of_a_path_traced_photo() {
     );
     assert!(err <= 2.0 && s["determined"] == true, "{err} deg: {s}");
     assert!(worst < 0.02, "with the sun found: {:.2} %", 100.0 * worst);
+}
+
+/// `--sky auto` on sunsky's own camera views: rendered under the Hosek-Wilkie sky (the camera
+/// view's hemisphere lights weighted by each channel's shape), the photo gets that sky and its
+/// light back; rendered under the uniform sky, it keeps the uniform one.
+#[test]
+fn auto_sky_chooses_the_shape_a_photo_was_rendered_under() {
+    use sunsky::insert::photo::{BounceSettings, Bounces};
+    use sunsky::sky::SkyModel;
+    let core = core();
+    let base = shipped("wall_holes");
+    assert_eq!(base.sky, SkyModel::Uniform);
+    for truth in [SkyModel::HosekWilkie { turbidity: 3.0 }, SkyModel::Uniform] {
+        let scene = sunsky::scene::Scene { sky: truth, ..base.clone() };
+        // Each channel of the photo rendered under that channel's shape (sunsky's camera
+        // view takes one shape for all three: `FrameParams::sky_channel`).
+        let mut r = sunsky::renderer::Renderer::new(core.clone(), scene.clone(), config(120, 90, 1024, 1024)).unwrap();
+        let mut p = sunsky::renderer::FrameParams::from_scene(&scene, 128);
+        p.lights = 128;
+        let mut radiance = vec![[0.0f32; 3]; 120 * 90];
+        for k in 0..3u8 {
+            p.sky_channel = sunsky::sky::ShapeChannel::Rgb(k);
+            let (cap, _) = render(&mut r, &p);
+            radiance.iter_mut().zip(&cap.radiance).for_each(|(o, c)| o[k as usize] = c[k as usize]);
+        }
+        drop(r);
+        let photo = sunsky::estimate_io::Photo {
+            width: 120,
+            height: 90,
+            radiance,
+            clipped: vec![false; 120 * 90],
+            clip_level: None,
+            kind: "exr",
+        };
+        let bounce = BounceSettings { bounces: Bounces::Fixed(0), coarse_check: false, ..Default::default() };
+        let opts = sunsky::estimator::EstimateOptions::default();
+        let chosen = sunsky::insert::sky_choice::choose_sky(
+            &core,
+            &base,
+            &config(120, 90, 1024, 1024),
+            128,
+            1,
+            bounce,
+            &photo.radiance,
+            None,
+            &opts,
+            &mut |_| {},
+        )
+        .expect("the choice runs");
+        eprintln!("rendered under {truth}: chose {} ({})", chosen.model, chosen.report.reason);
+        assert_eq!(chosen.model, truth, "{}", chosen.report.reason);
+        assert_eq!(chosen.report.candidates.len(), 1 + sunsky::sky::AUTO_TURBIDITIES.len());
+        let est = sunsky::estimator::estimate(&chosen.view.estimate_input(), &opts).unwrap();
+        for k in 0..3 {
+            let (la, ld) = (est.channels[k].la.unwrap(), est.channels[k].ld.unwrap());
+            let (tla, tld) = (scene.la[k] as f64, scene.ld[k] as f64);
+            assert!(
+                ((la - tla) / tla).abs() < 0.01 && ((ld - tld) / tld).abs() < 0.01,
+                "{truth}, channel {k}: La {la} (truth {tla}), Ld {ld} (truth {tld})"
+            );
+        }
+    }
+    assert_clean(&core);
+}
+
+/// Under Mitsuba's clear sky (its `sunsky` emitter: Hosek-Wilkie at turbidity 3, scaled to the
+/// twin's La by the white-plane check in tools/mitsuba_reference.py), `--sky auto` chooses the
+/// Hosek-Wilkie sky and estimates the light closer to the truth than the uniform sky does; on
+/// the path tracer's uniform-sky photo it keeps the uniform sky. Direct-only photos with
+/// `--bounces 0` (the interreflected four scenes are in docs/sky.md): the candidates need no
+/// bounce light, which keeps the test short.
+#[test]
+fn auto_sky_chooses_the_clear_sky_of_a_path_traced_photo() {
+    let Some(py) = mitsuba() else { return };
+    let scene = shipped("wall_holes");
+    let run = |photo: &Path, sky: &str| -> serde_json::Value {
+        let o = sunsky()
+            .args([
+                "estimate",
+                "scenes/wall_holes.toml",
+                "--json",
+                "--validation",
+                "--no-coarse-check",
+                "--bounces",
+                "0",
+            ])
+            .args(["--sky", sky])
+            .arg("--photo")
+            .arg(photo)
+            .output()
+            .unwrap();
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stderr)))
+    };
+    let (_, clear) =
+        reference(&py, "wall_holes", 120, 90, 32, &["--sky", "hosek-wilkie:3", "--direct-only", "--no-object"]);
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(clear.join("reference.json")).unwrap()).unwrap();
+    assert!(meta["sky"]["white_plane_vs_integrated_worst"].as_f64().unwrap() < 0.02, "{}", meta["sky"]);
+    let uniform = run(&clear.join("photo_direct.exr"), "uniform");
+    let auto = run(&clear.join("photo_direct.exr"), "auto");
+    let (wu, wa) = (worst_json_error(&uniform, &scene), worst_json_error(&auto, &scene));
+    eprintln!(
+        "clear sky: uniform worst {:.2} %, auto ({}) worst {:.2} %; {}",
+        100.0 * wu,
+        auto["sky"]["chosen"],
+        100.0 * wa,
+        auto["sky"]["reason"]
+    );
+    assert!(auto["sky"]["chosen"].as_str().unwrap().starts_with("hosek-wilkie"), "{}", auto["sky"]);
+    assert!(wa < 0.5 * wu && wa < 0.06, "auto {wa}, uniform {wu}");
+    let (_, flat) = reference(&py, "wall_holes", 120, 90, 32, &["--direct-only", "--no-object"]);
+    let kept = run(&flat.join("photo_direct.exr"), "auto");
+    assert_eq!(kept["sky"]["chosen"], "uniform", "{}", kept["sky"]);
 }

@@ -100,6 +100,17 @@ fn bad_scene_files_name_file_line_and_field() {
     assert!(e2.contains("sky"), "missing table names it: {e2}");
     assert!(e.contains("camera.look_at"), "degenerate camera: {e}");
 
+    // The sky's shape: a model it knows, with a turbidity in the model's range.
+    let e = err(&format!("{HEAD}[sky]\nirradiance = [0.3, 0.3, 0.3]\nmodel = \"perez\"\n{mesh}"));
+    assert!(e.starts_with("bad.toml:") && e.contains("sky.model") && e.contains("perez"), "unknown sky: {e}");
+    let e = err(&format!("{HEAD}[sky]\nirradiance = [0.3, 0.3, 0.3]\nmodel = \"hosek-wilkie\"\n{mesh}"));
+    assert!(e.contains("sky.turbidity") && e.contains("needs"), "no turbidity: {e}");
+    let e =
+        err(&format!("{HEAD}[sky]\nirradiance = [0.3, 0.3, 0.3]\nmodel = \"hosek-wilkie\"\nturbidity = 12.0\n{mesh}"));
+    assert!(e.contains("sky.turbidity") && e.contains("1..=10"), "turbidity out of range: {e}");
+    let e = err(&format!("{HEAD}[sky]\nirradiance = [0.3, 0.3, 0.3]\nturbidity = 3.0\n{mesh}"));
+    assert!(e.contains("sky.turbidity") && e.contains("hosek-wilkie"), "turbidity without the model: {e}");
+
     let e = load_scene(std::path::Path::new("/no/such/scene.toml")).err().unwrap().to_string();
     assert!(e.contains("/no/such/scene.toml"), "missing file: {e}");
 }
@@ -135,4 +146,19 @@ fn shipped_scenes_have_an_object_spot() {
         let o = shipped(name).object.unwrap_or_else(|| panic!("{name}: [object] missing"));
         assert!(o.radius > 0.0 && o.position.y >= o.radius * 0.99, "{name}: the sphere rests on or above the ground");
     }
+}
+
+#[test]
+fn the_sky_model_comes_from_the_sky_table() {
+    let mesh = "[[mesh]]\nshape = \"plane\"\nsize = [2.0, 2.0]\n";
+    let base = std::path::Path::new(".");
+    let s = parse_scene_str(&format!("{HEAD}[sky]\nirradiance = [0.3, 0.3, 0.3]\n{mesh}"), "a.toml", base).unwrap();
+    assert_eq!(s.sky, sunsky::sky::SkyModel::Uniform, "uniform unless the file says");
+    let s = parse_scene_str(
+        &format!("{HEAD}[sky]\nirradiance = [0.3, 0.3, 0.3]\nmodel = \"hosek-wilkie\"\nturbidity = 3.0\n{mesh}"),
+        "b.toml",
+        base,
+    )
+    .unwrap();
+    assert_eq!(s.sky, sunsky::sky::SkyModel::HosekWilkie { turbidity: 3.0 });
 }

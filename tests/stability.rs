@@ -56,6 +56,19 @@ fn degradation_sweeps_find_breakdowns_and_flag_degenerate_captures() {
     // The robust solver breaks later where outliers are the problem.
     let mo = at(Degradation::MissingObjects);
     assert!(mo.robust > mo.plain, "missing objects: robust {:?} vs plain {:?}", mo.robust, mo.plain);
+    // The sun search (`--sun-search refine` from the wrong sun) recovers from the sun errors
+    // that break the fixed-direction fit.
+    let point = |d: Degradation, m: f64, method: Method| {
+        points.iter().find(|p| p.degradation == d && p.magnitude == m && p.method == method).unwrap().clone()
+    };
+    for m in [10.0, 15.0] {
+        for method in [Method::Plain, Method::Robust] {
+            let p = point(Degradation::SunDirectionSearched, m, method);
+            assert!(p.la_err.max(p.ld_err) < 0.03, "searched from {m} degrees off: {p:?}");
+        }
+    }
+    let fixed = point(Degradation::SunDirection, 10.0, Method::Robust);
+    assert!(fixed.la_err.max(fixed.ld_err) > BREAKDOWN, "the fixed-direction fit at 10 degrees off: {fixed:?}");
     let c = calibration(&points);
     eprintln!("calibration: {c:?}");
     for p in points.iter().filter(|p| p.status == "ok" && p.la_err.max(p.ld_err) > BREAKDOWN) {
@@ -80,6 +93,7 @@ fn degradation_sweeps_find_breakdowns_and_flag_degenerate_captures() {
         Degradation::GrazingSun,
         Degradation::ShadowResolution,
         Degradation::ShadowBias,
+        Degradation::SunDirectionSearched,
     ];
     for p in points.iter().filter(|p| visible.contains(&p.degradation) && p.status == "ok") {
         assert!(p.la_err.max(p.ld_err) <= BREAKDOWN, "ok but wrong: {p:?}");

@@ -109,10 +109,51 @@ fn without_sunlight_the_search_claims_no_direction() {
     assert!(j["reason"].as_str().unwrap().contains("sun search"), "{}", j["reason"]);
 }
 
+/// A capture folder (sunsky's own render) given a sun 17 degrees off: with its twin (`--scene`)
+/// the search finds the sun within a degree, the capture's `s` is re-rendered there, and the
+/// estimate is right.
+#[test]
+fn the_sun_search_works_on_a_capture_folder_with_its_scene() {
+    let tmp = tempdir();
+    let dir = tmp.path();
+    let scene = shipped("wall_holes");
+    let capture = own_photo("wall_holes", dir, &[]).parent().unwrap().to_path_buf();
+    let start = sunsky::scene::load_scene(&off_scene("wall_holes", dir)).unwrap().sun_direction;
+    let o = sunsky()
+        .arg("estimate")
+        .arg(&capture)
+        .args(["--json", "--validation", "--sun-search", "refine", "--scene", "scenes/wall_holes.toml"])
+        .arg(format!("--sun-dir={},{},{}", start.x, start.y, start.z))
+        .output()
+        .unwrap();
+    let j: serde_json::Value =
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stderr)));
+    let r = &j["sun_search"];
+    let err = angle(&r["direction"], scene.sun_direction);
+    eprintln!(
+        "capture folder refine: {err:.3} deg off (start {:.1} deg off), {} candidates",
+        sunsky::sun_search::angle_deg(start, scene.sun_direction),
+        r["candidates"]
+    );
+    assert!(err <= 1.0 && r["determined"] == true, "{err} deg: {r}");
+    assert!(angle(&j["sun_direction"], scene.sun_direction) <= 1.0, "the estimate uses the direction found");
+    for k in 0..3 {
+        let (la, ld) = (j["La"][k].as_f64().unwrap(), j["Ld"][k].as_f64().unwrap());
+        assert!((la / scene.la[k] as f64 - 1.0).abs() < 0.03 && (ld / scene.ld[k] as f64 - 1.0).abs() < 0.03, "{j}");
+    }
+    assert_eq!(j["status"], "ok", "{j}");
+}
+
 #[test]
 fn sun_search_refuses_what_it_cannot_do() {
+    let tmp = tempdir();
+    let capture = own_photo("wall_holes", tmp.path(), &[]).parent().unwrap().to_path_buf();
+    let capture = capture.to_str().unwrap().to_string();
     assert_clear_errors(&[
         (vec!["estimate", "scenes/wall_holes.toml", "--sun-search", "refine"], "--photo"),
+        (vec!["estimate", &capture, "--sun-search", "refine"], "--scene"),
+        (vec!["estimate", &capture, "--sun-search", "refine", "--scene", "scenes/statue.toml"], "does not see"),
+        (vec!["estimate", &capture, "--sun-search", "refine", "--scene", "scenes/nope.toml"], "nope.toml"),
         (vec!["estimate", "scenes/wall_holes.toml", "--photo", "x.exr", "--sun-search", "sideways"], "sideways"),
     ]);
 }

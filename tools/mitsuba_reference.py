@@ -25,6 +25,15 @@ Conventions, checked by tests/photo.rs against sunsky's own camera view:
   towards the sun; its `irradiance` is Ld;
 - sky: `envmap` from a latitude-longitude bitmap whose upper half (rows above the equator) is
   1/pi and lower half 0; Mitsuba's envmap pole is its local +Y, the twin's up (+Y);
+- clear sky (`--sky hosek-wilkie:T`): Mitsuba's `sunsky` emitter with its solar disc off
+  (`sun_scale` 0; the sun stays the `directional` above), turbidity T, ground albedo 0.3. Its
+  local frame is +Z up: `to_world` maps local (x, y, z) to world (x, z, -y); its `sun_direction`
+  is taken in world space (Mitsuba maps it into the local frame itself: a local direction
+  there puts the bright side opposite the sun, which the check below caught). Its radiance is scaled per channel so that an unoccluded
+  horizontal surface gets irradiance 1 (unit La, as the uniform sky): the scale comes from a
+  white-plane render (a white diffuse plane under the sky alone reflects E/pi) and is checked
+  against the emitter's radiance integrated over the hemisphere, and the sky is checked to be
+  brighter towards the sun than away from it (the rotation); reference.json records all three;
 - materials: `twosided` `diffuse` (sunsky lights the side the camera sees), reflectance the
   twin's linear colour or its linear EXR texture (`raw`, bilinear, repeat; sunsky's sampler is
   bilinear without mipmaps, repeat).
@@ -88,6 +97,8 @@ def scene_dict(mi, twin, twin_dir, args, emitter, with_object):
             "direction": [-l[0], -l[1], -l[2]],
             "irradiance": {"type": "rgb", "value": [1.0, 1.0, 1.0]},
         }
+    elif args.sky != "uniform":
+        d["sky"] = clear_sky(mi, twin, args.sky_turbidity, args.sky_scale)
     else:
         import numpy as np
 
@@ -117,6 +128,82 @@ def scene_dict(mi, twin, twin_dir, args, emitter, with_object):
     return d
 
 
+def clear_sky(mi, twin, turbidity, scale=(1.0, 1.0, 1.0)):
+    """The `sunsky` emitter's sky (no solar disc), rotated from its +Z up to the twin's +Y, times
+    `scale` per channel (an RGB `sky_scale` is not a parameter: a scalar 1 here, the per-channel
+    scale applied to the renders)."""
+    l = twin["sun_direction"]
+    m = [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+    return {
+        "type": "sunsky",
+        "sun_direction": [l[0], l[1], l[2]],
+        "turbidity": turbidity,
+        "albedo": 0.3,
+        "sun_scale": 0.0,
+        "sky_scale": 1.0,
+        "to_world": mi.ScalarTransform4f(m),
+    }
+
+
+def sky_calibration(mi, twin, turbidity, spp):
+    """Per channel, the clear sky's irradiance on an unoccluded horizontal surface two ways: a
+    white diffuse plane (reflectance 1, radiance E/pi) seen from above, and the emitter's
+    radiance integrated over the upper hemisphere; what arrives from below the horizon over
+    that (0 when its up is +Y); and its radiance towards the sun over that at the mirrored
+    azimuth (> 1 when the sun is where the twin has it)."""
+    import numpy as np
+    import drjit as dr
+
+    T = mi.ScalarTransform4f
+    scene = mi.load_dict({
+        "type": "scene",
+        "integrator": {"type": "path", "max_depth": 2},
+        "sensor": {
+            "type": "perspective",
+            "fov": 10.0,
+            "to_world": T().look_at(origin=[0, 1, 0], target=[0, 0, 0], up=[0, 0, 1]),
+            "sampler": {"type": "ldsampler", "sample_count": spp},
+            "film": {"type": "hdrfilm", "width": 16, "height": 16, "rfilter": {"type": "box"}, "pixel_format": "rgb"},
+        },
+        "sky": clear_sky(mi, twin, turbidity),
+        "plane": {
+            "type": "rectangle",
+            "to_world": T().rotate([1, 0, 0], -90).scale(1.0e4),
+            "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [1.0, 1.0, 1.0]}},
+        },
+    })
+    img = np.array(mi.render(scene, spp=spp), dtype=np.float64)
+    plane = (img.reshape(-1, 3).mean(axis=0) * math.pi).tolist()
+    emitter = scene.emitters()[0]
+
+    def radiance(d):
+        si = dr.zeros(mi.SurfaceInteraction3f)
+        si.wi = mi.Vector3f(-d[0], -d[1], -d[2])
+        v = emitter.eval(si)
+        return np.array([v[0], v[1], v[2]], dtype=np.float64)
+
+    n = 20000
+    e = np.zeros(3)
+    below = np.zeros(3)
+    golden = math.pi * (3.0 - math.sqrt(5.0))
+    for i in range(n):
+        z = 1.0 - (i + 0.5) / n
+        r = math.sqrt(max(0.0, 1.0 - z * z))
+        phi = i * golden
+        e += radiance((r * math.cos(phi), z, r * math.sin(phi))) * z
+        below += radiance((r * math.cos(phi), -z, r * math.sin(phi))) * z
+    integrated = (e * 2.0 * math.pi / n).tolist()
+    l = twin["sun_direction"]
+    towards = radiance((l[0], max(l[1], 0.05), l[2]))
+    away = radiance((-l[0], max(l[1], 0.05), -l[2]))
+    return {
+        "white_plane": plane,
+        "integrated": integrated,
+        "sun_over_away": float(towards.sum() / max(away.sum(), 1e-30)),
+        "below_over_above": float(below.sum() / max(e.sum(), 1e-30)),
+    }
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("twin", help="folder written by `sunsky twin`")
@@ -129,7 +216,22 @@ def main():
     ap.add_argument("--envmap-height", type=int, default=512)
     ap.add_argument("--no-object", action="store_true", help="skip the renders with the object")
     ap.add_argument("--direct-only", action="store_true", help="skip the interreflected renders")
+    ap.add_argument("--full-only", action="store_true", help="skip the direct-only renders")
+    ap.add_argument("--sky", default="uniform",
+                    help="uniform (default) or hosek-wilkie:T, Mitsuba's sunsky sky at turbidity T (1..10)")
     args = ap.parse_args()
+    args.sky_scale = (1.0, 1.0, 1.0)
+    args.sky_turbidity = None
+    if args.sky != "uniform":
+        kind, _, t = args.sky.partition(":")
+        try:
+            args.sky_turbidity = float(t)
+        except ValueError:
+            args.sky_turbidity = float("nan")
+        if kind != "hosek-wilkie" or not (1.0 <= args.sky_turbidity <= 10.0):
+            fail(f"--sky {args.sky}: expected uniform or hosek-wilkie:T with T in 1..10")
+    if args.direct_only and args.full_only:
+        fail("--direct-only and --full-only leave nothing to render")
     if not (1 <= args.width <= 8192 and 1 <= args.height <= 8192):
         fail(f"--width {args.width} --height {args.height}: each must be in 1..8192")
     if args.spp < 1 or args.spp & (args.spp - 1):
@@ -149,8 +251,36 @@ def main():
     la = twin["sky_irradiance"]
     ld = twin["sun_irradiance"]
     objects = [False] if args.no_object else [False, True]
-    depths = [("direct", 2)] + ([] if args.direct_only else [("full", args.max_depth)])
+    depths = ([] if args.full_only else [("direct", 2)]) + ([] if args.direct_only else [("full", args.max_depth)])
     seconds = {}
+    sky_meta = {"model": "uniform"}
+    if args.sky != "uniform":
+        t0 = time.time()
+        cal = sky_calibration(mi, twin, args.sky_turbidity, 256)
+        plane, integrated = cal["white_plane"], cal["integrated"]
+        worst = max(abs(p / i - 1.0) for p, i in zip(plane, integrated))
+        if not worst < 0.02:
+            fail(f"--sky {args.sky}: the white plane's irradiance {plane} and the integrated sky's {integrated} "
+                 f"differ by {100 * worst:.1f} % (more than 2 %): the sky's frame is wrong")
+        if not cal["below_over_above"] < 1e-3:
+            fail(f"--sky {args.sky}: {100 * cal['below_over_above']:.2f} % of the sky is below the horizon: its up is not +Y")
+        if not cal["sun_over_away"] > 1.0:
+            fail(f"--sky {args.sky}: the sky is not brighter towards the sun ({cal['sun_over_away']:.3f}): the rotation is wrong")
+        sky_meta = {
+            "model": "hosek-wilkie",
+            "turbidity": args.sky_turbidity,
+            "ground_albedo": 0.3,
+            "white_plane_irradiance": plane,
+            "integrated_irradiance": integrated,
+            "white_plane_vs_integrated_worst": worst,
+            "sun_over_away": cal["sun_over_away"],
+            "below_over_above": cal["below_over_above"],
+            "scale": [1.0 / p for p in plane],
+        }
+        seconds["sky_calibration"] = round(time.time() - t0, 3)
+        print(f"clear sky T={args.sky_turbidity}: white plane E = {[round(v, 4) for v in plane]}, "
+              f"integrated {[round(v, 4) for v in integrated]} ({100 * worst:.2f} % apart), "
+              f"towards/away from the sun {cal['sun_over_away']:.2f}", file=sys.stderr)
 
     def write(name, img):
         tmp = os.path.join(args.out, f".partial-{os.getpid()}-{name}")
@@ -168,6 +298,8 @@ def main():
                 t0 = time.time()
                 scene = mi.load_dict(scene_dict(mi, twin, args.twin, args, emitter, with_object))
                 img = np.array(mi.render(scene, spp=args.spp, seed=args.seed), dtype=np.float32)
+                if emitter == "sky" and args.sky != "uniform":
+                    img = img * np.array(sky_meta["scale"], np.float32)  # unit La
                 name = f"{emitter}_{label}{suffix}.exr"
                 seconds[name] = round(time.time() - t0, 3)
                 parts[emitter] = img
@@ -191,13 +323,14 @@ def main():
         "seed": args.seed,
         "rfilter": "box",
         "max_depth_full": None if args.direct_only else args.max_depth,
-        "max_depth_direct": 2,
+        "max_depth_direct": None if args.full_only else 2,
         "envmap_height": args.envmap_height,
         "objects": objects,
         "La": la,
         "Ld": ld,
         "sun_direction": twin["sun_direction"],
         "day_cycle": twin.get("day_cycle"),
+        "sky": sky_meta,
         "seconds": seconds,
     }
     tmp = os.path.join(args.out, f".partial-{os.getpid()}-reference.json")

@@ -166,7 +166,8 @@ pub struct Capture {
     /// Bounce light (optional `bounce_sky.exr`, `bounce_sun.exr`). In photo mode's
     /// box-averaged digital view (`insert::photo::digital_view`) it holds the footprint's share
     /// of the model's columns instead (signed, not light: what makes the columns from the
-    /// averaged textures equal their means); nothing writes that view to a folder.
+    /// averaged textures equal their means), and under a shaped sky each channel's difference
+    /// to `c`; nothing writes that view to a folder.
     pub bounce: Option<BounceColumns>,
     pub meta: CaptureMeta,
 }

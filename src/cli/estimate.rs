@@ -23,15 +23,22 @@ pub struct EstimateArgs {
     pub footprint: crate::insert::photo::Footprint,
     #[command(flatten)]
     pub bounce: super::insert::BounceArgs,
+    #[command(flatten)]
+    pub sky: super::insert::SkyArgs,
     /// Photo mode: shadow-map resolution of the digital view.
     #[arg(long, value_name = "R", default_value_t = 1024, allow_hyphen_values = true)]
     pub shadow_res: u32,
-    /// Photo mode: find the sun from the photo's shadows (the fit's residual as the score):
-    /// `refine` searches a 20-degree cone around the scene's sun (a clock or heading error),
-    /// `scratch` the whole sky. The estimate then uses the direction found; where the shadows
-    /// do not determine it, the status says so.
-    #[arg(long, value_name = "refine|scratch", requires = "photo", value_parser = ["refine", "scratch"])]
+    /// Find the sun from the shadows (the fit's residual as the score): `refine` searches a
+    /// 20-degree cone around the given sun (a clock or heading error), `scratch` the whole
+    /// sky. The estimate then uses the direction found; where the shadows do not determine it,
+    /// the status says so. Needs the twin: photo mode has it; a capture folder needs --scene.
+    #[arg(long, value_name = "refine|scratch", value_parser = ["refine", "scratch"])]
     pub sun_search: Option<String>,
+    /// A capture folder's twin, for --sun-search (the scene file whose camera the capture was
+    /// rendered from): the search renders its sun shadow at each candidate, and the capture's
+    /// `s` is replaced by the twin's at the sun found.
+    #[arg(long, value_name = "FILE", requires = "sun_search", conflicts_with = "photo")]
+    pub scene: Option<PathBuf>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -78,12 +85,19 @@ struct PhotoMode {
     footprint: u32,
     orders: Vec<crate::capture::BounceColumns>,
     coarse: Option<crate::insert::photo::CoarseView>,
+    /// The scene, with the sun and sky the estimate used.
     scene: crate::scene::Scene,
+    /// `--sky`: the sky's shape in the model, and why.
+    sky: crate::insert::sky_choice::SkyChoiceReport,
 }
 
 /// Photo mode's input: the scene's digital view rendered at the photo's size, with the photo
 /// as its camera view (`estimate_io::read_photo`).
-fn photo_input(a: &EstimateArgs, photo_path: &Path) -> Result<(crate::estimate_io::LoadedInput, PhotoMode)> {
+fn photo_input(
+    a: &EstimateArgs,
+    photo_path: &Path,
+    opts: &crate::estimator::EstimateOptions,
+) -> Result<(crate::estimate_io::LoadedInput, PhotoMode)> {
     let mut scene = load_scene(&a.dir)?;
     check_lights("--lights", a.lights)?;
     let photo = crate::estimate_io::read_photo(photo_path, a.exposure)?;
@@ -130,8 +144,30 @@ fn photo_input(a: &EstimateArgs, photo_path: &Path) -> Result<(crate::estimate_i
             Some(found)
         }
     };
-    let (mut capture, orders) =
-        crate::insert::photo::digital_view(&core, &scene, &config, a.lights, footprint, Some(cfg))?;
+    // The sky's shape: fixed, or chosen by fitting the photo under each candidate.
+    let (mut capture, orders, sky) = match a.sky.sky.fixed(&scene) {
+        Some(model) => {
+            scene.sky = model;
+            let (c, o) = crate::insert::photo::digital_view(&core, &scene, &config, a.lights, footprint, Some(cfg))?;
+            (c, o, crate::insert::sky_choice::SkyChoiceReport::fixed(a.sky.sky, model))
+        }
+        None => {
+            let chosen = crate::insert::sky_choice::choose_sky(
+                &core,
+                &scene,
+                &config,
+                a.lights,
+                footprint,
+                bounce,
+                &radiance,
+                photo.clip_level,
+                opts,
+                &mut |m| eprintln!("{m}"),
+            )?;
+            scene.sky = chosen.model;
+            (chosen.view, chosen.orders, chosen.report)
+        }
+    };
     let coarse = if bounce.coarse_check {
         crate::insert::photo::CoarseView::render(&core, &scene, &config, a.lights, footprint, cfg)?
     } else {
@@ -140,7 +176,70 @@ fn photo_input(a: &EstimateArgs, photo_path: &Path) -> Result<(crate::estimate_i
     capture.radiance = radiance;
     capture.meta.truth = None;
     let loaded = crate::estimate_io::LoadedInput { capture, clip_level: photo.clip_level, layout: "photo" };
-    Ok((loaded, PhotoMode { core, sun_search, footprint, orders, coarse, scene }))
+    Ok((loaded, PhotoMode { core, sun_search, footprint, orders, coarse, scene, sky }))
+}
+
+/// `--sun-search` on a capture folder with its twin (`--scene`): the search scores candidates on
+/// the capture's own c and radiance, each with the twin's sun shadow; the capture's `s` and sun
+/// then become the twin's at the sun found (where the shadows determine one).
+fn folder_sun_search(
+    a: &EstimateArgs,
+    mode: &str,
+    scene_path: &Path,
+    loaded: &mut crate::estimate_io::LoadedInput,
+) -> Result<(std::sync::Arc<VulkanCore>, crate::sun_search::SunSearchResult)> {
+    let mut scene = load_scene(scene_path)?;
+    let c = &mut loaded.capture;
+    let start = Vec3::from(c.meta.sun_direction);
+    scene.sun_direction = start.normalize_or(Vec3::Y);
+    let config = RenderConfig {
+        width: c.width,
+        height: c.height,
+        shadow_res: a.shadow_res,
+        ref_shadow_res: a.shadow_res,
+        batch_layers: 32,
+        ..Default::default()
+    };
+    config.check().map_err(|e| {
+        anyhow::anyhow!("{} (the capture {} is {}x{})", e.for_flag(), a.dir.display(), c.width, c.height)
+    })?;
+    let core = start_device(&a.device)?;
+    // The twin must show what the capture shows: their foregrounds agree (one light: s alone).
+    let twin = |scene: &crate::scene::Scene| crate::insert::photo::digital_view(&core, scene, &config, 1, 1, None);
+    let (view, _) = twin(&scene)?;
+    let n = c.radiance.len();
+    let agree = (0..n).filter(|&i| view.is_foreground(i) == c.is_foreground(i)).count();
+    if (agree as f64) < 0.98 * n as f64 {
+        bail!(
+            "--scene {}: its camera does not see what the capture {} shows ({:.1} % of the pixels agree on what is foreground; 98 % needed)",
+            scene_path.display(),
+            a.dir.display(),
+            100.0 * agree as f64 / n.max(1) as f64
+        );
+    }
+    let settings = crate::sun_search::SunSearchSettings {
+        start: (mode == "refine").then_some(scene.sun_direction),
+        coarse: if mode == "refine" { 64 } else { 128 },
+        ..Default::default()
+    };
+    let found = crate::sun_search::search(
+        &core,
+        &scene,
+        &config,
+        1,
+        c,
+        &c.radiance.clone(),
+        loaded.clip_level,
+        &settings,
+        &mut |m| eprintln!("{m}"),
+    )?;
+    if found.determined {
+        scene.sun_direction = Vec3::from(found.direction);
+        let (at, _) = twin(&scene)?;
+        c.shadow = at.shadow;
+        c.meta.sun_direction = found.direction;
+    }
+    Ok((core, found))
 }
 
 pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
@@ -158,12 +257,23 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     if !(a.exposure.is_finite() && a.exposure > 0.0) {
         bail!("--exposure {}: must be finite and > 0", a.exposure);
     }
+    if a.sun_search.is_some() && a.photo.is_none() && a.scene.is_none() {
+        bail!("--sun-search needs the twin: use --photo (photo mode), or name a capture folder's scene file with --scene S.toml");
+    }
     if !(a.albedo_floor.is_finite() && (0.0..1.0).contains(&a.albedo_floor)) {
         bail!("--albedo-floor {}: must be in [0, 1)", a.albedo_floor);
     }
+    // The clip level comes with the input (`loaded`).
+    let opts = EstimateOptions {
+        method: if a.plain { Method::Plain } else { Method::Robust },
+        albedo_floor: a.albedo_floor,
+        drop_shadow_edges: a.drop_shadow_edges,
+        threads: a.threads,
+        ..Default::default()
+    };
     let (loaded, photo_mode) = match &a.photo {
         Some(photo) => {
-            let (loaded, m) = photo_input(&a, photo)?;
+            let (loaded, m) = photo_input(&a, photo, &opts)?;
             (loaded, Some(m))
         }
         None => {
@@ -177,16 +287,14 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             (crate::estimate_io::load(&a.dir, &io)?, None)
         }
     };
+    let mut loaded = loaded;
+    let folder_search = match (&a.sun_search, &a.photo, &a.scene) {
+        (Some(mode), None, Some(scene)) => Some(folder_sun_search(&a, mode, scene, &mut loaded)?),
+        _ => None,
+    };
     let c = &loaded.capture;
     let footprint = photo_mode.as_ref().map(|m| m.footprint);
-    let opts = EstimateOptions {
-        method: if a.plain { Method::Plain } else { Method::Robust },
-        albedo_floor: a.albedo_floor,
-        clip_level: loaded.clip_level,
-        drop_shadow_edges: a.drop_shadow_edges,
-        threads: a.threads,
-        ..Default::default()
-    };
+    let opts = EstimateOptions { clip_level: loaded.clip_level, ..opts };
     let input = c.estimate_input();
     let t0 = Instant::now();
     let context = || format!("estimating from {}", a.dir.display());
@@ -196,8 +304,9 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     if let Some(coarse) = photo_mode.as_ref().and_then(|m| m.coarse.as_ref()) {
         coarse.check(&mut fit, &c.radiance, &opts).with_context(context)?;
     }
+    let sun_search = photo_mode.as_ref().and_then(|m| m.sun_search.as_ref()).or(folder_search.as_ref().map(|f| &f.1));
     // A sun the shadows do not determine: the estimate used the scene's, and says so.
-    if let Some(why) = photo_mode.as_ref().and_then(|m| m.sun_search.as_ref()).and_then(|r| r.reason.clone()) {
+    if let Some(why) = sun_search.and_then(|r| r.reason.clone()) {
         let e = &mut fit.estimate;
         if !e.degenerate {
             e.uncertain = true;
@@ -222,9 +331,11 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     if a.json {
         let (la, ld) = (est.la().map(|v| v.unwrap_or(0.0) as f32), est.ld().map(|v| v.unwrap_or(0.0) as f32));
         let (sun, up) = (Vec3::from(c.meta.sun_direction), c.meta.up.map_or(Vec3::Y, Vec3::from));
+        // The sky's shape the estimate used (uniform outside photo mode).
+        let shape = photo_mode.as_ref().map_or_else(crate::sky::SkyShape::uniform, |m| m.scene.sky.shape(sun));
         let engine = match &probe {
-            Some(p) => crate::engine_light::EngineLight::with_probe(la, ld, sun, up, p),
-            None => crate::engine_light::EngineLight::new(la, ld, sun, up),
+            Some(p) => crate::engine_light::EngineLight::with_probe(la, ld, sun, up, p, &shape),
+            None => crate::engine_light::EngineLight::with_sky(la, ld, sun, up, &shape),
         };
         let ch = &est.channels;
         let pick = |f: fn(&crate::estimator::ChannelEstimate) -> Option<f64>| [f(&ch[0]), f(&ch[1]), f(&ch[2])];
@@ -240,7 +351,7 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             // discretization halved| (in La_stderr already); null without the check.
             // --sun-search: the direction found, its uncertainty and the candidates it took.
             "sun_direction": c.meta.sun_direction,
-            "sun_search": photo_mode.as_ref().and_then(|m| m.sun_search.as_ref()),
+            "sun_search": sun_search,
             "La_discretization": pick(|c| c.la_discretization),
             "Ld_discretization": pick(|c| c.ld_discretization),
             "pixels": est.pixels,
@@ -259,6 +370,8 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             // Photo mode: bounces of light off the twin in the model's columns (0: none).
             "bounces": bounces,
             "bounces_choice": choice,
+            // Photo mode: the sky's shape in the model (--sky) and why; null otherwise.
+            "sky": photo_mode.as_ref().map(|m| &m.sky),
             "solve_ms": ms,
             // The estimate as AR engines take light (terms not estimated as 0): see engine_light.
             "engine": engine,
@@ -292,7 +405,10 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             None if bounces > 0 => println!("bounce light: {bounces} bounces"),
             None => {}
         }
-        if let Some(r) = photo_mode.as_ref().and_then(|m| m.sun_search.as_ref()) {
+        if let Some(m) = &photo_mode {
+            println!("sky: {} ({})", m.sky.chosen, m.sky.reason);
+        }
+        if let Some(r) = sun_search {
             println!(
                 "sun search: elevation {:.2}, azimuth {:.2} deg ({}), {} candidates ({} coarse){}",
                 r.elevation_deg,
@@ -337,6 +453,9 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     }
     if let Some(m) = &photo_mode {
         validation_clean(&m.core)?;
+    }
+    if let Some((core, _)) = &folder_search {
+        validation_clean(core)?;
     }
     // The estimate is printed whatever its status; the exit code says the status too.
     Ok(super::Outcome::of_status(est.status()))

@@ -34,6 +34,18 @@ impl BounceArgs {
     }
 }
 
+/// Photo mode's sky flag (`insert`, `estimate`; docs/sun.md).
+#[derive(Args, Debug)]
+pub struct SkyArgs {
+    /// Photo mode: the sky's shape in the model. `scene`: the scene file's `[sky] model`
+    /// (uniform unless it says); `auto`: the uniform sky and the Hosek-Wilkie clear sky at
+    /// turbidity 2, 3, 4.5, 6.5 and 9, each fitted (a digital view each), the shaped sky chosen
+    /// only where it lowers the held-out residual over image tiles by more than 2 %;
+    /// `uniform`; or `hosek-wilkie:T` (T in 1..=10).
+    #[arg(long, value_name = "scene|auto|uniform|hosek-wilkie:T", default_value = "scene", requires = "photo")]
+    pub sky: crate::insert::sky_choice::SkyArg,
+}
+
 /// The inserted object's flags (`insert`, `twin`).
 #[derive(Args, Debug)]
 pub struct ObjectArgs {
@@ -95,6 +107,8 @@ pub struct InsertArgs {
     pub footprint: crate::insert::photo::Footprint,
     #[command(flatten)]
     pub bounce: BounceArgs,
+    #[command(flatten)]
+    pub sky: SkyArgs,
     /// Photo mode: a photo of the scene with the object really there, to score the composite.
     #[arg(long, value_name = "FILE", requires = "photo")]
     pub truth: Option<PathBuf>,
@@ -245,6 +259,7 @@ fn insert_photo(
         truth.as_ref(),
         a.footprint,
         a.bounce.settings(),
+        a.sky.sky,
         &mut |step| bar.set_message(step.to_string()),
     )
     .with_context(|| format!("inserting into {} (scene {})", photo_path.display(), scene_path.display()))?;
@@ -279,6 +294,7 @@ fn insert_photo(
             let why = m.bounces_reason.as_ref().map_or(String::new(), |r| format!(" ({r})"));
             println!("bounces    {}{why}", m.bounces);
         }
+        println!("sky        {} ({})", m.sky.chosen, m.sky.reason);
         println!("changed    {} pixels (the rest are the photo's, bit for bit)", m.changed_pixels);
         if let Some(t) = &m.truth {
             println!(

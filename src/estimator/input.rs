@@ -21,8 +21,9 @@ pub struct EstimateInput<'a> {
     /// View depth; non-finite marks background. Optional (normal (0,0,0) marks it too).
     pub depth: Option<&'a [f32]>,
     /// Bounce light (`b_sky`, `b_sun`), or None: the model without bounces. Photo mode also
-    /// folds the footprint's share of the columns in here (`insert::photo::digital_view`):
-    /// whatever is added to `c` and to the sun term, per channel.
+    /// folds the footprint's share of the columns, and a shaped sky's per-channel difference to
+    /// `c`, in here (`insert::photo::digital_view`): whatever is added to `c` and to the sun
+    /// term, per channel.
     pub bounce: Option<BounceInput<'a>>,
     /// Unit vector towards the sun.
     pub sun_direction: [f32; 3],

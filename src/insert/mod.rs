@@ -22,6 +22,7 @@ mod composite;
 mod output;
 pub mod photo;
 mod score;
+pub mod sky_choice;
 
 pub use composite::{composite, composite_bounce, composite_thesis, ThesisVariant};
 pub use score::{score, Light, Metrics, Pixels, Regions};

@@ -35,6 +35,8 @@ pub struct PhotoMetrics {
     /// Why, when `--bounces auto` chose.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bounces_reason: Option<String>,
+    /// The sky's shape in the model (`--sky`: `crate::insert::sky_choice`), and why.
+    pub sky: super::sky_choice::SkyChoiceReport,
     /// Pixels the object changes (shaded, or shadowed/occluded: E_after != E_before).
     pub changed_pixels: usize,
     /// Against the truth photo, when given.
@@ -281,11 +283,13 @@ impl std::str::FromStr for Bounces {
 /// sample. The model's columns are averaged exactly (docs/path-traced-reference.md measures
 /// the difference): with `footprint` > 1 the capture's `bounce` holds the footprint's share
 /// of the columns, what makes rho/pi c and rho/pi s max(0, n.l) from the averages equal their
-/// means over the footprint (not bounce light: the model without bounces). No camera view is
-/// rendered: the photo is one.
+/// means over the footprint (not bounce light: the model without bounces). Under a shaped sky
+/// (`scene.sky`, `crate::sky`) c is green's shape, and `bounce` also holds red's and blue's
+/// difference to it in their channels' sky columns (two more renders of the view). No camera
+/// view is rendered: the photo is one.
 /// With `bounce`, also the bounce light of every order 1..=K at the same pixels (element
-/// K' - 1: bounces 1 to K', averaged the same way, the footprint's share included), for
-/// `fit_bounces`.
+/// K' - 1: bounces 1 to K', averaged the same way, the footprint's share and the channels'
+/// shapes included), for `fit_bounces`.
 pub fn digital_view(
     core: &Arc<VulkanCore>,
     scene: &Scene,
@@ -340,9 +344,29 @@ pub fn digital_view_timed(
     let mut p = FrameParams::from_scene(scene, lights);
     p.lights = lights;
     p.camera_view = false;
+    // Under a shaped sky each channel has its own shape (`crate::sky`): c is rendered under
+    // green's, and red's and blue's differences to it join their channels' columns below.
+    let shaped = scene.sky != crate::sky::SkyModel::Uniform;
+    if shaped {
+        p.sky_channel = crate::sky::ShapeChannel::Rgb(1);
+    }
     r.render_frame(&p, &mut |_, _| {})?;
     let mut c = r.read_capture(&p);
     let positions = r.read_positions();
+    let channel_sky: Option<BounceColumns> = if shaped {
+        let mut diff = BounceColumns { sky: vec![[0.0; 3]; c.ambient.len()], sun: vec![[0.0; 3]; c.ambient.len()] };
+        for k in [0usize, 2] {
+            p.sky_channel = crate::sky::ShapeChannel::Rgb(k as u8);
+            r.render_frame(&p, &mut |_, _| {})?;
+            let ck = r.read_capture(&p);
+            for (d, (a, g)) in diff.sky.iter_mut().zip(ck.ambient.iter().zip(&c.ambient)) {
+                d[k] = a.clamp(0.0, 1.0) - g.clamp(0.0, 1.0);
+            }
+        }
+        Some(diff)
+    } else {
+        None
+    };
     drop(r);
     c.meta.truth = None;
     let mut orders: Vec<BounceColumns> = vec![];
@@ -355,7 +379,17 @@ pub fn digital_view_timed(
         orders = b.gather_orders(scene.sun_direction, &points)?.iter().map(|l| BounceColumns::of(l)).collect();
         times.order_ms = b.order_ms().to_vec();
     }
+    // The channels' shapes: their difference to green's c added to each order's sky column,
+    // and (as the model without bounces) the view's own.
+    if let Some(d) = &channel_sky {
+        for o in orders.iter_mut() {
+            for (s, dk) in o.sky.iter_mut().zip(&d.sky) {
+                (0..3).for_each(|k| s[k] += dk[k]);
+            }
+        }
+    }
     if f == 1 {
+        c.bounce = channel_sky;
         return Ok((c, orders, times));
     }
     let n = w * h;
@@ -443,7 +477,7 @@ pub fn digital_view_timed(
         }
         out_b
     };
-    let own = exact(None);
+    let own = exact(channel_sky.as_ref());
     let orders: Vec<BounceColumns> = orders.iter().map(|b| exact(Some(b))).collect();
     out.bounce = Some(own);
     Ok((out, orders, times))
@@ -529,6 +563,8 @@ pub struct PhotoTwin {
     pub bounce: TwinBounce,
     /// The discretization check's coarse digital view (None: off, or nothing to halve).
     pub coarse: Option<CoarseView>,
+    /// The sky's shape the twin was rendered with (the scene's `sky`), and how it was chosen.
+    pub sky: super::sky_choice::SkyChoiceReport,
 }
 
 /// What photo mode's bounce light takes (`--bounces`, `--bounce-directions`, `--bounce-res`).
@@ -560,6 +596,9 @@ pub struct TwinBounce {
     pub estimate_orders: Vec<BounceColumns>,
     pub before: Vec<BounceColumns>,
     pub after: Vec<BounceColumns>,
+    /// Under a shaped sky: each channel's c minus green's at the after view's samples, without
+    /// and with the object (in `before` and `after` already; alone for a fit without bounces).
+    pub channel_sky: Option<(BounceColumns, BounceColumns)>,
 }
 
 impl PhotoTwin {
@@ -576,6 +615,23 @@ impl PhotoTwin {
         bounce: BounceSettings,
         progress: &mut dyn FnMut(&str),
     ) -> Result<PhotoTwin> {
+        Self::render_with_view(core, scene, s, width, height, footprint, bounce, None, progress)
+    }
+
+    /// `render`, with the estimate's digital view and its bounce orders already rendered
+    /// (`digital_view` of this scene at this size and footprint; `sky_choice::choose_sky`'s).
+    #[allow(clippy::too_many_arguments)]
+    pub fn render_with_view(
+        core: &Arc<VulkanCore>,
+        scene: &Scene,
+        s: &InsertSettings,
+        width: u32,
+        height: u32,
+        footprint: u32,
+        bounce: BounceSettings,
+        view: Option<(crate::capture::Capture, Vec<BounceColumns>)>,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<PhotoTwin> {
         if !(1..=MAX_FOOTPRINT).contains(&footprint) {
             bail!("--footprint {footprint}: must be 1..={MAX_FOOTPRINT}");
         }
@@ -587,8 +643,13 @@ impl PhotoTwin {
         s.check()?;
         super::check_camera_outside(scene, s.at, s.radius)?;
         let object = InsertObject { mesh: object_mesh(&s.object, s.at, s.radius)?, albedo: s.albedo };
-        progress("digital view at the photo's size, and its bounce light");
-        let (before, estimate_orders) = digital_view(core, scene, &s.config, s.lights, footprint, Some(cfg))?;
+        let (before, estimate_orders) = match view {
+            Some(v) => v,
+            None => {
+                progress("digital view at the photo's size, and its bounce light");
+                digital_view(core, scene, &s.config, s.lights, footprint, Some(cfg))?
+            }
+        };
         let coarse = if bounce.coarse_check {
             progress("the digital view with every discretization halved (the discretization check)");
             CoarseView::render(core, scene, &s.config, s.lights, footprint, cfg)?
@@ -600,9 +661,33 @@ impl PhotoTwin {
         samples.width *= footprint;
         samples.height *= footprint;
         let mut r = InsertRenderer::new(core.clone(), scene.clone(), samples, object.clone(), s.lights)?;
-        let p = FrameParams { lights: s.lights, ..FrameParams::from_scene(scene, s.lights) };
+        let mut p = FrameParams { lights: s.lights, ..FrameParams::from_scene(scene, s.lights) };
+        // Under a shaped sky, as in `digital_view`: c before and after under green's shape,
+        // red's and blue's differences to it as sky columns of the composite (the hemisphere
+        // maps are cached: each channel costs one visibility pass).
+        let shaped = scene.sky != crate::sky::SkyModel::Uniform;
+        if shaped {
+            p.sky_channel = crate::sky::ShapeChannel::Rgb(1);
+        }
         r.render_insert(&p, Vec3::ZERO)?;
         let after_samples = r.read_insert().expect("renderer has an object");
+        let channel_sky = if shaped {
+            let n = after_samples.c_before.len();
+            let zero = || BounceColumns { sky: vec![[0.0; 3]; n], sun: vec![[0.0; 3]; n] };
+            let (mut before_d, mut after_d) = (zero(), zero());
+            for k in [0usize, 2] {
+                p.sky_channel = crate::sky::ShapeChannel::Rgb(k as u8);
+                r.render_insert(&p, Vec3::ZERO)?;
+                let a = r.read_insert().expect("renderer has an object");
+                for j in 0..n {
+                    before_d.sky[j][k] = a.c_before[j] - after_samples.c_before[j];
+                    after_d.sky[j][k] = a.c_after[j] - after_samples.c_after[j];
+                }
+            }
+            Some((before_d, after_d))
+        } else {
+            None
+        };
         drop(r);
         let after = box_insert(&after_samples, width as usize, height as usize, footprint as usize);
         if !after.is_object.iter().any(|&b| b) {
@@ -615,8 +700,23 @@ impl PhotoTwin {
             progress("bounce light of the after view, without and with the object");
             after_view_bounces(core, scene, &object, &after_samples, cfg)?
         };
-        let bounce =
-            TwinBounce { bounces: bounce.bounces, estimate_orders, before: before_orders, after: after_orders };
+        let (mut before_orders, mut after_orders) = (before_orders, after_orders);
+        if let Some((bd, ad)) = &channel_sky {
+            for (orders, d) in [(&mut before_orders, bd), (&mut after_orders, ad)] {
+                for o in orders.iter_mut() {
+                    for (s, dk) in o.sky.iter_mut().zip(&d.sky) {
+                        (0..3).for_each(|k| s[k] += dk[k]);
+                    }
+                }
+            }
+        }
+        let bounce = TwinBounce {
+            bounces: bounce.bounces,
+            estimate_orders,
+            before: before_orders,
+            after: after_orders,
+            channel_sky,
+        };
         Ok(PhotoTwin {
             before,
             footprint,
@@ -626,6 +726,7 @@ impl PhotoTwin {
             sun_direction: scene.sun_direction,
             bounce,
             coarse,
+            sky: super::sky_choice::SkyChoiceReport::fixed(super::sky_choice::SkyArg::Scene, scene.sky),
         })
     }
 
@@ -718,7 +819,11 @@ impl PhotoTwin {
         let f = |v: [f64; 3]| v.map(|x| x as f32);
         // The composite's base is the photo as read (not the estimator's clipped copy).
         let b = &self.bounce;
-        let bounce = (bounces > 0).then(|| (&b.before[bounces - 1], &b.after[bounces - 1]));
+        let bounce = if bounces > 0 {
+            Some((&b.before[bounces - 1], &b.after[bounces - 1]))
+        } else {
+            b.channel_sky.as_ref().map(|(bd, ad)| (bd, ad))
+        };
         let comp = self.composite_samples(&photo.radiance, bounce, f(light.la), f(light.ld));
         let n = comp.len();
         let changed: Vec<bool> = (0..n)
@@ -771,6 +876,7 @@ impl PhotoTwin {
             footprint: self.footprint,
             bounces: bounces as u32,
             bounces_reason: bounce_reason,
+            sky: self.sky.clone(),
             changed_pixels: changed.iter().filter(|&&c| c).count(),
             truth: truth_score,
         };
@@ -879,7 +985,9 @@ fn after_view_bounces(
 }
 
 /// Inserts the object of `s` into `photo` (and scores against `truth` when given). The image
-/// size of `s.config` is replaced by the photo's.
+/// size of `s.config` is replaced by the photo's; the sky's shape is `sky`'s
+/// (`sky_choice`: `auto` fits the photo under each candidate first).
+#[allow(clippy::too_many_arguments)]
 pub fn run_photo(
     core: &Arc<VulkanCore>,
     scene: &Scene,
@@ -889,12 +997,45 @@ pub fn run_photo(
     truth: Option<&Photo>,
     footprint: Footprint,
     bounce: BounceSettings,
+    sky: super::sky_choice::SkyArg,
     progress: &mut dyn FnMut(&str),
 ) -> Result<PhotoInsertResult> {
     // Before the rendering (`insert` checks again, for callers that hold a twin).
     PhotoTwin::check_truth(photo, truth)?;
     let k = footprint.resolve(photo.width, photo.height);
-    let twin = PhotoTwin::render(core, scene, s, photo.width, photo.height, k, bounce, progress)?;
+    let twin = match sky.fixed(scene) {
+        Some(model) => {
+            let scene = Scene { sky: model, ..scene.clone() };
+            let mut twin = PhotoTwin::render(core, &scene, s, photo.width, photo.height, k, bounce, progress)?;
+            twin.sky = super::sky_choice::SkyChoiceReport::fixed(sky, model);
+            twin
+        }
+        None => {
+            let mut config = s.config.clone();
+            config.width = photo.width;
+            config.height = photo.height;
+            config.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
+            let radiance = photo.estimate_radiance();
+            let chosen = super::sky_choice::choose_sky(
+                core,
+                scene,
+                &config,
+                s.lights,
+                k,
+                bounce,
+                &radiance,
+                photo.clip_level,
+                &s.estimate,
+                progress,
+            )?;
+            let scene = Scene { sky: chosen.model, ..scene.clone() };
+            let view = Some((chosen.view, chosen.orders));
+            let mut twin =
+                PhotoTwin::render_with_view(core, &scene, s, photo.width, photo.height, k, bounce, view, progress)?;
+            twin.sky = chosen.report;
+            twin
+        }
+    };
     progress("estimate from the photo and composite");
     twin.insert(photo, exposure, truth)
 }

@@ -33,7 +33,7 @@
 
 use super::context::{ContextBuilder, RenderContext};
 use super::{RenderConfig, RenderError};
-use crate::hemisphere::{light_basis, sphere_directions, LightGpu};
+use crate::hemisphere::{light_basis, light_basis_weighted, sphere_directions, LightGpu};
 use crate::passes::bounce::{
     BounceInputs, BouncePass, GatherPush, BOUNCE_MAP_FORMAT, MODE_DIRECT, MODE_GATHER, MODE_ITERATE, MODE_PROBE,
 };
@@ -417,7 +417,13 @@ impl BounceRenderer {
         if !sun.is_finite() {
             return Err(RenderError::Config("sun direction must be finite and non-zero".into()));
         }
-        let mut records: Vec<LightGpu> = sphere_directions(self.cfg.directions).into_iter().map(light_basis).collect();
+        // Each direction weighted by the sky's shape under this sun (only the upper half's
+        // weights are read: the sky lights the direct light's c(y)).
+        let shape = self.ctx.scene.sky.shape(sun);
+        let mut records: Vec<LightGpu> = sphere_directions(self.cfg.directions)
+            .into_iter()
+            .map(|d| light_basis_weighted(d, shape.factor(d)))
+            .collect();
         records.push(light_basis(sun));
         let bytes: &[u8] = bytemuck::cast_slice(&records);
         self.ctx.pool.buffer_mut(self.t.directions).mapped_mut()[..bytes.len()].copy_from_slice(bytes);

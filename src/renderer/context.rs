@@ -16,13 +16,14 @@
 
 use super::{RenderConfig, RenderError, FRAMES_IN_FLIGHT};
 use crate::gpu_scene::GpuScene;
-use crate::hemisphere::{hemisphere_directions, light_basis, LightGpu};
+use crate::hemisphere::{hemisphere_directions, light_basis, light_basis_weighted, LightGpu};
 use crate::passes::digital_view::{DigitalViewPass, DigitalViewTargets};
 use crate::passes::fullscreen::FullscreenPush;
 use crate::passes::shadow::ShadowPass;
 use crate::pool::{BufferId, ImagePool, PoolStats};
 use crate::readback::{CommandRing, SubmitError};
 use crate::scene::{Camera, Scene, MAX_LIGHTS};
+use crate::sky::{ShapeChannel, SkyModel};
 use crate::vk::VulkanCore;
 use ash::vk;
 use glam::Vec3;
@@ -123,7 +124,7 @@ pub struct RenderContext {
     pub(super) centre: Vec3,
     pub(super) extent: f32,
     /// Light-buffer contents last written: (sun, N, M).
-    lights_written: Option<(Vec3, u32, u32)>,
+    lights_written: Option<(Vec3, u32, u32, SkyModel, ShapeChannel)>,
 }
 
 impl RenderContext {
@@ -136,19 +137,22 @@ impl RenderContext {
         self.pool.stats()
     }
 
-    /// Writes the sun, N and M light records (once per change). The ring must be idle: the
+    /// Writes the sun, N and M light records (once per change), each hemisphere light weighted
+    /// by `sky`'s shape of `channel` under this sun (`crate::sky`). The ring must be idle: the
     /// records are rewritten in place.
-    pub(super) fn write_lights(&mut self, sun: Vec3, n: u32, m: u32) {
-        if self.lights_written == Some((sun, n, m)) {
+    pub(super) fn write_lights(&mut self, sun: Vec3, n: u32, m: u32, sky: SkyModel, channel: ShapeChannel) {
+        if self.lights_written == Some((sun, n, m, sky, channel)) {
             return;
         }
+        let shape = sky.shape_of(sun, channel);
+        let weighted = |d: Vec3| light_basis_weighted(d, shape.factor(d));
         let mut records = Vec::with_capacity((1 + n + m) as usize);
         records.push(light_basis(sun));
-        records.extend(hemisphere_directions(n).into_iter().map(light_basis));
-        records.extend(hemisphere_directions(m).into_iter().map(light_basis));
+        records.extend(hemisphere_directions(n).into_iter().map(weighted));
+        records.extend(hemisphere_directions(m).into_iter().map(weighted));
         let bytes: &[u8] = bytemuck::cast_slice(&records);
         self.pool.buffer_mut(self.lights).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
-        self.lights_written = Some((sun, n, m));
+        self.lights_written = Some((sun, n, m, sky, channel));
     }
 
     /// The light records no longer match what `write_lights` last wrote (the next call writes).

@@ -135,6 +135,10 @@ pub struct FrameParams {
     pub camera_view: bool,
     /// Copy the captured textures into the staging buffers.
     pub capture: bool,
+    /// The sky's shape (`crate::sky`): the hemisphere lights' weights.
+    pub sky: crate::sky::SkyModel,
+    /// Whose shape weights them (the luminance's, or one channel's: `digital_view`).
+    pub sky_channel: crate::sky::ShapeChannel,
 }
 
 impl FrameParams {
@@ -149,6 +153,8 @@ impl FrameParams {
             path: ShadowPath::Layered,
             camera_view: true,
             capture: true,
+            sky: scene.sky,
+            sky_channel: crate::sky::ShapeChannel::Luminance,
         }
     }
 

@@ -384,6 +384,10 @@ impl LoopRenderer {
             path: crate::passes::shadow::ShadowPath::Layered,
             camera_view: true,
             capture: false,
+            // The sky's shape at the loop's first sun: the hemisphere lights' weights stay as
+            // the static caches were rendered (the loop re-renders only the sun's part).
+            sky: self.inserter.renderer.ctx.scene.sky,
+            sky_channel: crate::sky::ShapeChannel::Luminance,
         }
     }
 

@@ -133,7 +133,7 @@ impl Views {
     ) -> Result<FrameStats, RenderError> {
         p.check()?;
         ctx.ring.wait_all()?;
-        ctx.write_lights(p.sun_direction.normalize(), p.lights, p.ref_lights);
+        ctx.write_lights(p.sun_direction.normalize(), p.lights, p.ref_lights, p.sky, p.sky_channel);
         let mut stats = FrameStats::default();
         let batch = ctx.config.batch_layers;
         let digital_batches = p.lights.div_ceil(batch) as u64;

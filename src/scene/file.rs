@@ -107,6 +107,9 @@ struct SkyDesc {
     #[serde(deserialize_with = "exactly3")]
     irradiance: [f32; 3],
     lights: Option<i64>,
+    /// `uniform` (default) or `hosek-wilkie` (with `turbidity`).
+    model: Option<String>,
+    turbidity: Option<f32>,
 }
 
 #[derive(Deserialize)]
@@ -348,6 +351,19 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
     if lights < 1 || lights > MAX_LIGHTS as i64 {
         return Err(field(kspan, "sky.lights", format!("{lights} is not in 1..={MAX_LIGHTS}")));
     }
+    let sky = match (k.model.as_deref(), k.turbidity) {
+        (None | Some("uniform"), None) => crate::sky::SkyModel::Uniform,
+        (None | Some("uniform"), Some(_)) => {
+            return Err(field(kspan, "sky.turbidity", "applies to model = \"hosek-wilkie\" only".into()))
+        }
+        (Some("hosek-wilkie"), Some(t)) => {
+            crate::sky::SkyModel::hosek_wilkie(t).map_err(|e| field(kspan.clone(), "sky.turbidity", e))?
+        }
+        (Some("hosek-wilkie"), None) => {
+            return Err(field(kspan, "sky.turbidity", "model = \"hosek-wilkie\" needs a turbidity (1..=10)".into()))
+        }
+        (Some(m), _) => return Err(field(kspan, "sky.model", format!("{m:?} is not uniform or hosek-wilkie"))),
+    };
 
     // The name goes into output file names (charts, report folders): plain characters only.
     let name = match sf.name {
@@ -380,6 +396,7 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
         ld: s.irradiance,
         la: k.irradiance,
         lights: lights as u32,
+        sky,
         meshes: vec![],
         materials: vec![],
         object: None,

@@ -79,6 +79,8 @@ pub struct Scene {
     pub la: [f32; 3],
     /// Hemisphere lights of the digital view.
     pub lights: u32,
+    /// The sky's shape (`[sky] model`, `turbidity`; uniform unless the file says).
+    pub sky: crate::sky::SkyModel,
     pub meshes: Vec<Mesh>,
     pub materials: Vec<Material>,
     /// Where an inserted virtual object goes by default (`[object]` in the scene file).

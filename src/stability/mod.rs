@@ -36,6 +36,9 @@ pub enum Degradation {
     WhiteBalance,
     /// Sun direction given to the estimator off by `magnitude` degrees.
     SunDirection,
+    /// The same wrong sun as the start of the sun search (`--sun-search refine`): the digital
+    /// view rendered at the sun it finds.
+    SunDirectionSearched,
     /// Camera view shifted by `magnitude` pixels against the digital view.
     Misregistration,
     /// Albedo of the digital twin scaled by (1 + magnitude).
@@ -57,12 +60,13 @@ pub enum Degradation {
 }
 
 impl Degradation {
-    pub const ALL: [Degradation; 14] = [
+    pub const ALL: [Degradation; 15] = [
         Degradation::GaussianNoise,
         Degradation::PoissonNoise,
         Degradation::Ldr,
         Degradation::WhiteBalance,
         Degradation::SunDirection,
+        Degradation::SunDirectionSearched,
         Degradation::Misregistration,
         Degradation::AlbedoScale,
         Degradation::BakedShading,
@@ -79,6 +83,7 @@ impl Degradation {
         matches!(
             self,
             Degradation::GrazingSun
+                | Degradation::SunDirectionSearched
                 | Degradation::ShadowResolution
                 | Degradation::ShadowBias
                 | Degradation::PoseRotation
@@ -97,6 +102,8 @@ impl Degradation {
             Degradation::Ldr => vec![0.5, 1.0, 2.0, 4.0, 8.0, 16.0],
             Degradation::WhiteBalance => vec![0.0, 0.02, 0.05, 0.1, 0.2, 0.3],
             Degradation::SunDirection => vec![0.0, 1.0, 2.0, 5.0, 10.0, 20.0],
+            // A search each (hundreds of sun maps): the range, up to 15 degrees off.
+            Degradation::SunDirectionSearched => vec![0.0, 5.0, 10.0, 15.0],
             Degradation::Misregistration => vec![0.0, 1.0, 2.0, 4.0, 8.0],
             Degradation::AlbedoScale => vec![0.0, 0.02, 0.05, 0.1, 0.2, 0.5],
             Degradation::BakedShading => vec![0.0, 0.1, 0.2, 0.4, 0.6, 0.8],
@@ -115,7 +122,7 @@ impl Degradation {
             Degradation::GaussianNoise | Degradation::PoissonNoise => "x mean radiance",
             Degradation::Ldr => "exposure (x mean to 0.5)",
             Degradation::WhiteBalance => "gain error",
-            Degradation::SunDirection => "degrees",
+            Degradation::SunDirection | Degradation::SunDirectionSearched => "degrees",
             Degradation::Misregistration => "pixels",
             Degradation::AlbedoScale => "relative",
             Degradation::BakedShading => "fraction of shading baked in",
@@ -222,6 +229,7 @@ pub fn degrade(c: &Capture, d: Degradation, m: f64, ld: [f32; 3]) -> (Capture, O
         }
         // Rendered by `render::RenderSetup::render_degraded`: nothing to do to a capture.
         Degradation::GrazingSun
+        | Degradation::SunDirectionSearched
         | Degradation::ShadowResolution
         | Degradation::ShadowBias
         | Degradation::PoseRotation => {}

@@ -64,6 +64,32 @@ impl RenderSetup {
                 p.sun_direction = crate::scene::sun_direction_from_angles(m32, azimuth);
                 capture(r, &p).with_context(what)
             }
+            Degradation::SunDirectionSearched => {
+                // The twin's sun m degrees off (as `degrade` turns it for SunDirection) is the
+                // search's start; the digital view is then rendered at the sun it finds (at the
+                // start where the shadows do not determine one), the camera view kept.
+                let truth = p.sun_direction.normalize();
+                let axis = truth.cross(Vec3::Y).normalize_or(Vec3::X);
+                let start = Quat::from_axis_angle(axis, m32.to_radians()) * truth;
+                let scene = crate::scene::Scene { sun_direction: start, ..self.scene.clone() };
+                let settings = crate::sun_search::SunSearchSettings { start: Some(start), ..Default::default() };
+                let found = crate::sun_search::search(
+                    &self.core,
+                    &scene,
+                    &self.config,
+                    1,
+                    base,
+                    &base.radiance,
+                    None,
+                    &settings,
+                    &mut |_| {},
+                )
+                .with_context(what)?;
+                p.sun_direction = if found.determined { Vec3::from(found.direction) } else { start };
+                p.camera_view = false;
+                let digital = capture(r, &p).with_context(what)?;
+                Ok(Capture { radiance: base.radiance.clone(), ..digital })
+            }
             Degradation::ShadowResolution => {
                 let config = RenderConfig { shadow_res: m as u32, ..self.config.clone() };
                 capture(&mut self.renderer_with(config)?, &p).with_context(what)
