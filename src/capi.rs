@@ -434,16 +434,22 @@ fn c_estimate(est: &crate::estimator::Estimate, sun: glam::Vec3, up: glam::Vec3)
 
 /// The C view of an estimate record.
 fn c_record(e: &EstimateRecord, sun: glam::Vec3, up: glam::Vec3) -> SunskyEstimate {
-    c_record_sky(e, sun, up, &crate::sky::SkyShape::uniform())
+    c_record_sky(e, sun, up, crate::sky::SkyModel::Uniform, sun)
 }
 
-/// The C view of an estimate record whose model has the sky of shape `sky` (its engine
-/// light's SH holds that sky, `EngineLight::with_sky`).
-fn c_record_sky(e: &EstimateRecord, sun: glam::Vec3, up: glam::Vec3, sky: &crate::sky::SkyShape) -> SunskyEstimate {
+/// The C view of an estimate record whose model has the sky `sky` with its sun towards
+/// `sky_sun` (its engine light's SH holds that sky, `EngineLight::with_sky`).
+fn c_record_sky(
+    e: &EstimateRecord,
+    sun: glam::Vec3,
+    up: glam::Vec3,
+    sky: crate::sky::SkyModel,
+    sky_sun: glam::Vec3,
+) -> SunskyEstimate {
     let f = |v: [f64; 3]| v.map(|x| x as f32);
     let (la, ld) = (f(e.la), f(e.ld));
     let zero = |v: [f32; 3]| v.map(|x| if x.is_finite() { x } else { 0.0 });
-    let light = EngineLight::with_sky(zero(la), zero(ld), sun, up, sky);
+    let light = EngineLight::with_sky(zero(la), zero(ld), sun, up, sky, sky_sun);
     SunskyEstimate {
         la,
         ld,
@@ -474,8 +480,10 @@ pub struct SunskyLoop {
     frame_loop: crate::frame_loop::FrameLoop,
     /// Where the object was made (the scene's `[object]` spot); positions are relative to it.
     spot: glam::Vec3,
-    /// The scene's sky model (the engine light's SH holds it).
+    /// The scene's sky model and sun: the loop renders the sky's shape at the scene's sun
+    /// (`FrameParams::sky_sun`), and the engine light's SH holds the same.
     sky: crate::sky::SkyModel,
+    sky_sun: glam::Vec3,
 }
 
 /// How captures and the loop are rendered.
@@ -774,7 +782,8 @@ pub unsafe extern "C" fn sunsky_photo_composite(
             &EstimateRecord::new(0, &res.estimate),
             sc.scene.sun_direction,
             glam::Vec3::Y,
-            &sc.scene.sky.shape(sc.scene.sun_direction),
+            sc.scene.sky,
+            sc.scene.sun_direction,
         );
         Ok(())
     })
@@ -835,7 +844,8 @@ pub unsafe extern "C" fn sunsky_loop_create_bounces(
         ls.check().map_err(|e| setting_fail(&e))?;
         let frame_loop =
             crate::frame_loop::FrameLoop::new(c.core.clone(), sc.scene.clone(), object, ls).map_err(render_error)?;
-        *out = register(SunskyLoop { frame_loop, spot, sky: sc.scene.sky }, Kind::Loop);
+        *out =
+            register(SunskyLoop { frame_loop, spot, sky: sc.scene.sky, sky_sun: sc.scene.sun_direction }, Kind::Loop);
         Ok(())
     })
 }
@@ -875,7 +885,7 @@ pub unsafe extern "C" fn sunsky_loop_latest(lp: *mut SunskyLoop, out: *mut Sunsk
             return fail(SUNSKY_ERROR_NOT_READY, "no estimate yet: run some frames first");
         };
         let sun = l.frame_loop.light_of(e.frame).sun_direction;
-        *out = c_record_sky(&e, sun, glam::Vec3::Y, &l.sky.shape(sun));
+        *out = c_record_sky(&e, sun, glam::Vec3::Y, l.sky, l.sky_sun);
         if let Some(c) = changed.as_mut() {
             *c = l.frame_loop.changes();
         }

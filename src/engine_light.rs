@@ -33,6 +33,11 @@ const A: [f32; 9] = {
     [a0, a1, a1, a1, a2, a2, a2, a2, a2]
 };
 
+/// Each channel's shape of `sky` with its sun towards `sun`.
+fn channel_shapes(sky: crate::sky::SkyModel, sun: Vec3) -> [crate::sky::SkyShape; 3] {
+    std::array::from_fn(|k| sky.shape_of(sun, crate::sky::ShapeChannel::Rgb(k as u8)))
+}
+
 /// The 9 basis functions at unit direction `d`.
 pub fn sh_basis(d: Vec3) -> [f32; 9] {
     let (x, y, z) = (d.x, d.y, d.z);
@@ -74,28 +79,32 @@ impl EngineLight {
         EngineLight { direction: sun_direction.normalize_or_zero().into(), intensity: ld, sh }
     }
 
-    /// From an estimate under a sky of shape `sky` (`crate::sky`; world +Y up): the radiance
-    /// `La / pi * f(w)` projected over 4096 directions of the upper hemisphere (each worth
-    /// 2 pi / 4096 sr). The uniform sky is `new`, in closed form.
+    /// From an estimate under the sky model `sky` with its sun towards `sky_sun` (`crate::sky`;
+    /// world +Y up, the frame the shapes are defined in): each channel's radiance
+    /// `La / pi * f_k(w)` (its own shape, as the estimate's columns take it) projected over 4096
+    /// directions of the upper hemisphere, each worth 2 pi / 4096 sr. The uniform sky is `new`,
+    /// in closed form.
     pub fn with_sky(
         la: [f32; 3],
         ld: [f32; 3],
         sun_direction: Vec3,
         up: Vec3,
-        sky: &crate::sky::SkyShape,
+        sky: crate::sky::SkyModel,
+        sky_sun: Vec3,
     ) -> EngineLight {
-        if sky.is_uniform() {
+        if sky == crate::sky::SkyModel::Uniform {
             return EngineLight::new(la, ld, sun_direction, up);
         }
+        let shapes = channel_shapes(sky, sky_sun);
         let dirs = crate::hemisphere::hemisphere_directions(4096);
         let w = 2.0 * std::f32::consts::PI / dirs.len() as f32;
         let mut sh = [0.0f32; 27];
         for d in &dirs {
             let y = sh_basis(*d);
-            let f = sky.factor(*d) * w / std::f32::consts::PI;
-            for (i, yi) in y.iter().enumerate() {
-                for k in 0..3 {
-                    sh[3 * i + k] += la[k] * f * yi;
+            for (k, shape) in shapes.iter().enumerate() {
+                let radiance = la[k] * shape.factor(*d) * w / std::f32::consts::PI;
+                for (i, yi) in y.iter().enumerate() {
+                    sh[3 * i + k] += radiance * yi;
                 }
             }
         }
@@ -104,7 +113,8 @@ impl EngineLight {
 
     /// From an estimate and a light probe at the object's spot (`BounceRenderer::probe`): the
     /// SH holds all the light that arrives there but the sun's direct beam, per direction of
-    /// the probe: the sky where it is open and up (radiance La/pi f(w), `sky`'s shape), the twin's surfaces where
+    /// the probe: the sky where it is open and up (radiance La/pi f_k(w), each channel's shape of
+    /// `sky` with its sun towards `sky_sun`), the twin's surfaces where
     /// they block it (their radiance `(La sky + Ld sun) / pi`: the sky and sun light they
     /// reflect after bounces 1 to K), nothing where it is open and down. Each direction is
     /// worth 4 pi / M sr. Under a roof the sky is cut, next to a sunlit wall the wall adds.
@@ -114,9 +124,11 @@ impl EngineLight {
         sun_direction: Vec3,
         up: Vec3,
         probe: &[crate::renderer::ProbeSample],
-        sky: &crate::sky::SkyShape,
+        sky: crate::sky::SkyModel,
+        sky_sun: Vec3,
     ) -> EngineLight {
         let up = up.normalize_or(Vec3::Y);
+        let shapes = channel_shapes(sky, sky_sun);
         let w = 4.0 * std::f32::consts::PI / probe.len().max(1) as f32;
         let mut sh = [0.0f32; 27];
         for p in probe {
@@ -125,7 +137,8 @@ impl EngineLight {
                 if p.blocked {
                     (la[k] * p.sky[k] + ld[k] * p.sun[k]) / std::f32::consts::PI
                 } else if p.direction.dot(up) > 0.0 {
-                    la[k] / std::f32::consts::PI * if sky.is_uniform() { 1.0 } else { sky.factor(p.direction) }
+                    la[k] / std::f32::consts::PI
+                        * if shapes[k].is_uniform() { 1.0 } else { shapes[k].factor(p.direction) }
                 } else {
                     0.0
                 }
@@ -194,33 +207,38 @@ mod tests {
     fn sh_irradiance_follows_a_shaped_sky() {
         let la = [0.3f32, 0.35, 0.4];
         let sun = crate::scene::sun_direction_from_angles(30.0, 60.0);
-        let shape = crate::sky::SkyModel::HosekWilkie { turbidity: 3.0 }.shape(sun);
-        let e = EngineLight::with_sky(la, [1.0; 3], sun, Vec3::Y, &shape);
+        let model = crate::sky::SkyModel::HosekWilkie { turbidity: 3.0 };
+        let e = EngineLight::with_sky(la, [1.0; 3], sun, Vec3::Y, model, sun);
         let dirs = hemisphere_directions(4096);
-        let c_of = |n: Vec3| sky_weight(4096) * dirs.iter().map(|d| shape.factor(*d) * n.dot(*d).max(0.0)).sum::<f32>();
+        let shapes = channel_shapes(model, sun);
+        let c_of = |k: usize, n: Vec3| {
+            sky_weight(4096) * dirs.iter().map(|d| shapes[k].factor(*d) * n.dot(*d).max(0.0)).sum::<f32>()
+        };
         for (name, n) in [
             ("up", Vec3::Y),
             ("towards the sun", Vec3::new(sun.x, 1.0, sun.z).normalize()),
             ("away", Vec3::new(-sun.x, 1.0, -sun.z).normalize()),
         ] {
             let got = e.sh_irradiance(n);
-            let want = c_of(n);
             for k in 0..3 {
-                assert!(
-                    (got[k] - la[k] * want).abs() <= 0.06 * la[k] * want,
-                    "{name}, channel {k}: SH {} vs {}",
-                    got[k],
-                    la[k] * want
-                );
+                let want = la[k] * c_of(k, n);
+                assert!((got[k] - want).abs() <= 0.06 * want, "{name}, channel {k}: SH {} vs {want}", got[k]);
             }
         }
-        assert!((c_of(Vec3::Y) - 1.0).abs() < 2e-3);
+        for k in 0..3 {
+            assert!((c_of(k, Vec3::Y) - 1.0).abs() < 2e-3);
+        }
         let towards = e.sh_irradiance(Vec3::new(sun.x, 0.0, sun.z).normalize())[1];
         let away = e.sh_irradiance(Vec3::new(-sun.x, 0.0, -sun.z).normalize())[1];
         assert!(towards > 1.5 * away, "towards the sun {towards}, away {away}");
-        // The uniform shape is the closed form.
+        // Red's share of the sun side passes blue's: the clear sky is whiter towards the sun
+        // and the horizon than its mean.
+        let side = Vec3::new(sun.x, 0.3, sun.z).normalize();
+        assert!(c_of(0, side) > c_of(2, side), "red {} blue {}", c_of(0, side), c_of(2, side));
+        // The uniform model is the closed form.
+        let u = crate::sky::SkyModel::Uniform;
         assert_eq!(
-            EngineLight::with_sky(la, [1.0; 3], sun, Vec3::Y, &crate::sky::SkyShape::uniform()),
+            EngineLight::with_sky(la, [1.0; 3], sun, Vec3::Y, u, sun),
             EngineLight::new(la, [1.0; 3], sun, Vec3::Y)
         );
     }

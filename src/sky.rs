@@ -190,8 +190,26 @@ mod tests {
                 assert!((c - 1.0).abs() < 2e-3, "{model} {ch:?}: c = {c}");
             }
         }
-        // The clear sky is bluer at the zenith than at the horizon, relative to its mean.
+        // The normalisation against an independent quadrature (midpoints of a 256 x 1024
+        // theta-phi grid, not the lights' spiral): c = (1/pi) integral f cos dw = 1.
         let m = SkyModel::HosekWilkie { turbidity: 3.0 };
+        for ch in [ShapeChannel::Luminance, ShapeChannel::Rgb(0), ShapeChannel::Rgb(2)] {
+            let shape = m.shape_of(sun, ch);
+            let (nt, np) = (256usize, 1024usize);
+            let (dt, dp) = (std::f64::consts::FRAC_PI_2 / nt as f64, 2.0 * std::f64::consts::PI / np as f64);
+            let mut c = 0.0f64;
+            for i in 0..nt {
+                let t = (i as f64 + 0.5) * dt;
+                for j in 0..np {
+                    let p = (j as f64 + 0.5) * dp;
+                    let w = Vec3::new((t.sin() * p.cos()) as f32, t.cos() as f32, (t.sin() * p.sin()) as f32);
+                    c += shape.factor(w) as f64 * t.cos() * t.sin() * dt * dp;
+                }
+            }
+            c /= std::f64::consts::PI;
+            assert!((c - 1.0).abs() < 5e-3, "{ch:?}: c = {c} by the grid");
+        }
+        // The clear sky is bluer at the zenith than at the horizon, relative to its mean.
         let (r, b) = (m.shape_of(sun, ShapeChannel::Rgb(0)), m.shape_of(sun, ShapeChannel::Rgb(2)));
         let low = crate::scene::sun_direction_from_angles(5.0, 300.0);
         assert!(b.factor(Vec3::Y) / r.factor(Vec3::Y) > b.factor(low) / r.factor(low));

@@ -252,6 +252,8 @@ pub fn search(
     big.width *= footprint;
     big.height *= footprint;
     big.shadow_res = (config.shadow_res * SUN_MAP_SCALE).min(MAX_SUN_MAP_RES);
+    // One hemisphere light: an array of one layer (the maps share the sun map's size).
+    big.batch_layers = 1;
     let mut renderer = Renderer::new(core.clone(), scene.clone(), big)?;
     let mut params = FrameParams::from_scene(scene, 1);
     params.lights = 1;

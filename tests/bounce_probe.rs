@@ -22,7 +22,7 @@ fn the_probe_sh_gives_the_gathered_bounce_light_and_the_sky_for_any_normal() {
     let points: Vec<([f32; 3], [f32; 3])> = normals.iter().map(|n| (spot.into(), (*n).into())).collect();
     let gathered = r.gather(scene.sun_direction, &points).unwrap();
     let (la, ld) = (scene.la, scene.ld);
-    let e = EngineLight::with_probe(la, ld, scene.sun_direction, Vec3::Y, &probe, &sunsky::sky::SkyShape::uniform());
+    let e = EngineLight::with_probe(la, ld, scene.sun_direction, Vec3::Y, &probe, scene.sky, scene.sun_direction);
     // The sky the probe sees (its open upper directions), with the gather's weights.
     let w = 4.0 / probe.len() as f32;
     let up_irradiance =

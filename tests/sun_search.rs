@@ -109,38 +109,62 @@ fn without_sunlight_the_search_claims_no_direction() {
     assert!(j["reason"].as_str().unwrap().contains("sun search"), "{}", j["reason"]);
 }
 
-/// A capture folder (sunsky's own render) given a sun 17 degrees off: with its twin (`--scene`)
-/// the search finds the sun within a degree, the capture's `s` is re-rendered there, and the
-/// estimate is right.
+/// A capture folder given a sun 13 degrees off, its `s` rendered there too (as a twin with a
+/// heading error would give it), its radiance at the true sun: with its twin (`--scene`) the
+/// search finds the sun within a degree, the capture's `s` is re-rendered there, and the
+/// estimate is right. Without the re-render the estimate would fit the wrong shadows.
 #[test]
 fn the_sun_search_works_on_a_capture_folder_with_its_scene() {
     let tmp = tempdir();
     let dir = tmp.path();
     let scene = shipped("wall_holes");
-    let capture = own_photo("wall_holes", dir, &[]).parent().unwrap().to_path_buf();
-    let start = sunsky::scene::load_scene(&off_scene("wall_holes", dir)).unwrap().sun_direction;
-    let o = sunsky()
-        .arg("estimate")
-        .arg(&capture)
-        .args(["--json", "--validation", "--sun-search", "refine", "--scene", "scenes/wall_holes.toml"])
-        .arg(format!("--sun-dir={},{},{}", start.x, start.y, start.z))
-        .output()
-        .unwrap();
-    let j: serde_json::Value =
-        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stderr)));
+    let off = off_scene("wall_holes", dir);
+    let start = sunsky::scene::load_scene(&off).unwrap().sun_direction;
+    // The true capture with the wrong sun's shadows in place of its own.
+    let core = core();
+    let (mut cap, _) = render_scene(&core, scene.clone(), config(160, 120, 1024, 1024), 256, 256);
+    let wrong = sunsky::scene::Scene { sun_direction: start, ..scene.clone() };
+    let (wrong, _) = render_scene(&core, wrong, config(160, 120, 1024, 1024), 1, 1);
+    assert_clean(&core);
+    cap.shadow = wrong.shadow;
+    let capture = dir.join("capture");
+    cap.write_folder(&capture).unwrap();
+    let run = |search: bool| -> serde_json::Value {
+        let mut cmd = sunsky();
+        cmd.arg("estimate").arg(&capture).args(["--json", "--validation"]);
+        cmd.arg(format!("--sun-dir={},{},{}", start.x, start.y, start.z));
+        if search {
+            cmd.args(["--sun-search", "refine", "--scene", "scenes/wall_holes.toml"]);
+        }
+        let o = cmd.output().unwrap();
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stderr)))
+    };
+    let worst = |j: &serde_json::Value| -> f64 {
+        (0..3)
+            .flat_map(|k| {
+                [
+                    j["La"][k].as_f64().unwrap() / scene.la[k] as f64 - 1.0,
+                    j["Ld"][k].as_f64().unwrap() / scene.ld[k] as f64 - 1.0,
+                ]
+            })
+            .map(f64::abs)
+            .fold(0.0, f64::max)
+    };
+    let without = run(false);
+    let j = run(true);
     let r = &j["sun_search"];
     let err = angle(&r["direction"], scene.sun_direction);
     eprintln!(
-        "capture folder refine: {err:.3} deg off (start {:.1} deg off), {} candidates",
+        "capture folder refine: {err:.3} deg off (start {:.1} deg off), {} candidates; worst La/Ld {:.2} % (without the search {:.2} %)",
         sunsky::sun_search::angle_deg(start, scene.sun_direction),
-        r["candidates"]
+        r["candidates"],
+        100.0 * worst(&j),
+        100.0 * worst(&without)
     );
     assert!(err <= 1.0 && r["determined"] == true, "{err} deg: {r}");
     assert!(angle(&j["sun_direction"], scene.sun_direction) <= 1.0, "the estimate uses the direction found");
-    for k in 0..3 {
-        let (la, ld) = (j["La"][k].as_f64().unwrap(), j["Ld"][k].as_f64().unwrap());
-        assert!((la / scene.la[k] as f64 - 1.0).abs() < 0.03 && (ld / scene.ld[k] as f64 - 1.0).abs() < 0.03, "{j}");
-    }
+    assert!(worst(&j) < 0.03, "{j}");
+    assert!(worst(&without) > 0.10, "the wrong shadows must matter: {without}");
     assert_eq!(j["status"], "ok", "{j}");
 }
 

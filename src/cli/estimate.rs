@@ -190,6 +190,13 @@ fn folder_sun_search(
 ) -> Result<(std::sync::Arc<VulkanCore>, crate::sun_search::SunSearchResult)> {
     let mut scene = load_scene(scene_path)?;
     let c = &mut loaded.capture;
+    if c.bounce.is_some() {
+        // Its sun's bounce light (bounce_sun.exr) was made for the capture's sun.
+        bail!(
+            "--sun-search: the capture {} carries bounce light (bounce_sky.exr, bounce_sun.exr) made for its own sun; search a capture without it",
+            a.dir.display()
+        );
+    }
     let start = Vec3::from(c.meta.sun_direction);
     scene.sun_direction = start.normalize_or(Vec3::Y);
     let config = RenderConfig {
@@ -331,11 +338,11 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     if a.json {
         let (la, ld) = (est.la().map(|v| v.unwrap_or(0.0) as f32), est.ld().map(|v| v.unwrap_or(0.0) as f32));
         let (sun, up) = (Vec3::from(c.meta.sun_direction), c.meta.up.map_or(Vec3::Y, Vec3::from));
-        // The sky's shape the estimate used (uniform outside photo mode).
-        let shape = photo_mode.as_ref().map_or_else(crate::sky::SkyShape::uniform, |m| m.scene.sky.shape(sun));
+        // The sky model the estimate used (uniform outside photo mode).
+        let sky = photo_mode.as_ref().map_or(crate::sky::SkyModel::Uniform, |m| m.scene.sky);
         let engine = match &probe {
-            Some(p) => crate::engine_light::EngineLight::with_probe(la, ld, sun, up, p, &shape),
-            None => crate::engine_light::EngineLight::with_sky(la, ld, sun, up, &shape),
+            Some(p) => crate::engine_light::EngineLight::with_probe(la, ld, sun, up, p, sky, sun),
+            None => crate::engine_light::EngineLight::with_sky(la, ld, sun, up, sky, sun),
         };
         let ch = &est.channels;
         let pick = |f: fn(&crate::estimator::ChannelEstimate) -> Option<f64>| [f(&ch[0]), f(&ch[1]), f(&ch[2])];

@@ -284,9 +284,9 @@ impl std::str::FromStr for Bounces {
 /// the difference): with `footprint` > 1 the capture's `bounce` holds the footprint's share
 /// of the columns, what makes rho/pi c and rho/pi s max(0, n.l) from the averages equal their
 /// means over the footprint (not bounce light: the model without bounces). Under a shaped sky
-/// (`scene.sky`, `crate::sky`) c is green's shape, and `bounce` also holds red's and blue's
-/// difference to it in their channels' sky columns (two more renders of the view). No camera
-/// view is rendered: the photo is one.
+/// (`scene.sky`, `crate::sky`) c is green's shape (at most 1, as the estimator takes it), and
+/// `bounce` also holds each channel's difference to it in its sky column (two more renders of
+/// the view). No camera view is rendered: the photo is one.
 /// With `bounce`, also the bounce light of every order 1..=K at the same pixels (element
 /// K' - 1: bounces 1 to K', averaged the same way, the footprint's share and the channels'
 /// shapes included), for `fit_bounces`.
@@ -353,14 +353,25 @@ pub fn digital_view_timed(
     r.render_frame(&p, &mut |_, _| {})?;
     let mut c = r.read_capture(&p);
     let positions = r.read_positions();
+    // A shaped sky's c passes 1 on surfaces that face its bright side (up to ~1.9 for red
+    // towards a low sun), and the estimator clamps c to [0, 1]: the view's c is kept there
+    // (green's, at most 1) and each channel's column carries the rest, c_k - min(c_G, 1).
     let channel_sky: Option<BounceColumns> = if shaped {
-        let mut diff = BounceColumns { sky: vec![[0.0; 3]; c.ambient.len()], sun: vec![[0.0; 3]; c.ambient.len()] };
+        let n = c.ambient.len();
+        let mut diff = BounceColumns { sky: vec![[0.0; 3]; n], sun: vec![[0.0; 3]; n] };
+        let green: Vec<f32> = c.ambient.iter().map(|g| g.max(0.0)).collect();
+        for a in c.ambient.iter_mut() {
+            *a = a.clamp(0.0, 1.0);
+        }
+        for (d, (g, base)) in diff.sky.iter_mut().zip(green.iter().zip(&c.ambient)) {
+            d[1] = g - base;
+        }
         for k in [0usize, 2] {
             p.sky_channel = crate::sky::ShapeChannel::Rgb(k as u8);
             r.render_frame(&p, &mut |_, _| {})?;
             let ck = r.read_capture(&p);
-            for (d, (a, g)) in diff.sky.iter_mut().zip(ck.ambient.iter().zip(&c.ambient)) {
-                d[k] = a.clamp(0.0, 1.0) - g.clamp(0.0, 1.0);
+            for (d, (a, base)) in diff.sky.iter_mut().zip(ck.ambient.iter().zip(&c.ambient)) {
+                d[k] = a.max(0.0) - base;
             }
         }
         Some(diff)
@@ -379,8 +390,8 @@ pub fn digital_view_timed(
         orders = b.gather_orders(scene.sun_direction, &points)?.iter().map(|l| BounceColumns::of(l)).collect();
         times.order_ms = b.order_ms().to_vec();
     }
-    // The channels' shapes: their difference to green's c added to each order's sky column,
-    // and (as the model without bounces) the view's own.
+    // The channels' shapes: their difference to the view's c added to each order's sky
+    // column, and (as the model without bounces) the view's own.
     if let Some(d) = &channel_sky {
         for o in orders.iter_mut() {
             for (s, dk) in o.sky.iter_mut().zip(&d.sky) {
@@ -1014,7 +1025,9 @@ pub fn run_photo(
             let mut config = s.config.clone();
             config.width = photo.width;
             config.height = photo.height;
-            config.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
+            config
+                .check()
+                .map_err(|e| anyhow::anyhow!("{} (the photo is {}x{})", e.for_flag(), photo.width, photo.height))?;
             let radiance = photo.estimate_radiance();
             let chosen = super::sky_choice::choose_sky(
                 core,

@@ -124,7 +124,7 @@ pub struct RenderContext {
     pub(super) centre: Vec3,
     pub(super) extent: f32,
     /// Light-buffer contents last written: (sun, N, M).
-    lights_written: Option<(Vec3, u32, u32, SkyModel, ShapeChannel)>,
+    lights_written: Option<(Vec3, u32, u32, SkyModel, ShapeChannel, Vec3)>,
 }
 
 impl RenderContext {
@@ -138,13 +138,21 @@ impl RenderContext {
     }
 
     /// Writes the sun, N and M light records (once per change), each hemisphere light weighted
-    /// by `sky`'s shape of `channel` under this sun (`crate::sky`). The ring must be idle: the
-    /// records are rewritten in place.
-    pub(super) fn write_lights(&mut self, sun: Vec3, n: u32, m: u32, sky: SkyModel, channel: ShapeChannel) {
-        if self.lights_written == Some((sun, n, m, sky, channel)) {
+    /// by `sky`'s shape of `channel` with its sun towards `sky_sun` (`crate::sky`). The ring
+    /// must be idle: the records are rewritten in place.
+    pub(super) fn write_lights(
+        &mut self,
+        sun: Vec3,
+        n: u32,
+        m: u32,
+        sky: SkyModel,
+        channel: ShapeChannel,
+        sky_sun: Vec3,
+    ) {
+        if self.lights_written == Some((sun, n, m, sky, channel, sky_sun)) {
             return;
         }
-        let shape = sky.shape_of(sun, channel);
+        let shape = sky.shape_of(sky_sun, channel);
         let weighted = |d: Vec3| light_basis_weighted(d, shape.factor(d));
         let mut records = Vec::with_capacity((1 + n + m) as usize);
         records.push(light_basis(sun));
@@ -152,7 +160,7 @@ impl RenderContext {
         records.extend(hemisphere_directions(m).into_iter().map(weighted));
         let bytes: &[u8] = bytemuck::cast_slice(&records);
         self.pool.buffer_mut(self.lights).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
-        self.lights_written = Some((sun, n, m, sky, channel));
+        self.lights_written = Some((sun, n, m, sky, channel, sky_sun));
     }
 
     /// The light records no longer match what `write_lights` last wrote (the next call writes).

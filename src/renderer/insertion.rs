@@ -222,7 +222,7 @@ impl Insertion {
         check_inside(&self.base, offset, ctx.centre, ctx.extent / 1.02)?;
         ctx.ring.wait_all()?;
         let sun = p.sun_direction.normalize();
-        ctx.write_lights(sun, p.lights, p.ref_lights, p.sky, p.sky_channel);
+        ctx.write_lights(sun, p.lights, p.ref_lights, p.sky, p.sky_channel, p.sky_sun.unwrap_or(sun));
         let moved = self.object_at != Some(offset);
         if moved {
             // The ring is idle: rewrite the object's vertices in place in both (host-visible)

@@ -153,6 +153,9 @@ impl LoopBounce {
         let (centre, radius) = with_object.bounding_sphere();
         s.set_bounds(centre, radius * 1.02)?;
         o.set_bounds(centre, radius * 1.02)?;
+        // The sky's shape at the scene's sun, as the loop's static caches hold it.
+        s.keep_sky_sun(scene.sun_direction);
+        o.keep_sky_sun(scene.sun_direction);
         // Both halves resident from the start: the first refresh must not grow the process.
         s.zero_gathered();
         o.zero_gathered();

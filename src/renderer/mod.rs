@@ -139,6 +139,9 @@ pub struct FrameParams {
     pub sky: crate::sky::SkyModel,
     /// Whose shape weights them (the luminance's, or one channel's: `digital_view`).
     pub sky_channel: crate::sky::ShapeChannel,
+    /// Where the sky's shape has its sun (None: at `sun_direction`). The real-time loop keeps
+    /// the scene's while its sun moves: its static caches hold the sky of one sun.
+    pub sky_sun: Option<Vec3>,
 }
 
 impl FrameParams {
@@ -155,6 +158,7 @@ impl FrameParams {
             capture: true,
             sky: scene.sky,
             sky_channel: crate::sky::ShapeChannel::Luminance,
+            sky_sun: None,
         }
     }
 

@@ -384,10 +384,12 @@ impl LoopRenderer {
             path: crate::passes::shadow::ShadowPath::Layered,
             camera_view: true,
             capture: false,
-            // The sky's shape at the loop's first sun: the hemisphere lights' weights stay as
-            // the static caches were rendered (the loop re-renders only the sun's part).
+            // The sky's shape at the scene's sun, whatever the loop's sun: the static caches
+            // (c, the object's c before and after) hold one sky, and the loop re-renders only
+            // the sun's part as its sun moves.
             sky: self.inserter.renderer.ctx.scene.sky,
             sky_channel: crate::sky::ShapeChannel::Luminance,
+            sky_sun: Some(self.inserter.renderer.ctx.scene.sun_direction),
         }
     }
 

@@ -133,7 +133,8 @@ impl Views {
     ) -> Result<FrameStats, RenderError> {
         p.check()?;
         ctx.ring.wait_all()?;
-        ctx.write_lights(p.sun_direction.normalize(), p.lights, p.ref_lights, p.sky, p.sky_channel);
+        let sun = p.sun_direction.normalize();
+        ctx.write_lights(sun, p.lights, p.ref_lights, p.sky, p.sky_channel, p.sky_sun.unwrap_or(sun));
         let mut stats = FrameStats::default();
         let batch = ctx.config.batch_layers;
         let digital_batches = p.lights.div_ceil(batch) as u64;
