@@ -434,22 +434,16 @@ fn c_estimate(est: &crate::estimator::Estimate, sun: glam::Vec3, up: glam::Vec3)
 
 /// The C view of an estimate record.
 fn c_record(e: &EstimateRecord, sun: glam::Vec3, up: glam::Vec3) -> SunskyEstimate {
-    c_record_sky(e, sun, up, crate::sky::SkyModel::Uniform, sun)
+    c_record_sky(e, sun, up, None)
 }
 
-/// The C view of an estimate record whose model has the sky `sky` with its sun towards
-/// `sky_sun` (its engine light's SH holds that sky, `EngineLight::with_sky`).
-fn c_record_sky(
-    e: &EstimateRecord,
-    sun: glam::Vec3,
-    up: glam::Vec3,
-    sky: crate::sky::SkyModel,
-    sky_sun: glam::Vec3,
-) -> SunskyEstimate {
+/// The C view of an estimate record whose model has the sky of SH `sky_sh` at unit La
+/// (`engine_light::unit_sky_sh`; None: uniform), which its engine light's SH holds.
+fn c_record_sky(e: &EstimateRecord, sun: glam::Vec3, up: glam::Vec3, sky_sh: Option<&[f32; 27]>) -> SunskyEstimate {
     let f = |v: [f64; 3]| v.map(|x| x as f32);
     let (la, ld) = (f(e.la), f(e.ld));
     let zero = |v: [f32; 3]| v.map(|x| if x.is_finite() { x } else { 0.0 });
-    let light = EngineLight::with_sky(zero(la), zero(ld), sun, up, sky, sky_sun);
+    let light = EngineLight::with_unit_sky(zero(la), zero(ld), sun, up, sky_sh);
     SunskyEstimate {
         la,
         ld,
@@ -480,10 +474,9 @@ pub struct SunskyLoop {
     frame_loop: crate::frame_loop::FrameLoop,
     /// Where the object was made (the scene's `[object]` spot); positions are relative to it.
     spot: glam::Vec3,
-    /// The scene's sky model and sun: the loop renders the sky's shape at the scene's sun
-    /// (`FrameParams::sky_sun`), and the engine light's SH holds the same.
-    sky: crate::sky::SkyModel,
-    sky_sun: glam::Vec3,
+    /// The scene's sky at unit La as SH (None: uniform), projected once: the loop renders the
+    /// sky's shape at the scene's sun (`FrameParams::sky_sun`), and the engine light holds it.
+    sky_sh: Option<[f32; 27]>,
 }
 
 /// How captures and the loop are rendered.
@@ -782,8 +775,7 @@ pub unsafe extern "C" fn sunsky_photo_composite(
             &EstimateRecord::new(0, &res.estimate),
             sc.scene.sun_direction,
             glam::Vec3::Y,
-            sc.scene.sky,
-            sc.scene.sun_direction,
+            crate::engine_light::unit_sky_sh(sc.scene.sky, sc.scene.sun_direction).as_ref(),
         );
         Ok(())
     })
@@ -844,8 +836,8 @@ pub unsafe extern "C" fn sunsky_loop_create_bounces(
         ls.check().map_err(|e| setting_fail(&e))?;
         let frame_loop =
             crate::frame_loop::FrameLoop::new(c.core.clone(), sc.scene.clone(), object, ls).map_err(render_error)?;
-        *out =
-            register(SunskyLoop { frame_loop, spot, sky: sc.scene.sky, sky_sun: sc.scene.sun_direction }, Kind::Loop);
+        let sky_sh = crate::engine_light::unit_sky_sh(sc.scene.sky, sc.scene.sun_direction);
+        *out = register(SunskyLoop { frame_loop, spot, sky_sh }, Kind::Loop);
         Ok(())
     })
 }
@@ -885,7 +877,7 @@ pub unsafe extern "C" fn sunsky_loop_latest(lp: *mut SunskyLoop, out: *mut Sunsk
             return fail(SUNSKY_ERROR_NOT_READY, "no estimate yet: run some frames first");
         };
         let sun = l.frame_loop.light_of(e.frame).sun_direction;
-        *out = c_record_sky(&e, sun, glam::Vec3::Y, l.sky, l.sky_sun);
+        *out = c_record_sky(&e, sun, glam::Vec3::Y, l.sky_sh.as_ref());
         if let Some(c) = changed.as_mut() {
             *c = l.frame_loop.changes();
         }

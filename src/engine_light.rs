@@ -33,6 +33,28 @@ const A: [f32; 9] = {
     [a0, a1, a1, a1, a2, a2, a2, a2, a2]
 };
 
+/// The SH of `sky` (sun towards `sun`) at La = 1 in every channel, each channel under its own
+/// shape (`EngineLight::with_sky`); None for the uniform sky (`EngineLight::new`'s closed form).
+pub fn unit_sky_sh(sky: crate::sky::SkyModel, sun: Vec3) -> Option<[f32; 27]> {
+    if sky == crate::sky::SkyModel::Uniform {
+        return None;
+    }
+    let shapes = channel_shapes(sky, sun);
+    let dirs = crate::hemisphere::hemisphere_directions(4096);
+    let w = 2.0 * std::f32::consts::PI / dirs.len() as f32;
+    let mut sh = [0.0f32; 27];
+    for d in &dirs {
+        let y = sh_basis(*d);
+        for (k, shape) in shapes.iter().enumerate() {
+            let radiance = shape.factor(*d) * w / std::f32::consts::PI;
+            for (i, yi) in y.iter().enumerate() {
+                sh[3 * i + k] += radiance * yi;
+            }
+        }
+    }
+    Some(sh)
+}
+
 /// Each channel's shape of `sky` with its sun towards `sun`.
 fn channel_shapes(sky: crate::sky::SkyModel, sun: Vec3) -> [crate::sky::SkyShape; 3] {
     std::array::from_fn(|k| sky.shape_of(sun, crate::sky::ShapeChannel::Rgb(k as u8)))
@@ -92,22 +114,20 @@ impl EngineLight {
         sky: crate::sky::SkyModel,
         sky_sun: Vec3,
     ) -> EngineLight {
-        if sky == crate::sky::SkyModel::Uniform {
-            return EngineLight::new(la, ld, sun_direction, up);
-        }
-        let shapes = channel_shapes(sky, sky_sun);
-        let dirs = crate::hemisphere::hemisphere_directions(4096);
-        let w = 2.0 * std::f32::consts::PI / dirs.len() as f32;
-        let mut sh = [0.0f32; 27];
-        for d in &dirs {
-            let y = sh_basis(*d);
-            for (k, shape) in shapes.iter().enumerate() {
-                let radiance = la[k] * shape.factor(*d) * w / std::f32::consts::PI;
-                for (i, yi) in y.iter().enumerate() {
-                    sh[3 * i + k] += radiance * yi;
-                }
-            }
-        }
+        EngineLight::with_unit_sky(la, ld, sun_direction, up, unit_sky_sh(sky, sky_sun).as_ref())
+    }
+
+    /// `with_sky` from the sky's SH at unit La (`unit_sky_sh`, None: uniform), which is linear
+    /// in La: a caller that reports many estimates under one sky (the loop) projects it once.
+    pub fn with_unit_sky(
+        la: [f32; 3],
+        ld: [f32; 3],
+        sun_direction: Vec3,
+        up: Vec3,
+        unit: Option<&[f32; 27]>,
+    ) -> EngineLight {
+        let Some(unit) = unit else { return EngineLight::new(la, ld, sun_direction, up) };
+        let sh = std::array::from_fn(|j| la[j % 3] * unit[j]);
         EngineLight { direction: sun_direction.normalize_or_zero().into(), intensity: ld, sh }
     }
 

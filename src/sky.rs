@@ -123,11 +123,6 @@ pub struct SkyShape {
 }
 
 impl SkyShape {
-    /// The uniform sky.
-    pub fn uniform() -> SkyShape {
-        SkyModel::Uniform.shape(Vec3::Y)
-    }
-
     /// Whether this is the uniform sky (`f = 1` everywhere above the horizon).
     pub fn is_uniform(&self) -> bool {
         self.hw.is_none()
@@ -161,11 +156,6 @@ impl SkyShape {
         } else {
             0.0
         }
-    }
-
-    /// `f(d_i)` of each direction.
-    pub fn factors(&self, dirs: &[Vec3]) -> Vec<f32> {
-        dirs.iter().map(|d| self.factor(*d)).collect()
     }
 }
 
@@ -226,7 +216,7 @@ mod tests {
         assert!(near_sun > 3.0 * zenith, "near sun {near_sun}, zenith {zenith}");
         assert!(horizon_away > mid_away, "horizon {horizon_away}, 45 deg {mid_away}");
         assert_eq!(s.factor(-Vec3::Y), 0.0);
-        let u = SkyShape::uniform();
+        let u = SkyModel::Uniform.shape(Vec3::Y);
         assert!(u.is_uniform() && u.factor(Vec3::Y) == 1.0 && u.factor(Vec3::new(1.0, -0.1, 0.0)) == 0.0);
     }
 

@@ -54,6 +54,19 @@ pub struct SunSearchSettings {
     pub max_uncertainty_deg: f64,
 }
 
+impl SunSearchSettings {
+    /// `--sun-search refine` (from `start`: 64 candidates in the cone) or `scratch` (128 over
+    /// the sky).
+    pub fn for_mode(mode: &str, start: Vec3) -> SunSearchSettings {
+        let refine = mode == "refine";
+        SunSearchSettings {
+            start: refine.then_some(start),
+            coarse: if refine { 64 } else { 128 },
+            ..Default::default()
+        }
+    }
+}
+
 impl Default for SunSearchSettings {
     fn default() -> Self {
         SunSearchSettings { start: None, cone_deg: 20.0, coarse: 64, min_step_deg: 0.125, max_uncertainty_deg: 3.0 }

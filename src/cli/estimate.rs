@@ -121,11 +121,7 @@ fn photo_input(
     let sun_search = match a.sun_search.as_deref() {
         None => None,
         Some(mode) => {
-            let settings = crate::sun_search::SunSearchSettings {
-                start: (mode == "refine").then_some(scene.sun_direction),
-                coarse: if mode == "refine" { 64 } else { 128 },
-                ..Default::default()
-            };
+            let settings = crate::sun_search::SunSearchSettings::for_mode(mode, scene.sun_direction);
             let (view, _) = crate::insert::photo::digital_view(&core, &scene, &config, a.lights, footprint, None)?;
             let found = crate::sun_search::search(
                 &core,
@@ -224,11 +220,7 @@ fn folder_sun_search(
             100.0 * agree as f64 / n.max(1) as f64
         );
     }
-    let settings = crate::sun_search::SunSearchSettings {
-        start: (mode == "refine").then_some(scene.sun_direction),
-        coarse: if mode == "refine" { 64 } else { 128 },
-        ..Default::default()
-    };
+    let settings = crate::sun_search::SunSearchSettings::for_mode(mode, scene.sun_direction);
     let found = crate::sun_search::search(
         &core,
         &scene,

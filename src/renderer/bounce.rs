@@ -135,8 +135,8 @@ pub struct BounceRenderer {
     /// Wall time of each order of the last `gather_orders` (ms: submission to completion).
     order_ms: Vec<f64>,
     sun: Vec3,
-    /// Where the sky's shape has its sun (None: at `sun`; the loop keeps the scene's).
-    sky_sun: Option<Vec3>,
+    /// The sky's shape kept whatever the sun (`keep_sky_sun`; None: the shape at each sun).
+    kept_sky: Option<crate::sky::SkyShape>,
     /// The object's meshes (handles into the context's pool), when there is one.
     object: Option<crate::gpu_scene::GpuScene>,
     ctx: RenderContext,
@@ -254,7 +254,7 @@ impl BounceRenderer {
             points: 0,
             order_ms: vec![],
             sun: Vec3::Y,
-            sky_sun: None,
+            kept_sky: None,
             object: object_scene,
             ctx,
         };
@@ -415,8 +415,9 @@ impl BounceRenderer {
 
     /// The sky's shape from now on has its sun towards `sky_sun` whatever the sun (`set_sun`
     /// applies it): the real-time loop's caches hold the sky of one sun.
+    /// The shape is evaluated here once: the loop's refreshes call `set_sun` on its hot path.
     pub fn keep_sky_sun(&mut self, sky_sun: Vec3) {
-        self.sky_sun = Some(sky_sun);
+        self.kept_sky = Some(self.ctx.scene.sky.shape(sky_sun));
     }
 
     /// The sun the next steps use (unit after normalising; its map is the last layer of each
@@ -428,7 +429,14 @@ impl BounceRenderer {
         }
         // Each direction weighted by the sky's shape under this sun (only the upper half's
         // weights are read: the sky lights the direct light's c(y)).
-        let shape = self.ctx.scene.sky.shape(self.sky_sun.unwrap_or(sun));
+        let at_sun;
+        let shape = match &self.kept_sky {
+            Some(kept) => kept,
+            None => {
+                at_sun = self.ctx.scene.sky.shape(sun);
+                &at_sun
+            }
+        };
         let mut records: Vec<LightGpu> = sphere_directions(self.cfg.directions)
             .into_iter()
             .map(|d| light_basis_weighted(d, shape.factor(d)))
