@@ -1,9 +1,13 @@
-//! Criterion benchmark of the light estimator on a 640x480 capture, single- and multi-threaded.
-//! Run: `cargo bench --bench estimator`; criterion prints throughput in Melem/s (= Mpixel/s).
+//! Criterion benchmark of the light estimator on a 640x480 capture, single- and multi-threaded,
+//! with the machine's limit beside it: a streaming read of the same bytes each path reads
+//! (`stream_read/*`). Run: `cargo bench --bench estimator`; criterion prints throughput in
+//! Melem/s (= Mpixel/s). At the end a table gives each path as a fraction of its limit, timed in
+//! the same run (the median of 31 runs each, interleaved).
 //! The capture is synthetic (no GPU needed): a ground/wall mix with sun and sky visibility
 //! patterns and radiance from the model, so every pixel is usable.
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
+use std::hint::black_box;
 use sunsky::estimator::{estimate, estimate_packed, pack_surface, EstimateInput, EstimateOptions, Method, PackedInput};
 
 struct Synthetic {
@@ -37,6 +41,29 @@ fn synthetic(w: u32, h: u32) -> Synthetic {
         s.ambient.push(c);
     }
     s
+}
+
+/// Every byte of `slices`, read once in order and summed (sixteen independent lanes, so the
+/// adds do not chain and the loop vectorizes): what reading the estimator's input costs, with
+/// nothing computed from it.
+fn stream_read(slices: &[&[f32]]) -> f32 {
+    let mut acc = [0.0f32; 16];
+    for s in slices {
+        let chunks = s.chunks_exact(16);
+        let rest: f32 = chunks.remainder().iter().sum();
+        for c in chunks {
+            for (a, x) in acc.iter_mut().zip(c) {
+                *a += x;
+            }
+        }
+        acc[0] += rest;
+    }
+    acc.iter().sum()
+}
+
+/// The f32s of a slice of f32 arrays.
+fn floats<const N: usize>(v: &[[f32; N]]) -> &[f32] {
+    v.as_flattened()
 }
 
 fn bench(c: &mut Criterion) {
@@ -84,8 +111,95 @@ fn bench(c: &mut Criterion) {
     g.bench_with_input(BenchmarkId::new("Packed", "1-thread"), &loop_opts, |b, o| {
         b.iter(|| estimate_packed(&packed, o))
     });
+    // The limits: the same bytes read and summed, nothing else.
+    let slice_bytes = slice_layout(&s);
+    let packed_bytes = packed_layout(&packed);
+    g.bench_function(BenchmarkId::new("stream_read", "slice-layout"), |b| {
+        b.iter(|| stream_read(black_box(&slice_bytes)))
+    });
+    g.bench_function(BenchmarkId::new("stream_read", "packed-layout"), |b| {
+        b.iter(|| stream_read(black_box(&packed_bytes)))
+    });
     g.finish();
+    if std::env::args().any(|a| a == "--bench") {
+        fractions(&input, &packed);
+    }
+}
+
+/// What the offline path reads: albedo, normal, sun shadow, sky visibility, radiance.
+fn slice_layout(s: &Synthetic) -> Vec<&[f32]> {
+    vec![floats(&s.albedo), floats(&s.normal), &s.shadow, &s.ambient, floats(&s.radiance)]
+}
+
+/// What the loop's path reads: the packed surface, radiance, sun shadow.
+fn packed_layout<'a>(p: &PackedInput<'a>) -> Vec<&'a [f32]> {
+    vec![floats(p.surface), floats(p.radiance), p.sun_shadow]
+}
+
+/// Each path against its limit, timed in one run: 31 rounds, each timing every path once in
+/// turn, medians printed (single-threaded, as the loop's worker runs).
+fn fractions(input: &EstimateInput<'_>, packed: &PackedInput<'_>) {
+    use std::time::Instant;
+    let px = input.albedo.len() as f64;
+    let slices = [input.albedo.as_flattened(), input.normal.as_flattened(), input.shadow, input.ambient];
+    let slice_bytes: Vec<&[f32]> = slices.into_iter().chain([input.radiance.as_flattened()]).collect();
+    let packed_bytes = packed_layout(packed);
+    let one = |method| EstimateOptions { method, threads: 1, ..Default::default() };
+    let (plain, robust) = (one(Method::Plain), one(Method::Robust));
+    type Run<'a> = (&'static str, Box<dyn Fn() + 'a>, Vec<f64>);
+    let mut runs: Vec<Run> = vec![
+        (
+            "limit: stream read, packed layout",
+            Box::new(|| {
+                black_box(stream_read(&packed_bytes));
+            }),
+            vec![],
+        ),
+        ("packed (the loop's path)", Box::new(|| drop(black_box(estimate_packed(packed, &plain)))), vec![]),
+        (
+            "limit: stream read, slice layout",
+            Box::new(|| {
+                black_box(stream_read(&slice_bytes));
+            }),
+            vec![],
+        ),
+        ("slice, plain (offline, with checks)", Box::new(|| drop(black_box(estimate(input, &plain)))), vec![]),
+        ("slice, robust (offline, with checks)", Box::new(|| drop(black_box(estimate(input, &robust)))), vec![]),
+    ];
+    for _ in 0..31 {
+        for (_, f, t) in runs.iter_mut() {
+            let t0 = Instant::now();
+            f();
+            t.push(t0.elapsed().as_secs_f64());
+        }
+    }
+    let mps: Vec<f64> = runs
+        .iter_mut()
+        .map(|(_, _, t)| {
+            t.sort_by(f64::total_cmp);
+            px / t[t.len() / 2] / 1e6
+        })
+        .collect();
+    let bytes = |v: &[&[f32]]| v.iter().map(|s| s.len() * 4).sum::<usize>() as f64 / px;
+    println!(
+        "\nestimator throughput, {} pixels, 1 thread (Mpixel/s, median of 31 interleaved runs):",
+        input.albedo.len()
+    );
+    let limit = |k: usize| if k < 2 { mps[0] } else { mps[2] };
+    for (k, (name, _, _)) in runs.iter().enumerate() {
+        let frac = match k {
+            0 => format!("{:.0} B/pixel, {:.1} GB/s", bytes(&packed_bytes), mps[0] * bytes(&packed_bytes) / 1e3),
+            2 => format!("{:.0} B/pixel, {:.1} GB/s", bytes(&slice_bytes), mps[2] * bytes(&slice_bytes) / 1e3),
+            1 => format!("{:.0} % of its limit", 100.0 * mps[1] / limit(1)),
+            _ => format!("{:.0} % of its limit; packed is {:.1}x faster", 100.0 * mps[k] / limit(k), mps[1] / mps[k]),
+        };
+        println!("  {name:<38} {:8.1}   {frac}", mps[k]);
+    }
 }
 
 criterion_group!(benches, bench);
-criterion_main!(benches);
+
+fn main() {
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -14,15 +14,22 @@
 //! - capture on / off is the median over the N-lights loop's runs of on-FPS / off-FPS within a
 //!   run, N lights over 1 the median over turn pairs of their on-FPS.
 //!
+//! With `compare_copy`, a further loop (N lights, captures copied: `CapturePath::Copy`) takes
+//! turns with them over the same frames: the loops' capture path against the copy path, in one
+//! run (issue 19's before and after). With `compare_full_barriers`, a loop with full barriers
+//! where its passes need one (as before barriers were derived from the passes' uses) does the
+//! same.
+//!
 //! Budgets (ratios and counts only; absolute FPS is printed, never asserted):
-//! - capture every frame costs at most 10%: FPS(N, capture) >= 0.90 FPS(N, no capture);
+//! - capture every frame costs at most 5%: FPS(N, capture) >= 0.95 FPS(N, no capture) (0.90
+//!   before zero-copy capture; measured 0.98-1.00 with it);
 //! - the static maps are cached: FPS(N, capture) >= 0.90 FPS(1, capture);
 //! - the pool allocates nothing after warm-up (both loops);
 //! - resident memory grows by at most 4 MiB over all measured frames (at least 2000);
 //! - the render thread never waits on a capture.
 
 use crate::frame_loop::{rss_bytes, FrameLoop, LoopSettings, RunReport};
-use crate::renderer::{InsertObject, RenderConfig};
+use crate::renderer::{CapturePath, CapturePathChoice, InsertObject, RenderConfig};
 use crate::scene::Scene;
 use crate::vk::VulkanCore;
 use anyhow::{bail, Result};
@@ -45,6 +52,12 @@ pub struct BenchSettings {
     /// Bounce light in both loops (`renderer::loop_bounce`); a third loop, N lights without
     /// it, takes turns with them over the same frames for the cost of bounce light.
     pub bounce: Option<crate::renderer::LoopBounceSettings>,
+    /// How the loops' captures reach the worker (`Auto`: zero-copy where the device can).
+    pub capture_path: CapturePath,
+    /// A further loop, N lights with captures copied, over the same frames.
+    pub compare_copy: bool,
+    /// A further loop, N lights with full barriers where its passes need one, over the same frames.
+    pub compare_full_barriers: bool,
 }
 
 impl Default for BenchSettings {
@@ -58,6 +71,9 @@ impl Default for BenchSettings {
             pairs: 3,
             rounds: 20,
             bounce: None,
+            capture_path: CapturePath::Auto,
+            compare_copy: false,
+            compare_full_barriers: false,
         }
     }
 }
@@ -135,6 +151,19 @@ pub struct BenchReport {
     /// refreshes, steps, the longest refresh (frames), the largest lag of the cache (degrees).
     pub bounce: Option<crate::renderer::BounceCounters>,
     pub bounce_settings: Option<crate::renderer::LoopBounceSettings>,
+    /// The path the loops' captures took, and why.
+    pub capture_path: CapturePathChoice,
+    /// With `compare_copy`: the N-lights loop with captures copied, with and without capture,
+    /// its capture on / off per run, and per pair of runs over the same frames
+    /// FPS(N, capture, the loops' path) / FPS(N, capture, copied).
+    pub copy_capture: Option<ConfigFigures>,
+    pub copy_no_capture: Option<ConfigFigures>,
+    pub copy_capture_ratios: Vec<f64>,
+    pub path_ratios: Vec<f64>,
+    /// With `compare_full_barriers`: the N-lights loop with full barriers (capture on), and per
+    /// pair of runs over the same frames FPS(N, capture, derived) / FPS(N, capture, full).
+    pub full_barriers_capture: Option<ConfigFigures>,
+    pub barrier_ratios: Vec<f64>,
     /// Frames rendered in the measured rounds: allocations, memory and waits are measured over
     /// all of them, FPS over all but each segment's first `settle`.
     pub measured_frames: u64,
@@ -238,27 +267,46 @@ pub fn run(
     progress: &mut dyn FnMut(u64, u64, &str),
 ) -> Result<BenchReport> {
     s.check()?;
-    let settings = |lights: u32, bounce| LoopSettings {
+    let settings = |lights: u32, bounce, capture_path| LoopSettings {
         config: RenderConfig { width: s.width, height: s.height, ref_shadow_res: 512, ..Default::default() },
         lights,
         ref_lights: 64,
         bounce,
+        capture_path,
         ..Default::default()
     };
+    let full_barriers =
+        |lights: u32| LoopSettings { full_barriers: true, ..settings(lights, s.bounce, s.capture_path) };
+    let path = s.capture_path;
     progress(0, 0, &format!("setting up {} lights", s.lights));
-    let mut many = FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(s.lights, s.bounce))?;
+    let mut many = FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(s.lights, s.bounce, path))?;
     progress(0, 0, "setting up 1 light");
-    let mut one = FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(1, s.bounce))?;
+    let mut one = FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(1, s.bounce, path))?;
     let mut plain = match s.bounce {
         Some(_) => {
             progress(0, 0, &format!("setting up {} lights without bounce light", s.lights));
-            Some(FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(s.lights, None))?)
+            Some(FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(s.lights, None, path))?)
         }
         None => None,
     };
+    let mut copy = match s.compare_copy {
+        true => {
+            progress(0, 0, &format!("setting up {} lights with captures copied", s.lights));
+            let c = settings(s.lights, s.bounce, CapturePath::Copy);
+            Some(FrameLoop::new(core.clone(), scene.clone(), object.clone(), c)?)
+        }
+        false => None,
+    };
+    let mut full = match s.compare_full_barriers {
+        true => {
+            progress(0, 0, &format!("setting up {} lights with full barriers", s.lights));
+            Some(FrameLoop::new(core.clone(), scene.clone(), object.clone(), full_barriers(s.lights))?)
+        }
+        false => None,
+    };
     // Pipelines, caches and allocator arenas settle in the first frames: one unmeasured round.
     progress(0, 0, "warming up");
-    for lp in [Some(&mut many), Some(&mut one), plain.as_mut()].into_iter().flatten() {
+    for lp in [Some(&mut many), Some(&mut one), plain.as_mut(), copy.as_mut(), full.as_mut()].into_iter().flatten() {
         for on_first in [true, false] {
             run_pair(lp, s, 0, on_first, &mut |_| {})?;
         }
@@ -266,10 +314,22 @@ pub fn run(
     let rss_start = rss_bytes();
     let allocations0 = core.allocations_made();
     let per_run = 2 * s.segment;
-    let loops = if plain.is_some() { 3 } else { 2 };
+    let loops = 2 + plain.is_some() as u64 + copy.is_some() as u64 + full.is_some() as u64;
     let total = loops * per_run * s.pairs * s.rounds as u64;
-    let cycle = settings(1, None).cycle.frames.max(1) as u64;
-    let (mut many_pairs, mut one_pairs, mut plain_pairs) = (Vec::new(), Vec::new(), Vec::new());
+    let cycle = settings(1, None, path).cycle.frames.max(1) as u64;
+    let (mut many_pairs, mut one_pairs, mut plain_pairs, mut copy_pairs, mut full_pairs) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    // The extra loops, in turn order after N lights and 1 light.
+    let mut extras: Vec<(&mut FrameLoop, &str, &mut Vec<Pair>)> = Vec::new();
+    if let Some(lp) = plain.as_mut() {
+        extras.push((lp, "N lights, no bounce light", &mut plain_pairs));
+    }
+    if let Some(lp) = copy.as_mut() {
+        extras.push((lp, "N lights, captures copied", &mut copy_pairs));
+    }
+    if let Some(lp) = full.as_mut() {
+        extras.push((lp, "N lights, full barriers", &mut full_pairs));
+    }
     let mut done = 0;
     for round in 0..s.rounds as u64 {
         for p in 0..s.pairs {
@@ -277,12 +337,15 @@ pub fn run(
             let k = round * s.pairs + p;
             let phase = (k * per_run) % cycle;
             for j in 0..loops {
-                // Two loops: N, 1, then 1, N, ...; three: each starts a turn in its turn.
-                let which = if loops == 2 { (k / 2 + j) % 2 } else { (k + j) % 3 };
-                let (lp, name, pairs) = match which {
+                // Two loops: N, 1, then 1, N, ...; more: each starts a turn in its turn.
+                let which = if loops == 2 { (k / 2 + j) % 2 } else { (k + j) % loops };
+                let (lp, name, pairs): (&mut FrameLoop, &str, &mut Vec<Pair>) = match which {
                     0 => (&mut many, "N lights", &mut many_pairs),
                     1 => (&mut one, "1 light", &mut one_pairs),
-                    _ => (plain.as_mut().expect("three loops"), "N lights, no bounce light", &mut plain_pairs),
+                    x => {
+                        let e = &mut extras[x as usize - 2];
+                        (&mut *e.0, e.1, &mut *e.2)
+                    }
                 };
                 let r = run_pair(lp, s, phase, k % 2 == 0, &mut |i| progress(done + i, total, name))?;
                 done += per_run;
@@ -295,7 +358,11 @@ pub fn run(
     let device_bytes = core.allocator_totals().1;
     let capture_ratios: Vec<f64> = many_pairs.iter().map(|r| r.on_fps / r.off_fps).collect();
     let lights_ratios: Vec<f64> = many_pairs.iter().zip(&one_pairs).map(|(m, o)| m.on_fps / o.on_fps).collect();
+    drop(extras);
     let bounce_ratios: Vec<f64> = many_pairs.iter().zip(&plain_pairs).map(|(m, o)| m.on_fps / o.on_fps).collect();
+    let path_ratios: Vec<f64> = many_pairs.iter().zip(&copy_pairs).map(|(m, o)| m.on_fps / o.on_fps).collect();
+    let copy_capture_ratios: Vec<f64> = copy_pairs.iter().map(|r| r.on_fps / r.off_fps).collect();
+    let barrier_ratios: Vec<f64> = many_pairs.iter().zip(&full_pairs).map(|(m, o)| m.on_fps / o.on_fps).collect();
     let fps = |runs: &[Pair], on: bool| runs.iter().map(|r| if on { r.on_fps } else { r.off_fps }).collect::<Vec<_>>();
     let ms = |runs: &[Pair], on: bool| {
         runs.iter().flat_map(|r| if on { r.on_ms.clone() } else { r.off_ms.clone() }).collect::<Vec<_>>()
@@ -310,6 +377,14 @@ pub fn run(
     let no_bounce_capture = plain
         .as_ref()
         .map(|_| figures(s.lights, true, fps(&plain_pairs, true), &ms(&plain_pairs, true), &reports(&plain_pairs)));
+    let copy_capture = copy
+        .as_ref()
+        .map(|_| figures(s.lights, true, fps(&copy_pairs, true), &ms(&copy_pairs, true), &reports(&copy_pairs)));
+    let copy_no_capture =
+        copy.as_ref().map(|_| figures(s.lights, false, fps(&copy_pairs, false), &ms(&copy_pairs, false), &[]));
+    let full_barriers_capture = full
+        .as_ref()
+        .map(|_| figures(s.lights, true, fps(&full_pairs, true), &ms(&full_pairs, true), &reports(&full_pairs)));
     let bounce = s.bounce.map(|_| {
         let mut c = crate::renderer::BounceCounters::default();
         for lp in [&many, &one] {
@@ -323,7 +398,14 @@ pub fn run(
         }
         c
     });
-    let runs: Vec<&RunReport> = many_pairs.iter().chain(&one_pairs).chain(&plain_pairs).map(|r| &r.report).collect();
+    let runs: Vec<&RunReport> = many_pairs
+        .iter()
+        .chain(&one_pairs)
+        .chain(&plain_pairs)
+        .chain(&copy_pairs)
+        .chain(&full_pairs)
+        .map(|r| &r.report)
+        .collect();
     let allocations = core.allocations_made() - allocations0;
     let waits: u64 = runs.iter().map(|r| r.render_thread_waits).sum();
     let submitted: u64 = runs.iter().map(|r| r.submissions).sum();
@@ -336,7 +418,7 @@ pub fn run(
         pass: if at_least { value >= bound } else { value <= bound },
     };
     let checks = vec![
-        check("fps_capture_over_no_capture", median(&capture_ratios), 0.90, true),
+        check("fps_capture_over_no_capture", median(&capture_ratios), 0.95, true),
         check("fps_many_lights_over_one", median(&lights_ratios), 0.90, true),
         check("pool_allocations_after_warmup", allocations as f64, 0.0, false),
         check("rss_growth_mib", (rss_end as f64 - rss_start as f64) / mib, 4.0, false),
@@ -362,6 +444,13 @@ pub fn run(
         bounce_ratios,
         bounce,
         bounce_settings: s.bounce,
+        capture_path: many.renderer().capture_path().clone(),
+        copy_capture,
+        copy_no_capture,
+        copy_capture_ratios,
+        path_ratios,
+        full_barriers_capture,
+        barrier_ratios,
         measured_frames: submitted,
         rss_start_bytes: rss_start,
         rss_end_bytes: rss_end,

@@ -30,6 +30,16 @@ impl Texel for [u16; 4] {
     const FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
 }
 
+/// Bytes per texel of a colour format of the table (0 for any other format).
+pub fn texel_bytes(format: vk::Format) -> u64 {
+    match format {
+        f if f == <[f32; 4] as Texel>::FORMAT => <[f32; 4] as Texel>::BYTES,
+        f if f == <f32 as Texel>::FORMAT => <f32 as Texel>::BYTES,
+        f if f == <[u16; 4] as Texel>::FORMAT => <[u16; 4] as Texel>::BYTES,
+        _ => 0,
+    }
+}
+
 /// The table: what each target holds. Targets are linear f32 throughout (the thesis's 8-bit
 /// textures were one of its faults); 8 bits only at explicit I/O edges.
 ///
@@ -121,6 +131,10 @@ mod tests {
         check::<Frame>();
         check::<Material>();
         assert_eq!(CAPTURE_BYTES_PER_PIXEL, 20);
+        assert_eq!(texel_bytes(<Radiance as Texel>::FORMAT), 16);
+        assert_eq!(texel_bytes(<Visibility as Texel>::FORMAT), 4);
+        assert_eq!(texel_bytes(<Material as Texel>::FORMAT), 8);
+        assert_eq!(texel_bytes(DEPTH), 0);
         assert_eq!(std::mem::size_of::<Surface>(), 32);
         assert_eq!(std::mem::size_of::<crate::scene::Vertex>(), 32);
     }

@@ -105,6 +105,7 @@ impl GpuScene {
                     format: <crate::formats::Material as crate::formats::Texel>::FORMAT,
                     usage: vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
                     per_layer_views: false,
+                    host_visible: false,
                 },
             )?;
             let texels = linear_texels(&tex.rgba8_srgb);

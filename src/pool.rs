@@ -36,6 +36,9 @@ pub enum PoolError {
     Vk(#[from] vk::Result),
     #[error("allocator: {0}")]
     Alloc(#[from] gpu_allocator::AllocationError),
+    /// The device cannot give what was asked (a feature, not a budget): the caller may fall back.
+    #[error("'{name}': {reason}")]
+    Unsupported { name: String, reason: String },
 }
 
 /// Describes an image the pool should create.
@@ -49,6 +52,10 @@ pub struct ImageDesc {
     /// A layered image: its main view is 2D_ARRAY even with one layer (shaders declare an
     /// array), and it gets one single-layer view per layer (the one-pass-per-layer path).
     pub per_layer_views: bool,
+    /// Linear tiling in host-visible memory, texels in rows the host reads in place
+    /// (`ImagePool::create_host_target`; zero-copy capture). Otherwise optimal tiling in
+    /// device memory.
+    pub host_visible: bool,
 }
 
 impl ImageDesc {
@@ -62,6 +69,7 @@ impl ImageDesc {
                 | vk::ImageUsageFlags::SAMPLED
                 | vk::ImageUsageFlags::TRANSFER_SRC,
             per_layer_views: false,
+            host_visible: false,
         }
     }
     pub fn depth(width: u32, height: u32, layers: u32) -> Self {
@@ -72,6 +80,7 @@ impl ImageDesc {
             format: crate::formats::DEPTH,
             usage: vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT | vk::ImageUsageFlags::SAMPLED,
             per_layer_views: false,
+            host_visible: false,
         }
     }
     /// A colour target of texel `T`, sampled and copyable.
@@ -91,7 +100,20 @@ pub struct PoolImage {
     pub view: vk::ImageView,
     pub layer_views: Vec<vk::ImageView>,
     pub bytes: u64,
+    /// Where a host-visible image's texels lie in its mapped memory (`ImageDesc::host_visible`).
+    pub host: Option<vk::SubresourceLayout>,
     allocation: Option<Allocation>,
+}
+
+impl PoolImage {
+    /// A host-visible image's texels as mapped bytes, rows `host.row_pitch` apart (None for
+    /// images in device memory). Valid to read once the submission that wrote it completed
+    /// and made its writes visible to the host.
+    pub fn mapped(&self) -> Option<&[u8]> {
+        let layout = self.host?;
+        let s = self.allocation.as_ref()?.mapped_slice()?;
+        s.get(layout.offset as usize..(layout.offset + layout.size) as usize)
+    }
 }
 
 pub struct PoolBuffer {
@@ -231,7 +253,7 @@ impl ImagePool {
             .mip_levels(1)
             .array_layers(desc.layers)
             .samples(vk::SampleCountFlags::TYPE_1)
-            .tiling(vk::ImageTiling::OPTIMAL)
+            .tiling(if desc.host_visible { vk::ImageTiling::LINEAR } else { vk::ImageTiling::OPTIMAL })
             .usage(desc.usage)
             .sharing_mode(vk::SharingMode::EXCLUSIVE)
             .initial_layout(vk::ImageLayout::UNDEFINED);
@@ -239,6 +261,22 @@ impl ImagePool {
         let image = unsafe { d.create_image(&info, None)? };
         // SAFETY: `image` was just created on this device.
         let req = unsafe { d.get_image_memory_requirements(image) };
+        let host = if desc.host_visible {
+            let sub = vk::ImageSubresource { aspect_mask: vk::ImageAspectFlags::COLOR, mip_level: 0, array_layer: 0 };
+            // SAFETY: `image` is a live linear colour image with this subresource.
+            let layout = unsafe { d.get_image_subresource_layout(image, sub) };
+            // Readers index texels as `y * width + x`: rows must be packed.
+            let row = desc.width as u64 * crate::formats::texel_bytes(desc.format);
+            if layout.row_pitch != row {
+                // SAFETY: the image was never bound or used.
+                unsafe { d.destroy_image(image, None) };
+                let reason = format!("linear rows are {} bytes apart, not packed ({row} bytes)", layout.row_pitch);
+                return Err(PoolError::Unsupported { name: name.into(), reason });
+            }
+            Some(layout)
+        } else {
+            None
+        };
         // Layered images are shadow-map arrays, square single-layer depth images sun maps;
         // everything else is the size of the view.
         let advice = if desc.layers > 1 || desc.per_layer_views || (desc.is_depth() && name.contains("map")) {
@@ -255,8 +293,9 @@ impl ImagePool {
         let allocation = self.core.allocator().allocate(&AllocationCreateDesc {
             name,
             requirements: req,
-            location: MemoryLocation::GpuOnly,
-            linear: false,
+            // Host-visible images are read by the host in place (cached memory, like staging).
+            location: if desc.host_visible { MemoryLocation::GpuToCpu } else { MemoryLocation::GpuOnly },
+            linear: desc.host_visible,
             allocation_scheme: AllocationScheme::GpuAllocatorManaged,
         });
         let allocation = match allocation {
@@ -328,6 +367,7 @@ impl ImagePool {
             view,
             layer_views,
             bytes: req.size,
+            host,
             allocation: Some(allocation),
         });
         Ok(ImageId(self.images.len() - 1))
@@ -345,6 +385,66 @@ impl ImagePool {
         let desc = ImageDesc::target_of::<T>(width, height);
         let id = self.create_image(name, ImageDesc { usage: desc.usage | extra, ..desc })?;
         Ok(Target { id, _texel: std::marker::PhantomData })
+    }
+
+    /// A colour target of `T` texels that the host reads in place: linear tiling in mapped,
+    /// host-visible memory, rows packed (`PoolImage::mapped`), usable as a colour attachment,
+    /// sampled and copied like any target. `PoolError::Unsupported` (nothing created) where the
+    /// device cannot render to such an image; the caller falls back to copying.
+    pub fn create_host_target<T: Texel>(
+        &mut self,
+        name: &str,
+        width: u32,
+        height: u32,
+    ) -> Result<Target<T>, PoolError> {
+        let desc = Self::host_target_desc::<T>(width, height);
+        if let Err(reason) = self.host_target_support(&desc) {
+            return Err(PoolError::Unsupported { name: name.into(), reason });
+        }
+        // Host-visible memory (`GpuToCpu`) is always mapped by gpu-allocator.
+        let id = self.create_image(name, desc)?;
+        Ok(Target { id, _texel: std::marker::PhantomData })
+    }
+
+    /// What `create_host_target` makes.
+    pub fn host_target_desc<T: Texel>(width: u32, height: u32) -> ImageDesc {
+        ImageDesc { host_visible: true, ..ImageDesc::target_of::<T>(width, height) }
+    }
+
+    /// Whether the device can make `desc` as a linear, host-visible colour target (Err: why
+    /// not, in words). Packed rows are checked only when the image is made.
+    pub fn host_target_support(&self, desc: &ImageDesc) -> Result<(), String> {
+        let (instance, pd) = (&self.core.instance, self.core.physical_device);
+        // SAFETY: a query of the live physical device this pool's device was made from.
+        let props = unsafe { instance.get_physical_device_format_properties(pd, desc.format) };
+        let need = vk::FormatFeatureFlags::COLOR_ATTACHMENT
+            | vk::FormatFeatureFlags::SAMPLED_IMAGE
+            | vk::FormatFeatureFlags::TRANSFER_SRC;
+        if !props.linear_tiling_features.contains(need) {
+            return Err(format!(
+                "the device cannot render to, sample and copy linear {:?} images (linear features {:?})",
+                desc.format, props.linear_tiling_features
+            ));
+        }
+        // SAFETY: as above; every argument is a valid enum value or flag set.
+        let limits = unsafe {
+            instance.get_physical_device_image_format_properties(
+                pd,
+                desc.format,
+                vk::ImageType::TYPE_2D,
+                vk::ImageTiling::LINEAR,
+                desc.usage,
+                vk::ImageCreateFlags::empty(),
+            )
+        };
+        match limits {
+            Ok(l) if l.max_extent.width >= desc.width && l.max_extent.height >= desc.height => Ok(()),
+            Ok(l) => Err(format!(
+                "linear {:?} images are at most {}x{} on this device",
+                desc.format, l.max_extent.width, l.max_extent.height
+            )),
+            Err(e) => Err(format!("linear {:?} images with usage {:?}: {e}", desc.format, desc.usage)),
+        }
     }
 
     /// A readback staging buffer for `texels` texels of `T`.

@@ -226,19 +226,9 @@ pub fn rows_region(w: u32, y: u32, rows: u32, offset: u64) -> vk::BufferImageCop
 
 /// Makes device writes (copies, compute stores) visible to host reads (before the signal).
 pub fn record_host_read_barrier(core: &VulkanCore, cb: vk::CommandBuffer) {
-    let mb = vk::MemoryBarrier::default()
-        .src_access_mask(vk::AccessFlags::MEMORY_WRITE)
-        .dst_access_mask(vk::AccessFlags::HOST_READ);
-    // SAFETY: `cb` is recording, outside any rendering pass.
-    unsafe {
-        core.device.cmd_pipeline_barrier(
-            cb,
-            vk::PipelineStageFlags::ALL_COMMANDS,
-            vk::PipelineStageFlags::HOST,
-            vk::DependencyFlags::empty(),
-            &[mb],
-            &[],
-            &[],
-        )
-    }
+    core.cmd_memory_barrier(
+        cb,
+        (vk::PipelineStageFlags::ALL_COMMANDS, vk::AccessFlags::MEMORY_WRITE),
+        (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
+    )
 }

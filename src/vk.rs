@@ -166,6 +166,10 @@ pub struct RecordCounts {
     /// Image-to-buffer copy regions, and the texels they copy.
     pub copy_regions: u64,
     pub copy_texels: u64,
+    /// Pipeline barriers (`cmd_memory_barrier`), and those of them that were full ones
+    /// (all commands to all commands, every write to every read and write).
+    pub barriers: u64,
+    pub full_barriers: u64,
 }
 
 impl RecordCounts {
@@ -178,6 +182,8 @@ impl RecordCounts {
         dispatches: 0,
         copy_regions: 0,
         copy_texels: 0,
+        barriers: 0,
+        full_barriers: 0,
     };
 
     /// The sum of two counts.
@@ -191,6 +197,8 @@ impl RecordCounts {
             dispatches: self.dispatches + o.dispatches,
             copy_regions: self.copy_regions + o.copy_regions,
             copy_texels: self.copy_texels + o.copy_texels,
+            barriers: self.barriers + o.barriers,
+            full_barriers: self.full_barriers + o.full_barriers,
         }
     }
 
@@ -205,6 +213,8 @@ impl RecordCounts {
             dispatches: self.dispatches - earlier.dispatches,
             copy_regions: self.copy_regions - earlier.copy_regions,
             copy_texels: self.copy_texels - earlier.copy_texels,
+            barriers: self.barriers - earlier.barriers,
+            full_barriers: self.full_barriers - earlier.full_barriers,
         }
     }
 }
@@ -460,6 +470,28 @@ impl VulkanCore {
         // SAFETY: called inside a rendering pass with a pipeline, vertex and index buffers bound;
         // the index range comes from `GpuScene`, which uploaded exactly those indices.
         unsafe { self.device.cmd_draw_indexed(cb, index_count, instances, first_index, vertex_offset, first_instance) }
+    }
+
+    /// One global memory barrier (all images stay in GENERAL layout: no image barriers are
+    /// needed), counted; a full one when its scopes are all commands and all accesses.
+    pub(crate) fn cmd_memory_barrier(
+        &self,
+        cb: vk::CommandBuffer,
+        (src_stage, src_access): (vk::PipelineStageFlags, vk::AccessFlags),
+        (dst_stage, dst_access): (vk::PipelineStageFlags, vk::AccessFlags),
+    ) {
+        let full =
+            src_stage == vk::PipelineStageFlags::ALL_COMMANDS && dst_stage == vk::PipelineStageFlags::ALL_COMMANDS;
+        count(|c| {
+            c.barriers += 1;
+            c.full_barriers += full as u64;
+        });
+        let mb = vk::MemoryBarrier::default().src_access_mask(src_access).dst_access_mask(dst_access);
+        // SAFETY: callers record outside any rendering pass on a recording command buffer; the
+        // stage and access masks are valid flag sets for the device's one graphics queue.
+        unsafe {
+            self.device.cmd_pipeline_barrier(cb, src_stage, dst_stage, vk::DependencyFlags::empty(), &[mb], &[], &[])
+        }
     }
 
     /// A compute dispatch, counted.

@@ -271,6 +271,10 @@ fn run_and_bench_reject_bad_input() {
         (vec!["run", "--capture-every", "x"], "--capture-every"),
         (vec!["run", "--out", "/proc/no/such", "--frames", "2"], "/proc/no/such"),
         (vec!["run", "scenes/nope.toml"], "scenes/nope.toml"),
+        (vec!["run", "--capture-path", "dma"], "--capture-path"),
+        // Zero-copy asked for where rows are not packed (lavapipe pads them to 64 bytes).
+        (vec!["run", "--capture-path", "zero-copy", "--width", "161", "--height", "40", "--frames", "2"], "not packed"),
+        (vec!["bench", "--capture-path", "dma"], "--capture-path"),
         (vec!["bench", "--lights", "0"], "--lights"),
         (vec!["bench", "--segment", "0"], "segment"),
         (vec!["bench", "--settle", "30"], "settle"),

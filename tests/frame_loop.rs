@@ -12,7 +12,7 @@ use sunsky::frame_loop::{CapturePolicy, FrameLoop, LoopSettings};
 use sunsky::insert::{object_mesh, ObjectKind};
 use sunsky::model;
 use sunsky::protocol::DayCycle;
-use sunsky::renderer::{InsertObject, RenderConfig};
+use sunsky::renderer::{CapturePath, InsertObject, RenderConfig};
 use sunsky::vk::VulkanCore;
 
 fn object(scene: &sunsky::scene::Scene) -> InsertObject {
@@ -113,11 +113,39 @@ fn per_frame_work_does_not_grow_with_the_number_of_lights() {
         let r = lp.run(12, 1, None, &mut |_| {}).unwrap();
         assert_eq!(r.pool_allocations_after_warmup, 0, "N = {n}");
         assert_eq!(r.submissions, 12, "N = {n}: one submission per frame");
-        // Captures skipped when the slots are busy copy nothing; every other one copies
-        // radiance and s (every row at this size).
-        assert_eq!(r.recorded.copy_regions, 2 * r.captures_done, "N = {n}: {r:#?}");
-        costs.push(sunsky::vk::RecordCounts { copy_regions: 0, copy_texels: 0, ..r.recorded });
+        // Zero-copy (lavapipe renders to linear images): captures copy nothing.
+        assert_eq!(r.capture_path.path, "zero-copy", "N = {n}");
+        assert!(r.captures_done > 0 && r.recorded.copy_regions == 0, "N = {n}: {r:#?}");
+        // Barriers derived from the passes' uses (`passes::sync`), none of them full: before
+        // the first sun map (last frame's map reads), s (the maps), s_ref (last frame's camera
+        // view read it), the camera view (s_ref), the composite (the camera view, s before/after),
+        // and the host's read at the end. Before, one full barrier after each group of passes
+        // made six too, five of them full.
+        assert_eq!((r.recorded.barriers, r.recorded.full_barriers), (6 * 12, 0), "N = {n}");
+        costs.push(r.recorded);
     }
+    // Copied: captures skipped when the slots are busy copy nothing; every other one copies
+    // radiance and s (every row at this size), after a barrier of its own. The rest of a frame
+    // is the same work (s writes the views' target, which its pass's set binds: the barrier
+    // before s also orders last frame's read of s_ref, one barrier less a frame).
+    let mut copied = small_loop(&core, 96, |s| s.capture_path = CapturePath::Copy);
+    let r = copied.run(12, 1, None, &mut |_| {}).unwrap();
+    assert_eq!(r.capture_path.path, "copy");
+    assert!(r.captures_done > 0);
+    assert_eq!(r.recorded.copy_regions, 2 * r.captures_done, "{r:#?}");
+    assert_eq!((r.recorded.barriers, r.recorded.full_barriers), (5 * 12 + r.captures_done, 0));
+    let same =
+        |c: sunsky::vk::RecordCounts| sunsky::vk::RecordCounts { copy_regions: 0, copy_texels: 0, barriers: 0, ..c };
+    assert_eq!(same(r.recorded), same(costs[1]));
+    drop(copied);
+    // The bench's baseline: a full barrier wherever a pass needs one. A full barrier orders
+    // everything before it, so fewer are needed: before s, the camera view and the composite
+    // (the composite's also orders last frame's map reads before this frame's maps), then the
+    // host's read.
+    let mut full = small_loop(&core, 96, |s| s.full_barriers = true);
+    let r = full.run(12, 1, None, &mut |_| {}).unwrap();
+    assert_eq!((r.recorded.barriers, r.recorded.full_barriers), (4 * 12, 3 * 12));
+    drop(full);
     // Counted by the core as the commands were recorded, not by the loop.
     assert_eq!(costs[0], costs[1], "the hemisphere maps and c are cached: a frame records the same work for any N");
     let c = costs[0];
@@ -252,9 +280,10 @@ fn packed_estimate_matches_the_slice_estimate() {
 }
 
 /// On the GPU: a loop whose captures copy and whose estimate reads every third row gives the
-/// estimate of the loop that reads every row, within 2 % (measured: 0.05-0.55 %), with a larger
-/// stderr (fewer pixels). Rows no copy writes hold NaN: were the rows read not the rows copied,
-/// the estimate would be degenerate (checked by copying rows 1, 4, ... instead).
+/// estimate of the zero-copy loop that reads every row, within 2 % (measured: 0.05-0.55 %),
+/// with a larger stderr (fewer pixels). Rows no copy writes hold NaN: were the rows read not
+/// the rows copied, the estimate would be degenerate (checked by copying rows 1, 4, ...
+/// instead).
 #[test]
 fn loop_reading_every_third_row_matches_every_row() {
     let core = core();
@@ -264,7 +293,10 @@ fn loop_reading_every_third_row_matches_every_row() {
             s.policy = CapturePolicy::Wait;
             s.ref_lights = 64;
             s.estimate_pixels = estimate_pixels;
+            s.capture_path = if estimate_pixels == 0 { CapturePath::ZeroCopy } else { CapturePath::Copy };
         });
+        let path = if estimate_pixels == 0 { "zero-copy" } else { "copy" };
+        assert_eq!(lp.renderer().capture_path().path, path);
         lp.run(12, 1, None, &mut |_| {}).unwrap();
         lp.latest().expect("an estimate")
     };

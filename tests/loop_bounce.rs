@@ -11,7 +11,9 @@ use sunsky::frame_loop::{FrameLoop, LoopSettings};
 use sunsky::insert::{composite_bounce, sphere_at_spot};
 use sunsky::model;
 use sunsky::protocol::DayCycle;
-use sunsky::renderer::{BounceConfig, LoopBounceSettings, LoopFrame, LoopRenderer, RenderConfig};
+use sunsky::renderer::{
+    BounceConfig, CapturePath, CaptureSettings, LoopBounceSettings, LoopFrame, LoopRenderer, RenderConfig,
+};
 
 fn light_bounce() -> LoopBounceSettings {
     LoopBounceSettings {
@@ -31,8 +33,16 @@ fn loop_bounce_light_reaches_the_camera_view_and_the_composite_as_on_the_cpu() {
     let (n, slots) = (16, 1);
     let light = DayCycle::default().at(100);
     let frame_of = |bounce: Option<LoopBounceSettings>, estimate| {
-        let mut r =
-            LoopRenderer::new(core.clone(), scene.clone(), config.clone(), object.clone(), n, slots, bounce).unwrap();
+        let mut r = LoopRenderer::new(
+            core.clone(),
+            scene.clone(),
+            config.clone(),
+            object.clone(),
+            n,
+            CaptureSettings { slots, path: CapturePath::Auto },
+            bounce,
+        )
+        .unwrap();
         r.setup(&light, n, n).unwrap();
         let f = LoopFrame { light, estimate, capture_slot: None, read_frame: true, bounce_half_pending: false };
         r.render_frame(&f).unwrap();

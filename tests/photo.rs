@@ -894,8 +894,8 @@ fn auto_sky_chooses_the_shape_a_photo_was_rendered_under() {
         // Each channel of the photo rendered under that channel's shape (sunsky's camera
         // view takes one shape for all three: `FrameParams::sky_channel`).
         let mut r = sunsky::renderer::Renderer::new(core.clone(), scene.clone(), config(120, 90, 1024, 1024)).unwrap();
-        let mut p = sunsky::renderer::FrameParams::from_scene(&scene, 128);
-        p.lights = 128;
+        let mut p = sunsky::renderer::FrameParams::from_scene(&scene, 64);
+        p.lights = 64;
         let mut radiance = vec![[0.0f32; 3]; 120 * 90];
         for k in 0..3u8 {
             p.sky_channel = sunsky::sky::ShapeChannel::Rgb(k);
@@ -917,7 +917,7 @@ fn auto_sky_chooses_the_shape_a_photo_was_rendered_under() {
             &core,
             &base,
             &config(120, 90, 1024, 1024),
-            128,
+            64,
             1,
             bounce,
             &photo.radiance,

@@ -30,6 +30,18 @@ pub struct BenchArgs {
     /// cycle. Ratios are medians: capture on/off within a run, N/1 lights over a pair of turns.
     #[arg(long, default_value_t = 20, allow_hyphen_values = true)]
     pub rounds: u32,
+    /// How captures reach the estimator: zero-copy where the device can (auto), zero-copy (an
+    /// error where it cannot), or copied.
+    #[arg(long, value_name = "PATH", default_value = "auto")]
+    pub capture_path: crate::renderer::CapturePath,
+    /// A further loop, N lights with captures copied, takes turns over the same frames: the
+    /// capture path against copying, in one run.
+    #[arg(long)]
+    pub compare_copy: bool,
+    /// A further loop, N lights with full barriers where its passes need one (as before
+    /// barriers were derived from the passes' uses), takes turns over the same frames.
+    #[arg(long)]
+    pub compare_full_barriers: bool,
     /// Print the report as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -54,6 +66,9 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
         pairs: a.pairs,
         rounds: a.rounds,
         bounce: a.bounce.settings(),
+        capture_path: a.capture_path,
+        compare_copy: a.compare_copy,
+        compare_full_barriers: a.compare_full_barriers,
     };
     if let Some(b) = &s.bounce {
         b.check().map_err(flagged)?;
@@ -84,12 +99,28 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
             "  segments of {} frames, the first {} not measured; FPS is the median over segments (10th-90th percentile)",
             r.segment, r.settle
         );
-        for c in [&r.many_capture, &r.many_no_capture, &r.one_capture] {
+        println!("  captures {}: {}", r.capture_path.path, r.capture_path.reason);
+        if let Some(c) = &r.full_barriers_capture {
+            println!(
+                "  N={:<4} capture on, full barriers {:6.1} FPS, frame ms p50 {:.1} p99 {:.1}",
+                c.lights, c.fps, c.frame_ms_p50, c.frame_ms_p99
+            );
+        }
+        let copied = [&r.copy_capture, &r.copy_no_capture];
+        for (c, copied) in [(&r.many_capture, false), (&r.many_no_capture, false), (&r.one_capture, false)]
+            .into_iter()
+            .chain(copied.into_iter().flatten().map(|c| (c, true)))
+        {
             let q = |p| crate::bench::quantile(&c.segment_fps, p);
             println!(
-                "  N={:<4} capture {:<3}  {:6.1} FPS ({:.1}-{:.1}), frame ms p50 {:.1} p99 {:.1}, captures {} skipped {}, estimate {:.1} ms",
+                "  N={:<4} capture {:<10}  {:6.1} FPS ({:.1}-{:.1}), frame ms p50 {:.1} p99 {:.1}, captures {} skipped {}, estimate {:.1} ms",
                 c.lights,
-                if c.capture { "on" } else { "off" },
+                match (c.capture, copied) {
+                    (true, false) => "on",
+                    (false, false) => "off",
+                    (true, true) => "on, copied",
+                    (false, true) => "off",
+                },
                 c.fps,
                 q(0.1),
                 q(0.9),
@@ -106,6 +137,13 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
         };
         println!("  capture on / off (within a run):     {}", spread(&r.capture_ratios));
         println!("  N / 1 lights (runs over same frames): {}", spread(&r.lights_ratios));
+        if !r.path_ratios.is_empty() {
+            println!("  copied: capture on / off:            {}", spread(&r.copy_capture_ratios));
+            println!("  {} / copied (capture on):       {}", r.capture_path.path, spread(&r.path_ratios));
+        }
+        if !r.barrier_ratios.is_empty() {
+            println!("  derived / full barriers (capture on): {}", spread(&r.barrier_ratios));
+        }
         if let (Some(c), Some(b), Some(bs)) = (&r.no_bounce_capture, &r.bounce, &r.bounce_settings) {
             println!(
                 "  bounce light K={} M={} R={}, {} layers a step: N={} capture on without it {:.1} FPS, frame ms p50 {:.1}",

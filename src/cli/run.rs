@@ -41,6 +41,10 @@ pub struct RunArgs {
     /// Staging slots for captures (1..=16).
     #[arg(long, default_value_t = 3, allow_hyphen_values = true)]
     pub slots: u32,
+    /// How captures reach the estimator: zero-copy where the device can (auto), zero-copy (an
+    /// error where it cannot), or copied.
+    #[arg(long, value_name = "PATH", default_value = "auto")]
+    pub capture_path: crate::renderer::CapturePath,
     /// Write composited frames as PNG into this folder.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -125,6 +129,7 @@ pub(super) fn run_loop(a: RunArgs) -> Result<()> {
         ref_lights: a.ref_lights,
         cycle: DayCycle { frames: a.cycle_frames, ..Default::default() },
         slots: a.slots,
+        capture_path: a.capture_path,
         estimate_pixels: a.estimate_pixels,
         bounce: a.bounce.settings(),
         ..defaults
@@ -172,6 +177,7 @@ pub(super) fn run_loop(a: RunArgs) -> Result<()> {
             "captures   {} done, {} skipped (slots busy), {} superseded; estimates {} ({} not identifiable)",
             r.captures_done, r.captures_skipped, r.captures_superseded, r.estimates_done, r.estimates_failed
         );
+        println!("           {}: {}", r.capture_path.path, r.capture_path.reason);
         println!(
             "latency    estimate in use is p50 {:.0}, max {:.0} frames old",
             r.estimate_latency_frames.p50, r.estimate_latency_frames.max

@@ -59,6 +59,11 @@ pub struct LoopSettings {
     pub policy: CapturePolicy,
     /// Staging slots for captures.
     pub slots: u32,
+    /// How captures reach the worker: zero-copy where the device can (`Auto`), or copied.
+    pub capture_path: crate::renderer::CapturePath,
+    /// Full barriers where a frame's passes need one, instead of the scopes derived from their
+    /// uses (the bench's comparison; off by default).
+    pub full_barriers: bool,
     pub estimate: EstimateOptions,
     /// Pixels the worker's estimate reads, about: it reads every k-th row, k = the frame's
     /// pixels / `estimate_pixels` (at least 1; 0 reads every pixel). Two unknowns per channel
@@ -123,6 +128,8 @@ impl Default for LoopSettings {
             steps: None,
             policy: CapturePolicy::Skip,
             slots: 3,
+            capture_path: crate::renderer::CapturePath::Auto,
+            full_barriers: false,
             // Plain least squares on one core: the worker must leave the other to the rasterizer.
             estimate: EstimateOptions { method: Method::Plain, threads: 1, ..Default::default() },
             estimate_pixels: 65536,
@@ -213,6 +220,8 @@ pub struct RunReport {
     pub last_estimate: Option<EstimateRecord>,
     /// The bounce cache's counters (refreshes, steps, lag), when the loop has bounce light.
     pub bounce: Option<crate::renderer::BounceCounters>,
+    /// How the captures reached the worker (zero-copy or copied) and why.
+    pub capture_path: crate::renderer::CapturePathChoice,
     pub lights: u32,
     pub ref_lights: u32,
     pub width: u32,
@@ -264,11 +273,12 @@ impl FrameLoop {
             settings.config.clone(),
             object,
             settings.lights,
-            settings.slots,
+            crate::renderer::CaptureSettings { slots: settings.slots, path: settings.capture_path },
             settings.bounce,
         )?;
         // Captures copy only the rows the worker's estimate reads.
         renderer.set_capture_rows(settings.row_step() as u32)?;
+        renderer.set_full_barriers(settings.full_barriers);
         let first = settings.light_at(0);
         renderer.setup(&first, settings.lights, settings.ref_lights)?;
         let slots = renderer.capture_slots();
@@ -550,6 +560,7 @@ impl FrameLoop {
             recorded: cost,
             last_estimate,
             bounce: self.renderer.bounce_counters(),
+            capture_path: self.renderer.capture_path().clone(),
             lights: self.settings.lights,
             ref_lights: self.settings.ref_lights,
             width: w,

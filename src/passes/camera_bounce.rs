@@ -53,6 +53,11 @@ impl CameraBouncePass {
     }
 
     /// Adds the bounce light onto `radiance` (the camera view, already rendered).
+    /// What the pass reads (its set), for `sync::Tracker`.
+    pub fn reads(&self) -> &[(crate::passes::sync::Resource, crate::passes::sync::Use)] {
+        self.objects.reads(0)
+    }
+
     pub fn record(&self, cb: vk::CommandBuffer, radiance: &PoolImage, p: &CameraBouncePush) {
         let o = &self.objects;
         super::record_fullscreen(o.core(), cb, o.pipelines[0], o.layout, o.sets[0], &[radiance], false, p);

@@ -26,7 +26,9 @@ pub struct CompositePush {
 }
 
 pub struct CompositeInputs<'a> {
-    pub radiance: &'a PoolImage,
+    /// The camera views a frame may have rendered into: one descriptor set each, in this order
+    /// (`record`'s `radiance`): the views' own target, then each zero-copy capture slot's.
+    pub radiance: Vec<&'a PoolImage>,
     pub after_albedo: &'a PoolImage,
     pub after_normal: &'a PoolImage,
     /// Insertion visibilities with the cached c (z: before, w: after).
@@ -47,28 +49,41 @@ impl CompositePass {
     pub fn new(core: Arc<VulkanCore>, inp: &CompositeInputs<'_>) -> Result<Self, vk::Result> {
         let mut o = PassObjects::new(core.clone());
         let nearest = o.sampler(SamplerKind::Nearest)?;
-        // The layout of composite.frag.
-        let set = vec![
-            Binding::Image(inp.radiance),
-            Binding::Image(inp.after_albedo),
-            Binding::Image(inp.after_normal),
-            Binding::Image(inp.sky_vis),
-            Binding::Image(inp.sun_vis),
-            Binding::Sampler(nearest),
-            Binding::Storage(inp.bounce_before),
-            Binding::Storage(inp.bounce_after),
-        ];
+        // The layout of composite.frag, one set per camera view it may sample.
+        let sets: Vec<Vec<Binding>> = inp
+            .radiance
+            .iter()
+            .map(|&radiance| {
+                vec![
+                    Binding::Image(radiance),
+                    Binding::Image(inp.after_albedo),
+                    Binding::Image(inp.after_normal),
+                    Binding::Image(inp.sky_vis),
+                    Binding::Image(inp.sun_vis),
+                    Binding::Sampler(nearest),
+                    Binding::Storage(inp.bounce_before),
+                    Binding::Storage(inp.bounce_after),
+                ]
+            })
+            .collect();
         let (img, smp, buf) =
             (vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::SAMPLER, vk::DescriptorType::STORAGE_BUFFER);
         let frag = vk::ShaderStageFlags::FRAGMENT;
-        o.sets(frag, &[img, img, img, img, img, smp, buf, buf], &[set])?;
+        o.sets(frag, &[img, img, img, img, img, smp, buf, buf], &sets)?;
         o.layout(frag, std::mem::size_of::<CompositePush>())?;
         o.fullscreen_pipeline(crate::shaders::COMPOSITE_FRAG.1, &[<Frame as Texel>::FORMAT], false)?;
         Ok(CompositePass { objects: o })
     }
 
-    pub fn record(&self, cb: vk::CommandBuffer, frame: &PoolImage, p: &CompositePush) {
+    /// What the composite sampling camera view `radiance` reads (that set), for `sync::Tracker`.
+    pub fn reads(&self, radiance: usize) -> &[(crate::passes::sync::Resource, crate::passes::sync::Use)] {
+        self.objects.reads(radiance)
+    }
+
+    /// The composite into `frame`, sampling camera view `radiance` (an index of
+    /// `CompositeInputs::radiance`).
+    pub fn record(&self, cb: vk::CommandBuffer, frame: &PoolImage, radiance: usize, p: &CompositePush) {
         let o = &self.objects;
-        super::record_fullscreen(o.core(), cb, o.pipelines[0], o.layout, o.sets[0], &[frame], true, p);
+        super::record_fullscreen(o.core(), cb, o.pipelines[0], o.layout, o.sets[radiance], &[frame], true, p);
     }
 }

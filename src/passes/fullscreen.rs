@@ -100,6 +100,11 @@ impl FullscreenPasses {
         super::record_fullscreen(o.core(), cb, o.pipelines[pipeline], o.layout, o.sets[slot], &[target], clear, p);
     }
 
+    /// What the passes of fidelity `slot` read (its set), for `sync::Tracker`.
+    pub fn reads(&self, slot: usize) -> &[(crate::passes::sync::Resource, crate::passes::sync::Use)] {
+        self.objects.reads(slot)
+    }
+
     pub fn record_sun_shadow(&self, cb: vk::CommandBuffer, slot: usize, target: &PoolImage, p: &FullscreenPush) {
         self.run(cb, SUN_SHADOW, slot, target, true, p);
     }

@@ -59,6 +59,11 @@ impl InsertionPass {
         Ok(InsertionPass { objects: o })
     }
 
+    /// What the pass reads (its set), for `sync::Tracker`.
+    pub fn reads(&self) -> &[(crate::passes::sync::Resource, crate::passes::sync::Use)] {
+        self.objects.reads(0)
+    }
+
     pub fn record(&self, cb: vk::CommandBuffer, vis0: &PoolImage, vis1: &PoolImage, p: &InsertPush) {
         let o = &self.objects;
         super::record_fullscreen(o.core(), cb, o.pipelines[0], o.layout, o.sets[0], &[vis0, vis1], true, p);

@@ -12,6 +12,7 @@ pub mod fullscreen;
 pub mod insertion;
 mod objects;
 pub mod shadow;
+pub mod sync;
 
 pub(crate) use objects::{Binding, PassObjects, SamplerKind};
 
@@ -132,25 +133,15 @@ pub(crate) fn set_viewport(core: &VulkanCore, cb: vk::CommandBuffer, w: u32, h: 
     }
 }
 
-/// The one barrier between passes: all earlier writes visible to all later reads and writes.
-/// Every image lives in GENERAL layout, so no layout transitions are needed mid-frame; lavapipe
-/// gains nothing from finer barriers, and one rule is easy to get right.
+/// A full barrier: all earlier writes visible to all later reads and writes. Every image lives
+/// in GENERAL layout, so no layout transitions are needed mid-frame. Set-up and one-off work use
+/// it between passes; the loop's frames derive theirs from what each pass uses (`sync`).
 pub(crate) fn full_barrier(core: &VulkanCore, cb: vk::CommandBuffer) {
-    let mb = vk::MemoryBarrier::default()
-        .src_access_mask(vk::AccessFlags::MEMORY_WRITE)
-        .dst_access_mask(vk::AccessFlags::MEMORY_READ | vk::AccessFlags::MEMORY_WRITE);
-    // SAFETY: `cb` is recording, outside any rendering pass.
-    unsafe {
-        core.device.cmd_pipeline_barrier(
-            cb,
-            vk::PipelineStageFlags::ALL_COMMANDS,
-            vk::PipelineStageFlags::ALL_COMMANDS,
-            vk::DependencyFlags::empty(),
-            &[mb],
-            &[],
-            &[],
-        )
-    }
+    core.cmd_memory_barrier(
+        cb,
+        (vk::PipelineStageFlags::ALL_COMMANDS, vk::AccessFlags::MEMORY_WRITE),
+        (vk::PipelineStageFlags::ALL_COMMANDS, vk::AccessFlags::MEMORY_READ | vk::AccessFlags::MEMORY_WRITE),
+    )
 }
 
 /// Pushes the constant block `v` (a `Pod` struct laid out as the shader declares it).

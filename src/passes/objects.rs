@@ -8,6 +8,7 @@
 //! samplers, shader modules. Destroying a null handle is a no-op in Vulkan, so a partly built
 //! owner drops safely.
 
+use super::sync::{pipeline_stages, Resource, Use};
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
 use ash::vk;
@@ -52,6 +53,8 @@ pub(crate) struct PassObjects {
     descriptor_pool: vk::DescriptorPool,
     set_layout: vk::DescriptorSetLayout,
     pub sets: Vec<vk::DescriptorSet>,
+    /// Per set, what its shaders read (`reads`).
+    set_reads: Vec<Vec<(Resource, Use)>>,
     samplers: Vec<vk::Sampler>,
     modules: Vec<vk::ShaderModule>,
     /// `fullscreen.vert`, once the pass has a fullscreen pipeline (it is in `modules` too).
@@ -67,6 +70,7 @@ impl PassObjects {
             descriptor_pool: vk::DescriptorPool::null(),
             set_layout: vk::DescriptorSetLayout::null(),
             sets: vec![],
+            set_reads: vec![],
             samplers: vec![],
             modules: vec![],
             fullscreen_vert: None,
@@ -99,6 +103,13 @@ impl PassObjects {
         Ok(s)
     }
 
+    /// What set `set`'s shaders read: its sampled images and storage buffers, in the set's
+    /// stages (`sync`). Storage buffers count as read: the passes that write one (set-up's
+    /// compute passes, the bounce refresh) are not tracked.
+    pub fn reads(&self, set: usize) -> &[(Resource, Use)] {
+        &self.set_reads[set]
+    }
+
     /// The shader module of embedded SPIR-V `spv`, owned by the pass.
     pub fn module(&mut self, spv: &[u8]) -> Result<vk::ShaderModule, vk::Result> {
         let words = crate::shaders::words(spv);
@@ -118,6 +129,19 @@ impl PassObjects {
         sets: &[Vec<Binding<'_>>],
     ) -> Result<(), vk::Result> {
         assert!(sets.iter().all(|s| s.iter().map(Binding::ty).eq(types.iter().copied())), "bindings of another layout");
+        let read = Use::ShaderRead(pipeline_stages(stage));
+        self.set_reads = sets
+            .iter()
+            .map(|set| {
+                set.iter()
+                    .filter_map(|b| match b {
+                        Binding::Image(i) | Binding::Texture(i) => Some((Resource::Image(i.image), read)),
+                        Binding::Storage(buf) => Some((Resource::Buffer(*buf), read)),
+                        Binding::Sampler(_) => None,
+                    })
+                    .collect()
+            })
+            .collect();
         let d = &self.core.device;
         let layout_bindings: Vec<_> = types
             .iter()

@@ -133,6 +133,12 @@ impl ShadowPass {
     }
 
     /// The sun's depth map (light `light_index` of the light buffer) at `res` x `res`.
+    /// What the pass's shaders read (the light records; the meshes' vertex and index buffers,
+    /// uploaded at set-up, are not tracked), for `sync::Tracker`.
+    pub fn reads(&self) -> &[(crate::passes::sync::Resource, crate::passes::sync::Use)] {
+        self.objects.reads(0)
+    }
+
     pub fn record_sun(
         &self,
         cb: vk::CommandBuffer,

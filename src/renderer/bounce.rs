@@ -196,6 +196,7 @@ impl BounceRenderer {
             format: BOUNCE_MAP_FORMAT,
             usage: vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::SAMPLED,
             per_layer_views: false,
+            host_visible: false,
         };
         // Every layer's texels (the sun's stay unused): index = layer R^2 + texel.
         let texels = layers as u64 * r as u64 * r as u64;

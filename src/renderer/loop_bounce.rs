@@ -241,13 +241,16 @@ impl LoopBounce {
     /// half (`other_half_pending`; else the refresh waits a frame, counted). `frame`: this
     /// frame's timeline value. Returns the first point of the half this frame's passes read
     /// (after the steps).
+    ///
+    /// The steps are the bounce renderers' own passes with their own full barriers, untracked
+    /// by the frame's `sync` (which gets a full barrier before them and after).
     pub(super) fn record(
         &mut self,
         cb: vk::CommandBuffer,
-        frame: u64,
-        completed: u64,
+        (frame, completed): (u64, u64),
         sun: Vec3,
         other_half_pending: bool,
+        (core, sync): (&VulkanCore, &mut crate::passes::sync::Tracker),
     ) -> Result<u32, RenderError> {
         let sun = sun.normalize();
         let last = self.last_sun.replace(sun).unwrap_or(sun);
@@ -275,6 +278,7 @@ impl LoopBounce {
             self.first_step_frame = frame;
         }
         if let Some(r) = &mut self.refresh {
+            sync.untracked(core, cb);
             let steps = &self.plans[r.half as usize];
             let end = (r.next + self.settings.steps_per_frame as usize).min(steps.len());
             for (which, step) in &steps[r.next..end] {

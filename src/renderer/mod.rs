@@ -30,7 +30,9 @@ pub use bounce::{BounceConfig, BounceLight, BounceRenderer, BounceStep, ProbeSam
 pub use context::RenderContext;
 pub use insertion::{InsertCapture, InsertObject, InsertRenderer, InsertStats, INSERT_CACHE_RES};
 pub use loop_bounce::{BounceCounters, LoopBounceSettings};
-pub use realtime::{BounceCache, CaptureMemory, FrameInputs, LoopFrame, LoopRenderer};
+pub use realtime::{
+    BounceCache, CaptureMemory, CapturePath, CapturePathChoice, CaptureSettings, FrameInputs, LoopFrame, LoopRenderer,
+};
 
 use crate::capture::Capture;
 use crate::gpu_scene::UploadError;

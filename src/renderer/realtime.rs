@@ -10,10 +10,21 @@
 //! 4. camera-view radiance under the true light;
 //! 5. the composite: the object shaded with the newest estimate, its shadow by the irradiance
 //!    ratio, into the frame image;
-//! 6. optionally the capture: camera-view radiance and `s` copied into a staging slot, only the
-//!    rows the loop's estimate reads (`set_capture_rows`; the static half, albedo, `c` and
-//!    normals, was packed once by `capture_surface.comp`), and a copy of the frame for writing
-//!    to disk.
+//! 6. optionally the capture (the static half, albedo, `c` and normals, was packed once by
+//!    `capture_surface.comp`), and a copy of the frame for writing to disk.
+//!
+//! Captures take one of two paths (`CapturePath`), chosen when the renderer is made:
+//! - zero-copy: a frame due for capture renders its camera view (3-4) and `s` into its capture
+//!   slot's own linear, host-visible images, which the worker reads in place and the composite
+//!   samples; nothing is copied. Frames without capture render into the views' targets.
+//! - copy, where the device cannot render to linear host-visible images with packed rows (or
+//!   when asked): radiance and `s` are copied into a staging slot, only the rows the loop's
+//!   estimate reads (`set_capture_rows`).
+//!
+//! Barriers between a frame's passes follow from what each pass reads and writes
+//! (`passes::sync`): its descriptor set, its attachments, its copies. The tracker's state runs
+//! from frame to frame; work submitted between frames (set-up, moving the object, reading back)
+//! makes the next frame begin with a full barrier.
 //!
 //! `Realtime` owns the composite and capture-surface passes and the loop's targets (all in the
 //! pool, created before it freezes; nothing here allocates). `LoopRenderer` composes it with an
@@ -35,7 +46,8 @@ use crate::passes::capture_surface::{CaptureSurfacePass, SurfaceInputs};
 use crate::passes::composite::{CompositeInputs, CompositePass, CompositePush};
 use crate::passes::full_barrier;
 use crate::passes::insertion::InsertPush;
-use crate::pool::{BufferId, Staging, Target};
+use crate::passes::sync::{Resource, Tracker, Use};
+use crate::pool::{BufferId, ImagePool, PoolError, Staging, Target};
 use crate::protocol::Lighting;
 use crate::readback::{record_copy, record_host_read_barrier, rows_region, CommandRing};
 use crate::scene::Scene;
@@ -46,6 +58,57 @@ use glam::Vec3;
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
 
+/// How captures reach the memory the estimator reads.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CapturePath {
+    /// Zero-copy where the device can, else copy; the loop reports which and why.
+    #[default]
+    Auto,
+    /// A capture frame renders its camera view and `s` into the slot's linear, host-visible
+    /// images; nothing is copied. An error where the device cannot.
+    ZeroCopy,
+    /// The rows the estimate reads are copied from the views' targets into a staging slot.
+    Copy,
+}
+
+impl std::str::FromStr for CapturePath {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(CapturePath::Auto),
+            "zero-copy" => Ok(CapturePath::ZeroCopy),
+            "copy" => Ok(CapturePath::Copy),
+            _ => Err(format!("capture path '{s}': expected auto, zero-copy or copy")),
+        }
+    }
+}
+
+/// The loop's captures: how many staging slots, and by which path.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CaptureSettings {
+    pub slots: u32,
+    pub path: CapturePath,
+}
+
+/// The path a loop's captures took, and why (`LoopRenderer::capture_path`).
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct CapturePathChoice {
+    /// "zero-copy" or "copy".
+    pub path: &'static str,
+    pub reason: String,
+}
+
+/// Where captures land.
+enum CaptureSlots {
+    /// Per slot, the camera view's radiance and the digital view's `s`, linear and
+    /// host-visible: a capture frame renders into them, the worker reads them in place.
+    ZeroCopy { radiance: Vec<Target<Radiance>>, sun_shadow: Vec<Target<Visibility>> },
+    /// One staging buffer: per slot the radiance, then `s` (`CAPTURE_BYTES_PER_PIXEL` per
+    /// pixel), copied from the views' targets.
+    Copy { packed: BufferId, slot_bytes: u64 },
+}
+
 pub(super) struct LoopTargets {
     /// This frame's s before/after (xy), for the composite.
     sun_vis: Target<InsertVisibility>,
@@ -54,24 +117,79 @@ pub(super) struct LoopTargets {
     frame: Target<Frame>,
     /// The static half of every capture (`capture_surface.comp`), written once.
     surface: BufferId,
-    /// Capture slots: per slot the radiance, then `s` (`CAPTURE_BYTES_PER_PIXEL` per pixel).
-    packed: BufferId,
+    capture: CaptureSlots,
+    path: CapturePathChoice,
     slots: u32,
-    slot_bytes: u64,
     frame_readback: Staging<Frame>,
     /// What the composite binds for bounce light when the loop has none.
     no_bounce: BufferId,
 }
 
+/// Zero-copy capture slots, or why the device cannot have them (`Ok(Err(reason))`; nothing
+/// made then, but for one image where only making it shows its rows are not packed).
+fn zero_copy_slots(
+    pool: &mut ImagePool,
+    w: u32,
+    h: u32,
+    slots: u32,
+) -> Result<Result<CaptureSlots, String>, RenderError> {
+    for desc in [ImagePool::host_target_desc::<Radiance>(w, h), ImagePool::host_target_desc::<Visibility>(w, h)] {
+        if let Err(reason) = pool.host_target_support(&desc) {
+            return Ok(Err(reason));
+        }
+    }
+    let (mut radiance, mut sun_shadow) = (Vec::new(), Vec::new());
+    for k in 0..slots {
+        let made =
+            pool.create_host_target::<Visibility>(&format!("capture slot {k}: s (zero-copy)"), w, h).and_then(|s| {
+                Ok((s, pool.create_host_target::<Radiance>(&format!("capture slot {k}: radiance (zero-copy)"), w, h)?))
+            });
+        match made {
+            Ok((s, r)) => {
+                sun_shadow.push(s);
+                radiance.push(r);
+            }
+            Err(PoolError::Unsupported { reason, .. }) => return Ok(Err(reason)),
+            Err(e) => return Err(e.into()),
+        }
+    }
+    Ok(Ok(CaptureSlots::ZeroCopy { radiance, sun_shadow }))
+}
+
 impl LoopTargets {
-    fn create(b: &mut super::context::ContextBuilder, slots: u32) -> Result<Self, RenderError> {
+    fn create(b: &mut super::context::ContextBuilder, capture: CaptureSettings) -> Result<Self, RenderError> {
+        let slots = capture.slots;
         settings::capture_slots(slots)?;
         let (w, h) = (b.config().width, b.config().height);
         let px = w as u64 * h as u64;
-        let slot_bytes = px * CAPTURE_BYTES_PER_PIXEL;
         let none = vk::ImageUsageFlags::empty();
         let pool = &mut b.pool;
+        let zero_copy = match capture.path {
+            CapturePath::Copy => Err("asked for (capture path copy)".to_string()),
+            CapturePath::Auto | CapturePath::ZeroCopy => zero_copy_slots(pool, w, h, slots)?,
+        };
+        let (capture, path) = match zero_copy {
+            Ok(slots) => {
+                let reason = "the device renders to linear host-visible images with packed rows".to_string();
+                (slots, CapturePathChoice { path: "zero-copy", reason })
+            }
+            Err(reason) if capture.path == CapturePath::ZeroCopy => {
+                return Err(RenderError::Config(format!("zero-copy capture is not available: {reason}")));
+            }
+            Err(reason) => {
+                let slot_bytes = px * CAPTURE_BYTES_PER_PIXEL;
+                let packed = pool.create_buffer(
+                    "capture slots (radiance, s)",
+                    slot_bytes * slots as u64,
+                    vk::BufferUsageFlags::TRANSFER_DST,
+                    MemoryLocation::GpuToCpu,
+                )?;
+                (CaptureSlots::Copy { packed, slot_bytes }, CapturePathChoice { path: "copy", reason })
+            }
+        };
         Ok(LoopTargets {
+            capture,
+            path,
             sun_vis: pool.create_target("after view s before/after (per frame)", w, h, none)?,
             scratch: pool.create_target("after view sun-only scratch", w, h, none)?,
             frame: pool.create_target("composited frame", w, h, none)?,
@@ -81,14 +199,7 @@ impl LoopTargets {
                 vk::BufferUsageFlags::STORAGE_BUFFER,
                 MemoryLocation::GpuToCpu,
             )?,
-            packed: pool.create_buffer(
-                "capture slots (radiance, s)",
-                slot_bytes * slots as u64,
-                vk::BufferUsageFlags::TRANSFER_DST,
-                MemoryLocation::GpuToCpu,
-            )?,
             slots,
-            slot_bytes,
             frame_readback: pool.create_staging("frame readback", px as usize)?,
             no_bounce: pool.create_buffer(
                 "no bounce light",
@@ -119,8 +230,9 @@ fn row_copies(w: u32, h: u32, step: u32, offset: u64, texel: u64) -> Vec<vk::Buf
 #[derive(Clone, Copy, Debug)]
 pub struct CaptureMemory {
     pub pixels: usize,
-    /// Image width, and the rows captures copy: every `row_step`-th (`set_capture_rows`); the
-    /// other rows of the radiance and `s` hold NaN.
+    /// Image width, and the rows the estimate reads: every `row_step`-th (`set_capture_rows`).
+    /// On the copy path only those rows are copied and the others hold NaN; zero-copy, every
+    /// row is the frame's.
     pub width: usize,
     pub row_step: usize,
     /// `pixels` x `formats::Surface`.
@@ -168,10 +280,15 @@ pub(super) struct Realtime {
     t: LoopTargets,
     /// `setup` ran (the caches hold this scene's static maps).
     ready: bool,
-    /// Per capture slot, the copies of radiance and `s` into it: every `capture_rows`-th row
-    /// (`set_capture_rows`), each at its place in the slot's full-image layout.
+    /// On the copy path, per capture slot, the copies of radiance and `s` into it: every
+    /// `capture_rows`-th row (`set_capture_rows`), each at its place in the slot's full-image
+    /// layout (empty zero-copy).
     copies: Vec<[Vec<vk::BufferImageCopy>; 2]>,
     capture_rows: u32,
+    /// The camera view the last frame rendered into (the views' target or a zero-copy slot's).
+    last_radiance: Target<Radiance>,
+    /// The barriers between the frame's passes, from their uses.
+    sync: Tracker,
     /// Adds the cached bounce light onto the camera view (with bounce light).
     camera_bounce: Option<CameraBouncePass>,
 }
@@ -180,12 +297,15 @@ impl Realtime {
     fn set_copies(&mut self, (w, h): (u32, u32), step: u32) {
         let px = w as u64 * h as u64;
         let (rad, vis) = (<Radiance as Texel>::BYTES, <Visibility as Texel>::BYTES);
-        self.copies = (0..self.t.slots as u64)
-            .map(|slot| {
-                let at = slot * self.t.slot_bytes;
-                [row_copies(w, h, step, at, rad), row_copies(w, h, step, at + rad * px, vis)]
-            })
-            .collect();
+        self.copies = match self.t.capture {
+            CaptureSlots::Copy { slot_bytes, .. } => (0..self.t.slots as u64)
+                .map(|slot| {
+                    let at = slot * slot_bytes;
+                    [row_copies(w, h, step, at, rad), row_copies(w, h, step, at + rad * px, vis)]
+                })
+                .collect(),
+            CaptureSlots::ZeroCopy { .. } => Vec::new(),
+        };
         self.capture_rows = step;
     }
 }
@@ -226,7 +346,7 @@ impl LoopRenderer {
         mut config: RenderConfig,
         object: InsertObject,
         lights: u32,
-        capture_slots: u32,
+        capture: CaptureSettings,
         bounce: Option<LoopBounceSettings>,
     ) -> Result<Self, RenderError> {
         config.ref_shadow_res = config.shadow_res;
@@ -236,15 +356,21 @@ impl LoopRenderer {
             None => None,
         };
         let (inserter, t) =
-            InsertRenderer::build(core, scene, config, object, lights, |b| LoopTargets::create(b, capture_slots))?;
+            InsertRenderer::build(core, scene, config, object, lights, |b| LoopTargets::create(b, capture))?;
         let (ctx, views, ins) = (&inserter.renderer.ctx, &inserter.renderer.views, &inserter.insertion);
         let pool = &ctx.pool;
         let none = pool.buffer(t.no_bounce).buffer;
         let (bounce_before, bounce_after) = bounce.as_ref().map_or((none, none), |b| b.buffers());
+        // The composite samples the camera view a frame rendered into: the views' own, or a
+        // zero-copy capture slot's (set 1 + slot).
+        let mut radiance = vec![pool.target(views.t.radiance)];
+        if let CaptureSlots::ZeroCopy { radiance: slots, .. } = &t.capture {
+            radiance.extend(slots.iter().map(|&r| pool.target(r)));
+        }
         let composite = CompositePass::new(
             ctx.core.clone(),
             &CompositeInputs {
-                radiance: pool.target(views.t.radiance),
+                radiance,
                 after_albedo: pool.target(ins.t.albedo),
                 after_normal: pool.target(ins.t.normal),
                 sky_vis: pool.target(ins.t.vis0),
@@ -274,8 +400,19 @@ impl LoopRenderer {
             },
         )?;
         let (w, h) = (ctx.config.width, ctx.config.height);
-        let mut realtime =
-            Realtime { composite, surface, t, ready: false, copies: vec![], capture_rows: 1, camera_bounce };
+        let last_radiance = views.t.radiance;
+        let mut realtime = Realtime {
+            composite,
+            surface,
+            t,
+            ready: false,
+            copies: vec![],
+            capture_rows: 1,
+            last_radiance,
+            // About 25 resources a frame (maps, views, slots, buffers): room to spare.
+            sync: Tracker::new(64),
+            camera_bounce,
+        };
         realtime.set_copies((w, h), 1);
         let frames = CommandRing::new(ctx.core.clone(), FRAMES_IN_FLIGHT as usize)?;
         Ok(LoopRenderer { frames, realtime, bounce, last_half: None, inserter })
@@ -290,9 +427,10 @@ impl LoopRenderer {
         &self.inserter.renderer.ctx.config
     }
 
-    /// Captures copy every `step`-th row of radiance and `s` only (the rows the loop's
-    /// estimate reads). The rows no copy writes are set to NaN here, so that a reader straying
-    /// from the copied rows finds unusable pixels, not a stale capture. Set before the loop runs.
+    /// The loop's estimate reads every `step`-th row of radiance and `s`, and on the copy path
+    /// captures copy only those. The rows no copy writes are set to NaN here, so that a reader
+    /// straying from the copied rows finds unusable pixels, not a stale capture. Zero-copy
+    /// captures hold every row. Set before the loop runs.
     pub fn set_capture_rows(&mut self, step: u32) -> Result<(), RenderError> {
         let (w, h) = (self.config().width, self.config().height);
         if step == 0 || step > h {
@@ -300,13 +438,14 @@ impl LoopRenderer {
         }
         let l = &mut self.realtime;
         l.set_copies((w, h), step);
+        let CaptureSlots::Copy { packed, slot_bytes } = l.t.capture else { return Ok(()) };
         let mut copied = vec![false; h as usize];
         for r in &l.copies[0][0] {
             let y = r.image_offset.y as usize;
             copied[y..y + r.image_extent.height as usize].fill(true);
         }
-        let (px, slot_bytes, w) = (w as usize * h as usize, l.t.slot_bytes as usize, w as usize);
-        let bytes = self.inserter.renderer.ctx.pool.buffer_mut(l.t.packed).mapped_mut();
+        let (px, slot_bytes, w) = (w as usize * h as usize, slot_bytes as usize, w as usize);
+        let bytes = self.inserter.renderer.ctx.pool.buffer_mut(packed).mapped_mut();
         for slot in bytes.chunks_exact_mut(slot_bytes) {
             let (radiance, shadow) = slot.split_at_mut(<Radiance as Texel>::BYTES as usize * px);
             let radiance: &mut [Radiance] = bytemuck::cast_slice_mut(radiance);
@@ -324,6 +463,17 @@ impl LoopRenderer {
         self.realtime.t.slots
     }
 
+    /// Full barriers where a frame's passes need one, instead of the derived scopes
+    /// (`passes::sync`; the bench's comparison).
+    pub fn set_full_barriers(&mut self, on: bool) {
+        self.realtime.sync.set_full_barriers(on);
+    }
+
+    /// The path captures take (zero-copy or copy) and why.
+    pub fn capture_path(&self) -> &CapturePathChoice {
+        &self.realtime.t.path
+    }
+
     /// A capture in the loop's layout: the mapped static surface (`formats::Surface` per pixel)
     /// and capture slot `slot` (`formats::Radiance` per pixel, then `formats::Visibility` per
     /// pixel), as pointers. Only every `set_capture_rows`-th row is copied per capture; the
@@ -337,15 +487,25 @@ impl LoopRenderer {
         let ctx = &self.inserter.renderer.ctx;
         let px = ctx.config.width as usize * ctx.config.height as usize;
         let surface = ctx.pool.buffer(l.t.surface).mapped();
-        let bytes = ctx.pool.buffer(l.t.packed).mapped();
-        let start = (slot as u64 * l.t.slot_bytes) as usize;
+        let (radiance, sun_shadow) = match &l.t.capture {
+            CaptureSlots::Copy { packed, slot_bytes } => {
+                let bytes = ctx.pool.buffer(*packed).mapped();
+                let start = (slot as u64 * slot_bytes) as usize;
+                (bytes[start..].as_ptr(), bytes[start + <Radiance as Texel>::BYTES as usize * px..].as_ptr())
+            }
+            // Rows packed (`create_host_target` refuses others) and mapped (host-visible).
+            CaptureSlots::ZeroCopy { radiance, sun_shadow } => (
+                ctx.pool.target(radiance[slot as usize]).mapped()?.as_ptr(),
+                ctx.pool.target(sun_shadow[slot as usize]).mapped()?.as_ptr(),
+            ),
+        };
         Some(CaptureMemory {
             pixels: px,
             width: ctx.config.width as usize,
             row_step: l.capture_rows as usize,
             surface: surface.as_ptr(),
-            radiance: bytes[start..].as_ptr(),
-            sun_shadow: bytes[start + <Radiance as Texel>::BYTES as usize * px..].as_ptr(),
+            radiance,
+            sun_shadow,
             bounce: self.bounce.as_ref().map(|b| b.halves_mapped()),
         })
     }
@@ -369,6 +529,7 @@ impl LoopRenderer {
         ctx.ring.submit(cb)?;
         ctx.ring.wait_all()?;
         self.realtime.ready = true;
+        self.realtime.sync.forget();
         Ok(())
     }
 
@@ -406,6 +567,7 @@ impl LoopRenderer {
         let p = self.static_params(light, lights, ref_lights);
         self.inserter.render_insert(&p, offset)?;
         self.bake_bounce(light)?;
+        self.realtime.sync.forget();
         Ok(())
     }
 
@@ -488,6 +650,7 @@ impl LoopRenderer {
     }
 
     /// Records frame `f` into `cb` as frame in flight `in_flight`; returns what it recorded.
+    /// Each pass is preceded by the barrier its uses need (`passes::sync`).
     fn record_frame(
         &mut self,
         cb: vk::CommandBuffer,
@@ -496,38 +659,68 @@ impl LoopRenderer {
         value: u64,
         completed: u64,
     ) -> Result<RecordCounts, RenderError> {
-        let l = &self.realtime;
         let sun = f.light.sun_direction.normalize();
         let sun_index = FRAME_SUN_BASE + in_flight;
         self.inserter.renderer.ctx.write_light(sun_index, sun);
+        // What this frame records is counted where it is recorded (`VulkanCore::cmd_*`).
         let before = self.inserter.renderer.ctx.core.recorded();
+        // Out for the frame (a move, no allocation), back at its end.
+        let mut sync = std::mem::take(&mut self.realtime.sync);
+        let recorded = self.record_passes(cb, f, sun, sun_index, (value, completed), &mut sync);
+        self.realtime.sync = sync;
+        let radiance = recorded?;
+        self.realtime.last_radiance = radiance;
+        Ok(self.inserter.renderer.ctx.core.recorded().since(&before))
+    }
+
+    /// The passes of `record_frame`; returns the camera view the frame rendered into.
+    fn record_passes(
+        &mut self,
+        cb: vk::CommandBuffer,
+        f: &LoopFrame,
+        sun: Vec3,
+        sun_index: u32,
+        (value, completed): (u64, u64),
+        sync: &mut Tracker,
+    ) -> Result<Target<Radiance>, RenderError> {
         // (1b) This frame's share of a bounce-light refresh (before the passes that read it).
-        full_barrier(&self.inserter.renderer.ctx.core, cb);
+        let core = self.inserter.renderer.ctx.core.clone();
         let bounce_at = match &mut self.bounce {
-            Some(b) => Some(b.record(cb, value, completed, sun, f.bounce_half_pending)?),
+            Some(b) => Some(b.record(cb, (value, completed), sun, f.bounce_half_pending, (&core, &mut *sync))?),
             None => None,
         };
         self.last_half = self.bounce.as_ref().map(|b| b.half());
 
+        let l = &self.realtime;
         let (ctx, views, ins) = (&self.inserter.renderer.ctx, &self.inserter.renderer.views, &self.inserter.insertion);
-        let (core, pool) = (&ctx.core, &ctx.pool);
+        let pool = &ctx.pool;
+        let img = |id: crate::pool::ImageId| Resource::Image(pool.image(id).image);
+        let (colour, depth) = (Use::ColourAttachment, Use::DepthAttachment);
         let res = ctx.config.shadow_res;
         let ce = ctx.centre_extent();
-        // What this frame records is counted where it is recorded (`VulkanCore::cmd_*`).
-        full_barrier(core, cb);
-        // (2) Sun maps.
+        // Where this frame's camera view and `s` go: a zero-copy capture slot's images (the
+        // capture itself), else the views' targets; `source` is the composite's set for it.
+        let (radiance, sun_shadow, source) = match (&l.t.capture, f.capture_slot) {
+            (CaptureSlots::ZeroCopy { radiance, sun_shadow }, Some(k)) => {
+                (radiance[k as usize], sun_shadow[k as usize], 1 + k as usize)
+            }
+            _ => (views.t.radiance, views.t.sun_shadow, 0),
+        };
+        // (2) Sun maps: independent of each other.
         for (scene, map) in [
             (&ctx.gpu_scene, views.t.sun_map),
             (&ctx.gpu_scene, ins.t.scene_sun),
             (&ins.object_scene, ins.t.object_sun),
         ] {
+            sync.pass(&core, cb, ctx.shadow.reads(), &[(img(map), depth)]);
             ctx.shadow.record_sun(cb, scene, pool.image(map), res, ce, sun_index);
         }
-        full_barrier(core, cb);
-        // (3) s, s_ref, s before/after (no hemisphere lights: batch.x = 0).
+        // (3) s, s_ref, s before/after (no hemisphere lights: batch.x = 0), after the maps.
         let mut push = ctx.fullscreen_push(res, views.map_res(ctx), f.light.la, f.light.ld, sun);
         push.batch = [sun_index, 1, 0, 0];
-        views.fullscreen.record_sun_shadow(cb, DIGITAL, pool.target(views.t.sun_shadow), &push);
+        sync.pass(&core, cb, views.fullscreen.reads(DIGITAL), &[(img(sun_shadow.id()), colour)]);
+        views.fullscreen.record_sun_shadow(cb, DIGITAL, pool.target(sun_shadow), &push);
+        sync.pass(&core, cb, views.fullscreen.reads(REFERENCE), &[(img(views.t.sun_shadow_ref.id()), colour)]);
         views.fullscreen.record_sun_shadow(cb, REFERENCE, pool.target(views.t.sun_shadow_ref), &push);
         let (sun_offset, sun_bias) = ctx.shadow_offsets(res);
         let ipush = InsertPush {
@@ -536,11 +729,11 @@ impl LoopRenderer {
             weight: [0.0, sun_offset, sun_bias, 0.0],
             ..Default::default()
         };
+        sync.pass(&core, cb, ins.pass.reads(), &[(img(l.t.sun_vis.id()), colour), (img(l.t.scratch.id()), colour)]);
         ins.pass.record(cb, pool.target(l.t.sun_vis), pool.target(l.t.scratch), &ipush);
-        full_barrier(core, cb);
-        // (4) Camera view.
-        views.fullscreen.record_camera_view(cb, REFERENCE, pool.target(views.t.radiance), &push);
-        full_barrier(core, cb);
+        // (4) Camera view, after s_ref.
+        sync.pass(&core, cb, views.fullscreen.reads(REFERENCE), &[(img(radiance.id()), colour)]);
+        views.fullscreen.record_camera_view(cb, REFERENCE, pool.target(radiance), &push);
         let sun_up = crate::model::sun_up(sun, crate::model::UP) as u32;
         let w = ctx.config.width;
         if let (Some(pass), Some(at)) = (&l.camera_bounce, bounce_at) {
@@ -549,8 +742,8 @@ impl LoopRenderer {
                 ld: [f.light.ld[0], f.light.ld[1], f.light.ld[2], 0.0],
                 at: [at, w, sun_up, 0],
             };
-            pass.record(cb, pool.target(views.t.radiance), &p);
-            full_barrier(core, cb);
+            sync.pass(&core, cb, pass.reads(), &[(img(radiance.id()), colour)]);
+            pass.record(cb, pool.target(radiance), &p);
         }
         // (5) Composite with the newest estimate.
         let (la, ld, has) = match f.estimate {
@@ -566,22 +759,27 @@ impl LoopRenderer {
                 None => [0; 4],
             },
         };
-        l.composite.record(cb, pool.target(l.t.frame), &cpush);
-        // (6) Capture and frame readback.
-        if let Some(slot) = f.capture_slot {
-            // Radiance and s were written before the last barrier.
-            let buf = pool.buffer(l.t.packed).buffer;
+        sync.pass(&core, cb, l.composite.reads(source), &[(img(l.t.frame.id()), colour)]);
+        l.composite.record(cb, pool.target(l.t.frame), source, &cpush);
+        // (6) Capture (copy path; zero-copy rendered it in place) and frame readback.
+        if let (Some(slot), CaptureSlots::Copy { packed, .. }) = (f.capture_slot, &l.t.capture) {
+            let buf = pool.buffer(*packed).buffer;
+            let (rad, vis) = (img(views.t.radiance.id()), img(views.t.sun_shadow.id()));
+            let read = Use::TransferRead;
+            sync.pass(&core, cb, &[(rad, read), (vis, read)], &[(Resource::Buffer(buf), Use::TransferWrite)]);
             let [radiance, sun_shadow] = &l.copies[slot as usize];
             // The regions were built for these images' size and lie inside the slot (`set_copies`).
             core.cmd_copy_image_to_buffer(cb, pool.target(views.t.radiance).image, buf, radiance);
             core.cmd_copy_image_to_buffer(cb, pool.target(views.t.sun_shadow).image, buf, sun_shadow);
         }
         if f.read_frame {
-            full_barrier(core, cb);
-            record_copy(core, cb, pool, l.t.frame, l.t.frame_readback);
+            let to = Resource::Buffer(pool.buffer(l.t.frame_readback.id()).buffer);
+            sync.pass(&core, cb, &[(img(l.t.frame.id()), Use::TransferRead)], &[(to, Use::TransferWrite)]);
+            record_copy(&core, cb, pool, l.t.frame, l.t.frame_readback);
         }
-        record_host_read_barrier(core, cb);
-        Ok(core.recorded().since(&before))
+        // The host reads captures, the frame and the bounce halves after the frame's value.
+        record_host_read_barrier(&core, cb);
+        Ok(radiance)
     }
 
     /// What the last frame's composite read, copied back now (blocking, on the renderer's own
@@ -592,7 +790,7 @@ impl LoopRenderer {
     /// returns the last of them, not a frame.
     pub fn read_frame_inputs(&mut self) -> Result<FrameInputs, RenderError> {
         self.frames.wait_all()?;
-        let radiance = self.read_back(self.inserter.renderer.views.t.radiance)?;
+        let radiance = self.read_back(self.realtime.last_radiance)?;
         let vis = self.read_back(self.realtime.t.sun_vis)?;
         Ok(FrameInputs {
             radiance: radiance.iter().map(|c| [c[0], c[1], c[2]]).collect(),
@@ -605,6 +803,7 @@ impl LoopRenderer {
     fn read_back(&mut self, image: Target<[f32; 4]>) -> Result<Vec<[f32; 4]>, RenderError> {
         let ctx = &mut self.inserter.renderer.ctx;
         let staging = self.realtime.t.frame_readback;
+        self.realtime.sync.forget();
         let cb = ctx.ring.begin()?;
         full_barrier(&ctx.core, cb);
         record_copy(&ctx.core, cb, &ctx.pool, image, staging);
