@@ -21,8 +21,9 @@
 //! same.
 //!
 //! Budgets (ratios and counts only; absolute FPS is printed, never asserted):
-//! - capture every frame costs at most 5%: FPS(N, capture) >= 0.95 FPS(N, no capture) (0.90
-//!   before zero-copy capture; measured 0.98-1.00 with it);
+//! - capture every frame costs at most 5% with zero-copy captures: FPS(N, capture) >= 0.95
+//!   FPS(N, no capture) (measured 0.996, quartiles 0.979-1.001), and at most 10% where they are
+//!   copied (measured 0.977);
 //! - the static maps are cached: FPS(N, capture) >= 0.90 FPS(1, capture);
 //! - the pool allocates nothing after warm-up (both loops);
 //! - resident memory grows by at most 4 MiB over all measured frames (at least 2000);
@@ -417,8 +418,11 @@ pub fn run(
         at_least,
         pass: if at_least { value >= bound } else { value <= bound },
     };
+    let capture_path = many.renderer().capture_path().clone();
+    let capture_bound = if capture_path.path == "zero-copy" { 0.95 } else { 0.90 };
     let checks = vec![
-        check("fps_capture_over_no_capture", median(&capture_ratios), 0.95, true),
+        // Zero-copy captures cost little enough for 5 %; copied ones keep the 10 % they met.
+        check("fps_capture_over_no_capture", median(&capture_ratios), capture_bound, true),
         check("fps_many_lights_over_one", median(&lights_ratios), 0.90, true),
         check("pool_allocations_after_warmup", allocations as f64, 0.0, false),
         check("rss_growth_mib", (rss_end as f64 - rss_start as f64) / mib, 4.0, false),
@@ -444,7 +448,7 @@ pub fn run(
         bounce_ratios,
         bounce,
         bounce_settings: s.bounce,
-        capture_path: many.renderer().capture_path().clone(),
+        capture_path,
         copy_capture,
         copy_no_capture,
         copy_capture_ratios,

@@ -388,8 +388,8 @@ impl ImagePool {
     }
 
     /// A colour target of `T` texels that the host reads in place: linear tiling in mapped,
-    /// host-visible memory, rows packed (`PoolImage::mapped`), usable as a colour attachment,
-    /// sampled and copied like any target. `PoolError::Unsupported` (nothing created) where the
+    /// host-visible memory, rows packed (`PoolImage::mapped`), usable as a colour attachment
+    /// (blended too), sampled and copied like any target. `PoolError::Unsupported` (nothing created) where the
     /// device cannot render to such an image; the caller falls back to copying.
     pub fn create_host_target<T: Texel>(
         &mut self,
@@ -417,12 +417,14 @@ impl ImagePool {
         let (instance, pd) = (&self.core.instance, self.core.physical_device);
         // SAFETY: a query of the live physical device this pool's device was made from.
         let props = unsafe { instance.get_physical_device_format_properties(pd, desc.format) };
+        // Blending too: passes add into targets (the camera view's bounce light).
         let need = vk::FormatFeatureFlags::COLOR_ATTACHMENT
+            | vk::FormatFeatureFlags::COLOR_ATTACHMENT_BLEND
             | vk::FormatFeatureFlags::SAMPLED_IMAGE
             | vk::FormatFeatureFlags::TRANSFER_SRC;
         if !props.linear_tiling_features.contains(need) {
             return Err(format!(
-                "the device cannot render to, sample and copy linear {:?} images (linear features {:?})",
+                "the device cannot render to, blend into, sample and copy linear {:?} images (linear features {:?})",
                 desc.format, props.linear_tiling_features
             ));
         }

@@ -81,9 +81,13 @@ fn zero_copy_capture_holds_what_the_copy_path_copies() {
         let mut r = LoopRenderer::new(core.clone(), scene.clone(), config.clone(), object.clone(), n, capture, None)
             .unwrap_or_else(|e| panic!("{path:?}: {e}"));
         r.setup(&light, n, n).unwrap();
-        // A frame without capture first: the slot must get this frame's views, not stale ones.
-        let mut f = LoopFrame { light, estimate, capture_slot: None, read_frame: false, bounce_half_pending: false };
-        r.render_frame(&f).unwrap();
+        // A frame without capture first, under another sun: the views' own targets then hold
+        // another camera view and s than the slot, so sampling or reading the wrong one shows.
+        let other = DayCycle::default().at(140);
+        let first =
+            LoopFrame { light: other, estimate, capture_slot: None, read_frame: false, bounce_half_pending: false };
+        r.render_frame(&first).unwrap();
+        let mut f = LoopFrame { light, ..first };
         f.capture_slot = Some(1);
         f.read_frame = true;
         r.render_frame(&f).unwrap();

@@ -16,7 +16,7 @@
 //! refresh's steps) is not tracked: `forget` makes the next barrier a full one.
 //!
 //! It holds no Vulkan objects. Its table is reserved at creation and never grows past it on
-//! the frame path: a frame allocates nothing.
+//! the frame path: the tracker allocates nothing per frame.
 
 use crate::vk::VulkanCore;
 use ash::vk;
@@ -106,6 +106,9 @@ pub struct Tracker {
     unknown: bool,
     /// Every barrier is a full one (`set_full_barriers`).
     full_only: bool,
+    /// Fault injection for `ci/sync-validation` (`SUNSKY_SYNC_CANARY=drop-barriers`): record
+    /// no barrier at all, so the validation layer must report the hazards.
+    drop_barriers: bool,
 }
 
 /// The barrier a pass needs: source and destination (stages, accesses).
@@ -114,14 +117,15 @@ type Scopes = ((vk::PipelineStageFlags, vk::AccessFlags), (vk::PipelineStageFlag
 /// Knows nothing and holds no table (`new` reserves one).
 impl Default for Tracker {
     fn default() -> Self {
-        Tracker { states: Vec::new(), unknown: true, full_only: false }
+        Tracker { states: Vec::new(), unknown: true, full_only: false, drop_barriers: false }
     }
 }
 
 impl Tracker {
     /// A tracker for up to `resources` resources, knowing nothing of earlier work.
     pub fn new(resources: usize) -> Self {
-        Tracker { states: Vec::with_capacity(resources), unknown: true, full_only: false }
+        let drop_barriers = std::env::var("SUNSKY_SYNC_CANARY").is_ok_and(|v| v == "drop-barriers");
+        Tracker { states: Vec::with_capacity(resources), unknown: true, full_only: false, drop_barriers }
     }
 
     /// Every barrier a full one, where a pass needs one: the passes as before barriers were
@@ -154,6 +158,10 @@ impl Tracker {
         writes: &[(Resource, Use)],
     ) {
         let uses = || reads.iter().chain(writes);
+        if self.drop_barriers {
+            // The canary: nothing recorded, nothing noted.
+            return;
+        }
         if self.unknown || (self.full_only && self.needs(uses()).is_some()) {
             super::full_barrier(core, cb);
             self.states.clear();

@@ -126,7 +126,8 @@ pub(super) struct LoopTargets {
 }
 
 /// Zero-copy capture slots, or why the device cannot have them (`Ok(Err(reason))`; nothing
-/// made then, but for one image where only making it shows its rows are not packed).
+/// made then, but for images made before one whose rows turn out not to be packed or whose
+/// memory cannot be had).
 fn zero_copy_slots(
     pool: &mut ImagePool,
     w: u32,
@@ -150,6 +151,8 @@ fn zero_copy_slots(
                 radiance.push(r);
             }
             Err(PoolError::Unsupported { reason, .. }) => return Ok(Err(reason)),
+            // No host-visible memory type takes a linear image of this kind.
+            Err(PoolError::Alloc(e)) => return Ok(Err(format!("no memory for a linear capture image: {e}"))),
             Err(e) => return Err(e.into()),
         }
     }
@@ -164,8 +167,17 @@ impl LoopTargets {
         let px = w as u64 * h as u64;
         let none = vk::ImageUsageFlags::empty();
         let pool = &mut b.pool;
+        // A discrete GPU would render the camera view into system memory over its bus and
+        // sample it back from there every capture frame: `auto` copies there (zero-copy is
+        // measured on lavapipe only so far; it may be asked for).
+        let shares_memory =
+            matches!(pool.core().device_type, vk::PhysicalDeviceType::CPU | vk::PhysicalDeviceType::INTEGRATED_GPU);
         let zero_copy = match capture.path {
             CapturePath::Copy => Err("asked for (capture path copy)".to_string()),
+            CapturePath::Auto if !shares_memory => Err(
+                "a discrete GPU: the camera view would be rendered into system memory (ask for zero-copy to try it)"
+                    .to_string(),
+            ),
             CapturePath::Auto | CapturePath::ZeroCopy => zero_copy_slots(pool, w, h, slots)?,
         };
         let (capture, path) = match zero_copy {
@@ -409,7 +421,7 @@ impl LoopRenderer {
             copies: vec![],
             capture_rows: 1,
             last_radiance,
-            // About 25 resources a frame (maps, views, slots, buffers): room to spare.
+            // About 20 resources a frame and two per capture slot (at most 16): room to spare.
             sync: Tracker::new(64),
             camera_bounce,
         };
@@ -476,8 +488,9 @@ impl LoopRenderer {
 
     /// A capture in the loop's layout: the mapped static surface (`formats::Surface` per pixel)
     /// and capture slot `slot` (`formats::Radiance` per pixel, then `formats::Visibility` per
-    /// pixel), as pointers. Only every `set_capture_rows`-th row is copied per capture; the
-    /// other rows hold NaN. The caller must only read a slot whose frame has completed and that
+    /// pixel), as pointers. On the copy path only every `set_capture_rows`-th row is copied per
+    /// capture and the other rows hold NaN; zero-copy, every row is the frame's (the slot's own
+    /// images, rows packed). The caller must only read a slot whose frame has completed and that
     /// no submitted frame is writing. None before `setup` or for a slot out of range.
     pub fn capture_memory(&self, slot: u32) -> Option<CaptureMemory> {
         let l = &self.realtime;
