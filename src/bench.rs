@@ -283,28 +283,17 @@ pub fn run(
     let mut many = FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(s.lights, s.bounce, path))?;
     progress(0, 0, "setting up 1 light");
     let mut one = FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(1, s.bounce, path))?;
-    let mut plain = match s.bounce {
-        Some(_) => {
-            progress(0, 0, &format!("setting up {} lights without bounce light", s.lights));
-            Some(FrameLoop::new(core.clone(), scene.clone(), object.clone(), settings(s.lights, None, path))?)
+    // A comparison loop of N lights, when asked for.
+    let mut extra = |on: bool, what: &str, ls: LoopSettings| -> Result<Option<FrameLoop>> {
+        if !on {
+            return Ok(None);
         }
-        None => None,
+        progress(0, 0, &format!("setting up {} lights {what}", s.lights));
+        Ok(Some(FrameLoop::new(core.clone(), scene.clone(), object.clone(), ls)?))
     };
-    let mut copy = match s.compare_copy {
-        true => {
-            progress(0, 0, &format!("setting up {} lights with captures copied", s.lights));
-            let c = settings(s.lights, s.bounce, CapturePath::Copy);
-            Some(FrameLoop::new(core.clone(), scene.clone(), object.clone(), c)?)
-        }
-        false => None,
-    };
-    let mut full = match s.compare_full_barriers {
-        true => {
-            progress(0, 0, &format!("setting up {} lights with full barriers", s.lights));
-            Some(FrameLoop::new(core.clone(), scene.clone(), object.clone(), full_barriers(s.lights))?)
-        }
-        false => None,
-    };
+    let mut plain = extra(s.bounce.is_some(), "without bounce light", settings(s.lights, None, path))?;
+    let mut copy = extra(s.compare_copy, "with captures copied", settings(s.lights, s.bounce, CapturePath::Copy))?;
+    let mut full = extra(s.compare_full_barriers, "with full barriers", full_barriers(s.lights))?;
     // Pipelines, caches and allocator arenas settle in the first frames: one unmeasured round.
     progress(0, 0, "warming up");
     for lp in [Some(&mut many), Some(&mut one), plain.as_mut(), copy.as_mut(), full.as_mut()].into_iter().flatten() {

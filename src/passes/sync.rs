@@ -162,11 +162,12 @@ impl Tracker {
             // The canary: nothing recorded, nothing noted.
             return;
         }
-        if self.unknown || (self.full_only && self.needs(uses()).is_some()) {
+        let needed = if self.unknown { None } else { self.needs(uses()) };
+        if self.unknown || (self.full_only && needed.is_some()) {
             super::full_barrier(core, cb);
             self.states.clear();
             self.unknown = false;
-        } else if let Some((src, dst)) = self.needs(uses()) {
+        } else if let Some((src, dst)) = needed {
             core.cmd_memory_barrier(cb, src, dst);
             self.barrier(src, dst);
         }
