@@ -14,6 +14,7 @@ pub const DIGITAL_VIEW_VERT: (&str, &[u8]) = spv!("digital_view.vert");
 pub const DIGITAL_VIEW_FRAG: (&str, &[u8]) = spv!("digital_view.frag");
 pub const SUN_SHADOW_FRAG: (&str, &[u8]) = spv!("sun_shadow.frag");
 pub const SKY_VISIBILITY_FRAG: (&str, &[u8]) = spv!("sky_visibility.frag");
+pub const SKY_VISIBILITY_RGB_FRAG: (&str, &[u8]) = spv!("sky_visibility_rgb.frag");
 pub const CAMERA_VIEW_FRAG: (&str, &[u8]) = spv!("camera_view.frag");
 pub const INSERT_VISIBILITY_FRAG: (&str, &[u8]) = spv!("insert_visibility.frag");
 pub const COMPOSITE_FRAG: (&str, &[u8]) = spv!("composite.frag");
@@ -32,6 +33,7 @@ pub const ALL: &[(&str, &[u8])] = &[
     DIGITAL_VIEW_FRAG,
     SUN_SHADOW_FRAG,
     SKY_VISIBILITY_FRAG,
+    SKY_VISIBILITY_RGB_FRAG,
     CAMERA_VIEW_FRAG,
     INSERT_VISIBILITY_FRAG,
     COMPOSITE_FRAG,

@@ -111,6 +111,11 @@ pub enum ShapeChannel {
     #[default]
     Luminance,
     Rgb(u8),
+    /// The three channels' shapes at once, for the digital view's sky visibility: green's is
+    /// the light records' weight (`c`, as `Rgb(1)`), red's and blue's ride along in the
+    /// records' spare lanes and weigh the same shadow fetches into two more targets
+    /// (`shaders/sky_visibility_rgb.frag`). Evaluated alone (`SkyShape::factor`) it is green's.
+    GreenRedBlue,
 }
 
 /// A sky model evaluated for one sun: `factor(w)` is `f(w)`.
@@ -148,7 +153,7 @@ impl SkyShape {
                     + 0.0722 * hw.radiance(theta, gamma, Channel::B)
             }
             ShapeChannel::Rgb(0) => hw.radiance(theta, gamma, Channel::R),
-            ShapeChannel::Rgb(1) => hw.radiance(theta, gamma, Channel::G),
+            ShapeChannel::Rgb(1) | ShapeChannel::GreenRedBlue => hw.radiance(theta, gamma, Channel::G),
             ShapeChannel::Rgb(_) => hw.radiance(theta, gamma, Channel::B),
         };
         if y.is_finite() {

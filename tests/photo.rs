@@ -44,8 +44,13 @@ fn run_ok(cmd: &mut std::process::Command) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-/// The twin of shipped `scene` (its default object) and its path-traced references.
+/// The twin of shipped `scene` (its default object) and its path-traced references. One call
+/// at a time: the twin's folder is rewritten each call (a test running beside would read it
+/// half-written), and a render two tests need is made once (the second finds it cached).
 fn reference(python: &Path, scene: &str, w: u32, h: u32, spp: u32, extra: &[&str]) -> (PathBuf, PathBuf) {
+    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    // A test that panicked inside left nothing half-done that the next call does not redo.
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let base = repo().join("target/path-traced");
     let twin = base.join(format!("twin-{scene}"));
     let _ = std::fs::remove_dir_all(&twin);

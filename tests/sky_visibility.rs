@@ -92,3 +92,49 @@ fn layered_and_per_layer_paths_agree_and_layered_draws_do_not_grow_with_n() {
     assert_eq!((s.hemisphere_draws, s.hemisphere_submissions), (3 * meshes, 3));
     assert_clean(&core);
 }
+
+/// Under a shaped sky the digital view's three channel shapes come from one frame
+/// (`ShapeChannel::GreenRedBlue`: each shadow fetch weighted by red's, green's and blue's shape
+/// at once). They equal three frames each rendered under one channel's shape, and a renderer
+/// made for a uniform sky refuses the three-channel frame by name.
+#[test]
+fn one_frame_gives_each_channels_sky_visibility_as_its_own_frame_does() {
+    use sunsky::sky::{ShapeChannel, SkyModel};
+    let core = core();
+    let scene = sunsky::scene::Scene { sky: SkyModel::HosekWilkie { turbidity: 3.0 }, ..shipped("wall_holes") };
+    // More lights than a batch holds: the batches' sums add across submissions too.
+    let mut r = Renderer::new(core.clone(), scene.clone(), config(96, 72, 512, 256)).unwrap();
+    let mut p = FrameParams::from_scene(&scene, 16);
+    p.camera_view = false;
+    p.lights = 2 * r.config().batch_layers + 5;
+    let mut alone = vec![];
+    for k in 0..3u8 {
+        p.sky_channel = ShapeChannel::Rgb(k);
+        alone.push(render(&mut r, &p).0.ambient);
+    }
+    p.sky_channel = ShapeChannel::GreenRedBlue;
+    let together = render(&mut r, &p).0;
+    let [red, blue] = r.read_sky_red_blue().expect("a shaped sky's renderer has red's and blue's targets");
+    let fg: Vec<bool> = (0..together.ambient.len()).map(|i| together.is_foreground(i)).collect();
+    for (name, one, three) in
+        [("red", &alone[0], &red), ("green", &alone[1], &together.ambient), ("blue", &alone[2], &blue)]
+    {
+        let worst = one.iter().zip(three.iter()).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        eprintln!("{name}: worst |c alone - c in one frame| {worst:e}");
+        assert!(worst <= 1e-6, "{name}: the one-frame c differs from its own frame's by {worst}");
+    }
+    // The shapes differ (else the test shows nothing): red's and blue's c are not green's.
+    let differs = |a: &[f32]| mean_abs(a, &together.ambient, &fg);
+    assert!(differs(&red) > 1e-3 && differs(&blue) > 1e-3, "red {} blue {}", differs(&red), differs(&blue));
+    assert_clean(&core);
+
+    let uniform = shipped("wall_holes");
+    let mut u = Renderer::new(core.clone(), uniform.clone(), config(32, 24, 256, 256)).unwrap();
+    let mut q = FrameParams::from_scene(&uniform, 4);
+    q.camera_view = false;
+    q.sky_channel = ShapeChannel::GreenRedBlue;
+    let err = u.render_frame(&q, &mut |_, _| {}).expect_err("uniform renderer, three-channel frame").to_string();
+    assert!(err.contains("shaped sky"), "{err}");
+    assert!(u.read_sky_red_blue().is_none());
+    assert_clean(&core);
+}

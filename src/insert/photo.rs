@@ -12,7 +12,7 @@ use crate::estimator::{estimate, Estimate};
 use crate::renderer::{FrameParams, InsertCapture, InsertObject, InsertRenderer};
 use crate::scene::Scene;
 use crate::vk::VulkanCore;
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use serde::Serialize;
 use std::sync::Arc;
@@ -345,10 +345,11 @@ pub fn digital_view_timed(
     p.lights = lights;
     p.camera_view = false;
     // Under a shaped sky each channel has its own shape (`crate::sky`): c is rendered under
-    // green's, and red's and blue's differences to it join their channels' columns below.
+    // green's, and red's and blue's differences to it join their channels' columns below. All
+    // three come from one frame: each shadow fetch is weighted by the three shapes at once.
     let shaped = scene.sky != crate::sky::SkyModel::Uniform;
     if shaped {
-        p.sky_channel = crate::sky::ShapeChannel::Rgb(1);
+        p.sky_channel = crate::sky::ShapeChannel::GreenRedBlue;
     }
     r.render_frame(&p, &mut |_, _| {})?;
     let mut c = r.read_capture(&p);
@@ -357,22 +358,17 @@ pub fn digital_view_timed(
     // towards a low sun), and the estimator clamps c to [0, 1]: the view's c is kept there
     // (green's, at most 1) and each channel's column carries the rest, c_k - min(c_G, 1).
     let channel_sky: Option<BounceColumns> = if shaped {
+        let [red, blue] = r.read_sky_red_blue().context("a shaped sky's renderer has red's and blue's targets")?;
         let n = c.ambient.len();
         let mut diff = BounceColumns { sky: vec![[0.0; 3]; n], sun: vec![[0.0; 3]; n] };
         let green: Vec<f32> = c.ambient.iter().map(|g| g.max(0.0)).collect();
         for a in c.ambient.iter_mut() {
             *a = a.clamp(0.0, 1.0);
         }
-        for (d, (g, base)) in diff.sky.iter_mut().zip(green.iter().zip(&c.ambient)) {
-            d[1] = g - base;
-        }
-        for k in [0usize, 2] {
-            p.sky_channel = crate::sky::ShapeChannel::Rgb(k as u8);
-            r.render_frame(&p, &mut |_, _| {})?;
-            let ck = r.read_capture(&p);
-            for (d, (a, base)) in diff.sky.iter_mut().zip(ck.ambient.iter().zip(&c.ambient)) {
-                d[k] = a.max(0.0) - base;
-            }
+        for (j, (d, base)) in diff.sky.iter_mut().zip(&c.ambient).enumerate() {
+            d[0] = red[j].max(0.0) - base;
+            d[1] = green[j] - base;
+            d[2] = blue[j].max(0.0) - base;
         }
         Some(diff)
     } else {

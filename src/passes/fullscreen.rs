@@ -1,6 +1,7 @@
 //! Fullscreen passes over the digital view's G-buffer:
 //! - sun shadow: `s` per pixel from the sun's depth map;
-//! - sky visibility: one batch of hemisphere lights added into `c` (additive blending);
+//! - sky visibility: one batch of hemisphere lights added into `c` (additive blending); under a
+//!   shaped sky, optionally with red's and blue's shapes into two more targets in the same pass;
 //! - camera view: the synthetic camera radiance from reference-fidelity `s` and `c`.
 //!
 //! One descriptor-set layout serves all three; there is one set per fidelity (the digital view's
@@ -41,7 +42,7 @@ pub struct FullscreenInputs<'a> {
     pub sky_visibility: &'a PoolImage,
 }
 
-/// Owns its Vulkan objects through `PassObjects` (pipelines: sun shadow, sky visibility,
+/// Owns its Vulkan objects through `PassObjects` (pipelines: sun shadow, sky visibility, its three-channel form,
 /// camera view; one set per fidelity; the nearest and compare samplers).
 pub struct FullscreenPasses {
     objects: PassObjects,
@@ -50,6 +51,7 @@ pub struct FullscreenPasses {
 const SUN_SHADOW: usize = 0;
 const SKY_VISIBILITY: usize = 1;
 const CAMERA_VIEW: usize = 2;
+const SKY_VISIBILITY_RGB: usize = 3;
 
 impl FullscreenPasses {
     /// One descriptor set per entry of `inputs` (index = fidelity slot).
@@ -80,10 +82,12 @@ impl FullscreenPasses {
         let frag = vk::ShaderStageFlags::FRAGMENT;
         o.sets(frag, &[img, img, img, img, img, buf, img, img, smp, smp], &sets)?;
         o.layout(frag, std::mem::size_of::<FullscreenPush>())?;
-        // In the order SUN_SHADOW, SKY_VISIBILITY, CAMERA_VIEW.
-        o.fullscreen_pipeline(crate::shaders::SUN_SHADOW_FRAG.1, &[<Visibility as Texel>::FORMAT], false)?;
-        o.fullscreen_pipeline(crate::shaders::SKY_VISIBILITY_FRAG.1, &[<Visibility as Texel>::FORMAT], true)?;
+        // In the order SUN_SHADOW, SKY_VISIBILITY, CAMERA_VIEW, SKY_VISIBILITY_RGB.
+        let vis = <Visibility as Texel>::FORMAT;
+        o.fullscreen_pipeline(crate::shaders::SUN_SHADOW_FRAG.1, &[vis], false)?;
+        o.fullscreen_pipeline(crate::shaders::SKY_VISIBILITY_FRAG.1, &[vis], true)?;
         o.fullscreen_pipeline(crate::shaders::CAMERA_VIEW_FRAG.1, &[<Radiance as Texel>::FORMAT], false)?;
+        o.fullscreen_pipeline(crate::shaders::SKY_VISIBILITY_RGB_FRAG.1, &[vis, vis, vis], true)?;
         Ok(FullscreenPasses { objects: o })
     }
 
@@ -92,12 +96,12 @@ impl FullscreenPasses {
         cb: vk::CommandBuffer,
         pipeline: usize,
         slot: usize,
-        target: &PoolImage,
+        targets: &[&PoolImage],
         clear: bool,
         p: &FullscreenPush,
     ) {
         let o = &self.objects;
-        super::record_fullscreen(o.core(), cb, o.pipelines[pipeline], o.layout, o.sets[slot], &[target], clear, p);
+        super::record_fullscreen(o.core(), cb, o.pipelines[pipeline], o.layout, o.sets[slot], targets, clear, p);
     }
 
     /// What the passes of fidelity `slot` read (its set), for `sync::Tracker`.
@@ -106,7 +110,7 @@ impl FullscreenPasses {
     }
 
     pub fn record_sun_shadow(&self, cb: vk::CommandBuffer, slot: usize, target: &PoolImage, p: &FullscreenPush) {
-        self.run(cb, SUN_SHADOW, slot, target, true, p);
+        self.run(cb, SUN_SHADOW, slot, &[target], true, p);
     }
 
     /// Adds one batch into `target`; `first_batch` clears it first.
@@ -118,10 +122,23 @@ impl FullscreenPasses {
         first_batch: bool,
         p: &FullscreenPush,
     ) {
-        self.run(cb, SKY_VISIBILITY, slot, target, first_batch, p);
+        self.run(cb, SKY_VISIBILITY, slot, &[target], first_batch, p);
+    }
+
+    /// Adds one batch under a shaped sky's three channel shapes (`ShapeChannel::GreenRedBlue`
+    /// light records) into `[c (green's), red's, blue's]`; `first_batch` clears them first.
+    pub fn record_sky_batch_rgb(
+        &self,
+        cb: vk::CommandBuffer,
+        slot: usize,
+        targets: [&PoolImage; 3],
+        first_batch: bool,
+        p: &FullscreenPush,
+    ) {
+        self.run(cb, SKY_VISIBILITY_RGB, slot, &targets, first_batch, p);
     }
 
     pub fn record_camera_view(&self, cb: vk::CommandBuffer, slot: usize, target: &PoolImage, p: &FullscreenPush) {
-        self.run(cb, CAMERA_VIEW, slot, target, true, p);
+        self.run(cb, CAMERA_VIEW, slot, &[target], true, p);
     }
 }

@@ -153,7 +153,18 @@ impl RenderContext {
             return;
         }
         let shape = sky.shape_of(sky_sun, channel);
-        let weighted = |d: Vec3| light_basis_weighted(d, shape.factor(d));
+        // Under GreenRedBlue the records carry red's and blue's shapes too, in the lanes the
+        // projection leaves unused (right.w, up.w); otherwise those lanes stay 0.
+        let red_blue = (channel == ShapeChannel::GreenRedBlue)
+            .then(|| [sky.shape_of(sky_sun, ShapeChannel::Rgb(0)), sky.shape_of(sky_sun, ShapeChannel::Rgb(2))]);
+        let weighted = |d: Vec3| {
+            let mut record = light_basis_weighted(d, shape.factor(d));
+            if let Some([red, blue]) = &red_blue {
+                record.right[3] = red.factor(d);
+                record.up[3] = blue.factor(d);
+            }
+            record
+        };
         let mut records = Vec::with_capacity((1 + n + m) as usize);
         records.push(light_basis(sun));
         records.extend(hemisphere_directions(n).into_iter().map(weighted));

@@ -238,6 +238,12 @@ impl Renderer {
         self.views.read_capture(&self.ctx, p)
     }
 
+    /// Red's and blue's sky visibilities of the last frame rendered with `sky_channel =
+    /// ShapeChannel::GreenRedBlue` (c holds green's); None where the scene's sky is uniform.
+    pub fn read_sky_red_blue(&self) -> Option<[Vec<f32>; 2]> {
+        self.views.read_sky_red_blue(&self.ctx)
+    }
+
     /// The last captured frame's world positions (the digital view's G-buffer), row-major;
     /// background pixels hold zeros.
     pub fn read_positions(&self) -> Vec<[f32; 3]> {

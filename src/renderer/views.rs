@@ -56,6 +56,18 @@ pub struct ViewTargets {
     pub staging_position: Staging<Position>,
     pub staging_shadow: Staging<Visibility>,
     pub staging_ambient: Staging<Visibility>,
+    /// Red's and blue's sky visibilities under a shaped sky (`ShapeChannel::GreenRedBlue`), made
+    /// only for a scene whose sky is shaped.
+    pub sky_red_blue: Option<SkyRedBlue>,
+}
+
+/// The targets and staging buffers of red's and blue's sky visibilities (`ViewTargets`).
+#[derive(Clone, Copy, Debug)]
+pub struct SkyRedBlue {
+    pub red: Target<Visibility>,
+    pub blue: Target<Visibility>,
+    pub staging_red: Staging<Visibility>,
+    pub staging_blue: Staging<Visibility>,
 }
 
 impl ViewTargets {
@@ -65,7 +77,18 @@ impl ViewTargets {
         let map_res = c.shadow_res.max(c.ref_shadow_res);
         let px = w as usize * h as usize;
         let none = vk::ImageUsageFlags::empty();
+        let shaped = b.scene().sky != crate::sky::SkyModel::Uniform;
         let pool = &mut b.pool;
+        let sky_red_blue = if shaped {
+            Some(SkyRedBlue {
+                red: pool.create_target("sky visibility under red's shape", w, h, none)?,
+                blue: pool.create_target("sky visibility under blue's shape", w, h, none)?,
+                staging_red: pool.create_staging("red's sky visibility readback", px)?,
+                staging_blue: pool.create_staging("blue's sky visibility readback", px)?,
+            })
+        } else {
+            None
+        };
         Ok(ViewTargets {
             albedo: pool.create_target("digital view albedo", w, h, none)?,
             normal: pool.create_target("digital view normal", w, h, none)?,
@@ -88,6 +111,7 @@ impl ViewTargets {
             staging_position: pool.create_staging("position readback", px)?,
             staging_shadow: pool.create_staging("sun shadow readback", px)?,
             staging_ambient: pool.create_staging("sky visibility readback", px)?,
+            sky_red_blue,
         })
     }
 }
@@ -132,6 +156,15 @@ impl Views {
         progress: &mut dyn FnMut(u64, u64),
     ) -> Result<FrameStats, RenderError> {
         p.check()?;
+        let red_blue =
+            match (p.sky_channel, self.t.sky_red_blue) {
+                (crate::sky::ShapeChannel::GreenRedBlue, None) => return Err(RenderError::Config(
+                    "the three-channel sky visibility needs a renderer made for a shaped sky (this scene's is uniform)"
+                        .into(),
+                )),
+                (crate::sky::ShapeChannel::GreenRedBlue, Some(rb)) => Some(rb),
+                _ => None,
+            };
         ctx.ring.wait_all()?;
         let sun = p.sun_direction.normalize();
         ctx.write_lights(sun, p.lights, p.ref_lights, p.sky, p.sky_channel, p.sky_sun.unwrap_or(sun));
@@ -164,7 +197,8 @@ impl Views {
         // (2) Digital view's hemisphere lights, batch by batch, into c.
         let ring_before_batches = ctx.ring.submissions;
         for b in 0..digital_batches {
-            let cost = self.record_hemisphere_batch(ctx, b, 1, p.lights, shadow_res, DIGITAL, t.sky_visibility, p)?;
+            let targets = SkyTargets { c: t.sky_visibility, red_blue };
+            let cost = self.record_hemisphere_batch(ctx, b, 1, p.lights, shadow_res, DIGITAL, targets, p)?;
             stats.hemisphere_draws += cost.draws;
             stats.hemisphere_passes += cost.passes;
             stats.hemisphere_layers += cost.layers;
@@ -192,7 +226,7 @@ impl Views {
                     p.ref_lights,
                     ref_shadow_res,
                     REFERENCE,
-                    t.sky_visibility_ref,
+                    SkyTargets { c: t.sky_visibility_ref, red_blue: None },
                     p,
                 )?;
                 stats.ref_hemisphere_draws += cost.draws;
@@ -234,6 +268,10 @@ impl Views {
             record_copy(core, cb, pool, t.position, t.staging_position);
             record_copy(core, cb, pool, t.sun_shadow, t.staging_shadow);
             record_copy(core, cb, pool, t.sky_visibility, t.staging_ambient);
+            if let Some(rb) = red_blue {
+                record_copy(core, cb, pool, rb.red, rb.staging_red);
+                record_copy(core, cb, pool, rb.blue, rb.staging_blue);
+            }
             record_host_read_barrier(core, cb);
         }
         ctx.ring.submit(cb)?;
@@ -281,8 +319,9 @@ impl Views {
     }
 
     /// Batch `b` of `n` hemisphere lights (records from `first_light`) at `res`: their maps
-    /// into the array, then their share of the sky visibility added into `target` (the first
-    /// batch clears it). One submission.
+    /// into the array, then their share of the sky visibility added into `target` (with
+    /// `red_blue`, red's and blue's too, in the same pass; the first batch clears them). One
+    /// submission.
     #[allow(clippy::too_many_arguments)]
     fn record_hemisphere_batch(
         &self,
@@ -292,7 +331,7 @@ impl Views {
         n: u32,
         res: u32,
         slot: usize,
-        target: Target<Visibility>,
+        target: SkyTargets,
         p: &FrameParams,
     ) -> Result<BatchCost, RenderError> {
         let batch = ctx.config.batch_layers;
@@ -307,9 +346,24 @@ impl Views {
         let mut push = ctx.fullscreen_push(res, self.map_res(ctx), p.la, p.ld, p.sun_direction);
         push.batch = [first, count, 0, 0];
         push.weight = [sky_weight(n), 0.0, 0.0, 0.0];
-        self.fullscreen.record_sky_batch(cb, slot, ctx.pool.target(target), b == 0, &push);
+        let pool = &ctx.pool;
+        match target.red_blue {
+            Some(rb) => {
+                let targets = [pool.target(target.c), pool.target(rb.red), pool.target(rb.blue)];
+                self.fullscreen.record_sky_batch_rgb(cb, slot, targets, b == 0, &push);
+            }
+            None => self.fullscreen.record_sky_batch(cb, slot, pool.target(target.c), b == 0, &push),
+        }
         ctx.ring.submit(cb)?;
         Ok(cost)
+    }
+
+    /// Red's and blue's sky visibilities of the last captured frame rendered with
+    /// `ShapeChannel::GreenRedBlue` (None where this renderer's sky is uniform; stale after a
+    /// frame rendered otherwise).
+    pub(super) fn read_sky_red_blue(&self, ctx: &RenderContext) -> Option<[Vec<f32>; 2]> {
+        let rb = self.t.sky_red_blue?;
+        Some([ctx.pool.texels(rb.staging_red).to_vec(), ctx.pool.texels(rb.staging_blue).to_vec()])
     }
 
     /// The last captured frame's textures, read in place from the mapped staging buffers.
@@ -336,6 +390,13 @@ impl Views {
             meta: capture_meta(ctx, p),
         }
     }
+}
+
+/// Where a batch adds its share: `c`, and red's and blue's under `GreenRedBlue`.
+#[derive(Clone, Copy)]
+struct SkyTargets {
+    c: Target<Visibility>,
+    red_blue: Option<SkyRedBlue>,
 }
 
 /// `capture.json` of a frame rendered with `p`.
