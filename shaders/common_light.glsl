@@ -1,9 +1,9 @@
 // Shared by the shadow and visibility passes: the light record and the orthographic projection.
 // Keep in sync with src/hemisphere.rs (LightGpu, project).
 struct Light {
-    vec4 right; // image-plane x axis
-    vec4 up;    // image-plane y axis
-    vec4 dir;   // unit vector towards the light
+    vec4 right; // image-plane x axis; w: 0, or red's sky weight (sky_visibility_rgb.frag)
+    vec4 up;    // image-plane y axis; w: 0, or blue's sky weight (sky_visibility_rgb.frag)
+    vec4 dir;   // unit vector towards the light; w: the sky's weight f(d) (green's there)
 };
 
 // x, y in [-1, 1] over the scene's bounding sphere (centre c, half extent r); z in [0, 1], 0 nearest the light.

@@ -15,7 +15,9 @@ use glam::Vec3;
 /// Per-light record as the shaders read it (std430: three vec4s).
 /// `right`, `up`: the light's image-plane axes; `dir.xyz`: unit vector towards the light;
 /// `dir.w`: the sky's relative radiance `f(d)` there (`crate::sky`; 1 for the uniform sky),
-/// the weight every sum of the sky over lights gives it.
+/// the weight every sum of the sky over lights gives it. `right.w`, `up.w`: 0, except under
+/// `ShapeChannel::GreenRedBlue`, where they carry red's and blue's `f(d)` (dir.w is green's)
+/// for `sky_visibility_rgb.frag`; every other reader takes the axes' xyz only.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct LightGpu {

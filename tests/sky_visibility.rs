@@ -4,7 +4,7 @@
 mod common;
 use common::*;
 use sunsky::passes::shadow::ShadowPath;
-use sunsky::renderer::{FrameParams, Renderer};
+use sunsky::renderer::{FrameParams, RenderConfig, Renderer};
 
 fn mean_abs(a: &[f32], b: &[f32], fg: &[bool]) -> f64 {
     let (mut s, mut n) = (0.0f64, 0usize);
@@ -95,46 +95,62 @@ fn layered_and_per_layer_paths_agree_and_layered_draws_do_not_grow_with_n() {
 
 /// Under a shaped sky the digital view's three channel shapes come from one frame
 /// (`ShapeChannel::GreenRedBlue`: each shadow fetch weighted by red's, green's and blue's shape
-/// at once). They equal three frames each rendered under one channel's shape, and a renderer
-/// made for a uniform sky refuses the three-channel frame by name.
+/// at once). They equal three frames each rendered under one channel's shape, for two suns in
+/// a row (a target not cleared, or the records not rewritten, shows in the second), and a
+/// renderer made without `RenderConfig::three_channel_sky` refuses the frame by name.
 #[test]
 fn one_frame_gives_each_channels_sky_visibility_as_its_own_frame_does() {
     use sunsky::sky::{ShapeChannel, SkyModel};
     let core = core();
     let scene = sunsky::scene::Scene { sky: SkyModel::HosekWilkie { turbidity: 3.0 }, ..shipped("wall_holes") };
-    // More lights than a batch holds: the batches' sums add across submissions too.
-    let mut r = Renderer::new(core.clone(), scene.clone(), config(96, 72, 512, 256)).unwrap();
+    let cfg = RenderConfig { three_channel_sky: true, ..config(96, 72, 512, 256) };
+    let mut r = Renderer::new(core.clone(), scene.clone(), cfg).unwrap();
     let mut p = FrameParams::from_scene(&scene, 16);
     p.camera_view = false;
+    // More lights than a batch holds: the batches' sums add across submissions too.
     p.lights = 2 * r.config().batch_layers + 5;
-    let mut alone = vec![];
-    for k in 0..3u8 {
-        p.sky_channel = ShapeChannel::Rgb(k);
-        alone.push(render(&mut r, &p).0.ambient);
+    let suns = [scene.sun_direction, sunsky::scene::sun_direction_from_angles(15.0, 250.0)];
+    // Each sun's c under red's, green's and blue's shape, one frame each.
+    let alone: Vec<Vec<Vec<f32>>> = suns
+        .iter()
+        .map(|&sun| {
+            (0..3u8)
+                .map(|k| {
+                    let q = FrameParams { sun_direction: sun, sky_channel: ShapeChannel::Rgb(k), ..p.clone() };
+                    render(&mut r, &q).0.ambient
+                })
+                .collect()
+        })
+        .collect();
+    for (sun, alone) in suns.iter().zip(&alone) {
+        let q = FrameParams { sun_direction: *sun, sky_channel: ShapeChannel::GreenRedBlue, ..p.clone() };
+        let together = render(&mut r, &q).0;
+        let [red, blue] = r.read_sky_red_blue().expect("the renderer was made with three_channel_sky");
+        let fg: Vec<bool> = (0..together.ambient.len()).map(|i| together.is_foreground(i)).collect();
+        for (name, one, three) in
+            [("red", &alone[0], &red), ("green", &alone[1], &together.ambient), ("blue", &alone[2], &blue)]
+        {
+            let worst = one.iter().zip(three.iter()).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+            eprintln!("sun {sun}: {name}: worst |c alone - c in one frame| {worst:e}");
+            assert!(worst <= 1e-6, "{name}: the one-frame c differs from its own frame's by {worst}");
+        }
+        // The shapes differ (else the test shows nothing): red's, green's and blue's c.
+        let d = |a: &[f32], b: &[f32]| mean_abs(a, b, &fg);
+        let (rg, bg, rb) = (d(&red, &together.ambient), d(&blue, &together.ambient), d(&red, &blue));
+        assert!(rg > 1e-3 && bg > 1e-3 && rb > 1e-3, "red-green {rg}, blue-green {bg}, red-blue {rb}");
     }
-    p.sky_channel = ShapeChannel::GreenRedBlue;
-    let together = render(&mut r, &p).0;
-    let [red, blue] = r.read_sky_red_blue().expect("a shaped sky's renderer has red's and blue's targets");
-    let fg: Vec<bool> = (0..together.ambient.len()).map(|i| together.is_foreground(i)).collect();
-    for (name, one, three) in
-        [("red", &alone[0], &red), ("green", &alone[1], &together.ambient), ("blue", &alone[2], &blue)]
-    {
-        let worst = one.iter().zip(three.iter()).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
-        eprintln!("{name}: worst |c alone - c in one frame| {worst:e}");
-        assert!(worst <= 1e-6, "{name}: the one-frame c differs from its own frame's by {worst}");
-    }
-    // The shapes differ (else the test shows nothing): red's and blue's c are not green's.
-    let differs = |a: &[f32]| mean_abs(a, &together.ambient, &fg);
-    assert!(differs(&red) > 1e-3 && differs(&blue) > 1e-3, "red {} blue {}", differs(&red), differs(&blue));
+    // The two suns' shapes differ too (else the second frame shows nothing new).
+    let fg: Vec<bool> = (0..alone[0][0].len()).map(|i| alone[0][1][i] > 0.0).collect();
+    assert!(mean_abs(&alone[0][0], &alone[1][0], &fg) > 1e-3, "the suns' red shapes differ");
     assert_clean(&core);
 
-    let uniform = shipped("wall_holes");
-    let mut u = Renderer::new(core.clone(), uniform.clone(), config(32, 24, 256, 256)).unwrap();
-    let mut q = FrameParams::from_scene(&uniform, 4);
+    // Without three_channel_sky (the default): no such targets, and the frame is refused.
+    let mut u = Renderer::new(core.clone(), scene.clone(), config(32, 24, 256, 256)).unwrap();
+    let mut q = FrameParams::from_scene(&scene, 4);
     q.camera_view = false;
     q.sky_channel = ShapeChannel::GreenRedBlue;
-    let err = u.render_frame(&q, &mut |_, _| {}).expect_err("uniform renderer, three-channel frame").to_string();
-    assert!(err.contains("shaped sky"), "{err}");
+    let err = u.render_frame(&q, &mut |_, _| {}).expect_err("a renderer without the targets").to_string();
+    assert!(err.contains("three_channel_sky"), "{err}");
     assert!(u.read_sky_red_blue().is_none());
     assert_clean(&core);
 }

@@ -285,8 +285,8 @@ impl std::str::FromStr for Bounces {
 /// of the columns, what makes rho/pi c and rho/pi s max(0, n.l) from the averages equal their
 /// means over the footprint (not bounce light: the model without bounces). Under a shaped sky
 /// (`scene.sky`, `crate::sky`) c is green's shape (at most 1, as the estimator takes it), and
-/// `bounce` also holds each channel's difference to it in its sky column (two more renders of
-/// the view). No camera view is rendered: the photo is one.
+/// `bounce` also holds each channel's difference to it in its sky column (from the same frame:
+/// `ShapeChannel::GreenRedBlue`). No camera view is rendered: the photo is one.
 /// With `bounce`, also the bounce light of every order 1..=K at the same pixels (element
 /// K' - 1: bounces 1 to K', averaged the same way, the footprint's share and the channels'
 /// shapes included), for `fit_bounces`.
@@ -340,14 +340,15 @@ pub fn digital_view_timed(
     let mut big = config.clone();
     big.width *= footprint;
     big.height *= footprint;
-    let mut r = crate::renderer::Renderer::new(core.clone(), scene.clone(), big)?;
-    let mut p = FrameParams::from_scene(scene, lights);
-    p.lights = lights;
-    p.camera_view = false;
     // Under a shaped sky each channel has its own shape (`crate::sky`): c is rendered under
     // green's, and red's and blue's differences to it join their channels' columns below. All
     // three come from one frame: each shadow fetch is weighted by the three shapes at once.
     let shaped = scene.sky != crate::sky::SkyModel::Uniform;
+    big.three_channel_sky = shaped;
+    let mut r = crate::renderer::Renderer::new(core.clone(), scene.clone(), big)?;
+    let mut p = FrameParams::from_scene(scene, lights);
+    p.lights = lights;
+    p.camera_view = false;
     if shaped {
         p.sky_channel = crate::sky::ShapeChannel::GreenRedBlue;
     }

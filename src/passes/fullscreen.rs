@@ -4,7 +4,7 @@
 //!   shaped sky, optionally with red's and blue's shapes into two more targets in the same pass;
 //! - camera view: the synthetic camera radiance from reference-fidelity `s` and `c`.
 //!
-//! One descriptor-set layout serves all three; there is one set per fidelity (the digital view's
+//! One descriptor-set layout serves all four pipelines; there is one set per fidelity (the digital view's
 //! `s`/`c` and the camera view's reference `s`/`c`).
 
 use super::{Binding, PassObjects, SamplerKind};

@@ -82,6 +82,10 @@ pub struct RenderConfig {
     /// Multiplier of every shadow lookup's normal offset and depth bias (1: the documented
     /// values). Only `sunsky stability` changes it, to see what a mis-tuned bias costs.
     pub shadow_bias: f32,
+    /// Also make the two targets (and staging buffers) that red's and blue's sky visibility
+    /// take under a shaped sky (`ShapeChannel::GreenRedBlue`). Only the estimate's digital view
+    /// (`insert::photo::digital_view`) asks: other renderers would carry them unused.
+    pub three_channel_sky: bool,
 }
 
 impl Default for RenderConfig {
@@ -94,6 +98,7 @@ impl Default for RenderConfig {
             batch_layers: 32,
             pool_budget: None,
             shadow_bias: 1.0,
+            three_channel_sky: false,
         }
     }
 }
@@ -239,7 +244,8 @@ impl Renderer {
     }
 
     /// Red's and blue's sky visibilities of the last frame rendered with `sky_channel =
-    /// ShapeChannel::GreenRedBlue` (c holds green's); None where the scene's sky is uniform.
+    /// ShapeChannel::GreenRedBlue` (c holds green's); None where the renderer was made without
+    /// `RenderConfig::three_channel_sky`. Stale after a frame rendered otherwise or without capture.
     pub fn read_sky_red_blue(&self) -> Option<[Vec<f32>; 2]> {
         self.views.read_sky_red_blue(&self.ctx)
     }

@@ -57,7 +57,7 @@ pub struct ViewTargets {
     pub staging_shadow: Staging<Visibility>,
     pub staging_ambient: Staging<Visibility>,
     /// Red's and blue's sky visibilities under a shaped sky (`ShapeChannel::GreenRedBlue`), made
-    /// only for a scene whose sky is shaped.
+    /// only when the config asks (`RenderConfig::three_channel_sky`).
     pub sky_red_blue: Option<SkyRedBlue>,
 }
 
@@ -77,9 +77,8 @@ impl ViewTargets {
         let map_res = c.shadow_res.max(c.ref_shadow_res);
         let px = w as usize * h as usize;
         let none = vk::ImageUsageFlags::empty();
-        let shaped = b.scene().sky != crate::sky::SkyModel::Uniform;
         let pool = &mut b.pool;
-        let sky_red_blue = if shaped {
+        let sky_red_blue = if c.three_channel_sky {
             Some(SkyRedBlue {
                 red: pool.create_target("sky visibility under red's shape", w, h, none)?,
                 blue: pool.create_target("sky visibility under blue's shape", w, h, none)?,
@@ -159,7 +158,7 @@ impl Views {
         let red_blue =
             match (p.sky_channel, self.t.sky_red_blue) {
                 (crate::sky::ShapeChannel::GreenRedBlue, None) => return Err(RenderError::Config(
-                    "the three-channel sky visibility needs a renderer made for a shaped sky (this scene's is uniform)"
+                    "the three-channel sky visibility (ShapeChannel::GreenRedBlue) needs a renderer made with RenderConfig::three_channel_sky"
                         .into(),
                 )),
                 (crate::sky::ShapeChannel::GreenRedBlue, Some(rb)) => Some(rb),
@@ -359,8 +358,8 @@ impl Views {
     }
 
     /// Red's and blue's sky visibilities of the last captured frame rendered with
-    /// `ShapeChannel::GreenRedBlue` (None where this renderer's sky is uniform; stale after a
-    /// frame rendered otherwise).
+    /// `ShapeChannel::GreenRedBlue` (None without `RenderConfig::three_channel_sky`; stale
+    /// after a frame rendered otherwise or without capture).
     pub(super) fn read_sky_red_blue(&self, ctx: &RenderContext) -> Option<[Vec<f32>; 2]> {
         let rb = self.t.sky_red_blue?;
         Some([ctx.pool.texels(rb.staging_red).to_vec(), ctx.pool.texels(rb.staging_blue).to_vec()])
