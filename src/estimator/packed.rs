@@ -13,7 +13,7 @@ use super::{ChannelEstimate, Estimate, EstimateOptions, Fit, Method};
 impl PackedInput<'_> {
     /// The pixels read, as spans: (span length, stride, number of spans). Without row
     /// subsampling the spans are consecutive blocks (the unit of work of a thread).
-    fn spans(&self) -> (usize, usize, usize) {
+    pub(super) fn spans(&self) -> (usize, usize, usize) {
         let (span, stride) = if self.width > 0 && self.row_step > 1 {
             (self.width, self.width.saturating_mul(self.row_step))
         } else {
@@ -23,7 +23,7 @@ impl PackedInput<'_> {
     }
 
     /// Span `j` of `spans`.
-    fn span(&self, j: usize) -> std::ops::Range<usize> {
+    pub(super) fn span(&self, j: usize) -> std::ops::Range<usize> {
         let (span, stride, _) = self.spans();
         let a = j * stride;
         a..(a + span).min(self.len())
@@ -40,19 +40,9 @@ impl PackedInput<'_> {
 pub fn estimate_packed(inp: &PackedInput<'_>, opt: &EstimateOptions) -> Estimate {
     let t = threads(opt.threads);
     let (span, _, count) = inp.spans();
+    // Eight pixels at a time where the CPU can (`lanes`), else one by one.
     let parts = par_chunks_of(count, span, t, |spans| {
-        let mut s = [Sums::default(); 3];
-        let mut usable = 0usize;
-        for i in spans.flat_map(|j| inp.span(j)) {
-            let Some(px) = inp.usable(opt, i) else { continue };
-            usable += 1;
-            for (k, sk) in s.iter_mut().enumerate() {
-                if let Some(r) = px.row(k, opt) {
-                    sk.push_unweighted(r);
-                }
-            }
-        }
-        (s, usable)
+        super::lanes::accumulate(inp, opt, spans.clone()).unwrap_or_else(|| accumulate_one_by_one(inp, opt, spans))
     });
     let mut sums = [Sums::default(); 3];
     let mut pixels = 0;
@@ -95,6 +85,26 @@ pub fn estimate_packed(inp: &PackedInput<'_>, opt: &EstimateOptions) -> Estimate
         }
     }
     assemble(channels, pixels, opt)
+}
+
+/// The sums (per channel) and the usable pixels of `spans`, one pixel at a time.
+pub(super) fn accumulate_one_by_one(
+    inp: &PackedInput<'_>,
+    opt: &EstimateOptions,
+    spans: std::ops::Range<usize>,
+) -> ([Sums; 3], usize) {
+    let mut s = [Sums::default(); 3];
+    let mut usable = 0usize;
+    for i in spans.flat_map(|j| inp.span(j)) {
+        let Some(px) = inp.usable(opt, i) else { continue };
+        usable += 1;
+        for (k, sk) in s.iter_mut().enumerate() {
+            if let Some(r) = px.row(k, opt) {
+                sk.push_unweighted(r);
+            }
+        }
+    }
+    (s, usable)
 }
 
 /// The static surface of an estimator input as `capture_surface.comp` packs it (tests and the

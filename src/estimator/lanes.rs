@@ -1,0 +1,426 @@
+//! The packed path's pixel loop eight pixels at a time, on x86-64 CPUs with AVX2, FMA and
+//! POPCNT (detected at run time; `accumulate` answers `None` elsewhere and `estimate_packed` keeps
+//! its one-pixel loop).
+//!
+//! Why: the one-pixel loop ran at 24-42 % of a streaming read of the same bytes, bound by its
+//! per-pixel work (17 finiteness tests, clamps, conversions, 18 f64 sums), not by memory
+//! (issue 19). Here the work of eight pixels is one instruction each: the capture's
+//! array-of-structures layout is transposed in registers (eight surfaces, eight radiances and
+//! eight bounce texels per block), the usable-pixel rule and the model rows are lane masks, and
+//! the sums stay exact products of f32 in f64 (FMA of f32 values converted to f64: the product
+//! of two 24-bit mantissas fits f64's 53, so FMA and a multiply then an add agree).
+//!
+//! Same rule and rows as `PackedInput::usable` and `Pixel::row`, operation for operation in
+//! f32 (no contraction into FMA there), so every count is the one-pixel loop's; the sums differ
+//! only in the order of their additions (each of four lanes sums every fourth pixel's
+//! product, the lanes added at the end). A span's last pixels (fewer than eight) are a block
+//! padded with background, so a pixel's lane depends only on its place in its span: reading
+//! rows of a width that is a multiple of 8 in place, or the same rows packed together, sums in
+//! the same order (`tests/frame_loop.rs`).
+
+use super::input::PackedInput;
+use super::sums::Sums;
+use super::EstimateOptions;
+
+/// The sums of the pixels of `spans` (per channel) and the count of usable pixels, or `None`
+/// where this CPU lacks AVX2, FMA or POPCNT.
+pub(super) fn accumulate(
+    inp: &PackedInput<'_>,
+    opt: &EstimateOptions,
+    spans: std::ops::Range<usize>,
+) -> Option<([Sums; 3], usize)> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::is_x86_feature_detected as has;
+        if has!("avx2") && has!("fma") && has!("popcnt") {
+            // SAFETY: the CPU has AVX2, FMA and POPCNT (detected just above), all that
+            // `accumulate_avx2` needs.
+            return Some(unsafe { avx2::accumulate_avx2(inp, opt, spans) });
+        }
+    }
+    let _ = (inp, opt, spans);
+    None
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::super::input::PackedInput;
+    use super::super::sums::Sums;
+    use super::super::{EstimateOptions, SUNLIT_MIN};
+    use crate::model::INV_PI;
+    use std::arch::x86_64::*;
+
+    /// Eight consecutive f32 as one register.
+    #[inline]
+    #[target_feature(enable = "avx2,fma,popcnt")]
+    fn load8(x: &[f32; 8]) -> __m256 {
+        // SAFETY: `x` is 32 readable bytes; an unaligned load has no alignment requirement.
+        unsafe { _mm256_loadu_ps(x.as_ptr()) }
+    }
+
+    /// Four consecutive f32 as one half register.
+    #[inline]
+    #[target_feature(enable = "avx2,fma,popcnt")]
+    fn load4(x: &[f32; 4]) -> __m128 {
+        // SAFETY: `x` is 16 readable bytes; an unaligned load has no alignment requirement.
+        unsafe { _mm_loadu_ps(x.as_ptr()) }
+    }
+
+    /// Rows r[0..8] of eight f32 as columns: out[j] holds r[0][j], ..., r[7][j].
+    #[inline]
+    #[target_feature(enable = "avx2,fma,popcnt")]
+    fn transpose8(r: [__m256; 8]) -> [__m256; 8] {
+        let t: [__m256; 8] = [
+            _mm256_unpacklo_ps(r[0], r[1]),
+            _mm256_unpackhi_ps(r[0], r[1]),
+            _mm256_unpacklo_ps(r[2], r[3]),
+            _mm256_unpackhi_ps(r[2], r[3]),
+            _mm256_unpacklo_ps(r[4], r[5]),
+            _mm256_unpackhi_ps(r[4], r[5]),
+            _mm256_unpacklo_ps(r[6], r[7]),
+            _mm256_unpackhi_ps(r[6], r[7]),
+        ];
+        // Per 128-bit half: columns 0-3 of rows 0-3 (and of rows 4-7), then the halves joined.
+        let u: [__m256; 8] = [
+            _mm256_shuffle_ps::<0x44>(t[0], t[2]),
+            _mm256_shuffle_ps::<0xEE>(t[0], t[2]),
+            _mm256_shuffle_ps::<0x44>(t[1], t[3]),
+            _mm256_shuffle_ps::<0xEE>(t[1], t[3]),
+            _mm256_shuffle_ps::<0x44>(t[4], t[6]),
+            _mm256_shuffle_ps::<0xEE>(t[4], t[6]),
+            _mm256_shuffle_ps::<0x44>(t[5], t[7]),
+            _mm256_shuffle_ps::<0xEE>(t[5], t[7]),
+        ];
+        [
+            _mm256_permute2f128_ps::<0x20>(u[0], u[4]),
+            _mm256_permute2f128_ps::<0x20>(u[1], u[5]),
+            _mm256_permute2f128_ps::<0x20>(u[2], u[6]),
+            _mm256_permute2f128_ps::<0x20>(u[3], u[7]),
+            _mm256_permute2f128_ps::<0x31>(u[0], u[4]),
+            _mm256_permute2f128_ps::<0x31>(u[1], u[5]),
+            _mm256_permute2f128_ps::<0x31>(u[2], u[6]),
+            _mm256_permute2f128_ps::<0x31>(u[3], u[7]),
+        ]
+    }
+
+    /// Eight RGBA texels as three registers R, G, B (pixel j in lane j).
+    #[inline]
+    #[target_feature(enable = "avx2,fma,popcnt")]
+    fn transpose_rgb(p: &[[f32; 4]; 8]) -> [__m256; 3] {
+        // m[j] = [p[j] | p[j + 4]]: after a 4x4 transpose within each half, lane j is pixel j.
+        let m: [__m256; 4] = std::array::from_fn(|j| _mm256_set_m128(load4(&p[j + 4]), load4(&p[j])));
+        let (t0, t1) = (_mm256_unpacklo_ps(m[0], m[1]), _mm256_unpackhi_ps(m[0], m[1]));
+        let (t2, t3) = (_mm256_unpacklo_ps(m[2], m[3]), _mm256_unpackhi_ps(m[2], m[3]));
+        [_mm256_shuffle_ps::<0x44>(t0, t2), _mm256_shuffle_ps::<0xEE>(t0, t2), _mm256_shuffle_ps::<0x44>(t1, t3)]
+    }
+
+    /// One thread's lane sums: per channel aa, ab, bb, ay, by, yy in four f64 lanes each, and
+    /// the counts.
+    struct Lanes {
+        sums: [[__m256d; 6]; 3],
+        n: [usize; 3],
+        sunlit: [usize; 3],
+        skylit: [usize; 3],
+        usable: usize,
+    }
+
+    /// Lanes set in a mask.
+    #[inline]
+    #[target_feature(enable = "avx2,fma,popcnt")]
+    fn count(m: __m256) -> usize {
+        _mm256_movemask_ps(m).count_ones() as usize
+    }
+
+    /// The loop-invariant inputs of a block.
+    struct Consts {
+        l: [__m256; 3],
+        sun_up: bool,
+        floor: __m256,
+        clip: Option<__m256>,
+        sunlit_min: __m256,
+        skylit_min: __m256,
+    }
+
+    /// Eight pixels into the lane sums: `surface`, `radiance` and `bounce` (b_sky then b_sun
+    /// per pixel; zeros without bounce light) as stored, `s` the sun shadow.
+    #[inline]
+    #[target_feature(enable = "avx2,fma,popcnt")]
+    fn block(
+        acc: &mut Lanes,
+        k: &Consts,
+        surface: &[[f32; 8]; 8],
+        radiance: &[[f32; 4]; 8],
+        bounce: Option<&[[f32; 8]; 8]>,
+        s: &[f32; 8],
+    ) {
+        let zero = _mm256_setzero_ps();
+        let one = _mm256_set1_ps(1.0);
+        // [rho.r, rho.g, rho.b, c, n.x, n.y, n.z, 0] per pixel, as eight registers.
+        let [r0, r1, r2, c, n0, n1, n2, _] = transpose8(std::array::from_fn(|q| load8(&surface[q])));
+        let [y0, y1, y2] = transpose_rgb(radiance);
+        let s = load8(s);
+        let (b_sky, b_sun) = match bounce {
+            Some(b) => {
+                let [a0, a1, a2, _, b0, b1, b2, _] = transpose8(std::array::from_fn(|q| load8(&b[q])));
+                ([a0, a1, a2], [b0, b1, b2])
+            }
+            None => ([zero; 3], [zero; 3]),
+        };
+        // Every value finite (`Texel::finite`): v - v is 0 for a finite v and NaN otherwise,
+        // and a sum with a NaN in it is NaN.
+        let d = |v: __m256| _mm256_sub_ps(v, v);
+        let mut z = _mm256_add_ps(_mm256_add_ps(d(r0), d(r1)), _mm256_add_ps(d(r2), d(c)));
+        z = _mm256_add_ps(z, _mm256_add_ps(_mm256_add_ps(d(n0), d(n1)), _mm256_add_ps(d(n2), d(s))));
+        z = _mm256_add_ps(z, _mm256_add_ps(_mm256_add_ps(d(y0), d(y1)), d(y2)));
+        if bounce.is_some() {
+            let sky = _mm256_add_ps(_mm256_add_ps(d(b_sky[0]), d(b_sky[1])), d(b_sky[2]));
+            let sun = _mm256_add_ps(_mm256_add_ps(d(b_sun[0]), d(b_sun[1])), d(b_sun[2]));
+            z = _mm256_add_ps(z, _mm256_add_ps(sky, sun));
+        }
+        // Usable (`Texel::usable`): finite, foreground (c >= 0), below the clip level if any.
+        let mut usable = _mm256_and_ps(_mm256_cmp_ps::<_CMP_ORD_Q>(z, z), _mm256_cmp_ps::<_CMP_GE_OQ>(c, zero));
+        if let Some(clip) = k.clip {
+            let below = |y| _mm256_cmp_ps::<_CMP_LT_OQ>(y, clip);
+            usable = _mm256_and_ps(usable, _mm256_and_ps(_mm256_and_ps(below(y0), below(y1)), below(y2)));
+        }
+        acc.usable += count(usable);
+        // `Texel::pixel`: c and s clamped, the sun term (and sunlight's bounce) 0 with the sun
+        // down; `model::cos_incidence_unit` as (n.x l.x + n.y l.y) + n.z l.z, as there.
+        let clamp01 = |v| _mm256_min_ps(_mm256_max_ps(v, zero), one);
+        let c = clamp01(c);
+        let (sun, b_sun) = if k.sun_up {
+            let dot = _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(n0, k.l[0]), _mm256_mul_ps(n1, k.l[1])),
+                _mm256_mul_ps(n2, k.l[2]),
+            );
+            (_mm256_mul_ps(clamp01(s), _mm256_max_ps(dot, zero)), b_sun)
+        } else {
+            (zero, [zero; 3])
+        };
+        let inv_pi = _mm256_set1_ps(INV_PI);
+        let lit = _mm256_cmp_ps::<_CMP_GT_OQ>(sun, k.sunlit_min);
+        for (ch, (rho, y)) in [(r0, y0), (r1, y1), (r2, y2)].into_iter().enumerate() {
+            // `Pixel::row`: none where rho < the albedo floor; the columns as `model::columns`.
+            let row = _mm256_and_ps(usable, _mm256_cmp_ps::<_CMP_NLT_UQ>(rho, k.floor));
+            let w = _mm256_mul_ps(rho, inv_pi);
+            // Zero outside the rows (and_ps: a NaN of an unusable pixel is cleared too).
+            let a = _mm256_and_ps(row, _mm256_mul_ps(w, _mm256_add_ps(c, b_sky[ch])));
+            let b = _mm256_and_ps(row, _mm256_mul_ps(w, _mm256_add_ps(sun, b_sun[ch])));
+            let y = _mm256_and_ps(row, y);
+            acc.n[ch] += count(row);
+            acc.sunlit[ch] += count(_mm256_and_ps(row, lit));
+            acc.skylit[ch] += count(_mm256_cmp_ps::<_CMP_GT_OQ>(a, k.skylit_min));
+            let s = &mut acc.sums[ch];
+            let lo = |v| _mm256_cvtps_pd(_mm256_castps256_ps128(v));
+            let hi = |v| _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(v));
+            for (a, b, y) in [(lo(a), lo(b), lo(y)), (hi(a), hi(b), hi(y))] {
+                s[0] = _mm256_fmadd_pd(a, a, s[0]);
+                s[1] = _mm256_fmadd_pd(a, b, s[1]);
+                s[2] = _mm256_fmadd_pd(b, b, s[2]);
+                s[3] = _mm256_fmadd_pd(a, y, s[3]);
+                s[4] = _mm256_fmadd_pd(b, y, s[4]);
+                s[5] = _mm256_fmadd_pd(y, y, s[5]);
+            }
+        }
+    }
+
+    /// A background pixel (c < 0), which pads a span's last block.
+    const PAD_SURFACE: [f32; 8] = [0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0];
+
+    /// Eight rows from `i` on.
+    #[inline]
+    fn eight<T>(v: &[T], i: usize) -> &[T; 8] {
+        v[i..i + 8].try_into().expect("eight")
+    }
+
+    /// `accumulate` on a CPU with AVX2, FMA and POPCNT.
+    #[target_feature(enable = "avx2,fma,popcnt")]
+    pub(super) fn accumulate_avx2(
+        inp: &PackedInput<'_>,
+        opt: &EstimateOptions,
+        spans: std::ops::Range<usize>,
+    ) -> ([Sums; 3], usize) {
+        let l = inp.sun_direction.map(|x| _mm256_set1_ps(x));
+        let k = Consts {
+            l,
+            sun_up: inp.sun_up,
+            floor: _mm256_set1_ps(opt.albedo_floor),
+            clip: opt.clip_level.map(|x| _mm256_set1_ps(x)),
+            sunlit_min: _mm256_set1_ps(SUNLIT_MIN),
+            skylit_min: _mm256_set1_ps(1e-6),
+        };
+        let mut acc = Lanes {
+            sums: [[_mm256_setzero_pd(); 6]; 3],
+            n: [0; 3],
+            sunlit: [0; 3],
+            skylit: [0; 3],
+            usable: 0,
+        };
+        // b_sky and b_sun of a pixel are two consecutive RGBA texels: one row of eight.
+        let bounce: Option<&[[f32; 8]]> = inp.bounce.map(|b| b.as_flattened().as_chunks::<8>().0);
+        for j in spans {
+            let span = inp.span(j);
+            let mut i = span.start;
+            // Whole blocks in place.
+            while i + 8 <= span.end {
+                let (surface, radiance, s) = (eight(inp.surface, i), eight(inp.radiance, i), eight(inp.sun_shadow, i));
+                block(&mut acc, &k, surface, radiance, bounce.map(|b| eight(b, i)), s);
+                i += 8;
+            }
+            // The span's last pixels, padded with background.
+            let m = span.end - i;
+            if m > 0 {
+                let mut surface = [PAD_SURFACE; 8];
+                let (mut radiance, mut s, mut b) = ([[0.0f32; 4]; 8], [0.0f32; 8], [[0.0f32; 8]; 8]);
+                surface[..m].copy_from_slice(&inp.surface[i..span.end]);
+                radiance[..m].copy_from_slice(&inp.radiance[i..span.end]);
+                s[..m].copy_from_slice(&inp.sun_shadow[i..span.end]);
+                if let Some(bounce) = bounce {
+                    b[..m].copy_from_slice(&bounce[i..span.end]);
+                }
+                block(&mut acc, &k, &surface, &radiance, bounce.map(|_| &b), &s);
+            }
+        }
+        let sums = std::array::from_fn(|ch| {
+            let lanes = acc.sums[ch].map(|v| {
+                let mut x = [0.0f64; 4];
+                // SAFETY: `x` is 32 writable bytes; an unaligned store has no alignment requirement.
+                unsafe { _mm256_storeu_pd(x.as_mut_ptr(), v) };
+                (x[0] + x[1]) + (x[2] + x[3])
+            });
+            Sums {
+                aa: lanes[0],
+                ab: lanes[1],
+                bb: lanes[2],
+                ay: lanes[3],
+                by: lanes[4],
+                yy: lanes[5],
+                wsum: acc.n[ch] as f64,
+                n: acc.n[ch],
+                sunlit: acc.sunlit[ch],
+                skylit: acc.skylit[ch],
+            }
+        });
+        (sums, acc.usable)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::packed::accumulate_one_by_one;
+    use super::*;
+
+    /// A capture with every case of the usable-pixel rule and the rows: background, NaN and
+    /// infinity in each stored value, c and s outside [0, 1], albedo below the floor in one
+    /// channel, radiance at the clip level, normals facing away from the sun, and tails of
+    /// every length.
+    struct Capture {
+        surface: Vec<[f32; 8]>,
+        radiance: Vec<[f32; 4]>,
+        shadow: Vec<f32>,
+        bounce: Vec<[f32; 4]>,
+    }
+
+    fn capture(n: usize) -> Capture {
+        // A small deterministic generator (no dependency): values in [0, 1).
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut u = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut c = Capture { surface: vec![], radiance: vec![], shadow: vec![], bounce: vec![] };
+        for i in 0..n {
+            let nrm = glam::Vec3::new(u() - 0.5, u() - 0.3, u() - 0.5).normalize();
+            let mut p = [u(), u(), u(), u() * 1.2 - 0.1, nrm.x, nrm.y, nrm.z, 0.0];
+            let mut r = [u() * 0.5, u() * 0.5, u() * 0.5, 1.0];
+            let mut s = u() * 1.2 - 0.1;
+            let mut b = [[u() * 0.1, u() * 0.1, u() * 0.1, 0.0], [u() * 0.1, u() * 0.1, u() * 0.1, 0.0]];
+            match i % 29 {
+                0 => p[3] = -1.0, // background
+                1 => p[(i / 29) % 7] = f32::NAN,
+                2 => r[(i / 29) % 3] = f32::INFINITY,
+                3 => s = f32::NEG_INFINITY,
+                4 => b[(i / 29) % 2][(i / 29) % 3] = f32::NAN,
+                5 => p[(i / 29) % 3] = 0.01, // below the albedo floor in one channel
+                6 => r[(i / 29) % 3] = 0.45, // at or above the clip level
+                7 => p[7] = f32::NAN, // the pad and A are not read
+                8 => r[3] = f32::NAN,
+                9 => b[(i / 29) % 2][3] = f32::INFINITY,
+                _ => {}
+            }
+            c.surface.push(p);
+            c.radiance.push(r);
+            c.shadow.push(s);
+            c.bounce.extend(b);
+        }
+        c
+    }
+
+    fn assert_same(a: &([Sums; 3], usize), b: &([Sums; 3], usize), what: &str) {
+        assert_eq!(a.1, b.1, "{what}: usable pixels");
+        for k in 0..3 {
+            let (x, y) = (&a.0[k], &b.0[k]);
+            assert_eq!((x.n, x.sunlit, x.skylit, x.wsum), (y.n, y.sunlit, y.skylit, y.wsum), "{what}: counts, {k}");
+            for (p, q) in [(x.aa, y.aa), (x.ab, y.ab), (x.bb, y.bb), (x.ay, y.ay), (x.by, y.by), (x.yy, y.yy)] {
+                // Only the order of the additions differs.
+                assert!((p - q).abs() <= 1e-12 * p.abs().max(q.abs()), "{what}: channel {k}: {p} vs {q}");
+            }
+        }
+    }
+
+    #[test]
+    fn eight_lanes_count_and_sum_what_one_pixel_at_a_time_does() {
+        let cap = capture(3001);
+        let Some(_) = accumulate(
+            &PackedInput {
+                surface: &cap.surface,
+                radiance: &cap.radiance,
+                sun_shadow: &cap.shadow,
+                sun_direction: [0.0, 1.0, 0.0],
+                sun_up: true,
+                width: 0,
+                row_step: 1,
+                bounce: None,
+            },
+            &EstimateOptions::default(),
+            0..1,
+        ) else {
+            eprintln!("this CPU lacks AVX2 or FMA: nothing to compare");
+            return;
+        };
+        let l = glam::Vec3::new(0.3, 0.8, -0.2).normalize().to_array();
+        let mut checked = 0;
+        for bounce in [None, Some(&cap.bounce[..])] {
+            for sun_up in [true, false] {
+                for clip_level in [None, Some(0.45)] {
+                    // Widths that leave tails of every length (span = the row when subsampled).
+                    for (width, row_step) in [(0, 1), (37, 2), (64, 3), (41, 1), (8, 5)] {
+                        let inp = PackedInput {
+                            surface: &cap.surface,
+                            radiance: &cap.radiance,
+                            sun_shadow: &cap.shadow,
+                            sun_direction: l,
+                            sun_up,
+                            width,
+                            row_step,
+                            bounce,
+                        };
+                        let opt = EstimateOptions { clip_level, ..Default::default() };
+                        let spans = 0..inp.spans().2;
+                        let a = accumulate(&inp, &opt, spans.clone()).expect("detected above");
+                        let b = accumulate_one_by_one(&inp, &opt, spans);
+                        let what = format!("bounce {}, sun up {sun_up}, clip {clip_level:?}, width {width}, step {row_step}", bounce.is_some());
+                        assert_same(&a, &b, &what);
+                        // Every case above occurs: some pixels are refused, most are not.
+                        assert!(b.1 > 0 && b.1 < inp.len(), "{what}");
+                        assert!(b.0.iter().all(|s| s.n > 0 && s.n < b.1 && (s.sunlit > 0) == sun_up), "{what}");
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(checked, 40);
+    }
+}
