@@ -13,10 +13,11 @@
 //! Same rule and rows as `PackedInput::usable` and `Pixel::row`, operation for operation in
 //! f32 (no contraction into FMA there), so every count is the one-pixel loop's; the sums differ
 //! only in the order of their additions (each of four lanes sums every fourth pixel's
-//! product, the lanes added at the end). A span's last pixels (fewer than eight) are a block
-//! padded with background, so a pixel's lane depends only on its place in its span: reading
-//! rows of a width that is a multiple of 8 in place, or the same rows packed together, sums in
-//! the same order (`tests/frame_loop.rs`).
+//! product, the lanes added at the end; the unit test checks them to the bit against the
+//! one-pixel loop's rows summed in that order). A span's last pixels (fewer than eight) are a
+//! block padded with background, so a pixel's lane depends only on its place in its span: on
+//! one thread, reading rows of a width that is a multiple of 4 in place, or the same rows
+//! packed together, sums in the same order (`tests/frame_loop.rs`, width 64).
 
 use super::input::PackedInput;
 use super::sums::Sums;
@@ -249,13 +250,8 @@ mod avx2 {
             sunlit_min: _mm256_set1_ps(SUNLIT_MIN),
             skylit_min: _mm256_set1_ps(1e-6),
         };
-        let mut acc = Lanes {
-            sums: [[_mm256_setzero_pd(); 6]; 3],
-            n: [0; 3],
-            sunlit: [0; 3],
-            skylit: [0; 3],
-            usable: 0,
-        };
+        let mut acc =
+            Lanes { sums: [[_mm256_setzero_pd(); 6]; 3], n: [0; 3], sunlit: [0; 3], skylit: [0; 3], usable: 0 };
         // b_sky and b_sun of a pixel are two consecutive RGBA texels: one row of eight.
         let bounce: Option<&[[f32; 8]]> = inp.bounce.map(|b| b.as_flattened().as_chunks::<8>().0);
         for j in spans {
@@ -310,10 +306,10 @@ mod tests {
     use super::super::packed::accumulate_one_by_one;
     use super::*;
 
-    /// A capture with every case of the usable-pixel rule and the rows: background, NaN and
-    /// infinity in each stored value, c and s outside [0, 1], albedo below the floor in one
-    /// channel, radiance at the clip level, normals facing away from the sun, and tails of
-    /// every length.
+    /// A capture with the cases of the usable-pixel rule and the rows: background (c < 0) and
+    /// c exactly 0 or -0 (fully occluded: usable), NaN and infinities in each stored value,
+    /// c and s outside [0, 1], albedo below and exactly at the floor in one channel, radiance
+    /// at the clip level, normals facing away from the sun, negative bounce light.
     struct Capture {
         surface: Vec<[f32; 8]>,
         radiance: Vec<[f32; 4]>,
@@ -331,23 +327,29 @@ mod tests {
             (state >> 40) as f32 / (1u64 << 24) as f32
         };
         let mut c = Capture { surface: vec![], radiance: vec![], shadow: vec![], bounce: vec![] };
+        let bad = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY];
         for i in 0..n {
             let nrm = glam::Vec3::new(u() - 0.5, u() - 0.3, u() - 0.5).normalize();
             let mut p = [u(), u(), u(), u() * 1.2 - 0.1, nrm.x, nrm.y, nrm.z, 0.0];
             let mut r = [u() * 0.5, u() * 0.5, u() * 0.5, 1.0];
             let mut s = u() * 1.2 - 0.1;
             let mut b = [[u() * 0.1, u() * 0.1, u() * 0.1, 0.0], [u() * 0.1, u() * 0.1, u() * 0.1, 0.0]];
-            match i % 29 {
+            let (j, x) = (i / 31, bad[(i / 31) % 3]);
+            match i % 31 {
                 0 => p[3] = -1.0, // background
-                1 => p[(i / 29) % 7] = f32::NAN,
-                2 => r[(i / 29) % 3] = f32::INFINITY,
-                3 => s = f32::NEG_INFINITY,
-                4 => b[(i / 29) % 2][(i / 29) % 3] = f32::NAN,
-                5 => p[(i / 29) % 3] = 0.01, // below the albedo floor in one channel
-                6 => r[(i / 29) % 3] = 0.45, // at or above the clip level
-                7 => p[7] = f32::NAN, // the pad and A are not read
-                8 => r[3] = f32::NAN,
-                9 => b[(i / 29) % 2][3] = f32::INFINITY,
+                1 => p[j % 7] = x,
+                2 => r[j % 3] = x,
+                3 => s = x,
+                4 => b[j % 2][j % 3] = x,
+                5 => p[j % 3] = 0.01, // below the albedo floor in one channel
+                6 => p[j % 3] = 0.02, // exactly at it (`EstimateOptions::default`)
+                7 => r[j % 3] = 0.45, // at or above the clip level
+                8 => p[7] = x,        // the pad and A are not read
+                9 => r[3] = x,
+                10 => b[j % 2][3] = x,
+                11 => p[3] = 0.0,
+                12 => p[3] = -0.0,
+                13 => b[j % 2][j % 3] = -0.05,
                 _ => {}
             }
             c.surface.push(p);
@@ -358,62 +360,81 @@ mod tests {
         c
     }
 
-    fn assert_same(a: &([Sums; 3], usize), b: &([Sums; 3], usize), what: &str) {
+    /// The one-pixel loop's rows summed in the lanes' order: pixel q of a span into lane q % 4
+    /// (a block's pixels 0-3, then 4-7, into lanes 0-3), the lanes added as (0 + 1) + (2 + 3).
+    fn lane_ordered(inp: &PackedInput<'_>, opt: &EstimateOptions) -> [[f64; 6]; 3] {
+        let mut lanes = [[[0.0f64; 4]; 6]; 3];
+        for j in 0..inp.spans().2 {
+            let span = inp.span(j);
+            for (q, i) in span.clone().enumerate() {
+                let Some(px) = inp.usable(opt, i) else { continue };
+                for (k, l) in lanes.iter_mut().enumerate() {
+                    if let Some(r) = px.row(k, opt) {
+                        let (a, b, y) = (r.a as f64, r.b as f64, r.y as f64);
+                        for (sum, v) in l.iter_mut().zip([a * a, a * b, b * b, a * y, b * y, y * y]) {
+                            sum[q % 4] += v;
+                        }
+                    }
+                }
+            }
+        }
+        lanes.map(|l| l.map(|x| (x[0] + x[1]) + (x[2] + x[3])))
+    }
+
+    fn assert_same(inp: &PackedInput<'_>, opt: &EstimateOptions, what: &str) -> ([Sums; 3], usize) {
+        let spans = 0..inp.spans().2;
+        let a = accumulate(inp, opt, spans.clone()).expect("detected by the caller");
+        let b = accumulate_one_by_one(inp, opt, spans);
         assert_eq!(a.1, b.1, "{what}: usable pixels");
+        let ordered = lane_ordered(inp, opt);
         for k in 0..3 {
             let (x, y) = (&a.0[k], &b.0[k]);
             assert_eq!((x.n, x.sunlit, x.skylit, x.wsum), (y.n, y.sunlit, y.skylit, y.wsum), "{what}: counts, {k}");
-            for (p, q) in [(x.aa, y.aa), (x.ab, y.ab), (x.bb, y.bb), (x.ay, y.ay), (x.by, y.by), (x.yy, y.yy)] {
-                // Only the order of the additions differs.
-                assert!((p - q).abs() <= 1e-12 * p.abs().max(q.abs()), "{what}: channel {k}: {p} vs {q}");
+            // Only the order of the additions differs from the one-pixel loop: in that order,
+            // the sums are the same to the bit.
+            let got = [x.aa, x.ab, x.bb, x.ay, x.by, x.yy];
+            assert_eq!(got.map(f64::to_bits), ordered[k].map(f64::to_bits), "{what}: channel {k}: {got:?}");
+            let want = [y.aa, y.ab, y.bb, y.ay, y.by, y.yy];
+            for (p, q) in got.into_iter().zip(want) {
+                assert!((p - q).abs() <= 1e-9 * p.abs().max(q.abs()), "{what}: channel {k}: {p} vs {q}");
             }
         }
+        b
     }
 
     #[test]
     fn eight_lanes_count_and_sum_what_one_pixel_at_a_time_does() {
         let cap = capture(3001);
-        let Some(_) = accumulate(
-            &PackedInput {
-                surface: &cap.surface,
-                radiance: &cap.radiance,
-                sun_shadow: &cap.shadow,
-                sun_direction: [0.0, 1.0, 0.0],
-                sun_up: true,
-                width: 0,
-                row_step: 1,
-                bounce: None,
-            },
-            &EstimateOptions::default(),
-            0..1,
-        ) else {
-            eprintln!("this CPU lacks AVX2 or FMA: nothing to compare");
-            return;
+        let plain = PackedInput {
+            surface: &cap.surface,
+            radiance: &cap.radiance,
+            sun_shadow: &cap.shadow,
+            sun_direction: [0.0, 1.0, 0.0],
+            sun_up: true,
+            width: 0,
+            row_step: 1,
+            bounce: None,
         };
+        if accumulate(&plain, &EstimateOptions::default(), 0..1).is_none() {
+            println!("this CPU lacks AVX2, FMA or POPCNT: the lanes are not used, nothing to compare");
+            return;
+        }
         let l = glam::Vec3::new(0.3, 0.8, -0.2).normalize().to_array();
         let mut checked = 0;
         for bounce in [None, Some(&cap.bounce[..])] {
             for sun_up in [true, false] {
                 for clip_level in [None, Some(0.45)] {
-                    // Widths that leave tails of every length (span = the row when subsampled).
-                    for (width, row_step) in [(0, 1), (37, 2), (64, 3), (41, 1), (8, 5)] {
-                        let inp = PackedInput {
-                            surface: &cap.surface,
-                            radiance: &cap.radiance,
-                            sun_shadow: &cap.shadow,
-                            sun_direction: l,
-                            sun_up,
-                            width,
-                            row_step,
-                            bounce,
-                        };
+                    // Every row at once, then rows of widths 33-40 (a span is a row when rows
+                    // are skipped): tails of every length 0-7.
+                    for (width, row_step) in [(0, 1)].into_iter().chain((33..=40).map(|w| (w, 2))) {
+                        let inp = PackedInput { sun_direction: l, sun_up, width, row_step, bounce, ..plain };
                         let opt = EstimateOptions { clip_level, ..Default::default() };
-                        let spans = 0..inp.spans().2;
-                        let a = accumulate(&inp, &opt, spans.clone()).expect("detected above");
-                        let b = accumulate_one_by_one(&inp, &opt, spans);
-                        let what = format!("bounce {}, sun up {sun_up}, clip {clip_level:?}, width {width}, step {row_step}", bounce.is_some());
-                        assert_same(&a, &b, &what);
-                        // Every case above occurs: some pixels are refused, most are not.
+                        let what = format!(
+                            "bounce {}, sun up {sun_up}, clip {clip_level:?}, width {width}, step {row_step}",
+                            bounce.is_some()
+                        );
+                        let b = assert_same(&inp, &opt, &what);
+                        // The cases occur: some pixels are refused, most are not.
                         assert!(b.1 > 0 && b.1 < inp.len(), "{what}");
                         assert!(b.0.iter().all(|s| s.n > 0 && s.n < b.1 && (s.sunlit > 0) == sun_up), "{what}");
                         checked += 1;
@@ -421,6 +442,18 @@ mod tests {
                 }
             }
         }
-        assert_eq!(checked, 40);
+        assert_eq!(checked, 72);
+        // Options and directions no caller should pass, handled as the one-pixel loop does: a
+        // NaN floor (no row refused) or clip level (every pixel clipped), a NaN sun.
+        for (floor, clip, sun) in [
+            (f32::NAN, None, l),
+            (0.02, Some(f32::NAN), l),
+            (0.02, None, [f32::NAN, 1.0, 0.0]),
+            (0.02, Some(f32::INFINITY), [0.0, -1.0, 0.0]),
+        ] {
+            let inp = PackedInput { sun_direction: sun, bounce: Some(&cap.bounce[..]), ..plain };
+            let opt = EstimateOptions { albedo_floor: floor, clip_level: clip, ..Default::default() };
+            assert_same(&inp, &opt, &format!("floor {floor}, clip {clip:?}, sun {sun:?}"));
+        }
     }
 }

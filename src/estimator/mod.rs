@@ -38,8 +38,8 @@
 //! - `discretization`: [`add_discretization`], the coarse check's share of the standard errors.
 //! - `packed`: [`estimate_packed`], the real-time loop's one-pass path over packed captures, and
 //!   [`pack_surface`], the static surface as the GPU packs it.
-//! - `lanes`: that path's pixel loop eight pixels at a time (AVX2 and FMA, detected at run
-//!   time; the one-pixel loop elsewhere).
+//! - `lanes`: that path's pixel loop eight pixels at a time (AVX2, FMA and POPCNT, detected
+//!   at run time; the one-pixel loop elsewhere).
 
 use std::fmt;
 
