@@ -47,7 +47,7 @@ pub(super) fn accumulate(
 mod avx2 {
     use super::super::input::PackedInput;
     use super::super::sums::Sums;
-    use super::super::{EstimateOptions, SUNLIT_MIN};
+    use super::super::{EstimateOptions, SKYLIT_MIN, SUNLIT_MIN};
     use crate::model::INV_PI;
     use std::arch::x86_64::*;
 
@@ -248,7 +248,7 @@ mod avx2 {
             floor: _mm256_set1_ps(opt.albedo_floor),
             clip: opt.clip_level.map(|x| _mm256_set1_ps(x)),
             sunlit_min: _mm256_set1_ps(SUNLIT_MIN),
-            skylit_min: _mm256_set1_ps(1e-6),
+            skylit_min: _mm256_set1_ps(SKYLIT_MIN),
         };
         let mut acc =
             Lanes { sums: [[_mm256_setzero_pd(); 6]; 3], n: [0; 3], sunlit: [0; 3], skylit: [0; 3], usable: 0 };
@@ -387,13 +387,12 @@ mod tests {
         let b = accumulate_one_by_one(inp, opt, spans);
         assert_eq!(a.1, b.1, "{what}: usable pixels");
         let ordered = lane_ordered(inp, opt);
-        for k in 0..3 {
-            let (x, y) = (&a.0[k], &b.0[k]);
+        for (k, ((x, y), ordered)) in a.0.iter().zip(&b.0).zip(&ordered).enumerate() {
             assert_eq!((x.n, x.sunlit, x.skylit, x.wsum), (y.n, y.sunlit, y.skylit, y.wsum), "{what}: counts, {k}");
             // Only the order of the additions differs from the one-pixel loop: in that order,
             // the sums are the same to the bit.
             let got = [x.aa, x.ab, x.bb, x.ay, x.by, x.yy];
-            assert_eq!(got.map(f64::to_bits), ordered[k].map(f64::to_bits), "{what}: channel {k}: {got:?}");
+            assert_eq!(got.map(f64::to_bits), ordered.map(f64::to_bits), "{what}: channel {k}: {got:?}");
             let want = [y.aa, y.ab, y.bb, y.ay, y.by, y.yy];
             for (p, q) in got.into_iter().zip(want) {
                 assert!((p - q).abs() <= 1e-9 * p.abs().max(q.abs()), "{what}: channel {k}: {p} vs {q}");

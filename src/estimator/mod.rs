@@ -236,6 +236,10 @@ pub const JACKKNIFE_GRID: usize = 8;
 /// no information, however many pixels have a tiny non-zero value in it.
 pub const SUNLIT_MIN: f32 = 0.05;
 
+/// A pixel counts as sky-lit for identifiability when its sky column (rho/pi (c + b_sky))
+/// exceeds this: only a fully occluded or black pixel carries no sky information.
+pub const SKYLIT_MIN: f32 = 1e-6;
+
 /// Estimates La and Ld per channel. Errors only for malformed input (sizes, sun direction);
 /// everything the data cannot determine is reported in the result's status and reasons.
 pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estimate, EstimateError> {

@@ -5,7 +5,7 @@
 use super::checks::{apply_checks, finish};
 use super::input::{Key, Row};
 use super::sums::{accumulate, solve, Parts, Sums};
-use super::{ChannelEstimate, Fit, SUNLIT_MIN};
+use super::{ChannelEstimate, Fit, SKYLIT_MIN, SUNLIT_MIN};
 
 fn residuals_into(rows: &[Row], la: f64, ld: f64, out: &mut Vec<f32>) {
     out.clear();
@@ -90,7 +90,7 @@ pub(super) fn robust_channel(
     // (nearly) all sunlit or all sky-lit pixels.
     let lit = |f: fn(&Row) -> bool| rows.iter().zip(&w).filter(|(r, _)| f(r)).map(|(_, &w)| w as f64).sum::<f64>();
     let sun_mass = lit(|r| r.lit > SUNLIT_MIN);
-    let sky_mass = lit(|r| r.a > 1e-6);
+    let sky_mass = lit(|r| r.a > SKYLIT_MIN);
     let det = s.aa * s.bb - s.ab * s.ab;
     // `!(x > 0)`, not `x <= 0`: a NaN determinant or sum is lost too.
     #[allow(clippy::neg_cmp_op_on_partial_ord)]

@@ -4,7 +4,7 @@
 //! module doc of `estimator` on why normal equations are enough for two columns).
 
 use super::input::{Ctx, Key, Row};
-use super::{Fit, JACKKNIFE_GRID, SUNLIT_MIN};
+use super::{Fit, JACKKNIFE_GRID, SKYLIT_MIN, SUNLIT_MIN};
 
 /// Sums of the weighted normal equations for one channel.
 #[derive(Clone, Copy, Debug, Default)]
@@ -65,7 +65,7 @@ impl Sums {
         self.wsum += 1.0;
         self.n += 1;
         self.sunlit += (r.lit > SUNLIT_MIN) as usize;
-        self.skylit += (r.a > 1e-6) as usize;
+        self.skylit += (r.a > SKYLIT_MIN) as usize;
     }
 
     pub(super) fn push(&mut self, r: Row, w: f64) {
@@ -79,7 +79,7 @@ impl Sums {
         self.wsum += w;
         self.n += 1;
         self.sunlit += (r.lit > SUNLIT_MIN) as usize;
-        self.skylit += (r.a > 1e-6) as usize;
+        self.skylit += (r.a > SKYLIT_MIN) as usize;
     }
 }
 
