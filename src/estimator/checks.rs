@@ -190,15 +190,17 @@ pub(super) fn tile_cells(n: usize, scale: u16) -> Vec<u16> {
 
 /// Leave-one-tile-out cross-validation of the plain fit: per tile, the squared residuals of
 /// its pixels under the solution of the other tiles, from the tiles' sums in closed form
-/// (`yy - 2 (La ay + Ld by) + La^2 aa + 2 La Ld ab + Ld^2 bb`). None with fewer than 8 tiles
+/// (`Sums::shifted_rss`'s, in the tiles' sums of y shifted by `shift`: `shifted`, the slice
+/// pass's; no cancellation where the shift is near the fit). None with fewer than 8 tiles
 /// holding pixels.
-pub(super) fn held_out_rss(parts: &Parts, fit: Fit) -> Option<f64> {
+pub(super) fn held_out_rss(parts: &Parts, shifted: &[Sums], shift: (f64, f64), fit: Fit) -> Option<f64> {
     let total = parts.total();
     let mut rss = 0.0;
     let mut tiles = 0;
-    for t in parts.tiles.iter().filter(|t| t.n > 0) {
+    for (t, s) in parts.tiles.iter().zip(shifted).filter(|(t, _)| t.n > 0) {
         let (la, ld) = solve(&total.without(t), fit)?;
-        rss += t.yy - 2.0 * (la * t.ay + ld * t.by) + la * la * t.aa + 2.0 * la * ld * t.ab + ld * ld * t.bb;
+        let (d0, d1) = (la - shift.0, ld - shift.1);
+        rss += s.yy - 2.0 * (d0 * s.ay + d1 * s.by) + d0 * d0 * s.aa + 2.0 * d0 * d1 * s.ab + d1 * d1 * s.bb;
         tiles += 1;
     }
     (tiles >= 8).then_some(rss.max(0.0))

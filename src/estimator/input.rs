@@ -212,37 +212,83 @@ pub(super) fn check_sizes(inp: &EstimateInput<'_>) -> Result<(), EstimateError> 
     Ok(())
 }
 
+/// Radii up to this are dilated by shifted ORs (`shadow_edges`: O(r) byte ORs a pixel, which the
+/// compiler vectorises, 32 an instruction), larger ones by running counts (`dilate_counting`:
+/// O(1) a pixel, an index and a branch each).
+const SHIFTED_OR_RADIUS: usize = 16;
+
 /// Pixels within `radius` of a sun-shadow boundary (fractional `s`, or a foreground pixel on
 /// the other side of s = 0.5 in the (2 radius + 1)^2 square around it). Separable: the
-/// foreground pixels of each side are dilated by the square, row then column, in O(pixels).
+/// foreground pixels of each side are dilated by the square, row then column.
 pub(super) fn shadow_edges(inp: &EstimateInput<'_>, radius: u32) -> Vec<bool> {
     let (w, h, r) = (inp.width as usize, inp.height as usize, radius as usize);
     let s = inp.shadow;
-    let fg = |j: usize| inp.normal[j].iter().any(|&v| v != 0.0);
-    let lit: Vec<bool> = (0..s.len()).map(|j| fg(j) && s[j] >= 0.5).collect();
-    // NaN visibility counts as unlit (`!(s >= 0.5)`), as the side test below does.
-    #[allow(clippy::neg_cmp_op_on_partial_ord)]
-    let unlit: Vec<bool> = (0..s.len()).map(|j| fg(j) && !(s[j] >= 0.5)).collect();
-    let (lit, unlit) = (dilate(&lit, w, h, r), dilate(&unlit, w, h, r));
-    (0..s.len()).map(|i| (s[i] > 0.02 && s[i] < 0.98) || if s[i] >= 0.5 { unlit[i] } else { lit[i] }).collect()
+    if w == 0 || h == 0 || s.len() != w * h || inp.normal.len() != w * h {
+        return vec![false; s.len()];
+    }
+    // Each foreground pixel's side of s = 0.5 as a bit, both sides dilated at once: 1 lit,
+    // 2 unlit (NaN visibility counts as unlit, `!(s >= 0.5)`, as the side test below does).
+    let side = super::slice_lanes::sides(inp.normal, s)
+        .unwrap_or_else(|| inp.normal.iter().zip(s).map(|(&n, &s)| side(n, s)).collect());
+    // Fractional visibility, or the other side within reach.
+    let edge = |(&s, &m): (&f32, &u8)| ((s > 0.02) & (s < 0.98)) | (m & (1 + (s >= 0.5) as u8) != 0);
+    if r > SHIFTED_OR_RADIUS {
+        return s.iter().zip(&dilate_counting(&side, w, h, r)).map(edge).collect();
+    }
+    // Each row OR-ed with itself shifted by 1..=r either way, then each row of the result
+    // OR-ed with the r rows above and below.
+    let mut rows = side.clone();
+    for (out, src) in rows.chunks_exact_mut(w).zip(side.chunks_exact(w)) {
+        for d in 1..=r.min(w - 1) {
+            out[d..].iter_mut().zip(&src[..w - d]).for_each(|(o, &v)| *o |= v);
+            out[..w - d].iter_mut().zip(&src[d..]).for_each(|(o, &v)| *o |= v);
+        }
+    }
+    let mut near = vec![0u8; w];
+    let mut edges = Vec::with_capacity(s.len());
+    for y in 0..h {
+        near.copy_from_slice(&rows[y * w..(y + 1) * w]);
+        for yy in y.saturating_sub(r)..(y + r + 1).min(h) {
+            near.iter_mut().zip(&rows[yy * w..(yy + 1) * w]).for_each(|(o, &v)| *o |= v);
+        }
+        edges.extend(s[y * w..(y + 1) * w].iter().zip(&near).map(edge));
+    }
+    edges
 }
 
-/// `m` dilated by a (2r + 1)^2 square (w x h, row-major): a running count along each row, then
-/// along each column.
-fn dilate(m: &[bool], w: usize, h: usize, r: usize) -> Vec<bool> {
-    let pass = |src: &[bool], len: usize, lines: usize, at: &dyn Fn(usize, usize) -> usize| {
-        let mut out = vec![false; src.len()];
+/// A pixel's side of s = 0.5 for `shadow_edges`: 0 background (`foreground`'s normal test), 1
+/// lit, 2 not lit (NaN visibility too: `!(s >= 0.5)`).
+#[inline]
+pub(super) fn side(n: [f32; 3], s: f32) -> u8 {
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    let unlit = !(s >= 0.5);
+    (((n[0] != 0.0) | (n[1] != 0.0) | (n[2] != 0.0)) as u8) << unlit as u8
+}
+
+/// The two bits of `m` (w x h, row-major) each dilated by a (2r + 1)^2 square: a running count
+/// of each bit in the window along each row, then along each column.
+fn dilate_counting(m: &[u8], w: usize, h: usize, r: usize) -> Vec<u8> {
+    let pass = |src: &[u8], len: usize, lines: usize, at: &dyn Fn(usize, usize) -> usize| {
+        let mut out = vec![0u8; src.len()];
         for line in 0..lines {
-            // Set pixels in the window [i - r, i + r], kept as it slides.
-            let mut count = (0..r.min(len)).filter(|&i| src[at(line, i)]).count();
+            // Pixels with each bit in the window [i - r, i + r], kept as it slides.
+            let mut count = [0usize; 2];
+            let add = |count: &mut [usize; 2], v: u8, sign: isize| {
+                for (b, c) in count.iter_mut().enumerate() {
+                    if v >> b & 1 == 1 {
+                        *c = c.wrapping_add_signed(sign);
+                    }
+                }
+            };
+            (0..r.min(len)).for_each(|i| add(&mut count, src[at(line, i)], 1));
             for i in 0..len {
-                if i + r < len && src[at(line, i + r)] {
-                    count += 1;
+                if i + r < len {
+                    add(&mut count, src[at(line, i + r)], 1);
                 }
-                if i > r && src[at(line, i - r - 1)] {
-                    count -= 1;
+                if i > r {
+                    add(&mut count, src[at(line, i - r - 1)], -1);
                 }
-                out[at(line, i)] = count > 0;
+                out[at(line, i)] = (count[0] > 0) as u8 | ((count[1] > 0) as u8) << 1;
             }
         }
         out
@@ -413,10 +459,18 @@ mod tests {
     use super::*;
 
     /// The separable `shadow_edges` marks exactly what the direct (2r + 1)^2 neighbourhood scan
-    /// marks, on a pattern with background, fractional and NaN visibility, for several radii.
+    /// marks, on patterns with background (signed zeros), NaN and tiny normals, fractional and
+    /// NaN visibility, for several image sizes and radii.
     #[test]
     fn shadow_edges_match_the_direct_neighbourhood_scan() {
-        let (w, h) = (23usize, 17usize);
+        for (w, h) in [(23usize, 17usize), (1, 9), (9, 1), (5, 30), (40, 3)] {
+            shadow_edges_match_the_direct_neighbourhood_scan_at(w, h);
+        }
+    }
+
+    /// On a w x h pattern, for radii of both methods (shifted ORs up to `SHIFTED_OR_RADIUS`,
+    /// running counts beyond), within, between and beyond the image's sides.
+    fn shadow_edges_match_the_direct_neighbourhood_scan_at(w: usize, h: usize) {
         let mut seed = 9u64;
         let mut next = || {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -429,8 +483,16 @@ mod tests {
                 _ => ((i % w) / 5 + (i / w) / 4) as f32 % 2.0,
             })
             .collect();
-        let normal: Vec<[f32; 3]> =
-            (0..w * h).map(|_| if next() % 7 == 0 { [0.0; 3] } else { [0.0, 1.0, 0.0] }).collect();
+        // Background (zero normals, signed zeros too), foreground (a NaN normal is foreground).
+        let normal: Vec<[f32; 3]> = (0..w * h)
+            .map(|_| match next() % 9 {
+                0 => [0.0; 3],
+                1 => [-0.0, 0.0, -0.0],
+                2 => [f32::NAN, 0.0, 0.0],
+                3 => [0.0, 0.0, -1e-30],
+                _ => [0.0, 1.0, 0.0],
+            })
+            .collect();
         let (albedo, radiance, ambient) = (vec![[0.5f32; 3]; w * h], vec![[0.1f32; 3]; w * h], vec![1.0f32; w * h]);
         let inp = EstimateInput {
             width: w as u32,
@@ -445,7 +507,7 @@ mod tests {
             sun_direction: [0.0, 1.0, 0.0],
             up: [0.0, 1.0, 0.0],
         };
-        for r in 0..4i64 {
+        for r in [0i64, 1, 2, 3, 5, 16, 17, 20, 40] {
             let direct: Vec<bool> = (0..w * h)
                 .map(|i| {
                     let s = &shadow;
@@ -467,7 +529,12 @@ mod tests {
                     })
                 })
                 .collect();
-            assert_eq!(shadow_edges(&inp, r as u32), direct, "radius {r}");
+            assert_eq!(shadow_edges(&inp, r as u32), direct, "{w}x{h}, radius {r}");
+        }
+        // The sides eight pixels at a time (where the CPU can) are the one-pixel rule's.
+        if let Some(lanes) = super::super::slice_lanes::sides(&normal, &shadow) {
+            let one: Vec<u8> = normal.iter().zip(&shadow).map(|(&n, &s)| side(n, s)).collect();
+            assert_eq!(lanes, one, "{w}x{h}: sides");
         }
     }
 }

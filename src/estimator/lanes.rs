@@ -44,7 +44,7 @@ pub(super) fn accumulate(
 }
 
 #[cfg(target_arch = "x86_64")]
-mod avx2 {
+pub(super) mod avx2 {
     use super::super::input::PackedInput;
     use super::super::sums::Sums;
     use super::super::{EstimateOptions, SKYLIT_MIN, SUNLIT_MIN};
@@ -54,7 +54,7 @@ mod avx2 {
     /// Eight consecutive f32 as one register.
     #[inline]
     #[target_feature(enable = "avx2,fma,popcnt")]
-    fn load8(x: &[f32; 8]) -> __m256 {
+    pub(in crate::estimator) fn load8(x: &[f32; 8]) -> __m256 {
         // SAFETY: `x` is 32 readable bytes; an unaligned load has no alignment requirement.
         unsafe { _mm256_loadu_ps(x.as_ptr()) }
     }
@@ -132,14 +132,61 @@ mod avx2 {
         _mm256_movemask_ps(m).count_ones() as usize
     }
 
-    /// The loop-invariant inputs of a block.
-    struct Consts {
-        l: [__m256; 3],
-        sun_up: bool,
-        floor: __m256,
-        clip: Option<__m256>,
-        sunlit_min: __m256,
-        skylit_min: __m256,
+    /// The loop-invariant inputs of a block (the slice path's lanes use them too).
+    pub(in crate::estimator) struct Consts {
+        pub(in crate::estimator) l: [__m256; 3],
+        pub(in crate::estimator) sun_up: bool,
+        pub(in crate::estimator) floor: __m256,
+        pub(in crate::estimator) clip: Option<__m256>,
+        pub(in crate::estimator) sunlit_min: __m256,
+        pub(in crate::estimator) skylit_min: __m256,
+    }
+
+    impl Consts {
+        /// Towards the sun `l` (unit), whether it is up, and the options' thresholds.
+        #[inline]
+        #[target_feature(enable = "avx2,fma,popcnt")]
+        pub(in crate::estimator) fn new(l: [f32; 3], sun_up: bool, opt: &EstimateOptions) -> Consts {
+            Consts {
+                l: l.map(|x| _mm256_set1_ps(x)),
+                sun_up,
+                floor: _mm256_set1_ps(opt.albedo_floor),
+                clip: opt.clip_level.map(|x| _mm256_set1_ps(x)),
+                sunlit_min: _mm256_set1_ps(SUNLIT_MIN),
+                skylit_min: _mm256_set1_ps(SKYLIT_MIN),
+            }
+        }
+    }
+
+    /// Four pixels' rows into the normal equations' lane sums aa, ab, bb, ay, by, yy.
+    #[inline]
+    #[target_feature(enable = "avx2,fma,popcnt")]
+    pub(in crate::estimator) fn normal_sums(s: &mut [__m256d; 6], a: __m256d, b: __m256d, y: __m256d) {
+        s[0] = _mm256_fmadd_pd(a, a, s[0]);
+        s[1] = _mm256_fmadd_pd(a, b, s[1]);
+        s[2] = _mm256_fmadd_pd(b, b, s[2]);
+        s[3] = _mm256_fmadd_pd(a, y, s[3]);
+        s[4] = _mm256_fmadd_pd(b, y, s[4]);
+        s[5] = _mm256_fmadd_pd(y, y, s[5]);
+    }
+
+    /// The lanes whose values are all finite (`Texel::finite`): v - v is 0 for a finite v and
+    /// NaN otherwise, and a sum with a NaN in it is NaN. `values`: albedo, c, normal, s,
+    /// radiance; `bounce`: b_sky and b_sun where there is bounce light.
+    #[inline]
+    #[target_feature(enable = "avx2,fma,popcnt")]
+    pub(in crate::estimator) fn finite(values: [__m256; 11], bounce: Option<([__m256; 3], [__m256; 3])>) -> __m256 {
+        let d = |v: __m256| _mm256_sub_ps(v, v);
+        let [r0, r1, r2, c, n0, n1, n2, s, y0, y1, y2] = values;
+        let mut z = _mm256_add_ps(_mm256_add_ps(d(r0), d(r1)), _mm256_add_ps(d(r2), d(c)));
+        z = _mm256_add_ps(z, _mm256_add_ps(_mm256_add_ps(d(n0), d(n1)), _mm256_add_ps(d(n2), d(s))));
+        z = _mm256_add_ps(z, _mm256_add_ps(_mm256_add_ps(d(y0), d(y1)), d(y2)));
+        if let Some((b_sky, b_sun)) = bounce {
+            let sky = _mm256_add_ps(_mm256_add_ps(d(b_sky[0]), d(b_sky[1])), d(b_sky[2]));
+            let sun = _mm256_add_ps(_mm256_add_ps(d(b_sun[0]), d(b_sun[1])), d(b_sun[2]));
+            z = _mm256_add_ps(z, _mm256_add_ps(sky, sun));
+        }
+        _mm256_cmp_ps::<_CMP_ORD_Q>(z, z)
     }
 
     /// Eight pixels into the lane sums: `surface`, `radiance` and `bounce` (b_sky then b_sun
@@ -167,19 +214,9 @@ mod avx2 {
             }
             None => ([zero; 3], [zero; 3]),
         };
-        // Every value finite (`Texel::finite`): v - v is 0 for a finite v and NaN otherwise,
-        // and a sum with a NaN in it is NaN.
-        let d = |v: __m256| _mm256_sub_ps(v, v);
-        let mut z = _mm256_add_ps(_mm256_add_ps(d(r0), d(r1)), _mm256_add_ps(d(r2), d(c)));
-        z = _mm256_add_ps(z, _mm256_add_ps(_mm256_add_ps(d(n0), d(n1)), _mm256_add_ps(d(n2), d(s))));
-        z = _mm256_add_ps(z, _mm256_add_ps(_mm256_add_ps(d(y0), d(y1)), d(y2)));
-        if bounce.is_some() {
-            let sky = _mm256_add_ps(_mm256_add_ps(d(b_sky[0]), d(b_sky[1])), d(b_sky[2]));
-            let sun = _mm256_add_ps(_mm256_add_ps(d(b_sun[0]), d(b_sun[1])), d(b_sun[2]));
-            z = _mm256_add_ps(z, _mm256_add_ps(sky, sun));
-        }
         // Usable (`Texel::usable`): finite, foreground (c >= 0), below the clip level if any.
-        let mut usable = _mm256_and_ps(_mm256_cmp_ps::<_CMP_ORD_Q>(z, z), _mm256_cmp_ps::<_CMP_GE_OQ>(c, zero));
+        let finite = finite([r0, r1, r2, c, n0, n1, n2, s, y0, y1, y2], bounce.map(|_| (b_sky, b_sun)));
+        let mut usable = _mm256_and_ps(finite, _mm256_cmp_ps::<_CMP_GE_OQ>(c, zero));
         if let Some(clip) = k.clip {
             let below = |y| _mm256_cmp_ps::<_CMP_LT_OQ>(y, clip);
             usable = _mm256_and_ps(usable, _mm256_and_ps(_mm256_and_ps(below(y0), below(y1)), below(y2)));
@@ -215,12 +252,7 @@ mod avx2 {
             let lo = |v| _mm256_cvtps_pd(_mm256_castps256_ps128(v));
             let hi = |v| _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(v));
             for (a, b, y) in [(lo(a), lo(b), lo(y)), (hi(a), hi(b), hi(y))] {
-                s[0] = _mm256_fmadd_pd(a, a, s[0]);
-                s[1] = _mm256_fmadd_pd(a, b, s[1]);
-                s[2] = _mm256_fmadd_pd(b, b, s[2]);
-                s[3] = _mm256_fmadd_pd(a, y, s[3]);
-                s[4] = _mm256_fmadd_pd(b, y, s[4]);
-                s[5] = _mm256_fmadd_pd(y, y, s[5]);
+                normal_sums(s, a, b, y);
             }
         }
     }
@@ -241,15 +273,7 @@ mod avx2 {
         opt: &EstimateOptions,
         spans: std::ops::Range<usize>,
     ) -> ([Sums; 3], usize) {
-        let l = inp.sun_direction.map(|x| _mm256_set1_ps(x));
-        let k = Consts {
-            l,
-            sun_up: inp.sun_up,
-            floor: _mm256_set1_ps(opt.albedo_floor),
-            clip: opt.clip_level.map(|x| _mm256_set1_ps(x)),
-            sunlit_min: _mm256_set1_ps(SUNLIT_MIN),
-            skylit_min: _mm256_set1_ps(SKYLIT_MIN),
-        };
+        let k = Consts::new(inp.sun_direction, inp.sun_up, opt);
         let mut acc =
             Lanes { sums: [[_mm256_setzero_pd(); 6]; 3], n: [0; 3], sunlit: [0; 3], skylit: [0; 3], usable: 0 };
         // b_sky and b_sun of a pixel are two consecutive RGBA texels: one row of eight.

@@ -7,14 +7,34 @@
 //! `EstimateOptions::max_misfit_shift` makes the status `uncertain` (`checks::assemble`).
 //! The column is a test, not a model: the estimate stays the two-term one.
 
-use super::input::Ctx;
-use super::sums::par_chunks;
+use super::sums::Sums;
 
-/// Sums of the three-column normal equations of one channel.
-#[derive(Clone, Copy, Default)]
-struct Sums3 {
-    m: [[f64; 3]; 3],
-    v: [f64; 3],
+/// One channel's sums of the extra column `o = rho/pi (1 - c)` with the model's columns and
+/// the observation (accumulated in the slice pass, `slice_pass`): with the two-term `Sums`
+/// they make the three-column normal equations.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(super) struct Occluded {
+    pub(super) ao: f64,
+    pub(super) bo: f64,
+    pub(super) oo: f64,
+    pub(super) oy: f64,
+}
+
+impl Occluded {
+    #[inline]
+    pub(super) fn push(&mut self, a: f64, b: f64, o: f64, y: f64) {
+        self.ao += a * o;
+        self.bo += b * o;
+        self.oo += o * o;
+        self.oy += o * y;
+    }
+
+    pub(super) fn add(&mut self, o: &Occluded) {
+        self.ao += o.ao;
+        self.bo += o.bo;
+        self.oo += o.oo;
+        self.oy += o.oy;
+    }
 }
 
 fn solve3(m: [[f64; 3]; 3], v: [f64; 3]) -> Option<[f64; 3]> {
@@ -36,40 +56,19 @@ fn solve3(m: [[f64; 3]; 3], v: [f64; 3]) -> Option<[f64; 3]> {
     }))
 }
 
-/// Per channel, with `fits[k]` the two-term plain solution (La, Ld) where both were fitted:
-/// the largest relative change of La and Ld when the occluded-light column joins the fit.
-pub(super) fn misfit_shift(ctx: &Ctx<'_>, fits: &[Option<(f64, f64)>; 3], t: usize) -> [Option<f64>; 3] {
-    let parts = par_chunks(ctx.inp.albedo.len(), t, |range| {
-        let mut s = [Sums3::default(); 3];
-        for i in range {
-            let Some(px) = ctx.usable(i) else { continue };
-            for (k, sk) in s.iter_mut().enumerate() {
-                let Some(r) = px.row(k, ctx.opt) else { continue };
-                let x = [r.a as f64, r.b as f64, px.occluded_column(k) as f64];
-                for a in 0..3 {
-                    for b in 0..3 {
-                        sk.m[a][b] += x[a] * x[b];
-                    }
-                    sk.v[a] += x[a] * r.y as f64;
-                }
-            }
-        }
-        s
-    });
-    let mut total = [Sums3::default(); 3];
-    for p in &parts {
-        for k in 0..3 {
-            for a in 0..3 {
-                for b in 0..3 {
-                    total[k].m[a][b] += p[k].m[a][b];
-                }
-                total[k].v[a] += p[k].v[a];
-            }
-        }
-    }
+/// Per channel, with `fits[k]` the two-term plain solution (La, Ld) where both were fitted, and
+/// `sums`, `occluded` the channel's sums: the largest relative change of La and Ld when the
+/// occluded-light column joins the fit.
+pub(super) fn misfit_shift(
+    sums: &[Sums; 3],
+    occluded: &[Occluded; 3],
+    fits: &[Option<(f64, f64)>; 3],
+) -> [Option<f64>; 3] {
     std::array::from_fn(|k| {
         let (la, ld) = fits[k]?;
-        let x = solve3(total[k].m, total[k].v)?;
+        let (s, o) = (&sums[k], &occluded[k]);
+        let m = [[s.aa, s.ab, o.ao], [s.ab, s.bb, o.bo], [o.ao, o.bo, o.oo]];
+        let x = solve3(m, [s.ay, s.by, o.oy])?;
         let rel = |new: f64, old: f64| (new - old).abs() / old.abs().max(1e-12);
         Some(rel(x[0], la).max(rel(x[1], ld)))
     })

@@ -35,7 +35,13 @@
 //! - `checks`: what the data identify (`identify`), the channel report (`finish`), the
 //!   confidence checks (tile jackknife, consistency of the image's parts) and the status
 //!   (`assemble`).
+//! - `misfit`: the misfit check (a third column, light from the occluded directions) from the
+//!   sums the pass gives (`Occluded`).
 //! - `discretization`: [`add_discretization`], the coarse check's share of the standard errors.
+//! - `slice_pass`: `estimate`'s one read of the pixels: the sums split into the checks' parts,
+//!   the misfit check's column, and the residuals from sums of y shifted by a pre-fit.
+//! - `slice_lanes`: that pass eight pixels at a time (AVX2, FMA and POPCNT, detected at run
+//!   time; the one-pixel loop elsewhere), summing runs of pixels that fall in one part.
 //! - `packed`: [`estimate_packed`], the real-time loop's one-pass path over packed captures, and
 //!   [`pack_surface`], the static surface as the GPU packs it.
 //! - `lanes`: that path's pixel loop eight pixels at a time (AVX2, FMA and POPCNT, detected
@@ -51,6 +57,8 @@ mod misfit;
 mod packed;
 mod robust;
 mod select;
+mod slice_lanes;
+mod slice_pass;
 mod sums;
 
 pub use discretization::add_discretization;
@@ -60,7 +68,8 @@ pub use select::{choose_bounces, BounceChoice, BOUNCE_MARGIN};
 
 use checks::{apply_checks, assemble, empty_channel, finish, identify, tile_cells};
 use input::{check_sizes, shadow_edges, Ctx};
-use sums::{accumulate_pixels, residual_pixels, solve, threads, Sums};
+use slice_pass::SlicePass;
+use sums::{residual_pixels, solve, threads, Sums};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -243,25 +252,12 @@ pub const SKYLIT_MIN: f32 = 1e-6;
 /// Estimates La and Ld per channel. Errors only for malformed input (sizes, sun direction);
 /// everything the data cannot determine is reported in the result's status and reasons.
 pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estimate, EstimateError> {
-    check_sizes(inp)?;
-    let l = glam::Vec3::from(inp.sun_direction);
-    if !l.is_finite() || l.length() < 1e-6 {
-        return Err(EstimateError::SunDirection(inp.sun_direction));
-    }
-    let l = l.normalize();
+    let ctx = context(inp, opt)?;
     let t = threads(opt.threads);
-    let ctx = Ctx {
-        inp,
-        opt,
-        l: l.into(),
-        // A sun at or below the horizon lights nothing.
-        sun_up: crate::model::sun_up(l, glam::Vec3::from(inp.up)),
-        edges: opt.drop_shadow_edges.then(|| shadow_edges(inp, opt.shadow_edge_radius)),
-        near_edge: shadow_edges(inp, EDGE_CHECK_RADIUS),
-        tile_cols: tile_cells(inp.width as usize, 1),
-        tile_rows: tile_cells(inp.height as usize, JACKKNIFE_GRID as u16),
-    };
-    let (parts, pixels) = accumulate_pixels(&ctx, t);
+    // One read of the pixels for the sums, the checks' parts and the misfit column; plain fits
+    // shift y by a pre-fit so their residuals come from the sums (`slice_pass`).
+    let pass = SlicePass::run(&ctx, t, opt.method == Method::Plain);
+    let (parts, pixels) = (&pass.parts, pass.usable);
     let sums: [Sums; 3] = std::array::from_fn(|k| parts[k].total());
     let mut channels: [ChannelEstimate; 3] = std::array::from_fn(|k| empty_channel(&sums[k]));
     let fits: [Fit; 3] = std::array::from_fn(|k| identify(&sums[k], opt, ctx.sun_up, &mut channels[k]));
@@ -273,17 +269,25 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
     }
     let starts: [Option<(f64, f64)>; 3] = std::array::from_fn(|k| solve(&sums[k], fits[k]));
     for k in 0..3 {
-        channels[k].held_out_rss = checks::held_out_rss(&parts[k], fits[k]);
+        channels[k].held_out_rss = pass.held_out_rss(k, fits[k]);
     }
     let both: [Option<(f64, f64)>; 3] = std::array::from_fn(|k| starts[k].filter(|_| fits[k] == Fit::Both));
-    let shifts = misfit::misfit_shift(&ctx, &both, t);
+    let shifts = misfit::misfit_shift(&sums, &pass.occluded, &both);
     for (c, sh) in channels.iter_mut().zip(shifts) {
         c.misfit_shift = sh;
     }
     match opt.method {
         Method::Plain => {
             let sol = starts.map(|s| s.unwrap_or((0.0, 0.0)));
-            let rss = residual_pixels(&ctx, &sol, t);
+            // From the shifted sums; a second read of the pixels only where those cannot say.
+            let closed: [Option<f64>; 3] = std::array::from_fn(|k| pass.rss(k, sol[k]));
+            let rss = match closed {
+                [Some(r), Some(g), Some(b)] => [r, g, b],
+                _ => {
+                    let exact = residual_pixels(&ctx, &sol, t);
+                    std::array::from_fn(|k| closed[k].unwrap_or(exact[k]))
+                }
+            };
             for k in 0..3 {
                 if starts[k].is_some() {
                     finish(&mut channels[k], fits[k], sol[k], &sums[k], rss[k], sums[k].n as f64, rss[k]);
@@ -305,6 +309,27 @@ pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estima
         }
     }
     Ok(assemble(channels, pixels, opt))
+}
+
+/// The checked input with what every pass over it needs (`Ctx`).
+fn context<'a>(inp: &'a EstimateInput<'a>, opt: &'a EstimateOptions) -> Result<Ctx<'a>, EstimateError> {
+    check_sizes(inp)?;
+    let l = glam::Vec3::from(inp.sun_direction);
+    if !l.is_finite() || l.length() < 1e-6 {
+        return Err(EstimateError::SunDirection(inp.sun_direction));
+    }
+    let l = l.normalize();
+    Ok(Ctx {
+        inp,
+        opt,
+        l: l.into(),
+        // A sun at or below the horizon lights nothing.
+        sun_up: crate::model::sun_up(l, glam::Vec3::from(inp.up)),
+        edges: opt.drop_shadow_edges.then(|| shadow_edges(inp, opt.shadow_edge_radius)),
+        near_edge: shadow_edges(inp, EDGE_CHECK_RADIUS),
+        tile_cols: tile_cells(inp.width as usize, 1),
+        tile_rows: tile_cells(inp.height as usize, JACKKNIFE_GRID as u16),
+    })
 }
 
 impl fmt::Display for Estimate {

@@ -1,6 +1,6 @@
 //! The weighted normal equations: one channel's sums (`Sums`), the same sums split the ways the
 //! confidence checks need (`Parts`), their accumulation over threads (`par_chunks`: contiguous
-//! pixel ranges, sums added), the 2x2 solve and its eigenvalues. Accumulated in f64 (see the
+//! ranges of pixels or rows, sums added), the 2x2 solve and its eigenvalues. Accumulated in f64 (see the
 //! module doc of `estimator` on why normal equations are enough for two columns).
 
 use super::input::{Ctx, Key, Row};
@@ -14,7 +14,8 @@ pub(super) struct Sums {
     pub(super) bb: f64,
     pub(super) ay: f64,
     pub(super) by: f64,
-    /// Sum of w y^2: the residual sum of squares in closed form (one pass, `estimate_packed`).
+    /// Sum of w y^2: the residual sum of squares in closed form (one pass: `estimate_packed`,
+    /// and `estimate`'s slice pass in y shifted by a pre-fit, `shifted_rss`).
     pub(super) yy: f64,
     /// Sum of the weights (the pixel count when unweighted).
     pub(super) wsum: f64,
@@ -55,7 +56,13 @@ impl Sums {
 
     #[inline]
     pub(super) fn push_unweighted(&mut self, r: Row) {
-        let (a, b, y) = (r.a as f64, r.b as f64, r.y as f64);
+        self.push_y(r, r.y as f64);
+    }
+
+    /// Unweighted, with the observation `y` given in f64 (the slice pass's shifted y, `slice_pass`).
+    #[inline]
+    pub(super) fn push_y(&mut self, r: Row, y: f64) {
+        let (a, b) = (r.a as f64, r.b as f64);
         self.aa += a * a;
         self.ab += a * b;
         self.bb += b * b;
@@ -66,6 +73,29 @@ impl Sums {
         self.n += 1;
         self.sunlit += (r.lit > SUNLIT_MIN) as usize;
         self.skylit += (r.a > SKYLIT_MIN) as usize;
+    }
+
+    /// These sums of `y - (p a + q b)` as sums of `y`: exact algebra, rounded as sums of the
+    /// size of the unshifted ones are (the closed forms that read them, `checks`, lose what
+    /// they lost before).
+    pub(super) fn unshift(&mut self, (p, q): (f64, f64)) {
+        let (ay, by) = (self.ay, self.by);
+        self.yy += 2.0 * (p * ay + q * by) + p * p * self.aa + 2.0 * p * q * self.ab + q * q * self.bb;
+        self.ay += p * self.aa + q * self.ab;
+        self.by += p * self.ab + q * self.bb;
+    }
+
+    /// The residual sum of squares of the fit (la, ld) from these sums of `y - (p a + q b)`,
+    /// or None where the closed form would keep fewer than ten digits: the result below 1e-6 of
+    /// its terms (a shift far from the fit, residuals tiny beside y), f64's rounding of the terms
+    /// then 1e-10 of it or more.
+    pub(super) fn shifted_rss(&self, (p, q): (f64, f64), (la, ld): (f64, f64)) -> Option<f64> {
+        let (d0, d1) = (la - p, ld - q);
+        let cross = 2.0 * (d0 * self.ay + d1 * self.by);
+        let quad = d0 * d0 * self.aa + 2.0 * d0 * d1 * self.ab + d1 * d1 * self.bb;
+        let rss = self.yy - cross + quad;
+        let scale = self.yy.abs() + cross.abs() + quad.abs();
+        (rss.is_finite() && rss >= 1e-6 * scale).then_some(rss).or((scale == 0.0).then_some(0.0))
     }
 
     pub(super) fn push(&mut self, r: Row, w: f64) {
@@ -86,7 +116,8 @@ impl Sums {
 /// One channel's sums split the ways the confidence checks need (`apply_checks`): by image tile
 /// (the jackknife; the tiles add up to the fit's sums), and among those pixels the fully
 /// shadowed ones, the clearly sunlit ones per normal orientation, and the ones near a shadow
-/// edge. Plain fits fill it in the fused pass; robust fits from their rows and final weights.
+/// edge. The slice pass fills it (`slice_pass`); robust fits again from their rows and final
+/// weights.
 #[derive(Clone)]
 pub(super) struct Parts {
     pub(super) tiles: [Sums; JACKKNIFE_GRID * JACKKNIFE_GRID],
@@ -119,6 +150,26 @@ impl Parts {
         if key.edge() {
             self.edge.push(r, w);
         }
+    }
+
+    /// `push` unweighted, with the observation `y` given in f64 (`Sums::push_y`).
+    #[inline]
+    pub(super) fn push_y(&mut self, r: Row, y: f64, key: Key) {
+        self.tiles[key.tile()].push_y(r, y);
+        if r.lit == 0.0 {
+            self.shade.push_y(r, y);
+        } else if r.lit > SUNLIT_MIN {
+            self.sunlit[key.class()].push_y(r, y);
+        }
+        if key.edge() {
+            self.edge.push_y(r, y);
+        }
+    }
+
+    /// Every sum of these parts unshifted (`Sums::unshift`).
+    pub(super) fn unshift(&mut self, shift: (f64, f64)) {
+        let all = self.tiles.iter_mut().chain(self.sunlit.iter_mut()).chain([&mut self.shade, &mut self.edge]);
+        all.for_each(|s| s.unshift(shift));
     }
 
     /// From rows, their keys (none: all 0, packed captures) and weights.
@@ -182,36 +233,8 @@ pub(super) fn par_chunks_of<T: Send, F: Fn(std::ops::Range<usize>) -> T + Sync>(
     })
 }
 
-/// One fused pass over the pixels: the normal-equation sums of all three channels (split into `Parts`), and the
-/// count of usable pixels. Threads take contiguous pixel ranges; their sums are added.
-pub(super) fn accumulate_pixels(ctx: &Ctx<'_>, t: usize) -> ([Parts; 3], usize) {
-    let parts = par_chunks(ctx.inp.albedo.len(), t, |range| {
-        let mut s: [Parts; 3] = Default::default();
-        let mut usable = 0usize;
-        for (i, tile) in ctx.tiled(range) {
-            let Some(px) = ctx.usable(i) else { continue };
-            usable += 1;
-            let key = ctx.key(i, tile);
-            for (k, sk) in s.iter_mut().enumerate() {
-                if let Some(r) = px.row(k, ctx.opt) {
-                    sk.push(r, key, 1.0);
-                }
-            }
-        }
-        (s, usable)
-    });
-    let mut total: [Parts; 3] = Default::default();
-    let mut usable = 0;
-    for (p, u) in &parts {
-        for k in 0..3 {
-            total[k].add(&p[k]);
-        }
-        usable += u;
-    }
-    (total, usable)
-}
-
-/// Second fused pass: residual sums of squares per channel for the fitted (La, Ld).
+/// The residual sums of squares per channel for the fitted (La, Ld), read from the pixels: where
+/// the slice pass's closed form cannot give them (`SlicePass::rss`).
 pub(super) fn residual_pixels(ctx: &Ctx<'_>, fits: &[(f64, f64); 3], t: usize) -> [f64; 3] {
     let parts = par_chunks(ctx.inp.albedo.len(), t, |range| {
         let mut rss = [0.0f64; 3];
