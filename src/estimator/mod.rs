@@ -254,9 +254,9 @@ pub const SKYLIT_MIN: f32 = 1e-6;
 pub fn estimate(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Estimate, EstimateError> {
     let ctx = context(inp, opt)?;
     let t = threads(opt.threads);
-    // One read of the pixels for the sums, the checks' parts and the misfit column; plain fits
-    // shift y by a pre-fit so their residuals come from the sums (`slice_pass`).
-    let pass = SlicePass::run(&ctx, t, opt.method == Method::Plain);
+    // One read of the pixels for the sums, the checks' parts and the misfit column, y shifted
+    // by a pre-fit so that the residuals come from the sums (`slice_pass`).
+    let pass = SlicePass::run(&ctx, t);
     let (parts, pixels) = (&pass.parts, pass.usable);
     let sums: [Sums; 3] = std::array::from_fn(|k| parts[k].total());
     let mut channels: [ChannelEstimate; 3] = std::array::from_fn(|k| empty_channel(&sums[k]));

@@ -3,8 +3,10 @@
 //! pixel at a time, `slice_pass::one_by_one`).
 //!
 //! Same rule and rows as `Ctx::usable` and `Pixel::row`, operation for operation in f32, so
-//! every count is the one-pixel loop's; the sums differ only in the order of their additions
-//! (and in y' = y - p a - q b rounded twice, by two FMAs, not four times). Each texture's eight texels are
+//! every count is the one-pixel loop's; the sums differ in the order of their additions and in
+//! the shifted y' = y - p a - q b, an f64 of 53 bits: y' (two FMAs) and its products a y',
+//! b y', y' y', o y' (one FMA each) are rounded once where the one-pixel loop rounds a product
+//! and an add (the products of two f32, a a, a b, ..., are exact either way). Each texture's eight texels are
 //! read as they lie (three-channel textures de-interleaved in registers: two blends and a
 //! permute a channel).
 //!

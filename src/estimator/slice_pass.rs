@@ -16,8 +16,8 @@
 //! (`Sums::shifted_rss`). The parts are turned back into sums of `y` (`Sums::unshift`, exact
 //! algebra), so the checks read what they read before; the held-out residuals
 //! (`checks::held_out_rss`) use the shifted tiles' sums the same way. Where the closed form
-//! would keep fewer than ten digits (a pre-fit far off, or none), `residual_pixels` reads the
-//! pixels again, exactly.
+//! would keep fewer than about seven digits (a pre-fit far off, or none), `residual_pixels`
+//! reads the pixels again, exactly.
 
 use super::checks::{self, empty_channel, identify};
 use super::input::Ctx;
@@ -60,10 +60,10 @@ pub(super) struct SlicePass {
 }
 
 impl SlicePass {
-    /// The pass over every pixel; with `prefit` (plain fits, which report residuals) y shifted
-    /// by a pre-fit's solution, else unshifted (robust fits compute their own residuals).
-    pub(super) fn run(ctx: &Ctx<'_>, t: usize, prefit: bool) -> SlicePass {
-        let shift = if prefit { prefit_shift(ctx, t) } else { [(0.0, 0.0); 3] };
+    /// The pass over every pixel, y shifted by a pre-fit's solution (robust fits too: their
+    /// held-out residuals choose the bounces and the sky shape).
+    pub(super) fn run(ctx: &Ctx<'_>, t: usize) -> SlicePass {
+        let shift = prefit_shift(ctx, t);
         let raw = pass(ctx, &shift, 1, t);
         let shifted = std::array::from_fn(|k| raw.parts[k].tiles);
         let (mut parts, mut occluded) = (raw.parts, raw.occluded);
@@ -405,20 +405,49 @@ mod tests {
         }
     }
 
+    /// The three-column normal equations of the misfit check, summed as the pass before
+    /// `SlicePass` did: x = (a, b, o), m = sum x x^T, v = sum x y.
+    type Normal3 = ([[f64; 3]; 3], [f64; 3]);
+
     /// What the three passes before `SlicePass` gave: each pixel's rows into `Parts` with y as
-    /// read (unshifted), the misfit column's sums, and the residuals read from the pixels.
-    fn three_passes(ctx: &Ctx<'_>) -> ([Parts; 3], [Occluded; 3], usize) {
-        let (mut parts, mut occluded, mut usable) = (<[Parts; 3]>::default(), [Occluded::default(); 3], 0);
+    /// read (unshifted), and the misfit column's normal equations.
+    fn three_passes(ctx: &Ctx<'_>) -> ([Parts; 3], [Normal3; 3], usize) {
+        let (mut parts, mut normal3, mut usable) = (<[Parts; 3]>::default(), [([[0.0; 3]; 3], [0.0; 3]); 3], 0);
         for (i, tile) in ctx.tiled(0..ctx.inp.albedo.len()) {
             let Some(px) = ctx.usable(i) else { continue };
             usable += 1;
-            for k in 0..3 {
+            for (k, (m, v)) in normal3.iter_mut().enumerate() {
                 let Some(r) = px.row(k, ctx.opt) else { continue };
                 parts[k].push(r, ctx.key(i, tile), 1.0);
-                occluded[k].push(r.a as f64, r.b as f64, px.occluded_column(k) as f64, r.y as f64);
+                let x = [r.a as f64, r.b as f64, px.occluded_column(k) as f64];
+                for a in 0..3 {
+                    for b in 0..3 {
+                        m[a][b] += x[a] * x[b];
+                    }
+                    v[a] += x[a] * r.y as f64;
+                }
             }
         }
-        (parts, occluded, usable)
+        (parts, normal3, usable)
+    }
+
+    /// The 3 x 3 system solved by Gaussian elimination with partial pivoting.
+    fn gauss3((mut m, mut v): Normal3) -> [f64; 3] {
+        for c in 0..3 {
+            let p = (c..3).max_by(|&i, &j| m[i][c].abs().total_cmp(&m[j][c].abs())).expect("rows");
+            m.swap(c, p);
+            v.swap(c, p);
+            for r in c + 1..3 {
+                let (f, pivot) = (m[r][c] / m[c][c], m[c]);
+                m[r][c..].iter_mut().zip(&pivot[c..]).for_each(|(x, p)| *x -= f * p);
+                v[r] -= f * v[c];
+            }
+        }
+        let mut x = [0.0; 3];
+        for c in (0..3).rev() {
+            x[c] = (v[c] - (c + 1..3).map(|j| m[c][j] * x[j]).sum::<f64>()) / m[c][c];
+        }
+        x
     }
 
     /// Each channel's held-out residual sum of squares read from the pixels: each pixel's
@@ -453,23 +482,34 @@ mod tests {
     #[test]
     fn one_pass_sums_what_three_passes_did_and_residuals_from_the_sums_are_exact() {
         for (noise, what) in [(0.01, "1 % noise"), (0.0, "rendered with the model")] {
-            // 512 x 256: enough pixels for three threads (one a 64k pixels, `par_chunks_of`).
-            let cap = capture(512, 256, noise, false);
+            // 512 x 384: enough pixels for three threads (one a 64k pixels, `par_chunks_of`).
+            let cap = capture(512, 384, noise, false);
             let inp = input(&cap, true, true, SUN);
             for threads in [1, 2, 3] {
                 let opt = EstimateOptions { threads, ..Default::default() };
                 let ctx = context(&inp, &opt).expect("context");
-                let pass = SlicePass::run(&ctx, threads, true);
-                let (parts, occluded, usable) = three_passes(&ctx);
+                let pass = SlicePass::run(&ctx, threads);
+                let (parts, normal3, usable) = three_passes(&ctx);
                 assert_eq!(pass.usable, usable, "{what}");
                 let mut fits = [(0.0, 0.0); 3];
                 for k in 0..3 {
                     let what = format!("{what}, {threads} threads, channel {k}");
                     assert!(pass.shift[k] != (0.0, 0.0), "{what}: the pre-fit found a shift");
                     assert_parts_close(&pass.parts[k], &parts[k], (0.0, 0.0), 1e-9, &what);
-                    let total = parts[k].total();
-                    assert_occluded_close(&pass.occluded[k], &occluded[k], &total, (0.0, 0.0), 1e-9, &what);
+                    let ((m, v), total) = (normal3[k], parts[k].total());
+                    let want = Occluded { ao: m[0][2], bo: m[1][2], oo: m[2][2], oy: v[2] };
+                    assert_occluded_close(&pass.occluded[k], &want, &total, (0.0, 0.0), 1e-9, &what);
                     fits[k] = solve(&pass.parts[k].total(), super::super::Fit::Both).expect("a fit");
+                }
+                // The misfit check's shift as the three-column fit solved here.
+                let sums = pass.parts.each_ref().map(|p| p.total());
+                let shifts = super::super::misfit::misfit_shift(&sums, &pass.occluded, &fits.map(Some));
+                for k in 0..3 {
+                    let x = gauss3(normal3[k]);
+                    let rel = |new: f64, old: f64| (new - old).abs() / old.abs();
+                    let want = rel(x[0], fits[k].0).max(rel(x[1], fits[k].1));
+                    let got = shifts[k].expect("a misfit shift");
+                    assert!((got - want).abs() <= 1e-6 * want + 1e-9, "{what}, channel {k}: misfit {got} vs {want}");
                 }
                 let exact = residual_pixels(&ctx, &fits, threads);
                 let held_out = held_out_from_pixels(&ctx, &parts);
@@ -491,6 +531,11 @@ mod tests {
                     } else {
                         let naive = naive.expect("with noise the residuals are large enough");
                         assert!((naive - exact[k]).abs() <= 1e-6 * exact[k], "{what}");
+                        // The sums of y - (p a + q b) for a shift (p, q) ten times the fit: the
+                        // residuals (1 % of y) are then below 1e-6 of the terms, refused.
+                        let (far, mut shifted) = ((10.0 * fits[k].0, 10.0 * fits[k].1), total);
+                        shifted.unshift((-far.0, -far.1));
+                        assert_eq!(shifted.shifted_rss(far, fits[k]), None, "{what}: a far shift is refused");
                     }
                 }
             }
@@ -500,23 +545,19 @@ mod tests {
     /// Where the sums cannot give the residuals to ten digits, `estimate` reads them from the
     /// pixels: a 12 x 12 capture rendered with the model, whose pre-fit row (12 pixels) fits
     /// nothing, so y is not shifted and the closed form is refused; the reported residual RMS is
-    /// then the exact one. A shift far from the fit is refused too.
+    /// then the exact one.
     #[test]
     fn residuals_are_read_from_the_pixels_where_the_sums_cannot_give_them() {
         let cap = capture(12, 12, 0.0, false);
         let inp = input(&cap, false, true, SUN);
         let opt = EstimateOptions { method: super::super::Method::Plain, threads: 1, ..Default::default() };
         let ctx = context(&inp, &opt).expect("context");
-        let pass = SlicePass::run(&ctx, 1, true);
+        let pass = SlicePass::run(&ctx, 1);
         assert_eq!(pass.shift, [(0.0, 0.0); 3], "the pre-fit's one row identifies nothing");
         let est = super::super::estimate(&inp, &opt).expect("estimate");
         for (k, c) in est.channels.iter().enumerate() {
             let fit = (c.la.expect("La"), c.ld.expect("Ld"));
             assert_eq!(pass.rss(k, fit), None, "channel {k}: the closed form in y is refused");
-            // The sums of y - (p a + q b) for a shift (p, q) ten times the fit.
-            let (far, mut shifted) = ((10.0 * fit.0, 10.0 * fit.1), pass.parts[k].total());
-            shifted.unshift((-far.0, -far.1));
-            assert_eq!(shifted.shifted_rss(far, fit), None, "channel {k}: a far shift is refused");
             let mut sol = [(0.0, 0.0); 3];
             sol[k] = fit;
             let exact = residual_pixels(&ctx, &sol, 1)[k];

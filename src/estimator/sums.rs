@@ -86,9 +86,9 @@ impl Sums {
     }
 
     /// The residual sum of squares of the fit (la, ld) from these sums of `y - (p a + q b)`,
-    /// or None where the closed form would keep fewer than ten digits: the result below 1e-6 of
-    /// its terms (a shift far from the fit, residuals tiny beside y), f64's rounding of the terms
-    /// then 1e-10 of it or more.
+    /// or None where the result is below 1e-6 of its terms (a shift far from the fit, residuals
+    /// tiny beside y): the terms' rounding, about sqrt(n) eps of their size for sums of n pixels,
+    /// would leave it fewer than seven digits at 640x480.
     pub(super) fn shifted_rss(&self, (p, q): (f64, f64), (la, ld): (f64, f64)) -> Option<f64> {
         let (d0, d1) = (la - p, ld - q);
         let cross = 2.0 * (d0 * self.ay + d1 * self.by);
@@ -291,5 +291,25 @@ pub(super) fn solve(s: &Sums, fit: Fit) -> Option<(f64, f64)> {
         Fit::SkyOnly => (s.aa > 0.0).then(|| (s.ay / s.aa, 0.0)),
         Fit::SunOnly => (s.bb > 0.0).then(|| (0.0, s.by / s.bb)),
         Fit::None => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The closed form's guard sits at 1e-6 of its terms: sums with aa = ay = 1 (ab = bb = 0)
+    /// and yy = 1 + e give, for the fit (1, 0) from the shift (0, 0), rss = e out of terms
+    /// summing to 4 + e.
+    #[test]
+    fn shifted_rss_refuses_below_a_millionth_of_its_terms() {
+        let sums = |e: f64| Sums { aa: 1.0, ay: 1.0, yy: 1.0 + e, ..Default::default() };
+        let rss = |e: f64| sums(e).shifted_rss((0.0, 0.0), (1.0, 0.0));
+        let kept = rss(4.4e-6).expect("above the threshold");
+        assert!((kept - 4.4e-6).abs() < 1e-15, "{kept}");
+        assert_eq!(rss(3.6e-6), None, "below the threshold");
+        assert_eq!(Sums::default().shifted_rss((0.0, 0.0), (1.0, 2.0)), Some(0.0), "no pixels: nothing left over");
+        let nan = Sums { yy: f64::NAN, ..sums(1.0) };
+        assert_eq!(nan.shifted_rss((0.0, 0.0), (1.0, 0.0)), None, "NaN: read the pixels");
     }
 }
