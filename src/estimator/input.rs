@@ -228,28 +228,44 @@ pub(super) fn shadow_edges(inp: &EstimateInput<'_>, radius: u32) -> Vec<bool> {
     }
     // Each foreground pixel's side of s = 0.5 as a bit, both sides dilated at once: 1 lit,
     // 2 unlit (NaN visibility counts as unlit, `!(s >= 0.5)`, as the side test below does).
-    let side = super::slice_lanes::sides(inp.normal, s)
-        .unwrap_or_else(|| inp.normal.iter().zip(s).map(|(&n, &s)| side(n, s)).collect());
+    let sides_of = |range: std::ops::Range<usize>, out: &mut [u8]| {
+        let (normal, shadow) = (&inp.normal[range.clone()], &s[range]);
+        if !super::slice_lanes::sides(normal, shadow, out) {
+            out.iter_mut().zip(normal.iter().zip(shadow)).for_each(|(o, (&n, &s))| *o = side(n, s));
+        }
+    };
     // Fractional visibility, or the other side within reach.
     let edge = |(&s, &m): (&f32, &u8)| ((s > 0.02) & (s < 0.98)) | (m & (1 + (s >= 0.5) as u8) != 0);
     if r > SHIFTED_OR_RADIUS {
+        let mut side = vec![0u8; s.len()];
+        sides_of(0..s.len(), &mut side);
         return s.iter().zip(&dilate_counting(&side, w, h, r)).map(edge).collect();
     }
-    // Each row OR-ed with itself shifted by 1..=r either way, then each row of the result
-    // OR-ed with the r rows above and below.
-    let mut rows = side.clone();
-    for (out, src) in rows.chunks_exact_mut(w).zip(side.chunks_exact(w)) {
+    // Each row OR-ed with itself shifted by 1..=r either way, into a ring of the 2r + 1 rows
+    // a row's vertical window needs (row j in slot j mod 2r + 1: O(r w) memory, not a second
+    // image); then each row's window OR-ed together.
+    let rv = r.min(h - 1);
+    let slots = 2 * rv + 1;
+    let (mut ring, mut side) = (vec![0u8; slots * w], vec![0u8; w]);
+    let mut fill = |j: usize, ring: &mut [u8]| {
+        sides_of(j * w..(j + 1) * w, &mut side);
+        let out = &mut ring[(j % slots) * w..(j % slots + 1) * w];
+        out.copy_from_slice(&side);
         for d in 1..=r.min(w - 1) {
-            out[d..].iter_mut().zip(&src[..w - d]).for_each(|(o, &v)| *o |= v);
-            out[..w - d].iter_mut().zip(&src[d..]).for_each(|(o, &v)| *o |= v);
+            out[d..].iter_mut().zip(&side[..w - d]).for_each(|(o, &v)| *o |= v);
+            out[..w - d].iter_mut().zip(&side[d..]).for_each(|(o, &v)| *o |= v);
         }
-    }
+    };
+    (0..rv).for_each(|j| fill(j, &mut ring));
     let mut near = vec![0u8; w];
     let mut edges = Vec::with_capacity(s.len());
     for y in 0..h {
-        near.copy_from_slice(&rows[y * w..(y + 1) * w]);
-        for yy in y.saturating_sub(r)..(y + r + 1).min(h) {
-            near.iter_mut().zip(&rows[yy * w..(yy + 1) * w]).for_each(|(o, &v)| *o |= v);
+        if y + rv < h {
+            fill(y + rv, &mut ring);
+        }
+        near.fill(0);
+        for j in y.saturating_sub(rv)..(y + rv + 1).min(h) {
+            near.iter_mut().zip(&ring[(j % slots) * w..(j % slots + 1) * w]).for_each(|(o, &v)| *o |= v);
         }
         edges.extend(s[y * w..(y + 1) * w].iter().zip(&near).map(edge));
     }
@@ -532,7 +548,8 @@ mod tests {
             assert_eq!(shadow_edges(&inp, r as u32), direct, "{w}x{h}, radius {r}");
         }
         // The sides eight pixels at a time (where the CPU can) are the one-pixel rule's.
-        if let Some(lanes) = super::super::slice_lanes::sides(&normal, &shadow) {
+        let mut lanes = vec![9u8; w * h];
+        if super::super::slice_lanes::sides(&normal, &shadow, &mut lanes) {
             let one: Vec<u8> = normal.iter().zip(&shadow).map(|(&n, &s)| side(n, s)).collect();
             assert_eq!(lanes, one, "{w}x{h}: sides");
         }

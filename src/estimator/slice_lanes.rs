@@ -44,18 +44,20 @@ pub(super) fn accumulate(
 /// `input::shadow_edges`'s side of each pixel (0 background, 1 lit: s >= 0.5, 2 not lit),
 /// eight pixels at a time, or `None` where this CPU lacks AVX2 (the normals' three channels
 /// read one pixel at a time cost that function a third of its time).
-pub(super) fn sides(normal: &[[f32; 3]], shadow: &[f32]) -> Option<Vec<u8>> {
+/// Written into `out` (as long as the shortest of the three); false where not done.
+pub(super) fn sides(normal: &[[f32; 3]], shadow: &[f32], out: &mut [u8]) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::is_x86_feature_detected as has;
         if has!("avx2") && has!("fma") && has!("popcnt") {
             // SAFETY: the CPU has AVX2, FMA and POPCNT (detected just above), all that
             // `sides_avx2` needs.
-            return Some(unsafe { avx2::sides_avx2(normal, shadow) });
+            unsafe { avx2::sides_avx2(normal, shadow, out) };
+            return true;
         }
     }
-    let _ = (normal, shadow);
-    None
+    let _ = (normal, shadow, out);
+    false
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -411,9 +413,8 @@ mod avx2 {
     /// `sides` on a CPU with AVX2, FMA and POPCNT: per block, foreground (a normal component
     /// != 0, as `input::foreground`) shifted left by "not lit" (`!(s >= 0.5)`, NaN not lit).
     #[target_feature(enable = "avx2,fma,popcnt")]
-    pub(super) fn sides_avx2(normal: &[[f32; 3]], shadow: &[f32]) -> Vec<u8> {
-        let n = normal.len().min(shadow.len());
-        let mut out = Vec::with_capacity(n);
+    pub(super) fn sides_avx2(normal: &[[f32; 3]], shadow: &[f32], out: &mut [u8]) {
+        let n = normal.len().min(shadow.len()).min(out.len());
         let zero = _mm256_setzero_ps();
         let blocks = n / 8;
         for j in 0..blocks {
@@ -427,10 +428,11 @@ mod avx2 {
             let b = _mm256_packus_epi16(_mm256_packus_epi32(v, v), _mm256_packus_epi32(v, v));
             let lo = _mm_cvtsi128_si32(_mm256_castsi256_si128(b)) as u32;
             let hi = _mm_cvtsi128_si32(_mm256_extracti128_si256::<1>(b)) as u32;
-            out.extend_from_slice(&(lo as u64 | (hi as u64) << 32).to_le_bytes());
+            out[i..i + 8].copy_from_slice(&(lo as u64 | (hi as u64) << 32).to_le_bytes());
         }
-        out.extend((8 * blocks..n).map(|i| super::super::input::side(normal[i], shadow[i])));
-        out
+        for i in 8 * blocks..n {
+            out[i] = super::super::input::side(normal[i], shadow[i]);
+        }
     }
 
     /// `accumulate` on a CPU with AVX2, FMA and POPCNT.
