@@ -328,12 +328,14 @@ pub(super) mod avx2 {
 #[cfg(test)]
 mod tests {
     use super::super::packed::accumulate_one_by_one;
+    use super::super::{SKYLIT_MIN, SUNLIT_MIN};
     use super::*;
 
     /// A capture with the cases of the usable-pixel rule and the rows: background (c < 0) and
     /// c exactly 0 or -0 (fully occluded: usable), NaN and infinities in each stored value,
     /// c and s outside [0, 1], albedo below and exactly at the floor in one channel, radiance
-    /// at the clip level, normals facing away from the sun, negative bounce light.
+    /// at the clip level, normals facing away from the sun, negative bounce light, a sky column
+    /// and a sun term exactly on their thresholds.
     struct Capture {
         surface: Vec<[f32; 8]>,
         radiance: Vec<[f32; 4]>,
@@ -352,6 +354,15 @@ mod tests {
         };
         let mut c = Capture { surface: vec![], radiance: vec![], shadow: vec![], bounce: vec![] };
         let bad = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY];
+        // Values on the thresholds under the test's sun: a sky column of exactly `SKYLIT_MIN`, a
+        // sun term of exactly `SUNLIT_MIN` (f32 products found by search).
+        let exact = |w: f32, target: f32| {
+            let near = (target / w).to_bits();
+            (near - 64..near + 64).map(f32::from_bits).find(|&x| w * x == target).expect("an exact product")
+        };
+        let l = glam::Vec3::new(0.3, 0.8, -0.2).normalize().to_array();
+        let skylit_c = exact(0.5 * crate::model::INV_PI, SKYLIT_MIN);
+        let sunlit_s = exact(crate::model::cos_incidence_unit([0.0, 1.0, 0.0], l), SUNLIT_MIN);
         for i in 0..n {
             let nrm = glam::Vec3::new(u() - 0.5, u() - 0.3, u() - 0.5).normalize();
             let mut p = [u(), u(), u(), u() * 1.2 - 0.1, nrm.x, nrm.y, nrm.z, 0.0];
@@ -374,6 +385,8 @@ mod tests {
                 11 => p[3] = 0.0,
                 12 => p[3] = -0.0,
                 13 => b[j % 2][j % 3] = -0.05,
+                14 => (p, b[0]) = ([0.5, 0.5, 0.5, skylit_c, nrm.x, nrm.y, nrm.z, 0.0], [0.0; 4]),
+                15 => (p[4], p[5], p[6], s) = (0.0, 1.0, 0.0, sunlit_s),
                 _ => {}
             }
             c.surface.push(p);
