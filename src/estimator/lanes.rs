@@ -328,6 +328,7 @@ pub(super) mod avx2 {
 #[cfg(test)]
 mod tests {
     use super::super::packed::accumulate_one_by_one;
+    use super::super::test_values::{exact_factor, uniform};
     use super::super::{SKYLIT_MIN, SUNLIT_MIN};
     use super::*;
 
@@ -344,25 +345,14 @@ mod tests {
     }
 
     fn capture(n: usize) -> Capture {
-        // A small deterministic generator (no dependency): values in [0, 1).
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut u = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut u = uniform(0x9e37_79b9_7f4a_7c15);
         let mut c = Capture { surface: vec![], radiance: vec![], shadow: vec![], bounce: vec![] };
         let bad = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY];
         // Values on the thresholds under the test's sun: a sky column of exactly `SKYLIT_MIN`, a
-        // sun term of exactly `SUNLIT_MIN` (f32 products found by search).
-        let exact = |w: f32, target: f32| {
-            let near = (target / w).to_bits();
-            (near - 64..near + 64).map(f32::from_bits).find(|&x| w * x == target).expect("an exact product")
-        };
+        // sun term of exactly `SUNLIT_MIN`.
         let l = glam::Vec3::new(0.3, 0.8, -0.2).normalize().to_array();
-        let skylit_c = exact(0.5 * crate::model::INV_PI, SKYLIT_MIN);
-        let sunlit_s = exact(crate::model::cos_incidence_unit([0.0, 1.0, 0.0], l), SUNLIT_MIN);
+        let skylit_c = exact_factor(0.5 * crate::model::INV_PI, SKYLIT_MIN);
+        let sunlit_s = exact_factor(crate::model::cos_incidence_unit([0.0, 1.0, 0.0], l), SUNLIT_MIN);
         for i in 0..n {
             let nrm = glam::Vec3::new(u() - 0.5, u() - 0.3, u() - 0.5).normalize();
             let mut p = [u(), u(), u(), u() * 1.2 - 0.1, nrm.x, nrm.y, nrm.z, 0.0];

@@ -359,3 +359,24 @@ impl fmt::Display for Estimate {
         Ok(())
     }
 }
+
+/// Test inputs the estimator's unit tests share.
+#[cfg(test)]
+mod test_values {
+    /// A small deterministic generator (xorshift, no dependency) from `state`: values in [0, 1).
+    pub(super) fn uniform(mut state: u64) -> impl FnMut() -> f32 {
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        }
+    }
+
+    /// The f32 x with `w * x == target` exactly, found near target / w: a product exactly on a
+    /// threshold.
+    pub(super) fn exact_factor(w: f32, target: f32) -> f32 {
+        let near = (target / w).to_bits();
+        (near - 64..near + 64).map(f32::from_bits).find(|&x| w * x == target).expect("an exact product")
+    }
+}

@@ -127,7 +127,7 @@ pub(super) fn one_by_one(ctx: &Ctx<'_>, shift: &[(f64, f64); 3], rows: std::ops:
                 let Some(r) = px.row(k, ctx.opt) else { continue };
                 let (a, b) = (r.a as f64, r.b as f64);
                 let y = r.y as f64 - p * a - q * b;
-                raw.parts[k].push_y(r, y, key);
+                raw.parts[k].push_yw(r, y, key, 1.0);
                 raw.occluded[k].push(a, b, px.occluded_column(k) as f64, y);
             }
         }
@@ -139,6 +139,7 @@ pub(super) fn one_by_one(ctx: &Ctx<'_>, shift: &[(f64, f64); 3], rows: std::ops:
 mod tests {
     use super::super::input::{BounceInput, EstimateInput};
     use super::super::sums::residual_pixels;
+    use super::super::test_values::{exact_factor, uniform};
     use super::super::{context, EstimateOptions, SKYLIT_MIN, SUNLIT_MIN};
     use super::*;
 
@@ -163,13 +164,7 @@ mod tests {
     const SUN: [f32; 3] = [0.3, 0.8, -0.2];
 
     fn capture(w: usize, h: usize, noise: f32, cases: bool) -> Capture {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut u = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut u = uniform(0x2545_f491_4f6c_dd1d);
         let l = glam::Vec3::from(SUN).normalize();
         let (la, ld) = ([0.3f32, 0.35, 0.4], [1.0f32, 0.85, 0.8]);
         let mut c = Capture {
@@ -197,14 +192,10 @@ mod tests {
             [1.0, 0.5, -1.0],
         ];
         // Values on the thresholds: a sky column of exactly `SKYLIT_MIN`, a sun term of exactly
-        // `SUNLIT_MIN` (f32 products found by search).
-        let exact = |w: f32, target: f32| {
-            let near = (target / w).to_bits();
-            (near - 64..near + 64).map(f32::from_bits).find(|&x| w * x == target).expect("an exact product")
-        };
+        // `SUNLIT_MIN`.
         let up = [0.0f32, 1.0, 0.0];
-        let skylit_c = exact(0.5 * crate::model::INV_PI, SKYLIT_MIN);
-        let sunlit_s = exact(crate::model::cos_incidence(up, l.to_array()), SUNLIT_MIN);
+        let skylit_c = exact_factor(0.5 * crate::model::INV_PI, SKYLIT_MIN);
+        let sunlit_s = exact_factor(crate::model::cos_incidence(up, l.to_array()), SUNLIT_MIN);
         for i in 0..w * h {
             let (x, y) = (i % w, i / w);
             let mut n = (glam::Vec3::new(u() - 0.5, u() - 0.2, u() - 0.5).normalize() * (0.5 + 1.5 * u())).to_array();

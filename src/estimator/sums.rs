@@ -56,20 +56,26 @@ impl Sums {
 
     #[inline]
     pub(super) fn push_unweighted(&mut self, r: Row) {
-        self.push_y(r, r.y as f64);
+        self.push_yw(r, r.y as f64, 1.0);
     }
 
-    /// Unweighted, with the observation `y` given in f64 (the slice pass's shifted y, `slice_pass`).
+    pub(super) fn push(&mut self, r: Row, w: f64) {
+        self.push_yw(r, r.y as f64, w);
+    }
+
+    /// Row `r` with weight `w` and the observation `y` given in f64 (the slice pass's shifted
+    /// y, `slice_pass`; else `r.y`). A weight of 1 multiplies exactly: unweighted sums are the
+    /// same bits as without it.
     #[inline]
-    pub(super) fn push_y(&mut self, r: Row, y: f64) {
+    pub(super) fn push_yw(&mut self, r: Row, y: f64, w: f64) {
         let (a, b) = (r.a as f64, r.b as f64);
-        self.aa += a * a;
-        self.ab += a * b;
-        self.bb += b * b;
-        self.ay += a * y;
-        self.by += b * y;
-        self.yy += y * y;
-        self.wsum += 1.0;
+        self.aa += w * a * a;
+        self.ab += w * a * b;
+        self.bb += w * b * b;
+        self.ay += w * a * y;
+        self.by += w * b * y;
+        self.yy += w * y * y;
+        self.wsum += w;
         self.n += 1;
         self.sunlit += (r.lit > SUNLIT_MIN) as usize;
         self.skylit += (r.a > SKYLIT_MIN) as usize;
@@ -96,20 +102,6 @@ impl Sums {
         let rss = self.yy - cross + quad;
         let scale = self.yy.abs() + cross.abs() + quad.abs();
         (rss.is_finite() && rss >= 1e-6 * scale).then_some(rss).or((scale == 0.0).then_some(0.0))
-    }
-
-    pub(super) fn push(&mut self, r: Row, w: f64) {
-        let (a, b, y) = (r.a as f64, r.b as f64, r.y as f64);
-        self.aa += w * a * a;
-        self.ab += w * a * b;
-        self.bb += w * b * b;
-        self.ay += w * a * y;
-        self.by += w * b * y;
-        self.yy += w * y * y;
-        self.wsum += w;
-        self.n += 1;
-        self.sunlit += (r.lit > SUNLIT_MIN) as usize;
-        self.skylit += (r.a > SKYLIT_MIN) as usize;
     }
 }
 
@@ -140,29 +132,21 @@ impl Default for Parts {
 impl Parts {
     #[inline]
     pub(super) fn push(&mut self, r: Row, key: Key, w: f64) {
-        self.tiles[key.tile()].push(r, w);
-        if r.lit == 0.0 {
-            // Fully in shadow (or facing away from the sun): La alone.
-            self.shade.push(r, w);
-        } else if r.lit > SUNLIT_MIN {
-            self.sunlit[key.class()].push(r, w);
-        }
-        if key.edge() {
-            self.edge.push(r, w);
-        }
+        self.push_yw(r, r.y as f64, key, w);
     }
 
-    /// `push` unweighted, with the observation `y` given in f64 (`Sums::push_y`).
+    /// `push` with the observation `y` given in f64 (`Sums::push_yw`).
     #[inline]
-    pub(super) fn push_y(&mut self, r: Row, y: f64, key: Key) {
-        self.tiles[key.tile()].push_y(r, y);
+    pub(super) fn push_yw(&mut self, r: Row, y: f64, key: Key, w: f64) {
+        self.tiles[key.tile()].push_yw(r, y, w);
         if r.lit == 0.0 {
-            self.shade.push_y(r, y);
+            // Fully in shadow (or facing away from the sun): La alone.
+            self.shade.push_yw(r, y, w);
         } else if r.lit > SUNLIT_MIN {
-            self.sunlit[key.class()].push_y(r, y);
+            self.sunlit[key.class()].push_yw(r, y, w);
         }
         if key.edge() {
-            self.edge.push_y(r, y);
+            self.edge.push_yw(r, y, w);
         }
     }
 
