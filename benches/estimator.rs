@@ -8,7 +8,7 @@
 
 use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
-use sunsky::estimator::{estimate, estimate_packed, pack_surface, EstimateInput, EstimateOptions, Method, PackedInput};
+use sunsky_model::estimator::{estimate, estimate_packed, pack_surface, EstimateInput, EstimateOptions, Method, PackedInput};
 
 struct Synthetic {
     albedo: Vec<[f32; 3]>,
@@ -74,11 +74,11 @@ fn bench(c: &mut Criterion) {
         height: h,
         albedo: &s.albedo,
         normal: &s.normal,
-        shadow: &s.shadow,
-        ambient: &s.ambient,
+        sun_shadow: &s.shadow,
+        sky_visibility: &s.ambient,
         radiance: &s.radiance,
         depth: None,
-        bounce: None,
+        terms: None,
         sun_direction: [0.3, 0.7, 0.5],
         up: [0.0, 1.0, 0.0],
     };
@@ -105,7 +105,7 @@ fn bench(c: &mut Criterion) {
         sun_up: true,
         width: 0,
         row_step: 1,
-        bounce: None,
+        terms: None,
     };
     let loop_opts = EstimateOptions { method: Method::Plain, threads: 1, ..Default::default() };
     g.bench_with_input(BenchmarkId::new("Packed", "1-thread"), &loop_opts, |b, o| {
@@ -141,7 +141,7 @@ fn packed_layout<'a>(p: &PackedInput<'a>) -> Vec<&'a [f32]> {
 fn fractions(input: &EstimateInput<'_>, packed: &PackedInput<'_>) {
     use std::time::Instant;
     let px = input.albedo.len() as f64;
-    let slices = [input.albedo.as_flattened(), input.normal.as_flattened(), input.shadow, input.ambient];
+    let slices = [input.albedo.as_flattened(), input.normal.as_flattened(), input.sun_shadow, input.sky_visibility];
     let slice_bytes: Vec<&[f32]> = slices.into_iter().chain([input.radiance.as_flattened()]).collect();
     let packed_bytes = packed_layout(packed);
     let one = |method| EstimateOptions { method, threads: 1, ..Default::default() };

@@ -1,3 +1,8 @@
+//! `sunsky`: the command line. It parses flags (`cli`, one file per command) and calls the
+//! library crates; nothing else lives here (docs/architecture.md).
+
+mod cli;
+
 use clap::Parser;
 
 fn main() {
@@ -6,12 +11,12 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let cli = sunsky::cli::Cli::parse();
-    match sunsky::cli::run(cli) {
+    let cli = cli::Cli::parse();
+    match cli::run(cli) {
         Ok(outcome) => std::process::exit(outcome.code()),
         Err(e) => {
             eprintln!("error: {e:#}");
-            std::process::exit(sunsky::cli::Outcome::ERROR);
+            std::process::exit(cli::Outcome::ERROR);
         }
     }
 }

@@ -33,7 +33,7 @@ pub struct BenchArgs {
     /// How captures reach the estimator: zero-copy where the device can (auto), zero-copy (an
     /// error where it cannot), or copied.
     #[arg(long, value_name = "PATH", default_value = "auto")]
-    pub capture_path: crate::renderer::CapturePath,
+    pub capture_path: sunsky_render::renderer::CapturePath,
     /// A further loop, N lights with captures copied, takes turns over the same frames: the
     /// capture path against copying, in one run.
     #[arg(long)]
@@ -52,11 +52,11 @@ pub struct BenchArgs {
 }
 
 pub(super) fn bench(a: BenchArgs) -> Result<()> {
-    use crate::bench::{run, BenchSettings};
+    use sunsky_jobs::bench::{run, BenchSettings};
     check_lights("lights", a.lights)?;
     let scene_path = a.scene.clone().unwrap_or_else(default_scene);
     let scene = load_scene(&scene_path)?;
-    let object = crate::insert::sphere_at_spot(&scene)?;
+    let object = sunsky_render::insert::sphere_at_spot(&scene)?;
     let s = BenchSettings {
         width: a.width,
         height: a.height,
@@ -111,7 +111,7 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
             .into_iter()
             .chain(copied.into_iter().flatten().map(|c| (c, true)))
         {
-            let q = |p| crate::bench::quantile(&c.segment_fps, p);
+            let q = |p| sunsky_jobs::bench::quantile(&c.segment_fps, p);
             println!(
                 "  N={:<4} capture {:<10}  {:6.1} FPS ({:.1}-{:.1}), frame ms p50 {:.1} p99 {:.1}, captures {} skipped {}, estimate {:.1} ms",
                 c.lights,
@@ -132,7 +132,7 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
             );
         }
         let spread = |v: &[f64]| {
-            let q = |p| crate::bench::quantile(v, p);
+            let q = |p| sunsky_jobs::bench::quantile(v, p);
             format!("{} ratios, median {:.3}, quartiles {:.3}-{:.3}", v.len(), q(0.5), q(0.25), q(0.75))
         };
         println!("  capture on / off (within a run):     {}", spread(&r.capture_ratios));

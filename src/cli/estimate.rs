@@ -20,7 +20,7 @@ pub struct EstimateArgs {
     /// over 512x512, at most 2048x2048 samples; 1: one pixel-centre sample, for images that were
     /// point-sampled, as sunsky's own camera view is).
     #[arg(long, value_name = "K|auto", default_value = "auto", requires = "photo", allow_hyphen_values = true)]
-    pub footprint: crate::insert::photo::Footprint,
+    pub footprint: sunsky_render::photo::Footprint,
     #[command(flatten)]
     pub bounce: super::insert::BounceArgs,
     #[command(flatten)]
@@ -32,8 +32,8 @@ pub struct EstimateArgs {
     /// 20-degree cone around the given sun (a clock or heading error), `scratch` the whole
     /// sky. The estimate then uses the direction found; where the shadows do not determine it,
     /// the status says so. Needs the twin: photo mode has it; a capture folder needs --scene.
-    #[arg(long, value_name = "refine|scratch", value_parser = ["refine", "scratch"])]
-    pub sun_search: Option<String>,
+    #[arg(long, value_name = "refine|scratch")]
+    pub sun_search: Option<sunsky_render::sun_search::SunSearchMode>,
     /// A capture folder's twin, for --sun-search (the scene file whose camera the capture was
     /// rendered from): the search renders its sun shadow at each candidate, and the capture's
     /// `s` is replaced by the twin's at the sun found.
@@ -76,103 +76,37 @@ pub struct EstimateArgs {
     pub device: DeviceArgs,
 }
 
-/// What photo mode adds to the estimate's input: the device, the footprint, the bounce light of
-/// each order 1..=K (`--bounces`, for the choice) and the scene (for the engine light's probe).
-struct PhotoMode {
-    core: std::sync::Arc<VulkanCore>,
-    /// `--sun-search`: what it found (the view was rendered with its direction when determined).
-    sun_search: Option<crate::sun_search::SunSearchResult>,
-    footprint: u32,
-    orders: Vec<crate::capture::BounceColumns>,
-    coarse: Option<crate::insert::photo::CoarseView>,
-    /// The scene, with the sun and sky the estimate used.
-    scene: crate::scene::Scene,
-    /// `--sky`: the sky's shape in the model, and why.
-    sky: crate::insert::sky_choice::SkyChoiceReport,
+/// Photo mode's request from the flags (`photo::PhotoRequest`, which the C ABI fills too).
+fn photo_request(a: &EstimateArgs, opts: &sunsky_model::estimator::EstimateOptions) -> sunsky_render::photo::PhotoRequest {
+    let d = sunsky_render::photo::PhotoRequest::default();
+    sunsky_render::photo::PhotoRequest {
+        config: RenderConfig { shadow_res: a.shadow_res, ref_shadow_res: a.shadow_res, ..d.config },
+        lights: a.lights,
+        footprint: a.footprint,
+        bounce: a.bounce.settings(),
+        sky: a.sky.sky,
+        sun_search: a.sun_search,
+        estimate: opts.clone(),
+    }
 }
 
-/// Photo mode's input: the scene's digital view rendered at the photo's size, with the photo
-/// as its camera view (`estimate_io::read_photo`).
-fn photo_input(
+/// Photo mode: the estimate from the photo (`PhotoRequest::estimate`), with the device it ran on.
+fn photo_estimate(
     a: &EstimateArgs,
     photo_path: &Path,
-    opts: &crate::estimator::EstimateOptions,
-) -> Result<(crate::estimate_io::LoadedInput, PhotoMode)> {
-    let mut scene = load_scene(&a.dir)?;
+    opts: &sunsky_model::estimator::EstimateOptions,
+) -> Result<(std::sync::Arc<VulkanCore>, sunsky_render::photo::PhotoEstimate)> {
+    let scene = load_scene(&a.dir)?;
     check_lights("--lights", a.lights)?;
-    let photo = crate::estimate_io::read_photo(photo_path, a.exposure)?;
-    let config = RenderConfig {
-        width: photo.width,
-        height: photo.height,
-        shadow_res: a.shadow_res,
-        ref_shadow_res: a.shadow_res,
-        batch_layers: 32,
-        ..Default::default()
-    };
-    config.check().map_err(|e| {
+    let photo = sunsky_io::estimate_io::read_photo(photo_path, a.exposure)?;
+    let request = photo_request(a, opts);
+    // Before the device starts: bad settings fail fast, naming the flag and the photo.
+    request.config_for(&photo).map_err(|e| {
         anyhow::anyhow!("{} (the photo {} is {}x{})", e.for_flag(), photo_path.display(), photo.width, photo.height)
     })?;
-    let footprint = a.footprint.resolve(photo.width, photo.height);
     let core = start_device(&a.device)?;
-    let bounce = a.bounce.settings();
-    let cfg = bounce.bounces.config(bounce.directions, bounce.res);
-    cfg.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
-    let radiance = photo.estimate_radiance();
-    let sun_search = match a.sun_search.as_deref() {
-        None => None,
-        Some(mode) => {
-            let settings = crate::sun_search::SunSearchSettings::for_mode(mode, scene.sun_direction);
-            let (view, _) = crate::insert::photo::digital_view(&core, &scene, &config, a.lights, footprint, None)?;
-            let found = crate::sun_search::search(
-                &core,
-                &scene,
-                &config,
-                footprint,
-                &view,
-                &radiance,
-                photo.clip_level,
-                &settings,
-                &mut |m| eprintln!("{m}"),
-            )?;
-            if found.determined {
-                scene.sun_direction = Vec3::from(found.direction);
-            }
-            Some(found)
-        }
-    };
-    // The sky's shape: fixed, or chosen by fitting the photo under each candidate.
-    let (mut capture, orders, sky) = match a.sky.sky.fixed(&scene) {
-        Some(model) => {
-            scene.sky = model;
-            let (c, o) = crate::insert::photo::digital_view(&core, &scene, &config, a.lights, footprint, Some(cfg))?;
-            (c, o, crate::insert::sky_choice::SkyChoiceReport::fixed(a.sky.sky, model))
-        }
-        None => {
-            let chosen = crate::insert::sky_choice::choose_sky(
-                &core,
-                &scene,
-                &config,
-                a.lights,
-                footprint,
-                bounce,
-                &radiance,
-                photo.clip_level,
-                opts,
-                &mut |m| eprintln!("{m}"),
-            )?;
-            scene.sky = chosen.model;
-            (chosen.view, chosen.orders, chosen.report)
-        }
-    };
-    let coarse = if bounce.coarse_check {
-        crate::insert::photo::CoarseView::render(&core, &scene, &config, a.lights, footprint, cfg)?
-    } else {
-        None
-    };
-    capture.radiance = radiance;
-    capture.meta.truth = None;
-    let loaded = crate::estimate_io::LoadedInput { capture, clip_level: photo.clip_level, layout: "photo" };
-    Ok((loaded, PhotoMode { core, sun_search, footprint, orders, coarse, scene, sky }))
+    let found = request.estimate(&core, &scene, &photo, &mut |m| eprintln!("{m}"))?;
+    Ok((core, found))
 }
 
 /// `--sun-search` on a capture folder with its twin (`--scene`): the search scores candidates on
@@ -180,13 +114,13 @@ fn photo_input(
 /// then become the twin's at the sun found (where the shadows determine one).
 fn folder_sun_search(
     a: &EstimateArgs,
-    mode: &str,
+    mode: sunsky_render::sun_search::SunSearchMode,
     scene_path: &Path,
-    loaded: &mut crate::estimate_io::LoadedInput,
-) -> Result<(std::sync::Arc<VulkanCore>, crate::sun_search::SunSearchResult)> {
+    loaded: &mut sunsky_io::estimate_io::LoadedInput,
+) -> Result<(std::sync::Arc<VulkanCore>, sunsky_render::sun_search::SunSearchResult)> {
     let mut scene = load_scene(scene_path)?;
     let c = &mut loaded.capture;
-    if c.bounce.is_some() {
+    if c.terms.is_some() {
         // Its sun's bounce light (bounce_sun.exr) was made for the capture's sun.
         bail!(
             "--sun-search: the capture {} carries bounce light (bounce_sky.exr, bounce_sun.exr) made for its own sun; search a capture without it",
@@ -208,7 +142,7 @@ fn folder_sun_search(
     })?;
     let core = start_device(&a.device)?;
     // The twin must show what the capture shows: their foregrounds agree (one light: s alone).
-    let twin = |scene: &crate::scene::Scene| crate::insert::photo::digital_view(&core, scene, &config, 1, 1, None);
+    let twin = |scene: &sunsky_io::scene::Scene| sunsky_render::photo::digital_view(&core, scene, &config, 1, 1, None);
     let (view, _) = twin(&scene)?;
     let n = c.radiance.len();
     let agree = (0..n).filter(|&i| view.is_foreground(i) == c.is_foreground(i)).count();
@@ -220,8 +154,8 @@ fn folder_sun_search(
             100.0 * agree as f64 / n.max(1) as f64
         );
     }
-    let settings = crate::sun_search::SunSearchSettings::for_mode(mode, scene.sun_direction);
-    let found = crate::sun_search::search(
+    let settings = sunsky_render::sun_search::SunSearchSettings::for_mode(mode, scene.sun_direction);
+    let found = sunsky_render::sun_search::search(
         &core,
         &scene,
         &config,
@@ -235,14 +169,14 @@ fn folder_sun_search(
     if found.determined {
         scene.sun_direction = Vec3::from(found.direction);
         let (at, _) = twin(&scene)?;
-        c.shadow = at.shadow;
+        c.sun_shadow = at.sun_shadow;
         c.meta.sun_direction = found.direction;
     }
     Ok((core, found))
 }
 
 pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
-    use crate::estimator::{EstimateOptions, Method};
+    use sunsky_model::estimator::{EstimateOptions, Method};
     let sun_dir = match &a.sun_dir {
         Some(s) => {
             let v = parse_triple(s, "--sun-dir")?;
@@ -270,56 +204,57 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
         threads: a.threads,
         ..Default::default()
     };
-    let (loaded, photo_mode) = match &a.photo {
+    // Photo mode: the whole request (the sun, the sky, the digital view, the check, the fit);
+    // a folder: its estimate, after a sun search with its twin when asked.
+    let t0 = Instant::now();
+    let context = || format!("estimating from {}", a.dir.display());
+    let (loaded, photo_mode, fit, folder_search) = match &a.photo {
         Some(photo) => {
-            let (loaded, m) = photo_input(&a, photo, &opts)?;
-            (loaded, Some(m))
+            let (core, found) = photo_estimate(&a, photo, &opts).with_context(context)?;
+            let fit = sunsky_render::photo::BounceFit {
+                estimate: found.estimate.clone(),
+                bounces: found.bounces,
+                choice: found.bounce_choice.clone(),
+            };
+            let loaded = sunsky_io::estimate_io::LoadedInput {
+                capture: found.capture.clone(),
+                clip_level: None,
+                layout: "photo",
+            };
+            (loaded, Some((core, found)), fit, None)
         }
         None => {
-            let io = crate::estimate_io::InputOptions {
+            let io = sunsky_io::estimate_io::InputOptions {
                 sun_dir,
                 radiance: a.radiance.clone(),
                 exposure: a.exposure,
                 linear: a.linear,
                 srgb: a.srgb,
             };
-            (crate::estimate_io::load(&a.dir, &io)?, None)
+            let mut loaded = sunsky_io::estimate_io::load(&a.dir, &io)?;
+            let folder_search = match (a.sun_search, &a.scene) {
+                (Some(mode), Some(scene)) => Some(folder_sun_search(&a, mode, scene, &mut loaded)?),
+                _ => None,
+            };
+            let opts = EstimateOptions { clip_level: loaded.clip_level, ..opts.clone() };
+            let mut fit = sunsky_render::photo::fit_bounces(&loaded.capture.estimate_input(), &[], a.bounce.bounces, &opts)
+                .with_context(context)?;
+            if let Some((_, found)) = &folder_search {
+                found.flag(&mut fit.estimate);
+            }
+            (loaded, None, fit, folder_search)
         }
-    };
-    let mut loaded = loaded;
-    let folder_search = match (&a.sun_search, &a.photo, &a.scene) {
-        (Some(mode), None, Some(scene)) => Some(folder_sun_search(&a, mode, scene, &mut loaded)?),
-        _ => None,
     };
     let c = &loaded.capture;
-    let footprint = photo_mode.as_ref().map(|m| m.footprint);
-    let opts = EstimateOptions { clip_level: loaded.clip_level, ..opts };
-    let input = c.estimate_input();
-    let t0 = Instant::now();
-    let context = || format!("estimating from {}", a.dir.display());
-    // Photo mode: the bounce light `--bounces` asks for (auto and 0 compare the candidates).
-    let orders = photo_mode.as_ref().map_or(&[][..], |m| &m.orders[..]);
-    let mut fit = crate::insert::photo::fit_bounces(&input, orders, a.bounce.bounces, &opts).with_context(context)?;
-    if let Some(coarse) = photo_mode.as_ref().and_then(|m| m.coarse.as_ref()) {
-        coarse.check(&mut fit, &c.radiance, &opts).with_context(context)?;
-    }
-    let sun_search = photo_mode.as_ref().and_then(|m| m.sun_search.as_ref()).or(folder_search.as_ref().map(|f| &f.1));
-    // A sun the shadows do not determine: the estimate used the scene's, and says so.
-    if let Some(why) = sun_search.and_then(|r| r.reason.clone()) {
-        let e = &mut fit.estimate;
-        if !e.degenerate {
-            e.uncertain = true;
-        }
-        let why = format!("sun search: {why}; the scene's sun was used");
-        e.reason = Some(e.reason.take().map_or(why.clone(), |r| format!("{r}; {why}")));
-    }
+    let footprint = photo_mode.as_ref().map(|(_, m)| m.footprint);
+    let sun_search = photo_mode.as_ref().and_then(|(_, m)| m.sun_search.as_ref()).or(folder_search.as_ref().map(|f| &f.1));
     let (est, bounces, choice) = (fit.estimate, fit.bounces, fit.choice);
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     // With bounce light, the engine light's SH is a light probe at the scene's [object] spot
     // (the sky as it sees it and the light the twin reflects onto it); else the open sky.
     let probe = match &photo_mode {
-        Some(m) if a.json && bounces > 0 => {
-            Some(crate::insert::photo::engine_probe(&m.core, &m.scene, a.bounce.settings(), bounces)?)
+        Some((core, m)) if a.json && bounces > 0 => {
+            Some(sunsky_render::photo::engine_probe(core, &m.scene, a.bounce.settings(), bounces)?)
         }
         _ => None,
     };
@@ -331,13 +266,13 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
         let (la, ld) = (est.la().map(|v| v.unwrap_or(0.0) as f32), est.ld().map(|v| v.unwrap_or(0.0) as f32));
         let (sun, up) = (Vec3::from(c.meta.sun_direction), c.meta.up.map_or(Vec3::Y, Vec3::from));
         // The sky model the estimate used (uniform outside photo mode).
-        let sky = photo_mode.as_ref().map_or(crate::sky::SkyModel::Uniform, |m| m.scene.sky);
+        let sky = photo_mode.as_ref().map_or(sunsky_model::sky::SkyModel::Uniform, |(_, m)| m.scene.sky);
         let engine = match &probe {
-            Some(p) => crate::engine_light::EngineLight::with_probe(la, ld, sun, up, p, sky, sun),
-            None => crate::engine_light::EngineLight::with_sky(la, ld, sun, up, sky, sun),
+            Some(p) => sunsky_model::engine_light::EngineLight::with_probe(la, ld, sun, up, p, sky, sun),
+            None => sunsky_model::engine_light::EngineLight::with_sky(la, ld, sun, up, sky, sun),
         };
         let ch = &est.channels;
-        let pick = |f: fn(&crate::estimator::ChannelEstimate) -> Option<f64>| [f(&ch[0]), f(&ch[1]), f(&ch[2])];
+        let pick = |f: fn(&sunsky_model::estimator::ChannelEstimate) -> Option<f64>| [f(&ch[0]), f(&ch[1]), f(&ch[2])];
         let mut j = serde_json::json!({
             "La": est.la(),
             "Ld": est.ld(),
@@ -370,7 +305,7 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             "bounces": bounces,
             "bounces_choice": choice,
             // Photo mode: the sky's shape in the model (--sky) and why; null otherwise.
-            "sky": photo_mode.as_ref().map(|m| &m.sky),
+            "sky": photo_mode.as_ref().map(|(_, m)| &m.sky),
             "solve_ms": ms,
             // The estimate as AR engines take light (terms not estimated as 0): see engine_light.
             "engine": engine,
@@ -404,7 +339,7 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             None if bounces > 0 => println!("bounce light: {bounces} bounces"),
             None => {}
         }
-        if let Some(m) = &photo_mode {
+        if let Some((_, m)) = &photo_mode {
             println!("sky: {} ({})", m.sky.chosen, m.sky.reason);
         }
         if let Some(r) = sun_search {
@@ -418,9 +353,9 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
                 r.moved_deg.map_or(String::new(), |m| format!(", {m:.2} deg from the scene's sun"))
             );
         }
-        if let Some(m) = &photo_mode {
+        if let Some((_, m)) = &photo_mode {
             // The largest move of each term, relative, in the coarse view (in ±stderr already).
-            let most = |d: fn(&crate::estimator::ChannelEstimate) -> (Option<f64>, Option<f64>)| {
+            let most = |d: fn(&sunsky_model::estimator::ChannelEstimate) -> (Option<f64>, Option<f64>)| {
                 est.channels
                     .iter()
                     .filter_map(|c| d(c).0.zip(d(c).1))
@@ -428,11 +363,11 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
                     .reduce(f64::max)
                     .map_or("n/a".to_string(), |x| format!("{:.2} %", 100.0 * x))
             };
-            match &m.coarse {
-                Some(cv) => println!(
+            match m.coarse {
+                Some((lights, shadow_res)) => println!(
                     "discretization check: with {} lights and {}^2 shadow maps (half of each, bounce maps too) La moves {}, Ld {} (in ±stderr)",
-                    cv.lights,
-                    cv.shadow_res,
+                    lights,
+                    shadow_res,
                     most(|c| (c.la_discretization, c.la)),
                     most(|c| (c.ld_discretization, c.ld)),
                 ),
@@ -450,8 +385,8 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             println!("rel.err La {}  Ld {}", f(rel(est.la(), t.la)), f(rel(est.ld(), t.ld)));
         }
     }
-    if let Some(m) = &photo_mode {
-        validation_clean(&m.core)?;
+    if let Some((core, _)) = &photo_mode {
+        validation_clean(core)?;
     }
     if let Some((core, _)) = &folder_search {
         validation_clean(core)?;

@@ -1,7 +1,7 @@
 //! `sunsky eval`: the thesis's evaluation protocols.
 
 use super::*;
-use crate::insert::photo::Footprint;
+use sunsky_render::photo::Footprint;
 
 #[derive(Args, Debug)]
 pub struct EvalArgs {
@@ -17,7 +17,7 @@ pub struct EvalArgs {
     pub ref_lights: u32,
     /// Only these protocols (comma-separated or repeated; default: all four).
     #[arg(long, value_name = "NAME", value_delimiter = ',')]
-    pub protocol: Vec<crate::eval::Protocol>,
+    pub protocol: Vec<sunsky_jobs::eval::Protocol>,
     /// Only these scenes (wall_holes, statue, wall_roof, bricks; default: each protocol's).
     #[arg(long, value_name = "NAME", value_delimiter = ',')]
     pub scene: Vec<String>,
@@ -49,7 +49,7 @@ pub struct EvalArgs {
     /// With --path-traced: bounces of light off the twin (docs/bounce-light.md): auto (0 to 3
     /// per photo, by held-out residual), or K (0: none; the baseline without bounce light).
     #[arg(long, value_name = "K|auto", default_value = "auto", requires = "path_traced", allow_hyphen_values = true)]
-    pub bounces: crate::insert::photo::Bounces,
+    pub bounces: sunsky_render::photo::Bounces,
     /// With --path-traced: only the comparison against the path tracer (no own-model protocols,
     /// no report.html).
     #[arg(long, requires = "path_traced")]
@@ -62,7 +62,7 @@ pub struct EvalArgs {
 }
 
 pub(super) fn eval(a: EvalArgs) -> Result<()> {
-    use crate::eval::{report, run, validate, EvalSettings, Protocol};
+    use sunsky_jobs::eval::{report, run, validate, EvalSettings, Protocol};
     let scene_dir =
         a.scenes.clone().unwrap_or_else(|| default_scene().parent().map(Path::to_path_buf).unwrap_or_default());
     let s = EvalSettings {
@@ -78,10 +78,10 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
     };
     validate(&s)?;
     if let Some(dir) = &a.path_traced {
-        crate::eval::path_traced::check(&s, dir)?;
+        sunsky_jobs::eval::path_traced::check(&s, dir)?;
     }
-    crate::eval::charts::ensure_font()?;
-    crate::output::create_dir(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
+    sunsky_jobs::eval::charts::ensure_font()?;
+    sunsky_io::output::create_dir(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
     let core = start_device(&a.device)?;
     let bar = progress_bar(a.quiet, 1, "{spinner} [{elapsed_precise}] [{bar:30}] {percent}% eta {eta} {msg}");
     let mut files = vec![];
@@ -100,7 +100,7 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
         );
         let p = |x: f64| if x.is_finite() { format!("{:.2}%", 100.0 * x) } else { "missing".into() };
         let st =
-            |s: Option<crate::eval::Stat>| s.map_or("-".to_string(), |s| format!("{}/{}", p(s.median), p(s.worst)));
+            |s: Option<sunsky_jobs::eval::Stat>| s.map_or("-".to_string(), |s| format!("{}/{}", p(s.median), p(s.worst)));
         for r in &res.summary {
             println!(
                 "{:<14} {:>5} {:>17} {:>17} {:>17} {:>17}",
@@ -115,19 +115,19 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
     }
     if let Some(dir) = &a.path_traced {
         let n = *s.lights.iter().max().expect("validated: at least one");
-        let bounce = crate::insert::photo::BounceSettings { bounces: a.bounces, ..Default::default() };
-        let (results, metas) = crate::eval::path_traced::run(&core, &s, dir, n, a.footprint, bounce, &mut |what| {
+        let bounce = sunsky_render::photo::BounceSettings { bounces: a.bounces, ..Default::default() };
+        let (results, metas) = sunsky_jobs::eval::path_traced::run(&core, &s, dir, n, a.footprint, bounce, &mut |what| {
             bar.set_message(what.to_string())
         })?;
-        let md = crate::eval::path_traced::table(&results, &metas);
+        let md = sunsky_jobs::eval::path_traced::table(&results, &metas);
         let fp = footprints(a.footprint, &metas);
         let b = a.bounces;
         println!("\nagainst the path tracer (digital view N={n}, footprint {fp}, bounces {b}):\n{md}");
-        crate::output::write_file_named(
+        sunsky_io::output::write_file_named(
             &a.out.join("path-traced.md"),
             format!("# Against the path tracer (digital view N={n}, footprint {fp}, bounces {b})\n\n{md}"),
         )?;
-        crate::output::write_file_named(
+        sunsky_io::output::write_file_named(
             &a.out.join("path-traced.json"),
             serde_json::to_string_pretty(
                 &serde_json::json!({"lights": n, "footprint": fp, "bounces": b.to_string(), "references": metas, "results": results}),
@@ -135,12 +135,12 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
         )?;
         let report = a.out.join("report.md");
         if !a.path_traced_only {
-            let mut text = crate::output::read_input_text(&report, crate::output::MAX_TEXT_BYTES)?;
+            let mut text = sunsky_io::output::read_input_text(&report, sunsky_io::output::MAX_TEXT_BYTES)?;
             text.push_str(&format!(
                 "\n## Against the path tracer (second reference; digital view N={n}, footprint {}, bounces {b})\n\n{md}",
                 fp
             ));
-            crate::output::write_file_named(&report, text)?;
+            sunsky_io::output::write_file_named(&report, text)?;
         }
     }
     if !files.is_empty() {
@@ -150,7 +150,7 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
 }
 
 /// The footprint as asked and as resolved for the references' sizes: "auto (4)", "1".
-fn footprints(f: Footprint, metas: &[crate::eval::path_traced::ReferenceMeta]) -> String {
+fn footprints(f: Footprint, metas: &[sunsky_jobs::eval::path_traced::ReferenceMeta]) -> String {
     let mut ks: Vec<u32> = metas.iter().map(|m| f.resolve(m.width, m.height)).collect();
     ks.sort_unstable();
     ks.dedup();

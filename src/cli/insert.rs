@@ -9,12 +9,12 @@ pub struct BounceArgs {
     /// (0 to 3, the fewest whose held-out residual over image tiles is within 0.2 % of the
     /// best), or K; 0 fits without bounce light but says `uncertain` where the data prefer some.
     #[arg(long, value_name = "K|auto", default_value = "auto", requires = "photo", allow_hyphen_values = true)]
-    pub bounces: crate::insert::photo::Bounces,
+    pub bounces: sunsky_render::photo::Bounces,
     /// Photo mode: directions over the sphere of the bounce maps.
-    #[arg(long, value_name = "M", default_value_t = crate::renderer::BounceConfig::default().directions, allow_hyphen_values = true)]
+    #[arg(long, value_name = "M", default_value_t = sunsky_render::renderer::BounceConfig::default().directions, allow_hyphen_values = true)]
     pub bounce_directions: u32,
     /// Photo mode: texels a side of the bounce maps.
-    #[arg(long, value_name = "R", default_value_t = crate::renderer::BounceConfig::default().res, allow_hyphen_values = true)]
+    #[arg(long, value_name = "R", default_value_t = sunsky_render::renderer::BounceConfig::default().res, allow_hyphen_values = true)]
     pub bounce_res: u32,
     /// Photo mode: skip the discretization check (a second digital view with every
     /// discretization halved, whose estimate's difference joins the standard errors; it costs
@@ -24,8 +24,8 @@ pub struct BounceArgs {
 }
 
 impl BounceArgs {
-    pub fn settings(&self) -> crate::insert::photo::BounceSettings {
-        crate::insert::photo::BounceSettings {
+    pub fn settings(&self) -> sunsky_render::photo::BounceSettings {
+        sunsky_render::photo::BounceSettings {
             bounces: self.bounces,
             directions: self.bounce_directions,
             res: self.bounce_res,
@@ -43,7 +43,7 @@ pub struct SkyArgs {
     /// only where it lowers the held-out residual over image tiles by more than 2 %;
     /// `uniform`; or `hosek-wilkie:T` (T in 1..=10).
     #[arg(long, value_name = "scene|auto|uniform|hosek-wilkie:T", default_value = "scene", requires = "photo")]
-    pub sky: crate::insert::sky_choice::SkyArg,
+    pub sky: sunsky_render::photo::sky_choice::SkyArg,
 }
 
 /// The inserted object's flags (`insert`, `twin`).
@@ -104,7 +104,7 @@ pub struct InsertArgs {
     /// over 512x512, at most 2048x2048 samples; 1: one pixel-centre sample, for images that were
     /// point-sampled, as sunsky's own camera view is).
     #[arg(long, value_name = "K|auto", default_value = "auto", requires = "photo", allow_hyphen_values = true)]
-    pub footprint: crate::insert::photo::Footprint,
+    pub footprint: sunsky_render::photo::Footprint,
     #[command(flatten)]
     pub bounce: BounceArgs,
     #[command(flatten)]
@@ -112,6 +112,11 @@ pub struct InsertArgs {
     /// Photo mode: a photo of the scene with the object really there, to score the composite.
     #[arg(long, value_name = "FILE", requires = "photo")]
     pub truth: Option<PathBuf>,
+    /// Photo mode: find the sun from the photo's shadows first (`refine`: a 20-degree cone
+    /// around the scene's sun; `scratch`: the whole sky), as `estimate --sun-search` does; the
+    /// object is lit and its shadow cast from the sun found.
+    #[arg(long, value_name = "refine|scratch", requires = "photo")]
+    pub sun_search: Option<sunsky_render::sun_search::SunSearchMode>,
     /// Plain least squares for the estimate (default: robust).
     #[arg(long)]
     pub plain: bool,
@@ -125,10 +130,10 @@ pub struct InsertArgs {
 /// The object the flags name: kind, centre, radius and albedo (defaults: the scene's spot, a
 /// grey sphere). Shared by `insert` and `twin`.
 pub(super) fn object_choice(
-    scene: &crate::scene::Scene,
+    scene: &sunsky_io::scene::Scene,
     o: &ObjectArgs,
-) -> Result<(crate::insert::ObjectKind, Vec3, f32, [f32; 3])> {
-    use crate::insert::ObjectKind;
+) -> Result<(sunsky_render::insert::ObjectKind, Vec3, f32, [f32; 3])> {
+    use sunsky_render::insert::ObjectKind;
     let spot = scene.object_spot();
     let at = match o.at.as_deref() {
         Some(s) => Vec3::from(parse_triple(s, "--at")?),
@@ -155,7 +160,7 @@ pub(super) fn object_choice(
 }
 
 pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
-    use crate::insert::{run, InsertSettings};
+    use sunsky_render::insert::{run, InsertSettings};
     let scene_path = a.scene.clone().unwrap_or_else(default_scene);
     let scene = load_scene(&scene_path)?;
     let (object, at, radius, albedo) = object_choice(&scene, &a.object)?;
@@ -174,8 +179,8 @@ pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
         at,
         radius,
         albedo,
-        estimate: crate::estimator::EstimateOptions {
-            method: if a.plain { crate::estimator::Method::Plain } else { crate::estimator::Method::Robust },
+        estimate: sunsky_model::estimator::EstimateOptions {
+            method: if a.plain { sunsky_model::estimator::Method::Plain } else { sunsky_model::estimator::Method::Robust },
             ..Default::default()
         },
     };
@@ -199,7 +204,7 @@ pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
         let db = |x: Option<f64>| x.map_or("exact/empty".to_string(), |x| format!("{x:.1} dB"));
         println!("scene      {} on {}, {:.1} s", scene.name, core.device_name, t0.elapsed().as_secs_f64());
         println!("estimate   La {:.4?}  Ld {:.4?}", m.estimate.la, m.estimate.ld);
-        if m.fits.iter().any(|&f| f != crate::estimator::Fit::Both) {
+        if m.fits.iter().any(|&f| f != sunsky_model::estimator::Fit::Both) {
             println!("model      smaller model fitted ({:?}): {}", m.fits, m.fit_reason.clone().unwrap_or_default());
         }
         println!("truth      La {:.4?}  Ld {:.4?}", m.truth.la, m.truth.ld);
@@ -234,35 +239,41 @@ pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
 /// `insert --photo`: the composite into a photo, scored against `--truth` when given.
 fn insert_photo(
     a: &InsertArgs,
-    scene: &crate::scene::Scene,
+    scene: &sunsky_io::scene::Scene,
     scene_path: &Path,
-    settings: &crate::insert::InsertSettings,
+    settings: &sunsky_render::insert::InsertSettings,
     photo_path: &Path,
 ) -> Result<super::Outcome> {
-    let photo = crate::estimate_io::read_photo(photo_path, a.exposure)?;
-    let truth = a.truth.as_ref().map(|t| crate::estimate_io::read_photo(t, a.exposure)).transpose()?;
+    let photo = sunsky_io::estimate_io::read_photo(photo_path, a.exposure)?;
+    let truth = a.truth.as_ref().map(|t| sunsky_io::estimate_io::read_photo(t, a.exposure)).transpose()?;
     let mut check = settings.clone();
     check.config.width = photo.width;
     check.config.height = photo.height;
     check.check().map_err(|e| {
         anyhow::anyhow!("{} (the photo {} is {}x{})", e.for_flag(), photo_path.display(), photo.width, photo.height)
     })?;
+    // The one request the C ABI fills too (`photo::PhotoRequest`).
+    let request = sunsky_render::photo::PhotoRequest {
+        config: settings.config.clone(),
+        lights: settings.lights,
+        footprint: a.footprint,
+        bounce: a.bounce.settings(),
+        sky: a.sky.sky,
+        sun_search: a.sun_search,
+        estimate: settings.estimate.clone(),
+    };
+    let object = sunsky_render::photo::PhotoObject {
+        kind: settings.object.clone(),
+        at: settings.at,
+        radius: settings.radius,
+        albedo: settings.albedo,
+    };
     let core = start_device(&a.device)?;
     let t0 = Instant::now();
     let bar = if a.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
-    let res = crate::insert::photo::run_photo(
-        &core,
-        scene,
-        settings,
-        &photo,
-        a.exposure,
-        truth.as_ref(),
-        a.footprint,
-        a.bounce.settings(),
-        a.sky.sky,
-        &mut |step| bar.set_message(step.to_string()),
-    )
-    .with_context(|| format!("inserting into {} (scene {})", photo_path.display(), scene_path.display()))?;
+    let res = request
+        .insert(&core, scene, &object, &photo, truth.as_ref(), &mut |step| bar.set_message(step.to_string()))
+        .with_context(|| format!("inserting into {} (scene {})", photo_path.display(), scene_path.display()))?;
     bar.finish_and_clear();
     let files = res.write(&a.out)?;
     let m = &res.metrics;

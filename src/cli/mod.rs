@@ -22,15 +22,16 @@ pub use insert::InsertArgs;
 pub use render::RenderArgs;
 pub use run::RunArgs;
 pub use stability::StabilityArgs;
-pub use study::{StudyArgs, StudyCommand};
+pub use study::StudyArgs;
 pub use sun::SunArgs;
 pub use twin::TwinArgs;
 
-use crate::passes::shadow::ShadowPath;
-use crate::renderer::{FrameParams, RenderConfig, Renderer};
-use crate::scene::{load_scene, sun_direction_from_angles};
-use crate::settings::SettingError;
-use crate::vk::{CoreOptions, VulkanCore};
+use sunsky_gpu::passes::shadow::ShadowPath;
+use sunsky_render::renderer::{FrameParams, RenderConfig, Renderer};
+use sunsky_io::scene::load_scene;
+use sunsky_model::sun::sun_direction_from_angles;
+use sunsky_io::settings::SettingError;
+use sunsky_gpu::vk::{CoreOptions, VulkanCore};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use glam::Vec3;
@@ -139,7 +140,7 @@ fn flagged(e: SettingError) -> anyhow::Error {
 
 /// A hemisphere-light count given by `flag` (`settings::lights`).
 fn check_lights(flag: &'static str, n: u32) -> Result<()> {
-    crate::settings::lights(flag, n).map_err(flagged)
+    sunsky_io::settings::lights(flag, n).map_err(flagged)
 }
 
 /// The device for `a`'s choices.
@@ -205,7 +206,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::Estimate(a) => estimate::estimate(a),
         Command::Insert(a) => insert::insert(a),
         Command::Assets { out } => {
-            let files = crate::scene::procedural::write_assets(&out)
+            let files = sunsky_io::scene::procedural::write_assets(&out)
                 .with_context(|| format!("writing assets to {}", out.display()))?;
             for f in files {
                 println!("{}", out.join(f).display());
@@ -221,13 +222,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::Sun(a) => done(sun::sun(a)),
         Command::Devices(a) => {
             let core = start_device(&a)?;
-            println!(
-                "{} ({:?}, Vulkan {}.{})",
-                core.device_name,
-                core.device_type,
-                ash::vk::api_version_major(core.api_version),
-                ash::vk::api_version_minor(core.api_version)
-            );
+            println!("{}", core.describe());
             Ok(Outcome::Done)
         }
     }

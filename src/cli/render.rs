@@ -83,7 +83,7 @@ pub(super) fn render(a: RenderArgs) -> Result<()> {
         }
         scene.sun_direction = sun_direction_from_angles(el, az);
     }
-    for (flag, val, slot) in [("--la", &a.la, &mut scene.la), ("--ld", &a.ld, &mut scene.ld)] {
+    for (flag, val, slot) in [("--la", &a.la, &mut scene.light.la), ("--ld", &a.ld, &mut scene.light.ld)] {
         if let Some(s) = val {
             let v = parse_triple(s, flag)?;
             if v.iter().any(|&x| x < 0.0) {

@@ -44,7 +44,7 @@ pub struct RunArgs {
     /// How captures reach the estimator: zero-copy where the device can (auto), zero-copy (an
     /// error where it cannot), or copied.
     #[arg(long, value_name = "PATH", default_value = "auto")]
-    pub capture_path: crate::renderer::CapturePath,
+    pub capture_path: sunsky_render::renderer::CapturePath,
     /// Write composited frames as PNG into this folder.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -72,27 +72,27 @@ pub struct LoopBounceArgs {
     #[arg(long, value_name = "K", default_value_t = 0, allow_hyphen_values = true)]
     pub bounces: u32,
     /// Directions over the sphere of the loop's bounce maps.
-    #[arg(long, value_name = "M", default_value_t = crate::renderer::LoopBounceSettings::default().config.directions, allow_hyphen_values = true)]
+    #[arg(long, value_name = "M", default_value_t = sunsky_render::renderer::LoopBounceSettings::default().config.directions, allow_hyphen_values = true)]
     pub bounce_directions: u32,
     /// Texels a side of the loop's bounce maps.
-    #[arg(long, value_name = "R", default_value_t = crate::renderer::LoopBounceSettings::default().config.res, allow_hyphen_values = true)]
+    #[arg(long, value_name = "R", default_value_t = sunsky_render::renderer::LoopBounceSettings::default().config.res, allow_hyphen_values = true)]
     pub bounce_res: u32,
     /// Refresh the bounce light when the sun has moved more than this (degrees).
-    #[arg(long, value_name = "DEG", default_value_t = crate::renderer::LoopBounceSettings::default().refresh_deg, allow_hyphen_values = true)]
+    #[arg(long, value_name = "DEG", default_value_t = sunsky_render::renderer::LoopBounceSettings::default().refresh_deg, allow_hyphen_values = true)]
     pub bounce_refresh_deg: f32,
     /// Surfel layers per refresh step (its points: as many as that is texels).
-    #[arg(long, value_name = "L", default_value_t = crate::renderer::LoopBounceSettings::default().chunk_layers, allow_hyphen_values = true)]
+    #[arg(long, value_name = "L", default_value_t = sunsky_render::renderer::LoopBounceSettings::default().chunk_layers, allow_hyphen_values = true)]
     pub bounce_chunk: u32,
     /// Refresh steps per frame.
-    #[arg(long, value_name = "S", default_value_t = crate::renderer::LoopBounceSettings::default().steps_per_frame, allow_hyphen_values = true)]
+    #[arg(long, value_name = "S", default_value_t = sunsky_render::renderer::LoopBounceSettings::default().steps_per_frame, allow_hyphen_values = true)]
     pub bounce_steps: u32,
 }
 
 impl LoopBounceArgs {
     /// None with `--bounces 0`.
-    pub fn settings(&self) -> Option<crate::renderer::LoopBounceSettings> {
-        (self.bounces > 0).then_some(crate::renderer::LoopBounceSettings {
-            config: crate::renderer::BounceConfig {
+    pub fn settings(&self) -> Option<sunsky_render::renderer::LoopBounceSettings> {
+        (self.bounces > 0).then_some(sunsky_render::renderer::LoopBounceSettings {
+            config: sunsky_render::renderer::BounceConfig {
                 directions: self.bounce_directions,
                 res: self.bounce_res,
                 bounces: self.bounces,
@@ -105,8 +105,8 @@ impl LoopBounceArgs {
 }
 
 pub(super) fn run_loop(a: RunArgs) -> Result<()> {
-    use crate::frame_loop::{FrameLoop, LoopSettings};
-    use crate::protocol::DayCycle;
+    use sunsky_render::frame_loop::{FrameLoop, LoopSettings};
+    use sunsky_io::protocol::DayCycle;
     if a.protocol != "day-cycle" {
         bail!("--protocol {}: unknown (known: day-cycle)", a.protocol);
     }
@@ -138,9 +138,9 @@ pub(super) fn run_loop(a: RunArgs) -> Result<()> {
     settings.check().map_err(flagged)?;
     let scene_path = a.scene.clone().unwrap_or_else(default_scene);
     let scene = load_scene(&scene_path)?;
-    let object = crate::insert::sphere_at_spot(&scene)?;
+    let object = sunsky_render::insert::sphere_at_spot(&scene)?;
     if let Some(out) = &a.out {
-        crate::output::create_dir(out).with_context(|| format!("--out {}", out.display()))?;
+        sunsky_io::output::create_dir(out).with_context(|| format!("--out {}", out.display()))?;
     }
     let core = start_device(&a.device)?;
     let bar = progress_bar(

@@ -11,7 +11,7 @@ pub struct StabilityArgs {
     pub out: PathBuf,
     /// Degradations to sweep (repeatable). Default: all.
     #[arg(long = "degradation", value_name = "NAME")]
-    pub degradations: Vec<crate::stability::Degradation>,
+    pub degradations: Vec<sunsky_jobs::stability::Degradation>,
     /// Hemisphere lights of the digital view (the estimate's model).
     #[arg(long, value_name = "N", default_value_t = 64, allow_hyphen_values = true)]
     pub lights: u32,
@@ -41,9 +41,9 @@ pub struct StabilityArgs {
 }
 
 pub(super) fn stability(a: StabilityArgs) -> Result<()> {
-    use crate::stability::render::{day_cycle, sun_colour_steps, RenderSetup};
-    use crate::stability::report::{write_report, ReportHeader, TemporalSection};
-    use crate::stability::{breakdowns, calibration, sweep, Degradation};
+    use sunsky_jobs::stability::render::{day_cycle, sun_colour_steps, RenderSetup};
+    use sunsky_jobs::stability::report::{write_report, ReportHeader, TemporalSection};
+    use sunsky_jobs::stability::{breakdowns, calibration, sweep, Degradation};
     check_lights("lights", a.lights)?;
     check_lights("ref_lights", a.ref_lights)?;
     if a.cycle_frames != 0 && a.cycle_frames < 16 {
@@ -56,8 +56,8 @@ pub(super) fn stability(a: StabilityArgs) -> Result<()> {
     let scene = load_scene(&scene_path)?;
     let degradations: Vec<Degradation> =
         if a.degradations.is_empty() { Degradation::ALL.to_vec() } else { a.degradations.clone() };
-    crate::eval::charts::ensure_font()?;
-    crate::output::create_dir(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
+    sunsky_jobs::eval::charts::ensure_font()?;
+    sunsky_io::output::create_dir(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
     let config = RenderConfig {
         width: a.width,
         height: a.height,
@@ -76,8 +76,8 @@ pub(super) fn stability(a: StabilityArgs) -> Result<()> {
     bar.inc(1);
     let points = sweep(
         &base,
-        scene.la,
-        scene.ld,
+        scene.light.la,
+        scene.light.ld,
         &degradations,
         &mut |d, m| setup.render_degraded(&mut renderer, &base, d, m),
         &mut |d, m| {
@@ -92,7 +92,7 @@ pub(super) fn stability(a: StabilityArgs) -> Result<()> {
     if a.cycle_frames > 0 {
         // The thesis's 9 lights: their estimates jitter as the sun moves (what the filter is for).
         let temporal = RenderSetup { lights: 9, ..setup.clone() };
-        let filter = crate::temporal::FilterSettings::default();
+        let filter = sunsky_model::temporal::FilterSettings::default();
         bar.set_message("temporal: day cycle");
         let run = day_cycle(&temporal, a.cycle_frames, filter)?;
         runs.push(TemporalSection { stem: "temporal-day-cycle", title: "Day cycle, N = 9: Ld raw and filtered", run });
@@ -109,13 +109,13 @@ pub(super) fn stability(a: StabilityArgs) -> Result<()> {
                 "capture: {}x{}, digital view N = {} lights, camera view M = {} lights, shadow maps {} texels",
                 a.width, a.height, a.lights, a.ref_lights, a.shadow_res
             ),
-            format!("true light: La = {:?}, Ld = {:?}", scene.la, scene.ld),
+            format!("true light: La = {:?}, Ld = {:?}", scene.light.la, scene.light.ld),
             format!("device: {}", core.device_name),
             format!("command: sunsky stability {} --out {}", scene_path.display(), a.out.display()),
         ],
     };
     let path = write_report(&a.out, &header, &points, &b, &cal, &runs)?;
-    print!("{}", crate::stability::report::breakdown_table(&b));
+    print!("{}", sunsky_jobs::stability::report::breakdown_table(&b));
     println!(
         "calibration: truth within 2 stderr {:.1} %; ok with error > 10 %: {}/{} ({}/{} without white balance and albedo scale)",
         100.0 * cal.within_2se,

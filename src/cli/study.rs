@@ -73,7 +73,7 @@ pub enum StudyCommand {
 }
 
 pub(super) fn study(a: StudyArgs) -> Result<()> {
-    use crate::study::{load_scenes, merge, parse_shard, report, run, validate, write_data, StudySettings};
+    use sunsky_jobs::study::{load_scenes, merge, parse_shard, report, run, validate, write_data, StudySettings};
     if let Some(StudyCommand::Merge { dirs, out }) = &a.merge {
         let r = merge(dirs)?;
         let mut files = write_data(&r, out)?;
@@ -112,10 +112,10 @@ pub(super) fn study(a: StudyArgs) -> Result<()> {
         if s.shard.is_some() {
             bail!("--path-traced: the bounces axis does not shard (run it without --shard)");
         }
-        crate::study::bounces::check(refs, &a.bounces, &scenes)?;
+        sunsky_jobs::study::bounces::check(refs, &a.bounces, &scenes)?;
     }
-    crate::eval::charts::ensure_font()?;
-    crate::output::create_dir(&out).with_context(|| format!("--out {}", out.display()))?;
+    sunsky_jobs::eval::charts::ensure_font()?;
+    sunsky_io::output::create_dir(&out).with_context(|| format!("--out {}", out.display()))?;
     let core = start_device(&a.device)?;
     let bar = progress_bar(a.quiet, 1, "{spinner} [{elapsed_precise}] [{bar:30}] {pos}/{len} eta {eta} {msg}");
     let r = run(&core, &scenes, &s, &mut |done, total, what| {
@@ -136,23 +136,23 @@ pub(super) fn study(a: StudyArgs) -> Result<()> {
                 .filter_map(|sm| sm.auto.map(|p| (sm.scene.clone(), p.lights, p.shadow_res)))
                 .collect();
             let b =
-                crate::study::bounces::run(&core, &scenes, &s, refs, &a.bounces, &picks, &mut |done, total, what| {
+                sunsky_jobs::study::bounces::run(&core, &scenes, &s, refs, &a.bounces, &picks, &mut |done, total, what| {
                     bar.set_length(total.max(1));
                     bar.set_position(done);
                     bar.set_message(what.to_string());
                 })?;
             bar.finish_and_clear();
-            let (_, section) = crate::study::bounces::write(&b, &out, s.tolerance)?;
+            let (_, section) = sunsky_jobs::study::bounces::write(&b, &out, s.tolerance)?;
             let report = out.join("report.md");
             let mut text = std::fs::read_to_string(&report).with_context(|| report.display().to_string())?;
             text.push_str(&section);
-            crate::output::write_file_named(&report, text)?;
+            sunsky_io::output::write_file_named(&report, text)?;
             Some(b)
         }
         None => None,
     };
     println!("study      {} configurations on {} in {:.0} s", r.configs.len(), r.device, r.seconds);
-    let p = |k: &Option<crate::study::Pick>| {
+    let p = |k: &Option<sunsky_jobs::study::Pick>| {
         k.map_or("none within tolerance".to_string(), |k| {
             format!("N = {}, R = {}: {:.1} ms, error {:.2}%", k.lights, k.shadow_res, k.cold_ms, 100.0 * k.err)
         })

@@ -27,16 +27,16 @@ pub(super) fn twin(a: TwinArgs) -> Result<()> {
         if a.day_frames < 2 || k >= a.day_frames as u64 {
             bail!("--day-frame {k} --day-frames {}: need 2 or more frames and K below them", a.day_frames);
         }
-        let thesis = crate::protocol::thesis::ThesisProtocols::embedded();
-        let l = crate::eval::thesis_day_cycle(&thesis, a.day_frames).at(k);
+        let thesis = sunsky_io::protocol::thesis::ThesisProtocols::embedded();
+        let l = sunsky_jobs::eval::thesis_day_cycle(&thesis, a.day_frames).at(k);
         if l.sun_direction.y <= 0.0 {
             bail!("--day-frame {k}: the sun is below the horizon");
         }
-        (scene.sun_direction, scene.la, scene.ld) = (l.sun_direction, l.la, l.ld);
+        (scene.sun_direction, scene.light.la, scene.light.ld) = (l.sun_direction, l.light.la, l.light.ld);
     }
     let (kind, at, radius, albedo) = insert::object_choice(&scene, &a.object)?;
-    let mesh = crate::insert::object_mesh(&kind, at, radius)?;
-    let files = crate::twin_export::write_twin(
+    let mesh = sunsky_render::insert::object_mesh(&kind, at, radius)?;
+    let files = sunsky_io::twin_export::write_twin(
         &scene,
         Some((&mesh, albedo)),
         a.day_frame.map(|k| [k, a.day_frames as u64]),

@@ -1,0 +1,305 @@
+//! Photo mode through the C ABI: the light of the host's photo of a scene's twin
+//! (`sunsky_photo_estimate`), and a sphere inserted into it (`sunsky_photo_composite`). Both
+//! take one `SunskyPhotoRequest`, the C face of `sunsky_render::photo::PhotoRequest`, which the
+//! command line fills too: the same sun search, sky choice, bounce light and checks.
+
+use crate::capture::{render_error, SunskyScene};
+use crate::context::SunskyContext;
+use crate::estimate::{c_record_sky, method, SunskyEstimate};
+use crate::handles::{handle, Kind};
+use crate::image::{read_image, rgb, write_rgb, SunskyImage, SUNSKY_FORMAT_RGBA32F};
+use crate::status::{fail, guard, Fail, SUNSKY_ERROR_INVALID_ARGUMENT, SUNSKY_ERROR_NULL_POINTER};
+use sunsky_io::estimate_io::Photo;
+use sunsky_model::estimator::EstimateOptions;
+use sunsky_model::sky::SkyModel;
+use sunsky_render::frame_loop::EstimateRecord;
+use sunsky_render::photo::{
+    BounceSettings, Bounces, Footprint, PhotoObject, PhotoRequest, MAX_FOOTPRINT,
+};
+use sunsky_render::photo::sky_choice::SkyArg;
+use sunsky_render::sun_search::{SunSearchMode, SunSearchResult};
+
+/// The sky's shape: the scene file's `[sky] model`.
+pub const SUNSKY_SKY_SCENE: u32 = 0;
+/// Chosen by held-out residual among the uniform sky and Hosek-Wilkie skies (`--sky auto`).
+pub const SUNSKY_SKY_AUTO: u32 = 1;
+/// The uniform sky.
+pub const SUNSKY_SKY_UNIFORM: u32 = 2;
+/// The Hosek-Wilkie clear sky at `turbidity`.
+pub const SUNSKY_SKY_HOSEK_WILKIE: u32 = 3;
+
+/// No sun search: the scene's sun.
+pub const SUNSKY_SUN_SEARCH_NONE: u32 = 0;
+/// Correct the scene's sun within a 20-degree cone (a clock or heading error).
+pub const SUNSKY_SUN_SEARCH_REFINE: u32 = 1;
+/// Search the whole sky.
+pub const SUNSKY_SUN_SEARCH_SCRATCH: u32 = 2;
+
+/// What photo mode is asked to do (`sunsky_photo_request_default` gives the command line's
+/// defaults). The photo's width and height are the image's.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct SunskyPhotoRequest {
+    /// Hemisphere lights of the digital view, 1..=8192.
+    pub lights: u32,
+    /// Shadow-map resolution of the digital view, 16..=8192.
+    pub shadow_res: u32,
+    /// Samples per side of a photo pixel in the digital view: 0 auto (as `--footprint auto`,
+    /// right for photographs), 1 one pixel-centre sample (for point-sampled images), at most 8.
+    pub footprint: u32,
+    /// Bounces of light off the twin in the model: -1 auto (chosen by held-out residual), 0
+    /// none (checked against), 1..=8 that many.
+    pub bounces: i32,
+    /// `SUNSKY_SKY_SCENE`, `_AUTO`, `_UNIFORM` or `_HOSEK_WILKIE`.
+    pub sky: u32,
+    /// The Hosek-Wilkie sky's turbidity, 1..=10 (read for `SUNSKY_SKY_HOSEK_WILKIE` only).
+    pub turbidity: f32,
+    /// `SUNSKY_SUN_SEARCH_NONE`, `_REFINE` or `_SCRATCH`.
+    pub sun_search: u32,
+    /// 1: robust (IRLS); 0: plain least squares.
+    pub robust: i32,
+    /// 1: the discretization check (a second digital view with every discretization halved;
+    /// its difference joins the standard errors); 0: off.
+    pub coarse_check: i32,
+}
+
+/// What a photo's estimate found, beside the estimate.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct SunskyPhotoEstimate {
+    /// La, Ld, their standard errors, the status and the engine light (at the sun used).
+    pub estimate: SunskyEstimate,
+    /// Bounces of light off the twin in the model fitted.
+    pub bounces: u32,
+    /// Samples per side of a photo pixel the digital view took.
+    pub footprint: u32,
+    /// The sun the estimate used (unit, towards it): the scene's, or the one the search found.
+    pub sun_direction: [f32; 3],
+    /// 1 when a sun search ran and the shadows determined the sun; 0 otherwise.
+    pub sun_determined: i32,
+    /// The found sun's uncertainty (one standard deviation, degrees; NaN where not determined
+    /// or not searched).
+    pub sun_uncertainty_deg: f32,
+    /// The sky's shape the model took: `SUNSKY_SKY_UNIFORM` or `SUNSKY_SKY_HOSEK_WILKIE`.
+    pub sky: u32,
+    /// The Hosek-Wilkie sky's turbidity (0 for the uniform sky).
+    pub turbidity: f32,
+}
+
+/// The command line's defaults: 256 lights, 1024-texel maps, footprint, bounces and sky as
+/// `auto`, `auto` and the scene file's, no sun search, a robust fit, the discretization check on.
+#[no_mangle]
+pub extern "C" fn sunsky_photo_request_default() -> SunskyPhotoRequest {
+    let d = PhotoRequest::default();
+    SunskyPhotoRequest {
+        lights: d.lights,
+        shadow_res: d.config.shadow_res,
+        footprint: 0,
+        bounces: -1,
+        sky: SUNSKY_SKY_SCENE,
+        turbidity: 3.0,
+        sun_search: SUNSKY_SUN_SEARCH_NONE,
+        robust: 1,
+        coarse_check: 1,
+    }
+}
+
+fn bad<T>(msg: String) -> Result<T, Fail> {
+    fail(SUNSKY_ERROR_INVALID_ARGUMENT, msg)
+}
+
+/// The library's request from the C one, every field checked and named (`request.lights`).
+fn request(r: &SunskyPhotoRequest) -> Result<PhotoRequest, Fail> {
+    let d = PhotoRequest::default();
+    let footprint = match r.footprint {
+        0 => Footprint::Auto,
+        k @ 1..=MAX_FOOTPRINT => Footprint::Samples(k),
+        k => return bad(format!("request.footprint {k}: must be 0 (auto) or 1..={MAX_FOOTPRINT}")),
+    };
+    let bounces = match r.bounces {
+        -1 => Bounces::Auto,
+        k @ 0..=8 => Bounces::Fixed(k as u32),
+        k => return bad(format!("request.bounces {k}: must be -1 (auto), 0 (none) or 1..=8")),
+    };
+    let sky = match r.sky {
+        SUNSKY_SKY_SCENE => SkyArg::Scene,
+        SUNSKY_SKY_AUTO => SkyArg::Auto,
+        SUNSKY_SKY_UNIFORM => SkyArg::Model(SkyModel::Uniform),
+        SUNSKY_SKY_HOSEK_WILKIE => SkyArg::Model(
+            SkyModel::hosek_wilkie(r.turbidity).map_err(|e| Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("request.turbidity: {e}")))?,
+        ),
+        s => return bad(format!("request.sky {s}: must be SUNSKY_SKY_SCENE (0), _AUTO (1), _UNIFORM (2) or _HOSEK_WILKIE (3)")),
+    };
+    let sun_search = match r.sun_search {
+        SUNSKY_SUN_SEARCH_NONE => None,
+        SUNSKY_SUN_SEARCH_REFINE => Some(SunSearchMode::Refine),
+        SUNSKY_SUN_SEARCH_SCRATCH => Some(SunSearchMode::Scratch),
+        s => return bad(format!("request.sun_search {s}: must be SUNSKY_SUN_SEARCH_NONE (0), _REFINE (1) or _SCRATCH (2)")),
+    };
+    if !(0..=1).contains(&r.coarse_check) {
+        return bad(format!("request.coarse_check {}: must be 0 or 1", r.coarse_check));
+    }
+    let method = method(r.robust).map_err(|Fail(c, m)| Fail(c, format!("request.{m}")))?;
+    Ok(PhotoRequest {
+        config: sunsky_render::renderer::RenderConfig {
+            shadow_res: r.shadow_res,
+            ref_shadow_res: r.shadow_res,
+            ..d.config
+        },
+        lights: r.lights,
+        footprint,
+        bounce: BounceSettings { bounces, coarse_check: r.coarse_check == 1, ..BounceSettings::default() },
+        sky,
+        sun_search,
+        estimate: EstimateOptions { method, ..Default::default() },
+    })
+}
+
+/// A request's settings error as C names the field (`request.lights: ...`).
+fn request_fail(e: &sunsky_io::settings::SettingError) -> Fail {
+    let field = match e.field {
+        "shadow_res" | "ref_shadow_res" => "request.shadow_res".to_string(),
+        "width" | "height" => "image".to_string(),
+        f => format!("request.{f}"),
+    };
+    Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("{field}: {e}"))
+}
+
+/// The arguments both calls take, checked: the handles, the request and the photo.
+unsafe fn photo_args<'a>(
+    ctx: *mut SunskyContext,
+    scene: *mut SunskyScene,
+    request_: *const SunskyPhotoRequest,
+    image: *const SunskyImage,
+) -> Result<(&'a SunskyContext, &'a SunskyScene, PhotoRequest, Photo), Fail> {
+    let c = handle(ctx, Kind::Context, "ctx")?;
+    let sc = handle(scene, Kind::Scene, "scene")?;
+    let Some(r) = request_.as_ref() else { return fail(SUNSKY_ERROR_NULL_POINTER, "request is null") };
+    let req = request(r)?;
+    let Some(img) = image.as_ref() else { return fail(SUNSKY_ERROR_NULL_POINTER, "image is null") };
+    let radiance = rgb(&read_image("image", img, img.width, img.height, 3)?);
+    let photo = Photo::linear(img.width, img.height, radiance);
+    req.config_for(&photo).map_err(|e| request_fail(&e))?;
+    Ok((c, sc, req, photo))
+}
+
+/// The C view of a photo estimate: the estimate record with its engine light at the sun and
+/// sky it used (`sky`), and what the sun search found.
+fn c_photo_estimate(
+    estimate: &sunsky_model::estimator::Estimate,
+    bounces: usize,
+    footprint: u32,
+    sun: glam::Vec3,
+    sky_model: SkyModel,
+    search: Option<&SunSearchResult>,
+) -> SunskyPhotoEstimate {
+    let sh = sunsky_model::engine_light::unit_sky_sh(sky_model, sun);
+    let estimate = c_record_sky(&EstimateRecord::new(0, estimate), sun, glam::Vec3::Y, sh.as_ref());
+    let (sky, turbidity) = match sky_model {
+        SkyModel::Uniform => (SUNSKY_SKY_UNIFORM, 0.0),
+        SkyModel::HosekWilkie { turbidity } => (SUNSKY_SKY_HOSEK_WILKIE, turbidity),
+    };
+    SunskyPhotoEstimate {
+        estimate,
+        bounces: bounces as u32,
+        footprint,
+        sun_direction: sun.into(),
+        sun_determined: search.is_some_and(|s| s.determined) as i32,
+        sun_uncertainty_deg: search.and_then(|s| s.uncertainty_deg).map_or(f32::NAN, |u| u as f32),
+        sky,
+        turbidity,
+    }
+}
+
+/// Photo mode's estimate: the light of `image`, the caller's photo of `scene` registered to its
+/// camera (linear RGB32F or RGBA32F, rows from the top), written to `out`. The digital view is
+/// rendered at the image's size; `request` says how (`SunskyPhotoRequest`: the sun search, the
+/// sky's shape, bounce light, the footprint, the discretization check). Only pixels with twin
+/// geometry are read. A sun the search cannot place leaves the scene's, and the status says so.
+///
+/// # Safety
+/// Handles are null or live; `request` null or valid; `image` null or valid with `data`
+/// readable for `height * stride_bytes` bytes; `out` null or writable.
+#[no_mangle]
+pub unsafe extern "C" fn sunsky_photo_estimate(
+    ctx: *mut SunskyContext,
+    scene: *mut SunskyScene,
+    request_: *const SunskyPhotoRequest,
+    image: *const SunskyImage,
+    out: *mut SunskyPhotoEstimate,
+) -> i32 {
+    guard(|| {
+        if out.is_null() {
+            return fail(SUNSKY_ERROR_NULL_POINTER, "out is null");
+        }
+        let (c, sc, req, photo) = photo_args(ctx, scene, request_, image)?;
+        let found = req.estimate(&c.core, &sc.scene, &photo, &mut |_| {}).map_err(render_error)?;
+        let (sun, sky) = (found.scene.sun_direction, found.scene.sky);
+        *out = c_photo_estimate(&found.estimate, found.bounces, found.footprint, sun, sky, found.sun_search.as_ref());
+        Ok(())
+    })
+}
+
+/// Photo mode's insertion: a sphere (centre `object_position`, `object_radius`, linear
+/// `object_albedo`) inserted into `image`, the caller's photo of `scene`, in place: the light
+/// is estimated as `sunsky_photo_estimate` does (and written to `out`), the sphere shaded with
+/// it and its shadow composited over `image`'s RGB (alpha untouched). Every pixel the object
+/// cannot affect keeps its bits. When the light cannot be determined the image is left as it
+/// was and the call fails.
+///
+/// # Safety
+/// Handles are null or live; `request` null or valid; `image` null or valid with `data`
+/// readable and writable for `height * stride_bytes` bytes; `object_position`, `object_albedo`
+/// null or 3 floats; `out` null or writable.
+#[no_mangle]
+pub unsafe extern "C" fn sunsky_photo_composite(
+    ctx: *mut SunskyContext,
+    scene: *mut SunskyScene,
+    request_: *const SunskyPhotoRequest,
+    image: *const SunskyImage,
+    object_position: *const f32,
+    object_radius: f32,
+    object_albedo: *const f32,
+    out: *mut SunskyPhotoEstimate,
+) -> i32 {
+    guard(|| {
+        if object_position.is_null() || object_albedo.is_null() {
+            return fail(SUNSKY_ERROR_NULL_POINTER, "object_position or object_albedo is null");
+        }
+        if out.is_null() {
+            return fail(SUNSKY_ERROR_NULL_POINTER, "out is null");
+        }
+        let (c, sc, req, photo) = photo_args(ctx, scene, request_, image)?;
+        // SAFETY: the caller promises 3 readable floats behind each.
+        let at: [f32; 3] = std::slice::from_raw_parts(object_position, 3).try_into().expect("3 floats");
+        // SAFETY: as above.
+        let albedo: [f32; 3] = std::slice::from_raw_parts(object_albedo, 3).try_into().expect("3 floats");
+        let object = PhotoObject {
+            kind: sunsky_render::insert::ObjectKind::Sphere,
+            at: glam::Vec3::from(at),
+            radius: object_radius,
+            albedo,
+        };
+        let config = req.config_for(&photo).map_err(|e| request_fail(&e))?;
+        req.insert_settings(&object, &config).check().map_err(|e| match e.field {
+            "at" | "radius" | "albedo" => Fail(
+                SUNSKY_ERROR_INVALID_ARGUMENT,
+                format!("object_{}: {}", if e.field == "at" { "position" } else { e.field }, e.message),
+            ),
+            _ => request_fail(&e),
+        })?;
+        let res = req.insert(&c.core, &sc.scene, &object, &photo, None, &mut |_| {}).map_err(render_error)?;
+        let img = &*image;
+        write_rgb(img, &res.composite, img.format == SUNSKY_FORMAT_RGBA32F);
+        let m = &res.metrics;
+        *out = c_photo_estimate(
+            &res.estimate,
+            m.bounces as usize,
+            m.footprint,
+            res.sun_direction,
+            res.sky,
+            res.sun_search.as_ref(),
+        );
+        Ok(())
+    })
+}

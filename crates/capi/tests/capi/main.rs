@@ -1,0 +1,466 @@
+//! The C ABI's harness, from the Rust side: `include/sunsky.h` is what cbindgen generates from
+//! this crate's sources, and every function answers null pointers, zero sizes, wrong strides and
+//! formats and destroyed handles with the documented codes (and a message); photo mode through
+//! the ABI gives what the library's `PhotoRequest` gives. `ci/c-host` runs the C host.
+
+use std::ffi::CStr;
+use sunsky::*;
+
+#[test]
+fn header_is_up_to_date() {
+    let root = sunsky_testkit::repo();
+    let config = cbindgen::Config::from_file(root.join("cbindgen.toml")).expect("cbindgen.toml");
+    let mut generated = Vec::new();
+    cbindgen::Builder::new()
+        .with_src(concat!(env!("CARGO_MANIFEST_DIR"), "/src/lib.rs"))
+        .with_config(config)
+        .generate()
+        .expect("cbindgen generates the header")
+        .write(&mut generated);
+    let path = root.join("include/sunsky.h");
+    if std::env::var_os("SUNSKY_BLESS_HEADER").is_some() {
+        std::fs::write(&path, &generated).unwrap();
+    }
+    let checked_in = std::fs::read(&path).unwrap_or_default();
+    assert!(
+        checked_in == generated,
+        "include/sunsky.h is out of date: run SUNSKY_BLESS_HEADER=1 cargo test --release -p sunsky-capi --test capi"
+    );
+}
+
+fn last_error() -> String {
+    // SAFETY: sunsky_last_error never returns null; the string is valid until this thread's
+    // next sunsky call, and it is copied out here.
+    unsafe { CStr::from_ptr(sunsky_last_error()) }.to_string_lossy().into_owned()
+}
+
+/// A 16 x 12 ground plane, half in shadow, lit by known La and Ld.
+struct Buffers {
+    albedo: Vec<f32>,
+    normal: Vec<f32>,
+    shadow: Vec<f32>,
+    sky: Vec<f32>,
+    radiance: Vec<f32>,
+}
+
+const W: u32 = 16;
+const H: u32 = 12;
+
+fn buffers() -> Buffers {
+    let n = (W * H) as usize;
+    let (la, ld) = ([0.3f32, 0.35, 0.4], [1.0f32, 0.85, 0.8]);
+    let mut b = Buffers { albedo: vec![], normal: vec![], shadow: vec![], sky: vec![], radiance: vec![] };
+    for i in 0..n {
+        let (x, y) = (i as u32 % W, i as u32 / W);
+        let rho = [0.3 + 0.02 * x as f32, 0.5, 0.6 - 0.02 * y as f32];
+        let s = if x < W / 2 { 0.0 } else { 1.0 };
+        let c = if x < W / 2 { 0.5 + 0.03 * y as f32 } else { 1.0 };
+        b.albedo.extend(rho);
+        b.normal.extend([0.0, 1.0, 0.0]);
+        b.shadow.push(s);
+        b.sky.push(c);
+        // The sun at n.l = 0.8 on this upward ground (sun_direction below).
+        b.radiance.extend(sunsky_model::model::radiance_direct(rho, &sunsky_model::Light::new(la, ld), c, sunsky_model::model::sun_term(s, 0.8, true)));
+    }
+    b
+}
+
+fn img(data: &[f32], format: u32) -> SunskyImage {
+    SunskyImage {
+        data: data.as_ptr().cast(),
+        width: W,
+        height: H,
+        stride_bytes: W as usize * format as usize * 4,
+        format,
+    }
+}
+
+fn input(b: &Buffers) -> SunskyEstimateInput {
+    SunskyEstimateInput {
+        albedo: img(&b.albedo, SUNSKY_FORMAT_RGB32F),
+        normal: img(&b.normal, SUNSKY_FORMAT_RGB32F),
+        sun_shadow: img(&b.shadow, SUNSKY_FORMAT_R32F),
+        sky_visibility: img(&b.sky, SUNSKY_FORMAT_R32F),
+        radiance: img(&b.radiance, SUNSKY_FORMAT_RGB32F),
+        sun_direction: [0.0, 0.8, 0.6],
+        up: [0.0, 1.0, 0.0],
+        robust: 0,
+    }
+}
+
+#[test]
+fn estimate_recovers_the_light_and_rejects_bad_arguments_with_codes() {
+    // SAFETY: every pointer passed to the ABI is null, points to a live local of the right
+    // type and size, or is a handle (live, destroyed or bogus) that the ABI's registry checks
+    // before any use: each function's documented contract. `assume_init` follows only calls
+    // that returned SUNSKY_OK, which fill their output.
+    unsafe {
+        let b = buffers();
+        let inp = input(&b);
+        let mut out = std::mem::MaybeUninit::<SunskyEstimate>::uninit();
+        assert_eq!(sunsky_estimate(&inp, out.as_mut_ptr()), SUNSKY_OK, "{}", last_error());
+        let est = out.assume_init();
+        assert_eq!(est.status, SUNSKY_ESTIMATE_OK);
+        for k in 0..3 {
+            assert!((est.la[k] - [0.3, 0.35, 0.4][k]).abs() < 1e-3, "La {:?}", est.la);
+            assert!((est.ld[k] - [1.0, 0.85, 0.8][k]).abs() < 1e-3, "Ld {:?}", est.ld);
+            assert_eq!(est.light.intensity[k], est.ld[k]);
+        }
+        assert_eq!(last_error(), "");
+        let mut o = std::mem::MaybeUninit::<SunskyEstimate>::uninit();
+        let call =
+            |i: &SunskyEstimateInput, o: &mut std::mem::MaybeUninit<SunskyEstimate>| sunsky_estimate(i, o.as_mut_ptr());
+        assert_eq!(sunsky_estimate(std::ptr::null(), o.as_mut_ptr()), SUNSKY_ERROR_NULL_POINTER);
+        assert!(last_error().contains("input"), "{}", last_error());
+        assert_eq!(sunsky_estimate(&inp, std::ptr::null_mut()), SUNSKY_ERROR_NULL_POINTER);
+        type Case = (&'static str, fn(&mut SunskyEstimateInput), i32, &'static str);
+        let cases: [Case; 9] = [
+            ("null data", |i| i.normal.data = std::ptr::null(), SUNSKY_ERROR_NULL_POINTER, "normal.data"),
+            ("zero width", |i| i.albedo.width = 0, SUNSKY_ERROR_INVALID_ARGUMENT, "albedo"),
+            ("zero height everywhere", |i| i.albedo.height = 0, SUNSKY_ERROR_INVALID_ARGUMENT, "albedo"),
+            ("size mismatch", |i| i.radiance.width = W - 1, SUNSKY_ERROR_INVALID_ARGUMENT, "radiance"),
+            ("short stride", |i| i.radiance.stride_bytes = 4, SUNSKY_ERROR_INVALID_ARGUMENT, "radiance: stride"),
+            (
+                "odd stride",
+                |i| i.sun_shadow.stride_bytes = W as usize * 4 + 1,
+                SUNSKY_ERROR_INVALID_ARGUMENT,
+                "sun_shadow: stride",
+            ),
+            (
+                "wrong format",
+                |i| i.sky_visibility.format = SUNSKY_FORMAT_RGB32F,
+                SUNSKY_ERROR_INVALID_ARGUMENT,
+                "sky_visibility: format",
+            ),
+            ("NaN sun", |i| i.sun_direction = [f32::NAN, 1.0, 0.0], SUNSKY_ERROR_INVALID_ARGUMENT, "sun_direction"),
+            ("robust 7", |i| i.robust = 7, SUNSKY_ERROR_INVALID_ARGUMENT, "robust"),
+        ];
+        for (what, f, code, needle) in cases {
+            let mut bad = input(&b);
+            f(&mut bad);
+            assert_eq!(call(&bad, &mut o), code, "{what}: {}", last_error());
+            assert!(last_error().contains(needle), "{what}: message should name {needle}: {}", last_error());
+        }
+        // RGBA with a padded stride reads the same pixels.
+        let padded: Vec<f32> = b
+            .radiance
+            .chunks(3 * W as usize)
+            .flat_map(|row| row.chunks(3).flat_map(|p| [p[0], p[1], p[2], -1.0]).chain([9.0; 4]).collect::<Vec<_>>())
+            .collect();
+        let mut rgba = input(&b);
+        rgba.radiance =
+            SunskyImage { stride_bytes: (W as usize + 1) * 16, format: SUNSKY_FORMAT_RGBA32F, ..img(&padded, 4) };
+        assert_eq!(call(&rgba, &mut o), SUNSKY_OK, "{}", last_error());
+        let again = o.assume_init();
+        assert_eq!((again.la, again.ld), (est.la, est.ld));
+    }
+}
+
+#[test]
+fn context_handles_are_checked() {
+    // SAFETY: every pointer passed to the ABI is null, points to a live local of the right
+    // type and size, or is a handle (live, destroyed or bogus) that the ABI's registry checks
+    // before any use: each function's documented contract. `assume_init` follows only calls
+    // that returned SUNSKY_OK, which fill their output.
+    unsafe {
+        let mut ctx: *mut SunskyContext = std::ptr::null_mut();
+        assert_eq!(sunsky_context_create(std::ptr::null(), std::ptr::null_mut()), SUNSKY_ERROR_NULL_POINTER);
+        let device = std::env::var("SUNSKY_DEVICE").ok().map(|d| std::ffi::CString::new(d).unwrap());
+        let opts =
+            SunskyContextOptions { device: device.as_ref().map_or(std::ptr::null(), |d| d.as_ptr()), validation: 1 };
+        assert_eq!(
+            sunsky_context_create(&SunskyContextOptions { validation: 2, ..opts }, &mut ctx),
+            SUNSKY_ERROR_INVALID_ARGUMENT
+        );
+        assert!(ctx.is_null());
+        assert_eq!(sunsky_context_create(&opts, &mut ctx), SUNSKY_OK, "{}", last_error());
+        let mut name = [0 as std::ffi::c_char; 64];
+        assert_eq!(sunsky_context_device_name(ctx, name.as_mut_ptr(), name.len()), SUNSKY_OK);
+        assert!(!CStr::from_ptr(name.as_ptr()).to_bytes().is_empty());
+        assert_eq!(sunsky_context_device_name(ctx, name.as_mut_ptr(), 0), SUNSKY_ERROR_INVALID_ARGUMENT);
+        assert_eq!(sunsky_context_device_name(ctx, std::ptr::null_mut(), 8), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(sunsky_context_device_name(std::ptr::null(), name.as_mut_ptr(), 8), SUNSKY_ERROR_NULL_POINTER);
+        // Truncation keeps the NUL.
+        assert_eq!(sunsky_context_device_name(ctx, name.as_mut_ptr(), 3), SUNSKY_OK);
+        assert_eq!(CStr::from_ptr(name.as_ptr()).to_bytes().len(), 2);
+        assert_eq!(sunsky_context_destroy(ctx), SUNSKY_OK);
+        assert_eq!(sunsky_context_destroy(ctx), SUNSKY_ERROR_INVALID_HANDLE);
+        assert_eq!(sunsky_context_device_name(ctx, name.as_mut_ptr(), 8), SUNSKY_ERROR_INVALID_HANDLE);
+        assert!(last_error().contains("destroyed"), "{}", last_error());
+        let bogus = 0x1000 as *mut SunskyContext;
+        assert_eq!(sunsky_context_destroy(bogus), SUNSKY_ERROR_INVALID_HANDLE);
+        assert_eq!(sunsky_context_destroy(std::ptr::null_mut()), SUNSKY_OK);
+    }
+}
+
+fn cstring(s: &str) -> std::ffi::CString {
+    std::ffi::CString::new(s).unwrap()
+}
+
+fn new_context() -> *mut SunskyContext {
+    let device = std::env::var("SUNSKY_DEVICE").ok().map(|d| cstring(&d));
+    let opts = SunskyContextOptions { device: device.as_ref().map_or(std::ptr::null(), |d| d.as_ptr()), validation: 1 };
+    let mut ctx = std::ptr::null_mut();
+    // SAFETY: `opts` (and the device name it points to) and `ctx` are live locals.
+    assert_eq!(unsafe { sunsky_context_create(&opts, &mut ctx) }, SUNSKY_OK, "{}", last_error());
+    ctx
+}
+
+/// Scenes, captures and the loop through the ABI: they work, and every function answers null
+/// pointers, zero sizes, bad settings, handles of the wrong kind and destroyed handles with
+/// the documented codes.
+#[test]
+fn scenes_captures_and_the_loop_check_every_argument() {
+    // SAFETY: every pointer passed to the ABI is null, points to a live local of the right
+    // type and size, or is a handle (live, destroyed or bogus) that the ABI's registry checks
+    // before any use: each function's documented contract. `assume_init` follows only calls
+    // that returned SUNSKY_OK, which fill their output.
+    unsafe {
+        let ctx = new_context();
+        let mut scene = std::ptr::null_mut();
+        let path = cstring(&format!("{}/scenes/wall_holes.toml", sunsky_testkit::repo().display()));
+        assert_eq!(sunsky_scene_load(std::ptr::null(), &mut scene), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(sunsky_scene_load(path.as_ptr(), std::ptr::null_mut()), SUNSKY_ERROR_NULL_POINTER);
+        let missing = cstring("no/such/scene.toml");
+        assert_eq!(sunsky_scene_load(missing.as_ptr(), &mut scene), SUNSKY_ERROR_IO);
+        assert!(last_error().contains("no/such/scene.toml"), "{}", last_error());
+        assert!(scene.is_null());
+        assert_eq!(sunsky_scene_load(path.as_ptr(), &mut scene), SUNSKY_OK, "{}", last_error());
+
+        let small = SunskyRenderSettings { width: 64, height: 48, lights: 16, ref_lights: 64, shadow_res: 256 };
+        assert_eq!(sunsky_render_settings_default().lights, 64);
+        let mut cap = std::ptr::null_mut();
+        let render = |ctx, scene, s: *const SunskyRenderSettings, out| sunsky_capture_render(ctx, scene, s, out);
+        assert_eq!(render(std::ptr::null_mut(), scene, &small, &mut cap), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(render(ctx, std::ptr::null_mut(), &small, &mut cap), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(render(ctx, scene, std::ptr::null(), &mut cap), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(render(ctx, scene, &small, std::ptr::null_mut()), SUNSKY_ERROR_NULL_POINTER);
+        // A scene passed as a context (and the other way round) is the wrong kind of handle.
+        assert_eq!(render(scene.cast(), scene, &small, &mut cap), SUNSKY_ERROR_INVALID_HANDLE);
+        assert!(last_error().contains("not a Context"), "{}", last_error());
+        for (bad, needle) in [
+            (SunskyRenderSettings { width: 0, ..small }, "size"),
+            (SunskyRenderSettings { lights: 0, ..small }, "settings.lights"),
+            (SunskyRenderSettings { ref_lights: 9000, ..small }, "settings.ref_lights"),
+            (SunskyRenderSettings { shadow_res: 4, ..small }, "shadow-res"),
+        ] {
+            assert_eq!(render(ctx, scene, &bad, &mut cap), SUNSKY_ERROR_INVALID_ARGUMENT, "{needle}: {}", last_error());
+            assert!(last_error().contains(needle), "{needle}: {}", last_error());
+        }
+        assert_eq!(render(ctx, scene, &small, &mut cap), SUNSKY_OK, "{}", last_error());
+        let mut est = std::mem::MaybeUninit::<SunskyEstimate>::uninit();
+        assert_eq!(sunsky_capture_estimate(cap, 1, est.as_mut_ptr()), SUNSKY_OK, "{}", last_error());
+        let e = est.assume_init();
+        assert_eq!(e.status, SUNSKY_ESTIMATE_OK);
+        assert!((e.ld[0] - 1.0).abs() < 0.05 && (e.la[2] - 0.4).abs() < 0.05, "La {:?} Ld {:?}", e.la, e.ld);
+        assert_eq!(sunsky_capture_estimate(cap, 2, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
+        assert_eq!(sunsky_capture_estimate(cap, 1, std::ptr::null_mut()), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(sunsky_capture_destroy(cap), SUNSKY_OK);
+        assert_eq!(sunsky_capture_estimate(cap, 1, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_HANDLE);
+        assert_eq!(sunsky_capture_destroy(cap), SUNSKY_ERROR_INVALID_HANDLE);
+
+        let mut lp = std::ptr::null_mut();
+        let create = |s: *const SunskyRenderSettings, frames, out| sunsky_loop_create(ctx, scene, s, frames, out);
+        assert_eq!(create(&small, 1, &mut lp), SUNSKY_ERROR_INVALID_ARGUMENT);
+        assert!(last_error().contains("cycle_frames"), "{}", last_error());
+        assert_eq!(create(&small, 48, std::ptr::null_mut()), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(create(&small, 48, &mut lp), SUNSKY_OK, "{}", last_error());
+        let mut changed = 0u64;
+        let latest = |out: *mut SunskyEstimate, changed: *mut u64| sunsky_loop_latest(lp, out, changed);
+        assert_eq!(sunsky_loop_run(lp, 0), SUNSKY_ERROR_INVALID_ARGUMENT);
+        assert_eq!(sunsky_loop_run(std::ptr::null_mut(), 1), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(sunsky_loop_run(lp, 8), SUNSKY_OK, "{}", last_error());
+        assert_eq!(latest(est.as_mut_ptr(), &mut changed), SUNSKY_OK, "{}", last_error());
+        assert!(changed >= 1);
+        assert_eq!(latest(est.as_mut_ptr(), std::ptr::null_mut()), SUNSKY_OK);
+        assert_eq!(latest(std::ptr::null_mut(), &mut changed), SUNSKY_ERROR_NULL_POINTER);
+        let e = est.assume_init();
+        assert!(e.ld.iter().chain(&e.la).all(|x| x.is_finite() && *x > 0.0), "{:?} {:?}", e.la, e.ld);
+        let (mut w, mut h) = (0u32, 0u32);
+        let mut rgba = vec![0f32; 64 * 48 * 4];
+        let read = |buf: *mut f32, n, w: *mut u32, h: *mut u32| sunsky_loop_read_composite(lp, buf, n, w, h);
+        assert_eq!(read(rgba.as_mut_ptr(), 10, &mut w, &mut h), SUNSKY_ERROR_INVALID_ARGUMENT);
+        assert_eq!((w, h), (64, 48), "the size comes back even when the buffer is short");
+        assert!(last_error().contains("12288"), "{}", last_error());
+        assert_eq!(
+            read(std::ptr::null_mut(), 0, std::ptr::null_mut(), std::ptr::null_mut()),
+            SUNSKY_ERROR_NULL_POINTER
+        );
+        assert_eq!(read(rgba.as_mut_ptr(), rgba.len(), std::ptr::null_mut(), std::ptr::null_mut()), SUNSKY_OK);
+        let before = rgba.clone();
+        assert!(before.chunks(4).all(|p| p[3] == 1.0) && before.iter().any(|&v| v > 0.0));
+        let pos = [0.4f32, 0.3, 0.2];
+        assert_eq!(sunsky_loop_set_object_position(lp, std::ptr::null()), SUNSKY_ERROR_NULL_POINTER);
+        let nan = [f32::NAN, 0.0, 0.0];
+        assert_eq!(sunsky_loop_set_object_position(lp, nan.as_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
+        let far = [500.0f32, 0.0, 0.0];
+        assert_eq!(sunsky_loop_set_object_position(lp, far.as_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
+        assert!(last_error().contains("footprint"), "{}", last_error());
+        assert_eq!(sunsky_loop_set_object_position(lp, pos.as_ptr()), SUNSKY_OK, "{}", last_error());
+        assert_eq!(read(rgba.as_mut_ptr(), rgba.len(), &mut w, &mut h), SUNSKY_OK);
+        assert!(before != rgba, "the composite follows the object");
+
+        // A loop with bounce light: the estimate is fitted with the cache's columns (its
+        // camera view holds the same bounce light), and the composite is brighter where light
+        // bounces.
+        let mut lpb = std::ptr::null_mut();
+        let bounced = |k, out| sunsky_loop_create_bounces(ctx, scene, &small, 48, k, out);
+        assert_eq!(bounced(9, &mut lpb), SUNSKY_ERROR_INVALID_ARGUMENT);
+        assert!(last_error().contains("bounces"), "{}", last_error());
+        assert_eq!(bounced(2, &mut lpb), SUNSKY_OK, "{}", last_error());
+        assert_eq!(sunsky_loop_run(lpb, 4), SUNSKY_OK, "{}", last_error());
+        let mut eb = std::mem::MaybeUninit::<SunskyEstimate>::uninit();
+        assert_eq!(sunsky_loop_latest(lpb, eb.as_mut_ptr(), std::ptr::null_mut()), SUNSKY_OK, "{}", last_error());
+        let eb = eb.assume_init();
+        assert!(eb.la.iter().chain(&eb.ld).all(|x| x.is_finite() && *x > 0.0), "{:?} {:?}", eb.la, eb.ld);
+        assert_eq!(sunsky_loop_destroy(lpb), SUNSKY_OK);
+        let mut errors = u64::MAX;
+        assert_eq!(sunsky_context_validation_errors(ctx, &mut errors), SUNSKY_OK);
+        assert_eq!(errors, 0, "Vulkan validation errors through the ABI");
+        assert_eq!(sunsky_context_validation_errors(ctx, std::ptr::null_mut()), SUNSKY_ERROR_NULL_POINTER);
+        // The context may go before the loop: the loop keeps the device alive.
+        assert_eq!(sunsky_context_destroy(ctx), SUNSKY_OK);
+        assert_eq!(sunsky_context_validation_errors(ctx, &mut errors), SUNSKY_ERROR_INVALID_HANDLE);
+        assert_eq!(sunsky_loop_run(lp, 1), SUNSKY_OK, "{}", last_error());
+        assert_eq!(sunsky_loop_destroy(lp), SUNSKY_OK);
+        assert_eq!(sunsky_loop_run(lp, 1), SUNSKY_ERROR_INVALID_HANDLE);
+        assert_eq!(latest(est.as_mut_ptr(), &mut changed), SUNSKY_ERROR_INVALID_HANDLE);
+        assert_eq!(read(rgba.as_mut_ptr(), rgba.len(), &mut w, &mut h), SUNSKY_ERROR_INVALID_HANDLE);
+        assert_eq!(sunsky_loop_set_object_position(lp, pos.as_ptr()), SUNSKY_ERROR_INVALID_HANDLE);
+        assert_eq!(sunsky_loop_destroy(lp), SUNSKY_ERROR_INVALID_HANDLE);
+        assert_eq!(sunsky_scene_destroy(scene), SUNSKY_OK);
+        assert_eq!(sunsky_scene_destroy(scene), SUNSKY_ERROR_INVALID_HANDLE);
+        // Every call that takes a handle: a null one is SUNSKY_ERROR_NULL_POINTER (destroy: a no-op).
+        let null_ctx = std::ptr::null_mut();
+        let (mut cap2, mut lp2, mut n) = (std::ptr::null_mut(), std::ptr::null_mut(), 0u64);
+        let mut px = [0f32; 4];
+        {
+            assert_eq!(sunsky_context_validation_errors(null_ctx, &mut n), SUNSKY_ERROR_NULL_POINTER);
+            assert_eq!(
+                sunsky_capture_render(null_ctx, std::ptr::null_mut(), &small, &mut cap2),
+                SUNSKY_ERROR_NULL_POINTER
+            );
+            assert_eq!(sunsky_capture_estimate(std::ptr::null_mut(), 1, est.as_mut_ptr()), SUNSKY_ERROR_NULL_POINTER);
+            assert_eq!(
+                sunsky_loop_create(null_ctx, std::ptr::null_mut(), &small, 48, &mut lp2),
+                SUNSKY_ERROR_NULL_POINTER
+            );
+            assert_eq!(sunsky_loop_latest(std::ptr::null_mut(), est.as_mut_ptr(), &mut n), SUNSKY_ERROR_NULL_POINTER);
+            assert_eq!(sunsky_loop_set_object_position(std::ptr::null_mut(), pos.as_ptr()), SUNSKY_ERROR_NULL_POINTER);
+            let r = sunsky_loop_read_composite(std::ptr::null_mut(), px.as_mut_ptr(), 4, &mut w, &mut h);
+            assert_eq!(r, SUNSKY_ERROR_NULL_POINTER);
+            for rc in [
+                sunsky_scene_destroy(std::ptr::null_mut()),
+                sunsky_capture_destroy(std::ptr::null_mut()),
+                sunsky_loop_destroy(std::ptr::null_mut()),
+            ] {
+                assert_eq!(rc, SUNSKY_OK);
+            }
+        }
+        assert!(cap2.is_null() && lp2.is_null());
+        assert_eq!(render(ctx, scene, &small, &mut cap), SUNSKY_ERROR_INVALID_HANDLE);
+    }
+}
+
+/// Photo mode through the ABI: the composite lands in the caller's RGBA buffer (alpha kept),
+/// the estimate is the light the photo was rendered with, pixels without twin geometry keep
+/// their bits, and bad arguments are named.
+#[test]
+fn photo_composite_writes_into_the_callers_buffer() {
+    let (w, h) = (96u32, 72u32);
+    // The photo: the camera view of a capture rendered through the ABI's own library.
+    let scene =
+        sunsky_io::scene::load_scene(&sunsky_testkit::repo().join("scenes/wall_holes.toml"))
+            .unwrap();
+    let core = sunsky_gpu::vk::VulkanCore::new(&sunsky_gpu::vk::CoreOptions {
+        validation: true,
+        device: std::env::var("SUNSKY_DEVICE").ok(),
+    })
+    .unwrap();
+    let config = sunsky_render::renderer::RenderConfig {
+        width: w,
+        height: h,
+        shadow_res: 512,
+        ref_shadow_res: 512,
+        ..Default::default()
+    };
+    let mut r = sunsky_render::renderer::Renderer::new(core.clone(), scene.clone(), config).unwrap();
+    let p = sunsky_render::renderer::FrameParams::from_scene(&scene, 128);
+    r.render_frame(&p, &mut |_, _| {}).unwrap();
+    let cap = r.read_capture(&p);
+    drop(r);
+    let mut rgba: Vec<f32> = cap.radiance.iter().flat_map(|c| [c[0], c[1], c[2], 7.0]).collect();
+    let before = rgba.clone();
+    let spot = scene.object_spot();
+    let at: [f32; 3] = spot.position.into();
+    let albedo = [0.8f32; 3];
+    // SAFETY: every pointer is null or points to a live local of the documented size; the
+    // image's rows lie inside `rgba`, which is writable; handles come from the ABI.
+    unsafe {
+        let ctx = new_context();
+        let mut sc = std::ptr::null_mut();
+        let path = cstring(&format!("{}/scenes/wall_holes.toml", sunsky_testkit::repo().display()));
+        assert_eq!(sunsky_scene_load(path.as_ptr(), &mut sc), SUNSKY_OK, "{}", last_error());
+        // Footprint 1: the photo is sunsky's own point-sampled camera view. Bounces auto (-1):
+        // sunsky's own render has no bounce light, so none is chosen and the estimate stays
+        // within 2 %.
+        let s = SunskyPhotoRequest { lights: 128, shadow_res: 512, footprint: 1, ..sunsky_photo_request_default() };
+        let image = SunskyImage {
+            data: rgba.as_mut_ptr().cast(),
+            width: w,
+            height: h,
+            stride_bytes: w as usize * 16,
+            format: SUNSKY_FORMAT_RGBA32F,
+        };
+        let mut est = std::mem::MaybeUninit::<SunskyPhotoEstimate>::uninit();
+        let call_with = |image: *const SunskyImage,
+                         radius: f32,
+                         footprint: u32,
+                         bounces: i32,
+                         est: *mut SunskyPhotoEstimate| {
+            let r = SunskyPhotoRequest { footprint, bounces, ..s };
+            sunsky_photo_composite(ctx, sc, &r, image, at.as_ptr(), radius, albedo.as_ptr(), est)
+        };
+        let call =
+            |image: *const SunskyImage, radius: f32, est: *mut SunskyPhotoEstimate| call_with(image, radius, 1, -1, est);
+        assert_eq!(call_with(&image, spot.radius, 9, 0, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
+        assert!(last_error().contains("footprint 9"), "{}", last_error());
+        for bad in [-2, 9] {
+            assert_eq!(call_with(&image, spot.radius, 1, bad, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
+            assert!(last_error().contains(&format!("bounces {bad}")), "{}", last_error());
+        }
+        assert_eq!(call(std::ptr::null(), spot.radius, est.as_mut_ptr()), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(call(&image, spot.radius, std::ptr::null_mut()), SUNSKY_ERROR_NULL_POINTER);
+        assert_eq!(call(&image, 0.0, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
+        assert!(last_error().contains("object_radius"), "{}", last_error());
+        let bad = SunskyImage { format: SUNSKY_FORMAT_R32F, ..image };
+        assert_eq!(call(&bad, spot.radius, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
+        assert!(last_error().contains("image"), "{}", last_error());
+        assert_eq!(rgba, before, "a failed call leaves the image as it was");
+        assert_eq!(call(&image, spot.radius, est.as_mut_ptr()), SUNSKY_OK, "{}", last_error());
+        let found = est.assume_init();
+        let est = found.estimate;
+        for k in 0..3 {
+            assert!((est.la[k] / scene.light.la[k] - 1.0).abs() < 0.02, "La {:?}", est.la);
+            assert!((est.ld[k] / scene.light.ld[k] - 1.0).abs() < 0.02, "Ld {:?}", est.ld);
+        }
+        assert_eq!((found.bounces, found.footprint, found.sky), (0, 1, SUNSKY_SKY_UNIFORM), "{found:?}");
+        assert_eq!(found.sun_direction, scene.sun_direction.to_array(), "no search: the scene's sun");
+        assert!(found.sun_determined == 0 && found.sun_uncertainty_deg.is_nan(), "{found:?}");
+        let mut changed = 0;
+        for i in 0..(w * h) as usize {
+            assert_eq!(rgba[4 * i + 3], 7.0, "alpha is the caller's");
+            let same = (0..3).all(|k| rgba[4 * i + k].to_bits() == before[4 * i + k].to_bits());
+            if cap.normal[i] == [0.0; 3] {
+                assert!(same, "background pixel {i} changed");
+            }
+            changed += (!same) as usize;
+        }
+        assert!(changed > 50, "the object changed only {changed} pixels");
+        assert_eq!(sunsky_scene_destroy(sc), SUNSKY_OK);
+        let mut errors = 0u64;
+        assert_eq!(sunsky_context_validation_errors(ctx, &mut errors), SUNSKY_OK);
+        assert_eq!(errors, 0);
+        assert_eq!(sunsky_context_destroy(ctx), SUNSKY_OK);
+    }
+}

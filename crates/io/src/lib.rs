@@ -1,0 +1,19 @@
+//! sunsky's I/O layer: what comes from and goes to files, and the checks of what a user asks
+//! for. Nothing here touches Vulkan.
+//!
+//! Brief overview, one concern a module:
+//! - [`scene`]: TOML scene files, OBJ/MTL meshes, built-in shapes and the thesis's assets;
+//! - [`capture`]: `sunsky-capture/1` folders (EXR textures, capture.json, PNG previews);
+//! - [`estimate_io`]: the estimator's inputs from disk (captures, the thesis's PNG layout, photos);
+//! - [`twin_export`]: the twin written for a path tracer (`sunsky twin`);
+//! - [`protocol`]: the thesis's light-over-time protocols and its tables;
+//! - [`settings`]: checks of settings, written once (`SettingError` names the field);
+//! - [`output`]: atomic file writes, output names kept inside `--out`, bounded reads.
+
+pub mod capture;
+pub mod estimate_io;
+pub mod output;
+pub mod protocol;
+pub mod scene;
+pub mod settings;
+pub mod twin_export;

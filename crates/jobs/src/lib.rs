@@ -1,0 +1,10 @@
+//! sunsky's long jobs, each a study or a measurement over many renders:
+//! - [`eval`]: the thesis's evaluation protocols (and the path-traced second reference), report and charts;
+//! - [`study`]: how many hemisphere lights a scene needs (speed against accuracy, auto pick, shards);
+//! - [`stability`]: degradation sweeps, breakdown points, confidence calibration;
+//! - [`bench`]: the real-time loop's budgets (capture on/off, N = 256 against N = 1, memory, waits).
+
+pub mod bench;
+pub mod eval;
+pub mod stability;
+pub mod study;

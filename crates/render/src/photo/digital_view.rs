@@ -1,0 +1,213 @@
+//! Photo mode's digital view: the twin rendered at the photo's size, each photo pixel's
+//! footprint sampled K x K times and box-averaged, with the column terms that make the averaged
+//! view's columns the footprint's mean of the model's (`model::footprint_terms`), a shaped
+//! sky's channels (`model::channel_sky`) and the bounce light of each order. No camera view is
+//! rendered: the photo is one.
+
+use super::options::MAX_FOOTPRINT;
+use crate::renderer::{BounceConfig, BounceRenderer, FrameParams, RenderConfig, Renderer};
+use anyhow::{bail, Context, Result};
+use glam::Vec3;
+use serde::Serialize;
+use std::sync::Arc;
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::capture::Capture;
+use sunsky_io::scene::Scene;
+use sunsky_model::model::{self, FootprintSample, TermImage};
+use sunsky_model::sky::{ShapeChannel, SkyModel};
+
+/// The digital view of `scene` for a photo of `config`'s size: rendered at `footprint` times
+/// the width and height and box-averaged per photo pixel (albedo per channel, c, s, and the
+/// normal, renormalised), so that its pixels cover what a photo's pixel covers; a photo pixel
+/// with background anywhere in its footprint is background. `footprint` 1 is one pixel-centre
+/// sample. The model's columns are averaged exactly (docs/path-traced-reference.md measures
+/// the difference): with `footprint` > 1 the capture's `terms` hold the footprint's share
+/// of the columns (`model::footprint_terms`; not bounce light: the model without bounces).
+/// Under a shaped sky (`scene.sky`) c is green's shape (at most 1, as the estimator takes it),
+/// and `terms` also hold each channel's difference to it in its sky column
+/// (`model::channel_sky`, from one frame: `ShapeChannel::GreenRedBlue`). No camera view is
+/// rendered: the photo is one.
+/// With `bounce`, also the bounce light of every order 1..=K at the same pixels (element
+/// K' - 1: bounces 1 to K', averaged the same way, the footprint's share and the channels'
+/// shapes included), for `fit_bounces`.
+pub fn digital_view(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    config: &RenderConfig,
+    lights: u32,
+    footprint: u32,
+    bounce: Option<BounceConfig>,
+) -> Result<(Capture, Vec<TermImage>)> {
+    digital_view_timed(core, scene, config, lights, footprint, bounce).map(|(c, o, _)| (c, o))
+}
+
+/// What `digital_view_timed` measured (wall ms): the digital view (renderer set-up, render and
+/// readback), the bounce renderer's set-up (its maps and pipelines), and each order's bake and
+/// gather (`BounceRenderer::order_ms`).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ViewTimes {
+    pub view_ms: f64,
+    pub bounce_setup_ms: f64,
+    pub order_ms: Vec<f64>,
+}
+
+impl ViewTimes {
+    /// The cost of a twin with `k` bounces: the view, and with k > 0 the bounce set-up and
+    /// orders 1..=k.
+    pub fn cost_ms(&self, k: usize) -> f64 {
+        if k == 0 {
+            return self.view_ms;
+        }
+        self.view_ms + self.bounce_setup_ms + self.order_ms.iter().take(k).sum::<f64>()
+    }
+}
+
+/// `digital_view`, timed.
+pub fn digital_view_timed(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    config: &RenderConfig,
+    lights: u32,
+    footprint: u32,
+    bounce: Option<BounceConfig>,
+) -> Result<(Capture, Vec<TermImage>, ViewTimes)> {
+    let mut times = ViewTimes::default();
+    let t0 = std::time::Instant::now();
+    if !(1..=MAX_FOOTPRINT).contains(&footprint) {
+        bail!("--footprint {footprint}: must be 1..={MAX_FOOTPRINT}");
+    }
+    let (w, h, f) = (config.width as usize, config.height as usize, footprint as usize);
+    let mut big = config.clone();
+    big.width *= footprint;
+    big.height *= footprint;
+    // Under a shaped sky each channel has its own shape (`sunsky_model::sky`): c is rendered under
+    // green's, and red's and blue's differences to it join their channels' columns below. All
+    // three come from one frame: each shadow fetch is weighted by the three shapes at once.
+    let shaped = scene.sky != SkyModel::Uniform;
+    big.three_channel_sky = shaped;
+    let mut r = Renderer::new(core.clone(), scene.clone(), big)?;
+    let mut p = FrameParams::from_scene(scene, lights);
+    p.lights = lights;
+    p.camera_view = false;
+    if shaped {
+        p.sky_channel = ShapeChannel::GreenRedBlue;
+    }
+    r.render_frame(&p, &mut |_, _| {})?;
+    let mut c = r.read_capture(&p);
+    let positions = r.read_positions();
+    // A shaped sky: the view's c is green's within [0, 1], each channel's column carries the
+    // rest (`model::channel_sky`).
+    let channel_sky: Option<TermImage> = if shaped {
+        let [red, blue] = r.read_sky_red_blue().context("a shaped sky's renderer has red's and blue's targets")?;
+        let mut terms = TermImage::zeros(c.sky_visibility.len());
+        for (j, (c_j, t)) in c.sky_visibility.iter_mut().zip(terms.sky.iter_mut()).enumerate() {
+            let (clamped, ct) = model::channel_sky([red[j], *c_j, blue[j]]);
+            (*c_j, *t) = (clamped, ct.sky);
+        }
+        Some(terms)
+    } else {
+        None
+    };
+    drop(r);
+    c.meta.truth = None;
+    let mut orders: Vec<TermImage> = vec![];
+    times.view_ms = t0.elapsed().as_secs_f64() * 1e3;
+    if let Some(cfg) = bounce {
+        let t1 = std::time::Instant::now();
+        let points: Vec<([f32; 3], [f32; 3])> = positions.iter().copied().zip(c.normal.iter().copied()).collect();
+        let mut b = BounceRenderer::new(core.clone(), scene.clone(), cfg, points.len(), None)?;
+        times.bounce_setup_ms = t1.elapsed().as_secs_f64() * 1e3;
+        orders = b.gather_orders(scene.sun_direction, &points)?.iter().map(|l| TermImage::of(l)).collect();
+        times.order_ms = b.order_ms().to_vec();
+    }
+    // The channels' shapes: their difference to the view's c added to each order's sky
+    // column, and (as the model without bounces) the view's own.
+    if let Some(d) = &channel_sky {
+        orders.iter_mut().for_each(|o| o.add(d));
+    }
+    if f == 1 {
+        c.terms = channel_sky;
+        return Ok((c, orders, times));
+    }
+    let n = w * h;
+    let mut out = Capture {
+        width: w as u32,
+        height: h as u32,
+        radiance: vec![[0.0; 3]; n],
+        albedo: vec![[0.0; 3]; n],
+        normal: vec![[0.0; 3]; n],
+        sun_shadow: vec![0.0; n],
+        sky_visibility: vec![0.0; n],
+        depth: vec![f32::INFINITY; n],
+        terms: None,
+        meta: c.meta.clone(),
+    };
+    out.meta.width = w as u32;
+    out.meta.height = h as u32;
+    let inv = 1.0 / (f * f) as f32;
+    let sample = |x: usize, y: usize, dx: usize, dy: usize| (y * f + dy) * w * f + x * f + dx;
+    let mut keep = vec![false; n];
+    for y in 0..h {
+        for x in 0..w {
+            let (mut rho, mut nrm, mut s, mut a, mut d) = ([0.0f32; 3], Vec3::ZERO, 0.0f32, 0.0f32, 0.0f32);
+            let mut all = true;
+            for dy in 0..f {
+                for dx in 0..f {
+                    let j = sample(x, y, dx, dy);
+                    all &= c.is_foreground(j);
+                    (0..3).for_each(|k| rho[k] += c.albedo[j][k]);
+                    nrm += Vec3::from(c.normal[j]);
+                    s += c.sun_shadow[j];
+                    a += c.sky_visibility[j];
+                    d += c.depth[j];
+                }
+            }
+            let i = y * w + x;
+            if all && nrm.length() > 1e-6 {
+                keep[i] = true;
+                out.albedo[i] = rho.map(|v| v * inv);
+                out.normal[i] = nrm.normalize().into();
+                out.sun_shadow[i] = s * inv;
+                out.sky_visibility[i] = a * inv;
+                out.depth[i] = d * inv;
+            }
+        }
+    }
+    // The model's columns averaged exactly (`model::footprint_terms`): on statue's
+    // direct-only photo Ld came out 0.4 % low at any shadow resolution without.
+    let l = Vec3::from(c.meta.sun_direction).normalize_or_zero();
+    let sun_up = model::sun_up(l, c.meta.up.map_or(model::UP, Vec3::from));
+    let sun_of = |s: f32, n: [f32; 3]| model::sun_term(s.clamp(0.0, 1.0), model::cos_incidence(n, l.into()), sun_up);
+    let mut samples = Vec::with_capacity(f * f);
+    let exact = |b: Option<&TermImage>, samples: &mut Vec<FootprintSample>| -> TermImage {
+        let mut out_t = TermImage::zeros(n);
+        for i in (0..n).filter(|&i| keep[i]) {
+            let (x, y) = (i % w, i / w);
+            samples.clear();
+            for dy in 0..f {
+                for dx in 0..f {
+                    let j = sample(x, y, dx, dy);
+                    let mut terms = b.map_or_else(Default::default, |b| b.at(j));
+                    if !sun_up {
+                        terms.sun = [0.0; 3]; // no bounce of sunlight with the sun down
+                    }
+                    samples.push(FootprintSample {
+                        rho: c.albedo[j],
+                        c: c.sky_visibility[j].clamp(0.0, 1.0),
+                        sun: sun_of(c.sun_shadow[j], c.normal[j]),
+                        terms,
+                    });
+                }
+            }
+            let (c_avg, sun_avg) = (out.sky_visibility[i].clamp(0.0, 1.0), sun_of(out.sun_shadow[i], out.normal[i]));
+            let t = model::footprint_terms(samples, out.albedo[i], c_avg, sun_avg);
+            (out_t.sky[i], out_t.sun[i]) = (t.sky, t.sun);
+        }
+        out_t
+    };
+    let own = exact(channel_sky.as_ref(), &mut samples);
+    let orders: Vec<TermImage> = orders.iter().map(|b| exact(Some(b), &mut samples)).collect();
+    out.terms = Some(own);
+    Ok((out, orders, times))
+}
+

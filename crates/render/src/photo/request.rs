@@ -1,0 +1,275 @@
+//! One photo-mode request for every front end: the command line (`estimate --photo`, `insert
+//! --photo`) and the C ABI (`sunsky_photo_estimate`, `sunsky_photo_composite`) fill a
+//! [`PhotoRequest`] and call [`PhotoRequest::estimate`] or [`PhotoRequest::insert`]. The steps,
+//! in order: the sun from the photo's shadows (`sun_search`, when asked), the sky's shape
+//! (`sky_choice`: fixed, or fitted under each candidate), the digital view at the photo's size
+//! with its bounce light (`digital_view`), the discretization check (`coarse`), the fit with
+//! the bounce light asked for (`fit`); an insertion then renders the after view and
+//! composites (`twin`, `composite`).
+
+use super::coarse::CoarseView;
+use super::digital_view::digital_view;
+use super::fit::{fit_bounces, BounceChoiceReport};
+use super::options::{BounceSettings, Footprint};
+use super::result::PhotoInsertResult;
+use super::sky_choice::{choose_sky, SkyArg, SkyChoiceReport};
+use super::twin::PhotoTwin;
+use crate::insert::{InsertSettings, ObjectKind};
+use crate::renderer::RenderConfig;
+use crate::sun_search::{SunSearchMode, SunSearchResult, SunSearchSettings};
+use anyhow::{anyhow, Result};
+use glam::Vec3;
+use std::sync::Arc;
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::capture::Capture;
+use sunsky_io::estimate_io::Photo;
+use sunsky_io::scene::Scene;
+use sunsky_io::settings::{self, SettingError};
+use sunsky_model::estimator::{Estimate, EstimateOptions};
+
+/// What photo mode is asked to do, whatever asks (module docs).
+#[derive(Clone, Debug)]
+pub struct PhotoRequest {
+    /// The digital view's render settings (shadow-map resolution, batch, pool budget); its
+    /// width and height are replaced by the photo's.
+    pub config: RenderConfig,
+    /// Hemisphere lights of the digital view.
+    pub lights: u32,
+    /// Samples per side of a photo pixel in the digital view.
+    pub footprint: Footprint,
+    /// Bounce light off the twin in the model (and in a composite), and the discretization check.
+    pub bounce: BounceSettings,
+    /// The sky's shape in the model.
+    pub sky: SkyArg,
+    /// Find the sun from the photo's shadows first (None: the scene's sun).
+    pub sun_search: Option<SunSearchMode>,
+    /// How the light is fitted (the photo gives the clip level).
+    pub estimate: EstimateOptions,
+}
+
+impl Default for PhotoRequest {
+    /// 256 hemisphere lights and 1024-texel shadow maps, the footprint, bounces and sky
+    /// chosen from the data (`auto`, `auto`, the scene file's sky), the scene's sun, a robust fit.
+    fn default() -> Self {
+        PhotoRequest {
+            config: RenderConfig { shadow_res: 1024, ref_shadow_res: 1024, batch_layers: 32, ..Default::default() },
+            lights: 256,
+            footprint: Footprint::Auto,
+            bounce: BounceSettings::default(),
+            sky: SkyArg::Scene,
+            sun_search: None,
+            estimate: EstimateOptions::default(),
+        }
+    }
+}
+
+/// The object a photo insertion adds: its mesh, where, how large, its linear albedo.
+#[derive(Clone, Debug)]
+pub struct PhotoObject {
+    pub kind: ObjectKind,
+    pub at: Vec3,
+    pub radius: f32,
+    pub albedo: [f32; 3],
+}
+
+/// What `PhotoRequest::estimate` found.
+pub struct PhotoEstimate {
+    pub estimate: Estimate,
+    /// Bounces of light off the twin in the estimate's model (0: none).
+    pub bounces: usize,
+    /// For `--bounces auto` and `0`: the candidates compared.
+    pub bounce_choice: Option<BounceChoiceReport>,
+    /// The sky's shape in the model, and why.
+    pub sky: SkyChoiceReport,
+    /// What the sun search found, when asked (the estimate used its direction if determined).
+    pub sun_search: Option<SunSearchResult>,
+    /// Samples per side of a photo pixel in the digital view.
+    pub footprint: u32,
+    /// The discretization check's view: its lights and shadow-map resolution (None: off, or
+    /// nothing to halve).
+    pub coarse: Option<(u32, u32)>,
+    /// The scene as the estimate took it: the sun found, the sky chosen.
+    pub scene: Scene,
+    /// The digital view at the photo's size, the photo's radiance as its camera view.
+    pub capture: Capture,
+}
+
+impl PhotoRequest {
+    /// The render settings for `photo` (its size), checked with this request's other settings;
+    /// errors name the field (`SettingError`), the caller says it its own way.
+    pub fn config_for(&self, photo: &Photo) -> Result<RenderConfig, SettingError> {
+        let mut config = self.config.clone();
+        config.width = photo.width;
+        config.height = photo.height;
+        config.check()?;
+        settings::lights("lights", self.lights)?;
+        self.bounce.bounces.config(self.bounce.directions, self.bounce.res).check()?;
+        Ok(config)
+    }
+
+    /// `config_for`, as an error that names the photo's size.
+    fn config_checked(&self, photo: &Photo) -> Result<RenderConfig> {
+        self.config_for(photo)
+            .map_err(|e| anyhow!("{} (the photo is {}x{})", e.for_flag(), photo.width, photo.height))
+    }
+
+    /// The sun search, when asked: the scene's sun replaced by the one found where the photo's
+    /// shadows determine it.
+    fn find_sun(
+        &self,
+        core: &Arc<VulkanCore>,
+        scene: &mut Scene,
+        config: &RenderConfig,
+        footprint: u32,
+        photo: &Photo,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<Option<SunSearchResult>> {
+        let Some(mode) = self.sun_search else { return Ok(None) };
+        let settings = SunSearchSettings::for_mode(mode, scene.sun_direction);
+        progress("the sun from the photo's shadows");
+        let (view, _) = digital_view(core, scene, config, self.lights, footprint, None)?;
+        let radiance = photo.estimate_radiance();
+        let found =
+            crate::sun_search::search(core, scene, config, footprint, &view, &radiance, photo.clip_level, &settings, progress)?;
+        if found.determined {
+            scene.sun_direction = Vec3::from(found.direction);
+        }
+        Ok(Some(found))
+    }
+
+    /// The sky's shape and the digital view under it (with its bounce orders): fixed, or chosen
+    /// by fitting the photo under each candidate.
+    fn view_and_sky(
+        &self,
+        core: &Arc<VulkanCore>,
+        scene: &mut Scene,
+        config: &RenderConfig,
+        footprint: u32,
+        photo: &Photo,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<(Capture, Vec<sunsky_model::model::TermImage>, SkyChoiceReport)> {
+        let cfg = self.bounce.bounces.config(self.bounce.directions, self.bounce.res);
+        match self.sky.fixed(scene) {
+            Some(model) => {
+                scene.sky = model;
+                progress("digital view at the photo's size, and its bounce light");
+                let (c, o) = digital_view(core, scene, config, self.lights, footprint, Some(cfg))?;
+                Ok((c, o, SkyChoiceReport::fixed(self.sky, model)))
+            }
+            None => {
+                let radiance = photo.estimate_radiance();
+                let chosen = choose_sky(
+                    core,
+                    scene,
+                    config,
+                    self.lights,
+                    footprint,
+                    self.bounce,
+                    &radiance,
+                    photo.clip_level,
+                    &self.estimate,
+                    progress,
+                )?;
+                scene.sky = chosen.model;
+                Ok((chosen.view, chosen.orders, chosen.report))
+            }
+        }
+    }
+
+    /// The light of `photo`, a photograph of `scene`'s twin registered to its camera (module
+    /// docs: the sun search, the sky, the digital view, the check, the fit).
+    pub fn estimate(
+        &self,
+        core: &Arc<VulkanCore>,
+        scene: &Scene,
+        photo: &Photo,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<PhotoEstimate> {
+        let config = self.config_checked(photo)?;
+        let footprint = self.footprint.resolve(photo.width, photo.height);
+        let mut scene = scene.clone();
+        let sun_search = self.find_sun(core, &mut scene, &config, footprint, photo, progress)?;
+        let (mut capture, orders, sky) = self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?;
+        let cfg = self.bounce.bounces.config(self.bounce.directions, self.bounce.res);
+        let coarse = if self.bounce.coarse_check {
+            progress("the digital view with every discretization halved (the discretization check)");
+            CoarseView::render(core, &scene, &config, self.lights, footprint, cfg)?
+        } else {
+            None
+        };
+        capture.radiance = photo.estimate_radiance();
+        capture.meta.truth = None;
+        let opts = EstimateOptions { clip_level: photo.clip_level, ..self.estimate.clone() };
+        progress("estimate from the photo");
+        let mut fit = fit_bounces(&capture.estimate_input(), &orders, self.bounce.bounces, &opts)?;
+        if let Some(coarse) = &coarse {
+            coarse.check(&mut fit, &capture.radiance, &opts)?;
+        }
+        if let Some(found) = &sun_search {
+            found.flag(&mut fit.estimate);
+        }
+        Ok(PhotoEstimate {
+            estimate: fit.estimate,
+            bounces: fit.bounces,
+            bounce_choice: fit.choice,
+            sky,
+            sun_search,
+            footprint,
+            coarse: coarse.map(|c| (c.lights, c.shadow_res)),
+            scene,
+            capture,
+        })
+    }
+
+    /// `object` inserted into `photo` (module docs), scored against `truth` (a photo with the
+    /// object really there) when given.
+    pub fn insert(
+        &self,
+        core: &Arc<VulkanCore>,
+        scene: &Scene,
+        object: &PhotoObject,
+        photo: &Photo,
+        truth: Option<&Photo>,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<PhotoInsertResult> {
+        // Before any rendering (`PhotoTwin::insert` checks again, for callers that hold a twin).
+        PhotoTwin::check_truth(photo, truth)?;
+        let config = self.config_checked(photo)?;
+        let settings = self.insert_settings(object, &config);
+        settings.check().map_err(|e| anyhow!("{}", e.for_flag()))?;
+        let footprint = self.footprint.resolve(photo.width, photo.height);
+        let mut scene = scene.clone();
+        let sun_search = self.find_sun(core, &mut scene, &config, footprint, photo, progress)?;
+        let (view, orders, sky) = self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?;
+        let mut twin = PhotoTwin::render_with_view(
+            core,
+            &scene,
+            &settings,
+            photo.width,
+            photo.height,
+            footprint,
+            self.bounce,
+            Some((view, orders)),
+            progress,
+        )?;
+        twin.sky = sky;
+        twin.sun_search = sun_search;
+        progress("estimate from the photo and composite");
+        twin.insert(photo, truth)
+    }
+
+    /// The insertion's settings: this request's, the object's, the photo's size.
+    pub fn insert_settings(&self, object: &PhotoObject, config: &RenderConfig) -> InsertSettings {
+        InsertSettings {
+            config: config.clone(),
+            lights: self.lights,
+            // No camera view is rendered in photo mode: the photo is one.
+            ref_lights: self.lights,
+            object: object.kind.clone(),
+            at: object.at,
+            radius: object.radius,
+            albedo: object.albedo,
+            estimate: self.estimate.clone(),
+        }
+    }
+}

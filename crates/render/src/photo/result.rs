@@ -1,0 +1,114 @@
+//! What a photo insertion produced and reports (metrics.json), and its files.
+
+use super::sky_choice::SkyChoiceReport;
+use crate::insert::{Light, Pixels, Regions};
+use crate::renderer::InsertCapture;
+use anyhow::Result;
+use serde::Serialize;
+use sunsky_model::estimator::Estimate;
+
+/// What a photo insertion reports (metrics.json).
+#[derive(Clone, Debug, Serialize)]
+pub struct PhotoMetrics {
+    pub mode: &'static str,
+    pub photo: PhotoInfo,
+    pub estimate: Light,
+    pub estimate_stderr: Light,
+    pub status: String,
+    pub reason: Option<String>,
+    pub fits: [sunsky_model::estimator::Fit; 3],
+    pub digital_view: sunsky_io::capture::Fidelity,
+    /// The estimate's digital view took footprint x footprint samples per photo pixel.
+    pub footprint: u32,
+    /// Bounces of light off the twin in the estimate and the composite (0: none).
+    pub bounces: u32,
+    /// Why, when `--bounces auto` chose.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bounces_reason: Option<String>,
+    /// The sky's shape in the model (`--sky`: `crate::photo::sky_choice`), and why.
+    pub sky: SkyChoiceReport,
+    /// Pixels the object changes (shaded, or shadowed/occluded: E_after != E_before).
+    pub changed_pixels: usize,
+    /// Against the truth photo, when given.
+    pub truth: Option<TruthScore>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct PhotoInfo {
+    pub width: u32,
+    pub height: u32,
+    pub kind: &'static str,
+    pub exposure: f32,
+    /// Pixels with twin geometry / of those, usable (not clipped, finite).
+    pub foreground_pixels: usize,
+    pub clipped_pixels: usize,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct TruthScore {
+    pub psnr_db: Regions,
+    pub rmse: Regions,
+    pub pixels: Pixels,
+    /// The truth photo's peak radiance (PSNR's reference).
+    pub peak: f64,
+}
+
+/// Everything a photo insertion produced.
+pub struct PhotoInsertResult {
+    pub width: u32,
+    pub height: u32,
+    pub photo: Vec<[f32; 3]>,
+    pub composite: Vec<[f32; 3]>,
+    pub truth: Option<Vec<[f32; 3]>>,
+    pub after: InsertCapture,
+    /// The object changes this pixel (it is composited, not copied).
+    pub changed: Vec<bool>,
+    pub estimate: Estimate,
+    pub metrics: PhotoMetrics,
+    /// The sun and the sky's shape the estimate and the composite took (a sun search's, a
+    /// sky choice's), and what the sun search found, if one ran.
+    pub sun_direction: glam::Vec3,
+    pub sky: sunsky_model::sky::SkyModel,
+    pub sun_search: Option<crate::sun_search::SunSearchResult>,
+}
+
+/// The light of an estimate and its standard errors (0 and NaN where a term was not
+/// estimated).
+pub fn light_of(est: &Estimate) -> (Light, Light) {
+    let ch = &est.channels;
+    let la = std::array::from_fn(|k| ch[k].la.unwrap_or(0.0));
+    let ld = std::array::from_fn(|k| ch[k].ld.unwrap_or(0.0));
+    let sla = std::array::from_fn(|k| ch[k].la_stderr.unwrap_or(f64::NAN));
+    let sld = std::array::from_fn(|k| ch[k].ld_stderr.unwrap_or(f64::NAN));
+    (Light { la, ld }, Light { la: sla, ld: sld })
+}
+
+
+impl PhotoInsertResult {
+    /// Writes composite.exr (linear RGB float32, the photo's units), composite.png, compare.png
+    /// (photo | composite | truth, if given | error: against the truth, else what the insertion
+    /// changed; one exposure for all) and metrics.json; returns the files.
+    pub fn write(&self, dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>> {
+        use crate::insert::output::{heat, save, to_srgb8, write_compare_and_metrics};
+        sunsky_io::output::create_dir_named(dir)?;
+        let (w, h) = (self.width, self.height);
+        let exposure = sunsky_model::colour::exposure_for(self.truth.as_ref().unwrap_or(&self.photo));
+        let mut files = vec![];
+        let p = dir.join("composite.exr");
+        sunsky_io::capture::write_exr_rgb(&p, w, h, &self.composite)?;
+        files.push(p);
+        let p = dir.join("composite.png");
+        save(&p, w, h, &to_srgb8(&self.composite, exposure))?;
+        files.push(p);
+        let reference = self.truth.as_ref().unwrap_or(&self.photo);
+        let peak = reference.iter().flatten().fold(0.0f32, |m, &x| if x.is_finite() { m.max(x) } else { m });
+        let mut panels = vec![to_srgb8(&self.photo, exposure), to_srgb8(&self.composite, exposure)];
+        if let Some(t) = &self.truth {
+            panels.push(to_srgb8(t, exposure));
+        }
+        panels.push(heat(&self.composite, reference, (peak * 0.02).max(1e-6)));
+        files.extend(write_compare_and_metrics(dir, w, h, &panels, &self.metrics)?);
+        Ok(files)
+    }
+}
+

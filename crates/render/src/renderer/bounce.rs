@@ -1,0 +1,549 @@
+//! Bounce light from the twin (issue 17): per point, the irradiance that reached it after one
+//! or more reflections off the twin, per unit La (`b_sky`) and per unit Ld (`b_sun`), RGB,
+//! normalised like the sky visibility `c`. The model becomes
+//! `L = rho/pi (La (c + b_sky) + Ld (s max(0, n.l) + b_sun))`.
+//!
+//! Method: radiosity on the texels of per-direction maps.
+//! 1. Bounce maps: the twin rendered orthographically from M directions d_i spread uniformly
+//!    over the whole sphere (`hemisphere::sphere_directions`, each worth 4 pi / M), plus the
+//!    sun, keeping only faces that look away from the map's eye (`bounce_surfel.frag`). Each
+//!    texel is a surfel: position (from its depth), normal, albedo. Lower directions matter: a
+//!    wall gets light from the sunlit ground below its horizon.
+//! 2. Direct light at every surfel y: `R0(y) = rho (c(y), s(y) max(0, n.l))`, with c and s
+//!    looked up in the same maps (an occluder's near face is kept, so they serve as shadow
+//!    maps, without self-shadowing).
+//! 3. Transport: a point x that is occluded in direction d_i sees, in map i's texel at x's
+//!    projection, the face light leaves towards it. `G[T](x) = (4/M) sum_i occ_i(x) T(texel_i(x))
+//!    max(0, n.d_i)`; `T_0 = R0`, `T_k = R0 + rho G[T_{k-1}]` on the surfels, and the points
+//!    get `b = G[T_{K-1}]`: bounces 1..K.
+//!
+//! Approximations (docs/bounce-light.md): along each direction the outermost face turned
+//! towards the point stands for the nearest one (exact with one occluder per direction; two
+//! walls in a row give the far one's face); meshes are closed with outward normals (a lone
+//! one-sided quad is seen from its front only); a texel is 2 extent / R wide (a point within
+//! about 1.5 texels of a contact sees the contact's offset); directions are M samples of the
+//! sphere (an occluder smaller than 4 pi / M sr can fall between them).
+//!
+//! Cost: maps M+1 layers x the scene's triangles; direct light M R^2 texels x M lookups;
+//! each further bounce the same again; the gather points x M. Memory: two colour arrays
+//! (8 bytes a texel) and a depth array of (M+1) R^2, and three transport buffers of 16 (M+1)
+//! R^2 bytes (sky and sun RGB as half floats); all twice with an object's maps.
+//!
+//! Drop: waits for the ring, then the pass, then the context (pool last).
+
+use super::context::{ContextBuilder, RenderContext};
+use super::{RenderConfig, RenderError};
+use sunsky_model::hemisphere::{light_basis, light_basis_weighted, sphere_directions, LightGpu};
+use sunsky_gpu::passes::bounce::{
+    BounceInputs, BouncePass, GatherPush, BOUNCE_MAP_FORMAT, MODE_DIRECT, MODE_GATHER, MODE_ITERATE, MODE_PROBE,
+};
+use sunsky_gpu::passes::full_barrier;
+use sunsky_gpu::pool::{BufferId, ImageDesc, ImageId};
+use sunsky_io::scene::Scene;
+use sunsky_gpu::vk::VulkanCore;
+use ash::vk;
+use glam::Vec3;
+use sunsky_model::engine_light::ProbeSample;
+use sunsky_model::model::ColumnTerms;
+use gpu_allocator::MemoryLocation;
+use std::sync::Arc;
+
+/// How the bounce light is computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct BounceConfig {
+    /// M: directions over the whole sphere.
+    pub directions: u32,
+    /// R: bounce-map texels a side.
+    pub res: u32,
+    /// K: bounces (1: light that reflected once).
+    pub bounces: u32,
+}
+
+impl Default for BounceConfig {
+    fn default() -> Self {
+        BounceConfig { directions: 64, res: 128, bounces: 2 }
+    }
+}
+
+impl BounceConfig {
+    pub fn check(&self) -> Result<(), sunsky_io::settings::SettingError> {
+        sunsky_io::settings::within("bounce_directions", "bounce directions", self.directions, 8, 1024)?;
+        sunsky_io::settings::within("bounce_res", "bounce-map resolution", self.res, 16, 2048)?;
+        sunsky_io::settings::within("bounces", "bounces", self.bounces, 1, 8)?;
+        Ok(())
+    }
+}
+
+
+/// One piece of a bake, recorded into any command buffer of the device's queue
+/// (`BounceRenderer::record_step`): the real-time loop records a few per frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BounceStep {
+    /// The bounce maps: every layer, or the suns' layers alone.
+    Maps { sun_only: bool },
+    /// Direct light R0 on surfel layers `first..first + count` (and T_a = R0); with
+    /// `sun_only` its sky part is kept (one lookup a texel instead of M: the sun moved).
+    Direct { first: u32, count: u32, sun_only: bool },
+    /// One bounce more on surfel layers: `input` to `output` (1 T_a, 2 T_b).
+    Iterate { input: u32, output: u32, first: u32, count: u32 },
+    /// The gather at points `first..first + count` from `input`, written at `out_offset + point`.
+    Gather { input: u32, first: u32, count: u32, out_offset: u32 },
+    /// A light probe at the first point from `input` (`BounceRenderer::probe`).
+    Probe { input: u32 },
+}
+
+#[derive(Clone, Copy)]
+struct BounceTargets {
+    albedo: ImageId,
+    normal: ImageId,
+    depth: ImageId,
+    directions: BufferId,
+    direct: BufferId,
+    transport_a: BufferId,
+    transport_b: BufferId,
+    points: BufferId,
+    gathered: BufferId,
+}
+
+/// The bounce light of a scene (its twin), at up to `max_points` points per call, optionally
+/// with an inserted object in maps of its own (a second occluder per direction: the nearer of
+/// the two to each point is the one it sees, so an object in front of a wall does not hide the
+/// wall from the points behind it).
+pub struct BounceRenderer {
+    pass: BouncePass,
+    t: BounceTargets,
+    cfg: BounceConfig,
+    max_points: usize,
+    /// Points set (`set_points`) and the sun of the next steps (`set_sun`).
+    points: u32,
+    /// Wall time of each order of the last `gather_orders` (ms: submission to completion).
+    order_ms: Vec<f64>,
+    sun: Vec3,
+    /// The sky's shape kept whatever the sun (`keep_sky_sun`; None: the shape at each sun).
+    kept_sky: Option<sunsky_model::sky::SkyShape>,
+    /// The object's meshes (handles into the context's pool), when there is one.
+    object: Option<sunsky_gpu::gpu_scene::GpuScene>,
+    ctx: RenderContext,
+}
+
+impl Drop for BounceRenderer {
+    fn drop(&mut self) {
+        self.ctx.ring.wait_before_drop();
+    }
+}
+
+impl BounceRenderer {
+    pub fn new(
+        core: Arc<VulkanCore>,
+        scene: Scene,
+        cfg: BounceConfig,
+        max_points: usize,
+        object: Option<&super::InsertObject>,
+    ) -> Result<Self, RenderError> {
+        Self::with_halves(core, scene, cfg, max_points, object, 1)
+    }
+
+    /// As `new`, with `halves` copies of the gathered buffer (the real-time loop refreshes one
+    /// while its frames read the other).
+    pub fn with_halves(
+        core: Arc<VulkanCore>,
+        scene: Scene,
+        cfg: BounceConfig,
+        max_points: usize,
+        object: Option<&super::InsertObject>,
+        halves: u32,
+    ) -> Result<Self, RenderError> {
+        cfg.check()?;
+        let sets = if object.is_some() { 2 } else { 1 };
+        let layers = (cfg.directions + 1) * sets;
+        if layers > core.limits.max_image_array_layers {
+            return Err(RenderError::Config(format!(
+                "{} bounce directions exceed the device's maxImageArrayLayers {}",
+                cfg.directions, core.limits.max_image_array_layers
+            )));
+        }
+        // The context's own targets are unused here; its pool holds the bounce maps.
+        let config = RenderConfig {
+            width: 1,
+            height: 1,
+            shadow_res: 16,
+            ref_shadow_res: 16,
+            batch_layers: 1,
+            ..Default::default()
+        };
+        let mut b = ContextBuilder::new(core, scene, config)?;
+        let r = cfg.res;
+        let colour = ImageDesc {
+            width: r,
+            height: r,
+            layers,
+            format: BOUNCE_MAP_FORMAT,
+            usage: vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::SAMPLED,
+            per_layer_views: false,
+            host_visible: false,
+        };
+        // Every layer's texels (the sun's stay unused): index = layer R^2 + texel.
+        let texels = layers as u64 * r as u64 * r as u64;
+        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let points = max_points.max(1) as u64;
+        let pool = &mut b.pool;
+        let t = BounceTargets {
+            albedo: pool.create_image("bounce-map albedo", colour)?,
+            normal: pool.create_image("bounce-map normal", colour)?,
+            depth: pool.create_image("bounce-map depth", ImageDesc::depth(r, r, layers))?,
+            directions: pool.create_buffer(
+                "bounce directions",
+                layers as u64 * std::mem::size_of::<LightGpu>() as u64,
+                storage,
+                MemoryLocation::CpuToGpu,
+            )?,
+            direct: pool.create_buffer("bounce direct light R0", texels * 16, storage, MemoryLocation::GpuOnly)?,
+            transport_a: pool.create_buffer("bounce transport A", texels * 16, storage, MemoryLocation::GpuOnly)?,
+            transport_b: pool.create_buffer("bounce transport B", texels * 16, storage, MemoryLocation::GpuOnly)?,
+            points: pool.create_buffer("bounce points", points * 32, storage, MemoryLocation::CpuToGpu)?,
+            gathered: pool.create_buffer(
+                "bounce gathered",
+                points * 32 * halves.max(1) as u64,
+                storage | vk::BufferUsageFlags::TRANSFER_SRC,
+                MemoryLocation::GpuToCpu,
+            )?,
+        };
+        let object_scene = match object {
+            Some(o) => {
+                let mut alone = Scene { meshes: vec![], materials: vec![], ..b.scene().clone() };
+                alone.push_mesh("inserted object", o.mesh.clone(), o.albedo, None);
+                Some(sunsky_gpu::gpu_scene::GpuScene::upload_marked(&mut b.pool, &mut b.ring, &alone, 0)?)
+            }
+            None => None,
+        };
+        let ctx = b.freeze()?;
+        let pool = &ctx.pool;
+        let inputs = BounceInputs {
+            albedo: pool.image(t.albedo),
+            normal: pool.image(t.normal),
+            depth: pool.image(t.depth),
+            directions: pool.buffer(t.directions).buffer,
+            direct: pool.buffer(t.direct).buffer,
+            transport_a: pool.buffer(t.transport_a).buffer,
+            transport_b: pool.buffer(t.transport_b).buffer,
+            points: pool.buffer(t.points).buffer,
+            gathered: pool.buffer(t.gathered).buffer,
+        };
+        let scenes: Vec<&sunsky_gpu::gpu_scene::GpuScene> = std::iter::once(&ctx.gpu_scene).chain(&object_scene).collect();
+        let pass = BouncePass::new(ctx.core.clone(), pool, &scenes, &inputs)?;
+        let mut me = BounceRenderer {
+            pass,
+            t,
+            cfg,
+            max_points: max_points.max(1),
+            points: 0,
+            order_ms: vec![],
+            sun: Vec3::Y,
+            kept_sky: None,
+            object: object_scene,
+            ctx,
+        };
+        me.set_sun(Vec3::Y)?;
+        Ok(me)
+    }
+
+    /// Uses another footprint for the bounce maps (centre, half extent; it must contain the
+    /// scene): the views without and with an inserted object share one, so that their bounce
+    /// light differs only where the object changes it.
+    pub fn set_bounds(&mut self, centre: Vec3, extent: f32) -> Result<(), RenderError> {
+        self.ctx.set_shadow_bounds(centre, extent)
+    }
+
+    pub fn config(&self) -> BounceConfig {
+        self.cfg
+    }
+
+    /// Pool bytes (the bounce maps and transport buffers dominate).
+    pub fn pool_bytes(&self) -> u64 {
+        self.ctx.pool_stats().bytes
+    }
+
+    /// The bounce light at `points` (position, unit normal; a zero normal gets zero) with the
+    /// sun towards `sun` (unit): bounces 1 to K of the config. At most `max_points` points.
+    pub fn gather(&mut self, sun: Vec3, points: &[([f32; 3], [f32; 3])]) -> Result<Vec<ColumnTerms>, RenderError> {
+        Ok(self.gather_orders(sun, points)?.pop().expect("at least one bounce"))
+    }
+
+    /// As `gather`, for every K' in 1..=K: element K' - 1 holds bounces 1 to K' (what
+    /// `--bounces auto` chooses among). One submission per bounce.
+    pub fn gather_orders(
+        &mut self,
+        sun: Vec3,
+        points: &[([f32; 3], [f32; 3])],
+    ) -> Result<Vec<Vec<ColumnTerms>>, RenderError> {
+        self.ctx.ring.wait_all()?;
+        self.set_points(points)?;
+        self.set_sun(sun)?;
+        let n = points.len() as u32;
+        let all = self.surfel_layers();
+        let mut orders = Vec::with_capacity(self.cfg.bounces as usize);
+        self.order_ms.clear();
+        // T_a holds T_0 = R0 after the direct pass; each further bounce swaps A and B.
+        let mut current = 1u32;
+        for k in 1..=self.cfg.bounces {
+            let t0 = std::time::Instant::now();
+            let cb = self.ctx.ring.begin()?;
+            full_barrier(&self.ctx.core, cb);
+            if k == 1 {
+                self.record_step(cb, &BounceStep::Maps { sun_only: false });
+                self.record_step(cb, &BounceStep::Direct { first: 0, count: all, sun_only: false });
+            } else {
+                let next = 3 - current;
+                self.record_step(cb, &BounceStep::Iterate { input: current, output: next, first: 0, count: all });
+                current = next;
+            }
+            self.record_step(cb, &BounceStep::Gather { input: current, first: 0, count: n, out_offset: 0 });
+            sunsky_gpu::readback::record_host_read_barrier(&self.ctx.core, cb);
+            let v = self.ctx.ring.submit(cb)?;
+            self.ctx.ring.wait(v)?;
+            self.order_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+            orders.push(self.read_gathered(0)[..points.len()].to_vec());
+        }
+        Ok(orders)
+    }
+
+    /// Writes zeros over the whole gathered buffer (every half), so that its pages are
+    /// resident before a loop measures its memory.
+    pub fn zero_gathered(&mut self) {
+        self.ctx.pool.buffer_mut(self.t.gathered).mapped_mut().fill(0);
+    }
+
+    /// A light probe at `at` (a point in free space, e.g. where an object will stand) with the
+    /// sun towards `sun`: for each of the M directions, what arrives from it (bounces 1 to K
+    /// reach `at`: the blocking surfel's light after K - 1 bounces). It writes M records into
+    /// the gathered buffer: the renderer needs `max_points` >= M.
+    pub fn probe(&mut self, sun: Vec3, at: Vec3) -> Result<Vec<ProbeSample>, RenderError> {
+        let m = self.cfg.directions;
+        if (m as usize) > self.max_points {
+            return Err(RenderError::Config(format!(
+                "a probe needs room for {m} records, the renderer has {}",
+                self.max_points
+            )));
+        }
+        self.ctx.ring.wait_all()?;
+        self.set_points(&[(at.into(), [0.0, 1.0, 0.0])])?;
+        self.set_sun(sun)?;
+        // A bake of one point, its gather replaced by the probe (from the same transport).
+        let mut steps = self.plan(0, u32::MAX, u32::MAX, false);
+        let Some(BounceStep::Gather { input, .. }) = steps.pop() else { unreachable!("a plan ends in its gather") };
+        steps.push(BounceStep::Probe { input });
+        self.run_steps(&steps)?;
+        let dirs = sphere_directions(m);
+        let out: &[[f32; 4]] = bytemuck::cast_slice(&self.ctx.pool.buffer(self.t.gathered).mapped()[..m as usize * 32]);
+        Ok(out
+            .chunks_exact(2)
+            .zip(dirs)
+            .map(|(c, d)| ProbeSample {
+                direction: d,
+                blocked: c[0][3] > 0.5,
+                sky: [c[0][0], c[0][1], c[0][2]],
+                sun: [c[1][0], c[1][1], c[1][2]],
+            })
+            .collect())
+    }
+
+    /// Wall time of each order of the last `gather_orders` (ms): the first holds the maps,
+    /// the direct light and its gather, each further one a bounce and its gather.
+    pub fn order_ms(&self) -> &[f64] {
+        &self.order_ms
+    }
+
+    /// The gathered light of half `half` (`with_halves`), every point (valid once the steps
+    /// that wrote it completed).
+    pub fn read_gathered(&self, half: u32) -> Vec<ColumnTerms> {
+        let bytes = self.max_points * 32;
+        let at = half as usize * bytes;
+        let out: &[[f32; 4]] = bytemuck::cast_slice(&self.ctx.pool.buffer(self.t.gathered).mapped()[at..at + bytes]);
+        out.chunks_exact(2)
+            .map(|c| ColumnTerms { sky: [c[0][0], c[0][1], c[0][2]], sun: [c[1][0], c[1][1], c[1][2]] })
+            .collect()
+    }
+
+    /// The layers the texel modes run over: the scene's M, and with an object all 2 (M + 1)
+    /// (the shader skips the suns').
+    pub fn surfel_layers(&self) -> u32 {
+        let m = self.cfg.directions;
+        if self.object.is_some() {
+            2 * (m + 1)
+        } else {
+            m
+        }
+    }
+
+    /// The points the gather steps read (position, unit normal; a zero normal gets zero), at
+    /// most `max_points`. Nothing recorded and in flight may read them.
+    pub fn set_points(&mut self, points: &[([f32; 3], [f32; 3])]) -> Result<(), RenderError> {
+        if points.len() > self.max_points {
+            return Err(RenderError::Config(format!(
+                "{} bounce points exceed the {} allotted",
+                points.len(),
+                self.max_points
+            )));
+        }
+        let packed: Vec<[f32; 4]> = points
+            .iter()
+            .flat_map(|(p, n)| {
+                let ok = n.iter().any(|&v| v != 0.0) && p.iter().chain(n).all(|v| v.is_finite());
+                [[p[0], p[1], p[2], 1.0], [n[0], n[1], n[2], if ok { 1.0 } else { 0.0 }]]
+            })
+            .collect();
+        let bytes: &[u8] = bytemuck::cast_slice(&packed);
+        self.ctx.pool.buffer_mut(self.t.points).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+        self.points = points.len() as u32;
+        Ok(())
+    }
+
+    /// The sky's shape from now on has its sun towards `sky_sun` whatever the sun (`set_sun`
+    /// applies it): the real-time loop's caches hold the sky of one sun.
+    /// The shape is evaluated here once: the loop's refreshes call `set_sun` on its hot path.
+    pub fn keep_sky_sun(&mut self, sky_sun: Vec3) {
+        self.kept_sky = Some(self.ctx.scene.sky.shape(sky_sun));
+    }
+
+    /// The sun the next steps use (unit after normalising; its map is the last layer of each
+    /// set). Nothing recorded and in flight may read the directions buffer.
+    pub fn set_sun(&mut self, sun: Vec3) -> Result<(), RenderError> {
+        let sun = sun.normalize();
+        if !sun.is_finite() {
+            return Err(RenderError::Config("sun direction must be finite and non-zero".into()));
+        }
+        // Each direction weighted by the sky's shape under this sun (only the upper half's
+        // weights are read: the sky lights the direct light's c(y)).
+        let at_sun;
+        let shape = match &self.kept_sky {
+            Some(kept) => kept,
+            None => {
+                at_sun = self.ctx.scene.sky.shape(sun);
+                &at_sun
+            }
+        };
+        let mut records: Vec<LightGpu> = sphere_directions(self.cfg.directions)
+            .into_iter()
+            .map(|d| light_basis_weighted(d, shape.factor(d)))
+            .collect();
+        records.push(light_basis(sun));
+        let bytes: &[u8] = bytemuck::cast_slice(&records);
+        self.ctx.pool.buffer_mut(self.t.directions).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+        self.sun = sun;
+        Ok(())
+    }
+
+    /// The steps of one bake into half `half` of the gathered buffer, the texel modes
+    /// `chunk_layers` layers and the gather `chunk_points` points at a time (each step about
+    /// the same work when `chunk_points` = `chunk_layers` R^2): the maps (the suns' layers
+    /// alone with `sun_only`), direct light (with `sun_only` its sun part alone, in one step:
+    /// a lookup a texel), bounces 2..K, the gather of the last.
+    pub fn plan(&self, half: u32, chunk_layers: u32, chunk_points: u32, sun_only: bool) -> Vec<BounceStep> {
+        let (layers, points) = (self.surfel_layers(), self.points);
+        let (cl, cp) = (chunk_layers.max(1), chunk_points.max(1));
+        let chunks = |n: u32, c: u32| (0..n.div_ceil(c)).map(move |i| (i * c, c.min(n - i * c)));
+        let mut steps = vec![BounceStep::Maps { sun_only }];
+        let direct = if sun_only { layers } else { cl };
+        steps.extend(chunks(layers, direct).map(|(first, count)| BounceStep::Direct { first, count, sun_only }));
+        let mut current = 1u32;
+        for _ in 2..=self.cfg.bounces {
+            let next = 3 - current;
+            steps.extend(chunks(layers, cl).map(|(first, count)| BounceStep::Iterate {
+                input: current,
+                output: next,
+                first,
+                count,
+            }));
+            current = next;
+        }
+        let out_offset = half * self.max_points as u32;
+        steps.extend(chunks(points, cp).map(|(first, count)| BounceStep::Gather {
+            input: current,
+            first,
+            count,
+            out_offset,
+        }));
+        steps
+    }
+
+    /// Records `steps` into one command buffer of this renderer's own ring, submits it and
+    /// waits (blocking: a bake before a loop runs).
+    pub fn run_steps(&mut self, steps: &[BounceStep]) -> Result<(), RenderError> {
+        self.ctx.ring.wait_all()?;
+        let cb = self.ctx.ring.begin()?;
+        full_barrier(&self.ctx.core, cb);
+        for s in steps {
+            self.record_step(cb, s);
+        }
+        sunsky_gpu::readback::record_host_read_barrier(&self.ctx.core, cb);
+        let v = self.ctx.ring.submit(cb)?;
+        self.ctx.ring.wait(v)?;
+        Ok(())
+    }
+
+    /// Records `step` into `cb` (a command buffer of the device's queue, recording, outside a
+    /// pass), then a barrier: the next step may read what it wrote.
+    pub fn record_step(&self, cb: vk::CommandBuffer, step: &BounceStep) {
+        let ctx = &self.ctx;
+        let (m, r) = (self.cfg.directions, self.cfg.res);
+        let ce = ctx.centre_extent();
+        let texel = 2.0 * ctx.extent / r as f32;
+        let mut push = GatherPush {
+            centre_extent: ce,
+            params: [MODE_DIRECT, m, r, self.points],
+            io: [
+                0,
+                1,
+                sunsky_model::model::sun_up(self.sun, sunsky_model::model::UP) as u32,
+                if self.object.is_some() { m + 1 } else { 0 },
+            ],
+            f: [4.0 / m as f32, 1.5 * texel, texel / (2.0 * ctx.extent), 0.0],
+            sun_dir: self.sun.extend(0.0).into(),
+            range: [0; 4],
+        };
+        match *step {
+            BounceStep::Maps { sun_only } => {
+                let pool = &ctx.pool;
+                let maps = (pool.image(self.t.albedo), pool.image(self.t.normal), pool.image(self.t.depth));
+                let scenes: Vec<&sunsky_gpu::gpu_scene::GpuScene> =
+                    std::iter::once(&ctx.gpu_scene).chain(&self.object).collect();
+                self.pass.record_maps(cb, &scenes, maps, m + 1, ce, sun_only);
+            }
+            BounceStep::Direct { first, count, sun_only } => {
+                push.range = [first, count, 0, 0];
+                push.sun_dir[3] = if sun_only { 1.0 } else { 0.0 };
+                self.pass.record_gather(cb, &push);
+            }
+            BounceStep::Iterate { input, output, first, count } => {
+                push.params[0] = MODE_ITERATE;
+                push.io[0] = input;
+                push.io[1] = output;
+                push.range = [first, count, 0, 0];
+                self.pass.record_gather(cb, &push);
+            }
+            BounceStep::Probe { input } => {
+                push.params[0] = MODE_PROBE;
+                push.io[0] = input;
+                self.pass.record_gather(cb, &push);
+            }
+            BounceStep::Gather { input, first, count, out_offset } => {
+                push.params[0] = MODE_GATHER;
+                push.io[0] = input;
+                push.range = [first, count, out_offset, 0];
+                self.pass.record_gather(cb, &push);
+            }
+        }
+        full_barrier(&ctx.core, cb);
+    }
+
+    /// The gathered buffer's mapped memory (host-visible: `GpuToCpu`).
+    pub fn gathered_mapped(&self) -> *const u8 {
+        self.ctx.pool.buffer(self.t.gathered).mapped().as_ptr()
+    }
+
+    /// The gathered buffer (per point and half: sky RGB_, sun RGB_ as f32) and the points of
+    /// one half (`with_halves`).
+    pub fn gathered(&self) -> (vk::Buffer, usize) {
+        (self.ctx.pool.buffer(self.t.gathered).buffer, self.max_points)
+    }
+}
