@@ -261,7 +261,8 @@ class Graph:
         for a, b in spans:
             rest[a:b] = " " * (b - a)
         rest = "".join(rest)
-        heads = "|".join(["crate", "super", "self"] + [re.escape(c) for c in self.crates])
+        children = [m[-1] for m in crate.files if len(m) == len(mod) + 1 and tuple(m[: len(mod)]) == tuple(mod)]
+        heads = "|".join(["crate", "super", "self"] + [re.escape(c) for c in self.crates] + children)
         for m in re.finditer(r"(?<![\w:])((?:%s)(?:::\w+)+)" % heads, rest):
             segs = m.group(1).split("::")
             ab = self._absolute(crate, mod, segs)

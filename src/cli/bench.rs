@@ -1,6 +1,6 @@
 //! `sunsky bench`: the real-time loop's budgets, measured in one process.
 
-use super::*;
+use super::common::*;
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {

@@ -1,6 +1,6 @@
 //! `sunsky estimate`: La and Ld from a capture folder (or the thesis layout, or a photo as the radiance).
 
-use super::*;
+use super::common::*;
 
 #[derive(Args, Debug)]
 pub struct EstimateArgs {

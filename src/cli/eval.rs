@@ -1,6 +1,6 @@
 //! `sunsky eval`: the thesis's evaluation protocols.
 
-use super::*;
+use super::common::*;
 use sunsky_render::photo::Footprint;
 
 #[derive(Args, Debug)]

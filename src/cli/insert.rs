@@ -1,6 +1,6 @@
 //! `sunsky insert`: the whole job, object inserted and scored against the truth.
 
-use super::*;
+use super::common::*;
 
 /// Photo mode's bounce-light flags (`insert`, `estimate`; docs/bounce-light.md).
 #[derive(Args, Debug)]

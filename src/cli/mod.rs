@@ -5,6 +5,7 @@
 //! C ABI calls too; a command runs them before it starts a device, so that bad input fails fast.
 
 mod bench;
+mod common;
 mod estimate;
 mod eval;
 mod insert;
@@ -26,17 +27,11 @@ pub use study::StudyArgs;
 pub use sun::SunArgs;
 pub use twin::TwinArgs;
 
-use sunsky_gpu::passes::shadow::ShadowPath;
-use sunsky_render::renderer::{FrameParams, RenderConfig, Renderer};
-use sunsky_io::scene::load_scene;
-use sunsky_model::sun::sun_direction_from_angles;
-use sunsky_io::settings::SettingError;
-use sunsky_gpu::vk::{CoreOptions, VulkanCore};
-use anyhow::{bail, Context, Result};
-use clap::{Args, Parser, Subcommand};
-use glam::Vec3;
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+pub use common::Outcome;
+use common::{start_device, DeviceArgs};
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -90,113 +85,6 @@ pub enum Command {
     /// Where the sun is at a time and place (NREL SPA): elevation, azimuth, zenith, and its
     /// direction in the twin's frame given the twin's heading (`--north-deg`).
     Sun(SunArgs),
-}
-
-#[derive(Args, Debug, Clone)]
-pub struct DeviceArgs {
-    /// Pick the Vulkan device whose name contains this (case-insensitive); env SUNSKY_DEVICE.
-    #[arg(long, value_name = "NAME")]
-    pub device: Option<String>,
-    /// Enable VK_LAYER_KHRONOS_validation and report its message counts; env SUNSKY_VALIDATION=1.
-    #[arg(long)]
-    pub validation: bool,
-}
-
-/// Parses "a,b,c" into three finite floats; `what` names the flag in errors.
-pub fn parse_triple(s: &str, what: &str) -> Result<[f32; 3]> {
-    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    if parts.len() != 3 {
-        bail!("{what} '{s}': expected three comma-separated numbers");
-    }
-    let mut v = [0f32; 3];
-    for (i, p) in parts.iter().enumerate() {
-        v[i] = p.parse::<f32>().with_context(|| format!("{what} '{s}': '{p}' is not a number"))?;
-        if !v[i].is_finite() {
-            bail!("{what} '{s}': '{p}' is not finite");
-        }
-    }
-    Ok(v)
-}
-
-/// A progress bar of `len` steps in `template` (hidden when `hidden`: --quiet, --json).
-fn progress_bar(hidden: bool, len: u64, template: &str) -> indicatif::ProgressBar {
-    if hidden {
-        return indicatif::ProgressBar::hidden();
-    }
-    let b = indicatif::ProgressBar::new(len);
-    b.set_style(indicatif::ProgressStyle::with_template(template).expect("static template").progress_chars("=> "));
-    b
-}
-
-fn core_options(a: &DeviceArgs) -> CoreOptions {
-    let env = CoreOptions::from_env();
-    CoreOptions { validation: a.validation || env.validation, device: a.device.clone().or(env.device) }
-}
-
-/// A library check's error, named by its flag (`--ref-lights: ...`).
-fn flagged(e: SettingError) -> anyhow::Error {
-    anyhow::anyhow!(e.for_flag())
-}
-
-/// A hemisphere-light count given by `flag` (`settings::lights`).
-fn check_lights(flag: &'static str, n: u32) -> Result<()> {
-    sunsky_io::settings::lights(flag, n).map_err(flagged)
-}
-
-/// The device for `a`'s choices.
-fn start_device(a: &DeviceArgs) -> Result<std::sync::Arc<VulkanCore>> {
-    Ok(VulkanCore::new(&core_options(a))?)
-}
-
-/// How every command ends: an error if the validation layer reported any (the output is
-/// written and printed first, so the user sees both).
-fn validation_clean(core: &VulkanCore) -> Result<()> {
-    let errors = core.validation().errors();
-    if errors > 0 {
-        bail!("Vulkan validation reported {errors} errors");
-    }
-    Ok(())
-}
-
-/// How a command that ran to its end reports: its exit code (README, "Exit codes"). 0 done; 3 and
-/// 4 when the result rests on one light estimate (`estimate`, `insert`) whose status is
-/// `uncertain` or `degenerate`: the output is written and printed, and a script can still tell.
-/// Errors exit with 1 (`Outcome::ERROR`), usage errors (clap's) with 2.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Outcome {
-    Done,
-    Uncertain,
-    Degenerate,
-}
-
-impl Outcome {
-    pub const ERROR: i32 = 1;
-
-    pub fn code(self) -> i32 {
-        match self {
-            Outcome::Done => 0,
-            Outcome::Uncertain => 3,
-            Outcome::Degenerate => 4,
-        }
-    }
-
-    /// From an estimate's status (`Estimate::status`).
-    pub fn of_status(status: &str) -> Outcome {
-        match status {
-            "degenerate" => Outcome::Degenerate,
-            "uncertain" => Outcome::Uncertain,
-            _ => Outcome::Done,
-        }
-    }
-}
-
-/// The default scene: `scenes/wall_holes.toml` in the working directory, else in the source tree.
-pub fn default_scene() -> PathBuf {
-    let local = Path::new("scenes/wall_holes.toml");
-    if local.exists() {
-        return local.into();
-    }
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/wall_holes.toml")
 }
 
 pub fn run(cli: Cli) -> Result<Outcome> {

@@ -1,6 +1,6 @@
 //! `sunsky render`: the digital and camera views of a scene into a capture folder.
 
-use super::*;
+use super::common::*;
 
 #[derive(Args, Debug)]
 pub struct RenderArgs {

@@ -1,6 +1,6 @@
 //! `sunsky run`: the real-time loop.
 
-use super::*;
+use super::common::*;
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
@@ -200,7 +200,7 @@ pub(super) fn run_loop(a: RunArgs) -> Result<()> {
             );
         }
         if let Some(e) = &r.last_estimate {
-            println!("estimate   frame {}: La {:.4?} Ld {:.4?}", e.frame, e.la, e.ld);
+            println!("estimate   frame {}: La {:.4?} Ld {:.4?}", e.frame, e.light.la, e.light.ld);
         }
         if let Some(d) = &a.out {
             println!("wrote      {} frames into {}", r.frames_written, d.display());

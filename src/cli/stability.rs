@@ -1,6 +1,6 @@
 //! `sunsky stability`: degradation sweeps, breakdown points, the temporal filter on the loop.
 
-use super::*;
+use super::common::*;
 
 #[derive(Args, Debug)]
 pub struct StabilityArgs {

@@ -1,6 +1,6 @@
 //! `sunsky study`: the hemisphere light-count study and its shard merge.
 
-use super::*;
+use super::common::*;
 
 #[derive(Args, Debug)]
 #[command(args_conflicts_with_subcommands = true)]

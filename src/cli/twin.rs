@@ -1,6 +1,6 @@
 //! `sunsky twin`: the scene as sunsky sees it, for a path tracer (`twin_export`).
 
-use super::*;
+use super::common::*;
 
 #[derive(Args, Debug)]
 pub struct TwinArgs {
@@ -10,7 +10,7 @@ pub struct TwinArgs {
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     #[command(flatten)]
-    pub object: insert::ObjectArgs,
+    pub object: super::insert::ObjectArgs,
     /// The sun and sky of frame K of the evaluation's day cycle (`sunsky eval`; with
     /// --day-frames) instead of the scene's.
     #[arg(long, value_name = "K")]
@@ -34,7 +34,7 @@ pub(super) fn twin(a: TwinArgs) -> Result<()> {
         }
         (scene.sun_direction, scene.light.la, scene.light.ld) = (l.sun_direction, l.light.la, l.light.ld);
     }
-    let (kind, at, radius, albedo) = insert::object_choice(&scene, &a.object)?;
+    let (kind, at, radius, albedo) = super::insert::object_choice(&scene, &a.object)?;
     let mesh = sunsky_render::insert::object_mesh(&kind, at, radius)?;
     let files = sunsky_io::twin_export::write_twin(
         &scene,

@@ -130,7 +130,7 @@ pub(crate) fn c_record(e: &EstimateRecord, sun: glam::Vec3, up: glam::Vec3) -> S
 /// (`engine_light::unit_sky_sh`; None: uniform), which its engine light's SH holds.
 pub(crate) fn c_record_sky(e: &EstimateRecord, sun: glam::Vec3, up: glam::Vec3, sky_sh: Option<&[f32; 27]>) -> SunskyEstimate {
     let f = |v: [f64; 3]| v.map(|x| x as f32);
-    let (la, ld) = (f(e.la), f(e.ld));
+    let (la, ld) = (f(e.light.la), f(e.light.ld));
     let zero = |v: [f32; 3]| v.map(|x| if x.is_finite() { x } else { 0.0 });
     let light = EngineLight::with_unit_sky(zero(la), zero(ld), sun, up, sky_sh);
     SunskyEstimate {

@@ -61,6 +61,15 @@ pub type Frame = [f32; 4];
 /// Material textures: linear RGBA as half-float bits (`half::f16::to_bits`).
 pub type Material = [u16; 4];
 
+/// The subresource range of a whole single-layer colour image.
+pub const COLOUR_LAYER0: vk::ImageSubresourceRange = vk::ImageSubresourceRange {
+    aspect_mask: vk::ImageAspectFlags::COLOR,
+    base_mip_level: 0,
+    level_count: 1,
+    base_array_layer: 0,
+    layer_count: 1,
+};
+
 /// Depth buffers and shadow maps (sampled with a compare sampler: 2x2 PCF).
 pub const DEPTH: vk::Format = vk::Format::D32_SFLOAT;
 

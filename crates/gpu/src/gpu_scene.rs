@@ -118,7 +118,7 @@ impl GpuScene {
             pool.buffer_mut(sb).mapped_mut().copy_from_slice(bytemuck::cast_slice(&texels));
             staging.push(sb);
             let image = pool.image(img).image;
-            let range = crate::passes::COLOUR_LAYER0;
+            let range = crate::formats::COLOUR_LAYER0;
             let to_dst = vk::ImageMemoryBarrier::default()
                 .image(image)
                 .old_layout(vk::ImageLayout::UNDEFINED)

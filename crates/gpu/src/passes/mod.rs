@@ -200,12 +200,3 @@ pub fn record_fullscreen<T: bytemuck::Pod>(
     core.cmd_draw(cb, 3, 1);
     core.cmd_end_rendering(cb);
 }
-
-/// The subresource range of a whole single-layer colour image.
-pub const COLOUR_LAYER0: vk::ImageSubresourceRange = vk::ImageSubresourceRange {
-    aspect_mask: vk::ImageAspectFlags::COLOR,
-    base_mip_level: 0,
-    level_count: 1,
-    base_array_layer: 0,
-    layer_count: 1,
-};

@@ -14,7 +14,7 @@ const NAGA_HAS_NO_LAYER_BUILTIN: &[&str] = &["shadow_layered.vert", "bounce_surf
 fn every_shader_module_parses_and_validates_with_naga() {
     assert!(sunsky_gpu::shaders::ALL.len() >= 8);
     // Every GLSL stage file in shaders/ is embedded (no file forgotten in shaders.rs).
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shaders");
     let mut files: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())

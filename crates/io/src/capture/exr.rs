@@ -1,7 +1,7 @@
 //! The EXR side of capture folders: named 32-bit float channels, RGB and single-channel
 //! textures (`Y`, else `R`, else RGB whose channels are equal).
 
-use super::{ferr, CaptureError};
+use super::error::{ferr, CaptureError};
 use ::exr::prelude::{
     read, AnyChannel, AnyChannels, Blocks, Compression, Encoding, FlatSamples, Image, Layer, LayerAttributes,
     LineOrder, ReadChannels, ReadLayers, WritableImage,

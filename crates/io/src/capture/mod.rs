@@ -8,8 +8,12 @@
 //! A leaf module: nothing here touches Vulkan. The renderer makes captures
 //! (`Renderer::read_capture`); the estimator reads them through `Capture::estimate_input`.
 
+mod error;
 mod exr;
 mod folder;
+
+pub use error::CaptureError;
+use error::ferr;
 
 pub use exr::{
     decode_exr_channels, encode_exr_channels, read_exr_channels, read_exr_rgb, read_exr_single, write_exr_channels,
@@ -25,16 +29,6 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 pub const FORMAT: &str = "sunsky-capture/1";
-
-#[derive(Debug, thiserror::Error)]
-pub enum CaptureError {
-    #[error("{file}: {message}")]
-    File { file: String, message: String },
-}
-
-fn ferr(file: &Path, message: impl std::fmt::Display) -> CaptureError {
-    CaptureError::File { file: file.display().to_string(), message: message.to_string() }
-}
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Fidelity {

@@ -486,8 +486,8 @@ fn day_cycle(
     drop(lp);
     let true_la: Vec<Rgb> = truth.iter().map(|l| to3(l.light.la)).collect();
     let true_ld: Vec<Rgb> = truth.iter().map(|l| to3(l.light.ld)).collect();
-    let sunsky_la: Vec<Rgb> = hist.iter().map(|e| e.la).collect();
-    let sunsky_ld: Vec<Rgb> = hist.iter().map(|e| e.ld).collect();
+    let sunsky_la: Vec<Rgb> = hist.iter().map(|e| e.light.la).collect();
+    let sunsky_ld: Vec<Rgb> = hist.iter().map(|e| e.light.ld).collect();
     let spread = |v: &[Rgb]| -> Rgb {
         std::array::from_fn(|k| {
             let it = v.iter().map(|x| x[k]).filter(|x| x.is_finite());

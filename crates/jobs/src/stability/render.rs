@@ -178,7 +178,7 @@ impl TemporalRun {
 }
 
 fn record(e: &EstimateRecord) -> Measurement {
-    let value = [e.la[0], e.la[1], e.la[2], e.ld[0], e.ld[1], e.ld[2]];
+    let value = [e.light.la[0], e.light.la[1], e.light.la[2], e.light.ld[0], e.light.ld[1], e.light.ld[2]];
     let sd = [e.la_stderr[0], e.la_stderr[1], e.la_stderr[2], e.ld_stderr[0], e.ld_stderr[1], e.ld_stderr[2]];
     Measurement { value, stderr: sd.map(Some) }
 }

@@ -4,7 +4,7 @@
 //! parts), and the estimate's status from its channels (`assemble`).
 
 use super::sums::{eig2, solve, Parts, Sums};
-use super::{ChannelEstimate, Estimate, EstimateOptions, Fit, JACKKNIFE_GRID};
+use super::types::{ChannelEstimate, Estimate, EstimateOptions, Fit};
 
 /// A channel with nothing estimated yet: its pixel counts only.
 pub(super) fn empty_channel(s0: &Sums) -> ChannelEstimate {
@@ -183,11 +183,6 @@ pub(super) fn assemble(mut channels: [ChannelEstimate; 3], pixels: usize, opt: &
     }
 }
 
-/// The jackknife grid cell of each of `n` columns (or rows), times `scale`.
-pub(super) fn tile_cells(n: usize, scale: u16) -> Vec<u16> {
-    (0..n.max(1)).map(|v| (v * JACKKNIFE_GRID / n.max(1)).min(JACKKNIFE_GRID - 1) as u16 * scale).collect()
-}
-
 /// Leave-one-tile-out cross-validation of the plain fit: per tile, the squared residuals of
 /// its pixels under the solution of the other tiles, from the tiles' sums in closed form
 /// (`Sums::shifted_rss`'s, in the tiles' sums of y shifted by `shift`: `shifted`, the slice
@@ -228,20 +223,6 @@ fn jackknife(parts: &Parts, total: &Sums, fit: Fit) -> (Option<f64>, Option<f64>
         Fit::SunOnly => (None, sd(|s| s.1)),
         Fit::None => (None, None),
     }
-}
-
-/// The dominant axis of a normal, 0-5 for +X, -X, +Y, -Y, +Z, -Z (the consistency check fits
-/// Ld on each orientation alone).
-pub(super) fn normal_class(n: [f32; 3]) -> u8 {
-    let a = n.map(f32::abs);
-    let axis = if a[0] >= a[1] && a[0] >= a[2] {
-        0
-    } else if a[1] >= a[2] {
-        1
-    } else {
-        2
-    };
-    (2 * axis + (n[axis] < 0.0) as usize) as u8
 }
 
 /// The consistency check of a two-term fit (see `ChannelEstimate::la_inconsistency`). Parts

@@ -4,8 +4,7 @@
 //! usable pixel (`Pixel::row`, from `crate::model`), where a pixel falls in the confidence
 //! checks (`Key`), and the sun-shadow edges (a separable dilation).
 
-use super::checks::normal_class;
-use super::{EstimateError, EstimateOptions};
+use super::types::{EstimateError, EstimateOptions, JACKKNIFE_GRID};
 use crate::model::{self, TermSlices};
 
 /// The textures of one capture, as slices of `width * height` pixels.
@@ -204,66 +203,6 @@ pub(super) fn check_sizes(inp: &EstimateInput<'_>) -> Result<(), EstimateError> 
     Ok(())
 }
 
-/// Radii up to this are dilated by shifted ORs (`shadow_edges`: O(r) byte ORs a pixel, which the
-/// compiler vectorises, 32 an instruction), larger ones by running counts (`dilate_counting`:
-/// O(1) a pixel, an index and a branch each).
-const SHIFTED_OR_RADIUS: usize = 16;
-
-/// Pixels within `radius` of a sun-shadow boundary (fractional `s`, or a foreground pixel on
-/// the other side of s = 0.5 in the (2 radius + 1)^2 square around it). Separable: the
-/// foreground pixels of each side are dilated by the square, row then column.
-pub(super) fn shadow_edges(inp: &EstimateInput<'_>, radius: u32) -> Vec<bool> {
-    let (w, h, r) = (inp.width as usize, inp.height as usize, radius as usize);
-    let s = inp.sun_shadow;
-    if w == 0 || h == 0 || s.len() != w * h || inp.normal.len() != w * h {
-        return vec![false; s.len()];
-    }
-    // Each foreground pixel's side of s = 0.5 as a bit, both sides dilated at once: 1 lit,
-    // 2 unlit (NaN visibility counts as unlit, `!(s >= 0.5)`, as the side test below does).
-    let sides_of = |range: std::ops::Range<usize>, out: &mut [u8]| {
-        let (normal, shadow) = (&inp.normal[range.clone()], &s[range]);
-        if !super::slice_lanes::sides(normal, shadow, out) {
-            out.iter_mut().zip(normal.iter().zip(shadow)).for_each(|(o, (&n, &s))| *o = side(n, s));
-        }
-    };
-    // Fractional visibility, or the other side within reach.
-    let edge = |(&s, &m): (&f32, &u8)| ((s > 0.02) & (s < 0.98)) | (m & (1 + (s >= 0.5) as u8) != 0);
-    if r > SHIFTED_OR_RADIUS {
-        let mut side = vec![0u8; s.len()];
-        sides_of(0..s.len(), &mut side);
-        return s.iter().zip(&dilate_counting(&side, w, h, r)).map(edge).collect();
-    }
-    // Each row OR-ed with itself shifted by 1..=r either way, into a ring of the 2r + 1 rows
-    // a row's vertical window needs (row j in slot j mod 2r + 1: O(r w) memory, not a second
-    // image); then each row's window OR-ed together.
-    let rv = r.min(h - 1);
-    let slots = 2 * rv + 1;
-    let (mut ring, mut side) = (vec![0u8; slots * w], vec![0u8; w]);
-    let mut fill = |j: usize, ring: &mut [u8]| {
-        sides_of(j * w..(j + 1) * w, &mut side);
-        let out = &mut ring[(j % slots) * w..(j % slots + 1) * w];
-        out.copy_from_slice(&side);
-        for d in 1..=r.min(w - 1) {
-            out[d..].iter_mut().zip(&side[..w - d]).for_each(|(o, &v)| *o |= v);
-            out[..w - d].iter_mut().zip(&side[d..]).for_each(|(o, &v)| *o |= v);
-        }
-    };
-    (0..rv).for_each(|j| fill(j, &mut ring));
-    let mut near = vec![0u8; w];
-    let mut edges = Vec::with_capacity(s.len());
-    for y in 0..h {
-        if y + rv < h {
-            fill(y + rv, &mut ring);
-        }
-        near.fill(0);
-        for j in y.saturating_sub(rv)..(y + rv + 1).min(h) {
-            near.iter_mut().zip(&ring[(j % slots) * w..(j % slots + 1) * w]).for_each(|(o, &v)| *o |= v);
-        }
-        edges.extend(s[y * w..(y + 1) * w].iter().zip(&near).map(edge));
-    }
-    edges
-}
-
 /// A pixel's side of s = 0.5 for `shadow_edges`: 0 background (`foreground`'s normal test), 1
 /// lit, 2 not lit (NaN visibility too: `!(s >= 0.5)`).
 #[inline]
@@ -271,38 +210,6 @@ pub(super) fn side(n: [f32; 3], s: f32) -> u8 {
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
     let unlit = !(s >= 0.5);
     (((n[0] != 0.0) | (n[1] != 0.0) | (n[2] != 0.0)) as u8) << unlit as u8
-}
-
-/// The two bits of `m` (w x h, row-major) each dilated by a (2r + 1)^2 square: a running count
-/// of each bit in the window along each row, then along each column.
-fn dilate_counting(m: &[u8], w: usize, h: usize, r: usize) -> Vec<u8> {
-    let pass = |src: &[u8], len: usize, lines: usize, at: &dyn Fn(usize, usize) -> usize| {
-        let mut out = vec![0u8; src.len()];
-        for line in 0..lines {
-            // Pixels with each bit in the window [i - r, i + r], kept as it slides.
-            let mut count = [0usize; 2];
-            let add = |count: &mut [usize; 2], v: u8, sign: isize| {
-                for (b, c) in count.iter_mut().enumerate() {
-                    if v >> b & 1 == 1 {
-                        *c = c.wrapping_add_signed(sign);
-                    }
-                }
-            };
-            (0..r.min(len)).for_each(|i| add(&mut count, src[at(line, i)], 1));
-            for i in 0..len {
-                if i + r < len {
-                    add(&mut count, src[at(line, i + r)], 1);
-                }
-                if i > r {
-                    add(&mut count, src[at(line, i - r - 1)], -1);
-                }
-                out[at(line, i)] = (count[0] > 0) as u8 | ((count[1] > 0) as u8) << 1;
-            }
-        }
-        out
-    };
-    let rows = pass(m, w, h, &|y, x| y * w + x);
-    pass(&rows, h, w, &|x, y| y * w + x)
 }
 
 /// Whether pixel i of a slice input is foreground: a non-zero normal, and a finite depth where
@@ -462,88 +369,22 @@ impl PackedInput<'_> {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The separable `shadow_edges` marks exactly what the direct (2r + 1)^2 neighbourhood scan
-    /// marks, on patterns with background (signed zeros), NaN and tiny normals, fractional and
-    /// NaN visibility, for several image sizes and radii.
-    #[test]
-    fn shadow_edges_match_the_direct_neighbourhood_scan() {
-        for (w, h) in [(23usize, 17usize), (1, 9), (9, 1), (5, 30), (40, 3)] {
-            shadow_edges_match_the_direct_neighbourhood_scan_at(w, h);
-        }
-    }
-
-    /// On a w x h pattern, for radii of both methods (shifted ORs up to `SHIFTED_OR_RADIUS`,
-    /// running counts beyond), within, between and beyond the image's sides.
-    fn shadow_edges_match_the_direct_neighbourhood_scan_at(w: usize, h: usize) {
-        let mut seed = 9u64;
-        let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 33) as u32
-        };
-        let shadow: Vec<f32> = (0..w * h)
-            .map(|i| match next() % 11 {
-                0 => 0.5,
-                1 => f32::NAN,
-                _ => ((i % w) / 5 + (i / w) / 4) as f32 % 2.0,
-            })
-            .collect();
-        // Background (zero normals, signed zeros too), foreground (a NaN normal is foreground).
-        let normal: Vec<[f32; 3]> = (0..w * h)
-            .map(|_| match next() % 9 {
-                0 => [0.0; 3],
-                1 => [-0.0, 0.0, -0.0],
-                2 => [f32::NAN, 0.0, 0.0],
-                3 => [0.0, 0.0, -1e-30],
-                _ => [0.0, 1.0, 0.0],
-            })
-            .collect();
-        let (albedo, radiance, ambient) = (vec![[0.5f32; 3]; w * h], vec![[0.1f32; 3]; w * h], vec![1.0f32; w * h]);
-        let inp = EstimateInput {
-            width: w as u32,
-            height: h as u32,
-            albedo: &albedo,
-            normal: &normal,
-            sun_shadow: &shadow,
-            sky_visibility: &ambient,
-            radiance: &radiance,
-            depth: None,
-            terms: None,
-            sun_direction: [0.0, 1.0, 0.0],
-            up: [0.0, 1.0, 0.0],
-        };
-        for r in [0i64, 1, 2, 3, 5, 16, 17, 20, 40] {
-            let direct: Vec<bool> = (0..w * h)
-                .map(|i| {
-                    let s = &shadow;
-                    if s[i] > 0.02 && s[i] < 0.98 {
-                        return true;
-                    }
-                    let (x, y) = ((i % w) as i64, (i / w) as i64);
-                    (-r..=r).any(|dy| {
-                        (-r..=r).any(|dx| {
-                            let (xx, yy) = (x + dx, y + dy);
-                            let j = (yy * w as i64 + xx) as usize;
-                            xx >= 0
-                                && yy >= 0
-                                && xx < w as i64
-                                && yy < h as i64
-                                && (s[j] >= 0.5) != (s[i] >= 0.5)
-                                && normal[j].iter().any(|&v| v != 0.0)
-                        })
-                    })
-                })
-                .collect();
-            assert_eq!(shadow_edges(&inp, r as u32), direct, "{w}x{h}, radius {r}");
-        }
-        // The sides eight pixels at a time (where the CPU can) are the one-pixel rule's.
-        let mut lanes = vec![9u8; w * h];
-        if super::super::slice_lanes::sides(&normal, &shadow, &mut lanes) {
-            let one: Vec<u8> = normal.iter().zip(&shadow).map(|(&n, &s)| side(n, s)).collect();
-            assert_eq!(lanes, one, "{w}x{h}: sides");
-        }
-    }
+/// The jackknife grid cell of each of `n` columns (or rows), times `scale`.
+pub(super) fn tile_cells(n: usize, scale: u16) -> Vec<u16> {
+    (0..n.max(1)).map(|v| (v * JACKKNIFE_GRID / n.max(1)).min(JACKKNIFE_GRID - 1) as u16 * scale).collect()
 }
+
+/// The dominant axis of a normal, 0-5 for +X, -X, +Y, -Y, +Z, -Z (the consistency check fits
+/// Ld on each orientation alone).
+pub(super) fn normal_class(n: [f32; 3]) -> u8 {
+    let a = n.map(f32::abs);
+    let axis = if a[0] >= a[1] && a[0] >= a[2] {
+        0
+    } else if a[1] >= a[2] {
+        1
+    } else {
+        2
+    };
+    (2 * axis + (n[axis] < 0.0) as usize) as u8
+}
+

@@ -18,7 +18,7 @@
 //! are the buckets' marginals; the pixels near a shadow edge are summed once more on their own.
 
 use super::input::Ctx;
-use super::slice_pass::Raw;
+use super::slice_sums::Raw;
 
 /// The sums of rows `rows` (in units of `step`) y shifted by `shift`, or `None` where this CPU
 /// lacks AVX2, FMA or POPCNT.
@@ -41,7 +41,7 @@ pub(super) fn accumulate(
     None
 }
 
-/// `input::shadow_edges`'s side of each pixel (0 background, 1 lit: s >= 0.5, 2 not lit),
+/// `edges::shadow_edges`'s side of each pixel (0 background, 1 lit: s >= 0.5, 2 not lit),
 /// eight pixels at a time, or `None` where this CPU lacks AVX2 (the normals' three channels
 /// read one pixel at a time cost that function a third of its time).
 /// Written into `out` (as long as the shortest of the three); false where not done.
@@ -65,7 +65,7 @@ mod avx2 {
     use super::super::input::Ctx;
     use super::super::lanes::avx2::{self as lanes, load8};
     use super::super::misfit::Occluded;
-    use super::super::slice_pass::Raw;
+    use super::super::slice_sums::Raw;
     use super::super::sums::Sums;
     use super::super::JACKKNIFE_GRID;
     use crate::model::INV_PI;
@@ -211,7 +211,7 @@ mod avx2 {
             (zero, [zero; 3])
         };
         let lit = _mm256_cmp_ps::<_CMP_GT_OQ>(sun, k.rule.sunlit_min);
-        // The bucket (`Key`): the normal's class (`checks::normal_class`: the dominant axis,
+        // The bucket (`Key`): the normal's class (`input::normal_class`: the dominant axis,
         // ties to the lower, and its sign) and the category.
         let abs = |v| _mm256_andnot_ps(_mm256_set1_ps(-0.0), v);
         let (a0, a1, a2) = (abs(n0), abs(n1), abs(n2));

@@ -22,6 +22,7 @@
 use super::checks::{self, empty_channel, identify};
 use super::input::Ctx;
 use super::misfit::Occluded;
+use super::slice_sums::Raw;
 use super::sums::{par_chunks_of, solve, Parts, Sums};
 use super::{Fit, JACKKNIFE_GRID};
 
@@ -29,24 +30,6 @@ use super::{Fit, JACKKNIFE_GRID};
 /// about 8 times the fit's own standard error. The closed form then sums terms of about
 /// 2 x 64 = 128 times the residual sum of squares: 14 of f64's 16 digits are left.
 pub(super) const PREFIT_STEP: usize = 64;
-
-/// What a pass over some rows sums, with y shifted per channel (see the module doc).
-#[derive(Clone, Default)]
-pub(super) struct Raw {
-    pub(super) parts: [Parts; 3],
-    pub(super) occluded: [Occluded; 3],
-    pub(super) usable: usize,
-}
-
-impl Raw {
-    fn add(&mut self, o: &Raw) {
-        for k in 0..3 {
-            self.parts[k].add(&o.parts[k]);
-            self.occluded[k].add(&o.occluded[k]);
-        }
-        self.usable += o.usable;
-    }
-}
 
 /// The pass's result: sums of y (as if unshifted), and what the residuals need.
 pub(super) struct SlicePass {

@@ -21,9 +21,10 @@
 //! device).
 
 pub mod stats;
+mod record;
 mod worker;
 
-use sunsky_model::estimator::{Estimate, EstimateOptions, Method};
+use sunsky_model::estimator::{EstimateOptions, Method};
 use sunsky_io::protocol::{DayCycle, LightSteps, Lighting};
 use sunsky_gpu::readback::WAIT_TIMEOUT;
 use crate::renderer::{InsertObject, LoopFrame, LoopRenderer, RenderConfig};
@@ -35,6 +36,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, SyncSender};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
+pub use record::EstimateRecord;
 use worker::{worker, Job, Shared, SlotMemory};
 
 /// What the render thread does when a capture is due and every staging slot is busy.
@@ -137,42 +139,6 @@ impl Default for LoopSettings {
             warmup_frames: 4,
             history: 0,
             bounce: None,
-        }
-    }
-}
-
-/// One estimate the worker made.
-#[derive(Clone, Copy, Debug, serde::Serialize)]
-pub struct EstimateRecord {
-    /// Frame the capture came from.
-    pub frame: u64,
-    /// NaN where a term was not identifiable.
-    #[serde(rename = "La")]
-    pub la: [f64; 3],
-    #[serde(rename = "Ld")]
-    pub ld: [f64; 3],
-    /// Reported standard errors (NaN where not estimated).
-    pub la_stderr: [f64; 3],
-    pub ld_stderr: [f64; 3],
-    /// The estimate's status: "ok", "uncertain" or "degenerate".
-    pub status: &'static str,
-    /// Usable pixels the estimate read.
-    pub pixels: usize,
-}
-
-impl EstimateRecord {
-    /// The record of `est`, made from the capture of `frame`.
-    pub fn new(frame: u64, est: &Estimate) -> Self {
-        let nan = |x: Option<f64>| x.unwrap_or(f64::NAN);
-        let ch = &est.channels;
-        EstimateRecord {
-            frame,
-            la: est.la().map(nan),
-            ld: est.ld().map(nan),
-            la_stderr: std::array::from_fn(|k| nan(ch[k].la_stderr)),
-            ld_stderr: std::array::from_fn(|k| nan(ch[k].ld_stderr)),
-            status: est.status(),
-            pixels: est.pixels,
         }
     }
 }
@@ -473,7 +439,7 @@ impl FrameLoop {
             if let Ok(p) = self.shared.published.try_lock() {
                 if let Some(e) = *p {
                     // Only identifiable estimates shade the object; otherwise keep the last one.
-                    let usable = e.la.iter().chain(&e.ld).all(|x| x.is_finite());
+                    let usable = e.light.la.iter().chain(&e.light.ld).all(|x| x.is_finite());
                     if usable && self.in_use.is_none_or(|u| u.frame < e.frame) {
                         latency.push(frame - e.frame);
                         self.in_use = Some(e);
@@ -494,7 +460,7 @@ impl FrameLoop {
             });
             let write = out.is_some_and(|(_, k)| k > 0 && (frame - 1) % k == 0);
             let read = write || std::mem::take(&mut self.read_next);
-            let estimate = self.in_use.map(|e| sunsky_model::Light::new(e.la, e.ld).to_f32());
+            let estimate = self.in_use.map(|e| sunsky_model::Light::new(e.light.la, e.light.ld).to_f32());
             let f = LoopFrame { light, estimate, capture_slot: slot, read_frame: read, bounce_half_pending };
             let (value, c) = self.renderer.render_frame(&f)?;
             cost = cost.plus(&c);

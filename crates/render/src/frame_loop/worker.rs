@@ -5,7 +5,7 @@
 //! (every slot free) has counted and published everything. It runs at a lower priority than
 //! the render thread: on a CPU device, load costs estimates, not frames.
 
-use super::EstimateRecord;
+use super::record::EstimateRecord;
 use sunsky_model::estimator::{estimate_packed, EstimateOptions, PackedInput};
 use sunsky_gpu::readback::WAIT_TIMEOUT;
 use crate::renderer::CaptureMemory;
@@ -162,7 +162,7 @@ pub(super) fn worker(
             std::thread::sleep(delay);
         }
         let rec = EstimateRecord::new(job.frame, &est);
-        if rec.la.iter().chain(&rec.ld).any(|x| !x.is_finite()) {
+        if rec.light.la.iter().chain(&rec.light.ld).any(|x| !x.is_finite()) {
             shared.failed.fetch_add(1, Ordering::AcqRel);
         }
         let mut hist = shared.history.lock().unwrap_or_else(|p| p.into_inner());
@@ -171,7 +171,7 @@ pub(super) fn worker(
         }
         drop(hist);
         let mut published = shared.published.lock().unwrap_or_else(|p| p.into_inner());
-        if published.is_none_or(|old| old.la != rec.la || old.ld != rec.ld) {
+        if published.is_none_or(|old| old.light.la != rec.light.la || old.light.ld != rec.light.ld) {
             shared.changes.fetch_add(1, Ordering::AcqRel);
         }
         *published = Some(rec);

@@ -36,21 +36,22 @@
 
 use sunsky_model::model::ColumnTerms;
 use sunsky_model::Light;
-use super::context::FRAME_SUN_BASE;
+use super::capture_slots::{CaptureMemory, CaptureSettings, CapturePathChoice, CaptureSlots, Captures};
+use super::context::{RenderContext, FRAME_SUN_BASE};
 use super::insertion::{InsertObject, InsertRenderer};
 use super::loop_bounce::{BounceCounters, LoopBounce, LoopBounceSettings};
 use super::views::{DIGITAL, REFERENCE};
 use super::{FrameParams, RenderConfig, RenderError, Renderer, FRAMES_IN_FLIGHT};
-use sunsky_gpu::formats::{Frame, InsertVisibility, Radiance, Texel, Visibility, CAPTURE_BYTES_PER_PIXEL};
+use sunsky_gpu::formats::{Frame, InsertVisibility, Radiance};
 use sunsky_gpu::passes::camera_bounce::{CameraBounceInputs, CameraBouncePass, CameraBouncePush};
 use sunsky_gpu::passes::capture_surface::{CaptureSurfacePass, SurfaceInputs};
 use sunsky_gpu::passes::composite::{CompositeInputs, CompositePass, CompositePush};
 use sunsky_gpu::passes::full_barrier;
 use sunsky_gpu::passes::insertion::InsertPush;
 use sunsky_gpu::passes::sync::{Resource, Tracker, Use};
-use sunsky_gpu::pool::{BufferId, ImagePool, PoolError, Staging, Target};
+use sunsky_gpu::pool::{BufferId, Staging, Target};
 use sunsky_model::Lighting;
-use sunsky_gpu::readback::{record_copy, record_host_read_barrier, rows_region, CommandRing};
+use sunsky_gpu::readback::{record_copy, record_host_read_barrier, CommandRing};
 use sunsky_io::scene::Scene;
 use sunsky_io::settings;
 use sunsky_gpu::vk::{RecordCounts, VulkanCore};
@@ -58,57 +59,6 @@ use ash::vk;
 use glam::Vec3;
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
-
-/// How captures reach the memory the estimator reads.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum CapturePath {
-    /// Zero-copy where the device can, else copy; the loop reports which and why.
-    #[default]
-    Auto,
-    /// A capture frame renders its camera view and `s` into the slot's linear, host-visible
-    /// images; nothing is copied. An error where the device cannot.
-    ZeroCopy,
-    /// The rows the estimate reads are copied from the views' targets into a staging slot.
-    Copy,
-}
-
-impl std::str::FromStr for CapturePath {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "auto" => Ok(CapturePath::Auto),
-            "zero-copy" => Ok(CapturePath::ZeroCopy),
-            "copy" => Ok(CapturePath::Copy),
-            _ => Err(format!("capture path '{s}': expected auto, zero-copy or copy")),
-        }
-    }
-}
-
-/// The loop's captures: how many staging slots, and by which path.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct CaptureSettings {
-    pub slots: u32,
-    pub path: CapturePath,
-}
-
-/// The path a loop's captures took, and why (`LoopRenderer::capture_path`).
-#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
-pub struct CapturePathChoice {
-    /// "zero-copy" or "copy".
-    pub path: &'static str,
-    pub reason: String,
-}
-
-/// Where captures land.
-enum CaptureSlots {
-    /// Per slot, the camera view's radiance and the digital view's `s`, linear and
-    /// host-visible: a capture frame renders into them, the worker reads them in place.
-    ZeroCopy { radiance: Vec<Target<Radiance>>, sun_shadow: Vec<Target<Visibility>> },
-    /// One staging buffer: per slot the radiance, then `s` (`CAPTURE_BYTES_PER_PIXEL` per
-    /// pixel), copied from the views' targets.
-    Copy { packed: BufferId, slot_bytes: u64 },
-}
 
 pub(super) struct LoopTargets {
     /// This frame's s before/after (xy), for the composite.
@@ -118,91 +68,22 @@ pub(super) struct LoopTargets {
     frame: Target<Frame>,
     /// The static half of every capture (`capture_surface.comp`), written once.
     surface: BufferId,
-    capture: CaptureSlots,
-    path: CapturePathChoice,
-    slots: u32,
+    /// The capture slots and how captures reach them.
+    captures: Captures,
     frame_readback: Staging<Frame>,
     /// What the composite binds for bounce light when the loop has none.
     no_bounce: BufferId,
 }
 
-/// Zero-copy capture slots, or why the device cannot have them (`Ok(Err(reason))`; nothing
-/// made then, but for images made before one whose rows turn out not to be packed or whose
-/// memory cannot be had).
-fn zero_copy_slots(
-    pool: &mut ImagePool,
-    w: u32,
-    h: u32,
-    slots: u32,
-) -> Result<Result<CaptureSlots, String>, RenderError> {
-    for desc in [ImagePool::host_target_desc::<Radiance>(w, h), ImagePool::host_target_desc::<Visibility>(w, h)] {
-        if let Err(reason) = pool.host_target_support(&desc) {
-            return Ok(Err(reason));
-        }
-    }
-    let (mut radiance, mut sun_shadow) = (Vec::new(), Vec::new());
-    for k in 0..slots {
-        let made =
-            pool.create_host_target::<Visibility>(&format!("capture slot {k}: s (zero-copy)"), w, h).and_then(|s| {
-                Ok((s, pool.create_host_target::<Radiance>(&format!("capture slot {k}: radiance (zero-copy)"), w, h)?))
-            });
-        match made {
-            Ok((s, r)) => {
-                sun_shadow.push(s);
-                radiance.push(r);
-            }
-            Err(PoolError::Unsupported { reason, .. }) => return Ok(Err(reason)),
-            // No host-visible memory type takes a linear image of this kind.
-            Err(PoolError::Alloc(e)) => return Ok(Err(format!("no memory for a linear capture image: {e}"))),
-            Err(e) => return Err(e.into()),
-        }
-    }
-    Ok(Ok(CaptureSlots::ZeroCopy { radiance, sun_shadow }))
-}
-
 impl LoopTargets {
     fn create(b: &mut super::context::ContextBuilder, capture: CaptureSettings) -> Result<Self, RenderError> {
-        let slots = capture.slots;
-        settings::capture_slots(slots)?;
         let (w, h) = (b.config().width, b.config().height);
         let px = w as u64 * h as u64;
         let none = vk::ImageUsageFlags::empty();
+        let captures = Captures::create(&mut b.pool, w, h, capture)?;
         let pool = &mut b.pool;
-        // A discrete GPU would render the camera view into system memory over its bus and
-        // sample it back from there every capture frame: `auto` copies there (zero-copy is
-        // measured on lavapipe only so far; it may be asked for).
-        let shares_memory =
-            matches!(pool.core().device_type, vk::PhysicalDeviceType::CPU | vk::PhysicalDeviceType::INTEGRATED_GPU);
-        let zero_copy = match capture.path {
-            CapturePath::Copy => Err("asked for (capture path copy)".to_string()),
-            CapturePath::Auto if !shares_memory => Err(
-                "a discrete GPU: the camera view would be rendered into system memory (ask for zero-copy to try it)"
-                    .to_string(),
-            ),
-            CapturePath::Auto | CapturePath::ZeroCopy => zero_copy_slots(pool, w, h, slots)?,
-        };
-        let (capture, path) = match zero_copy {
-            Ok(slots) => {
-                let reason = "the device renders to linear host-visible images with packed rows".to_string();
-                (slots, CapturePathChoice { path: "zero-copy", reason })
-            }
-            Err(reason) if capture.path == CapturePath::ZeroCopy => {
-                return Err(RenderError::Config(format!("zero-copy capture is not available: {reason}")));
-            }
-            Err(reason) => {
-                let slot_bytes = px * CAPTURE_BYTES_PER_PIXEL;
-                let packed = pool.create_buffer(
-                    "capture slots (radiance, s)",
-                    slot_bytes * slots as u64,
-                    vk::BufferUsageFlags::TRANSFER_DST,
-                    MemoryLocation::GpuToCpu,
-                )?;
-                (CaptureSlots::Copy { packed, slot_bytes }, CapturePathChoice { path: "copy", reason })
-            }
-        };
         Ok(LoopTargets {
-            capture,
-            path,
+            captures,
             sun_vis: pool.create_target("after view s before/after (per frame)", w, h, none)?,
             scratch: pool.create_target("after view sun-only scratch", w, h, none)?,
             frame: pool.create_target("composited frame", w, h, none)?,
@@ -212,7 +93,6 @@ impl LoopTargets {
                 vk::BufferUsageFlags::STORAGE_BUFFER,
                 MemoryLocation::GpuToCpu,
             )?,
-            slots,
             frame_readback: pool.create_staging("frame readback", px as usize)?,
             no_bounce: pool.create_buffer(
                 "no bounce light",
@@ -227,39 +107,6 @@ impl LoopTargets {
 /// The loop's bounce cache as read back: the scene's light at the digital view's pixels, the
 /// object's at the after view's, and the sun it was made for.
 pub type BounceCache = (Vec<ColumnTerms>, Vec<ColumnTerms>, Vec3);
-
-/// Copies of every `step`-th row of a `w` x `h` image into a buffer holding the whole image at
-/// `offset` with `texel` bytes per pixel (one region when every row is copied).
-fn row_copies(w: u32, h: u32, step: u32, offset: u64, texel: u64) -> Vec<vk::BufferImageCopy> {
-    let region = |y: u32, rows: u32| rows_region(w, y, rows, offset + y as u64 * w as u64 * texel);
-    if step <= 1 {
-        vec![region(0, h)]
-    } else {
-        (0..h).step_by(step as usize).map(|y| region(y, 1)).collect()
-    }
-}
-
-/// Where a loop capture lies in mapped memory (see `LoopRenderer::capture_memory`).
-#[derive(Clone, Copy, Debug)]
-pub struct CaptureMemory {
-    pub pixels: usize,
-    /// Image width, and the rows the estimate reads: every `row_step`-th (`set_capture_rows`).
-    /// On the copy path only those rows are copied and the others hold NaN; zero-copy, every
-    /// row is the frame's.
-    pub width: usize,
-    pub row_step: usize,
-    /// `pixels` x `formats::Surface`.
-    pub surface: *const u8,
-    /// `pixels` x `formats::Radiance`.
-    pub radiance: *const u8,
-    /// `pixels` x `formats::Visibility`.
-    pub sun_shadow: *const u8,
-    /// With bounce light, the two halves of the bounce cache at the digital view's pixels:
-    /// `pixels` x (sky RGBA, sun RGBA) as f32 each. A capture reads the half its frame read
-    /// (`LoopRenderer::bounce_half`), in place: it is not copied per capture, and a refresh
-    /// never rewrites a half a pending capture reads (`LoopFrame::bounce_half_pending`).
-    pub bounce: Option<[*const u8; 2]>,
-}
 
 /// The per-frame inputs of the loop's composite (`LoopRenderer::read_frame_inputs`).
 #[derive(Clone, Debug)]
@@ -293,34 +140,12 @@ pub(super) struct Realtime {
     t: LoopTargets,
     /// `setup` ran (the caches hold this scene's static maps).
     ready: bool,
-    /// On the copy path, per capture slot, the copies of radiance and `s` into it: every
-    /// `capture_rows`-th row (`set_capture_rows`), each at its place in the slot's full-image
-    /// layout (empty zero-copy).
-    copies: Vec<[Vec<vk::BufferImageCopy>; 2]>,
-    capture_rows: u32,
     /// The camera view the last frame rendered into (the views' target or a zero-copy slot's).
     last_radiance: Target<Radiance>,
     /// The barriers between the frame's passes, from their uses.
     sync: Tracker,
     /// Adds the cached bounce light onto the camera view (with bounce light).
     camera_bounce: Option<CameraBouncePass>,
-}
-
-impl Realtime {
-    fn set_copies(&mut self, (w, h): (u32, u32), step: u32) {
-        let px = w as u64 * h as u64;
-        let (rad, vis) = (<Radiance as Texel>::BYTES, <Visibility as Texel>::BYTES);
-        self.copies = match self.t.capture {
-            CaptureSlots::Copy { slot_bytes, .. } => (0..self.t.slots as u64)
-                .map(|slot| {
-                    let at = slot * slot_bytes;
-                    [row_copies(w, h, step, at, rad), row_copies(w, h, step, at + rad * px, vis)]
-                })
-                .collect(),
-            CaptureSlots::ZeroCopy { .. } => Vec::new(),
-        };
-        self.capture_rows = step;
-    }
 }
 
 /// The real-time loop's renderer: the views, the insertion of `object` with N hemisphere
@@ -348,7 +173,7 @@ impl Drop for LoopRenderer {
     fn drop(&mut self) {
         // `frames` waits in its own Drop, but it drops after this body: wait for it here too.
         self.frames.wait_before_drop();
-        self.inserter.renderer.ctx.ring.wait_before_drop();
+        self.ctx_mut().ring.wait_before_drop();
     }
 }
 
@@ -377,7 +202,7 @@ impl LoopRenderer {
         // The composite samples the camera view a frame rendered into: the views' own, or a
         // zero-copy capture slot's (set 1 + slot).
         let mut radiance = vec![pool.target(views.t.radiance)];
-        if let CaptureSlots::ZeroCopy { radiance: slots, .. } = &t.capture {
+        if let CaptureSlots::ZeroCopy { radiance: slots, .. } = &t.captures.slots {
             radiance.extend(slots.iter().map(|&r| pool.target(r)));
         }
         let composite = CompositePass::new(
@@ -412,21 +237,18 @@ impl LoopRenderer {
                 surface: pool.buffer(t.surface).buffer,
             },
         )?;
-        let (w, h) = (ctx.config.width, ctx.config.height);
+        let (_w, _h) = (ctx.config.width, ctx.config.height);
         let last_radiance = views.t.radiance;
-        let mut realtime = Realtime {
+        let realtime = Realtime {
             composite,
             surface,
             t,
             ready: false,
-            copies: vec![],
-            capture_rows: 1,
             last_radiance,
             // About 20 resources a frame and two per capture slot (at most 16): room to spare.
             sync: Tracker::new(64),
             camera_bounce,
         };
-        realtime.set_copies((w, h), 1);
         let frames = CommandRing::new(ctx.core.clone(), FRAMES_IN_FLIGHT as usize)?;
         Ok(LoopRenderer { frames, realtime, bounce, last_half: None, inserter })
     }
@@ -437,7 +259,21 @@ impl LoopRenderer {
     }
 
     pub fn config(&self) -> &RenderConfig {
-        &self.inserter.renderer.ctx.config
+        &self.ctx().config
+    }
+
+    /// The context every part records with (the views' renderer's).
+    fn ctx(&self) -> &RenderContext {
+        &self.inserter.renderer.ctx
+    }
+
+    fn ctx_mut(&mut self) -> &mut RenderContext {
+        &mut self.inserter.renderer.ctx
+    }
+
+    /// The context and the parts a frame records with, borrowed together.
+    fn parts(&self) -> (&RenderContext, &super::views::Views, &super::insertion::Insertion) {
+        (&self.inserter.renderer.ctx, &self.inserter.renderer.views, &self.inserter.insertion)
     }
 
     /// The loop's estimate reads every `step`-th row of radiance and `s`, and on the copy path
@@ -445,35 +281,14 @@ impl LoopRenderer {
     /// straying from the copied rows finds unusable pixels, not a stale capture. Zero-copy
     /// captures hold every row. Set before the loop runs.
     pub fn set_capture_rows(&mut self, step: u32) -> Result<(), RenderError> {
-        let (w, h) = (self.config().width, self.config().height);
-        if step == 0 || step > h {
-            return Err(RenderError::Config(format!("capture row step {step} must be within 1..={h}")));
-        }
-        let l = &mut self.realtime;
-        l.set_copies((w, h), step);
-        let CaptureSlots::Copy { packed, slot_bytes } = l.t.capture else { return Ok(()) };
-        let mut copied = vec![false; h as usize];
-        for r in &l.copies[0][0] {
-            let y = r.image_offset.y as usize;
-            copied[y..y + r.image_extent.height as usize].fill(true);
-        }
-        let (px, slot_bytes, w) = (w as usize * h as usize, slot_bytes as usize, w as usize);
-        let bytes = self.inserter.renderer.ctx.pool.buffer_mut(packed).mapped_mut();
-        for slot in bytes.chunks_exact_mut(slot_bytes) {
-            let (radiance, shadow) = slot.split_at_mut(<Radiance as Texel>::BYTES as usize * px);
-            let radiance: &mut [Radiance] = bytemuck::cast_slice_mut(radiance);
-            let shadow: &mut [Visibility] = bytemuck::cast_slice_mut(shadow);
-            for y in (0..h as usize).filter(|&y| !copied[y]) {
-                radiance[w * y..w * (y + 1)].fill([f32::NAN; 4]);
-                shadow[w * y..w * (y + 1)].fill(f32::NAN);
-            }
-        }
-        Ok(())
+        let size = (self.config().width, self.config().height);
+        let ctx = &mut self.inserter.renderer.ctx;
+        self.realtime.t.captures.set_rows(&mut ctx.pool, size, step)
     }
 
     /// Staging slots for packed captures.
     pub fn capture_slots(&self) -> u32 {
-        self.realtime.t.slots
+        self.realtime.t.captures.count
     }
 
     /// Full barriers where a frame's passes need one, instead of the derived scopes
@@ -484,7 +299,7 @@ impl LoopRenderer {
 
     /// The path captures take (zero-copy or copy) and why.
     pub fn capture_path(&self) -> &CapturePathChoice {
-        &self.realtime.t.path
+        &self.realtime.t.captures.path
     }
 
     /// A capture in the loop's layout: the mapped static surface (`formats::Surface` per pixel)
@@ -495,29 +310,17 @@ impl LoopRenderer {
     /// no submitted frame is writing. None before `setup` or for a slot out of range.
     pub fn capture_memory(&self, slot: u32) -> Option<CaptureMemory> {
         let l = &self.realtime;
-        if slot >= l.t.slots || !l.ready {
+        if !l.ready {
             return None;
         }
-        let ctx = &self.inserter.renderer.ctx;
+        let ctx = self.ctx();
         let px = ctx.config.width as usize * ctx.config.height as usize;
-        let surface = ctx.pool.buffer(l.t.surface).mapped();
-        let (radiance, sun_shadow) = match &l.t.capture {
-            CaptureSlots::Copy { packed, slot_bytes } => {
-                let bytes = ctx.pool.buffer(*packed).mapped();
-                let start = (slot as u64 * slot_bytes) as usize;
-                (bytes[start..].as_ptr(), bytes[start + <Radiance as Texel>::BYTES as usize * px..].as_ptr())
-            }
-            // Rows packed (`create_host_target` refuses others) and mapped (host-visible).
-            CaptureSlots::ZeroCopy { radiance, sun_shadow } => (
-                ctx.pool.target(radiance[slot as usize]).mapped()?.as_ptr(),
-                ctx.pool.target(sun_shadow[slot as usize]).mapped()?.as_ptr(),
-            ),
-        };
+        let (radiance, sun_shadow) = l.t.captures.mapped(&ctx.pool, slot, px)?;
         Some(CaptureMemory {
             pixels: px,
             width: ctx.config.width as usize,
-            row_step: l.capture_rows as usize,
-            surface: surface.as_ptr(),
+            row_step: l.t.captures.rows as usize,
+            surface: ctx.pool.buffer(l.t.surface).mapped().as_ptr(),
             radiance,
             sun_shadow,
             bounce: self.bounce.as_ref().map(|b| b.halves_mapped()),
@@ -550,7 +353,7 @@ impl LoopRenderer {
     /// What the static caches are rendered with.
     fn static_params(&self, light: &Lighting, lights: u32, ref_lights: u32) -> FrameParams {
         FrameParams {
-            camera: self.inserter.renderer.ctx.scene.camera,
+            camera: self.ctx().scene.camera,
             sun_direction: light.sun_direction,
             light: light.light,
             lights,
@@ -561,9 +364,9 @@ impl LoopRenderer {
             // The sky's shape at the scene's sun, whatever the loop's sun: the static caches
             // (c, the object's c before and after) hold one sky, and the loop re-renders only
             // the sun's part as its sun moves.
-            sky: self.inserter.renderer.ctx.scene.sky,
+            sky: self.ctx().scene.sky,
             sky_channel: sunsky_model::sky::ShapeChannel::Luminance,
-            sky_sun: Some(self.inserter.renderer.ctx.scene.sun_direction),
+            sky_sun: Some(self.ctx().scene.sun_direction),
         }
     }
 
@@ -647,8 +450,8 @@ impl LoopRenderer {
         if !l.ready {
             return Err(RenderError::Config("render_frame before setup".into()));
         }
-        if f.capture_slot.is_some_and(|s| s >= l.t.slots) {
-            return Err(RenderError::Config(format!("capture slot out of range (the loop has {})", l.t.slots)));
+        if f.capture_slot.is_some_and(|s| s >= l.t.captures.count) {
+            return Err(RenderError::Config(format!("capture slot out of range (the loop has {})", l.t.captures.count)));
         }
         settings::direction("sun_direction", f.light.sun_direction)?;
         let in_flight = self.frames.next_slot() as u32;
@@ -674,16 +477,16 @@ impl LoopRenderer {
     ) -> Result<RecordCounts, RenderError> {
         let sun = f.light.sun_direction.normalize();
         let sun_index = FRAME_SUN_BASE + in_flight;
-        self.inserter.renderer.ctx.write_light(sun_index, sun);
+        self.ctx_mut().write_light(sun_index, sun);
         // What this frame records is counted where it is recorded (`VulkanCore::cmd_*`).
-        let before = self.inserter.renderer.ctx.core.recorded();
+        let before = self.ctx().core.recorded();
         // Out for the frame (a move, no allocation), back at its end.
         let mut sync = std::mem::take(&mut self.realtime.sync);
         let recorded = self.record_passes(cb, f, sun, sun_index, (value, completed), &mut sync);
         self.realtime.sync = sync;
         let radiance = recorded?;
         self.realtime.last_radiance = radiance;
-        Ok(self.inserter.renderer.ctx.core.recorded().since(&before))
+        Ok(self.ctx().core.recorded().since(&before))
     }
 
     /// The passes of `record_frame`; returns the camera view the frame rendered into.
@@ -697,7 +500,7 @@ impl LoopRenderer {
         sync: &mut Tracker,
     ) -> Result<Target<Radiance>, RenderError> {
         // (1b) This frame's share of a bounce-light refresh (before the passes that read it).
-        let core = self.inserter.renderer.ctx.core.clone();
+        let core = self.ctx().core.clone();
         let bounce_at = match &mut self.bounce {
             Some(b) => Some(b.record(cb, (value, completed), sun, f.bounce_half_pending, (&core, &mut *sync))?),
             None => None,
@@ -705,7 +508,7 @@ impl LoopRenderer {
         self.last_half = self.bounce.as_ref().map(|b| b.half());
 
         let l = &self.realtime;
-        let (ctx, views, ins) = (&self.inserter.renderer.ctx, &self.inserter.renderer.views, &self.inserter.insertion);
+        let (ctx, views, ins) = self.parts();
         let pool = &ctx.pool;
         let img = |id: sunsky_gpu::pool::ImageId| Resource::Image(pool.image(id).image);
         let (colour, depth) = (Use::ColourAttachment, Use::DepthAttachment);
@@ -713,7 +516,7 @@ impl LoopRenderer {
         let ce = ctx.centre_extent();
         // Where this frame's camera view and `s` go: a zero-copy capture slot's images (the
         // capture itself), else the views' targets; `source` is the composite's set for it.
-        let (radiance, sun_shadow, source) = match (&l.t.capture, f.capture_slot) {
+        let (radiance, sun_shadow, source) = match (&l.t.captures.slots, f.capture_slot) {
             (CaptureSlots::ZeroCopy { radiance, sun_shadow }, Some(k)) => {
                 (radiance[k as usize], sun_shadow[k as usize], 1 + k as usize)
             }
@@ -775,13 +578,13 @@ impl LoopRenderer {
         sync.pass(&core, cb, l.composite.reads(source), &[(img(l.t.frame.id()), colour)]);
         l.composite.record(cb, pool.target(l.t.frame), source, &cpush);
         // (6) Capture (copy path; zero-copy rendered it in place) and frame readback.
-        if let (Some(slot), CaptureSlots::Copy { packed, .. }) = (f.capture_slot, &l.t.capture) {
+        if let (Some(slot), CaptureSlots::Copy { packed, .. }) = (f.capture_slot, &l.t.captures.slots) {
             let buf = pool.buffer(*packed).buffer;
             let (rad, vis) = (img(views.t.radiance.id()), img(views.t.sun_shadow.id()));
             let read = Use::TransferRead;
             sync.pass(&core, cb, &[(rad, read), (vis, read)], &[(Resource::Buffer(buf), Use::TransferWrite)]);
-            let [radiance, sun_shadow] = &l.copies[slot as usize];
-            // The regions were built for these images' size and lie inside the slot (`set_copies`).
+            let [radiance, sun_shadow] = &l.t.captures.copies[slot as usize];
+            // The regions were built for these images' size and lie inside the slot (`Captures::set_rows`).
             core.cmd_copy_image_to_buffer(cb, pool.target(views.t.radiance).image, buf, radiance);
             core.cmd_copy_image_to_buffer(cb, pool.target(views.t.sun_shadow).image, buf, sun_shadow);
         }
@@ -833,7 +636,7 @@ impl LoopRenderer {
 
     /// The last frame copied by `read_frame` (valid once that frame completed).
     pub fn read_frame(&self) -> Vec<[f32; 3]> {
-        let f = self.inserter.renderer.ctx.pool.texels(self.realtime.t.frame_readback);
+        let f = self.ctx().pool.texels(self.realtime.t.frame_readback);
         f.iter().map(|c| [c[0], c[1], c[2]]).collect()
     }
 }

@@ -255,7 +255,7 @@ impl Views {
                     image,
                     vk::ImageLayout::GENERAL,
                     &clear,
-                    &[sunsky_gpu::passes::COLOUR_LAYER0],
+                    &[sunsky_gpu::formats::COLOUR_LAYER0],
                 )
             };
         }

@@ -57,8 +57,8 @@ fn day_cycle_estimates_track_the_sun_colour_with_no_capture_lost() {
         let truth = lp.light_of(e.frame);
         for k in 0..3 {
             let (la, ld) = (truth.light.la[k] as f64, truth.light.ld[k] as f64);
-            worst_la = worst_la.max((e.la[k] - la).abs() / la);
-            worst_ld = worst_ld.max((e.ld[k] - ld).abs() / ld);
+            worst_la = worst_la.max((e.light.la[k] - la).abs() / la);
+            worst_ld = worst_ld.max((e.light.ld[k] - ld).abs() / ld);
         }
     }
     // Measured on lavapipe: La 1.1e-7, Ld 4.7e-6 (f32 rendering, f64 solve). A solver bias of
@@ -66,7 +66,7 @@ fn day_cycle_estimates_track_the_sun_colour_with_no_capture_lost() {
     eprintln!("day cycle, worst relative error: La {worst_la:.2e}, Ld {worst_ld:.2e}");
     assert!(worst_la < 5e-5 && worst_ld < 5e-5, "La {worst_la:.2e}, Ld {worst_ld:.2e}");
     // Sunrise red to sunset white: Ld's red falls relative to its blue over the cycle.
-    let ratio = |e: &sunsky_render::frame_loop::EstimateRecord| e.ld[0] / e.ld[2];
+    let ratio = |e: &sunsky_render::frame_loop::EstimateRecord| e.light.ld[0] / e.light.ld[2];
     let (first, last) = (hist.first().unwrap(), hist.last().unwrap());
     assert!(ratio(first) > 5.0 && ratio(last) < 1.6, "red/blue {} -> {}", ratio(first), ratio(last));
     assert!(hist.windows(2).all(|w| ratio(&w[1]) <= ratio(&w[0]) * 1.02), "red/blue falls steadily");
@@ -303,7 +303,7 @@ fn loop_reading_every_third_row_matches_every_row() {
     let (all, third) = (run(0), run(160 * 120 / 3));
     assert_eq!(all.frame, third.frame);
     for k in 0..3 {
-        for (a, b) in [(all.la[k], third.la[k]), (all.ld[k], third.ld[k])] {
+        for (a, b) in [(all.light.la[k], third.light.la[k]), (all.light.ld[k], third.light.ld[k])] {
             assert!((a - b).abs() <= 0.02 * a.abs(), "channel {k}: every row {all:?}, every third {third:?}");
         }
         assert!(third.la_stderr[k] > all.la_stderr[k], "channel {k}: fewer pixels, larger stderr");
@@ -353,13 +353,13 @@ fn temporal_filter_halves_day_cycle_jitter() {
     let filtered: Vec<[f64; 6]> = hist
         .iter()
         .map(|e| {
-            let value = [e.la[0], e.la[1], e.la[2], e.ld[0], e.ld[1], e.ld[2]];
+            let value = [e.light.la[0], e.light.la[1], e.light.la[2], e.light.ld[0], e.light.ld[1], e.light.ld[2]];
             let sd = [e.la_stderr[0], e.la_stderr[1], e.la_stderr[2], e.ld_stderr[0], e.ld_stderr[1], e.ld_stderr[2]];
             f.update(&Measurement { value, stderr: sd.map(Some) })
         })
         .collect();
     for k in 0..3 {
-        let raw: Vec<f64> = hist.iter().map(|e| e.ld[k]).collect();
+        let raw: Vec<f64> = hist.iter().map(|e| e.light.ld[k]).collect();
         let flt: Vec<f64> = filtered.iter().map(|v| v[3 + k]).collect();
         // Steady state: after the filter's first 10 frames (its rate starts unknown).
         let (jr, jf) = (jitter(&raw[10..]), jitter(&flt[10..]));

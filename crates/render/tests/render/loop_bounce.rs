@@ -140,8 +140,8 @@ fn the_bounce_cache_refreshes_over_frames_without_a_wait_and_the_estimate_stays_
     for e in lp.history() {
         let truth = lp.light_of(e.frame);
         for k in 0..3 {
-            worst_la = worst_la.max((e.la[k] - truth.light.la[k] as f64).abs() / truth.light.la[k] as f64);
-            worst_ld = worst_ld.max((e.ld[k] - truth.light.ld[k] as f64).abs() / truth.light.ld[k] as f64);
+            worst_la = worst_la.max((e.light.la[k] - truth.light.la[k] as f64).abs() / truth.light.la[k] as f64);
+            worst_ld = worst_ld.max((e.light.ld[k] - truth.light.ld[k] as f64).abs() / truth.light.ld[k] as f64);
         }
     }
     eprintln!("loop with bounce light, worst relative error: La {worst_la:.2e}, Ld {worst_ld:.2e}");
