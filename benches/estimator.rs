@@ -8,7 +8,9 @@
 
 use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
-use sunsky_model::estimator::{estimate, estimate_packed, pack_surface, EstimateInput, EstimateOptions, Method, PackedInput};
+use sunsky_model::estimator::{
+    estimate, estimate_packed, pack_surface, EstimateInput, EstimateOptions, Method, PackedInput,
+};
 
 struct Synthetic {
     albedo: Vec<[f32; 3]>,

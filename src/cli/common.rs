@@ -1,17 +1,17 @@
 //! What every command shares: the device flags and start-up, flag parsing, the checks'
 //! errors as flags, the validation canary, exit codes, the default scene.
 
-pub(super) use sunsky_gpu::passes::shadow::ShadowPath;
-pub(super) use sunsky_render::renderer::{FrameParams, RenderConfig, Renderer};
-pub(super) use sunsky_io::scene::load_scene;
-pub(super) use sunsky_model::sun::sun_direction_from_angles;
-pub(super) use sunsky_io::settings::SettingError;
-pub(super) use sunsky_gpu::vk::{CoreOptions, VulkanCore};
 pub(super) use anyhow::{bail, Context, Result};
 pub(super) use clap::{Args, Subcommand};
 pub(super) use glam::Vec3;
 pub(super) use std::path::{Path, PathBuf};
 pub(super) use std::time::Instant;
+pub(super) use sunsky_gpu::passes::shadow::ShadowPath;
+pub(super) use sunsky_gpu::vk::{CoreOptions, VulkanCore};
+pub(super) use sunsky_io::scene::load_scene;
+pub(super) use sunsky_io::settings::SettingError;
+pub(super) use sunsky_model::sun::sun_direction_from_angles;
+pub(super) use sunsky_render::renderer::{FrameParams, RenderConfig, Renderer};
 
 #[derive(Args, Debug, Clone)]
 pub struct DeviceArgs {

@@ -77,7 +77,10 @@ pub struct EstimateArgs {
 }
 
 /// Photo mode's request from the flags (`photo::PhotoRequest`, which the C ABI fills too).
-fn photo_request(a: &EstimateArgs, opts: &sunsky_model::estimator::EstimateOptions) -> sunsky_render::photo::PhotoRequest {
+fn photo_request(
+    a: &EstimateArgs,
+    opts: &sunsky_model::estimator::EstimateOptions,
+) -> sunsky_render::photo::PhotoRequest {
     let d = sunsky_render::photo::PhotoRequest::default();
     sunsky_render::photo::PhotoRequest {
         config: RenderConfig { shadow_res: a.shadow_res, ref_shadow_res: a.shadow_res, ..d.config },
@@ -237,8 +240,9 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
                 _ => None,
             };
             let opts = EstimateOptions { clip_level: loaded.clip_level, ..opts.clone() };
-            let mut fit = sunsky_render::photo::fit_bounces(&loaded.capture.estimate_input(), &[], a.bounce.bounces, &opts)
-                .with_context(context)?;
+            let mut fit =
+                sunsky_render::photo::fit_bounces(&loaded.capture.estimate_input(), &[], a.bounce.bounces, &opts)
+                    .with_context(context)?;
             if let Some((_, found)) = &folder_search {
                 found.flag(&mut fit.estimate);
             }
@@ -247,7 +251,8 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     };
     let c = &loaded.capture;
     let footprint = photo_mode.as_ref().map(|(_, m)| m.footprint);
-    let sun_search = photo_mode.as_ref().and_then(|(_, m)| m.sun_search.as_ref()).or(folder_search.as_ref().map(|f| &f.1));
+    let sun_search =
+        photo_mode.as_ref().and_then(|(_, m)| m.sun_search.as_ref()).or(folder_search.as_ref().map(|f| &f.1));
     let (est, bounces, choice) = (fit.estimate, fit.bounces, fit.choice);
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     // With bounce light, the engine light's SH is a light probe at the scene's [object] spot

@@ -99,8 +99,9 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
             "protocol", "N", "sunsky La med/max", "sunsky Ld med/max", "thesis La med/max", "thesis Ld med/max"
         );
         let p = |x: f64| if x.is_finite() { format!("{:.2}%", 100.0 * x) } else { "missing".into() };
-        let st =
-            |s: Option<sunsky_jobs::eval::Stat>| s.map_or("-".to_string(), |s| format!("{}/{}", p(s.median), p(s.worst)));
+        let st = |s: Option<sunsky_jobs::eval::Stat>| {
+            s.map_or("-".to_string(), |s| format!("{}/{}", p(s.median), p(s.worst)))
+        };
         for r in &res.summary {
             println!(
                 "{:<14} {:>5} {:>17} {:>17} {:>17} {:>17}",
@@ -116,9 +117,10 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
     if let Some(dir) = &a.path_traced {
         let n = *s.lights.iter().max().expect("validated: at least one");
         let bounce = sunsky_render::photo::BounceSettings { bounces: a.bounces, ..Default::default() };
-        let (results, metas) = sunsky_jobs::eval::path_traced::run(&core, &s, dir, n, a.footprint, bounce, &mut |what| {
-            bar.set_message(what.to_string())
-        })?;
+        let (results, metas) =
+            sunsky_jobs::eval::path_traced::run(&core, &s, dir, n, a.footprint, bounce, &mut |what| {
+                bar.set_message(what.to_string())
+            })?;
         let md = sunsky_jobs::eval::path_traced::table(&results, &metas);
         let fp = footprints(a.footprint, &metas);
         let b = a.bounces;

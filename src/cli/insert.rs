@@ -180,7 +180,11 @@ pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
         radius,
         albedo,
         estimate: sunsky_model::estimator::EstimateOptions {
-            method: if a.plain { sunsky_model::estimator::Method::Plain } else { sunsky_model::estimator::Method::Robust },
+            method: if a.plain {
+                sunsky_model::estimator::Method::Plain
+            } else {
+                sunsky_model::estimator::Method::Robust
+            },
             ..Default::default()
         },
     };

@@ -27,10 +27,10 @@ pub use study::StudyArgs;
 pub use sun::SunArgs;
 pub use twin::TwinArgs;
 
-pub use common::Outcome;
-use common::{start_device, DeviceArgs};
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+pub use common::Outcome;
+use common::{start_device, DeviceArgs};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]

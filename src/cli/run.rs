@@ -105,8 +105,8 @@ impl LoopBounceArgs {
 }
 
 pub(super) fn run_loop(a: RunArgs) -> Result<()> {
-    use sunsky_render::frame_loop::{FrameLoop, LoopSettings};
     use sunsky_io::protocol::DayCycle;
+    use sunsky_render::frame_loop::{FrameLoop, LoopSettings};
     if a.protocol != "day-cycle" {
         bail!("--protocol {}: unknown (known: day-cycle)", a.protocol);
     }

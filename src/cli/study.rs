@@ -135,12 +135,19 @@ pub(super) fn study(a: StudyArgs) -> Result<()> {
                 .iter()
                 .filter_map(|sm| sm.auto.map(|p| (sm.scene.clone(), p.lights, p.shadow_res)))
                 .collect();
-            let b =
-                sunsky_jobs::study::bounces::run(&core, &scenes, &s, refs, &a.bounces, &picks, &mut |done, total, what| {
+            let b = sunsky_jobs::study::bounces::run(
+                &core,
+                &scenes,
+                &s,
+                refs,
+                &a.bounces,
+                &picks,
+                &mut |done, total, what| {
                     bar.set_length(total.max(1));
                     bar.set_position(done);
                     bar.set_message(what.to_string());
-                })?;
+                },
+            )?;
             bar.finish_and_clear();
             let (_, section) = sunsky_jobs::study::bounces::write(&b, &out, s.tolerance)?;
             let report = out.join("report.md");

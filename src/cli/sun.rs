@@ -1,9 +1,9 @@
 //! `sunsky sun`: where the sun is at a time and place (NREL SPA, `sunsky_model::sun`), and its
 //! direction in the twin's frame. No device: it is arithmetic.
 
-use sunsky_model::sun::{solar_position, SunPlace, DEFAULT_DELTA_T_S, STANDARD_PRESSURE_MBAR, STANDARD_TEMPERATURE_C};
 use anyhow::Result;
 use clap::Args;
+use sunsky_model::sun::{solar_position, SunPlace, DEFAULT_DELTA_T_S, STANDARD_PRESSURE_MBAR, STANDARD_TEMPERATURE_C};
 
 #[derive(Args, Debug)]
 pub struct SunArgs {

@@ -1,7 +1,6 @@
 //! The `sunsky` binary: help documents every flag, a render writes a capture folder, and bad
 //! input exits non-zero with a message naming it, never a panic.
 
-
 use crate::runner::*;
 
 #[test]

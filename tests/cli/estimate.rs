@@ -2,13 +2,11 @@
 //! folders (missing file, mismatched sizes, thesis layout without --sun-dir): clear errors, no
 //! panic, never a confident wrong number.
 
-
 use crate::runner::*;
 use std::path::Path;
 use std::process::Command;
 use sunsky_io::capture::Capture;
 use sunsky_model::colour::srgb_encode;
-
 
 fn capture_dir() -> (tempfile::TempDir, Capture) {
     let core = core();

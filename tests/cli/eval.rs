@@ -2,9 +2,7 @@
 //! estimates must equal the truth to 2e-5 per channel; the report's charts open as images and
 //! name truth and estimate; bad input is a clear error.
 
-
 use crate::runner::*;
-
 
 #[test]
 fn reduced_eval_is_exact_at_matched_fidelity_and_charts_open() {

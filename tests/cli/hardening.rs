@@ -3,17 +3,13 @@
 //! capture is never half-written. Most cases need no device; those that run the renderer use
 //! tiny images.
 
-
 use crate::runner::*;
-use sunsky_testkit::hostile::*;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use sunsky_io::capture::Capture;
+use sunsky_testkit::hostile::*;
 
 // ---------------------------------------------------------------- helpers
-
-
-
 
 fn estimate_cli(dir: &Path) -> (i32, String, String) {
     run(&["estimate", dir.to_str().unwrap(), "--json"])
@@ -35,8 +31,6 @@ fn files_below(root: &Path) -> Vec<PathBuf> {
     }
     out
 }
-
-
 
 // ---------------------------------------------------------------- 1. --frames of any size
 
@@ -87,7 +81,6 @@ fn a_run_of_any_frame_count_starts_and_keeps_its_memory() {
 }
 
 // ---------------------------------------------------------------- 3. names stay inside --out
-
 
 /// A scene file naming itself `../../../PWNED`: study and eval refuse it up front, and nothing
 /// lands anywhere but the scene file's own folder.
@@ -215,11 +208,7 @@ fn folders_devices_fifos_and_oversized_inputs_are_refused_at_once() {
     assert!(e.contains("m.obj:10") && e.contains("vertex -9223372036854775808"), "{e}");
 }
 
-
 // ---------------------------------------------------------------- 4. OBJ / MTL values
-
-
-
 
 // ---------------------------------------------------------------- 5. irradiance that overflows
 
@@ -228,7 +217,8 @@ fn irradiance_is_bounded_so_that_radiance_stays_finite() {
     let base = repo().join("scenes");
     let e = parse_scene(&scene_text("\"big\"", "[3e38, 1, 1]"), &base).unwrap_err();
     assert!(e.contains("field `sun.irradiance`") && e.contains("1e6"), "{e}");
-    let e = parse_scene(&scene_text("\"big\"", "[1, 1, 1]").replace("[0.3, 0.35, 0.4]", "[2e6, 0, 0]"), &base).unwrap_err();
+    let e =
+        parse_scene(&scene_text("\"big\"", "[1, 1, 1]").replace("[0.3, 0.35, 0.4]", "[2e6, 0, 0]"), &base).unwrap_err();
     assert!(e.contains("field `sky.irradiance`"), "{e}");
     parse_scene(&scene_text("\"big\"", "[1e6, 1e6, 1e6]"), &base).expect("the bound itself is accepted");
     // On the command line, before a device starts.
@@ -374,7 +364,6 @@ fn negative_values_are_values_not_flags() {
     assert!(err.contains("invalid value '-1' for '--capture-every"), "{err}");
 }
 
-
 #[test]
 fn capture_json_up_and_truth_are_checked() {
     let dir = tempdir();
@@ -398,7 +387,6 @@ fn capture_json_up_and_truth_are_checked() {
     }
 }
 
-
 #[test]
 fn estimate_exit_codes_say_the_status() {
     let dir = tempdir();
@@ -420,4 +408,3 @@ fn estimate_exit_codes_say_the_status() {
     assert_eq!(code, 4, "degenerate: {out}");
     assert!(out.contains("\"status\": \"degenerate\""), "{out}");
 }
-

@@ -14,18 +14,9 @@ const PATH_TRACED_INSERT_MIN_DB: f64 = 35.3;
 /// Issue 17's target is 35 dB.
 const PATH_TRACED_INSERT_BOUNCE_MIN_DB: f64 = 38.8;
 
-
 use crate::runner::*;
 use std::path::Path;
 use sunsky_io::capture::read_exr_rgb;
-
-
-
-
-
-
-
-
 
 /// Conformance: Mitsuba's direct-only render (max_depth 2, box pixel filter) and sunsky's own
 /// camera view agree within 1 % median per pixel away from silhouettes and shadow edges, on
@@ -43,10 +34,6 @@ fn worst_json_error(j: &serde_json::Value, scene: &sunsky_io::scene::Scene) -> f
         })
         .fold(0.0, f64::max)
 }
-
-
-
-
 
 /// `estimate --photo` and `insert --photo` from the command line: an 8-bit sRGB PNG and a JPEG
 /// of sunsky's own view (exposure applied, saturated pixels not used), and clear refusals.
@@ -105,8 +92,18 @@ fn photo_mode_from_the_command_line() {
             let la = j["La"][k].as_f64().unwrap();
             let ld = j["Ld"][k].as_f64().unwrap();
             eprintln!("{}: La {la:.4} Ld {ld:.4}", photo.display());
-            assert!((la / scene.light.la[k] as f64 - 1.0).abs() < limit, "{}: La {la} vs {}", photo.display(), scene.light.la[k]);
-            assert!((ld / scene.light.ld[k] as f64 - 1.0).abs() < limit, "{}: Ld {ld} vs {}", photo.display(), scene.light.ld[k]);
+            assert!(
+                (la / scene.light.la[k] as f64 - 1.0).abs() < limit,
+                "{}: La {la} vs {}",
+                photo.display(),
+                scene.light.la[k]
+            );
+            assert!(
+                (ld / scene.light.ld[k] as f64 - 1.0).abs() < limit,
+                "{}: Ld {ld} vs {}",
+                photo.display(),
+                scene.light.ld[k]
+            );
         }
     }
     let out = dir.path().join("ins");
@@ -481,7 +478,6 @@ fn the_discretization_check_makes_the_standard_errors_cover_the_truth() {
     assert!(without <= 3, "without the check {without} of 6 terms: the test lost its contrast");
 }
 
-
 /// `--sun-search refine` on wall_holes' path-traced photo (interreflected, 160x120, 64 spp)
 /// from a sun 9 degrees of elevation and 14 of azimuth off: within 2 degrees of the sun
 /// Mitsuba rendered (measured 0.32), determined; the estimate uses it and stays within 2 %.
@@ -524,7 +520,6 @@ fn the_sun_search_finds_the_sun_of_a_path_traced_photo() {
     assert!(err <= 2.0 && s["determined"] == true, "{err} deg: {s}");
     assert!(worst < 0.02, "with the sun found: {:.2} %", 100.0 * worst);
 }
-
 
 /// Under Mitsuba's clear sky (its `sunsky` emitter: Hosek-Wilkie at turbidity 3, scaled to the
 /// twin's La by the white-plane check in tools/mitsuba_reference.py), `--sky auto` chooses the

@@ -3,11 +3,7 @@
 //! the horizon) are not "ok", breakdown points and calibration are computed (and printed), and
 //! the temporal filter follows the sun-colour steps within 5 frames on the real loop.
 
-
 use crate::runner::*;
-
-
-
 
 /// `sunsky stability` writes the report (breakdown table, calibration, one SVG + PNG chart per
 /// degradation) and rejects bad input with errors that name it.

@@ -2,7 +2,6 @@
 //! (priced by deterministic work, not by load-dependent wall-clock time) and within the
 //! tolerance in error; shards merged equal one run; bad input is refused.
 
-
 use crate::runner::*;
 use sunsky_jobs::study::{auto_pick, ConfigResult, StudyResults, Timing};
 
@@ -82,8 +81,10 @@ fn auto_pick_is_near_the_knee_and_shards_merge_to_one_run() {
         })
         .collect();
     let refs: Vec<&ConfigResult> = priced.iter().collect();
-    let (auto_w, knee_w) =
-        (auto_pick(&refs, tol).expect("auto pick by work"), sunsky_jobs::study::knee(&refs, tol).expect("knee by work"));
+    let (auto_w, knee_w) = (
+        auto_pick(&refs, tol).expect("auto pick by work"),
+        sunsky_jobs::study::knee(&refs, tol).expect("knee by work"),
+    );
     eprintln!("by work: auto {auto_w:?}\nknee {knee_w:?}");
     assert!(auto_w.err <= tol, "auto pick by work: error {} > tolerance {tol}", auto_w.err);
     // Compared by the picked configurations' work counts, not by any clock.
@@ -164,8 +165,6 @@ fn auto_pick_is_near_the_knee_and_shards_merge_to_one_run() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("hostile/study.json: settings") && err.contains("4096"), "{err}");
 }
-
-
 
 #[test]
 fn study_rejects_bad_input() {

@@ -3,7 +3,6 @@
 //! degrees off (a heading or clock error) and from scratch; and where the photo shows no
 //! sunlight, no direction is claimed. The path-traced photos' figures are in docs/sun.md.
 
-
 use crate::runner::*;
 
 /// The scene `name` with its sun turned by (+9, +14) degrees of (elevation, azimuth).

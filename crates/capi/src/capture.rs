@@ -11,7 +11,6 @@ use std::ffi::{c_char, CStr};
 use sunsky_io::settings::SettingError;
 use sunsky_model::estimator::{estimate, EstimateOptions};
 
-
 /// A scene (TOML, with its meshes and textures). Opaque.
 pub struct SunskyScene {
     pub(crate) scene: sunsky_io::scene::Scene,
@@ -21,7 +20,6 @@ pub struct SunskyScene {
 pub struct SunskyCapture {
     capture: sunsky_io::capture::Capture,
 }
-
 
 /// How captures and the loop are rendered.
 #[repr(C)]
@@ -107,8 +105,8 @@ pub unsafe extern "C" fn sunsky_scene_load(path: *const c_char, out: *mut *mut S
         }
         *out = std::ptr::null_mut();
         let path = c_str(path, "path")?;
-        let scene =
-            sunsky_io::scene::load_scene(std::path::Path::new(path)).map_err(|e| Fail(SUNSKY_ERROR_IO, e.to_string()))?;
+        let scene = sunsky_io::scene::load_scene(std::path::Path::new(path))
+            .map_err(|e| Fail(SUNSKY_ERROR_IO, e.to_string()))?;
         *out = register(SunskyScene { scene }, Kind::Scene);
         Ok(())
     })
@@ -152,7 +150,8 @@ pub unsafe extern "C" fn sunsky_capture_render(
 ) -> i32 {
     guard(|| {
         let (c, sc, s, config) = render_args(ctx, scene, settings_, out)?;
-        let mut r = sunsky_render::renderer::Renderer::new(c.core.clone(), sc.scene.clone(), config).map_err(render_error)?;
+        let mut r =
+            sunsky_render::renderer::Renderer::new(c.core.clone(), sc.scene.clone(), config).map_err(render_error)?;
         let mut p = sunsky_render::renderer::FrameParams::from_scene(&sc.scene, s.ref_lights);
         p.lights = s.lights;
         r.render_frame(&p, &mut |_, _| {}).map_err(render_error)?;
@@ -191,4 +190,3 @@ pub unsafe extern "C" fn sunsky_capture_estimate(
 pub unsafe extern "C" fn sunsky_capture_destroy(capture: *mut SunskyCapture) -> i32 {
     guard(|| destroy(capture, Kind::Capture, "capture"))
 }
-

@@ -7,7 +7,6 @@ use std::ffi::{c_char, CStr, CString};
 use std::sync::Arc;
 use sunsky_gpu::vk::{CoreOptions, VulkanCore};
 
-
 /// Options of `sunsky_context_create`.
 #[repr(C)]
 pub struct SunskyContextOptions {
@@ -23,7 +22,6 @@ pub struct SunskyContext {
     pub(crate) core: Arc<VulkanCore>,
     device_name: CString,
 }
-
 
 /// Creates a context. `options` may be null (defaults: the default device, no validation).
 /// On success `*out` holds a handle for `sunsky_context_destroy`.

@@ -14,7 +14,6 @@ pub const SUNSKY_ESTIMATE_UNCERTAIN: i32 = 1;
 /// Some term is not identifiable from the data (it reads NaN).
 pub const SUNSKY_ESTIMATE_DEGENERATE: i32 = 2;
 
-
 /// Inputs of `sunsky_estimate`: the digital view (albedo, world normals (0,0,0) on background,
 /// sun shadow s, sky visibility c) and the camera view (radiance), all of one size.
 #[repr(C)]
@@ -59,7 +58,6 @@ pub struct SunskyEstimate {
     /// The same light for engines (terms not estimated as 0).
     pub light: SunskyEngineLight,
 }
-
 
 /// Estimates La and Ld from the host's textures (no context needed: the estimator runs on the
 /// CPU). Non-finite pixels are skipped, as the estimator does; everything it cannot determine
@@ -128,7 +126,12 @@ pub(crate) fn c_record(e: &EstimateRecord, sun: glam::Vec3, up: glam::Vec3) -> S
 
 /// The C view of an estimate record whose model has the sky of SH `sky_sh` at unit La
 /// (`engine_light::unit_sky_sh`; None: uniform), which its engine light's SH holds.
-pub(crate) fn c_record_sky(e: &EstimateRecord, sun: glam::Vec3, up: glam::Vec3, sky_sh: Option<&[f32; 27]>) -> SunskyEstimate {
+pub(crate) fn c_record_sky(
+    e: &EstimateRecord,
+    sun: glam::Vec3,
+    up: glam::Vec3,
+    sky_sh: Option<&[f32; 27]>,
+) -> SunskyEstimate {
     let f = |v: [f64; 3]| v.map(|x| x as f32);
     let (la, ld) = (f(e.light.la), f(e.light.ld));
     let zero = |v: [f32; 3]| v.map(|x| if x.is_finite() { x } else { 0.0 });

@@ -7,7 +7,6 @@ use crate::estimate::{c_record_sky, SunskyEstimate};
 use crate::handles::{destroy, handle, register, Kind};
 use crate::status::{fail, guard, SUNSKY_ERROR_INVALID_ARGUMENT, SUNSKY_ERROR_NOT_READY, SUNSKY_ERROR_NULL_POINTER};
 
-
 /// The real-time loop with its inserted object. Opaque.
 pub struct SunskyLoop {
     frame_loop: sunsky_render::frame_loop::FrameLoop,
@@ -60,7 +59,10 @@ pub unsafe extern "C" fn sunsky_loop_create_bounces(
         let spot = sc.scene.object_spot().position;
         let bounce = (bounces > 0).then(|| {
             let d = sunsky_render::renderer::LoopBounceSettings::default();
-            sunsky_render::renderer::LoopBounceSettings { config: sunsky_render::renderer::BounceConfig { bounces, ..d.config }, ..d }
+            sunsky_render::renderer::LoopBounceSettings {
+                config: sunsky_render::renderer::BounceConfig { bounces, ..d.config },
+                ..d
+            }
         });
         let ls = sunsky_render::frame_loop::LoopSettings {
             config,
@@ -71,8 +73,8 @@ pub unsafe extern "C" fn sunsky_loop_create_bounces(
             ..Default::default()
         };
         ls.check().map_err(|e| setting_fail(&e))?;
-        let frame_loop =
-            sunsky_render::frame_loop::FrameLoop::new(c.core.clone(), sc.scene.clone(), object, ls).map_err(render_error)?;
+        let frame_loop = sunsky_render::frame_loop::FrameLoop::new(c.core.clone(), sc.scene.clone(), object, ls)
+            .map_err(render_error)?;
         let sky_sh = sunsky_model::engine_light::unit_sky_sh(sc.scene.sky, sc.scene.sun_direction);
         *out = register(SunskyLoop { frame_loop, spot, sky_sh }, Kind::Loop);
         Ok(())
@@ -194,4 +196,3 @@ pub unsafe extern "C" fn sunsky_loop_read_composite(
 pub unsafe extern "C" fn sunsky_loop_destroy(lp: *mut SunskyLoop) -> i32 {
     guard(|| destroy(lp, Kind::Loop, "loop"))
 }
-

@@ -5,7 +5,6 @@ use crate::status::{fail, Fail, SUNSKY_ERROR_INVALID_HANDLE, SUNSKY_ERROR_NULL_P
 use std::collections::HashMap;
 use std::sync::Mutex;
 
-
 /// What a live handle is: a handle of one kind passed as another is refused.
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 pub(crate) enum Kind {

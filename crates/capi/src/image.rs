@@ -10,7 +10,6 @@ pub const SUNSKY_FORMAT_RGB32F: u32 = 3;
 /// Four floats per pixel, the fourth ignored (albedo, normal, radiance).
 pub const SUNSKY_FORMAT_RGBA32F: u32 = 4;
 
-
 /// A host image: `height` rows of `stride_bytes` bytes from `data`, each row `width` pixels of
 /// `format` (linear f32, rows from the top). Only read during the call.
 #[repr(C)]
@@ -22,7 +21,6 @@ pub struct SunskyImage {
     pub stride_bytes: usize,
     pub format: u32,
 }
-
 
 /// Reads `img` (named `name`) as `width x height` pixels of `channels` floats (1 or 3).
 /// # Safety

@@ -13,10 +13,8 @@ use sunsky_io::estimate_io::Photo;
 use sunsky_model::estimator::EstimateOptions;
 use sunsky_model::sky::SkyModel;
 use sunsky_render::frame_loop::EstimateRecord;
-use sunsky_render::photo::{
-    BounceSettings, Bounces, Footprint, PhotoObject, PhotoRequest, MAX_FOOTPRINT,
-};
 use sunsky_render::photo::sky_choice::SkyArg;
+use sunsky_render::photo::{BounceSettings, Bounces, Footprint, PhotoObject, PhotoRequest, MAX_FOOTPRINT};
 use sunsky_render::sun_search::{SunSearchMode, SunSearchResult};
 
 /// The sky's shape: the scene file's `[sky] model`.
@@ -126,15 +124,24 @@ fn request(r: &SunskyPhotoRequest) -> Result<PhotoRequest, Fail> {
         SUNSKY_SKY_AUTO => SkyArg::Auto,
         SUNSKY_SKY_UNIFORM => SkyArg::Model(SkyModel::Uniform),
         SUNSKY_SKY_HOSEK_WILKIE => SkyArg::Model(
-            SkyModel::hosek_wilkie(r.turbidity).map_err(|e| Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("request.turbidity: {e}")))?,
+            SkyModel::hosek_wilkie(r.turbidity)
+                .map_err(|e| Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("request.turbidity: {e}")))?,
         ),
-        s => return bad(format!("request.sky {s}: must be SUNSKY_SKY_SCENE (0), _AUTO (1), _UNIFORM (2) or _HOSEK_WILKIE (3)")),
+        s => {
+            return bad(format!(
+                "request.sky {s}: must be SUNSKY_SKY_SCENE (0), _AUTO (1), _UNIFORM (2) or _HOSEK_WILKIE (3)"
+            ))
+        }
     };
     let sun_search = match r.sun_search {
         SUNSKY_SUN_SEARCH_NONE => None,
         SUNSKY_SUN_SEARCH_REFINE => Some(SunSearchMode::Refine),
         SUNSKY_SUN_SEARCH_SCRATCH => Some(SunSearchMode::Scratch),
-        s => return bad(format!("request.sun_search {s}: must be SUNSKY_SUN_SEARCH_NONE (0), _REFINE (1) or _SCRATCH (2)")),
+        s => {
+            return bad(format!(
+                "request.sun_search {s}: must be SUNSKY_SUN_SEARCH_NONE (0), _REFINE (1) or _SCRATCH (2)"
+            ))
+        }
     };
     if !(0..=1).contains(&r.coarse_check) {
         return bad(format!("request.coarse_check {}: must be 0 or 1", r.coarse_check));

@@ -23,8 +23,6 @@ pub const SUNSKY_ERROR_NOT_READY: i32 = -7;
 /// Rendering failed on the device.
 pub const SUNSKY_ERROR_RENDER: i32 = -8;
 
-
-
 thread_local! {
     static LAST_ERROR: RefCell<CString> = RefCell::new(CString::default());
 }

@@ -4,9 +4,9 @@
 
 use crate::pool::{BufferId, ImageDesc, ImageId, ImagePool, PoolError};
 use crate::readback::{CommandRing, SubmitError};
-use sunsky_io::scene::{Scene, Vertex};
 use ash::vk;
 use gpu_allocator::MemoryLocation;
+use sunsky_io::scene::{Scene, Vertex};
 
 #[derive(Debug, thiserror::Error)]
 pub enum UploadError {

@@ -13,6 +13,7 @@
 //! these resources before the pool drops. It holds the core's `Arc`, so the core outlives it.
 
 use crate::formats::Texel;
+use crate::transient::{BufferDesc, TransientPool};
 use crate::vk::VulkanCore;
 use ash::vk;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
@@ -41,8 +42,9 @@ pub enum PoolError {
     Unsupported { name: String, reason: String },
 }
 
-/// Describes an image the pool should create.
-#[derive(Clone, Copy, Debug)]
+/// Describes an image the pool should create (and keys the transient pool: equal descriptions
+/// make interchangeable images).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct ImageDesc {
     pub width: u32,
     pub height: u32,
@@ -106,6 +108,23 @@ pub struct PoolImage {
 }
 
 impl PoolImage {
+    /// Destroys the views, the image and its memory (nothing may use them any more).
+    pub(crate) fn destroy(self, core: &VulkanCore) {
+        let d = &core.device;
+        // SAFETY: the caller gives up the last use (its owner waited for every submission that
+        // used the image); each view and the image are destroyed once, views first.
+        unsafe {
+            for v in self.layer_views {
+                d.destroy_image_view(v, None);
+            }
+            d.destroy_image_view(self.view, None);
+            d.destroy_image(self.image, None);
+        }
+        if let Some(a) = self.allocation {
+            let _ = core.allocator().free(a);
+        }
+    }
+
     /// A host-visible image's texels as mapped bytes, rows `host.row_pitch` apart (None for
     /// images in device memory). Valid to read once the submission that wrote it completed
     /// and made its writes visible to the host.
@@ -120,10 +139,22 @@ pub struct PoolBuffer {
     pub name: String,
     pub buffer: vk::Buffer,
     pub size: u64,
+    /// What it was made with (the transient pool's key).
+    desc: BufferDesc,
     allocation: Option<Allocation>,
 }
 
 impl PoolBuffer {
+    /// Destroys the buffer and its memory (nothing may use them any more); a released buffer
+    /// (no memory) was destroyed then.
+    pub(crate) fn destroy(self, core: &VulkanCore) {
+        if let Some(a) = self.allocation {
+            // SAFETY: as `PoolImage::destroy`: its owner waited for every use.
+            unsafe { core.device.destroy_buffer(self.buffer, None) };
+            let _ = core.allocator().free(a);
+        }
+    }
+
     /// Host-visible contents. All pool buffers are host-visible (CpuToGpu/GpuToCpu).
     pub fn mapped(&self) -> &[u8] {
         let s = self.allocation.as_ref().and_then(|a| a.mapped_slice()).expect("pool buffers are mapped");
@@ -203,12 +234,20 @@ pub struct ImagePool {
     frozen: bool,
     budget: u64,
     bytes: u64,
+    /// Where resources come from first and go back to (`transient`), if anywhere.
+    transients: Option<TransientPool>,
 }
 
 impl ImagePool {
     /// `budget`: most bytes the pool may hold; creation past it fails with a clear error.
     pub fn new(core: Arc<VulkanCore>, budget: u64) -> Self {
-        ImagePool { core, images: Vec::new(), buffers: Vec::new(), frozen: false, budget, bytes: 0 }
+        Self::with_transients(core, budget, None)
+    }
+
+    /// `new`, taking resources of the same description from `transients` before making any
+    /// and giving all of them back when it drops (`transient`).
+    pub fn with_transients(core: Arc<VulkanCore>, budget: u64, transients: Option<TransientPool>) -> Self {
+        ImagePool { core, images: Vec::new(), buffers: Vec::new(), frozen: false, budget, bytes: 0, transients }
     }
 
     pub fn core(&self) -> &Arc<VulkanCore> {
@@ -245,6 +284,17 @@ impl ImagePool {
     }
 
     pub fn create_image(&mut self, name: &str, desc: ImageDesc) -> Result<ImageId, PoolError> {
+        if let Some(mut img) = self.transients.as_ref().and_then(|t| t.take_image(&desc)) {
+            let advice = "lower --width / --height, --shadow-res or --batch";
+            if let Err(e) = self.check(name, img.bytes, advice) {
+                self.transients.as_ref().expect("taken from it").give_image(img);
+                return Err(e);
+            }
+            img.name = name.into();
+            self.bytes += img.bytes;
+            self.images.push(img);
+            return Ok(ImageId(self.images.len() - 1));
+        }
         let d = &self.core.device;
         let info = vk::ImageCreateInfo::default()
             .image_type(vk::ImageType::TYPE_2D)
@@ -479,6 +529,18 @@ impl ImagePool {
         usage: vk::BufferUsageFlags,
         location: MemoryLocation,
     ) -> Result<BufferId, PoolError> {
+        let desc = BufferDesc::new(size, usage, location);
+        if let Some(mut buf) = self.transients.as_ref().and_then(|t| t.take_buffer(&desc)) {
+            let bytes = buf.allocation.as_ref().map_or(0, |a| a.size());
+            if let Err(e) = self.check(name, bytes, "lower --width / --height (staging the size of the view)") {
+                self.transients.as_ref().expect("taken from it").give_buffer(desc, buf);
+                return Err(e);
+            }
+            buf.name = name.into();
+            self.bytes += bytes;
+            self.buffers.push(buf);
+            return Ok(BufferId(self.buffers.len() - 1));
+        }
         let d = &self.core.device;
         let info =
             vk::BufferCreateInfo::default().size(size.max(4)).usage(usage).sharing_mode(vk::SharingMode::EXCLUSIVE);
@@ -514,7 +576,7 @@ impl ImagePool {
             return Err(e.into());
         }
         self.bytes += req.size;
-        self.buffers.push(PoolBuffer { name: name.into(), buffer, size, allocation: Some(allocation) });
+        self.buffers.push(PoolBuffer { name: name.into(), buffer, size, desc, allocation: Some(allocation) });
         Ok(BufferId(self.buffers.len() - 1))
     }
 
@@ -525,12 +587,15 @@ impl ImagePool {
         assert!(!self.frozen, "release_buffer after the pool froze: buffers live as long as the pool");
         let b = &mut self.buffers[id.0];
         if let Some(a) = b.allocation.take() {
-            // SAFETY: release happens before the pool freezes, after the set-up submission that read this
-            // upload buffer has completed (`GpuScene::upload` waits for it).
-            unsafe { self.core.device.destroy_buffer(b.buffer, None) };
-            b.buffer = vk::Buffer::null();
             self.bytes -= a.size();
-            let _ = self.core.allocator().free(a);
+            let (buffer, desc) = (std::mem::replace(&mut b.buffer, vk::Buffer::null()), b.desc);
+            let released = PoolBuffer { name: b.name.clone(), buffer, size: b.size, desc, allocation: Some(a) };
+            // Release happens before the pool freezes, after the set-up submission that read
+            // this upload buffer has completed (`GpuScene::upload` waits for it).
+            match &self.transients {
+                Some(t) => t.give_buffer(desc, released),
+                None => released.destroy(&self.core),
+            }
         }
     }
 
@@ -550,26 +615,20 @@ impl ImagePool {
 
 impl Drop for ImagePool {
     fn drop(&mut self) {
-        let d = &self.core.device;
+        // Every ring that used these objects waited for its last submission before the pool
+        // drops (module doc): they go back to the transient pool, or are destroyed, in reverse
+        // creation order.
         for img in self.images.drain(..).rev() {
-            // SAFETY: every ring that used these objects waited for its last submission before
-            // the pool drops (module doc); each view and image is destroyed once, views first.
-            unsafe {
-                for v in img.layer_views {
-                    d.destroy_image_view(v, None);
-                }
-                d.destroy_image_view(img.view, None);
-                d.destroy_image(img.image, None);
-            }
-            if let Some(a) = img.allocation {
-                let _ = self.core.allocator().free(a);
+            match &self.transients {
+                Some(t) => t.give_image(img),
+                None => img.destroy(&self.core),
             }
         }
         for buf in self.buffers.drain(..).rev() {
-            if let Some(a) = buf.allocation {
-                // SAFETY: as for the images; released buffers (no allocation) were destroyed then.
-                unsafe { d.destroy_buffer(buf.buffer, None) };
-                let _ = self.core.allocator().free(a);
+            match &self.transients {
+                // Released buffers (no memory) were destroyed then.
+                Some(t) if buf.allocation.is_some() => t.give_buffer(buf.desc, buf),
+                _ => buf.destroy(&self.core),
             }
         }
     }

@@ -203,7 +203,9 @@ pub fn record_copy<T: Texel>(
     let region = rows_region(w, 0, h, 0);
     let buffer = pool.buffer(staging.id()).buffer;
     // The buffer holds w x h texels of the image's format (checked above).
-    core.cmd_copy_image_to_buffer(cb, img.image, buffer, &[region])
+    // SAFETY: `cb` is recording outside a pass; the image (GENERAL, TRANSFER_SRC) and buffer
+    // (TRANSFER_DST) are live pool objects and the regions were built to fit both.
+    unsafe { core.cmd_copy_image_to_buffer(cb, img.image, buffer, &[region]) }
 }
 
 /// A copy of `rows` rows from row `y` of a single-layer colour image `w` texels wide into a
@@ -226,9 +228,13 @@ pub fn rows_region(w: u32, y: u32, rows: u32, offset: u64) -> vk::BufferImageCop
 
 /// Makes device writes (copies, compute stores) visible to host reads (before the signal).
 pub fn record_host_read_barrier(core: &VulkanCore, cb: vk::CommandBuffer) {
-    core.cmd_memory_barrier(
-        cb,
-        (vk::PipelineStageFlags::ALL_COMMANDS, vk::AccessFlags::MEMORY_WRITE),
-        (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
-    )
+    // SAFETY: `cb` is recording outside a rendering pass; the scopes are valid flag sets for the
+    // one queue.
+    unsafe {
+        core.cmd_memory_barrier(
+            cb,
+            (vk::PipelineStageFlags::ALL_COMMANDS, vk::AccessFlags::MEMORY_WRITE),
+            (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
+        )
+    }
 }

@@ -243,7 +243,8 @@ unsafe impl Sync for VulkanCore {}
 
 impl VulkanCore {
     pub fn new(opts: &CoreOptions) -> Result<Arc<Self>, CoreError> {
-        // SAFETY: loads the system Vulkan loader; nothing else in this process has loaded it differently.
+        // SAFETY: loads the system Vulkan loader; nothing else in this process has loaded it
+        // differently.
         let entry = unsafe { ash::Entry::load() }.map_err(|e| CoreError::Loader(e.to_string()))?;
         // SAFETY: a plain query on the loaded entry.
         let layers = unsafe { entry.enumerate_instance_layer_properties()? };
@@ -289,12 +290,14 @@ impl VulkanCore {
             // Also catches messages from vkCreateInstance/vkDestroyInstance themselves.
             info = info.push_next(&mut messenger_info).push_next(&mut features);
         }
-        // SAFETY: `info` and everything it points to (names, messenger and validation features) live until
+        // SAFETY: `info` and everything it points to (names, messenger and validation features)
+        // live until
         // the call returns.
         let instance = unsafe { entry.create_instance(&info, None)? };
         let debug = if opts.validation {
             let du = ash::ext::debug_utils::Instance::new(&entry, &instance);
-            // SAFETY: the instance is live; the messenger's user data (the boxed counts) outlives it.
+            // SAFETY: the instance is live; the messenger's user data (the boxed counts) outlives
+            // it.
             match unsafe { du.create_debug_utils_messenger(&messenger_info, None) } {
                 Ok(m) => Some((du, m)),
                 Err(e) => {
@@ -413,15 +416,19 @@ impl VulkanCore {
     }
 
     /// Begins a dynamic rendering pass (core or KHR), counted.
-    pub fn cmd_begin_rendering(&self, cb: vk::CommandBuffer, info: &vk::RenderingInfo<'_>) {
+    ///
+    /// # Safety
+    /// `cb` is a command buffer of this device in the recording state, outside any rendering
+    /// pass; `info`'s attachments are live images of this device in GENERAL layout, of the
+    /// render area's size or larger (the device enabled dynamic rendering: checked at pick).
+    pub unsafe fn cmd_begin_rendering(&self, cb: vk::CommandBuffer, info: &vk::RenderingInfo<'_>) {
         let area = info.render_area.extent.width as u64 * info.render_area.extent.height as u64;
         count(|c| {
             c.passes += 1;
             c.layers += info.layer_count as u64;
             c.texels += area * info.layer_count as u64;
         });
-        // SAFETY: callers pass a command buffer in the recording state and attachments that are
-        // live images in GENERAL layout; the device enabled dynamic rendering (checked at pick).
+        // SAFETY: the caller's contract (above); the device enabled dynamic rendering.
         unsafe {
             match &self.dynamic_rendering {
                 DynamicRendering::Core => self.device.cmd_begin_rendering(cb, info),
@@ -430,8 +437,12 @@ impl VulkanCore {
         }
     }
 
-    pub fn cmd_end_rendering(&self, cb: vk::CommandBuffer) {
-        // SAFETY: ends the pass the same caller began on this recording command buffer.
+    /// Ends the rendering pass `cmd_begin_rendering` began.
+    ///
+    /// # Safety
+    /// `cb` is recording inside a rendering pass this caller began with `cmd_begin_rendering`.
+    pub unsafe fn cmd_end_rendering(&self, cb: vk::CommandBuffer) {
+        // SAFETY: the caller's contract (above).
         unsafe {
             match &self.dynamic_rendering {
                 DynamicRendering::Core => self.device.cmd_end_rendering(cb),
@@ -441,18 +452,24 @@ impl VulkanCore {
     }
 
     /// A non-indexed draw, counted.
-    pub fn cmd_draw(&self, cb: vk::CommandBuffer, vertices: u32, instances: u32) {
+    ///
+    /// # Safety
+    /// `cb` is recording inside a rendering pass, with a graphics pipeline made for its
+    /// attachments bound, and every descriptor set and push constant that pipeline reads.
+    pub unsafe fn cmd_draw(&self, cb: vk::CommandBuffer, vertices: u32, instances: u32) {
         count(|c| {
             c.draws += 1;
             c.instances += instances as u64;
         });
-        // SAFETY: called inside a rendering pass with a graphics pipeline and its descriptor
-        // sets bound on this recording command buffer (the passes' record functions).
+        // SAFETY: the caller's contract (above).
         unsafe { self.device.cmd_draw(cb, vertices, instances, 0, 0) }
     }
 
     /// An indexed draw of `index_count` indices from `first_index`, counted.
-    pub fn cmd_draw_indexed(
+    ///
+    /// # Safety
+    /// As `cmd_draw_indexed_from`.
+    pub unsafe fn cmd_draw_indexed(
         &self,
         cb: vk::CommandBuffer,
         index_count: u32,
@@ -460,12 +477,17 @@ impl VulkanCore {
         first_index: u32,
         vertex_offset: i32,
     ) {
-        self.cmd_draw_indexed_from(cb, index_count, instances, 0, first_index, vertex_offset)
+        // SAFETY: the caller's contract is this one's.
+        unsafe { self.cmd_draw_indexed_from(cb, index_count, instances, 0, first_index, vertex_offset) }
     }
 
     /// `cmd_draw_indexed` from instance `first_instance` (its shaders see gl_InstanceIndex from
     /// there), counted.
-    pub fn cmd_draw_indexed_from(
+    ///
+    /// # Safety
+    /// As `cmd_draw`, with vertex and index buffers bound that hold the `index_count` indices
+    /// from `first_index` and the vertices they name (offset by `vertex_offset`).
+    pub unsafe fn cmd_draw_indexed_from(
         &self,
         cb: vk::CommandBuffer,
         index_count: u32,
@@ -478,14 +500,17 @@ impl VulkanCore {
             c.draws += 1;
             c.instances += instances as u64;
         });
-        // SAFETY: called inside a rendering pass with a pipeline, vertex and index buffers bound;
-        // the index range comes from `GpuScene`, which uploaded exactly those indices.
+        // SAFETY: the caller's contract (above).
         unsafe { self.device.cmd_draw_indexed(cb, index_count, instances, first_index, vertex_offset, first_instance) }
     }
 
     /// One global memory barrier (all images stay in GENERAL layout: no image barriers are
     /// needed), counted; a full one when its scopes are all commands and all accesses.
-    pub fn cmd_memory_barrier(
+    ///
+    /// # Safety
+    /// `cb` is a command buffer of this device in the recording state, outside any rendering
+    /// pass; the stage and access masks are valid flag sets for the one graphics queue.
+    pub unsafe fn cmd_memory_barrier(
         &self,
         cb: vk::CommandBuffer,
         (src_stage, src_access): (vk::PipelineStageFlags, vk::AccessFlags),
@@ -498,23 +523,30 @@ impl VulkanCore {
             c.full_barriers += full as u64;
         });
         let mb = vk::MemoryBarrier::default().src_access_mask(src_access).dst_access_mask(dst_access);
-        // SAFETY: callers record outside any rendering pass on a recording command buffer; the
-        // stage and access masks are valid flag sets for the device's one graphics queue.
+        // SAFETY: the caller's contract (above).
         unsafe {
             self.device.cmd_pipeline_barrier(cb, src_stage, dst_stage, vk::DependencyFlags::empty(), &[mb], &[], &[])
         }
     }
 
     /// A compute dispatch, counted.
-    pub fn cmd_dispatch(&self, cb: vk::CommandBuffer, x: u32, y: u32, z: u32) {
+    ///
+    /// # Safety
+    /// `cb` is recording outside any rendering pass, with a compute pipeline bound and every
+    /// descriptor set and push constant it reads; its writes stay inside the bound buffers.
+    pub unsafe fn cmd_dispatch(&self, cb: vk::CommandBuffer, x: u32, y: u32, z: u32) {
         count(|c| c.dispatches += 1);
-        // SAFETY: called with a compute pipeline and its descriptor set bound on this recording
-        // command buffer (`CaptureSurfacePass::record`).
+        // SAFETY: the caller's contract (above).
         unsafe { self.device.cmd_dispatch(cb, x, y, z) }
     }
 
     /// Copies `regions` of a colour image in GENERAL layout into `buffer`, counted.
-    pub fn cmd_copy_image_to_buffer(
+    ///
+    /// # Safety
+    /// `cb` is recording outside any rendering pass; `image` and `buffer` are live objects of
+    /// this device, the image in GENERAL layout with TRANSFER_SRC usage, the buffer with
+    /// TRANSFER_DST usage; every region lies inside both.
+    pub unsafe fn cmd_copy_image_to_buffer(
         &self,
         cb: vk::CommandBuffer,
         image: vk::Image,
@@ -526,9 +558,7 @@ impl VulkanCore {
             c.copy_regions += regions.len() as u64;
             c.copy_texels += texels;
         });
-        // SAFETY: callers pass live pool objects, the image in GENERAL layout with TRANSFER_SRC
-        // usage and the buffer with TRANSFER_DST usage, and regions they built to fit both
-        // (`readback::record_copy`, the loop's row copies).
+        // SAFETY: the caller's contract (above).
         unsafe { self.device.cmd_copy_image_to_buffer(cb, image, vk::ImageLayout::GENERAL, buffer, regions) }
     }
 
@@ -547,7 +577,8 @@ impl VulkanCore {
         let mut tl = vk::TimelineSemaphoreSubmitInfo::default().signal_semaphore_values(&values);
         let submit = vk::SubmitInfo::default().command_buffers(&cbs).signal_semaphores(&sems).push_next(&mut tl);
         let q = self.queue.lock().unwrap();
-        // SAFETY: the queue is externally synchronised by its Mutex (held); `cb` has ended recording and
+        // SAFETY: the queue is externally synchronised by its Mutex (held); `cb` has ended
+        // recording and
         // the submit info's arrays live until the call returns.
         unsafe { self.device.queue_submit(*q, &[submit], vk::Fence::null()) }
     }
@@ -745,7 +776,8 @@ fn create_device(
         .enabled_extension_names(&ext_names)
         .push_next(&mut e12)
         .push_next(&mut edr);
-    // SAFETY: `info`, its queue infos, extension names and feature chain live until the call returns;
+    // SAFETY: `info`, its queue infos, extension names and feature chain live until the call
+    // returns;
     // the features enabled were queried as supported above.
     let device = unsafe { instance.create_device(pd, &info, None)? };
     let dr = if is13 {

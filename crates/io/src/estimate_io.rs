@@ -8,8 +8,8 @@
 //! thesis layout is read as the thesis read it (value/255, linear) unless `srgb` is set.
 
 use crate::capture::{read_exr_rgb, Capture, CaptureError, CaptureMeta, FORMAT};
-use sunsky_model::colour::srgb_decode;
 use std::path::{Path, PathBuf};
+use sunsky_model::colour::srgb_decode;
 
 #[derive(Debug, thiserror::Error)]
 pub enum InputError {

@@ -10,12 +10,12 @@
 //!
 //! A leaf module: CPU data only.
 
-use sunsky_model::colour::srgb_decode;
 use crate::output::{create_dir_named, write_file_named};
 use crate::scene::{Mesh, Scene};
 use anyhow::Result;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use sunsky_model::colour::srgb_decode;
 
 pub const FORMAT: &str = "sunsky-twin/1";
 

@@ -29,13 +29,13 @@
 //! - resident memory grows by at most 4 MiB over all measured frames (at least 2000);
 //! - the render thread never waits on a capture.
 
-use sunsky_render::frame_loop::{rss_bytes, FrameLoop, LoopSettings, RunReport};
-use sunsky_render::renderer::{CapturePath, CapturePathChoice, InsertObject, RenderConfig};
-use sunsky_io::scene::Scene;
-use sunsky_gpu::vk::VulkanCore;
 use anyhow::{bail, Result};
 use std::sync::Arc;
 use std::time::Instant;
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::scene::Scene;
+use sunsky_render::frame_loop::{rss_bytes, FrameLoop, LoopSettings, RunReport};
+use sunsky_render::renderer::{CapturePath, CapturePathChoice, InsertObject, RenderConfig};
 
 #[derive(Clone, Debug)]
 pub struct BenchSettings {

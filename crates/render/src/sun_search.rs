@@ -21,14 +21,14 @@
 //! sun's term explaining less than half of what a sky-only fit leaves), the shadows do not
 //! determine the sun, and the result says so instead of offering a direction.
 
-use sunsky_model::estimator::{estimate, EstimateInput, EstimateOptions, Method};
 use crate::renderer::{FrameParams, RenderConfig, Renderer};
-use sunsky_io::scene::Scene;
-use sunsky_gpu::vk::VulkanCore;
 use anyhow::{bail, Result};
 use glam::Vec3;
 use serde::Serialize;
 use std::sync::Arc;
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::scene::Scene;
+use sunsky_model::estimator::{estimate, EstimateInput, EstimateOptions, Method};
 
 /// Pattern searches run from this many of the best coarse candidates (local minima).
 const STARTS: usize = 3;

@@ -7,11 +7,11 @@ pub mod hostile;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use sunsky_gpu::vk::{CoreOptions, VulkanCore};
 use sunsky_io::capture::{Capture, CaptureMeta, FORMAT};
+use sunsky_io::scene::{parse_scene_str, Scene};
 use sunsky_model::Light;
 use sunsky_render::renderer::{FrameParams, FrameStats, RenderConfig, Renderer};
-use sunsky_io::scene::{parse_scene_str, Scene};
-use sunsky_gpu::vk::{CoreOptions, VulkanCore};
 
 /// A core with the Khronos validation layer on (always, in tests). Fails if it is missing.
 pub fn core() -> Arc<VulkanCore> {
@@ -165,8 +165,9 @@ pub fn reference(python: &Path, scene: &str, w: u32, h: u32, spp: u32, extra: &[
     let _ = std::fs::remove_dir_all(&twin);
     let s = shipped(scene);
     let spot = s.object_spot();
-    let mesh = sunsky_render::insert::object_mesh(&sunsky_render::insert::ObjectKind::Sphere, spot.position, spot.radius)
-        .expect("the scene's object");
+    let mesh =
+        sunsky_render::insert::object_mesh(&sunsky_render::insert::ObjectKind::Sphere, spot.position, spot.radius)
+            .expect("the scene's object");
     sunsky_io::twin_export::write_twin(&s, Some((&mesh, [0.8; 3])), None, &twin).expect("the twin is written");
     let mut h32 = crc32fast::Hasher::new();
     let mut names: Vec<_> = std::fs::read_dir(&twin).unwrap().map(|e| e.unwrap().path()).collect();
@@ -210,13 +211,11 @@ pub fn quantile(v: &mut [f64], q: f64) -> f64 {
 
 /// A photo from sunsky's own camera view of `scene` (256 lights and 1024-texel maps in both
 /// views; the light it was rendered with is the truth), and the capture it came from.
-pub fn own_photo(
-    core: &Arc<VulkanCore>,
-    scene: &Scene,
-    w: u32,
-    h: u32,
-) -> (Capture, sunsky_io::estimate_io::Photo) {
+pub fn own_photo(core: &Arc<VulkanCore>, scene: &Scene, w: u32, h: u32) -> (Capture, sunsky_io::estimate_io::Photo) {
     let (cap, _) = render_scene(core, scene.clone(), config(w, h, 1024, 1024), 256, 256);
-    let photo = sunsky_io::estimate_io::Photo { kind: "exr", ..sunsky_io::estimate_io::Photo::linear(w, h, cap.radiance.clone()) };
+    let photo = sunsky_io::estimate_io::Photo {
+        kind: "exr",
+        ..sunsky_io::estimate_io::Photo::linear(w, h, cap.radiance.clone())
+    };
     (cap, photo)
 }

@@ -60,7 +60,12 @@ fn buffers() -> Buffers {
         b.shadow.push(s);
         b.sky.push(c);
         // The sun at n.l = 0.8 on this upward ground (sun_direction below).
-        b.radiance.extend(sunsky_model::model::radiance_direct(rho, &sunsky_model::Light::new(la, ld), c, sunsky_model::model::sun_term(s, 0.8, true)));
+        b.radiance.extend(sunsky_model::model::radiance_direct(
+            rho,
+            &sunsky_model::Light::new(la, ld),
+            c,
+            sunsky_model::model::sun_term(s, 0.8, true),
+        ));
     }
     b
 }
@@ -369,9 +374,7 @@ fn scenes_captures_and_the_loop_check_every_argument() {
 fn photo_composite_writes_into_the_callers_buffer() {
     let (w, h) = (96u32, 72u32);
     // The photo: the camera view of a capture rendered through the ABI's own library.
-    let scene =
-        sunsky_io::scene::load_scene(&sunsky_testkit::repo().join("scenes/wall_holes.toml"))
-            .unwrap();
+    let scene = sunsky_io::scene::load_scene(&sunsky_testkit::repo().join("scenes/wall_holes.toml")).unwrap();
     let core = sunsky_gpu::vk::VulkanCore::new(&sunsky_gpu::vk::CoreOptions {
         validation: true,
         device: std::env::var("SUNSKY_DEVICE").ok(),
@@ -413,16 +416,14 @@ fn photo_composite_writes_into_the_callers_buffer() {
             format: SUNSKY_FORMAT_RGBA32F,
         };
         let mut est = std::mem::MaybeUninit::<SunskyPhotoEstimate>::uninit();
-        let call_with = |image: *const SunskyImage,
-                         radius: f32,
-                         footprint: u32,
-                         bounces: i32,
-                         est: *mut SunskyPhotoEstimate| {
-            let r = SunskyPhotoRequest { footprint, bounces, ..s };
-            sunsky_photo_composite(ctx, sc, &r, image, at.as_ptr(), radius, albedo.as_ptr(), est)
+        let call_with =
+            |image: *const SunskyImage, radius: f32, footprint: u32, bounces: i32, est: *mut SunskyPhotoEstimate| {
+                let r = SunskyPhotoRequest { footprint, bounces, ..s };
+                sunsky_photo_composite(ctx, sc, &r, image, at.as_ptr(), radius, albedo.as_ptr(), est)
+            };
+        let call = |image: *const SunskyImage, radius: f32, est: *mut SunskyPhotoEstimate| {
+            call_with(image, radius, 1, -1, est)
         };
-        let call =
-            |image: *const SunskyImage, radius: f32, est: *mut SunskyPhotoEstimate| call_with(image, radius, 1, -1, est);
         assert_eq!(call_with(&image, spot.radius, 9, 0, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
         assert!(last_error().contains("footprint 9"), "{}", last_error());
         for bad in [-2, 9] {

@@ -143,6 +143,12 @@ impl BouncePass {
     /// `depth` from `directions * k` for the k-th set, `res` x `res`. Returns the draws.
     /// With `sun_only`, only each set's last layer (the sun's) is cleared and re-rendered, the
     /// other layers kept (a moving sun leaves the M directions' maps as they are).
+    /// What the maps pass's shaders read (the directions, each material's texture), for
+    /// `sync::Tracker`: every set's reads.
+    pub fn maps_reads(&self) -> &[(crate::passes::sync::Resource, crate::passes::sync::Use)] {
+        self.maps.reads_all()
+    }
+
     pub fn record_maps(
         &self,
         cb: vk::CommandBuffer,
@@ -182,7 +188,9 @@ impl BouncePass {
             .depth_attachment(&depth_att);
         let (o, core) = (&self.maps, self.maps.core());
         let d = &core.device;
-        core.cmd_begin_rendering(cb, &info);
+        // SAFETY: `cb` is recording outside a pass (this function's caller records it from a ring);
+        // the attachments are this pass's live pool images, in GENERAL layout since set-up.
+        unsafe { core.cmd_begin_rendering(cb, &info) };
         set_viewport(core, cb, res, res);
         if sun_only {
             let whole =
@@ -235,12 +243,15 @@ impl BouncePass {
                     layer: [directions * k as u32, 0, 0, 0],
                 };
                 push(core, cb, o.layout, SURFEL_STAGES, &p);
-                core.cmd_draw_indexed_from(cb, m.index_count, count, first, m.first_index, m.vertex_offset);
+                // SAFETY: inside the pass begun above, with this pass's pipeline and set, and the
+                // scene's vertex and index buffers (uploaded with exactly these ranges) bound.
+                unsafe { core.cmd_draw_indexed_from(cb, m.index_count, count, first, m.first_index, m.vertex_offset) };
             }
             first_set += scene.materials.len();
             draws += scene.draws.len() as u64;
         }
-        core.cmd_end_rendering(cb);
+        // SAFETY: ends the pass begun above on `cb`.
+        unsafe { core.cmd_end_rendering(cb) };
         draws
     }
 
@@ -259,14 +270,20 @@ impl BouncePass {
         let [mode, _, r, _] = p.params;
         let count = p.range[1];
         if mode == MODE_PROBE {
-            o.core().cmd_dispatch(cb, p.params[1].div_ceil(64), 1, 1);
+            // SAFETY: `cb` is recording outside a pass, with this pass's compute pipeline, set and
+            // push constants bound.
+            unsafe { o.core().cmd_dispatch(cb, p.params[1].div_ceil(64), 1, 1) };
         } else if mode == MODE_GATHER {
             let groups = count.div_ceil(64).max(1);
             let x = groups.min(65535);
-            o.core().cmd_dispatch(cb, x, groups.div_ceil(x), 1);
+            // SAFETY: `cb` is recording outside a pass, with this pass's compute pipeline, set and
+            // push constants bound.
+            unsafe { o.core().cmd_dispatch(cb, x, groups.div_ceil(x), 1) };
         } else {
             // `count` surfel layers from range.x (the shader skips the suns').
-            o.core().cmd_dispatch(cb, (r * r).div_ceil(64), count.max(1), 1);
+            // SAFETY: `cb` is recording outside a pass, with this pass's compute pipeline, set and
+            // push constants bound.
+            unsafe { o.core().cmd_dispatch(cb, (r * r).div_ceil(64), count.max(1), 1) };
         }
     }
 }

@@ -55,6 +55,12 @@ impl CaptureSurfacePass {
     }
 
     /// Packs the `w` x `h` surface.
+    /// What the pass's shader reads (the digital view's albedo, `c` and normals; the surface
+    /// buffer it writes is bound too, and its caller declares the write), for `sync::Tracker`.
+    pub fn reads(&self) -> &[(crate::passes::sync::Resource, crate::passes::sync::Use)] {
+        self.objects.reads(0)
+    }
+
     pub fn record(&self, cb: vk::CommandBuffer, w: u32, h: u32) {
         let o = &self.objects;
         let d = &o.core().device;
@@ -66,6 +72,8 @@ impl CaptureSurfacePass {
             d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::COMPUTE, o.layout, 0, &o.sets, &[]);
         }
         super::push(o.core(), cb, o.layout, vk::ShaderStageFlags::COMPUTE, &push);
-        o.core().cmd_dispatch(cb, w.div_ceil(8), h.div_ceil(8), 1);
+        // SAFETY: `cb` is recording outside a pass, with this pass's compute pipeline, set and push
+        // constants bound.
+        unsafe { o.core().cmd_dispatch(cb, w.div_ceil(8), h.div_ceil(8), 1) };
     }
 }

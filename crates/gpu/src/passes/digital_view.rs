@@ -104,7 +104,9 @@ impl DigitalViewPass {
             .depth_attachment(&depth);
         let (o, core) = (&self.objects, self.objects.core());
         let d = &core.device;
-        core.cmd_begin_rendering(cb, &info);
+        // SAFETY: `cb` is recording outside a pass (this function's caller records it from a ring);
+        // the attachments are this pass's live pool images, in GENERAL layout since set-up.
+        unsafe { core.cmd_begin_rendering(cb, &info) };
         set_viewport(core, cb, w, h);
         // SAFETY: `cb` is recording inside the pass begun above; pipeline and buffers are live.
         unsafe {
@@ -126,9 +128,12 @@ impl DigitalViewPass {
                 camera_fwd: camera_fwd.extend(0.0).into(),
             };
             push(core, cb, o.layout, PUSH_STAGES, &p);
-            core.cmd_draw_indexed(cb, m.index_count, 1, m.first_index, m.vertex_offset);
+            // SAFETY: inside the pass begun above, with this pass's pipeline and set, and the
+            // scene's vertex and index buffers (uploaded with exactly these ranges) bound.
+            unsafe { core.cmd_draw_indexed(cb, m.index_count, 1, m.first_index, m.vertex_offset) };
         }
-        core.cmd_end_rendering(cb);
+        // SAFETY: ends the pass begun above on `cb`.
+        unsafe { core.cmd_end_rendering(cb) };
         scene.draws.len() as u64
     }
 }

@@ -137,11 +137,15 @@ pub fn set_viewport(core: &VulkanCore, cb: vk::CommandBuffer, w: u32, h: u32) {
 /// in GENERAL layout, so no layout transitions are needed mid-frame. Set-up and one-off work use
 /// it between passes; the loop's frames derive theirs from what each pass uses (`sync`).
 pub fn full_barrier(core: &VulkanCore, cb: vk::CommandBuffer) {
-    core.cmd_memory_barrier(
-        cb,
-        (vk::PipelineStageFlags::ALL_COMMANDS, vk::AccessFlags::MEMORY_WRITE),
-        (vk::PipelineStageFlags::ALL_COMMANDS, vk::AccessFlags::MEMORY_READ | vk::AccessFlags::MEMORY_WRITE),
-    )
+    // SAFETY: `cb` is recording outside a rendering pass; the scopes are valid flag sets for the
+    // one queue.
+    unsafe {
+        core.cmd_memory_barrier(
+            cb,
+            (vk::PipelineStageFlags::ALL_COMMANDS, vk::AccessFlags::MEMORY_WRITE),
+            (vk::PipelineStageFlags::ALL_COMMANDS, vk::AccessFlags::MEMORY_READ | vk::AccessFlags::MEMORY_WRITE),
+        )
+    }
 }
 
 /// Pushes the constant block `v` (a `Pod` struct laid out as the shader declares it).
@@ -188,7 +192,9 @@ pub fn record_fullscreen<T: bytemuck::Pod>(
         .layer_count(1)
         .color_attachments(&atts);
     let d = &core.device;
-    core.cmd_begin_rendering(cb, &info);
+    // SAFETY: `cb` is recording outside a pass (this function's caller records it from a ring); the
+    // attachments are this pass's live pool images, in GENERAL layout since set-up.
+    unsafe { core.cmd_begin_rendering(cb, &info) };
     set_viewport(core, cb, w, h);
     // SAFETY: `cb` is recording inside the pass begun above; pipeline and set were made with
     // `layout` by the calling pass.
@@ -197,6 +203,8 @@ pub fn record_fullscreen<T: bytemuck::Pod>(
         d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, layout, 0, &[set], &[]);
     }
     push(core, cb, layout, vk::ShaderStageFlags::FRAGMENT, push_block);
-    core.cmd_draw(cb, 3, 1);
-    core.cmd_end_rendering(cb);
+    // SAFETY: inside the pass begun above, with this pass's pipeline, set and push constants bound.
+    unsafe { core.cmd_draw(cb, 3, 1) };
+    // SAFETY: ends the pass begun above on `cb`.
+    unsafe { core.cmd_end_rendering(cb) };
 }

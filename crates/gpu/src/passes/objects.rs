@@ -55,6 +55,7 @@ pub struct PassObjects {
     pub sets: Vec<vk::DescriptorSet>,
     /// Per set, what its shaders read (`reads`).
     set_reads: Vec<Vec<(Resource, Use)>>,
+    all_reads: Vec<(Resource, Use)>,
     samplers: Vec<vk::Sampler>,
     modules: Vec<vk::ShaderModule>,
     /// `fullscreen.vert`, once the pass has a fullscreen pipeline (it is in `modules` too).
@@ -71,6 +72,7 @@ impl PassObjects {
             set_layout: vk::DescriptorSetLayout::null(),
             sets: vec![],
             set_reads: vec![],
+            all_reads: vec![],
             samplers: vec![],
             modules: vec![],
             fullscreen_vert: None,
@@ -104,10 +106,15 @@ impl PassObjects {
     }
 
     /// What set `set`'s shaders read: its sampled images and storage buffers, in the set's
-    /// stages (`sync`). Storage buffers count as read: the passes that write one (set-up's
-    /// compute passes, the bounce refresh) are not tracked.
+    /// stages (`sync`). Storage buffers count as read; a pass that writes one declares that
+    /// write itself (`Use::ShaderWrite`).
     pub fn reads(&self, set: usize) -> &[(Resource, Use)] {
         &self.set_reads[set]
+    }
+
+    /// What every set's shaders read (a pass that binds one set per material).
+    pub fn reads_all(&self) -> &[(Resource, Use)] {
+        &self.all_reads
     }
 
     /// The shader module of embedded SPIR-V `spv`, owned by the pass.
@@ -142,6 +149,12 @@ impl PassObjects {
                     .collect()
             })
             .collect();
+        self.all_reads.clear();
+        for r in self.set_reads.iter().flatten() {
+            if !self.all_reads.contains(r) {
+                self.all_reads.push(*r);
+            }
+        }
         let d = &self.core.device;
         let layout_bindings: Vec<_> = types
             .iter()

@@ -102,7 +102,9 @@ impl ShadowPass {
             })
             .layer_count(layers)
             .depth_attachment(&depth);
-        self.objects.core().cmd_begin_rendering(cb, &info);
+        // SAFETY: `cb` is recording outside a pass (this function's caller records it from a ring);
+        // the attachments are this pass's live pool images, in GENERAL layout since set-up.
+        unsafe { self.objects.core().cmd_begin_rendering(cb, &info) };
         set_viewport(self.objects.core(), cb, res, res);
     }
 
@@ -115,7 +117,11 @@ impl ShadowPass {
             d.cmd_bind_index_buffer(cb, scene.index_buffer, 0, vk::IndexType::UINT32);
         }
         for m in &scene.draws {
-            self.objects.core().cmd_draw_indexed(cb, m.index_count, instances, m.first_index, m.vertex_offset);
+            // SAFETY: inside the pass begun above, with this pass's pipeline and set, and the
+            // scene's vertex and index buffers (uploaded with exactly these ranges) bound.
+            unsafe {
+                self.objects.core().cmd_draw_indexed(cb, m.index_count, instances, m.first_index, m.vertex_offset)
+            };
         }
         scene.draws.len() as u64
     }
@@ -151,7 +157,8 @@ impl ShadowPass {
         self.begin(cb, sun_map.view, res, 1);
         self.bind(cb, SINGLE, centre_extent, light_index);
         let draws = self.draw_meshes(cb, scene, 1);
-        self.objects.core().cmd_end_rendering(cb);
+        // SAFETY: ends the pass begun above on `cb`.
+        unsafe { self.objects.core().cmd_end_rendering(cb) };
         BatchCost { draws, passes: 1, layers: 1 }
     }
 
@@ -174,7 +181,8 @@ impl ShadowPass {
                 self.begin(cb, array.view, res, count);
                 self.bind(cb, LAYERED, centre_extent, first);
                 let draws = self.draw_meshes(cb, scene, count);
-                self.objects.core().cmd_end_rendering(cb);
+                // SAFETY: ends the pass begun above on `cb`.
+                unsafe { self.objects.core().cmd_end_rendering(cb) };
                 BatchCost { draws, passes: 1, layers: count as u64 }
             }
             ShadowPath::PerLayer => {
@@ -183,7 +191,8 @@ impl ShadowPass {
                     self.begin(cb, array.layer_views[i as usize], res, 1);
                     self.bind(cb, SINGLE, centre_extent, first + i);
                     cost.draws += self.draw_meshes(cb, scene, 1);
-                    self.objects.core().cmd_end_rendering(cb);
+                    // SAFETY: ends the pass begun above on `cb`.
+                    unsafe { self.objects.core().cmd_end_rendering(cb) };
                     cost.passes += 1;
                 }
                 cost.layers = count as u64;

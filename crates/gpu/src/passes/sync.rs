@@ -1,6 +1,7 @@
-//! Barriers derived from use. Each pass of the loop's frame declares what it reads and writes:
+//! Barriers derived from use. Each pass of every submission declares what it reads and writes:
 //! the resources its descriptor set binds (`PassObjects::reads`: sampled images and storage
-//! buffers, read in the set's shader stages) and its attachments or copy destinations. Before a
+//! buffers, read in the set's shader stages, or the reads a compute step names), its
+//! attachments, copy destinations and the storage buffers a compute pass writes. Before a
 //! pass, `Tracker::pass` records the one global memory barrier the pass's hazards need, or none:
 //! - read or write after a write not yet made visible to that use: an execution and memory
 //!   dependency from the write's stage and access to the use's;
@@ -11,9 +12,11 @@
 //! a GPU overlaps the passes that do not depend on each other (the three sun maps, the four `s`
 //! passes). The synchronization validation layer, on in every test, checks the result.
 //!
-//! The tracker's state lives across frames (one queue: submission order orders them). Work
-//! recorded between frames by other means (set-up, moving the object, reading back, a bounce
-//! refresh's steps) is not tracked: `forget` makes the next barrier a full one.
+//! A tracker's state lives across submissions (one queue: submission order orders them). Each
+//! renderer's context has one for everything it records (`renderer::RenderContext::sync`), the
+//! loop's frames one of their own; where work one tracker did not see may have run (the other
+//! tracker's, a bounce refresh's steps, uploads), `forget` or `untracked` makes the next
+//! barrier a full one.
 //!
 //! It holds no Vulkan objects. Its table is reserved at creation and never grows past it on
 //! the frame path: the tracker allocates nothing per frame.
@@ -37,6 +40,8 @@ pub enum Use {
     DepthAttachment,
     /// Sampled, or read as a storage buffer, by these pipeline stages.
     ShaderRead(vk::PipelineStageFlags),
+    /// Written as a storage buffer by these pipeline stages (a compute pass's output).
+    ShaderWrite(vk::PipelineStageFlags),
     /// The source or destination of a copy.
     TransferRead,
     TransferWrite,
@@ -54,6 +59,7 @@ impl Use {
                 A::DEPTH_STENCIL_ATTACHMENT_READ | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
             ),
             Use::ShaderRead(stages) => (stages, A::SHADER_READ),
+            Use::ShaderWrite(stages) => (stages, A::SHADER_WRITE),
             Use::TransferRead => (S::TRANSFER, A::TRANSFER_READ),
             Use::TransferWrite => (S::TRANSFER, A::TRANSFER_WRITE),
         }
@@ -66,6 +72,7 @@ impl Use {
             Use::ColourAttachment => Some(A::COLOR_ATTACHMENT_WRITE),
             Use::DepthAttachment => Some(A::DEPTH_STENCIL_ATTACHMENT_WRITE),
             Use::TransferWrite => Some(A::TRANSFER_WRITE),
+            Use::ShaderWrite(_) => Some(A::SHADER_WRITE),
             Use::ShaderRead(_) | Use::TransferRead => None,
         }
     }
@@ -168,7 +175,9 @@ impl Tracker {
             self.states.clear();
             self.unknown = false;
         } else if let Some((src, dst)) = needed {
-            core.cmd_memory_barrier(cb, src, dst);
+            // SAFETY: `cb` is recording outside a rendering pass; the scopes are valid flag sets
+            // for the one queue.
+            unsafe { core.cmd_memory_barrier(cb, src, dst) };
             self.barrier(src, dst);
         }
         for &(r, u) in uses() {

@@ -5,13 +5,13 @@
 //! size and CRC-32 of every texture. A write that stops part-way leaves a folder without
 //! `capture.json`, which no reader takes for a capture; a texture from elsewhere fails its check.
 
-use sunsky_model::model::TermImage;
 use super::{
     ferr, read_listed_rgb, read_listed_single, read_meta, write_exr_rgb, write_exr_y, Capture, CaptureError, FileCheck,
 };
-use sunsky_model::colour::{exposure_for, srgb_encode};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use sunsky_model::colour::{exposure_for, srgb_encode};
+use sunsky_model::model::TermImage;
 
 /// Writes `rgb` as an 8-bit PNG: sRGB-encoded when `srgb`, else value x 255 (normals, masks).
 pub fn save_png(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]], srgb: bool) -> Result<(), CaptureError> {

@@ -12,8 +12,8 @@ mod error;
 mod exr;
 mod folder;
 
-pub use error::CaptureError;
 use error::ferr;
+pub use error::CaptureError;
 
 pub use exr::{
     decode_exr_channels, encode_exr_channels, read_exr_channels, read_exr_rgb, read_exr_single, write_exr_channels,
@@ -21,12 +21,12 @@ pub use exr::{
 };
 pub use folder::{read_terms, save_png, BOUNCE_SKY, BOUNCE_SUN};
 
-use sunsky_model::estimator::EstimateInput;
-use sunsky_model::model::TermImage;
-use sunsky_model::Light;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
+use sunsky_model::estimator::EstimateInput;
+use sunsky_model::model::TermImage;
+use sunsky_model::Light;
 
 pub const FORMAT: &str = "sunsky-capture/1";
 

@@ -10,9 +10,9 @@
 
 pub mod thesis;
 
+use glam::Vec3;
 use sunsky_model::colour::srgb_decode;
 use sunsky_model::sun::sun_direction_from_angles;
-use glam::Vec3;
 pub use sunsky_model::{Light, Lighting};
 
 /// Sunrise to sunset over `frames` frames, then again (frame `frames` is the next sunrise).

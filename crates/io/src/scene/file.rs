@@ -1,8 +1,6 @@
 //! The TOML scene format (`docs/scene-format.md`). Errors name the file, the line and the field.
 
-use super::{
-    procedural, transform_mesh, Camera, Material, Mesh, ObjectSpot, Scene, Texture, Vertex,
-};
+use super::{procedural, transform_mesh, Camera, Material, Mesh, ObjectSpot, Scene, Texture, Vertex};
 use glam::{EulerRot, Mat4, Quat, Vec3};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -347,7 +345,11 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
     }
     let lights = k.lights.unwrap_or(DEFAULT_LIGHTS as i64);
     if lights < 1 || lights > sunsky_model::hemisphere::MAX_LIGHTS as i64 {
-        return Err(field(kspan, "sky.lights", format!("{lights} is not in 1..={}", sunsky_model::hemisphere::MAX_LIGHTS)));
+        return Err(field(
+            kspan,
+            "sky.lights",
+            format!("{lights} is not in 1..={}", sunsky_model::hemisphere::MAX_LIGHTS),
+        ));
     }
     let sky = match (k.model.as_deref(), k.turbidity) {
         (None | Some("uniform"), None) => sunsky_model::sky::SkyModel::Uniform,

@@ -2,11 +2,10 @@
 //! write (Y / R / equal-RGB single channels, PIZ / ZIP / no compression, minimal capture.json
 //! with unknown fields) and reject bad folders with errors naming the file.
 
-
-use sunsky_testkit::*;
 use exr::prelude::Compression;
 use std::path::Path;
 use sunsky_io::capture::{read_exr_single, Capture};
+use sunsky_testkit::*;
 
 fn small_capture() -> Capture {
     let core = core();

@@ -8,10 +8,9 @@
 //! `PROPTEST_CASES=20000 cargo test --release --test fuzz` (docs/hardening.md). What a run
 //! finds goes into tests/hardening.rs as a named case.
 
-
-use sunsky_testkit::*;
 use proptest::prelude::*;
 use sunsky_io::capture::Capture;
+use sunsky_testkit::*;
 
 const HOSTILE: &[&str] = &[
     "nan",
@@ -218,7 +217,12 @@ fn seed_capture() -> Capture {
     let radiance = (0..n)
         .map(|i| {
             let sun = sunsky_model::model::sun_term(shadow[i], sunsky_model::model::cos_incidence(normal[i], l), true);
-            sunsky_model::model::radiance_direct([0.5; 3], &sunsky_model::Light::new([0.3; 3], [1.0; 3]), ambient[i], sun)
+            sunsky_model::model::radiance_direct(
+                [0.5; 3],
+                &sunsky_model::Light::new([0.3; 3], [1.0; 3]),
+                ambient[i],
+                sun,
+            )
         })
         .collect();
     Capture {

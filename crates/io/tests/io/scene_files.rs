@@ -1,10 +1,9 @@
 //! Scene files: the shipped thesis scenes load (each with a textured surface), their assets are
 //! exactly what the procedural generator makes, and bad files get errors naming file, line, field.
 
-
+use sunsky_io::scene::{load_scene, parse_scene_str};
 use sunsky_testkit::hostile::*;
 use sunsky_testkit::*;
-use sunsky_io::scene::{load_scene, parse_scene_str};
 
 #[test]
 fn shipped_scenes_load_with_textures() {
@@ -234,7 +233,8 @@ fn type_errors_in_a_scene_file_name_the_field() {
     let base = repo().join("scenes");
     let e = parse_scene(&scene_text("\"t\"", "\"bright\""), &base).unwrap_err();
     assert!(e.contains("hostile.toml:7") && e.contains("field `sun.irradiance`"), "{e}");
-    let e = parse_scene(&scene_text("\"t\"", "[1, 1, 1]").replace("size = [1, 1, 1]", "size = \"big\""), &base).unwrap_err();
+    let e = parse_scene(&scene_text("\"t\"", "[1, 1, 1]").replace("size = [1, 1, 1]", "size = \"big\""), &base)
+        .unwrap_err();
     assert!(e.contains("field `mesh[1].size`"), "{e}");
     let e = parse_scene(&scene_text("\"t\"", "[1, 1, 1]").replace("[camera]\n", "[camera]\nfov_y_deg = true\n"), &base)
         .unwrap_err();

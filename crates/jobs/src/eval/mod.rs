@@ -19,17 +19,17 @@ pub mod charts;
 pub mod path_traced;
 pub mod report;
 
-use sunsky_render::frame_loop::{CapturePolicy, FrameLoop, LoopSettings};
-use sunsky_render::insert::{object_mesh, InsertSettings, ObjectKind};
-use sunsky_io::protocol::DayCycle;
-use sunsky_render::renderer::{InsertObject, RenderConfig};
-use sunsky_io::scene::{load_scene, Scene};
-use sunsky_gpu::vk::VulkanCore;
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::protocol::DayCycle;
+use sunsky_io::scene::{load_scene, Scene};
+use sunsky_render::frame_loop::{CapturePolicy, FrameLoop, LoopSettings};
+use sunsky_render::insert::{object_mesh, InsertSettings, ObjectKind};
+use sunsky_render::renderer::{InsertObject, RenderConfig};
 
 pub use sunsky_io::protocol::thesis::{
     DayCycleRef, MinMax, StaticProtocolRef, ThesisEstimates, ThesisProtocols, THESIS_PROTOCOLS_JSON,

@@ -10,17 +10,17 @@
 //! tracer: this measures the gap the model leaves.
 
 use super::{load, scene_list, EvalSettings, Protocol};
-use sunsky_io::estimate_io::Photo;
-use sunsky_model::estimator::{EstimateOptions, Method};
-use sunsky_render::photo::PhotoTwin;
-use sunsky_render::insert::{InsertSettings, ObjectKind};
-use sunsky_io::protocol::thesis::ThesisProtocols;
-use sunsky_render::renderer::RenderConfig;
-use sunsky_gpu::vk::VulkanCore;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::estimate_io::Photo;
+use sunsky_io::protocol::thesis::ThesisProtocols;
+use sunsky_model::estimator::{EstimateOptions, Method};
+use sunsky_render::insert::{InsertSettings, ObjectKind};
+use sunsky_render::photo::PhotoTwin;
+use sunsky_render::renderer::RenderConfig;
 
 /// reference.json of a path-traced folder (the fields this reads).
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -61,9 +61,10 @@ impl ReferenceMeta {
     /// reference.json of `dir`, checked, and every render it needs present (not yet read).
     pub fn load(dir: &Path) -> Result<ReferenceMeta> {
         let meta_path = dir.join("reference.json");
-        let text = sunsky_io::output::read_input_text(&meta_path, sunsky_io::output::MAX_TEXT_BYTES).with_context(|| {
-            format!("{}: cannot read (render it with tools/mitsuba_reference.py)", meta_path.display())
-        })?;
+        let text =
+            sunsky_io::output::read_input_text(&meta_path, sunsky_io::output::MAX_TEXT_BYTES).with_context(|| {
+                format!("{}: cannot read (render it with tools/mitsuba_reference.py)", meta_path.display())
+            })?;
         let meta: ReferenceMeta = serde_json::from_str(&text)
             .with_context(|| format!("{}: not a path-traced reference", meta_path.display()))?;
         if meta.format != "sunsky-pathtraced/1" {
@@ -274,7 +275,12 @@ pub fn run(
 }
 
 /// The insertion settings of a path-traced reference: its size, the scene's object spot.
-fn photo_settings(s: &EvalSettings, scene: &sunsky_io::scene::Scene, r: &Reference, lights: u32) -> Result<InsertSettings> {
+fn photo_settings(
+    s: &EvalSettings,
+    scene: &sunsky_io::scene::Scene,
+    r: &Reference,
+    lights: u32,
+) -> Result<InsertSettings> {
     let spot = scene.object.with_context(|| format!("scene {} has no [object] spot", scene.name))?;
     Ok(InsertSettings {
         config: RenderConfig {

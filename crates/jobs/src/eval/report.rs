@@ -165,8 +165,10 @@ pub fn write(res: &EvalResults, out: &Path) -> Result<Vec<PathBuf>> {
             ));
             let x: Vec<f64> = d.frames.iter().map(|&f| f as f64).collect();
             for (term, est, tru) in [("La", &d.sunsky_la, &d.true_la), ("Ld", &d.sunsky_ld, &d.true_ld)] {
-                let stem =
-                    sunsky_io::output::join_inside(&charts_dir, format!("day_cycle_{}_n{}_{}", d.scene, d.lights, term))?;
+                let stem = sunsky_io::output::join_inside(
+                    &charts_dir,
+                    format!("day_cycle_{}_n{}_{}", d.scene, d.lights, term),
+                )?;
                 let title = format!("Day cycle, {}, N = {}: {term} per channel", d.scene, d.lights);
                 let paths = day_cycle_chart(&stem, &title, term, &Series { x: &x, y: est }, &Series { x: &x, y: tru })?;
                 let rel = format!("charts/{}", paths[1].file_name().unwrap().to_string_lossy());

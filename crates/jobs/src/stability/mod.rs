@@ -16,12 +16,12 @@
 pub mod render;
 pub mod report;
 
-use sunsky_io::capture::Capture;
-use sunsky_model::estimator::{estimate, EstimateOptions, Method};
-use sunsky_model::model;
 use anyhow::{bail, Result};
 use glam::Vec3;
 use serde::Serialize;
+use sunsky_io::capture::Capture;
+use sunsky_model::estimator::{estimate, EstimateOptions, Method};
+use sunsky_model::model;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
@@ -221,7 +221,12 @@ pub fn degrade(c: &Capture, d: Degradation, m: f64, ld: [f32; 3]) -> (Capture, O
             let k = 1.0 - m32;
             for i in 0..n {
                 let sun = model::sun_term(c.sun_shadow[i], model::cos_incidence_unit(c.normal[i], l.into()), true);
-                let hidden = model::radiance_direct(c.albedo[i], &sunsky_model::Light::new([0.0; 3], ld.map(|x| m32 * x)), 0.0, sun);
+                let hidden = model::radiance_direct(
+                    c.albedo[i],
+                    &sunsky_model::Light::new([0.0; 3], ld.map(|x| m32 * x)),
+                    0.0,
+                    sun,
+                );
                 for ch in 0..3 {
                     c.radiance[i][ch] -= hidden[ch];
                 }

@@ -7,16 +7,16 @@
 //! `Renderer` documents).
 
 use super::Degradation;
-use sunsky_io::capture::Capture;
-use sunsky_render::frame_loop::{CapturePolicy, EstimateRecord, FrameLoop, LoopSettings};
-use sunsky_io::protocol::{DayCycle, LightSteps, Lighting};
-use sunsky_render::renderer::{FrameParams, RenderConfig, Renderer};
-use sunsky_io::scene::Scene;
-use sunsky_model::temporal::{jitter_within, lag_after_step, FilterSettings, Measurement, TemporalFilter};
-use sunsky_gpu::vk::VulkanCore;
 use anyhow::{Context, Result};
 use glam::{Quat, Vec3};
 use std::sync::Arc;
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::capture::Capture;
+use sunsky_io::protocol::{DayCycle, LightSteps, Lighting};
+use sunsky_io::scene::Scene;
+use sunsky_model::temporal::{jitter_within, lag_after_step, FilterSettings, Measurement, TemporalFilter};
+use sunsky_render::frame_loop::{CapturePolicy, EstimateRecord, FrameLoop, LoopSettings};
+use sunsky_render::renderer::{FrameParams, RenderConfig, Renderer};
 
 /// What the captures are rendered with.
 #[derive(Clone)]
@@ -72,7 +72,8 @@ impl RenderSetup {
                 let axis = truth.cross(Vec3::Y).normalize_or(Vec3::X);
                 let start = Quat::from_axis_angle(axis, m32.to_radians()) * truth;
                 let scene = sunsky_io::scene::Scene { sun_direction: start, ..self.scene.clone() };
-                let settings = sunsky_render::sun_search::SunSearchSettings { start: Some(start), ..Default::default() };
+                let settings =
+                    sunsky_render::sun_search::SunSearchSettings { start: Some(start), ..Default::default() };
                 let found = sunsky_render::sun_search::search(
                     &self.core,
                     &scene,

@@ -4,13 +4,13 @@
 
 use super::render::TemporalRun;
 use super::{Breakdown, Calibration, Degradation, Point, BREAKDOWN};
-use sunsky_model::estimator::Method;
 use crate::eval::charts::{chart, err, legend};
 use anyhow::Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use sunsky_model::estimator::Method;
 
 const PLAIN: RGBColor = RGBColor(210, 110, 20);
 const ROBUST: RGBColor = RGBColor(40, 90, 200);

@@ -18,14 +18,14 @@
 
 use super::{Progress, StudySettings};
 use crate::eval::path_traced::Reference;
-use sunsky_render::photo::{digital_view_timed, fit_bounces, Bounces, Footprint, AUTO_MAX_BOUNCES};
-use sunsky_render::renderer::{BounceConfig, RenderConfig};
-use sunsky_io::scene::Scene;
-use sunsky_gpu::vk::VulkanCore;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::scene::Scene;
+use sunsky_render::photo::{digital_view_timed, fit_bounces, Bounces, Footprint, AUTO_MAX_BOUNCES};
+use sunsky_render::renderer::{BounceConfig, RenderConfig};
 
 /// One (N, R, K) on one scene's path-traced photo.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -146,7 +146,8 @@ pub fn run(
                 let input = capture.estimate_input();
                 let opts = sunsky_model::estimator::EstimateOptions::default();
                 let truth = (scene.light.la.map(f64::from), scene.light.ld.map(f64::from));
-                let worst = |e: &sunsky_model::estimator::Estimate| crate::eval::path_traced::worst(e, truth.0, truth.1);
+                let worst =
+                    |e: &sunsky_model::estimator::Estimate| crate::eval::path_traced::worst(e, truth.0, truth.1);
                 for &k in &ks {
                     let fit = fit_bounces(&input, &orders, Bounces::Fixed(k), &opts)?;
                     results.push(BounceResult {

@@ -24,18 +24,18 @@
 pub mod bounces;
 pub mod report;
 
-use sunsky_model::estimator::Fit;
-use sunsky_render::frame_loop::{FrameLoop, LoopSettings};
-use sunsky_render::insert::{object_mesh, run_with, CameraReference, InsertSettings, ObjectKind};
-use sunsky_gpu::passes::shadow::ShadowPath;
-use sunsky_render::renderer::{FrameParams, InsertObject, RenderConfig, Renderer};
-use sunsky_io::scene::{load_scene, Scene};
-use sunsky_gpu::vk::VulkanCore;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
+use sunsky_gpu::passes::shadow::ShadowPath;
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::scene::{load_scene, Scene};
+use sunsky_model::estimator::Fit;
+use sunsky_render::frame_loop::{FrameLoop, LoopSettings};
+use sunsky_render::insert::{object_mesh, run_with, CameraReference, InsertSettings, ObjectKind};
+use sunsky_render::renderer::{FrameParams, InsertObject, RenderConfig, Renderer};
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct StudySettings {
@@ -638,8 +638,8 @@ pub fn merge(dirs: &[PathBuf]) -> Result<StudyResults> {
     let mut parts = vec![];
     for d in dirs {
         let p = d.join("study.json");
-        let text =
-            sunsky_io::output::read_input_text(&p, 256 << 20).with_context(|| format!("{}: cannot read", p.display()))?;
+        let text = sunsky_io::output::read_input_text(&p, 256 << 20)
+            .with_context(|| format!("{}: cannot read", p.display()))?;
         let r: StudyResults =
             serde_json::from_str(&text).with_context(|| format!("{}: not a sunsky study", p.display()))?;
         // A study.json is input like any other: its settings are checked as the command line's are.

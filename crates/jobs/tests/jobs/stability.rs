@@ -3,12 +3,11 @@
 //! the horizon) are not "ok", breakdown points and calibration are computed (and printed), and
 //! the temporal filter follows the sun-colour steps within 5 frames on the real loop.
 
-
-use sunsky_testkit::*;
-use sunsky_model::estimator::Method;
 use sunsky_jobs::stability::render::{sun_colour_steps, RenderSetup};
 use sunsky_jobs::stability::{breakdowns, calibration, sweep, Degradation, BREAKDOWN};
+use sunsky_model::estimator::Method;
 use sunsky_model::temporal::FilterSettings;
+use sunsky_testkit::*;
 
 fn setup(core: &std::sync::Arc<sunsky_gpu::vk::VulkanCore>, lights: u32) -> RenderSetup {
     RenderSetup {
@@ -127,4 +126,3 @@ fn temporal_filter_follows_sun_colour_steps_within_five_frames() {
         }
     }
 }
-

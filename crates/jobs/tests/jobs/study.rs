@@ -2,13 +2,7 @@
 //! (priced by deterministic work, not by load-dependent wall-clock time) and within the
 //! tolerance in error; shards merged equal one run; bad input is refused.
 
-
-
 use sunsky_jobs::study::{auto_pick, pareto, ConfigResult, Timing};
-
-
-
-
 
 fn cfg(n: u32, r: u32, ms: f64, la: f64, err: f64) -> ConfigResult {
     ConfigResult {
@@ -55,4 +49,3 @@ fn auto_pick_needs_agreement_in_both_directions() {
     // 64 @ 256 (1% from 64 @ 512) does not.
     assert_eq!(auto_pick(&refs, 0.02).map(|p| (p.lights, p.shadow_res)), Some((16, 512)));
 }
-

@@ -26,4 +26,3 @@ pub(super) fn context<'a>(inp: &'a EstimateInput<'a>, opt: &'a EstimateOptions) 
         tile_rows: tile_cells(inp.height as usize, JACKKNIFE_GRID as u16),
     })
 }
-

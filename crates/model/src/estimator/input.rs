@@ -387,4 +387,3 @@ pub(super) fn normal_class(n: [f32; 3]) -> u8 {
     };
     (2 * axis + (n[axis] < 0.0) as usize) as u8
 }
-

@@ -304,7 +304,8 @@ pub(super) mod avx2 {
         let sums = std::array::from_fn(|ch| {
             let lanes = acc.sums[ch].map(|v| {
                 let mut x = [0.0f64; 4];
-                // SAFETY: `x` is 32 writable bytes; an unaligned store has no alignment requirement.
+                // SAFETY: `x` is 32 writable bytes; an unaligned store has no alignment
+                // requirement.
                 unsafe { _mm256_storeu_pd(x.as_mut_ptr(), v) };
                 (x[0] + x[1]) + (x[2] + x[3])
             });

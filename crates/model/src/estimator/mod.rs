@@ -68,8 +68,8 @@ pub use input::{EstimateInput, PackedInput};
 pub use packed::{estimate_packed, pack_surface};
 pub use select::{choose_bounces, BounceChoice, BOUNCE_MARGIN};
 pub use types::{
-    ChannelEstimate, Estimate, EstimateError, EstimateOptions, Fit, Method, EDGE_CHECK_RADIUS, JACKKNIFE_GRID, SKYLIT_MIN,
-    SUNLIT_MIN,
+    ChannelEstimate, Estimate, EstimateError, EstimateOptions, Fit, Method, EDGE_CHECK_RADIUS, JACKKNIFE_GRID,
+    SKYLIT_MIN, SUNLIT_MIN,
 };
 
 use checks::{apply_checks, assemble, empty_channel, finish, identify};

@@ -3,8 +3,8 @@
 //! (`ChannelEstimate::held_out_rss`, summed over channels). The fewest bounces whose held-out
 //! residual is within `BOUNCE_MARGIN` of the best win: a model no larger than the data demand.
 
-use crate::model::TermSlices;
 use super::{estimate, Estimate, EstimateError, EstimateInput, EstimateOptions};
+use crate::model::TermSlices;
 
 /// A candidate with more bounces must lower the held-out residual by more than this fraction
 /// of the best to be chosen over one with fewer.

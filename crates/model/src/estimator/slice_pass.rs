@@ -121,11 +121,11 @@ pub(super) fn one_by_one(ctx: &Ctx<'_>, shift: &[(f64, f64); 3], rows: std::ops:
 #[cfg(test)]
 mod tests {
     use super::super::input::EstimateInput;
-    use crate::model::TermSlices;
     use super::super::sums::residual_pixels;
     use super::super::test_values::{exact_factor, uniform};
     use super::super::{context, EstimateOptions, SKYLIT_MIN, SUNLIT_MIN};
     use super::*;
+    use crate::model::TermSlices;
 
     /// A slice capture with the cases of the usable-pixel rule, the rows and the keys:
     /// background (zero normal, infinite depth), NaN and infinities in each stored value, c and

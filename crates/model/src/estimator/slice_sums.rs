@@ -22,4 +22,3 @@ impl Raw {
         self.usable += o.usable;
     }
 }
-

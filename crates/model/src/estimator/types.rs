@@ -208,4 +208,3 @@ impl fmt::Display for Estimate {
         Ok(())
     }
 }
-

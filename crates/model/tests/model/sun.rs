@@ -35,4 +35,3 @@ fn spa_matches_nrels_reference_table() {
     eprintln!("{rows} NREL reference positions: worst difference {worst:.2e} degrees");
     assert_eq!(rows, 12);
 }
-

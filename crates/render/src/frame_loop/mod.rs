@@ -20,23 +20,23 @@
 //! memory), then the renderer drops (it waits for its own frames and set-up work, not the
 //! device).
 
-pub mod stats;
 mod record;
+pub mod stats;
 mod worker;
 
-use sunsky_model::estimator::{EstimateOptions, Method};
-use sunsky_io::protocol::{DayCycle, LightSteps, Lighting};
-use sunsky_gpu::readback::WAIT_TIMEOUT;
 use crate::renderer::{InsertObject, LoopFrame, LoopRenderer, RenderConfig};
-use sunsky_io::scene::Scene;
-use sunsky_io::settings::{self, SettingError};
-use sunsky_gpu::vk::{RecordCounts, VulkanCore};
 use anyhow::{anyhow, bail, Context, Result};
+pub use record::EstimateRecord;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, SyncSender};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
-pub use record::EstimateRecord;
+use sunsky_gpu::readback::WAIT_TIMEOUT;
+use sunsky_gpu::vk::{RecordCounts, VulkanCore};
+use sunsky_io::protocol::{DayCycle, LightSteps, Lighting};
+use sunsky_io::scene::Scene;
+use sunsky_io::settings::{self, SettingError};
+use sunsky_model::estimator::{EstimateOptions, Method};
 use worker::{worker, Job, Shared, SlotMemory};
 
 /// What the render thread does when a capture is due and every staging slot is busy.

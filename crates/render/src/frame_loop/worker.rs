@@ -6,16 +6,16 @@
 //! the render thread: on a CPU device, load costs estimates, not frames.
 
 use super::record::EstimateRecord;
-use sunsky_model::estimator::{estimate_packed, EstimateOptions, PackedInput};
-use sunsky_gpu::readback::WAIT_TIMEOUT;
 use crate::renderer::CaptureMemory;
-use sunsky_gpu::vk::VulkanCore;
 use ash::vk;
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, TryRecvError};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
+use sunsky_gpu::readback::WAIT_TIMEOUT;
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_model::estimator::{estimate_packed, EstimateOptions, PackedInput};
 
 pub(super) struct Job {
     pub frame: u64,

@@ -3,9 +3,9 @@
 //! uncorrected pipeline with its two single corrections, for comparison.
 
 use crate::renderer::InsertCapture;
+use glam::Vec3;
 use sunsky_model::model::{self, ColumnTerms, Columns, TermImage};
 use sunsky_model::Light;
-use glam::Vec3;
 
 /// The composite under `light`: object pixels shaded by the model, scene pixels by the
 /// irradiance ratio (`model::composite_scene`; `shaders/composite.frag` is the same rule on
@@ -109,12 +109,17 @@ pub fn composite_thesis(
                 let ndl = n.dot(l).max(0.0) as f64;
                 let rho = a.albedo[i];
                 return std::array::from_fn(|k| {
-                    (rho[k] as f64 / std::f64::consts::PI * (la[k] * sky(i, true) + ld[k] * a.sun_shadow_after[i] as f64 * ndl))
+                    (rho[k] as f64 / std::f64::consts::PI
+                        * (la[k] * sky(i, true) + ld[k] * a.sun_shadow_after[i] as f64 * ndl))
                         as f32
                 });
             }
             // Eq 3.3: sum P_i S_i,after (d_i.n) / sum P_i S_i,prev (d_i.n) = c_after / c_before.
-            let ratio = if a.sky_visibility_before[i] > 1e-6 { a.sky_visibility_after[i] / a.sky_visibility_before[i] } else { 1.0 };
+            let ratio = if a.sky_visibility_before[i] > 1e-6 {
+                a.sky_visibility_after[i] / a.sky_visibility_before[i]
+            } else {
+                1.0
+            };
             before[i].map(|x| x * ratio)
         })
         .collect();

@@ -25,16 +25,16 @@ mod score;
 pub use composite::{composite, composite_thesis, ThesisVariant};
 pub use score::{score, Light, Metrics, Pixels, Regions};
 
-use sunsky_io::capture::Capture;
-use sunsky_model::estimator::{estimate, EstimateOptions};
 use crate::renderer::{FrameParams, InsertCapture, InsertObject, InsertRenderer, InsertStats, RenderConfig, Renderer};
-use sunsky_io::scene::{procedural, transform_mesh, Mesh, Scene};
-use sunsky_io::settings::{self, SettingError};
-use sunsky_gpu::vk::VulkanCore;
 use anyhow::{bail, Result};
 use glam::{Mat4, Vec3};
 use std::path::PathBuf;
 use std::sync::Arc;
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::capture::Capture;
+use sunsky_io::scene::{procedural, transform_mesh, Mesh, Scene};
+use sunsky_io::settings::{self, SettingError};
+use sunsky_model::estimator::{estimate, EstimateOptions};
 
 /// Which object to insert.
 #[derive(Clone, Debug)]
@@ -269,8 +269,9 @@ pub fn run_with(
     let (psnr_th, rmse_th) = score(&comp_thesis, &truth, &object_mask, &shadow_mask, peak);
     let (psnr_pi, _) = score(&comp_pi, &truth, &object_mask, &shadow_mask, peak);
     let (psnr_cos, _) = score(&comp_cos, &truth, &object_mask, &shadow_mask, peak);
-    let obj_c = (obj_px > 0)
-        .then(|| (0..n).filter(|&i| object_mask[i]).map(|i| after.sky_visibility_after[i] as f64).sum::<f64>() / obj_px as f64);
+    let obj_c = (obj_px > 0).then(|| {
+        (0..n).filter(|&i| object_mask[i]).map(|i| after.sky_visibility_after[i] as f64).sum::<f64>() / obj_px as f64
+    });
     let metrics = Metrics {
         estimate: Light { la: la_est, ld: ld_est },
         truth: scene.light.to_f64(),

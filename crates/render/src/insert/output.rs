@@ -2,9 +2,9 @@
 //! composite | thesis model | error heat map, with one exposure) and metrics.json.
 
 use super::InsertResult;
-use sunsky_model::colour::srgb_encode;
 use anyhow::Result;
 use std::path::{Path, PathBuf};
+use sunsky_model::colour::srgb_encode;
 
 pub(crate) fn to_srgb8(v: &[[f32; 3]], exposure: f32) -> Vec<[u8; 3]> {
     v.iter().map(|p| p.map(|x| srgb_encode(x * exposure))).collect()

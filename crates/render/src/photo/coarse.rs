@@ -40,7 +40,8 @@ impl CoarseView {
         };
         let bounce = BounceConfig { directions: bounce.directions / 2, res: bounce.res / 2, ..bounce };
         let lights = lights / 2;
-        if config.check().is_err() || bounce.check().is_err() || sunsky_io::settings::lights("lights", lights).is_err() {
+        if config.check().is_err() || bounce.check().is_err() || sunsky_io::settings::lights("lights", lights).is_err()
+        {
             return Ok(None);
         }
         let (capture, orders) = digital_view(core, scene, &config, lights, footprint, Some(bounce))?;
@@ -49,12 +50,7 @@ impl CoarseView {
 
     /// Widens `fit`'s standard errors by its discretization error: the same fit (method,
     /// bounces) of `radiance` on this view (`estimator::add_discretization`).
-    pub fn check(
-        &self,
-        fit: &mut BounceFit,
-        radiance: &[[f32; 3]],
-        opts: &EstimateOptions,
-    ) -> Result<()> {
+    pub fn check(&self, fit: &mut BounceFit, radiance: &[[f32; 3]], opts: &EstimateOptions) -> Result<()> {
         let k = fit.bounces;
         let bounce = match k {
             // No bounces: the view's own columns (the footprint's share, `digital_view`).
@@ -70,4 +66,3 @@ impl CoarseView {
         Ok(())
     }
 }
-

@@ -1,6 +1,7 @@
 //! A photo through its twin: the estimate, the object composited per sample of each pixel's
 //! footprint and box-averaged, and the score against a truth photo.
 
+use super::fit::BounceFit;
 use super::result::{light_of, PhotoInfo, PhotoInsertResult, PhotoMetrics, TruthScore};
 use super::twin::PhotoTwin;
 use crate::insert::{composite, score, Pixels};
@@ -10,7 +11,6 @@ use sunsky_io::estimate_io::Photo;
 use sunsky_model::estimator::Fit;
 use sunsky_model::model::TermImage;
 use sunsky_model::Light;
-use super::fit::BounceFit;
 
 impl PhotoTwin {
     /// The composite per sample of the after view (each sample takes its photo pixel's

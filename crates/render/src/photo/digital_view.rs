@@ -115,7 +115,8 @@ pub fn digital_view_timed(
     if let Some(cfg) = bounce {
         let t1 = std::time::Instant::now();
         let points: Vec<([f32; 3], [f32; 3])> = positions.iter().copied().zip(c.normal.iter().copied()).collect();
-        let mut b = BounceRenderer::new(core.clone(), scene.clone(), cfg, points.len(), None)?;
+        let mut b =
+            BounceRenderer::new_in(core.clone(), scene.clone(), cfg, points.len(), None, config.transients.as_ref())?;
         times.bounce_setup_ms = t1.elapsed().as_secs_f64() * 1e3;
         orders = b.gather_orders(scene.sun_direction, &points)?.iter().map(|l| TermImage::of(l)).collect();
         times.order_ms = b.order_ms().to_vec();
@@ -210,4 +211,3 @@ pub fn digital_view_timed(
     out.terms = Some(own);
     Ok((out, orders, times))
 }
-

@@ -91,4 +91,3 @@ pub fn flag_missing_bounces(ch: sunsky_model::estimator::BounceChoice) -> Estima
     }
     est
 }
-

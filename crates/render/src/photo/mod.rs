@@ -32,7 +32,9 @@ mod twin;
 pub use coarse::CoarseView;
 pub use digital_view::{digital_view, digital_view_timed, ViewTimes};
 pub use fit::{fit_bounces, flag_missing_bounces, BounceChoiceReport, BounceFit};
-pub use options::{BounceSettings, Bounces, Footprint, AUTO_FOOTPRINT, AUTO_FOOTPRINT_PIXELS, AUTO_MAX_BOUNCES, MAX_FOOTPRINT};
+pub use options::{
+    BounceSettings, Bounces, Footprint, AUTO_FOOTPRINT, AUTO_FOOTPRINT_PIXELS, AUTO_MAX_BOUNCES, MAX_FOOTPRINT,
+};
 pub use probe::engine_probe;
 pub use request::{PhotoEstimate, PhotoObject, PhotoRequest};
 pub use result::{light_of, PhotoInfo, PhotoInsertResult, PhotoMetrics, TruthScore};

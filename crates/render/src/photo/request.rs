@@ -20,6 +20,7 @@ use crate::sun_search::{SunSearchMode, SunSearchResult, SunSearchSettings};
 use anyhow::{anyhow, Result};
 use glam::Vec3;
 use std::sync::Arc;
+use sunsky_gpu::transient::TransientPool;
 use sunsky_gpu::vk::VulkanCore;
 use sunsky_io::capture::Capture;
 use sunsky_io::estimate_io::Photo;
@@ -101,16 +102,22 @@ impl PhotoRequest {
         let mut config = self.config.clone();
         config.width = photo.width;
         config.height = photo.height;
+        config.transients = None;
         config.check()?;
         settings::lights("lights", self.lights)?;
         self.bounce.bounces.config(self.bounce.directions, self.bounce.res).check()?;
         Ok(config)
     }
 
-    /// `config_for`, as an error that names the photo's size.
-    fn config_checked(&self, photo: &Photo) -> Result<RenderConfig> {
-        self.config_for(photo)
-            .map_err(|e| anyhow!("{} (the photo is {}x{})", e.for_flag(), photo.width, photo.height))
+    /// `config_for`, as an error that names the photo's size, with one transient pool for
+    /// every renderer of this request (`sunsky_gpu::transient`: the sky's candidates, the sun
+    /// search, the coarse check and the after view make pools of the same descriptions).
+    fn config_checked(&self, core: &Arc<VulkanCore>, photo: &Photo) -> Result<RenderConfig> {
+        let mut config = self
+            .config_for(photo)
+            .map_err(|e| anyhow!("{} (the photo is {}x{})", e.for_flag(), photo.width, photo.height))?;
+        config.transients = Some(TransientPool::new(core.clone()));
+        Ok(config)
     }
 
     /// The sun search, when asked: the scene's sun replaced by the one found where the photo's
@@ -129,8 +136,17 @@ impl PhotoRequest {
         progress("the sun from the photo's shadows");
         let (view, _) = digital_view(core, scene, config, self.lights, footprint, None)?;
         let radiance = photo.estimate_radiance();
-        let found =
-            crate::sun_search::search(core, scene, config, footprint, &view, &radiance, photo.clip_level, &settings, progress)?;
+        let found = crate::sun_search::search(
+            core,
+            scene,
+            config,
+            footprint,
+            &view,
+            &radiance,
+            photo.clip_level,
+            &settings,
+            progress,
+        )?;
         if found.determined {
             scene.sun_direction = Vec3::from(found.direction);
         }
@@ -185,7 +201,7 @@ impl PhotoRequest {
         photo: &Photo,
         progress: &mut dyn FnMut(&str),
     ) -> Result<PhotoEstimate> {
-        let config = self.config_checked(photo)?;
+        let config = self.config_checked(core, photo)?;
         let footprint = self.footprint.resolve(photo.width, photo.height);
         let mut scene = scene.clone();
         let sun_search = self.find_sun(core, &mut scene, &config, footprint, photo, progress)?;
@@ -234,7 +250,7 @@ impl PhotoRequest {
     ) -> Result<PhotoInsertResult> {
         // Before any rendering (`PhotoTwin::insert` checks again, for callers that hold a twin).
         PhotoTwin::check_truth(photo, truth)?;
-        let config = self.config_checked(photo)?;
+        let config = self.config_checked(core, photo)?;
         let settings = self.insert_settings(object, &config);
         settings.check().map_err(|e| anyhow!("{}", e.for_flag()))?;
         let footprint = self.footprint.resolve(photo.width, photo.height);

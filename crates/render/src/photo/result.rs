@@ -83,7 +83,6 @@ pub fn light_of(est: &Estimate) -> (Light, Light) {
     (Light { la, ld }, Light { la: sla, ld: sld })
 }
 
-
 impl PhotoInsertResult {
     /// Writes composite.exr (linear RGB float32, the photo's units), composite.png, compare.png
     /// (photo | composite | truth, if given | error: against the truth, else what the insertion
@@ -111,4 +110,3 @@ impl PhotoInsertResult {
         Ok(files)
     }
 }
-

@@ -10,14 +10,14 @@
 use super::digital_view::digital_view;
 use super::fit::fit_bounces;
 use super::options::{BounceSettings, Bounces};
-use sunsky_io::capture::Capture;
-use sunsky_model::model::TermImage;
-use sunsky_io::scene::Scene;
-use sunsky_model::sky::SkyModel;
-use sunsky_gpu::vk::VulkanCore;
 use anyhow::Result;
 use serde::Serialize;
 use std::sync::Arc;
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::capture::Capture;
+use sunsky_io::scene::Scene;
+use sunsky_model::model::TermImage;
+use sunsky_model::sky::SkyModel;
 
 /// A shaped sky must lower the uniform sky's held-out residual by more than this fraction.
 pub const SKY_MARGIN: f64 = 0.02;

@@ -9,8 +9,8 @@ use super::fit::{fit_bounces, BounceFit};
 use super::options::{BounceSettings, Bounces, MAX_FOOTPRINT};
 use super::sky_choice::{SkyArg, SkyChoiceReport};
 use crate::insert::{check_camera_outside, object_mesh, InsertSettings};
-use crate::sun_search::SunSearchResult;
 use crate::renderer::{BounceConfig, BounceRenderer, FrameParams, InsertCapture, InsertObject, InsertRenderer};
+use crate::sun_search::SunSearchResult;
 use anyhow::{bail, Result};
 use glam::Vec3;
 use std::sync::Arc;
@@ -164,7 +164,7 @@ impl PhotoTwin {
             (vec![], vec![])
         } else {
             progress("bounce light of the after view, without and with the object");
-            after_view_bounces(core, scene, &object, &after_samples, cfg)?
+            after_view_bounces(core, scene, &object, &after_samples, cfg, s.config.transients.as_ref())?
         };
         let (mut before_orders, mut after_orders) = (before_orders, after_orders);
         if let Some((bd, ad)) = &channel_sky {
@@ -279,13 +279,14 @@ fn after_view_bounces(
     object: &InsertObject,
     after: &InsertCapture,
     cfg: BounceConfig,
+    transients: Option<&sunsky_gpu::transient::TransientPool>,
 ) -> Result<(Vec<TermImage>, Vec<TermImage>)> {
     let mut with_object = scene.clone();
     with_object.push_mesh("inserted object", object.mesh.clone(), object.albedo, None);
     let (centre, radius) = with_object.bounding_sphere();
     let points: Vec<([f32; 3], [f32; 3])> = after.position.iter().copied().zip(after.normal.iter().copied()).collect();
     let orders = |object: Option<&InsertObject>| -> Result<Vec<TermImage>> {
-        let mut r = BounceRenderer::new(core.clone(), scene.clone(), cfg, points.len(), object)?;
+        let mut r = BounceRenderer::new_in(core.clone(), scene.clone(), cfg, points.len(), object, transients)?;
         r.set_bounds(centre, radius * 1.02)?;
         Ok(r.gather_orders(scene.sun_direction, &points)?.iter().map(|l| TermImage::of(l)).collect())
     };

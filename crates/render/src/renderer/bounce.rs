@@ -33,20 +33,21 @@
 
 use super::context::{ContextBuilder, RenderContext};
 use super::{RenderConfig, RenderError};
-use sunsky_model::hemisphere::{light_basis, light_basis_weighted, sphere_directions, LightGpu};
+use ash::vk;
+use glam::Vec3;
+use gpu_allocator::MemoryLocation;
+use std::sync::Arc;
 use sunsky_gpu::passes::bounce::{
     BounceInputs, BouncePass, GatherPush, BOUNCE_MAP_FORMAT, MODE_DIRECT, MODE_GATHER, MODE_ITERATE, MODE_PROBE,
 };
-use sunsky_gpu::passes::full_barrier;
+use sunsky_gpu::passes::sync::{Resource, Use};
 use sunsky_gpu::pool::{BufferId, ImageDesc, ImageId};
-use sunsky_io::scene::Scene;
+use sunsky_gpu::transient::TransientPool;
 use sunsky_gpu::vk::VulkanCore;
-use ash::vk;
-use glam::Vec3;
+use sunsky_io::scene::Scene;
 use sunsky_model::engine_light::ProbeSample;
+use sunsky_model::hemisphere::{light_basis, light_basis_weighted, sphere_directions, LightGpu};
 use sunsky_model::model::ColumnTerms;
-use gpu_allocator::MemoryLocation;
-use std::sync::Arc;
 
 /// How the bounce light is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -73,7 +74,6 @@ impl BounceConfig {
         Ok(())
     }
 }
-
 
 /// One piece of a bake, recorded into any command buffer of the device's queue
 /// (`BounceRenderer::record_step`): the real-time loop records a few per frame.
@@ -140,7 +140,20 @@ impl BounceRenderer {
         max_points: usize,
         object: Option<&super::InsertObject>,
     ) -> Result<Self, RenderError> {
-        Self::with_halves(core, scene, cfg, max_points, object, 1)
+        Self::with_halves(core, scene, cfg, max_points, object, 1, None)
+    }
+
+    /// As `new`, its pool's resources taken from and given back to `transients` (photo mode's
+    /// renderers share one: `sunsky_gpu::transient`).
+    pub fn new_in(
+        core: Arc<VulkanCore>,
+        scene: Scene,
+        cfg: BounceConfig,
+        max_points: usize,
+        object: Option<&super::InsertObject>,
+        transients: Option<&TransientPool>,
+    ) -> Result<Self, RenderError> {
+        Self::with_halves(core, scene, cfg, max_points, object, 1, transients)
     }
 
     /// As `new`, with `halves` copies of the gathered buffer (the real-time loop refreshes one
@@ -152,6 +165,7 @@ impl BounceRenderer {
         max_points: usize,
         object: Option<&super::InsertObject>,
         halves: u32,
+        transients: Option<&TransientPool>,
     ) -> Result<Self, RenderError> {
         cfg.check()?;
         let sets = if object.is_some() { 2 } else { 1 };
@@ -169,6 +183,7 @@ impl BounceRenderer {
             shadow_res: 16,
             ref_shadow_res: 16,
             batch_layers: 1,
+            transients: transients.cloned(),
             ..Default::default()
         };
         let mut b = ContextBuilder::new(core, scene, config)?;
@@ -229,7 +244,8 @@ impl BounceRenderer {
             points: pool.buffer(t.points).buffer,
             gathered: pool.buffer(t.gathered).buffer,
         };
-        let scenes: Vec<&sunsky_gpu::gpu_scene::GpuScene> = std::iter::once(&ctx.gpu_scene).chain(&object_scene).collect();
+        let scenes: Vec<&sunsky_gpu::gpu_scene::GpuScene> =
+            std::iter::once(&ctx.gpu_scene).chain(&object_scene).collect();
         let pass = BouncePass::new(ctx.core.clone(), pool, &scenes, &inputs)?;
         let mut me = BounceRenderer {
             pass,
@@ -288,7 +304,6 @@ impl BounceRenderer {
         for k in 1..=self.cfg.bounces {
             let t0 = std::time::Instant::now();
             let cb = self.ctx.ring.begin()?;
-            full_barrier(&self.ctx.core, cb);
             if k == 1 {
                 self.record_step(cb, &BounceStep::Maps { sun_only: false });
                 self.record_step(cb, &BounceStep::Direct { first: 0, count: all, sun_only: false });
@@ -471,7 +486,6 @@ impl BounceRenderer {
     pub fn run_steps(&mut self, steps: &[BounceStep]) -> Result<(), RenderError> {
         self.ctx.ring.wait_all()?;
         let cb = self.ctx.ring.begin()?;
-        full_barrier(&self.ctx.core, cb);
         for s in steps {
             self.record_step(cb, s);
         }
@@ -481,10 +495,50 @@ impl BounceRenderer {
         Ok(())
     }
 
+    /// What `step` reads and writes (`sync::Tracker`): the maps pass writes the maps (reading
+    /// the directions and materials its sets bind); each compute step reads the maps and the
+    /// directions, and the transport buffers and points its mode takes, and writes its output.
+    fn step_uses(&self, step: &BounceStep) -> (Vec<(Resource, Use)>, Vec<(Resource, Use)>) {
+        let (ctx, t) = (&self.ctx, &self.t);
+        let buf = |b: BufferId| Resource::Buffer(ctx.pool.buffer(b).buffer);
+        let transport = |i: u32| match i {
+            0 => t.direct,
+            1 => t.transport_a,
+            _ => t.transport_b,
+        };
+        let compute = vk::PipelineStageFlags::COMPUTE_SHADER;
+        let (read, write) = (Use::ShaderRead(compute), Use::ShaderWrite(compute));
+        let mut reads: Vec<(Resource, Use)> =
+            [t.albedo, t.normal, t.depth].iter().map(|&i| (ctx.image(i), read)).collect();
+        reads.push((buf(t.directions), read));
+        let writes = match *step {
+            BounceStep::Maps { .. } => {
+                let (colour, depth) = (Use::ColourAttachment, Use::DepthAttachment);
+                return (
+                    self.pass.maps_reads().to_vec(),
+                    vec![(ctx.image(t.albedo), colour), (ctx.image(t.normal), colour), (ctx.image(t.depth), depth)],
+                );
+            }
+            BounceStep::Direct { .. } => vec![(buf(t.direct), write), (buf(t.transport_a), write)],
+            BounceStep::Iterate { input, output, .. } => {
+                reads.extend([(buf(t.direct), read), (buf(transport(input)), read)]);
+                vec![(buf(transport(output)), write)]
+            }
+            BounceStep::Gather { input, .. } | BounceStep::Probe { input } => {
+                reads.extend([(buf(transport(input)), read), (buf(t.points), read)]);
+                vec![(buf(t.gathered), write)]
+            }
+        };
+        (reads, writes)
+    }
+
     /// Records `step` into `cb` (a command buffer of the device's queue, recording, outside a
-    /// pass), then a barrier: the next step may read what it wrote.
+    /// pass), after the barrier its uses need after this renderer's earlier steps
+    /// (`step_uses`; the context's tracker).
     pub fn record_step(&self, cb: vk::CommandBuffer, step: &BounceStep) {
         let ctx = &self.ctx;
+        let (reads, writes) = self.step_uses(step);
+        ctx.sync.borrow_mut().pass(&ctx.core, cb, &reads, &writes);
         let (m, r) = (self.cfg.directions, self.cfg.res);
         let ce = ctx.centre_extent();
         let texel = 2.0 * ctx.extent / r as f32;
@@ -533,7 +587,6 @@ impl BounceRenderer {
                 self.pass.record_gather(cb, &push);
             }
         }
-        full_barrier(&ctx.core, cb);
     }
 
     /// The gathered buffer's mapped memory (host-visible: `GpuToCpu`).

@@ -143,7 +143,12 @@ pub(super) struct Captures {
 impl Captures {
     /// The slots `capture` asks for at `w` x `h`, in `pool` (before it freezes): zero-copy
     /// where asked for or `auto` and the device can, else copy (its reason kept).
-    pub(super) fn create(pool: &mut ImagePool, w: u32, h: u32, capture: CaptureSettings) -> Result<Captures, RenderError> {
+    pub(super) fn create(
+        pool: &mut ImagePool,
+        w: u32,
+        h: u32,
+        capture: CaptureSettings,
+    ) -> Result<Captures, RenderError> {
         settings::capture_slots(capture.slots)?;
         // A discrete GPU would render the camera view into system memory over its bus and
         // sample it back from there every capture frame: `auto` copies there (zero-copy is

@@ -15,21 +15,24 @@
 //! before it (they are declared before it in every renderer), after the same wait.
 
 use super::{RenderConfig, RenderError, FRAMES_IN_FLIGHT};
-use sunsky_gpu::gpu_scene::GpuScene;
-use sunsky_model::hemisphere::{hemisphere_directions, light_basis, light_basis_weighted, LightGpu};
-use sunsky_gpu::passes::digital_view::{DigitalViewPass, DigitalViewTargets};
-use sunsky_gpu::passes::fullscreen::FullscreenPush;
-use sunsky_gpu::passes::shadow::ShadowPass;
-use sunsky_gpu::pool::{BufferId, ImagePool, PoolStats};
-use sunsky_gpu::readback::{CommandRing, SubmitError};
-use sunsky_io::scene::{Camera, Scene};
-use sunsky_model::hemisphere::MAX_LIGHTS;
-use sunsky_model::sky::{ShapeChannel, SkyModel};
-use sunsky_gpu::vk::VulkanCore;
 use ash::vk;
 use glam::Vec3;
 use gpu_allocator::MemoryLocation;
+use std::cell::RefCell;
 use std::sync::Arc;
+use sunsky_gpu::gpu_scene::GpuScene;
+use sunsky_gpu::passes::digital_view::{DigitalViewPass, DigitalViewTargets};
+use sunsky_gpu::passes::fullscreen::FullscreenPush;
+use sunsky_gpu::passes::shadow::ShadowPass;
+use sunsky_gpu::passes::sync::{Resource, Tracker, Use};
+use sunsky_gpu::pool::ImageId;
+use sunsky_gpu::pool::{BufferId, ImagePool, PoolStats};
+use sunsky_gpu::readback::{CommandRing, SubmitError};
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::scene::{Camera, Scene};
+use sunsky_model::hemisphere::MAX_LIGHTS;
+use sunsky_model::hemisphere::{hemisphere_directions, light_basis, light_basis_weighted, LightGpu};
+use sunsky_model::sky::{ShapeChannel, SkyModel};
 
 /// The light buffer's layout: record `SUN_INDEX` is the sun, then the digital view's N lights
 /// (from 1), then the camera view's M lights (from 1 + N), and from `FRAME_SUN_BASE` one sun per
@@ -63,7 +66,7 @@ impl ContextBuilder {
             )));
         }
         let budget = config.pool_budget.unwrap_or_else(|| default_budget(&core));
-        let mut pool = ImagePool::new(core.clone(), budget);
+        let mut pool = ImagePool::with_transients(core.clone(), budget, config.transients.clone());
         let mut ring = CommandRing::new(core.clone(), RING_SLOTS)?;
         let lights = pool.create_buffer(
             "light records",
@@ -107,6 +110,7 @@ impl ContextBuilder {
             centre,
             extent: radius * 1.02,
             lights_written: None,
+            sync: RefCell::new(Tracker::new(32)),
         })
     }
 }
@@ -126,6 +130,10 @@ pub struct RenderContext {
     pub(super) extent: f32,
     /// Light-buffer contents last written: (sun, N, M).
     lights_written: Option<(Vec3, u32, u32, SkyModel, ShapeChannel, Vec3)>,
+    /// The barriers of everything recorded with this context but the loop's frames (which
+    /// have a tracker of their own: `Realtime`), from each pass's declared uses
+    /// (`passes::sync`). Its state runs across submissions: the one queue orders them.
+    pub(super) sync: RefCell<Tracker>,
 }
 
 impl RenderContext {
@@ -255,6 +263,22 @@ impl RenderContext {
         self.centre = centre;
         self.extent = extent;
         Ok(())
+    }
+}
+
+impl RenderContext {
+    /// The uses of one pool image, by handle (what `sync::Tracker` keys on).
+    pub(super) fn image(&self, id: sunsky_gpu::pool::ImageId) -> Resource {
+        Resource::Image(self.pool.image(id).image)
+    }
+
+    /// The uses of readback copies (`readback::record_copy`): each image read by a transfer,
+    /// each staging buffer written by one.
+    pub(super) fn copy_uses(&self, copies: &[(ImageId, BufferId)]) -> (Vec<(Resource, Use)>, Vec<(Resource, Use)>) {
+        let reads = copies.iter().map(|&(i, _)| (self.image(i), Use::TransferRead)).collect();
+        let writes =
+            copies.iter().map(|&(_, b)| (Resource::Buffer(self.pool.buffer(b).buffer), Use::TransferWrite)).collect();
+        (reads, writes)
     }
 }
 

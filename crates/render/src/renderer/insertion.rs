@@ -20,20 +20,20 @@
 
 use super::context::{ContextBuilder, RenderContext, SUN_INDEX};
 use super::{FrameParams, RenderConfig, RenderError, Renderer};
-use sunsky_gpu::formats::{Albedo, InsertVisibility, Normal, Position};
-use sunsky_gpu::gpu_scene::GpuScene;
-use sunsky_model::hemisphere::sky_weight;
-use sunsky_gpu::passes::digital_view::{DigitalViewPass, DigitalViewTargets};
-use sunsky_gpu::passes::full_barrier;
-use sunsky_gpu::passes::insertion::{InsertInputs, InsertPush, InsertionPass};
-use sunsky_gpu::passes::shadow::ShadowPath;
-use sunsky_gpu::pool::{ImageDesc, ImageId, Staging, Target};
-use sunsky_gpu::readback::{record_copy, record_host_read_barrier};
-use sunsky_io::scene::{Mesh, Scene, Vertex};
-use sunsky_gpu::vk::VulkanCore;
 use ash::vk;
 use glam::Vec3;
 use std::sync::Arc;
+use sunsky_gpu::formats::{Albedo, InsertVisibility, Normal, Position};
+use sunsky_gpu::gpu_scene::GpuScene;
+use sunsky_gpu::passes::digital_view::{DigitalViewPass, DigitalViewTargets};
+use sunsky_gpu::passes::insertion::{InsertInputs, InsertPush, InsertionPass};
+use sunsky_gpu::passes::shadow::ShadowPath;
+use sunsky_gpu::passes::sync::Use;
+use sunsky_gpu::pool::{ImageDesc, ImageId, Staging, Target};
+use sunsky_gpu::readback::{record_copy, record_host_read_barrier};
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::scene::{Mesh, Scene, Vertex};
+use sunsky_model::hemisphere::sky_weight;
 
 /// Resolution cap of the insertion's cached hemisphere maps (two arrays of N layers; soft sky
 /// shadows need less than the sun).
@@ -247,37 +247,48 @@ impl Insertion {
         let cres = self.t.cache_res;
         let cb = ctx.ring.begin()?;
         let (core, pool) = (ctx.core.clone(), &ctx.pool);
-        full_barrier(&core, cb);
-        // Layer counts include sun maps.
+        let mut sync = ctx.sync.borrow_mut();
+        let depth = Use::DepthAttachment;
+        // Layer counts include sun maps. The maps are independent of each other.
         let sun_changed = self.scene_cache != Some(sun);
         if sun_changed {
+            sync.pass(&core, cb, ctx.shadow.reads(), &[(ctx.image(self.t.scene_sun), depth)]);
             ctx.shadow.record_sun(cb, &ctx.gpu_scene, pool.image(self.t.scene_sun), res, ce, SUN_INDEX);
             stats.scene_map_layers += 1;
         }
         if !self.hemisphere_cached {
+            sync.pass(&core, cb, ctx.shadow.reads(), &[(ctx.image(self.t.scene_maps), depth)]);
             let maps = pool.image(self.t.scene_maps);
             let cost = ctx.shadow.record_batch(cb, &ctx.gpu_scene, maps, cres, ce, 1, self.lights, ShadowPath::Layered);
             stats.scene_map_layers += cost.layers;
         }
         if moved || sun_changed {
+            sync.pass(&core, cb, ctx.shadow.reads(), &[(ctx.image(self.t.object_sun), depth)]);
             ctx.shadow.record_sun(cb, &self.object_scene, pool.image(self.t.object_sun), res, ce, SUN_INDEX);
             stats.object_map_layers += 1;
         }
         if moved {
+            sync.pass(&core, cb, ctx.shadow.reads(), &[(ctx.image(self.t.object_maps), depth)]);
             let maps = pool.image(self.t.object_maps);
             let cost =
                 ctx.shadow.record_batch(cb, &self.object_scene, maps, cres, ce, 1, self.lights, ShadowPath::Layered);
             stats.object_map_layers += cost.layers;
         }
-        full_barrier(&core, cb);
         let targets = DigitalViewTargets {
             albedo: pool.target(self.t.albedo),
             normal: pool.target(self.t.normal),
             position: pool.target(self.t.position),
             depth: pool.image(self.t.depth),
         };
+        let colour = Use::ColourAttachment;
+        let g_buffer = [
+            (ctx.image(self.t.albedo.id()), colour),
+            (ctx.image(self.t.normal.id()), colour),
+            (ctx.image(self.t.position.id()), colour),
+            (ctx.image(self.t.depth), depth),
+        ];
+        sync.pass(&core, cb, &[], &g_buffer);
         ctx.record_view(cb, &self.after_view, &self.combined, &targets, &p.camera);
-        full_barrier(&core, cb);
         let (hemi_offset, hemi_bias) = ctx.shadow_offsets(cres);
         let (sun_offset, sun_bias) = ctx.shadow_offsets(res);
         let push = InsertPush {
@@ -287,9 +298,19 @@ impl Insertion {
             weight: [sky_weight(self.lights), sun_offset, sun_bias, 0.0],
             ..Default::default()
         };
+        let vis = [(ctx.image(self.t.vis0.id()), colour), (ctx.image(self.t.vis1.id()), colour)];
+        sync.pass(&core, cb, self.pass.reads(), &vis);
         self.pass.record(cb, pool.target(self.t.vis0), pool.target(self.t.vis1), &push);
-        full_barrier(&core, cb);
         let t = self.t;
+        let (reads, writes) = ctx.copy_uses(&[
+            (t.albedo.id(), t.staging_albedo.id()),
+            (t.normal.id(), t.staging_normal.id()),
+            (t.position.id(), t.staging_position.id()),
+            (t.vis0.id(), t.staging_vis0.id()),
+            (t.vis1.id(), t.staging_vis1.id()),
+        ]);
+        sync.pass(&core, cb, &reads, &writes);
+        drop(sync);
         record_copy(&core, cb, pool, t.albedo, t.staging_albedo);
         record_copy(&core, cb, pool, t.normal, t.staging_normal);
         record_copy(&core, cb, pool, t.position, t.staging_position);

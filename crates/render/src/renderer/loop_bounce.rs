@@ -29,14 +29,14 @@
 //! Drop: both renderers wait for their own rings; the loop renderer that owns this waits for
 //! its frames before (it drops first).
 
-use sunsky_model::model::ColumnTerms;
 use super::bounce::{BounceConfig, BounceRenderer, BounceStep};
 use super::{InsertObject, RenderError};
-use sunsky_io::scene::Scene;
-use sunsky_gpu::vk::VulkanCore;
 use ash::vk;
 use glam::Vec3;
 use std::sync::Arc;
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::scene::Scene;
+use sunsky_model::model::ColumnTerms;
 
 /// How the loop computes and refreshes its bounce light.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -146,9 +146,9 @@ impl LoopBounce {
         settings.check()?;
         let pixels = width * height;
         let mut s =
-            BounceRenderer::with_halves(core.clone(), scene.clone(), settings.config, pixels as usize, None, 2)?;
+            BounceRenderer::with_halves(core.clone(), scene.clone(), settings.config, pixels as usize, None, 2, None)?;
         let mut o =
-            BounceRenderer::with_halves(core, scene.clone(), settings.config, pixels as usize, Some(object), 2)?;
+            BounceRenderer::with_halves(core, scene.clone(), settings.config, pixels as usize, Some(object), 2, None)?;
         let mut with_object = scene.clone();
         with_object.push_mesh("inserted object", object.mesh.clone(), object.albedo, None);
         let (centre, radius) = with_object.bounding_sphere();
@@ -181,7 +181,8 @@ impl LoopBounce {
     pub(super) fn halves_mapped(&self) -> [*const u8; 2] {
         let base = self.scene.gathered_mapped();
         let half = self.pixels as usize * 32;
-        // SAFETY: the buffer holds two halves of `pixels` records of 32 bytes (`with_halves(.., 2)`).
+        // SAFETY: the buffer holds two halves of `pixels` records of 32 bytes (`with_halves(..,
+        // 2)`).
         [base, unsafe { base.add(half) }]
     }
 

@@ -29,19 +29,19 @@ mod realtime;
 mod views;
 
 pub use bounce::{BounceConfig, BounceRenderer, BounceStep};
+pub use capture_slots::{CaptureMemory, CapturePath, CapturePathChoice, CaptureSettings};
 pub use context::RenderContext;
-pub use params::{FrameParams, FrameStats, RenderConfig, RenderError, FRAMES_IN_FLIGHT};
 pub use insertion::{InsertCapture, InsertObject, InsertRenderer, InsertStats, INSERT_CACHE_RES};
 pub use loop_bounce::{BounceCounters, LoopBounceSettings};
-pub use capture_slots::{CaptureMemory, CapturePath, CapturePathChoice, CaptureSettings};
+pub use params::{FrameParams, FrameStats, RenderConfig, RenderError, FRAMES_IN_FLIGHT};
 pub use realtime::{BounceCache, FrameInputs, LoopFrame, LoopRenderer};
 
-use sunsky_io::capture::Capture;
-use sunsky_gpu::pool::{ImagePool, PoolStats};
-use sunsky_io::scene::Scene;
-use sunsky_gpu::vk::VulkanCore;
 use glam::Vec3;
 use std::sync::Arc;
+use sunsky_gpu::pool::{ImagePool, PoolStats};
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::capture::Capture;
+use sunsky_io::scene::Scene;
 
 /// The digital and camera views of one scene.
 ///

@@ -2,15 +2,16 @@
 //! rendered with (`FrameParams`, free to change every frame), what a frame counted
 //! (`FrameStats`), and how a renderer fails (`RenderError`).
 
+use ash::vk;
 use glam::Vec3;
 use sunsky_gpu::gpu_scene::UploadError;
 use sunsky_gpu::passes::shadow::ShadowPath;
 use sunsky_gpu::pool::PoolError;
 use sunsky_gpu::readback::SubmitError;
+use sunsky_gpu::transient::TransientPool;
 use sunsky_io::scene::{Camera, Scene};
 use sunsky_io::settings::{self, SettingError};
 use sunsky_model::Light;
-use ash::vk;
 
 /// Frames in flight of the real-time loop (its command buffers and per-frame sun records).
 pub const FRAMES_IN_FLIGHT: u32 = 3;
@@ -52,6 +53,9 @@ pub struct RenderConfig {
     /// take under a shaped sky (`ShapeChannel::GreenRedBlue`). Only the estimate's digital view
     /// (`photo::digital_view`) asks: other renderers would carry them unused.
     pub three_channel_sky: bool,
+    /// Take the pool's resources from this cache and give them back at drop (photo mode: its
+    /// renderers share one; `sunsky_gpu::transient`). None: the pool makes and destroys its own.
+    pub transients: Option<TransientPool>,
 }
 
 impl Default for RenderConfig {
@@ -65,6 +69,7 @@ impl Default for RenderConfig {
             pool_budget: None,
             shadow_bias: 1.0,
             three_channel_sky: false,
+            transients: None,
         }
     }
 }
@@ -158,4 +163,3 @@ pub struct FrameStats {
     pub ref_hemisphere_draws: u64,
     pub ref_hemisphere_passes: u64,
 }
-

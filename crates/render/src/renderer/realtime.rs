@@ -34,31 +34,30 @@
 //! Drop (declaration order, after a wait for both rings): the frames' ring, the composite pass,
 //! the capture-surface pass (each through `PassObjects`), then the insert renderer.
 
-use sunsky_model::model::ColumnTerms;
-use sunsky_model::Light;
-use super::capture_slots::{CaptureMemory, CaptureSettings, CapturePathChoice, CaptureSlots, Captures};
+use super::capture_slots::{CaptureMemory, CapturePathChoice, CaptureSettings, CaptureSlots, Captures};
 use super::context::{RenderContext, FRAME_SUN_BASE};
 use super::insertion::{InsertObject, InsertRenderer};
 use super::loop_bounce::{BounceCounters, LoopBounce, LoopBounceSettings};
 use super::views::{DIGITAL, REFERENCE};
 use super::{FrameParams, RenderConfig, RenderError, Renderer, FRAMES_IN_FLIGHT};
-use sunsky_gpu::formats::{Frame, InsertVisibility, Radiance};
-use sunsky_gpu::passes::camera_bounce::{CameraBounceInputs, CameraBouncePass, CameraBouncePush};
-use sunsky_gpu::passes::capture_surface::{CaptureSurfacePass, SurfaceInputs};
-use sunsky_gpu::passes::composite::{CompositeInputs, CompositePass, CompositePush};
-use sunsky_gpu::passes::full_barrier;
-use sunsky_gpu::passes::insertion::InsertPush;
-use sunsky_gpu::passes::sync::{Resource, Tracker, Use};
-use sunsky_gpu::pool::{BufferId, Staging, Target};
-use sunsky_model::Lighting;
-use sunsky_gpu::readback::{record_copy, record_host_read_barrier, CommandRing};
-use sunsky_io::scene::Scene;
-use sunsky_io::settings;
-use sunsky_gpu::vk::{RecordCounts, VulkanCore};
 use ash::vk;
 use glam::Vec3;
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
+use sunsky_gpu::formats::{Frame, InsertVisibility, Radiance};
+use sunsky_gpu::passes::camera_bounce::{CameraBounceInputs, CameraBouncePass, CameraBouncePush};
+use sunsky_gpu::passes::capture_surface::{CaptureSurfacePass, SurfaceInputs};
+use sunsky_gpu::passes::composite::{CompositeInputs, CompositePass, CompositePush};
+use sunsky_gpu::passes::insertion::InsertPush;
+use sunsky_gpu::passes::sync::{Resource, Tracker, Use};
+use sunsky_gpu::pool::{BufferId, Staging, Target};
+use sunsky_gpu::readback::{record_copy, record_host_read_barrier, CommandRing};
+use sunsky_gpu::vk::{RecordCounts, VulkanCore};
+use sunsky_io::scene::Scene;
+use sunsky_io::settings;
+use sunsky_model::model::ColumnTerms;
+use sunsky_model::Light;
+use sunsky_model::Lighting;
 
 pub(super) struct LoopTargets {
     /// This frame's s before/after (xy), for the composite.
@@ -331,6 +330,8 @@ impl LoopRenderer {
     /// with `lights`, `c_ref` with `ref_lights`), the insertion's caches under `light`, and the
     /// static half of every capture.
     pub fn setup(&mut self, light: &Lighting, lights: u32, ref_lights: u32) -> Result<(), RenderError> {
+        // The context's tracker did not see the frames' work (they have their own).
+        self.ctx().sync.borrow_mut().forget();
         let mut p = self.static_params(light, lights, ref_lights);
         // The bounce cache's points: the digital view's positions and normals.
         p.capture = self.bounce.is_some();
@@ -340,7 +341,9 @@ impl LoopRenderer {
         self.bake_bounce(light)?;
         let ctx = &mut self.inserter.renderer.ctx;
         let cb = ctx.ring.begin()?;
-        full_barrier(&ctx.core, cb);
+        let surface = Resource::Buffer(ctx.pool.buffer(self.realtime.t.surface).buffer);
+        let written = [(surface, Use::ShaderWrite(vk::PipelineStageFlags::COMPUTE_SHADER))];
+        ctx.sync.borrow_mut().pass(&ctx.core, cb, self.realtime.surface.reads(), &written);
         self.realtime.surface.record(cb, ctx.config.width, ctx.config.height);
         record_host_read_barrier(&ctx.core, cb);
         ctx.ring.submit(cb)?;
@@ -381,6 +384,8 @@ impl LoopRenderer {
         offset: Vec3,
     ) -> Result<(), RenderError> {
         let p = self.static_params(light, lights, ref_lights);
+        // The context's tracker did not see the frames' work (they have their own).
+        self.ctx().sync.borrow_mut().forget();
         self.inserter.render_insert(&p, offset)?;
         self.bake_bounce(light)?;
         self.realtime.sync.forget();
@@ -451,7 +456,10 @@ impl LoopRenderer {
             return Err(RenderError::Config("render_frame before setup".into()));
         }
         if f.capture_slot.is_some_and(|s| s >= l.t.captures.count) {
-            return Err(RenderError::Config(format!("capture slot out of range (the loop has {})", l.t.captures.count)));
+            return Err(RenderError::Config(format!(
+                "capture slot out of range (the loop has {})",
+                l.t.captures.count
+            )));
         }
         settings::direction("sun_direction", f.light.sun_direction)?;
         let in_flight = self.frames.next_slot() as u32;
@@ -585,8 +593,12 @@ impl LoopRenderer {
             sync.pass(&core, cb, &[(rad, read), (vis, read)], &[(Resource::Buffer(buf), Use::TransferWrite)]);
             let [radiance, sun_shadow] = &l.t.captures.copies[slot as usize];
             // The regions were built for these images' size and lie inside the slot (`Captures::set_rows`).
-            core.cmd_copy_image_to_buffer(cb, pool.target(views.t.radiance).image, buf, radiance);
-            core.cmd_copy_image_to_buffer(cb, pool.target(views.t.sun_shadow).image, buf, sun_shadow);
+            // SAFETY: `cb` is recording outside a pass; the image (GENERAL, TRANSFER_SRC) and
+            // buffer (TRANSFER_DST) are live pool objects and the regions were built to fit both.
+            unsafe { core.cmd_copy_image_to_buffer(cb, pool.target(views.t.radiance).image, buf, radiance) };
+            // SAFETY: `cb` is recording outside a pass; the image (GENERAL, TRANSFER_SRC) and
+            // buffer (TRANSFER_DST) are live pool objects and the regions were built to fit both.
+            unsafe { core.cmd_copy_image_to_buffer(cb, pool.target(views.t.sun_shadow).image, buf, sun_shadow) };
         }
         if f.read_frame {
             let to = Resource::Buffer(pool.buffer(l.t.frame_readback.id()).buffer);
@@ -621,7 +633,12 @@ impl LoopRenderer {
         let staging = self.realtime.t.frame_readback;
         self.realtime.sync.forget();
         let cb = ctx.ring.begin()?;
-        full_barrier(&ctx.core, cb);
+        // After the frames' work, which the context's tracker did not see: a full barrier.
+        let mut sync = ctx.sync.borrow_mut();
+        sync.forget();
+        let (reads, writes) = ctx.copy_uses(&[(image.id(), staging.id())]);
+        sync.pass(&ctx.core, cb, &reads, &writes);
+        drop(sync);
         record_copy(&ctx.core, cb, &ctx.pool, image, staging);
         record_host_read_barrier(&ctx.core, cb);
         ctx.ring.submit(cb)?;

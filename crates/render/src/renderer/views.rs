@@ -23,15 +23,15 @@ use super::context::{ContextBuilder, RenderContext, SUN_INDEX};
 use super::{FrameParams, FrameStats, RenderError};
 use sunsky_io::capture::{Capture, CaptureMeta, Fidelity};
 
+use ash::vk;
 use sunsky_gpu::formats::{Albedo, Normal, Position, Radiance, Visibility};
-use sunsky_model::hemisphere::sky_weight;
 use sunsky_gpu::passes::digital_view::{DigitalViewPass, DigitalViewTargets};
-use sunsky_gpu::passes::full_barrier;
 use sunsky_gpu::passes::fullscreen::{FullscreenInputs, FullscreenPasses};
 use sunsky_gpu::passes::shadow::BatchCost;
+use sunsky_gpu::passes::sync::Use;
 use sunsky_gpu::pool::{ImageDesc, ImageId, Staging, Target};
 use sunsky_gpu::readback::{record_copy, record_host_read_barrier};
-use ash::vk;
+use sunsky_model::hemisphere::sky_weight;
 
 /// Fullscreen descriptor-set slots: the digital view's `s`/`c`, the camera view's `s_ref`/`c_ref`.
 pub(super) const DIGITAL: usize = 0;
@@ -180,15 +180,22 @@ impl Views {
 
         // (1) Digital view: G-buffer, sun map at shadow_res, s.
         let cb = ctx.ring.begin()?;
-        full_barrier(&ctx.core, cb);
         let targets = DigitalViewTargets {
             albedo: ctx.pool.target(t.albedo),
             normal: ctx.pool.target(t.normal),
             position: ctx.pool.target(t.position),
             depth: ctx.pool.image(t.depth),
         };
+        // The G-buffer's material textures were uploaded at set-up (not tracked).
+        let (colour, depth) = (Use::ColourAttachment, Use::DepthAttachment);
+        let g_buffer = [
+            (ctx.image(t.albedo.id()), colour),
+            (ctx.image(t.normal.id()), colour),
+            (ctx.image(t.position.id()), colour),
+            (ctx.image(t.depth), depth),
+        ];
+        ctx.sync.borrow_mut().pass(&ctx.core, cb, &[], &g_buffer);
         ctx.record_view(cb, &self.digital_view, &ctx.gpu_scene, &targets, &p.camera);
-        full_barrier(&ctx.core, cb);
         self.record_sun_and_s(ctx, cb, shadow_res, DIGITAL, t.sun_shadow, p);
         ctx.ring.submit(cb)?;
         done += 1;
@@ -212,7 +219,6 @@ impl Views {
         if p.camera_view {
             // (3) + (4) Camera view at reference fidelity.
             let cb = ctx.ring.begin()?;
-            full_barrier(&ctx.core, cb);
             self.record_sun_and_s(ctx, cb, ref_shadow_res, REFERENCE, t.sun_shadow_ref, p);
             ctx.ring.submit(cb)?;
             done += 1;
@@ -239,11 +245,13 @@ impl Views {
 
         // (5) Camera view radiance and capture copies.
         let cb = ctx.ring.begin()?;
-        full_barrier(&ctx.core, cb);
+        let radiance = [(ctx.image(t.radiance.id()), Use::ColourAttachment)];
         if p.camera_view {
             let push = ctx.fullscreen_push(ref_shadow_res, self.map_res(ctx), p.light.la, p.light.ld, p.sun_direction);
+            ctx.sync.borrow_mut().pass(&ctx.core, cb, self.fullscreen.reads(REFERENCE), &radiance);
             self.fullscreen.record_camera_view(cb, REFERENCE, ctx.pool.target(t.radiance), &push);
         } else {
+            ctx.sync.borrow_mut().pass(&ctx.core, cb, &[], &[(radiance[0].0, Use::TransferWrite)]);
             // No camera view this frame: never hand out the previous frame's radiance.
             let clear = vk::ClearColorValue { float32: [0.0; 4] };
             let image = ctx.pool.target(t.radiance).image;
@@ -259,8 +267,20 @@ impl Views {
                 )
             };
         }
-        full_barrier(&ctx.core, cb);
         if p.capture {
+            let mut copies = vec![
+                (t.radiance.id(), t.staging_radiance.id()),
+                (t.albedo.id(), t.staging_albedo.id()),
+                (t.normal.id(), t.staging_normal.id()),
+                (t.position.id(), t.staging_position.id()),
+                (t.sun_shadow.id(), t.staging_shadow.id()),
+                (t.sky_visibility.id(), t.staging_ambient.id()),
+            ];
+            if let Some(rb) = red_blue {
+                copies.extend([(rb.red.id(), rb.staging_red.id()), (rb.blue.id(), rb.staging_blue.id())]);
+            }
+            let (reads, writes) = ctx.copy_uses(&copies);
+            ctx.sync.borrow_mut().pass(&ctx.core, cb, &reads, &writes);
             let (core, pool) = (&ctx.core, &ctx.pool);
             record_copy(core, cb, pool, t.radiance, t.staging_radiance);
             record_copy(core, cb, pool, t.albedo, t.staging_albedo);
@@ -290,9 +310,9 @@ impl Views {
         ctx.write_light(SUN_INDEX, p.sun_direction.normalize());
         ctx.forget_lights();
         let cb = ctx.ring.begin()?;
-        full_barrier(&ctx.core, cb);
         self.record_sun_and_s(ctx, cb, ctx.config.shadow_res, DIGITAL, self.t.sun_shadow, p);
-        full_barrier(&ctx.core, cb);
+        let (reads, writes) = ctx.copy_uses(&[(self.t.sun_shadow.id(), self.t.staging_shadow.id())]);
+        ctx.sync.borrow_mut().pass(&ctx.core, cb, &reads, &writes);
         record_copy(&ctx.core, cb, &ctx.pool, self.t.sun_shadow, self.t.staging_shadow);
         record_host_read_barrier(&ctx.core, cb);
         ctx.ring.submit(cb)?;
@@ -311,10 +331,12 @@ impl Views {
         p: &FrameParams,
     ) {
         let ce = ctx.centre_extent();
+        let mut sync = ctx.sync.borrow_mut();
+        sync.pass(&ctx.core, cb, ctx.shadow.reads(), &[(ctx.image(self.t.sun_map), Use::DepthAttachment)]);
         ctx.shadow.record_sun(cb, &ctx.gpu_scene, ctx.pool.image(self.t.sun_map), res, ce, SUN_INDEX);
-        full_barrier(&ctx.core, cb);
         let mut push = ctx.fullscreen_push(res, self.map_res(ctx), p.light.la, p.light.ld, p.sun_direction);
         push.batch = [SUN_INDEX, 1, 0, 0];
+        sync.pass(&ctx.core, cb, self.fullscreen.reads(slot), &[(ctx.image(target.id()), Use::ColourAttachment)]);
         self.fullscreen.record_sun_shadow(cb, slot, ctx.pool.target(target), &push);
     }
 
@@ -339,21 +361,32 @@ impl Views {
         let count = (n - b as u32 * batch).min(batch);
         let ce = ctx.centre_extent();
         let cb = ctx.ring.begin()?;
-        full_barrier(&ctx.core, cb);
+        let mut sync = ctx.sync.borrow_mut();
+        sync.pass(&ctx.core, cb, ctx.shadow.reads(), &[(ctx.image(self.t.hemisphere_maps), Use::DepthAttachment)]);
         let maps = ctx.pool.image(self.t.hemisphere_maps);
         let cost = ctx.shadow.record_batch(cb, &ctx.gpu_scene, maps, res, ce, first, count, p.path);
-        full_barrier(&ctx.core, cb);
         let mut push = ctx.fullscreen_push(res, self.map_res(ctx), p.light.la, p.light.ld, p.sun_direction);
         push.batch = [first, count, 0, 0];
         push.weight = [sky_weight(n), 0.0, 0.0, 0.0];
         let pool = &ctx.pool;
+        let colour = Use::ColourAttachment;
         match target.red_blue {
             Some(rb) => {
+                let writes = [
+                    (ctx.image(target.c.id()), colour),
+                    (ctx.image(rb.red.id()), colour),
+                    (ctx.image(rb.blue.id()), colour),
+                ];
+                sync.pass(&ctx.core, cb, self.fullscreen.reads(slot), &writes);
                 let targets = [pool.target(target.c), pool.target(rb.red), pool.target(rb.blue)];
                 self.fullscreen.record_sky_batch_rgb(cb, slot, targets, b == 0, &push);
             }
-            None => self.fullscreen.record_sky_batch(cb, slot, pool.target(target.c), b == 0, &push),
+            None => {
+                sync.pass(&ctx.core, cb, self.fullscreen.reads(slot), &[(ctx.image(target.c.id()), colour)]);
+                self.fullscreen.record_sky_batch(cb, slot, pool.target(target.c), b == 0, &push)
+            }
         }
+        drop(sync);
         ctx.ring.submit(cb)?;
         Ok(cost)
     }

@@ -3,11 +3,10 @@
 //! surface there, for any normal: the probe's own sum within what nine coefficients hold, and
 //! the bounce gather's light at that point facing up and down.
 
-
-use sunsky_testkit::*;
 use glam::Vec3;
 use sunsky_model::engine_light::EngineLight;
 use sunsky_render::renderer::{BounceConfig, BounceRenderer};
+use sunsky_testkit::*;
 
 #[test]
 fn the_probe_sh_gives_the_gathered_bounce_light_and_the_sky_for_any_normal() {

@@ -2,11 +2,10 @@
 //! (`composite.frag` with `model.glsl`), equals the CPU composite (`insert::composite` with
 //! `sunsky_model::model`) on the same inputs, pixel for pixel, object and shadow included.
 
-
-use sunsky_testkit::*;
-use sunsky_render::insert::{composite, sphere_at_spot};
 use sunsky_io::protocol::DayCycle;
+use sunsky_render::insert::{composite, sphere_at_spot};
 use sunsky_render::renderer::{CapturePath, CaptureSettings, LoopFrame, LoopRenderer, RenderConfig};
+use sunsky_testkit::*;
 
 #[test]
 fn gpu_composite_equals_the_cpu_composite_on_the_same_inputs() {
@@ -75,7 +74,8 @@ fn zero_copy_capture_holds_what_the_copy_path_copies() {
     let config = RenderConfig { width: 640, height: 48, shadow_res: 512, ref_shadow_res: 512, ..Default::default() };
     let (n, slots) = (16, 2);
     let light = DayCycle::default().at(100);
-    let estimate = Some(sunsky_model::Light::new([light.light.la[0] * 0.9, light.light.la[1], light.light.la[2]], light.light.ld));
+    let estimate =
+        Some(sunsky_model::Light::new([light.light.la[0] * 0.9, light.light.la[1], light.light.la[2]], light.light.ld));
     let run = |path| {
         let capture = CaptureSettings { slots, path };
         let mut r = LoopRenderer::new(core.clone(), scene.clone(), config.clone(), object.clone(), n, capture, None)

@@ -3,13 +3,12 @@
 //! (status, never a confident wrong number), and robust vs plain on a capture corrupted by an
 //! object missing from the digital view. Radiance the tests write comes from `sunsky_model::model`.
 
-
-use sunsky_testkit::hostile::{synthetic, LA, LD, SUN};
-use sunsky_testkit::*;
 use sunsky_io::capture::Capture;
 use sunsky_model::estimator::{estimate, EstimateInput, EstimateOptions, Fit, Method};
 use sunsky_model::model;
 use sunsky_render::renderer::{FrameParams, Renderer};
+use sunsky_testkit::hostile::{synthetic, LA, LD, SUN};
+use sunsky_testkit::*;
 
 /// The thesis's lighting protocols (shared/reference/thesis-protocols.json): true (La, Ld).
 fn protocols() -> Vec<(String, [f32; 3], [f32; 3])> {
@@ -153,7 +152,8 @@ fn model_radiance(c: &mut Capture, la: [f32; 3], ld: [f32; 3]) {
     let up = model::sun_up(l, glam::Vec3::from(c.meta.up.unwrap_or(model::UP.into())));
     for i in 0..c.radiance.len() {
         let sun = sun_term(c, i, l, up);
-        c.radiance[i] = model::radiance_direct(c.albedo[i], &sunsky_model::Light::new(la, ld), c.sky_visibility[i], sun);
+        c.radiance[i] =
+            model::radiance_direct(c.albedo[i], &sunsky_model::Light::new(la, ld), c.sky_visibility[i], sun);
     }
 }
 
@@ -185,7 +185,12 @@ fn sun_below_horizon_is_degenerate() {
     c.meta.sun_direction = l.into();
     for i in 0..c.radiance.len() {
         let sun = sun_term(&c, i, l, true);
-        c.radiance[i] = model::radiance_direct(c.albedo[i], &sunsky_model::Light::new([0.3; 3], [0.9; 3]), c.sky_visibility[i], sun);
+        c.radiance[i] = model::radiance_direct(
+            c.albedo[i],
+            &sunsky_model::Light::new([0.3; 3], [0.9; 3]),
+            c.sky_visibility[i],
+            sun,
+        );
     }
     for m in [Method::Plain, Method::Robust] {
         let est = estimate(&input(&c), &opts(m)).unwrap();
@@ -326,7 +331,10 @@ fn synth(n: usize, c_range: (f32, f32), wall: bool, noise: f32, seed: u64) -> Sy
         let c = c_range.0 + (c_range.1 - c_range.0) * r.uniform();
         let sun = model::sun_term(sh, model::cos_incidence(nrm.into(), l.into()), model::sun_up(l, model::UP));
         let k = 1.0 + noise * r.normal();
-        s.radiance.push(model::radiance_direct(rho, &sunsky_model::Light::new([0.3, 0.35, 0.4], [1.0, 0.85, 0.8]), c, sun).map(|x| k * x));
+        s.radiance.push(
+            model::radiance_direct(rho, &sunsky_model::Light::new([0.3, 0.35, 0.4], [1.0, 0.85, 0.8]), c, sun)
+                .map(|x| k * x),
+        );
         s.albedo.push(rho);
         s.normal.push(nrm.into());
         s.shadow.push(sh);
@@ -411,7 +419,12 @@ fn robust_never_reports_ok_with_non_finite_errors() {
     // The ground is in shadow now: radiance is sky only there.
     for i in 0..s.radiance.len() {
         if s.normal[i][1] > 0.5 {
-            s.radiance[i] = model::radiance_direct(s.albedo[i], &sunsky_model::Light::new([0.3, 0.35, 0.4], [1.0, 0.85, 0.8]), s.ambient[i], 0.0);
+            s.radiance[i] = model::radiance_direct(
+                s.albedo[i],
+                &sunsky_model::Light::new([0.3, 0.35, 0.4], [1.0, 0.85, 0.8]),
+                s.ambient[i],
+                0.0,
+            );
         }
     }
     let est = estimate(&synth_input(&s), &opts(Method::Robust)).unwrap();

@@ -3,17 +3,18 @@
 //! depend on the number of hemisphere lights, nothing is allocated after warm-up, and the
 //! packed-capture estimator agrees with the slice estimator.
 
-
-use sunsky_testkit::*;
 use std::sync::Arc;
 use std::time::Duration;
-use sunsky_model::estimator::{estimate, estimate_packed, pack_surface, EstimateInput, EstimateOptions, Method, PackedInput};
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::protocol::DayCycle;
+use sunsky_model::estimator::{
+    estimate, estimate_packed, pack_surface, EstimateInput, EstimateOptions, Method, PackedInput,
+};
+use sunsky_model::model;
 use sunsky_render::frame_loop::{CapturePolicy, FrameLoop, LoopSettings};
 use sunsky_render::insert::{object_mesh, ObjectKind};
-use sunsky_model::model;
-use sunsky_io::protocol::DayCycle;
 use sunsky_render::renderer::{CapturePath, InsertObject, RenderConfig};
-use sunsky_gpu::vk::VulkanCore;
+use sunsky_testkit::*;
 
 fn object(scene: &sunsky_io::scene::Scene) -> InsertObject {
     let spot = scene.object.expect("shipped scenes have an [object] spot");
@@ -134,8 +135,12 @@ fn per_frame_work_does_not_grow_with_the_number_of_lights() {
     assert!(r.captures_done > 0);
     assert_eq!(r.recorded.copy_regions, 2 * r.captures_done, "{r:#?}");
     assert_eq!((r.recorded.barriers, r.recorded.full_barriers), (5 * 12 + r.captures_done, 0));
-    let same =
-        |c: sunsky_gpu::vk::RecordCounts| sunsky_gpu::vk::RecordCounts { copy_regions: 0, copy_texels: 0, barriers: 0, ..c };
+    let same = |c: sunsky_gpu::vk::RecordCounts| sunsky_gpu::vk::RecordCounts {
+        copy_regions: 0,
+        copy_texels: 0,
+        barriers: 0,
+        ..c
+    };
     assert_eq!(same(r.recorded), same(costs[1]));
     drop(copied);
     // The bench's baseline: a full barrier wherever a pass needs one. A full barrier orders
@@ -366,7 +371,8 @@ fn temporal_filter_halves_day_cycle_jitter() {
         eprintln!("Ld channel {k}: jitter raw {jr:.5}, filtered {jf:.5} ({:.1}x), resets {:?}", jr / jf, f.resets);
         assert!(jf * 2.0 <= jr, "channel {k}: jitter {jr:.5} -> {jf:.5}");
         let err = |v: &[f64]| {
-            hist.iter().zip(v).map(|(e, x)| (x - lp.light_of(e.frame).light.ld[k] as f64).abs()).sum::<f64>() / v.len() as f64
+            hist.iter().zip(v).map(|(e, x)| (x - lp.light_of(e.frame).light.ld[k] as f64).abs()).sum::<f64>()
+                / v.len() as f64
         };
         assert!(err(&flt) <= 1.2 * err(&raw) + 1e-3, "channel {k}: filtered error {} vs raw {}", err(&flt), err(&raw));
     }

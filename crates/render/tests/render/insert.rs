@@ -2,12 +2,11 @@
 //! shadow ratio leaves untouched pixels bit-exact and darkens the ground under the object, the
 //! sphere under the roof gets less sky, and moving the object re-renders only its maps.
 
-
-use sunsky_testkit::*;
 use glam::Vec3;
 use sunsky_model::estimator::EstimateOptions;
 use sunsky_render::insert::{composite, object_mesh, run, InsertSettings, ObjectKind};
 use sunsky_render::renderer::{FrameParams, InsertObject, InsertRenderer, RenderConfig};
+use sunsky_testkit::*;
 
 fn settings(name: &str, lights: u32) -> (sunsky_io::scene::Scene, InsertSettings) {
     let scene = shipped(name);
@@ -198,7 +197,8 @@ fn moving_the_object_re_renders_only_its_maps_and_matches_a_fresh_render() {
     assert_eq!(moved.is_object, f.is_object);
     for i in 0..f.sky_visibility_after.len() {
         assert!(
-            (moved.sky_visibility_after[i] - f.sky_visibility_after[i]).abs() < 1e-5 && (moved.sun_shadow_after[i] - f.sun_shadow_after[i]).abs() < 1e-5,
+            (moved.sky_visibility_after[i] - f.sky_visibility_after[i]).abs() < 1e-5
+                && (moved.sun_shadow_after[i] - f.sun_shadow_after[i]).abs() < 1e-5,
             "pixel {i}"
         );
     }

@@ -4,16 +4,15 @@
 //! into the frames, never a wait) while the estimate, fitted with the bounce columns of the
 //! frame it came from, keeps recovering the true light.
 
-
-use sunsky_testkit::*;
+use sunsky_io::protocol::DayCycle;
+use sunsky_model::model;
 use sunsky_model::model::TermImage;
 use sunsky_render::frame_loop::{FrameLoop, LoopSettings};
 use sunsky_render::insert::{composite, sphere_at_spot};
-use sunsky_model::model;
-use sunsky_io::protocol::DayCycle;
 use sunsky_render::renderer::{
     BounceConfig, CapturePath, CaptureSettings, LoopBounceSettings, LoopFrame, LoopRenderer, RenderConfig,
 };
+use sunsky_testkit::*;
 
 fn light_bounce() -> LoopBounceSettings {
     LoopBounceSettings {
@@ -75,7 +74,8 @@ fn loop_bounce_light_reaches_the_camera_view_and_the_composite_as_on_the_cpu() {
     for i in 0..direct.radiance.len() {
         for k in 0..3 {
             let b = &scene_b[i];
-            let added = capture_albedo[i][k] * model::INV_PI * (light.light.la[k] * b.sky[k] + light.light.ld[k] * b.sun[k]);
+            let added =
+                capture_albedo[i][k] * model::INV_PI * (light.light.la[k] * b.sky[k] + light.light.ld[k] * b.sun[k]);
             let want = direct.radiance[i][k] + added;
             worst = worst.max((inputs.radiance[i][k] - want).abs() / want.abs().max(1e-3));
             if k == 1 && added > 0.05 * direct.radiance[i][k] {
@@ -91,7 +91,8 @@ fn loop_bounce_light_reaches_the_camera_view_and_the_composite_as_on_the_cpu() {
     after.sun_shadow_before = inputs.sun_shadow_before.clone();
     after.sun_shadow_after = inputs.sun_shadow_after.clone();
     let (bb, ba) = (TermImage::of(&scene_b), TermImage::of(&after_b));
-    let cpu = composite(&inputs.radiance, &after, Some((&bb, &ba)), &sunsky_model::Light::new(la, ld), light.sun_direction);
+    let cpu =
+        composite(&inputs.radiance, &after, Some((&bb, &ba)), &sunsky_model::Light::new(la, ld), light.sun_direction);
     assert_same_composite(&core, &gpu, &cpu, "composite with bounce light");
     // The object changes the bounce light around it (it blocks some, reflects some) and gets
     // bounce light itself.
@@ -108,7 +109,12 @@ fn the_bounce_cache_refreshes_over_frames_without_a_wait_and_the_estimate_stays_
     let scene = shipped("wall_holes");
     let spot = scene.object.unwrap();
     let object = sunsky_render::renderer::InsertObject {
-        mesh: sunsky_render::insert::object_mesh(&sunsky_render::insert::ObjectKind::Sphere, spot.position, spot.radius).unwrap(),
+        mesh: sunsky_render::insert::object_mesh(
+            &sunsky_render::insert::ObjectKind::Sphere,
+            spot.position,
+            spot.radius,
+        )
+        .unwrap(),
         albedo: [0.8; 3],
     };
     let settings = LoopSettings {

@@ -5,16 +5,9 @@
 //! `target/path-traced/`, keyed by the CRC-32 of the twin's files, the tool and its arguments:
 //! a change to the scene, the exporter or the tool renders afresh.
 
-
-
-use sunsky_testkit::*;
 use sunsky_io::capture::read_exr_rgb;
 use sunsky_render::photo::Footprint;
-
-
-
-
-
+use sunsky_testkit::*;
 
 /// Pixels away from silhouettes and sun-shadow edges: in the 5x5 neighbourhood every pixel is
 /// foreground, with the same normal, a depth within 3 %, and the same sun visibility.
@@ -68,7 +61,6 @@ fn downsample(v: &[[f32; 3]], w: u32, h: u32, f: u32) -> Vec<[f32; 3]> {
     out
 }
 
-
 #[test]
 fn direct_only_path_tracing_matches_the_camera_view() {
     let Some(py) = mitsuba() else { return };
@@ -114,7 +106,6 @@ fn direct_only_path_tracing_matches_the_camera_view() {
     }
     assert_clean(&core);
 }
-
 
 fn insert_settings(scene: &sunsky_io::scene::Scene) -> sunsky_render::insert::InsertSettings {
     let spot = scene.object_spot();
@@ -176,7 +167,9 @@ fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
     let mut same = 0;
     for i in 0..noisy.radiance.len() {
         let af = &b.after;
-        let unaffected = !af.is_object[i] && af.sun_shadow_before[i] == af.sun_shadow_after[i] && af.sky_visibility_before[i] == af.sky_visibility_after[i];
+        let unaffected = !af.is_object[i]
+            && af.sun_shadow_before[i] == af.sun_shadow_after[i]
+            && af.sky_visibility_before[i] == af.sky_visibility_after[i];
         if unaffected || af.normal[i] == [0.0; 3] {
             let (c, p) = (b.composite[i], noisy.radiance[i]);
             assert!((0..3).all(|k| c[k].to_bits() == p[k].to_bits()), "pixel {i}: {c:?} is not the photo's {p:?}");
@@ -213,7 +206,10 @@ fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
                 let (b, a) = (&twin.bounce.before[k - 1], &twin.bounce.after[k - 1]);
                 b.sky[j] == a.sky[j] && b.sun[j] == a.sun[j]
             };
-            !t.is_object[j] && t.sun_shadow_before[j] == t.sun_shadow_after[j] && t.sky_visibility_before[j] == t.sky_visibility_after[j] && same_bounce
+            !t.is_object[j]
+                && t.sun_shadow_before[j] == t.sun_shadow_after[j]
+                && t.sky_visibility_before[j] == t.sky_visibility_after[j]
+                && same_bounce
         });
         if unaffected || af.normal[i] == [0.0; 3] {
             let (c, p) = (f.composite[i], noisy.radiance[i]);
@@ -229,14 +225,6 @@ fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
     assert!(blended > 20, "footprint 2: {blended} object pixels differ from the point-sampled composite");
     assert_clean(&core);
 }
-
-
-
-
-
-
-
-
 
 /// The footprint averages the model's columns exactly: from a K x K digital view's averaged
 /// albedo, c, s and normal plus its own `bounce` (the footprint's share), the estimator's
@@ -301,14 +289,13 @@ fn the_footprint_averages_the_models_columns_exactly() {
     assert!(worst_plain > 1e-3, "separate averages already exact ({worst_plain:e}): the test lost its contrast");
 }
 
-
 /// `--sky auto` on sunsky's own camera views: rendered under the Hosek-Wilkie sky (the camera
 /// view's hemisphere lights weighted by each channel's shape), the photo gets that sky and its
 /// light back; rendered under the uniform sky, it keeps the uniform one.
 #[test]
 fn auto_sky_chooses_the_shape_a_photo_was_rendered_under() {
-    use sunsky_render::photo::{BounceSettings, Bounces};
     use sunsky_model::sky::SkyModel;
+    use sunsky_render::photo::{BounceSettings, Bounces};
     let core = core();
     let base = shipped("wall_holes");
     assert_eq!(base.sky, SkyModel::Uniform);
@@ -316,7 +303,8 @@ fn auto_sky_chooses_the_shape_a_photo_was_rendered_under() {
         let scene = sunsky_io::scene::Scene { sky: truth, ..base.clone() };
         // Each channel of the photo rendered under that channel's shape (sunsky's camera
         // view takes one shape for all three: `FrameParams::sky_channel`).
-        let mut r = sunsky_render::renderer::Renderer::new(core.clone(), scene.clone(), config(120, 90, 1024, 1024)).unwrap();
+        let mut r =
+            sunsky_render::renderer::Renderer::new(core.clone(), scene.clone(), config(120, 90, 1024, 1024)).unwrap();
         let mut p = sunsky_render::renderer::FrameParams::from_scene(&scene, 64);
         p.lights = 64;
         let mut radiance = vec![[0.0f32; 3]; 120 * 90];
@@ -326,7 +314,8 @@ fn auto_sky_chooses_the_shape_a_photo_was_rendered_under() {
             radiance.iter_mut().zip(&cap.radiance).for_each(|(o, c)| o[k as usize] = c[k as usize]);
         }
         drop(r);
-        let photo = sunsky_io::estimate_io::Photo { kind: "exr", ..sunsky_io::estimate_io::Photo::linear(120, 90, radiance) };
+        let photo =
+            sunsky_io::estimate_io::Photo { kind: "exr", ..sunsky_io::estimate_io::Photo::linear(120, 90, radiance) };
         let bounce = BounceSettings { bounces: Bounces::Fixed(0), coarse_check: false, ..Default::default() };
         let opts = sunsky_model::estimator::EstimateOptions::default();
         let chosen = sunsky_render::photo::sky_choice::choose_sky(
@@ -357,4 +346,3 @@ fn auto_sky_chooses_the_shape_a_photo_was_rendered_under() {
     }
     assert_clean(&core);
 }
-

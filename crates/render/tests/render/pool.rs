@@ -1,10 +1,9 @@
 //! The image pool: nothing is allocated per frame (500 frames), the pool refuses allocation once
 //! frozen, N = 2048 at 512^2 renders within the budget, and bytes depend on the batch size only.
 
-
-use sunsky_testkit::*;
 use sunsky_gpu::pool::ImageDesc;
 use sunsky_render::renderer::{FrameParams, RenderConfig, Renderer};
+use sunsky_testkit::*;
 
 #[test]
 fn five_hundred_frames_allocate_nothing_after_the_first() {
@@ -115,5 +114,49 @@ fn the_pool_budget_names_the_flags_that_size_what_did_not_fit() {
     cfg.pool_budget = Some(48 << 20);
     let e = over(cfg);
     assert!(e.contains("--shadow-res") && !e.contains("--width"), "{e}");
+    assert_clean(&core);
+}
+
+/// A transient pool (`sunsky_gpu::transient`): renderers made one after another with it take
+/// the first one's resources instead of making their own (no allocation), render the same bits
+/// as a renderer with a pool of its own (what a reused image held before is never read), and
+/// everything is freed when the last handle goes; the validation layer sees nothing wrong
+/// with images that come back in GENERAL layout and move from UNDEFINED again.
+#[test]
+fn renderers_share_a_transient_pool_without_a_new_allocation_or_a_changed_bit() {
+    let core = core();
+    let scene = shipped("wall_holes");
+    let mut p = FrameParams::from_scene(&scene, 16);
+    p.lights = 16;
+    let render = |cfg: RenderConfig, p: &FrameParams| {
+        let mut r = Renderer::new(core.clone(), scene.clone(), cfg).unwrap();
+        r.render_frame(p, &mut |_, _| {}).unwrap();
+        r.read_capture(p)
+    };
+    let own = render(config(64, 48, 256, 256), &p);
+    let transients = sunsky_gpu::transient::TransientPool::new(core.clone());
+    let shared = RenderConfig { transients: Some(transients.clone()), ..config(64, 48, 256, 256) };
+    let first = render(shared.clone(), &p);
+    let (reused_after_first, held) = transients.counts();
+    assert_eq!(reused_after_first, 0, "the first renderer made everything");
+    assert!(held > 10, "and gave it back ({held} resources)");
+    // A second renderer under another sun: every resource comes from the first one.
+    let before = core.allocations_made();
+    let mut other = p.clone();
+    other.sun_direction = glam::Vec3::new(-0.4, 0.7, 0.3).normalize();
+    let moved = render(shared.clone(), &other);
+    assert_eq!(core.allocations_made(), before, "no allocation for the second renderer");
+    assert_eq!(transients.counts().0 as usize, held, "each of its resources was one of the first's");
+    // Then the first sun again, in reused images that hold the other sun's frame: the same bits.
+    let again = render(shared, &p);
+    for (name, a, b) in [("first", &own, &first), ("again", &own, &again)] {
+        assert_eq!(a.radiance, b.radiance, "{name}: radiance");
+        assert_eq!(a.sky_visibility, b.sky_visibility, "{name}: c");
+        assert_eq!(a.sun_shadow, b.sun_shadow, "{name}: s");
+        assert_eq!(a.albedo, b.albedo, "{name}: albedo");
+    }
+    assert_ne!(moved.sun_shadow, own.sun_shadow, "the second renderer rendered its own sun");
+    drop(transients);
+    assert_eq!(core.allocator_totals().0, 0, "the last handle freed everything");
     assert_clean(&core);
 }

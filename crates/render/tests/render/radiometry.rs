@@ -3,10 +3,9 @@
 //! a white unoccluded horizontal pixel has radiance (La + Ld max(0, l.up)) / pi; normals are unit;
 //! sun shadow is 0 behind an occluder and 1 in the open.
 
-
-use sunsky_testkit::*;
 use glam::Vec3;
 use std::f32::consts::PI;
+use sunsky_testkit::*;
 
 const OPEN_GROUND: &str = r#"
 [camera]
@@ -142,7 +141,11 @@ translate = [0.0, 1.0, 0.0]
     }
     // The shadowed ground still sees most of the sky; the camera radiance is sky light only there.
     let i = cap.index(shadowed.0, shadowed.1);
-    assert!(cap.sky_visibility[i] > 0.8 && cap.sky_visibility[i] < 0.995, "c in the pole's shadow: {}", cap.sky_visibility[i]);
+    assert!(
+        cap.sky_visibility[i] > 0.8 && cap.sky_visibility[i] < 0.995,
+        "c in the pole's shadow: {}",
+        cap.sky_visibility[i]
+    );
     assert_clean(&core);
 }
 

@@ -1,10 +1,9 @@
 //! Sky visibility: converges as N grows; the layered and per-layer shadow paths give identical
 //! textures; in the layered path draws and submissions do not grow with N within a batch.
 
-
-use sunsky_testkit::*;
 use sunsky_gpu::passes::shadow::ShadowPath;
 use sunsky_render::renderer::{FrameParams, RenderConfig, Renderer};
+use sunsky_testkit::*;
 
 fn mean_abs(a: &[f32], b: &[f32], fg: &[bool]) -> f64 {
     let (mut s, mut n) = (0.0f64, 0usize);
@@ -30,8 +29,10 @@ fn sky_visibility_converges_as_lights_grow() {
     };
     let reference = run(2048);
     let fg: Vec<bool> = (0..reference.sky_visibility.len()).map(|i| reference.is_foreground(i)).collect();
-    let errors: Vec<(u32, f64)> =
-        [16u32, 64, 256, 1024].iter().map(|&n| (n, mean_abs(&run(n).sky_visibility, &reference.sky_visibility, &fg))).collect();
+    let errors: Vec<(u32, f64)> = [16u32, 64, 256, 1024]
+        .iter()
+        .map(|&n| (n, mean_abs(&run(n).sky_visibility, &reference.sky_visibility, &fg)))
+        .collect();
     eprintln!("mean |c_N - c_2048| over foreground: {errors:?}");
     for w in errors.windows(2) {
         assert!(
