@@ -27,5 +27,7 @@ void main() {
     vec3 rho = texelFetch(sampler2D(albedo_img, nearest), px, 0).rgb;
     uint k = pc.at.x + uint(px.y) * pc.at.y + uint(px.x);
     vec3 sun = pc.at.z != 0u ? bounce[2u * k + 1u].rgb : vec3(0.0);
-    out_radiance = vec4(rho * INV_PI * (pc.la.rgb * bounce[2u * k].rgb + pc.ld.rgb * sun), 0.0);
+    // The model's bounce part alone (its columns' terms, c and the sun term 0): added by
+    // blending onto camera_view.frag's direct light.
+    out_radiance = vec4(model_radiance(rho, pc.la.rgb, pc.ld.rgb, Columns(bounce[2u * k].rgb, sun)), 0.0);
 }

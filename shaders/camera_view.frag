@@ -15,5 +15,5 @@ void main() {
     vec3 rho = FETCH(albedo_img, px).rgb;
     float s = FETCH(sun_shadow_img, px).r;
     float c = FETCH(sky_visibility_img, px).r;
-    out_radiance = vec4(model_radiance(rho, pc.la.rgb, pc.ld.rgb, c, sun_term(s, nrm.xyz, pc.sun_dir.xyz)), 1.0);
+    out_radiance = vec4(model_radiance(rho, pc.la.rgb, pc.ld.rgb, columns_direct(c, sun_term(s, nrm.xyz, pc.sun_dir.xyz))), 1.0);
 }

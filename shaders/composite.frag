@@ -3,7 +3,7 @@
 #include "model.glsl"
 // Real-time composite of the inserted object into the camera view with the newest estimate
 // (La, Ld): the same rule as insert::composite on the CPU (both from the model: model.glsl and
-// src/model.rs).
+// crates/model/src/model.rs).
 //   object pixels: rho/pi (La c_after + Ld s_after max(0, n.l))
 //   scene pixels:  camera radiance * E_after / E_before, E = La c + Ld s max(0, n.l)
 //                  (where E_before ~ 0: add rho/pi (E_after - E_before))
@@ -39,8 +39,8 @@ void main() {
     vec2 c = FETCH(sky_vis_img, px).zw;
     vec2 s = FETCH(sun_vis_img, px).xy;
     float sun_after = sun_term(s.y, nrm.xyz, pc.sun_dir.xyz);
-    // Bounce light per unit La and Ld, after and before (zero without: E is then bit for bit
-    // La c + Ld sun). The order of operations is insert::composite_bounce's.
+    // Bounce light per unit La and Ld, after and before: the column terms (zero without: E is
+    // then bit for bit La c + Ld sun). The order of operations is insert::composite's.
     vec3 sky_a = vec3(0.0), sun_a = vec3(0.0), sky_b = vec3(0.0), sun_b = vec3(0.0);
     if (pc.bounce.x != 0u) {
         uint k = pc.bounce.y + uint(px.y) * pc.bounce.z + uint(px.x);
@@ -51,8 +51,10 @@ void main() {
             sun_b = bounce_before[2u * k + 1u].rgb;
         }
     }
-    vec3 ea = pc.la.rgb * (c.y + sky_a) + pc.ld.rgb * (sun_after + sun_a);
-    if (alb.w > 1.5) { out_frame = vec4(alb.rgb * INV_PI * ea, 1.0); return; }
-    vec3 eb = pc.la.rgb * (c.x + sky_b) + pc.ld.rgb * (sun_term(s.x, nrm.xyz, pc.sun_dir.xyz) + sun_b);
+    Columns after = columns_with_terms(c.y, sun_after, sky_a, sun_a);
+    if (alb.w > 1.5) { out_frame = vec4(model_radiance(alb.rgb, pc.la.rgb, pc.ld.rgb, after), 1.0); return; }
+    Columns before_cols = columns_with_terms(c.x, sun_term(s.x, nrm.xyz, pc.sun_dir.xyz), sky_b, sun_b);
+    vec3 ea = irradiance(pc.la.rgb, pc.ld.rgb, after);
+    vec3 eb = irradiance(pc.la.rgb, pc.ld.rgb, before_cols);
     out_frame = vec4(composite_scene(before, alb.rgb, eb, ea, pc.sun_dir.w), 1.0);
 }

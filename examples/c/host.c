@@ -32,6 +32,8 @@ static SunskyImage image(const float *data, uint32_t format) {
 }
 
 int main(int argc, char **argv) {
+    /* The library loaded is the one this host was built against. */
+    expect(sunsky_abi_version() == SUNSKY_ABI_VERSION, "the library's ABI version is the header's");
     const float la[3] = {0.3f, 0.35f, 0.4f}, ld[3] = {1.0f, 0.85f, 0.8f};
     const float pi = 3.14159265f;
     /* RGBA albedo and normals (the fourth float ignored), RGB radiance, one float s and c. */

@@ -40,24 +40,79 @@ pub fn texel_bytes(format: vk::Format) -> u64 {
     }
 }
 
-/// The table: what each target holds. Targets are linear f32 throughout (the thesis's 8-bit
-/// textures were one of its faults); 8 bits only at explicit I/O edges.
-///
-/// Digital view albedo: linear rgb; w 1 on the scene, 2 on an inserted object, 0 on background.
-pub type Albedo = [f32; 4];
-/// World-space unit normal; w 1 on foreground, 0 on background.
-pub type Normal = [f32; 4];
-/// World position; w the view depth along the camera axis.
-pub type Position = [f32; 4];
-/// A visibility: the sun shadow `s` or the sky visibility `c` (additively blended by batches).
-pub type Visibility = f32;
-/// Camera-view radiance, linear rgb (a = 1).
-pub type Radiance = [f32; 4];
-/// The insertion's visibilities: (s_before, s_after, c_before, c_after), and the thesis's
-/// cosine-free sky term (c'_before, c'_after, 0, 0).
-pub type InsertVisibility = [f32; 4];
-/// The real-time loop's composited frame, linear rgb (a = 1).
-pub type Frame = [f32; 4];
+/// A texel type of its own for each kind of target (a newtype over its layout): a
+/// `Target<Normal>` cannot be handed where a `Target<Albedo>` is read, nor a sun shadow where a
+/// sky visibility is, though their formats are one.
+macro_rules! texel {
+    ($(#[$doc:meta])* $name:ident($inner:ty) = $format:expr) => {
+        $(#[$doc])*
+        #[repr(transparent)]
+        #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+        pub struct $name(pub $inner);
+
+        impl Texel for $name {
+            const FORMAT: vk::Format = $format;
+        }
+    };
+}
+
+/// The four floats of an RGBA32F texel type, and its rgb.
+pub trait Rgba: Copy {
+    fn rgba(self) -> [f32; 4];
+    fn rgb(self) -> [f32; 3] {
+        let [r, g, b, _] = self.rgba();
+        [r, g, b]
+    }
+}
+
+macro_rules! rgba {
+    ($($name:ident),*) => {
+        $(impl Rgba for $name {
+            fn rgba(self) -> [f32; 4] {
+                self.0
+            }
+        })*
+    };
+}
+
+// The table: what each target holds. Targets are linear f32 throughout (the thesis's 8-bit
+// textures were one of its faults); 8 bits only at explicit I/O edges.
+texel!(
+    /// Digital view albedo: linear rgb; w 1 on the scene, 2 on an inserted object, 0 on background.
+    Albedo([f32; 4]) = vk::Format::R32G32B32A32_SFLOAT
+);
+texel!(
+    /// World-space unit normal; w 1 on foreground, 0 on background.
+    Normal([f32; 4]) = vk::Format::R32G32B32A32_SFLOAT
+);
+texel!(
+    /// World position; w the view depth along the camera axis.
+    Position([f32; 4]) = vk::Format::R32G32B32A32_SFLOAT
+);
+texel!(
+    /// The sun shadow `s`.
+    SunShadow(f32) = vk::Format::R32_SFLOAT
+);
+texel!(
+    /// The sky visibility `c` (additively blended by batches of hemisphere lights).
+    SkyVisibility(f32) = vk::Format::R32_SFLOAT
+);
+texel!(
+    /// Camera-view radiance, linear rgb (a = 1).
+    Radiance([f32; 4]) = vk::Format::R32G32B32A32_SFLOAT
+);
+texel!(
+    /// The insertion's visibilities: (s_before, s_after, c_before, c_after), and the thesis's
+    /// cosine-free sky term (c'_before, c'_after, 0, 0).
+    InsertVisibility([f32; 4]) = vk::Format::R32G32B32A32_SFLOAT
+);
+texel!(
+    /// The real-time loop's composited frame, linear rgb (a = 1).
+    Frame([f32; 4]) = vk::Format::R32G32B32A32_SFLOAT
+);
+
+rgba!(Albedo, Normal, Position, Radiance, InsertVisibility, Frame);
+
 /// Material textures: linear RGBA as half-float bits (`half::f16::to_bits`).
 pub type Material = [u16; 4];
 
@@ -78,7 +133,7 @@ pub const DEPTH: vk::Format = vk::Format::D32_SFLOAT;
 pub type Surface = [f32; 8];
 
 /// Bytes per pixel of one loop capture slot: the radiance, then `s`.
-pub const CAPTURE_BYTES_PER_PIXEL: u64 = <Radiance as Texel>::BYTES + <Visibility as Texel>::BYTES;
+pub const CAPTURE_BYTES_PER_PIXEL: u64 = <Radiance as Texel>::BYTES + <SunShadow as Texel>::BYTES;
 
 /// Vertex attributes of `scene::Vertex` (position, normal, uv), at these byte offsets.
 pub const VERTEX_ATTRIBUTES: [(vk::Format, u32); 3] =
@@ -86,7 +141,11 @@ pub const VERTEX_ATTRIBUTES: [(vk::Format, u32); 3] =
 
 /// What a device must support for these formats, checked before it is picked (`vk::unsuitable`).
 pub const REQUIRED: [(vk::Format, vk::FormatFeatureFlags, &str); 4] = [
-    (<Visibility as Texel>::FORMAT, vk::FormatFeatureFlags::COLOR_ATTACHMENT_BLEND, "additive blending on R32_SFLOAT"),
+    (
+        <SkyVisibility as Texel>::FORMAT,
+        vk::FormatFeatureFlags::COLOR_ATTACHMENT_BLEND,
+        "additive blending on R32_SFLOAT",
+    ),
     // Blending: the real-time loop adds its bounce light onto the camera view.
     (
         <Radiance as Texel>::FORMAT,
@@ -134,14 +193,15 @@ mod tests {
         check::<Albedo>();
         check::<Normal>();
         check::<Position>();
-        check::<Visibility>();
+        check::<SunShadow>();
+        check::<SkyVisibility>();
         check::<Radiance>();
         check::<InsertVisibility>();
         check::<Frame>();
         check::<Material>();
         assert_eq!(CAPTURE_BYTES_PER_PIXEL, 20);
         assert_eq!(texel_bytes(<Radiance as Texel>::FORMAT), 16);
-        assert_eq!(texel_bytes(<Visibility as Texel>::FORMAT), 4);
+        assert_eq!(texel_bytes(<SunShadow as Texel>::FORMAT), 4);
         assert_eq!(texel_bytes(<Material as Texel>::FORMAT), 8);
         assert_eq!(texel_bytes(DEPTH), 0);
         assert_eq!(std::mem::size_of::<Surface>(), 32);

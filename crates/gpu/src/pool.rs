@@ -202,6 +202,15 @@ pub struct Staging<T> {
     _texel: std::marker::PhantomData<fn() -> T>,
 }
 
+impl<T: Texel> Staging<T> {
+    /// The same buffer read as texels of `U`, a type of the same format (the loop's frame
+    /// readback takes any RGBA32F target of the frame's size).
+    pub fn of_same_format<U: Texel>(self) -> Staging<U> {
+        assert_eq!(T::FORMAT, U::FORMAT, "a staging buffer keeps its format");
+        Staging { id: self.id, texels: self.texels, _texel: std::marker::PhantomData }
+    }
+}
+
 impl<T> Staging<T> {
     pub fn id(&self) -> BufferId {
         self.id

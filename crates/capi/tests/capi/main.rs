@@ -465,3 +465,102 @@ fn photo_composite_writes_into_the_callers_buffer() {
         assert_eq!(sunsky_context_destroy(ctx), SUNSKY_OK);
     }
 }
+
+/// Photo mode's estimate through the ABI is the library's `PhotoRequest::estimate` on the same
+/// request, to the bit: the sun search (refine, from the scene's sun), the sky named
+/// (Hosek-Wilkie at turbidity 3), the bounces and the footprint fixed. The search finds the
+/// sun the photo was rendered under, and the result says so; bad request fields are refused
+/// by name.
+#[test]
+fn photo_estimate_is_the_librarys_photo_request() {
+    let (w, h) = (96u32, 72u32);
+    let scene = sunsky_testkit::shipped("wall_holes");
+    let core = sunsky_testkit::core();
+    let (_, photo) = sunsky_testkit::own_photo(&core, &scene, w, h);
+    let request = SunskyPhotoRequest {
+        lights: 64,
+        shadow_res: 512,
+        footprint: 1,
+        bounces: 0,
+        sky: SUNSKY_SKY_HOSEK_WILKIE,
+        turbidity: 3.0,
+        sun_search: SUNSKY_SUN_SEARCH_REFINE,
+        robust: 1,
+        coarse_check: 0,
+    };
+    let library = sunsky_render::photo::PhotoRequest {
+        config: sunsky_render::renderer::RenderConfig {
+            shadow_res: 512,
+            ref_shadow_res: 512,
+            ..sunsky_render::photo::PhotoRequest::default().config
+        },
+        lights: 64,
+        footprint: sunsky_render::photo::Footprint::Samples(1),
+        bounce: sunsky_render::photo::BounceSettings {
+            bounces: sunsky_render::photo::Bounces::Fixed(0),
+            coarse_check: false,
+            ..Default::default()
+        },
+        sky: sunsky_render::photo::sky_choice::SkyArg::Model(sunsky_model::sky::SkyModel::HosekWilkie {
+            turbidity: 3.0,
+        }),
+        sun_search: Some(sunsky_render::sun_search::SunSearchMode::Refine),
+        estimate: Default::default(),
+    };
+    let want = library.estimate(&core, &scene, &photo, &mut |_| {}).expect("the library's estimate");
+    let mut rgb: Vec<f32> = photo.radiance.iter().flatten().copied().collect();
+    let image = SunskyImage {
+        data: rgb.as_mut_ptr().cast(),
+        width: w,
+        height: h,
+        stride_bytes: w as usize * 12,
+        format: SUNSKY_FORMAT_RGB32F,
+    };
+    // SAFETY: every pointer is null or points to a live local of the documented size; the
+    // image's rows lie inside `rgb`; handles come from the ABI.
+    unsafe {
+        let ctx = new_context();
+        let mut sc = std::ptr::null_mut();
+        let path = cstring(&format!("{}/scenes/wall_holes.toml", sunsky_testkit::repo().display()));
+        assert_eq!(sunsky_scene_load(path.as_ptr(), &mut sc), SUNSKY_OK, "{}", last_error());
+        let mut out = std::mem::MaybeUninit::<SunskyPhotoEstimate>::uninit();
+        let call =
+            |r: &SunskyPhotoRequest, out: *mut SunskyPhotoEstimate| sunsky_photo_estimate(ctx, sc, r, &image, out);
+        for (bad, needle) in [
+            (SunskyPhotoRequest { sky: 9, ..request }, "request.sky 9"),
+            (SunskyPhotoRequest { sun_search: 7, ..request }, "request.sun_search 7"),
+            (SunskyPhotoRequest { turbidity: 0.5, ..request }, "request.turbidity"),
+            (SunskyPhotoRequest { lights: 0, ..request }, "request.lights"),
+            (SunskyPhotoRequest { shadow_res: 8, ..request }, "request.shadow_res"),
+            (SunskyPhotoRequest { coarse_check: 2, ..request }, "request.coarse_check"),
+        ] {
+            assert_eq!(call(&bad, out.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT, "{needle}");
+            assert!(last_error().contains(needle), "{needle}: {}", last_error());
+        }
+        assert_eq!(
+            sunsky_photo_estimate(ctx, sc, &request, std::ptr::null(), out.as_mut_ptr()),
+            SUNSKY_ERROR_NULL_POINTER
+        );
+        assert_eq!(call(&request, out.as_mut_ptr()), SUNSKY_OK, "{}", last_error());
+        let got = out.assume_init();
+        let f = |v: Option<f64>| v.map_or(f32::NAN, |x| x as f32);
+        for k in 0..3 {
+            assert_eq!(got.estimate.la[k].to_bits(), f(want.estimate.channels[k].la).to_bits(), "La {k}");
+            assert_eq!(got.estimate.ld[k].to_bits(), f(want.estimate.channels[k].ld).to_bits(), "Ld {k}");
+        }
+        assert_eq!(got.sun_direction, want.scene.sun_direction.to_array(), "the sun the estimate used");
+        assert_eq!((got.sky, got.turbidity, got.bounces, got.footprint), (SUNSKY_SKY_HOSEK_WILKIE, 3.0, 0, 1));
+        let search = want.sun_search.as_ref().expect("a sun search ran");
+        assert_eq!(got.sun_determined, search.determined as i32);
+        assert!(got.sun_determined == 1, "the photo's own sun is there to find: {search:?}");
+        let off = glam::Vec3::from(got.sun_direction).angle_between(scene.sun_direction).to_degrees();
+        assert!(off < 1.0, "found {off:.2} degrees from the sun the photo was rendered under");
+        assert!(got.sun_uncertainty_deg.is_finite() && got.sun_uncertainty_deg < 3.0, "{got:?}");
+        assert_eq!(sunsky_scene_destroy(sc), SUNSKY_OK);
+        let mut errors = 0u64;
+        assert_eq!(sunsky_context_validation_errors(ctx, &mut errors), SUNSKY_OK);
+        assert_eq!(errors, 0);
+        assert_eq!(sunsky_context_destroy(ctx), SUNSKY_OK);
+    }
+    sunsky_testkit::assert_clean(&core);
+}

@@ -8,7 +8,7 @@
 //! `s`/`c` and the camera view's reference `s`/`c`).
 
 use super::{Binding, PassObjects, SamplerKind};
-use crate::formats::{Radiance, Texel, Visibility};
+use crate::formats::{Radiance, SkyVisibility, Texel};
 use crate::pool::PoolImage;
 use crate::vk::VulkanCore;
 use ash::vk;
@@ -83,7 +83,7 @@ impl FullscreenPasses {
         o.sets(frag, &[img, img, img, img, img, buf, img, img, smp, smp], &sets)?;
         o.layout(frag, std::mem::size_of::<FullscreenPush>())?;
         // In the order SUN_SHADOW, SKY_VISIBILITY, CAMERA_VIEW, SKY_VISIBILITY_RGB.
-        let vis = <Visibility as Texel>::FORMAT;
+        let vis = <SkyVisibility as Texel>::FORMAT; // s and c alike
         o.fullscreen_pipeline(crate::shaders::SUN_SHADOW_FRAG.1, &[vis], false)?;
         o.fullscreen_pipeline(crate::shaders::SKY_VISIBILITY_FRAG.1, &[vis], true)?;
         o.fullscreen_pipeline(crate::shaders::CAMERA_VIEW_FRAG.1, &[<Radiance as Texel>::FORMAT], false)?;

@@ -6,7 +6,7 @@
 use super::RenderError;
 use ash::vk;
 use gpu_allocator::MemoryLocation;
-use sunsky_gpu::formats::{Radiance, Texel, Visibility, CAPTURE_BYTES_PER_PIXEL};
+use sunsky_gpu::formats::{Radiance, SunShadow, Texel, CAPTURE_BYTES_PER_PIXEL};
 use sunsky_gpu::pool::{BufferId, ImagePool, PoolError, Target};
 use sunsky_gpu::readback::rows_region;
 use sunsky_io::settings;
@@ -56,7 +56,7 @@ pub struct CapturePathChoice {
 pub(super) enum CaptureSlots {
     /// Per slot, the camera view's radiance and the digital view's `s`, linear and
     /// host-visible: a capture frame renders into them, the worker reads them in place.
-    ZeroCopy { radiance: Vec<Target<Radiance>>, sun_shadow: Vec<Target<Visibility>> },
+    ZeroCopy { radiance: Vec<Target<Radiance>>, sun_shadow: Vec<Target<SunShadow>> },
     /// One staging buffer: per slot the radiance, then `s` (`CAPTURE_BYTES_PER_PIXEL` per
     /// pixel), copied from the views' targets.
     Copy { packed: BufferId, slot_bytes: u64 },
@@ -71,7 +71,7 @@ fn zero_copy_slots(
     h: u32,
     slots: u32,
 ) -> Result<Result<CaptureSlots, String>, RenderError> {
-    for desc in [ImagePool::host_target_desc::<Radiance>(w, h), ImagePool::host_target_desc::<Visibility>(w, h)] {
+    for desc in [ImagePool::host_target_desc::<Radiance>(w, h), ImagePool::host_target_desc::<SunShadow>(w, h)] {
         if let Err(reason) = pool.host_target_support(&desc) {
             return Ok(Err(reason));
         }
@@ -79,7 +79,7 @@ fn zero_copy_slots(
     let (mut radiance, mut sun_shadow) = (Vec::new(), Vec::new());
     for k in 0..slots {
         let made =
-            pool.create_host_target::<Visibility>(&format!("capture slot {k}: s (zero-copy)"), w, h).and_then(|s| {
+            pool.create_host_target::<SunShadow>(&format!("capture slot {k}: s (zero-copy)"), w, h).and_then(|s| {
                 Ok((s, pool.create_host_target::<Radiance>(&format!("capture slot {k}: radiance (zero-copy)"), w, h)?))
             });
         match made {
@@ -120,7 +120,7 @@ pub struct CaptureMemory {
     pub surface: *const u8,
     /// `pixels` x `formats::Radiance`.
     pub radiance: *const u8,
-    /// `pixels` x `formats::Visibility`.
+    /// `pixels` x `formats::SunShadow`.
     pub sun_shadow: *const u8,
     /// With bounce light, the two halves of the bounce cache at the digital view's pixels:
     /// `pixels` x (sky RGBA, sun RGBA) as f32 each. A capture reads the half its frame read
@@ -189,7 +189,7 @@ impl Captures {
 
     fn set_copies(&mut self, (w, h): (u32, u32), step: u32) {
         let px = w as u64 * h as u64;
-        let (rad, vis) = (<Radiance as Texel>::BYTES, <Visibility as Texel>::BYTES);
+        let (rad, vis) = (<Radiance as Texel>::BYTES, <SunShadow as Texel>::BYTES);
         self.copies = match self.slots {
             CaptureSlots::Copy { slot_bytes, .. } => (0..self.count as u64)
                 .map(|slot| {
@@ -222,10 +222,10 @@ impl Captures {
         for slot in bytes.chunks_exact_mut(slot_bytes) {
             let (radiance, shadow) = slot.split_at_mut(<Radiance as Texel>::BYTES as usize * px);
             let radiance: &mut [Radiance] = bytemuck::cast_slice_mut(radiance);
-            let shadow: &mut [Visibility] = bytemuck::cast_slice_mut(shadow);
+            let shadow: &mut [SunShadow] = bytemuck::cast_slice_mut(shadow);
             for y in (0..h as usize).filter(|&y| !copied[y]) {
-                radiance[w * y..w * (y + 1)].fill([f32::NAN; 4]);
-                shadow[w * y..w * (y + 1)].fill(f32::NAN);
+                radiance[w * y..w * (y + 1)].fill(Radiance([f32::NAN; 4]));
+                shadow[w * y..w * (y + 1)].fill(SunShadow(f32::NAN));
             }
         }
         Ok(())

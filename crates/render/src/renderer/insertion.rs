@@ -23,7 +23,7 @@ use super::{FrameParams, RenderConfig, RenderError, Renderer};
 use ash::vk;
 use glam::Vec3;
 use std::sync::Arc;
-use sunsky_gpu::formats::{Albedo, InsertVisibility, Normal, Position};
+use sunsky_gpu::formats::{Albedo, InsertVisibility, Normal, Position, Rgba};
 use sunsky_gpu::gpu_scene::GpuScene;
 use sunsky_gpu::passes::digital_view::{DigitalViewPass, DigitalViewTargets};
 use sunsky_gpu::passes::insertion::{InsertInputs, InsertPush, InsertionPass};
@@ -335,13 +335,15 @@ impl Insertion {
         let pool = &ctx.pool;
         let albedo = pool.texels(self.t.staging_albedo);
         let (v0, v1) = (pool.texels(self.t.staging_vis0), pool.texels(self.t.staging_vis1));
-        let rgb = |v: &[[f32; 4]]| v.iter().map(|c| [c[0], c[1], c[2]]).collect::<Vec<_>>();
-        let pick = |v: &[[f32; 4]], k: usize| v.iter().map(|c| c[k]).collect::<Vec<f32>>();
+        fn rgb<T: Rgba>(v: &[T]) -> Vec<[f32; 3]> {
+            v.iter().map(|c| c.rgb()).collect()
+        }
+        let pick = |v: &[InsertVisibility], k: usize| v.iter().map(|c| c.0[k]).collect::<Vec<f32>>();
         Some(InsertCapture {
             albedo: rgb(albedo),
             normal: rgb(pool.texels(self.t.staging_normal)),
             position: rgb(pool.texels(self.t.staging_position)),
-            is_object: albedo.iter().map(|c| c[3] > 1.5).collect(),
+            is_object: albedo.iter().map(|c| c.0[3] > 1.5).collect(),
             sun_shadow_before: pick(v0, 0),
             sun_shadow_after: pick(v0, 1),
             sky_visibility_before: pick(v0, 2),

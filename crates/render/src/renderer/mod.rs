@@ -38,6 +38,7 @@ pub use realtime::{BounceCache, FrameInputs, LoopFrame, LoopRenderer};
 
 use glam::Vec3;
 use std::sync::Arc;
+use sunsky_gpu::formats::Rgba;
 use sunsky_gpu::pool::{ImagePool, PoolStats};
 use sunsky_gpu::vk::VulkanCore;
 use sunsky_io::capture::Capture;
@@ -102,7 +103,7 @@ impl Renderer {
     /// The last captured frame's world positions (the digital view's G-buffer), row-major;
     /// background pixels hold zeros.
     pub fn read_positions(&self) -> Vec<[f32; 3]> {
-        self.ctx.pool.texels(self.views.t.staging_position).iter().map(|c| [c[0], c[1], c[2]]).collect()
+        self.ctx.pool.texels(self.views.t.staging_position).iter().map(|c| c.rgb()).collect()
     }
 
     pub fn core(&self) -> &Arc<VulkanCore> {

@@ -44,7 +44,7 @@ use ash::vk;
 use glam::Vec3;
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
-use sunsky_gpu::formats::{Frame, InsertVisibility, Radiance};
+use sunsky_gpu::formats::{Frame, InsertVisibility, Radiance, Rgba, Texel};
 use sunsky_gpu::passes::camera_bounce::{CameraBounceInputs, CameraBouncePass, CameraBouncePush};
 use sunsky_gpu::passes::capture_surface::{CaptureSurfacePass, SurfaceInputs};
 use sunsky_gpu::passes::composite::{CompositeInputs, CompositePass, CompositePush};
@@ -621,16 +621,16 @@ impl LoopRenderer {
         let radiance = self.read_back(self.realtime.last_radiance)?;
         let vis = self.read_back(self.realtime.t.sun_vis)?;
         Ok(FrameInputs {
-            radiance: radiance.iter().map(|c| [c[0], c[1], c[2]]).collect(),
-            sun_shadow_before: vis.iter().map(|v| v[0]).collect(),
-            sun_shadow_after: vis.iter().map(|v| v[1]).collect(),
+            radiance: radiance.iter().map(|c| c.rgb()).collect(),
+            sun_shadow_before: vis.iter().map(|v| v.0[0]).collect(),
+            sun_shadow_after: vis.iter().map(|v| v.0[1]).collect(),
         })
     }
 
     /// Copies `image` (any RGBA32F target of the frame's size) through the frame readback.
-    fn read_back(&mut self, image: Target<[f32; 4]>) -> Result<Vec<[f32; 4]>, RenderError> {
+    fn read_back<T: Texel>(&mut self, image: Target<T>) -> Result<Vec<T>, RenderError> {
         let ctx = &mut self.inserter.renderer.ctx;
-        let staging = self.realtime.t.frame_readback;
+        let staging = self.realtime.t.frame_readback.of_same_format::<T>();
         self.realtime.sync.forget();
         let cb = ctx.ring.begin()?;
         // After the frames' work, which the context's tracker did not see: a full barrier.
@@ -654,6 +654,6 @@ impl LoopRenderer {
     /// The last frame copied by `read_frame` (valid once that frame completed).
     pub fn read_frame(&self) -> Vec<[f32; 3]> {
         let f = self.ctx().pool.texels(self.realtime.t.frame_readback);
-        f.iter().map(|c| [c[0], c[1], c[2]]).collect()
+        f.iter().map(|c| c.rgb()).collect()
     }
 }

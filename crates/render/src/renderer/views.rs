@@ -24,7 +24,7 @@ use super::{FrameParams, FrameStats, RenderError};
 use sunsky_io::capture::{Capture, CaptureMeta, Fidelity};
 
 use ash::vk;
-use sunsky_gpu::formats::{Albedo, Normal, Position, Radiance, Visibility};
+use sunsky_gpu::formats::{Albedo, Normal, Position, Radiance, Rgba, SkyVisibility, SunShadow};
 use sunsky_gpu::passes::digital_view::{DigitalViewPass, DigitalViewTargets};
 use sunsky_gpu::passes::fullscreen::{FullscreenInputs, FullscreenPasses};
 use sunsky_gpu::passes::shadow::BatchCost;
@@ -44,10 +44,10 @@ pub struct ViewTargets {
     pub normal: Target<Normal>,
     pub position: Target<Position>,
     pub depth: ImageId,
-    pub sun_shadow: Target<Visibility>,
-    pub sky_visibility: Target<Visibility>,
-    pub sun_shadow_ref: Target<Visibility>,
-    pub sky_visibility_ref: Target<Visibility>,
+    pub sun_shadow: Target<SunShadow>,
+    pub sky_visibility: Target<SkyVisibility>,
+    pub sun_shadow_ref: Target<SunShadow>,
+    pub sky_visibility_ref: Target<SkyVisibility>,
     pub radiance: Target<Radiance>,
     pub sun_map: ImageId,
     pub hemisphere_maps: ImageId,
@@ -55,8 +55,8 @@ pub struct ViewTargets {
     pub staging_albedo: Staging<Albedo>,
     pub staging_normal: Staging<Normal>,
     pub staging_position: Staging<Position>,
-    pub staging_shadow: Staging<Visibility>,
-    pub staging_ambient: Staging<Visibility>,
+    pub staging_shadow: Staging<SunShadow>,
+    pub staging_ambient: Staging<SkyVisibility>,
     /// Red's and blue's sky visibilities under a shaped sky (`ShapeChannel::GreenRedBlue`), made
     /// only when the config asks (`RenderConfig::three_channel_sky`).
     pub sky_red_blue: Option<SkyRedBlue>,
@@ -65,10 +65,10 @@ pub struct ViewTargets {
 /// The targets and staging buffers of red's and blue's sky visibilities (`ViewTargets`).
 #[derive(Clone, Copy, Debug)]
 pub struct SkyRedBlue {
-    pub red: Target<Visibility>,
-    pub blue: Target<Visibility>,
-    pub staging_red: Staging<Visibility>,
-    pub staging_blue: Staging<Visibility>,
+    pub red: Target<SkyVisibility>,
+    pub blue: Target<SkyVisibility>,
+    pub staging_red: Staging<SkyVisibility>,
+    pub staging_blue: Staging<SkyVisibility>,
 }
 
 impl ViewTargets {
@@ -126,7 +126,7 @@ impl Views {
     pub(super) fn new(ctx: &RenderContext, t: ViewTargets) -> Result<Self, RenderError> {
         let pool = &ctx.pool;
         let digital_view = DigitalViewPass::new(ctx.core.clone(), pool, &ctx.gpu_scene)?;
-        let inputs = |s: Target<Visibility>, c: Target<Visibility>| FullscreenInputs {
+        let inputs = |s: Target<SunShadow>, c: Target<SkyVisibility>| FullscreenInputs {
             albedo: pool.target(t.albedo),
             normal: pool.target(t.normal),
             position: pool.target(t.position),
@@ -317,7 +317,7 @@ impl Views {
         record_host_read_barrier(&ctx.core, cb);
         ctx.ring.submit(cb)?;
         ctx.ring.wait_all()?;
-        Ok(ctx.pool.texels(self.t.staging_shadow).to_vec())
+        Ok(ctx.pool.texels(self.t.staging_shadow).iter().map(|s| s.0).collect())
     }
 
     /// The sun map at `res` and `s` (slot `slot`'s G-buffer) into `target`.
@@ -327,7 +327,7 @@ impl Views {
         cb: vk::CommandBuffer,
         res: u32,
         slot: usize,
-        target: Target<Visibility>,
+        target: Target<SunShadow>,
         p: &FrameParams,
     ) {
         let ce = ctx.centre_extent();
@@ -396,19 +396,22 @@ impl Views {
     /// after a frame rendered otherwise or without capture).
     pub(super) fn read_sky_red_blue(&self, ctx: &RenderContext) -> Option<[Vec<f32>; 2]> {
         let rb = self.t.sky_red_blue?;
-        Some([ctx.pool.texels(rb.staging_red).to_vec(), ctx.pool.texels(rb.staging_blue).to_vec()])
+        let values = |s| ctx.pool.texels(s).iter().map(|c: &SkyVisibility| c.0).collect();
+        Some([values(rb.staging_red), values(rb.staging_blue)])
     }
 
     /// The last captured frame's textures, read in place from the mapped staging buffers.
     pub(super) fn read_capture(&self, ctx: &RenderContext, p: &FrameParams) -> Capture {
         let (t, pool) = (self.t, &ctx.pool);
-        let rgb = |v: &[[f32; 4]]| -> Vec<[f32; 3]> { v.iter().map(|c| [c[0], c[1], c[2]]).collect() };
+        fn rgb<T: Rgba>(v: &[T]) -> Vec<[f32; 3]> {
+            v.iter().map(|c| c.rgb()).collect()
+        }
         let normal = rgb(pool.texels(t.staging_normal));
         let depth = pool
             .texels(t.staging_position)
             .iter()
             .zip(&normal)
-            .map(|(c, n)| if n.iter().any(|&x| x != 0.0) { c[3] } else { f32::INFINITY })
+            .map(|(c, n)| if n.iter().any(|&x| x != 0.0) { c.0[3] } else { f32::INFINITY })
             .collect();
         Capture {
             width: ctx.config.width,
@@ -416,8 +419,8 @@ impl Views {
             radiance: rgb(pool.texels(t.staging_radiance)),
             albedo: rgb(pool.texels(t.staging_albedo)),
             normal,
-            sun_shadow: pool.texels(t.staging_shadow).to_vec(),
-            sky_visibility: pool.texels(t.staging_ambient).to_vec(),
+            sun_shadow: pool.texels(t.staging_shadow).iter().map(|s| s.0).collect(),
+            sky_visibility: pool.texels(t.staging_ambient).iter().map(|c| c.0).collect(),
             depth,
             terms: None,
             meta: capture_meta(ctx, p),
@@ -428,7 +431,7 @@ impl Views {
 /// Where a batch adds its share: `c`, and red's and blue's under `GreenRedBlue`.
 #[derive(Clone, Copy)]
 struct SkyTargets {
-    c: Target<Visibility>,
+    c: Target<SkyVisibility>,
     red_blue: Option<SkyRedBlue>,
 }
 

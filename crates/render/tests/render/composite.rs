@@ -1,8 +1,11 @@
 //! One lighting model on both sides: the real-time loop's composite, rendered on the GPU
 //! (`composite.frag` with `model.glsl`), equals the CPU composite (`insert::composite` with
-//! `sunsky_model::model`) on the same inputs, pixel for pixel, object and shadow included.
+//! `sunsky_model::model`) on the same inputs, pixel for pixel, object and shadow included,
+//! under the uniform sky and a shaped one (Hosek-Wilkie: the hemisphere lights weighted by its
+//! shape). With bounce light (the column terms per channel) it is `loop_bounce`'s test.
 
 use sunsky_io::protocol::DayCycle;
+use sunsky_model::sky::SkyModel;
 use sunsky_render::insert::{composite, sphere_at_spot};
 use sunsky_render::renderer::{CapturePath, CaptureSettings, LoopFrame, LoopRenderer, RenderConfig};
 use sunsky_testkit::*;
@@ -10,7 +13,18 @@ use sunsky_testkit::*;
 #[test]
 fn gpu_composite_equals_the_cpu_composite_on_the_same_inputs() {
     let core = core();
-    let scene = shipped("bricks");
+    let uniform = composite_on_both_sides(&core, SkyModel::Uniform);
+    let shaped = composite_on_both_sides(&core, SkyModel::HosekWilkie { turbidity: 3.0 });
+    // The shaped sky weighs the visibilities: another c, another composite.
+    let moved = uniform.iter().zip(&shaped).filter(|(u, s)| (0..3).any(|k| (u[k] - s[k]).abs() > 1e-4)).count();
+    assert!(moved > 1000, "the sky's shape changes {moved} pixels of the composite");
+    assert_clean(&core);
+}
+
+/// The loop's composite of bricks (its object in the morning sun) under `sky`, GPU against
+/// CPU; returns the CPU's.
+fn composite_on_both_sides(core: &std::sync::Arc<sunsky_gpu::vk::VulkanCore>, sky: SkyModel) -> Vec<[f32; 3]> {
+    let scene = sunsky_io::scene::Scene { sky, ..shipped("bricks") };
     let object = sphere_at_spot(&scene).unwrap();
     let config = RenderConfig { width: 160, height: 120, shadow_res: 512, ref_shadow_res: 512, ..Default::default() };
     let (n, slots) = (16, 1);
@@ -49,7 +63,7 @@ fn gpu_composite_equals_the_cpu_composite_on_the_same_inputs() {
     let cpu = composite(&inputs.radiance, &after, None, &sunsky_model::Light::new(la, ld), light.sun_direction);
 
     // The same f32 operations in the same order: bit for bit on lavapipe.
-    assert_same_composite(&core, &gpu, &cpu, "composite");
+    assert_same_composite(core, &gpu, &cpu, &format!("composite under the {sky} sky"));
 
     // The comparison means something: the object is there and its shadow darkens the scene.
     let object = (0..cpu.len()).filter(|&i| after.is_object[i]).count();
@@ -57,8 +71,7 @@ fn gpu_composite_equals_the_cpu_composite_on_the_same_inputs() {
         .filter(|&i| !after.is_object[i] && (0..3).any(|k| cpu[i][k] < 0.9 * inputs.radiance[i][k]))
         .count();
     assert!(object > 100 && shadowed > 100, "object {object} px, shadowed {shadowed} px");
-    drop(r);
-    assert_clean(&core);
+    cpu
 }
 
 /// Zero-copy capture (issue 19): a frame due for capture renders its camera view and `s` into

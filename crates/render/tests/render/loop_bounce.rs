@@ -1,6 +1,6 @@
 //! The real-time loop with bounce light (issue 17): the camera view gains the cache's bounce
-//! light, the GPU composite with bounce light equals the CPU's (`insert::composite_bounce`) on
-//! the same inputs, and as the sun moves the cache is refreshed over frames (steps recorded
+//! light, the GPU composite with bounce light (the column terms per channel) equals the CPU's
+//! (`insert::composite` with the terms) on the same inputs, under a shaped sky, and as the sun moves the cache is refreshed over frames (steps recorded
 //! into the frames, never a wait) while the estimate, fitted with the bounce columns of the
 //! frame it came from, keeps recovering the true light.
 
@@ -26,7 +26,11 @@ fn light_bounce() -> LoopBounceSettings {
 #[test]
 fn loop_bounce_light_reaches_the_camera_view_and_the_composite_as_on_the_cpu() {
     let core = core();
-    let scene = shipped("bricks");
+    // A shaped sky too: the hemisphere lights and the bounce maps' sky weighted by its shape.
+    let scene = sunsky_io::scene::Scene {
+        sky: sunsky_model::sky::SkyModel::HosekWilkie { turbidity: 3.0 },
+        ..shipped("bricks")
+    };
     let object = sphere_at_spot(&scene).unwrap();
     let config = RenderConfig { width: 160, height: 120, shadow_res: 512, ref_shadow_res: 512, ..Default::default() };
     let (n, slots) = (16, 1);
