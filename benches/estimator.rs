@@ -30,7 +30,7 @@ fn synthetic(w: u32, h: u32) -> Synthetic {
         let wall = y < h as f32 * 0.4;
         let nrm = if wall { glam::Vec3::Z } else { glam::Vec3::Y };
         let rho = [0.3 + 0.4 * ((x * 0.05).sin() * 0.5 + 0.5), 0.35, 0.25 + 0.2 * ((y * 0.07).cos() * 0.5 + 0.5)];
-        let sh = if ((x / 40.0) as u32 + (y / 30.0) as u32) % 3 == 0 { 0.0 } else { 1.0 };
+        let sh = if ((x / 40.0) as u32 + (y / 30.0) as u32).is_multiple_of(3) { 0.0 } else { 1.0 };
         let c = if wall { 0.5 } else { 0.6 + 0.4 * (y / h as f32) };
         let ndl = nrm.dot(l).max(0.0);
         // 1 % deterministic "noise" so the robust fit actually iterates.

@@ -263,7 +263,7 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
         }
         _ => None,
     };
-    let truth = c.meta.truth.clone();
+    let truth = c.meta.truth;
     let rel = |e: [Option<f64>; 3], t: [f32; 3]| -> [Option<f64>; 3] {
         std::array::from_fn(|k| e[k].map(|x| (x - t[k] as f64).abs() / (t[k] as f64).abs().max(1e-9)))
     };

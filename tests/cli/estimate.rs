@@ -137,7 +137,7 @@ fn ldr_photo_as_radiance_with_exposure_and_clipping() {
         w,
         h,
         c.radiance.iter().enumerate().map(|(i, p)| {
-            if (i as u32 / w) % 10 == 0 {
+            if (i as u32 / w).is_multiple_of(10) {
                 [255; 3]
             } else {
                 p.map(|x| srgb_encode(x * exposure))
@@ -145,7 +145,7 @@ fn ldr_photo_as_radiance_with_exposure_and_clipping() {
         }),
     );
     let d = dir.path().to_str().unwrap();
-    let truth = c.meta.truth.clone().unwrap();
+    let truth = c.meta.truth.unwrap();
     // Plain least squares has no outlier rejection: only the clip test keeps it right.
     for method in ["--robust", "--plain"] {
         let (ok, out, err) =

@@ -337,7 +337,7 @@ pub fn run(
                         (&mut *e.0, e.1, &mut *e.2)
                     }
                 };
-                let r = run_pair(lp, s, phase, k % 2 == 0, &mut |i| progress(done + i, total, name))?;
+                let r = run_pair(lp, s, phase, k.is_multiple_of(2), &mut |i| progress(done + i, total, name))?;
                 done += per_run;
                 pairs.push(r);
             }

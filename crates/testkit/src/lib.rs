@@ -73,7 +73,7 @@ pub fn pixel_of(scene: &Scene, w: u32, h: u32, p: glam::Vec3) -> Option<(u32, u3
     let ndc = c.truncate() / c.w;
     let x = (ndc.x * 0.5 + 0.5) * w as f32;
     let y = (ndc.y * 0.5 + 0.5) * h as f32;
-    (x >= 0.0 && y >= 0.0 && x < w as f32 && y < h as f32).then(|| (x as u32, y as u32))
+    (x >= 0.0 && y >= 0.0 && x < w as f32 && y < h as f32).then_some((x as u32, y as u32))
 }
 
 pub fn tempdir() -> tempfile::TempDir {

@@ -264,7 +264,7 @@ pub fn texture_rgba(kind: &str, size: u32) -> Vec<u8> {
                 // Bricks: 4 courses, offset every other one, mortar lines.
                 "brick" => {
                     let course = y * 8 / size;
-                    let off = if course % 2 == 0 { 0 } else { size / 8 };
+                    let off = if course.is_multiple_of(2) { 0 } else { size / 8 };
                     let bx = (x + off) % (size / 4);
                     let by = y % (size / 8);
                     if bx < 4 || by < 4 {

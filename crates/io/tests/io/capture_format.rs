@@ -123,7 +123,7 @@ fn readers_accept_other_writers() {
         r#"{"format":"sunsky-capture/1","width":3,"height":2,"sun_direction":[0,1,0],"truth":{"La":[1,1,1]}}"#,
     )
     .unwrap();
-    let e = Capture::read_folder(&d).err().expect("a malformed truth is refused").to_string();
+    let e = Capture::read_folder(&d).expect_err("a malformed truth is refused").to_string();
     assert!(e.contains("capture.json") && e.contains("Ld"), "{e}");
 }
 
@@ -134,7 +134,7 @@ fn bad_folders_are_errors_naming_the_file() {
     cap.write_folder(dir.path()).unwrap();
     let d = dir.path();
     let expect_err = |needle: &str| {
-        let e = Capture::read_folder(d).err().expect("should fail").to_string();
+        let e = Capture::read_folder(d).expect_err("should fail").to_string();
         assert!(e.contains(needle), "error should name {needle}: {e}");
     };
     // With sunsky's file list, a replaced texture fails its size and CRC-32 first.

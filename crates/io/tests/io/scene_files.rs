@@ -38,7 +38,7 @@ fn shipped_assets_are_what_the_generator_makes() {
 }
 
 fn err(toml: &str) -> String {
-    parse_scene_str(toml, "bad.toml", &repo().join("scenes")).err().expect("should be rejected").to_string()
+    parse_scene_str(toml, "bad.toml", &repo().join("scenes")).expect_err("should be rejected").to_string()
 }
 
 const HEAD: &str = "[camera]\nposition = [0.0, 1.0, 3.0]\nlook_at = [0.0, 0.0, 0.0]\n[sun]\nelevation_deg = 40\nirradiance = [1.0, 1.0, 1.0]\n";
@@ -120,7 +120,7 @@ fn malformed_obj_is_an_error_naming_the_file() {
     let dir = tempdir();
     std::fs::write(dir.path().join("broken.obj"), "v 0 0 0\nv 1 0 0\nf 1 2 9\n").unwrap();
     let toml = format!("{HEAD}[sky]\nirradiance = [0.3, 0.3, 0.3]\n[[mesh]]\nobj = \"broken.obj\"\n");
-    let e = parse_scene_str(&toml, "s.toml", dir.path()).err().expect("rejected").to_string();
+    let e = parse_scene_str(&toml, "s.toml", dir.path()).expect_err("rejected").to_string();
     assert!(e.contains("broken.obj"), "{e}");
 }
 
@@ -136,7 +136,7 @@ fn zero_normals_are_repaired_and_huge_textures_refused() {
     image::save_buffer(dir.path().join("big.png"), &vec![0u8; 9000 * 3], 9000, 1, image::ExtendedColorType::Rgb8)
         .unwrap();
     let toml = format!("{HEAD}[sky]\nirradiance = [0.3, 0.3, 0.3]\n[[mesh]]\nshape = \"plane\"\nsize = [1.0, 1.0]\ntexture = \"big.png\"\n");
-    let e = parse_scene_str(&toml, "s.toml", dir.path()).err().expect("refused").to_string();
+    let e = parse_scene_str(&toml, "s.toml", dir.path()).expect_err("refused").to_string();
     assert!(e.contains("big.png") && e.contains("9000x1"), "{e}");
 }
 

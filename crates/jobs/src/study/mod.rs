@@ -532,7 +532,7 @@ pub fn auto_pick(cs: &[&ConfigResult], tol: f64) -> Option<Pick> {
             best = Some(c);
         }
     }
-    best.map(|c| pick(c))
+    best.map(pick)
 }
 
 /// The knee found with the truth: the cheapest (N, R) whose error is within `tol` and stays

@@ -458,9 +458,9 @@ impl FrameLoop {
                     .enumerate()
                     .any(|(i, sh)| *sh == Some(1 - h) && self.shared.busy[i].load(Ordering::Acquire))
             });
-            let write = out.is_some_and(|(_, k)| k > 0 && (frame - 1) % k == 0);
+            let write = out.is_some_and(|(_, k)| k > 0 && (frame - 1).is_multiple_of(k));
             let read = write || std::mem::take(&mut self.read_next);
-            let estimate = self.in_use.map(|e| sunsky_model::Light::new(e.light.la, e.light.ld).to_f32());
+            let estimate = self.in_use.map(|e| e.light.to_f32());
             let f = LoopFrame { light, estimate, capture_slot: slot, read_frame: read, bounce_half_pending };
             let (value, c) = self.renderer.render_frame(&f)?;
             cost = cost.plus(&c);

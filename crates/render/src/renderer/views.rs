@@ -447,7 +447,7 @@ fn capture_meta(ctx: &RenderContext, p: &FrameParams) -> CaptureMeta {
         // Without a camera view the radiance is zero, and no truth describes it.
         truth: p.camera_view.then_some(p.light),
         digital_view: Some(Fidelity { lights: p.lights, shadow_res: ctx.config.shadow_res }),
-        camera_view: p.camera_view.then(|| Fidelity { lights: p.ref_lights, shadow_res: ctx.config.ref_shadow_res }),
+        camera_view: p.camera_view.then_some(Fidelity { lights: p.ref_lights, shadow_res: ctx.config.ref_shadow_res }),
         scene: Some(ctx.scene.name.clone()),
         generator: Some(format!("sunsky {}", env!("CARGO_PKG_VERSION"))),
         sky_visibility: Some("fibonacci equal-area hemisphere, c = (2/N) sum V_i max(0, n.d_i)".into()),

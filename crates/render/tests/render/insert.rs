@@ -203,7 +203,7 @@ fn moving_the_object_re_renders_only_its_maps_and_matches_a_fresh_render() {
         );
     }
     // Moving it out of the shadow maps' footprint is refused, not rendered wrong.
-    let e = rr.render_insert(&p, Vec3::new(0.0, 0.0, -50.0)).err().expect("outside").to_string();
+    let e = rr.render_insert(&p, Vec3::new(0.0, 0.0, -50.0)).expect_err("outside").to_string();
     assert!(e.contains("footprint"), "{e}");
     assert_clean(&core);
 }

@@ -39,7 +39,7 @@ fn frozen_pool_refuses_allocation() {
     let mut pool = sunsky_gpu::pool::ImagePool::new(core.clone(), 1 << 30);
     pool.create_image("a", ImageDesc::target(4, 4, ash::vk::Format::R32_SFLOAT)).unwrap();
     pool.freeze();
-    let e = pool.create_image("b", ImageDesc::target(4, 4, ash::vk::Format::R32_SFLOAT)).err().expect("frozen");
+    let e = pool.create_image("b", ImageDesc::target(4, 4, ash::vk::Format::R32_SFLOAT)).expect_err("frozen");
     assert!(e.to_string().contains("frozen"), "{e}");
     drop(pool);
     assert_eq!(core.allocator_totals().0, 0, "pool freed everything");
