@@ -6,8 +6,8 @@
 //! - [`vk`]: the Vulkan core: instance, validation counters, device, queue, allocator, and
 //!   the counted `cmd_*` recorders;
 //! - [`formats`]: every format rendered to or read back, with its texel type;
-//! - [`pool`]: the one image pool (every target, array and staging buffer);
-//! - [`transient`]: resources kept between pools made one after another, keyed by description;
+//! - [`pool`]: the one image pool (every target, array and staging buffer), and the transient
+//!   pool that keeps resources between pools made one after another, keyed by description;
 //! - [`readback`]: the timeline-semaphore submission ring and typed readback;
 //! - [`gpu_scene`]: a scene's buffers and textures on the GPU;
 //! - [`passes`]: one module per pass (G-buffer, shadow maps, fullscreen passes, insertion,
@@ -21,5 +21,4 @@ pub mod passes;
 pub mod pool;
 pub mod readback;
 pub mod shaders;
-pub mod transient;
 pub mod vk;

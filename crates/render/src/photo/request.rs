@@ -20,7 +20,7 @@ use crate::sun_search::{SunSearchMode, SunSearchResult, SunSearchSettings};
 use anyhow::{anyhow, Result};
 use glam::Vec3;
 use std::sync::Arc;
-use sunsky_gpu::transient::TransientPool;
+use sunsky_gpu::pool::TransientPool;
 use sunsky_gpu::vk::VulkanCore;
 use sunsky_io::capture::Capture;
 use sunsky_io::estimate_io::Photo;
@@ -110,7 +110,7 @@ impl PhotoRequest {
     }
 
     /// `config_for`, as an error that names the photo's size, with one transient pool for
-    /// every renderer of this request (`sunsky_gpu::transient`: the sky's candidates, the sun
+    /// every renderer of this request (`sunsky_gpu::pool::TransientPool`: the sky's candidates, the sun
     /// search, the coarse check and the after view make pools of the same descriptions).
     fn config_checked(&self, core: &Arc<VulkanCore>, photo: &Photo) -> Result<RenderConfig> {
         let mut config = self

@@ -279,7 +279,7 @@ fn after_view_bounces(
     object: &InsertObject,
     after: &InsertCapture,
     cfg: BounceConfig,
-    transients: Option<&sunsky_gpu::transient::TransientPool>,
+    transients: Option<&sunsky_gpu::pool::TransientPool>,
 ) -> Result<(Vec<TermImage>, Vec<TermImage>)> {
     let mut with_object = scene.clone();
     with_object.push_mesh("inserted object", object.mesh.clone(), object.albedo, None);

@@ -41,8 +41,8 @@ use sunsky_gpu::passes::bounce::{
     BounceInputs, BouncePass, GatherPush, BOUNCE_MAP_FORMAT, MODE_DIRECT, MODE_GATHER, MODE_ITERATE, MODE_PROBE,
 };
 use sunsky_gpu::passes::sync::{Resource, Use};
+use sunsky_gpu::pool::TransientPool;
 use sunsky_gpu::pool::{BufferId, ImageDesc, ImageId};
-use sunsky_gpu::transient::TransientPool;
 use sunsky_gpu::vk::VulkanCore;
 use sunsky_io::scene::Scene;
 use sunsky_model::engine_light::ProbeSample;
@@ -144,7 +144,7 @@ impl BounceRenderer {
     }
 
     /// As `new`, its pool's resources taken from and given back to `transients` (photo mode's
-    /// renderers share one: `sunsky_gpu::transient`).
+    /// renderers share one: `sunsky_gpu::pool::TransientPool`).
     pub fn new_in(
         core: Arc<VulkanCore>,
         scene: Scene,

@@ -7,8 +7,8 @@ use glam::Vec3;
 use sunsky_gpu::gpu_scene::UploadError;
 use sunsky_gpu::passes::shadow::ShadowPath;
 use sunsky_gpu::pool::PoolError;
+use sunsky_gpu::pool::TransientPool;
 use sunsky_gpu::readback::SubmitError;
-use sunsky_gpu::transient::TransientPool;
 use sunsky_io::scene::{Camera, Scene};
 use sunsky_io::settings::{self, SettingError};
 use sunsky_model::Light;
@@ -54,7 +54,7 @@ pub struct RenderConfig {
     /// (`photo::digital_view`) asks: other renderers would carry them unused.
     pub three_channel_sky: bool,
     /// Take the pool's resources from this cache and give them back at drop (photo mode: its
-    /// renderers share one; `sunsky_gpu::transient`). None: the pool makes and destroys its own.
+    /// renderers share one; `sunsky_gpu::pool::TransientPool`). None: the pool makes and destroys its own.
     pub transients: Option<TransientPool>,
 }
 

@@ -117,7 +117,7 @@ fn the_pool_budget_names_the_flags_that_size_what_did_not_fit() {
     assert_clean(&core);
 }
 
-/// A transient pool (`sunsky_gpu::transient`): renderers made one after another with it take
+/// A transient pool (`sunsky_gpu::pool::TransientPool`): renderers made one after another with it take
 /// the first one's resources instead of making their own (no allocation), render the same bits
 /// as a renderer with a pool of its own (what a reused image held before is never read), and
 /// everything is freed when the last handle goes; the validation layer sees nothing wrong
@@ -134,7 +134,7 @@ fn renderers_share_a_transient_pool_without_a_new_allocation_or_a_changed_bit() 
         r.read_capture(p)
     };
     let own = render(config(64, 48, 256, 256), &p);
-    let transients = sunsky_gpu::transient::TransientPool::new(core.clone());
+    let transients = sunsky_gpu::pool::TransientPool::new(core.clone());
     let shared = RenderConfig { transients: Some(transients.clone()), ..config(64, 48, 256, 256) };
     let first = render(shared.clone(), &p);
     let (reused_after_first, held) = transients.counts();

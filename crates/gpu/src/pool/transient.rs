@@ -12,33 +12,10 @@
 //! clears what it later reads (Vulkan promises no contents either), and set-up moves images
 //! from UNDEFINED again, discarding them.
 
-use crate::pool::{ImageDesc, PoolBuffer, PoolImage};
+use super::resource::{BufferDesc, ImageDesc, PoolBuffer, PoolImage};
 use crate::vk::VulkanCore;
-use ash::vk;
-use gpu_allocator::MemoryLocation;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
-
-/// What a buffer is made with: size, usage, memory.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub(crate) struct BufferDesc {
-    pub size: u64,
-    pub usage: vk::BufferUsageFlags,
-    /// `MemoryLocation` as a number (it has no `Hash`).
-    pub location: u8,
-}
-
-impl BufferDesc {
-    pub fn new(size: u64, usage: vk::BufferUsageFlags, location: MemoryLocation) -> BufferDesc {
-        let location = match location {
-            MemoryLocation::Unknown => 0,
-            MemoryLocation::GpuOnly => 1,
-            MemoryLocation::CpuToGpu => 2,
-            MemoryLocation::GpuToCpu => 3,
-        };
-        BufferDesc { size, usage, location }
-    }
-}
 
 struct Free {
     core: Arc<VulkanCore>,
