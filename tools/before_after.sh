@@ -2,7 +2,8 @@
 # Two builds of sunsky measured in one run on one machine, taking turns: the loop's budgets
 # (`sunsky bench`: its within-run ratios and counts), the evaluation against the path tracer
 # (`sunsky eval --path-traced`: its results compared value by value) and photo mode's wall time
-# (`insert --photo` and `estimate --photo --sky auto`, each run in turn).
+# (`insert --photo`, `estimate --photo --sky auto` and `estimate --photo --sun-search refine`,
+# each run in turn).
 #
 #   tools/before_after.sh OLD_BIN NEW_BIN PATH_TRACED_DIR OUT [ROUNDS]
 #
@@ -24,7 +25,7 @@ stamp() { date +%H:%M:%S; }
 echo "== $(stamp) photo mode's wall time (three turns each, alternating)"
 for turn in 1 2 3; do
   for b in "${bins[@]}"; do
-    for job in insert estimate; do
+    for job in insert estimate sun-search; do
       log="$out/photo-$job-$b-$turn.log"
       start=$(date +%s.%N)
       case $job in
@@ -32,6 +33,8 @@ for turn in 1 2 3; do
                   --truth "$pt/wall_holes/photo_object.exr" --out "$out/insert-$b-$turn" --json >"$log" 2>&1 || true ;;
         estimate) "${path[$b]}" estimate scenes/wall_holes.toml --photo "$pt/wall_holes/photo.exr" \
                   --sky auto --json >"$log" 2>&1 || true ;;
+        sun-search) "${path[$b]}" estimate scenes/wall_holes.toml --photo "$pt/wall_holes/photo.exr" \
+                  --sun-search refine --json >"$log" 2>&1 || true ;;
       esac
       end=$(date +%s.%N)
       printf '%s %s %s %.2f\n' "$job" "$b" "$turn" "$(echo "$end - $start" | bc)" | tee -a "$out/photo-times.txt"
