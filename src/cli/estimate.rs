@@ -55,7 +55,7 @@ pub struct EstimateArgs {
     #[arg(long, value_name = "FILE")]
     pub radiance: Option<PathBuf>,
     /// Exposure of the camera image: radiance = image value / exposure.
-    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    #[arg(long, default_value = "1", allow_hyphen_values = true, value_parser = sunsky_io::photo::parse_exposure)]
     pub exposure: f32,
     /// PNG colour data is linear (no sRGB decoding).
     #[arg(long, conflicts_with = "srgb")]
@@ -101,7 +101,10 @@ fn photo_estimate(
 ) -> Result<(std::sync::Arc<VulkanCore>, sunsky_render::photo::PhotoEstimate)> {
     let scene = load_scene(&a.dir)?;
     check_lights("--lights", a.lights)?;
-    let photo = sunsky_io::estimate_io::read_photo(photo_path, a.exposure)?;
+    let photo = sunsky_io::photo::read_photo(photo_path, a.exposure)?;
+    if let Some(o) = photo.orientation {
+        eprintln!("{}: {o} ({}x{} as the camera saw it)", photo_path.display(), photo.width, photo.height);
+    }
     let request = photo_request(a, opts);
     // Before the device starts: bad settings fail fast, naming the flag and the photo.
     request.config_for(&photo).map_err(|e| {
@@ -182,11 +185,9 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     use sunsky_model::estimator::{EstimateOptions, Method};
     let sun_dir = match &a.sun_dir {
         Some(s) => {
-            let v = parse_triple(s, "--sun-dir")?;
-            if Vec3::from(v).length() < 1e-6 {
-                bail!("--sun-dir '{s}': must be non-zero");
-            }
-            Some(v)
+            let v = sunsky_model::model::unit_direction(parse_triple(s, "--sun-dir")?)
+                .with_context(|| format!("--sun-dir '{s}': must be non-zero"))?;
+            Some(v.to_array())
         }
         None => None,
     };
@@ -250,6 +251,8 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
         }
     };
     let c = &loaded.capture;
+    // A folder with bounce_sky.exr / bounce_sun.exr: the fit used them (`Capture::terms`).
+    let capture_terms = photo_mode.is_none() && c.terms.is_some();
     let footprint = photo_mode.as_ref().map(|(_, m)| m.footprint);
     let sun_search =
         photo_mode.as_ref().and_then(|(_, m)| m.sun_search.as_ref()).or(folder_search.as_ref().map(|f| &f.1));
@@ -306,8 +309,12 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             "layout": loaded.layout,
             // Photo mode: samples per side of a photo pixel in the digital view (--footprint).
             "footprint": footprint,
-            // Photo mode: bounces of light off the twin in the model's columns (0: none).
-            "bounces": bounces,
+            // Photo mode: bounces of light off the twin in the model's columns (0: none); null
+            // for a capture that brings its own bounce light (its count is not recorded).
+            "bounces": if capture_terms { None } else { Some(bounces) },
+            // Where the model's bounce light came from: "none", "photo mode" or "capture"
+            // (bounce_sky.exr and bounce_sun.exr of the folder).
+            "bounce_light": if capture_terms { "capture" } else if bounces > 0 { "photo mode" } else { "none" },
             "bounces_choice": choice,
             // Photo mode: the sky's shape in the model (--sky) and why; null otherwise.
             "sky": photo_mode.as_ref().map(|(_, m)| &m.sky),
@@ -333,6 +340,9 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             ms
         );
         println!("{est}");
+        if capture_terms {
+            println!("bounce light: the capture's own (bounce_sky.exr, bounce_sun.exr) in the model's columns");
+        }
         match &choice {
             Some(c) if c.mode == "check" => {
                 println!(

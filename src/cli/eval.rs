@@ -81,7 +81,7 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
         sunsky_jobs::eval::path_traced::check(&s, dir)?;
     }
     sunsky_jobs::eval::charts::ensure_font()?;
-    sunsky_io::output::create_dir(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
+    sunsky_io::output::check_outputs("--out", &a.out, &[], &[])?;
     let core = start_device(&a.device)?;
     let bar = progress_bar(a.quiet, 1, "{spinner} [{elapsed_precise}] [{bar:30}] {percent}% eta {eta} {msg}");
     let mut files = vec![];

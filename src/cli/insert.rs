@@ -97,7 +97,7 @@ pub struct InsertArgs {
     #[arg(long, value_name = "FILE")]
     pub photo: Option<PathBuf>,
     /// Photo mode: radiance = image value / exposure (for the photo and the truth).
-    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true, requires = "photo")]
+    #[arg(long, default_value = "1", allow_hyphen_values = true, requires = "photo", value_parser = sunsky_io::photo::parse_exposure)]
     pub exposure: f32,
     /// Photo mode: the estimate's digital view takes K x K samples per photo pixel,
     /// box-averaged, as a camera pixel integrates its footprint (auto: 4, fewer for photos
@@ -164,6 +164,16 @@ pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
     let scene_path = a.scene.clone().unwrap_or_else(default_scene);
     let scene = load_scene(&scene_path)?;
     let (object, at, radius, albedo) = object_choice(&scene, &a.object)?;
+    // Before any work: --out is writable and none of its files is an input.
+    let mut inputs: Vec<(&str, &Path)> = vec![("the scene", scene_path.as_path())];
+    inputs.extend(a.photo.as_deref().map(|p| ("--photo", p)));
+    inputs.extend(a.truth.as_deref().map(|p| ("--truth", p)));
+    if let sunsky_render::insert::ObjectKind::Obj(p) = &object {
+        inputs.push(("--object", p.as_path()));
+    }
+    let outputs: &[&str] =
+        if a.photo.is_some() { &sunsky_render::photo::OUTPUT_FILES } else { &sunsky_render::insert::OUTPUT_FILES };
+    sunsky_io::output::check_outputs("--out", &a.out, outputs, &inputs)?;
     let settings = InsertSettings {
         config: RenderConfig {
             width: a.width.unwrap_or(640),
@@ -248,8 +258,13 @@ fn insert_photo(
     settings: &sunsky_render::insert::InsertSettings,
     photo_path: &Path,
 ) -> Result<super::Outcome> {
-    let photo = sunsky_io::estimate_io::read_photo(photo_path, a.exposure)?;
-    let truth = a.truth.as_ref().map(|t| sunsky_io::estimate_io::read_photo(t, a.exposure)).transpose()?;
+    let photo = sunsky_io::photo::read_photo(photo_path, a.exposure)?;
+    let truth = a.truth.as_ref().map(|t| sunsky_io::photo::read_photo(t, a.exposure)).transpose()?;
+    for (p, ph) in std::iter::once((photo_path, &photo)).chain(a.truth.as_deref().zip(truth.as_ref())) {
+        if let Some(o) = ph.orientation {
+            eprintln!("{}: {o} ({}x{} as the camera saw it)", p.display(), ph.width, ph.height);
+        }
+    }
     let mut check = settings.clone();
     check.config.width = photo.width;
     check.config.height = photo.height;

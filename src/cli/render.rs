@@ -60,6 +60,13 @@ pub struct RenderArgs {
 
 pub(super) fn render(a: RenderArgs) -> Result<()> {
     let scene_path = a.scene.clone().unwrap_or_else(default_scene);
+    // Before any work: --out is writable and none of a capture's files is the scene file.
+    sunsky_io::output::check_outputs(
+        "--out",
+        &a.out,
+        &sunsky_io::capture::FOLDER_FILES,
+        &[("the scene", &scene_path)],
+    )?;
     let mut scene = load_scene(&scene_path)?;
     if let Some(n) = a.lights {
         check_lights("lights", n)?;
@@ -67,20 +74,15 @@ pub(super) fn render(a: RenderArgs) -> Result<()> {
     }
     check_lights("ref_lights", a.ref_lights)?;
     if let Some(s) = &a.sun_dir {
-        let v = Vec3::from(parse_triple(s, "--sun-dir")?);
-        if v.length() < 1e-6 {
-            bail!("--sun-dir '{s}': must be non-zero");
-        }
-        scene.sun_direction = v.normalize();
+        scene.sun_direction = sunsky_model::model::unit_direction(parse_triple(s, "--sun-dir")?)
+            .with_context(|| format!("--sun-dir '{s}': must be non-zero"))?;
     } else if a.sun_elevation.is_some() || a.sun_azimuth.is_some() {
         let el = a.sun_elevation.unwrap_or_else(|| scene.sun_direction.y.clamp(-1.0, 1.0).asin().to_degrees());
         let az = a.sun_azimuth.unwrap_or(0.0);
         if !el.is_finite() || !(-90.0..=90.0).contains(&el) {
             bail!("--sun-elevation {el}: must be within [-90, 90] degrees");
         }
-        if !az.is_finite() {
-            bail!("--sun-azimuth {az}: must be finite");
-        }
+        sunsky_model::sun::check_azimuth(az as f64).map_err(|e| anyhow::anyhow!("--sun-azimuth: {e}"))?;
         scene.sun_direction = sun_direction_from_angles(el, az);
     }
     for (flag, val, slot) in [("--la", &a.la, &mut scene.light.la), ("--ld", &a.ld, &mut scene.light.ld)] {

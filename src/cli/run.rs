@@ -140,7 +140,8 @@ pub(super) fn run_loop(a: RunArgs) -> Result<()> {
     let scene = load_scene(&scene_path)?;
     let object = sunsky_render::insert::sphere_at_spot(&scene)?;
     if let Some(out) = &a.out {
-        sunsky_io::output::create_dir(out).with_context(|| format!("--out {}", out.display()))?;
+        // Writable before the device starts (its frame_NNNNNN.png names are not inputs').
+        sunsky_io::output::check_outputs("--out", out, &[], &[])?;
     }
     let core = start_device(&a.device)?;
     let bar = progress_bar(

@@ -57,7 +57,7 @@ pub(super) fn stability(a: StabilityArgs) -> Result<()> {
     let degradations: Vec<Degradation> =
         if a.degradations.is_empty() { Degradation::ALL.to_vec() } else { a.degradations.clone() };
     sunsky_jobs::eval::charts::ensure_font()?;
-    sunsky_io::output::create_dir(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
+    sunsky_io::output::check_outputs("--out", &a.out, &[], &[])?;
     let config = RenderConfig {
         width: a.width,
         height: a.height,

@@ -115,7 +115,7 @@ pub(super) fn study(a: StudyArgs) -> Result<()> {
         sunsky_jobs::study::bounces::check(refs, &a.bounces, &scenes)?;
     }
     sunsky_jobs::eval::charts::ensure_font()?;
-    sunsky_io::output::create_dir(&out).with_context(|| format!("--out {}", out.display()))?;
+    sunsky_io::output::check_outputs("--out", &out, &[], &[])?;
     let core = start_device(&a.device)?;
     let bar = progress_bar(a.quiet, 1, "{spinner} [{elapsed_precise}] [{bar:30}] {pos}/{len} eta {eta} {msg}");
     let r = run(&core, &scenes, &s, &mut |done, total, what| {

@@ -8,7 +8,8 @@ use sunsky_model::sun::{solar_position, SunPlace, DEFAULT_DELTA_T_S, STANDARD_PR
 #[derive(Args, Debug)]
 pub struct SunArgs {
     /// RFC 3339 time with its offset: 2026-06-21T12:00:00+02:00, or ...Z for UTC.
-    #[arg(long, value_name = "T")]
+    /// Years before 0 take a sign (-1000-06-21T12:00:00Z); SPA is valid for -2000..=6000.
+    #[arg(long, value_name = "T", allow_hyphen_values = true)]
     pub time: String,
     /// Latitude, degrees north (negative: south).
     #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
@@ -46,7 +47,21 @@ pub(super) fn sun(a: SunArgs) -> Result<()> {
         temperature_c: a.temperature,
         ..SunPlace::new(&a.time, a.lat, a.lon).map_err(|e| anyhow::anyhow!("--{e:#}"))?
     };
-    let p = solar_position(&place)?;
+    // The error's first word is the input's name: say it as its flag.
+    let p = solar_position(&place).map_err(|e| {
+        let m = format!("{e:#}");
+        let flag = match m.split_whitespace().next().unwrap_or("") {
+            "north_deg" => "--north-deg",
+            "delta_t" => "--delta-t",
+            "latitude" => "--lat",
+            "longitude" => "--lon",
+            "height" => "--height",
+            "pressure" => "--pressure",
+            "temperature" => "--temperature",
+            _ => "--time",
+        };
+        anyhow::anyhow!("{flag}: {m}")
+    })?;
     if a.json {
         let j = serde_json::json!({
             "time": place.time.to_rfc3339(),

@@ -35,6 +35,7 @@ pub(super) fn twin(a: TwinArgs) -> Result<()> {
         (scene.sun_direction, scene.light.la, scene.light.ld) = (l.sun_direction, l.light.la, l.light.ld);
     }
     let (kind, at, radius, albedo) = super::insert::object_choice(&scene, &a.object)?;
+    sunsky_io::output::check_outputs("--out", &a.out, &["twin.json"], &[("the scene", &scene_path)])?;
     let mesh = sunsky_render::insert::object_mesh(&kind, at, radius)?;
     let files = sunsky_io::twin_export::write_twin(
         &scene,

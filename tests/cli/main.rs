@@ -10,6 +10,7 @@ mod estimate;
 mod eval;
 mod hardening;
 mod photo;
+mod photo_inputs;
 mod stability;
 mod study;
 mod sun;

@@ -9,7 +9,7 @@ use crate::estimate::{c_record_sky, method, SunskyEstimate};
 use crate::handles::{handle, Kind};
 use crate::image::{read_image, rgb, write_rgb, SunskyImage, SUNSKY_FORMAT_RGBA32F};
 use crate::status::{fail, guard, Fail, SUNSKY_ERROR_INVALID_ARGUMENT, SUNSKY_ERROR_NULL_POINTER};
-use sunsky_io::estimate_io::Photo;
+use sunsky_io::photo::Photo;
 use sunsky_model::estimator::EstimateOptions;
 use sunsky_model::sky::SkyModel;
 use sunsky_render::frame_loop::EstimateRecord;

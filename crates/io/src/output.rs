@@ -67,6 +67,51 @@ pub fn create_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).context("cannot create the folder")
 }
 
+/// Before any work: `out` (named by `flag`) is a folder sunsky can write (made if missing: a
+/// read-only one was found only after the render), and none of the files it will write there
+/// (`names`, relative to `out`) is one of `inputs` (each with its flag): not the same path
+/// (canonical) nor the same file (device and inode: a hard link or a symlink to it). Writing
+/// `--out DIR` over `--photo DIR/composite.exr` would lose the photo, and a rerun would
+/// composite into a composite.
+pub fn check_outputs(flag: &str, out: &Path, names: &[&str], inputs: &[(&str, &Path)]) -> Result<()> {
+    let named = || format!("{flag} {}", out.display());
+    create_dir(out).with_context(named)?;
+    let probe = out.join(format!(".sunsky-probe-{}", std::process::id()));
+    match std::fs::OpenOptions::new().write(true).create_new(true).open(&probe) {
+        Ok(_) => std::fs::remove_file(&probe).with_context(named)?,
+        Err(e) => bail!("{}: cannot write there: {e}", named()),
+    }
+    let out_canon = out.canonicalize().with_context(named)?;
+    for (input_flag, input) in inputs {
+        // A missing input is its reader's error, said there.
+        let (Ok(meta), Ok(canon)) = (std::fs::metadata(input), input.canonicalize()) else { continue };
+        for name in names {
+            let p = out.join(name);
+            let same_file = std::fs::metadata(&p).is_ok_and(|m| same_inode(&m, &meta));
+            if same_file || canon == out_canon.join(name) {
+                bail!(
+                    "{input_flag} {} is {name} in {}: sunsky would write its output over its own input (write to \
+                     another folder, or move the input)",
+                    input.display(),
+                    named()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(unix)]
+fn same_inode(a: &std::fs::Metadata, b: &std::fs::Metadata) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    a.dev() == b.dev() && a.ino() == b.ino()
+}
+
+#[cfg(not(unix))]
+fn same_inode(_: &std::fs::Metadata, _: &std::fs::Metadata) -> bool {
+    false
+}
+
 /// [`create_dir`] with the path named in the error.
 pub fn create_dir_named(dir: &Path) -> Result<()> {
     create_dir(dir).with_context(|| dir.display().to_string())

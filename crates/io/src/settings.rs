@@ -28,7 +28,7 @@ impl SettingError {
             "sun_direction" => "--sun-dir".to_string(),
             "cycle_frames" | "lights" | "ref_lights" | "c_ref_lights" | "width" | "height" | "shadow_res"
             | "ref_shadow_res" | "slots" | "la" | "ld" | "at" | "radius" | "albedo" | "bounces"
-            | "bounce_directions" | "bounce_res" => {
+            | "bounce_directions" | "bounce_res" | "footprint" | "photo" => {
                 format!("--{}", self.field.replace('_', "-"))
             }
             f => f.to_string(),
@@ -68,7 +68,7 @@ pub fn at_least<T: PartialOrd + Display>(
 
 /// A direction (the sun's): finite and non-zero, so that it normalises.
 pub fn direction(field: &'static str, v: glam::Vec3) -> Result<(), SettingError> {
-    if v.is_finite() && v.length() >= 1e-6 {
+    if sunsky_model::model::unit_direction(v.into()).is_some() {
         Ok(())
     } else {
         Err(SettingError::new(field, format!("direction {v} must be finite and non-zero")))

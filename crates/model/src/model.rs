@@ -30,6 +30,27 @@ pub const INV_PI: f32 = std::f32::consts::FRAC_1_PI;
 /// The world's up in every frame sunsky renders (+Y); capture folders may name another.
 pub const UP: Vec3 = Vec3::Y;
 
+/// A direction given as three numbers, made unit: None when a component is not finite or its
+/// length is below 1e-6. Scaled by its largest component first, so that `[1e30, 1e30, 0]` is
+/// the direction it names (its f32 length would overflow to inf and normalise to zero).
+pub fn unit_direction(v: [f32; 3]) -> Option<Vec3> {
+    let v = Vec3::from(v);
+    if !v.is_finite() {
+        return None;
+    }
+    let m = v.abs().max_element();
+    if m == 0.0 {
+        return None;
+    }
+    let w = v / m;
+    let len = w.length();
+    // The length in f64: m * len may overflow f32 and is then surely long enough.
+    if (m as f64) * (len as f64) < 1e-6 {
+        return None;
+    }
+    Some(w / len)
+}
+
 /// Whether a sun towards `l` is above the horizon of the world's `up`. The estimator's rule:
 /// with the sun below the horizon it treats the sun term as zero everywhere and calls Ld not
 /// identifiable, whatever a shadow map says. (The renderer draws what its shadow maps give, and
@@ -251,6 +272,20 @@ pub fn composite_scene(before: [f32; 3], rho: [f32; 3], eb: [f32; 3], ea: [f32; 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Huge components name their direction; tiny, zero and non-finite ones are refused.
+    #[test]
+    fn unit_direction_survives_huge_components() {
+        let d = unit_direction([1e30, 1e30, 0.0]).unwrap();
+        assert!((d - Vec3::new(1.0, 1.0, 0.0).normalize()).length() < 1e-6, "{d}");
+        let d = unit_direction([3.0e38, -3.0e38, 3.0e38]).unwrap();
+        assert!((d.length() - 1.0).abs() < 1e-6 && d.y < 0.0, "{d}");
+        assert_eq!(unit_direction([0.0, 2.0, 0.0]), Some(Vec3::Y));
+        for bad in [[0.0; 3], [1e-7, 0.0, 0.0], [f32::NAN, 1.0, 0.0], [f32::INFINITY, 0.0, 0.0]] {
+            assert_eq!(unit_direction(bad), None, "{bad:?}");
+        }
+        assert!(unit_direction([2e-6, 0.0, 0.0]).is_some());
+    }
 
     #[test]
     fn white_open_ground_under_a_zenith_sun() {

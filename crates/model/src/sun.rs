@@ -69,11 +69,56 @@ impl SunPlace {
     }
 }
 
-/// An RFC 3339 time with an offset; the error names the input and what is missing.
+/// Years SPA is valid for (NREL/TP-560-34302): the time's year must lie in this range.
+pub const YEARS: std::ops::RangeInclusive<i32> = -2000..=6000;
+
+/// An RFC 3339 time with an offset; the error names the input and what is missing. Years
+/// before 0 (and after 9999) carry a sign, as ISO 8601's expanded years do:
+/// `-1000-06-21T12:00:00Z` is 1001 BC (astronomical year numbering, year 0 = 1 BC).
 pub fn parse_time(s: &str) -> Result<chrono::DateTime<chrono::FixedOffset>> {
-    chrono::DateTime::parse_from_rfc3339(s.trim()).with_context(|| {
-        format!("time '{s}': not an RFC 3339 time with an offset (for example 2026-06-21T12:00:00+02:00 or 2026-06-21T10:00:00Z)")
-    })
+    let t = s.trim();
+    let bad = || {
+        format!(
+            "time '{s}': not an RFC 3339 time with an offset (for example 2026-06-21T12:00:00+02:00 or \
+             2026-06-21T10:00:00Z; years before 0 with a sign: -1000-06-21T12:00:00Z)"
+        )
+    };
+    let parsed = if t.starts_with(['-', '+']) {
+        // chrono's %Y takes a signed year; RFC 3339's `Z` is the offset +00:00.
+        let z = t.strip_suffix(['Z', 'z']).map(|head| format!("{head}+00:00"));
+        chrono::DateTime::parse_from_str(z.as_deref().unwrap_or(t), "%Y-%m-%dT%H:%M:%S%.f%:z").with_context(bad)?
+    } else {
+        chrono::DateTime::parse_from_rfc3339(t).with_context(bad)?
+    };
+    use chrono::Datelike;
+    if !YEARS.contains(&parsed.year()) {
+        bail!(
+            "time '{s}': year {} is outside {}..={}, the years the solar position algorithm (NREL SPA) is valid for",
+            parsed.year(),
+            YEARS.start(),
+            YEARS.end()
+        );
+    }
+    Ok(parsed)
+}
+
+/// An azimuth or heading in degrees: within one turn either way. Beyond it f32/f64 keep
+/// too few of the angle's bits (`1e300` degrees has none), so it is a mistake, not a turn.
+pub fn check_azimuth(deg: f64) -> std::result::Result<(), String> {
+    if deg.is_finite() && (-360.0..=360.0).contains(&deg) {
+        Ok(())
+    } else {
+        Err(format!("{} degrees must be within [-360, 360]", shown(deg)))
+    }
+}
+
+/// A number as a person reads it: 1e300 in exponent form, not its 301 digits.
+pub fn shown(v: f64) -> String {
+    if v.is_finite() && v != 0.0 && !(1e-4..1e9).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
 }
 
 /// Where the sun is (degrees) and its unit direction towards the sun in the scene's frame.
@@ -96,36 +141,40 @@ pub fn solar_position(p: &SunPlace) -> Result<SunPosition> {
     use solar_positioning::{Location, RefractionCorrection, SolarPositions};
     let finite = |name: &str, v: f64| -> Result<()> {
         if !v.is_finite() {
-            bail!("{name} {v}: must be finite");
+            bail!("{name} {}: must be finite", shown(v));
         }
         Ok(())
     };
     finite("latitude", p.latitude)?;
     finite("longitude", p.longitude)?;
     finite("height", p.height_m)?;
-    finite("north_deg", p.north_deg)?;
+    check_azimuth(p.north_deg).map_err(|e| anyhow::anyhow!("north_deg {e}"))?;
     finite("delta_t", p.delta_t_s)?;
+    finite("pressure", p.pressure_mbar)?;
+    finite("temperature", p.temperature_c)?;
     if !(-90.0..=90.0).contains(&p.latitude) {
-        bail!("latitude {}: must be in [-90, 90] degrees (positive north)", p.latitude);
+        bail!("latitude {}: must be in [-90, 90] degrees (positive north)", shown(p.latitude));
     }
     if !(-180.0..=180.0).contains(&p.longitude) {
-        bail!("longitude {}: must be in [-180, 180] degrees (positive east)", p.longitude);
+        bail!("longitude {}: must be in [-180, 180] degrees (positive east)", shown(p.longitude));
     }
     // The Dead Sea shore to above Everest: anything else is a unit mistake.
     if !(-500.0..=10_000.0).contains(&p.height_m) {
-        bail!("height {} m: must be in [-500, 10000] metres above sea level", p.height_m);
+        bail!("height {} m: must be in [-500, 10000] metres above sea level", shown(p.height_m));
     }
     // ΔT is about a minute now; SPA's range of years allows a few hours.
     if p.delta_t_s.abs() > 8000.0 {
-        bail!("delta_t {} s: must be within +-8000 s (TT - UT; 67 s is today's order)", p.delta_t_s);
+        bail!("delta_t {} s: must be within +-8000 s (TT - UT; 67 s is today's order)", shown(p.delta_t_s));
     }
-    let refraction = RefractionCorrection::new(p.pressure_mbar, p.temperature_c).map_err(|e| {
-        anyhow::anyhow!(
-            "pressure {} mbar / temperature {} C: {e} (pressure in (0, 2000] mbar, temperature in (-273, 100] C)",
-            p.pressure_mbar,
-            p.temperature_c
-        )
-    })?;
+    // Each named alone: the error's first word says which field it is.
+    if !(p.pressure_mbar > 0.0 && p.pressure_mbar <= 2000.0) {
+        bail!("pressure {} mbar: must be in (0, 2000] mbar", shown(p.pressure_mbar));
+    }
+    if !(p.temperature_c > -273.0 && p.temperature_c <= 100.0) {
+        bail!("temperature {} C: must be in (-273, 100] degrees C", shown(p.temperature_c));
+    }
+    let refraction = RefractionCorrection::new(p.pressure_mbar, p.temperature_c)
+        .map_err(|e| anyhow::anyhow!("pressure {} mbar / temperature {} C: {e}", p.pressure_mbar, p.temperature_c))?;
     let location = Location { latitude: p.latitude, longitude: p.longitude };
     let pos = SolarPositions::new().at(&p.time, location, p.height_m, p.delta_t_s, Some(refraction)).map_err(|e| {
         anyhow::anyhow!("solar position at {} ({}, {}): {e}", p.time.to_rfc3339(), p.latitude, p.longitude)

@@ -308,8 +308,24 @@ pub fn search(
     let opts = EstimateOptions { method: Method::Plain, clip_level, ..Default::default() };
     let mut sc = Scorer { renderer, params, view, radiance, opts, footprint: footprint as usize, evaluated: 0 };
 
-    // Coarse.
     let start = s.start.map(|d| d.normalize());
+    // Nothing to search on (no usable pixels, a black photo): say so now, in the estimate's own
+    // words, instead of scoring hundreds of candidates that cannot differ.
+    let first = start.unwrap_or(scene.sun_direction).normalize_or(Vec3::Y);
+    let at_first = sc.fit(first, false)?;
+    let unusable = at_first.channels.iter().any(|c| c.fit == sunsky_model::estimator::Fit::None);
+    let black = rss(&sc.fit_with(first, &vec![0.0; view.sun_shadow.len()])?) == 0.0;
+    if unusable || black {
+        let why = if unusable {
+            "nothing to search on: too few usable pixels (the estimate's reason counts them)".to_string()
+        } else {
+            "nothing to search on: the sky alone explains the photo exactly (it is black in every usable pixel)"
+                .to_string()
+        };
+        return Ok(SunSearchResult::not_searched(first, start, sc.evaluated, why));
+    }
+
+    // Coarse.
     let candidates: Vec<Vec3> = match start {
         Some(d) => std::iter::once(d).chain(cap_directions(d, s.cone_deg, s.coarse)).collect(),
         None => sunsky_model::hemisphere::hemisphere_directions(s.coarse)
@@ -444,6 +460,28 @@ pub fn search(
         score: f0,
         start_score,
     })
+}
+
+impl SunSearchResult {
+    /// A search that found nothing to score (`why`): the direction it would have started from,
+    /// not determined.
+    fn not_searched(d: Vec3, start: Option<Vec3>, evaluated: usize, why: String) -> SunSearchResult {
+        SunSearchResult {
+            direction: d.to_array(),
+            elevation_deg: (d.y as f64).clamp(-1.0, 1.0).asin().to_degrees(),
+            azimuth_deg: (d.x as f64).atan2(d.z as f64).to_degrees().rem_euclid(360.0),
+            uncertainty_deg: None,
+            determined: false,
+            reason: Some(why),
+            candidates_coarse: evaluated,
+            candidates_fine: 0,
+            candidates: evaluated,
+            start: start.map(|v| v.to_array()),
+            moved_deg: start.map(|v| angle_deg(v, d)),
+            score: f64::NAN,
+            start_score: None,
+        }
+    }
 }
 
 #[cfg(test)]

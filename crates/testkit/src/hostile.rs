@@ -71,3 +71,17 @@ pub fn obj_scene(dir: &Path, obj: &str, mtl: &str) -> Result<sunsky_io::scene::S
 pub const OBJ: &str =
     "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvn 0 0 1\nusemtl red\nf 1/1/1 2/2/1 3/3/1\n";
 pub const MTL: &str = "newmtl red\nKd 0.8 0.2 0.2\n";
+
+/// The raw EXIF (TIFF) block of a file whose orientation tag says `value`.
+pub fn exif_orientation(value: u16) -> Vec<u8> {
+    let mut e = b"II*\0".to_vec();
+    e.extend(8u32.to_le_bytes()); // the first IFD
+    e.extend(1u16.to_le_bytes()); // one entry
+    e.extend(0x0112u16.to_le_bytes()); // Orientation
+    e.extend(3u16.to_le_bytes()); // SHORT
+    e.extend(1u32.to_le_bytes());
+    e.extend(value.to_le_bytes());
+    e.extend([0, 0]);
+    e.extend(0u32.to_le_bytes()); // no next IFD
+    e
+}

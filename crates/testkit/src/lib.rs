@@ -211,11 +211,8 @@ pub fn quantile(v: &mut [f64], q: f64) -> f64 {
 
 /// A photo from sunsky's own camera view of `scene` (256 lights and 1024-texel maps in both
 /// views; the light it was rendered with is the truth), and the capture it came from.
-pub fn own_photo(core: &Arc<VulkanCore>, scene: &Scene, w: u32, h: u32) -> (Capture, sunsky_io::estimate_io::Photo) {
+pub fn own_photo(core: &Arc<VulkanCore>, scene: &Scene, w: u32, h: u32) -> (Capture, sunsky_io::photo::Photo) {
     let (cap, _) = render_scene(core, scene.clone(), config(w, h, 1024, 1024), 256, 256);
-    let photo = sunsky_io::estimate_io::Photo {
-        kind: "exr",
-        ..sunsky_io::estimate_io::Photo::linear(w, h, cap.radiance.clone())
-    };
+    let photo = sunsky_io::photo::Photo { kind: "exr", ..sunsky_io::photo::Photo::linear(w, h, cap.radiance.clone()) };
     (cap, photo)
 }

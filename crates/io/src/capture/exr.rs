@@ -79,7 +79,31 @@ pub const MAX_EXR_PIXELS: usize = 1 << 26;
 pub fn decode_exr_channels(path: &Path, bytes: &[u8]) -> Result<Channels, CaptureError> {
     let meta = ::exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
         .map_err(|e| ferr(path, format!("not a readable OpenEXR file: {e}")))?;
+    // One part, float channels: a second part would be dropped without a word, and integer
+    // samples are IDs or masks, not radiance or a texture.
+    if meta.headers.len() > 1 {
+        return Err(ferr(
+            path,
+            format!(
+                "is a multi-part OpenEXR ({} parts: {:?}); sunsky reads single-part files (split the part wanted out)",
+                meta.headers.len(),
+                meta.headers
+                    .iter()
+                    .map(|h| h.own_attributes.layer_name.as_ref().map(|n| n.to_string()))
+                    .collect::<Vec<_>>()
+            ),
+        ));
+    }
     for h in meta.headers.iter() {
+        if let Some(c) = h.channels.list.iter().find(|c| c.sample_type == ::exr::meta::attribute::SampleType::U32) {
+            return Err(ferr(
+                path,
+                format!(
+                    "channel `{}` holds 32-bit unsigned integers (an ID or mask image): sunsky reads half or float channels",
+                    c.name
+                ),
+            ));
+        }
         let (w, hh) = (h.layer_size.0, h.layer_size.1);
         if w > MAX_EXR_SIDE || hh > MAX_EXR_SIDE || w * hh > MAX_EXR_PIXELS {
             return Err(ferr(
@@ -150,6 +174,18 @@ pub(super) fn rgb_from_channels(path: &Path, (w, h, ch): Channels) -> Result<(u3
         }
     };
     Ok((w, h, r.iter().zip(g).zip(b).map(|((r, g), b)| [*r, *g, *b]).collect()))
+}
+
+/// A photo's channels: exactly `R`, `G`, `B` (`A` ignored). A `Y`-only image is refused: the
+/// estimate is per colour channel, and grey copied to three would fit one channel three times.
+pub(super) fn photo_rgb_from_channels(path: &Path, chans: Channels) -> Result<(u32, u32, Vec<[f32; 3]>), CaptureError> {
+    if layout(&chans.2)[..] == ["Y"] {
+        return Err(ferr(
+            path,
+            "has only channel Y (a one-channel image): photo mode estimates La and Ld per R, G, B channel and needs R, G, B",
+        ));
+    }
+    rgb_from_channels(path, chans)
 }
 
 /// A single-channel texture: `Y` alone, `R` alone, or `R`, `G`, `B` whose values are equal; `A`

@@ -13,6 +13,26 @@ use std::path::{Path, PathBuf};
 use sunsky_model::colour::{exposure_for, srgb_encode};
 use sunsky_model::model::TermImage;
 
+/// Every file a capture folder may hold (`Capture::write_folder`'s outputs).
+pub const FOLDER_FILES: [&str; 16] = [
+    "radiance.exr",
+    "albedo.exr",
+    "normal.exr",
+    "shadow.exr",
+    "ambient.exr",
+    "depth.exr",
+    BOUNCE_SKY,
+    BOUNCE_SUN,
+    "capture.json",
+    "preview/radiance.png",
+    "preview/albedo.png",
+    "preview/normal.png",
+    "preview/shadow.png",
+    "preview/ambient.png",
+    "preview/depth.png",
+    "preview/sheet.png",
+];
+
 /// Writes `rgb` as an 8-bit PNG: sRGB-encoded when `srgb`, else value x 255 (normals, masks).
 pub fn save_png(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]], srgb: bool) -> Result<(), CaptureError> {
     let bytes: Vec<u8> = rgb
@@ -40,6 +60,16 @@ impl Capture {
         match std::fs::remove_file(&jp) {
             Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(ferr(&jp, e)),
             _ => {}
+        }
+        // A bounce-light pair left by an earlier capture would be read with this one (and fail
+        // its file check): without bounce light of its own, the capture removes it.
+        if self.terms.is_none() {
+            for name in [BOUNCE_SKY, BOUNCE_SUN] {
+                match std::fs::remove_file(dir.join(name)) {
+                    Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(ferr(&dir.join(name), e)),
+                    _ => {}
+                }
+            }
         }
         let mut out = Vec::new();
         let mut files = BTreeMap::new();
@@ -145,6 +175,25 @@ impl Capture {
             check(&p, fw, fh)?;
             Ok(v)
         };
+        // s is a fraction and c at most SKY_VISIBILITY_MAX: a value beyond (and a float
+        // writer's rounding) is not a visibility. Non-finite ones are the estimator's to count.
+        let fraction = |name: &str, what: &str, hi: f32| -> Result<Vec<f32>, CaptureError> {
+            let v = single(name)?;
+            let out = |x: &f32| x.is_finite() && !(-FRACTION_SLACK..=hi + FRACTION_SLACK).contains(x);
+            if let Some(i) = v.iter().position(out) {
+                return Err(ferr(
+                    &dir.join(name),
+                    format!(
+                        "{} pixels lie outside [0, {hi}] (the first at ({}, {}): {}): {what}",
+                        v.iter().filter(|x| out(x)).count(),
+                        i as u32 % w,
+                        i as u32 / w,
+                        v[i]
+                    ),
+                ));
+            }
+            Ok(v)
+        };
         let normal = rgb("normal.exr")?;
         let depth =
             if dir.join("depth.exr").exists() || meta.files.as_ref().is_some_and(|f| f.contains_key("depth.exr")) {
@@ -159,14 +208,27 @@ impl Capture {
             radiance: rgb("radiance.exr")?,
             albedo: rgb("albedo.exr")?,
             normal,
-            sun_shadow: single("shadow.exr")?,
-            sky_visibility: single("ambient.exr")?,
+            sun_shadow: fraction("shadow.exr", "the sun shadow s is a visibility fraction", 1.0)?,
+            sky_visibility: fraction(
+                "ambient.exr",
+                "the sky visibility c is at most 1, or 2 from N < 32 hemisphere lights on a tilted surface",
+                SKY_VISIBILITY_MAX,
+            )?,
             depth,
             terms: read_terms(dir, &meta)?,
             meta,
         })
     }
 }
+
+/// How far past its range a sun shadow or sky visibility may lie: another writer's float
+/// rounding (`../shared/tools/check-capture` allows the same).
+pub const FRACTION_SLACK: f32 = 1e-3;
+
+/// Largest sky visibility a capture may hold: c = (2/N) sum_i V_i max(0, n.d_i) is 1 for an
+/// open upward surface, but a tilted one facing a light of a small N gets more (1.014 at the
+/// thesis's N = 9, 2 at N = 1; within 1e-3 of 1 from N = 32 on).
+pub const SKY_VISIBILITY_MAX: f32 = 2.0;
 
 /// The optional bounce-light textures of a capture folder.
 pub const BOUNCE_SKY: &str = "bounce_sky.exr";
@@ -177,6 +239,14 @@ pub const BOUNCE_SUN: &str = "bounce_sun.exr";
 /// >= 0 (irradiance per unit light).
 pub fn read_terms(dir: &Path, meta: &super::CaptureMeta) -> Result<Option<TermImage>, CaptureError> {
     let listed = |name: &str| meta.files.as_ref().is_some_and(|f| f.contains_key(name));
+    // Bounce light is irradiance per unit light, any size: an 8-bit PNG cannot hold it, and one
+    // put there is not read silently as if absent.
+    for name in [BOUNCE_SKY, BOUNCE_SUN] {
+        let png = dir.join(name.replace(".exr", ".png"));
+        if png.exists() {
+            return Err(ferr(&png, format!("bounce light must be OpenEXR (linear float): write {name}, not a PNG")));
+        }
+    }
     for name in [BOUNCE_SKY, BOUNCE_SUN] {
         if listed(name) && !dir.join(name).exists() {
             return Err(ferr(&dir.join(name), "missing: capture.json lists it"));

@@ -19,7 +19,7 @@ pub use exr::{
     decode_exr_channels, encode_exr_channels, read_exr_channels, read_exr_rgb, read_exr_single, write_exr_channels,
     write_exr_rgb, write_exr_y, MAX_EXR_SIDE, WRITE_COMPRESSION,
 };
-pub use folder::{read_terms, save_png, BOUNCE_SKY, BOUNCE_SUN};
+pub use folder::{read_terms, save_png, BOUNCE_SKY, BOUNCE_SUN, FOLDER_FILES, FRACTION_SLACK, SKY_VISIBILITY_MAX};
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -123,9 +123,9 @@ pub fn read_listed_rgb(meta: &CaptureMeta, path: &Path) -> Result<(u32, u32, Vec
     exr::rgb_from_channels(path, decode_exr_channels(path, &bytes)?)
 }
 
-/// An RGB OpenEXR image from its bytes (a photo; `read_exr_rgb`'s channel rules).
-pub fn exr_rgb_from_bytes(path: &Path, bytes: &[u8]) -> Result<(u32, u32, Vec<[f32; 3]>), CaptureError> {
-    exr::rgb_from_channels(path, decode_exr_channels(path, bytes)?)
+/// A photo's RGB OpenEXR image from its bytes: `R`, `G`, `B` (`A` ignored), not `Y` alone.
+pub fn exr_photo_from_bytes(path: &Path, bytes: &[u8]) -> Result<(u32, u32, Vec<[f32; 3]>), CaptureError> {
+    exr::photo_rgb_from_channels(path, decode_exr_channels(path, bytes)?)
 }
 
 /// A single-channel texture of a capture (see `read_listed` and `read_exr_single`).
@@ -199,6 +199,16 @@ pub fn read_meta(dir: &Path) -> Result<CaptureMeta, CaptureError> {
     let meta: CaptureMeta =
         serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text)).map_err(|e| {
             match e.path().to_string() {
+                // A field missing is no syntax error: its "at line 1 column 762" (the object's
+                // end) would send the reader looking for one.
+                p if p == "." && e.inner().is_data() && e.inner().to_string().starts_with("missing field") => {
+                    let m = e.inner().to_string();
+                    let m = m.split(" at line ").next().unwrap_or(&m).to_string();
+                    ferr(
+                        &jp,
+                        format!("{m}: a capture.json needs format (\"{FORMAT}\"), width, height and sun_direction"),
+                    )
+                }
                 p if p == "." => ferr(&jp, format!("malformed: {}", e.inner())),
                 p => ferr(&jp, format!("malformed: field `{p}`: {}", e.inner())),
             }
@@ -209,12 +219,24 @@ pub fn read_meta(dir: &Path) -> Result<CaptureMeta, CaptureError> {
     if meta.width == 0 || meta.height == 0 {
         return Err(ferr(&jp, "width and height must be > 0"));
     }
-    let s = glam::Vec3::from(meta.sun_direction);
-    if !s.is_finite() || s.length() < 1e-6 {
-        return Err(ferr(&jp, "sun_direction must be a finite non-zero vector"));
+    // Made unit here (overflow-safe), so that no later step normalises [1e30, 1e30, 0] to zero;
+    // a vector unit already keeps its bits (a capture reads back as written).
+    let unit = |v: [f32; 3]| {
+        let u = sunsky_model::model::unit_direction(v)?;
+        Some(if (glam::Vec3::from(v).length() - 1.0).abs() <= 1e-6 { v } else { u.into() })
+    };
+    let mut meta = meta;
+    match unit(meta.sun_direction) {
+        Some(s) => meta.sun_direction = s,
+        None => {
+            return Err(ferr(&jp, format!("sun_direction {:?} must be a finite non-zero vector", meta.sun_direction)))
+        }
     }
-    if let Some(up) = meta.up.map(glam::Vec3::from).filter(|u| !u.is_finite() || u.length() < 1e-6) {
-        return Err(ferr(&jp, format!("up {up} must be a finite non-zero vector")));
+    if let Some(up) = meta.up {
+        match unit(up) {
+            Some(u) => meta.up = Some(u),
+            None => return Err(ferr(&jp, format!("up {up:?} must be a finite non-zero vector"))),
+        }
     }
     if let Some(t) = &meta.truth {
         if !t.la.iter().chain(&t.ld).all(|x| x.is_finite() && *x >= 0.0) {

@@ -83,11 +83,25 @@ struct SunDesc {
 }
 
 /// `sun.time`: a string, or TOML's own date-time (`time = 2026-06-21T15:00:00+02:00`).
-#[derive(Deserialize)]
-#[serde(untagged)]
 enum TimeDesc {
     Text(String),
     Toml(toml::value::Datetime),
+}
+
+/// By hand, not `untagged`: a number or table given as the time is named as what it is (serde's
+/// untagged error says only "did not match any variant").
+impl<'de> Deserialize<'de> for TimeDesc {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        match toml::Value::deserialize(d)? {
+            toml::Value::String(s) => Ok(TimeDesc::Text(s)),
+            toml::Value::Datetime(t) => Ok(TimeDesc::Toml(t)),
+            other => Err(serde::de::Error::custom(format!(
+                "{} (of type {}) is not a time: give an RFC 3339 time with an offset, quoted (\"2026-06-21T12:00:00+02:00\") or as a TOML date-time",
+                other,
+                other.type_str()
+            ))),
+        }
+    }
 }
 
 impl TimeDesc {
@@ -287,6 +301,7 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
                     "north_deg" => "sun.north_deg",
                     "delta_t" => "sun.delta_t_s",
                     "pressure" => "sun.pressure_mbar",
+                    "temperature" => "sun.temperature_c",
                     _ => "sun.time",
                 };
                 field(sspan.clone(), name, m)
@@ -304,17 +319,17 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
     };
     let sun_direction = match (&sun_place, s.direction, s.elevation_deg, s.azimuth_deg) {
         (Some((_, pos)), ..) => Vec3::from(pos.direction),
-        (None, Some(d), None, None) => {
-            let v = Vec3::from(d);
-            if !v.is_finite() || v.length() < 1e-6 {
-                return Err(field(sspan, "sun.direction", "must be a finite non-zero vector".into()));
-            }
-            v.normalize()
-        }
+        (None, Some(d), None, None) => match sunsky_model::model::unit_direction(d) {
+            Some(v) => v,
+            None => return Err(field(sspan, "sun.direction", format!("{d:?} must be a finite non-zero vector"))),
+        },
         (None, None, Some(el), az) => {
             let az = az.unwrap_or(0.0);
-            if !(-90.0..=90.0).contains(&el) || !az.is_finite() {
+            if !(-90.0..=90.0).contains(&el) {
                 return Err(field(sspan, "sun.elevation_deg", format!("{el} is not in [-90, 90]")));
+            }
+            if let Err(e) = sunsky_model::sun::check_azimuth(az as f64) {
+                return Err(field(sspan, "sun.azimuth_deg", e));
             }
             sunsky_model::sun::sun_direction_from_angles(el, az)
         }

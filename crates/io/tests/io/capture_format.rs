@@ -236,3 +236,84 @@ fn bounce_textures_round_trip_and_bad_ones_are_refused() {
 fn back_without_files(cap: &Capture) -> Capture {
     Capture { meta: sunsky_io::capture::CaptureMeta { files: None, ..cap.meta.clone() }, ..cap.clone() }
 }
+
+/// A capture folder whose JSON is the file's `meta` with `edit` applied (no file list: as
+/// another writer's).
+fn edited_folder(edit: impl FnOnce(&mut serde_json::Map<String, serde_json::Value>)) -> tempfile::TempDir {
+    let cap = hostile::synthetic(hostile::LA, hostile::LD, hostile::SUN);
+    let dir = tempdir();
+    cap.write_folder(dir.path()).unwrap();
+    let jp = dir.path().join("capture.json");
+    let mut meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&jp).unwrap()).unwrap();
+    let m = meta.as_object_mut().unwrap();
+    m.remove("files");
+    edit(m);
+    std::fs::write(&jp, serde_json::to_string(&meta).unwrap()).unwrap();
+    dir
+}
+
+/// The third round's capture cases (docs/hardening.md): a missing `format` is named as missing
+/// (it read as a JSON syntax error); s outside [0, 1] and c above 2 are refused with the first
+/// pixel; bounce light as PNG is refused (it was ignored); a sun of huge components is the
+/// direction it names (it normalised to zero: "below the horizon"); a capture written over one
+/// with bounce light reads back (the stale pair was read with it and failed its check).
+#[test]
+fn third_round_capture_cases() {
+    let e = Capture::read_folder(edited_folder(|m| drop(m.remove("format"))).path()).unwrap_err().to_string();
+    assert!(e.contains("capture.json: missing field `format`: a capture.json needs") && !e.contains("line"), "{e}");
+
+    let cap = hostile::synthetic(hostile::LA, hostile::LD, hostile::SUN);
+    let (w, h, n) = (cap.width, cap.height, cap.albedo.len());
+    let with = |name: &str, v: Vec<f32>| {
+        let d = edited_folder(|_| {});
+        sunsky_io::capture::write_exr_y(&d.path().join(name), w, h, &v).unwrap();
+        d
+    };
+    let e = Capture::read_folder(with("shadow.exr", vec![2.0; n]).path()).unwrap_err().to_string();
+    assert!(e.contains("shadow.exr") && e.contains(&format!("{n} pixels lie outside [0, 1]")), "{e}");
+    let mut s = cap.sun_shadow.clone();
+    s[w as usize + 3] = -0.01;
+    let e = Capture::read_folder(with("shadow.exr", s).path()).unwrap_err().to_string();
+    assert!(e.contains("the first at (3, 1): -0.01"), "{e}");
+    let e = Capture::read_folder(with("ambient.exr", vec![2.5; n]).path()).unwrap_err().to_string();
+    assert!(e.contains("ambient.exr") && e.contains("outside [0, 2]"), "{e}");
+    // What few hemisphere lights give a tilted surface (1.014 at N = 9), and float rounding, read.
+    let mut c = cap.sky_visibility.clone();
+    c[0] = 1.014;
+    c[1] = 1.0005;
+    c[2] = f32::NAN;
+    Capture::read_folder(with("ambient.exr", c).path()).unwrap();
+
+    let d = edited_folder(|_| {});
+    std::fs::write(d.path().join("bounce_sun.png"), b"\x89PNG").unwrap();
+    let e = Capture::read_folder(d.path()).unwrap_err().to_string();
+    assert!(e.contains("bounce_sun.png") && e.contains("OpenEXR"), "{e}");
+
+    let d = edited_folder(|m| drop(m.insert("sun_direction".into(), serde_json::json!([1e30, 1e30, 0.0]))));
+    let back = Capture::read_folder(d.path()).unwrap();
+    let y = back.meta.sun_direction[1];
+    assert!((y - std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-6, "45 degrees up: {:?}", back.meta.sun_direction);
+    let d = edited_folder(|m| drop(m.insert("up".into(), serde_json::json!([0.0, 3e38, 3e38]))));
+    assert!(Capture::read_folder(d.path()).unwrap().meta.up.unwrap()[1] > 0.7);
+
+    // A capture with bounce light, then one without into the same folder: it reads back.
+    let d = tempdir();
+    let terms = sunsky_model::model::TermImage { sky: vec![[0.01; 3]; n], sun: vec![[0.02; 3]; n] };
+    Capture { terms: Some(terms), ..cap.clone() }.write_folder(d.path()).unwrap();
+    cap.write_folder(d.path()).unwrap();
+    let back = Capture::read_folder(d.path()).unwrap();
+    assert!(back.terms.is_none() && !d.path().join("bounce_sky.exr").exists());
+}
+
+/// An albedo below the floor everywhere: "too few usable pixels" names the floor as the cause
+/// (it named none).
+#[test]
+fn too_few_usable_pixels_names_the_albedo_floor() {
+    let mut cap = hostile::synthetic(hostile::LA, hostile::LD, hostile::SUN);
+    cap.albedo.iter_mut().for_each(|a| *a = a.map(|x| x * 0.01));
+    let opts = sunsky_model::estimator::EstimateOptions::default();
+    let est = sunsky_model::estimator::estimate(&cap.estimate_input(), &opts).unwrap();
+    let r = est.reason.clone().unwrap_or_default();
+    assert_eq!(est.status(), "degenerate", "{r}");
+    assert!(r.contains(&format!("{} an albedo below the albedo floor 0.02 (--albedo-floor)", cap.albedo.len())), "{r}");
+}

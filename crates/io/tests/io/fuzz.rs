@@ -1,12 +1,13 @@
-//! Property tests (proptest) of the three readers a hostile file reaches: the scene parser, the
-//! OBJ/MTL path and the capture reader. Each input is a valid seed mutated by token edits
+//! Property tests (proptest) of the readers a hostile file reaches: the scene parser (and its
+//! `[sun]` / `[sky]` sections alone), the OBJ/MTL path, the capture reader and the photo reader
+//! (PNG, JPEG, EXR bytes). Each input is a valid seed mutated by token edits
 //! (hostile values: NaN, inf, huge, negative, paths, brackets) and byte edits; every outcome
 //! must be `Ok` with the reader's guarantees, or an `Err`: never a panic, a hang or a value the
 //! reader promises not to give.
 //!
-//! `./ci/test` runs 64 cases per target (`PROPTEST_CASES`, default here); a longer run:
+//! `./ci/test` runs 256 cases per target (`PROPTEST_CASES`, default here); a longer run:
 //! `PROPTEST_CASES=20000 cargo test --release --test fuzz` (docs/hardening.md). What a run
-//! finds goes into tests/hardening.rs as a named case.
+//! finds goes beside the module it breaks as a named case (docs/hardening.md).
 
 use proptest::prelude::*;
 use sunsky_io::capture::Capture;
@@ -46,7 +47,7 @@ const HOSTILE: &[&str] = &[
 ];
 
 fn cases() -> u32 {
-    std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(64)
+    std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(256)
 }
 
 /// Token edits `(position, kind, hostile)`: replace, insert before, delete; then byte edits.
@@ -190,6 +191,107 @@ proptest! {
         let opts = sunsky_io::estimate_io::InputOptions { sun_dir: None, radiance: None, exposure: 1.0, linear: false, srgb: false };
         if let Ok(l) = sunsky_io::estimate_io::load(d, &opts) {
             let _ = sunsky_model::estimator::estimate(&l.capture.estimate_input(), &Default::default());
+        }
+        no_caught_panics()?;
+    }
+}
+
+/// The `[sun]` and `[sky]` sections (a direction, angles, or a time and a place; a uniform or a
+/// Hosek-Wilkie sky), mutated alone under a fixed camera and mesh: a scene accepted has a unit
+/// sun, a place SPA accepts, a turbidity in 1..=10 and a light in range.
+const SUN_SKY_SEEDS: [&str; 3] = [
+    "[sun]\nirradiance = [1.0, 0.85, 0.8]\ntime = \"2026-06-21T15:00:00+02:00\"\nlatitude = 48.21\nlongitude = 16.37\n\
+     height_m = 190\nnorth_deg = 180\ndelta_t_s = 69\npressure_mbar = 990\ntemperature_c = 25\n\
+     [sky]\nirradiance = [0.3, 0.35, 0.4]\nlights = 64\nmodel = \"hosek-wilkie\"\nturbidity = 3\n",
+    "[sun]\nirradiance = [1, 1, 1]\nelevation_deg = 35\nazimuth_deg = 200\n[sky]\nirradiance = [0.3, 0.3, 0.3]\nmodel = \"uniform\"\n",
+    "[sun]\nirradiance = [2, 1.5, 1]\ndirection = [0.3, 0.8, 0.5]\n[sky]\nirradiance = [0.1, 0.2, 0.3]\nlights = 9\n",
+];
+
+/// A photo of each kind the reader takes, 24x16: 8- and 16-bit PNG, JPEG (with an EXIF
+/// orientation or without), RGB float EXR.
+fn photo_seeds() -> Vec<Vec<u8>> {
+    use image::{ExtendedColorType as C, ImageEncoder};
+    let (w, h) = (24u32, 16u32);
+    let rgb: Vec<u8> = (0..w * h).flat_map(|i| [10 + (i % 200) as u8, 60, 30 + (i / 24) as u8 * 9]).collect();
+    let rgb16: Vec<u8> = rgb.iter().flat_map(|&v| (v as u16 * 257).to_ne_bytes()).collect();
+    let png = |data: &[u8], ct| {
+        let mut out = Vec::new();
+        image::codecs::png::PngEncoder::new(&mut out).write_image(data, w, h, ct).unwrap();
+        out
+    };
+    let jpeg = |exif: Option<Vec<u8>>| {
+        let mut out = Vec::new();
+        let mut enc = image::codecs::jpeg::JpegEncoder::new(&mut out);
+        if let Some(e) = exif {
+            enc.set_exif_metadata(e).unwrap();
+        }
+        enc.write_image(&rgb, w, h, C::Rgb8).unwrap();
+        out
+    };
+    let ch = |k: usize| (0..(w * h) as usize).map(|i| 0.1 + 0.01 * ((i + k) % 50) as f32).collect::<Vec<f32>>();
+    let exr = sunsky_io::capture::encode_exr_channels(
+        w,
+        h,
+        vec![("R", ch(0)), ("G", ch(1)), ("B", ch(2))],
+        exr::prelude::Compression::ZIP16,
+    )
+    .unwrap();
+    vec![png(&rgb, C::Rgb8), png(&rgb16, C::Rgb16), jpeg(None), jpeg(Some(hostile::exif_orientation(6))), exr]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(), failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// `[sun]` and `[sky]` alone: accepted ones keep the scene's promises for the sun and sky.
+    #[test]
+    fn sun_and_sky_sections_never_panic_and_keep_their_promises(seed in 0usize..3, (e, b) in edits()) {
+        let head = "name = \"fuzz\"\n[camera]\nposition = [0.0, 1.6, 3.2]\nlook_at = [0.0, 0.1, 0.0]\n\
+                    [[mesh]]\nshape = \"plane\"\nsize = [4.0, 4.0]\n";
+        let sections = String::from_utf8_lossy(&mutate(SUN_SKY_SEEDS[seed], &e, &b)).into_owned();
+        if let Ok(s) = sunsky_io::scene::parse_scene_str(&format!("{head}{sections}"), "fuzz.toml", &repo().join("scenes")) {
+            prop_assert!(s.sun_direction.is_finite() && (s.sun_direction.length() - 1.0).abs() < 1e-4, "{}", s.sun_direction);
+            if let Some(p) = &s.sun_place {
+                prop_assert!(sunsky_model::sun::solar_position(p).is_ok(), "{p:?}");
+                prop_assert!((-360.0..=360.0).contains(&p.north_deg) && p.temperature_c.is_finite());
+                // Its year within SPA's (parse_time refuses others).
+                prop_assert!(sunsky_model::sun::parse_time(&p.time.to_rfc3339()).is_ok(), "{}", p.time);
+            }
+            if let sunsky_model::sky::SkyModel::HosekWilkie { turbidity } = s.sky {
+                prop_assert!((1.0..=10.0).contains(&turbidity), "turbidity {turbidity}");
+            }
+            for v in s.light.la.iter().chain(&s.light.ld) {
+                prop_assert!(v.is_finite() && (0.0..=sunsky_io::settings::MAX_IRRADIANCE).contains(v));
+            }
+            prop_assert!((1..=sunsky_model::hemisphere::MAX_LIGHTS).contains(&s.lights));
+        }
+        no_caught_panics()?;
+    }
+
+    /// The photo reader on mutated PNG, JPEG and EXR bytes (byte edits, sometimes a
+    /// truncation): a photo accepted has its size's pixels, none negative, and a clip mask of
+    /// its size; a refusal is an error, never a panic (caught or not).
+    #[test]
+    fn photo_reader_never_panics_and_keeps_its_promises(
+        seed in 0usize..5,
+        edits in prop::collection::vec(any::<(usize, u8)>(), 1..8),
+        cut in any::<usize>(),
+    ) {
+        let mut v = photo_seeds().swap_remove(seed);
+        for &(pos, byte) in &edits {
+            let i = pos % v.len();
+            v[i] = byte;
+        }
+        if cut % 3 == 0 {
+            v.truncate(cut % v.len().max(1));
+        }
+        let dir = tempdir();
+        let p = dir.path().join("photo");
+        std::fs::write(&p, &v).unwrap();
+        if let Ok(ph) = sunsky_io::photo::read_photo(&p, 1.0) {
+            let n = (ph.width * ph.height) as usize;
+            prop_assert!(n > 0 && ph.radiance.len() == n && ph.clipped.len() == n);
+            prop_assert!(sunsky_io::photo::negative_pixels(&ph.radiance).is_none());
+            prop_assert!(["png", "jpeg", "exr"].contains(&ph.kind));
         }
         no_caught_panics()?;
     }

@@ -3,5 +3,6 @@
 
 mod capture_format;
 mod fuzz;
+mod photo_files;
 mod scene_files;
 mod scene_sun;

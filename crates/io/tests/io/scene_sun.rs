@@ -75,3 +75,48 @@ fn bad_times_and_places_in_a_scene_file_name_the_field() {
         assert!(e.contains(field) && e.contains(needle), "{sun}: {e}");
     }
 }
+
+/// The third round's `[sun]` cases: each error names its own field (the azimuth was named
+/// `sun.elevation_deg`, a NaN temperature `sun.pressure_mbar`, a number as the time "untagged
+/// enum TimeDesc"), a heading or an azimuth beyond a turn is refused (1e300 lost every bit of
+/// the angle), and a direction with huge components is the direction it names.
+#[test]
+fn sun_fields_name_themselves_and_huge_values_are_caught() {
+    let scene = |sun: &str| {
+        parse_scene_str(&format!("{SCENE_HEAD}[sun]\nirradiance = [1, 1, 1]\n{sun}"), "t.toml", &repo().join("scenes"))
+    };
+    let place = "latitude = 48\nlongitude = 16\nnorth_deg = 0\n";
+    for (sun, field, needle) in [
+        ("elevation_deg = 30\nazimuth_deg = nan\n", "sun.azimuth_deg", "[-360, 360]"),
+        ("elevation_deg = 30\nazimuth_deg = 1e30\n", "sun.azimuth_deg", "[-360, 360]"),
+        ("elevation_deg = 95\nazimuth_deg = 10\n", "sun.elevation_deg", "[-90, 90]"),
+        (&format!("time = \"2026-06-21T15:00:00Z\"\n{place}temperature_c = nan\n"), "sun.temperature_c", "finite"),
+        (
+            &format!("time = \"2026-06-21T15:00:00Z\"\n{place}temperature_c = -300\n"),
+            "sun.temperature_c",
+            "(-273, 100]",
+        ),
+        (&format!("time = \"2026-06-21T15:00:00Z\"\n{place}pressure_mbar = 0\n"), "sun.pressure_mbar", "(0, 2000]"),
+        (&format!("time = 20260621\n{place}"), "sun.time", "20260621 (of type integer) is not a time"),
+        (&format!("time = \"-2001-06-21T12:00:00Z\"\n{place}"), "sun.time", "year -2001 is outside -2000..=6000"),
+        (&format!("time = \"6001-06-21T12:00:00Z\"\n{place}"), "sun.time", "year 6001"),
+        (
+            "time = \"2026-06-21T15:00:00Z\"\nlatitude = 48\nlongitude = 16\nnorth_deg = 1e300\n",
+            "sun.north_deg",
+            "[-360, 360]",
+        ),
+        ("direction = [1e-30, 1e-30, 0]\n", "sun.direction", "non-zero"),
+        ("direction = [nan, 1, 0]\n", "sun.direction", "finite"),
+    ] {
+        let e = scene(sun).err().unwrap_or_else(|| panic!("{sun} should be refused")).to_string();
+        assert!(e.contains(field) && e.contains(needle), "{sun}: {e}");
+    }
+    // [1e30, 1e30, 0]: 45 degrees up (its f32 length overflowed, and it normalised to zero).
+    let s = scene("direction = [1e30, 1e30, 0]\n").unwrap();
+    assert!((s.sun_direction.y - std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-6, "{}", s.sun_direction);
+    // Years before 0 take a sign, as docs/sun.md promises -2000..6000.
+    let s = scene(&format!("time = \"-1000-03-20T12:00:00Z\"\n{place}")).unwrap();
+    assert!(s.sun_direction.is_finite() && s.sun_place.is_some());
+    assert!(sunsky_model::sun::parse_time("-2000-01-01T00:00:00+01:00").is_ok());
+    assert!(sunsky_model::sun::parse_time("+2026-06-21T12:00:00Z").is_ok());
+}

@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
 use sunsky_gpu::vk::VulkanCore;
-use sunsky_io::estimate_io::Photo;
+use sunsky_io::photo::Photo;
 use sunsky_io::protocol::thesis::ThesisProtocols;
 use sunsky_model::estimator::{EstimateOptions, Method};
 use sunsky_render::insert::{InsertSettings, ObjectKind};

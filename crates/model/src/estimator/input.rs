@@ -249,6 +249,10 @@ pub(super) fn diagnose_unusable(inp: &EstimateInput<'_>, opt: &EstimateOptions) 
             why.push(format!("{clipped} a clipped radiance (>= {clip})"));
         }
     }
+    let dark = bad(&|i| fin3(inp.albedo[i]) && inp.albedo[i].iter().any(|&a| a < opt.albedo_floor));
+    if dark > 0 {
+        why.push(format!("{dark} an albedo below the albedo floor {} (--albedo-floor) in a channel", opt.albedo_floor));
+    }
     if why.is_empty() {
         return format!("{} foreground pixels, too few of them usable", fg.len());
     }

@@ -35,7 +35,11 @@ pub fn choose_bounces(
     let held_out: Vec<Option<f64>> =
         estimates.iter().map(|e| e.channels.iter().map(|c| c.held_out_rss).sum::<Option<f64>>()).collect();
     let best = held_out.iter().flatten().copied().fold(f64::INFINITY, f64::min);
-    let (chosen, reason) = if best.is_finite() {
+    let (chosen, reason) = if best == 0.0 {
+        // Every candidate explains the held-out tiles exactly (a black camera view): no ratio to
+        // the best exists, and more columns cannot help.
+        (0, "every candidate's held-out residual is 0 (nothing lit to tell them apart): no bounces".to_string())
+    } else if best.is_finite() {
         let k = held_out.iter().position(|h| h.is_some_and(|h| h <= best * (1.0 + BOUNCE_MARGIN))).unwrap_or(0);
         let list = held_out
             .iter()

@@ -23,6 +23,7 @@ pub(crate) mod output;
 mod score;
 
 pub use composite::{composite, composite_thesis, ThesisVariant};
+pub use output::OUTPUT_FILES;
 pub use score::{score, Light, Metrics, Pixels, Regions};
 
 use crate::renderer::{FrameParams, InsertCapture, InsertObject, InsertRenderer, InsertStats, RenderConfig, Renderer};

@@ -36,6 +36,9 @@ pub(crate) fn heat(comp: &[[f32; 3]], truth: &[[f32; 3]], max_err: f32) -> Vec<[
         .collect()
 }
 
+/// What `InsertResult::write` writes into its folder (checked against the inputs before any work).
+pub const OUTPUT_FILES: [&str; 5] = ["composite.png", "truth.png", "before.png", "compare.png", "metrics.json"];
+
 impl InsertResult {
     /// Writes composite.png, truth.png, compare.png (truth | composite | thesis model | error
     /// heat map, with the same exposure), before.png, metrics.json; returns the files.

@@ -7,7 +7,7 @@ use super::twin::PhotoTwin;
 use crate::insert::{composite, score, Pixels};
 use anyhow::{bail, Result};
 use sunsky_io::capture::Fidelity;
-use sunsky_io::estimate_io::Photo;
+use sunsky_io::photo::Photo;
 use sunsky_model::estimator::Fit;
 use sunsky_model::model::TermImage;
 use sunsky_model::Light;
@@ -69,14 +69,14 @@ impl PhotoTwin {
     pub fn insert(&self, photo: &Photo, truth: Option<&Photo>) -> Result<PhotoInsertResult> {
         let s = &self.settings;
         Self::check_truth(photo, truth)?;
-        let BounceFit { estimate: est, bounces, choice } = self.estimate(photo, &s.estimate)?;
+        let BounceFit { estimate: mut est, bounces, choice } = self.estimate(photo, &s.estimate)?;
+        self.sky.flag(&mut est);
         let bounce_reason = choice.filter(|c| c.mode == "auto").map(|c| c.reason);
-        if est.channels.iter().any(|c| c.fit == Fit::None) {
-            bail!(
-                "the light estimate is not determined ({}): nothing to insert with",
-                est.reason.clone().unwrap_or_default()
-            );
-        }
+        // Nothing identifiable (an all-NaN, all-clipped or all-black photo): the estimate is
+        // `degenerate` and said so, the output is written as with any status (exit code 4),
+        // and the composite is the photo itself: an object lit by a made-up light would be a
+        // wrong answer printed as right.
+        let undetermined = est.channels.iter().any(|c| c.fit == Fit::None);
         let (light, stderr) = light_of(&est);
         let after = &self.after;
         let obj_px = after.is_object.iter().filter(|&&b| b).count();
@@ -87,13 +87,23 @@ impl PhotoTwin {
         } else {
             b.channel_sky.as_ref().map(|(bd, ad)| (bd, ad))
         };
-        let comp = self.composite_samples(&photo.radiance, terms, &light.to_f32());
+        let comp = if undetermined {
+            photo.radiance.clone()
+        } else {
+            self.composite_samples(&photo.radiance, terms, &light.to_f32())
+        };
         let n = comp.len();
         let changed: Vec<bool> = (0..n)
             .map(|i| {
-                after.is_object[i] || comp[i].iter().zip(&photo.radiance[i]).any(|(a, b)| a.to_bits() != b.to_bits())
+                (after.is_object[i] && !undetermined)
+                    || comp[i].iter().zip(&photo.radiance[i]).any(|(a, b)| a.to_bits() != b.to_bits())
             })
             .collect();
+        let reason = match (&est.reason, undetermined) {
+            (Some(r), true) => Some(format!("{r}; nothing inserted: the composite is the photo")),
+            (None, true) => Some("nothing inserted: the composite is the photo".to_string()),
+            (r, false) => r.clone(),
+        };
         let foreground = after.normal.iter().filter(|nm| **nm != [0.0; 3]).count();
         let truth_score = match truth {
             None => None,
@@ -127,13 +137,14 @@ impl PhotoTwin {
                 height: photo.height,
                 kind: photo.kind,
                 exposure: photo.exposure,
+                orientation: photo.orientation,
                 foreground_pixels: foreground,
                 clipped_pixels: photo.clipped.iter().filter(|&&c| c).count(),
             },
             estimate: light,
             estimate_stderr: stderr,
-            status: est.status().to_string(),
-            reason: est.reason.clone(),
+            status: if undetermined { "degenerate".to_string() } else { est.status().to_string() },
+            reason,
             fits: std::array::from_fn(|k| est.channels[k].fit),
             digital_view: Fidelity { lights: s.lights, shadow_res: s.config.shadow_res },
             footprint: self.footprint,

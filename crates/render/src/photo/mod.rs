@@ -37,5 +37,5 @@ pub use options::{
 };
 pub use probe::engine_probe;
 pub use request::{PhotoEstimate, PhotoObject, PhotoRequest};
-pub use result::{light_of, PhotoInfo, PhotoInsertResult, PhotoMetrics, TruthScore};
+pub use result::{light_of, PhotoInfo, PhotoInsertResult, PhotoMetrics, TruthScore, OUTPUT_FILES};
 pub use twin::{PhotoTwin, TwinBounce};

@@ -12,7 +12,7 @@ use super::digital_view::digital_view;
 use super::fit::{fit_bounces, BounceChoiceReport};
 use super::options::{BounceSettings, Footprint};
 use super::result::PhotoInsertResult;
-use super::sky_choice::{choose_sky, SkyArg, SkyChoiceReport};
+use super::sky_choice::{check_scene_sky, choose_sky, SkyArg, SkyChoiceReport};
 use super::twin::PhotoTwin;
 use crate::insert::{InsertSettings, ObjectKind};
 use crate::renderer::RenderConfig;
@@ -23,10 +23,11 @@ use std::sync::Arc;
 use sunsky_gpu::pool::TransientPool;
 use sunsky_gpu::vk::VulkanCore;
 use sunsky_io::capture::Capture;
-use sunsky_io::estimate_io::Photo;
+use sunsky_io::photo::Photo;
 use sunsky_io::scene::Scene;
 use sunsky_io::settings::{self, SettingError};
 use sunsky_model::estimator::{Estimate, EstimateOptions};
+use sunsky_model::sky::SkyModel;
 
 /// What photo mode is asked to do, whatever asks (module docs).
 #[derive(Clone, Debug)]
@@ -103,7 +104,29 @@ impl PhotoRequest {
         config.width = photo.width;
         config.height = photo.height;
         config.transients = None;
-        config.check()?;
+        config.check().map_err(|e| match e.field {
+            // A photo sets the view's size: no --width / --height names it.
+            "width" | "height" => SettingError::new("photo", format!("{}: downscale the photo", e.message)),
+            _ => e,
+        })?;
+        // The digital view is K x K samples a photo pixel: it must fit the formats' sides too.
+        let k = self.footprint.resolve(photo.width, photo.height);
+        let side = photo.width.max(photo.height) as u64;
+        if side * k as u64 > crate::renderer::MAX_VIEW_SIDE as u64 {
+            let most = (crate::renderer::MAX_VIEW_SIDE as u64 / side).max(1);
+            return Err(SettingError::new(
+                "footprint",
+                format!(
+                    "{k}: the digital view would be {}x{} ({k} x {k} samples a pixel of the {}x{} photo), beyond \
+                     {} a side; use --footprint {most} or less (or auto)",
+                    photo.width as u64 * k as u64,
+                    photo.height as u64 * k as u64,
+                    photo.width,
+                    photo.height,
+                    crate::renderer::MAX_VIEW_SIDE
+                ),
+            ));
+        }
         settings::lights("lights", self.lights)?;
         self.bounce.bounces.config(self.bounce.directions, self.bounce.res).check()?;
         Ok(config)
@@ -170,7 +193,24 @@ impl PhotoRequest {
                 scene.sky = model;
                 progress("digital view at the photo's size, and its bounce light");
                 let (c, o) = digital_view(core, scene, config, self.lights, footprint, Some(cfg))?;
-                Ok((c, o, SkyChoiceReport::fixed(self.sky, model)))
+                let mut report = SkyChoiceReport::fixed(self.sky, model);
+                if self.sky == SkyArg::Scene && model != SkyModel::Uniform {
+                    progress("the uniform sky's digital view (is the scene file's sky the photo's?)");
+                    let radiance = photo.estimate_radiance();
+                    report = check_scene_sky(
+                        core,
+                        scene,
+                        config,
+                        self.lights,
+                        footprint,
+                        &c,
+                        &radiance,
+                        photo.clip_level,
+                        &self.estimate,
+                        report,
+                    )?;
+                }
+                Ok((c, o, report))
             }
             None => {
                 let radiance = photo.estimate_radiance();
@@ -201,6 +241,45 @@ impl PhotoRequest {
         photo: &Photo,
         progress: &mut dyn FnMut(&str),
     ) -> Result<PhotoEstimate> {
+        self.estimate_unadvised(core, scene, photo, progress).map_err(|e| self.pool_advice(e, photo))
+    }
+
+    /// A pool budget missed in photo mode names what sizes it here: the photo (and
+    /// --footprint) for view-sized resources, --shadow-res for shadow maps; the pool's own
+    /// advice names --width / --height, which photo mode does not have.
+    fn pool_advice(&self, e: anyhow::Error, photo: &Photo) -> anyhow::Error {
+        use sunsky_gpu::pool::PoolError;
+        let pool = e.chain().find_map(|c| match c.downcast_ref::<crate::renderer::RenderError>() {
+            Some(crate::renderer::RenderError::Pool(p)) => Some(p),
+            _ => c.downcast_ref::<PoolError>(),
+        });
+        let Some(PoolError::OverBudget { name, bytes, used, budget, advice }) = pool else { return e };
+        let k = self.footprint.resolve(photo.width, photo.height);
+        let advice = if advice.contains("--width") {
+            let footprint = if k > 1 { ", or lower --footprint" } else { "" };
+            format!(
+                "the photo ({}x{}, {k}x{k} samples a pixel in the digital view) sizes the views: downscale it{footprint}",
+                photo.width, photo.height
+            )
+        } else {
+            "lower --shadow-res (shadow maps)".to_string()
+        };
+        let mib = |b: u64| b as f64 / (1u64 << 20) as f64;
+        anyhow!(
+            "'{name}' ({:.1} MiB) would exceed the image pool's budget of {:.1} MiB ({:.1} MiB in use; 3/4 of the device's largest memory heap): {advice}",
+            mib(*bytes),
+            mib(*budget),
+            mib(*used)
+        )
+    }
+
+    fn estimate_unadvised(
+        &self,
+        core: &Arc<VulkanCore>,
+        scene: &Scene,
+        photo: &Photo,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<PhotoEstimate> {
         let config = self.config_checked(core, photo)?;
         let footprint = self.footprint.resolve(photo.width, photo.height);
         let mut scene = scene.clone();
@@ -224,6 +303,7 @@ impl PhotoRequest {
         if let Some(found) = &sun_search {
             found.flag(&mut fit.estimate);
         }
+        sky.flag(&mut fit.estimate);
         Ok(PhotoEstimate {
             estimate: fit.estimate,
             bounces: fit.bounces,
@@ -240,6 +320,18 @@ impl PhotoRequest {
     /// `object` inserted into `photo` (module docs), scored against `truth` (a photo with the
     /// object really there) when given.
     pub fn insert(
+        &self,
+        core: &Arc<VulkanCore>,
+        scene: &Scene,
+        object: &PhotoObject,
+        photo: &Photo,
+        truth: Option<&Photo>,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<PhotoInsertResult> {
+        self.insert_unadvised(core, scene, object, photo, truth, progress).map_err(|e| self.pool_advice(e, photo))
+    }
+
+    fn insert_unadvised(
         &self,
         core: &Arc<VulkanCore>,
         scene: &Scene,

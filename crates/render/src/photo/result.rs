@@ -42,6 +42,8 @@ pub struct PhotoInfo {
     /// Pixels with twin geometry / of those, usable (not clipped, finite).
     pub foreground_pixels: usize,
     pub clipped_pixels: usize,
+    /// The EXIF orientation applied when it was read (null: as stored).
+    pub orientation: Option<&'static str>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -82,6 +84,10 @@ pub fn light_of(est: &Estimate) -> (Light, Light) {
     let sld = std::array::from_fn(|k| ch[k].ld_stderr.unwrap_or(f64::NAN));
     (Light { la, ld }, Light { la: sla, ld: sld })
 }
+
+/// What `PhotoInsertResult::write` writes into its folder (checked against the inputs before any
+/// work: `sunsky_io::output::check_outputs`).
+pub const OUTPUT_FILES: [&str; 4] = ["composite.exr", "composite.png", "compare.png", "metrics.json"];
 
 impl PhotoInsertResult {
     /// Writes composite.exr (linear RGB float32, the photo's units), composite.png, compare.png

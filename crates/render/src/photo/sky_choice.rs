@@ -74,6 +74,10 @@ pub struct SkyChoiceReport {
     pub chosen: String,
     pub candidates: Vec<SkyCandidate>,
     pub reason: String,
+    /// The scene file's shaped sky fits the photo clearly worse than the uniform sky
+    /// (`check_scene_sky`): why the estimate is `uncertain`. None: no doubt (or not checked).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub doubt: Option<String>,
 }
 
 impl SkyChoiceReport {
@@ -81,8 +85,73 @@ impl SkyChoiceReport {
     pub fn fixed(arg: SkyArg, model: SkyModel) -> SkyChoiceReport {
         let mode = if arg == SkyArg::Scene { "scene" } else { "fixed" };
         let reason = if arg == SkyArg::Scene { "the scene file's [sky] model" } else { "as --sky named it" };
-        SkyChoiceReport { mode, chosen: model.label(), candidates: vec![], reason: reason.into() }
+        SkyChoiceReport { mode, chosen: model.label(), candidates: vec![], reason: reason.into(), doubt: None }
     }
+
+    /// Where the scene's sky was doubted, the estimate says so: `uncertain` (unless already
+    /// degenerate), with the reason.
+    pub fn flag(&self, e: &mut sunsky_model::estimator::Estimate) {
+        let Some(why) = &self.doubt else { return };
+        if !e.degenerate {
+            e.uncertain = true;
+        }
+        let why = format!("sky: {why}");
+        e.reason = Some(e.reason.take().map_or(why.clone(), |r| format!("{r}; {why}")));
+    }
+}
+
+/// `--sky scene` with a shaped sky in the scene file: is it the photo's? The photo is fitted
+/// under the scene's sky (`shaped`, its digital view) and under the uniform sky (one digital
+/// view more), each with the base model (no bounce light: the same for both), and compared by
+/// held-out residual as `--sky auto` compares. Where the uniform sky lowers the scene sky's by
+/// more than `SKY_MARGIN`, the report doubts the scene's sky (`SkyChoiceReport::doubt`).
+#[allow(clippy::too_many_arguments)]
+pub fn check_scene_sky(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    config: &crate::renderer::RenderConfig,
+    lights: u32,
+    footprint: u32,
+    shaped: &Capture,
+    radiance: &[[f32; 3]],
+    clip_level: Option<f32>,
+    opts: &sunsky_model::estimator::EstimateOptions,
+    mut report: SkyChoiceReport,
+) -> Result<SkyChoiceReport> {
+    let opts = sunsky_model::estimator::EstimateOptions { clip_level, ..opts.clone() };
+    let held_out = |view: &Capture| -> Result<Option<f64>> {
+        let input = sunsky_model::estimator::EstimateInput { radiance, ..view.estimate_input() };
+        let fit = fit_bounces(&input, &[], Bounces::Fixed(0), &opts)?;
+        Ok(fit.estimate.channels.iter().map(|c| c.held_out_rss).sum())
+    };
+    let hs = held_out(shaped)?;
+    let (uniform, _) =
+        digital_view(core, &Scene { sky: SkyModel::Uniform, ..scene.clone() }, config, lights, footprint, None)?;
+    let hu = held_out(&uniform)?;
+    report.candidates = vec![
+        SkyCandidate { model: scene.sky.label(), held_out_rss: hs, bounces: 0 },
+        SkyCandidate { model: SkyModel::Uniform.label(), held_out_rss: hu, bounces: 0 },
+    ];
+    let tiles = sunsky_model::estimator::JACKKNIFE_GRID;
+    if let (Some(hs), Some(hu)) = (hs, hu) {
+        if hu < hs * (1.0 - SKY_MARGIN) {
+            report.doubt = Some(format!(
+                "the scene file's {} fits the photo worse than the uniform sky: uniform lowers its held-out residual \
+                 over {tiles}x{tiles} image tiles by {:.1} % (more than {:.0} %; both without bounce light); the photo \
+                 may be under another sky (--sky auto compares them)",
+                scene.sky,
+                100.0 * (1.0 - hu / hs),
+                100.0 * SKY_MARGIN
+            ));
+        } else {
+            report.reason = format!(
+                "{}; checked against the uniform sky: held-out residual {:.4} of the scene sky's",
+                report.reason,
+                if hs > 0.0 { hu / hs } else { 1.0 }
+            );
+        }
+    }
+    Ok(report)
 }
 
 /// The chosen sky's digital view (`digital_view`, with bounce light, the photo's radiance in
@@ -188,6 +257,6 @@ pub fn choose_sky(
     } else {
         (view, orders)
     };
-    let report = SkyChoiceReport { mode: "auto", chosen: model.label(), candidates, reason };
+    let report = SkyChoiceReport { mode: "auto", chosen: model.label(), candidates, reason, doubt: None };
     Ok(ChosenSky { model, report, view, orders })
 }

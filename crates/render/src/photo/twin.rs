@@ -16,7 +16,7 @@ use glam::Vec3;
 use std::sync::Arc;
 use sunsky_gpu::vk::VulkanCore;
 use sunsky_io::capture::Capture;
-use sunsky_io::estimate_io::Photo;
+use sunsky_io::photo::Photo;
 use sunsky_io::scene::Scene;
 use sunsky_model::estimator::EstimateOptions;
 use sunsky_model::model::TermImage;
@@ -157,7 +157,12 @@ impl PhotoTwin {
         drop(r);
         let after = box_insert(&after_samples, width as usize, height as usize, footprint as usize);
         if !after.is_object.iter().any(|&b| b) {
-            bail!("the object at {} (radius {}) is not visible from the camera", s.at, s.radius);
+            bail!(
+                "the object at {} (radius {}) covers none of the photo's {width}x{height} pixels: nothing to insert \
+                 (--at and --radius place it; the scene's camera must be the photo's)",
+                s.at,
+                s.radius
+            );
         }
         // The composite's bounce light (none for `--bounces 0`, which only checks the fit).
         let (before_orders, after_orders) = if bounce.bounces == Bounces::Fixed(0) {

@@ -74,12 +74,15 @@ impl Default for RenderConfig {
     }
 }
 
+/// Largest side of a rendered view (the image formats' limit on lavapipe and most devices).
+pub const MAX_VIEW_SIDE: u32 = 8192;
+
 impl RenderConfig {
     /// The checks every caller shares (the CLI and the C ABI call it before a device starts).
     pub fn check(&self) -> Result<(), SettingError> {
         for (field, v) in [("width", self.width), ("height", self.height)] {
-            if !(1..=8192).contains(&v) {
-                let m = format!("image size {}x{} must be within 1..=8192 a side", self.width, self.height);
+            if !(1..=MAX_VIEW_SIDE).contains(&v) {
+                let m = format!("image size {}x{} must be within 1..={MAX_VIEW_SIDE} a side", self.width, self.height);
                 return Err(SettingError::new(field, m));
             }
         }

@@ -129,7 +129,7 @@ fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
     let scene = shipped("wall_holes");
     let (cap, clean) = own_photo(&core, &scene, 160, 120);
     let s = insert_settings(&scene);
-    let run_with = |photo: &sunsky_io::estimate_io::Photo, footprint| {
+    let run_with = |photo: &sunsky_io::photo::Photo, footprint| {
         let request = sunsky_render::photo::PhotoRequest {
             config: s.config.clone(),
             lights: s.lights,
@@ -141,7 +141,7 @@ fn photo_insert_ignores_the_background_and_keeps_unaffected_pixels_bit_exact() {
         request.insert(&core, &scene, &object, photo, None, &mut |_| {}).expect("photo insert runs")
     };
     // Footprint 1: the photo is sunsky's own point-sampled camera view.
-    let run = |photo: &sunsky_io::estimate_io::Photo| run_with(photo, 1);
+    let run = |photo: &sunsky_io::photo::Photo| run_with(photo, 1);
     let a = run(&clean);
     // The background shows anything at all: a sky, black, garbage.
     let mut noisy = clean.clone();
@@ -314,8 +314,7 @@ fn auto_sky_chooses_the_shape_a_photo_was_rendered_under() {
             radiance.iter_mut().zip(&cap.radiance).for_each(|(o, c)| o[k as usize] = c[k as usize]);
         }
         drop(r);
-        let photo =
-            sunsky_io::estimate_io::Photo { kind: "exr", ..sunsky_io::estimate_io::Photo::linear(120, 90, radiance) };
+        let photo = sunsky_io::photo::Photo { kind: "exr", ..sunsky_io::photo::Photo::linear(120, 90, radiance) };
         let bounce = BounceSettings { bounces: Bounces::Fixed(0), coarse_check: false, ..Default::default() };
         let opts = sunsky_model::estimator::EstimateOptions::default();
         let chosen = sunsky_render::photo::sky_choice::choose_sky(
