@@ -77,10 +77,13 @@ fn outputs_are_never_inputs_and_out_is_checked_first() {
     assert_eq!(std::fs::read(&photo).unwrap(), before, "the photo is untouched");
     assert_eq!(std::fs::read(&truth).unwrap(), b"a truth");
 
-    // --out that cannot be a folder, or cannot be written, is named before any work.
+    // --out that cannot be a folder, or cannot be written, is named before any work (/proc is a
+    // folder no one may write a file into, root included: the write probe finds it).
     let file = dir.path().join("a-file");
     std::fs::write(&file, b"x").unwrap();
-    for bad in [file.join("sub"), file.clone(), PathBuf::from("/proc/sunsky-cannot-write-here")] {
+    let bad_outs =
+        [file.join("sub"), file.clone(), PathBuf::from("/proc/sunsky-cannot-write-here"), PathBuf::from("/proc")];
+    for bad in bad_outs {
         for cmd in [
             vec!["insert", "--photo", s(&elsewhere), "--out", s(&bad)],
             vec!["render", "--out", s(&bad)],
@@ -92,6 +95,9 @@ fn outputs_are_never_inputs_and_out_is_checked_first() {
             let (code, _, err) = run(&args);
             assert_eq!(code, 1, "{args:?}: {err}");
             assert!(err.contains("--out") && !err.contains("no-such-device"), "{args:?}: {err}");
+            if bad == Path::new("/proc") {
+                assert!(err.contains("cannot write there"), "{args:?}: {err}");
+            }
         }
     }
 }

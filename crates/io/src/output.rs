@@ -69,8 +69,9 @@ pub fn create_dir(dir: &Path) -> Result<()> {
 
 /// Before any work: `out` (named by `flag`) is a folder sunsky can write (made if missing: a
 /// read-only one was found only after the render), and none of the files it will write there
-/// (`names`, relative to `out`) is one of `inputs` (each with its flag): not the same path
-/// (canonical) nor the same file (device and inode: a hard link or a symlink to it). Writing
+/// (`names`, relative to `out`) is one of `inputs` (each with its flag): not the same file, by
+/// device and inode, which the same path, a hard link and a symlink at the output's name all
+/// share (canonical paths where there are no inodes). Writing
 /// `--out DIR` over `--photo DIR/composite.exr` would lose the photo, and a rerun would
 /// composite into a composite.
 pub fn check_outputs(flag: &str, out: &Path, names: &[&str], inputs: &[(&str, &Path)]) -> Result<()> {
@@ -81,14 +82,12 @@ pub fn check_outputs(flag: &str, out: &Path, names: &[&str], inputs: &[(&str, &P
         Ok(_) => std::fs::remove_file(&probe).with_context(named)?,
         Err(e) => bail!("{}: cannot write there: {e}", named()),
     }
-    let out_canon = out.canonicalize().with_context(named)?;
     for (input_flag, input) in inputs {
         // A missing input is its reader's error, said there.
-        let (Ok(meta), Ok(canon)) = (std::fs::metadata(input), input.canonicalize()) else { continue };
+        let Ok(meta) = std::fs::metadata(input) else { continue };
         for name in names {
             let p = out.join(name);
-            let same_file = std::fs::metadata(&p).is_ok_and(|m| same_inode(&m, &meta));
-            if same_file || canon == out_canon.join(name) {
+            if std::fs::metadata(&p).is_ok_and(|m| same_file(&m, &meta, &p, input)) {
                 bail!(
                     "{input_flag} {} is {name} in {}: sunsky would write its output over its own input (write to \
                      another folder, or move the input)",
@@ -102,14 +101,14 @@ pub fn check_outputs(flag: &str, out: &Path, names: &[&str], inputs: &[(&str, &P
 }
 
 #[cfg(unix)]
-fn same_inode(a: &std::fs::Metadata, b: &std::fs::Metadata) -> bool {
+fn same_file(a: &std::fs::Metadata, b: &std::fs::Metadata, _: &Path, _: &Path) -> bool {
     use std::os::unix::fs::MetadataExt;
     a.dev() == b.dev() && a.ino() == b.ino()
 }
 
 #[cfg(not(unix))]
-fn same_inode(_: &std::fs::Metadata, _: &std::fs::Metadata) -> bool {
-    false
+fn same_file(_: &std::fs::Metadata, _: &std::fs::Metadata, a: &Path, b: &Path) -> bool {
+    matches!((a.canonicalize(), b.canonicalize()), (Ok(a), Ok(b)) if a == b)
 }
 
 /// [`create_dir`] with the path named in the error.
