@@ -265,12 +265,6 @@ fn insert_photo(
             eprintln!("{}: {o} ({}x{} as the camera saw it)", p.display(), ph.width, ph.height);
         }
     }
-    let mut check = settings.clone();
-    check.config.width = photo.width;
-    check.config.height = photo.height;
-    check.check().map_err(|e| {
-        anyhow::anyhow!("{} (the photo {} is {}x{})", e.for_flag(), photo_path.display(), photo.width, photo.height)
-    })?;
     // The one request the C ABI fills too (`photo::PhotoRequest`).
     let request = sunsky_render::photo::PhotoRequest {
         config: settings.config.clone(),
@@ -281,6 +275,15 @@ fn insert_photo(
         sun_search: a.sun_search,
         estimate: settings.estimate.clone(),
     };
+    // Before the device starts: the photo's size and the footprint (naming --photo and
+    // --footprint, not --width), then the insertion's own settings at that size.
+    let named = |e: sunsky_io::settings::SettingError| {
+        anyhow::anyhow!("{} (the photo {} is {}x{})", e.for_flag(), photo_path.display(), photo.width, photo.height)
+    };
+    let config = request.config_for(&photo).map_err(named)?;
+    let mut check = settings.clone();
+    check.config = config;
+    check.check().map_err(named)?;
     let object = sunsky_render::photo::PhotoObject {
         kind: settings.object.clone(),
         at: settings.at,

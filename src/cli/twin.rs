@@ -35,7 +35,12 @@ pub(super) fn twin(a: TwinArgs) -> Result<()> {
         (scene.sun_direction, scene.light.la, scene.light.ld) = (l.sun_direction, l.light.la, l.light.ld);
     }
     let (kind, at, radius, albedo) = super::insert::object_choice(&scene, &a.object)?;
-    sunsky_io::output::check_outputs("--out", &a.out, &["twin.json"], &[("the scene", &scene_path)])?;
+    let names = sunsky_io::twin_export::output_names(&scene);
+    let mut inputs: Vec<(&str, &Path)> = vec![("the scene", scene_path.as_path())];
+    if let sunsky_render::insert::ObjectKind::Obj(p) = &kind {
+        inputs.push(("--object", p.as_path()));
+    }
+    sunsky_io::output::check_outputs("--out", &a.out, &names.iter().map(String::as_str).collect::<Vec<_>>(), &inputs)?;
     let mesh = sunsky_render::insert::object_mesh(&kind, at, radius)?;
     let files = sunsky_io::twin_export::write_twin(
         &scene,

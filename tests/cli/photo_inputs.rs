@@ -202,6 +202,11 @@ fn flags_are_named_as_typed() {
     let (code, _, err) = run(&args);
     assert!(code == 1 && err.contains("--footprint") && err.contains("use --footprint 4 or less"), "{err}");
     assert!(!err.contains("no-such-device"), "before the device: {err}");
+    let out = dir.path().join("ins");
+    let mut args = vec!["insert", "scenes/wall_holes.toml", "--photo", s(&wide), "--footprint", "8", "--out", s(&out)];
+    args.extend(NO_DEVICE);
+    let (code, _, err) = run(&args);
+    assert!(code == 1 && err.contains("--footprint") && !err.contains("no-such-device"), "insert too: {err}");
     let huge = dir.path().join("huge.png");
     image::RgbImage::from_pixel(4000, 3000, image::Rgb([90, 100, 110])).save(&huge).unwrap();
     let mut args = vec!["estimate", "scenes/wall_holes.toml", "--photo", s(&huge)];

@@ -8,7 +8,7 @@ use crate::context::SunskyContext;
 use crate::estimate::{c_record_sky, method, SunskyEstimate};
 use crate::handles::{handle, Kind};
 use crate::image::{read_image, rgb, write_rgb, SunskyImage, SUNSKY_FORMAT_RGBA32F};
-use crate::status::{fail, guard, Fail, SUNSKY_ERROR_INVALID_ARGUMENT, SUNSKY_ERROR_NULL_POINTER};
+use crate::status::{fail, guard, Fail, SUNSKY_ERROR_INVALID_ARGUMENT, SUNSKY_ERROR_NULL_POINTER, SUNSKY_ERROR_RENDER};
 use sunsky_io::photo::Photo;
 use sunsky_model::estimator::EstimateOptions;
 use sunsky_model::sky::SkyModel;
@@ -166,7 +166,7 @@ fn request(r: &SunskyPhotoRequest) -> Result<PhotoRequest, Fail> {
 fn request_fail(e: &sunsky_io::settings::SettingError) -> Fail {
     let field = match e.field {
         "shadow_res" | "ref_shadow_res" => "request.shadow_res".to_string(),
-        "width" | "height" => "image".to_string(),
+        "width" | "height" | "photo" => "image".to_string(),
         f => format!("request.{f}"),
     };
     Fail(SUNSKY_ERROR_INVALID_ARGUMENT, format!("{field}: {e}"))
@@ -296,6 +296,13 @@ pub unsafe extern "C" fn sunsky_photo_composite(
             _ => request_fail(&e),
         })?;
         let res = req.insert(&c.core, &sc.scene, &object, &photo, None, &mut |_| {}).map_err(render_error)?;
+        if !res.inserted {
+            // As documented: the image is left as it was and the call fails.
+            return fail(
+                SUNSKY_ERROR_RENDER,
+                &format!("the light estimate is not determined ({})", res.metrics.reason.clone().unwrap_or_default()),
+            );
+        }
         let img = &*image;
         write_rgb(img, &res.composite, img.format == SUNSKY_FORMAT_RGBA32F);
         let m = &res.metrics;

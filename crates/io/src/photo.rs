@@ -103,7 +103,8 @@ fn refuse_negative(p: &Path, w: u32, radiance: &[[f32; 3]]) -> Result<(), InputE
 /// Reads a photo: OpenEXR (linear RGB float) or PNG/JPEG (sRGB decoded to linear), divided by
 /// `exposure`. The format is taken from the file's first bytes, not its name.
 pub fn read_photo(p: &Path, exposure: f32) -> Result<Photo, InputError> {
-    if !(exposure.is_finite() && (EXPOSURE_MIN..=EXPOSURE_MAX).contains(&(exposure as f64))) {
+    // In f32, as parse_exposure hands it over (1e-9 as f32 is a little below 1e-9 as f64).
+    if !(exposure.is_finite() && (EXPOSURE_MIN as f32..=EXPOSURE_MAX as f32).contains(&exposure)) {
         return Err(ferr(p, format!("--exposure {exposure} must be in {EXPOSURE_MIN:e}..={EXPOSURE_MAX:e}")));
     }
     let bytes = crate::output::read_input(p, crate::output::MAX_IMAGE_BYTES)
@@ -162,6 +163,13 @@ fn decode_ldr(p: &Path, bytes: &[u8], kind: &str) -> Result<(image::DynamicImage
     if kind == "jpeg" {
         let options = zune_core::options::DecoderOptions::default().set_strict_mode(true);
         let mut strict = zune_jpeg::JpegDecoder::new_with_options(std::io::Cursor::new(bytes), options);
+        strict.decode_headers().map_err(|e| ferr(p, format!("not a readable jpeg (strict decoding): {e}")))?;
+        // The size the header claims, bounded before the decoder allocates it.
+        let (w, h) = strict.info().map_or((0, 0), |i| (i.width as usize, i.height as usize));
+        let side = crate::capture::MAX_EXR_SIDE;
+        if w == 0 || h == 0 || w > side || h > side || w * h > crate::capture::MAX_EXR_PIXELS {
+            return Err(ferr(p, format!("header says {w}x{h}: each side must be in 1..={side}, at most 2^26 pixels")));
+        }
         strict.decode().map_err(|e| ferr(p, format!("not a readable jpeg (strict decoding): {e}")))?;
     }
     let reader = image::ImageReader::new(std::io::Cursor::new(bytes))

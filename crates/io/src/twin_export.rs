@@ -85,6 +85,17 @@ pub fn ply_bytes(mesh: &Mesh) -> Vec<u8> {
 
 /// Writes `scene` (and `object`, a mesh in world space with its linear albedo) into `out` as a
 /// `sunsky-twin/1` folder; returns the files written.
+/// Every file `write_twin` may write for `scene` (a superset: a texture name for each mesh),
+/// for `output::check_outputs`.
+pub fn output_names(scene: &Scene) -> Vec<String> {
+    let mut names = vec!["twin.json".to_string(), "object.ply".to_string()];
+    for i in 0..scene.meshes.len() {
+        names.push(format!("mesh_{i}.ply"));
+        names.push(format!("texture_{i}.exr"));
+    }
+    names
+}
+
 pub fn write_twin(
     scene: &Scene,
     object: Option<(&Mesh, [f32; 3])>,

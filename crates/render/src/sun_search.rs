@@ -313,7 +313,9 @@ pub fn search(
     // words, instead of scoring hundreds of candidates that cannot differ.
     let first = start.unwrap_or(scene.sun_direction).normalize_or(Vec3::Y);
     let at_first = sc.fit(first, false)?;
-    let unusable = at_first.channels.iter().any(|c| c.fit == sunsky_model::estimator::Fit::None);
+    // The usable pixels do not depend on the sun (a collinear fit or a sun below the horizon
+    // at `first` does, and is searched).
+    let unusable = at_first.channels.iter().any(|c| c.pixels < sc.opts.min_pixels);
     let black = rss(&sc.fit_with(first, &vec![0.0; view.sun_shadow.len()])?) == 0.0;
     if unusable || black {
         let why = if unusable {

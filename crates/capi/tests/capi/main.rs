@@ -438,6 +438,13 @@ fn photo_composite_writes_into_the_callers_buffer() {
         assert_eq!(call(&bad, spot.radius, est.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT);
         assert!(last_error().contains("image"), "{}", last_error());
         assert_eq!(rgba, before, "a failed call leaves the image as it was");
+        // No light determined (an all-NaN photo): the call fails, as documented, and the image
+        // is the caller's, bit for bit.
+        let mut nan = vec![f32::NAN; rgba.len()];
+        let nan_image = SunskyImage { data: nan.as_mut_ptr().cast(), ..image };
+        assert_eq!(call(&nan_image, spot.radius, est.as_mut_ptr()), SUNSKY_ERROR_RENDER);
+        assert!(last_error().contains("not determined"), "{}", last_error());
+        assert!(nan.iter().all(|x| x.is_nan()), "the image is left as it was");
         assert_eq!(call(&image, spot.radius, est.as_mut_ptr()), SUNSKY_OK, "{}", last_error());
         let found = est.assume_init();
         let est = found.estimate;

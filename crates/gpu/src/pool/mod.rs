@@ -57,6 +57,17 @@ pub struct PoolStats {
     pub buffers: usize,
 }
 
+/// The flags that size an image (`PoolError::OverBudget`'s advice): layered images are
+/// shadow-map arrays, square single-layer depth images sun maps; everything else is the size of
+/// the view. The same for a new image and one the transient pool hands back.
+fn image_advice(name: &str, desc: &ImageDesc) -> &'static str {
+    if desc.layers > 1 || desc.per_layer_views || (desc.is_depth() && name.contains("map")) {
+        "lower --shadow-res / --ref-shadow-res, or --batch (shadow maps)"
+    } else {
+        "lower --width / --height (targets the size of the view)"
+    }
+}
+
 pub struct ImagePool {
     core: Arc<VulkanCore>,
     images: Vec<PoolImage>,
@@ -115,8 +126,7 @@ impl ImagePool {
 
     pub fn create_image(&mut self, name: &str, desc: ImageDesc) -> Result<ImageId, PoolError> {
         if let Some(mut img) = self.transients.as_ref().and_then(|t| t.take_image(&desc)) {
-            let advice = "lower --width / --height, --shadow-res or --batch";
-            if let Err(e) = self.check(name, img.bytes, advice) {
+            if let Err(e) = self.check(name, img.bytes, image_advice(name, &desc)) {
                 self.transients.as_ref().expect("taken from it").give_image(img);
                 return Err(e);
             }
@@ -157,14 +167,7 @@ impl ImagePool {
         } else {
             None
         };
-        // Layered images are shadow-map arrays, square single-layer depth images sun maps;
-        // everything else is the size of the view.
-        let advice = if desc.layers > 1 || desc.per_layer_views || (desc.is_depth() && name.contains("map")) {
-            "lower --shadow-res / --ref-shadow-res, or --batch (shadow maps)"
-        } else {
-            "lower --width / --height (targets the size of the view)"
-        };
-        if let Err(e) = self.check(name, req.size, advice) {
+        if let Err(e) = self.check(name, req.size, image_advice(name, &desc)) {
             // SAFETY: the image was never bound or used.
             unsafe { d.destroy_image(image, None) };
             return Err(e);

@@ -17,7 +17,7 @@ pub use error::CaptureError;
 
 pub use exr::{
     decode_exr_channels, encode_exr_channels, read_exr_channels, read_exr_rgb, read_exr_single, write_exr_channels,
-    write_exr_rgb, write_exr_y, MAX_EXR_SIDE, WRITE_COMPRESSION,
+    write_exr_rgb, write_exr_y, MAX_EXR_PIXELS, MAX_EXR_SIDE, WRITE_COMPRESSION,
 };
 pub use folder::{read_terms, save_png, BOUNCE_SKY, BOUNCE_SUN, FOLDER_FILES, FRACTION_SLACK, SKY_VISIBILITY_MAX};
 

@@ -187,4 +187,18 @@ fn exposure_is_checked_as_typed() {
     let dir = tempdir();
     let p = put(dir.path(), "p.jpg", &jpeg_bytes(None));
     assert!(read_photo(&p, 1e-12).unwrap_err().to_string().contains("--exposure"));
+    // What the flag accepts, the reader takes (1e-9 as f32 lies a little below 1e-9 as f64).
+    read_photo(&p, parse_exposure("1e-9").unwrap()).unwrap();
+    read_photo(&p, parse_exposure("1e9").unwrap()).unwrap();
+}
+
+/// A JPEG whose header claims 16000x16000 (within zune's 16384 a side, 256 M pixels) is
+/// refused from its header, before the strict decoder allocates 768 MB for it.
+#[test]
+fn a_jpeg_header_claiming_a_huge_size_is_refused_before_decoding() {
+    let mut jpg = jpeg_bytes(None);
+    let sof = jpg.windows(2).position(|w| w == [0xff, 0xc0]).expect("a baseline JPEG has SOF0");
+    jpg[sof + 5..sof + 9].copy_from_slice(&[0x3e, 0x80, 0x3e, 0x80]); // height, width: 16000
+    let dir = tempdir();
+    refused(&put(dir.path(), "huge.jpg", &jpg), "header says 16000x16000");
 }

@@ -319,6 +319,12 @@ fn step(
         let photo = r.photo(la, ld, full, false);
         let truth = r.photo(la, ld, full, true);
         let res = twin.insert(&photo, Some(&truth))?;
+        if !res.inserted {
+            anyhow::bail!(
+                "{name}: the light estimate is not determined ({}): nothing to score",
+                res.metrics.reason.clone().unwrap_or_default()
+            );
+        }
         let (tla, tld) = (la.map(|x| x as f64), ld.map(|x| x as f64));
         let w = worst(&res.estimate, tla, tld);
         let pw = worst(&twin.estimate(&photo, &plain)?.estimate, tla, tld);

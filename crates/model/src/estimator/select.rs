@@ -35,7 +35,7 @@ pub fn choose_bounces(
     let held_out: Vec<Option<f64>> =
         estimates.iter().map(|e| e.channels.iter().map(|c| c.held_out_rss).sum::<Option<f64>>()).collect();
     let best = held_out.iter().flatten().copied().fold(f64::INFINITY, f64::min);
-    let (chosen, reason) = if best == 0.0 {
+    let (chosen, reason) = if held_out.iter().all(|h| *h == Some(0.0)) {
         // Every candidate explains the held-out tiles exactly (a black camera view): no ratio to
         // the best exists, and more columns cannot help.
         (0, "every candidate's held-out residual is 0 (nothing lit to tell them apart): no bounces".to_string())
@@ -44,7 +44,11 @@ pub fn choose_bounces(
         let list = held_out
             .iter()
             .enumerate()
-            .map(|(k, h)| h.map_or(format!("{k}: n/a"), |h| format!("{k}: {:.4}", h / best)))
+            .map(|(k, h)| {
+                // Relative to the best; absolute where the best is 0 (no ratio exists).
+                let of = |h: f64| if best > 0.0 { format!("{:.4}", h / best) } else { format!("{h:.3e} absolute") };
+                h.map_or(format!("{k}: n/a"), |h| format!("{k}: {}", of(h)))
+            })
             .collect::<Vec<_>>()
             .join(", ");
         (

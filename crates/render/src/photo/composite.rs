@@ -167,6 +167,7 @@ impl PhotoTwin {
             sun_direction: self.sun_direction,
             sky: self.sky_model,
             sun_search: self.sun_search.clone(),
+            inserted: !undetermined,
         })
     }
 }

@@ -241,7 +241,46 @@ impl PhotoRequest {
         photo: &Photo,
         progress: &mut dyn FnMut(&str),
     ) -> Result<PhotoEstimate> {
-        self.estimate_unadvised(core, scene, photo, progress).map_err(|e| self.pool_advice(e, photo))
+        // Each error passes `pool_advice` (one place for every `?` below).
+        let mut run = || -> Result<PhotoEstimate> {
+            let config = self.config_checked(core, photo)?;
+            let footprint = self.footprint.resolve(photo.width, photo.height);
+            let mut scene = scene.clone();
+            let sun_search = self.find_sun(core, &mut scene, &config, footprint, photo, progress)?;
+            let (mut capture, orders, sky) =
+                self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?;
+            let cfg = self.bounce.bounces.config(self.bounce.directions, self.bounce.res);
+            let coarse = if self.bounce.coarse_check {
+                progress("the digital view with every discretization halved (the discretization check)");
+                CoarseView::render(core, &scene, &config, self.lights, footprint, cfg)?
+            } else {
+                None
+            };
+            capture.radiance = photo.estimate_radiance();
+            capture.meta.truth = None;
+            let opts = EstimateOptions { clip_level: photo.clip_level, ..self.estimate.clone() };
+            progress("estimate from the photo");
+            let mut fit = fit_bounces(&capture.estimate_input(), &orders, self.bounce.bounces, &opts)?;
+            if let Some(coarse) = &coarse {
+                coarse.check(&mut fit, &capture.radiance, &opts)?;
+            }
+            if let Some(found) = &sun_search {
+                found.flag(&mut fit.estimate);
+            }
+            sky.flag(&mut fit.estimate);
+            Ok(PhotoEstimate {
+                estimate: fit.estimate,
+                bounces: fit.bounces,
+                bounce_choice: fit.choice,
+                sky,
+                sun_search,
+                footprint,
+                coarse: coarse.map(|c| (c.lights, c.shadow_res)),
+                scene,
+                capture,
+            })
+        };
+        run().map_err(|e| self.pool_advice(e, photo))
     }
 
     /// A pool budget missed in photo mode names what sizes it here: the photo (and
@@ -273,50 +312,6 @@ impl PhotoRequest {
         )
     }
 
-    fn estimate_unadvised(
-        &self,
-        core: &Arc<VulkanCore>,
-        scene: &Scene,
-        photo: &Photo,
-        progress: &mut dyn FnMut(&str),
-    ) -> Result<PhotoEstimate> {
-        let config = self.config_checked(core, photo)?;
-        let footprint = self.footprint.resolve(photo.width, photo.height);
-        let mut scene = scene.clone();
-        let sun_search = self.find_sun(core, &mut scene, &config, footprint, photo, progress)?;
-        let (mut capture, orders, sky) = self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?;
-        let cfg = self.bounce.bounces.config(self.bounce.directions, self.bounce.res);
-        let coarse = if self.bounce.coarse_check {
-            progress("the digital view with every discretization halved (the discretization check)");
-            CoarseView::render(core, &scene, &config, self.lights, footprint, cfg)?
-        } else {
-            None
-        };
-        capture.radiance = photo.estimate_radiance();
-        capture.meta.truth = None;
-        let opts = EstimateOptions { clip_level: photo.clip_level, ..self.estimate.clone() };
-        progress("estimate from the photo");
-        let mut fit = fit_bounces(&capture.estimate_input(), &orders, self.bounce.bounces, &opts)?;
-        if let Some(coarse) = &coarse {
-            coarse.check(&mut fit, &capture.radiance, &opts)?;
-        }
-        if let Some(found) = &sun_search {
-            found.flag(&mut fit.estimate);
-        }
-        sky.flag(&mut fit.estimate);
-        Ok(PhotoEstimate {
-            estimate: fit.estimate,
-            bounces: fit.bounces,
-            bounce_choice: fit.choice,
-            sky,
-            sun_search,
-            footprint,
-            coarse: coarse.map(|c| (c.lights, c.shadow_res)),
-            scene,
-            capture,
-        })
-    }
-
     /// `object` inserted into `photo` (module docs), scored against `truth` (a photo with the
     /// object really there) when given.
     pub fn insert(
@@ -328,42 +323,34 @@ impl PhotoRequest {
         truth: Option<&Photo>,
         progress: &mut dyn FnMut(&str),
     ) -> Result<PhotoInsertResult> {
-        self.insert_unadvised(core, scene, object, photo, truth, progress).map_err(|e| self.pool_advice(e, photo))
-    }
-
-    fn insert_unadvised(
-        &self,
-        core: &Arc<VulkanCore>,
-        scene: &Scene,
-        object: &PhotoObject,
-        photo: &Photo,
-        truth: Option<&Photo>,
-        progress: &mut dyn FnMut(&str),
-    ) -> Result<PhotoInsertResult> {
-        // Before any rendering (`PhotoTwin::insert` checks again, for callers that hold a twin).
-        PhotoTwin::check_truth(photo, truth)?;
-        let config = self.config_checked(core, photo)?;
-        let settings = self.insert_settings(object, &config);
-        settings.check().map_err(|e| anyhow!("{}", e.for_flag()))?;
-        let footprint = self.footprint.resolve(photo.width, photo.height);
-        let mut scene = scene.clone();
-        let sun_search = self.find_sun(core, &mut scene, &config, footprint, photo, progress)?;
-        let (view, orders, sky) = self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?;
-        let mut twin = PhotoTwin::render_with_view(
-            core,
-            &scene,
-            &settings,
-            photo.width,
-            photo.height,
-            footprint,
-            self.bounce,
-            Some((view, orders)),
-            progress,
-        )?;
-        twin.sky = sky;
-        twin.sun_search = sun_search;
-        progress("estimate from the photo and composite");
-        twin.insert(photo, truth)
+        // Each error passes `pool_advice` (one place for every `?` below).
+        let mut run = || -> Result<PhotoInsertResult> {
+            // Before any rendering (`PhotoTwin::insert` checks again, for callers that hold a twin).
+            PhotoTwin::check_truth(photo, truth)?;
+            let config = self.config_checked(core, photo)?;
+            let settings = self.insert_settings(object, &config);
+            settings.check().map_err(|e| anyhow!("{}", e.for_flag()))?;
+            let footprint = self.footprint.resolve(photo.width, photo.height);
+            let mut scene = scene.clone();
+            let sun_search = self.find_sun(core, &mut scene, &config, footprint, photo, progress)?;
+            let (view, orders, sky) = self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?;
+            let mut twin = PhotoTwin::render_with_view(
+                core,
+                &scene,
+                &settings,
+                photo.width,
+                photo.height,
+                footprint,
+                self.bounce,
+                Some((view, orders)),
+                progress,
+            )?;
+            twin.sky = sky;
+            twin.sun_search = sun_search;
+            progress("estimate from the photo and composite");
+            twin.insert(photo, truth)
+        };
+        run().map_err(|e| self.pool_advice(e, photo))
     }
 
     /// The insertion's settings: this request's, the object's, the photo's size.

@@ -72,6 +72,9 @@ pub struct PhotoInsertResult {
     pub sun_direction: glam::Vec3,
     pub sky: sunsky_model::sky::SkyModel,
     pub sun_search: Option<crate::sun_search::SunSearchResult>,
+    /// False when no light was determined: nothing was inserted and `composite` is the photo
+    /// (status `degenerate`). Callers that promise a composite (the C ABI, eval) fail on it.
+    pub inserted: bool,
 }
 
 /// The light of an estimate and its standard errors (0 and NaN where a term was not
