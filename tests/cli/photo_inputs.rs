@@ -74,6 +74,16 @@ fn outputs_are_never_inputs_and_out_is_checked_first() {
     std::fs::write(&twin, wall_holes_with(|t| t)).unwrap();
     let (code, _, err) = run(&["twin", s(&twin), "--out", s(&out)]);
     assert!(code == 1 && err.contains("twin.json") && err.contains("over its own input"), "{err}");
+    // An output path that is a folder, or below a file, is named before any work too.
+    std::fs::create_dir(out.join("metrics.json")).unwrap();
+    let (code, _, err) = insert(&["--photo", s(&elsewhere)]);
+    assert!(code == 1 && err.contains("metrics.json there is a folder") && !err.contains("no-such-device"), "{err}");
+    std::fs::remove_dir(out.join("metrics.json")).unwrap();
+    let capture_out = dir.path().join("cap");
+    std::fs::create_dir(&capture_out).unwrap();
+    std::fs::write(capture_out.join("preview"), b"not a folder").unwrap();
+    let (code, _, err) = run(&["render", "--out", s(&capture_out), NO_DEVICE[0], NO_DEVICE[1]]);
+    assert!(code == 1 && err.contains("preview there is a file") && !err.contains("no-such-device"), "{err}");
     assert_eq!(std::fs::read(&photo).unwrap(), before, "the photo is untouched");
     assert_eq!(std::fs::read(&truth).unwrap(), b"a truth");
 

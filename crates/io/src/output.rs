@@ -82,6 +82,21 @@ pub fn check_outputs(flag: &str, out: &Path, names: &[&str], inputs: &[(&str, &P
         Ok(_) => std::fs::remove_file(&probe).with_context(named)?,
         Err(e) => bail!("{}: cannot write there: {e}", named()),
     }
+    // Every output path can be written: no folder where a file goes, no file where a folder
+    // (`preview/`) goes (each was found only when the write came, after the render).
+    for name in names {
+        let p = out.join(name);
+        if p.is_dir() {
+            bail!("{}: {name} there is a folder, where sunsky writes a file", named());
+        }
+        let mut dir = p.parent();
+        while let Some(d) = dir.filter(|d| *d != out) {
+            if d.exists() && !d.is_dir() {
+                bail!("{}: {} there is a file, where sunsky writes a folder", named(), d.display());
+            }
+            dir = d.parent();
+        }
+    }
     for (input_flag, input) in inputs {
         // A missing input is its reader's error, said there.
         let Ok(meta) = std::fs::metadata(input) else { continue };
