@@ -119,3 +119,10 @@ pub fn default_scene() -> PathBuf {
     }
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/wall_holes.toml")
 }
+
+/// Says on stderr how a photo's EXIF orientation turned it, if it did (`Photo::orientation`).
+pub(super) fn say_orientation(path: &Path, photo: &sunsky_io::photo::Photo) {
+    if let Some(o) = photo.orientation {
+        eprintln!("{}: {o} ({}x{} as the camera saw it)", path.display(), photo.width, photo.height);
+    }
+}

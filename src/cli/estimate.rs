@@ -102,9 +102,7 @@ fn photo_estimate(
     let scene = load_scene(&a.dir)?;
     check_lights("--lights", a.lights)?;
     let photo = sunsky_io::photo::read_photo(photo_path, a.exposure)?;
-    if let Some(o) = photo.orientation {
-        eprintln!("{}: {o} ({}x{} as the camera saw it)", photo_path.display(), photo.width, photo.height);
-    }
+    say_orientation(photo_path, &photo);
     let request = photo_request(a, opts);
     // Before the device starts: bad settings fail fast, naming the flag and the photo.
     request.config_for(&photo).map_err(|e| {

@@ -260,10 +260,9 @@ fn insert_photo(
 ) -> Result<super::Outcome> {
     let photo = sunsky_io::photo::read_photo(photo_path, a.exposure)?;
     let truth = a.truth.as_ref().map(|t| sunsky_io::photo::read_photo(t, a.exposure)).transpose()?;
-    for (p, ph) in std::iter::once((photo_path, &photo)).chain(a.truth.as_deref().zip(truth.as_ref())) {
-        if let Some(o) = ph.orientation {
-            eprintln!("{}: {o} ({}x{} as the camera saw it)", p.display(), ph.width, ph.height);
-        }
+    say_orientation(photo_path, &photo);
+    if let (Some(p), Some(t)) = (a.truth.as_deref(), truth.as_ref()) {
+        say_orientation(p, t);
     }
     // The one request the C ABI fills too (`photo::PhotoRequest`).
     let request = sunsky_render::photo::PhotoRequest {

@@ -35,10 +35,10 @@ pub enum PoolError {
     #[error("the image pool is frozen: '{0}' would be a per-frame allocation")]
     Frozen(String),
     #[error(
-        "'{name}' ({} MiB) would exceed the image pool's budget of {} MiB ({} MiB in use; the default budget is 3/4 of the device's largest memory heap): {advice}",
-        mib(.bytes), mib(.budget), mib(.used)
+        "'{name}' ({} MiB) would exceed the image pool's budget of {} MiB ({} MiB in use; the default budget is 3/4 of the device's largest memory heap): {}",
+        mib(.bytes), mib(.budget), mib(.used), .sizing.advice()
     )]
-    OverBudget { name: String, bytes: u64, used: u64, budget: u64, advice: &'static str },
+    OverBudget { name: String, bytes: u64, used: u64, budget: u64, sizing: Sizing },
     #[error("Vulkan: {0}")]
     Vk(#[from] vk::Result),
     #[error("allocator: {0}")]
@@ -57,14 +57,37 @@ pub struct PoolStats {
     pub buffers: usize,
 }
 
-/// The flags that size an image (`PoolError::OverBudget`'s advice): layered images are
-/// shadow-map arrays, square single-layer depth images sun maps; everything else is the size of
-/// the view. The same for a new image and one the transient pool hands back.
-fn image_advice(name: &str, desc: &ImageDesc) -> &'static str {
-    if desc.layers > 1 || desc.per_layer_views || (desc.is_depth() && name.contains("map")) {
-        "lower --shadow-res / --ref-shadow-res, or --batch (shadow maps)"
-    } else {
-        "lower --width / --height (targets the size of the view)"
+/// What sizes a resource, so that a budget missed names it: a caller whose flags differ (photo
+/// mode, where the photo sets the view's size) words its own advice from this.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sizing {
+    /// A target the size of the view.
+    View,
+    /// Staging the size of the view.
+    Staging,
+    /// Shadow maps (their resolution and the batch).
+    ShadowMaps,
+}
+
+impl Sizing {
+    /// The advice as the command line's flags say it.
+    pub fn advice(self) -> &'static str {
+        match self {
+            Sizing::View => "lower --width / --height (targets the size of the view)",
+            Sizing::Staging => "lower --width / --height (staging the size of the view)",
+            Sizing::ShadowMaps => "lower --shadow-res / --ref-shadow-res, or --batch (shadow maps)",
+        }
+    }
+
+    /// Layered images are shadow-map arrays, square single-layer depth images sun maps;
+    /// everything else is the size of the view. The same for a new image and one the
+    /// transient pool hands back.
+    fn of_image(name: &str, desc: &ImageDesc) -> Sizing {
+        if desc.layers > 1 || desc.per_layer_views || (desc.is_depth() && name.contains("map")) {
+            Sizing::ShadowMaps
+        } else {
+            Sizing::View
+        }
     }
 }
 
@@ -112,21 +135,21 @@ impl ImagePool {
         PoolStats { allocations, bytes: self.bytes, images: self.images.len(), buffers: self.buffers.len() }
     }
 
-    /// `advice` names the settings that size this resource (flags, as the command line says them).
-    fn check(&self, name: &str, bytes: u64, advice: &'static str) -> Result<(), PoolError> {
+    /// `sizing` says what sizes this resource (the error's advice).
+    fn check(&self, name: &str, bytes: u64, sizing: Sizing) -> Result<(), PoolError> {
         if self.frozen {
             return Err(PoolError::Frozen(name.to_string()));
         }
         if self.bytes + bytes > self.budget {
             let (used, budget) = (self.bytes, self.budget);
-            return Err(PoolError::OverBudget { name: name.into(), bytes, used, budget, advice });
+            return Err(PoolError::OverBudget { name: name.into(), bytes, used, budget, sizing });
         }
         Ok(())
     }
 
     pub fn create_image(&mut self, name: &str, desc: ImageDesc) -> Result<ImageId, PoolError> {
         if let Some(mut img) = self.transients.as_ref().and_then(|t| t.take_image(&desc)) {
-            if let Err(e) = self.check(name, img.bytes, image_advice(name, &desc)) {
+            if let Err(e) = self.check(name, img.bytes, Sizing::of_image(name, &desc)) {
                 self.transients.as_ref().expect("taken from it").give_image(img);
                 return Err(e);
             }
@@ -167,7 +190,7 @@ impl ImagePool {
         } else {
             None
         };
-        if let Err(e) = self.check(name, req.size, image_advice(name, &desc)) {
+        if let Err(e) = self.check(name, req.size, Sizing::of_image(name, &desc)) {
             // SAFETY: the image was never bound or used.
             unsafe { d.destroy_image(image, None) };
             return Err(e);
@@ -365,7 +388,7 @@ impl ImagePool {
         let desc = BufferDesc::new(size, usage, location);
         if let Some(mut buf) = self.transients.as_ref().and_then(|t| t.take_buffer(&desc)) {
             let bytes = buf.allocation.as_ref().map_or(0, |a| a.size());
-            if let Err(e) = self.check(name, bytes, "lower --width / --height (staging the size of the view)") {
+            if let Err(e) = self.check(name, bytes, Sizing::Staging) {
                 self.transients.as_ref().expect("taken from it").give_buffer(desc, buf);
                 return Err(e);
             }
@@ -381,7 +404,7 @@ impl ImagePool {
         let buffer = unsafe { d.create_buffer(&info, None)? };
         // SAFETY: `buffer` was just created on this device.
         let req = unsafe { d.get_buffer_memory_requirements(buffer) };
-        if let Err(e) = self.check(name, req.size, "lower --width / --height (staging the size of the view)") {
+        if let Err(e) = self.check(name, req.size, Sizing::Staging) {
             // SAFETY: the buffer was never bound or used.
             unsafe { d.destroy_buffer(buffer, None) };
             return Err(e);

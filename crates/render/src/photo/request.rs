@@ -292,9 +292,9 @@ impl PhotoRequest {
             Some(crate::renderer::RenderError::Pool(p)) => Some(p),
             _ => c.downcast_ref::<PoolError>(),
         });
-        let Some(PoolError::OverBudget { name, bytes, used, budget, advice }) = pool else { return e };
+        let Some(PoolError::OverBudget { name, bytes, used, budget, sizing }) = pool else { return e };
         let k = self.footprint.resolve(photo.width, photo.height);
-        let advice = if advice.contains("--width") {
+        let advice = if *sizing != sunsky_gpu::pool::Sizing::ShadowMaps {
             let footprint = if k > 1 { ", or lower --footprint" } else { "" };
             format!(
                 "the photo ({}x{}, {k}x{k} samples a pixel in the digital view) sizes the views: downscale it{footprint}",

@@ -122,7 +122,7 @@ pub fn check_scene_sky(
     let held_out = |view: &Capture| -> Result<Option<f64>> {
         let input = sunsky_model::estimator::EstimateInput { radiance, ..view.estimate_input() };
         let fit = fit_bounces(&input, &[], Bounces::Fixed(0), &opts)?;
-        Ok(fit.estimate.channels.iter().map(|c| c.held_out_rss).sum())
+        Ok(held_out_sum(&fit.estimate))
     };
     let hs = held_out(shaped)?;
     let (uniform, _) =
@@ -199,7 +199,7 @@ pub fn choose_sky(
         view.radiance = radiance.to_vec();
         let input = view.estimate_input();
         let fit = fit_bounces(&input, &orders, bounce.bounces, &opts)?;
-        let held: Option<f64> = fit.estimate.channels.iter().map(|c| c.held_out_rss).sum();
+        let held = held_out_sum(&fit.estimate);
         candidates.push(SkyCandidate { model: m.label(), held_out_rss: held, bounces: fit.bounces });
         let Some(h) = held else { continue };
         if *m == SkyModel::Uniform {
@@ -259,4 +259,10 @@ pub fn choose_sky(
     };
     let report = SkyChoiceReport { mode: "auto", chosen: model.label(), candidates, reason, doubt: None };
     Ok(ChosenSky { model, report, view, orders })
+}
+
+/// A fit's held-out residual summed over channels (None where a channel had none): what the
+/// sky candidates are compared by.
+fn held_out_sum(e: &sunsky_model::estimator::Estimate) -> Option<f64> {
+    e.channels.iter().map(|c| c.held_out_rss).sum()
 }
