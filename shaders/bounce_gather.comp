@@ -9,6 +9,10 @@
 //     T_a = R0. With sun_dir.w = 1 only the sun part is recomputed (the loop's refresh).
 // mode 1 (iterate), per surfel texel y: T_out = R0 + rho * G[T_in](y): one bounce more.
 // mode 2 (gather), per point x (position, normal): out = G[T_in](x).
+// mode 4 (gather orders), per point x: the gathers of orders 1..K at once (K = io.x, 2 or 3):
+//     order 1 from R0 (= T_0), 2 from T_b (T_1), 3 from T_a (T_2, after two iterations), each
+//     written at range.z * (order - 1) + point. The occluder is looked up once a direction for
+//     all orders; each order's sum is the same sum mode 2 takes, in the same order.
 // mode 3 (probe), per direction i, at points[0] (the object's spot, in free space): what arrives
 // from d_i: out = (T_in(texel_i) sky, 1) and (T_in sun, 0) where something blocks d_i (its
 // radiance per unit La / Ld is T / pi), zeros where nothing does (the sky, for d_i up).
@@ -105,8 +109,48 @@ void gather(uint which, vec3 p, vec3 n, out vec3 sky, out vec3 sun) {
     sun *= pc.f.x;
 }
 
+// Mode 4 (gather orders): gather() for each of K transports, one occluder lookup a direction.
+void gather_orders(uint K, vec3 p, vec3 n, out vec3 sky[3], out vec3 sun[3]) {
+    const uint src[3] = uint[3](0u, 2u, 1u);
+    for (uint o = 0u; o < 3u; ++o) { sky[o] = vec3(0.0); sun[o] = vec3(0.0); }
+    uint M = pc.params.y;
+    for (uint i = 0u; i < M; ++i) {
+        float ndl = dot(n, dirs[i].dir.xyz);
+        if (ndl <= 0.0) continue;
+        int t = occluder(i, p, n);
+        if (t < 0) continue;
+        for (uint o = 0u; o < K; ++o) {
+            vec3 a, b;
+            unpack6(load(src[o], uint(t)), a, b);
+            sky[o] += a * ndl;
+            sun[o] += b * ndl;
+        }
+    }
+    for (uint o = 0u; o < 3u; ++o) { sky[o] *= pc.f.x; sun[o] *= pc.f.x; }
+}
+
 void main() {
     uint mode = pc.params.x, M = pc.params.y, R = pc.params.z;
+    if (mode == 4u) {
+        uint j = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * 64u + gl_GlobalInvocationID.x;
+        if (j >= pc.range.y) return;
+        uint k = pc.range.x + j;
+        if (k >= pc.params.w) return;
+        vec4 pn = points[2u * k + 1u];
+        vec3 sky[3], sun[3];
+        uint K = min(pc.io.x, 3u);
+        if (pn.w > 0.5) {
+            gather_orders(K, points[2u * k].xyz, pn.xyz, sky, sun);
+        } else {
+            for (uint o = 0u; o < 3u; ++o) { sky[o] = vec3(0.0); sun[o] = vec3(0.0); }
+        }
+        for (uint o = 0u; o < K; ++o) {
+            uint at = pc.range.z * o + k;
+            gathered[2u * at] = vec4(sky[o], 0.0);
+            gathered[2u * at + 1u] = vec4(sun[o], 0.0);
+        }
+        return;
+    }
     if (mode == 3u) {
         uint i = gl_GlobalInvocationID.x;
         if (i >= M) return;

@@ -45,16 +45,82 @@ pub struct BenchArgs {
     /// Print the report as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Photo mode's benchmark instead of the loop's: this photo of SCENE's twin estimated the
+    /// earlier way (no cache, bounce light gathered order by order), cold, baked, warm, and warm
+    /// with a new sun, each phase timed (--lights; other settings photo mode's defaults).
+    /// Exits non-zero where the runs disagree or a warm run misses the cache.
+    #[arg(long, value_name = "FILE")]
+    pub photo: Option<PathBuf>,
+    /// With --photo: also `--sky auto`, cold (every candidate rendered).
+    #[arg(long, requires = "photo")]
+    pub photo_sky_auto: bool,
+    /// With --photo: how far the warm run's new sun turns about the up axis, degrees.
+    #[arg(long, value_name = "DEG", default_value_t = 5.0, requires = "photo", allow_hyphen_values = true)]
+    pub new_sun_deg: f32,
     #[command(flatten)]
     pub bounce: super::run::LoopBounceArgs,
     #[command(flatten)]
     pub device: DeviceArgs,
 }
 
+/// `bench --photo`: photo mode's phases (`sunsky_jobs::photo_bench`).
+fn photo_bench(a: &BenchArgs, photo_path: &Path, scene_path: &Path) -> Result<()> {
+    use sunsky_jobs::photo_bench::{misses, run, table, PhotoBenchSettings};
+    if !(a.new_sun_deg.is_finite() && a.new_sun_deg.abs() > 0.0 && a.new_sun_deg.abs() <= 90.0) {
+        bail!("--new-sun-deg {}: must be non-zero and within 90 degrees", a.new_sun_deg);
+    }
+    let scene = load_scene(scene_path)?;
+    let photo = sunsky_io::photo::read_photo(photo_path, 1.0)?;
+    let request = sunsky_render::photo::PhotoRequest { lights: a.lights, ..Default::default() };
+    request.config_for(&photo).map_err(|e| {
+        anyhow::anyhow!("{} (the photo {} is {}x{})", e.for_flag(), photo_path.display(), photo.width, photo.height)
+    })?;
+    let core = start_device(&a.device)?;
+    let dir = std::env::temp_dir().join(format!("sunsky-photo-bench-{}", std::process::id()));
+    let bar = photo_progress(a.json, "bench --photo");
+    let s = PhotoBenchSettings {
+        scene: &scene,
+        photo: &photo,
+        request,
+        cache_dir: &dir,
+        new_sun_deg: a.new_sun_deg,
+        sky_auto: a.photo_sky_auto,
+    };
+    let report = run(&core, &s, &mut photo_step(&bar));
+    bar.finish_and_clear();
+    let _ = std::fs::remove_dir_all(&dir);
+    let report = report?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "photo mode on {}: {} ({}x{}), scene {}, {} lights, footprint {}",
+            report.device,
+            photo_path.display(),
+            report.width,
+            report.height,
+            scene.name,
+            report.lights,
+            report.footprint
+        );
+        print!("{}", table(&report));
+        println!("identical  earlier, cold and warm estimates bit for bit: {}", report.identical);
+    }
+    validation_clean(&core)?;
+    let m = misses(&report);
+    if !m.is_empty() {
+        bail!("bench --photo: {}", m.join("; "));
+    }
+    Ok(())
+}
+
 pub(super) fn bench(a: BenchArgs) -> Result<()> {
     use sunsky_jobs::bench::{run, BenchSettings};
     check_lights("lights", a.lights)?;
     let scene_path = a.scene.clone().unwrap_or_else(default_scene);
+    if let Some(photo) = &a.photo {
+        return photo_bench(&a, photo, &scene_path);
+    }
     let scene = load_scene(&scene_path)?;
     let object = sunsky_render::insert::sphere_at_spot(&scene)?;
     let s = BenchSettings {

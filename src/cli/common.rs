@@ -49,6 +49,29 @@ pub(super) fn progress_bar(hidden: bool, len: u64, template: &str) -> indicatif:
     b
 }
 
+/// Photo mode's progress on the terminal: a spinner with the time so far, the step now
+/// running and how many came before (hidden when `hidden`: --quiet, --json). Each step the
+/// request reports (`PhotoRequest`'s `progress`) replaces the message.
+pub(super) fn photo_progress(hidden: bool, what: &str) -> indicatif::ProgressBar {
+    if hidden {
+        return indicatif::ProgressBar::hidden();
+    }
+    let b = indicatif::ProgressBar::new_spinner();
+    let template = format!("{{spinner}} [{{elapsed_precise}}] {what}: step {{pos}}: {{msg}}");
+    b.set_style(indicatif::ProgressStyle::with_template(&template).expect("static template"));
+    // GPU phases take seconds without a callback: the spinner moves on its own.
+    b.enable_steady_tick(std::time::Duration::from_millis(200));
+    b
+}
+
+/// The callback a photo request reports its steps to (`photo_progress`'s bar).
+pub(super) fn photo_step(bar: &indicatif::ProgressBar) -> impl FnMut(&str) + '_ {
+    move |step| {
+        bar.inc(1);
+        bar.set_message(step.to_string());
+    }
+}
+
 pub(super) fn core_options(a: &DeviceArgs) -> CoreOptions {
     let env = CoreOptions::from_env();
     CoreOptions { validation: a.validation || env.validation, device: a.device.clone().or(env.device) }
@@ -83,7 +106,8 @@ pub(super) fn validation_clean(core: &VulkanCore) -> Result<()> {
 /// 4 when the result rests on one light estimate (`estimate`, `insert`) whose status is
 /// `uncertain` or `degenerate`: the output is written and printed, and a script can still tell.
 /// Errors exit with 1 (`Outcome::ERROR`), usage errors (clap's) with 2.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Ordered by severity (`max` of many photos: the worst).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Outcome {
     Done,
     Uncertain,

@@ -9,9 +9,12 @@ pub struct EstimateArgs {
     /// scene file (TOML) whose twin the photo shows.
     pub dir: PathBuf,
     /// Photo mode: this camera image (OpenEXR linear RGB, or PNG/JPEG sRGB), registered to the
-    /// scene's camera, is the camera view; the digital view is rendered at its size.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["radiance", "linear", "srgb", "sun_dir"])]
-    pub photo: Option<PathBuf>,
+    /// scene's camera, is the camera view; the digital view is rendered at its size. Give it
+    /// more than once, or a folder (its .exr, .png, .jpg, .jpeg files, in name order), for many
+    /// photos of one twin in one run: the twin's part is rendered once, and --json prints one
+    /// line per photo.
+    #[arg(long, value_name = "FILE|DIR", conflicts_with_all = ["radiance", "linear", "srgb", "sun_dir"])]
+    pub photo: Vec<PathBuf>,
     /// Photo mode: hemisphere lights of the digital view.
     #[arg(long, value_name = "N", default_value_t = 256, allow_hyphen_values = true)]
     pub lights: u32,
@@ -25,6 +28,8 @@ pub struct EstimateArgs {
     pub bounce: super::insert::BounceArgs,
     #[command(flatten)]
     pub sky: super::insert::SkyArgs,
+    #[command(flatten)]
+    pub cache: super::insert::CacheArgs,
     /// Photo mode: shadow-map resolution of the digital view.
     #[arg(long, value_name = "R", default_value_t = 1024, allow_hyphen_values = true)]
     pub shadow_res: u32,
@@ -42,6 +47,9 @@ pub struct EstimateArgs {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// No progress on the terminal (photo mode).
+    #[arg(long)]
+    pub quiet: bool,
     /// Robust fit (IRLS: Huber, then Tukey's biweight), resisting pixels the model does not explain [default].
     #[arg(long, conflicts_with = "plain")]
     pub robust: bool,
@@ -90,7 +98,43 @@ fn photo_request(
         sky: a.sky.sky,
         sun_search: a.sun_search,
         estimate: opts.clone(),
+        // Photo mode's session gives it (`PhotoSession`).
+        cache: None,
     }
+}
+
+/// What the photos of one run share: the twin, the device and the twin-bake cache (in memory
+/// at least: many photos render the twin's part once).
+#[derive(Default)]
+struct PhotoSession {
+    scene: Option<sunsky_io::scene::Scene>,
+    core: Option<std::sync::Arc<VulkanCore>>,
+    cache: Option<sunsky_render::photo::BakeCache>,
+}
+
+/// The photos `--photo` names: files as given, a folder's images in name order.
+fn photo_list(given: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = vec![];
+    for p in given {
+        if !p.is_dir() {
+            out.push(p.clone());
+            continue;
+        }
+        let rd = std::fs::read_dir(p).with_context(|| format!("--photo {}: cannot list the folder", p.display()))?;
+        let mut found: Vec<PathBuf> = rd
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|f| {
+                let ext = f.extension().and_then(|x| x.to_str()).map(str::to_ascii_lowercase);
+                f.is_file() && matches!(ext.as_deref(), Some("exr" | "png" | "jpg" | "jpeg"))
+            })
+            .collect();
+        found.sort();
+        if found.is_empty() {
+            bail!("--photo {}: the folder holds no photo (.exr, .png, .jpg, .jpeg)", p.display());
+        }
+        out.extend(found);
+    }
+    Ok(out)
 }
 
 /// Photo mode: the estimate from the photo (`PhotoRequest::estimate`), with the device it ran on.
@@ -98,18 +142,30 @@ fn photo_estimate(
     a: &EstimateArgs,
     photo_path: &Path,
     opts: &sunsky_model::estimator::EstimateOptions,
+    session: &mut PhotoSession,
 ) -> Result<(std::sync::Arc<VulkanCore>, sunsky_render::photo::PhotoEstimate)> {
-    let scene = load_scene(&a.dir)?;
+    let scene = match session.scene.take() {
+        Some(s) => s,
+        None => load_scene(&a.dir)?,
+    };
+    let scene = &*session.scene.insert(scene);
     check_lights("--lights", a.lights)?;
     let photo = sunsky_io::photo::read_photo(photo_path, a.exposure)?;
     say_orientation(photo_path, &photo);
-    let request = photo_request(a, opts);
+    let mut request = photo_request(a, opts);
+    request.cache = session.cache.clone();
     // Before the device starts: bad settings fail fast, naming the flag and the photo.
     request.config_for(&photo).map_err(|e| {
         anyhow::anyhow!("{} (the photo {} is {}x{})", e.for_flag(), photo_path.display(), photo.width, photo.height)
     })?;
-    let core = start_device(&a.device)?;
-    let found = request.estimate(&core, &scene, &photo, &mut |m| eprintln!("{m}"))?;
+    let core = match &session.core {
+        Some(c) => c.clone(),
+        None => session.core.insert(start_device(&a.device)?).clone(),
+    };
+    let bar = photo_progress(a.json || a.quiet, &format!("estimate --photo {}", photo_path.display()));
+    let found = request.estimate(&core, scene, &photo, &mut photo_step(&bar));
+    bar.finish_and_clear();
+    let found = found?;
     Ok((core, found))
 }
 
@@ -180,6 +236,49 @@ fn folder_sun_search(
 }
 
 pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
+    let photos = photo_list(&a.photo)?;
+    let mut session = PhotoSession {
+        // Many photos keep the twin's part in memory even without a cache folder.
+        cache: match a.cache.dir() {
+            Some(d) => Some(sunsky_render::photo::BakeCache::new(d)),
+            None if photos.len() > 1 => Some(sunsky_render::photo::BakeCache::in_memory()),
+            None => None,
+        },
+        ..Default::default()
+    };
+    if photos.len() <= 1 {
+        return estimate_one(&a, photos.first().map(PathBuf::as_path), false, &mut session);
+    }
+    // Many photos: each is estimated and printed whatever the others do; the exit code is the
+    // worst status, or an error naming the photos that failed.
+    let mut worst = super::Outcome::Done;
+    let mut failed = vec![];
+    for p in &photos {
+        match estimate_one(&a, Some(p), true, &mut session) {
+            Ok(o) => worst = worst.max(o),
+            Err(e) => {
+                if a.json {
+                    println!("{}", serde_json::json!({ "photo": p, "error": format!("{e:#}") }));
+                }
+                eprintln!("error: {}: {e:#}", p.display());
+                failed.push(p.display().to_string());
+            }
+        }
+    }
+    if !failed.is_empty() {
+        bail!("{} of {} photos failed: {}", failed.len(), photos.len(), failed.join(", "));
+    }
+    Ok(worst)
+}
+
+/// One estimate: from a capture folder (`photo` None) or a photo of the twin; `many`: one of
+/// several photos (JSON on one line, with the photo's path; a header line before the table).
+fn estimate_one(
+    a: &EstimateArgs,
+    photo: Option<&Path>,
+    many: bool,
+    session: &mut PhotoSession,
+) -> Result<super::Outcome> {
     use sunsky_model::estimator::{EstimateOptions, Method};
     let sun_dir = match &a.sun_dir {
         Some(s) => {
@@ -192,7 +291,7 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     if !(a.exposure.is_finite() && a.exposure > 0.0) {
         bail!("--exposure {}: must be finite and > 0", a.exposure);
     }
-    if a.sun_search.is_some() && a.photo.is_none() && a.scene.is_none() {
+    if a.sun_search.is_some() && photo.is_none() && a.scene.is_none() {
         bail!("--sun-search needs the twin: use --photo (photo mode), or name a capture folder's scene file with --scene S.toml");
     }
     if !(a.albedo_floor.is_finite() && (0.0..1.0).contains(&a.albedo_floor)) {
@@ -210,9 +309,9 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     // a folder: its estimate, after a sun search with its twin when asked.
     let t0 = Instant::now();
     let context = || format!("estimating from {}", a.dir.display());
-    let (loaded, photo_mode, fit, folder_search) = match &a.photo {
+    let (loaded, photo_mode, fit, folder_search) = match photo {
         Some(photo) => {
-            let (core, found) = photo_estimate(&a, photo, &opts).with_context(context)?;
+            let (core, found) = photo_estimate(a, photo, &opts, session).with_context(context)?;
             let fit = sunsky_render::photo::BounceFit {
                 estimate: found.estimate.clone(),
                 bounces: found.bounces,
@@ -235,7 +334,7 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             };
             let mut loaded = sunsky_io::estimate_io::load(&a.dir, &io)?;
             let folder_search = match (a.sun_search, &a.scene) {
-                (Some(mode), Some(scene)) => Some(folder_sun_search(&a, mode, scene, &mut loaded)?),
+                (Some(mode), Some(scene)) => Some(folder_sun_search(a, mode, scene, &mut loaded)?),
                 _ => None,
             };
             let opts = EstimateOptions { clip_level: loaded.clip_level, ..opts.clone() };
@@ -317,6 +416,10 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             // Photo mode: the sky's shape in the model (--sky) and why; null otherwise.
             "sky": photo_mode.as_ref().map(|(_, m)| &m.sky),
             "solve_ms": ms,
+            // Photo mode: wall ms of each phase (sunsky_render::timings); null otherwise.
+            "timings": photo_mode.as_ref().map(|(_, m)| &m.timings),
+            // Photo mode: what the twin-bake cache did (each entry: hit, miss or corrupt).
+            "cache": photo_mode.as_ref().map(|(_, m)| &m.cache),
             // The estimate as AR engines take light (terms not estimated as 0): see engine_light.
             "engine": engine,
             // What the engine light's SH holds: the open sky, or a probe at the [object] spot.
@@ -326,8 +429,16 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
             j["truth"] = serde_json::json!({"La": t.la, "Ld": t.ld});
             j["relative_error"] = serde_json::json!({"La": rel(est.la(), t.la), "Ld": rel(est.ld(), t.ld)});
         }
-        println!("{}", serde_json::to_string_pretty(&j)?);
+        if many {
+            j["photo"] = serde_json::json!(photo);
+            println!("{}", serde_json::to_string(&j)?);
+        } else {
+            println!("{}", serde_json::to_string_pretty(&j)?);
+        }
     } else {
+        if let Some(p) = photo.filter(|_| many) {
+            println!("== {}", p.display());
+        }
         let fp = footprint.map_or(String::new(), |k| format!(", digital view {k}x{k} samples per pixel"));
         println!(
             "{} ({}x{}, {} layout{fp}), solved in {:.1} ms",

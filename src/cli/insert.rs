@@ -46,6 +46,35 @@ pub struct SkyArgs {
     pub sky: sunsky_render::photo::sky_choice::SkyArg,
 }
 
+/// Photo mode's twin-bake cache flags (`insert`, `estimate`, `bake`).
+#[derive(Args, Debug)]
+pub struct CacheArgs {
+    /// Photo mode: keep what depends only on the twin and its camera (the digital view's
+    /// G-buffer, sky visibility and the sky's bounce light; the sun's parts by sun) in this
+    /// folder, keyed by a content hash of the twin, the camera, the size and every setting
+    /// that changes them, and take it from there next time [default: $SUNSKY_CACHE_DIR, else
+    /// the user's cache directory's sunsky/bakes; SUNSKY_CACHE=off: none]. Entries are checked
+    /// by checksum before use; the folder is kept under SUNSKY_CACHE_MAX_MB (2048), the least
+    /// recently used entries removed first.
+    #[arg(long, value_name = "DIR", conflicts_with = "no_cache")]
+    pub cache: Option<PathBuf>,
+    /// Photo mode: render every digital view, and keep nothing.
+    #[arg(long)]
+    pub no_cache: bool,
+}
+
+impl CacheArgs {
+    /// The cache's folder, or None (`--no-cache`, `SUNSKY_CACHE=off` without `--cache`, or no
+    /// cache directory on this system).
+    pub fn dir(&self) -> Option<PathBuf> {
+        let off = std::env::var("SUNSKY_CACHE").is_ok_and(|v| v == "off");
+        if self.no_cache || (off && self.cache.is_none()) {
+            return None;
+        }
+        self.cache.clone().or_else(sunsky_io::bake_cache::default_dir)
+    }
+}
+
 /// The inserted object's flags (`insert`, `twin`).
 #[derive(Args, Debug)]
 pub struct ObjectArgs {
@@ -109,6 +138,11 @@ pub struct InsertArgs {
     pub bounce: BounceArgs,
     #[command(flatten)]
     pub sky: SkyArgs,
+    #[command(flatten)]
+    pub cache: CacheArgs,
+    /// No progress on the terminal.
+    #[arg(long)]
+    pub quiet: bool,
     /// Photo mode: a photo of the scene with the object really there, to score the composite.
     #[arg(long, value_name = "FILE", requires = "photo")]
     pub truth: Option<PathBuf>,
@@ -205,7 +239,7 @@ pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
     }
     let core = start_device(&a.device)?;
     let t0 = Instant::now();
-    let bar = if a.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
+    let bar = if a.json || a.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
     let res = run(&core, &scene, &settings, &mut |step| bar.set_message(step.to_string()))
         .with_context(|| format!("inserting into {}", scene_path.display()))?;
     bar.finish_and_clear();
@@ -273,6 +307,7 @@ fn insert_photo(
         sky: a.sky.sky,
         sun_search: a.sun_search,
         estimate: settings.estimate.clone(),
+        cache: a.cache.dir().map(sunsky_render::photo::BakeCache::new),
     };
     // Before the device starts: the photo's size and the footprint (naming --photo and
     // --footprint, not --width), then the insertion's own settings at that size.
@@ -291,9 +326,9 @@ fn insert_photo(
     };
     let core = start_device(&a.device)?;
     let t0 = Instant::now();
-    let bar = if a.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
+    let bar = photo_progress(a.json || a.quiet, "insert --photo");
     let res = request
-        .insert(&core, scene, &object, &photo, truth.as_ref(), &mut |step| bar.set_message(step.to_string()))
+        .insert(&core, scene, &object, &photo, truth.as_ref(), &mut photo_step(&bar))
         .with_context(|| format!("inserting into {} (scene {})", photo_path.display(), scene_path.display()))?;
     bar.finish_and_clear();
     let files = res.write(&a.out)?;

@@ -4,6 +4,7 @@
 //! `renderer::check_lights`, `LoopSettings::check`, `InsertSettings::check`, ...), which the
 //! C ABI calls too; a command runs them before it starts a device, so that bad input fails fast.
 
+mod bake;
 mod bench;
 mod common;
 mod estimate;
@@ -16,6 +17,7 @@ mod study;
 mod sun;
 mod twin;
 
+pub use bake::BakeArgs;
 pub use bench::BenchArgs;
 pub use estimate::EstimateArgs;
 pub use eval::EvalArgs;
@@ -53,6 +55,10 @@ pub enum Command {
     /// The whole job: render the views, estimate the light, insert an object, composite its
     /// shadow, render the truth with the object present, and score the composite.
     Insert(InsertArgs),
+    /// Photo mode's twin bake ahead of time: render and keep in the cache what every photo of
+    /// the twin at one size shares (the digital view's G-buffer, sky visibility, the sky's
+    /// bounce light; the scene sun's parts), so the first photo costs what a warm one does.
+    Bake(BakeArgs),
     /// Regenerate the procedural scene assets (OBJ, MTL, PNG) into a folder.
     Assets {
         /// Output folder.
@@ -93,6 +99,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::Render(a) => done(render::render(a)),
         Command::Estimate(a) => estimate::estimate(a),
         Command::Insert(a) => insert::insert(a),
+        Command::Bake(a) => done(bake::bake(a)),
         Command::Assets { out } => {
             let files = sunsky_io::scene::procedural::write_assets(&out)
                 .with_context(|| format!("writing assets to {}", out.display()))?;

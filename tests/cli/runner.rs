@@ -7,6 +7,9 @@ pub use sunsky_testkit::*;
 pub fn sunsky() -> std::process::Command {
     let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_sunsky"));
     c.current_dir(repo());
+    // No twin-bake cache unless a test names one (--cache): runs stay independent of each
+    // other, and nothing is written to the user's cache directory.
+    c.env("SUNSKY_CACHE", "off");
     c
 }
 

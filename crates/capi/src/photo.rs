@@ -159,6 +159,8 @@ fn request(r: &SunskyPhotoRequest) -> Result<PhotoRequest, Fail> {
         sky,
         sun_search,
         estimate: EstimateOptions { method, ..Default::default() },
+        // The C ABI keeps no files between calls: an engine holds its own state.
+        cache: None,
     })
 }
 

@@ -134,6 +134,9 @@ pub struct VulkanCore {
     pub validation_enabled: bool,
     pub physical_device: vk::PhysicalDevice,
     pub device_name: String,
+    /// The driver's version (VkPhysicalDeviceProperties::driverVersion): the twin-bake cache's
+    /// key holds it, since another driver may render other bits.
+    pub driver_version: u32,
     pub device_type: vk::PhysicalDeviceType,
     pub api_version: u32,
     pub limits: vk::PhysicalDeviceLimits,
@@ -357,6 +360,7 @@ impl VulkanCore {
             validation_enabled: opts.validation,
             physical_device,
             device_name,
+            driver_version: props.driver_version,
             device_type: props.device_type,
             api_version: props.api_version,
             limits: props.limits,

@@ -9,8 +9,10 @@
 //! - [`twin_export`]: the twin written for a path tracer (`sunsky twin`);
 //! - [`protocol`]: the thesis's light-over-time protocols and its tables;
 //! - [`settings`]: checks of settings, written once (`SettingError` names the field);
-//! - [`output`]: atomic file writes, output names kept inside `--out`, bounded reads.
+//! - [`output`]: atomic file writes, output names kept inside `--out`, bounded reads;
+//! - [`bake_cache`]: the twin-bake cache's entries (photo mode), keyed and checksummed.
 
+pub mod bake_cache;
 pub mod capture;
 pub mod estimate_io;
 pub mod output;

@@ -2,9 +2,11 @@
 //! - [`eval`]: the thesis's evaluation protocols (and the path-traced second reference), report and charts;
 //! - [`study`]: how many hemisphere lights a scene needs (speed against accuracy, auto pick, shards);
 //! - [`stability`]: degradation sweeps, breakdown points, confidence calibration;
-//! - [`bench`]: the real-time loop's budgets (capture on/off, N = 256 against N = 1, memory, waits).
+//! - [`bench`]: the real-time loop's budgets (capture on/off, N = 256 against N = 1, memory, waits);
+//! - [`photo_bench`]: photo mode's phases, cold and warm, against the earlier path.
 
 pub mod bench;
 pub mod eval;
+pub mod photo_bench;
 pub mod stability;
 pub mod study;

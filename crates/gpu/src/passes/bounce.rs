@@ -52,6 +52,8 @@ pub const MODE_DIRECT: u32 = 0;
 pub const MODE_ITERATE: u32 = 1;
 pub const MODE_GATHER: u32 = 2;
 pub const MODE_PROBE: u32 = 3;
+/// The gathers of orders 1..K (2 or 3) at once: one occluder lookup a direction for all.
+pub const MODE_GATHER_ORDERS: u32 = 4;
 
 /// What the pass reads and writes (pool images and buffers).
 pub struct BounceInputs<'a> {
@@ -273,7 +275,7 @@ impl BouncePass {
             // SAFETY: `cb` is recording outside a pass, with this pass's compute pipeline, set and
             // push constants bound.
             unsafe { o.core().cmd_dispatch(cb, p.params[1].div_ceil(64), 1, 1) };
-        } else if mode == MODE_GATHER {
+        } else if mode == MODE_GATHER || mode == MODE_GATHER_ORDERS {
             let groups = count.div_ceil(64).max(1);
             let x = groups.min(65535);
             // SAFETY: `cb` is recording outside a pass, with this pass's compute pipeline, set and

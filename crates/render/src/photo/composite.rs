@@ -5,6 +5,7 @@ use super::fit::BounceFit;
 use super::result::{light_of, PhotoInfo, PhotoInsertResult, PhotoMetrics, TruthScore};
 use super::twin::PhotoTwin;
 use crate::insert::{composite, score, Pixels};
+use crate::timings::timed;
 use anyhow::{bail, Result};
 use sunsky_io::capture::Fidelity;
 use sunsky_io::photo::Photo;
@@ -69,6 +70,8 @@ impl PhotoTwin {
     pub fn insert(&self, photo: &Photo, truth: Option<&Photo>) -> Result<PhotoInsertResult> {
         let s = &self.settings;
         Self::check_truth(photo, truth)?;
+        let clock = s.config.timings.clone();
+        let clock = clock.as_ref();
         let BounceFit { estimate: mut est, bounces, choice } = self.estimate(photo, &s.estimate)?;
         self.sky.flag(&mut est);
         let bounce_reason = choice.filter(|c| c.mode == "auto").map(|c| c.reason);
@@ -87,11 +90,13 @@ impl PhotoTwin {
         } else {
             b.channel_sky.as_ref().map(|(bd, ad)| (bd, ad))
         };
-        let comp = if undetermined {
-            photo.radiance.clone()
-        } else {
-            self.composite_samples(&photo.radiance, terms, &light.to_f32())
-        };
+        let comp = timed(clock, "composite", || {
+            if undetermined {
+                photo.radiance.clone()
+            } else {
+                self.composite_samples(&photo.radiance, terms, &light.to_f32())
+            }
+        });
         let n = comp.len();
         let changed: Vec<bool> = (0..n)
             .map(|i| {
@@ -121,7 +126,7 @@ impl PhotoTwin {
                             && (0..3).any(|k| (t.radiance[i][k] - photo.radiance[i][k]).abs() > 1e-3 * peak as f32)
                     })
                     .collect();
-                let (psnr, rmse) = score(&comp, &t.radiance, &after.is_object, &shadow, peak);
+                let (psnr, rmse) = timed(clock, "score", || score(&comp, &t.radiance, &after.is_object, &shadow, peak));
                 Some(TruthScore {
                     psnr_db: psnr,
                     rmse,
@@ -153,6 +158,8 @@ impl PhotoTwin {
             sky: self.sky.clone(),
             changed_pixels: changed.iter().filter(|&&c| c).count(),
             truth: truth_score,
+            timings: clock.map(|c| c.timings()).unwrap_or_default(),
+            cache: s.config.bakes.as_ref().map(|b| b.events()).unwrap_or_default(),
         };
         Ok(PhotoInsertResult {
             width: photo.width,

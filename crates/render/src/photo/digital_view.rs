@@ -5,7 +5,9 @@
 //! rendered: the photo is one.
 
 use super::options::MAX_FOOTPRINT;
+use crate::bake::{SunParts, ViewBake, ViewSettings};
 use crate::renderer::{BounceConfig, BounceRenderer, FrameParams, RenderConfig, Renderer};
+use crate::timings::{ms_since, scoped, timed};
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use serde::Serialize;
@@ -49,16 +51,20 @@ pub struct ViewTimes {
     pub view_ms: f64,
     pub bounce_setup_ms: f64,
     pub order_ms: Vec<f64>,
+    /// The gather of every order at once (`BounceRenderer::gather_ms`; 0 where each order's
+    /// gather is in `order_ms`).
+    pub gather_ms: f64,
 }
 
 impl ViewTimes {
-    /// The cost of a twin with `k` bounces: the view, and with k > 0 the bounce set-up and
-    /// orders 1..=k.
+    /// The cost of a twin with `k` bounces: the view, and with k > 0 the bounce set-up,
+    /// orders 1..=k and the gather (where every order was gathered at once, its whole time: a
+    /// gather of fewer orders looks up the same occluders, and fetches less).
     pub fn cost_ms(&self, k: usize) -> f64 {
         if k == 0 {
             return self.view_ms;
         }
-        self.view_ms + self.bounce_setup_ms + self.order_ms.iter().take(k).sum::<f64>()
+        self.view_ms + self.bounce_setup_ms + self.order_ms.iter().take(k).sum::<f64>() + self.gather_ms
     }
 }
 
@@ -72,7 +78,6 @@ pub fn digital_view_timed(
     bounce: Option<BounceConfig>,
 ) -> Result<(Capture, Vec<TermImage>, ViewTimes)> {
     let mut times = ViewTimes::default();
-    let t0 = std::time::Instant::now();
     if !(1..=MAX_FOOTPRINT).contains(&footprint) {
         bail!("--footprint {footprint}: must be 1..={MAX_FOOTPRINT}");
     }
@@ -85,42 +90,63 @@ pub fn digital_view_timed(
     // three come from one frame: each shadow fetch is weighted by the three shapes at once.
     let shaped = scene.sky != SkyModel::Uniform;
     big.three_channel_sky = shaped;
-    let mut r = Renderer::new(core.clone(), scene.clone(), big)?;
-    let mut p = FrameParams::from_scene(scene, lights);
-    p.lights = lights;
-    p.camera_view = false;
-    if shaped {
-        p.sky_channel = ShapeChannel::GreenRedBlue;
-    }
-    r.render_frame(&p, &mut |_, _| {})?;
-    let mut c = r.read_capture(&p);
-    let positions = r.read_positions();
-    // A shaped sky: the view's c is green's within [0, 1], each channel's column carries the
-    // rest (`model::channel_sky`).
-    let channel_sky: Option<TermImage> = if shaped {
-        let [red, blue] = r.read_sky_red_blue().context("a shaped sky's renderer has red's and blue's targets")?;
-        let mut terms = TermImage::zeros(c.sky_visibility.len());
-        for (j, (c_j, t)) in c.sky_visibility.iter_mut().zip(terms.sky.iter_mut()).enumerate() {
-            let (clamped, ct) = model::channel_sky([red[j], *c_j, blue[j]]);
-            (*c_j, *t) = (clamped, ct.sky);
-        }
-        Some(terms)
-    } else {
-        None
+    let clock = config.timings.clone();
+    let clock = clock.as_ref();
+    // The twin's part and the sun's (`bake`): from the cache where it has them, else rendered
+    // (and kept). Either way the same arrays reach the average below.
+    let cache = config.bakes.as_ref();
+    let settings = ViewSettings {
+        width: big.width,
+        height: big.height,
+        footprint,
+        lights,
+        shadow_res: big.shadow_res,
+        ref_shadow_res: big.ref_shadow_res,
+        batch_layers: big.batch_layers,
+        shadow_bias: big.shadow_bias,
+        bounce: bounce.map(|b| (b.directions, b.res, b.bounces)),
     };
-    drop(r);
-    c.meta.truth = None;
-    let mut orders: Vec<TermImage> = vec![];
-    times.view_ms = t0.elapsed().as_secs_f64() * 1e3;
-    if let Some(cfg) = bounce {
-        let t1 = std::time::Instant::now();
-        let points: Vec<([f32; 3], [f32; 3])> = positions.iter().copied().zip(c.normal.iter().copied()).collect();
-        let mut b =
-            BounceRenderer::new_in(core.clone(), scene.clone(), cfg, points.len(), None, config.transients.as_ref())?;
-        times.bounce_setup_ms = t1.elapsed().as_secs_f64() * 1e3;
-        orders = b.gather_orders(scene.sun_direction, &points)?.iter().map(|l| TermImage::of(l)).collect();
-        times.order_ms = b.order_ms().to_vec();
-    }
+    let keys = cache.map(|_| crate::bake::keys(core, scene, &settings));
+    let cached = cache.zip(keys.as_ref());
+    let view_hit = cached.and_then(|(c, k)| c.load_view(k));
+    let sun_hit = view_hit.as_ref().and(cached).and_then(|(c, k)| c.load_sun(k));
+    let (view, sun) = match (view_hit, sun_hit) {
+        (Some(v), Some(s)) => (v, s),
+        (Some(v), None) => {
+            let s = render_sun_parts(core, scene, &big, lights, bounce, &v, &mut times)?;
+            if let Some((c, k)) = cached {
+                timed(clock, "cache_write", || c.store_sun(k, &s));
+            }
+            (v, s)
+        }
+        (None, _) => {
+            let (v, s) = render_view(core, scene, &big, lights, bounce, &mut times)?;
+            if let Some((c, k)) = cached {
+                timed(clock, "cache_write", || {
+                    c.store_view(k, &v);
+                    c.store_sun(k, &s);
+                });
+            }
+            (v, s)
+        }
+    };
+    let n_samples = view.depth.len();
+    let channel_sky = view.channel_sky.map(|sky| TermImage { sky, sun: vec![[0.0; 3]; n_samples] });
+    let mut orders: Vec<TermImage> =
+        view.bounce_sky.into_iter().zip(sun.bounce_sun).map(|(sky, sun)| TermImage { sky, sun }).collect();
+    let mut c = Capture {
+        width: big.width,
+        height: big.height,
+        radiance: vec![[0.0; 3]; n_samples],
+        albedo: view.albedo,
+        normal: view.normal,
+        sun_shadow: sun.sun_shadow,
+        sky_visibility: view.sky_visibility,
+        depth: view.depth,
+        terms: None,
+        meta: sun.meta,
+    };
+    let t_avg = std::time::Instant::now();
     // The channels' shapes: their difference to the view's c added to each order's sky
     // column, and (as the model without bounces) the view's own.
     if let Some(d) = &channel_sky {
@@ -130,6 +156,7 @@ pub fn digital_view_timed(
         c.terms = channel_sky;
         return Ok((c, orders, times));
     }
+    let _average = scoped(clock, "footprint");
     let n = w * h;
     let mut out = Capture {
         width: w as u32,
@@ -206,8 +233,140 @@ pub fn digital_view_timed(
         }
         out_t
     };
+    if let Some(c) = clock {
+        c.add("average", ms_since(t_avg));
+    }
+    let t_terms = std::time::Instant::now();
     let own = exact(channel_sky.as_ref(), &mut samples);
     let orders: Vec<TermImage> = orders.iter().map(|b| exact(Some(b), &mut samples)).collect();
+    if let Some(c) = clock {
+        c.add("terms", ms_since(t_terms));
+    }
     out.terms = Some(own);
     Ok((out, orders, times))
+}
+
+/// Renders both parts of a digital view (`bake`): the frame with c (and a shaped sky's
+/// channels) and s, then the bounce light of every order, split into its sky and sun columns.
+fn render_view(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    big: &RenderConfig,
+    lights: u32,
+    bounce: Option<BounceConfig>,
+    times: &mut ViewTimes,
+) -> Result<(ViewBake, SunParts)> {
+    let t0 = std::time::Instant::now();
+    let clock = big.timings.clone();
+    let clock = clock.as_ref();
+    let shaped = big.three_channel_sky;
+    let mut r = timed(clock, "setup", || Renderer::new(core.clone(), scene.clone(), big.clone()))?;
+    let mut p = FrameParams::from_scene(scene, lights);
+    p.lights = lights;
+    p.camera_view = false;
+    if shaped {
+        p.sky_channel = ShapeChannel::GreenRedBlue;
+    }
+    r.render_frame(&p, &mut |_, _| {})?;
+    let t_read = std::time::Instant::now();
+    let mut c = r.read_capture(&p);
+    let positions = r.read_positions();
+    // A shaped sky: the view's c is green's within [0, 1], each channel's column carries the
+    // rest (`model::channel_sky`).
+    let channel_sky: Option<Vec<[f32; 3]>> = if shaped {
+        let [red, blue] = r.read_sky_red_blue().context("a shaped sky's renderer has red's and blue's targets")?;
+        let mut terms = vec![[0.0f32; 3]; c.sky_visibility.len()];
+        for (j, (c_j, t)) in c.sky_visibility.iter_mut().zip(terms.iter_mut()).enumerate() {
+            let (clamped, ct) = model::channel_sky([red[j], *c_j, blue[j]]);
+            (*c_j, *t) = (clamped, ct.sky);
+        }
+        Some(terms)
+    } else {
+        None
+    };
+    drop(r);
+    if let Some(c) = clock {
+        c.add("read", ms_since(t_read));
+    }
+    times.view_ms = ms_since(t0);
+    let points: Vec<([f32; 3], [f32; 3])> = positions.iter().copied().zip(c.normal.iter().copied()).collect();
+    let orders = match bounce {
+        Some(cfg) => bounce_orders(core, scene, big, cfg, &points, times)?,
+        None => vec![],
+    };
+    let (bounce_sky, bounce_sun) = orders.into_iter().map(|o| (o.sky, o.sun)).unzip();
+    let view = ViewBake {
+        albedo: c.albedo,
+        normal: c.normal,
+        depth: c.depth,
+        position: positions,
+        sky_visibility: c.sky_visibility,
+        channel_sky,
+        bounce_sky,
+    };
+    Ok((view, SunParts { sun_shadow: c.sun_shadow, bounce_sun, meta: c.meta }))
+}
+
+/// The sun's part of a digital view whose twin's part is `view` (a cache hit): a frame without
+/// sky visibility (the G-buffer and s), and the bounce light, whose sun columns are kept.
+fn render_sun_parts(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    big: &RenderConfig,
+    lights: u32,
+    bounce: Option<BounceConfig>,
+    view: &ViewBake,
+    times: &mut ViewTimes,
+) -> Result<SunParts> {
+    let t0 = std::time::Instant::now();
+    let clock = big.timings.clone();
+    let clock = clock.as_ref();
+    let config = RenderConfig { three_channel_sky: false, ..big.clone() };
+    let mut r = timed(clock, "setup", || Renderer::new(core.clone(), scene.clone(), config))?;
+    let mut p = FrameParams::from_scene(scene, lights);
+    p.lights = lights;
+    p.camera_view = false;
+    p.sky_visibility = false;
+    r.render_frame(&p, &mut |_, _| {})?;
+    let c = timed(clock, "read", || r.read_capture(&p));
+    drop(r);
+    times.view_ms = ms_since(t0);
+    let points: Vec<([f32; 3], [f32; 3])> = view.position.iter().copied().zip(view.normal.iter().copied()).collect();
+    let bounce_sun = match bounce {
+        Some(cfg) => bounce_orders(core, scene, big, cfg, &points, times)?.into_iter().map(|o| o.sun).collect(),
+        None => vec![],
+    };
+    Ok(SunParts { sun_shadow: c.sun_shadow, bounce_sun, meta: c.meta })
+}
+
+/// The bounce light of every order at `points` (`BounceRenderer::gather_orders`), timed.
+fn bounce_orders(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    big: &RenderConfig,
+    cfg: BounceConfig,
+    points: &[([f32; 3], [f32; 3])],
+    times: &mut ViewTimes,
+) -> Result<Vec<TermImage>> {
+    let t1 = std::time::Instant::now();
+    let mut b = BounceRenderer::new_in(core.clone(), scene.clone(), cfg, points.len(), None, big.transients.as_ref())?;
+    times.bounce_setup_ms = ms_since(t1);
+    let orders = if big.gather_each_order {
+        b.gather_orders_each(scene.sun_direction, points)?
+    } else {
+        b.gather_orders(scene.sun_direction, points)?
+    };
+    let orders: Vec<TermImage> = orders.iter().map(|l| TermImage::of(l)).collect();
+    times.order_ms = b.order_ms().to_vec();
+    times.gather_ms = b.gather_ms();
+    if let Some(c) = &big.timings {
+        c.add("bounce.setup", times.bounce_setup_ms);
+        for (k, ms) in times.order_ms.iter().enumerate() {
+            c.add(&format!("bounce.order_{}", k + 1), *ms);
+        }
+        if times.gather_ms > 0.0 {
+            c.add("bounce.gather", times.gather_ms);
+        }
+    }
+    Ok(orders)
 }

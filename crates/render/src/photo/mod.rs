@@ -29,6 +29,7 @@ mod result;
 pub mod sky_choice;
 mod twin;
 
+pub use crate::bake::{BakeCache, BakeEvent};
 pub use coarse::CoarseView;
 pub use digital_view::{digital_view, digital_view_timed, ViewTimes};
 pub use fit::{fit_bounces, flag_missing_bounces, BounceChoiceReport, BounceFit};

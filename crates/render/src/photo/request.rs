@@ -14,9 +14,11 @@ use super::options::{BounceSettings, Footprint};
 use super::result::PhotoInsertResult;
 use super::sky_choice::{check_scene_sky, choose_sky, SkyArg, SkyChoiceReport};
 use super::twin::PhotoTwin;
+use crate::bake::{BakeCache, BakeEvent};
 use crate::insert::{InsertSettings, ObjectKind};
 use crate::renderer::RenderConfig;
 use crate::sun_search::{SunSearchMode, SunSearchResult, SunSearchSettings};
+use crate::timings::{scoped, timed, PhaseClock, Timings};
 use anyhow::{anyhow, Result};
 use glam::Vec3;
 use std::sync::Arc;
@@ -47,6 +49,9 @@ pub struct PhotoRequest {
     pub sun_search: Option<SunSearchMode>,
     /// How the light is fitted (the photo gives the clip level).
     pub estimate: EstimateOptions,
+    /// The twin-bake cache (`bake`: a folder, or memory only; None: every digital view
+    /// rendered). Requests that share one share its memory too.
+    pub cache: Option<BakeCache>,
 }
 
 impl Default for PhotoRequest {
@@ -61,6 +66,7 @@ impl Default for PhotoRequest {
             sky: SkyArg::Scene,
             sun_search: None,
             estimate: EstimateOptions::default(),
+            cache: None,
         }
     }
 }
@@ -94,6 +100,10 @@ pub struct PhotoEstimate {
     pub scene: Scene,
     /// The digital view at the photo's size, the photo's radiance as its camera view.
     pub capture: Capture,
+    /// Where the time went (`crate::timings`), phase by phase.
+    pub timings: Timings,
+    /// What the twin-bake cache did (empty without one).
+    pub cache: Vec<BakeEvent>,
 }
 
 impl PhotoRequest {
@@ -140,6 +150,8 @@ impl PhotoRequest {
             .config_for(photo)
             .map_err(|e| anyhow!("{} (the photo is {}x{})", e.for_flag(), photo.width, photo.height))?;
         config.transients = Some(TransientPool::new(core.clone()));
+        config.timings = Some(PhaseClock::new());
+        config.bakes = self.cache.clone();
         Ok(config)
     }
 
@@ -246,12 +258,21 @@ impl PhotoRequest {
             let config = self.config_checked(core, photo)?;
             let footprint = self.footprint.resolve(photo.width, photo.height);
             let mut scene = scene.clone();
-            let sun_search = self.find_sun(core, &mut scene, &config, footprint, photo, progress)?;
-            let (mut capture, orders, sky) =
-                self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?;
+            let events_from = self.cache.as_ref().map_or(0, |b| b.events().len());
+            let clock = config.timings.clone();
+            let clock = clock.as_ref();
+            let sun_search = {
+                let _g = scoped(clock, "sun_search");
+                self.find_sun(core, &mut scene, &config, footprint, photo, progress)?
+            };
+            let (mut capture, orders, sky) = {
+                let _g = scoped(clock, "digital_view");
+                self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?
+            };
             let cfg = self.bounce.bounces.config(self.bounce.directions, self.bounce.res);
             let coarse = if self.bounce.coarse_check {
                 progress("the digital view with every discretization halved (the discretization check)");
+                let _g = scoped(clock, "coarse_view");
                 CoarseView::render(core, &scene, &config, self.lights, footprint, cfg)?
             } else {
                 None
@@ -260,9 +281,10 @@ impl PhotoRequest {
             capture.meta.truth = None;
             let opts = EstimateOptions { clip_level: photo.clip_level, ..self.estimate.clone() };
             progress("estimate from the photo");
-            let mut fit = fit_bounces(&capture.estimate_input(), &orders, self.bounce.bounces, &opts)?;
+            let mut fit =
+                timed(clock, "fit", || fit_bounces(&capture.estimate_input(), &orders, self.bounce.bounces, &opts))?;
             if let Some(coarse) = &coarse {
-                coarse.check(&mut fit, &capture.radiance, &opts)?;
+                timed(clock, "checks", || coarse.check(&mut fit, &capture.radiance, &opts))?;
             }
             if let Some(found) = &sun_search {
                 found.flag(&mut fit.estimate);
@@ -278,9 +300,35 @@ impl PhotoRequest {
                 coarse: coarse.map(|c| (c.lights, c.shadow_res)),
                 scene,
                 capture,
+                timings: clock.map(|c| c.timings()).unwrap_or_default(),
+                cache: config.bakes.as_ref().map(|b| b.events_since(events_from)).unwrap_or_default(),
             })
         };
         run().map_err(|e| self.pool_advice(e, photo))
+    }
+
+    /// Fills the twin-bake cache (`self.cache`) for photos of `width` x `height` of `scene`'s
+    /// twin ahead of time (`sunsky bake`): what `estimate` renders for any photo of that size
+    /// with these settings, as `estimate` renders it (a black photo stands in, so the keys are
+    /// the same by construction: its fit is thrown away). Under `--sky auto` every candidate's
+    /// view is baked, and the discretization check's for the uniform sky. Returns what the
+    /// cache did and the time each phase took.
+    pub fn bake(
+        &self,
+        core: &Arc<VulkanCore>,
+        scene: &Scene,
+        width: u32,
+        height: u32,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<(Vec<BakeEvent>, Timings)> {
+        if self.cache.is_none() {
+            return Err(anyhow!("a bake needs a cache to fill (--cache DIR, or the default; not --no-cache)"));
+        }
+        let n = width as usize * height as usize;
+        let stand_in = Photo::linear(width, height, vec![[0.0; 3]; n]);
+        let request = PhotoRequest { sun_search: None, ..self.clone() };
+        let done = request.estimate(core, scene, &stand_in, progress)?;
+        Ok((done.cache, done.timings))
     }
 
     /// A pool budget missed in photo mode names what sizes it here: the photo (and
@@ -332,8 +380,16 @@ impl PhotoRequest {
             settings.check().map_err(|e| anyhow!("{}", e.for_flag()))?;
             let footprint = self.footprint.resolve(photo.width, photo.height);
             let mut scene = scene.clone();
-            let sun_search = self.find_sun(core, &mut scene, &config, footprint, photo, progress)?;
-            let (view, orders, sky) = self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?;
+            let clock = config.timings.clone();
+            let clock = clock.as_ref();
+            let sun_search = {
+                let _g = scoped(clock, "sun_search");
+                self.find_sun(core, &mut scene, &config, footprint, photo, progress)?
+            };
+            let (view, orders, sky) = {
+                let _g = scoped(clock, "digital_view");
+                self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?
+            };
             let mut twin = PhotoTwin::render_with_view(
                 core,
                 &scene,

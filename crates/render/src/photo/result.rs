@@ -31,6 +31,10 @@ pub struct PhotoMetrics {
     pub changed_pixels: usize,
     /// Against the truth photo, when given.
     pub truth: Option<TruthScore>,
+    /// Where the time went, phase by phase (`crate::timings`; `writes` as far as metrics.json).
+    pub timings: crate::timings::Timings,
+    /// What the twin-bake cache did (empty without one).
+    pub cache: Vec<crate::bake::BakeEvent>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -98,6 +102,7 @@ impl PhotoInsertResult {
     /// changed; one exposure for all) and metrics.json; returns the files.
     pub fn write(&self, dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>> {
         use crate::insert::output::{heat, save, to_srgb8, write_compare_and_metrics};
+        let t0 = std::time::Instant::now();
         sunsky_io::output::create_dir_named(dir)?;
         let (w, h) = (self.width, self.height);
         let exposure = sunsky_model::colour::exposure_for(self.truth.as_ref().unwrap_or(&self.photo));
@@ -115,7 +120,9 @@ impl PhotoInsertResult {
             panels.push(to_srgb8(t, exposure));
         }
         panels.push(heat(&self.composite, reference, (peak * 0.02).max(1e-6)));
-        files.extend(write_compare_and_metrics(dir, w, h, &panels, &self.metrics)?);
+        let mut metrics = self.metrics.clone();
+        metrics.timings.add("writes", crate::timings::ms_since(t0));
+        files.extend(write_compare_and_metrics(dir, w, h, &panels, &metrics)?);
         Ok(files)
     }
 }

@@ -11,6 +11,7 @@ use super::sky_choice::{SkyArg, SkyChoiceReport};
 use crate::insert::{check_camera_outside, object_mesh, InsertSettings};
 use crate::renderer::{BounceConfig, BounceRenderer, FrameParams, InsertCapture, InsertObject, InsertRenderer};
 use crate::sun_search::SunSearchResult;
+use crate::timings::{scoped, timed};
 use anyhow::{bail, Result};
 use glam::Vec3;
 use std::sync::Arc;
@@ -116,17 +117,23 @@ impl PhotoTwin {
                 digital_view(core, scene, &s.config, s.lights, footprint, Some(cfg))?
             }
         };
+        let clock = s.config.timings.clone();
+        let clock = clock.as_ref();
         let coarse = if bounce.coarse_check {
             progress("the digital view with every discretization halved (the discretization check)");
+            let _g = scoped(clock, "coarse_view");
             CoarseView::render(core, scene, &s.config, s.lights, footprint, cfg)?
         } else {
             None
         };
         progress("the object's visibility");
+        let after_scope = scoped(clock, "after_view");
         let mut samples = s.config.clone();
         samples.width *= footprint;
         samples.height *= footprint;
-        let mut r = InsertRenderer::new(core.clone(), scene.clone(), samples, object.clone(), s.lights)?;
+        let mut r = timed(clock, "setup", || {
+            InsertRenderer::new(core.clone(), scene.clone(), samples, object.clone(), s.lights)
+        })?;
         let mut p = FrameParams { lights: s.lights, ..FrameParams::from_scene(scene, s.lights) };
         // Under a shaped sky, as in `digital_view`: c before and after under green's shape,
         // red's and blue's differences to it as sky columns of the composite (the hemisphere
@@ -135,16 +142,16 @@ impl PhotoTwin {
         if shaped {
             p.sky_channel = ShapeChannel::Rgb(1);
         }
-        r.render_insert(&p, Vec3::ZERO)?;
-        let after_samples = r.read_insert().expect("renderer has an object");
+        timed(clock, "render", || r.render_insert(&p, Vec3::ZERO))?;
+        let after_samples = timed(clock, "read", || r.read_insert().expect("renderer has an object"));
         let channel_sky = if shaped {
             let n = after_samples.sky_visibility_before.len();
             let zero = || TermImage { sky: vec![[0.0; 3]; n], sun: vec![[0.0; 3]; n] };
             let (mut before_d, mut after_d) = (zero(), zero());
             for k in [0usize, 2] {
                 p.sky_channel = ShapeChannel::Rgb(k as u8);
-                r.render_insert(&p, Vec3::ZERO)?;
-                let a = r.read_insert().expect("renderer has an object");
+                timed(clock, "render", || r.render_insert(&p, Vec3::ZERO))?;
+                let a = timed(clock, "read", || r.read_insert().expect("renderer has an object"));
                 for j in 0..n {
                     before_d.sky[j][k] = a.sky_visibility_before[j] - after_samples.sky_visibility_before[j];
                     after_d.sky[j][k] = a.sky_visibility_after[j] - after_samples.sky_visibility_after[j];
@@ -155,7 +162,8 @@ impl PhotoTwin {
             None
         };
         drop(r);
-        let after = box_insert(&after_samples, width as usize, height as usize, footprint as usize);
+        let after =
+            timed(clock, "average", || box_insert(&after_samples, width as usize, height as usize, footprint as usize));
         if !after.is_object.iter().any(|&b| b) {
             bail!(
                 "the object at {} (radius {}) covers none of the photo's {width}x{height} pixels: nothing to insert \
@@ -169,8 +177,11 @@ impl PhotoTwin {
             (vec![], vec![])
         } else {
             progress("bounce light of the after view, without and with the object");
-            after_view_bounces(core, scene, &object, &after_samples, cfg, s.config.transients.as_ref())?
+            timed(clock, "bounce", || {
+                after_view_bounces(core, scene, &object, &after_samples, cfg, s.config.transients.as_ref())
+            })?
         };
+        drop(after_scope);
         let (mut before_orders, mut after_orders) = (before_orders, after_orders);
         if let Some((bd, ad)) = &channel_sky {
             for (orders, d) in [(&mut before_orders, bd), (&mut after_orders, ad)] {
@@ -214,9 +225,11 @@ impl PhotoTwin {
         let mut opts = opts.clone();
         opts.clip_level = photo.clip_level;
         let input = sunsky_model::estimator::EstimateInput { radiance: &radiance, ..self.before.estimate_input() };
-        let mut fit = fit_bounces(&input, &self.bounce.estimate_orders, self.bounce.bounces, &opts)?;
+        let clock = self.settings.config.timings.as_ref();
+        let mut fit =
+            timed(clock, "fit", || fit_bounces(&input, &self.bounce.estimate_orders, self.bounce.bounces, &opts))?;
         if let Some(coarse) = &self.coarse {
-            coarse.check(&mut fit, &radiance, &opts)?;
+            timed(clock, "checks", || coarse.check(&mut fit, &radiance, &opts))?;
         }
         if let Some(found) = &self.sun_search {
             found.flag(&mut fit.estimate);

@@ -38,7 +38,8 @@ use glam::Vec3;
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
 use sunsky_gpu::passes::bounce::{
-    BounceInputs, BouncePass, GatherPush, BOUNCE_MAP_FORMAT, MODE_DIRECT, MODE_GATHER, MODE_ITERATE, MODE_PROBE,
+    BounceInputs, BouncePass, GatherPush, BOUNCE_MAP_FORMAT, MODE_DIRECT, MODE_GATHER, MODE_GATHER_ORDERS,
+    MODE_ITERATE, MODE_PROBE,
 };
 use sunsky_gpu::passes::sync::{Resource, Use};
 use sunsky_gpu::pool::TransientPool;
@@ -90,7 +91,15 @@ pub enum BounceStep {
     Gather { input: u32, first: u32, count: u32, out_offset: u32 },
     /// A light probe at the first point from `input` (`BounceRenderer::probe`).
     Probe { input: u32 },
+    /// The gathers of orders 1..`orders` (2 or 3) at points `first..first + count` at once,
+    /// order K' written at `(K' - 1) max_points + point` (`gather_orders`: after the direct
+    /// pass and `orders - 1` iterations, R0, T_b and T_a hold T_0, T_1, T_2).
+    GatherOrders { orders: u32, first: u32, count: u32 },
 }
+
+/// Orders that `gather_orders` gathers at once (`BounceStep::GatherOrders`): R0 and the two
+/// transport buffers hold T_0, T_1, T_2 after two iterations.
+pub const FUSED_ORDERS: std::ops::RangeInclusive<u32> = 2..=3;
 
 #[derive(Clone, Copy)]
 struct BounceTargets {
@@ -118,6 +127,9 @@ pub struct BounceRenderer {
     points: u32,
     /// Wall time of each order of the last `gather_orders` (ms: submission to completion).
     order_ms: Vec<f64>,
+    /// Wall time of the last `gather_orders`'s gather of every order at once (0: gathered
+    /// order by order, in `order_ms`).
+    gather_ms: f64,
     sun: Vec3,
     /// The sky's shape kept whatever the sun (`keep_sky_sun`; None: the shape at each sun).
     kept_sky: Option<sunsky_model::sky::SkyShape>,
@@ -201,6 +213,8 @@ impl BounceRenderer {
         let texels = layers as u64 * r as u64 * r as u64;
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
         let points = max_points.max(1) as u64;
+        // A half per copy the loop keeps, or a slot per order gathered at once.
+        let slots = halves.max(1).max(if FUSED_ORDERS.contains(&cfg.bounces) { cfg.bounces } else { 1 });
         let pool = &mut b.pool;
         let t = BounceTargets {
             albedo: pool.create_image("bounce-map albedo", colour)?,
@@ -218,7 +232,7 @@ impl BounceRenderer {
             points: pool.create_buffer("bounce points", points * 32, storage, MemoryLocation::CpuToGpu)?,
             gathered: pool.create_buffer(
                 "bounce gathered",
-                points * 32 * halves.max(1) as u64,
+                points * 32 * slots as u64,
                 storage | vk::BufferUsageFlags::TRANSFER_SRC,
                 MemoryLocation::GpuToCpu,
             )?,
@@ -254,6 +268,7 @@ impl BounceRenderer {
             max_points: max_points.max(1),
             points: 0,
             order_ms: vec![],
+            gather_ms: 0.0,
             sun: Vec3::Y,
             kept_sky: None,
             object: object_scene,
@@ -286,7 +301,9 @@ impl BounceRenderer {
     }
 
     /// As `gather`, for every K' in 1..=K: element K' - 1 holds bounces 1 to K' (what
-    /// `--bounces auto` chooses among). One submission per bounce.
+    /// `--bounces auto` chooses among). One submission per bounce; with K in `FUSED_ORDERS`
+    /// the orders are gathered at the end, all at once (`BounceStep::GatherOrders`: the same
+    /// sums, one occluder lookup a direction), else each after its bounce.
     pub fn gather_orders(
         &mut self,
         sun: Vec3,
@@ -296,9 +313,32 @@ impl BounceRenderer {
         self.set_points(points)?;
         self.set_sun(sun)?;
         let n = points.len() as u32;
+        self.order_ms.clear();
+        self.gather_ms = 0.0;
+        if FUSED_ORDERS.contains(&self.cfg.bounces) {
+            return self.gather_fused(n, points.len());
+        }
+        self.gather_each(n, points.len())
+    }
+
+    /// `gather_orders` with each order gathered after its bounce, whatever K: the reference
+    /// the gather of every order at once is held to, bit for bit (the render harness).
+    pub fn gather_orders_each(
+        &mut self,
+        sun: Vec3,
+        points: &[([f32; 3], [f32; 3])],
+    ) -> Result<Vec<Vec<ColumnTerms>>, RenderError> {
+        self.ctx.ring.wait_all()?;
+        self.set_points(points)?;
+        self.set_sun(sun)?;
+        self.order_ms.clear();
+        self.gather_ms = 0.0;
+        self.gather_each(points.len() as u32, points.len())
+    }
+
+    fn gather_each(&mut self, n: u32, points: usize) -> Result<Vec<Vec<ColumnTerms>>, RenderError> {
         let all = self.surfel_layers();
         let mut orders = Vec::with_capacity(self.cfg.bounces as usize);
-        self.order_ms.clear();
         // T_a holds T_0 = R0 after the direct pass; each further bounce swaps A and B.
         let mut current = 1u32;
         for k in 1..=self.cfg.bounces {
@@ -317,9 +357,40 @@ impl BounceRenderer {
             let v = self.ctx.ring.submit(cb)?;
             self.ctx.ring.wait(v)?;
             self.order_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-            orders.push(self.read_gathered(0)[..points.len()].to_vec());
+            orders.push(self.read_gathered(0)[..points].to_vec());
         }
         Ok(orders)
+    }
+
+    /// `gather_orders` with K in `FUSED_ORDERS`: the maps and direct light, K - 1 bounces (a
+    /// submission each, timed in `order_ms`), then the gather of every order (`gather_ms`).
+    fn gather_fused(&mut self, n: u32, points: usize) -> Result<Vec<Vec<ColumnTerms>>, RenderError> {
+        let all = self.surfel_layers();
+        let k_max = self.cfg.bounces;
+        let mut current = 1u32;
+        for k in 1..=k_max {
+            let t0 = std::time::Instant::now();
+            let cb = self.ctx.ring.begin()?;
+            if k == 1 {
+                self.record_step(cb, &BounceStep::Maps { sun_only: false });
+                self.record_step(cb, &BounceStep::Direct { first: 0, count: all, sun_only: false });
+            } else {
+                let next = 3 - current;
+                self.record_step(cb, &BounceStep::Iterate { input: current, output: next, first: 0, count: all });
+                current = next;
+            }
+            let v = self.ctx.ring.submit(cb)?;
+            self.ctx.ring.wait(v)?;
+            self.order_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        let t0 = std::time::Instant::now();
+        let cb = self.ctx.ring.begin()?;
+        self.record_step(cb, &BounceStep::GatherOrders { orders: k_max, first: 0, count: n });
+        sunsky_gpu::readback::record_host_read_barrier(&self.ctx.core, cb);
+        let v = self.ctx.ring.submit(cb)?;
+        self.ctx.ring.wait(v)?;
+        self.gather_ms = t0.elapsed().as_secs_f64() * 1e3;
+        Ok((0..k_max).map(|o| self.read_gathered(o)[..points].to_vec()).collect())
     }
 
     /// Writes zeros over the whole gathered buffer (every half), so that its pages are
@@ -363,9 +434,16 @@ impl BounceRenderer {
     }
 
     /// Wall time of each order of the last `gather_orders` (ms): the first holds the maps,
-    /// the direct light and its gather, each further one a bounce and its gather.
+    /// the direct light and its gather, each further one a bounce and its gather; where the
+    /// orders were gathered at once, without the gather (`gather_ms`).
     pub fn order_ms(&self) -> &[f64] {
         &self.order_ms
+    }
+
+    /// Wall time of the last `gather_orders`'s gather of every order at once (ms; 0 where each
+    /// order was gathered after its bounce, in `order_ms`).
+    pub fn gather_ms(&self) -> f64 {
+        self.gather_ms
     }
 
     /// The gathered light of half `half` (`with_halves`), every point (valid once the steps
@@ -528,6 +606,11 @@ impl BounceRenderer {
                 reads.extend([(buf(transport(input)), read), (buf(t.points), read)]);
                 vec![(buf(t.gathered), write)]
             }
+            BounceStep::GatherOrders { .. } => {
+                reads.extend([0, 1, 2].map(|i| (buf(transport(i)), read)));
+                reads.push((buf(t.points), read));
+                vec![(buf(t.gathered), write)]
+            }
         };
         (reads, writes)
     }
@@ -584,6 +667,12 @@ impl BounceRenderer {
                 push.params[0] = MODE_GATHER;
                 push.io[0] = input;
                 push.range = [first, count, out_offset, 0];
+                self.pass.record_gather(cb, &push);
+            }
+            BounceStep::GatherOrders { orders, first, count } => {
+                push.params[0] = MODE_GATHER_ORDERS;
+                push.io[0] = orders;
+                push.range = [first, count, self.max_points as u32, 0];
                 self.pass.record_gather(cb, &push);
             }
         }

@@ -56,6 +56,16 @@ pub struct RenderConfig {
     /// Take the pool's resources from this cache and give them back at drop (photo mode: its
     /// renderers share one; `sunsky_gpu::pool::TransientPool`). None: the pool makes and destroys its own.
     pub transients: Option<TransientPool>,
+    /// Time every phase into this clock (`crate::timings`: each phase submitted on its own and
+    /// waited for). None: nothing is measured, and submissions overlap as usual.
+    pub timings: Option<crate::timings::PhaseClock>,
+    /// Photo mode's twin-bake cache (`crate::bake`): the digital view's twin part and
+    /// sun part are taken from it where it has them, and kept in it. None: always rendered.
+    pub bakes: Option<crate::bake::BakeCache>,
+    /// Photo mode's bounce light gathered order by order, after each bounce
+    /// (`BounceRenderer::gather_orders_each`), as before every order was gathered at once: the
+    /// photo benchmark's earlier path. The same bits either way.
+    pub gather_each_order: bool,
 }
 
 impl Default for RenderConfig {
@@ -70,6 +80,9 @@ impl Default for RenderConfig {
             shadow_bias: 1.0,
             three_channel_sky: false,
             transients: None,
+            timings: None,
+            bakes: None,
+            gather_each_order: false,
         }
     }
 }
@@ -123,6 +136,10 @@ pub struct FrameParams {
     /// Where the sky's shape has its sun (None: at `sun_direction`). The real-time loop keeps
     /// the scene's while its sun moves: its static caches hold the sky of one sun.
     pub sky_sun: Option<Vec3>,
+    /// Render the digital view's sky visibility `c` (its hemisphere batches). false: the
+    /// G-buffer and `s` only, `c` cleared to 0 (photo mode's twin bake holds `c`: a new sun
+    /// costs `s` alone). Not with `ShapeChannel::GreenRedBlue`.
+    pub sky_visibility: bool,
 }
 
 impl FrameParams {
@@ -139,6 +156,7 @@ impl FrameParams {
             sky: scene.sky,
             sky_channel: sunsky_model::sky::ShapeChannel::Luminance,
             sky_sun: None,
+            sky_visibility: true,
         }
     }
 

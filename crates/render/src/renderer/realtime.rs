@@ -370,6 +370,7 @@ impl LoopRenderer {
             sky: self.ctx().scene.sky,
             sky_channel: sunsky_model::sky::ShapeChannel::Luminance,
             sky_sun: Some(self.ctx().scene.sun_direction),
+            sky_visibility: true,
         }
     }
 

@@ -23,6 +23,7 @@ use super::context::{ContextBuilder, RenderContext, SUN_INDEX};
 use super::{FrameParams, FrameStats, RenderError};
 use sunsky_io::capture::{Capture, CaptureMeta, Fidelity};
 
+use crate::timings::Laps;
 use ash::vk;
 use sunsky_gpu::formats::{Albedo, Normal, Position, Radiance, Rgba, SkyVisibility, SunShadow};
 use sunsky_gpu::passes::digital_view::{DigitalViewPass, DigitalViewTargets};
@@ -95,7 +96,8 @@ impl ViewTargets {
             position: pool.create_target("digital view position+depth", w, h, none)?,
             depth: pool.create_image("digital view depth buffer", ImageDesc::depth(w, h, 1))?,
             sun_shadow: pool.create_target("sun shadow s", w, h, none)?,
-            sky_visibility: pool.create_target("sky visibility c", w, h, none)?,
+            // Cleared by a transfer when a frame renders no sky visibility.
+            sky_visibility: pool.create_target("sky visibility c", w, h, vk::ImageUsageFlags::TRANSFER_DST)?,
             sun_shadow_ref: pool.create_target("camera view sun shadow", w, h, none)?,
             sky_visibility_ref: pool.create_target("camera view sky visibility", w, h, none)?,
             // Cleared by a transfer when a frame has no camera view.
@@ -170,7 +172,12 @@ impl Views {
         ctx.write_lights(sun, p.lights, p.ref_lights, p.sky, p.sky_channel, p.sky_sun.unwrap_or(sun));
         let mut stats = FrameStats::default();
         let batch = ctx.config.batch_layers;
-        let digital_batches = p.lights.div_ceil(batch) as u64;
+        if !p.sky_visibility && red_blue.is_some() {
+            return Err(RenderError::Config(
+                "a frame without sky visibility (FrameParams::sky_visibility) has no red's and blue's either".into(),
+            ));
+        }
+        let digital_batches = if p.sky_visibility { p.lights.div_ceil(batch) as u64 } else { 0 };
         let ref_batches = if p.camera_view { p.ref_lights.div_ceil(batch) as u64 } else { 0 };
         let total = 2 + digital_batches + ref_batches + if p.camera_view { 1 } else { 0 };
         let mut done = 0u64;
@@ -196,8 +203,40 @@ impl Views {
         ];
         ctx.sync.borrow_mut().pass(&ctx.core, cb, &[], &g_buffer);
         ctx.record_view(cb, &self.digital_view, &ctx.gpu_scene, &targets, &p.camera);
+        // Timed (`crate::timings`): each phase its own submission, waited for.
+        let clock = ctx.config.timings.clone();
+        let mut laps = Laps::new(clock.as_ref());
+        let cb = if laps.on() {
+            ctx.ring.submit(cb)?;
+            ctx.ring.wait_all()?;
+            laps.lap("g_buffer");
+            ctx.ring.begin()?
+        } else {
+            cb
+        };
         self.record_sun_and_s(ctx, cb, shadow_res, DIGITAL, t.sun_shadow, p);
+        if !p.sky_visibility {
+            // No batch adds into c this frame: never hand out an earlier frame's.
+            let c = ctx.image(t.sky_visibility.id());
+            ctx.sync.borrow_mut().pass(&ctx.core, cb, &[], &[(c, Use::TransferWrite)]);
+            let clear = vk::ClearColorValue { float32: [0.0; 4] };
+            // SAFETY: `cb` is recording; c's image is live, in GENERAL layout, and was made with
+            // TRANSFER_DST usage for this clear.
+            unsafe {
+                ctx.core.device.cmd_clear_color_image(
+                    cb,
+                    ctx.pool.target(t.sky_visibility).image,
+                    vk::ImageLayout::GENERAL,
+                    &clear,
+                    &[sunsky_gpu::formats::COLOUR_LAYER0],
+                )
+            };
+        }
         ctx.ring.submit(cb)?;
+        if laps.on() {
+            ctx.ring.wait_all()?;
+            laps.lap("sun_shadow");
+        }
         done += 1;
         progress(done, total);
 
@@ -205,7 +244,8 @@ impl Views {
         let ring_before_batches = ctx.ring.submissions;
         for b in 0..digital_batches {
             let targets = SkyTargets { c: t.sky_visibility, red_blue };
-            let cost = self.record_hemisphere_batch(ctx, b, 1, p.lights, shadow_res, DIGITAL, targets, p)?;
+            let cost =
+                self.record_hemisphere_batch(ctx, b, 1, p.lights, shadow_res, DIGITAL, targets, p, &mut laps, "")?;
             stats.hemisphere_draws += cost.draws;
             stats.hemisphere_passes += cost.passes;
             stats.hemisphere_layers += cost.layers;
@@ -221,6 +261,10 @@ impl Views {
             let cb = ctx.ring.begin()?;
             self.record_sun_and_s(ctx, cb, ref_shadow_res, REFERENCE, t.sun_shadow_ref, p);
             ctx.ring.submit(cb)?;
+            if laps.on() {
+                ctx.ring.wait_all()?;
+                laps.lap("camera_view.sun_shadow");
+            }
             done += 1;
             progress(done, total);
             let first_ref = 1 + p.lights;
@@ -234,6 +278,8 @@ impl Views {
                     REFERENCE,
                     SkyTargets { c: t.sky_visibility_ref, red_blue: None },
                     p,
+                    &mut laps,
+                    "camera_view.",
                 )?;
                 stats.ref_hemisphere_draws += cost.draws;
                 stats.ref_hemisphere_passes += cost.passes;
@@ -298,6 +344,7 @@ impl Views {
         done += 1;
         progress(done, total);
         ctx.ring.wait_all()?;
+        laps.lap(if p.camera_view { "camera_view.radiance_and_readback" } else { "readback" });
         stats.submissions = ctx.ring.submissions - submissions_before;
         Ok(stats)
     }
@@ -355,6 +402,8 @@ impl Views {
         slot: usize,
         target: SkyTargets,
         p: &FrameParams,
+        laps: &mut Laps,
+        prefix: &str,
     ) -> Result<BatchCost, RenderError> {
         let batch = ctx.config.batch_layers;
         let first = first_light + b as u32 * batch;
@@ -365,6 +414,18 @@ impl Views {
         sync.pass(&ctx.core, cb, ctx.shadow.reads(), &[(ctx.image(self.t.hemisphere_maps), Use::DepthAttachment)]);
         let maps = ctx.pool.image(self.t.hemisphere_maps);
         let cost = ctx.shadow.record_batch(cb, &ctx.gpu_scene, maps, res, ce, first, count, p.path);
+        // Timed: the maps and the sky pass apart (`crate::timings`).
+        let cb = if laps.on() {
+            drop(sync);
+            ctx.ring.submit(cb)?;
+            ctx.ring.wait_all()?;
+            laps.lap(&format!("{prefix}shadow_maps"));
+            let cb = ctx.ring.begin()?;
+            sync = ctx.sync.borrow_mut();
+            cb
+        } else {
+            cb
+        };
         let mut push = ctx.fullscreen_push(res, self.map_res(ctx), p.light.la, p.light.ld, p.sun_direction);
         push.batch = [first, count, 0, 0];
         push.weight = [sky_weight(n), 0.0, 0.0, 0.0];
@@ -388,6 +449,10 @@ impl Views {
         }
         drop(sync);
         ctx.ring.submit(cb)?;
+        if laps.on() {
+            ctx.ring.wait_all()?;
+            laps.lap(&format!("{prefix}sky_visibility"));
+        }
         Ok(cost)
     }
 

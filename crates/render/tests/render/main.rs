@@ -5,8 +5,9 @@
 //! - `estimator`: the estimator on rendered captures (the protocols, degenerate cases);
 //! - `composite`: the GPU composite against the CPU's (bounce light and the shaped sky too);
 //! - `insert`, `photo` (with the path tracer's references), `frame_loop`, `loop_bounce`,
-//!   `bounce_probe`.
+//!   `bounce_probe`; `bake`: the twin-bake cache and the gather of every order at once.
 
+mod bake;
 mod bounce_probe;
 mod composite;
 mod estimator;
