@@ -92,7 +92,7 @@ pub(super) fn bake(a: BakeArgs) -> Result<()> {
             "scene": a.scene,
             "width": width,
             "height": height,
-            "cache": dir,
+            "cache_dir": dir,
             "cache": events,
             "timings": timings,
             "seconds": seconds,

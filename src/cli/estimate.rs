@@ -240,6 +240,7 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     let mut session = PhotoSession {
         // Many photos keep the twin's part in memory even without a cache folder.
         cache: match a.cache.dir() {
+            Some(d) if photos.len() > 1 => Some(sunsky_render::photo::BakeCache::new(d).remembering()),
             Some(d) => Some(sunsky_render::photo::BakeCache::new(d)),
             None if photos.len() > 1 => Some(sunsky_render::photo::BakeCache::in_memory()),
             None => None,

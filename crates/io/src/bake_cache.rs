@@ -25,7 +25,9 @@ const MAGIC: &[u8] = b"sunsky-bake/1\n";
 pub enum CacheError {
     #[error("the twin-bake cache entry {path} is corrupt ({why})")]
     Corrupt { path: PathBuf, why: String },
-    #[error("the twin-bake cache {path}: {source}")]
+    /// The file is there but cannot be read or written (permissions, a folder where the
+    /// file goes, a full disk): not corrupt, and not used.
+    #[error("the twin-bake cache entry {path} cannot be read or written: {source}")]
     Io { path: PathBuf, source: std::io::Error },
 }
 
@@ -131,11 +133,13 @@ pub struct Header {
     pub key: String,
     /// What went into the key (`KeyHasher`), for people reading the cache.
     pub described: Vec<String>,
-    /// What the caller keeps beside its arrays (e.g. the capture's metadata).
-    pub meta: serde_json::Value,
+    /// What the caller keeps beside its arrays (e.g. the capture's metadata), as the JSON text
+    /// it was written as: the checksum covers these bytes (a float re-printed after parsing
+    /// need not be the same text).
+    pub meta: String,
     /// Each array's name and length (f32s), in payload order.
     pub arrays: Vec<(String, u64)>,
-    /// BLAKE3 of `meta` (as compact JSON) and then the payload, hex.
+    /// BLAKE3 of `meta`, the array list and the payload, hex.
     pub checksum: String,
 }
 
@@ -150,11 +154,18 @@ pub struct Entry {
     pub arrays: Arrays,
 }
 
-fn checksum(meta: &serde_json::Value, arrays: &[&[f32]]) -> String {
+/// BLAKE3 of an entry's meta text, its array list (names and lengths) and its payload bytes.
+fn checksum<'a>(meta: &str, list: &[(String, u64)], payload: impl IntoIterator<Item = &'a [u8]>) -> String {
     let mut hasher = blake3::Hasher::new();
-    hasher.update(meta.to_string().as_bytes());
-    for v in arrays {
-        hasher.update(bytemuck::cast_slice(v));
+    hasher.update(&(meta.len() as u64).to_le_bytes());
+    hasher.update(meta.as_bytes());
+    for (name, n) in list {
+        hasher.update(&(name.len() as u64).to_le_bytes());
+        hasher.update(name.as_bytes());
+        hasher.update(&n.to_le_bytes());
+    }
+    for bytes in payload {
+        hasher.update(bytes);
     }
     hasher.finalize().to_hex().to_string()
 }
@@ -194,20 +205,18 @@ pub fn write_entry(dir: &Path, key: &str, described: Vec<String>, entry: &Entry)
         move |source| CacheError::Io { path, source }
     };
     std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let slices: Vec<&[f32]> = arrays.0.iter().map(|(_, v)| v.as_slice()).collect();
-    let header = Header {
-        format: FORMAT.into(),
-        key: key.into(),
-        described,
-        meta: entry.meta.clone(),
-        arrays: arrays.0.iter().map(|(n, v)| (n.clone(), v.len() as u64)).collect(),
-        checksum: checksum(&entry.meta, &slices),
-    };
+    let meta = entry.meta.to_string();
+    let list: Vec<(String, u64)> = arrays.0.iter().map(|(n, v)| (n.clone(), v.len() as u64)).collect();
+    let payload = arrays.0.iter().map(|(_, v)| bytemuck::cast_slice::<f32, u8>(v));
+    let checksum = checksum(&meta, &list, payload);
+    let header = Header { format: FORMAT.into(), key: key.into(), described, meta, arrays: list, checksum };
     let json = serde_json::to_vec(&header).expect("a header serialises");
     let path = entry_path(dir, key);
-    let tmp = dir.join(format!(".{key}.{}.tmp", std::process::id()));
     let write = || -> std::io::Result<u64> {
-        let mut f = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
+        // A temporary file of a unique name in the folder (two writers of one key never share
+        // one), renamed over the entry: a reader sees the old entry or the new, never half.
+        let tmp = tempfile::Builder::new().prefix(TMP_PREFIX).suffix(".tmp").tempfile_in(dir)?;
+        let mut f = std::io::BufWriter::new(tmp);
         f.write_all(MAGIC)?;
         f.write_all(&(json.len() as u64).to_le_bytes())?;
         f.write_all(&json)?;
@@ -217,14 +226,12 @@ pub fn write_entry(dir: &Path, key: &str, described: Vec<String>, entry: &Entry)
             f.write_all(bytemuck::cast_slice(v))?;
             bytes += 4 * v.len() as u64;
         }
-        f.into_inner().map_err(|e| e.into_error())?.sync_all()?;
-        std::fs::rename(&tmp, &path)?;
+        let tmp = f.into_inner().map_err(|e| e.into_error())?;
+        tmp.as_file().sync_all()?;
+        tmp.persist(&path).map_err(|e| e.error)?;
         Ok(bytes)
     };
-    let bytes = write().map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        CacheError::Io { path: path.clone(), source: e }
-    })?;
+    let bytes = write().map_err(|e| CacheError::Io { path: path.clone(), source: e })?;
     Ok((path, bytes))
 }
 
@@ -234,15 +241,33 @@ pub fn max_bytes() -> u64 {
     mb.saturating_mul(1 << 20)
 }
 
+/// Temporary files of writes under way (`write_entry`): `.sunsky-bake-*.tmp`.
+const TMP_PREFIX: &str = ".sunsky-bake-";
+
+/// A temporary file this old was left by a write that never finished (a crash).
+const STALE_TMP: std::time::Duration = std::time::Duration::from_secs(3600);
+
 /// Removes the least recently used entries (by modification time: a hit touches its entry)
-/// until the folder's `.bake` files take at most `max_bytes`, never `keep`. Returns the files
-/// removed. Errors removing one are skipped (another process may hold or have removed it).
+/// until the folder's entries take at most `max_bytes`, never `keep`, and the temporary files
+/// of writes that never finished (over an hour old). Only files named as this module names
+/// them (`<64 hex digits>.bake`, `.sunsky-bake-*.tmp`) are touched. Returns the files removed.
+/// Errors removing one are skipped (another process may hold or have removed it).
 pub fn prune(dir: &Path, max_bytes: u64, keep: &[&Path]) -> Vec<PathBuf> {
     let Ok(rd) = std::fs::read_dir(dir) else { return vec![] };
-    let mut entries: Vec<(std::time::SystemTime, u64, PathBuf)> = rd
-        .filter_map(|e| e.ok())
-        .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "bake"))
+    let paths: Vec<PathBuf> = rd.filter_map(|e| e.ok()).map(|e| e.path()).collect();
+    let mut removed = vec![];
+    let now = std::time::SystemTime::now();
+    for p in paths.iter().filter(|p| is_named(p, TMP_PREFIX, ".tmp")) {
+        let old = std::fs::metadata(p)
+            .and_then(|m| m.modified())
+            .is_ok_and(|t| now.duration_since(t).is_ok_and(|age| age > STALE_TMP));
+        if old && std::fs::remove_file(p).is_ok() {
+            removed.push(p.clone());
+        }
+    }
+    let mut entries: Vec<(std::time::SystemTime, u64, PathBuf)> = paths
+        .into_iter()
+        .filter(|p| is_entry_name(p))
         .filter_map(|p| {
             let m = std::fs::metadata(&p).ok()?;
             Some((m.modified().ok()?, m.len(), p))
@@ -250,7 +275,6 @@ pub fn prune(dir: &Path, max_bytes: u64, keep: &[&Path]) -> Vec<PathBuf> {
         .collect();
     let mut total: u64 = entries.iter().map(|e| e.1).sum();
     entries.sort();
-    let mut removed = vec![];
     for (_, len, p) in entries {
         if total <= max_bytes {
             break;
@@ -264,6 +288,18 @@ pub fn prune(dir: &Path, max_bytes: u64, keep: &[&Path]) -> Vec<PathBuf> {
         }
     }
     removed
+}
+
+fn is_named(p: &Path, prefix: &str, suffix: &str) -> bool {
+    p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with(prefix) && n.ends_with(suffix))
+}
+
+/// `<64 hex digits>.bake`: an entry's name (`entry_path` of a `KeyHasher` key).
+fn is_entry_name(p: &Path) -> bool {
+    p.file_name()
+        .and_then(|n| n.to_str())
+        .and_then(|n| n.strip_suffix(".bake"))
+        .is_some_and(|k| k.len() == 64 && k.bytes().all(|b| b.is_ascii_hexdigit()))
 }
 
 /// The entry of `key` in `dir`: None where there is none; `CacheError::Corrupt` where the file
@@ -284,17 +320,21 @@ pub fn read_entry(dir: &Path, key: &str) -> Result<Option<Entry>, CacheError> {
     if header.format != FORMAT || header.key != key {
         return Err(corrupt(format!("its header names {} key {}", header.format, header.key)));
     }
-    let want: u64 = header.arrays.iter().map(|(_, n)| 4 * n).sum();
-    if want != payload.len() as u64 {
-        return Err(corrupt(format!("{} payload bytes, its header says {want}", payload.len())));
+    let want = header.arrays.iter().try_fold(0u64, |t, (_, n)| n.checked_mul(4).and_then(|b| t.checked_add(b)));
+    match want {
+        Some(w) if w == payload.len() as u64 => {}
+        _ => {
+            let says = want.map_or("more than can be".to_string(), |w| w.to_string());
+            return Err(corrupt(format!("{} payload bytes, its header says {says}", payload.len())));
+        }
     }
-    let mut hasher = blake3::Hasher::new();
-    hasher.update(header.meta.to_string().as_bytes());
-    hasher.update(payload);
-    let sum = hasher.finalize().to_hex().to_string();
+    let sum = checksum(&header.meta, &header.arrays, [payload]);
     if sum != header.checksum {
-        return Err(corrupt(format!("checksum {} where its header says {}", &sum[..16], &header.checksum[..16])));
+        let said = header.checksum.get(..16).unwrap_or(&header.checksum);
+        return Err(corrupt(format!("checksum {} where its header says {said}", &sum[..16])));
     }
+    let meta: serde_json::Value =
+        serde_json::from_str(&header.meta).map_err(|e| corrupt(format!("its metadata: {e}")))?;
     let mut arrays = Arrays::default();
     let mut at = 0usize;
     for (name, n) in header.arrays {
@@ -309,7 +349,7 @@ pub fn read_entry(dir: &Path, key: &str) -> Result<Option<Entry>, CacheError> {
     if let Ok(f) = std::fs::File::options().append(true).open(&path) {
         let _ = f.set_modified(std::time::SystemTime::now());
     }
-    Ok(Some(Entry { meta: header.meta, arrays }))
+    Ok(Some(Entry { meta, arrays }))
 }
 
 #[cfg(test)]
@@ -322,7 +362,10 @@ mod tests {
         let mut a = Arrays::default();
         a.push("c", vec![0.1, f32::from_bits(1), -0.0, 1e30]);
         a.push("empty", vec![]);
-        let entry = Entry { meta: serde_json::json!({"width": 3}), arrays: a.clone() };
+        // Floats whose shortest f64 text does not parse back to the same bits without
+        // serde_json's float_roundtrip: the checksum covers the text as written.
+        let meta = serde_json::json!({"width": 3, "sun": [0.912_068_5_f32, 0.1f32, -0.408_248_3_f32], "x": 0.9120685458183289f64});
+        let entry = Entry { meta, arrays: a.clone() };
         let (path, bytes) = write_entry(dir.path(), "k1", vec!["x=1".into()], &entry).unwrap();
         assert_eq!(std::fs::metadata(&path).unwrap().len(), bytes);
         let back = read_entry(dir.path(), "k1").unwrap().unwrap();
@@ -345,6 +388,33 @@ mod tests {
         assert!(e.contains("payload bytes"), "{e}");
     }
 
+    /// Entries another program wrote: lengths that overflow, a short checksum, metadata that is
+    /// not JSON. Each is `corrupt`, none panics.
+    #[test]
+    fn hostile_headers_are_corrupt_not_panics() {
+        let dir = tempfile::tempdir().unwrap();
+        let key = "a".repeat(64);
+        let write = |header: serde_json::Value, payload: &[u8]| {
+            let json = header.to_string();
+            let mut raw = MAGIC.to_vec();
+            raw.extend((json.len() as u64).to_le_bytes());
+            raw.extend(json.as_bytes());
+            raw.extend(payload);
+            std::fs::write(entry_path(dir.path(), &key), raw).unwrap();
+        };
+        let header = |arrays: serde_json::Value, checksum: &str, meta: &str| serde_json::json!({"format": FORMAT, "key": key, "described": [], "meta": meta, "arrays": arrays, "checksum": checksum});
+        let valid = checksum("{", &[("x".into(), 2)], [&[0u8; 8][..]]);
+        for (h, why) in [
+            (header(serde_json::json!([["x", u64::MAX / 2], ["y", u64::MAX / 2]]), "00", "null"), "payload bytes"),
+            (header(serde_json::json!([["x", 2]]), "short", "null"), "checksum"),
+            (header(serde_json::json!([["x", 2]]), &valid, "{"), "metadata"),
+        ] {
+            write(h, &[0u8; 8]);
+            let e = read_entry(dir.path(), &key).unwrap_err();
+            assert!(matches!(e, CacheError::Corrupt { .. }) && e.to_string().contains(why), "{e}");
+        }
+    }
+
     #[test]
     fn pruning_removes_the_least_recently_used_first() {
         let dir = tempfile::tempdir().unwrap();
@@ -353,19 +423,31 @@ mod tests {
         let e = Entry { meta: serde_json::Value::Null, arrays: a };
         let t0 = std::time::SystemTime::now();
         let mut paths = vec![];
-        for (i, k) in ["old", "mid", "new"].iter().enumerate() {
+        // Entry names: 64 hex digits (prune touches nothing else).
+        let keys = ["0".repeat(64), "1".repeat(64), "2".repeat(64)];
+        for (i, k) in keys.iter().enumerate() {
             let (p, _) = write_entry(dir.path(), k, vec![], &e).unwrap();
             let f = std::fs::File::options().append(true).open(&p).unwrap();
             f.set_modified(t0 - std::time::Duration::from_secs(100 - 10 * i as u64)).unwrap();
             paths.push(p);
         }
         // Reading "old" makes it the most recent: "mid" goes first.
-        read_entry(dir.path(), "old").unwrap().unwrap();
+        read_entry(dir.path(), &keys[0]).unwrap().unwrap();
         let one = std::fs::metadata(&paths[0]).unwrap().len();
         let removed = prune(dir.path(), 2 * one, &[]);
         assert_eq!(removed, vec![paths[1].clone()]);
         let removed = prune(dir.path(), 0, &[paths[0].as_path()]);
         assert_eq!(removed, vec![paths[2].clone()], "a kept entry stays whatever the budget");
+        // Files it did not name are never removed; a temporary file an hour old is.
+        let theirs = [dir.path().join("notes.bake"), dir.path().join("photo.exr")];
+        theirs.iter().for_each(|p| std::fs::write(p, b"x").unwrap());
+        let stale = dir.path().join(format!("{TMP_PREFIX}crashed.tmp"));
+        std::fs::write(&stale, b"half").unwrap();
+        let f = std::fs::File::options().append(true).open(&stale).unwrap();
+        f.set_modified(t0 - std::time::Duration::from_secs(7200)).unwrap();
+        let removed = prune(dir.path(), 0, &[]);
+        assert!(removed.contains(&stale) && removed.contains(&paths[0]), "{removed:?}");
+        assert!(theirs.iter().all(|p| p.exists()), "only the cache's own files are removed");
     }
 
     #[test]

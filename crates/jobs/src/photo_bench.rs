@@ -57,6 +57,8 @@ pub struct PhotoBenchReport {
     pub ratios: Vec<(String, f64)>,
     /// `earlier`, `cold` and `warm` agree bit for bit (La, Ld, their standard errors).
     pub identical: bool,
+    /// The scene's sky is shaped: its twin parts follow the sun (a new sun misses them).
+    pub shaped_sky: bool,
 }
 
 /// The bench's settings: the photo, its twin, the request every run starts from (its cache
@@ -147,6 +149,7 @@ pub fn run(core: &Arc<VulkanCore>, s: &PhotoBenchSettings, progress: &mut dyn Fn
         runs,
         ratios,
         identical,
+        shaped_sky: s.scene.sky != sunsky_model::sky::SkyModel::Uniform,
     };
     Ok(report)
 }
@@ -164,7 +167,12 @@ pub fn misses(r: &PhotoBenchReport) -> Vec<String> {
         }
     }
     if let Some(w) = run("warm, new sun") {
-        let ok = w.cache.iter().all(|e| (e.entry == "view") == (e.outcome == "hit"));
+        // Under a shaped sky the twin's parts are the sun's too (but the uniform sky's check
+        // view, which holds for any sun): only the sun's parts are sure to miss.
+        let ok = w.cache.iter().all(|e| match e.entry {
+            "view" => r.shaped_sky || e.outcome == "hit",
+            _ => e.outcome != "hit",
+        });
         if w.cache.is_empty() || !ok {
             out.push(format!("warm, new sun: the twin's parts must be found, the sun's not ({:?})", outcomes(w)));
         }

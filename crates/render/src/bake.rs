@@ -52,6 +52,8 @@ pub struct BakeEvent {
 pub struct BakeCache {
     dir: Option<PathBuf>,
     log: Arc<Mutex<Vec<BakeEvent>>>,
+    /// Entries kept in memory (`remembering`): many photos in one run.
+    keep: bool,
     memory: Arc<Mutex<Vec<Remembered>>>,
 }
 
@@ -78,14 +80,22 @@ impl PartialEq for BakeCache {
 }
 
 impl BakeCache {
-    /// A cache in `dir` (and in memory).
+    /// A cache in `dir`.
     pub fn new(dir: impl Into<PathBuf>) -> BakeCache {
-        BakeCache { dir: Some(dir.into()), log: Arc::default(), memory: Arc::default() }
+        BakeCache { dir: Some(dir.into()), log: Arc::default(), keep: false, memory: Arc::default() }
     }
 
     /// A cache in memory only (`--no-cache` with many photos: nothing is written).
     pub fn in_memory() -> BakeCache {
-        BakeCache { dir: None, log: Arc::default(), memory: Arc::default() }
+        BakeCache { dir: None, log: Arc::default(), keep: true, memory: Arc::default() }
+    }
+
+    /// This cache, its entries kept in memory too (the newest `IN_MEMORY`, the sun's parts
+    /// dropped before the twin's): many photos in one run read no file twice. One photo need
+    /// not hold them (an entry at 320x240 is 50-100 MiB).
+    pub fn remembering(mut self) -> BakeCache {
+        self.keep = true;
+        self
     }
 
     pub fn dir(&self) -> Option<&Path> {
@@ -110,9 +120,18 @@ impl BakeCache {
     /// where there is none to use.
     fn load(&self, which: &'static str, key: &str) -> Option<Entry> {
         let t0 = std::time::Instant::now();
-        let short = key[..16].to_string();
-        let kept =
-            self.memory.lock().unwrap_or_else(|p| p.into_inner()).iter().find(|(k, _)| k == key).map(|e| e.1.clone());
+        // Keys are `KeyHasher`'s 64 hex digits.
+        let short = key.get(..16).unwrap_or(key).to_string();
+        let kept = {
+            // A hit is the newest: it goes last in line to be dropped.
+            let mut m = self.memory.lock().unwrap_or_else(|p| p.into_inner());
+            let name = format!("{which}:{key}");
+            m.iter().position(|(k, _)| *k == name).map(|i| {
+                let e = m.remove(i);
+                m.push(e.clone());
+                e.1
+            })
+        };
         if let Some(e) = kept {
             let bytes = e.arrays.0.iter().map(|(_, v)| 4 * v.len() as u64).sum();
             let note = Some("in memory (this run)".to_string());
@@ -135,26 +154,45 @@ impl BakeCache {
                 None
             }
             Err(err) => {
+                let outcome = match err {
+                    bake_cache::CacheError::Corrupt { .. } => "corrupt",
+                    bake_cache::CacheError::Io { .. } => "unreadable",
+                };
                 let note = Some(err.to_string());
-                self.note(BakeEvent { entry: which, key: short, outcome: "corrupt", note, bytes: 0, ms: 0.0 });
+                self.note(BakeEvent { entry: which, key: short, outcome, note, bytes: 0, ms: 0.0 });
                 None
             }
         }
     }
 
-    /// Keeps an entry in memory (the newest `IN_MEMORY`).
-    fn remember(&self, key: &str, entry: &Entry) {
+    /// Keeps an entry in memory when this cache remembers (the newest `IN_MEMORY`; a sun's part
+    /// goes before any twin's part: a new sun costs the sun's part, a lost twin's part all).
+    fn remember(&self, which: &'static str, key: &str, entry: &Entry) {
+        if !self.keep {
+            return;
+        }
         let mut m = self.memory.lock().unwrap_or_else(|p| p.into_inner());
-        m.retain(|(k, _)| k != key);
-        m.push((key.to_string(), Arc::new(entry.clone())));
-        let extra = m.len().saturating_sub(IN_MEMORY);
-        m.drain(..extra);
+        let name = format!("{which}:{key}");
+        m.retain(|(k, _)| *k != name);
+        m.push((name, Arc::new(entry.clone())));
+        while m.len() > IN_MEMORY {
+            let i = m.iter().position(|(k, _)| k.starts_with("sun:")).unwrap_or(0);
+            m.remove(i);
+        }
+    }
+
+    /// The sun's part was not looked up (the twin's part missed): logged as the miss it is, so
+    /// that its write is reported on this lookup, not an earlier one of the same key.
+    pub fn skip_sun(&self, k: &BakeKeys) {
+        let short = k.sun.0[..16].to_string();
+        let note = Some("not looked up: the twin's part missed".to_string());
+        self.note(BakeEvent { entry: "sun", key: short, outcome: "miss", note, bytes: 0, ms: 0.0 });
     }
 
     /// Writes `entry` under `key`; a failure to write is logged (the result is right anyway).
     fn store(&self, which: &'static str, key: &str, described: Vec<String>, entry: &Entry) {
         let t0 = std::time::Instant::now();
-        self.remember(key, entry);
+        self.remember(which, key, entry);
         let mut log = self.log.lock().unwrap_or_else(|p| p.into_inner());
         // Not looked up (the sun's part when the twin's missed): a miss all the same.
         if !log.iter().any(|e| e.entry == which && key.starts_with(&e.key)) {
@@ -293,6 +331,13 @@ pub fn keys(core: &VulkanCore, scene: &Scene, v: &ViewSettings) -> BakeKeys {
     let mut k = KeyHasher::new();
     k.str("entry", "digital view");
     k.str("sunsky", env!("CARGO_PKG_VERSION"));
+    // Every source the bits can depend on (build.rs): a development build that changes the
+    // model, a pass or a shader never reads another build's entries.
+    k.str("sources", env!("SUNSKY_SOURCE_HASH"));
+    // A run with a synchronisation canary (`passes::sync`) renders wrong bits on purpose.
+    if let Ok(canary) = std::env::var("SUNSKY_SYNC_CANARY") {
+        k.str("sync_canary", &canary);
+    }
     let mut shaders = KeyHasher::new();
     for (name, spv) in sunsky_gpu::shaders::ALL {
         shaders.bytes(name, spv);

@@ -109,7 +109,14 @@ pub fn digital_view_timed(
     let keys = cache.map(|_| crate::bake::keys(core, scene, &settings));
     let cached = cache.zip(keys.as_ref());
     let view_hit = cached.and_then(|(c, k)| c.load_view(k));
-    let sun_hit = view_hit.as_ref().and(cached).and_then(|(c, k)| c.load_sun(k));
+    let sun_hit = match (&view_hit, cached) {
+        (Some(_), Some((c, k))) => c.load_sun(k),
+        (None, Some((c, k))) => {
+            c.skip_sun(k);
+            None
+        }
+        _ => None,
+    };
     let (view, sun) = match (view_hit, sun_hit) {
         (Some(v), Some(s)) => (v, s),
         (Some(v), None) => {

@@ -130,6 +130,8 @@ pub struct BounceRenderer {
     /// Wall time of the last `gather_orders`'s gather of every order at once (0: gathered
     /// order by order, in `order_ms`).
     gather_ms: f64,
+    /// Copies of the gathered buffer: the loop's halves, or a bake's orders gathered at once.
+    slots: u32,
     sun: Vec3,
     /// The sky's shape kept whatever the sun (`keep_sky_sun`; None: the shape at each sun).
     kept_sky: Option<sunsky_model::sky::SkyShape>,
@@ -213,8 +215,8 @@ impl BounceRenderer {
         let texels = layers as u64 * r as u64 * r as u64;
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
         let points = max_points.max(1) as u64;
-        // A half per copy the loop keeps, or a slot per order gathered at once.
-        let slots = halves.max(1).max(if FUSED_ORDERS.contains(&cfg.bounces) { cfg.bounces } else { 1 });
+        // A half per copy the loop keeps; a bake (one half) a slot per order gathered at once.
+        let slots = if halves <= 1 && FUSED_ORDERS.contains(&cfg.bounces) { cfg.bounces } else { halves.max(1) };
         let pool = &mut b.pool;
         let t = BounceTargets {
             albedo: pool.create_image("bounce-map albedo", colour)?,
@@ -269,6 +271,7 @@ impl BounceRenderer {
             points: 0,
             order_ms: vec![],
             gather_ms: 0.0,
+            slots,
             sun: Vec3::Y,
             kept_sky: None,
             object: object_scene,
@@ -315,7 +318,7 @@ impl BounceRenderer {
         let n = points.len() as u32;
         self.order_ms.clear();
         self.gather_ms = 0.0;
-        if FUSED_ORDERS.contains(&self.cfg.bounces) {
+        if FUSED_ORDERS.contains(&self.cfg.bounces) && self.slots >= self.cfg.bounces {
             return self.gather_fused(n, points.len());
         }
         self.gather_each(n, points.len())

@@ -153,6 +153,25 @@ fn a_changed_twin_file_camera_size_or_setting_misses() {
                 ..request(None)
             },
         ),
+        ("bounce directions", {
+            let mut r = request(None);
+            r.bounce.directions = 24;
+            r
+        }),
+        ("batch", {
+            let mut r = request(None);
+            r.config.batch_layers = 8;
+            r
+        }),
+        ("shadow bias", {
+            let mut r = request(None);
+            r.config.shadow_bias = 1.5;
+            r
+        }),
+        ("sky", {
+            let hw = sunsky_model::sky::SkyModel::HosekWilkie { turbidity: 3.0 };
+            PhotoRequest { sky: sunsky_render::photo::sky_choice::SkyArg::Model(hw), ..request(None) }
+        }),
     ];
     for (what, r) in settings {
         let got = view_outcomes(&scene, &photo, r);
@@ -194,6 +213,18 @@ fn a_corrupt_entry_is_detected_rebuilt_and_never_used() {
     let rebuilt = request(Some(BakeCache::new(dir.path()))).estimate(&core, &scene, &photo, &mut |_| {}).unwrap();
     assert!(rebuilt.cache.iter().all(|e| e.outcome == "hit"), "rebuilt: {:?}", outcomes(&rebuilt));
     assert!(bits(&rebuilt) == bits(&cold));
+    // The sun's parts alone corrupt (the twin's found): each found corrupt, rendered, rebuilt.
+    for f in &files {
+        let mut raw = std::fs::read(f).unwrap();
+        if raw.windows(10).take(8192).any(|w| w == b"sun_shadow") {
+            let at = raw.len() - 2;
+            raw[at] ^= 0x01;
+            std::fs::write(f, raw).unwrap();
+        }
+    }
+    let suns = request(Some(BakeCache::new(dir.path()))).estimate(&core, &scene, &photo, &mut |_| {}).unwrap();
+    assert_eq!(outcomes(&suns), [("view", "hit"), ("sun", "corrupt"), ("view", "hit"), ("sun", "corrupt")]);
+    assert!(bits(&suns) == bits(&cold));
     assert_clean(&core);
 }
 
