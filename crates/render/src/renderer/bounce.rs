@@ -347,14 +347,7 @@ impl BounceRenderer {
         for k in 1..=self.cfg.bounces {
             let t0 = std::time::Instant::now();
             let cb = self.ctx.ring.begin()?;
-            if k == 1 {
-                self.record_step(cb, &BounceStep::Maps { sun_only: false });
-                self.record_step(cb, &BounceStep::Direct { first: 0, count: all, sun_only: false });
-            } else {
-                let next = 3 - current;
-                self.record_step(cb, &BounceStep::Iterate { input: current, output: next, first: 0, count: all });
-                current = next;
-            }
+            current = self.record_bounce(cb, k, current, all);
             self.record_step(cb, &BounceStep::Gather { input: current, first: 0, count: n, out_offset: 0 });
             sunsky_gpu::readback::record_host_read_barrier(&self.ctx.core, cb);
             let v = self.ctx.ring.submit(cb)?;
@@ -363,6 +356,20 @@ impl BounceRenderer {
             orders.push(self.read_gathered(0)[..points].to_vec());
         }
         Ok(orders)
+    }
+
+    /// Records bounce `k` of a bake on all `layers` surfel layers: for k = 1 the maps and the
+    /// direct light (into T_a), after that one more bounce from the transport `current` holds
+    /// into the other. Returns the transport that holds the result (1 T_a, 2 T_b).
+    fn record_bounce(&self, cb: vk::CommandBuffer, k: u32, current: u32, layers: u32) -> u32 {
+        if k == 1 {
+            self.record_step(cb, &BounceStep::Maps { sun_only: false });
+            self.record_step(cb, &BounceStep::Direct { first: 0, count: layers, sun_only: false });
+            return 1;
+        }
+        let next = 3 - current;
+        self.record_step(cb, &BounceStep::Iterate { input: current, output: next, first: 0, count: layers });
+        next
     }
 
     /// `gather_orders` with K in `FUSED_ORDERS`: the maps and direct light, K - 1 bounces (a
@@ -374,14 +381,7 @@ impl BounceRenderer {
         for k in 1..=k_max {
             let t0 = std::time::Instant::now();
             let cb = self.ctx.ring.begin()?;
-            if k == 1 {
-                self.record_step(cb, &BounceStep::Maps { sun_only: false });
-                self.record_step(cb, &BounceStep::Direct { first: 0, count: all, sun_only: false });
-            } else {
-                let next = 3 - current;
-                self.record_step(cb, &BounceStep::Iterate { input: current, output: next, first: 0, count: all });
-                current = next;
-            }
+            current = self.record_bounce(cb, k, current, all);
             let v = self.ctx.ring.submit(cb)?;
             self.ctx.ring.wait(v)?;
             self.order_ms.push(t0.elapsed().as_secs_f64() * 1e3);
