@@ -193,21 +193,20 @@ impl BakeCache {
     fn store(&self, which: &'static str, key: &str, described: Vec<String>, entry: &Entry) {
         let t0 = std::time::Instant::now();
         self.remember(which, key, entry);
-        let mut log = self.log.lock().unwrap_or_else(|p| p.into_inner());
-        // Not looked up (the sun's part when the twin's missed): a miss all the same.
-        if !log.iter().any(|e| e.entry == which && key.starts_with(&e.key)) {
-            let short = key[..16].to_string();
-            log.push(BakeEvent { entry: which, key: short, outcome: "miss", note: None, bytes: 0, ms: 0.0 });
-        }
-        let ev = log.iter_mut().rev().find(|e| e.entry == which && key.starts_with(&e.key)).expect("just pushed");
         let Some(dir) = &self.dir else { return };
-        match bake_cache::write_entry(dir, key, described, entry) {
-            Ok((path, bytes)) => {
+        let written = bake_cache::write_entry(dir, key, described, entry).map(|(path, bytes)| {
+            // The folder stays within its budget, this entry kept.
+            (bytes, bake_cache::prune(dir, bake_cache::max_bytes(), &[path.as_path()]).len())
+        });
+        // The lookup this write follows (`load`, or `skip_sun`) logged it: its event gets the
+        // write's size, time and any note.
+        let mut log = self.log.lock().unwrap_or_else(|p| p.into_inner());
+        let Some(ev) = log.iter_mut().rev().find(|e| e.entry == which && key.starts_with(&e.key)) else { return };
+        match written {
+            Ok((bytes, removed)) => {
                 ev.bytes = bytes;
-                // The folder stays within its budget, this entry kept.
-                let removed = bake_cache::prune(dir, bake_cache::max_bytes(), &[path.as_path()]);
-                if !removed.is_empty() {
-                    ev.note = Some(format!("{} older entries removed (SUNSKY_CACHE_MAX_MB)", removed.len()));
+                if removed > 0 {
+                    ev.note = Some(format!("{removed} older entries removed (SUNSKY_CACHE_MAX_MB)"));
                 }
                 ev.ms = ms_since(t0);
             }

@@ -70,8 +70,7 @@ impl PhotoTwin {
     pub fn insert(&self, photo: &Photo, truth: Option<&Photo>) -> Result<PhotoInsertResult> {
         let s = &self.settings;
         Self::check_truth(photo, truth)?;
-        let clock = s.config.timings.clone();
-        let clock = clock.as_ref();
+        let clock = s.config.timings.as_ref();
         let BounceFit { estimate: mut est, bounces, choice } = self.estimate(photo, &s.estimate)?;
         self.sky.flag(&mut est);
         let bounce_reason = choice.filter(|c| c.mode == "auto").map(|c| c.reason);

@@ -90,8 +90,7 @@ pub fn digital_view_timed(
     // three come from one frame: each shadow fetch is weighted by the three shapes at once.
     let shaped = scene.sky != SkyModel::Uniform;
     big.three_channel_sky = shaped;
-    let clock = config.timings.clone();
-    let clock = clock.as_ref();
+    let clock = config.timings.as_ref();
     // The twin's part and the sun's (`bake`): from the cache where it has them, else rendered
     // (and kept). Either way the same arrays reach the average below.
     let cache = config.bakes.as_ref();
@@ -264,8 +263,7 @@ fn render_view(
     times: &mut ViewTimes,
 ) -> Result<(ViewBake, SunParts)> {
     let t0 = std::time::Instant::now();
-    let clock = big.timings.clone();
-    let clock = clock.as_ref();
+    let clock = big.timings.as_ref();
     let shaped = big.three_channel_sky;
     let mut r = timed(clock, "setup", || Renderer::new(core.clone(), scene.clone(), big.clone()))?;
     let mut p = FrameParams::from_scene(scene, lights);
@@ -326,8 +324,7 @@ fn render_sun_parts(
     times: &mut ViewTimes,
 ) -> Result<SunParts> {
     let t0 = std::time::Instant::now();
-    let clock = big.timings.clone();
-    let clock = clock.as_ref();
+    let clock = big.timings.as_ref();
     let config = RenderConfig { three_channel_sky: false, ..big.clone() };
     let mut r = timed(clock, "setup", || Renderer::new(core.clone(), scene.clone(), config))?;
     let mut p = FrameParams::from_scene(scene, lights);

@@ -259,8 +259,7 @@ impl PhotoRequest {
             let footprint = self.footprint.resolve(photo.width, photo.height);
             let mut scene = scene.clone();
             let events_from = self.cache.as_ref().map_or(0, |b| b.events().len());
-            let clock = config.timings.clone();
-            let clock = clock.as_ref();
+            let clock = config.timings.as_ref();
             let sun_search = {
                 let _g = scoped(clock, "sun_search");
                 self.find_sun(core, &mut scene, &config, footprint, photo, progress)?
@@ -380,8 +379,7 @@ impl PhotoRequest {
             settings.check().map_err(|e| anyhow!("{}", e.for_flag()))?;
             let footprint = self.footprint.resolve(photo.width, photo.height);
             let mut scene = scene.clone();
-            let clock = config.timings.clone();
-            let clock = clock.as_ref();
+            let clock = config.timings.as_ref();
             let sun_search = {
                 let _g = scoped(clock, "sun_search");
                 self.find_sun(core, &mut scene, &config, footprint, photo, progress)?

@@ -117,8 +117,7 @@ impl PhotoTwin {
                 digital_view(core, scene, &s.config, s.lights, footprint, Some(cfg))?
             }
         };
-        let clock = s.config.timings.clone();
-        let clock = clock.as_ref();
+        let clock = s.config.timings.as_ref();
         let coarse = if bounce.coarse_check {
             progress("the digital view with every discretization halved (the discretization check)");
             let _g = scoped(clock, "coarse_view");

@@ -312,16 +312,22 @@ impl BounceRenderer {
         sun: Vec3,
         points: &[([f32; 3], [f32; 3])],
     ) -> Result<Vec<Vec<ColumnTerms>>, RenderError> {
-        self.ctx.ring.wait_all()?;
-        self.set_points(points)?;
-        self.set_sun(sun)?;
-        let n = points.len() as u32;
-        self.order_ms.clear();
-        self.gather_ms = 0.0;
+        let n = self.prepare_gather(sun, points)?;
         if FUSED_ORDERS.contains(&self.cfg.bounces) && self.slots >= self.cfg.bounces {
             return self.gather_fused(n, points.len());
         }
         self.gather_each(n, points.len())
+    }
+
+    /// Before a bake: the ring idle, the points and the sun set, the timings cleared. Returns
+    /// how many points.
+    fn prepare_gather(&mut self, sun: Vec3, points: &[([f32; 3], [f32; 3])]) -> Result<u32, RenderError> {
+        self.ctx.ring.wait_all()?;
+        self.set_points(points)?;
+        self.set_sun(sun)?;
+        self.order_ms.clear();
+        self.gather_ms = 0.0;
+        Ok(points.len() as u32)
     }
 
     /// `gather_orders` with each order gathered after its bounce, whatever K: the reference
@@ -331,12 +337,8 @@ impl BounceRenderer {
         sun: Vec3,
         points: &[([f32; 3], [f32; 3])],
     ) -> Result<Vec<Vec<ColumnTerms>>, RenderError> {
-        self.ctx.ring.wait_all()?;
-        self.set_points(points)?;
-        self.set_sun(sun)?;
-        self.order_ms.clear();
-        self.gather_ms = 0.0;
-        self.gather_each(points.len() as u32, points.len())
+        let n = self.prepare_gather(sun, points)?;
+        self.gather_each(n, points.len())
     }
 
     fn gather_each(&mut self, n: u32, points: usize) -> Result<Vec<Vec<ColumnTerms>>, RenderError> {
