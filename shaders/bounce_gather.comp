@@ -32,7 +32,10 @@ layout(set = 0, binding = 0) uniform texture2DArray surfel_albedo;
 layout(set = 0, binding = 1) uniform texture2DArray surfel_normal;
 layout(set = 0, binding = 2) uniform texture2DArray surfel_depth;
 layout(set = 0, binding = 3) uniform sampler nearest;
-layout(std430, set = 0, binding = 4) readonly buffer Directions { Light dirs[]; };
+// A uniform block, not a storage buffer: every lookup reads it, and lavapipe gathers uniform
+// loads but loads a storage buffer a lane at a time. 1025: the most directions (1024) and the
+// sun (BOUNCE_DIRECTIONS_BYTES in crates/gpu/src/passes/bounce.rs).
+layout(std140, set = 0, binding = 4) uniform Directions { Light dirs[1025]; };
 layout(std430, set = 0, binding = 5) buffer Direct { uvec4 r0[]; };
 layout(std430, set = 0, binding = 6) buffer TransportA { uvec4 ta[]; };
 layout(std430, set = 0, binding = 7) buffer TransportB { uvec4 tb[]; };

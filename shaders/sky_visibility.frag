@@ -15,12 +15,14 @@ void main() {
     vec3 n = nrm.xyz;
     vec3 p = FETCH(position_img, px).xyz;
     float sum = 0.0;
+    uint w0 = pc.batch.x - pc.batch.z; // this draw's first light in the window
     for (uint i = 0u; i < pc.batch.y; ++i) {
-        uint li = pc.batch.x + i;
-        float ndl = dot(n, lights[li].dir.xyz);
+        uint w = w0 + i;
+        float ndl = dot(n, window[w].dir.xyz);
         if (ndl <= 0.0) continue; // below the surface's horizon: weight 0, skip the fetch
-        vec3 c = shadow_coords(li, p, n);
-        sum += ndl * lights[li].dir.w * texture(sampler2DArrayShadow(hemisphere_maps, compare), vec4(c.xy, float(i), c.z));
+        vec3 c = window_coords(w, p, n);
+        float layer = float(pc.batch.w + i);
+        sum += ndl * window[w].dir.w * texture(sampler2DArrayShadow(hemisphere_maps, compare), vec4(c.xy, layer, c.z));
     }
     out_sky = sum * pc.weight.x;
 }

@@ -21,15 +21,16 @@ void main() {
     float green = 0.0;
     float red = 0.0;
     float blue = 0.0;
+    uint w0 = pc.batch.x - pc.batch.z; // this draw's first light in the window
     for (uint i = 0u; i < pc.batch.y; ++i) {
-        uint li = pc.batch.x + i;
-        float ndl = dot(n, lights[li].dir.xyz);
+        uint w = w0 + i;
+        float ndl = dot(n, window[w].dir.xyz);
         if (ndl <= 0.0) continue; // below the surface's horizon: weight 0, skip the fetch
-        vec3 c = shadow_coords(li, p, n);
-        float v = texture(sampler2DArrayShadow(hemisphere_maps, compare), vec4(c.xy, float(i), c.z));
-        green += ndl * lights[li].dir.w * v;
-        red += ndl * lights[li].right.w * v;
-        blue += ndl * lights[li].up.w * v;
+        vec3 c = window_coords(w, p, n);
+        float v = texture(sampler2DArrayShadow(hemisphere_maps, compare), vec4(c.xy, float(pc.batch.w + i), c.z));
+        green += ndl * window[w].dir.w * v;
+        red += ndl * window[w].right.w * v;
+        blue += ndl * window[w].up.w * v;
     }
     out_sky_green = green * pc.weight.x;
     out_sky_red = red * pc.weight.x;

@@ -17,6 +17,11 @@ use std::sync::Arc;
 /// The bounce maps' colour format (albedo, normal): half floats halve the maps' memory, and
 /// both are far inside half precision.
 pub const BOUNCE_MAP_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
+/// The most bounce directions (`BounceConfig::check`'s bound).
+pub const MAX_BOUNCE_DIRECTIONS: u32 = 1024;
+/// Bytes of the gather's uniform block of direction records (`bounce_gather.comp`'s
+/// `Directions`): the most directions and the sun, 48 bytes each.
+pub const BOUNCE_DIRECTIONS_BYTES: u64 = (MAX_BOUNCE_DIRECTIONS as u64 + 1) * 48;
 
 const SURFEL_STAGES: vk::ShaderStageFlags =
     vk::ShaderStageFlags::from_raw(vk::ShaderStageFlags::VERTEX.as_raw() | vk::ShaderStageFlags::FRAGMENT.as_raw());
@@ -123,7 +128,7 @@ impl BouncePass {
             Binding::Image(inp.normal),
             Binding::Image(inp.depth),
             Binding::Sampler(nearest),
-            Binding::Storage(inp.directions),
+            Binding::Uniform { buffer: inp.directions, range: BOUNCE_DIRECTIONS_BYTES },
             Binding::Storage(inp.direct),
             Binding::Storage(inp.transport_a),
             Binding::Storage(inp.transport_b),
@@ -133,7 +138,8 @@ impl BouncePass {
         let (img, buf, smp) =
             (vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::STORAGE_BUFFER, vk::DescriptorType::SAMPLER);
         let stage = vk::ShaderStageFlags::COMPUTE;
-        gather.sets(stage, &[img, img, img, smp, buf, buf, buf, buf, buf, buf], &[set])?;
+        let dirs = vk::DescriptorType::UNIFORM_BUFFER;
+        gather.sets(stage, &[img, img, img, smp, dirs, buf, buf, buf, buf, buf], &[set])?;
         gather.layout(stage, std::mem::size_of::<GatherPush>())?;
         let module = gather.module(crate::shaders::BOUNCE_GATHER_COMP.1)?;
         gather.compute_pipeline(module)?;

@@ -6,6 +6,11 @@
 //!
 //! One descriptor-set layout serves all four pipelines; there is one set per fidelity (the digital view's
 //! `s`/`c` and the camera view's reference `s`/`c`).
+//!
+//! The sky passes read their batch's light records through a window of [`LIGHT_WINDOW`] records
+//! into the light buffer, a uniform buffer at a dynamic offset: lavapipe gathers uniform loads
+//! but loads storage buffers one lane at a time, and those loads were 5/6 of the pass
+//! (docs/photo-speed.md). The sun's record is read once a pixel, from the storage binding.
 
 use super::{Binding, PassObjects, SamplerKind};
 use crate::formats::{Radiance, SkyVisibility, Texel};
@@ -21,7 +26,8 @@ pub struct FullscreenPush {
     pub centre_extent: [f32; 4],
     /// x: uv scale (rendered res / map res), y: normal offset (world units), z: depth bias.
     pub shadow: [f32; 4],
-    /// x: first light index, y: lights in this batch.
+    /// x: first light index, y: lights in this draw, z: the light window's first record (set
+    /// by `record_sky_batch`), w: the draw's first layer in the batch's maps.
     pub batch: [u32; 4],
     /// x: sky weight per light (2/N).
     pub weight: [f32; 4],
@@ -46,6 +52,41 @@ pub struct FullscreenInputs<'a> {
 /// camera view; one set per fidelity; the nearest and compare samplers).
 pub struct FullscreenPasses {
     objects: PassObjects,
+    /// A window may start at every `window_step`-th record (the device's dynamic-offset
+    /// alignment, in whole records).
+    window_step: u32,
+}
+
+/// Light records a sky pass's window holds (`common_fullscreen.glsl`'s `LightWindow`):
+/// 48 KiB, within every desktop and mobile device's uniform range (the context checks it).
+pub const LIGHT_WINDOW: u32 = 1024;
+/// Bytes of one light record (`common_light.glsl`'s `Light`).
+const LIGHT_RECORD: u64 = 48;
+/// Bytes of the light window.
+pub const LIGHT_WINDOW_BYTES: u64 = LIGHT_WINDOW as u64 * LIGHT_RECORD;
+
+/// Where a light window may start: every this many records (the smallest whole number of
+/// records that is a multiple of the device's dynamic-offset alignment).
+pub fn window_step(core: &VulkanCore) -> u32 {
+    let align = core.limits.min_uniform_buffer_offset_alignment.max(1);
+    (1..=align).find(|k| (k * LIGHT_RECORD).is_multiple_of(align)).unwrap_or(align) as u32
+}
+
+/// The dynamic offset of a window that starts at record `window`.
+pub fn window_offset(window: u32) -> u32 {
+    (window as u64 * LIGHT_RECORD) as u32
+}
+
+/// The draws of `count` lights from record `first`, each within one window:
+/// (window's first record, draw's first light, its lights). Allocates nothing (the loop records
+/// it every frame).
+pub fn window_draws(first: u32, count: u32, step: u32) -> impl Iterator<Item = (u32, u32, u32)> {
+    let most = LIGHT_WINDOW + 1 - step.clamp(1, LIGHT_WINDOW);
+    let step = step.max(1);
+    (0..count.div_ceil(most)).map(move |k| {
+        let at = first + k * most;
+        (at - at % step, at, (count - k * most).min(most))
+    })
 }
 
 const SUN_SHADOW: usize = 0;
@@ -74,13 +115,15 @@ impl FullscreenPasses {
                     Binding::Image(i.sky_visibility),
                     Binding::Sampler(nearest),
                     Binding::Sampler(compare),
+                    Binding::UniformWindow { buffer: i.lights, range: LIGHT_WINDOW_BYTES },
                 ]
             })
             .collect();
         let (img, buf, smp) =
             (vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::STORAGE_BUFFER, vk::DescriptorType::SAMPLER);
         let frag = vk::ShaderStageFlags::FRAGMENT;
-        o.sets(frag, &[img, img, img, img, img, buf, img, img, smp, smp], &sets)?;
+        let window = vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC;
+        o.sets(frag, &[img, img, img, img, img, buf, img, img, smp, smp, window], &sets)?;
         o.layout(frag, std::mem::size_of::<FullscreenPush>())?;
         // In the order SUN_SHADOW, SKY_VISIBILITY, CAMERA_VIEW, SKY_VISIBILITY_RGB.
         let vis = <SkyVisibility as Texel>::FORMAT; // s and c alike
@@ -88,7 +131,7 @@ impl FullscreenPasses {
         o.fullscreen_pipeline(crate::shaders::SKY_VISIBILITY_FRAG.1, &[vis], true)?;
         o.fullscreen_pipeline(crate::shaders::CAMERA_VIEW_FRAG.1, &[<Radiance as Texel>::FORMAT], false)?;
         o.fullscreen_pipeline(crate::shaders::SKY_VISIBILITY_RGB_FRAG.1, &[vis, vis, vis], true)?;
-        Ok(FullscreenPasses { objects: o })
+        Ok(FullscreenPasses { objects: o, window_step: window_step(&core) })
     }
 
     fn run(
@@ -101,7 +144,38 @@ impl FullscreenPasses {
         p: &FullscreenPush,
     ) {
         let o = &self.objects;
-        super::record_fullscreen(o.core(), cb, o.pipelines[pipeline], o.layout, o.sets[slot], targets, clear, p);
+        // The light window at p.batch.z (0 where the pass reads none: the sun shadow, the camera view).
+        let offset = [window_offset(p.batch[2])];
+        super::record_fullscreen(
+            o.core(),
+            cb,
+            o.pipelines[pipeline],
+            o.layout,
+            o.sets[slot],
+            &offset,
+            targets,
+            clear,
+            p,
+        );
+    }
+
+    /// One sky pass of `p.batch` (first light, count) as draws whose lights each lie in one
+    /// window (one draw unless the batch is nearly as large as the window); the first clears
+    /// `targets` when `first_batch`.
+    fn run_sky(
+        &self,
+        cb: vk::CommandBuffer,
+        pipeline: usize,
+        slot: usize,
+        targets: &[&PoolImage],
+        first_batch: bool,
+        p: &FullscreenPush,
+    ) {
+        let [first, count, _, _] = p.batch;
+        for (window, at, n) in window_draws(first, count, self.window_step) {
+            let draw = FullscreenPush { batch: [at, n, window, at - first], ..*p };
+            self.run(cb, pipeline, slot, targets, first_batch && at == first, &draw);
+        }
     }
 
     /// What the passes of fidelity `slot` read (its set), for `sync::Tracker`.
@@ -110,7 +184,14 @@ impl FullscreenPasses {
     }
 
     pub fn record_sun_shadow(&self, cb: vk::CommandBuffer, slot: usize, target: &PoolImage, p: &FullscreenPush) {
-        self.run(cb, SUN_SHADOW, slot, &[target], true, p);
+        self.run(
+            cb,
+            SUN_SHADOW,
+            slot,
+            &[target],
+            true,
+            &FullscreenPush { batch: [p.batch[0], p.batch[1], 0, 0], ..*p },
+        );
     }
 
     /// Adds one batch into `target`; `first_batch` clears it first.
@@ -122,7 +203,7 @@ impl FullscreenPasses {
         first_batch: bool,
         p: &FullscreenPush,
     ) {
-        self.run(cb, SKY_VISIBILITY, slot, &[target], first_batch, p);
+        self.run_sky(cb, SKY_VISIBILITY, slot, &[target], first_batch, p);
     }
 
     /// Adds one batch under a shaped sky's three channel shapes (`ShapeChannel::GreenRedBlue`
@@ -135,10 +216,17 @@ impl FullscreenPasses {
         first_batch: bool,
         p: &FullscreenPush,
     ) {
-        self.run(cb, SKY_VISIBILITY_RGB, slot, &targets, first_batch, p);
+        self.run_sky(cb, SKY_VISIBILITY_RGB, slot, &targets, first_batch, p);
     }
 
     pub fn record_camera_view(&self, cb: vk::CommandBuffer, slot: usize, target: &PoolImage, p: &FullscreenPush) {
-        self.run(cb, CAMERA_VIEW, slot, &[target], true, p);
+        self.run(
+            cb,
+            CAMERA_VIEW,
+            slot,
+            &[target],
+            true,
+            &FullscreenPush { batch: [p.batch[0], p.batch[1], 0, 0], ..*p },
+        );
     }
 }

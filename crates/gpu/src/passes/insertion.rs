@@ -8,7 +8,8 @@ use crate::vk::VulkanCore;
 use ash::vk;
 use std::sync::Arc;
 
-/// Push constants: the fullscreen passes' block (the shader reads its first four vec4s).
+/// Push constants: the fullscreen passes' block (the shader reads its first four vec4s; `record`
+/// sets `batch`'s first light, count and window and `shadow.w` for each draw).
 pub type InsertPush = super::fullscreen::FullscreenPush;
 
 pub struct InsertInputs<'a> {
@@ -26,6 +27,8 @@ pub struct InsertInputs<'a> {
 /// compare samplers).
 pub struct InsertionPass {
     objects: PassObjects,
+    /// `fullscreen::window_step` of the device.
+    window_step: u32,
 }
 
 impl InsertionPass {
@@ -45,18 +48,20 @@ impl InsertionPass {
             Binding::Sampler(compare),
             Binding::Image(inp.scene_sun),
             Binding::Image(inp.object_sun),
+            Binding::UniformWindow { buffer: inp.lights, range: super::fullscreen::LIGHT_WINDOW_BYTES },
         ];
         let (img, buf, smp) =
             (vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::STORAGE_BUFFER, vk::DescriptorType::SAMPLER);
         let frag = vk::ShaderStageFlags::FRAGMENT;
-        o.sets(frag, &[img, img, img, img, img, buf, smp, smp, img, img], &[set])?;
+        let window = vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC;
+        o.sets(frag, &[img, img, img, img, img, buf, smp, smp, img, img, window], &[set])?;
         o.layout(frag, std::mem::size_of::<InsertPush>())?;
         o.fullscreen_pipeline(
             crate::shaders::INSERT_VISIBILITY_FRAG.1,
             &[<InsertVisibility as Texel>::FORMAT; 2],
-            false,
+            true,
         )?;
-        Ok(InsertionPass { objects: o })
+        Ok(InsertionPass { objects: o, window_step: super::fullscreen::window_step(&core) })
     }
 
     /// What the pass reads (its set), for `sync::Tracker`.
@@ -64,8 +69,42 @@ impl InsertionPass {
         self.objects.reads(0)
     }
 
-    pub fn record(&self, cb: vk::CommandBuffer, vis0: &PoolImage, vis1: &PoolImage, p: &InsertPush) {
+    /// The visibilities of `lights` hemisphere lights (records 1..=lights) and the sun's record
+    /// `sun` into `vis0` and `vis1`: one draw a light window (`fullscreen::window_draws`), added
+    /// up by blending onto the cleared targets; the first draw also writes the sun's terms.
+    pub fn record(
+        &self,
+        cb: vk::CommandBuffer,
+        vis0: &PoolImage,
+        vis1: &PoolImage,
+        lights: u32,
+        sun: u32,
+        p: &InsertPush,
+    ) {
         let o = &self.objects;
-        super::record_fullscreen(o.core(), cb, o.pipelines[0], o.layout, o.sets[0], &[vis0, vis1], true, p);
+        let draw = |(window, first, n): (u32, u32, u32)| {
+            let q = InsertPush {
+                batch: [first, n, window, sun],
+                shadow: [p.shadow[0], p.shadow[1], p.shadow[2], if first == 1 { 1.0 } else { 0.0 }],
+                weight: [p.weight[0], p.weight[1], p.weight[2], lights as f32],
+                ..*p
+            };
+            let offset = [super::fullscreen::window_offset(window)];
+            super::record_fullscreen(
+                o.core(),
+                cb,
+                o.pipelines[0],
+                o.layout,
+                o.sets[0],
+                &offset,
+                &[vis0, vis1],
+                first == 1,
+                &q,
+            );
+        };
+        if lights == 0 {
+            draw((0, 1, 0)); // the sun alone
+        }
+        super::fullscreen::window_draws(1, lights, self.window_step).for_each(draw);
     }
 }

@@ -162,8 +162,9 @@ pub fn push<T: bytemuck::Pod>(
 }
 
 /// One fullscreen triangle into `targets` (colour attachments of one size, GENERAL layout),
-/// with `set` bound and `push` as fragment push constants; `clear` clears them first, else
-/// they are loaded (batches accumulate by additive blending).
+/// with `set` bound (at `dynamic_offsets`, one per dynamic binding of its layout) and `push`
+/// as fragment push constants; `clear` clears them first, else they are loaded (batches
+/// accumulate by additive blending).
 #[allow(clippy::too_many_arguments)]
 pub fn record_fullscreen<T: bytemuck::Pod>(
     core: &VulkanCore,
@@ -171,6 +172,7 @@ pub fn record_fullscreen<T: bytemuck::Pod>(
     pipeline: vk::Pipeline,
     layout: vk::PipelineLayout,
     set: vk::DescriptorSet,
+    dynamic_offsets: &[u32],
     targets: &[&crate::pool::PoolImage],
     clear: bool,
     push_block: &T,
@@ -200,7 +202,7 @@ pub fn record_fullscreen<T: bytemuck::Pod>(
     // `layout` by the calling pass.
     unsafe {
         d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, pipeline);
-        d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, layout, 0, &[set], &[]);
+        d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, layout, 0, &[set], dynamic_offsets);
     }
     push(core, cb, layout, vk::ShaderStageFlags::FRAGMENT, push_block);
     // SAFETY: inside the pass begun above, with this pass's pipeline, set and push constants bound.

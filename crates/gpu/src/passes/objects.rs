@@ -23,6 +23,20 @@ pub enum Binding<'a> {
     Texture(&'a PoolImage),
     Sampler(vk::Sampler),
     Storage(vk::Buffer),
+    /// A uniform buffer's first `range` bytes. Lavapipe loads a uniform buffer's values
+    /// with vector gathers but a storage buffer's one lane and one component at a time, in a
+    /// branchy loop: a table every invocation reads in its inner loop (light records) is
+    /// 5-6x faster as a uniform buffer (docs/photo-speed.md).
+    Uniform {
+        buffer: vk::Buffer,
+        range: u64,
+    },
+    /// A window of `range` bytes into a uniform buffer, placed by a dynamic offset when the
+    /// set is bound (`UNIFORM_BUFFER_DYNAMIC`): a table too large for one uniform range.
+    UniformWindow {
+        buffer: vk::Buffer,
+        range: u64,
+    },
 }
 
 impl Binding<'_> {
@@ -31,6 +45,18 @@ impl Binding<'_> {
             Binding::Image(_) | Binding::Texture(_) => vk::DescriptorType::SAMPLED_IMAGE,
             Binding::Sampler(_) => vk::DescriptorType::SAMPLER,
             Binding::Storage(_) => vk::DescriptorType::STORAGE_BUFFER,
+            Binding::Uniform { .. } => vk::DescriptorType::UNIFORM_BUFFER,
+            Binding::UniformWindow { .. } => vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC,
+        }
+    }
+
+    fn buffer(&self) -> Option<vk::DescriptorBufferInfo> {
+        match *self {
+            Binding::Storage(buffer) => Some(vk::DescriptorBufferInfo { buffer, offset: 0, range: vk::WHOLE_SIZE }),
+            Binding::Uniform { buffer, range } | Binding::UniformWindow { buffer, range } => {
+                Some(vk::DescriptorBufferInfo { buffer, offset: 0, range })
+            }
+            _ => None,
         }
     }
 }
@@ -143,7 +169,9 @@ impl PassObjects {
                 set.iter()
                     .filter_map(|b| match b {
                         Binding::Image(i) | Binding::Texture(i) => Some((Resource::Image(i.image), read)),
-                        Binding::Storage(buf) => Some((Resource::Buffer(*buf), read)),
+                        Binding::Storage(buffer)
+                        | Binding::Uniform { buffer, .. }
+                        | Binding::UniformWindow { buffer, .. } => Some((Resource::Buffer(*buffer), read)),
                         Binding::Sampler(_) => None,
                     })
                     .collect()
@@ -210,28 +238,21 @@ impl PassObjects {
                         Binding::Image(i) => view(i, vk::ImageLayout::GENERAL),
                         Binding::Texture(i) => view(i, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL),
                         Binding::Sampler(s) => vk::DescriptorImageInfo { sampler: *s, ..Default::default() },
-                        Binding::Storage(_) => vk::DescriptorImageInfo::default(),
+                        _ => vk::DescriptorImageInfo::default(),
                     }]
                 })
                 .collect();
-            let buffers: Vec<[vk::DescriptorBufferInfo; 1]> = bindings
-                .iter()
-                .map(|b| match b {
-                    Binding::Storage(buf) => {
-                        [vk::DescriptorBufferInfo { buffer: *buf, offset: 0, range: vk::WHOLE_SIZE }]
-                    }
-                    _ => [vk::DescriptorBufferInfo::default()],
-                })
-                .collect();
+            let buffers: Vec<[vk::DescriptorBufferInfo; 1]> =
+                bindings.iter().map(|b| [b.buffer().unwrap_or_default()]).collect();
             let writes: Vec<_> = bindings
                 .iter()
                 .enumerate()
                 .map(|(i, b)| {
                     let w =
                         vk::WriteDescriptorSet::default().dst_set(set).dst_binding(i as u32).descriptor_type(b.ty());
-                    match b {
-                        Binding::Storage(_) => w.buffer_info(&buffers[i]),
-                        _ => w.image_info(&images[i]),
+                    match b.buffer() {
+                        Some(_) => w.buffer_info(&buffers[i]),
+                        None => w.image_info(&images[i]),
                     }
                 })
                 .collect();

@@ -38,8 +38,8 @@ use glam::Vec3;
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
 use sunsky_gpu::passes::bounce::{
-    BounceInputs, BouncePass, GatherPush, BOUNCE_MAP_FORMAT, MODE_DIRECT, MODE_GATHER, MODE_GATHER_ORDERS,
-    MODE_ITERATE, MODE_PROBE,
+    BounceInputs, BouncePass, GatherPush, BOUNCE_DIRECTIONS_BYTES, BOUNCE_MAP_FORMAT, MODE_DIRECT, MODE_GATHER,
+    MODE_GATHER_ORDERS, MODE_ITERATE, MODE_PROBE,
 };
 use sunsky_gpu::passes::sync::{Resource, Use};
 use sunsky_gpu::pool::TransientPool;
@@ -69,7 +69,13 @@ impl Default for BounceConfig {
 
 impl BounceConfig {
     pub fn check(&self) -> Result<(), sunsky_io::settings::SettingError> {
-        sunsky_io::settings::within("bounce_directions", "bounce directions", self.directions, 8, 1024)?;
+        sunsky_io::settings::within(
+            "bounce_directions",
+            "bounce directions",
+            self.directions,
+            8,
+            sunsky_gpu::passes::bounce::MAX_BOUNCE_DIRECTIONS,
+        )?;
         sunsky_io::settings::within("bounce_res", "bounce-map resolution", self.res, 16, 2048)?;
         sunsky_io::settings::within("bounces", "bounces", self.bounces, 1, 8)?;
         Ok(())
@@ -190,6 +196,7 @@ impl BounceRenderer {
                 cfg.directions, core.limits.max_image_array_layers
             )));
         }
+        super::context::uniform_range(&core, "the bounce gather's direction records", BOUNCE_DIRECTIONS_BYTES)?;
         // The context's own targets are unused here; its pool holds the bounce maps.
         let config = RenderConfig {
             width: 1,
@@ -222,10 +229,11 @@ impl BounceRenderer {
             albedo: pool.create_image("bounce-map albedo", colour)?,
             normal: pool.create_image("bounce-map normal", colour)?,
             depth: pool.create_image("bounce-map depth", ImageDesc::depth(r, r, layers))?,
+            // At least the gather's uniform block (`BOUNCE_DIRECTIONS_BYTES`), which is bound whole.
             directions: pool.create_buffer(
                 "bounce directions",
-                layers as u64 * std::mem::size_of::<LightGpu>() as u64,
-                storage,
+                (layers as u64 * std::mem::size_of::<LightGpu>() as u64).max(BOUNCE_DIRECTIONS_BYTES),
+                storage | vk::BufferUsageFlags::UNIFORM_BUFFER,
                 MemoryLocation::CpuToGpu,
             )?,
             direct: pool.create_buffer("bounce direct light R0", texels * 16, storage, MemoryLocation::GpuOnly)?,

@@ -22,7 +22,7 @@ use std::cell::RefCell;
 use std::sync::Arc;
 use sunsky_gpu::gpu_scene::GpuScene;
 use sunsky_gpu::passes::digital_view::{DigitalViewPass, DigitalViewTargets};
-use sunsky_gpu::passes::fullscreen::FullscreenPush;
+use sunsky_gpu::passes::fullscreen::{FullscreenPush, LIGHT_WINDOW, LIGHT_WINDOW_BYTES};
 use sunsky_gpu::passes::shadow::ShadowPass;
 use sunsky_gpu::passes::sync::{Resource, Tracker, Use};
 use sunsky_gpu::pool::ImageId;
@@ -41,7 +41,22 @@ pub const SUN_INDEX: u32 = 0;
 pub const FRAME_SUN_BASE: u32 = 1 + 2 * MAX_LIGHTS;
 /// Command buffers of a renderer's set-up ring (the loop's frames have a ring of their own).
 const RING_SLOTS: usize = 3;
-const LIGHT_SLOTS: u64 = FRAME_SUN_BASE as u64 + FRAMES_IN_FLIGHT as u64;
+/// The records, and a whole light window past the last (a sky pass's window starts at or
+/// before its first light: `FullscreenPasses`).
+const LIGHT_SLOTS: u64 = FRAME_SUN_BASE as u64 + FRAMES_IN_FLIGHT as u64 + LIGHT_WINDOW as u64;
+
+/// `bytes` of `what` as one uniform range: an error naming the device's limit where it is
+/// smaller (Vulkan guarantees 16 KiB; desktop and mobile devices, lavapipe included, have 64 KiB
+/// or more).
+pub(super) fn uniform_range(core: &VulkanCore, what: &str, bytes: u64) -> Result<(), RenderError> {
+    let most = core.limits.max_uniform_buffer_range as u64;
+    if bytes > most {
+        return Err(RenderError::Config(format!(
+            "{what} needs a uniform range of {bytes} bytes; the device's maxUniformBufferRange is {most}"
+        )));
+    }
+    Ok(())
+}
 
 /// The pool, ring and scene of a renderer before the pool freezes.
 /// The ring is declared before the pool: on a failure during set-up, it drops (and waits for
@@ -65,13 +80,14 @@ impl ContextBuilder {
                 config.batch_layers, core.limits.max_image_array_layers
             )));
         }
+        uniform_range(&core, "the sky passes' light window", LIGHT_WINDOW_BYTES)?;
         let budget = config.pool_budget.unwrap_or_else(|| default_budget(&core));
         let mut pool = ImagePool::with_transients(core.clone(), budget, config.transients.clone());
         let mut ring = CommandRing::new(core.clone(), RING_SLOTS)?;
         let lights = pool.create_buffer(
             "light records",
             LIGHT_SLOTS * std::mem::size_of::<LightGpu>() as u64,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
+            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::UNIFORM_BUFFER,
             MemoryLocation::CpuToGpu,
         )?;
         let gpu_scene = GpuScene::upload(&mut pool, &mut ring, &scene)?;

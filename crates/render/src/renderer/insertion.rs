@@ -294,13 +294,13 @@ impl Insertion {
         let push = InsertPush {
             centre_extent: ce,
             shadow: [1.0, hemi_offset, hemi_bias, 0.0],
-            batch: [self.lights, 0, 0, 0],
+            batch: [0; 4], // `InsertionPass::record` sets it
             weight: [sky_weight(self.lights), sun_offset, sun_bias, 0.0],
             ..Default::default()
         };
         let vis = [(ctx.image(self.t.vis0.id()), colour), (ctx.image(self.t.vis1.id()), colour)];
         sync.pass(&core, cb, self.pass.reads(), &vis);
-        self.pass.record(cb, pool.target(self.t.vis0), pool.target(self.t.vis1), &push);
+        self.pass.record(cb, pool.target(self.t.vis0), pool.target(self.t.vis1), self.lights, SUN_INDEX, &push);
         let t = self.t;
         let (reads, writes) = ctx.copy_uses(&[
             (t.albedo.id(), t.staging_albedo.id()),

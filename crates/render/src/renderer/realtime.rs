@@ -550,12 +550,12 @@ impl LoopRenderer {
         let (sun_offset, sun_bias) = ctx.shadow_offsets(res);
         let ipush = InsertPush {
             centre_extent: ce,
-            batch: [0, sun_index, 0, 0],
+            batch: [0; 4], // `InsertionPass::record` sets it
             weight: [0.0, sun_offset, sun_bias, 0.0],
             ..Default::default()
         };
         sync.pass(&core, cb, ins.pass.reads(), &[(img(l.t.sun_vis.id()), colour), (img(l.t.scratch.id()), colour)]);
-        ins.pass.record(cb, pool.target(l.t.sun_vis), pool.target(l.t.scratch), &ipush);
+        ins.pass.record(cb, pool.target(l.t.sun_vis), pool.target(l.t.scratch), 0, sun_index, &ipush);
         // (4) Camera view, after s_ref.
         sync.pass(&core, cb, views.fullscreen.reads(REFERENCE), &[(img(radiance.id()), colour)]);
         views.fullscreen.record_camera_view(cb, REFERENCE, pool.target(radiance), &push);

@@ -155,3 +155,39 @@ fn one_frame_gives_each_channels_sky_visibility_as_its_own_frame_does() {
     assert!(u.read_sky_red_blue().is_none());
     assert_clean(&core);
 }
+
+/// The sky passes read their lights through a uniform window of `LIGHT_WINDOW` records
+/// (`sunsky_gpu::passes::fullscreen`): a batch larger than a window is drawn window by window.
+/// Its c, uniform and under a shaped sky's three channels, is the c of the same lights in
+/// batches of 32 (the sums only grouped otherwise), with the light count past one window.
+#[test]
+fn a_batch_larger_than_the_light_window_gives_the_c_of_small_batches() {
+    use sunsky_gpu::passes::fullscreen::LIGHT_WINDOW;
+    use sunsky_model::sky::{ShapeChannel, SkyModel};
+    let core = core();
+    let scene = sunsky_io::scene::Scene { sky: SkyModel::HosekWilkie { turbidity: 3.0 }, ..shipped("wall_holes") };
+    let n = LIGHT_WINDOW + 76;
+    let run = |batch_layers: u32| {
+        let cfg = RenderConfig { three_channel_sky: true, batch_layers, ..config(48, 36, 64, 64) };
+        let mut r = Renderer::new(core.clone(), scene.clone(), cfg).unwrap();
+        let mut p = FrameParams::from_scene(&scene, n);
+        p.camera_view = false;
+        p.sky_channel = ShapeChannel::GreenRedBlue;
+        let c = render(&mut r, &p).0;
+        let [red, blue] = r.read_sky_red_blue().expect("three_channel_sky");
+        (c, red, blue)
+    };
+    let (small, red_s, blue_s) = run(32);
+    let (large, red_l, blue_l) = run(n);
+    assert!(small.sky_visibility.iter().any(|&c| c > 0.3), "nothing rendered");
+    for (name, a, b) in [
+        ("c (green)", &small.sky_visibility, &large.sky_visibility),
+        ("red", &red_s, &red_l),
+        ("blue", &blue_s, &blue_l),
+    ] {
+        let worst = a.iter().zip(b.iter()).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        eprintln!("{name}: worst |c in batches of 32 - c in one batch of {n}| {worst:e}");
+        assert!(worst <= 2e-6, "{name}: one batch of {n} lights differs from batches of 32 by {worst}");
+    }
+    assert_clean(&core);
+}
