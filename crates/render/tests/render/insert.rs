@@ -259,3 +259,53 @@ fn a_sun_below_the_horizon_fits_the_sky_alone_and_says_so() {
     assert!(rmse == 0.0 || m.psnr_db.object_and_shadow.is_some_and(|db| db > 40.0), "{:?}", m.psnr_db);
     assert_clean(&core);
 }
+
+/// The insertion pass reads its lights through the light window
+/// (`sunsky_gpu::passes::fullscreen::window_draws`): with more lights than a window holds it
+/// draws window by window and adds the draws up by blending, the first writing the sun's terms.
+/// Off the object its c before the insertion is the digital view's c of the same lights, with
+/// one window (64 lights) and with two (a window and 76 more), and its s the digital view's s.
+#[test]
+fn the_insertions_c_past_one_light_window_is_the_digital_views() {
+    use sunsky_gpu::passes::fullscreen::LIGHT_WINDOW;
+    use sunsky_render::renderer::Renderer;
+    let core = core();
+    let scene = shipped("bricks");
+    let o = scene.object.unwrap();
+    let cfg = RenderConfig {
+        width: 48,
+        height: 36,
+        shadow_res: 64,
+        ref_shadow_res: 64,
+        batch_layers: 32,
+        ..Default::default()
+    };
+    for n in [64, LIGHT_WINDOW + 76] {
+        let mesh = object_mesh(&ObjectKind::Sphere, o.position, o.radius).unwrap();
+        let mut ins =
+            InsertRenderer::new(core.clone(), scene.clone(), cfg.clone(), InsertObject { mesh, albedo: [0.8; 3] }, n)
+                .unwrap();
+        let mut p = FrameParams::from_scene(&scene, 16);
+        p.lights = n;
+        p.camera_view = false;
+        ins.render_insert(&p, Vec3::ZERO).unwrap();
+        let a = ins.read_insert().unwrap();
+        let mut r = Renderer::new(core.clone(), scene.clone(), cfg.clone()).unwrap();
+        let view = render(&mut r, &p).0;
+        let off: Vec<usize> = (0..a.is_object.len())
+            .filter(|&i| !a.is_object[i] && view.is_foreground(i) && a.normal[i] != [0.0; 3])
+            .collect();
+        assert!(off.len() > 500, "pixels off the object: {}", off.len());
+        let worst = |x: &[f32], y: &[f32]| off.iter().map(|&i| (x[i] - y[i]).abs()).fold(0.0f32, f32::max);
+        let (dc, ds) =
+            (worst(&a.sky_visibility_before, &view.sky_visibility), worst(&a.sun_shadow_before, &view.sun_shadow));
+        eprintln!(
+            "{n} lights: worst |c_insertion - c_view| {dc:e}, |s_insertion - s_view| {ds:e} over {} pixels",
+            off.len()
+        );
+        assert!(dc <= 2e-6, "{n} lights: the insertion's c differs from the digital view's by {dc}");
+        assert!(ds <= 1e-6, "{n} lights: the insertion's s differs from the digital view's by {ds}");
+        assert!(a.sky_visibility_before.iter().any(|&c| c > 0.3), "nothing rendered");
+    }
+    assert_clean(&core);
+}
