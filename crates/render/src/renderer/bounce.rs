@@ -247,6 +247,8 @@ impl BounceRenderer {
                 MemoryLocation::GpuToCpu,
             )?,
         };
+        // Every direction record defined, written or not (`context`'s light records say why).
+        pool.buffer_mut(t.directions).mapped_mut().fill(0);
         let object_scene = match object {
             Some(o) => {
                 let mut alone = Scene { meshes: vec![], materials: vec![], ..b.scene().clone() };

@@ -90,6 +90,10 @@ impl ContextBuilder {
             vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::UNIFORM_BUFFER,
             MemoryLocation::CpuToGpu,
         )?;
+        // Every record defined, written or not: lavapipe's uniform gathers load for every lane,
+        // the inactive ones included, so a window's unwritten records are read (and their
+        // values unused); valgrind (ci/c-host) reports uninitialised memory otherwise.
+        pool.buffer_mut(lights).mapped_mut().fill(0);
         let gpu_scene = GpuScene::upload(&mut pool, &mut ring, &scene)?;
         Ok(ContextBuilder { pool, ring, gpu_scene, lights, core, config, scene })
     }
