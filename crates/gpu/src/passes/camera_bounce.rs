@@ -60,6 +60,6 @@ impl CameraBouncePass {
 
     pub fn record(&self, cb: vk::CommandBuffer, radiance: &PoolImage, p: &CameraBouncePush) {
         let o = &self.objects;
-        super::record_fullscreen(o.core(), cb, o.pipelines[0], o.layout, o.sets[0], &[], &[radiance], false, p);
+        super::record_fullscreen(o.core(), cb, o.pipelines[0], o.layout, o.sets[0], None, &[radiance], false, p);
     }
 }

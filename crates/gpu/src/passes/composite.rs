@@ -84,6 +84,6 @@ impl CompositePass {
     /// `CompositeInputs::radiance`).
     pub fn record(&self, cb: vk::CommandBuffer, frame: &PoolImage, radiance: usize, p: &CompositePush) {
         let o = &self.objects;
-        super::record_fullscreen(o.core(), cb, o.pipelines[0], o.layout, o.sets[radiance], &[], &[frame], true, p);
+        super::record_fullscreen(o.core(), cb, o.pipelines[0], o.layout, o.sets[radiance], None, &[frame], true, p);
     }
 }

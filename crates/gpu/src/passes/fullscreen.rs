@@ -27,7 +27,8 @@ pub struct FullscreenPush {
     /// x: uv scale (rendered res / map res), y: normal offset (world units), z: depth bias.
     pub shadow: [f32; 4],
     /// x: first light index, y: lights in this draw, z: the light window's first record (set
-    /// by `record_sky_batch`), w: the draw's first layer in the batch's maps.
+    /// by `record_sky_batch`), w: the draw's first layer in the batch's maps (the insertion
+    /// pass: the sun's record, `insertion::InsertionPass::record`).
     pub batch: [u32; 4],
     /// x: sky weight per light (2/N).
     pub weight: [f32; 4],
@@ -145,23 +146,23 @@ impl FullscreenPasses {
     ) {
         let o = &self.objects;
         // The light window at p.batch.z (0 where the pass reads none: the sun shadow, the camera view).
-        let offset = [window_offset(p.batch[2])];
+        let offset = Some(window_offset(p.batch[2]));
         super::record_fullscreen(
             o.core(),
             cb,
             o.pipelines[pipeline],
             o.layout,
             o.sets[slot],
-            &offset,
+            offset,
             targets,
             clear,
             p,
         );
     }
 
-    /// One sky pass of `p.batch` (first light, count) as draws whose lights each lie in one
-    /// window (one draw unless the batch is nearly as large as the window); the first clears
-    /// `targets` when `first_batch`.
+    /// One sky pass of `p.batch` (first light, count), in one rendering instance, as draws
+    /// whose lights each lie in one window (one draw unless the batch holds more than
+    /// `LIGHT_WINDOW + 1 - window_step` lights); clears `targets` first when `first_batch`.
     fn run_sky(
         &self,
         cb: vk::CommandBuffer,
@@ -172,10 +173,13 @@ impl FullscreenPasses {
         p: &FullscreenPush,
     ) {
         let [first, count, _, _] = p.batch;
-        for (window, at, n) in window_draws(first, count, self.window_step) {
-            let draw = FullscreenPush { batch: [at, n, window, at - first], ..*p };
-            self.run(cb, pipeline, slot, targets, first_batch && at == first, &draw);
-        }
+        debug_assert!(count > 0, "a sky pass of no lights");
+        let o = &self.objects;
+        let draws = window_draws(first, count, self.window_step).map(|(window, at, n)| {
+            (Some(window_offset(window)), FullscreenPush { batch: [at, n, window, at - first], ..*p })
+        });
+        let (pipeline, set) = (o.pipelines[pipeline], o.sets[slot]);
+        super::record_fullscreen_draws(o.core(), cb, pipeline, o.layout, set, targets, first_batch, draws);
     }
 
     /// What the passes of fidelity `slot` read (its set), for `sync::Tracker`.
@@ -228,5 +232,41 @@ impl FullscreenPasses {
             true,
             &FullscreenPush { batch: [p.batch[0], p.batch[1], 0, 0], ..*p },
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// For every alignment step a device may have (a power of two up to 256 bytes: 1 to 16
+    /// records), the draws tile the lights in order, each within one window that starts at a
+    /// multiple of the step at or before its first light.
+    #[test]
+    fn window_draws_tile_the_lights_each_within_an_aligned_window() {
+        for step in [1u32, 4, 16] {
+            for first in [1u32, 2, 17, 1000, 1025, 16385] {
+                for count in [1u32, 31, 32, 1008, 1009, 1010, 1024, 1025, 2048, 4100] {
+                    let mut next = first;
+                    for (window, at, n) in window_draws(first, count, step) {
+                        assert_eq!(at, next, "step {step} first {first} count {count}: draws out of order");
+                        assert!(
+                            n > 0 && window <= at && window % step == 0,
+                            "step {step}: window {window}, draw at {at}"
+                        );
+                        assert!(
+                            at - window + n <= LIGHT_WINDOW,
+                            "step {step}: lights {at}..{} past the window at {window}",
+                            at + n
+                        );
+                        next = at + n;
+                    }
+                    assert_eq!(next, first + count, "step {step} first {first} count {count}: not all lights drawn");
+                    let draws = window_draws(first, count, step).count() as u32;
+                    assert_eq!(draws, count.div_ceil(LIGHT_WINDOW + 1 - step), "step {step}: as few draws as fit");
+                }
+            }
+        }
+        assert_eq!(window_draws(5, 0, 1).count(), 0, "no lights, no draws");
     }
 }

@@ -70,8 +70,9 @@ impl InsertionPass {
     }
 
     /// The visibilities of `lights` hemisphere lights (records 1..=lights) and the sun's record
-    /// `sun` into `vis0` and `vis1`: one draw a light window (`fullscreen::window_draws`), added
-    /// up by blending onto the cleared targets; the first draw also writes the sun's terms.
+    /// `sun` into `vis0` and `vis1`, in one rendering instance: a draw a light window
+    /// (`fullscreen::window_draws`; with no lights one draw, the sun's), added up by blending
+    /// onto the cleared targets; the first draw also writes the sun's terms.
     pub fn record(
         &self,
         cb: vk::CommandBuffer,
@@ -82,29 +83,17 @@ impl InsertionPass {
         p: &InsertPush,
     ) {
         let o = &self.objects;
-        let draw = |(window, first, n): (u32, u32, u32)| {
+        let sun_only = (lights == 0).then_some((0, 1, 0));
+        let windows = super::fullscreen::window_draws(1, lights, self.window_step);
+        let draws = sun_only.into_iter().chain(windows).map(|(window, first, n)| {
             let q = InsertPush {
                 batch: [first, n, window, sun],
                 shadow: [p.shadow[0], p.shadow[1], p.shadow[2], if first == 1 { 1.0 } else { 0.0 }],
                 weight: [p.weight[0], p.weight[1], p.weight[2], lights as f32],
                 ..*p
             };
-            let offset = [super::fullscreen::window_offset(window)];
-            super::record_fullscreen(
-                o.core(),
-                cb,
-                o.pipelines[0],
-                o.layout,
-                o.sets[0],
-                &offset,
-                &[vis0, vis1],
-                first == 1,
-                &q,
-            );
-        };
-        if lights == 0 {
-            draw((0, 1, 0)); // the sun alone
-        }
-        super::fullscreen::window_draws(1, lights, self.window_step).for_each(draw);
+            (Some(super::fullscreen::window_offset(window)), q)
+        });
+        super::record_fullscreen_draws(o.core(), cb, o.pipelines[0], o.layout, o.sets[0], &[vis0, vis1], true, draws);
     }
 }

@@ -162,7 +162,7 @@ pub fn push<T: bytemuck::Pod>(
 }
 
 /// One fullscreen triangle into `targets` (colour attachments of one size, GENERAL layout),
-/// with `set` bound (at `dynamic_offsets`, one per dynamic binding of its layout) and `push`
+/// with `set` bound (at `dynamic_offset`, where its layout has a dynamic binding) and `push`
 /// as fragment push constants; `clear` clears them first, else they are loaded (batches
 /// accumulate by additive blending).
 #[allow(clippy::too_many_arguments)]
@@ -172,10 +172,28 @@ pub fn record_fullscreen<T: bytemuck::Pod>(
     pipeline: vk::Pipeline,
     layout: vk::PipelineLayout,
     set: vk::DescriptorSet,
-    dynamic_offsets: &[u32],
+    dynamic_offset: Option<u32>,
     targets: &[&crate::pool::PoolImage],
     clear: bool,
     push_block: &T,
+) {
+    let draws = std::iter::once((dynamic_offset, *push_block));
+    record_fullscreen_draws(core, cb, pipeline, layout, set, targets, clear, draws);
+}
+
+/// As `record_fullscreen`, one fullscreen triangle per item of `draws` (the set bound at its
+/// dynamic offset, its push constants), all in one rendering instance: blending orders the
+/// draws of one instance, so their sums need no barrier between them (two instances would).
+#[allow(clippy::too_many_arguments)]
+pub fn record_fullscreen_draws<T: bytemuck::Pod>(
+    core: &VulkanCore,
+    cb: vk::CommandBuffer,
+    pipeline: vk::Pipeline,
+    layout: vk::PipelineLayout,
+    set: vk::DescriptorSet,
+    targets: &[&crate::pool::PoolImage],
+    clear: bool,
+    draws: impl Iterator<Item = (Option<u32>, T)>,
 ) {
     let (w, h) = (targets[0].desc.width, targets[0].desc.height);
     let atts: Vec<vk::RenderingAttachmentInfo> = targets
@@ -198,15 +216,19 @@ pub fn record_fullscreen<T: bytemuck::Pod>(
     // attachments are this pass's live pool images, in GENERAL layout since set-up.
     unsafe { core.cmd_begin_rendering(cb, &info) };
     set_viewport(core, cb, w, h);
-    // SAFETY: `cb` is recording inside the pass begun above; pipeline and set were made with
+    // SAFETY: `cb` is recording inside the pass begun above; the pipeline was made with
     // `layout` by the calling pass.
-    unsafe {
-        d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, pipeline);
-        d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, layout, 0, &[set], dynamic_offsets);
+    unsafe { d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, pipeline) };
+    for (offset, push_block) in draws {
+        // SAFETY: inside the pass begun above; the set was made with `layout` by the calling
+        // pass, which gives an offset exactly where the layout has a dynamic binding.
+        unsafe {
+            d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, layout, 0, &[set], offset.as_slice());
+        }
+        push(core, cb, layout, vk::ShaderStageFlags::FRAGMENT, &push_block);
+        // SAFETY: inside the pass begun above, with this pass's pipeline, set and push constants bound.
+        unsafe { core.cmd_draw(cb, 3, 1) };
     }
-    push(core, cb, layout, vk::ShaderStageFlags::FRAGMENT, push_block);
-    // SAFETY: inside the pass begun above, with this pass's pipeline, set and push constants bound.
-    unsafe { core.cmd_draw(cb, 3, 1) };
     // SAFETY: ends the pass begun above on `cb`.
     unsafe { core.cmd_end_rendering(cb) };
 }

@@ -131,7 +131,7 @@ impl PassObjects {
         Ok(s)
     }
 
-    /// What set `set`'s shaders read: its sampled images and storage buffers, in the set's
+    /// What set `set`'s shaders read: its sampled images, storage and uniform buffers, in the set's
     /// stages (`sync`). Storage buffers count as read; a pass that writes one declares that
     /// write itself (`Use::ShaderWrite`).
     pub fn reads(&self, set: usize) -> &[(Resource, Use)] {

@@ -1,6 +1,6 @@
 //! Barriers derived from use. Each pass of every submission declares what it reads and writes:
-//! the resources its descriptor set binds (`PassObjects::reads`: sampled images and storage
-//! buffers, read in the set's shader stages, or the reads a compute step names), its
+//! the resources its descriptor set binds (`PassObjects::reads`: sampled images, storage and
+//! uniform buffers, read in the set's shader stages, or the reads a compute step names), its
 //! attachments, copy destinations and the storage buffers a compute pass writes. Before a
 //! pass, `Tracker::pass` records the one global memory barrier the pass's hazards need, or none:
 //! - read or write after a write not yet made visible to that use: an execution and memory
@@ -38,7 +38,7 @@ pub enum Use {
     ColourAttachment,
     /// A depth attachment (tested and written).
     DepthAttachment,
-    /// Sampled, or read as a storage buffer, by these pipeline stages.
+    /// Sampled, or read as a storage or uniform buffer, by these pipeline stages.
     ShaderRead(vk::PipelineStageFlags),
     /// Written as a storage buffer by these pipeline stages (a compute pass's output).
     ShaderWrite(vk::PipelineStageFlags),
@@ -58,7 +58,7 @@ impl Use {
                 S::EARLY_FRAGMENT_TESTS | S::LATE_FRAGMENT_TESTS,
                 A::DEPTH_STENCIL_ATTACHMENT_READ | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
             ),
-            Use::ShaderRead(stages) => (stages, A::SHADER_READ),
+            Use::ShaderRead(stages) => (stages, A::SHADER_READ | A::UNIFORM_READ),
             Use::ShaderWrite(stages) => (stages, A::SHADER_WRITE),
             Use::TransferRead => (S::TRANSFER, A::TRANSFER_READ),
             Use::TransferWrite => (S::TRANSFER, A::TRANSFER_WRITE),
