@@ -299,7 +299,11 @@ mod tests {
         assert_eq!(run(&mut t, &[], &[(img(1), Use::DepthAttachment)]), None, "nothing before it");
         let b = run(&mut t, &[(img(1), frag)], &[(img(2), Use::ColourAttachment)]).expect("RAW");
         assert_eq!(b.0, (S::EARLY_FRAGMENT_TESTS | S::LATE_FRAGMENT_TESTS, A::DEPTH_STENCIL_ATTACHMENT_WRITE));
-        assert_eq!(b.1, (S::FRAGMENT_SHADER, A::SHADER_READ));
+        assert_eq!(
+            b.1,
+            (S::FRAGMENT_SHADER, A::SHADER_READ | A::UNIFORM_READ),
+            "made visible to sampled, storage and uniform reads"
+        );
         // A second reader in the same stage needs nothing more.
         assert_eq!(run(&mut t, &[(img(1), frag)], &[(img(3), Use::ColourAttachment)]), None);
         // A transfer read of the colour target needs its write made visible to transfers.
