@@ -82,8 +82,8 @@ pub fn window_offset(window: u32) -> u32 {
 /// (window's first record, draw's first light, its lights). Allocates nothing (the loop records
 /// it every frame).
 pub fn window_draws(first: u32, count: u32, step: u32) -> impl Iterator<Item = (u32, u32, u32)> {
-    let most = LIGHT_WINDOW + 1 - step.clamp(1, LIGHT_WINDOW);
-    let step = step.max(1);
+    let step = step.clamp(1, LIGHT_WINDOW);
+    let most = LIGHT_WINDOW + 1 - step;
     (0..count.div_ceil(most)).map(move |k| {
         let at = first + k * most;
         (at - at % step, at, (count - k * most).min(most))
@@ -145,8 +145,8 @@ impl FullscreenPasses {
         p: &FullscreenPush,
     ) {
         let o = &self.objects;
-        // The light window at p.batch.z (0 where the pass reads none: the sun shadow, the camera view).
-        let offset = Some(window_offset(p.batch[2]));
+        // The sun shadow and the camera view read no light window: it is bound at 0.
+        let offset = Some(0);
         super::record_fullscreen(
             o.core(),
             cb,
@@ -188,14 +188,7 @@ impl FullscreenPasses {
     }
 
     pub fn record_sun_shadow(&self, cb: vk::CommandBuffer, slot: usize, target: &PoolImage, p: &FullscreenPush) {
-        self.run(
-            cb,
-            SUN_SHADOW,
-            slot,
-            &[target],
-            true,
-            &FullscreenPush { batch: [p.batch[0], p.batch[1], 0, 0], ..*p },
-        );
+        self.run(cb, SUN_SHADOW, slot, &[target], true, p);
     }
 
     /// Adds one batch into `target`; `first_batch` clears it first.
@@ -224,14 +217,7 @@ impl FullscreenPasses {
     }
 
     pub fn record_camera_view(&self, cb: vk::CommandBuffer, slot: usize, target: &PoolImage, p: &FullscreenPush) {
-        self.run(
-            cb,
-            CAMERA_VIEW,
-            slot,
-            &[target],
-            true,
-            &FullscreenPush { batch: [p.batch[0], p.batch[1], 0, 0], ..*p },
-        );
+        self.run(cb, CAMERA_VIEW, slot, &[target], true, p);
     }
 }
 
