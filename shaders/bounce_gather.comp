@@ -20,6 +20,13 @@
 // projects to holds the face x sees in direction d_i when something is there.
 // With an inserted object (io.w = M + 1) its maps are layers M+1 .. 2M+1, a second layer per
 // direction: of the two occluders the one nearer x is taken, and x is occluded by either.
+// Extra skies (EXTRA, a specialisation constant, 0..5; photo mode's --sky auto): EXTRA more sky
+// shapes carried beside the sky and the sun, each with its own weights (extra_w), the same
+// occluder lookups serving all. A texel's record is then 3 uvec4 (the first as without: sky and
+// sun; then the extras' RGB as 15 halves), a gathered point 2 + EXTRA vec4. Each extra's sums
+// are formed as the sky's are: its values are the bits a run with that shape as the sky would
+// give. A constant, not a push constant: with EXTRA = 0 the compiler drops the extras' code
+// (as a uniform branch it doubled the bake's time: lavapipe keeps their arrays in memory).
 // range: a dispatch covers part of the work (the real-time loop spreads a refresh over frames):
 // texel modes the surfel layers range.x .. range.x + range.y, gather the points range.x ..
 // range.x + range.y, written at range.z + k (the half of the gathered buffer being refreshed).
@@ -40,7 +47,9 @@ layout(std430, set = 0, binding = 5) buffer Direct { uvec4 r0[]; };
 layout(std430, set = 0, binding = 6) buffer TransportA { uvec4 ta[]; };
 layout(std430, set = 0, binding = 7) buffer TransportB { uvec4 tb[]; };
 layout(std430, set = 0, binding = 8) readonly buffer Points { vec4 points[]; };  // position, normal
-layout(std430, set = 0, binding = 9) writeonly buffer Gathered { vec4 gathered[]; }; // sky, sun
+layout(std430, set = 0, binding = 9) writeonly buffer Gathered { vec4 gathered[]; }; // sky, sun, extras
+// The extra skies' weights f_e(d_i): extra e of direction i at extra_w[2i + e / 4][e % 4].
+layout(std140, set = 0, binding = 10) uniform ExtraSkies { vec4 extra_w[2050]; };
 
 layout(push_constant) uniform Push {
     vec4 centre_extent; // scene bounding sphere centre, map half extent
@@ -51,6 +60,24 @@ layout(push_constant) uniform Push {
     uvec4 range;        // x: first layer / point, y: how many, z: gathered output offset (points)
 } pc;
 
+#define MAX_EXTRA 5
+layout(constant_id = 0) const uint EXTRA = 0u;
+// Read through a function, never in a constant expression: glslang would make that an
+// OpSpecConstantOp, which naga's SPIR-V reader (the shader tests) does not take. The driver
+// folds it all the same.
+uint extras() { return EXTRA; }
+// Loops over the extras and the orders written out, so that every array index is a constant:
+// lavapipe keeps an array indexed by a variable in memory, a lane at a time.
+#define FOR_SLOT(BODY) \
+    { const uint e = 0u; BODY } { const uint e = 1u; BODY } { const uint e = 2u; BODY } \
+    { const uint e = 3u; BODY } { const uint e = 4u; BODY }
+#define FOR_EXTRA(BODY) FOR_SLOT(if (e < extras()) { BODY })
+#define FOR_ORDER(BODY) { const uint o = 0u; BODY } { const uint o = 1u; BODY } { const uint o = 2u; BODY }
+// uvec4s a texel's record takes, vec4s a gathered point takes.
+uint record_stride() { return extras() == 0u ? 1u : 3u; }
+uint gathered_stride() { return 2u + extras(); }
+float extra_weight(uint i, uint e) { return extra_w[2u * i + e / 4u][e % 4u]; }
+
 // Sky (rgb) and sun (rgb) of one texel, as three half-float pairs.
 uvec4 pack6(vec3 sky, vec3 sun) {
     return uvec4(packHalf2x16(sky.rg), packHalf2x16(vec2(sky.b, sun.r)), packHalf2x16(sun.gb), 0u);
@@ -59,6 +86,20 @@ void unpack6(uvec4 v, out vec3 sky, out vec3 sun) {
     vec2 a = unpackHalf2x16(v.x), b = unpackHalf2x16(v.y), c = unpackHalf2x16(v.z);
     sky = vec3(a, b.x);
     sun = vec3(b.y, c);
+}
+// The extras' RGB (15 halves) in two uvec4.
+void pack_extra(vec3 e[MAX_EXTRA], out uvec4 a, out uvec4 b) {
+    a = uvec4(packHalf2x16(e[0].rg), packHalf2x16(vec2(e[0].b, e[1].r)), packHalf2x16(e[1].gb), packHalf2x16(e[2].rg));
+    b = uvec4(packHalf2x16(vec2(e[2].b, e[3].r)), packHalf2x16(e[3].gb), packHalf2x16(e[4].rg), packHalf2x16(vec2(e[4].b, 0.0)));
+}
+void unpack_extra(uvec4 a, uvec4 b, out vec3 e[MAX_EXTRA]) {
+    vec2 h0 = unpackHalf2x16(a.x), h1 = unpackHalf2x16(a.y), h2 = unpackHalf2x16(a.z), h3 = unpackHalf2x16(a.w);
+    vec2 h4 = unpackHalf2x16(b.x), h5 = unpackHalf2x16(b.y), h6 = unpackHalf2x16(b.z), h7 = unpackHalf2x16(b.w);
+    e[0] = vec3(h0, h1.x);
+    e[1] = vec3(h1.y, h2);
+    e[2] = vec3(h3, h4.x);
+    e[3] = vec3(h4.y, h5);
+    e[4] = vec3(h6, h7.x);
 }
 uvec4 load(uint which, uint t) {
     if (which == 0u) return r0[t];
@@ -94,42 +135,61 @@ int occluder(uint i, vec3 p, vec3 n) {
     return int((layer * R + uint(px.y)) * R + uint(px.x));
 }
 
-void gather(uint which, vec3 p, vec3 n, out vec3 sky, out vec3 sun) {
+void gather(uint which, vec3 p, vec3 n, out vec3 sky, out vec3 sun, out vec3 extra[MAX_EXTRA]) {
     sky = vec3(0.0);
     sun = vec3(0.0);
-    uint M = pc.params.y;
+    FOR_EXTRA(extra[e] = vec3(0.0);)
+    uint M = pc.params.y, S = record_stride();
     for (uint i = 0u; i < M; ++i) {
         float ndl = dot(n, dirs[i].dir.xyz);
         if (ndl <= 0.0) continue;
         int t = occluder(i, p, n);
         if (t < 0) continue;
         vec3 a, b;
-        unpack6(load(which, uint(t)), a, b);
+        uint at = uint(t) * S;
+        unpack6(load(which, at), a, b);
         sky += a * ndl;
         sun += b * ndl;
+        if (extras() > 0u) {
+            vec3 x[MAX_EXTRA];
+            unpack_extra(load(which, at + 1u), load(which, at + 2u), x);
+            FOR_EXTRA(extra[e] += x[e] * ndl;)
+        }
     }
     sky *= pc.f.x;
     sun *= pc.f.x;
+    FOR_EXTRA(extra[e] *= pc.f.x;)
 }
 
 // Mode 4 (gather orders): gather() for each of K transports, one occluder lookup a direction.
-void gather_orders(uint K, vec3 p, vec3 n, out vec3 sky[3], out vec3 sun[3]) {
+// extra[MAX_EXTRA * o + e]: extra sky e of order o + 1.
+void gather_orders(uint K, vec3 p, vec3 n, out vec3 sky[3], out vec3 sun[3], out vec3 extra[3 * MAX_EXTRA]) {
     const uint src[3] = uint[3](0u, 2u, 1u);
     for (uint o = 0u; o < 3u; ++o) { sky[o] = vec3(0.0); sun[o] = vec3(0.0); }
-    uint M = pc.params.y;
+    FOR_ORDER(FOR_EXTRA(extra[MAX_EXTRA * o + e] = vec3(0.0);))
+    uint M = pc.params.y, S = record_stride();
     for (uint i = 0u; i < M; ++i) {
         float ndl = dot(n, dirs[i].dir.xyz);
         if (ndl <= 0.0) continue;
         int t = occluder(i, p, n);
         if (t < 0) continue;
+        uint at = uint(t) * S;
         for (uint o = 0u; o < K; ++o) {
             vec3 a, b;
-            unpack6(load(src[o], uint(t)), a, b);
+            unpack6(load(src[o], at), a, b);
             sky[o] += a * ndl;
             sun[o] += b * ndl;
         }
+        if (extras() > 0u) {
+            FOR_ORDER(if (o < K) {
+                vec3 x[MAX_EXTRA];
+                unpack_extra(load(src[o], at + 1u), load(src[o], at + 2u), x);
+                FOR_EXTRA(extra[MAX_EXTRA * o + e] += x[e] * ndl;)
+            })
+        }
     }
     for (uint o = 0u; o < 3u; ++o) { sky[o] *= pc.f.x; sun[o] *= pc.f.x; }
+    FOR_ORDER(FOR_EXTRA(extra[MAX_EXTRA * o + e] *= pc.f.x;))
 }
 
 void main() {
@@ -140,18 +200,21 @@ void main() {
         uint k = pc.range.x + j;
         if (k >= pc.params.w) return;
         vec4 pn = points[2u * k + 1u];
-        vec3 sky[3], sun[3];
+        vec3 sky[3], sun[3], extra[3 * MAX_EXTRA];
         uint K = min(pc.io.x, 3u);
         if (pn.w > 0.5) {
-            gather_orders(K, points[2u * k].xyz, pn.xyz, sky, sun);
+            gather_orders(K, points[2u * k].xyz, pn.xyz, sky, sun, extra);
         } else {
             for (uint o = 0u; o < 3u; ++o) { sky[o] = vec3(0.0); sun[o] = vec3(0.0); }
+            FOR_ORDER(FOR_EXTRA(extra[MAX_EXTRA * o + e] = vec3(0.0);))
         }
+        uint G = gathered_stride();
         for (uint o = 0u; o < K; ++o) {
             uint at = pc.range.z * o + k;
-            gathered[2u * at] = vec4(sky[o], 0.0);
-            gathered[2u * at + 1u] = vec4(sun[o], 0.0);
+            gathered[G * at] = vec4(sky[o], 0.0);
+            gathered[G * at + 1u] = vec4(sun[o], 0.0);
         }
+        FOR_ORDER(if (o < K) { FOR_EXTRA(gathered[G * (pc.range.z * o + k) + 2u + e] = vec4(extra[MAX_EXTRA * o + e], 0.0);) })
         return;
     }
     if (mode == 3u) {
@@ -159,7 +222,8 @@ void main() {
         if (i >= M) return;
         int t = occluder(i, points[0].xyz, vec3(0.0));
         vec3 sky = vec3(0.0), sun = vec3(0.0);
-        if (t >= 0) unpack6(load(pc.io.x, uint(t)), sky, sun);
+        // (Extras are photo mode's: a probe reads the sky and the sun alone.)
+        if (t >= 0) unpack6(load(pc.io.x, uint(t) * record_stride()), sky, sun);
         gathered[2u * i] = vec4(sky, t >= 0 ? 1.0 : 0.0);
         gathered[2u * i + 1u] = vec4(sun, 0.0);
         return;
@@ -170,11 +234,13 @@ void main() {
         uint k = pc.range.x + j;
         if (k >= pc.params.w) return;
         vec4 pn = points[2u * k + 1u];
-        vec3 sky = vec3(0.0), sun = vec3(0.0);
-        if (pn.w > 0.5) gather(pc.io.x, points[2u * k].xyz, pn.xyz, sky, sun);
-        uint o = pc.range.z + k;
-        gathered[2u * o] = vec4(sky, 0.0);
-        gathered[2u * o + 1u] = vec4(sun, 0.0);
+        vec3 sky = vec3(0.0), sun = vec3(0.0), extra[MAX_EXTRA];
+        FOR_EXTRA(extra[e] = vec3(0.0);)
+        if (pn.w > 0.5) gather(pc.io.x, points[2u * k].xyz, pn.xyz, sky, sun, extra);
+        uint o = pc.range.z + k, G = gathered_stride();
+        gathered[G * o] = vec4(sky, 0.0);
+        gathered[G * o + 1u] = vec4(sun, 0.0);
+        FOR_EXTRA(gathered[G * o + 2u + e] = vec4(extra[e], 0.0);)
         return;
     }
     // Surfel texel: x over the layer's texels, y the layer (the sun's layers hold no surfels).
@@ -183,11 +249,14 @@ void main() {
     uint layers = obj != 0u ? 2u * (M + 1u) : M;
     if (within >= R * R || gl_GlobalInvocationID.y >= pc.range.y || layer >= layers || layer == M || (obj != 0u && layer == obj + M)) return;
     uint dir = (obj != 0u && layer >= obj) ? layer - obj : layer;
-    uint t = layer * R * R + within;
+    uint S = record_stride();
+    uint t = (layer * R * R + within) * S; // the texel's first uvec4
     ivec3 at = ivec3(int(within % R), int(within / R), int(layer));
     vec4 nrm = texelFetch(sampler2DArray(surfel_normal, nearest), at, 0);
     if (nrm.w < 0.5) {
-        if (mode == 0u) { r0[t] = uvec4(0u); ta[t] = uvec4(0u); } else store(pc.io.y, t, uvec4(0u));
+        for (uint q = 0u; q < S; ++q) {
+            if (mode == 0u) { r0[t + q] = uvec4(0u); ta[t + q] = uvec4(0u); } else store(pc.io.y, t + q, uvec4(0u));
+        }
         return;
     }
     vec3 n = nrm.xyz;
@@ -202,25 +271,50 @@ void main() {
         if (pc.io.z != 0u && ndl > 0.0 && occluder(M, p, n) < 0) sunterm = ndl;
         vec3 sky_r0;
         if (pc.sun_dir.w > 0.5) {
-            // The sun moved, the geometry did not: the sky part of R0 stands (one lookup, not M).
+            // The sun moved, the geometry did not: the sky part of R0 stands (one lookup, not M;
+            // the extras' records too, as they are).
             vec3 sun_old;
             unpack6(r0[t], sky_r0, sun_old);
+            for (uint q = 1u; q < S; ++q) ta[t + q] = r0[t + q];
         } else {
             float c = 0.0;
+            float ce[MAX_EXTRA] = float[MAX_EXTRA](0.0, 0.0, 0.0, 0.0, 0.0);
             for (uint i = 0u; i < M; ++i) {
                 float ndl_i = dot(n, dirs[i].dir.xyz);
                 if (ndl_i <= 0.0 || dirs[i].dir.y <= 0.0) continue;
-                if (occluder(i, p, n) < 0) c += ndl_i * dirs[i].dir.w;
+                if (occluder(i, p, n) < 0) {
+                    c += ndl_i * dirs[i].dir.w;
+                    FOR_EXTRA(ce[e] += ndl_i * extra_weight(i, e);)
+                }
             }
             sky_r0 = rho * (c * pc.f.x);
+            if (extras() > 0u) {
+                vec3 x[MAX_EXTRA];
+                FOR_SLOT(x[e] = e < extras() ? rho * (ce[e] * pc.f.x) : vec3(0.0);)
+                uvec4 a, b;
+                pack_extra(x, a, b);
+                r0[t + 1u] = a;
+                ta[t + 1u] = a;
+                r0[t + 2u] = b;
+                ta[t + 2u] = b;
+            }
         }
         uvec4 v = pack6(sky_r0, rho * sunterm);
         r0[t] = v;
         ta[t] = v;
         return;
     }
-    vec3 sky, sun, sky0, sun0;
-    gather(pc.io.x, p, n, sky, sun);
+    vec3 sky, sun, sky0, sun0, extra[MAX_EXTRA];
+    gather(pc.io.x, p, n, sky, sun, extra);
     unpack6(r0[t], sky0, sun0);
     store(pc.io.y, t, pack6(sky0 + rho * sky, sun0 + rho * sun));
+    if (extras() > 0u) {
+        vec3 x0[MAX_EXTRA], x[MAX_EXTRA];
+        unpack_extra(r0[t + 1u], r0[t + 2u], x0);
+        FOR_SLOT(x[e] = e < extras() ? x0[e] + rho * extra[e] : vec3(0.0);)
+        uvec4 a, b;
+        pack_extra(x, a, b);
+        store(pc.io.y, t + 1u, a);
+        store(pc.io.y, t + 2u, b);
+    }
 }

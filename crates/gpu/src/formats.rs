@@ -98,6 +98,11 @@ texel!(
     SkyVisibility(f32) = vk::Format::R32_SFLOAT
 );
 texel!(
+    /// Four lanes of the sky visibility under `--sky auto`'s candidate shapes
+    /// (`passes::sky_candidates`), additively blended like `SkyVisibility`.
+    SkyCandidates([f32; 4]) = vk::Format::R32G32B32A32_SFLOAT
+);
+texel!(
     /// Camera-view radiance, linear rgb (a = 1).
     Radiance([f32; 4]) = vk::Format::R32G32B32A32_SFLOAT
 );
@@ -111,7 +116,7 @@ texel!(
     Frame([f32; 4]) = vk::Format::R32G32B32A32_SFLOAT
 );
 
-rgba!(Albedo, Normal, Position, Radiance, InsertVisibility, Frame);
+rgba!(Albedo, Normal, Position, SkyCandidates, Radiance, InsertVisibility, Frame);
 
 /// Material textures: linear RGBA as half-float bits (`half::f16::to_bits`).
 pub type Material = [u16; 4];
@@ -195,6 +200,7 @@ mod tests {
         check::<Position>();
         check::<SunShadow>();
         check::<SkyVisibility>();
+        check::<SkyCandidates>();
         check::<Radiance>();
         check::<InsertVisibility>();
         check::<Frame>();

@@ -15,6 +15,7 @@ pub const DIGITAL_VIEW_FRAG: (&str, &[u8]) = spv!("digital_view.frag");
 pub const SUN_SHADOW_FRAG: (&str, &[u8]) = spv!("sun_shadow.frag");
 pub const SKY_VISIBILITY_FRAG: (&str, &[u8]) = spv!("sky_visibility.frag");
 pub const SKY_VISIBILITY_RGB_FRAG: (&str, &[u8]) = spv!("sky_visibility_rgb.frag");
+pub const SKY_VISIBILITY_CANDIDATES_FRAG: (&str, &[u8]) = spv!("sky_visibility_candidates.frag");
 pub const CAMERA_VIEW_FRAG: (&str, &[u8]) = spv!("camera_view.frag");
 pub const INSERT_VISIBILITY_FRAG: (&str, &[u8]) = spv!("insert_visibility.frag");
 pub const COMPOSITE_FRAG: (&str, &[u8]) = spv!("composite.frag");
@@ -34,6 +35,7 @@ pub const ALL: &[(&str, &[u8])] = &[
     SUN_SHADOW_FRAG,
     SKY_VISIBILITY_FRAG,
     SKY_VISIBILITY_RGB_FRAG,
+    SKY_VISIBILITY_CANDIDATES_FRAG,
     CAMERA_VIEW_FRAG,
     INSERT_VISIBILITY_FRAG,
     COMPOSITE_FRAG,

@@ -11,10 +11,13 @@
 //!    twin's and the sun's parts found): a new photo of the same twin and sun costs this;
 //! 5. `warm, new sun`: the scene's sun turned by `new_sun_deg` about the up axis (the twin's
 //!    part found, the sun's rendered);
-//! 6. with `sky_auto`: `cold, --sky auto` (every candidate rendered, no cache).
+//! 6. with `sky_auto`: `earlier, --sky auto` (no cache, each candidate its own digital view,
+//!    as before they shared one frame and one bounce bake) and `cold, --sky auto` (no cache,
+//!    the candidates sharing: `photo::sky_views`), and their ratio to `cold`: what `--sky auto`
+//!    costs over the uniform sky.
 //!
 //! It checks what must hold whatever the machine: `earlier`, `cold` and `warm` give the same
-//! estimate bit for bit; `warm` finds every entry; `warm, new sun` finds every twin part and
+//! estimate bit for bit, and so do the two `--sky auto` runs (the same sky chosen); `warm` finds every entry; `warm, new sun` finds every twin part and
 //! no sun part. A miss is an error (the command exits non-zero).
 
 use anyhow::Result;
@@ -59,6 +62,12 @@ pub struct PhotoBenchReport {
     pub identical: bool,
     /// The scene's sky is shaped: its twin parts follow the sun (a new sun misses them).
     pub shaped_sky: bool,
+    /// With `sky_auto`: `cold, --sky auto` over `cold` (the "<= 1.5x"), and whether
+    /// the two `--sky auto` runs agree bit for bit.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub auto_over_uniform: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub auto_identical: Option<bool>,
 }
 
 /// The bench's settings: the photo, its twin, the request every run starts from (its cache
@@ -106,6 +115,7 @@ pub fn run(core: &Arc<VulkanCore>, s: &PhotoBenchSettings, progress: &mut dyn Fn
     let base = PhotoRequest { cache: None, ..s.request.clone() };
     let mut earlier = base.clone();
     earlier.config.gather_each_order = true;
+    earlier.config.sky_candidates_each = true;
     one("earlier", s.scene, &earlier, progress)?;
     one("cold", s.scene, &base, progress)?;
     let cache = BakeCache::new(s.cache_dir);
@@ -121,7 +131,12 @@ pub fn run(core: &Arc<VulkanCore>, s: &PhotoBenchSettings, progress: &mut dyn Fn
     let moved = Scene { sun_direction: turn * s.scene.sun_direction, ..s.scene.clone() };
     one("warm, new sun", &moved, &fresh(), progress)?;
     if s.sky_auto {
-        one("cold, --sky auto", s.scene, &PhotoRequest { sky: SkyArg::Auto, ..base.clone() }, progress)?;
+        let auto = PhotoRequest { sky: SkyArg::Auto, ..base.clone() };
+        let mut each = auto.clone();
+        each.config.gather_each_order = true;
+        each.config.sky_candidates_each = true;
+        one("earlier, --sky auto", s.scene, &each, progress)?;
+        one("cold, --sky auto", s.scene, &auto, progress)?;
     }
     runs.insert(
         2,
@@ -140,7 +155,7 @@ pub fn run(core: &Arc<VulkanCore>, s: &PhotoBenchSettings, progress: &mut dyn Fn
     let identical = of("earlier") == of("cold") && of("cold") == of("warm");
     let earlier_ms = runs[0].total_ms;
     let ratios = runs.iter().skip(1).map(|r| (r.label.clone(), r.total_ms / earlier_ms)).collect();
-    let report = PhotoBenchReport {
+    let mut report = PhotoBenchReport {
         device: core.device_name.clone(),
         width: s.photo.width,
         height: s.photo.height,
@@ -150,7 +165,16 @@ pub fn run(core: &Arc<VulkanCore>, s: &PhotoBenchSettings, progress: &mut dyn Fn
         ratios,
         identical,
         shaped_sky: s.scene.sky != sunsky_model::sky::SkyModel::Uniform,
+        auto_over_uniform: None,
+        auto_identical: None,
     };
+    let run = |label: &str| report.runs.iter().find(|r| r.label == label).map(|r| (r.total_ms, r.sky.clone()));
+    if let (Some((auto, sky)), Some((cold, _))) = (run("cold, --sky auto"), run("cold")) {
+        let each_sky = run("earlier, --sky auto").map(|r| r.1);
+        let same = of("earlier, --sky auto") == of("cold, --sky auto") && each_sky == Some(sky);
+        report.auto_over_uniform = Some(auto / cold);
+        report.auto_identical = Some(same);
+    }
     Ok(report)
 }
 
@@ -159,6 +183,9 @@ pub fn misses(r: &PhotoBenchReport) -> Vec<String> {
     let mut out = vec![];
     if !r.identical {
         out.push("earlier, cold and warm estimates differ (they must agree bit for bit)".into());
+    }
+    if r.auto_identical == Some(false) {
+        out.push("the two --sky auto runs differ (shared and each-alone candidates must agree bit for bit)".into());
     }
     let run = |label: &str| r.runs.iter().find(|x| x.label == label);
     if let Some(w) = run("warm") {
@@ -221,7 +248,11 @@ pub fn table(r: &PhotoBenchReport) -> String {
     for run in &r.runs {
         out += &format!(" | {:>13.2}x", run.total_ms / r.runs[0].total_ms);
     }
-    out + "\n"
+    out += "\n";
+    if let Some(x) = r.auto_over_uniform {
+        out += &format!("--sky auto over the uniform sky (cold, --sky auto / cold): {x:.2}x\n");
+    }
+    out
 }
 
 /// The table row a phase counts in: its first two levels (`coarse_view.bounce.order_1` in

@@ -22,6 +22,11 @@ pub const MAX_BOUNCE_DIRECTIONS: u32 = 1024;
 /// Bytes of the gather's uniform block of direction records (`bounce_gather.comp`'s
 /// `Directions`): the most directions and the sun, 48 bytes each.
 pub const BOUNCE_DIRECTIONS_BYTES: u64 = (MAX_BOUNCE_DIRECTIONS as u64 + 1) * 48;
+/// The most extra skies a bake carries beside its sky and the sun (`bounce_gather.comp`'s
+/// `MAX_EXTRA`; photo mode's `--sky auto` candidates).
+pub const MAX_EXTRA_SKIES: usize = 5;
+/// Bytes of the extra skies' weights (`ExtraSkies`: two vec4 a direction record).
+pub const EXTRA_SKY_WEIGHTS_BYTES: u64 = (MAX_BOUNCE_DIRECTIONS as u64 + 1) * 32;
 
 const SURFEL_STAGES: vk::ShaderStageFlags =
     vk::ShaderStageFlags::from_raw(vk::ShaderStageFlags::VERTEX.as_raw() | vk::ShaderStageFlags::FRAGMENT.as_raw());
@@ -71,6 +76,8 @@ pub struct BounceInputs<'a> {
     pub transport_b: vk::Buffer,
     pub points: vk::Buffer,
     pub gathered: vk::Buffer,
+    /// The extra skies' weights (`EXTRA_SKY_WEIGHTS_BYTES`, bound whole).
+    pub extra_skies: vk::Buffer,
 }
 
 pub struct BouncePass {
@@ -80,12 +87,14 @@ pub struct BouncePass {
 
 impl BouncePass {
     /// `scenes`: the mesh sets drawn into the maps (the scene's, then an object's), one
-    /// descriptor set per material of each, in that order.
+    /// descriptor set per material of each, in that order; `extra_skies`: the skies the
+    /// compute pipeline carries beside the sky and the sun (0..=`MAX_EXTRA_SKIES`).
     pub fn new(
         core: Arc<VulkanCore>,
         pool: &ImagePool,
         scenes: &[&GpuScene],
         inp: &BounceInputs<'_>,
+        extra_skies: u32,
     ) -> Result<Self, vk::Result> {
         let mut maps = PassObjects::new(core.clone());
         let repeat = maps.sampler(SamplerKind::Repeat)?;
@@ -134,15 +143,18 @@ impl BouncePass {
             Binding::Storage(inp.transport_b),
             Binding::Storage(inp.points),
             Binding::Storage(inp.gathered),
+            Binding::Uniform { buffer: inp.extra_skies, range: EXTRA_SKY_WEIGHTS_BYTES },
         ];
         let (img, buf, smp) =
             (vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::STORAGE_BUFFER, vk::DescriptorType::SAMPLER);
         let stage = vk::ShaderStageFlags::COMPUTE;
         let dirs = vk::DescriptorType::UNIFORM_BUFFER;
-        gather.sets(stage, &[img, img, img, smp, dirs, buf, buf, buf, buf, buf], &[set])?;
+        gather.sets(stage, &[img, img, img, smp, dirs, buf, buf, buf, buf, buf, dirs], &[set])?;
         gather.layout(stage, std::mem::size_of::<GatherPush>())?;
         let module = gather.module(crate::shaders::BOUNCE_GATHER_COMP.1)?;
-        gather.compute_pipeline(module)?;
+        // The extra skies a specialisation constant (`EXTRA`): without, their code compiles away.
+        assert!(extra_skies as usize <= MAX_EXTRA_SKIES, "at most {MAX_EXTRA_SKIES} extra skies");
+        gather.compute_pipeline_with(module, &[extra_skies])?;
         Ok(BouncePass { maps, gather })
     }
 

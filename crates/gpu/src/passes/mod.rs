@@ -12,6 +12,7 @@ pub mod fullscreen;
 pub mod insertion;
 mod objects;
 pub mod shadow;
+pub mod sky_candidates;
 pub mod sync;
 
 pub use objects::{Binding, PassObjects, SamplerKind};

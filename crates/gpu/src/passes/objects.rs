@@ -317,14 +317,29 @@ impl PassObjects {
 
     /// A compute pipeline of `module` with this pass's layout.
     pub fn compute_pipeline(&mut self, module: vk::ShaderModule) -> Result<vk::Pipeline, vk::Result> {
-        let info = vk::ComputePipelineCreateInfo::default()
-            .stage(
-                vk::PipelineShaderStageCreateInfo::default()
-                    .stage(vk::ShaderStageFlags::COMPUTE)
-                    .module(module)
-                    .name(c"main"),
-            )
-            .layout(self.layout);
+        self.compute_pipeline_with(module, &[])
+    }
+
+    /// As `compute_pipeline`, with specialisation constant i (`constant_id = i`, a 32-bit
+    /// integer) set to `constants[i]`.
+    pub fn compute_pipeline_with(
+        &mut self,
+        module: vk::ShaderModule,
+        constants: &[u32],
+    ) -> Result<vk::Pipeline, vk::Result> {
+        let entries: Vec<vk::SpecializationMapEntry> = (0..constants.len() as u32)
+            .map(|i| vk::SpecializationMapEntry { constant_id: i, offset: 4 * i, size: 4 })
+            .collect();
+        let data: &[u8] = bytemuck::cast_slice(constants);
+        let spec = vk::SpecializationInfo::default().map_entries(&entries).data(data);
+        let mut stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::COMPUTE)
+            .module(module)
+            .name(c"main");
+        if !constants.is_empty() {
+            stage = stage.specialization_info(&spec);
+        }
+        let info = vk::ComputePipelineCreateInfo::default().stage(stage).layout(self.layout);
         // SAFETY: the module and layout are live and were made for each other (the shader's
         // bindings and push block are this layout's).
         let p = unsafe { self.core.device.create_compute_pipelines(vk::PipelineCache::null(), &[info], None) }

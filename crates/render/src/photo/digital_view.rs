@@ -94,17 +94,7 @@ pub fn digital_view_timed(
     // The twin's part and the sun's (`bake`): from the cache where it has them, else rendered
     // (and kept). Either way the same arrays reach the average below.
     let cache = config.bakes.as_ref();
-    let settings = ViewSettings {
-        width: big.width,
-        height: big.height,
-        footprint,
-        lights,
-        shadow_res: big.shadow_res,
-        ref_shadow_res: big.ref_shadow_res,
-        batch_layers: big.batch_layers,
-        shadow_bias: big.shadow_bias,
-        bounce: bounce.map(|b| (b.directions, b.res, b.bounces)),
-    };
+    let settings = view_settings(&big, footprint, lights, bounce);
     let keys = cache.map(|_| crate::bake::keys(core, scene, &settings));
     let cached = cache.zip(keys.as_ref());
     let view_hit = cached.and_then(|(c, k)| c.load_view(k));
@@ -136,6 +126,41 @@ pub fn digital_view_timed(
             (v, s)
         }
     };
+    let (c, orders) = assemble(view, sun, &big, (w, h, f));
+    Ok((c, orders, times))
+}
+
+/// What a digital view's bake depends on beyond the scene (`bake::keys`), for `big` (the
+/// footprint's size).
+pub(super) fn view_settings(
+    big: &RenderConfig,
+    footprint: u32,
+    lights: u32,
+    bounce: Option<BounceConfig>,
+) -> ViewSettings {
+    ViewSettings {
+        width: big.width,
+        height: big.height,
+        footprint,
+        lights,
+        shadow_res: big.shadow_res,
+        ref_shadow_res: big.ref_shadow_res,
+        batch_layers: big.batch_layers,
+        shadow_bias: big.shadow_bias,
+        bounce: bounce.map(|b| (b.directions, b.res, b.bounces)),
+    }
+}
+
+/// The digital view at the photo's size `(w, h)` from its two parts rendered at footprint `f`
+/// (`big`): the channels' shapes added to the bounce orders, and with `f` > 1 the footprint's
+/// box average and its exact column terms (`digital_view`'s docs).
+pub(super) fn assemble(
+    view: ViewBake,
+    sun: SunParts,
+    big: &RenderConfig,
+    (w, h, f): (usize, usize, usize),
+) -> (Capture, Vec<TermImage>) {
+    let clock = big.timings.as_ref();
     let n_samples = view.depth.len();
     let channel_sky = view.channel_sky.map(|sky| TermImage { sky, sun: vec![[0.0; 3]; n_samples] });
     let mut orders: Vec<TermImage> =
@@ -160,7 +185,7 @@ pub fn digital_view_timed(
     }
     if f == 1 {
         c.terms = channel_sky;
-        return Ok((c, orders, times));
+        return (c, orders);
     }
     let _average = scoped(clock, "footprint");
     let n = w * h;
@@ -249,7 +274,7 @@ pub fn digital_view_timed(
         c.add("terms", ms_since(t_terms));
     }
     out.terms = Some(own);
-    Ok((out, orders, times))
+    (out, orders)
 }
 
 /// Renders both parts of a digital view (`bake`): the frame with c (and a shaped sky's
@@ -361,6 +386,12 @@ fn bounce_orders(
         b.gather_orders(scene.sun_direction, points)?
     };
     let orders: Vec<TermImage> = orders.iter().map(|l| TermImage::of(l)).collect();
+    note_bounce_times(big, &b, times);
+    Ok(orders)
+}
+
+/// `b`'s last bake's times into `times` and `big`'s clock (`bounce.*`; the set-up's already in `times`).
+pub(super) fn note_bounce_times(big: &RenderConfig, b: &BounceRenderer, times: &mut ViewTimes) {
     times.order_ms = b.order_ms().to_vec();
     times.gather_ms = b.gather_ms();
     if let Some(c) = &big.timings {
@@ -372,5 +403,4 @@ fn bounce_orders(
             c.add("bounce.gather", times.gather_ms);
         }
     }
-    Ok(orders)
 }

@@ -27,6 +27,7 @@ mod probe;
 mod request;
 mod result;
 pub mod sky_choice;
+mod sky_views;
 mod twin;
 
 pub use crate::bake::{BakeCache, BakeEvent};

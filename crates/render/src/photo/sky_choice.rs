@@ -1,7 +1,8 @@
 //! Photo mode's sky model (`--sky`): the scene file's, one named, or `auto`, which fits the
 //! photo under the uniform sky and under the Hosek-Wilkie sky at each of
 //! `sky::AUTO_TURBIDITIES` (a digital view each: the hemisphere lights weighted by the shape,
-//! the bounce light too) and compares them by held-out residual over image tiles
+//! the bounce light too; rendered together, one frame and one bounce bake for all, by
+//! `sky_views`, where the device allows) and compares them by held-out residual over image tiles
 //! (`ChannelEstimate::held_out_rss`, summed over channels; each candidate with the bounces
 //! `--bounces` gives it). Tiles, not pixels: neighbouring pixels are correlated. A shaped sky
 //! must lower uniform's held-out residual by more than `SKY_MARGIN` to be chosen: uniform
@@ -192,20 +193,40 @@ pub fn choose_sky(
     let mut candidates = vec![];
     let mut best: Option<(usize, f64, Capture, Vec<TermImage>)> = None;
     let mut uniform: Option<(f64, Capture, Vec<TermImage>)> = None;
-    for (i, m) in models.iter().enumerate() {
-        progress(&format!("sky {} of {}: {m}, its digital view and fit", i + 1, models.len()));
-        let s = Scene { sky: *m, ..scene.clone() };
-        let (mut view, orders) = digital_view(core, &s, config, lights, footprint, candidate_cfg)?;
+    let mut consider = |i: usize, mut view: Capture, orders: Vec<TermImage>| -> Result<()> {
+        let m = models[i];
         view.radiance = radiance.to_vec();
         let input = view.estimate_input();
         let fit = fit_bounces(&input, &orders, bounce.bounces, &opts)?;
         let held = held_out_sum(&fit.estimate);
         candidates.push(SkyCandidate { model: m.label(), held_out_rss: held, bounces: fit.bounces });
-        let Some(h) = held else { continue };
-        if *m == SkyModel::Uniform {
+        let Some(h) = held else { return Ok(()) };
+        if m == SkyModel::Uniform {
             uniform = Some((h, view, orders));
         } else if best.as_ref().is_none_or(|b| h < b.1) {
             best = Some((i, h, view, orders));
+        }
+        Ok(())
+    };
+    if !config.sky_candidates_each && super::sky_views::can_share(core, &models, lights) {
+        // One frame and one bounce bake for all (`sky_views`): the same views, bit for bit.
+        progress(&format!("sky: the {} candidates' digital views, in one frame and one bounce bake", models.len()));
+        super::sky_views::candidate_views(
+            core,
+            scene,
+            config,
+            lights,
+            footprint,
+            candidate_cfg,
+            &models,
+            &mut consider,
+        )?;
+    } else {
+        for (i, m) in models.iter().enumerate() {
+            progress(&format!("sky {} of {}: {m}, its digital view and fit", i + 1, models.len()));
+            let s = Scene { sky: *m, ..scene.clone() };
+            let (view, orders) = digital_view(core, &s, config, lights, footprint, candidate_cfg)?;
+            consider(i, view, orders)?;
         }
     }
     // Relative to uniform's; absolute where uniform's is 0 (a photo the uniform sky explains exactly).

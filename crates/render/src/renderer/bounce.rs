@@ -38,8 +38,8 @@ use glam::Vec3;
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
 use sunsky_gpu::passes::bounce::{
-    BounceInputs, BouncePass, GatherPush, BOUNCE_DIRECTIONS_BYTES, BOUNCE_MAP_FORMAT, MODE_DIRECT, MODE_GATHER,
-    MODE_GATHER_ORDERS, MODE_ITERATE, MODE_PROBE,
+    BounceInputs, BouncePass, GatherPush, BOUNCE_DIRECTIONS_BYTES, BOUNCE_MAP_FORMAT, EXTRA_SKY_WEIGHTS_BYTES,
+    MAX_EXTRA_SKIES, MODE_DIRECT, MODE_GATHER, MODE_GATHER_ORDERS, MODE_ITERATE, MODE_PROBE,
 };
 use sunsky_gpu::passes::sync::{Resource, Use};
 use sunsky_gpu::pool::TransientPool;
@@ -50,62 +50,10 @@ use sunsky_model::engine_light::ProbeSample;
 use sunsky_model::hemisphere::{light_basis, light_basis_weighted, sphere_directions, LightGpu};
 use sunsky_model::model::ColumnTerms;
 
-/// How the bounce light is computed.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-pub struct BounceConfig {
-    /// M: directions over the whole sphere.
-    pub directions: u32,
-    /// R: bounce-map texels a side.
-    pub res: u32,
-    /// K: bounces (1: light that reflected once).
-    pub bounces: u32,
-}
+mod skies;
+mod steps;
 
-impl Default for BounceConfig {
-    fn default() -> Self {
-        BounceConfig { directions: 64, res: 128, bounces: 2 }
-    }
-}
-
-impl BounceConfig {
-    pub fn check(&self) -> Result<(), sunsky_io::settings::SettingError> {
-        sunsky_io::settings::within(
-            "bounce_directions",
-            "bounce directions",
-            self.directions,
-            8,
-            sunsky_gpu::passes::bounce::MAX_BOUNCE_DIRECTIONS,
-        )?;
-        sunsky_io::settings::within("bounce_res", "bounce-map resolution", self.res, 16, 2048)?;
-        sunsky_io::settings::within("bounces", "bounces", self.bounces, 1, 8)?;
-        Ok(())
-    }
-}
-
-/// One piece of a bake, recorded into any command buffer of the device's queue
-/// (`BounceRenderer::record_step`): the real-time loop records a few per frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum BounceStep {
-    /// The bounce maps: every layer, or the suns' layers alone.
-    Maps { sun_only: bool },
-    /// Direct light R0 on surfel layers `first..first + count` (and T_a = R0); with
-    /// `sun_only` its sky part is kept (one lookup a texel instead of M: the sun moved).
-    Direct { first: u32, count: u32, sun_only: bool },
-    /// One bounce more on surfel layers: `input` to `output` (1 T_a, 2 T_b).
-    Iterate { input: u32, output: u32, first: u32, count: u32 },
-    /// The gather at points `first..first + count` from `input`, written at `out_offset + point`.
-    Gather { input: u32, first: u32, count: u32, out_offset: u32 },
-    /// A light probe at the first point from `input` (`BounceRenderer::probe`).
-    Probe { input: u32 },
-    /// The gathers of orders 1..`orders` (2 or 3) at points `first..first + count` at once,
-    /// order K' written at `(K' - 1) max_points + point` (`gather_orders`: after the direct
-    /// pass and `orders - 1` iterations, R0, T_b and T_a hold T_0, T_1, T_2).
-    GatherOrders { orders: u32, first: u32, count: u32 },
-}
-
-/// Orders that `gather_orders` gathers at once (`BounceStep::GatherOrders`): R0 and the two
-/// transport buffers hold T_0, T_1, T_2 after two iterations.
-pub const FUSED_ORDERS: std::ops::RangeInclusive<u32> = 2..=3;
+pub use steps::{BounceConfig, BounceStep, FUSED_ORDERS};
 
 #[derive(Clone, Copy)]
 struct BounceTargets {
@@ -118,6 +66,7 @@ struct BounceTargets {
     transport_b: BufferId,
     points: BufferId,
     gathered: BufferId,
+    extra_skies: BufferId,
 }
 
 /// The bounce light of a scene (its twin), at up to `max_points` points per call, optionally
@@ -143,6 +92,10 @@ pub struct BounceRenderer {
     kept_sky: Option<sunsky_model::sky::SkyShape>,
     /// The object's meshes (handles into the context's pool), when there is one.
     object: Option<sunsky_gpu::gpu_scene::GpuScene>,
+    /// Sky models carried beside the scene's (`skies`): their sky columns come out too.
+    extra_skies: Vec<sunsky_model::sky::SkyModel>,
+    /// The extra skies' columns of the last `gather_orders`: per order, per extra sky, per point.
+    extra_gathered: Vec<Vec<Vec<[f32; 3]>>>,
     ctx: RenderContext,
 }
 
@@ -187,7 +140,30 @@ impl BounceRenderer {
         halves: u32,
         transients: Option<&TransientPool>,
     ) -> Result<Self, RenderError> {
+        Self::build(core, scene, cfg, max_points, object, halves, transients, &[])
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn build(
+        core: Arc<VulkanCore>,
+        scene: Scene,
+        cfg: BounceConfig,
+        max_points: usize,
+        object: Option<&super::InsertObject>,
+        halves: u32,
+        transients: Option<&TransientPool>,
+        extra_skies: &[sunsky_model::sky::SkyModel],
+    ) -> Result<Self, RenderError> {
         cfg.check()?;
+        if extra_skies.len() > MAX_EXTRA_SKIES {
+            return Err(RenderError::Config(format!(
+                "{} extra skies in one bounce bake: at most {MAX_EXTRA_SKIES}",
+                extra_skies.len()
+            )));
+        }
+        // uvec4s a texel's transport record takes, vec4s a gathered point (`bounce_gather.comp`).
+        let (record, point) =
+            if extra_skies.is_empty() { (16u64, 32u64) } else { (48, 32 + 16 * extra_skies.len() as u64) };
         let sets = if object.is_some() { 2 } else { 1 };
         let layers = (cfg.directions + 1) * sets;
         if layers > core.limits.max_image_array_layers {
@@ -236,19 +212,26 @@ impl BounceRenderer {
                 storage | vk::BufferUsageFlags::UNIFORM_BUFFER,
                 MemoryLocation::CpuToGpu,
             )?,
-            direct: pool.create_buffer("bounce direct light R0", texels * 16, storage, MemoryLocation::GpuOnly)?,
-            transport_a: pool.create_buffer("bounce transport A", texels * 16, storage, MemoryLocation::GpuOnly)?,
-            transport_b: pool.create_buffer("bounce transport B", texels * 16, storage, MemoryLocation::GpuOnly)?,
+            direct: pool.create_buffer("bounce direct light R0", texels * record, storage, MemoryLocation::GpuOnly)?,
+            transport_a: pool.create_buffer("bounce transport A", texels * record, storage, MemoryLocation::GpuOnly)?,
+            transport_b: pool.create_buffer("bounce transport B", texels * record, storage, MemoryLocation::GpuOnly)?,
             points: pool.create_buffer("bounce points", points * 32, storage, MemoryLocation::CpuToGpu)?,
             gathered: pool.create_buffer(
                 "bounce gathered",
-                points * 32 * slots as u64,
+                points * point * slots as u64,
                 storage | vk::BufferUsageFlags::TRANSFER_SRC,
                 MemoryLocation::GpuToCpu,
+            )?,
+            extra_skies: pool.create_buffer(
+                "bounce extra skies' weights",
+                EXTRA_SKY_WEIGHTS_BYTES,
+                vk::BufferUsageFlags::UNIFORM_BUFFER,
+                MemoryLocation::CpuToGpu,
             )?,
         };
         // Every direction record defined, written or not (`context`'s light records say why).
         pool.buffer_mut(t.directions).mapped_mut().fill(0);
+        pool.buffer_mut(t.extra_skies).mapped_mut().fill(0);
         let object_scene = match object {
             Some(o) => {
                 let mut alone = Scene { meshes: vec![], materials: vec![], ..b.scene().clone() };
@@ -269,10 +252,11 @@ impl BounceRenderer {
             transport_b: pool.buffer(t.transport_b).buffer,
             points: pool.buffer(t.points).buffer,
             gathered: pool.buffer(t.gathered).buffer,
+            extra_skies: pool.buffer(t.extra_skies).buffer,
         };
         let scenes: Vec<&sunsky_gpu::gpu_scene::GpuScene> =
             std::iter::once(&ctx.gpu_scene).chain(&object_scene).collect();
-        let pass = BouncePass::new(ctx.core.clone(), pool, &scenes, &inputs)?;
+        let pass = BouncePass::new(ctx.core.clone(), pool, &scenes, &inputs, extra_skies.len() as u32)?;
         let mut me = BounceRenderer {
             pass,
             t,
@@ -285,6 +269,8 @@ impl BounceRenderer {
             sun: Vec3::Y,
             kept_sky: None,
             object: object_scene,
+            extra_skies: extra_skies.to_vec(),
+            extra_gathered: vec![],
             ctx,
         };
         me.set_sun(Vec3::Y)?;
@@ -336,6 +322,7 @@ impl BounceRenderer {
         self.set_points(points)?;
         self.set_sun(sun)?;
         self.order_ms.clear();
+        self.extra_gathered.clear();
         self.gather_ms = 0.0;
         Ok(points.len() as u32)
     }
@@ -366,6 +353,7 @@ impl BounceRenderer {
             self.ctx.ring.wait(v)?;
             self.order_ms.push(t0.elapsed().as_secs_f64() * 1e3);
             orders.push(self.read_gathered(0)[..points].to_vec());
+            self.keep_extra(0, points);
         }
         Ok(orders)
     }
@@ -405,6 +393,7 @@ impl BounceRenderer {
         let v = self.ctx.ring.submit(cb)?;
         self.ctx.ring.wait(v)?;
         self.gather_ms = t0.elapsed().as_secs_f64() * 1e3;
+        (0..k_max).for_each(|o| self.keep_extra(o, points));
         Ok((0..k_max).map(|o| self.read_gathered(o)[..points].to_vec()).collect())
     }
 
@@ -420,6 +409,9 @@ impl BounceRenderer {
     /// the gathered buffer: the renderer needs `max_points` >= M.
     pub fn probe(&mut self, sun: Vec3, at: Vec3) -> Result<Vec<ProbeSample>, RenderError> {
         let m = self.cfg.directions;
+        if !self.extra_skies.is_empty() {
+            return Err(RenderError::Config("a light probe reads the scene's sky alone: no extra skies".into()));
+        }
         if (m as usize) > self.max_points {
             return Err(RenderError::Config(format!(
                 "a probe needs room for {m} records, the renderer has {}",
@@ -464,12 +456,31 @@ impl BounceRenderer {
     /// The gathered light of half `half` (`with_halves`), every point (valid once the steps
     /// that wrote it completed).
     pub fn read_gathered(&self, half: u32) -> Vec<ColumnTerms> {
-        let bytes = self.max_points * 32;
-        let at = half as usize * bytes;
-        let out: &[[f32; 4]] = bytemuck::cast_slice(&self.ctx.pool.buffer(self.t.gathered).mapped()[at..at + bytes]);
-        out.chunks_exact(2)
+        self.gathered_half(half)
+            .chunks_exact(2 + self.extra_skies.len())
             .map(|c| ColumnTerms { sky: [c[0][0], c[0][1], c[0][2]], sun: [c[1][0], c[1][1], c[1][2]] })
             .collect()
+    }
+
+    /// Half `half` of the gathered buffer: per point, 2 + extra skies vec4.
+    fn gathered_half(&self, half: u32) -> &[[f32; 4]] {
+        let bytes = self.max_points * 16 * (2 + self.extra_skies.len());
+        let at = half as usize * bytes;
+        bytemuck::cast_slice(&self.ctx.pool.buffer(self.t.gathered).mapped()[at..at + bytes])
+    }
+
+    /// Reads the extra skies' columns of the first `points` points of gathered slot `half`
+    /// into `extra_gathered` (nothing without extra skies).
+    fn keep_extra(&mut self, half: u32, points: usize) {
+        let e = self.extra_skies.len();
+        if e == 0 {
+            return;
+        }
+        let g = self.gathered_half(half);
+        let per_extra = (0..e)
+            .map(|k| g.chunks_exact(2 + e).take(points).map(|c| [c[2 + k][0], c[2 + k][1], c[2 + k][2]]).collect())
+            .collect();
+        self.extra_gathered.push(per_extra);
     }
 
     /// The layers the texel modes run over: the scene's M, and with an object all 2 (M + 1)
@@ -537,6 +548,11 @@ impl BounceRenderer {
         records.push(light_basis(sun));
         let bytes: &[u8] = bytemuck::cast_slice(&records);
         self.ctx.pool.buffer_mut(self.t.directions).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+        if !self.extra_skies.is_empty() {
+            let weights = extra_weights(&self.extra_skies, sun, self.cfg.directions);
+            let bytes: &[u8] = bytemuck::cast_slice(&weights);
+            self.ctx.pool.buffer_mut(self.t.extra_skies).mapped_mut()[..bytes.len()].copy_from_slice(bytes);
+        }
         self.sun = sun;
         Ok(())
     }
@@ -604,6 +620,7 @@ impl BounceRenderer {
         let mut reads: Vec<(Resource, Use)> =
             [t.albedo, t.normal, t.depth].iter().map(|&i| (ctx.image(i), read)).collect();
         reads.push((buf(t.directions), read));
+        reads.push((buf(t.extra_skies), read));
         let writes = match *step {
             BounceStep::Maps { .. } => {
                 let (colour, depth) = (Use::ColourAttachment, Use::DepthAttachment);
@@ -703,4 +720,20 @@ impl BounceRenderer {
     pub fn gathered(&self) -> (vk::Buffer, usize) {
         (self.ctx.pool.buffer(self.t.gathered).buffer, self.max_points)
     }
+}
+
+/// The extra skies' weights, as the shader reads them: direction i's two vec4, extra e in
+/// lane e of them (the luminance shape under `sun`, as the scene's sky weighs its records).
+fn extra_weights(models: &[sunsky_model::sky::SkyModel], sun: Vec3, directions: u32) -> Vec<[f32; 4]> {
+    let shapes: Vec<_> = models.iter().map(|m| m.shape(sun)).collect();
+    let mut out = Vec::with_capacity(2 * directions as usize);
+    for d in sphere_directions(directions) {
+        let mut w = [0.0f32; 8];
+        for (e, s) in shapes.iter().enumerate() {
+            w[e] = s.factor(d);
+        }
+        out.push([w[0], w[1], w[2], w[3]]);
+        out.push([w[4], w[5], w[6], w[7]]);
+    }
+    out
 }

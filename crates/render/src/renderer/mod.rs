@@ -26,6 +26,7 @@ mod insertion;
 mod loop_bounce;
 mod params;
 mod realtime;
+pub mod sky_candidates;
 mod views;
 
 pub use bounce::{BounceConfig, BounceRenderer, BounceStep};
@@ -98,6 +99,13 @@ impl Renderer {
     /// `RenderConfig::three_channel_sky`. Stale after a frame rendered otherwise or without capture.
     pub fn read_sky_red_blue(&self) -> Option<[Vec<f32>; 2]> {
         self.views.read_sky_red_blue(&self.ctx)
+    }
+
+    /// Each sky candidate's lanes of the last captured frame (`RenderConfig::sky_candidates`,
+    /// in its order): `[c]` for the uniform sky, `[c under green's, red's, blue's shape]` for a
+    /// shaped one, each the bits of a frame under that sky alone. None without candidates.
+    pub fn read_sky_candidates(&self) -> Option<Vec<Vec<Vec<f32>>>> {
+        self.views.read_sky_candidates(&self.ctx)
     }
 
     /// The last captured frame's world positions (the digital view's G-buffer), row-major;

@@ -53,6 +53,10 @@ pub struct RenderConfig {
     /// take under a shaped sky (`ShapeChannel::GreenRedBlue`). Only the estimate's digital view
     /// (`photo::digital_view`) asks: other renderers would carry them unused.
     pub three_channel_sky: bool,
+    /// Also make the targets of the sky visibility under each of these skies at once
+    /// (`renderer::sky_candidates`; photo mode's `--sky auto`): its frames render these
+    /// instead of c. Empty: none.
+    pub sky_candidates: Vec<sunsky_model::sky::SkyModel>,
     /// Take the pool's resources from this cache and give them back at drop (photo mode: its
     /// renderers share one; `sunsky_gpu::pool::TransientPool`). None: the pool makes and destroys its own.
     pub transients: Option<TransientPool>,
@@ -66,6 +70,10 @@ pub struct RenderConfig {
     /// (`BounceRenderer::gather_orders_each`), as before every order was gathered at once: the
     /// photo benchmark's earlier path. The same bits either way.
     pub gather_each_order: bool,
+    /// Photo mode's `--sky auto` candidates rendered one by one, each its own digital view, as
+    /// before they shared one frame and one bounce bake (`photo::sky_views`): the photo
+    /// benchmark's earlier path. The same bits either way.
+    pub sky_candidates_each: bool,
 }
 
 impl Default for RenderConfig {
@@ -79,10 +87,12 @@ impl Default for RenderConfig {
             pool_budget: None,
             shadow_bias: 1.0,
             three_channel_sky: false,
+            sky_candidates: vec![],
             transients: None,
             timings: None,
             bakes: None,
             gather_each_order: false,
+            sky_candidates_each: false,
         }
     }
 }

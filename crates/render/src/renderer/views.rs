@@ -15,11 +15,13 @@
 //! pass renders into the top-left `res x res` corner and samplers scale uv by `res / map_res`,
 //! so pool bytes depend on resolution and batch size only, never on N.
 //!
-//! Drop (fields in declaration order): the fullscreen passes, then the G-buffer pass (each:
-//! pipelines, layouts, descriptor pools, set layouts, samplers, modules). The targets are
+//! Drop (fields in declaration order): the sky candidates' pass (when made), the fullscreen
+//! passes, then the G-buffer pass (each: pipelines, layouts, descriptor pools, set layouts,
+//! samplers, modules). The targets are
 //! handles into the context's pool, which drops after this.
 
 use super::context::{ContextBuilder, RenderContext, SUN_INDEX};
+use super::sky_candidates::{CandidateTargets, SkyCandidates};
 use super::{FrameParams, FrameStats, RenderError};
 use sunsky_io::capture::{Capture, CaptureMeta, Fidelity};
 
@@ -61,6 +63,8 @@ pub struct ViewTargets {
     /// Red's and blue's sky visibilities under a shaped sky (`ShapeChannel::GreenRedBlue`), made
     /// only when the config asks (`RenderConfig::three_channel_sky`).
     pub sky_red_blue: Option<SkyRedBlue>,
+    /// The sky candidates' lanes (`RenderConfig::sky_candidates`), made only when asked.
+    pub(super) candidates: Option<CandidateTargets>,
 }
 
 /// The targets and staging buffers of red's and blue's sky visibilities (`ViewTargets`).
@@ -90,6 +94,8 @@ impl ViewTargets {
         } else {
             None
         };
+        let candidates = CandidateTargets::create(b)?;
+        let pool = &mut b.pool;
         Ok(ViewTargets {
             albedo: pool.create_target("digital view albedo", w, h, none)?,
             normal: pool.create_target("digital view normal", w, h, none)?,
@@ -114,11 +120,13 @@ impl ViewTargets {
             staging_shadow: pool.create_staging("sun shadow readback", px)?,
             staging_ambient: pool.create_staging("sky visibility readback", px)?,
             sky_red_blue,
+            candidates,
         })
     }
 }
 
 pub struct Views {
+    candidates: Option<SkyCandidates>,
     pub(super) fullscreen: FullscreenPasses,
     pub(super) digital_view: DigitalViewPass,
     pub(super) t: ViewTargets,
@@ -142,7 +150,11 @@ impl Views {
             ctx.core.clone(),
             &[inputs(t.sun_shadow, t.sky_visibility), inputs(t.sun_shadow_ref, t.sky_visibility_ref)],
         )?;
-        Ok(Views { fullscreen, digital_view, t })
+        let candidates = match t.candidates {
+            Some(c) => Some(SkyCandidates::new(ctx, c, &inputs(t.sun_shadow, t.sky_visibility))?),
+            None => None,
+        };
+        Ok(Views { candidates, fullscreen, digital_view, t })
     }
 
     /// Side of the shared sun map and hemisphere array.
@@ -170,6 +182,10 @@ impl Views {
         ctx.ring.wait_all()?;
         let sun = p.sun_direction.normalize();
         ctx.write_lights(sun, p.lights, p.ref_lights, p.sky, p.sky_channel, p.sky_sun.unwrap_or(sun));
+        let candidates = self.candidates.as_ref().filter(|_| p.sky_visibility);
+        if let Some(sc) = candidates {
+            sc.write_weights(ctx, p.sky_sun.unwrap_or(sun), p.lights)?;
+        }
         let mut stats = FrameStats::default();
         let batch = ctx.config.batch_layers;
         if !p.sky_visibility && red_blue.is_some() {
@@ -215,8 +231,9 @@ impl Views {
             cb
         };
         self.record_sun_and_s(ctx, cb, shadow_res, DIGITAL, t.sun_shadow, p);
-        if !p.sky_visibility {
-            // No batch adds into c this frame: never hand out an earlier frame's.
+        if !p.sky_visibility || candidates.is_some() {
+            // No batch adds into c this frame (or the candidates' lanes take its place): never
+            // hand out an earlier frame's.
             let c = ctx.image(t.sky_visibility.id());
             ctx.sync.borrow_mut().pass(&ctx.core, cb, &[], &[(c, Use::TransferWrite)]);
             let clear = vk::ClearColorValue { float32: [0.0; 4] };
@@ -243,7 +260,7 @@ impl Views {
         // (2) Digital view's hemisphere lights, batch by batch, into c.
         let ring_before_batches = ctx.ring.submissions;
         for b in 0..digital_batches {
-            let targets = SkyTargets { c: t.sky_visibility, red_blue };
+            let targets = SkyTargets { c: t.sky_visibility, red_blue, candidates: candidates.is_some() };
             let cost =
                 self.record_hemisphere_batch(ctx, b, 1, p.lights, shadow_res, DIGITAL, targets, p, &mut laps, "")?;
             stats.hemisphere_draws += cost.draws;
@@ -276,7 +293,7 @@ impl Views {
                     p.ref_lights,
                     ref_shadow_res,
                     REFERENCE,
-                    SkyTargets { c: t.sky_visibility_ref, red_blue: None },
+                    SkyTargets { c: t.sky_visibility_ref, red_blue: None, candidates: false },
                     p,
                     &mut laps,
                     "camera_view.",
@@ -325,6 +342,9 @@ impl Views {
             if let Some(rb) = red_blue {
                 copies.extend([(rb.red.id(), rb.staging_red.id()), (rb.blue.id(), rb.staging_blue.id())]);
             }
+            if let Some(sc) = candidates {
+                copies.extend(sc.copies());
+            }
             let (reads, writes) = ctx.copy_uses(&copies);
             ctx.sync.borrow_mut().pass(&ctx.core, cb, &reads, &writes);
             let (core, pool) = (&ctx.core, &ctx.pool);
@@ -337,6 +357,9 @@ impl Views {
             if let Some(rb) = red_blue {
                 record_copy(core, cb, pool, rb.red, rb.staging_red);
                 record_copy(core, cb, pool, rb.blue, rb.staging_blue);
+            }
+            if let Some(sc) = candidates {
+                sc.record_copies(ctx, cb);
             }
             record_host_read_barrier(core, cb);
         }
@@ -431,20 +454,27 @@ impl Views {
         push.weight = [sky_weight(n), 0.0, 0.0, 0.0];
         let pool = &ctx.pool;
         let colour = Use::ColourAttachment;
-        match target.red_blue {
-            Some(rb) => {
-                let writes = [
-                    (ctx.image(target.c.id()), colour),
-                    (ctx.image(rb.red.id()), colour),
-                    (ctx.image(rb.blue.id()), colour),
-                ];
-                sync.pass(&ctx.core, cb, self.fullscreen.reads(slot), &writes);
-                let targets = [pool.target(target.c), pool.target(rb.red), pool.target(rb.blue)];
-                self.fullscreen.record_sky_batch_rgb(cb, slot, targets, b == 0, &push);
-            }
-            None => {
-                sync.pass(&ctx.core, cb, self.fullscreen.reads(slot), &[(ctx.image(target.c.id()), colour)]);
-                self.fullscreen.record_sky_batch(cb, slot, pool.target(target.c), b == 0, &push)
+        if let Some(sc) = self.candidates.as_ref().filter(|_| target.candidates) {
+            let lanes = sc.targets();
+            let writes = lanes.map(|l| (ctx.image(l.id()), colour));
+            sync.pass(&ctx.core, cb, sc.pass().reads(), &writes);
+            sc.pass().record_batch(cb, lanes.map(|l| pool.target(l)), b == 0, &push);
+        } else {
+            match target.red_blue {
+                Some(rb) => {
+                    let writes = [
+                        (ctx.image(target.c.id()), colour),
+                        (ctx.image(rb.red.id()), colour),
+                        (ctx.image(rb.blue.id()), colour),
+                    ];
+                    sync.pass(&ctx.core, cb, self.fullscreen.reads(slot), &writes);
+                    let targets = [pool.target(target.c), pool.target(rb.red), pool.target(rb.blue)];
+                    self.fullscreen.record_sky_batch_rgb(cb, slot, targets, b == 0, &push);
+                }
+                None => {
+                    sync.pass(&ctx.core, cb, self.fullscreen.reads(slot), &[(ctx.image(target.c.id()), colour)]);
+                    self.fullscreen.record_sky_batch(cb, slot, pool.target(target.c), b == 0, &push)
+                }
             }
         }
         drop(sync);
@@ -463,6 +493,12 @@ impl Views {
         let rb = self.t.sky_red_blue?;
         let values = |s| ctx.pool.texels(s).iter().map(|c: &SkyVisibility| c.0).collect();
         Some([values(rb.staging_red), values(rb.staging_blue)])
+    }
+
+    /// The sky candidates' lanes of the last captured frame (`sky_candidates::SkyCandidates::read`;
+    /// None without `RenderConfig::sky_candidates`).
+    pub(super) fn read_sky_candidates(&self, ctx: &RenderContext) -> Option<Vec<Vec<Vec<f32>>>> {
+        self.candidates.as_ref().map(|sc| sc.read(ctx))
     }
 
     /// The last captured frame's textures, read in place from the mapped staging buffers.
@@ -498,6 +534,8 @@ impl Views {
 struct SkyTargets {
     c: Target<SkyVisibility>,
     red_blue: Option<SkyRedBlue>,
+    /// The sky candidates' lanes instead (the digital view of a renderer that has them).
+    candidates: bool,
 }
 
 /// `capture.json` of a frame rendered with `p`.

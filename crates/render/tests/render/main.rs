@@ -17,4 +17,5 @@ mod loop_bounce;
 mod photo;
 mod pool;
 mod radiometry;
+mod sky_candidates;
 mod sky_visibility;
