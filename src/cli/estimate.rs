@@ -30,6 +30,12 @@ pub struct EstimateArgs {
     pub sky: super::insert::SkyArgs,
     #[command(flatten)]
     pub cache: super::insert::CacheArgs,
+    /// Photo mode: how an 8-bit photo's codes become radiance: `srgb` reads them through the
+    /// sRGB curve; `auto` fits the camera's inverse response (a tone curve: one monotone curve
+    /// for all channels) to the photo together with the light, the light then in the curve's
+    /// units (g(1) = 1). The curve is in the JSON's `response`.
+    #[arg(long, value_name = "srgb|auto", default_value = "srgb", requires = "photo")]
+    pub response: sunsky_render::photo::ResponseArg,
     /// Photo mode: shadow-map resolution of the digital view.
     #[arg(long, value_name = "R", default_value_t = 1024, allow_hyphen_values = true)]
     pub shadow_res: u32,
@@ -100,6 +106,7 @@ fn photo_request(
         estimate: opts.clone(),
         // Photo mode's session gives it (`PhotoSession`).
         cache: None,
+        response: a.response,
     }
 }
 
@@ -158,6 +165,8 @@ fn photo_estimate(
     request.config_for(&photo).map_err(|e| {
         anyhow::anyhow!("{} (the photo {} is {}x{})", e.for_flag(), photo_path.display(), photo.width, photo.height)
     })?;
+    sunsky_render::photo::check_response(request.response, &photo)
+        .map_err(|e| anyhow::anyhow!("{e:#} ({})", photo_path.display()))?;
     let core = match &session.core {
         Some(c) => c.clone(),
         None => session.core.insert(start_device(&a.device)?).clone(),
@@ -421,6 +430,8 @@ fn estimate_one(
             "timings": photo_mode.as_ref().map(|(_, m)| &m.timings),
             // Photo mode: what the twin-bake cache did (each entry: hit, miss or corrupt).
             "cache": photo_mode.as_ref().map(|(_, m)| &m.cache),
+            // Photo mode with --response auto: the fitted curve and the light through sRGB.
+            "response": photo_mode.as_ref().and_then(|(_, m)| m.response.as_ref()),
             // The estimate as AR engines take light (terms not estimated as 0): see engine_light.
             "engine": engine,
             // What the engine light's SH holds: the open sky, or a probe at the [object] spot.

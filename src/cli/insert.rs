@@ -308,6 +308,9 @@ fn insert_photo(
         sun_search: a.sun_search,
         estimate: settings.estimate.clone(),
         cache: a.cache.dir().map(sunsky_render::photo::BakeCache::new),
+        // The insertion's composite is through the sRGB curve (issue 34: the fitted curve
+        // reaches `estimate` first).
+        response: Default::default(),
     };
     // Before the device starts: the photo's size and the footprint (naming --photo and
     // --footprint, not --width), then the insertion's own settings at that size.

@@ -217,6 +217,14 @@ fn flags_are_named_as_typed() {
     args.extend(NO_DEVICE);
     let (code, _, err) = run(&args);
     assert!(code == 1 && err.contains("--footprint") && !err.contains("no-such-device"), "insert too: {err}");
+    // --response auto needs an 8-bit photo's codes: a linear EXR is refused before the device.
+    let mut args = vec!["estimate", "scenes/wall_holes.toml", "--photo", s(&photo), "--response", "auto"];
+    args.extend(NO_DEVICE);
+    let (code, _, err) = run(&args);
+    assert!(code == 1 && err.contains("--response auto") && err.contains("linear (exr)"), "{err}");
+    assert!(!err.contains("no-such-device"), "before the device: {err}");
+    let (code, _, err) = run(&["estimate", "scenes/wall_holes.toml", "--photo", s(&photo), "--response", "gamma"]);
+    assert!(code == 2 && err.contains("--response") && err.contains("srgb") && err.contains("auto"), "{err}");
     let huge = dir.path().join("huge.png");
     image::RgbImage::from_pixel(4000, 3000, image::Rgb([90, 100, 110])).save(&huge).unwrap();
     let mut args = vec!["estimate", "scenes/wall_holes.toml", "--photo", s(&huge)];

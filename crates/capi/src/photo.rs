@@ -161,6 +161,8 @@ fn request(r: &SunskyPhotoRequest) -> Result<PhotoRequest, Fail> {
         estimate: EstimateOptions { method, ..Default::default() },
         // The C ABI keeps no files between calls: an engine holds its own state.
         cache: None,
+        // An engine hands over linear radiance.
+        response: Default::default(),
     })
 }
 

@@ -45,6 +45,9 @@ pub struct Photo {
     /// The EXIF orientation applied to the decoded pixels (None: the file has none, or says
     /// "as stored").
     pub orientation: Option<&'static str>,
+    /// An 8/16-bit source's codes in [0, 1] as stored (before any curve): what the camera's
+    /// response is fitted to (`--response auto`). None for linear sources.
+    pub codes: Option<Vec<[f32; 3]>>,
 }
 
 impl Photo {
@@ -61,6 +64,7 @@ impl Photo {
             kind: "linear",
             exposure: 1.0,
             orientation: None,
+            codes: None,
         }
     }
 
@@ -138,9 +142,12 @@ pub fn read_photo(p: &Path, exposure: f32) -> Result<Photo, InputError> {
     let rgba = img.to_rgba16();
     let mut radiance = Vec::with_capacity((w * h) as usize);
     let mut clipped = Vec::with_capacity((w * h) as usize);
+    let mut codes = Vec::with_capacity((w * h) as usize);
     for px in rgba.pixels() {
         let [r, g, b, _] = px.0;
-        radiance.push(scale([r, g, b].map(|v| srgb_decode(v as f32 / 65535.0))));
+        let code = [r, g, b].map(|v| v as f32 / 65535.0);
+        codes.push(code);
+        radiance.push(scale(code.map(srgb_decode)));
         // Blown-out (max) or crushed (0) channels carry no measurement.
         clipped.push([r, g, b].iter().any(|&v| v == u16::MAX || v == 0));
     }
@@ -151,6 +158,7 @@ pub fn read_photo(p: &Path, exposure: f32) -> Result<Photo, InputError> {
         kind,
         exposure,
         orientation,
+        codes: Some(codes),
         ..Photo::linear(w, h, Vec::new())
     })
 }

@@ -55,6 +55,7 @@ mod input;
 mod lanes;
 mod misfit;
 mod packed;
+mod response_rows;
 mod robust;
 mod select;
 mod slice_lanes;
@@ -66,6 +67,7 @@ mod types;
 pub use discretization::add_discretization;
 pub use input::{EstimateInput, PackedInput};
 pub use packed::{estimate_packed, pack_surface};
+pub use response_rows::response_samples;
 pub use select::{choose_bounces, BounceChoice, BOUNCE_MARGIN};
 pub use types::{
     ChannelEstimate, Estimate, EstimateError, EstimateOptions, Fit, Method, EDGE_CHECK_RADIUS, JACKKNIFE_GRID,

@@ -52,6 +52,8 @@ pub struct PhotoRequest {
     /// The twin-bake cache (`bake`: a folder, or memory only; None: every digital view
     /// rendered). Requests that share one share its memory too.
     pub cache: Option<BakeCache>,
+    /// How the photo's codes become radiance (`--response`: the sRGB curve, or fitted).
+    pub response: super::response::ResponseArg,
 }
 
 impl Default for PhotoRequest {
@@ -67,6 +69,7 @@ impl Default for PhotoRequest {
             sun_search: None,
             estimate: EstimateOptions::default(),
             cache: None,
+            response: Default::default(),
         }
     }
 }
@@ -104,6 +107,8 @@ pub struct PhotoEstimate {
     pub timings: Timings,
     /// What the twin-bake cache did (empty without one).
     pub cache: Vec<BakeEvent>,
+    /// The camera's response fitted to the photo (`--response auto`), and the light before.
+    pub response: Option<super::response::ResponseReport>,
 }
 
 impl PhotoRequest {
@@ -255,6 +260,8 @@ impl PhotoRequest {
     ) -> Result<PhotoEstimate> {
         // Each error passes `pool_advice` (one place for every `?` below).
         let mut run = || -> Result<PhotoEstimate> {
+            // Before anything renders: a linear photo has no codes for a response.
+            super::response::check(self.response, photo)?;
             let config = self.config_checked(core, photo)?;
             let footprint = self.footprint.resolve(photo.width, photo.height);
             let mut scene = scene.clone();
@@ -282,6 +289,27 @@ impl PhotoRequest {
             progress("estimate from the photo");
             let mut fit =
                 timed(clock, "fit", || fit_bounces(&capture.estimate_input(), &orders, self.bounce.bounces, &opts))?;
+            let mut response = None;
+            if self.response == super::response::ResponseArg::Auto {
+                // The curve fitted with the first fit's bounces, then the light on the photo
+                // read through it (`photo::response`).
+                progress("the camera's response, fitted with the light");
+                let (radiance, report) = timed(clock, "response", || {
+                    super::response::calibrated_radiance(
+                        photo,
+                        &capture.estimate_input(),
+                        &orders,
+                        fit.bounces,
+                        &fit.estimate,
+                        &opts,
+                    )
+                })?;
+                capture.radiance = radiance;
+                fit = timed(clock, "fit", || {
+                    fit_bounces(&capture.estimate_input(), &orders, self.bounce.bounces, &opts)
+                })?;
+                response = Some(report);
+            }
             if let Some(coarse) = &coarse {
                 timed(clock, "checks", || coarse.check(&mut fit, &capture.radiance, &opts))?;
             }
@@ -301,6 +329,7 @@ impl PhotoRequest {
                 capture,
                 timings: clock.map(|c| c.timings()).unwrap_or_default(),
                 cache: config.bakes.as_ref().map(|b| b.events_since(events_from)).unwrap_or_default(),
+                response,
             })
         };
         run().map_err(|e| self.pool_advice(e, photo))

@@ -17,5 +17,6 @@ mod loop_bounce;
 mod photo;
 mod pool;
 mod radiometry;
+mod response;
 mod sky_candidates;
 mod sky_visibility;

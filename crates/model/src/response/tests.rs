@@ -1,0 +1,142 @@
+//! The response fit on synthetic photos of known light: each tone curve's codes (8-bit) of
+//! `La sky + Ld sun` over a spread of albedos, sky visibilities and sun terms.
+
+use super::*;
+
+/// Deterministic uniform numbers in [0, 1) (a 64-bit LCG).
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+const LA: [f64; 3] = [0.30, 0.35, 0.40];
+const LD: [f64; 3] = [1.00, 0.85, 0.80];
+
+fn srgb_encode_f(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    if x <= 0.0031308 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// Forward tone curves: linear radiance (exposed, ~[0, 1]) to a code in [0, 1].
+fn curve(name: &str, l: f64) -> f64 {
+    let l = l.max(0.0);
+    match name {
+        "srgb" => srgb_encode_f(l),
+        "gamma1.8" => l.min(1.0).powf(1.0 / 1.8),
+        "gamma2.6" => l.min(1.0).powf(1.0 / 2.6),
+        // Narkowicz's fit of the ACES filmic curve, then the sRGB encoding (as engines deliver).
+        "filmic" => srgb_encode_f((l * (2.51 * l + 0.03)) / (l * (2.43 * l + 0.59) + 0.14)),
+        // A contrast S-curve (smoothstep) on the sRGB codes.
+        "s-curve" => {
+            let v = srgb_encode_f(l);
+            v * v * (3.0 - 2.0 * v)
+        }
+        _ => unreachable!(),
+    }
+}
+
+/// `n` pixels: per channel (code, sky, sun), exposed so that the brightest is about 0.9 before
+/// the curve, codes quantised to 8 bits; crushed, blown and near-black codes left out.
+fn photo(name: &str, n: usize, seed: u64) -> Vec<ResponseSample> {
+    let mut r = Lcg(seed);
+    let mut px = vec![];
+    for _ in 0..n {
+        let rho: [f64; 3] = std::array::from_fn(|_| 0.08 + 0.72 * r.next());
+        let c = 0.15 + 0.85 * r.next();
+        let sun = if r.next() < 0.5 { 0.0 } else { 0.1 + 0.9 * r.next() };
+        px.push((rho, c, sun));
+    }
+    let lin =
+        |(rho, c, sun): &([f64; 3], f64, f64), k: usize| rho[k] / std::f64::consts::PI * (LA[k] * c + LD[k] * sun);
+    let peak = px.iter().flat_map(|p| (0..3).map(move |k| lin(p, k))).fold(0.0f64, f64::max);
+    let exposure = 0.9 / peak;
+    let mut out = vec![];
+    for p in &px {
+        for k in 0..3 {
+            let code = (curve(name, lin(p, k) * exposure) * 255.0).round() / 255.0;
+            if code > MIN_CODE as f64 && code < 1.0 {
+                let (rho, c, sun) = p;
+                let col = rho[k] / std::f64::consts::PI;
+                out.push(ResponseSample { channel: k, code: code as f32, sky: col * c, sun: col * sun });
+            }
+        }
+    }
+    out
+}
+
+/// The worst error of the six after the one common gain that best fits them (geometric mean).
+fn worst_after_gain(la: [f64; 3], ld: [f64; 3]) -> f64 {
+    let ratios: Vec<f64> = la.iter().zip(LA).chain(ld.iter().zip(LD)).map(|(e, t)| e / t).collect();
+    let gain = (ratios.iter().map(|r| r.ln()).sum::<f64>() / 6.0).exp();
+    ratios.iter().map(|r| (r / gain - 1.0).abs()).fold(0.0, f64::max)
+}
+
+#[test]
+fn the_fit_recovers_the_light_through_every_tone_curve() {
+    for (i, name) in ["srgb", "gamma1.8", "gamma2.6", "filmic", "s-curve"].iter().enumerate() {
+        let samples = photo(name, 4000, 7 + i as u64);
+        let fit = fit_response(samples.iter().copied()).expect("the fit runs");
+        let err = worst_after_gain(fit.la, fit.ld);
+        // Read through the sRGB curve instead (what photo mode did).
+        let srgb = fit_light(&InverseResponse::srgb(), samples.iter().copied()).unwrap();
+        let srgb_err = worst_after_gain(srgb.0, srgb.1);
+        eprintln!(
+            "{name}: worst {:.2} % (through sRGB {:.2} %), coefs {:?}",
+            100.0 * err,
+            100.0 * srgb_err,
+            fit.response.coefs
+        );
+        assert!(err < 0.03, "{name}: La/Ld {:.2} % off after one common gain", 100.0 * err);
+        if *name != "srgb" {
+            assert!(srgb_err > 2.0 * err, "{name}: the sRGB curve alone is not worse ({srgb_err} vs {err})");
+        }
+        // Increasing and g(1) = 1, whatever the data.
+        let t = fit.response.table(256);
+        assert!(t.windows(2).all(|w| w[1][1] >= w[0][1]), "{name}: the curve decreases somewhere");
+        assert!((fit.response.eval(1.0) - 1.0).abs() < 1e-9, "{name}: g(1) = {}", fit.response.eval(1.0));
+        assert!(fit.response.coefs.iter().all(|&a| a >= 0.0));
+    }
+}
+
+#[test]
+fn an_srgb_photo_keeps_the_srgb_curve() {
+    let fit = fit_response(photo("srgb", 4000, 3)).unwrap();
+    let worst = (1..100).map(|j| j as f64 / 100.0).map(|i| (fit.response.eval(i) - srgb_decode(i as f32) as f64).abs());
+    let worst = worst.fold(0.0, f64::max);
+    assert!(worst < 0.01, "the fitted curve is {worst} from sRGB's");
+}
+
+#[test]
+fn the_forward_curve_inverts_the_fitted_one() {
+    let fit = fit_response(photo("filmic", 4000, 5)).unwrap();
+    for j in 1..50 {
+        let i = j as f64 / 50.0;
+        let back = fit.response.forward(fit.response.eval(i));
+        assert!((back - i).abs() < 1e-6, "code {i}: forward(g) = {back}");
+    }
+    assert_eq!(fit.response.forward(-1.0), fit.response.forward(0.0));
+    assert!((fit.response.forward(5.0) - 1.0).abs() < 1e-9, "radiance past white is white");
+}
+
+#[test]
+fn too_few_or_uninformative_samples_are_refused() {
+    let few = photo("srgb", 10, 1);
+    assert!(matches!(fit_response(few), Err(ResponseError::TooFew { .. })));
+    // Every pixel alike: the two columns do not vary.
+    let same: Vec<ResponseSample> =
+        (0..600).map(|i| ResponseSample { channel: i % 3, code: 0.5, sky: 0.1, sun: 0.2 }).collect();
+    assert_eq!(fit_response(same).unwrap_err(), ResponseError::Degenerate);
+    // Non-finite samples are skipped, not fitted.
+    let mut s = photo("gamma2.6", 4000, 9);
+    s.push(ResponseSample { channel: 0, code: f32::NAN, sky: 0.1, sun: 0.1 });
+    s.push(ResponseSample { channel: 1, code: 0.5, sky: f64::INFINITY, sun: 0.1 });
+    let fit = fit_response(s).unwrap();
+    assert!(fit.la.iter().chain(&fit.ld).all(|v| v.is_finite()));
+}
