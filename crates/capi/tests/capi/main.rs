@@ -514,6 +514,7 @@ fn photo_estimate_is_the_librarys_photo_request() {
         sun_search: Some(sunsky_render::sun_search::SunSearchMode::Refine),
         estimate: Default::default(),
         cache: None,
+        response: Default::default(),
     };
     let want = library.estimate(&core, &scene, &photo, &mut |_| {}).expect("the library's estimate");
     let mut rgb: Vec<f32> = photo.radiance.iter().flatten().copied().collect();
