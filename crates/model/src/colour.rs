@@ -3,9 +3,18 @@
 
 /// sRGB encoding of a linear value in [0, 1] to 8 bits (non-finite values encode as 0).
 pub fn srgb_encode(x: f32) -> u8 {
+    (srgb_encode_unit(x) * 255.0).round() as u8
+}
+
+/// sRGB encoding of a linear value in [0, 1] to a code in [0, 1], not yet quantised
+/// (non-finite values encode as 0).
+pub fn srgb_encode_unit(x: f32) -> f32 {
     let x = if x.is_finite() { x.clamp(0.0, 1.0) } else { 0.0 };
-    let s = if x <= 0.0031308 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 };
-    (s * 255.0).round() as u8
+    if x <= 0.0031308 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
 }
 
 /// sRGB decoding of an encoded value in [0, 1] to linear.

@@ -90,6 +90,40 @@ pub fn window_draws(first: u32, count: u32, step: u32) -> impl Iterator<Item = (
     })
 }
 
+/// The set of `common_fullscreen.glsl` (bindings 0-10) over `i`'s images and light buffer.
+pub(super) fn bindings<'a>(i: &FullscreenInputs<'a>, nearest: vk::Sampler, compare: vk::Sampler) -> Vec<Binding<'a>> {
+    vec![
+        Binding::Image(i.albedo),
+        Binding::Image(i.normal),
+        Binding::Image(i.position),
+        Binding::Image(i.sun_map),
+        Binding::Image(i.hemisphere_maps),
+        Binding::Storage(i.lights),
+        Binding::Image(i.sun_shadow),
+        Binding::Image(i.sky_visibility),
+        Binding::Sampler(nearest),
+        Binding::Sampler(compare),
+        Binding::UniformWindow { buffer: i.lights, range: LIGHT_WINDOW_BYTES },
+    ]
+}
+
+/// The descriptor types of `bindings`.
+pub(super) const BINDING_TYPES: [vk::DescriptorType; 11] = {
+    use vk::DescriptorType as T;
+    let (img, smp) = (T::SAMPLED_IMAGE, T::SAMPLER);
+    [img, img, img, img, img, T::STORAGE_BUFFER, img, img, smp, smp, T::UNIFORM_BUFFER_DYNAMIC]
+};
+
+/// The draws of a sky pass of `p.batch` (first light, count): each draw's lights within one
+/// window, its dynamic offset and push block (`window_draws`).
+pub(super) fn sky_draws(p: &FullscreenPush, step: u32) -> impl Iterator<Item = (Option<u32>, FullscreenPush)> + '_ {
+    let [first, count, _, _] = p.batch;
+    debug_assert!(count > 0, "a sky pass of no lights");
+    window_draws(first, count, step).map(move |(window, at, n)| {
+        (Some(window_offset(window)), FullscreenPush { batch: [at, n, window, at - first], ..*p })
+    })
+}
+
 const SUN_SHADOW: usize = 0;
 const SKY_VISIBILITY: usize = 1;
 const CAMERA_VIEW: usize = 2;
@@ -101,30 +135,9 @@ impl FullscreenPasses {
         let mut o = PassObjects::new(core.clone());
         let nearest = o.sampler(SamplerKind::Nearest)?;
         let compare = o.sampler(SamplerKind::Compare)?;
-        // The layout of common_fullscreen.glsl.
-        let sets: Vec<Vec<Binding<'_>>> = inputs
-            .iter()
-            .map(|i| {
-                vec![
-                    Binding::Image(i.albedo),
-                    Binding::Image(i.normal),
-                    Binding::Image(i.position),
-                    Binding::Image(i.sun_map),
-                    Binding::Image(i.hemisphere_maps),
-                    Binding::Storage(i.lights),
-                    Binding::Image(i.sun_shadow),
-                    Binding::Image(i.sky_visibility),
-                    Binding::Sampler(nearest),
-                    Binding::Sampler(compare),
-                    Binding::UniformWindow { buffer: i.lights, range: LIGHT_WINDOW_BYTES },
-                ]
-            })
-            .collect();
-        let (img, buf, smp) =
-            (vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::STORAGE_BUFFER, vk::DescriptorType::SAMPLER);
+        let sets: Vec<Vec<Binding<'_>>> = inputs.iter().map(|i| bindings(i, nearest, compare)).collect();
         let frag = vk::ShaderStageFlags::FRAGMENT;
-        let window = vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC;
-        o.sets(frag, &[img, img, img, img, img, buf, img, img, smp, smp, window], &sets)?;
+        o.sets(frag, &BINDING_TYPES, &sets)?;
         o.layout(frag, std::mem::size_of::<FullscreenPush>())?;
         // In the order SUN_SHADOW, SKY_VISIBILITY, CAMERA_VIEW, SKY_VISIBILITY_RGB.
         let vis = <SkyVisibility as Texel>::FORMAT; // s and c alike
@@ -172,12 +185,8 @@ impl FullscreenPasses {
         first_batch: bool,
         p: &FullscreenPush,
     ) {
-        let [first, count, _, _] = p.batch;
-        debug_assert!(count > 0, "a sky pass of no lights");
         let o = &self.objects;
-        let draws = window_draws(first, count, self.window_step).map(|(window, at, n)| {
-            (Some(window_offset(window)), FullscreenPush { batch: [at, n, window, at - first], ..*p })
-        });
+        let draws = sky_draws(p, self.window_step);
         let (pipeline, set) = (o.pipelines[pipeline], o.sets[slot]);
         super::record_fullscreen_draws(o.core(), cb, pipeline, o.layout, set, targets, first_batch, draws);
     }

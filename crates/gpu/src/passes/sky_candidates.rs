@@ -7,7 +7,7 @@
 //! Owns its Vulkan objects through one `PassObjects` (pipeline, layout, one set, samplers).
 //! Its set is the fullscreen passes' layout (`common_fullscreen.glsl`) and the weights.
 
-use super::fullscreen::{window_draws, window_offset, window_step, FullscreenInputs, FullscreenPush};
+use super::fullscreen::{self, window_step, FullscreenInputs, FullscreenPush};
 use super::{Binding, PassObjects, SamplerKind};
 use crate::formats::{SkyCandidates, Texel};
 use crate::pool::PoolImage;
@@ -34,25 +34,13 @@ impl SkyCandidatesPass {
         let mut o = PassObjects::new(core.clone());
         let nearest = o.sampler(SamplerKind::Nearest)?;
         let compare = o.sampler(SamplerKind::Compare)?;
-        let set = vec![
-            Binding::Image(i.albedo),
-            Binding::Image(i.normal),
-            Binding::Image(i.position),
-            Binding::Image(i.sun_map),
-            Binding::Image(i.hemisphere_maps),
-            Binding::Storage(i.lights),
-            Binding::Image(i.sun_shadow),
-            Binding::Image(i.sky_visibility),
-            Binding::Sampler(nearest),
-            Binding::Sampler(compare),
-            Binding::UniformWindow { buffer: i.lights, range: super::fullscreen::LIGHT_WINDOW_BYTES },
-            Binding::Uniform { buffer: weights, range: CANDIDATE_WEIGHTS_BYTES },
-        ];
-        let (img, buf, smp) =
-            (vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::STORAGE_BUFFER, vk::DescriptorType::SAMPLER);
-        let (window, uniform) = (vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC, vk::DescriptorType::UNIFORM_BUFFER);
+        // The fullscreen passes' set, and the weights at binding 11.
+        let mut set = fullscreen::bindings(i, nearest, compare);
+        set.push(Binding::Uniform { buffer: weights, range: CANDIDATE_WEIGHTS_BYTES });
+        let mut types = fullscreen::BINDING_TYPES.to_vec();
+        types.push(vk::DescriptorType::UNIFORM_BUFFER);
         let frag = vk::ShaderStageFlags::FRAGMENT;
-        o.sets(frag, &[img, img, img, img, img, buf, img, img, smp, smp, window, uniform], &[set])?;
+        o.sets(frag, &types, &[set])?;
         o.layout(frag, std::mem::size_of::<FullscreenPush>())?;
         let f = <SkyCandidates as Texel>::FORMAT;
         o.fullscreen_pipeline(crate::shaders::SKY_VISIBILITY_CANDIDATES_FRAG.1, &[f, f, f, f], true)?;
@@ -67,12 +55,8 @@ impl SkyCandidatesPass {
     /// Adds one batch (`p.batch`: first light, count) into `targets`, as
     /// `FullscreenPasses::record_sky_batch` adds into c; `first_batch` clears them first.
     pub fn record_batch(&self, cb: vk::CommandBuffer, targets: [&PoolImage; 4], first_batch: bool, p: &FullscreenPush) {
-        let [first, count, _, _] = p.batch;
-        debug_assert!(count > 0, "a sky pass of no lights");
         let o = &self.objects;
-        let draws = window_draws(first, count, self.window_step).map(|(window, at, n)| {
-            (Some(window_offset(window)), FullscreenPush { batch: [at, n, window, at - first], ..*p })
-        });
+        let draws = fullscreen::sky_draws(p, self.window_step);
         super::record_fullscreen_draws(o.core(), cb, o.pipelines[0], o.layout, o.sets[0], &targets, first_batch, draws);
     }
 }

@@ -16,12 +16,7 @@ const LA: [f64; 3] = [0.30, 0.35, 0.40];
 const LD: [f64; 3] = [1.00, 0.85, 0.80];
 
 fn srgb_encode_f(x: f64) -> f64 {
-    let x = x.clamp(0.0, 1.0);
-    if x <= 0.0031308 {
-        12.92 * x
-    } else {
-        1.055 * x.powf(1.0 / 2.4) - 0.055
-    }
+    crate::colour::srgb_encode_unit(x as f32) as f64
 }
 
 /// Forward tone curves: linear radiance (exposed, ~[0, 1]) to a code in [0, 1].

@@ -78,13 +78,7 @@ pub fn digital_view_timed(
     bounce: Option<BounceConfig>,
 ) -> Result<(Capture, Vec<TermImage>, ViewTimes)> {
     let mut times = ViewTimes::default();
-    if !(1..=MAX_FOOTPRINT).contains(&footprint) {
-        bail!("--footprint {footprint}: must be 1..={MAX_FOOTPRINT}");
-    }
-    let (w, h, f) = (config.width as usize, config.height as usize, footprint as usize);
-    let mut big = config.clone();
-    big.width *= footprint;
-    big.height *= footprint;
+    let (mut big, (w, h, f)) = at_footprint(config, footprint)?;
     // Under a shaped sky each channel has its own shape (`sunsky_model::sky`): c is rendered under
     // green's, and red's and blue's differences to it join their channels' columns below. All
     // three come from one frame: each shadow fetch is weighted by the three shapes at once.
@@ -128,6 +122,18 @@ pub fn digital_view_timed(
     };
     let (c, orders) = assemble(view, sun, &big, (w, h, f));
     Ok((c, orders, times))
+}
+
+/// `config` at `footprint` times its width and height (the samples' size), and the photo's
+/// `(w, h, footprint)`; a footprint outside 1..=`MAX_FOOTPRINT` is an error naming the flag.
+pub(super) fn at_footprint(config: &RenderConfig, footprint: u32) -> Result<(RenderConfig, (usize, usize, usize))> {
+    if !(1..=MAX_FOOTPRINT).contains(&footprint) {
+        bail!("--footprint {footprint}: must be 1..={MAX_FOOTPRINT}");
+    }
+    let mut big = config.clone();
+    big.width *= footprint;
+    big.height *= footprint;
+    Ok((big, (config.width as usize, config.height as usize, footprint as usize)))
 }
 
 /// What a digital view's bake depends on beyond the scene (`bake::keys`), for `big` (the

@@ -6,8 +6,7 @@
 //! `digital_view` renders under that sky alone (the render harness holds it to that), and its
 //! bakes are kept in and taken from the cache as `digital_view` keeps them.
 
-use super::digital_view::{assemble, note_bounce_times, view_settings, ViewTimes};
-use super::options::MAX_FOOTPRINT;
+use super::digital_view::{assemble, at_footprint, note_bounce_times, view_settings, ViewTimes};
 use crate::bake::{SunParts, ViewBake};
 use crate::renderer::{BounceConfig, BounceRenderer, FrameParams, RenderConfig, Renderer};
 use crate::timings::{ms_since, timed};
@@ -47,13 +46,7 @@ pub fn candidate_views(
     models: &[SkyModel],
     each: &mut dyn FnMut(usize, Capture, Vec<TermImage>) -> Result<()>,
 ) -> Result<()> {
-    if !(1..=MAX_FOOTPRINT).contains(&footprint) {
-        bail!("--footprint {footprint}: must be 1..={MAX_FOOTPRINT}");
-    }
-    let (w, h, f) = (config.width as usize, config.height as usize, footprint as usize);
-    let mut big = config.clone();
-    big.width *= footprint;
-    big.height *= footprint;
+    let (big, (w, h, f)) = at_footprint(config, footprint)?;
     let settings = view_settings(&big, footprint, lights, bounce);
     let cache = config.bakes.as_ref();
     let keys: Vec<_> = models

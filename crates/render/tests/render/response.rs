@@ -6,12 +6,7 @@ use sunsky_render::photo::{BounceSettings, Bounces, Footprint, PhotoRequest, Res
 use sunsky_testkit::*;
 
 fn srgb_encode(x: f64) -> f64 {
-    let x = x.clamp(0.0, 1.0);
-    if x <= 0.0031308 {
-        12.92 * x
-    } else {
-        1.055 * x.powf(1.0 / 2.4) - 0.055
-    }
+    sunsky_model::colour::srgb_encode_unit(x as f32) as f64
 }
 
 /// Narkowicz's fit of the ACES filmic curve, then the sRGB encoding.
