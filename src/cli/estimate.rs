@@ -165,8 +165,6 @@ fn photo_estimate(
     request.config_for(&photo).map_err(|e| {
         anyhow::anyhow!("{} (the photo {} is {}x{})", e.for_flag(), photo_path.display(), photo.width, photo.height)
     })?;
-    sunsky_render::photo::check_response(request.response, &photo)
-        .map_err(|e| anyhow::anyhow!("{e:#} ({})", photo_path.display()))?;
     let core = match &session.core {
         Some(c) => c.clone(),
         None => session.core.insert(start_device(&a.device)?).clone(),

@@ -221,7 +221,7 @@ fn flags_are_named_as_typed() {
     let mut args = vec!["estimate", "scenes/wall_holes.toml", "--photo", s(&photo), "--response", "auto"];
     args.extend(NO_DEVICE);
     let (code, _, err) = run(&args);
-    assert!(code == 1 && err.contains("--response auto") && err.contains("linear (exr)"), "{err}");
+    assert!(code == 1 && err.contains("--response: auto") && err.contains("linear (exr)"), "{err}");
     assert!(!err.contains("no-such-device"), "before the device: {err}");
     let (code, _, err) = run(&["estimate", "scenes/wall_holes.toml", "--photo", s(&photo), "--response", "gamma"]);
     assert!(code == 2 && err.contains("--response") && err.contains("srgb") && err.contains("auto"), "{err}");

@@ -32,7 +32,9 @@ pub enum CacheError {
 }
 
 /// The key's material, hashed field by field (each labelled and length-prefixed, so two
-/// different sequences of fields never hash alike).
+/// different sequences of fields never hash alike). Cloned, a common prefix is hashed once
+/// for several keys.
+#[derive(Clone)]
 pub struct KeyHasher {
     hasher: blake3::Hasher,
     /// What went into the key, readable (kept in the entry's header, for people).

@@ -28,7 +28,7 @@ impl SettingError {
             "sun_direction" => "--sun-dir".to_string(),
             "cycle_frames" | "lights" | "ref_lights" | "c_ref_lights" | "width" | "height" | "shadow_res"
             | "ref_shadow_res" | "slots" | "la" | "ld" | "at" | "radius" | "albedo" | "bounces"
-            | "bounce_directions" | "bounce_res" | "footprint" | "photo" => {
+            | "bounce_directions" | "bounce_res" | "footprint" | "photo" | "response" => {
                 format!("--{}", self.field.replace('_', "-"))
             }
             f => f.to_string(),

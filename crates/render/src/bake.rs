@@ -327,6 +327,12 @@ pub struct BakeKeys {
 
 /// Everything the views' bits depend on (module docs).
 pub fn keys(core: &VulkanCore, scene: &Scene, v: &ViewSettings) -> BakeKeys {
+    keys_for_skies(core, scene, v, &[scene.sky]).pop().expect("one sky, one key")
+}
+
+/// `keys` of `scene` under each of `skies` (`--sky auto`'s candidates): the twin, the device
+/// and the settings, which all share, hashed once.
+pub fn keys_for_skies(core: &VulkanCore, scene: &Scene, v: &ViewSettings, skies: &[SkyModel]) -> Vec<BakeKeys> {
     let mut k = KeyHasher::new();
     k.str("entry", "digital view");
     k.str("sunsky", env!("CARGO_PKG_VERSION"));
@@ -359,13 +365,6 @@ pub fn keys(core: &VulkanCore, scene: &Scene, v: &ViewSettings) -> BakeKeys {
         k.u32(label, x);
     }
     k.f32s("shadow_bias", &[v.shadow_bias]);
-    k.str("sky", &format!("{:?}", scene.sky));
-    let shaped = scene.sky != SkyModel::Uniform;
-    let sun = scene.sun_direction.normalize().to_array();
-    if shaped {
-        // The shape follows the sun: c and b_sky are the sun's too.
-        k.f32s("sky_sun", &sun);
-    }
     match v.bounce {
         Some((directions, res, bounces)) => {
             k.u32("bounce_directions", directions);
@@ -374,18 +373,31 @@ pub fn keys(core: &VulkanCore, scene: &Scene, v: &ViewSettings) -> BakeKeys {
         }
         None => k.str("bounce", "none"),
     }
-    let view = k.finish();
-    let mut s = KeyHasher::new();
-    s.str("entry", "sun parts");
-    s.str("view", &view.0);
-    s.f32s("sun", &sun);
-    BakeKeys {
-        sun: s.finish(),
-        view,
-        samples: (v.width * v.height) as usize,
-        orders: v.bounce.map_or(0, |b| b.2 as usize),
-        shaped,
-    }
+    let sun = scene.sun_direction.normalize().to_array();
+    skies
+        .iter()
+        .map(|sky| {
+            let mut k = k.clone();
+            k.str("sky", &format!("{sky:?}"));
+            let shaped = *sky != SkyModel::Uniform;
+            if shaped {
+                // The shape follows the sun: c and b_sky are the sun's too.
+                k.f32s("sky_sun", &sun);
+            }
+            let view = k.finish();
+            let mut s = KeyHasher::new();
+            s.str("entry", "sun parts");
+            s.str("view", &view.0);
+            s.f32s("sun", &sun);
+            BakeKeys {
+                sun: s.finish(),
+                view,
+                samples: (v.width * v.height) as usize,
+                orders: v.bounce.map_or(0, |b| b.2 as usize),
+                shaped,
+            }
+        })
+        .collect()
 }
 
 impl BakeCache {

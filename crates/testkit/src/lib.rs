@@ -48,6 +48,17 @@ pub fn render(renderer: &mut Renderer, p: &FrameParams) -> (Capture, FrameStats)
     (renderer.read_capture(p), stats)
 }
 
+/// The digital view's surface points of `scene` at `w` x `h` (16 lights, 256-texel maps):
+/// (position, normal) per pixel, the points a bounce bake gathers at.
+pub fn view_points(core: &Arc<VulkanCore>, scene: &Scene, w: u32, h: u32) -> Vec<([f32; 3], [f32; 3])> {
+    let mut r = Renderer::new(core.clone(), scene.clone(), config(w, h, 256, 256)).expect("renderer");
+    let mut p = FrameParams::from_scene(scene, 16);
+    p.lights = 16;
+    p.camera_view = false;
+    let (c, _) = render(&mut r, &p);
+    r.read_positions().into_iter().zip(c.normal.iter().copied()).collect()
+}
+
 /// Renders `scene` once at the given fidelities; returns the capture and counters.
 pub fn render_scene(
     core: &Arc<VulkanCore>,

@@ -6,7 +6,7 @@
 
 use super::options::MAX_FOOTPRINT;
 use crate::bake::{SunParts, ViewBake, ViewSettings};
-use crate::renderer::{BounceConfig, BounceRenderer, FrameParams, RenderConfig, Renderer};
+use crate::renderer::{BounceConfig, BounceRenderer, FrameParams, RenderConfig, Renderer, SkyOrders};
 use crate::timings::{ms_since, scoped, timed};
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
@@ -311,11 +311,8 @@ fn render_view(
     // rest (`model::channel_sky`).
     let channel_sky: Option<Vec<[f32; 3]>> = if shaped {
         let [red, blue] = r.read_sky_red_blue().context("a shaped sky's renderer has red's and blue's targets")?;
-        let mut terms = vec![[0.0f32; 3]; c.sky_visibility.len()];
-        for (j, (c_j, t)) in c.sky_visibility.iter_mut().zip(terms.iter_mut()).enumerate() {
-            let (clamped, ct) = model::channel_sky([red[j], *c_j, blue[j]]);
-            (*c_j, *t) = (clamped, ct.sky);
-        }
+        let (green, terms) = channel_columns(&c.sky_visibility, &red, &blue);
+        c.sky_visibility = green;
         Some(terms)
     } else {
         None
@@ -383,17 +380,45 @@ fn bounce_orders(
     points: &[([f32; 3], [f32; 3])],
     times: &mut ViewTimes,
 ) -> Result<Vec<TermImage>> {
+    Ok(bounce_orders_skies(core, scene, big, cfg, points, &[], times)?
+        .orders
+        .iter()
+        .map(|l| TermImage::of(l))
+        .collect())
+}
+
+/// `bounce_orders` under the scene's sky and `extra` skies at once, in one bake
+/// (`BounceRenderer::with_skies`), timed.
+pub(super) fn bounce_orders_skies(
+    core: &Arc<VulkanCore>,
+    scene: &Scene,
+    big: &RenderConfig,
+    cfg: BounceConfig,
+    points: &[([f32; 3], [f32; 3])],
+    extra: &[SkyModel],
+    times: &mut ViewTimes,
+) -> Result<SkyOrders> {
     let t1 = std::time::Instant::now();
-    let mut b = BounceRenderer::new_in(core.clone(), scene.clone(), cfg, points.len(), None, big.transients.as_ref())?;
+    let mut b =
+        BounceRenderer::with_skies(core.clone(), scene.clone(), cfg, points.len(), big.transients.as_ref(), extra)?;
     times.bounce_setup_ms = ms_since(t1);
-    let orders = if big.gather_each_order {
-        b.gather_orders_each(scene.sun_direction, points)?
-    } else {
-        b.gather_orders(scene.sun_direction, points)?
-    };
-    let orders: Vec<TermImage> = orders.iter().map(|l| TermImage::of(l)).collect();
+    let orders = b.gather_orders_skies(scene.sun_direction, points, big.gather_each_order)?;
     note_bounce_times(big, &b, times);
     Ok(orders)
+}
+
+/// A shaped sky's frame as the model takes it (`model::channel_sky`): c under green's shape
+/// within [0, 1], and each channel's sky column beyond it.
+pub(super) fn channel_columns(green: &[f32], red: &[f32], blue: &[f32]) -> (Vec<f32>, Vec<[f32; 3]>) {
+    green
+        .iter()
+        .zip(red)
+        .zip(blue)
+        .map(|((&g, &r), &b)| {
+            let (clamped, ct) = model::channel_sky([r, g, b]);
+            (clamped, ct.sky)
+        })
+        .unzip()
 }
 
 /// `b`'s last bake's times into `times` and `big`'s clock (`bounce.*`; the set-up's already in `times`).

@@ -40,6 +40,6 @@ pub use options::{
 };
 pub use probe::engine_probe;
 pub use request::{PhotoEstimate, PhotoObject, PhotoRequest};
-pub use response::{check as check_response, ResponseArg, ResponseReport};
+pub use response::{ResponseArg, ResponseReport};
 pub use result::{light_of, PhotoInfo, PhotoInsertResult, PhotoMetrics, TruthScore, OUTPUT_FILES};
 pub use twin::{PhotoTwin, TwinBounce};

@@ -119,6 +119,7 @@ impl PhotoRequest {
         config.width = photo.width;
         config.height = photo.height;
         config.transients = None;
+        super::response::check(self.response, photo)?;
         config.check().map_err(|e| match e.field {
             // A photo sets the view's size: no --width / --height names it.
             "width" | "height" => SettingError::new("photo", format!("{}: downscale the photo", e.message)),
@@ -260,8 +261,6 @@ impl PhotoRequest {
     ) -> Result<PhotoEstimate> {
         // Each error passes `pool_advice` (one place for every `?` below).
         let mut run = || -> Result<PhotoEstimate> {
-            // Before anything renders: a linear photo has no codes for a response.
-            super::response::check(self.response, photo)?;
             let config = self.config_checked(core, photo)?;
             let footprint = self.footprint.resolve(photo.width, photo.height);
             let mut scene = scene.clone();

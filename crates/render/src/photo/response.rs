@@ -7,6 +7,7 @@
 use anyhow::{anyhow, Result};
 use serde::Serialize;
 use sunsky_io::photo::Photo;
+use sunsky_io::settings::SettingError;
 use sunsky_model::estimator::{response_samples, EstimateInput, EstimateOptions};
 use sunsky_model::model::TermImage;
 use sunsky_model::response::{fit_response, InverseResponse, BASIS};
@@ -47,13 +48,14 @@ pub struct ResponseReport {
     pub srgb_ld: [Option<f64>; 3],
 }
 
-/// Whether `arg` can be applied to `photo` (an error naming the flag where not).
-pub fn check(arg: ResponseArg, photo: &Photo) -> Result<()> {
+/// Whether `arg` can be applied to `photo` (`PhotoRequest::config_for`, before any device).
+pub(super) fn check(arg: ResponseArg, photo: &Photo) -> Result<(), SettingError> {
     if arg == ResponseArg::Auto && photo.codes.is_none() {
-        anyhow::bail!(
-            "--response auto: the photo is linear ({}); a response is fitted to an 8-bit photo's codes (PNG, JPEG)",
+        let why = format!(
+            "auto fits the camera's response to an 8-bit photo's codes (PNG, JPEG); this photo is linear ({})",
             photo.kind
         );
+        return Err(SettingError::new("response", why));
     }
     Ok(())
 }
@@ -69,12 +71,8 @@ pub fn calibrated_radiance(
     srgb: &sunsky_model::estimator::Estimate,
     opts: &EstimateOptions,
 ) -> Result<(Vec<[f32; 3]>, ResponseReport)> {
-    let codes = photo.codes.as_ref().ok_or_else(|| {
-        anyhow!(
-            "--response auto: the photo is linear ({}); a response is fitted to an 8-bit photo's codes (PNG, JPEG)",
-            photo.kind
-        )
-    })?;
+    check(ResponseArg::Auto, photo).map_err(|e| anyhow!("{}", e.for_flag()))?;
+    let codes = photo.codes.as_ref().expect("checked: an 8-bit photo's codes");
     let with = match bounces.checked_sub(1).and_then(|k| orders.get(k)) {
         Some(o) => EstimateInput { terms: Some(o.slices()), ..*input },
         None => *input,

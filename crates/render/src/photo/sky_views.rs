@@ -6,11 +6,11 @@
 //! `digital_view` renders under that sky alone (the render harness holds it to that), and its
 //! bakes are kept in and taken from the cache as `digital_view` keeps them.
 
-use super::digital_view::{assemble, at_footprint, note_bounce_times, view_settings, ViewTimes};
+use super::digital_view::{assemble, at_footprint, bounce_orders_skies, channel_columns, view_settings, ViewTimes};
 use crate::bake::{SunParts, ViewBake};
-use crate::renderer::{BounceConfig, BounceRenderer, FrameParams, RenderConfig, Renderer};
+use crate::renderer::{BounceConfig, FrameParams, RenderConfig, Renderer};
 use crate::timings::{ms_since, timed};
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use std::sync::Arc;
 use sunsky_gpu::passes::bounce::MAX_EXTRA_SKIES;
 use sunsky_gpu::passes::sky_candidates::{CANDIDATE_LIGHTS, CANDIDATE_WEIGHTS_BYTES};
@@ -49,10 +49,10 @@ pub fn candidate_views(
     let (big, (w, h, f)) = at_footprint(config, footprint)?;
     let settings = view_settings(&big, footprint, lights, bounce);
     let cache = config.bakes.as_ref();
-    let keys: Vec<_> = models
-        .iter()
-        .map(|m| cache.map(|_| crate::bake::keys(core, &Scene { sky: *m, ..scene.clone() }, &settings)))
-        .collect();
+    let keys: Vec<Option<_>> = match cache {
+        Some(_) => crate::bake::keys_for_skies(core, scene, &settings, models).into_iter().map(Some).collect(),
+        None => models.iter().map(|_| None).collect(),
+    };
     // As `digital_view` looks up: the view's entry, then (where it hit) the sun's.
     let mut parts: Vec<Option<(ViewBake, SunParts)>> = keys
         .iter()
@@ -116,14 +116,8 @@ impl Shared {
         let (sky_visibility, channel_sky) = if self.models[i] == SkyModel::Uniform {
             (lanes[0].clone(), None)
         } else {
-            // As `digital_view` takes a shaped sky's frame: c is green's within [0, 1], each
-            // channel's column carries the rest (`model::channel_sky`).
-            let (green, red, blue) = (&lanes[0], &lanes[1], &lanes[2]);
-            let (mut c, mut terms) = (vec![0.0f32; green.len()], vec![[0.0f32; 3]; green.len()]);
-            for j in 0..green.len() {
-                let (clamped, ct) = model::channel_sky([red[j], green[j], blue[j]]);
-                (c[j], terms[j]) = (clamped, ct.sky);
-            }
+            // As `digital_view` takes a shaped sky's frame (lanes: green's, red's, blue's).
+            let (c, terms) = channel_columns(&lanes[0], &lanes[1], &lanes[2]);
             (c, Some(terms))
         };
         let view = ViewBake {
@@ -150,9 +144,6 @@ fn render_shared(
     bounce: Option<BounceConfig>,
     models: &[SkyModel],
 ) -> Result<Shared> {
-    if !can_share(core, models, lights) {
-        bail!("{} sky candidates at {lights} lights cannot share one frame on this device", models.len());
-    }
     let clock = big.timings.as_ref();
     let config = RenderConfig { three_channel_sky: false, sky_candidates: models.to_vec(), ..big.clone() };
     let mut r = timed(clock, "setup", || Renderer::new(core.clone(), scene.clone(), config))?;
@@ -172,19 +163,9 @@ fn render_shared(
     // b_sky of each order per candidate, and b_sun of each order (the same under every sky).
     let (skies, sun): (Vec<OrderColumns>, OrderColumns) = match bounce {
         Some(cfg) => {
-            let t1 = std::time::Instant::now();
+            // The first candidate as the scene's sky, the others carried beside it.
             let first = Scene { sky: models[0], ..scene.clone() };
-            let mut b = BounceRenderer::with_skies(
-                core.clone(),
-                first,
-                cfg,
-                points.len(),
-                big.transients.as_ref(),
-                &models[1..],
-            )?;
-            let mut times = ViewTimes { bounce_setup_ms: ms_since(t1), ..Default::default() };
-            let got = b.gather_orders_skies(scene.sun_direction, &points, big.gather_each_order)?;
-            note_bounce_times(big, &b, &mut times);
+            let got = bounce_orders_skies(core, &first, big, cfg, &points, &models[1..], &mut ViewTimes::default())?;
             let of =
                 |o: &Vec<model::ColumnTerms>, sky: bool| o.iter().map(|t| if sky { t.sky } else { t.sun }).collect();
             let mut skies = vec![got.orders.iter().map(|o| of(o, true)).collect()];

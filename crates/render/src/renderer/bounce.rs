@@ -53,6 +53,7 @@ use sunsky_model::model::ColumnTerms;
 mod skies;
 mod steps;
 
+pub use skies::SkyOrders;
 pub use steps::{BounceConfig, BounceStep, FUSED_ORDERS};
 
 #[derive(Clone, Copy)]

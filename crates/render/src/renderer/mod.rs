@@ -29,7 +29,7 @@ mod realtime;
 pub mod sky_candidates;
 mod views;
 
-pub use bounce::{BounceConfig, BounceRenderer, BounceStep};
+pub use bounce::{BounceConfig, BounceRenderer, BounceStep, SkyOrders};
 pub use capture_slots::{CaptureMemory, CapturePath, CapturePathChoice, CaptureSettings};
 pub use context::RenderContext;
 pub use insertion::{InsertCapture, InsertObject, InsertRenderer, InsertStats, INSERT_CACHE_RES};

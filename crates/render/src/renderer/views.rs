@@ -454,27 +454,26 @@ impl Views {
         push.weight = [sky_weight(n), 0.0, 0.0, 0.0];
         let pool = &ctx.pool;
         let colour = Use::ColourAttachment;
-        if let Some(sc) = self.candidates.as_ref().filter(|_| target.candidates) {
-            let lanes = sc.targets();
-            let writes = lanes.map(|l| (ctx.image(l.id()), colour));
-            sync.pass(&ctx.core, cb, sc.pass().reads(), &writes);
-            sc.pass().record_batch(cb, lanes.map(|l| pool.target(l)), b == 0, &push);
-        } else {
-            match target.red_blue {
-                Some(rb) => {
-                    let writes = [
-                        (ctx.image(target.c.id()), colour),
-                        (ctx.image(rb.red.id()), colour),
-                        (ctx.image(rb.blue.id()), colour),
-                    ];
-                    sync.pass(&ctx.core, cb, self.fullscreen.reads(slot), &writes);
-                    let targets = [pool.target(target.c), pool.target(rb.red), pool.target(rb.blue)];
-                    self.fullscreen.record_sky_batch_rgb(cb, slot, targets, b == 0, &push);
-                }
-                None => {
-                    sync.pass(&ctx.core, cb, self.fullscreen.reads(slot), &[(ctx.image(target.c.id()), colour)]);
-                    self.fullscreen.record_sky_batch(cb, slot, pool.target(target.c), b == 0, &push)
-                }
+        match (self.candidates.as_ref().filter(|_| target.candidates), target.red_blue) {
+            (Some(sc), _) => {
+                let lanes = sc.targets();
+                let writes = lanes.map(|l| (ctx.image(l.id()), colour));
+                sync.pass(&ctx.core, cb, sc.pass().reads(), &writes);
+                sc.pass().record_batch(cb, lanes.map(|l| pool.target(l)), b == 0, &push);
+            }
+            (None, Some(rb)) => {
+                let writes = [
+                    (ctx.image(target.c.id()), colour),
+                    (ctx.image(rb.red.id()), colour),
+                    (ctx.image(rb.blue.id()), colour),
+                ];
+                sync.pass(&ctx.core, cb, self.fullscreen.reads(slot), &writes);
+                let targets = [pool.target(target.c), pool.target(rb.red), pool.target(rb.blue)];
+                self.fullscreen.record_sky_batch_rgb(cb, slot, targets, b == 0, &push);
+            }
+            (None, None) => {
+                sync.pass(&ctx.core, cb, self.fullscreen.reads(slot), &[(ctx.image(target.c.id()), colour)]);
+                self.fullscreen.record_sky_batch(cb, slot, pool.target(target.c), b == 0, &push)
             }
         }
         drop(sync);

@@ -3,7 +3,7 @@
 //! corrupt entry is found, rebuilt and never used; the fused gather is the order-by-order one.
 
 use sunsky_render::photo::{BakeCache, BounceSettings, Bounces, Footprint, PhotoEstimate, PhotoRequest};
-use sunsky_render::renderer::{BounceConfig, BounceRenderer, FrameParams, Renderer};
+use sunsky_render::renderer::{BounceConfig, BounceRenderer};
 use sunsky_testkit::*;
 
 /// Small settings that still take every path: a footprint, bounces auto (orders 1..3), the
@@ -232,13 +232,7 @@ fn a_corrupt_entry_is_detected_rebuilt_and_never_used() {
 fn every_order_gathered_at_once_is_the_order_by_order_gather_bit_for_bit() {
     let core = core();
     let scene = shipped("bricks");
-    let mut r = Renderer::new(core.clone(), scene.clone(), config(48, 36, 256, 256)).unwrap();
-    let mut p = FrameParams::from_scene(&scene, 16);
-    p.lights = 16;
-    p.camera_view = false;
-    let (c, _) = render(&mut r, &p);
-    let points: Vec<([f32; 3], [f32; 3])> = r.read_positions().into_iter().zip(c.normal.iter().copied()).collect();
-    drop(r);
+    let points = view_points(&core, &scene, 48, 36);
     for bounces in [2, 3] {
         let cfg = BounceConfig { directions: 16, res: 32, bounces };
         let mut b = BounceRenderer::new(core.clone(), scene.clone(), cfg, points.len(), None).unwrap();

@@ -73,6 +73,6 @@ fn a_tone_mapped_photo_is_estimated_through_its_fitted_response() {
     let Err(err) = request(ResponseArg::Auto).estimate(&core, &scene, &linear, &mut |_| {}) else {
         panic!("--response auto on a linear photo must fail")
     };
-    assert!(format!("{err:#}").contains("--response auto"), "{err:#}");
+    assert!(format!("{err:#}").contains("--response: auto") && format!("{err:#}").contains("linear (exr)"), "{err:#}");
     assert_clean(&core);
 }

@@ -14,13 +14,7 @@ fn bits3(v: &[[f32; 3]]) -> Vec<u32> {
 fn a_bake_carrying_extra_skies_gives_each_sky_the_bits_of_its_own_bake() {
     let core = core();
     let scene = shipped("bricks");
-    let mut r = Renderer::new(core.clone(), scene.clone(), config(40, 30, 256, 256)).unwrap();
-    let mut p = FrameParams::from_scene(&scene, 16);
-    p.lights = 16;
-    p.camera_view = false;
-    let (c, _) = render(&mut r, &p);
-    let points: Vec<([f32; 3], [f32; 3])> = r.read_positions().into_iter().zip(c.normal.iter().copied()).collect();
-    drop(r);
+    let points = view_points(&core, &scene, 40, 30);
     let extra: Vec<SkyModel> = [2.0, 4.5, 9.0].map(|t| SkyModel::HosekWilkie { turbidity: t }).to_vec();
     // Fused gathers (K = 2, 3), order by order (K = 1, and `each`).
     for (bounces, each) in [(1, false), (2, false), (3, false), (2, true)] {
