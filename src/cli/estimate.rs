@@ -30,12 +30,17 @@ pub struct EstimateArgs {
     pub sky: super::insert::SkyArgs,
     #[command(flatten)]
     pub cache: super::insert::CacheArgs,
-    /// Photo mode: how an 8-bit photo's codes become radiance: `srgb` reads them through the
-    /// sRGB curve; `auto` fits the camera's inverse response (a tone curve: one monotone curve
-    /// for all channels) to the photo together with the light, the light then in the curve's
-    /// units (g(1) = 1). The curve is in the JSON's `response`.
-    #[arg(long, value_name = "srgb|auto", default_value = "srgb", requires = "photo")]
-    pub response: sunsky_render::photo::ResponseArg,
+    #[command(flatten)]
+    pub calibration: super::insert::CalibrationArgs,
+    /// Photo mode: draw the curve the photo was read through (any --response but srgb) into
+    /// FILE.png and FILE.svg; with many photos, FILE-<photo's name>. The curve is also in the
+    /// JSON's `response`.
+    #[arg(long, value_name = "FILE", requires = "photo")]
+    pub response_plot: Option<PathBuf>,
+    /// Photo mode, with --material-gains: write the calibrated twin (sunsky-twin/1, as `sunsky
+    /// twin` writes it: the scene with its material colours times the gains) into DIR.
+    #[arg(long, value_name = "DIR", requires = "material_gains")]
+    pub write_twin: Option<PathBuf>,
     /// Photo mode: shadow-map resolution of the digital view.
     #[arg(long, value_name = "R", default_value_t = 1024, allow_hyphen_values = true)]
     pub shadow_res: u32,
@@ -106,7 +111,8 @@ fn photo_request(
         estimate: opts.clone(),
         // Photo mode's session gives it (`PhotoSession`).
         cache: None,
-        response: a.response,
+        response: a.calibration.response.clone(),
+        material_gains: a.calibration.material_gains,
     }
 }
 
@@ -149,6 +155,7 @@ fn photo_estimate(
     a: &EstimateArgs,
     photo_path: &Path,
     opts: &sunsky_model::estimator::EstimateOptions,
+    many: bool,
     session: &mut PhotoSession,
 ) -> Result<(std::sync::Arc<VulkanCore>, sunsky_render::photo::PhotoEstimate)> {
     let scene = match session.scene.take() {
@@ -173,6 +180,36 @@ fn photo_estimate(
     let found = request.estimate(&core, scene, &photo, &mut photo_step(&bar));
     bar.finish_and_clear();
     let found = found?;
+    if let (Some(dir), Some(m)) = (&a.write_twin, &found.materials) {
+        let twin = sunsky_render::photo::calibrated_scene(&found.scene, &m.fit);
+        let dir = match (many, photo_path.file_stem()) {
+            (true, Some(name)) => dir.join(name),
+            _ => dir.clone(),
+        };
+        sunsky_io::twin_export::write_twin(&twin, None, None, &dir)
+            .with_context(|| format!("--write-twin {}", dir.display()))?;
+        if !(a.json || a.quiet) {
+            eprintln!("the calibrated twin: {}", dir.display());
+        }
+    }
+    if let (Some(stem), Some(report)) = (&a.response_plot, &found.response) {
+        let stem = match (many, photo_path.file_stem()) {
+            (true, Some(name)) => {
+                let mut s = stem.as_os_str().to_owned();
+                s.push("-");
+                s.push(name);
+                PathBuf::from(s)
+            }
+            _ => stem.clone(),
+        };
+        let files = super::insert::plot_response(&stem, report)?;
+        if !(a.json || a.quiet) {
+            eprintln!(
+                "the response curve: {}",
+                files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")
+            );
+        }
+    }
     Ok((core, found))
 }
 
@@ -319,7 +356,7 @@ fn estimate_one(
     let context = || format!("estimating from {}", a.dir.display());
     let (loaded, photo_mode, fit, folder_search) = match photo {
         Some(photo) => {
-            let (core, found) = photo_estimate(a, photo, &opts, session).with_context(context)?;
+            let (core, found) = photo_estimate(a, photo, &opts, many, session).with_context(context)?;
             let fit = sunsky_render::photo::BounceFit {
                 estimate: found.estimate.clone(),
                 bounces: found.bounces,
@@ -430,6 +467,8 @@ fn estimate_one(
             "cache": photo_mode.as_ref().map(|(_, m)| &m.cache),
             // Photo mode with --response auto: the fitted curve and the light through sRGB.
             "response": photo_mode.as_ref().and_then(|(_, m)| m.response.as_ref()),
+            // Photo mode with --material-gains: each material's gains and the light before.
+            "materials": photo_mode.as_ref().and_then(|(_, m)| m.materials.as_ref()),
             // The estimate as AR engines take light (terms not estimated as 0): see engine_light.
             "engine": engine,
             // What the engine light's SH holds: the open sky, or a probe at the [object] spot.

@@ -34,6 +34,39 @@ impl BounceArgs {
     }
 }
 
+/// Photo mode's calibrations of an imperfect photo or twin (`insert`, `estimate`;
+/// docs/response.md, docs/imperfect-twins.md).
+#[derive(Args, Debug)]
+pub struct CalibrationArgs {
+    /// Photo mode: how an 8-bit photo's codes become radiance. `srgb`: the sRGB curve; `linear`:
+    /// the codes are radiance; `auto`: the camera's inverse response (a tone curve, one monotone
+    /// curve for all channels) fitted to the photo with the light, the light then in the curve's
+    /// units (g(1) = 1); FILE: a curve fitted before (the JSON of `estimate --response auto
+    /// --json`, or its `response`), for more photos of one camera. A composite goes back into
+    /// the photo's tone through the curve; composite.exr stays linear.
+    #[arg(long, value_name = "srgb|linear|auto|FILE", default_value = "srgb", requires = "photo")]
+    pub response: sunsky_render::photo::ResponseArg,
+    /// Photo mode: fit a colour gain per material and channel with the light (a twin's colours
+    /// are somewhat off: photogrammetry's albedo, a colour picked by hand). Gains are held
+    /// toward 1 (prior width 0.1), the pixel-weighted mean gain is 1 per channel (the light
+    /// carries that common scale: a colour cast every material shares is, to a photo, the
+    /// light's colour), and a material the photo does not determine keeps 1. In the JSON's
+    /// `materials`, each with its standard error.
+    #[arg(long, requires = "photo")]
+    pub material_gains: bool,
+}
+
+/// Draws the curve of a `--response` report into `stem`.png and .svg (`response_chart`).
+pub(super) fn plot_response(stem: &Path, report: &sunsky_render::photo::ResponseReport) -> Result<Vec<PathBuf>> {
+    let g = sunsky_model::response::InverseResponse::from_coefs(&report.basis, &report.coefs)
+        .map_err(|e| anyhow::anyhow!("the response's curve: {e}"))?;
+    let title = match &report.file {
+        Some(f) => format!("camera response (from {f})"),
+        None => format!("camera response ({})", report.mode),
+    };
+    Ok(sunsky_jobs::eval::charts::response_chart(stem, &title, &g.table(128))?.to_vec())
+}
+
 /// Photo mode's sky flag (`insert`, `estimate`; docs/sun.md).
 #[derive(Args, Debug)]
 pub struct SkyArgs {
@@ -140,6 +173,8 @@ pub struct InsertArgs {
     pub sky: SkyArgs,
     #[command(flatten)]
     pub cache: CacheArgs,
+    #[command(flatten)]
+    pub calibration: CalibrationArgs,
     /// No progress on the terminal.
     #[arg(long)]
     pub quiet: bool,
@@ -205,9 +240,15 @@ pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
     if let sunsky_render::insert::ObjectKind::Obj(p) = &object {
         inputs.push(("--object", p.as_path()));
     }
-    let outputs: &[&str] =
-        if a.photo.is_some() { &sunsky_render::photo::OUTPUT_FILES } else { &sunsky_render::insert::OUTPUT_FILES };
-    sunsky_io::output::check_outputs("--out", &a.out, outputs, &inputs)?;
+    let mut outputs: Vec<&str> = if a.photo.is_some() {
+        sunsky_render::photo::OUTPUT_FILES.to_vec()
+    } else {
+        sunsky_render::insert::OUTPUT_FILES.to_vec()
+    };
+    if a.photo.is_some() && a.calibration.response != sunsky_render::photo::ResponseArg::Srgb {
+        outputs.extend(["response.png", "response.svg"]);
+    }
+    sunsky_io::output::check_outputs("--out", &a.out, &outputs, &inputs)?;
     let settings = InsertSettings {
         config: RenderConfig {
             width: a.width.unwrap_or(640),
@@ -308,9 +349,8 @@ fn insert_photo(
         sun_search: a.sun_search,
         estimate: settings.estimate.clone(),
         cache: a.cache.dir().map(sunsky_render::photo::BakeCache::new),
-        // The insertion's composite is through the sRGB curve (issue 34: the fitted curve
-        // reaches `estimate` first).
-        response: Default::default(),
+        response: a.calibration.response.clone(),
+        material_gains: a.calibration.material_gains,
     };
     // Before the device starts: the photo's size and the footprint (naming --photo and
     // --footprint, not --width), then the insertion's own settings at that size.
@@ -334,7 +374,10 @@ fn insert_photo(
         .insert(&core, scene, &object, &photo, truth.as_ref(), &mut photo_step(&bar))
         .with_context(|| format!("inserting into {} (scene {})", photo_path.display(), scene_path.display()))?;
     bar.finish_and_clear();
-    let files = res.write(&a.out)?;
+    let mut files = res.write(&a.out)?;
+    if let Some(r) = &res.metrics.response {
+        files.extend(plot_response(&a.out.join("response"), r)?);
+    }
     let m = &res.metrics;
     if a.json {
         println!("{}", serde_json::to_string_pretty(m)?);

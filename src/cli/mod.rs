@@ -9,6 +9,7 @@ mod bench;
 mod common;
 mod estimate;
 mod eval;
+mod imperfect;
 mod insert;
 mod render;
 mod run;
@@ -21,6 +22,7 @@ pub use bake::BakeArgs;
 pub use bench::BenchArgs;
 pub use estimate::EstimateArgs;
 pub use eval::EvalArgs;
+pub use imperfect::ImperfectArgs;
 pub use insert::InsertArgs;
 pub use render::RenderArgs;
 pub use run::RunArgs;
@@ -59,6 +61,9 @@ pub enum Command {
     /// the twin at one size shares (the digital view's G-buffer, sky visibility, the sky's
     /// bounce light; the scene sun's parts), so the first photo costs what a warm one does.
     Bake(BakeArgs),
+    /// Photo mode on imperfect photos (issue 34): tone-mapped path-traced photos of the claim
+    /// scenes, estimated and composited without and with calibration; imperfect.md and .json.
+    Imperfect(ImperfectArgs),
     /// Regenerate the procedural scene assets (OBJ, MTL, PNG) into a folder.
     Assets {
         /// Output folder.
@@ -100,6 +105,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::Estimate(a) => estimate::estimate(a),
         Command::Insert(a) => insert::insert(a),
         Command::Bake(a) => done(bake::bake(a)),
+        Command::Imperfect(a) => done(imperfect::imperfect(a)),
         Command::Assets { out } => {
             let files = sunsky_io::scene::procedural::write_assets(&out)
                 .with_context(|| format!("writing assets to {}", out.display()))?;

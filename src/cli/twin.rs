@@ -18,6 +18,10 @@ pub struct TwinArgs {
     /// Frames of that day cycle.
     #[arg(long, value_name = "F", default_value_t = 400)]
     pub day_frames: u32,
+    /// Each material's colour off by up to this fraction per channel (a fixed pseudo-random
+    /// draw, `sunsky_jobs::imperfect::colour_errors`): the world an imperfect twin stands for.
+    #[arg(long, value_name = "FRACTION", allow_hyphen_values = true)]
+    pub colour_errors: Option<f64>,
 }
 
 pub(super) fn twin(a: TwinArgs) -> Result<()> {
@@ -33,6 +37,15 @@ pub(super) fn twin(a: TwinArgs) -> Result<()> {
             bail!("--day-frame {k}: the sun is below the horizon");
         }
         (scene.sun_direction, scene.light.la, scene.light.ld) = (l.sun_direction, l.light.la, l.light.ld);
+    }
+    if let Some(max) = a.colour_errors {
+        if !(max.is_finite() && (0.0..1.0).contains(&max)) {
+            bail!("--colour-errors {max}: must be a fraction in [0, 1)");
+        }
+        let errors = sunsky_jobs::imperfect::colour_errors(scene.materials.len(), max);
+        for (m, g) in scene.materials.iter_mut().zip(errors) {
+            (0..3).for_each(|k| m.colour[k] *= g[k] as f32);
+        }
     }
     let (kind, at, radius, albedo) = super::insert::object_choice(&scene, &a.object)?;
     let names = sunsky_io::twin_export::output_names(&scene);

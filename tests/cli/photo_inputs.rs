@@ -225,6 +225,25 @@ fn flags_are_named_as_typed() {
     assert!(!err.contains("no-such-device"), "before the device: {err}");
     let (code, _, err) = run(&["estimate", "scenes/wall_holes.toml", "--photo", s(&photo), "--response", "gamma"]);
     assert!(code == 2 && err.contains("--response") && err.contains("srgb") && err.contains("auto"), "{err}");
+    // A response file that is no curve: refused by clap (2), naming the file and what is wrong.
+    let bad = dir.path().join("bad-response.json");
+    for (text, needle) in [
+        ("not json", "not JSON"),
+        ("{\"La\": [1, 1, 1]}", "has no curve"),
+        ("{\"basis\": [\"Srgb\"], \"coefs\": [1.0]}", "basis"),
+        (&response_json(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.5]), "must be finite and >= 0"),
+        (&response_json(&[2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), "g(1) is 2"),
+    ] {
+        std::fs::write(&bad, text).unwrap();
+        let (code, _, err) = run(&["estimate", "scenes/wall_holes.toml", "--photo", s(&photo), "--response", s(&bad)]);
+        assert!(code == 2 && err.contains("bad-response.json") && err.contains(needle), "{text}: {err}");
+    }
+    // A good file on a linear photo: refused before the device, naming the flag.
+    std::fs::write(&bad, response_json(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])).unwrap();
+    let mut args = vec!["estimate", "scenes/wall_holes.toml", "--photo", s(&photo), "--response", s(&bad)];
+    args.extend(NO_DEVICE);
+    let (code, _, err) = run(&args);
+    assert!(code == 1 && err.contains("--response: file") && err.contains("linear (exr)"), "{err}");
     let huge = dir.path().join("huge.png");
     image::RgbImage::from_pixel(4000, 3000, image::Rgb([90, 100, 110])).save(&huge).unwrap();
     let mut args = vec!["estimate", "scenes/wall_holes.toml", "--photo", s(&huge)];
@@ -347,4 +366,10 @@ fn a_capture_s_own_bounce_light_is_said() {
     assert_eq!((j["bounces"].clone(), j["bounce_light"].as_str()), (serde_json::Value::Null, Some("capture")), "{j}");
     let (_, text, _) = run(&["estimate", s(dir.path())]);
     assert!(text.contains("bounce light: the capture's own"), "{text}");
+}
+
+/// A response file's JSON: sunsky's basis with these coefficients.
+fn response_json(coefs: &[f64]) -> String {
+    let basis = sunsky_model::response::InverseResponse::basis_names();
+    serde_json::json!({ "basis": basis, "coefs": coefs }).to_string()
 }

@@ -163,6 +163,7 @@ fn request(r: &SunskyPhotoRequest) -> Result<PhotoRequest, Fail> {
         cache: None,
         // An engine hands over linear radiance.
         response: Default::default(),
+        material_gains: false,
     })
 }
 

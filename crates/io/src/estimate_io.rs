@@ -255,6 +255,7 @@ fn read_capture_without_radiance(dir: &Path, srgb: bool) -> Result<Capture, Inpu
         sky_visibility: single("ambient")?,
         depth,
         terms: crate::capture::read_terms(dir, &meta)?,
+        material: vec![],
         meta,
     })
 }
@@ -291,6 +292,7 @@ fn load_thesis(dir: &Path, opt: &InputOptions) -> Result<LoadedInput, InputError
         sky_visibility: ambient_png.rgb.iter().map(|c| c[0]).collect(),
         depth,
         terms: None,
+        material: vec![],
         meta: CaptureMeta {
             format: FORMAT.into(),
             width: want.0,

@@ -48,6 +48,10 @@ pub struct Photo {
     /// An 8/16-bit source's codes in [0, 1] as stored (before any curve): what the camera's
     /// response is fitted to (`--response auto`). None for linear sources.
     pub codes: Option<Vec<[f32; 3]>>,
+    /// The inverse response `codes` were read through into `radiance` (`read_photo`: the sRGB
+    /// curve; `read_through`: the one given). None for linear sources. A composite goes back
+    /// through its forward curve, into the photo's own tone.
+    pub curve: Option<sunsky_model::response::InverseResponse>,
 }
 
 impl Photo {
@@ -65,6 +69,7 @@ impl Photo {
             exposure: 1.0,
             orientation: None,
             codes: None,
+            curve: None,
         }
     }
 
@@ -78,6 +83,62 @@ impl Photo {
             }
         }
     }
+}
+
+impl Photo {
+    /// An 8-bit photo handed over as its codes (in [0, 1], `value / 255`), read as a PNG is
+    /// (`read_photo`): through the sRGB curve, divided by `exposure`; a channel at 0 or 1 is
+    /// clipped.
+    pub fn from_codes(width: u32, height: u32, codes: Vec<[f32; 3]>, exposure: f32) -> Photo {
+        let radiance = codes.iter().map(|c| c.map(|v| srgb_decode(v) / exposure)).collect();
+        let clipped = codes.iter().map(|c| c.iter().any(|&v| v <= 0.0 || v >= 1.0)).collect();
+        Photo {
+            radiance,
+            clipped,
+            clip_level: Some(1.0 / exposure),
+            kind: "png",
+            exposure,
+            codes: Some(codes),
+            curve: Some(sunsky_model::response::InverseResponse::srgb()),
+            ..Photo::linear(width, height, Vec::new())
+        }
+    }
+
+    /// This 8/16-bit photo with its codes read through the inverse response `g` (divided by
+    /// the exposure) instead of the sRGB curve: `--response linear|FILE|auto`. The clipped
+    /// pixels and the clip level (`g(1) = 1` over the exposure) stay. None for a linear photo.
+    pub fn read_through(&self, g: &sunsky_model::response::InverseResponse) -> Option<Photo> {
+        let codes = self.codes.as_ref()?;
+        let e = self.exposure;
+        let radiance = codes.iter().map(|c| c.map(|v| g.eval(v as f64) as f32 / e)).collect();
+        Some(Photo { radiance, clip_level: Some(g.eval(1.0) as f32 / e), curve: Some(g.clone()), ..self.clone() })
+    }
+}
+
+/// A camera response file (`--response FILE`): sunsky's own JSON with the curve, that is an
+/// object with `basis` and `coefs` (`InverseResponse::from_coefs`), or one that holds it as
+/// `response` (what `estimate --response auto --json` prints; of many lines, the first).
+pub fn read_response(p: &Path) -> Result<sunsky_model::response::InverseResponse, InputError> {
+    let text = crate::output::read_input_text(p, crate::output::MAX_TEXT_BYTES)
+        .map_err(|e| ferr(p, format!("cannot read: {e}")))?;
+    let mut stream = serde_json::Deserializer::from_str(&text).into_iter::<serde_json::Value>();
+    let v = match stream.next() {
+        Some(Ok(v)) => v,
+        Some(Err(e)) => return Err(ferr(p, format!("not JSON: {e}"))),
+        None => return Err(ferr(p, "is empty: expected a JSON object with the curve's basis and coefs")),
+    };
+    let obj = if v.get("coefs").is_some() { &v } else { v.get("response").unwrap_or(&serde_json::Value::Null) };
+    if obj.is_null() {
+        return Err(ferr(
+            p,
+            "has no curve: expected an object with \"basis\" and \"coefs\" (or \"response\" holding them, as              estimate --response auto --json writes; with --response srgb there is none)",
+        ));
+    }
+    let basis: Vec<String> = serde_json::from_value(obj.get("basis").cloned().unwrap_or_default())
+        .map_err(|e| ferr(p, format!("\"basis\": expected a list of names: {e}")))?;
+    let coefs: Vec<f64> = serde_json::from_value(obj.get("coefs").cloned().unwrap_or_default())
+        .map_err(|e| ferr(p, format!("\"coefs\": expected a list of numbers: {e}")))?;
+    sunsky_model::response::InverseResponse::from_coefs(&basis, &coefs).map_err(|m| ferr(p, m))
 }
 
 /// The first pixel with a negative channel, and how many there are: radiance is >= 0, and a
@@ -159,6 +220,7 @@ pub fn read_photo(p: &Path, exposure: f32) -> Result<Photo, InputError> {
         exposure,
         orientation,
         codes: Some(codes),
+        curve: Some(sunsky_model::response::InverseResponse::srgb()),
         ..Photo::linear(w, h, Vec::new())
     })
 }

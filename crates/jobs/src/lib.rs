@@ -3,10 +3,12 @@
 //! - [`study`]: how many hemisphere lights a scene needs (speed against accuracy, auto pick, shards);
 //! - [`stability`]: degradation sweeps, breakdown points, confidence calibration;
 //! - [`bench`]: the real-time loop's budgets (capture on/off, N = 256 against N = 1, memory, waits);
+//! - [`imperfect`]: photo mode on tone-mapped path-traced photos of the claim scenes, without and with calibration;
 //! - [`photo_bench`]: photo mode's phases, cold and warm, against the earlier path.
 
 pub mod bench;
 pub mod eval;
+pub mod imperfect;
 pub mod photo_bench;
 pub mod stability;
 pub mod study;

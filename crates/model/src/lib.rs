@@ -12,6 +12,7 @@
 //! - [`sun`]: the sun's position from time and place (NREL SPA), in the twin's frame;
 //! - [`colour`]: sRGB and exposure, for the I/O edges;
 //! - [`response`]: the camera's inverse response fitted from a photo with its light;
+//! - [`materials`]: the materials' colour gains fitted from a photo with its light;
 //! - [`estimator`]: La and Ld by least squares (plain and robust) on slices or packed captures;
 //! - [`temporal`]: the temporal filter of an estimate stream;
 //! - [`engine_light`]: the estimate as AR engines take light (a directional light, sky SH).
@@ -24,6 +25,7 @@ pub mod engine_light;
 pub mod estimator;
 pub mod hemisphere;
 pub mod light;
+pub mod materials;
 pub mod model;
 pub mod response;
 pub mod sky;

@@ -8,13 +8,15 @@
 //! `g(I_pc) = La_c sky_pc + Ld_c sun_pc` (pixel p, channel c; `sky` and `sun` the model's
 //! columns, bounce light included: `rho/pi (c + b_sky)` and `rho/pi (s max(0, n.l) + b_sun)`) is
 //! linear in `a` and the light together: one least-squares problem per photo. Its scale is
-//! fixed by `g(1) = 1` (a white code is radiance 1 in the fit's units), so the light comes out
-//! up to the camera's exposure, as with any photo whose exposure is not given.
+//! fixed on the data (the mean of `g` over the samples is 1: a scale fixed at one code lets the
+//! curve collapse to 0 over the photo's codes), then reported as `g(1) = 1` (a white code is
+//! radiance 1 in the fit's units), so the light comes out up to the camera's exposure, as with
+//! any photo whose exposure is not given.
 //!
 //! Solving: for given `a` each channel's La, Ld are a plain least-squares fit, so they are
 //! eliminated (the Schur complement of their 2x2 block), leaving a quadratic in `a` with
-//! `a >= 0` and `n.a = 1` (`n_k = m_k(1)`). Its minimum lies on some support of `a`; with
-//! `BASIS.len()` = 8 every support (255) is tried, the equality-constrained minimum solved on
+//! `a >= 0` and `n.a = 1` (`n_k` the mean of `m_k` over the samples). Its minimum lies on some support of `a`; with
+//! `BASIS.len()` = 10 every support (1023) is tried, the equality-constrained minimum solved on
 //! each, and the best one with every coefficient >= 0 kept: the exact minimum of a convex
 //! problem, no iteration. A small ridge towards the sRGB curve (`RIDGE`, relative to the
 //! data's own scale) keeps a photo with a narrow range of codes from choosing a wild curve.
@@ -49,14 +51,17 @@ impl BasisFn {
     }
 }
 
-/// The basis: sRGB, powers from linear to a steep shoulder, and two toes.
-pub const BASIS: [BasisFn; 8] = [
+/// The basis: sRGB, powers from a square root (a contrast curve's steep dark end) to a steep
+/// shoulder, and three toes (the square root's at the bright end).
+pub const BASIS: [BasisFn; 10] = [
     BasisFn::Srgb,
+    BasisFn::Power(0.5),
     BasisFn::Power(1.0),
     BasisFn::Power(2.0),
     BasisFn::Power(3.0),
     BasisFn::Power(4.0),
     BasisFn::Power(8.0),
+    BasisFn::Toe(0.5),
     BasisFn::Toe(2.0),
     BasisFn::Toe(4.0),
 ];
@@ -81,6 +86,43 @@ impl InverseResponse {
         let mut coefs = [0.0; K];
         coefs[0] = 1.0;
         InverseResponse { coefs }
+    }
+
+    /// A linear camera: radiance proportional to the code (`--response linear`).
+    pub fn linear() -> Self {
+        let mut coefs = [0.0; K];
+        coefs[2] = 1.0;
+        InverseResponse { coefs }
+    }
+
+    /// The basis's names as the JSON writes them (`{:?}` of each `BasisFn`).
+    pub fn basis_names() -> Vec<String> {
+        BASIS.iter().map(|b| format!("{b:?}")).collect()
+    }
+
+    /// A curve given by its coefficients on `basis` (a response file: what the JSON's
+    /// `response` holds). The basis must be this one, the coefficients finite and >= 0 with
+    /// `g(1) = 1` (within 1e-3): anything else is another curve than the file meant.
+    pub fn from_coefs(basis: &[String], coefs: &[f64]) -> Result<Self, String> {
+        let names = Self::basis_names();
+        if basis != names.as_slice() {
+            return Err(format!("its basis {basis:?} is not sunsky's ({names:?})"));
+        }
+        if coefs.len() != K {
+            return Err(format!("it has {} coefficients; the basis has {K}", coefs.len()));
+        }
+        if let Some((k, a)) = coefs.iter().enumerate().find(|(_, a)| !(a.is_finite() && **a >= 0.0)) {
+            return Err(format!(
+                "coefficient {k} ({}) is {a}: each must be finite and >= 0 (an increasing curve)",
+                names[k]
+            ));
+        }
+        let g = InverseResponse { coefs: std::array::from_fn(|k| coefs[k]) };
+        let top = g.eval(1.0);
+        if (top - 1.0).abs() > 1e-3 {
+            return Err(format!("g(1) is {top}: a response's scale is fixed by g(1) = 1"));
+        }
+        Ok(g)
     }
 
     /// Linear radiance (in the fit's units) of code `i`.
@@ -110,13 +152,49 @@ impl InverseResponse {
     }
 }
 
-/// One pixel-channel of the fit: its code and the model's two columns there.
+/// The forward response for many radiances at once (a composite back into the photo's tone):
+/// `g` tabulated at `FORWARD_STEPS` + 1 codes, inverted by search and linear interpolation.
+/// The code lies in its table interval, so it is within 1/4096 (a sixteenth of an 8-bit step).
+#[derive(Clone, Debug)]
+pub struct ForwardCurve {
+    g: Vec<f64>,
+}
+
+pub const FORWARD_STEPS: usize = 4096;
+
+impl ForwardCurve {
+    pub fn new(g: &InverseResponse) -> Self {
+        ForwardCurve { g: (0..=FORWARD_STEPS).map(|j| g.eval(j as f64 / FORWARD_STEPS as f64)).collect() }
+    }
+
+    /// The code in [0, 1] of radiance `l` (in the curve's units; clamped to [g(0), g(1)]).
+    pub fn code(&self, l: f64) -> f64 {
+        let last = FORWARD_STEPS;
+        // `!(x > y)`: a NaN fails too.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        if !(l > self.g[0]) {
+            return 0.0;
+        }
+        if l >= self.g[last] {
+            return 1.0;
+        }
+        // The first tabulated value >= l (g increasing), and linear between it and the one before.
+        let j = self.g.partition_point(|&v| v < l).clamp(1, last);
+        let (a, b) = (self.g[j - 1], self.g[j]);
+        let t = if b > a { (l - a) / (b - a) } else { 0.0 };
+        ((j - 1) as f64 + t) / last as f64
+    }
+}
+
+/// One pixel-channel of the fit: its code and the model's two columns there, and the image
+/// tile it lies in (the bootstrap resamples tiles: neighbouring pixels share their misfit).
 #[derive(Clone, Copy, Debug)]
 pub struct ResponseSample {
     pub channel: usize,
     pub code: f32,
     pub sky: f64,
     pub sun: f64,
+    pub tile: u32,
 }
 
 /// The fitted response and the light in its units.
@@ -130,6 +208,18 @@ pub struct ResponseFit {
     pub samples: [usize; 3],
 }
 
+/// How far the light moves when the curve is fitted to other draws of the photo's tiles
+/// (`fit_response_spread`): per channel, the standard deviation over the draws of La and of
+/// Ld relative to the fit's, after each draw's one common gain (a curve's scale is the
+/// exposure's, which the light does not fix).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ResponseSpread {
+    pub la: [f64; 3],
+    pub ld: [f64; 3],
+    pub draws: usize,
+    pub tiles: usize,
+}
+
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ResponseError {
     #[error("channel {channel} has {got} usable samples for the camera's response; it needs {MIN_SAMPLES}")]
@@ -138,40 +228,190 @@ pub enum ResponseError {
     Degenerate,
 }
 
-/// Per channel: the sums that make its share of the quadratic.
+/// Per channel: the sums that make its share of the quadratic, and of the scale's constraint.
 #[derive(Clone, Default)]
 struct ChannelSums {
     mm: [[f64; K]; K],
     mx: [[f64; 2]; K],
     xx: [[f64; 2]; 2],
+    m: [f64; K],
     n: usize,
+}
+
+impl ChannelSums {
+    /// One sample of weight `w`.
+    fn push(&mut self, m: &[f64; K], x: [f64; 2], w: f64) {
+        for i in 0..K {
+            for j in 0..K {
+                self.mm[i][j] += w * m[i] * m[j];
+            }
+            for j in 0..2 {
+                self.mx[i][j] += w * m[i] * x[j];
+            }
+            self.m[i] += w * m[i];
+        }
+        for i in 0..2 {
+            for j in 0..2 {
+                self.xx[i][j] += w * x[i] * x[j];
+            }
+        }
+        self.n += 1;
+    }
+
+    fn add(&mut self, o: &ChannelSums) {
+        for i in 0..K {
+            for j in 0..K {
+                self.mm[i][j] += o.mm[i][j];
+            }
+            for j in 0..2 {
+                self.mx[i][j] += o.mx[i][j];
+            }
+            self.m[i] += o.m[i];
+        }
+        for i in 0..2 {
+            for j in 0..2 {
+                self.xx[i][j] += o.xx[i][j];
+            }
+        }
+        self.n += o.n;
+    }
+}
+
+type TileSums = [ChannelSums; 3];
+
+/// A sample with its basis values, ready to be summed with any weight.
+struct Prepared {
+    m: [f64; K],
+    x: [f64; 2],
+    channel: usize,
+    tile: u32,
+}
+
+fn prepare(samples: impl IntoIterator<Item = ResponseSample>) -> Vec<Prepared> {
+    samples
+        .into_iter()
+        .filter(|s| s.channel <= 2 && s.code.is_finite() && s.sky.is_finite() && s.sun.is_finite())
+        .map(|s| Prepared {
+            m: BASIS.map(|b| b.eval(s.code as f64)),
+            x: [s.sky, s.sun],
+            channel: s.channel,
+            tile: s.tile,
+        })
+        .collect()
+}
+
+/// The samples' weighted sums per tile (in tile order: the draws below are reproducible).
+fn tile_sums(samples: &[Prepared], w: &[f64]) -> Vec<TileSums> {
+    let mut tiles: std::collections::BTreeMap<u32, TileSums> = Default::default();
+    for (s, &w) in samples.iter().zip(w) {
+        tiles.entry(s.tile).or_default()[s.channel].push(&s.m, s.x, w);
+    }
+    tiles.into_values().collect()
+}
+
+fn total(tiles: &[TileSums]) -> TileSums {
+    let mut sums: TileSums = Default::default();
+    for t in tiles {
+        (0..3).for_each(|c| sums[c].add(&t[c]));
+    }
+    sums
+}
+
+/// Iterations of the robust fit: Huber's first (the scale re-estimated each), then Tukey's
+/// biweight at the last scale, as the light's robust fit does (`estimator::robust`).
+const HUBER_STEPS: usize = 4;
+const TUKEY_STEPS: usize = 6;
+
+/// The fit, robust: pixels the model does not explain (a mixed pixel, a highlight, light the
+/// twin misses) are down-weighted, so that the curve is not bent to explain them. The scale is
+/// 1.4826 median |residual|; Huber k = 1.345, Tukey c = 4.685. Returns the fit and the weights.
+fn robust_fit(samples: &[Prepared]) -> Result<(ResponseFit, Vec<f64>), ResponseError> {
+    let mut w = vec![1.0f64; samples.len()];
+    let mut fit = solve_sums(&total(&tile_sums(samples, &w)))?;
+    let mut scale = 0.0f64;
+    for it in 0..HUBER_STEPS + TUKEY_STEPS {
+        let r: Vec<f64> = samples
+            .iter()
+            .map(|s| {
+                let g: f64 = s.m.iter().zip(&fit.response.coefs).map(|(m, a)| m * a).sum();
+                g - fit.la[s.channel] * s.x[0] - fit.ld[s.channel] * s.x[1]
+            })
+            .collect();
+        let tukey = it >= HUBER_STEPS;
+        if !tukey {
+            let mut a: Vec<f64> = r.iter().map(|v| v.abs()).collect();
+            let k = a.len() / 2;
+            scale = 1.4826 * *a.select_nth_unstable_by(k, |x, y| x.total_cmp(y)).1;
+        }
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        if !(scale > 0.0) {
+            break;
+        }
+        for (wi, ri) in w.iter_mut().zip(&r) {
+            let u = ri.abs() / scale;
+            *wi = if tukey {
+                (1.0 - (u / 4.685).powi(2)).max(0.0).powi(2)
+            } else if u <= 1.345 {
+                1.0
+            } else {
+                1.345 / u
+            };
+        }
+        match solve_sums(&total(&tile_sums(samples, &w))) {
+            Ok(f) => fit = f,
+            Err(_) => break,
+        }
+    }
+    Ok((fit, w))
 }
 
 /// Fits the inverse response and the light to `samples` (module docs).
 pub fn fit_response(samples: impl IntoIterator<Item = ResponseSample>) -> Result<ResponseFit, ResponseError> {
-    let mut sums: [ChannelSums; 3] = Default::default();
-    for s in samples {
-        if s.channel > 2 || !(s.code.is_finite() && s.sky.is_finite() && s.sun.is_finite()) {
+    robust_fit(&prepare(samples)).map(|(f, _)| f)
+}
+
+/// `fit_response`, and how far the light moves over `draws` bootstrap draws of the photo's
+/// tiles (each draw as many tiles as the photo has, with replacement, the robust fit's weights
+/// kept; a draw the curve cannot be fitted to is skipped). The spread is the fit's uncertainty
+/// that the curve adds to the light's: a photo whose codes leave the curve loose moves the
+/// light far.
+pub fn fit_response_spread(
+    samples: impl IntoIterator<Item = ResponseSample>,
+    draws: usize,
+) -> Result<(ResponseFit, ResponseSpread), ResponseError> {
+    let samples = prepare(samples);
+    let (fit, w) = robust_fit(&samples)?;
+    let tiles = tile_sums(&samples, &w);
+    let mut rng = 0x5eed_u64;
+    let mut next = |n: usize| {
+        rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((rng >> 33) as usize) % n
+    };
+    let (mut sq_la, mut sq_ld, mut used) = ([0.0f64; 3], [0.0f64; 3], 0usize);
+    for _ in 0..draws {
+        let mut d: TileSums = Default::default();
+        for _ in 0..tiles.len() {
+            let t = &tiles[next(tiles.len())];
+            (0..3).for_each(|c| d[c].add(&t[c]));
+        }
+        let Ok(f) = solve_sums(&d) else { continue };
+        let r: Vec<f64> = (0..3).map(|c| f.la[c] / fit.la[c]).chain((0..3).map(|c| f.ld[c] / fit.ld[c])).collect();
+        if r.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
             continue;
         }
-        let m: [f64; K] = BASIS.map(|b| b.eval(s.code as f64));
-        let x = [s.sky, s.sun];
-        let c = &mut sums[s.channel];
-        for i in 0..K {
-            for j in 0..K {
-                c.mm[i][j] += m[i] * m[j];
-            }
-            for j in 0..2 {
-                c.mx[i][j] += m[i] * x[j];
-            }
+        let gain = (r.iter().map(|x| x.ln()).sum::<f64>() / 6.0).exp();
+        for c in 0..3 {
+            sq_la[c] += (r[c] / gain - 1.0).powi(2);
+            sq_ld[c] += (r[3 + c] / gain - 1.0).powi(2);
         }
-        for i in 0..2 {
-            for j in 0..2 {
-                c.xx[i][j] += x[i] * x[j];
-            }
-        }
-        c.n += 1;
+        used += 1;
     }
+    let sd = |sq: [f64; 3]| sq.map(|v| if used > 1 { (v / (used - 1) as f64).sqrt() } else { f64::INFINITY });
+    Ok((fit, ResponseSpread { la: sd(sq_la), ld: sd(sq_ld), draws: used, tiles: tiles.len() }))
+}
+
+/// The fit from the sums (module docs).
+fn solve_sums(sums: &TileSums) -> Result<ResponseFit, ResponseError> {
     for (channel, c) in sums.iter().enumerate() {
         if c.n < MIN_SAMPLES {
             return Err(ResponseError::TooFew { channel, got: c.n });
@@ -199,14 +439,29 @@ pub fn fit_response(samples: impl IntoIterator<Item = ResponseSample>) -> Result
             }
         }
     }
-    // The ridge towards sRGB: + lambda |a - e0|^2.
+    // The scale is fixed on the data: the mean of g over the samples is 1. Fixed at g(1) = 1
+    // instead, a curve near 0 over the codes the photo has and steep above them (I^8) fits
+    // any photo with a light near 0: the residual shrinks with the signal. Rescaled to
+    // g(1) = 1 after the solve (the same curve up to the exposure).
+    let total: usize = sums.iter().map(|c| c.n).sum();
+    let n: [f64; K] = std::array::from_fn(|k| sums.iter().map(|c| c.m[k]).sum::<f64>() / total as f64);
+    // `!(x > y)`: a NaN fails too.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    if !(n[0] > 0.0) {
+        return Err(ResponseError::Degenerate);
+    }
+    // The ridge towards sRGB at that scale: + lambda |a - e0 / n_0|^2.
     let lambda = RIDGE * (0..K).map(|i| q[i][i]).sum::<f64>() / K as f64;
     let mut h = q;
     (0..K).for_each(|i| h[i][i] += lambda);
     let mut f = [0.0f64; K];
-    f[0] = lambda;
-    let n: [f64; K] = BASIS.map(|b| b.eval(1.0));
+    f[0] = lambda / n[0];
     let a = best_support(&h, &f, &n).ok_or(ResponseError::Degenerate)?;
+    let top: f64 = BASIS.iter().zip(&a).map(|(m, a)| a * m.eval(1.0)).sum();
+    if !(top > 0.0 && top.is_finite()) {
+        return Err(ResponseError::Degenerate);
+    }
+    let a = a.map(|v| v / top);
     let response = InverseResponse { coefs: a };
     // The light per channel for that curve, and the residual.
     let (mut la, mut ld, mut rss) = ([0.0; 3], [0.0; 3], 0.0);
@@ -220,7 +475,7 @@ pub fn fit_response(samples: impl IntoIterator<Item = ResponseSample>) -> Result
     if la.iter().chain(&ld).any(|v| !v.is_finite()) {
         return Err(ResponseError::Degenerate);
     }
-    Ok(ResponseFit { response, la, ld, rss: rss.max(0.0), samples: sums.map(|s| s.n) })
+    Ok(ResponseFit { response, la, ld, rss: rss.max(0.0), samples: sums.clone().map(|s| s.n) })
 }
 
 /// The light per channel through a given curve (`--response srgb`, a file's curve, or the
@@ -281,7 +536,7 @@ fn best_support(h: &[[f64; K]; K], f: &[f64; K], n: &[f64; K]) -> Option<[f64; K
             sys[m][c] = n[j];
         }
         sys[m][m + 1] = 1.0;
-        let Some(x) = solve(sys) else { continue };
+        let Some(x) = solve_system(sys) else { continue };
         if x[..m].iter().any(|&v| v < -1e-12 || !v.is_finite()) {
             continue;
         }
@@ -298,7 +553,7 @@ fn best_support(h: &[[f64; K]; K], f: &[f64; K], n: &[f64; K]) -> Option<[f64; K
 }
 
 /// Gaussian elimination with partial pivoting on an augmented matrix; None when singular.
-fn solve(mut a: Vec<Vec<f64>>) -> Option<Vec<f64>> {
+pub(crate) fn solve_system(mut a: Vec<Vec<f64>>) -> Option<Vec<f64>> {
     let n = a.len();
     let scale = a.iter().flat_map(|r| r[..n].iter()).fold(0.0f64, |m, v| m.max(v.abs())).max(f64::MIN_POSITIVE);
     for col in 0..n {

@@ -218,6 +218,8 @@ impl BakeCache {
 /// The twin's part of a digital view, at its samples (module docs).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ViewBake {
+    /// Each sample's material label (`sunsky_model::materials`).
+    pub material: Vec<u16>,
     pub albedo: Vec<[f32; 3]>,
     pub normal: Vec<[f32; 3]>,
     pub depth: Vec<f32>,
@@ -252,6 +254,8 @@ impl ViewBake {
     fn to_entry(&self) -> Entry {
         let mut a = Arrays::default();
         a.push("albedo", flat3(&self.albedo));
+        // Labels below 2^16 are exact in f32.
+        a.push("material", self.material.iter().map(|&m| m as f32).collect());
         a.push("normal", flat3(&self.normal));
         a.push("depth", self.depth.clone());
         a.push("position", flat3(&self.position));
@@ -275,7 +279,8 @@ impl ViewBake {
         let bounce_sky = (1..=orders).map(|k| v3(&format!("bounce_sky_{k}"))).collect::<Option<Vec<_>>>()?;
         let depth = a.take("depth").filter(|v| v.len() == n)?;
         let sky_visibility = a.take("sky_visibility").filter(|v| v.len() == n)?;
-        Some(ViewBake { albedo, normal, depth, position, sky_visibility, channel_sky, bounce_sky })
+        let material = a.take("material").filter(|v| v.len() == n)?.into_iter().map(|m| m as u16).collect();
+        Some(ViewBake { material, albedo, normal, depth, position, sky_visibility, channel_sky, bounce_sky })
     }
 }
 

@@ -24,6 +24,7 @@ pub fn synthetic(la: [f32; 3], ld: [f32; 3], sun: [f32; 3]) -> Capture {
         sky_visibility: vec![0.0; n],
         depth: vec![2.0; n],
         terms: None,
+        material: vec![],
         meta: test_meta(w, h, l.into(), la, ld),
     };
     for i in 0..n {

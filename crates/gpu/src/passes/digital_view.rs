@@ -122,8 +122,14 @@ impl DigitalViewPass {
             unsafe { d.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::GRAPHICS, o.layout, 0, &set, &[]) };
             let p = DigitalViewPush {
                 view_proj: view_proj.to_cols_array_2d(),
-                // w marks foreground (1) or the inserted object (2) in the albedo target.
-                colour: [mat.colour[0], mat.colour[1], mat.colour[2], if m.is_object { 2.0 } else { 1.0 }],
+                // w marks the inserted object (2) or the scene's material (1 + m / 4096:
+                // `materials::label_alpha`, for the materials' gains) in the albedo target.
+                colour: [
+                    mat.colour[0],
+                    mat.colour[1],
+                    mat.colour[2],
+                    if m.is_object { 2.0 } else { sunsky_model::materials::label_alpha(m.material) },
+                ],
                 camera_pos: camera_pos.extend(1.0).into(),
                 camera_fwd: camera_fwd.extend(0.0).into(),
             };

@@ -216,6 +216,7 @@ impl Capture {
             )?,
             depth,
             terms: read_terms(dir, &meta)?,
+            material: vec![],
             meta,
         })
     }

@@ -158,6 +158,10 @@ pub struct Capture {
     /// also a shaped sky's channels and the footprint's share (`sunsky_render::photo`). None:
     /// the base model.
     pub terms: Option<TermImage>,
+    /// The digital view's material label per pixel (`sunsky_model::materials::label_of`;
+    /// `NO_LABEL` where a pixel's footprint mixes materials), for the materials' gains. Empty
+    /// where unknown: capture folders do not store it.
+    pub material: Vec<u16>,
     pub meta: CaptureMeta,
 }
 

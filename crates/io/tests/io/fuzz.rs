@@ -337,6 +337,7 @@ fn seed_capture() -> Capture {
         sky_visibility: ambient,
         depth: vec![1.0; n],
         terms: None,
+        material: vec![],
         meta: test_meta(w, h, l, [0.3; 3], [1.0; 3]),
     }
 }

@@ -247,3 +247,48 @@ fn bars_plot<DB: DrawingBackend>(
     legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     Ok(())
 }
+
+/// The camera's inverse response (`--response`): radiance over code for the curve the photo
+/// was read through (`curve`: `[code, radiance]` pairs), with the sRGB curve beside it for
+/// reference. Written as `stem.svg` and `stem.png`.
+pub fn response_chart(stem: &Path, title: &str, curve: &[[f64; 2]]) -> Result<[PathBuf; 2]> {
+    if curve.len() < 2 || curve.iter().flatten().any(|v| !v.is_finite()) {
+        bail!("{title}: a response curve needs at least two finite points");
+    }
+    chart!(stem, 640, 480, |r| response_plot(r, title, curve))
+}
+
+fn response_plot<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, curve: &[[f64; 2]]) -> Result<()> {
+    root.fill(&WHITE).map_err(err)?;
+    let ymax = curve.iter().map(|p| p[1]).fold(1.0f64, f64::max) * 1.05;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0f64..1f64, 0f64..ymax)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("code (8-bit value / 255)")
+        .y_desc("linear radiance (g(1) = 1)")
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 14))
+        .draw()
+        .map_err(err)?;
+    let grey = RGBColor(150, 150, 150);
+    let srgb = (0..=64).map(|j| j as f64 / 64.0).map(|i| (i, sunsky_model::colour::srgb_decode(i as f32) as f64));
+    chart
+        .draw_series(LineSeries::new(srgb, grey.stroke_width(2)))
+        .map_err(err)?
+        .label("sRGB curve")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(2)));
+    let c = CHANNEL[2];
+    chart
+        .draw_series(LineSeries::new(curve.iter().map(|p| (p[0], p[1])), c.stroke_width(3)))
+        .map_err(err)?
+        .label("the photo's response")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+    Ok(())
+}

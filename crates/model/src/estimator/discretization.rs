@@ -22,33 +22,71 @@ use super::{Estimate, EstimateOptions, Fit};
 /// the same terms, the discretization decides what the data determine, and that is
 /// `uncertain` too.
 pub fn add_discretization(est: &mut Estimate, coarse: &Estimate, opt: &EstimateOptions) {
-    let mut added: Vec<String> = vec![];
+    let mut mismatch: [Vec<String>; 3] = Default::default();
+    let mut extra = [[None; 2]; 3];
     for (k, (c, q)) in est.channels.iter_mut().zip(&coarse.channels).enumerate() {
-        let mut loose = vec![];
         if c.fit != q.fit && c.fit != Fit::None {
-            loose.push(format!(
+            mismatch[k].push(format!(
                 "the digital view with every discretization halved fits {:?} where this one fits {:?}",
                 q.fit, c.fit
             ));
         }
-        for (name, v, cv, se, d) in [
-            ("La", c.la, q.la, &mut c.la_stderr, &mut c.la_discretization),
-            ("Ld", c.ld, q.ld, &mut c.ld_stderr, &mut c.ld_discretization),
-        ] {
-            let (Some(v), Some(cv), Some(s)) = (v, cv, *se) else { continue };
-            let diff = (v - cv).abs();
-            *d = Some(diff);
-            let total = (s * s + diff * diff).sqrt();
+        for (t, v, cv, d) in [(0, c.la, q.la, &mut c.la_discretization), (1, c.ld, q.ld, &mut c.ld_discretization)] {
+            let (Some(v), Some(cv)) = (v, cv) else { continue };
+            *d = Some((v - cv).abs());
+            extra[k][t] = Some((v - cv).abs());
+        }
+    }
+    widen(
+        est,
+        extra,
+        mismatch,
+        opt,
+        "the discretization error (the digital view with every discretization halved moves it",
+    );
+}
+
+/// Adds the camera response's share of each term's error (`extra[k] = [La, Ld]`, absolute: the
+/// spread of the light over bootstrap draws of the photo's tiles, `response::fit_response_spread`)
+/// to its standard error in quadrature, as `add_discretization` adds the discretization's.
+pub fn add_response_spread(est: &mut Estimate, extra: [[Option<f64>; 2]; 3], opt: &EstimateOptions) {
+    widen(
+        est,
+        extra,
+        Default::default(),
+        opt,
+        "the camera response's uncertainty (other draws of the photo's tiles move it",
+    );
+}
+
+/// Each term's standard error widened by `extra` (in quadrature; a term with no stderr is left);
+/// a channel is `uncertain` where a term within `max_relative_stderr` before is beyond it now
+/// (saying `source`, which opens a parenthesis this closes with the move), or where `notes`
+/// has something to say.
+fn widen(
+    est: &mut Estimate,
+    extra: [[Option<f64>; 2]; 3],
+    notes: [Vec<String>; 3],
+    opt: &EstimateOptions,
+    source: &str,
+) {
+    let mut added: Vec<String> = vec![];
+    for (k, (c, mut loose)) in est.channels.iter_mut().zip(notes).enumerate() {
+        for (t, (name, v, se)) in
+            [("La", c.la, &mut c.la_stderr), ("Ld", c.ld, &mut c.ld_stderr)].into_iter().enumerate()
+        {
+            let (Some(v), Some(s), Some(e)) = (v, *se, extra[k][t]) else { continue };
+            let total = (s * s + e * e).sqrt();
             *se = Some(total);
             let rel = total / v.abs().max(1e-12);
-            // Only what the discretization made loose: a term loose already is in the reason.
+            // Only what this error made loose: a term loose already is in the reason.
             #[allow(clippy::neg_cmp_op_on_partial_ord)]
             if !(rel <= opt.max_relative_stderr) && s / v.abs().max(1e-12) <= opt.max_relative_stderr {
                 loose.push(format!(
-                    "{name} stderr {:.1} % of its value (> {:.0} %) with the discretization error (the digital view with every discretization halved moves it {:.1} %)",
+                    "{name} stderr {:.1} % of its value (> {:.0} %) with {source} {:.1} %)",
                     100.0 * rel,
                     100.0 * opt.max_relative_stderr,
-                    100.0 * diff / v.abs().max(1e-12)
+                    100.0 * e / v.abs().max(1e-12)
                 ));
             }
         }

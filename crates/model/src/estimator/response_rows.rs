@@ -1,4 +1,5 @@
-//! The rows the camera's response is fitted to (`crate::response`): every usable pixel's model
+//! The rows the camera's response (`crate::response`) and the materials' gains
+//! (`crate::materials`) are fitted to: every usable pixel's model
 //! columns in each channel (the estimator's own usable-pixel rule and columns), with the
 //! photo's code there.
 
@@ -6,6 +7,9 @@ use super::context::context;
 use super::types::{EstimateError, EstimateOptions};
 use super::EstimateInput;
 use crate::response::{ResponseSample, MIN_CODE};
+
+/// The side in pixels of the tiles the response's bootstrap draws (`fit_response_spread`).
+pub const TILE: usize = 16;
 
 /// `inp`'s usable pixels as response samples, `codes[i]` pixel i's codes (the 8-bit values /
 /// 255); codes at 0 or 1 (crushed, blown) and below `MIN_CODE` are left out.
@@ -16,15 +20,50 @@ pub fn response_samples(
 ) -> Result<Vec<ResponseSample>, EstimateError> {
     let ctx = context(inp, opt)?;
     let n = (inp.width as usize * inp.height as usize).min(codes.len());
+    let w = inp.width.max(1) as usize;
     let mut out = Vec::with_capacity(3 * n / 2);
     for (i, code) in codes.iter().enumerate().take(n) {
         let Some(p) = ctx.usable(i) else { continue };
+        // Row in the high 16 bits, column in the low (`fit_response_spread` splits by both).
+        let tile = (((i / w / TILE) << 16) | ((i % w) / TILE)) as u32;
         for (k, &c) in code.iter().enumerate() {
             if !(c > MIN_CODE && c < 1.0) {
                 continue;
             }
             if let Some(r) = p.row(k, opt) {
-                out.push(ResponseSample { channel: k, code: c, sky: r.a as f64, sun: r.b as f64 });
+                out.push(ResponseSample { channel: k, code: c, sky: r.a as f64, sun: r.b as f64, tile });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// `inp`'s usable pixels as the materials' gain samples (`crate::materials`): the estimator's
+/// own rows (its usable-pixel rule and columns, the radiance as fitted) with pixel i's
+/// material label `labels[i]`. Pixels without a label (a footprint mixing materials) are left
+/// out.
+pub fn gain_samples(
+    inp: &EstimateInput<'_>,
+    labels: &[u16],
+    opt: &EstimateOptions,
+) -> Result<Vec<crate::materials::GainSample>, EstimateError> {
+    let ctx = context(inp, opt)?;
+    let n = (inp.width as usize * inp.height as usize).min(labels.len());
+    let mut out = Vec::with_capacity(3 * n / 2);
+    for (i, &material) in labels.iter().enumerate().take(n) {
+        if material == crate::materials::NO_LABEL {
+            continue;
+        }
+        let Some(p) = ctx.usable(i) else { continue };
+        for k in 0..3 {
+            if let Some(r) = p.row(k, opt) {
+                out.push(crate::materials::GainSample {
+                    material,
+                    channel: k,
+                    y: r.y as f64,
+                    sky: r.a as f64,
+                    sun: r.b as f64,
+                });
             }
         }
     }

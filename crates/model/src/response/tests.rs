@@ -40,6 +40,13 @@ fn curve(name: &str, l: f64) -> f64 {
 /// `n` pixels: per channel (code, sky, sun), exposed so that the brightest is about 0.9 before
 /// the curve, codes quantised to 8 bits; crushed, blown and near-black codes left out.
 fn photo(name: &str, n: usize, seed: u64) -> Vec<ResponseSample> {
+    photo_exposed(name, n, seed, 0.9, 0.0)
+}
+
+/// `photo` with the brightest at `peak` before the curve, and each pixel's radiance off the
+/// model by a relative `misfit` (uniform in +-misfit: a path tracer's noise and the light the
+/// model leaves out).
+fn photo_exposed(name: &str, n: usize, seed: u64, peak_at: f64, misfit: f64) -> Vec<ResponseSample> {
     let mut r = Lcg(seed);
     let mut px = vec![];
     for _ in 0..n {
@@ -51,15 +58,17 @@ fn photo(name: &str, n: usize, seed: u64) -> Vec<ResponseSample> {
     let lin =
         |(rho, c, sun): &([f64; 3], f64, f64), k: usize| rho[k] / std::f64::consts::PI * (LA[k] * c + LD[k] * sun);
     let peak = px.iter().flat_map(|p| (0..3).map(move |k| lin(p, k))).fold(0.0f64, f64::max);
-    let exposure = 0.9 / peak;
+    let exposure = peak_at / peak;
     let mut out = vec![];
     for p in &px {
         for k in 0..3 {
-            let code = (curve(name, lin(p, k) * exposure) * 255.0).round() / 255.0;
+            let off = 1.0 + misfit * (2.0 * r.next() - 1.0);
+            let code = (curve(name, lin(p, k) * off * exposure) * 255.0).round() / 255.0;
             if code > MIN_CODE as f64 && code < 1.0 {
                 let (rho, c, sun) = p;
                 let col = rho[k] / std::f64::consts::PI;
-                out.push(ResponseSample { channel: k, code: code as f32, sky: col * c, sun: col * sun });
+                let tile = (out.len() / 48) as u32;
+                out.push(ResponseSample { channel: k, code: code as f32, sky: col * c, sun: col * sun, tile });
             }
         }
     }
@@ -126,12 +135,32 @@ fn too_few_or_uninformative_samples_are_refused() {
     assert!(matches!(fit_response(few), Err(ResponseError::TooFew { .. })));
     // Every pixel alike: the two columns do not vary.
     let same: Vec<ResponseSample> =
-        (0..600).map(|i| ResponseSample { channel: i % 3, code: 0.5, sky: 0.1, sun: 0.2 }).collect();
+        (0..600).map(|i| ResponseSample { channel: i % 3, code: 0.5, sky: 0.1, sun: 0.2, tile: 0 }).collect();
     assert_eq!(fit_response(same).unwrap_err(), ResponseError::Degenerate);
     // Non-finite samples are skipped, not fitted.
     let mut s = photo("gamma2.6", 4000, 9);
-    s.push(ResponseSample { channel: 0, code: f32::NAN, sky: 0.1, sun: 0.1 });
-    s.push(ResponseSample { channel: 1, code: 0.5, sky: f64::INFINITY, sun: 0.1 });
+    s.push(ResponseSample { channel: 0, code: f32::NAN, sky: 0.1, sun: 0.1, tile: 0 });
+    s.push(ResponseSample { channel: 1, code: 0.5, sky: f64::INFINITY, sun: 0.1, tile: 0 });
     let fit = fit_response(s).unwrap();
     assert!(fit.la.iter().chain(&fit.ld).all(|v| v.is_finite()));
+}
+
+/// A photo whose codes stay well below white (the brightest pixel at 0.4 before the curve),
+/// off the model by a few percent as a path-traced photo is. With the scale fixed at g(1) = 1
+/// the fit chose I^8, near 0 over every code the photo has, and the light 48 % off on a
+/// path-traced photo (docs/response.md); fixed on the data's mean it cannot collapse.
+#[test]
+fn a_photo_below_white_with_misfit_keeps_its_curve() {
+    for (i, name) in ["srgb", "filmic", "gamma2.6"].iter().enumerate() {
+        let fit = fit_response(photo_exposed(name, 4000, 21 + i as u64, 0.4, 0.04)).unwrap();
+        let err = worst_after_gain(fit.la, fit.ld);
+        eprintln!("{name} below white, 4 % misfit: worst {:.2} %, coefs {:?}", 100.0 * err, fit.response.coefs);
+        assert!(err < 0.04, "{name}: La/Ld {:.2} % off after one common gain", 100.0 * err);
+        if *name == "srgb" {
+            let off =
+                (1..100).map(|j| j as f64 / 100.0).map(|i| (fit.response.eval(i) - srgb_decode(i as f32) as f64).abs());
+            let off = off.fold(0.0, f64::max);
+            assert!(off < 0.03, "the sRGB photo's curve is {off} from sRGB's: {:?}", fit.response.coefs);
+        }
+    }
 }

@@ -15,6 +15,7 @@ use sunsky_model::model::TermImage;
 /// The discretization check's digital view (`estimator::add_discretization`): the estimate's
 /// digital view with every discretization halved (hemisphere lights, shadow-map texels a side,
 /// bounce directions, bounce-map texels a side; the footprint kept), and its bounce light.
+#[derive(Clone)]
 pub struct CoarseView {
     pub capture: Capture,
     pub orders: Vec<TermImage>,

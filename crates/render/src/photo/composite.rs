@@ -9,7 +9,7 @@ use crate::timings::timed;
 use anyhow::{bail, Result};
 use sunsky_io::capture::Fidelity;
 use sunsky_io::photo::Photo;
-use sunsky_model::estimator::Fit;
+use sunsky_model::estimator::{EstimateInput, EstimateOptions, Fit};
 use sunsky_model::model::TermImage;
 use sunsky_model::Light;
 
@@ -68,11 +68,31 @@ impl PhotoTwin {
 
     /// Estimates from `photo`, composites the object into it and scores against `truth`.
     pub fn insert(&self, photo: &Photo, truth: Option<&Photo>) -> Result<PhotoInsertResult> {
+        self.insert_with(photo, truth, &|_| {}, None)
+    }
+
+    /// `insert`, the estimate made with the materials' `gains` when given, and `widen` applied
+    /// to it before anything uses it (what a calibration adds to its standard errors and status).
+    pub fn insert_with(
+        &self,
+        photo: &Photo,
+        truth: Option<&Photo>,
+        widen: &dyn Fn(&mut sunsky_model::estimator::Estimate),
+        gains: Option<&sunsky_model::materials::GainFit>,
+    ) -> Result<PhotoInsertResult> {
         let s = &self.settings;
         Self::check_truth(photo, truth)?;
         let clock = s.config.timings.as_ref();
-        let BounceFit { estimate: mut est, bounces, choice } = self.estimate(photo, &s.estimate)?;
+        let BounceFit { estimate: mut est, bounces, choice } = self.estimate_gained(photo, &s.estimate, gains)?;
+        widen(&mut est);
         self.sky.flag(&mut est);
+        if photo.codes.is_some() {
+            let radiance = photo.estimate_radiance();
+            let input = EstimateInput { radiance: &radiance, ..self.before.estimate_input() };
+            let opts = EstimateOptions { clip_level: photo.clip_level, ..s.estimate.clone() };
+            let doubt = super::response::srgb_doubt(photo, &input, &self.bounce.estimate_orders, bounces, &opts);
+            super::response::flag(&mut est, doubt);
+        }
         let bounce_reason = choice.filter(|c| c.mode == "auto").map(|c| c.reason);
         // Nothing identifiable (an all-NaN, all-clipped or all-black photo): the estimate is
         // `degenerate` and said so, the output is written as with any status (exit code 4),
@@ -108,6 +128,8 @@ impl PhotoTwin {
             (None, true) => Some("nothing inserted: the composite is the photo".to_string()),
             (r, false) => r.clone(),
         };
+        // In the photo's own tone (an 8-bit photo): unchanged pixels keep their codes.
+        let comp_tone = super::response::tone(photo, &comp, &|i| !changed[i]);
         let foreground = after.normal.iter().filter(|nm| **nm != [0.0; 3]).count();
         let truth_score = match truth {
             None => None,
@@ -126,11 +148,16 @@ impl PhotoTwin {
                     })
                     .collect();
                 let (psnr, rmse) = timed(clock, "score", || score(&comp, &t.radiance, &after.is_object, &shadow, peak));
+                let psnr_tone_db = match (&comp_tone, &t.codes) {
+                    (Some(c), Some(tc)) => Some(score(c, tc, &after.is_object, &shadow, 1.0).0),
+                    _ => None,
+                };
                 Some(TruthScore {
                     psnr_db: psnr,
                     rmse,
                     pixels: Pixels { object: obj_px, shadow: shadow.iter().filter(|&&b| b).count() },
                     peak,
+                    psnr_tone_db,
                 })
             }
         };
@@ -159,6 +186,8 @@ impl PhotoTwin {
             truth: truth_score,
             timings: clock.map(|c| c.timings()).unwrap_or_default(),
             cache: s.config.bakes.as_ref().map(|b| b.events()).unwrap_or_default(),
+            response: None,
+            materials: None,
         };
         Ok(PhotoInsertResult {
             width: photo.width,
@@ -166,6 +195,9 @@ impl PhotoTwin {
             photo: photo.radiance.clone(),
             composite: comp,
             truth: truth.map(|t| t.radiance.clone()),
+            photo_tone: photo.codes.clone(),
+            composite_tone: comp_tone,
+            truth_tone: truth.and_then(|t| t.codes.clone()),
             after: after.clone(),
             changed,
             estimate: est,

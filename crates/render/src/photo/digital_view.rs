@@ -15,6 +15,7 @@ use std::sync::Arc;
 use sunsky_gpu::vk::VulkanCore;
 use sunsky_io::capture::Capture;
 use sunsky_io::scene::Scene;
+use sunsky_model::materials::NO_LABEL;
 use sunsky_model::model::{self, FootprintSample, TermImage};
 use sunsky_model::sky::{ShapeChannel, SkyModel};
 
@@ -181,6 +182,7 @@ pub(super) fn assemble(
         sky_visibility: view.sky_visibility,
         depth: view.depth,
         terms: None,
+        material: view.material,
         meta: sun.meta,
     };
     let t_avg = std::time::Instant::now();
@@ -205,6 +207,7 @@ pub(super) fn assemble(
         sky_visibility: vec![0.0; n],
         depth: vec![f32::INFINITY; n],
         terms: None,
+        material: vec![NO_LABEL; if c.material.is_empty() { 0 } else { n }],
         meta: c.meta.clone(),
     };
     out.meta.width = w as u32;
@@ -216,10 +219,14 @@ pub(super) fn assemble(
         for x in 0..w {
             let (mut rho, mut nrm, mut s, mut a, mut d) = ([0.0f32; 3], Vec3::ZERO, 0.0f32, 0.0f32, 0.0f32);
             let mut all = true;
+            // One material over the whole footprint, or none (a mixed pixel's gain is unknown).
+            let first = c.material.get(sample(x, y, 0, 0)).copied().unwrap_or(NO_LABEL);
+            let mut one_material = true;
             for dy in 0..f {
                 for dx in 0..f {
                     let j = sample(x, y, dx, dy);
                     all &= c.is_foreground(j);
+                    one_material &= c.material.get(j).is_some_and(|&m| m == first);
                     (0..3).for_each(|k| rho[k] += c.albedo[j][k]);
                     nrm += Vec3::from(c.normal[j]);
                     s += c.sun_shadow[j];
@@ -235,6 +242,9 @@ pub(super) fn assemble(
                 out.sun_shadow[i] = s * inv;
                 out.sky_visibility[i] = a * inv;
                 out.depth[i] = d * inv;
+                if one_material && !out.material.is_empty() {
+                    out.material[i] = first;
+                }
             }
         }
     }
@@ -329,6 +339,7 @@ fn render_view(
     };
     let (bounce_sky, bounce_sun) = orders.into_iter().map(|o| (o.sky, o.sun)).unzip();
     let view = ViewBake {
+        material: c.material,
         albedo: c.albedo,
         normal: c.normal,
         depth: c.depth,

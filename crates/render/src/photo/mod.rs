@@ -12,6 +12,8 @@
 //! - `digital_view`: the twin at the photo's size with its column terms and bounce orders;
 //! - `sky_choice`: the sky's shape, fixed or chosen by held-out residual;
 //! - `fit`: the fit with the bounce light asked for (auto, a check of 0, or K);
+//! - `response`: how the photo's codes become radiance (a fixed curve, or fitted);
+//! - `materials`: the materials' colour gains fitted with the light;
 //! - `coarse`: the discretization check;
 //! - `twin`: [`PhotoTwin`], what an insertion renders once for any number of photos;
 //! - `composite`: a photo through its twin (estimate, composite, score);
@@ -22,6 +24,7 @@ mod coarse;
 mod composite;
 mod digital_view;
 mod fit;
+mod materials;
 mod options;
 mod probe;
 mod request;
@@ -35,6 +38,7 @@ pub use crate::bake::{BakeCache, BakeEvent};
 pub use coarse::CoarseView;
 pub use digital_view::{digital_view, digital_view_timed, ViewTimes};
 pub use fit::{fit_bounces, flag_missing_bounces, BounceChoiceReport, BounceFit};
+pub use materials::{calibrated_scene, material_names, MaterialReport, MaterialsReport};
 pub use options::{
     BounceSettings, Bounces, Footprint, AUTO_FOOTPRINT, AUTO_FOOTPRINT_PIXELS, AUTO_MAX_BOUNCES, MAX_FOOTPRINT,
 };

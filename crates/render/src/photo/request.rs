@@ -52,8 +52,12 @@ pub struct PhotoRequest {
     /// The twin-bake cache (`bake`: a folder, or memory only; None: every digital view
     /// rendered). Requests that share one share its memory too.
     pub cache: Option<BakeCache>,
-    /// How the photo's codes become radiance (`--response`: the sRGB curve, or fitted).
+    /// How the photo's codes become radiance (`--response`: the sRGB curve, linear, a file's
+    /// curve, or fitted).
     pub response: super::response::ResponseArg,
+    /// Fit a colour gain per material and channel with the light (`--material-gains`,
+    /// `photo::materials`).
+    pub material_gains: bool,
 }
 
 impl Default for PhotoRequest {
@@ -70,6 +74,7 @@ impl Default for PhotoRequest {
             estimate: EstimateOptions::default(),
             cache: None,
             response: Default::default(),
+            material_gains: false,
         }
     }
 }
@@ -107,8 +112,11 @@ pub struct PhotoEstimate {
     pub timings: Timings,
     /// What the twin-bake cache did (empty without one).
     pub cache: Vec<BakeEvent>,
-    /// The camera's response fitted to the photo (`--response auto`), and the light before.
+    /// The curve the photo was read through when not sRGB (`--response`), and when fitted
+    /// the light before.
     pub response: Option<super::response::ResponseReport>,
+    /// The materials' gains (`--material-gains`), and the light before them.
+    pub materials: Option<super::materials::MaterialsReport>,
 }
 
 impl PhotoRequest {
@@ -119,7 +127,7 @@ impl PhotoRequest {
         config.width = photo.width;
         config.height = photo.height;
         config.transients = None;
-        super::response::check(self.response, photo)?;
+        super::response::check(&self.response, photo)?;
         config.check().map_err(|e| match e.field {
             // A photo sets the view's size: no --width / --height names it.
             "width" | "height" => SettingError::new("photo", format!("{}: downscale the photo", e.message)),
@@ -259,6 +267,9 @@ impl PhotoRequest {
         photo: &Photo,
         progress: &mut dyn FnMut(&str),
     ) -> Result<PhotoEstimate> {
+        // A curve fixed by --response (linear, a file) reads the photo before anything else.
+        let (fixed, mut response) = super::response::read_fixed(&self.response, photo);
+        let photo = fixed.as_ref().unwrap_or(photo);
         // Each error passes `pool_advice` (one place for every `?` below).
         let mut run = || -> Result<PhotoEstimate> {
             let config = self.config_checked(core, photo)?;
@@ -275,7 +286,7 @@ impl PhotoRequest {
                 self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?
             };
             let cfg = self.bounce.bounces.config(self.bounce.directions, self.bounce.res);
-            let coarse = if self.bounce.coarse_check {
+            let mut coarse = if self.bounce.coarse_check {
                 progress("the digital view with every discretization halved (the discretization check)");
                 let _g = scoped(clock, "coarse_view");
                 CoarseView::render(core, &scene, &config, self.lights, footprint, cfg)?
@@ -288,13 +299,12 @@ impl PhotoRequest {
             progress("estimate from the photo");
             let mut fit =
                 timed(clock, "fit", || fit_bounces(&capture.estimate_input(), &orders, self.bounce.bounces, &opts))?;
-            let mut response = None;
             if self.response == super::response::ResponseArg::Auto {
                 // The curve fitted with the first fit's bounces, then the light on the photo
                 // read through it (`photo::response`).
                 progress("the camera's response, fitted with the light");
-                let (radiance, report) = timed(clock, "response", || {
-                    super::response::calibrated_radiance(
+                let (read, report) = timed(clock, "response", || {
+                    super::response::calibrated_photo(
                         photo,
                         &capture.estimate_input(),
                         &orders,
@@ -303,11 +313,31 @@ impl PhotoRequest {
                         &opts,
                     )
                 })?;
-                capture.radiance = radiance;
+                capture.radiance = read.estimate_radiance();
                 fit = timed(clock, "fit", || {
                     fit_bounces(&capture.estimate_input(), &orders, self.bounce.bounces, &opts)
                 })?;
                 response = Some(report);
+            }
+            let mut materials = None;
+            if self.material_gains {
+                progress("the materials' colours, fitted with the light");
+                let report = timed(clock, "materials", || {
+                    let input = capture.estimate_input();
+                    let names = super::materials::material_names(&scene);
+                    super::materials::fit(&input, &capture.material, &orders, fit.bounces, &fit.estimate, &names, &opts)
+                })?;
+                super::materials::apply(&mut capture, &report.fit);
+                if let Some(c) = coarse.as_mut() {
+                    super::materials::apply(&mut c.capture, &report.fit);
+                }
+                fit = timed(clock, "fit", || {
+                    fit_bounces(&capture.estimate_input(), &orders, self.bounce.bounces, &opts)
+                })?;
+                materials = Some(report);
+            }
+            if let Some(r) = &response {
+                r.widen(&mut fit.estimate, &opts);
             }
             if let Some(coarse) = &coarse {
                 timed(clock, "checks", || coarse.check(&mut fit, &capture.radiance, &opts))?;
@@ -316,6 +346,10 @@ impl PhotoRequest {
                 found.flag(&mut fit.estimate);
             }
             sky.flag(&mut fit.estimate);
+            if self.response == super::response::ResponseArg::Srgb {
+                let doubt = super::response::srgb_doubt(photo, &capture.estimate_input(), &orders, fit.bounces, &opts);
+                super::response::flag(&mut fit.estimate, doubt);
+            }
             Ok(PhotoEstimate {
                 estimate: fit.estimate,
                 bounces: fit.bounces,
@@ -328,7 +362,8 @@ impl PhotoRequest {
                 capture,
                 timings: clock.map(|c| c.timings()).unwrap_or_default(),
                 cache: config.bakes.as_ref().map(|b| b.events_since(events_from)).unwrap_or_default(),
-                response,
+                response: response.take(),
+                materials,
             })
         };
         run().map_err(|e| self.pool_advice(e, photo))
@@ -429,10 +464,85 @@ impl PhotoRequest {
             )?;
             twin.sky = sky;
             twin.sun_search = sun_search;
-            progress("estimate from the photo and composite");
-            twin.insert(photo, truth)
+            self.insert_into(&twin, photo, truth, progress)
         };
         run().map_err(|e| self.pool_advice(e, photo))
+    }
+
+    /// `photo` through `twin` (rendered for this request's settings and the photo's size): the
+    /// photo read as `--response` asks, the estimate, the composite, the score against `truth`.
+    /// What `insert` does once the twin is rendered; many photos of one twin call it each.
+    pub fn insert_into(
+        &self,
+        twin: &PhotoTwin,
+        photo: &Photo,
+        truth: Option<&Photo>,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<PhotoInsertResult> {
+        super::response::check(&self.response, photo).map_err(|e| anyhow!("{}", e.for_flag()))?;
+        let (photo, truth, response) = self.read_for_twin(twin, photo, truth, progress)?;
+        progress("estimate from the photo and composite");
+        let opts = EstimateOptions { clip_level: photo.clip_level, ..self.estimate.clone() };
+        let widen = |e: &mut Estimate| {
+            if let Some(r) = &response {
+                r.widen(e, &opts)
+            }
+        };
+        let materials = if self.material_gains {
+            progress("the materials' colours, fitted with the light");
+            let first = twin.estimate(&photo, &self.estimate)?;
+            let radiance = photo.estimate_radiance();
+            let input = sunsky_model::estimator::EstimateInput { radiance: &radiance, ..twin.before.estimate_input() };
+            let orders = &twin.bounce.estimate_orders;
+            let names = &twin.material_names;
+            Some(timed(twin.settings.config.timings.as_ref(), "materials", || {
+                super::materials::fit(
+                    &input,
+                    &twin.before.material,
+                    orders,
+                    first.bounces,
+                    &first.estimate,
+                    names,
+                    &opts,
+                )
+            })?)
+        } else {
+            None
+        };
+        let mut res = twin.insert_with(&photo, truth.as_ref(), &widen, materials.as_ref().map(|m| &m.fit))?;
+        res.metrics.response = response;
+        res.metrics.materials = materials;
+        Ok(res)
+    }
+
+    /// The photo and the truth as `--response` reads them for an insertion into `twin`: as
+    /// they are (sRGB), through a fixed curve, or through the one fitted to the photo with
+    /// the twin's digital view (the truth through the photo's curve: one camera).
+    fn read_for_twin(
+        &self,
+        twin: &PhotoTwin,
+        photo: &Photo,
+        truth: Option<&Photo>,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<(Photo, Option<Photo>, Option<super::response::ResponseReport>)> {
+        let (read, report) = if self.response == super::response::ResponseArg::Auto {
+            progress("the camera's response, fitted with the light");
+            let first = twin.estimate(photo, &self.estimate)?;
+            let radiance = photo.estimate_radiance();
+            let input = sunsky_model::estimator::EstimateInput { radiance: &radiance, ..twin.before.estimate_input() };
+            let opts = EstimateOptions { clip_level: photo.clip_level, ..self.estimate.clone() };
+            let orders = &twin.bounce.estimate_orders;
+            let (read, report) = timed(twin.settings.config.timings.as_ref(), "response", || {
+                super::response::calibrated_photo(photo, &input, orders, first.bounces, &first.estimate, &opts)
+            })?;
+            (Some(read), Some(report))
+        } else {
+            super::response::read_fixed(&self.response, photo)
+        };
+        let Some(read) = read else { return Ok((photo.clone(), truth.cloned(), None)) };
+        let curve = read.curve.clone().expect("read through a curve");
+        let truth = truth.map(|t| t.read_through(&curve).unwrap_or_else(|| t.clone()));
+        Ok((read, truth, report))
     }
 
     /// The insertion's settings: this request's, the object's, the photo's size.

@@ -1,25 +1,34 @@
 //! `--response`: how a photo's codes become radiance. `srgb` (the default) reads an 8-bit
-//! photo through the sRGB curve. `auto` fits the camera's inverse response to the photo with
-//! the light (`sunsky_model::response`), on the digital view's columns with the bounces the
-//! first fit chose, then fits the light again on the photo read through it. The light then
-//! comes out in the curve's units (`g(1) = 1`: up to the camera's exposure, as any photo's).
+//! photo through the sRGB curve; `linear` takes its codes as radiance; a FILE gives the curve
+//! (sunsky's own JSON: `sunsky_io::photo::read_response`), for example one fitted to another
+//! photo of the same camera. `auto` fits the camera's inverse response to the photo with the
+//! light (`sunsky_model::response`), on the digital view's columns with the bounces the first
+//! fit chose; the light is then fitted again on the photo read through it. The light comes out
+//! in the curve's units (`g(1) = 1`: up to the camera's exposure, as any photo's).
+//!
+//! Whatever the curve, the photo keeps it (`Photo::curve`): a composite goes back through its
+//! forward curve into the photo's own tone (`tone`); `composite.exr` stays linear.
 
 use anyhow::{anyhow, Result};
 use serde::Serialize;
 use sunsky_io::photo::Photo;
 use sunsky_io::settings::SettingError;
-use sunsky_model::estimator::{response_samples, EstimateInput, EstimateOptions};
+use sunsky_model::estimator::{response_samples, Estimate, EstimateInput, EstimateOptions};
 use sunsky_model::model::TermImage;
-use sunsky_model::response::{fit_response, InverseResponse, BASIS};
+use sunsky_model::response::{fit_response, fit_response_spread, ForwardCurve, InverseResponse, ResponseSpread};
 
 /// What `--response` asks for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Debug, PartialEq, Default)]
 pub enum ResponseArg {
     /// The sRGB curve (a linear EXR is read as it is).
     #[default]
     Srgb,
+    /// The codes are radiance (a linear EXR is read as it is).
+    Linear,
     /// Fitted to the photo (8-bit photos only).
     Auto,
+    /// A curve from a file (8-bit photos only).
+    Given { curve: InverseResponse, file: String },
 }
 
 impl std::str::FromStr for ResponseArg {
@@ -27,32 +36,104 @@ impl std::str::FromStr for ResponseArg {
     fn from_str(s: &str) -> std::result::Result<Self, String> {
         match s {
             "srgb" => Ok(ResponseArg::Srgb),
+            "linear" => Ok(ResponseArg::Linear),
             "auto" => Ok(ResponseArg::Auto),
-            _ => Err(format!("{s:?}: expected srgb (the sRGB curve) or auto (fitted to the photo)")),
+            _ if !std::path::Path::new(s).exists() => Err(format!(
+                "{s:?}: expected srgb (the sRGB curve), linear (codes are radiance), auto (fitted to the photo) \
+                 or a response file (the JSON of estimate --response auto --json); no such file"
+            )),
+            _ => sunsky_io::photo::read_response(std::path::Path::new(s))
+                .map(|curve| ResponseArg::Given { curve, file: s.to_string() })
+                .map_err(|e| e.to_string()),
         }
     }
 }
 
-/// The fitted curve, for the JSON: its coefficients on `BASIS`, the curve at 17 codes, the
-/// samples per channel, and the light the sRGB curve gave before.
+impl ResponseArg {
+    /// The curve this argument fixes before any fit (None: sRGB as read, or fitted).
+    fn fixed(&self) -> Option<InverseResponse> {
+        match self {
+            ResponseArg::Linear => Some(InverseResponse::linear()),
+            ResponseArg::Given { curve, .. } => Some(curve.clone()),
+            ResponseArg::Srgb | ResponseArg::Auto => None,
+        }
+    }
+
+    pub fn mode(&self) -> &'static str {
+        match self {
+            ResponseArg::Srgb => "srgb",
+            ResponseArg::Linear => "linear",
+            ResponseArg::Auto => "auto",
+            ResponseArg::Given { .. } => "file",
+        }
+    }
+}
+
+/// The curve a photo was read through, for the JSON: its coefficients on `BASIS` (a response
+/// file holds these), the curve at 17 codes; when fitted, the samples per channel and the
+/// light the sRGB curve gave before.
 #[derive(Clone, Debug, Serialize)]
 pub struct ResponseReport {
     pub mode: &'static str,
+    /// `--response FILE`: the file.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
     pub basis: Vec<String>,
     pub coefs: Vec<f64>,
     /// `[code, radiance]` at codes 0, 1/16, ..., 1.
     pub curve: Vec<[f64; 2]>,
+    /// Fitted: the samples per channel (zero for a given curve).
     pub samples: [usize; 3],
-    /// La and Ld of the fit through the sRGB curve (before calibration).
+    /// Fitted: La and Ld through the sRGB curve (before calibration); null for a given curve.
     pub srgb_la: [Option<f64>; 3],
     pub srgb_ld: [Option<f64>; 3],
+    /// Fitted: how far the light moves (relative, after one common gain) when the curve is
+    /// fitted to bootstrap draws of the photo's tiles; it joins the light's standard errors.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spread: Option<ResponseSpread>,
+}
+
+/// Bootstrap draws of the photo's tiles for the response's spread (`fit_response_spread`).
+pub const SPREAD_DRAWS: usize = 64;
+
+impl ResponseReport {
+    /// The spread's share of each term's error, absolute at `e`'s values, for
+    /// `add_response_spread` (none where the curve was given).
+    pub fn widen(&self, e: &mut Estimate, opts: &EstimateOptions) {
+        let Some(sp) = &self.spread else { return };
+        let extra = std::array::from_fn(|k| {
+            let ch = &e.channels[k];
+            [ch.la.map(|v| sp.la[k] * v.abs()), ch.ld.map(|v| sp.ld[k] * v.abs())]
+        });
+        sunsky_model::estimator::add_response_spread(e, extra, opts);
+    }
+}
+
+impl ResponseReport {
+    fn new(arg: &ResponseArg, g: &InverseResponse) -> Self {
+        ResponseReport {
+            mode: arg.mode(),
+            file: match arg {
+                ResponseArg::Given { file, .. } => Some(file.clone()),
+                _ => None,
+            },
+            basis: InverseResponse::basis_names(),
+            coefs: g.coefs.to_vec(),
+            curve: g.table(16),
+            samples: [0; 3],
+            srgb_la: [None; 3],
+            srgb_ld: [None; 3],
+            spread: None,
+        }
+    }
 }
 
 /// Whether `arg` can be applied to `photo` (`PhotoRequest::config_for`, before any device).
-pub(super) fn check(arg: ResponseArg, photo: &Photo) -> Result<(), SettingError> {
-    if arg == ResponseArg::Auto && photo.codes.is_none() {
+pub(super) fn check(arg: &ResponseArg, photo: &Photo) -> Result<(), SettingError> {
+    if matches!(arg, ResponseArg::Auto | ResponseArg::Given { .. }) && photo.codes.is_none() {
         let why = format!(
-            "auto fits the camera's response to an 8-bit photo's codes (PNG, JPEG); this photo is linear ({})",
+            "{}: a response maps an 8-bit photo's codes (PNG, JPEG) to radiance; this photo is linear ({})",
+            arg.mode(),
             photo.kind
         );
         return Err(SettingError::new("response", why));
@@ -60,40 +141,110 @@ pub(super) fn check(arg: ResponseArg, photo: &Photo) -> Result<(), SettingError>
     Ok(())
 }
 
-/// The photo's radiance through the inverse response fitted to it (`--response auto`):
-/// `input` the digital view with the sRGB-read photo, `orders`/`bounces` the first fit's
-/// bounce light, `srgb` its estimate. Clipped pixels keep the clip level (`g(1)` / exposure).
-pub fn calibrated_radiance(
+/// `photo` read through the curve `arg` fixes (`linear`, a file), and its report; the photo as
+/// it is for `srgb`, `auto` (fitted later) and a linear photo.
+pub(super) fn read_fixed(arg: &ResponseArg, photo: &Photo) -> (Option<Photo>, Option<ResponseReport>) {
+    match arg.fixed().and_then(|g| photo.read_through(&g).map(|p| (p, g))) {
+        Some((p, g)) => (Some(p), Some(ResponseReport::new(arg, &g))),
+        None => (None, None),
+    }
+}
+
+/// The inverse response fitted to `photo` (`--response auto`): `input` the digital view with
+/// the sRGB-read photo, `orders`/`bounces` the first fit's bounce light, `srgb` its estimate.
+/// Returns the photo read through it, and the report.
+pub fn calibrated_photo(
     photo: &Photo,
     input: &EstimateInput<'_>,
     orders: &[TermImage],
     bounces: usize,
-    srgb: &sunsky_model::estimator::Estimate,
+    srgb: &Estimate,
     opts: &EstimateOptions,
-) -> Result<(Vec<[f32; 3]>, ResponseReport)> {
-    check(ResponseArg::Auto, photo).map_err(|e| anyhow!("{}", e.for_flag()))?;
+) -> Result<(Photo, ResponseReport)> {
+    check(&ResponseArg::Auto, photo).map_err(|e| anyhow!("{}", e.for_flag()))?;
     let codes = photo.codes.as_ref().expect("checked: an 8-bit photo's codes");
     let with = match bounces.checked_sub(1).and_then(|k| orders.get(k)) {
         Some(o) => EstimateInput { terms: Some(o.slices()), ..*input },
         None => *input,
     };
     let samples = response_samples(&with, codes, opts)?;
-    let fit = fit_response(samples).map_err(|e| anyhow!("--response auto: {e}"))?;
-    let g: &InverseResponse = &fit.response;
-    let clip = photo.clip_level.unwrap_or(1.0 / photo.exposure);
-    let radiance = codes
-        .iter()
-        .zip(&photo.clipped)
-        .map(|(c, &clipped)| if clipped { [clip; 3] } else { c.map(|v| g.eval(v as f64) as f32 / photo.exposure) })
-        .collect();
+    let (fit, spread) = fit_response_spread(samples, SPREAD_DRAWS).map_err(|e| anyhow!("--response auto: {e}"))?;
+    let read = photo.read_through(&fit.response).expect("checked: an 8-bit photo");
     let report = ResponseReport {
-        mode: "auto",
-        basis: BASIS.iter().map(|b| format!("{b:?}")).collect(),
-        coefs: g.coefs.to_vec(),
-        curve: g.table(16),
+        spread: Some(spread),
         samples: fit.samples,
         srgb_la: srgb.la(),
         srgb_ld: srgb.ld(),
+        ..ResponseReport::new(&ResponseArg::Auto, &fit.response)
     };
-    Ok((radiance, report))
+    Ok((read, report))
+}
+
+/// `radiance` (the photo's units) in the photo's own tone: codes in [0, 1] through the forward
+/// curve of the one it was read through, times its exposure. Where `keep` holds, the photo's
+/// own code is taken (a pixel the object did not change is the photo's, bit for bit). None for
+/// a linear photo.
+pub fn tone(photo: &Photo, radiance: &[[f32; 3]], keep: &dyn Fn(usize) -> bool) -> Option<Vec<[f32; 3]>> {
+    let codes = photo.codes.as_ref()?;
+    let g = photo.curve.clone().unwrap_or_else(InverseResponse::srgb);
+    let forward = ForwardCurve::new(&g);
+    let e = photo.exposure as f64;
+    Some(
+        radiance
+            .iter()
+            .enumerate()
+            .map(|(i, l)| if keep(i) { codes[i] } else { l.map(|v| forward.code(v as f64 * e) as f32) })
+            .collect(),
+    )
+}
+
+/// Through sRGB (the default), an 8-bit photo whose codes fit another curve far better is
+/// doubted: the light through the best-fitting curve and through sRGB, each the plain fit of
+/// the same samples, differing by more than this after one common gain. On path-traced
+/// photos through gamma 1.8 and 2.6 the sRGB-read light was `ok` while 12.6 % and 22.8 % off
+/// (docs/response.md); through sRGB itself the two differ by about 1 %.
+pub const SRGB_DOUBT: f64 = 0.05;
+
+/// The doubt `SRGB_DOUBT` describes, for a photo read through sRGB (None: no doubt, or not
+/// an sRGB-read 8-bit photo, or too few samples to tell). Costs one response fit (ms).
+pub(super) fn srgb_doubt(
+    photo: &Photo,
+    input: &EstimateInput<'_>,
+    orders: &[TermImage],
+    bounces: usize,
+    opts: &EstimateOptions,
+) -> Option<String> {
+    let codes = photo.codes.as_ref()?;
+    if photo.curve.as_ref() != Some(&InverseResponse::srgb()) {
+        return None;
+    }
+    let with = match bounces.checked_sub(1).and_then(|k| orders.get(k)) {
+        Some(o) => EstimateInput { terms: Some(o.slices()), ..*input },
+        None => *input,
+    };
+    let samples = response_samples(&with, codes, opts).ok()?;
+    let best = fit_response(samples.iter().copied()).ok()?;
+    let (la, ld) = sunsky_model::response::fit_light(&InverseResponse::srgb(), samples.iter().copied()).ok()?;
+    let r: Vec<f64> = best.la.iter().zip(la).chain(best.ld.iter().zip(ld)).map(|(b, s)| b / s).collect();
+    if r.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+        return None;
+    }
+    let gain = (r.iter().map(|x| x.ln()).sum::<f64>() / r.len() as f64).exp();
+    let off = r.iter().map(|x| (x / gain - 1.0).abs()).fold(0.0, f64::max);
+    (off > SRGB_DOUBT).then(|| {
+        format!(
+            "response: the photo's codes fit a tone curve other than sRGB, and the light through it differs by \
+             {:.0} % after one common gain (--response auto fits the curve)",
+            100.0 * off
+        )
+    })
+}
+
+/// Marks `e` uncertain (unless degenerate) with `why` joined to its reason.
+pub(super) fn flag(e: &mut Estimate, why: Option<String>) {
+    let Some(why) = why else { return };
+    if !e.degenerate {
+        e.uncertain = true;
+    }
+    e.reason = Some(e.reason.take().map_or(why.clone(), |r| format!("{r}; {why}")));
 }

@@ -35,6 +35,12 @@ pub struct PhotoMetrics {
     pub timings: crate::timings::Timings,
     /// What the twin-bake cache did (empty without one).
     pub cache: Vec<crate::bake::BakeEvent>,
+    /// The curve an 8-bit photo was read through when not the sRGB one (`--response`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub response: Option<super::response::ResponseReport>,
+    /// The materials' gains when fitted (`--material-gains`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub materials: Option<super::materials::MaterialsReport>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -57,6 +63,10 @@ pub struct TruthScore {
     pub pixels: Pixels,
     /// The truth photo's peak radiance (PSNR's reference).
     pub peak: f64,
+    /// In the photo's own tone (8-bit photo and truth): the composite through the forward
+    /// curve against the truth's codes, peak 1.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub psnr_tone_db: Option<Regions>,
 }
 
 /// Everything a photo insertion produced.
@@ -66,6 +76,11 @@ pub struct PhotoInsertResult {
     pub photo: Vec<[f32; 3]>,
     pub composite: Vec<[f32; 3]>,
     pub truth: Option<Vec<[f32; 3]>>,
+    /// An 8-bit photo's own codes in [0, 1], the composite in that tone (`response::tone`)
+    /// and the truth's codes: what composite.png and compare.png show. None for linear photos.
+    pub photo_tone: Option<Vec<[f32; 3]>>,
+    pub composite_tone: Option<Vec<[f32; 3]>>,
+    pub truth_tone: Option<Vec<[f32; 3]>>,
     pub after: InsertCapture,
     /// The object changes this pixel (it is composited, not copied).
     pub changed: Vec<bool>,
@@ -99,7 +114,8 @@ pub const OUTPUT_FILES: [&str; 4] = ["composite.exr", "composite.png", "compare.
 impl PhotoInsertResult {
     /// Writes composite.exr (linear RGB float32, the photo's units), composite.png, compare.png
     /// (photo | composite | truth, if given | error: against the truth, else what the insertion
-    /// changed; one exposure for all) and metrics.json; returns the files.
+    /// changed) and metrics.json; returns the files. An 8-bit photo's PNGs are in its own tone
+    /// (the composite through the forward curve); a linear photo's at one exposure for all.
     pub fn write(&self, dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>> {
         use crate::insert::output::{heat, save, to_srgb8, write_compare_and_metrics};
         let t0 = std::time::Instant::now();
@@ -110,14 +126,23 @@ impl PhotoInsertResult {
         let p = dir.join("composite.exr");
         sunsky_io::capture::write_exr_rgb(&p, w, h, &self.composite)?;
         files.push(p);
+        let code8 = |v: &[[f32; 3]]| -> Vec<[u8; 3]> {
+            v.iter().map(|p| p.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8)).collect()
+        };
+        let shown = |linear: &[[f32; 3]], tone: Option<&Vec<[f32; 3]>>| match tone {
+            Some(t) => code8(t),
+            None => to_srgb8(linear, exposure),
+        };
         let p = dir.join("composite.png");
-        save(&p, w, h, &to_srgb8(&self.composite, exposure))?;
+        let composite = shown(&self.composite, self.composite_tone.as_ref());
+        save(&p, w, h, &composite)?;
         files.push(p);
         let reference = self.truth.as_ref().unwrap_or(&self.photo);
         let peak = reference.iter().flatten().fold(0.0f32, |m, &x| if x.is_finite() { m.max(x) } else { m });
-        let mut panels = vec![to_srgb8(&self.photo, exposure), to_srgb8(&self.composite, exposure)];
+        let mut panels = vec![shown(&self.photo, self.photo_tone.as_ref()), composite];
         if let Some(t) = &self.truth {
-            panels.push(to_srgb8(t, exposure));
+            // A linear truth beside an 8-bit photo: the exposure's view of it (not the same tone).
+            panels.push(shown(t, self.truth_tone.as_ref()));
         }
         panels.push(heat(&self.composite, reference, (peak * 0.02).max(1e-6)));
         let mut metrics = self.metrics.clone();

@@ -121,6 +121,7 @@ impl Shared {
             (c, Some(terms))
         };
         let view = ViewBake {
+            material: c.material.clone(),
             albedo: c.albedo.clone(),
             normal: c.normal.clone(),
             depth: c.depth.clone(),

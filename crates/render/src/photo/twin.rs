@@ -50,6 +50,8 @@ pub struct PhotoTwin {
     /// The sun search that placed the twin's sun, if one did: where it did not determine the
     /// sun, every estimate says so (`SunSearchResult::flag`).
     pub sun_search: Option<SunSearchResult>,
+    /// Each scene material's name (`materials::material_names`), for the gains' report.
+    pub material_names: Vec<String>,
 }
 
 /// A photo twin's bounce light, for each order K' in 1..=K (element K' - 1: bounces 1 to K'):
@@ -210,12 +212,24 @@ impl PhotoTwin {
             sky_model: scene.sky,
             sky: SkyChoiceReport::fixed(SkyArg::Scene, scene.sky),
             sun_search: None,
+            material_names: super::materials::material_names(scene),
         })
     }
 
     /// The estimate from `photo` (its usable foreground pixels only) with the twin's bounce
     /// light as `--bounces` asked (`fit_bounces`).
     pub fn estimate(&self, photo: &Photo, opts: &EstimateOptions) -> Result<BounceFit> {
+        self.estimate_gained(photo, opts, None)
+    }
+
+    /// `estimate`, the digital views' albedo scaled by the materials' `gains` when given
+    /// (`photo::materials`).
+    pub(super) fn estimate_gained(
+        &self,
+        photo: &Photo,
+        opts: &EstimateOptions,
+        gains: Option<&sunsky_model::materials::GainFit>,
+    ) -> Result<BounceFit> {
         let (w, h) = (self.settings.config.width, self.settings.config.height);
         if (photo.width, photo.height) != (w, h) {
             bail!("the photo is {}x{}, the twin was rendered at {w}x{h}", photo.width, photo.height);
@@ -223,11 +237,23 @@ impl PhotoTwin {
         let radiance = photo.estimate_radiance();
         let mut opts = opts.clone();
         opts.clip_level = photo.clip_level;
-        let input = sunsky_model::estimator::EstimateInput { radiance: &radiance, ..self.before.estimate_input() };
+        let (before, coarse) = match gains {
+            None => (std::borrow::Cow::Borrowed(&self.before), self.coarse.as_ref().map(std::borrow::Cow::Borrowed)),
+            Some(g) => {
+                let mut b = self.before.clone();
+                super::materials::apply(&mut b, g);
+                let c = self.coarse.clone().map(|mut c| {
+                    super::materials::apply(&mut c.capture, g);
+                    c
+                });
+                (std::borrow::Cow::Owned(b), c.map(std::borrow::Cow::Owned))
+            }
+        };
+        let input = sunsky_model::estimator::EstimateInput { radiance: &radiance, ..before.estimate_input() };
         let clock = self.settings.config.timings.as_ref();
         let mut fit =
             timed(clock, "fit", || fit_bounces(&input, &self.bounce.estimate_orders, self.bounce.bounces, &opts))?;
-        if let Some(coarse) = &self.coarse {
+        if let Some(coarse) = &coarse {
             timed(clock, "checks", || coarse.check(&mut fit, &radiance, &opts))?;
         }
         if let Some(found) = &self.sun_search {

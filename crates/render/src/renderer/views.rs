@@ -523,6 +523,8 @@ impl Views {
             sky_visibility: pool.texels(t.staging_ambient).iter().map(|c| c.0).collect(),
             depth,
             terms: None,
+            // The albedo target's alpha carries the material (`digital_view.frag`).
+            material: pool.texels(t.staging_albedo).iter().map(|c| sunsky_model::materials::label_of(c.0[3])).collect(),
             meta: capture_meta(ctx, p),
         }
     }

@@ -14,6 +14,7 @@ mod estimator;
 mod frame_loop;
 mod insert;
 mod loop_bounce;
+mod materials;
 mod photo;
 mod pool;
 mod radiometry;

@@ -1,0 +1,190 @@
+//! Photo mode's calibrations from the command line. `--response` on path-traced photos
+//! (Mitsuba 3, interreflections on) delivered as a phone or an engine does: exposed to a mean
+//! of mid-grey and encoded to 8 bits through a tone curve (the photo and its truth, the object
+//! really there, through the same curve: one camera). `--material-gains` and `--write-twin`
+//! on a twin with a colour off.
+
+use crate::runner::*;
+use std::path::Path;
+use sunsky_io::capture::read_exr_rgb;
+
+fn srgb_encode(x: f64) -> f64 {
+    sunsky_model::colour::srgb_encode_unit(x as f32) as f64
+}
+
+/// The tone curves: linear (exposed) radiance to a code in [0, 1].
+fn curve(name: &str, l: f64) -> f64 {
+    let l = l.max(0.0);
+    match name {
+        // Narkowicz's fit of the ACES filmic curve, then the sRGB encoding (as engines deliver).
+        "filmic" => srgb_encode((l * (2.51 * l + 0.03)) / (l * (2.43 * l + 0.59) + 0.14)),
+        // A contrast S-curve (smoothstep) on the sRGB codes.
+        "s-curve" => {
+            let v = srgb_encode(l);
+            v * v * (3.0 - 2.0 * v)
+        }
+        _ => unreachable!(),
+    }
+}
+
+/// `exr` through `name` at `exposure` into an 8-bit PNG at `png`.
+fn tone_map(exr: &Path, name: &str, exposure: f64, png: &Path) {
+    let (w, h, px) = read_exr_rgb(exr).unwrap();
+    let bytes: Vec<u8> = px
+        .iter()
+        .flatten()
+        .map(|&v| (curve(name, v as f64 * exposure) * 255.0).round().clamp(0.0, 255.0) as u8)
+        .collect();
+    sunsky_io::output::write_png(png, w, h, &bytes).unwrap();
+}
+
+/// The worst of the six La/Ld errors after the one common gain that best fits them.
+fn worst_after_gain(m: &serde_json::Value, la: [f32; 3], ld: [f32; 3]) -> f64 {
+    let light = if m["estimate"].is_object() { &m["estimate"] } else { m };
+    let r: Vec<f64> = (0..3)
+        .map(|k| light["La"][k].as_f64().unwrap() / la[k] as f64)
+        .chain((0..3).map(|k| light["Ld"][k].as_f64().unwrap() / ld[k] as f64))
+        .collect();
+    let gain = (r.iter().map(|x| x.ln()).sum::<f64>() / 6.0).exp();
+    r.iter().map(|x| (x / gain - 1.0).abs()).fold(0.0, f64::max)
+}
+
+fn json(o: &std::process::Output) -> serde_json::Value {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(matches!(o.status.code(), Some(0) | Some(3)) && !err.contains("panicked"), "{err}");
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// wall_holes path-traced (160x120, 64 spp), through a filmic curve and an S-curve. Measured
+/// (lavapipe, Mitsuba 3.9.1): La/Ld after one common gain through sRGB 40.4 % / 73.7 %, with
+/// `--response auto` 1.4 % / 1.0 %; the composite against the truth in the photo's own tone
+/// (object + shadow) 32.0 / 27.9 dB through sRGB, 36.9 / 37.5 dB fitted. The bounds are those
+/// less a margin for another machine's floating point.
+#[test]
+fn a_tone_mapped_path_traced_photo_is_estimated_and_composited_in_its_own_tone() {
+    let Some(py) = mitsuba() else { return };
+    let (_, r) = reference(&py, "wall_holes", 160, 120, 64, &[]);
+    let scene = shipped("wall_holes");
+    let (la, ld) = (scene.light.la, scene.light.ld);
+    let dir = tempdir();
+    let (_, _, lin) = read_exr_rgb(&r.join("photo.exr")).unwrap();
+    let lit: Vec<f64> = lin.iter().flatten().filter(|&&v| v > 0.0).map(|&v| v as f64).collect();
+    let exposure = 0.18 / (lit.iter().sum::<f64>() / lit.len() as f64);
+    for name in ["filmic", "s-curve"] {
+        let photo = dir.path().join(format!("photo-{name}.png"));
+        let truth = dir.path().join(format!("truth-{name}.png"));
+        tone_map(&r.join("photo.exr"), name, exposure, &photo);
+        tone_map(&r.join("photo_object.exr"), name, exposure, &truth);
+        let insert = |response: &str| {
+            let out = dir.path().join(format!("ins-{name}-{response}"));
+            let o = sunsky()
+                .args(["insert", "scenes/wall_holes.toml", "--validation", "--json", "--response", response, "--photo"])
+                .arg(&photo)
+                .arg("--truth")
+                .arg(&truth)
+                .arg("--out")
+                .arg(&out)
+                .output()
+                .unwrap();
+            (json(&o), out)
+        };
+        let (srgb, _) = insert("srgb");
+        let (auto, out) = insert("auto");
+        let (e_srgb, e_auto) = (worst_after_gain(&srgb, la, ld), worst_after_gain(&auto, la, ld));
+        let tone = |m: &serde_json::Value| m["truth"]["psnr_tone_db"]["object_and_shadow"].as_f64().unwrap();
+        eprintln!(
+            "{name}: through sRGB {:.2} % ({:.1} dB in tone), fitted {:.2} % ({:.1} dB)",
+            100.0 * e_srgb,
+            tone(&srgb),
+            100.0 * e_auto,
+            tone(&auto)
+        );
+        assert!(e_auto < 0.03, "{name}: fitted, La/Ld {:.2} % off after one common gain", 100.0 * e_auto);
+        assert!(e_srgb > 0.2, "{name}: through sRGB only {:.2} % off: the photo is not tone-mapped", 100.0 * e_srgb);
+        // Far off through sRGB is never `ok`: the codes fit another curve, and it says so.
+        let why = srgb["reason"].as_str().unwrap_or_default();
+        assert!(srgb["status"] != "ok" && why.contains("--response auto"), "{name}: {srgb}");
+        assert!(tone(&auto) >= 34.0, "{name}: {:.1} dB in the photo's tone", tone(&auto));
+        assert!(tone(&auto) > tone(&srgb) + 3.0, "{name}: {:.1} against {:.1} dB", tone(&auto), tone(&srgb));
+        assert_eq!(auto["response"]["mode"], "auto");
+        assert!(out.join("response.png").exists() && out.join("response.svg").exists());
+        // composite.png is in the photo's tone: the pixels the object leaves are the photo's codes.
+        let shown = image::open(out.join("composite.png")).unwrap().to_rgb8();
+        let given = image::open(&photo).unwrap().to_rgb8();
+        let same = shown.pixels().zip(given.pixels()).filter(|(a, b)| a == b).count();
+        let changed = auto["changed_pixels"].as_u64().unwrap() as usize;
+        assert!(same + changed >= 160 * 120, "{name}: {same} kept + {changed} changed < every pixel");
+
+        // The curve fitted once serves another photo of the same camera (`--response FILE`):
+        // metrics.json holds it. The estimate through it is the insertion's, nearly.
+        let file = out.join("metrics.json");
+        let o = sunsky()
+            .args(["estimate", "scenes/wall_holes.toml", "--json", "--photo"])
+            .arg(&photo)
+            .arg("--response")
+            .arg(&file)
+            .output()
+            .unwrap();
+        let given = json(&o);
+        let e_file = worst_after_gain(&given, la, ld);
+        assert_eq!(given["response"]["mode"], "file");
+        assert!(e_file < 0.03, "{name}: through the file's curve, {:.2} % off", 100.0 * e_file);
+    }
+    // `--response linear`: the codes as radiance, reported as the identity curve.
+    let o = sunsky()
+        .args(["estimate", "scenes/wall_holes.toml", "--json", "--response", "linear", "--photo"])
+        .arg(dir.path().join("photo-filmic.png"))
+        .output()
+        .unwrap();
+    let linear = json(&o);
+    assert_eq!(linear["response"]["mode"], "linear");
+    assert_eq!(linear["response"]["curve"][8], serde_json::json!([0.5, 0.5]), "{}", linear["response"]);
+}
+
+/// `--material-gains` and `--write-twin` from the command line: sunsky's own view of a plaza
+/// whose bench is 12 % redder than its twin's; the gains in the JSON, the calibrated twin
+/// written (the bench's colour times its gains), and the flags refused where they cannot apply.
+#[test]
+fn material_gains_from_the_command_line() {
+    let core = core();
+    let path = repo().join("scenes/claims/plaza.toml");
+    let twin = sunsky_io::scene::load_scene(&path).unwrap();
+    let mut world = twin.clone();
+    world.materials[1].colour[0] *= 1.12;
+    let (_, photo) = own_photo(&core, &world, 160, 120);
+    assert_clean(&core);
+    let dir = tempdir();
+    let exr = dir.path().join("plaza.exr");
+    sunsky_io::capture::write_exr_rgb(&exr, 160, 120, &photo.radiance).unwrap();
+    let out = dir.path().join("calibrated");
+    let o = sunsky()
+        .args(["estimate", "scenes/claims/plaza.toml", "--json", "--footprint", "1", "--bounces", "0"])
+        .args(["--no-coarse-check", "--material-gains", "--photo"])
+        .arg(&exr)
+        .arg("--write-twin")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let m = json(&o);
+    let gains = m["materials"]["materials"].as_array().expect("the gains").clone();
+    let bench = gains.iter().find(|g| g["material"] == 1).expect("the bench");
+    let others: Vec<f64> =
+        gains.iter().filter(|g| g["material"] != 1).map(|g| g["gain"][0].as_f64().unwrap()).collect();
+    let ratio = bench["gain"][0].as_f64().unwrap() / (others.iter().sum::<f64>() / others.len() as f64);
+    assert!((ratio - 1.12).abs() < 0.01, "the bench's red gain over the others' is {ratio:.4}: {bench}");
+    assert_eq!(bench["name"], "bench");
+    assert!(m["materials"]["convention"].as_str().unwrap().contains("pixel-weighted mean gain"));
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("twin.json")).unwrap()).expect("the calibrated twin");
+    let colour = written["meshes"].as_array().unwrap().iter().find(|x| x["name"] == "bench").unwrap()["colour"][0]
+        .as_f64()
+        .unwrap();
+    let expected = twin.materials[1].colour[0] as f64 * bench["gain"][0].as_f64().unwrap();
+    assert!((colour - expected).abs() < 1e-5, "the bench's red in the calibrated twin: {colour}, expected {expected}");
+    // --write-twin needs the gains; the gains need a photo.
+    let (code, _, err) =
+        run(&["estimate", "scenes/claims/plaza.toml", "--photo", exr.to_str().unwrap(), "--write-twin", "x"]);
+    assert!(code == 2 && err.contains("--material-gains"), "{err}");
+    let (code, _, err) = run(&["estimate", "scenes/claims/plaza.toml", "--material-gains"]);
+    assert!(code == 2 && err.contains("--photo"), "{err}");
+}
