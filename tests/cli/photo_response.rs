@@ -8,23 +8,9 @@ use crate::runner::*;
 use std::path::Path;
 use sunsky_io::capture::read_exr_rgb;
 
-fn srgb_encode(x: f64) -> f64 {
-    sunsky_model::colour::srgb_encode_unit(x as f32) as f64
-}
-
 /// The tone curves: linear (exposed) radiance to a code in [0, 1].
 fn curve(name: &str, l: f64) -> f64 {
-    let l = l.max(0.0);
-    match name {
-        // Narkowicz's fit of the ACES filmic curve, then the sRGB encoding (as engines deliver).
-        "filmic" => srgb_encode((l * (2.51 * l + 0.03)) / (l * (2.43 * l + 0.59) + 0.14)),
-        // A contrast S-curve (smoothstep) on the sRGB codes.
-        "s-curve" => {
-            let v = srgb_encode(l);
-            v * v * (3.0 - 2.0 * v)
-        }
-        _ => unreachable!(),
-    }
+    sunsky_model::response::tone::forward(name, l).expect("a known curve")
 }
 
 /// `exr` through `name` at `exposure` into an 8-bit PNG at `png`.
@@ -38,15 +24,11 @@ fn tone_map(exr: &Path, name: &str, exposure: f64, png: &Path) {
     sunsky_io::output::write_png(png, w, h, &bytes).unwrap();
 }
 
-/// The worst of the six La/Ld errors after the one common gain that best fits them.
-fn worst_after_gain(m: &serde_json::Value, la: [f32; 3], ld: [f32; 3]) -> f64 {
+/// `worst_after_gain` of a JSON's light (`estimate`'s, or metrics.json's `estimate`).
+fn worst_of(m: &serde_json::Value, la: [f32; 3], ld: [f32; 3]) -> f64 {
     let light = if m["estimate"].is_object() { &m["estimate"] } else { m };
-    let r: Vec<f64> = (0..3)
-        .map(|k| light["La"][k].as_f64().unwrap() / la[k] as f64)
-        .chain((0..3).map(|k| light["Ld"][k].as_f64().unwrap() / ld[k] as f64))
-        .collect();
-    let gain = (r.iter().map(|x| x.ln()).sum::<f64>() / 6.0).exp();
-    r.iter().map(|x| (x / gain - 1.0).abs()).fold(0.0, f64::max)
+    let terms = |name: &str| std::array::from_fn(|k| light[name][k].as_f64());
+    worst_after_gain(terms("La"), terms("Ld"), la, ld)
 }
 
 fn json(o: &std::process::Output) -> serde_json::Value {
@@ -90,7 +72,7 @@ fn a_tone_mapped_path_traced_photo_is_estimated_and_composited_in_its_own_tone()
         };
         let (srgb, _) = insert("srgb");
         let (auto, out) = insert("auto");
-        let (e_srgb, e_auto) = (worst_after_gain(&srgb, la, ld), worst_after_gain(&auto, la, ld));
+        let (e_srgb, e_auto) = (worst_of(&srgb, la, ld), worst_of(&auto, la, ld));
         let tone = |m: &serde_json::Value| m["truth"]["psnr_tone_db"]["object_and_shadow"].as_f64().unwrap();
         eprintln!(
             "{name}: through sRGB {:.2} % ({:.1} dB in tone), fitted {:.2} % ({:.1} dB)",
@@ -126,7 +108,7 @@ fn a_tone_mapped_path_traced_photo_is_estimated_and_composited_in_its_own_tone()
             .output()
             .unwrap();
         let given = json(&o);
-        let e_file = worst_after_gain(&given, la, ld);
+        let e_file = worst_of(&given, la, ld);
         assert_eq!(given["response"]["mode"], "file");
         assert!(e_file < 0.03, "{name}: through the file's curve, {:.2} % off", 100.0 * e_file);
     }

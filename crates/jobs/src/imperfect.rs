@@ -23,12 +23,13 @@ use std::sync::Arc;
 use std::time::Instant;
 use sunsky_gpu::vk::VulkanCore;
 use sunsky_io::photo::Photo;
+use sunsky_model::response::tone::{forward, TONE_CURVES};
 use sunsky_render::insert::{InsertSettings, ObjectKind};
 use sunsky_render::photo::{BounceSettings, PhotoInsertResult, PhotoRequest, PhotoTwin, ResponseArg};
 use sunsky_render::renderer::RenderConfig;
 
-/// The tone curves a photo is delivered through (linear exposed radiance to a code in [0, 1]).
-pub const TONES: [&str; 5] = ["srgb", "filmic", "gamma1.8", "gamma2.6", "s-curve"];
+/// The tone curves a photo is delivered through (`sunsky_model::response::tone`).
+pub const TONES: [&str; 5] = TONE_CURVES;
 
 /// The mean foreground value the photos are exposed to (a camera's auto-exposure).
 pub const MID_GREY: f64 = 0.18;
@@ -36,26 +37,9 @@ pub const MID_GREY: f64 = 0.18;
 /// `status` ok while the worst raw error is above this is a wrong answer printed as right.
 pub const OK_BOUND: f64 = 0.10;
 
-fn srgb_encode(x: f64) -> f64 {
-    sunsky_model::colour::srgb_encode_unit(x as f32) as f64
-}
-
-/// The forward tone curve `name` at exposed linear radiance `l`.
+/// The forward tone curve `name` (one of `TONES`) at exposed linear radiance `l`.
 pub fn tone(name: &str, l: f64) -> f64 {
-    let l = l.max(0.0);
-    match name {
-        "srgb" => srgb_encode(l),
-        "gamma1.8" => l.min(1.0).powf(1.0 / 1.8),
-        "gamma2.6" => l.min(1.0).powf(1.0 / 2.6),
-        // Narkowicz's fit of the ACES filmic curve, then the sRGB encoding (as engines deliver).
-        "filmic" => srgb_encode((l * (2.51 * l + 0.03)) / (l * (2.43 * l + 0.59) + 0.14)),
-        // A contrast S-curve (smoothstep) on the sRGB codes.
-        "s-curve" => {
-            let v = srgb_encode(l);
-            v * v * (3.0 - 2.0 * v)
-        }
-        _ => unreachable!("TONES lists the curves"),
-    }
+    forward(name, l).expect("TONES lists the curves")
 }
 
 /// `lin` exposed by `exposure` through tone curve `name` to 8 bits, as a photo read from a PNG.

@@ -31,5 +31,7 @@ pub mod response;
 pub mod sky;
 pub mod sun;
 pub mod temporal;
+#[cfg(test)]
+mod test_rng;
 
 pub use light::{Light, Lighting};

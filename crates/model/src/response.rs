@@ -576,5 +576,7 @@ pub(crate) fn solve_system(mut a: Vec<Vec<f64>>) -> Option<Vec<f64>> {
     Some((0..n).map(|i| a[i][n] / a[i][i]).collect())
 }
 
+pub mod tone;
+
 #[cfg(test)]
 mod tests;

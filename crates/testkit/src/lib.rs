@@ -208,6 +208,16 @@ pub fn reference(python: &Path, scene: &str, w: u32, h: u32, spp: u32, extra: &[
     (twin, out)
 }
 
+/// The worst of the six La/Ld errors after the one common gain (the geometric mean of the six
+/// ratios) that best fits them: a light known up to the exposure (a photo whose curve or
+/// colours were calibrated).
+pub fn worst_after_gain(la: [Option<f64>; 3], ld: [Option<f64>; 3], tla: [f32; 3], tld: [f32; 3]) -> f64 {
+    let r: Vec<f64> =
+        la.iter().zip(tla).chain(ld.iter().zip(tld)).map(|(e, t)| e.expect("estimated") / t as f64).collect();
+    let gain = (r.iter().map(|x| x.ln()).sum::<f64>() / 6.0).exp();
+    r.iter().map(|x| (x / gain - 1.0).abs()).fold(0.0, f64::max)
+}
+
 /// The middle value of `v` (sorted in place; the upper of two middles).
 pub fn median(v: &mut [f64]) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());

@@ -2,13 +2,7 @@
 
 use super::*;
 
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
+use crate::test_rng::Lcg;
 
 const LA: [f64; 3] = [0.30, 0.35, 0.40];
 const LD: [f64; 3] = [1.00, 0.85, 0.80];

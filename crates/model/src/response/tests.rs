@@ -3,38 +3,14 @@
 
 use super::*;
 
-/// Deterministic uniform numbers in [0, 1) (a 64-bit LCG).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
+use crate::test_rng::Lcg;
 
 const LA: [f64; 3] = [0.30, 0.35, 0.40];
 const LD: [f64; 3] = [1.00, 0.85, 0.80];
 
-fn srgb_encode_f(x: f64) -> f64 {
-    crate::colour::srgb_encode_unit(x as f32) as f64
-}
-
 /// Forward tone curves: linear radiance (exposed, ~[0, 1]) to a code in [0, 1].
 fn curve(name: &str, l: f64) -> f64 {
-    let l = l.max(0.0);
-    match name {
-        "srgb" => srgb_encode_f(l),
-        "gamma1.8" => l.min(1.0).powf(1.0 / 1.8),
-        "gamma2.6" => l.min(1.0).powf(1.0 / 2.6),
-        // Narkowicz's fit of the ACES filmic curve, then the sRGB encoding (as engines deliver).
-        "filmic" => srgb_encode_f((l * (2.51 * l + 0.03)) / (l * (2.43 * l + 0.59) + 0.14)),
-        // A contrast S-curve (smoothstep) on the sRGB codes.
-        "s-curve" => {
-            let v = srgb_encode_f(l);
-            v * v * (3.0 - 2.0 * v)
-        }
-        _ => unreachable!(),
-    }
+    tone::forward(name, l).expect("a known curve")
 }
 
 /// `n` pixels: per channel (code, sky, sun), exposed so that the brightest is about 0.9 before

@@ -4,14 +4,6 @@
 use sunsky_render::photo::{BounceSettings, Bounces, Footprint, PhotoRequest};
 use sunsky_testkit::*;
 
-/// The worst of the six La/Ld errors after the one common gain that best fits them.
-fn worst_after_gain(la: [Option<f64>; 3], ld: [Option<f64>; 3], tla: [f32; 3], tld: [f32; 3]) -> f64 {
-    let r: Vec<f64> =
-        la.iter().zip(tla).chain(ld.iter().zip(tld)).map(|(e, t)| e.expect("estimated") / t as f64).collect();
-    let gain = (r.iter().map(|x| x.ln()).sum::<f64>() / 6.0).exp();
-    r.iter().map(|x| (x / gain - 1.0).abs()).fold(0.0, f64::max)
-}
-
 #[test]
 fn the_materials_gains_are_recovered_from_the_photo() {
     let core = core();

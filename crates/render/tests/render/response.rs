@@ -5,22 +5,8 @@
 use sunsky_render::photo::{BounceSettings, Bounces, Footprint, PhotoRequest, ResponseArg};
 use sunsky_testkit::*;
 
-fn srgb_encode(x: f64) -> f64 {
-    sunsky_model::colour::srgb_encode_unit(x as f32) as f64
-}
-
-/// Narkowicz's fit of the ACES filmic curve, then the sRGB encoding.
 fn filmic(l: f64) -> f64 {
-    let l = l.max(0.0);
-    srgb_encode((l * (2.51 * l + 0.03)) / (l * (2.43 * l + 0.59) + 0.14))
-}
-
-/// The worst of the six La/Ld errors after the one common gain that best fits them.
-fn worst_after_gain(la: [Option<f64>; 3], ld: [Option<f64>; 3], tla: [f32; 3], tld: [f32; 3]) -> f64 {
-    let r: Vec<f64> =
-        la.iter().zip(tla).chain(ld.iter().zip(tld)).map(|(e, t)| e.expect("estimated") / t as f64).collect();
-    let gain = (r.iter().map(|x| x.ln()).sum::<f64>() / 6.0).exp();
-    r.iter().map(|x| (x / gain - 1.0).abs()).fold(0.0, f64::max)
+    sunsky_model::response::tone::forward("filmic", l).expect("a known curve")
 }
 
 #[test]
