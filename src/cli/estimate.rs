@@ -168,6 +168,22 @@ fn photo_estimate(
     say_orientation(photo_path, &photo);
     let mut request = photo_request(a, opts);
     request.cache = session.cache.clone();
+    if a.response_plot.is_some() && request.response == sunsky_render::photo::ResponseArg::Srgb {
+        bail!(
+            "--response-plot: --response srgb reads the photo through the sRGB curve; there is no other curve to plot"
+        );
+    }
+    if let Some(dir) = &a.write_twin {
+        // Before the device: the twin's folder is writable and none of its files is an input.
+        let names = sunsky_io::twin_export::output_names(scene);
+        let inputs: Vec<(&str, &Path)> = vec![("the scene", a.dir.as_path()), ("--photo", photo_path)];
+        sunsky_io::output::check_outputs(
+            "--write-twin",
+            dir,
+            &names.iter().map(String::as_str).collect::<Vec<_>>(),
+            &inputs,
+        )?;
+    }
     // Before the device starts: bad settings fail fast, naming the flag and the photo.
     request.config_for(&photo).map_err(|e| {
         anyhow::anyhow!("{} (the photo {} is {}x{})", e.for_flag(), photo_path.display(), photo.width, photo.height)

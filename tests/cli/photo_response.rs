@@ -169,4 +169,20 @@ fn material_gains_from_the_command_line() {
     assert!(code == 2 && err.contains("--material-gains"), "{err}");
     let (code, _, err) = run(&["estimate", "scenes/claims/plaza.toml", "--material-gains"]);
     assert!(code == 2 && err.contains("--photo"), "{err}");
+    // No curve to plot through sRGB; a twin folder over an input: both before the device.
+    let exr_s = exr.to_str().unwrap();
+    let no_device = ["--device", "no-such-device"];
+    let mut args = vec!["estimate", "scenes/claims/plaza.toml", "--photo", exr_s, "--response-plot", "x"];
+    args.extend(no_device);
+    let (code, _, err) = run(&args);
+    assert!(code == 1 && err.contains("--response-plot") && !err.contains("no-such-device"), "{err}");
+    // The photo is one of the twin's files (mesh_0.ply: the format is read from the bytes).
+    let inside = dir.path().join("mesh_0.ply");
+    std::fs::copy(&exr, &inside).unwrap();
+    let into = dir.path().to_str().unwrap();
+    let mut args = vec!["estimate", "scenes/claims/plaza.toml", "--photo", inside.to_str().unwrap()];
+    args.extend(["--material-gains", "--write-twin", into]);
+    args.extend(no_device);
+    let (code, _, err) = run(&args);
+    assert!(code == 1 && err.contains("--write-twin") && !err.contains("no-such-device"), "{err}");
 }

@@ -131,7 +131,8 @@ pub fn read_response(p: &Path) -> Result<sunsky_model::response::InverseResponse
     if obj.is_null() {
         return Err(ferr(
             p,
-            "has no curve: expected an object with \"basis\" and \"coefs\" (or \"response\" holding them, as              estimate --response auto --json writes; with --response srgb there is none)",
+            "has no curve: expected an object with \"basis\" and \"coefs\" (or \"response\" holding them, as \
+             estimate --response auto --json writes; with --response srgb there is none)",
         ));
     }
     let basis: Vec<String> = serde_json::from_value(obj.get("basis").cloned().unwrap_or_default())

@@ -7,7 +7,7 @@
 //! looking at it):
 //! - the linear EXR of the exact twin (as accurate as before: no calibration to make);
 //! - 8-bit through the sRGB curve, a filmic curve, gamma 1.8 and 2.6, an S-curve, each exposed
-//!   so that the mean foreground value is mid-grey (0.18): `--response srgb` against `auto`.
+//!   so that the mean of its positive values is mid-grey (0.18): `--response srgb` against `auto`.
 //!
 //! Light errors are the worst of La/Ld over the channels after one common gain (a photo's
 //! exposure is unknown once its curve is); the raw error is reported beside it. The composite
@@ -31,10 +31,11 @@ use sunsky_render::renderer::RenderConfig;
 /// The tone curves a photo is delivered through (`sunsky_model::response::tone`).
 pub const TONES: [&str; 5] = TONE_CURVES;
 
-/// The mean foreground value the photos are exposed to (a camera's auto-exposure).
+/// The mean positive value the photos are exposed to (a camera's auto-exposure).
 pub const MID_GREY: f64 = 0.18;
 
-/// `status` ok while the worst raw error is above this is a wrong answer printed as right.
+/// `status` ok while the worst error (raw for a linear photo of the exact twin, else after one
+/// common gain) is above this is a wrong answer printed as right.
 pub const OK_BOUND: f64 = 0.10;
 
 /// The forward tone curve `name` (one of `TONES`) at exposed linear radiance `l`.
@@ -52,7 +53,8 @@ pub fn tone_mapped(lin: &Photo, name: &str, exposure: f64) -> Photo {
     Photo::from_codes(lin.width, lin.height, codes, 1.0)
 }
 
-/// The exposure that takes the mean foreground (lit) value of `lin` to `MID_GREY`.
+/// The exposure that takes the mean of `lin`'s positive values (the lit foreground and the
+/// sky: what a camera's metering sees) to `MID_GREY`.
 pub fn auto_exposure(lin: &Photo) -> f64 {
     let (sum, n) =
         lin.radiance.iter().flatten().filter(|v| **v > 0.0).fold((0.0, 0usize), |(s, n), &v| (s + v as f64, n + 1));
@@ -342,14 +344,15 @@ pub fn table(rows: &[ImperfectRow], machine: &str) -> String {
         let cost = if *cal == "none" {
             String::new()
         } else {
-            let base: Vec<f64> = of
+            // Each row against its own photo's uncalibrated row (where there is one).
+            let extra: Vec<f64> = of
                 .iter()
                 .filter_map(|r| {
-                    rows.iter().find(|b| b.scene == r.scene && b.photo == r.photo && b.calibration == "none")
+                    let base =
+                        rows.iter().find(|b| b.scene == r.scene && b.photo == r.photo && b.calibration == "none");
+                    base.map(|b| r.ms - b.ms)
                 })
-                .map(|b| b.ms)
                 .collect();
-            let extra: Vec<f64> = of.iter().zip(&base).map(|(r, b)| r.ms - b).collect();
             if extra.is_empty() {
                 String::new()
             } else {

@@ -11,13 +11,14 @@
 //!
 //! One common gain is not identifiable: scaling every gain by t and the light by 1/t fits the
 //! same. It is fixed by a convention: **the pixel-weighted mean gain of the fitted materials is
-//! 1 in each channel**. It is applied after each sweep (which also removes the slow direction
-//! of the alternation). The light then carries the common scale.
+//! 1 in each channel**, a constraint on each sweep's gains (a Lagrange multiplier: materials
+//! held at 1 keep it). The light then carries the common scale.
 //!
 //! Only what the photo supports is fitted. A material with fewer than `MIN_PIXELS` samples in a
 //! channel keeps gain 1, and so does one whose gain's standard error passes `MAX_STDERR`
-//! (checked on a first pass, then the fit is made again without it). The standard errors are
-//! the constrained Gauss-Newton covariance (the convention as a constraint) times sigma^2.
+//! (the fit is made again without it, until none does). A material alone keeps 1 too: the
+//! convention fixes its gain. The standard errors are the constrained Gauss-Newton covariance
+//! (the convention as a constraint) times sigma^2.
 //!
 //! Labels: the digital view's albedo target carries each pixel's material in its alpha
 //! (`label_alpha`): 1 + m / 4096 for scene material m below `LABELS` (the rest share the last
@@ -152,13 +153,21 @@ pub fn fit_gains(samples: &[GainSample]) -> Result<GainFit, GainError> {
             return Err(GainError::NoSamples(c));
         }
         let mut free: Vec<bool> = sums.iter().map(|t| t.n >= MIN_PIXELS).collect();
-        // First pass with every material that has enough samples, then again without those
-        // whose gain the photo does not determine.
+        // Every material with enough samples, then again without those whose gain the photo
+        // does not determine, until none is loose (each pass holds at least one more at 1).
         let mut result = channel_fit(&sums, &free).ok_or(GainError::Degenerate(c))?;
-        let loose: Vec<usize> = (0..sums.len()).filter(|&i| free[i] && result.stderr[i] > MAX_STDERR).collect();
-        if !loose.is_empty() {
+        loop {
+            let loose: Vec<usize> = (0..sums.len()).filter(|&i| free[i] && result.stderr[i] > MAX_STDERR).collect();
+            if loose.is_empty() {
+                break;
+            }
             loose.iter().for_each(|&i| free[i] = false);
             result = channel_fit(&sums, &free).ok_or(GainError::Degenerate(c))?;
+        }
+        // A single free material's gain is the convention's 1, not something the photo says.
+        if free.iter().filter(|&&f| f).count() == 1 {
+            free.iter_mut().for_each(|f| *f = false);
+            result.k.iter_mut().for_each(|k| *k = 1.0);
         }
         la[c] = result.la;
         ld[c] = result.ld;
@@ -200,8 +209,7 @@ fn channel_fit(sums: &[Sums], free: &[bool]) -> Option<ChannelResult> {
     let (mut a, mut b) = (0.0f64, 0.0f64);
     let n_all: usize = sums.iter().map(|t| t.n).sum();
     let weight_free: f64 = (0..m).filter(|&i| free[i]).map(|i| sums[i].n as f64).sum();
-    // sigma^2 from the fit with every gain 1 to start; updated after the alternation.
-    let mut sigma2 = f64::NAN;
+    let nfree = free.iter().filter(|&&f| f).count();
     let mut sweeps = 0;
     for sweep in 0..500 {
         sweeps = sweep + 1;
@@ -222,36 +230,34 @@ fn channel_fit(sums: &[Sums], free: &[bool]) -> Option<ChannelResult> {
         }
         a = (szz * sxy - sxz * szy) / det;
         b = (sxx * szy - sxz * sxy) / det;
-        if sigma2.is_nan() {
-            let r: f64 = sums.iter().zip(&k).map(|(t, &ki)| rss(t, ki, a, b)).sum();
-            sigma2 = (r / (n_all as f64 - 2.0).max(1.0)).max(0.0);
-        }
+        // The prior's weight from the residual at this sweep's gains.
+        let r: f64 = sums.iter().zip(&k).map(|(t, &ki)| rss(t, ki, a, b)).sum();
+        let sigma2 = (r / (n_all as f64 - 2.0 - nfree as f64).max(1.0)).max(0.0);
         let lambda = sigma2 / (PRIOR * PRIOR);
-        // Each free gain in closed form, then the convention.
+        // The free gains in closed form under the convention sum_i n_i k_i = sum_i n_i (a
+        // Lagrange multiplier mu): k_i = (uy_i + lambda - mu n_i) / (uu_i + lambda).
+        let parts: Vec<(usize, f64, f64)> = (0..m)
+            .filter(|&i| free[i])
+            .map(|i| {
+                let t = &sums[i];
+                (i, a * a * t.xx + 2.0 * a * b * t.xz + b * b * t.zz + lambda, a * t.xy + b * t.zy + lambda)
+            })
+            .collect();
+        let nn: f64 = parts.iter().map(|&(i, den, _)| (sums[i].n as f64).powi(2) / den).sum();
+        let nb: f64 = parts.iter().map(|&(i, den, num)| sums[i].n as f64 * num / den).sum();
+        let mu = if nn > 0.0 { (nb - weight_free) / nn } else { 0.0 };
         let mut change = 0.0f64;
-        for i in (0..m).filter(|&i| free[i]) {
-            let t = &sums[i];
-            let uu = a * a * t.xx + 2.0 * a * b * t.xz + b * b * t.zz;
-            let uy = a * t.xy + b * t.zy;
-            let new = (uy + lambda) / (uu + lambda);
+        for &(i, den, num) in &parts {
+            let new = (num - mu * sums[i].n as f64) / den;
             change = change.max((new - k[i]).abs());
             k[i] = new;
-        }
-        if weight_free > 0.0 {
-            let mean = (0..m).filter(|&i| free[i]).map(|i| k[i] * sums[i].n as f64).sum::<f64>() / weight_free;
-            if mean > 0.0 {
-                (0..m).filter(|&i| free[i]).for_each(|i| k[i] /= mean);
-                a *= mean;
-                b *= mean;
-            }
         }
         if change < 1e-10 {
             break;
         }
     }
     let r: f64 = sums.iter().zip(&k).map(|(t, &ki)| rss(t, ki, a, b)).sum();
-    let nfree = free.iter().filter(|&&f| f).count();
-    sigma2 = (r / (n_all as f64 - 2.0 - nfree as f64).max(1.0)).max(0.0);
+    let sigma2 = (r / (n_all as f64 - 2.0 - nfree as f64).max(1.0)).max(0.0);
     let lambda = sigma2 / (PRIOR * PRIOR);
     // Covariance: the Gauss-Newton normal matrix of (La, Ld, free gains) with the prior, the
     // convention sum_i n_i dk_i = 0 as a constraint; sigma^2 times the inverse's block.

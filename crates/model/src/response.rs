@@ -328,6 +328,8 @@ const TUKEY_STEPS: usize = 6;
 fn robust_fit(samples: &[Prepared]) -> Result<(ResponseFit, Vec<f64>), ResponseError> {
     let mut w = vec![1.0f64; samples.len()];
     let mut fit = solve_sums(&total(&tile_sums(samples, &w)))?;
+    // The weights `fit` was solved with (a failed solve's are not kept).
+    let mut fit_w = w.clone();
     let mut scale = 0.0f64;
     for it in 0..HUBER_STEPS + TUKEY_STEPS {
         let r: Vec<f64> = samples
@@ -358,11 +360,14 @@ fn robust_fit(samples: &[Prepared]) -> Result<(ResponseFit, Vec<f64>), ResponseE
             };
         }
         match solve_sums(&total(&tile_sums(samples, &w))) {
-            Ok(f) => fit = f,
+            Ok(f) => {
+                fit = f;
+                fit_w.clone_from(&w);
+            }
             Err(_) => break,
         }
     }
-    Ok((fit, w))
+    Ok((fit, fit_w))
 }
 
 /// Fits the inverse response and the light to `samples` (module docs).
@@ -387,7 +392,14 @@ pub fn fit_response_spread(
         rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((rng >> 33) as usize) % n
     };
-    let (mut sq_la, mut sq_ld, mut used) = ([0.0f64; 3], [0.0f64; 3], 0usize);
+    // Per term: a term near 0 (a weak sun's Ld) has no relative spread to speak of and must
+    // not spoil the others', so each term is judged alone and the common gain is taken from
+    // the terms that are well away from 0.
+    let terms: Vec<f64> = fit.la.iter().chain(&fit.ld).copied().collect();
+    let top = terms.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let usable: Vec<bool> = terms.iter().map(|v| *v > 1e-6 * top).collect();
+    let (mut sq, mut used) = ([0.0f64; 6], [0usize; 6]);
+    let mut draws_used = 0usize;
     for _ in 0..draws {
         let mut d: TileSums = Default::default();
         for _ in 0..tiles.len() {
@@ -395,19 +407,36 @@ pub fn fit_response_spread(
             (0..3).for_each(|c| d[c].add(&t[c]));
         }
         let Ok(f) = solve_sums(&d) else { continue };
-        let r: Vec<f64> = (0..3).map(|c| f.la[c] / fit.la[c]).chain((0..3).map(|c| f.ld[c] / fit.ld[c])).collect();
-        if r.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+        let drawn: Vec<f64> = f.la.iter().chain(&f.ld).copied().collect();
+        let r: Vec<Option<f64>> =
+            (0..6).map(|j| Some(drawn[j] / terms[j]).filter(|x| usable[j] && x.is_finite() && *x > 0.0)).collect();
+        let logs: Vec<f64> = r.iter().flatten().map(|x| x.ln()).collect();
+        if logs.is_empty() {
             continue;
         }
-        let gain = (r.iter().map(|x| x.ln()).sum::<f64>() / 6.0).exp();
-        for c in 0..3 {
-            sq_la[c] += (r[c] / gain - 1.0).powi(2);
-            sq_ld[c] += (r[3 + c] / gain - 1.0).powi(2);
+        let gain = (logs.iter().sum::<f64>() / logs.len() as f64).exp();
+        for j in 0..6 {
+            if let Some(x) = r[j] {
+                sq[j] += (x / gain - 1.0).powi(2);
+                used[j] += 1;
+            }
         }
-        used += 1;
+        draws_used += 1;
     }
-    let sd = |sq: [f64; 3]| sq.map(|v| if used > 1 { (v / (used - 1) as f64).sqrt() } else { f64::INFINITY });
-    Ok((fit, ResponseSpread { la: sd(sq_la), ld: sd(sq_ld), draws: used, tiles: tiles.len() }))
+    // A term near 0 carries no relative spread (0: its own standard error speaks for it); a
+    // term the draws could not measure, an infinite one.
+    let sd = |j: usize| match (usable[j], used[j]) {
+        (false, _) => 0.0,
+        (true, n) if n > 1 => (sq[j] / (n - 1) as f64).sqrt(),
+        _ => f64::INFINITY,
+    };
+    let spread = ResponseSpread {
+        la: std::array::from_fn(sd),
+        ld: std::array::from_fn(|c| sd(3 + c)),
+        draws: draws_used,
+        tiles: tiles.len(),
+    };
+    Ok((fit, spread))
 }
 
 /// The fit from the sums (module docs).

@@ -75,7 +75,7 @@ fn what_the_photo_does_not_support_keeps_gain_one() {
     assert!((fit.gains[0].gain[0] / truth[0][0] - 1.0).abs() < 0.01);
     // One material alone: its gain is the light's scale, fixed by the convention to 1.
     let fit = fit_gains(&photo(&[[0.8; 3]], &[3000], 0.01, 7)).unwrap();
-    assert!((fit.gains[0].gain[0] - 1.0).abs() < 1e-9 && fit.gains[0].stderr[0] < 1e-6, "{:?}", fit.gains[0]);
+    assert_eq!((fit.gains[0].gain, fit.gains[0].fitted, fit.gains[0].stderr), ([1.0; 3], [false; 3], [0.0; 3]));
     assert!((fit.la[0] / (0.8 * LA[0]) - 1.0).abs() < 0.01);
     // Nothing labelled: an error, not a fit.
     let none: Vec<GainSample> =

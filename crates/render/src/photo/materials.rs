@@ -119,10 +119,8 @@ pub fn material_names(scene: &Scene) -> Vec<String> {
 pub fn calibrated_scene(scene: &Scene, gains: &GainFit) -> Scene {
     let mut s = scene.clone();
     for (m, mat) in s.materials.iter_mut().enumerate() {
-        if m >= sunsky_model::materials::LABELS - 1 {
-            break;
-        }
-        let g = gains.gain(m as u16);
+        // Materials from LABELS - 1 on share the last label, and its gain.
+        let g = gains.gain(m.min(sunsky_model::materials::LABELS - 1) as u16);
         (0..3).for_each(|k| mat.colour[k] = (mat.colour[k] * g[k] as f32).clamp(0.0, 1.0));
     }
     s

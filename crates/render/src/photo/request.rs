@@ -433,6 +433,10 @@ impl PhotoRequest {
         truth: Option<&Photo>,
         progress: &mut dyn FnMut(&str),
     ) -> Result<PhotoInsertResult> {
+        // A curve fixed by --response (linear, a file) reads the photo for the sun and the sky
+        // too, as in `estimate` (`insert_into` reads it again, the same, and reports it).
+        let (fixed, _) = super::response::read_fixed(&self.response, photo);
+        let as_read = fixed.as_ref().unwrap_or(photo);
         // Each error passes `pool_advice` (one place for every `?` below).
         let mut run = || -> Result<PhotoInsertResult> {
             // Before any rendering (`PhotoTwin::insert` checks again, for callers that hold a twin).
@@ -445,11 +449,11 @@ impl PhotoRequest {
             let clock = config.timings.as_ref();
             let sun_search = {
                 let _g = scoped(clock, "sun_search");
-                self.find_sun(core, &mut scene, &config, footprint, photo, progress)?
+                self.find_sun(core, &mut scene, &config, footprint, as_read, progress)?
             };
             let (view, orders, sky) = {
                 let _g = scoped(clock, "digital_view");
-                self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?
+                self.view_and_sky(core, &mut scene, &config, footprint, as_read, progress)?
             };
             let mut twin = PhotoTwin::render_with_view(
                 core,

@@ -224,8 +224,10 @@ pub(super) fn srgb_doubt(
     };
     let samples = response_samples(&with, codes, opts).ok()?;
     let best = fit_response(samples.iter().copied()).ok()?;
-    let (la, ld) = sunsky_model::response::fit_light(&InverseResponse::srgb(), samples.iter().copied()).ok()?;
-    let r: Vec<f64> = best.la.iter().zip(la).chain(best.ld.iter().zip(ld)).map(|(b, s)| b / s).collect();
+    // Both lights the plain fit of the same samples, each through its curve.
+    let fit = |g: &InverseResponse| sunsky_model::response::fit_light(g, samples.iter().copied()).ok();
+    let ((bla, bld), (la, ld)) = (fit(&best.response)?, fit(&InverseResponse::srgb())?);
+    let r: Vec<f64> = bla.iter().zip(la).chain(bld.iter().zip(ld)).map(|(b, s)| b / s).collect();
     if r.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
         return None;
     }
