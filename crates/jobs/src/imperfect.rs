@@ -28,9 +28,6 @@ use sunsky_render::insert::{InsertSettings, ObjectKind};
 use sunsky_render::photo::{BounceSettings, PhotoInsertResult, PhotoRequest, PhotoTwin, ResponseArg};
 use sunsky_render::renderer::RenderConfig;
 
-/// The tone curves a photo is delivered through (`sunsky_model::response::tone`).
-pub const TONES: [&str; 5] = TONE_CURVES;
-
 /// The mean positive value the photos are exposed to (a camera's auto-exposure).
 pub const MID_GREY: f64 = 0.18;
 
@@ -38,17 +35,17 @@ pub const MID_GREY: f64 = 0.18;
 /// common gain) is above this is a wrong answer printed as right.
 pub const OK_BOUND: f64 = 0.10;
 
-/// The forward tone curve `name` (one of `TONES`) at exposed linear radiance `l`.
-pub fn tone(name: &str, l: f64) -> f64 {
-    forward(name, l).expect("TONES lists the curves")
-}
-
 /// `lin` exposed by `exposure` through tone curve `name` to 8 bits, as a photo read from a PNG.
 pub fn tone_mapped(lin: &Photo, name: &str, exposure: f64) -> Photo {
     let codes = lin
         .radiance
         .iter()
-        .map(|p| p.map(|v| ((tone(name, v as f64 * exposure) * 255.0).round().clamp(0.0, 255.0) / 255.0) as f32))
+        .map(|p| {
+            p.map(|v| {
+                ((forward(name, v as f64 * exposure).expect("a known tone curve") * 255.0).round().clamp(0.0, 255.0)
+                    / 255.0) as f32
+            })
+        })
         .collect();
     Photo::from_codes(lin.width, lin.height, codes, 1.0)
 }
@@ -184,7 +181,7 @@ pub fn run(
             colours.insert(scene.name.clone(), Reference::load(&c)?);
         }
     }
-    let per_scene = 1 + 2 * TONES.len() as u64;
+    let per_scene = 1 + 2 * TONE_CURVES.len() as u64;
     let total = scenes.len() as u64 * (per_scene + 1) + 4 * colours.len() as u64;
     let mut done = 0u64;
     let mut rows = vec![];
@@ -263,7 +260,7 @@ pub fn run(
         };
         let (srgb, auto, one_scale) = (ResponseArg::Srgb, ResponseArg::Auto, [1.0; 3]);
         one(&photo, &truth, "linear EXR", srgb.clone(), false, one_scale, &mut done)?;
-        for name in TONES {
+        for name in TONE_CURVES {
             let (p, t) = (tone_mapped(&photo, name, exposure), tone_mapped(&truth, name, exposure));
             one(&p, &t, name, srgb.clone(), false, one_scale, &mut done)?;
             one(&p, &t, name, auto.clone(), false, one_scale, &mut done)?;

@@ -11,6 +11,26 @@ use crate::response::{ResponseSample, MIN_CODE};
 /// The side in pixels of the tiles the response's bootstrap draws (`fit_response_spread`).
 pub const TILE: usize = 16;
 
+/// Each usable pixel i of `inp` (the estimator's rule, at most `n`) with its row in each
+/// channel k that has one: `each(i, k, row)`.
+fn for_each_row(
+    inp: &EstimateInput<'_>,
+    n: usize,
+    opt: &EstimateOptions,
+    mut each: impl FnMut(usize, usize, super::input::Row),
+) -> Result<(), EstimateError> {
+    let ctx = context(inp, opt)?;
+    for i in 0..(inp.width as usize * inp.height as usize).min(n) {
+        let Some(p) = ctx.usable(i) else { continue };
+        for k in 0..3 {
+            if let Some(r) = p.row(k, opt) {
+                each(i, k, r);
+            }
+        }
+    }
+    Ok(())
+}
+
 /// `inp`'s usable pixels as response samples, `codes[i]` pixel i's codes (the 8-bit values /
 /// 255); codes at 0 or 1 (crushed, blown) and below `MIN_CODE` are left out.
 pub fn response_samples(
@@ -18,23 +38,16 @@ pub fn response_samples(
     codes: &[[f32; 3]],
     opt: &EstimateOptions,
 ) -> Result<Vec<ResponseSample>, EstimateError> {
-    let ctx = context(inp, opt)?;
-    let n = (inp.width as usize * inp.height as usize).min(codes.len());
     let w = inp.width.max(1) as usize;
-    let mut out = Vec::with_capacity(3 * n / 2);
-    for (i, code) in codes.iter().enumerate().take(n) {
-        let Some(p) = ctx.usable(i) else { continue };
-        // Row in the high 16 bits, column in the low (`fit_response_spread` splits by both).
-        let tile = (((i / w / TILE) << 16) | ((i % w) / TILE)) as u32;
-        for (k, &c) in code.iter().enumerate() {
-            if !(c > MIN_CODE && c < 1.0) {
-                continue;
-            }
-            if let Some(r) = p.row(k, opt) {
-                out.push(ResponseSample { channel: k, code: c, sky: r.a as f64, sun: r.b as f64, tile });
-            }
+    let mut out = Vec::with_capacity(3 * codes.len() / 2);
+    for_each_row(inp, codes.len(), opt, |i, k, r| {
+        let c = codes[i][k];
+        if c > MIN_CODE && c < 1.0 {
+            // One id per 16x16 tile: its row in the high 16 bits, its column in the low.
+            let tile = (((i / w / TILE) << 16) | ((i % w) / TILE)) as u32;
+            out.push(ResponseSample { channel: k, code: c, sky: r.a as f64, sun: r.b as f64, tile });
         }
-    }
+    })?;
     Ok(out)
 }
 
@@ -47,25 +60,18 @@ pub fn gain_samples(
     labels: &[u16],
     opt: &EstimateOptions,
 ) -> Result<Vec<crate::materials::GainSample>, EstimateError> {
-    let ctx = context(inp, opt)?;
-    let n = (inp.width as usize * inp.height as usize).min(labels.len());
-    let mut out = Vec::with_capacity(3 * n / 2);
-    for (i, &material) in labels.iter().enumerate().take(n) {
-        if material == crate::materials::NO_LABEL {
-            continue;
+    let mut out = Vec::with_capacity(3 * labels.len() / 2);
+    for_each_row(inp, labels.len(), opt, |i, k, r| {
+        let material = labels[i];
+        if material != crate::materials::NO_LABEL {
+            out.push(crate::materials::GainSample {
+                material,
+                channel: k,
+                y: r.y as f64,
+                sky: r.a as f64,
+                sun: r.b as f64,
+            });
         }
-        let Some(p) = ctx.usable(i) else { continue };
-        for k in 0..3 {
-            if let Some(r) = p.row(k, opt) {
-                out.push(crate::materials::GainSample {
-                    material,
-                    channel: k,
-                    y: r.y as f64,
-                    sky: r.a as f64,
-                    sun: r.b as f64,
-                });
-            }
-        }
-    }
+    })?;
     Ok(out)
 }

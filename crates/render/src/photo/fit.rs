@@ -27,6 +27,19 @@ pub struct BounceChoiceReport {
     pub reason: String,
 }
 
+/// `input` with the columns of `bounces` bounces (`orders[bounces - 1]`; `input` itself for 0):
+/// what a calibration fitted after the light's fit takes, with the bounces that fit chose.
+pub(super) fn with_bounces<'a>(
+    input: &EstimateInput<'a>,
+    orders: &'a [TermImage],
+    bounces: usize,
+) -> EstimateInput<'a> {
+    match bounces.checked_sub(1).and_then(|k| orders.get(k)) {
+        Some(o) => EstimateInput { terms: Some(o.slices()), ..*input },
+        None => *input,
+    }
+}
+
 /// Fits `input` (its own `terms`: the model without bounce light, in photo mode the
 /// footprint's share and a shaped sky's channels; replaced by an order's) with the bounce light of
 /// `bounces`: `orders` (element K - 1: bounces 1..=K, from `digital_view`) are compared

@@ -54,10 +54,7 @@ pub(super) fn fit(
     if labels.is_empty() {
         return Err(anyhow!("--material-gains: the digital view carries no material labels"));
     }
-    let with = match bounces.checked_sub(1).and_then(|k| orders.get(k)) {
-        Some(o) => EstimateInput { terms: Some(o.slices()), ..*input },
-        None => *input,
-    };
+    let with = super::fit::with_bounces(input, orders, bounces);
     let samples = gain_samples(&with, labels, opts)?;
     let fit = fit_gains(&samples).map_err(|e| anyhow!("--material-gains: {e}"))?;
     let name = |m: u16| names.get(m as usize).cloned().unwrap_or_else(|| format!("material {m}"));

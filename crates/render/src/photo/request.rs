@@ -434,9 +434,9 @@ impl PhotoRequest {
         progress: &mut dyn FnMut(&str),
     ) -> Result<PhotoInsertResult> {
         // A curve fixed by --response (linear, a file) reads the photo for the sun and the sky
-        // too, as in `estimate` (`insert_into` reads it again, the same, and reports it).
-        let (fixed, _) = super::response::read_fixed(&self.response, photo);
-        let as_read = fixed.as_ref().unwrap_or(photo);
+        // too, as in `estimate`, and the insertion takes it as read (a copy, not a second read).
+        let fixed = super::response::read_fixed(&self.response, photo);
+        let as_read = fixed.0.as_ref().unwrap_or(photo);
         // Each error passes `pool_advice` (one place for every `?` below).
         let mut run = || -> Result<PhotoInsertResult> {
             // Before any rendering (`PhotoTwin::insert` checks again, for callers that hold a twin).
@@ -468,7 +468,7 @@ impl PhotoRequest {
             )?;
             twin.sky = sky;
             twin.sun_search = sun_search;
-            self.insert_into(&twin, photo, truth, progress)
+            self.insert_read(&twin, photo, fixed.clone(), truth, progress)
         };
         run().map_err(|e| self.pool_advice(e, photo))
     }
@@ -483,8 +483,21 @@ impl PhotoRequest {
         truth: Option<&Photo>,
         progress: &mut dyn FnMut(&str),
     ) -> Result<PhotoInsertResult> {
+        let fixed = super::response::read_fixed(&self.response, photo);
+        self.insert_read(twin, photo, fixed, truth, progress)
+    }
+
+    /// `insert_into`, with `fixed` the photo as a fixed curve reads it (`response::read_fixed`).
+    fn insert_read(
+        &self,
+        twin: &PhotoTwin,
+        photo: &Photo,
+        fixed: (Option<Photo>, Option<super::response::ResponseReport>),
+        truth: Option<&Photo>,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<PhotoInsertResult> {
         super::response::check(&self.response, photo).map_err(|e| anyhow!("{}", e.for_flag()))?;
-        let (photo, truth, response) = self.read_for_twin(twin, photo, truth, progress)?;
+        let (photo, truth, response) = self.read_for_twin(twin, photo, fixed, truth, progress)?;
         progress("estimate from the photo and composite");
         let opts = EstimateOptions { clip_level: photo.clip_level, ..self.estimate.clone() };
         let widen = |e: &mut Estimate| {
@@ -526,6 +539,7 @@ impl PhotoRequest {
         &self,
         twin: &PhotoTwin,
         photo: &Photo,
+        fixed: (Option<Photo>, Option<super::response::ResponseReport>),
         truth: Option<&Photo>,
         progress: &mut dyn FnMut(&str),
     ) -> Result<(Photo, Option<Photo>, Option<super::response::ResponseReport>)> {
@@ -541,7 +555,7 @@ impl PhotoRequest {
             })?;
             (Some(read), Some(report))
         } else {
-            super::response::read_fixed(&self.response, photo)
+            fixed
         };
         let Some(read) = read else { return Ok((photo.clone(), truth.cloned(), None)) };
         let curve = read.curve.clone().expect("read through a curve");

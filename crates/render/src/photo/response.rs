@@ -163,10 +163,7 @@ pub fn calibrated_photo(
 ) -> Result<(Photo, ResponseReport)> {
     check(&ResponseArg::Auto, photo).map_err(|e| anyhow!("{}", e.for_flag()))?;
     let codes = photo.codes.as_ref().expect("checked: an 8-bit photo's codes");
-    let with = match bounces.checked_sub(1).and_then(|k| orders.get(k)) {
-        Some(o) => EstimateInput { terms: Some(o.slices()), ..*input },
-        None => *input,
-    };
+    let with = super::fit::with_bounces(input, orders, bounces);
     let samples = response_samples(&with, codes, opts)?;
     let (fit, spread) = fit_response_spread(samples, SPREAD_DRAWS).map_err(|e| anyhow!("--response auto: {e}"))?;
     let read = photo.read_through(&fit.response).expect("checked: an 8-bit photo");
@@ -218,10 +215,7 @@ pub(super) fn srgb_doubt(
     if photo.curve.as_ref() != Some(&InverseResponse::srgb()) {
         return None;
     }
-    let with = match bounces.checked_sub(1).and_then(|k| orders.get(k)) {
-        Some(o) => EstimateInput { terms: Some(o.slices()), ..*input },
-        None => *input,
-    };
+    let with = super::fit::with_bounces(input, orders, bounces);
     let samples = response_samples(&with, codes, opts).ok()?;
     let best = fit_response(samples.iter().copied()).ok()?;
     // Both lights the plain fit of the same samples, each through its curve.
