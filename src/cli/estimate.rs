@@ -113,6 +113,7 @@ fn photo_request(
         cache: None,
         response: a.calibration.response.clone(),
         material_gains: a.calibration.material_gains,
+        pose_search: a.calibration.pose_search,
     }
 }
 
@@ -485,6 +486,8 @@ fn estimate_one(
             "response": photo_mode.as_ref().and_then(|(_, m)| m.response.as_ref()),
             // Photo mode with --material-gains: each material's gains and the light before.
             "materials": photo_mode.as_ref().and_then(|(_, m)| m.materials.as_ref()),
+            // Photo mode with --pose-search: the camera's correction and its standard errors.
+            "pose": photo_mode.as_ref().and_then(|(_, m)| m.pose.as_ref()),
             // The estimate as AR engines take light (terms not estimated as 0): see engine_light.
             "engine": engine,
             // What the engine light's SH holds: the open sky, or a probe at the [object] spot.
@@ -530,6 +533,9 @@ fn estimate_one(
         }
         if let Some((_, m)) = &photo_mode {
             println!("sky: {} ({})", m.sky.chosen, m.sky.reason);
+            if let Some(p) = &m.pose {
+                println!("{}", super::insert::pose_line(p).replacen("pose       ", "pose: ", 1));
+            }
         }
         if let Some(r) = sun_search {
             println!(

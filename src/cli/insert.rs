@@ -54,6 +54,31 @@ pub struct CalibrationArgs {
     /// `materials`, each with its standard error.
     #[arg(long, requires = "photo")]
     pub material_gains: bool,
+    /// Photo mode: correct the twin's camera to the photo's first, by direct photometric
+    /// alignment (the digital view's depth warps the photo onto the model's prediction; the
+    /// 6 pose parameters and the light fitted together, coarse to fine) from a camera within a
+    /// few degrees and some decimetres. The JSON's `pose` holds the correction and its
+    /// standard errors; where the photo does not determine the pose the scene's camera is kept
+    /// and the status says `uncertain`
+    #[arg(long, requires = "photo")]
+    pub pose_search: bool,
+}
+
+/// The pose search's line in the terminal report (`insert`, `estimate`).
+pub(super) fn pose_line(p: &sunsky_render::photo::PoseSearchResult) -> String {
+    if p.determined {
+        format!(
+            "pose       camera corrected by {:.2} +- {:.2} degrees and {:.3} +- {:.3} (scene units), {} round{}",
+            p.angle_deg,
+            p.angle_sigma_deg,
+            p.distance,
+            p.distance_sigma,
+            p.rounds,
+            if p.rounds == 1 { "" } else { "s" }
+        )
+    } else {
+        format!("pose       the scene's camera kept: {}", p.reason.as_deref().unwrap_or("not determined"))
+    }
 }
 
 /// Draws the curve of a `--response` report into `stem`.png and .svg (`response_chart`).
@@ -351,6 +376,7 @@ fn insert_photo(
         cache: a.cache.dir().map(sunsky_render::photo::BakeCache::new),
         response: a.calibration.response.clone(),
         material_gains: a.calibration.material_gains,
+        pose_search: a.calibration.pose_search,
     };
     // Before the device starts: the photo's size and the footprint (naming --photo and
     // --footprint, not --width), then the insertion's own settings at that size.
@@ -408,6 +434,9 @@ fn insert_photo(
             println!("bounces    {}{why}", m.bounces);
         }
         println!("sky        {} ({})", m.sky.chosen, m.sky.reason);
+        if let Some(p) = &m.pose {
+            println!("{}", pose_line(p));
+        }
         println!("changed    {} pixels (the rest are the photo's, bit for bit)", m.changed_pixels);
         if let Some(t) = &m.truth {
             println!(

@@ -11,6 +11,7 @@ mod eval;
 mod hardening;
 mod photo;
 mod photo_inputs;
+mod photo_pose;
 mod photo_response;
 mod photo_speed;
 mod stability;

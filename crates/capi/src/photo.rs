@@ -164,6 +164,7 @@ fn request(r: &SunskyPhotoRequest) -> Result<PhotoRequest, Fail> {
         // An engine hands over linear radiance.
         response: Default::default(),
         material_gains: false,
+        pose_search: false,
     })
 }
 

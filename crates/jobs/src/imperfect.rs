@@ -23,9 +23,12 @@ use std::sync::Arc;
 use std::time::Instant;
 use sunsky_gpu::vk::VulkanCore;
 use sunsky_io::photo::Photo;
+use sunsky_io::scene::Camera;
 use sunsky_model::response::tone::{forward, TONE_CURVES};
 use sunsky_render::insert::{InsertSettings, ObjectKind};
-use sunsky_render::photo::{BounceSettings, PhotoInsertResult, PhotoRequest, PhotoTwin, ResponseArg};
+use sunsky_render::photo::{
+    camera_error, perturbed, BounceSettings, PhotoInsertResult, PhotoRequest, PhotoTwin, ResponseArg,
+};
 use sunsky_render::renderer::RenderConfig;
 
 /// The mean positive value the photos are exposed to (a camera's auto-exposure).
@@ -74,6 +77,33 @@ pub fn colour_errors(n: usize, max: f64) -> Vec<[f64; 3]> {
     (0..n).map(|_| std::array::from_fn(|_| 1.0 + max * (2.0 * next() - 1.0))).collect()
 }
 
+/// The pose error's angle (degrees) and distance (metres).
+pub fn pose_angle() -> f64 {
+    POSE_ERROR_DEG.iter().map(|d| d * d).sum::<f64>().sqrt()
+}
+pub fn pose_distance() -> f64 {
+    POSE_ERROR_M.iter().map(|d| (d * d) as f64).sum::<f64>().sqrt()
+}
+
+/// What `req` calibrates, as the table names it.
+fn calibration_of(req: &PhotoRequest) -> String {
+    let mut parts = vec![];
+    if req.response != ResponseArg::Srgb {
+        parts.push("response");
+    }
+    if req.material_gains {
+        parts.push("materials");
+    }
+    if req.pose_search {
+        parts.push("pose");
+    }
+    if parts.is_empty() {
+        "none".into()
+    } else {
+        parts.join(" + ")
+    }
+}
+
 /// The colour errors `ci/imperfect-twins` renders the `<scene>-colours` references with.
 pub const COLOUR_ERRORS: f64 = 0.15;
 
@@ -100,8 +130,8 @@ pub struct ImperfectRow {
     pub held_aside: bool,
     /// "linear EXR", or the tone curve's name.
     pub photo: String,
-    /// "none", or what was calibrated ("response").
-    pub calibration: &'static str,
+    /// "none", or what was calibrated ("response", "materials", "pose", joined by " + ").
+    pub calibration: String,
     pub worst_after_gain: f64,
     pub worst_raw: f64,
     pub status: String,
@@ -113,7 +143,17 @@ pub struct ImperfectRow {
     pub psnr_linear_db: Option<f64>,
     /// The insertion's wall time (estimate, calibration, composite, score) in ms.
     pub ms: f64,
+    /// Pose rows (the twin's camera off by `POSE_ERROR_*`): how far the camera the estimate
+    /// used is from the photo's, degrees and metres.
+    pub pose_error_deg: Option<f64>,
+    pub pose_error_m: Option<f64>,
 }
+
+/// The pose error of the pose rows: the twin's camera rotated by this (axis-angle, degrees, in
+/// its own frame: 2.8 degrees) and moved by this (metres: 0.18 m), inside issue 34's 3 degrees
+/// and 0.2 m.
+pub const POSE_ERROR_DEG: [f64; 3] = [1.2, -2.0, 1.5];
+pub const POSE_ERROR_M: [f32; 3] = [0.12, -0.08, 0.1];
 
 /// The worst relative La/Ld error over the channels, raw and after the one common gain (the
 /// geometric mean of the six ratios) that best fits them.
@@ -181,8 +221,9 @@ pub fn run(
             colours.insert(scene.name.clone(), Reference::load(&c)?);
         }
     }
-    let per_scene = 1 + 2 * TONE_CURVES.len() as u64;
-    let total = scenes.len() as u64 * (per_scene + 1) + 4 * colours.len() as u64;
+    // Per scene: the linear row, two per tone curve, two pose rows, and the two twins.
+    let per_scene = 1 + 2 * TONE_CURVES.len() as u64 + 2;
+    let total = scenes.len() as u64 * (per_scene + 2) + 6 * colours.len() as u64;
     let mut done = 0u64;
     let mut rows = vec![];
     for (scene, claim, dir) in &scenes {
@@ -216,31 +257,47 @@ pub fn run(
         let photo = r.photo(la, ld, true, false);
         let truth = r.photo(la, ld, true, true);
         let exposure = auto_exposure(&photo);
-        // One insertion; `scale` multiplies the true light (a colour error's convention).
+        // The twin's camera off by the pose error (the photo is the scene file's camera's), for
+        // the pose rows: without the search (a twin rendered at the camera that is off) and
+        // with it (the insertion renders its twin at the camera found).
+        let mut off = scene.clone();
+        off.camera = perturbed(&scene.camera, POSE_ERROR_DEG, glam::Vec3::from(POSE_ERROR_M));
+        progress(done, total, &format!("{}: the twin at a camera that is off", scene.name));
+        let off_twin =
+            PhotoTwin::render(core, &off, &settings, w, h, footprint, BounceSettings::default(), &mut |_| {})?;
+        done += 1;
+        let object = sunsky_render::photo::PhotoObject {
+            kind: ObjectKind::Sphere,
+            at: spot.position,
+            radius: spot.radius,
+            albedo: [0.8; 3],
+        };
+        // One insertion by `run` with `req`'s calibration; `scale` multiplies the true light (a
+        // colour error's convention); `camera`: the twin's camera where it is off (pose rows).
         let mut one = |p: &Photo,
                        t: &Photo,
                        name: &str,
-                       response: ResponseArg,
-                       material_gains: bool,
+                       req: PhotoRequest,
                        scale: [f64; 3],
+                       camera: Option<&Camera>,
+                       run: &mut dyn FnMut(&PhotoRequest, &Photo, &Photo) -> Result<PhotoInsertResult>,
                        done: &mut u64|
          -> Result<PhotoInsertResult> {
-            let calibration = match (response != ResponseArg::Srgb, material_gains) {
-                (false, false) => "none",
-                (true, false) => "response",
-                (false, true) => "materials",
-                (true, true) => "response + materials",
-            };
+            let calibration = calibration_of(&req);
             progress(*done, total, &format!("{}: {name}, calibration {calibration}", scene.name));
-            let req = PhotoRequest { response, material_gains, ..request.clone() };
             let t0 = Instant::now();
-            let res = req.insert_into(&twin, p, Some(t), &mut |_| {})?;
+            let res = run(&req, p, t)?;
             let ms = t0.elapsed().as_secs_f64() * 1e3;
             let scaled = |l: [f32; 3]| std::array::from_fn(|k| (l[k] as f64 * scale[k]) as f32);
             let (raw, after) = light_errors(&res, scaled(la), scaled(ld));
             let status = res.metrics.status.clone();
             let judged = if p.codes.is_some() || scale != [1.0; 3] { after } else { raw };
             let score = res.metrics.truth.as_ref();
+            // The camera the estimate used against the photo's (the scene file's).
+            let pose = camera.map(|c| {
+                let used = res.pose.as_ref().filter(|p| p.determined).map_or(*c, |p| p.camera(c.fov_y_deg));
+                camera_error(&scene.camera, &used)
+            });
             rows.push(ImperfectRow {
                 scene: scene.name.clone(),
                 held_aside: claim.held_aside,
@@ -254,16 +311,54 @@ pub fn run(
                 psnr_tone_db: score.and_then(|t| t.psnr_tone_db.as_ref()).and_then(|p| p.object_and_shadow),
                 psnr_linear_db: score.and_then(|t| t.psnr_db.object_and_shadow),
                 ms,
+                pose_error_deg: pose.map(|p| p.0),
+                pose_error_m: pose.map(|p| p.1),
             });
             *done += 1;
             Ok(res)
         };
+        let mut into_twin = |req: &PhotoRequest, p: &Photo, t: &Photo| req.insert_into(&twin, p, Some(t), &mut |_| {});
         let (srgb, auto, one_scale) = (ResponseArg::Srgb, ResponseArg::Auto, [1.0; 3]);
-        one(&photo, &truth, "linear EXR", srgb.clone(), false, one_scale, &mut done)?;
+        let with = |response: ResponseArg, material_gains: bool, pose_search: bool| PhotoRequest {
+            response,
+            material_gains,
+            pose_search,
+            ..request.clone()
+        };
+        one(
+            &photo,
+            &truth,
+            "linear EXR",
+            with(srgb.clone(), false, false),
+            one_scale,
+            None,
+            &mut into_twin,
+            &mut done,
+        )?;
         for name in TONE_CURVES {
             let (p, t) = (tone_mapped(&photo, name, exposure), tone_mapped(&truth, name, exposure));
-            one(&p, &t, name, srgb.clone(), false, one_scale, &mut done)?;
-            one(&p, &t, name, auto.clone(), false, one_scale, &mut done)?;
+            one(&p, &t, name, with(srgb.clone(), false, false), one_scale, None, &mut into_twin, &mut done)?;
+            one(&p, &t, name, with(auto.clone(), false, false), one_scale, None, &mut into_twin, &mut done)?;
+        }
+        let mut into_off = |req: &PhotoRequest, p: &Photo, t: &Photo| -> Result<PhotoInsertResult> {
+            if req.pose_search {
+                req.insert(core, &off, &object, p, Some(t), &mut |_| {})
+            } else {
+                req.insert_into(&off_twin, p, Some(t), &mut |_| {})
+            }
+        };
+        let pose_name = format!("linear EXR, camera {:.1} degrees and {:.2} m off", pose_angle(), pose_distance());
+        for pose_search in [false, true] {
+            one(
+                &photo,
+                &truth,
+                &pose_name,
+                with(srgb.clone(), false, pose_search),
+                one_scale,
+                Some(&off.camera),
+                &mut into_off,
+                &mut done,
+            )?;
         }
         // The world's colours off the twin's (`<scene>-colours`, where rendered): without and
         // with the materials' gains, and through a filmic curve with both calibrations. The
@@ -285,10 +380,14 @@ pub fn run(
             &mut |_| {},
         )?;
         let scale = convention_scale(&probe, &errors);
-        one(&photo, &truth, &name, srgb.clone(), false, scale, &mut done)?;
-        one(&photo, &truth, &name, srgb.clone(), true, scale, &mut done)?;
-        one(&fp, &ft, &filmic, srgb.clone(), false, scale, &mut done)?;
-        one(&fp, &ft, &filmic, auto.clone(), true, scale, &mut done)?;
+        one(&photo, &truth, &name, with(srgb.clone(), false, false), scale, None, &mut into_twin, &mut done)?;
+        one(&photo, &truth, &name, with(srgb.clone(), true, false), scale, None, &mut into_twin, &mut done)?;
+        one(&fp, &ft, &filmic, with(srgb.clone(), false, false), scale, None, &mut into_twin, &mut done)?;
+        one(&fp, &ft, &filmic, with(auto.clone(), true, false), scale, None, &mut into_twin, &mut done)?;
+        // All of them together: the tone curve, the colours and the pose.
+        let all = format!("filmic, colours +-{:.0} %, camera off", 100.0 * COLOUR_ERRORS);
+        one(&fp, &ft, &all, with(srgb.clone(), false, false), scale, Some(&off.camera), &mut into_off, &mut done)?;
+        one(&fp, &ft, &all, with(auto.clone(), true, true), scale, Some(&off.camera), &mut into_off, &mut done)?;
     }
     progress(total, total, "done");
     Ok(rows)
@@ -314,16 +413,17 @@ pub fn table(rows: &[ImperfectRow], machine: &str) -> String {
     let mut out = String::new();
     out.push_str(
         "| photo | calibration | worst La/Ld error, median / worst | held aside | `ok` while > 10 % off | \
-         object + shadow in the photo's tone, median | time, median (calibration's cost) |\n|---|---|---:|---:|---:|---:|---:|\n",
+         object + shadow in the photo's tone, median | camera off (degrees), median / worst; held aside | \
+         time, median (calibration's cost) |\n|---|---|---:|---:|---:|---:|---:|---:|\n",
     );
-    let mut keys: Vec<(String, &'static str)> = vec![];
+    let mut keys: Vec<(String, String)> = vec![];
     for r in rows {
-        if !keys.contains(&(r.photo.clone(), r.calibration)) {
-            keys.push((r.photo.clone(), r.calibration));
+        if !keys.contains(&(r.photo.clone(), r.calibration.clone())) {
+            keys.push((r.photo.clone(), r.calibration.clone()));
         }
     }
     for (photo, cal) in &keys {
-        let of: Vec<&ImperfectRow> = rows.iter().filter(|r| &r.photo == photo && r.calibration == *cal).collect();
+        let of: Vec<&ImperfectRow> = rows.iter().filter(|r| &r.photo == photo && &r.calibration == cal).collect();
         let err = |r: &&ImperfectRow| if r.photo == "linear EXR" { r.worst_raw } else { r.worst_after_gain };
         let tuned: Vec<f64> = of.iter().filter(|r| !r.held_aside).map(err).collect();
         let aside: Vec<f64> = of.iter().filter(|r| r.held_aside).map(err).collect();
@@ -338,7 +438,18 @@ pub fn table(rows: &[ImperfectRow], machine: &str) -> String {
         let tone: Vec<f64> = of.iter().filter_map(|r| r.psnr_tone_db).collect();
         let tone = if tone.is_empty() { "-".to_string() } else { format!("{:.1} dB", median_max(tone).0) };
         let ms = median_max(of.iter().map(|r| r.ms).collect()).0;
-        let cost = if *cal == "none" {
+        let pose = |aside: bool| -> Vec<f64> {
+            of.iter().filter(|r| r.held_aside == aside).filter_map(|r| r.pose_error_deg).collect()
+        };
+        let camera = match (pose(false), pose(true)) {
+            (t, _) if t.is_empty() => "-".to_string(),
+            (t, a) => {
+                let (m, w) = median_max(t);
+                let aside = if a.is_empty() { "-".to_string() } else { format!("{:.2}", median_max(a).1) };
+                format!("{m:.2} / {w:.2}; {aside}")
+            }
+        };
+        let cost = if cal == "none" {
             String::new()
         } else {
             // Each row against its own photo's uncalibrated row (where there is one).
@@ -357,7 +468,7 @@ pub fn table(rows: &[ImperfectRow], machine: &str) -> String {
             }
         };
         out.push_str(&format!(
-            "| {photo} | {cal} | {main} | {aside} | {off} of {} | {tone} | {:.0} ms{cost} |\n",
+            "| {photo} | {cal} | {main} | {aside} | {off} of {} | {tone} | {camera} | {:.0} ms{cost} |\n",
             of.len(),
             ms
         ));
@@ -375,10 +486,17 @@ pub fn write(rows: &[ImperfectRow], s: &ImperfectSettings, machine: &str, out: &
     sunsky_io::output::write_file_named(&json, serde_json::to_string_pretty(&body)?)?;
     let mut md = String::from("# Photo mode on imperfect photos of twins (issue 34)\n\n");
     md.push_str(&table(rows, machine));
-    md.push_str("\n| scene | photo | calibration | raw | after one gain | status | tone PSNR | ms |\n|---|---|---|---:|---:|---|---:|---:|\n");
+    md.push_str(
+        "\n| scene | photo | calibration | raw | after one gain | status | tone PSNR | camera off | ms |\n\
+         |---|---|---|---:|---:|---|---:|---:|---:|\n",
+    );
     for r in rows {
+        let camera = match (r.pose_error_deg, r.pose_error_m) {
+            (Some(d), Some(m)) => format!("{d:.3} deg, {:.0} mm", 1e3 * m),
+            _ => "-".to_string(),
+        };
         md.push_str(&format!(
-            "| {}{} | {} | {} | {} | {} | {} | {} | {:.0} |\n",
+            "| {}{} | {} | {} | {} | {} | {} | {} | {camera} | {:.0} |\n",
             r.scene,
             if r.held_aside { " (held aside)" } else { "" },
             r.photo,

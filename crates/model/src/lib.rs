@@ -27,6 +27,7 @@ pub mod hemisphere;
 pub mod light;
 pub mod materials;
 pub mod model;
+pub mod pose;
 pub mod response;
 pub mod sky;
 pub mod sun;

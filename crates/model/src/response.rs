@@ -507,6 +507,36 @@ fn solve_sums(sums: &TileSums) -> Result<ResponseFit, ResponseError> {
     Ok(ResponseFit { response, la, ld, rss: rss.max(0.0), samples: sums.clone().map(|s| s.n) })
 }
 
+/// Where the curve is only extrapolated for a channel's sun: the fraction of that channel's
+/// sunlit samples (the fitted sun more than half the model there) whose codes lie above the
+/// 95th percentile of every other sample (the other channels', and this channel's shade) passes
+/// this. Then nothing but the basis's shape links the codes that set Ld to the rest of the
+/// curve: on the path-traced fence through a filmic curve the green lawn's sunlit codes (0.65)
+/// sat above everything else (0.56) and Ld's green came out 16 % off while the fit said `ok`.
+pub const EXTRAPOLATED: f64 = 0.5;
+
+/// Per channel, where the sun's codes rest on the curve's extrapolation (`EXTRAPOLATED`): the
+/// median code of its sunlit samples and the others' 95th percentile; None where they do not.
+pub fn extrapolated_sun(samples: &[ResponseSample], fit: &ResponseFit) -> [Option<(f64, f64)>; 3] {
+    let lit = |s: &ResponseSample| fit.ld[s.channel] * s.sun > fit.la[s.channel] * s.sky;
+    std::array::from_fn(|c| {
+        let usable =
+            |s: &&ResponseSample| s.channel <= 2 && s.code.is_finite() && s.sky.is_finite() && s.sun.is_finite();
+        let mut mine: Vec<f32> =
+            samples.iter().filter(usable).filter(|s| s.channel == c && lit(s)).map(|s| s.code).collect();
+        let mut other: Vec<f32> =
+            samples.iter().filter(usable).filter(|s| !(s.channel == c && lit(s))).map(|s| s.code).collect();
+        if mine.len() < MIN_SAMPLES || other.len() < MIN_SAMPLES {
+            return None;
+        }
+        mine.sort_by(f32::total_cmp);
+        other.sort_by(f32::total_cmp);
+        let p95 = other[(other.len() - 1) * 95 / 100];
+        let above = mine.iter().filter(|&&x| x > p95).count() as f64 / mine.len() as f64;
+        (above > EXTRAPOLATED).then(|| (mine[mine.len() / 2] as f64, p95 as f64))
+    })
+}
+
 /// The light per channel through a given curve (`--response srgb`, a file's curve, or the
 /// fitted one): the plain least-squares fit of `g(I) = La sky + Ld sun`.
 pub fn fit_light(

@@ -516,6 +516,7 @@ fn photo_estimate_is_the_librarys_photo_request() {
         cache: None,
         response: Default::default(),
         material_gains: false,
+        pose_search: false,
     };
     let want = library.estimate(&core, &scene, &photo, &mut |_| {}).expect("the library's estimate");
     let mut rgb: Vec<f32> = photo.radiance.iter().flatten().copied().collect();

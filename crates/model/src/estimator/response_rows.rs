@@ -1,5 +1,5 @@
-//! The rows the camera's response (`crate::response`) and the materials' gains
-//! (`crate::materials`) are fitted to: every usable pixel's model
+//! The rows the camera's response (`crate::response`), the materials' gains
+//! (`crate::materials`) and the camera's pose (`crate::pose`) are fitted to: every usable pixel's model
 //! columns in each channel (the estimator's own usable-pixel rule and columns), with the
 //! photo's code there.
 
@@ -72,6 +72,17 @@ pub fn gain_samples(
                 sun: r.b as f64,
             });
         }
+    })?;
+    Ok(out)
+}
+
+/// `inp`'s usable pixels as the pose's rows (`crate::pose`): pixel i's model columns in
+/// channel k, the estimator's own rule and columns.
+pub fn pose_rows(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Vec<crate::pose::PoseRow>, EstimateError> {
+    let n = inp.width as usize * inp.height as usize;
+    let mut out = Vec::with_capacity(3 * n / 2);
+    for_each_row(inp, n, opt, |i, k, r| {
+        out.push(crate::pose::PoseRow { pixel: i as u32, channel: k as u8, sky: r.a, sun: r.b });
     })?;
     Ok(out)
 }

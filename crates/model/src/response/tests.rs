@@ -140,3 +140,24 @@ fn a_photo_below_white_with_misfit_keeps_its_curve() {
         }
     }
 }
+
+/// `extrapolated_sun`: a channel whose sunlit codes all lie above every other sample's is
+/// named; one whose sunlit codes the others overlap is not.
+#[test]
+fn a_sun_above_every_other_code_is_called_extrapolated() {
+    let fit = ResponseFit { response: InverseResponse::srgb(), la: [0.3; 3], ld: [0.9; 3], rss: 0.0, samples: [0; 3] };
+    let mut samples = vec![];
+    for i in 0..400 {
+        let t = i as f32 / 400.0;
+        for c in 0..3 {
+            // Shade everywhere at codes 0.2..0.4; sun at 0.45..0.55, but channel 1's at 0.7..0.8.
+            samples.push(ResponseSample { channel: c, code: 0.2 + 0.2 * t, sky: 1.0, sun: 0.0, tile: 0 });
+            let code = if c == 1 { 0.7 + 0.1 * t } else { 0.45 + 0.1 * t };
+            samples.push(ResponseSample { channel: c, code, sky: 0.2, sun: 1.0, tile: 0 });
+        }
+    }
+    let far = extrapolated_sun(&samples, &fit);
+    assert!(far[0].is_none() && far[2].is_none(), "{far:?}");
+    let (median, p95) = far[1].expect("channel 1's sun is beyond the rest");
+    assert!((median - 0.75).abs() < 0.01 && p95 < 0.56, "{median} {p95}");
+}

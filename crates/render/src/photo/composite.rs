@@ -188,6 +188,7 @@ impl PhotoTwin {
             cache: s.config.bakes.as_ref().map(|b| b.events()).unwrap_or_default(),
             response: None,
             materials: None,
+            pose: self.pose.clone(),
         };
         Ok(PhotoInsertResult {
             width: photo.width,
@@ -205,6 +206,7 @@ impl PhotoTwin {
             sun_direction: self.sun_direction,
             sky: self.sky_model,
             sun_search: self.sun_search.clone(),
+            pose: self.pose.clone(),
             inserted: !undetermined,
         })
     }

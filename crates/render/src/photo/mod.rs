@@ -14,6 +14,7 @@
 //! - `fit`: the fit with the bounce light asked for (auto, a check of 0, or K);
 //! - `response`: how the photo's codes become radiance (a fixed curve, or fitted);
 //! - `materials`: the materials' colour gains fitted with the light;
+//! - `pose`: the camera's pose corrected to the photo's (`--pose-search`);
 //! - `coarse`: the discretization check;
 //! - `twin`: [`PhotoTwin`], what an insertion renders once for any number of photos;
 //! - `composite`: a photo through its twin (estimate, composite, score);
@@ -26,6 +27,7 @@ mod digital_view;
 mod fit;
 mod materials;
 mod options;
+mod pose;
 mod probe;
 mod request;
 mod response;
@@ -42,6 +44,7 @@ pub use materials::{calibrated_scene, material_names, MaterialReport, MaterialsR
 pub use options::{
     BounceSettings, Bounces, Footprint, AUTO_FOOTPRINT, AUTO_FOOTPRINT_PIXELS, AUTO_MAX_BOUNCES, MAX_FOOTPRINT,
 };
+pub use pose::{camera_error, perturbed, PoseSearchResult, MAX_ANGLE_SIGMA_DEG};
 pub use probe::engine_probe;
 pub use request::{PhotoEstimate, PhotoObject, PhotoRequest};
 pub use response::{ResponseArg, ResponseReport};

@@ -58,6 +58,8 @@ pub struct PhotoRequest {
     /// Fit a colour gain per material and channel with the light (`--material-gains`,
     /// `photo::materials`).
     pub material_gains: bool,
+    /// Correct the twin's camera to the photo's first (`--pose-search`, `photo::pose`).
+    pub pose_search: bool,
 }
 
 impl Default for PhotoRequest {
@@ -75,6 +77,7 @@ impl Default for PhotoRequest {
             cache: None,
             response: Default::default(),
             material_gains: false,
+            pose_search: false,
         }
     }
 }
@@ -117,6 +120,8 @@ pub struct PhotoEstimate {
     pub response: Option<super::response::ResponseReport>,
     /// The materials' gains (`--material-gains`), and the light before them.
     pub materials: Option<super::materials::MaterialsReport>,
+    /// What the pose search found (`--pose-search`); `scene.camera` is the camera it chose.
+    pub pose: Option<super::pose::PoseSearchResult>,
 }
 
 impl PhotoRequest {
@@ -167,6 +172,29 @@ impl PhotoRequest {
         config.timings = Some(PhaseClock::new());
         config.bakes = self.cache.clone();
         Ok(config)
+    }
+
+    /// The twin placed as the photo shows it, each when asked and timed as its phase: the
+    /// camera first (`--pose-search`, `photo::pose`: the scene's camera replaced by the
+    /// photo's where the photo determines it), then the sun (`--sun-search`).
+    fn place(
+        &self,
+        core: &Arc<VulkanCore>,
+        scene: &mut Scene,
+        config: &RenderConfig,
+        footprint: u32,
+        photo: &Photo,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<(Option<super::pose::PoseSearchResult>, Option<SunSearchResult>)> {
+        let clock = config.timings.as_ref();
+        let pose = if self.pose_search {
+            let _g = scoped(clock, "pose");
+            Some(super::pose::search(core, scene, config, self.lights, footprint, photo, &self.estimate, progress)?)
+        } else {
+            None
+        };
+        let _g = scoped(clock, "sun_search");
+        Ok((pose, self.find_sun(core, scene, config, footprint, photo, progress)?))
     }
 
     /// The sun search, when asked: the scene's sun replaced by the one found where the photo's
@@ -277,10 +305,7 @@ impl PhotoRequest {
             let mut scene = scene.clone();
             let events_from = self.cache.as_ref().map_or(0, |b| b.events().len());
             let clock = config.timings.as_ref();
-            let sun_search = {
-                let _g = scoped(clock, "sun_search");
-                self.find_sun(core, &mut scene, &config, footprint, photo, progress)?
-            };
+            let (pose, sun_search) = self.place(core, &mut scene, &config, footprint, photo, progress)?;
             let (mut capture, orders, sky) = {
                 let _g = scoped(clock, "digital_view");
                 self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?
@@ -300,23 +325,21 @@ impl PhotoRequest {
             let mut fit =
                 timed(clock, "fit", || fit_bounces(&capture.estimate_input(), &orders, self.bounce.bounces, &opts))?;
             if self.response == super::response::ResponseArg::Auto {
-                // The curve fitted with the first fit's bounces, then the light on the photo
-                // read through it (`photo::response`).
+                // The curve fitted with the fit's bounces, then the light on the photo read
+                // through it, until the two agree on the bounces (`photo::response::calibrate`).
                 progress("the camera's response, fitted with the light");
-                let (read, report) = timed(clock, "response", || {
-                    super::response::calibrated_photo(
-                        photo,
-                        &capture.estimate_input(),
-                        &orders,
-                        fit.bounces,
-                        &fit.estimate,
-                        &opts,
-                    )
+                let srgb_input = capture.estimate_input();
+                let mut refit = |read: &Photo| {
+                    let radiance = read.estimate_radiance();
+                    let input = sunsky_model::estimator::EstimateInput { radiance: &radiance, ..srgb_input };
+                    // Timed as the response's: the refits are the calibration's cost.
+                    fit_bounces(&input, &orders, self.bounce.bounces, &opts)
+                };
+                let (read, report, refit) = timed(clock, "response", || {
+                    super::response::calibrate(photo, &srgb_input, &orders, &fit, &opts, &mut refit)
                 })?;
                 capture.radiance = read.estimate_radiance();
-                fit = timed(clock, "fit", || {
-                    fit_bounces(&capture.estimate_input(), &orders, self.bounce.bounces, &opts)
-                })?;
+                fit = refit;
                 response = Some(report);
             }
             let mut materials = None;
@@ -345,6 +368,9 @@ impl PhotoRequest {
             if let Some(found) = &sun_search {
                 found.flag(&mut fit.estimate);
             }
+            if let Some(p) = &pose {
+                p.flag(&mut fit.estimate);
+            }
             sky.flag(&mut fit.estimate);
             if self.response == super::response::ResponseArg::Srgb {
                 let doubt = super::response::srgb_doubt(photo, &capture.estimate_input(), &orders, fit.bounces, &opts);
@@ -364,6 +390,7 @@ impl PhotoRequest {
                 cache: config.bakes.as_ref().map(|b| b.events_since(events_from)).unwrap_or_default(),
                 response: response.take(),
                 materials,
+                pose,
             })
         };
         run().map_err(|e| self.pool_advice(e, photo))
@@ -388,7 +415,7 @@ impl PhotoRequest {
         }
         let n = width as usize * height as usize;
         let stand_in = Photo::linear(width, height, vec![[0.0; 3]; n]);
-        let request = PhotoRequest { sun_search: None, ..self.clone() };
+        let request = PhotoRequest { sun_search: None, pose_search: false, ..self.clone() };
         let done = request.estimate(core, scene, &stand_in, progress)?;
         Ok((done.cache, done.timings))
     }
@@ -447,10 +474,7 @@ impl PhotoRequest {
             let footprint = self.footprint.resolve(photo.width, photo.height);
             let mut scene = scene.clone();
             let clock = config.timings.as_ref();
-            let sun_search = {
-                let _g = scoped(clock, "sun_search");
-                self.find_sun(core, &mut scene, &config, footprint, as_read, progress)?
-            };
+            let (pose, sun_search) = self.place(core, &mut scene, &config, footprint, as_read, progress)?;
             let (view, orders, sky) = {
                 let _g = scoped(clock, "digital_view");
                 self.view_and_sky(core, &mut scene, &config, footprint, as_read, progress)?
@@ -468,6 +492,7 @@ impl PhotoRequest {
             )?;
             twin.sky = sky;
             twin.sun_search = sun_search;
+            twin.pose = pose;
             self.insert_read(&twin, photo, fixed.clone(), truth, progress)
         };
         run().map_err(|e| self.pool_advice(e, photo))
@@ -483,6 +508,13 @@ impl PhotoRequest {
         truth: Option<&Photo>,
         progress: &mut dyn FnMut(&str),
     ) -> Result<PhotoInsertResult> {
+        if self.pose_search {
+            // A rendered twin has its camera: a correction of it needs `insert` (which renders
+            // the twin at the camera found).
+            return Err(anyhow!(
+                "--pose-search: a twin rendered already cannot take another camera; insert each photo alone"
+            ));
+        }
         let fixed = super::response::read_fixed(&self.response, photo);
         self.insert_read(twin, photo, fixed, truth, progress)
     }
@@ -550,8 +582,9 @@ impl PhotoRequest {
             let input = sunsky_model::estimator::EstimateInput { radiance: &radiance, ..twin.before.estimate_input() };
             let opts = EstimateOptions { clip_level: photo.clip_level, ..self.estimate.clone() };
             let orders = &twin.bounce.estimate_orders;
-            let (read, report) = timed(twin.settings.config.timings.as_ref(), "response", || {
-                super::response::calibrated_photo(photo, &input, orders, first.bounces, &first.estimate, &opts)
+            let mut refit = |read: &Photo| twin.estimate(read, &self.estimate);
+            let (read, report, _) = timed(twin.settings.config.timings.as_ref(), "response", || {
+                super::response::calibrate(photo, &input, orders, &first, &opts, &mut refit)
             })?;
             (Some(read), Some(report))
         } else {

@@ -3,8 +3,10 @@
 //! (sunsky's own JSON: `sunsky_io::photo::read_response`), for example one fitted to another
 //! photo of the same camera. `auto` fits the camera's inverse response to the photo with the
 //! light (`sunsky_model::response`), on the digital view's columns with the bounces the first
-//! fit chose; the light is then fitted again on the photo read through it. The light comes out
-//! in the curve's units (`g(1) = 1`: up to the camera's exposure, as any photo's).
+//! fit chose; the light is then fitted again on the photo read through it (`calibrate`), and
+//! where that fit chooses other bounces the curve is fitted again with them, until the two
+//! agree. The light comes out in the curve's units (`g(1) = 1`: up to the camera's exposure,
+//! as any photo's).
 //!
 //! Whatever the curve, the photo keeps it (`Photo::curve`): a composite goes back through its
 //! forward curve into the photo's own tone (`tone`); `composite.exr` stays linear.
@@ -91,6 +93,16 @@ pub struct ResponseReport {
     /// fitted to bootstrap draws of the photo's tiles; it joins the light's standard errors.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub spread: Option<ResponseSpread>,
+    /// Fitted: the bounce orders the curve was fitted with, in turn (`calibrate`), and whether
+    /// the light's fit through the last curve chose the same (false: the rounds ended on a
+    /// cycle or at their limit, and the estimate says `uncertain`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub bounces: Vec<usize>,
+    pub bounces_agreed: bool,
+    /// Fitted: per channel, where its sun's codes rest on the curve's extrapolation
+    /// (`sunsky_model::response::extrapolated_sun`): the median sunlit code and the others'
+    /// 95th percentile. The estimate is then `uncertain`, naming the channel.
+    pub extrapolated: [Option<(f64, f64)>; 3],
 }
 
 /// Bootstrap draws of the photo's tiles for the response's spread (`fit_response_spread`).
@@ -98,8 +110,30 @@ pub const SPREAD_DRAWS: usize = 64;
 
 impl ResponseReport {
     /// The spread's share of each term's error, absolute at `e`'s values, for
-    /// `add_response_spread` (none where the curve was given).
+    /// `add_response_spread` (none where the curve was given); and `uncertain` where a
+    /// channel's sun rests on the curve's extrapolation (`extrapolated`).
     pub fn widen(&self, e: &mut Estimate, opts: &EstimateOptions) {
+        let names = ["R", "G", "B"];
+        let far: Vec<String> = (0..3)
+            .filter_map(|c| {
+                self.extrapolated[c]
+                    .map(|(m, p)| format!("{}'s sunlit codes ({m:.2}) lie above 95 % of the rest ({p:.2})", names[c]))
+            })
+            .collect();
+        if !self.bounces_agreed {
+            let why = format!(
+                "response: the curve and the light's bounces did not agree (the curve fitted with {:?} bounces in turn)",
+                self.bounces
+            );
+            flag(e, Some(why));
+        }
+        if !far.is_empty() {
+            let why = format!(
+                "response: {}, so its Ld rests on the fitted curve's extrapolation (a photo with sunlit codes of other parts there, or a curve from another photo of the camera: --response FILE)",
+                far.join("; ")
+            );
+            flag(e, Some(why));
+        }
         let Some(sp) = &self.spread else { return };
         let extra = std::array::from_fn(|k| {
             let ch = &e.channels[k];
@@ -124,6 +158,9 @@ impl ResponseReport {
             srgb_la: [None; 3],
             srgb_ld: [None; 3],
             spread: None,
+            bounces: Vec::new(),
+            bounces_agreed: true,
+            extrapolated: [None; 3],
         }
     }
 }
@@ -165,16 +202,60 @@ pub fn calibrated_photo(
     let codes = photo.codes.as_ref().expect("checked: an 8-bit photo's codes");
     let with = super::fit::with_bounces(input, orders, bounces);
     let samples = response_samples(&with, codes, opts)?;
-    let (fit, spread) = fit_response_spread(samples, SPREAD_DRAWS).map_err(|e| anyhow!("--response auto: {e}"))?;
+    let (fit, spread) =
+        fit_response_spread(samples.iter().copied(), SPREAD_DRAWS).map_err(|e| anyhow!("--response auto: {e}"))?;
+    let extrapolated = sunsky_model::response::extrapolated_sun(&samples, &fit);
     let read = photo.read_through(&fit.response).expect("checked: an 8-bit photo");
     let report = ResponseReport {
         spread: Some(spread),
         samples: fit.samples,
         srgb_la: srgb.la(),
         srgb_ld: srgb.ld(),
+        bounces: vec![bounces],
+        extrapolated,
         ..ResponseReport::new(&ResponseArg::Auto, &fit.response)
     };
     Ok((read, report))
+}
+
+/// Rounds of `calibrate` at most: one per bounce order `--bounces auto` compares.
+const CALIBRATION_ROUNDS: usize = super::options::AUTO_MAX_BOUNCES as usize + 1;
+
+/// `--response auto`: the curve fitted with the bounces of `first` (the fit of the photo read
+/// through sRGB), the light fitted again (`refit`) on the photo read through it, and while that
+/// fit chooses other bounces, the curve fitted again with those. A tone curve read as sRGB
+/// hides bounce light the photo has: on the path-traced fence through an S-curve the sRGB fit
+/// chose none, and the curve fitted without bounce light put the light 37.5 % off (`ok`);
+/// fitted with the bounces its own fit then chose (one, then two), 3.2 % (docs/response.md).
+/// The rounds end where the fit chooses bounces a curve was fitted with already: agreement,
+/// or a cycle (`bounces_agreed` false). Returns the photo read through the last curve, its
+/// report (`bounces`: the orders in turn) and the light's fit.
+pub fn calibrate(
+    photo: &Photo,
+    input: &EstimateInput<'_>,
+    orders: &[TermImage],
+    first: &super::fit::BounceFit,
+    opts: &EstimateOptions,
+    refit: &mut dyn FnMut(&Photo) -> Result<super::fit::BounceFit>,
+) -> Result<(Photo, ResponseReport, super::fit::BounceFit)> {
+    let mut bounces = first.bounces;
+    let mut tried: Vec<usize> = Vec::new();
+    let mut round = None;
+    while tried.len() < CALIBRATION_ROUNDS {
+        let (read, report) = calibrated_photo(photo, input, orders, bounces, &first.estimate, opts)?;
+        tried.push(bounces);
+        let fit = refit(&read)?;
+        let next = fit.bounces;
+        round = Some((read, report, fit));
+        if tried.contains(&next) {
+            break;
+        }
+        bounces = next;
+    }
+    let (read, mut report, fit) = round.expect("at least one round");
+    report.bounces_agreed = tried.last() == Some(&fit.bounces);
+    report.bounces = tried;
+    Ok((read, report, fit))
 }
 
 /// `radiance` (the photo's units) in the photo's own tone: codes in [0, 1] through the forward

@@ -41,6 +41,9 @@ pub struct PhotoMetrics {
     /// The materials' gains when fitted (`--material-gains`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub materials: Option<super::materials::MaterialsReport>,
+    /// The pose search's correction of the camera (`--pose-search`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pose: Option<super::pose::PoseSearchResult>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -91,6 +94,8 @@ pub struct PhotoInsertResult {
     pub sun_direction: glam::Vec3,
     pub sky: sunsky_model::sky::SkyModel,
     pub sun_search: Option<crate::sun_search::SunSearchResult>,
+    /// What the pose search found, if one ran (the camera the composite took).
+    pub pose: Option<super::pose::PoseSearchResult>,
     /// False when no light was determined: nothing was inserted and `composite` is the photo
     /// (status `degenerate`). Callers that promise a composite (the C ABI, eval) fail on it.
     pub inserted: bool,

@@ -50,6 +50,9 @@ pub struct PhotoTwin {
     /// The sun search that placed the twin's sun, if one did: where it did not determine the
     /// sun, every estimate says so (`SunSearchResult::flag`).
     pub sun_search: Option<SunSearchResult>,
+    /// The pose search that corrected the twin's camera, if one ran (`photo::pose`): where it
+    /// did not determine the pose, every estimate says so.
+    pub pose: Option<super::pose::PoseSearchResult>,
     /// Each scene material's name (`materials::material_names`), for the gains' report.
     pub material_names: Vec<String>,
 }
@@ -212,6 +215,7 @@ impl PhotoTwin {
             sky_model: scene.sky,
             sky: SkyChoiceReport::fixed(SkyArg::Scene, scene.sky),
             sun_search: None,
+            pose: None,
             material_names: super::materials::material_names(scene),
         })
     }
@@ -258,6 +262,9 @@ impl PhotoTwin {
         }
         if let Some(found) = &self.sun_search {
             found.flag(&mut fit.estimate);
+        }
+        if let Some(pose) = &self.pose {
+            pose.flag(&mut fit.estimate);
         }
         Ok(fit)
     }

@@ -17,6 +17,7 @@ mod loop_bounce;
 mod materials;
 mod photo;
 mod pool;
+mod pose;
 mod radiometry;
 mod response;
 mod sky_candidates;

@@ -1,0 +1,261 @@
+//! `--pose-search`: the twin's camera corrected to the photo's, by direct photometric alignment
+//! (`sunsky_model::pose`). A round renders the digital view at the current camera (no bounce
+//! light and at most `POSE_LIGHTS` hemisphere lights: the pose needs the photo's edges and
+//! shading, not its last percent), fits the light,
+//! and aligns the photo to the model's prediction over the view's depth: 6 pose parameters and
+//! the light together, coarse to fine. A second round from the corrected camera confirms it
+//! (its correction is the residual error) and gives the uncertainty at the final pose. The
+//! estimate, the sun search, the sky and the composite then use the corrected camera.
+//!
+//! Where the photo does not determine the pose (too little texture or too few edges: the
+//! rotation's standard error above `MAX_ANGLE_SIGMA_DEG`, or the alignment fails), the scene's
+//! camera is kept and the estimate says `uncertain`, naming the flag.
+
+use super::digital_view::digital_view;
+use crate::renderer::RenderConfig;
+use anyhow::Result;
+use glam::{DMat3, DVec3, Vec3};
+use serde::Serialize;
+use std::sync::Arc;
+use sunsky_gpu::vk::VulkanCore;
+use sunsky_io::photo::Photo;
+use sunsky_io::scene::{Camera, Scene};
+use sunsky_model::estimator::{estimate, pose_rows, Estimate, EstimateOptions};
+use sunsky_model::pose::{align, rotation_matrix, rotation_vector, PoseFit, PoseSettings, PoseView};
+
+/// Hemisphere lights of a round's digital view at most: the alignment needs the photo's edges
+/// and shading, and the light is fitted with it; c to a percent is the estimate's business
+/// (the sky visibility's cost grows with the lights).
+const POSE_LIGHTS: u32 = 64;
+
+/// Rounds at most: the first corrects, the second confirms.
+const ROUNDS: usize = 2;
+/// A round whose correction is below this (degrees, and scene units) ends the search.
+const DONE_DEG: f64 = 0.005;
+const DONE_DISTANCE: f64 = 5e-4;
+/// Above this standard error of the rotation (degrees) the photo does not determine the pose.
+pub const MAX_ANGLE_SIGMA_DEG: f64 = 0.5;
+
+/// What the pose search found.
+#[derive(Clone, Debug, Serialize)]
+pub struct PoseSearchResult {
+    /// Whether the photo determines the pose (else the scene's camera was kept).
+    pub determined: bool,
+    /// The correction from the scene's camera to the photo's: its rotation R as axis times
+    /// angle in degrees (R maps coordinates in the scene camera's frame, x right, y down, z
+    /// the view direction, to the photo camera's: the camera's axes turn by R's inverse), the
+    /// angle, and the camera's move in the world (scene units).
+    pub rotation_deg: [f64; 3],
+    pub angle_deg: f64,
+    pub translation: [f64; 3],
+    pub distance: f64,
+    /// Standard errors of the angle (degrees) and the distance, from the last round.
+    pub angle_sigma_deg: f64,
+    pub distance_sigma: f64,
+    /// The camera the estimate used.
+    pub position: [f32; 3],
+    pub look_at: [f32; 3],
+    pub up: [f32; 3],
+    pub rounds: usize,
+    /// Pixels aligned in the last round, and its iterations.
+    pub pixels: usize,
+    pub iterations: usize,
+    /// Why the pose was not determined.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+}
+
+impl PoseSearchResult {
+    /// Marks `e` uncertain where the pose was not determined.
+    pub fn flag(&self, e: &mut Estimate) {
+        if let Some(why) = self.reason.as_ref().filter(|_| !self.determined) {
+            super::response::flag(e, Some(format!("--pose-search: {why}; the scene's camera was kept")));
+        }
+    }
+}
+
+/// The camera's frame in the world: columns right, down, view direction (`pose`'s frame).
+fn frame(c: &Camera) -> DMat3 {
+    let f = (c.look_at - c.position).as_dvec3().normalize();
+    let right = f.cross(c.up.as_dvec3()).normalize();
+    let up = right.cross(f);
+    DMat3::from_cols(right, -up, f)
+}
+
+/// `camera` moved by `fit` (module docs of `sunsky_model::pose`: the photo's camera sits at
+/// `-R^T t` in this camera's frame, looking along `R^T z`, its up `R^T (-y)`).
+pub fn corrected(camera: &Camera, fit: &PoseFit) -> Camera {
+    let m = frame(camera);
+    let r = rotation_matrix(fit.rotation);
+    let rt = DMat3::from_cols_array_2d(&r); // glam is column-major: these columns are R's rows, so this is R^T.
+    let t = DVec3::from(fit.translation);
+    let centre = camera.position.as_dvec3() + m * (-(rt * t));
+    let forward = m * (rt * DVec3::Z);
+    let up = m * (rt * -DVec3::Y);
+    let reach = (camera.look_at - camera.position).length() as f64;
+    Camera {
+        position: centre.as_vec3(),
+        look_at: (centre + forward * reach).as_vec3(),
+        up: up.as_vec3(),
+        fov_y_deg: camera.fov_y_deg,
+    }
+}
+
+/// The rotation (axis-angle, radians, in `from`'s frame) and the move (world) from `from` to `to`.
+fn difference(from: &Camera, to: &Camera) -> ([f64; 3], DVec3) {
+    let (a, b) = (frame(from), frame(to));
+    // A point's coordinates in `to`'s frame from `from`'s: b^T a.
+    let rel = b.transpose() * a;
+    let cols = rel.to_cols_array_2d();
+    let r: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| cols[j][i]));
+    (rotation_vector(&r), (to.position - from.position).as_dvec3())
+}
+
+/// The pose search on `scene`'s camera (module docs); `scene.camera` is corrected where the
+/// photo determines it.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn search(
+    core: &Arc<VulkanCore>,
+    scene: &mut Scene,
+    config: &RenderConfig,
+    lights: u32,
+    footprint: u32,
+    photo: &Photo,
+    opts: &EstimateOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<PoseSearchResult> {
+    let start = scene.camera;
+    let radiance = photo.estimate_radiance();
+    // The alignment's photo: clipped pixels (a blown sky, a crushed code) as NaN, which no tap
+    // takes; the estimate's own rows leave them out by the clip level.
+    let aligned: Vec<[f32; 3]> =
+        photo.radiance.iter().zip(&photo.clipped).map(|(r, &c)| if c { [f32::NAN; 3] } else { *r }).collect();
+    let opts = EstimateOptions { clip_level: photo.clip_level, ..opts.clone() };
+    let mut last: Option<PoseFit> = None;
+    let mut failed = None;
+    let mut rounds = 0;
+    for round in 0..ROUNDS {
+        progress(&format!("the camera's pose: round {} of at most {ROUNDS}", round + 1));
+        let (mut view, _) = digital_view(core, scene, config, lights.min(POSE_LIGHTS), footprint, None)?;
+        view.radiance.clone_from(&radiance);
+        let input = view.estimate_input();
+        let light = match estimate(&input, &opts) {
+            Ok(e) => e,
+            Err(e) => {
+                failed = Some(format!("the light at the scene's camera could not be fitted ({e})"));
+                break;
+            }
+        };
+        let rows = match pose_rows(&input, &opts) {
+            Ok(r) => r,
+            Err(e) => {
+                failed = Some(format!("the digital view has no rows to align ({e})"));
+                break;
+            }
+        };
+        let pose_view = PoseView {
+            width: view.width,
+            height: view.height,
+            fov_y_deg: scene.camera.fov_y_deg as f64,
+            depth: &view.depth,
+        };
+        let la = light.la().map(|v| v.unwrap_or(0.0));
+        let ld = light.ld().map(|v| v.unwrap_or(0.0));
+        let fit = match align(&pose_view, &rows, &aligned, la, ld, &PoseSettings::default()) {
+            Ok(f) => f,
+            Err(e) => {
+                failed = Some(e.to_string());
+                break;
+            }
+        };
+        rounds = round + 1;
+        scene.camera = corrected(&scene.camera, &fit);
+        let done = fit.angle_deg() < DONE_DEG && fit.distance() < DONE_DISTANCE * fit_scale(&start);
+        last = Some(fit);
+        if done {
+            break;
+        }
+    }
+    // A confirming round that fails leaves the first round's camera and uncertainty standing.
+    if last.is_some() {
+        failed = None;
+    }
+    let sigma = last.as_ref().map_or((f64::INFINITY, f64::INFINITY), |f| (f.angle_sigma_deg(), f.distance_sigma()));
+    // `!(x <= y)`: a NaN standard error fails too.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    let loose = !(sigma.0 <= MAX_ANGLE_SIGMA_DEG);
+    let reason = failed.or_else(|| {
+        loose.then(|| {
+            format!(
+                "the photo does not determine the camera's pose (the rotation's standard error is {:.2} degrees, above {MAX_ANGLE_SIGMA_DEG})",
+                sigma.0
+            )
+        })
+    });
+    let determined = reason.is_none();
+    if !determined {
+        scene.camera = start;
+    }
+    let (w, t) = difference(&start, &scene.camera);
+    let c = &scene.camera;
+    Ok(PoseSearchResult {
+        determined,
+        rotation_deg: w.map(f64::to_degrees),
+        angle_deg: (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt().to_degrees(),
+        translation: t.to_array(),
+        distance: t.length(),
+        angle_sigma_deg: sigma.0,
+        distance_sigma: sigma.1,
+        position: c.position.to_array(),
+        look_at: c.look_at.to_array(),
+        up: c.up.to_array(),
+        rounds,
+        pixels: last.as_ref().map_or(0, |f| f.pixels),
+        iterations: last.as_ref().map_or(0, |f| f.iterations),
+        reason,
+    })
+}
+
+/// How far camera `b` is from `a`: the angle between their orientations (degrees) and the
+/// distance between their positions.
+pub fn camera_error(a: &Camera, b: &Camera) -> (f64, f64) {
+    let (w, t) = difference(a, b);
+    ((w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt().to_degrees(), t.length())
+}
+
+impl PoseSearchResult {
+    /// The camera the estimate used.
+    pub fn camera(&self, fov_y_deg: f32) -> Camera {
+        Camera { position: self.position.into(), look_at: self.look_at.into(), up: self.up.into(), fov_y_deg }
+    }
+}
+
+/// The scene's scale for the stopping rule: the camera's distance to what it looks at.
+fn fit_scale(c: &Camera) -> f64 {
+    ((c.look_at - c.position).length() as f64).max(1.0)
+}
+
+/// `camera` moved so that a pose search from it to `camera` reports `rotation_deg` and the
+/// move `translation` (world): its correction's R is rotation(`rotation_deg`), mapping this
+/// camera's frame to the new one's (the camera's axes themselves turn by R's inverse), and its
+/// centre moves by `translation`. How a test or the table makes a twin whose camera is off by
+/// a known pose.
+pub fn perturbed(camera: &Camera, rotation_deg: [f64; 3], translation: Vec3) -> Camera {
+    let w = rotation_deg.map(f64::to_radians);
+    let r = rotation_matrix(w);
+    // `corrected` with R and t = -R (M^T move): centre = c + M(-R^T t) = c + move.
+    let m = frame(camera);
+    let local = m.transpose() * translation.as_dvec3();
+    let rl = DMat3::from_cols_array_2d(&r).transpose() * local; // R * local (R's rows as columns, transposed back).
+    let fit = PoseFit {
+        rotation: w,
+        translation: (-rl).to_array(),
+        rotation_sigma: [0.0; 3],
+        translation_sigma: [0.0; 3],
+        la: [0.0; 3],
+        ld: [0.0; 3],
+        pixels: 0,
+        iterations: 0,
+    };
+    corrected(camera, &fit)
+}
