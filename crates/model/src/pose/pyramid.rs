@@ -134,7 +134,7 @@ impl TwinImage {
 
 /// The taps of output pixel x of a half-size level: inputs 2x - 1 ..= 2x + 2 weighted 1, 3,
 /// 3, 1 (/ 8), clamped at the borders. A binomial low-pass before the decimation: a 2x2 box
-/// lets a periodic texture (bricks) alias into a pattern whose minima lie a period apart.
+/// lets a periodic texture (bricks) alias, and an aliased pattern has minima a period apart.
 pub(super) fn taps(x: usize, n: usize) -> [(usize, f32); 4] {
     let at = |d: isize| (2 * x as isize + d).clamp(0, n as isize - 1) as usize;
     [(at(-1), 0.125), (at(0), 0.375), (at(1), 0.375), (at(2), 0.125)]
