@@ -37,6 +37,7 @@ mod rotation;
 mod solve;
 mod types;
 
+use glam::{DMat3, DVec3};
 pub use rotation::{rotation_matrix, rotation_vector};
 use solve::{damped_step, Descent, State};
 pub use types::{PoseError, PoseFit, PoseRow, PoseSettings, PoseView, MIN_PIXELS};
@@ -73,7 +74,7 @@ pub fn align(
         floor: SCALE_FLOOR * mean,
         iterations: settings.iterations,
     };
-    let start = State { r: rotation_matrix([0.0; 3]), t: [0.0; 3], la, ld };
+    let start = State { r: DMat3::IDENTITY, t: DVec3::ZERO, la, ld };
     // From the best few of a grid of starts at the coarsest level (a periodic texture, bricks,
     // has minima a period apart), the one that ends with the lowest cost at the finest.
     let mut iterations = 0;
@@ -123,7 +124,7 @@ pub fn align(
     let sigma = |a: usize| inv[a][a].max(0.0).sqrt();
     Ok(PoseFit {
         rotation: rotation_vector(&s.r),
-        translation: s.t,
+        translation: s.t.to_array(),
         rotation_sigma: std::array::from_fn(sigma),
         translation_sigma: std::array::from_fn(|a| sigma(3 + a)),
         la: s.la,

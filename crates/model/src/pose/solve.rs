@@ -6,8 +6,9 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::pyramid::{Level, TILES};
-use super::rotation::{mat_mul, mat_vec, norm, rotation_matrix, rotation_vector};
+use super::rotation::{rotation_matrix, rotation_vector};
 use super::types::PoseError;
+use glam::{DMat3, DVec3};
 
 /// Huber's and Tukey's constants on the residual's robust scale (as the light's robust fit).
 const HUBER: f64 = 1.345;
@@ -23,20 +24,24 @@ const OUTSIDE: f64 = 3.0;
 /// The pose and light being fitted.
 #[derive(Clone, Copy)]
 pub(super) struct State {
-    pub(super) r: [[f64; 3]; 3],
-    pub(super) t: [f64; 3],
+    pub(super) r: DMat3,
+    pub(super) t: DVec3,
     pub(super) la: [f64; 3],
     pub(super) ld: [f64; 3],
 }
 
 impl State {
+    /// A point of the twin camera's frame in the photo camera's: `R X + t`.
+    pub(super) fn apply(&self, x: [f64; 3]) -> [f64; 3] {
+        (self.r * DVec3::from(x) + self.t).to_array()
+    }
+
     /// The state moved by `d` (rotation first: a left perturbation of the pose, then the light).
     pub(super) fn moved(&self, d: &[f64; 12]) -> State {
         let dr = rotation_matrix([d[0], d[1], d[2]]);
-        let t = mat_vec(&dr, self.t);
         State {
-            r: mat_mul(&dr, &self.r),
-            t: [t[0] + d[3], t[1] + d[4], t[2] + d[5]],
+            r: dr * self.r,
+            t: dr * self.t + DVec3::new(d[3], d[4], d[5]),
             la: std::array::from_fn(|k| self.la[k] + d[6 + k]),
             ld: std::array::from_fn(|k| self.ld[k] + d[9 + k]),
         }
@@ -58,8 +63,7 @@ impl Level {
     /// whose point leaves the photo or passes behind its camera gives `each(None, tile)`.
     pub(super) fn residuals(&self, s: &State, mut each: impl FnMut(Option<(f64, &[f64; 12])>, u16)) {
         for p in &self.points {
-            let xp = mat_vec(&s.r, p.x);
-            let xp = [xp[0] + s.t[0], xp[1] + s.t[1], xp[2] + s.t[2]];
+            let xp = s.apply(p.x);
             if xp[2] <= 1e-6 {
                 (0..3).filter(|k| p.channels & (1 << k) != 0).for_each(|_| each(None, p.tile));
                 continue;
@@ -110,7 +114,7 @@ impl Level {
         let mut p = Pass { h: [[0.0; 12]; 12], g: [0.0; 12], cost: 0.0, wrr: 0.0, used: 0, tiles: 0 };
         // The prior on the pose so far (its Jacobian taken as the identity: small angles).
         let w = rotation_vector(&s.r);
-        let theta = [w[0], w[1], w[2], s.t[0], s.t[1], s.t[2]];
+        let theta = [w[0], w[1], w[2], s.t.x, s.t.y, s.t.z];
         for a in 0..6 {
             let k = scale * scale / (prior[a] * prior[a]);
             p.h[a][a] += k;
@@ -257,7 +261,7 @@ impl Descent<'_> {
                 let Some((cand, d)) = moved else { break };
                 s = cand;
                 let depth = level.points[0].x[2].abs().max(1.0);
-                if norm([d[0], d[1], d[2]]) < 1e-7 && norm([d[3], d[4], d[5]]) < 1e-7 * depth {
+                if DVec3::from_slice(&d[0..3]).length() < 1e-7 && DVec3::from_slice(&d[3..6]).length() < 1e-7 * depth {
                     break;
                 }
             }
@@ -272,8 +276,7 @@ impl Level {
         let mut xx = [[[0.0f64; 2]; 2]; 3];
         let mut xy = [[0.0f64; 2]; 3];
         for p in &self.points {
-            let xp = mat_vec(&s.r, p.x);
-            let xp = [xp[0] + s.t[0], xp[1] + s.t[1], xp[2] + s.t[2]];
+            let xp = s.apply(p.x);
             if xp[2] <= 1e-6 {
                 continue;
             }

@@ -69,7 +69,7 @@ fn twin() -> (Vec<f32>, Vec<PoseRow>) {
 /// The photo from the camera at `X' = R X + t` (`w` R's axis-angle).
 fn photo(w: [f64; 3], t: [f64; 3]) -> Vec<[f32; 3]> {
     let r = rotation_matrix(w);
-    let rt = |v: [f64; 3]| -> [f64; 3] { std::array::from_fn(|a| (0..3).map(|k| r[k][a] * v[k]).sum()) };
+    let rt = |v: [f64; 3]| -> [f64; 3] { (r.transpose() * glam::DVec3::from(v)).to_array() };
     let o = rt(t).map(|v| -v);
     (0..W * H)
         .map(|i| {

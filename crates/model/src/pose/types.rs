@@ -1,6 +1,9 @@
 //! The pose's inputs, settings and result (`super`).
 
-use super::rotation::norm;
+/// The length of `v`.
+fn norm(v: [f64; 3]) -> f64 {
+    glam::DVec3::from(v).length()
+}
 
 /// One usable pixel's model columns in one channel (`estimator::pose_rows`).
 #[derive(Clone, Copy, Debug)]

@@ -82,13 +82,16 @@ fn frame(c: &Camera) -> DMat3 {
     DMat3::from_cols(right, -up, f)
 }
 
-/// `camera` moved by `fit` (module docs of `sunsky_model::pose`: the photo's camera sits at
-/// `-R^T t` in this camera's frame, looking along `R^T z`, its up `R^T (-y)`).
+/// `camera` moved by `fit`'s correction.
 pub fn corrected(camera: &Camera, fit: &PoseFit) -> Camera {
+    moved_by(camera, rotation_matrix(fit.rotation), DVec3::from(fit.translation))
+}
+
+/// `camera` moved by the pose `X' = R X + t` (module docs of `sunsky_model::pose`: the new
+/// camera sits at `-R^T t` in this camera's frame, looking along `R^T z`, its up `R^T (-y)`).
+fn moved_by(camera: &Camera, r: DMat3, t: DVec3) -> Camera {
     let m = frame(camera);
-    let r = rotation_matrix(fit.rotation);
-    let rt = DMat3::from_cols_array_2d(&r); // glam is column-major: these columns are R's rows, so this is R^T.
-    let t = DVec3::from(fit.translation);
+    let rt = r.transpose();
     let centre = camera.position.as_dvec3() + m * (-(rt * t));
     let forward = m * (rt * DVec3::Z);
     let up = m * (rt * -DVec3::Y);
@@ -105,10 +108,7 @@ pub fn corrected(camera: &Camera, fit: &PoseFit) -> Camera {
 fn difference(from: &Camera, to: &Camera) -> ([f64; 3], DVec3) {
     let (a, b) = (frame(from), frame(to));
     // A point's coordinates in `to`'s frame from `from`'s: b^T a.
-    let rel = b.transpose() * a;
-    let cols = rel.to_cols_array_2d();
-    let r: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| cols[j][i]));
-    (rotation_vector(&r), (to.position - from.position).as_dvec3())
+    (rotation_vector(&(b.transpose() * a)), (to.position - from.position).as_dvec3())
 }
 
 /// The pose search on `scene`'s camera (module docs); `scene.camera` is corrected where the
@@ -241,21 +241,8 @@ fn fit_scale(c: &Camera) -> f64 {
 /// centre moves by `translation`. How a test or the table makes a twin whose camera is off by
 /// a known pose.
 pub fn perturbed(camera: &Camera, rotation_deg: [f64; 3], translation: Vec3) -> Camera {
-    let w = rotation_deg.map(f64::to_radians);
-    let r = rotation_matrix(w);
-    // `corrected` with R and t = -R (M^T move): centre = c + M(-R^T t) = c + move.
-    let m = frame(camera);
-    let local = m.transpose() * translation.as_dvec3();
-    let rl = DMat3::from_cols_array_2d(&r).transpose() * local; // R * local (R's rows as columns, transposed back).
-    let fit = PoseFit {
-        rotation: w,
-        translation: (-rl).to_array(),
-        rotation_sigma: [0.0; 3],
-        translation_sigma: [0.0; 3],
-        la: [0.0; 3],
-        ld: [0.0; 3],
-        pixels: 0,
-        iterations: 0,
-    };
-    corrected(camera, &fit)
+    let r = rotation_matrix(rotation_deg.map(f64::to_radians));
+    // t = -R M^T move: the centre -R^T t in this frame is M^T move, the move in the world.
+    let local = frame(camera).transpose() * translation.as_dvec3();
+    moved_by(camera, r, -(r * local))
 }
