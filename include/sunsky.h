@@ -12,7 +12,9 @@
 // The version of this ABI: a host built against another version must not call this library.
 // 2: `sunsky_photo_estimate`, `SunskyPhotoRequest` and `SunskyPhotoEstimate`;
 // `sunsky_photo_composite` takes the request (and gives a `SunskyPhotoEstimate`).
-#define SUNSKY_ABI_VERSION 2
+// 3: `SunskyPhotoRequest`'s calibrations (`calibrate`, `material_gains`, `pose_search`) and
+// `SunskyPhotoEstimate`'s (`calibrated`, the camera used and its correction).
+#define SUNSKY_ABI_VERSION 3
 
 // Status of an estimate: every term estimated and trustworthy.
 #define SUNSKY_ESTIMATE_OK 0
@@ -52,6 +54,20 @@
 
 // Search the whole sky.
 #define SUNSKY_SUN_SEARCH_SCRATCH 2
+
+// Only the calibrations asked for by `material_gains` and `pose_search`.
+#define SUNSKY_CALIBRATE_NONE 0
+
+// As `--calibrate auto`: the materials' colours and the camera's pose (whichever is not asked
+// for already), each made only where a held-out test over image tiles says the photo needs it.
+// (The image is linear radiance: there is no camera response to fit.)
+#define SUNSKY_CALIBRATE_AUTO 1
+
+// `SunskyPhotoEstimate::calibrated`: the materials' colour gains were fitted with the light.
+#define SUNSKY_CALIBRATED_MATERIALS 1
+
+// `SunskyPhotoEstimate::calibrated`: the scene's camera was corrected to the photo's.
+#define SUNSKY_CALIBRATED_POSE 2
 
 #define SUNSKY_OK 0
 
@@ -185,6 +201,13 @@ typedef struct SunskyPhotoRequest {
   // 1: the discretization check (a second digital view with every discretization halved;
   // its difference joins the standard errors); 0: off.
   int32_t coarse_check;
+  // `SUNSKY_CALIBRATE_AUTO` or `_NONE`.
+  int32_t calibrate;
+  // 1: fit a colour gain per material and channel with the light (`--material-gains`).
+  int32_t material_gains;
+  // 1: correct the scene's camera to the photo's first (`--pose-search`), from a camera
+  // within a few degrees and some decimetres.
+  int32_t pose_search;
 } SunskyPhotoRequest;
 
 // What a photo's estimate found, beside the estimate.
@@ -206,6 +229,17 @@ typedef struct SunskyPhotoEstimate {
   uint32_t sky;
   // The Hosek-Wilkie sky's turbidity (0 for the uniform sky).
   float turbidity;
+  // The calibrations made: `SUNSKY_CALIBRATED_MATERIALS` | `_POSE` (0: none).
+  uint32_t calibrated;
+  // The camera the estimate used (the scene's, or the one the pose search found): its
+  // position, the point it looks at and its up vector, as a scene file's `[camera]`.
+  float camera_position[3];
+  float camera_look_at[3];
+  float camera_up[3];
+  // How far that camera is from the scene's: degrees of rotation and scene units (0 where
+  // the pose was not corrected).
+  float camera_correction_deg;
+  float camera_correction_distance;
 } SunskyPhotoEstimate;
 
 #ifdef __cplusplus
@@ -357,7 +391,8 @@ int32_t sunsky_loop_read_composite(struct SunskyLoop *lp,
 int32_t sunsky_loop_destroy(struct SunskyLoop *lp);
 
 // The command line's defaults: 256 lights, 1024-texel maps, footprint, bounces and sky as
-// `auto`, `auto` and the scene file's, no sun search, a robust fit, the discretization check on.
+// `auto`, `auto` and the scene file's, no sun search, a robust fit, the discretization check on,
+// calibrations as `--calibrate auto`.
 struct SunskyPhotoRequest sunsky_photo_request_default(void);
 
 // Photo mode's estimate: the light of `image`, the caller's photo of `scene` registered to its

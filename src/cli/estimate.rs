@@ -37,9 +37,10 @@ pub struct EstimateArgs {
     /// JSON's `response`.
     #[arg(long, value_name = "FILE", requires = "photo")]
     pub response_plot: Option<PathBuf>,
-    /// Photo mode, with --material-gains: write the calibrated twin (sunsky-twin/1, as `sunsky
-    /// twin` writes it: the scene with its material colours times the gains) into DIR.
-    #[arg(long, value_name = "DIR", requires = "material_gains")]
+    /// Photo mode, with --material-gains (or where --calibrate auto chooses the materials):
+    /// write the calibrated twin (sunsky-twin/1, as `sunsky twin` writes it: the scene with its
+    /// material colours times the gains) into DIR.
+    #[arg(long, value_name = "DIR", requires = "photo")]
     pub write_twin: Option<PathBuf>,
     /// Photo mode: shadow-map resolution of the digital view.
     #[arg(long, value_name = "R", default_value_t = 1024, allow_hyphen_values = true)]
@@ -111,9 +112,10 @@ fn photo_request(
         estimate: opts.clone(),
         // Photo mode's session gives it (`PhotoSession`).
         cache: None,
-        response: a.calibration.response.clone(),
+        response: a.calibration.response(),
         material_gains: a.calibration.material_gains,
         pose_search: a.calibration.pose_search,
+        calibrate: a.calibration.auto(),
     }
 }
 
@@ -169,10 +171,20 @@ fn photo_estimate(
     say_orientation(photo_path, &photo);
     let mut request = photo_request(a, opts);
     request.cache = session.cache.clone();
-    if a.response_plot.is_some() && request.response == sunsky_render::photo::ResponseArg::Srgb {
+    if a.response_plot.is_some() && !a.calibration.may_fit_response() {
         bail!(
-            "--response-plot: --response srgb reads the photo through the sRGB curve; there is no other curve to plot"
+            "--response-plot: the photo is read through the sRGB curve (--response srgb, or --calibrate none without --response); there is no other curve to plot"
         );
+    }
+    if a.response_plot.is_some() && photo.codes.is_none() {
+        bail!(
+            "--response-plot: {} is linear ({}): its values are radiance, with no camera response to plot",
+            photo_path.display(),
+            photo.kind
+        );
+    }
+    if a.write_twin.is_some() && !a.calibration.material_gains && a.calibration.auto().is_none() {
+        bail!("--write-twin: no materials' gains to write (give --material-gains, or --calibrate auto)");
     }
     if let Some(dir) = &a.write_twin {
         // Before the device: the twin's folder is writable and none of its files is an input.
@@ -208,6 +220,12 @@ fn photo_estimate(
         if !(a.json || a.quiet) {
             eprintln!("the calibrated twin: {}", dir.display());
         }
+    }
+    if a.write_twin.is_some() && found.materials.is_none() {
+        eprintln!(
+            "--write-twin: {}: --calibrate auto did not choose the materials' gains, so there is no calibrated twin to write (--material-gains fits them anyway)",
+            photo_path.display()
+        );
     }
     if let (Some(stem), Some(report)) = (&a.response_plot, &found.response) {
         let stem = match (many, photo_path.file_stem()) {
@@ -488,6 +506,8 @@ fn estimate_one(
             "materials": photo_mode.as_ref().and_then(|(_, m)| m.materials.as_ref()),
             // Photo mode with --pose-search: the camera's correction and its standard errors.
             "pose": photo_mode.as_ref().and_then(|(_, m)| m.pose.as_ref()),
+            // Photo mode with --calibrate auto: the calibrations compared, chosen, and why.
+            "calibration": photo_mode.as_ref().and_then(|(_, m)| m.calibration.as_ref()),
             // The estimate as AR engines take light (terms not estimated as 0): see engine_light.
             "engine": engine,
             // What the engine light's SH holds: the open sky, or a probe at the [object] spot.
@@ -535,6 +555,9 @@ fn estimate_one(
             println!("sky: {} ({})", m.sky.chosen, m.sky.reason);
             if let Some(p) = &m.pose {
                 println!("{}", super::insert::pose_line(p).replacen("pose       ", "pose: ", 1));
+            }
+            if let Some(c) = &m.calibration {
+                println!("calibrate: {}", c.line());
             }
         }
         if let Some(r) = sun_search {

@@ -44,8 +44,10 @@ pub struct CalibrationArgs {
     /// units (g(1) = 1); FILE: a curve fitted before (the JSON of `estimate --response auto
     /// --json`, or its `response`), for more photos of one camera. A composite goes back into
     /// the photo's tone through the curve; composite.exr stays linear.
-    #[arg(long, value_name = "srgb|linear|auto|FILE", default_value = "srgb", requires = "photo")]
-    pub response: sunsky_render::photo::ResponseArg,
+    /// Given, it is no candidate for `--calibrate auto` [default: srgb, or auto where `--calibrate
+    /// auto` chooses it].
+    #[arg(long, value_name = "srgb|linear|auto|FILE", requires = "photo")]
+    pub response: Option<sunsky_render::photo::ResponseArg>,
     /// Photo mode: fit a colour gain per material and channel with the light (a twin's colours
     /// are somewhat off: photogrammetry's albedo, a colour picked by hand). Gains are held
     /// toward 1 (prior width 0.1), the pixel-weighted mean gain is 1 per channel (the light
@@ -62,6 +64,52 @@ pub struct CalibrationArgs {
     /// and the status says `uncertain`
     #[arg(long, requires = "photo")]
     pub pose_search: bool,
+    /// Photo mode: which calibrations to make besides those the flags above ask for. `auto`:
+    /// the camera's response (an 8-bit photo, no --response given), the materials' colours and
+    /// the camera's pose, each made only where a held-out test over image tiles says the photo
+    /// needs it: the pose first (the alignment's robust cost at the pose found, on each half of
+    /// a chessboard of tiles with the light fitted to the other half), then the response and
+    /// the materials (the robust residual in the photo's codes over 4 folds of tiles); each
+    /// must lower it by more than 2 % (docs/calibrate.md). The JSON's `calibration` and the
+    /// terminal say what was chosen and why. `none`: only what the flags ask for.
+    #[arg(long, value_name = "auto|none", default_value = "auto", requires = "photo")]
+    pub calibrate: CalibrateArg,
+}
+
+/// `--calibrate`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CalibrateArg {
+    Auto,
+    None,
+}
+
+impl CalibrationArgs {
+    /// The curve `--response` asks for (sRGB where not given).
+    pub fn response(&self) -> sunsky_render::photo::ResponseArg {
+        self.response.clone().unwrap_or_default()
+    }
+
+    /// What `--calibrate auto` may choose: each calibration no flag asks for or fixes.
+    pub fn auto(&self) -> Option<sunsky_render::photo::AutoCalibrate> {
+        (self.calibrate == CalibrateArg::Auto).then_some(sunsky_render::photo::AutoCalibrate {
+            response: self.response.is_none(),
+            materials: !self.material_gains,
+            pose: !self.pose_search,
+        })
+    }
+
+    /// Whether the photo may be read through a curve other than sRGB (a response to plot).
+    pub fn may_fit_response(&self) -> bool {
+        match &self.response {
+            Some(r) => *r != sunsky_render::photo::ResponseArg::Srgb,
+            None => self.calibrate == CalibrateArg::Auto,
+        }
+    }
+}
+
+/// `--calibrate auto`'s line in the terminal report (`insert`, `estimate`).
+pub(super) fn calibration_line(c: &sunsky_render::photo::CalibrationReport) -> String {
+    format!("calibrate  {}", c.line())
 }
 
 /// The pose search's line in the terminal report (`insert`, `estimate`).
@@ -270,7 +318,7 @@ pub(super) fn insert(a: InsertArgs) -> Result<super::Outcome> {
     } else {
         sunsky_render::insert::OUTPUT_FILES.to_vec()
     };
-    if a.photo.is_some() && a.calibration.response != sunsky_render::photo::ResponseArg::Srgb {
+    if a.photo.is_some() && a.calibration.may_fit_response() {
         outputs.extend(["response.png", "response.svg"]);
     }
     sunsky_io::output::check_outputs("--out", &a.out, &outputs, &inputs)?;
@@ -374,9 +422,10 @@ fn insert_photo(
         sun_search: a.sun_search,
         estimate: settings.estimate.clone(),
         cache: a.cache.dir().map(sunsky_render::photo::BakeCache::new),
-        response: a.calibration.response.clone(),
+        response: a.calibration.response(),
         material_gains: a.calibration.material_gains,
         pose_search: a.calibration.pose_search,
+        calibrate: a.calibration.auto(),
     };
     // Before the device starts: the photo's size and the footprint (naming --photo and
     // --footprint, not --width), then the insertion's own settings at that size.
@@ -436,6 +485,9 @@ fn insert_photo(
         println!("sky        {} ({})", m.sky.chosen, m.sky.reason);
         if let Some(p) = &m.pose {
             println!("{}", pose_line(p));
+        }
+        if let Some(c) = &m.calibration {
+            println!("{}", calibration_line(c));
         }
         println!("changed    {} pixels (the rest are the photo's, bit for bit)", m.changed_pixels);
         if let Some(t) = &m.truth {

@@ -336,6 +336,9 @@ fn bounce_columns_carry_the_interreflected_accuracy() {
         let o = sunsky()
             .args(["estimate", "scenes/wall_holes.toml", "--json", "--validation", "--bounces", bounces, "--photo"])
             .arg(r.join(photo))
+            // The bounce columns alone: the materials' gains (`--calibrate auto`) would take up
+            // part of a wrong bounce model's misfit (docs/calibrate.md).
+            .args(["--calibrate", "none"])
             .output()
             .unwrap();
         let j: serde_json::Value = serde_json::from_slice(&o.stdout)

@@ -53,7 +53,8 @@ fn insert_corrects_a_camera_that_is_off() {
     let scene = dir.path().join("plaza_off.toml");
     scene_with_camera(&off, &scene);
     let out = dir.path().join("ins");
-    let args = |pose: bool| {
+    // `--calibrate none`: the flag's own search, or nothing; `auto` (the default): its choice.
+    let args = |pose: bool, auto: bool| {
         let mut a = vec![
             "insert".to_string(),
             scene.display().to_string(),
@@ -72,16 +73,19 @@ fn insert_corrects_a_camera_that_is_off() {
         if pose {
             a.push("--pose-search".into());
         }
+        if !auto {
+            a.extend(["--calibrate".into(), "none".into()]);
+        }
         a
     };
-    let run_json = |pose: bool| {
-        let a = args(pose);
+    let run_json = |pose: bool, auto: bool| {
+        let a = args(pose, auto);
         let (code, stdout, err) = run(&a.iter().map(String::as_str).collect::<Vec<_>>());
         assert!(matches!(code, 0 | 3), "{err}");
         serde_json::from_str::<serde_json::Value>(&stdout).unwrap()
     };
-    let plain = run_json(false);
-    let found = run_json(true);
+    let plain = run_json(false, false);
+    let found = run_json(true, false);
     let terms = |m: &serde_json::Value, t: &str| std::array::from_fn(|k| m["estimate"][t][k].as_f64());
     let (la, ld) = (world.light.la, world.light.ld);
     let e_plain = worst_after_gain(terms(&plain, "La"), terms(&plain, "Ld"), la, ld);
@@ -89,13 +93,17 @@ fn insert_corrects_a_camera_that_is_off() {
     assert!(plain.get("pose").is_none(), "no search, no pose: {}", plain["pose"]);
     let p = &found["pose"];
     assert_eq!(p["determined"], true, "{p}");
-    let v = |name: &str| glam::Vec3::from(std::array::from_fn(|k| p[name][k].as_f64().unwrap() as f32));
-    let used = sunsky_io::scene::Camera {
-        position: v("position"),
-        look_at: v("look_at"),
-        up: v("up"),
-        fov_y_deg: world.camera.fov_y_deg,
+    // The camera a JSON's `pose` reports.
+    let camera_of = |p: &serde_json::Value| {
+        let v = |name: &str| glam::Vec3::from(std::array::from_fn(|k| p[name][k].as_f64().unwrap() as f32));
+        sunsky_io::scene::Camera {
+            position: v("position"),
+            look_at: v("look_at"),
+            up: v("up"),
+            fov_y_deg: world.camera.fov_y_deg,
+        }
     };
+    let used = camera_of(p);
     let (deg, m) = sunsky_render::photo::camera_error(&world.camera, &used);
     eprintln!(
         "light {:.2} % off without the search, {:.2} % with; camera {deg:.3} deg, {m:.4} m off",
@@ -110,6 +118,16 @@ fn insert_corrects_a_camera_that_is_off() {
     assert!(out.join("composite.png").is_file());
     let metrics: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
     assert_eq!(metrics["pose"]["determined"], true);
+    // The default, `--calibrate auto`, tests the pose and corrects it: the same camera.
+    let auto = run_json(false, true);
+    let c = &auto["calibration"];
+    assert!(c["chosen"].as_array().unwrap().iter().any(|x| x == "pose"), "{c}");
+    assert_eq!(c["pose"]["chosen"], true, "{c}");
+    let q = &auto["pose"];
+    let (deg, m) = sunsky_render::photo::camera_error(&world.camera, &camera_of(q));
+    assert!(deg < 0.2 && m < 0.02, "auto's camera: {deg} deg, {m} m off: {q}");
+    let e_auto = worst_after_gain(terms(&auto, "La"), terms(&auto, "Ld"), la, ld);
+    assert!(e_auto < 0.02, "auto: {e_auto}");
 }
 
 #[test]

@@ -163,19 +163,25 @@ fn material_gains_from_the_command_line() {
         .unwrap();
     let expected = twin.materials[1].colour[0] as f64 * bench["gain"][0].as_f64().unwrap();
     assert!((colour - expected).abs() < 1e-5, "the bench's red in the calibrated twin: {colour}, expected {expected}");
-    // --write-twin needs the gains; the gains need a photo.
-    let (code, _, err) =
-        run(&["estimate", "scenes/claims/plaza.toml", "--photo", exr.to_str().unwrap(), "--write-twin", "x"]);
-    assert!(code == 2 && err.contains("--material-gains"), "{err}");
+    // --write-twin needs the gains (asked for, or `--calibrate auto`'s to choose); the gains
+    // need a photo.
+    let mut args = vec!["estimate", "scenes/claims/plaza.toml", "--photo", exr.to_str().unwrap(), "--write-twin", "x"];
+    args.extend(["--calibrate", "none", "--device", "no-such-device"]);
+    let (code, _, err) = run(&args);
+    assert!(code == 1 && err.contains("--material-gains") && !err.contains("no-such-device"), "{err}");
     let (code, _, err) = run(&["estimate", "scenes/claims/plaza.toml", "--material-gains"]);
     assert!(code == 2 && err.contains("--photo"), "{err}");
-    // No curve to plot through sRGB; a twin folder over an input: both before the device.
+    // No curve to plot through sRGB, nor of a linear photo; a twin folder over an input: each
+    // before the device.
     let exr_s = exr.to_str().unwrap();
     let no_device = ["--device", "no-such-device"];
-    let mut args = vec!["estimate", "scenes/claims/plaza.toml", "--photo", exr_s, "--response-plot", "x"];
-    args.extend(no_device);
-    let (code, _, err) = run(&args);
-    assert!(code == 1 && err.contains("--response-plot") && !err.contains("no-such-device"), "{err}");
+    for extra in [&["--response", "srgb"][..], &[]] {
+        let mut args = vec!["estimate", "scenes/claims/plaza.toml", "--photo", exr_s, "--response-plot", "x"];
+        args.extend(extra);
+        args.extend(no_device);
+        let (code, _, err) = run(&args);
+        assert!(code == 1 && err.contains("--response-plot") && !err.contains("no-such-device"), "{extra:?}: {err}");
+    }
     // The photo is one of the twin's files (mesh_0.ply: the format is read from the bytes).
     let inside = dir.path().join("mesh_0.ply");
     std::fs::copy(&exr, &inside).unwrap();

@@ -151,8 +151,10 @@ fn bake_fills_the_cache_ahead_of_the_first_photo() {
     let baked = json(&out);
     assert!(outcomes(&baked).iter().all(|o| o.ends_with("miss")), "{:?}", outcomes(&baked));
     assert!(baked["cache"].as_array().unwrap().len() >= 4);
+    // At the twin's camera: a pose `--calibrate auto` takes (here a 48x36 photo's alignment
+    // moves it by a hair) is a camera no bake has seen (docs/calibrate.md).
     let estimate = |extra: &[&str]| {
-        let mut args = vec!["estimate", "scenes/wall_holes.toml", "--photo", s(&a), "--json"];
+        let mut args = vec!["estimate", "scenes/wall_holes.toml", "--photo", s(&a), "--json", "--calibrate", "none"];
         args.extend(SMALL);
         args.extend(extra);
         let (code, out, err) = run(&args);

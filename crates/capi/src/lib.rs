@@ -40,7 +40,9 @@ pub use status::*;
 /// The version of this ABI: a host built against another version must not call this library.
 /// 2: `sunsky_photo_estimate`, `SunskyPhotoRequest` and `SunskyPhotoEstimate`;
 /// `sunsky_photo_composite` takes the request (and gives a `SunskyPhotoEstimate`).
-pub const SUNSKY_ABI_VERSION: u32 = 2;
+/// 3: `SunskyPhotoRequest`'s calibrations (`calibrate`, `material_gains`, `pose_search`) and
+/// `SunskyPhotoEstimate`'s (`calibrated`, the camera used and its correction).
+pub const SUNSKY_ABI_VERSION: u32 = 3;
 
 /// `SUNSKY_ABI_VERSION` of the library loaded: compare it with the header's.
 #[no_mangle]

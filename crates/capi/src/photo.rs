@@ -14,7 +14,9 @@ use sunsky_model::estimator::EstimateOptions;
 use sunsky_model::sky::SkyModel;
 use sunsky_render::frame_loop::EstimateRecord;
 use sunsky_render::photo::sky_choice::SkyArg;
-use sunsky_render::photo::{BounceSettings, Bounces, Footprint, PhotoObject, PhotoRequest, MAX_FOOTPRINT};
+use sunsky_render::photo::{
+    AutoCalibrate, BounceSettings, Bounces, Footprint, PhotoObject, PhotoRequest, PoseSearchResult, MAX_FOOTPRINT,
+};
 use sunsky_render::sun_search::{SunSearchMode, SunSearchResult};
 
 /// The sky's shape: the scene file's `[sky] model`.
@@ -32,6 +34,18 @@ pub const SUNSKY_SUN_SEARCH_NONE: u32 = 0;
 pub const SUNSKY_SUN_SEARCH_REFINE: u32 = 1;
 /// Search the whole sky.
 pub const SUNSKY_SUN_SEARCH_SCRATCH: u32 = 2;
+
+/// Only the calibrations asked for by `material_gains` and `pose_search`.
+pub const SUNSKY_CALIBRATE_NONE: i32 = 0;
+/// As `--calibrate auto`: the materials' colours and the camera's pose (whichever is not asked
+/// for already), each made only where a held-out test over image tiles says the photo needs it.
+/// (The image is linear radiance: there is no camera response to fit.)
+pub const SUNSKY_CALIBRATE_AUTO: i32 = 1;
+
+/// `SunskyPhotoEstimate::calibrated`: the materials' colour gains were fitted with the light.
+pub const SUNSKY_CALIBRATED_MATERIALS: u32 = 1;
+/// `SunskyPhotoEstimate::calibrated`: the scene's camera was corrected to the photo's.
+pub const SUNSKY_CALIBRATED_POSE: u32 = 2;
 
 /// What photo mode is asked to do (`sunsky_photo_request_default` gives the command line's
 /// defaults). The photo's width and height are the image's.
@@ -59,6 +73,13 @@ pub struct SunskyPhotoRequest {
     /// 1: the discretization check (a second digital view with every discretization halved;
     /// its difference joins the standard errors); 0: off.
     pub coarse_check: i32,
+    /// `SUNSKY_CALIBRATE_AUTO` or `_NONE`.
+    pub calibrate: i32,
+    /// 1: fit a colour gain per material and channel with the light (`--material-gains`).
+    pub material_gains: i32,
+    /// 1: correct the scene's camera to the photo's first (`--pose-search`), from a camera
+    /// within a few degrees and some decimetres.
+    pub pose_search: i32,
 }
 
 /// What a photo's estimate found, beside the estimate.
@@ -82,10 +103,22 @@ pub struct SunskyPhotoEstimate {
     pub sky: u32,
     /// The Hosek-Wilkie sky's turbidity (0 for the uniform sky).
     pub turbidity: f32,
+    /// The calibrations made: `SUNSKY_CALIBRATED_MATERIALS` | `_POSE` (0: none).
+    pub calibrated: u32,
+    /// The camera the estimate used (the scene's, or the one the pose search found): its
+    /// position, the point it looks at and its up vector, as a scene file's `[camera]`.
+    pub camera_position: [f32; 3],
+    pub camera_look_at: [f32; 3],
+    pub camera_up: [f32; 3],
+    /// How far that camera is from the scene's: degrees of rotation and scene units (0 where
+    /// the pose was not corrected).
+    pub camera_correction_deg: f32,
+    pub camera_correction_distance: f32,
 }
 
 /// The command line's defaults: 256 lights, 1024-texel maps, footprint, bounces and sky as
-/// `auto`, `auto` and the scene file's, no sun search, a robust fit, the discretization check on.
+/// `auto`, `auto` and the scene file's, no sun search, a robust fit, the discretization check on,
+/// calibrations as `--calibrate auto`.
 #[no_mangle]
 pub extern "C" fn sunsky_photo_request_default() -> SunskyPhotoRequest {
     let d = PhotoRequest::default();
@@ -99,6 +132,9 @@ pub extern "C" fn sunsky_photo_request_default() -> SunskyPhotoRequest {
         sun_search: SUNSKY_SUN_SEARCH_NONE,
         robust: 1,
         coarse_check: 1,
+        calibrate: SUNSKY_CALIBRATE_AUTO,
+        material_gains: 0,
+        pose_search: 0,
     }
 }
 
@@ -147,6 +183,19 @@ fn request(r: &SunskyPhotoRequest) -> Result<PhotoRequest, Fail> {
         return bad(format!("request.coarse_check {}: must be 0 or 1", r.coarse_check));
     }
     let method = method(r.robust).map_err(|Fail(c, m)| Fail(c, format!("request.{m}")))?;
+    let flag = |name: &str, v: i32| match v {
+        0 | 1 => Ok(v == 1),
+        v => bad(format!("request.{name} {v}: must be 0 or 1")),
+    };
+    let (material_gains, pose_search) =
+        (flag("material_gains", r.material_gains)?, flag("pose_search", r.pose_search)?);
+    let calibrate = match r.calibrate {
+        SUNSKY_CALIBRATE_NONE => None,
+        SUNSKY_CALIBRATE_AUTO => {
+            Some(AutoCalibrate { response: false, materials: !material_gains, pose: !pose_search })
+        }
+        v => return bad(format!("request.calibrate {v}: must be SUNSKY_CALIBRATE_NONE (0) or _AUTO (1)")),
+    };
     Ok(PhotoRequest {
         config: sunsky_render::renderer::RenderConfig {
             shadow_res: r.shadow_res,
@@ -163,8 +212,9 @@ fn request(r: &SunskyPhotoRequest) -> Result<PhotoRequest, Fail> {
         cache: None,
         // An engine hands over linear radiance.
         response: Default::default(),
-        material_gains: false,
-        pose_search: false,
+        material_gains,
+        pose_search,
+        calibrate,
     })
 }
 
@@ -205,6 +255,7 @@ fn c_photo_estimate(
     sun: glam::Vec3,
     sky_model: SkyModel,
     search: Option<&SunSearchResult>,
+    placed: &Placed,
 ) -> SunskyPhotoEstimate {
     let sh = sunsky_model::engine_light::unit_sky_sh(sky_model, sun);
     let estimate = c_record_sky(&EstimateRecord::new(0, estimate), sun, glam::Vec3::Y, sh.as_ref());
@@ -221,6 +272,31 @@ fn c_photo_estimate(
         sun_uncertainty_deg: search.and_then(|s| s.uncertainty_deg).map_or(f32::NAN, |u| u as f32),
         sky,
         turbidity,
+        calibrated: placed.calibrated,
+        camera_position: placed.camera.position.into(),
+        camera_look_at: placed.camera.look_at.into(),
+        camera_up: placed.camera.up.into(),
+        camera_correction_deg: placed.correction.0 as f32,
+        camera_correction_distance: placed.correction.1 as f32,
+    }
+}
+
+/// The calibrations an estimate made and the camera it used.
+struct Placed {
+    calibrated: u32,
+    camera: sunsky_io::scene::Camera,
+    correction: (f64, f64),
+}
+
+impl Placed {
+    /// From the materials' fit (whether made), the pose search (where it ran) and the scene's
+    /// camera.
+    fn new(materials: bool, pose: Option<&PoseSearchResult>, scene: &sunsky_io::scene::Camera) -> Placed {
+        let corrected = pose.filter(|p| p.determined);
+        let camera = corrected.map_or(*scene, |p| p.camera(scene.fov_y_deg));
+        let calibrated = if materials { SUNSKY_CALIBRATED_MATERIALS } else { 0 }
+            | if corrected.is_some() { SUNSKY_CALIBRATED_POSE } else { 0 };
+        Placed { calibrated, camera, correction: corrected.map_or((0.0, 0.0), |p| (p.angle_deg, p.distance)) }
     }
 }
 
@@ -248,7 +324,9 @@ pub unsafe extern "C" fn sunsky_photo_estimate(
         let (c, sc, req, photo) = photo_args(ctx, scene, request_, image)?;
         let found = req.estimate(&c.core, &sc.scene, &photo, &mut |_| {}).map_err(render_error)?;
         let (sun, sky) = (found.scene.sun_direction, found.scene.sky);
-        *out = c_photo_estimate(&found.estimate, found.bounces, found.footprint, sun, sky, found.sun_search.as_ref());
+        let placed = Placed::new(found.materials.is_some(), found.pose.as_ref(), &sc.scene.camera);
+        let search = found.sun_search.as_ref();
+        *out = c_photo_estimate(&found.estimate, found.bounces, found.footprint, sun, sky, search, &placed);
         Ok(())
     })
 }
@@ -312,6 +390,7 @@ pub unsafe extern "C" fn sunsky_photo_composite(
         let img = &*image;
         write_rgb(img, &res.composite, img.format == SUNSKY_FORMAT_RGBA32F);
         let m = &res.metrics;
+        let placed = Placed::new(m.materials.is_some(), res.pose.as_ref(), &sc.scene.camera);
         *out = c_photo_estimate(
             &res.estimate,
             m.bounces as usize,
@@ -319,6 +398,7 @@ pub unsafe extern "C" fn sunsky_photo_composite(
             res.sun_direction,
             res.sky,
             res.sun_search.as_ref(),
+            &placed,
         );
         Ok(())
     })

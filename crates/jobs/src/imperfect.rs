@@ -27,7 +27,7 @@ use sunsky_io::scene::Camera;
 use sunsky_model::response::tone::{forward, TONE_CURVES};
 use sunsky_render::insert::{InsertSettings, ObjectKind};
 use sunsky_render::photo::{
-    camera_error, perturbed, BounceSettings, PhotoInsertResult, PhotoRequest, PhotoTwin, ResponseArg,
+    camera_error, perturbed, AutoCalibrate, BounceSettings, PhotoInsertResult, PhotoRequest, PhotoTwin, ResponseArg,
 };
 use sunsky_render::renderer::RenderConfig;
 
@@ -147,6 +147,13 @@ pub struct ImperfectRow {
     /// used is from the photo's, degrees and metres.
     pub pose_error_deg: Option<f64>,
     pub pose_error_m: Option<f64>,
+    /// `--calibrate auto` rows: what it chose ("none", or the calibrations joined by " + "),
+    /// and the ms of its phases (the tests, and the calibrations chosen).
+    pub chosen: Option<String>,
+    pub calibrate_ms: Option<f64>,
+    /// `--calibrate auto` rows: what it compared, and why it chose.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub calibration_report: Option<sunsky_render::photo::CalibrationReport>,
 }
 
 /// The pose error of the pose rows: the twin's camera rotated by this (axis-angle, degrees, in
@@ -221,9 +228,10 @@ pub fn run(
             colours.insert(scene.name.clone(), Reference::load(&c)?);
         }
     }
-    // Per scene: the linear row, two per tone curve, two pose rows, and the two twins.
-    let per_scene = 1 + 2 * TONE_CURVES.len() as u64 + 2;
-    let total = scenes.len() as u64 * (per_scene + 2) + 6 * colours.len() as u64;
+    // Per scene: two linear rows, three per tone curve, three pose rows, and the two twins;
+    // per colour reference nine rows (each condition without, with and `auto`).
+    let per_scene = 2 + 3 * TONE_CURVES.len() as u64 + 3;
+    let total = scenes.len() as u64 * (per_scene + 2) + 9 * colours.len() as u64;
     let mut done = 0u64;
     let mut rows = vec![];
     for (scene, claim, dir) in &scenes {
@@ -283,7 +291,7 @@ pub fn run(
                        run: &mut dyn FnMut(&PhotoRequest, &Photo, &Photo) -> Result<PhotoInsertResult>,
                        done: &mut u64|
          -> Result<PhotoInsertResult> {
-            let calibration = calibration_of(&req);
+            let calibration = if req.calibrate.is_some() { "auto".to_string() } else { calibration_of(&req) };
             progress(*done, total, &format!("{}: {name}, calibration {calibration}", scene.name));
             let t0 = Instant::now();
             let res = run(&req, p, t)?;
@@ -313,11 +321,31 @@ pub fn run(
                 ms,
                 pose_error_deg: pose.map(|p| p.0),
                 pose_error_m: pose.map(|p| p.1),
+                chosen: res.metrics.calibration.as_ref().map(|c| {
+                    if c.chosen.is_empty() {
+                        "none".to_string()
+                    } else {
+                        c.chosen.join(" + ")
+                    }
+                }),
+                calibration_report: res.metrics.calibration.clone(),
+                calibrate_ms: res.metrics.calibration.as_ref().map(|_| {
+                    let t = &res.metrics.timings;
+                    ["pose", "calibrate", "response", "materials"].iter().map(|p| t.sum_prefix(p)).sum()
+                }),
             });
             *done += 1;
             Ok(res)
         };
-        let mut into_twin = |req: &PhotoRequest, p: &Photo, t: &Photo| req.insert_into(&twin, p, Some(t), &mut |_| {});
+        // `--calibrate auto` may choose the pose: it inserts as a user does (the twin rendered
+        // at the camera it keeps or finds), the other rows into the twin rendered once.
+        let mut into_twin = |req: &PhotoRequest, p: &Photo, t: &Photo| {
+            if req.calibrate.is_some() {
+                req.insert(core, scene, &object, p, Some(t), &mut |_| {})
+            } else {
+                req.insert_into(&twin, p, Some(t), &mut |_| {})
+            }
+        };
         let (srgb, auto, one_scale) = (ResponseArg::Srgb, ResponseArg::Auto, [1.0; 3]);
         let with = |response: ResponseArg, material_gains: bool, pose_search: bool| PhotoRequest {
             response,
@@ -325,40 +353,27 @@ pub fn run(
             pose_search,
             ..request.clone()
         };
-        one(
-            &photo,
-            &truth,
-            "linear EXR",
-            with(srgb.clone(), false, false),
-            one_scale,
-            None,
-            &mut into_twin,
-            &mut done,
-        )?;
+        // `--calibrate auto`, the command line's default: every calibration a candidate.
+        let chosen = || PhotoRequest { calibrate: Some(AutoCalibrate::ALL), ..request.clone() };
+        for req in [with(srgb.clone(), false, false), chosen()] {
+            one(&photo, &truth, "linear EXR", req, one_scale, None, &mut into_twin, &mut done)?;
+        }
         for name in TONE_CURVES {
             let (p, t) = (tone_mapped(&photo, name, exposure), tone_mapped(&truth, name, exposure));
-            one(&p, &t, name, with(srgb.clone(), false, false), one_scale, None, &mut into_twin, &mut done)?;
-            one(&p, &t, name, with(auto.clone(), false, false), one_scale, None, &mut into_twin, &mut done)?;
+            for req in [with(srgb.clone(), false, false), with(auto.clone(), false, false), chosen()] {
+                one(&p, &t, name, req, one_scale, None, &mut into_twin, &mut done)?;
+            }
         }
         let mut into_off = |req: &PhotoRequest, p: &Photo, t: &Photo| -> Result<PhotoInsertResult> {
-            if req.pose_search {
+            if req.pose_search || req.calibrate.is_some() {
                 req.insert(core, &off, &object, p, Some(t), &mut |_| {})
             } else {
                 req.insert_into(&off_twin, p, Some(t), &mut |_| {})
             }
         };
         let pose_name = format!("linear EXR, camera {:.1} degrees and {:.2} m off", pose_angle(), pose_distance());
-        for pose_search in [false, true] {
-            one(
-                &photo,
-                &truth,
-                &pose_name,
-                with(srgb.clone(), false, pose_search),
-                one_scale,
-                Some(&off.camera),
-                &mut into_off,
-                &mut done,
-            )?;
+        for req in [with(srgb.clone(), false, false), with(srgb.clone(), false, true), chosen()] {
+            one(&photo, &truth, &pose_name, req, one_scale, Some(&off.camera), &mut into_off, &mut done)?;
         }
         // The world's colours off the twin's (`<scene>-colours`, where rendered): without and
         // with the materials' gains, and through a filmic curve with both calibrations. The
@@ -380,14 +395,17 @@ pub fn run(
             &mut |_| {},
         )?;
         let scale = convention_scale(&probe, &errors);
-        one(&photo, &truth, &name, with(srgb.clone(), false, false), scale, None, &mut into_twin, &mut done)?;
-        one(&photo, &truth, &name, with(srgb.clone(), true, false), scale, None, &mut into_twin, &mut done)?;
-        one(&fp, &ft, &filmic, with(srgb.clone(), false, false), scale, None, &mut into_twin, &mut done)?;
-        one(&fp, &ft, &filmic, with(auto.clone(), true, false), scale, None, &mut into_twin, &mut done)?;
+        for req in [with(srgb.clone(), false, false), with(srgb.clone(), true, false), chosen()] {
+            one(&photo, &truth, &name, req, scale, None, &mut into_twin, &mut done)?;
+        }
+        for req in [with(srgb.clone(), false, false), with(auto.clone(), true, false), chosen()] {
+            one(&fp, &ft, &filmic, req, scale, None, &mut into_twin, &mut done)?;
+        }
         // All of them together: the tone curve, the colours and the pose.
         let all = format!("filmic, colours +-{:.0} %, camera off", 100.0 * COLOUR_ERRORS);
-        one(&fp, &ft, &all, with(srgb.clone(), false, false), scale, Some(&off.camera), &mut into_off, &mut done)?;
-        one(&fp, &ft, &all, with(auto.clone(), true, true), scale, Some(&off.camera), &mut into_off, &mut done)?;
+        for req in [with(srgb.clone(), false, false), with(auto.clone(), true, true), chosen()] {
+            one(&fp, &ft, &all, req, scale, Some(&off.camera), &mut into_off, &mut done)?;
+        }
     }
     progress(total, total, "done");
     Ok(rows)
@@ -451,6 +469,15 @@ pub fn table(rows: &[ImperfectRow], machine: &str) -> String {
         };
         let cost = if cal == "none" {
             String::new()
+        } else if cal == "auto" {
+            // Its own phases: the tests and the calibrations chosen (an `auto` row inserts with
+            // its twin's render, which the others take from the twin rendered once).
+            let ms: Vec<f64> = of.iter().filter_map(|r| r.calibrate_ms).collect();
+            if ms.is_empty() {
+                String::new()
+            } else {
+                format!(" (calibration phases {:.0} ms)", median_max(ms).0)
+            }
         } else {
             // Each row against its own photo's uncalibrated row (where there is one).
             let extra: Vec<f64> = of
@@ -468,13 +495,31 @@ pub fn table(rows: &[ImperfectRow], machine: &str) -> String {
             }
         };
         out.push_str(&format!(
-            "| {photo} | {cal} | {main} | {aside} | {off} of {} | {tone} | {camera} | {:.0} ms{cost} |\n",
+            "| {photo} | {} | {main} | {aside} | {off} of {} | {tone} | {camera} | {:.0} ms{cost} |\n",
+            auto_label(cal, &of),
             of.len(),
             ms
         ));
     }
     out.push_str(&format!("\nMeasured on {machine}.\n"));
     out
+}
+
+/// An `auto` group's label: what it chose in how many scenes ("auto: response 3, none 1");
+/// another group's, its calibration.
+fn auto_label(cal: &str, of: &[&ImperfectRow]) -> String {
+    if cal != "auto" {
+        return cal.to_string();
+    }
+    let mut counts: Vec<(String, usize)> = vec![];
+    for c in of.iter().filter_map(|r| r.chosen.clone()) {
+        match counts.iter_mut().find(|(n, _)| *n == c) {
+            Some((_, k)) => *k += 1,
+            None => counts.push((c, 1)),
+        }
+    }
+    let list: Vec<String> = counts.iter().map(|(n, k)| format!("{n} {k}")).collect();
+    format!("auto: {}", list.join(", "))
 }
 
 /// Writes imperfect.json (every row) and imperfect.md (the table and each row) into `out`.
@@ -500,7 +545,7 @@ pub fn write(rows: &[ImperfectRow], s: &ImperfectSettings, machine: &str, out: &
             r.scene,
             if r.held_aside { " (held aside)" } else { "" },
             r.photo,
-            r.calibration,
+            r.chosen.as_ref().map_or(r.calibration.clone(), |c| format!("auto: {c}")),
             pct(r.worst_raw),
             pct(r.worst_after_gain),
             r.status,

@@ -13,6 +13,8 @@
 //! - [`colour`]: sRGB and exposure, for the I/O edges;
 //! - [`response`]: the camera's inverse response fitted from a photo with its light;
 //! - [`materials`]: the materials' colour gains fitted from a photo with its light;
+//! - [`pose`]: the camera's pose fitted from a photo by direct photometric alignment;
+//! - [`calibration`]: which of those a photo needs, by held-out residual over image tiles;
 //! - [`estimator`]: La and Ld by least squares (plain and robust) on slices or packed captures;
 //! - [`temporal`]: the temporal filter of an estimate stream;
 //! - [`engine_light`]: the estimate as AR engines take light (a directional light, sky SH).
@@ -20,6 +22,7 @@
 //! This crate depends on no Vulkan loader, shader compiler or command-line parser: it builds
 //! and tests on a machine without a GPU or its drivers (`cargo test -p sunsky-model`).
 
+pub mod calibration;
 pub mod colour;
 pub mod engine_light;
 pub mod estimator;

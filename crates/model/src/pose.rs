@@ -27,17 +27,14 @@
 
 // The normal equations index small matrices as the formulas write them.
 #![allow(clippy::needless_range_loop)]
-/// The photo's robust scale never goes below this fraction of its mean value (a tenth of an
-/// 8-bit step at mid-grey: a floor against a scale of 0 on an exact render, not a noise
-/// model).
-const SCALE_FLOOR: f64 = 2e-3;
-
+mod held_out;
 mod pyramid;
 mod rotation;
 mod solve;
 mod types;
 
 use glam::{DMat3, DVec3};
+pub use held_out::{held_out, PoseHeldOut};
 pub use rotation::{rotation_matrix, rotation_vector};
 use solve::{damped_step, Descent, State};
 pub use types::{PoseError, PoseFit, PoseRow, PoseSettings, PoseView, MIN_PIXELS};
@@ -53,48 +50,16 @@ pub fn align(
     ld: [f64; 3],
     settings: &PoseSettings,
 ) -> Result<PoseFit, PoseError> {
-    let (w, h) = (view.width as usize, view.height as usize);
-    if photo.len() != w * h || view.depth.len() != w * h {
-        return Err(PoseError::Size {
-            got: format!("{} pixels", photo.len()),
-            want: format!("{w}x{h} ({} depths)", view.depth.len()),
-        });
-    }
+    view.check(photo)?;
     let levels = pyramid::pyramid(view, rows, photo, settings);
     let pixels = levels[0].points.len();
     if pixels < MIN_PIXELS {
         return Err(PoseError::TooFew { got: pixels });
     }
-    let finite: Vec<f64> = photo.iter().flatten().filter(|v| v.is_finite()).map(|v| v.abs() as f64).collect();
-    let mean = finite.iter().sum::<f64>() / finite.len().max(1) as f64;
-    let (pr, pt) = (settings.prior_deg.to_radians(), settings.prior_distance);
-    let descent = Descent {
-        levels: levels.iter().filter(|l| l.points.len() >= MIN_PIXELS).collect(),
-        prior: [pr, pr, pr, pt, pt, pt],
-        floor: SCALE_FLOOR * mean,
-        iterations: settings.iterations,
-    };
+    let descent = Descent::new(levels.iter().collect(), photo, settings);
     let start = State { r: DMat3::IDENTITY, t: DVec3::ZERO, la, ld };
-    // From the best few of a grid of starts at the coarsest level (a periodic texture, bricks,
-    // has minima a period apart), the one that ends with the lowest cost at the finest.
-    let mut iterations = 0;
-    let mut ends = vec![];
-    for s0 in descent.starts(&start, settings.prior_deg) {
-        // A start that fails (a zero robust scale) is one fewer candidate, not the end.
-        if let Ok((s, its)) = descent.descend(s0) {
-            iterations += its;
-            ends.push(s);
-        }
-    }
+    let (s, iterations) = descent.fit(&start, settings.prior_deg)?;
     let finest = descent.levels[0];
-    let common = ends.iter().map(|s| finest.scale(s)).fold(f64::INFINITY, f64::min).max(descent.floor);
-    let s = *ends
-        .iter()
-        .min_by(|a, b| {
-            let cost = |s: &State| finest.pass(s, common, descent.prior, true).cost;
-            cost(a).total_cmp(&cost(b))
-        })
-        .ok_or(PoseError::Degenerate)?;
     let scale = finest.scale(&s).max(descent.floor);
     let p = finest.pass(&s, scale, descent.prior, true);
     // The covariance (module docs): the data's information, the normal matrix over the

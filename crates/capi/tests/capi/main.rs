@@ -494,6 +494,9 @@ fn photo_estimate_is_the_librarys_photo_request() {
         sun_search: SUNSKY_SUN_SEARCH_REFINE,
         robust: 1,
         coarse_check: 0,
+        calibrate: SUNSKY_CALIBRATE_AUTO,
+        material_gains: 0,
+        pose_search: 0,
     };
     let library = sunsky_render::photo::PhotoRequest {
         config: sunsky_render::renderer::RenderConfig {
@@ -517,6 +520,8 @@ fn photo_estimate_is_the_librarys_photo_request() {
         response: Default::default(),
         material_gains: false,
         pose_search: false,
+        // An engine's image is linear: no response to choose.
+        calibrate: Some(sunsky_render::photo::AutoCalibrate { response: false, materials: true, pose: true }),
     };
     let want = library.estimate(&core, &scene, &photo, &mut |_| {}).expect("the library's estimate");
     let mut rgb: Vec<f32> = photo.radiance.iter().flatten().copied().collect();
@@ -544,6 +549,9 @@ fn photo_estimate_is_the_librarys_photo_request() {
             (SunskyPhotoRequest { lights: 0, ..request }, "request.lights"),
             (SunskyPhotoRequest { shadow_res: 8, ..request }, "request.shadow_res"),
             (SunskyPhotoRequest { coarse_check: 2, ..request }, "request.coarse_check"),
+            (SunskyPhotoRequest { calibrate: 5, ..request }, "request.calibrate 5"),
+            (SunskyPhotoRequest { material_gains: 2, ..request }, "request.material_gains 2"),
+            (SunskyPhotoRequest { pose_search: -1, ..request }, "request.pose_search -1"),
         ] {
             assert_eq!(call(&bad, out.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT, "{needle}");
             assert!(last_error().contains(needle), "{needle}: {}", last_error());
@@ -563,6 +571,14 @@ fn photo_estimate_is_the_librarys_photo_request() {
         assert_eq!((got.sky, got.turbidity, got.bounces, got.footprint), (SUNSKY_SKY_HOSEK_WILKIE, 3.0, 0, 1));
         let search = want.sun_search.as_ref().expect("a sun search ran");
         assert_eq!(got.sun_determined, search.determined as i32);
+        // The calibrations `auto` made, and the camera used: as the library's.
+        let pose = want.pose.as_ref().filter(|p| p.determined);
+        let calibrated = if want.materials.is_some() { SUNSKY_CALIBRATED_MATERIALS } else { 0 }
+            | if pose.is_some() { SUNSKY_CALIBRATED_POSE } else { 0 };
+        assert_eq!(got.calibrated, calibrated, "{:?}", want.calibration.as_ref().map(|c| c.line()));
+        assert_eq!(got.camera_position, want.scene.camera.position.to_array());
+        assert_eq!(got.camera_look_at, want.scene.camera.look_at.to_array());
+        assert_eq!(got.camera_correction_deg, pose.map_or(0.0, |p| p.angle_deg as f32));
         assert!(got.sun_determined == 1, "the photo's own sun is there to find: {search:?}");
         let off = glam::Vec3::from(got.sun_direction).angle_between(scene.sun_direction).to_degrees();
         assert!(off < 1.0, "found {off:.2} degrees from the sun the photo was rendered under");

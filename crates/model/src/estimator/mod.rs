@@ -67,7 +67,7 @@ mod types;
 pub use discretization::{add_discretization, add_response_spread};
 pub use input::{EstimateInput, PackedInput};
 pub use packed::{estimate_packed, pack_surface};
-pub use response_rows::{gain_samples, pose_rows, response_samples};
+pub use response_rows::{calibration_rows, gain_samples, pose_rows, response_samples};
 pub use select::{choose_bounces, BounceChoice, BOUNCE_MARGIN};
 pub use types::{
     ChannelEstimate, Estimate, EstimateError, EstimateOptions, Fit, Method, EDGE_CHECK_RADIUS, JACKKNIFE_GRID,

@@ -86,3 +86,32 @@ pub fn pose_rows(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Vec<c
     })?;
     Ok(out)
 }
+
+/// `inp`'s usable pixels as the rows `--calibrate auto` compares calibrations on
+/// (`crate::calibration`): pixel i's model columns in each channel, `values[i]` the photo's
+/// value there (an 8-bit photo's codes, or its radiance) and `labels[i]` its material (none
+/// where `labels` is empty). Where labels are given, a pixel without one (its footprint mixes
+/// materials) is left out, as the materials' own fit leaves it.
+pub fn calibration_rows(
+    inp: &EstimateInput<'_>,
+    values: &[[f32; 3]],
+    labels: &[u16],
+    opt: &EstimateOptions,
+) -> Result<Vec<crate::calibration::CalibrationRow>, EstimateError> {
+    let (w, h) = (inp.width as usize, inp.height as usize);
+    let mut out = Vec::with_capacity(3 * values.len() / 2);
+    for_each_row(inp, values.len(), opt, |i, k, r| {
+        let material = labels.get(i).copied().unwrap_or(crate::materials::NO_LABEL);
+        if labels.is_empty() || material != crate::materials::NO_LABEL {
+            out.push(crate::calibration::CalibrationRow {
+                tile: crate::calibration::tile_of(i, w, h),
+                channel: k as u8,
+                value: values[i][k],
+                sky: r.a as f64,
+                sun: r.b as f64,
+                material,
+            });
+        }
+    })?;
+    Ok(out)
+}

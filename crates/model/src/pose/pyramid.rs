@@ -23,6 +23,7 @@ pub(super) struct Point {
 }
 
 /// One level of the photo: its size and values.
+#[derive(Clone)]
 pub(super) struct PhotoLevel {
     pub(super) w: usize,
     pub(super) h: usize,
@@ -36,6 +37,20 @@ pub(super) struct Level {
     pub(super) f: f64,
     pub(super) cx: f64,
     pub(super) cy: f64,
+}
+
+impl Level {
+    /// This level with only the points of the tiles `keep` takes (the held-out test's
+    /// folds), the photo whole.
+    pub(super) fn split(&self, keep: impl Fn(u16) -> bool) -> Level {
+        Level {
+            photo: self.photo.clone(),
+            points: self.points.iter().filter(|p| keep(p.tile)).copied().collect(),
+            f: self.f,
+            cx: self.cx,
+            cy: self.cy,
+        }
+    }
 }
 
 /// Per-pixel twin data at one level (before points are made of it).

@@ -7,12 +7,17 @@
 
 use super::pyramid::{Level, TILES};
 use super::rotation::{rotation_matrix, rotation_vector};
-use super::types::PoseError;
+use super::types::{PoseError, PoseSettings, MIN_PIXELS};
 use glam::{DMat3, DVec3};
+
+/// The photo's robust scale never goes below this fraction of its mean value (a tenth of an
+/// 8-bit step at mid-grey: a floor against a scale of 0 on an exact render, not a noise
+/// model).
+const SCALE_FLOOR: f64 = 2e-3;
 
 /// Huber's and Tukey's constants on the residual's robust scale (as the light's robust fit).
 const HUBER: f64 = 1.345;
-const TUKEY: f64 = 4.685;
+pub(super) const TUKEY: f64 = 4.685;
 
 /// Steps a level re-estimates the robust scale over (Huber's), before Tukey's at that scale.
 const SCALE_STEPS: usize = 3;
@@ -193,12 +198,55 @@ pub(super) struct Descent<'a> {
     pub(super) prior: [f64; 6],
     pub(super) floor: f64,
     pub(super) iterations: usize,
+    /// The pose held where it starts (the light alone fitted): the held-out test's "no
+    /// correction". Its steps then end on the light's convergence, not the pose's.
+    pub(super) pinned: bool,
 }
 
 /// Starts the descent keeps of the coarse grid (besides no correction).
 pub(super) const STARTS: usize = 3;
 
-impl Descent<'_> {
+impl<'a> Descent<'a> {
+    /// The descent over `levels` (finest first; those with too few points to align left out)
+    /// with `settings`' prior and iterations, its scale floor from `photo`'s mean value.
+    pub(super) fn new(levels: Vec<&'a Level>, photo: &[[f32; 3]], settings: &PoseSettings) -> Descent<'a> {
+        let finite = photo.iter().flatten().filter(|v| v.is_finite());
+        let (sum, n) = finite.fold((0.0, 0usize), |(s, n), v| (s + v.abs() as f64, n + 1));
+        let (pr, pt) = (settings.prior_deg.to_radians(), settings.prior_distance);
+        Descent {
+            levels: levels.into_iter().filter(|l| l.points.len() >= MIN_PIXELS).collect(),
+            prior: [pr, pr, pr, pt, pt, pt],
+            floor: SCALE_FLOOR * sum / n.max(1) as f64,
+            iterations: settings.iterations,
+            pinned: false,
+        }
+    }
+
+    /// This descent with the pose held at its start.
+    pub(super) fn pinned(self) -> Descent<'a> {
+        Descent { pinned: true, ..self }
+    }
+
+    /// From `start` and the best few of a grid of starts at the coarsest level (a periodic
+    /// texture, bricks, has minima a period apart), the state that ends with the lowest cost at
+    /// the finest level, and the iterations over all starts.
+    pub(super) fn fit(&self, start: &State, prior_deg: f64) -> Result<(State, usize), PoseError> {
+        let Some(&finest) = self.levels.first() else { return Err(PoseError::Degenerate) };
+        let mut iterations = 0;
+        let mut ends = vec![];
+        for s0 in self.starts(start, prior_deg) {
+            // A start that fails (a zero robust scale) is one fewer candidate, not the end.
+            if let Ok((s, its)) = self.descend(s0) {
+                iterations += its;
+                ends.push(s);
+            }
+        }
+        let common = ends.iter().map(|s| finest.scale(s)).fold(f64::INFINITY, f64::min).max(self.floor);
+        let cost = |s: &State| finest.pass(s, common, self.prior, true).cost;
+        let best = ends.iter().min_by(|a, b| cost(a).total_cmp(&cost(b))).ok_or(PoseError::Degenerate)?;
+        Ok((*best, iterations))
+    }
+
     /// The starts: no correction, and the best `STARTS` of a grid of rotations (tilt, pan and
     /// roll, 7 x 7 x 7 over the prior's width, steps of a third of it), each with its light
     /// refitted, scored by the robust cost at the coarsest level. Roll matters: over a ground
@@ -242,7 +290,18 @@ impl Descent<'_> {
                 if !(scale > 0.0) {
                     return Err(PoseError::Degenerate);
                 }
-                let here = level.pass(&s, scale, self.prior, tukey);
+                let mut here = level.pass(&s, scale, self.prior, tukey);
+                if self.pinned {
+                    // The pose's unknowns out of the step: it solves for the light alone.
+                    for a in 0..6 {
+                        here.g[a] = 0.0;
+                        for b in 0..12 {
+                            here.h[a][b] = 0.0;
+                            here.h[b][a] = 0.0;
+                        }
+                        here.h[a][a] = 1.0;
+                    }
+                }
                 let mut moved = None;
                 for _ in 0..8 {
                     let Some(d) = damped_step(&here.h, &here.g, lambda) else {
@@ -261,7 +320,13 @@ impl Descent<'_> {
                 let Some((cand, d)) = moved else { break };
                 s = cand;
                 let depth = level.points[0].x[2].abs().max(1.0);
-                if DVec3::from_slice(&d[0..3]).length() < 1e-7 && DVec3::from_slice(&d[3..6]).length() < 1e-7 * depth {
+                let light = s.la.iter().chain(&s.ld).fold(0.0f64, |m, v| m.max(v.abs())).max(1e-12);
+                let done = if self.pinned {
+                    d[6..12].iter().all(|v| v.abs() < 1e-9 * light)
+                } else {
+                    DVec3::from_slice(&d[0..3]).length() < 1e-7 && DVec3::from_slice(&d[3..6]).length() < 1e-7 * depth
+                };
+                if done {
                     break;
                 }
             }

@@ -174,3 +174,29 @@ fn a_flat_photos_uncertainty_is_the_priors() {
         assert!(fit.angle_sigma_deg() > 1.0 && fit.angle_sigma_deg() <= prior * 1.01, "{fit:?}");
     }
 }
+
+/// The held-out test (`held_out`) of the pose `align` finds, on the analytic world.
+fn test(img: &[[f32; 3]]) -> PoseHeldOut {
+    let (depth, rows) = twin();
+    let view = PoseView { width: W as u32, height: H as u32, fov_y_deg: FOV, depth: &depth };
+    let (la, ld) = (LA.map(|v| 0.8 * v), LD.map(|v| 0.8 * v));
+    let fit = align(&view, &rows, img, la, ld, &PoseSettings::default()).expect("aligned");
+    held_out(&view, &rows, img, &fit, la, ld, &PoseSettings::default()).expect("tested")
+}
+
+#[test]
+fn the_held_out_test_wants_a_pose_that_is_off() {
+    // 1 degree and 5 cm, then the bounds' corner.
+    for (deg, t) in [([0.6f64, -0.5, 0.6], [0.03, -0.02, 0.03]), ([-2.1, 1.5, 1.2], [-0.12, 0.1, -0.12])] {
+        let h = test(&photo(deg.map(|d| d.to_radians()), t));
+        assert!(h.ratio() < 0.5, "{h:?}");
+        let want = deg.iter().map(|d| d * d).sum::<f64>().sqrt();
+        assert!((h.angle_deg - want).abs() < 0.05, "{h:?} against {want} degrees");
+    }
+}
+
+#[test]
+fn the_held_out_test_wants_no_pose_where_there_is_none() {
+    let h = test(&photo([0.0; 3], [0.0; 3]));
+    assert!(h.ratio() > 0.99, "{h:?}");
+}

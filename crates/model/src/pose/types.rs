@@ -24,6 +24,20 @@ pub struct PoseView<'a> {
     pub depth: &'a [f32],
 }
 
+impl PoseView<'_> {
+    /// `photo` is this view's size (and the depth is too).
+    pub(super) fn check(&self, photo: &[[f32; 3]]) -> Result<(), PoseError> {
+        let (w, h) = (self.width as usize, self.height as usize);
+        if photo.len() != w * h || self.depth.len() != w * h {
+            return Err(PoseError::Size {
+                got: format!("{} pixels", photo.len()),
+                want: format!("{w}x{h} ({} depths)", self.depth.len()),
+            });
+        }
+        Ok(())
+    }
+}
+
 /// How the alignment runs.
 #[derive(Clone, Copy, Debug)]
 pub struct PoseSettings {

@@ -189,6 +189,7 @@ impl PhotoTwin {
             response: None,
             materials: None,
             pose: self.pose.clone(),
+            calibration: None,
         };
         Ok(PhotoInsertResult {
             width: photo.width,

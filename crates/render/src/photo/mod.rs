@@ -15,12 +15,14 @@
 //! - `response`: how the photo's codes become radiance (a fixed curve, or fitted);
 //! - `materials`: the materials' colour gains fitted with the light;
 //! - `pose`: the camera's pose corrected to the photo's (`--pose-search`);
+//! - `calibrate`: which of the response, materials and pose the photo needs (`--calibrate auto`);
 //! - `coarse`: the discretization check;
 //! - `twin`: [`PhotoTwin`], what an insertion renders once for any number of photos;
 //! - `composite`: a photo through its twin (estimate, composite, score);
 //! - `result`: what an insertion reports and writes;
 //! - `probe`: the engine light's probe at the object's spot.
 
+mod calibrate;
 mod coarse;
 mod composite;
 mod digital_view;
@@ -37,6 +39,7 @@ mod sky_views;
 mod twin;
 
 pub use crate::bake::{BakeCache, BakeEvent};
+pub use calibrate::{AutoCalibrate, CalibrationReport};
 pub use coarse::CoarseView;
 pub use digital_view::{digital_view, digital_view_timed, ViewTimes};
 pub use fit::{fit_bounces, flag_missing_bounces, BounceChoiceReport, BounceFit};
@@ -44,7 +47,7 @@ pub use materials::{calibrated_scene, material_names, MaterialReport, MaterialsR
 pub use options::{
     BounceSettings, Bounces, Footprint, AUTO_FOOTPRINT, AUTO_FOOTPRINT_PIXELS, AUTO_MAX_BOUNCES, MAX_FOOTPRINT,
 };
-pub use pose::{camera_error, perturbed, PoseSearchResult, MAX_ANGLE_SIGMA_DEG};
+pub use pose::{camera_error, perturbed, PoseCheck, PoseSearchResult, MAX_ANGLE_SIGMA_DEG, POSE_MARGIN};
 pub use probe::engine_probe;
 pub use request::{PhotoEstimate, PhotoObject, PhotoRequest};
 pub use response::{ResponseArg, ResponseReport};

@@ -13,6 +13,7 @@
 
 use super::digital_view::digital_view;
 use crate::renderer::RenderConfig;
+use crate::timings::timed;
 use anyhow::Result;
 use glam::{DMat3, DVec3, Vec3};
 use serde::Serialize;
@@ -21,7 +22,9 @@ use sunsky_gpu::vk::VulkanCore;
 use sunsky_io::photo::Photo;
 use sunsky_io::scene::{Camera, Scene};
 use sunsky_model::estimator::{estimate, pose_rows, Estimate, EstimateOptions};
-use sunsky_model::pose::{align, rotation_matrix, rotation_vector, PoseFit, PoseSettings, PoseView};
+use sunsky_model::pose::{
+    align, held_out, rotation_matrix, rotation_vector, PoseFit, PoseHeldOut, PoseSettings, PoseView,
+};
 
 /// Hemisphere lights of a round's digital view at most: the alignment needs the photo's edges
 /// and shading, and the light is fitted with it; c to a percent is the estimate's business
@@ -111,8 +114,54 @@ fn difference(from: &Camera, to: &Camera) -> ([f64; 3], DVec3) {
     (rotation_vector(&(b.transpose() * a)), (to.position - from.position).as_dvec3())
 }
 
+/// A corrected pose must lower the held-out test's robust cost by more than this fraction
+/// (`sunsky_model::pose::held_out`) for `--calibrate auto` to take it: the margin the other
+/// calibrations have (`sunsky_model::calibration::CALIBRATION_MARGIN`).
+pub const POSE_MARGIN: f64 = sunsky_model::calibration::CALIBRATION_MARGIN;
+
+/// `--calibrate auto`'s test of the pose (`sunsky_model::pose::held_out`), and its verdict.
+#[derive(Clone, Debug, Serialize)]
+pub struct PoseCheck {
+    pub held_out: Option<PoseHeldOut>,
+    /// Whether the search ran (the held-out cost fell by more than `POSE_MARGIN`).
+    pub chosen: bool,
+    pub reason: String,
+}
+
+impl PoseCheck {
+    fn new(held_out: PoseHeldOut) -> PoseCheck {
+        let r = held_out.ratio();
+        let chosen = r < 1.0 - POSE_MARGIN;
+        let reason = format!(
+            "held-out robust cost over {0}x{0} tiles in 2 folds at {1}x{2}: {r:.4}x at the pose aligned ({3:.2} degrees, {4:.3} scene units) against none; {5}",
+            sunsky_model::calibration::GRID,
+            held_out.width,
+            held_out.height,
+            held_out.angle_deg,
+            held_out.distance,
+            if chosen {
+                format!("lower by more than {:.0} %: searched", 100.0 * POSE_MARGIN)
+            } else {
+                format!("not lower by more than {:.0} %: the scene's camera kept", 100.0 * POSE_MARGIN)
+            }
+        );
+        PoseCheck { held_out: Some(held_out), chosen, reason }
+    }
+
+    /// The test could not be made (`why`): the camera is kept.
+    fn failed(why: String) -> PoseCheck {
+        PoseCheck {
+            held_out: None,
+            chosen: false,
+            reason: format!("the held-out test could not align the photo ({why}): the scene's camera kept"),
+        }
+    }
+}
+
 /// The pose search on `scene`'s camera (module docs); `scene.camera` is corrected where the
-/// photo determines it.
+/// photo determines it. With `check` (`--calibrate auto`), the first round's view is tested
+/// first (`PoseCheck`), and the search goes on only where the test takes the pose: None and
+/// the check where it does not.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn search(
     core: &Arc<VulkanCore>,
@@ -122,8 +171,9 @@ pub(super) fn search(
     footprint: u32,
     photo: &Photo,
     opts: &EstimateOptions,
+    check: bool,
     progress: &mut dyn FnMut(&str),
-) -> Result<PoseSearchResult> {
+) -> Result<(Option<PoseSearchResult>, Option<PoseCheck>)> {
     let start = scene.camera;
     let radiance = photo.estimate_radiance();
     // The alignment's photo: clipped pixels (a blown sky, a crushed code) as NaN, which no tap
@@ -132,6 +182,7 @@ pub(super) fn search(
         photo.radiance.iter().zip(&photo.clipped).map(|(r, &c)| if c { [f32::NAN; 3] } else { *r }).collect();
     let opts = EstimateOptions { clip_level: photo.clip_level, ..opts.clone() };
     let mut last: Option<PoseFit> = None;
+    let mut tested_check = None;
     let mut failed = None;
     let mut rounds = 0;
     for round in 0..ROUNDS {
@@ -161,13 +212,27 @@ pub(super) fn search(
         };
         let la = light.la().map(|v| v.unwrap_or(0.0));
         let ld = light.ld().map(|v| v.unwrap_or(0.0));
-        let fit = match align(&pose_view, &rows, &aligned, la, ld, &PoseSettings::default()) {
+        let fit = match timed(config.timings.as_ref(), "align", || {
+            align(&pose_view, &rows, &aligned, la, ld, &PoseSettings::default())
+        }) {
             Ok(f) => f,
             Err(e) => {
                 failed = Some(e.to_string());
                 break;
             }
         };
+        if check && round == 0 {
+            progress("does the photo need the camera's pose corrected (held-out tiles)?");
+            let test = || held_out(&pose_view, &rows, &aligned, &fit, la, ld, &PoseSettings::default());
+            let tested = match timed(config.timings.as_ref(), "check", test) {
+                Ok(h) => PoseCheck::new(h),
+                Err(e) => return Ok((None, Some(PoseCheck::failed(e.to_string())))),
+            };
+            if !tested.chosen {
+                return Ok((None, Some(tested)));
+            }
+            tested_check = Some(tested);
+        }
         rounds = round + 1;
         scene.camera = corrected(&scene.camera, &fit);
         let done = fit.angle_deg() < DONE_DEG && fit.distance() < DONE_DISTANCE * fit_scale(&start);
@@ -175,6 +240,12 @@ pub(super) fn search(
         if done {
             break;
         }
+    }
+    if check && tested_check.is_none() {
+        // The test's own round failed: no pose to take, and nothing the photo was asked for.
+        scene.camera = start;
+        let why = failed.unwrap_or_else(|| "no round ran".to_string());
+        return Ok((None, Some(PoseCheck::failed(why))));
     }
     // A confirming round that fails leaves the first round's camera and uncertainty standing.
     if last.is_some() {
@@ -198,7 +269,7 @@ pub(super) fn search(
     }
     let (w, t) = difference(&start, &scene.camera);
     let c = &scene.camera;
-    Ok(PoseSearchResult {
+    let found = PoseSearchResult {
         determined,
         rotation_deg: w.map(f64::to_degrees),
         angle_deg: (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt().to_degrees(),
@@ -213,7 +284,8 @@ pub(super) fn search(
         pixels: last.as_ref().map_or(0, |f| f.pixels),
         iterations: last.as_ref().map_or(0, |f| f.iterations),
         reason,
-    })
+    };
+    Ok((Some(found), tested_check))
 }
 
 /// How far camera `b` is from `a`: the angle between their orientations (degrees) and the

@@ -60,6 +60,9 @@ pub struct PhotoRequest {
     pub material_gains: bool,
     /// Correct the twin's camera to the photo's first (`--pose-search`, `photo::pose`).
     pub pose_search: bool,
+    /// `--calibrate auto`: the calibrations it may choose besides those asked for above
+    /// (`photo::calibrate`); None: only those asked for (`--calibrate none`).
+    pub calibrate: Option<super::calibrate::AutoCalibrate>,
 }
 
 impl Default for PhotoRequest {
@@ -78,6 +81,7 @@ impl Default for PhotoRequest {
             response: Default::default(),
             material_gains: false,
             pose_search: false,
+            calibrate: None,
         }
     }
 }
@@ -89,6 +93,14 @@ pub struct PhotoObject {
     pub at: Vec3,
     pub radius: f32,
     pub albedo: [f32; 3],
+}
+
+/// The twin placed as the photo shows it (`PhotoRequest::place`): the pose search's result
+/// and `--calibrate auto`'s test of it, the sun search's.
+struct Placed {
+    pose: Option<super::pose::PoseSearchResult>,
+    pose_check: Option<super::pose::PoseCheck>,
+    sun_search: Option<SunSearchResult>,
 }
 
 /// What `PhotoRequest::estimate` found.
@@ -122,6 +134,8 @@ pub struct PhotoEstimate {
     pub materials: Option<super::materials::MaterialsReport>,
     /// What the pose search found (`--pose-search`); `scene.camera` is the camera it chose.
     pub pose: Option<super::pose::PoseSearchResult>,
+    /// What `--calibrate auto` compared and chose.
+    pub calibration: Option<super::calibrate::CalibrationReport>,
 }
 
 impl PhotoRequest {
@@ -185,16 +199,73 @@ impl PhotoRequest {
         footprint: u32,
         photo: &Photo,
         progress: &mut dyn FnMut(&str),
-    ) -> Result<(Option<super::pose::PoseSearchResult>, Option<SunSearchResult>)> {
+    ) -> Result<Placed> {
         let clock = config.timings.as_ref();
-        let pose = if self.pose_search {
+        let check = !self.pose_search && self.calibrate.is_some_and(|a| a.pose);
+        let (pose, pose_check) = if self.pose_search || check {
             let _g = scoped(clock, "pose");
-            Some(super::pose::search(core, scene, config, self.lights, footprint, photo, &self.estimate, progress)?)
+            super::pose::search(core, scene, config, self.lights, footprint, photo, &self.estimate, check, progress)?
+        } else {
+            (None, None)
+        };
+        let _g = scoped(clock, "sun_search");
+        let sun_search = self.find_sun(core, scene, config, footprint, photo, progress)?;
+        Ok(Placed { pose, pose_check, sun_search })
+    }
+
+    /// The calibrations `--calibrate auto` may choose among the response and the materials,
+    /// and those asked for by their flags (`photo::calibrate`).
+    fn asked(&self) -> super::calibrate::Asked {
+        use sunsky_model::calibration::Candidate;
+        let auto = self.calibrate;
+        super::calibrate::Asked {
+            forced: Candidate {
+                response: self.response == super::response::ResponseArg::Auto,
+                materials: self.material_gains,
+            },
+            allowed: Candidate {
+                // A curve a flag fixes (linear, a file) is no candidate; sRGB is the default.
+                response: auto.is_some_and(|a| a.response) && self.response == super::response::ResponseArg::Srgb,
+                materials: auto.is_some_and(|a| a.materials),
+            },
+        }
+    }
+
+    /// `--calibrate auto`'s choice of the response and the materials for `photo` (as read)
+    /// over `input` (None without `auto`, or where neither is a candidate), and whether each is
+    /// then made.
+    #[allow(clippy::too_many_arguments)]
+    fn choose_calibrations(
+        &self,
+        photo: &Photo,
+        input: &sunsky_model::estimator::EstimateInput<'_>,
+        labels: &[u16],
+        orders: &[sunsky_model::model::TermImage],
+        pose_check: Option<super::pose::PoseCheck>,
+        pose_on: bool,
+        opts: &EstimateOptions,
+        clock: Option<&PhaseClock>,
+    ) -> Result<(bool, bool, Option<super::calibrate::CalibrationReport>)> {
+        let asked = self.asked();
+        let (mut response, mut materials) = (asked.forced.response, asked.forced.materials);
+        let Some(_) = self.calibrate else { return Ok((response, materials, None)) };
+        let choice = if asked.allowed.response || asked.allowed.materials {
+            let c = timed(clock, "calibrate", || super::calibrate::choose(photo, input, labels, orders, &asked, opts))?;
+            response |= c.chosen.response;
+            materials |= c.chosen.materials;
+            Some(c)
         } else {
             None
         };
-        let _g = scoped(clock, "sun_search");
-        Ok((pose, self.find_sun(core, scene, config, footprint, photo, progress)?))
+        let chosen = [(response, "response"), (materials, "materials"), (pose_on, "pose")]
+            .into_iter()
+            .filter_map(|(on, name)| on.then_some(name))
+            .collect();
+        Ok((
+            response,
+            materials,
+            Some(super::calibrate::CalibrationReport { mode: "auto", chosen, choice, pose: pose_check }),
+        ))
     }
 
     /// The sun search, when asked: the scene's sun replaced by the one found where the photo's
@@ -305,7 +376,8 @@ impl PhotoRequest {
             let mut scene = scene.clone();
             let events_from = self.cache.as_ref().map_or(0, |b| b.events().len());
             let clock = config.timings.as_ref();
-            let (pose, sun_search) = self.place(core, &mut scene, &config, footprint, photo, progress)?;
+            let Placed { pose, pose_check, sun_search } =
+                self.place(core, &mut scene, &config, footprint, photo, progress)?;
             let (mut capture, orders, sky) = {
                 let _g = scoped(clock, "digital_view");
                 self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?
@@ -324,7 +396,17 @@ impl PhotoRequest {
             progress("estimate from the photo");
             let mut fit =
                 timed(clock, "fit", || fit_bounces(&capture.estimate_input(), &orders, self.bounce.bounces, &opts))?;
-            if self.response == super::response::ResponseArg::Auto {
+            let (use_response, use_materials, calibration) = self.choose_calibrations(
+                photo,
+                &capture.estimate_input(),
+                &capture.material,
+                &orders,
+                pose_check,
+                pose.as_ref().is_some_and(|p| p.determined),
+                &opts,
+                clock,
+            )?;
+            if use_response {
                 // The curve fitted with the fit's bounces, then the light on the photo read
                 // through it, until the two agree on the bounces (`photo::response::calibrate`).
                 progress("the camera's response, fitted with the light");
@@ -343,7 +425,7 @@ impl PhotoRequest {
                 response = Some(report);
             }
             let mut materials = None;
-            if self.material_gains {
+            if use_materials {
                 progress("the materials' colours, fitted with the light");
                 let report = timed(clock, "materials", || {
                     let input = capture.estimate_input();
@@ -372,7 +454,7 @@ impl PhotoRequest {
                 p.flag(&mut fit.estimate);
             }
             sky.flag(&mut fit.estimate);
-            if self.response == super::response::ResponseArg::Srgb {
+            if self.response == super::response::ResponseArg::Srgb && !use_response {
                 let doubt = super::response::srgb_doubt(photo, &capture.estimate_input(), &orders, fit.bounces, &opts);
                 super::response::flag(&mut fit.estimate, doubt);
             }
@@ -391,6 +473,7 @@ impl PhotoRequest {
                 response: response.take(),
                 materials,
                 pose,
+                calibration,
             })
         };
         run().map_err(|e| self.pool_advice(e, photo))
@@ -415,6 +498,8 @@ impl PhotoRequest {
         }
         let n = width as usize * height as usize;
         let stand_in = Photo::linear(width, height, vec![[0.0; 3]; n]);
+        // `--calibrate auto`'s pose test renders the pose search's first view: baked too (on the
+        // black stand-in the test finds nothing to align and keeps the camera).
         let request = PhotoRequest { sun_search: None, pose_search: false, ..self.clone() };
         let done = request.estimate(core, scene, &stand_in, progress)?;
         Ok((done.cache, done.timings))
@@ -474,7 +559,8 @@ impl PhotoRequest {
             let footprint = self.footprint.resolve(photo.width, photo.height);
             let mut scene = scene.clone();
             let clock = config.timings.as_ref();
-            let (pose, sun_search) = self.place(core, &mut scene, &config, footprint, as_read, progress)?;
+            let Placed { pose, pose_check, sun_search } =
+                self.place(core, &mut scene, &config, footprint, as_read, progress)?;
             let (view, orders, sky) = {
                 let _g = scoped(clock, "digital_view");
                 self.view_and_sky(core, &mut scene, &config, footprint, as_read, progress)?
@@ -493,6 +579,7 @@ impl PhotoRequest {
             twin.sky = sky;
             twin.sun_search = sun_search;
             twin.pose = pose;
+            twin.pose_check = pose_check;
             self.insert_read(&twin, photo, fixed.clone(), truth, progress)
         };
         run().map_err(|e| self.pool_advice(e, photo))
@@ -529,7 +616,23 @@ impl PhotoRequest {
         progress: &mut dyn FnMut(&str),
     ) -> Result<PhotoInsertResult> {
         super::response::check(&self.response, photo).map_err(|e| anyhow!("{}", e.for_flag()))?;
-        let (photo, truth, response) = self.read_for_twin(twin, photo, fixed, truth, progress)?;
+        let (use_response, use_materials, calibration) = {
+            let as_read = fixed.0.as_ref().unwrap_or(photo);
+            let radiance = as_read.estimate_radiance();
+            let input = sunsky_model::estimator::EstimateInput { radiance: &radiance, ..twin.before.estimate_input() };
+            let opts = EstimateOptions { clip_level: as_read.clip_level, ..self.estimate.clone() };
+            self.choose_calibrations(
+                as_read,
+                &input,
+                &twin.before.material,
+                &twin.bounce.estimate_orders,
+                twin.pose_check.clone(),
+                twin.pose.as_ref().is_some_and(|p| p.determined),
+                &opts,
+                twin.settings.config.timings.as_ref(),
+            )?
+        };
+        let (photo, truth, response) = self.read_for_twin(twin, photo, fixed, truth, use_response, progress)?;
         progress("estimate from the photo and composite");
         let opts = EstimateOptions { clip_level: photo.clip_level, ..self.estimate.clone() };
         let widen = |e: &mut Estimate| {
@@ -537,7 +640,7 @@ impl PhotoRequest {
                 r.widen(e, &opts)
             }
         };
-        let materials = if self.material_gains {
+        let materials = if use_materials {
             progress("the materials' colours, fitted with the light");
             let first = twin.estimate(&photo, &self.estimate)?;
             let radiance = photo.estimate_radiance();
@@ -561,21 +664,24 @@ impl PhotoRequest {
         let mut res = twin.insert_with(&photo, truth.as_ref(), &widen, materials.as_ref().map(|m| &m.fit))?;
         res.metrics.response = response;
         res.metrics.materials = materials;
+        res.metrics.calibration = calibration;
         Ok(res)
     }
 
     /// The photo and the truth as `--response` reads them for an insertion into `twin`: as
-    /// they are (sRGB), through a fixed curve, or through the one fitted to the photo with
-    /// the twin's digital view (the truth through the photo's curve: one camera).
+    /// they are (sRGB), through a fixed curve, or (`fit_response`: `--response auto`, or
+    /// chosen) through the one fitted to the photo with the twin's digital view (the truth
+    /// through the photo's curve: one camera).
     fn read_for_twin(
         &self,
         twin: &PhotoTwin,
         photo: &Photo,
         fixed: (Option<Photo>, Option<super::response::ResponseReport>),
         truth: Option<&Photo>,
+        fit_response: bool,
         progress: &mut dyn FnMut(&str),
     ) -> Result<(Photo, Option<Photo>, Option<super::response::ResponseReport>)> {
-        let (read, report) = if self.response == super::response::ResponseArg::Auto {
+        let (read, report) = if fit_response {
             progress("the camera's response, fitted with the light");
             let first = twin.estimate(photo, &self.estimate)?;
             let radiance = photo.estimate_radiance();

@@ -44,6 +44,9 @@ pub struct PhotoMetrics {
     /// The pose search's correction of the camera (`--pose-search`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pose: Option<super::pose::PoseSearchResult>,
+    /// What `--calibrate auto` compared and chose.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<super::calibrate::CalibrationReport>,
 }
 
 #[derive(Clone, Debug, Serialize)]

@@ -53,6 +53,8 @@ pub struct PhotoTwin {
     /// The pose search that corrected the twin's camera, if one ran (`photo::pose`): where it
     /// did not determine the pose, every estimate says so.
     pub pose: Option<super::pose::PoseSearchResult>,
+    /// `--calibrate auto`'s test of the pose, where it ran (`photo::calibrate`).
+    pub pose_check: Option<super::pose::PoseCheck>,
     /// Each scene material's name (`materials::material_names`), for the gains' report.
     pub material_names: Vec<String>,
 }
@@ -216,6 +218,7 @@ impl PhotoTwin {
             sky: SkyChoiceReport::fixed(SkyArg::Scene, scene.sky),
             sun_search: None,
             pose: None,
+            pose_check: None,
             material_names: super::materials::material_names(scene),
         })
     }

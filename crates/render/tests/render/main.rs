@@ -9,6 +9,7 @@
 
 mod bake;
 mod bounce_probe;
+mod calibrate;
 mod composite;
 mod estimator;
 mod frame_loop;
