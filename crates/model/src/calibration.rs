@@ -155,16 +155,9 @@ impl Fitted {
             let fit = fit_gains(&samples).ok()?;
             return Some(Fitted { curve, la: fit.la, ld: fit.ld, gains: Some(fit) });
         }
+        // A linear photo's values through the identity: the plain fit of the values themselves.
         let g = curve.clone().unwrap_or_else(InverseResponse::linear);
-        let (la, ld) = match observed {
-            Observed::Codes(_) => fit_light(&g, train.iter().map(sample)).ok()?,
-            // A linear photo's radiance is no code: the plain fit of the values themselves.
-            Observed::Radiance => fit_light(
-                &InverseResponse::linear(),
-                train.iter().map(|r| ResponseSample { code: r.value, ..sample(r) }),
-            )
-            .ok()?,
-        };
+        let (la, ld) = fit_light(&g, train.iter().map(sample)).ok()?;
         Some(Fitted { curve, gains: None, la, ld })
     }
 

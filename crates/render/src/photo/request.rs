@@ -248,7 +248,9 @@ impl PhotoRequest {
     ) -> Result<(bool, bool, Option<super::calibrate::CalibrationReport>)> {
         let asked = self.asked();
         let (mut response, mut materials) = (asked.forced.response, asked.forced.materials);
-        let Some(_) = self.calibrate else { return Ok((response, materials, None)) };
+        if self.calibrate.is_none() {
+            return Ok((response, materials, None));
+        }
         let choice = if asked.allowed.response || asked.allowed.materials {
             let c = timed(clock, "calibrate", || super::calibrate::choose(photo, input, labels, orders, &asked, opts))?;
             response |= c.chosen.response;
