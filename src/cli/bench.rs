@@ -42,6 +42,10 @@ pub struct BenchArgs {
     /// barriers were derived from the passes' uses), takes turns over the same frames.
     #[arg(long)]
     pub compare_full_barriers: bool,
+    /// With --bounces: leave out the third loop, N lights without bounce light, that measures
+    /// what bounce light costs a frame (the budgets do not need it: a third less time).
+    #[arg(long)]
+    pub no_bounce_cost: bool,
     /// Print the report as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -132,12 +136,15 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
         pairs: a.pairs,
         rounds: a.rounds,
         bounce: a.bounce.settings(),
+        bounce_cost: !a.no_bounce_cost,
         capture_path: a.capture_path,
         compare_copy: a.compare_copy,
         compare_full_barriers: a.compare_full_barriers,
     };
     if let Some(b) = &s.bounce {
         b.check().map_err(flagged)?;
+    } else if a.no_bounce_cost {
+        bail!("--no-bounce-cost: only with bounce light (--bounces K, K > 0), whose cost it leaves out");
     }
     let core = start_device(&a.device)?;
     let bar = if a.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
@@ -201,7 +208,13 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
             let q = |p| sunsky_jobs::bench::quantile(v, p);
             format!("{} ratios, median {:.3}, quartiles {:.3}-{:.3}", v.len(), q(0.5), q(0.25), q(0.75))
         };
-        println!("  capture on / off (within a run):     {}", spread(&r.capture_ratios));
+        println!("  capture on / off (within a run):     {} (both loops)", spread(&r.capture_ratios));
+        let one_ratios = &r.capture_ratios[r.capture_ratios_many.len()..];
+        println!(
+            "    N lights {:.3}, 1 light {:.3} (medians of each loop's runs)",
+            sunsky_jobs::bench::quantile(&r.capture_ratios_many, 0.5),
+            sunsky_jobs::bench::quantile(one_ratios, 0.5)
+        );
         println!("  N / 1 lights (runs over same frames): {}", spread(&r.lights_ratios));
         if !r.path_ratios.is_empty() {
             println!("  copied: capture on / off:            {}", spread(&r.copy_capture_ratios));

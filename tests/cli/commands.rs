@@ -278,6 +278,8 @@ fn run_and_bench_reject_bad_input() {
         (vec!["bench", "--segment", "0"], "segment"),
         (vec!["bench", "--settle", "30"], "settle"),
         (vec!["bench", "scenes/nope.toml"], "scenes/nope.toml"),
+        // Without bounce light there is no cost of it to leave out.
+        (vec!["bench", "--no-bounce-cost"], "--no-bounce-cost"),
     ];
     assert_clear_errors(&cases);
 }

@@ -11,8 +11,17 @@
 //!   frames, by when the frames in flight and the estimate of the other setting are done;
 //! - the two loops take turns (N lights, 1 light, then 1, N, ...) and each pair of turns replays
 //!   the same frames of the day cycle; later pairs walk on through the cycle;
-//! - capture on / off is the median over the N-lights loop's runs of on-FPS / off-FPS within a
-//!   run, N lights over 1 the median over turn pairs of their on-FPS.
+//! - capture on / off is the median over the runs of both loops (N lights and 1 light) of
+//!   on-FPS / off-FPS within a run, N lights over 1 the median over turn pairs of their on-FPS.
+//!
+//! Why both loops' runs count for capture on / off: a within-run ratio scatters by about 15 %
+//! at 320x240 with bounce light (a run's two segments are half a second each, and what the
+//! machine's other threads and a bounce refresh's steps take differs from one half second to
+//! the next), so 15 runs leave the median about 4 % uncertain: too close to a 5 % budget. The
+//! 1-light loop captures the same textures and runs the same estimate; its frames are no slower
+//! than the N-lights loop's (the budget below holds them within 10 %), so the capture's share
+//! of its frame is at least as large and counting its runs doubles the ratios without
+//! flattering the budget. Both loops' medians are printed too.
 //!
 //! With `compare_copy`, a further loop (N lights, captures copied: `CapturePath::Copy`) takes
 //! turns with them over the same frames: the loops' capture path against the copy path, in one
@@ -22,8 +31,8 @@
 //!
 //! Budgets (ratios and counts only; absolute FPS is printed, never asserted):
 //! - capture every frame costs at most 5% with zero-copy captures: FPS(N, capture) >= 0.95
-//!   FPS(N, no capture) (measured 0.996, quartiles 0.979-1.001), and at most 10% where they are
-//!   copied (measured 0.977);
+//!   FPS(N, no capture) (measured 0.996, quartiles 0.979-1.001, on 2026-12-21 over the N-lights
+//!   loop's runs alone), and at most 10% where they are copied (measured 0.977);
 //! - the static maps are cached: FPS(N, capture) >= 0.90 FPS(1, capture);
 //! - the pool allocates nothing after warm-up (both loops);
 //! - resident memory grows by at most 4 MiB over all measured frames (at least 2000);
@@ -50,9 +59,11 @@ pub struct BenchSettings {
     /// Runs (pairs of segments, capture on and off) per loop and round.
     pub pairs: u64,
     pub rounds: u32,
-    /// Bounce light in both loops (`renderer::loop_bounce`); a third loop, N lights without
-    /// it, takes turns with them over the same frames for the cost of bounce light.
+    /// Bounce light in both loops (`renderer::loop_bounce`); with `bounce_cost`, a third loop,
+    /// N lights without it, takes turns with them over the same frames for the cost of bounce
+    /// light.
     pub bounce: Option<sunsky_render::renderer::LoopBounceSettings>,
+    pub bounce_cost: bool,
     /// How the loops' captures reach the worker (`Auto`: zero-copy where the device can).
     pub capture_path: CapturePath,
     /// A further loop, N lights with captures copied, over the same frames.
@@ -72,6 +83,7 @@ impl Default for BenchSettings {
             pairs: 3,
             rounds: 20,
             bounce: None,
+            bounce_cost: true,
             capture_path: CapturePath::Auto,
             compare_copy: false,
             compare_full_barriers: false,
@@ -139,8 +151,11 @@ pub struct BenchReport {
     pub many_capture: ConfigFigures,
     pub many_no_capture: ConfigFigures,
     pub one_capture: ConfigFigures,
-    /// Per (on, off) pair of the N-lights loop: FPS(capture) / FPS(no capture).
+    /// FPS(capture) / FPS(no capture) within a run, over the runs of the N-lights loop and then
+    /// of the 1-light loop: the budget's median is over all of them.
     pub capture_ratios: Vec<f64>,
+    /// The same for the N-lights loop alone (the first half of `capture_ratios`).
+    pub capture_ratios_many: Vec<f64>,
     /// Per pair of runs of the two loops (same frames of the day, one after the other):
     /// FPS(N, capture) / FPS(1, capture).
     pub lights_ratios: Vec<f64>,
@@ -291,7 +306,7 @@ pub fn run(
         progress(0, 0, &format!("setting up {} lights {what}", s.lights));
         Ok(Some(FrameLoop::new(core.clone(), scene.clone(), object.clone(), ls)?))
     };
-    let mut plain = extra(s.bounce.is_some(), "without bounce light", settings(s.lights, None, path))?;
+    let mut plain = extra(s.bounce.is_some() && s.bounce_cost, "without bounce light", settings(s.lights, None, path))?;
     let mut copy = extra(s.compare_copy, "with captures copied", settings(s.lights, s.bounce, CapturePath::Copy))?;
     let mut full = extra(s.compare_full_barriers, "with full barriers", full_barriers(s.lights))?;
     // Pipelines, caches and allocator arenas settle in the first frames: one unmeasured round.
@@ -346,7 +361,9 @@ pub fn run(
     progress(done, total, "done");
     let rss_end = rss_bytes();
     let device_bytes = core.allocator_totals().1;
-    let capture_ratios: Vec<f64> = many_pairs.iter().map(|r| r.on_fps / r.off_fps).collect();
+    let capture_ratios_many: Vec<f64> = many_pairs.iter().map(|r| r.on_fps / r.off_fps).collect();
+    let capture_ratios: Vec<f64> =
+        capture_ratios_many.iter().copied().chain(one_pairs.iter().map(|r| r.on_fps / r.off_fps)).collect();
     let lights_ratios: Vec<f64> = many_pairs.iter().zip(&one_pairs).map(|(m, o)| m.on_fps / o.on_fps).collect();
     drop(extras);
     let bounce_ratios: Vec<f64> = many_pairs.iter().zip(&plain_pairs).map(|(m, o)| m.on_fps / o.on_fps).collect();
@@ -432,6 +449,7 @@ pub fn run(
         many_no_capture,
         one_capture,
         capture_ratios,
+        capture_ratios_many,
         lights_ratios,
         no_bounce_capture,
         bounce_ratios,
