@@ -37,6 +37,13 @@ pub struct EstimateArgs {
     /// JSON's `response`.
     #[arg(long, value_name = "FILE", requires = "photo")]
     pub response_plot: Option<PathBuf>,
+    /// Photo mode, two photos or more of one camera (other hours, other exposures): fit one
+    /// camera response to all of them, each photo with its own light, and read each through
+    /// it (the JSON's `response.mode` is `shared`). Each photo's codes pin the curve where the
+    /// others only extrapolate it. Costs a first pass over the photos (`--response auto` on
+    /// each); not with --response srgb|linear|FILE.
+    #[arg(long, requires = "photo")]
+    pub share_response: bool,
     /// Photo mode, with --material-gains (or where --calibrate auto chooses the materials):
     /// write the calibrated twin (sunsky-twin/1, as `sunsky twin` writes it: the scene with its
     /// material colours times the gains) into DIR.
@@ -126,6 +133,10 @@ struct PhotoSession {
     scene: Option<sunsky_io::scene::Scene>,
     core: Option<std::sync::Arc<VulkanCore>>,
     cache: Option<sunsky_render::photo::BakeCache>,
+    /// `--share-response`: the next photo's response (the shared curve), or in the first pass
+    /// `auto` with nothing written (`first_pass`; `share_response::shared`).
+    response: Option<sunsky_render::photo::ResponseArg>,
+    first_pass: bool,
 }
 
 /// The photos `--photo` names: files as given, a folder's images in name order.
@@ -171,7 +182,11 @@ fn photo_estimate(
     say_orientation(photo_path, &photo);
     let mut request = photo_request(a, opts);
     request.cache = session.cache.clone();
-    if a.response_plot.is_some() && !a.calibration.may_fit_response() {
+    if let Some(r) = session.response.take() {
+        request.response = r;
+    }
+    let first_pass = session.first_pass;
+    if a.response_plot.is_some() && !(a.calibration.may_fit_response() || a.share_response) {
         bail!(
             "--response-plot: the photo is read through the sRGB curve (--response srgb, or --calibrate none without --response); there is no other curve to plot"
         );
@@ -183,10 +198,12 @@ fn photo_estimate(
             photo.kind
         );
     }
-    if a.write_twin.is_some() && !a.calibration.material_gains && a.calibration.auto().is_none() {
+    // The first pass of --share-response writes nothing: the estimate for its curve's samples.
+    let write_twin = a.write_twin.as_ref().filter(|_| !first_pass);
+    if write_twin.is_some() && !a.calibration.material_gains && a.calibration.auto().is_none() {
         bail!("--write-twin: no materials' gains to write (give --material-gains, or --calibrate auto)");
     }
-    if let Some(dir) = &a.write_twin {
+    if let Some(dir) = write_twin {
         // Before the device: the twin's folder is writable and none of its files is an input.
         let names = sunsky_io::twin_export::output_names(scene);
         let inputs: Vec<(&str, &Path)> = vec![("the scene", a.dir.as_path()), ("--photo", photo_path)];
@@ -205,11 +222,15 @@ fn photo_estimate(
         Some(c) => c.clone(),
         None => session.core.insert(start_device(&a.device)?).clone(),
     };
-    let bar = photo_progress(a.json || a.quiet, &format!("estimate --photo {}", photo_path.display()));
+    let what = if first_pass { "the camera's response of" } else { "estimate --photo" };
+    let bar = photo_progress(a.json || a.quiet, &format!("{what} {}", photo_path.display()));
     let found = request.estimate(&core, scene, &photo, &mut photo_step(&bar));
     bar.finish_and_clear();
     let found = found?;
-    if let (Some(dir), Some(m)) = (&a.write_twin, &found.materials) {
+    if first_pass {
+        return Ok((core, found));
+    }
+    if let (Some(dir), Some(m)) = (write_twin, &found.materials) {
         let twin = sunsky_render::photo::calibrated_scene(&found.scene, &m.fit);
         let dir = match (many, photo_path.file_stem()) {
             (true, Some(name)) => dir.join(name),
@@ -326,14 +347,32 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
         },
         ..Default::default()
     };
+    if a.share_response {
+        super::share_response::check(a.calibration.response.as_ref(), photos.len())?;
+    }
     if photos.len() <= 1 {
         return estimate_one(&a, photos.first().map(PathBuf::as_path), false, &mut session);
     }
+    let mut shared = if a.share_response {
+        let opts = photo_options(&a)?;
+        let found = super::share_response::shared(&photos, &mut |p| {
+            // The first pass: `auto` on each photo, nothing written.
+            session.first_pass = true;
+            session.response = Some(sunsky_render::photo::ResponseArg::Auto);
+            let found = photo_estimate(&a, p, &opts, true, &mut session).map(|(_, found)| found);
+            session.first_pass = false;
+            found
+        });
+        found?.into_iter()
+    } else {
+        Vec::new().into_iter()
+    };
     // Many photos: each is estimated and printed whatever the others do; the exit code is the
     // worst status, or an error naming the photos that failed.
     let mut worst = super::Outcome::Done;
     let mut failed = vec![];
     for p in &photos {
+        session.response = shared.next();
         match estimate_one(&a, Some(p), true, &mut session) {
             Ok(o) => worst = worst.max(o),
             Err(e) => {
@@ -351,6 +390,24 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     Ok(worst)
 }
 
+/// The fit's options from the flags (the clip level comes with the input: `loaded`).
+fn photo_options(a: &EstimateArgs) -> Result<sunsky_model::estimator::EstimateOptions> {
+    use sunsky_model::estimator::{EstimateOptions, Method};
+    if !(a.exposure.is_finite() && a.exposure > 0.0) {
+        bail!("--exposure {}: must be finite and > 0", a.exposure);
+    }
+    if !(a.albedo_floor.is_finite() && (0.0..1.0).contains(&a.albedo_floor)) {
+        bail!("--albedo-floor {}: must be in [0, 1)", a.albedo_floor);
+    }
+    Ok(EstimateOptions {
+        method: if a.plain { Method::Plain } else { Method::Robust },
+        albedo_floor: a.albedo_floor,
+        drop_shadow_edges: a.drop_shadow_edges,
+        threads: a.threads,
+        ..Default::default()
+    })
+}
+
 /// One estimate: from a capture folder (`photo` None) or a photo of the twin; `many`: one of
 /// several photos (JSON on one line, with the photo's path; a header line before the table).
 fn estimate_one(
@@ -359,7 +416,7 @@ fn estimate_one(
     many: bool,
     session: &mut PhotoSession,
 ) -> Result<super::Outcome> {
-    use sunsky_model::estimator::{EstimateOptions, Method};
+    use sunsky_model::estimator::EstimateOptions;
     let sun_dir = match &a.sun_dir {
         Some(s) => {
             let v = sunsky_model::model::unit_direction(parse_triple(s, "--sun-dir")?)
@@ -368,23 +425,10 @@ fn estimate_one(
         }
         None => None,
     };
-    if !(a.exposure.is_finite() && a.exposure > 0.0) {
-        bail!("--exposure {}: must be finite and > 0", a.exposure);
-    }
     if a.sun_search.is_some() && photo.is_none() && a.scene.is_none() {
         bail!("--sun-search needs the twin: use --photo (photo mode), or name a capture folder's scene file with --scene S.toml");
     }
-    if !(a.albedo_floor.is_finite() && (0.0..1.0).contains(&a.albedo_floor)) {
-        bail!("--albedo-floor {}: must be in [0, 1)", a.albedo_floor);
-    }
-    // The clip level comes with the input (`loaded`).
-    let opts = EstimateOptions {
-        method: if a.plain { Method::Plain } else { Method::Robust },
-        albedo_floor: a.albedo_floor,
-        drop_shadow_edges: a.drop_shadow_edges,
-        threads: a.threads,
-        ..Default::default()
-    };
+    let opts = photo_options(a)?;
     // Photo mode: the whole request (the sun, the sky, the digital view, the check, the fit);
     // a folder: its estimate, after a sun search with its twin when asked.
     let t0 = Instant::now();

@@ -13,6 +13,7 @@ mod imperfect;
 mod insert;
 mod render;
 mod run;
+mod share_response;
 mod stability;
 mod study;
 mod sun;

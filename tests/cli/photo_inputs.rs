@@ -370,6 +370,7 @@ fn a_capture_s_own_bounce_light_is_said() {
 
 /// A response file's JSON: sunsky's basis with these coefficients.
 fn response_json(coefs: &[f64]) -> String {
-    let basis = sunsky_model::response::InverseResponse::basis_names();
+    // The first ten functions: a file written before curves shared by photos (twelve) loads.
+    let basis = &sunsky_model::response::InverseResponse::basis_names()[..coefs.len()];
     serde_json::json!({ "basis": basis, "coefs": coefs }).to_string()
 }

@@ -37,6 +37,16 @@ fn json(o: &std::process::Output) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).unwrap()
 }
 
+/// wall_holes path-traced (160x120, 64 spp): its references' folder, the scene's La and Ld, and
+/// the exposure that brings the photo's lit pixels to a mean of mid-grey (0.18).
+fn wall_holes_path_traced(py: &Path) -> (std::path::PathBuf, [f32; 3], [f32; 3], f64) {
+    let (_, r) = reference(py, "wall_holes", 160, 120, 64, &[]);
+    let scene = shipped("wall_holes");
+    let (_, _, lin) = read_exr_rgb(&r.join("photo.exr")).unwrap();
+    let lit: Vec<f64> = lin.iter().flatten().filter(|&&v| v > 0.0).map(|&v| v as f64).collect();
+    (r, scene.light.la, scene.light.ld, 0.18 / (lit.iter().sum::<f64>() / lit.len() as f64))
+}
+
 /// wall_holes path-traced (160x120, 64 spp), through a filmic curve and an S-curve. Measured
 /// (lavapipe, Mitsuba 3.9.1): La/Ld after one common gain through sRGB 40.4 % / 73.7 %, with
 /// `--response auto` 1.4 % / 1.0 %; the composite against the truth in the photo's own tone
@@ -45,13 +55,8 @@ fn json(o: &std::process::Output) -> serde_json::Value {
 #[test]
 fn a_tone_mapped_path_traced_photo_is_estimated_and_composited_in_its_own_tone() {
     let Some(py) = mitsuba() else { return };
-    let (_, r) = reference(&py, "wall_holes", 160, 120, 64, &[]);
-    let scene = shipped("wall_holes");
-    let (la, ld) = (scene.light.la, scene.light.ld);
+    let (r, la, ld, exposure) = wall_holes_path_traced(&py);
     let dir = tempdir();
-    let (_, _, lin) = read_exr_rgb(&r.join("photo.exr")).unwrap();
-    let lit: Vec<f64> = lin.iter().flatten().filter(|&&v| v > 0.0).map(|&v| v as f64).collect();
-    let exposure = 0.18 / (lit.iter().sum::<f64>() / lit.len() as f64);
     for name in ["filmic", "s-curve"] {
         let photo = dir.path().join(format!("photo-{name}.png"));
         let truth = dir.path().join(format!("truth-{name}.png"));
@@ -191,4 +196,86 @@ fn material_gains_from_the_command_line() {
     args.extend(no_device);
     let (code, _, err) = run(&args);
     assert!(code == 1 && err.contains("--write-twin") && !err.contains("no-such-device"), "{err}");
+}
+
+/// `--share-response`: two photos of wall_holes' path-traced view (160x120, 64 spp) two stops
+/// apart (a bracket, or a phone's auto-exposure on two frames), each fitted alone (`--response
+/// auto`) and then sharing one curve. Measured (lavapipe, Mitsuba 3.9.1): through one filmic
+/// camera the worse of the two 1.00 % alone, 0.31 % shared; a filmic photo with a gamma-2.6
+/// one (two cameras) is refused, its median residual 9.2x its own, where sharing would put the
+/// second 75 % off. docs/response.md has the 24 pairs of four scenes.
+#[test]
+fn two_photos_of_one_camera_share_its_curve() {
+    let Some(py) = mitsuba() else { return };
+    let (r, la, ld, exposure) = wall_holes_path_traced(&py);
+    let dir = tempdir();
+    let estimate = |photos: &[&Path], extra: &[&str]| -> Vec<serde_json::Value> {
+        let mut cmd = sunsky();
+        cmd.args(["estimate", "scenes/wall_holes.toml", "--json", "--calibrate", "none", "--validation"]).args(extra);
+        for p in photos {
+            cmd.arg("--photo").arg(p);
+        }
+        let o = cmd.output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(matches!(o.status.code(), Some(0) | Some(3)) && !err.contains("panicked"), "{err}");
+        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+    };
+    let errs = |v: &[serde_json::Value]| v.iter().map(|m| worst_of(m, la, ld)).collect::<Vec<f64>>();
+    let worst = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    let bright = dir.path().join("bright.png");
+    tone_map(&r.join("photo.exr"), "filmic", exposure, &bright);
+    for (second, one_camera) in [("filmic", true), ("gamma2.6", false)] {
+        let dark = dir.path().join(format!("dark-{second}.png"));
+        tone_map(&r.join("photo.exr"), second, exposure / 4.0, &dark);
+        let alone = estimate(&[&bright, &dark], &["--response", "auto"]);
+        let shared = estimate(&[&bright, &dark], &["--share-response"]);
+        let (e_alone, e_shared) = (errs(&alone), errs(&shared));
+        eprintln!(
+            "filmic + {second}: alone {:.2} % / {:.2} %, shared {:.2} % / {:.2} %; {}",
+            100.0 * e_alone[0],
+            100.0 * e_alone[1],
+            100.0 * e_shared[0],
+            100.0 * e_shared[1],
+            shared[0]["response"]["shared"]
+        );
+        for m in &shared {
+            assert_eq!(m["response"]["shared"]["shared"], one_camera, "{}", m["response"]);
+            assert_eq!(m["response"]["shared"]["photos"], 2);
+        }
+        if one_camera {
+            assert!(shared.iter().all(|m| m["response"]["mode"] == "shared" && m["status"] == "ok"));
+            assert_eq!(shared[0]["response"]["coefs"], shared[1]["response"]["coefs"], "one curve");
+            assert!(worst(&e_shared) < 0.8 * worst(&e_alone), "shared {e_shared:?} against alone {e_alone:?}");
+        } else {
+            // Refused: each photo keeps its own curve, and its light is the one it gets alone.
+            assert!(shared[0]["response"]["shared"]["why_not"].as_str().unwrap().contains("disagree"));
+            assert!(shared.iter().all(|m| m["response"]["mode"] == "auto"));
+            for (a, s) in e_alone.iter().zip(&e_shared) {
+                assert!((a - s).abs() < 0.002, "refused, yet the light moved: {e_alone:?} -> {e_shared:?}");
+            }
+        }
+    }
+    // What --share-response cannot do is refused, naming the flag, before the device starts.
+    let (b, d) = (bright.to_str().unwrap(), dir.path().join("dark-filmic.png"));
+    let no_device = ["--device", "no-such-device"];
+    let mut one = vec!["estimate", "scenes/wall_holes.toml", "--share-response", "--photo", b];
+    one.extend(no_device);
+    let mut fixed = one.clone();
+    fixed.extend(["--photo", d.to_str().unwrap(), "--response", "srgb"]);
+    for args in [one, fixed] {
+        let (code, _, err) = run(&args);
+        assert!(code == 1 && err.contains("--share-response") && !err.contains("no-such-device"), "{args:?}: {err}");
+    }
+    // A linear photo has no codes to share a curve over: the error names it.
+    let exr = r.join("photo.exr");
+    let (code, _, err) = run(&[
+        "estimate",
+        "scenes/wall_holes.toml",
+        "--share-response",
+        "--photo",
+        b,
+        "--photo",
+        exr.to_str().unwrap(),
+    ]);
+    assert!(code == 1 && err.contains("photo.exr") && err.contains("linear"), "{err}");
 }

@@ -16,7 +16,7 @@
 //! Solving: for given `a` each channel's La, Ld are a plain least-squares fit, so they are
 //! eliminated (the Schur complement of their 2x2 block), leaving a quadratic in `a` with
 //! `a >= 0` and `n.a = 1` (`n_k` the mean of `m_k` over the samples). Its minimum lies on some support of `a`; with
-//! `BASIS.len()` = 10 every support (1023) is tried, the equality-constrained minimum solved on
+//! `SINGLE` = 10 functions (12 for a curve shared by several photos) every support (1023; 4095) is tried, the equality-constrained minimum solved on
 //! each, and the best one with every coefficient >= 0 kept: the exact minimum of a convex
 //! problem, no iteration. A small ridge towards the sRGB curve (`RIDGE`, relative to the
 //! data's own scale) keeps a photo with a narrow range of codes from choosing a wild curve.
@@ -52,8 +52,9 @@ impl BasisFn {
 }
 
 /// The basis: sRGB, powers from a square root (a contrast curve's steep dark end) to a steep
-/// shoulder, and three toes (the square root's at the bright end).
-pub const BASIS: [BasisFn; 10] = [
+/// shoulder, three toes (the square root's at the bright end), then two powers between the
+/// others that only curves shared by several photos use (`SINGLE`).
+pub const BASIS: [BasisFn; 12] = [
     BasisFn::Srgb,
     BasisFn::Power(0.5),
     BasisFn::Power(1.0),
@@ -64,8 +65,20 @@ pub const BASIS: [BasisFn; 10] = [
     BasisFn::Toe(0.5),
     BasisFn::Toe(2.0),
     BasisFn::Toe(4.0),
+    // Shared curves only (`SINGLE`): powers between the others.
+    BasisFn::Power(1.5),
+    BasisFn::Power(2.5),
 ];
 const K: usize = BASIS.len();
+
+/// The functions one photo's curve is fitted on: `BASIS`'s first 10. A single photo's light
+/// trades against the curve's freedom: with `Power(1.5)` and `Power(2.5)` too, path-traced
+/// photos through gamma 2.6 came out up to 2.8 points further off (bricks 2.7 -> 5.6 %,
+/// 160x120). Photos at other exposures pin the curve's shape and need them
+/// (`fit_response_shared`): with the 10 alone, pairs a stop or two apart through gamma 2.6
+/// put the darker photo up to 4.4 % off (1.3 % alone) on wall_holes, 0.55 % with all 12
+/// (docs/response.md has the 24 pairs).
+pub const SINGLE: usize = 10;
 
 /// The ridge towards the sRGB curve, relative to the mean diagonal of the data's quadratic.
 pub const RIDGE: f64 = 1e-6;
@@ -101,15 +114,16 @@ impl InverseResponse {
     }
 
     /// A curve given by its coefficients on `basis` (a response file: what the JSON's
-    /// `response` holds). The basis must be this one, the coefficients finite and >= 0 with
-    /// `g(1) = 1` (within 1e-3): anything else is another curve than the file meant.
+    /// `response` holds). The basis must be this one, or its first `SINGLE` functions (a file
+    /// written before shared curves), the coefficients finite and >= 0 with `g(1) = 1` (within
+    /// 1e-3): anything else is another curve than the file meant.
     pub fn from_coefs(basis: &[String], coefs: &[f64]) -> Result<Self, String> {
         let names = Self::basis_names();
-        if basis != names.as_slice() {
+        if !(basis == names.as_slice() || basis == &names[..SINGLE]) {
             return Err(format!("its basis {basis:?} is not sunsky's ({names:?})"));
         }
-        if coefs.len() != K {
-            return Err(format!("it has {} coefficients; the basis has {K}", coefs.len()));
+        if coefs.len() != basis.len() {
+            return Err(format!("it has {} coefficients; the basis has {}", coefs.len(), basis.len()));
         }
         if let Some((k, a)) = coefs.iter().enumerate().find(|(_, a)| !(a.is_finite() && **a >= 0.0)) {
             return Err(format!(
@@ -117,7 +131,7 @@ impl InverseResponse {
                 names[k]
             ));
         }
-        let g = InverseResponse { coefs: std::array::from_fn(|k| coefs[k]) };
+        let g = InverseResponse { coefs: std::array::from_fn(|k| coefs.get(k).copied().unwrap_or(0.0)) };
         let top = g.eval(1.0);
         if (top - 1.0).abs() > 1e-3 {
             return Err(format!("g(1) is {top}: a response's scale is fixed by g(1) = 1"));
@@ -212,7 +226,7 @@ pub struct ResponseFit {
 /// (`fit_response_spread`): per channel, the standard deviation over the draws of La and of
 /// Ld relative to the fit's, after each draw's one common gain (a curve's scale is the
 /// exposure's, which the light does not fix).
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ResponseSpread {
     pub la: [f64; 3],
     pub ld: [f64; 3],
@@ -277,44 +291,74 @@ impl ChannelSums {
     }
 }
 
-type TileSums = [ChannelSums; 3];
+/// Per block of the light (photo p's channel c is block 3 p + c): one photo has 3 blocks,
+/// photos sharing one curve (`fit_response_shared`) 3 a photo.
+type TileSums = Vec<ChannelSums>;
 
 /// A sample with its basis values, ready to be summed with any weight.
 struct Prepared {
     m: [f64; K],
     x: [f64; 2],
-    channel: usize,
-    tile: u32,
+    /// The light's block: 3 photo + channel.
+    block: usize,
+    /// (photo, tile): tiles of different photos are different tiles.
+    tile: (usize, u32),
 }
 
-fn prepare(samples: impl IntoIterator<Item = ResponseSample>) -> Vec<Prepared> {
+fn prepare(samples: impl IntoIterator<Item = ResponseSample>, photo: usize) -> Vec<Prepared> {
     samples
         .into_iter()
         .filter(|s| s.channel <= 2 && s.code.is_finite() && s.sky.is_finite() && s.sun.is_finite())
         .map(|s| Prepared {
             m: BASIS.map(|b| b.eval(s.code as f64)),
             x: [s.sky, s.sun],
-            channel: s.channel,
-            tile: s.tile,
+            block: 3 * photo + s.channel,
+            tile: (photo, s.tile),
         })
         .collect()
 }
 
-/// The samples' weighted sums per tile (in tile order: the draws below are reproducible).
-fn tile_sums(samples: &[Prepared], w: &[f64]) -> Vec<TileSums> {
-    let mut tiles: std::collections::BTreeMap<u32, TileSums> = Default::default();
+/// The samples' weighted sums per tile (in tile order: the draws below are reproducible),
+/// over `blocks` blocks of the light.
+fn tile_sums(samples: &[Prepared], w: &[f64], blocks: usize) -> Vec<TileSums> {
+    let mut tiles: std::collections::BTreeMap<(usize, u32), TileSums> = Default::default();
     for (s, &w) in samples.iter().zip(w) {
-        tiles.entry(s.tile).or_default()[s.channel].push(&s.m, s.x, w);
+        tiles.entry(s.tile).or_insert_with(|| vec![ChannelSums::default(); blocks])[s.block].push(&s.m, s.x, w);
     }
     tiles.into_values().collect()
 }
 
-fn total(tiles: &[TileSums]) -> TileSums {
-    let mut sums: TileSums = Default::default();
+fn total(tiles: &[TileSums], blocks: usize) -> TileSums {
+    let mut sums: TileSums = vec![ChannelSums::default(); blocks];
     for t in tiles {
-        (0..3).for_each(|c| sums[c].add(&t[c]));
+        (0..blocks).for_each(|c| sums[c].add(&t[c]));
     }
     sums
+}
+
+/// The curve and the light of every block (`solve_sums`).
+struct BlockFit {
+    response: InverseResponse,
+    la: Vec<f64>,
+    ld: Vec<f64>,
+    /// Per block.
+    rss: Vec<f64>,
+    samples: Vec<usize>,
+}
+
+impl BlockFit {
+    /// Photo `p`'s share: its light, its samples, its residual.
+    fn photo(&self, p: usize) -> ResponseFit {
+        let mut rss = 0.0;
+        (0..3).for_each(|c| rss += self.rss[3 * p + c]);
+        ResponseFit {
+            response: self.response.clone(),
+            la: std::array::from_fn(|c| self.la[3 * p + c]),
+            ld: std::array::from_fn(|c| self.ld[3 * p + c]),
+            rss: rss.max(0.0),
+            samples: std::array::from_fn(|c| self.samples[3 * p + c]),
+        }
+    }
 }
 
 /// Iterations of the robust fit: Huber's first (the scale re-estimated each), then Tukey's
@@ -325,41 +369,50 @@ const TUKEY_STEPS: usize = 6;
 /// The fit, robust: pixels the model does not explain (a mixed pixel, a highlight, light the
 /// twin misses) are down-weighted, so that the curve is not bent to explain them. The scale is
 /// 1.4826 median |residual|; Huber k = 1.345, Tukey c = 4.685. Returns the fit and the weights.
-fn robust_fit(samples: &[Prepared]) -> Result<(ResponseFit, Vec<f64>), ResponseError> {
+fn robust_fit(samples: &[Prepared], blocks: usize, m: usize) -> Result<(BlockFit, Vec<f64>), ResponseError> {
     let mut w = vec![1.0f64; samples.len()];
-    let mut fit = solve_sums(&total(&tile_sums(samples, &w)))?;
+    let mut fit = solve_sums(&total(&tile_sums(samples, &w, blocks), blocks), m)?;
     // The weights `fit` was solved with (a failed solve's are not kept).
     let mut fit_w = w.clone();
-    let mut scale = 0.0f64;
+    let mut scale = vec![0.0f64; blocks / 3];
     for it in 0..HUBER_STEPS + TUKEY_STEPS {
         let r: Vec<f64> = samples
             .iter()
             .map(|s| {
                 let g: f64 = s.m.iter().zip(&fit.response.coefs).map(|(m, a)| m * a).sum();
-                g - fit.la[s.channel] * s.x[0] - fit.ld[s.channel] * s.x[1]
+                g - fit.la[s.block] * s.x[0] - fit.ld[s.block] * s.x[1]
             })
             .collect();
         let tukey = it >= HUBER_STEPS;
         if !tukey {
-            let mut a: Vec<f64> = r.iter().map(|v| v.abs()).collect();
-            let k = a.len() / 2;
-            scale = 1.4826 * *a.select_nth_unstable_by(k, |x, y| x.total_cmp(y)).1;
+            // Each photo at its own scale: photos of other exposures have other residuals.
+            for (p, sc) in scale.iter_mut().enumerate() {
+                let mut a: Vec<f64> =
+                    samples.iter().zip(&r).filter(|(s, _)| s.block / 3 == p).map(|(_, v)| v.abs()).collect();
+                let k = a.len() / 2;
+                *sc = if a.is_empty() { 0.0 } else { 1.4826 * *a.select_nth_unstable_by(k, |x, y| x.total_cmp(y)).1 };
+            }
         }
         #[allow(clippy::neg_cmp_op_on_partial_ord)]
-        if !(scale > 0.0) {
+        if !scale.iter().all(|&sc| sc > 0.0) {
             break;
         }
-        for (wi, ri) in w.iter_mut().zip(&r) {
-            let u = ri.abs() / scale;
-            *wi = if tukey {
-                (1.0 - (u / 4.685).powi(2)).max(0.0).powi(2)
-            } else if u <= 1.345 {
-                1.0
-            } else {
-                1.345 / u
-            };
+        for ((wi, ri), s) in w.iter_mut().zip(&r).zip(samples) {
+            let sc = scale[s.block / 3];
+            let u = ri.abs() / sc;
+            // Photos weighed by their noise, at the first photo's (1 for the first: one
+            // photo's fit is unchanged).
+            let noise = (scale[0] / sc).powi(2);
+            *wi = noise
+                * if tukey {
+                    (1.0 - (u / 4.685).powi(2)).max(0.0).powi(2)
+                } else if u <= 1.345 {
+                    1.0
+                } else {
+                    1.345 / u
+                };
         }
-        match solve_sums(&total(&tile_sums(samples, &w))) {
+        match solve_sums(&total(&tile_sums(samples, &w, blocks), blocks), m) {
             Ok(f) => {
                 fit = f;
                 fit_w.clone_from(&w);
@@ -372,7 +425,21 @@ fn robust_fit(samples: &[Prepared]) -> Result<(ResponseFit, Vec<f64>), ResponseE
 
 /// Fits the inverse response and the light to `samples` (module docs).
 pub fn fit_response(samples: impl IntoIterator<Item = ResponseSample>) -> Result<ResponseFit, ResponseError> {
-    robust_fit(&prepare(samples)).map(|(f, _)| f)
+    robust_fit(&prepare(samples, 0), 3, SINGLE).map(|(f, _)| f.photo(0))
+}
+
+/// One curve for several photos of one camera (`--photo A --photo B --share-response`), each
+/// photo with its own light: the same least-squares problem with a light block per photo and
+/// channel, all eliminated, and one curve over every photo's codes (its scale: the mean of g
+/// over all the samples is 1). Photos at other hours or exposures put other parts of the
+/// scene at a code, so each pins the curve where the others only extrapolate it; they pin its
+/// shape too, so the curve is fitted on all of `BASIS` (`SINGLE` says why one photo's is not). Each photo's
+/// residuals are scored at its own robust scale and weighed by it. Returns one fit per photo
+/// (the same curve; `rss` its own residual through it).
+pub fn fit_response_shared(photos: &[Vec<ResponseSample>]) -> Result<Vec<ResponseFit>, ResponseError> {
+    let samples: Vec<Prepared> = photos.iter().enumerate().flat_map(|(p, s)| prepare(s.iter().copied(), p)).collect();
+    let (fit, _) = robust_fit(&samples, 3 * photos.len(), K)?;
+    Ok((0..photos.len()).map(|p| fit.photo(p)).collect())
 }
 
 /// `fit_response`, and how far the light moves over `draws` bootstrap draws of the photo's
@@ -384,9 +451,10 @@ pub fn fit_response_spread(
     samples: impl IntoIterator<Item = ResponseSample>,
     draws: usize,
 ) -> Result<(ResponseFit, ResponseSpread), ResponseError> {
-    let samples = prepare(samples);
-    let (fit, w) = robust_fit(&samples)?;
-    let tiles = tile_sums(&samples, &w);
+    let samples = prepare(samples, 0);
+    let (fit, w) = robust_fit(&samples, 3, SINGLE)?;
+    let fit = fit.photo(0);
+    let tiles = tile_sums(&samples, &w, 3);
     let mut rng = 0x5eed_u64;
     let mut next = |n: usize| {
         rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -401,12 +469,12 @@ pub fn fit_response_spread(
     let (mut sq, mut used) = ([0.0f64; 6], [0usize; 6]);
     let mut draws_used = 0usize;
     for _ in 0..draws {
-        let mut d: TileSums = Default::default();
+        let mut d: TileSums = vec![ChannelSums::default(); 3];
         for _ in 0..tiles.len() {
             let t = &tiles[next(tiles.len())];
             (0..3).for_each(|c| d[c].add(&t[c]));
         }
-        let Ok(f) = solve_sums(&d) else { continue };
+        let Ok(f) = solve_sums(&d, SINGLE).map(|f| f.photo(0)) else { continue };
         let drawn: Vec<f64> = f.la.iter().chain(&f.ld).copied().collect();
         let r: Vec<Option<f64>> =
             (0..6).map(|j| Some(drawn[j] / terms[j]).filter(|x| usable[j] && x.is_finite() && *x > 0.0)).collect();
@@ -440,15 +508,17 @@ pub fn fit_response_spread(
 }
 
 /// The fit from the sums (module docs).
-fn solve_sums(sums: &TileSums) -> Result<ResponseFit, ResponseError> {
-    for (channel, c) in sums.iter().enumerate() {
+/// On `BASIS`'s first `m` functions (`SINGLE` for one photo, `K` for shared ones).
+fn solve_sums(sums: &[ChannelSums], m: usize) -> Result<BlockFit, ResponseError> {
+    for (block, c) in sums.iter().enumerate() {
         if c.n < MIN_SAMPLES {
-            return Err(ResponseError::TooFew { channel, got: c.n });
+            return Err(ResponseError::TooFew { channel: block % 3, got: c.n });
         }
     }
-    // Q = sum_c MtM - MtX (XtX)^-1 XtM: the residual's quadratic in a, the light eliminated.
+    // Q = sum_c MtM - MtX (XtX)^-1 XtM: the residual's quadratic in a, the light eliminated
+    // (c over the blocks: each photo's channels).
     let mut q = [[0.0f64; K]; K];
-    let mut inv_xx = [[[0.0f64; 2]; 2]; 3];
+    let mut inv_xx = vec![[[0.0f64; 2]; 2]; sums.len()];
     for (c, s) in sums.iter().enumerate() {
         let det = s.xx[0][0] * s.xx[1][1] - s.xx[0][1] * s.xx[1][0];
         let floor = 1e-12 * (s.xx[0][0] * s.xx[1][1]).max(f64::MIN_POSITIVE);
@@ -480,12 +550,12 @@ fn solve_sums(sums: &TileSums) -> Result<ResponseFit, ResponseError> {
         return Err(ResponseError::Degenerate);
     }
     // The ridge towards sRGB at that scale: + lambda |a - e0 / n_0|^2.
-    let lambda = RIDGE * (0..K).map(|i| q[i][i]).sum::<f64>() / K as f64;
+    let lambda = RIDGE * (0..m).map(|i| q[i][i]).sum::<f64>() / m as f64;
     let mut h = q;
     (0..K).for_each(|i| h[i][i] += lambda);
     let mut f = [0.0f64; K];
     f[0] = lambda / n[0];
-    let a = best_support(&h, &f, &n).ok_or(ResponseError::Degenerate)?;
+    let a = best_support(&h, &f, &n, m).ok_or(ResponseError::Degenerate)?;
     let top: f64 = BASIS.iter().zip(&a).map(|(m, a)| a * m.eval(1.0)).sum();
     if !(top > 0.0 && top.is_finite()) {
         return Err(ResponseError::Degenerate);
@@ -493,18 +563,18 @@ fn solve_sums(sums: &TileSums) -> Result<ResponseFit, ResponseError> {
     let a = a.map(|v| v / top);
     let response = InverseResponse { coefs: a };
     // The light per channel for that curve, and the residual.
-    let (mut la, mut ld, mut rss) = ([0.0; 3], [0.0; 3], 0.0);
+    let (mut la, mut ld, mut rss) = (vec![0.0; sums.len()], vec![0.0; sums.len()], vec![0.0; sums.len()]);
     for (c, s) in sums.iter().enumerate() {
         let xtg: [f64; 2] = std::array::from_fn(|u| (0..K).map(|k| s.mx[k][u] * a[k]).sum());
         la[c] = inv_xx[c][0][0] * xtg[0] + inv_xx[c][0][1] * xtg[1];
         ld[c] = inv_xx[c][1][0] * xtg[0] + inv_xx[c][1][1] * xtg[1];
         let gg: f64 = (0..K).flat_map(|i| (0..K).map(move |j| (i, j))).map(|(i, j)| a[i] * s.mm[i][j] * a[j]).sum();
-        rss += gg - (la[c] * xtg[0] + ld[c] * xtg[1]);
+        rss[c] = gg - (la[c] * xtg[0] + ld[c] * xtg[1]);
     }
     if la.iter().chain(&ld).any(|v| !v.is_finite()) {
         return Err(ResponseError::Degenerate);
     }
-    Ok(ResponseFit { response, la, ld, rss: rss.max(0.0), samples: sums.clone().map(|s| s.n) })
+    Ok(BlockFit { response, la, ld, rss, samples: sums.iter().map(|s| s.n).collect() })
 }
 
 /// Where the curve is only extrapolated for a channel's sun: the fraction of that channel's
@@ -535,6 +605,21 @@ pub fn extrapolated_sun(samples: &[ResponseSample], fit: &ResponseFit) -> [Optio
         let above = mine.iter().filter(|&&x| x > p95).count() as f64 / mine.len() as f64;
         (above > EXTRAPOLATED).then(|| (mine[mine.len() / 2] as f64, p95 as f64))
     })
+}
+
+/// The median |g(I) - (La sky + Ld sun)| of `samples` through `fit`'s curve and light: a
+/// robust size of its residual, in the curve's units (g(1) = 1), comparable between curves.
+pub fn median_residual(fit: &ResponseFit, samples: &[ResponseSample]) -> f64 {
+    let mut r: Vec<f64> = samples
+        .iter()
+        .filter(|s| s.channel <= 2 && s.code.is_finite() && s.sky.is_finite() && s.sun.is_finite())
+        .map(|s| (fit.response.eval(s.code as f64) - fit.la[s.channel] * s.sky - fit.ld[s.channel] * s.sun).abs())
+        .collect();
+    if r.is_empty() {
+        return f64::NAN;
+    }
+    let k = r.len() / 2;
+    *r.select_nth_unstable_by(k, |a, b| a.total_cmp(b)).1
 }
 
 /// The light per channel through a given curve (`--response srgb`, a file's curve, or the
@@ -576,10 +661,11 @@ pub fn fit_light(
     Ok((la, ld))
 }
 
-/// `argmin a.H.a - 2 f.a` over `a >= 0`, `n.a = 1`: every support tried (module docs).
-fn best_support(h: &[[f64; K]; K], f: &[f64; K], n: &[f64; K]) -> Option<[f64; K]> {
+/// `argmin a.H.a - 2 f.a` over `a >= 0`, `n.a = 1`, `a_k = 0` from `m` on: every support tried
+/// (module docs).
+fn best_support(h: &[[f64; K]; K], f: &[f64; K], n: &[f64; K], m: usize) -> Option<[f64; K]> {
     let mut best: Option<([f64; K], f64)> = None;
-    for mask in 1u32..(1 << K) {
+    for mask in 1u32..(1 << m) {
         let idx: Vec<usize> = (0..K).filter(|&k| mask & (1 << k) != 0).collect();
         let m = idx.len();
         // KKT: [2 H_SS  n_S; n_S^T  0] [a_S; mu] = [2 f_S; 1].

@@ -161,3 +161,84 @@ fn a_sun_above_every_other_code_is_called_extrapolated() {
     let (median, p95) = far[1].expect("channel 1's sun is beyond the rest");
     assert!((median - 0.75).abs() < 0.01 && p95 < 0.56, "{median} {p95}");
 }
+
+/// A scene under light (`la`, `ld`) through `curve_name`, auto-exposed as a phone does (the
+/// brightest radiance at 0.9 before the curve): random albedos and visibilities, and a fifth
+/// of the pixels a green lawn, open to the sky and mostly sunlit, whose sunlit green under a
+/// strong sun lies above every other code (the path-traced fence's, docs/response.md). Each
+/// pixel `misfit` off the model (uniform, relative).
+fn lawn_photo(curve_name: &str, la: [f64; 3], ld: [f64; 3], seed: u64, misfit: f64) -> Vec<ResponseSample> {
+    let mut r = Lcg(seed);
+    let px: Vec<([f64; 3], f64, f64)> = (0..4000)
+        .map(|i| {
+            if i % 5 == 0 {
+                let sun = if r.next() < 0.85 { 0.85 + 0.15 * r.next() } else { 0.0 };
+                ([0.08, 0.50 + 0.1 * r.next(), 0.06], 0.85 + 0.15 * r.next(), sun)
+            } else {
+                let rho = std::array::from_fn(|_| 0.08 + 0.32 * r.next());
+                let sun = if r.next() < 0.4 { 0.1 + 0.6 * r.next() } else { 0.0 };
+                (rho, 0.2 + 0.6 * r.next(), sun)
+            }
+        })
+        .collect();
+    let lin =
+        |(rho, c, sun): &([f64; 3], f64, f64), k: usize| rho[k] / std::f64::consts::PI * (la[k] * c + ld[k] * sun);
+    let peak = px.iter().flat_map(|p| (0..3).map(move |k| lin(p, k))).fold(0.0f64, f64::max);
+    let mut out = vec![];
+    for (i, p) in px.iter().enumerate() {
+        for k in 0..3 {
+            let off = 1.0 + misfit * (2.0 * r.next() - 1.0);
+            let code = (curve(curve_name, lin(p, k) * off * 0.9 / peak) * 255.0).round() / 255.0;
+            if code > MIN_CODE as f64 && code < 1.0 {
+                let col = p.0[k] / std::f64::consts::PI;
+                let tile = (i / 16) as u32;
+                out.push(ResponseSample { channel: k, code: code as f32, sky: col * p.1, sun: col * p.2, tile });
+            }
+        }
+    }
+    out
+}
+
+/// The worst error of the six against (`la`, `ld`) after one common gain.
+fn worst_against(fit: &ResponseFit, la: [f64; 3], ld: [f64; 3]) -> f64 {
+    let ratios: Vec<f64> = fit.la.iter().zip(la).chain(fit.ld.iter().zip(ld)).map(|(e, t)| e / t).collect();
+    let gain = (ratios.iter().map(|r| r.ln()).sum::<f64>() / 6.0).exp();
+    ratios.iter().map(|r| (r / gain - 1.0).abs()).fold(0.0, f64::max)
+}
+
+#[test]
+fn two_photos_sharing_the_curve_beat_either_alone() {
+    // Noon: a strong sun, the sunlit lawn's green the brightest code by far. Evening: a weaker,
+    // redder sun under a bluer sky, so that the rest of the scene reaches the codes where
+    // noon's lawn sits. Both auto-exposed, each pixel 3 % off the model.
+    let (noon_la, noon_ld) = ([0.30, 0.35, 0.42], [1.10, 1.00, 0.90]);
+    let (eve_la, eve_ld) = ([0.25, 0.28, 0.36], [0.50, 0.38, 0.25]);
+    for name in ["filmic", "gamma2.6", "s-curve"] {
+        let noon = lawn_photo(name, noon_la, noon_ld, 3, 0.03);
+        let eve = lawn_photo(name, eve_la, eve_ld, 4, 0.03);
+        let alone = [
+            worst_against(&fit_response(noon.iter().copied()).unwrap(), noon_la, noon_ld),
+            worst_against(&fit_response(eve.iter().copied()).unwrap(), eve_la, eve_ld),
+        ];
+        let shared = fit_response_shared(&[noon.clone(), eve.clone()]).expect("the shared fit runs");
+        assert_eq!(shared[0].response, shared[1].response, "{name}: one curve");
+        assert!(
+            shared[0].response.coefs.iter().all(|&a| a >= 0.0) && (shared[0].response.eval(1.0) - 1.0).abs() < 1e-9
+        );
+        let both = [worst_against(&shared[0], noon_la, noon_ld), worst_against(&shared[1], eve_la, eve_ld)];
+        eprintln!(
+            "{name}: alone {:.2} % / {:.2} %, shared {:.2} % / {:.2} %",
+            100.0 * alone[0],
+            100.0 * alone[1],
+            100.0 * both[0],
+            100.0 * both[1]
+        );
+        let worst = |v: [f64; 2]| v[0].max(v[1]);
+        assert!(worst(both) < worst(alone), "{name}: shared {both:?} against alone {alone:?}");
+        assert!(worst(both) < 0.01, "{name}: shared {both:?}");
+    }
+    // Too few samples in one photo is an error, not a curve fitted to the other alone.
+    let noon = lawn_photo("filmic", noon_la, noon_ld, 3, 0.03);
+    let few: Vec<ResponseSample> = noon.iter().copied().take(30).collect();
+    assert!(matches!(fit_response_shared(&[noon, few]), Err(ResponseError::TooFew { .. })));
+}

@@ -50,6 +50,6 @@ pub use options::{
 pub use pose::{camera_error, perturbed, PoseCheck, PoseSearchResult, MAX_ANGLE_SIGMA_DEG, POSE_MARGIN};
 pub use probe::engine_probe;
 pub use request::{PhotoEstimate, PhotoObject, PhotoRequest};
-pub use response::{ResponseArg, ResponseReport};
+pub use response::{shared_curves, ResponseArg, ResponseReport, SharedReport, SharedResponse, SHARE_TOLERANCE};
 pub use result::{light_of, PhotoInfo, PhotoInsertResult, PhotoMetrics, TruthScore, OUTPUT_FILES};
 pub use twin::{PhotoTwin, TwinBounce};

@@ -8,6 +8,11 @@
 //! agree. The light comes out in the curve's units (`g(1) = 1`: up to the camera's exposure,
 //! as any photo's).
 //!
+//! Several photos of one camera share one curve (`estimate --photo A --photo B
+//! --share-response`): each photo's samples as `auto` fitted them (`ResponseReport::fitted`),
+//! one curve fitted to all of them with a light per photo (`shared_curves`), then each photo
+//! read through it as through a file's curve (`ResponseArg::Shared`).
+//!
 //! Whatever the curve, the photo keeps it (`Photo::curve`): a composite goes back through its
 //! forward curve into the photo's own tone (`tone`); `composite.exr` stays linear.
 
@@ -17,7 +22,10 @@ use sunsky_io::photo::Photo;
 use sunsky_io::settings::SettingError;
 use sunsky_model::estimator::{response_samples, Estimate, EstimateInput, EstimateOptions};
 use sunsky_model::model::TermImage;
-use sunsky_model::response::{fit_response, fit_response_spread, ForwardCurve, InverseResponse, ResponseSpread};
+use sunsky_model::response::{
+    fit_response, fit_response_shared, fit_response_spread, median_residual, ForwardCurve, InverseResponse,
+    ResponseSample, ResponseSpread,
+};
 
 /// What `--response` asks for.
 #[derive(Clone, Debug, PartialEq, Default)]
@@ -31,6 +39,11 @@ pub enum ResponseArg {
     Auto,
     /// A curve from a file (8-bit photos only).
     Given { curve: InverseResponse, file: String },
+    /// `--share-response`: one curve fitted to several photos of the camera (`shared_curves`),
+    /// or where the photos disagree on it, this photo's own; with what its own fit gave of
+    /// the spread (the shared curve is no looser: it joins the light's standard errors as the
+    /// photo's own would) and, where shared, where its sun's codes rest on extrapolation.
+    Shared(Box<SharedResponse>),
 }
 
 impl std::str::FromStr for ResponseArg {
@@ -57,6 +70,7 @@ impl ResponseArg {
         match self {
             ResponseArg::Linear => Some(InverseResponse::linear()),
             ResponseArg::Given { curve, .. } => Some(curve.clone()),
+            ResponseArg::Shared(s) => Some(s.curve.clone()),
             ResponseArg::Srgb | ResponseArg::Auto => None,
         }
     }
@@ -67,6 +81,9 @@ impl ResponseArg {
             ResponseArg::Linear => "linear",
             ResponseArg::Auto => "auto",
             ResponseArg::Given { .. } => "file",
+            ResponseArg::Shared(s) if s.report.shared => "shared",
+            // Refused: the photo's own curve, as `auto` fitted it.
+            ResponseArg::Shared(_) => "auto",
         }
     }
 }
@@ -103,6 +120,13 @@ pub struct ResponseReport {
     /// (`sunsky_model::response::extrapolated_sun`): the median sunlit code and the others'
     /// 95th percentile. The estimate is then `uncertain`, naming the channel.
     pub extrapolated: [Option<(f64, f64)>; 3],
+    /// `--share-response`: whether the curve is shared, and why not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shared: Option<SharedReport>,
+    /// Fitted: the samples of the last round (the photo's usable pixel-channels with the
+    /// model's columns), for a curve shared with other photos.
+    #[serde(skip)]
+    pub fitted: Vec<ResponseSample>,
 }
 
 /// Bootstrap draws of the photo's tiles for the response's spread (`fit_response_spread`).
@@ -157,17 +181,28 @@ impl ResponseReport {
             samples: [0; 3],
             srgb_la: [None; 3],
             srgb_ld: [None; 3],
-            spread: None,
+            spread: match arg {
+                ResponseArg::Shared(s) => s.spread.clone(),
+                _ => None,
+            },
             bounces: Vec::new(),
             bounces_agreed: true,
-            extrapolated: [None; 3],
+            extrapolated: match arg {
+                ResponseArg::Shared(s) => s.extrapolated,
+                _ => [None; 3],
+            },
+            shared: match arg {
+                ResponseArg::Shared(s) => Some(s.report.clone()),
+                _ => None,
+            },
+            fitted: Vec::new(),
         }
     }
 }
 
 /// Whether `arg` can be applied to `photo` (`PhotoRequest::config_for`, before any device).
 pub(super) fn check(arg: &ResponseArg, photo: &Photo) -> Result<(), SettingError> {
-    if matches!(arg, ResponseArg::Auto | ResponseArg::Given { .. }) && photo.codes.is_none() {
+    if matches!(arg, ResponseArg::Auto | ResponseArg::Given { .. } | ResponseArg::Shared(_)) && photo.codes.is_none() {
         let why = format!(
             "{}: a response maps an 8-bit photo's codes (PNG, JPEG) to radiance; this photo is linear ({})",
             arg.mode(),
@@ -213,9 +248,84 @@ pub fn calibrated_photo(
         srgb_ld: srgb.ld(),
         bounces: vec![bounces],
         extrapolated,
+        fitted: samples,
         ..ResponseReport::new(&ResponseArg::Auto, &fit.response)
     };
     Ok((read, report))
+}
+
+/// `--share-response` shares the curve only where it fits every photo: each photo's median
+/// residual through the shared curve (and its light there) at most this many times its median
+/// residual through its own. Where the photos disagree (another camera, another tone curve)
+/// each keeps its own. On four path-traced scenes (160x120) through a filmic curve, an S-curve
+/// and gamma 2.6, pairs a stop and two stops apart, one camera gave 0.98-1.44x (24 pairs); a
+/// filmic photo with a gamma-2.6 one gave 4.6-9.3x for the worse photo (8 pairs), and sharing
+/// would have put it 27-75 % off.
+pub const SHARE_TOLERANCE: f64 = 2.0;
+
+/// What `--share-response` did for one photo (the JSON's `response.shared`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SharedReport {
+    /// The photos the curve was fitted to.
+    pub photos: usize,
+    pub shared: bool,
+    /// Per photo, its median residual through the shared curve over that through its own.
+    pub residual_over_own: Vec<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub why_not: Option<String>,
+}
+
+/// One photo's share of `--share-response` (`ResponseArg::Shared`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SharedResponse {
+    pub curve: InverseResponse,
+    pub spread: Option<ResponseSpread>,
+    pub extrapolated: [Option<(f64, f64)>; 3],
+    pub report: SharedReport,
+}
+
+/// One curve for several photos of one camera, from each photo's `--response auto` report
+/// (`fitted`: its samples): `sunsky_model::response::fit_response_shared`, each photo with its
+/// own light, kept where it fits every photo (`SHARE_TOLERANCE`). Returns, per photo, the
+/// `ResponseArg` that reads it.
+pub fn shared_curves(reports: &[&ResponseReport]) -> Result<Vec<ResponseArg>> {
+    let samples: Vec<Vec<ResponseSample>> = reports.iter().map(|r| r.fitted.clone()).collect();
+    if samples.iter().any(Vec::is_empty) {
+        return Err(anyhow!("--share-response: a photo's curve was not fitted (no samples to share)"));
+    }
+    let fits = fit_response_shared(&samples).map_err(|e| anyhow!("--share-response: {e}"))?;
+    let mut ratios = Vec::with_capacity(fits.len());
+    for (s, f) in samples.iter().zip(&fits) {
+        let own = fit_response(s.iter().copied()).map_err(|e| anyhow!("--share-response: {e}"))?;
+        let (shared, own) = (median_residual(f, s), median_residual(&own, s));
+        ratios.push(shared / own.max(f64::MIN_POSITIVE));
+    }
+    let worst = ratios.iter().copied().fold(0.0, f64::max);
+    let shared = worst <= SHARE_TOLERANCE;
+    let why_not = (!shared).then(|| {
+        format!(
+            "a photo's median residual through the shared curve is {worst:.2}x its own (at most {SHARE_TOLERANCE}x): the photos disagree on the curve (another camera or tone curve), so each keeps its own"
+        )
+    });
+    let report = SharedReport { photos: reports.len(), shared, residual_over_own: ratios, why_not };
+    let mut out = Vec::with_capacity(reports.len());
+    for (p, r) in reports.iter().enumerate() {
+        let (curve, extrapolated) = if shared {
+            // Where this photo's sun rests on extrapolation, the other photos' codes count as
+            // the rest (their sun zeroed: none of them is this photo's sun).
+            let mut union = samples[p].clone();
+            for s in samples.iter().enumerate().filter(|(q, _)| *q != p).map(|(_, s)| s) {
+                union.extend(s.iter().map(|x| ResponseSample { sun: 0.0, ..*x }));
+            }
+            (fits[p].response.clone(), sunsky_model::response::extrapolated_sun(&union, &fits[p]))
+        } else {
+            let own = InverseResponse::from_coefs(&r.basis, &r.coefs).map_err(|e| anyhow!("--share-response: {e}"))?;
+            (own, r.extrapolated)
+        };
+        let spread = r.spread.clone();
+        out.push(ResponseArg::Shared(Box::new(SharedResponse { curve, spread, extrapolated, report: report.clone() })));
+    }
+    Ok(out)
 }
 
 /// Rounds of `calibrate` at most: one per bounce order `--bounces auto` compares.
