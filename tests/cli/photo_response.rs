@@ -279,3 +279,29 @@ fn two_photos_of_one_camera_share_its_curve() {
     ]);
     assert!(code == 1 && err.contains("photo.exr") && err.contains("linear"), "{err}");
 }
+
+/// `--sun-search` with `--response auto`: the sun is searched on the photo read through sRGB,
+/// before its curve is known, and searched again through the fitted curve. On statue's
+/// path-traced photo through an S-curve (160x120, 64 spp) the first search moved the sun 7.4
+/// degrees off the truth (+-0.7) and the light came out 11.8 % off with `ok`; the second search
+/// lies 7.2 degrees from the first, and the estimate says `uncertain` (measured, lavapipe).
+#[test]
+fn a_sun_searched_through_the_wrong_curve_is_doubted() {
+    let Some(py) = mitsuba() else { return };
+    let (_, r) = reference(&py, "statue", 160, 120, 64, &[]);
+    let (_, _, lin) = read_exr_rgb(&r.join("photo.exr")).unwrap();
+    let lit: Vec<f64> = lin.iter().flatten().filter(|&&v| v > 0.0).map(|&v| v as f64).collect();
+    let exposure = 0.18 / (lit.iter().sum::<f64>() / lit.len() as f64);
+    let dir = tempdir();
+    let photo = dir.path().join("statue-s-curve.png");
+    tone_map(&r.join("photo.exr"), "s-curve", exposure, &photo);
+    let o = sunsky()
+        .args(["estimate", "scenes/statue.toml", "--json", "--calibrate", "none", "--response", "auto"])
+        .args(["--sun-search", "refine", "--photo"])
+        .arg(&photo)
+        .output()
+        .unwrap();
+    let m = json(&o);
+    let why = m["reason"].as_str().unwrap_or_default();
+    assert!(m["status"] != "ok" && why.contains("searched again through the fitted response"), "{m}");
+}

@@ -36,6 +36,7 @@ mod response;
 mod result;
 pub mod sky_choice;
 mod sky_views;
+mod sun_choice;
 mod twin;
 
 pub use crate::bake::{BakeCache, BakeEvent};

@@ -408,6 +408,7 @@ impl PhotoRequest {
                 &opts,
                 clock,
             )?;
+            let mut sun_recheck = None;
             if use_response {
                 // The curve fitted with the fit's bounces, then the light on the photo read
                 // through it, until the two agree on the bounces (`photo::response::calibrate`).
@@ -425,6 +426,18 @@ impl PhotoRequest {
                 capture.radiance = read.estimate_radiance();
                 fit = refit;
                 response = Some(report);
+                if let Some(first) = &sun_search {
+                    // The sun was searched on the photo read through sRGB, before its curve was
+                    // known: searched again through the curve, it must land where it did. On
+                    // statue's path-traced photo through an S-curve the first search moved
+                    // the sun 7.4 degrees from the truth (+-0.7) and the light was 11.8 % off
+                    // with `ok`; through the fitted curve it stayed at the truth.
+                    let mut again = scene.clone();
+                    let second = timed(clock, "sun_search", || {
+                        self.find_sun(core, &mut again, &config, footprint, &read, progress)
+                    })?;
+                    sun_recheck = second.and_then(|second| super::sun_choice::disagreement(first, &second));
+                }
             }
             let mut materials = None;
             if use_materials {
@@ -452,6 +465,7 @@ impl PhotoRequest {
             if let Some(found) = &sun_search {
                 found.flag(&mut fit.estimate);
             }
+            super::response::flag(&mut fit.estimate, sun_recheck);
             if let Some(p) = &pose {
                 p.flag(&mut fit.estimate);
             }
