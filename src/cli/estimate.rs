@@ -133,9 +133,9 @@ struct PhotoSession {
     scene: Option<sunsky_io::scene::Scene>,
     core: Option<std::sync::Arc<VulkanCore>>,
     cache: Option<sunsky_render::photo::BakeCache>,
-    /// `--share-response`: the next photo's response (the shared curve), or in the first pass
-    /// `auto` with nothing written (`first_pass`; `share_response::shared`).
-    response: Option<sunsky_render::photo::ResponseArg>,
+    /// `--share-response`: what the next photo's estimate is (`share_response::shared`); in
+    /// the first pass `auto`, with nothing written (`first_pass`).
+    second: Option<super::share_response::Second>,
     first_pass: bool,
 }
 
@@ -182,9 +182,14 @@ fn photo_estimate(
     say_orientation(photo_path, &photo);
     let mut request = photo_request(a, opts);
     request.cache = session.cache.clone();
-    if let Some(r) = session.response.take() {
-        request.response = r;
-    }
+    let ready = match session.second.take() {
+        Some(super::share_response::Second::Through(r)) => {
+            request.response = r;
+            None
+        }
+        Some(super::share_response::Second::Own(found)) => Some(*found),
+        None => None,
+    };
     let first_pass = session.first_pass;
     if a.response_plot.is_some() && !(a.calibration.may_fit_response() || a.share_response) {
         bail!(
@@ -224,7 +229,10 @@ fn photo_estimate(
     };
     let what = if first_pass { "the camera's response of" } else { "estimate --photo" };
     let bar = photo_progress(a.json || a.quiet, &format!("{what} {}", photo_path.display()));
-    let found = request.estimate(&core, scene, &photo, &mut photo_step(&bar));
+    let found = match ready {
+        Some(found) => Ok(found),
+        None => request.estimate(&core, scene, &photo, &mut photo_step(&bar)),
+    };
     bar.finish_and_clear();
     let found = found?;
     if first_pass {
@@ -358,7 +366,7 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
         let found = super::share_response::shared(&photos, &mut |p| {
             // The first pass: `auto` on each photo, nothing written.
             session.first_pass = true;
-            session.response = Some(sunsky_render::photo::ResponseArg::Auto);
+            session.second = Some(super::share_response::Second::Through(sunsky_render::photo::ResponseArg::Auto));
             let found = photo_estimate(&a, p, &opts, true, &mut session).map(|(_, found)| found);
             session.first_pass = false;
             found
@@ -372,7 +380,7 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
     let mut worst = super::Outcome::Done;
     let mut failed = vec![];
     for p in &photos {
-        session.response = shared.next();
+        session.second = shared.next();
         match estimate_one(&a, Some(p), true, &mut session) {
             Ok(o) => worst = worst.max(o),
             Err(e) => {

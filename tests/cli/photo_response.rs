@@ -247,11 +247,11 @@ fn two_photos_of_one_camera_share_its_curve() {
             assert_eq!(shared[0]["response"]["coefs"], shared[1]["response"]["coefs"], "one curve");
             assert!(worst(&e_shared) < 0.8 * worst(&e_alone), "shared {e_shared:?} against alone {e_alone:?}");
         } else {
-            // Refused: each photo keeps its own curve, and its light is the one it gets alone.
+            // Refused: each photo's estimate is its own, the one it gets alone, to the bit.
             assert!(shared[0]["response"]["shared"]["why_not"].as_str().unwrap().contains("disagree"));
             assert!(shared.iter().all(|m| m["response"]["mode"] == "auto"));
-            for (a, s) in e_alone.iter().zip(&e_shared) {
-                assert!((a - s).abs() < 0.002, "refused, yet the light moved: {e_alone:?} -> {e_shared:?}");
+            for (a, s) in alone.iter().zip(&shared) {
+                assert_eq!((&a["La"], &a["Ld"], &a["status"]), (&s["La"], &s["Ld"], &s["status"]), "refused");
             }
         }
     }

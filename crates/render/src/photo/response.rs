@@ -40,9 +40,9 @@ pub enum ResponseArg {
     /// A curve from a file (8-bit photos only).
     Given { curve: InverseResponse, file: String },
     /// `--share-response`: one curve fitted to several photos of the camera (`shared_curves`),
-    /// or where the photos disagree on it, this photo's own; with what its own fit gave of
-    /// the spread (the shared curve is no looser: it joins the light's standard errors as the
-    /// photo's own would) and, where shared, where its sun's codes rest on extrapolation.
+    /// with what the photo's own fit gave of the spread (the shared curve is no looser: it
+    /// joins the light's standard errors as the photo's own would) and where its sun's codes
+    /// rest on extrapolation over every photo's codes.
     Shared(Box<SharedResponse>),
 }
 
@@ -81,9 +81,7 @@ impl ResponseArg {
             ResponseArg::Linear => "linear",
             ResponseArg::Auto => "auto",
             ResponseArg::Given { .. } => "file",
-            ResponseArg::Shared(s) if s.report.shared => "shared",
-            // Refused: the photo's own curve, as `auto` fitted it.
-            ResponseArg::Shared(_) => "auto",
+            ResponseArg::Shared(_) => "shared",
         }
     }
 }
@@ -286,9 +284,10 @@ pub struct SharedResponse {
 
 /// One curve for several photos of one camera, from each photo's `--response auto` report
 /// (`fitted`: its samples): `sunsky_model::response::fit_response_shared`, each photo with its
-/// own light, kept where it fits every photo (`SHARE_TOLERANCE`). Returns, per photo, the
-/// `ResponseArg` that reads it.
-pub fn shared_curves(reports: &[&ResponseReport]) -> Result<Vec<ResponseArg>> {
+/// own light, kept where it fits every photo (`SHARE_TOLERANCE`). Returns what was decided and,
+/// where shared, per photo the `ResponseArg` that reads it (refused: each photo's own fit
+/// stands as it is).
+pub fn shared_curves(reports: &[&ResponseReport]) -> Result<(SharedReport, Option<Vec<ResponseArg>>)> {
     let samples: Vec<Vec<ResponseSample>> = reports.iter().map(|r| r.fitted.clone()).collect();
     if samples.iter().any(Vec::is_empty) {
         return Err(anyhow!("--share-response: a photo's curve was not fitted (no samples to share)"));
@@ -308,24 +307,28 @@ pub fn shared_curves(reports: &[&ResponseReport]) -> Result<Vec<ResponseArg>> {
         )
     });
     let report = SharedReport { photos: reports.len(), shared, residual_over_own: ratios, why_not };
-    let mut out = Vec::with_capacity(reports.len());
-    for (p, r) in reports.iter().enumerate() {
-        let (curve, extrapolated) = if shared {
+    if !shared {
+        return Ok((report, None));
+    }
+    let args = reports
+        .iter()
+        .enumerate()
+        .map(|(p, r)| {
             // Where this photo's sun rests on extrapolation, the other photos' codes count as
             // the rest (their sun zeroed: none of them is this photo's sun).
             let mut union = samples[p].clone();
             for s in samples.iter().enumerate().filter(|(q, _)| *q != p).map(|(_, s)| s) {
                 union.extend(s.iter().map(|x| ResponseSample { sun: 0.0, ..*x }));
             }
-            (fits[p].response.clone(), sunsky_model::response::extrapolated_sun(&union, &fits[p]))
-        } else {
-            let own = InverseResponse::from_coefs(&r.basis, &r.coefs).map_err(|e| anyhow!("--share-response: {e}"))?;
-            (own, r.extrapolated)
-        };
-        let spread = r.spread.clone();
-        out.push(ResponseArg::Shared(Box::new(SharedResponse { curve, spread, extrapolated, report: report.clone() })));
-    }
-    Ok(out)
+            ResponseArg::Shared(Box::new(SharedResponse {
+                curve: fits[p].response.clone(),
+                spread: r.spread.clone(),
+                extrapolated: sunsky_model::response::extrapolated_sun(&union, &fits[p]),
+                report: report.clone(),
+            }))
+        })
+        .collect();
+    Ok((report, Some(args)))
 }
 
 /// Rounds of `calibrate` at most: one per bounce order `--bounces auto` compares.
