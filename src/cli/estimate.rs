@@ -44,6 +44,13 @@ pub struct EstimateArgs {
     /// each); not with --response srgb|linear|FILE.
     #[arg(long, requires = "photo")]
     pub share_response: bool,
+    /// Photo mode, two photos or more of one twin (other hours, other exposures): fit one
+    /// colour gain per material and channel to all of them, each photo with its own light,
+    /// and estimate each photo's light on the twin's colours times those gains (the JSON's
+    /// `materials.shared`, with each photo's own gains beside). Costs a pass over the photos
+    /// with --material-gains first (two with --share-response).
+    #[arg(long, requires = "photo")]
+    pub share_materials: bool,
     /// Photo mode, with --material-gains (or where --calibrate auto chooses the materials):
     /// write the calibrated twin (sunsky-twin/1, as `sunsky twin` writes it: the scene with its
     /// material colours times the gains) into DIR.
@@ -121,6 +128,7 @@ fn photo_request(
         cache: None,
         response: a.calibration.response(),
         material_gains: a.calibration.material_gains,
+        shared_gains: None,
         pose_search: a.calibration.pose_search,
         calibrate: a.calibration.auto(),
     }
@@ -133,9 +141,9 @@ struct PhotoSession {
     scene: Option<sunsky_io::scene::Scene>,
     core: Option<std::sync::Arc<VulkanCore>>,
     cache: Option<sunsky_render::photo::BakeCache>,
-    /// `--share-response`: what the next photo's estimate is (`share_response::shared`); in
-    /// the first pass `auto`, with nothing written (`first_pass`).
-    second: Option<super::share_response::Second>,
+    /// `--share-response`, `--share-materials`: how the next photo is estimated
+    /// (`share::shared`); in the passes before the last with nothing written (`first_pass`).
+    second: Option<super::share::Second>,
     first_pass: bool,
 }
 
@@ -182,12 +190,18 @@ fn photo_estimate(
     say_orientation(photo_path, &photo);
     let mut request = photo_request(a, opts);
     request.cache = session.cache.clone();
+    let mut refused = None;
     let ready = match session.second.take() {
-        Some(super::share_response::Second::Through(r)) => {
-            request.response = r;
+        Some(super::share::Second::Through(pass)) => {
+            if let Some(r) = pass.response {
+                request.response = r;
+            }
+            request.material_gains |= pass.materials;
+            request.shared_gains = pass.gains;
+            refused = pass.refused;
             None
         }
-        Some(super::share_response::Second::Own(found)) => Some(*found),
+        Some(super::share::Second::Own(found)) => Some(*found),
         None => None,
     };
     let first_pass = session.first_pass;
@@ -205,12 +219,13 @@ fn photo_estimate(
     }
     // The first pass of --share-response writes nothing: the estimate for its curve's samples.
     let write_twin = a.write_twin.as_ref().filter(|_| !first_pass);
-    if write_twin.is_some() && !a.calibration.material_gains && a.calibration.auto().is_none() {
+    if write_twin.is_some() && !(a.calibration.material_gains || a.share_materials) && a.calibration.auto().is_none() {
         bail!("--write-twin: no materials' gains to write (give --material-gains, or --calibrate auto)");
     }
     if let Some(dir) = write_twin {
         // Before the device: the twin's folder is writable and none of its files is an input.
-        let names = sunsky_io::twin_export::output_names(scene);
+        let mut names = sunsky_io::twin_export::output_names(scene);
+        names.push(sunsky_io::scene::calibrated::SCENE_FILE.into());
         let inputs: Vec<(&str, &Path)> = vec![("the scene", a.dir.as_path()), ("--photo", photo_path)];
         sunsky_io::output::check_outputs(
             "--write-twin",
@@ -227,14 +242,17 @@ fn photo_estimate(
         Some(c) => c.clone(),
         None => session.core.insert(start_device(&a.device)?).clone(),
     };
-    let what = if first_pass { "the camera's response of" } else { "estimate --photo" };
+    let what = if first_pass { "a first pass over" } else { "estimate --photo" };
     let bar = photo_progress(a.json || a.quiet, &format!("{what} {}", photo_path.display()));
     let found = match ready {
         Some(found) => Ok(found),
         None => request.estimate(&core, scene, &photo, &mut photo_step(&bar)),
     };
     bar.finish_and_clear();
-    let found = found?;
+    let mut found = found?;
+    if let (Some(why), Some(r)) = (refused, found.response.as_mut()) {
+        r.shared = Some(why);
+    }
     if first_pass {
         return Ok((core, found));
     }
@@ -246,6 +264,10 @@ fn photo_estimate(
         };
         sunsky_io::twin_export::write_twin(&twin, None, None, &dir)
             .with_context(|| format!("--write-twin {}", dir.display()))?;
+        // The same twin as a scene file that every command, the study and the C ABI load.
+        let gain = |i: usize| sunsky_render::photo::material_gain(&m.fit, i);
+        sunsky_io::scene::calibrated::write_calibrated_scene(scene, &gain, &dir)
+            .map_err(|e| anyhow::anyhow!("--write-twin {}: {e}", dir.display()))?;
         if !(a.json || a.quiet) {
             eprintln!("the calibrated twin: {}", dir.display());
         }
@@ -355,18 +377,19 @@ pub(super) fn estimate(a: EstimateArgs) -> Result<super::Outcome> {
         },
         ..Default::default()
     };
-    if a.share_response {
-        super::share_response::check(a.calibration.response.as_ref(), photos.len())?;
+    let share = super::share::Share { response: a.share_response, materials: a.share_materials };
+    if share.response || share.materials {
+        super::share::check(share, a.calibration.response.as_ref(), photos.len())?;
     }
     if photos.len() <= 1 {
         return estimate_one(&a, photos.first().map(PathBuf::as_path), false, &mut session);
     }
-    let mut shared = if a.share_response {
+    let mut shared = if share.response || share.materials {
         let opts = photo_options(&a)?;
-        let found = super::share_response::shared(&photos, &mut |p| {
-            // The first pass: `auto` on each photo, nothing written.
+        let found = super::share::shared(&photos, share, &mut |p, pass| {
+            // A pass before the last: nothing written.
             session.first_pass = true;
-            session.second = Some(super::share_response::Second::Through(sunsky_render::photo::ResponseArg::Auto));
+            session.second = Some(super::share::Second::Through(Box::new(pass)));
             let found = photo_estimate(&a, p, &opts, true, &mut session).map(|(_, found)| found);
             session.first_pass = false;
             found

@@ -424,6 +424,7 @@ fn insert_photo(
         cache: a.cache.dir().map(sunsky_render::photo::BakeCache::new),
         response: a.calibration.response(),
         material_gains: a.calibration.material_gains,
+        shared_gains: None,
         pose_search: a.calibration.pose_search,
         calibrate: a.calibration.auto(),
     };

@@ -13,7 +13,7 @@ mod imperfect;
 mod insert;
 mod render;
 mod run;
-mod share_response;
+mod share;
 mod stability;
 mod study;
 mod sun;

@@ -168,6 +168,25 @@ fn material_gains_from_the_command_line() {
         .unwrap();
     let expected = twin.materials[1].colour[0] as f64 * bench["gain"][0].as_f64().unwrap();
     assert!((colour - expected).abs() < 1e-5, "the bench's red in the calibrated twin: {colour}, expected {expected}");
+    // ...and as a scene file every command loads (the study, the C ABI's sunsky_scene_load): its
+    // colours are the calibrated twin's to the bit.
+    let file = out.join("scene.toml");
+    let loaded = sunsky_io::scene::load_scene(&file).expect("the calibrated scene file");
+    let gain = |k: usize| bench["gain"][k].as_f64().unwrap() as f32;
+    let want: [f32; 3] = std::array::from_fn(|k| (twin.materials[1].colour[k] * gain(k)).clamp(0.0, 1.0));
+    assert_eq!(loaded.materials[1].colour, want);
+    let (code, _, err) = run(&[
+        "render",
+        file.to_str().unwrap(),
+        "--width",
+        "32",
+        "--height",
+        "24",
+        "--quiet",
+        "--out",
+        dir.path().join("r").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
     // --write-twin needs the gains (asked for, or `--calibrate auto`'s to choose); the gains
     // need a photo.
     let mut args = vec!["estimate", "scenes/claims/plaza.toml", "--photo", exr.to_str().unwrap(), "--write-twin", "x"];
@@ -304,4 +323,144 @@ fn a_sun_searched_through_the_wrong_curve_is_doubted() {
     let m = json(&o);
     let why = m["reason"].as_str().unwrap_or_default();
     assert!(m["status"] != "ok" && why.contains("searched again through the fitted response"), "{m}");
+}
+
+/// `--share-materials`: two photos of a plaza whose bench, pillar and wall are off their twin's
+/// colours (sunsky's own view with 4 % pixel noise; the second under a hazier, redder light and
+/// another noise draw), each fitting its own gains, then sharing one set. The gains relative to
+/// the paving's (its colour is right) are closer to the truth shared than in the worse photo
+/// alone, each is known better than either photo knows it, both photos carry the same gains (and
+/// their own beside), and with the same gains the ratio of the two photos' light is the true one.
+#[test]
+fn two_photos_of_one_twin_share_its_colours() {
+    let core = core();
+    let path = repo().join("scenes/claims/plaza.toml");
+    let twin = sunsky_io::scene::load_scene(&path).unwrap();
+    let errors = [(1usize, 0usize, 1.12f32), (2, 2, 0.9), (3, 1, 1.08)];
+    let mut noon = twin.clone();
+    errors.iter().for_each(|&(m, k, e)| noon.materials[m].colour[k] *= e);
+    let hazier = ([1.1f32, 1.0, 0.9], [0.85f32, 0.65, 0.45]);
+    let mut eve = noon.clone();
+    (0..3).for_each(|k| {
+        eve.light.la[k] *= hazier.0[k];
+        eve.light.ld[k] *= hazier.1[k];
+    });
+    let dir = tempdir();
+    let mut photos = vec![];
+    for (i, world) in [&noon, &eve].into_iter().enumerate() {
+        let (_, mut photo) = own_photo(&core, world, 160, 120);
+        let mut state = 17 + i as u64;
+        let mut uniform = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f32 / (1u64 << 53) as f32
+        };
+        photo.radiance.iter_mut().flatten().for_each(|v| *v *= 1.0 + 0.12 * (2.0 * uniform() - 1.0));
+        let exr = dir.path().join(format!("{i}.exr"));
+        sunsky_io::capture::write_exr_rgb(&exr, 160, 120, &photo.radiance).unwrap();
+        photos.push(exr);
+    }
+    assert_clean(&core);
+    let estimate = |extra: &[&str]| -> Vec<serde_json::Value> {
+        let o = sunsky()
+            .args(["estimate", "scenes/claims/plaza.toml", "--json", "--footprint", "1", "--bounces", "0"])
+            .args(["--no-coarse-check", "--calibrate", "none", "--material-gains", "--photo"])
+            .arg(&photos[0])
+            .arg("--photo")
+            .arg(&photos[1])
+            .args(extra)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(matches!(o.status.code(), Some(0) | Some(3)) && !err.contains("panicked"), "{err}");
+        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+    };
+    // Each material's gain over the paving's against its true colour error (None where the
+    // photo does not determine it, and the gain is held at 1).
+    let relative = |m: &serde_json::Value, material: u64, k: usize| {
+        let of = |material: u64| {
+            let g = m["materials"]["materials"].as_array().unwrap().iter().find(|g| g["material"] == material).cloned();
+            let g = g.unwrap_or_else(|| panic!("material {material}: {m}"));
+            (g["fitted"][k] == true).then(|| g["gain"][k].as_f64().unwrap())
+        };
+        let truth = errors.iter().find(|&&(e, c, _)| e as u64 == material && c == k).map_or(1.0, |e| e.2 as f64);
+        Some(of(material)? / of(0)? / truth - 1.0)
+    };
+    // The RMS over the three materials' channels `fitted` in all the fits compared.
+    let error = |m: &serde_json::Value, all: &[&serde_json::Value]| {
+        let mut sq = vec![];
+        for material in 1..=3u64 {
+            for k in 0..3 {
+                if all.iter().all(|x| relative(x, material, k).is_some()) {
+                    sq.push(relative(m, material, k).unwrap().powi(2));
+                }
+            }
+        }
+        assert!(sq.len() >= 6, "too few gains fitted in every fit: {}", sq.len());
+        (sq.iter().sum::<f64>() / sq.len() as f64).sqrt()
+    };
+    let fitted = |m: &serde_json::Value| {
+        (1..=3u64).flat_map(|x| (0..3).map(move |k| (x, k))).filter(|&(x, k)| relative(m, x, k).is_some()).count()
+    };
+    let alone = estimate(&[]);
+    let shared = estimate(&["--share-materials"]);
+    assert_eq!((alone.len(), shared.len()), (2, 2));
+    let all = [&alone[0], &alone[1], &shared[0]];
+    let (a, b, s) = (error(&alone[0], &all), error(&alone[1], &all), error(&shared[0], &all));
+    let counts = (fitted(&alone[0]), fitted(&alone[1]), fitted(&shared[0]));
+    eprintln!(
+        "the gains' RMS error: noon {:.2} %, evening {:.2} % alone; shared {:.2} % (gains fitted {counts:?})",
+        100.0 * a,
+        100.0 * b,
+        100.0 * s
+    );
+    // Better than the worse photo alone (noon 0.55 %, evening 0.23 % alone, shared 0.24 %:
+    // its weight goes with each photo's noise, here mostly to the evening's), and every gain
+    // known better than either photo alone knows it. Other noise draws (seeds 3, 40, 77, 101)
+    // gave 0.47 / 0.55 -> 0.47, 0.45 / 0.36 -> 0.32, 0.58 / 0.44 -> 0.31, 0.53 / 0.57 -> 0.47 %.
+    assert!(s < a.max(b), "shared {s:.4} against {a:.4} and {b:.4} alone");
+    let stderr = |m: &serde_json::Value, material: u64, k: usize| {
+        let g = m["materials"]["materials"].as_array().unwrap().iter().find(|g| g["material"] == material).cloned();
+        g.unwrap()["stderr"][k].as_f64().unwrap()
+    };
+    for material in 0..=3u64 {
+        for k in 0..3 {
+            let (sa, sb, ss) =
+                (stderr(&alone[0], material, k), stderr(&alone[1], material, k), stderr(&shared[0], material, k));
+            assert!(
+                ss > 0.0 && ss < sa.min(sb),
+                "material {material} channel {k}: stderr {ss} shared, {sa} and {sb} alone"
+            );
+        }
+    }
+    assert!(counts.2 >= counts.0.max(counts.1), "the photos together determine no fewer gains: {counts:?}");
+    assert!(alone[0]["materials"].get("shared").is_none());
+    for (m, own) in shared.iter().zip(&alone) {
+        assert_eq!(m["materials"]["materials"], shared[0]["materials"]["materials"], "one set of gains");
+        assert_eq!(m["materials"]["shared"]["photos"], 2);
+        // Each photo's own gains beside, as the photo alone fits them.
+        let own_gains: Vec<_> = own["materials"]["materials"].as_array().unwrap().iter().map(|g| &g["gain"]).collect();
+        let beside: Vec<_> = m["materials"]["shared"]["own"].as_array().unwrap().iter().collect();
+        assert_eq!(own_gains, beside);
+    }
+    // One set of gains: one convention scale, so the ratio of the two lights is the truth's.
+    for (k, (&true_la, &true_ld)) in hazier.0.iter().zip(&hazier.1).enumerate() {
+        let ratio = |name: &str| shared[1][name][k].as_f64().unwrap() / shared[0][name][k].as_f64().unwrap();
+        let (la, ld) = (ratio("La") / true_la as f64, ratio("Ld") / true_ld as f64);
+        assert!((la - 1.0).abs() < 0.01 && (ld - 1.0).abs() < 0.01, "channel {k}: La {la:.4}, Ld {ld:.4} of the truth");
+    }
+    // Sharing needs two photos, before any device starts.
+    let one = photos[0].to_str().unwrap();
+    let (code, _, err) = run(&[
+        "estimate",
+        "scenes/claims/plaza.toml",
+        "--photo",
+        one,
+        "--share-materials",
+        "--device",
+        "no-such-device",
+    ]);
+    assert!(
+        code == 1 && err.contains("--share-materials") && err.contains("two photos") && !err.contains("no-such-device"),
+        "{err}"
+    );
 }

@@ -213,6 +213,7 @@ fn request(r: &SunskyPhotoRequest) -> Result<PhotoRequest, Fail> {
         // An engine hands over linear radiance.
         response: Default::default(),
         material_gains,
+        shared_gains: None,
         pose_search,
         calibrate,
     })

@@ -119,7 +119,51 @@ struct Sums {
 
 /// Fits the gains and the light (module docs).
 pub fn fit_gains(samples: &[GainSample]) -> Result<GainFit, GainError> {
-    let mut labels: Vec<u16> = samples.iter().map(|s| s.material).filter(|&m| m != NO_LABEL).collect();
+    let shared = fit_gains_shared(&[samples])?;
+    Ok(GainFit {
+        gains: shared.gains,
+        la: shared.la[0],
+        ld: shared.ld[0],
+        sweeps: shared.sweeps,
+        prior: shared.prior,
+        convention: shared.convention,
+    })
+}
+
+/// The gains several photos of one twin share, each photo with its own light (per channel,
+/// photo by photo).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SharedGainFit {
+    pub gains: Vec<MaterialGain>,
+    pub la: Vec<[f64; 3]>,
+    pub ld: Vec<[f64; 3]>,
+    pub sweeps: [usize; 3],
+    pub prior: f64,
+    pub convention: &'static str,
+}
+
+impl SharedGainFit {
+    /// The gains with photo `p`'s light: what one photo's fit would carry.
+    pub fn for_photo(&self, p: usize) -> GainFit {
+        GainFit {
+            gains: self.gains.clone(),
+            la: self.la[p],
+            ld: self.ld[p],
+            sweeps: self.sweeps,
+            prior: self.prior,
+            convention: self.convention,
+        }
+    }
+}
+
+/// The gains of the materials several photos of one twin show, fitted to all of them at once:
+/// one gain per material and channel, one light per photo and channel (the photos may be of
+/// other hours, other exposures). Each photo's samples weigh by its own residual variance
+/// (`channel_fit`), the convention's pixel weights are summed over the photos, and a material
+/// is fitted where the photos together support it. One photo gives `fit_gains`'s fit.
+pub fn fit_gains_shared(photos: &[&[GainSample]]) -> Result<SharedGainFit, GainError> {
+    let mut labels: Vec<u16> =
+        photos.iter().flat_map(|p| p.iter()).map(|s| s.material).filter(|&m| m != NO_LABEL).collect();
     labels.sort_unstable();
     labels.dedup();
     let mut gains: Vec<MaterialGain> = labels
@@ -132,32 +176,36 @@ pub fn fit_gains(samples: &[GainSample]) -> Result<GainFit, GainError> {
             fitted: [false; 3],
         })
         .collect();
-    let (mut la, mut ld, mut sweeps) = ([0.0; 3], [0.0; 3], [0; 3]);
+    let (mut la, mut ld, mut sweeps) = (vec![[0.0; 3]; photos.len()], vec![[0.0; 3]; photos.len()], [0; 3]);
     for c in 0..3 {
-        let mut sums = vec![Sums::default(); labels.len()];
-        for s in samples.iter().filter(|s| s.channel == c && s.material != NO_LABEL) {
-            if !(s.y.is_finite() && s.sky.is_finite() && s.sun.is_finite()) {
-                continue;
+        // sums[photo][material]
+        let mut sums = vec![vec![Sums::default(); labels.len()]; photos.len()];
+        for (photo, samples) in sums.iter_mut().zip(photos) {
+            for s in samples.iter().filter(|s| s.channel == c && s.material != NO_LABEL) {
+                if !(s.y.is_finite() && s.sky.is_finite() && s.sun.is_finite()) {
+                    continue;
+                }
+                let Ok(i) = labels.binary_search(&s.material) else { continue };
+                let t = &mut photo[i];
+                t.xx += s.sky * s.sky;
+                t.xz += s.sky * s.sun;
+                t.zz += s.sun * s.sun;
+                t.xy += s.sky * s.y;
+                t.zy += s.sun * s.y;
+                t.yy += s.y * s.y;
+                t.n += 1;
             }
-            let Ok(i) = labels.binary_search(&s.material) else { continue };
-            let t = &mut sums[i];
-            t.xx += s.sky * s.sky;
-            t.xz += s.sky * s.sun;
-            t.zz += s.sun * s.sun;
-            t.xy += s.sky * s.y;
-            t.zy += s.sun * s.y;
-            t.yy += s.y * s.y;
-            t.n += 1;
         }
-        if sums.iter().all(|t| t.n == 0) {
+        if sums.iter().any(|photo| photo.iter().all(|t| t.n == 0)) {
             return Err(GainError::NoSamples(c));
         }
-        let mut free: Vec<bool> = sums.iter().map(|t| t.n >= MIN_PIXELS).collect();
+        let count = |i: usize| sums.iter().map(|photo| photo[i].n).sum::<usize>();
+        let mut free: Vec<bool> = (0..labels.len()).map(|i| count(i) >= MIN_PIXELS).collect();
         // Every material with enough samples, then again without those whose gain the photo
         // does not determine, until none is loose (each pass holds at least one more at 1).
         let mut result = channel_fit(&sums, &free).ok_or(GainError::Degenerate(c))?;
         loop {
-            let loose: Vec<usize> = (0..sums.len()).filter(|&i| free[i] && result.stderr[i] > MAX_STDERR).collect();
+            let loose: Vec<usize> = (0..labels.len()).filter(|&i| free[i] && result.stderr[i] > MAX_STDERR).collect();
             if loose.is_empty() {
                 break;
             }
@@ -169,17 +217,19 @@ pub fn fit_gains(samples: &[GainSample]) -> Result<GainFit, GainError> {
             free.iter_mut().for_each(|f| *f = false);
             result.k.iter_mut().for_each(|k| *k = 1.0);
         }
-        la[c] = result.la;
-        ld[c] = result.ld;
+        for (p, (a, b)) in result.light.iter().enumerate() {
+            la[p][c] = *a;
+            ld[p][c] = *b;
+        }
         sweeps[c] = result.sweeps;
         for (i, g) in gains.iter_mut().enumerate() {
             g.gain[c] = result.k[i];
             g.stderr[c] = if free[i] { result.stderr[i] } else { 0.0 };
-            g.pixels[c] = sums[i].n;
+            g.pixels[c] = count(i);
             g.fitted[c] = free[i];
         }
     }
-    Ok(GainFit {
+    Ok(SharedGainFit {
         gains,
         la,
         ld,
@@ -190,8 +240,8 @@ pub fn fit_gains(samples: &[GainSample]) -> Result<GainFit, GainError> {
 }
 
 struct ChannelResult {
-    la: f64,
-    ld: f64,
+    /// (La, Ld) per photo.
+    light: Vec<(f64, f64)>,
     k: Vec<f64>,
     stderr: Vec<f64>,
     sweeps: usize,
@@ -202,53 +252,105 @@ fn rss(t: &Sums, k: f64, a: f64, b: f64) -> f64 {
     t.yy - 2.0 * k * (a * t.xy + b * t.zy) + k * k * (a * a * t.xx + 2.0 * a * b * t.xz + b * b * t.zz)
 }
 
-/// One channel: the alternation with the convention, then the covariance.
-fn channel_fit(sums: &[Sums], free: &[bool]) -> Option<ChannelResult> {
-    let m = sums.len();
+/// Each photo's light on the gain-scaled columns (None: a photo's two columns do not vary).
+fn lights(sums: &[Vec<Sums>], k: &[f64]) -> Option<Vec<(f64, f64)>> {
+    sums.iter()
+        .map(|photo| {
+            let (mut sxx, mut sxz, mut szz, mut sxy, mut szy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            for (t, &ki) in photo.iter().zip(k) {
+                sxx += ki * ki * t.xx;
+                sxz += ki * ki * t.xz;
+                szz += ki * ki * t.zz;
+                sxy += ki * t.xy;
+                szy += ki * t.zy;
+            }
+            let det = sxx * szz - sxz * sxz;
+            // `!(x > y)`: a NaN fails too.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            if !(det > 1e-12 * (sxx * szz).max(f64::MIN_POSITIVE)) {
+                return None;
+            }
+            Some(((szz * sxy - sxz * szy) / det, (sxx * szy - sxz * sxy) / det))
+        })
+        .collect()
+}
+
+/// The pooled residual variance (the prior's and the covariance's sigma^2) and each photo's
+/// weight: the pooled variance over its own, so that a noisier or brighter photo counts as
+/// its noise says (exactly 1 for one photo; capped where a photo fits exactly).
+fn noise(sums: &[Vec<Sums>], k: &[f64], light: &[(f64, f64)], nfree: usize) -> (f64, Vec<f64>) {
+    let n_all: usize = sums.iter().flatten().map(|t| t.n).sum();
+    let r: Vec<f64> = sums
+        .iter()
+        .zip(light)
+        .map(|(photo, &(a, b))| photo.iter().zip(k).map(|(t, &ki)| rss(t, ki, a, b)).sum())
+        .collect();
+    let dof = n_all as f64 - 2.0 * sums.len() as f64 - nfree as f64;
+    let sigma2 = (r.iter().sum::<f64>() / dof.max(1.0)).max(0.0);
+    if sums.len() == 1 {
+        return (sigma2, vec![1.0]);
+    }
+    let weights = sums
+        .iter()
+        .zip(&r)
+        .map(|(photo, &rp)| {
+            let n: usize = photo.iter().map(|t| t.n).sum();
+            // The photo's share of the gains' degrees of freedom goes with its samples.
+            let dof = n as f64 - 2.0 - nfree as f64 * n as f64 / n_all.max(1) as f64;
+            let own = (rp / dof.max(1.0)).max(0.0);
+            if own > 0.0 {
+                (sigma2 / own).min(MAX_WEIGHT)
+            } else if sigma2 > 0.0 {
+                MAX_WEIGHT
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    (sigma2, weights)
+}
+
+/// The most a photo may weigh against the pooled noise (one that fits exactly).
+const MAX_WEIGHT: f64 = 1e6;
+
+/// One channel: the alternation with the convention, then the covariance. `sums[p][i]`:
+/// photo p, material i.
+fn channel_fit(sums: &[Vec<Sums>], free: &[bool]) -> Option<ChannelResult> {
+    let m = free.len();
+    let photos = sums.len();
     let mut k = vec![1.0f64; m];
-    let (mut a, mut b) = (0.0f64, 0.0f64);
-    let n_all: usize = sums.iter().map(|t| t.n).sum();
-    let weight_free: f64 = (0..m).filter(|&i| free[i]).map(|i| sums[i].n as f64).sum();
+    let n_of = |i: usize| sums.iter().map(|photo| photo[i].n).sum::<usize>() as f64;
+    let weight_free: f64 = (0..m).filter(|&i| free[i]).map(n_of).sum();
     let nfree = free.iter().filter(|&&f| f).count();
+    let mut light = vec![(0.0, 0.0); photos];
     let mut sweeps = 0;
     for sweep in 0..500 {
         sweeps = sweep + 1;
-        // The light on the gain-scaled columns.
-        let (mut sxx, mut sxz, mut szz, mut sxy, mut szy) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        for (t, &ki) in sums.iter().zip(&k) {
-            sxx += ki * ki * t.xx;
-            sxz += ki * ki * t.xz;
-            szz += ki * ki * t.zz;
-            sxy += ki * t.xy;
-            szy += ki * t.zy;
-        }
-        let det = sxx * szz - sxz * sxz;
-        // `!(x > y)`: a NaN fails too.
-        #[allow(clippy::neg_cmp_op_on_partial_ord)]
-        if !(det > 1e-12 * (sxx * szz).max(f64::MIN_POSITIVE)) {
-            return None;
-        }
-        a = (szz * sxy - sxz * szy) / det;
-        b = (sxx * szy - sxz * sxy) / det;
+        light = lights(sums, &k)?;
         // The prior's weight from the residual at this sweep's gains.
-        let r: f64 = sums.iter().zip(&k).map(|(t, &ki)| rss(t, ki, a, b)).sum();
-        let sigma2 = (r / (n_all as f64 - 2.0 - nfree as f64).max(1.0)).max(0.0);
+        let (sigma2, w) = noise(sums, &k, &light, nfree);
         let lambda = sigma2 / (PRIOR * PRIOR);
         // The free gains in closed form under the convention sum_i n_i k_i = sum_i n_i (a
-        // Lagrange multiplier mu): k_i = (uy_i + lambda - mu n_i) / (uu_i + lambda).
+        // Lagrange multiplier mu): k_i = (uy_i + lambda - mu n_i) / (uu_i + lambda), uu and
+        // uy summed over the photos at their weights.
         let parts: Vec<(usize, f64, f64)> = (0..m)
             .filter(|&i| free[i])
             .map(|i| {
-                let t = &sums[i];
-                (i, a * a * t.xx + 2.0 * a * b * t.xz + b * b * t.zz + lambda, a * t.xy + b * t.zy + lambda)
+                let (mut uu, mut uy) = (0.0, 0.0);
+                for ((photo, &(a, b)), &wp) in sums.iter().zip(&light).zip(&w) {
+                    let t = &photo[i];
+                    uu += wp * (a * a * t.xx + 2.0 * a * b * t.xz + b * b * t.zz);
+                    uy += wp * (a * t.xy + b * t.zy);
+                }
+                (i, uu + lambda, uy + lambda)
             })
             .collect();
-        let nn: f64 = parts.iter().map(|&(i, den, _)| (sums[i].n as f64).powi(2) / den).sum();
-        let nb: f64 = parts.iter().map(|&(i, den, num)| sums[i].n as f64 * num / den).sum();
+        let nn: f64 = parts.iter().map(|&(i, den, _)| n_of(i).powi(2) / den).sum();
+        let nb: f64 = parts.iter().map(|&(i, den, num)| n_of(i) * num / den).sum();
         let mu = if nn > 0.0 { (nb - weight_free) / nn } else { 0.0 };
         let mut change = 0.0f64;
         for &(i, den, num) in &parts {
-            let new = (num - mu * sums[i].n as f64) / den;
+            let new = (num - mu * n_of(i)) / den;
             change = change.max((new - k[i]).abs());
             k[i] = new;
         }
@@ -256,44 +358,48 @@ fn channel_fit(sums: &[Sums], free: &[bool]) -> Option<ChannelResult> {
             break;
         }
     }
-    let r: f64 = sums.iter().zip(&k).map(|(t, &ki)| rss(t, ki, a, b)).sum();
-    let sigma2 = (r / (n_all as f64 - 2.0 - nfree as f64).max(1.0)).max(0.0);
+    let (sigma2, w) = noise(sums, &k, &light, nfree);
     let lambda = sigma2 / (PRIOR * PRIOR);
-    // Covariance: the Gauss-Newton normal matrix of (La, Ld, free gains) with the prior, the
-    // convention sum_i n_i dk_i = 0 as a constraint; sigma^2 times the inverse's block.
+    // Covariance: the Gauss-Newton normal matrix of (La_p, Ld_p per photo, free gains) with
+    // the prior and each photo's weight, the convention sum_i n_i dk_i = 0 as a constraint;
+    // sigma^2 times the inverse's block.
     let idx: Vec<usize> = (0..m).filter(|&i| free[i]).collect();
-    let p = 2 + idx.len();
-    let mut nm = vec![vec![0.0f64; p + 1]; p + 1];
-    for (i, t) in sums.iter().enumerate() {
-        let ki = k[i];
-        nm[0][0] += ki * ki * t.xx;
-        nm[0][1] += ki * ki * t.xz;
-        nm[1][1] += ki * ki * t.zz;
-        if let Some(j) = idx.iter().position(|&f| f == i) {
-            let col = 2 + j;
-            // d r / d k_i = -(a x + b z); d r / d La = -k_i x; d r / d Ld = -k_i z.
-            nm[0][col] = ki * (a * t.xx + b * t.xz);
-            nm[1][col] = ki * (a * t.xz + b * t.zz);
-            nm[col][col] = a * a * t.xx + 2.0 * a * b * t.xz + b * b * t.zz + lambda;
-            nm[col][p] = t.n as f64;
-            nm[p][col] = t.n as f64;
+    let q = 2 * photos + idx.len();
+    let mut nm = vec![vec![0.0f64; q + 1]; q + 1];
+    for (p, ((photo, &(a, b)), &wp)) in sums.iter().zip(&light).zip(&w).enumerate() {
+        let (ra, rb) = (2 * p, 2 * p + 1);
+        for (i, t) in photo.iter().enumerate() {
+            let ki = k[i];
+            nm[ra][ra] += wp * (ki * ki * t.xx);
+            nm[ra][rb] += wp * (ki * ki * t.xz);
+            nm[rb][rb] += wp * (ki * ki * t.zz);
+            if let Some(j) = idx.iter().position(|&f| f == i) {
+                let col = 2 * photos + j;
+                // d r / d k_i = -(a x + b z); d r / d La = -k_i x; d r / d Ld = -k_i z.
+                nm[ra][col] += wp * (ki * (a * t.xx + b * t.xz));
+                nm[rb][col] += wp * (ki * (a * t.xz + b * t.zz));
+                nm[col][col] += wp * (a * a * t.xx + 2.0 * a * b * t.xz + b * b * t.zz);
+            }
         }
+        nm[rb][ra] = nm[ra][rb];
     }
-    nm[1][0] = nm[0][1];
-    for j in 2..p {
-        nm[j][0] = nm[0][j];
-        nm[j][1] = nm[1][j];
+    for (j, &i) in idx.iter().enumerate() {
+        let col = 2 * photos + j;
+        nm[col][col] += lambda;
+        nm[col][q] = n_of(i);
+        nm[q][col] = n_of(i);
+        for r in 0..2 * photos {
+            nm[col][r] = nm[r][col];
+        }
     }
     let mut stderr = vec![0.0f64; m];
-    if !idx.is_empty() {
-        for (j, &i) in idx.iter().enumerate() {
-            let mut sys: Vec<Vec<f64>> = nm.iter().map(|r| r.iter().copied().chain([0.0]).collect()).collect();
-            sys[2 + j][p + 1] = 1.0;
-            let x = crate::response::solve_system(sys)?;
-            stderr[i] = (sigma2 * x[2 + j].max(0.0)).sqrt();
-        }
+    for (j, &i) in idx.iter().enumerate() {
+        let mut sys: Vec<Vec<f64>> = nm.iter().map(|r| r.iter().copied().chain([0.0]).collect()).collect();
+        sys[2 * photos + j][q + 1] = 1.0;
+        let x = crate::response::solve_system(sys)?;
+        stderr[i] = (sigma2 * x[2 * photos + j].max(0.0)).sqrt();
     }
-    Some(ChannelResult { la: a, ld: b, k, stderr, sweeps })
+    Some(ChannelResult { light, k, stderr, sweeps })
 }
 
 #[cfg(test)]

@@ -519,6 +519,7 @@ fn photo_estimate_is_the_librarys_photo_request() {
         cache: None,
         response: Default::default(),
         material_gains: false,
+        shared_gains: None,
         pose_search: false,
         // An engine's image is linear: no response to choose.
         calibrate: Some(sunsky_render::photo::AutoCalibrate { response: false, materials: true, pose: true }),

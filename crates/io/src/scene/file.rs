@@ -132,6 +132,16 @@ enum ScaleDesc {
 }
 
 #[derive(Deserialize)]
+#[serde(untagged)]
+enum GainDesc {
+    One(#[serde(deserialize_with = "exactly3")] [f32; 3]),
+    Parts(Vec<[f32; 3]>),
+}
+
+/// The largest colour gain a scene file takes (a calibration's gains are near 1).
+pub const MAX_GAIN: f32 = 16.0;
+
+#[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct MeshDesc {
     name: Option<String>,
@@ -141,6 +151,9 @@ struct MeshDesc {
     segments: Option<u32>,
     #[serde(default, deserialize_with = "exactly3_opt")]
     colour: Option<[f32; 3]>,
+    /// A calibrated twin's colour gains (`estimate --write-twin`): one for the mesh, or one
+    /// per material an OBJ gives it.
+    gain: Option<GainDesc>,
     texture: Option<String>,
     uv_scale: Option<f32>,
     #[serde(default, deserialize_with = "exactly3_opt")]
@@ -456,10 +469,23 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
             }
         };
         let name = m.name.clone().unwrap_or_else(|| m.obj.clone().or(m.shape.clone()).unwrap_or_default());
-        for (j, (mut mesh, mut mat)) in loaded.drain(..).enumerate() {
+        let gains: Vec<[f32; 3]> = match &m.gain {
+            None => vec![[1.0; 3]; loaded.len()],
+            Some(GainDesc::One(g)) => vec![*g; loaded.len()],
+            Some(GainDesc::Parts(g)) if g.len() == loaded.len() => g.clone(),
+            Some(GainDesc::Parts(g)) => {
+                return Err(err("gain", format!("{} gains for the mesh's {} materials", g.len(), loaded.len())))
+            }
+        };
+        if let Some(g) = gains.iter().flatten().find(|g| !(g.is_finite() && **g > 0.0 && **g <= MAX_GAIN)) {
+            return Err(err("gain", format!("{g} must be finite, > 0 and <= {MAX_GAIN}")));
+        }
+        for (j, ((mut mesh, mut mat), gain)) in loaded.drain(..).zip(gains).enumerate() {
             if let Some(col) = m.colour {
                 mat.colour = col;
             }
+            // As `photo::calibrated_scene` scales a twin: clamped to a reflectance's range.
+            (0..3).for_each(|k| mat.colour[k] = (mat.colour[k] * gain[k]).clamp(0.0, 1.0));
             if texture.is_some() {
                 mat.texture = texture.clone();
             }

@@ -5,6 +5,7 @@
 //! Conventions (docs/scene-format.md): `Kd` colours are linear reflectance; textures are sRGB
 //! images decoded to linear on the GPU (an `_SRGB` format); sun direction points to the sun.
 
+pub mod calibrated;
 pub mod file;
 pub mod procedural;
 

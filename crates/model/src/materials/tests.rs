@@ -10,6 +10,18 @@ const LD: [f64; 3] = [1.00, 0.85, 0.80];
 /// Pixels of `gains.len()` materials (material i: `counts[i]` pixels, true gain `gains[i]`),
 /// half of them sunlit, c spread over [0.3, 1], noise `noise` relative.
 fn photo(gains: &[[f64; 3]], counts: &[usize], noise: f64, seed: u64) -> Vec<GainSample> {
+    photo_lit(gains, counts, noise, seed, LA, LD)
+}
+
+/// `photo` under another light.
+fn photo_lit(
+    gains: &[[f64; 3]],
+    counts: &[usize],
+    noise: f64,
+    seed: u64,
+    la: [f64; 3],
+    ld: [f64; 3],
+) -> Vec<GainSample> {
     let mut r = Lcg(seed);
     let mut out = vec![];
     for (m, (g, &n)) in gains.iter().zip(counts).enumerate() {
@@ -19,7 +31,7 @@ fn photo(gains: &[[f64; 3]], counts: &[usize], noise: f64, seed: u64) -> Vec<Gai
             let sun = if r.next() < 0.5 { 0.0 } else { 0.2 + 0.8 * r.next() };
             for k in 0..3 {
                 let (x, z) = (rho[k] / std::f64::consts::PI * c, rho[k] / std::f64::consts::PI * sun);
-                let y = g[k] * (LA[k] * x + LD[k] * z) * (1.0 + noise * (2.0 * r.next() - 1.0));
+                let y = g[k] * (la[k] * x + ld[k] * z) * (1.0 + noise * (2.0 * r.next() - 1.0));
                 out.push(GainSample { material: m as u16, channel: k, y, sky: x, sun: z });
             }
         }
@@ -91,4 +103,43 @@ fn labels_round_trip_through_the_alpha() {
     assert_eq!(label_of(label_alpha(5000)), (LABELS - 1) as u16);
     assert_eq!(label_of(0.0), NO_LABEL);
     assert_eq!(label_of(2.0), NO_LABEL, "the inserted object");
+}
+
+#[test]
+fn two_photos_sharing_the_gains_beat_either_alone() {
+    // A noon and an evening photo of one twin (another light, another noise), few pixels each.
+    let gains = [[0.88, 0.92, 1.1], [1.12, 1.05, 0.9], [0.95, 1.0, 1.08], [1.07, 0.86, 0.97]];
+    let counts = [400, 300, 250, 150];
+    let (eve_la, eve_ld) = ([0.28, 0.3, 0.4], [0.9, 0.65, 0.45]);
+    let noon = photo(&gains, &counts, 0.06, 11);
+    let eve = photo_lit(&gains, &counts, 0.1, 12, eve_la, eve_ld);
+    let truth = conventional(&gains, &counts, &[true; 4]);
+    // The RMS gain error over materials and channels, and the worst stderr.
+    let error = |g: &[MaterialGain]| {
+        let e: Vec<f64> = g.iter().zip(&truth).flat_map(|(g, t)| (0..3).map(move |k| g.gain[k] / t[k] - 1.0)).collect();
+        (
+            (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt(),
+            g.iter().flat_map(|g| g.stderr).fold(0.0, f64::max),
+        )
+    };
+    let (a, b) = (fit_gains(&noon).unwrap(), fit_gains(&eve).unwrap());
+    let shared = fit_gains_shared(&[&noon, &eve]).unwrap();
+    let (ea, eb, es) = (error(&a.gains), error(&b.gains), error(&shared.gains));
+    eprintln!("gain error (RMS, worst stderr): noon {ea:.4?}, evening {eb:.4?}, shared {es:.4?}");
+    assert!(shared.gains.iter().all(|g| g.fitted == [true; 3]));
+    assert!(es.0 < ea.0.min(eb.0), "shared {:.4} against {:.4} and {:.4}", es.0, ea.0, eb.0);
+    assert!(es.1 < ea.1.min(eb.1), "the shared stderrs are the smaller: {:.4} against {:.4}, {:.4}", es.1, ea.1, eb.1);
+    // Each photo keeps its own light (times the convention's common scale).
+    for (p, (la, ld)) in [(LA, LD), (eve_la, eve_ld)].into_iter().enumerate() {
+        for k in 0..3 {
+            let scale = gains.iter().zip(&counts).map(|(g, &n)| g[k] * n as f64).sum::<f64>() / 1100.0;
+            assert!((shared.la[p][k] / (la[k] * scale) - 1.0).abs() < 0.03, "photo {p} La {k}: {}", shared.la[p][k]);
+            assert!((shared.ld[p][k] / (ld[k] * scale) - 1.0).abs() < 0.03, "photo {p} Ld {k}: {}", shared.ld[p][k]);
+        }
+    }
+    // One photo "shared" is that photo's own fit, to the bit.
+    let one = fit_gains_shared(&[&noon]).unwrap().for_photo(0);
+    assert_eq!((one.gains, one.la, one.ld), (a.gains, a.la, a.ld));
+    // A photo without a labelled sample in a channel is an error, not a fit.
+    assert_eq!(fit_gains_shared(&[&noon, &[]]).unwrap_err(), GainError::NoSamples(0));
 }

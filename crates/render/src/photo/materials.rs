@@ -5,13 +5,18 @@
 //! A pixel whose footprint mixes materials has no single gain, so it is left out of that fit.
 //! The bounce light is scaled with the pixel that receives it, not with the surfaces it came
 //! from: a first-order correction.
+//!
+//! Several photos of one twin (`estimate --share-materials`) share the gains: each photo's
+//! samples from a first pass, one fit over all of them (`fit_gains_shared`, each photo with
+//! its own light), then each photo's light again on its albedo times the shared gains
+//! (`SharedGains`, given to `fit` instead of fitting).
 
 use anyhow::{anyhow, Result};
 use serde::Serialize;
 use sunsky_io::capture::Capture;
 use sunsky_io::scene::Scene;
 use sunsky_model::estimator::{gain_samples, Estimate, EstimateInput, EstimateOptions};
-use sunsky_model::materials::{fit_gains, GainFit, NO_LABEL};
+use sunsky_model::materials::{fit_gains, fit_gains_shared, GainFit, GainSample, NO_LABEL};
 use sunsky_model::model::TermImage;
 
 /// One material's gains, for the JSON.
@@ -36,13 +41,61 @@ pub struct MaterialsReport {
     /// La and Ld of the fit before the gains.
     pub before_la: [Option<f64>; 3],
     pub before_ld: [Option<f64>; 3],
+    /// `--share-materials`: the gains are those several photos share, not this photo's own.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shared: Option<SharedGainsReport>,
     #[serde(skip)]
     pub fit: GainFit,
+    /// The samples the gains were fitted to (empty where given): what a shared fit needs.
+    #[serde(skip)]
+    pub samples: Vec<GainSample>,
+}
+
+/// What the JSON says of gains several photos share.
+#[derive(Clone, Debug, Serialize)]
+pub struct SharedGainsReport {
+    /// The photos the gains were fitted to.
+    pub photos: usize,
+    /// This photo's own gains (its first pass), material by material as `materials`: how far
+    /// the photo alone would have put them.
+    pub own: Vec<[f64; 3]>,
+}
+
+/// Gains several photos of one twin share, for one of them (`shared_gains`).
+#[derive(Clone, Debug)]
+pub struct SharedGains {
+    pub fit: GainFit,
+    pub report: SharedGainsReport,
+}
+
+/// The gains shared by the photos whose first-pass reports are `reports` (each fitted its own
+/// gains, so each carries its samples): one fit over all their samples, each photo with its
+/// own light. In the photos' order.
+pub fn shared_gains(reports: &[&MaterialsReport]) -> Result<Vec<SharedGains>> {
+    if let Some(i) = reports.iter().position(|r| r.samples.is_empty()) {
+        return Err(anyhow!("--share-materials: photo {} has no samples of its own to share", i + 1));
+    }
+    let samples: Vec<&[GainSample]> = reports.iter().map(|r| r.samples.as_slice()).collect();
+    let shared = fit_gains_shared(&samples).map_err(|e| anyhow!("--share-materials: {e}"))?;
+    Ok(reports
+        .iter()
+        .enumerate()
+        .map(|(p, r)| SharedGains {
+            fit: shared.for_photo(p),
+            report: SharedGainsReport {
+                photos: reports.len(),
+                own: shared.gains.iter().map(|g| r.fit.gain(g.material)).collect(),
+            },
+        })
+        .collect())
 }
 
 /// The gains fitted to `input` (the digital view with the photo's radiance as read) with the
-/// first fit's `bounces` (`orders`), and the report.
+/// first fit's `bounces` (`orders`), and the report; with `given` (`--share-materials`' second
+/// pass), those gains instead.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn fit(
+    given: Option<&SharedGains>,
     input: &EstimateInput<'_>,
     labels: &[u16],
     orders: &[TermImage],
@@ -54,9 +107,14 @@ pub(super) fn fit(
     if labels.is_empty() {
         return Err(anyhow!("--material-gains: the digital view carries no material labels"));
     }
-    let with = super::fit::with_bounces(input, orders, bounces);
-    let samples = gain_samples(&with, labels, opts)?;
-    let fit = fit_gains(&samples).map_err(|e| anyhow!("--material-gains: {e}"))?;
+    let (fit, samples, shared) = match given {
+        Some(g) => (g.fit.clone(), vec![], Some(g.report.clone())),
+        None => {
+            let with = super::fit::with_bounces(input, orders, bounces);
+            let samples = gain_samples(&with, labels, opts)?;
+            (fit_gains(&samples).map_err(|e| anyhow!("--material-gains: {e}"))?, samples, None)
+        }
+    };
     let name = |m: u16| names.get(m as usize).cloned().unwrap_or_else(|| format!("material {m}"));
     let materials = fit
         .gains
@@ -76,7 +134,9 @@ pub(super) fn fit(
         materials,
         before_la: before.la(),
         before_ld: before.ld(),
+        shared,
         fit,
+        samples,
     })
 }
 
@@ -116,9 +176,14 @@ pub fn material_names(scene: &Scene) -> Vec<String> {
 pub fn calibrated_scene(scene: &Scene, gains: &GainFit) -> Scene {
     let mut s = scene.clone();
     for (m, mat) in s.materials.iter_mut().enumerate() {
-        // Materials from LABELS - 1 on share the last label, and its gain.
-        let g = gains.gain(m.min(sunsky_model::materials::LABELS - 1) as u16);
-        (0..3).for_each(|k| mat.colour[k] = (mat.colour[k] * g[k] as f32).clamp(0.0, 1.0));
+        let g = material_gain(gains, m);
+        (0..3).for_each(|k| mat.colour[k] = (mat.colour[k] * g[k]).clamp(0.0, 1.0));
     }
     s
+}
+
+/// Scene material `m`'s gains as a scene file's colours take them (materials from `LABELS - 1`
+/// on share the last label, and its gain).
+pub fn material_gain(gains: &GainFit, m: usize) -> [f32; 3] {
+    gains.gain(m.min(sunsky_model::materials::LABELS - 1) as u16).map(|g| g as f32)
 }

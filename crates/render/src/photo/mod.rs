@@ -44,7 +44,10 @@ pub use calibrate::{AutoCalibrate, CalibrationReport};
 pub use coarse::CoarseView;
 pub use digital_view::{digital_view, digital_view_timed, ViewTimes};
 pub use fit::{fit_bounces, flag_missing_bounces, BounceChoiceReport, BounceFit};
-pub use materials::{calibrated_scene, material_names, MaterialReport, MaterialsReport};
+pub use materials::{
+    calibrated_scene, material_gain, material_names, shared_gains, MaterialReport, MaterialsReport, SharedGains,
+    SharedGainsReport,
+};
 pub use options::{
     BounceSettings, Bounces, Footprint, AUTO_FOOTPRINT, AUTO_FOOTPRINT_PIXELS, AUTO_MAX_BOUNCES, MAX_FOOTPRINT,
 };

@@ -58,6 +58,9 @@ pub struct PhotoRequest {
     /// Fit a colour gain per material and channel with the light (`--material-gains`,
     /// `photo::materials`).
     pub material_gains: bool,
+    /// Gains several photos of the twin share (`--share-materials`): made as
+    /// `material_gains`' are, but given, not fitted.
+    pub shared_gains: Option<super::materials::SharedGains>,
     /// Correct the twin's camera to the photo's first (`--pose-search`, `photo::pose`).
     pub pose_search: bool,
     /// `--calibrate auto`: the calibrations it may choose besides those asked for above
@@ -80,6 +83,7 @@ impl Default for PhotoRequest {
             cache: None,
             response: Default::default(),
             material_gains: false,
+            shared_gains: None,
             pose_search: false,
             calibrate: None,
         }
@@ -221,7 +225,7 @@ impl PhotoRequest {
         super::calibrate::Asked {
             forced: Candidate {
                 response: self.response == super::response::ResponseArg::Auto,
-                materials: self.material_gains,
+                materials: self.material_gains || self.shared_gains.is_some(),
             },
             allowed: Candidate {
                 // A curve a flag fixes (linear, a file) is no candidate; sRGB is the default.
@@ -445,7 +449,9 @@ impl PhotoRequest {
                 let report = timed(clock, "materials", || {
                     let input = capture.estimate_input();
                     let names = super::materials::material_names(&scene);
-                    super::materials::fit(&input, &capture.material, &orders, fit.bounces, &fit.estimate, &names, &opts)
+                    let given = self.shared_gains.as_ref();
+                    let (labels, before) = (&capture.material, &fit.estimate);
+                    super::materials::fit(given, &input, labels, &orders, fit.bounces, before, &names, &opts)
                 })?;
                 super::materials::apply(&mut capture, &report.fit);
                 if let Some(c) = coarse.as_mut() {
@@ -665,6 +671,7 @@ impl PhotoRequest {
             let names = &twin.material_names;
             Some(timed(twin.settings.config.timings.as_ref(), "materials", || {
                 super::materials::fit(
+                    self.shared_gains.as_ref(),
                     &input,
                     &twin.before.material,
                     orders,
