@@ -14,7 +14,9 @@
 // `sunsky_photo_composite` takes the request (and gives a `SunskyPhotoEstimate`).
 // 3: `SunskyPhotoRequest`'s calibrations (`calibrate`, `material_gains`, `pose_search`) and
 // `SunskyPhotoEstimate`'s (`calibrated`, the camera used and its correction).
-#define SUNSKY_ABI_VERSION 3
+// 4: `SunskyPhotoRequest::response` (a camera's codes, its curve sRGB or fitted) and
+// `SUNSKY_CALIBRATED_RESPONSE`.
+#define SUNSKY_ABI_VERSION 4
 
 // Status of an estimate: every term estimated and trustworthy.
 #define SUNSKY_ESTIMATE_OK 0
@@ -55,12 +57,24 @@
 // Search the whole sky.
 #define SUNSKY_SUN_SEARCH_SCRATCH 2
 
+// The image is linear radiance (RGB32F or RGBA32F), as an engine's HDR target holds it.
+#define SUNSKY_RESPONSE_LINEAR 0
+
+// The image holds a camera's display codes in [0, 1] (a phone's or a camera's 8-bit frame,
+// divided by 255), read through the sRGB curve; with `SUNSKY_CALIBRATE_AUTO` the camera's own
+// response is fitted where a held-out test says the photo needs it (as `--response srgb`).
+#define SUNSKY_RESPONSE_SRGB 1
+
+// Display codes in [0, 1], the camera's response always fitted with the light (as
+// `--response auto`).
+#define SUNSKY_RESPONSE_AUTO 2
+
 // Only the calibrations asked for by `material_gains` and `pose_search`.
 #define SUNSKY_CALIBRATE_NONE 0
 
 // As `--calibrate auto`: the materials' colours and the camera's pose (whichever is not asked
-// for already), each made only where a held-out test over image tiles says the photo needs it.
-// (The image is linear radiance: there is no camera response to fit.)
+// for already), and for `SUNSKY_RESPONSE_SRGB` the camera's response, each made only where a
+// held-out test over image tiles says the photo needs it.
 #define SUNSKY_CALIBRATE_AUTO 1
 
 // `SunskyPhotoEstimate::calibrated`: the materials' colour gains were fitted with the light.
@@ -68,6 +82,10 @@
 
 // `SunskyPhotoEstimate::calibrated`: the scene's camera was corrected to the photo's.
 #define SUNSKY_CALIBRATED_POSE 2
+
+// `SunskyPhotoEstimate::calibrated`: the camera's response was fitted with the light (the
+// light is then known up to the photo's exposure: one common gain).
+#define SUNSKY_CALIBRATED_RESPONSE 4
 
 #define SUNSKY_OK 0
 
@@ -208,6 +226,10 @@ typedef struct SunskyPhotoRequest {
   // 1: correct the scene's camera to the photo's first (`--pose-search`), from a camera
   // within a few degrees and some decimetres.
   int32_t pose_search;
+  // What the image holds: `SUNSKY_RESPONSE_LINEAR` (radiance), `_SRGB` or `_AUTO` (a
+  // camera's codes in [0, 1]; `sunsky_photo_composite` then writes the composite back in
+  // the photo's own tone, through the curve it was read with).
+  uint32_t response;
 } SunskyPhotoRequest;
 
 // What a photo's estimate found, beside the estimate.
@@ -229,7 +251,7 @@ typedef struct SunskyPhotoEstimate {
   uint32_t sky;
   // The Hosek-Wilkie sky's turbidity (0 for the uniform sky).
   float turbidity;
-  // The calibrations made: `SUNSKY_CALIBRATED_MATERIALS` | `_POSE` (0: none).
+  // The calibrations made: `SUNSKY_CALIBRATED_MATERIALS` | `_POSE` | `_RESPONSE` (0: none).
   uint32_t calibrated;
   // The camera the estimate used (the scene's, or the one the pose search found): its
   // position, the point it looks at and its up vector, as a scene file's `[camera]`.
@@ -392,7 +414,7 @@ int32_t sunsky_loop_destroy(struct SunskyLoop *lp);
 
 // The command line's defaults: 256 lights, 1024-texel maps, footprint, bounces and sky as
 // `auto`, `auto` and the scene file's, no sun search, a robust fit, the discretization check on,
-// calibrations as `--calibrate auto`.
+// calibrations as `--calibrate auto`, a linear image.
 struct SunskyPhotoRequest sunsky_photo_request_default(void);
 
 // Photo mode's estimate: the light of `image`, the caller's photo of `scene` registered to its

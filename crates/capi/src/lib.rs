@@ -42,7 +42,9 @@ pub use status::*;
 /// `sunsky_photo_composite` takes the request (and gives a `SunskyPhotoEstimate`).
 /// 3: `SunskyPhotoRequest`'s calibrations (`calibrate`, `material_gains`, `pose_search`) and
 /// `SunskyPhotoEstimate`'s (`calibrated`, the camera used and its correction).
-pub const SUNSKY_ABI_VERSION: u32 = 3;
+/// 4: `SunskyPhotoRequest::response` (a camera's codes, its curve sRGB or fitted) and
+/// `SUNSKY_CALIBRATED_RESPONSE`.
+pub const SUNSKY_ABI_VERSION: u32 = 4;
 
 /// `SUNSKY_ABI_VERSION` of the library loaded: compare it with the header's.
 #[no_mangle]

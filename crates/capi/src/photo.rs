@@ -15,7 +15,8 @@ use sunsky_model::sky::SkyModel;
 use sunsky_render::frame_loop::EstimateRecord;
 use sunsky_render::photo::sky_choice::SkyArg;
 use sunsky_render::photo::{
-    AutoCalibrate, BounceSettings, Bounces, Footprint, PhotoObject, PhotoRequest, PoseSearchResult, MAX_FOOTPRINT,
+    AutoCalibrate, BounceSettings, Bounces, Footprint, PhotoObject, PhotoRequest, PoseSearchResult, ResponseArg,
+    MAX_FOOTPRINT,
 };
 use sunsky_render::sun_search::{SunSearchMode, SunSearchResult};
 
@@ -35,17 +36,30 @@ pub const SUNSKY_SUN_SEARCH_REFINE: u32 = 1;
 /// Search the whole sky.
 pub const SUNSKY_SUN_SEARCH_SCRATCH: u32 = 2;
 
+/// The image is linear radiance (RGB32F or RGBA32F), as an engine's HDR target holds it.
+pub const SUNSKY_RESPONSE_LINEAR: u32 = 0;
+/// The image holds a camera's display codes in [0, 1] (a phone's or a camera's 8-bit frame,
+/// divided by 255), read through the sRGB curve; with `SUNSKY_CALIBRATE_AUTO` the camera's own
+/// response is fitted where a held-out test says the photo needs it (as `--response srgb`).
+pub const SUNSKY_RESPONSE_SRGB: u32 = 1;
+/// Display codes in [0, 1], the camera's response always fitted with the light (as
+/// `--response auto`).
+pub const SUNSKY_RESPONSE_AUTO: u32 = 2;
+
 /// Only the calibrations asked for by `material_gains` and `pose_search`.
 pub const SUNSKY_CALIBRATE_NONE: i32 = 0;
 /// As `--calibrate auto`: the materials' colours and the camera's pose (whichever is not asked
-/// for already), each made only where a held-out test over image tiles says the photo needs it.
-/// (The image is linear radiance: there is no camera response to fit.)
+/// for already), and for `SUNSKY_RESPONSE_SRGB` the camera's response, each made only where a
+/// held-out test over image tiles says the photo needs it.
 pub const SUNSKY_CALIBRATE_AUTO: i32 = 1;
 
 /// `SunskyPhotoEstimate::calibrated`: the materials' colour gains were fitted with the light.
 pub const SUNSKY_CALIBRATED_MATERIALS: u32 = 1;
 /// `SunskyPhotoEstimate::calibrated`: the scene's camera was corrected to the photo's.
 pub const SUNSKY_CALIBRATED_POSE: u32 = 2;
+/// `SunskyPhotoEstimate::calibrated`: the camera's response was fitted with the light (the
+/// light is then known up to the photo's exposure: one common gain).
+pub const SUNSKY_CALIBRATED_RESPONSE: u32 = 4;
 
 /// What photo mode is asked to do (`sunsky_photo_request_default` gives the command line's
 /// defaults). The photo's width and height are the image's.
@@ -80,6 +94,10 @@ pub struct SunskyPhotoRequest {
     /// 1: correct the scene's camera to the photo's first (`--pose-search`), from a camera
     /// within a few degrees and some decimetres.
     pub pose_search: i32,
+    /// What the image holds: `SUNSKY_RESPONSE_LINEAR` (radiance), `_SRGB` or `_AUTO` (a
+    /// camera's codes in [0, 1]; `sunsky_photo_composite` then writes the composite back in
+    /// the photo's own tone, through the curve it was read with).
+    pub response: u32,
 }
 
 /// What a photo's estimate found, beside the estimate.
@@ -103,7 +121,7 @@ pub struct SunskyPhotoEstimate {
     pub sky: u32,
     /// The Hosek-Wilkie sky's turbidity (0 for the uniform sky).
     pub turbidity: f32,
-    /// The calibrations made: `SUNSKY_CALIBRATED_MATERIALS` | `_POSE` (0: none).
+    /// The calibrations made: `SUNSKY_CALIBRATED_MATERIALS` | `_POSE` | `_RESPONSE` (0: none).
     pub calibrated: u32,
     /// The camera the estimate used (the scene's, or the one the pose search found): its
     /// position, the point it looks at and its up vector, as a scene file's `[camera]`.
@@ -118,7 +136,7 @@ pub struct SunskyPhotoEstimate {
 
 /// The command line's defaults: 256 lights, 1024-texel maps, footprint, bounces and sky as
 /// `auto`, `auto` and the scene file's, no sun search, a robust fit, the discretization check on,
-/// calibrations as `--calibrate auto`.
+/// calibrations as `--calibrate auto`, a linear image.
 #[no_mangle]
 pub extern "C" fn sunsky_photo_request_default() -> SunskyPhotoRequest {
     let d = PhotoRequest::default();
@@ -135,6 +153,7 @@ pub extern "C" fn sunsky_photo_request_default() -> SunskyPhotoRequest {
         calibrate: SUNSKY_CALIBRATE_AUTO,
         material_gains: 0,
         pose_search: 0,
+        response: SUNSKY_RESPONSE_LINEAR,
     }
 }
 
@@ -189,11 +208,20 @@ fn request(r: &SunskyPhotoRequest) -> Result<PhotoRequest, Fail> {
     };
     let (material_gains, pose_search) =
         (flag("material_gains", r.material_gains)?, flag("pose_search", r.pose_search)?);
+    let response = match r.response {
+        // As before the field: a linear image has no codes for a curve to read.
+        SUNSKY_RESPONSE_LINEAR => ResponseArg::default(),
+        SUNSKY_RESPONSE_SRGB => ResponseArg::Srgb,
+        SUNSKY_RESPONSE_AUTO => ResponseArg::Auto,
+        v => return bad(format!("request.response {v}: must be SUNSKY_RESPONSE_LINEAR (0), _SRGB (1) or _AUTO (2)")),
+    };
     let calibrate = match r.calibrate {
         SUNSKY_CALIBRATE_NONE => None,
-        SUNSKY_CALIBRATE_AUTO => {
-            Some(AutoCalibrate { response: false, materials: !material_gains, pose: !pose_search })
-        }
+        SUNSKY_CALIBRATE_AUTO => Some(AutoCalibrate {
+            response: r.response == SUNSKY_RESPONSE_SRGB,
+            materials: !material_gains,
+            pose: !pose_search,
+        }),
         v => return bad(format!("request.calibrate {v}: must be SUNSKY_CALIBRATE_NONE (0) or _AUTO (1)")),
     };
     Ok(PhotoRequest {
@@ -210,8 +238,7 @@ fn request(r: &SunskyPhotoRequest) -> Result<PhotoRequest, Fail> {
         estimate: EstimateOptions { method, ..Default::default() },
         // The C ABI keeps no files between calls: an engine holds its own state.
         cache: None,
-        // An engine hands over linear radiance.
-        response: Default::default(),
+        response,
         material_gains,
         shared_gains: None,
         pose_search,
@@ -241,8 +268,18 @@ unsafe fn photo_args<'a>(
     let Some(r) = request_.as_ref() else { return fail(SUNSKY_ERROR_NULL_POINTER, "request is null") };
     let req = request(r)?;
     let Some(img) = image.as_ref() else { return fail(SUNSKY_ERROR_NULL_POINTER, "image is null") };
-    let radiance = rgb(&read_image("image", img, img.width, img.height, 3)?);
-    let photo = Photo::linear(img.width, img.height, radiance);
+    let values = rgb(&read_image("image", img, img.width, img.height, 3)?);
+    let photo = if r.response == SUNSKY_RESPONSE_LINEAR {
+        Photo::linear(img.width, img.height, values)
+    } else {
+        // A camera's codes: 0 and 1 are clipped, anything outside is no code.
+        if let Some(v) = values.iter().flatten().find(|v| !(0.0..=1.0).contains(*v)) {
+            return bad(format!(
+                "image: {v} is not a display code in [0, 1] (request.response says the image holds a camera's codes; SUNSKY_RESPONSE_LINEAR for radiance)"
+            ));
+        }
+        Photo { kind: "codes", ..Photo::from_codes(img.width, img.height, values, 1.0) }
+    };
     req.config_for(&photo).map_err(|e| request_fail(&e))?;
     Ok((c, sc, req, photo))
 }
@@ -290,13 +327,19 @@ struct Placed {
 }
 
 impl Placed {
-    /// From the materials' fit (whether made), the pose search (where it ran) and the scene's
-    /// camera.
-    fn new(materials: bool, pose: Option<&PoseSearchResult>, scene: &sunsky_io::scene::Camera) -> Placed {
+    /// From the materials' fit and the response's (whether made), the pose search (where it
+    /// ran) and the scene's camera.
+    fn new(
+        materials: bool,
+        response: bool,
+        pose: Option<&PoseSearchResult>,
+        scene: &sunsky_io::scene::Camera,
+    ) -> Placed {
         let corrected = pose.filter(|p| p.determined);
         let camera = corrected.map_or(*scene, |p| p.camera(scene.fov_y_deg));
         let calibrated = if materials { SUNSKY_CALIBRATED_MATERIALS } else { 0 }
-            | if corrected.is_some() { SUNSKY_CALIBRATED_POSE } else { 0 };
+            | if corrected.is_some() { SUNSKY_CALIBRATED_POSE } else { 0 }
+            | if response { SUNSKY_CALIBRATED_RESPONSE } else { 0 };
         Placed { calibrated, camera, correction: corrected.map_or((0.0, 0.0), |p| (p.angle_deg, p.distance)) }
     }
 }
@@ -325,7 +368,8 @@ pub unsafe extern "C" fn sunsky_photo_estimate(
         let (c, sc, req, photo) = photo_args(ctx, scene, request_, image)?;
         let found = req.estimate(&c.core, &sc.scene, &photo, &mut |_| {}).map_err(render_error)?;
         let (sun, sky) = (found.scene.sun_direction, found.scene.sky);
-        let placed = Placed::new(found.materials.is_some(), found.pose.as_ref(), &sc.scene.camera);
+        let fitted = found.response.as_ref().is_some_and(|r| !r.fitted.is_empty());
+        let placed = Placed::new(found.materials.is_some(), fitted, found.pose.as_ref(), &sc.scene.camera);
         let search = found.sun_search.as_ref();
         *out = c_photo_estimate(&found.estimate, found.bounces, found.footprint, sun, sky, search, &placed);
         Ok(())
@@ -389,9 +433,12 @@ pub unsafe extern "C" fn sunsky_photo_composite(
             );
         }
         let img = &*image;
-        write_rgb(img, &res.composite, img.format == SUNSKY_FORMAT_RGBA32F);
+        // A camera's codes get the composite in the photo's own tone; radiance gets radiance.
+        let out_values = res.composite_tone.as_ref().unwrap_or(&res.composite);
+        write_rgb(img, out_values, img.format == SUNSKY_FORMAT_RGBA32F);
         let m = &res.metrics;
-        let placed = Placed::new(m.materials.is_some(), res.pose.as_ref(), &sc.scene.camera);
+        let fitted = m.response.as_ref().is_some_and(|r| !r.fitted.is_empty());
+        let placed = Placed::new(m.materials.is_some(), fitted, res.pose.as_ref(), &sc.scene.camera);
         *out = c_photo_estimate(
             &res.estimate,
             m.bounces as usize,

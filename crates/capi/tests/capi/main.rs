@@ -202,6 +202,38 @@ fn cstring(s: &str) -> std::ffi::CString {
     std::ffi::CString::new(s).unwrap()
 }
 
+/// wall_holes through `sunsky_scene_load`.
+fn load_wall_holes() -> *mut SunskyScene {
+    let mut sc = std::ptr::null_mut();
+    let path = cstring(&format!("{}/scenes/wall_holes.toml", sunsky_testkit::repo().display()));
+    // SAFETY: `path` is NUL-terminated and `sc` a live local.
+    assert_eq!(unsafe { sunsky_scene_load(path.as_ptr(), &mut sc) }, SUNSKY_OK, "{}", last_error());
+    sc
+}
+
+/// A w x h RGBA32F image over `data`.
+fn rgba_image(data: &mut [f32], w: u32, h: u32) -> SunskyImage {
+    SunskyImage {
+        data: data.as_mut_ptr().cast(),
+        width: w,
+        height: h,
+        stride_bytes: w as usize * 16,
+        format: SUNSKY_FORMAT_RGBA32F,
+    }
+}
+
+/// Destroys `sc` and then `ctx`, which saw no validation error.
+fn close_clean(ctx: *mut SunskyContext, sc: *mut SunskyScene) {
+    // SAFETY: both are live handles from the ABI, destroyed once here.
+    unsafe {
+        assert_eq!(sunsky_scene_destroy(sc), SUNSKY_OK);
+        let mut errors = 0u64;
+        assert_eq!(sunsky_context_validation_errors(ctx, &mut errors), SUNSKY_OK);
+        assert_eq!(errors, 0);
+        assert_eq!(sunsky_context_destroy(ctx), SUNSKY_OK);
+    }
+}
+
 fn new_context() -> *mut SunskyContext {
     let device = std::env::var("SUNSKY_DEVICE").ok().map(|d| cstring(&d));
     let opts = SunskyContextOptions { device: device.as_ref().map_or(std::ptr::null(), |d| d.as_ptr()), validation: 1 };
@@ -401,20 +433,12 @@ fn photo_composite_writes_into_the_callers_buffer() {
     // image's rows lie inside `rgba`, which is writable; handles come from the ABI.
     unsafe {
         let ctx = new_context();
-        let mut sc = std::ptr::null_mut();
-        let path = cstring(&format!("{}/scenes/wall_holes.toml", sunsky_testkit::repo().display()));
-        assert_eq!(sunsky_scene_load(path.as_ptr(), &mut sc), SUNSKY_OK, "{}", last_error());
+        let sc = load_wall_holes();
         // Footprint 1: the photo is sunsky's own point-sampled camera view. Bounces auto (-1):
         // sunsky's own render has no bounce light, so none is chosen and the estimate stays
         // within 2 %.
         let s = SunskyPhotoRequest { lights: 128, shadow_res: 512, footprint: 1, ..sunsky_photo_request_default() };
-        let image = SunskyImage {
-            data: rgba.as_mut_ptr().cast(),
-            width: w,
-            height: h,
-            stride_bytes: w as usize * 16,
-            format: SUNSKY_FORMAT_RGBA32F,
-        };
+        let image = rgba_image(&mut rgba, w, h);
         let mut est = std::mem::MaybeUninit::<SunskyPhotoEstimate>::uninit();
         let call_with =
             |image: *const SunskyImage, radius: f32, footprint: u32, bounces: i32, est: *mut SunskyPhotoEstimate| {
@@ -465,11 +489,7 @@ fn photo_composite_writes_into_the_callers_buffer() {
             changed += (!same) as usize;
         }
         assert!(changed > 50, "the object changed only {changed} pixels");
-        assert_eq!(sunsky_scene_destroy(sc), SUNSKY_OK);
-        let mut errors = 0u64;
-        assert_eq!(sunsky_context_validation_errors(ctx, &mut errors), SUNSKY_OK);
-        assert_eq!(errors, 0);
-        assert_eq!(sunsky_context_destroy(ctx), SUNSKY_OK);
+        close_clean(ctx, sc);
     }
 }
 
@@ -497,6 +517,7 @@ fn photo_estimate_is_the_librarys_photo_request() {
         calibrate: SUNSKY_CALIBRATE_AUTO,
         material_gains: 0,
         pose_search: 0,
+        response: SUNSKY_RESPONSE_LINEAR,
     };
     let library = sunsky_render::photo::PhotoRequest {
         config: sunsky_render::renderer::RenderConfig {
@@ -537,9 +558,7 @@ fn photo_estimate_is_the_librarys_photo_request() {
     // image's rows lie inside `rgb`; handles come from the ABI.
     unsafe {
         let ctx = new_context();
-        let mut sc = std::ptr::null_mut();
-        let path = cstring(&format!("{}/scenes/wall_holes.toml", sunsky_testkit::repo().display()));
-        assert_eq!(sunsky_scene_load(path.as_ptr(), &mut sc), SUNSKY_OK, "{}", last_error());
+        let sc = load_wall_holes();
         let mut out = std::mem::MaybeUninit::<SunskyPhotoEstimate>::uninit();
         let call =
             |r: &SunskyPhotoRequest, out: *mut SunskyPhotoEstimate| sunsky_photo_estimate(ctx, sc, r, &image, out);
@@ -553,6 +572,7 @@ fn photo_estimate_is_the_librarys_photo_request() {
             (SunskyPhotoRequest { calibrate: 5, ..request }, "request.calibrate 5"),
             (SunskyPhotoRequest { material_gains: 2, ..request }, "request.material_gains 2"),
             (SunskyPhotoRequest { pose_search: -1, ..request }, "request.pose_search -1"),
+            (SunskyPhotoRequest { response: 7, ..request }, "request.response 7"),
         ] {
             assert_eq!(call(&bad, out.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT, "{needle}");
             assert!(last_error().contains(needle), "{needle}: {}", last_error());
@@ -584,11 +604,126 @@ fn photo_estimate_is_the_librarys_photo_request() {
         let off = glam::Vec3::from(got.sun_direction).angle_between(scene.sun_direction).to_degrees();
         assert!(off < 1.0, "found {off:.2} degrees from the sun the photo was rendered under");
         assert!(got.sun_uncertainty_deg.is_finite() && got.sun_uncertainty_deg < 3.0, "{got:?}");
-        assert_eq!(sunsky_scene_destroy(sc), SUNSKY_OK);
-        let mut errors = 0u64;
-        assert_eq!(sunsky_context_validation_errors(ctx, &mut errors), SUNSKY_OK);
-        assert_eq!(errors, 0);
-        assert_eq!(sunsky_context_destroy(ctx), SUNSKY_OK);
+        close_clean(ctx, sc);
+    }
+    sunsky_testkit::assert_clean(&core);
+}
+
+/// A camera's codes through the ABI (`request.response`): sunsky's own view of wall_holes
+/// exposed to a mean of 0.18 and encoded to 8 bits. Through the sRGB curve (`_SRGB`, no
+/// calibration) the light is the exposed truth's; through a gamma-2.6 camera (`_AUTO`) the
+/// response is fitted and said so (`SUNSKY_CALIBRATED_RESPONSE`), the light right up to one
+/// common gain, and the composite comes back as codes in the photo's tone, every pixel the object
+/// cannot affect bit for bit the caller's. Values outside [0, 1] are no codes: refused by name.
+#[test]
+fn a_cameras_codes_through_the_abi() {
+    let (w, h) = (96u32, 72u32);
+    let scene = sunsky_testkit::shipped("wall_holes");
+    let core = sunsky_testkit::core();
+    let (cap, photo) = sunsky_testkit::own_photo(&core, &scene, w, h);
+    let lit: Vec<f64> = photo.radiance.iter().flatten().filter(|v| **v > 0.0).map(|&v| v as f64).collect();
+    let exposure = 0.18 / (lit.iter().sum::<f64>() / lit.len() as f64);
+    let codes = |curve: &str| -> Vec<f32> {
+        let code = |v: f32| sunsky_model::response::tone::forward(curve, v as f64 * exposure).unwrap();
+        photo
+            .radiance
+            .iter()
+            .flat_map(|p| [p[0], p[1], p[2], 7.0])
+            .enumerate()
+            .map(|(i, v)| if i % 4 == 3 { v } else { ((code(v) * 255.0).round() / 255.0) as f32 })
+            .collect()
+    };
+    let request = SunskyPhotoRequest {
+        lights: 64,
+        shadow_res: 512,
+        footprint: 1,
+        bounces: 0,
+        coarse_check: 0,
+        calibrate: SUNSKY_CALIBRATE_NONE,
+        ..sunsky_photo_request_default()
+    };
+    let truth = (scene.light.la, scene.light.ld);
+    // SAFETY: every pointer is null or points to a live local of the documented size; the
+    // images' rows lie inside their vectors, which are writable; handles come from the ABI.
+    unsafe {
+        let ctx = new_context();
+        let sc = load_wall_holes();
+        let image = |data: &mut Vec<f32>| rgba_image(data, w, h);
+        let mut out = std::mem::MaybeUninit::<SunskyPhotoEstimate>::uninit();
+        let estimate = |r: &SunskyPhotoRequest, data: &mut Vec<f32>| {
+            let mut out = std::mem::MaybeUninit::<SunskyPhotoEstimate>::uninit();
+            let status = sunsky_photo_estimate(ctx, sc, r, &image(data), out.as_mut_ptr());
+            assert_eq!(status, SUNSKY_OK, "{}", last_error());
+            out.assume_init()
+        };
+        // Through the sRGB curve: the exposed light, within the 8 bits' error.
+        let r = SunskyPhotoRequest { response: SUNSKY_RESPONSE_SRGB, ..request };
+        let got = estimate(&r, &mut codes("srgb"));
+        for k in 0..3 {
+            let (la, ld) = (got.estimate.la[k] as f64 / exposure, got.estimate.ld[k] as f64 / exposure);
+            assert!((la / truth.0[k] as f64 - 1.0).abs() < 0.03, "La {k}: {la} against {}", truth.0[k]);
+            assert!((ld / truth.1[k] as f64 - 1.0).abs() < 0.03, "Ld {k}: {ld} against {}", truth.1[k]);
+        }
+        assert_eq!(got.calibrated, 0, "no calibration asked for");
+        // Through a gamma-2.6 camera, the response fitted.
+        let mut gamma = codes("gamma2.6");
+        let before = gamma.clone();
+        let r = SunskyPhotoRequest { response: SUNSKY_RESPONSE_AUTO, ..request };
+        let got = estimate(&r, &mut gamma);
+        assert_eq!(got.calibrated, SUNSKY_CALIBRATED_RESPONSE);
+        let la = got.estimate.la.map(|x| Some(x as f64));
+        let ld = got.estimate.ld.map(|x| Some(x as f64));
+        let worst = sunsky_testkit::worst_after_gain(la, ld, truth.0, truth.1);
+        eprintln!("gamma 2.6 through the ABI, the response fitted: {:.2} % after one common gain", 100.0 * worst);
+        assert!(worst < 0.03, "{:.2} % off", 100.0 * worst);
+        // The composite, in the photo's tone.
+        let spot = scene.object_spot();
+        let at: [f32; 3] = spot.position.into();
+        let albedo = [0.8f32; 3];
+        let status = sunsky_photo_composite(
+            ctx,
+            sc,
+            &r,
+            &image(&mut gamma),
+            at.as_ptr(),
+            spot.radius,
+            albedo.as_ptr(),
+            out.as_mut_ptr(),
+        );
+        assert_eq!(status, SUNSKY_OK, "{}", last_error());
+        let mut changed = 0;
+        for i in 0..(w * h) as usize {
+            assert_eq!(gamma[4 * i + 3], 7.0, "alpha is the caller's");
+            assert!(
+                (0..3).all(|k| (0.0..=1.0).contains(&gamma[4 * i + k])),
+                "pixel {i} is no code: {:?}",
+                &gamma[4 * i..4 * i + 3]
+            );
+            let same = (0..3).all(|k| gamma[4 * i + k].to_bits() == before[4 * i + k].to_bits());
+            if cap.normal[i] == [0.0; 3] {
+                assert!(same, "background pixel {i} changed");
+            }
+            changed += (!same) as usize;
+        }
+        assert!(changed > 50, "the object changed only {changed} pixels");
+        // No code: refused, naming the image and the field.
+        let mut wrong = codes("srgb");
+        wrong[5] = 1.5;
+        assert_eq!(
+            sunsky_photo_estimate(ctx, sc, &r, &image(&mut wrong), out.as_mut_ptr()),
+            SUNSKY_ERROR_INVALID_ARGUMENT
+        );
+        assert!(
+            last_error().contains("image: 1.5 is not a display code") && last_error().contains("request.response"),
+            "{}",
+            last_error()
+        );
+        wrong[5] = f32::NAN;
+        assert_eq!(
+            sunsky_photo_estimate(ctx, sc, &r, &image(&mut wrong), out.as_mut_ptr()),
+            SUNSKY_ERROR_INVALID_ARGUMENT
+        );
+        close_clean(ctx, sc);
     }
     sunsky_testkit::assert_clean(&core);
 }
