@@ -300,12 +300,14 @@ fn two_photos_of_one_camera_share_its_curve() {
 }
 
 /// `--sun-search` with `--response auto`: the sun is searched on the photo read through sRGB,
-/// before its curve is known, and searched again through the fitted curve. On statue's
-/// path-traced photo through an S-curve (160x120, 64 spp) the first search moved the sun 7.4
-/// degrees off the truth (+-0.7) and the light came out 11.8 % off with `ok`; the second search
-/// lies 7.2 degrees from the first, and the estimate says `uncertain` (measured, lavapipe).
+/// before its curve is known, and searched again through the fitted curve; where the two
+/// disagree, the estimate is made again at the second search's sun. On statue's path-traced
+/// photo through an S-curve (160x120, 64 spp) the first search moved the sun 7.4 degrees off
+/// the truth (+-0.7) and the light came out 11.8 % off with `ok`; the second search lies 7.2
+/// degrees from the first, at the truth, and the estimate made there is right (measured,
+/// lavapipe: see the eprintln).
 #[test]
-fn a_sun_searched_through_the_wrong_curve_is_doubted() {
+fn a_sun_searched_through_the_wrong_curve_is_searched_again() {
     let Some(py) = mitsuba() else { return };
     let (_, r) = reference(&py, "statue", 160, 120, 64, &[]);
     let (_, _, lin) = read_exr_rgb(&r.join("photo.exr")).unwrap();
@@ -321,8 +323,21 @@ fn a_sun_searched_through_the_wrong_curve_is_doubted() {
         .output()
         .unwrap();
     let m = json(&o);
-    let why = m["reason"].as_str().unwrap_or_default();
-    assert!(m["status"] != "ok" && why.contains("searched again through the fitted response"), "{m}");
+    let moved = &m["response"]["sun_searched_again"];
+    let degrees = moved["degrees"].as_f64().unwrap_or_else(|| panic!("searched again: {m}"));
+    let scene = sunsky_io::scene::load_scene(&repo().join("scenes/statue.toml")).unwrap();
+    let to = |v: &serde_json::Value| glam::Vec3::from(std::array::from_fn(|k| v[k].as_f64().unwrap() as f32));
+    let off = to(&m["sun_search"]["direction"]).angle_between(scene.sun_direction).to_degrees();
+    let first = to(&moved["first"]).angle_between(scene.sun_direction).to_degrees();
+    let worst = worst_of(&m, scene.light.la, scene.light.ld);
+    eprintln!(
+        "the first search {first:.2} degrees off, the second {degrees:.2} degrees from it and {off:.2} from the truth; the light {:.2} % off after one common gain, {}",
+        100.0 * worst,
+        m["status"]
+    );
+    assert!(first > 3.0 && degrees > 3.0, "the first search through sRGB is off: {first:.2}, moved {degrees:.2}");
+    assert!(off < 1.5, "the sun the estimate was made at is {off:.2} degrees off: {m}");
+    assert!(worst < 0.03, "{:.2} % off: {m}", 100.0 * worst);
 }
 
 /// `--share-materials`: two photos of a plaza whose bench, pillar and wall are off their twin's

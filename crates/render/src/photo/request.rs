@@ -374,7 +374,8 @@ impl PhotoRequest {
     ) -> Result<PhotoEstimate> {
         // A curve fixed by --response (linear, a file) reads the photo before anything else.
         let (fixed, mut response) = super::response::read_fixed(&self.response, photo);
-        let photo = fixed.as_ref().unwrap_or(photo);
+        let (given, photo) = (photo, fixed.as_ref().unwrap_or(photo));
+        let twin = scene;
         // Each error passes `pool_advice` (one place for every `?` below).
         let mut run = || -> Result<PhotoEstimate> {
             let config = self.config_checked(core, photo)?;
@@ -412,7 +413,6 @@ impl PhotoRequest {
                 &opts,
                 clock,
             )?;
-            let mut sun_recheck = None;
             if use_response {
                 // The curve fitted with the fit's bounces, then the light on the photo read
                 // through it, until the two agree on the bounces (`photo::response::calibrate`).
@@ -435,12 +435,17 @@ impl PhotoRequest {
                     // known: searched again through the curve, it must land where it did. On
                     // statue's path-traced photo through an S-curve the first search moved
                     // the sun 7.4 degrees from the truth (+-0.7) and the light was 11.8 % off
-                    // with `ok`; through the fitted curve it stayed at the truth.
+                    // with `ok`; through the fitted curve it stayed at the truth. Where it
+                    // moves, the whole estimate is made again at the sun it moved to.
                     let mut again = scene.clone();
                     let second = timed(clock, "sun_search", || {
                         self.find_sun(core, &mut again, &config, footprint, &read, progress)
                     })?;
-                    sun_recheck = second.and_then(|second| super::sun_choice::disagreement(first, &second));
+                    if let Some(second) = second {
+                        if let Some(moved) = super::sun_choice::disagreement(first, &second) {
+                            return self.at_sun(core, twin, given, second, moved, progress);
+                        }
+                    }
                 }
             }
             let mut materials = None;
@@ -471,7 +476,6 @@ impl PhotoRequest {
             if let Some(found) = &sun_search {
                 found.flag(&mut fit.estimate);
             }
-            super::response::flag(&mut fit.estimate, sun_recheck);
             if let Some(p) = &pose {
                 p.flag(&mut fit.estimate);
             }
@@ -499,6 +503,31 @@ impl PhotoRequest {
             })
         };
         run().map_err(|e| self.pool_advice(e, photo))
+    }
+
+    /// The estimate of `photo` made again with `scene`'s sun at the one `second` found through
+    /// the photo's fitted curve, where the first search (through sRGB) put it `moved` away: the
+    /// whole estimate, its curve fitted again at that sun (one round: not searched a third
+    /// time), with the search that placed it and how far it moved (`response.sun_searched_again`).
+    fn at_sun(
+        &self,
+        core: &Arc<VulkanCore>,
+        scene: &Scene,
+        photo: &Photo,
+        second: SunSearchResult,
+        moved: super::sun_choice::SunMoved,
+        progress: &mut dyn FnMut(&str),
+    ) -> Result<PhotoEstimate> {
+        progress("the estimate again, at the sun found through the fitted response");
+        let mut at = scene.clone();
+        at.sun_direction = Vec3::from(second.direction);
+        let mut found = PhotoRequest { sun_search: None, ..self.clone() }.estimate(core, &at, photo, progress)?;
+        second.flag(&mut found.estimate);
+        if let Some(r) = found.response.as_mut() {
+            r.sun_searched_again = Some(moved);
+        }
+        found.sun_search = Some(second);
+        Ok(found)
     }
 
     /// Fills the twin-bake cache (`self.cache`) for photos of `width` x `height` of `scene`'s

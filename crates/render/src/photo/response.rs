@@ -121,6 +121,10 @@ pub struct ResponseReport {
     /// `--share-response`: whether the curve is shared, and why not.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub shared: Option<SharedReport>,
+    /// With `--sun-search`: the sun searched again through this curve lay this far from the
+    /// first search's (through sRGB), and the estimate was made again at it (`sun_choice`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sun_searched_again: Option<super::sun_choice::SunMoved>,
     /// Fitted: the samples of the last round (the photo's usable pixel-channels with the
     /// model's columns), for a curve shared with other photos.
     #[serde(skip)]
@@ -193,6 +197,7 @@ impl ResponseReport {
                 ResponseArg::Shared(s) => Some(s.report.clone()),
                 _ => None,
             },
+            sun_searched_again: None,
             fitted: Vec::new(),
         }
     }
