@@ -220,7 +220,7 @@ fn photo_estimate(
     // The first pass of --share-response writes nothing: the estimate for its curve's samples.
     let write_twin = a.write_twin.as_ref().filter(|_| !first_pass);
     if write_twin.is_some() && !(a.calibration.material_gains || a.share_materials) && a.calibration.auto().is_none() {
-        bail!("--write-twin: no materials' gains to write (give --material-gains, or --calibrate auto)");
+        bail!("--write-twin: no materials' gains to write (give --material-gains or --share-materials, or --calibrate auto)");
     }
     if let Some(dir) = write_twin {
         // Before the device: the twin's folder is writable and none of its files is an input.
@@ -242,7 +242,7 @@ fn photo_estimate(
         Some(c) => c.clone(),
         None => session.core.insert(start_device(&a.device)?).clone(),
     };
-    let what = if first_pass { "a first pass over" } else { "estimate --photo" };
+    let what = if first_pass { "a pass before the last over" } else { "estimate --photo" };
     let bar = photo_progress(a.json || a.quiet, &format!("{what} {}", photo_path.display()));
     let found = match ready {
         Some(found) => Ok(found),

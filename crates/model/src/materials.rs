@@ -106,7 +106,7 @@ pub enum GainError {
 }
 
 /// One material's sums in one channel: what its share of the fit needs.
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Copy, Debug, Default)]
 struct Sums {
     xx: f64,
     xz: f64,
@@ -117,9 +117,49 @@ struct Sums {
     n: usize,
 }
 
+/// What the fit needs of one photo's samples: per channel, each material's sums (a few numbers
+/// per material, not the photo's pixels: what a photo keeps for a fit shared with others).
+#[derive(Clone, Debug, Default)]
+pub struct GainSums {
+    /// The labels seen, sorted.
+    labels: Vec<u16>,
+    /// `sums[channel][i]`: material `labels[i]`.
+    sums: [Vec<Sums>; 3],
+}
+
+impl GainSums {
+    /// The sums of `samples` (unlabelled and non-finite ones left out).
+    pub fn of(samples: &[GainSample]) -> GainSums {
+        let mut labels: Vec<u16> = samples.iter().map(|s| s.material).filter(|&m| m != NO_LABEL).collect();
+        labels.sort_unstable();
+        labels.dedup();
+        let mut sums: [Vec<Sums>; 3] = std::array::from_fn(|_| vec![Sums::default(); labels.len()]);
+        for s in samples.iter().filter(|s| s.channel < 3 && s.material != NO_LABEL) {
+            if !(s.y.is_finite() && s.sky.is_finite() && s.sun.is_finite()) {
+                continue;
+            }
+            let Ok(i) = labels.binary_search(&s.material) else { continue };
+            let t = &mut sums[s.channel][i];
+            t.xx += s.sky * s.sky;
+            t.xz += s.sky * s.sun;
+            t.zz += s.sun * s.sun;
+            t.xy += s.sky * s.y;
+            t.zy += s.sun * s.y;
+            t.yy += s.y * s.y;
+            t.n += 1;
+        }
+        GainSums { labels, sums }
+    }
+
+    /// Material `m`'s sums in `channel` (zero where not seen).
+    fn get(&self, channel: usize, m: u16) -> Sums {
+        self.labels.binary_search(&m).map_or(Sums::default(), |i| self.sums[channel][i])
+    }
+}
+
 /// Fits the gains and the light (module docs).
 pub fn fit_gains(samples: &[GainSample]) -> Result<GainFit, GainError> {
-    let shared = fit_gains_shared(&[samples])?;
+    let shared = fit_gains_shared(&[GainSums::of(samples)])?;
     Ok(GainFit {
         gains: shared.gains,
         la: shared.la[0],
@@ -161,9 +201,11 @@ impl SharedGainFit {
 /// other hours, other exposures). Each photo's samples weigh by its own residual variance
 /// (`channel_fit`), the convention's pixel weights are summed over the photos, and a material
 /// is fitted where the photos together support it. One photo gives `fit_gains`'s fit.
-pub fn fit_gains_shared(photos: &[&[GainSample]]) -> Result<SharedGainFit, GainError> {
-    let mut labels: Vec<u16> =
-        photos.iter().flat_map(|p| p.iter()).map(|s| s.material).filter(|&m| m != NO_LABEL).collect();
+pub fn fit_gains_shared(photos: &[GainSums]) -> Result<SharedGainFit, GainError> {
+    if photos.is_empty() {
+        return Err(GainError::NoSamples(0));
+    }
+    let mut labels: Vec<u16> = photos.iter().flat_map(|p| p.labels.iter().copied()).collect();
     labels.sort_unstable();
     labels.dedup();
     let mut gains: Vec<MaterialGain> = labels
@@ -179,23 +221,7 @@ pub fn fit_gains_shared(photos: &[&[GainSample]]) -> Result<SharedGainFit, GainE
     let (mut la, mut ld, mut sweeps) = (vec![[0.0; 3]; photos.len()], vec![[0.0; 3]; photos.len()], [0; 3]);
     for c in 0..3 {
         // sums[photo][material]
-        let mut sums = vec![vec![Sums::default(); labels.len()]; photos.len()];
-        for (photo, samples) in sums.iter_mut().zip(photos) {
-            for s in samples.iter().filter(|s| s.channel == c && s.material != NO_LABEL) {
-                if !(s.y.is_finite() && s.sky.is_finite() && s.sun.is_finite()) {
-                    continue;
-                }
-                let Ok(i) = labels.binary_search(&s.material) else { continue };
-                let t = &mut photo[i];
-                t.xx += s.sky * s.sky;
-                t.xz += s.sky * s.sun;
-                t.zz += s.sun * s.sun;
-                t.xy += s.sky * s.y;
-                t.zy += s.sun * s.y;
-                t.yy += s.y * s.y;
-                t.n += 1;
-            }
-        }
+        let sums: Vec<Vec<Sums>> = photos.iter().map(|p| labels.iter().map(|&m| p.get(c, m)).collect()).collect();
         if sums.iter().any(|photo| photo.iter().all(|t| t.n == 0)) {
             return Err(GainError::NoSamples(c));
         }

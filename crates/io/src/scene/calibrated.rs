@@ -16,8 +16,9 @@ pub fn write_calibrated_scene(scene: &Scene, gain: &dyn Fn(usize) -> [f32; 3], d
     let source = scene.source.as_ref().ok_or("the scene was not loaded from a scene file")?;
     let text = std::fs::read_to_string(source).map_err(|e| format!("{}: {e}", source.display()))?;
     let mut table: toml::Table = toml::from_str(&text).map_err(|e| format!("{}: {e}", source.display()))?;
-    let base =
-        source.parent().unwrap_or(Path::new(".")).canonicalize().map_err(|e| format!("{}: {e}", source.display()))?;
+    // A bare file name's parent is "": the current folder.
+    let parent = source.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let base = parent.canonicalize().map_err(|e| format!("{}: {e}", parent.display()))?;
     let Some(toml::Value::Array(entries)) = table.get_mut("mesh") else {
         return Err(format!("{}: no [[mesh]]", source.display()));
     };
@@ -45,6 +46,11 @@ pub fn write_calibrated_scene(scene: &Scene, gain: &dyn Fn(usize) -> [f32; 3], d
                 std::array::from_fn(|k| old[j][k] * g[k])
             })
             .collect();
+        if let Some(g) = new.iter().flatten().find(|g| !(g.is_finite() && **g > 0.0 && **g <= super::file::MAX_GAIN)) {
+            return Err(format!("mesh[{i}] ({name}): its gain {g} would pass what a scene file takes"));
+        }
+        // Its name stays what it was, not the absolute path below.
+        e.entry("name").or_insert_with(|| toml::Value::String(name.clone()));
         let value = |g: &[f32; 3]| toml::Value::Array(g.iter().map(|&x| toml::Value::Float(x as f64)).collect());
         let written = if new.iter().all(|g| g == &new[0]) {
             value(&new[0])
@@ -59,11 +65,18 @@ pub fn write_calibrated_scene(scene: &Scene, gain: &dyn Fn(usize) -> [f32; 3], d
         }
         next += parts;
     }
+    if next != scene.meshes.len() {
+        return Err(format!(
+            "{}: its meshes are not the loaded scene's ({next} of {})",
+            source.display(),
+            scene.meshes.len()
+        ));
+    }
     let body = toml::to_string(&table).map_err(|e| e.to_string())?;
     let out = dir.join(SCENE_FILE);
     let header = format!(
         "# The calibrated twin of {}, written by `sunsky estimate --write-twin`: each [[mesh]]'s\n# `gain` is its materials' colour gains as the photo recovered them.\n\n",
-        source.display()
+        source.display().to_string().replace(['\n', '\r'], " ")
     );
     crate::output::write_file(&out, header + &body).map_err(|e| format!("{}: {e}", out.display()))?;
     Ok(out)
@@ -126,7 +139,8 @@ mod tests {
         for (bad, needle) in [
             ("[0.0, 1, 1]", "> 0"),
             ("[1, 1, 17]", "<= 16"),
-            ("[[1, 1, 1], [1, 1, 1]]", "2 gains for the mesh's 1 materials"),
+            ("[[1, 1, 1], [1, 1, 1]]", "2 gains for the mesh's 1 parts"),
+            ("[[1, 1, 1, 9]]", "three numbers"),
             ("[1, 1]", "gain"),
         ] {
             let e = scene(bad).unwrap_err();

@@ -135,7 +135,8 @@ enum ScaleDesc {
 #[serde(untagged)]
 enum GainDesc {
     One(#[serde(deserialize_with = "exactly3")] [f32; 3]),
-    Parts(Vec<[f32; 3]>),
+    /// Checked to be triples by the loader (a fixed array would drop a fourth number).
+    Parts(Vec<Vec<f32>>),
 }
 
 /// The largest colour gain a scene file takes (a calibration's gains are near 1).
@@ -472,9 +473,12 @@ pub fn parse_scene_str(text: &str, file: &str, base: &Path) -> Result<Scene, Sce
         let gains: Vec<[f32; 3]> = match &m.gain {
             None => vec![[1.0; 3]; loaded.len()],
             Some(GainDesc::One(g)) => vec![*g; loaded.len()],
-            Some(GainDesc::Parts(g)) if g.len() == loaded.len() => g.clone(),
+            Some(GainDesc::Parts(g)) if g.iter().any(|x| x.len() != 3) => {
+                return Err(err("gain", "each gain is [r, g, b]: three numbers".into()))
+            }
+            Some(GainDesc::Parts(g)) if g.len() == loaded.len() => g.iter().map(|x| [x[0], x[1], x[2]]).collect(),
             Some(GainDesc::Parts(g)) => {
-                return Err(err("gain", format!("{} gains for the mesh's {} materials", g.len(), loaded.len())))
+                return Err(err("gain", format!("{} gains for the mesh's {} parts", g.len(), loaded.len())))
             }
         };
         if let Some(g) = gains.iter().flatten().find(|g| !(g.is_finite() && **g > 0.0 && **g <= MAX_GAIN)) {

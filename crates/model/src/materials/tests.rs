@@ -123,7 +123,7 @@ fn two_photos_sharing_the_gains_beat_either_alone() {
         )
     };
     let (a, b) = (fit_gains(&noon).unwrap(), fit_gains(&eve).unwrap());
-    let shared = fit_gains_shared(&[&noon, &eve]).unwrap();
+    let shared = fit_gains_shared(&[GainSums::of(&noon), GainSums::of(&eve)]).unwrap();
     let (ea, eb, es) = (error(&a.gains), error(&b.gains), error(&shared.gains));
     eprintln!("gain error (RMS, worst stderr): noon {ea:.4?}, evening {eb:.4?}, shared {es:.4?}");
     assert!(shared.gains.iter().all(|g| g.fitted == [true; 3]));
@@ -138,8 +138,9 @@ fn two_photos_sharing_the_gains_beat_either_alone() {
         }
     }
     // One photo "shared" is that photo's own fit, to the bit.
-    let one = fit_gains_shared(&[&noon]).unwrap().for_photo(0);
+    let one = fit_gains_shared(&[GainSums::of(&noon)]).unwrap().for_photo(0);
     assert_eq!((one.gains, one.la, one.ld), (a.gains, a.la, a.ld));
     // A photo without a labelled sample in a channel is an error, not a fit.
-    assert_eq!(fit_gains_shared(&[&noon, &[]]).unwrap_err(), GainError::NoSamples(0));
+    assert_eq!(fit_gains_shared(&[GainSums::of(&noon), GainSums::of(&[])]).unwrap_err(), GainError::NoSamples(0));
+    assert_eq!(fit_gains_shared(&[]).unwrap_err(), GainError::NoSamples(0));
 }

@@ -16,7 +16,7 @@ use serde::Serialize;
 use sunsky_io::capture::Capture;
 use sunsky_io::scene::Scene;
 use sunsky_model::estimator::{gain_samples, Estimate, EstimateInput, EstimateOptions};
-use sunsky_model::materials::{fit_gains, fit_gains_shared, GainFit, GainSample, NO_LABEL};
+use sunsky_model::materials::{fit_gains, fit_gains_shared, GainFit, GainSums, NO_LABEL};
 use sunsky_model::model::TermImage;
 
 /// One material's gains, for the JSON.
@@ -46,9 +46,10 @@ pub struct MaterialsReport {
     pub shared: Option<SharedGainsReport>,
     #[serde(skip)]
     pub fit: GainFit,
-    /// The samples the gains were fitted to (empty where given): what a shared fit needs.
+    /// What a shared fit needs of the samples the gains were fitted to (each material's sums;
+    /// None where the gains were given).
     #[serde(skip)]
-    pub samples: Vec<GainSample>,
+    pub sums: Option<GainSums>,
 }
 
 /// What the JSON says of gains several photos share.
@@ -72,11 +73,14 @@ pub struct SharedGains {
 /// gains, so each carries its samples): one fit over all their samples, each photo with its
 /// own light. In the photos' order.
 pub fn shared_gains(reports: &[&MaterialsReport]) -> Result<Vec<SharedGains>> {
-    if let Some(i) = reports.iter().position(|r| r.samples.is_empty()) {
-        return Err(anyhow!("--share-materials: photo {} has no samples of its own to share", i + 1));
-    }
-    let samples: Vec<&[GainSample]> = reports.iter().map(|r| r.samples.as_slice()).collect();
-    let shared = fit_gains_shared(&samples).map_err(|e| anyhow!("--share-materials: {e}"))?;
+    let sums = reports
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            r.sums.clone().ok_or_else(|| anyhow!("--share-materials: photo {} fitted no gains of its own", i + 1))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let shared = fit_gains_shared(&sums).map_err(|e| anyhow!("--share-materials: {e}"))?;
     Ok(reports
         .iter()
         .enumerate()
@@ -107,12 +111,13 @@ pub(super) fn fit(
     if labels.is_empty() {
         return Err(anyhow!("--material-gains: the digital view carries no material labels"));
     }
-    let (fit, samples, shared) = match given {
-        Some(g) => (g.fit.clone(), vec![], Some(g.report.clone())),
+    let (fit, sums, shared) = match given {
+        Some(g) => (g.fit.clone(), None, Some(g.report.clone())),
         None => {
             let with = super::fit::with_bounces(input, orders, bounces);
             let samples = gain_samples(&with, labels, opts)?;
-            (fit_gains(&samples).map_err(|e| anyhow!("--material-gains: {e}"))?, samples, None)
+            let fit = fit_gains(&samples).map_err(|e| anyhow!("--material-gains: {e}"))?;
+            (fit, Some(GainSums::of(&samples)), None)
         }
     };
     let name = |m: u16| names.get(m as usize).cloned().unwrap_or_else(|| format!("material {m}"));
@@ -136,7 +141,7 @@ pub(super) fn fit(
         before_ld: before.ld(),
         shared,
         fit,
-        samples,
+        sums,
     })
 }
 

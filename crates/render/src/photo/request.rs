@@ -521,7 +521,10 @@ impl PhotoRequest {
         progress("the estimate again, at the sun found through the fitted response");
         let mut at = scene.clone();
         at.sun_direction = Vec3::from(second.direction);
-        let mut found = PhotoRequest { sun_search: None, ..self.clone() }.estimate(core, &at, photo, progress)?;
+        // The curve is fitted again there whatever `--calibrate auto` would choose: the sun was
+        // found through one.
+        let again = PhotoRequest { sun_search: None, response: super::response::ResponseArg::Auto, ..self.clone() };
+        let mut found = again.estimate(core, &at, photo, progress)?;
         second.flag(&mut found.estimate);
         if let Some(r) = found.response.as_mut() {
             r.sun_searched_again = Some(moved);
