@@ -217,13 +217,13 @@ fn photo_estimate(
             photo.kind
         );
     }
-    // The first pass of --share-response writes nothing: the estimate for its curve's samples.
-    let write_twin = a.write_twin.as_ref().filter(|_| !first_pass);
-    if write_twin.is_some() && !(a.calibration.material_gains || a.share_materials) && a.calibration.auto().is_none() {
+    if a.write_twin.is_some() && !(a.calibration.material_gains || a.share_materials) && a.calibration.auto().is_none()
+    {
         bail!("--write-twin: no materials' gains to write (give --material-gains or --share-materials, or --calibrate auto)");
     }
-    if let Some(dir) = write_twin {
-        // Before the device: the twin's folder is writable and none of its files is an input.
+    if let Some(dir) = &a.write_twin {
+        // Before the device (and before a sharing run's first pass): the twin's folder is
+        // writable and none of its files is an input.
         let mut names = sunsky_io::twin_export::output_names(scene);
         names.push(sunsky_io::scene::calibrated::SCENE_FILE.into());
         let inputs: Vec<(&str, &Path)> = vec![("the scene", a.dir.as_path()), ("--photo", photo_path)];
@@ -253,10 +253,11 @@ fn photo_estimate(
     if let (Some(why), Some(r)) = (refused, found.response.as_mut()) {
         r.shared = Some(why);
     }
+    // The passes before the last of --share-* write nothing: estimates for their fits' samples.
     if first_pass {
         return Ok((core, found));
     }
-    if let (Some(dir), Some(m)) = (write_twin, &found.materials) {
+    if let (Some(dir), Some(m)) = (&a.write_twin, &found.materials) {
         let twin = sunsky_render::photo::calibrated_scene(&found.scene, &m.fit);
         let dir = match (many, photo_path.file_stem()) {
             (true, Some(name)) => dir.join(name),

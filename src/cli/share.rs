@@ -65,7 +65,7 @@ pub(super) fn shared(
         materials: share.materials,
         ..Default::default()
     };
-    let mut found = pass(photos, &first, "the first pass, its own fit", estimate)?;
+    let mut found = passes(photos, &vec![first; photos.len()], "the first pass, its own fit", estimate)?;
     // The curve, shared or refused; each photo's response in the passes after.
     let mut responses: Vec<Option<ResponseArg>> = vec![None; photos.len()];
     let mut refused = None;
@@ -124,16 +124,6 @@ pub(super) fn shared(
             Second::Through(Box::new(Pass { response, materials: false, gains, refused: refused.clone() }))
         })
         .collect())
-}
-
-/// One pass over every photo with the same `Pass`.
-fn pass(
-    photos: &[PathBuf],
-    how: &Pass,
-    what: &str,
-    estimate: &mut dyn FnMut(&Path, Pass) -> Result<PhotoEstimate>,
-) -> Result<Vec<PhotoEstimate>> {
-    passes(photos, &vec![how.clone(); photos.len()], what, estimate)
 }
 
 /// One pass over the photos, each with its `Pass`.

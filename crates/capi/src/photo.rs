@@ -331,7 +331,7 @@ impl Placed {
     /// ran) and the scene's camera.
     fn new(
         materials: bool,
-        response: bool,
+        response: Option<&sunsky_render::photo::ResponseReport>,
         pose: Option<&PoseSearchResult>,
         scene: &sunsky_io::scene::Camera,
     ) -> Placed {
@@ -339,7 +339,7 @@ impl Placed {
         let camera = corrected.map_or(*scene, |p| p.camera(scene.fov_y_deg));
         let calibrated = if materials { SUNSKY_CALIBRATED_MATERIALS } else { 0 }
             | if corrected.is_some() { SUNSKY_CALIBRATED_POSE } else { 0 }
-            | if response { SUNSKY_CALIBRATED_RESPONSE } else { 0 };
+            | if response.is_some_and(|r| r.own_fit.is_some()) { SUNSKY_CALIBRATED_RESPONSE } else { 0 };
         Placed { calibrated, camera, correction: corrected.map_or((0.0, 0.0), |p| (p.angle_deg, p.distance)) }
     }
 }
@@ -368,8 +368,8 @@ pub unsafe extern "C" fn sunsky_photo_estimate(
         let (c, sc, req, photo) = photo_args(ctx, scene, request_, image)?;
         let found = req.estimate(&c.core, &sc.scene, &photo, &mut |_| {}).map_err(render_error)?;
         let (sun, sky) = (found.scene.sun_direction, found.scene.sky);
-        let fitted = found.response.as_ref().is_some_and(|r| !r.fitted.is_empty());
-        let placed = Placed::new(found.materials.is_some(), fitted, found.pose.as_ref(), &sc.scene.camera);
+        let placed =
+            Placed::new(found.materials.is_some(), found.response.as_ref(), found.pose.as_ref(), &sc.scene.camera);
         let search = found.sun_search.as_ref();
         *out = c_photo_estimate(&found.estimate, found.bounces, found.footprint, sun, sky, search, &placed);
         Ok(())
@@ -437,8 +437,7 @@ pub unsafe extern "C" fn sunsky_photo_composite(
         let out_values = res.composite_tone.as_ref().unwrap_or(&res.composite);
         write_rgb(img, out_values, img.format == SUNSKY_FORMAT_RGBA32F);
         let m = &res.metrics;
-        let fitted = m.response.as_ref().is_some_and(|r| !r.fitted.is_empty());
-        let placed = Placed::new(m.materials.is_some(), fitted, res.pose.as_ref(), &sc.scene.camera);
+        let placed = Placed::new(m.materials.is_some(), m.response.as_ref(), res.pose.as_ref(), &sc.scene.camera);
         *out = c_photo_estimate(
             &res.estimate,
             m.bounces as usize,

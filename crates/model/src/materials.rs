@@ -159,7 +159,12 @@ impl GainSums {
 
 /// Fits the gains and the light (module docs).
 pub fn fit_gains(samples: &[GainSample]) -> Result<GainFit, GainError> {
-    let shared = fit_gains_shared(&[GainSums::of(samples)])?;
+    fit_gains_of(&GainSums::of(samples))
+}
+
+/// `fit_gains` from the samples' sums (`GainSums::of`).
+pub fn fit_gains_of(sums: &GainSums) -> Result<GainFit, GainError> {
+    let shared = fit_gains_shared(std::slice::from_ref(sums))?;
     Ok(GainFit {
         gains: shared.gains,
         la: shared.la[0],

@@ -436,7 +436,7 @@ pub fn fit_response(samples: impl IntoIterator<Item = ResponseSample>) -> Result
 /// shape too, so the curve is fitted on all of `BASIS` (`SINGLE` says why one photo's is not). Each photo's
 /// residuals are scored at its own robust scale and weighed by it. Returns one fit per photo
 /// (the same curve; `rss` its own residual through it).
-pub fn fit_response_shared(photos: &[Vec<ResponseSample>]) -> Result<Vec<ResponseFit>, ResponseError> {
+pub fn fit_response_shared(photos: &[&[ResponseSample]]) -> Result<Vec<ResponseFit>, ResponseError> {
     let samples: Vec<Prepared> = photos.iter().enumerate().flat_map(|(p, s)| prepare(s.iter().copied(), p)).collect();
     let (fit, _) = robust_fit(&samples, 3 * photos.len(), K)?;
     Ok((0..photos.len()).map(|p| fit.photo(p)).collect())

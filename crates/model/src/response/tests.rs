@@ -220,7 +220,7 @@ fn two_photos_sharing_the_curve_beat_either_alone() {
             worst_against(&fit_response(noon.iter().copied()).unwrap(), noon_la, noon_ld),
             worst_against(&fit_response(eve.iter().copied()).unwrap(), eve_la, eve_ld),
         ];
-        let shared = fit_response_shared(&[noon.clone(), eve.clone()]).expect("the shared fit runs");
+        let shared = fit_response_shared(&[&noon, &eve]).expect("the shared fit runs");
         assert_eq!(shared[0].response, shared[1].response, "{name}: one curve");
         assert!(
             shared[0].response.coefs.iter().all(|&a| a >= 0.0) && (shared[0].response.eval(1.0) - 1.0).abs() < 1e-9
@@ -240,5 +240,5 @@ fn two_photos_sharing_the_curve_beat_either_alone() {
     // Too few samples in one photo is an error, not a curve fitted to the other alone.
     let noon = lawn_photo("filmic", noon_la, noon_ld, 3, 0.03);
     let few: Vec<ResponseSample> = noon.iter().copied().take(30).collect();
-    assert!(matches!(fit_response_shared(&[noon, few]), Err(ResponseError::TooFew { .. })));
+    assert!(matches!(fit_response_shared(&[&noon, &few]), Err(ResponseError::TooFew { .. })));
 }

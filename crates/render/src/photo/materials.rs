@@ -16,7 +16,7 @@ use serde::Serialize;
 use sunsky_io::capture::Capture;
 use sunsky_io::scene::Scene;
 use sunsky_model::estimator::{gain_samples, Estimate, EstimateInput, EstimateOptions};
-use sunsky_model::materials::{fit_gains, fit_gains_shared, GainFit, GainSums, NO_LABEL};
+use sunsky_model::materials::{fit_gains_of, fit_gains_shared, GainFit, GainSums, NO_LABEL};
 use sunsky_model::model::TermImage;
 
 /// One material's gains, for the JSON.
@@ -115,9 +115,8 @@ pub(super) fn fit(
         Some(g) => (g.fit.clone(), None, Some(g.report.clone())),
         None => {
             let with = super::fit::with_bounces(input, orders, bounces);
-            let samples = gain_samples(&with, labels, opts)?;
-            let fit = fit_gains(&samples).map_err(|e| anyhow!("--material-gains: {e}"))?;
-            (fit, Some(GainSums::of(&samples)), None)
+            let sums = GainSums::of(&gain_samples(&with, labels, opts)?);
+            (fit_gains_of(&sums).map_err(|e| anyhow!("--material-gains: {e}"))?, Some(sums), None)
         }
     };
     let name = |m: u16| names.get(m as usize).cloned().unwrap_or_else(|| format!("material {m}"));

@@ -24,7 +24,7 @@ use sunsky_model::estimator::{response_samples, Estimate, EstimateInput, Estimat
 use sunsky_model::model::TermImage;
 use sunsky_model::response::{
     fit_response, fit_response_shared, fit_response_spread, median_residual, ForwardCurve, InverseResponse,
-    ResponseSample, ResponseSpread,
+    ResponseFit, ResponseSample, ResponseSpread,
 };
 
 /// What `--response` asks for.
@@ -129,6 +129,9 @@ pub struct ResponseReport {
     /// model's columns), for a curve shared with other photos.
     #[serde(skip)]
     pub fitted: Vec<ResponseSample>,
+    /// Fitted: the photo's own fit to `fitted` (what a shared curve is compared with).
+    #[serde(skip)]
+    pub own_fit: Option<ResponseFit>,
 }
 
 /// Bootstrap draws of the photo's tiles for the response's spread (`fit_response_spread`).
@@ -199,6 +202,7 @@ impl ResponseReport {
             },
             sun_searched_again: None,
             fitted: Vec::new(),
+            own_fit: None,
         }
     }
 }
@@ -252,6 +256,7 @@ pub fn calibrated_photo(
         bounces: vec![bounces],
         extrapolated,
         fitted: samples,
+        own_fit: Some(fit.clone()),
         ..ResponseReport::new(&ResponseArg::Auto, &fit.response)
     };
     Ok((read, report))
@@ -293,17 +298,19 @@ pub struct SharedResponse {
 /// where shared, per photo the `ResponseArg` that reads it (refused: each photo's own fit
 /// stands as it is).
 pub fn shared_curves(reports: &[&ResponseReport]) -> Result<(SharedReport, Option<Vec<ResponseArg>>)> {
-    let samples: Vec<Vec<ResponseSample>> = reports.iter().map(|r| r.fitted.clone()).collect();
-    if samples.iter().any(Vec::is_empty) {
+    let Some(owns) =
+        reports.iter().map(|r| r.own_fit.as_ref().filter(|_| !r.fitted.is_empty())).collect::<Option<Vec<_>>>()
+    else {
         return Err(anyhow!("--share-response: a photo's curve was not fitted (no samples to share)"));
-    }
+    };
+    let samples: Vec<&[ResponseSample]> = reports.iter().map(|r| r.fitted.as_slice()).collect();
     let fits = fit_response_shared(&samples).map_err(|e| anyhow!("--share-response: {e}"))?;
-    let mut ratios = Vec::with_capacity(fits.len());
-    for (s, f) in samples.iter().zip(&fits) {
-        let own = fit_response(s.iter().copied()).map_err(|e| anyhow!("--share-response: {e}"))?;
-        let (shared, own) = (median_residual(f, s), median_residual(&own, s));
-        ratios.push(shared / own.max(f64::MIN_POSITIVE));
-    }
+    let ratios: Vec<f64> = samples
+        .iter()
+        .zip(&fits)
+        .zip(&owns)
+        .map(|((s, shared), own)| median_residual(shared, s) / median_residual(own, s).max(f64::MIN_POSITIVE))
+        .collect();
     let worst = ratios.iter().copied().fold(0.0, f64::max);
     let shared = worst <= SHARE_TOLERANCE;
     let why_not = (!shared).then(|| {
@@ -321,7 +328,7 @@ pub fn shared_curves(reports: &[&ResponseReport]) -> Result<(SharedReport, Optio
         .map(|(p, r)| {
             // Where this photo's sun rests on extrapolation, the other photos' codes count as
             // the rest (their sun zeroed: none of them is this photo's sun).
-            let mut union = samples[p].clone();
+            let mut union = samples[p].to_vec();
             for s in samples.iter().enumerate().filter(|(q, _)| *q != p).map(|(_, s)| s) {
                 union.extend(s.iter().map(|x| ResponseSample { sun: 0.0, ..*x }));
             }
