@@ -131,6 +131,8 @@ fn photo_request(
         shared_gains: None,
         pose_search: a.calibration.pose_search,
         calibrate: a.calibration.auto(),
+        // Set per pass (`--share-response`'s first keeps them).
+        keep_response_samples: false,
     }
 }
 
@@ -205,6 +207,7 @@ fn photo_estimate(
         None => None,
     };
     let first_pass = session.first_pass;
+    request.keep_response_samples = first_pass && a.share_response;
     if a.response_plot.is_some() && !(a.calibration.may_fit_response() || a.share_response) {
         bail!(
             "--response-plot: the photo is read through the sRGB curve (--response srgb, or --calibrate none without --response); there is no other curve to plot"

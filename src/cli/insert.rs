@@ -427,6 +427,7 @@ fn insert_photo(
         shared_gains: None,
         pose_search: a.calibration.pose_search,
         calibrate: a.calibration.auto(),
+        keep_response_samples: false,
     };
     // Before the device starts: the photo's size and the footprint (naming --photo and
     // --footprint, not --width), then the insertion's own settings at that size.

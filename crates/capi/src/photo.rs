@@ -243,6 +243,8 @@ fn request(r: &SunskyPhotoRequest) -> Result<PhotoRequest, Fail> {
         shared_gains: None,
         pose_search,
         calibrate,
+        // One photo a call: no curve is shared, so its samples are not kept.
+        keep_response_samples: false,
     })
 }
 

@@ -222,18 +222,6 @@ pub struct ResponseFit {
     pub samples: [usize; 3],
 }
 
-/// How far the light moves when the curve is fitted to other draws of the photo's tiles
-/// (`fit_response_spread`): per channel, the standard deviation over the draws of La and of
-/// Ld relative to the fit's, after each draw's one common gain (a curve's scale is the
-/// exposure's, which the light does not fix).
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct ResponseSpread {
-    pub la: [f64; 3],
-    pub ld: [f64; 3],
-    pub draws: usize,
-    pub tiles: usize,
-}
-
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ResponseError {
     #[error("channel {channel} has {got} usable samples for the camera's response; it needs {MIN_SAMPLES}")]
@@ -296,8 +284,11 @@ impl ChannelSums {
 type TileSums = Vec<ChannelSums>;
 
 /// A sample with its basis values, ready to be summed with any weight.
+#[derive(Clone, Copy)]
 struct Prepared {
     m: [f64; K],
+    /// The code the basis was evaluated at (the rounding draws move it: `rounding`).
+    code: f32,
     x: [f64; 2],
     /// The light's block: 3 photo + channel.
     block: usize,
@@ -311,6 +302,7 @@ fn prepare(samples: impl IntoIterator<Item = ResponseSample>, photo: usize) -> V
         .filter(|s| s.channel <= 2 && s.code.is_finite() && s.sky.is_finite() && s.sun.is_finite())
         .map(|s| Prepared {
             m: BASIS.map(|b| b.eval(s.code as f64)),
+            code: s.code,
             x: [s.sky, s.sun],
             block: 3 * photo + s.channel,
             tile: (photo, s.tile),
@@ -446,7 +438,8 @@ pub fn fit_response_shared(photos: &[&[ResponseSample]]) -> Result<Vec<ResponseF
 /// tiles (each draw as many tiles as the photo has, with replacement, the robust fit's weights
 /// kept; a draw the curve cannot be fitted to is skipped). The spread is the fit's uncertainty
 /// that the curve adds to the light's: a photo whose codes leave the curve loose moves the
-/// light far.
+/// light far. (How far it moves over draws of 8-bit codes' rounding is `rounding_spread`'s,
+/// made once for the curve kept.)
 pub fn fit_response_spread(
     samples: impl IntoIterator<Item = ResponseSample>,
     draws: usize,
@@ -460,50 +453,20 @@ pub fn fit_response_spread(
         rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((rng >> 33) as usize) % n
     };
-    // Per term: a term near 0 (a weak sun's Ld) has no relative spread to speak of and must
-    // not spoil the others', so each term is judged alone and the common gain is taken from
-    // the terms that are well away from 0.
-    let terms: Vec<f64> = fit.la.iter().chain(&fit.ld).copied().collect();
-    let top = terms.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let usable: Vec<bool> = terms.iter().map(|v| *v > 1e-6 * top).collect();
-    let (mut sq, mut used) = ([0.0f64; 6], [0usize; 6]);
-    let mut draws_used = 0usize;
+    let mut spread = spread::TermSpread::new(fit.la, fit.ld);
     for _ in 0..draws {
         let mut d: TileSums = vec![ChannelSums::default(); 3];
         for _ in 0..tiles.len() {
             let t = &tiles[next(tiles.len())];
             (0..3).for_each(|c| d[c].add(&t[c]));
         }
-        let Ok(f) = solve_sums(&d, SINGLE).map(|f| f.photo(0)) else { continue };
-        let drawn: Vec<f64> = f.la.iter().chain(&f.ld).copied().collect();
-        let r: Vec<Option<f64>> =
-            (0..6).map(|j| Some(drawn[j] / terms[j]).filter(|x| usable[j] && x.is_finite() && *x > 0.0)).collect();
-        let logs: Vec<f64> = r.iter().flatten().map(|x| x.ln()).collect();
-        if logs.is_empty() {
-            continue;
+        if let Ok(f) = solve_sums(&d, SINGLE) {
+            let f = f.photo(0);
+            spread.add(f.la, f.ld);
         }
-        let gain = (logs.iter().sum::<f64>() / logs.len() as f64).exp();
-        for j in 0..6 {
-            if let Some(x) = r[j] {
-                sq[j] += (x / gain - 1.0).powi(2);
-                used[j] += 1;
-            }
-        }
-        draws_used += 1;
     }
-    // A term near 0 carries no relative spread (0: its own standard error speaks for it); a
-    // term the draws could not measure, an infinite one.
-    let sd = |j: usize| match (usable[j], used[j]) {
-        (false, _) => 0.0,
-        (true, n) if n > 1 => (sq[j] / (n - 1) as f64).sqrt(),
-        _ => f64::INFINITY,
-    };
-    let spread = ResponseSpread {
-        la: std::array::from_fn(sd),
-        ld: std::array::from_fn(|c| sd(3 + c)),
-        draws: draws_used,
-        tiles: tiles.len(),
-    };
+    let (la, ld) = spread.sd();
+    let spread = ResponseSpread { la, ld, draws: spread.draws, tiles: tiles.len(), rounding: None };
     Ok((fit, spread))
 }
 
@@ -721,6 +684,10 @@ pub(crate) fn solve_system(mut a: Vec<Vec<f64>>) -> Option<Vec<f64>> {
     Some((0..n).map(|i| a[i][n] / a[i][i]).collect())
 }
 
+mod rounding;
+mod spread;
+pub use rounding::{rounding_spread, ROUNDING_DRAWS};
+pub use spread::{ResponseSpread, RoundingSpread};
 pub mod tone;
 
 #[cfg(test)]

@@ -544,6 +544,7 @@ fn photo_estimate_is_the_librarys_photo_request() {
         pose_search: false,
         // An engine's image is linear: no response to choose.
         calibrate: Some(sunsky_render::photo::AutoCalibrate { response: false, materials: true, pose: true }),
+        keep_response_samples: false,
     };
     let want = library.estimate(&core, &scene, &photo, &mut |_| {}).expect("the library's estimate");
     let mut rgb: Vec<f32> = photo.radiance.iter().flatten().copied().collect();

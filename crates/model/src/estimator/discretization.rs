@@ -55,7 +55,7 @@ pub fn add_response_spread(est: &mut Estimate, extra: [[Option<f64>; 2]; 3], opt
         extra,
         Default::default(),
         opt,
-        "the camera response's uncertainty (other draws of the photo's tiles move it",
+        "the camera response's uncertainty (other draws of the photo's tiles and of its codes' rounding move it",
     );
 }
 

@@ -66,6 +66,10 @@ pub struct PhotoRequest {
     /// `--calibrate auto`: the calibrations it may choose besides those asked for above
     /// (`photo::calibrate`); None: only those asked for (`--calibrate none`).
     pub calibrate: Option<super::calibrate::AutoCalibrate>,
+    /// Keep a fitted curve's samples (`ResponseReport::fitted`) for a curve shared with other
+    /// photos (`--share-response`'s first pass). Dropped otherwise: 3 a pixel, about 1.2 GB
+    /// at 12 MP.
+    pub keep_response_samples: bool,
 }
 
 impl Default for PhotoRequest {
@@ -86,6 +90,7 @@ impl Default for PhotoRequest {
             shared_gains: None,
             pose_search: false,
             calibrate: None,
+            keep_response_samples: false,
         }
     }
 }
@@ -424,9 +429,12 @@ impl PhotoRequest {
                     // Timed as the response's: the refits are the calibration's cost.
                     fit_bounces(&input, &orders, self.bounce.bounces, &opts)
                 };
-                let (read, report, refit) = timed(clock, "response", || {
+                let (read, mut report, refit) = timed(clock, "response", || {
                     super::response::calibrate(photo, &srgb_input, &orders, &fit, &opts, &mut refit)
                 })?;
+                if !self.keep_response_samples {
+                    report.fitted = Vec::new();
+                }
                 capture.radiance = read.estimate_radiance();
                 fit = refit;
                 response = Some(report);
@@ -744,9 +752,11 @@ impl PhotoRequest {
             let opts = EstimateOptions { clip_level: photo.clip_level, ..self.estimate.clone() };
             let orders = &twin.bounce.estimate_orders;
             let mut refit = |read: &Photo| twin.estimate(read, &self.estimate);
-            let (read, report, _) = timed(twin.settings.config.timings.as_ref(), "response", || {
+            let (read, mut report, _) = timed(twin.settings.config.timings.as_ref(), "response", || {
                 super::response::calibrate(photo, &input, orders, &first, &opts, &mut refit)
             })?;
+            // An insertion shares its curve with no other photo.
+            report.fitted = Vec::new();
             (Some(read), Some(report))
         } else {
             fixed

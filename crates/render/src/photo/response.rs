@@ -105,7 +105,8 @@ pub struct ResponseReport {
     pub srgb_la: [Option<f64>; 3],
     pub srgb_ld: [Option<f64>; 3],
     /// Fitted: how far the light moves (relative, after one common gain) when the curve is
-    /// fitted to bootstrap draws of the photo's tiles; it joins the light's standard errors.
+    /// fitted to bootstrap draws of the photo's tiles, and to draws of its 8-bit codes'
+    /// rounding (`rounding`); both join the light's standard errors.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub spread: Option<ResponseSpread>,
     /// Fitted: the bounce orders the curve was fitted with, in turn (`calibrate`), and whether
@@ -164,9 +165,10 @@ impl ResponseReport {
             flag(e, Some(why));
         }
         let Some(sp) = &self.spread else { return };
+        let (la, ld) = sp.total();
         let extra = std::array::from_fn(|k| {
             let ch = &e.channels[k];
-            [ch.la.map(|v| sp.la[k] * v.abs()), ch.ld.map(|v| sp.ld[k] * v.abs())]
+            [ch.la.map(|v| la[k] * v.abs()), ch.ld.map(|v| ld[k] * v.abs())]
         });
         sunsky_model::estimator::add_response_spread(e, extra, opts);
     }
@@ -378,6 +380,10 @@ pub fn calibrate(
         bounces = next;
     }
     let (read, mut report, fit) = round.expect("at least one round");
+    // The rounding's draws once, for the curve kept (16 robust fits: not every round's).
+    if let Some(sp) = report.spread.as_mut() {
+        sp.rounding = sunsky_model::response::rounding_spread(&report.fitted, sunsky_model::response::ROUNDING_DRAWS);
+    }
     report.bounces_agreed = tried.last() == Some(&fit.bounces);
     report.bounces = tried;
     Ok((read, report, fit))

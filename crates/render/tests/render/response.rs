@@ -53,6 +53,10 @@ fn a_tone_mapped_photo_is_estimated_through_its_fitted_response() {
     assert_eq!(report.curve.len(), 17);
     assert!(report.curve.windows(2).all(|p| p[1][1] >= p[0][1]), "the curve is increasing");
     assert_eq!(report.srgb_la, srgb.estimate.la(), "the light through sRGB, reported");
+    // 8-bit codes: the rounding's spread is measured. The samples (3 a pixel) are kept only
+    // where a curve shared with other photos needs them (`keep_response_samples`).
+    assert!(report.spread.as_ref().and_then(|s| s.rounding.as_ref()).is_some_and(|r| r.draws > 1));
+    assert!(report.fitted.is_empty() && report.own_fit.is_some(), "{} samples kept", report.fitted.len());
     assert!(srgb.response.is_none());
     // A linear photo has no codes to fit: a clear error, naming the flag.
     let linear = sunsky_io::photo::Photo { kind: "exr", ..sunsky_io::photo::Photo::linear(w, h, cap.radiance.clone()) };

@@ -1,0 +1,87 @@
+//! How far the light moves when the photo's 8-bit codes could have rounded otherwise.
+//!
+//! A code stands for every radiance that rounds to it, and in a flat region (a plain
+//! material, a path tracer's noise under half a step) every pixel shares one rounding: the
+//! error does not average out over the region's pixels, and the bootstrap over tiles never
+//! sees it (every tile has the same code). Where a channel's Ld rests on the difference of two
+//! such codes (a material in sun and in shade), half a step of either moves it by a share of
+//! that difference, and the fitted curve carries the move into every term. On the path-traced
+//! fence at evening through a filmic curve, with the twin's colours off 15 %, the lawn's green
+//! sat at one code in shade and one in sun; Ld's green came out 10.8 % off with `ok` (its
+//! standard error 0.7 %), and draws of the rounding move it 5.6 %.
+//!
+//! Each draw moves every (channel, code) pair by its own offset, uniform within half a step,
+//! and fits the curve and the light again, robustly, on at most `ROUNDING_SAMPLES`. Textured or
+//! noisy regions spread over many codes, whose offsets average out: there the spread is small,
+//! as their error is. The spread is reported beside the tiles' (`ResponseSpread::rounding`)
+//! and joins the light's standard errors with it (`ResponseSpread::total`).
+
+use super::spread::{RoundingSpread, TermSpread};
+use super::{prepare, robust_fit, Prepared, ResponseSample, BASIS, SINGLE};
+
+/// Draws of the rounding.
+pub const ROUNDING_DRAWS: usize = 16;
+
+/// The step of 8-bit codes.
+const STEP: f64 = 1.0 / 255.0;
+
+/// The draws are made on about this many samples at most (a stride through each channel's):
+/// each draw is a whole robust fit, and the rounding's effect does not shrink with the pixels'
+/// count.
+pub const ROUNDING_SAMPLES: usize = 1 << 14;
+
+/// The rounding's spread of the one-photo fit to `samples` (`fit_response`'s), or None where
+/// a code lies off the 8-bit grid (16-bit photos: their rounding is 256 times finer) or the fit
+/// fails. Each draw is the whole robust fit again: its weights move with the codes (kept fixed,
+/// the fence's green Ld above moved 1.6 %, not 5.6 %: which pixels the biweight keeps is part
+/// of the rounding's effect).
+pub fn rounding_spread(samples: &[ResponseSample], draws: usize) -> Option<RoundingSpread> {
+    let samples = prepare(samples.iter().copied(), 0);
+    let on_grid = |c: f32| {
+        let k = (c as f64 / STEP).round();
+        ((c as f64 - k * STEP).abs() <= 1e-3 * STEP && (0.0..=255.0).contains(&k)).then_some(k as usize)
+    };
+    // A stride through each channel's samples on its own (the samples interleave channels).
+    let stride = samples.len().div_ceil(ROUNDING_SAMPLES).max(1);
+    let mut seen_in = [0usize; 3];
+    let sub: Vec<(&Prepared, usize)> = samples
+        .iter()
+        .filter(|s| {
+            seen_in[s.block] += 1;
+            (seen_in[s.block] - 1) % stride == 0
+        })
+        .map(|s| on_grid(s.code).map(|k| (s, k)))
+        .collect::<Option<_>>()?;
+    let at = |offsets: Option<&[f64]>| -> Vec<Prepared> {
+        sub.iter()
+            .map(|&(s, k)| {
+                let code = match offsets {
+                    Some(o) => (k as f64 * STEP + o[256 * s.block + k]).clamp(0.0, 1.0),
+                    None => s.code as f64,
+                };
+                Prepared { m: BASIS.map(|b| b.eval(code)), code: code as f32, ..*s }
+            })
+            .collect()
+    };
+    let (base, _) = robust_fit(&at(None), 3, SINGLE).ok()?;
+    let mut seen = vec![false; 3 * 256];
+    sub.iter().for_each(|&(s, k)| seen[256 * s.block + k] = true);
+    let mut rng = 0x0dd5_eed5_u64;
+    let mut offset = || {
+        rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * STEP
+    };
+    let base = base.photo(0);
+    let mut spread = TermSpread::new(base.la, base.ld);
+    for _ in 0..draws {
+        // Every (channel, code) pair draws its offset, present or not: a draw does not depend
+        // on which codes the photo has.
+        let offsets: Vec<f64> = (0..3 * 256).map(|_| offset()).collect();
+        if let Ok((f, _)) = robust_fit(&at(Some(&offsets)), 3, SINGLE) {
+            let f = f.photo(0);
+            spread.add(f.la, f.ld);
+        }
+    }
+    let (la, ld) = spread.sd();
+    Some(RoundingSpread { la, ld, draws: spread.draws, codes: seen.iter().filter(|&&s| s).count() })
+}
