@@ -93,10 +93,12 @@ pub(super) fn shared(
                     .map(|mut f| {
                         if let Some(r) = f.response.as_mut() {
                             r.shared = Some(report.clone());
+                            // Shared with nothing: its samples (3 a pixel) are done with.
+                            r.fitted = Vec::new();
                         }
                         Second::Own(Box::new(f))
                     })
-                    .collect())
+                    .collect());
             }
             None => {
                 // Each photo keeps its own curve: fitted again, as the first pass did.

@@ -47,8 +47,9 @@ pub fn add_discretization(est: &mut Estimate, coarse: &Estimate, opt: &EstimateO
 }
 
 /// Adds the camera response's share of each term's error (`extra[k] = [La, Ld]`, absolute: the
-/// spread of the light over bootstrap draws of the photo's tiles, `response::fit_response_spread`)
-/// to its standard error in quadrature, as `add_discretization` adds the discretization's.
+/// spread of the light over bootstrap draws of the photo's tiles and of its 8-bit codes'
+/// rounding, `response::ResponseSpread::total`) to its standard error in quadrature, as
+/// `add_discretization` adds the discretization's.
 pub fn add_response_spread(est: &mut Estimate, extra: [[Option<f64>; 2]; 3], opt: &EstimateOptions) {
     widen(
         est,

@@ -8,12 +8,12 @@
 //! that difference, and the fitted curve carries the move into every term. On the path-traced
 //! fence at evening through a filmic curve, with the twin's colours off 15 %, the lawn's green
 //! sat at one code in shade and one in sun; Ld's green came out 10.8 % off with `ok` (its
-//! standard error 0.7 %), and draws of the rounding move it 5.6 %.
+//! standard error 0.7 %), and draws of the rounding move it 5.9 %.
 //!
 //! Each draw moves every (channel, code) pair by its own offset, uniform within half a step,
-//! and fits the curve and the light again, robustly, on at most `ROUNDING_SAMPLES`. Textured or
-//! noisy regions spread over many codes, whose offsets average out: there the spread is small,
-//! as their error is. The spread is reported beside the tiles' (`ResponseSpread::rounding`)
+//! and fits the curve and the light again, robustly, on at most `ROUNDING_SAMPLES` of each
+//! channel. Textured or noisy regions spread over many codes, whose offsets average out: there
+//! the spread is small, as their error is. The spread is reported beside the tiles' (`ResponseSpread::rounding`)
 //! and joins the light's standard errors with it (`ResponseSpread::total`).
 
 use super::spread::{RoundingSpread, TermSpread};
@@ -25,33 +25,42 @@ pub const ROUNDING_DRAWS: usize = 16;
 /// The step of 8-bit codes.
 const STEP: f64 = 1.0 / 255.0;
 
-/// The draws are made on about this many samples at most (a stride through each channel's):
+/// The draws are made on at most this many samples of each channel (a seeded draw of them):
 /// each draw is a whole robust fit, and the rounding's effect does not shrink with the pixels'
 /// count.
-pub const ROUNDING_SAMPLES: usize = 1 << 14;
+pub const ROUNDING_SAMPLES: usize = 1 << 12;
 
 /// The rounding's spread of the one-photo fit to `samples` (`fit_response`'s), or None where
-/// a code lies off the 8-bit grid (16-bit photos: their rounding is 256 times finer) or the fit
-/// fails. Each draw is the whole robust fit again: its weights move with the codes (kept fixed,
-/// the fence's green Ld above moved 1.6 %, not 5.6 %: which pixels the biweight keeps is part
-/// of the rounding's effect).
+/// a code lies off the 8-bit grid (16-bit photos: their rounding is 256 times finer). Where the
+/// curve cannot be fitted to the subsample the spread is infinite (unmeasured: the estimate
+/// says `uncertain`), never silently none. Each draw is the whole robust fit again: its
+/// weights move with the codes (kept fixed, the fence's green Ld above moved 1.6 %, refitted
+/// 6.0 %, in 32 draws on all its samples: which pixels the biweight keeps is part of the
+/// rounding's effect).
 pub fn rounding_spread(samples: &[ResponseSample], draws: usize) -> Option<RoundingSpread> {
-    let samples = prepare(samples.iter().copied(), 0);
     let on_grid = |c: f32| {
         let k = (c as f64 / STEP).round();
         ((c as f64 - k * STEP).abs() <= 1e-3 * STEP && (0.0..=255.0).contains(&k)).then_some(k as usize)
     };
-    // A stride through each channel's samples on its own (the samples interleave channels).
-    let stride = samples.len().div_ceil(ROUNDING_SAMPLES).max(1);
-    let mut seen_in = [0usize; 3];
-    let sub: Vec<(&Prepared, usize)> = samples
-        .iter()
-        .filter(|s| {
-            seen_in[s.block] += 1;
-            (seen_in[s.block] - 1) % stride == 0
-        })
-        .map(|s| on_grid(s.code).map(|k| (s, k)))
-        .collect::<Option<_>>()?;
+    // Each channel's own share, drawn at random (a stride through raster order can follow a
+    // thin region's columns), before the basis is evaluated: the cost does not grow with the
+    // photo.
+    let mut count = [0usize; 3];
+    samples.iter().filter(|s| s.channel <= 2).for_each(|s| count[s.channel] += 1);
+    let keep: [f64; 3] = count.map(|n| (ROUNDING_SAMPLES as f64 / n.max(1) as f64).min(1.0));
+    let mut pick = 0x5a3c_96e1_u64;
+    let mut chance = || {
+        pick = pick.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (pick >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let drawn: Vec<ResponseSample> =
+        samples.iter().filter(|s| s.channel <= 2 && chance() < keep[s.channel]).copied().collect();
+    let samples = prepare(drawn, 0);
+    let sub: Vec<(&Prepared, usize)> =
+        samples.iter().map(|s| on_grid(s.code).map(|k| (s, k))).collect::<Option<_>>()?;
+    let mut seen = vec![false; 3 * 256];
+    sub.iter().for_each(|&(s, k)| seen[256 * s.block + k] = true);
+    let codes = seen.iter().filter(|&&s| s).count();
     let at = |offsets: Option<&[f64]>| -> Vec<Prepared> {
         sub.iter()
             .map(|&(s, k)| {
@@ -63,9 +72,9 @@ pub fn rounding_spread(samples: &[ResponseSample], draws: usize) -> Option<Round
             })
             .collect()
     };
-    let (base, _) = robust_fit(&at(None), 3, SINGLE).ok()?;
-    let mut seen = vec![false; 3 * 256];
-    sub.iter().for_each(|&(s, k)| seen[256 * s.block + k] = true);
+    let Ok((base, _)) = robust_fit(&at(None), 3, SINGLE) else {
+        return Some(RoundingSpread { la: [f64::INFINITY; 3], ld: [f64::INFINITY; 3], draws: 0, codes });
+    };
     let mut rng = 0x0dd5_eed5_u64;
     let mut offset = || {
         rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -83,5 +92,5 @@ pub fn rounding_spread(samples: &[ResponseSample], draws: usize) -> Option<Round
         }
     }
     let (la, ld) = spread.sd();
-    Some(RoundingSpread { la, ld, draws: spread.draws, codes: seen.iter().filter(|&&s| s).count() })
+    Some(RoundingSpread { la, ld, draws: spread.draws, codes })
 }

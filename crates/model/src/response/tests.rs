@@ -246,8 +246,8 @@ fn two_photos_sharing_the_curve_beat_either_alone() {
 /// A photo of `materials` plain regions, each in sun and in shade, through a filmic curve:
 /// `texture` 0 gives every pixel of a region one code (a flat material, as a path tracer's
 /// plain colours give), more spreads its albedo by that much (a textured one, many codes).
-/// `bits` 8 or 16.
-fn regions_photo(materials: usize, texture: f64, bits: u32, seed: u64) -> Vec<ResponseSample> {
+/// `bits` 8 or 16; `pixels` per region and lighting.
+fn regions_photo(materials: usize, texture: f64, bits: u32, pixels: usize, seed: u64) -> Vec<ResponseSample> {
     let mut r = Lcg(seed);
     let top = ((1u64 << bits) - 1) as f64;
     let mut out = vec![];
@@ -257,7 +257,7 @@ fn regions_photo(materials: usize, texture: f64, bits: u32, seed: u64) -> Vec<Re
         let cos = 0.3 + 0.7 * r.next();
         for lit in [false, true] {
             let sun = if lit { cos } else { 0.0 };
-            for p in 0..300 {
+            for p in 0..pixels {
                 let tex = 1.0 + texture * (2.0 * r.next() - 1.0);
                 for k in 0..3 {
                     let col = rho[k] * tex / std::f64::consts::PI;
@@ -277,30 +277,46 @@ fn regions_photo(materials: usize, texture: f64, bits: u32, seed: u64) -> Vec<Re
 #[test]
 fn the_rounding_of_flat_regions_codes_joins_the_spread() {
     let worst = |v: [f64; 3], w: [f64; 3]| v.iter().chain(&w).copied().fold(0.0f64, f64::max);
-    let flat = regions_photo(8, 0.0, 8, 11);
+    // 12800 samples a channel: the draws run on a third of them (`ROUNDING_SAMPLES`).
+    let flat = regions_photo(8, 0.0, 8, 800, 11);
+    assert!(flat.len() > 3 * rounding::ROUNDING_SAMPLES);
     let (fit, mut spread) = fit_response_spread(flat.iter().copied(), 32).unwrap();
     assert_eq!(spread.rounding, None, "made once, for the curve kept");
+    let t0 = std::time::Instant::now();
     spread.rounding = rounding_spread(&flat, ROUNDING_DRAWS);
+    let took = t0.elapsed();
     let rounding = spread.rounding.clone().expect("8-bit codes have a rounding spread");
     let (la, ld) = spread.total();
     let err = worst_after_gain(fit.la, fit.ld);
     eprintln!(
-        "flat: {:.2} % off; tiles' spread {:.2} %, rounding's {:.2} % ({} codes), total {:.2} %",
+        "flat: {:.2} % off; tiles' spread {:.2} %, rounding's {:.2} % ({} codes, {} draws in {took:?}), total {:.2} %",
         100.0 * err,
         100.0 * worst(spread.la, spread.ld),
         100.0 * worst(rounding.la, rounding.ld),
         rounding.codes,
+        rounding.draws,
         100.0 * worst(la, ld)
     );
+    assert_eq!(rounding.draws, ROUNDING_DRAWS, "every draw fitted");
+    assert!(worst(rounding.la, rounding.ld).is_finite());
     // Every tile of a region has its code: the tiles cannot see the rounding.
     assert!(worst(rounding.la, rounding.ld) > 3.0 * worst(spread.la, spread.ld));
     assert!(worst(la, ld) >= worst(rounding.la, rounding.ld));
-    // The spread is the size of the error the rounding made.
+    // The spread is the size of the error the rounding made: neither far below it nor far above.
     assert!(err < 3.0 * worst(la, ld), "{:.2} % off with a spread of {:.2} %", 100.0 * err, 100.0 * worst(la, ld));
+    assert!(
+        worst(rounding.la, rounding.ld) < 3.0 * err,
+        "a spread of {:.2} % for {:.2} % off",
+        100.0 * worst(la, ld),
+        100.0 * err
+    );
     // Textured regions spread over many codes, whose roundings average out.
-    let t = rounding_spread(&regions_photo(8, 0.25, 8, 11), ROUNDING_DRAWS).expect("8-bit codes");
+    let t = rounding_spread(&regions_photo(8, 0.25, 8, 800, 11), ROUNDING_DRAWS).expect("8-bit codes");
     eprintln!("textured: rounding's spread {:.2} % ({} codes)", 100.0 * worst(t.la, t.ld), t.codes);
+    assert_eq!(t.draws, ROUNDING_DRAWS);
     assert!(worst(t.la, t.ld) < worst(rounding.la, rounding.ld) / 3.0);
-    // 16-bit codes round 256 times finer: no rounding spread.
-    assert_eq!(rounding_spread(&regions_photo(8, 0.0, 16, 11), ROUNDING_DRAWS), None);
+    // 16-bit codes round 256 times finer: no rounding spread (the fit itself runs).
+    let fine = regions_photo(8, 0.0, 16, 800, 11);
+    assert!(fit_response(fine.iter().copied()).is_ok());
+    assert_eq!(rounding_spread(&fine, ROUNDING_DRAWS), None);
 }

@@ -67,8 +67,8 @@ pub struct PhotoRequest {
     /// (`photo::calibrate`); None: only those asked for (`--calibrate none`).
     pub calibrate: Option<super::calibrate::AutoCalibrate>,
     /// Keep a fitted curve's samples (`ResponseReport::fitted`) for a curve shared with other
-    /// photos (`--share-response`'s first pass). Dropped otherwise: 3 a pixel, about 1.2 GB
-    /// at 12 MP.
+    /// photos (`--share-response`'s first pass: `estimate` only; an insertion shares with
+    /// none). Dropped otherwise: 3 a pixel, about 1.2 GB at 12 MP.
     pub keep_response_samples: bool,
 }
 

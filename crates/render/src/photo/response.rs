@@ -168,7 +168,10 @@ impl ResponseReport {
         let (la, ld) = sp.total();
         let extra = std::array::from_fn(|k| {
             let ch = &e.channels[k];
-            [ch.la.map(|v| la[k] * v.abs()), ch.ld.map(|v| ld[k] * v.abs())]
+            // A term at 0 has no relative spread (its own standard error speaks for it): an
+            // unmeasured (infinite) spread times 0 must not make a NaN.
+            let of = |v: f64, sp: f64| if v == 0.0 { 0.0 } else { sp * v.abs() };
+            [ch.la.map(|v| of(v, la[k])), ch.ld.map(|v| of(v, ld[k]))]
         });
         sunsky_model::estimator::add_response_spread(e, extra, opts);
     }
