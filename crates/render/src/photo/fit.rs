@@ -104,3 +104,25 @@ pub fn flag_missing_bounces(ch: sunsky_model::estimator::BounceChoice) -> Estima
     }
     est
 }
+
+/// The bounces a calibration fitted after the light's fit (the response's curve, the
+/// materials' gains) is fitted with next, after the rounds `tried` (their bounces in turn),
+/// the last of which the light's fit chose `chose` on: None where the rounds end, at bounces
+/// tried already (agreement where `chose` is the last, else a cycle) or after `rounds`.
+pub(super) fn next_bounces(tried: &[usize], chose: usize, rounds: usize) -> Option<usize> {
+    (!tried.contains(&chose) && tried.len() < rounds).then_some(chose)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::next_bounces;
+
+    #[test]
+    fn a_calibration_is_fitted_again_until_the_bounces_agree_or_cycle() {
+        assert_eq!(next_bounces(&[1], 2, 4), Some(2), "the light chose other bounces: again");
+        assert_eq!(next_bounces(&[1, 2], 2, 4), None, "agreement");
+        assert_eq!(next_bounces(&[1, 2], 1, 4), None, "a cycle");
+        assert_eq!(next_bounces(&[0, 1, 2, 3], 4, 4), None, "the limit");
+        assert_eq!(next_bounces(&[0, 1, 2], 3, 4), Some(3));
+    }
+}

@@ -19,6 +19,9 @@ use sunsky_model::estimator::{gain_samples, Estimate, EstimateInput, EstimateOpt
 use sunsky_model::materials::{fit_gains_of, fit_gains_shared, GainFit, GainSums, NO_LABEL};
 use sunsky_model::model::TermImage;
 
+use super::fit::{fit_bounces, BounceFit};
+use super::options::Bounces;
+
 /// One material's gains, for the JSON.
 #[derive(Clone, Debug, Serialize)]
 pub struct MaterialReport {
@@ -44,6 +47,13 @@ pub struct MaterialsReport {
     /// `--share-materials`: the gains are those several photos share, not this photo's own.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub shared: Option<SharedGainsReport>,
+    /// The bounce orders the gains were fitted with, in turn (`calibrate`), and whether the
+    /// light's fit on the last gains chose the same (false: the rounds ended on a cycle or at
+    /// their limit, and the estimate says `uncertain`). Empty where the gains were given (a
+    /// shared fit's: each photo's first pass fitted its own with its bounces).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub bounces: Vec<usize>,
+    pub bounces_agreed: bool,
     #[serde(skip)]
     pub fit: GainFit,
     /// What a shared fit needs of the samples the gains were fitted to (each material's sums;
@@ -139,25 +149,105 @@ pub(super) fn fit(
         before_la: before.la(),
         before_ld: before.ld(),
         shared,
+        bounces: vec![bounces],
+        bounces_agreed: true,
         fit,
         sums,
     })
 }
 
+/// Rounds of `calibrate` at most: one per bounce order a fit compares (0 included), as the
+/// response's rounds.
+pub const GAIN_ROUNDS: usize = super::options::AUTO_MAX_BOUNCES as usize + 1;
+
+/// The gains fitted with `first_bounces` (the first fit's), the light fitted again on the
+/// albedo they scale (`refit`), and while that fit chooses other bounces, the gains fitted again
+/// with those (`fit_gains(bounces)`, always from the twin's own albedo). Gains fitted with fewer
+/// bounces than the light is then fitted with take up the missing bounce light as colour: on
+/// the path-traced kiosk with its colours off 15 % (160x120) the first fit chose one bounce,
+/// the light on the gained albedo two, and the light was 3.9 % off; with the gains fitted with
+/// two as well, 2.3 % (docs/imperfect-twins.md). The rounds end where the fit chooses bounces
+/// the gains were fitted with already: agreement, or a cycle (`bounces_agreed` false).
+/// Given gains (`--share-materials`' second pass) take one round. Returns the report (its
+/// `bounces`: the orders in turn, none for given gains) and the light's fit on the last gains.
+pub(super) fn calibrate(
+    first_bounces: usize,
+    given: bool,
+    fit_gains: &mut dyn FnMut(usize) -> Result<MaterialsReport>,
+    refit: &mut dyn FnMut(&GainFit) -> Result<BounceFit>,
+) -> Result<(MaterialsReport, BounceFit)> {
+    let (mut bounces, mut tried) = (first_bounces, Vec::new());
+    loop {
+        let mut report = fit_gains(bounces)?;
+        tried.push(bounces);
+        let fit = refit(&report.fit)?;
+        match super::fit::next_bounces(&tried, fit.bounces, GAIN_ROUNDS).filter(|_| !given) {
+            Some(b) => bounces = b,
+            None => {
+                report.bounces_agreed = given || tried.last() == Some(&fit.bounces);
+                report.bounces = if given { Vec::new() } else { tried };
+                return Ok((report, fit));
+            }
+        }
+    }
+}
+
+/// The light fitted (`fit_bounces`, `bounces` as `--bounces` asks) on `input` with its
+/// albedo scaled by `gains` (`gained_albedo`; `labels` each pixel's material).
+pub(super) fn fit_gained(
+    input: &EstimateInput<'_>,
+    labels: &[u16],
+    orders: &[TermImage],
+    bounces: Bounces,
+    gains: &GainFit,
+    opts: &EstimateOptions,
+) -> Result<BounceFit> {
+    match gained_albedo(input.albedo, labels, gains) {
+        Some(albedo) => fit_bounces(&EstimateInput { albedo: &albedo, ..*input }, orders, bounces, opts),
+        None => fit_bounces(input, orders, bounces, opts),
+    }
+}
+
+impl MaterialsReport {
+    /// `uncertain` where the gains and the light's bounces did not agree (`calibrate`).
+    pub fn flag(&self, e: &mut Estimate) {
+        if !self.bounces_agreed {
+            let why = format!(
+                "materials: the gains and the light's bounces did not agree (the gains fitted with {:?} bounces in turn)",
+                self.bounces
+            );
+            super::response::flag(e, Some(why));
+        }
+    }
+}
+
 /// `c`'s albedo scaled by each pixel's material gain; a foreground pixel without a label (its
 /// footprint mixes materials) gets albedo 0, which the estimator's albedo floor leaves out.
 pub(super) fn apply(c: &mut Capture, gains: &GainFit) {
-    if c.material.len() != c.albedo.len() {
-        return;
+    if let Some(a) = gained_albedo(&c.albedo, &c.material, gains) {
+        c.albedo = a;
     }
-    for (rho, &m) in c.albedo.iter_mut().zip(&c.material) {
-        if m == NO_LABEL {
-            *rho = [0.0; 3];
-        } else {
-            let g = gains.gain(m);
-            (0..3).for_each(|k| rho[k] *= g[k] as f32);
-        }
+}
+
+/// `albedo` scaled by each pixel's material gain (`labels`), as `apply` scales a capture's
+/// (None where the labels do not match the albedo).
+pub(super) fn gained_albedo(albedo: &[[f32; 3]], labels: &[u16], gains: &GainFit) -> Option<Vec<[f32; 3]>> {
+    if labels.len() != albedo.len() {
+        return None;
     }
+    let gained = albedo
+        .iter()
+        .zip(labels)
+        .map(|(rho, &m)| {
+            if m == NO_LABEL {
+                [0.0; 3]
+            } else {
+                let g = gains.gain(m);
+                std::array::from_fn(|k| rho[k] * g[k] as f32)
+            }
+        })
+        .collect();
+    Some(gained)
 }
 
 /// Each material's name for the report: the meshes that use it (a built-in shape's material
@@ -190,4 +280,93 @@ pub fn calibrated_scene(scene: &Scene, gains: &GainFit) -> Scene {
 /// on share the last label, and its gain).
 pub fn material_gain(gains: &GainFit, m: usize) -> [f32; 3] {
     gains.gain(m.min(sunsky_model::materials::LABELS - 1) as u16).map(|g| g as f32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sunsky_model::estimator::estimate;
+
+    /// A fit of 64 pixels half in sun (its values do not matter here: only its bounces do).
+    fn light_fit(bounces: usize) -> BounceFit {
+        let n = 64;
+        let (albedo, normal) = (vec![[0.5; 3]; n], vec![[0.0, 1.0, 0.0]; n]);
+        let s: Vec<f32> = (0..n).map(|i| (i % 2) as f32).collect();
+        let c: Vec<f32> = (0..n).map(|i| 0.5 + 0.005 * i as f32).collect();
+        let y: Vec<[f32; 3]> = (0..n).map(|i| [0.5 / std::f32::consts::PI * (0.3 * c[i] + s[i]); 3]).collect();
+        let input = EstimateInput {
+            width: 8,
+            height: 8,
+            albedo: &albedo,
+            normal: &normal,
+            sun_shadow: &s,
+            sky_visibility: &c,
+            radiance: &y,
+            depth: None,
+            terms: None,
+            sun_direction: [0.0, 1.0, 0.0],
+            up: [0.0, 1.0, 0.0],
+        };
+        BounceFit { estimate: estimate(&input, &EstimateOptions::default()).unwrap(), bounces, choice: None }
+    }
+
+    fn report(bounces: usize) -> MaterialsReport {
+        let fit = GainFit { gains: vec![], la: [0.0; 3], ld: [0.0; 3], sweeps: [0; 3], prior: 0.1, convention: "" };
+        let (prior, convention) = (fit.prior, fit.convention);
+        let (before_la, before_ld) = ([None; 3], [None; 3]);
+        let materials = vec![];
+        MaterialsReport {
+            prior,
+            convention,
+            materials,
+            before_la,
+            before_ld,
+            shared: None,
+            bounces: vec![bounces],
+            bounces_agreed: true,
+            fit,
+            sums: None,
+        }
+    }
+
+    /// `calibrate` with the light's fit choosing `chosen` in turn: the bounces the gains were
+    /// fitted with, and whether they agreed.
+    fn rounds(first: usize, given: bool, chosen: &[usize]) -> (Vec<usize>, bool, bool) {
+        let (mut fitted, mut round) = (vec![], 0);
+        let (r, fit) = calibrate(
+            first,
+            given,
+            &mut |b| {
+                fitted.push(b);
+                Ok(report(b))
+            },
+            &mut |_| {
+                round += 1;
+                Ok(light_fit(chosen[round - 1]))
+            },
+        )
+        .unwrap();
+        if given {
+            assert!(r.bounces.is_empty() && fitted.len() == 1, "given gains: one round, no bounces of their own");
+        } else {
+            assert_eq!(r.bounces, fitted, "the report lists the bounces the gains were fitted with");
+        }
+        let mut e = fit.estimate.clone();
+        r.flag(&mut e);
+        let flagged =
+            e.uncertain && e.reason.is_some_and(|w| w.contains("gains and the light's bounces did not agree"));
+        (r.bounces, r.bounces_agreed, flagged)
+    }
+
+    #[test]
+    fn the_gains_are_fitted_again_with_the_bounces_the_light_on_them_chooses() {
+        // The kiosk's case: the first fit one bounce, the light on the gains two.
+        assert_eq!(rounds(1, false, &[2, 2]), (vec![1, 2], true, false));
+        assert_eq!(rounds(2, false, &[2]), (vec![2], true, false), "agreed at once: one round");
+        let (tried, agreed, flagged) = rounds(1, false, &[2, 1]);
+        assert_eq!((tried, agreed), (vec![1, 2], false), "a cycle ends the rounds");
+        assert!(flagged, "and the estimate says uncertain");
+        assert_eq!(rounds(0, false, &[1, 2, 3, 0]).0.len(), GAIN_ROUNDS, "the limit");
+        assert_eq!(rounds(1, true, &[2]), (vec![], true, false), "given gains: one round");
+    }
 }

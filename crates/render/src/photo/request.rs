@@ -459,20 +459,28 @@ impl PhotoRequest {
             let mut materials = None;
             if use_materials {
                 progress("the materials' colours, fitted with the light");
-                let report = timed(clock, "materials", || {
-                    let input = capture.estimate_input();
-                    let names = super::materials::material_names(&scene);
-                    let given = self.shared_gains.as_ref();
-                    let (labels, before) = (&capture.material, &fit.estimate);
-                    super::materials::fit(given, &input, labels, &orders, fit.bounces, before, &names, &opts)
-                })?;
+                // The gains fitted with the bounces the light on them chooses (`calibrate`).
+                let (names, given) = (super::materials::material_names(&scene), self.shared_gains.as_ref());
+                let (input, labels, before) = (capture.estimate_input(), &capture.material, &fit.estimate);
+                let (report, refit) = super::materials::calibrate(
+                    fit.bounces,
+                    given.is_some(),
+                    &mut |b| {
+                        let gains = || super::materials::fit(given, &input, labels, &orders, b, before, &names, &opts);
+                        timed(clock, "materials", gains)
+                    },
+                    &mut |g| {
+                        let light =
+                            || super::materials::fit_gained(&input, labels, &orders, self.bounce.bounces, g, &opts);
+                        timed(clock, "fit", light)
+                    },
+                )?;
                 super::materials::apply(&mut capture, &report.fit);
                 if let Some(c) = coarse.as_mut() {
                     super::materials::apply(&mut c.capture, &report.fit);
                 }
-                fit = timed(clock, "fit", || {
-                    fit_bounces(&capture.estimate_input(), &orders, self.bounce.bounces, &opts)
-                })?;
+                fit = refit;
+                report.flag(&mut fit.estimate);
                 materials = Some(report);
             }
             if let Some(r) = &response {
@@ -707,22 +715,29 @@ impl PhotoRequest {
             let first = twin.estimate(&photo, &self.estimate)?;
             let radiance = photo.estimate_radiance();
             let input = sunsky_model::estimator::EstimateInput { radiance: &radiance, ..twin.before.estimate_input() };
-            let orders = &twin.bounce.estimate_orders;
-            let names = &twin.material_names;
-            Some(timed(twin.settings.config.timings.as_ref(), "materials", || {
-                super::materials::fit(
-                    self.shared_gains.as_ref(),
-                    &input,
-                    &twin.before.material,
-                    orders,
-                    first.bounces,
-                    &first.estimate,
-                    names,
-                    &opts,
-                )
-            })?)
+            let (orders, names, labels) = (&twin.bounce.estimate_orders, &twin.material_names, &twin.before.material);
+            let (given, clock) = (self.shared_gains.as_ref(), twin.settings.config.timings.as_ref());
+            // The gains fitted with the bounces the light on them chooses (`calibrate`); the
+            // insertion below fits that light once more.
+            let (report, _) = super::materials::calibrate(
+                first.bounces,
+                given.is_some(),
+                &mut |b| {
+                    let gains =
+                        || super::materials::fit(given, &input, labels, orders, b, &first.estimate, names, &opts);
+                    timed(clock, "materials", gains)
+                },
+                &mut |g| timed(clock, "materials", || twin.estimate_gained(&photo, &self.estimate, Some(g))),
+            )?;
+            Some(report)
         } else {
             None
+        };
+        let widen = |e: &mut Estimate| {
+            widen(e);
+            if let Some(m) = &materials {
+                m.flag(e);
+            }
         };
         let mut res = twin.insert_with(&photo, truth.as_ref(), &widen, materials.as_ref().map(|m| &m.fit))?;
         res.metrics.response = response;

@@ -368,21 +368,16 @@ pub fn calibrate(
     opts: &EstimateOptions,
     refit: &mut dyn FnMut(&Photo) -> Result<super::fit::BounceFit>,
 ) -> Result<(Photo, ResponseReport, super::fit::BounceFit)> {
-    let mut bounces = first.bounces;
-    let mut tried: Vec<usize> = Vec::new();
-    let mut round = None;
-    while tried.len() < CALIBRATION_ROUNDS {
+    let (mut bounces, mut tried) = (first.bounces, Vec::new());
+    let (read, mut report, fit) = loop {
         let (read, report) = calibrated_photo(photo, input, orders, bounces, &first.estimate, opts)?;
         tried.push(bounces);
         let fit = refit(&read)?;
-        let next = fit.bounces;
-        round = Some((read, report, fit));
-        if tried.contains(&next) {
-            break;
+        match super::fit::next_bounces(&tried, fit.bounces, CALIBRATION_ROUNDS) {
+            Some(b) => bounces = b,
+            None => break (read, report, fit),
         }
-        bounces = next;
-    }
-    let (read, mut report, fit) = round.expect("at least one round");
+    };
     // The rounding's draws once, for the curve kept (16 robust fits: not every round's).
     if let Some(sp) = report.spread.as_mut() {
         sp.rounding = sunsky_model::response::rounding_spread(&report.fitted, sunsky_model::response::ROUNDING_DRAWS);
