@@ -71,19 +71,24 @@ impl PhotoTwin {
         self.insert_with(photo, truth, &|_| {}, None)
     }
 
-    /// `insert`, the estimate made with the materials' `gains` when given, and `widen` applied
-    /// to it before anything uses it (what a calibration adds to its standard errors and status).
+    /// `insert`, with the estimate `fit` when given (made already: the materials' gains'
+    /// `estimate_gained`, from `materials::calibrate`), and `widen` applied to it before
+    /// anything uses it (what a calibration adds to its standard errors and status).
     pub fn insert_with(
         &self,
         photo: &Photo,
         truth: Option<&Photo>,
         widen: &dyn Fn(&mut sunsky_model::estimator::Estimate),
-        gains: Option<&sunsky_model::materials::GainFit>,
+        fit: Option<BounceFit>,
     ) -> Result<PhotoInsertResult> {
         let s = &self.settings;
         Self::check_truth(photo, truth)?;
         let clock = s.config.timings.as_ref();
-        let BounceFit { estimate: mut est, bounces, choice } = self.estimate_gained(photo, &s.estimate, gains)?;
+        let fit = match fit {
+            Some(f) => f,
+            None => self.estimate_gained(photo, &s.estimate, None)?,
+        };
+        let BounceFit { estimate: mut est, bounces, choice } = fit;
         widen(&mut est);
         self.sky.flag(&mut est);
         if photo.codes.is_some() {

@@ -1,7 +1,8 @@
 //! `--material-gains`: the twin's material colours recalibrated from the photo
 //! (`sunsky_model::materials`). The gains are fitted on the digital view's columns, with the
 //! bounces the first fit chose, to the photo as read (through its response). The digital view's
-//! albedo is then scaled by each pixel's material gain, and the light is fitted again on it.
+//! albedo is then scaled by each pixel's material gain, and the light is fitted again on it;
+//! where that fit chooses other bounces, the gains are fitted again with those (`calibrate`).
 //! A pixel whose footprint mixes materials has no single gain, so it is left out of that fit.
 //! The bounce light is scaled with the pixel that receives it, not with the surfaces it came
 //! from: a first-order correction.
@@ -49,9 +50,8 @@ pub struct MaterialsReport {
     pub shared: Option<SharedGainsReport>,
     /// The bounce orders the gains were fitted with, in turn (`calibrate`), and whether the
     /// light's fit on the last gains chose the same (false: the rounds ended on a cycle or at
-    /// their limit, and the estimate says `uncertain`). Empty where the gains were given (a
-    /// shared fit's: each photo's first pass fitted its own with its bounces).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
+    /// their limit, and the estimate says `uncertain`). Where the gains were given (a shared
+    /// fit's), the bounces this photo's samples for them were taken with.
     pub bounces: Vec<usize>,
     pub bounces_agreed: bool,
     #[serde(skip)]
@@ -70,6 +70,9 @@ pub struct SharedGainsReport {
     /// This photo's own gains (its first pass), material by material as `materials`: how far
     /// the photo alone would have put them.
     pub own: Vec<[f64; 3]>,
+    /// The bounces this photo's samples for the shared fit were taken with (its first pass's
+    /// last round): the light on the shared gains should choose them again (`calibrate`).
+    pub bounces: usize,
 }
 
 /// Gains several photos of one twin share, for one of them (`shared_gains`).
@@ -99,14 +102,15 @@ pub fn shared_gains(reports: &[&MaterialsReport]) -> Result<Vec<SharedGains>> {
             report: SharedGainsReport {
                 photos: reports.len(),
                 own: shared.gains.iter().map(|g| r.fit.gain(g.material)).collect(),
+                bounces: r.bounces.last().copied().unwrap_or(0),
             },
         })
         .collect())
 }
 
-/// The gains fitted to `input` (the digital view with the photo's radiance as read) with the
-/// first fit's `bounces` (`orders`), and the report; with `given` (`--share-materials`' second
-/// pass), those gains instead.
+/// The gains fitted to `input` (the digital view with the photo's radiance as read) with
+/// `bounces` (`orders`; `calibrate` chooses them), and the report; with `given`
+/// (`--share-materials`' second pass), those gains instead.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn fit(
     given: Option<&SharedGains>,
@@ -166,26 +170,28 @@ pub const GAIN_ROUNDS: usize = super::options::AUTO_MAX_BOUNCES as usize + 1;
 /// bounces than the light is then fitted with take up the missing bounce light as colour: on
 /// the path-traced kiosk with its colours off 15 % (160x120) the first fit chose one bounce,
 /// the light on the gained albedo two, and the light was 3.9 % off; with the gains fitted with
-/// two as well, 2.3 % (docs/imperfect-twins.md). The rounds end where the fit chooses bounces
-/// the gains were fitted with already: agreement, or a cycle (`bounces_agreed` false).
-/// Given gains (`--share-materials`' second pass) take one round. Returns the report (its
-/// `bounces`: the orders in turn, none for given gains) and the light's fit on the last gains.
+/// two as well, 2.2 % (docs/imperfect-twins.md). The rounds end where the fit chooses bounces
+/// the gains were fitted with already: agreement, or a cycle or `GAIN_ROUNDS` (`bounces_agreed`
+/// false: `flag` says `uncertain`). Gains `given` (`--share-materials`' second pass, with the
+/// bounces this photo's samples for them were taken with) take one round, and agree where the
+/// light on them chooses those bounces again. Returns the report (its `bounces`: the orders in
+/// turn) and the light's fit on the last gains.
 pub(super) fn calibrate(
     first_bounces: usize,
-    given: bool,
+    given: Option<usize>,
     fit_gains: &mut dyn FnMut(usize) -> Result<MaterialsReport>,
     refit: &mut dyn FnMut(&GainFit) -> Result<BounceFit>,
 ) -> Result<(MaterialsReport, BounceFit)> {
-    let (mut bounces, mut tried) = (first_bounces, Vec::new());
+    let (mut bounces, mut tried) = (given.unwrap_or(first_bounces), Vec::new());
     loop {
         let mut report = fit_gains(bounces)?;
         tried.push(bounces);
         let fit = refit(&report.fit)?;
-        match super::fit::next_bounces(&tried, fit.bounces, GAIN_ROUNDS).filter(|_| !given) {
+        match super::fit::next_bounces(&tried, fit.bounces, GAIN_ROUNDS).filter(|_| given.is_none()) {
             Some(b) => bounces = b,
             None => {
-                report.bounces_agreed = given || tried.last() == Some(&fit.bounces);
-                report.bounces = if given { Vec::new() } else { tried };
+                report.bounces_agreed = tried.last() == Some(&fit.bounces);
+                report.bounces = tried;
                 return Ok((report, fit));
             }
         }
@@ -310,8 +316,10 @@ mod tests {
         BounceFit { estimate: estimate(&input, &EstimateOptions::default()).unwrap(), bounces, choice: None }
     }
 
+    /// A report whose gain fit carries the bounces it was made with (in `la[0]`).
     fn report(bounces: usize) -> MaterialsReport {
-        let fit = GainFit { gains: vec![], la: [0.0; 3], ld: [0.0; 3], sweeps: [0; 3], prior: 0.1, convention: "" };
+        let la = [bounces as f64; 3];
+        let fit = GainFit { gains: vec![], la, ld: [0.0; 3], sweeps: [0; 3], prior: 0.1, convention: "" };
         let (prior, convention) = (fit.prior, fit.convention);
         let (before_la, before_ld) = ([None; 3], [None; 3]);
         let materials = vec![];
@@ -330,9 +338,9 @@ mod tests {
     }
 
     /// `calibrate` with the light's fit choosing `chosen` in turn: the bounces the gains were
-    /// fitted with, and whether they agreed.
-    fn rounds(first: usize, given: bool, chosen: &[usize]) -> (Vec<usize>, bool, bool) {
-        let (mut fitted, mut round) = (vec![], 0);
+    /// fitted with, whether they agreed, and whether the estimate was flagged for it.
+    fn rounds(first: usize, given: Option<usize>, chosen: &[usize]) -> (Vec<usize>, bool, bool) {
+        let (mut fitted, mut lit_on) = (vec![], vec![]);
         let (r, fit) = calibrate(
             first,
             given,
@@ -340,17 +348,17 @@ mod tests {
                 fitted.push(b);
                 Ok(report(b))
             },
-            &mut |_| {
-                round += 1;
-                Ok(light_fit(chosen[round - 1]))
+            &mut |g| {
+                lit_on.push(g.la[0] as usize);
+                Ok(light_fit(chosen[lit_on.len() - 1]))
             },
         )
         .unwrap();
-        if given {
-            assert!(r.bounces.is_empty() && fitted.len() == 1, "given gains: one round, no bounces of their own");
-        } else {
-            assert_eq!(r.bounces, fitted, "the report lists the bounces the gains were fitted with");
-        }
+        assert_eq!(lit_on, fitted, "each round's light is fitted on that round's gains");
+        let round = lit_on.len();
+        assert_eq!(r.bounces, fitted, "the report lists the bounces the gains were fitted with");
+        assert_eq!(r.fit.la[0], *fitted.last().unwrap() as f64, "the report is the last round's");
+        assert_eq!(fit.bounces, chosen[round - 1], "and so is the light's fit");
         let mut e = fit.estimate.clone();
         r.flag(&mut e);
         let flagged =
@@ -361,12 +369,13 @@ mod tests {
     #[test]
     fn the_gains_are_fitted_again_with_the_bounces_the_light_on_them_chooses() {
         // The kiosk's case: the first fit one bounce, the light on the gains two.
-        assert_eq!(rounds(1, false, &[2, 2]), (vec![1, 2], true, false));
-        assert_eq!(rounds(2, false, &[2]), (vec![2], true, false), "agreed at once: one round");
-        let (tried, agreed, flagged) = rounds(1, false, &[2, 1]);
-        assert_eq!((tried, agreed), (vec![1, 2], false), "a cycle ends the rounds");
-        assert!(flagged, "and the estimate says uncertain");
-        assert_eq!(rounds(0, false, &[1, 2, 3, 0]).0.len(), GAIN_ROUNDS, "the limit");
-        assert_eq!(rounds(1, true, &[2]), (vec![], true, false), "given gains: one round");
+        assert_eq!(rounds(1, None, &[2, 2]), (vec![1, 2], true, false));
+        assert_eq!(rounds(2, None, &[2]), (vec![2], true, false), "agreed at once: one round");
+        assert_eq!(rounds(1, None, &[2, 1]), (vec![1, 2], false, true), "a cycle ends the rounds, uncertain");
+        assert_eq!(rounds(0, None, &[1, 2, 3, 4]), (vec![0, 1, 2, 3], false, true), "the limit");
+        assert_eq!(GAIN_ROUNDS, 4);
+        // Shared gains: one round, at the bounces this photo's samples for them were taken with.
+        assert_eq!(rounds(1, Some(2), &[2]), (vec![2], true, false), "given gains, the light agrees");
+        assert_eq!(rounds(1, Some(2), &[1]), (vec![2], false, true), "given gains, the light chose other bounces");
     }
 }

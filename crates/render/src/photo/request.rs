@@ -464,7 +464,7 @@ impl PhotoRequest {
                 let (input, labels, before) = (capture.estimate_input(), &capture.material, &fit.estimate);
                 let (report, refit) = super::materials::calibrate(
                     fit.bounces,
-                    given.is_some(),
+                    given.map(|g| g.report.bounces),
                     &mut |b| {
                         let gains = || super::materials::fit(given, &input, labels, &orders, b, before, &names, &opts);
                         timed(clock, "materials", gains)
@@ -710,7 +710,7 @@ impl PhotoRequest {
                 r.widen(e, &opts)
             }
         };
-        let materials = if use_materials {
+        let (materials, fit) = if use_materials {
             progress("the materials' colours, fitted with the light");
             let first = twin.estimate(&photo, &self.estimate)?;
             let radiance = photo.estimate_radiance();
@@ -718,20 +718,20 @@ impl PhotoRequest {
             let (orders, names, labels) = (&twin.bounce.estimate_orders, &twin.material_names, &twin.before.material);
             let (given, clock) = (self.shared_gains.as_ref(), twin.settings.config.timings.as_ref());
             // The gains fitted with the bounces the light on them chooses (`calibrate`); the
-            // insertion below fits that light once more.
-            let (report, _) = super::materials::calibrate(
+            // insertion composites with that light (its fits timed as the twin's `fit`).
+            let (report, fit) = super::materials::calibrate(
                 first.bounces,
-                given.is_some(),
+                given.map(|g| g.report.bounces),
                 &mut |b| {
                     let gains =
                         || super::materials::fit(given, &input, labels, orders, b, &first.estimate, names, &opts);
                     timed(clock, "materials", gains)
                 },
-                &mut |g| timed(clock, "materials", || twin.estimate_gained(&photo, &self.estimate, Some(g))),
+                &mut |g| twin.estimate_gained(&photo, &self.estimate, Some(g)),
             )?;
-            Some(report)
+            (Some(report), Some(fit))
         } else {
-            None
+            (None, None)
         };
         let widen = |e: &mut Estimate| {
             widen(e);
@@ -739,7 +739,7 @@ impl PhotoRequest {
                 m.flag(e);
             }
         };
-        let mut res = twin.insert_with(&photo, truth.as_ref(), &widen, materials.as_ref().map(|m| &m.fit))?;
+        let mut res = twin.insert_with(&photo, truth.as_ref(), &widen, fit)?;
         res.metrics.response = response;
         res.metrics.materials = materials;
         res.metrics.calibration = calibration;
