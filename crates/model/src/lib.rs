@@ -32,10 +32,9 @@ pub mod materials;
 pub mod model;
 pub mod pose;
 pub mod response;
+mod rng;
 pub mod sky;
 pub mod sun;
 pub mod temporal;
-#[cfg(test)]
-mod test_rng;
 
 pub use light::{Light, Lighting};

@@ -2,7 +2,7 @@
 
 use super::*;
 
-use crate::test_rng::Lcg;
+use crate::rng::Lcg;
 
 const LA: [f64; 3] = [0.30, 0.35, 0.40];
 const LD: [f64; 3] = [1.00, 0.85, 0.80];

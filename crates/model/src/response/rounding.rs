@@ -18,6 +18,7 @@
 
 use super::spread::{RoundingSpread, TermSpread};
 use super::{prepare, robust_fit, Prepared, ResponseSample, BASIS, SINGLE};
+use crate::rng::Lcg;
 
 /// Draws of the rounding.
 pub const ROUNDING_DRAWS: usize = 16;
@@ -48,45 +49,35 @@ pub fn rounding_spread(samples: &[ResponseSample], draws: usize) -> Option<Round
     let mut count = [0usize; 3];
     samples.iter().filter(|s| s.channel <= 2).for_each(|s| count[s.channel] += 1);
     let keep: [f64; 3] = count.map(|n| (ROUNDING_SAMPLES as f64 / n.max(1) as f64).min(1.0));
-    let mut pick = 0x5a3c_96e1_u64;
-    let mut chance = || {
-        pick = pick.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (pick >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut pick = Lcg(0x5a3c_96e1);
     let drawn: Vec<ResponseSample> =
-        samples.iter().filter(|s| s.channel <= 2 && chance() < keep[s.channel]).copied().collect();
+        samples.iter().filter(|s| s.channel <= 2 && pick.next() < keep[s.channel]).copied().collect();
     let samples = prepare(drawn, 0);
     let sub: Vec<(&Prepared, usize)> =
         samples.iter().map(|s| on_grid(s.code).map(|k| (s, k))).collect::<Option<_>>()?;
     let mut seen = vec![false; 3 * 256];
     sub.iter().for_each(|&(s, k)| seen[256 * s.block + k] = true);
     let codes = seen.iter().filter(|&&s| s).count();
-    let at = |offsets: Option<&[f64]>| -> Vec<Prepared> {
+    // The codes moved by `offsets` (one per channel and code).
+    let at = |offsets: &[f64]| -> Vec<Prepared> {
         sub.iter()
             .map(|&(s, k)| {
-                let code = match offsets {
-                    Some(o) => (k as f64 * STEP + o[256 * s.block + k]).clamp(0.0, 1.0),
-                    None => s.code as f64,
-                };
+                let code = (k as f64 * STEP + offsets[256 * s.block + k]).clamp(0.0, 1.0);
                 Prepared { m: BASIS.map(|b| b.eval(code)), code: code as f32, ..*s }
             })
             .collect()
     };
-    let Ok((base, _)) = robust_fit(&at(None), 3, SINGLE) else {
+    let Ok((base, _)) = robust_fit(&samples, 3, SINGLE) else {
         return Some(RoundingSpread { la: [f64::INFINITY; 3], ld: [f64::INFINITY; 3], draws: 0, codes });
     };
-    let mut rng = 0x0dd5_eed5_u64;
-    let mut offset = || {
-        rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        ((rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * STEP
-    };
+    let mut rng = Lcg(0x0dd5_eed5);
     let base = base.photo(0);
     let mut spread = TermSpread::new(base.la, base.ld);
     for _ in 0..draws {
         // Every (channel, code) pair draws its offset, present or not: a draw does not depend
         // on which codes the photo has.
-        let offsets: Vec<f64> = (0..3 * 256).map(|_| offset()).collect();
-        if let Ok((f, _)) = robust_fit(&at(Some(&offsets)), 3, SINGLE) {
+        let offsets: Vec<f64> = (0..3 * 256).map(|_| (rng.next() - 0.5) * STEP).collect();
+        if let Ok((f, _)) = robust_fit(&at(&offsets), 3, SINGLE) {
             let f = f.photo(0);
             spread.add(f.la, f.ld);
         }

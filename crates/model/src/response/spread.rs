@@ -56,17 +56,22 @@ pub(crate) struct TermSpread {
     pub draws: usize,
 }
 
+/// La then Ld per channel: the six terms.
+fn six(la: [f64; 3], ld: [f64; 3]) -> [f64; 6] {
+    std::array::from_fn(|j| if j < 3 { la[j] } else { ld[j - 3] })
+}
+
 impl TermSpread {
     /// Around a fit's La and Ld per channel.
     pub fn new(la: [f64; 3], ld: [f64; 3]) -> Self {
-        let terms: [f64; 6] = std::array::from_fn(|j| if j < 3 { la[j] } else { ld[j - 3] });
+        let terms = six(la, ld);
         let top = terms.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         TermSpread { terms, usable: terms.map(|v| v > 1e-6 * top), sq: [0.0; 6], used: [0; 6], draws: 0 }
     }
 
     /// One draw's La and Ld.
     pub fn add(&mut self, la: [f64; 3], ld: [f64; 3]) {
-        let drawn: [f64; 6] = std::array::from_fn(|j| if j < 3 { la[j] } else { ld[j - 3] });
+        let drawn = six(la, ld);
         let r: [Option<f64>; 6] = std::array::from_fn(|j| {
             Some(drawn[j] / self.terms[j]).filter(|x| self.usable[j] && x.is_finite() && *x > 0.0)
         });

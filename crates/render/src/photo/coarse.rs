@@ -51,7 +51,15 @@ impl CoarseView {
 
     /// Widens `fit`'s standard errors by its discretization error: the same fit (method,
     /// bounces) of `radiance` on this view (`estimator::add_discretization`).
-    pub fn check(&self, fit: &mut BounceFit, radiance: &[[f32; 3]], opts: &EstimateOptions) -> Result<()> {
+    /// `albedo`, where given, stands for the view's own (the materials' gains applied:
+    /// `materials::gained_albedo`).
+    pub fn check(
+        &self,
+        fit: &mut BounceFit,
+        radiance: &[[f32; 3]],
+        albedo: Option<&[[f32; 3]]>,
+        opts: &EstimateOptions,
+    ) -> Result<()> {
         let k = fit.bounces;
         let bounce = match k {
             // No bounces: the view's own columns (the footprint's share, `digital_view`).
@@ -61,7 +69,8 @@ impl CoarseView {
                 None => bail!("{k} bounces in the fit, {} in the coarse view", self.orders.len()),
             },
         };
-        let input = EstimateInput { radiance, terms: bounce, ..self.capture.estimate_input() };
+        let own = self.capture.estimate_input();
+        let input = EstimateInput { radiance, terms: bounce, albedo: albedo.unwrap_or(own.albedo), ..own };
         let coarse = estimate(&input, opts)?;
         sunsky_model::estimator::add_discretization(&mut fit.estimate, &coarse, opts);
         Ok(())

@@ -487,7 +487,7 @@ impl PhotoRequest {
                 r.widen(&mut fit.estimate, &opts);
             }
             if let Some(coarse) = &coarse {
-                timed(clock, "checks", || coarse.check(&mut fit, &capture.radiance, &opts))?;
+                timed(clock, "checks", || coarse.check(&mut fit, &capture.radiance, None, &opts))?;
             }
             if let Some(found) = &sun_search {
                 found.flag(&mut fit.estimate);

@@ -244,24 +244,24 @@ impl PhotoTwin {
         let radiance = photo.estimate_radiance();
         let mut opts = opts.clone();
         opts.clip_level = photo.clip_level;
-        let (before, coarse) = match gains {
-            None => (std::borrow::Cow::Borrowed(&self.before), self.coarse.as_ref().map(std::borrow::Cow::Borrowed)),
-            Some(g) => {
-                let mut b = self.before.clone();
-                super::materials::apply(&mut b, g);
-                let c = self.coarse.clone().map(|mut c| {
-                    super::materials::apply(&mut c.capture, g);
-                    c
-                });
-                (std::borrow::Cow::Owned(b), c.map(std::borrow::Cow::Owned))
-            }
+        // The gains scale the views' albedo only (`materials::gained_albedo`): no copy of the
+        // views themselves.
+        let gained = |c: &sunsky_io::capture::Capture| {
+            gains.and_then(|g| super::materials::gained_albedo(&c.albedo, &c.material, g))
         };
-        let input = sunsky_model::estimator::EstimateInput { radiance: &radiance, ..before.estimate_input() };
+        let albedo = gained(&self.before);
+        let coarse_albedo = self.coarse.as_ref().and_then(|c| gained(&c.capture));
+        let own = self.before.estimate_input();
+        let input = sunsky_model::estimator::EstimateInput {
+            radiance: &radiance,
+            albedo: albedo.as_deref().unwrap_or(own.albedo),
+            ..own
+        };
         let clock = self.settings.config.timings.as_ref();
         let mut fit =
             timed(clock, "fit", || fit_bounces(&input, &self.bounce.estimate_orders, self.bounce.bounces, &opts))?;
-        if let Some(coarse) = &coarse {
-            timed(clock, "checks", || coarse.check(&mut fit, &radiance, &opts))?;
+        if let Some(coarse) = &self.coarse {
+            timed(clock, "checks", || coarse.check(&mut fit, &radiance, coarse_albedo.as_deref(), &opts))?;
         }
         if let Some(found) = &self.sun_search {
             found.flag(&mut fit.estimate);

@@ -1,4 +1,5 @@
-//! Deterministic uniform numbers for the unit tests' synthetic photos.
+//! Deterministic uniform numbers: the codes' rounding draws (`response::rounding`) and the unit
+//! tests' synthetic photos.
 
 /// Uniform numbers in [0, 1) from a 64-bit LCG.
 pub(crate) struct Lcg(pub(crate) u64);
