@@ -16,7 +16,8 @@
 // `SunskyPhotoEstimate`'s (`calibrated`, the camera used and its correction).
 // 4: `SunskyPhotoRequest::response` (a camera's codes, its curve sRGB or fitted) and
 // `SUNSKY_CALIBRATED_RESPONSE`.
-#define SUNSKY_ABI_VERSION 4
+// 5: `SunskyPhotoRequest::sun_visibility` (shadow rays by default, or the shadow map).
+#define SUNSKY_ABI_VERSION 5
 
 // Status of an estimate: every term estimated and trustworthy.
 #define SUNSKY_ESTIMATE_OK 0
@@ -68,6 +69,15 @@
 // Display codes in [0, 1], the camera's response always fitted with the light (as
 // `--response auto`).
 #define SUNSKY_RESPONSE_AUTO 2
+
+// `SunskyPhotoRequest::sun_visibility`: the digital view's sun visibility by a shadow ray
+// per sample against the twin's triangles, the shadows a camera sees (as `--sun-visibility
+// rays`, the default).
+#define SUNSKY_SUN_VISIBILITY_RAYS 0
+
+// The sun's shadow map, as sunsky's own camera view has it: for images sunsky rendered (as
+// `--sun-visibility shadow-map`).
+#define SUNSKY_SUN_VISIBILITY_SHADOW_MAP 1
 
 // Only the calibrations asked for by `material_gains` and `pose_search`.
 #define SUNSKY_CALIBRATE_NONE 0
@@ -230,6 +240,8 @@ typedef struct SunskyPhotoRequest {
   // camera's codes in [0, 1]; `sunsky_photo_composite` then writes the composite back in
   // the photo's own tone, through the curve it was read with).
   uint32_t response;
+  // `SUNSKY_SUN_VISIBILITY_RAYS` or `_SHADOW_MAP`.
+  uint32_t sun_visibility;
 } SunskyPhotoRequest;
 
 // What a photo's estimate found, beside the estimate.
@@ -414,7 +426,7 @@ int32_t sunsky_loop_destroy(struct SunskyLoop *lp);
 
 // The command line's defaults: 256 lights, 1024-texel maps, footprint, bounces and sky as
 // `auto`, `auto` and the scene file's, no sun search, a robust fit, the discretization check on,
-// calibrations as `--calibrate auto`, a linear image.
+// calibrations as `--calibrate auto`, a linear image, the sun visibility by shadow rays.
 struct SunskyPhotoRequest sunsky_photo_request_default(void);
 
 // Photo mode's estimate: the light of `image`, the caller's photo of `scene` registered to its

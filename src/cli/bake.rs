@@ -68,7 +68,11 @@ pub(super) fn bake(a: BakeArgs) -> Result<()> {
     })?;
     let d = sunsky_render::photo::PhotoRequest::default();
     let request = sunsky_render::photo::PhotoRequest {
-        config: RenderConfig { shadow_res: a.shadow_res, ref_shadow_res: a.shadow_res, ..d.config },
+        config: a.sky.with_sun_visibility(RenderConfig {
+            shadow_res: a.shadow_res,
+            ref_shadow_res: a.shadow_res,
+            ..d.config
+        }),
         lights: a.lights,
         footprint: a.footprint,
         bounce: a.bounce.settings(),

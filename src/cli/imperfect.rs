@@ -28,6 +28,9 @@ pub struct ImperfectArgs {
     /// Shadow-map resolution of the digital view.
     #[arg(long, value_name = "R", default_value_t = 1024, allow_hyphen_values = true)]
     pub shadow_res: u32,
+    /// The digital view's sun visibility (as `estimate --sun-visibility`).
+    #[arg(long, value_name = "rays|shadow-map", default_value = "rays")]
+    pub sun_visibility: super::insert::SunVisibilityArg,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -51,7 +54,13 @@ pub(super) fn imperfect(a: ImperfectArgs) -> Result<()> {
             bail!("{}: no such scene file", c.path.display());
         }
     }
-    let s = ImperfectSettings { scenes, references: a.references.clone(), lights: a.lights, shadow_res: a.shadow_res };
+    let s = ImperfectSettings {
+        scenes,
+        references: a.references.clone(),
+        lights: a.lights,
+        shadow_res: a.shadow_res,
+        sun_visibility: super::insert::sun_visibility(a.sun_visibility),
+    };
     sunsky_io::output::check_outputs("--out", &a.out, &["imperfect.md", "imperfect.json"], &[])?;
     let core = start_device(&a.device)?;
     let machine = sunsky_jobs::eval::Machine::here(&core.describe());

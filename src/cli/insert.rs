@@ -150,6 +150,34 @@ pub struct SkyArgs {
     /// `uniform`; or `hosek-wilkie:T` (T in 1..=10).
     #[arg(long, value_name = "scene|auto|uniform|hosek-wilkie:T", default_value = "scene", requires = "photo")]
     pub sky: sunsky_render::photo::sky_choice::SkyArg,
+    /// Photo mode: the digital view's sun visibility `s`. `rays`: a shadow ray per sample
+    /// against the twin's triangles, the shadows the world (or a path tracer) casts;
+    /// `shadow-map`: the sun's shadow map, as sunsky's own camera view has it (for photos
+    /// that sunsky rendered).
+    #[arg(long, value_name = "rays|shadow-map", default_value = "rays", requires = "photo")]
+    pub sun_visibility: SunVisibilityArg,
+}
+
+/// `--sun-visibility`'s values (`renderer::SunVisibility`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum SunVisibilityArg {
+    Rays,
+    ShadowMap,
+}
+
+impl SkyArgs {
+    /// `config` with the flags' sun visibility.
+    pub fn with_sun_visibility(&self, config: RenderConfig) -> RenderConfig {
+        RenderConfig { sun_visibility: sun_visibility(self.sun_visibility), ..config }
+    }
+}
+
+pub(super) fn sun_visibility(a: SunVisibilityArg) -> sunsky_render::renderer::SunVisibility {
+    use sunsky_render::renderer::SunVisibility;
+    match a {
+        SunVisibilityArg::Rays => SunVisibility::Rays,
+        SunVisibilityArg::ShadowMap => SunVisibility::ShadowMap,
+    }
 }
 
 /// Photo mode's twin-bake cache flags (`insert`, `estimate`, `bake`).
@@ -414,7 +442,7 @@ fn insert_photo(
     }
     // The one request the C ABI fills too (`photo::PhotoRequest`).
     let request = sunsky_render::photo::PhotoRequest {
-        config: settings.config.clone(),
+        config: a.sky.with_sun_visibility(settings.config.clone()),
         lights: settings.lights,
         footprint: a.footprint,
         bounce: a.bounce.settings(),

@@ -66,9 +66,12 @@ fn photo_mode_from_the_command_line() {
                 "--validation",
                 "--lights",
                 "64",
-                // sunsky's own camera view is point-sampled: one sample per pixel.
+                // sunsky's own camera view is point-sampled: one sample per pixel, its
+                // shadows the shadow map's.
                 "--footprint",
                 "1",
+                "--sun-visibility",
+                "shadow-map",
                 "--exposure",
                 e,
                 "--photo",

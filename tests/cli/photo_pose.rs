@@ -62,6 +62,9 @@ fn insert_corrects_a_camera_that_is_off() {
             cap.join("radiance.exr").display().to_string(),
             "--footprint".into(),
             "1".into(),
+            // sunsky's own render: its shadows are the shadow map's.
+            "--sun-visibility".into(),
+            "shadow-map".into(),
             "--bounces".into(),
             "0".into(),
             "--no-coarse-check".into(),

@@ -146,7 +146,7 @@ fn material_gains_from_the_command_line() {
     let out = dir.path().join("calibrated");
     let o = sunsky()
         .args(["estimate", "scenes/claims/plaza.toml", "--json", "--footprint", "1", "--bounces", "0"])
-        .args(["--no-coarse-check", "--material-gains", "--photo"])
+        .args(["--no-coarse-check", "--material-gains", "--sun-visibility", "shadow-map", "--photo"])
         .arg(&exr)
         .arg("--write-twin")
         .arg(&out)

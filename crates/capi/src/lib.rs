@@ -44,7 +44,8 @@ pub use status::*;
 /// `SunskyPhotoEstimate`'s (`calibrated`, the camera used and its correction).
 /// 4: `SunskyPhotoRequest::response` (a camera's codes, its curve sRGB or fitted) and
 /// `SUNSKY_CALIBRATED_RESPONSE`.
-pub const SUNSKY_ABI_VERSION: u32 = 4;
+/// 5: `SunskyPhotoRequest::sun_visibility` (shadow rays by default, or the shadow map).
+pub const SUNSKY_ABI_VERSION: u32 = 5;
 
 /// `SUNSKY_ABI_VERSION` of the library loaded: compare it with the header's.
 #[no_mangle]

@@ -18,6 +18,7 @@ use sunsky_render::photo::{
     AutoCalibrate, BounceSettings, Bounces, Footprint, PhotoObject, PhotoRequest, PoseSearchResult, ResponseArg,
     MAX_FOOTPRINT,
 };
+use sunsky_render::renderer::SunVisibility;
 use sunsky_render::sun_search::{SunSearchMode, SunSearchResult};
 
 /// The sky's shape: the scene file's `[sky] model`.
@@ -45,6 +46,14 @@ pub const SUNSKY_RESPONSE_SRGB: u32 = 1;
 /// Display codes in [0, 1], the camera's response always fitted with the light (as
 /// `--response auto`).
 pub const SUNSKY_RESPONSE_AUTO: u32 = 2;
+
+/// `SunskyPhotoRequest::sun_visibility`: the digital view's sun visibility by a shadow ray
+/// per sample against the twin's triangles, the shadows a camera sees (as `--sun-visibility
+/// rays`, the default).
+pub const SUNSKY_SUN_VISIBILITY_RAYS: u32 = 0;
+/// The sun's shadow map, as sunsky's own camera view has it: for images sunsky rendered (as
+/// `--sun-visibility shadow-map`).
+pub const SUNSKY_SUN_VISIBILITY_SHADOW_MAP: u32 = 1;
 
 /// Only the calibrations asked for by `material_gains` and `pose_search`.
 pub const SUNSKY_CALIBRATE_NONE: i32 = 0;
@@ -98,6 +107,8 @@ pub struct SunskyPhotoRequest {
     /// camera's codes in [0, 1]; `sunsky_photo_composite` then writes the composite back in
     /// the photo's own tone, through the curve it was read with).
     pub response: u32,
+    /// `SUNSKY_SUN_VISIBILITY_RAYS` or `_SHADOW_MAP`.
+    pub sun_visibility: u32,
 }
 
 /// What a photo's estimate found, beside the estimate.
@@ -136,7 +147,7 @@ pub struct SunskyPhotoEstimate {
 
 /// The command line's defaults: 256 lights, 1024-texel maps, footprint, bounces and sky as
 /// `auto`, `auto` and the scene file's, no sun search, a robust fit, the discretization check on,
-/// calibrations as `--calibrate auto`, a linear image.
+/// calibrations as `--calibrate auto`, a linear image, the sun visibility by shadow rays.
 #[no_mangle]
 pub extern "C" fn sunsky_photo_request_default() -> SunskyPhotoRequest {
     let d = PhotoRequest::default();
@@ -154,6 +165,10 @@ pub extern "C" fn sunsky_photo_request_default() -> SunskyPhotoRequest {
         material_gains: 0,
         pose_search: 0,
         response: SUNSKY_RESPONSE_LINEAR,
+        sun_visibility: match d.config.sun_visibility {
+            SunVisibility::Rays => SUNSKY_SUN_VISIBILITY_RAYS,
+            SunVisibility::ShadowMap => SUNSKY_SUN_VISIBILITY_SHADOW_MAP,
+        },
     }
 }
 
@@ -224,10 +239,20 @@ fn request(r: &SunskyPhotoRequest) -> Result<PhotoRequest, Fail> {
         }),
         v => return bad(format!("request.calibrate {v}: must be SUNSKY_CALIBRATE_NONE (0) or _AUTO (1)")),
     };
+    let sun_visibility = match r.sun_visibility {
+        SUNSKY_SUN_VISIBILITY_RAYS => SunVisibility::Rays,
+        SUNSKY_SUN_VISIBILITY_SHADOW_MAP => SunVisibility::ShadowMap,
+        v => {
+            return bad(format!(
+                "request.sun_visibility {v}: must be SUNSKY_SUN_VISIBILITY_RAYS (0) or _SHADOW_MAP (1)"
+            ))
+        }
+    };
     Ok(PhotoRequest {
         config: sunsky_render::renderer::RenderConfig {
             shadow_res: r.shadow_res,
             ref_shadow_res: r.shadow_res,
+            sun_visibility,
             ..d.config
         },
         lights: r.lights,

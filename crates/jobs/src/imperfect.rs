@@ -121,6 +121,8 @@ pub struct ImperfectSettings {
     pub references: PathBuf,
     pub lights: u32,
     pub shadow_res: u32,
+    /// The digital view's sun visibility (photo mode's `--sun-visibility`).
+    pub sun_visibility: sunsky_render::renderer::SunVisibility,
 }
 
 /// One photo of one scene, estimated and composited one way.
@@ -244,6 +246,7 @@ pub fn run(
             shadow_res: s.shadow_res,
             ref_shadow_res: s.shadow_res,
             batch_layers: 32,
+            sun_visibility: s.sun_visibility,
             ..Default::default()
         };
         let settings = InsertSettings {

@@ -14,6 +14,7 @@
 //! - [`response`]: the camera's inverse response fitted from a photo with its light;
 //! - [`materials`]: the materials' colour gains fitted from a photo with its light;
 //! - [`pose`]: the camera's pose fitted from a photo by direct photometric alignment;
+//! - [`ray_cast`]: the sun visibility by shadow rays against the twin's triangles (a BVH);
 //! - [`calibration`]: which of those a photo needs, by held-out residual over image tiles;
 //! - [`estimator`]: La and Ld by least squares (plain and robust) on slices or packed captures;
 //! - [`temporal`]: the temporal filter of an estimate stream;
@@ -31,6 +32,7 @@ pub mod light;
 pub mod materials;
 pub mod model;
 pub mod pose;
+pub mod ray_cast;
 pub mod response;
 mod rng;
 pub mod sky;

@@ -319,6 +319,9 @@ pub struct ViewSettings {
     pub shadow_bias: f32,
     /// The bounce light's directions, map resolution and orders (None: none).
     pub bounce: Option<(u32, u32, u32)>,
+    /// The sun visibility by shadow rays (`SunVisibility::Rays`), not the shadow map: the sun
+    /// part's key only.
+    pub sun_rays: bool,
 }
 
 /// The keys of one digital view's two entries.
@@ -394,6 +397,9 @@ pub fn keys_for_skies(core: &VulkanCore, scene: &Scene, v: &ViewSettings, skies:
             s.str("entry", "sun parts");
             s.str("view", &view.0);
             s.f32s("sun", &sun);
+            if v.sun_rays {
+                s.str("sun_visibility", "rays");
+            }
             BakeKeys {
                 sun: s.finish(),
                 view,

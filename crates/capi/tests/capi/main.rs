@@ -518,7 +518,11 @@ fn photo_estimate_is_the_librarys_photo_request() {
         material_gains: 0,
         pose_search: 0,
         response: SUNSKY_RESPONSE_LINEAR,
+        // The default: the library's side takes `PhotoRequest::default()`'s, so the bits
+        // agree only where the ABI maps it to the same.
+        sun_visibility: SUNSKY_SUN_VISIBILITY_RAYS,
     };
+    assert_eq!(sunsky_photo_request_default().sun_visibility, SUNSKY_SUN_VISIBILITY_RAYS);
     let library = sunsky_render::photo::PhotoRequest {
         config: sunsky_render::renderer::RenderConfig {
             shadow_res: 512,
@@ -573,6 +577,7 @@ fn photo_estimate_is_the_librarys_photo_request() {
             (SunskyPhotoRequest { calibrate: 5, ..request }, "request.calibrate 5"),
             (SunskyPhotoRequest { material_gains: 2, ..request }, "request.material_gains 2"),
             (SunskyPhotoRequest { pose_search: -1, ..request }, "request.pose_search -1"),
+            (SunskyPhotoRequest { sun_visibility: 2, ..request }, "request.sun_visibility 2"),
             (SunskyPhotoRequest { response: 7, ..request }, "request.response 7"),
         ] {
             assert_eq!(call(&bad, out.as_mut_ptr()), SUNSKY_ERROR_INVALID_ARGUMENT, "{needle}");

@@ -129,6 +129,13 @@ impl Scene {
         (c, r.max(1e-3))
     }
 
+    /// Every triangle's three corners (world space), mesh by mesh.
+    pub fn triangles(&self) -> impl Iterator<Item = [Vec3; 3]> + '_ {
+        self.meshes.iter().flat_map(|m| {
+            m.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]].map(|i| Vec3::from(m.vertices[i as usize].position)))
+        })
+    }
+
     pub fn triangle_count(&self) -> usize {
         self.meshes.iter().map(|m| m.indices.len() / 3).sum()
     }

@@ -5,8 +5,9 @@
 //! rendered: the photo is one.
 
 use super::options::MAX_FOOTPRINT;
+use super::sun_rays::ray_cast_sun;
 use crate::bake::{SunParts, ViewBake, ViewSettings};
-use crate::renderer::{BounceConfig, BounceRenderer, FrameParams, RenderConfig, Renderer, SkyOrders};
+use crate::renderer::{BounceConfig, BounceRenderer, FrameParams, RenderConfig, Renderer, SkyOrders, SunVisibility};
 use crate::timings::{ms_since, scoped, timed};
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
@@ -155,6 +156,7 @@ pub(super) fn view_settings(
         batch_layers: big.batch_layers,
         shadow_bias: big.shadow_bias,
         bounce: bounce.map(|b| (b.directions, b.res, b.bounces)),
+        sun_rays: big.sun_visibility == SunVisibility::Rays,
     }
 }
 
@@ -317,6 +319,9 @@ fn render_view(
     let t_read = std::time::Instant::now();
     let mut c = r.read_capture(&p);
     let positions = r.read_positions();
+    if let Some(s) = ray_cast_sun(scene, big, &positions, &c.normal, &c.meta) {
+        c.sun_shadow = s;
+    }
     // A shaped sky: the view's c is green's within [0, 1], each channel's column carries the
     // rest (`model::channel_sky`).
     let channel_sky: Option<Vec<[f32; 3]>> = if shaped {
@@ -371,8 +376,11 @@ fn render_sun_parts(
     p.camera_view = false;
     p.sky_visibility = false;
     r.render_frame(&p, &mut |_, _| {})?;
-    let c = timed(clock, "read", || r.read_capture(&p));
+    let mut c = timed(clock, "read", || r.read_capture(&p));
     drop(r);
+    if let Some(s) = ray_cast_sun(scene, big, &view.position, &view.normal, &c.meta) {
+        c.sun_shadow = s;
+    }
     times.view_ms = ms_since(t0);
     let points: Vec<([f32; 3], [f32; 3])> = view.position.iter().copied().zip(view.normal.iter().copied()).collect();
     let bounce_sun = match bounce {

@@ -15,8 +15,10 @@
 //! - `response`: how the photo's codes become radiance (a fixed curve, or fitted);
 //! - `materials`: the materials' colour gains fitted with the light;
 //! - `pose`: the camera's pose corrected to the photo's (`--pose-search`);
+//! - `placement`: the twin placed as the photo shows it (the pose, then the sun);
 //! - `calibrate`: which of the response, materials and pose the photo needs (`--calibrate auto`);
 //! - `coarse`: the discretization check;
+//! - `sun_rays`: the sun visibility by shadow rays against the twin (`--sun-visibility rays`);
 //! - `twin`: [`PhotoTwin`], what an insertion renders once for any number of photos;
 //! - `composite`: a photo through its twin (estimate, composite, score);
 //! - `result`: what an insertion reports and writes;
@@ -29,6 +31,7 @@ mod digital_view;
 mod fit;
 mod materials;
 mod options;
+mod placement;
 mod pose;
 mod probe;
 mod request;
@@ -37,6 +40,7 @@ mod result;
 pub mod sky_choice;
 mod sky_views;
 mod sun_choice;
+mod sun_rays;
 mod twin;
 
 pub use crate::bake::{BakeCache, BakeEvent};

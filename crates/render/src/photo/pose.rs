@@ -1,18 +1,26 @@
 //! `--pose-search`: the twin's camera corrected to the photo's, by direct photometric alignment
-//! (`sunsky_model::pose`). A round renders the digital view at the current camera (no bounce
-//! light and at most `POSE_LIGHTS` hemisphere lights: the pose needs the photo's edges and
-//! shading, not its last percent), fits the light,
-//! and aligns the photo to the model's prediction over the view's depth: 6 pose parameters and
-//! the light together, coarse to fine. A second round from the corrected camera confirms it
-//! (its correction is the residual error) and gives the uncertainty at the final pose. The
-//! estimate, the sun search, the sky and the composite then use the corrected camera.
+//! (`sunsky_model::pose`). A round renders the digital view at the current camera (at most
+//! `POSE_LIGHTS` hemisphere lights: the pose needs the photo's edges and shading, not its last
+//! percent), fits the light, and aligns the photo to the model's prediction over the view's
+//! depth: 6 pose parameters and the light together, coarse to fine. A second round from the
+//! corrected camera confirms it (its correction is the residual error) and gives the
+//! uncertainty at the final pose. The estimate, the sun search, the sky and the composite then
+//! use the corrected camera.
+//!
+//! The bounce light: the first round has none (at the camera that is off, the held-out
+//! residual cannot tell whether the photo has some, and `--calibrate auto`'s test of every
+//! photo would pay a bounce bake for it); the next takes `POSE_BOUNCES` where the held-out
+//! residual prefers it. Where it does, the search is made again from the start with it
+//! (`search_again`).
 //!
 //! Where the photo does not determine the pose (too little texture or too few edges: the
 //! rotation's standard error above `MAX_ANGLE_SIGMA_DEG`, or the alignment fails), the scene's
 //! camera is kept and the estimate says `uncertain`, naming the flag.
 
 use super::digital_view::digital_view;
-use crate::renderer::RenderConfig;
+use super::fit::{fit_bounces, with_bounces};
+use super::options::Bounces;
+use crate::renderer::{BounceConfig, RenderConfig};
 use crate::timings::timed;
 use anyhow::Result;
 use glam::{DMat3, DVec3, Vec3};
@@ -21,7 +29,7 @@ use std::sync::Arc;
 use sunsky_gpu::vk::VulkanCore;
 use sunsky_io::photo::Photo;
 use sunsky_io::scene::{Camera, Scene};
-use sunsky_model::estimator::{estimate, pose_rows, Estimate, EstimateOptions};
+use sunsky_model::estimator::{pose_rows, Estimate, EstimateOptions};
 use sunsky_model::pose::{
     align, held_out, rotation_matrix, rotation_vector, PoseFit, PoseHeldOut, PoseSettings, PoseView,
 };
@@ -30,6 +38,12 @@ use sunsky_model::pose::{
 /// and shading, and the light is fitted with it; c to a percent is the estimate's business
 /// (the sky visibility's cost grows with the lights).
 const POSE_LIGHTS: u32 = 64;
+
+/// Bounces of light off the twin a round's model may take after the first (where the
+/// held-out residual prefers them). A path-traced photo has all of them; a model without (as
+/// before stop 48) left fence's camera 0.1 degrees further off. One is most of that light
+/// (docs/pose.md), at a bounce bake and gather a round.
+const POSE_BOUNCES: u32 = 1;
 
 /// Rounds at most: the first corrects, the second confirms.
 const ROUNDS: usize = 2;
@@ -161,7 +175,8 @@ impl PoseCheck {
 /// The pose search on `scene`'s camera (module docs); `scene.camera` is corrected where the
 /// photo determines it. With `check` (`--calibrate auto`), the first round's view is tested
 /// first (`PoseCheck`), and the search goes on only where the test takes the pose: None and
-/// the check where it does not.
+/// the check where it does not. `bounce`: the bounce maps the rounds' `POSE_BOUNCES` take
+/// (None: a model without bounce light).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn search(
     core: &Arc<VulkanCore>,
@@ -169,6 +184,7 @@ pub(super) fn search(
     config: &RenderConfig,
     lights: u32,
     footprint: u32,
+    bounce: Option<BounceConfig>,
     photo: &Photo,
     opts: &EstimateOptions,
     check: bool,
@@ -185,13 +201,24 @@ pub(super) fn search(
     let mut tested_check = None;
     let mut failed = None;
     let mut rounds = 0;
-    for round in 0..ROUNDS {
-        progress(&format!("the camera's pose: round {} of at most {ROUNDS}", round + 1));
-        let (mut view, _) = digital_view(core, scene, config, lights.min(POSE_LIGHTS), footprint, None)?;
+    // The bounces each round's model took; where the search is made again with the last
+    // round's (below), they are fixed, and the first pass's end is kept should it fail.
+    let (mut took, mut fixed, mut first_pass) = (vec![], None, None);
+    let mut round = 0;
+    while round < ROUNDS {
+        let pass = if first_pass.is_some() { ", again with the bounce light" } else { "" };
+        progress(&format!("the camera's pose: round {} of at most {ROUNDS}{pass}", round + 1));
+        // No bounce light in the first pass's first round (module docs), nor where none is fixed.
+        let none = (first_pass.is_none() && round == 0) || fixed == Some(0);
+        let bounce = bounce.filter(|_| !none).map(|b| BounceConfig { bounces: POSE_BOUNCES, ..b });
+        let (mut view, orders) = digital_view(core, scene, config, lights.min(POSE_LIGHTS), footprint, bounce)?;
         view.radiance.clone_from(&radiance);
-        let input = view.estimate_input();
-        let light = match estimate(&input, &opts) {
-            Ok(e) => e,
+        // The bounce's columns only where the held-out residual prefers them (`fit_bounces`'
+        // auto): sunsky's own renders, and direct-only photos, have none.
+        let plain = view.estimate_input();
+        let mode = fixed.map_or(Bounces::Auto, |k: usize| Bounces::Fixed(k as u32));
+        let (light, input, k) = match fit_bounces(&plain, &orders, mode, &opts) {
+            Ok(f) => (f.estimate, with_bounces(&plain, &orders, f.bounces), f.bounces),
             Err(e) => {
                 failed = Some(format!("the light at the scene's camera could not be fitted ({e})"));
                 break;
@@ -221,7 +248,7 @@ pub(super) fn search(
                 break;
             }
         };
-        if check && round == 0 {
+        if check && round == 0 && first_pass.is_none() {
             progress("does the photo need the camera's pose corrected (held-out tiles)?");
             let test = || held_out(&pose_view, &rows, &aligned, &fit, la, ld, &PoseSettings::default());
             let tested = match timed(config.timings.as_ref(), "check", test) {
@@ -233,13 +260,26 @@ pub(super) fn search(
             }
             tested_check = Some(tested);
         }
-        rounds = round + 1;
+        rounds += 1;
         scene.camera = corrected(&scene.camera, &fit);
         let done = fit.angle_deg() < DONE_DEG && fit.distance() < DONE_DISTANCE * fit_scale(&start);
         last = Some(fit);
-        if done {
+        took.push(k);
+        round += 1;
+        if done || round == ROUNDS {
+            if let Some(k) = search_again(&took).filter(|_| first_pass.is_none()) {
+                first_pass = Some((scene.camera, last.clone()));
+                fixed = Some(k);
+                scene.camera = start;
+                round = 0;
+                continue;
+            }
             break;
         }
+    }
+    // A second pass that failed leaves the first pass's camera and fit standing.
+    if let (Some(_), Some((camera, fit))) = (&failed, first_pass.take()) {
+        (scene.camera, last, failed) = (camera, fit, None);
     }
     if check && tested_check.is_none() {
         // The test's own round failed: no pose to take, and nothing the photo was asked for.
@@ -288,6 +328,19 @@ pub(super) fn search(
     Ok((Some(found), tested_check))
 }
 
+/// The bounces to make the search again with, from the start, after a pass whose rounds'
+/// models took `took` bounces in turn: the last round's, where they differ from the first's
+/// (the other calibrations' rule, `fit::next_bounces`). The path through the valley where a
+/// turn and a move of the camera look alike decides where the search ends: fence's first
+/// round had none, the aligned camera's round chose one, and the search made again with it
+/// ended 0.11 degrees off instead of 0.21 (docs/pose.md).
+fn search_again(took: &[usize]) -> Option<usize> {
+    match (took.first(), took.last()) {
+        (Some(first), Some(&last)) if *first != last => Some(last),
+        _ => None,
+    }
+}
+
 /// How far camera `b` is from `a`: the angle between their orientations (degrees) and the
 /// distance between their positions.
 pub fn camera_error(a: &Camera, b: &Camera) -> (f64, f64) {
@@ -317,4 +370,18 @@ pub fn perturbed(camera: &Camera, rotation_deg: [f64; 3], translation: Vec3) -> 
     // t = -R M^T move: the centre -R^T t in this frame is M^T move, the move in the world.
     let local = frame(camera).transpose() * translation.as_dvec3();
     moved_by(camera, r, -(r * local))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::search_again;
+
+    #[test]
+    fn the_search_is_made_again_where_the_last_round_chose_other_bounces() {
+        assert_eq!(search_again(&[0, 1]), Some(1), "the aligned camera's round chose a bounce");
+        assert_eq!(search_again(&[0, 0]), None, "no bounce light either time");
+        assert_eq!(search_again(&[1, 1]), None);
+        assert_eq!(search_again(&[0]), None, "one round: nothing to compare");
+        assert_eq!(search_again(&[]), None, "no round");
+    }
 }

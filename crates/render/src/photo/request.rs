@@ -11,13 +11,14 @@ use super::coarse::CoarseView;
 use super::digital_view::digital_view;
 use super::fit::{fit_bounces, BounceChoiceReport};
 use super::options::{BounceSettings, Footprint};
+use super::placement::{Placed, Placement};
 use super::result::PhotoInsertResult;
 use super::sky_choice::{check_scene_sky, choose_sky, SkyArg, SkyChoiceReport};
 use super::twin::PhotoTwin;
 use crate::bake::{BakeCache, BakeEvent};
 use crate::insert::{InsertSettings, ObjectKind};
-use crate::renderer::RenderConfig;
-use crate::sun_search::{SunSearchMode, SunSearchResult, SunSearchSettings};
+use crate::renderer::{RenderConfig, SunVisibility};
+use crate::sun_search::{SunSearchMode, SunSearchResult};
 use crate::timings::{scoped, timed, PhaseClock, Timings};
 use anyhow::{anyhow, Result};
 use glam::Vec3;
@@ -73,11 +74,18 @@ pub struct PhotoRequest {
 }
 
 impl Default for PhotoRequest {
-    /// 256 hemisphere lights and 1024-texel shadow maps, the footprint, bounces and sky
-    /// chosen from the data (`auto`, `auto`, the scene file's sky), the scene's sun, a robust fit.
+    /// 256 hemisphere lights and 1024-texel shadow maps, the sun visibility by shadow rays,
+    /// the footprint, bounces and sky chosen from the data (`auto`, `auto`, the scene file's
+    /// sky), the scene's sun, a robust fit.
     fn default() -> Self {
         PhotoRequest {
-            config: RenderConfig { shadow_res: 1024, ref_shadow_res: 1024, batch_layers: 32, ..Default::default() },
+            config: RenderConfig {
+                shadow_res: 1024,
+                ref_shadow_res: 1024,
+                batch_layers: 32,
+                sun_visibility: SunVisibility::Rays,
+                ..Default::default()
+            },
             lights: 256,
             footprint: Footprint::Auto,
             bounce: BounceSettings::default(),
@@ -102,14 +110,6 @@ pub struct PhotoObject {
     pub at: Vec3,
     pub radius: f32,
     pub albedo: [f32; 3],
-}
-
-/// The twin placed as the photo shows it (`PhotoRequest::place`): the pose search's result
-/// and `--calibrate auto`'s test of it, the sun search's.
-struct Placed {
-    pose: Option<super::pose::PoseSearchResult>,
-    pose_check: Option<super::pose::PoseCheck>,
-    sun_search: Option<SunSearchResult>,
 }
 
 /// What `PhotoRequest::estimate` found.
@@ -197,29 +197,16 @@ impl PhotoRequest {
         Ok(config)
     }
 
-    /// The twin placed as the photo shows it, each when asked and timed as its phase: the
-    /// camera first (`--pose-search`, `photo::pose`: the scene's camera replaced by the
-    /// photo's where the photo determines it), then the sun (`--sun-search`).
-    fn place(
-        &self,
-        core: &Arc<VulkanCore>,
-        scene: &mut Scene,
-        config: &RenderConfig,
-        footprint: u32,
-        photo: &Photo,
-        progress: &mut dyn FnMut(&str),
-    ) -> Result<Placed> {
-        let clock = config.timings.as_ref();
-        let check = !self.pose_search && self.calibrate.is_some_and(|a| a.pose);
-        let (pose, pose_check) = if self.pose_search || check {
-            let _g = scoped(clock, "pose");
-            super::pose::search(core, scene, config, self.lights, footprint, photo, &self.estimate, check, progress)?
-        } else {
-            (None, None)
-        };
-        let _g = scoped(clock, "sun_search");
-        let sun_search = self.find_sun(core, scene, config, footprint, photo, progress)?;
-        Ok(Placed { pose, pose_check, sun_search })
+    /// What placing the twin takes of this request (`placement`: the pose, then the sun).
+    fn placement(&self) -> Placement<'_> {
+        Placement {
+            pose_search: self.pose_search,
+            check_pose: self.calibrate.is_some_and(|a| a.pose),
+            sun_search: self.sun_search,
+            lights: self.lights,
+            bounce: self.bounce,
+            estimate: &self.estimate,
+        }
     }
 
     /// The calibrations `--calibrate auto` may choose among the response and the materials,
@@ -277,39 +264,6 @@ impl PhotoRequest {
             materials,
             Some(super::calibrate::CalibrationReport { mode: "auto", chosen, choice, pose: pose_check }),
         ))
-    }
-
-    /// The sun search, when asked: the scene's sun replaced by the one found where the photo's
-    /// shadows determine it.
-    fn find_sun(
-        &self,
-        core: &Arc<VulkanCore>,
-        scene: &mut Scene,
-        config: &RenderConfig,
-        footprint: u32,
-        photo: &Photo,
-        progress: &mut dyn FnMut(&str),
-    ) -> Result<Option<SunSearchResult>> {
-        let Some(mode) = self.sun_search else { return Ok(None) };
-        let settings = SunSearchSettings::for_mode(mode, scene.sun_direction);
-        progress("the sun from the photo's shadows");
-        let (view, _) = digital_view(core, scene, config, self.lights, footprint, None)?;
-        let radiance = photo.estimate_radiance();
-        let found = crate::sun_search::search(
-            core,
-            scene,
-            config,
-            footprint,
-            &view,
-            &radiance,
-            photo.clip_level,
-            &settings,
-            progress,
-        )?;
-        if found.determined {
-            scene.sun_direction = Vec3::from(found.direction);
-        }
-        Ok(Some(found))
     }
 
     /// The sky's shape and the digital view under it (with its bounce orders): fixed, or chosen
@@ -389,7 +343,7 @@ impl PhotoRequest {
             let events_from = self.cache.as_ref().map_or(0, |b| b.events().len());
             let clock = config.timings.as_ref();
             let Placed { pose, pose_check, sun_search } =
-                self.place(core, &mut scene, &config, footprint, photo, progress)?;
+                self.placement().place(core, &mut scene, &config, footprint, photo, progress)?;
             let (mut capture, orders, sky) = {
                 let _g = scoped(clock, "digital_view");
                 self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?
@@ -447,7 +401,7 @@ impl PhotoRequest {
                     // moves, the whole estimate is made again at the sun it moved to.
                     let mut again = scene.clone();
                     let second = timed(clock, "sun_search", || {
-                        self.find_sun(core, &mut again, &config, footprint, &read, progress)
+                        self.placement().find_sun(core, &mut again, &config, footprint, &read, progress)
                     })?;
                     if let Some(second) = second {
                         if let Some(moved) = super::sun_choice::disagreement(first, &second) {
@@ -630,7 +584,7 @@ impl PhotoRequest {
             let mut scene = scene.clone();
             let clock = config.timings.as_ref();
             let Placed { pose, pose_check, sun_search } =
-                self.place(core, &mut scene, &config, footprint, as_read, progress)?;
+                self.placement().place(core, &mut scene, &config, footprint, as_read, progress)?;
             let (view, orders, sky) = {
                 let _g = scoped(clock, "digital_view");
                 self.view_and_sky(core, &mut scene, &config, footprint, as_read, progress)?

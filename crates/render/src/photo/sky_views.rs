@@ -7,6 +7,7 @@
 //! bakes are kept in and taken from the cache as `digital_view` keeps them.
 
 use super::digital_view::{assemble, at_footprint, bounce_orders_skies, channel_columns, view_settings, ViewTimes};
+use super::sun_rays::ray_cast_sun;
 use crate::bake::{SunParts, ViewBake};
 use crate::renderer::{BounceConfig, FrameParams, RenderConfig, Renderer};
 use crate::timings::{ms_since, timed};
@@ -153,8 +154,13 @@ fn render_shared(
     p.camera_view = false;
     r.render_frame(&p, &mut |_, _| {})?;
     let t_read = std::time::Instant::now();
-    let c = r.read_capture(&p);
+    let mut c = r.read_capture(&p);
     let positions = r.read_positions();
+    // The sun's part is the same under every candidate sky: the rays' `s` where asked for, as
+    // `digital_view`'s own.
+    if let Some(s) = ray_cast_sun(scene, big, &positions, &c.normal, &c.meta) {
+        c.sun_shadow = s;
+    }
     let lanes = r.read_sky_candidates().context("a renderer made with sky candidates has their lanes")?;
     drop(r);
     if let Some(c) = clock {

@@ -34,7 +34,7 @@ pub use capture_slots::{CaptureMemory, CapturePath, CapturePathChoice, CaptureSe
 pub use context::RenderContext;
 pub use insertion::{InsertCapture, InsertObject, InsertRenderer, InsertStats, INSERT_CACHE_RES};
 pub use loop_bounce::{BounceCounters, LoopBounceSettings};
-pub use params::{FrameParams, FrameStats, RenderConfig, RenderError, FRAMES_IN_FLIGHT, MAX_VIEW_SIDE};
+pub use params::{FrameParams, FrameStats, RenderConfig, RenderError, SunVisibility, FRAMES_IN_FLIGHT, MAX_VIEW_SIDE};
 pub use realtime::{BounceCache, FrameInputs, LoopFrame, LoopRenderer};
 
 use glam::Vec3;

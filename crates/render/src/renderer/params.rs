@@ -74,6 +74,20 @@ pub struct RenderConfig {
     /// before they shared one frame and one bounce bake (`photo::sky_views`): the photo
     /// benchmark's earlier path. The same bits either way.
     pub sky_candidates_each: bool,
+    /// How photo mode's digital view (`photo::digital_view`) takes the sun visibility `s`:
+    /// the shadow map's, or a shadow ray per sample against the twin's triangles.
+    pub sun_visibility: SunVisibility,
+}
+
+/// Where a digital view's sun visibility `s` comes from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SunVisibility {
+    /// The sun's shadow map (the real-time loop's, and sunsky's own camera view's).
+    #[default]
+    ShadowMap,
+    /// A shadow ray per sample against the twin's triangles (`sunsky_model::ray_cast`):
+    /// the shadows a path tracer, or the world, casts. Photo mode only.
+    Rays,
 }
 
 impl Default for RenderConfig {
@@ -93,6 +107,7 @@ impl Default for RenderConfig {
             bakes: None,
             gather_each_order: false,
             sky_candidates_each: false,
+            sun_visibility: SunVisibility::ShadowMap,
         }
     }
 }

@@ -5,7 +5,8 @@
 //! - `estimator`: the estimator on rendered captures (the protocols, degenerate cases);
 //! - `composite`: the GPU composite against the CPU's (bounce light and the shaped sky too);
 //! - `insert`, `photo` (with the path tracer's references), `frame_loop`, `loop_bounce`,
-//!   `bounce_probe`; `bake`: the twin-bake cache and the gather of every order at once.
+//!   `bounce_probe`; `bake`: the twin-bake cache and the gather of every order at once;
+//! - `sun_rays`: photo mode's sun visibility by shadow rays against an exact shadow.
 
 mod bake;
 mod bounce_probe;
@@ -23,3 +24,4 @@ mod radiometry;
 mod response;
 mod sky_candidates;
 mod sky_visibility;
+mod sun_rays;
