@@ -30,7 +30,7 @@ pub struct ImperfectArgs {
     pub shadow_res: u32,
     /// The digital view's sun visibility (as `estimate --sun-visibility`).
     #[arg(long, value_name = "rays|shadow-map", default_value = "rays")]
-    pub sun_visibility: super::insert::SunVisibilityArg,
+    pub sun_visibility: sunsky_render::renderer::SunVisibility,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -59,7 +59,7 @@ pub(super) fn imperfect(a: ImperfectArgs) -> Result<()> {
         references: a.references.clone(),
         lights: a.lights,
         shadow_res: a.shadow_res,
-        sun_visibility: super::insert::sun_visibility(a.sun_visibility),
+        sun_visibility: a.sun_visibility,
     };
     sunsky_io::output::check_outputs("--out", &a.out, &["imperfect.md", "imperfect.json"], &[])?;
     let core = start_device(&a.device)?;

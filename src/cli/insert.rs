@@ -155,28 +155,13 @@ pub struct SkyArgs {
     /// `shadow-map`: the sun's shadow map, as sunsky's own camera view has it (for photos
     /// that sunsky rendered).
     #[arg(long, value_name = "rays|shadow-map", default_value = "rays", requires = "photo")]
-    pub sun_visibility: SunVisibilityArg,
-}
-
-/// `--sun-visibility`'s values (`renderer::SunVisibility`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum SunVisibilityArg {
-    Rays,
-    ShadowMap,
+    pub sun_visibility: sunsky_render::renderer::SunVisibility,
 }
 
 impl SkyArgs {
     /// `config` with the flags' sun visibility.
     pub fn with_sun_visibility(&self, config: RenderConfig) -> RenderConfig {
-        RenderConfig { sun_visibility: sun_visibility(self.sun_visibility), ..config }
-    }
-}
-
-pub(super) fn sun_visibility(a: SunVisibilityArg) -> sunsky_render::renderer::SunVisibility {
-    use sunsky_render::renderer::SunVisibility;
-    match a {
-        SunVisibilityArg::Rays => SunVisibility::Rays,
-        SunVisibilityArg::ShadowMap => SunVisibility::ShadowMap,
+        RenderConfig { sun_visibility: self.sun_visibility, ..config }
     }
 }
 

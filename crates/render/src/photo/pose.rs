@@ -10,8 +10,8 @@
 //! The bounce light: the first round has none (at the camera that is off, the held-out
 //! residual cannot tell whether the photo has some, and `--calibrate auto`'s test of every
 //! photo would pay a bounce bake for it); the next takes `POSE_BOUNCES` where the held-out
-//! residual prefers it. Where it does, the search is made again from the start with it
-//! (`search_again`).
+//! residual prefers it. Where it does, the search is made again from the start with it in
+//! every round.
 //!
 //! Where the photo does not determine the pose (too little texture or too few edges: the
 //! rotation's standard error above `MAX_ANGLE_SIGMA_DEG`, or the alignment fails), the scene's
@@ -197,27 +197,30 @@ pub(super) fn search(
     let aligned: Vec<[f32; 3]> =
         photo.radiance.iter().zip(&photo.clipped).map(|(r, &c)| if c { [f32::NAN; 3] } else { *r }).collect();
     let opts = EstimateOptions { clip_level: photo.clip_level, ..opts.clone() };
+    // A round's view (64 lights, a camera on the way) is never asked for again: keeping it in
+    // the twin-bake cache only cost its write (0.2-0.6 s a round at 320 x 240).
+    let uncached = RenderConfig { bakes: None, ..config.clone() };
     let mut last: Option<PoseFit> = None;
     let mut tested_check = None;
     let mut failed = None;
     let mut rounds = 0;
-    // The bounces each round's model took; where the search is made again with the last
-    // round's (below), they are fixed, and the first pass's end is kept should it fail.
-    let (mut took, mut fixed, mut first_pass) = (vec![], None, None);
+    // The first pass's end where the search is made again (below: with the bounce in every
+    // round), kept should the second pass fail.
+    let mut first_pass = None;
     let mut round = 0;
     while round < ROUNDS {
-        let pass = if first_pass.is_some() { ", again with the bounce light" } else { "" };
+        let again = first_pass.is_some();
+        let pass = if again { ", again with the bounce light" } else { "" };
         progress(&format!("the camera's pose: round {} of at most {ROUNDS}{pass}", round + 1));
-        // No bounce light in the first pass's first round (module docs), nor where none is fixed.
-        let none = (first_pass.is_none() && round == 0) || fixed == Some(0);
-        let bounce = bounce.filter(|_| !none).map(|b| BounceConfig { bounces: POSE_BOUNCES, ..b });
-        let (mut view, orders) = digital_view(core, scene, config, lights.min(POSE_LIGHTS), footprint, bounce)?;
+        // No bounce light in the first pass's first round (module docs).
+        let bounce = bounce.filter(|_| again || round > 0).map(|b| BounceConfig { bounces: POSE_BOUNCES, ..b });
+        let (mut view, orders) = digital_view(core, scene, &uncached, lights.min(POSE_LIGHTS), footprint, bounce)?;
         view.radiance.clone_from(&radiance);
         // The bounce's columns only where the held-out residual prefers them (`fit_bounces`'
         // auto): sunsky's own renders, and direct-only photos, have none.
         let plain = view.estimate_input();
-        let mode = fixed.map_or(Bounces::Auto, |k: usize| Bounces::Fixed(k as u32));
-        let (light, input, k) = match fit_bounces(&plain, &orders, mode, &opts) {
+        let mode = if again { Bounces::Fixed(POSE_BOUNCES) } else { Bounces::Auto };
+        let (light, input, chose) = match fit_bounces(&plain, &orders, mode, &opts) {
             Ok(f) => (f.estimate, with_bounces(&plain, &orders, f.bounces), f.bounces),
             Err(e) => {
                 failed = Some(format!("the light at the scene's camera could not be fitted ({e})"));
@@ -248,7 +251,7 @@ pub(super) fn search(
                 break;
             }
         };
-        if check && round == 0 && first_pass.is_none() {
+        if check && round == 0 && !again {
             progress("does the photo need the camera's pose corrected (held-out tiles)?");
             let test = || held_out(&pose_view, &rows, &aligned, &fit, la, ld, &PoseSettings::default());
             let tested = match timed(config.timings.as_ref(), "check", test) {
@@ -264,12 +267,15 @@ pub(super) fn search(
         scene.camera = corrected(&scene.camera, &fit);
         let done = fit.angle_deg() < DONE_DEG && fit.distance() < DONE_DISTANCE * fit_scale(&start);
         last = Some(fit);
-        took.push(k);
         round += 1;
         if done || round == ROUNDS {
-            if let Some(k) = search_again(&took).filter(|_| first_pass.is_none()) {
+            // The other calibrations' rule (`fit::next_bounces`): where the aligned camera's
+            // round chose the bounce the first round lacked, the search is made again from the
+            // start with it. The path through the valley where a turn and a move of the camera
+            // look alike decides where the search ends: fence's ended 0.11 degrees off instead
+            // of 0.21 (docs/pose.md).
+            if !again && chose > 0 {
                 first_pass = Some((scene.camera, last.clone()));
-                fixed = Some(k);
                 scene.camera = start;
                 round = 0;
                 continue;
@@ -328,19 +334,6 @@ pub(super) fn search(
     Ok((Some(found), tested_check))
 }
 
-/// The bounces to make the search again with, from the start, after a pass whose rounds'
-/// models took `took` bounces in turn: the last round's, where they differ from the first's
-/// (the other calibrations' rule, `fit::next_bounces`). The path through the valley where a
-/// turn and a move of the camera look alike decides where the search ends: fence's first
-/// round had none, the aligned camera's round chose one, and the search made again with it
-/// ended 0.11 degrees off instead of 0.21 (docs/pose.md).
-fn search_again(took: &[usize]) -> Option<usize> {
-    match (took.first(), took.last()) {
-        (Some(first), Some(&last)) if *first != last => Some(last),
-        _ => None,
-    }
-}
-
 /// How far camera `b` is from `a`: the angle between their orientations (degrees) and the
 /// distance between their positions.
 pub fn camera_error(a: &Camera, b: &Camera) -> (f64, f64) {
@@ -370,18 +363,4 @@ pub fn perturbed(camera: &Camera, rotation_deg: [f64; 3], translation: Vec3) -> 
     // t = -R M^T move: the centre -R^T t in this frame is M^T move, the move in the world.
     let local = frame(camera).transpose() * translation.as_dvec3();
     moved_by(camera, r, -(r * local))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::search_again;
-
-    #[test]
-    fn the_search_is_made_again_where_the_last_round_chose_other_bounces() {
-        assert_eq!(search_again(&[0, 1]), Some(1), "the aligned camera's round chose a bounce");
-        assert_eq!(search_again(&[0, 0]), None, "no bounce light either time");
-        assert_eq!(search_again(&[1, 1]), None);
-        assert_eq!(search_again(&[0]), None, "one round: nothing to compare");
-        assert_eq!(search_again(&[]), None, "no round");
-    }
 }

@@ -90,6 +90,18 @@ pub enum SunVisibility {
     Rays,
 }
 
+impl std::str::FromStr for SunVisibility {
+    type Err = String;
+    /// `--sun-visibility`'s spelling: `rays` or `shadow-map`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "rays" => Ok(SunVisibility::Rays),
+            "shadow-map" => Ok(SunVisibility::ShadowMap),
+            _ => Err(format!("'{s}': must be rays or shadow-map")),
+        }
+    }
+}
+
 impl Default for RenderConfig {
     fn default() -> Self {
         RenderConfig {
