@@ -30,7 +30,7 @@
 /// Materials with their own label; materials from `LABELS - 1` on share the last one.
 pub const LABELS: usize = 2048;
 /// No material: background, the inserted object, or a photo pixel whose footprint mixes
-/// materials.
+/// materials or spans two faces (its gain biased by where the grid puts the edge).
 pub const NO_LABEL: u16 = u16::MAX;
 
 /// The prior's width: a gain's standard deviation before the photo is seen.

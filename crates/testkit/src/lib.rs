@@ -237,3 +237,21 @@ pub fn own_photo(core: &Arc<VulkanCore>, scene: &Scene, w: u32, h: u32) -> (Capt
     let photo = sunsky_io::photo::Photo { kind: "exr", ..sunsky_io::photo::Photo::linear(w, h, cap.radiance.clone()) };
     (cap, photo)
 }
+
+/// Box-averages a (w*f) x (h*f) image down by f.
+pub fn box_downsample(v: &[[f32; 3]], w: u32, h: u32, f: u32) -> Vec<[f32; 3]> {
+    let mut out = vec![[0.0f32; 3]; (w * h) as usize];
+    for y in 0..h {
+        for x in 0..w {
+            let mut s = [0.0f64; 3];
+            for dy in 0..f {
+                for dx in 0..f {
+                    let p = v[((y * f + dy) * w * f + x * f + dx) as usize];
+                    (0..3).for_each(|k| s[k] += p[k] as f64);
+                }
+            }
+            out[(y * w + x) as usize] = s.map(|t| (t / (f * f) as f64) as f32);
+        }
+    }
+    out
+}

@@ -159,8 +159,8 @@ pub struct Capture {
     /// the base model.
     pub terms: Option<TermImage>,
     /// The digital view's material label per pixel (`sunsky_model::materials::label_of`;
-    /// `NO_LABEL` where a pixel's footprint mixes materials), for the materials' gains. Empty
-    /// where unknown: capture folders do not store it.
+    /// `NO_LABEL` where a pixel's footprint mixes materials or spans two faces), for the
+    /// materials' gains. Empty where unknown: capture folders do not store it.
     pub material: Vec<u16>,
     pub meta: CaptureMeta,
 }

@@ -53,8 +53,8 @@ pub fn response_samples(
 
 /// `inp`'s usable pixels as the materials' gain samples (`crate::materials`): the estimator's
 /// own rows (its usable-pixel rule and columns, the radiance as fitted) with pixel i's
-/// material label `labels[i]`. Pixels without a label (a footprint mixing materials) are left
-/// out.
+/// material label `labels[i]`. Pixels without a label (a footprint mixing materials or spanning
+/// two faces) are left out.
 pub fn gain_samples(
     inp: &EstimateInput<'_>,
     labels: &[u16],
@@ -91,7 +91,7 @@ pub fn pose_rows(inp: &EstimateInput<'_>, opt: &EstimateOptions) -> Result<Vec<c
 /// (`crate::calibration`): pixel i's model columns in each channel, `values[i]` the photo's
 /// value there (an 8-bit photo's codes, or its radiance) and `labels[i]` its material (none
 /// where `labels` is empty). Where labels are given, a pixel without one (its footprint mixes
-/// materials) is left out, as the materials' own fit leaves it.
+/// materials or spans two faces) is left out, as the materials' own fit leaves it.
 pub fn calibration_rows(
     inp: &EstimateInput<'_>,
     values: &[[f32; 3]],

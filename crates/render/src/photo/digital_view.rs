@@ -20,6 +20,15 @@ use sunsky_model::materials::NO_LABEL;
 use sunsky_model::model::{self, FootprintSample, TermImage};
 use sunsky_model::sky::{ShapeChannel, SkyModel};
 
+/// A footprint labelled with its material has every sample's normal within about 18 degrees
+/// of its first's. Across an edge (two faces of a box) the K x K grid gives a face a fraction
+/// of a pixel wide a multiple of 1/K of the footprint, the same on every pixel along a straight
+/// edge: fence's rail, its sunlit top 0.4 pixels over its shaded front, had its gain 13.4 % off
+/// at K = 4 (2.0 % at K = 8); without its edges, 5.9 %. A smooth surface turns far less within
+/// a pixel (a 0.45 m sphere 6 m away, under 3 degrees a pixel away from its silhouette, whose
+/// pixels mostly hold background too).
+const ONE_FACE_COS: f32 = 0.95;
+
 /// The digital view of `scene` for a photo of `config`'s size: rendered at `footprint` times
 /// the width and height and box-averaged per photo pixel (albedo per channel, c, s, and the
 /// normal, renormalised), so that its pixels cover what a photo's pixel covers; a photo pixel
@@ -221,14 +230,17 @@ pub(super) fn assemble(
         for x in 0..w {
             let (mut rho, mut nrm, mut s, mut a, mut d) = ([0.0f32; 3], Vec3::ZERO, 0.0f32, 0.0f32, 0.0f32);
             let mut all = true;
-            // One material over the whole footprint, or none (a mixed pixel's gain is unknown).
+            // One material on one face over the whole footprint, or none: a mixed pixel's gain is
+            // unknown, and an edge's is biased (`ONE_FACE_COS`).
             let first = c.material.get(sample(x, y, 0, 0)).copied().unwrap_or(NO_LABEL);
+            let first_normal = Vec3::from(c.normal[sample(x, y, 0, 0)]);
             let mut one_material = true;
             for dy in 0..f {
                 for dx in 0..f {
                     let j = sample(x, y, dx, dy);
                     all &= c.is_foreground(j);
-                    one_material &= c.material.get(j).is_some_and(|&m| m == first);
+                    one_material &= c.material.get(j).is_some_and(|&m| m == first)
+                        && Vec3::from(c.normal[j]).dot(first_normal) >= ONE_FACE_COS;
                     (0..3).for_each(|k| rho[k] += c.albedo[j][k]);
                     nrm += Vec3::from(c.normal[j]);
                     s += c.sun_shadow[j];

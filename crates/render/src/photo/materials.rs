@@ -3,7 +3,8 @@
 //! bounces the first fit chose, to the photo as read (through its response). The digital view's
 //! albedo is then scaled by each pixel's material gain, and the light is fitted again on it;
 //! where that fit chooses other bounces, the gains are fitted again with those (`calibrate`).
-//! A pixel whose footprint mixes materials has no single gain, so it is left out of that fit.
+//! A pixel whose footprint mixes materials has no single gain, and one that spans two faces
+//! a gain biased by where the footprint's grid puts the edge: both are left out of that fit.
 //! The bounce light is scaled with the pixel that receives it, not with the surfaces it came
 //! from: a first-order correction.
 //!
@@ -228,7 +229,8 @@ impl MaterialsReport {
 }
 
 /// `c`'s albedo scaled by each pixel's material gain; a foreground pixel without a label (its
-/// footprint mixes materials) gets albedo 0, which the estimator's albedo floor leaves out.
+/// footprint mixes materials or spans two faces) gets albedo 0, which the estimator's albedo
+/// floor leaves out.
 pub(super) fn apply(c: &mut Capture, gains: &GainFit) {
     if let Some(a) = gained_albedo(&c.albedo, &c.material, gains) {
         c.albedo = a;

@@ -1,7 +1,10 @@
 //! `--material-gains` (issue 34): sunsky's own camera view of a twin whose material colours are
-//! off by up to 12 % per channel, estimated with the twin as given, without and with the gains.
+//! off by up to 12 % per channel, estimated with the twin as given, without and with the gains;
+//! a thin rail's gain without its edges.
 
+use sunsky_io::photo::Photo;
 use sunsky_render::photo::{BounceSettings, Bounces, Footprint, PhotoRequest};
+use sunsky_render::renderer::{RenderConfig, SunVisibility};
 use sunsky_testkit::*;
 
 #[test]
@@ -67,6 +70,76 @@ fn the_materials_gains_are_recovered_from_the_photo() {
             );
             assert!(m.stderr[k] > 0.0 && m.stderr[k] < 0.03);
         }
+    }
+    assert_clean(&core);
+}
+
+/// A rail seen a little from above, the sun behind it: its sunlit top is 0.4 pixels high over
+/// its shaded front, 4.6 pixels high, at 160x120.
+const RAIL: &str = r#"
+name = "rail"
+[camera]
+position = [0.0, 1.9, 5.0]
+look_at = [0.0, 0.9, 0.0]
+fov_y_deg = 50
+[sun]
+elevation_deg = 40
+azimuth_deg = 170
+irradiance = [0.9, 0.85, 0.75]
+[sky]
+irradiance = [0.3, 0.33, 0.36]
+[[mesh]]
+name = "ground"
+shape = "plane"
+size = [10.0, 10.0]
+colour = [0.3, 0.42, 0.2]
+[[mesh]]
+name = "rail"
+shape = "box"
+size = [3.0, 0.18, 0.1]
+colour = [0.5, 0.36, 0.24]
+translate = [0.0, 1.0, 0.0]
+"#;
+
+/// The photo's pixels integrate their footprint exactly (here: sunsky's own camera view at 8 x 8
+/// samples a pixel, box-averaged); the digital view takes 4 x 4. Along the rail's top edge the
+/// 4 x 4 grid sees its sunlit top on 1 or 2 rows of 4 where it covers 0.4 of the pixel, the
+/// same on every pixel of that row: those pixels' footprints span two faces, and the gains
+/// leave them out (fence's rail, path-traced: 13.4 % off with them, docs/imperfect-twins.md).
+#[test]
+#[allow(clippy::needless_range_loop)] // a channel indexes the truth, the gains and the pixels
+fn a_thin_rails_gain_is_not_taken_by_its_edges() {
+    let core = core();
+    let twin = scene(RAIL);
+    let off: [[f64; 3]; 2] = [[0.92, 1.0, 1.06], [1.10, 0.94, 0.97]];
+    let mut world = twin.clone();
+    for (m, g) in world.materials.iter_mut().zip(off) {
+        (0..3).for_each(|k| m.colour[k] *= g[k] as f32);
+    }
+    let (w, h, f) = (160u32, 120u32, 8u32);
+    let cfg = |w, h| RenderConfig { sun_visibility: SunVisibility::ShadowMap, ..config(w, h, 1024, 1024) };
+    let (big, _) = render_scene(&core, world, cfg(w * f, h * f), 256, 256);
+    let photo = Photo { kind: "exr", ..Photo::linear(w, h, box_downsample(&big.radiance, w, h, f)) };
+    let request = PhotoRequest {
+        config: cfg(w, h),
+        lights: 256,
+        footprint: Footprint::Samples(4),
+        bounce: BounceSettings { bounces: Bounces::Fixed(0), coarse_check: false, ..Default::default() },
+        material_gains: true,
+        ..Default::default()
+    };
+    let est = request.estimate(&core, &twin, &photo, &mut |_| {}).expect("estimate");
+    let report = est.materials.as_ref().expect("the gains are reported");
+    let rail = report.materials.iter().find(|m| m.name == "rail").expect("the rail's gains");
+    for k in 0..3 {
+        let fitted: Vec<_> = report.materials.iter().filter(|m| m.fitted[k]).collect();
+        assert_eq!(fitted.len(), 2, "channel {k}: both materials fitted");
+        let n: f64 = fitted.iter().map(|m| m.pixels[k] as f64).sum();
+        let mean = fitted.iter().map(|m| off[m.material as usize][k] * m.pixels[k] as f64).sum::<f64>() / n;
+        let truth = off[rail.material as usize][k] / mean;
+        eprintln!("rail channel {k}: gain {:.4} against {truth:.4}, {} pixels", rail.gain[k], rail.pixels[k]);
+        assert!(rail.pixels[k] > 150, "channel {k}: the rail's face left {} pixels", rail.pixels[k]);
+        assert!((rail.gain[k] / truth - 1.0).abs() < 0.01, "rail channel {k}: {:.4} against {truth:.4}", rail.gain[k]);
     }
     assert_clean(&core);
 }

@@ -43,24 +43,6 @@ fn rel(a: &[[f32; 3]], b: &[[f32; 3]], i: usize) -> f64 {
     (0..3).map(|k| ((a[i][k] - b[i][k]).abs() / b[i][k].max(1e-6)) as f64).fold(0.0, f64::max)
 }
 
-/// Box-averages a (w*f) x (h*f) image down by f.
-fn downsample(v: &[[f32; 3]], w: u32, h: u32, f: u32) -> Vec<[f32; 3]> {
-    let mut out = vec![[0.0f32; 3]; (w * h) as usize];
-    for y in 0..h {
-        for x in 0..w {
-            let mut s = [0.0f64; 3];
-            for dy in 0..f {
-                for dx in 0..f {
-                    let p = v[((y * f + dy) * w * f + x * f + dx) as usize];
-                    (0..3).for_each(|k| s[k] += p[k] as f64);
-                }
-            }
-            out[(y * w + x) as usize] = s.map(|t| (t / (f * f) as f64) as f32);
-        }
-    }
-    out
-}
-
 #[test]
 fn direct_only_path_tracing_matches_the_camera_view() {
     let Some(py) = mitsuba() else { return };
@@ -74,7 +56,7 @@ fn direct_only_path_tracing_matches_the_camera_view() {
         let (cap, _) = render_scene(&core, s.clone(), config(w, h, 1024, 2048), 16, 256);
         // 8x8 samples: with 4x4 the thesis scenes' fine textures alias by about 1 % median.
         let (big, _) = render_scene(&core, s, config(8 * w, 8 * h, 1024, 2048), 16, 128);
-        let boxed = downsample(&big.radiance, w, h, 8);
+        let boxed = box_downsample(&big.radiance, w, h, 8);
         let inner = interior(&cap);
         let n = (w * h) as usize;
         let fg: Vec<usize> = (0..n).filter(|&i| cap.normal[i] != [0.0; 3]).collect();
