@@ -31,6 +31,19 @@ pub enum CacheError {
     Io { path: PathBuf, source: std::io::Error },
 }
 
+/// Every mesh's vertices, indices and material into `h`, each length-prefixed: the twin's
+/// geometry, for keys (`KeyHasher::scene`) and for what is kept per twin in memory (photo
+/// mode's BVH for shadow rays).
+pub fn hash_meshes(h: &mut blake3::Hasher, scene: &Scene) {
+    for m in &scene.meshes {
+        h.update(&(m.vertices.len() as u64).to_le_bytes());
+        h.update(bytemuck::cast_slice(&m.vertices));
+        h.update(&(m.indices.len() as u64).to_le_bytes());
+        h.update(bytemuck::cast_slice(&m.indices));
+        h.update(&(m.material as u64).to_le_bytes());
+    }
+}
+
 /// The key's material, hashed field by field (each labelled and length-prefixed, so two
 /// different sequences of fields never hash alike). Cloned, a common prefix is hashed once
 /// for several keys.
@@ -88,13 +101,7 @@ impl KeyHasher {
     /// sun, sky or object spot: the caller adds what its bake depends on.
     pub fn scene(&mut self, scene: &Scene) {
         let mut h = blake3::Hasher::new();
-        for m in &scene.meshes {
-            h.update(&(m.vertices.len() as u64).to_le_bytes());
-            h.update(bytemuck::cast_slice(&m.vertices));
-            h.update(&(m.indices.len() as u64).to_le_bytes());
-            h.update(bytemuck::cast_slice(&m.indices));
-            h.update(&(m.material as u64).to_le_bytes());
-        }
+        hash_meshes(&mut h, scene);
         for mat in &scene.materials {
             h.update(bytemuck::cast_slice(&mat.colour));
             match &mat.texture {

@@ -7,7 +7,9 @@
 use super::options::MAX_FOOTPRINT;
 use super::sun_rays::ray_cast_sun;
 use crate::bake::{SunParts, ViewBake, ViewSettings};
-use crate::renderer::{BounceConfig, BounceRenderer, FrameParams, RenderConfig, Renderer, SkyOrders, SunVisibility};
+use crate::renderer::{
+    capture_meta, BounceConfig, BounceRenderer, FrameParams, RenderConfig, Renderer, SkyOrders, SunVisibility,
+};
 use crate::timings::{ms_since, scoped, timed};
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
@@ -382,24 +384,27 @@ fn render_sun_parts(
     let t0 = std::time::Instant::now();
     let clock = big.timings.as_ref();
     let config = RenderConfig { three_channel_sky: false, ..big.clone() };
-    let mut r = timed(clock, "setup", || Renderer::new(core.clone(), scene.clone(), config))?;
     let mut p = FrameParams::from_scene(scene, lights);
     p.lights = lights;
     p.camera_view = false;
     p.sky_visibility = false;
-    r.render_frame(&p, &mut |_, _| {})?;
-    let mut c = timed(clock, "read", || r.read_capture(&p));
-    drop(r);
-    if let Some(s) = ray_cast_sun(scene, big, &view.position, &view.normal, &c.meta) {
-        c.sun_shadow = s;
-    }
+    let meta = capture_meta(&config, &scene.name, &p);
+    // Shadow rays at the view's samples need no frame; the shadow map's `s` is a frame's.
+    let sun_shadow = match ray_cast_sun(scene, big, &view.position, &view.normal, &meta) {
+        Some(s) => s,
+        None => {
+            let mut r = timed(clock, "setup", || Renderer::new(core.clone(), scene.clone(), config))?;
+            r.render_frame(&p, &mut |_, _| {})?;
+            timed(clock, "read", || r.read_capture(&p)).sun_shadow
+        }
+    };
     times.view_ms = ms_since(t0);
     let points: Vec<([f32; 3], [f32; 3])> = view.position.iter().copied().zip(view.normal.iter().copied()).collect();
     let bounce_sun = match bounce {
         Some(cfg) => bounce_orders(core, scene, big, cfg, &points, times)?.into_iter().map(|o| o.sun).collect(),
         None => vec![],
     };
-    Ok(SunParts { sun_shadow: c.sun_shadow, bounce_sun, meta: c.meta })
+    Ok(SunParts { sun_shadow, bounce_sun, meta })
 }
 
 /// The bounce light of every order at `points` (`BounceRenderer::gather_orders`), timed.

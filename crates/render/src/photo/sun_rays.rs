@@ -32,18 +32,14 @@ pub(super) fn ray_cast_sun(
     Some(timed(clock, "sun_rays", || occluders.sun_shadow(points, normals, sun, up)))
 }
 
-/// The last twin's BVH, keyed by a hash of its meshes' vertices and indices.
+/// The last twin's BVH, keyed by a hash of its meshes (`bake_cache::hash_meshes`).
 static LAST: Mutex<Option<(blake3::Hash, Arc<Occluders>)>> = Mutex::new(None);
 
 /// `scene`'s BVH: the last one where the twin's geometry is the same, else built (and kept in
 /// its place: one twin at a time is photo mode's case; another twin costs one build).
 fn occluders(scene: &Scene, clock: Option<&crate::timings::PhaseClock>) -> Arc<Occluders> {
     let mut h = blake3::Hasher::new();
-    for m in &scene.meshes {
-        h.update(&(m.vertices.len() as u64).to_le_bytes());
-        h.update(bytemuck::cast_slice(&m.vertices));
-        h.update(bytemuck::cast_slice(&m.indices));
-    }
+    sunsky_io::bake_cache::hash_meshes(&mut h, scene);
     let key = h.finalize();
     // A poisoned lock (a panic while building) only loses the cache.
     let mut last = LAST.lock().unwrap_or_else(|e| e.into_inner());

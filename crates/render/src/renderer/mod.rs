@@ -36,6 +36,7 @@ pub use insertion::{InsertCapture, InsertObject, InsertRenderer, InsertStats, IN
 pub use loop_bounce::{BounceCounters, LoopBounceSettings};
 pub use params::{FrameParams, FrameStats, RenderConfig, RenderError, SunVisibility, FRAMES_IN_FLIGHT, MAX_VIEW_SIDE};
 pub use realtime::{BounceCache, FrameInputs, LoopFrame, LoopRenderer};
+pub use views::capture_meta;
 
 use glam::Vec3;
 use std::sync::Arc;

@@ -22,7 +22,7 @@
 
 use super::context::{ContextBuilder, RenderContext, SUN_INDEX};
 use super::sky_candidates::{CandidateTargets, SkyCandidates};
-use super::{FrameParams, FrameStats, RenderError};
+use super::{FrameParams, FrameStats, RenderConfig, RenderError};
 use sunsky_io::capture::{Capture, CaptureMeta, Fidelity};
 
 use crate::timings::Laps;
@@ -525,7 +525,7 @@ impl Views {
             terms: None,
             // The albedo target's alpha carries the material (`digital_view.frag`).
             material: pool.texels(t.staging_albedo).iter().map(|c| sunsky_model::materials::label_of(c.0[3])).collect(),
-            meta: capture_meta(ctx, p),
+            meta: capture_meta(&ctx.config, &ctx.scene.name, p),
         }
     }
 }
@@ -539,20 +539,21 @@ struct SkyTargets {
     candidates: bool,
 }
 
-/// `capture.json` of a frame rendered with `p`.
-fn capture_meta(ctx: &RenderContext, p: &FrameParams) -> CaptureMeta {
+/// `capture.json` of a frame of scene `scene_name` rendered with `config` and `p` (what a
+/// frame's capture says needs no frame: photo mode's sun part by shadow rays renders none).
+pub fn capture_meta(config: &RenderConfig, scene_name: &str, p: &FrameParams) -> CaptureMeta {
     CaptureMeta {
         format: sunsky_io::capture::FORMAT.into(),
-        width: ctx.config.width,
-        height: ctx.config.height,
+        width: config.width,
+        height: config.height,
         normal_space: Some("world".into()),
         up: Some(sunsky_model::model::UP.into()),
         sun_direction: p.sun_direction.normalize().into(),
         // Without a camera view the radiance is zero, and no truth describes it.
         truth: p.camera_view.then_some(p.light),
-        digital_view: Some(Fidelity { lights: p.lights, shadow_res: ctx.config.shadow_res }),
-        camera_view: p.camera_view.then_some(Fidelity { lights: p.ref_lights, shadow_res: ctx.config.ref_shadow_res }),
-        scene: Some(ctx.scene.name.clone()),
+        digital_view: Some(Fidelity { lights: p.lights, shadow_res: config.shadow_res }),
+        camera_view: p.camera_view.then_some(Fidelity { lights: p.ref_lights, shadow_res: config.ref_shadow_res }),
+        scene: Some(scene_name.to_string()),
         generator: Some(format!("sunsky {}", env!("CARGO_PKG_VERSION"))),
         sky_visibility: Some("fibonacci equal-area hemisphere, c = (2/N) sum V_i max(0, n.d_i)".into()),
         // Filled in by `Capture::write_folder` from the bytes it writes.
