@@ -13,6 +13,11 @@
 //     order 1 from R0 (= T_0), 2 from T_b (T_1), 3 from T_a (T_2, after two iterations), each
 //     written at range.z * (order - 1) + point. The occluder is looked up once a direction for
 //     all orders; each order's sum is the same sum mode 2 takes, in the same order.
+// mode 5 (surfel starts), per surfel texel y: where its shadow ray to the sun starts, for the
+//     CPU's ray cast (photo mode's surfel sun visibility by rays): starts[texel] =
+//     (y + n f.w, 1) where the sun is up and n.l > 0, else 0 (no ray: its sun term is 0).
+//     Direct mode with io.z = 2 then takes s(y) from sun_bits (bit `texel` of the cast), not
+//     from the sun's map.
 // mode 3 (probe), per direction i, at points[0] (the object's spot, in free space): what arrives
 // from d_i: out = (T_in(texel_i) sky, 1) and (T_in sun, 0) where something blocks d_i (its
 // radiance per unit La / Ld is T / pi), zeros where nothing does (the sky, for d_i up).
@@ -50,12 +55,16 @@ layout(std430, set = 0, binding = 8) readonly buffer Points { vec4 points[]; }; 
 layout(std430, set = 0, binding = 9) writeonly buffer Gathered { vec4 gathered[]; }; // sky, sun, extras
 // The extra skies' weights f_e(d_i): extra e of direction i at extra_w[2i + e / 4][e % 4].
 layout(std140, set = 0, binding = 10) uniform ExtraSkies { vec4 extra_w[2050]; };
+// The surfels' sun visibility by rays (mode 5 writes the starts, the CPU casts, direct mode
+// reads the bits; one texel each, index layer R^2 + texel). A byte-sized stand-in without rays.
+layout(std430, set = 0, binding = 11) writeonly buffer SurfelStarts { vec4 starts[]; };
+layout(std430, set = 0, binding = 12) readonly buffer SunBits { uint sun_bits[]; };
 
 layout(push_constant) uniform Push {
     vec4 centre_extent; // scene bounding sphere centre, map half extent
     uvec4 params;       // x: mode, y: M, z: R (map side), w: points
-    uvec4 io;           // x: input (0 R0, 1 T_a, 2 T_b), y: output (1 T_a, 2 T_b), z: sun up, w: object's first layer (0: none)
-    vec4 f;             // x: 4/M, y: normal offset (world), z: depth bias
+    uvec4 io;           // x: input (0 R0, 1 T_a, 2 T_b), y: output (1 T_a, 2 T_b), z: sun up (2: s from sun_bits), w: object's first layer (0: none)
+    vec4 f;             // x: 4/M, y: normal offset (world), z: depth bias, w: a shadow ray's start off its surfel (world)
     vec4 sun_dir;       // xyz: unit vector to the sun; w = 1: direct mode keeps R0's sky part (the sun moved)
     uvec4 range;        // x: first layer / point, y: how many, z: gathered output offset (points)
 } pc;
@@ -133,6 +142,14 @@ int occluder(uint i, vec3 p, vec3 n) {
     }
     if (!occ) return -1;
     return int((layer * R + uint(px.y)) * R + uint(px.x));
+}
+
+// The world position of surfel texel `at` (x, y, layer) of direction `dir`'s map, from its depth.
+vec3 surfel_position(ivec3 at, uint dir) {
+    float z = texelFetch(sampler2DArray(surfel_depth, nearest), at, 0).r;
+    vec2 s = (vec2(at.xy) + 0.5) / float(pc.params.z) * 2.0 - 1.0;
+    float r = pc.centre_extent.w;
+    return pc.centre_extent.xyz + r * (s.x * dirs[dir].right.xyz + s.y * dirs[dir].up.xyz) + (r - 2.0 * r * z) * dirs[dir].dir.xyz;
 }
 
 void gather(uint which, vec3 p, vec3 n, out vec3 sky, out vec3 sun, out vec3 extra[MAX_EXTRA]) {
@@ -250,9 +267,18 @@ void main() {
     if (within >= R * R || gl_GlobalInvocationID.y >= pc.range.y || layer >= layers || layer == M || (obj != 0u && layer == obj + M)) return;
     uint dir = (obj != 0u && layer >= obj) ? layer - obj : layer;
     uint S = record_stride();
-    uint t = (layer * R * R + within) * S; // the texel's first uvec4
+    uint texel = layer * R * R + within;
+    uint t = texel * S; // the texel's first uvec4
     ivec3 at = ivec3(int(within % R), int(within / R), int(layer));
     vec4 nrm = texelFetch(sampler2DArray(surfel_normal, nearest), at, 0);
+    if (mode == 5u) {
+        vec4 start = vec4(0.0);
+        if (nrm.w >= 0.5 && pc.io.z != 0u && dot(nrm.xyz, pc.sun_dir.xyz) > 0.0) {
+            start = vec4(surfel_position(at, dir) + nrm.xyz * pc.f.w, 1.0);
+        }
+        starts[texel] = start;
+        return;
+    }
     if (nrm.w < 0.5) {
         for (uint q = 0u; q < S; ++q) {
             if (mode == 0u) { r0[t + q] = uvec4(0u); ta[t + q] = uvec4(0u); } else store(pc.io.y, t + q, uvec4(0u));
@@ -261,14 +287,12 @@ void main() {
     }
     vec3 n = nrm.xyz;
     vec3 rho = texelFetch(sampler2DArray(surfel_albedo, nearest), at, 0).rgb;
-    float z = texelFetch(sampler2DArray(surfel_depth, nearest), at, 0).r;
-    vec2 s = (vec2(at.xy) + 0.5) / float(R) * 2.0 - 1.0;
-    float r = pc.centre_extent.w;
-    vec3 p = pc.centre_extent.xyz + r * (s.x * dirs[dir].right.xyz + s.y * dirs[dir].up.xyz) + (r - 2.0 * r * z) * dirs[dir].dir.xyz;
+    vec3 p = surfel_position(at, dir);
     if (mode == 0u) {
         float sunterm = 0.0;
         float ndl = dot(n, pc.sun_dir.xyz);
-        if (pc.io.z != 0u && ndl > 0.0 && occluder(M, p, n) < 0) sunterm = ndl;
+        bool lit = pc.io.z == 2u ? ((sun_bits[texel / 32u] >> (texel % 32u)) & 1u) != 0u : occluder(M, p, n) < 0;
+        if (pc.io.z != 0u && ndl > 0.0 && lit) sunterm = ndl;
         vec3 sky_r0;
         if (pc.sun_dir.w > 0.5) {
             // The sun moved, the geometry did not: the sky part of R0 stands (one lookup, not M;

@@ -96,6 +96,7 @@ impl LoopBounceArgs {
                 directions: self.bounce_directions,
                 res: self.bounce_res,
                 bounces: self.bounces,
+                ..Default::default()
             },
             refresh_deg: self.bounce_refresh_deg,
             chunk_layers: self.bounce_chunk,

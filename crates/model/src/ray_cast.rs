@@ -74,27 +74,54 @@ impl Occluders {
         if sun.dot(up) <= 0.0 || !sun.is_finite() {
             return s;
         }
-        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let chunk = points.len().div_ceil(threads).max(4096);
-        std::thread::scope(|scope| {
-            for (k, out) in s.chunks_mut(chunk).enumerate() {
-                let base = k * chunk;
-                scope.spawn(move || {
-                    for (i, o) in out.iter_mut().enumerate() {
-                        let (p, n) = (Vec3::from(points[base + i]), Vec3::from(normals[base + i]));
-                        // Background (n = 0), facing away (no sun term), or not a number.
-                        #[allow(clippy::neg_cmp_op_on_partial_ord)]
-                        if !(n.dot(sun) > 0.0) || !p.is_finite() {
-                            continue;
-                        }
-                        let visible = !self.occluded(p + n * self.offset, sun);
-                        *o = if visible { 1.0 } else { 0.0 };
-                    }
-                });
+        on_every_thread(&mut s, 4096, |i, o| {
+            let (p, n) = (Vec3::from(points[i]), Vec3::from(normals[i]));
+            // Background (n = 0), facing away (no sun term), or not a number.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            if !(n.dot(sun) > 0.0) || !p.is_finite() {
+                return;
             }
+            *o = if self.occluded(p + n * self.offset, sun) { 0.0 } else { 1.0 };
         });
         s
     }
+
+    /// How far off its surface a shadow ray starts (world units: `OFFSET` of the twin's size).
+    pub fn offset(&self) -> f32 {
+        self.offset
+    }
+}
+
+/// Whether each start sees along the unit `direction` past every one of `sets` (a twin and an
+/// object in BVHs of their own): bit `i % 32` of word `i / 32` for start `i`, whose xyz is
+/// where its ray starts (already off its surface) and whose w > 0.5 asks for a ray (else 0:
+/// no ray). On every thread the machine has.
+pub fn visible_bits(sets: &[&Occluders], starts: &[[f32; 4]], direction: Vec3) -> Vec<u32> {
+    let mut bits = vec![0u32; starts.len().div_ceil(32)];
+    if !direction.is_finite() {
+        return bits;
+    }
+    on_every_thread(&mut bits, 128, |w, word| {
+        for (b, s) in starts.iter().skip(32 * w).take(32).enumerate() {
+            let p = Vec3::new(s[0], s[1], s[2]);
+            if s[3] > 0.5 && p.is_finite() && !sets.iter().any(|o| o.occluded(p, direction)) {
+                *word |= 1 << b;
+            }
+        }
+    });
+    bits
+}
+
+/// `f(i, &mut out[i])` for every element, in chunks of at least `least` on every thread.
+fn on_every_thread<T: Send>(out: &mut [T], least: usize, f: impl Fn(usize, &mut T) + Sync) {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let chunk = out.len().div_ceil(threads).max(least);
+    let f = &f;
+    std::thread::scope(|scope| {
+        for (k, part) in out.chunks_mut(chunk).enumerate() {
+            scope.spawn(move || part.iter_mut().enumerate().for_each(|(i, o)| f(k * chunk + i, o)));
+        }
+    });
 }
 
 #[cfg(test)]
@@ -152,6 +179,27 @@ mod tests {
             "{} of 400 points shadow themselves",
             s.iter().filter(|&&s| s == 0.0).count()
         );
+    }
+
+    #[test]
+    fn visible_bits_see_past_every_set_and_only_where_asked() {
+        // A roof (y = 1, x in [0, 1]) in one set, a second roof (x in [2, 3]) in another: starts
+        // under either are shadowed, the rest lit; a start with w = 0 asks for no ray (0).
+        let (a, b) = (Occluders::new(square(0.0, 1.0)), Occluders::new(square(2.0, 1.0)));
+        let n = 1000usize;
+        let starts: Vec<[f32; 4]> =
+            (0..n).map(|i| [i as f32 * 0.004 + 0.002, 0.0, 0.5, if i % 7 == 3 { 0.0 } else { 1.0 }]).collect();
+        let bits = visible_bits(&[&a, &b], &starts, Vec3::Y);
+        assert_eq!(bits.len(), n.div_ceil(32));
+        for (i, s) in starts.iter().enumerate() {
+            let lit = s[3] > 0.5 && !(0.0..1.0).contains(&s[0]) && !(2.0..3.0).contains(&s[0]);
+            assert_eq!(bits[i / 32] >> (i % 32) & 1 == 1, lit, "start {i} at x = {}", s[0]);
+        }
+        // One set alone: the other roof's shadow is gone.
+        let one = visible_bits(&[&a], &starts, Vec3::Y);
+        // start 625: x = 2.502, under the second roof
+        assert_eq!(one[625 / 32] >> (625 % 32) & 1, 1);
+        assert!(visible_bits(&[&a], &starts, Vec3::NAN).iter().all(|&w| w == 0));
     }
 
     #[test]

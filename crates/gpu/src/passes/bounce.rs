@@ -45,12 +45,12 @@ struct SurfelPush {
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct GatherPush {
     pub centre_extent: [f32; 4],
-    /// mode (0 direct, 1 iterate, 2 gather, 3 probe), M, R, points.
+    /// mode (0 direct, 1 iterate, 2 gather, 3 probe, 4 gather orders, 5 surfel starts), M, R, points.
     pub params: [u32; 4],
-    /// input (0 R0, 1 T_a, 2 T_b), output (1 T_a, 2 T_b), sun up, the object's first layer
-    /// (0: no object maps).
+    /// input (0 R0, 1 T_a, 2 T_b), output (1 T_a, 2 T_b), sun up (`SUN_FROM_RAYS`: up, and the
+    /// surfels' `s` from the sun bits), the object's first layer (0: no object maps).
     pub io: [u32; 4],
-    /// 4/M, normal offset (world), depth bias.
+    /// 4/M, normal offset (world), depth bias, a shadow ray's start off its surfel (world).
     pub f: [f32; 4],
     pub sun_dir: [f32; 4],
     /// Part of the work (the real-time loop spreads a refresh over frames): texel modes the
@@ -64,6 +64,10 @@ pub const MODE_GATHER: u32 = 2;
 pub const MODE_PROBE: u32 = 3;
 /// The gathers of orders 1..K (2 or 3) at once: one occluder lookup a direction for all.
 pub const MODE_GATHER_ORDERS: u32 = 4;
+/// Where each surfel's shadow ray starts (the surfel starts buffer), for a ray cast on the CPU.
+pub const MODE_SURFEL_STARTS: u32 = 5;
+/// `io.z` of the direct mode: the sun is up and the surfels' `s` are the sun bits' (a ray cast).
+pub const SUN_FROM_RAYS: u32 = 2;
 
 /// What the pass reads and writes (pool images and buffers).
 pub struct BounceInputs<'a> {
@@ -78,6 +82,10 @@ pub struct BounceInputs<'a> {
     pub gathered: vk::Buffer,
     /// The extra skies' weights (`EXTRA_SKY_WEIGHTS_BYTES`, bound whole).
     pub extra_skies: vk::Buffer,
+    /// A vec4 per texel: where its shadow ray starts (`MODE_SURFEL_STARTS` writes it).
+    pub surfel_starts: vk::Buffer,
+    /// A bit per texel: its surfel sees the sun (the ray cast's; the direct mode reads it).
+    pub sun_bits: vk::Buffer,
 }
 
 pub struct BouncePass {
@@ -144,12 +152,14 @@ impl BouncePass {
             Binding::Storage(inp.points),
             Binding::Storage(inp.gathered),
             Binding::Uniform { buffer: inp.extra_skies, range: EXTRA_SKY_WEIGHTS_BYTES },
+            Binding::Storage(inp.surfel_starts),
+            Binding::Storage(inp.sun_bits),
         ];
         let (img, buf, smp) =
             (vk::DescriptorType::SAMPLED_IMAGE, vk::DescriptorType::STORAGE_BUFFER, vk::DescriptorType::SAMPLER);
         let stage = vk::ShaderStageFlags::COMPUTE;
         let dirs = vk::DescriptorType::UNIFORM_BUFFER;
-        gather.sets(stage, &[img, img, img, smp, dirs, buf, buf, buf, buf, buf, dirs], &[set])?;
+        gather.sets(stage, &[img, img, img, smp, dirs, buf, buf, buf, buf, buf, dirs, buf, buf], &[set])?;
         gather.layout(stage, std::mem::size_of::<GatherPush>())?;
         let module = gather.module(crate::shaders::BOUNCE_GATHER_COMP.1)?;
         // The extra skies a specialisation constant (`EXTRA`): without, their code compiles away.
@@ -275,8 +285,8 @@ impl BouncePass {
         draws
     }
 
-    /// One dispatch of `bounce_gather.comp`: over the maps' texels (modes direct and
-    /// iterate), or over `p.params[3]` points (gather).
+    /// One dispatch of `bounce_gather.comp`: over the maps' texels (modes direct, iterate
+    /// and surfel starts), or over `p.params[3]` points (gather).
     pub fn record_gather(&self, cb: vk::CommandBuffer, p: &GatherPush) {
         let o = &self.gather;
         let d = &o.core().device;

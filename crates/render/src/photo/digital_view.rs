@@ -435,6 +435,8 @@ pub(super) fn bounce_orders_skies(
     times: &mut ViewTimes,
 ) -> Result<SkyOrders> {
     let t1 = std::time::Instant::now();
+    // The surfels' sun visibility as the view's own (`BounceConfig::sun_visibility`).
+    let cfg = BounceConfig { sun_visibility: big.sun_visibility, ..cfg };
     let mut b =
         BounceRenderer::with_skies(core.clone(), scene.clone(), cfg, points.len(), big.transients.as_ref(), extra)?;
     times.bounce_setup_ms = ms_since(t1);
@@ -468,6 +470,10 @@ pub(super) fn note_bounce_times(big: &RenderConfig, b: &BounceRenderer, times: &
         }
         if times.gather_ms > 0.0 {
             c.add("bounce.gather", times.gather_ms);
+        }
+        if b.surfel_rays_ms() > 0.0 {
+            // Within order 1's time: the maps, their surfels' rays.
+            c.add("bounce.surfel_rays", b.surfel_rays_ms());
         }
     }
 }

@@ -82,7 +82,7 @@ impl Bounces {
             Bounces::Auto | Bounces::Fixed(0) => AUTO_MAX_BOUNCES,
             Bounces::Fixed(k) => k,
         };
-        BounceConfig { directions, res, bounces: k }
+        BounceConfig { directions, res, bounces: k, ..Default::default() }
     }
 }
 

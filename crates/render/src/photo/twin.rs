@@ -184,7 +184,14 @@ impl PhotoTwin {
         } else {
             progress("bounce light of the after view, without and with the object");
             timed(clock, "bounce", || {
-                after_view_bounces(core, scene, &object, &after_samples, cfg, s.config.transients.as_ref())
+                after_view_bounces(
+                    core,
+                    scene,
+                    &object,
+                    &after_samples,
+                    BounceConfig { sun_visibility: s.config.sun_visibility, ..cfg },
+                    s.config.transients.as_ref(),
+                )
             })?
         };
         drop(after_scope);

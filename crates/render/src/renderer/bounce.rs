@@ -11,7 +11,8 @@
 //!    wall gets light from the sunlit ground below its horizon.
 //! 2. Direct light at every surfel y: `R0(y) = rho (c(y), s(y) max(0, n.l))`, with c and s
 //!    looked up in the same maps (an occluder's near face is kept, so they serve as shadow
-//!    maps, without self-shadowing).
+//!    maps, without self-shadowing); with `SunVisibility::Rays` (photo mode's) s by a shadow
+//!    ray per surfel against the twin and the object instead (`surfel_sun`).
 //! 3. Transport: a point x that is occluded in direction d_i sees, in map i's texel at x's
 //!    projection, the face light leaves towards it. `G[T](x) = (4/M) sum_i occ_i(x) T(texel_i(x))
 //!    max(0, n.d_i)`; `T_0 = R0`, `T_k = R0 + rho G[T_{k-1}]` on the surfels, and the points
@@ -39,19 +40,21 @@ use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
 use sunsky_gpu::passes::bounce::{
     BounceInputs, BouncePass, GatherPush, BOUNCE_DIRECTIONS_BYTES, BOUNCE_MAP_FORMAT, EXTRA_SKY_WEIGHTS_BYTES,
-    MAX_EXTRA_SKIES, MODE_DIRECT, MODE_GATHER, MODE_GATHER_ORDERS, MODE_ITERATE, MODE_PROBE,
+    MAX_EXTRA_SKIES, MODE_DIRECT, MODE_GATHER, MODE_GATHER_ORDERS, MODE_ITERATE, MODE_PROBE, MODE_SURFEL_STARTS,
+    SUN_FROM_RAYS,
 };
 use sunsky_gpu::passes::sync::{Resource, Use};
 use sunsky_gpu::pool::TransientPool;
 use sunsky_gpu::pool::{BufferId, ImageDesc, ImageId};
 use sunsky_gpu::vk::VulkanCore;
 use sunsky_io::scene::Scene;
-use sunsky_model::engine_light::ProbeSample;
 use sunsky_model::hemisphere::{light_basis, light_basis_weighted, sphere_directions, LightGpu};
 use sunsky_model::model::ColumnTerms;
 
+mod probe;
 mod skies;
 mod steps;
+mod surfel_sun;
 
 pub use skies::SkyOrders;
 pub use steps::{BounceConfig, BounceStep, FUSED_ORDERS};
@@ -68,6 +71,22 @@ struct BounceTargets {
     points: BufferId,
     gathered: BufferId,
     extra_skies: BufferId,
+    /// The surfels' shadow-ray starts and sun bits (`surfel_sun`; a stand-in of 16 bytes each
+    /// without rays).
+    surfel_starts: BufferId,
+    sun_bits: BufferId,
+}
+
+/// The BVHs the surfels' shadow rays are cast against, and the sun the sun bits hold
+/// (`surfel_sun`).
+struct SurfelRays {
+    /// The twin's (shared: `twin_occluders`), then the object's where there is one.
+    sets: Vec<Arc<sunsky_model::ray_cast::Occluders>>,
+    /// Where the sun bits were last cast for (None: never, or the maps moved since; direct
+    /// light then falls back to the sun's map, so stale bits are never read).
+    cast_for: Option<Vec3>,
+    /// Wall time of the last cast (ms: the maps and starts' submission, the rays, the bits).
+    ms: f64,
 }
 
 /// The bounce light of a scene (its twin), at up to `max_points` points per call, optionally
@@ -97,6 +116,8 @@ pub struct BounceRenderer {
     extra_skies: Vec<sunsky_model::sky::SkyModel>,
     /// The extra skies' columns of the last `gather_orders`: per order, per extra sky, per point.
     extra_gathered: Vec<Vec<Vec<[f32; 3]>>>,
+    /// The surfels' sun visibility by rays (`cfg.sun_visibility`): the BVHs and what was cast.
+    surfel_rays: Option<SurfelRays>,
     ctx: RenderContext,
 }
 
@@ -184,6 +205,7 @@ impl BounceRenderer {
             transients: transients.cloned(),
             ..Default::default()
         };
+        let core_limits = core.limits;
         let mut b = ContextBuilder::new(core, scene, config)?;
         let r = cfg.res;
         let colour = ImageDesc {
@@ -199,6 +221,19 @@ impl BounceRenderer {
         let texels = layers as u64 * r as u64 * r as u64;
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
         let points = max_points.max(1) as u64;
+        // Each transport buffer is bound whole: it must fit one storage binding.
+        let most = core_limits.max_storage_buffer_range as u64;
+        if texels * record > most {
+            return Err(RenderError::Config(format!(
+                "{} bounce directions at {r}x{r} texels need {} MiB transport buffers: the device binds at most {} MiB \
+                 (fewer --bounce-directions or a smaller --bounce-res)",
+                cfg.directions,
+                (texels * record) >> 20,
+                most >> 20
+            )));
+        }
+        let rays = cfg.sun_visibility == super::SunVisibility::Rays;
+        let (starts, bits) = if rays { (texels * 16, texels.div_ceil(32) * 4) } else { (16, 16) };
         // A half per copy the loop keeps; a bake (one half) a slot per order gathered at once.
         let slots = if halves <= 1 && FUSED_ORDERS.contains(&cfg.bounces) { cfg.bounces } else { halves.max(1) };
         let pool = &mut b.pool;
@@ -229,10 +264,14 @@ impl BounceRenderer {
                 vk::BufferUsageFlags::UNIFORM_BUFFER,
                 MemoryLocation::CpuToGpu,
             )?,
+            surfel_starts: pool.create_buffer("bounce surfel ray starts", starts, storage, MemoryLocation::GpuToCpu)?,
+            sun_bits: pool.create_buffer("bounce surfel sun bits", bits, storage, MemoryLocation::CpuToGpu)?,
         };
         // Every direction record defined, written or not (`context`'s light records say why).
         pool.buffer_mut(t.directions).mapped_mut().fill(0);
         pool.buffer_mut(t.extra_skies).mapped_mut().fill(0);
+        pool.buffer_mut(t.surfel_starts).mapped_mut().fill(0);
+        pool.buffer_mut(t.sun_bits).mapped_mut().fill(0);
         let object_scene = match object {
             Some(o) => {
                 let mut alone = Scene { meshes: vec![], materials: vec![], ..b.scene().clone() };
@@ -254,10 +293,13 @@ impl BounceRenderer {
             points: pool.buffer(t.points).buffer,
             gathered: pool.buffer(t.gathered).buffer,
             extra_skies: pool.buffer(t.extra_skies).buffer,
+            surfel_starts: pool.buffer(t.surfel_starts).buffer,
+            sun_bits: pool.buffer(t.sun_bits).buffer,
         };
         let scenes: Vec<&sunsky_gpu::gpu_scene::GpuScene> =
             std::iter::once(&ctx.gpu_scene).chain(&object_scene).collect();
         let pass = BouncePass::new(ctx.core.clone(), pool, &scenes, &inputs, extra_skies.len() as u32)?;
+        let surfel_rays = rays.then(|| SurfelRays::new(&ctx.scene, object));
         let mut me = BounceRenderer {
             pass,
             t,
@@ -272,6 +314,7 @@ impl BounceRenderer {
             object: object_scene,
             extra_skies: extra_skies.to_vec(),
             extra_gathered: vec![],
+            surfel_rays,
             ctx,
         };
         me.set_sun(Vec3::Y)?;
@@ -282,6 +325,7 @@ impl BounceRenderer {
     /// scene): the views without and with an inserted object share one, so that their bounce
     /// light differs only where the object changes it.
     pub fn set_bounds(&mut self, centre: Vec3, extent: f32) -> Result<(), RenderError> {
+        self.forget_surfel_sun();
         self.ctx.set_shadow_bounds(centre, extent)
     }
 
@@ -346,8 +390,9 @@ impl BounceRenderer {
         let mut current = 1u32;
         for k in 1..=self.cfg.bounces {
             let t0 = std::time::Instant::now();
+            let drawn = k == 1 && self.cast_surfel_sun()?;
             let cb = self.ctx.ring.begin()?;
-            current = self.record_bounce(cb, k, current, all);
+            current = self.record_bounce(cb, k, current, all, drawn);
             self.record_step(cb, &BounceStep::Gather { input: current, first: 0, count: n, out_offset: 0 });
             sunsky_gpu::readback::record_host_read_barrier(&self.ctx.core, cb);
             let v = self.ctx.ring.submit(cb)?;
@@ -359,12 +404,15 @@ impl BounceRenderer {
         Ok(orders)
     }
 
-    /// Records bounce `k` of a bake on all `layers` surfel layers: for k = 1 the maps and the
-    /// direct light (into T_a), after that one more bounce from the transport `current` holds
-    /// into the other. Returns the transport that holds the result (1 T_a, 2 T_b).
-    fn record_bounce(&self, cb: vk::CommandBuffer, k: u32, current: u32, layers: u32) -> u32 {
+    /// Records bounce `k` of a bake on all `layers` surfel layers: for k = 1 the maps (unless
+    /// `drawn`: the surfels' rays drew them) and the direct light (into T_a), after that one
+    /// more bounce from the transport `current` holds into the other. Returns the transport
+    /// that holds the result (1 T_a, 2 T_b).
+    fn record_bounce(&self, cb: vk::CommandBuffer, k: u32, current: u32, layers: u32, drawn: bool) -> u32 {
         if k == 1 {
-            self.record_step(cb, &BounceStep::Maps { sun_only: false });
+            if !drawn {
+                self.record_step(cb, &BounceStep::Maps { sun_only: false });
+            }
             self.record_step(cb, &BounceStep::Direct { first: 0, count: layers, sun_only: false });
             return 1;
         }
@@ -381,8 +429,9 @@ impl BounceRenderer {
         let mut current = 1u32;
         for k in 1..=k_max {
             let t0 = std::time::Instant::now();
+            let drawn = k == 1 && self.cast_surfel_sun()?;
             let cb = self.ctx.ring.begin()?;
-            current = self.record_bounce(cb, k, current, all);
+            current = self.record_bounce(cb, k, current, all, drawn);
             let v = self.ctx.ring.submit(cb)?;
             self.ctx.ring.wait(v)?;
             self.order_ms.push(t0.elapsed().as_secs_f64() * 1e3);
@@ -402,43 +451,6 @@ impl BounceRenderer {
     /// resident before a loop measures its memory.
     pub fn zero_gathered(&mut self) {
         self.ctx.pool.buffer_mut(self.t.gathered).mapped_mut().fill(0);
-    }
-
-    /// A light probe at `at` (a point in free space, e.g. where an object will stand) with the
-    /// sun towards `sun`: for each of the M directions, what arrives from it (bounces 1 to K
-    /// reach `at`: the blocking surfel's light after K - 1 bounces). It writes M records into
-    /// the gathered buffer: the renderer needs `max_points` >= M.
-    pub fn probe(&mut self, sun: Vec3, at: Vec3) -> Result<Vec<ProbeSample>, RenderError> {
-        let m = self.cfg.directions;
-        if !self.extra_skies.is_empty() {
-            return Err(RenderError::Config("a light probe reads the scene's sky alone: no extra skies".into()));
-        }
-        if (m as usize) > self.max_points {
-            return Err(RenderError::Config(format!(
-                "a probe needs room for {m} records, the renderer has {}",
-                self.max_points
-            )));
-        }
-        self.ctx.ring.wait_all()?;
-        self.set_points(&[(at.into(), [0.0, 1.0, 0.0])])?;
-        self.set_sun(sun)?;
-        // A bake of one point, its gather replaced by the probe (from the same transport).
-        let mut steps = self.plan(0, u32::MAX, u32::MAX, false);
-        let Some(BounceStep::Gather { input, .. }) = steps.pop() else { unreachable!("a plan ends in its gather") };
-        steps.push(BounceStep::Probe { input });
-        self.run_steps(&steps)?;
-        let dirs = sphere_directions(m);
-        let out: &[[f32; 4]] = bytemuck::cast_slice(&self.ctx.pool.buffer(self.t.gathered).mapped()[..m as usize * 32]);
-        Ok(out
-            .chunks_exact(2)
-            .zip(dirs)
-            .map(|(c, d)| ProbeSample {
-                direction: d,
-                blocked: c[0][3] > 0.5,
-                sky: [c[0][0], c[0][1], c[0][2]],
-                sun: [c[1][0], c[1][1], c[1][2]],
-            })
-            .collect())
     }
 
     /// Wall time of each order of the last `gather_orders` (ms): the first holds the maps,
@@ -630,7 +642,11 @@ impl BounceRenderer {
                     vec![(ctx.image(t.albedo), colour), (ctx.image(t.normal), colour), (ctx.image(t.depth), depth)],
                 );
             }
-            BounceStep::Direct { .. } => vec![(buf(t.direct), write), (buf(t.transport_a), write)],
+            BounceStep::Direct { .. } => {
+                reads.push((buf(t.sun_bits), read));
+                vec![(buf(t.direct), write), (buf(t.transport_a), write)]
+            }
+            BounceStep::SurfelStarts => vec![(buf(t.surfel_starts), write)],
             BounceStep::Iterate { input, output, .. } => {
                 reads.extend([(buf(t.direct), read), (buf(transport(input)), read)]);
                 vec![(buf(transport(output)), write)]
@@ -667,7 +683,12 @@ impl BounceRenderer {
                 sunsky_model::model::sun_up(self.sun, sunsky_model::model::UP) as u32,
                 if self.object.is_some() { m + 1 } else { 0 },
             ],
-            f: [4.0 / m as f32, 1.5 * texel, texel / (2.0 * ctx.extent), 0.0],
+            f: [
+                4.0 / m as f32,
+                1.5 * texel,
+                texel / (2.0 * ctx.extent),
+                self.surfel_rays.as_ref().map_or(0.0, |r| r.offset()),
+            ],
             sun_dir: self.sun.extend(0.0).into(),
             range: [0; 4],
         };
@@ -682,6 +703,14 @@ impl BounceRenderer {
             BounceStep::Direct { first, count, sun_only } => {
                 push.range = [first, count, 0, 0];
                 push.sun_dir[3] = if sun_only { 1.0 } else { 0.0 };
+                if push.io[2] != 0 && self.sun_from_rays() {
+                    push.io[2] = SUN_FROM_RAYS;
+                }
+                self.pass.record_gather(cb, &push);
+            }
+            BounceStep::SurfelStarts => {
+                push.params[0] = MODE_SURFEL_STARTS;
+                push.range = [0, self.surfel_layers(), 0, 0];
                 self.pass.record_gather(cb, &push);
             }
             BounceStep::Iterate { input, output, first, count } => {

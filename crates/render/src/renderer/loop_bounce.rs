@@ -55,7 +55,7 @@ pub struct LoopBounceSettings {
 impl Default for LoopBounceSettings {
     fn default() -> Self {
         LoopBounceSettings {
-            config: BounceConfig { directions: 32, res: 64, bounces: 2 },
+            config: BounceConfig { directions: 32, res: 64, bounces: 2, ..Default::default() },
             refresh_deg: 2.0,
             chunk_layers: 4,
             steps_per_frame: 1,

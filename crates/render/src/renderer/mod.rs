@@ -27,6 +27,7 @@ mod loop_bounce;
 mod params;
 mod realtime;
 pub mod sky_candidates;
+mod twin_bvh;
 mod views;
 
 pub use bounce::{BounceConfig, BounceRenderer, BounceStep, SkyOrders};
@@ -36,6 +37,7 @@ pub use insertion::{InsertCapture, InsertObject, InsertRenderer, InsertStats, IN
 pub use loop_bounce::{BounceCounters, LoopBounceSettings};
 pub use params::{FrameParams, FrameStats, RenderConfig, RenderError, SunVisibility, FRAMES_IN_FLIGHT, MAX_VIEW_SIDE};
 pub use realtime::{BounceCache, FrameInputs, LoopFrame, LoopRenderer};
+pub(crate) use twin_bvh::twin_occluders;
 pub use views::capture_meta;
 
 use glam::Vec3;

@@ -79,8 +79,10 @@ pub struct RenderConfig {
     pub sun_visibility: SunVisibility,
 }
 
-/// Where a digital view's sun visibility `s` comes from.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+/// Where a digital view's sun visibility `s` comes from (and the bounce maps' surfels', in a
+/// `BounceConfig`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum SunVisibility {
     /// The sun's shadow map (the real-time loop's, and sunsky's own camera view's).
     #[default]

@@ -234,7 +234,7 @@ fn every_order_gathered_at_once_is_the_order_by_order_gather_bit_for_bit() {
     let scene = shipped("bricks");
     let points = view_points(&core, &scene, 48, 36);
     for bounces in [2, 3] {
-        let cfg = BounceConfig { directions: 16, res: 32, bounces };
+        let cfg = BounceConfig { directions: 16, res: 32, bounces, ..Default::default() };
         let mut b = BounceRenderer::new(core.clone(), scene.clone(), cfg, points.len(), None).unwrap();
         let fused = b.gather_orders(scene.sun_direction, &points).unwrap();
         assert!(b.gather_ms() > 0.0, "K = {bounces} is gathered at once");

@@ -12,7 +12,7 @@ use sunsky_testkit::*;
 fn the_probe_sh_gives_the_gathered_bounce_light_and_the_sky_for_any_normal() {
     let core = core();
     let scene = shipped("wall_holes");
-    let cfg = BounceConfig { directions: 64, res: 128, bounces: 2 };
+    let cfg = BounceConfig { directions: 64, res: 128, bounces: 2, ..Default::default() };
     let spot = scene.object_spot().position;
     let normals = [Vec3::Y, -Vec3::Y, Vec3::X, -Vec3::X, Vec3::Z, -Vec3::Z, Vec3::new(1.0, -1.0, 0.5).normalize()];
     let mut r = BounceRenderer::new(core.clone(), scene.clone(), cfg, 64, None).unwrap();
@@ -73,5 +73,19 @@ fn the_probe_sh_gives_the_gathered_bounce_light_and_the_sky_for_any_normal() {
     let open = EngineLight::new(la, ld, scene.sun_direction, Vec3::Y).sh_irradiance(-Vec3::Y)[1];
     assert!(open.abs() < 1e-4);
     drop(r);
+    assert_clean(&core);
+}
+
+#[test]
+fn bounce_maps_too_large_for_one_storage_binding_are_refused_by_name() {
+    // 1024 directions at 512 x 512 texels: 4 GiB a transport buffer, past any device's
+    // maxStorageBufferRange (lavapipe's 128 MiB): an error naming the flags, not a validation
+    // error or a crash.
+    let core = core();
+    let scene = shipped("wall_holes");
+    let cfg = BounceConfig { directions: 1024, res: 512, bounces: 1, ..Default::default() };
+    let err = BounceRenderer::new(core.clone(), scene, cfg, 16, None).err().expect("refused");
+    let msg = err.to_string();
+    assert!(msg.contains("--bounce-directions") && msg.contains("binds at most"), "{msg}");
     assert_clean(&core);
 }

@@ -16,7 +16,7 @@ use sunsky_testkit::*;
 
 fn light_bounce() -> LoopBounceSettings {
     LoopBounceSettings {
-        config: BounceConfig { directions: 16, res: 32, bounces: 2 },
+        config: BounceConfig { directions: 16, res: 32, bounces: 2, ..Default::default() },
         refresh_deg: 2.0,
         chunk_layers: 4,
         steps_per_frame: 1,

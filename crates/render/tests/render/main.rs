@@ -6,7 +6,8 @@
 //! - `composite`: the GPU composite against the CPU's (bounce light and the shaped sky too);
 //! - `insert`, `photo` (with the path tracer's references), `frame_loop`, `loop_bounce`,
 //!   `bounce_probe`; `bake`: the twin-bake cache and the gather of every order at once;
-//! - `sun_rays`: photo mode's sun visibility by shadow rays against an exact shadow.
+//! - `sun_rays`: photo mode's sun visibility by shadow rays against an exact shadow (the
+//!   digital view's and the bounce maps' surfels').
 
 mod bake;
 mod bounce_probe;

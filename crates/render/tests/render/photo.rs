@@ -220,7 +220,7 @@ fn the_footprint_averages_the_models_columns_exactly() {
     let scene = shipped("bricks");
     let (w, h, k) = (40u32, 30u32, 3u32);
     let cfg = |w, h| config(w, h, 512, 512);
-    let bounce = sunsky_render::renderer::BounceConfig { directions: 16, res: 64, bounces: 1 };
+    let bounce = sunsky_render::renderer::BounceConfig { directions: 16, res: 64, bounces: 1, ..Default::default() };
     let (fine, fine_orders) =
         sunsky_render::photo::digital_view(&core, &scene, &cfg(w * k, h * k), 32, 1, Some(bounce)).unwrap();
     let (avg, orders) = sunsky_render::photo::digital_view(&core, &scene, &cfg(w, h), 32, k, Some(bounce)).unwrap();

@@ -18,7 +18,7 @@ fn a_bake_carrying_extra_skies_gives_each_sky_the_bits_of_its_own_bake() {
     let extra: Vec<SkyModel> = [2.0, 4.5, 9.0].map(|t| SkyModel::HosekWilkie { turbidity: t }).to_vec();
     // Fused gathers (K = 2, 3), order by order (K = 1, and `each`).
     for (bounces, each) in [(1, false), (2, false), (3, false), (2, true)] {
-        let cfg = BounceConfig { directions: 16, res: 32, bounces };
+        let cfg = BounceConfig { directions: 16, res: 32, bounces, ..Default::default() };
         let mut shared =
             BounceRenderer::with_skies(core.clone(), scene.clone(), cfg, points.len(), None, &extra).unwrap();
         let got = shared.gather_orders_skies(scene.sun_direction, &points, each).unwrap();

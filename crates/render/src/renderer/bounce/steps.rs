@@ -10,11 +10,15 @@ pub struct BounceConfig {
     pub res: u32,
     /// K: bounces (1: light that reflected once).
     pub bounces: u32,
+    /// The surfels' sun visibility in the direct light R0: the sun's map (the real-time
+    /// loop's), or a shadow ray per surfel against the twin and the object (photo mode's:
+    /// `surfel_sun`).
+    pub sun_visibility: crate::renderer::SunVisibility,
 }
 
 impl Default for BounceConfig {
     fn default() -> Self {
-        BounceConfig { directions: 64, res: 128, bounces: 2 }
+        BounceConfig { directions: 64, res: 128, bounces: 2, sun_visibility: Default::default() }
     }
 }
 
@@ -48,6 +52,8 @@ pub enum BounceStep {
     Gather { input: u32, first: u32, count: u32, out_offset: u32 },
     /// A light probe at the first point from `input` (`BounceRenderer::probe`).
     Probe { input: u32 },
+    /// Where each surfel's shadow ray starts, on every surfel layer (`surfel_sun`).
+    SurfelStarts,
     /// The gathers of orders 1..`orders` (2 or 3) at points `first..first + count` at once,
     /// order K' written at `(K' - 1) max_points + point` (`gather_orders`: after the direct
     /// pass and `orders - 1` iterations, R0, T_b and T_a hold T_0, T_1, T_2).
