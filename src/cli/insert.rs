@@ -21,6 +21,12 @@ pub struct BounceArgs {
     /// about half the digital view again).
     #[arg(long)]
     pub no_coarse_check: bool,
+    /// Photo mode: the bounce maps' surfels' sun visibility in their direct light. `shadow-map`:
+    /// the sun's layer of the bounce maps, looked up 1.5 texels off each surfel; `rays`: a shadow
+    /// ray per surfel against the twin (exact; not the default: on scenes that bounce much light
+    /// it takes away light that the rest of the transport misses, docs/bounce-light.md)
+    #[arg(long, value_name = "rays|shadow-map", default_value = "shadow-map", requires = "photo")]
+    pub bounce_sun_visibility: sunsky_render::renderer::SunVisibility,
 }
 
 impl BounceArgs {
@@ -30,6 +36,7 @@ impl BounceArgs {
             directions: self.bounce_directions,
             res: self.bounce_res,
             coarse_check: !self.no_coarse_check,
+            surfel_sun: self.bounce_sun_visibility,
         }
     }
 }

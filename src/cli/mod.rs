@@ -11,6 +11,7 @@ mod estimate;
 mod eval;
 mod imperfect;
 mod insert;
+mod interreflect;
 mod render;
 mod run;
 mod share;
@@ -25,6 +26,7 @@ pub use estimate::EstimateArgs;
 pub use eval::EvalArgs;
 pub use imperfect::ImperfectArgs;
 pub use insert::InsertArgs;
+pub use interreflect::InterreflectArgs;
 pub use render::RenderArgs;
 pub use run::RunArgs;
 pub use stability::StabilityArgs;
@@ -65,6 +67,11 @@ pub enum Command {
     /// Photo mode on imperfect photos (issue 34): tone-mapped path-traced photos of the claim
     /// scenes, estimated and composited without and with calibration; imperfect.md and .json.
     Imperfect(ImperfectArgs),
+    /// Photo mode on scenes with strong interreflection (issue 35): path-traced photos of a
+    /// street canyon, a courtyard, an arcade and a niche, each with the object beside a sunlit
+    /// wall and in the open; the light, and the object alone, its shadow and stray pixels
+    /// against the truth; interreflect.md and .json.
+    Interreflect(InterreflectArgs),
     /// Regenerate the procedural scene assets (OBJ, MTL, PNG) into a folder.
     Assets {
         /// Output folder.
@@ -107,6 +114,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::Insert(a) => insert::insert(a),
         Command::Bake(a) => done(bake::bake(a)),
         Command::Imperfect(a) => done(imperfect::imperfect(a)),
+        Command::Interreflect(a) => done(interreflect::interreflect(a)),
         Command::Assets { out } => {
             let files = sunsky_io::scene::procedural::write_assets(&out)
                 .with_context(|| format!("writing assets to {}", out.display()))?;

@@ -283,3 +283,19 @@ fn run_and_bench_reject_bad_input() {
     ];
     assert_clear_errors(&cases);
 }
+
+#[test]
+fn interreflect_names_what_is_missing() {
+    let dir = tempdir();
+    let o = dir.path().join("report");
+    let o = o.to_str().unwrap();
+    let refs = dir.path().to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        // No reference rendered: the scene and the file to render are named.
+        (vec!["interreflect", "--references", refs, "--out", o], "reference.json"),
+        (vec!["interreflect", "--references", refs, "--out", o, "scenes/nope.toml"], "scenes/nope.toml"),
+        (vec!["interreflect", "--references", refs, "--out", o, "--lights", "0"], "--lights"),
+        (vec!["interreflect", "--out", o], "--references"),
+    ];
+    assert_clear_errors(&cases);
+}

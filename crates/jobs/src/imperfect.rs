@@ -25,11 +25,10 @@ use sunsky_gpu::vk::VulkanCore;
 use sunsky_io::photo::Photo;
 use sunsky_io::scene::Camera;
 use sunsky_model::response::tone::{forward, TONE_CURVES};
-use sunsky_render::insert::{InsertSettings, ObjectKind};
+use sunsky_render::insert::ObjectKind;
 use sunsky_render::photo::{
     camera_error, perturbed, AutoCalibrate, BounceSettings, PhotoInsertResult, PhotoRequest, PhotoTwin, ResponseArg,
 };
-use sunsky_render::renderer::RenderConfig;
 
 /// The mean positive value the photos are exposed to (a camera's auto-exposure).
 pub const MID_GREY: f64 = 0.18;
@@ -196,15 +195,19 @@ fn convention_scale(res: &PhotoInsertResult, errors: &[[f64; 3]]) -> [f64; 3] {
     })
 }
 
-/// Loads every scene and finds its reference before anything renders.
-fn load(s: &ImperfectSettings) -> Result<Vec<(sunsky_io::scene::Scene, &ClaimScene, PathBuf)>> {
-    if s.scenes.is_empty() {
-        bail!("imperfect: give at least one scene");
+/// Loads every scene and finds its reference (`references/<scene name>`) before anything
+/// renders.
+pub(crate) fn load_scenes<'a>(
+    scenes: &'a [ClaimScene],
+    references: &Path,
+) -> Result<Vec<(sunsky_io::scene::Scene, &'a ClaimScene, PathBuf)>> {
+    if scenes.is_empty() {
+        bail!("give at least one scene");
     }
     let mut out = vec![];
-    for c in &s.scenes {
+    for c in scenes {
         let scene = sunsky_io::scene::load_scene(&c.path)?;
-        let dir = s.references.join(&scene.name);
+        let dir = references.join(&scene.name);
         let meta = crate::eval::path_traced::ReferenceMeta::load(&dir)
             .with_context(|| format!("--references: scene {} ({})", scene.name, c.path.display()))?;
         if meta.scene != scene.name {
@@ -221,7 +224,7 @@ pub fn run(
     s: &ImperfectSettings,
     progress: &mut dyn FnMut(u64, u64, &str),
 ) -> Result<Vec<ImperfectRow>> {
-    let scenes = load(s)?;
+    let scenes = load_scenes(&s.scenes, &s.references)?;
     // The colour-error references, where rendered (`<scene>-colours`).
     let mut colours = std::collections::BTreeMap::new();
     for (scene, _, dir) in &scenes {
@@ -239,26 +242,9 @@ pub fn run(
     for (scene, claim, dir) in &scenes {
         let r = Reference::load(dir)?;
         let (w, h) = (r.meta.width, r.meta.height);
-        let spot = scene.object.with_context(|| format!("scene {} has no [object] spot", scene.name))?;
-        let config = RenderConfig {
-            width: w,
-            height: h,
-            shadow_res: s.shadow_res,
-            ref_shadow_res: s.shadow_res,
-            batch_layers: 32,
-            sun_visibility: s.sun_visibility,
-            ..Default::default()
-        };
-        let settings = InsertSettings {
-            config: config.clone(),
-            lights: s.lights,
-            ref_lights: s.lights,
-            object: ObjectKind::Sphere,
-            at: spot.position,
-            radius: spot.radius,
-            albedo: [0.8; 3],
-            estimate: Default::default(),
-        };
+        let (config, settings) =
+            crate::eval::path_traced::insert_settings(scene, (w, h), s.lights, s.shadow_res, s.sun_visibility)?;
+        let spot = scene.object.expect("photo_settings checked the spot");
         progress(done, total, &format!("{}: the twin (digital view, bounce light, after view)", scene.name));
         let request = PhotoRequest { config, lights: s.lights, ..Default::default() };
         let footprint = request.footprint.resolve(w, h);
@@ -414,7 +400,7 @@ pub fn run(
     Ok(rows)
 }
 
-fn pct(v: f64) -> String {
+pub(crate) fn pct(v: f64) -> String {
     if v.is_finite() {
         format!("{:.1} %", 100.0 * v)
     } else {
@@ -423,7 +409,7 @@ fn pct(v: f64) -> String {
 }
 
 /// The middle value (the upper of two middles) and the largest.
-fn median_max(mut v: Vec<f64>) -> (f64, f64) {
+pub(crate) fn median_max(mut v: Vec<f64>) -> (f64, f64) {
     v.sort_by(|a, b| a.total_cmp(b));
     (v[v.len() / 2], v[v.len() - 1])
 }

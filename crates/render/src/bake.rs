@@ -322,6 +322,9 @@ pub struct ViewSettings {
     /// The sun visibility by shadow rays (`SunVisibility::Rays`), not the shadow map: the sun
     /// part's key only.
     pub sun_rays: bool,
+    /// The bounce maps' surfels' sun visibility by shadow rays (`BounceConfig::sun_visibility`):
+    /// the sun part's key only (the sky's bounce light does not depend on it).
+    pub surfel_sun_rays: bool,
 }
 
 /// The keys of one digital view's two entries.
@@ -399,6 +402,9 @@ pub fn keys_for_skies(core: &VulkanCore, scene: &Scene, v: &ViewSettings, skies:
             s.f32s("sun", &sun);
             if v.sun_rays {
                 s.str("sun_visibility", "rays");
+            }
+            if v.surfel_sun_rays {
+                s.str("surfel_sun_visibility", "rays");
             }
             BakeKeys {
                 sun: s.finish(),

@@ -281,16 +281,32 @@ fn photo_settings(
     r: &Reference,
     lights: u32,
 ) -> Result<InsertSettings> {
+    // The render config's default sun visibility (the shadow map), as the evaluation has it.
+    let (w, h) = (r.meta.width, r.meta.height);
+    Ok(insert_settings(scene, (w, h), lights, s.shadow_res, Default::default())?.1)
+}
+
+/// The digital view's settings and the insertion's (a grey sphere at the scene's `[object]`
+/// spot) of a `w` x `h` photo of `scene`.
+pub(crate) fn insert_settings(
+    scene: &sunsky_io::scene::Scene,
+    (w, h): (u32, u32),
+    lights: u32,
+    shadow_res: u32,
+    sun_visibility: sunsky_render::renderer::SunVisibility,
+) -> Result<(RenderConfig, InsertSettings)> {
     let spot = scene.object.with_context(|| format!("scene {} has no [object] spot", scene.name))?;
-    Ok(InsertSettings {
-        config: RenderConfig {
-            width: r.meta.width,
-            height: r.meta.height,
-            shadow_res: s.shadow_res,
-            ref_shadow_res: s.shadow_res,
-            batch_layers: 32,
-            ..Default::default()
-        },
+    let config = RenderConfig {
+        width: w,
+        height: h,
+        shadow_res,
+        ref_shadow_res: shadow_res,
+        batch_layers: 32,
+        sun_visibility,
+        ..Default::default()
+    };
+    let settings = InsertSettings {
+        config: config.clone(),
         lights,
         ref_lights: lights,
         object: ObjectKind::Sphere,
@@ -298,7 +314,8 @@ fn photo_settings(
         radius: spot.radius,
         albedo: [0.8; 3],
         estimate: Default::default(),
-    })
+    };
+    Ok((config, settings))
 }
 
 /// One step: the photos of light (La, Ld), interreflected and direct-only, estimated (robust

@@ -168,6 +168,7 @@ pub(super) fn view_settings(
         shadow_bias: big.shadow_bias,
         bounce: bounce.map(|b| (b.directions, b.res, b.bounces)),
         sun_rays: big.sun_visibility == SunVisibility::Rays,
+        surfel_sun_rays: bounce.is_some_and(|b| b.sun_visibility == SunVisibility::Rays),
     }
 }
 
@@ -435,8 +436,6 @@ pub(super) fn bounce_orders_skies(
     times: &mut ViewTimes,
 ) -> Result<SkyOrders> {
     let t1 = std::time::Instant::now();
-    // The surfels' sun visibility as the view's own (`BounceConfig::sun_visibility`).
-    let cfg = BounceConfig { sun_visibility: big.sun_visibility, ..cfg };
     let mut b =
         BounceRenderer::with_skies(core.clone(), scene.clone(), cfg, points.len(), big.transients.as_ref(), extra)?;
     times.bounce_setup_ms = ms_since(t1);

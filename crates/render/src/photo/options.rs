@@ -117,12 +117,27 @@ pub struct BounceSettings {
     /// The discretization check (`CoarseView`): a second, coarser digital view whose estimate's
     /// difference joins the standard errors (`--no-coarse-check` turns it off).
     pub coarse_check: bool,
+    /// The bounce maps' surfels' sun visibility (`--bounce-sun-visibility`; `BounceConfig`'s).
+    pub surfel_sun: crate::renderer::SunVisibility,
+}
+
+impl BounceSettings {
+    /// The bounce light to compute (`Bounces::config`, with the surfels' sun visibility).
+    pub fn config(&self) -> BounceConfig {
+        BounceConfig { sun_visibility: self.surfel_sun, ..self.bounces.config(self.directions, self.res) }
+    }
 }
 
 impl Default for BounceSettings {
     fn default() -> Self {
         let d = BounceConfig::default();
-        BounceSettings { bounces: Bounces::Auto, directions: d.directions, res: d.res, coarse_check: true }
+        BounceSettings {
+            bounces: Bounces::Auto,
+            directions: d.directions,
+            res: d.res,
+            coarse_check: true,
+            surfel_sun: d.sun_visibility,
+        }
     }
 }
 

@@ -51,8 +51,7 @@ impl Placement<'_> {
         let (pose, pose_check) = if self.pose_search || check {
             let _g = scoped(clock, "pose");
             // The round's model has bounce light unless none was asked for (`pose::POSE_BOUNCES`).
-            let bounce = (self.bounce.bounces != Bounces::Fixed(0))
-                .then(|| self.bounce.bounces.config(self.bounce.directions, self.bounce.res));
+            let bounce = (self.bounce.bounces != Bounces::Fixed(0)).then(|| self.bounce.config());
             let (lights, opts) = (self.lights, &self.estimate);
             super::pose::search(core, scene, config, lights, footprint, bounce, photo, opts, check, progress)?
         } else {

@@ -18,8 +18,7 @@ pub fn engine_probe(
     settings: BounceSettings,
     bounces: usize,
 ) -> Result<Vec<ProbeSample>> {
-    let cfg =
-        BounceConfig { bounces: bounces.max(1) as u32, ..settings.bounces.config(settings.directions, settings.res) };
+    let cfg = BounceConfig { bounces: bounces.max(1) as u32, ..settings.config() };
     let mut r = BounceRenderer::new(core.clone(), scene.clone(), cfg, cfg.directions as usize, None)?;
     Ok(r.probe(scene.sun_direction, scene.object_spot().position)?)
 }

@@ -180,7 +180,7 @@ impl PhotoRequest {
             ));
         }
         settings::lights("lights", self.lights)?;
-        self.bounce.bounces.config(self.bounce.directions, self.bounce.res).check()?;
+        self.bounce.config().check()?;
         Ok(config)
     }
 
@@ -277,7 +277,7 @@ impl PhotoRequest {
         photo: &Photo,
         progress: &mut dyn FnMut(&str),
     ) -> Result<(Capture, Vec<sunsky_model::model::TermImage>, SkyChoiceReport)> {
-        let cfg = self.bounce.bounces.config(self.bounce.directions, self.bounce.res);
+        let cfg = self.bounce.config();
         match self.sky.fixed(scene) {
             Some(model) => {
                 scene.sky = model;
@@ -348,7 +348,7 @@ impl PhotoRequest {
                 let _g = scoped(clock, "digital_view");
                 self.view_and_sky(core, &mut scene, &config, footprint, photo, progress)?
             };
-            let cfg = self.bounce.bounces.config(self.bounce.directions, self.bounce.res);
+            let cfg = self.bounce.config();
             let mut coarse = if self.bounce.coarse_check {
                 progress("the digital view with every discretization halved (the discretization check)");
                 let _g = scoped(clock, "coarse_view");

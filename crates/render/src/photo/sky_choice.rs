@@ -180,7 +180,7 @@ pub fn choose_sky(
     opts: &sunsky_model::estimator::EstimateOptions,
     progress: &mut dyn FnMut(&str),
 ) -> Result<ChosenSky> {
-    let cfg = bounce.bounces.config(bounce.directions, bounce.res);
+    let cfg = bounce.config();
     // `--bounces 0` fits without bounce light (the orders only check it): the candidates are
     // rendered without, the chosen one again with them.
     let no_bounces = bounce.bounces == Bounces::Fixed(0);

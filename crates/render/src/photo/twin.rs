@@ -109,7 +109,7 @@ impl PhotoTwin {
         if !(1..=MAX_FOOTPRINT).contains(&footprint) {
             bail!("--footprint {footprint}: must be 1..={MAX_FOOTPRINT}");
         }
-        let cfg = bounce.bounces.config(bounce.directions, bounce.res);
+        let cfg = bounce.config();
         cfg.check().map_err(|e| anyhow::anyhow!("{}", e.for_flag()))?;
         let mut s = s.clone();
         s.config.width = width;
@@ -184,14 +184,7 @@ impl PhotoTwin {
         } else {
             progress("bounce light of the after view, without and with the object");
             timed(clock, "bounce", || {
-                after_view_bounces(
-                    core,
-                    scene,
-                    &object,
-                    &after_samples,
-                    BounceConfig { sun_visibility: s.config.sun_visibility, ..cfg },
-                    s.config.transients.as_ref(),
-                )
+                after_view_bounces(core, scene, &object, &after_samples, cfg, s.config.transients.as_ref())
             })?
         };
         drop(after_scope);

@@ -11,7 +11,7 @@
 //!    wall gets light from the sunlit ground below its horizon.
 //! 2. Direct light at every surfel y: `R0(y) = rho (c(y), s(y) max(0, n.l))`, with c and s
 //!    looked up in the same maps (an occluder's near face is kept, so they serve as shadow
-//!    maps, without self-shadowing); with `SunVisibility::Rays` (photo mode's) s by a shadow
+//!    maps, without self-shadowing); with `SunVisibility::Rays` (`--bounce-sun-visibility rays`) s by a shadow
 //!    ray per surfel against the twin and the object instead (`surfel_sun`).
 //! 3. Transport: a point x that is occluded in direction d_i sees, in map i's texel at x's
 //!    projection, the face light leaves towards it. `G[T](x) = (4/M) sum_i occ_i(x) T(texel_i(x))

@@ -14,7 +14,7 @@ fn request(cache: Option<BakeCache>) -> PhotoRequest {
         config: sunsky_render::renderer::RenderConfig { shadow_res: 256, ref_shadow_res: 256, ..d.config },
         lights: 16,
         footprint: Footprint::Samples(2),
-        bounce: BounceSettings { bounces: Bounces::Auto, directions: 16, res: 32, coarse_check: true },
+        bounce: BounceSettings { directions: 16, res: 32, ..Default::default() },
         cache,
         ..d
     }

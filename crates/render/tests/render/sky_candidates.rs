@@ -102,7 +102,7 @@ fn the_candidates_pass_gives_each_sky_the_bits_of_its_own_frame() {
 #[test]
 fn auto_sky_with_shared_candidates_is_auto_sky_with_each_rendered_alone() {
     use sunsky_render::photo::sky_choice::choose_sky;
-    use sunsky_render::photo::{BakeCache, BounceSettings, Bounces};
+    use sunsky_render::photo::{BakeCache, BounceSettings};
     let core = core();
     let base = shipped("wall_holes");
     let truth = SkyModel::HosekWilkie { turbidity: 4.5 };
@@ -113,7 +113,7 @@ fn auto_sky_with_shared_candidates_is_auto_sky_with_each_rendered_alone() {
     p.lights = 32;
     let (cap, _) = render(&mut r, &p);
     drop(r);
-    let bounce = BounceSettings { bounces: Bounces::Auto, directions: 16, res: 32, coarse_check: false };
+    let bounce = BounceSettings { directions: 16, res: 32, coarse_check: false, ..Default::default() };
     let opts = sunsky_model::estimator::EstimateOptions::default();
     let choose = |cfg: &sunsky_render::renderer::RenderConfig| {
         choose_sky(&core, &base, cfg, 16, 2, bounce, &cap.radiance, None, &opts, &mut |_| {}).expect("the choice runs")

@@ -11,7 +11,7 @@ pub struct BounceConfig {
     /// K: bounces (1: light that reflected once).
     pub bounces: u32,
     /// The surfels' sun visibility in the direct light R0: the sun's map (the real-time
-    /// loop's), or a shadow ray per surfel against the twin and the object (photo mode's:
+    /// loop's), or a shadow ray per surfel against the twin and the object (photo mode's `--bounce-sun-visibility rays`:
     /// `surfel_sun`).
     pub sun_visibility: crate::renderer::SunVisibility,
 }
