@@ -206,8 +206,8 @@ fn ratio(r: &RegionScore) -> String {
     r.mean_ratio.map_or("-".into(), |m| format!("{m:.3}"))
 }
 
-/// The table as markdown: a summary per photo kind over the scenes tuned on and the held-aside
-/// ones, then every row.
+/// The table as markdown: a summary per photo kind over the scenes tuned on (the error's worst
+/// also over the held-aside ones; `ok` while off over all), then every row.
 pub fn table(rows: &[InterreflectRow], machine: &str) -> String {
     let mut out = String::from(
         "| photos | worst La/Ld error, median / worst | held aside, worst | `ok` while > 10 % off | \
@@ -231,20 +231,23 @@ pub fn table(rows: &[InterreflectRow], machine: &str) -> String {
         };
         let main = pair(tuned, &|x| pct(x), false);
         let aside = if aside.is_empty() { "-".to_string() } else { pct(median_max(aside).1) };
+        // The composite's columns, as the error's, over the scenes tuned on.
+        let tuned_rows: Vec<&&InterreflectRow> = of.iter().filter(|r| !r.held_aside).collect();
         let psnr = |f: &dyn Fn(&InterreflectRow) -> Option<f64>| {
-            pair(of.iter().filter_map(|r| f(r)).collect(), &|x| format!("{x:.1} dB"), true)
+            pair(tuned_rows.iter().filter_map(|r| f(r)).collect(), &|x| format!("{x:.1} dB"), true)
         };
-        let ratios: Vec<f64> = of.iter().filter_map(|r| r.object.mean_ratio).collect();
+        let ratios: Vec<f64> = tuned_rows.iter().filter_map(|r| r.object.mean_ratio).collect();
         let ratios = if ratios.is_empty() {
             "-".to_string()
         } else {
             let lo = ratios.iter().copied().fold(f64::INFINITY, f64::min);
             format!("{lo:.3} / {:.3}", median_max(ratios).1)
         };
-        let stray = pair(of.iter().map(|r| r.stray_fraction).collect(), &|x| pct(x), false);
+        let stray = pair(tuned_rows.iter().map(|r| r.stray_fraction).collect(), &|x| pct(x), false);
         out.push_str(&format!(
-            "| {kind} ({} scenes) | {main} | {aside} | {} of {} | {} | {ratios} | {} | {stray} |\n",
-            of.len(),
+            "| {kind} ({} scenes, {} held aside) | {main} | {aside} | {} of {} | {} | {ratios} | {} | {stray} |\n",
+            tuned_rows.len(),
+            of.len() - tuned_rows.len(),
             of.iter().filter(|r| r.ok_but_off).count(),
             of.len(),
             psnr(&|r| r.object.psnr_db),

@@ -15,7 +15,7 @@
 //! submission waited on between: a bake's, never the real-time loop's (its refreshes keep the
 //! sun's map: `plan`'s steps never cast).
 //!
-//! Cost at M = 64, R = 128 (a million texels): a vec4 a texel read back (16 MiB; 34 MiB with
+//! Cost at M = 64, R = 128 (a million texels): a vec4 a texel read back (16 MiB; 33 MiB with
 //! an object's maps), a ray per sunlit surfel.
 
 use super::{BounceRenderer, BounceStep, SurfelRays};
