@@ -7,9 +7,9 @@
 //! interreflections (`full`) and direct-only (`direct`). Reported per photo:
 //! - the worst raw La/Ld error over the channels, the status, the bounces `auto` chose;
 //! - what a user sees of the composite, against the path tracer's photo with the object really
-//!   there: the object alone, the shadow alone (the pixels the insertion changes, less the
-//!   object's) and both, each as PSNR (peak: the truth's maximum) and as the mean ratio
-//!   composite / truth over its pixels;
+//!   there: the object alone, the shadow alone (where the truth differs from the photo, less
+//!   the object) and both, each as PSNR (peak: the truth's maximum) and as the mean ratio
+//!   composite / truth over its pixels: photo mode's own score (`TruthScore`);
 //! - stray pixels: away from the object, where the truth is unchanged (within 1 % of its peak
 //!   of the photo without the object) and the composite changed by more than 1 % of the peak
 //!   (the bounce maps' texel-sized blocks of light, issue 35);
@@ -74,33 +74,22 @@ pub struct InterreflectRow {
     pub ms: f64,
 }
 
-/// The score of `res` against `truth` over the pixels `mask` keeps.
-fn region(res: &PhotoInsertResult, truth: &[[f32; 3]], mask: impl Fn(usize) -> bool) -> RegionScore {
-    let peak = truth.iter().flatten().fold(0.0f64, |m, &x| m.max(x as f64));
-    let (mut se, mut sc, mut st, mut n) = (0.0f64, 0.0f64, 0.0f64, 0usize);
-    for (_, (c, t)) in res.composite.iter().zip(truth).enumerate().filter(|(i, _)| mask(*i)) {
-        for k in 0..3 {
-            let (c, t) = (c[k] as f64, t[k] as f64);
-            se += (c - t) * (c - t);
-            sc += c;
-            st += t;
-        }
-        n += 1;
-    }
-    if n == 0 {
-        return RegionScore::default();
-    }
-    let rmse = (se / (3 * n) as f64).sqrt();
-    RegionScore {
-        pixels: n,
-        psnr_db: (rmse > 0.0 && peak > 0.0).then(|| 20.0 * (peak / rmse).log10()),
-        mean_ratio: (st > 0.0).then(|| sc / st),
-    }
+/// Photo mode's own score of `res` (`TruthScore`: PSNR and mean ratio over the object, its
+/// shadow where the truth differs from the photo, and both), as `RegionScore`s.
+fn regions(res: &PhotoInsertResult) -> [RegionScore; 3] {
+    let Some(t) = res.metrics.truth.as_ref() else { return Default::default() };
+    let (o, s) = (t.pixels.object, t.pixels.shadow);
+    let (p, m) = (&t.psnr_db, &t.mean_ratio);
+    [
+        RegionScore { pixels: o, psnr_db: p.object, mean_ratio: m.object },
+        RegionScore { pixels: s, psnr_db: p.shadow, mean_ratio: m.shadow },
+        RegionScore { pixels: o + s, psnr_db: p.object_and_shadow, mean_ratio: m.object_and_shadow },
+    ]
 }
 
 /// Stray pixels of `res`: not the object's, truth within `CHANGE` of the photo, composite not.
 fn stray(res: &PhotoInsertResult, photo: &[[f32; 3]], truth: &[[f32; 3]]) -> (usize, usize) {
-    let peak = truth.iter().flatten().fold(0.0f32, |m, &x| m.max(x));
+    let peak = res.metrics.truth.as_ref().map_or(0.0, |t| t.peak) as f32;
     let bound = CHANGE as f32 * peak;
     let differs = |a: &[f32; 3], b: &[f32; 3]| (0..3).any(|k| (a[k] - b[k]).abs() > bound);
     let away: Vec<usize> = (0..photo.len()).filter(|&i| !res.after.is_object[i]).collect();
@@ -144,9 +133,8 @@ pub fn run(
             let res = request.insert_into(&twin, &photo, Some(&truth), &mut |_| {})?;
             let ms = t0.elapsed().as_secs_f64() * 1e3;
             let (raw, _) = light_errors(&res, la, ld);
-            let t = &truth.radiance;
-            let object = |i: usize| res.after.is_object[i];
-            let (n_stray, away) = stray(&res, &photo.radiance, t);
+            let (n_stray, away) = stray(&res, &photo.radiance, &truth.radiance);
+            let [object, shadow, object_and_shadow] = regions(&res);
             rows.push(InterreflectRow {
                 scene: scene.name.clone(),
                 held_aside: claim.held_aside,
@@ -156,9 +144,9 @@ pub fn run(
                 ok_but_off: res.metrics.status == "ok" && raw > OK_BOUND,
                 status: res.metrics.status.clone(),
                 bounces: res.metrics.bounces,
-                object: region(&res, t, object),
-                shadow: region(&res, t, |i| res.changed[i] && !object(i)),
-                object_and_shadow: region(&res, t, |i| res.changed[i] || object(i)),
+                object,
+                shadow,
+                object_and_shadow,
                 stray_pixels: n_stray,
                 stray_fraction: n_stray as f64 / away.max(1) as f64,
                 ms,

@@ -24,7 +24,7 @@ mod score;
 
 pub use composite::{composite, composite_thesis, ThesisVariant};
 pub use output::OUTPUT_FILES;
-pub use score::{score, Light, Metrics, Pixels, Regions};
+pub use score::{mean_ratios, score, Light, Metrics, Pixels, Regions};
 
 use crate::renderer::{FrameParams, InsertCapture, InsertObject, InsertRenderer, InsertStats, RenderConfig, Renderer};
 use anyhow::{bail, Result};

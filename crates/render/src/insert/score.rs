@@ -77,6 +77,26 @@ fn region_error(
     (Some(rmse), psnr)
 }
 
+/// The mean ratio composite / truth (summed over pixels and channels) over object, shadow,
+/// both, and the whole image: whether a region comes out too dark or too bright, which PSNR
+/// does not say (None where a region is empty or its truth is black).
+pub fn mean_ratios(comp: &[[f32; 3]], truth: &[[f32; 3]], object: &[bool], shadow: &[bool]) -> Regions {
+    let ratio = |mask: &dyn Fn(usize) -> bool| {
+        let (mut c, mut t) = (0.0f64, 0.0f64);
+        for i in (0..comp.len()).filter(|&i| mask(i)) {
+            c += comp[i].iter().map(|&x| x as f64).sum::<f64>();
+            t += truth[i].iter().map(|&x| x as f64).sum::<f64>();
+        }
+        (t > 0.0).then(|| c / t)
+    };
+    Regions {
+        object: ratio(&|i| object[i]),
+        shadow: ratio(&|i| shadow[i]),
+        object_and_shadow: ratio(&|i| object[i] || shadow[i]),
+        image: ratio(&|_| true),
+    }
+}
+
 /// PSNR and RMSE over object, shadow, both, and the whole image.
 pub fn score(comp: &[[f32; 3]], truth: &[[f32; 3]], object: &[bool], shadow: &[bool], peak: f64) -> (Regions, Regions) {
     let parts = [

@@ -160,6 +160,7 @@ impl PhotoTwin {
                 Some(TruthScore {
                     psnr_db: psnr,
                     rmse,
+                    mean_ratio: crate::insert::mean_ratios(&comp, &t.radiance, &after.is_object, &shadow),
                     pixels: Pixels { object: obj_px, shadow: shadow.iter().filter(|&&b| b).count() },
                     peak,
                     psnr_tone_db,

@@ -66,6 +66,8 @@ pub struct PhotoInfo {
 pub struct TruthScore {
     pub psnr_db: Regions,
     pub rmse: Regions,
+    /// Composite over truth, summed over each region (`insert::score::mean_ratios`).
+    pub mean_ratio: Regions,
     pub pixels: Pixels,
     /// The truth photo's peak radiance (PSNR's reference).
     pub peak: f64,
